@@ -1,0 +1,116 @@
+"""The ``ilctool`` command group.
+
+Commands live one per module (``ilctool.cli.<name>_cmd``) and are imported only when invoked, so
+``ilctool --help`` stays fast and loads none of control, cvxpy, pandas or matplotlib. Any
+:class:`~ilctool.errors.IlcError` becomes one line on stderr and exit code 1; ``--verbose`` adds
+the traceback.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import logging
+import sys
+
+import click
+
+from ilctool import __version__
+from ilctool.errors import IlcError
+
+__all__ = ["cli", "main", "COMMANDS"]
+
+#: command name -> (module, one-line help). Help text lives here so listing needs no import.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "inspect": ("ilctool.cli.inspect_cmd", "Describe a flight log: topics, circle, iterations."),
+    "fit": ("ilctool.cli.fit_cmd", "Fit the repeated error of a log as a Fourier series."),
+    "model": ("ilctool.cli.model_cmd", "Write the closed-loop model of the bundled rig."),
+    "identify": ("ilctool.cli.identify_cmd", "Identify the closed-loop model from flight logs."),
+    "update": ("ilctool.cli.update_cmd", "Compute the next corrections from a fit and a model."),
+    "simulate": ("ilctool.cli.simulate_cmd", "Fly the simulated rig and write a log."),
+    "learn": ("ilctool.cli.learn_cmd", "Run the whole learning experiment on the simulator."),
+    "report": ("ilctool.cli.report_cmd", "Plot convergence and paths of a learning run."),
+}
+
+
+class LazyGroup(click.Group):
+    """A click group that imports a command's module only when that command runs."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return [name for name, (module, _) in COMMANDS.items() if _available(module)]
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        entry = COMMANDS.get(cmd_name)
+        if entry is None or not _available(entry[0]):
+            return None
+        if ctx.resilient_parsing or _listing(ctx):
+            # Listing commands (``ilctool --help``): a light placeholder with the short help.
+            return click.Command(cmd_name, short_help=entry[1], help=entry[1])
+        return importlib.import_module(entry[0]).command
+
+
+def _available(module: str) -> bool:
+    return importlib.util.find_spec(module) is not None
+
+
+def _listing(ctx: click.Context) -> bool:
+    # True while click formats the group's own help, where only names and short help are needed.
+    return getattr(ctx, "_ilc_listing", False)
+
+
+class _Group(LazyGroup):
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        ctx._ilc_listing = True  # type: ignore[attr-defined]
+        try:
+            super().format_commands(ctx, formatter)
+        finally:
+            ctx._ilc_listing = False  # type: ignore[attr-defined]
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, "--version", prog_name="ilctool")
+@click.option("-v", "--verbose", count=True, help="More output; tracebacks on errors.")
+@click.option("-q", "--quiet", is_flag=True, help="Only warnings and errors.")
+@click.pass_context
+def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
+    """Offline iterative learning for periodic quadrocopter trajectories.
+
+    \b
+    Examples:
+      ilctool learn --out run1              # the paper's experiment on the simulator
+      ilctool fit flight.mcap -o fit.json   # Fourier fit of a real log's error
+      ilctool update --fit fit.json --model model.json -o corr1.json
+    """
+    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
+    logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr, force=True)
+    ctx.ensure_object(dict)
+    ctx.obj["verbose"] = verbose
+    ctx.obj["quiet"] = quiet
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Entry point of the console script: run the group, translating errors to exit codes."""
+    try:
+        cli.main(args=argv, prog_name="ilctool", standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("Aborted.", err=True)
+        sys.exit(130)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except IlcError as exc:
+        if _verbose_requested(argv):
+            raise
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        click.echo("Interrupted.", err=True)
+        sys.exit(130)
+    sys.exit(0)
+
+
+def _verbose_requested(argv: list[str] | None) -> bool:
+    args = sys.argv[1:] if argv is None else argv
+    return any(a == "--verbose" or (a.startswith("-v") and set(a[1:]) == {"v"}) for a in args)

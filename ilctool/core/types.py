@@ -1,0 +1,362 @@
+"""Frozen value types that flow through the numerical core.
+
+The three types mirror the three file kinds of SPEC section 4: a closed-loop model, the Fourier fit
+of one iteration's error, and the corrections the flight system loads. Arrays are converted to
+read-only float64 arrays on construction and every shape is checked, naming the culprit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+
+from ilctool.errors import CorrectionsError, FitError, ModelError
+
+__all__ = ["ClosedLoopModel", "FourierFit", "Corrections", "frozen_array"]
+
+
+def frozen_array(value: Any, name: str, *, ndim: int, owner: str) -> np.ndarray:
+    """Return ``value`` as a read-only float64 array of ``ndim`` dimensions.
+
+    Raises
+    ------
+    ValueError
+        (as the owner's error type) if the value is not numeric, has the wrong number of
+        dimensions, or holds NaN or infinity.
+    """
+    err = {"model": ModelError, "corrections": CorrectionsError}.get(owner, FitError)
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise err(f"{owner}: {name} is not a numeric array ({exc})") from None
+    if ndim == 2 and arr.ndim == 1 and arr.size == 0:
+        arr = arr.reshape(0, 0)
+    if arr.ndim != ndim:
+        raise err(f"{owner}: {name} must have {ndim} dimension(s), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise err(f"{owner}: {name} contains NaN or infinite values")
+    arr.setflags(write=False)
+    return arr
+
+
+def _names(value: Sequence[str], what: str, owner: str, err: type[Exception]) -> tuple[str, ...]:
+    names = tuple(str(v) for v in value)
+    if len(set(names)) != len(names):
+        raise err(f"{owner}: duplicate {what} names in {list(names)}")
+    return names
+
+
+def _freeze_mapping(value: Mapping[str, Any] | None) -> Mapping[str, Any]:
+    return MappingProxyType(dict(value or {}))
+
+
+def _expect_shape(arr: np.ndarray, shape: tuple[int, ...], name: str, owner: str, err) -> None:
+    if arr.shape != shape:
+        raise err(f"{owner}: {name} has shape {arr.shape}, expected {shape}")
+
+
+@dataclass(frozen=True, eq=False)
+class ClosedLoopModel:
+    r"""A linear time-invariant closed loop in the rotating frame.
+
+    .. math::  \dot{\tilde x} = A_{cl} \tilde x + B \hat v, \qquad y = C \tilde x
+
+    with ``A_cl = A + B K`` (paper Eq. 16, feedback ``v~ = K x~``). Any LTI closed loop works,
+    not only the 13-state rig.
+
+    Attributes
+    ----------
+    A_cl : (n, n) array
+        Closed-loop dynamics matrix, 1/s.
+    B : (n, m) array
+        Input matrix of the correction channels.
+    C : (p, n) array
+        Output matrix; outputs are the errors the learning reduces (m for positions).
+    omega : float
+        Fundamental frequency of the periodic motion, rad/s, signed (equals the circle rate).
+    states, inputs, outputs : tuple of str
+        Names, in the order of the matrix rows/columns.
+    A, K : arrays or None
+        Optional open-loop matrix (n, n) and feedback gain (m, n) with ``A_cl = A + B K``.
+    parameters, provenance : mapping
+        What the model was built from, and where it came from (free-form, JSON-serialisable).
+    """
+
+    A_cl: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    omega: float
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    A: np.ndarray | None = None
+    K: np.ndarray | None = None
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+    provenance: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        o = "model"
+        set_ = object.__setattr__
+        A_cl = frozen_array(self.A_cl, "A_cl", ndim=2, owner=o)
+        B = frozen_array(self.B, "B", ndim=2, owner=o)
+        C = frozen_array(self.C, "C", ndim=2, owner=o)
+        n = A_cl.shape[0]
+        if n == 0:
+            raise ModelError("model: A_cl is empty")
+        _expect_shape(A_cl, (n, n), "A_cl", o, ModelError)
+        if B.shape[0] != n:
+            raise ModelError(f"model: B has {B.shape[0]} rows but A_cl has {n} states")
+        if C.shape[1] != n:
+            raise ModelError(f"model: C has {C.shape[1]} columns but A_cl has {n} states")
+        m, p = B.shape[1], C.shape[0]
+        if m == 0 or p == 0:
+            raise ModelError(f"model: need at least one input and one output (m={m}, p={p})")
+        try:
+            omega = float(self.omega)
+        except (TypeError, ValueError):
+            raise ModelError(f"model: omega must be a number, got {self.omega!r}") from None
+        if not np.isfinite(omega) or omega == 0.0:
+            raise ModelError(f"model: omega must be finite and non-zero, got {omega}")
+        states = _names(self.states, "state", o, ModelError)
+        inputs = _names(self.inputs, "input", o, ModelError)
+        outputs = _names(self.outputs, "output", o, ModelError)
+        for names, count, what in ((states, n, "states"), (inputs, m, "inputs"),
+                                   (outputs, p, "outputs")):
+            if len(names) != count:
+                raise ModelError(f"model: {len(names)} {what} names for {count} {what}")
+        set_(self, "A_cl", A_cl)
+        set_(self, "B", B)
+        set_(self, "C", C)
+        set_(self, "omega", omega)
+        set_(self, "states", states)
+        set_(self, "inputs", inputs)
+        set_(self, "outputs", outputs)
+        if (self.A is None) != (self.K is None):
+            raise ModelError("model: give both A and K, or neither")
+        if self.A is not None:
+            A = frozen_array(self.A, "A", ndim=2, owner=o)
+            K = frozen_array(self.K, "K", ndim=2, owner=o)
+            _expect_shape(A, (n, n), "A", o, ModelError)
+            _expect_shape(K, (m, n), "K", o, ModelError)
+            if not np.allclose(A + B @ K, A_cl, rtol=1e-9, atol=1e-9 * max(1.0, abs(A_cl).max())):
+                raise ModelError("model: A_cl differs from A + B K")
+            set_(self, "A", A)
+            set_(self, "K", K)
+        set_(self, "parameters", _freeze_mapping(self.parameters))
+        set_(self, "provenance", _freeze_mapping(self.provenance))
+
+    @property
+    def n_states(self) -> int:
+        return self.A_cl.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def n_outputs(self) -> int:
+        return self.C.shape[0]
+
+
+@dataclass(frozen=True, eq=False)
+class FourierFit:
+    r"""Truncated Fourier series of one iteration's repeated error, in the circle's phase.
+
+    .. math::  y(\theta) = a_0 + \sum_{k=1}^{N} a_k \cos k\theta + b_k \sin k\theta
+
+    Attributes
+    ----------
+    order : int
+        N, the number of harmonics.
+    omega : float
+        Fundamental frequency, rad/s, signed.
+    outputs : tuple of str
+        Names of the p fitted error signals (e.g. ``u, v, w``; metres).
+    a0 : (p,) array
+    a, b : (N, p) arrays
+        Cosine and sine coefficients; row k-1 is harmonic k.
+    a0_se, a_se, b_se : arrays of the same shapes
+        Standard errors (from the spread between circles, or from the residuals of one circle).
+    circles : tuple of int
+        Indices of the complete circles averaged.
+    rms, peak : (p,) arrays
+        RMS and peak absolute error per output over the measured circles.
+    peak_horizontal : float or None
+        Peak horizontal position error ``max sqrt(u~^2 + v~^2)``, m, when u and v are outputs.
+    source : mapping
+        Where the data came from (file, sha256, topics, time window).
+    """
+
+    order: int
+    omega: float
+    outputs: tuple[str, ...]
+    a0: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    a0_se: np.ndarray
+    a_se: np.ndarray
+    b_se: np.ndarray
+    circles: tuple[int, ...] = ()
+    rms: np.ndarray | None = None
+    peak: np.ndarray | None = None
+    peak_horizontal: float | None = None
+    source: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        o = "fit"
+        set_ = object.__setattr__
+        if isinstance(self.order, bool) or int(self.order) != self.order or self.order < 0:
+            raise FitError(f"fit: order must be a non-negative integer, got {self.order!r}")
+        N = int(self.order)
+        outputs = _names(self.outputs, "output", o, FitError)
+        p = len(outputs)
+        if p == 0:
+            raise FitError("fit: no outputs")
+        omega = float(self.omega)
+        if not np.isfinite(omega) or omega == 0.0:
+            raise FitError(f"fit: omega must be finite and non-zero, got {omega}")
+        set_(self, "order", N)
+        set_(self, "omega", omega)
+        set_(self, "outputs", outputs)
+        for name, ndim, shape in (("a0", 1, (p,)), ("a", 2, (N, p)), ("b", 2, (N, p)),
+                                  ("a0_se", 1, (p,)), ("a_se", 2, (N, p)), ("b_se", 2, (N, p))):
+            value = getattr(self, name)
+            if ndim == 2 and N == 0 and np.size(value) == 0:
+                value = np.zeros((0, p))
+            arr = frozen_array(value, name, ndim=ndim, owner=o)
+            _expect_shape(arr, shape, name, o, FitError)
+            set_(self, name, arr)
+        for name in ("rms", "peak"):
+            value = getattr(self, name)
+            if value is not None:
+                arr = frozen_array(value, name, ndim=1, owner=o)
+                _expect_shape(arr, (p,), name, o, FitError)
+                set_(self, name, arr)
+        if self.peak_horizontal is not None:
+            set_(self, "peak_horizontal", float(self.peak_horizontal))
+        set_(self, "circles", tuple(int(c) for c in self.circles))
+        set_(self, "source", _freeze_mapping(self.source))
+
+    @property
+    def n_outputs(self) -> int:
+        return len(self.outputs)
+
+    def harmonic_error(self, k: int) -> np.ndarray:
+        """Error vector of harmonic ``k``: ``a0`` for k = 0, else ``[a_k; b_k]`` (2p,)."""
+        if k == 0:
+            return np.array(self.a0)
+        if not 1 <= k <= self.order:
+            raise FitError(f"fit: harmonic {k} outside 0..{self.order}")
+        return np.concatenate([self.a[k - 1], self.b[k - 1]])
+
+
+@dataclass(frozen=True, eq=False)
+class Corrections:
+    r"""Periodic feed-forward correction added to the feedback input, ``v = K x~ + v_hat``.
+
+    .. math::  \hat v(\theta) = r_0 + \sum_{k=1}^{N} r_k \cos k\theta + s_k \sin k\theta
+
+    Attributes
+    ----------
+    iteration : int
+        Learning iteration this correction is for (0 = no learning yet).
+    order : int
+        N.
+    omega : float
+        rad/s, signed.
+    inputs : tuple of str
+        Names of the m correction channels (rig: ``a, mu_dot, nu_dot, alpha_dot``).
+    r0 : (m,) array
+    r, s : (N, m) arrays
+        Cosine and sine coefficients; row k-1 is harmonic k. Units of each input channel.
+    gamma : float
+        Learning rate used for the update, 0 < gamma <= 1.
+    method : str
+        Update law that produced it (``pinv``, ``cvxpy``, ``zero``).
+    predicted : mapping
+        Expected next error coefficients: ``outputs``, ``a0`` (p), ``a``, ``b`` (N x p).
+    constraints : mapping
+        What the update law enforced and which constraints were active.
+    provenance : mapping
+        sha256 of the fit, model and previous corrections used.
+    """
+
+    iteration: int
+    order: int
+    omega: float
+    inputs: tuple[str, ...]
+    r0: np.ndarray
+    r: np.ndarray
+    s: np.ndarray
+    gamma: float = 0.0
+    method: str = "zero"
+    predicted: Mapping[str, Any] = field(default_factory=dict)
+    constraints: Mapping[str, Any] = field(default_factory=dict)
+    provenance: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        o = "corrections"
+        set_ = object.__setattr__
+        inputs = _names(self.inputs, "input", o, CorrectionsError)
+        m = len(inputs)
+        if m == 0:
+            raise CorrectionsError("corrections: no inputs")
+        N = int(self.order)
+        if N != self.order or N < 0:
+            raise CorrectionsError(f"corrections: order must be a non-negative integer, got {self.order}")
+        omega = float(self.omega)
+        if not np.isfinite(omega) or omega == 0.0:
+            raise CorrectionsError(f"corrections: omega must be finite and non-zero, got {omega}")
+        gamma = float(self.gamma)
+        if not (0.0 <= gamma <= 1.0):
+            raise CorrectionsError(f"corrections: gamma must lie in [0, 1], got {gamma}")
+        set_(self, "inputs", inputs)
+        set_(self, "order", N)
+        set_(self, "omega", omega)
+        set_(self, "gamma", gamma)
+        set_(self, "iteration", int(self.iteration))
+        for name, ndim, shape in (("r0", 1, (m,)), ("r", 2, (N, m)), ("s", 2, (N, m))):
+            value = getattr(self, name)
+            if ndim == 2 and N == 0 and np.size(value) == 0:
+                value = np.zeros((0, m))
+            arr = frozen_array(value, name, ndim=ndim, owner=o)
+            _expect_shape(arr, shape, name, o, CorrectionsError)
+            set_(self, name, arr)
+        set_(self, "method", str(self.method))
+        set_(self, "predicted", _freeze_mapping(self.predicted))
+        set_(self, "constraints", _freeze_mapping(self.constraints))
+        set_(self, "provenance", _freeze_mapping(self.provenance))
+
+    @classmethod
+    def zero(cls, order: int, omega: float, inputs: Sequence[str]) -> Corrections:
+        """The correction of iteration 0: all coefficients zero."""
+        m = len(inputs)
+        return cls(iteration=0, order=order, omega=omega, inputs=tuple(inputs),
+                   r0=np.zeros(m), r=np.zeros((order, m)), s=np.zeros((order, m)))
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.inputs)
+
+    def harmonic_vector(self, k: int) -> np.ndarray:
+        """Coefficient vector of harmonic ``k``: ``r0`` for k = 0, else ``[s_k; r_k]`` (2m,).
+
+        The ``[s; r]`` ordering is the paper's (Eq. 24).
+        """
+        if k == 0:
+            return np.array(self.r0)
+        if not 1 <= k <= self.order:
+            raise CorrectionsError(f"corrections: harmonic {k} outside 0..{self.order}")
+        return np.concatenate([self.s[k - 1], self.r[k - 1]])
+
+    def evaluate(self, theta: np.ndarray | float) -> np.ndarray:
+        """``v_hat(theta)`` for phases ``theta`` (rad): shape ``theta.shape + (m,)``."""
+        th = np.asarray(theta, dtype=np.float64)
+        out = np.broadcast_to(self.r0, th.shape + (self.n_inputs,)).copy()
+        for k in range(1, self.order + 1):
+            out += np.cos(k * th)[..., None] * self.r[k - 1] + np.sin(k * th)[..., None] * self.s[k - 1]
+        return out
