@@ -1,0 +1,240 @@
+"""The interface every log reader implements, plus helpers readers share.
+
+A reader opens one log (file or bag directory) when constructed and answers four questions:
+which topics it holds (:meth:`LogReader.topics`), which string metadata records it carries
+(:meth:`LogReader.metadata`), the samples of one topic as a :class:`~ilctool.io.signals.Signal`
+(:meth:`LogReader.read`), and the payloads of a String topic (:meth:`LogReader.read_strings`).
+
+Contract shared by all readers
+------------------------------
+- Every failure is an :class:`~ilctool.errors.IlcError`: :class:`~ilctool.errors.LogFormatError`
+  (message: file name and the problem, one line) for unreadable input, and
+  :class:`~ilctool.errors.TopicError` listing the topics present for a missing topic.
+- Samples come back in the order of their log (record) time, as recorded; duplicated or
+  backwards header stamps are left for segmentation to judge.
+- The time window ``start_ns <= log_time_ns < end_ns`` selects by log time, the clock the files
+  are indexed by (so a reader can skip whole chunks); ``stamp`` chooses what ``Signal.t_ns``
+  holds: ``"header"`` (header stamp where the message has one, else log time) or ``"log"``.
+- Values are SI, in the z-up inertial frame of SPEC 2. NED sources (PX4) are converted with
+  :data:`NED_TO_ZUP`, the NED -> ENU map ``(x, y, z) = (y_ned, x_ned, -z_ned)`` (east, north,
+  up: the frame ROS/mavros use for the same vehicle), and headings with
+  :func:`ned_yaw_to_zup` (``yaw = pi/2 - yaw_ned``, wrapped to (-pi, pi]).
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Sequence
+from pathlib import Path
+from types import TracebackType
+from typing import ClassVar, Literal
+
+import numpy as np
+
+from ilctool.errors import LogFormatError, TopicError
+from ilctool.io.signals import Signal, TopicInfo
+
+__all__ = [
+    "NED_TO_ZUP",
+    "Stamp",
+    "LogReader",
+    "check_stamp",
+    "finish_signal",
+    "missing_topic",
+    "ned_to_zup",
+    "ned_yaw_to_zup",
+    "window_mask",
+]
+
+Stamp = Literal["header", "log"]
+
+#: Rotation taking NED coordinates to the z-up frame: ``p_zup = NED_TO_ZUP @ p_ned``, i.e.
+#: ``(x, y, z) = (y_ned, x_ned, -z_ned)`` (ENU). A proper rotation (determinant +1), so it also
+#: maps velocities, and a counter-clockwise circle seen from above stays counter-clockwise.
+NED_TO_ZUP: np.ndarray = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+NED_TO_ZUP.setflags(write=False)
+
+
+def ned_to_zup(xyz_ned: np.ndarray) -> np.ndarray:
+    """Convert ``(n, 3)`` NED vectors (positions or velocities) to the z-up (ENU) frame.
+
+    Parameters
+    ----------
+    xyz_ned : (n, 3) array_like
+        North, east, down components.
+
+    Returns
+    -------
+    (n, 3) float64 array
+        ``(east, north, up) = (y_ned, x_ned, -z_ned)``.
+    """
+    v = np.asarray(xyz_ned, dtype=np.float64)
+    return v @ NED_TO_ZUP.T
+
+
+def ned_yaw_to_zup(yaw_ned_rad: np.ndarray) -> np.ndarray:
+    """Convert a NED heading (from north, positive towards east) to a z-up yaw (from x, CCW).
+
+    ``yaw = pi/2 - yaw_ned``, wrapped to ``(-pi, pi]``. NaN stays NaN.
+    """
+    yaw = np.pi / 2 - np.asarray(yaw_ned_rad, dtype=np.float64)
+    return np.pi - np.mod(np.pi - yaw, 2 * np.pi)
+
+
+def check_stamp(stamp: str) -> Stamp:
+    """Validate the ``stamp`` argument of :meth:`LogReader.read`."""
+    if stamp not in ("header", "log"):
+        raise LogFormatError(f"stamp must be 'header' or 'log', not {stamp!r}")
+    return stamp  # type: ignore[return-value]
+
+
+def window_mask(log_time_ns: np.ndarray, start_ns: int | None, end_ns: int | None) -> np.ndarray:
+    """Boolean mask of ``start_ns <= log_time_ns < end_ns`` (a ``None`` bound is open)."""
+    t = np.asarray(log_time_ns)
+    mask = np.ones(t.shape, dtype=bool)
+    if start_ns is not None:
+        mask &= t >= int(start_ns)
+    if end_ns is not None:
+        mask &= t < int(end_ns)
+    return mask
+
+
+def missing_topic(path: Path | str, topic: str, present: Sequence[str]) -> TopicError:
+    """The :class:`TopicError` for a topic a log lacks, listing the topics it has."""
+    listing = ", ".join(sorted(present)) if present else "(none)"
+    return TopicError(f"{Path(path).name}: no topic {topic!r}; topics present: {listing}")
+
+
+def finish_signal(
+    topic: str,
+    msgtype: str,
+    fields: Sequence[str],
+    log_time_ns: np.ndarray,
+    header_ns: np.ndarray | None,
+    values: np.ndarray,
+    *,
+    stamp: Stamp,
+    start_ns: int | None = None,
+    end_ns: int | None = None,
+) -> Signal:
+    """Build a :class:`Signal`: apply the log-time window, sort by log time, pick the stamp.
+
+    Parameters
+    ----------
+    topic, msgtype, fields
+        As in :class:`Signal`.
+    log_time_ns : (n,) int array
+        Record times.
+    header_ns : (n,) int array or None
+        Header stamps (``None`` for header-less types: ``t_ns`` is then the log time).
+    values : (n, k) float array
+    stamp : {"header", "log"}
+    start_ns, end_ns : int or None
+        Log-time window ``[start_ns, end_ns)``.
+    """
+    log_t = np.asarray(log_time_ns, dtype=np.int64).reshape(-1)
+    vals = np.asarray(values, dtype=np.float64).reshape(log_t.shape[0], len(fields))
+    hdr = None if header_ns is None else np.asarray(header_ns, dtype=np.int64).reshape(-1)
+    mask = window_mask(log_t, start_ns, end_ns)
+    if not mask.all():
+        log_t, vals = log_t[mask], vals[mask]
+        hdr = None if hdr is None else hdr[mask]
+    if log_t.shape[0] > 1 and np.any(np.diff(log_t) < 0):
+        order = np.argsort(log_t, kind="stable")
+        log_t, vals = log_t[order], vals[order]
+        hdr = None if hdr is None else hdr[order]
+    t = hdr if (stamp == "header" and hdr is not None) else log_t
+    return Signal(
+        topic=topic,
+        msgtype=msgtype,
+        t_ns=np.ascontiguousarray(t),
+        log_time_ns=np.ascontiguousarray(log_t),
+        fields=tuple(fields),
+        values=np.ascontiguousarray(vals),
+    )
+
+
+class LogReader(abc.ABC):
+    """An open flight log; use as a context manager (``with open_log(p) as log: ...``).
+
+    Subclasses open the log in ``__init__`` (raising :class:`LogFormatError` for unreadable
+    input), set the class attribute :attr:`format`, and implement :meth:`topics`, :meth:`read`
+    and :meth:`close`; :meth:`metadata` and :meth:`read_strings` have defaults.
+
+    Attributes
+    ----------
+    path : Path
+        The log file or bag directory.
+    format : str
+        Registry name of the format (``"mcap"``, ``"rosbag2"``, ...).
+    """
+
+    format: ClassVar[str] = ""
+
+    def __init__(self, path: Path | str) -> None:
+        self.path = Path(path)
+
+    # -- context manager -------------------------------------------------------------------
+    def __enter__(self) -> LogReader:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({str(self.path)!r})"
+
+    # -- interface -------------------------------------------------------------------------
+    @abc.abstractmethod
+    def topics(self) -> list[TopicInfo]:
+        """The topics of the log (name, type, message count, log-time span), sorted by name."""
+
+    def metadata(self) -> dict[str, dict[str, str]]:
+        """String metadata records (MCAP metadata, rosbag2 ``custom_data``); ``{}`` if none."""
+        return {}
+
+    @abc.abstractmethod
+    def read(
+        self,
+        topic: str,
+        *,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        stamp: Stamp = "header",
+        child_frame: str | None = None,
+    ) -> Signal:
+        """Read one topic as a :class:`Signal` (columns per ``FIELDS`` of its message type).
+
+        Parameters
+        ----------
+        topic : str
+            Topic name; a missing one raises :class:`TopicError` listing the topics present.
+        start_ns, end_ns : int, optional
+            Log-time window ``[start_ns, end_ns)``, ns.
+        stamp : {"header", "log"}
+            What ``Signal.t_ns`` holds: header stamps (where the type has a header) or log time.
+        child_frame : str, optional
+            For ``tf2_msgs/msg/TFMessage``: the transform's child frame (required when the
+            topic carries several).
+        """
+
+    def read_strings(self, topic: str) -> list[tuple[int, str]]:
+        """The ``(log_time_ns, text)`` payloads of a ``std_msgs/msg/String`` topic."""
+        raise LogFormatError(f"{self.path.name}: {self.format} logs carry no String topics")
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release the file handles (idempotent)."""
+
+    # -- helpers for subclasses --------------------------------------------------------------
+    def topic_info(self, topic: str) -> TopicInfo:
+        """The :class:`TopicInfo` of ``topic`` or the :class:`TopicError` listing what exists."""
+        infos = self.topics()
+        for info in infos:
+            if info.topic == topic:
+                return info
+        raise missing_topic(self.path, topic, [i.topic for i in infos])
