@@ -307,7 +307,8 @@ class Corrections:
             raise CorrectionsError("corrections: no inputs")
         N = int(self.order)
         if N != self.order or N < 0:
-            raise CorrectionsError(f"corrections: order must be a non-negative integer, got {self.order}")
+            raise CorrectionsError(
+                f"corrections: order must be a non-negative integer, got {self.order}")
         omega = float(self.omega)
         if not np.isfinite(omega) or omega == 0.0:
             raise CorrectionsError(f"corrections: omega must be finite and non-zero, got {omega}")
@@ -358,5 +359,6 @@ class Corrections:
         th = np.asarray(theta, dtype=np.float64)
         out = np.broadcast_to(self.r0, th.shape + (self.n_inputs,)).copy()
         for k in range(1, self.order + 1):
-            out += np.cos(k * th)[..., None] * self.r[k - 1] + np.sin(k * th)[..., None] * self.s[k - 1]
+            out += np.cos(k * th)[..., None] * self.r[k - 1]
+            out += np.sin(k * th)[..., None] * self.s[k - 1]
         return out

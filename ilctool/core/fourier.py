@@ -1,0 +1,197 @@
+r"""Truncated Fourier series in the circle's phase: design matrix, evaluation, least-squares fit.
+
+A periodic signal of phase :math:`\theta` (rad) is approximated by the series of order N
+
+.. math::  y(\theta) = a_0 + \sum_{k=1}^{N} a_k \cos k\theta + b_k \sin k\theta ,
+
+with ``a0`` of shape (p,) and ``a``, ``b`` of shape (N, p) (row k-1 is harmonic k). Samples need
+not be uniformly spaced nor cover whole periods evenly: the coefficients are a least-squares fit,
+not an FFT.
+
+When the samples are labelled by circle (``groups``), each circle is fitted on its own and the
+result is the mean over circles; the standard errors are the circle-to-circle spread,
+``std(ddof=1) / sqrt(M)``, so they include every error that is not repeated from circle to circle
+(noise, turbulence). With a single circle they fall back to the classical least-squares standard
+errors ``sqrt(diag(sigma^2 (X^T X)^-1))``, which assume white residuals and are therefore
+optimistic for coloured noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ilctool.errors import FitError
+
+__all__ = ["SeriesCoefficients", "design_matrix", "evaluate_series", "fit_series", "pack", "unpack"]
+
+#: Largest condition number of the design matrix accepted before the phase coverage is called
+#: too poor to separate the harmonics (a half circle at order 3 has about 100).
+MAX_CONDITION = 1e3
+
+
+@dataclass(frozen=True, eq=False)
+class SeriesCoefficients:
+    """Result of :func:`fit_series`.
+
+    Attributes
+    ----------
+    a0 : (p,) array
+    a, b : (N, p) arrays
+        Coefficients (units of ``y``).
+    a0_se, a_se, b_se : arrays of the same shapes
+        Standard errors.
+    n_samples : int
+        Samples used.
+    n_groups : int
+        Circles the coefficients were averaged over (1 if no groups were given).
+    residual_rms : (p,) array
+        RMS of ``y`` minus the fitted series, per column.
+    """
+
+    a0: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    a0_se: np.ndarray
+    a_se: np.ndarray
+    b_se: np.ndarray
+    n_samples: int
+    n_groups: int
+    residual_rms: np.ndarray
+
+    @property
+    def order(self) -> int:
+        return int(self.a.shape[0])
+
+
+def design_matrix(theta: np.ndarray, order: int) -> np.ndarray:
+    """Regressors ``[1, cos θ, sin θ, cos 2θ, sin 2θ, ..., cos Nθ, sin Nθ]``, shape (n, 2N+1)."""
+    th = np.asarray(theta, dtype=np.float64).reshape(-1)
+    if order < 0:
+        raise FitError(f"order must be >= 0, got {order}")
+    X = np.empty((th.size, 2 * order + 1))
+    X[:, 0] = 1.0
+    for k in range(1, order + 1):
+        X[:, 2 * k - 1] = np.cos(k * th)
+        X[:, 2 * k] = np.sin(k * th)
+    return X
+
+
+def pack(a0: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Stack coefficients into the (2N+1, p) layout matching :func:`design_matrix` columns."""
+    a0 = np.atleast_1d(np.asarray(a0, dtype=np.float64))
+    a = np.asarray(a, dtype=np.float64).reshape(-1, a0.size)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, a0.size)
+    out = np.empty((2 * a.shape[0] + 1, a0.size))
+    out[0] = a0
+    out[1::2] = a
+    out[2::2] = b
+    return out
+
+
+def unpack(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Inverse of :func:`pack`: (2N+1, p) -> (a0 (p,), a (N, p), b (N, p))."""
+    coef = np.asarray(coef)
+    return coef[0].copy(), coef[1::2].copy(), coef[2::2].copy()
+
+
+def evaluate_series(theta: np.ndarray, a0: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Evaluate the series at phases ``theta`` (rad); returns shape (n, p)."""
+    coef = pack(a0, a, b)
+    return design_matrix(theta, coef.shape[0] // 2) @ coef
+
+
+def _lstsq(X: np.ndarray, Y: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
+    n, q = X.shape
+    if n < q:
+        raise FitError(f"{what}: {n} samples cannot determine {q} coefficients")
+    # Column scaling is uniform (cos/sin are bounded by 1), so the plain condition number is a
+    # fair measure of how well the phase coverage separates the harmonics.
+    cond = np.linalg.cond(X)
+    if not np.isfinite(cond) or cond > MAX_CONDITION:
+        raise FitError(
+            f"{what}: phase coverage too poor to separate {q // 2} harmonic(s) "
+            f"(design condition number {cond:.3g})"
+        )
+    coef, *_ = np.linalg.lstsq(X, Y, rcond=None)
+    return coef, X @ coef
+
+
+def fit_series(
+    theta: np.ndarray,
+    y: np.ndarray,
+    order: int,
+    groups: np.ndarray | None = None,
+) -> SeriesCoefficients:
+    r"""Least-squares fit of a Fourier series of order ``order`` to samples ``(theta_i, y_i)``.
+
+    Parameters
+    ----------
+    theta : (n,) array
+        Phase of each sample, rad (unwrapped or not: only cos/sin of it are used).
+    y : (n,) or (n, p) array
+        Samples; p signals fitted at once.
+    order : int
+        N >= 0.
+    groups : (n,) int array, optional
+        Circle label of each sample. With two or more distinct labels, each circle is fitted
+        separately, the coefficients are the mean over circles and the standard errors the
+        standard error of that mean (spread between circles). Otherwise the fit is pooled and the
+        standard errors are the classical least-squares ones.
+
+    Returns
+    -------
+    SeriesCoefficients
+
+    Raises
+    ------
+    FitError
+        Mismatched lengths, non-finite samples, fewer samples than coefficients, or phase
+        coverage too poor to separate the harmonics (in any circle).
+    """
+    th = np.asarray(theta, dtype=np.float64).reshape(-1)
+    Y = np.asarray(y, dtype=np.float64)
+    if Y.ndim == 1:
+        Y = Y[:, None]
+    if Y.ndim != 2 or Y.shape[0] != th.size:
+        raise FitError(f"theta has {th.size} samples but y has shape {np.shape(y)}")
+    if not (np.all(np.isfinite(th)) and np.all(np.isfinite(Y))):
+        raise FitError("samples contain NaN or infinite values")
+    if isinstance(order, bool) or int(order) != order or order < 0:
+        raise FitError(f"order must be a non-negative integer, got {order!r}")
+    order = int(order)
+    X = design_matrix(th, order)
+    n, q = X.shape
+    p = Y.shape[1]
+
+    labels = None if groups is None else np.asarray(groups).reshape(-1)
+    if labels is not None and labels.size != n:
+        raise FitError(f"groups has {labels.size} labels for {n} samples")
+    uniq = np.unique(labels) if labels is not None else np.array([0])
+
+    if uniq.size >= 2:
+        per_circle = np.empty((uniq.size, q, p))
+        fitted = np.empty_like(Y)
+        for i, g in enumerate(uniq):
+            sel = labels == g
+            per_circle[i], fitted[sel] = _lstsq(X[sel], Y[sel], f"circle {g}")
+        coef = per_circle.mean(axis=0)
+        se = per_circle.std(axis=0, ddof=1) / np.sqrt(uniq.size)
+        n_groups = int(uniq.size)
+    else:
+        coef, fitted = _lstsq(X, Y, "fit")
+        dof = n - q
+        if dof > 0:
+            sigma2 = np.sum((Y - fitted) ** 2, axis=0) / dof
+            cov_diag = np.diag(np.linalg.inv(X.T @ X))
+            se = np.sqrt(cov_diag[:, None] * sigma2[None, :])
+        else:
+            se = np.full((q, p), np.inf)
+        n_groups = 1
+
+    residual_rms = np.sqrt(np.mean((Y - fitted) ** 2, axis=0))
+    a0, a, b = unpack(coef)
+    a0_se, a_se, b_se = unpack(se)
+    return SeriesCoefficients(a0=a0, a=a, b=b, a0_se=a0_se, a_se=a_se, b_se=b_se,
+                              n_samples=int(n), n_groups=n_groups, residual_rms=residual_rms)

@@ -1,0 +1,274 @@
+r"""The learning law: next correction coefficients from the measured error coefficients.
+
+Per harmonic k (paper Eq. 25), with :math:`e_k = [a_k; b_k]` the measured error coefficients and
+:math:`c_k = [s_k; r_k]` the correction coefficients (:math:`e_0 = a_0`, :math:`c_0 = r_0`):
+
+.. math::  c_k^{i} = c_k^{i-1} + \delta_k, \qquad \delta_k = -\gamma\, J_k^{+} e_k^{i-1},
+
+and the model predicts the next error :math:`e_k^{i} = e_k^{i-1} + J_k \delta_k`. For a
+right-invertible :math:`J_k` this is :math:`(1-\gamma) e_k^{i-1}` (Eq. 28); for a tall one the
+part of the error outside the range of :math:`J_k` is left untouched (Eq. 35); for a wide one the
+pseudo-inverse gives the minimum-norm correction. The pseudo-inverse truncates singular values
+below ``rcond`` times the largest one, so a rank-deficient or ill-conditioned :math:`J_k` (the
+paper: "existence of the inverse is not given") does not blow up the correction.
+
+Update methods are a dispatch table (:data:`METHODS`); each takes the harmonic matrices, the
+errors, the previous correction and the options, and returns the changes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ilctool.core.harmonic import harmonic_matrices
+from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
+from ilctool.errors import CorrectionsError, MismatchError
+
+__all__ = [
+    "DEFAULT_RCOND",
+    "DEFAULT_GAMMA",
+    "OMEGA_RTOL",
+    "METHODS",
+    "HarmonicStep",
+    "UpdateResult",
+    "check_gamma",
+    "check_compatible",
+    "pinv_step",
+    "register_method",
+    "update",
+    "update_from_jacobians",
+]
+
+#: Relative singular-value cut-off of the pseudo-inverse (numpy's ``rcond``): singular values
+#: below ``DEFAULT_RCOND * sigma_max`` are treated as zero.
+DEFAULT_RCOND = 1e-6
+#: The paper's learning rate.
+DEFAULT_GAMMA = 0.3
+#: Largest relative difference between the fit's and the model's omega accepted as the same motion.
+OMEGA_RTOL = 0.02
+
+
+@dataclass(frozen=True, eq=False)
+class HarmonicStep:
+    """What the update did for one harmonic.
+
+    Attributes
+    ----------
+    k : int
+    J : array
+        ``J_k`` used (p x m for k = 0, else 2p x 2m).
+    error : array
+        Measured error coefficients ``e_k`` (p or 2p), units of the outputs.
+    delta : array
+        Change of the correction coefficients (m or 2m, ``[s; r]`` order).
+    predicted : array
+        Predicted next error ``e_k + J_k delta``.
+    rank : int
+        Numerical rank of ``J_k`` at the ``rcond`` used.
+    condition : float
+        Ratio of largest to smallest singular value of ``J_k`` (inf if singular).
+    """
+
+    k: int
+    J: np.ndarray
+    error: np.ndarray
+    delta: np.ndarray
+    predicted: np.ndarray
+    rank: int
+    condition: float
+
+
+@dataclass(frozen=True, eq=False)
+class UpdateResult:
+    """New corrections plus the per-harmonic record of the update."""
+
+    corrections: Corrections
+    steps: tuple[HarmonicStep, ...]
+    info: Mapping[str, Any]
+
+
+def check_gamma(gamma: float) -> float:
+    """Validate the learning rate: ``0 < gamma <= 1``."""
+    g = float(gamma)
+    if not (0.0 < g <= 1.0):
+        raise CorrectionsError(f"gamma must satisfy 0 < gamma <= 1, got {gamma}")
+    return g
+
+
+def pinv_step(J: np.ndarray, e: np.ndarray, gamma: float, rcond: float = DEFAULT_RCOND
+              ) -> np.ndarray:
+    """``delta = -gamma * pinv(J, rcond) @ e`` (paper Eq. 25)."""
+    return -check_gamma(gamma) * (np.linalg.pinv(J, rcond=rcond) @ np.asarray(e, dtype=float))
+
+
+def _rank_condition(J: np.ndarray, rcond: float) -> tuple[int, float]:
+    sv = np.linalg.svd(J, compute_uv=False)
+    if sv.size == 0 or sv[0] == 0.0:
+        return 0, float("inf")
+    rank = int(np.sum(sv > rcond * sv[0]))
+    smallest = sv[-1] if min(J.shape) == sv.size else 0.0
+    return rank, float(sv[0] / smallest) if smallest > 0 else float("inf")
+
+
+def _pinv_method(Js: Sequence[np.ndarray], errors: Sequence[np.ndarray], gamma: float,
+                 previous: Corrections, options: Mapping[str, Any]
+                 ) -> tuple[list[np.ndarray], dict[str, Any]]:
+    rcond = float(options.get("rcond", DEFAULT_RCOND))
+    deltas = [pinv_step(J, e, gamma, rcond) for J, e in zip(Js, errors, strict=True)]
+    return deltas, {"rcond": rcond}
+
+
+UpdateMethod = Callable[
+    [Sequence[np.ndarray], Sequence[np.ndarray], float, Corrections, Mapping[str, Any]],
+    tuple[list[np.ndarray], dict[str, Any]],
+]
+
+#: Update laws by name. Each returns the per-harmonic changes and a JSON-able info mapping that
+#: is written into the corrections file as ``constraints``.
+METHODS: dict[str, UpdateMethod] = {"pinv": _pinv_method}
+
+
+def register_method(name: str, method: UpdateMethod) -> None:
+    """Add an update law to :data:`METHODS` (e.g. the cvxpy-regularised one)."""
+    METHODS[name] = method
+
+
+def _get_method(name: str) -> UpdateMethod:
+    if name == "cvxpy" and name not in METHODS:
+        import ilctool.core.regularized  # noqa: F401  (registers itself; imports cvxpy lazily)
+    try:
+        return METHODS[name]
+    except KeyError:
+        raise CorrectionsError(
+            f"unknown update method {name!r}; choose one of: {', '.join(sorted(METHODS))}"
+        ) from None
+
+
+def check_compatible(fit: FourierFit, *, outputs: Sequence[str], inputs: Sequence[str],
+                     omega: float, previous: Corrections | None = None,
+                     omega_rtol: float = OMEGA_RTOL) -> None:
+    """Check that a fit, a model (its names and omega) and previous corrections belong together.
+
+    Raises
+    ------
+    MismatchError
+        Naming exactly what differs: outputs, inputs, order or omega.
+    """
+    if tuple(fit.outputs) != tuple(outputs):
+        raise MismatchError(f"fit outputs ({', '.join(fit.outputs)}) differ from model outputs "
+                            f"({', '.join(outputs)})")
+    if np.sign(fit.omega) != np.sign(omega) or abs(fit.omega - omega) > omega_rtol * abs(omega):
+        raise MismatchError(f"fit omega {fit.omega:.6g} rad/s differs from model omega "
+                            f"{omega:.6g} rad/s (tolerance {omega_rtol:.0%})")
+    if previous is None:
+        return
+    if tuple(previous.inputs) != tuple(inputs):
+        raise MismatchError(f"previous corrections inputs ({', '.join(previous.inputs)}) differ "
+                            f"from model inputs ({', '.join(inputs)})")
+    if previous.order != fit.order:
+        raise MismatchError(f"previous corrections have order {previous.order} but the fit has "
+                            f"order {fit.order}")
+    if (np.sign(previous.omega) != np.sign(omega)
+            or abs(previous.omega - omega) > omega_rtol * abs(omega)):
+        raise MismatchError(f"previous corrections omega {previous.omega:.6g} rad/s differs "
+                            f"from model omega {omega:.6g} rad/s")
+
+
+def update_from_jacobians(
+    fit: FourierFit,
+    jacobians: Sequence[np.ndarray],
+    *,
+    inputs: Sequence[str],
+    omega: float,
+    previous: Corrections | None = None,
+    gamma: float = DEFAULT_GAMMA,
+    method: str = "pinv",
+    options: Mapping[str, Any] | None = None,
+    provenance: Mapping[str, Any] | None = None,
+) -> UpdateResult:
+    """Next corrections from a fit and the harmonic matrices ``[J_0, ..., J_N]``.
+
+    Parameters
+    ----------
+    fit : FourierFit
+        Error coefficients of the last iteration (p outputs, order N).
+    jacobians : sequence of arrays
+        ``J_0`` (p x m) and ``J_k`` (2p x 2m) for k = 1..N.
+    inputs : sequence of str
+        The m correction channel names.
+    omega : float
+        rad/s of the model the matrices belong to.
+    previous : Corrections, optional
+        The correction flown in the last iteration; zero if omitted.
+    gamma : float
+        Learning rate, 0 < gamma <= 1.
+    method : str
+        A key of :data:`METHODS`.
+    options : mapping
+        Method options (``rcond`` for pinv; weights, bounds for cvxpy).
+    provenance : mapping
+        Recorded in the corrections (sha256 of inputs).
+    """
+    gamma = check_gamma(gamma)
+    opts = dict(options or {})
+    solve = _get_method(method)
+    N, p, m = fit.order, fit.n_outputs, len(inputs)
+    if len(jacobians) < N + 1:
+        raise MismatchError(f"model gives {len(jacobians)} harmonic matrices, the fit needs "
+                            f"{N + 1} (order {N})")
+    Js = [np.asarray(J, dtype=float) for J in jacobians[: N + 1]]
+    for k, J in enumerate(Js):
+        expected = (p, m) if k == 0 else (2 * p, 2 * m)
+        if J.shape != expected:
+            raise MismatchError(f"J_{k} has shape {J.shape}, expected {expected} for {p} "
+                                f"outputs and {m} inputs")
+    if previous is None:
+        previous = Corrections.zero(N, omega, inputs)
+    check_compatible(fit, outputs=fit.outputs, inputs=inputs, omega=omega, previous=previous)
+
+    errors = [fit.harmonic_error(k) for k in range(N + 1)]
+    deltas, info = solve(Js, errors, gamma, previous, opts)
+    rcond = float(opts.get("rcond", DEFAULT_RCOND))
+    steps = []
+    for k, (J, e, d) in enumerate(zip(Js, errors, deltas, strict=True)):
+        rank, cond = _rank_condition(J, rcond)
+        steps.append(HarmonicStep(k=k, J=J, error=e, delta=np.asarray(d), predicted=e + J @ d,
+                                  rank=rank, condition=cond))
+
+    r0 = previous.r0 + deltas[0]
+    s = np.array(previous.s, dtype=float)
+    r = np.array(previous.r, dtype=float)
+    for k in range(1, N + 1):
+        s[k - 1] += deltas[k][:m]
+        r[k - 1] += deltas[k][m:]
+    predicted = {
+        "outputs": list(fit.outputs),
+        "a0": steps[0].predicted.tolist(),
+        "a": [st.predicted[:p].tolist() for st in steps[1:]],
+        "b": [st.predicted[p:].tolist() for st in steps[1:]],
+    }
+    corrections = Corrections(
+        iteration=previous.iteration + 1, order=N, omega=omega, inputs=tuple(inputs),
+        r0=r0, r=r, s=s, gamma=gamma, method=method, predicted=predicted,
+        constraints={"method": method, **info}, provenance=dict(provenance or {}),
+    )
+    return UpdateResult(corrections=corrections, steps=tuple(steps), info=info)
+
+
+def update(fit: FourierFit, model: ClosedLoopModel, previous: Corrections | None = None, *,
+           gamma: float = DEFAULT_GAMMA, method: str = "pinv",
+           options: Mapping[str, Any] | None = None,
+           provenance: Mapping[str, Any] | None = None) -> UpdateResult:
+    """Next corrections from a fit and a state-space closed-loop model (see
+    :func:`update_from_jacobians`)."""
+    if tuple(fit.outputs) != tuple(model.outputs):
+        raise MismatchError(f"fit outputs ({', '.join(fit.outputs)}) differ from model outputs "
+                            f"({', '.join(model.outputs)})")
+    Js = harmonic_matrices(model, fit.order)
+    return update_from_jacobians(fit, Js, inputs=model.inputs, omega=model.omega,
+                                 previous=previous, gamma=gamma, method=method,
+                                 options=options, provenance=provenance)
