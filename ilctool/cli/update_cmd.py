@@ -1,14 +1,24 @@
-"""``ilctool update``: the next corrections from a fit and a model."""
+"""``ilctool update``: the next corrections from a fit (or a log) and a model."""
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import click
 import numpy as np
 
-from ilctool.cli.options import force_option, output_option
-from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_RCOND, METHODS, UpdateResult, update
+from ilctool.cli.options import force_option, name_values, output_option
+from ilctool.core.learning import (
+    DEFAULT_GAMMA,
+    DEFAULT_HARD_LIMITS,
+    DEFAULT_RCOND,
+    UpdateResult,
+    check_limits,
+    prediction_warning,
+    update,
+)
+from ilctool.io.export import EXPORTS, write_export
 from ilctool.io.files import (
     read_corrections,
     read_fit,
@@ -19,7 +29,7 @@ from ilctool.io.files import (
 
 __all__ = ["command", "format_update_table"]
 
-_METHOD_NAMES = sorted({*METHODS, "cvxpy"})
+log = logging.getLogger(__name__)
 
 
 def format_update_table(result: UpdateResult) -> str:
@@ -42,25 +52,66 @@ def format_update_table(result: UpdateResult) -> str:
               help="Corrections flown in the last iteration. Omit to start from zero.")
 @click.option("--gamma", type=float, default=DEFAULT_GAMMA, show_default=True,
               help="Learning rate, 0 < gamma <= 1.")
-@click.option("--method", type=click.Choice(_METHOD_NAMES), default="pinv", show_default=True,
-              help="Update law.")
+@click.option("--method", type=click.Choice(["pinv", "cvxpy"]), default="pinv",
+              show_default=True, help="Update law: pseudo-inverse (Eq. 25) or regularised.")
 @click.option("--rcond", type=float, default=DEFAULT_RCOND, show_default=True,
               help="Pseudo-inverse cut-off, relative to the largest singular value of J_k.")
+@click.option("--lambda", "lam", type=float, default=None,
+              help="cvxpy: ridge weight on the change of the coefficients.")
+@click.option("--smoothness", type=float, default=0.0, show_default=True,
+              help="cvxpy: weight of the k^2 penalty on higher harmonics.")
+@click.option("--bound", "bounds", multiple=True, metavar="INPUT=MAX",
+              help="cvxpy: amplitude bound of the resulting correction on a channel, e.g. "
+                   "a=2 (m/s^2), mu_dot=0.5 (rad/s). Repeatable.")
+@click.option("--trust-region", type=float, default=None,
+              help="cvxpy: bound on the 2-norm of the change of all coefficients.")
+@click.option("--weight", "weights", multiple=True, metavar="OUTPUT=W",
+              help="cvxpy: weight of an output's error (default 1). Repeatable.")
+@click.option("--limit", "limits", multiple=True, metavar="INPUT=MAX",
+              help="Hard limit: refuse an update whose correction exceeds it. Defaults: "
+                   + ", ".join(f"{k}={v:g}" for k, v in DEFAULT_HARD_LIMITS.items()) + ".")
+@click.option("--export", "exports", multiple=True, type=click.Choice(sorted(EXPORTS)),
+              help="Also write the corrections in this format beside the output.")
 @output_option("Corrections file to write.")
 @force_option
 def command(fit_path: str, model_path: str, previous_path: str | None, gamma: float,
-            method: str, rcond: float, output: str, force: bool) -> None:
-    """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25).
+            method: str, rcond: float, lam: float | None, smoothness: float,
+            bounds: tuple[str, ...], trust_region: float | None, weights: tuple[str, ...],
+            limits: tuple[str, ...], exports: tuple[str, ...], output: str,
+            force: bool) -> None:
+    """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
+    the regularised, constrained cvxpy law.
 
     \b
     Examples:
       ilctool update --fit fit0.json --model model.json -o corr1.json
+      ilctool update --fit fit1.json --model model.json --previous corr1.json -o corr2.json
       ilctool update --fit fit1.json --model model.json --previous corr1.json \\
-          --gamma 0.3 -o corr2.json
+          --method cvxpy --bound a=2 --bound mu_dot=0.5 --export ros2-params -o corr2.json
     """
     fit = read_fit(fit_path)
     model = read_model(model_path)
     previous = read_corrections(previous_path) if previous_path else None
+    options: dict = {"rcond": rcond}
+    if method == "cvxpy":
+        weight_map = name_values(weights, "--weight", model.outputs)
+        options.update({
+            "smoothness": smoothness,
+            "bounds": name_values(bounds, "--bound", model.inputs),
+            "trust_region": trust_region,
+            "output_weights": [weight_map.get(n, 1.0) for n in model.outputs],
+        })
+        if lam is not None:
+            options["lambda"] = lam
+    elif bounds or trust_region is not None or weights or lam is not None:
+        raise click.UsageError("--bound, --trust-region, --weight and --lambda need "
+                               "--method cvxpy")
+    hard = {k: v for k, v in DEFAULT_HARD_LIMITS.items() if k in model.inputs}
+    hard.update(name_values(limits, "--limit", model.inputs))
+
+    warning = prediction_warning(fit, previous)
+    if warning:
+        log.warning("warning: %s", warning)
     provenance = {
         "tool": "ilctool update",
         "fit": {"file": Path(fit_path).name, "sha256": sha256_file(fit_path)},
@@ -68,9 +119,15 @@ def command(fit_path: str, model_path: str, previous_path: str | None, gamma: fl
         "previous": (None if previous_path is None else
                      {"file": Path(previous_path).name, "sha256": sha256_file(previous_path)}),
     }
-    result = update(fit, model, previous, gamma=gamma, method=method,
-                    options={"rcond": rcond}, provenance=provenance)
+    result = update(fit, model, previous, gamma=gamma, method=method, options=options,
+                    provenance=provenance)
+    peaks = check_limits(result.corrections, hard)
     write_corrections(output, result.corrections, force=force)
+    for kind in exports:
+        click.echo(f"wrote {write_export(result.corrections, kind, output, force=force)}")
     click.echo(format_update_table(result))
+    active = result.corrections.constraints.get("active")
+    click.echo("peak correction: " + ", ".join(f"{k} {v:.3g}" for k, v in peaks.items())
+               + (f"; active constraints: {', '.join(active)}" if active else ""))
     click.echo(f"wrote {output} (iteration {result.corrections.iteration}, method {method}, "
                f"gamma {gamma:g})")

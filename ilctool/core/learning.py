@@ -26,7 +26,7 @@ import numpy as np
 
 from ilctool.core.harmonic import harmonic_matrices
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
-from ilctool.errors import CorrectionsError, MismatchError
+from ilctool.errors import CorrectionsError, LimitError, MismatchError
 
 __all__ = [
     "DEFAULT_RCOND",
@@ -37,6 +37,9 @@ __all__ = [
     "UpdateResult",
     "check_gamma",
     "check_compatible",
+    "check_limits",
+    "DEFAULT_HARD_LIMITS",
+    "prediction_warning",
     "pinv_step",
     "register_method",
     "update",
@@ -50,6 +53,12 @@ DEFAULT_RCOND = 1e-6
 DEFAULT_GAMMA = 0.3
 #: Largest relative difference between the fit's and the model's omega accepted as the same motion.
 OMEGA_RTOL = 0.02
+#: Hard amplitude limits on the correction v_hat(theta) per rig input channel (thrust in m/s^2,
+#: rates in rad/s). An update that would exceed one is refused. Channels not named are unlimited.
+DEFAULT_HARD_LIMITS: Mapping[str, float] = {"a": 5.0, "mu_dot": 3.0, "nu_dot": 3.0,
+                                             "alpha_dot": 3.0}
+#: Measured error this many times larger than predicted (and beyond noise) triggers a warning.
+GROWTH_FACTOR = 1.5
 
 
 @dataclass(frozen=True, eq=False)
@@ -272,3 +281,45 @@ def update(fit: FourierFit, model: ClosedLoopModel, previous: Corrections | None
     return update_from_jacobians(fit, Js, inputs=model.inputs, omega=model.omega,
                                  previous=previous, gamma=gamma, method=method,
                                  options=options, provenance=provenance)
+
+
+def check_limits(corrections: Corrections, limits: Mapping[str, float],
+                 n_phase: int = 720) -> dict[str, float]:
+    """Peak of ``|v_hat(theta)|`` per channel; :class:`LimitError` if one exceeds its limit.
+
+    The peak is evaluated on ``n_phase`` phases over one period. Returns the peaks by name.
+    """
+    theta = 2 * np.pi * np.arange(n_phase) / n_phase
+    peaks = np.max(np.abs(corrections.evaluate(theta)), axis=0)
+    result = {name: float(v) for name, v in zip(corrections.inputs, peaks, strict=True)}
+    over = [f"{name} peak {result[name]:.4g} > limit {float(limits[name]):.4g}"
+            for name in corrections.inputs if name in limits and result[name] > limits[name]]
+    if over:
+        raise LimitError("refusing the update, the correction would exceed hard limits: "
+                         + "; ".join(over) + " (lower --gamma, use --method cvxpy with --bound, "
+                         "or raise --limit)")
+    return result
+
+
+def prediction_warning(fit: FourierFit, previous: Corrections | None) -> str | None:
+    """A warning when the measured error grew against what the last update predicted.
+
+    Compares the norm of all measured error coefficients with the norm the previous corrections
+    predicted for them; more than :data:`GROWTH_FACTOR` times larger, and larger than the
+    prediction by more than three standard errors, suggests divergence or model mismatch.
+    """
+    if previous is None or not previous.predicted:
+        return None
+    pred = previous.predicted
+    if tuple(pred.get("outputs", ())) != tuple(fit.outputs) or len(pred["a"]) != fit.order:
+        return None
+    measured = np.concatenate([fit.a0, np.ravel(fit.a), np.ravel(fit.b)])
+    predicted = np.concatenate([np.asarray(pred["a0"], float), np.ravel(pred["a"]),
+                                np.ravel(pred["b"])])
+    se = np.linalg.norm(np.concatenate([fit.a0_se, np.ravel(fit.a_se), np.ravel(fit.b_se)]))
+    now, then = float(np.linalg.norm(measured)), float(np.linalg.norm(predicted))
+    if now > GROWTH_FACTOR * then and now - then > 3 * se:
+        return (f"measured error {now:.4g} is {now / max(then, 1e-300):.1f}x the {then:.4g} "
+                f"predicted by iteration {previous.iteration}: divergence or model mismatch; "
+                "consider a smaller --gamma")
+    return None

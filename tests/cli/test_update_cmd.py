@@ -108,3 +108,33 @@ def test_verbose_shows_traceback(setup):
     res = run("-v", "update", "--fit", str(d / "nope.json"), "--model", str(d / "model.json"),
               "-o", str(d / "o.json"))
     assert res.returncode != 0 and "Traceback" in res.stderr
+
+
+def test_cvxpy_with_bound_and_ros2_export(setup):
+    d, model, fit = setup
+    res = run("update", "--fit", str(d / "fit.json"), "--model", str(d / "model.json"),
+              "--method", "cvxpy", "--bound", "v0=0.05", "--export", "ros2-params",
+              "--limit", "v0=1", "-o", str(d / "corr.json"))
+    assert res.returncode == 0, res.stderr
+    corr = files.read_corrections(d / "corr.json")
+    assert corr.method == "cvxpy" and "bound:v0" in corr.constraints["active"]
+    yaml_text = (d / "corr.yaml").read_text()
+    assert "ros__parameters:" in yaml_text
+    line = next(ln for ln in yaml_text.splitlines() if ln.strip().startswith("v0:"))
+    coeffs = [float(x) for x in line.split("[")[1].rstrip("]").split(",")]
+    assert coeffs == [corr.r0[0], corr.r[0, 0], corr.s[0, 0]]
+
+
+def test_hard_limit_refuses_and_writes_nothing(setup):
+    d, *_ = setup
+    res = run("update", "--fit", str(d / "fit.json"), "--model", str(d / "model.json"),
+              "--gamma", "1", "--limit", "v0=0.0001", "-o", str(d / "corr.json"))
+    assert res.returncode == 1 and "hard limits" in res.stderr
+    assert not (d / "corr.json").exists()
+
+
+def test_bad_name_value_option(setup):
+    d, *_ = setup
+    res = run("update", "--fit", str(d / "fit.json"), "--model", str(d / "model.json"),
+              "--method", "cvxpy", "--bound", "thrust=1", "-o", str(d / "corr.json"))
+    assert res.returncode == 2 and "v0" in res.stderr
