@@ -1,0 +1,833 @@
+r"""Circle geometry, phase, complete circles, iterations and the rotating-frame error.
+
+Pure numpy, no I/O: the functions take time in float seconds (relative to any origin, the caller
+picks the log's start) and positions in metres in the z-up frame of SPEC 2, and return frozen
+dataclasses. :func:`segment` chains them; the pieces are public for ``inspect`` and for tests.
+
+The steps
+---------
+1. *Circle* (:func:`estimate_circle`): an algebraic (Kasa) least-squares circle fit of the
+   reference's horizontal positions, iterated with outlier trimming so that a take-off or a
+   transfer flight before the circle does not bias it; the circle is the longest contiguous run
+   of reference samples on it. Its rate is the least-squares slope of the unwrapped phase,
+
+   .. math::  \theta = \operatorname{unwrap}\,\operatorname{atan2}(y_{ref} - c_y, x_{ref} - c_x),
+              \qquad \theta \approx \theta_0 + \Omega\,t .
+
+2. *Complete circles* (:func:`circle_table`): with the progress
+   :math:`s = \operatorname{sign}(\Omega)(\theta - \theta_{start})`, circle ``k`` is the time
+   span in which :math:`2\pi k \le s < 2\pi (k+1)`; only circles covered to their end count.
+3. *Iterations* (:func:`iteration_segments`): the log is split wherever the active learning
+   iteration changes value; the first ``settle`` complete circles after each change (and after
+   the start of the circle) are skipped, then the last ``circles`` complete circles of the
+   chosen iteration are used (:func:`select_circles`), or every complete circle in a window.
+4. *Rotating-frame error* (:func:`rotating_error`, SPEC 2, paper Eqs. 5 and 7): on the stamps of
+   the measurement, with the reference interpolated in polar coordinates about the centre
+   (exact for a circle),
+
+   .. math::  [\tilde u, \tilde v] = R_z(-\theta)\,[x - x_{ref},\ y - y_{ref}], \quad
+              \tilde w = z - z_{ref}, \quad [p, q] = R_z(-\theta)\,[r, s],\quad
+              \tilde p = p - \bar p,\ \tilde q = q .
+
+Bad samples (NaN, duplicated or backwards stamps, gaps longer than ``max_gap_s``) raise
+:class:`~ilctool.errors.LogFormatError`; a reference that is not a circle, too few complete
+circles or an unusable window raise :class:`~ilctool.errors.SegmentationError`. Messages are one
+line and name the signal; callers prefix the file name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ilctool.errors import LogFormatError, SegmentationError
+
+__all__ = [
+    "OUTPUTS",
+    "Track",
+    "Circle",
+    "CircleTable",
+    "IterationSegment",
+    "Selection",
+    "RotatingError",
+    "SegmentOptions",
+    "Segmentation",
+    "check_stamps",
+    "check_finite",
+    "check_gaps",
+    "fit_circle",
+    "estimate_circle",
+    "circle_phase",
+    "circle_table",
+    "iteration_segments",
+    "select_circles",
+    "rotating_error",
+    "nominal_p_bar",
+    "segment",
+]
+
+#: The rotating-frame error signals :func:`rotating_error` can produce, in SPEC order.
+OUTPUTS: tuple[str, ...] = ("u", "v", "w", "p", "q")
+
+#: Standard gravity used for the nominal pendulum offset, m/s^2.
+G_M_S2 = 9.81
+
+
+# ------------------------------------------------------------------------------------------
+# value types
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Track:
+    """One signal ready for segmentation.
+
+    Attributes
+    ----------
+    name : str
+        What to call it in messages (``"reference topic /vehicle/reference"``).
+    t_s : (n,) float array
+        Sample times, s (any common origin).
+    values : (n, k) float array
+        Samples, e.g. ``x, y, z`` in metres (z up) or the iteration number.
+    """
+
+    name: str
+    t_s: np.ndarray
+    values: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t_s, dtype=np.float64).reshape(-1)
+        v = np.asarray(self.values, dtype=np.float64)
+        if v.ndim == 1:
+            v = v[:, None]
+        if v.ndim != 2 or v.shape[0] != t.shape[0]:
+            raise LogFormatError(
+                f"{self.name}: {t.shape[0]} stamps but values of shape {np.shape(self.values)}"
+            )
+        object.__setattr__(self, "t_s", t)
+        object.__setattr__(self, "values", v)
+
+    def __len__(self) -> int:
+        return int(self.t_s.shape[0])
+
+
+@dataclass(frozen=True)
+class Circle:
+    """A horizontal circle estimated from the reference.
+
+    Attributes
+    ----------
+    cx, cy : float
+        Centre, m.
+    z0 : float
+        Height (median reference z on the circle), m.
+    radius : float
+        R > 0, m.
+    omega : float
+        Signed rate Omega, rad/s (positive = counter-clockwise seen from above).
+    t_start, t_end : float
+        Time span of the reference samples on the circle, s.
+    theta_start : float
+        Unwrapped phase at ``t_start``, rad (``atan2`` of the first sample, in (-pi, pi]).
+    n_samples : int
+        Reference samples on the circle.
+    radial_rms : float
+        RMS distance of those samples from the circle, m.
+    """
+
+    cx: float
+    cy: float
+    z0: float
+    radius: float
+    omega: float
+    t_start: float
+    t_end: float
+    theta_start: float
+    n_samples: int
+    radial_rms: float
+
+    @property
+    def period_s(self) -> float:
+        """Duration of one round, s."""
+        return 2 * np.pi / abs(self.omega)
+
+
+@dataclass(frozen=True, eq=False)
+class CircleTable:
+    """The complete circles of a reference.
+
+    Attributes
+    ----------
+    t_ref : (n,) array
+        Stamps of the reference samples on the circle, s.
+    theta_ref : (n,) array
+        Their unwrapped phase, rad.
+    rho_ref, z_ref : (n,) arrays
+        Their distance from the centre and height, m.
+    bounds : (M + 1,) array
+        Start times of the complete circles and the end of the last, s: circle ``k`` spans
+        ``bounds[k] <= t < bounds[k + 1]``.
+    """
+
+    t_ref: np.ndarray
+    theta_ref: np.ndarray
+    rho_ref: np.ndarray
+    z_ref: np.ndarray
+    bounds: np.ndarray
+
+    @property
+    def count(self) -> int:
+        """Number of complete circles."""
+        return max(int(self.bounds.shape[0]) - 1, 0)
+
+    def span(self, k: int) -> tuple[float, float]:
+        """``(start, end)`` of circle ``k``, s."""
+        return float(self.bounds[k]), float(self.bounds[k + 1])
+
+
+@dataclass(frozen=True)
+class IterationSegment:
+    """A stretch of the log with one active learning iteration.
+
+    ``start`` is the stamp of the first sample with this value (``-inf`` for the first
+    segment), ``end`` the stamp of the next change (``inf`` for the last), s; ``circles`` the
+    indices of the complete circles inside it.
+    """
+
+    iteration: int | None
+    start: float
+    end: float
+    circles: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Selection:
+    """Which complete circles are averaged, and why."""
+
+    circles: tuple[int, ...]
+    t_start: float
+    t_end: float
+    iteration: int | None
+    skipped: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True, eq=False)
+class RotatingError:
+    """The rotating-frame error over the selected circles.
+
+    Attributes
+    ----------
+    t_s : (n,) array
+        Sample times (the measurement's stamps inside the window), s.
+    theta : (n,) array
+        Phase at those times, rad (unwrapped).
+    groups : (n,) int array
+        Index of the complete circle each sample belongs to.
+    outputs : tuple of str
+        Names of the columns of ``values`` (subset of :data:`OUTPUTS`).
+    values : (n, p) array
+        The errors, m.
+    p_bar : float or None
+        Offset subtracted from ``p`` (m), when ``p`` is an output.
+    """
+
+    t_s: np.ndarray
+    theta: np.ndarray
+    groups: np.ndarray
+    outputs: tuple[str, ...]
+    values: np.ndarray
+    p_bar: float | None = None
+
+
+@dataclass(frozen=True)
+class SegmentOptions:
+    """Settings of :func:`segment` (the CLI options of ``ilctool fit``).
+
+    Attributes
+    ----------
+    circles : int
+        Average the last ``circles`` complete circles of the iteration (default 3, as the paper).
+    settle : int
+        Complete circles skipped after the start and after each iteration change (default 2).
+    window : (float, float) or None
+        ``(t0, t1)``, s: use every complete circle inside this window instead (``circles``,
+        ``settle`` and ``iteration`` are then ignored; the window must not span a change).
+    iteration : int or None
+        Which iteration to fit (default: the last one in the log).
+    outputs : tuple of str
+        Error signals to produce, from :data:`OUTPUTS`.
+    max_gap_s : float
+        Longest gap between samples of any signal inside the window, s.
+    min_radius_m : float
+        Smallest radius accepted as a circle, m.
+    p_bar : float or None
+        Nominal pendulum offset ``p_bar`` (m). ``None``: from ``pendulum_length_m`` and the
+        circle (:func:`nominal_p_bar`) when that is given, else the mean of ``p`` over the
+        window.
+    pendulum_length_m : float or None
+        Pendulum length L (base to centre of mass), m.
+    """
+
+    circles: int = 3
+    settle: int = 2
+    window: tuple[float, float] | None = None
+    iteration: int | None = None
+    outputs: tuple[str, ...] = ("u", "v", "w")
+    max_gap_s: float = 0.25
+    min_radius_m: float = 0.05
+    p_bar: float | None = None
+    pendulum_length_m: float | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.circles, bool) or int(self.circles) != self.circles or self.circles < 1:
+            raise SegmentationError(f"circles must be a positive integer, got {self.circles!r}")
+        if isinstance(self.settle, bool) or int(self.settle) != self.settle or self.settle < 0:
+            raise SegmentationError(f"settle must be a non-negative integer, got {self.settle!r}")
+        if self.window is not None:
+            t0, t1 = (float(v) for v in self.window)
+            if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
+                raise SegmentationError(f"window must be T0:T1 with T1 > T0, got {t0:g}:{t1:g}")
+            object.__setattr__(self, "window", (t0, t1))
+        outputs = tuple(self.outputs)
+        bad = [o for o in outputs if o not in OUTPUTS]
+        if bad or not outputs or len(set(outputs)) != len(outputs):
+            raise SegmentationError(
+                f"outputs must be distinct names from {','.join(OUTPUTS)}, got {','.join(outputs)}"
+            )
+        object.__setattr__(self, "outputs", outputs)
+        if not (np.isfinite(self.max_gap_s) and self.max_gap_s > 0):
+            raise SegmentationError(f"max gap must be a positive number of seconds, "
+                                    f"got {self.max_gap_s!r}")
+        if not (np.isfinite(self.min_radius_m) and self.min_radius_m > 0):
+            raise SegmentationError(f"min radius must be positive, got {self.min_radius_m!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class Segmentation:
+    """Everything :func:`segment` found: circle, complete circles, iterations, selection, error."""
+
+    circle: Circle
+    table: CircleTable
+    iterations: tuple[IterationSegment, ...]
+    selection: Selection
+    error: RotatingError
+    options: SegmentOptions = field(default_factory=SegmentOptions)
+
+
+# ------------------------------------------------------------------------------------------
+# sample checks
+# ------------------------------------------------------------------------------------------
+def check_stamps(track: Track) -> None:
+    """Require finite, strictly increasing stamps.
+
+    Raises
+    ------
+    LogFormatError
+        Non-finite, duplicated or backwards stamps (the message gives the first one and how
+        many there are).
+    """
+    t = track.t_s
+    if t.size == 0:
+        raise LogFormatError(f"{track.name}: no samples")
+    if not np.all(np.isfinite(t)):
+        raise LogFormatError(f"{track.name}: non-finite stamps")
+    d = np.diff(t)
+    dup = np.flatnonzero(d == 0)
+    back = np.flatnonzero(d < 0)
+    if back.size:
+        i = int(back[0])
+        raise LogFormatError(
+            f"{track.name}: {back.size} backwards stamp(s), first at t={t[i + 1]:.6f} s "
+            f"after t={t[i]:.6f} s"
+        )
+    if dup.size:
+        raise LogFormatError(
+            f"{track.name}: {dup.size} duplicated stamp(s), first at t={t[int(dup[0])]:.6f} s"
+        )
+
+
+def check_finite(track: Track, t0: float, t1: float, columns: Sequence[int] | None = None) -> None:
+    """Require finite values for the samples with ``t0 <= t <= t1``.
+
+    Raises
+    ------
+    LogFormatError
+        NaN or infinite values (count and first time).
+    """
+    sel = (track.t_s >= t0) & (track.t_s <= t1)
+    vals = track.values[sel] if columns is None else track.values[sel][:, list(columns)]
+    bad = ~np.all(np.isfinite(vals), axis=1)
+    if bad.any():
+        first = float(track.t_s[sel][bad][0])
+        raise LogFormatError(
+            f"{track.name}: {int(bad.sum())} sample(s) with NaN or infinite values in the "
+            f"window {t0:.3f}..{t1:.3f} s, first at t={first:.3f} s"
+        )
+
+
+def check_gaps(track: Track, t0: float, t1: float, max_gap_s: float) -> None:
+    """Require samples no further apart than ``max_gap_s`` over ``[t0, t1]``.
+
+    The distances from ``t0`` to the first sample and from the last sample to ``t1`` count as
+    gaps too (a signal that starts late does not cover the window).
+
+    Raises
+    ------
+    LogFormatError
+        The longest gap, where it is and the limit.
+    """
+    t = track.t_s
+    inside = t[(t >= t0) & (t <= t1)]
+    pts = np.concatenate([[t0], inside, [t1]])
+    gaps = np.diff(pts)
+    i = int(np.argmax(gaps))
+    if gaps[i] > max_gap_s:
+        raise LogFormatError(
+            f"{track.name}: gap of {gaps[i]:.3f} s at t={pts[i]:.3f} s in the window "
+            f"{t0:.3f}..{t1:.3f} s (limit --max-gap {max_gap_s:g} s)"
+        )
+
+
+# ------------------------------------------------------------------------------------------
+# circle geometry
+# ------------------------------------------------------------------------------------------
+def fit_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    r"""Algebraic (Kasa) least-squares circle through points ``(x, y)``.
+
+    Solves :math:`x^2 + y^2 = 2 c_x x + 2 c_y y + c` in the least-squares sense (on coordinates
+    centred at their mean, for conditioning) and returns :math:`(c_x, c_y, R)` with
+    :math:`R = \sqrt{c + c_x^2 + c_y^2}`. Exact for points on a circle; for noisy points on a
+    full circle the bias is of the order of the noise variance over R.
+
+    Raises
+    ------
+    SegmentationError
+        Fewer than 3 points, points on a line or at one spot (no circle).
+    """
+    x = np.asarray(x, dtype=np.float64).reshape(-1)
+    y = np.asarray(y, dtype=np.float64).reshape(-1)
+    if x.size < 3:
+        raise SegmentationError(f"no circular reference: {x.size} point(s) cannot define a circle")
+    mx, my = float(x.mean()), float(y.mean())
+    xc, yc = x - mx, y - my
+    scale = float(np.sqrt(np.mean(xc**2 + yc**2)))
+    if not np.isfinite(scale) or scale < 1e-9:
+        raise SegmentationError("no circular reference: the reference does not move horizontally")
+    xs, ys = xc / scale, yc / scale
+    A = np.column_stack([2 * xs, 2 * ys, np.ones_like(xs)])
+    rhs = xs**2 + ys**2
+    sol, _, rank, sv = np.linalg.lstsq(A, rhs, rcond=None)
+    if rank < 3 or sv[-1] < 1e-9 * sv[0]:
+        raise SegmentationError("no circular reference: the reference moves on a line")
+    cxs, cys, c = sol
+    r2 = c + cxs**2 + cys**2
+    if not r2 > 0:
+        raise SegmentationError("no circular reference: circle fit failed")
+    return mx + scale * float(cxs), my + scale * float(cys), scale * float(np.sqrt(r2))
+
+
+def _longest_run(mask: np.ndarray) -> tuple[int, int]:
+    """``(i0, i1)`` of the longest run of True in ``mask`` (half-open), ``(0, 0)`` if none."""
+    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
+    edges = np.flatnonzero(np.diff(m))
+    if edges.size == 0:
+        return 0, 0
+    starts, ends = edges[0::2], edges[1::2]
+    k = int(np.argmax(ends - starts))
+    return int(starts[k]), int(ends[k])
+
+
+def circle_phase(t_s: np.ndarray, xy: np.ndarray, cx: float, cy: float) -> np.ndarray:
+    """Unwrapped phase ``unwrap(atan2(y - cy, x - cx))`` of points ``xy`` (n, 2), rad."""
+    xy = np.asarray(xy, dtype=np.float64)
+    return np.unwrap(np.arctan2(xy[:, 1] - cy, xy[:, 0] - cx))
+
+
+def estimate_circle(
+    reference: Track,
+    *,
+    min_radius_m: float = 0.05,
+    max_radial_rms: float = 0.05,
+) -> Circle:
+    """Estimate the circle a reference flies: centre, radius, height and signed rate.
+
+    Parameters
+    ----------
+    reference : Track
+        Reference positions ``x, y, z`` (m); rows with NaN are ignored here.
+    min_radius_m : float
+        Smallest radius accepted, m.
+    max_radial_rms : float
+        Largest RMS distance of the on-circle samples from the circle, relative to R.
+
+    Returns
+    -------
+    Circle
+
+    Raises
+    ------
+    SegmentationError
+        "no circular reference: ..." when the reference hovers, moves on a line, is not round,
+        or its phase does not advance steadily.
+    """
+    name = reference.name
+    finite = np.all(np.isfinite(reference.values[:, :3]), axis=1) & np.isfinite(reference.t_s)
+    t = reference.t_s[finite]
+    xyz = reference.values[finite][:, :3]
+    n = t.size
+    if n < 10:
+        raise SegmentationError(f"no circular reference: {name} has {n} usable sample(s)")
+    try:
+        # Least trimmed squares: refit on the half of the samples closest to the circle, so
+        # that a take-off, a hover or a transfer flight (up to half the samples) is ignored.
+        keep = np.ones(n, dtype=bool)
+        for _ in range(20):
+            cx, cy, radius = fit_circle(xyz[keep, 0], xyz[keep, 1])
+            dr = np.abs(np.hypot(xyz[:, 0] - cx, xyz[:, 1] - cy) - radius)
+            dz = np.abs(xyz[:, 2] - float(np.median(xyz[keep, 2])))
+            new = np.zeros(n, dtype=bool)
+            new[np.argsort(np.hypot(dr, dz), kind="stable")[: max(10, n // 2)]] = True
+            if np.array_equal(new, keep):
+                break
+            keep = new
+        tol_r = max(16.0 * float(np.sqrt(np.mean(dr[keep] ** 2))), 1e-4 * radius + 1e-6)
+        tol_z = max(16.0 * float(np.sqrt(np.mean(dz[keep] ** 2))), 0.01 + 0.02 * radius)
+        i0, i1 = _longest_run((dr <= tol_r) & (dz <= tol_z))
+        # Trim samples at either end of the run where the reference stands still on the
+        # circle (the end of a take-off onto it, a stop): they would bias the rate.
+        phi = circle_phase(t[i0:i1], xyz[i0:i1, :2], cx, cy)
+        step = np.abs(np.diff(phi))
+        if step.size:
+            moving = np.flatnonzero(step > 0.1 * float(np.median(step)))
+            if moving.size:
+                i0, i1 = i0 + int(moving[0]), i0 + int(moving[-1]) + 2
+        if i1 - i0 < 10:
+            raise SegmentationError("no stretch of samples lies on a circle")
+        cx, cy, radius = fit_circle(xyz[i0:i1, 0], xyz[i0:i1, 1])
+    except SegmentationError as err:
+        reason = str(err).removeprefix("no circular reference: ")
+        raise SegmentationError(f"no circular reference: {name}: {reason}") from None
+    rho = np.hypot(xyz[i0:i1, 0] - cx, xyz[i0:i1, 1] - cy)
+    radial_rms = float(np.sqrt(np.mean((rho - radius) ** 2)))
+    z0 = float(np.median(xyz[i0:i1, 2]))
+    if radius < min_radius_m:
+        raise SegmentationError(
+            f"no circular reference: {name}: circle radius {radius:.3g} m is below "
+            f"{min_radius_m:g} m (hover?)"
+        )
+    if radial_rms > max_radial_rms * radius:
+        raise SegmentationError(
+            f"no circular reference: {name} is not round (radial rms {radial_rms:.3g} m "
+            f"for radius {radius:.3g} m)"
+        )
+    tt = t[i0:i1]
+    theta = circle_phase(tt, xyz[i0:i1, :2], cx, cy)
+    span = float(tt[-1] - tt[0])
+    if span <= 0:
+        raise SegmentationError(f"no circular reference: {name} spans no time")
+    tm = tt - tt.mean()
+    omega = float(np.dot(tm, theta - theta.mean()) / np.dot(tm, tm))
+    dth = np.diff(theta)
+    steady = float(np.mean(np.sign(dth) == np.sign(omega)))
+    turned = abs(float(theta[-1] - theta[0]))
+    if not np.isfinite(omega) or turned < np.pi / 2 or steady < 0.9:
+        raise SegmentationError(
+            f"no circular reference: {name}: its phase about the fitted centre "
+            f"({cx:.3g}, {cy:.3g}) does not advance (turned {np.degrees(turned):.0f} deg "
+            f"in {span:.3g} s)"
+        )
+    return Circle(cx=cx, cy=cy, z0=z0, radius=radius, omega=omega, t_start=float(tt[0]),
+                  t_end=float(tt[-1]), theta_start=float(theta[0]), n_samples=int(i1 - i0),
+                  radial_rms=radial_rms)
+
+
+def circle_table(reference: Track, circle: Circle) -> CircleTable:
+    """The complete circles of ``reference`` on ``circle`` (see the module docstring).
+
+    Raises
+    ------
+    LogFormatError
+        The reference steps more than a quarter circle between two samples (too sparse to
+        unwrap its phase).
+    """
+    t = reference.t_s
+    finite = np.all(np.isfinite(reference.values[:, :3]), axis=1)
+    on = (t >= circle.t_start) & (t <= circle.t_end) & finite
+    tt = t[on]
+    xyz = reference.values[on][:, :3]
+    theta = circle_phase(tt, xyz[:, :2], circle.cx, circle.cy)
+    if theta.size > 1 and np.max(np.abs(np.diff(theta))) > np.pi / 2:
+        raise LogFormatError(
+            f"{reference.name}: the reference moves more than a quarter circle between two "
+            "samples; it is sampled too sparsely to follow its phase"
+        )
+    rho = np.hypot(xyz[:, 0] - circle.cx, xyz[:, 1] - circle.cy)
+    sgn = 1.0 if circle.omega > 0 else -1.0
+    progress = np.maximum.accumulate(sgn * (theta - theta[0]))
+    n_complete = int(np.floor(progress[-1] / (2 * np.pi) + 1e-12))
+    levels = 2 * np.pi * np.arange(n_complete + 1)
+    # Time at which the progress first reaches each level (progress is non-decreasing).
+    bounds = np.interp(levels, progress, tt) if n_complete > 0 else np.empty(0)
+    if n_complete > 0:
+        bounds[0] = tt[0]
+    return CircleTable(t_ref=tt, theta_ref=theta, rho_ref=rho, z_ref=xyz[:, 2],
+                       bounds=np.asarray(bounds, dtype=np.float64))
+
+
+# ------------------------------------------------------------------------------------------
+# iterations and circle selection
+# ------------------------------------------------------------------------------------------
+def iteration_segments(
+    table: CircleTable, iteration: Track | None, default: int | None = None
+) -> tuple[IterationSegment, ...]:
+    """Split the log where the active iteration changes value.
+
+    Parameters
+    ----------
+    table : CircleTable
+    iteration : Track or None
+        Stamps and values of the iteration topic (first column); ``None``: one segment.
+    default : int or None
+        Iteration number of a log without an iteration topic.
+
+    Returns
+    -------
+    tuple of IterationSegment
+        In time order, each with the complete circles that lie entirely inside it.
+    """
+    n = table.count
+
+    def circles_in(lo: float, hi: float) -> tuple[int, ...]:
+        return tuple(k for k in range(n) if table.bounds[k] >= lo and table.bounds[k + 1] <= hi)
+
+    if iteration is None or len(iteration) == 0:
+        return (IterationSegment(default, -np.inf, np.inf, circles_in(-np.inf, np.inf)),)
+    vals = iteration.values[:, 0]
+    t = iteration.t_s
+    ok = np.isfinite(vals)
+    vals, t = vals[ok], t[ok]
+    if vals.size == 0:
+        return (IterationSegment(default, -np.inf, np.inf, circles_in(-np.inf, np.inf)),)
+    change = np.flatnonzero(np.diff(vals) != 0) + 1
+    starts = np.concatenate([[0], change])
+    segs = []
+    for j, i in enumerate(starts):
+        lo = -np.inf if j == 0 else float(t[i])
+        hi = float(t[starts[j + 1]]) if j + 1 < starts.size else np.inf
+        segs.append(IterationSegment(int(round(vals[i])), lo, hi, circles_in(lo, hi)))
+    return tuple(segs)
+
+
+def select_circles(
+    table: CircleTable,
+    segments: Sequence[IterationSegment],
+    *,
+    circles: int = 3,
+    settle: int = 2,
+    iteration: int | None = None,
+    window: tuple[float, float] | None = None,
+) -> Selection:
+    """Choose the complete circles to average.
+
+    Without a window: the iteration ``iteration`` (default: the last segment of the log; a
+    number that occurs in several segments picks the last of them), its first ``settle``
+    complete circles skipped, then its last ``circles`` complete circles. With a window
+    ``(t0, t1)``: every complete circle inside it.
+
+    Raises
+    ------
+    SegmentationError
+        Unknown iteration (lists those present), fewer complete circles than asked (says how
+        many there are), a window without complete circles or spanning an iteration change.
+    """
+    if not segments:
+        raise SegmentationError("no iterations")
+    if window is not None:
+        t0, t1 = window
+        for seg in segments[1:]:
+            if t0 < seg.start < t1:
+                raise SegmentationError(
+                    f"window {t0:g}:{t1:g} s spans the change to iteration {seg.iteration} "
+                    f"at t={seg.start:.3f} s"
+                )
+        chosen = tuple(k for k in range(table.count)
+                       if table.bounds[k] >= t0 and table.bounds[k + 1] <= t1)
+        if not chosen:
+            if table.count:
+                span = f"complete circles span {table.bounds[0]:.3f}..{table.bounds[-1]:.3f} s"
+            else:
+                span = "the log has no complete circle"
+            raise SegmentationError(f"no complete circle inside the window {t0:g}:{t1:g} s "
+                                    f"({span})")
+        seg_of = next((s for s in segments if s.start <= table.bounds[chosen[0]] < s.end),
+                      segments[-1])
+        return Selection(chosen, float(table.bounds[chosen[0]]),
+                         float(table.bounds[chosen[-1] + 1]), seg_of.iteration)
+    if iteration is None:
+        seg = segments[-1]
+    else:
+        matches = [s for s in segments if s.iteration == iteration]
+        if not matches:
+            present = sorted({s.iteration for s in segments if s.iteration is not None})
+            listing = ", ".join(str(i) for i in present) if present else "none recorded"
+            raise SegmentationError(f"iteration {iteration} is not in the log; "
+                                    f"iterations present: {listing}")
+        seg = matches[-1]
+    usable = seg.circles[settle:]
+    label = "" if seg.iteration is None else f" of iteration {seg.iteration}"
+    if len(usable) < circles:
+        raise SegmentationError(
+            f"only {len(usable)} complete circle(s){label} after skipping {settle} settling "
+            f"circle(s) ({len(seg.circles)} complete{label}, {table.count} in the log); "
+            f"asked for {circles}"
+        )
+    chosen = usable[-circles:]
+    skipped = tuple(k for k in seg.circles if k not in chosen)
+    return Selection(tuple(chosen), float(table.bounds[chosen[0]]),
+                     float(table.bounds[chosen[-1] + 1]), seg.iteration, skipped)
+
+
+# ------------------------------------------------------------------------------------------
+# the rotating-frame error
+# ------------------------------------------------------------------------------------------
+def nominal_p_bar(omega: float, radius: float, length_m: float, g: float = G_M_S2) -> float:
+    r"""The nominal pendulum offset: the root in :math:`(-R, 0)` of
+    :math:`\Omega^2 (R + p) + g\,p / \sqrt{L^2 - p^2} = 0` (SPEC 3.4, paper Eq. 12), m.
+
+    Raises
+    ------
+    SegmentationError
+        ``L <= R`` or non-positive inputs (no root).
+    """
+    R, L, w2 = float(radius), float(length_m), float(omega) ** 2
+    if not (R > 0 and L > R and w2 > 0):
+        raise SegmentationError(f"no nominal pendulum offset for R={R:g} m, L={L:g} m")
+
+    def f(p: float) -> float:
+        return w2 * (R + p) + g * p / np.sqrt(L * L - p * p)
+
+    lo, hi = -R, 0.0  # f(lo) < 0 < f(hi)
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if f(mid) > 0:
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo < 1e-15:
+            break
+    return 0.5 * (lo + hi)
+
+
+def rotating_error(
+    table: CircleTable,
+    circle: Circle,
+    selection: Selection,
+    measured: Track,
+    *,
+    pendulum: Track | None = None,
+    outputs: Sequence[str] = ("u", "v", "w"),
+    p_bar: float | None = None,
+) -> RotatingError:
+    """The rotating-frame error on the measurement stamps inside the selected circles.
+
+    The reference is interpolated onto the measurement stamps in polar coordinates about the
+    centre (phase, distance and height linearly), the pendulum (columns ``r, s``) linearly.
+
+    Raises
+    ------
+    SegmentationError
+        No measurement sample in the window, or ``p``/``q`` asked without a pendulum.
+    """
+    outputs = tuple(outputs)
+    t0, t1 = selection.t_start, selection.t_end
+    sel = (measured.t_s >= t0) & (measured.t_s < t1)
+    t = measured.t_s[sel]
+    if t.size == 0:
+        raise SegmentationError(f"{measured.name}: no samples in the window {t0:.3f}..{t1:.3f} s")
+    xyz = measured.values[sel][:, :3]
+    theta = np.interp(t, table.t_ref, table.theta_ref)
+    rho = np.interp(t, table.t_ref, table.rho_ref)
+    z_ref = np.interp(t, table.t_ref, table.z_ref)
+    c, s = np.cos(theta), np.sin(theta)
+    ex = xyz[:, 0] - (circle.cx + rho * c)
+    ey = xyz[:, 1] - (circle.cy + rho * s)
+    cols: dict[str, np.ndarray] = {
+        "u": c * ex + s * ey,
+        "v": -s * ex + c * ey,
+        "w": xyz[:, 2] - z_ref,
+    }
+    used_p_bar = None
+    if "p" in outputs or "q" in outputs:
+        if pendulum is None:
+            raise SegmentationError("outputs p and q need a pendulum topic")
+        r = np.interp(t, pendulum.t_s, pendulum.values[:, 0])
+        sp = np.interp(t, pendulum.t_s, pendulum.values[:, 1])
+        p = c * r + s * sp
+        used_p_bar = float(np.mean(p)) if p_bar is None else float(p_bar)
+        cols["p"] = p - used_p_bar
+        cols["q"] = -s * r + c * sp
+    values = np.column_stack([cols[o] for o in outputs])
+    groups = np.searchsorted(table.bounds, t, side="right") - 1
+    return RotatingError(t_s=t, theta=theta, groups=groups.astype(np.int64), outputs=outputs,
+                         values=values, p_bar=used_p_bar)
+
+
+def segment(
+    reference: Track,
+    measured: Track,
+    *,
+    pendulum: Track | None = None,
+    iteration: Track | None = None,
+    options: SegmentOptions | None = None,
+    default_iteration: int | None = None,
+) -> Segmentation:
+    """Find the circle, its complete circles and iterations, select circles, compute the error.
+
+    Parameters
+    ----------
+    reference, measured : Track
+        Positions ``x, y, z`` (m, z up) with stamps (s).
+    pendulum : Track, optional
+        Pendulum ``r, s`` (m) relative to its base; needed for outputs ``p``, ``q``.
+    iteration : Track, optional
+        The active learning iteration over time; absent: the log is one iteration.
+    options : SegmentOptions
+    default_iteration : int, optional
+        Iteration number of a log without an iteration topic (e.g. from its metadata).
+
+    Returns
+    -------
+    Segmentation
+
+    Raises
+    ------
+    LogFormatError
+        Duplicated, backwards or non-finite stamps; NaN samples or gaps inside the window.
+    SegmentationError
+        No circular reference, too few complete circles, bad window or iteration.
+    """
+    opts = options or SegmentOptions()
+    needs_pendulum = "p" in opts.outputs or "q" in opts.outputs
+    if needs_pendulum and pendulum is None:
+        raise SegmentationError("outputs p and q need a pendulum topic")
+    tracks = [reference, measured] + ([pendulum] if needs_pendulum and pendulum else [])
+    for tr in tracks + ([iteration] if iteration is not None and len(iteration) else []):
+        check_stamps(tr)
+    circle = estimate_circle(reference, min_radius_m=opts.min_radius_m)
+    table = circle_table(reference, circle)
+    segs = iteration_segments(table, iteration, default_iteration)
+    selection = select_circles(table, segs, circles=opts.circles, settle=opts.settle,
+                               iteration=opts.iteration, window=opts.window)
+    t0, t1 = selection.t_start, selection.t_end
+    for tr in tracks:
+        cols = [0, 1] if tr is pendulum else [0, 1, 2]
+        check_finite(tr, t0 - opts.max_gap_s, t1 + opts.max_gap_s, cols)
+        check_gaps(tr, t0, t1, opts.max_gap_s)
+    p_bar = opts.p_bar
+    if needs_pendulum and p_bar is None and opts.pendulum_length_m is not None:
+        p_bar = nominal_p_bar(circle.omega, circle.radius, opts.pendulum_length_m)
+    err = rotating_error(table, circle, selection, measured, pendulum=pendulum,
+                         outputs=opts.outputs, p_bar=p_bar)
+    return Segmentation(circle=circle, table=table, iterations=segs, selection=selection,
+                        error=err, options=opts)

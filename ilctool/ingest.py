@@ -1,0 +1,447 @@
+"""From a flight log to a Fourier fit: reader -> signals -> circles -> rotating-frame error -> fit.
+
+The glue between :mod:`ilctool.io.readers` and the numerical core
+(:mod:`ilctool.core.segmentation`, :mod:`ilctool.core.fourier`); no command-line code.
+
+>>> fit = fit_log("flight.mcap", order=1, circles=3, settle=2)    # doctest: +SKIP
+>>> info = describe_log("flight.mcap")                            # doctest: +SKIP
+
+Times
+-----
+Sample stamps are int nanoseconds in the log; here they become float seconds since the log's
+start (the earliest record time of any topic), which is also the origin of ``window``.
+
+Topic maps
+----------
+``topic_map=None`` picks the first preset of :data:`~ilctool.io.topics.PRESETS` whose measured
+and reference topics the log has (``ilctool`` first); if none fits, the error lists the topics
+present. Pass a :class:`~ilctool.io.topics.TopicMap` to choose.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ilctool.core.segmentation import (
+    Circle,
+    IterationSegment,
+    SegmentOptions,
+    Track,
+    check_stamps,
+    circle_table,
+    estimate_circle,
+    iteration_segments,
+    segment,
+)
+from ilctool.core.types import FourierFit
+from ilctool.errors import FitError, IlcError, LogFormatError, SegmentationError, TopicError
+from ilctool.io.readers.base import LogReader
+from ilctool.io.signals import Signal, TopicInfo
+from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
+
+__all__ = ["fit_log", "describe_log", "LogDescription", "log_metadata", "choose_topic_map",
+           "DEFAULT_MAX_GAP_S", "METADATA_TOPIC"]
+
+log = logging.getLogger(__name__)
+
+#: Default longest gap between samples inside the fitted window, s.
+DEFAULT_MAX_GAP_S = 0.25
+#: String topic that carries the metadata records as JSON (ROS 1 bags have no metadata records).
+METADATA_TOPIC = "/ilc/metadata"
+_LENGTH_KEYS = ("pendulum_length_m", "pendulum_length", "L")
+
+
+# ------------------------------------------------------------------------------------------
+# helpers
+# ------------------------------------------------------------------------------------------
+def _open(path: Path, fmt: str | None) -> LogReader:
+    from ilctool.io.readers import open_log
+
+    return open_log(path, fmt)
+
+
+def log_metadata(reader: LogReader) -> dict[str, dict[str, str]]:
+    """Metadata records of a log, completed from the ``/ilc/metadata`` JSON String topic.
+
+    Records the log carries natively win over those of the String topic. Unparseable JSON is
+    ignored (the metadata is informative, never required).
+    """
+    meta = {k: dict(v) for k, v in reader.metadata().items()}
+    if METADATA_TOPIC in {i.topic for i in reader.topics()}:
+        try:
+            payloads = reader.read_strings(METADATA_TOPIC)
+        except IlcError:
+            payloads = []
+        for _, text in payloads[:1]:
+            try:
+                doc = json.loads(text)
+            except (json.JSONDecodeError, TypeError):
+                continue
+            if isinstance(doc, dict):
+                for name, rec in doc.items():
+                    if isinstance(rec, dict) and name not in meta:
+                        meta[str(name)] = {str(k): str(v) for k, v in rec.items()}
+    return meta
+
+
+def choose_topic_map(topic_map: TopicMap | None, present: Sequence[str], source: str,
+                     required: Sequence[str] = ("measured", "reference")
+                     ) -> tuple[TopicMap, dict[str, str | None]]:
+    """The topic map to use and its resolved topics (auto-detecting a preset if ``None``)."""
+    if topic_map is not None:
+        return topic_map, resolve_topic_map(topic_map, present, source, required=required)
+    for name in PRESETS:
+        tmap = preset(name)
+        try:
+            return tmap, resolve_topic_map(tmap, present, source, required=required)
+        except TopicError:
+            continue
+    tmap = TopicMap()
+    return tmap, resolve_topic_map(tmap, present, source, required=required)
+
+
+def _track(sig: Signal, fields: Sequence[str], t0_ns: int, role: str) -> Track:
+    cols = np.column_stack([sig.column(f) for f in fields]) if fields else sig.values
+    t_s = (sig.t_ns - np.int64(t0_ns)).astype(np.float64) * 1e-9
+    return Track(f"{role} topic {sig.topic}", t_s, cols)
+
+
+def _meta_int(meta: Mapping[str, Mapping[str, str]], record: str, key: str) -> int | None:
+    try:
+        return int(meta[record][key])
+    except (KeyError, TypeError, ValueError):
+        return None
+
+
+def _meta_length(meta: Mapping[str, Mapping[str, str]]) -> float | None:
+    for rec in ("ilctool.run", "ilctool.circle", "ilctool.rig"):
+        for key in _LENGTH_KEYS:
+            try:
+                value = float(meta[rec][key])
+            except (KeyError, TypeError, ValueError):
+                continue
+            if np.isfinite(value) and value > 0:
+                return value
+    return None
+
+
+def _start_ns(infos: Sequence[TopicInfo]) -> int:
+    starts = [i.start_ns for i in infos if i.start_ns is not None]
+    return int(min(starts)) if starts else 0
+
+
+def _end_ns(infos: Sequence[TopicInfo]) -> int:
+    ends = [i.end_ns for i in infos if i.end_ns is not None]
+    return int(max(ends)) if ends else 0
+
+
+def _prefixed(err: IlcError, name: str) -> IlcError:
+    text = str(err)
+    if text.startswith(f"{name}:"):
+        return err
+    new = type(err)(f"{name}: {text}")
+    return new
+
+
+@dataclass(frozen=True)
+class _Signals:
+    reader_format: str
+    tmap: TopicMap
+    topics: dict[str, str | None]
+    t0_ns: int
+    reference: Track
+    measured: Track
+    pendulum: Track | None
+    iteration: Track | None
+    metadata: dict[str, dict[str, str]]
+
+
+def _read_signals(reader: LogReader, topic_map: TopicMap | None, stamp: str,
+                  need_pendulum: bool) -> _Signals:
+    infos = reader.topics()
+    present = [i.topic for i in infos]
+    required = ("measured", "reference") + (("pendulum",) if need_pendulum else ())
+    tmap, topics = choose_topic_map(topic_map, present, reader.path.name, required)
+    t0_ns = _start_ns(infos)
+    roles = tmap.roles()
+    tracks: dict[str, Track | None] = {}
+    for role in ("measured", "reference", "pendulum", "iteration"):
+        topic = topics.get(role)
+        if topic is None or (role == "pendulum" and not need_pendulum):
+            tracks[role] = None
+            continue
+        spec = roles[role]
+        log.info("reading %s topic %s", role, topic)
+        sig = reader.read(topic, stamp=stamp, child_frame=spec.child_frame)  # type: ignore[arg-type]
+        n = {"iteration": 1, "pendulum": 2}.get(role, 3)
+        tracks[role] = _track(sig, spec.fields[:n], t0_ns, role)
+    meta = log_metadata(reader)
+    return _Signals(reader.format, tmap, topics, t0_ns, tracks["reference"],  # type: ignore[arg-type]
+                    tracks["measured"], tracks["pendulum"], tracks["iteration"], meta)  # type: ignore[arg-type]
+
+
+# ------------------------------------------------------------------------------------------
+# fit
+# ------------------------------------------------------------------------------------------
+def fit_log(
+    path: Path | str,
+    *,
+    order: int = 1,
+    circles: int = 3,
+    settle: int = 2,
+    window: tuple[float, float] | None = None,
+    topic_map: TopicMap | None = None,
+    outputs: Sequence[str] = ("u", "v", "w"),
+    iteration: int | None = None,
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
+    stamp: str = "header",
+    fmt: str | None = None,
+    min_radius_m: float = 0.05,
+    pendulum_length_m: float | None = None,
+) -> FourierFit:
+    r"""Fit the repeated rotating-frame error of one iteration of a log as a Fourier series.
+
+    Parameters
+    ----------
+    path : path
+        The log (any format :func:`~ilctool.io.readers.open_log` reads).
+    order : int
+        N, harmonics fitted.
+    circles : int
+        Average the last ``circles`` complete circles of the iteration.
+    settle : int
+        Complete circles skipped after the start and after each iteration change.
+    window : (float, float), optional
+        ``(t0, t1)`` in s since the log's start: use every complete circle inside instead.
+    topic_map : TopicMap, optional
+        Roles -> topics; ``None`` auto-detects a preset (module docstring).
+    outputs : sequence of str
+        Error signals to fit, from ``u, v, w, p, q`` (m).
+    iteration : int, optional
+        The learning iteration to fit; default the last one in the log.
+    max_gap_s : float
+        Longest gap between samples inside the window, s.
+    stamp : {"header", "log"}
+        Time of a sample: its header stamp (time of validity) or its record time.
+    fmt : str, optional
+        Log format; detected from suffix and magic bytes when ``None``.
+    min_radius_m : float
+        Smallest radius accepted as a circle, m.
+    pendulum_length_m : float, optional
+        L for the nominal ``p_bar``; default from the log's metadata, else ``p_bar`` is the
+        mean of ``p`` over the window.
+
+    Returns
+    -------
+    FourierFit
+        ``omega`` is the estimated signed circle rate (rad/s); ``circles`` the indices of the
+        circles averaged; ``rms``, ``peak`` per output and ``peak_horizontal``
+        (:math:`\max\sqrt{\tilde u^2 + \tilde v^2}`) over those circles; ``source`` the file
+        name, sha256, format, topics, stamp, time window, iteration and circle.
+
+    Raises
+    ------
+    LogFormatError, TopicError, SegmentationError, FitError
+        One-line messages naming the file.
+    """
+    p = Path(path)
+    name = p.name
+    outputs = tuple(outputs)
+    try:
+        options = SegmentOptions(circles=circles, settle=settle, window=window,
+                                 iteration=iteration, outputs=outputs, max_gap_s=max_gap_s,
+                                 min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
+    except SegmentationError as err:
+        raise _prefixed(err, name) from None
+    need_pendulum = "p" in outputs or "q" in outputs
+    with _open(p, fmt) as reader:
+        sigs = _read_signals(reader, topic_map, stamp, need_pendulum)
+    if need_pendulum and options.pendulum_length_m is None:
+        length = _meta_length(sigs.metadata)
+        if length is not None:
+            options = replace(options, pendulum_length_m=length)
+    default_iteration = _meta_int(sigs.metadata, "ilctool.run", "iteration")
+    try:
+        log.info("segmenting %s", name)
+        seg = segment(sigs.reference, sigs.measured, pendulum=sigs.pendulum,
+                      iteration=sigs.iteration, options=options,
+                      default_iteration=default_iteration)
+        from ilctool.core.fourier import fit_series
+
+        err = seg.error
+        coef = fit_series(err.theta, err.values, order, groups=err.groups)
+    except (LogFormatError, SegmentationError, FitError) as exc:
+        raise _prefixed(exc, name) from None
+
+    y = err.values
+    rms = np.sqrt(np.mean(y**2, axis=0))
+    peak = np.max(np.abs(y), axis=0)
+    peak_h = None
+    if "u" in outputs and "v" in outputs:
+        peak_h = float(np.max(np.hypot(y[:, outputs.index("u")], y[:, outputs.index("v")])))
+    circle = seg.circle
+    sel = seg.selection
+    to_ns = lambda t: int(sigs.t0_ns + round(t * 1e9))  # noqa: E731
+    source: dict[str, Any] = {
+        "file": name,
+        "sha256": _sha256(p),
+        "format": sigs.reader_format,
+        "preset": sigs.tmap.name,
+        "topics": {k: v for k, v in sigs.topics.items() if v is not None
+                   and (k != "pendulum" or need_pendulum)},
+        "stamp": stamp,
+        "window_ns": [to_ns(sel.t_start), to_ns(sel.t_end)],
+        "window_s": [sel.t_start, sel.t_end],
+        "log_start_ns": sigs.t0_ns,
+        "iteration": sel.iteration,
+        "settle": settle if window is None else None,
+        "samples": int(y.shape[0]),
+        "circle": {"cx": circle.cx, "cy": circle.cy, "z0": circle.z0,
+                   "radius": circle.radius, "omega": circle.omega},
+    }
+    if err.p_bar is not None:
+        source["p_bar"] = err.p_bar
+    return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
+                      b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
+                      circles=sel.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
+                      source=source)
+
+
+def _sha256(path: Path) -> str:
+    from ilctool.io.files import sha256_file
+
+    try:
+        return sha256_file(path)
+    except OSError as err:
+        raise LogFormatError(f"{path.name}: cannot read to hash it ({err.strerror})") from None
+
+
+# ------------------------------------------------------------------------------------------
+# describe (inspect)
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LogDescription:
+    """What ``ilctool inspect`` shows of a log.
+
+    Attributes
+    ----------
+    file, format : str
+    start_ns, end_ns : int
+        Earliest and latest record time of any topic, ns.
+    topics : tuple of TopicInfo
+    metadata : dict
+        Metadata records (plus the ``/ilc/metadata`` String topic's JSON).
+    preset : str or None
+        Name of the topic map used (``None`` if no preset's topics are present).
+    roles : dict
+        role -> topic found (or ``None``).
+    circle : Circle or None
+        The detected circle, times in s since the log start.
+    complete_circles : int
+        Number of complete circles.
+    circle_problem : str or None
+        Why no circle was detected (``"no circular reference detected: ..."``).
+    iterations : tuple of IterationSegment
+        Iteration segments (s since the log start) with their complete circles.
+    """
+
+    file: str
+    format: str
+    start_ns: int
+    end_ns: int
+    topics: tuple[TopicInfo, ...]
+    metadata: dict[str, dict[str, str]]
+    preset: str | None
+    roles: dict[str, str | None]
+    circle: Circle | None
+    complete_circles: int
+    circle_problem: str | None
+    iterations: tuple[IterationSegment, ...]
+
+    @property
+    def duration_s(self) -> float:
+        return (self.end_ns - self.start_ns) * 1e-9
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable view (``inspect --json``)."""
+        def finite(v: float) -> float | None:
+            return float(v) if np.isfinite(v) else None
+
+        return {
+            "file": self.file, "format": self.format, "start_ns": self.start_ns,
+            "end_ns": self.end_ns, "duration_s": self.duration_s,
+            "topics": [{"topic": i.topic, "msgtype": i.msgtype, "count": i.count,
+                        "rate_hz": i.rate_hz} for i in self.topics],
+            "metadata": self.metadata, "preset": self.preset, "roles": self.roles,
+            "circle": None if self.circle is None else {
+                "cx": self.circle.cx, "cy": self.circle.cy, "z0": self.circle.z0,
+                "radius": self.circle.radius, "omega": self.circle.omega,
+                "period_s": self.circle.period_s, "t_start_s": self.circle.t_start,
+                "t_end_s": self.circle.t_end, "complete_circles": self.complete_circles},
+            "circle_problem": self.circle_problem,
+            "iterations": [{"iteration": s.iteration, "start_s": finite(s.start),
+                            "end_s": finite(s.end), "circles": list(s.circles)}
+                           for s in self.iterations],
+        }
+
+
+def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
+                 fmt: str | None = None, stamp: str = "header",
+                 min_radius_m: float = 0.05) -> LogDescription:
+    """Describe a log: topics, metadata, the detected circle and the iterations.
+
+    Unlike :func:`fit_log` this does not fail on a log without a circle or without the
+    topics of a preset: it reports what it found (``circle_problem`` says why there is no
+    circle). Unreadable logs still raise :class:`LogFormatError`.
+    """
+    p = Path(path)
+    with _open(p, fmt) as reader:
+        infos = tuple(reader.topics())
+        meta = log_metadata(reader)
+        present = [i.topic for i in infos]
+        tmap: TopicMap | None
+        try:
+            tmap, roles = choose_topic_map(topic_map, present, p.name)
+        except TopicError as err:
+            tmap, roles = None, {}
+            problem: str | None = f"no circular reference detected: {err}"
+        circle = None
+        complete = 0
+        segs: tuple[IterationSegment, ...] = ()
+        if tmap is not None:
+            problem = None
+            t0_ns = _start_ns(infos)
+            spec = tmap.reference
+            try:
+                sig = reader.read(roles["reference"], stamp=stamp,  # type: ignore[arg-type]
+                                  child_frame=spec.child_frame)
+                ref = _track(sig, spec.fields[:3], t0_ns, "reference")
+                check_stamps(ref)
+                circle = estimate_circle(ref, min_radius_m=min_radius_m)
+                table = circle_table(ref, circle)
+                complete = table.count
+                it_track = None
+                if roles.get("iteration") and tmap.iteration is not None:
+                    isig = reader.read(roles["iteration"], stamp=stamp)  # type: ignore[arg-type]
+                    it_track = _track(isig, tmap.iteration.fields[:1], t0_ns, "iteration")
+                segs = iteration_segments(table, it_track,
+                                          _meta_int(meta, "ilctool.run", "iteration"))
+            except (SegmentationError, LogFormatError, TopicError) as err:
+                if circle is None:
+                    text = str(err).removeprefix("no circular reference: ")
+                    problem = f"no circular reference detected: {text}"
+                else:
+                    problem = f"circle found but: {err}"
+    return LogDescription(
+        file=p.name, format=reader.format, start_ns=_start_ns(infos), end_ns=_end_ns(infos),
+        topics=infos, metadata=meta, preset=None if tmap is None else tmap.name,
+        roles=dict(roles), circle=circle, complete_circles=complete, circle_problem=problem,
+        iterations=segs,
+    )

@@ -1,0 +1,203 @@
+"""PX4 ULog reader (via pyulog).
+
+Topic names are the uORB names; a second or later instance of a multi-instance topic is
+``name_<instance>`` (``sensor_baro_1``). Message types are reported as their ROS 2 twins,
+``px4_msgs/msg/<CamelCase>``. Timestamps are PX4 boot time in microseconds, returned in
+nanoseconds.
+
+Converted topics (NED -> z-up, :data:`~ilctool.io.readers.base.NED_TO_ZUP`; headings with
+:func:`~ilctool.io.readers.base.ned_yaw_to_zup`), columns per
+:data:`~ilctool.io.signals.FIELDS`:
+
+============================== ================================ ===============================
+topic                          columns                          header stamp (``stamp="header"``)
+============================== ================================ ===============================
+vehicle_local_position         x y z vx vy vz heading           ``timestamp_sample`` (validity)
+trajectory_setpoint            x y z vx vy vz yaw               ``timestamp``
+vehicle_local_position_setpoint x y z vx vy vz yaw              ``timestamp``
+============================== ================================ ===============================
+
+Any other topic reads as its raw numeric fields (pyulog names such as ``position[0]``), in the
+units and frame PX4 logged them, with ``timestamp`` as both stamps. ``stamp="log"`` always uses
+``timestamp`` (the time the message was published).
+
+A truncated ULog (power lost while logging) is common: the data up to the damage is returned.
+An empty, foreign or unparseable file is a :class:`~ilctool.errors.LogFormatError`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ilctool.errors import IlcError, LogFormatError
+from ilctool.io.readers.base import (
+    LogReader,
+    Stamp,
+    check_stamp,
+    finish_signal,
+    missing_topic,
+    ned_to_zup,
+    ned_yaw_to_zup,
+)
+from ilctool.io.signals import FIELDS, Signal, TopicInfo
+
+__all__ = ["UlogReader", "CONVERTED", "ulog_msgtype"]
+
+#: ULog file magic (the first 7 of the 16 header bytes).
+ULOG_MAGIC = b"ULog\x01\x12\x35"
+
+
+# uORB name -> (msgtype, [(column, candidate ULog field names)], heading column or None,
+#               header-stamp field). Candidates cover the field renames across PX4 versions.
+_XYZ_VEL = (
+    ("x", ("x", "position[0]")),
+    ("y", ("y", "position[1]")),
+    ("z", ("z", "position[2]")),
+    ("vx", ("vx", "velocity[0]")),
+    ("vy", ("vy", "velocity[1]")),
+    ("vz", ("vz", "velocity[2]")),
+)
+CONVERTED: Mapping[str, tuple[str, tuple[tuple[str, tuple[str, ...]], ...], str]] = {
+    "vehicle_local_position": (
+        "px4_msgs/msg/VehicleLocalPosition", _XYZ_VEL + (("heading", ("heading",)),),
+        "timestamp_sample",
+    ),
+    "trajectory_setpoint": (
+        "px4_msgs/msg/TrajectorySetpoint", _XYZ_VEL + (("yaw", ("yaw",)),), "timestamp",
+    ),
+    "vehicle_local_position_setpoint": (
+        "px4_msgs/msg/VehicleLocalPositionSetpoint", _XYZ_VEL + (("yaw", ("yaw",)),),
+        "timestamp",
+    ),
+}
+
+
+def ulog_msgtype(name: str) -> str:
+    """``px4_msgs/msg/<CamelCase>`` for a uORB topic name (``vehicle_status`` -> VehicleStatus)."""
+    if name in CONVERTED:
+        return CONVERTED[name][0]
+    return "px4_msgs/msg/" + "".join(part.capitalize() for part in name.split("_") if part)
+
+
+def _us_to_ns(us: np.ndarray) -> np.ndarray:
+    return np.asarray(us, dtype=np.int64) * 1000
+
+
+class UlogReader(LogReader):
+    """An open PX4 ULog file (parsed once, in full, by pyulog when opened)."""
+
+    format = "ulog"
+
+    def __init__(self, path: Path | str) -> None:
+        super().__init__(path)
+        name = self.path.name
+        try:
+            with self.path.open("rb") as fh:
+                head = fh.read(16)
+        except OSError as err:
+            raise LogFormatError(f"{name}: cannot read: {err.strerror}") from None
+        if not head:
+            raise LogFormatError(f"{name}: empty file")
+        if not head.startswith(ULOG_MAGIC[: len(head)]) or len(head) < 16:
+            what = "truncated ULog header" if head.startswith(ULOG_MAGIC[: len(head)]) else (
+                f"not a PX4 ULog file (starts with {head[:8]!r})")
+            raise LogFormatError(f"{name}: {what}")
+        try:
+            import pyulog
+        except ImportError as err:  # pragma: no cover - pyulog is a dependency
+            raise LogFormatError(f"{name}: reading ULog needs pyulog ({err})") from None
+        try:
+            # pyulog prints "File corruption detected" to stdout; keep the CLI output clean.
+            with contextlib.redirect_stdout(io.StringIO()):
+                ulog = pyulog.ULog(str(self.path))
+        except IlcError:
+            raise
+        except Exception as err:  # pyulog raises anything from struct.error to IndexError
+            raise LogFormatError(f"{name}: unreadable ULog ({type(err).__name__}: {err})") from None
+        self._ulog = ulog
+        self.corrupt = bool(getattr(ulog, "file_corruption", False))
+        self._data: dict[str, Any] = {}
+        for d in ulog.data_list:
+            topic = d.name if d.multi_id == 0 else f"{d.name}_{d.multi_id}"
+            ts = d.data.get("timestamp")
+            if ts is None or len(ts) == 0:
+                continue
+            self._data[topic] = d
+        if not self._data:
+            raise LogFormatError(
+                f"{name}: ULog holds no data messages (empty or truncated after its definitions)"
+            )
+
+    # -- interface -------------------------------------------------------------------------
+    def topics(self) -> list[TopicInfo]:
+        out = []
+        for topic, d in self._data.items():
+            ts = _us_to_ns(d.data["timestamp"])
+            out.append(TopicInfo(topic, ulog_msgtype(d.name), int(ts.size),
+                                 int(ts.min()), int(ts.max())))
+        return sorted(out, key=lambda i: i.topic)
+
+    def metadata(self) -> dict[str, dict[str, str]]:
+        info = getattr(self._ulog, "msg_info_dict", {}) or {}
+        meta: dict[str, dict[str, str]] = {}
+        if info:
+            meta["ulog.info"] = {str(k): str(v) for k, v in info.items()}
+        return meta
+
+    def read(
+        self,
+        topic: str,
+        *,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        stamp: Stamp = "header",
+        child_frame: str | None = None,
+    ) -> Signal:
+        stamp = check_stamp(stamp)
+        d = self._data.get(topic)
+        if d is None:
+            raise missing_topic(self.path, topic, list(self._data))
+        data = d.data
+        log_ns = _us_to_ns(data["timestamp"])
+        spec = CONVERTED.get(d.name)
+        try:
+            if spec is None:
+                return self._read_raw(topic, d, log_ns, stamp, start_ns, end_ns)
+            msgtype, columns, header_field = spec
+            cols = []
+            for col, candidates in columns:
+                key = next((c for c in candidates if c in data), None)
+                cols.append(np.full(log_ns.shape, np.nan) if key is None
+                            else np.asarray(data[key], dtype=np.float64))
+            vals = np.column_stack(cols)
+            vals[:, 0:3] = ned_to_zup(vals[:, 0:3])
+            vals[:, 3:6] = ned_to_zup(vals[:, 3:6])
+            vals[:, 6] = ned_yaw_to_zup(vals[:, 6])
+            hdr = _us_to_ns(data[header_field]) if header_field in data else None
+            if hdr is not None and np.any(hdr == 0):
+                hdr = np.where(hdr == 0, log_ns, hdr)
+            fields = FIELDS.get(msgtype, tuple(c for c, _ in columns))
+            return finish_signal(topic, msgtype, fields, log_ns, hdr, vals, stamp=stamp,
+                                 start_ns=start_ns, end_ns=end_ns)
+        except IlcError:
+            raise
+        except (ValueError, TypeError, OverflowError) as err:
+            raise LogFormatError(f"{self.path.name}: bad data in topic {topic} ({err})") from None
+
+    def _read_raw(self, topic: str, d: Any, log_ns: np.ndarray, stamp: Stamp,
+                  start_ns: int | None, end_ns: int | None) -> Signal:
+        names = [k for k in d.data if k != "timestamp" and not re.match(r"_padding", k)]
+        cols = [np.asarray(d.data[k], dtype=np.float64) for k in names]
+        vals = np.column_stack(cols) if cols else np.empty((log_ns.size, 0))
+        return finish_signal(topic, ulog_msgtype(d.name), names, log_ns, None, vals,
+                             stamp=stamp, start_ns=start_ns, end_ns=end_ns)
+
+    def close(self) -> None:
+        self._data = {}

@@ -1,0 +1,270 @@
+"""Which topics of a log play which role: topic maps, presets and ``--topics FILE.toml``.
+
+Segmentation needs up to four signals, called *roles*:
+
+============= ======== =========================================================================
+role          required what
+============= ======== =========================================================================
+``measured``  yes      the vehicle's measured position (x, y, z in m, z up)
+``reference`` yes      the reference position on the circle
+``pendulum``  for p, q the pendulum position (r, s) relative to its base
+``iteration`` no       the active learning iteration (a number; splits the log at changes)
+============= ======== =========================================================================
+
+A :class:`RoleSpec` names the topic (or several candidates, the first present wins), the three
+(pendulum: two) columns of the topic's :class:`~ilctool.io.signals.Signal` to use, and the child
+frame for ``tf2_msgs/msg/TFMessage`` topics.
+
+Presets (:data:`PRESETS`, ``--preset NAME``):
+
+=============== ================================== ============================================
+preset          measured                           reference
+=============== ================================== ============================================
+``ilctool``     ``/vehicle/pose``                  ``/vehicle/reference`` (+ ``/pendulum/
+                                                   position``, ``/ilc/iteration``); default
+``px4``         ``vehicle_local_position`` (ULog;  ``trajectory_setpoint``, else
+                ROS 2: ``/fmu/out/...``), NED      ``vehicle_local_position_setpoint``
+                converted by the reader
+``mavros``      ``/mavros/local_position/pose``    ``/mavros/setpoint_position/local``
+``crazyswarm2`` ``/cf1/pose``                      ``/cf1/cmd_full_state``
+``generic``     ``measured``                       ``reference`` (+ ``pendulum``,
+                                                   ``iteration``): tables with role-named topics
+=============== ================================== ============================================
+
+A TOML topic map (``--topics FILE.toml``) has one table per role; keys ``topic`` (string or list
+of candidates), optional ``fields`` (list of column names) and ``child_frame``; an optional top
+level ``preset = "NAME"`` starts from a preset::
+
+    preset = "mavros"
+    [measured]
+    topic = "/vrpn/cf1/pose"
+    [pendulum]
+    topic = "/pole/position"
+    fields = ["x", "y"]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from ilctool.errors import TopicError
+
+__all__ = ["RoleSpec", "TopicMap", "PRESETS", "ROLES", "preset", "load_topic_map",
+           "resolve_topic_map"]
+
+#: Role names in the order they are read.
+ROLES: tuple[str, ...] = ("measured", "reference", "pendulum", "iteration")
+
+_XYZ = ("x", "y", "z")
+_DEFAULT_FIELDS: Mapping[str, tuple[str, ...]] = {
+    "measured": _XYZ, "reference": _XYZ, "pendulum": ("x", "y"), "iteration": ("data",),
+}
+
+
+@dataclass(frozen=True)
+class RoleSpec:
+    """Where one role's signal is in a log.
+
+    Attributes
+    ----------
+    topics : tuple of str
+        Candidate topic names; the first present in the log is used.
+    fields : tuple of str
+        Columns of the topic's Signal: ``x, y, z`` positions (measured, reference), ``r, s`` as
+        the first two columns of the pendulum, the number for the iteration.
+    child_frame : str or None
+        Child frame for ``tf2_msgs/msg/TFMessage`` topics.
+    """
+
+    topics: tuple[str, ...]
+    fields: tuple[str, ...] = _XYZ
+    child_frame: str | None = None
+
+    def __post_init__(self) -> None:
+        topics = (self.topics,) if isinstance(self.topics, str) else tuple(self.topics)
+        if not topics or not all(isinstance(t, str) and t for t in topics):
+            raise TopicError(f"a topic map entry needs a non-empty topic name, got {self.topics!r}")
+        object.__setattr__(self, "topics", topics)
+        object.__setattr__(self, "fields", tuple(str(f) for f in self.fields))
+
+    @property
+    def topic(self) -> str:
+        """The first candidate topic."""
+        return self.topics[0]
+
+
+@dataclass(frozen=True)
+class TopicMap:
+    """Topics per role (see the module docstring). Defaults: the simulator's topics."""
+
+    measured: RoleSpec = field(default_factory=lambda: RoleSpec(("/vehicle/pose",)))
+    reference: RoleSpec = field(default_factory=lambda: RoleSpec(("/vehicle/reference",)))
+    pendulum: RoleSpec | None = field(
+        default_factory=lambda: RoleSpec(("/pendulum/position",), ("x", "y")))
+    iteration: RoleSpec | None = field(
+        default_factory=lambda: RoleSpec(("/ilc/iteration",), ("data",)))
+    name: str = "ilctool"
+
+    def __post_init__(self) -> None:
+        for role in ROLES:
+            spec = getattr(self, role)
+            if spec is None:
+                continue
+            need = 1 if role == "iteration" else (2 if role == "pendulum" else 3)
+            if len(spec.fields) < need:
+                raise TopicError(f"topic map: role {role} needs {need} field(s), "
+                                 f"got {list(spec.fields)}")
+
+    def roles(self) -> dict[str, RoleSpec]:
+        """The roles that are set."""
+        return {r: getattr(self, r) for r in ROLES if getattr(self, r) is not None}
+
+
+def _px4() -> TopicMap:
+    return TopicMap(
+        measured=RoleSpec(("vehicle_local_position", "/fmu/out/vehicle_local_position")),
+        reference=RoleSpec(("trajectory_setpoint", "/fmu/in/trajectory_setpoint",
+                            "vehicle_local_position_setpoint")),
+        pendulum=None, iteration=None, name="px4")
+
+
+def _mavros() -> TopicMap:
+    return TopicMap(measured=RoleSpec(("/mavros/local_position/pose",)),
+                    reference=RoleSpec(("/mavros/setpoint_position/local",)),
+                    pendulum=None, iteration=None, name="mavros")
+
+
+def _crazyswarm2() -> TopicMap:
+    return TopicMap(measured=RoleSpec(("/cf1/pose",)),
+                    reference=RoleSpec(("/cf1/cmd_full_state",)),
+                    pendulum=None, iteration=None, name="crazyswarm2")
+
+
+def _generic() -> TopicMap:
+    return TopicMap(measured=RoleSpec(("measured",)), reference=RoleSpec(("reference",)),
+                    pendulum=RoleSpec(("pendulum",), ("x", "y")),
+                    iteration=RoleSpec(("iteration",), ("data",)), name="generic")
+
+
+#: preset name -> factory of its TopicMap.
+PRESETS: Mapping[str, Any] = {
+    "ilctool": TopicMap,
+    "px4": _px4,
+    "mavros": _mavros,
+    "crazyswarm2": _crazyswarm2,
+    "generic": _generic,
+}
+
+
+def preset(name: str) -> TopicMap:
+    """The topic map of preset ``name``.
+
+    Raises
+    ------
+    TopicError
+        Unknown preset (lists the presets).
+    """
+    factory = PRESETS.get(name)
+    if factory is None:
+        raise TopicError(f"unknown topic preset {name!r}; presets: {', '.join(PRESETS)}")
+    return factory()
+
+
+def _str_list(value: Any, where: str) -> tuple[str, ...]:
+    if isinstance(value, str):
+        return (value,)
+    if isinstance(value, list) and value and all(isinstance(v, str) and v for v in value):
+        return tuple(value)
+    raise TopicError(f"{where} must be a string or a list of strings")
+
+
+def load_topic_map(path: Path | str, base: TopicMap | None = None) -> TopicMap:
+    """Read a TOML topic map (format: module docstring) on top of ``base`` (or its preset).
+
+    Raises
+    ------
+    TopicError
+        Unreadable TOML, unknown roles or keys, wrong value types (one line naming the file).
+    """
+    import tomllib
+
+    p = Path(path)
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise TopicError(f"{p.name}: topic map file not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise TopicError(f"{p.name}: cannot read topic map ({err})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise TopicError(f"{p.name}: not valid TOML ({err})") from None
+    unknown = [k for k in doc if k not in ROLES and k != "preset"]
+    if unknown:
+        raise TopicError(f"{p.name}: unknown key(s) {', '.join(unknown)}; "
+                         f"roles: {', '.join(ROLES)} (and 'preset')")
+    if "preset" in doc:
+        if not isinstance(doc["preset"], str):
+            raise TopicError(f"{p.name}: preset must be a string")
+        tmap = preset(doc["preset"])
+    else:
+        tmap = base or TopicMap()
+    changes: dict[str, Any] = {"name": f"{tmap.name}+{p.name}"}
+    for role in ROLES:
+        if role not in doc:
+            continue
+        entry = doc[role]
+        if entry is False or entry == {}:
+            if role in ("measured", "reference"):
+                raise TopicError(f"{p.name}: role {role} cannot be disabled")
+            changes[role] = None
+            continue
+        if not isinstance(entry, dict):
+            raise TopicError(f"{p.name}: [{role}] must be a table (or false to disable)")
+        bad = [k for k in entry if k not in ("topic", "fields", "child_frame")]
+        if bad:
+            raise TopicError(f"{p.name}: [{role}] has unknown key(s) {', '.join(bad)}; "
+                             "keys: topic, fields, child_frame")
+        old = getattr(tmap, role)
+        if "topic" not in entry and old is None:
+            raise TopicError(f"{p.name}: [{role}] needs a topic")
+        topics = _str_list(entry["topic"], f"{p.name}: [{role}] topic") if "topic" in entry \
+            else old.topics
+        fields = (_str_list(entry["fields"], f"{p.name}: [{role}] fields")
+                  if "fields" in entry else (old.fields if old else _DEFAULT_FIELDS[role]))
+        child = entry.get("child_frame", old.child_frame if old else None)
+        if child is not None and not isinstance(child, str):
+            raise TopicError(f"{p.name}: [{role}] child_frame must be a string")
+        changes[role] = RoleSpec(topics, fields, child)
+    return replace(tmap, **changes)
+
+
+def resolve_topic_map(tmap: TopicMap, present: Sequence[str], source: str = "log",
+                      *, required: Sequence[str] = ("measured", "reference")
+                      ) -> dict[str, str | None]:
+    """Pick the topic of each role among the topics ``present`` in a log.
+
+    Returns
+    -------
+    dict
+        role -> topic name, or ``None`` for an optional role whose topics are all absent.
+
+    Raises
+    ------
+    TopicError
+        A required role has none of its candidate topics; the message lists the topics present.
+    """
+    have = set(present)
+    out: dict[str, str | None] = {}
+    for role, spec in tmap.roles().items():
+        found = next((t for t in spec.topics if t in have), None)
+        if found is None and role in required:
+            wanted = " or ".join(repr(t) for t in spec.topics)
+            listing = ", ".join(sorted(have)) if have else "(none)"
+            raise TopicError(f"{source}: no {role} topic {wanted} (preset {tmap.name}); "
+                             f"topics present: {listing}")
+        out[role] = found
+    for role in ROLES:
+        out.setdefault(role, None)
+    return out
