@@ -29,6 +29,7 @@ __all__ = [
     "atomic_write_text",
     "atomic_write_bytes",
     "dumps",
+    "validate_document",
     "load_document",
     "sha256_file",
     "read_model",
@@ -43,7 +44,7 @@ __all__ = [
 ]
 
 #: The file kinds ilctool writes.
-KINDS = ("model", "fit", "corrections")
+KINDS = ("model", "fit", "corrections", "history")
 SCHEMA_DIR = Path(__file__).resolve().parent.parent / "schemas"
 
 
@@ -112,7 +113,8 @@ def _validator(kind: str):
     return Draft202012Validator(schema)
 
 
-def _validate(document: Any, kind: str, where: str) -> None:
+def validate_document(document: Any, kind: str, where: str) -> None:
+    """Validate a document against its kind's schema; FileFormatError naming ``where``."""
     from jsonschema.exceptions import best_match
 
     errors = list(_validator(kind).iter_errors(document))
@@ -158,7 +160,7 @@ def load_document(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
     if tag != expected:
         what = f"format tag {tag!r}" if tag is not None else "no format tag"
         raise FileFormatError(f"{p}: {what}, expected {expected!r}")
-    _validate(doc, kind, str(p))
+    validate_document(doc, kind, str(p))
     return doc
 
 
@@ -171,7 +173,7 @@ def _build(path: Path, factory: Callable[[], Any]) -> Any:
 
 
 def _write(path: str | os.PathLike[str], document: dict[str, Any], kind: str, force: bool) -> Path:
-    _validate(document, kind, f"{path} (refusing to write)")
+    validate_document(document, kind, f"{path} (refusing to write)")
     return atomic_write_text(path, dumps(document), force=force)
 
 

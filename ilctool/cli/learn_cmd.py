@@ -1,0 +1,88 @@
+"""``ilctool learn``: the paper's experiment on the simulator, iteration by iteration."""
+
+from __future__ import annotations
+
+import click
+
+from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS
+from ilctool.learn import IterationRecord, LearnConfig, run_learning
+
+__all__ = ["command"]
+
+
+def _header(order: int) -> str:
+    cols = "".join(f"  {f'|a{k}|':>7}  {f'|b{k}|':>7}" for k in range(1, order + 1))
+    return (f"{'iter':>5}  {'|a0|':>7}{cols}  {'peak xy':>8}  {'peak z':>7}  "
+            f"{'|e|':>7}  {'pred':>7}  {'s':>5}   [m]")
+
+
+def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
+    n = rec.norms
+    cols = "".join(f"  {n['a'][k]:>7.4f}  {n['b'][k]:>7.4f}" for k in range(order))
+    pred = f"{rec.predicted_norm:>7.4f}" if rec.predicted_norm is not None else f"{'-':>7}"
+    ph = rec.peak_horizontal if rec.peak_horizontal is not None else float("nan")
+    pz = rec.peak_height if rec.peak_height is not None else float("nan")
+    return (f"{label or rec.iteration:>5}  {n['a0']:>7.4f}{cols}  {ph:>8.4f}  {pz:>7.4f}  "
+            f"{rec.measured_norm:>7.4f}  {pred}  {rec.wall_time_s:>5.1f}")
+
+
+@click.command("learn", context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True,
+              help="Directory for every log, fit and corrections file, and history.json.")
+@click.option("--iterations", type=click.IntRange(0, 200), default=10, show_default=True)
+@click.option("--gamma", type=float, default=DEFAULT_GAMMA, show_default=True,
+              help="Learning rate, 0 < gamma <= 1.")
+@click.option("--order", type=click.IntRange(0, 10), default=1, show_default=True,
+              help="Fourier order N of fit and correction.")
+@click.option("--scenario", default="paper", show_default=True,
+              help="Simulator scenario: paper, noise-only, none, or a TOML file.")
+@click.option("--method", type=click.Choice(["pinv", "cvxpy"]), default="pinv",
+              show_default=True, help="Update law.")
+@click.option("--seed", type=int, default=0, show_default=True,
+              help="Seed of the simulator noise (iteration i uses seed + i).")
+@click.option("--format", "log_format", default="mcap", show_default=True,
+              type=click.Choice(["mcap", "rosbag2", "rosbag2-mcap", "rosbag1"]),
+              help="Format of the logs kept.")
+@click.option("--no-noise-floor", is_flag=True, help="Skip the noise-floor flight.")
+@click.option("--force", is_flag=True, help="Reuse a non-empty output directory.")
+def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: str,
+            method: str, seed: int, log_format: str, no_noise_floor: bool,
+            force: bool) -> None:
+    """Fly the simulator, fit the error, update the corrections; repeat.
+
+    Each iteration flies 2 settling + 3 measured circles (as the paper), fits the measured
+    circles and computes the next corrections. At the end the noise-only scenario shows the
+    error floor that learning cannot remove.
+
+    \b
+    Examples:
+      ilctool learn --out run1
+      ilctool learn --out run2 --iterations 5 --gamma 0.5 --method cvxpy --seed 3
+      ilctool report run1
+    """
+    cfg = LearnConfig(iterations=iterations, gamma=gamma, order=order, scenario=scenario,
+                      method=method, seed=seed, log_format=log_format,
+                      noise_floor=not no_noise_floor, hard_limits=dict(DEFAULT_HARD_LIMITS))
+    click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma {gamma:g}, "
+               f"order {order}, method {method}, logs in {out_dir}/")
+    click.echo(_header(order))
+    result = run_learning(cfg, out_dir, force=force,
+                          on_iteration=lambda rec: click.echo(_row(rec, order)))
+    first, last = result.records[0], result.records[-1]
+    if result.noise_floor is not None:
+        click.echo(_row(result.noise_floor, order, label="floor"))
+    if first.peak_horizontal and last.peak_horizontal:
+        click.echo(f"peak horizontal error {first.peak_horizontal * 100:.1f} cm -> "
+                   f"{last.peak_horizontal * 100:.1f} cm "
+                   f"({first.peak_horizontal / last.peak_horizontal:.1f}x) in "
+                   f"{iterations} iterations")
+    if first.peak_height is not None and last.peak_height is not None:
+        click.echo(f"peak height error {first.peak_height * 100:.1f} cm -> "
+                   f"{last.peak_height * 100:.1f} cm")
+    fl = result.noise_floor
+    if fl is not None and fl.peak_horizontal and last.peak_horizontal:
+        click.echo(f"noise floor (scenario noise-only, no learning): peak horizontal "
+                   f"{fl.peak_horizontal * 100:.1f} cm, |e| {fl.measured_norm:.4f} m; final "
+                   f"iteration is {last.peak_horizontal / fl.peak_horizontal:.2f}x the floor "
+                   f"peak, {last.measured_norm / max(fl.measured_norm, 1e-12):.2f}x its |e|")
+    click.echo(f"wrote {out_dir}/history.json; see `ilctool report {out_dir}`")

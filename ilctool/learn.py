@@ -1,0 +1,220 @@
+"""The paper's whole experiment offline: fly, fit, update, repeat (``ilctool learn``).
+
+Each iteration flies the simulator with the current corrections for ``settle + measure`` circles
+(paper: wait 2 circles, average 3), writes the log, fits the error of the last ``measure`` circles
+and computes the next corrections. Every log, fit and corrections file is kept in the output
+directory with an index, ``history.json``. At the end the same scenario without its repeatable
+disturbances (``noise-only``) is flown once to measure the noise floor: the error learning can
+not remove.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ilctool.core.learning import DEFAULT_GAMMA, check_limits, update
+from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
+from ilctool.errors import OutputExistsError
+from ilctool.io.files import (
+    atomic_write_text,
+    dumps,
+    sha256_file,
+    write_corrections,
+    write_fit,
+    write_model,
+)
+from ilctool.report.history import coefficient_norms
+
+__all__ = ["LearnConfig", "IterationRecord", "LearnResult", "run_learning", "NOISE_FLOOR_SCENARIO"]
+
+log = logging.getLogger(__name__)
+
+#: The scenario flown for the noise floor: the same noise, no repeatable disturbance.
+NOISE_FLOOR_SCENARIO = "noise-only"
+
+
+@dataclass(frozen=True)
+class LearnConfig:
+    """Settings of a learning run (defaults: the paper's)."""
+
+    iterations: int = 10
+    gamma: float = DEFAULT_GAMMA
+    order: int = 1
+    scenario: str = "paper"
+    method: str = "pinv"
+    seed: int = 0
+    settle: int = 2
+    measure: int = 3
+    log_format: str = "mcap"
+    noise_floor: bool = True
+    method_options: dict[str, Any] = field(default_factory=dict)
+    hard_limits: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class IterationRecord:
+    """What one iteration flew and measured."""
+
+    iteration: int
+    log: str
+    fit: str
+    corrections_flown: str | None
+    corrections_next: str | None
+    norms: dict[str, Any]
+    peak_horizontal: float | None
+    peak_height: float | None
+    measured_norm: float
+    predicted_norm: float | None
+    wall_time_s: float
+
+
+@dataclass(frozen=True)
+class LearnResult:
+    directory: Path
+    records: tuple[IterationRecord, ...]
+    noise_floor: IterationRecord | None
+
+
+def _fit_norm(fit: FourierFit) -> float:
+    return float(np.linalg.norm(np.concatenate([fit.a0, np.ravel(fit.a), np.ravel(fit.b)])))
+
+
+def _predicted_norm(corr: Corrections | None) -> float | None:
+    if corr is None or not corr.predicted:
+        return None
+    p = corr.predicted
+    return float(np.linalg.norm(np.concatenate([np.asarray(p["a0"], float), np.ravel(p["a"]),
+                                                np.ravel(p["b"])])))
+
+
+def _peak_height(fit: FourierFit) -> float | None:
+    if fit.peak is None or "w" not in fit.outputs:
+        return None
+    return float(fit.peak[fit.outputs.index("w")])
+
+
+def _fly_and_fit(cfg: LearnConfig, scenario: str, corrections: Corrections | None, seed: int,
+                 log_path: Path, fit_path: Path) -> FourierFit:
+    from ilctool.ingest import fit_log
+    from ilctool.io.writers import write_log
+    from ilctool.sim.recording import to_recording
+    from ilctool.sim.run import SimConfig, simulate
+
+    result = simulate(SimConfig(scenario=scenario, circles=cfg.settle + cfg.measure,
+                                corrections=corrections, seed=seed))
+    write_log(log_path, to_recording(result), cfg.log_format)
+    fit = fit_log(log_path, order=cfg.order, circles=cfg.measure, settle=cfg.settle)
+    write_fit(fit_path, fit)
+    return fit
+
+
+def _rig_model(cfg: LearnConfig) -> ClosedLoopModel:
+    from ilctool.model.lqr import rig_model
+
+    return rig_model()
+
+
+def _log_name(i: int, fmt: str) -> str:
+    return f"iter{i:02d}.bag" if fmt == "rosbag1" else (
+        f"iter{i:02d}.mcap" if fmt == "mcap" else f"iter{i:02d}_{fmt}")
+
+
+def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: bool = False,
+                 on_iteration: Callable[[IterationRecord], None] | None = None) -> LearnResult:
+    """Run the learning experiment; see the module docstring.
+
+    Parameters
+    ----------
+    cfg : LearnConfig
+    directory : path
+        Output directory; must be empty or absent unless ``force``.
+    on_iteration : callable, optional
+        Called with each :class:`IterationRecord` as soon as it is measured (live table).
+    """
+    out = Path(directory)
+    if out.exists() and any(out.iterdir()) and not force:
+        raise OutputExistsError(f"{out}: directory is not empty (use --force to reuse it)")
+    out.mkdir(parents=True, exist_ok=True)
+
+    model = _rig_model(cfg)
+    write_model(out / "model.json", model, force=True)
+    model_sha = sha256_file(out / "model.json")
+    hard = {k: v for k, v in cfg.hard_limits.items() if k in model.inputs}
+
+    records: list[IterationRecord] = []
+    corrections: Corrections | None = None
+    corr_name: str | None = None
+    for i in range(cfg.iterations + 1):
+        t0 = time.perf_counter()
+        log_name, fit_name = _log_name(i, cfg.log_format), f"fit{i:02d}.json"
+        fit = _fly_and_fit(cfg, cfg.scenario, corrections, cfg.seed + i, out / log_name,
+                           out / fit_name)
+        next_name = None
+        if i < cfg.iterations:
+            next_name = f"corr{i + 1:02d}.json"
+            provenance = {
+                "tool": "ilctool learn",
+                "fit": {"file": fit_name, "sha256": sha256_file(out / fit_name)},
+                "model": {"file": "model.json", "sha256": model_sha},
+                "previous": (None if corr_name is None else
+                             {"file": corr_name, "sha256": sha256_file(out / corr_name)}),
+            }
+            new = update(fit, model, corrections, gamma=cfg.gamma, method=cfg.method,
+                         options=cfg.method_options, provenance=provenance).corrections
+            if hard:
+                check_limits(new, hard)
+            write_corrections(out / next_name, new, force=force)
+        record = IterationRecord(
+            iteration=i, log=log_name, fit=fit_name, corrections_flown=corr_name,
+            corrections_next=next_name, norms=coefficient_norms(fit),
+            peak_horizontal=fit.peak_horizontal, peak_height=_peak_height(fit),
+            measured_norm=_fit_norm(fit), predicted_norm=_predicted_norm(corrections),
+            wall_time_s=time.perf_counter() - t0,
+        )
+        records.append(record)
+        if on_iteration is not None:
+            on_iteration(record)
+        if next_name is not None:
+            corrections, corr_name = new, next_name
+        _write_history(out, cfg, records, None)
+
+    floor = None
+    if cfg.noise_floor:
+        t0 = time.perf_counter()
+        fit = _fly_and_fit(cfg, NOISE_FLOOR_SCENARIO, None, cfg.seed + 1000,
+                           out / _log_name(99, cfg.log_format).replace("iter99", "noise_floor"),
+                           out / "fit_noise_floor.json")
+        floor = IterationRecord(
+            iteration=-1, log=_log_name(99, cfg.log_format).replace("iter99", "noise_floor"),
+            fit="fit_noise_floor.json", corrections_flown=None, corrections_next=None,
+            norms=coefficient_norms(fit), peak_horizontal=fit.peak_horizontal,
+            peak_height=_peak_height(fit), measured_norm=_fit_norm(fit), predicted_norm=None,
+            wall_time_s=time.perf_counter() - t0,
+        )
+        _write_history(out, cfg, records, floor)
+    return LearnResult(directory=out, records=tuple(records), noise_floor=floor)
+
+
+def _write_history(out: Path, cfg: LearnConfig, records: list[IterationRecord],
+                   floor: IterationRecord | None) -> None:
+    from ilctool import __version__
+    from ilctool.io.files import validate_document
+
+    doc = {
+        "format": "ilctool.history/1",
+        "settings": asdict(cfg),
+        "model": "model.json",
+        "iterations": [asdict(r) for r in records],
+        "noise_floor": asdict(floor) if floor is not None else None,
+        "provenance": {"tool": "ilctool learn", "version": __version__},
+    }
+    validate_document(doc, "history", str(out / "history.json"))
+    atomic_write_text(out / "history.json", dumps(doc), force=True)

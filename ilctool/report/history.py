@@ -1,0 +1,135 @@
+"""Collect the iterations of a learning run from a directory: numbers, no plotting.
+
+A directory written by ``ilctool learn`` has ``history.json`` (schema ``history``) listing each
+iteration's log, fit and corrections. Any other directory of fit files works too: the fits are
+ordered by the iteration recorded in their source (or by file name).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ilctool.core.types import FourierFit
+from ilctool.errors import FileFormatError
+from ilctool.io.files import load_document, read_fit
+
+__all__ = ["IterationRow", "RunHistory", "coefficient_norms", "load_run", "format_table"]
+
+
+def coefficient_norms(fit: FourierFit) -> dict[str, Any]:
+    """Fig. 4 quantities: ``||a0||`` and, per harmonic, ``||a_k||`` and ``||b_k||`` (over all
+    outputs of the fit, m)."""
+    return {
+        "a0": float(np.linalg.norm(fit.a0)),
+        "a": [float(np.linalg.norm(row)) for row in fit.a],
+        "b": [float(np.linalg.norm(row)) for row in fit.b],
+    }
+
+
+@dataclass(frozen=True)
+class IterationRow:
+    """One iteration: its fit and the files around it."""
+
+    iteration: int
+    fit_path: Path
+    fit: FourierFit
+    log_path: Path | None = None
+    corrections_path: Path | None = None
+
+    @property
+    def norms(self) -> dict[str, Any]:
+        return coefficient_norms(self.fit)
+
+    def peak_of(self, output: str) -> float | None:
+        if self.fit.peak is None or output not in self.fit.outputs:
+            return None
+        return float(self.fit.peak[self.fit.outputs.index(output)])
+
+
+@dataclass(frozen=True)
+class RunHistory:
+    """The iterations of a run plus, if measured, the noise floor."""
+
+    directory: Path
+    rows: tuple[IterationRow, ...]
+    noise_floor: IterationRow | None
+    document: dict[str, Any] | None
+
+
+def _row(directory: Path, entry: dict[str, Any], default_iter: int) -> IterationRow:
+    fit_path = directory / entry["fit"]
+    return IterationRow(
+        iteration=int(entry.get("iteration", default_iter)), fit_path=fit_path,
+        fit=read_fit(fit_path),
+        log_path=directory / entry["log"] if entry.get("log") else None,
+        corrections_path=(directory / entry["corrections_flown"]
+                          if entry.get("corrections_flown") else None),
+    )
+
+
+def load_run(directory: str | os.PathLike[str]) -> RunHistory:
+    """Read ``history.json`` if present, else every fit file in ``directory``.
+
+    Raises
+    ------
+    FileFormatError
+        The directory does not exist or holds no fit file.
+    """
+    d = Path(directory)
+    if not d.is_dir():
+        raise FileFormatError(f"{d}: not a directory")
+    hist = d / "history.json"
+    if hist.exists():
+        doc = load_document(hist, "history")
+        rows = tuple(_row(d, e, i) for i, e in enumerate(doc["iterations"]))
+        floor = _row(d, doc["noise_floor"], -1) if doc.get("noise_floor") else None
+        return RunHistory(directory=d, rows=rows, noise_floor=floor, document=doc)
+    fits = []
+    for path in sorted(d.glob("*.json")):
+        try:
+            head = json.loads(path.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError, OSError):
+            continue
+        if isinstance(head, dict) and head.get("format") == "ilctool.fit/1":
+            fit = read_fit(path)
+            it = fit.source.get("iteration")
+            fits.append((int(it) if isinstance(it, int) else len(fits), path, fit))
+    if not fits:
+        raise FileFormatError(f"{d}: no history.json and no fit files to report on")
+    fits.sort(key=lambda item: (item[0], item[1].name))
+    rows = tuple(IterationRow(iteration=i, fit_path=p, fit=f) for i, p, f in fits)
+    return RunHistory(directory=d, rows=rows, noise_floor=None, document=None)
+
+
+def format_table(run: RunHistory) -> str:
+    """The numbers behind Fig. 4, one line per iteration (and the noise floor)."""
+    N = max(r.fit.order for r in run.rows)
+    head = f"{'iter':>4}  {'|a0|':>8}" + "".join(f"  {f'|a{k}|':>8}  {f'|b{k}|':>8}"
+                                                  for k in range(1, N + 1))
+    head += f"  {'peak xy':>8}  {'peak z':>8}"
+    lines = [head + "   [m]"]
+
+    def line(label: str, row: IterationRow) -> str:
+        n = row.norms
+        text = f"{label:>4}  {n['a0']:>8.4f}"
+        for k in range(N):
+            a = n["a"][k] if k < len(n["a"]) else float("nan")
+            b = n["b"][k] if k < len(n["b"]) else float("nan")
+            text += f"  {a:>8.4f}  {b:>8.4f}"
+        ph = row.fit.peak_horizontal
+        pz = row.peak_of("w")
+        text += f"  {ph if ph is not None else float('nan'):>8.4f}"
+        text += f"  {pz if pz is not None else float('nan'):>8.4f}"
+        return text
+
+    for row in run.rows:
+        lines.append(line(str(row.iteration), row))
+    if run.noise_floor is not None:
+        lines.append(line("floor", run.noise_floor))
+    return "\n".join(lines)
