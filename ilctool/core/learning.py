@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ilctool.core.harmonic import harmonic_matrices
-from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
+from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import CorrectionsError, LimitError, MismatchError
 
 __all__ = [
@@ -38,6 +38,7 @@ __all__ = [
     "check_gamma",
     "check_compatible",
     "check_limits",
+    "model_jacobians",
     "DEFAULT_HARD_LIMITS",
     "prediction_warning",
     "pinv_step",
@@ -268,16 +269,23 @@ def update_from_jacobians(
     return UpdateResult(corrections=corrections, steps=tuple(steps), info=info)
 
 
-def update(fit: FourierFit, model: ClosedLoopModel, previous: Corrections | None = None, *,
-           gamma: float = DEFAULT_GAMMA, method: str = "pinv",
-           options: Mapping[str, Any] | None = None,
+def model_jacobians(model: ClosedLoopModel | HarmonicModel, order: int) -> list[np.ndarray]:
+    """``[J_0, ..., J_N]`` of a state-space model (Eq. 24) or a harmonic-form model."""
+    if isinstance(model, HarmonicModel):
+        return model.jacobians(order)
+    return harmonic_matrices(model, order)
+
+
+def update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
+           previous: Corrections | None = None, *, gamma: float = DEFAULT_GAMMA,
+           method: str = "pinv", options: Mapping[str, Any] | None = None,
            provenance: Mapping[str, Any] | None = None) -> UpdateResult:
-    """Next corrections from a fit and a state-space closed-loop model (see
+    """Next corrections from a fit and a closed-loop model, state-space or harmonic form (see
     :func:`update_from_jacobians`)."""
     if tuple(fit.outputs) != tuple(model.outputs):
         raise MismatchError(f"fit outputs ({', '.join(fit.outputs)}) differ from model outputs "
                             f"({', '.join(model.outputs)})")
-    Js = harmonic_matrices(model, fit.order)
+    Js = model_jacobians(model, fit.order)
     return update_from_jacobians(fit, Js, inputs=model.inputs, omega=model.omega,
                                  previous=previous, gamma=gamma, method=method,
                                  options=options, provenance=provenance)

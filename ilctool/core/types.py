@@ -16,7 +16,7 @@ import numpy as np
 
 from ilctool.errors import CorrectionsError, FitError, ModelError
 
-__all__ = ["ClosedLoopModel", "FourierFit", "Corrections", "frozen_array"]
+__all__ = ["ClosedLoopModel", "HarmonicModel", "FourierFit", "Corrections", "frozen_array"]
 
 
 def frozen_array(value: Any, name: str, *, ndim: int, owner: str) -> np.ndarray:
@@ -362,3 +362,91 @@ class Corrections:
             out += np.cos(k * th)[..., None] * self.r[k - 1]
             out += np.sin(k * th)[..., None] * self.s[k - 1]
         return out
+
+
+@dataclass(frozen=True, eq=False)
+class HarmonicModel:
+    """A closed loop known only through its harmonic response (e.g. identified from flights).
+
+    Attributes
+    ----------
+    omega : float
+        rad/s, signed.
+    inputs, outputs : tuple of str
+        m correction channels and p outputs.
+    J0 : (p, m) array
+        Steady response to ``r0``.
+    J : (N, 2p, 2m) array
+        ``J[k-1]`` maps ``[s_k; r_k]`` to ``[a_k; b_k]`` (paper Eq. 24 layout).
+    J0_se, J_se : arrays of the same shapes, optional
+        Standard errors of the entries.
+    method : str
+        How it was obtained (``correction-experiments``, ``state-space-id``, ``broyden`` ...).
+    """
+
+    omega: float
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    J0: np.ndarray
+    J: np.ndarray
+    J0_se: np.ndarray | None = None
+    J_se: np.ndarray | None = None
+    method: str = ""
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+    provenance: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        o = "model"
+        set_ = object.__setattr__
+        inputs = _names(self.inputs, "input", o, ModelError)
+        outputs = _names(self.outputs, "output", o, ModelError)
+        m, p = len(inputs), len(outputs)
+        if m == 0 or p == 0:
+            raise ModelError("model: need at least one input and one output")
+        omega = float(self.omega)
+        if not np.isfinite(omega) or omega == 0.0:
+            raise ModelError(f"model: omega must be finite and non-zero, got {omega}")
+        J0 = frozen_array(self.J0, "J0", ndim=2, owner=o)
+        _expect_shape(J0, (p, m), "J0", o, ModelError)
+        Jv = np.asarray(self.J, dtype=np.float64)
+        if Jv.size == 0:
+            Jv = np.zeros((0, 2 * p, 2 * m))
+        J = frozen_array(Jv, "J", ndim=3, owner=o)
+        if J.shape[1:] != (2 * p, 2 * m):
+            raise ModelError(f"model: J has shape {J.shape}, expected (N, {2 * p}, {2 * m})")
+        set_(self, "omega", omega)
+        set_(self, "inputs", inputs)
+        set_(self, "outputs", outputs)
+        set_(self, "J0", J0)
+        set_(self, "J", J)
+        if self.J0_se is not None:
+            se = frozen_array(self.J0_se, "J0_se", ndim=2, owner=o)
+            _expect_shape(se, J0.shape, "J0_se", o, ModelError)
+            set_(self, "J0_se", se)
+        if self.J_se is not None:
+            sev = np.asarray(self.J_se, dtype=np.float64)
+            se = frozen_array(sev if sev.size else np.zeros(J.shape), "J_se", ndim=3, owner=o)
+            _expect_shape(se, J.shape, "J_se", o, ModelError)
+            set_(self, "J_se", se)
+        set_(self, "method", str(self.method))
+        set_(self, "parameters", _freeze_mapping(self.parameters))
+        set_(self, "provenance", _freeze_mapping(self.provenance))
+
+    @property
+    def order(self) -> int:
+        return int(self.J.shape[0])
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.inputs)
+
+    @property
+    def n_outputs(self) -> int:
+        return len(self.outputs)
+
+    def jacobians(self, order: int) -> list[np.ndarray]:
+        """``[J_0, ..., J_order]``; ModelError if the model has fewer harmonics."""
+        if order > self.order:
+            raise ModelError(f"model: harmonic form has order {self.order}, the fit needs "
+                             f"{order}")
+        return [np.array(self.J0)] + [np.array(self.J[k]) for k in range(order)]

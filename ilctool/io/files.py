@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
+from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import FileFormatError, IlcError, OutputExistsError
 
 __all__ = [
@@ -32,6 +32,7 @@ __all__ = [
     "validate_document",
     "load_document",
     "sha256_file",
+    "MODEL_FORMS",
     "read_model",
     "write_model",
     "read_fit",
@@ -196,7 +197,28 @@ def _jsonable(value: Any) -> Any:
 
 # --------------------------------------------------------------------------------------- model
 
-def model_to_dict(model: ClosedLoopModel) -> dict[str, Any]:
+def _harmonic_dict(h: HarmonicModel) -> dict[str, Any]:
+    doc: dict[str, Any] = {"order": h.order, "J0": _list(h.J0), "J": _list(h.J),
+                           "method": h.method}
+    if h.J0_se is not None:
+        doc["J0_se"] = _list(h.J0_se)
+    if h.J_se is not None:
+        doc["J_se"] = _list(h.J_se)
+    return doc
+
+
+def model_to_dict(model: ClosedLoopModel | HarmonicModel,
+                  harmonic: HarmonicModel | None = None) -> dict[str, Any]:
+    """Document of a model file: state-space form, harmonic form, or both."""
+    if isinstance(model, HarmonicModel):
+        if harmonic is not None:
+            raise FileFormatError("give the harmonic form once")
+        return {
+            "format": "ilctool.model/1", "inputs": list(model.inputs),
+            "outputs": list(model.outputs), "omega": model.omega,
+            "harmonic": _harmonic_dict(model), "parameters": _jsonable(model.parameters),
+            "provenance": _jsonable(model.provenance),
+        }
     doc: dict[str, Any] = {
         "format": "ilctool.model/1",
         "states": list(model.states),
@@ -212,19 +234,49 @@ def model_to_dict(model: ClosedLoopModel) -> dict[str, Any]:
     if model.A is not None:
         doc["A"] = _list(model.A)
         doc["K"] = _list(model.K)
+    if harmonic is not None:
+        if (harmonic.inputs, harmonic.outputs) != (model.inputs, model.outputs):
+            raise FileFormatError("harmonic form and state space name different inputs/outputs")
+        doc["harmonic"] = _harmonic_dict(harmonic)
     return doc
 
 
-def write_model(path: str | os.PathLike[str], model: ClosedLoopModel, *,
-                force: bool = False) -> Path:
-    """Write a closed-loop model file (validated, atomic)."""
-    return _write(path, model_to_dict(model), "model", force)
+def write_model(path: str | os.PathLike[str], model: ClosedLoopModel | HarmonicModel, *,
+                harmonic: HarmonicModel | None = None, force: bool = False) -> Path:
+    """Write a model file (validated, atomic): a state-space model, optionally with a harmonic
+    form beside it, or a harmonic-form model alone."""
+    return _write(path, model_to_dict(model, harmonic), "model", force)
 
 
-def read_model(path: str | os.PathLike[str]) -> ClosedLoopModel:
-    """Read a model file into a :class:`ClosedLoopModel` (state-space form)."""
+#: What :func:`read_model` returns for ``form``.
+MODEL_FORMS = ("auto", "state-space", "harmonic")
+
+
+def read_model(path: str | os.PathLike[str], form: str = "auto"
+               ) -> ClosedLoopModel | HarmonicModel:
+    """Read a model file.
+
+    ``form="auto"`` returns the harmonic form when the file has one (it is measured data, closer
+    to the truth than a state space it may sit beside), else the state space;
+    ``"state-space"`` or ``"harmonic"`` insist on one.
+    """
     p = Path(path)
+    if form not in MODEL_FORMS:
+        raise FileFormatError(f"unknown model form {form!r}; choose one of "
+                              f"{', '.join(MODEL_FORMS)}")
     doc = load_document(p, "model")
+    h = doc.get("harmonic")
+    if form == "harmonic" or (form == "auto" and h is not None):
+        if h is None:
+            raise FileFormatError(f"{p}: model has no harmonic form")
+        if len(h["J"]) != h["order"]:
+            raise FileFormatError(f"{p}: harmonic.order is {h['order']} but J has "
+                                  f"{len(h['J'])} harmonics")
+        return _build(p, lambda: HarmonicModel(
+            omega=doc["omega"], inputs=doc["inputs"], outputs=doc["outputs"], J0=h["J0"],
+            J=h["J"], J0_se=h.get("J0_se"), J_se=h.get("J_se"), method=h.get("method", ""),
+            parameters=doc.get("parameters", {}), provenance=doc.get("provenance", {}),
+        ))
     if "A_cl" not in doc:
         raise FileFormatError(f"{p}: model has no state-space form (A_cl, B, C)")
     return _build(p, lambda: ClosedLoopModel(

@@ -147,3 +147,33 @@ def test_missing_file_and_directory(tmp_path):
         files.read_corrections(tmp_path / "nope.json")
     with pytest.raises(FileFormatError, match="is a directory"):
         files.read_corrections(tmp_path)
+
+
+def test_harmonic_model_round_trip_and_forms(tmp_path, model):
+    from ilctool.core.harmonic import harmonic_matrices
+    from ilctool.core.types import HarmonicModel
+
+    Js = harmonic_matrices(model, 2)
+    h = HarmonicModel(omega=model.omega, inputs=model.inputs, outputs=model.outputs, J0=Js[0],
+                      J=np.stack(Js[1:]), J0_se=np.zeros_like(Js[0]),
+                      J_se=np.zeros((2, *Js[1].shape)), method="test")
+    both = files.write_model(tmp_path / "both.json", model, harmonic=h)
+    back = files.read_model(both)
+    assert isinstance(back, HarmonicModel) and back.order == 2
+    np.testing.assert_array_equal(back.J, h.J)
+    assert isinstance(files.read_model(both, form="state-space"), ClosedLoopModel)
+    only = files.write_model(tmp_path / "h.json", h)
+    assert isinstance(files.read_model(only), HarmonicModel)
+    with pytest.raises(FileFormatError, match="no state-space form"):
+        files.read_model(only, form="state-space")
+    with pytest.raises(FileFormatError, match="no harmonic form"):
+        files.read_model(files.write_model(tmp_path / "ss.json", model), form="harmonic")
+    # the update law gives the same corrections from either form
+    from ilctool.core.learning import update
+
+    fit = make_fit(model, order=2)
+    a = update(fit, model).corrections
+    b = update(fit, back).corrections
+    np.testing.assert_allclose(a.r, b.r)
+    np.testing.assert_allclose(a.s, b.s)
+    np.testing.assert_allclose(a.r0, b.r0)
