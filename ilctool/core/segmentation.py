@@ -677,10 +677,12 @@ def select_circles(
     usable = seg.circles[settle:]
     label = "" if seg.iteration is None else f" of iteration {seg.iteration}"
     if len(usable) < circles:
+        total = f"{len(seg.circles)} complete{label}"
+        if len(seg.circles) != table.count:
+            total += f", {table.count} in the log"
         raise SegmentationError(
             f"only {len(usable)} complete circle(s){label} after skipping {settle} settling "
-            f"circle(s) ({len(seg.circles)} complete{label}, {table.count} in the log); "
-            f"asked for {circles}"
+            f"circle(s) ({total}); asked for {circles}"
         )
     chosen = usable[-circles:]
     skipped = tuple(k for k in seg.circles if k not in chosen)

@@ -17,6 +17,9 @@ trajectory_setpoint            x y z vx vy vz yaw               ``timestamp``
 vehicle_local_position_setpoint x y z vx vy vz yaw              ``timestamp``
 ============================== ================================ ===============================
 
+Messages with ``timestamp`` 0 (published before PX4's clock ran, e.g. an initial
+``parameter_update``) are left out of counts and reads.
+
 Any other topic reads as its raw numeric fields (pyulog names such as ``position[0]``), in the
 units and frame PX4 logged them, with ``timestamp`` as both stamps. ``stamp="log"`` always uses
 ``timestamp`` (the time the message was published).
@@ -140,8 +143,12 @@ class UlogReader(LogReader):
         out = []
         for topic, d in self._data.items():
             ts = _us_to_ns(d.data["timestamp"])
-            out.append(TopicInfo(topic, ulog_msgtype(d.name), int(ts.size),
-                                 int(ts.min()), int(ts.max())))
+            ts = ts[ts != 0]
+            if ts.size:
+                out.append(TopicInfo(topic, ulog_msgtype(d.name), int(ts.size),
+                                     int(ts.min()), int(ts.max())))
+            else:
+                out.append(TopicInfo(topic, ulog_msgtype(d.name), 0))
         return sorted(out, key=lambda i: i.topic)
 
     def metadata(self) -> dict[str, dict[str, str]]:
@@ -164,15 +171,16 @@ class UlogReader(LogReader):
         d = self._data.get(topic)
         if d is None:
             raise missing_topic(self.path, topic, list(self._data))
-        data = d.data
+        keep = np.asarray(d.data["timestamp"]) != 0  # 0: published before the clock ran
+        data = {k: np.asarray(v)[keep] for k, v in d.data.items()}
         log_ns = _us_to_ns(data["timestamp"])
         spec = CONVERTED.get(d.name)
         try:
             if spec is None:
-                return self._read_raw(topic, d, log_ns, stamp, start_ns, end_ns)
+                return self._read_raw(topic, d, data, log_ns, stamp, start_ns, end_ns)
             msgtype, columns, header_field = spec
             cols = []
-            for col, candidates in columns:
+            for _col, candidates in columns:
                 key = next((c for c in candidates if c in data), None)
                 cols.append(np.full(log_ns.shape, np.nan) if key is None
                             else np.asarray(data[key], dtype=np.float64))
@@ -191,10 +199,10 @@ class UlogReader(LogReader):
         except (ValueError, TypeError, OverflowError) as err:
             raise LogFormatError(f"{self.path.name}: bad data in topic {topic} ({err})") from None
 
-    def _read_raw(self, topic: str, d: Any, log_ns: np.ndarray, stamp: Stamp,
-                  start_ns: int | None, end_ns: int | None) -> Signal:
-        names = [k for k in d.data if k != "timestamp" and not re.match(r"_padding", k)]
-        cols = [np.asarray(d.data[k], dtype=np.float64) for k in names]
+    def _read_raw(self, topic: str, d: Any, data: Mapping[str, np.ndarray], log_ns: np.ndarray,
+                  stamp: Stamp, start_ns: int | None, end_ns: int | None) -> Signal:
+        names = [k for k in data if k != "timestamp" and not re.match(r"_padding", k)]
+        cols = [np.asarray(data[k], dtype=np.float64) for k in names]
         vals = np.column_stack(cols) if cols else np.empty((log_ns.size, 0))
         return finish_signal(topic, ulog_msgtype(d.name), names, log_ns, None, vals,
                              stamp=stamp, start_ns=start_ns, end_ns=end_ns)

@@ -1,0 +1,172 @@
+"""``ilctool fit``: Fourier fit of the repeated rotating-frame error of a flight log."""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import click
+import numpy as np
+
+from ilctool.cli.options import force_option, output_option
+from ilctool.core.segmentation import OUTPUTS
+from ilctool.core.types import FourierFit
+from ilctool.errors import OutputExistsError, SegmentationError
+from ilctool.io.topics import PRESETS, TopicMap, load_topic_map, preset
+
+__all__ = ["command", "parse_window", "parse_outputs", "topic_map_from_options", "fit_table"]
+
+log = logging.getLogger(__name__)
+
+#: The outputs that are positions (m): the Fig. 4 norms are taken over these.
+POSITION_OUTPUTS = ("u", "v", "w")
+
+
+def parse_window(text: str | None) -> tuple[float, float] | None:
+    """``"T0:T1"`` (seconds since the log start) -> ``(T0, T1)``."""
+    if text is None:
+        return None
+    a, sep, b = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        t0, t1 = float(a), float(b)
+    except ValueError:
+        raise SegmentationError(f"--window must be T0:T1 in seconds, got {text!r}") from None
+    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
+        raise SegmentationError(f"--window T0:T1 needs finite T1 > T0, got {text!r}")
+    return t0, t1
+
+
+def parse_outputs(text: str) -> tuple[str, ...]:
+    """``"u,v,w"`` -> ``("u", "v", "w")`` (names from u, v, w, p, q)."""
+    names = tuple(s.strip() for s in text.split(",") if s.strip())
+    bad = [n for n in names if n not in OUTPUTS]
+    if not names or bad or len(set(names)) != len(names):
+        raise SegmentationError(
+            f"--outputs must be distinct names from {','.join(OUTPUTS)}, got {text!r}"
+        )
+    return names
+
+
+def topic_map_from_options(preset_name: str | None, topics_file: str | None) -> TopicMap | None:
+    """The topic map of ``--preset`` and ``--topics`` (``None``: auto-detect)."""
+    if preset_name is None and topics_file is None:
+        return None
+    base = preset(preset_name) if preset_name is not None else None
+    if topics_file is not None:
+        return load_topic_map(topics_file, base)
+    return base
+
+
+def fit_table(fit: FourierFit) -> str:
+    """The Fig. 4 style summary: norms over the position outputs per harmonic, and the peaks.
+
+    ``||C a0||``, ``||C a_k||`` and ``||C b_k||`` are Euclidean norms over the outputs among
+    u, v, w (m); other outputs (p, q) are listed by themselves.
+    """
+    pos = [i for i, o in enumerate(fit.outputs) if o in POSITION_OUTPUTS]
+    names = ",".join(fit.outputs[i] for i in pos)
+    lines = []
+    if pos:
+        lines.append(f"harmonic   ||C a_k|| [m]   ||C b_k|| [m]     (norm over {names})")
+        lines.append(f"  k=0      {np.linalg.norm(fit.a0[pos]):11.6f}                    "
+                     "(||C a0||)")
+        for k in range(1, fit.order + 1):
+            lines.append(f"  k={k:<5d}  {np.linalg.norm(fit.a[k - 1, pos]):11.6f}   "
+                         f"{np.linalg.norm(fit.b[k - 1, pos]):11.6f}")
+    lines.append("coefficients (value +- standard error) [m]:")
+    for j, o in enumerate(fit.outputs):
+        parts = [f"a0 {fit.a0[j]:+.5f}+-{fit.a0_se[j]:.5f}"]
+        for k in range(1, fit.order + 1):
+            parts.append(f"a{k} {fit.a[k - 1, j]:+.5f}+-{fit.a_se[k - 1, j]:.5f}")
+            parts.append(f"b{k} {fit.b[k - 1, j]:+.5f}+-{fit.b_se[k - 1, j]:.5f}")
+        lines.append(f"  {o}: " + "  ".join(parts))
+    if fit.peak is not None and fit.rms is not None:
+        peaks = ", ".join(f"{o} {fit.peak[j]:.4f}" for j, o in enumerate(fit.outputs))
+        rms = ", ".join(f"{o} {fit.rms[j]:.4f}" for j, o in enumerate(fit.outputs))
+        lines.append(f"peak error [m]: {peaks}")
+        lines.append(f"rms error [m]:  {rms}")
+    if fit.peak_horizontal is not None:
+        lines.append(f"peak horizontal error [m]: {fit.peak_horizontal:.4f}")
+    return "\n".join(lines)
+
+
+@click.command(
+    "fit",
+    epilog="""\b
+Examples:
+  ilctool fit flight.mcap -o fit.json
+  ilctool fit flight.ulg --preset px4 --circles 5 --settle 1 -o fit.json
+  ilctool fit run/ --window 30:45 --outputs u,v,w,p,q -o fit.json
+  ilctool fit log.csv --topics my_topics.toml --iteration 2 -o fit.json
+""",
+)
+@click.argument("log_path", metavar="LOG", type=click.Path(exists=True))
+@output_option("Fit file to write (JSON, ilctool.fit/1).")
+@click.option("--order", type=click.IntRange(min=0), default=1, show_default=True,
+              help="Harmonics N of the Fourier series.")
+@click.option("--circles", type=click.IntRange(min=1), default=3, show_default=True,
+              help="Average the last M complete circles of the iteration.")
+@click.option("--settle", type=click.IntRange(min=0), default=2, show_default=True,
+              help="Complete circles skipped after the start and after each iteration change.")
+@click.option("--window", metavar="T0:T1", default=None,
+              help="Use every complete circle inside T0..T1 s (since the log start) instead.")
+@click.option("--iteration", type=int, default=None,
+              help="Learning iteration to fit (default: the last in the log).")
+@click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
+              help="Topic preset (default: the first preset whose topics the log has).")
+@click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
+              help="TOML topic map: role -> topic, fields, child_frame.")
+@click.option("--outputs", default="u,v,w", show_default=True,
+              help="Errors to fit, from u,v,w,p,q.")
+@click.option("--max-gap", "max_gap", type=float, default=0.25, show_default=True,
+              help="Longest gap between samples inside the window, s.")
+@click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
+              show_default=True, help="Sample time: header stamp or record (log) time.")
+@click.option("--format", "fmt", default=None, help="Log format (default: detected).")
+@click.option("--pendulum-length", "pendulum_length", type=float, default=None,
+              help="Pendulum length L, m, for the nominal p_bar (default: log metadata, "
+                   "else the mean of p).")
+@force_option
+def command(log_path: str, output: str, order: int, circles: int, settle: int,
+            window: str | None, iteration: int | None, preset_name: str | None,
+            topics_file: str | None, outputs: str, max_gap: float, stamp: str,
+            fmt: str | None, pendulum_length: float | None, force: bool) -> None:
+    """Fit the repeated tracking error of LOG as a Fourier series in the circle's phase.
+
+    Finds the circle of the reference, the complete circles and the iterations, expresses the
+    error in the rotating frame (u radial, v tangential, w vertical) and averages the fit over
+    the last --circles complete circles of the iteration. Writes the fit file and prints the
+    harmonic norms (paper Fig. 4) and the peak error.
+    """
+    from ilctool.ingest import fit_log
+    from ilctool.io.files import write_fit
+
+    out = Path(output)
+    if out.exists() and not force:
+        raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
+    if not (np.isfinite(max_gap) and max_gap > 0):
+        raise SegmentationError(f"--max-gap must be a positive number of seconds, got {max_gap}")
+    names = parse_outputs(outputs)
+    win = parse_window(window)
+    tmap = topic_map_from_options(preset_name, topics_file)
+    t_start = time.perf_counter()
+    fit = fit_log(log_path, order=order, circles=circles, settle=settle, window=win,
+                  topic_map=tmap, outputs=names, iteration=iteration, max_gap_s=max_gap,
+                  stamp=stamp, fmt=fmt, pendulum_length_m=pendulum_length)
+    elapsed = time.perf_counter() - t_start
+    write_fit(out, fit, force=force)
+    src = fit.source
+    circle = src.get("circle", {})
+    click.echo(
+        f"{src.get('file')}: circle R={circle.get('radius', float('nan')):.4f} m, "
+        f"Omega={fit.omega:+.4f} rad/s, centre ({circle.get('cx', float('nan')):.3f}, "
+        f"{circle.get('cy', float('nan')):.3f}), z0={circle.get('z0', float('nan')):.3f} m; "
+        f"iteration {src.get('iteration')}, circles {list(fit.circles)} "
+        f"({src.get('window_s', [0, 0])[0]:.2f}..{src.get('window_s', [0, 0])[1]:.2f} s, "
+        f"{src.get('samples')} samples)"
+    )
+    click.echo(fit_table(fit))
+    click.echo(f"wrote {out} in {elapsed:.2f} s")

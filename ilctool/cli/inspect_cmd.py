@@ -1,0 +1,101 @@
+"""``ilctool inspect``: describe a flight log (topics, circle, iterations)."""
+
+from __future__ import annotations
+
+import json
+
+import click
+import numpy as np
+
+from ilctool.cli.fit_cmd import topic_map_from_options
+from ilctool.io.topics import PRESETS
+
+__all__ = ["command", "format_description"]
+
+
+def _fmt_s(value: float) -> str:
+    return f"{value:.3f}" if np.isfinite(value) else ("start" if value < 0 else "end")
+
+
+def format_description(desc) -> str:  # noqa: ANN001 - ilctool.ingest.LogDescription
+    """Human-readable text of a :class:`~ilctool.ingest.LogDescription`."""
+    lines = [
+        f"file:      {desc.file}",
+        f"format:    {desc.format}",
+        f"duration:  {desc.duration_s:.3f} s ({len(desc.topics)} topics)",
+        "topics:",
+    ]
+    width = max((len(i.topic) for i in desc.topics), default=5)
+    twidth = max((len(i.msgtype) for i in desc.topics), default=4)
+    for i in desc.topics:
+        rate = f"{i.rate_hz:8.2f} Hz" if i.rate_hz is not None else "       - Hz"
+        lines.append(f"  {i.topic:<{width}}  {i.msgtype:<{twidth}}  {i.count:8d} msgs  {rate}")
+    if desc.metadata:
+        lines.append("metadata:")
+        for name, rec in sorted(desc.metadata.items()):
+            items = ", ".join(f"{k}={v}" for k, v in sorted(rec.items()))
+            if len(items) > 200:
+                items = items[:197] + "..."
+            lines.append(f"  {name}: {items}")
+    if desc.preset is not None:
+        roles = ", ".join(f"{r}={t}" for r, t in desc.roles.items() if t is not None)
+        lines.append(f"topic map: {desc.preset} ({roles})")
+    else:
+        lines.append("topic map: no preset matches the topics (use --preset or --topics)")
+    c = desc.circle
+    if c is None:
+        lines.append(desc.circle_problem or "no circular reference detected")
+    else:
+        direction = "counter-clockwise" if c.omega > 0 else "clockwise"
+        lines.append(
+            f"circle:    centre ({c.cx:.4f}, {c.cy:.4f}) m, z0 {c.z0:.4f} m, R {c.radius:.4f} m, "
+            f"Omega {c.omega:+.4f} rad/s ({direction}, {c.period_s:.3f} s a round)"
+        )
+        lines.append(f"           on the circle {c.t_start:.3f}..{c.t_end:.3f} s, "
+                     f"{desc.complete_circles} complete circles")
+        if desc.circle_problem:
+            lines.append(f"           {desc.circle_problem}")
+    if desc.iterations:
+        lines.append("iterations:")
+        for seg in desc.iterations:
+            label = "(unknown)" if seg.iteration is None else str(seg.iteration)
+            circles = (f"circles {seg.circles[0]}..{seg.circles[-1]} ({len(seg.circles)})"
+                       if seg.circles else "no complete circle")
+            lines.append(f"  {label:>9}: {_fmt_s(seg.start)}..{_fmt_s(seg.end)} s, {circles}")
+    return "\n".join(lines)
+
+
+@click.command(
+    "inspect",
+    epilog="""\b
+Examples:
+  ilctool inspect flight.mcap
+  ilctool inspect flight.ulg --preset px4
+  ilctool inspect bag_dir/ --json > info.json
+""",
+)
+@click.argument("log_path", metavar="LOG", type=click.Path(exists=True))
+@click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
+              help="Topic preset (default: the first preset whose topics the log has).")
+@click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
+              help="TOML topic map: role -> topic, fields, child_frame.")
+@click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
+              show_default=True, help="Sample time: header stamp or record (log) time.")
+@click.option("--format", "fmt", default=None, help="Log format (default: detected).")
+@click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
+def command(log_path: str, preset_name: str | None, topics_file: str | None, stamp: str,
+            fmt: str | None, as_json: bool) -> None:
+    """Describe LOG: format, duration, topics (types, counts, rates), the detected circle
+    (centre, radius, Omega, complete circles) and the learning iterations it holds.
+
+    A log without a circle (a hover) is described all the same, with "no circular reference
+    detected" in place of the circle.
+    """
+    from ilctool.ingest import describe_log
+
+    tmap = topic_map_from_options(preset_name, topics_file)
+    desc = describe_log(log_path, tmap, fmt=fmt, stamp=stamp)
+    if as_json:
+        click.echo(json.dumps(desc.to_dict(), indent=2, sort_keys=True))
+    else:
+        click.echo(format_description(desc))
