@@ -24,14 +24,15 @@ Contract shared by all readers
 from __future__ import annotations
 
 import abc
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import ClassVar, Literal
+from typing import ClassVar, Literal, ParamSpec, TypeVar
 
 import numpy as np
 
-from ilctool.errors import LogFormatError, TopicError
+from ilctool.errors import IlcError, LogFormatError, TopicError
 from ilctool.io.signals import Signal, TopicInfo
 
 __all__ = [
@@ -39,7 +40,9 @@ __all__ = [
     "Stamp",
     "LogReader",
     "check_stamp",
+    "describe_error",
     "finish_signal",
+    "guarded",
     "missing_topic",
     "ned_to_zup",
     "ned_yaw_to_zup",
@@ -79,6 +82,39 @@ def ned_yaw_to_zup(yaw_ned_rad: np.ndarray) -> np.ndarray:
     """
     yaw = np.pi / 2 - np.asarray(yaw_ned_rad, dtype=np.float64)
     return np.pi - np.mod(np.pi - yaw, 2 * np.pi)
+
+
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+def describe_error(err: BaseException) -> str:
+    """One line describing an exception a third-party parser raised on bad input."""
+    text = " ".join(str(err).split()) or "no detail"
+    if len(text) > 200:
+        text = text[:197] + "..."
+    return f"corrupt or truncated data ({type(err).__name__}: {text})"
+
+
+def guarded(method: Callable[_P, _R]) -> Callable[_P, _R]:
+    """Decorate a reader method so that only :class:`IlcError` escapes it.
+
+    Exceptions from mcap, rosbags, zstandard, lz4, sqlite3, struct or numpy on corrupt input
+    become a :class:`LogFormatError` naming the file (``self.path``) and the problem.
+    """
+
+    @functools.wraps(method)
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        try:
+            return method(*args, **kwargs)
+        except IlcError:
+            raise
+        except Exception as err:
+            path = getattr(args[0], "path", None) if args else None
+            name = Path(path).name if path is not None else "log"
+            raise LogFormatError(f"{name}: {describe_error(err)}") from err
+
+    return wrapper
 
 
 def check_stamp(stamp: str) -> Stamp:

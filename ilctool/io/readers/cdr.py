@@ -33,6 +33,7 @@ from ilctool.io.signals import FIELDS, TopicData
 
 __all__ = [
     "CdrError",
+    "FrameError",
     "InconsistentError",
     "Cursor",
     "Decoded",
@@ -42,10 +43,14 @@ __all__ = [
     "MD5",
     "RIHS01",
     "decode",
+    "decode_batch",
     "decode_objects",
+    "decode_strings",
+    "deserializer",
     "encode",
     "msgdef",
     "normalize_msgtype",
+    "gather_rows",
     "payload_matrix",
 ]
 
@@ -59,6 +64,10 @@ class InconsistentError(CdrError):
 
     Retrying per message would not help; readers report it as it is.
     """
+
+
+class FrameError(InconsistentError):
+    """The requested TF child frame is missing, or several exist and none was chosen."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -242,13 +251,30 @@ class Payloads:
         return cls(payload_matrix(flat, starts, lens), lens)
 
 
+def gather_rows(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """``buf[starts[i] : starts[i] + width]`` for all ``i`` as a contiguous ``(n, width)`` array.
+
+    Row-wise copies through a sliding-window view (one memcpy per row, far faster than an
+    element-wise fancy gather). ``buf`` is zero-padded when the last rows would run past it.
+    """
+    n = int(starts.shape[0])
+    if n == 0 or width == 0:
+        return np.zeros((n, width), dtype=np.uint8)
+    need = int(starts.max()) + width
+    if need > buf.shape[0]:
+        padded = np.zeros(need, dtype=np.uint8)
+        padded[: buf.shape[0]] = buf
+        buf = padded
+    return np.lib.stride_tricks.sliding_window_view(buf, width)[starts]
+
+
 def payload_matrix(buf: np.ndarray, starts: np.ndarray, lens: np.ndarray) -> np.ndarray:
     """The ``(n, W)`` payload matrix of ``buf[starts[i]:starts[i] + lens[i]]``.
 
     Equal lengths at equal spacing (a chunk holding one topic) become a zero-copy strided view;
-    equal lengths otherwise one gather; unequal lengths a gather padded to the longest (the
-    padding holds unrelated bytes: readers bound every read by ``lens``). Callers guarantee
-    that every ``[start, start + len)`` lies inside ``buf``.
+    anything else one row-wise gather of the longest length (rows shorter than ``W`` then hold
+    unrelated bytes after their payload: readers bound every read by ``lens``). Callers
+    guarantee that every ``[start, start + len)`` lies inside ``buf``.
     """
     n = int(starts.shape[0])
     if n == 0:
@@ -258,9 +284,7 @@ def payload_matrix(buf: np.ndarray, starts: np.ndarray, lens: np.ndarray) -> np.
     width = int(lens.max())
     if width == 0:
         return np.zeros((n, 0), np.uint8)
-    if np.all(lens == width):
-        if n == 1:
-            return buf[int(starts[0]) : int(starts[0]) + width].reshape(1, width)
+    if n > 1 and np.all(lens == width):
         steps = np.diff(starts)
         step = int(steps[0])
         if step >= width and np.all(steps == step):
@@ -269,10 +293,7 @@ def payload_matrix(buf: np.ndarray, starts: np.ndarray, lens: np.ndarray) -> np.
                 base, shape=(n, width), strides=(step * base.strides[0], base.strides[0]),
                 writeable=False,
             )
-        return buf[starts[:, None] + np.arange(width)]
-    idx = starts[:, None] + np.arange(width)
-    np.minimum(idx, buf.shape[0] - 1, out=idx)
-    return buf[idx]
+    return gather_rows(buf, starts, width)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -329,9 +350,15 @@ class Cursor:
             out = np.ascontiguousarray(self.mat[:, off : off + width])
             self.off = off + width
         else:
-            out = self.mat[np.arange(self.n)[:, None], off[:, None] + np.arange(width)]
+            out = self._gather(off, width)
             self.off = off + width
         return out
+
+    def _gather(self, off: np.ndarray, width: int) -> np.ndarray:
+        mat = np.ascontiguousarray(self.mat)
+        row_width = mat.shape[1]
+        flat = mat.reshape(-1)
+        return gather_rows(flat, np.arange(self.n, dtype=np.int64) * row_width + off, width)
 
     def scalars(self, kind: str, count: int = 1) -> np.ndarray:
         """``count`` primitives of kind ``"u4"``, ``"i4"`` or ``"f8"`` -> ``(n, count)``."""
@@ -370,9 +397,7 @@ class Cursor:
                     raw = np.ascontiguousarray(self.mat[:, self.off : self.off + width])
                 else:
                     off = np.broadcast_to(np.asarray(self.off), (self.n,))
-                    idx = off[:, None] + np.arange(width)
-                    np.minimum(idx, self.mat.shape[1] - 1, out=idx)
-                    raw = self.mat[np.arange(self.n)[:, None], idx]
+                    raw = self._gather(off, width)
                     raw = np.where(np.arange(width) < length[:, None], raw, 0).astype(np.uint8)
                 out = raw.view(f"S{width}")[:, 0]  # numpy S strips trailing NULs
         if isinstance(self.off, int) and np.all(length == length[0]):
@@ -430,11 +455,11 @@ class Decoded:
 def _frames_error(topic: str, frames: Sequence[str], child_frame: str | None) -> CdrError:
     listing = ", ".join(sorted(frames)) or "(none)"
     if child_frame is None:
-        return InconsistentError(
+        return FrameError(
             f"topic {topic} carries several child frames ({listing}); choose one with "
             "child_frame"
         )
-    return InconsistentError(
+    return FrameError(
         f"topic {topic} has no child frame {child_frame!r}; child frames: {listing}"
     )
 
@@ -1017,3 +1042,75 @@ def deserializer(
     if ros1:
         return lambda raw: store.deserialize_ros1(raw, name)
     return lambda raw: store.deserialize_cdr(raw, name)
+
+
+def decode_batch(
+    msgtype: str,
+    payloads: Payloads,
+    *,
+    ros1: bool,
+    topic: str,
+    child_frame: str | None = None,
+    deserialize: Callable[[bytes], Any] | None = None,
+) -> Decoded:
+    """:func:`decode`, falling back to per-message ``deserialize`` + :func:`decode_objects`.
+
+    The fallback runs when the vectorised walker cannot handle the batch (a type it does not
+    know, mixed or big-endian encapsulations it refuses, a payload off its layout). Payloads no
+    decoder accepts raise :class:`CdrError` naming the topic and the message.
+    """
+    name = normalize_msgtype(msgtype)
+    try:
+        return decode(name, payloads, ros1=ros1, topic=topic, child_frame=child_frame)
+    except InconsistentError:
+        raise
+    except (CdrError, KeyError) as err:
+        if deserialize is None or name not in OBJECT_DECODABLE:
+            if isinstance(err, KeyError):
+                raise CdrError(
+                    f"topic {topic}: cannot read message type {name} (readable: "
+                    + ", ".join(OBJECT_DECODABLE) + ")"
+                ) from None
+            raise CdrError(f"topic {topic}: {err}") from None
+        first_error = err
+    objs = []
+    for i in range(len(payloads)):
+        try:
+            objs.append(deserialize(payloads.row(i)))
+        except Exception as err:  # rosbags raises assorted errors on garbage
+            raise CdrError(
+                f"topic {topic}: message {i} of the batch does not decode as {name} "
+                f"({first_error}; {type(err).__name__}: {err})"
+            ) from None
+    try:
+        return decode_objects(name, objs, topic=topic, child_frame=child_frame)
+    except InconsistentError:
+        raise
+    except Exception as err:
+        raise CdrError(f"topic {topic}: messages do not decode as {name} ({err})") from None
+
+
+def decode_strings(payloads: Payloads, *, ros1: bool, topic: str = "") -> list[str]:
+    """The texts of a batch of ``std_msgs/msg/String`` payloads (UTF-8)."""
+    out = []
+    for i in range(len(payloads)):
+        raw = payloads.row(i)
+        if ros1:
+            body, order = raw, "<"
+        else:
+            if len(raw) < 4 or raw[0] != 0 or raw[1] not in (0, 1):
+                raise CdrError(f"topic {topic}: message {i} has no CDR encapsulation header")
+            body, order = raw[4:], ("<" if raw[1] == 1 else ">")
+        if len(body) < 4:
+            raise CdrError(f"topic {topic}: message {i} is too short for a String")
+        length = int(np.frombuffer(body[:4], dtype=order + "u4")[0])
+        if 4 + length > len(body):
+            raise CdrError(f"topic {topic}: message {i} is too short for its string")
+        text = body[4 : 4 + length]
+        if not ros1 and text.endswith(b"\x00"):
+            text = text[:-1]
+        try:
+            out.append(text.decode("utf-8"))
+        except UnicodeDecodeError:
+            raise CdrError(f"topic {topic}: message {i} is not valid UTF-8") from None
+    return out

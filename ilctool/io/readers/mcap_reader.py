@@ -1,0 +1,685 @@
+"""MCAP logs with ROS 2 (CDR) messages, read through the summary and decoded vectorised.
+
+Indexed files (a summary with chunk indexes: what ``ros2 bag record``, the mcap writers and
+:mod:`ilctool.io.writers` produce) are read without scanning: the summary gives the schemas,
+channels, statistics, metadata indexes and chunk indexes; :meth:`McapReader.read` visits only the
+chunks that hold the topic inside the time window, reads the topic's message index record after
+each chunk, decompresses that chunk alone (bounded memory), locates the message records through
+the index with numpy, and decodes all payloads of the chunk at once
+(:mod:`ilctool.io.readers.cdr`). Files without a summary or chunk indexes are scanned once on
+open to build the same index in memory.
+
+Every problem (bad magic, missing footer, offsets outside the file, CRC mismatch, payloads that
+do not decode) ends as a :class:`~ilctool.errors.LogFormatError` naming the file.
+"""
+
+from __future__ import annotations
+
+import os
+import zlib
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ilctool.errors import LogFormatError, TopicError
+from ilctool.io.readers import cdr
+from ilctool.io.readers.base import (
+    LogReader,
+    Stamp,
+    check_stamp,
+    finish_signal,
+    guarded,
+    missing_topic,
+)
+from ilctool.io.signals import FIELDS, Signal, TopicInfo
+
+__all__ = ["McapReader", "MAGIC"]
+
+MAGIC = b"\x89MCAP0\r\n"
+_FOOTER_BYTES = 1 + 8 + 20
+_MSG_HEAD = 31  # opcode, length, channel id, sequence, log time, publish time
+
+# opcodes
+_HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+_MESSAGE_INDEX, _CHUNK_INDEX, _STATISTICS, _METADATA = 0x07, 0x08, 0x0B, 0x0C
+_METADATA_INDEX, _DATA_END = 0x0D, 0x0F
+
+#: A Message record's fixed part.
+_MSG_RECORD = np.dtype(
+    [("op", "u1"), ("len", "<u8"), ("channel", "<u2"), ("seq", "<u4"), ("log", "<u8"),
+     ("pub", "<u8")]
+)
+
+#: Largest uncompressed chunk accepted (a corrupt size field must not trigger a huge
+#: allocation).
+MAX_CHUNK_BYTES = 1 << 32
+
+
+class _Bad(ValueError):
+    """Structural problem in the file (becomes LogFormatError)."""
+
+
+class _Buf:
+    """Bounds-checked little-endian reads from a bytes object."""
+
+    __slots__ = ("data", "pos", "end")
+
+    def __init__(self, data: bytes, pos: int = 0, end: int | None = None) -> None:
+        self.data = data
+        self.pos = pos
+        self.end = len(data) if end is None else end
+
+    def _need(self, n: int) -> int:
+        p = self.pos
+        if n < 0 or p + n > self.end:
+            raise _Bad("record truncated")
+        self.pos = p + n
+        return p
+
+    def u8(self) -> int:
+        return self.data[self._need(1)]
+
+    def u16(self) -> int:
+        p = self._need(2)
+        return int.from_bytes(self.data[p : p + 2], "little")
+
+    def u32(self) -> int:
+        p = self._need(4)
+        return int.from_bytes(self.data[p : p + 4], "little")
+
+    def u64(self) -> int:
+        p = self._need(8)
+        return int.from_bytes(self.data[p : p + 8], "little")
+
+    def raw(self, n: int) -> bytes:
+        p = self._need(n)
+        return self.data[p : p + n]
+
+    def str(self) -> str:
+        try:
+            return self.raw(self.u32()).decode("utf-8")
+        except UnicodeDecodeError:
+            raise _Bad("string is not valid UTF-8") from None
+
+    def bytes32(self) -> bytes:
+        return self.raw(self.u32())
+
+    def strmap(self) -> dict[str, str]:
+        size = self.u32()
+        sub = _Buf(self.data, self.pos, self._need(size) + size)
+        out = {}
+        while sub.pos < sub.end:
+            key = sub.str()
+            out[key] = sub.str()
+        return out
+
+
+@dataclass
+class _Channel:
+    id: int
+    topic: str
+    msgtype: str
+    encoding: str
+    schema_encoding: str
+    schema_data: str
+
+
+@dataclass
+class _Chunk:
+    start: int
+    end: int
+    offset: int  # of the chunk record (indexed) or of the loose-message run (scan)
+    length: int
+    compression: str
+    uncompressed_size: int
+    index_offsets: dict[int, int] = field(default_factory=dict)  # channel -> message index
+    memory_index: dict[int, tuple[np.ndarray, np.ndarray]] | None = None  # scan mode
+    loose: bool = False  # a run of messages outside chunks, stored raw in the file
+
+
+def _decompress(data: bytes, compression: str, size: int) -> bytes:
+    if size > MAX_CHUNK_BYTES:
+        raise _Bad(f"chunk claims {size} uncompressed bytes")
+    if compression == "":
+        out = data
+    elif compression == "zstd":
+        import zstandard
+
+        out = zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
+    elif compression == "lz4":
+        import lz4.frame
+
+        out = lz4.frame.decompress(data)
+    else:
+        raise _Bad(f"unsupported chunk compression {compression!r}")
+    if len(out) != size:
+        raise _Bad(f"chunk decompressed to {len(out)} bytes, expected {size}")
+    return out
+
+
+class McapReader(LogReader):
+    """Reader for ``.mcap`` files (ROS 2 profile, CDR messages); see the module docstring."""
+
+    format = "mcap"
+
+    def __init__(self, path: Path | str) -> None:
+        super().__init__(path)
+        self._fh = None
+        self.channels: dict[int, _Channel] = {}
+        self.chunks: list[_Chunk] = []
+        self._counts: dict[int, int] | None = None
+        self._meta_offsets: list[tuple[int, int]] = []
+        self._meta_records: dict[str, dict[str, str]] | None = None
+        self._topics: list[TopicInfo] | None = None
+        self._deserializers: dict[int, object] = {}
+        try:
+            self._fh = open(self.path, "rb")  # noqa: SIM115 - closed in close()
+            self._size = os.fstat(self._fh.fileno()).st_size
+        except OSError as err:
+            raise LogFormatError(f"{self.path.name}: cannot open: {err.strerror}") from None
+        try:
+            self._open()
+        except _Bad as err:
+            self.close()
+            raise LogFormatError(f"{self.path.name}: not a readable MCAP file: {err}") from None
+        except LogFormatError:
+            self.close()
+            raise
+        except Exception as err:
+            self.close()
+            from ilctool.io.readers.base import describe_error
+
+            raise LogFormatError(f"{self.path.name}: {describe_error(err)}") from err
+
+    # -- low level ---------------------------------------------------------------------------
+    def _read(self, offset: int, n: int) -> bytes:
+        if offset < 0 or n < 0 or offset + n > self._size:
+            raise _Bad(f"offset {offset}+{n} outside the file ({self._size} bytes)")
+        if self._fh is None:
+            raise LogFormatError(f"{self.path.name}: reader is closed")
+        data = os.pread(self._fh.fileno(), n, offset) if n else b""
+        while 0 < len(data) < n:  # pread may return short reads on some systems
+            more = os.pread(self._fh.fileno(), n - len(data), offset + len(data))
+            if not more:
+                break
+            data += more
+        if len(data) != n:
+            raise _Bad("file shorter than its index says")
+        return data
+
+    def close(self) -> None:
+        fh, self._fh = self._fh, None
+        if fh is not None:
+            fh.close()
+
+    # -- opening -----------------------------------------------------------------------------
+    def _open(self) -> None:
+        size = self._size
+        if size == 0:
+            raise LogFormatError(f"{self.path.name}: empty file")
+        head = self._read(0, min(size, 8 + 9))
+        if not head.startswith(MAGIC[: len(head)]) or len(head) < 8:
+            if MAGIC.startswith(head):
+                raise LogFormatError(f"{self.path.name}: truncated MCAP file ({size} bytes)")
+            raise LogFormatError(f"{self.path.name}: not an MCAP file (starts with {head[:8]!r})")
+        if len(head) < 17 or head[8] != _HEADER:
+            raise LogFormatError(f"{self.path.name}: truncated MCAP file (no header record)")
+        hlen = int.from_bytes(head[9:17], "little")
+        header = _Buf(self._read(17, hlen))
+        self.profile = header.str()
+        self.library = header.str()
+        self._data_start = 17 + hlen
+        if size < self._data_start + _FOOTER_BYTES + 8 or self._read(size - 8, 8) != MAGIC:
+            raise LogFormatError(
+                f"{self.path.name}: truncated MCAP file (no footer; the recording may have been "
+                "interrupted)"
+            )
+        foot = _Buf(self._read(size - 8 - _FOOTER_BYTES, _FOOTER_BYTES))
+        if foot.u8() != _FOOTER or foot.u64() != 20:
+            raise _Bad("invalid footer record")
+        summary_start = foot.u64()
+        self._footer_start = size - 8 - _FOOTER_BYTES
+        if summary_start and self._data_start <= summary_start <= self._footer_start:
+            if self._read_summary(summary_start):
+                return
+        self._scan()
+
+    def _read_summary(self, start: int) -> bool:
+        """Parse the summary section; False if it lacks what indexed reading needs."""
+        data = self._read(start, self._footer_start - start)
+        buf = _Buf(data)
+        schemas: dict[int, tuple[str, str, str]] = {}
+        channels: list[tuple[int, int, str, str]] = []
+        chunks: list[_Chunk] = []
+        counts: dict[int, int] | None = None
+        message_count = None
+        while buf.pos < buf.end:
+            op = buf.u8()
+            length = buf.u64()
+            rec = _Buf(data, buf.pos, buf._need(length) + length)
+            if op == _SCHEMA:
+                sid = rec.u16()
+                schemas[sid] = (rec.str(), rec.str(), _text(rec.bytes32()))
+            elif op == _CHANNEL:
+                cid, sid = rec.u16(), rec.u16()
+                channels.append((cid, sid, rec.str(), rec.str()))
+            elif op == _CHUNK_INDEX:
+                t0, t1, off, clen = rec.u64(), rec.u64(), rec.u64(), rec.u64()
+                size = rec.u32()
+                sub = _Buf(data, rec.pos, rec._need(size) + size)
+                offsets = {}
+                while sub.pos < sub.end:
+                    key = sub.u16()
+                    offsets[key] = sub.u64()
+                rec.u64()  # message index length
+                comp = rec.str()
+                rec.u64()  # compressed size
+                usize = rec.u64()
+                if off + clen > self._footer_start or off < self._data_start:
+                    raise _Bad("chunk index points outside the data section")
+                chunks.append(_Chunk(t0, t1, off, clen, comp, usize, offsets))
+            elif op == _STATISTICS:
+                message_count = rec.u64()
+                rec.u16()
+                for _ in range(4):
+                    rec.u32()
+                rec.u64()
+                rec.u64()
+                size = rec.u32()
+                sub = _Buf(data, rec.pos, rec._need(size) + size)
+                counts = {}
+                while sub.pos < sub.end:
+                    key = sub.u16()
+                    counts[key] = sub.u64()
+            elif op == _METADATA_INDEX:
+                off, mlen = rec.u64(), rec.u64()
+                self._meta_offsets.append((off, mlen))
+        if not channels or (not chunks and message_count):
+            self._meta_offsets.clear()
+            return False
+        for cid, sid, topic, enc in channels:
+            name, senc, sdata = schemas.get(sid, ("", "", ""))
+            self.channels[cid] = _Channel(cid, topic, cdr.normalize_msgtype(name), enc, senc,
+                                          sdata)
+        self.chunks = sorted(chunks, key=lambda c: (c.start, c.offset))
+        self._counts = counts
+        return True
+
+    def _scan(self) -> None:
+        """Build schemas, channels and message indexes by reading the whole data section."""
+        end = self._footer_start
+        pos = self._data_start
+        schemas: dict[int, tuple[str, str, str]] = {}
+        chans: dict[int, tuple[int, str, str]] = {}
+        meta: dict[str, dict[str, str]] = {}
+        loose: dict[int, list[tuple[int, int]]] = {}
+        loose_start = None
+        loose_end = None
+        chunks: list[_Chunk] = []
+
+        def flush_loose() -> None:
+            nonlocal loose_start, loose_end, loose
+            if loose_start is None:
+                return
+            index = {cid: (np.array([t for t, _ in v], dtype=np.int64),
+                           np.array([o - loose_start for _, o in v], dtype=np.int64))
+                     for cid, v in loose.items()}
+            times = np.concatenate([x[0] for x in index.values()])
+            chunks.append(_Chunk(int(times.min()), int(times.max()), loose_start,
+                                 loose_end - loose_start, "", loose_end - loose_start,
+                                 memory_index=index, loose=True))
+            loose, loose_start, loose_end = {}, None, None
+
+        def visit(data: bytes, base: int, start: int, stop: int, in_chunk: _Chunk | None) -> None:
+            nonlocal loose_start, loose_end
+            p = start
+            while p < stop:
+                if p + 9 > stop:
+                    raise _Bad("record truncated")
+                op = data[p]
+                length = int.from_bytes(data[p + 1 : p + 9], "little")
+                if p + 9 + length > stop:
+                    raise _Bad("record truncated")
+                rec = _Buf(data, p + 9, p + 9 + length)
+                if op == _SCHEMA:
+                    sid = rec.u16()
+                    schemas[sid] = (rec.str(), rec.str(), _text(rec.bytes32()))
+                elif op == _CHANNEL:
+                    cid, sid = rec.u16(), rec.u16()
+                    chans[cid] = (sid, rec.str(), rec.str())
+                elif op == _MESSAGE:
+                    cid = rec.u16()
+                    rec.u32()
+                    t = rec.u64()
+                    if in_chunk is not None:
+                        assert in_chunk.memory_index is not None
+                        in_chunk.memory_index.setdefault(cid, ([], []))  # type: ignore[arg-type]
+                        ts, offs = in_chunk.memory_index[cid]
+                        ts.append(t)  # type: ignore[attr-defined]
+                        offs.append(p)  # type: ignore[attr-defined]
+                    else:
+                        if loose_start is None:
+                            loose_start = base + p
+                        loose.setdefault(cid, []).append((t, base + p))
+                        loose_end = base + p + 9 + length
+                elif op == _CHUNK and in_chunk is None:
+                    flush_loose()
+                    t0, t1, usize = rec.u64(), rec.u64(), rec.u64()
+                    crc = rec.u32()
+                    comp = rec.str()
+                    clen = rec.u64()
+                    raw = _decompress(rec.raw(clen), comp, usize)
+                    if crc and zlib.crc32(raw) != crc:
+                        raise _Bad("chunk CRC mismatch")
+                    chunk = _Chunk(t0, t1, base + p, 9 + length, comp, usize, memory_index={})
+                    visit(raw, 0, 0, len(raw), chunk)
+                    assert chunk.memory_index is not None
+                    chunk.memory_index = {
+                        cid: (np.asarray(v[0], dtype=np.int64), np.asarray(v[1], dtype=np.int64))
+                        for cid, v in chunk.memory_index.items()
+                    }
+                    if chunk.memory_index:
+                        chunks.append(chunk)
+                elif op == _METADATA and in_chunk is None:
+                    name = rec.str()
+                    meta[name] = rec.strmap()
+                elif op in (_DATA_END, _FOOTER) and in_chunk is None:
+                    return
+                p += 9 + length
+
+        data = self._read(pos, end - pos)
+        visit(data, pos, 0, len(data), None)
+        flush_loose()
+        for cid, (sid, topic, enc) in chans.items():
+            name, senc, sdata = schemas.get(sid, ("", "", ""))
+            self.channels[cid] = _Channel(cid, topic, cdr.normalize_msgtype(name), enc, senc,
+                                          sdata)
+        self.chunks = sorted(chunks, key=lambda c: (c.start, c.offset))
+        counts: dict[int, int] = {}
+        for c in self.chunks:
+            assert c.memory_index is not None
+            for cid, (ts, _) in c.memory_index.items():
+                counts[cid] = counts.get(cid, 0) + int(ts.shape[0])
+        self._counts = counts
+        self._meta_records = meta
+
+    # -- indexes -----------------------------------------------------------------------------
+    def _message_index(self, chunk: _Chunk, cid: int) -> tuple[np.ndarray, np.ndarray]:
+        """(log times, record offsets inside the uncompressed chunk) of channel ``cid``."""
+        if chunk.memory_index is not None:
+            return chunk.memory_index.get(cid, (np.zeros(0, np.int64), np.zeros(0, np.int64)))
+        off = chunk.index_offsets.get(cid)
+        if off is None:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64)
+        head = _Buf(self._read(off, 15))
+        if head.u8() != _MESSAGE_INDEX:
+            raise _Bad("message index offset does not point at a message index")
+        length = head.u64()
+        if head.u16() != cid or length < 6:
+            raise _Bad("message index of the wrong channel")
+        size = head.u32()
+        if size % 16 or size + 6 > length:
+            raise _Bad("malformed message index")
+        pairs = np.frombuffer(self._read(off + 15, size), dtype="<u8").reshape(-1, 2)
+        if pairs.shape[0] and pairs.max() >= 2**63:
+            raise _Bad("message index values out of range")
+        return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+
+    def _chunk_data(self, chunk: _Chunk) -> np.ndarray:
+        if chunk.loose:
+            return np.frombuffer(self._read(chunk.offset, chunk.length), dtype=np.uint8)
+        data = self._read(chunk.offset, chunk.length)
+        rec = _Buf(data)
+        if rec.u8() != _CHUNK:
+            raise _Bad("chunk index does not point at a chunk")
+        length = rec.u64()
+        if length + 9 != chunk.length:
+            raise _Bad("chunk length differs from its index")
+        rec.u64()
+        rec.u64()
+        usize = rec.u64()
+        crc = rec.u32()
+        comp = rec.str()
+        clen = rec.u64()
+        raw = _decompress(rec.raw(clen), comp, usize)
+        if crc and zlib.crc32(raw) != crc:
+            raise _Bad("chunk CRC mismatch (corrupt file)")
+        return np.frombuffer(raw, dtype=np.uint8)
+
+    def _channels_of(self, topic: str) -> list[_Channel]:
+        chans = [c for c in self.channels.values() if c.topic == topic]
+        if not chans:
+            raise missing_topic(self.path, topic, sorted({c.topic for c in self.channels.values()}))
+        types = {c.msgtype for c in chans}
+        if len(types) > 1:
+            raise LogFormatError(f"{self.path.name}: topic {topic} has several message types: "
+                                 + ", ".join(sorted(types)))
+        for c in chans:
+            if c.encoding != "cdr":
+                raise LogFormatError(f"{self.path.name}: topic {topic} uses message encoding "
+                                     f"{c.encoding!r}; only ROS 2 'cdr' is supported")
+        return chans
+
+    # -- public ------------------------------------------------------------------------------
+    @guarded
+    def topics(self) -> list[TopicInfo]:
+        if self._topics is None:
+            infos = []
+            counts = self._counts
+            if counts is None:
+                counts = {}
+                for c in self.chunks:
+                    for cid in c.index_offsets:
+                        counts[cid] = counts.get(cid, 0) + int(self._message_index(c, cid)[0]
+                                                              .shape[0])
+                self._counts = counts
+            for ch in self.channels.values():
+                start, end = self._span(ch.id)
+                infos.append(TopicInfo(ch.topic, ch.msgtype, int(counts.get(ch.id, 0)), start,
+                                       end))
+            self._topics = sorted(infos, key=lambda i: i.topic)
+        return list(self._topics)
+
+    def _span(self, cid: int) -> tuple[int | None, int | None]:
+        chunks = [c for c in self.chunks
+                  if (c.memory_index is not None and cid in c.memory_index)
+                  or cid in c.index_offsets]
+        if not chunks:
+            return None, None
+        min_end = min(c.end for c in chunks)
+        max_start = max(c.start for c in chunks)
+        lo = [self._message_index(c, cid)[0] for c in chunks if c.start <= min_end]
+        hi = [self._message_index(c, cid)[0] for c in chunks if c.end >= max_start]
+        lo = [x for x in lo if x.shape[0]]
+        hi = [x for x in hi if x.shape[0]]
+        if not lo or not hi:
+            return None, None
+        return int(min(x.min() for x in lo)), int(max(x.max() for x in hi))
+
+    @guarded
+    def metadata(self) -> dict[str, dict[str, str]]:
+        if self._meta_records is None:
+            records: dict[str, dict[str, str]] = {}
+            for off, length in self._meta_offsets:
+                rec = _Buf(self._read(off, length))
+                if rec.u8() != _METADATA:
+                    raise _Bad("metadata index does not point at a metadata record")
+                rec.u64()
+                name = rec.str()
+                records[name] = rec.strmap()
+            self._meta_records = records
+        return {k: dict(v) for k, v in self._meta_records.items()}
+
+    def _payload_batches(
+        self, chans: list[_Channel], start_ns: int | None, end_ns: int | None,
+    ) -> Iterator[tuple[np.ndarray, cdr.Payloads]]:
+        """Yield (log times, payloads) per chunk and channel, inside the window.
+
+        Chunks are read and decompressed by a small thread pool a few chunks ahead of the
+        decoding (zstd, zlib and file reads release the GIL), so memory stays bounded to a few
+        chunks.
+        """
+        ids = sorted({c.id for c in chans})
+        plan: list[tuple[_Chunk, list[tuple[int, np.ndarray]]]] = []
+        for chunk in self.chunks:
+            if start_ns is not None and chunk.end < start_ns:
+                continue
+            if end_ns is not None and chunk.start >= end_ns:
+                continue
+            wanted = []
+            for cid in ids:
+                times, offs = self._message_index(chunk, cid)
+                if times.shape[0] == 0:
+                    continue
+                sel = np.ones(times.shape[0], dtype=bool)
+                if start_ns is not None:
+                    sel &= times >= start_ns
+                if end_ns is not None:
+                    sel &= times < end_ns
+                if sel.any():
+                    wanted.append((cid, offs[sel]))
+            if wanted:
+                plan.append((chunk, wanted))
+        if len(plan) <= 1:
+            for chunk, wanted in plan:
+                buf = self._chunk_data(chunk)
+                for cid, offs in wanted:
+                    yield self._locate(buf, offs, cid)
+            return
+        from concurrent.futures import ThreadPoolExecutor
+
+        ahead = 3
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            futures = [pool.submit(self._chunk_data, c) for c, _ in plan[:ahead]]
+            for i, (_, wanted) in enumerate(plan):
+                buf = futures[i].result()
+                futures[i] = None  # type: ignore[call-overload]
+                if i + ahead < len(plan):
+                    futures.append(pool.submit(self._chunk_data, plan[i + ahead][0]))
+                for cid, offs in wanted:
+                    yield self._locate(buf, offs, cid)
+                del buf
+
+    def _locate(self, buf: np.ndarray, offs: np.ndarray, cid: int):
+        size = buf.shape[0]
+        if np.any(offs < 0) or np.any(offs + _MSG_HEAD > size):
+            raise _Bad("message index points outside its chunk")
+        head = cdr.gather_rows(buf, offs, _MSG_HEAD).view(_MSG_RECORD)[:, 0]
+        if np.any(head["op"] != _MESSAGE):
+            raise _Bad("message index does not point at message records")
+        length = head["len"]
+        if np.any(length < 22) or np.any(length > size):
+            raise _Bad("message record of impossible length")
+        length = length.astype(np.int64)
+        if np.any(offs + 9 + length > size):
+            raise _Bad("message record runs past its chunk")
+        if np.any(head["channel"] != cid):
+            raise _Bad("message index points at another channel's messages")
+        log_t = head["log"]
+        if np.any(log_t >= 2**63):
+            raise _Bad("message log time out of range")
+        lens = length - 22
+        mat = cdr.payload_matrix(buf, offs + _MSG_HEAD, lens)
+        return log_t.astype(np.int64), cdr.Payloads(mat, lens)
+
+    def _deserializer(self, ch: _Channel):
+        if ch.id not in self._deserializers:
+            definition = ch.schema_data if ch.schema_encoding == "ros2msg" else None
+            try:
+                self._deserializers[ch.id] = cdr.deserializer(ch.msgtype, definition, ros1=False)
+            except Exception:
+                self._deserializers[ch.id] = None
+        return self._deserializers[ch.id]
+
+    @guarded
+    def read(
+        self,
+        topic: str,
+        *,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        stamp: Stamp = "header",
+        child_frame: str | None = None,
+    ) -> Signal:
+        check_stamp(stamp)
+        chans = self._channels_of(topic)
+        msgtype = chans[0].msgtype
+        if msgtype not in cdr.OBJECT_DECODABLE:
+            raise LogFormatError(
+                f"{self.path.name}: topic {topic} has type {msgtype or '(no schema)'}, which "
+                "ilctool cannot read; readable: " + ", ".join(cdr.OBJECT_DECODABLE)
+            )
+        times, hdrs, vals, fields = [], [], [], None
+        try:
+            for log_t, payloads in self._payload_batches(chans, start_ns, end_ns):
+                dec = cdr.decode_batch(msgtype, payloads, ros1=False, topic=topic,
+                                       child_frame=child_frame,
+                                       deserialize=_lazy(self, chans[0]))
+                if fields is not None and dec.fields != fields:
+                    raise cdr.InconsistentError(
+                        f"topic {topic}: columns change within the log ({', '.join(fields)} vs "
+                        f"{', '.join(dec.fields)})"
+                    )
+                fields = dec.fields
+                lt = log_t if dec.rows is None else log_t[dec.rows]
+                times.append(lt)
+                hdrs.append(lt if dec.header_ns is None else dec.header_ns)
+                vals.append(dec.values)
+        except cdr.FrameError as err:
+            raise TopicError(f"{self.path.name}: {err}") from None
+        except cdr.CdrError as err:
+            raise LogFormatError(f"{self.path.name}: {err}") from None
+        except _Bad as err:
+            raise LogFormatError(f"{self.path.name}: corrupt MCAP file: {err}") from None
+        if fields is None:
+            fields = FIELDS.get(msgtype, ())
+        k = len(fields)
+        log_all = np.concatenate(times) if times else np.zeros(0, np.int64)
+        hdr_all = np.concatenate(hdrs) if hdrs else np.zeros(0, np.int64)
+        val_all = np.concatenate(vals) if vals else np.zeros((0, k))
+        has_header = msgtype not in ("std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int32",
+                                     "std_msgs/msg/Float64")
+        return finish_signal(topic, msgtype, fields, log_all, hdr_all if has_header else None,
+                             val_all, stamp=stamp, start_ns=start_ns, end_ns=end_ns)
+
+    @guarded
+    def read_strings(self, topic: str) -> list[tuple[int, str]]:
+        chans = self._channels_of(topic)
+        if chans[0].msgtype != "std_msgs/msg/String":
+            raise LogFormatError(f"{self.path.name}: topic {topic} is {chans[0].msgtype}, not "
+                                 "std_msgs/msg/String")
+        out: list[tuple[int, str]] = []
+        try:
+            for log_t, payloads in self._payload_batches(chans, None, None):
+                texts = cdr.decode_strings(payloads, ros1=False, topic=topic)
+                out.extend(zip(log_t.tolist(), texts, strict=True))
+        except cdr.CdrError as err:
+            raise LogFormatError(f"{self.path.name}: {err}") from None
+        except _Bad as err:
+            raise LogFormatError(f"{self.path.name}: corrupt MCAP file: {err}") from None
+        out.sort(key=lambda x: x[0])
+        return out
+
+
+def _lazy(reader: McapReader, ch: _Channel):
+    """A deserialiser built on first use (loading rosbags only if the fallback runs)."""
+    state: dict[str, object] = {}
+
+    def call(raw: bytes):
+        if "f" not in state:
+            state["f"] = reader._deserializer(ch)
+        f = state["f"]
+        if f is None:
+            raise ValueError(f"no message definition for {ch.msgtype}")
+        return f(raw)  # type: ignore[operator]
+
+    return call
+
+
+def _text(raw: bytes) -> str:
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError:
+        raise _Bad("schema text is not valid UTF-8") from None
