@@ -43,6 +43,7 @@ __all__ = [
     "describe_error",
     "finish_signal",
     "guarded",
+    "metadata_from_json",
     "missing_topic",
     "ned_to_zup",
     "ned_yaw_to_zup",
@@ -115,6 +116,42 @@ def guarded(method: Callable[_P, _R]) -> Callable[_P, _R]:
             raise LogFormatError(f"{name}: {describe_error(err)}") from err
 
     return wrapper
+
+
+def metadata_from_json(text: str) -> dict[str, dict[str, str]]:
+    """Metadata records from the JSON text of a metadata String topic (``/ilc/metadata``).
+
+    The text is a JSON object mapping record names to flat objects
+    (``{"ilctool.circle": {"cx": "0.0", ...}, "ilctool.run": {...}}``); values become strings
+    (numbers via ``repr``, others as JSON). Top-level scalars are gathered under
+    ``"metadata"``. Text that is not a JSON object gives ``{}``.
+    """
+    import json
+
+    try:
+        doc = json.loads(text)
+    except ValueError:
+        return {}
+    if not isinstance(doc, dict):
+        return {}
+
+    def as_text(v: object) -> str:
+        if isinstance(v, str):
+            return v
+        if isinstance(v, float):
+            return repr(v)
+        return json.dumps(v)
+
+    out: dict[str, dict[str, str]] = {}
+    loose: dict[str, str] = {}
+    for key, value in doc.items():
+        if isinstance(value, dict):
+            out[str(key)] = {str(k): as_text(v) for k, v in value.items()}
+        else:
+            loose[str(key)] = as_text(value)
+    if loose:
+        out["metadata"] = loose
+    return out
 
 
 def check_stamp(stamp: str) -> Stamp:

@@ -1,0 +1,393 @@
+"""ROS 2 bag directories (``metadata.yaml`` + sqlite3 ``.db3`` or ``.mcap`` storage files).
+
+``metadata.yaml`` (read with a safe YAML loader) gives the storage plugin, the storage files,
+compression and ``custom_data``. Reading a topic:
+
+- sqlite3 storage: one SQL query per storage file for the topic's rows inside the time window
+  (``SELECT timestamp, data FROM messages WHERE topic_id = ? ...``, fetched in batches), then
+  the vectorised CDR decoder of :mod:`ilctool.io.readers.cdr` on each batch;
+- mcap storage: :class:`~ilctool.io.readers.mcap_reader.McapReader` on each file.
+
+``compression_mode: message`` (each blob zstd-compressed) is decompressed per message;
+``compression_mode: file`` storage files are decompressed into a temporary directory on open.
+``custom_data`` values that are JSON objects (as :mod:`ilctool.io.writers` stores the metadata
+records) become metadata records; other keys are gathered under ``"rosbag2.custom_data"``.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import tempfile
+from pathlib import Path, PurePath
+from typing import Any
+
+import numpy as np
+
+from ilctool.errors import LogFormatError, TopicError
+from ilctool.io.readers import cdr
+from ilctool.io.readers.base import (
+    LogReader,
+    Stamp,
+    check_stamp,
+    describe_error,
+    finish_signal,
+    guarded,
+    missing_topic,
+)
+from ilctool.io.signals import FIELDS, Signal, TopicInfo
+
+__all__ = ["Rosbag2Reader", "custom_data_records"]
+
+_BATCH_ROWS = 200_000
+_HEADERLESS = ("std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int32", "std_msgs/msg/Float64")
+
+
+def custom_data_records(custom: Any) -> dict[str, dict[str, str]]:
+    """Metadata records from rosbag2 ``custom_data`` (name -> JSON object of strings)."""
+    out: dict[str, dict[str, str]] = {}
+    if not isinstance(custom, dict):
+        return out
+    loose: dict[str, str] = {}
+    for key, value in custom.items():
+        parsed = None
+        if isinstance(value, str):
+            try:
+                parsed = json.loads(value)
+            except ValueError:
+                parsed = None
+        if isinstance(parsed, dict):
+            out[str(key)] = {str(k): _as_text(v) for k, v in parsed.items()}
+        else:
+            loose[str(key)] = _as_text(value)
+    if loose:
+        out["rosbag2.custom_data"] = loose
+    return out
+
+
+def _as_text(value: Any) -> str:
+    return value if isinstance(value, str) else json.dumps(value)
+
+
+class _Sqlite:
+    """One ``.db3`` storage file."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        uri = f"file:{path.as_posix()}?mode=ro&immutable=1"
+        self.db = sqlite3.connect(uri, uri=True, check_same_thread=False)
+        try:
+            rows = self.db.execute("SELECT id, name, type FROM topics").fetchall()
+            self.topics = {str(name): (int(tid), str(typ)) for tid, name, typ in rows}
+            self.msgdefs: dict[str, str] = {}
+            tables = {r[0] for r in self.db.execute(
+                "SELECT name FROM sqlite_master WHERE type='table'")}
+            if "message_definitions" in tables:
+                for typ, enc, text in self.db.execute(
+                    "SELECT topic_type, encoding, encoded_message_definition "
+                    "FROM message_definitions"
+                ):
+                    if enc == "ros2msg":
+                        self.msgdefs[str(typ)] = str(text)
+            self.stats: dict[int, tuple[int, int, int]] = {
+                int(tid): (int(n), int(t0), int(t1))
+                for tid, n, t0, t1 in self.db.execute(
+                    "SELECT topic_id, COUNT(*), MIN(timestamp), MAX(timestamp) FROM messages "
+                    "GROUP BY topic_id"
+                )
+            }
+        except Exception:
+            self.db.close()
+            raise
+
+    def rows(self, tid: int, start_ns: int | None, end_ns: int | None):
+        query = "SELECT timestamp, data FROM messages WHERE topic_id = ?"
+        args: list[int] = [tid]
+        if start_ns is not None:
+            query += " AND timestamp >= ?"
+            args.append(int(start_ns))
+        if end_ns is not None:
+            query += " AND timestamp < ?"
+            args.append(int(end_ns))
+        cur = self.db.execute(query + " ORDER BY timestamp", args)
+        while True:
+            batch = cur.fetchmany(_BATCH_ROWS)
+            if not batch:
+                return
+            yield batch
+
+    def close(self) -> None:
+        self.db.close()
+
+
+class Rosbag2Reader(LogReader):
+    """Reader for rosbag2 directories (formats ``rosbag2`` and ``rosbag2-mcap``)."""
+
+    format = "rosbag2"
+
+    def __init__(self, path: Path | str) -> None:
+        super().__init__(path)
+        self._stores: list[Any] = []
+        self._tmp: tempfile.TemporaryDirectory[str] | None = None
+        self._topics: list[TopicInfo] | None = None
+        try:
+            self._open()
+        except LogFormatError:
+            self.close()
+            raise
+        except Exception as err:
+            self.close()
+            raise LogFormatError(f"{self.path.name}: {describe_error(err)}") from err
+
+    def _open(self) -> None:
+        meta_path = self.path / "metadata.yaml"
+        if not self.path.is_dir():
+            raise LogFormatError(f"{self.path.name}: a rosbag2 bag is a directory")
+        if not meta_path.is_file():
+            raise LogFormatError(f"{self.path.name}: directory without metadata.yaml is not a "
+                                 "rosbag2 bag")
+        from ruamel.yaml import YAML
+
+        try:
+            doc = YAML(typ="safe", pure=True).load(meta_path.read_text(encoding="utf-8"))
+        except Exception as err:
+            raise LogFormatError(f"{self.path.name}: metadata.yaml is not valid YAML "
+                                 f"({type(err).__name__})") from None
+        info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+        if not isinstance(info, dict):
+            raise LogFormatError(f"{self.path.name}: metadata.yaml lacks "
+                                 "rosbag2_bagfile_information")
+        storage = info.get("storage_identifier")
+        if storage not in ("sqlite3", "mcap"):
+            raise LogFormatError(f"{self.path.name}: unsupported rosbag2 storage {storage!r}")
+        self.storage = storage
+        self.format = "rosbag2" if storage == "sqlite3" else "rosbag2-mcap"
+        self.compression_mode = str(info.get("compression_mode") or "").lower()
+        if self.compression_mode == "none":
+            self.compression_mode = ""
+        fmt = str(info.get("compression_format") or "")
+        if self.compression_mode and fmt != "zstd":
+            raise LogFormatError(f"{self.path.name}: unsupported compression {fmt!r}")
+        if self.compression_mode not in ("", "file", "message"):
+            raise LogFormatError(f"{self.path.name}: unknown compression mode "
+                                 f"{self.compression_mode!r}")
+        if self.compression_mode == "message" and storage != "sqlite3":
+            raise LogFormatError(f"{self.path.name}: per-message compression is only "
+                                 "supported with sqlite3 storage")
+        self._custom = custom_data_records(info.get("custom_data"))
+        self._declared: dict[str, str] = {}
+        for entry in info.get("topics_with_message_count") or []:
+            tm = entry.get("topic_metadata", {}) if isinstance(entry, dict) else {}
+            if isinstance(tm, dict) and "name" in tm:
+                self._declared[str(tm["name"])] = cdr.normalize_msgtype(str(tm.get("type", "")))
+                if tm.get("serialization_format", "cdr") != "cdr":
+                    raise LogFormatError(f"{self.path.name}: topic {tm['name']} is not CDR")
+        files = info.get("relative_file_paths") or []
+        if not isinstance(files, list) or not files:
+            raise LogFormatError(f"{self.path.name}: metadata.yaml lists no storage files")
+        paths = [self.path / PurePath(str(x)).name for x in files]
+        missing = [p.name for p in paths if not p.is_file()]
+        if missing:
+            raise LogFormatError(f"{self.path.name}: storage files missing: {', '.join(missing)}")
+        if self.compression_mode == "file":
+            paths = self._decompress_files(paths)
+        for p in paths:
+            if storage == "sqlite3":
+                self._stores.append(self._open_sqlite(p))
+            else:
+                from ilctool.io.readers.mcap_reader import McapReader
+
+                self._stores.append(McapReader(p))
+
+    def _open_sqlite(self, p: Path) -> _Sqlite:
+        with p.open("rb") as fh:
+            head = fh.read(16)
+        if head != b"SQLite format 3\x00":
+            raise LogFormatError(f"{self.path.name}: {p.name} is not an SQLite database")
+        try:
+            return _Sqlite(p)
+        except sqlite3.Error as err:
+            raise LogFormatError(f"{self.path.name}: {p.name}: corrupt database ({err})") from None
+
+    def _decompress_files(self, paths: list[Path]) -> list[Path]:
+        import zstandard
+
+        self._tmp = tempfile.TemporaryDirectory(prefix="ilctool-rosbag2-")
+        out = []
+        for p in paths:
+            dst = Path(self._tmp.name) / (p.stem if p.suffix == ".zstd" else p.name)
+            with p.open("rb") as src, dst.open("wb") as fh:
+                zstandard.ZstdDecompressor().copy_stream(src, fh)
+            out.append(dst)
+        return out
+
+    def close(self) -> None:
+        stores, self._stores = self._stores, []
+        for s in stores:
+            try:
+                s.close()
+            except Exception:  # noqa: S110 - closing a broken file must not raise
+                pass
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+    # -- public ------------------------------------------------------------------------------
+    @guarded
+    def topics(self) -> list[TopicInfo]:
+        if self._topics is None:
+            acc: dict[str, list[Any]] = {}
+            for name, typ in self._declared.items():
+                acc[name] = [typ, 0, None, None]
+            for store in self._stores:
+                if isinstance(store, _Sqlite):
+                    items = []
+                    for name, (tid, typ) in store.topics.items():
+                        n, t0, t1 = store.stats.get(tid, (0, None, None))
+                        items.append((name, cdr.normalize_msgtype(typ), n, t0, t1))
+                else:
+                    items = [(i.topic, i.msgtype, i.count, i.start_ns, i.end_ns)
+                             for i in store.topics()]
+                for name, typ, n, t0, t1 in items:
+                    a = acc.setdefault(name, [typ, 0, None, None])
+                    a[1] += n
+                    if t0 is not None:
+                        a[2] = t0 if a[2] is None else min(a[2], t0)
+                        a[3] = t1 if a[3] is None else max(a[3], t1)
+            self._topics = sorted(
+                (TopicInfo(k, v[0], int(v[1]), v[2], v[3]) for k, v in acc.items()),
+                key=lambda i: i.topic,
+            )
+        return list(self._topics)
+
+    @guarded
+    def metadata(self) -> dict[str, dict[str, str]]:
+        records: dict[str, dict[str, str]] = {}
+        for store in self._stores:
+            if not isinstance(store, _Sqlite):
+                for k, v in store.metadata().items():
+                    if k != "rosbag2":  # rosbag2's own copy of metadata.yaml
+                        records[k] = v
+        records.update({k: dict(v) for k, v in self._custom.items()})
+        return records
+
+    def _msgtype(self, topic: str) -> str:
+        for info in self.topics():
+            if info.topic == topic:
+                return info.msgtype
+        raise missing_topic(self.path, topic, [i.topic for i in self.topics()])
+
+    def _sqlite_batches(self, topic: str, start_ns: int | None, end_ns: int | None):
+        for store in self._stores:
+            entry = store.topics.get(topic)
+            if entry is None:
+                continue
+            tid, typ = entry
+            for rows in store.rows(tid, start_ns, end_ns):
+                times = np.fromiter((r[0] for r in rows), dtype=np.int64, count=len(rows))
+                blobs = [r[1] for r in rows]
+                if self.compression_mode == "message":
+                    import zstandard
+
+                    dec = zstandard.ZstdDecompressor()
+                    blobs = [dec.decompress(b, max_output_size=1 << 28) for b in blobs]
+                yield store, typ, times, cdr.Payloads.from_bytes(blobs)
+
+    @guarded
+    def read(
+        self,
+        topic: str,
+        *,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        stamp: Stamp = "header",
+        child_frame: str | None = None,
+    ) -> Signal:
+        check_stamp(stamp)
+        msgtype = self._msgtype(topic)
+        if self.storage == "mcap":
+            return self._read_mcap(topic, msgtype, start_ns, end_ns, stamp, child_frame)
+        if msgtype not in cdr.OBJECT_DECODABLE:
+            raise LogFormatError(
+                f"{self.path.name}: topic {topic} has type {msgtype}, which ilctool cannot "
+                "read; readable: " + ", ".join(cdr.OBJECT_DECODABLE)
+            )
+        times, hdrs, vals, fields = [], [], [], None
+        try:
+            for store, typ, log_t, payloads in self._sqlite_batches(topic, start_ns, end_ns):
+                dec = cdr.decode_batch(
+                    msgtype, payloads, ros1=False, topic=topic, child_frame=child_frame,
+                    deserialize=_lazy_deserializer(msgtype, store.msgdefs.get(typ)),
+                )
+                if fields is not None and dec.fields != fields:
+                    raise cdr.InconsistentError(f"topic {topic}: columns change within the log")
+                fields = dec.fields
+                lt = log_t if dec.rows is None else log_t[dec.rows]
+                times.append(lt)
+                hdrs.append(lt if dec.header_ns is None else dec.header_ns)
+                vals.append(dec.values)
+        except cdr.FrameError as err:
+            raise TopicError(f"{self.path.name}: {err}") from None
+        except cdr.CdrError as err:
+            raise LogFormatError(f"{self.path.name}: {err}") from None
+        if fields is None:
+            fields = FIELDS.get(msgtype, ())
+        log_all = np.concatenate(times) if times else np.zeros(0, np.int64)
+        hdr_all = np.concatenate(hdrs) if hdrs else np.zeros(0, np.int64)
+        val_all = np.concatenate(vals) if vals else np.zeros((0, len(fields)))
+        return finish_signal(topic, msgtype, fields, log_all,
+                             None if msgtype in _HEADERLESS else hdr_all, val_all, stamp=stamp,
+                             start_ns=start_ns, end_ns=end_ns)
+
+    def _read_mcap(self, topic: str, msgtype: str, start_ns: int | None, end_ns: int | None,
+                   stamp: Stamp, child_frame: str | None) -> Signal:
+        parts = []
+        for store in self._stores:
+            if any(i.topic == topic for i in store.topics()):
+                parts.append(store.read(topic, start_ns=start_ns, end_ns=end_ns, stamp=stamp,
+                                        child_frame=child_frame))
+        if len(parts) == 1:
+            return parts[0]
+        if not parts:
+            return finish_signal(topic, msgtype, FIELDS.get(msgtype, ()), np.zeros(0, np.int64),
+                                 None, np.zeros((0, len(FIELDS.get(msgtype, ())))), stamp=stamp)
+        if len({p.fields for p in parts}) > 1:
+            raise LogFormatError(f"{self.path.name}: topic {topic}: columns differ between "
+                                 "storage files")
+        return finish_signal(
+            topic, msgtype, parts[0].fields, np.concatenate([p.log_time_ns for p in parts]),
+            np.concatenate([p.t_ns for p in parts]), np.concatenate([p.values for p in parts]),
+            stamp="header",
+        )
+
+    @guarded
+    def read_strings(self, topic: str) -> list[tuple[int, str]]:
+        msgtype = self._msgtype(topic)
+        if msgtype != "std_msgs/msg/String":
+            raise LogFormatError(f"{self.path.name}: topic {topic} is {msgtype}, not "
+                                 "std_msgs/msg/String")
+        out: list[tuple[int, str]] = []
+        if self.storage == "mcap":
+            for store in self._stores:
+                if any(i.topic == topic for i in store.topics()):
+                    out.extend(store.read_strings(topic))
+        else:
+            try:
+                for _, _, log_t, payloads in self._sqlite_batches(topic, None, None):
+                    texts = cdr.decode_strings(payloads, ros1=False, topic=topic)
+                    out.extend(zip(log_t.tolist(), texts, strict=True))
+            except cdr.CdrError as err:
+                raise LogFormatError(f"{self.path.name}: {err}") from None
+        out.sort(key=lambda x: x[0])
+        return out
+
+
+def _lazy_deserializer(msgtype: str, definition: str | None):
+    state: dict[str, Any] = {}
+
+    def call(raw: bytes) -> Any:
+        if "f" not in state:
+            state["f"] = cdr.deserializer(msgtype, definition, ros1=False)
+        return state["f"](raw)
+
+    return call
