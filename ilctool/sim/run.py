@@ -1,0 +1,536 @@
+r"""Fly the simulated rig: the closed loop of plant, motion capture, estimator and controller.
+
+Timing (all on one grid of motion-capture samples, ``T = 5 ms``):
+
+* the plant is integrated with classical RK4 at ``integration_hz`` (default 200 Hz: one step per
+  sample; 1 kHz for reference runs), never linearized;
+* motion capture samples the true state every ``T`` (time of validity ``t_i = i T``), adds the
+  frame error and noise of the scenario, and delivers the sample ``latency_measurement_s`` later;
+* the controller runs every ``4 T`` (50 Hz). At ``t_k`` it filters the samples that arrived,
+  predicts the state at ``t_k + latency_command_s``, when its command takes effect, and that
+  command is held for one control period (total latency 30 ms by default);
+* the phase is ``theta = Omega t`` (``t0 = 0``): the logged flight starts on the nominal circle at
+  ``theta = 0``; an optional run-in flies ``run_in_circles`` before that, unlogged.
+
+:func:`simulate` returns a :class:`SimResult` with the ground truth (true inertial state,
+rotating-frame error, reference) on the sample grid, the measured signals, and what the controller
+did on the control grid. :mod:`ilctool.sim.recording` turns it into a log.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ilctool.core.types import ClosedLoopModel, Corrections
+from ilctool.errors import CrashError, ModelError, SimulationError
+from ilctool.model.physics import pendulum_tilt_deg, reference_position
+from ilctool.model.rig import (
+    INPUT_NAMES,
+    PENDULUM_LIMIT_DEG,
+    STATE_NAMES,
+    Nominal,
+    RigParameters,
+    nominal,
+)
+from ilctool.sim.controller import Controller, CorrectionSchedule
+from ilctool.sim.disturbances import NoiseDraws, draw_noise
+from ilctool.sim.estimator import MEASURED_INDEX, PredictorDesign, design_predictor
+from ilctool.sim.plant import PlantConfig, make_stepper, plant_config
+from ilctool.sim.scenarios import Scenario, load_scenario
+
+__all__ = ["SimConfig", "SimResult", "simulate", "controller_model", "rotating_error",
+           "SAMPLE_HZ", "CONTROL_HZ"]
+
+#: Motion-capture rate, Hz.
+SAMPLE_HZ = 200
+#: Controller rate, Hz.
+CONTROL_HZ = 50
+_PER_CONTROL = SAMPLE_HZ // CONTROL_HZ
+#: Distance from the reference beyond which the vehicle counts as diverged, m.
+DIVERGED_M = 3.0
+
+CorrectionsInput = Corrections | None | Sequence[tuple[int, Corrections | None]] \
+    | CorrectionSchedule
+
+
+@dataclass(frozen=True, eq=False)
+class SimConfig:
+    """What to fly.
+
+    Parameters
+    ----------
+    scenario : Scenario or str
+        A :class:`~ilctool.sim.scenarios.Scenario`, a bundled name (``none``, ``noise-only``,
+        ``paper``) or the path of a scenario TOML file.
+    circles : float
+        Logged duration in rounds of the circle (``circles * 2 pi / |Omega|`` seconds).
+    params : RigParameters
+        The rig and its circle (radius and rate included); the controller's model is built from
+        these, the plant differs from them as the scenario says.
+    corrections : Corrections, None, or list of (start_circle, Corrections or None)
+        The learned feed-forward. A list switches the active correction at the start of the given
+        circles (counted from the first logged circle, 0), so one log can hold several learning
+        iterations.
+    seed : int
+        Seed of the scenario's noise and turbulence.
+    weights : LqrWeights, optional
+        LQR weights of the controller (default: those of :func:`ilctool.model.lqr.rig_model`).
+    model : ClosedLoopModel, optional
+        Use this model's ``A``, ``B`` and ``K`` instead of designing the controller from
+        ``params`` and ``weights`` (it must carry ``A`` and ``K``, 13 states, 4 inputs).
+    run_in_circles : float
+        Rounds flown before the log starts (not recorded).
+    integration_hz : int
+        RK4 rate, a multiple of 200 Hz.
+    latency_measurement_s : float
+        Motion-capture latency (multiple of 5 ms).
+    latency_command_s : float
+        Time from computing a command to its taking effect (multiple of 20 ms).
+    corrections_sha256 : str
+        Recorded in the log metadata (the CLI passes the hash of the corrections file).
+    start_time_ns : int
+        Stamp of ``t = 0`` in the log, ns since the epoch.
+    """
+
+    scenario: Scenario | str = "paper"
+    circles: float = 8.0
+    params: RigParameters = field(default_factory=RigParameters)
+    corrections: CorrectionsInput = None
+    seed: int = 0
+    weights: Any = None
+    model: ClosedLoopModel | None = None
+    run_in_circles: float = 0.0
+    integration_hz: int = 200
+    latency_measurement_s: float = 0.010
+    latency_command_s: float = 0.020
+    corrections_sha256: str = ""
+    start_time_ns: int = 1_700_000_000_000_000_000
+
+
+@dataclass(frozen=True, eq=False)
+class SimResult:
+    """One simulated flight.
+
+    Sample grid (200 Hz, times of validity, ``t = 0`` at the first logged sample):
+
+    Attributes
+    ----------
+    t_s : (n,) array
+        Sample times, s.
+    theta : (n,) array
+        Phase ``Omega t``, rad.
+    state : (n, 16) array
+        True inertial plant state (:data:`~ilctool.model.physics.PLANT_STATE`).
+    error : (n, 13) array
+        True rotating-frame deviation ``x - x_bar`` (``u~, v~, w~`` are the tracking errors).
+    reference : (n, 3) array
+        Reference position on the circle, m.
+    pose_measured : (n, 6) array
+        Motion capture of the vehicle: ``x, y, z`` (m) and ZYX Euler ``alpha, beta, gamma``
+        (rad), in the (possibly offset or tilted) motion-capture frame, with noise.
+    pendulum_measured : (n, 3) array
+        Motion capture of the pendulum relative to its base, ``r, s, zeta``, m.
+
+    Control grid (50 Hz):
+
+    t_control_s : (k,) array
+        Time each command takes effect (validity of the estimate and command), s.
+    t_publish_s : (k,) array
+        Time each command was computed, s.
+    theta_control : (k,) array
+        ``Omega t_control_s``.
+    command : (k, 4) array
+        Total command ``v = (a, mu_dot, nu_dot, alpha_dot)``.
+    correction : (k, 4) array
+        The feed-forward part ``v_hat`` of it.
+    iteration : (k,) int array
+        Learning iteration of the active correction.
+    estimate : (k, 13) array
+        The controller's estimated rotating-frame state (absolute) at ``t_control_s``.
+
+    Context:
+
+    config, scenario, params, nominal, model, plant
+        What was flown: configuration, resolved scenario, rig parameters, nominal circle,
+        controller model (``A``, ``B``, ``K``) and plant configuration.
+    """
+
+    t_s: np.ndarray
+    theta: np.ndarray
+    state: np.ndarray
+    error: np.ndarray
+    reference: np.ndarray
+    pose_measured: np.ndarray
+    pendulum_measured: np.ndarray
+    t_control_s: np.ndarray
+    t_publish_s: np.ndarray
+    theta_control: np.ndarray
+    command: np.ndarray
+    correction: np.ndarray
+    iteration: np.ndarray
+    estimate: np.ndarray
+    config: SimConfig
+    scenario: Scenario
+    params: RigParameters
+    nominal: Nominal
+    model: ClosedLoopModel
+    plant: PlantConfig
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1] - self.t_s[0]) if len(self.t_s) else 0.0
+
+    def window(self, skip_circles: float = 0.0) -> np.ndarray:
+        """Boolean mask of the samples from ``skip_circles`` rounds on."""
+        return self.t_s >= skip_circles * self.params.period_s - 1e-9
+
+    def peak_horizontal_m(self, skip_circles: float = 0.0) -> float:
+        """Peak true horizontal tracking error ``max sqrt(u~^2 + v~^2)``, m."""
+        e = self.error[self.window(skip_circles)]
+        return float(np.max(np.hypot(e[:, 0], e[:, 1]))) if len(e) else 0.0
+
+    def peak_height_m(self, skip_circles: float = 0.0) -> float:
+        """Peak true height error ``max |w~|``, m."""
+        e = self.error[self.window(skip_circles)]
+        return float(np.max(np.abs(e[:, 2]))) if len(e) else 0.0
+
+    def peak_tilt_deg(self) -> float:
+        """Largest pendulum tilt from the vertical over the flight, degrees."""
+        r, s = self.state[:, 12], self.state[:, 13]
+        h = np.sqrt(r * r + s * s) / self.plant.pendulum_length_m
+        return float(np.degrees(np.arcsin(np.clip(h.max(), 0.0, 1.0)))) if len(r) else 0.0
+
+    def measured_error(self) -> np.ndarray:
+        """Tracking error ``(u~, v~, w~)`` as the motion capture sees it (n, 3), m."""
+        R = self.params.radius_m
+        cx, cy = self.params.center_xy_m
+        c, s = np.cos(self.theta), np.sin(self.theta)
+        dx = self.pose_measured[:, 0] - cx
+        dy = self.pose_measured[:, 1] - cy
+        return np.column_stack((c * dx + s * dy - R, c * dy - s * dx,
+                                self.pose_measured[:, 2] - self.params.height_m))
+
+
+def controller_model(params: RigParameters, weights: Any = None) -> ClosedLoopModel:
+    """The closed-loop model of the controller the simulator flies (``A``, ``B``, ``K`` set).
+
+    Delegates to :func:`ilctool.model.lqr.rig_model` with the default outputs ``(u, v, w)``.
+    """
+    from ilctool.model.lqr import rig_model
+
+    if weights is None:
+        return rig_model(params)
+    return rig_model(params, weights)
+
+
+def rotating_error(state: np.ndarray, theta: np.ndarray, params: RigParameters,
+                   nom: Nominal) -> np.ndarray:
+    """Vectorised :func:`~ilctool.model.physics.inertial_to_rotating` minus ``x_bar`` (n, 13)."""
+    X = np.asarray(state, dtype=float)
+    th = np.asarray(theta, dtype=float)
+    W = params.omega
+    cx, cy = params.center_xy_m
+    ct, st = np.cos(th), np.sin(th)
+    dx, dy = X[:, 0] - cx, X[:, 1] - cy
+    u = ct * dx + st * dy
+    v = ct * dy - st * dx
+    r, s = X[:, 12], X[:, 13]
+    p = ct * r + st * s
+    q = ct * s - st * r
+    al, be, ga = X[:, 6], X[:, 7], X[:, 8]
+    ca, sa, cb, sb, cg, sg = np.cos(al), np.sin(al), np.cos(be), np.sin(be), np.cos(ga), np.sin(ga)
+    nx, ny, nz = ca * sb * cg + sa * sg, sa * sb * cg - ca * sg, cb * cg
+    lx = ct * nx + st * ny
+    ly = ct * ny - st * nx
+    out = np.column_stack((
+        u, v, X[:, 2] - params.height_m,
+        ct * X[:, 3] + st * X[:, 4] + W * v, ct * X[:, 4] - st * X[:, 3] - W * u, X[:, 5],
+        al, np.arctan2(lx, nz), np.arctan2(-ly, np.sqrt(lx * lx + nz * nz)),
+        p, q,
+        ct * X[:, 14] + st * X[:, 15] + W * q, ct * X[:, 15] - st * X[:, 14] - W * p,
+    ))
+    return out - np.asarray(nom.x_bar)[None, :]
+
+
+def _multiple(value: float, unit: float, what: str) -> int:
+    n = round(value / unit)
+    if n < 0 or abs(n * unit - value) > 1e-9:
+        raise SimulationError(f"{what} must be a non-negative multiple of {unit * 1e3:g} ms, "
+                              f"got {value * 1e3:g} ms")
+    return int(n)
+
+
+def _resolve_model(cfg: SimConfig, params: RigParameters) -> ClosedLoopModel:
+    model = cfg.model if cfg.model is not None else controller_model(params, cfg.weights)
+    if model.A is None or model.K is None:
+        raise ModelError("simulator: the controller model must carry A and K")
+    if tuple(model.states) != STATE_NAMES or tuple(model.inputs) != INPUT_NAMES:
+        raise ModelError("simulator: the controller model must have the rig's 13 states and "
+                         "4 inputs")
+    return model
+
+
+def simulate(config: SimConfig | None = None, *,
+             progress: Callable[[int], None] | None = None) -> SimResult:
+    """Fly the configured flight.
+
+    Parameters
+    ----------
+    config : SimConfig, optional
+        Default: 8 circles of the ``paper`` scenario without corrections.
+    progress : callable, optional
+        Called with the number of control periods just completed (for progress bars); the total
+        is ``round(circles * period * 50) + run-in``.
+
+    Returns
+    -------
+    SimResult
+
+    Raises
+    ------
+    CrashError
+        The pendulum tilted past its cup limit ("pendulum fell at t=3.21 s (52 deg)"), or the
+        vehicle diverged from the circle.
+    ScenarioError, MismatchError, SimulationError
+        Bad scenario, corrections that do not fit the circle, bad timing settings.
+    """
+    cfg = config or SimConfig()
+    scenario = load_scenario(cfg.scenario)
+    params = cfg.params
+    nom = nominal(params)
+    model = _resolve_model(cfg, params)
+    schedule = CorrectionSchedule.of(cfg.corrections)
+    schedule.check(params.omega)
+    if not (cfg.circles > 0 and math.isfinite(cfg.circles)):
+        raise SimulationError(f"circles must be positive, got {cfg.circles}")
+    if cfg.run_in_circles < 0:
+        raise SimulationError(f"run_in_circles must be >= 0, got {cfg.run_in_circles}")
+    if cfg.integration_hz <= 0 or cfg.integration_hz % SAMPLE_HZ:
+        raise SimulationError(
+            f"integration_hz must be a multiple of {SAMPLE_HZ}, got {cfg.integration_hz}")
+
+    T = 1.0 / SAMPLE_HZ
+    Tc = 1.0 / CONTROL_HZ
+    m = _PER_CONTROL
+    d_meas = _multiple(cfg.latency_measurement_s, T, "latency_measurement_s")
+    d_cmd = m * _multiple(cfg.latency_command_s, Tc, "latency_command_s")
+    if d_cmd == 0:
+        raise SimulationError("latency_command_s must be at least one control period (20 ms)")
+    d_total = d_meas + d_cmd
+    n_sub = cfg.integration_hz // SAMPLE_HZ
+    h = T / n_sub
+
+    period = params.period_s
+    k_end = max(1, math.ceil(cfg.circles * period / Tc - 1e-9))        # logged control periods
+    k_start = -math.ceil(cfg.run_in_circles * period / Tc - 1e-9)
+    n_log = m * k_end + 1                                              # logged samples
+    i0 = m * k_start                                                   # first simulated sample
+    n_sim = m * (k_end - k_start) + 1
+
+    plant = plant_config(params, scenario)
+    step, _ = make_stepper(plant)
+    design = design_predictor(np.asarray(model.A), np.asarray(model.B), sample_s=T,
+                              samples_per_update=m, latency_samples=d_total)
+    ctrl = Controller(np.asarray(model.K), nom.x_bar, nom.v_bar, design, schedule, params.omega,
+                      Tc)
+    draws = draw_noise(cfg.seed, n_sim, n_sim * n_sub, h, scenario.noise, scenario.turbulence)
+
+    trace = _fly(cfg, scenario, params, nom, plant, step, ctrl, design, draws, h=h, n_sub=n_sub,
+                 T=T, Tc=Tc, m=m, d_meas=d_meas, d_cmd=d_cmd, k_start=k_start, k_end=k_end,
+                 i0=i0, n_sim=n_sim, progress=progress)
+
+    # ---- assemble the result (logged part only: t >= 0) ----
+    lo = -i0
+    t_s = np.arange(n_log) * T
+    theta = params.omega * t_s
+    state = np.array(trace["state"][lo:lo + n_log])
+    kc = k_end  # control steps with t_k in [0, t_end)
+    kl = -k_start
+    t_pub = np.arange(kc) * Tc
+    t_ctl = t_pub + d_cmd * T
+    est = np.array(trace["estimate"][kl:kl + kc]) + np.asarray(nom.x_bar)[None, :]
+    arrays: dict[str, np.ndarray] = {
+        "t_s": t_s,
+        "theta": theta,
+        "state": state,
+        "error": rotating_error(state, theta, params, nom),
+        "reference": np.column_stack(reference_position(theta, params)),
+        "pose_measured": np.array(trace["pose"][lo:lo + n_log]),
+        "pendulum_measured": np.array(trace["pendulum"][lo:lo + n_log]),
+        "t_control_s": t_ctl,
+        "t_publish_s": t_pub,
+        "theta_control": params.omega * t_ctl,
+        "command": np.array(trace["command"][kl:kl + kc]),
+        "correction": np.array(trace["correction"][kl:kl + kc]),
+        "iteration": np.array(trace["iteration"][kl:kl + kc], dtype=np.int64),
+        "estimate": est,
+    }
+    for arr in arrays.values():
+        arr.setflags(write=False)
+    return SimResult(config=cfg, scenario=scenario, params=params, nominal=nom, model=model,
+                     plant=plant, **arrays)
+
+
+def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal,
+         plant: PlantConfig, step: Callable[..., list[float]], ctrl: Controller,
+         design: PredictorDesign, draws: NoiseDraws, *, h: float, n_sub: int, T: float,
+         Tc: float, m: int, d_meas: int, d_cmd: int, k_start: int, k_end: int, i0: int,
+         n_sim: int, progress: Callable[[int], None] | None) -> dict[str, list]:
+    """The time loop. Returns per-sample and per-control-step lists (run-in included)."""
+    from ilctool.model.physics import nominal_plant_state
+
+    W = params.omega
+    cx, cy = params.center_xy_m
+    z0 = params.height_m
+    R = params.radius_m
+    d_total = d_meas + d_cmd
+    ny = len(MEASURED_INDEX)
+    # nominal values of the measured states (u, v, w, alpha, mu, nu, p, q)
+    y_bar = tuple(float(nom.x_bar[i]) for i in MEASURED_INDEX)
+    v_bar = tuple(float(v) for v in nom.v_bar)
+
+    # Buffers indexed by sample number i, stored at i - base (room for the pre-start history).
+    base = i0 - d_total - 2 * m
+    size = n_sim + (i0 - base) + d_total + 2 * m
+    Y = np.zeros((size, ny))                 # measurement deviations y~ at sample i
+    U = np.zeros((size, 4))                  # input deviations over [t_i, t_{i+1})
+    u_abs: list[tuple[float, ...]] = [v_bar] * size
+
+    def hold(k: int, v: tuple[float, ...]) -> None:
+        """Command of control step k, held over its interval."""
+        first = m * k + d_cmd - base
+        dev = tuple(a - b for a, b in zip(v, v_bar, strict=True))
+        U[first:first + m] = dev
+        for j in range(first, first + m):
+            u_abs[j] = v
+
+    # Commands sent before the start: feed-forward only (the flight was nominal until then).
+    for k in range(k_start - 3, k_start):
+        v, _, _ = ctrl.feedforward((m * k + d_cmd) * T)
+        hold(k, v)
+
+    # Motion capture: frame error and noise.
+    mocap = scenario.mocap
+    tilted = any(mocap.tilt_rad)
+    Rt = mocap.rotation()
+    ox, oy, oz = mocap.offset_m
+    npos = draws.position.tolist()
+    natt = draws.attitude.tolist()
+    npen = draws.pendulum.tolist()
+    gust = draws.gust.tolist()
+    L_plant = plant.pendulum_length_m
+    lim2 = (L_plant * math.sin(math.radians(PENDULUM_LIMIT_DEG))) ** 2
+    div2 = DIVERGED_M * DIVERGED_M
+    cos, sin, sqrt, atan2, asin = math.cos, math.sin, math.sqrt, math.atan2, math.asin
+
+    states: list[list[float]] = []
+    poses: list[tuple[float, ...]] = []
+    pends: list[tuple[float, float, float]] = []
+
+    def sample(i: int, X: list[float]) -> None:
+        """Record the truth and the motion-capture sample at sample i (run index i - i0)."""
+        j = i - i0
+        t = i * T
+        (x, y, z, _, _, _, al, be, ga, _, _, _, r, s, _, _) = X
+        th = W * t
+        # crash checks
+        rr = r * r + s * s
+        if rr > lim2:
+            raise CrashError(f"pendulum fell at t={t:.2f} s "
+                             f"({pendulum_tilt_deg(r, s, L_plant):.0f} deg)")
+        ex, ey, ez = x - cx - R * cos(th), y - cy - R * sin(th), z - z0
+        dist2 = ex * ex + ey * ey + ez * ez
+        if not dist2 <= div2:  # also catches NaN
+            raise CrashError(f"vehicle diverged at t={t:.2f} s "
+                             f"({sqrt(dist2):.1f} m from the reference)")
+        zeta = sqrt(L_plant * L_plant - rr)
+        pn, an, qn = npos[j], natt[j], npen[j]
+        if tilted:
+            (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = Rt
+            xm = a00 * x + a01 * y + a02 * z + ox + pn[0]
+            ym = a10 * x + a11 * y + a12 * z + oy + pn[1]
+            zm = a20 * x + a21 * y + a22 * z + oz + pn[2]
+            rm = a00 * r + a01 * s + a02 * zeta + qn[0]
+            sm = a10 * r + a11 * s + a12 * zeta + qn[1]
+            zetam = a20 * r + a21 * s + a22 * zeta + qn[2]
+            # attitude: R_meas = Rt R_OV, then back to ZYX Euler angles
+            ca, sa, cb, sb, cg, sg = cos(al), sin(al), cos(be), sin(be), cos(ga), sin(ga)
+            c0 = (ca * cb, sa * cb, -sb)
+            c1 = (ca * sb * sg - sa * cg, sa * sb * sg + ca * cg, cb * sg)
+            c2 = (ca * sb * cg + sa * sg, sa * sb * cg - ca * sg, cb * cg)
+            m00 = a00 * c0[0] + a01 * c0[1] + a02 * c0[2]
+            m10 = a10 * c0[0] + a11 * c0[1] + a12 * c0[2]
+            m20 = a20 * c0[0] + a21 * c0[1] + a22 * c0[2]
+            m21 = a20 * c1[0] + a21 * c1[1] + a22 * c1[2]
+            m22 = a20 * c2[0] + a21 * c2[1] + a22 * c2[2]
+            alm = atan2(m10, m00) + an[0]
+            bem = -asin(max(-1.0, min(1.0, m20))) + an[1]
+            gam = atan2(m21, m22) + an[2]
+        else:
+            xm, ym, zm = x + ox + pn[0], y + oy + pn[1], z + oz + pn[2]
+            rm, sm, zetam = r + qn[0], s + qn[1], zeta + qn[2]
+            alm, bem, gam = al + an[0], be + an[1], ga + an[2]
+        states.append(X)
+        poses.append((xm, ym, zm, alm, bem, gam))
+        pends.append((rm, sm, zetam))
+        # rotating-frame measurement deviation, as the flight computer computes it
+        ct, st = cos(th), sin(th)
+        ddx, ddy = xm - cx, ym - cy
+        ca, sa, cb, sb, cg, sg = cos(alm), sin(alm), cos(bem), sin(bem), cos(gam), sin(gam)
+        sbcg = sb * cg
+        nx, nyy, nz = ca * sbcg + sa * sg, sa * sbcg - ca * sg, cb * cg
+        lx = ct * nx + st * nyy
+        ly = ct * nyy - st * nx
+        Y[i - base] = (ct * ddx + st * ddy - y_bar[0], ct * ddy - st * ddx - y_bar[1],
+                       zm - z0 - y_bar[2], alm - y_bar[3], atan2(lx, nz) - y_bar[4],
+                       atan2(-ly, sqrt(lx * lx + nz * nz)) - y_bar[5],
+                       ct * rm + st * sm - y_bar[6], ct * sm - st * rm - y_bar[7])
+
+    X = nominal_plant_state(params, W * i0 * T).tolist()
+    commands: list[tuple[float, ...]] = []
+    corrections: list[tuple[float, ...]] = []
+    iterations: list[int] = []
+    estimates: list[np.ndarray] = []
+    report_every = 25
+    done = 0
+    g_idx = 0
+    for k in range(k_start, k_end):
+        # --- controller at t_k: newest sample is m k - d_meas ---
+        newest = m * k - d_meas - base
+        v, x_est, vh, it = ctrl.command(
+            (m * k + d_cmd) * T,
+            U[newest - m:newest], Y[newest - m + 1:newest + 1],
+            U[newest:newest + d_meas + d_cmd])
+        hold(k, v)
+        commands.append(v)
+        corrections.append(vh)
+        iterations.append(it)
+        estimates.append(x_est)
+        # --- plant over [t_k, t_{k+1}) ---
+        for q in range(m):
+            i = m * k + q
+            try:
+                sample(i, X)
+                vi = u_abs[i - base]
+                for sub in range(n_sub):
+                    X = step(X, i * T + sub * h, h, vi, gust[g_idx])
+                    g_idx += 1
+            except CrashError as exc:
+                msg = str(exc)
+                if msg.startswith("pendulum lies flat"):
+                    msg = f"pendulum fell at t={i * T:.2f} s (90 deg)"
+                raise CrashError(msg) from None
+        done += 1
+        if progress is not None and done % report_every == 0:
+            progress(report_every)
+    sample(m * k_end, X)
+    if progress is not None and done % report_every:
+        progress(done % report_every)
+    return {"state": states, "pose": poses, "pendulum": pends, "command": commands,
+            "correction": corrections, "iteration": iterations, "estimate": estimates}
+

@@ -1,0 +1,276 @@
+"""Named disturbance scenarios of the simulator, bundled as TOML files or given by the user.
+
+A scenario bundles the disturbances of :mod:`ilctool.sim.disturbances`. Three ship with ilctool
+(``ilctool/sim/scenarios/*.toml``): ``none`` (the controller's model is exact, no noise),
+``noise-only`` (motion-capture noise and light turbulence, nothing repeatable) and ``paper``
+(calibrated to the paper's errors before learning). A user's scenario is a TOML file of the same
+layout::
+
+    name = "gusty"
+    description = "strong wind from the west"
+
+    [thrust]
+    gain = 0.97                      # actual / commanded thrust
+
+    [wind]
+    velocity_m_s = [2.0, 0.0, 0.0]
+    drag_horizontal_1_s = 0.3        # linear drag, 1/s
+    drag_vertical_1_s = 0.1
+
+    [mocap]
+    offset_m = [0.0, 0.0, 0.0]
+    tilt_deg = [0.0, 0.0]            # about x, then y (or tilt_rad)
+
+    [pendulum]
+    length_m = 0.60                  # the real pendulum; the controller assumes the rig's L
+
+    [rate_lag]
+    time_constant_s = 0.03           # the real rate loop
+
+    [noise]
+    position_m = 0.0005
+    attitude_deg = 0.2               # (or attitude_rad)
+    pendulum_m = 0.001
+
+    [turbulence]
+    std_m_s2 = 0.05
+    vertical_ratio = 0.5
+    correlation_time_s = 0.5
+
+Every table and key is optional; an unknown one is an error (so a typo cannot silently disable a
+disturbance).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ilctool.errors import ScenarioError
+from ilctool.sim.disturbances import (
+    MeasurementNoise,
+    MocapFrame,
+    PendulumMismatch,
+    RateLag,
+    ThrustGain,
+    Turbulence,
+    Wind,
+)
+
+__all__ = ["Scenario", "BUILTIN_SCENARIOS", "scenario_names", "load_scenario",
+           "scenario_from_mapping"]
+
+#: Names of the bundled scenarios (files ``ilctool/sim/scenarios/<name>.toml``).
+BUILTIN_SCENARIOS: tuple[str, ...] = ("none", "noise-only", "paper")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The disturbances of one simulated flight.
+
+    Attributes
+    ----------
+    name : str
+        Scenario name (written to the log's ``ilctool.run`` metadata).
+    description : str
+        One line for humans.
+    thrust, wind, mocap, pendulum, rate_lag : repeatable disturbances
+    noise, turbulence : non-repeatable disturbances
+    source : str
+        Where it was loaded from (``builtin:<name>`` or a file path).
+    """
+
+    name: str = "none"
+    description: str = ""
+    thrust: ThrustGain = field(default_factory=ThrustGain)
+    wind: Wind = field(default_factory=Wind)
+    mocap: MocapFrame = field(default_factory=MocapFrame)
+    pendulum: PendulumMismatch = field(default_factory=PendulumMismatch)
+    rate_lag: RateLag = field(default_factory=RateLag)
+    noise: MeasurementNoise = field(default_factory=MeasurementNoise)
+    turbulence: Turbulence = field(default_factory=Turbulence)
+    source: str = ""
+
+    @property
+    def repeatable(self) -> bool:
+        """Whether any repeatable disturbance is active."""
+        return any(d.active for d in (self.thrust, self.wind, self.mocap, self.pendulum,
+                                      self.rate_lag))
+
+    @property
+    def random(self) -> bool:
+        """Whether any non-repeatable (seeded random) disturbance is active."""
+        return self.noise.active or self.turbulence.active
+
+    def as_dict(self) -> dict[str, Any]:
+        """The scenario as the nested mapping of its TOML file (SI units, radians)."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "thrust": {"gain": self.thrust.gain},
+            "wind": {"velocity_m_s": list(self.wind.velocity_m_s),
+                     "drag_horizontal_1_s": self.wind.drag_horizontal_1_s,
+                     "drag_vertical_1_s": self.wind.drag_vertical_1_s},
+            "mocap": {"offset_m": list(self.mocap.offset_m),
+                      "tilt_rad": list(self.mocap.tilt_rad)},
+            "pendulum": {"length_m": self.pendulum.length_m},
+            "rate_lag": {"time_constant_s": self.rate_lag.time_constant_s},
+            "noise": {"position_m": self.noise.position_m,
+                      "attitude_rad": self.noise.attitude_rad,
+                      "pendulum_m": self.noise.pendulum_m},
+            "turbulence": {"std_m_s2": self.turbulence.std_m_s2,
+                           "vertical_ratio": self.turbulence.vertical_ratio,
+                           "correlation_time_s": self.turbulence.correlation_time_s},
+        }
+
+
+_TABLES: dict[str, tuple[str, ...]] = {
+    "thrust": ("gain",),
+    "wind": ("velocity_m_s", "drag_horizontal_1_s", "drag_vertical_1_s"),
+    "mocap": ("offset_m", "tilt_deg", "tilt_rad"),
+    "pendulum": ("length_m",),
+    "rate_lag": ("time_constant_s",),
+    "noise": ("position_m", "attitude_deg", "attitude_rad", "pendulum_m"),
+    "turbulence": ("std_m_s2", "vertical_ratio", "correlation_time_s"),
+}
+_TOP_KEYS = ("name", "description")
+
+
+def scenario_names() -> tuple[str, ...]:
+    """Names of the bundled scenarios."""
+    return BUILTIN_SCENARIOS
+
+
+def _angle(table: Mapping[str, Any], stem: str, where: str) -> Any:
+    deg, rad = f"{stem}_deg", f"{stem}_rad"
+    if deg in table and rad in table:
+        raise ScenarioError(f"{where}: give either {deg} or {rad}, not both")
+    if deg in table:
+        value = table[deg]
+        if isinstance(value, list):
+            return [math.radians(_float(v, f"{where}: {deg}")) for v in value]
+        return math.radians(_float(value, f"{where}: {deg}"))
+    return table.get(rad)
+
+
+def _float(value: Any, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(f"{what} must be a number, got {value!r}")
+    return float(value)
+
+
+def scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = None,
+                          source: str = "") -> Scenario:
+    """Build a :class:`Scenario` from the parsed contents of a scenario TOML file.
+
+    Parameters
+    ----------
+    data : mapping
+        Tables as described in the module docstring.
+    name : str, optional
+        Name to use when ``data`` has no ``name`` key.
+    source : str
+        Origin, used in error messages and kept in :attr:`Scenario.source`.
+
+    Raises
+    ------
+    ScenarioError
+        On an unknown table or key, or a bad value.
+    """
+    where = f"scenario {source or name or '?'}"
+    if not isinstance(data, Mapping):
+        raise ScenarioError(f"{where}: expected a table of disturbances")
+    for key in data:
+        if key not in _TABLES and key not in _TOP_KEYS:
+            raise ScenarioError(
+                f"{where}: unknown entry {key!r}; expected {', '.join(_TOP_KEYS + tuple(_TABLES))}")
+    tables: dict[str, Mapping[str, Any]] = {}
+    for table, keys in _TABLES.items():
+        value = data.get(table, {})
+        if not isinstance(value, Mapping):
+            raise ScenarioError(f"{where}: [{table}] must be a table, got {value!r}")
+        for key in value:
+            if key not in keys:
+                raise ScenarioError(
+                    f"{where}: unknown key {key!r} in [{table}]; expected {', '.join(keys)}")
+        tables[table] = value
+    try:
+        t = tables
+        kwargs: dict[str, Any] = {}
+        if "gain" in t["thrust"]:
+            kwargs["thrust"] = ThrustGain(gain=t["thrust"]["gain"])
+        kwargs["wind"] = Wind(**t["wind"])
+        mocap = dict(t["mocap"])
+        tilt = _angle(mocap, "tilt", f"{where}: [mocap]")
+        mocap.pop("tilt_deg", None)
+        mocap.pop("tilt_rad", None)
+        if tilt is not None:
+            mocap["tilt_rad"] = tilt
+        kwargs["mocap"] = MocapFrame(**mocap)
+        kwargs["pendulum"] = PendulumMismatch(**t["pendulum"])
+        kwargs["rate_lag"] = RateLag(**t["rate_lag"])
+        noise = dict(t["noise"])
+        att = _angle(noise, "attitude", f"{where}: [noise]")
+        noise.pop("attitude_deg", None)
+        noise.pop("attitude_rad", None)
+        if att is not None:
+            noise["attitude_rad"] = att
+        kwargs["noise"] = MeasurementNoise(**noise)
+        kwargs["turbulence"] = Turbulence(**t["turbulence"])
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: {str(exc).removeprefix('scenario: ')}") from None
+    scen_name = data.get("name", name or "custom")
+    description = data.get("description", "")
+    if not isinstance(scen_name, str) or not scen_name:
+        raise ScenarioError(f"{where}: name must be a non-empty string")
+    if not isinstance(description, str):
+        raise ScenarioError(f"{where}: description must be a string")
+    return Scenario(name=scen_name, description=description, source=source, **kwargs)
+
+
+def _parse_toml(text: str, where: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"scenario {where}: not valid TOML ({exc})") from None
+
+
+def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
+    """Load a bundled scenario by name, or a user's scenario from a ``.toml`` file.
+
+    Parameters
+    ----------
+    name_or_path : str, Path or Scenario
+        One of :data:`BUILTIN_SCENARIOS`, or the path of a TOML file (anything ending in
+        ``.toml`` or naming an existing file). A :class:`Scenario` is returned unchanged.
+
+    Raises
+    ------
+    ScenarioError
+        Unknown name (the message lists the known ones), unreadable or invalid file.
+    """
+    if isinstance(name_or_path, Scenario):
+        return name_or_path
+    text_name = str(name_or_path)
+    if text_name in BUILTIN_SCENARIOS and not isinstance(name_or_path, Path):
+        ref = resources.files("ilctool.sim").joinpath("scenarios", f"{text_name}.toml")
+        data = _parse_toml(ref.read_text(encoding="utf-8"), f"builtin:{text_name}")
+        return scenario_from_mapping(data, name=text_name, source=f"builtin:{text_name}")
+    path = Path(name_or_path)
+    if path.suffix.lower() == ".toml" or path.is_file():
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise ScenarioError(f"scenario file {path} does not exist") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"scenario file {path} cannot be read ({exc})") from None
+        return scenario_from_mapping(_parse_toml(text, str(path)), name=path.stem,
+                                     source=str(path))
+    raise ScenarioError(
+        f"unknown scenario {text_name!r}; known: {', '.join(BUILTIN_SCENARIOS)} "
+        "(or the path of a .toml file)")
