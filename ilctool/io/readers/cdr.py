@@ -872,7 +872,8 @@ class _Layout:
             col = np.ascontiguousarray(
                 np.asarray(columns[name]).reshape(n, count), dtype="<" + kind
             )
-            mat[:, off : off + int(kind[1:]) * count] = col.view(np.uint8).reshape(n, -1)
+            nbytes = int(kind[1:]) * count
+            mat[:, off : off + nbytes] = col.view(np.uint8).reshape(n, nbytes)
         return Payloads(mat, np.full(n, width, dtype=np.int64))
 
 

@@ -54,7 +54,7 @@ _MSG_RECORD = np.dtype(
 
 #: Largest uncompressed chunk accepted (a corrupt size field must not trigger a huge
 #: allocation).
-MAX_CHUNK_BYTES = 1 << 32
+MAX_CHUNK_BYTES = 1 << 30
 
 
 class _Bad(ValueError):
@@ -151,7 +151,7 @@ def _decompress(data: bytes, compression: str, size: int) -> bytes:
     elif compression == "lz4":
         import lz4.frame
 
-        out = lz4.frame.decompress(data)
+        out = lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=size)
     else:
         raise _Bad(f"unsupported chunk compression {compression!r}")
     if len(out) != size:

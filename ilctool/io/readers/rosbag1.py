@@ -44,7 +44,7 @@ METADATA_TOPIC = "/ilc/metadata"
 _OP_MSG, _OP_BAG, _OP_INDEX, _OP_CHUNK, _OP_CHUNK_INFO, _OP_CONN = 2, 3, 4, 5, 6, 7
 _INDEX_ENTRY = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
 _HEADERLESS = ("std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int32", "std_msgs/msg/Float64")
-MAX_CHUNK_BYTES = 1 << 32
+MAX_CHUNK_BYTES = 1 << 30
 
 
 class _Bad(ValueError):
@@ -247,11 +247,11 @@ class Rosbag1Reader(LogReader):
         elif chunk.compression == "lz4":
             import lz4.frame
 
-            out = lz4.frame.decompress(raw)
+            out = lz4.frame.LZ4FrameDecompressor().decompress(raw, max_length=chunk.size)
         elif chunk.compression == "bz2":
             import bz2
 
-            out = bz2.decompress(raw)
+            out = bz2.BZ2Decompressor().decompress(raw, max_length=chunk.size)
         else:
             raise _Bad(f"unsupported chunk compression {chunk.compression!r}")
         if len(out) != chunk.size:
