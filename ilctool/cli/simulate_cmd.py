@@ -1,0 +1,110 @@
+"""``ilctool simulate``: fly the simulated rig and write a flight log."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from ilctool.cli.options import force_option, progress_enabled
+from ilctool.errors import OutputExistsError
+
+__all__ = ["command", "FORMAT_CHOICES", "infer_format", "summary"]
+
+#: Log formats ``--format`` accepts.
+FORMAT_CHOICES = ("mcap", "rosbag2", "rosbag2-mcap", "rosbag1")
+
+
+def infer_format(path: str) -> str:
+    """Log format from the output name: ``.bag`` -> ``rosbag1``, anything else -> ``mcap``."""
+    return "rosbag1" if Path(path).suffix.lower() == ".bag" else "mcap"
+
+
+def summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (SimResult, lazily imported)
+    """One paragraph describing a finished flight."""
+    p = result.params
+    corr = "no corrections"
+    its = sorted({int(i) for i in result.iteration})
+    if any(its):
+        corr = "corrections of iteration " + ", ".join(str(i) for i in its)
+    return (
+        f"Flew {result.config.circles:g} circles ({result.duration_s:.1f} s) of scenario "
+        f"'{result.scenario.name}' (seed {result.config.seed}, {corr}) on the circle "
+        f"R = {p.radius_m:.3g} m, Omega = {p.omega:.4g} rad/s: peak horizontal error "
+        f"{result.peak_horizontal_m():.3f} m, peak height error {result.peak_height_m():.3f} m, "
+        f"pendulum within {result.peak_tilt_deg():.1f} deg of vertical. "
+        f"Wrote the {fmt} log {path}."
+    )
+
+
+@click.command("simulate", context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("-o", "--output", type=click.Path(), required=True,
+              help="Log to write: a .mcap or .bag file, or a rosbag2 directory.")
+@click.option("--scenario", default="paper", show_default=True, metavar="NAME|FILE.toml",
+              help="Disturbances: none, noise-only, paper, or a scenario TOML file.")
+@click.option("--circles", type=click.FloatRange(min=0.5, max=1000), default=8.0,
+              show_default=True, help="Rounds of the circle to fly and log.")
+@click.option("--radius", type=click.FloatRange(min=0.0, min_open=True), default=None,
+              help="Circle radius, m [default: 0.3].")
+@click.option("--rate", type=float, default=None,
+              help="Signed circle rate Omega, rad/s [default: the rate that puts the "
+                   "pendulum at p_bar = -R/2, 4.146 for R = 0.3 m].")
+@click.option("--corrections", "corrections_path", type=click.Path(dir_okay=False),
+              default=None, help="Corrections file (ilctool update) to apply.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Seed of the noise and turbulence.")
+@click.option("--format", "fmt", type=click.Choice(FORMAT_CHOICES), default=None,
+              help="Log format [default: rosbag1 for .bag, else mcap].")
+@force_option
+@click.pass_context
+def command(ctx: click.Context, output: str, scenario: str, circles: float,
+            radius: float | None, rate: float | None, corrections_path: str | None, seed: int,
+            fmt: str | None, force: bool) -> None:
+    """Fly the simulated quadrocopter with its pendulum around the circle and write a log.
+
+    The log holds the motion capture (200 Hz), the reference, the controller's estimated state,
+    its commands and the applied correction (50 Hz), and the circle as metadata, in the topics
+    that ilctool fit reads.
+
+    \b
+    Examples:
+      ilctool simulate -o flight.mcap                       # paper scenario, 8 circles
+      ilctool simulate -o quiet.bag --scenario noise-only --circles 4
+      ilctool simulate -o it1.mcap --corrections corr01.json --seed 1
+      ilctool simulate -o bag_dir --format rosbag2 --radius 0.4 --rate 3.5
+    """
+    from ilctool.io.writers import write_log
+    from ilctool.model.rig import RigParameters
+    from ilctool.sim.recording import to_recording
+    from ilctool.sim.run import CONTROL_HZ, SimConfig, simulate
+    from ilctool.sim.scenarios import load_scenario
+
+    target = Path(output)
+    fmt = fmt or infer_format(output)
+    if (target.exists() or target.is_symlink()) and not force:
+        raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
+    scen = load_scenario(scenario)
+    overrides = {}
+    if radius is not None:
+        overrides["radius_m"] = radius
+    if rate is not None:
+        overrides["omega_rad_s"] = rate
+    params = RigParameters(**overrides)
+    corrections = None
+    sha = ""
+    if corrections_path is not None:
+        from ilctool.io.files import read_corrections, sha256_file
+
+        corrections = read_corrections(corrections_path)
+        sha = sha256_file(corrections_path)
+    config = SimConfig(scenario=scen, circles=circles, params=params, corrections=corrections,
+                       seed=seed, corrections_sha256=sha)
+    total = max(1, round(circles * params.period_s * CONTROL_HZ))
+    if progress_enabled(ctx):
+        with click.progressbar(length=total, label="flying", file=click.get_text_stream("stderr"),
+                               show_eta=False) as bar:
+            result = simulate(config, progress=bar.update)
+    else:
+        result = simulate(config)
+    written = write_log(target, to_recording(result), fmt, force=force)
+    click.echo(summary(result, written, fmt))
