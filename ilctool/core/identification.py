@@ -1,0 +1,827 @@
+r"""Identification of the harmonic response :math:`J_k` from correction experiments.
+
+Pure numpy, no I/O. The closed loop maps the correction coefficients of harmonic k,
+:math:`c_k = [s_k; r_k]` (:math:`c_0 = r_0`), to the error coefficients
+:math:`e_k = [a_k; b_k]` (:math:`e_0 = a_0`), see :mod:`ilctool.core.harmonic`. A flight with
+correction :math:`c_k^j` measures
+
+.. math::  e_k^j = d_k + J_k c_k^j + \varepsilon_k^j ,
+
+where :math:`d_k` is the error the repeatable disturbances cause (the same in every flight) and
+:math:`\varepsilon` the fit's noise (standard errors from the spread between circles). This is the
+maneuver-Jacobian idea of the paper's reference [8]: fly corrections that differ in known ways and
+solve, per harmonic and per output coefficient (row i), the weighted least-squares problem
+
+.. math::  \min_{d_{k,i},\, J_{k,i}} \sum_j
+           \frac{(e_{k,i}^j - d_{k,i} - J_{k,i} c_k^j)^2}{\sigma_{k,i}^{j\,2}} ,
+
+with regressors :math:`[1, c_k^{jT}]`. The covariance of the estimate is
+:math:`(X^T W X)^{-1}`, inflated by the reduced chi-square when that exceeds 1 (model error or
+underestimated noise shows up as scatter beyond the fits' standard errors). At least ``q + 1``
+distinct experiments are needed, ``q = 2m`` coefficients for k >= 1 (``m`` for k = 0), and their
+changes must span all ``q`` directions; otherwise :class:`~ilctool.errors.IdentificationError`
+says which harmonic, what rank was reached and which coefficients were not excited independently.
+
+``structured=True`` uses that a linear time-invariant loop has :math:`J_k` of the form
+:func:`~ilctool.core.harmonic.complex_to_harmonic` (``a - jb = G (r - js)``): a complex
+least-squares problem with half the unknowns, needing only ``m + 1`` experiments.
+
+Also here:
+
+* :func:`excitation_design`: the perturbation set (each input channel, cosine and sine,
+  k = 0..N, with a chosen amplitude) as :class:`~ilctool.core.types.Corrections`;
+* :func:`broyden_update`, :func:`rls_update`, :func:`refine_jacobians`: refinement of a prior
+  :math:`J_k` from the learning history itself, from the pairs (delta c, delta e) of consecutive
+  iterations;
+* :func:`iteration_matrix`, :func:`spectral_radius`, :func:`convergence_radii`: the robust
+  convergence check. Learning with :math:`J_{model}` on a loop whose truth is :math:`J_{true}`
+  propagates the error as :math:`e^i = (I - \gamma J_{true} J_{model}^+) e^{i-1}`; it converges
+  when the spectral radius of that matrix is below 1 for every harmonic.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ilctool.core.harmonic import complex_to_harmonic
+from ilctool.core.types import Corrections, FourierFit, HarmonicModel
+from ilctool.errors import IdentificationError
+
+__all__ = [
+    "DEFAULT_MAX_CONDITION",
+    "DEFAULT_PRIOR_REL_SE",
+    "DESIGNS",
+    "Experiment",
+    "HarmonicEstimate",
+    "JacobianEstimate",
+    "RefinementResult",
+    "coefficient_names",
+    "correction_vector",
+    "error_vector",
+    "estimate_jacobians",
+    "excitation_design",
+    "broyden_update",
+    "rls_update",
+    "refine_jacobians",
+    "history_pairs",
+    "iteration_matrix",
+    "spectral_radius",
+    "convergence_radii",
+    "relative_difference",
+    "iterations_to_reduce",
+]
+
+#: Largest condition number of the (column-scaled, centred) excitation matrix accepted: beyond it
+#: the experiments are treated as collinear.
+DEFAULT_MAX_CONDITION = 1e6
+#: Prior relative standard error of a model's J_k used by :func:`refine_jacobians` ("rls") when
+#: the prior carries no standard errors.
+DEFAULT_PRIOR_REL_SE = 0.3
+#: Experiment designs of :func:`excitation_design`.
+DESIGNS = ("separate", "combined")
+#: Relative tolerance below which two correction vectors count as the same experiment.
+_DISTINCT_RTOL = 1e-9
+_OMEGA_RTOL = 0.02
+
+
+# ------------------------------------------------------------------------------------------
+# experiments and coefficient vectors
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Experiment:
+    """One flight: the correction flown and the fit of the error it left.
+
+    Attributes
+    ----------
+    corrections : Corrections
+        What the flight system added to its feedback input (known exactly).
+    fit : FourierFit
+        Error coefficients (and their standard errors) measured with it.
+    label : str
+        Where it came from (log file, iteration), for messages.
+    """
+
+    corrections: Corrections
+    fit: FourierFit
+    label: str = ""
+
+
+def coefficient_names(k: int, inputs: Sequence[str]) -> list[str]:
+    """Names of the entries of ``c_k``: ``r0[a], ...`` or ``s_k[a], ..., r_k[a], ...``."""
+    if k == 0:
+        return [f"r0[{n}]" for n in inputs]
+    return [f"s_{k}[{n}]" for n in inputs] + [f"r_{k}[{n}]" for n in inputs]
+
+
+def correction_vector(corrections: Corrections, k: int) -> np.ndarray:
+    """``c_k`` of a correction (``r0`` or ``[s_k; r_k]``); zero beyond its order."""
+    if k > corrections.order:
+        return np.zeros(corrections.n_inputs if k == 0 else 2 * corrections.n_inputs)
+    return corrections.harmonic_vector(k)
+
+
+def error_vector(fit: FourierFit, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(e_k, se_k)`` of a fit: ``a0`` or ``[a_k; b_k]`` and their standard errors."""
+    if k == 0:
+        return np.array(fit.a0), np.array(fit.a0_se)
+    return fit.harmonic_error(k), np.concatenate([fit.a_se[k - 1], fit.b_se[k - 1]])
+
+
+def _channel_columns(k: int, all_inputs: Sequence[str], chosen: Sequence[str]) -> np.ndarray:
+    idx = [list(all_inputs).index(n) for n in chosen]
+    if k == 0:
+        return np.array(idx, dtype=int)
+    m = len(all_inputs)
+    return np.array(idx + [m + i for i in idx], dtype=int)
+
+
+def _check_experiments(experiments: Sequence[Experiment], order: int | None
+                       ) -> tuple[int, float, tuple[str, ...], tuple[str, ...]]:
+    if len(experiments) == 0:
+        raise IdentificationError("no experiments given")
+    first = experiments[0]
+    inputs = tuple(first.corrections.inputs)
+    outputs = tuple(first.fit.outputs)
+    omegas = []
+    for ex in experiments:
+        name = ex.label or "an experiment"
+        if tuple(ex.corrections.inputs) != inputs:
+            raise IdentificationError(
+                f"{name}: corrections name inputs {list(ex.corrections.inputs)}, the others "
+                f"{list(inputs)}")
+        if tuple(ex.fit.outputs) != outputs:
+            raise IdentificationError(
+                f"{name}: fit has outputs {list(ex.fit.outputs)}, the others {list(outputs)}")
+        omegas.append(ex.fit.omega)
+    omega = float(np.median(omegas))
+    for ex, w in zip(experiments, omegas, strict=True):
+        if np.sign(w) != np.sign(omega) or abs(w - omega) > _OMEGA_RTOL * abs(omega):
+            raise IdentificationError(
+                f"{ex.label or 'an experiment'}: circle rate {w:.6g} rad/s differs from the "
+                f"others' {omega:.6g} rad/s by more than {_OMEGA_RTOL:.0%}: not the same motion")
+        c = ex.corrections
+        if abs(c.omega - w) > _OMEGA_RTOL * abs(w):
+            raise IdentificationError(
+                f"{ex.label or 'an experiment'}: corrections are for omega {c.omega:.6g} rad/s "
+                f"but the flight's circle rate is {w:.6g} rad/s")
+    max_order = min(ex.fit.order for ex in experiments)
+    if order is None:
+        order = max_order
+    if order < 0 or int(order) != order:
+        raise IdentificationError(f"order must be a non-negative integer, got {order}")
+    if order > max_order:
+        raise IdentificationError(
+            f"order {order} requested but a fit has only order {max_order}")
+    return int(order), omega, inputs, outputs
+
+
+# ------------------------------------------------------------------------------------------
+# estimate
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class HarmonicEstimate:
+    """Least-squares estimate of one ``J_k``.
+
+    Attributes
+    ----------
+    k : int
+    J, J_se : arrays
+        Estimate (p x m for k = 0, else 2p x 2m) and its standard errors.
+    offset, offset_se : arrays
+        ``d_k``: the error with zero correction (p or 2p), and its standard errors.
+    n_experiments, n_distinct : int
+        Experiments used, and how many flew different corrections.
+    rank : int
+        Rank of the centred excitation (== the number of coefficients).
+    condition : float
+        Condition number of the column-scaled centred excitation matrix.
+    dof : int
+        Residual degrees of freedom (experiments minus unknowns per row).
+    chi2_dof : float or None
+        Reduced chi-square of the residuals against the fits' standard errors (None without
+        residual degrees of freedom or without standard errors). Near 1: the linear model
+        explains the experiments within their noise.
+    residual_rms : array
+        RMS of the residuals per output coefficient (p or 2p).
+    se_source : str
+        ``fits``, ``fits+residuals`` (inflated by the reduced chi-square), ``residuals``
+        (fits without standard errors) or ``none`` (exactly determined and noise-free).
+    """
+
+    k: int
+    J: np.ndarray
+    J_se: np.ndarray
+    offset: np.ndarray
+    offset_se: np.ndarray
+    n_experiments: int
+    n_distinct: int
+    rank: int
+    condition: float
+    dof: int
+    chi2_dof: float | None
+    residual_rms: np.ndarray
+    se_source: str
+
+    @property
+    def relative_se(self) -> float:
+        """``||J_se||_F / ||J||_F`` (inf for a zero J)."""
+        nj = float(np.linalg.norm(self.J))
+        return float(np.linalg.norm(self.J_se)) / nj if nj > 0 else float("inf")
+
+
+@dataclass(frozen=True, eq=False)
+class JacobianEstimate:
+    """Estimates of ``J_0 .. J_N`` from a set of experiments."""
+
+    omega: float
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    harmonics: tuple[HarmonicEstimate, ...]
+    structured: bool
+    labels: tuple[str, ...] = ()
+
+    @property
+    def order(self) -> int:
+        return len(self.harmonics) - 1
+
+    def jacobians(self) -> list[np.ndarray]:
+        """``[J_0, ..., J_N]``."""
+        return [np.array(h.J) for h in self.harmonics]
+
+    def to_model(self, *, method: str = "correction-experiments",
+                 parameters: Mapping[str, Any] | None = None,
+                 provenance: Mapping[str, Any] | None = None) -> HarmonicModel:
+        """The estimate as a harmonic-form model (with standard errors)."""
+        params = {"identification": self.summary()}
+        params.update(dict(parameters or {}))
+        hs = self.harmonics
+        return HarmonicModel(
+            omega=self.omega, inputs=self.inputs, outputs=self.outputs, J0=hs[0].J,
+            J=np.array([h.J for h in hs[1:]]).reshape(len(hs) - 1, 2 * len(self.outputs),
+                                                       2 * len(self.inputs)),
+            J0_se=hs[0].J_se,
+            J_se=np.array([h.J_se for h in hs[1:]]).reshape(len(hs) - 1, 2 * len(self.outputs),
+                                                            2 * len(self.inputs)),
+            method=method, parameters=params, provenance=dict(provenance or {}))
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-able per-harmonic quality figures."""
+        return {
+            "structured": self.structured,
+            "experiments": list(self.labels),
+            "harmonics": [
+                {"k": h.k, "relative_se": _finite_or_none(h.relative_se),
+                 "n_experiments": h.n_experiments, "n_distinct": h.n_distinct,
+                 "condition": _finite_or_none(h.condition), "dof": h.dof,
+                 "chi2_dof": _finite_or_none(h.chi2_dof), "se_source": h.se_source,
+                 "offset": h.offset.tolist(), "offset_se": h.offset_se.tolist()}
+                for h in self.harmonics],
+        }
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+def _distinct(C: np.ndarray) -> int:
+    scale = np.max(np.abs(C), axis=0)
+    scale[scale == 0] = 1.0
+    key = np.round(C / scale / _DISTINCT_RTOL).astype(np.int64) if C.size else C
+    return int(np.unique(key, axis=0).shape[0]) if C.size else 1
+
+
+def _excitation_check(C: np.ndarray, k: int, names: Sequence[str], n_inputs: int,
+                      structured: bool, max_condition: float) -> tuple[int, float, int]:
+    """Rank and condition of the centred excitation; IdentificationError when degenerate."""
+    n, q = C.shape
+    need = q + 1
+    what = (f"the {q} coefficients r0 of {n_inputs} inputs" if k == 0 else
+            (f"the {q} complex coefficients r_{k} - j s_{k} of {n_inputs} inputs" if structured
+             else f"the {q} coefficients [s_{k}; r_{k}] of {n_inputs} inputs"))
+    hint = ("fly the excitation set (each input channel, cosine and sine, for every harmonic: "
+            "ilctool identify --fly-excitation, or ilctool.sim.excitation)")
+    n_distinct = _distinct(np.column_stack([C.real, C.imag]) if np.iscomplexobj(C) else C)
+    if n_distinct < need:
+        raise IdentificationError(
+            f"harmonic {k}: {n_distinct} distinct experiment(s) (of {n}), need at least {need}: "
+            f"{what} plus the unperturbed error; {hint}")
+    D = C - C.mean(axis=0)
+    scale = np.sqrt(np.mean(np.abs(D) ** 2, axis=0))
+    never = [names[i] for i in range(q) if scale[i] == 0.0]
+    if never:
+        raise IdentificationError(
+            f"harmonic {k}: excitation has rank {q - len(never)} of {q} needed for {what}; "
+            f"never varied: {', '.join(never)}; {hint}")
+    Ds = D / scale
+    _, sv, Vh = np.linalg.svd(Ds, full_matrices=True)
+    cond = float(sv[0] / sv[-1]) if sv.size == q and sv[-1] > 0 else float("inf")
+    rank = int(np.sum(sv > sv[0] / max_condition))
+    if rank < q or cond > max_condition:
+        null = Vh[rank:] if rank < q else Vh[-1:]
+        weight = np.sqrt(np.sum(np.abs(null) ** 2, axis=0))
+        order = np.argsort(-weight)
+        involved = [names[i] for i in order if weight[i] > 0.3 * weight[order[0]]][:8]
+        raise IdentificationError(
+            f"harmonic {k}: collinear excitation: the experiments' corrections span only "
+            f"{rank} of the {q} directions of {what} (condition number "
+            f"{cond:.3g} > {max_condition:.3g}); not excited independently: "
+            f"{', '.join(involved)}; {hint}")
+    return rank, cond, n_distinct
+
+
+def _wls_rows(X: np.ndarray, Y: np.ndarray, S: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float | None, str]:
+    """Row-wise weighted LS ``Y[:, i] ~ X beta_i`` with standard errors ``S[:, i]``.
+
+    Works for real or complex X, Y (complex: circular noise of variance S^2 per sample).
+    Returns ``beta (q1, r)``, ``beta_se (q1, r)`` (for complex: SE of real and imaginary part
+    each), ``residual_rms (r,)``, ``dof``, ``chi2_dof`` and the SE source.
+    """
+    n, q1 = X.shape
+    r = Y.shape[1]
+    dof = n - q1
+    have_se = bool(np.any(S > 0))
+    positive = S[S > 0]
+    floor = 1e-6 * float(np.median(positive)) if have_se else 1.0
+    beta = np.zeros((q1, r), dtype=X.dtype)
+    beta_se = np.zeros((q1, r))
+    res_rms = np.zeros(r)
+    chi2_total, n_rows = 0.0, 0
+    covs = []
+    for i in range(r):
+        s = np.maximum(S[:, i], floor) if have_se else np.ones(n)
+        w = 1.0 / s**2
+        Xw = X * np.sqrt(w)[:, None]
+        yw = Y[:, i] * np.sqrt(w)
+        b, *_ = np.linalg.lstsq(Xw, yw, rcond=None)
+        beta[:, i] = b
+        resid = Y[:, i] - X @ b
+        res_rms[i] = float(np.sqrt(np.mean(np.abs(resid) ** 2)))
+        cov = np.linalg.pinv(Xw.conj().T @ Xw).real
+        chi2 = float(np.sum(w * np.abs(resid) ** 2))
+        covs.append((cov, chi2))
+        chi2_total += chi2
+        n_rows += 1
+    chi2_dof = chi2_total / (dof * n_rows) if dof > 0 and have_se else None
+    if have_se:
+        source = "fits"
+    elif dof > 0:
+        source = "residuals"
+    else:
+        source = "none"
+    for i, (cov, chi2) in enumerate(covs):
+        if have_se:
+            scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
+            if dof > 0 and chi2 / dof > 1.0:
+                source = "fits+residuals"
+        else:
+            scale = chi2 / dof if dof > 0 else 0.0
+        var = np.diag(cov) * scale
+        if np.iscomplexobj(X):
+            var = 0.5 * var
+        beta_se[:, i] = np.sqrt(np.maximum(var, 0.0))
+    return beta, beta_se, res_rms, dof, chi2_dof, source
+
+
+def estimate_jacobians(
+    experiments: Sequence[Experiment],
+    order: int | None = None,
+    *,
+    inputs: Sequence[str] | None = None,
+    structured: bool = False,
+    max_condition: float = DEFAULT_MAX_CONDITION,
+) -> JacobianEstimate:
+    r"""Least-squares estimate of ``J_0 .. J_N`` and their standard errors from experiments.
+
+    Parameters
+    ----------
+    experiments : sequence of Experiment
+        Flights with known, different corrections (one may be the unperturbed one). All must
+        name the same inputs and outputs and fly the same circle.
+    order : int, optional
+        N; default the lowest order of the fits.
+    inputs : sequence of str, optional
+        Identify only these correction channels (the others must be the same in every
+        experiment). Default: all.
+    structured : bool
+        Impose the linear time-invariant structure of ``J_k`` (complex least squares, module
+        docstring): ``m + 1`` experiments suffice per harmonic instead of ``2m + 1``.
+    max_condition : float
+        Excitation whose column-scaled, centred matrix has a larger condition number is refused
+        as collinear.
+
+    Returns
+    -------
+    JacobianEstimate
+
+    Raises
+    ------
+    IdentificationError
+        Mismatched experiments, too few distinct experiments, never-varied or collinear
+        excitation (the message names the harmonic, the rank reached and what is missing).
+    """
+    order, omega, all_inputs, outputs = _check_experiments(experiments, order)
+    chosen = tuple(all_inputs if inputs is None else inputs)
+    unknown = [n for n in chosen if n not in all_inputs]
+    if unknown or not chosen or len(set(chosen)) != len(chosen):
+        raise IdentificationError(
+            f"inputs to identify {list(chosen)} must be distinct names of the corrections' "
+            f"inputs {list(all_inputs)}")
+    m, p = len(chosen), len(outputs)
+    harmonics = []
+    for k in range(order + 1):
+        C_all = np.array([correction_vector(ex.corrections, k) for ex in experiments])
+        cols = _channel_columns(k, all_inputs, chosen)
+        others = np.setdiff1d(np.arange(C_all.shape[1]), cols)
+        if others.size and np.ptp(C_all[:, others], axis=0).max() > 0:
+            varied = [coefficient_names(k, all_inputs)[i] for i in others
+                      if np.ptp(C_all[:, i]) > 0]
+            raise IdentificationError(
+                f"harmonic {k}: {', '.join(varied)} vary between the experiments but their "
+                f"channels are not identified; include them in the inputs or keep them fixed")
+        C = C_all[:, cols]
+        EY = np.array([error_vector(ex.fit, k)[0] for ex in experiments])
+        ES = np.array([error_vector(ex.fit, k)[1] for ex in experiments])
+        names = coefficient_names(k, chosen)
+        if k >= 1 and structured:
+            W = C[:, m:] - 1j * C[:, :m]                                 # r - j s
+            Z = EY[:, :p] - 1j * EY[:, p:]                               # a - j b
+            S = np.sqrt(ES[:, :p] ** 2 + ES[:, p:] ** 2)
+            cnames = [f"r_{k}[{n}] - j s_{k}[{n}]" for n in chosen]
+            rank, cond, n_distinct = _excitation_check(W, k, cnames, m, True, max_condition)
+            X = np.column_stack([np.ones(len(W), dtype=complex), W])
+            beta, beta_se, res, dof, chi2, src = _wls_rows(X, Z, S)
+            G = beta[1:].T                                               # (p, m)
+            G_se = beta_se[1:].T
+            J = complex_to_harmonic(G)
+            J_se = np.block([[G_se, G_se], [G_se, G_se]])
+            d = beta[0]
+            offset = np.concatenate([d.real, -d.imag])
+            offset_se = np.concatenate([beta_se[0], beta_se[0]])
+            res = np.concatenate([res, res])
+            rank *= 2
+        else:
+            rank, cond, n_distinct = _excitation_check(C, k, names, m, False, max_condition)
+            X = np.column_stack([np.ones(len(C)), C])
+            beta, beta_se, res, dof, chi2, src = _wls_rows(X, EY, ES)
+            J, J_se = beta[1:].T, beta_se[1:].T
+            offset, offset_se = beta[0], beta_se[0]
+        harmonics.append(HarmonicEstimate(
+            k=k, J=np.asarray(J, dtype=float), J_se=np.asarray(J_se, dtype=float),
+            offset=np.asarray(offset, dtype=float), offset_se=np.asarray(offset_se, dtype=float),
+            n_experiments=len(experiments), n_distinct=n_distinct, rank=rank, condition=cond,
+            dof=dof, chi2_dof=chi2, residual_rms=np.asarray(res, dtype=float), se_source=src))
+    return JacobianEstimate(omega=omega, inputs=chosen, outputs=outputs,
+                            harmonics=tuple(harmonics), structured=structured,
+                            labels=tuple(ex.label for ex in experiments))
+
+
+# ------------------------------------------------------------------------------------------
+# excitation design
+# ------------------------------------------------------------------------------------------
+def _amplitudes(amplitudes: Mapping[str, float] | Sequence[float] | float,
+                inputs: Sequence[str]) -> np.ndarray:
+    if isinstance(amplitudes, Mapping):
+        unknown = [k for k in amplitudes if k not in inputs]
+        if unknown:
+            raise IdentificationError(f"amplitude for unknown input(s) {unknown}; inputs are "
+                                      f"{list(inputs)}")
+        missing = [n for n in inputs if n not in amplitudes]
+        if missing:
+            raise IdentificationError(f"no excitation amplitude for input(s) {missing}")
+        amp = np.array([float(amplitudes[n]) for n in inputs])
+    elif np.ndim(amplitudes) == 0:
+        amp = np.full(len(inputs), float(amplitudes))  # type: ignore[arg-type]
+    else:
+        amp = np.array([float(a) for a in amplitudes])  # type: ignore[union-attr]
+        if amp.shape != (len(inputs),):
+            raise IdentificationError(f"{amp.size} amplitudes for {len(inputs)} inputs")
+    if not np.all(np.isfinite(amp)) or np.any(amp <= 0):
+        raise IdentificationError(f"excitation amplitudes must be positive, got {amp.tolist()}")
+    return amp
+
+
+def excitation_design(
+    order: int,
+    inputs: Sequence[str],
+    amplitudes: Mapping[str, float] | Sequence[float] | float,
+    omega: float,
+    *,
+    design: str = "separate",
+    base: Corrections | None = None,
+    include_baseline: bool = True,
+) -> list[Corrections]:
+    r"""The perturbation set that identifies ``J_0 .. J_N`` by :func:`estimate_jacobians`.
+
+    Parameters
+    ----------
+    order : int
+        N.
+    inputs : sequence of str
+        The m correction channels.
+    amplitudes : mapping, sequence or float
+        Perturbation amplitude per channel, in the channel's unit (rig: m/s^2, rad/s). Choose it
+        large against the noise (the responses are about ``|J| * amplitude``) and small enough
+        for the loop to stay linear.
+    omega : float
+        rad/s, the circle rate.
+    design : {"separate", "combined"}
+        ``separate``: one coefficient per flight: ``r0[ch]`` for every channel, then
+        ``r_k[ch]`` (cosine) and ``s_k[ch]`` (sine) for k = 1..N: ``m (2N + 1)`` flights.
+        ``combined``: ``2m`` flights, flight ``j`` perturbing coefficient ``j`` of
+        ``[s_k; r_k]`` for every k >= 1 at once and ``r0[j mod m]`` with sign ``+`` (j < m) or
+        ``-`` (j >= m); fewer flights, a peak correction up to ``(N + 1)`` times the amplitude.
+    base : Corrections, optional
+        Operating point the perturbations are added to (e.g. the current learned correction);
+        default zero.
+    include_baseline : bool
+        Put the unperturbed ``base`` first (recommended: it measures the offset directly).
+
+    Returns
+    -------
+    list of Corrections
+        ``iteration`` numbers the flights (baseline 0); ``provenance["excitation"]`` records
+        the design, the index and the perturbed coefficients.
+    """
+    if design not in DESIGNS:
+        raise IdentificationError(f"unknown excitation design {design!r}; choose one of "
+                                  f"{', '.join(DESIGNS)}")
+    if int(order) != order or order < 0:
+        raise IdentificationError(f"order must be a non-negative integer, got {order}")
+    inputs = tuple(inputs)
+    m = len(inputs)
+    amp = _amplitudes(amplitudes, inputs)
+    if base is None:
+        base = Corrections.zero(order, omega, inputs)
+    if tuple(base.inputs) != inputs or base.order != order:
+        raise IdentificationError(
+            f"base corrections (inputs {list(base.inputs)}, order {base.order}) do not match "
+            f"the excitation (inputs {list(inputs)}, order {order})")
+    perturbations: list[tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]] = []
+
+    def empty() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return np.zeros(m), np.zeros((order, m)), np.zeros((order, m))
+
+    if design == "separate":
+        for ch in range(m):
+            r0, r, s = empty()
+            r0[ch] = amp[ch]
+            perturbations.append((r0, r, s, [f"r0[{inputs[ch]}]"]))
+        for k in range(1, order + 1):
+            for which in ("r", "s"):
+                for ch in range(m):
+                    r0, r, s = empty()
+                    (r if which == "r" else s)[k - 1, ch] = amp[ch]
+                    perturbations.append((r0, r, s, [f"{which}_{k}[{inputs[ch]}]"]))
+    else:
+        for j in range(2 * m):
+            r0, r, s = empty()
+            ch = j % m
+            r0[ch] = amp[ch] if j < m else -amp[ch]
+            names = [f"{'+' if j < m else '-'}r0[{inputs[ch]}]"]
+            for k in range(1, order + 1):
+                (s if j < m else r)[k - 1, ch] = amp[ch]
+                names.append(f"{'s' if j < m else 'r'}_{k}[{inputs[ch]}]")
+            perturbations.append((r0, r, s, names))
+    out = []
+    if include_baseline:
+        out.append(_with(base, np.zeros(m), np.zeros((order, m)), np.zeros((order, m)), 0,
+                         design, []))
+    for r0, r, s, names in perturbations:
+        out.append(_with(base, r0, r, s, len(out) if include_baseline else len(out) + 1,
+                         design, names))
+    return out
+
+
+def _with(base: Corrections, r0: np.ndarray, r: np.ndarray, s: np.ndarray, index: int,
+          design: str, names: list[str]) -> Corrections:
+    return Corrections(
+        iteration=index, order=base.order, omega=base.omega, inputs=base.inputs,
+        r0=base.r0 + r0, r=base.r + r, s=base.s + s, gamma=0.0, method="excitation",
+        provenance={"excitation": {"design": design, "index": index, "perturbed": names,
+                                   "base_iteration": base.iteration}})
+
+
+# ------------------------------------------------------------------------------------------
+# iteration-domain refinement
+# ------------------------------------------------------------------------------------------
+def history_pairs(experiments: Sequence[Experiment], k: int
+                  ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """``(delta c_k, delta e_k, se of delta e_k)`` of consecutive experiments (flight order)."""
+    out = []
+    for prev, cur in zip(experiments, experiments[1:], strict=False):
+        e1, s1 = error_vector(prev.fit, k)
+        e2, s2 = error_vector(cur.fit, k)
+        dc = correction_vector(cur.corrections, k) - correction_vector(prev.corrections, k)
+        out.append((dc, e2 - e1, np.sqrt(s1**2 + s2**2)))
+    return out
+
+
+def broyden_update(J: np.ndarray, dc: np.ndarray, de: np.ndarray, *,
+                   weights: np.ndarray | None = None) -> np.ndarray:
+    r"""Broyden's rank-one update: the J closest to ``J`` that explains the pair exactly.
+
+    .. math::  J^+ = J + \frac{(\Delta e - J \Delta c)\,(W \Delta c)^T}{\Delta c^T W \Delta c}
+
+    minimises :math:`\|(J^+ - J) W^{-1/2}\|_F` subject to :math:`J^+ \Delta c = \Delta e`.
+    ``weights`` (diagonal of W, one per entry of ``c``; default 1) balances channels of
+    different units. A zero ``dc`` leaves ``J`` unchanged.
+    """
+    J = np.asarray(J, dtype=float)
+    dc = np.asarray(dc, dtype=float)
+    w = np.ones_like(dc) if weights is None else np.asarray(weights, dtype=float)
+    wdc = w * dc
+    den = float(dc @ wdc)
+    if den <= 0.0:
+        return J.copy()
+    return J + np.outer(np.asarray(de, dtype=float) - J @ dc, wdc) / den
+
+
+def rls_update(J: np.ndarray, P: np.ndarray, dc: np.ndarray, de: np.ndarray, *,
+               noise_var: float = 1.0, forgetting: float = 1.0
+               ) -> tuple[np.ndarray, np.ndarray]:
+    r"""One recursive least-squares step on ``de = J dc + noise``.
+
+    Every row of ``J`` is a parameter vector with the common (scaled) covariance ``P`` (q x q),
+    the regressor ``dc`` and measurement noise variance ``noise_var``:
+
+    .. math::
+
+        g = \frac{P \Delta c}{\lambda\sigma^2 + \Delta c^T P \Delta c}, \quad
+        J^+ = J + (\Delta e - J \Delta c)\, g^T, \quad
+        P^+ = (P - g \Delta c^T P) / \lambda
+
+    with forgetting factor :math:`\lambda \in (0, 1]`. With ``P`` the prior covariance of the
+    entries this is the Bayesian update of a Gaussian prior; directions ``dc`` never excited keep
+    their prior value.
+    """
+    if not 0.0 < forgetting <= 1.0:
+        raise IdentificationError(f"forgetting factor must lie in (0, 1], got {forgetting}")
+    J = np.asarray(J, dtype=float)
+    P = np.asarray(P, dtype=float)
+    dc = np.asarray(dc, dtype=float)
+    Pdc = P @ dc
+    den = forgetting * float(noise_var) + float(dc @ Pdc)
+    if den <= 0.0:
+        return J.copy(), P.copy()
+    g = Pdc / den
+    J_new = J + np.outer(np.asarray(de, dtype=float) - J @ dc, g)
+    P_new = (P - np.outer(g, Pdc)) / forgetting
+    return J_new, 0.5 * (P_new + P_new.T)
+
+
+@dataclass(frozen=True, eq=False)
+class RefinementResult:
+    """Jacobians refined from a learning history, with what was used."""
+
+    jacobians: tuple[np.ndarray, ...]
+    jacobians_se: tuple[np.ndarray, ...] | None
+    method: str
+    pairs_used: tuple[int, ...]
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+
+def refine_jacobians(
+    jacobians: Sequence[np.ndarray],
+    experiments: Sequence[Experiment],
+    *,
+    method: str = "rls",
+    jacobians_se: Sequence[np.ndarray] | None = None,
+    prior_rel_se: float = DEFAULT_PRIOR_REL_SE,
+    forgetting: float = 1.0,
+    min_step_rel: float = 1e-9,
+) -> RefinementResult:
+    r"""Refine prior ``J_k`` from the pairs (delta c_k, delta e_k) of consecutive iterations.
+
+    Parameters
+    ----------
+    jacobians : sequence of arrays
+        Prior ``[J_0, ..., J_N]`` (e.g. of the physics model).
+    experiments : sequence of Experiment
+        The learning history in flight order (iteration 0, 1, ...): each flight's corrections
+        and fit.
+    method : {"rls", "broyden"}
+        ``rls``: Bayesian recursive least squares with the prior covariance from
+        ``jacobians_se`` (or ``prior_rel_se`` times the RMS entry of each column of ``J_k``) and
+        the noise of each ``delta e`` from the fits' standard errors; returns standard errors.
+        ``broyden``: rank-one secant updates (no statistics), each pair explained exactly.
+    forgetting : float
+        RLS forgetting factor in (0, 1] (1: no forgetting).
+    min_step_rel : float
+        Pairs whose ``|delta c|`` is below this fraction of the largest are skipped.
+
+    Returns
+    -------
+    RefinementResult
+    """
+    if method not in ("rls", "broyden"):
+        raise IdentificationError(f"unknown refinement method {method!r}; choose rls or broyden")
+    if len(experiments) < 2:
+        raise IdentificationError(
+            f"refinement needs at least 2 consecutive iterations, got {len(experiments)}")
+    order = len(jacobians) - 1
+    if any(ex.fit.order < order for ex in experiments):
+        raise IdentificationError(f"a fit has lower order than the prior model ({order})")
+    Js, Ses, used = [], [], []
+    for k in range(order + 1):
+        J = np.array(jacobians[k], dtype=float)
+        pairs = history_pairs(experiments, k)
+        q = J.shape[1]
+        if any(dc.shape != (q,) or de.shape != (J.shape[0],) for dc, de, _ in pairs):
+            raise IdentificationError(f"harmonic {k}: prior J_{k} of shape {J.shape} does not "
+                                      "match the corrections and fits")
+        biggest = max(float(np.linalg.norm(dc)) for dc, _, _ in pairs)
+        if method == "broyden":
+            scale = _column_scale(J, None, prior_rel_se)
+            n_used = 0
+            for dc, de, _ in pairs:
+                if np.linalg.norm(dc) <= min_step_rel * biggest or biggest == 0:
+                    continue
+                J = broyden_update(J, dc, de, weights=scale**2)
+                n_used += 1
+            Js.append(J)
+            used.append(n_used)
+            continue
+        se_prior = (np.asarray(jacobians_se[k], dtype=float) if jacobians_se is not None
+                    else None)
+        col = _column_scale(J, se_prior, prior_rel_se)
+        P = np.diag(col**2)
+        n_used = 0
+        for dc, de, se in pairs:
+            if np.linalg.norm(dc) <= min_step_rel * biggest or biggest == 0:
+                continue
+            noise = float(np.mean(se**2)) if np.any(se > 0) else 1e-12 * float(np.max(col**2))
+            J, P = rls_update(J, P, dc, de, noise_var=noise, forgetting=forgetting)
+            n_used += 1
+        Js.append(J)
+        Ses.append(np.broadcast_to(np.sqrt(np.maximum(np.diag(P), 0.0)), J.shape).copy())
+        used.append(n_used)
+    return RefinementResult(jacobians=tuple(Js),
+                            jacobians_se=tuple(Ses) if method == "rls" else None,
+                            method=method, pairs_used=tuple(used),
+                            info={"forgetting": forgetting, "prior_rel_se": prior_rel_se})
+
+
+def _column_scale(J: np.ndarray, se: np.ndarray | None, rel: float) -> np.ndarray:
+    """Prior standard deviation per column of J (entries of c)."""
+    if se is not None and np.all(np.isfinite(se)) and np.any(se > 0):
+        col = np.sqrt(np.mean(se**2, axis=0))
+    else:
+        col = rel * np.sqrt(np.mean(J**2, axis=0))
+    overall = rel * float(np.sqrt(np.mean(J**2))) if J.size else 0.0
+    floor = overall if overall > 0 else 1.0
+    return np.where(col > 0, col, floor)
+
+
+# ------------------------------------------------------------------------------------------
+# robust convergence
+# ------------------------------------------------------------------------------------------
+def iteration_matrix(J_true: np.ndarray, J_model: np.ndarray, gamma: float,
+                     rcond: float = 1e-6) -> np.ndarray:
+    r"""``I - gamma J_true pinv(J_model)``: how the error of one harmonic propagates from one
+    iteration to the next when the update uses ``J_model`` and the loop is ``J_true``."""
+    Jt = np.asarray(J_true, dtype=float)
+    Jm = np.asarray(J_model, dtype=float)
+    if Jt.shape != Jm.shape:
+        raise IdentificationError(f"J_true has shape {Jt.shape} but J_model {Jm.shape}")
+    return np.eye(Jt.shape[0]) - float(gamma) * Jt @ np.linalg.pinv(Jm, rcond=rcond)
+
+
+def spectral_radius(M: np.ndarray) -> float:
+    """Largest absolute eigenvalue of a square matrix."""
+    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(M, dtype=float)))))
+
+
+def convergence_radii(true_jacobians: Sequence[np.ndarray], model_jacobians: Sequence[np.ndarray],
+                      gamma: float, rcond: float = 1e-6) -> list[float]:
+    """Spectral radius of :func:`iteration_matrix` per harmonic (all < 1: learning converges).
+
+    For a tall ``J_true`` (more error coefficients than corrections) the part of the error
+    outside its range is untouched, so the radius is at least 1 there (paper Eq. 35).
+    """
+    if len(true_jacobians) != len(model_jacobians):
+        raise IdentificationError(f"{len(true_jacobians)} true and {len(model_jacobians)} model "
+                                  "harmonic matrices")
+    return [spectral_radius(iteration_matrix(Jt, Jm, gamma, rcond))
+            for Jt, Jm in zip(true_jacobians, model_jacobians, strict=True)]
+
+
+def relative_difference(J_a: np.ndarray, J_b: np.ndarray) -> float:
+    """``||J_a - J_b||_F / ||J_b||_F``."""
+    nb = float(np.linalg.norm(J_b))
+    diff = float(np.linalg.norm(np.asarray(J_a) - np.asarray(J_b)))
+    return diff / nb if nb > 0 else float("inf")
+
+
+def iterations_to_reduce(radius: float, factor: float = 10.0) -> float:
+    """Iterations for an error mode to shrink by ``factor`` at spectral radius ``radius``
+    (inf when it does not converge)."""
+    if radius >= 1.0:
+        return float("inf")
+    if radius <= 0.0:
+        return 1.0
+    return float(np.log(factor) / -np.log(radius))
