@@ -242,7 +242,7 @@ class Payloads:
     @classmethod
     def from_bytes(cls, items: Sequence[bytes | memoryview]) -> Payloads:
         """Pack separate payloads (e.g. rows of an SQL query) into one batch."""
-        lens = np.fromiter((len(x) for x in items), dtype=np.int64, count=len(items))
+        lens = np.fromiter(map(len, items), dtype=np.int64, count=len(items))
         if len(items) == 0:
             return cls(np.zeros((0, 0), np.uint8), lens)
         flat = np.frombuffer(b"".join(items), dtype=np.uint8)

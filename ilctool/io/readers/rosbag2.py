@@ -16,6 +16,7 @@ records) become metadata records; other keys are gathered under ``"rosbag2.custo
 
 from __future__ import annotations
 
+import functools
 import json
 import sqlite3
 import tempfile
@@ -89,16 +90,20 @@ class _Sqlite:
                 ):
                     if enc == "ros2msg":
                         self.msgdefs[str(typ)] = str(text)
-            self.stats: dict[int, tuple[int, int, int]] = {
-                int(tid): (int(n), int(t0), int(t1))
-                for tid, n, t0, t1 in self.db.execute(
-                    "SELECT topic_id, COUNT(*), MIN(timestamp), MAX(timestamp) FROM messages "
-                    "GROUP BY topic_id"
-                )
-            }
         except Exception:
             self.db.close()
             raise
+
+    @functools.cached_property
+    def stats(self) -> dict[int, tuple[int, int, int]]:
+        """topic id -> (count, first, last log time); one scan of the table, done on demand."""
+        return {
+            int(tid): (int(n), int(t0), int(t1))
+            for tid, n, t0, t1 in self.db.execute(
+                "SELECT topic_id, COUNT(*), MIN(timestamp), MAX(timestamp) FROM messages "
+                "GROUP BY topic_id"
+            )
+        }
 
     def rows(self, tid: int, start_ns: int | None, end_ns: int | None):
         query = "SELECT timestamp, data FROM messages WHERE topic_id = ?"
@@ -109,7 +114,8 @@ class _Sqlite:
         if end_ns is not None:
             query += " AND timestamp < ?"
             args.append(int(end_ns))
-        cur = self.db.execute(query + " ORDER BY timestamp", args)
+        # rowid order (a sequential scan); the reader sorts by log time afterwards
+        cur = self.db.execute(query, args)
         while True:
             batch = cur.fetchmany(_BATCH_ROWS)
             if not batch:
@@ -272,9 +278,15 @@ class Rosbag2Reader(LogReader):
         return records
 
     def _msgtype(self, topic: str) -> str:
-        for info in self.topics():
-            if info.topic == topic:
-                return info.msgtype
+        """The topic's type from metadata.yaml or the storage files (no table scan)."""
+        if topic in self._declared:
+            return self._declared[topic]
+        for store in self._stores:
+            if isinstance(store, _Sqlite):
+                if topic in store.topics:
+                    return cdr.normalize_msgtype(store.topics[topic][1])
+            elif topic in {c.topic for c in store.channels.values()}:
+                return next(c.msgtype for c in store.channels.values() if c.topic == topic)
         raise missing_topic(self.path, topic, [i.topic for i in self.topics()])
 
     def _sqlite_batches(self, topic: str, start_ns: int | None, end_ns: int | None):
@@ -284,8 +296,8 @@ class Rosbag2Reader(LogReader):
                 continue
             tid, typ = entry
             for rows in store.rows(tid, start_ns, end_ns):
-                times = np.fromiter((r[0] for r in rows), dtype=np.int64, count=len(rows))
-                blobs = [r[1] for r in rows]
+                stamps, blobs = zip(*rows, strict=True)
+                times = np.array(stamps, dtype=np.int64)
                 if self.compression_mode == "message":
                     import zstandard
 
