@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import click
@@ -101,7 +102,7 @@ def command(ctx: click.Context, output: str, scenario: str, circles: float,
                        seed=seed, corrections_sha256=sha)
     total = max(1, round(circles * params.period_s * CONTROL_HZ))
     if progress_enabled(ctx):
-        with click.progressbar(length=total, label="flying", file=click.get_text_stream("stderr"),
+        with click.progressbar(length=total, label="flying", file=sys.stderr,
                                show_eta=False) as bar:
             result = simulate(config, progress=bar.update)
     else:

@@ -253,7 +253,8 @@ class Turbulence:
 
     .. math:: \dot d = -d/\tau + \sigma \sqrt{2/\tau}\,\xi(t)
 
-    sampled exactly at the integration step and held over it; ``sigma`` is the stationary
+    sampled exactly at the motion-capture period and held over it (so the realisation does not
+    depend on the integration step); ``sigma`` is the stationary
     standard deviation (the first sample is drawn from the stationary distribution).
 
     Attributes
@@ -297,7 +298,7 @@ class NoiseDraws:
     pendulum : (n, 3) array
         Additive (r, s, zeta) noise per sample, m.
     gust : (n_steps, 3) array
-        Turbulence acceleration held over each integration step, m/s^2.
+        Turbulence acceleration held over each step, m/s^2.
     """
 
     position: np.ndarray

@@ -338,7 +338,7 @@ def simulate(config: SimConfig | None = None, *,
                               samples_per_update=m, latency_samples=d_total)
     ctrl = Controller(np.asarray(model.K), nom.x_bar, nom.v_bar, design, schedule, params.omega,
                       Tc)
-    draws = draw_noise(cfg.seed, n_sim, n_sim * n_sub, h, scenario.noise, scenario.turbulence)
+    draws = draw_noise(cfg.seed, n_sim, n_sim, T, scenario.noise, scenario.turbulence)
 
     trace = _fly(cfg, scenario, params, nom, plant, step, ctrl, design, draws, h=h, n_sub=n_sub,
                  T=T, Tc=Tc, m=m, d_meas=d_meas, d_cmd=d_cmd, k_start=k_start, k_end=k_end,
@@ -498,7 +498,6 @@ def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal
     estimates: list[np.ndarray] = []
     report_every = 25
     done = 0
-    g_idx = 0
     for k in range(k_start, k_end):
         # --- controller at t_k: newest sample is m k - d_meas ---
         newest = m * k - d_meas - base
@@ -517,9 +516,9 @@ def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal
             try:
                 sample(i, X)
                 vi = u_abs[i - base]
+                gi = gust[i - i0]  # held over the sample interval, whatever the RK4 step
                 for sub in range(n_sub):
-                    X = step(X, i * T + sub * h, h, vi, gust[g_idx])
-                    g_idx += 1
+                    X = step(X, i * T + sub * h, h, vi, gi)
             except CrashError as exc:
                 msg = str(exc)
                 if msg.startswith("pendulum lies flat"):
