@@ -36,7 +36,9 @@ fails to parse is a :class:`~ilctool.errors.LogFormatError` naming the file.
 
 from __future__ import annotations
 
+import csv
 import json
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -297,11 +299,20 @@ class CsvReader(TabularReader):
             head = fh.read(4096)
         if b"\x00" in head:
             raise self._fail("not a CSV file (binary content)")
+        first = head.decode("utf-8", errors="replace").lstrip("\r\n").splitlines()
+        if first:
+            names = [c.strip() for c in next(csv.reader([first[0]]), [])]
+            dups = sorted({c for c in names if names.count(c) > 1})
+            if dups:  # pandas would silently rename them x.1, x.2
+                raise self._fail(f"duplicate column names {', '.join(dups)}")
         try:
-            return pd.read_csv(
-                self.path, dtype={"topic": str, "msgtype": str, "text": str},
-                encoding="utf-8", low_memory=False, skipinitialspace=True,
-            )
+            with warnings.catch_warnings():
+                # a row with more cells than the header: pandas only warns and drops data
+                warnings.simplefilter("error", pd.errors.ParserWarning)
+                return pd.read_csv(
+                    self.path, dtype={"topic": str, "msgtype": str, "text": str},
+                    encoding="utf-8", low_memory=False, skipinitialspace=True, index_col=False,
+                )
         except pd.errors.EmptyDataError:
             raise self._fail("empty file (no header row)") from None
 
@@ -370,7 +381,10 @@ def write_table(path: Path | str, recording: Recording, fmt: str = "csv") -> Pat
         if td.msgtype == STRING_MSGTYPE:
             data["text"] = list(td.strings)
         else:
-            vals = np.asarray(td.values, dtype=np.float64).reshape(n, -1)
+            vals = np.asarray(td.values, dtype=np.float64)
+            if vals.ndim != 2 or vals.shape[0] != n:
+                raise LogFormatError(f"write_table: topic {td.topic} has {n} stamps but values "
+                                     f"of shape {vals.shape}")
             names = (td.labels if td.labels else FIELDS.get(td.msgtype)
                      or tuple(f"c{i}" for i in range(vals.shape[1])))
             for j, name in enumerate(names):

@@ -176,28 +176,33 @@ class UlogReader(LogReader):
         log_ns = _us_to_ns(data["timestamp"])
         spec = CONVERTED.get(d.name)
         try:
-            if spec is None:
-                return self._read_raw(topic, d, data, log_ns, stamp, start_ns, end_ns)
-            msgtype, columns, header_field = spec
-            cols = []
-            for _col, candidates in columns:
-                key = next((c for c in candidates if c in data), None)
-                cols.append(np.full(log_ns.shape, np.nan) if key is None
-                            else np.asarray(data[key], dtype=np.float64))
-            vals = np.column_stack(cols)
-            vals[:, 0:3] = ned_to_zup(vals[:, 0:3])
-            vals[:, 3:6] = ned_to_zup(vals[:, 3:6])
-            vals[:, 6] = ned_yaw_to_zup(vals[:, 6])
-            hdr = _us_to_ns(data[header_field]) if header_field in data else None
-            if hdr is not None and np.any(hdr == 0):
-                hdr = np.where(hdr == 0, log_ns, hdr)
-            fields = FIELDS.get(msgtype, tuple(c for c, _ in columns))
-            return finish_signal(topic, msgtype, fields, log_ns, hdr, vals, stamp=stamp,
-                                 start_ns=start_ns, end_ns=end_ns)
+            with np.errstate(invalid="ignore", over="ignore"):
+                return self._read(topic, d, data, log_ns, spec, stamp, start_ns, end_ns)
         except IlcError:
             raise
         except (ValueError, TypeError, OverflowError) as err:
             raise LogFormatError(f"{self.path.name}: bad data in topic {topic} ({err})") from None
+
+    def _read(self, topic: str, d: Any, data: Mapping[str, np.ndarray], log_ns: np.ndarray,
+              spec: Any, stamp: Stamp, start_ns: int | None, end_ns: int | None) -> Signal:
+        if spec is None:
+            return self._read_raw(topic, d, data, log_ns, stamp, start_ns, end_ns)
+        msgtype, columns, header_field = spec
+        cols = []
+        for _col, candidates in columns:
+            key = next((c for c in candidates if c in data), None)
+            cols.append(np.full(log_ns.shape, np.nan) if key is None
+                        else np.asarray(data[key], dtype=np.float64))
+        vals = np.column_stack(cols)
+        vals[:, 0:3] = ned_to_zup(vals[:, 0:3])
+        vals[:, 3:6] = ned_to_zup(vals[:, 3:6])
+        vals[:, 6] = ned_yaw_to_zup(vals[:, 6])
+        hdr = _us_to_ns(data[header_field]) if header_field in data else None
+        if hdr is not None and np.any(hdr == 0):
+            hdr = np.where(hdr == 0, log_ns, hdr)
+        fields = FIELDS.get(msgtype, tuple(c for c, _ in columns))
+        return finish_signal(topic, msgtype, fields, log_ns, hdr, vals, stamp=stamp,
+                             start_ns=start_ns, end_ns=end_ns)
 
     def _read_raw(self, topic: str, d: Any, data: Mapping[str, np.ndarray], log_ns: np.ndarray,
                   stamp: Stamp, start_ns: int | None, end_ns: int | None) -> Signal:
