@@ -236,8 +236,14 @@ def load_topic_map(path: Path | str, base: TopicMap | None = None) -> TopicMap:
         child = entry.get("child_frame", old.child_frame if old else None)
         if child is not None and not isinstance(child, str):
             raise TopicError(f"{p.name}: [{role}] child_frame must be a string")
-        changes[role] = RoleSpec(topics, fields, child)
-    return replace(tmap, **changes)
+        try:
+            changes[role] = RoleSpec(topics, fields, child)
+        except TopicError as err:
+            raise TopicError(f"{p.name}: [{role}]: {err}") from None
+    try:
+        return replace(tmap, **changes)
+    except TopicError as err:
+        raise TopicError(f"{p.name}: {err}") from None
 
 
 def resolve_topic_map(tmap: TopicMap, present: Sequence[str], source: str = "log",
