@@ -39,6 +39,7 @@ __all__ = [
     "NED_TO_ZUP",
     "Stamp",
     "LogReader",
+    "SignalBuffer",
     "check_stamp",
     "describe_error",
     "finish_signal",
@@ -225,6 +226,78 @@ def finish_signal(
         fields=tuple(fields),
         values=np.ascontiguousarray(vals),
     )
+
+
+class SignalBuffer:
+    """Collects decoded batches of one topic, then builds the :class:`Signal`.
+
+    With ``capacity`` (an upper bound on the samples, e.g. from a message index) the arrays are
+    allocated once and filled in place, so a read needs little more memory than its result;
+    without it batches are concatenated at the end.
+    """
+
+    def __init__(self, topic: str, msgtype: str, capacity: int | None = None) -> None:
+        self.topic = topic
+        self.msgtype = msgtype
+        self.capacity = capacity
+        self.fields: tuple[str, ...] | None = None
+        self.n = 0
+        self._parts: list[tuple[np.ndarray, np.ndarray | None, np.ndarray]] = []
+        self._log: np.ndarray | None = None
+        self._hdr: np.ndarray | None = None
+        self._val: np.ndarray | None = None
+        self.has_header = True
+
+    def add(self, log_time_ns: np.ndarray, header_ns: np.ndarray | None, values: np.ndarray,
+            fields: tuple[str, ...]) -> None:
+        """Append a batch; columns must not change between batches."""
+        if self.fields is None:
+            self.fields = tuple(fields)
+            self.has_header = header_ns is not None
+        elif tuple(fields) != self.fields:
+            raise LogFormatError(
+                f"topic {self.topic}: columns change within the log ({', '.join(self.fields)} "
+                f"vs {', '.join(fields)})"
+            )
+        m = int(log_time_ns.shape[0])
+        if self.capacity is not None and self.n + m <= self.capacity:
+            if self._val is None:
+                self._log = np.empty(self.capacity, dtype=np.int64)
+                self._hdr = np.empty(self.capacity, dtype=np.int64) if self.has_header else None
+                self._val = np.empty((self.capacity, len(self.fields)), dtype=np.float64)
+            assert self._log is not None
+            self._log[self.n : self.n + m] = log_time_ns
+            if self._hdr is not None and header_ns is not None:
+                self._hdr[self.n : self.n + m] = header_ns
+            self._val[self.n : self.n + m] = values
+        else:
+            if self._val is not None:  # capacity was wrong: fall back to concatenation
+                self._parts.append((self._log[: self.n], None if self._hdr is None  # type: ignore[index]
+                                    else self._hdr[: self.n], self._val[: self.n]))
+                self._log = self._hdr = self._val = None
+                self.capacity = None
+            self.capacity = None
+            self._parts.append((log_time_ns, header_ns, values))
+        self.n += m
+
+    def build(self, *, stamp: Stamp, start_ns: int | None = None,
+              end_ns: int | None = None) -> Signal:
+        """The :class:`Signal` (window applied, sorted by log time, stamp chosen)."""
+        from ilctool.io.signals import FIELDS
+
+        fields = self.fields if self.fields is not None else FIELDS.get(self.msgtype, ())
+        if self._val is not None:
+            log_t, vals = self._log[: self.n], self._val[: self.n]  # type: ignore[index]
+            hdr = None if self._hdr is None else self._hdr[: self.n]
+        elif self._parts:
+            log_t = np.concatenate([p[0] for p in self._parts])
+            vals = np.concatenate([p[2] for p in self._parts])
+            hdr = (np.concatenate([p[1] for p in self._parts])  # type: ignore[misc]
+                   if self.has_header else None)
+        else:
+            log_t, vals, hdr = np.zeros(0, np.int64), np.zeros((0, len(fields))), None
+        return finish_signal(self.topic, self.msgtype, fields, log_t, hdr, vals, stamp=stamp,
+                             start_ns=start_ns, end_ns=end_ns)
 
 
 class LogReader(abc.ABC):

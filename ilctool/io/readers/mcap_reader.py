@@ -27,13 +27,13 @@ from ilctool.errors import LogFormatError, TopicError
 from ilctool.io.readers import cdr
 from ilctool.io.readers.base import (
     LogReader,
+    SignalBuffer,
     Stamp,
     check_stamp,
-    finish_signal,
     guarded,
     missing_topic,
 )
-from ilctool.io.signals import FIELDS, Signal, TopicInfo
+from ilctool.io.signals import Signal, TopicInfo
 
 __all__ = ["McapReader", "MAGIC"]
 
@@ -45,12 +45,6 @@ _MSG_HEAD = 31  # opcode, length, channel id, sequence, log time, publish time
 _HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
 _MESSAGE_INDEX, _CHUNK_INDEX, _STATISTICS, _METADATA = 0x07, 0x08, 0x0B, 0x0C
 _METADATA_INDEX, _DATA_END = 0x0D, 0x0F
-
-#: A Message record's fixed part.
-_MSG_RECORD = np.dtype(
-    [("op", "u1"), ("len", "<u8"), ("channel", "<u2"), ("seq", "<u4"), ("log", "<u8"),
-     ("pub", "<u8")]
-)
 
 #: Largest uncompressed chunk accepted (a corrupt size field must not trigger a huge
 #: allocation).
@@ -512,17 +506,12 @@ class McapReader(LogReader):
             self._meta_records = records
         return {k: dict(v) for k, v in self._meta_records.items()}
 
-    def _payload_batches(
+    def _plan(
         self, chans: list[_Channel], start_ns: int | None, end_ns: int | None,
-    ) -> Iterator[tuple[np.ndarray, cdr.Payloads]]:
-        """Yield (log times, payloads) per chunk and channel, inside the window.
-
-        Chunks are read and decompressed by a small thread pool a few chunks ahead of the
-        decoding (zstd, zlib and file reads release the GIL), so memory stays bounded to a few
-        chunks.
-        """
+    ) -> list[tuple[_Chunk, list[tuple[int, np.ndarray, np.ndarray]]]]:
+        """The chunks to read and, per chunk, (channel, record offsets, log times) wanted."""
         ids = sorted({c.id for c in chans})
-        plan: list[tuple[_Chunk, list[tuple[int, np.ndarray]]]] = []
+        plan: list[tuple[_Chunk, list[tuple[int, np.ndarray, np.ndarray]]]] = []
         for chunk in self.chunks:
             if start_ns is not None and chunk.end < start_ns:
                 continue
@@ -539,14 +528,25 @@ class McapReader(LogReader):
                 if end_ns is not None:
                     sel &= times < end_ns
                 if sel.any():
-                    wanted.append((cid, offs[sel]))
+                    wanted.append((cid, offs[sel], times[sel]))
             if wanted:
                 plan.append((chunk, wanted))
+        return plan
+
+    def _payload_batches(
+        self, plan: list[tuple[_Chunk, list[tuple[int, np.ndarray, np.ndarray]]]],
+    ) -> Iterator[tuple[np.ndarray, cdr.Payloads]]:
+        """Yield (log times, payloads) per chunk and channel of ``plan``.
+
+        Chunks are read and decompressed by a small thread pool a few chunks ahead of the
+        decoding (zstd, zlib and file reads release the GIL), so memory stays bounded to a few
+        chunks.
+        """
         if len(plan) <= 1:
             for chunk, wanted in plan:
                 buf = self._chunk_data(chunk)
-                for cid, offs in wanted:
-                    yield self._locate(buf, offs, cid)
+                for cid, offs, times in wanted:
+                    yield self._locate(buf, offs, cid, times)
             return
         from concurrent.futures import ThreadPoolExecutor
 
@@ -558,31 +558,63 @@ class McapReader(LogReader):
                 futures[i] = None  # type: ignore[call-overload]
                 if i + ahead < len(plan):
                     futures.append(pool.submit(self._chunk_data, plan[i + ahead][0]))
-                for cid, offs in wanted:
-                    yield self._locate(buf, offs, cid)
+                for cid, offs, times in wanted:
+                    yield self._locate(buf, offs, cid, times)
                 del buf
 
-    def _locate(self, buf: np.ndarray, offs: np.ndarray, cid: int):
+    def _locate(self, buf: np.ndarray, offs: np.ndarray, cid: int, times: np.ndarray):
+        """(log times, payloads) of the message records at ``offs`` of a chunk."""
         size = buf.shape[0]
         if np.any(offs < 0) or np.any(offs + _MSG_HEAD > size):
             raise _Bad("message index points outside its chunk")
-        head = cdr.gather_rows(buf, offs, _MSG_HEAD).view(_MSG_RECORD)[:, 0]
-        if np.any(head["op"] != _MESSAGE):
+        fast = self._locate_uniform(buf, offs, cid, times)
+        if fast is not None:
+            return fast
+        head = cdr.gather_rows(buf, offs, _MSG_HEAD)
+
+        def field(a: int, b: int, kind: str) -> np.ndarray:
+            return np.ascontiguousarray(head[:, a:b]).view(kind)[:, 0]
+
+        if np.any(head[:, 0] != _MESSAGE):
             raise _Bad("message index does not point at message records")
-        length = head["len"]
+        length = field(1, 9, "<u8")
         if np.any(length < 22) or np.any(length > size):
             raise _Bad("message record of impossible length")
         length = length.astype(np.int64)
         if np.any(offs + 9 + length > size):
             raise _Bad("message record runs past its chunk")
-        if np.any(head["channel"] != cid):
+        if np.any(field(9, 11, "<u2") != cid):
             raise _Bad("message index points at another channel's messages")
-        log_t = head["log"]
+        log_t = field(15, 23, "<u8")
         if np.any(log_t >= 2**63):
             raise _Bad("message log time out of range")
         lens = length - 22
         mat = cdr.payload_matrix(buf, offs + _MSG_HEAD, lens)
         return log_t.astype(np.int64), cdr.Payloads(mat, lens)
+
+    @staticmethod
+    def _locate_uniform(buf: np.ndarray, offs: np.ndarray, cid: int, times: np.ndarray):
+        """Fast path when all records have the first one's length: one row-wise gather of
+        whole records, then byte-level checks of opcode, length, channel and log time (against
+        the message index). ``None`` when the records differ (the general path then runs)."""
+        o0 = int(offs[0])
+        length = int.from_bytes(buf[o0 + 1 : o0 + 9].tobytes(), "little")
+        if length < 22 or length > buf.shape[0]:
+            return None
+        width = 9 + length
+        if np.any(offs + width > buf.shape[0]):
+            return None
+        rec = cdr.gather_rows(buf, offs, width)
+        expect = np.empty((offs.shape[0], 23), dtype=np.uint8)
+        expect[:, 0] = _MESSAGE
+        expect[:, 1:9] = np.frombuffer(length.to_bytes(8, "little"), dtype=np.uint8)
+        expect[:, 9:11] = np.frombuffer(cid.to_bytes(2, "little"), dtype=np.uint8)
+        expect[:, 11:15] = rec[:, 11:15]  # sequence: anything
+        expect[:, 15:23] = times.astype("<u8").view(np.uint8).reshape(-1, 8)
+        if not np.array_equal(rec[:, :23], expect):
+            return None
+        lens = np.full(offs.shape[0], length - 22, dtype=np.int64)
+        return times.astype(np.int64), cdr.Payloads(rec[:, _MSG_HEAD:], lens)
 
     def _deserializer(self, ch: _Channel):
         if ch.id not in self._deserializers:
@@ -611,38 +643,22 @@ class McapReader(LogReader):
                 f"{self.path.name}: topic {topic} has type {msgtype or '(no schema)'}, which "
                 "ilctool cannot read; readable: " + ", ".join(cdr.OBJECT_DECODABLE)
             )
-        times, hdrs, vals, fields = [], [], [], None
+        plan = self._plan(chans, start_ns, end_ns)
+        out = SignalBuffer(topic, msgtype, capacity=sum(len(o) for _, w in plan for _, o, _ in w))
         try:
-            for log_t, payloads in self._payload_batches(chans, start_ns, end_ns):
+            for log_t, payloads in self._payload_batches(plan):
                 dec = cdr.decode_batch(msgtype, payloads, ros1=False, topic=topic,
                                        child_frame=child_frame,
                                        deserialize=_lazy(self, chans[0]))
-                if fields is not None and dec.fields != fields:
-                    raise cdr.InconsistentError(
-                        f"topic {topic}: columns change within the log ({', '.join(fields)} vs "
-                        f"{', '.join(dec.fields)})"
-                    )
-                fields = dec.fields
-                lt = log_t if dec.rows is None else log_t[dec.rows]
-                times.append(lt)
-                hdrs.append(lt if dec.header_ns is None else dec.header_ns)
-                vals.append(dec.values)
+                out.add(log_t if dec.rows is None else log_t[dec.rows], dec.header_ns,
+                        dec.values, dec.fields)
         except cdr.FrameError as err:
             raise TopicError(f"{self.path.name}: {err}") from None
         except cdr.CdrError as err:
             raise LogFormatError(f"{self.path.name}: {err}") from None
         except _Bad as err:
             raise LogFormatError(f"{self.path.name}: corrupt MCAP file: {err}") from None
-        if fields is None:
-            fields = FIELDS.get(msgtype, ())
-        k = len(fields)
-        log_all = np.concatenate(times) if times else np.zeros(0, np.int64)
-        hdr_all = np.concatenate(hdrs) if hdrs else np.zeros(0, np.int64)
-        val_all = np.concatenate(vals) if vals else np.zeros((0, k))
-        has_header = msgtype not in ("std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int32",
-                                     "std_msgs/msg/Float64")
-        return finish_signal(topic, msgtype, fields, log_all, hdr_all if has_header else None,
-                             val_all, stamp=stamp, start_ns=start_ns, end_ns=end_ns)
+        return out.build(stamp=stamp, start_ns=start_ns, end_ns=end_ns)
 
     @guarded
     def read_strings(self, topic: str) -> list[tuple[int, str]]:
@@ -652,7 +668,7 @@ class McapReader(LogReader):
                                  "std_msgs/msg/String")
         out: list[tuple[int, str]] = []
         try:
-            for log_t, payloads in self._payload_batches(chans, None, None):
+            for log_t, payloads in self._payload_batches(self._plan(chans, None, None)):
                 texts = cdr.decode_strings(payloads, ros1=False, topic=topic)
                 out.extend(zip(log_t.tolist(), texts, strict=True))
         except cdr.CdrError as err:

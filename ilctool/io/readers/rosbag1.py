@@ -25,15 +25,15 @@ from ilctool.errors import LogFormatError, TopicError
 from ilctool.io.readers import cdr
 from ilctool.io.readers.base import (
     LogReader,
+    SignalBuffer,
     Stamp,
     check_stamp,
     describe_error,
-    finish_signal,
     guarded,
     metadata_from_json,
     missing_topic,
 )
-from ilctool.io.signals import FIELDS, Signal, TopicInfo
+from ilctool.io.signals import Signal, TopicInfo
 
 __all__ = ["Rosbag1Reader", "MAGIC", "METADATA_TOPIC"]
 
@@ -43,7 +43,6 @@ METADATA_TOPIC = "/ilc/metadata"
 
 _OP_MSG, _OP_BAG, _OP_INDEX, _OP_CHUNK, _OP_CHUNK_INFO, _OP_CONN = 2, 3, 4, 5, 6, 7
 _INDEX_ENTRY = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
-_HEADERLESS = ("std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int32", "std_msgs/msg/Float64")
 MAX_CHUNK_BYTES = 1 << 30
 
 
@@ -354,33 +353,21 @@ class Rosbag1Reader(LogReader):
                 f"{self.path.name}: topic {topic} has type {msgtype}, which ilctool cannot "
                 "read; readable: " + ", ".join(cdr.OBJECT_DECODABLE)
             )
-        times, hdrs, vals, fields = [], [], [], None
+        out = SignalBuffer(topic, msgtype)
         try:
             for log_t, payloads in self._batches(conns, start_ns, end_ns):
                 dec = cdr.decode_batch(msgtype, payloads, ros1=True, topic=topic,
                                        child_frame=child_frame,
                                        deserialize=self._deserializer(conns[0]))
-                if fields is not None and dec.fields != fields:
-                    raise cdr.InconsistentError(f"topic {topic}: columns change within the log")
-                fields = dec.fields
-                lt = log_t if dec.rows is None else log_t[dec.rows]
-                times.append(lt)
-                hdrs.append(lt if dec.header_ns is None else dec.header_ns)
-                vals.append(dec.values)
+                out.add(log_t if dec.rows is None else log_t[dec.rows], dec.header_ns,
+                        dec.values, dec.fields)
         except cdr.FrameError as err:
             raise TopicError(f"{self.path.name}: {err}") from None
         except cdr.CdrError as err:
             raise LogFormatError(f"{self.path.name}: {err}") from None
         except _Bad as err:
             raise LogFormatError(f"{self.path.name}: corrupt ROS 1 bag: {err}") from None
-        if fields is None:
-            fields = FIELDS.get(msgtype, ())
-        log_all = np.concatenate(times) if times else np.zeros(0, np.int64)
-        hdr_all = np.concatenate(hdrs) if hdrs else np.zeros(0, np.int64)
-        val_all = np.concatenate(vals) if vals else np.zeros((0, len(fields)))
-        return finish_signal(topic, msgtype, fields, log_all,
-                             None if msgtype in _HEADERLESS else hdr_all, val_all, stamp=stamp,
-                             start_ns=start_ns, end_ns=end_ns)
+        return out.build(stamp=stamp, start_ns=start_ns, end_ns=end_ns)
 
     @guarded
     def read_strings(self, topic: str) -> list[tuple[int, str]]:

@@ -29,6 +29,7 @@ from ilctool.errors import LogFormatError, TopicError
 from ilctool.io.readers import cdr
 from ilctool.io.readers.base import (
     LogReader,
+    SignalBuffer,
     Stamp,
     check_stamp,
     describe_error,
@@ -41,7 +42,6 @@ from ilctool.io.signals import FIELDS, Signal, TopicInfo
 __all__ = ["Rosbag2Reader", "custom_data_records"]
 
 _BATCH_ROWS = 200_000
-_HEADERLESS = ("std_msgs/msg/Float64MultiArray", "std_msgs/msg/Int32", "std_msgs/msg/Float64")
 
 
 def custom_data_records(custom: Any) -> dict[str, dict[str, str]]:
@@ -324,32 +324,20 @@ class Rosbag2Reader(LogReader):
                 f"{self.path.name}: topic {topic} has type {msgtype}, which ilctool cannot "
                 "read; readable: " + ", ".join(cdr.OBJECT_DECODABLE)
             )
-        times, hdrs, vals, fields = [], [], [], None
+        out = SignalBuffer(topic, msgtype)
         try:
             for store, typ, log_t, payloads in self._sqlite_batches(topic, start_ns, end_ns):
                 dec = cdr.decode_batch(
                     msgtype, payloads, ros1=False, topic=topic, child_frame=child_frame,
                     deserialize=_lazy_deserializer(msgtype, store.msgdefs.get(typ)),
                 )
-                if fields is not None and dec.fields != fields:
-                    raise cdr.InconsistentError(f"topic {topic}: columns change within the log")
-                fields = dec.fields
-                lt = log_t if dec.rows is None else log_t[dec.rows]
-                times.append(lt)
-                hdrs.append(lt if dec.header_ns is None else dec.header_ns)
-                vals.append(dec.values)
+                out.add(log_t if dec.rows is None else log_t[dec.rows], dec.header_ns,
+                        dec.values, dec.fields)
         except cdr.FrameError as err:
             raise TopicError(f"{self.path.name}: {err}") from None
         except cdr.CdrError as err:
             raise LogFormatError(f"{self.path.name}: {err}") from None
-        if fields is None:
-            fields = FIELDS.get(msgtype, ())
-        log_all = np.concatenate(times) if times else np.zeros(0, np.int64)
-        hdr_all = np.concatenate(hdrs) if hdrs else np.zeros(0, np.int64)
-        val_all = np.concatenate(vals) if vals else np.zeros((0, len(fields)))
-        return finish_signal(topic, msgtype, fields, log_all,
-                             None if msgtype in _HEADERLESS else hdr_all, val_all, stamp=stamp,
-                             start_ns=start_ns, end_ns=end_ns)
+        return out.build(stamp=stamp, start_ns=start_ns, end_ns=end_ns)
 
     def _read_mcap(self, topic: str, msgtype: str, start_ns: int | None, end_ns: int | None,
                    stamp: Stamp, child_frame: str | None) -> Signal:
