@@ -154,6 +154,10 @@ class Controller:
         self.x_bar = np.array(x_bar, dtype=float)
         self.v_bar = tuple(float(v) for v in v_bar)
         self.predictor = LatencyPredictor(design)
+        n = design.n_states
+        self._n = n
+        # the estimator's product extended by the feedback rows K x_pred
+        self._advance = np.vstack((design.advance, self.K @ design.advance[n:]))
         self.omega = float(omega)
         self.period_s = float(period_s)
         self.circle_s = 2.0 * math.pi / abs(self.omega)
@@ -205,11 +209,16 @@ class Controller:
         iteration : int
             The learning iteration of the active correction.
         """
-        self.predictor.update(past_inputs, measurements)
-        x_est = self.predictor.predict(future_inputs)
-        fb = (self.K @ x_est).tolist()
+        pred = self.predictor
+        z = np.concatenate((pred.x, np.ravel(past_inputs), np.ravel(measurements),
+                            np.ravel(future_inputs)))
+        out = self._advance @ z  # [x_new; x_pred; K x_pred]
+        n = self._n
+        pred.x = out[:n]
+        x_est = out[n:2 * n]
+        f0, f1, f2, f3 = out[2 * n:].tolist()
         ev = self.evaluator_at(t_apply_s)
-        vh = ev(self.omega * (t_apply_s + 0.5 * self.period_s))
-        v = tuple(a + b + c for a, b, c in zip(self.v_bar, fb, vh, strict=True))
-        return v, x_est, vh, ev.iteration
+        h0, h1, h2, h3 = vh = ev(self.omega * (t_apply_s + 0.5 * self.period_s))
+        b0, b1, b2, b3 = self.v_bar
+        return (b0 + f0 + h0, b1 + f1 + h1, b2 + f2 + h2, b3 + f3 + h3), x_est, vh, ev.iteration
 

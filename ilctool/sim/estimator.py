@@ -74,6 +74,8 @@ class PredictorDesign:
         ``x_new = update @ [x, v~_0 .. v~_{m-1}, y~_1 .. y~_m]``.
     predict : (n, n + d k) array
         ``x_pred = predict @ [x, v~_0 .. v~_{d-1}]``.
+    advance : (2 n, n + m k + m ny + d k) array
+        Both in one product: ``[x_new; x_pred] = advance @ [x, v~ past, y~, v~ future]``.
     """
 
     sample_s: float
@@ -85,6 +87,7 @@ class PredictorDesign:
     L: np.ndarray
     update: np.ndarray
     predict: np.ndarray
+    advance: np.ndarray
 
     @property
     def n_states(self) -> int:
@@ -201,10 +204,15 @@ def design_predictor(
         predict[:, n + j * k:n + (j + 1) * k] = Pp @ Gamma
         Pp = Phi @ Pp
     predict[:, :n] = Pp
-    for arr in (Phi, Gamma, C, L, update, predict):
+    advance = np.zeros((2 * n, update.shape[1] + d * k))
+    advance[:n, :update.shape[1]] = update
+    advance[n:, :update.shape[1]] = Pp @ update
+    advance[n:, update.shape[1]:] = predict[:, n:]
+    for arr in (Phi, Gamma, C, L, update, predict, advance):
         arr.setflags(write=False)
     return PredictorDesign(sample_s=T, samples_per_update=m, latency_samples=d, Phi=Phi,
-                           Gamma=Gamma, C=C, L=L, update=update, predict=predict)
+                           Gamma=Gamma, C=C, L=L, update=update, predict=predict,
+                           advance=advance)
 
 
 class LatencyPredictor:
@@ -244,6 +252,16 @@ class LatencyPredictor:
     def predict(self, inputs: np.ndarray) -> np.ndarray:
         """Project the filtered estimate ``d`` samples forward with the inputs ``(d, k)``."""
         return self.design.predict @ np.concatenate((self.x, np.ravel(inputs)))
+
+    def advance(self, past_inputs: np.ndarray, measurements: np.ndarray,
+                future_inputs: np.ndarray) -> np.ndarray:
+        """:meth:`update` then :meth:`predict` in one matrix product; returns the prediction."""
+        z = np.concatenate((self.x, np.ravel(past_inputs), np.ravel(measurements),
+                            np.ravel(future_inputs)))
+        out = self.design.advance @ z
+        n = self._n
+        self.x = out[:n]
+        return out[n:]
 
 
 def measured_rotating(

@@ -81,7 +81,9 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
         ``step(X, t, h, v, gust) -> X_next`` with ``X`` the 16 plant states (:data:`PLANT_STATE`
         order, a list of floats), ``t`` the time at the start of the step (s), ``h`` the step
         (s), ``v = (a, mu_dot, nu_dot, alpha_dot)`` the held rotating-frame command and
-        ``gust`` a held inertial acceleration (3 floats, m/s^2).
+        ``gust`` a held inertial acceleration (3 floats, m/s^2). With ``dense=True`` it returns
+        ``(X_next, X_half)``, adding the state at ``t + h/2`` from the third-order continuous
+        extension of RK4 (no extra evaluation).
     deriv : callable
         ``deriv(X, theta, v, gust) -> (16,) tuple``, the fused derivative at phase ``theta``.
 
@@ -146,7 +148,7 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
                 (-by - wx) * inv_tau, (bx - wy) * inv_tau, (cwz - wz) * inv_tau,
                 lam * r - xdd, lam * s - ydd)
 
-    def step(X, t, h, v, gust):
+    def step(X, t, h, v, gust, dense=False):
         # Classical RK4, unrolled on plain floats. A*, B*, C*, D* hold the stage derivatives k1..k4
         # (suffix = state index); the position derivatives of a stage are that stage's velocities.
         (x, y, z, xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = X
@@ -180,22 +182,43 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
             wz + h * C11, r + h * C12, s + h * C13, D12, D13,
             c1, s1, a, mud, nud, ald, gx, gy, gz)
         h6 = h / 6.0
-        return [x + h6 * (xd + 2.0 * (B0 + C0) + D0),
-                y + h6 * (yd + 2.0 * (B1 + C1) + D1),
-                z + h6 * (zd + 2.0 * (B2 + C2) + D2),
-                xd + h6 * (A3 + 2.0 * (B3 + C3) + D3),
-                yd + h6 * (A4 + 2.0 * (B4 + C4) + D4),
-                zd + h6 * (A5 + 2.0 * (B5 + C5) + D5),
-                al + h6 * (A6 + 2.0 * (B6 + C6) + D6),
-                be + h6 * (A7 + 2.0 * (B7 + C7) + D7),
-                ga + h6 * (A8 + 2.0 * (B8 + C8) + D8),
-                wx + h6 * (A9 + 2.0 * (B9 + C9) + D9),
-                wy + h6 * (A10 + 2.0 * (B10 + C10) + D10),
-                wz + h6 * (A11 + 2.0 * (B11 + C11) + D11),
-                r + h6 * (rd + 2.0 * (B12 + C12) + D12),
-                s + h6 * (sd + 2.0 * (B13 + C13) + D13),
-                rd + h6 * (A14 + 2.0 * (B14 + C14) + D14),
-                sd + h6 * (A15 + 2.0 * (B15 + C15) + D15)]
+        X1 = [x + h6 * (xd + 2.0 * (B0 + C0) + D0),
+              y + h6 * (yd + 2.0 * (B1 + C1) + D1),
+              z + h6 * (zd + 2.0 * (B2 + C2) + D2),
+              xd + h6 * (A3 + 2.0 * (B3 + C3) + D3),
+              yd + h6 * (A4 + 2.0 * (B4 + C4) + D4),
+              zd + h6 * (A5 + 2.0 * (B5 + C5) + D5),
+              al + h6 * (A6 + 2.0 * (B6 + C6) + D6),
+              be + h6 * (A7 + 2.0 * (B7 + C7) + D7),
+              ga + h6 * (A8 + 2.0 * (B8 + C8) + D8),
+              wx + h6 * (A9 + 2.0 * (B9 + C9) + D9),
+              wy + h6 * (A10 + 2.0 * (B10 + C10) + D10),
+              wz + h6 * (A11 + 2.0 * (B11 + C11) + D11),
+              r + h6 * (rd + 2.0 * (B12 + C12) + D12),
+              s + h6 * (sd + 2.0 * (B13 + C13) + D13),
+              rd + h6 * (A14 + 2.0 * (B14 + C14) + D14),
+              sd + h6 * (A15 + 2.0 * (B15 + C15) + D15)]
+        if not dense:
+            return X1
+        # continuous extension of RK4 (third order) at the middle of the step:
+        # X(h/2) = X + h (5/24 k1 + 1/6 (k2 + k3) - 1/24 k4)
+        p, q, o = 5.0 * h / 24.0, h / 6.0, h / 24.0
+        return X1, [x + p * xd + q * (B0 + C0) - o * D0,
+                    y + p * yd + q * (B1 + C1) - o * D1,
+                    z + p * zd + q * (B2 + C2) - o * D2,
+                    xd + p * A3 + q * (B3 + C3) - o * D3,
+                    yd + p * A4 + q * (B4 + C4) - o * D4,
+                    zd + p * A5 + q * (B5 + C5) - o * D5,
+                    al + p * A6 + q * (B6 + C6) - o * D6,
+                    be + p * A7 + q * (B7 + C7) - o * D7,
+                    ga + p * A8 + q * (B8 + C8) - o * D8,
+                    wx + p * A9 + q * (B9 + C9) - o * D9,
+                    wy + p * A10 + q * (B10 + C10) - o * D10,
+                    wz + p * A11 + q * (B11 + C11) - o * D11,
+                    r + p * rd + q * (B12 + C12) - o * D12,
+                    s + p * sd + q * (B13 + C13) - o * D13,
+                    rd + p * A14 + q * (B14 + C14) - o * D14,
+                    sd + p * A15 + q * (B15 + C15) - o * D15]
 
     def deriv(X: Sequence[float], th: float, v: Sequence[float],
               gust: Sequence[float]) -> tuple[float, ...]:

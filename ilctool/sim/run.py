@@ -2,8 +2,10 @@ r"""Fly the simulated rig: the closed loop of plant, motion capture, estimator a
 
 Timing (all on one grid of motion-capture samples, ``T = 5 ms``):
 
-* the plant is integrated with classical RK4 at ``integration_hz`` (default 200 Hz: one step per
-  sample; 1 kHz for reference runs), never linearized;
+* the plant is integrated with classical RK4 at ``integration_hz``, never linearized. The default
+  picks 100 Hz (one step per two samples; the odd sample comes from RK4's third-order continuous
+  extension) unless the plant's rate lag is faster than 20 ms: against 2 kHz the ``paper`` flight
+  differs by 7 um in position at 100 Hz and 0.6 um at 200 Hz, and 100 Hz runs ~25 % faster;
 * motion capture samples the true state every ``T`` (time of validity ``t_i = i T``), adds the
   frame error and noise of the scenario, and delivers the sample ``latency_measurement_s`` later;
 * the controller runs every ``4 T`` (50 Hz). At ``t_k`` it filters the samples that arrived,
@@ -19,6 +21,7 @@ did on the control grid. :mod:`ilctool.sim.recording` turns it into a log.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -51,6 +54,7 @@ SAMPLE_HZ = 200
 #: Controller rate, Hz.
 CONTROL_HZ = 50
 _PER_CONTROL = SAMPLE_HZ // CONTROL_HZ
+_AUTO_HZ = (100, 200, 400, 1000, 2000, 5000)
 #: Distance from the reference beyond which the vehicle counts as diverged, m.
 DIVERGED_M = 3.0
 
@@ -85,8 +89,9 @@ class SimConfig:
         ``params`` and ``weights`` (it must carry ``A`` and ``K``, 13 states, 4 inputs).
     run_in_circles : float
         Rounds flown before the log starts (not recorded).
-    integration_hz : int
-        RK4 rate, a multiple of 200 Hz.
+    integration_hz : int or None
+        RK4 rate: 100 Hz or a multiple of 200 Hz. ``None`` picks the lowest of 100, 200, 400,
+        1000, 2000, 5000 Hz whose step is at most half the plant's rate-lag time constant.
     latency_measurement_s : float
         Motion-capture latency (multiple of 5 ms).
     latency_command_s : float
@@ -105,7 +110,7 @@ class SimConfig:
     weights: Any = None
     model: ClosedLoopModel | None = None
     run_in_circles: float = 0.0
-    integration_hz: int = 200
+    integration_hz: int | None = None
     latency_measurement_s: float = 0.010
     latency_command_s: float = 0.020
     corrections_sha256: str = ""
@@ -221,11 +226,31 @@ def controller_model(params: RigParameters, weights: Any = None) -> ClosedLoopMo
 
     Delegates to :func:`ilctool.model.lqr.rig_model` with the default outputs ``(u, v, w)``.
     """
+    return _controller_model(params, weights)
+
+
+@functools.lru_cache(maxsize=16)
+def _controller_model(params: RigParameters, weights: Any) -> ClosedLoopModel:
+    # cached: the learning loop flies the same controller again and again (both keys are frozen)
     from ilctool.model.lqr import rig_model
 
     if weights is None:
         return rig_model(params)
     return rig_model(params, weights)
+
+
+_DESIGNS: dict[bytes, PredictorDesign] = {}
+
+
+def _predictor_design(A: np.ndarray, B: np.ndarray, **kw: Any) -> PredictorDesign:
+    key = np.ascontiguousarray(A).tobytes() + np.ascontiguousarray(B).tobytes() + repr(
+        sorted(kw.items())).encode()
+    design = _DESIGNS.get(key)
+    if design is None:
+        if len(_DESIGNS) > 16:
+            _DESIGNS.clear()
+        design = _DESIGNS[key] = design_predictor(A, B, **kw)
+    return design
 
 
 def rotating_error(state: np.ndarray, theta: np.ndarray, params: RigParameters,
@@ -310,9 +335,19 @@ def simulate(config: SimConfig | None = None, *,
         raise SimulationError(f"circles must be positive, got {cfg.circles}")
     if cfg.run_in_circles < 0:
         raise SimulationError(f"run_in_circles must be >= 0, got {cfg.run_in_circles}")
-    if cfg.integration_hz <= 0 or cfg.integration_hz % SAMPLE_HZ:
+    plant = plant_config(params, scenario)
+    hz = cfg.integration_hz
+    if hz is None:
+        hz = next((f for f in _AUTO_HZ if 1.0 / f <= 0.5 * plant.rate_time_constant_s),
+                  _AUTO_HZ[-1])
+    if hz != SAMPLE_HZ // 2 and (hz <= 0 or hz % SAMPLE_HZ):
         raise SimulationError(
-            f"integration_hz must be a multiple of {SAMPLE_HZ}, got {cfg.integration_hz}")
+            f"integration_hz must be {SAMPLE_HZ // 2} or a multiple of {SAMPLE_HZ}, got {hz}")
+    tau = plant.rate_time_constant_s
+    if 1.0 / hz > 2.0 * tau:
+        raise SimulationError(
+            f"integration_hz {hz} is too low for the {tau * 1e3:g} ms rate lag (RK4 would go "
+            f"unstable); use at least {math.ceil(0.5 / tau)} Hz")
 
     T = 1.0 / SAMPLE_HZ
     Tc = 1.0 / CONTROL_HZ
@@ -322,8 +357,8 @@ def simulate(config: SimConfig | None = None, *,
     if d_cmd == 0:
         raise SimulationError("latency_command_s must be at least one control period (20 ms)")
     d_total = d_meas + d_cmd
-    n_sub = cfg.integration_hz // SAMPLE_HZ
-    h = T / n_sub
+    n_sub = hz // SAMPLE_HZ  # RK4 steps per sample; 0: one step per two samples
+    h = 1.0 / hz
 
     period = params.period_s
     k_end = max(1, math.ceil(cfg.circles * period / Tc - 1e-9))        # logged control periods
@@ -332,13 +367,13 @@ def simulate(config: SimConfig | None = None, *,
     i0 = m * k_start                                                   # first simulated sample
     n_sim = m * (k_end - k_start) + 1
 
-    plant = plant_config(params, scenario)
     step, _ = make_stepper(plant)
-    design = design_predictor(np.asarray(model.A), np.asarray(model.B), sample_s=T,
-                              samples_per_update=m, latency_samples=d_total)
+    design = _predictor_design(np.asarray(model.A), np.asarray(model.B), sample_s=T,
+                               samples_per_update=m, latency_samples=d_total)
     ctrl = Controller(np.asarray(model.K), nom.x_bar, nom.v_bar, design, schedule, params.omega,
                       Tc)
-    draws = draw_noise(cfg.seed, n_sim, n_sim, T, scenario.noise, scenario.turbulence)
+    draws = draw_noise(cfg.seed, n_sim, n_sim // 2 + 1, 2 * T, scenario.noise,
+                       scenario.turbulence)
 
     trace = _fly(cfg, scenario, params, nom, plant, step, ctrl, design, draws, h=h, n_sub=n_sub,
                  T=T, Tc=Tc, m=m, d_meas=d_meas, d_cmd=d_cmd, k_start=k_start, k_end=k_end,
@@ -390,24 +425,23 @@ def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal
     R = params.radius_m
     d_total = d_meas + d_cmd
     ny = len(MEASURED_INDEX)
-    # nominal values of the measured states (u, v, w, alpha, mu, nu, p, q)
-    y_bar = tuple(float(nom.x_bar[i]) for i in MEASURED_INDEX)
+    mu_bar, p_bar = nom.mu_bar, nom.p_bar  # the other measured states are nominally 0 (or R)
     v_bar = tuple(float(v) for v in nom.v_bar)
 
     # Buffers indexed by sample number i, stored at i - base (room for the pre-start history).
     base = i0 - d_total - 2 * m
     size = n_sim + (i0 - base) + d_total + 2 * m
-    Y = np.zeros((size, ny))                 # measurement deviations y~ at sample i
+    Y: list[tuple[float, ...]] = [(0.0,) * ny] * size  # measurement deviations y~ at sample i
     U = np.zeros((size, 4))                  # input deviations over [t_i, t_{i+1})
     u_abs: list[tuple[float, ...]] = [v_bar] * size
+
+    vb0, vb1, vb2, vb3 = v_bar
 
     def hold(k: int, v: tuple[float, ...]) -> None:
         """Command of control step k, held over its interval."""
         first = m * k + d_cmd - base
-        dev = tuple(a - b for a, b in zip(v, v_bar, strict=True))
-        U[first:first + m] = dev
-        for j in range(first, first + m):
-            u_abs[j] = v
+        U[first:first + m] = (v[0] - vb0, v[1] - vb1, v[2] - vb2, v[3] - vb3)
+        u_abs[first:first + m] = (v,) * m
 
     # Commands sent before the start: feed-forward only (the flight was nominal until then).
     for k in range(k_start - 3, k_start):
@@ -419,11 +453,10 @@ def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal
     tilted = any(mocap.tilt_rad)
     Rt = mocap.rotation()
     ox, oy, oz = mocap.offset_m
-    npos = draws.position.tolist()
-    natt = draws.attitude.tolist()
-    npen = draws.pendulum.tolist()
+    noise = np.hstack((draws.position, draws.attitude, draws.pendulum)).tolist()
     gust = draws.gust.tolist()
     L_plant = plant.pendulum_length_m
+    L2_plant = L_plant * L_plant
     lim2 = (L_plant * math.sin(math.radians(PENDULUM_LIMIT_DEG))) ** 2
     div2 = DIVERGED_M * DIVERGED_M
     cos, sin, sqrt, atan2, asin = math.cos, math.sin, math.sqrt, math.atan2, math.asin
@@ -434,62 +467,61 @@ def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal
 
     def sample(i: int, X: list[float]) -> None:
         """Record the truth and the motion-capture sample at sample i (run index i - i0)."""
-        j = i - i0
         t = i * T
-        (x, y, z, _, _, _, al, be, ga, _, _, _, r, s, _, _) = X
         th = W * t
+        ct, st = cos(th), sin(th)
+        (x, y, z, _, _, _, al, be, ga, _, _, _, r, s, _, _) = X
         # crash checks
         rr = r * r + s * s
         if rr > lim2:
             raise CrashError(f"pendulum fell at t={t:.2f} s "
                              f"({pendulum_tilt_deg(r, s, L_plant):.0f} deg)")
-        ex, ey, ez = x - cx - R * cos(th), y - cy - R * sin(th), z - z0
+        ex, ey, ez = x - cx - R * ct, y - cy - R * st, z - z0
         dist2 = ex * ex + ey * ey + ez * ez
         if not dist2 <= div2:  # also catches NaN
             raise CrashError(f"vehicle diverged at t={t:.2f} s "
                              f"({sqrt(dist2):.1f} m from the reference)")
-        zeta = sqrt(L_plant * L_plant - rr)
-        pn, an, qn = npos[j], natt[j], npen[j]
+        zeta = sqrt(L2_plant - rr)
+        (n0, n1, n2, n3, n4, n5, n6, n7, n8) = noise[i - i0]
+        # attitude noise on the Euler angles, then the frame tilt: R_meas = Rt R_OV(noisy)
+        alm, bem, gam = al + n3, be + n4, ga + n5
+        ca, sa, cb, sb, cg, sg = cos(alm), sin(alm), cos(bem), sin(bem), cos(gam), sin(gam)
+        sbcg = sb * cg
+        nx, nyy, nz = ca * sbcg + sa * sg, sa * sbcg - ca * sg, cb * cg   # R e_z
         if tilted:
             (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = Rt
-            xm = a00 * x + a01 * y + a02 * z + ox + pn[0]
-            ym = a10 * x + a11 * y + a12 * z + oy + pn[1]
-            zm = a20 * x + a21 * y + a22 * z + oz + pn[2]
-            rm = a00 * r + a01 * s + a02 * zeta + qn[0]
-            sm = a10 * r + a11 * s + a12 * zeta + qn[1]
-            zetam = a20 * r + a21 * s + a22 * zeta + qn[2]
-            # attitude: R_meas = Rt R_OV, then back to ZYX Euler angles
-            ca, sa, cb, sb, cg, sg = cos(al), sin(al), cos(be), sin(be), cos(ga), sin(ga)
-            c0 = (ca * cb, sa * cb, -sb)
-            c1 = (ca * sb * sg - sa * cg, sa * sb * sg + ca * cg, cb * sg)
-            c2 = (ca * sb * cg + sa * sg, sa * sb * cg - ca * sg, cb * cg)
-            m00 = a00 * c0[0] + a01 * c0[1] + a02 * c0[2]
-            m10 = a10 * c0[0] + a11 * c0[1] + a12 * c0[2]
-            m20 = a20 * c0[0] + a21 * c0[1] + a22 * c0[2]
-            m21 = a20 * c1[0] + a21 * c1[1] + a22 * c1[2]
-            m22 = a20 * c2[0] + a21 * c2[1] + a22 * c2[2]
-            alm = atan2(m10, m00) + an[0]
-            bem = -asin(max(-1.0, min(1.0, m20))) + an[1]
-            gam = atan2(m21, m22) + an[2]
+            xm = a00 * x + a01 * y + a02 * z + ox + n0
+            ym = a10 * x + a11 * y + a12 * z + oy + n1
+            zm = a20 * x + a21 * y + a22 * z + oz + n2
+            rm = a00 * r + a01 * s + a02 * zeta + n6
+            sm = a10 * r + a11 * s + a12 * zeta + n7
+            zetam = a20 * r + a21 * s + a22 * zeta + n8
+            c00, c10, c20 = ca * cb, sa * cb, -sb                           # R e_x
+            c21 = cb * sg                                                   # (R e_y)_z
+            c01, c11 = ca * sb * sg - sa * cg, sa * sb * sg + ca * cg
+            m00 = a00 * c00 + a01 * c10 + a02 * c20
+            m10 = a10 * c00 + a11 * c10 + a12 * c20
+            m20 = a20 * c00 + a21 * c10 + a22 * c20
+            m21 = a20 * c01 + a21 * c11 + a22 * c21
+            nx, nyy, nz = (a00 * nx + a01 * nyy + a02 * nz, a10 * nx + a11 * nyy + a12 * nz,
+                           a20 * nx + a21 * nyy + a22 * nz)
+            alm = atan2(m10, m00)
+            bem = -asin(max(-1.0, min(1.0, m20)))
+            gam = atan2(m21, nz)
         else:
-            xm, ym, zm = x + ox + pn[0], y + oy + pn[1], z + oz + pn[2]
-            rm, sm, zetam = r + qn[0], s + qn[1], zeta + qn[2]
-            alm, bem, gam = al + an[0], be + an[1], ga + an[2]
+            xm, ym, zm = x + ox + n0, y + oy + n1, z + oz + n2
+            rm, sm, zetam = r + n6, s + n7, zeta + n8
         states.append(X)
         poses.append((xm, ym, zm, alm, bem, gam))
         pends.append((rm, sm, zetam))
         # rotating-frame measurement deviation, as the flight computer computes it
-        ct, st = cos(th), sin(th)
+        # (estimator.measured_rotating, inlined; minus the nominal u = R, mu = mu_bar, p = p_bar)
         ddx, ddy = xm - cx, ym - cy
-        ca, sa, cb, sb, cg, sg = cos(alm), sin(alm), cos(bem), sin(bem), cos(gam), sin(gam)
-        sbcg = sb * cg
-        nx, nyy, nz = ca * sbcg + sa * sg, sa * sbcg - ca * sg, cb * cg
         lx = ct * nx + st * nyy
         ly = ct * nyy - st * nx
-        Y[i - base] = (ct * ddx + st * ddy - y_bar[0], ct * ddy - st * ddx - y_bar[1],
-                       zm - z0 - y_bar[2], alm - y_bar[3], atan2(lx, nz) - y_bar[4],
-                       atan2(-ly, sqrt(lx * lx + nz * nz)) - y_bar[5],
-                       ct * rm + st * sm - y_bar[6], ct * sm - st * rm - y_bar[7])
+        Y[i - base] = (ct * ddx + st * ddy - R, ct * ddy - st * ddx, zm - z0, alm,
+                       atan2(lx, nz) - mu_bar, atan2(-ly, sqrt(lx * lx + nz * nz)),
+                       ct * rm + st * sm - p_bar, ct * sm - st * rm)
 
     X = nominal_plant_state(params, W * i0 * T).tolist()
     commands: list[tuple[float, ...]] = []
@@ -503,7 +535,7 @@ def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal
         newest = m * k - d_meas - base
         v, x_est, vh, it = ctrl.command(
             (m * k + d_cmd) * T,
-            U[newest - m:newest], Y[newest - m + 1:newest + 1],
+            U[newest - m:newest], np.array(Y[newest - m + 1:newest + 1]),
             U[newest:newest + d_meas + d_cmd])
         hold(k, v)
         commands.append(v)
@@ -511,19 +543,25 @@ def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal
         iterations.append(it)
         estimates.append(x_est)
         # --- plant over [t_k, t_{k+1}) ---
-        for q in range(m):
-            i = m * k + q
-            try:
-                sample(i, X)
-                vi = u_abs[i - base]
-                gi = gust[i - i0]  # held over the sample interval, whatever the RK4 step
-                for sub in range(n_sub):
-                    X = step(X, i * T + sub * h, h, vi, gi)
-            except CrashError as exc:
-                msg = str(exc)
-                if msg.startswith("pendulum lies flat"):
-                    msg = f"pendulum fell at t={i * T:.2f} s (90 deg)"
-                raise CrashError(msg) from None
+        i = m * k
+        try:
+            if n_sub == 0:  # one RK4 step per two samples; the odd one from its dense output
+                for i in range(m * k, m * k + m, 2):
+                    sample(i, X)
+                    X, Xh = step(X, i * T, h, u_abs[i - base], gust[(i - i0) >> 1], True)
+                    sample(i + 1, Xh)
+            else:
+                for i in range(m * k, m * k + m):
+                    sample(i, X)
+                    vi = u_abs[i - base]
+                    gi = gust[(i - i0) >> 1]
+                    for sub in range(n_sub):
+                        X = step(X, i * T + sub * h, h, vi, gi)
+        except CrashError as exc:
+            msg = str(exc)
+            if msg.startswith("pendulum lies flat"):
+                msg = f"pendulum fell at t={i * T:.2f} s (90 deg)"
+            raise CrashError(msg) from None
         done += 1
         if progress is not None and done % report_every == 0:
             progress(report_every)

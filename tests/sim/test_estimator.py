@@ -113,3 +113,15 @@ def test_measured_rotating_matches_inertial_to_rotating(theta, seed):
                              params.center_xy_m, params.height_m)
     ref = ph.inertial_to_rotating(X, theta, params)[list(MEASURED_INDEX)]
     np.testing.assert_allclose(ours, ref, rtol=1e-12, atol=1e-12)
+
+
+def test_advance_equals_update_then_predict():
+    d = small_design(samples_per_update=4, latency_samples=6)
+    rng = np.random.default_rng(2)
+    x0 = rng.normal(size=3)
+    u, y, uf = rng.normal(size=(4, 1)), rng.normal(size=(4, 2)), rng.normal(size=(6, 1))
+    a, b = LatencyPredictor(d, x0), LatencyPredictor(d, x0)
+    a.update(u, y)
+    ref = a.predict(uf)
+    np.testing.assert_allclose(b.advance(u, y, uf), ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(b.x, a.x, rtol=1e-12, atol=1e-12)

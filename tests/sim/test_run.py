@@ -69,11 +69,25 @@ def test_with_a_fast_rate_loop_the_vehicle_stays_on_the_circle():
     assert r.peak_horizontal_m() < 2e-3 and r.peak_height_m() < 1e-3
 
 
-def test_integration_at_200_hz_matches_1_khz():
+@pytest.mark.parametrize("hz, tol", [(None, 2e-5), (100, 2e-5), (200, 2e-6)])
+def test_integration_accuracy_against_2_khz(hz, tol):
     cfg = SimConfig(scenario="paper", circles=2)
-    a = simulate(cfg)
-    b = simulate(dataclasses.replace(cfg, integration_hz=1000))
-    assert np.abs(a.error[:, :3] - b.error[:, :3]).max() < 1e-5
+    ref = simulate(dataclasses.replace(cfg, integration_hz=2000))
+    r = simulate(dataclasses.replace(cfg, integration_hz=hz))
+    assert np.abs(r.error[:, :3] - ref.error[:, :3]).max() < tol
+    # the odd samples at 100 Hz come from the dense output: as accurate as the others
+    odd = np.abs(r.state[1::2, :9] - ref.state[1::2, :9]).max()
+    even = np.abs(r.state[::2, :9] - ref.state[::2, :9]).max()
+    assert odd < 3 * even + 1e-9
+
+
+def test_integration_rate_follows_the_rate_lag():
+    fast = scenario_from_mapping({"rate_lag": {"time_constant_s": 0.004}}, name="fast")
+    r = simulate(SimConfig(scenario=fast, circles=1))  # auto: 400 Hz (step <= tau / 2)
+    ref = simulate(SimConfig(scenario=fast, circles=1, integration_hz=2000))
+    assert np.abs(r.error[:, :3] - ref.error[:, :3]).max() < 1e-5
+    with pytest.raises(SimulationError, match="too low for the 4 ms rate lag"):
+        simulate(SimConfig(scenario=fast, circles=1, integration_hz=100))
 
 
 def test_rotating_error_matches_physics(none_flight):
@@ -198,7 +212,7 @@ def test_mismatched_corrections_are_rejected():
 @pytest.mark.parametrize("kw, match", [
     ({"circles": 0.0}, "circles must be positive"),
     ({"run_in_circles": -1.0}, "run_in_circles"),
-    ({"integration_hz": 150}, "multiple of 200"),
+    ({"integration_hz": 150}, "100 or a multiple of 200"),
     ({"latency_measurement_s": 0.007}, "multiple of 5 ms"),
     ({"latency_command_s": 0.0}, "at least one control period"),
 ])
