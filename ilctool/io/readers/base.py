@@ -28,7 +28,7 @@ import functools
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import ClassVar, Literal, ParamSpec, TypeVar
+from typing import Literal, ParamSpec, TypeVar
 
 import numpy as np
 
@@ -315,7 +315,7 @@ class LogReader(abc.ABC):
         Registry name of the format (``"mcap"``, ``"rosbag2"``, ...).
     """
 
-    format: ClassVar[str] = ""
+    format: str = ""
 
     def __init__(self, path: Path | str) -> None:
         self.path = Path(path)
