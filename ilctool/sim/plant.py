@@ -81,9 +81,9 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
         ``step(X, t, h, v, gust) -> X_next`` with ``X`` the 16 plant states (:data:`PLANT_STATE`
         order, a list of floats), ``t`` the time at the start of the step (s), ``h`` the step
         (s), ``v = (a, mu_dot, nu_dot, alpha_dot)`` the held rotating-frame command and
-        ``gust`` a held inertial acceleration (3 floats, m/s^2). With ``dense=True`` it returns
-        ``(X_next, X_half)``, adding the state at ``t + h/2`` from the third-order continuous
-        extension of RK4 (no extra evaluation).
+        ``gust`` a held inertial acceleration (3 floats, m/s^2). With ``dense`` a tuple of
+        fractions ``f`` in (0, 1) it returns ``(X_next, [X(t + f h), ...])`` from the third-order
+        continuous extension of RK4 (no extra evaluation).
     deriv : callable
         ``deriv(X, theta, v, gust) -> (16,) tuple``, the fused derivative at phase ``theta``.
 
@@ -148,7 +148,7 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
                 (-by - wx) * inv_tau, (bx - wy) * inv_tau, (cwz - wz) * inv_tau,
                 lam * r - xdd, lam * s - ydd)
 
-    def step(X, t, h, v, gust, dense=False):
+    def step(X, t, h, v, gust, dense=()):
         # Classical RK4, unrolled on plain floats. A*, B*, C*, D* hold the stage derivatives k1..k4
         # (suffix = state index); the position derivatives of a stage are that stage's velocities.
         (x, y, z, xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = X
@@ -200,25 +200,32 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
               sd + h6 * (A15 + 2.0 * (B15 + C15) + D15)]
         if not dense:
             return X1
-        # continuous extension of RK4 (third order) at the middle of the step:
-        # X(h/2) = X + h (5/24 k1 + 1/6 (k2 + k3) - 1/24 k4)
-        p, q, o = 5.0 * h / 24.0, h / 6.0, h / 24.0
-        return X1, [x + p * xd + q * (B0 + C0) - o * D0,
-                    y + p * yd + q * (B1 + C1) - o * D1,
-                    z + p * zd + q * (B2 + C2) - o * D2,
-                    xd + p * A3 + q * (B3 + C3) - o * D3,
-                    yd + p * A4 + q * (B4 + C4) - o * D4,
-                    zd + p * A5 + q * (B5 + C5) - o * D5,
-                    al + p * A6 + q * (B6 + C6) - o * D6,
-                    be + p * A7 + q * (B7 + C7) - o * D7,
-                    ga + p * A8 + q * (B8 + C8) - o * D8,
-                    wx + p * A9 + q * (B9 + C9) - o * D9,
-                    wy + p * A10 + q * (B10 + C10) - o * D10,
-                    wz + p * A11 + q * (B11 + C11) - o * D11,
-                    r + p * rd + q * (B12 + C12) - o * D12,
-                    s + p * sd + q * (B13 + C13) - o * D13,
-                    rd + p * A14 + q * (B14 + C14) - o * D14,
-                    sd + p * A15 + q * (B15 + C15) - o * D15]
+        # continuous extension of RK4 (third order) at fractions f of the step:
+        # X(t + f h) = X + h (b1 k1 + b2 (k2 + k3) + b4 k4),
+        # b1 = f - 3 f^2 / 2 + 2 f^3 / 3, b2 = f^2 - 2 f^3 / 3, b4 = 2 f^3 / 3 - f^2 / 2
+        out = []
+        for f in dense:
+            f2, f3 = f * f, f * f * f
+            p = h * (f - 1.5 * f2 + f3 / 1.5)
+            q = h * (f2 - f3 / 1.5)
+            o = h * (f3 / 1.5 - 0.5 * f2)
+            out.append([x + p * xd + q * (B0 + C0) + o * D0,
+                        y + p * yd + q * (B1 + C1) + o * D1,
+                        z + p * zd + q * (B2 + C2) + o * D2,
+                        xd + p * A3 + q * (B3 + C3) + o * D3,
+                        yd + p * A4 + q * (B4 + C4) + o * D4,
+                        zd + p * A5 + q * (B5 + C5) + o * D5,
+                        al + p * A6 + q * (B6 + C6) + o * D6,
+                        be + p * A7 + q * (B7 + C7) + o * D7,
+                        ga + p * A8 + q * (B8 + C8) + o * D8,
+                        wx + p * A9 + q * (B9 + C9) + o * D9,
+                        wy + p * A10 + q * (B10 + C10) + o * D10,
+                        wz + p * A11 + q * (B11 + C11) + o * D11,
+                        r + p * rd + q * (B12 + C12) + o * D12,
+                        s + p * sd + q * (B13 + C13) + o * D13,
+                        rd + p * A14 + q * (B14 + C14) + o * D14,
+                        sd + p * A15 + q * (B15 + C15) + o * D15])
+        return X1, out
 
     def deriv(X: Sequence[float], th: float, v: Sequence[float],
               gust: Sequence[float]) -> tuple[float, ...]:

@@ -340,9 +340,9 @@ def simulate(config: SimConfig | None = None, *,
     if hz is None:
         hz = next((f for f in _AUTO_HZ if 1.0 / f <= 0.5 * plant.rate_time_constant_s),
                   _AUTO_HZ[-1])
-    if hz != SAMPLE_HZ // 2 and (hz <= 0 or hz % SAMPLE_HZ):
-        raise SimulationError(
-            f"integration_hz must be {SAMPLE_HZ // 2} or a multiple of {SAMPLE_HZ}, got {hz}")
+    if hz not in (CONTROL_HZ, SAMPLE_HZ // 2) and (hz <= 0 or hz % SAMPLE_HZ):
+        raise SimulationError(f"integration_hz must be {CONTROL_HZ}, {SAMPLE_HZ // 2} or a "
+                              f"multiple of {SAMPLE_HZ}, got {hz}")
     tau = plant.rate_time_constant_s
     if 1.0 / hz > 2.0 * tau:
         raise SimulationError(
@@ -357,7 +357,7 @@ def simulate(config: SimConfig | None = None, *,
     if d_cmd == 0:
         raise SimulationError("latency_command_s must be at least one control period (20 ms)")
     d_total = d_meas + d_cmd
-    n_sub = hz // SAMPLE_HZ  # RK4 steps per sample; 0: one step per two samples
+    n_sub = hz // SAMPLE_HZ  # RK4 steps per sample; 0: one step per several samples
     h = 1.0 / hz
 
     period = params.period_s
@@ -420,6 +420,8 @@ def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal
     from ilctool.model.physics import nominal_plant_state
 
     W = params.omega
+    per_step = max(1, round(h / T))  # samples per RK4 step (1, 2 or 4)
+    fractions = tuple(j / per_step for j in range(1, per_step))
     cx, cy = params.center_xy_m
     z0 = params.height_m
     R = params.radius_m
@@ -545,11 +547,13 @@ def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal
         # --- plant over [t_k, t_{k+1}) ---
         i = m * k
         try:
-            if n_sub == 0:  # one RK4 step per two samples; the odd one from its dense output
-                for i in range(m * k, m * k + m, 2):
+            if n_sub == 0:  # one RK4 step per `per_step` samples, the others from dense output
+                for i in range(m * k, m * k + m, per_step):
                     sample(i, X)
-                    X, Xh = step(X, i * T, h, u_abs[i - base], gust[(i - i0) >> 1], True)
-                    sample(i + 1, Xh)
+                    X, inner = step(X, i * T, h, u_abs[i - base], gust[(i - i0) >> 1],
+                                    fractions)
+                    for j, Xj in enumerate(inner, 1):
+                        sample(i + j, Xj)
             else:
                 for i in range(m * k, m * k + m):
                     sample(i, X)
