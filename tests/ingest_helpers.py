@@ -17,8 +17,8 @@ import numpy as np
 
 from ilctool.io.signals import Recording, TopicData, as_metadata
 
-__all__ = ["Truth", "SyntheticLog", "synthetic_log", "write_any", "LOG_SUFFIX", "ROS_FORMATS",
-           "TABLE_FORMATS", "ros_format_available"]
+__all__ = ["Truth", "random_truth", "SyntheticLog", "synthetic_log", "write_any", "LOG_SUFFIX",
+           "ROS_FORMATS", "TABLE_FORMATS", "ros_format_available"]
 
 T0_NS = 1_700_000_000_000_000_000
 ROS_FORMATS = ("mcap", "rosbag2", "rosbag2-mcap", "rosbag1")
@@ -123,8 +123,9 @@ def synthetic_log(
             out[sel] = truth.evaluate(th[sel])
         if transient_after_change:
             starts = [0.0] + [tc for tc, _ in iteration_changes]
-            for tc in starts:
-                sel = (t >= tc) & (t < tc + (settle_circles + 1) * period)
+            for tc in starts:  # until the end of the settle-th complete circle after tc
+                end = (np.ceil(tc / period - 1e-9) + settle_circles) * period
+                sel = (t >= tc) & (t < end)
                 out[sel] += transient_after_change
         return out
 
@@ -132,7 +133,7 @@ def synthetic_log(
         th = omega * np.clip(t, 0, None) + phase0
         xyz = np.column_stack([centre[0] + radius * np.cos(th), centre[1] + radius * np.sin(th),
                                np.full(t.shape, z0)])
-        lead = t < 0  # take-off before the circle: straight up at the circle's start point
+        lead = t < 0 if lead_in_s > 0 else np.zeros(t.shape, dtype=bool)  # take-off: straight up
         if lead.any():
             xyz[lead, 2] = z0 * (1 + t[lead] / lead_in_s)
         return xyz
