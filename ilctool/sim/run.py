@@ -4,8 +4,9 @@ Timing (all on one grid of motion-capture samples, ``T = 5 ms``):
 
 * the plant is integrated with classical RK4 at ``integration_hz``, never linearized. The default
   picks 100 Hz (one step per two samples; the odd sample comes from RK4's third-order continuous
-  extension) unless the plant's rate lag is faster than 20 ms: against 2 kHz the ``paper`` flight
-  differs by 7 um in position at 100 Hz and 0.6 um at 200 Hz, and 100 Hz runs ~25 % faster;
+  extension) unless the plant's rate lag is shorter than 20 ms. Measured against 2 kHz, the
+  largest position difference over the 8-circle ``paper`` flight is 1 mm at 50 Hz, 7 um at
+  100 Hz, 0.6 um at 200 Hz, and 100 Hz runs 30 % faster than 200 Hz;
 * motion capture samples the true state every ``T`` (time of validity ``t_i = i T``), adds the
   frame error and noise of the scenario, and delivers the sample ``latency_measurement_s`` later;
 * the controller runs every ``4 T`` (50 Hz). At ``t_k`` it filters the samples that arrived,
