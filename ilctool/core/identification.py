@@ -71,6 +71,7 @@ __all__ = [
     "iteration_matrix",
     "spectral_radius",
     "convergence_radii",
+    "full_convergence_radius",
     "relative_difference",
     "iterations_to_reduce",
 ]
@@ -137,6 +138,17 @@ def _channel_columns(k: int, all_inputs: Sequence[str], chosen: Sequence[str]) -
         return np.array(idx, dtype=int)
     m = len(all_inputs)
     return np.array(idx + [m + i for i in idx], dtype=int)
+
+
+def _embed(J: np.ndarray, k: int, all_inputs: Sequence[str], chosen: Sequence[str]
+           ) -> np.ndarray:
+    """Columns of the identified channels placed in a J with zero columns for the others."""
+    if len(chosen) == len(all_inputs):
+        return np.asarray(J)
+    q = len(all_inputs) if k == 0 else 2 * len(all_inputs)
+    out = np.zeros((J.shape[0], q))
+    out[:, _channel_columns(k, all_inputs, chosen)] = J
+    return out
 
 
 def _check_experiments(experiments: Sequence[Experiment], order: int | None
@@ -210,6 +222,9 @@ class HarmonicEstimate:
     se_source : str
         ``fits``, ``fits+residuals`` (inflated by the reduced chi-square), ``residuals``
         (fits without standard errors) or ``none`` (exactly determined and noise-free).
+    cross_coupling : float or None
+        With ``cross_harmonics``: Frobenius norm of the response of ``e_k`` to the other
+        harmonics' corrections relative to ``||J_k||``.
     """
 
     k: int
@@ -225,6 +240,7 @@ class HarmonicEstimate:
     chi2_dof: float | None
     residual_rms: np.ndarray
     se_source: str
+    cross_coupling: float | None = None
 
     @property
     def relative_se(self) -> float:
@@ -235,7 +251,11 @@ class HarmonicEstimate:
 
 @dataclass(frozen=True, eq=False)
 class JacobianEstimate:
-    """Estimates of ``J_0 .. J_N`` from a set of experiments."""
+    """Estimates of ``J_0 .. J_N`` from a set of experiments.
+
+    ``full`` (with ``cross_harmonics``) is the whole maneuver Jacobian: rows ``e_0, e_1, ...``
+    stacked, columns ``c_0, c_1, ...``; ``J_k`` are its diagonal blocks.
+    """
 
     omega: float
     inputs: tuple[str, ...]
@@ -243,6 +263,9 @@ class JacobianEstimate:
     harmonics: tuple[HarmonicEstimate, ...]
     structured: bool
     labels: tuple[str, ...] = ()
+    full: np.ndarray | None = None
+    full_se: np.ndarray | None = None
+    no_effect: tuple[str, ...] = ()
 
     @property
     def order(self) -> int:
@@ -272,12 +295,15 @@ class JacobianEstimate:
         """JSON-able per-harmonic quality figures."""
         return {
             "structured": self.structured,
+            "cross_harmonics": self.full is not None,
+            "no_effect": list(self.no_effect),
             "experiments": list(self.labels),
             "harmonics": [
                 {"k": h.k, "relative_se": _finite_or_none(h.relative_se),
                  "n_experiments": h.n_experiments, "n_distinct": h.n_distinct,
                  "condition": _finite_or_none(h.condition), "dof": h.dof,
                  "chi2_dof": _finite_or_none(h.chi2_dof), "se_source": h.se_source,
+                 "cross_coupling": _finite_or_none(h.cross_coupling),
                  "offset": h.offset.tolist(), "offset_se": h.offset_se.tolist()}
                 for h in self.harmonics],
         }
@@ -294,27 +320,39 @@ def _distinct(C: np.ndarray) -> int:
     return int(np.unique(key, axis=0).shape[0]) if C.size else 1
 
 
+def _what(k: int, q: int, n_inputs: int, structured: bool) -> str:
+    if k < 0:
+        return f"the {q} coefficients of all harmonics of {n_inputs} inputs"
+    if k == 0:
+        return f"the {q} coefficients r0 of {n_inputs} inputs"
+    if structured:
+        return f"the {q} complex coefficients r_{k} - j s_{k} of {n_inputs} inputs"
+    return f"the {q} coefficients [s_{k}; r_{k}] of {n_inputs} inputs"
+
+
 def _excitation_check(C: np.ndarray, k: int, names: Sequence[str], n_inputs: int,
                       structured: bool, max_condition: float) -> tuple[int, float, int]:
-    """Rank and condition of the centred excitation; IdentificationError when degenerate."""
+    """Rank and condition of the centred excitation; IdentificationError when degenerate.
+
+    ``k = -1`` stands for the joint regression on all harmonics (``cross_harmonics``).
+    """
     n, q = C.shape
     need = q + 1
-    what = (f"the {q} coefficients r0 of {n_inputs} inputs" if k == 0 else
-            (f"the {q} complex coefficients r_{k} - j s_{k} of {n_inputs} inputs" if structured
-             else f"the {q} coefficients [s_{k}; r_{k}] of {n_inputs} inputs"))
+    where = "all harmonics jointly" if k < 0 else f"harmonic {k}"
+    what = _what(k, q, n_inputs, structured)
     hint = ("fly the excitation set (each input channel, cosine and sine, for every harmonic: "
             "ilctool identify --fly-excitation, or ilctool.sim.excitation)")
     n_distinct = _distinct(np.column_stack([C.real, C.imag]) if np.iscomplexobj(C) else C)
     if n_distinct < need:
         raise IdentificationError(
-            f"harmonic {k}: {n_distinct} distinct experiment(s) (of {n}), need at least {need}: "
+            f"{where}: {n_distinct} distinct experiment(s) (of {n}), need at least {need}: "
             f"{what} plus the unperturbed error; {hint}")
     D = C - C.mean(axis=0)
     scale = np.sqrt(np.mean(np.abs(D) ** 2, axis=0))
     never = [names[i] for i in range(q) if scale[i] == 0.0]
     if never:
         raise IdentificationError(
-            f"harmonic {k}: excitation has rank {q - len(never)} of {q} needed for {what}; "
+            f"{where}: excitation has rank {q - len(never)} of {q} needed for {what}; "
             f"never varied: {', '.join(never)}; {hint}")
     Ds = D / scale
     _, sv, Vh = np.linalg.svd(Ds, full_matrices=True)
@@ -326,7 +364,7 @@ def _excitation_check(C: np.ndarray, k: int, names: Sequence[str], n_inputs: int
         order = np.argsort(-weight)
         involved = [names[i] for i in order if weight[i] > 0.3 * weight[order[0]]][:8]
         raise IdentificationError(
-            f"harmonic {k}: collinear excitation: the experiments' corrections span only "
+            f"{where}: collinear excitation: the experiments' corrections span only "
             f"{rank} of the {q} directions of {what} (condition number "
             f"{cond:.3g} > {max_condition:.3g}); not excited independently: "
             f"{', '.join(involved)}; {hint}")
@@ -391,8 +429,9 @@ def estimate_jacobians(
     experiments: Sequence[Experiment],
     order: int | None = None,
     *,
-    inputs: Sequence[str] | None = None,
+    no_effect: Sequence[str] = (),
     structured: bool = False,
+    cross_harmonics: bool = False,
     max_condition: float = DEFAULT_MAX_CONDITION,
 ) -> JacobianEstimate:
     r"""Least-squares estimate of ``J_0 .. J_N`` and their standard errors from experiments.
@@ -404,12 +443,22 @@ def estimate_jacobians(
         name the same inputs and outputs and fly the same circle.
     order : int, optional
         N; default the lowest order of the fits.
-    inputs : sequence of str, optional
-        Identify only these correction channels (the others must be the same in every
-        experiment). Default: all.
+    no_effect : sequence of str
+        Input channels assumed to have no effect on the outputs: their columns of ``J_k`` are
+        zero (standard error zero) and they need no excitation; experiments may still vary
+        them. The rig's ``alpha_dot`` (it only turns the yaw) is such a channel: estimating its
+        zero columns adds noise that the pseudo-inverse then uses.
     structured : bool
         Impose the linear time-invariant structure of ``J_k`` (complex least squares, module
         docstring): ``m + 1`` experiments suffice per harmonic instead of ``2m + 1``.
+    cross_harmonics : bool
+        Regress every harmonic's error on the corrections of all harmonics (the full maneuver
+        Jacobian). A loop flying far from the nominal circle (large repeatable errors, large
+        corrections) is linear about a periodic orbit, not a point, and couples the harmonics:
+        a constant correction changes the first harmonic of the error. Ignoring that coupling
+        biases ``J_k`` when experiments perturb several harmonics; with it, ``J_k`` is the
+        diagonal block and :attr:`HarmonicEstimate.cross_coupling` says how strong the rest is.
+        Needs ``m (2N + 1) + 1`` distinct experiments (the ``separate`` design exactly).
     max_condition : float
         Excitation whose column-scaled, centred matrix has a larger condition number is refused
         as collinear.
@@ -425,29 +474,54 @@ def estimate_jacobians(
         excitation (the message names the harmonic, the rank reached and what is missing).
     """
     order, omega, all_inputs, outputs = _check_experiments(experiments, order)
-    chosen = tuple(all_inputs if inputs is None else inputs)
-    unknown = [n for n in chosen if n not in all_inputs]
-    if unknown or not chosen or len(set(chosen)) != len(chosen):
-        raise IdentificationError(
-            f"inputs to identify {list(chosen)} must be distinct names of the corrections' "
-            f"inputs {list(all_inputs)}")
+    unknown = [n for n in no_effect if n not in all_inputs]
+    if unknown:
+        raise IdentificationError(f"no-effect input(s) {unknown} are not among the corrections' "
+                                  f"inputs {list(all_inputs)}")
+    chosen = tuple(n for n in all_inputs if n not in set(no_effect))
+    if not chosen:
+        raise IdentificationError("every input is declared to have no effect: nothing to "
+                                  "identify")
+    if cross_harmonics and structured:
+        raise IdentificationError("cross_harmonics and structured cannot be combined (the "
+                                  "coupling between harmonics has no complex structure)")
     m, p = len(chosen), len(outputs)
-    harmonics = []
+    Cs, EYs, ESs = [], [], []
     for k in range(order + 1):
         C_all = np.array([correction_vector(ex.corrections, k) for ex in experiments])
         cols = _channel_columns(k, all_inputs, chosen)
-        others = np.setdiff1d(np.arange(C_all.shape[1]), cols)
-        if others.size and np.ptp(C_all[:, others], axis=0).max() > 0:
-            varied = [coefficient_names(k, all_inputs)[i] for i in others
-                      if np.ptp(C_all[:, i]) > 0]
-            raise IdentificationError(
-                f"harmonic {k}: {', '.join(varied)} vary between the experiments but their "
-                f"channels are not identified; include them in the inputs or keep them fixed")
-        C = C_all[:, cols]
-        EY = np.array([error_vector(ex.fit, k)[0] for ex in experiments])
-        ES = np.array([error_vector(ex.fit, k)[1] for ex in experiments])
+        Cs.append(C_all[:, cols])
+        EYs.append(np.array([error_vector(ex.fit, k)[0] for ex in experiments]))
+        ESs.append(np.array([error_vector(ex.fit, k)[1] for ex in experiments]))
+    full = full_se = None
+    if cross_harmonics:
+        C_full = np.hstack(Cs)
+        names_full = [n for k in range(order + 1) for n in coefficient_names(k, chosen)]
+        rank_f, cond_f, distinct_f = _excitation_check(C_full, -1, names_full, m, False,
+                                                       max_condition)
+        X_full = np.column_stack([np.ones(len(C_full)), C_full])
+        starts = np.cumsum([0] + [c.shape[1] for c in Cs])
+        full = np.zeros((sum(e.shape[1] for e in EYs), C_full.shape[1]))
+        full_se = np.zeros_like(full)
+    harmonics = []
+    row0 = 0
+    for k in range(order + 1):
+        C, EY, ES = Cs[k], EYs[k], ESs[k]
         names = coefficient_names(k, chosen)
-        if k >= 1 and structured:
+        cross = None
+        if cross_harmonics:
+            rank, cond, n_distinct = rank_f, cond_f, distinct_f
+            beta, beta_se, res, dof, chi2, src = _wls_rows(X_full, EY, ES)
+            B, B_se = beta[1:].T, beta_se[1:].T
+            full[row0:row0 + B.shape[0]] = B
+            full_se[row0:row0 + B.shape[0]] = B_se
+            row0 += B.shape[0]
+            J, J_se = B[:, starts[k]:starts[k + 1]], B_se[:, starts[k]:starts[k + 1]]
+            offset, offset_se = beta[0], beta_se[0]
+            rest = np.delete(B, np.arange(starts[k], starts[k + 1]), axis=1)
+            nj = float(np.linalg.norm(J))
+            cross = float(np.linalg.norm(rest)) / nj if nj > 0 else float("inf")
+        elif k >= 1 and structured:
             W = C[:, m:] - 1j * C[:, :m]                                 # r - j s
             Z = EY[:, :p] - 1j * EY[:, p:]                               # a - j b
             S = np.sqrt(ES[:, :p] ** 2 + ES[:, p:] ** 2)
@@ -470,14 +544,27 @@ def estimate_jacobians(
             beta, beta_se, res, dof, chi2, src = _wls_rows(X, EY, ES)
             J, J_se = beta[1:].T, beta_se[1:].T
             offset, offset_se = beta[0], beta_se[0]
+        J, J_se = _embed(J, k, all_inputs, chosen), _embed(J_se, k, all_inputs, chosen)
         harmonics.append(HarmonicEstimate(
             k=k, J=np.asarray(J, dtype=float), J_se=np.asarray(J_se, dtype=float),
             offset=np.asarray(offset, dtype=float), offset_se=np.asarray(offset_se, dtype=float),
             n_experiments=len(experiments), n_distinct=n_distinct, rank=rank, condition=cond,
-            dof=dof, chi2_dof=chi2, residual_rms=np.asarray(res, dtype=float), se_source=src))
-    return JacobianEstimate(omega=omega, inputs=chosen, outputs=outputs,
+            dof=dof, chi2_dof=chi2, residual_rms=np.asarray(res, dtype=float), se_source=src,
+            cross_coupling=cross))
+    if full is not None and full_se is not None and len(chosen) < len(all_inputs):
+        cols_full = np.concatenate([
+            _channel_columns(k, all_inputs, chosen) + sum(
+                (len(all_inputs) if j == 0 else 2 * len(all_inputs)) for j in range(k))
+            for k in range(order + 1)])
+        width = len(all_inputs) * (2 * order + 1)
+        f, fse = np.zeros((full.shape[0], width)), np.zeros((full.shape[0], width))
+        f[:, cols_full], fse[:, cols_full] = full, full_se
+        full, full_se = f, fse
+    return JacobianEstimate(omega=omega, inputs=all_inputs, outputs=outputs,
                             harmonics=tuple(harmonics), structured=structured,
-                            labels=tuple(ex.label for ex in experiments))
+                            labels=tuple(ex.label for ex in experiments), full=full,
+                            full_se=full_se, no_effect=tuple(n for n in all_inputs
+                                                             if n not in chosen))
 
 
 # ------------------------------------------------------------------------------------------
@@ -500,8 +587,9 @@ def _amplitudes(amplitudes: Mapping[str, float] | Sequence[float] | float,
         amp = np.array([float(a) for a in amplitudes])  # type: ignore[union-attr]
         if amp.shape != (len(inputs),):
             raise IdentificationError(f"{amp.size} amplitudes for {len(inputs)} inputs")
-    if not np.all(np.isfinite(amp)) or np.any(amp <= 0):
-        raise IdentificationError(f"excitation amplitudes must be positive, got {amp.tolist()}")
+    if not np.all(np.isfinite(amp)) or np.any(amp < 0) or not np.any(amp > 0):
+        raise IdentificationError(
+            f"excitation amplitudes must be >= 0 and not all zero, got {amp.tolist()}")
     return amp
 
 
@@ -526,15 +614,17 @@ def excitation_design(
     amplitudes : mapping, sequence or float
         Perturbation amplitude per channel, in the channel's unit (rig: m/s^2, rad/s). Choose it
         large against the noise (the responses are about ``|J| * amplitude``) and small enough
-        for the loop to stay linear.
+        for the loop to stay linear. Zero: do not excite that channel (declare it ``no_effect``
+        in :func:`estimate_jacobians`).
     omega : float
         rad/s, the circle rate.
     design : {"separate", "combined"}
         ``separate``: one coefficient per flight: ``r0[ch]`` for every channel, then
-        ``r_k[ch]`` (cosine) and ``s_k[ch]`` (sine) for k = 1..N: ``m (2N + 1)`` flights.
-        ``combined``: ``2m`` flights, flight ``j`` perturbing coefficient ``j`` of
-        ``[s_k; r_k]`` for every k >= 1 at once and ``r0[j mod m]`` with sign ``+`` (j < m) or
-        ``-`` (j >= m); fewer flights, a peak correction up to ``(N + 1)`` times the amplitude.
+        ``r_k[ch]`` (cosine) and ``s_k[ch]`` (sine) for k = 1..N: ``m (2N + 1)`` flights
+        (``m`` counts the excited channels). ``combined``: ``2m`` flights, flight ``j``
+        perturbing coefficient ``j`` of ``[s_k; r_k]`` for every k >= 1 at once and
+        ``r0[j mod m]`` with sign ``+`` (j < m) or ``-`` (j >= m); fewer flights, a peak
+        correction up to ``(N + 1)`` times the amplitude.
     base : Corrections, optional
         Operating point the perturbations are added to (e.g. the current learned correction);
         default zero.
@@ -566,26 +656,29 @@ def excitation_design(
     def empty() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return np.zeros(m), np.zeros((order, m)), np.zeros((order, m))
 
+    active = [ch for ch in range(m) if amp[ch] > 0]
     if design == "separate":
-        for ch in range(m):
+        for ch in active:
             r0, r, s = empty()
             r0[ch] = amp[ch]
             perturbations.append((r0, r, s, [f"r0[{inputs[ch]}]"]))
         for k in range(1, order + 1):
             for which in ("r", "s"):
-                for ch in range(m):
+                for ch in active:
                     r0, r, s = empty()
                     (r if which == "r" else s)[k - 1, ch] = amp[ch]
                     perturbations.append((r0, r, s, [f"{which}_{k}[{inputs[ch]}]"]))
     else:
-        for j in range(2 * m):
+        na = len(active)
+        for j in range(2 * na):
             r0, r, s = empty()
-            ch = j % m
-            r0[ch] = amp[ch] if j < m else -amp[ch]
-            names = [f"{'+' if j < m else '-'}r0[{inputs[ch]}]"]
+            ch = active[j % na]
+            first = j < na
+            r0[ch] = amp[ch] if first else -amp[ch]
+            names = [f"{'+' if first else '-'}r0[{inputs[ch]}]"]
             for k in range(1, order + 1):
-                (s if j < m else r)[k - 1, ch] = amp[ch]
-                names.append(f"{'s' if j < m else 'r'}_{k}[{inputs[ch]}]")
+                (s if first else r)[k - 1, ch] = amp[ch]
+                names.append(f"{'s' if first else 'r'}_{k}[{inputs[ch]}]")
             perturbations.append((r0, r, s, names))
     out = []
     if include_baseline:
@@ -808,6 +901,31 @@ def convergence_radii(true_jacobians: Sequence[np.ndarray], model_jacobians: Seq
                                   "harmonic matrices")
     return [spectral_radius(iteration_matrix(Jt, Jm, gamma, rcond))
             for Jt, Jm in zip(true_jacobians, model_jacobians, strict=True)]
+
+
+def full_convergence_radius(full_true: np.ndarray, model_jacobians: Sequence[np.ndarray],
+                            gamma: float, rcond: float = 1e-6) -> float:
+    r"""Spectral radius of ``I - gamma J_full blockdiag(pinv(J_k))`` over all harmonics.
+
+    ``full_true`` is the maneuver Jacobian with the coupling between harmonics
+    (:attr:`JacobianEstimate.full`: rows ``e_0, e_1, ...``, columns ``c_0, c_1, ...``); the
+    update law inverts only the diagonal blocks of its model. Coupling can make learning
+    diverge although every per-harmonic radius is below 1, or the reverse.
+    """
+    blocks = [np.linalg.pinv(np.asarray(J, dtype=float), rcond=rcond) for J in model_jacobians]
+    rows = sum(b.shape[0] for b in blocks)
+    cols = sum(b.shape[1] for b in blocks)
+    F = np.asarray(full_true, dtype=float)
+    if F.shape != (cols, rows):
+        raise IdentificationError(f"full Jacobian has shape {F.shape}, the model's harmonics "
+                                  f"need {(cols, rows)}")
+    P = np.zeros((rows, cols))
+    r = c = 0
+    for b in blocks:
+        P[r:r + b.shape[0], c:c + b.shape[1]] = b
+        r += b.shape[0]
+        c += b.shape[1]
+    return spectral_radius(np.eye(cols) - float(gamma) * F @ P)
 
 
 def relative_difference(J_a: np.ndarray, J_b: np.ndarray) -> float:

@@ -1,0 +1,394 @@
+"""``ilctool identify``: the closed-loop model from flight logs (correction experiments, state
+data, or refinement of a prior model from a learning history)."""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import click
+import numpy as np
+
+from ilctool.cli.fit_cmd import parse_outputs, topic_map_from_options
+from ilctool.cli.options import force_option, output_option, progress_enabled
+from ilctool.core.identification import (
+    DESIGNS,
+    JacobianEstimate,
+    convergence_radii,
+    estimate_jacobians,
+    full_convergence_radius,
+    iterations_to_reduce,
+    refine_jacobians,
+    relative_difference,
+)
+from ilctool.core.learning import DEFAULT_GAMMA, check_gamma, model_jacobians
+from ilctool.core.types import ClosedLoopModel, HarmonicModel
+from ilctool.errors import IdentificationError, OutputExistsError
+from ilctool.io.topics import PRESETS
+
+__all__ = ["command", "METHODS", "parse_log_args", "comparison", "format_table"]
+
+log = logging.getLogger(__name__)
+
+#: Identification methods of ``--method``.
+METHODS = ("experiments", "state-space", "rls", "broyden")
+
+
+def parse_log_args(items: Sequence[str]) -> tuple[list[str], dict[str, str]]:
+    """``LOG`` or ``LOG=CORR.json`` / ``LOG=zero`` -> log paths and explicit assignments.
+
+    An argument that names an existing path is a log even if it contains ``=``.
+    """
+    logs: list[str] = []
+    flown: dict[str, str] = {}
+    for item in items:
+        if "=" in item and not Path(item).exists():
+            path, _, corr = item.rpartition("=")
+            if not path or not corr:
+                raise click.BadParameter(f"expected LOG or LOG=CORR.json, got {item!r}")
+            logs.append(path)
+            flown[path] = corr
+        else:
+            logs.append(item)
+    return logs, flown
+
+
+def comparison(identified: Sequence[np.ndarray], reference: Sequence[np.ndarray], gamma: float,
+               full: np.ndarray | None = None) -> dict[str, Any]:
+    """Identified vs reference J_k: relative difference and the robust convergence radii.
+
+    ``rho_reference_true``: spectral radius of ``I - gamma J_ref pinv(J_id)`` (learning with the
+    identified model if the reference were the truth); ``rho_identified_true``: of
+    ``I - gamma J_id pinv(J_ref)`` (learning with the reference model if the identified one is
+    the truth). With the full maneuver Jacobian (``full``), also the radius over all harmonics
+    with their coupling for each model.
+    """
+    out: dict[str, Any] = {
+        "gamma": gamma,
+        "relative_difference": [relative_difference(a, b)
+                                for a, b in zip(identified, reference, strict=True)],
+        "rho_reference_true": convergence_radii(reference, identified, gamma),
+        "rho_identified_true": convergence_radii(identified, reference, gamma),
+        "rho_identified_self": convergence_radii(identified, identified, gamma),
+    }
+    if full is not None:
+        out["rho_full_with_identified"] = full_convergence_radius(full, identified, gamma)
+        out["rho_full_with_reference"] = full_convergence_radius(full, reference, gamma)
+    return out
+
+
+def format_table(jacobians: Sequence[np.ndarray], se: Sequence[np.ndarray | None],
+                 estimate: JacobianEstimate | None, cmp: dict[str, Any] | None) -> str:
+    """Per harmonic: |J_k|, relative SE, fit statistics and the comparison with a reference."""
+    head = f"{'k':>2}  {'|J_k|_F':>9}  {'rel. SE':>8}"
+    if estimate is not None:
+        head += f"  {'chi2/dof':>8}  {'cond':>7}  {'cross':>6}"
+    if cmp is not None:
+        head += (f"  {'|J-J_ref|/|J_ref|':>17}  {'rho(ref true)':>13}  "
+                 f"{'rho(id true)':>12}")
+    lines = [head]
+    for k, J in enumerate(jacobians):
+        nj = float(np.linalg.norm(J))
+        s = se[k]
+        rel = f"{float(np.linalg.norm(s)) / nj:8.3f}" if s is not None and nj > 0 else \
+            f"{'-':>8}"
+        line = f"{k:>2}  {nj:9.4g}  {rel}"
+        if estimate is not None:
+            h = estimate.harmonics[k]
+            chi = f"{h.chi2_dof:8.2f}" if h.chi2_dof is not None else f"{'-':>8}"
+            cross = f"{h.cross_coupling:6.2f}" if h.cross_coupling is not None else f"{'-':>6}"
+            line += f"  {chi}  {h.condition:7.3g}  {cross}"
+        if cmp is not None:
+            line += (f"  {cmp['relative_difference'][k]:17.3f}  "
+                     f"{cmp['rho_reference_true'][k]:13.3f}  "
+                     f"{cmp['rho_identified_true'][k]:12.3f}")
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def _amplitudes(items: Sequence[str]) -> dict[str, float]:
+    from ilctool.model.rig import INPUT_NAMES
+
+    out: dict[str, float] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or name not in INPUT_NAMES:
+            raise click.BadParameter(f"expected INPUT=AMPLITUDE with INPUT one of "
+                                     f"{', '.join(INPUT_NAMES)}, got {item!r}",
+                                     param_hint="--amplitude")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise click.BadParameter(f"{value!r} is not a number",
+                                     param_hint="--amplitude") from None
+    return out
+
+
+@click.command("identify", context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("logs", nargs=-1, metavar="LOG[=CORR.json]...")
+@output_option("Model file to write (harmonic form; state-space form too for "
+               "--method state-space).")
+@click.option("--method", type=click.Choice(METHODS), default="experiments", show_default=True,
+              help="experiments: least squares on flights with different, known corrections; "
+                   "state-space: least squares on the logged state and inputs; rls/broyden: "
+                   "refine --prior from consecutive iterations of a learning history.")
+@click.option("--order", type=click.IntRange(min=0), default=1, show_default=True,
+              help="Harmonics N to identify.")
+@click.option("--circles", type=click.IntRange(min=1), default=3, show_default=True,
+              help="Circles averaged per fit (per log or iteration).")
+@click.option("--settle", type=click.IntRange(min=0), default=2, show_default=True,
+              help="Circles skipped after the start and after each iteration change.")
+@click.option("--corrections", "corrections_paths", multiple=True,
+              type=click.Path(dir_okay=False, exists=True),
+              help="Corrections files the logs may have flown (matched by the sha256 in the "
+                   "log's metadata). Repeatable.")
+@click.option("--structured", is_flag=True,
+              help="experiments: impose the LTI structure of J_k (half the unknowns).")
+@click.option("--cross-harmonics", is_flag=True,
+              help="experiments: regress each harmonic on all harmonics' corrections (full "
+                   "maneuver Jacobian; needs m(2N+1)+1 experiments).")
+@click.option("--no-effect", "no_effect_text", default=None, metavar="A,B,...",
+              help="Input channels assumed not to affect the outputs (zero columns of J_k, "
+                   "not excited by --fly-excitation), e.g. alpha_dot on the rig.")
+@click.option("--outputs", "outputs_text", default="u,v,w", show_default=True,
+              help="Error signals (from u, v, w, p, q).")
+@click.option("--input-kind", type=click.Choice(["closed-loop", "open-loop"]),
+              default="closed-loop", show_default=True,
+              help="state-space: regress on the correction (closed loop) or on the total "
+                   "command (open loop, plus a fitted feedback gain).")
+@click.option("--disturbance-order", type=click.IntRange(min=0), default=1, show_default=True,
+              help="state-space: harmonics of the periodic disturbance regressors.")
+@click.option("--prior", "prior_path", type=click.Path(dir_okay=False, exists=True),
+              default=None, help="rls/broyden: the model to refine.")
+@click.option("--forgetting", type=click.FloatRange(min=0, max=1, min_open=True), default=1.0,
+              show_default=True, help="rls: forgetting factor.")
+@click.option("--reference-model", "reference_path",
+              type=click.Path(dir_okay=False, exists=True), default=None,
+              help="Compare with this model (e.g. ilctool model): relative difference and the "
+                   "spectral radii of I - gamma J_ref pinv(J_id) and vice versa.")
+@click.option("--gamma", type=float, default=DEFAULT_GAMMA, show_default=True,
+              help="Learning rate for the convergence radii.")
+@click.option("--hold-phase", type=click.Choice(["middle", "start"]), default="middle",
+              show_default=True,
+              help="Where in each hold interval the flight system evaluates the correction.")
+@click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
+              help="Topic map preset (default: detected).")
+@click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
+              help="Topic map TOML file.")
+@click.option("--fly-excitation", "fly_dir", type=click.Path(file_okay=False), default=None,
+              help="First fly the excitation set with the simulator into this directory "
+                   "(corrections files and logs), then identify from those logs.")
+@click.option("--scenario", default="paper", show_default=True, metavar="NAME|FILE.toml",
+              help="--fly-excitation: simulator scenario.")
+@click.option("--design", type=click.Choice(DESIGNS), default="separate", show_default=True,
+              help="--fly-excitation: one coefficient per flight, or all harmonics at once.")
+@click.option("--amplitude", "amplitudes", multiple=True, metavar="INPUT=A",
+              help="--fly-excitation: perturbation amplitude of an input (defaults a=1.5 "
+                   "m/s^2, rates 0.45 rad/s). Repeatable.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="--fly-excitation: seed of the first flight.")
+@click.option("--format", "fmt", type=click.Choice(["mcap", "rosbag2", "rosbag2-mcap",
+                                                      "rosbag1"]),
+              default="mcap", show_default=True, help="--fly-excitation: log format.")
+@force_option
+@click.pass_context
+def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str, order: int,
+            circles: int, settle: int, corrections_paths: tuple[str, ...], structured: bool,
+            cross_harmonics: bool, no_effect_text: str | None, outputs_text: str,
+            input_kind: str, disturbance_order: int, prior_path: str | None,
+            forgetting: float, reference_path: str | None, gamma: float, hold_phase: str,
+            preset_name: str | None, topics_file: str | None, fly_dir: str | None,
+            scenario: str, design: str, amplitudes: tuple[str, ...], seed: int, fmt: str,
+            force: bool) -> None:
+    """Identify the closed loop's harmonic response J_k from flight logs and write a model
+    file that ilctool update uses.
+
+    \b
+    experiments (default): fly corrections that differ in known ways (the excitation set:
+    each input channel, cosine and sine, k = 0..N); each log's correction comes from LOG=CORR,
+    from its metadata sha256 matched against --corrections, or from its /ilc/correction topic.
+    state-space: least squares on the logged state (/vehicle/state) and the correction.
+    rls / broyden: refine --prior from the iterations of a learning history.
+
+    \b
+    Examples:
+      ilctool identify --fly-excitation exc/ --scenario paper -o identified.json
+      ilctool identify exc/excite_*.mcap --corrections exc/excite_*.json -o id.json \\
+          --reference-model model.json
+      ilctool identify base.mcap=zero pert.mcap=pert.json ... -o id.json
+      ilctool identify exc/*.mcap --method state-space -o ss.json
+      ilctool identify learn/iter*.mcap --method rls --prior model.json -o refined.json
+    """
+    from ilctool.io.files import read_model, sha256_file, write_model
+
+    check_gamma(gamma)
+    if Path(output).exists() and not force:
+        raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
+    show = progress_enabled(ctx)
+
+    def say(text: str) -> None:
+        if show:
+            click.echo(text, err=True)
+
+    log_args, flown = parse_log_args(logs)
+    no_effect = tuple(s.strip() for s in (no_effect_text or "").split(",") if s.strip())
+    corr_paths = list(corrections_paths)
+    if fly_dir is not None:
+        from ilctool.sim.excitation import fly_excitation
+
+        say(f"flying the excitation set ({design}, order {order}) in {fly_dir} ...")
+        flights = fly_excitation(
+            fly_dir, order=order,
+            amplitudes={**_amplitudes(amplitudes), **{n: 0.0 for n in no_effect}}, design=design,
+            scenario=scenario, circles=float(settle + circles), seed=seed, fmt=fmt,
+            force=force, progress=lambda f: say(f"  flew {f.log.name}: "
+                                                f"{', '.join(f.perturbed) or 'baseline'}"))
+        log_args += [str(f.log) for f in flights]
+        corr_paths += [str(f.corrections) for f in flights]
+    elif amplitudes:
+        raise click.UsageError("--amplitude needs --fly-excitation")
+    if not log_args:
+        raise click.UsageError("give LOG files or --fly-excitation DIR")
+    if method in ("rls", "broyden") and prior_path is None:
+        raise click.UsageError(f"--method {method} needs --prior MODEL")
+    outputs = parse_outputs(outputs_text)
+    tmap = topic_map_from_options(preset_name, topics_file)
+    provenance: dict[str, Any] = {
+        "tool": "ilctool identify", "method": method,
+        "logs": [{"file": Path(p).name, "sha256": sha256_file(p)} for p in log_args
+                 if Path(p).exists()],
+    }
+
+    estimate: JacobianEstimate | None = None
+    state_model: ClosedLoopModel | None = None
+    parameters: dict[str, Any] = {}
+    if method == "state-space":
+        from ilctool.identify_logs import state_segments_from_logs
+        from ilctool.model.identify import identify_state_space
+
+        data = state_segments_from_logs(log_args, input_kind=input_kind, topic_map=tmap,
+                                        progress=say)
+        fit = identify_state_space(
+            data.segments, data.sample_s, states=data.states, inputs=data.inputs,
+            outputs=outputs, omega=data.omega, input_kind=input_kind,
+            disturbance_order=disturbance_order, harmonic_order=order, hold_phase=hold_phase,
+            provenance=provenance)
+        report = fit.report()
+        parameters["identification"] = report
+        harmonic = fit.harmonic
+        state_model = fit.model
+        _echo_state_space(fit)
+    else:
+        from ilctool.identify_logs import experiments_from_logs, load_corrections_files
+
+        loaded = load_corrections_files(corr_paths)
+        experiments, how = experiments_from_logs(
+            log_args, order=order, circles=circles, settle=settle, corrections=loaded,
+            flown=flown, topic_map=tmap, outputs=outputs, hold_phase=hold_phase,
+            progress=say)
+        if method == "experiments":
+            estimate = estimate_jacobians(experiments, order, no_effect=no_effect,
+                                          structured=structured,
+                                          cross_harmonics=cross_harmonics)
+            harmonic = estimate.to_model(provenance=provenance)
+            parameters["identification"] = dict(harmonic.parameters["identification"])
+            parameters["identification"]["how"] = how
+            if estimate.full is not None:
+                parameters["identification"]["full"] = estimate.full.tolist()
+        else:
+            prior = read_model(prior_path)  # type: ignore[arg-type]
+            Js = model_jacobians(prior, order)
+            se = None
+            if isinstance(prior, HarmonicModel) and prior.J_se is not None and \
+                    prior.J0_se is not None:
+                se = [np.array(prior.J0_se)] + [np.array(prior.J_se[k]) for k in range(order)]
+            ref = refine_jacobians(Js, experiments, method=method, jacobians_se=se,
+                                   forgetting=forgetting)
+            m, p = len(prior.inputs), len(prior.outputs)
+            J_se = None if ref.jacobians_se is None else np.array(ref.jacobians_se[1:]).reshape(
+                order, 2 * p, 2 * m)
+            parameters["identification"] = {
+                "method": method, "prior": Path(prior_path).name,  # type: ignore[arg-type]
+                "pairs_used": list(ref.pairs_used), "how": how, **dict(ref.info)}
+            harmonic = HarmonicModel(
+                omega=prior.omega, inputs=prior.inputs, outputs=prior.outputs,
+                J0=ref.jacobians[0], J=np.array(ref.jacobians[1:]).reshape(order, 2 * p, 2 * m),
+                J0_se=None if ref.jacobians_se is None else ref.jacobians_se[0], J_se=J_se,
+                method=method, provenance=provenance)
+
+    Js_id = harmonic.jacobians(harmonic.order)
+    se_id: list[np.ndarray | None] = [None] * len(Js_id)
+    if harmonic.J_se is not None and harmonic.J0_se is not None:
+        se_id = [np.array(harmonic.J0_se)] + [np.array(s) for s in harmonic.J_se]
+    cmp = None
+    if reference_path is not None:
+        reference = read_model(reference_path)
+        if tuple(reference.inputs) != tuple(harmonic.inputs) or \
+                tuple(reference.outputs) != tuple(harmonic.outputs):
+            raise IdentificationError(
+                f"reference model {Path(reference_path).name} has inputs "
+                f"{list(reference.inputs)} and outputs {list(reference.outputs)}, the "
+                f"identified {list(harmonic.inputs)} and {list(harmonic.outputs)}")
+        Js_ref = model_jacobians(reference, harmonic.order)
+        full = estimate.full if estimate is not None else None
+        cmp = comparison(Js_id, Js_ref, gamma, full)
+        cmp["reference"] = {"file": Path(reference_path).name,
+                            "sha256": sha256_file(reference_path)}
+        parameters["comparison"] = cmp
+
+    harmonic = HarmonicModel(
+        omega=harmonic.omega, inputs=harmonic.inputs, outputs=harmonic.outputs,
+        J0=harmonic.J0, J=harmonic.J, J0_se=harmonic.J0_se, J_se=harmonic.J_se,
+        method=harmonic.method if method != "experiments" else "correction-experiments",
+        parameters=parameters, provenance=provenance)
+    if state_model is not None:
+        state_model = ClosedLoopModel(
+            A_cl=state_model.A_cl, B=state_model.B, C=state_model.C, omega=state_model.omega,
+            states=state_model.states, inputs=state_model.inputs, outputs=state_model.outputs,
+            A=state_model.A, K=state_model.K, parameters=parameters, provenance=provenance)
+        write_model(output, state_model, harmonic=harmonic, force=force)
+    else:
+        write_model(output, harmonic, force=force)
+
+    click.echo(format_table(Js_id, se_id, estimate, cmp))
+    if cmp is not None:
+        worst_id = max(cmp["rho_reference_true"])
+        worst_ref = max(cmp["rho_identified_true"])
+        click.echo(
+            f"robust convergence at gamma {gamma:g}: learning with the identified model on a "
+            f"loop like the reference: max rho {worst_id:.3f} "
+            f"({_verdict(worst_id)}); with the reference model on a loop like the identified "
+            f"one: max rho {worst_ref:.3f} ({_verdict(worst_ref)})")
+        if "rho_full_with_identified" in cmp:
+            click.echo(
+                "with the measured coupling between harmonics: rho "
+                f"{cmp['rho_full_with_identified']:.3f} (identified model), "
+                f"{cmp['rho_full_with_reference']:.3f} (reference model)")
+    forms = "state-space + harmonic" if state_model is not None else "harmonic"
+    click.echo(f"wrote {output} ({forms} form, method {method}, order {harmonic.order}, "
+               f"{len(log_args)} log(s))")
+
+
+def _verdict(rho: float) -> str:
+    if rho >= 1.0:
+        return "does not converge"
+    return f"error /10 in {iterations_to_reduce(rho):.1f} iterations"
+
+
+def _echo_state_space(fit: Any) -> None:
+    states = list(fit.states)
+    one = fit.one_step_nrmse
+    free = fit.free_run_nrmse
+    width = max(len(s) for s in states)
+    click.echo(f"state-space fit ({fit.input_kind}, {fit.n_samples} transitions, regressor "
+               f"condition {fit.condition:.3g}):")
+    click.echo(f"  {'state':<{width}}  {'one-step NRMSE':>14}  {'free-run NRMSE':>14}")
+    for i, s in enumerate(states):
+        click.echo(f"  {s:<{width}}  {one[i]:14.4f}  {free[i]:14.4f}")
+    eig = fit.eigenvalues
+    slow = eig[np.argmax(eig.real)]
+    click.echo(f"  slowest pole {slow.real:.3g}{slow.imag:+.3g}j 1/s"
+               + (f"; no continuous model: {fit.continuous_problem}"
+                  if fit.continuous_problem else ""))
