@@ -670,7 +670,10 @@ def select_circles(
         matches = [s for s in segments if s.iteration == iteration]
         if not matches:
             present = sorted({s.iteration for s in segments if s.iteration is not None})
-            listing = ", ".join(str(i) for i in present) if present else "none recorded"
+            if not present:
+                raise SegmentationError(f"iteration {iteration} is not in the log: it records no "
+                                        "iteration (no iteration topic or metadata)")
+            listing = ", ".join(str(i) for i in present)
             raise SegmentationError(f"iteration {iteration} is not in the log; "
                                     f"iterations present: {listing}")
         seg = matches[-1]
