@@ -35,6 +35,7 @@ def main() -> None:
 
     import control  # noqa: F401  (the lazy imports of the first flight are not timed)
     import scipy.linalg  # noqa: F401
+    import scipy.optimize  # noqa: F401
     import scipy.signal  # noqa: F401
 
     from ilctool.io.writers import write_log

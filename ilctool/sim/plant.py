@@ -118,14 +118,15 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
         lx = ct * nx + st * ny
         ly = ct * ny - st * nx
         cnu = sqrt(lx * lx + nz * nz)
-        smu, cmu = lx / cnu, nz / cnu
-        dlx = cmu * cnu * mud + smu * ly * nud
+        # d/dt n_local(mu, nu), using smu cnu = lx, cmu cnu = nz, snu = -ly
+        kk = ly * nud / cnu
+        dlx = nz * mud + lx * kk
         dly = -cnu * nud
-        dlz = -smu * cnu * mud + cmu * ly * nud
+        dlz = nz * kk - lx * mud
         ndx = ct * dlx - st * dly - W * ny
         ndy = st * dlx + ct * dly + W * nx
         sbsg = sb * sg
-        bx = ca * cb * ndx + sa * cb * ndy - sb * dlz
+        bx = cb * (ca * ndx + sa * ndy) - sb * dlz
         by = (ca * sbsg - sa * cg) * ndx + (sa * sbsg + ca * cg) * ndy + cb * sg * dlz
         cwz = (cb * ald - sg * bx) / cg
         if a < amin:
