@@ -77,7 +77,7 @@ def command(ctx: click.Context, output: str, scenario: str, circles: float,
     from ilctool.io.writers import write_log
     from ilctool.model.rig import RigParameters
     from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import CONTROL_HZ, SimConfig, simulate
+    from ilctool.sim.run import SimConfig, control_periods, simulate
     from ilctool.sim.scenarios import load_scenario
 
     target = Path(output)
@@ -100,7 +100,7 @@ def command(ctx: click.Context, output: str, scenario: str, circles: float,
         sha = sha256_file(corrections_path)
     config = SimConfig(scenario=scen, circles=circles, params=params, corrections=corrections,
                        seed=seed, corrections_sha256=sha)
-    total = max(1, round(circles * params.period_s * CONTROL_HZ))
+    total = control_periods(config)
     if progress_enabled(ctx):
         with click.progressbar(length=total, label="flying", file=sys.stderr,
                                show_eta=False) as bar:

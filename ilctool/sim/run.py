@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from ilctool.core.types import ClosedLoopModel, Corrections
-from ilctool.errors import CrashError, ModelError, SimulationError
+from ilctool.errors import CrashError, MismatchError, ModelError, SimulationError
 from ilctool.model.physics import pendulum_tilt_deg, reference_position
 from ilctool.model.rig import (
     INPUT_NAMES,
@@ -47,8 +47,8 @@ from ilctool.sim.estimator import MEASURED_INDEX, PredictorDesign, design_predic
 from ilctool.sim.plant import PlantConfig, make_stepper, plant_config
 from ilctool.sim.scenarios import Scenario, load_scenario
 
-__all__ = ["SimConfig", "SimResult", "simulate", "controller_model", "rotating_error",
-           "SAMPLE_HZ", "CONTROL_HZ"]
+__all__ = ["SimConfig", "SimResult", "simulate", "control_periods", "controller_model",
+           "rotating_error", "SAMPLE_HZ", "CONTROL_HZ"]
 
 #: Motion-capture rate, Hz.
 SAMPLE_HZ = 200
@@ -283,6 +283,22 @@ def rotating_error(state: np.ndarray, theta: np.ndarray, params: RigParameters,
     return out - np.asarray(nom.x_bar)[None, :]
 
 
+def _control_range(cfg: SimConfig) -> tuple[int, int]:
+    period, Tc = cfg.params.period_s, 1.0 / CONTROL_HZ
+    k_end = max(1, math.ceil(cfg.circles * period / Tc - 1e-9))
+    k_start = -math.ceil(cfg.run_in_circles * period / Tc - 1e-9)
+    return k_start, k_end
+
+
+def control_periods(config: SimConfig) -> int:
+    """Number of 50 Hz control periods :func:`simulate` flies for ``config`` (run-in included).
+
+    The logged flight lasts the first whole number of periods covering ``circles`` rounds.
+    """
+    k_start, k_end = _control_range(config)
+    return k_end - k_start
+
+
 def _multiple(value: float, unit: float, what: str) -> int:
     n = round(value / unit)
     if n < 0 or abs(n * unit - value) > 1e-9:
@@ -298,6 +314,9 @@ def _resolve_model(cfg: SimConfig, params: RigParameters) -> ClosedLoopModel:
     if tuple(model.states) != STATE_NAMES or tuple(model.inputs) != INPUT_NAMES:
         raise ModelError("simulator: the controller model must have the rig's 13 states and "
                          "4 inputs")
+    if not math.isclose(model.omega, params.omega, rel_tol=1e-9):
+        raise MismatchError(f"simulator: the controller model is for omega {model.omega:.6g} "
+                            f"rad/s, the circle has {params.omega:.6g} rad/s")
     return model
 
 
@@ -310,8 +329,8 @@ def simulate(config: SimConfig | None = None, *,
     config : SimConfig, optional
         Default: 8 circles of the ``paper`` scenario without corrections.
     progress : callable, optional
-        Called with the number of control periods just completed (for progress bars); the total
-        is ``round(circles * period * 50) + run-in``.
+        Called with the number of control periods just completed (for progress bars); they add
+        up to :func:`control_periods` of the configuration.
 
     Returns
     -------
@@ -361,9 +380,7 @@ def simulate(config: SimConfig | None = None, *,
     n_sub = hz // SAMPLE_HZ  # RK4 steps per sample; 0: one step per several samples
     h = 1.0 / hz
 
-    period = params.period_s
-    k_end = max(1, math.ceil(cfg.circles * period / Tc - 1e-9))        # logged control periods
-    k_start = -math.ceil(cfg.run_in_circles * period / Tc - 1e-9)
+    k_start, k_end = _control_range(cfg)  # control periods: run-in < 0 <= logged
     n_log = m * k_end + 1                                              # logged samples
     i0 = m * k_start                                                   # first simulated sample
     n_sim = m * (k_end - k_start) + 1
@@ -376,9 +393,9 @@ def simulate(config: SimConfig | None = None, *,
     draws = draw_noise(cfg.seed, n_sim, n_sim // 2 + 1, 2 * T, scenario.noise,
                        scenario.turbulence)
 
-    trace = _fly(cfg, scenario, params, nom, plant, step, ctrl, design, draws, h=h, n_sub=n_sub,
-                 T=T, Tc=Tc, m=m, d_meas=d_meas, d_cmd=d_cmd, k_start=k_start, k_end=k_end,
-                 i0=i0, n_sim=n_sim, progress=progress)
+    trace = _fly(scenario, params, nom, plant, step, ctrl, draws, h=h, n_sub=n_sub, T=T, m=m,
+                 d_meas=d_meas, d_cmd=d_cmd, k_start=k_start, k_end=k_end, i0=i0, n_sim=n_sim,
+                 progress=progress)
 
     # ---- assemble the result (logged part only: t >= 0) ----
     lo = -i0
@@ -412,11 +429,10 @@ def simulate(config: SimConfig | None = None, *,
                      plant=plant, **arrays)
 
 
-def _fly(cfg: SimConfig, scenario: Scenario, params: RigParameters, nom: Nominal,
-         plant: PlantConfig, step: Callable[..., list[float]], ctrl: Controller,
-         design: PredictorDesign, draws: NoiseDraws, *, h: float, n_sub: int, T: float,
-         Tc: float, m: int, d_meas: int, d_cmd: int, k_start: int, k_end: int, i0: int,
-         n_sim: int, progress: Callable[[int], None] | None) -> dict[str, list]:
+def _fly(scenario: Scenario, params: RigParameters, nom: Nominal, plant: PlantConfig,
+         step: Callable[..., list[float]], ctrl: Controller, draws: NoiseDraws, *, h: float,
+         n_sub: int, T: float, m: int, d_meas: int, d_cmd: int, k_start: int, k_end: int,
+         i0: int, n_sim: int, progress: Callable[[int], None] | None) -> dict[str, list]:
     """The time loop. Returns per-sample and per-control-step lists (run-in included)."""
     from ilctool.model.physics import nominal_plant_state
 

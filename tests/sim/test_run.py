@@ -236,3 +236,20 @@ def test_radius_and_rate_come_from_the_parameters():
     np.testing.assert_allclose(np.hypot(r.reference[:, 0], r.reference[:, 1]), 0.4)
     np.testing.assert_allclose(r.theta, 3.5 * r.t_s)
     assert r.model.omega == 3.5 and r.peak_horizontal_m(1) < 0.05
+
+
+def test_progress_adds_up_to_the_control_periods():
+    from ilctool.sim.run import control_periods
+
+    cfg = SimConfig(scenario="none", circles=2.3, run_in_circles=0.5)
+    ticks: list[int] = []
+    r = simulate(cfg, progress=ticks.append)
+    assert sum(ticks) == control_periods(cfg) == len(r.t_control_s) + round(
+        0.5 * PARAMS.period_s * 50 + 0.5)
+    assert r.duration_s >= 2.3 * PARAMS.period_s
+
+
+def test_model_for_another_circle_is_rejected(none_flight):
+    with pytest.raises(MismatchError, match="controller model is for omega"):
+        simulate(SimConfig(scenario="none", circles=1, model=none_flight.model,
+                           params=RigParameters(omega_rad_s=3.9)))
