@@ -11,6 +11,14 @@ Times
 Sample stamps are int nanoseconds in the log; here they become float seconds since the log's
 start (the earliest record time of any topic), which is also the origin of ``window``.
 
+Reading and checking
+--------------------
+The reference (and the iteration signal) is read in full: it defines the circles. The
+measurement and the pendulum, the bulk of a log, are read only over the selected circles plus
+:data:`READ_MARGIN_S`. Stamps are checked (duplicated, backwards) over what is read; NaN samples
+and gaps longer than ``max_gap_s`` only inside the fitted window, so a take-off with NaN
+setpoints (PX4) or a dropout before the circles used does not spoil a log.
+
 Topic maps
 ----------
 ``topic_map=None`` picks the first preset of :data:`~ilctool.io.topics.PRESETS` whose measured
@@ -38,6 +46,7 @@ from ilctool.core.segmentation import (
     circle_table,
     estimate_circle,
     iteration_segments,
+    plan_circles,
     segment,
 )
 from ilctool.core.types import FourierFit
@@ -53,6 +62,9 @@ log = logging.getLogger(__name__)
 
 #: Default longest gap between samples inside the fitted window, s.
 DEFAULT_MAX_GAP_S = 0.25
+#: Extra time read before and after the selected circles, s (covers header-stamp vs record-time
+#: offsets such as motion-capture latency).
+READ_MARGIN_S = 2.0
 #: String topic that carries the metadata records as JSON (ROS 1 bags have no metadata records).
 METADATA_TOPIC = "/ilc/metadata"
 _LENGTH_KEYS = ("pendulum_length_m", "pendulum_length", "L")
@@ -150,41 +162,17 @@ def _prefixed(err: IlcError, name: str) -> IlcError:
     return new
 
 
-@dataclass(frozen=True)
-class _Signals:
-    reader_format: str
-    tmap: TopicMap
-    topics: dict[str, str | None]
-    t0_ns: int
-    reference: Track
-    measured: Track
-    pendulum: Track | None
-    iteration: Track | None
-    metadata: dict[str, dict[str, str]]
-
-
-def _read_signals(reader: LogReader, topic_map: TopicMap | None, stamp: str,
-                  need_pendulum: bool) -> _Signals:
-    infos = reader.topics()
-    present = [i.topic for i in infos]
-    required = ("measured", "reference") + (("pendulum",) if need_pendulum else ())
-    tmap, topics = choose_topic_map(topic_map, present, reader.path.name, required)
-    t0_ns = _start_ns(infos)
-    roles = tmap.roles()
-    tracks: dict[str, Track | None] = {}
-    for role in ("measured", "reference", "pendulum", "iteration"):
-        topic = topics.get(role)
-        if topic is None or (role == "pendulum" and not need_pendulum):
-            tracks[role] = None
-            continue
-        spec = roles[role]
-        log.info("reading %s topic %s", role, topic)
-        sig = reader.read(topic, stamp=stamp, child_frame=spec.child_frame)  # type: ignore[arg-type]
-        n = {"iteration": 1, "pendulum": 2}.get(role, 3)
-        tracks[role] = _track(sig, spec.fields[:n], t0_ns, role)
-    meta = log_metadata(reader)
-    return _Signals(reader.format, tmap, topics, t0_ns, tracks["reference"],  # type: ignore[arg-type]
-                    tracks["measured"], tracks["pendulum"], tracks["iteration"], meta)  # type: ignore[arg-type]
+def _read_role(reader: LogReader, tmap: TopicMap, topic: str, role: str, stamp: str,
+               t0_ns: int, start_ns: int | None = None, end_ns: int | None = None) -> Track:
+    spec = tmap.roles()[role]
+    log.info("reading %s topic %s", role, topic)
+    sig = reader.read(topic, stamp=stamp, child_frame=spec.child_frame,  # type: ignore[arg-type]
+                      start_ns=start_ns, end_ns=end_ns)
+    n = {"iteration": 1, "pendulum": 2}.get(role, 3)
+    try:
+        return _track(sig, spec.fields[:n], t0_ns, role)
+    except (TopicError, LogFormatError) as err:
+        raise _prefixed(err, reader.path.name) from None
 
 
 # ------------------------------------------------------------------------------------------
@@ -262,17 +250,42 @@ def fit_log(
         raise _prefixed(err, name) from None
     need_pendulum = "p" in outputs or "q" in outputs
     with _open(p, fmt) as reader:
-        sigs = _read_signals(reader, topic_map, stamp, need_pendulum)
-    if need_pendulum and options.pendulum_length_m is None:
-        length = _meta_length(sigs.metadata)
-        if length is not None:
-            options = replace(options, pendulum_length_m=length)
-    default_iteration = _meta_int(sigs.metadata, "ilctool.run", "iteration")
+        infos = reader.topics()
+        required = ("measured", "reference") + (("pendulum",) if need_pendulum else ())
+        tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name, required)
+        if not need_pendulum:
+            topics["pendulum"] = None
+        t0_ns = _start_ns(infos)
+        meta = log_metadata(reader)
+        reference = _read_role(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]
+                               stamp, t0_ns)
+        it_track = (None if topics["iteration"] is None else
+                    _read_role(reader, tmap, topics["iteration"], "iteration", stamp, t0_ns))
+        if need_pendulum and options.pendulum_length_m is None:
+            length = _meta_length(meta)
+            if length is not None:
+                options = replace(options, pendulum_length_m=length)
+        default_iteration = _meta_int(meta, "ilctool.run", "iteration")
+        try:
+            log.info("finding the circles of %s", name)
+            plan = plan_circles(reference, iteration=it_track, options=options,
+                                default_iteration=default_iteration)
+        except (LogFormatError, SegmentationError) as exc:
+            raise _prefixed(exc, name) from None
+        # The measurement (the bulk of a log) is read for the selected circles only; the margin
+        # covers the delivery latency between header stamps and record times.
+        margin_s = READ_MARGIN_S + options.max_gap_s
+        lo_ns = t0_ns + int(np.floor((plan.selection.t_start - margin_s) * 1e9))
+        hi_ns = t0_ns + int(np.ceil((plan.selection.t_end + margin_s) * 1e9))
+        measured = _read_role(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
+                              stamp, t0_ns, lo_ns, hi_ns)
+        pendulum = (_read_role(reader, tmap, topics["pendulum"], "pendulum", stamp, t0_ns,
+                               lo_ns, hi_ns) if need_pendulum else None)
+        fmt_name = reader.format
     try:
-        log.info("segmenting %s", name)
-        seg = segment(sigs.reference, sigs.measured, pendulum=sigs.pendulum,
-                      iteration=sigs.iteration, options=options,
-                      default_iteration=default_iteration)
+        log.info("fitting %s", name)
+        seg = segment(reference, measured, pendulum=pendulum, iteration=it_track,
+                      options=options, plan=plan)
         from ilctool.core.fourier import fit_series
 
         err = seg.error
@@ -288,18 +301,17 @@ def fit_log(
         peak_h = float(np.max(np.hypot(y[:, outputs.index("u")], y[:, outputs.index("v")])))
     circle = seg.circle
     sel = seg.selection
-    to_ns = lambda t: int(sigs.t0_ns + round(t * 1e9))  # noqa: E731
+    to_ns = lambda t: int(t0_ns + round(t * 1e9))  # noqa: E731
     source: dict[str, Any] = {
         "file": name,
         "sha256": _sha256(p),
-        "format": sigs.reader_format,
-        "preset": sigs.tmap.name,
-        "topics": {k: v for k, v in sigs.topics.items() if v is not None
-                   and (k != "pendulum" or need_pendulum)},
+        "format": fmt_name,
+        "preset": tmap.name,
+        "topics": {k: v for k, v in topics.items() if v is not None},
         "stamp": stamp,
         "window_ns": [to_ns(sel.t_start), to_ns(sel.t_end)],
         "window_s": [sel.t_start, sel.t_end],
-        "log_start_ns": sigs.t0_ns,
+        "log_start_ns": t0_ns,
         "iteration": sel.iteration,
         "settle": settle if window is None else None,
         "samples": int(y.shape[0]),

@@ -322,13 +322,19 @@ def test_bad_data_messages(tmp_path, synth):
     with pytest.raises(LogFormatError, match="nan.csv: measured topic /vehicle/pose: 1 sample"):
         fit_log(p)
     hdr = pose.log_time_ns.copy()
-    hdr[500] = hdr[499]
+    hdr[-500] = hdr[-501]
     p = write_any(tmp_path / "dup", _modified(synth, "/vehicle/pose", header_stamp_ns=hdr),
                   "mcap")
     with pytest.raises(LogFormatError, match="dup.mcap: measured topic /vehicle/pose: 1 dupl"):
         fit_log(p)
+    # the measurement is judged over the circles it is fitted on (plus a read margin) only
     hdr = pose.log_time_ns.copy()
-    hdr[500] -= 50_000_000
+    hdr[50] = hdr[49]
+    p = write_any(tmp_path / "dup_early", _modified(synth, "/vehicle/pose",
+                                                    header_stamp_ns=hdr), "mcap")
+    assert fit_log(p).circles == (7, 8, 9)
+    hdr = pose.log_time_ns.copy()
+    hdr[-500] -= 50_000_000
     p = write_any(tmp_path / "back", _modified(synth, "/vehicle/pose", header_stamp_ns=hdr),
                   "parquet")
     with pytest.raises(LogFormatError, match="back.parquet: .*backwards stamp"):

@@ -54,6 +54,8 @@ __all__ = [
     "RotatingError",
     "SegmentOptions",
     "Segmentation",
+    "Plan",
+    "plan_circles",
     "check_stamps",
     "check_finite",
     "check_gaps",
@@ -778,6 +780,47 @@ def rotating_error(
                          values=values, p_bar=used_p_bar)
 
 
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """The reference's part of a segmentation: circle, complete circles, iterations, selection.
+
+    It needs only the reference and the iteration signal, so a reader can then load the
+    (larger) measurement for ``selection.t_start .. selection.t_end`` alone.
+    """
+
+    circle: Circle
+    table: CircleTable
+    iterations: tuple[IterationSegment, ...]
+    selection: Selection
+
+
+def plan_circles(
+    reference: Track,
+    *,
+    iteration: Track | None = None,
+    options: SegmentOptions | None = None,
+    default_iteration: int | None = None,
+) -> Plan:
+    """Steps 1-3 of the module docstring: circle, complete circles, iterations, selection.
+
+    Raises
+    ------
+    LogFormatError
+        Bad stamps of the reference or the iteration signal.
+    SegmentationError
+        No circular reference, too few complete circles, bad window or iteration.
+    """
+    opts = options or SegmentOptions()
+    for tr in [reference] + ([iteration] if iteration is not None and len(iteration) else []):
+        check_stamps(tr)
+    circle = estimate_circle(reference, min_radius_m=opts.min_radius_m)
+    table = circle_table(reference, circle)
+    segs = iteration_segments(table, iteration, default_iteration)
+    selection = select_circles(table, segs, circles=opts.circles, settle=opts.settle,
+                               iteration=opts.iteration, window=opts.window)
+    return Plan(circle, table, segs, selection)
+
+
 def segment(
     reference: Track,
     measured: Track,
@@ -786,13 +829,15 @@ def segment(
     iteration: Track | None = None,
     options: SegmentOptions | None = None,
     default_iteration: int | None = None,
+    plan: Plan | None = None,
 ) -> Segmentation:
     """Find the circle, its complete circles and iterations, select circles, compute the error.
 
     Parameters
     ----------
     reference, measured : Track
-        Positions ``x, y, z`` (m, z up) with stamps (s).
+        Positions ``x, y, z`` (m, z up) with stamps (s). ``measured`` need only cover the
+        selected circles.
     pendulum : Track, optional
         Pendulum ``r, s`` (m) relative to its base; needed for outputs ``p``, ``q``.
     iteration : Track, optional
@@ -800,6 +845,9 @@ def segment(
     options : SegmentOptions
     default_iteration : int, optional
         Iteration number of a log without an iteration topic (e.g. from its metadata).
+    plan : Plan, optional
+        The result of :func:`plan_circles` for the same reference, iteration and options
+        (computed when not given).
 
     Returns
     -------
@@ -816,16 +864,15 @@ def segment(
     needs_pendulum = "p" in opts.outputs or "q" in opts.outputs
     if needs_pendulum and pendulum is None:
         raise SegmentationError("outputs p and q need a pendulum topic")
-    tracks = [reference, measured] + ([pendulum] if needs_pendulum and pendulum else [])
-    for tr in tracks + ([iteration] if iteration is not None and len(iteration) else []):
-        check_stamps(tr)
-    circle = estimate_circle(reference, min_radius_m=opts.min_radius_m)
-    table = circle_table(reference, circle)
-    segs = iteration_segments(table, iteration, default_iteration)
-    selection = select_circles(table, segs, circles=opts.circles, settle=opts.settle,
-                               iteration=opts.iteration, window=opts.window)
-    t0, t1 = selection.t_start, selection.t_end
+    if plan is None:
+        plan = plan_circles(reference, iteration=iteration, options=opts,
+                            default_iteration=default_iteration)
+    circle, table, selection = plan.circle, plan.table, plan.selection
+    tracks = [measured] + ([pendulum] if needs_pendulum and pendulum else [])
     for tr in tracks:
+        check_stamps(tr)
+    t0, t1 = selection.t_start, selection.t_end
+    for tr in [reference] + tracks:
         cols = [0, 1] if tr is pendulum else [0, 1, 2]
         check_finite(tr, t0 - opts.max_gap_s, t1 + opts.max_gap_s, cols)
         check_gaps(tr, t0, t1, opts.max_gap_s)
@@ -834,5 +881,5 @@ def segment(
         p_bar = nominal_p_bar(circle.omega, circle.radius, opts.pendulum_length_m)
     err = rotating_error(table, circle, selection, measured, pendulum=pendulum,
                          outputs=opts.outputs, p_bar=p_bar)
-    return Segmentation(circle=circle, table=table, iterations=segs, selection=selection,
-                        error=err, options=opts)
+    return Segmentation(circle=circle, table=table, iterations=plan.iterations,
+                        selection=selection, error=err, options=opts)

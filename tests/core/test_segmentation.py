@@ -362,3 +362,30 @@ def test_sparse_reference_refused():
     ref = circle_track(omega=8.0, rate=4.0, duration=10.0)  # 2 rad a sample
     with pytest.raises((LogFormatError, SegmentationError)):
         circle_table(ref, estimate_circle(ref))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(cx=st.floats(-20, 20), cy=st.floats(-20, 20), radius=st.floats(0.2, 3.0),
+       omega=st.floats(1.0, 8.0), sign=st.sampled_from([-1.0, 1.0]),
+       phase0=st.floats(-np.pi, np.pi), coef=st.lists(st.floats(-0.1, 0.1), min_size=9,
+                                                      max_size=9),
+       offset=st.floats(0.0, 0.004))
+def test_property_noise_free_error_recovered(cx, cy, radius, omega, sign, phase0, coef, offset):
+    """Any circle, direction and phase: a noise-free error series comes back exactly."""
+    w = sign * omega
+    period = 2 * np.pi / omega
+    ref = circle_track(omega=w, radius=radius, centre=(cx, cy), z0=1.0, phase0=phase0,
+                       duration=6.2 * period, rate=max(50.0, 20 / period))
+    a0, a, b = np.array(coef[:3]), np.array(coef[3:6]), np.array(coef[6:])
+    t = np.arange(0, ref.t_s[-1], 1 / 200.0) + offset
+    th = w * t + phase0
+    y = a0 + np.cos(th)[:, None] * a + np.sin(th)[:, None] * b
+    meas = measured_track(w, radius, (cx, cy), 1.0, phase0, t, y[:, 0], y[:, 1], y[:, 2])
+    seg = segment(ref, meas, options=SegmentOptions(circles=3, settle=1))
+    assert seg.selection.circles == (3, 4, 5)
+    e = seg.error
+    f = fit_series(e.theta, e.values, 1, e.groups)
+    tol = 1e-8 * (1 + abs(cx) + abs(cy))
+    assert np.allclose(f.a0, a0, atol=tol) and np.allclose(f.a[0], a, atol=tol)
+    assert np.allclose(f.b[0], b, atol=tol)
+
