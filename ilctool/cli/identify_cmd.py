@@ -274,12 +274,23 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
             data.segments, data.sample_s, states=data.states, inputs=data.inputs,
             outputs=outputs, omega=data.omega, input_kind=input_kind,
             disturbance_order=disturbance_order, harmonic_order=order, hold_phase=hold_phase,
-            provenance=provenance)
+            no_effect=no_effect, provenance=provenance)
         report = fit.report()
         parameters["identification"] = report
         harmonic = fit.harmonic
         state_model = fit.model
         _echo_state_space(fit)
+        check = _cross_check(harmonic, log_args, order, circles, settle, tmap, outputs,
+                             hold_phase, flown, corr_paths)
+        if check is not None:
+            report["harmonic_prediction_nrmse"] = check
+            click.echo("cross-check against the logs as correction experiments: prediction "
+                       "NRMSE of the error changes " + ", ".join(
+                           f"k={k} {v:.2f}" for k, v in enumerate(check) if v is not None))
+            if any(v is not None and v > 0.5 for v in check):
+                click.echo("warning: the state-space model explains less than half of how the "
+                           "error changed between the flights; prefer --method experiments",
+                           err=True)
     else:
         from ilctool.identify_logs import experiments_from_logs, load_corrections_files
 
@@ -369,6 +380,28 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     forms = "state-space + harmonic" if state_model is not None else "harmonic"
     click.echo(f"wrote {output} ({forms} form, method {method}, order {harmonic.order}, "
                f"{len(log_args)} log(s))")
+
+
+def _cross_check(harmonic: HarmonicModel, logs: Sequence[str], order: int, circles: int,
+                 settle: int, tmap: Any, outputs: Sequence[str], hold_phase: str,
+                 flown: dict[str, str], corr_paths: Sequence[str]) -> list[float | None] | None:
+    """Prediction NRMSE of the state-space J_k on the logs read as correction experiments
+    (None when the logs cannot be read as such or do not vary)."""
+    from ilctool.core.identification import prediction_nrmse
+    from ilctool.errors import IlcError
+    from ilctool.identify_logs import experiments_from_logs, load_corrections_files
+
+    try:
+        experiments, _ = experiments_from_logs(
+            logs, order=order, circles=circles, settle=settle,
+            corrections=load_corrections_files(corr_paths), flown=flown, topic_map=tmap,
+            outputs=outputs, hold_phase=hold_phase)
+    except IlcError as err:
+        log.info("no harmonic cross-check: %s", err)
+        return None
+    if len(experiments) < 2 or tuple(experiments[0].fit.outputs) != tuple(harmonic.outputs):
+        return None
+    return prediction_nrmse(harmonic.jacobians(order), experiments)
 
 
 def _verdict(rho: float) -> str:

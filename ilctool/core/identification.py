@@ -73,6 +73,7 @@ __all__ = [
     "convergence_radii",
     "full_convergence_radius",
     "relative_difference",
+    "prediction_nrmse",
     "iterations_to_reduce",
 ]
 
@@ -926,6 +927,26 @@ def full_convergence_radius(full_true: np.ndarray, model_jacobians: Sequence[np.
         r += b.shape[0]
         c += b.shape[1]
     return spectral_radius(np.eye(cols) - float(gamma) * F @ P)
+
+
+def prediction_nrmse(jacobians: Sequence[np.ndarray], experiments: Sequence[Experiment]
+                     ) -> list[float | None]:
+    r"""How well given ``J_k`` predict the differences between experiments, per harmonic.
+
+    With the centred corrections :math:`\tilde C_k` and errors :math:`\tilde E_k` (each
+    experiment minus the mean over experiments, which removes the unknown offset), returns
+    :math:`\|\tilde E_k - \tilde C_k J_k^T\|_F / \|\tilde E_k\|_F`: 0 for a perfect model,
+    about 1 for one that explains nothing (None when the experiments do not vary). A check of
+    any model (state space, physics) against correction experiments.
+    """
+    out: list[float | None] = []
+    for k, J in enumerate(jacobians):
+        C = np.array([correction_vector(ex.corrections, k) for ex in experiments])
+        E = np.array([error_vector(ex.fit, k)[0] for ex in experiments])
+        Cc, Ec = C - C.mean(axis=0), E - E.mean(axis=0)
+        den = float(np.linalg.norm(Ec))
+        out.append(float(np.linalg.norm(Ec - Cc @ np.asarray(J).T)) / den if den > 0 else None)
+    return out
 
 
 def relative_difference(J_a: np.ndarray, J_b: np.ndarray) -> float:

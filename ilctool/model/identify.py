@@ -362,6 +362,7 @@ def identify_state_space(
     disturbance_order: int = 1,
     harmonic_order: int = 1,
     hold_phase: str = "middle",
+    no_effect: Sequence[str] = (),
     ridge: float = 0.0,
     parameters: Mapping[str, Any] | None = None,
     provenance: Mapping[str, Any] | None = None,
@@ -386,6 +387,9 @@ def identify_state_space(
     hold_phase : {"middle", "start"}
         Where in each hold interval the flight system evaluates ``v_hat`` (see
         :func:`discrete_harmonic_matrix`).
+    no_effect : sequence of str
+        Inputs left out of the regression (their columns of ``B`` are zero), e.g. a channel
+        that was never excited or does not affect the outputs.
     ridge : float
         Optional Tikhonov weight on the column-scaled coefficients (0: plain least squares).
 
@@ -427,7 +431,11 @@ def identify_state_space(
     nd = int(disturbance_order)
     if nd < 0:
         raise IdentificationError(f"disturbance order must be >= 0, got {disturbance_order}")
-    n_unknown = n + m + 1 + 2 * nd
+    unknown_inputs = [i for i in no_effect if i not in inputs]
+    if unknown_inputs or len(set(no_effect)) == m:
+        raise IdentificationError(f"no-effect inputs {list(no_effect)} must be some (not all) "
+                                  f"of {', '.join(inputs)}")
+    n_unknown = n + m - len(set(no_effect)) + 1 + 2 * nd
     rows_x, rows_u, rows_d, rows_y = [], [], [], []
     for seg in segments:
         if len(seg) < 2:
@@ -443,13 +451,17 @@ def identify_state_space(
             f"too few samples: {n_t} transitions for {n_unknown} unknowns per state, need at "
             f"least {need} (log longer flights)")
     X, U, D, Y = (np.vstack(r) for r in (rows_x, rows_u, rows_d, rows_y))
-    Z = np.column_stack([X, U, D])
+    used = [j for j, name in enumerate(inputs) if name not in set(no_effect)]
+    mu = len(used)
+    Z = np.column_stack([X, U[:, used], D])
     dnames = ["1"] + [f"{f}({k} theta)" for k in range(1, nd + 1) for f in ("cos", "sin")]
-    names = [f"state {s}" for s in states] + [f"input {i}" for i in inputs] + dnames
-    cond = _check_excitation(Z, n, m, names)
-    coef = _lstsq(Z, Y, ridge)                                        # (n + m + 1 + 2nd, n)
-    Ad, Bd = coef[:n].T, coef[n:n + m].T
-    offset, periodic = coef[n + m].copy(), coef[n + m + 1:].T.copy()
+    names = ([f"state {s}" for s in states] + [f"input {inputs[j]}" for j in used] + dnames)
+    cond = _check_excitation(Z, n, mu, names)
+    coef = _lstsq(Z, Y, ridge)                                        # (n + mu + 1 + 2nd, n)
+    Ad = coef[:n].T
+    Bd = np.zeros((n, m))
+    Bd[:, used] = coef[n:n + mu].T
+    offset, periodic = coef[n + mu].copy(), coef[n + mu + 1:].T.copy()
     one_step = nrmse(Y, Z @ coef)
 
     C = np.zeros((len(outputs), n))
