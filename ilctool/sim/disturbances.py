@@ -253,9 +253,10 @@ class Turbulence:
 
     .. math:: \dot d = -d/\tau + \sigma \sqrt{2/\tau}\,\xi(t)
 
-    sampled exactly at the motion-capture period and held over it (so the realisation does not
-    depend on the integration step); ``sigma`` is the stationary
-    standard deviation (the first sample is drawn from the stationary distribution).
+    discretised exactly with the hold period the simulator uses (10 ms, independent of the
+    integration step, so the realisation does not depend on it) and held over it; ``sigma`` is
+    the stationary standard deviation (the first value is drawn from the stationary
+    distribution).
 
     Attributes
     ----------
@@ -298,7 +299,7 @@ class NoiseDraws:
     pendulum : (n, 3) array
         Additive (r, s, zeta) noise per sample, m.
     gust : (n_steps, 3) array
-        Turbulence acceleration held over each step, m/s^2.
+        Turbulence acceleration held over each hold period, m/s^2.
     """
 
     position: np.ndarray
@@ -322,9 +323,9 @@ def draw_noise(seed: int, n_samples: int, n_steps: int, step_s: float,
     n_samples : int
         Number of motion-capture samples.
     n_steps : int
-        Number of integration steps.
+        Number of turbulence hold periods.
     step_s : float
-        Integration step, s (for the exact discretisation of the Gauss-Markov process).
+        Turbulence hold period, s (for the exact discretisation of the Gauss-Markov process).
     """
     if isinstance(seed, bool) or int(seed) != seed or seed < 0:
         raise ScenarioError(f"scenario: seed must be a non-negative integer, got {seed!r}")
