@@ -402,3 +402,36 @@ def test_simulator_logs_match_ground_truth(tmp_path, scenario):
         se = np.sqrt(base.a0_se**2 + truth.a0_se**2)
         assert np.all(np.abs(base.a0 - truth.a0) < 6 * se + 1e-4)
     assert base.source["p_bar"] == pytest.approx(result.nominal.x_bar[9], abs=1e-12)
+
+
+@pytest.mark.skipif(not _sim_available(), reason="ilctool.sim.run cannot be imported")
+def test_simulator_log_with_two_iterations(tmp_path):
+    """A correction switched on at circle 5 splits the log; each iteration's fit matches the
+    simulator's ground truth over the circles chosen (settle 2, last 3)."""
+    from ilctool.core.types import Corrections
+    from ilctool.model.rig import INPUT_NAMES, RigParameters
+    from ilctool.sim.recording import to_recording
+    from ilctool.sim.run import SimConfig, simulate
+
+    params = RigParameters()
+    corr = Corrections(iteration=1, order=1, omega=params.omega, inputs=INPUT_NAMES,
+                       r0=[0.3, 0.0, 0.0, 0.0], r=[[0.0, 0.05, 0.0, 0.0]],
+                       s=[[0.0, 0.0, 0.05, 0.0]], gamma=0.3, method="pinv")
+    result = simulate(SimConfig(scenario="none", circles=11.0, corrections=[(0, None),
+                                                                            (5, corr)]))
+    path = write_any(tmp_path / "two", to_recording(result), "mcap")
+    desc = describe_log(path)
+    assert [(s.iteration, s.circles) for s in desc.iterations] == [
+        (0, (0, 1, 2, 3, 4)), (1, (5, 6, 7, 8, 9, 10))]
+    P = result.params.period_s
+    for it, circles in ((0, (2, 3, 4)), (1, (8, 9, 10))):
+        fit = fit_log(path, iteration=it if it == 0 else None)
+        assert fit.source["iteration"] == it and fit.circles == circles
+        sel = (result.t_s >= circles[0] * P) & (result.t_s < (circles[-1] + 1) * P)
+        groups = np.floor(result.t_s[sel] / P + 1e-12).astype(int)
+        truth = fit_series(result.theta[sel], result.error[sel][:, :3], 1, groups)
+        for name in ("a0", "a", "b"):
+            np.testing.assert_allclose(getattr(fit, name), getattr(truth, name), atol=1e-12)
+    # the correction moved the error: the two iterations differ by far more than the noise
+    f0, f1 = fit_log(path, iteration=0), fit_log(path)
+    assert np.linalg.norm(f1.a0 - f0.a0) > 0.01

@@ -596,7 +596,10 @@ def iteration_segments(
     Returns
     -------
     tuple of IterationSegment
-        In time order, each with the complete circles that lie entirely inside it.
+        In time order, each with the complete circles that lie entirely inside it. The change
+        time is known to within one sample of the iteration signal: a circle that begins
+        between the last sample of the old value and the first of the new counts for the new
+        iteration.
     """
     n = table.count
 
@@ -614,11 +617,18 @@ def iteration_segments(
     change = np.flatnonzero(np.diff(vals) != 0) + 1
     starts = np.concatenate([[0], change])
     segs = []
-    for j, i in enumerate(starts):
+    claimed: set[int] = set()
+    for j in range(starts.size - 1, -1, -1):  # later segments claim shared circles first
+        i = starts[j]
         lo = -np.inf if j == 0 else float(t[i])
         hi = float(t[starts[j + 1]]) if j + 1 < starts.size else np.inf
-        segs.append(IterationSegment(int(round(vals[i])), lo, hi, circles_in(lo, hi)))
-    return tuple(segs)
+        # The change happened between the last sample of the old value and the first of the
+        # new one: a circle beginning in that interval counts for the new iteration.
+        member_lo = -np.inf if j == 0 else float(t[i - 1])
+        circles = tuple(k for k in circles_in(member_lo, hi) if k not in claimed)
+        claimed.update(circles)
+        segs.append(IterationSegment(int(round(vals[i])), lo, hi, circles))
+    return tuple(reversed(segs))
 
 
 def select_circles(
