@@ -4,8 +4,8 @@ Each iteration flies the simulator with the current corrections for ``settle + m
 (paper: wait 2 circles, average 3), writes the log, fits the error of the last ``measure`` circles
 and computes the next corrections. Every log, fit and corrections file is kept in the output
 directory with an index, ``history.json``. At the end the same scenario without its repeatable
-disturbances (``noise-only``) is flown once to measure the noise floor: the error learning can
-not remove.
+disturbances (``noise-only``) is learned the same way, in ``noise_floor/``: its last iteration is
+the noise floor, the error that learning can not remove.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import logging
 import os
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +39,8 @@ log = logging.getLogger(__name__)
 
 #: The scenario flown for the noise floor: the same noise, no repeatable disturbance.
 NOISE_FLOOR_SCENARIO = "noise-only"
+#: Sub-directory of a learn directory holding the noise-floor run.
+NOISE_FLOOR_DIR = "noise_floor"
 
 
 @dataclass(frozen=True)
@@ -117,9 +119,11 @@ def _fly_and_fit(cfg: LearnConfig, scenario: str, corrections: Corrections | Non
 
 
 def _rig_model(cfg: LearnConfig) -> ClosedLoopModel:
-    from ilctool.model.lqr import rig_model
+    """The closed-loop model of exactly the controller the simulator flies."""
+    from ilctool.model.rig import RigParameters
+    from ilctool.sim.run import controller_model
 
-    return rig_model()
+    return controller_model(RigParameters())
 
 
 def _log_name(i: int, fmt: str) -> str:
@@ -188,17 +192,17 @@ def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: 
 
     floor = None
     if cfg.noise_floor:
-        t0 = time.perf_counter()
-        fit = _fly_and_fit(cfg, NOISE_FLOOR_SCENARIO, None, cfg.seed + 1000,
-                           out / _log_name(99, cfg.log_format).replace("iter99", "noise_floor"),
-                           out / "fit_noise_floor.json")
-        floor = IterationRecord(
-            iteration=-1, log=_log_name(99, cfg.log_format).replace("iter99", "noise_floor"),
-            fit="fit_noise_floor.json", corrections_flown=None, corrections_next=None,
-            norms=coefficient_norms(fit), peak_horizontal=fit.peak_horizontal,
-            peak_height=_peak_height(fit), measured_norm=_fit_norm(fit), predicted_norm=None,
-            wall_time_s=time.perf_counter() - t0,
-        )
+        # The same flights without the repeatable disturbances, learned the same way: what is
+        # left is the non-repeatable error (noise, turbulence) that no correction can remove.
+        # Learning matters here too: the rig's own 20 ms rate lag leaves a repeatable offset.
+        sub = replace(cfg, scenario=NOISE_FLOOR_SCENARIO, noise_floor=False,
+                      seed=cfg.seed + 1000)
+        inner = run_learning(sub, out / NOISE_FLOOR_DIR, force=force)
+        last = inner.records[-1]
+        floor = replace(last, log=f"{NOISE_FLOOR_DIR}/{last.log}",
+                        fit=f"{NOISE_FLOOR_DIR}/{last.fit}",
+                        corrections_flown=(None if last.corrections_flown is None else
+                                           f"{NOISE_FLOOR_DIR}/{last.corrections_flown}"))
         _write_history(out, cfg, records, floor)
     return LearnResult(directory=out, records=tuple(records), noise_floor=floor)
 

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import logging
+
 import click
 
+from ilctool.cli.options import name_values
 from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS
 from ilctool.learn import IterationRecord, LearnConfig, run_learning
+from ilctool.model.rig import INPUT_NAMES
 
 __all__ = ["command"]
 
@@ -43,16 +47,21 @@ def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
 @click.option("--format", "log_format", default="mcap", show_default=True,
               type=click.Choice(["mcap", "rosbag2", "rosbag2-mcap", "rosbag1"]),
               help="Format of the logs kept.")
+@click.option("--bound", "bounds", multiple=True, metavar="INPUT=MAX",
+              help="cvxpy: amplitude bound of the correction on a channel, e.g. a=2. Repeatable.")
+@click.option("--limit", "limits", multiple=True, metavar="INPUT=MAX",
+              help="Hard limit on a correction channel (stop if exceeded). Defaults: "
+                   + ", ".join(f"{k}={v:g}" for k, v in DEFAULT_HARD_LIMITS.items()) + ".")
 @click.option("--no-noise-floor", is_flag=True, help="Skip the noise-floor flight.")
 @click.option("--force", is_flag=True, help="Reuse a non-empty output directory.")
 def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: str,
-            method: str, seed: int, log_format: str, no_noise_floor: bool,
-            force: bool) -> None:
+            method: str, seed: int, log_format: str, bounds: tuple[str, ...],
+            limits: tuple[str, ...], no_noise_floor: bool, force: bool) -> None:
     """Fly the simulator, fit the error, update the corrections; repeat.
 
     Each iteration flies 2 settling + 3 measured circles (as the paper), fits the measured
     circles and computes the next corrections. At the end the noise-only scenario shows the
-    error floor that learning cannot remove.
+    error floor that learning cannot remove (learned the same way, in DIR/noise_floor/).
 
     \b
     Examples:
@@ -60,9 +69,17 @@ def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: s
       ilctool learn --out run2 --iterations 5 --gamma 0.5 --method cvxpy --seed 3
       ilctool report run1
     """
+    if bounds and method != "cvxpy":
+        raise click.UsageError("--bound needs --method cvxpy")
+    hard = {**DEFAULT_HARD_LIMITS, **name_values(limits, "--limit", INPUT_NAMES)}
+    options = {"bounds": name_values(bounds, "--bound", INPUT_NAMES)} if bounds else {}
     cfg = LearnConfig(iterations=iterations, gamma=gamma, order=order, scenario=scenario,
                       method=method, seed=seed, log_format=log_format,
-                      noise_floor=not no_noise_floor, hard_limits=dict(DEFAULT_HARD_LIMITS))
+                      noise_floor=not no_noise_floor, method_options=options,
+                      hard_limits=hard)
+    if not click.get_current_context().find_root().obj.get("verbose"):
+        # The live table is the progress here; per-file reading messages would drown it.
+        logging.getLogger("ilctool.ingest").setLevel(logging.WARNING)
     click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma {gamma:g}, "
                f"order {order}, method {method}, logs in {out_dir}/")
     click.echo(_header(order))
@@ -81,7 +98,7 @@ def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: s
                    f"{last.peak_height * 100:.1f} cm")
     fl = result.noise_floor
     if fl is not None and fl.peak_horizontal and last.peak_horizontal:
-        click.echo(f"noise floor (scenario noise-only, no learning): peak horizontal "
+        click.echo(f"noise floor (scenario noise-only, learned the same way): peak horizontal "
                    f"{fl.peak_horizontal * 100:.1f} cm, |e| {fl.measured_norm:.4f} m; final "
                    f"iteration is {last.peak_horizontal / fl.peak_horizontal:.2f}x the floor "
                    f"peak, {last.measured_norm / max(fl.measured_norm, 1e-12):.2f}x its |e|")

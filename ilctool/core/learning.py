@@ -56,8 +56,10 @@ DEFAULT_GAMMA = 0.3
 OMEGA_RTOL = 0.02
 #: Hard amplitude limits on the correction v_hat(theta) per rig input channel (thrust in m/s^2,
 #: rates in rad/s). An update that would exceed one is refused. Channels not named are unlimited.
-DEFAULT_HARD_LIMITS: Mapping[str, float] = {"a": 5.0, "mu_dot": 3.0, "nu_dot": 3.0,
-                                             "alpha_dot": 3.0}
+#: The paper scenario's converged correction peaks at about 3.5 m/s^2 and 3.3 rad/s: the stiff
+#: LQR loop has a small harmonic gain (singular values of J_1 of 0.02-0.14 m per unit input).
+DEFAULT_HARD_LIMITS: Mapping[str, float] = {"a": 6.0, "mu_dot": 6.0, "nu_dot": 6.0,
+                                             "alpha_dot": 6.0}
 #: Measured error this many times larger than predicted (and beyond noise) triggers a warning.
 GROWTH_FACTOR = 1.5
 
