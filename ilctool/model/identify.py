@@ -389,7 +389,7 @@ def identify_state_space(
         :func:`discrete_harmonic_matrix`).
     no_effect : sequence of str
         Inputs left out of the regression (their columns of ``B`` are zero), e.g. a channel
-        that was never excited or does not affect the outputs.
+        that was never excited (an excited input that drives any state must stay in).
     ridge : float
         Optional Tikhonov weight on the column-scaled coefficients (0: plain least squares).
 
