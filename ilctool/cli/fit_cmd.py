@@ -9,13 +9,14 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ilctool.cli.options import force_option, output_option
+from ilctool.cli.options import fit_options, force_option, output_option
 from ilctool.core.segmentation import OUTPUTS
 from ilctool.core.types import FourierFit
 from ilctool.errors import OutputExistsError, SegmentationError
-from ilctool.io.topics import PRESETS, TopicMap, load_topic_map, preset
+from ilctool.io.topics import TopicMap, load_topic_map, preset
 
-__all__ = ["command", "parse_window", "parse_outputs", "topic_map_from_options", "fit_table"]
+__all__ = ["command", "fit_from_options", "fit_table", "parse_outputs", "parse_window",
+           "topic_map_from_options"]
 
 log = logging.getLogger(__name__)
 
@@ -93,6 +94,22 @@ def fit_table(fit: FourierFit) -> str:
     return "\n".join(lines)
 
 
+def fit_from_options(log_path: str, outputs: tuple[str, ...], *, order: int, circles: int,
+                     settle: int, window: str | None, iteration: int | None,
+                     preset_name: str | None, topics_file: str | None, max_gap: float,
+                     stamp: str, fmt: str | None, pendulum_length: float | None) -> FourierFit:
+    """Run :func:`~ilctool.ingest.fit_log` with the values of :func:`fit_options`."""
+    from ilctool.ingest import fit_log
+
+    if not (np.isfinite(max_gap) and max_gap > 0):
+        raise SegmentationError(f"--max-gap must be a positive number of seconds, got {max_gap}")
+    return fit_log(log_path, order=order, circles=circles, settle=settle,
+                   window=parse_window(window),
+                   topic_map=topic_map_from_options(preset_name, topics_file), outputs=outputs,
+                   iteration=iteration, max_gap_s=max_gap, stamp=stamp, fmt=fmt,
+                   pendulum_length_m=pendulum_length)
+
+
 @click.command(
     "fit",
     epilog="""\b
@@ -105,30 +122,9 @@ Examples:
 )
 @click.argument("log_path", metavar="LOG", type=click.Path(exists=True))
 @output_option("Fit file to write (JSON, ilctool.fit/1).")
-@click.option("--order", type=click.IntRange(min=0), default=1, show_default=True,
-              help="Harmonics N of the Fourier series.")
-@click.option("--circles", type=click.IntRange(min=1), default=3, show_default=True,
-              help="Average the last M complete circles of the iteration.")
-@click.option("--settle", type=click.IntRange(min=0), default=2, show_default=True,
-              help="Complete circles skipped after the start and after each iteration change.")
-@click.option("--window", metavar="T0:T1", default=None,
-              help="Use every complete circle inside T0..T1 s (since the log start) instead.")
-@click.option("--iteration", type=int, default=None,
-              help="Learning iteration to fit (default: the last in the log).")
-@click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
-              help="Topic preset (default: the first preset whose topics the log has).")
-@click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
-              help="TOML topic map: role -> topic, fields, child_frame.")
+@fit_options
 @click.option("--outputs", default="u,v,w", show_default=True,
               help="Errors to fit, from u,v,w,p,q.")
-@click.option("--max-gap", "max_gap", type=float, default=0.25, show_default=True,
-              help="Longest gap between samples inside the window, s.")
-@click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
-              show_default=True, help="Sample time: header stamp or record (log) time.")
-@click.option("--format", "fmt", default=None, help="Log format (default: detected).")
-@click.option("--pendulum-length", "pendulum_length", type=float, default=None,
-              help="Pendulum length L, m, for the nominal p_bar (default: log metadata, "
-                   "else the mean of p).")
 @force_option
 def command(log_path: str, output: str, order: int, circles: int, settle: int,
             window: str | None, iteration: int | None, preset_name: str | None,
@@ -141,21 +137,16 @@ def command(log_path: str, output: str, order: int, circles: int, settle: int,
     the last --circles complete circles of the iteration. Writes the fit file and prints the
     harmonic norms (paper Fig. 4) and the peak error.
     """
-    from ilctool.ingest import fit_log
     from ilctool.io.files import write_fit
 
     out = Path(output)
     if out.exists() and not force:
         raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
-    if not (np.isfinite(max_gap) and max_gap > 0):
-        raise SegmentationError(f"--max-gap must be a positive number of seconds, got {max_gap}")
-    names = parse_outputs(outputs)
-    win = parse_window(window)
-    tmap = topic_map_from_options(preset_name, topics_file)
     t_start = time.perf_counter()
-    fit = fit_log(log_path, order=order, circles=circles, settle=settle, window=win,
-                  topic_map=tmap, outputs=names, iteration=iteration, max_gap_s=max_gap,
-                  stamp=stamp, fmt=fmt, pendulum_length_m=pendulum_length)
+    fit = fit_from_options(log_path, parse_outputs(outputs), order=order, circles=circles,
+                           settle=settle, window=window, iteration=iteration,
+                           preset_name=preset_name, topics_file=topics_file, max_gap=max_gap,
+                           stamp=stamp, fmt=fmt, pendulum_length=pendulum_length)
     elapsed = time.perf_counter() - t_start
     write_fit(out, fit, force=force)
     src = fit.source

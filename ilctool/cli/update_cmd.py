@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ilctool.cli.options import force_option, name_values, output_option
+from ilctool.cli.options import fit_options, force_option, name_values, output_option
 from ilctool.core.learning import (
     DEFAULT_GAMMA,
     DEFAULT_HARD_LIMITS,
@@ -18,6 +18,7 @@ from ilctool.core.learning import (
     prediction_warning,
     update,
 )
+from ilctool.errors import OutputExistsError
 from ilctool.io.export import EXPORTS, write_export
 from ilctool.io.files import (
     read_corrections,
@@ -25,6 +26,7 @@ from ilctool.io.files import (
     read_model,
     sha256_file,
     write_corrections,
+    write_fit,
 )
 
 __all__ = ["command", "format_update_table"]
@@ -44,8 +46,9 @@ def format_update_table(result: UpdateResult) -> str:
 
 
 @click.command("update", context_settings={"help_option_names": ["-h", "--help"]})
-@click.option("--fit", "fit_path", type=click.Path(dir_okay=False), required=True,
-              help="Fit file of the last iteration's error (ilctool fit).")
+@click.argument("log_path", metavar="[LOG]", required=False, type=click.Path(exists=True))
+@click.option("--fit", "fit_path", type=click.Path(dir_okay=False), default=None,
+              help="Fit file of the last iteration's error (ilctool fit). Or give LOG.")
 @click.option("--model", "model_path", type=click.Path(dir_okay=False), required=True,
               help="Closed-loop model file (ilctool model or identify).")
 @click.option("--previous", "previous_path", type=click.Path(dir_okay=False), default=None,
@@ -72,25 +75,50 @@ def format_update_table(result: UpdateResult) -> str:
                    + ", ".join(f"{k}={v:g}" for k, v in DEFAULT_HARD_LIMITS.items()) + ".")
 @click.option("--export", "exports", multiple=True, type=click.Choice(sorted(EXPORTS)),
               help="Also write the corrections in this format beside the output.")
+@click.option("--save-fit", type=click.Path(dir_okay=False), default=None,
+              help="With LOG: also write the fit file.")
+@fit_options
 @output_option("Corrections file to write.")
 @force_option
-def command(fit_path: str, model_path: str, previous_path: str | None, gamma: float,
-            method: str, rcond: float, lam: float | None, smoothness: float,
-            bounds: tuple[str, ...], trust_region: float | None, weights: tuple[str, ...],
-            limits: tuple[str, ...], exports: tuple[str, ...], output: str,
-            force: bool) -> None:
+def command(log_path: str | None, fit_path: str | None, model_path: str,
+            previous_path: str | None, gamma: float, method: str, rcond: float,
+            lam: float | None, smoothness: float, bounds: tuple[str, ...],
+            trust_region: float | None, weights: tuple[str, ...], limits: tuple[str, ...],
+            exports: tuple[str, ...], save_fit: str | None, output: str, force: bool,
+            **fit_opts) -> None:
     """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
     the regularised, constrained cvxpy law.
+
+    With LOG instead of --fit, the log is fitted first (the fit options below, outputs those
+    of the model), in one step.
 
     \b
     Examples:
       ilctool update --fit fit0.json --model model.json -o corr1.json
+      ilctool update flight1.mcap --model model.json --previous corr1.json -o corr2.json
       ilctool update --fit fit1.json --model model.json --previous corr1.json -o corr2.json
       ilctool update --fit fit1.json --model model.json --previous corr1.json \\
           --method cvxpy --bound a=2 --bound mu_dot=0.5 --export ros2-params -o corr2.json
     """
-    fit = read_fit(fit_path)
+    if (log_path is None) == (fit_path is None):
+        raise click.UsageError("give either LOG or --fit FIT")
+    if save_fit and log_path is None:
+        raise click.UsageError("--save-fit needs LOG")
+    for path in (output, save_fit):
+        if path and Path(path).exists() and not force:
+            raise OutputExistsError(f"{path}: already exists (use --force to overwrite)")
     model = read_model(model_path)
+    if log_path is not None:
+        from ilctool.cli.fit_cmd import fit_from_options
+
+        fit = fit_from_options(log_path, tuple(model.outputs), **fit_opts)
+        if save_fit:
+            write_fit(save_fit, fit, force=force)
+        fit_ref = {"file": Path(log_path).name, "sha256": fit.source.get("sha256"),
+                   "kind": "log"}
+    else:
+        fit = read_fit(fit_path)
+        fit_ref = {"file": Path(fit_path).name, "sha256": sha256_file(fit_path)}
     previous = read_corrections(previous_path) if previous_path else None
     options: dict = {"rcond": rcond}
     if method == "cvxpy":
@@ -114,7 +142,7 @@ def command(fit_path: str, model_path: str, previous_path: str | None, gamma: fl
         log.warning("warning: %s", warning)
     provenance = {
         "tool": "ilctool update",
-        "fit": {"file": Path(fit_path).name, "sha256": sha256_file(fit_path)},
+        "fit": fit_ref,
         "model": {"file": Path(model_path).name, "sha256": sha256_file(model_path)},
         "previous": (None if previous_path is None else
                      {"file": Path(previous_path).name, "sha256": sha256_file(previous_path)}),

@@ -138,3 +138,30 @@ def test_bad_name_value_option(setup):
     res = run("update", "--fit", str(d / "fit.json"), "--model", str(d / "model.json"),
               "--method", "cvxpy", "--bound", "thrust=1", "-o", str(d / "corr.json"))
     assert res.returncode == 2 and "v0" in res.stderr
+
+
+def test_update_directly_from_a_log(tmp_path):
+    """fit + update in one step on a simulator log equals fit, then update."""
+    from ilctool.io.writers import write_log
+    from ilctool.sim.recording import to_recording
+    from ilctool.sim.run import SimConfig, controller_model, simulate
+
+    log = tmp_path / "f.mcap"
+    write_log(log, to_recording(simulate(SimConfig(circles=5))))
+    from ilctool.model.rig import RigParameters
+
+    files.write_model(tmp_path / "m.json", controller_model(RigParameters()))
+    one = run("update", str(log), "--model", str(tmp_path / "m.json"), "--save-fit",
+              str(tmp_path / "fit.json"), "-o", str(tmp_path / "c1.json"))
+    assert one.returncode == 0, one.stderr
+    two = run("update", "--fit", str(tmp_path / "fit.json"), "--model", str(tmp_path / "m.json"),
+              "-o", str(tmp_path / "c2.json"))
+    assert two.returncode == 0, two.stderr
+    c1 = files.read_corrections(tmp_path / "c1.json")
+    c2 = files.read_corrections(tmp_path / "c2.json")
+    np.testing.assert_array_equal(c1.r, c2.r)
+    np.testing.assert_array_equal(c1.r0, c2.r0)
+    assert c1.provenance["fit"]["kind"] == "log"
+    both = run("update", str(log), "--fit", str(tmp_path / "fit.json"), "--model",
+               str(tmp_path / "m.json"), "-o", str(tmp_path / "c3.json"))
+    assert both.returncode == 2 and "either LOG or --fit" in both.stderr
