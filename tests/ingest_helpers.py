@@ -165,6 +165,13 @@ def synthetic_log(
     def values_for(msgtype: str, xyz: np.ndarray, yaw: np.ndarray) -> np.ndarray:
         if msgtype == "geometry_msgs/msg/PointStamped":
             return xyz
+        if msgtype == "crazyflie_interfaces/msg/FullState":
+            # the circle's velocity, body rates (yaw rate omega) and acceleration
+            rel = xyz[:, :2] - np.asarray(centre)
+            vel = omega * np.column_stack([-rel[:, 1], rel[:, 0], np.zeros(len(xyz))])
+            rates = np.column_stack([np.zeros((len(xyz), 2)), np.full(len(xyz), omega)])
+            acc = -omega**2 * np.column_stack([rel, np.zeros(len(xyz))])
+            return np.column_stack([xyz, quat_yaw(yaw), vel, rates, acc])
         return np.column_stack([xyz, quat_yaw(yaw)])
 
     topics = [

@@ -13,6 +13,7 @@ from ilctool.core.fourier import fit_series
 from ilctool.errors import LogFormatError, SegmentationError, TopicError
 from ilctool.ingest import describe_log, fit_log
 from ilctool.io.files import read_fit, sha256_file, write_fit
+from ilctool.io.readers import open_log
 from ilctool.io.signals import Recording, TopicData
 from ilctool.io.topics import RoleSpec, TopicMap, preset
 from tests.ingest_helpers import (
@@ -221,16 +222,30 @@ def test_preset_mavros(tmp_path):
         fit_log(p, topic_map=TopicMap())
 
 
-def test_preset_crazyswarm2(tmp_path):
-    """Crazyswarm2's reference is crazyflie_interfaces/msg/FullState, which the log writer
-    cannot write; its pose part is written as geometry_msgs/msg/PoseStamped instead."""
+@pytest.mark.parametrize("fmt", [f for f in ("mcap", "rosbag2") if f in FORMATS])
+def test_preset_crazyswarm2(tmp_path, fmt):
+    """Crazyswarm2: measured /cf1/pose (PoseStamped), reference /cf1/cmd_full_state as the
+    crazyflie_interfaces/msg/FullState it is (pose, twist, acc)."""
     names = {"measured": "/cf1/pose", "reference": "/cf1/cmd_full_state"}
     log = synthetic_log(n_circles=6.5, names=names, with_pendulum=False, with_iteration=False,
-                        seed=10, omega=-3.0, radius=0.5)
-    p = write_any(tmp_path / "cf", log.recording, "mcap")
+                        seed=10, omega=-3.0, radius=0.5,
+                        reference_type="crazyflie_interfaces/msg/FullState")
+    assert log.recording.topic("/cf1/cmd_full_state").values.shape[1] == 16
+    p = write_any(tmp_path / "cf", log.recording, fmt)
     fit = fit_log(p, topic_map=preset("crazyswarm2"))
     assert fit.omega == pytest.approx(-3.0) and fit.source["preset"] == "crazyswarm2"
-    assert fit_log(p).source["preset"] == "crazyswarm2"
+    assert fit.source["circle"]["radius"] == pytest.approx(0.5, abs=1e-6)
+    assert fit.source["circle"]["cx"] == pytest.approx(log.centre[0], abs=1e-6)
+    assert fit.source["circle"]["cy"] == pytest.approx(log.centre[1], abs=1e-6)
+    assert np.all(np.abs(_z(fit, log.truths[0], [0, 1, 2])) < 12)
+    auto = fit_log(p)
+    assert auto.source["preset"] == "crazyswarm2"
+    np.testing.assert_array_equal(auto.a, fit.a)
+    with open_log(p) as reader:  # the velocity columns are there for whoever wants them
+        ref = reader.read("/cf1/cmd_full_state")
+    td = log.recording.topic("/cf1/cmd_full_state")
+    np.testing.assert_array_equal(ref.values, td.values)
+    assert ref.fields[7:] == ("vx", "vy", "vz", "wx", "wy", "wz", "ax", "ay", "az")
 
 
 def test_preset_px4_topic_names(tmp_path):

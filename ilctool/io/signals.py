@@ -31,6 +31,11 @@ FIELDS: Mapping[str, tuple[str, ...]] = {
     "trajectory_msgs/msg/MultiDOFJointTrajectory": ("x", "y", "z", "qx", "qy", "qz", "qw"),
     "std_msgs/msg/Int32": ("data",),
     "std_msgs/msg/Float64": ("data",),
+    # Crazyswarm2's full-state setpoint (``/cfN/cmd_full_state``): pose, twist (linear
+    # velocity, body rates), acceleration.
+    "crazyflie_interfaces/msg/FullState": ("x", "y", "z", "qx", "qy", "qz", "qw",
+                                           "vx", "vy", "vz", "wx", "wy", "wz",
+                                           "ax", "ay", "az"),
     # PX4 uORB topics (ULog) and their ROS 2 px4_msgs twins: NED, converted to z-up by readers.
     "px4_msgs/msg/VehicleLocalPosition": ("x", "y", "z", "vx", "vy", "vz", "heading"),
     "px4_msgs/msg/TrajectorySetpoint": ("x", "y", "z", "vx", "vy", "vz", "yaw"),
@@ -108,7 +113,10 @@ class TopicData:
         One of the writable types: ``geometry_msgs/msg/PoseStamped`` (values: n x 7,
         ``x y z qx qy qz qw``), ``geometry_msgs/msg/PointStamped`` (n x 3),
         ``std_msgs/msg/Float64MultiArray`` (n x k, column names in ``labels``),
-        ``std_msgs/msg/Int32`` (n x 1), ``std_msgs/msg/String`` (``strings``).
+        ``std_msgs/msg/Int32`` (n x 1), ``std_msgs/msg/String`` (``strings``),
+        ``crazyflie_interfaces/msg/FullState`` (n x 16, ``x y z qx qy qz qw vx vy vz wx wy wz
+        ax ay az``); all types of :data:`ilctool.io.readers.cdr.ENCODABLE`, columns per
+        :data:`FIELDS`.
     log_time_ns : (n,) int64 array
         Record time of each message.
     header_stamp_ns : (n,) int64 array or None

@@ -24,6 +24,12 @@ METADATA = {
     "ilctool.run": {"scenario": "paper", "seed": "7", "iteration": "0"},
 }
 
+#: crazyflie_interfaces/msg/FullState.msg of Crazyswarm2 (IMRCLab/crazyswarm2): the fields of
+#: its generated C/C++ types; the same text as crazyswarm's ROS 1 FullState.msg with the
+#: ROS 2 header type.
+FULL_STATE_MSG = ("std_msgs/Header header\ngeometry_msgs/Pose pose\ngeometry_msgs/Twist twist\n"
+                  "geometry_msgs/Vector3 acc\n")
+
 #: topic -> child frame to read (TF topics) or None.
 CHILD = {"/tf": "cf1", "/tf_single": None}
 
@@ -60,6 +66,7 @@ def make_recording(n: int = 13, seed: int = 0) -> Recording:
         TopicData("/ilc/iteration", "std_msgs/msg/Int32", times(n, 5_000_000, 31),
                   np.where(np.arange(n) < n // 2, 0.0, 1.0)[:, None] - 3.0),
         td("/scalar", "std_msgs/msg/Float64", n, 1, 5_000_000, 37),
+        td("/cf1/cmd_full_state", "crazyflie_interfaces/msg/FullState", n, 16, 5_000_000, 43),
         TopicData("/ilc/metadata", "std_msgs/msg/String", times(1, 1, 1),
                   strings=(json.dumps(METADATA, sort_keys=True),)),
         TopicData("/notes", "std_msgs/msg/String", times(3, 1_000_000, 41),
@@ -110,6 +117,11 @@ def values_of(msgtype: str, msg: Any, child: str | None = None) -> tuple[int | N
     if name == "TFMessage":
         t = next(x for x in msg.transforms if x.child_frame_id == child)
         return stamp(t.header), tr(t.transform)
+    if name == "FullState":
+        tw = msg.twist
+        return stamp(msg.header), pose(msg.pose) + [
+            tw.linear.x, tw.linear.y, tw.linear.z, tw.angular.x, tw.angular.y, tw.angular.z,
+            msg.acc.x, msg.acc.y, msg.acc.z]
     if name == "Odometry":
         tw = msg.twist.twist
         return stamp(msg.header), pose(msg.pose.pose) + [

@@ -255,6 +255,132 @@ def test_px4_vehicle_local_position_over_ros2(tmp_path):
     np.testing.assert_array_equal(sig.t_ns, [1_000_000, 2_000_000])
 
 
+# -- Crazyswarm2 FullState ----------------------------------------------------------------------
+
+FULL_STATE = "crazyflie_interfaces/msg/FullState"
+
+
+def _full_state_topic(n: int = 37, seed: int = 5) -> TopicData:
+    rng = np.random.default_rng(seed)
+    log_t = 1_700_000_000_000_000_000 + 10_000_000 * np.arange(n, dtype=np.int64)
+    return TopicData("/cf1/cmd_full_state", FULL_STATE, log_t, rng.normal(size=(n, 16)),
+                     header_stamp_ns=log_t - rng.integers(0, 5_000_000, size=n), frame_id="/world")
+
+
+def _full_state_values(msg) -> list[float]:
+    """The 16 FIELDS columns of a FullState object, spelled out field by field."""
+    p, o, tw, a = msg.pose.position, msg.pose.orientation, msg.twist, msg.acc
+    return [p.x, p.y, p.z, o.x, o.y, o.z, o.w, tw.linear.x, tw.linear.y, tw.linear.z,
+            tw.angular.x, tw.angular.y, tw.angular.z, a.x, a.y, a.z]
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_full_state_round_trip(fmt, tmp_path):
+    """Our writer -> rosbags AnyReader (types from the definitions stored in the log, not from
+    a typestore that knows FullState), mcap_ros2, and our reader: the same values and stamps."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    td = _full_state_topic()
+    path = write_log(tmp_path / LOG_NAMES[fmt], Recording([td]), fmt)
+    store = get_typestore(Stores.ROS1_NOETIC if fmt == "rosbag1" else Stores.ROS2_HUMBLE)
+    assert FULL_STATE not in store.fielddefs
+    rows, stamps = [], []
+    with AnyReader([Path(path)], default_typestore=store) as reader:
+        [conn] = reader.connections
+        assert conn.msgtype == FULL_STATE and conn.topic == td.topic
+        for _, t, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            stamps.append(int(msg.header.stamp.sec) * 10**9 + int(msg.header.stamp.nanosec))
+            rows.append(_full_state_values(msg))
+            assert msg.header.frame_id == "/world" and t == td.log_time_ns[len(rows) - 1]
+    np.testing.assert_array_equal(np.array(rows), td.values)
+    assert stamps == td.header_stamp_ns.tolist()
+    if fmt in ("mcap", "rosbag2-mcap"):
+        from mcap.reader import make_reader
+        from mcap_ros2.decoder import DecoderFactory
+
+        file = path if fmt == "mcap" else next(Path(path).glob("*.mcap"))
+        with Path(file).open("rb") as fh:
+            decoded = [(schema.name, msg) for schema, _, _, msg in make_reader(
+                fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+        assert {name for name, _ in decoded} == {FULL_STATE}
+        np.testing.assert_array_equal(np.array([_full_state_values(m) for _, m in decoded]),
+                                      td.values)
+    with open_log(path) as log:
+        [info] = log.topics()
+        assert info.msgtype == FULL_STATE and info.count == len(td)
+        sig = log.read(td.topic)
+        lo, hi = int(td.log_time_ns[5]), int(td.log_time_ns[20])
+        part = log.read(td.topic, start_ns=lo, end_ns=hi, stamp="log")
+    assert sig.fields == FIELDS[FULL_STATE] and sig.fields[:7] == FIELDS[
+        "geometry_msgs/msg/PoseStamped"]
+    np.testing.assert_array_equal(sig.values, td.values)
+    np.testing.assert_array_equal(sig.t_ns, td.header_stamp_ns)
+    np.testing.assert_array_equal(part.values, td.values[5:20])
+    np.testing.assert_array_equal(part.t_ns, td.log_time_ns[5:20])
+
+
+def test_full_state_from_other_writers(tmp_path):
+    """FullState written by mcap_ros2 (frame ids of varying length: the gathering path) and
+    serialised by rosbags big-endian, with the type registered from the .msg text."""
+    from mcap_ros2.writer import Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    from .conftest import FULL_STATE_MSG
+
+    td = _full_state_topic(n=25)
+    v = td.values
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    store.register(get_types_from_msg(FULL_STATE_MSG, FULL_STATE))
+    msgdef, _ = store.generate_msgdef(FULL_STATE, ros_version=2)
+    path = tmp_path / "cf.mcap"
+    with path.open("wb") as fh:
+        w = Writer(fh, chunk_size=1500)
+        schema = w.register_msgdef(FULL_STATE, msgdef)
+        for i in range(len(td)):
+            vec = lambda a: {"x": a[0], "y": a[1], "z": a[2]}  # noqa: E731
+            sec, nsec = divmod(int(td.header_stamp_ns[i]), 10**9)
+            w.write_message("/cf1/cmd_full_state", schema, {
+                "header": {"stamp": {"sec": sec, "nanosec": nsec}, "frame_id": "w" * (i % 3)},
+                "pose": {"position": vec(v[i, :3]), "orientation": {
+                    "x": v[i, 3], "y": v[i, 4], "z": v[i, 5], "w": v[i, 6]}},
+                "twist": {"linear": vec(v[i, 7:10]), "angular": vec(v[i, 10:13])},
+                "acc": vec(v[i, 13:16])}, log_time=int(td.log_time_ns[i]),
+                publish_time=int(td.log_time_ns[i]))
+        w.finish()
+    with open_log(path) as log:
+        sig = log.read("/cf1/cmd_full_state")
+    np.testing.assert_array_equal(sig.values, v)
+    np.testing.assert_array_equal(sig.t_ns, td.header_stamp_ns)
+
+    msgs = [store.deserialize_cdr(cdr.encode(td).row(i), FULL_STATE) for i in range(len(td))]
+    assert [_full_state_values(m) for m in msgs] == v.tolist()
+    big = [bytes(store.serialize_cdr(m, FULL_STATE, little_endian=False)) for m in msgs]
+    path = _mcap_lib_file(tmp_path / "big.mcap", big, td.log_time_ns.tolist(),
+                          msgtype=FULL_STATE)
+    with open_log(path) as log:
+        np.testing.assert_array_equal(log.read("/p").values, v)
+    # the per-message fallback (rosbags objects) agrees with the vectorised decoder
+    fast = cdr.decode(FULL_STATE, cdr.encode(td))
+    slow = cdr.decode_objects(FULL_STATE, msgs)
+    np.testing.assert_array_equal(slow.values, fast.values)
+    np.testing.assert_array_equal(slow.header_ns, fast.header_ns)
+    assert slow.fields == fast.fields == FIELDS[FULL_STATE]
+
+
+def test_full_state_truncated_payload_is_a_log_format_error(tmp_path):
+    td = _full_state_topic(n=4)
+    rows = cdr.encode(td).rows()
+    path = _mcap_lib_file(tmp_path / "short.mcap", [rows[0], rows[1][:-8], *rows[2:]],
+                          td.log_time_ns.tolist(), msgtype=FULL_STATE)
+    with open_log(path) as log, pytest.raises(LogFormatError, match="short.mcap.*FullState"):
+        log.read("/p")
+    with pytest.raises(LogFormatError, match=r"need 2 x 16"):
+        write_log(tmp_path / "bad.mcap", Recording([TopicData(
+            "/cf1/cmd_full_state", FULL_STATE, np.arange(2), np.zeros((2, 7)))]))
+
+
 def test_float64multiarray_inconsistent_sizes_and_labels(tmp_path):
     def arr(vals, labels):
         td = TopicData("/p", "std_msgs/msg/Float64MultiArray", np.array([0]),

@@ -14,7 +14,15 @@ from ilctool.io.readers import cdr
 from ilctool.io.signals import Recording, TopicData
 from ilctool.io.writers import FORMATS, QOS_PROFILES_YAML, write_log, write_mcap
 
-from .conftest import CHILD, LOG_NAMES, METADATA, has_header, make_recording, values_of
+from .conftest import (
+    CHILD,
+    FULL_STATE_MSG,
+    LOG_NAMES,
+    METADATA,
+    has_header,
+    make_recording,
+    values_of,
+)
 
 
 def _typestore(ros1: bool = False):
@@ -24,6 +32,7 @@ def _typestore(ros1: bool = False):
     if ros1 and "tf2_msgs/msg/TFMessage" not in store.fielddefs:
         store.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms",
                                           "tf2_msgs/msg/TFMessage"))
+    store.register(get_types_from_msg(FULL_STATE_MSG, "crazyflie_interfaces/msg/FullState"))
     return store
 
 

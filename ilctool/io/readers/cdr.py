@@ -108,6 +108,12 @@ _COMMON: dict[str, str] = {
     "std_msgs/Int32": "int32 data\n",
     "std_msgs/Float64": "float64 data\n",
     "std_msgs/String": "string data\n",
+    # Crazyswarm2 (crazyflie_interfaces/msg/FullState.msg): the full-state setpoint of
+    # ``cmd_full_state``; ``twist.angular`` carries the body rates.
+    "crazyflie_interfaces/FullState": (
+        "std_msgs/Header header\ngeometry_msgs/Pose pose\ngeometry_msgs/Twist twist\n"
+        "geometry_msgs/Vector3 acc\n"
+    ),
 }
 
 _ROS2: dict[str, str] = {
@@ -152,6 +158,8 @@ RIHS01: dict[str, str] = {
         "RIHS01_705ba9c3d1a09df43737eb67095534de36fd426c0587779bda2bc51fe790182a",
     "std_msgs/msg/String":
         "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18",
+    "crazyflie_interfaces/msg/FullState":
+        "RIHS01_bd2e17994c6bec891c6ea8232010a47ecd291bc282ef452814229fd9297ba56f",
 }
 
 #: ROS 1 MD5 sums of the same types.
@@ -166,6 +174,7 @@ MD5: dict[str, str] = {
     "std_msgs/msg/Int32": "da5909fbe378aeaf85e547e830cc1bb7",
     "std_msgs/msg/Float64": "fdb28210bfa9d7c91146260178d9a584",
     "std_msgs/msg/String": "992ce8a1687cec8c8bd883ec73ca41d1",
+    "crazyflie_interfaces/msg/FullState": "710c46575863b90cc689d2b26fefeb38",
 }
 
 _PRIMITIVE_PREFIXES = ("bool", "byte", "char", "int", "uint", "float", "string", "time",
@@ -620,6 +629,7 @@ DECODABLE: tuple[str, ...] = (
     "std_msgs/msg/Float64MultiArray",
     "std_msgs/msg/Int32",
     "std_msgs/msg/Float64",
+    "crazyflie_interfaces/msg/FullState",
 )
 
 
@@ -686,6 +696,9 @@ def decode(
         return _dec_multidof(c)
     if msgtype == "std_msgs/msg/Float64MultiArray":
         return _dec_multiarray(c, topic)
+    if msgtype == "crazyflie_interfaces/msg/FullState":
+        t, v = _dec_pose(c, 16)  # header, then pose (7), twist (6), acc (3): fixed layout
+        return Decoded(t, v, FIELDS[msgtype])
     if msgtype == "std_msgs/msg/Int32":
         return Decoded(None, c.i32().astype(np.float64)[:, None], FIELDS[msgtype])
     # std_msgs/msg/Float64
@@ -802,6 +815,12 @@ def decode_objects(
         vals = np.asarray([np.asarray(m.data, dtype=np.float64) for m in messages],
                           dtype=np.float64).reshape(n, k)
         return Decoded(None, vals, _label_fields(label, k))
+    elif msgtype == "crazyflie_interfaces/msg/FullState":
+        t = [_obj_stamp(m.header) for m in messages]
+        v = [_obj_pose(m.pose) + [m.twist.linear.x, m.twist.linear.y, m.twist.linear.z,
+                                  m.twist.angular.x, m.twist.angular.y, m.twist.angular.z,
+                                  m.acc.x, m.acc.y, m.acc.z]
+             for m in messages]
     elif msgtype in ("std_msgs/msg/Int32", "std_msgs/msg/Float64"):
         return Decoded(None, np.asarray([float(m.data) for m in messages],
                                         dtype=np.float64).reshape(n, 1), fields)
@@ -889,6 +908,7 @@ ENCODABLE: tuple[str, ...] = (
     "std_msgs/msg/Int32",
     "std_msgs/msg/Float64",
     "std_msgs/msg/String",
+    "crazyflie_interfaces/msg/FullState",
 )
 
 _VALUE_COLUMNS: dict[str, int] = {
@@ -898,6 +918,7 @@ _VALUE_COLUMNS: dict[str, int] = {
     "nav_msgs/msg/Odometry": 13,
     "std_msgs/msg/Int32": 1,
     "std_msgs/msg/Float64": 1,
+    "crazyflie_interfaces/msg/FullState": 16,
 }
 
 
@@ -965,7 +986,8 @@ def encode(td: TopicData, *, ros1: bool = False) -> Payloads:
         raise ValueError(f"topic {td.topic}: header stamps and log times differ in length")
     cols: dict[str, np.ndarray] = {"sec": sec, "nsec": nsec, "seq": np.arange(n) % 2**32}
     lay = _Layout(ros1)
-    if mt in ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PointStamped"):
+    if mt in ("geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PointStamped",
+              "crazyflie_interfaces/msg/FullState"):
         lay.header(td.frame_id)
         lay.var("v", "f8", values.shape[1])
         cols["v"] = values
@@ -1031,7 +1053,12 @@ def encode(td: TopicData, *, ros1: bool = False) -> Payloads:
 def deserializer(
     msgtype: str, definition: str | None, *, ros1: bool,
 ) -> Callable[[bytes], Any]:
-    """A rosbags per-message deserialiser for ``msgtype`` (types from ``definition`` if given)."""
+    """A rosbags per-message deserialiser for ``msgtype``.
+
+    Types come from ``definition`` (the log's schema text) if given, else from the ROS 1
+    Noetic / ROS 2 Humble store, completed with :func:`msgdef` for the types it lacks
+    (``crazyflie_interfaces/msg/FullState``, ROS 1 ``tf2_msgs/msg/TFMessage``).
+    """
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     name = normalize_msgtype(msgtype)
@@ -1040,6 +1067,13 @@ def deserializer(
         store.register(get_types_from_msg(definition, name))
     else:
         store = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+        if name not in store.fielddefs:
+            try:
+                text = msgdef(name, 1 if ros1 else 2)
+            except KeyError:
+                text = None
+            if text is not None:
+                store.register(get_types_from_msg(text, name))
     if ros1:
         return lambda raw: store.deserialize_ros1(raw, name)
     return lambda raw: store.deserialize_cdr(raw, name)
