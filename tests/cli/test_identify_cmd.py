@@ -211,3 +211,22 @@ def test_help_has_examples():
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 0 and "Examples:" in res.stdout and "--fly-excitation" in res.stdout
     assert Path(__file__).exists()
+
+
+def test_one_log_with_several_iterations_gives_one_experiment_each(tmp_path):
+    from ilctool.io.writers import write_log
+    from ilctool.sim.excitation import excitation_set
+    from ilctool.sim.recording import to_recording
+    from ilctool.sim.run import SimConfig, simulate
+
+    cs = excitation_set(1)
+    schedule = [(0, cs[0]), (5, cs[1]), (10, cs[5])]
+    res = simulate(SimConfig(scenario="noise-only", circles=15, corrections=schedule))
+    write_log(tmp_path / "sched.mcap", to_recording(res), "mcap")
+    exps, how = experiments_from_logs([tmp_path / "sched.mcap"], circles=3, settle=2)
+    assert [e.label for e in exps] == [f"sched.mcap[iteration {i}]" for i in (0, 1, 5)]
+    assert how == ["fitted from /ilc/correction"] * 3
+    for e, (_, c) in zip(exps, schedule, strict=True):
+        for name in ("r0", "r", "s"):
+            np.testing.assert_allclose(getattr(e.corrections, name), getattr(c, name),
+                                       atol=1e-9)
