@@ -36,15 +36,20 @@ log = logging.getLogger(__name__)
 METHODS = ("experiments", "state-space", "rls", "broyden")
 
 
-def parse_log_args(items: Sequence[str]) -> tuple[list[str], dict[str, str]]:
-    """``LOG`` or ``LOG=CORR.json`` / ``LOG=zero`` -> log paths and explicit assignments.
+def parse_log_args(items: Sequence[str]) -> tuple[list[str], dict[str, str], list[str]]:
+    """Positional arguments -> log paths, explicit assignments and corrections files.
 
-    An argument that names an existing path is a log even if it contains ``=``.
+    ``LOG``, ``LOG=CORR.json`` or ``LOG=zero``; an argument ending in ``.json`` is a
+    corrections file (as with ``--corrections``, so that ``exc/excite_*`` passes both); an
+    argument that names an existing path is taken as it is even if it contains ``=``.
     """
     logs: list[str] = []
     flown: dict[str, str] = {}
+    corrections: list[str] = []
     for item in items:
-        if "=" in item and not Path(item).exists():
+        if item.lower().endswith(".json") and "=" not in item:
+            corrections.append(item)
+        elif "=" in item and not Path(item).exists():
             path, _, corr = item.rpartition("=")
             if not path or not corr:
                 raise click.BadParameter(f"expected LOG or LOG=CORR.json, got {item!r}")
@@ -52,7 +57,7 @@ def parse_log_args(items: Sequence[str]) -> tuple[list[str], dict[str, str]]:
             flown[path] = corr
         else:
             logs.append(item)
-    return logs, flown
+    return logs, flown, corrections
 
 
 def comparison(identified: Sequence[np.ndarray], reference: Sequence[np.ndarray], gamma: float,
@@ -127,7 +132,7 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 
 
 @click.command("identify", context_settings={"help_option_names": ["-h", "--help"]})
-@click.argument("logs", nargs=-1, metavar="LOG[=CORR.json]...")
+@click.argument("logs", nargs=-1, metavar="LOG[=CORR.json]... [CORR.json]...")
 @output_option("Model file to write (harmonic form; state-space form too for "
                "--method state-space).")
 @click.option("--method", type=click.Choice(METHODS), default="experiments", show_default=True,
@@ -208,15 +213,16 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     \b
     experiments (default): fly corrections that differ in known ways (the excitation set:
     each input channel, cosine and sine, k = 0..N); each log's correction comes from LOG=CORR,
-    from its metadata sha256 matched against --corrections, or from its /ilc/correction topic.
+    from its metadata sha256 matched against the corrections files (.json arguments or
+    --corrections), or from its /ilc/correction topic.
     state-space: least squares on the logged state (/vehicle/state) and the correction.
     rls / broyden: refine --prior from the iterations of a learning history.
 
     \b
     Examples:
       ilctool identify --fly-excitation exc/ --scenario paper -o identified.json
-      ilctool identify exc/excite_*.mcap --corrections exc/excite_*.json -o id.json \\
-          --reference-model model.json
+      ilctool identify exc/excite_* -o id.json --reference-model model.json
+      ilctool identify exc/*.mcap --corrections c1.json --corrections c2.json -o id.json
       ilctool identify base.mcap=zero pert.mcap=pert.json ... -o id.json
       ilctool identify exc/*.mcap --method state-space -o ss.json
       ilctool identify learn/iter*.mcap --method rls --prior model.json -o refined.json
@@ -232,9 +238,9 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         if show:
             click.echo(text, err=True)
 
-    log_args, flown = parse_log_args(logs)
+    log_args, flown, json_args = parse_log_args(logs)
     no_effect = tuple(s.strip() for s in (no_effect_text or "").split(",") if s.strip())
-    corr_paths = list(corrections_paths)
+    corr_paths = list(corrections_paths) + json_args
     if fly_dir is not None:
         from ilctool.sim.excitation import fly_excitation
 

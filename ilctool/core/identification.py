@@ -344,17 +344,19 @@ def _excitation_check(C: np.ndarray, k: int, names: Sequence[str], n_inputs: int
     hint = ("fly the excitation set (each input channel, cosine and sine, for every harmonic: "
             "ilctool identify --fly-excitation, or ilctool.sim.excitation)")
     n_distinct = _distinct(np.column_stack([C.real, C.imag]) if np.iscomplexobj(C) else C)
-    if n_distinct < need:
-        raise IdentificationError(
-            f"{where}: {n_distinct} distinct experiment(s) (of {n}), need at least {need}: "
-            f"{what} plus the unperturbed error; {hint}")
     D = C - C.mean(axis=0)
     scale = np.sqrt(np.mean(np.abs(D) ** 2, axis=0))
     never = [names[i] for i in range(q) if scale[i] == 0.0]
+    unvaried = (f"; never varied: {', '.join(never)} (a channel without effect on the "
+                "outputs can be declared no-effect, --no-effect)") if never else ""
+    if n_distinct < need:
+        raise IdentificationError(
+            f"{where}: {n_distinct} distinct experiment(s) (of {n}), need at least {need}: "
+            f"{what} plus the unperturbed error{unvaried}; {hint}")
     if never:
         raise IdentificationError(
-            f"{where}: excitation has rank {q - len(never)} of {q} needed for {what}; "
-            f"never varied: {', '.join(never)}; {hint}")
+            f"{where}: excitation has rank {q - len(never)} of {q} needed for {what}"
+            f"{unvaried}; {hint}")
     Ds = D / scale
     _, sv, Vh = np.linalg.svd(Ds, full_matrices=True)
     cond = float(sv[0] / sv[-1]) if sv.size == q and sv[-1] > 0 else float("inf")

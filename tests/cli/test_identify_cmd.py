@@ -47,9 +47,7 @@ def flights(tmp_path_factory):
 def test_identify_from_logs_writes_a_model_update_accepts(capsys, flights, tmp_path):
     d, fl = flights
     logs = [str(f.log) for f in fl]
-    corr = []
-    for f in fl:
-        corr += ["--corrections", str(f.corrections)]
+    corr = ["--corrections", str(fl[0].corrections)] + [str(f.corrections) for f in fl[1:]]
     code, out, err = run(capsys, "identify", *logs, *corr, *CIRCLES, "--reference-model",
                          str(d / "physics.json"), "-o", str(tmp_path / "id.json"))
     assert code == 0, err
@@ -95,9 +93,11 @@ def test_corrections_from_the_log_topic_equal_the_files(flights):
 
 def test_explicit_assignments(flights, tmp_path):
     d, fl = flights
-    logs, flown = parse_log_args([f"{fl[0].log}=zero", f"{fl[1].log}={fl[1].corrections}",
-                                  str(fl[2].log)])
+    logs, flown, jsons = parse_log_args([f"{fl[0].log}=zero",
+                                         f"{fl[1].log}={fl[1].corrections}", str(fl[2].log),
+                                         str(fl[3].corrections)])
     assert logs == [str(f.log) for f in fl[:3]] and len(flown) == 2
+    assert jsons == [str(fl[3].corrections)]
     exps, how = experiments_from_logs(logs, circles=3, settle=1, flown=flown)
     assert how == ["given: zero", f"given: {fl[1].corrections.name}",
                    "fitted from /ilc/correction"]
