@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import logging
-
 import click
 
 from ilctool.cli.options import name_values
@@ -77,9 +75,6 @@ def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: s
                       method=method, seed=seed, log_format=log_format,
                       noise_floor=not no_noise_floor, method_options=options,
                       hard_limits=hard)
-    if not click.get_current_context().find_root().obj.get("verbose"):
-        # The live table is the progress here; per-file reading messages would drown it.
-        logging.getLogger("ilctool.ingest").setLevel(logging.WARNING)
     click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma {gamma:g}, "
                f"order {order}, method {method}, logs in {out_dir}/")
     click.echo(_header(order))

@@ -13,12 +13,13 @@ from ilctool.core.learning import (
     DEFAULT_GAMMA,
     DEFAULT_HARD_LIMITS,
     DEFAULT_RCOND,
+    OMEGA_RTOL,
     UpdateResult,
     check_limits,
     prediction_warning,
     update,
 )
-from ilctool.errors import OutputExistsError
+from ilctool.errors import IlcError, MismatchError, OutputExistsError
 from ilctool.io.export import EXPORTS, write_export
 from ilctool.io.files import (
     read_corrections,
@@ -75,6 +76,10 @@ def format_update_table(result: UpdateResult) -> str:
                    + ", ".join(f"{k}={v:g}" for k, v in DEFAULT_HARD_LIMITS.items()) + ".")
 @click.option("--export", "exports", multiple=True, type=click.Choice(sorted(EXPORTS)),
               help="Also write the corrections in this format beside the output.")
+@click.option("--reference-model", "reference_path", type=click.Path(dir_okay=False),
+              default=None,
+              help="Report the robust convergence condition against this model taken as the "
+                   "truth: spectral radius of I - gamma J_ref pinv(J_model) per harmonic.")
 @click.option("--save-fit", type=click.Path(dir_okay=False), default=None,
               help="With LOG: also write the fit file.")
 @fit_options
@@ -84,8 +89,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
             previous_path: str | None, gamma: float, method: str, rcond: float,
             lam: float | None, smoothness: float, bounds: tuple[str, ...],
             trust_region: float | None, weights: tuple[str, ...], limits: tuple[str, ...],
-            exports: tuple[str, ...], save_fit: str | None, output: str, force: bool,
-            **fit_opts) -> None:
+            exports: tuple[str, ...], reference_path: str | None, save_fit: str | None,
+            output: str, force: bool, **fit_opts) -> None:
     """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
     the regularised, constrained cvxpy law.
 
@@ -157,5 +162,43 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     active = result.corrections.constraints.get("active")
     click.echo("peak correction: " + ", ".join(f"{k} {v:.3g}" for k, v in peaks.items())
                + (f"; active constraints: {', '.join(active)}" if active else ""))
+    radii = _convergence_report(model, model_path, reference_path, fit.order, gamma, rcond)
+    if radii:
+        click.echo(radii)
     click.echo(f"wrote {output} (iteration {result.corrections.iteration}, method {method}, "
                f"gamma {gamma:g})")
+
+
+def _convergence_report(model, model_path: str, reference_path: str | None, order: int,
+                        gamma: float, rcond: float) -> str | None:
+    """Spectral radii of I - gamma J_ref pinv(J_model), when a second model is known: the
+    ``--reference-model``, or the state-space form beside a harmonic form in the same file."""
+    from ilctool.core.identification import convergence_radii
+    from ilctool.core.learning import model_jacobians
+    from ilctool.core.types import HarmonicModel
+
+    if reference_path is not None:
+        reference, label = read_model(reference_path), Path(reference_path).name
+    elif isinstance(model, HarmonicModel):
+        try:
+            reference = read_model(model_path, form="state-space")
+        except IlcError:
+            return None
+        label = "its state-space form"
+    else:
+        return None
+    if tuple(reference.inputs) != tuple(model.inputs) or (
+            tuple(reference.outputs) != tuple(model.outputs)):
+        raise MismatchError(f"reference model {label} has other inputs/outputs than the model")
+    if abs(reference.omega - model.omega) > OMEGA_RTOL * abs(model.omega):
+        raise MismatchError(f"reference model {label} has omega {reference.omega:.6g} rad/s, "
+                            f"the model {model.omega:.6g} rad/s")
+    radii = convergence_radii(model_jacobians(reference, order), model_jacobians(model, order),
+                              gamma, rcond)
+    worst = max(radii)
+    verdict = ("converges" if worst < 1 - 1e-9 else
+               "leaves the error outside the range of J_k untouched (Eq. 35)"
+               if worst <= 1 + 1e-9 else "diverges")
+    return (f"robust convergence vs {label}: rho(I - gamma J_ref pinv(J_model)) = "
+            + ", ".join(f"k={k} {r:.3f}" for k, r in enumerate(radii))
+            + f" ({verdict} if that model is the truth)")

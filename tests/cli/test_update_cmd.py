@@ -165,3 +165,24 @@ def test_update_directly_from_a_log(tmp_path):
     both = run("update", str(log), "--fit", str(tmp_path / "fit.json"), "--model",
                str(tmp_path / "m.json"), "-o", str(tmp_path / "c3.json"))
     assert both.returncode == 2 and "either LOG or --fit" in both.stderr
+
+
+def test_reference_model_convergence_report(setup):
+    d, model, fit = setup
+    res = run("update", "--fit", str(d / "fit.json"), "--model", str(d / "model.json"),
+              "--reference-model", str(d / "model.json"), "-o", str(d / "c.json"))
+    assert res.returncode == 0, res.stderr
+    # J_ref = J_model, tall (3 outputs, 2 inputs): eigenvalues 1 - gamma and 1 (Eq. 35)
+    assert "k=0 1.000, k=1 1.000 (leaves the error outside the range" in res.stdout
+    square = random_model(np.random.default_rng(12), 5, 3, 3, omega=4.1)
+    files.write_model(d / "square.json", square)
+    res = run("update", "--fit", str(d / "fit.json"), "--model", str(d / "square.json"),
+              "--reference-model", str(d / "square.json"), "-o", str(d / "c1.json"))
+    assert res.returncode == 0, res.stderr
+    # square, invertible: every eigenvalue is 1 - gamma (Eq. 28)
+    assert "k=0 0.700, k=1 0.700 (converges" in res.stdout
+    other = random_model(np.random.default_rng(11), 5, 2, 3, omega=2.0)
+    files.write_model(d / "other.json", other)
+    res = run("update", "--fit", str(d / "fit.json"), "--model", str(d / "model.json"),
+              "--reference-model", str(d / "other.json"), "-o", str(d / "c2.json"))
+    assert res.returncode == 1 and "reference model" in res.stderr
