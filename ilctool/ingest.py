@@ -19,6 +19,17 @@ measurement and the pendulum, the bulk of a log, are read only over the selected
 and gaps longer than ``max_gap_s`` only inside the fitted window, so a take-off with NaN
 setpoints (PX4) or a dropout before the circles used does not spoil a log.
 
+Clocks
+------
+With ``stamp="header"`` the sample stamps may run on another clock than the record time: ROS 2
+simulation time, or PX4 boot time when the uXRCE-DDS bridge does not synchronise clocks. The
+clock of the reference decides: when its stamps differ from their record times by more than
+:data:`READ_MARGIN_S` (median), times count from the log's start expressed in that clock, and
+the measurement is read over the record times that correspond to the selected circles. Stamped
+signals must share the reference's clock (their record-time offsets agree within
+:data:`READ_MARGIN_S`), else a :class:`~ilctool.errors.LogFormatError` suggests
+``stamp="log"``; unstamped ones (an ``Int32`` iteration topic) are moved onto it.
+
 Topic maps
 ----------
 ``topic_map=None`` picks the first preset of :data:`~ilctool.io.topics.PRESETS` whose measured
@@ -119,10 +130,52 @@ def choose_topic_map(topic_map: TopicMap | None, present: Sequence[str], source:
     return tmap, resolve_topic_map(tmap, present, source, required=required)
 
 
-def _track(sig: Signal, fields: Sequence[str], t0_ns: int, role: str) -> Track:
+def _track(sig: Signal, fields: Sequence[str], t0_ns: int, role: str,
+           clock_ns: int = 0) -> Track:
+    """The Track of ``sig`` in seconds since ``t0_ns`` (a record time).
+
+    ``clock_ns`` is the offset (record time minus stamp) of the reference's stamp clock when it
+    is not the record clock (see "Clocks" in the module docstring); stamped signals then count
+    from ``t0_ns - clock_ns``, unstamped ones (stamps = record times) from ``t0_ns``.
+    """
     cols = np.column_stack([sig.column(f) for f in fields]) if fields else sig.values
-    t_s = (sig.t_ns - np.int64(t0_ns)).astype(np.float64) * 1e-9
+    t0 = t0_ns - clock_ns if clock_ns and _stamped(sig) else t0_ns
+    t_s = (sig.t_ns - np.int64(t0)).astype(np.float64) * 1e-9
     return Track(f"{role} topic {sig.topic}", t_s, cols)
+
+
+def _stamped(sig: Signal) -> bool:
+    """Whether the stamps of ``sig`` are its own (a header), not its record times."""
+    return not np.array_equal(sig.t_ns, sig.log_time_ns)
+
+
+def _clock_offset_ns(sig: Signal) -> int:
+    """Median of record time minus stamp, ns (0 for an empty signal)."""
+    if len(sig) == 0:
+        return 0
+    return int(np.median(sig.log_time_ns - sig.t_ns))
+
+
+def _stamp_clock_ns(sig: Signal, stamp: str) -> int:
+    """The offset of the stamp clock of ``sig`` from the record clock, if it is another clock
+    (offset beyond :data:`READ_MARGIN_S`), else 0."""
+    if stamp != "header" or not _stamped(sig):
+        return 0
+    off = _clock_offset_ns(sig)
+    return off if abs(off) > READ_MARGIN_S * 1e9 else 0
+
+
+def _check_clock(sig: Signal, reference: Signal, name: str, role: str) -> None:
+    """Refuse a stamped signal whose stamps run on another clock than the reference's."""
+    if not (_stamped(sig) and _stamped(reference) and len(sig) and len(reference)):
+        return
+    gap_s = (_clock_offset_ns(sig) - _clock_offset_ns(reference)) * 1e-9
+    if abs(gap_s) > READ_MARGIN_S:
+        raise LogFormatError(
+            f"{name}: the header stamps of {role} topic {sig.topic} and reference topic "
+            f"{reference.topic} run on different clocks ({gap_s:+.3f} s apart relative to the "
+            "record times); use the record times (stamp='log', --stamp log)"
+        )
 
 
 def _meta_int(meta: Mapping[str, Mapping[str, str]], record: str, key: str) -> int | None:
@@ -162,15 +215,20 @@ def _prefixed(err: IlcError, name: str) -> IlcError:
     return new
 
 
-def _read_role(reader: LogReader, tmap: TopicMap, topic: str, role: str, stamp: str,
-               t0_ns: int, start_ns: int | None = None, end_ns: int | None = None) -> Track:
+def _read_signal(reader: LogReader, tmap: TopicMap, topic: str, role: str, stamp: str,
+                 start_ns: int | None = None, end_ns: int | None = None) -> Signal:
     spec = tmap.roles()[role]
     log.info("reading %s topic %s", role, topic)
-    sig = reader.read(topic, stamp=stamp, child_frame=spec.child_frame,  # type: ignore[arg-type]
-                      start_ns=start_ns, end_ns=end_ns)
+    return reader.read(topic, stamp=stamp, child_frame=spec.child_frame,  # type: ignore[arg-type]
+                       start_ns=start_ns, end_ns=end_ns)
+
+
+def _role_track(reader: LogReader, tmap: TopicMap, sig: Signal, role: str, t0_ns: int,
+                clock_ns: int = 0) -> Track:
+    spec = tmap.roles()[role]
     n = {"iteration": 1, "pendulum": 2}.get(role, 3)
     try:
-        return _track(sig, spec.fields[:n], t0_ns, role)
+        return _track(sig, spec.fields[:n], t0_ns, role, clock_ns)
     except (TopicError, LogFormatError) as err:
         raise _prefixed(err, reader.path.name) from None
 
@@ -257,10 +315,15 @@ def fit_log(
             topics["pendulum"] = None
         t0_ns = _start_ns(infos)
         meta = log_metadata(reader)
-        reference = _read_role(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]
-                               stamp, t0_ns)
-        it_track = (None if topics["iteration"] is None else
-                    _read_role(reader, tmap, topics["iteration"], "iteration", stamp, t0_ns))
+        ref_sig = _read_signal(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]
+                               stamp)
+        clock_ns = _stamp_clock_ns(ref_sig, stamp)
+        reference = _role_track(reader, tmap, ref_sig, "reference", t0_ns, clock_ns)
+        it_track = None
+        if topics["iteration"] is not None:
+            it_sig = _read_signal(reader, tmap, topics["iteration"], "iteration", stamp)
+            _check_clock(it_sig, ref_sig, name, "iteration")
+            it_track = _role_track(reader, tmap, it_sig, "iteration", t0_ns, clock_ns)
         if need_pendulum and options.pendulum_length_m is None:
             length = _meta_length(meta)
             if length is not None:
@@ -274,13 +337,21 @@ def fit_log(
             raise _prefixed(exc, name) from None
         # The measurement (the bulk of a log) is read for the selected circles only; the margin
         # covers the delivery latency between header stamps and record times.
+        # (Times are in the reference's clock, counted from the log's start: the record-time
+        # window is the same span.)
         margin_s = READ_MARGIN_S + options.max_gap_s
         lo_ns = t0_ns + int(np.floor((plan.selection.t_start - margin_s) * 1e9))
         hi_ns = t0_ns + int(np.ceil((plan.selection.t_end + margin_s) * 1e9))
-        measured = _read_role(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
-                              stamp, t0_ns, lo_ns, hi_ns)
-        pendulum = (_read_role(reader, tmap, topics["pendulum"], "pendulum", stamp, t0_ns,
-                               lo_ns, hi_ns) if need_pendulum else None)
+        meas_sig = _read_signal(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
+                                stamp, lo_ns, hi_ns)
+        _check_clock(meas_sig, ref_sig, name, "measured")
+        measured = _role_track(reader, tmap, meas_sig, "measured", t0_ns, clock_ns)
+        pendulum = None
+        if need_pendulum:
+            pend_sig = _read_signal(reader, tmap, topics["pendulum"], "pendulum",  # type: ignore[arg-type]
+                                    stamp, lo_ns, hi_ns)
+            _check_clock(pend_sig, ref_sig, name, "pendulum")
+            pendulum = _role_track(reader, tmap, pend_sig, "pendulum", t0_ns, clock_ns)
         fmt_name = reader.format
     try:
         log.info("fitting %s", name)
@@ -434,7 +505,8 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
             try:
                 sig = reader.read(roles["reference"], stamp=stamp,  # type: ignore[arg-type]
                                   child_frame=spec.child_frame)
-                ref = _track(sig, spec.fields[:3], t0_ns, "reference")
+                clock_ns = _stamp_clock_ns(sig, stamp)
+                ref = _track(sig, spec.fields[:3], t0_ns, "reference", clock_ns)
                 check_stamps(ref)
                 circle = estimate_circle(ref, min_radius_m=min_radius_m)
                 table = circle_table(ref, circle)
@@ -442,7 +514,9 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                 it_track = None
                 if roles.get("iteration") and tmap.iteration is not None:
                     isig = reader.read(roles["iteration"], stamp=stamp)  # type: ignore[arg-type]
-                    it_track = _track(isig, tmap.iteration.fields[:1], t0_ns, "iteration")
+                    _check_clock(isig, sig, p.name, "iteration")
+                    it_track = _track(isig, tmap.iteration.fields[:1], t0_ns, "iteration",
+                                      clock_ns)
                 segs = iteration_segments(table, it_track,
                                           _meta_int(meta, "ilctool.run", "iteration"))
             except (SegmentationError, LogFormatError, TopicError) as err:

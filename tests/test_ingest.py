@@ -174,6 +174,50 @@ def test_stamp_choice(tmp_path):
     assert late.a0[1] == pytest.approx(expected, abs=1e-6)
 
 
+def test_header_stamps_on_another_clock(tmp_path):
+    """Simulation time in the headers (far from the recorder's wall clock), the Int32 iteration
+    topic on record time: the same fit, iterations and window as on one clock. A signal whose
+    stamps are its record times joins the reference's clock; one with stamps on a third clock
+    is refused with one line."""
+    rng = np.random.default_rng(18)
+    truths = {1: random_truth(rng), 2: random_truth(rng)}
+    period = 2 * np.pi / 4.146
+    log = synthetic_log(n_circles=11.5, lead_in_s=1.0, truths=truths, seed=19,
+                        iteration_changes=[(4.6 * period, 2)])
+    sim = 1_699_999_900_000_000_000  # wall clock - simulation clock (sim time starts at 100 s)
+
+    def moved(name: str, pendulum_offset: int) -> Path:
+        offsets = {"/vehicle/pose": sim, "/vehicle/reference": sim,
+                   "/pendulum/position": pendulum_offset}
+        rec = Recording([TopicData(t.topic, t.msgtype, t.log_time_ns, t.values,
+                                   header_stamp_ns=t.log_time_ns - offsets[t.topic])
+                         if t.topic in offsets else t for t in log.recording.topics],
+                        log.recording.metadata)
+        return write_any(tmp_path / name, rec, "mcap")
+
+    base = fit_log(write_any(tmp_path / "one", log.recording, "mcap"), circles=2,
+                   outputs=OUT5)
+    for p in (moved("sim", sim), moved("pend_on_record_clock", 0)):
+        fit = fit_log(p, circles=2, outputs=OUT5)
+        assert fit.source["iteration"] == 2 and fit.circles == base.circles
+        np.testing.assert_allclose(fit.a0, base.a0, atol=1e-9)
+        np.testing.assert_allclose(fit.a, base.a, atol=1e-9)
+        np.testing.assert_allclose(fit.b, base.b, atol=1e-9)
+        np.testing.assert_allclose(fit.source["window_s"], base.source["window_s"], atol=1e-6)
+        first = fit_log(p, iteration=1, circles=2)
+        assert first.source["iteration"] == 1 and first.circles == (2, 3)
+    d = describe_log(p)
+    assert [s.iteration for s in d.iterations] == [1, 2]
+    assert d.circle is not None and d.circle.t_start == pytest.approx(1.0, abs=0.03)
+    # the pendulum stamped on a third clock (boot time, say)
+    q = moved("mixed", 1_699_000_000_000_000_000)
+    with pytest.raises(LogFormatError, match="mixed.mcap: the header stamps of pendulum topic "
+                                             "/pendulum/position and reference topic "
+                                             "/vehicle/reference run on different clocks"):
+        fit_log(q, outputs=OUT5)
+    assert fit_log(q).source["iteration"] == 2  # without p, q the pendulum is not read
+
+
 def test_pendulum_length_from_metadata(tmp_path):
     log = synthetic_log(n_circles=6.5, noise_m=0.0, seed=6, p_bar=-0.15)
     meta = {**log.recording.metadata, "ilctool.run": {"pendulum_length_m": "0.59",

@@ -13,7 +13,11 @@ role          required what
 
 A :class:`RoleSpec` names the topic (or several candidates, the first present wins), the three
 (pendulum: two) columns of the topic's :class:`~ilctool.io.signals.Signal` to use, and the child
-frame for ``tf2_msgs/msg/TFMessage`` topics.
+frame for ``tf2_msgs/msg/TFMessage`` topics. A candidate may be a shell-style pattern
+(``*``, ``?``, ``[...]``, :func:`fnmatch.fnmatchcase`): it must match one topic of the log, or
+several that differ only in a trailing version suffix ``_v<N>`` (PX4 v1.16+ appends the message
+version to the ROS 2 topic of a versioned message, ``/fmu/out/vehicle_local_position_v1``), of
+which the highest version is used.
 
 Presets (:data:`PRESETS`, ``--preset NAME``):
 
@@ -23,8 +27,9 @@ preset          measured                           reference
 ``ilctool``     ``/vehicle/pose``                  ``/vehicle/reference`` (+ ``/pendulum/
                                                    position``, ``/ilc/iteration``); default
 ``px4``         ``vehicle_local_position`` (ULog;  ``trajectory_setpoint``, else
-                ROS 2: ``/fmu/out/...``), NED      ``vehicle_local_position_setpoint``
-                converted by the reader
+                ROS 2: ``/fmu/out/...``, also      ``vehicle_local_position_setpoint``
+                ``..._v<N>``), NED converted by    (ROS 2: ``/fmu/in/...``)
+                the reader
 ``mavros``      ``/mavros/local_position/pose``    ``/mavros/setpoint_position/local``
 ``crazyswarm2`` ``/cf1/pose``                      ``/cf1/cmd_full_state``
 ``generic``     ``measured``                       ``reference`` (+ ``pendulum``,
@@ -45,6 +50,8 @@ level ``preset = "NAME"`` starts from a preset::
 
 from __future__ import annotations
 
+import fnmatch
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -125,8 +132,10 @@ class TopicMap:
 
 def _px4() -> TopicMap:
     return TopicMap(
-        measured=RoleSpec(("vehicle_local_position", "/fmu/out/vehicle_local_position")),
+        measured=RoleSpec(("vehicle_local_position", "/fmu/out/vehicle_local_position",
+                           "/fmu/out/vehicle_local_position_v[0-9]*")),
         reference=RoleSpec(("trajectory_setpoint", "/fmu/in/trajectory_setpoint",
+                            "/fmu/in/trajectory_setpoint_v[0-9]*",
                             "vehicle_local_position_setpoint")),
         pendulum=None, iteration=None, name="px4")
 
@@ -246,6 +255,25 @@ def load_topic_map(path: Path | str, base: TopicMap | None = None) -> TopicMap:
         raise TopicError(f"{p.name}: {err}") from None
 
 
+_PATTERN_CHARS = frozenset("*?[")
+_VERSION = re.compile(r"^(?P<base>.*)_v(?P<version>[0-9]+)$")
+
+
+def _match(candidate: str, have: set[str], source: str, role: str) -> str | None:
+    """The topic of ``have`` that ``candidate`` (a name or a pattern) names, or ``None``."""
+    if not _PATTERN_CHARS.intersection(candidate):
+        return candidate if candidate in have else None
+    hits = sorted(t for t in have if fnmatch.fnmatchcase(t, candidate))
+    if len(hits) <= 1:
+        return hits[0] if hits else None
+    versions = [_VERSION.match(t) for t in hits]
+    if all(versions) and len({m.group("base") for m in versions if m}) == 1:
+        # one topic in several message versions: the newest
+        return max(versions, key=lambda m: int(m.group("version"))).string  # type: ignore[union-attr]
+    raise TopicError(f"{source}: {role} topic pattern {candidate!r} matches several topics: "
+                     f"{', '.join(hits)}; name one")
+
+
 def resolve_topic_map(tmap: TopicMap, present: Sequence[str], source: str = "log",
                       *, required: Sequence[str] = ("measured", "reference")
                       ) -> dict[str, str | None]:
@@ -264,7 +292,8 @@ def resolve_topic_map(tmap: TopicMap, present: Sequence[str], source: str = "log
     have = set(present)
     out: dict[str, str | None] = {}
     for role, spec in tmap.roles().items():
-        found = next((t for t in spec.topics if t in have), None)
+        found = next((m for t in spec.topics
+                      if (m := _match(t, have, source, role)) is not None), None)
         if found is None and role in required:
             wanted = " or ".join(repr(t) for t in spec.topics)
             listing = ", ".join(sorted(have)) if have else "(none)"

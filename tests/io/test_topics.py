@@ -38,6 +38,46 @@ def test_px4_candidates():
     assert topics["pendulum"] is None and topics["iteration"] is None
 
 
+def test_px4_versioned_ros2_topics():
+    """PX4 v1.16+ appends ``_v<N>`` to the ROS 2 topics of versioned messages."""
+    m = preset("px4")
+    present = ["/fmu/out/vehicle_local_position_v1", "/fmu/in/trajectory_setpoint",
+               "/fmu/out/vehicle_status_v1"]
+    topics = resolve_topic_map(m, present)
+    assert topics["measured"] == "/fmu/out/vehicle_local_position_v1"
+    assert topics["reference"] == "/fmu/in/trajectory_setpoint"
+    # the unversioned name wins over a versioned one; among versions the highest (numerically)
+    assert resolve_topic_map(m, present + ["/fmu/out/vehicle_local_position"])[
+        "measured"] == "/fmu/out/vehicle_local_position"
+    several = ["/fmu/out/vehicle_local_position_v2", "/fmu/out/vehicle_local_position_v10",
+               "/fmu/out/vehicle_local_position_v9", "/fmu/in/trajectory_setpoint_v1"]
+    topics = resolve_topic_map(m, several)
+    assert topics["measured"] == "/fmu/out/vehicle_local_position_v10"
+    assert topics["reference"] == "/fmu/in/trajectory_setpoint_v1"
+    # not a version suffix: no match
+    with pytest.raises(TopicError, match="no measured topic"):
+        resolve_topic_map(m, ["/fmu/out/vehicle_local_position_valid",
+                              "/fmu/in/trajectory_setpoint"])
+
+
+def test_topic_patterns(tmp_path):
+    m = TopicMap(measured=RoleSpec(("/cf[0-9]/pose",)), reference=RoleSpec(("/cf?/target",)),
+                 pendulum=None, iteration=None, name="pat")
+    topics = resolve_topic_map(m, ["/cf3/pose", "/cf3/target", "/cf3/posex"])
+    assert topics["measured"] == "/cf3/pose" and topics["reference"] == "/cf3/target"
+    with pytest.raises(TopicError, match=r"log.mcap: measured topic pattern '/cf\[0-9\]/pose' "
+                                         "matches several topics: /cf1/pose, /cf2/pose; name one"):
+        resolve_topic_map(m, ["/cf1/pose", "/cf2/pose", "/cf1/target"], "log.mcap")
+    with pytest.raises(TopicError, match=r"no reference topic '/cf\?/target'"):
+        resolve_topic_map(m, ["/cf1/pose", "/cf12/target"])
+    p = tmp_path / "map.toml"
+    p.write_text('preset = "px4"\n[measured]\n'
+                 'topic = "/px4_[0-9]*/fmu/out/vehicle_local_position"\n')
+    topics = resolve_topic_map(load_topic_map(p), ["/px4_1/fmu/out/vehicle_local_position",
+                                                  "/fmu/in/trajectory_setpoint"])
+    assert topics["measured"] == "/px4_1/fmu/out/vehicle_local_position"
+
+
 def test_unknown_preset_lists_options():
     with pytest.raises(TopicError, match="unknown topic preset 'ros'; presets: ilctool, px4, "
                                          "mavros, crazyswarm2, generic"):
