@@ -31,7 +31,8 @@ preset          measured                           reference
                 ``..._v<N>``), NED converted by    (ROS 2: ``/fmu/in/...``)
                 the reader
 ``mavros``      ``/mavros/local_position/pose``    ``/mavros/setpoint_position/local``
-``crazyswarm2`` ``/cf1/pose``                      ``/cf1/cmd_full_state``
+``crazyswarm2`` ``/cf1/pose``                      ``/cf1/cmd_full_state`` (``crazyflie_
+                                                   interfaces/msg/FullState``)
 ``generic``     ``measured``                       ``reference`` (+ ``pendulum``,
                                                    ``iteration``): tables with role-named topics
 =============== ================================== ============================================
