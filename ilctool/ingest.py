@@ -218,7 +218,7 @@ def _prefixed(err: IlcError, name: str) -> IlcError:
 def _read_signal(reader: LogReader, tmap: TopicMap, topic: str, role: str, stamp: str,
                  start_ns: int | None = None, end_ns: int | None = None) -> Signal:
     spec = tmap.roles()[role]
-    log.info("reading %s topic %s", role, topic)
+    log.debug("reading %s topic %s", role, topic)
     return reader.read(topic, stamp=stamp, child_frame=spec.child_frame,  # type: ignore[arg-type]
                        start_ns=start_ns, end_ns=end_ns)
 
@@ -330,7 +330,7 @@ def fit_log(
                 options = replace(options, pendulum_length_m=length)
         default_iteration = _meta_int(meta, "ilctool.run", "iteration")
         try:
-            log.info("finding the circles of %s", name)
+            log.debug("finding the circles of %s", name)
             plan = plan_circles(reference, iteration=it_track, options=options,
                                 default_iteration=default_iteration)
         except (LogFormatError, SegmentationError) as exc:
@@ -354,7 +354,7 @@ def fit_log(
             pendulum = _role_track(reader, tmap, pend_sig, "pendulum", t0_ns, clock_ns)
         fmt_name = reader.format
     try:
-        log.info("fitting %s", name)
+        log.debug("fitting %s", name)
         seg = segment(reference, measured, pendulum=pendulum, iteration=it_track,
                       options=options, plan=plan)
         from ilctool.core.fourier import fit_series
