@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.learning import DEFAULT_GAMMA, check_limits, update
+from ilctool.core.learning import DEFAULT_GAMMA, check_limits, prediction_warning, update
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
 from ilctool.errors import OutputExistsError
 from ilctool.io.files import (
@@ -103,14 +103,14 @@ def _peak_height(fit: FourierFit) -> float | None:
     return float(fit.peak[fit.outputs.index("w")])
 
 
-def _fly_and_fit(cfg: LearnConfig, scenario: str, corrections: Corrections | None, seed: int,
+def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
                  log_path: Path, fit_path: Path) -> FourierFit:
     from ilctool.ingest import fit_log
     from ilctool.io.writers import write_log
     from ilctool.sim.recording import to_recording
     from ilctool.sim.run import SimConfig, simulate
 
-    result = simulate(SimConfig(scenario=scenario, circles=cfg.settle + cfg.measure,
+    result = simulate(SimConfig(scenario=cfg.scenario, circles=cfg.settle + cfg.measure,
                                 corrections=corrections, seed=seed))
     write_log(log_path, to_recording(result), cfg.log_format)
     fit = fit_log(log_path, order=cfg.order, circles=cfg.measure, settle=cfg.settle)
@@ -118,7 +118,7 @@ def _fly_and_fit(cfg: LearnConfig, scenario: str, corrections: Corrections | Non
     return fit
 
 
-def _rig_model(cfg: LearnConfig) -> ClosedLoopModel:
+def _rig_model() -> ClosedLoopModel:
     """The closed-loop model of exactly the controller the simulator flies."""
     from ilctool.model.rig import RigParameters
     from ilctool.sim.run import controller_model
@@ -127,8 +127,9 @@ def _rig_model(cfg: LearnConfig) -> ClosedLoopModel:
 
 
 def _log_name(i: int, fmt: str) -> str:
-    return f"iter{i:02d}.bag" if fmt == "rosbag1" else (
-        f"iter{i:02d}.mcap" if fmt == "mcap" else f"iter{i:02d}_{fmt}")
+    """``iterNN.mcap``, ``iterNN.bag``, or a bag directory ``iterNN_rosbag2``."""
+    return {"mcap": f"iter{i:02d}.mcap", "rosbag1": f"iter{i:02d}.bag"}.get(
+        fmt, f"iter{i:02d}_{fmt}")
 
 
 def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: bool = False,
@@ -148,7 +149,7 @@ def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: 
         raise OutputExistsError(f"{out}: directory is not empty (use --force to reuse it)")
     out.mkdir(parents=True, exist_ok=True)
 
-    model = _rig_model(cfg)
+    model = _rig_model()
     write_model(out / "model.json", model, force=True)
     model_sha = sha256_file(out / "model.json")
     hard = {k: v for k, v in cfg.hard_limits.items() if k in model.inputs}
@@ -159,8 +160,11 @@ def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: 
     for i in range(cfg.iterations + 1):
         t0 = time.perf_counter()
         log_name, fit_name = _log_name(i, cfg.log_format), f"fit{i:02d}.json"
-        fit = _fly_and_fit(cfg, cfg.scenario, corrections, cfg.seed + i, out / log_name,
+        fit = _fly_and_fit(cfg, corrections, cfg.seed + i, out / log_name,
                            out / fit_name)
+        warning = prediction_warning(fit, corrections)
+        if warning:
+            log.warning("warning: iteration %d: %s", i, warning)
         next_name = None
         if i < cfg.iterations:
             next_name = f"corr{i + 1:02d}.json"
