@@ -23,6 +23,7 @@ from ilctool.model.physics import (
     rk4_step_t,
     rotating_derivative,
     rotating_to_inertial,
+    thrust_axis_and_rates,
     thrust_direction,
 )
 from ilctool.model.rig import (
@@ -68,5 +69,6 @@ __all__ = [
     "rk4_step_t",
     "rotating_derivative",
     "rotating_to_inertial",
+    "thrust_axis_and_rates",
     "thrust_direction",
 ]

@@ -59,6 +59,7 @@ __all__ = [
     "reference_position",
     "euler_zyx_matrix",
     "thrust_direction",
+    "thrust_axis_and_rates",
     "pendulum_zeta",
     "pendulum_tilt_deg",
     "pendulum_fallen",
@@ -130,6 +131,15 @@ def pendulum_fallen(r: float, s: float, L: float, limit_deg: float = PENDULUM_LI
     return r * r + s * s > h * h
 
 
+def _thrust(a: float, params: RigParameters, gain: float) -> float:
+    """Actual mass-normalized thrust of a command: clipped to the rig's limits, then scaled."""
+    if a < params.thrust_min_m_s2:
+        a = params.thrust_min_m_s2
+    elif a > params.thrust_max_m_s2:
+        a = params.thrust_max_m_s2
+    return a * gain
+
+
 def plant_derivative(
     X: Sequence[float] | np.ndarray,
     thrust_cmd_m_s2: float,
@@ -168,36 +178,17 @@ def plant_derivative(
         If the pendulum lies flat (``r^2 + s^2 >= L^2``); use :func:`pendulum_fallen` for the
         earlier, physical cup limit.
     """
-    (_, _, _, xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = _floats(X)
+    X = _floats(X)
     cwx, cwy, cwz = _floats(rate_cmd_rad_s)
     dx, dy, dz = _floats(accel_disturbance_m_s2)
     L = params.pendulum_length_m if pendulum_length_m is None else pendulum_length_m
-    g = params.g_m_s2
-    a = thrust_cmd_m_s2
-    if a < params.thrust_min_m_s2:
-        a = params.thrust_min_m_s2
-    elif a > params.thrust_max_m_s2:
-        a = params.thrust_max_m_s2
-    a *= thrust_gain
+    al, be, ga = X[6], X[7], X[8]
     ca, sa, cb, sb, cg, sg = _cos(al), _sin(al), _cos(be), _sin(be), _cos(ga), _sin(ga)
     sbcg = sb * cg
-    xdd = a * (ca * sbcg + sa * sg) + dx
-    ydd = a * (sa * sbcg - ca * sg) + dy
-    zddg = a * cb * cg + dz          # z'' + g
-    t = sg * wy + cg * wz
-    inv_tau = 1.0 / params.rate_time_constant_s
-    z2 = L * L - r * r - s * s
-    if z2 <= 0.0:
-        raise CrashError(f"pendulum lies flat (r={r:.3f} m, s={s:.3f} m, L={L:.3f} m)")
-    zeta = _sqrt(z2)
-    zetad = -(r * rd + s * sd) / zeta
-    lam = (r * xdd + s * ydd + zeta * zddg - rd * rd - sd * sd - zetad * zetad) / (L * L)
-    return np.array((
-        xd, yd, zd, xdd, ydd, zddg - g,
-        t / cb, cg * wy - sg * wz, wx + sb / cb * t,
-        (cwx - wx) * inv_tau, (cwy - wy) * inv_tau, (cwz - wz) * inv_tau,
-        rd, sd, lam * r - xdd, lam * s - ydd,
-    ))
+    nx, ny, nz = ca * sbcg + sa * sg, sa * sbcg - ca * sg, cb * cg     # thrust_direction
+    a = _thrust(thrust_cmd_m_s2, params, thrust_gain)
+    return np.array(_derivative(X, cb, sb, cg, sg, nx, ny, nz, cwx, cwy, cwz, a, params.g_m_s2, L,
+                                1.0 / params.rate_time_constant_s, dx, dy, dz))
 
 
 def body_rates_from_rotating(
@@ -239,15 +230,42 @@ def body_rates_from_rotating(
     X = _floats(X16)
     a, mud, nud, ald = _floats(v4)
     ca, sa, cb, sb, cg, sg = _cos(X[6]), _sin(X[6]), _cos(X[7]), _sin(X[7]), _cos(X[8]), _sin(X[8])
-    wx, wy, wz = _rates(ca, sa, cb, sb, cg, sg, _cos(theta), _sin(theta), omega, mud, nud, ald)
+    _, _, _, wx, wy, wz = thrust_axis_and_rates(ca, sa, cb, sb, cg, sg, _cos(theta), _sin(theta),
+                                                omega, mud, nud, ald)
     return (a, wx, wy, wz)
 
 
-def _rates(ca: float, sa: float, cb: float, sb: float, cg: float, sg: float, ct: float,
-           st: float, W: float, mud: float, nud: float, ald: float) -> tuple[float, float, float]:
+def thrust_axis_and_rates(
+    ca: float, sa: float, cb: float, sb: float, cg: float, sg: float,
+    ct: float, st: float, omega: float, mu_dot: float, nu_dot: float, alpha_dot: float,
+) -> tuple[float, float, float, float, float, float]:
+    r"""Thrust direction and commanded body rates: the plain-float kernel of
+    :func:`body_rates_from_rotating`.
+
+    The one implementation of the conversion of SPEC 3.4 "back to body rates" (see
+    :func:`body_rates_from_rotating` for the maths). It takes the cosines and sines its callers
+    already have, so that :func:`plant_derivative_v`, :func:`plant_step_v` and the simulator's
+    RK4 step (:func:`ilctool.sim.plant.make_stepper`) share it without repeating any
+    trigonometry. Python floats in and out (numpy scalars make it several times slower).
+
+    Parameters
+    ----------
+    ca, sa, cb, sb, cg, sg : float
+        Cosine and sine of the Euler angles ``alpha, beta, gamma`` of the vehicle.
+    ct, st : float
+        Cosine and sine of the phase ``theta`` of the rotating frame.
+    omega : float
+        Rate of the rotating frame, rad/s (signed).
+    mu_dot, nu_dot, alpha_dot : float
+        The angular part of the rotating-frame input ``v``, rad/s.
+
+    Returns
+    -------
+    (nx, ny, nz, wx, wy, wz) : tuple of float
+        Inertial thrust direction ``n = R_OV e_z`` (unit vector) and commanded body rates, rad/s.
+    """
     # n = R_OV e_z; (lx, ly, nz) = n in rotating coordinates = (smu cnu, -snu, cmu cnu)
     sbcg = sb * cg
-    sbsg = sb * sg
     nx = ca * sbcg + sa * sg
     ny = sa * sbcg - ca * sg
     nz = cb * cg
@@ -255,47 +273,29 @@ def _rates(ca: float, sa: float, cb: float, sb: float, cg: float, sg: float, ct:
     ly = ct * ny - st * nx
     cnu = _sqrt(lx * lx + nz * nz)
     # d/dt n_local = (cmu cnu mud - smu snu nud, -cnu nud, -smu cnu mud - cmu snu nud)
-    k = ly * nud / cnu
-    dlx = nz * mud + lx * k
-    dly = -cnu * nud
-    dlz = nz * k - lx * mud
-    ndx = ct * dlx - st * dly - W * ny
-    ndy = st * dlx + ct * dly + W * nx
+    k = ly * nu_dot / cnu
+    dlx = nz * mu_dot + lx * k
+    dly = -cnu * nu_dot
+    dlz = nz * k - lx * mu_dot
+    # n_dot in inertial coordinates
+    ndx = ct * dlx - st * dly - omega * ny
+    ndy = st * dlx + ct * dly + omega * nx
     # b = R_OV^T n_dot (first two components)
-    bx = ca * cb * ndx + sa * cb * ndy - sb * dlz
-    by = (ca * sbsg - sa * cg) * ndx + (sa * sbsg + ca * cg) * ndy + cb * sg * dlz
-    return (-by, bx, (cb * ald - sg * bx) / cg)
-
-
-def _fused(X: Sequence[float], theta: float, a: float, mud: float, nud: float, ald: float,
-           W: float, g: float, L: float, itau: float, dx: float, dy: float,
-           dz: float) -> tuple[float, ...]:
-    """Plant derivative with continuous body-rate conversion; ``a`` already clipped and scaled.
-
-    Inlines :func:`_rates` (this is the simulator's innermost function; a call costs ~10%).
-    """
-    (_, _, _, xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = X
-    ca, sa, cb, sb, cg, sg = _cos(al), _sin(al), _cos(be), _sin(be), _cos(ga), _sin(ga)
-    ct, st = _cos(theta), _sin(theta)
-    sbcg = sb * cg
     sbsg = sb * sg
-    nx = ca * sbcg + sa * sg
-    ny = sa * sbcg - ca * sg
-    nz = cb * cg
-    lx = ct * nx + st * ny
-    ly = ct * ny - st * nx
-    cnu = _sqrt(lx * lx + nz * nz)
-    k = ly * nud / cnu
-    dlx = nz * mud + lx * k
-    dly = -cnu * nud
-    dlz = nz * k - lx * mud
-    ndx = ct * dlx - st * dly - W * ny
-    ndy = st * dlx + ct * dly + W * nx
-    bx = ca * cb * ndx + sa * cb * ndy - sb * dlz
+    bx = cb * (ca * ndx + sa * ndy) - sb * dlz
     by = (ca * sbsg - sa * cg) * ndx + (sa * sbsg + ca * cg) * ndy + cb * sg * dlz
+    return (nx, ny, nz, -by, bx, (cb * alpha_dot - sg * bx) / cg)
+
+
+def _derivative(X: Sequence[float], cb: float, sb: float, cg: float, sg: float, nx: float,
+                ny: float, nz: float, cwx: float, cwy: float, cwz: float, a: float, g: float,
+                L: float, itau: float, dx: float, dy: float, dz: float) -> tuple[float, ...]:
+    """The 16 derivatives of the module docstring, given the trigonometry of the Euler angles, the
+    thrust direction ``n``, the commanded rates and ``a`` (already clipped and scaled)."""
+    (_, _, _, xd, yd, zd, _, _, _, wx, wy, wz, r, s, rd, sd) = X
     xdd = a * nx + dx
     ydd = a * ny + dy
-    zddg = a * nz + dz
+    zddg = a * nz + dz          # z'' + g
     t = sg * wy + cg * wz
     z2 = L * L - r * r - s * s
     if z2 <= 0.0:
@@ -306,21 +306,28 @@ def _fused(X: Sequence[float], theta: float, a: float, mud: float, nud: float, a
     return (
         xd, yd, zd, xdd, ydd, zddg - g,
         t / cb, cg * wy - sg * wz, wx + sb / cb * t,
-        (-by - wx) * itau, (bx - wy) * itau, ((cb * ald - sg * bx) / cg - wz) * itau,
+        (cwx - wx) * itau, (cwy - wy) * itau, (cwz - wz) * itau,
         rd, sd, lam * r - xdd, lam * s - ydd,
     )
 
 
+def _fused(X: Sequence[float], theta: float, a: float, mud: float, nud: float, ald: float,
+           W: float, g: float, L: float, itau: float, dx: float, dy: float,
+           dz: float) -> tuple[float, ...]:
+    """Plant derivative with continuous body-rate conversion; ``a`` already clipped and scaled."""
+    al, be, ga = X[6], X[7], X[8]
+    ca, sa, cb, sb, cg, sg = _cos(al), _sin(al), _cos(be), _sin(be), _cos(ga), _sin(ga)
+    nx, ny, nz, cwx, cwy, cwz = thrust_axis_and_rates(ca, sa, cb, sb, cg, sg, _cos(theta),
+                                                      _sin(theta), W, mud, nud, ald)
+    return _derivative(X, cb, sb, cg, sg, nx, ny, nz, cwx, cwy, cwz, a, g, L, itau, dx, dy, dz)
+
+
 def _fused_args(v4, params, accel_disturbance_m_s2, thrust_gain, pendulum_length_m, omega):
     a, mud, nud, ald = _floats(v4)
-    if a < params.thrust_min_m_s2:
-        a = params.thrust_min_m_s2
-    elif a > params.thrust_max_m_s2:
-        a = params.thrust_max_m_s2
     dx, dy, dz = _floats(accel_disturbance_m_s2)
     L = params.pendulum_length_m if pendulum_length_m is None else pendulum_length_m
     W = params.omega if omega is None else omega
-    return (a * thrust_gain, mud, nud, ald, W, params.g_m_s2, L,
+    return (_thrust(a, params, thrust_gain), mud, nud, ald, W, params.g_m_s2, L,
             1.0 / params.rate_time_constant_s, dx, dy, dz)
 
 
@@ -358,8 +365,9 @@ def plant_step_v(
     """One RK4 step of the plant under a held rotating-frame input ``v4``, converted to body
     rates continuously (at every stage) while the phase advances as ``theta + omega * t``.
 
-    The fast path for the simulator: plain floats throughout, about 4x faster than
-    :func:`rk4_step_t` over :func:`plant_derivative_v`. The disturbance is held over the step.
+    Plain floats throughout, about 1.5x faster than :func:`rk4_step_t` over
+    :func:`plant_derivative_v`. The disturbance is held over the step. (The simulator's step,
+    :func:`ilctool.sim.plant.make_stepper`, is an unrolled form of this one with drag.)
 
     Parameters
     ----------

@@ -8,6 +8,14 @@ Python floats: the simulator calls it a few thousand times per simulated second,
 per-call overhead would dominate. ``tests/sim/test_plant.py`` checks it against the reference
 implementation in :mod:`ilctool.model.physics`.
 
+What is shared and what is not: the body-rate conversion (the intricate part) is
+:func:`ilctool.model.physics.thrust_axis_and_rates`, called at every stage. The remaining ten lines
+of each stage (point-mass and pendulum accelerations, Euler kinematics, rate lag; the module
+docstring of :mod:`ilctool.model.physics`) are written out here again on purpose, with the drag
+folded in and ``1/L^2`` precomputed: as a call they would cost another 20-argument call per stage,
+and the four stages of the step are unrolled because the same step as a loop over lists
+(:func:`ilctool.model.physics.plant_step_v`) takes about 1.6x as long.
+
 .. math::
 
     d = D\,(w - \dot p) + d_{gust}, \qquad
@@ -22,6 +30,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from ilctool.errors import CrashError
+from ilctool.model.physics import thrust_axis_and_rates
 from ilctool.model.rig import RigParameters
 
 __all__ = ["PlantConfig", "make_stepper", "plant_config"]
@@ -104,36 +113,25 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
     kx, ky, kz = cfg.drag_1_s
     wvx, wvy, wvz = cfg.wind_m_s
     cos, sin, sqrt = math.cos, math.sin, math.sqrt
+    rates = thrust_axis_and_rates
+
+    def thrust(a: float) -> float:
+        # the actual mass-normalized thrust of a command: clipped to the limits, then scaled
+        if a < amin:
+            return amin * gain
+        if a > amax:
+            return amax * gain
+        return a * gain
 
     def rhs(xd: float, yd: float, zd: float, al: float, be: float, ga: float, wx: float,
             wy: float, wz: float, r: float, s: float, rd: float, sd: float, ct: float,
             st: float, a: float, mud: float, nud: float, ald: float, gx: float, gy: float,
             gz: float) -> tuple[float, ...]:
-        # Accelerations of the 11 non-trivial states at one stage; (ct, st) = cos, sin theta.
+        # Accelerations of the 11 non-trivial states at one stage; (ct, st) = cos, sin theta and
+        # ``a`` is the actual thrust (see ``thrust``). Below the rate conversion: the equations of
+        # ilctool.model.physics._derivative, inlined (see the module docstring).
         ca, sa, cb, sb, cg, sg = cos(al), sin(al), cos(be), sin(be), cos(ga), sin(ga)
-        sbcg = sb * cg
-        nx = ca * sbcg + sa * sg
-        ny = sa * sbcg - ca * sg
-        nz = cb * cg
-        lx = ct * nx + st * ny
-        ly = ct * ny - st * nx
-        cnu = sqrt(lx * lx + nz * nz)
-        # d/dt n_local(mu, nu), using smu cnu = lx, cmu cnu = nz, snu = -ly
-        kk = ly * nud / cnu
-        dlx = nz * mud + lx * kk
-        dly = -cnu * nud
-        dlz = nz * kk - lx * mud
-        ndx = ct * dlx - st * dly - W * ny
-        ndy = st * dlx + ct * dly + W * nx
-        sbsg = sb * sg
-        bx = cb * (ca * ndx + sa * ndy) - sb * dlz
-        by = (ca * sbsg - sa * cg) * ndx + (sa * sbsg + ca * cg) * ndy + cb * sg * dlz
-        cwz = (cb * ald - sg * bx) / cg
-        if a < amin:
-            a = amin
-        elif a > amax:
-            a = amax
-        a *= gain
+        nx, ny, nz, cwx, cwy, cwz = rates(ca, sa, cb, sb, cg, sg, ct, st, W, mud, nud, ald)
         xdd = a * nx + kx * (wvx - xd) + gx
         ydd = a * ny + ky * (wvy - yd) + gy
         zddg = a * nz + kz * (wvz - zd) + gz
@@ -146,14 +144,16 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
         lam = (r * xdd + s * ydd + zeta * zddg - rd * rd - sd * sd - zetad * zetad) * inv_L2
         return (xdd, ydd, zddg - g,
                 t_ / cb, cg * wy - sg * wz, wx + sb / cb * t_,
-                (-by - wx) * inv_tau, (bx - wy) * inv_tau, (cwz - wz) * inv_tau,
+                (cwx - wx) * inv_tau, (cwy - wy) * inv_tau, (cwz - wz) * inv_tau,
                 lam * r - xdd, lam * s - ydd)
 
     def step(X, t, h, v, gust, dense=()):
-        # Classical RK4, unrolled on plain floats. A*, B*, C*, D* hold the stage derivatives k1..k4
-        # (suffix = state index); the position derivatives of a stage are that stage's velocities.
+        # Classical RK4, unrolled on plain floats (a loop over the stages is ~1.6x slower, see the
+        # module docstring). A*, B*, C*, D* hold the stage derivatives k1..k4 (suffix = state
+        # index); the position derivatives of a stage are that stage's velocities.
         (x, y, z, xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = X
         a, mud, nud, ald = v
+        a = thrust(a)
         gx, gy, gz = gust
         hh = 0.5 * h
         th = W * (t - t0_s)
@@ -231,9 +231,10 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
     def deriv(X: Sequence[float], th: float, v: Sequence[float],
               gust: Sequence[float]) -> tuple[float, ...]:
         (_, _, _, xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = X
+        a_cmd, mud, nud, ald_cmd = v
         (xdd, ydd, zdd, ald, bed, gad, wxd, wyd, wzd, rdd, sdd) = rhs(
             xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd, math.cos(th), math.sin(th),
-            *v, *gust)
+            thrust(a_cmd), mud, nud, ald_cmd, *gust)
         return (xd, yd, zd, xdd, ydd, zdd, ald, bed, gad, wxd, wyd, wzd, rd, sd, rdd, sdd)
 
     return step, deriv
