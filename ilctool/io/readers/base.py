@@ -24,20 +24,26 @@ Contract shared by all readers
 from __future__ import annotations
 
 import abc
+import contextlib
 import functools
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import Literal, ParamSpec, TypeVar
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, ParamSpec, TypeVar
 
 import numpy as np
 
 from ilctool.errors import IlcError, LogFormatError, TopicError
 from ilctool.io.signals import Signal, TopicInfo
 
+if TYPE_CHECKING:
+    from ilctool.io.readers.cdr import Payloads
+
 __all__ = [
     "NED_TO_ZUP",
     "Stamp",
+    "Batch",
+    "BatchedReader",
     "LogReader",
     "SignalBuffer",
     "check_stamp",
@@ -48,6 +54,7 @@ __all__ = [
     "missing_topic",
     "ned_to_zup",
     "ned_yaw_to_zup",
+    "split_records",
     "window_mask",
 ]
 
@@ -143,15 +150,32 @@ def metadata_from_json(text: str) -> dict[str, dict[str, str]]:
             return repr(v)
         return json.dumps(v)
 
+    return split_records(doc, loose_name="metadata", as_text=as_text)
+
+
+def split_records(
+    doc: Mapping[Any, Any],
+    *,
+    loose_name: str,
+    as_text: Callable[[Any], str],
+    as_record: Callable[[Any], Any] = lambda value: value,
+) -> dict[str, dict[str, str]]:
+    """Metadata records from a mapping whose values are records (objects) or loose scalars.
+
+    A value whose ``as_record(value)`` is a dict becomes the record ``str(key)`` (its values
+    through ``as_text``); every other value is gathered, through ``as_text``, under
+    ``loose_name`` (absent when there is none).
+    """
     out: dict[str, dict[str, str]] = {}
     loose: dict[str, str] = {}
     for key, value in doc.items():
-        if isinstance(value, dict):
-            out[str(key)] = {str(k): as_text(v) for k, v in value.items()}
+        record = as_record(value)
+        if isinstance(record, dict):
+            out[str(key)] = {str(k): as_text(v) for k, v in record.items()}
         else:
             loose[str(key)] = as_text(value)
     if loose:
-        out["metadata"] = loose
+        out[loose_name] = loose
     return out
 
 
@@ -384,3 +408,136 @@ class LogReader(abc.ABC):
             if info.topic == topic:
                 return info
         raise missing_topic(self.path, topic, [i.topic for i in infos])
+
+
+#: One batch of a topic's messages: log times ``(n,)`` ns, their raw payloads, and the
+#: deserialiser (raw bytes -> message object) the decoder's object fallback uses for them.
+Batch = tuple[np.ndarray, "Payloads", Callable[[bytes], Any]]
+
+
+class BatchedReader(LogReader):
+    """A ROS log read as batches of raw payloads decoded vectorised (MCAP, rosbag2, ROS 1).
+
+    Implements :meth:`read` and :meth:`read_strings` once: check the type, collect the batches
+    :meth:`_batches` yields, decode each with :func:`~ilctool.io.readers.cdr.decode_batch`
+    (:func:`~ilctool.io.readers.cdr.decode_strings`), translate decoding errors, build. A
+    subclass implements :meth:`_source` and :meth:`_batches` and sets the class attributes.
+
+    Attributes
+    ----------
+    ros1 : bool
+        Payloads are in the ROS 1 wire format (else CDR).
+    corrupt_label : str
+        Prefix of the message for :attr:`corrupt_errors` (``"corrupt MCAP file"``).
+    corrupt_errors : tuple of exception types
+        The reader's own errors for structural damage met while reading batches; they become
+        a :class:`LogFormatError` ``"<file>: <corrupt_label>: <error>"``.
+    unreadable_label : str
+        The same for damage met on open (:meth:`_open_or_fail`): ``"<file>: <label>: <error>"``.
+    untyped_label : str
+        Shown instead of an empty message type in the "cannot read" error.
+    """
+
+    ros1: ClassVar[bool] = False
+    corrupt_label: ClassVar[str] = "corrupt file"
+    corrupt_errors: ClassVar[tuple[type[Exception], ...]] = ()
+    unreadable_label: ClassVar[str] = "not a readable log"
+    untyped_label: ClassVar[str] = ""
+
+    @abc.abstractmethod
+    def _open(self) -> None:
+        """Read the index of the log (called once, by :meth:`_open_or_fail`)."""
+
+    def _open_or_fail(self) -> None:
+        """Run :meth:`_open`; on any failure close the reader and raise :class:`LogFormatError`."""
+        try:
+            self._open()
+        except self.corrupt_errors as err:
+            self.close()
+            raise LogFormatError(f"{self.path.name}: {self.unreadable_label}: {err}") from None
+        except LogFormatError:
+            self.close()
+            raise
+        except Exception as err:
+            self.close()
+            raise LogFormatError(f"{self.path.name}: {describe_error(err)}") from err
+
+    @abc.abstractmethod
+    def _source(self, topic: str) -> tuple[str, Any]:
+        """``(message type, source)`` of ``topic``; the source is handed to :meth:`_batches`.
+
+        Raises :class:`TopicError` (see :func:`missing_topic`) for a topic the log lacks.
+        """
+
+    @abc.abstractmethod
+    def _batches(
+        self, source: Any, start_ns: int | None, end_ns: int | None,
+    ) -> tuple[int | None, Generator[Batch, None, None]]:
+        """An upper bound on the messages (or ``None``) and the generator of their batches.
+
+        Only messages with ``start_ns <= log time < end_ns`` are needed (more is harmless:
+        the window is applied again). Errors raised here, before the first batch, are not
+        translated by :attr:`corrupt_errors` in :meth:`read`.
+        """
+
+    @guarded
+    def read(
+        self,
+        topic: str,
+        *,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        stamp: Stamp = "header",
+        child_frame: str | None = None,
+    ) -> Signal:
+        from ilctool.io.readers import cdr
+
+        check_stamp(stamp)
+        msgtype, source = self._source(topic)
+        if msgtype not in cdr.OBJECT_DECODABLE:
+            raise LogFormatError(
+                f"{self.path.name}: topic {topic} has type {msgtype or self.untyped_label}, "
+                "which ilctool cannot read; readable: " + ", ".join(cdr.OBJECT_DECODABLE)
+            )
+        capacity, batches = self._batches(source, start_ns, end_ns)
+        out = SignalBuffer(topic, msgtype, capacity=capacity)
+        try:
+            with contextlib.closing(batches):
+                for log_t, payloads, deserialize in batches:
+                    dec = cdr.decode_batch(msgtype, payloads, ros1=self.ros1, topic=topic,
+                                           child_frame=child_frame, deserialize=deserialize)
+                    out.add(log_t if dec.rows is None else log_t[dec.rows], dec.header_ns,
+                            dec.values, dec.fields)
+        except cdr.FrameError as err:
+            raise TopicError(f"{self.path.name}: {err}") from None
+        except cdr.CdrError as err:
+            raise LogFormatError(f"{self.path.name}: {err}") from None
+        except self.corrupt_errors as err:
+            raise LogFormatError(f"{self.path.name}: {self.corrupt_label}: {err}") from None
+        return out.build(stamp=stamp, start_ns=start_ns, end_ns=end_ns)
+
+    @guarded
+    def read_strings(self, topic: str) -> list[tuple[int, str]]:
+        from ilctool.io.readers import cdr
+
+        msgtype, source = self._source(topic)
+        self._require_string(topic, msgtype)
+        out: list[tuple[int, str]] = []
+        try:
+            batches = self._batches(source, None, None)[1]
+            with contextlib.closing(batches):
+                for log_t, payloads, _ in batches:
+                    texts = cdr.decode_strings(payloads, ros1=self.ros1, topic=topic)
+                    out.extend(zip(log_t.tolist(), texts, strict=True))
+        except cdr.CdrError as err:
+            raise LogFormatError(f"{self.path.name}: {err}") from None
+        except self.corrupt_errors as err:
+            raise LogFormatError(f"{self.path.name}: {self.corrupt_label}: {err}") from None
+        out.sort(key=lambda x: x[0])
+        return out
+
+    def _require_string(self, topic: str, msgtype: str) -> None:
+        """Refuse a topic that is not ``std_msgs/msg/String``."""
+        if msgtype != "std_msgs/msg/String":
+            raise LogFormatError(f"{self.path.name}: topic {topic} is {msgtype}, not "
+                                 "std_msgs/msg/String")

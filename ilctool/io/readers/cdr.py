@@ -618,8 +618,8 @@ def _dec_multiarray(c: Cursor, topic: str) -> Decoded:
     return Decoded(None, values, _label_fields(label, k))
 
 
-#: Message types the vectorised decoder understands.
-DECODABLE: tuple[str, ...] = (
+#: Standard ROS message types both the vectorised decoder and :func:`encode` handle.
+_STANDARD_TYPES: tuple[str, ...] = (
     "geometry_msgs/msg/PoseStamped",
     "geometry_msgs/msg/PointStamped",
     "geometry_msgs/msg/TransformStamped",
@@ -629,8 +629,10 @@ DECODABLE: tuple[str, ...] = (
     "std_msgs/msg/Float64MultiArray",
     "std_msgs/msg/Int32",
     "std_msgs/msg/Float64",
-    "crazyflie_interfaces/msg/FullState",
 )
+
+#: Message types the vectorised decoder understands.
+DECODABLE: tuple[str, ...] = (*_STANDARD_TYPES, "crazyflie_interfaces/msg/FullState")
 
 
 def _encapsulation(payloads: Payloads, ros1: bool) -> bool:
@@ -898,17 +900,7 @@ class _Layout:
 
 #: Message types :func:`encode` writes.
 ENCODABLE: tuple[str, ...] = (
-    "geometry_msgs/msg/PoseStamped",
-    "geometry_msgs/msg/PointStamped",
-    "geometry_msgs/msg/TransformStamped",
-    "tf2_msgs/msg/TFMessage",
-    "nav_msgs/msg/Odometry",
-    "trajectory_msgs/msg/MultiDOFJointTrajectory",
-    "std_msgs/msg/Float64MultiArray",
-    "std_msgs/msg/Int32",
-    "std_msgs/msg/Float64",
-    "std_msgs/msg/String",
-    "crazyflie_interfaces/msg/FullState",
+    *_STANDARD_TYPES, "std_msgs/msg/String", "crazyflie_interfaces/msg/FullState",
 )
 
 _VALUE_COLUMNS: dict[str, int] = {

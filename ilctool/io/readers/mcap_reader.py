@@ -17,23 +17,16 @@ from __future__ import annotations
 
 import os
 import zlib
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ilctool.errors import LogFormatError, TopicError
+from ilctool.errors import LogFormatError
 from ilctool.io.readers import cdr
-from ilctool.io.readers.base import (
-    LogReader,
-    SignalBuffer,
-    Stamp,
-    check_stamp,
-    guarded,
-    missing_topic,
-)
-from ilctool.io.signals import Signal, TopicInfo
+from ilctool.io.readers.base import Batch, BatchedReader, guarded, missing_topic
+from ilctool.io.signals import TopicInfo
 
 __all__ = ["McapReader", "MAGIC"]
 
@@ -100,6 +93,16 @@ class _Buf:
     def bytes32(self) -> bytes:
         return self.raw(self.u32())
 
+    def idmap(self) -> dict[int, int]:
+        """A ``uint16 -> uint64`` map (channel id to offset or count), length-prefixed."""
+        size = self.u32()
+        sub = _Buf(self.data, self.pos, self._need(size) + size)
+        out = {}
+        while sub.pos < sub.end:
+            key = sub.u16()
+            out[key] = sub.u64()
+        return out
+
     def strmap(self) -> dict[str, str]:
         size = self.u32()
         sub = _Buf(self.data, self.pos, self._need(size) + size)
@@ -153,10 +156,14 @@ def _decompress(data: bytes, compression: str, size: int) -> bytes:
     return out
 
 
-class McapReader(LogReader):
+class McapReader(BatchedReader):
     """Reader for ``.mcap`` files (ROS 2 profile, CDR messages); see the module docstring."""
 
     format = "mcap"
+    corrupt_label = "corrupt MCAP file"
+    corrupt_errors = (_Bad,)
+    unreadable_label = "not a readable MCAP file"
+    untyped_label = "(no schema)"
 
     def __init__(self, path: Path | str) -> None:
         super().__init__(path)
@@ -173,19 +180,7 @@ class McapReader(LogReader):
             self._size = os.fstat(self._fh.fileno()).st_size
         except OSError as err:
             raise LogFormatError(f"{self.path.name}: cannot open: {err.strerror}") from None
-        try:
-            self._open()
-        except _Bad as err:
-            self.close()
-            raise LogFormatError(f"{self.path.name}: not a readable MCAP file: {err}") from None
-        except LogFormatError:
-            self.close()
-            raise
-        except Exception as err:
-            self.close()
-            from ilctool.io.readers.base import describe_error
-
-            raise LogFormatError(f"{self.path.name}: {describe_error(err)}") from err
+        self._open_or_fail()
 
     # -- low level ---------------------------------------------------------------------------
     def _read(self, offset: int, n: int) -> bytes:
@@ -261,12 +256,7 @@ class McapReader(LogReader):
                 channels.append((cid, sid, rec.str(), rec.str()))
             elif op == _CHUNK_INDEX:
                 t0, t1, off, clen = rec.u64(), rec.u64(), rec.u64(), rec.u64()
-                size = rec.u32()
-                sub = _Buf(data, rec.pos, rec._need(size) + size)
-                offsets = {}
-                while sub.pos < sub.end:
-                    key = sub.u16()
-                    offsets[key] = sub.u64()
+                offsets = rec.idmap()
                 rec.u64()  # message index length
                 comp = rec.str()
                 rec.u64()  # compressed size
@@ -281,12 +271,7 @@ class McapReader(LogReader):
                     rec.u32()
                 rec.u64()
                 rec.u64()
-                size = rec.u32()
-                sub = _Buf(data, rec.pos, rec._need(size) + size)
-                counts = {}
-                while sub.pos < sub.end:
-                    key = sub.u16()
-                    counts[key] = sub.u64()
+                counts = rec.idmap()
             elif op == _METADATA_INDEX:
                 off, mlen = rec.u64(), rec.u64()
                 self._meta_offsets.append((off, mlen))
@@ -625,58 +610,17 @@ class McapReader(LogReader):
                 self._deserializers[ch.id] = None
         return self._deserializers[ch.id]
 
-    @guarded
-    def read(
-        self,
-        topic: str,
-        *,
-        start_ns: int | None = None,
-        end_ns: int | None = None,
-        stamp: Stamp = "header",
-        child_frame: str | None = None,
-    ) -> Signal:
-        check_stamp(stamp)
+    def _source(self, topic: str) -> tuple[str, list[_Channel]]:
         chans = self._channels_of(topic)
-        msgtype = chans[0].msgtype
-        if msgtype not in cdr.OBJECT_DECODABLE:
-            raise LogFormatError(
-                f"{self.path.name}: topic {topic} has type {msgtype or '(no schema)'}, which "
-                "ilctool cannot read; readable: " + ", ".join(cdr.OBJECT_DECODABLE)
-            )
-        plan = self._plan(chans, start_ns, end_ns)
-        out = SignalBuffer(topic, msgtype, capacity=sum(len(o) for _, w in plan for _, o, _ in w))
-        try:
-            for log_t, payloads in self._payload_batches(plan):
-                dec = cdr.decode_batch(msgtype, payloads, ros1=False, topic=topic,
-                                       child_frame=child_frame,
-                                       deserialize=_lazy(self, chans[0]))
-                out.add(log_t if dec.rows is None else log_t[dec.rows], dec.header_ns,
-                        dec.values, dec.fields)
-        except cdr.FrameError as err:
-            raise TopicError(f"{self.path.name}: {err}") from None
-        except cdr.CdrError as err:
-            raise LogFormatError(f"{self.path.name}: {err}") from None
-        except _Bad as err:
-            raise LogFormatError(f"{self.path.name}: corrupt MCAP file: {err}") from None
-        return out.build(stamp=stamp, start_ns=start_ns, end_ns=end_ns)
+        return chans[0].msgtype, chans
 
-    @guarded
-    def read_strings(self, topic: str) -> list[tuple[int, str]]:
-        chans = self._channels_of(topic)
-        if chans[0].msgtype != "std_msgs/msg/String":
-            raise LogFormatError(f"{self.path.name}: topic {topic} is {chans[0].msgtype}, not "
-                                 "std_msgs/msg/String")
-        out: list[tuple[int, str]] = []
-        try:
-            for log_t, payloads in self._payload_batches(self._plan(chans, None, None)):
-                texts = cdr.decode_strings(payloads, ros1=False, topic=topic)
-                out.extend(zip(log_t.tolist(), texts, strict=True))
-        except cdr.CdrError as err:
-            raise LogFormatError(f"{self.path.name}: {err}") from None
-        except _Bad as err:
-            raise LogFormatError(f"{self.path.name}: corrupt MCAP file: {err}") from None
-        out.sort(key=lambda x: x[0])
-        return out
+    def _batches(
+        self, source: list[_Channel], start_ns: int | None, end_ns: int | None,
+    ) -> tuple[int, Generator[Batch, None, None]]:
+        plan = self._plan(source, start_ns, end_ns)
+        capacity = sum(len(o) for _, w in plan for _, o, _ in w)
+        return capacity, ((log_t, payloads, _lazy(self, source[0]))
+                          for log_t, payloads in self._payload_batches(plan))
 
 
 def _lazy(reader: McapReader, ch: _Channel):

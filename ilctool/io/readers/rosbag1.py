@@ -15,25 +15,23 @@ Unindexed bags (recording interrupted; ``rosbag reindex`` repairs them) are refu
 from __future__ import annotations
 
 import os
+from collections.abc import Generator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ilctool.errors import LogFormatError, TopicError
+from ilctool.errors import LogFormatError
 from ilctool.io.readers import cdr
 from ilctool.io.readers.base import (
-    LogReader,
-    SignalBuffer,
-    Stamp,
-    check_stamp,
-    describe_error,
+    Batch,
+    BatchedReader,
     guarded,
     metadata_from_json,
     missing_topic,
 )
-from ilctool.io.signals import Signal, TopicInfo
+from ilctool.io.signals import TopicInfo
 
 __all__ = ["Rosbag1Reader", "MAGIC", "METADATA_TOPIC"]
 
@@ -111,10 +109,14 @@ class _ChunkRef:
     index: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
-class Rosbag1Reader(LogReader):
+class Rosbag1Reader(BatchedReader):
     """Reader for ROS 1 ``.bag`` files; see the module docstring."""
 
     format = "rosbag1"
+    ros1 = True
+    corrupt_label = "corrupt ROS 1 bag"
+    corrupt_errors = (_Bad,)
+    unreadable_label = "not a readable ROS 1 bag"
 
     def __init__(self, path: Path | str) -> None:
         super().__init__(path)
@@ -127,17 +129,7 @@ class Rosbag1Reader(LogReader):
             self._size = os.fstat(self._fd).st_size
         except OSError as err:
             raise LogFormatError(f"{self.path.name}: cannot open: {err.strerror}") from None
-        try:
-            self._open()
-        except _Bad as err:
-            self.close()
-            raise LogFormatError(f"{self.path.name}: not a readable ROS 1 bag: {err}") from None
-        except LogFormatError:
-            self.close()
-            raise
-        except Exception as err:
-            self.close()
-            raise LogFormatError(f"{self.path.name}: {describe_error(err)}") from err
+        self._open_or_fail()
 
     def close(self) -> None:
         fd, self._fd = self._fd, None
@@ -285,7 +277,18 @@ class Rosbag1Reader(LogReader):
                                  + ", ".join(sorted(types)))
         return conns
 
-    def _batches(self, conns: list[_Conn], start_ns: int | None, end_ns: int | None):
+    def _source(self, topic: str) -> tuple[str, list[_Conn]]:
+        conns = self._conns_of(topic)
+        return conns[0].msgtype, conns
+
+    def _batches(
+        self, source: list[_Conn], start_ns: int | None, end_ns: int | None,
+    ) -> tuple[None, Generator[Batch, None, None]]:
+        return None, self._chunk_batches(source, start_ns, end_ns)
+
+    def _chunk_batches(
+        self, conns: list[_Conn], start_ns: int | None, end_ns: int | None,
+    ) -> Generator[Batch, None, None]:
         ids = sorted(c.id for c in conns)
         for chunk in self.chunks:
             if start_ns is not None and chunk.end < start_ns:
@@ -307,7 +310,8 @@ class Rosbag1Reader(LogReader):
                     continue
                 if buf is None:
                     buf = self._chunk_data(chunk)
-                yield times[sel], self._locate(buf, offs[sel], cid)
+                yield (times[sel], self._locate(buf, offs[sel], cid),
+                       self._deserializer(conns[0]))
 
     @staticmethod
     def _locate(buf: np.ndarray, offs: np.ndarray, cid: int) -> cdr.Payloads:
@@ -334,58 +338,6 @@ class Rosbag1Reader(LogReader):
             return state["f"](raw)
 
         return call
-
-    @guarded
-    def read(
-        self,
-        topic: str,
-        *,
-        start_ns: int | None = None,
-        end_ns: int | None = None,
-        stamp: Stamp = "header",
-        child_frame: str | None = None,
-    ) -> Signal:
-        check_stamp(stamp)
-        conns = self._conns_of(topic)
-        msgtype = conns[0].msgtype
-        if msgtype not in cdr.OBJECT_DECODABLE:
-            raise LogFormatError(
-                f"{self.path.name}: topic {topic} has type {msgtype}, which ilctool cannot "
-                "read; readable: " + ", ".join(cdr.OBJECT_DECODABLE)
-            )
-        out = SignalBuffer(topic, msgtype)
-        try:
-            for log_t, payloads in self._batches(conns, start_ns, end_ns):
-                dec = cdr.decode_batch(msgtype, payloads, ros1=True, topic=topic,
-                                       child_frame=child_frame,
-                                       deserialize=self._deserializer(conns[0]))
-                out.add(log_t if dec.rows is None else log_t[dec.rows], dec.header_ns,
-                        dec.values, dec.fields)
-        except cdr.FrameError as err:
-            raise TopicError(f"{self.path.name}: {err}") from None
-        except cdr.CdrError as err:
-            raise LogFormatError(f"{self.path.name}: {err}") from None
-        except _Bad as err:
-            raise LogFormatError(f"{self.path.name}: corrupt ROS 1 bag: {err}") from None
-        return out.build(stamp=stamp, start_ns=start_ns, end_ns=end_ns)
-
-    @guarded
-    def read_strings(self, topic: str) -> list[tuple[int, str]]:
-        conns = self._conns_of(topic)
-        if conns[0].msgtype != "std_msgs/msg/String":
-            raise LogFormatError(f"{self.path.name}: topic {topic} is {conns[0].msgtype}, not "
-                                 "std_msgs/msg/String")
-        out: list[tuple[int, str]] = []
-        try:
-            for log_t, payloads in self._batches(conns, None, None):
-                texts = cdr.decode_strings(payloads, ros1=True, topic=topic)
-                out.extend(zip(log_t.tolist(), texts, strict=True))
-        except cdr.CdrError as err:
-            raise LogFormatError(f"{self.path.name}: {err}") from None
-        except _Bad as err:
-            raise LogFormatError(f"{self.path.name}: corrupt ROS 1 bag: {err}") from None
-        out.sort(key=lambda x: x[0])
-        return out
 
     @guarded
     def metadata(self) -> dict[str, dict[str, str]]:

@@ -20,22 +20,23 @@ import functools
 import json
 import sqlite3
 import tempfile
+from collections.abc import Generator
 from pathlib import Path, PurePath
 from typing import Any
 
 import numpy as np
 
-from ilctool.errors import LogFormatError, TopicError
+from ilctool.errors import LogFormatError
 from ilctool.io.readers import cdr
 from ilctool.io.readers.base import (
-    LogReader,
-    SignalBuffer,
+    Batch,
+    BatchedReader,
     Stamp,
     check_stamp,
-    describe_error,
     finish_signal,
     guarded,
     missing_topic,
+    split_records,
 )
 from ilctool.io.signals import FIELDS, Signal, TopicInfo
 
@@ -46,28 +47,24 @@ _BATCH_ROWS = 200_000
 
 def custom_data_records(custom: Any) -> dict[str, dict[str, str]]:
     """Metadata records from rosbag2 ``custom_data`` (name -> JSON object of strings)."""
-    out: dict[str, dict[str, str]] = {}
     if not isinstance(custom, dict):
-        return out
-    loose: dict[str, str] = {}
-    for key, value in custom.items():
-        parsed = None
-        if isinstance(value, str):
-            try:
-                parsed = json.loads(value)
-            except ValueError:
-                parsed = None
-        if isinstance(parsed, dict):
-            out[str(key)] = {str(k): _as_text(v) for k, v in parsed.items()}
-        else:
-            loose[str(key)] = _as_text(value)
-    if loose:
-        out["rosbag2.custom_data"] = loose
-    return out
+        return {}
+    return split_records(custom, loose_name="rosbag2.custom_data", as_text=_as_text,
+                         as_record=_json_object)
 
 
 def _as_text(value: Any) -> str:
     return value if isinstance(value, str) else json.dumps(value)
+
+
+def _json_object(value: Any) -> Any:
+    """The JSON value ``value`` holds if it is a string of valid JSON, else ``None``."""
+    if not isinstance(value, str):
+        return None
+    try:
+        return json.loads(value)
+    except ValueError:
+        return None
 
 
 class _Sqlite:
@@ -126,8 +123,12 @@ class _Sqlite:
         self.db.close()
 
 
-class Rosbag2Reader(LogReader):
-    """Reader for rosbag2 directories (formats ``rosbag2`` and ``rosbag2-mcap``)."""
+class Rosbag2Reader(BatchedReader):
+    """Reader for rosbag2 directories (formats ``rosbag2`` and ``rosbag2-mcap``).
+
+    sqlite3 storage is read through :class:`~ilctool.io.readers.base.BatchedReader`; mcap
+    storage delegates to one :class:`~ilctool.io.readers.mcap_reader.McapReader` per file.
+    """
 
     format = "rosbag2"
 
@@ -136,14 +137,7 @@ class Rosbag2Reader(LogReader):
         self._stores: list[Any] = []
         self._tmp: tempfile.TemporaryDirectory[str] | None = None
         self._topics: list[TopicInfo] | None = None
-        try:
-            self._open()
-        except LogFormatError:
-            self.close()
-            raise
-        except Exception as err:
-            self.close()
-            raise LogFormatError(f"{self.path.name}: {describe_error(err)}") from err
+        self._open_or_fail()
 
     def _open(self) -> None:
         meta_path = self.path / "metadata.yaml"
@@ -289,7 +283,18 @@ class Rosbag2Reader(LogReader):
                 return next(c.msgtype for c in store.channels.values() if c.topic == topic)
         raise missing_topic(self.path, topic, [i.topic for i in self.topics()])
 
-    def _sqlite_batches(self, topic: str, start_ns: int | None, end_ns: int | None):
+    def _source(self, topic: str) -> tuple[str, tuple[str, str]]:
+        msgtype = self._msgtype(topic)
+        return msgtype, (topic, msgtype)
+
+    def _batches(
+        self, source: tuple[str, str], start_ns: int | None, end_ns: int | None,
+    ) -> tuple[None, Generator[Batch, None, None]]:
+        return None, self._sqlite_batches(*source, start_ns, end_ns)
+
+    def _sqlite_batches(
+        self, topic: str, msgtype: str, start_ns: int | None, end_ns: int | None,
+    ) -> Generator[Batch, None, None]:
         for store in self._stores:
             entry = store.topics.get(topic)
             if entry is None:
@@ -303,7 +308,8 @@ class Rosbag2Reader(LogReader):
 
                     dec = zstandard.ZstdDecompressor()
                     blobs = [dec.decompress(b, max_output_size=1 << 28) for b in blobs]
-                yield store, typ, times, cdr.Payloads.from_bytes(blobs)
+                yield (times, cdr.Payloads.from_bytes(blobs),
+                       _lazy_deserializer(msgtype, store.msgdefs.get(typ)))
 
     @guarded
     def read(
@@ -315,29 +321,12 @@ class Rosbag2Reader(LogReader):
         stamp: Stamp = "header",
         child_frame: str | None = None,
     ) -> Signal:
+        if self.storage != "mcap":
+            return super().read(topic, start_ns=start_ns, end_ns=end_ns, stamp=stamp,
+                                child_frame=child_frame)
         check_stamp(stamp)
-        msgtype = self._msgtype(topic)
-        if self.storage == "mcap":
-            return self._read_mcap(topic, msgtype, start_ns, end_ns, stamp, child_frame)
-        if msgtype not in cdr.OBJECT_DECODABLE:
-            raise LogFormatError(
-                f"{self.path.name}: topic {topic} has type {msgtype}, which ilctool cannot "
-                "read; readable: " + ", ".join(cdr.OBJECT_DECODABLE)
-            )
-        out = SignalBuffer(topic, msgtype)
-        try:
-            for store, typ, log_t, payloads in self._sqlite_batches(topic, start_ns, end_ns):
-                dec = cdr.decode_batch(
-                    msgtype, payloads, ros1=False, topic=topic, child_frame=child_frame,
-                    deserialize=_lazy_deserializer(msgtype, store.msgdefs.get(typ)),
-                )
-                out.add(log_t if dec.rows is None else log_t[dec.rows], dec.header_ns,
-                        dec.values, dec.fields)
-        except cdr.FrameError as err:
-            raise TopicError(f"{self.path.name}: {err}") from None
-        except cdr.CdrError as err:
-            raise LogFormatError(f"{self.path.name}: {err}") from None
-        return out.build(stamp=stamp, start_ns=start_ns, end_ns=end_ns)
+        return self._read_mcap(topic, self._msgtype(topic), start_ns, end_ns, stamp,
+                               child_frame)
 
     def _read_mcap(self, topic: str, msgtype: str, start_ns: int | None, end_ns: int | None,
                    stamp: Stamp, child_frame: str | None) -> Signal:
@@ -362,22 +351,13 @@ class Rosbag2Reader(LogReader):
 
     @guarded
     def read_strings(self, topic: str) -> list[tuple[int, str]]:
-        msgtype = self._msgtype(topic)
-        if msgtype != "std_msgs/msg/String":
-            raise LogFormatError(f"{self.path.name}: topic {topic} is {msgtype}, not "
-                                 "std_msgs/msg/String")
+        if self.storage != "mcap":
+            return super().read_strings(topic)
+        self._require_string(topic, self._msgtype(topic))
         out: list[tuple[int, str]] = []
-        if self.storage == "mcap":
-            for store in self._stores:
-                if any(i.topic == topic for i in store.topics()):
-                    out.extend(store.read_strings(topic))
-        else:
-            try:
-                for _, _, log_t, payloads in self._sqlite_batches(topic, None, None):
-                    texts = cdr.decode_strings(payloads, ros1=False, topic=topic)
-                    out.extend(zip(log_t.tolist(), texts, strict=True))
-            except cdr.CdrError as err:
-                raise LogFormatError(f"{self.path.name}: {err}") from None
+        for store in self._stores:
+            if any(i.topic == topic for i in store.topics()):
+                out.extend(store.read_strings(topic))
         out.sort(key=lambda x: x[0])
         return out
 
