@@ -60,9 +60,9 @@ def test_fit_writes_file_and_prints_table(logs, log, tmp_path, capsys):
     # existing output: refused without --force, replaced with it
     code, _, err = run(["fit", str(logs["csv"]), "-o", str(out_path)], capsys)
     assert code == 1 and "already exists" in err and "--force" in err
-    code, _, err = run(["fit", str(logs["csv"]), "-o", str(out_path), "--force"], capsys)
+    code, _, err = run(["-vv", "fit", str(logs["csv"]), "-o", str(out_path), "--force"], capsys)
     assert code == 0 and read_fit(out_path).order == 1
-    assert "reading measured topic /vehicle/pose" in err  # progress lines without -q
+    assert "reading measured topic /vehicle/pose" in err  # the reading steps at -vv
 
 
 def test_fit_window_iteration_and_topics_file(logs, log, tmp_path, capsys):
