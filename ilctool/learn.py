@@ -104,7 +104,7 @@ def _peak_height(fit: FourierFit) -> float | None:
 
 
 def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
-                 log_path: Path, fit_path: Path) -> FourierFit:
+                 log_path: Path, fit_path: Path, *, force: bool = False) -> FourierFit:
     from ilctool.ingest import fit_log
     from ilctool.io.writers import write_log
     from ilctool.sim.recording import to_recording
@@ -112,9 +112,9 @@ def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
 
     result = simulate(SimConfig(scenario=cfg.scenario, circles=cfg.settle + cfg.measure,
                                 corrections=corrections, seed=seed))
-    write_log(log_path, to_recording(result), cfg.log_format)
+    write_log(log_path, to_recording(result), cfg.log_format, force=force)
     fit = fit_log(log_path, order=cfg.order, circles=cfg.measure, settle=cfg.settle)
-    write_fit(fit_path, fit)
+    write_fit(fit_path, fit, force=force)
     return fit
 
 
@@ -160,8 +160,8 @@ def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: 
     for i in range(cfg.iterations + 1):
         t0 = time.perf_counter()
         log_name, fit_name = _log_name(i, cfg.log_format), f"fit{i:02d}.json"
-        fit = _fly_and_fit(cfg, corrections, cfg.seed + i, out / log_name,
-                           out / fit_name)
+        fit = _fly_and_fit(cfg, corrections, cfg.seed + i, out / log_name, out / fit_name,
+                           force=force)
         warning = prediction_warning(fit, corrections)
         if warning:
             log.warning("warning: iteration %d: %s", i, warning)

@@ -61,6 +61,13 @@ def test_refuses_non_empty_directory(paper_run):
         run_learning(LearnConfig(iterations=1), paper_run.directory)
 
 
+def test_force_reuses_a_directory(tmp_path):
+    cfg = LearnConfig(iterations=0, noise_floor=False)
+    first = run_learning(cfg, tmp_path / "r")
+    again = run_learning(cfg, tmp_path / "r", force=True)  # replaces the log and the fit
+    assert again.records[0].measured_norm == pytest.approx(first.records[0].measured_norm)
+
+
 def test_cvxpy_unconstrained_agrees_with_pinv(tmp_path):
     a = run_learning(LearnConfig(iterations=2, noise_floor=False), tmp_path / "a")
     b = run_learning(LearnConfig(iterations=2, noise_floor=False, method="cvxpy"), tmp_path / "b")
@@ -79,7 +86,7 @@ def test_learn_cli_prints_table_and_floor(tmp_path):
                           "--bound", "a=1.0"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     assert "peak xy" in res.stdout and "noise floor" in res.stdout
-    assert "floor" in res.stdout.splitlines()[-5] or "floor" in res.stdout
+    assert any(line.startswith("floor") for line in res.stdout.splitlines())
     corr = json.loads((tmp_path / "r" / "corr02.json").read_text())
     theta = np.linspace(0, 2 * np.pi, 72, endpoint=False)
     c = read_corrections(tmp_path / "r" / "corr02.json")
