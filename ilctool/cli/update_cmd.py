@@ -20,8 +20,9 @@ from ilctool.core.learning import (
     update,
 )
 from ilctool.errors import IlcError, MismatchError, OutputExistsError
-from ilctool.io.export import EXPORTS, write_export
+from ilctool.io.export import EXPORTS, export_path
 from ilctool.io.files import (
+    atomic_write_text,
     read_corrections,
     read_fit,
     read_model,
@@ -109,7 +110,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         raise click.UsageError("give either LOG or --fit FIT")
     if save_fit and log_path is None:
         raise click.UsageError("--save-fit needs LOG")
-    for path in (output, save_fit):
+    export_paths = {kind: export_path(kind, output) for kind in exports}
+    for path in (output, save_fit, *export_paths.values()):
         if path and Path(path).exists() and not force:
             raise OutputExistsError(f"{path}: already exists (use --force to overwrite)")
     model = read_model(model_path)
@@ -117,8 +119,6 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         from ilctool.cli.fit_cmd import fit_from_options
 
         fit = fit_from_options(log_path, tuple(model.outputs), **fit_opts)
-        if save_fit:
-            write_fit(save_fit, fit, force=force)
         fit_ref = {"file": Path(log_path).name, "sha256": fit.source.get("sha256"),
                    "kind": "log"}
     else:
@@ -155,14 +155,18 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     result = update(fit, model, previous, gamma=gamma, method=method, options=options,
                     provenance=provenance)
     peaks = check_limits(result.corrections, hard)
+    # Everything that can fail on bad input runs before the first file is written.
+    radii = _convergence_report(model, model_path, reference_path, fit.order, gamma, rcond)
+    rendered = {path: EXPORTS[kind][0](result.corrections) for kind, path in export_paths.items()}
+    if save_fit:
+        write_fit(save_fit, fit, force=force)
     write_corrections(output, result.corrections, force=force)
-    for kind in exports:
-        click.echo(f"wrote {write_export(result.corrections, kind, output, force=force)}")
+    for path, text in rendered.items():
+        click.echo(f"wrote {atomic_write_text(path, text, force=force)}")
     click.echo(format_update_table(result))
     active = result.corrections.constraints.get("active")
     click.echo("peak correction: " + ", ".join(f"{k} {v:.3g}" for k, v in peaks.items())
                + (f"; active constraints: {', '.join(active)}" if active else ""))
-    radii = _convergence_report(model, model_path, reference_path, fit.order, gamma, rcond)
     if radii:
         click.echo(radii)
     click.echo(f"wrote {output} (iteration {result.corrections.iteration}, method {method}, "

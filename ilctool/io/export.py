@@ -17,7 +17,7 @@ from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError
 from ilctool.io.files import atomic_write_text
 
-__all__ = ["EXPORTS", "channel_coefficients", "ros2_params_yaml", "write_export"]
+__all__ = ["EXPORTS", "channel_coefficients", "export_path", "ros2_params_yaml", "write_export"]
 
 _NODE_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_/]*$")
 
@@ -62,13 +62,31 @@ def ros2_params_yaml(corr: Corrections, node: str = "ilc_corrections") -> str:
 EXPORTS = {"ros2-params": (ros2_params_yaml, ".yaml")}
 
 
-def write_export(corr: Corrections, kind: str, corrections_path: str | os.PathLike[str], *,
-                 force: bool = False) -> Path:
-    """Write an export next to the corrections file (same stem, the format's suffix)."""
+def export_path(kind: str, corrections_path: str | os.PathLike[str]) -> Path:
+    """Where :func:`write_export` puts ``kind``: beside the corrections file, the format's suffix.
+
+    Raises
+    ------
+    CorrectionsError
+        Unknown export, or a corrections file name that already has the export's suffix (the
+        export would replace the corrections file itself).
+    """
     try:
-        render, suffix = EXPORTS[kind]
+        _, suffix = EXPORTS[kind]
     except KeyError:
         raise CorrectionsError(f"unknown export {kind!r}; choose one of: "
                                f"{', '.join(EXPORTS)}") from None
-    target = Path(corrections_path).with_suffix(suffix)
+    source = Path(corrections_path)
+    target = source.with_suffix(suffix)
+    if target == source:
+        raise CorrectionsError(f"{source}: the {kind} export would overwrite the corrections "
+                               f"file; give the corrections another suffix than {suffix}")
+    return target
+
+
+def write_export(corr: Corrections, kind: str, corrections_path: str | os.PathLike[str], *,
+                 force: bool = False) -> Path:
+    """Write an export next to the corrections file (see :func:`export_path`)."""
+    target = export_path(kind, corrections_path)
+    render, _ = EXPORTS[kind]
     return atomic_write_text(target, render(corr), force=force)

@@ -125,6 +125,19 @@ def test_cvxpy_with_bound_and_ros2_export(setup):
     assert coeffs == [corr.r0[0], corr.r[0, 0], corr.s[0, 0]]
 
 
+def test_existing_export_refused_before_any_write(setup):
+    d, *_ = setup
+    (d / "corr.yaml").write_text("keep")
+    args = ("update", "--fit", str(d / "fit.json"), "--model", str(d / "model.json"),
+            "--export", "ros2-params")
+    res = run(*args, "-o", str(d / "corr.json"))
+    assert res.returncode == 1 and "corr.yaml: already exists" in res.stderr
+    assert not (d / "corr.json").exists() and (d / "corr.yaml").read_text() == "keep"
+    res = run(*args, "-o", str(d / "c.yaml"))
+    assert res.returncode == 1 and "would overwrite the corrections" in res.stderr
+    assert not (d / "c.yaml").exists()
+
+
 def test_hard_limit_refuses_and_writes_nothing(setup):
     d, *_ = setup
     res = run("update", "--fit", str(d / "fit.json"), "--model", str(d / "model.json"),
@@ -186,3 +199,4 @@ def test_reference_model_convergence_report(setup):
     res = run("update", "--fit", str(d / "fit.json"), "--model", str(d / "model.json"),
               "--reference-model", str(d / "other.json"), "-o", str(d / "c2.json"))
     assert res.returncode == 1 and "reference model" in res.stderr
+    assert not (d / "c2.json").exists(), "no output on a failed update"
