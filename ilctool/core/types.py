@@ -54,6 +54,36 @@ def _freeze_mapping(value: Mapping[str, Any] | None) -> Mapping[str, Any]:
     return MappingProxyType(dict(value or {}))
 
 
+def _empty_as(value: Any, shape: tuple[int, ...]) -> Any:
+    """``value``, or zeros of ``shape`` when it is an empty list (a file's order-0 ``[]``)."""
+    if (isinstance(value, (list, tuple)) and len(value) == 0) or (
+            isinstance(value, np.ndarray) and value.size == 0):
+        return np.zeros(shape)
+    return value
+
+
+def _omega(value: Any, owner: str, err: type[Exception]) -> float:
+    """The signed fundamental frequency, rad/s: a finite, non-zero number."""
+    try:
+        omega = float(value)
+    except (TypeError, ValueError):
+        raise err(f"{owner}: omega must be a number, got {value!r}") from None
+    if not np.isfinite(omega) or omega == 0.0:
+        raise err(f"{owner}: omega must be finite and non-zero, got {omega}")
+    return omega
+
+
+def _order(value: Any, owner: str, err: type[Exception]) -> int:
+    """A Fourier order N: a non-negative integer (bool refused)."""
+    try:
+        ok = not isinstance(value, bool) and int(value) == value and value >= 0
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise err(f"{owner}: order must be a non-negative integer, got {value!r}")
+    return int(value)
+
+
 def _expect_shape(arr: np.ndarray, shape: tuple[int, ...], name: str, owner: str, err) -> None:
     if arr.shape != shape:
         raise err(f"{owner}: {name} has shape {arr.shape}, expected {shape}")
@@ -115,12 +145,7 @@ class ClosedLoopModel:
         m, p = B.shape[1], C.shape[0]
         if m == 0 or p == 0:
             raise ModelError(f"model: need at least one input and one output (m={m}, p={p})")
-        try:
-            omega = float(self.omega)
-        except (TypeError, ValueError):
-            raise ModelError(f"model: omega must be a number, got {self.omega!r}") from None
-        if not np.isfinite(omega) or omega == 0.0:
-            raise ModelError(f"model: omega must be finite and non-zero, got {omega}")
+        omega = _omega(self.omega, o, ModelError)
         states = _names(self.states, "state", o, ModelError)
         inputs = _names(self.inputs, "input", o, ModelError)
         outputs = _names(self.outputs, "output", o, ModelError)
@@ -209,16 +234,12 @@ class FourierFit:
     def __post_init__(self) -> None:
         o = "fit"
         set_ = object.__setattr__
-        if isinstance(self.order, bool) or int(self.order) != self.order or self.order < 0:
-            raise FitError(f"fit: order must be a non-negative integer, got {self.order!r}")
-        N = int(self.order)
+        N = _order(self.order, o, FitError)
         outputs = _names(self.outputs, "output", o, FitError)
         p = len(outputs)
         if p == 0:
             raise FitError("fit: no outputs")
-        omega = float(self.omega)
-        if not np.isfinite(omega) or omega == 0.0:
-            raise FitError(f"fit: omega must be finite and non-zero, got {omega}")
+        omega = _omega(self.omega, o, FitError)
         set_(self, "order", N)
         set_(self, "omega", omega)
         set_(self, "outputs", outputs)
@@ -237,7 +258,8 @@ class FourierFit:
                 _expect_shape(arr, (p,), name, o, FitError)
                 set_(self, name, arr)
         if self.peak_horizontal is not None:
-            set_(self, "peak_horizontal", float(self.peak_horizontal))
+            ph = frozen_array(self.peak_horizontal, "peak_horizontal", ndim=0, owner=o)
+            set_(self, "peak_horizontal", float(ph))
         set_(self, "circles", tuple(int(c) for c in self.circles))
         set_(self, "source", _freeze_mapping(self.source))
 
@@ -305,21 +327,26 @@ class Corrections:
         m = len(inputs)
         if m == 0:
             raise CorrectionsError("corrections: no inputs")
-        N = int(self.order)
-        if N != self.order or N < 0:
-            raise CorrectionsError(
-                f"corrections: order must be a non-negative integer, got {self.order}")
-        omega = float(self.omega)
-        if not np.isfinite(omega) or omega == 0.0:
-            raise CorrectionsError(f"corrections: omega must be finite and non-zero, got {omega}")
-        gamma = float(self.gamma)
+        N = _order(self.order, o, CorrectionsError)
+        omega = _omega(self.omega, o, CorrectionsError)
+        try:
+            gamma = float(self.gamma)
+        except (TypeError, ValueError):
+            gamma = float("nan")
         if not (0.0 <= gamma <= 1.0):
             raise CorrectionsError(f"corrections: gamma must lie in [0, 1], got {gamma}")
         set_(self, "inputs", inputs)
         set_(self, "order", N)
         set_(self, "omega", omega)
         set_(self, "gamma", gamma)
-        set_(self, "iteration", int(self.iteration))
+        try:
+            iteration = int(self.iteration)
+        except (TypeError, ValueError):
+            iteration = None
+        if iteration is None or isinstance(self.iteration, bool) or iteration != self.iteration:
+            raise CorrectionsError(
+                f"corrections: iteration must be an integer, got {self.iteration!r}")
+        set_(self, "iteration", iteration)
         for name, ndim, shape in (("r0", 1, (m,)), ("r", 2, (N, m)), ("s", 2, (N, m))):
             value = getattr(self, name)
             if ndim == 2 and N == 0 and np.size(value) == 0:
@@ -403,15 +430,10 @@ class HarmonicModel:
         m, p = len(inputs), len(outputs)
         if m == 0 or p == 0:
             raise ModelError("model: need at least one input and one output")
-        omega = float(self.omega)
-        if not np.isfinite(omega) or omega == 0.0:
-            raise ModelError(f"model: omega must be finite and non-zero, got {omega}")
+        omega = _omega(self.omega, o, ModelError)
         J0 = frozen_array(self.J0, "J0", ndim=2, owner=o)
         _expect_shape(J0, (p, m), "J0", o, ModelError)
-        Jv = np.asarray(self.J, dtype=np.float64)
-        if Jv.size == 0:
-            Jv = np.zeros((0, 2 * p, 2 * m))
-        J = frozen_array(Jv, "J", ndim=3, owner=o)
+        J = frozen_array(_empty_as(self.J, (0, 2 * p, 2 * m)), "J", ndim=3, owner=o)
         if J.shape[1:] != (2 * p, 2 * m):
             raise ModelError(f"model: J has shape {J.shape}, expected (N, {2 * p}, {2 * m})")
         set_(self, "omega", omega)
@@ -424,8 +446,7 @@ class HarmonicModel:
             _expect_shape(se, J0.shape, "J0_se", o, ModelError)
             set_(self, "J0_se", se)
         if self.J_se is not None:
-            sev = np.asarray(self.J_se, dtype=np.float64)
-            se = frozen_array(sev if sev.size else np.zeros(J.shape), "J_se", ndim=3, owner=o)
+            se = frozen_array(_empty_as(self.J_se, J.shape), "J_se", ndim=3, owner=o)
             _expect_shape(se, J.shape, "J_se", o, ModelError)
             set_(self, "J_se", se)
         set_(self, "method", str(self.method))

@@ -168,6 +168,12 @@ def test_harmonic_model_round_trip_and_forms(tmp_path, model):
         files.read_model(only, form="state-space")
     with pytest.raises(FileFormatError, match="no harmonic form"):
         files.read_model(files.write_model(tmp_path / "ss.json", model), form="harmonic")
+    # a ragged J (valid for the schema: arrays of arrays of numbers) is a one-line file error
+    doc = json.loads(only.read_text())
+    doc["harmonic"]["J"][1] = doc["harmonic"]["J"][1][:-1] + [doc["harmonic"]["J"][1][-1][:1]]
+    (tmp_path / "ragged.json").write_text(json.dumps(doc))
+    with pytest.raises(FileFormatError, match="ragged.json: model: J is not a numeric array"):
+        files.read_model(tmp_path / "ragged.json")
     # the update law gives the same corrections from either form
     from ilctool.core.learning import update
 
