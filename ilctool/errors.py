@@ -19,6 +19,7 @@ __all__ = [
     "FileFormatError",
     "MismatchError",
     "OutputExistsError",
+    "OutputError",
     "SolverError",
     "LimitError",
     "SimulationError",
@@ -69,6 +70,10 @@ class MismatchError(IlcError, ValueError):
 
 class OutputExistsError(IlcError, FileExistsError):
     """An output file exists and ``force`` was not given."""
+
+
+class OutputError(IlcError, OSError):
+    """An output cannot be written (permissions, a file where a directory should be, disk full)."""
 
 
 class SolverError(IlcError, RuntimeError):

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
-from ilctool.errors import FileFormatError, IlcError, OutputExistsError
+from ilctool.errors import FileFormatError, IlcError, OutputError, OutputExistsError
 
 __all__ = [
     "KINDS",
@@ -77,15 +77,24 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes, *, force: bool
     Raises
     ------
     OutputExistsError
-        ``path`` exists and ``force`` is false.
+        ``path`` exists and ``force`` is false, or is a directory.
+    OutputError
+        The file cannot be written (permissions, a parent that is a file, disk full).
     """
     target = Path(path)
-    if target.exists() and not force:
-        raise OutputExistsError(f"{target}: already exists (use --force to overwrite)")
     if target.is_dir():
         raise OutputExistsError(f"{target}: is a directory")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    if target.exists() and not force:
+        raise OutputExistsError(f"{target}: already exists (use --force to overwrite)")
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{target}: cannot create the directory {target.parent} "
+                          f"({exc.strerror or exc})") from None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as exc:
+        raise OutputError(f"{target}: cannot write ({exc.strerror or exc})") from None
     try:
         os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual mode
         with os.fdopen(fd, "wb") as fh:
@@ -93,8 +102,10 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes, *, force: bool
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise OutputError(f"{target}: cannot write ({exc.strerror or exc})") from None
         raise
     return target
 

@@ -88,6 +88,17 @@ def test_refuses_overwrite_without_force_and_leaves_no_temp(tmp_path, model):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.json"]
 
 
+def test_unwritable_outputs_are_one_line_errors(tmp_path, model):
+    from ilctool.errors import OutputError, OutputExistsError
+
+    (tmp_path / "plain").write_text("x")
+    with pytest.raises(OutputError, match="cannot create the directory"):
+        files.write_model(tmp_path / "plain" / "m.json", model)
+    with pytest.raises(OutputExistsError, match="is a directory"):
+        files.write_model(tmp_path, model, force=True)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plain"]
+
+
 def test_sha256_of_file_and_directory(tmp_path):
     (tmp_path / "d").mkdir()
     (tmp_path / "d" / "a").write_bytes(b"abc")
