@@ -121,9 +121,8 @@ def _rank_condition(J: np.ndarray, rcond: float) -> tuple[int, float]:
     sv = np.linalg.svd(J, compute_uv=False)
     if sv.size == 0 or sv[0] == 0.0:
         return 0, float("inf")
-    rank = int(np.sum(sv > rcond * sv[0]))
-    smallest = sv[-1] if min(J.shape) == sv.size else 0.0
-    return rank, float(sv[0] / smallest) if smallest > 0 else float("inf")
+    rank = int(np.sum(sv > rcond * sv[0]))  # sv holds min(J.shape) values, descending
+    return rank, float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
 
 
 def _pinv_method(Js: Sequence[np.ndarray], errors: Sequence[np.ndarray], gamma: float,
