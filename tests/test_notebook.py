@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import os
+import json
 from pathlib import Path
 
 import nbformat
@@ -23,5 +23,6 @@ def test_convergence_notebook_runs(tmp_path, monkeypatch):
     text = "".join(o.get("text", "") for o in outputs if o.get("output_type") == "stream")
     assert "relative prediction error per iteration" in text
     assert sum(1 for o in outputs if "image/png" in o.get("data", {})) >= 3
-    assert (tmp_path / "run" / "history.json").exists()
-    assert os.environ["ILCTOOL_NB_ITERATIONS"] == "2"
+    history = json.loads((tmp_path / "run" / "history.json").read_text())
+    # the notebook honoured ILCTOOL_NB_ITERATIONS: iterations 0, 1, 2 were flown
+    assert [e["iteration"] for e in history["iterations"]] == [0, 1, 2]
