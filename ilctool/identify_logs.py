@@ -56,6 +56,8 @@ STATE_TOPIC = "/vehicle/state"
 COMMAND_TOPIC = "/vehicle/command"
 #: Value of ``flown`` meaning "this log flew no correction".
 ZERO = "zero"
+#: Largest relative difference of the circle rates of logs identified together.
+_OMEGA_RTOL = 0.02
 
 
 @dataclass(frozen=True, eq=False)
@@ -357,8 +359,8 @@ def state_segments_from_logs(
     TopicError
         A topic is missing (the message lists those present).
     IdentificationError
-        Logs that disagree on states, inputs or sample period, misaligned stamps, too little
-        data.
+        Logs that disagree on states, inputs, sample period or circle rate (by more than
+        2 %), misaligned stamps, too little data.
     """
     from ilctool.ingest import choose_topic_map, describe_log
     from ilctool.io.readers import open_log
@@ -436,5 +438,10 @@ def state_segments_from_logs(
     if max(periods) - min(periods) > 1e-3 * T:
         raise IdentificationError(f"logs have different sample periods {sorted(set(periods))}")
     omega = float(np.mean(omegas))
+    if any(np.sign(w) != np.sign(omega) or abs(w - omega) > _OMEGA_RTOL * abs(omega)
+           for w in omegas):
+        raise IdentificationError(
+            f"logs fly different circle rates {sorted(round(w, 4) for w in omegas)} rad/s: "
+            "one linear model describes one circle")
     return StateData(tuple(segments), T, omega, states, inputs)
 

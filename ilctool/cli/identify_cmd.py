@@ -242,8 +242,13 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     no_effect = tuple(s.strip() for s in (no_effect_text or "").split(",") if s.strip())
     corr_paths = list(corrections_paths) + json_args
     if fly_dir is not None:
+        from ilctool.model.rig import INPUT_NAMES
         from ilctool.sim.excitation import fly_excitation
 
+        unknown = [n for n in no_effect if n not in INPUT_NAMES]
+        if unknown:  # refused now rather than after flying the whole set
+            raise click.BadParameter(f"unknown input(s) {', '.join(unknown)}; the rig's inputs "
+                                     f"are {', '.join(INPUT_NAMES)}", param_hint="--no-effect")
         say(f"flying the excitation set ({design}, order {order}) in {fly_dir} ...")
         flights = fly_excitation(
             fly_dir, order=order,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 import math
 import sys
 from pathlib import Path
@@ -16,8 +15,6 @@ from ilctool.model.lqr import LqrWeights, rig_model
 from ilctool.model.rig import INPUT_NAMES, STATE_NAMES, RigParameters, nominal
 
 __all__ = ["command", "parse_weights", "parse_output_names", "model_summary"]
-
-log = logging.getLogger(__name__)
 
 
 def parse_weights(items: tuple[str, ...], option: str,

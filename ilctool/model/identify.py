@@ -392,6 +392,8 @@ def identify_state_space(
         that was never excited (an excited input that drives any state must stay in).
     ridge : float
         Optional Tikhonov weight on the column-scaled coefficients (0: plain least squares).
+    parameters, provenance : mapping, optional
+        Copied into the ``parameters`` and ``provenance`` of the returned models.
 
     Returns
     -------

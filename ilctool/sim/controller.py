@@ -88,7 +88,7 @@ class CorrectionSchedule:
         if starts[0] != 0:
             entries = ((0, None),) + entries
             starts = [0] + starts
-        if any(b <= a for a, b in zip(starts, starts[1:], strict=False)) or starts[0] < 0:
+        if any(b <= a for a, b in zip(starts, starts[1:], strict=False)):
             raise SimulationError(
                 f"corrections schedule: start circles must increase from 0, got {starts}")
         for _, corr in entries:

@@ -46,9 +46,8 @@ def excitation_set(order: int = 1, amplitudes: Mapping[str, float] | None = None
                    inputs: Sequence[str] = INPUT_NAMES) -> list[Corrections]:
     """The perturbation set for the rig (baseline first); see
     :func:`~ilctool.core.identification.excitation_design`."""
-    amps = dict(DEFAULT_AMPLITUDES)
-    amps.update(dict(amplitudes or {}))
-    amps = {k: v for k, v in amps.items() if k in inputs}
+    amps = {k: v for k, v in DEFAULT_AMPLITUDES.items() if k in inputs}
+    amps.update(dict(amplitudes or {}))   # an unknown name is refused by excitation_design
     omega = (params or RigParameters()).omega if base is None else base.omega
     return excitation_design(order, inputs, amps, omega, design=design, base=base)
 
@@ -93,15 +92,28 @@ def fly_excitation(
     Returns
     -------
     list of ExcitationFlight
+
+    Raises
+    ------
+    IlcError
+        A bad scenario, format or perturbation set (before anything is written), an existing
+        output without ``force``, or a flight that crashed. The flights written before a crash
+        stay (each a complete corrections file and log); the crashed flight's corrections file
+        is removed.
     """
+    from ilctool.errors import LogFormatError
     from ilctool.io.files import sha256_file, write_corrections
-    from ilctool.io.writers import write_log
+    from ilctool.io.writers import FORMATS, write_log
     from ilctool.sim.recording import to_recording
     from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.scenarios import load_scenario
 
     out = Path(out_dir)
     params = params or RigParameters()
     corrs = excitation_set(order, amplitudes, params=params, design=design, base=base)
+    scen = load_scenario(scenario)
+    if fmt not in FORMATS:
+        raise LogFormatError(f"unknown log format {fmt!r}; choose one of: {', '.join(FORMATS)}")
     out.mkdir(parents=True, exist_ok=True)
     if not force:
         clash = [p for i in range(len(corrs))
@@ -113,10 +125,14 @@ def fly_excitation(
         cpath = out / f"excite_{i:02d}.json"
         lpath = out / log_name(i, fmt)
         write_corrections(cpath, corr, force=force)
-        result = simulate(SimConfig(scenario=scenario, circles=circles, params=params,
-                                    corrections=corr, seed=seed + i,
-                                    corrections_sha256=sha256_file(cpath)))
-        write_log(lpath, to_recording(result), fmt, force=force)
+        try:
+            result = simulate(SimConfig(scenario=scen, circles=circles, params=params,
+                                        corrections=corr, seed=seed + i,
+                                        corrections_sha256=sha256_file(cpath)))
+            write_log(lpath, to_recording(result), fmt, force=force)
+        except BaseException:
+            cpath.unlink(missing_ok=True)   # no corrections file without its log
+            raise
         flight = ExcitationFlight(index=i, corrections=cpath, log=lpath,
                                   perturbed=tuple(corr.provenance["excitation"]["perturbed"]))
         flights.append(flight)

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,7 +33,7 @@ import numpy as np
 
 from ilctool.core.types import ClosedLoopModel, Corrections
 from ilctool.errors import CrashError, MismatchError, ModelError, SimulationError
-from ilctool.model.physics import pendulum_tilt_deg, reference_position
+from ilctool.model.physics import nominal_plant_state, pendulum_tilt_deg, reference_position
 from ilctool.model.rig import (
     INPUT_NAMES,
     PENDULUM_LIMIT_DEG,
@@ -91,7 +92,7 @@ class SimConfig:
     run_in_circles : float
         Rounds flown before the log starts (not recorded).
     integration_hz : int or None
-        RK4 rate: 100 Hz or a multiple of 200 Hz. ``None`` picks the lowest of 100, 200, 400,
+        RK4 rate: 50 Hz, 100 Hz or a multiple of 200 Hz. ``None`` picks the lowest of 100, 200, 400,
         1000, 2000, 5000 Hz whose step is at most half the plant's rate-lag time constant.
     latency_measurement_s : float
         Motion-capture latency (multiple of 5 ms).
@@ -284,6 +285,10 @@ def rotating_error(state: np.ndarray, theta: np.ndarray, params: RigParameters,
 
 
 def _control_range(cfg: SimConfig) -> tuple[int, int]:
+    if not (cfg.circles > 0 and math.isfinite(cfg.circles)):
+        raise SimulationError(f"circles must be positive, got {cfg.circles}")
+    if not (cfg.run_in_circles >= 0 and math.isfinite(cfg.run_in_circles)):
+        raise SimulationError(f"run_in_circles must be >= 0, got {cfg.run_in_circles}")
     period, Tc = cfg.params.period_s, 1.0 / CONTROL_HZ
     k_end = max(1, math.ceil(cfg.circles * period / Tc - 1e-9))
     k_start = -math.ceil(cfg.run_in_circles * period / Tc - 1e-9)
@@ -300,6 +305,8 @@ def control_periods(config: SimConfig) -> int:
 
 
 def _multiple(value: float, unit: float, what: str) -> int:
+    if not math.isfinite(value):
+        raise SimulationError(f"{what} must be finite, got {value}")
     n = round(value / unit)
     if n < 0 or abs(n * unit - value) > 1e-9:
         raise SimulationError(f"{what} must be a non-negative multiple of {unit * 1e3:g} ms, "
@@ -351,18 +358,17 @@ def simulate(config: SimConfig | None = None, *,
     model = _resolve_model(cfg, params)
     schedule = CorrectionSchedule.of(cfg.corrections)
     schedule.check(params.omega)
-    if not (cfg.circles > 0 and math.isfinite(cfg.circles)):
-        raise SimulationError(f"circles must be positive, got {cfg.circles}")
-    if cfg.run_in_circles < 0:
-        raise SimulationError(f"run_in_circles must be >= 0, got {cfg.run_in_circles}")
+    k_start, k_end = _control_range(cfg)  # control periods: run-in < 0 <= logged
     plant = plant_config(params, scenario)
     hz = cfg.integration_hz
     if hz is None:
         hz = next((f for f in _AUTO_HZ if 1.0 / f <= 0.5 * plant.rate_time_constant_s),
                   _AUTO_HZ[-1])
-    if hz not in (CONTROL_HZ, SAMPLE_HZ // 2) and (hz <= 0 or hz % SAMPLE_HZ):
+    if (isinstance(hz, bool) or not isinstance(hz, numbers.Integral)
+            or (hz not in (CONTROL_HZ, SAMPLE_HZ // 2) and (hz <= 0 or hz % SAMPLE_HZ))):
         raise SimulationError(f"integration_hz must be {CONTROL_HZ}, {SAMPLE_HZ // 2} or a "
-                              f"multiple of {SAMPLE_HZ}, got {hz}")
+                              f"multiple of {SAMPLE_HZ}, got {hz!r}")
+    hz = int(hz)
     tau = plant.rate_time_constant_s
     if 1.0 / hz > 2.0 * tau:
         raise SimulationError(
@@ -380,7 +386,6 @@ def simulate(config: SimConfig | None = None, *,
     n_sub = hz // SAMPLE_HZ  # RK4 steps per sample; 0: one step per several samples
     h = 1.0 / hz
 
-    k_start, k_end = _control_range(cfg)  # control periods: run-in < 0 <= logged
     n_log = m * k_end + 1                                              # logged samples
     i0 = m * k_start                                                   # first simulated sample
     n_sim = m * (k_end - k_start) + 1
@@ -434,8 +439,6 @@ def _fly(scenario: Scenario, params: RigParameters, nom: Nominal, plant: PlantCo
          n_sub: int, T: float, m: int, d_meas: int, d_cmd: int, k_start: int, k_end: int,
          i0: int, n_sim: int, progress: Callable[[int], None] | None) -> dict[str, list]:
     """The time loop. Returns per-sample and per-control-step lists (run-in included)."""
-    from ilctool.model.physics import nominal_plant_state
-
     W = params.omega
     per_step = max(1, round(h / T))  # samples per RK4 step (1, 2 or 4)
     fractions = tuple(j / per_step for j in range(1, per_step))

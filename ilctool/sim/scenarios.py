@@ -146,16 +146,19 @@ def scenario_names() -> tuple[str, ...]:
     return BUILTIN_SCENARIOS
 
 
-def _angle(table: Mapping[str, Any], stem: str, where: str) -> Any:
+def _in_radians(table: Mapping[str, Any], stem: str, where: str) -> dict[str, Any]:
+    """Copy of ``table`` with ``<stem>_deg`` (a number or a list) replaced by ``<stem>_rad``."""
     deg, rad = f"{stem}_deg", f"{stem}_rad"
     if deg in table and rad in table:
         raise ScenarioError(f"{where}: give either {deg} or {rad}, not both")
-    if deg in table:
-        value = table[deg]
+    out = dict(table)
+    if deg in out:
+        value = out.pop(deg)
         if isinstance(value, list):
-            return [math.radians(_float(v, f"{where}: {deg}")) for v in value]
-        return math.radians(_float(value, f"{where}: {deg}"))
-    return table.get(rad)
+            out[rad] = [math.radians(_float(v, f"{where}: {deg}")) for v in value]
+        else:
+            out[rad] = math.radians(_float(value, f"{where}: {deg}"))
+    return out
 
 
 def _float(value: Any, what: str) -> float:
@@ -205,22 +208,11 @@ def scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = None,
         if "gain" in t["thrust"]:
             kwargs["thrust"] = ThrustGain(gain=t["thrust"]["gain"])
         kwargs["wind"] = Wind(**t["wind"])
-        mocap = dict(t["mocap"])
-        tilt = _angle(mocap, "tilt", f"{where}: [mocap]")
-        mocap.pop("tilt_deg", None)
-        mocap.pop("tilt_rad", None)
-        if tilt is not None:
-            mocap["tilt_rad"] = tilt
-        kwargs["mocap"] = MocapFrame(**mocap)
+        kwargs["mocap"] = MocapFrame(**_in_radians(t["mocap"], "tilt", "[mocap]"))
         kwargs["pendulum"] = PendulumMismatch(**t["pendulum"])
         kwargs["rate_lag"] = RateLag(**t["rate_lag"])
-        noise = dict(t["noise"])
-        att = _angle(noise, "attitude", f"{where}: [noise]")
-        noise.pop("attitude_deg", None)
-        noise.pop("attitude_rad", None)
-        if att is not None:
-            noise["attitude_rad"] = att
-        kwargs["noise"] = MeasurementNoise(**noise)
+        kwargs["noise"] = MeasurementNoise(
+            **_in_radians(t["noise"], "attitude", "[noise]"))
         kwargs["turbulence"] = Turbulence(**t["turbulence"])
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: {str(exc).removeprefix('scenario: ')}") from None

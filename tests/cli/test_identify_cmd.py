@@ -125,6 +125,16 @@ def test_state_space_method(capsys, flights, tmp_path):
     assert data.states == rig_model().states and data.inputs == rig_model().inputs
 
 
+def test_state_space_refuses_logs_of_different_circles(capsys, flights, tmp_path):
+    d, fl = flights
+    other = tmp_path / "slow.mcap"
+    code, _, err = run(capsys, "simulate", "-o", str(other), "--scenario", "none",
+                       "--circles", "2", "--rate", "3.6")
+    assert code == 0, err
+    with pytest.raises(IdentificationError, match="different circle rates"):
+        state_segments_from_logs([fl[0].log, other])
+
+
 def test_refinement_of_a_prior(capsys, flights, tmp_path):
     d, fl = flights
     logs = [str(f.log) for f in fl]
@@ -156,6 +166,17 @@ def test_fly_excitation_mode(capsys, tmp_path):
     code, _, err = run(capsys, "identify", "--amplitude", "a=1", "x.mcap", "-o",
                        str(tmp_path / "n.json"))
     assert code == 2 and "--fly-excitation" in err
+
+
+def test_fly_excitation_refuses_bad_input_before_flying(capsys, tmp_path):
+    fly = tmp_path / "fly"
+    code, _, err = run(capsys, "identify", "--fly-excitation", str(fly), "--no-effect",
+                       "alpha-dot", "-o", str(tmp_path / "m.json"))
+    assert code == 2 and "unknown input(s) alpha-dot" in err
+    code, _, err = run(capsys, "identify", "--fly-excitation", str(fly), "--scenario", "typo",
+                       "-o", str(tmp_path / "m.json"))
+    assert code == 1 and err.startswith("error: unknown scenario 'typo'")
+    assert not fly.exists() or not any(fly.iterdir())       # nothing to clash with next time
 
 
 def test_bad_identification_data_is_one_clear_line(capsys, flights, tmp_path):

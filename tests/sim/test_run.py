@@ -215,6 +215,10 @@ def test_mismatched_corrections_are_rejected():
     ({"integration_hz": 150}, "100 or a multiple of 200"),
     ({"latency_measurement_s": 0.007}, "multiple of 5 ms"),
     ({"latency_command_s": 0.0}, "at least one control period"),
+    ({"circles": float("nan")}, "circles must be positive"),
+    ({"run_in_circles": float("nan")}, "run_in_circles"),
+    ({"integration_hz": 400.0}, "100 or a multiple of 200"),
+    ({"latency_measurement_s": float("inf")}, "must be finite"),
 ])
 def test_bad_configuration(kw, match):
     with pytest.raises(SimulationError, match=match):
