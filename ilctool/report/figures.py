@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.errors import IlcError, LogFormatError
+from ilctool.errors import FileFormatError, IlcError, OutputExistsError
 from ilctool.report.history import IterationRow, RunHistory
 
 __all__ = ["horizontal_path", "plot_convergence", "plot_paths", "render_report"]
@@ -111,7 +111,9 @@ def render_report(run: RunHistory, output: str | os.PathLike[str], table: str, *
     out = Path(output)
     fmt = out.suffix.lower().lstrip(".")
     if fmt not in ("png", "pdf", "svg"):
-        raise LogFormatError(f"{out}: report format must be .png, .pdf or .svg")
+        raise FileFormatError(f"{out}: report format must be .png, .pdf or .svg")
+    if out.exists() and not force:  # before the slow rendering; the write checks again
+        raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
     fig = plt.figure(figsize=(12, 7.5))
     grid = fig.add_gridspec(2, 2, height_ratios=[3, 1.3])
     plot_convergence(fig.add_subplot(grid[0, 0]), run)
@@ -127,6 +129,8 @@ def render_report(run: RunHistory, output: str | os.PathLike[str], table: str, *
     import io
 
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=110)
-    plt.close(fig)
+    try:
+        fig.savefig(buf, format=fmt, dpi=110)
+    finally:
+        plt.close(fig)
     return atomic_write_bytes(out, buf.getvalue(), force=force)

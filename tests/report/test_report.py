@@ -64,6 +64,9 @@ def test_report_pdf(fit_dir):
     run = load_run(fit_dir)
     path = render_report(run, fit_dir / "r.pdf", format_table(run))
     assert path.read_bytes()[:5] == b"%PDF-"
+    with pytest.raises(FileFormatError, match="must be .png, .pdf or .svg"):
+        render_report(run, fit_dir / "r.jpg", format_table(run))
+    assert not (fit_dir / "r.jpg").exists()
 
 
 def test_empty_or_missing_directory(tmp_path):
