@@ -159,7 +159,7 @@ def _get_method(name: str) -> UpdateMethod:
         ) from None
 
 
-def check_compatible(fit: FourierFit, *, outputs: Sequence[str], inputs: Sequence[str],
+def check_compatible(fit: FourierFit, *, outputs: Sequence[str] | None, inputs: Sequence[str],
                      omega: float, previous: Corrections | None = None,
                      omega_rtol: float = OMEGA_RTOL) -> None:
     """Check that a fit, a model (its names and omega) and previous corrections belong together.
@@ -169,7 +169,7 @@ def check_compatible(fit: FourierFit, *, outputs: Sequence[str], inputs: Sequenc
     MismatchError
         Naming exactly what differs: outputs, inputs, order or omega.
     """
-    if tuple(fit.outputs) != tuple(outputs):
+    if outputs is not None and tuple(fit.outputs) != tuple(outputs):
         raise MismatchError(f"fit outputs ({', '.join(fit.outputs)}) differ from model outputs "
                             f"({', '.join(outputs)})")
     if np.sign(fit.omega) != np.sign(omega) or abs(fit.omega - omega) > omega_rtol * abs(omega):
@@ -239,7 +239,8 @@ def update_from_jacobians(
                                 f"outputs and {m} inputs")
     if previous is None:
         previous = Corrections.zero(N, omega, inputs)
-    check_compatible(fit, outputs=fit.outputs, inputs=inputs, omega=omega, previous=previous)
+    # Output names are the model's business (update() checks them); J only fixes their count.
+    check_compatible(fit, outputs=None, inputs=inputs, omega=omega, previous=previous)
 
     errors = [fit.harmonic_error(k) for k in range(N + 1)]
     deltas, info = solve(Js, errors, gamma, previous, opts)

@@ -89,7 +89,8 @@ def solve_regularized(
     N = len(Js) - 1
     m = previous.n_inputs
     p = Js[0].shape[0]
-    weights = np.asarray(options.get("output_weights") or np.ones(p), dtype=float)
+    given = options.get("output_weights")
+    weights = np.ones(p) if given is None else np.asarray(given, dtype=float)
     if weights.shape != (p,) or np.any(weights < 0):
         raise CorrectionsError(f"output_weights must be {p} non-negative numbers")
     bound = _bounds_vector(previous.inputs, options.get("bounds") or {})

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ilctool.errors import IlcError, LogFormatError, OutputExistsError
+from ilctool.errors import IlcError, LogFormatError, OutputError, OutputExistsError
 from ilctool.io.readers import cdr
 from ilctool.io.signals import Recording
 
@@ -460,8 +460,12 @@ def _atomic(target: Path, force: bool, label: str, write: Callable[[Path], None]
     """Run ``write(tmp)`` on a scratch path beside ``target`` and rename the result into place."""
     if (target.exists() or target.is_symlink()) and not force:
         raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        scratch = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp",
+                                        dir=target.parent))
+    except OSError as exc:
+        raise OutputError(f"{target}: cannot write there ({exc.strerror or exc})") from None
     try:
         tmp = scratch / target.name
         try:

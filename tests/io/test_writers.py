@@ -306,3 +306,16 @@ def test_simulator_sized_log_is_fast_enough(tmp_path):
     start = time.perf_counter()
     write_log(tmp_path / "sim.mcap", rec)
     assert time.perf_counter() - start < 0.5
+
+
+def test_unwritable_target_is_one_line_error(tmp_path):
+    from ilctool.errors import OutputError
+    from ilctool.io.signals import Recording, TopicData
+    from ilctool.io.writers import write_log
+
+    (tmp_path / "afile").write_text("x")
+    rec = Recording(topics=[TopicData(topic="/n", msgtype="std_msgs/msg/Int32",
+                                      log_time_ns=np.array([1, 2], dtype=np.int64),
+                                      values=np.array([[1.0], [2.0]]))])
+    with pytest.raises(OutputError, match="cannot write there"):
+        write_log(tmp_path / "afile" / "x.mcap", rec)
