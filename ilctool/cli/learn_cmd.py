@@ -31,7 +31,8 @@ def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
 @click.command("learn", context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True,
               help="Directory for every log, fit and corrections file, and history.json.")
-@click.option("--iterations", type=click.IntRange(0, 200), default=10, show_default=True)
+@click.option("--iterations", type=click.IntRange(0, 200), default=10, show_default=True,
+              help="Updates to make (the first flight, iteration 0, has no correction).")
 @click.option("--gamma", type=float, default=DEFAULT_GAMMA, show_default=True,
               help="Learning rate, 0 < gamma <= 1.")
 @click.option("--order", type=click.IntRange(0, 10), default=1, show_default=True,
