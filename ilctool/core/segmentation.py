@@ -599,7 +599,9 @@ def iteration_segments(
         In time order, each with the complete circles that lie entirely inside it. The change
         time is known to within one sample of the iteration signal: a circle that begins
         between the last sample of the old value and the first of the new counts for the new
-        iteration.
+        iteration, if it begins at most 1.5 reference sample intervals before that first
+        sample (a topic published only on change leaves a long interval between its samples,
+        which must not hand the old iteration's circles to the new one).
     """
     n = table.count
 
@@ -616,6 +618,8 @@ def iteration_segments(
         return (IterationSegment(default, -np.inf, np.inf, circles_in(-np.inf, np.inf)),)
     change = np.flatnonzero(np.diff(vals) != 0) + 1
     starts = np.concatenate([[0], change])
+    # How long before the first sample of a new value the change may have happened, s.
+    slack_s = 1.5 * float(np.median(np.diff(table.t_ref))) if table.t_ref.size > 1 else 0.0
     segs = []
     claimed: set[int] = set()
     for j in range(starts.size - 1, -1, -1):  # later segments claim shared circles first
@@ -623,8 +627,9 @@ def iteration_segments(
         lo = -np.inf if j == 0 else float(t[i])
         hi = float(t[starts[j + 1]]) if j + 1 < starts.size else np.inf
         # The change happened between the last sample of the old value and the first of the
-        # new one: a circle beginning in that interval counts for the new iteration.
-        member_lo = -np.inf if j == 0 else float(t[i - 1])
+        # new one: a circle beginning in that interval (and within slack_s of its end) counts
+        # for the new iteration.
+        member_lo = -np.inf if j == 0 else max(float(t[i - 1]), float(t[i]) - slack_s)
         circles = tuple(k for k in circles_in(member_lo, hi) if k not in claimed)
         claimed.update(circles)
         segs.append(IterationSegment(int(round(vals[i])), lo, hi, circles))

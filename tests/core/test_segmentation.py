@@ -213,6 +213,21 @@ def test_iteration_split_and_settle():
     assert select_circles(table, (one,), circles=3, settle=2).circles == (9, 10, 11)
 
 
+def test_iteration_topic_published_only_on_change():
+    """One sample per change (a latched topic): each iteration keeps its own circles."""
+    ref, c, table = _table()
+    P = c.period_s
+    dense = Track("it", ref.t_s, np.where(ref.t_s < 4.5 * P, 0, np.where(ref.t_s < 9.2 * P, 1, 2)))
+    sparse = Track("it", [0.0, 4.5 * P, 9.2 * P], [0, 1, 2])
+    expected = [(0, (0, 1, 2, 3)), (1, (5, 6, 7, 8)), (2, (10, 11))]
+    for it in (dense, sparse):
+        segs = iteration_segments(table, it)
+        assert [(s.iteration, s.circles) for s in segs] == expected
+    # a change published just after a circle boundary still gives that circle to the new value
+    late = Track("it", [0.0, 5 * P + 0.01], [0, 1])
+    assert iteration_segments(table, late)[1].circles[0] == 5
+
+
 def test_window_selection():
     ref, c, table = _table()
     P = c.period_s
