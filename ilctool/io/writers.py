@@ -124,7 +124,7 @@ def _record(op: int, body: bytes) -> bytes:
 
 
 class _Out:
-    """A file being written, tracking offsets and the running CRC of the summary section."""
+    """A file being written, tracking the offset of each record written."""
 
     def __init__(self, fh) -> None:  # noqa: ANN001 - a binary file object
         self.fh = fh
@@ -445,11 +445,19 @@ def _encode(recording: Recording, *, ros1: bool) -> list[_Encoded]:
 
 
 def _replace(tmp: Path, target: Path, scratch: Path) -> None:
-    """Move ``tmp`` to ``target``, replacing what is there (files atomically)."""
+    """Move ``tmp`` to ``target``, replacing what is there (files atomically).
+
+    A directory being replaced is first moved into ``scratch``; it is moved back if ``tmp``
+    cannot take its place, so a failed rename never loses the previous log.
+    """
     if target.is_dir() and not target.is_symlink():
         old = scratch / ".old"
         os.replace(target, old)
-        os.replace(tmp, target)
+        try:
+            os.replace(tmp, target)
+        except OSError:
+            os.replace(old, target)
+            raise
         return
     if tmp.is_dir() and (target.exists() or target.is_symlink()):
         target.unlink()
@@ -476,7 +484,11 @@ def _atomic(target: Path, force: bool, label: str, write: Callable[[Path], None]
             raise LogFormatError(f"{target.name}: writing the {label} log failed: {err}") from err
         if (target.exists() or target.is_symlink()) and not force:
             raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
-        _replace(tmp, target, scratch)
+        try:
+            _replace(tmp, target, scratch)
+        except OSError as exc:
+            raise OutputError(f"{target}: cannot move the written log into place "
+                              f"({exc.strerror or exc})") from None
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
     return target

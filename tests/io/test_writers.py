@@ -264,6 +264,29 @@ def test_failure_while_writing_leaves_nothing(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_failed_rename_keeps_the_previous_bag(tmp_path, monkeypatch):
+    import os
+
+    import ilctool.io.writers as writers
+    from ilctool.errors import OutputError
+
+    target = tmp_path / "bag"
+    write_log(target, make_recording(n=3), "rosbag2")
+    before = sorted(p.name for p in target.iterdir())
+    real = os.replace
+
+    def refuse_new(src, dst):
+        if Path(dst) == target and Path(src).name == target.name:
+            raise PermissionError(13, "Permission denied")
+        return real(src, dst)
+
+    monkeypatch.setattr(writers.os, "replace", refuse_new)
+    with pytest.raises(OutputError, match="cannot move the written log into place"):
+        write_log(target, make_recording(n=5), "rosbag2", force=True)
+    assert sorted(p.name for p in target.iterdir()) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
+
+
 def test_empty_topics_and_recording(tmp_path):
     from ilctool.io.readers import open_log
 
