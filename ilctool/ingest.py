@@ -211,8 +211,7 @@ def _prefixed(err: IlcError, name: str) -> IlcError:
     text = str(err)
     if text.startswith(f"{name}:"):
         return err
-    new = type(err)(f"{name}: {text}")
-    return new
+    return type(err)(f"{name}: {text}")
 
 
 def _read_signal(reader: LogReader, tmap: TopicMap, topic: str, role: str, stamp: str,
@@ -517,6 +516,8 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                     _check_clock(isig, sig, p.name, "iteration")
                     it_track = _track(isig, tmap.iteration.fields[:1], t0_ns, "iteration",
                                       clock_ns)
+                    if len(it_track):
+                        check_stamps(it_track)
                 segs = iteration_segments(table, it_track,
                                           _meta_int(meta, "ilctool.run", "iteration"))
             except (SegmentationError, LogFormatError, TopicError) as err:

@@ -18,7 +18,7 @@ import numpy as np
 from ilctool.io.signals import Recording, TopicData, as_metadata
 
 __all__ = ["Truth", "random_truth", "SyntheticLog", "synthetic_log", "write_any", "LOG_SUFFIX",
-           "ROS_FORMATS", "TABLE_FORMATS", "ros_format_available"]
+           "ROS_FORMATS", "TABLE_FORMATS"]
 
 T0_NS = 1_700_000_000_000_000_000
 ROS_FORMATS = ("mcap", "rosbag2", "rosbag2-mcap", "rosbag1")
@@ -192,17 +192,6 @@ def synthetic_log(
                                                "radius": radius, "omega": omega})}
     return SyntheticLog(Recording(topics, meta), truths, omega, radius, centre, z0, period,
                         0.0, [tc for tc, _ in iteration_changes])
-
-
-def ros_format_available(fmt: str) -> bool:
-    from ilctool.errors import LogFormatError
-    from ilctool.io.readers import reader_class
-
-    try:
-        reader_class(fmt)
-    except LogFormatError:
-        return False
-    return True
 
 
 def write_any(path_stem: Path, recording: Recording, fmt: str) -> Path:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -21,14 +20,12 @@ from tests.ingest_helpers import (
     TABLE_FORMATS,
     Truth,
     random_truth,
-    ros_format_available,
     synthetic_log,
     write_any,
 )
 
 PX4_SAMPLE = Path(__file__).resolve().parent / "data" / "px4" / "sample_px4_events.ulg"
-FORMATS = [f for f in ROS_FORMATS + TABLE_FORMATS if f in TABLE_FORMATS
-           or ros_format_available(f)]
+FORMATS = ROS_FORMATS + TABLE_FORMATS
 OUT5 = ("u", "v", "w", "p", "q")
 
 
@@ -314,8 +311,6 @@ def test_tf_child_frames(tmp_path):
     n = min(len(meas), len(ref))
     tf = TopicData("/tf", "tf2_msgs/msg/TFMessage", ref.log_time_ns[:n],
                    np.hstack([meas.values[:n], ref.values[:n]]), labels=("cf1", "target"))
-    if not ros_format_available("mcap"):
-        pytest.skip("no MCAP reader")
     p = write_any(tmp_path / "tf", Recording([tf]), "mcap")
     tmap = TopicMap(measured=RoleSpec(("/tf",), child_frame="cf1"),
                     reference=RoleSpec(("/tf",), child_frame="target"), pendulum=None,
@@ -359,6 +354,20 @@ def test_describe_without_matching_topics(tmp_path):
     assert d.preset is None and d.circle is None
     assert "no circular reference detected" in d.circle_problem
     assert "topics present: /other" in d.circle_problem
+
+
+def test_describe_reports_bad_iteration_stamps(tmp_path, synth):
+    """inspect judges the iteration topic's stamps as fit does, instead of splitting on them."""
+    it = synth.recording.topic("/ilc/iteration")
+    t = it.log_time_ns.copy()
+    t[200] = t[199]
+    p = write_any(tmp_path / "dup", _modified(synth, "/ilc/iteration", log_time_ns=t), "mcap")
+    d = describe_log(p)
+    assert d.circle is not None and d.iterations == ()
+    assert d.circle_problem.startswith("circle found but: ")
+    assert "iteration topic /ilc/iteration: 1 duplicated stamp(s)" in d.circle_problem
+    with pytest.raises(LogFormatError, match="dup.mcap: iteration topic .* duplicated"):
+        fit_log(p)
 
 
 # --- bad data end to end --------------------------------------------------------------------
@@ -409,23 +418,7 @@ def test_bad_data_messages(tmp_path, synth):
     assert fit_log(p, max_gap_s=1.5).circles
 
 
-def test_simulator_available_or_skipped():
-    """The simulator test below is skipped only when ilctool.sim.run cannot be imported."""
-    if importlib.util.find_spec("ilctool.sim.run") is not None:
-        import ilctool.sim.run  # noqa: F401  (must import cleanly when present)
-
-
 # --- the simulator ------------------------------------------------------------------------
-def _sim_available() -> bool:
-    try:
-        import ilctool.sim.recording  # noqa: F401
-        import ilctool.sim.run  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
-@pytest.mark.skipif(not _sim_available(), reason="ilctool.sim.run cannot be imported")
 @pytest.mark.parametrize("scenario", ["none", "noise-only"])
 def test_simulator_logs_match_ground_truth(tmp_path, scenario):
     from ilctool.sim.recording import to_recording
@@ -463,7 +456,6 @@ def test_simulator_logs_match_ground_truth(tmp_path, scenario):
     assert base.source["p_bar"] == pytest.approx(result.nominal.x_bar[9], abs=1e-12)
 
 
-@pytest.mark.skipif(not _sim_available(), reason="ilctool.sim.run cannot be imported")
 def test_simulator_log_with_two_iterations(tmp_path):
     """A correction switched on at circle 5 splits the log; each iteration's fit matches the
     simulator's ground truth over the circles chosen (settle 2, last 3)."""
