@@ -71,6 +71,13 @@ def test_round_trip(tmp_path, fmt, cls):
             r.read("/nope")
 
 
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_empty_recording_writes_a_table_that_reads_as_empty(tmp_path, fmt):
+    path = write_table(tmp_path / f"empty.{fmt}", Recording([]), fmt)
+    with pytest.raises(LogFormatError, match=f"empty.{fmt}: no rows"):
+        open_log(path)
+
+
 def test_long_layout_hand_written(tmp_path):
     p = tmp_path / "hand.csv"
     p.write_text(

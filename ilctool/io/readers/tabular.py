@@ -393,7 +393,7 @@ def write_table(path: Path | str, recording: Recording, fmt: str = "csv") -> Pat
                     columns.append(name)
         parts.append(pd.DataFrame(data))
     frame = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(
-        {"topic": [], "t_ns": []})
+        {"topic": [], "msgtype": [], "t_ns": [], "log_time_ns": []})
     ordered = ["topic", "msgtype", "t_ns", "log_time_ns"] + columns
     if "text" in frame.columns:
         ordered.append("text")
