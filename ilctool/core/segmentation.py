@@ -282,12 +282,16 @@ class SegmentOptions:
     pendulum_length_m: float | None = None
 
     def __post_init__(self) -> None:
-        if isinstance(self.circles, bool) or int(self.circles) != self.circles or self.circles < 1:
+        if not _is_count(self.circles, 1):
             raise SegmentationError(f"circles must be a positive integer, got {self.circles!r}")
-        if isinstance(self.settle, bool) or int(self.settle) != self.settle or self.settle < 0:
+        if not _is_count(self.settle, 0):
             raise SegmentationError(f"settle must be a non-negative integer, got {self.settle!r}")
         if self.window is not None:
-            t0, t1 = (float(v) for v in self.window)
+            try:
+                t0, t1 = (float(v) for v in self.window)
+            except (TypeError, ValueError):
+                raise SegmentationError(f"window must be (T0, T1) in s, got {self.window!r}") \
+                    from None
             if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
                 raise SegmentationError(f"window must be T0:T1 with T1 > T0, got {t0:g}:{t1:g}")
             object.__setattr__(self, "window", (t0, t1))
@@ -298,11 +302,29 @@ class SegmentOptions:
                 f"outputs must be distinct names from {','.join(OUTPUTS)}, got {','.join(outputs)}"
             )
         object.__setattr__(self, "outputs", outputs)
-        if not (np.isfinite(self.max_gap_s) and self.max_gap_s > 0):
+        if not _is_positive(self.max_gap_s):
             raise SegmentationError(f"max gap must be a positive number of seconds, "
                                     f"got {self.max_gap_s!r}")
-        if not (np.isfinite(self.min_radius_m) and self.min_radius_m > 0):
+        if not _is_positive(self.min_radius_m):
             raise SegmentationError(f"min radius must be positive, got {self.min_radius_m!r}")
+
+
+def _is_count(value: object, minimum: int) -> bool:
+    """Whether ``value`` is an integer (``3`` or ``3.0``, not ``True``) of at least ``minimum``."""
+    if isinstance(value, bool):
+        return False
+    try:
+        return int(value) == value and value >= minimum  # type: ignore[call-overload,operator]
+    except (TypeError, ValueError, OverflowError):
+        return False
+
+
+def _is_positive(value: object) -> bool:
+    """Whether ``value`` is a finite number > 0."""
+    try:
+        return bool(np.isfinite(value) and value > 0)  # type: ignore[arg-type,operator]
+    except TypeError:
+        return False
 
 
 @dataclass(frozen=True, eq=False)

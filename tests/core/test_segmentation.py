@@ -288,9 +288,15 @@ def test_nominal_p_bar():
 
 def test_options_validation():
     for bad in ({"circles": 0}, {"settle": -1}, {"window": (3.0, 1.0)}, {"outputs": ("x",)},
-                {"outputs": ("u", "u")}, {"max_gap_s": 0.0}, {"circles": 1.5}):
+                {"outputs": ("u", "u")}, {"max_gap_s": 0.0}, {"circles": 1.5},
+                # wrong types are the same one-line error, not a TypeError/ValueError
+                {"circles": "a"}, {"circles": None}, {"circles": True}, {"settle": float("nan")},
+                {"window": (0.0,)}, {"window": (0.0, "x")}, {"max_gap_s": "a"},
+                {"min_radius_m": None}):
         with pytest.raises(SegmentationError):
             SegmentOptions(**bad)
+    ok = SegmentOptions(circles=3.0, settle=np.int64(0), window=(1, 2.5))
+    assert ok.window == (1.0, 2.5) and ok.circles == 3
 
 
 # --- the whole chain, statistically --------------------------------------------------------
