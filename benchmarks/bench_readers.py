@@ -115,6 +115,150 @@ def peak_memory(path: Path) -> tuple[float, float]:
     return peak / 1e6, out / 1e6
 
 
+#: ``px4_msgs/msg/VehicleLocalPosition`` as PX4 main (``MESSAGE_VERSION = 2``) declares it.
+PX4_VLP = "px4_msgs/msg/VehicleLocalPosition"
+PX4_VLP_DEF = """\
+uint32 MESSAGE_VERSION = 2
+uint64 timestamp
+uint64 timestamp_sample
+bool xy_valid
+bool z_valid
+bool v_xy_valid
+bool v_z_valid
+float32 x
+float32 y
+float32 z
+float32[2] delta_xy
+uint8 xy_reset_counter
+float32 delta_z
+uint8 z_reset_counter
+float32 vx
+float32 vy
+float32 vz
+float32 z_deriv
+float32[2] delta_vxy
+uint8 vxy_reset_counter
+float32 delta_vz
+uint8 vz_reset_counter
+float32 ax
+float32 ay
+float32 az
+float32 heading
+float32 heading_var
+float32 unaided_heading
+float32 delta_heading
+uint8 heading_reset_counter
+bool heading_good_for_control
+float32 tilt_var
+bool xy_global
+bool z_global
+uint64 ref_timestamp
+float64 ref_lat
+float64 ref_lon
+float32 ref_alt
+bool dist_bottom_valid
+float32 dist_bottom_var
+float32 delta_alt
+float32 delta_terrain
+uint8 lat_lon_reset_counter
+uint8 alt_reset_counter
+uint8 terrain_reset_counter
+float32 delta_dist_bottom
+uint8 dist_bottom_reset_counter
+uint8 dist_bottom_sensor_bitfield
+float32 eph
+float32 epv
+float32 evh
+float32 evv
+bool dead_reckoning
+float32 vxy_max
+float32 vz_max
+float32 hagl_min
+float32 hagl_max
+"""
+
+
+def write_px4_mcap(path: Path, n: int, seed: int = 0) -> Path:
+    """``n`` VehicleLocalPosition messages (100 Hz) in an MCAP as ``ros2 bag record`` writes
+    them (zstd chunks of 1 MiB): payloads serialised by rosbags (every 1000th message) and
+    random positions, velocities and headings in between (the other fields zero)."""
+    from mcap.writer import CompressionType, Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from rosbags.typesys.store import Nodetype
+
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(PX4_VLP_DEF, PX4_VLP))
+    cls = store.types[PX4_VLP]
+    rng = np.random.default_rng(seed)
+    t_us = 1_749_663_071_364_729 + 10_000 * np.arange(n, dtype=np.int64)
+    kw = {}
+    for name, (kind, detail) in store.fielddefs[PX4_VLP][1]:
+        if kind == Nodetype.ARRAY:
+            kw[name] = np.zeros(detail[1], dtype=np.float32)
+        else:
+            kw[name] = False if detail[0] == "bool" else 0
+    with path.open("wb") as fh:
+        w = Writer(fh, chunk_size=1 << 20, compression=CompressionType.ZSTD)
+        w.start("ros2", "rosbag2")
+        sid = w.register_schema(PX4_VLP, "ros2msg", PX4_VLP_DEF.encode())
+        cid = w.register_channel("/fmu/out/vehicle_local_position_v2", "cdr", sid)
+        for i in range(n):
+            if i % 1000 == 0:
+                vals = rng.normal(size=7).astype(np.float32)
+                raw = bytearray(store.serialize_cdr(cls(**{
+                    **kw, "timestamp": int(t_us[i]), "x": float(vals[0]), "y": float(vals[1]),
+                    "z": float(vals[2]), "vx": float(vals[3]), "vy": float(vals[4]),
+                    "vz": float(vals[5]), "heading": float(vals[6])}), PX4_VLP))
+            else:  # same layout: stamp at 4, floats x..hagl_max after it, random
+                raw[4:12] = int(t_us[i]).to_bytes(8, "little")
+                raw[24:36] = rng.normal(size=3).astype("<f4").tobytes()  # x, y, z
+                raw[56:68] = rng.normal(size=3).astype("<f4").tobytes()  # vx, vy, vz
+                raw[104:108] = rng.normal(size=1).astype("<f4").tobytes()  # heading
+            t_ns = int(t_us[i]) * 1000 + 3_000_000
+            w.add_message(cid, log_time=t_ns, data=bytes(raw), publish_time=t_ns, sequence=i)
+        w.finish()
+    return path
+
+
+def px4_slow(path: Path, limit: int) -> tuple[int, float]:
+    """The per-message path ilctool took before the layout decoder: rosbags objects from the
+    log's definition, :func:`~ilctool.io.readers.cdr.decode_objects` on the first ``limit``."""
+    from mcap.reader import make_reader
+
+    from ilctool.io.readers import cdr
+
+    start = time.perf_counter()
+    deser = cdr.deserializer(PX4_VLP, PX4_VLP_DEF, ros1=False)
+    with path.open("rb") as fh:
+        raws = [m.data for _, _, m in itertools.islice(make_reader(fh).iter_messages(), limit)]
+    cdr.decode_objects(PX4_VLP, [deser(r) for r in raws])
+    return len(raws), time.perf_counter() - start
+
+
+def main_px4(n: int, naive: int) -> int:
+    results: dict[str, object] = {
+        "python": platform.python_version(), "machine": platform.machine(),
+        "cpus": os.cpu_count(), "px4_messages": n,
+    }
+    with tempfile.TemporaryDirectory(prefix="ilctool-bench-") as tmp:
+        start = time.perf_counter()
+        path = write_px4_mcap(Path(tmp) / "px4.mcap", n)
+        size_mb = path.stat().st_size / 1e6
+        print(f"wrote {n} {PX4_VLP} as MCAP: {size_mb:.1f} MB in "
+              f"{time.perf_counter() - start:.1f} s")
+        n_s, t_s = px4_slow(path, naive)
+        n_o, t_o = ours(path, "/fmu/out/vehicle_local_position_v2")
+        assert n_o == n
+        r_s, r_o = rate(n_s, t_s), rate(n_o, t_o)
+        print(f"per-message rosbags path (before) : {r_s:12,.0f} msg/s  ({n_s} messages)")
+        print(f"ilctool open_log().read (layout)  : {r_o:12,.0f} msg/s  ({n_o} messages, "
+              f"{t_o:.3f} s); ratio {r_o / r_s:.0f} x")
+        results.update(px4_mcap_mb=size_mb, px4_slow_msg_s=r_s, px4_ours_msg_s=r_o,
+                       px4_ours_s=t_o, px4_ratio=r_o / r_s)
+    print(json.dumps(results, sort_keys=True))
+    return 0
+
+
 def rate(n: int, seconds: float) -> float:
     return n / seconds if seconds > 0 else float("inf")
 
@@ -127,7 +271,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="messages the naive loops decode (scaled per message)")
     ap.add_argument("--bag-messages", type=int, default=200_000,
                     help="PoseStamped messages in the rosbag2 / ROS 1 bags")
+    ap.add_argument("--px4", type=int, metavar="N", default=0,
+                    help="instead: N px4_msgs VehicleLocalPosition in an MCAP, the layout "
+                    "decoder against the per-message path (on --naive-messages)")
     args = ap.parse_args(argv)
+    if args.px4:
+        return main_px4(args.px4, args.naive_messages)
 
     results: dict[str, object] = {
         "python": platform.python_version(), "machine": platform.machine(),

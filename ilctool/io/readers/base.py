@@ -412,6 +412,8 @@ class LogReader(abc.ABC):
 
 #: One batch of a topic's messages: log times ``(n,)`` ns, their raw payloads, and the
 #: deserialiser (raw bytes -> message object) the decoder's object fallback uses for them.
+#: A ``definition`` attribute on the deserialiser (the log's ``.msg`` text, or ``None``) lets
+#: :func:`~ilctool.io.readers.cdr.decode_batch` lay out px4_msgs payloads from it.
 Batch = tuple[np.ndarray, "Payloads", Callable[[bytes], Any]]
 
 

@@ -12,6 +12,9 @@ giving each row's length), never as one Python object per message:
   A payload that does not fit its layout raises :class:`CdrError`; callers then retry with a
   per-message decoder (:func:`decode_objects` on rosbags messages) so that odd but valid
   messages are still read correctly, and truly corrupt ones end as a ``LogFormatError``.
+- **Layouts from the log's definition** (:func:`fixed_layout`, :func:`decode_px4`): types
+  whose field order varies between releases (``px4_msgs``) are laid out from the ``.msg``
+  text the log stores when it has no variable-length part, and read with one slice per field.
 - **Encoding** builds a byte template per topic (constant parts such as ``frame_id`` written
   once) and writes the variable columns (stamps, floats) into it with one numpy assignment each.
 
@@ -23,6 +26,8 @@ no type store.
 
 from __future__ import annotations
 
+import functools
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -37,17 +42,21 @@ __all__ = [
     "InconsistentError",
     "Cursor",
     "Decoded",
+    "FixedLayout",
     "Payloads",
     "DECODABLE",
     "ENCODABLE",
     "MD5",
+    "PX4_DECODABLE",
     "RIHS01",
     "decode",
     "decode_batch",
     "decode_objects",
+    "decode_px4",
     "decode_strings",
     "deserializer",
     "encode",
+    "fixed_layout",
     "msgdef",
     "normalize_msgtype",
     "gather_rows",
@@ -708,6 +717,233 @@ def decode(
 
 
 # ---------------------------------------------------------------------------------------------
+# Definition-driven fixed layouts (px4_msgs)
+# ---------------------------------------------------------------------------------------------
+
+#: ``.msg`` primitive -> its size in CDR (bytes, also its alignment).
+_PRIMITIVE_SIZES: dict[str, int] = {
+    "bool": 1, "byte": 1, "char": 1, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2,
+    "int32": 4, "uint32": 4, "int64": 8, "uint64": 8, "float32": 4, "float64": 8,
+}
+
+#: Numeric primitives -> numpy kind without byte order (``bool`` / ``byte`` / ``char`` are
+#: left out on purpose: their Python values are not plain integers).
+_NUMPY_KINDS: dict[str, str] = {
+    "int8": "i1", "uint8": "u1", "int16": "i2", "uint16": "u2", "int32": "i4", "uint32": "u4",
+    "int64": "i8", "uint64": "u8", "float32": "f4", "float64": "f8",
+}
+
+_IDENT = r"[A-Za-z][A-Za-z0-9_]*"
+_TYPE = rf"{_IDENT}(?:/{_IDENT}){{0,2}}"
+_CONSTANT_RE = re.compile(rf"^{_TYPE}\s+{_IDENT}\s*=.*$")
+_FIELD_RE = re.compile(
+    rf"^(?P<type>{_TYPE})(?:\[(?P<count>[0-9]*)\])?\s+(?P<name>{_IDENT})(?:\s+(?P<default>.*))?$"
+)
+_SECTION_RE = re.compile(rf"^MSG:\s*(?P<name>{_TYPE})\s*$")
+_MAX_DEPTH = 16
+
+
+class _NoLayout(Exception):
+    """The definition has a part :func:`fixed_layout` does not lay out (strings, sequences…)."""
+
+
+@dataclass(frozen=True, eq=False)
+class FixedLayout:
+    """The CDR layout of a message type without variable-length parts.
+
+    Offsets are relative to the end of the 4-byte encapsulation header (CDR aligns every
+    primitive to its size relative to that point, fixed arrays to their element size, nested
+    messages contribute their primitives in order, with no padding of their own).
+
+    Attributes
+    ----------
+    size : int
+        Bytes of a serialised message after the header, without trailing padding.
+    fields : dict
+        Dotted field path of every primitive (``"position"``, ``"pose.position.x"``, elements
+        of arrays of messages as ``"points.0.x"``) -> ``(offset, primitive, shape)`` with
+        ``primitive`` the ``.msg`` type (``"float32"``) and ``shape`` ``()`` for a scalar,
+        ``(N,)`` for ``type[N]``.
+    """
+
+    size: int
+    fields: dict[str, tuple[int, str, tuple[int, ...]]]
+
+
+def _sections(definition: str, msgtype: str) -> dict[str, list[str]]:
+    """Type name -> its definition lines (comments stripped), the top-level type first."""
+    out: dict[str, list[str]] = {}
+    current = normalize_msgtype(msgtype)
+    lines: list[str] = []
+    expect_name = False
+    for raw in definition.splitlines():
+        line = raw.split("#", 1)[0].strip()
+        if line and set(line) == {"="}:
+            out.setdefault(current, lines)
+            lines, expect_name = [], True
+            continue
+        if not line:
+            continue
+        if expect_name:
+            m = _SECTION_RE.match(line)
+            if m is None:
+                raise _NoLayout(f"separator not followed by 'MSG: pkg/Type' ({line!r})")
+            current, expect_name = normalize_msgtype(m["name"]), False
+            if current in out:
+                raise _NoLayout(f"type {current} defined twice")
+            continue
+        lines.append(line)
+    if expect_name:
+        raise _NoLayout("definition ends with a separator")
+    out.setdefault(current, lines)
+    return out
+
+
+def _resolve(typ: str, owner: str) -> str:
+    parts = typ.split("/")
+    if len(parts) == 1:
+        return f"{owner.split('/')[0]}/msg/{typ}"
+    return normalize_msgtype(typ)
+
+
+def _lay_out(
+    sections: dict[str, list[str]], name: str, prefix: str, off: int,
+    fields: dict[str, tuple[int, str, tuple[int, ...]]], depth: int,
+) -> int:
+    if depth > _MAX_DEPTH:
+        raise _NoLayout("message types nested too deeply (recursive definition?)")
+    if name not in sections:
+        raise _NoLayout(f"no definition of {name}")
+    members = 0
+    for line in sections[name]:
+        if _CONSTANT_RE.match(line):
+            continue
+        m = _FIELD_RE.match(line)
+        if m is None:
+            raise _NoLayout(f"line {line!r} of {name}")
+        typ, count_text, field = m["type"], m["count"], prefix + m["name"]
+        if count_text == "":
+            raise _NoLayout(f"{name}: sequence {field}")  # unbounded sequence
+        count = 1 if count_text is None else int(count_text)
+        members += 1
+        size = _PRIMITIVE_SIZES.get(typ)
+        if size is not None:
+            off += -off % size
+            fields[field] = (off, typ, () if count_text is None else (count,))
+            off += size * count
+            continue
+        if "/" not in typ and typ in ("string", "wstring", "time", "duration"):
+            raise _NoLayout(f"{name}: {typ} field {field}")
+        nested = _resolve(typ, name)
+        for j in range(count):
+            sub = f"{field}.{j}." if count_text is not None else f"{field}."
+            off = _lay_out(sections, nested, sub, off, fields, depth + 1)
+    if members == 0:
+        raise _NoLayout(f"{name} has no fields")  # ROS 2 adds a placeholder member
+    return off
+
+
+@functools.lru_cache(maxsize=64)
+def fixed_layout(msgtype: str, definition: str) -> FixedLayout | None:
+    """The :class:`FixedLayout` of ``msgtype`` from its ``.msg`` definition text, if it has one.
+
+    ``definition`` is the text a log stores (MCAP ``ros2msg`` schema, rosbag2 message
+    definition): the type's fields, then each nested type after a line of ``=`` and
+    ``MSG: pkg/Type``. Returns ``None`` for anything without a fixed layout or not understood
+    here (strings, sequences, bounded types, nested types the text does not define).
+    """
+    try:
+        sections = _sections(definition, msgtype)
+        fields: dict[str, tuple[int, str, tuple[int, ...]]] = {}
+        size = _lay_out(sections, normalize_msgtype(msgtype), "", 0, fields, 0)
+    except _NoLayout:
+        return None
+    return FixedLayout(size, fields)
+
+
+#: px4_msgs types decoded from their layout: message type -> (stamp field (microseconds),
+#: position parts, velocity parts, heading field); parts are 3 scalars or one ``[3]`` array.
+_PX4_SPEC: dict[str, tuple[str, tuple[str, ...], tuple[str, ...], str]] = {
+    "px4_msgs/msg/VehicleLocalPosition": ("timestamp", ("x", "y", "z"), ("vx", "vy", "vz"),
+                                          "heading"),
+    "px4_msgs/msg/TrajectorySetpoint": ("timestamp", ("position",), ("velocity",), "yaw"),
+}
+
+#: Types :func:`decode_px4` reads (given the log's definition).
+PX4_DECODABLE: tuple[str, ...] = tuple(_PX4_SPEC)
+
+_INT64_MAX = np.iinfo(np.int64).max
+_INT64_MIN = np.iinfo(np.int64).min
+
+
+def decode_px4(msgtype: str, payloads: Payloads, definition: str) -> Decoded:
+    """Decode ``px4_msgs`` ``VehicleLocalPosition`` / ``TrajectorySetpoint`` vectorised.
+
+    The CDR layout comes from ``definition`` (:func:`fixed_layout`), so every release's field
+    order works. Values as :func:`decode_objects` gives them: positions and velocities NED ->
+    z-up (:func:`~ilctool.io.readers.base.ned_to_zup`), heading / yaw with
+    :func:`~ilctool.io.readers.base.ned_yaw_to_zup`, ``t = timestamp * 1000`` ns.
+
+    Raises
+    ------
+    CdrError
+        No fixed layout, fields of unexpected types, an encapsulation other than plain CDR
+        (one byte order for the whole batch), a payload whose length is not what the
+        per-message decoder accepts (the layout's size plus 0-3 padding bytes), a stamp out of
+        the int64 nanosecond range. Callers fall back to the per-message path, which then
+        decides (and reports a corrupt payload).
+    """
+    from ilctool.io.readers.base import ned_to_zup, ned_yaw_to_zup
+
+    msgtype = normalize_msgtype(msgtype)
+    if msgtype not in _PX4_SPEC:
+        raise CdrError(f"no layout decoder for {msgtype}")
+    layout = fixed_layout(msgtype, definition)
+    if layout is None:
+        raise CdrError(f"the definition of {msgtype} has no fixed layout")
+    stamp_name, pos_names, vel_names, yaw_name = _PX4_SPEC[msgtype]
+    big = _encapsulation(payloads, False)
+    lens = payloads.lens
+    base = 4
+    if len(payloads) and (int(lens.min()) < base + layout.size
+                          or int(lens.max()) > base + layout.size + 3):
+        raise CdrError(f"payload size off the {layout.size + base}-byte layout of {msgtype}")
+    order = ">" if big else "<"
+    mat = payloads.mat
+    n = len(payloads)
+
+    def column(name: str, kinds: str, shape: tuple[int, ...]) -> np.ndarray:
+        """Field ``name`` of every row as ``(n, max(1, *shape))``, of a numpy kind in kinds."""
+        if name not in layout.fields:
+            raise CdrError(f"{msgtype} definition lacks field {name}")
+        off, typ, got = layout.fields[name]
+        kind = _NUMPY_KINDS.get(typ, "?")
+        if kind[0] not in kinds or got != shape:
+            raise CdrError(f"{msgtype}.{name} is {typ}{list(got) if got else ''}")
+        count = shape[0] if shape else 1
+        width = int(kind[1:]) * count
+        raw = np.ascontiguousarray(mat[:, base + off : base + off + width])
+        return raw.view(order + kind).reshape(n, count)
+
+    def vector(names: tuple[str, ...]) -> np.ndarray:
+        shape = () if len(names) == 3 else (3,)  # three scalars, or one float[3]
+        return np.concatenate([column(x, "f", shape).astype(np.float64) for x in names],
+                              axis=1)
+
+    stamp_us = column(stamp_name, "iu", ())[:, 0]
+    if n and (int(stamp_us.max()) > _INT64_MAX // 1000
+              or int(stamp_us.min()) < -(-_INT64_MIN // 1000)):
+        raise CdrError(f"{msgtype}.{stamp_name} out of range")
+    t_ns = stamp_us.astype(np.int64) * 1000
+    yaw = column(yaw_name, "f", ())[:, 0].astype(np.float64)
+    values = np.empty((n, 7), dtype=np.float64)
+    values[:, 0:3] = ned_to_zup(vector(pos_names))
+    values[:, 3:6] = ned_to_zup(vector(vel_names))
+    values[:, 6] = ned_yaw_to_zup(yaw)
+    return Decoded(t_ns, values, FIELDS[msgtype])
+
+
+# ---------------------------------------------------------------------------------------------
 # Per-message fallback on deserialised objects (rosbags messages)
 # ---------------------------------------------------------------------------------------------
 
@@ -1079,15 +1315,27 @@ def decode_batch(
     topic: str,
     child_frame: str | None = None,
     deserialize: Callable[[bytes], Any] | None = None,
+    definition: str | None = None,
 ) -> Decoded:
     """:func:`decode`, falling back to per-message ``deserialize`` + :func:`decode_objects`.
 
     The fallback runs when the vectorised walker cannot handle the batch (a type it does not
     know, mixed or big-endian encapsulations it refuses, a payload off its layout). Payloads no
     decoder accepts raise :class:`CdrError` naming the topic and the message.
+
+    :data:`PX4_DECODABLE` types are decoded by :func:`decode_px4` from the log's message
+    definition: ``definition``, else a ``definition`` attribute of ``deserialize`` (the
+    readers' deserialisers carry the schema text they would build their type store from).
+    Without one, or when the definition has no fixed layout, they take the fallback.
     """
     name = normalize_msgtype(msgtype)
+    if definition is None:
+        definition = getattr(deserialize, "definition", None)
     try:
+        if name in PX4_DECODABLE and not ros1:
+            if not definition:
+                raise CdrError(f"no message definition for {name}")
+            return decode_px4(name, payloads, definition)
         return decode(name, payloads, ros1=ros1, topic=topic, child_frame=child_frame)
     except InconsistentError:
         raise

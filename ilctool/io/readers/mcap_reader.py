@@ -635,6 +635,9 @@ def _lazy(reader: McapReader, ch: _Channel):
             raise ValueError(f"no message definition for {ch.msgtype}")
         return f(raw)  # type: ignore[operator]
 
+    # the schema text, for cdr.decode_batch's definition-driven layouts (px4_msgs)
+    definition = ch.schema_data if ch.schema_encoding == "ros2msg" else None
+    call.definition = definition  # type: ignore[attr-defined]
     return call
 
 

@@ -370,4 +370,5 @@ def _lazy_deserializer(msgtype: str, definition: str | None):
             state["f"] = cdr.deserializer(msgtype, definition, ros1=False)
         return state["f"](raw)
 
+    call.definition = definition  # type: ignore[attr-defined]  # for cdr.decode_batch
     return call
