@@ -19,6 +19,7 @@ from ilctool.core.learning import (
     prediction_warning,
     update,
 )
+from ilctool.core.types import ClosedLoopModel, HarmonicModel
 from ilctool.errors import IlcError, MismatchError, OutputExistsError
 from ilctool.io.export import EXPORTS, export_path
 from ilctool.io.files import (
@@ -173,13 +174,13 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
                f"gamma {gamma:g})")
 
 
-def _convergence_report(model, model_path: str, reference_path: str | None, order: int,
-                        gamma: float, rcond: float) -> str | None:
+def _convergence_report(model: ClosedLoopModel | HarmonicModel, model_path: str,
+                        reference_path: str | None, order: int, gamma: float,
+                        rcond: float) -> str | None:
     """Spectral radii of I - gamma J_ref pinv(J_model), when a second model is known: the
     ``--reference-model``, or the state-space form beside a harmonic form in the same file."""
     from ilctool.core.identification import convergence_radii
     from ilctool.core.learning import model_jacobians
-    from ilctool.core.types import HarmonicModel
 
     if reference_path is not None:
         reference, label = read_model(reference_path), Path(reference_path).name
