@@ -14,10 +14,8 @@ from hypothesis import strategies as st
 
 from ilctool.errors import LogFormatError
 from ilctool.io.readers import cdr, open_log
+from tests.px4_definitions import RELEASES, TSP, VLP
 from tests.test_ingest_px4_ros2 import (
-    RELEASES,
-    TSP,
-    VLP,
     Flight,
     _message,
     _messages,
