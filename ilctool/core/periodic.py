@@ -1,0 +1,768 @@
+r"""Periodic references: on-path interval, period, complete laps and phase of any closed path.
+
+Pure numpy/scipy, no I/O. The input is the reference alone (a
+:class:`~ilctool.core.segmentation.Track` of positions ``x, y, z`` in metres, z up, stamps in s);
+the result is a frozen :class:`PeriodicPath`. Circles keep the paper's angle phase
+(:mod:`ilctool.core.segmentation`); this module serves every other closed path (figure-eights,
+Lissajous curves, loops in a vertical plane) and circles too when asked.
+
+The steps
+---------
+1. *Grid.* The reference is interpolated onto a uniform grid (its median sample interval) and
+   the samples where it stands still for longer than :attr:`PeriodicOptions.still_s` (hover
+   before take-off, after landing) are set aside.
+2. *Coarse period* (:func:`coarse_period`): the mean squared distance of the moving reference
+   from itself a lag :math:`L` later,
+
+   .. math::  D(L) = \frac{\sum_t w_t w_{t+L}\,\lVert r(t+L) - r(t)\rVert^2}{\sum_t w_t w_{t+L}},
+
+   (``w`` the moving mask; all sums by FFT) normalised by twice the variance of the path. Its
+   first deep minimum after the main lobe (within ``0.05`` of the deepest) is the period ``T0``,
+   refined to a fraction of a sample by a parabola through three lags.
+3. *On-path interval.* A sample is on the path when the reference one period later (or earlier)
+   is within :attr:`PeriodicOptions.tol_rel` of the path's extent of it; the longest run of such
+   samples (holes shorter than :attr:`PeriodicOptions.hole_s` closed) is the on-path interval
+   ``[t_start, t_end]``. Take-off, approach and landing do not repeat, so they fall outside.
+4. *Period* (:func:`refine_period`): the least-squares fit of a Fourier series of order
+   :attr:`PeriodicOptions.model_order` in :math:`2\pi (t - t_{start})/T` to the on-path
+   reference has a residual that is smallest at the true period; it is minimised over ``T``
+   (a grid of +-2 % of ``T0``, then Brent's method). Steps 3 and 4 are iterated twice.
+5. *Laps and phase.* :math:`\theta(t) = 2\pi (t - t_0)/T` with :math:`t_0 = t_{start}` the start
+   of the first complete lap; lap ``k`` spans :math:`t_0 + kT \le t < t_0 + (k+1)T`; only laps
+   that end by ``t_end`` count. :func:`align_phase` moves :math:`t_0` so that the phase matches a
+   nominal path's own phase (the path a corrections file describes).
+
+A reference that does not come back to itself is refused with a one-line
+:class:`~ilctool.errors.SegmentationError` that says why: it drifts (``"drifts 0.31 m per lap
+in z"``: a climbing helix), it does not repeat at all (a random walk), it stands still, or it
+holds less than one complete lap.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ilctool.core.segmentation import CircleTable, Track
+from ilctool.errors import LogFormatError, SegmentationError
+
+__all__ = [
+    "PeriodicOptions",
+    "PathModel",
+    "PeriodicPath",
+    "coarse_period",
+    "refine_period",
+    "detect_periodic",
+    "align_phase",
+    "lap_table",
+    "AXES",
+]
+
+#: Names of the inertial axes, for messages.
+AXES: tuple[str, ...] = ("x", "y", "z")
+
+#: Most grid points the detection allocates (a 2 h log at 200 Hz has 1.4 M).
+MAX_GRID = 4_000_000
+
+
+@dataclass(frozen=True)
+class PeriodicOptions:
+    """Settings of :func:`detect_periodic`.
+
+    Attributes
+    ----------
+    tol_rel : float
+        A sample is on the path when the reference one period away is within
+        ``tol_rel * extent`` of it (extent: the largest 2-98 % range of an axis of the moving
+        reference, m). Default 0.02 (2 cm on a 1 m path).
+    tol_abs_m : float
+        Floor of that tolerance, m.
+    min_period_s, max_period_s : float
+        Periods considered, s (``max_period_s`` also limited by half the moving span).
+    model_order : int
+        Harmonics of the path model fitted to the reference (also limited to a quarter of the
+        samples per lap).
+    still_s : float
+        A reference that stays within the on-path tolerance of where it is over a window of
+        this length (s) is hovering, not on the path.
+    hole_s : float
+        Holes in the on-path mask shorter than this (s) are closed (setpoint logging dropouts).
+    min_laps : int
+        Fewest complete laps accepted.
+    """
+
+    tol_rel: float = 0.02
+    match_rel: float = 0.15
+    drift_rel: float = 0.05
+    tol_abs_m: float = 1e-3
+    min_period_s: float = 0.2
+    max_period_s: float = 600.0
+    model_order: int = 24
+    still_s: float = 0.5
+    hole_s: float = 0.25
+    min_laps: int = 1
+
+    def __post_init__(self) -> None:
+        for name in ("tol_rel", "match_rel", "drift_rel", "tol_abs_m", "min_period_s",
+                     "max_period_s", "still_s"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not (np.isfinite(value) and value > 0):
+                raise SegmentationError(f"{name} must be a positive number, got {value!r}")
+        if not self.max_period_s > self.min_period_s:
+            raise SegmentationError("max_period_s must exceed min_period_s")
+        if not (np.isfinite(self.hole_s) and self.hole_s >= 0):
+            raise SegmentationError(f"hole_s must be >= 0, got {self.hole_s!r}")
+        for name, lo in (("model_order", 1), ("min_laps", 1)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or int(value) != value or value < lo:
+                raise SegmentationError(f"{name} must be an integer >= {lo}, got {value!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class PathModel:
+    r"""A closed path as a Fourier series in its phase: the reference's own shape.
+
+    .. math::  r(\theta) = a_0 + \sum_{k=1}^{K} a_k \cos k\theta + b_k \sin k\theta
+
+    Attributes
+    ----------
+    a0 : (3,) array
+        Mean position, m.
+    a, b : (K, 3) arrays
+        Cosine and sine coefficients, m (row k-1 is harmonic k).
+    """
+
+    a0: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+
+    @property
+    def order(self) -> int:
+        """K, the number of harmonics."""
+        return int(self.a.shape[0])
+
+    def derivative(self, theta: np.ndarray, n: int = 0) -> np.ndarray:
+        r"""The ``n``-th derivative :math:`d^n r / d\theta^n` at phases ``theta``.
+
+        Returns an (m, 3) array in m/rad^n.
+        """
+        th = np.asarray(theta, dtype=np.float64).reshape(-1)
+        k = np.arange(1, self.order + 1, dtype=np.float64)
+        arg = np.outer(th, k)
+        c, s = np.cos(arg), np.sin(arg)
+        # d^n/dtheta^n of cos(k th) = k^n cos(k th + n pi/2); of sin = k^n sin(k th + n pi/2).
+        if n % 4 == 0:
+            dc, ds = c, s
+        elif n % 4 == 1:
+            dc, ds = -s, c
+        elif n % 4 == 2:
+            dc, ds = -c, -s
+        else:
+            dc, ds = s, -c
+        kn = k**n
+        out = (dc * kn) @ self.a + (ds * kn) @ self.b
+        if n == 0:
+            out = out + self.a0
+        return np.asarray(out)
+
+    def position(self, theta: np.ndarray) -> np.ndarray:
+        """Positions at phases ``theta`` (rad), (m, 3) in m."""
+        return self.derivative(theta, 0)
+
+    def shifted(self, phi: float) -> PathModel:
+        r"""The same path in the phase :math:`\theta' = \theta + \varphi`.
+
+        That is :math:`r'(\theta') = r(\theta' - \varphi)`.
+        """
+        k = np.arange(1, self.order + 1, dtype=np.float64)[:, None]
+        c, s = np.cos(k * phi), np.sin(k * phi)
+        # cos k(t - phi) = cos kt cos kphi + sin kt sin kphi,
+        # sin k(t - phi) = sin kt cos kphi - cos kt sin kphi.
+        return PathModel(self.a0.copy(), self.a * c - self.b * s, self.a * s + self.b * c)
+
+
+@dataclass(frozen=True, eq=False)
+class PeriodicPath:
+    r"""What :func:`detect_periodic` found.
+
+    Attributes
+    ----------
+    name : str
+        The reference's name (for messages).
+    period_s : float
+        T, s.
+    t0_s : float
+        Phase origin: start of the first complete lap, s (:math:`\theta(t_0) = 0`).
+    t_start, t_end : float
+        On-path interval, s.
+    bounds : (M + 1,) array
+        Start times of the complete laps and the end of the last, s.
+    model : PathModel
+        The reference as a Fourier series in the phase.
+    residual_rms : float
+        RMS distance of the on-path reference from ``model``, m.
+    drift_m : (3,) array
+        Median displacement of the reference over one period, m (x, y, z).
+    extent_m : float
+        Size of the path (largest 2-98 % range of an axis), m.
+    tolerance_m : float
+        The on-path tolerance used, m.
+    coarse_period_s : float
+        The autocorrelation estimate ``T0``, s.
+    alignment_rms : float or None
+        After :func:`align_phase`: RMS distance between the model and the nominal path, m.
+    """
+
+    name: str
+    period_s: float
+    t0_s: float
+    t_start: float
+    t_end: float
+    bounds: np.ndarray
+    model: PathModel
+    residual_rms: float
+    drift_m: np.ndarray
+    extent_m: float
+    tolerance_m: float
+    coarse_period_s: float
+    alignment_rms: float | None = None
+
+    @property
+    def laps(self) -> int:
+        """Number of complete laps."""
+        return max(int(self.bounds.shape[0]) - 1, 0)
+
+    @property
+    def omega(self) -> float:
+        """Phase rate :math:`2\\pi / T`, rad/s (positive)."""
+        return 2 * np.pi / self.period_s
+
+    def phase(self, t_s: np.ndarray) -> np.ndarray:
+        r""":math:`\theta = 2\pi (t - t_0) / T`, rad (not wrapped)."""
+        return 2 * np.pi * (np.asarray(t_s, dtype=np.float64) - self.t0_s) / self.period_s
+
+    def lap_of(self, t_s: np.ndarray) -> np.ndarray:
+        """Index of the complete lap each time falls in (-1 before, ``laps`` after), int."""
+        idx = np.searchsorted(self.bounds, np.asarray(t_s, dtype=np.float64), side="right") - 1
+        return np.minimum(idx, self.laps).astype(np.int64)
+
+    def span(self, k: int) -> tuple[float, float]:
+        """``(start, end)`` of lap ``k``, s."""
+        return float(self.bounds[k]), float(self.bounds[k + 1])
+
+    def describe(self) -> dict[str, object]:
+        """The phase definition as plain values (for a fit file's ``phase`` record)."""
+        return {"kind": "periodic", "period_s": self.period_s, "t0_s": self.t0_s,
+                "laps": self.laps, "t_start_s": self.t_start, "t_end_s": self.t_end,
+                "residual_rms_m": self.residual_rms, "aligned": self.alignment_rms is not None,
+                **({} if self.alignment_rms is None
+                   else {"alignment_rms_m": self.alignment_rms})}
+
+
+# ------------------------------------------------------------------------------------------
+# grid and masks
+# ------------------------------------------------------------------------------------------
+def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Starts and ends (half-open) of the runs of True in ``mask``."""
+    m = np.concatenate([[False], np.asarray(mask, dtype=bool), [False]]).astype(np.int8)
+    edges = np.flatnonzero(np.diff(m))
+    return edges[0::2], edges[1::2]
+
+
+def _close_holes(mask: np.ndarray, max_len: int) -> np.ndarray:
+    """``mask`` with runs of False shorter than ``max_len`` between two True runs set True."""
+    out = np.asarray(mask, dtype=bool).copy()
+    if max_len <= 0:
+        return out
+    starts, ends = _runs(~out)
+    for s, e in zip(starts, ends, strict=True):
+        if s > 0 and e < out.size and e - s < max_len:
+            out[s:e] = True
+    return out
+
+
+def _longest(mask: np.ndarray) -> tuple[int, int]:
+    starts, ends = _runs(mask)
+    if starts.size == 0:
+        return 0, 0
+    k = int(np.argmax(ends - starts))
+    return int(starts[k]), int(ends[k])
+
+
+@dataclass(frozen=True, eq=False)
+class _Grid:
+    t: np.ndarray          # (n,) uniform stamps, s
+    r: np.ndarray          # (n, 3) positions, m
+    valid: np.ndarray      # (n,) bool: near a real sample
+    moving: np.ndarray     # (n,) bool: valid and not standing still
+    dt: float
+
+
+def _grid(reference: Track, opts: PeriodicOptions) -> tuple[_Grid, np.ndarray, np.ndarray]:
+    t = reference.t_s
+    xyz = reference.values[:, :3] if reference.values.shape[1] >= 3 else None
+    if xyz is None:
+        raise SegmentationError(f"no periodic reference: {reference.name} has no x, y, z")
+    ok = np.isfinite(t) & np.all(np.isfinite(xyz), axis=1)
+    t, xyz = t[ok], xyz[ok]
+    if t.size < 20:
+        raise SegmentationError(
+            f"no periodic reference: {reference.name} has {t.size} usable sample(s)")
+    if np.any(np.diff(t) <= 0):
+        raise LogFormatError(f"{reference.name}: stamps are not strictly increasing")
+    span = float(t[-1] - t[0])
+    dt = float(np.median(np.diff(t)))
+    dt = max(dt, span / (MAX_GRID - 1))
+    n = int(np.floor(span / dt)) + 1
+    tg = t[0] + dt * np.arange(n)
+    rg = np.column_stack([np.interp(tg, t, xyz[:, c]) for c in range(3)])
+    # A grid point is valid when a real sample lies within max(hole, 2 dt) of it.
+    j = np.clip(np.searchsorted(t, tg), 1, t.size - 1)
+    near = np.minimum(np.abs(t[j] - tg), np.abs(tg - t[j - 1]))
+    valid = near <= max(opts.hole_s, 2.0 * dt)
+    # Still: within the on-path tolerance of where it was or will be still_s/2 away (a
+    # window, so that noise on a hover does not look like motion, and a turning point of
+    # the path, where the speed is zero for an instant, is at most a short hole).
+    h = max(int(round(0.5 * opts.still_s / dt)), 1)
+    still_tol = max(0.5 * opts.tol_rel * _extent(rg[valid]) if valid.any() else 0.0,
+                    opts.tol_abs_m)
+    idx = np.arange(n)
+    ahead, behind = np.minimum(idx + h, n - 1), np.maximum(idx - h, 0)
+    long_still = ((np.linalg.norm(rg[ahead] - rg, axis=1) <= still_tol)
+                  | (np.linalg.norm(rg[behind] - rg, axis=1) <= still_tol))
+    moving = valid & ~long_still
+    return _Grid(tg, rg, valid, moving, dt), t, xyz
+
+
+def _extent(r: np.ndarray) -> float:
+    lo, hi = np.percentile(r, [2, 98], axis=0)
+    return float(np.max(hi - lo))
+
+
+# ------------------------------------------------------------------------------------------
+# period
+# ------------------------------------------------------------------------------------------
+def _xcorr(a: np.ndarray, b: np.ndarray, nfft: int, nlag: int) -> np.ndarray:
+    """``sum_t a[t] b[t + L]`` for ``L = 0 .. nlag - 1`` (FFT)."""
+    fa = np.fft.rfft(a, nfft)
+    fb = np.fft.rfft(b, nfft)
+    return np.fft.irfft(np.conj(fa) * fb, nfft)[:nlag]
+
+
+def coarse_period(grid_t: np.ndarray, r: np.ndarray, w: np.ndarray, *,
+                  min_period_s: float, max_period_s: float, name: str,
+                  tolerance_m: float) -> float:
+    r"""The period of ``r`` from its normalised distance to itself a lag later (module step 2).
+
+    Parameters
+    ----------
+    grid_t : (n,) array
+        Uniform stamps, s.
+    r : (n, 3) array
+        Positions, m.
+    w : (n,) bool array
+        Samples to use (moving, valid).
+    min_period_s, max_period_s : float
+        Lags searched, s.
+    name : str
+        For messages.
+    tolerance_m : float
+        How close the best return must come (rms, m) to call the path periodic at all.
+
+    Returns
+    -------
+    float
+        ``T0``, s, to a fraction of a grid step.
+
+    Raises
+    ------
+    SegmentationError
+        The reference does not come back to itself within the lags searched.
+    """
+    n = grid_t.size
+    dt = float(grid_t[1] - grid_t[0])
+    wf = w.astype(np.float64)
+    nw = float(wf.sum())
+    if nw < 20:
+        raise SegmentationError(f"no periodic reference: {name} does not move")
+    mean = (r * wf[:, None]).sum(axis=0) / nw
+    rc = (r - mean) * wf[:, None]
+    var = float((rc**2).sum() / nw)
+    if not var > 0:
+        raise SegmentationError(f"no periodic reference: {name} does not move")
+    nfft = 1 << int(np.ceil(np.log2(2 * n)))
+    nlag = n
+    sww = _xcorr(wf, wf, nfft, nlag)
+    r2 = (rc**2).sum(axis=1)
+    srr = _xcorr(r2, wf, nfft, nlag) + _xcorr(wf, r2, nfft, nlag)
+    sx = sum(_xcorr(rc[:, c], rc[:, c], nfft, nlag) for c in range(3))
+    lags = np.arange(nlag)
+    ok = sww >= max(0.2 * nw, 10.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dn = np.where(ok, (srr - 2 * sx) / np.maximum(sww, 1.0) / (2 * var), np.inf)
+    lo = max(int(np.ceil(min_period_s / dt)), 2)
+    hi = min(int(np.floor(max_period_s / dt)), nlag - 2)
+    # Leave the main lobe: the first lag where the path is far from itself.
+    above = np.flatnonzero((dn[:hi] > 0.5) & (lags[:hi] >= 1) & np.isfinite(dn[:hi]))
+    if above.size == 0:
+        raise SegmentationError(
+            f"no periodic reference: {name} never moves away from where it was within "
+            f"{hi * dt:.3g} s (a period needs at least two laps of data)")
+    lo = max(lo, int(above[0]))
+    if lo >= hi:
+        raise SegmentationError(f"no periodic reference: {name} holds less than two laps")
+    seg = dn[lo:hi + 1]
+    best = float(np.min(seg))
+    rms_best = float(np.sqrt(max(best, 0.0) * 2 * var))
+    if not np.isfinite(best) or rms_best > 10 * tolerance_m and best > 0.1:
+        i = int(np.argmin(seg)) + lo if np.isfinite(best) else lo
+        raise SegmentationError(
+            f"no periodic reference: {name} does not repeat itself (closest return "
+            f"{rms_best:.3g} m rms after {i * dt:.3g} s)")
+    # First local minimum within 0.05 of the deepest (protects against picking 2T).
+    cand = np.flatnonzero((seg[1:-1] <= seg[:-2]) & (seg[1:-1] <= seg[2:])
+                          & (seg[1:-1] <= best + 0.05)) + 1
+    i = int(cand[0]) + lo if cand.size else int(np.argmin(seg)) + lo
+    # Parabola through three lags.
+    y0, y1, y2 = dn[i - 1], dn[i], dn[i + 1]
+    den = y0 - 2 * y1 + y2
+    frac = 0.5 * (y0 - y2) / den if np.isfinite(den) and den > 0 else 0.0
+    return float((i + float(np.clip(frac, -0.5, 0.5))) * dt)
+
+
+def _design(theta: np.ndarray, order: int) -> np.ndarray:
+    k = np.arange(1, order + 1, dtype=np.float64)
+    arg = np.outer(theta, k)
+    X = np.empty((theta.size, 2 * order + 1))
+    X[:, 0] = 1.0
+    X[:, 1::2] = np.cos(arg)
+    X[:, 2::2] = np.sin(arg)
+    return X
+
+
+def _fit_model(t: np.ndarray, xyz: np.ndarray, t0: float, period: float,
+               order: int) -> tuple[PathModel, float]:
+    """Least-squares path model in the phase ``2 pi (t - t0)/T`` and its residual sum of squares."""
+    X = _design(2 * np.pi * (t - t0) / period, order)
+    coef, *_ = np.linalg.lstsq(X, xyz, rcond=None)
+    rss = float(np.sum((xyz - X @ coef) ** 2))
+    return PathModel(coef[0].copy(), coef[1::2].copy(), coef[2::2].copy()), rss
+
+
+def refine_period(t: np.ndarray, xyz: np.ndarray, period0: float, order: int,
+                  rel_range: float = 0.02, points: int = 21) -> float:
+    r"""The period minimising the residual of a Fourier fit of order ``order`` (module step 4).
+
+    Parameters
+    ----------
+    t : (n,) array
+        On-path stamps, s.
+    xyz : (n, 3) array
+        On-path positions, m.
+    period0 : float
+        Starting estimate, s.
+    order : int
+        Harmonics of the fitted series.
+    rel_range : float
+        Search ``period0 * (1 +- rel_range)``.
+    points : int
+        Grid of periods over that range searched before Brent's method refines the best.
+
+    Returns
+    -------
+    float
+        T, s.
+    """
+    from scipy.optimize import minimize_scalar
+
+    t0 = float(t[0])
+
+    yy = float(np.sum(xyz**2))
+
+    def rss(period: float) -> float:
+        # Normal equations (the design is well conditioned over more than a lap).
+        X = _design(2 * np.pi * (t - t0) / period, order)
+        xty = X.T @ xyz
+        coef = np.linalg.solve(X.T @ X, xty)
+        return yy - float(np.sum(coef * xty))
+
+    grid = period0 * (1 + np.linspace(-rel_range, rel_range, points))
+    vals = np.array([rss(p) for p in grid])
+    i = int(np.clip(np.argmin(vals), 1, grid.size - 2))
+    res = minimize_scalar(rss, bounds=(float(grid[i - 1]), float(grid[i + 1])),
+                          method="bounded", options={"xatol": 1e-9 * period0})
+    return float(res.x)
+
+
+# ------------------------------------------------------------------------------------------
+# detection
+# ------------------------------------------------------------------------------------------
+def _mismatch(g: _Grid, period: float) -> np.ndarray:
+    """``min(|r(t+T) - r(t)|, |r(t) - r(t-T)|)`` on the grid, m (inf where no partner)."""
+    t, r = g.t, g.r
+    out = np.full(t.size, np.inf)
+    for sign in (1.0, -1.0):
+        ts = t + sign * period
+        inside = (ts >= t[0]) & (ts <= t[-1])
+        other = np.column_stack([np.interp(ts, t, r[:, c]) for c in range(3)])
+        j = np.clip(np.round((ts - t[0]) / g.dt).astype(np.int64), 0, t.size - 1)
+        ok = inside & g.moving & g.moving[j]
+        d = np.linalg.norm(other - r, axis=1)
+        out = np.where(ok, np.minimum(out, d), out)
+    return out
+
+
+def _drift(g: _Grid, period: float) -> tuple[np.ndarray, float]:
+    """Median of ``d = r(t + T) - r(t)`` over moving pairs (3,), m, and the median distance of
+    ``d`` from it, m (small for a steady drift, large for a wandering reference)."""
+    ts = g.t + period
+    j = np.clip(np.round((ts - g.t[0]) / g.dt).astype(np.int64), 0, g.t.size - 1)
+    ok = (ts <= g.t[-1]) & g.moving & g.moving[j]
+    if not ok.any():
+        return np.zeros(3), 0.0
+    other = np.column_stack([np.interp(ts[ok], g.t, g.r[:, c]) for c in range(3)])
+    d = other - g.r[ok]
+    med = np.asarray(np.median(d, axis=0))
+    return med, float(np.median(np.linalg.norm(d - med, axis=1)))
+
+
+def _on_path(g: _Grid, period: float, tol: float, hole_s: float) -> tuple[float, float]:
+    """The longest run of moving samples that match themselves a period away within ``tol``."""
+    matched = _mismatch(g, period) <= tol
+    matched = _close_holes(matched, int(round(hole_s / g.dt)))
+    i0, i1 = _longest(matched)
+    if i1 - i0 < 2:
+        return float(g.t[0]), float(g.t[0])
+    return float(g.t[i0]), float(g.t[i1 - 1])
+
+
+def _on_curve(g: _Grid, model: PathModel, t0: float, period: float, tol: float,
+              tol_phase: float, hole_s: float) -> tuple[float, float]:
+    """The longest run of moving samples within ``tol`` of the closed curve ``model`` (m) and
+    within ``tol_phase`` of its point at their own phase ``2 pi (t - t0)/T``.
+
+    The first distance is to the curve as a set of points, not to its point at the sample's
+    phase, so a reference whose timing wanders (a logged setpoint's latency) still lies on
+    it; the second, loose, keeps out an approach or exit that crosses the curve.
+    """
+    from scipy.spatial import cKDTree
+
+    m = max(4000, 64 * model.order)
+    curve = model.position(2 * np.pi * np.arange(m) / m)
+    dist, _ = cKDTree(curve).query(g.r)
+    at_phase = np.linalg.norm(g.r - model.position(2 * np.pi * (g.t - t0) / period), axis=1)
+    near = (dist <= tol) & (at_phase <= tol_phase) & g.moving
+    near = _close_holes(near, int(round(hole_s / g.dt)))
+    i0, i1 = _longest(near)
+    if i1 - i0 < 2:
+        return float(g.t[0]), float(g.t[0])
+    return float(g.t[i0]), float(g.t[i1 - 1])
+
+
+def _laps(t_start: float, t_end: float, period: float, t0: float) -> np.ndarray:
+    """Bounds of the complete laps of phase origin ``t0`` inside ``[t_start, t_end]``."""
+    eps = 1e-9 * period
+    k0 = int(np.ceil((t_start - t0) / period - eps / period))
+    first = t0 + k0 * period
+    n = int(np.floor((t_end - first + eps) / period))
+    return first + period * np.arange(max(n, 0) + 1) if n > 0 else np.empty(0)
+
+
+def _model_order(n_on: int, period: float, span: float, cap: int) -> int:
+    """Harmonics of the path model: at most ``cap`` and a quarter of the samples per lap."""
+    per_lap = n_on * period / max(span, 1e-12)
+    return int(max(1, min(cap, per_lap // 4)))
+
+
+def detect_periodic(reference: Track, options: PeriodicOptions | None = None) -> PeriodicPath:
+    """On-path interval, period, complete laps and phase of a periodic reference.
+
+    Parameters
+    ----------
+    reference : Track
+        Reference positions ``x, y, z`` (m, z up), stamps in s; NaN rows are ignored.
+    options : PeriodicOptions
+
+    Returns
+    -------
+    PeriodicPath
+
+    Raises
+    ------
+    SegmentationError
+        One line, starting ``"no periodic reference: <name> ..."``: it drifts (how much per
+        lap, along which axis), does not repeat itself, does not move, or holds fewer than
+        ``min_laps`` complete laps.
+    LogFormatError
+        Stamps not strictly increasing.
+    """
+    opts = options or PeriodicOptions()
+    name = reference.name
+    g, t_raw, xyz_raw = _grid(reference, opts)
+    if not g.moving.any():
+        raise SegmentationError(f"no periodic reference: {name} does not move")
+    extent = _extent(g.r[g.moving])
+    if not extent > 0:
+        raise SegmentationError(f"no periodic reference: {name} does not move")
+    tol = max(opts.tol_rel * extent, opts.tol_abs_m)
+    tol_match = max(opts.match_rel * extent, opts.tol_abs_m)
+    tol_drift = max(opts.drift_rel * extent, opts.tol_abs_m)
+    mt = g.t[g.moving]
+    moving_span = float(mt[-1] - mt[0])
+    max_period = min(opts.max_period_s, moving_span)
+    period0 = coarse_period(g.t, g.r, g.moving, min_period_s=opts.min_period_s,
+                            max_period_s=max_period, name=name, tolerance_m=tol_match)
+    drift, spread = _drift(g, period0)
+    if np.max(np.abs(drift)) > tol_drift and spread > 0.3 * np.linalg.norm(drift):
+        raise SegmentationError(
+            f"no periodic reference: {name} does not repeat itself (one best-guess period "
+            f"{period0:.4g} s later it is typically {spread:.3g} m from where it was, "
+            f"in no steady direction)")
+    if np.max(np.abs(drift)) > tol_drift:
+        parts = [f"{abs(drift[c]):.3g} m per lap in {AXES[c]}" for c in range(3)
+                 if abs(drift[c]) > tol_drift]
+        raise SegmentationError(
+            f"no periodic reference: {name} drifts {' and '.join(parts)} "
+            f"(period {period0:.4g} s; tolerance {tol_drift:.3g} m)")
+    # First pass: where the reference matches itself a period away (loosely).
+    t_start, t_end = _on_path(g, period0, tol_match, opts.hole_s)
+    if t_end - t_start < 1.5 * period0:
+        m = _mismatch(g, period0)
+        typical = float(np.median(m[np.isfinite(m)])) if np.isfinite(m).any() else np.inf
+        raise SegmentationError(
+            f"no periodic reference: {name} does not repeat itself within {tol_match:.3g} m "
+            f"for more than {max(t_end - t_start, 0):.3g} s (period {period0:.4g} s; "
+            f"typical return error {typical:.3g} m)")
+    period = period0
+    model: PathModel | None = None
+    for _ in range(3):
+        on = (t_raw >= t_start) & (t_raw <= t_end)
+        order = _model_order(int(np.count_nonzero(on)), period, t_end - t_start, opts.model_order)
+        period = refine_period(t_raw[on], xyz_raw[on], period, order,
+                               *((0.02, 21) if model is None else (0.002, 5)))
+        model, _ = _fit_model(t_raw[on], xyz_raw[on], t_start, period, order)
+        # Leave out what is far from the path model at its phase (the first samples of an
+        # exit), relative to the typical residual, and fit again.
+        res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
+                             axis=1)
+        keep = on & (res <= max(5.0 * float(np.median(res[on])), opts.tol_abs_m))
+        period = refine_period(t_raw[keep], xyz_raw[keep], period, order, 0.002, 5)
+        model, _ = _fit_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
+        # Second pass: on the curve the reference traces (timing wander does not matter).
+        t_start, t_end = _on_curve(g, model, t_start, period, tol, tol_match, opts.hole_s)
+        if t_end - t_start < 1.5 * period:
+            raise SegmentationError(
+                f"no periodic reference: {name} stays within {tol:.3g} m of the closed path "
+                f"it traces for only {max(t_end - t_start, 0):.3g} s (period {period:.4g} s)")
+    # Snap the interval to the raw samples inside it; the final model leaves out what is
+    # far from the path at its phase, as above.
+    on = (t_raw >= t_start - 1e-9) & (t_raw <= t_end + 1e-9)
+    t_start, t_end = float(t_raw[on][0]), float(t_raw[on][-1])
+    order = _model_order(int(np.count_nonzero(on)), period, t_end - t_start, opts.model_order)
+    model, _ = _fit_model(t_raw[on], xyz_raw[on], t_start, period, order)
+    res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
+                         axis=1)
+    keep = on & (res <= max(5.0 * float(np.median(res[on])), opts.tol_abs_m))
+    model, rss = _fit_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
+    bounds = _laps(t_start, t_end, period, t_start)
+    if bounds.size - 1 < opts.min_laps:
+        raise SegmentationError(
+            f"no periodic reference: {name} holds {max(bounds.size - 1, 0)} complete lap(s) "
+            f"of {period:.4g} s on the path ({t_start:.3f}..{t_end:.3f} s); "
+            f"need {opts.min_laps}")
+    return PeriodicPath(
+        name=name, period_s=period, t0_s=t_start, t_start=t_start, t_end=t_end,
+        bounds=bounds, model=model, residual_rms=float(np.sqrt(rss / max(keep.sum(), 1))),
+        drift_m=_drift(g, period)[0], extent_m=extent, tolerance_m=tol, coarse_period_s=period0)
+
+
+# ------------------------------------------------------------------------------------------
+# alignment to a nominal path, and the lap table for circle selection
+# ------------------------------------------------------------------------------------------
+def align_phase(path: PeriodicPath, nominal: Callable[[np.ndarray], np.ndarray], *,
+                samples: int = 720, max_rms_rel: float = 0.25) -> PeriodicPath:
+    r"""Move the phase origin so that the phase is the nominal path's own phase.
+
+    Finds the shift :math:`\varphi` minimising
+    :math:`\int_0^{2\pi} \lVert r(\theta) - n(\theta + \varphi) \rVert^2 d\theta` (a grid of
+    ``samples`` shifts, then Brent's method), so that the new phase
+    :math:`\theta' = \theta + \varphi` has :math:`r \approx n(\theta')`. The new origin is
+    :math:`t_0' = t_0 - \varphi T / 2\pi`, moved to the first lap start inside the on-path
+    interval; the complete laps are recounted.
+
+    Parameters
+    ----------
+    path : PeriodicPath
+    nominal : callable
+        ``nominal(theta) -> (m, 3)`` positions of the nominal path at its phases ``theta``, m.
+    samples : int
+        Phases sampled over a period.
+    max_rms_rel : float
+        Largest RMS distance after alignment, relative to the path's extent.
+
+    Raises
+    ------
+    SegmentationError
+        The reference does not follow the nominal path (RMS distance after the best shift
+        above ``max_rms_rel * extent``), or no complete lap remains.
+    """
+    from scipy.optimize import minimize_scalar
+
+    th = 2 * np.pi * np.arange(samples) / samples
+    ref = path.model.position(th)
+    nom = np.asarray(nominal(th), dtype=np.float64)
+    if nom.shape != (samples, 3) or not np.all(np.isfinite(nom)):
+        raise SegmentationError("nominal path: positions must be finite (m, 3)")
+
+    def cost(phi: float) -> float:
+        return float(np.mean(np.sum((ref - np.asarray(nominal(th + phi))) ** 2, axis=1)))
+
+    # Coarse: circular cross-correlation of the samples (shift by whole samples).
+    F = np.fft.rfft(ref, axis=0)
+    G = np.fft.rfft(nom, axis=0)
+    cross = np.fft.irfft(np.sum(np.conj(F) * G, axis=1), samples)
+    e = np.sum(ref**2) + np.sum(nom**2) - 2 * cross
+    i = int(np.argmin(e))
+    step = 2 * np.pi / samples
+    res = minimize_scalar(cost, bounds=(i * step - step, i * step + step), method="bounded",
+                          options={"xatol": 1e-10})
+    phi = float(res.x) % (2 * np.pi)
+    rms = float(np.sqrt(cost(phi)))
+    if rms > max_rms_rel * path.extent_m:
+        raise SegmentationError(
+            f"{path.name}: the reference does not follow the nominal path ({rms:.3g} m rms "
+            f"apart at the best phase shift)")
+    t0 = path.t0_s - phi * path.period_s / (2 * np.pi)
+    bounds = _laps(path.t_start, path.t_end, path.period_s, t0)
+    if bounds.size < 2:
+        raise SegmentationError(
+            f"{path.name}: no complete lap in the phase of the nominal path "
+            f"({path.t_start:.3f}..{path.t_end:.3f} s, period {path.period_s:.4g} s)")
+    t0 = float(bounds[0])
+    # Phase origin moved from path.t0_s to t0: theta' = theta - 2 pi (t0 - t0_old)/T.
+    shift = -2 * np.pi * (t0 - path.t0_s) / path.period_s
+    return PeriodicPath(
+        name=path.name, period_s=path.period_s, t0_s=t0, t_start=path.t_start,
+        t_end=path.t_end, bounds=bounds, model=path.model.shifted(shift),
+        residual_rms=path.residual_rms, drift_m=path.drift_m, extent_m=path.extent_m,
+        tolerance_m=path.tolerance_m, coarse_period_s=path.coarse_period_s,
+        alignment_rms=rms)
+
+
+def lap_table(path: PeriodicPath, reference: Track) -> CircleTable:
+    """The complete laps in the layout of :class:`~ilctool.core.segmentation.CircleTable`.
+
+    So that :func:`~ilctool.core.segmentation.iteration_segments` and
+    :func:`~ilctool.core.segmentation.select_circles` choose laps exactly as they choose
+    circles. ``theta_ref`` is the periodic phase; ``rho_ref`` is the distance from the path's
+    mean position and ``z_ref`` the height (informative only).
+    """
+    t = reference.t_s
+    xyz = reference.values[:, :3]
+    on = (t >= path.t_start) & (t <= path.t_end) & np.all(np.isfinite(xyz), axis=1)
+    tt, r = t[on], xyz[on]
+    rho = np.hypot(r[:, 0] - path.model.a0[0], r[:, 1] - path.model.a0[1])
+    return CircleTable(t_ref=tt, theta_ref=path.phase(tt), rho_ref=rho, z_ref=r[:, 2],
+                       bounds=np.asarray(path.bounds, dtype=np.float64))
