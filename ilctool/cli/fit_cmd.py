@@ -9,56 +9,22 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ilctool.cli.options import fit_options, force_option, output_option
-from ilctool.core.segmentation import OUTPUTS
+from ilctool.cli.options import (
+    fit_from_options,
+    fit_options,
+    force_option,
+    output_option,
+    parse_outputs,
+)
 from ilctool.core.types import FourierFit
-from ilctool.errors import OutputExistsError, SegmentationError
-from ilctool.io.topics import TopicMap, load_topic_map, preset
+from ilctool.errors import OutputExistsError
 
-__all__ = ["command", "fit_from_options", "fit_table", "parse_outputs", "parse_window",
-           "topic_map_from_options"]
+__all__ = ["command", "fit_table"]
 
 log = logging.getLogger(__name__)
 
 #: The outputs that are positions (m): the Fig. 4 norms are taken over these.
 POSITION_OUTPUTS = ("u", "v", "w")
-
-
-def parse_window(text: str | None) -> tuple[float, float] | None:
-    """``"T0:T1"`` (seconds since the log start) -> ``(T0, T1)``."""
-    if text is None:
-        return None
-    a, sep, b = text.partition(":")
-    try:
-        if not sep:
-            raise ValueError
-        t0, t1 = float(a), float(b)
-    except ValueError:
-        raise SegmentationError(f"--window must be T0:T1 in seconds, got {text!r}") from None
-    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
-        raise SegmentationError(f"--window T0:T1 needs finite T1 > T0, got {text!r}")
-    return t0, t1
-
-
-def parse_outputs(text: str) -> tuple[str, ...]:
-    """``"u,v,w"`` -> ``("u", "v", "w")`` (names from u, v, w, p, q)."""
-    names = tuple(s.strip() for s in text.split(",") if s.strip())
-    bad = [n for n in names if n not in OUTPUTS]
-    if not names or bad or len(set(names)) != len(names):
-        raise SegmentationError(
-            f"--outputs must be distinct names from {','.join(OUTPUTS)}, got {text!r}"
-        )
-    return names
-
-
-def topic_map_from_options(preset_name: str | None, topics_file: str | None) -> TopicMap | None:
-    """The topic map of ``--preset`` and ``--topics`` (``None``: auto-detect)."""
-    if preset_name is None and topics_file is None:
-        return None
-    base = preset(preset_name) if preset_name is not None else None
-    if topics_file is not None:
-        return load_topic_map(topics_file, base)
-    return base
 
 
 def fit_table(fit: FourierFit) -> str:
@@ -92,22 +58,6 @@ def fit_table(fit: FourierFit) -> str:
     if fit.peak_horizontal is not None:
         lines.append(f"peak horizontal error [m]: {fit.peak_horizontal:.4f}")
     return "\n".join(lines)
-
-
-def fit_from_options(log_path: str, outputs: tuple[str, ...], *, order: int, circles: int,
-                     settle: int, window: str | None, iteration: int | None,
-                     preset_name: str | None, topics_file: str | None, max_gap: float,
-                     stamp: str, fmt: str | None, pendulum_length: float | None) -> FourierFit:
-    """Run :func:`~ilctool.ingest.fit_log` with the values of :func:`fit_options`."""
-    from ilctool.ingest import fit_log
-
-    if not (np.isfinite(max_gap) and max_gap > 0):
-        raise SegmentationError(f"--max-gap must be a positive number of seconds, got {max_gap}")
-    return fit_log(log_path, order=order, circles=circles, settle=settle,
-                   window=parse_window(window),
-                   topic_map=topic_map_from_options(preset_name, topics_file), outputs=outputs,
-                   iteration=iteration, max_gap_s=max_gap, stamp=stamp, fmt=fmt,
-                   pendulum_length_m=pendulum_length)
 
 
 @click.command(

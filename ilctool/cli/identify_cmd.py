@@ -11,8 +11,13 @@ from typing import Any
 import click
 import numpy as np
 
-from ilctool.cli.fit_cmd import parse_outputs, topic_map_from_options
-from ilctool.cli.options import force_option, output_option, progress_enabled
+from ilctool.cli.options import (
+    force_option,
+    output_option,
+    parse_outputs,
+    progress_enabled,
+    topic_map_from_options,
+)
 from ilctool.core.identification import (
     DESIGNS,
     JacobianEstimate,
@@ -243,7 +248,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     corr_paths = list(corrections_paths) + json_args
     if fly_dir is not None:
         from ilctool.model.rig import INPUT_NAMES
-        from ilctool.sim.excitation import fly_excitation
+        from ilctool.workflows.simulate import fly_excitation
 
         unknown = [n for n in no_effect if n not in INPUT_NAMES]
         if unknown:  # refused now rather than after flying the whole set
@@ -276,8 +281,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     state_model: ClosedLoopModel | None = None
     parameters: dict[str, Any] = {}
     if method == "state-space":
-        from ilctool.identify_logs import state_segments_from_logs
         from ilctool.model.identify import identify_state_space
+        from ilctool.workflows.identify import state_segments_from_logs
 
         data = state_segments_from_logs(log_args, input_kind=input_kind, topic_map=tmap,
                                         progress=say)
@@ -303,7 +308,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
                            "error changed between the flights; prefer --method experiments",
                            err=True)
     else:
-        from ilctool.identify_logs import experiments_from_logs, load_corrections_files
+        from ilctool.workflows.identify import experiments_from_logs, load_corrections_files
 
         loaded = load_corrections_files(corr_paths)
         experiments, how = experiments_from_logs(
@@ -400,7 +405,7 @@ def _cross_check(harmonic: HarmonicModel, logs: Sequence[str], order: int, circl
     (None when the logs cannot be read as such or do not vary)."""
     from ilctool.core.identification import prediction_nrmse
     from ilctool.errors import IlcError
-    from ilctool.identify_logs import experiments_from_logs, load_corrections_files
+    from ilctool.workflows.identify import experiments_from_logs, load_corrections_files
 
     try:
         experiments, _ = experiments_from_logs(

@@ -7,7 +7,7 @@ import json
 import click
 import numpy as np
 
-from ilctool.cli.fit_cmd import topic_map_from_options
+from ilctool.cli.options import topic_map_from_options
 from ilctool.io.topics import PRESETS
 
 __all__ = ["command", "format_description"]
@@ -17,8 +17,8 @@ def _fmt_s(value: float) -> str:
     return f"{value:.3f}" if np.isfinite(value) else ("start" if value < 0 else "end")
 
 
-def format_description(desc) -> str:  # noqa: ANN001 - ilctool.ingest.LogDescription
-    """Human-readable text of a :class:`~ilctool.ingest.LogDescription`."""
+def format_description(desc) -> str:  # noqa: ANN001 - ilctool.workflows.fit.LogDescription
+    """Human-readable text of a :class:`~ilctool.workflows.fit.LogDescription`."""
     lines = [
         f"file:      {desc.file}",
         f"format:    {desc.format}",
@@ -91,7 +91,7 @@ def command(log_path: str, preset_name: str | None, topics_file: str | None, sta
     A log without a circle (a hover) is described all the same, with "no circular reference
     detected" in place of the circle.
     """
-    from ilctool.ingest import describe_log
+    from ilctool.workflows.fit import describe_log
 
     tmap = topic_map_from_options(preset_name, topics_file)
     desc = describe_log(log_path, tmap, fmt=fmt, stamp=stamp)

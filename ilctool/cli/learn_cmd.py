@@ -6,8 +6,8 @@ import click
 
 from ilctool.cli.options import name_values
 from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS
-from ilctool.learn import IterationRecord, LearnConfig, run_learning
 from ilctool.model.rig import INPUT_NAMES
+from ilctool.workflows.learn import IterationRecord, LearnConfig, run_learning
 
 __all__ = ["command"]
 

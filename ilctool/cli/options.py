@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+import math
+from typing import TYPE_CHECKING
+
 import click
 
-__all__ = ["fit_options", "force_option", "name_values", "output_option", "progress_enabled"]
+from ilctool.errors import SegmentationError
+
+if TYPE_CHECKING:
+    from ilctool.core.types import FourierFit
+    from ilctool.io.topics import TopicMap
+
+__all__ = ["fit_from_options", "fit_options", "force_option", "name_values", "output_option",
+           "parse_outputs", "parse_window", "progress_enabled", "topic_map_from_options"]
 
 force_option = click.option(
     "--force", is_flag=True, help="Overwrite an existing output file."
@@ -77,3 +87,60 @@ def fit_options(func):
     for decorator in reversed(decorators):
         func = decorator(func)
     return func
+
+
+def parse_window(text: str | None) -> tuple[float, float] | None:
+    """``"T0:T1"`` (seconds since the log start) -> ``(T0, T1)``."""
+    if text is None:
+        return None
+    a, sep, b = text.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        t0, t1 = float(a), float(b)
+    except ValueError:
+        raise SegmentationError(f"--window must be T0:T1 in seconds, got {text!r}") from None
+    if not (math.isfinite(t0) and math.isfinite(t1) and t1 > t0):
+        raise SegmentationError(f"--window T0:T1 needs finite T1 > T0, got {text!r}")
+    return t0, t1
+
+
+def parse_outputs(text: str) -> tuple[str, ...]:
+    """``"u,v,w"`` -> ``("u", "v", "w")`` (names from u, v, w, p, q)."""
+    from ilctool.core.segmentation import OUTPUTS
+
+    names = tuple(s.strip() for s in text.split(",") if s.strip())
+    bad = [n for n in names if n not in OUTPUTS]
+    if not names or bad or len(set(names)) != len(names):
+        raise SegmentationError(
+            f"--outputs must be distinct names from {','.join(OUTPUTS)}, got {text!r}"
+        )
+    return names
+
+
+def topic_map_from_options(preset_name: str | None, topics_file: str | None) -> TopicMap | None:
+    """The topic map of ``--preset`` and ``--topics`` (``None``: auto-detect)."""
+    from ilctool.io.topics import load_topic_map, preset
+
+    if preset_name is None and topics_file is None:
+        return None
+    base = preset(preset_name) if preset_name is not None else None
+    if topics_file is not None:
+        return load_topic_map(topics_file, base)
+    return base
+
+
+def fit_from_options(log_path: str, outputs: tuple[str, ...], *, order: int, circles: int,
+                     settle: int, window: str | None, iteration: int | None,
+                     preset_name: str | None, topics_file: str | None, max_gap: float,
+                     stamp: str, fmt: str | None, pendulum_length: float | None) -> FourierFit:
+    """Run :func:`~ilctool.workflows.fit.fit_log` with the values of :func:`fit_options`."""
+    from ilctool.workflows.fit import fit_log
+
+    if not (math.isfinite(max_gap) and max_gap > 0):
+        raise SegmentationError(f"--max-gap must be a positive number of seconds, got {max_gap}")
+    return fit_log(log_path, order=order, circles=circles, settle=settle,
+                   window=parse_window(window),
+                   topic_map=topic_map_from_options(preset_name, topics_file), outputs=outputs,
+                   iteration=iteration, max_gap_s=max_gap, stamp=stamp, fmt=fmt,
+                   pendulum_length_m=pendulum_length)

@@ -117,7 +117,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
             raise OutputExistsError(f"{path}: already exists (use --force to overwrite)")
     model = read_model(model_path)
     if log_path is not None:
-        from ilctool.cli.fit_cmd import fit_from_options
+        from ilctool.cli.options import fit_from_options
 
         fit = fit_from_options(log_path, tuple(model.outputs), **fit_opts)
         fit_ref = {"file": Path(log_path).name, "sha256": fit.source.get("sha256"),

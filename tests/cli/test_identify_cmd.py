@@ -14,13 +14,13 @@ from ilctool.cli.identify_cmd import parse_log_args
 from ilctool.cli.main import main
 from ilctool.core.identification import estimate_jacobians
 from ilctool.errors import IdentificationError
-from ilctool.identify_logs import (
+from ilctool.io import files
+from ilctool.model.lqr import rig_model
+from ilctool.workflows.identify import (
     experiments_from_logs,
     load_corrections_files,
     state_segments_from_logs,
 )
-from ilctool.io import files
-from ilctool.model.lqr import rig_model
 
 CIRCLES = ["--circles", "3", "--settle", "1"]
 
@@ -36,7 +36,7 @@ def run(capsys, *args: str) -> tuple[int, str, str]:
 @pytest.fixture(scope="module")
 def flights(tmp_path_factory):
     """The excitation set flown once on the noise-only scenario (4 circles per flight)."""
-    from ilctool.sim.excitation import fly_excitation
+    from ilctool.workflows.simulate import fly_excitation
 
     d = tmp_path_factory.mktemp("exc")
     out = fly_excitation(d, scenario="noise-only", circles=4.0, seed=3)
@@ -60,7 +60,7 @@ def test_identify_from_logs_writes_a_model_update_accepts(capsys, flights, tmp_p
     assert all(r < 1 for r in cmp["rho_reference_true"] + cmp["rho_identified_true"])
     assert doc["parameters"]["identification"]["how"][0].startswith("sha256 matches")
     # the identified model drives ilctool update
-    from ilctool.ingest import fit_log
+    from ilctool.workflows.fit import fit_log
 
     files.write_fit(tmp_path / "fit.json", fit_log(fl[0].log, circles=3, settle=1))
     code, out, err = run(capsys, "update", "--fit", str(tmp_path / "fit.json"), "--model",

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from ilctool.errors import LogFormatError
 from ilctool.io.readers import cdr, open_log
 from tests.px4_definitions import RELEASES, TSP, VLP
-from tests.test_ingest_px4_ros2 import (
+from tests.workflows.test_fit_px4_ros2 import (
     Flight,
     _message,
     _messages,

@@ -11,7 +11,7 @@ import pytest
 
 from ilctool.errors import OutputExistsError
 from ilctool.io.files import load_document, read_corrections, read_fit
-from ilctool.learn import LearnConfig, run_learning
+from ilctool.workflows.learn import LearnConfig, run_learning
 
 
 @pytest.fixture(scope="module")

@@ -10,11 +10,11 @@ import pytest
 
 from ilctool.core.fourier import fit_series
 from ilctool.errors import LogFormatError, SegmentationError, TopicError
-from ilctool.ingest import describe_log, fit_log
 from ilctool.io.files import read_fit, sha256_file, write_fit
 from ilctool.io.readers import open_log
 from ilctool.io.signals import Recording, TopicData
 from ilctool.io.topics import RoleSpec, TopicMap, preset
+from ilctool.workflows.fit import describe_log, fit_log
 from tests.ingest_helpers import (
     ROS_FORMATS,
     TABLE_FORMATS,
@@ -24,7 +24,7 @@ from tests.ingest_helpers import (
     write_any,
 )
 
-PX4_SAMPLE = Path(__file__).resolve().parent / "data" / "px4" / "sample_px4_events.ulg"
+PX4_SAMPLE = Path(__file__).resolve().parents[1] / "data" / "px4" / "sample_px4_events.ulg"
 FORMATS = ROS_FORMATS + TABLE_FORMATS
 OUT5 = ("u", "v", "w", "p", "q")
 

@@ -35,8 +35,8 @@ from ilctool.core.identification import (
 )
 from ilctool.core.learning import update_from_jacobians
 from ilctool.core.types import Corrections, FourierFit
-from ilctool.identify_logs import experiments_from_logs, load_corrections_files
 from ilctool.model.lqr import rig_model
+from ilctool.workflows.identify import experiments_from_logs, load_corrections_files
 
 MISCALIBRATED = """\
 name = "miscalibrated"
@@ -75,7 +75,7 @@ def _norm(fit: FourierFit) -> float:
 def identify(directory: Path, scenario: str, *, seed: int, amplitudes: dict[str, float] | None,
              cross: bool, measure: int = ID_MEASURE) -> Any:
     """Fly the excitation set to logs and identify J_0, J_1 from the logs."""
-    from ilctool.sim.excitation import fly_excitation
+    from ilctool.workflows.simulate import fly_excitation
 
     amps = dict(amplitudes or {})
     amps["alpha_dot"] = 0.0                       # yaw rate: no effect on u, v, w
@@ -96,10 +96,10 @@ def learn(directory: Path, scenario: str, jacobians: list[np.ndarray] | None, ga
     fallen, vehicle diverged) ends the run with ``inf``.
     """
     from ilctool.errors import CrashError
-    from ilctool.ingest import fit_log
     from ilctool.io.writers import write_log
     from ilctool.sim.recording import to_recording
     from ilctool.sim.run import SimConfig, simulate
+    from ilctool.workflows.fit import fit_log
 
     model = rig_model()
     prior = harmonic_matrices(model, 1)

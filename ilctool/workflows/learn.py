@@ -105,10 +105,10 @@ def _peak_height(fit: FourierFit) -> float | None:
 
 def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
                  log_path: Path, fit_path: Path, *, force: bool = False) -> FourierFit:
-    from ilctool.ingest import fit_log
     from ilctool.io.writers import write_log
     from ilctool.sim.recording import to_recording
     from ilctool.sim.run import SimConfig, simulate
+    from ilctool.workflows.fit import fit_log
 
     result = simulate(SimConfig(scenario=cfg.scenario, circles=cfg.settle + cfg.measure,
                                 corrections=corrections, seed=seed))

@@ -1,6 +1,6 @@
 """From flight logs to identification data: experiments (fit + correction flown) and state data.
 
-The glue between the log readers, :mod:`ilctool.ingest` and the pure identification code
+The glue between the log readers, :mod:`ilctool.workflows.fit` and the pure identification code
 (:mod:`ilctool.core.identification`, :mod:`ilctool.model.identify`); no command-line code.
 
 Which correction did a log fly?
@@ -157,7 +157,7 @@ class _LogInfo:
 
 
 def _describe(path: Path, topic_map: TopicMap | None, stamp: str) -> _LogInfo:
-    from ilctool.ingest import describe_log
+    from ilctool.workflows.fit import describe_log
 
     desc = describe_log(path, topic_map, stamp=stamp)
     if desc.circle is None:
@@ -190,7 +190,7 @@ def experiments_from_logs(
     ----------
     logs : sequence of paths
     order, circles, settle, topic_map, outputs, stamp
-        As for :func:`ilctool.ingest.fit_log` (per iteration segment).
+        As for :func:`ilctool.workflows.fit.fit_log` (per iteration segment).
     corrections : mapping sha256 -> LoadedCorrections
         Candidate corrections files (module docstring, rule 2).
     flown : mapping log path (as given) -> corrections file path, Corrections or ``"zero"``
@@ -215,9 +215,9 @@ def experiments_from_logs(
     LogFormatError, TopicError, SegmentationError, FitError
         From reading and fitting the logs.
     """
-    from ilctool.ingest import choose_topic_map, fit_log
     from ilctool.io.files import read_corrections
     from ilctool.io.readers import open_log
+    from ilctool.workflows.fit import choose_topic_map, fit_log
 
     corrections = dict(corrections or {})
     flown = dict(flown or {})
@@ -362,9 +362,9 @@ def state_segments_from_logs(
         Logs that disagree on states, inputs, sample period or circle rate (by more than
         2 %), misaligned stamps, too little data.
     """
-    from ilctool.ingest import choose_topic_map, describe_log
     from ilctool.io.readers import open_log
     from ilctool.model.identify import StateSegment
+    from ilctool.workflows.fit import choose_topic_map, describe_log
 
     segments = []
     states: tuple[str, ...] | None = None

@@ -48,8 +48,8 @@ import numpy as np
 import pytest
 
 from ilctool.errors import LogFormatError
-from ilctool.ingest import describe_log, fit_log
 from ilctool.io.readers import open_log
+from ilctool.workflows.fit import describe_log, fit_log
 from tests.px4_definitions import RELEASES, TSP, VLP
 
 #: PX4's /fmu/out QoS as rosbag2 records it: best effort, transient local.
