@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -13,8 +13,9 @@ if TYPE_CHECKING:
     from ilctool.core.types import FourierFit
     from ilctool.io.topics import TopicMap
 
-__all__ = ["fit_from_options", "fit_options", "force_option", "name_values", "output_option",
-           "parse_outputs", "parse_window", "progress_enabled", "topic_map_from_options"]
+__all__ = ["fit_from_options", "fit_log_options", "fit_options", "force_option", "name_values",
+           "output_option", "parse_outputs", "parse_window", "progress_enabled",
+           "topic_map_from_options"]
 
 force_option = click.option(
     "--force", is_flag=True, help="Overwrite an existing output file."
@@ -130,17 +131,22 @@ def topic_map_from_options(preset_name: str | None, topics_file: str | None) -> 
     return base
 
 
-def fit_from_options(log_path: str, outputs: tuple[str, ...], *, order: int, circles: int,
-                     settle: int, window: str | None, iteration: int | None,
-                     preset_name: str | None, topics_file: str | None, max_gap: float,
-                     stamp: str, fmt: str | None, pendulum_length: float | None) -> FourierFit:
+def fit_log_options(*, order: int, circles: int, settle: int, window: str | None,
+                    iteration: int | None, preset_name: str | None, topics_file: str | None,
+                    max_gap: float, stamp: str, fmt: str | None,
+                    pendulum_length: float | None) -> dict[str, Any]:
+    """The values of :func:`fit_options` as keyword arguments of
+    :func:`~ilctool.workflows.fit.fit_log` (all but ``outputs``)."""
+    if not (math.isfinite(max_gap) and max_gap > 0):
+        raise SegmentationError(f"--max-gap must be a positive number of seconds, got {max_gap}")
+    return {"order": order, "circles": circles, "settle": settle, "window": parse_window(window),
+            "topic_map": topic_map_from_options(preset_name, topics_file),
+            "iteration": iteration, "max_gap_s": max_gap, "stamp": stamp, "fmt": fmt,
+            "pendulum_length_m": pendulum_length}
+
+
+def fit_from_options(log_path: str, outputs: tuple[str, ...], **fit_opts: Any) -> FourierFit:
     """Run :func:`~ilctool.workflows.fit.fit_log` with the values of :func:`fit_options`."""
     from ilctool.workflows.fit import fit_log
 
-    if not (math.isfinite(max_gap) and max_gap > 0):
-        raise SegmentationError(f"--max-gap must be a positive number of seconds, got {max_gap}")
-    return fit_log(log_path, order=order, circles=circles, settle=settle,
-                   window=parse_window(window),
-                   topic_map=topic_map_from_options(preset_name, topics_file), outputs=outputs,
-                   iteration=iteration, max_gap_s=max_gap, stamp=stamp, fmt=fmt,
-                   pendulum_length_m=pendulum_length)
+    return fit_log(log_path, outputs=outputs, **fit_log_options(**fit_opts))

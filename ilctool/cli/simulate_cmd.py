@@ -9,16 +9,12 @@ import click
 
 from ilctool.cli.options import force_option, progress_enabled
 from ilctool.errors import OutputExistsError
+from ilctool.workflows.simulate import infer_format
 
-__all__ = ["command", "FORMAT_CHOICES", "infer_format", "summary"]
+__all__ = ["command", "FORMAT_CHOICES", "summary"]
 
 #: Log formats ``--format`` accepts.
 FORMAT_CHOICES = ("mcap", "rosbag2", "rosbag2-mcap", "rosbag1")
-
-
-def infer_format(path: str) -> str:
-    """Log format from the output name: ``.bag`` -> ``rosbag1``, anything else -> ``mcap``."""
-    return "rosbag1" if Path(path).suffix.lower() == ".bag" else "mcap"
 
 
 def summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (SimResult, lazily imported)
@@ -74,38 +70,26 @@ def command(ctx: click.Context, output: str, scenario: str, circles: float,
       ilctool simulate -o it1.mcap --corrections corr01.json --seed 1
       ilctool simulate -o bag_dir --format rosbag2 --radius 0.4 --rate 3.5
     """
-    from ilctool.io.writers import write_log
     from ilctool.model.rig import RigParameters
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, control_periods, simulate
-    from ilctool.sim.scenarios import load_scenario
+    from ilctool.sim.run import control_periods
+    from ilctool.workflows.simulate import flight_config, fly
 
     target = Path(output)
-    fmt = fmt or infer_format(output)
     if (target.exists() or target.is_symlink()) and not force:
         raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
-    scen = load_scenario(scenario)
     overrides = {}
     if radius is not None:
         overrides["radius_m"] = radius
     if rate is not None:
         overrides["omega_rad_s"] = rate
-    params = RigParameters(**overrides)
-    corrections = None
-    sha = ""
-    if corrections_path is not None:
-        from ilctool.io.files import read_corrections, sha256_file
-
-        corrections = read_corrections(corrections_path)
-        sha = sha256_file(corrections_path)
-    config = SimConfig(scenario=scen, circles=circles, params=params, corrections=corrections,
-                       seed=seed, corrections_sha256=sha)
-    total = control_periods(config)
+    config = flight_config(scenario=scenario, circles=circles, params=RigParameters(**overrides),
+                           corrections=corrections_path, seed=seed)
+    fmt = fmt or infer_format(output)
     if progress_enabled(ctx):
-        with click.progressbar(length=total, label="flying", file=sys.stderr,
+        with click.progressbar(length=control_periods(config), label="flying", file=sys.stderr,
                                show_eta=False) as bar:
-            result = simulate(config, progress=bar.update)
+            flight = fly(config, target, fmt=fmt, force=force, progress=bar.update)
     else:
-        result = simulate(config)
-    written = write_log(target, to_recording(result), fmt, force=force)
-    click.echo(summary(result, written, fmt))
+        flight = fly(config, target, fmt=fmt, force=force)
+    assert flight.log is not None
+    click.echo(summary(flight.result, flight.log, fmt))

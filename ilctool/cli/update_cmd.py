@@ -2,39 +2,25 @@
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
+from typing import Any
 
 import click
 import numpy as np
 
-from ilctool.cli.options import fit_options, force_option, name_values, output_option
-from ilctool.core.learning import (
-    DEFAULT_GAMMA,
-    DEFAULT_HARD_LIMITS,
-    DEFAULT_RCOND,
-    OMEGA_RTOL,
-    UpdateResult,
-    check_limits,
-    prediction_warning,
-    update,
+from ilctool.cli.options import (
+    fit_log_options,
+    fit_options,
+    force_option,
+    name_values,
+    output_option,
 )
-from ilctool.core.types import ClosedLoopModel, HarmonicModel
-from ilctool.errors import IlcError, MismatchError, OutputExistsError
+from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
+from ilctool.errors import OutputExistsError
 from ilctool.io.export import EXPORTS, export_path
-from ilctool.io.files import (
-    atomic_write_text,
-    read_corrections,
-    read_fit,
-    read_model,
-    sha256_file,
-    write_corrections,
-    write_fit,
-)
+from ilctool.io.files import read_model
 
 __all__ = ["command", "format_update_table"]
-
-log = logging.getLogger(__name__)
 
 
 def format_update_table(result: UpdateResult) -> str:
@@ -92,7 +78,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
             lam: float | None, smoothness: float, bounds: tuple[str, ...],
             trust_region: float | None, weights: tuple[str, ...], limits: tuple[str, ...],
             exports: tuple[str, ...], reference_path: str | None, save_fit: str | None,
-            output: str, force: bool, **fit_opts) -> None:
+            output: str, force: bool, **fit_opts: Any) -> None:
     """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
     the regularised, constrained cvxpy law.
 
@@ -111,22 +97,14 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         raise click.UsageError("give either LOG or --fit FIT")
     if save_fit and log_path is None:
         raise click.UsageError("--save-fit needs LOG")
-    export_paths = {kind: export_path(kind, output) for kind in exports}
-    for path in (output, save_fit, *export_paths.values()):
+    from ilctool.workflows.update import update_files
+
+    for path in (output, save_fit, *(export_path(kind, output) for kind in exports)):
         if path and Path(path).exists() and not force:
             raise OutputExistsError(f"{path}: already exists (use --force to overwrite)")
     model = read_model(model_path)
-    if log_path is not None:
-        from ilctool.cli.options import fit_from_options
-
-        fit = fit_from_options(log_path, tuple(model.outputs), **fit_opts)
-        fit_ref = {"file": Path(log_path).name, "sha256": fit.source.get("sha256"),
-                   "kind": "log"}
-    else:
-        fit = read_fit(fit_path)
-        fit_ref = {"file": Path(fit_path).name, "sha256": sha256_file(fit_path)}
-    previous = read_corrections(previous_path) if previous_path else None
-    options: dict = {"rcond": rcond}
+    fit_kwargs = fit_log_options(**fit_opts) if log_path is not None else None
+    options: dict[str, Any] = {"rcond": rcond}
     if method == "cvxpy":
         weight_map = name_values(weights, "--weight", model.outputs)
         options.update({
@@ -140,70 +118,20 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     elif bounds or trust_region is not None or weights or lam is not None:
         raise click.UsageError("--bound, --trust-region, --weight and --lambda need "
                                "--method cvxpy")
-    hard = {k: v for k, v in DEFAULT_HARD_LIMITS.items() if k in model.inputs}
-    hard.update(name_values(limits, "--limit", model.inputs))
-
-    warning = prediction_warning(fit, previous)
-    if warning:
-        log.warning("warning: %s", warning)
-    provenance = {
-        "tool": "ilctool update",
-        "fit": fit_ref,
-        "model": {"file": Path(model_path).name, "sha256": sha256_file(model_path)},
-        "previous": (None if previous_path is None else
-                     {"file": Path(previous_path).name, "sha256": sha256_file(previous_path)}),
-    }
-    result = update(fit, model, previous, gamma=gamma, method=method, options=options,
-                    provenance=provenance)
-    peaks = check_limits(result.corrections, hard)
-    # Everything that can fail on bad input runs before the first file is written.
-    radii = _convergence_report(model, model_path, reference_path, fit.order, gamma, rcond)
-    rendered = {path: EXPORTS[kind][0](result.corrections) for kind, path in export_paths.items()}
-    if save_fit:
-        write_fit(save_fit, fit, force=force)
-    write_corrections(output, result.corrections, force=force)
-    for path, text in rendered.items():
-        click.echo(f"wrote {atomic_write_text(path, text, force=force)}")
-    click.echo(format_update_table(result))
-    active = result.corrections.constraints.get("active")
-    click.echo("peak correction: " + ", ".join(f"{k} {v:.3g}" for k, v in peaks.items())
+    done = update_files(output, model_path=model_path, model=model, fit_path=fit_path,
+                        log_path=log_path, fit_options=fit_kwargs, previous_path=previous_path,
+                        gamma=gamma, method=method, options=options,
+                        limits=name_values(limits, "--limit", model.inputs),
+                        reference_path=reference_path, save_fit=save_fit, exports=exports,
+                        force=force)
+    outcome = done.outcome
+    for path in done.exports:
+        click.echo(f"wrote {path}")
+    click.echo(format_update_table(outcome.result))
+    active = outcome.corrections.constraints.get("active")
+    click.echo("peak correction: " + ", ".join(f"{k} {v:.3g}" for k, v in outcome.peaks.items())
                + (f"; active constraints: {', '.join(active)}" if active else ""))
-    if radii:
-        click.echo(radii)
-    click.echo(f"wrote {output} (iteration {result.corrections.iteration}, method {method}, "
+    if outcome.convergence is not None:
+        click.echo(outcome.convergence.text())
+    click.echo(f"wrote {output} (iteration {outcome.corrections.iteration}, method {method}, "
                f"gamma {gamma:g})")
-
-
-def _convergence_report(model: ClosedLoopModel | HarmonicModel, model_path: str,
-                        reference_path: str | None, order: int, gamma: float,
-                        rcond: float) -> str | None:
-    """Spectral radii of I - gamma J_ref pinv(J_model), when a second model is known: the
-    ``--reference-model``, or the state-space form beside a harmonic form in the same file."""
-    from ilctool.core.identification import convergence_radii
-    from ilctool.core.learning import model_jacobians
-
-    if reference_path is not None:
-        reference, label = read_model(reference_path), Path(reference_path).name
-    elif isinstance(model, HarmonicModel):
-        try:
-            reference = read_model(model_path, form="state-space")
-        except IlcError:
-            return None
-        label = "its state-space form"
-    else:
-        return None
-    if tuple(reference.inputs) != tuple(model.inputs) or (
-            tuple(reference.outputs) != tuple(model.outputs)):
-        raise MismatchError(f"reference model {label} has other inputs/outputs than the model")
-    if abs(reference.omega - model.omega) > OMEGA_RTOL * abs(model.omega):
-        raise MismatchError(f"reference model {label} has omega {reference.omega:.6g} rad/s, "
-                            f"the model {model.omega:.6g} rad/s")
-    radii = convergence_radii(model_jacobians(reference, order), model_jacobians(model, order),
-                              gamma, rcond)
-    worst = max(radii)
-    verdict = ("converges" if worst < 1 - 1e-9 else
-               "leaves the error outside the range of J_k untouched (Eq. 35)"
-               if worst <= 1 + 1e-9 else "diverges")
-    return (f"robust convergence vs {label}: rho(I - gamma J_ref pinv(J_model)) = "
-            + ", ".join(f"k={k} {r:.3f}" for k, r in enumerate(radii))
-            + f" ({verdict} if that model is the truth)")

@@ -44,13 +44,16 @@ import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ilctool.core.segmentation import (
     Circle,
     IterationSegment,
+    Plan,
+    Segmentation,
     SegmentOptions,
     Track,
     check_stamps,
@@ -66,8 +69,11 @@ from ilctool.io.readers.base import LogReader
 from ilctool.io.signals import Signal, TopicInfo
 from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
 
-__all__ = ["fit_log", "describe_log", "LogDescription", "log_metadata", "choose_topic_map",
-           "DEFAULT_MAX_GAP_S", "METADATA_TOPIC"]
+if TYPE_CHECKING:
+    from ilctool.core.fourier import SeriesCoefficients
+
+__all__ = ["fit_log", "fit_arrays", "describe_log", "LogDescription", "log_metadata",
+           "choose_topic_map", "DEFAULT_MAX_GAP_S", "METADATA_TOPIC"]
 
 log = logging.getLogger(__name__)
 
@@ -352,24 +358,9 @@ def fit_log(
             _check_clock(pend_sig, ref_sig, name, "pendulum")
             pendulum = _role_track(reader, tmap, pend_sig, "pendulum", t0_ns, clock_ns)
         fmt_name = reader.format
-    try:
-        log.debug("fitting %s", name)
-        seg = segment(reference, measured, pendulum=pendulum, iteration=it_track,
-                      options=options, plan=plan)
-        from ilctool.core.fourier import fit_series
-
-        err = seg.error
-        coef = fit_series(err.theta, err.values, order, groups=err.groups)
-    except (LogFormatError, SegmentationError, FitError) as exc:
-        raise _prefixed(exc, name) from None
-
-    y = err.values
-    rms = np.sqrt(np.mean(y**2, axis=0))
-    peak = np.max(np.abs(y), axis=0)
-    peak_h = None
-    if "u" in outputs and "v" in outputs:
-        peak_h = float(np.max(np.hypot(y[:, outputs.index("u")], y[:, outputs.index("v")])))
-    circle = seg.circle
+    log.debug("fitting %s", name)
+    seg, coef = _segment_and_fit(name, reference, measured, pendulum, it_track, options, plan,
+                                 order)
     sel = seg.selection
     to_ns = lambda t: int(t0_ns + round(t * 1e9))  # noqa: E731
     source: dict[str, Any] = {
@@ -384,16 +375,126 @@ def fit_log(
         "log_start_ns": t0_ns,
         "iteration": sel.iteration,
         "settle": settle if window is None else None,
-        "samples": int(y.shape[0]),
-        "circle": {"cx": circle.cx, "cy": circle.cy, "z0": circle.z0,
-                   "radius": circle.radius, "omega": circle.omega},
     }
+    return _fourier_fit(seg, coef, order, outputs, source)
+
+
+def _segment_and_fit(name: str, reference: Track, measured: Track, pendulum: Track | None,
+                     iteration: Track | None, options: SegmentOptions, plan: Plan | None,
+                     order: int) -> tuple[Segmentation, SeriesCoefficients]:
+    """Steps 4-5: the rotating-frame error over the selected circles and its Fourier fit."""
+    from ilctool.core.fourier import fit_series
+
+    try:
+        seg = segment(reference, measured, pendulum=pendulum, iteration=iteration,
+                      options=options, plan=plan)
+        err = seg.error
+        coef = fit_series(err.theta, err.values, order, groups=err.groups)
+    except (LogFormatError, SegmentationError, FitError) as exc:
+        raise _prefixed(exc, name) from None
+    return seg, coef
+
+
+def _fourier_fit(seg: Segmentation, coef: SeriesCoefficients, order: int,
+                 outputs: tuple[str, ...], source: dict[str, Any]) -> FourierFit:
+    """The :class:`FourierFit` of a segmentation: coefficients, error statistics over the
+    circles averaged, and ``source`` completed with the samples, the circle and ``p_bar``."""
+    err = seg.error
+    y = err.values
+    rms = np.sqrt(np.mean(y**2, axis=0))
+    peak = np.max(np.abs(y), axis=0)
+    peak_h = None
+    if "u" in outputs and "v" in outputs:
+        peak_h = float(np.max(np.hypot(y[:, outputs.index("u")], y[:, outputs.index("v")])))
+    circle = seg.circle
+    source = {**source, "samples": int(y.shape[0]),
+              "circle": {"cx": circle.cx, "cy": circle.cy, "z0": circle.z0,
+                         "radius": circle.radius, "omega": circle.omega}}
     if err.p_bar is not None:
         source["p_bar"] = err.p_bar
     return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
                       b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
-                      circles=sel.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
+                      circles=seg.selection.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
                       source=source)
+
+
+def fit_arrays(
+    t_s: ArrayLike,
+    measured_xyz: ArrayLike,
+    reference_xyz: ArrayLike,
+    *,
+    order: int = 1,
+    circles: int = 3,
+    settle: int = 2,
+    window: tuple[float, float] | None = None,
+    reference_t_s: ArrayLike | None = None,
+    pendulum_pq: ArrayLike | None = None,
+    outputs: Sequence[str] = ("u", "v", "w"),
+    max_gap_s: float = DEFAULT_MAX_GAP_S,
+    min_radius_m: float = 0.05,
+    pendulum_length_m: float | None = None,
+    name: str = "arrays",
+) -> FourierFit:
+    r"""Fit the repeated rotating-frame error of plain arrays, as :func:`fit_log` fits a log.
+
+    The same segmentation (circle of the reference, complete circles, ``settle`` skipped, the
+    last ``circles`` averaged, or every complete circle inside ``window``) and the same fit;
+    one iteration.
+
+    Parameters
+    ----------
+    t_s : (n,) array
+        Sample times of the measurement, s (any origin; ``window`` counts in it).
+    measured_xyz : (n, 3) array
+        Measured position, m, z up.
+    reference_xyz : (n, 3) or (n_r, 3) array
+        Reference position on the circle, m; on ``t_s``, or on ``reference_t_s``.
+    order, circles, settle, window, outputs, max_gap_s, min_radius_m, pendulum_length_m
+        As for :func:`fit_log`.
+    reference_t_s : (n_r,) array, optional
+        Times of the reference samples, s (default ``t_s``).
+    pendulum_pq : (n, 2) array, optional
+        Pendulum position ``p, q`` relative to its base on ``t_s``, m; needed for the outputs
+        ``p`` and ``q``.
+    name : str
+        What to call the data in messages and in ``source["file"]``.
+
+    Returns
+    -------
+    FourierFit
+        As from :func:`fit_log`; ``source`` holds ``name``, the window, samples and circle.
+
+    Raises
+    ------
+    LogFormatError, SegmentationError, FitError
+        One-line messages starting with ``name``.
+    """
+    outputs = tuple(outputs)
+    try:
+        options = SegmentOptions(circles=circles, settle=settle, window=window,
+                                 outputs=outputs, max_gap_s=max_gap_s,
+                                 min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
+        t = np.asarray(t_s, dtype=np.float64)
+        measured = Track("measured position", t, np.asarray(measured_xyz, dtype=np.float64))
+        reference = Track("reference position", t if reference_t_s is None else
+                          np.asarray(reference_t_s, dtype=np.float64),
+                          np.asarray(reference_xyz, dtype=np.float64))
+        pendulum = None
+        if pendulum_pq is not None:
+            pendulum = Track("pendulum position", t, np.asarray(pendulum_pq, dtype=np.float64))
+        for tr in (measured, reference):
+            if tr.values.shape[1] != 3:
+                raise LogFormatError(f"{tr.name}: needs 3 columns (x, y, z), got "
+                                     f"{tr.values.shape[1]}")
+        plan = plan_circles(reference, options=options)
+    except (LogFormatError, SegmentationError) as exc:
+        raise _prefixed(exc, name) from None
+    seg, coef = _segment_and_fit(name, reference, measured, pendulum, None, options, plan, order)
+    sel = seg.selection
+    source: dict[str, Any] = {"file": name, "window_s": [sel.t_start, sel.t_end],
+                              "iteration": sel.iteration,
+                              "settle": settle if window is None else None}
+    return _fourier_fit(seg, coef, order, outputs, source)
 
 
 def _sha256(path: Path) -> str:

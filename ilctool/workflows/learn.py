@@ -6,6 +6,14 @@ and computes the next corrections. Every log, fit and corrections file is kept i
 directory with an index, ``history.json``. At the end the same scenario without its repeatable
 disturbances (``noise-only``) is learned the same way, in ``noise_floor/``: its last iteration is
 the noise floor, the error that learning can not remove.
+
+With ``directory=None`` nothing is written: each flight is fitted from the simulator's arrays
+(:func:`~ilctool.workflows.fit.fit_arrays` on the same samples, stamps and reference rate the log
+would hold, so the fits equal those of the logs up to the nanosecond rounding of the stamps),
+and the fits and corrections are returned in the :class:`LearnResult`.
+
+>>> run = run_learning(LearnConfig(iterations=3, noise_floor=False))     # doctest: +SKIP
+>>> [r.peak_horizontal for r in run.records]                            # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -16,7 +24,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,6 +40,9 @@ from ilctool.io.files import (
     write_model,
 )
 from ilctool.report.history import coefficient_norms
+
+if TYPE_CHECKING:
+    from ilctool.sim.run import SimResult
 
 __all__ = ["LearnConfig", "IterationRecord", "LearnResult", "run_learning", "NOISE_FLOOR_SCENARIO"]
 
@@ -63,11 +74,11 @@ class LearnConfig:
 
 @dataclass(frozen=True)
 class IterationRecord:
-    """What one iteration flew and measured."""
+    """What one iteration flew and measured (file names ``None`` when run in memory)."""
 
     iteration: int
-    log: str
-    fit: str
+    log: str | None
+    fit: str | None
     corrections_flown: str | None
     corrections_next: str | None
     norms: dict[str, Any]
@@ -78,11 +89,19 @@ class IterationRecord:
     wall_time_s: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LearnResult:
-    directory: Path
+    """A learning run: one record per iteration, the fits and the corrections computed.
+
+    ``corrections[i]`` is the correction computed from ``fits[i]`` (flown in iteration i + 1);
+    ``directory`` is ``None`` for a run in memory.
+    """
+
+    directory: Path | None
     records: tuple[IterationRecord, ...]
     noise_floor: IterationRecord | None
+    fits: tuple[FourierFit, ...] = ()
+    corrections: tuple[Corrections, ...] = ()
 
 
 def _fit_norm(fit: FourierFit) -> float:
@@ -104,18 +123,38 @@ def _peak_height(fit: FourierFit) -> float | None:
 
 
 def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
-                 log_path: Path, fit_path: Path, *, force: bool = False) -> FourierFit:
-    from ilctool.io.writers import write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+                 log_path: Path | None, fit_path: Path | None, *,
+                 force: bool = False) -> FourierFit:
+    """Fly one iteration and fit it: from the log written to ``log_path``, or, with
+    ``log_path=None``, from the simulator's arrays as the log would hold them."""
+    from ilctool.sim.run import SimConfig
     from ilctool.workflows.fit import fit_log
+    from ilctool.workflows.simulate import fly
 
-    result = simulate(SimConfig(scenario=cfg.scenario, circles=cfg.settle + cfg.measure,
-                                corrections=corrections, seed=seed))
-    write_log(log_path, to_recording(result), cfg.log_format, force=force)
+    config = SimConfig(scenario=cfg.scenario, circles=cfg.settle + cfg.measure,
+                       corrections=corrections, seed=seed)
+    flight = fly(config, log_path, fmt=cfg.log_format, force=force)
+    if log_path is None:
+        return _fit_flight(cfg, flight.result)
     fit = fit_log(log_path, order=cfg.order, circles=cfg.measure, settle=cfg.settle)
-    write_fit(fit_path, fit, force=force)
+    if fit_path is not None:
+        write_fit(fit_path, fit, force=force)
     return fit
+
+
+def _fit_flight(cfg: LearnConfig, result: SimResult) -> FourierFit:
+    """The fit :func:`~ilctool.workflows.fit.fit_log` makes of the flight's log, from arrays:
+    the motion capture on its stamps (times of validity), the reference at the control rate,
+    the pendulum length of the rig (as in the log's metadata)."""
+    from ilctool.sim.run import CONTROL_HZ, SAMPLE_HZ
+    from ilctool.workflows.fit import fit_arrays
+
+    every = SAMPLE_HZ // CONTROL_HZ
+    t = np.rint(result.t_s * 1e9) * 1e-9   # the log's stamps are whole nanoseconds
+    return fit_arrays(t, result.pose_measured[:, :3], result.reference[::every],
+                      reference_t_s=t[::every], order=cfg.order, circles=cfg.measure,
+                      settle=cfg.settle, pendulum_length_m=result.params.pendulum_length_m,
+                      name=f"flight (scenario {result.scenario.name}, seed {result.config.seed})")
 
 
 def _rig_model() -> ClosedLoopModel:
@@ -132,54 +171,71 @@ def _log_name(i: int, fmt: str) -> str:
         fmt, f"iter{i:02d}_{fmt}")
 
 
-def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: bool = False,
+def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str] | None = None, *,
+                 force: bool = False,
                  on_iteration: Callable[[IterationRecord], None] | None = None) -> LearnResult:
     """Run the learning experiment; see the module docstring.
 
     Parameters
     ----------
     cfg : LearnConfig
-    directory : path
-        Output directory; must be empty or absent unless ``force``.
+    directory : path, optional
+        Output directory; must be empty or absent unless ``force``. ``None``: run in memory,
+        write nothing.
     on_iteration : callable, optional
         Called with each :class:`IterationRecord` as soon as it is measured (live table).
     """
-    out = Path(directory)
-    if out.exists() and any(out.iterdir()) and not force:
-        raise OutputExistsError(f"{out}: directory is not empty (use --force to reuse it)")
-    out.mkdir(parents=True, exist_ok=True)
+    out = None if directory is None else Path(directory)
+    if out is not None:
+        if out.exists() and any(out.iterdir()) and not force:
+            raise OutputExistsError(f"{out}: directory is not empty (use --force to reuse it)")
+        out.mkdir(parents=True, exist_ok=True)
 
     model = _rig_model()
-    write_model(out / "model.json", model, force=True)
-    model_sha = sha256_file(out / "model.json")
+    model_sha = None
+    if out is not None:
+        write_model(out / "model.json", model, force=True)
+        model_sha = sha256_file(out / "model.json")
     hard = {k: v for k, v in cfg.hard_limits.items() if k in model.inputs}
 
     records: list[IterationRecord] = []
+    fits: list[FourierFit] = []
+    computed: list[Corrections] = []
     corrections: Corrections | None = None
     corr_name: str | None = None
     for i in range(cfg.iterations + 1):
         t0 = time.perf_counter()
-        log_name, fit_name = _log_name(i, cfg.log_format), f"fit{i:02d}.json"
-        fit = _fly_and_fit(cfg, corrections, cfg.seed + i, out / log_name, out / fit_name,
-                           force=force)
+        log_name: str | None = _log_name(i, cfg.log_format)
+        fit_name: str | None = f"fit{i:02d}.json"
+        if out is None:
+            log_name = fit_name = None
+        fit = _fly_and_fit(cfg, corrections, cfg.seed + i,
+                           None if out is None else out / str(log_name),
+                           None if out is None else out / str(fit_name), force=force)
+        fits.append(fit)
         warning = prediction_warning(fit, corrections)
         if warning:
             log.warning("warning: iteration %d: %s", i, warning)
         next_name = None
         if i < cfg.iterations:
             next_name = f"corr{i + 1:02d}.json"
-            provenance = {
-                "tool": "ilctool learn",
-                "fit": {"file": fit_name, "sha256": sha256_file(out / fit_name)},
-                "model": {"file": "model.json", "sha256": model_sha},
-                "previous": (None if corr_name is None else
-                             {"file": corr_name, "sha256": sha256_file(out / corr_name)}),
-            }
+            provenance: dict[str, Any] = {"tool": "ilctool learn"}
+            if out is not None:
+                provenance.update({
+                    "fit": {"file": fit_name, "sha256": sha256_file(out / str(fit_name))},
+                    "model": {"file": "model.json", "sha256": model_sha},
+                    "previous": (None if corr_name is None else
+                                 {"file": corr_name, "sha256": sha256_file(out / corr_name)}),
+                })
             new = update(fit, model, corrections, gamma=cfg.gamma, method=cfg.method,
                          options=cfg.method_options, provenance=provenance).corrections
             if hard:
                 check_limits(new, hard)
-            write_corrections(out / next_name, new, force=force)
+            computed.append(new)
+            if out is None:
+                next_name = None
+            else:
+                write_corrections(out / next_name, new, force=force)
         record = IterationRecord(
             iteration=i, log=log_name, fit=fit_name, corrections_flown=corr_name,
             corrections_next=next_name, norms=coefficient_norms(fit),
@@ -190,9 +246,10 @@ def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: 
         records.append(record)
         if on_iteration is not None:
             on_iteration(record)
-        if next_name is not None:
+        if i < cfg.iterations:
             corrections, corr_name = new, next_name
-        _write_history(out, cfg, records, None)
+        if out is not None:
+            _write_history(out, cfg, records, None)
 
     floor = None
     if cfg.noise_floor:
@@ -201,14 +258,17 @@ def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: 
         # Learning matters here too: the rig's own 20 ms rate lag leaves a repeatable offset.
         sub = replace(cfg, scenario=NOISE_FLOOR_SCENARIO, noise_floor=False,
                       seed=cfg.seed + 1000)
-        inner = run_learning(sub, out / NOISE_FLOOR_DIR, force=force)
+        inner = run_learning(sub, None if out is None else out / NOISE_FLOOR_DIR, force=force)
         last = inner.records[-1]
-        floor = replace(last, log=f"{NOISE_FLOOR_DIR}/{last.log}",
-                        fit=f"{NOISE_FLOOR_DIR}/{last.fit}",
-                        corrections_flown=(None if last.corrections_flown is None else
-                                           f"{NOISE_FLOOR_DIR}/{last.corrections_flown}"))
-        _write_history(out, cfg, records, floor)
-    return LearnResult(directory=out, records=tuple(records), noise_floor=floor)
+        floor = last
+        if out is not None:
+            floor = replace(last, log=f"{NOISE_FLOOR_DIR}/{last.log}",
+                            fit=f"{NOISE_FLOOR_DIR}/{last.fit}",
+                            corrections_flown=(None if last.corrections_flown is None else
+                                               f"{NOISE_FLOOR_DIR}/{last.corrections_flown}"))
+            _write_history(out, cfg, records, floor)
+    return LearnResult(directory=out, records=tuple(records), noise_floor=floor,
+                       fits=tuple(fits), corrections=tuple(computed))
 
 
 def _write_history(out: Path, cfg: LearnConfig, records: list[IterationRecord],

@@ -1,4 +1,12 @@
-"""Fly the simulated rig and write what it flew: the identification experiments.
+"""Fly the simulated rig and write what it flew: one flight, or the identification experiments.
+
+:func:`simulate` flies one flight (:func:`ilctool.sim.run.simulate`) and, given an output
+path, writes its log (:func:`ilctool.io.writers.write_log`, the topics of
+:mod:`ilctool.sim.recording`); :func:`flight_config` and :func:`fly` are its two halves, for a
+caller that wants the configuration first (a progress bar needs the number of control periods).
+
+>>> flight = simulate("flight.mcap", scenario="paper", circles=5, seed=1)   # doctest: +SKIP
+>>> flight.result.peak_horizontal_m()                                      # doctest: +SKIP
 
 :func:`fly_excitation` writes, for each perturbation ``i`` of
 :func:`~ilctool.sim.excitation.excitation_set`, the corrections file ``excite_XX.json`` and the
@@ -13,13 +21,118 @@ import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ilctool.core.types import Corrections
 from ilctool.errors import OutputExistsError
 from ilctool.model.rig import RigParameters
 from ilctool.sim.excitation import excitation_set
 
-__all__ = ["ExcitationFlight", "fly_excitation", "log_name"]
+if TYPE_CHECKING:
+    from ilctool.sim.run import SimConfig, SimResult
+    from ilctool.sim.scenarios import Scenario
+
+__all__ = ["ExcitationFlight", "Flight", "flight_config", "fly", "fly_excitation", "infer_format",
+           "log_name", "simulate"]
+
+
+@dataclass(frozen=True, eq=False)
+class Flight:
+    """One simulated flight and the log written of it (``None`` when kept in memory)."""
+
+    result: SimResult
+    log: Path | None
+    fmt: str | None
+
+
+def infer_format(path: str | os.PathLike[str]) -> str:
+    """Log format from the output name: ``.bag`` -> ``rosbag1``, anything else -> ``mcap``."""
+    return "rosbag1" if Path(path).suffix.lower() == ".bag" else "mcap"
+
+
+def flight_config(*, scenario: str | Scenario = "paper", circles: float = 8.0,
+                  params: RigParameters | None = None,
+                  corrections: Corrections | str | os.PathLike[str] | None = None,
+                  seed: int = 0, corrections_sha256: str = "") -> SimConfig:
+    """The :class:`~ilctool.sim.run.SimConfig` of a flight; a corrections *file* is read and
+    its sha256 recorded (the log's ``ilctool.run`` metadata names it)."""
+    from ilctool.sim.run import SimConfig
+    from ilctool.sim.scenarios import load_scenario
+
+    scen = load_scenario(scenario) if isinstance(scenario, str) else scenario
+    corr: Corrections | None
+    if corrections is None or isinstance(corrections, Corrections):
+        corr = corrections
+    else:
+        from ilctool.io.files import read_corrections, sha256_file
+
+        corr = read_corrections(corrections)
+        corrections_sha256 = sha256_file(corrections)
+    return SimConfig(scenario=scen, circles=circles, params=params or RigParameters(),
+                     corrections=corr, seed=seed, corrections_sha256=corrections_sha256)
+
+
+def _check_free(target: Path, force: bool) -> None:
+    if (target.exists() or target.is_symlink()) and not force:
+        raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
+
+
+def fly(config: SimConfig, output: str | os.PathLike[str] | None = None, *,
+        fmt: str | None = None, force: bool = False,
+        progress: Callable[[int], None] | None = None) -> Flight:
+    """Fly ``config`` and, given ``output``, write its log in ``fmt`` (default
+    :func:`infer_format`); ``progress`` as for :func:`ilctool.sim.run.simulate`."""
+    from ilctool.io.writers import write_log
+    from ilctool.sim.recording import to_recording
+    from ilctool.sim.run import simulate as run_simulation
+
+    if output is not None:
+        _check_free(Path(output), force)
+    result = run_simulation(config, progress=progress)
+    if output is None:
+        return Flight(result=result, log=None, fmt=None)
+    fmt = fmt or infer_format(output)
+    return Flight(result=result, log=write_log(output, to_recording(result), fmt, force=force),
+                  fmt=fmt)
+
+
+def simulate(output: str | os.PathLike[str] | None = None, *, scenario: str | Scenario = "paper",
+             circles: float = 8.0, params: RigParameters | None = None,
+             corrections: Corrections | str | os.PathLike[str] | None = None, seed: int = 0,
+             fmt: str | None = None, force: bool = False,
+             progress: Callable[[int], None] | None = None) -> Flight:
+    """Fly the simulated rig (``ilctool simulate``) and write the log if ``output`` is given.
+
+    Parameters
+    ----------
+    output : path, optional
+        Log to write: a ``.mcap`` or ``.bag`` file, or a rosbag2 directory; ``None`` keeps the
+        flight in memory only.
+    scenario : str or Scenario
+        ``none``, ``noise-only``, ``paper`` or a scenario TOML file.
+    circles : float
+        Rounds of the circle logged.
+    params : RigParameters, optional
+        The rig and its circle (default :class:`~ilctool.model.rig.RigParameters`).
+    corrections : Corrections or path, optional
+        The feed-forward flown (a file is read and its sha256 logged).
+    seed : int
+        Seed of the noise and turbulence.
+    fmt : str, optional
+        ``mcap``, ``rosbag2``, ``rosbag2-mcap`` or ``rosbag1`` (default from the name).
+
+    Raises
+    ------
+    OutputExistsError
+        ``output`` exists and not ``force`` (before flying).
+    IlcError
+        A bad scenario or corrections file, a crashed flight, an unwritable log.
+    """
+    if output is not None:
+        _check_free(Path(output), force)
+    config = flight_config(scenario=scenario, circles=circles, params=params,
+                           corrections=corrections, seed=seed)
+    return fly(config, output, fmt=fmt, force=force, progress=progress)
 
 
 @dataclass(frozen=True)

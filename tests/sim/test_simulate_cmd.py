@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from ilctool.cli.main import main
-from ilctool.cli.simulate_cmd import infer_format
 from ilctool.core.types import Corrections
 from ilctool.io import files
 from ilctool.io.readers import open_log
 from ilctool.model.rig import INPUT_NAMES, RigParameters
+from ilctool.workflows.simulate import infer_format
 
 
 def run(capsys, *args: str) -> tuple[int, str, str]:

@@ -95,3 +95,25 @@ def test_learn_cli_prints_table_and_floor(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "ilctool", "learn", "--out", str(tmp_path / "x"),
                           "--scenario", "nope"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 1 and "paper" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_in_memory_run_matches_the_files_and_writes_nothing(tmp_path, monkeypatch):
+    cfg = LearnConfig(iterations=1, noise_floor=False, seed=4)
+    on_disk = run_learning(cfg, tmp_path / "run")
+    work = tmp_path / "cwd"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    mem = run_learning(cfg, None)
+    assert list(work.iterdir()) == [] and mem.directory is None
+    assert [r.log for r in mem.records] == [None, None]
+    assert len(mem.fits) == 2 and len(mem.corrections) == 1
+    for i, fit in enumerate(mem.fits):
+        ref = read_fit(tmp_path / "run" / f"fit{i:02d}.json")
+        assert fit.circles == ref.circles and fit.omega == pytest.approx(ref.omega, rel=1e-9)
+        for got, want in ((fit.a0, ref.a0), (fit.a, ref.a), (fit.b, ref.b)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    corr = read_corrections(tmp_path / "run" / "corr01.json")
+    np.testing.assert_allclose(mem.corrections[0].r, corr.r, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(mem.corrections[0].r0, corr.r0, rtol=0, atol=1e-7)
+    assert [r.measured_norm for r in mem.records] == pytest.approx(
+        [r.measured_norm for r in on_disk.records], rel=1e-7)

@@ -1,0 +1,329 @@
+r"""From a fit (or a log) and a model to the next corrections: one learning step.
+
+:func:`update` is the step in memory: the learning law of :func:`ilctool.core.learning.update`
+(:math:`\delta_k = -\gamma J_k^{+} e_k`, Eq. 25, or the regularised cvxpy law), the divergence
+warning (measured error against what the previous update predicted), the hard amplitude limits
+and, given a second model taken as the truth, the robust convergence report
+(:func:`~ilctool.core.identification.convergence_radii`). :func:`update_files` is the same step
+over files, as ``ilctool update`` runs it: fit the log (or read the fit), read the model and
+the previous corrections, record their sha256 in the provenance, then write the corrections
+file, its exports and, optionally, the fit. Everything that can fail on bad input runs before
+the first file is written.
+
+>>> step = update(fit, model, previous, gamma=0.3)            # doctest: +SKIP
+>>> step.corrections.r0, step.peaks                           # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from ilctool.core.learning import (
+    DEFAULT_GAMMA,
+    DEFAULT_HARD_LIMITS,
+    DEFAULT_RCOND,
+    OMEGA_RTOL,
+    HarmonicStep,
+    UpdateResult,
+    check_limits,
+    model_jacobians,
+    prediction_warning,
+)
+from ilctool.core.learning import update as learning_update
+from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
+from ilctool.errors import IlcError, MismatchError, OutputExistsError
+
+__all__ = ["Convergence", "UpdateOutcome", "UpdateFiles", "convergence", "hard_limits",
+           "update", "update_files"]
+
+log = logging.getLogger(__name__)
+
+Model = ClosedLoopModel | HarmonicModel
+
+
+@dataclass(frozen=True)
+class Convergence:
+    r"""The robust convergence condition against a model taken as the truth.
+
+    Attributes
+    ----------
+    label : str
+        What the reference model is (a file name, "its state-space form").
+    radii : tuple of float
+        :math:`\rho(I - \gamma J_{ref,k} J_{model,k}^{+})` per harmonic k = 0..N.
+    """
+
+    label: str
+    radii: tuple[float, ...]
+
+    @property
+    def verdict(self) -> str:
+        """``converges`` (all radii < 1), ``diverges`` (one > 1), or the Eq. 35 case (= 1)."""
+        worst = max(self.radii)
+        if worst < 1 - 1e-9:
+            return "converges"
+        if worst <= 1 + 1e-9:
+            return "leaves the error outside the range of J_k untouched (Eq. 35)"
+        return "diverges"
+
+    def text(self) -> str:
+        """One line: the radii per harmonic and the verdict."""
+        return (f"robust convergence vs {self.label}: rho(I - gamma J_ref pinv(J_model)) = "
+                + ", ".join(f"k={k} {r:.3f}" for k, r in enumerate(self.radii))
+                + f" ({self.verdict} if that model is the truth)")
+
+
+@dataclass(frozen=True, eq=False)
+class UpdateOutcome:
+    """One learning step: the new corrections and what was checked on the way.
+
+    Attributes
+    ----------
+    result : UpdateResult
+        The corrections and the per-harmonic record of the learning law.
+    peaks : dict
+        Peak of :math:`|\\hat v(\\theta)|` per input channel of the new corrections.
+    warning : str or None
+        The divergence warning (measured error far above the previous prediction).
+    convergence : Convergence or None
+        The robust convergence report, when a reference model was given.
+    """
+
+    result: UpdateResult
+    peaks: dict[str, float]
+    warning: str | None
+    convergence: Convergence | None
+
+    @property
+    def corrections(self) -> Corrections:
+        return self.result.corrections
+
+    @property
+    def steps(self) -> tuple[HarmonicStep, ...]:
+        return self.result.steps
+
+
+def hard_limits(model: Model, limits: Mapping[str, float] | None = None) -> dict[str, float]:
+    """The hard limits for the model's inputs: :data:`DEFAULT_HARD_LIMITS` of the channels the
+    model has, overridden by ``limits``."""
+    hard = {k: v for k, v in DEFAULT_HARD_LIMITS.items() if k in model.inputs}
+    hard.update({k: float(v) for k, v in (limits or {}).items()})
+    return hard
+
+
+def convergence(model: Model, reference: Model, order: int, gamma: float,
+                rcond: float = DEFAULT_RCOND, label: str = "the reference model") -> Convergence:
+    r"""Spectral radii of :math:`I - \gamma J_{ref} J_{model}^{+}` per harmonic.
+
+    Raises
+    ------
+    MismatchError
+        The two models have other inputs, outputs or circle rates.
+    """
+    from ilctool.core.identification import convergence_radii
+
+    if tuple(reference.inputs) != tuple(model.inputs) or (
+            tuple(reference.outputs) != tuple(model.outputs)):
+        raise MismatchError(f"reference model {label} has other inputs/outputs than the model")
+    if abs(reference.omega - model.omega) > OMEGA_RTOL * abs(model.omega):
+        raise MismatchError(f"reference model {label} has omega {reference.omega:.6g} rad/s, "
+                            f"the model {model.omega:.6g} rad/s")
+    radii = convergence_radii(model_jacobians(reference, order), model_jacobians(model, order),
+                              gamma, rcond)
+    return Convergence(label=label, radii=tuple(float(r) for r in radii))
+
+
+def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *,
+           gamma: float = DEFAULT_GAMMA, method: str = "pinv",
+           options: Mapping[str, Any] | None = None,
+           limits: Mapping[str, float] | None = None,
+           reference: Model | None = None, reference_label: str = "the reference model",
+           provenance: Mapping[str, Any] | None = None) -> UpdateOutcome:
+    r"""One learning step in memory: the next corrections from a fit and a model.
+
+    Parameters
+    ----------
+    fit : FourierFit
+        Error coefficients of the last iteration (outputs those of the model).
+    model : ClosedLoopModel or HarmonicModel
+    previous : Corrections, optional
+        The corrections flown in the last iteration; zero if omitted.
+    gamma : float
+        Learning rate, 0 < gamma <= 1.
+    method : str
+        ``pinv`` (Eq. 25) or ``cvxpy`` (regularised, constrained); see
+        :func:`ilctool.core.learning.update`.
+    options : mapping, optional
+        Options of the method (``rcond``; ``lambda``, ``smoothness``, ``bounds``,
+        ``trust_region``, ``output_weights`` for cvxpy).
+    limits : mapping, optional
+        Hard amplitude limits per input channel, over :data:`DEFAULT_HARD_LIMITS`.
+    reference : model, optional
+        A second model taken as the truth: report the robust convergence condition.
+    provenance : mapping, optional
+        Recorded in the corrections.
+
+    Returns
+    -------
+    UpdateOutcome
+
+    Raises
+    ------
+    MismatchError, CorrectionsError, SolverError
+        The fit, model and previous corrections do not belong together; bad options.
+    LimitError
+        The new correction exceeds a hard limit (nothing to write).
+    """
+    warning = prediction_warning(fit, previous)
+    if warning:
+        log.warning("warning: %s", warning)
+    result = learning_update(fit, model, previous, gamma=gamma, method=method, options=options,
+                             provenance=provenance)
+    peaks = check_limits(result.corrections, hard_limits(model, limits))
+    conv = None
+    if reference is not None:
+        rcond = float((options or {}).get("rcond", DEFAULT_RCOND))
+        conv = convergence(model, reference, fit.order, gamma, rcond, reference_label)
+    return UpdateOutcome(result=result, peaks=peaks, warning=warning, convergence=conv)
+
+
+@dataclass(frozen=True, eq=False)
+class UpdateFiles:
+    """What :func:`update_files` computed and wrote."""
+
+    outcome: UpdateOutcome
+    fit: FourierFit
+    corrections_path: Path
+    fit_path: Path | None
+    exports: tuple[Path, ...]
+
+
+def _ref(path: str | os.PathLike[str]) -> dict[str, str]:
+    from ilctool.io.files import sha256_file
+
+    return {"file": Path(path).name, "sha256": sha256_file(path)}
+
+
+def _reference_model(model: Model, model_path: str | os.PathLike[str],
+                     reference_path: str | os.PathLike[str] | None
+                     ) -> tuple[Model | None, str]:
+    """The model to check robust convergence against: the ``reference_path`` one, or the
+    state-space form beside a harmonic form in the model's own file."""
+    from ilctool.io.files import read_model
+
+    if reference_path is not None:
+        return read_model(reference_path), Path(reference_path).name
+    if isinstance(model, HarmonicModel):
+        try:
+            return read_model(model_path, form="state-space"), "its state-space form"
+        except IlcError:
+            return None, ""
+    return None, ""
+
+
+def update_files(
+    output: str | os.PathLike[str],
+    *,
+    model_path: str | os.PathLike[str],
+    fit_path: str | os.PathLike[str] | None = None,
+    log_path: str | os.PathLike[str] | None = None,
+    fit_options: Mapping[str, Any] | None = None,
+    previous_path: str | os.PathLike[str] | None = None,
+    model: Model | None = None,
+    gamma: float = DEFAULT_GAMMA,
+    method: str = "pinv",
+    options: Mapping[str, Any] | None = None,
+    limits: Mapping[str, float] | None = None,
+    reference_path: str | os.PathLike[str] | None = None,
+    save_fit: str | os.PathLike[str] | None = None,
+    exports: Sequence[str] = (),
+    force: bool = False,
+) -> UpdateFiles:
+    """One learning step over files (``ilctool update``).
+
+    Parameters
+    ----------
+    output : path
+        Corrections file to write.
+    model_path : path
+        Closed-loop model file; ``model`` is its content when already read.
+    fit_path, log_path : path
+        Exactly one: the fit file, or a log fitted here (with ``fit_options``, keyword
+        arguments of :func:`ilctool.workflows.fit.fit_log`; the outputs are the model's).
+    previous_path : path, optional
+        The corrections flown in the last iteration.
+    gamma, method, options, limits
+        As for :func:`update`.
+    reference_path : path, optional
+        A model taken as the truth for the convergence report (default: the state-space form
+        beside a harmonic model in ``model_path``, if there is one).
+    save_fit : path, optional
+        With ``log_path``: also write the fit file.
+    exports : sequence of str
+        Export formats (:data:`ilctool.io.export.EXPORTS`) written beside ``output``.
+    force : bool
+        Overwrite existing outputs.
+
+    Raises
+    ------
+    OutputExistsError
+        An output exists and not ``force`` (checked before anything is read).
+    IlcError
+        As for :func:`update` and the readers; nothing is written then.
+    """
+    from ilctool.io.export import EXPORTS, export_path
+    from ilctool.io.files import (
+        atomic_write_text,
+        read_corrections,
+        read_fit,
+        read_model,
+        write_corrections,
+        write_fit,
+    )
+
+    if (log_path is None) == (fit_path is None):
+        raise ValueError("give exactly one of fit_path and log_path")
+    if save_fit is not None and log_path is None:
+        raise ValueError("save_fit needs log_path")
+    export_paths = {kind: export_path(kind, output) for kind in exports}
+    for path in (output, save_fit, *export_paths.values()):
+        if path and Path(path).exists() and not force:
+            raise OutputExistsError(f"{path}: already exists (use --force to overwrite)")
+    if model is None:
+        model = read_model(model_path)
+    if log_path is not None:
+        from ilctool.workflows.fit import fit_log
+
+        fit = fit_log(log_path, **{**dict(fit_options or {}), "outputs": tuple(model.outputs)})
+        fit_ref: dict[str, Any] = {"file": Path(log_path).name,
+                                   "sha256": fit.source.get("sha256"), "kind": "log"}
+    else:
+        assert fit_path is not None
+        fit = read_fit(fit_path)
+        fit_ref = _ref(fit_path)
+    previous = read_corrections(previous_path) if previous_path else None
+    provenance = {
+        "tool": "ilctool update",
+        "fit": fit_ref,
+        "model": _ref(model_path),
+        "previous": None if previous_path is None else _ref(previous_path),
+    }
+    outcome = update(fit, model, previous, gamma=gamma, method=method, options=options,
+                     limits=limits, provenance=provenance)
+    reference, label = _reference_model(model, model_path, reference_path)
+    if reference is not None:
+        rcond = float((options or {}).get("rcond", DEFAULT_RCOND))
+        outcome = replace(outcome, convergence=convergence(model, reference, fit.order, gamma,
+                                                           rcond, label))
+    rendered = {path: EXPORTS[kind][0](outcome.corrections)
+                for kind, path in export_paths.items()}
+    fit_written = write_fit(save_fit, fit, force=force) if save_fit else None
+    written = write_corrections(output, outcome.corrections, force=force)
+    exported = tuple(atomic_write_text(path, text, force=force) for path, text in rendered.items())
+    return UpdateFiles(outcome=outcome, fit=fit, corrections_path=written, fit_path=fit_written,
+                       exports=exported)
