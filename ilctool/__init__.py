@@ -3,17 +3,144 @@
 Implements the learning scheme of Hehn & D'Andrea (ECC 2013): the repeated tracking error of a
 circular flight is fitted as a truncated Fourier series in the circle's phase, mapped through the
 closed-loop harmonic response and corrected round after round.
+
+The library API (the same workflows the ``ilctool`` commands run)::
+
+    import ilctool
+    fit = ilctool.fit_log("flight.mcap")                 # or ilctool.fit_arrays(t, xyz, ref)
+    model = ilctool.load("model.json")
+    step = ilctool.update(fit, model, previous=None, gamma=0.3)
+    ilctool.save("corr1.json", step.corrections)
+
+Names are loaded on first use (module ``__getattr__``), so ``import ilctool`` and
+``ilctool --help`` import none of numpy's heavy neighbours.
 """
 
 from __future__ import annotations
 
+import importlib
 from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
 
-from ilctool.errors import IlcError
+from ilctool.errors import (
+    CorrectionsError,
+    CrashError,
+    FileFormatError,
+    FitError,
+    IdentificationError,
+    IlcError,
+    LimitError,
+    LogFormatError,
+    MismatchError,
+    ModelError,
+    OutputError,
+    OutputExistsError,
+    ScenarioError,
+    SegmentationError,
+    SimulationError,
+    SolverError,
+    TopicError,
+)
 
 try:
     __version__ = version("ilctool")
 except PackageNotFoundError:  # running from a source tree that was never installed
     __version__ = "0.0.0+unknown"
 
-__all__ = ["IlcError", "__version__"]
+if TYPE_CHECKING:
+    from ilctool.core.learning import UpdateResult
+    from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
+    from ilctool.io.topics import TopicMap
+    from ilctool.model.rig import RigParameters
+    from ilctool.workflows.documents import load, save
+    from ilctool.workflows.fit import LogDescription, describe_log, fit_arrays, fit_log
+    from ilctool.workflows.identify import Identified, identify
+    from ilctool.workflows.learn import LearnConfig, LearnResult, run_learning
+    from ilctool.workflows.simulate import Flight, fly_excitation, simulate
+    from ilctool.workflows.update import Convergence, UpdateOutcome, update
+
+#: Public name -> module that defines it (imported on first access).
+_LAZY: dict[str, str] = {
+    "fit_log": "ilctool.workflows.fit",
+    "fit_arrays": "ilctool.workflows.fit",
+    "describe_log": "ilctool.workflows.fit",
+    "LogDescription": "ilctool.workflows.fit",
+    "update": "ilctool.workflows.update",
+    "UpdateOutcome": "ilctool.workflows.update",
+    "Convergence": "ilctool.workflows.update",
+    "identify": "ilctool.workflows.identify",
+    "Identified": "ilctool.workflows.identify",
+    "simulate": "ilctool.workflows.simulate",
+    "fly_excitation": "ilctool.workflows.simulate",
+    "Flight": "ilctool.workflows.simulate",
+    "run_learning": "ilctool.workflows.learn",
+    "LearnConfig": "ilctool.workflows.learn",
+    "LearnResult": "ilctool.workflows.learn",
+    "load": "ilctool.workflows.documents",
+    "save": "ilctool.workflows.documents",
+    "FourierFit": "ilctool.core.types",
+    "Corrections": "ilctool.core.types",
+    "ClosedLoopModel": "ilctool.core.types",
+    "HarmonicModel": "ilctool.core.types",
+    "UpdateResult": "ilctool.core.learning",
+    "TopicMap": "ilctool.io.topics",
+    "RigParameters": "ilctool.model.rig",
+}
+
+__all__ = [
+    "__version__",
+    "fit_log",
+    "fit_arrays",
+    "describe_log",
+    "LogDescription",
+    "update",
+    "UpdateOutcome",
+    "Convergence",
+    "identify",
+    "Identified",
+    "simulate",
+    "fly_excitation",
+    "Flight",
+    "run_learning",
+    "LearnConfig",
+    "LearnResult",
+    "load",
+    "save",
+    "FourierFit",
+    "Corrections",
+    "ClosedLoopModel",
+    "HarmonicModel",
+    "UpdateResult",
+    "TopicMap",
+    "RigParameters",
+    "IlcError",
+    "CorrectionsError",
+    "CrashError",
+    "FileFormatError",
+    "FitError",
+    "IdentificationError",
+    "LimitError",
+    "LogFormatError",
+    "MismatchError",
+    "ModelError",
+    "OutputError",
+    "OutputExistsError",
+    "ScenarioError",
+    "SegmentationError",
+    "SimulationError",
+    "SolverError",
+    "TopicError",
+]
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ilctool' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later accesses skip __getattr__
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -22,7 +22,6 @@ from ilctool.core.identification import (
     DESIGNS,
     JacobianEstimate,
     convergence_radii,
-    estimate_jacobians,
     full_convergence_radius,
     iterations_to_reduce,
     refine_jacobians,
@@ -308,23 +307,25 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
                            "error changed between the flights; prefer --method experiments",
                            err=True)
     else:
-        from ilctool.workflows.identify import experiments_from_logs, load_corrections_files
+        from ilctool.workflows.identify import (
+            experiments_from_logs,
+            identify,
+            load_corrections_files,
+        )
 
-        loaded = load_corrections_files(corr_paths)
-        experiments, how = experiments_from_logs(
-            log_args, order=order, circles=circles, settle=settle, corrections=loaded,
-            flown=flown, topic_map=tmap, outputs=outputs, hold_phase=hold_phase,
-            progress=say)
         if method == "experiments":
-            estimate = estimate_jacobians(experiments, order, no_effect=no_effect,
-                                          structured=structured,
-                                          cross_harmonics=cross_harmonics)
-            harmonic = estimate.to_model(provenance=provenance)
+            ident = identify(log_args, corr_paths, order=order, circles=circles, settle=settle,
+                             flown=flown, topic_map=tmap, outputs=outputs,
+                             hold_phase=hold_phase, no_effect=no_effect, structured=structured,
+                             cross_harmonics=cross_harmonics, provenance=provenance,
+                             progress=say)
+            estimate, harmonic = ident.estimate, ident.model
             parameters["identification"] = dict(harmonic.parameters["identification"])
-            parameters["identification"]["how"] = how
-            if estimate.full is not None:
-                parameters["identification"]["full"] = estimate.full.tolist()
         else:
+            experiments, how = experiments_from_logs(
+                log_args, order=order, circles=circles, settle=settle,
+                corrections=load_corrections_files(corr_paths), flown=flown, topic_map=tmap,
+                outputs=outputs, hold_phase=hold_phase, progress=say)
             prior = read_model(prior_path)  # type: ignore[arg-type]
             Js = model_jacobians(prior, order)
             se = None

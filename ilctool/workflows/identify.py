@@ -31,12 +31,14 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.identification import Experiment
-from ilctool.core.types import Corrections, FourierFit
+from ilctool.core.identification import Experiment, JacobianEstimate
+from ilctool.core.types import Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IdentificationError, SegmentationError, TopicError
 from ilctool.io.topics import TopicMap
 
 __all__ = [
+    "Identified",
+    "identify",
     "CORRECTION_TOPIC",
     "STATE_TOPIC",
     "COMMAND_TOPIC",
@@ -286,6 +288,78 @@ def experiments_from_logs(
         if got == 0:
             raise IdentificationError(f"{path.name}: no iteration segment with enough circles")
     return experiments, how
+
+
+@dataclass(frozen=True, eq=False)
+class Identified:
+    """An identified harmonic-form model, the estimate it came from and how each experiment's
+    correction was determined."""
+
+    model: HarmonicModel
+    estimate: JacobianEstimate
+    how: tuple[str, ...]
+
+
+def identify(
+    logs: Sequence[str | os.PathLike[str]],
+    corrections: Sequence[str | os.PathLike[str]] = (),
+    *,
+    order: int = 1,
+    circles: int = 3,
+    settle: int = 2,
+    flown: Mapping[str, str | Corrections] | None = None,
+    topic_map: TopicMap | None = None,
+    outputs: Sequence[str] = ("u", "v", "w"),
+    hold_phase: str = "middle",
+    no_effect: Sequence[str] = (),
+    structured: bool = False,
+    cross_harmonics: bool = False,
+    provenance: Mapping[str, Any] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Identified:
+    r"""The closed loop's harmonic response :math:`J_k` from correction experiments.
+
+    Each log (each iteration segment of a log) is fitted and paired with the correction it
+    flew (module docstring); :func:`~ilctool.core.identification.estimate_jacobians` solves the
+    least-squares problem for ``J_0 .. J_N`` with standard errors.
+
+    Parameters
+    ----------
+    logs : sequence of paths
+        The flights (e.g. :func:`ilctool.workflows.simulate.fly_excitation`'s logs).
+    corrections : sequence of paths
+        The corrections files the logs may have flown (matched by sha256).
+    order, circles, settle, flown, topic_map, outputs, hold_phase
+        As for :func:`experiments_from_logs`.
+    no_effect, structured, cross_harmonics
+        As for :func:`~ilctool.core.identification.estimate_jacobians`.
+    provenance : mapping, optional
+        Recorded in the model.
+
+    Returns
+    -------
+    Identified
+        ``model`` is the :class:`~ilctool.core.types.HarmonicModel` (method
+        ``correction-experiments``) that :func:`ilctool.workflows.update.update` takes.
+
+    Raises
+    ------
+    IdentificationError
+        Too few or too similar experiments, a correction that cannot be determined.
+    """
+    from ilctool.core.identification import estimate_jacobians
+
+    experiments, how = experiments_from_logs(
+        logs, order=order, circles=circles, settle=settle,
+        corrections=load_corrections_files(corrections), flown=flown, topic_map=topic_map,
+        outputs=outputs, hold_phase=hold_phase, progress=progress)
+    estimate = estimate_jacobians(experiments, order, no_effect=no_effect, structured=structured,
+                                  cross_harmonics=cross_harmonics)
+    info: dict[str, Any] = {**estimate.summary(), "how": how}
+    if estimate.full is not None:
+        info["full"] = estimate.full.tolist()
+    model = estimate.to_model(parameters={"identification": info}, provenance=provenance)
+    return Identified(model=model, estimate=estimate, how=tuple(how))
 
 
 def _inputs_guess(experiments: Sequence[Experiment]) -> tuple[str, ...]:
