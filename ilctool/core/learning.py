@@ -200,6 +200,7 @@ def update_from_jacobians(
     method: str = "pinv",
     options: Mapping[str, Any] | None = None,
     provenance: Mapping[str, Any] | None = None,
+    errors: Sequence[np.ndarray] | None = None,
 ) -> UpdateResult:
     """Next corrections from a fit and the harmonic matrices ``[J_0, ..., J_N]``.
 
@@ -223,6 +224,9 @@ def update_from_jacobians(
         Method options (``rcond`` for pinv; weights, bounds for cvxpy).
     provenance : mapping
         Recorded in the corrections (sha256 of inputs).
+    errors : sequence of arrays, optional
+        Error coefficients per harmonic to act on instead of the fit's own (the Kalman
+        estimate of :mod:`ilctool.core.kalman`); the prediction is then made from them.
     """
     gamma = check_gamma(gamma)
     opts = dict(options or {})
@@ -242,7 +246,12 @@ def update_from_jacobians(
     # Output names are the model's business (update() checks them); J only fixes their count.
     check_compatible(fit, outputs=None, inputs=inputs, omega=omega, previous=previous)
 
-    errors = [fit.harmonic_error(k) for k in range(N + 1)]
+    if errors is None:
+        errors = [fit.harmonic_error(k) for k in range(N + 1)]
+    else:
+        errors = [np.asarray(e, dtype=float) for e in errors]
+        if [e.shape for e in errors] != [fit.harmonic_error(k).shape for k in range(N + 1)]:
+            raise MismatchError("filtered errors do not match the fit's harmonics")
     deltas, info = solve(Js, errors, gamma, previous, opts)
     rcond = float(opts.get("rcond", DEFAULT_RCOND))
     steps = []

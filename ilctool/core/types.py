@@ -16,7 +16,8 @@ import numpy as np
 
 from ilctool.errors import CorrectionsError, FitError, ModelError
 
-__all__ = ["ClosedLoopModel", "HarmonicModel", "FourierFit", "Corrections", "frozen_array"]
+__all__ = ["ClosedLoopModel", "HarmonicModel", "FourierFit", "Corrections", "FilterState",
+           "frozen_array"]
 
 
 def frozen_array(value: Any, name: str, *, ndim: int, owner: str) -> np.ndarray:
@@ -305,6 +306,11 @@ class Corrections:
         What the update law enforced and which constraints were active.
     provenance : mapping
         sha256 of the fit, model and previous corrections used.
+    filter : FilterState or None
+        Covariance of ``predicted`` per harmonic and the step scale (:mod:`ilctool.core.kalman`);
+        None in files written before the noise-aware laws.
+    monitor : mapping
+        What :mod:`ilctool.core.monitor` concluded about the flight this update learned from.
     """
 
     iteration: int
@@ -319,6 +325,8 @@ class Corrections:
     predicted: Mapping[str, Any] = field(default_factory=dict)
     constraints: Mapping[str, Any] = field(default_factory=dict)
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    filter: FilterState | None = None
+    monitor: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         o = "corrections"
@@ -358,6 +366,10 @@ class Corrections:
         set_(self, "predicted", _freeze_mapping(self.predicted))
         set_(self, "constraints", _freeze_mapping(self.constraints))
         set_(self, "provenance", _freeze_mapping(self.provenance))
+        set_(self, "monitor", _freeze_mapping(self.monitor))
+        if self.filter is not None and len(self.filter.covariance) != N + 1:
+            raise CorrectionsError(f"corrections: filter has {len(self.filter.covariance)} "
+                                   f"covariances, expected {N + 1} (order {N})")
 
     @classmethod
     def zero(cls, order: int, omega: float, inputs: Sequence[str]) -> Corrections:
@@ -471,3 +483,43 @@ class HarmonicModel:
             raise ModelError(f"model: harmonic form has order {self.order}, the fit needs "
                              f"{order}")
         return [np.array(self.J0)] + [np.array(self.J[k]) for k in range(order)]
+
+
+@dataclass(frozen=True, eq=False)
+class FilterState:
+    """State of the noise-aware law carried by a corrections file (:mod:`ilctool.core.kalman`).
+
+    Attributes
+    ----------
+    covariance : tuple of arrays
+        Per harmonic k = 0..N, the covariance of the ``predicted`` error of the corrections
+        (p x p for k = 0, else 2p x 2p), m^2.
+    process_noise : float
+        q, standard deviation of the drift of each error coefficient per iteration, m.
+    step_scale : float
+        Factor on the step of the next update, in (0, 1]; a rollback halves it.
+    """
+
+    covariance: tuple[np.ndarray, ...]
+    process_noise: float = 0.0
+    step_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        o = "corrections"
+        covs = []
+        for k, P in enumerate(self.covariance):
+            arr = frozen_array(P, f"filter covariance {k}", ndim=2, owner=o)
+            if arr.shape[0] != arr.shape[1] or np.any(np.diag(arr) < 0):
+                raise CorrectionsError(f"corrections: filter covariance {k} must be square with "
+                                       f"a non-negative diagonal, got shape {arr.shape}")
+            covs.append(arr)
+        object.__setattr__(self, "covariance", tuple(covs))
+        for name, lo in (("process_noise", 0.0), ("step_scale", 0.0)):
+            try:
+                v = float(getattr(self, name))
+            except (TypeError, ValueError):
+                v = float("nan")
+            if not (np.isfinite(v) and v >= lo) or (name == "step_scale" and not 0 < v <= 1):
+                raise CorrectionsError(f"corrections: filter {name} out of range: "
+                                       f"{getattr(self, name)!r}")
+            object.__setattr__(self, name, v)

@@ -20,7 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
+from ilctool.core.types import (
+    ClosedLoopModel,
+    Corrections,
+    FilterState,
+    FourierFit,
+    HarmonicModel,
+)
 from ilctool.errors import FileFormatError, IlcError, OutputError, OutputExistsError
 
 __all__ = [
@@ -367,6 +373,11 @@ def corrections_to_dict(corr: Corrections) -> dict[str, Any]:
         "predicted": _jsonable(corr.predicted),
         "constraints": _jsonable(corr.constraints),
         "provenance": _jsonable(corr.provenance),
+        **({} if corr.filter is None else {"filter": {
+            "covariance": [_list(c) for c in corr.filter.covariance],
+            "process_noise": corr.filter.process_noise,
+            "step_scale": corr.filter.step_scale}}),
+        **({"monitor": _jsonable(corr.monitor)} if corr.monitor else {}),
     }
 
 
@@ -390,4 +401,9 @@ def read_corrections(path: str | os.PathLike[str]) -> Corrections:
         inputs=doc["inputs"], r0=doc["r0"], r=doc["r"], s=doc["s"], gamma=doc["gamma"],
         method=doc["method"], predicted=pred, constraints=doc.get("constraints", {}),
         provenance=doc.get("provenance", {}),
+        filter=None if "filter" not in doc else FilterState(
+            covariance=tuple(doc["filter"]["covariance"]),
+            process_noise=doc["filter"]["process_noise"],
+            step_scale=doc["filter"]["step_scale"]),
+        monitor=doc.get("monitor", {}),
     ))

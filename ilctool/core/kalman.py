@@ -1,0 +1,190 @@
+r"""Kalman estimate of the repeatable error across learning iterations, per harmonic.
+
+The fit of iteration i measures, per harmonic k, the error coefficients
+:math:`y_k^i` (``a0`` for k = 0, ``[a_k; b_k]`` for k >= 1) with standard errors from the spread
+between circles. The measurement is the repeatable error :math:`x_k^i` that the flown correction
+leaves plus the non-repeatable part of this flight (noise, turbulence):
+
+.. math::  y_k^i = x_k^i + n_k^i, \qquad n_k^i \sim \mathcal N(0, R_k^i),
+           \quad R_k^i = \operatorname{diag}(\mathrm{se}^2).
+
+Between iterations the correction changes by :math:`\delta_k^i`; the model predicts the change
+of the repeatable error, and the rig may drift slowly (battery, wind):
+
+.. math::  x_k^{i+1} = x_k^i + J_k \delta_k^i + w_k^i, \qquad
+           w_k^i \sim \mathcal N(0, Q_k + \Sigma_k(\delta_k^i)),
+
+with :math:`Q_k = q^2 I` (``process_noise`` q, m per iteration) and, when the model comes with
+standard errors of its entries (``J_se``, identified models), the uncertainty of the predicted
+change, entries taken independent:
+:math:`\Sigma_k(\delta)_{jj} = \sum_l (J^{se}_{k,jl})^2 \delta_l^2`.
+
+One iteration of the filter, prior :math:`(\hat x^-, P^-)` for the flown correction:
+
+.. math::
+
+    S = P^- + R, \qquad K = P^- S^{-1}, \qquad \nu = y - \hat x^-,
+
+    \hat x^+ = \hat x^- + K \nu, \qquad P^+ = (I - K) P^- (I - K)^T + K R K^T
+
+(Joseph form), then the update law acts on :math:`\hat x^+` instead of :math:`y` and the prior
+of the next iteration is :math:`\hat x^- = \hat x^+ + J_k \delta_k`,
+:math:`P^- = P^+ + Q_k + \Sigma_k(\delta_k)`. Without a prior (the first update, or a reset) the
+filter takes the measurement as it is: :math:`\hat x^+ = y, P^+ = R` (``K = I``), so the first
+step is that of ``gamma = 1``; as evidence accumulates :math:`K` shrinks towards the running mean
+(``q = 0``: :math:`K = 1/(i+1)` for equal noise) or a steady gain set by ``q``. The innovation
+:math:`\nu` with its covariance :math:`S` is what :mod:`ilctool.core.monitor` tests.
+
+Pure numerics: arrays in, arrays out; the state travels in the corrections file
+(:class:`~ilctool.core.types.FilterState`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ilctool.core.types import FourierFit
+
+__all__ = [
+    "DEFAULT_PROCESS_NOISE",
+    "MIN_SE",
+    "HarmonicEstimate",
+    "correct",
+    "measurement_covariance",
+    "model_covariance",
+    "predict",
+    "predicted_covariance",
+    "priors_from",
+]
+
+#: Default process noise q: standard deviation of the change of each repeatable error
+#: coefficient from one iteration to the next, m. Small against the rig's coefficient standard
+#: errors (a few mm), so a steady rig is averaged over many iterations; the monitor resets the
+#: filter when the rig changes faster than that.
+DEFAULT_PROCESS_NOISE = 5e-4
+#: Floor on a coefficient's standard error, m (a noise-free fit has se = 0: keep S invertible).
+MIN_SE = 1e-5
+
+
+@dataclass(frozen=True, eq=False)
+class HarmonicEstimate:
+    """Result of the measurement update of one harmonic.
+
+    Attributes
+    ----------
+    k : int
+    estimate : array
+        Posterior :math:`\\hat x^+` (p for k = 0, else 2p), m.
+    covariance : array
+        Posterior :math:`P^+`, m^2.
+    innovation : array or None
+        :math:`\\nu = y - \\hat x^-` (None without a prior).
+    innovation_cov : array or None
+        :math:`S = P^- + R`.
+    gain : array
+        Kalman gain K (identity without a prior).
+    """
+
+    k: int
+    estimate: np.ndarray
+    covariance: np.ndarray
+    innovation: np.ndarray | None
+    innovation_cov: np.ndarray | None
+    gain: np.ndarray
+
+
+def measurement_covariance(fit: FourierFit, k: int, min_se: float = MIN_SE) -> np.ndarray:
+    r"""``R_k``: diagonal covariance of harmonic ``k`` of a fit, m^2.
+
+    The standard errors of a fit of a few circles are themselves uncertain (three circles: two
+    degrees of freedom each), and an underestimated one would make the filter and the monitor
+    overconfident. For k >= 1 the cosine and sine coefficient of an output see the same noise,
+    so their variances are pooled, :math:`R = \mathrm{diag}(\bar s^2, \bar s^2)` with
+    :math:`\bar s^2_j = (a^{se\,2}_{kj} + b^{se\,2}_{kj}) / 2`; k = 0 uses ``a0_se``.
+    Standard errors are floored at ``min_se``. The order is that of
+    :meth:`~ilctool.core.types.FourierFit.harmonic_error`.
+    """
+    if k == 0:
+        var = np.asarray(fit.a0_se, dtype=float) ** 2
+    else:
+        pooled = 0.5 * (np.asarray(fit.a_se[k - 1]) ** 2 + np.asarray(fit.b_se[k - 1]) ** 2)
+        var = np.concatenate([pooled, pooled])
+    return np.diag(np.maximum(var, min_se**2))
+
+
+def model_covariance(J_se: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    r"""Covariance of :math:`J_k \delta` from independent entry errors of :math:`J_k`:
+    :math:`\Sigma_{jj} = \sum_l (J^{se}_{jl} \delta_l)^2`, off-diagonal zero."""
+    se = np.asarray(J_se, dtype=float)
+    d = np.asarray(delta, dtype=float)
+    return np.diag((se**2) @ (d**2))
+
+
+def correct(prior: tuple[np.ndarray, np.ndarray] | None, y: np.ndarray, R: np.ndarray,
+            k: int = 0) -> HarmonicEstimate:
+    r"""Measurement update of one harmonic (see the module docstring).
+
+    Parameters
+    ----------
+    prior : (x_minus, P_minus) or None
+        Predicted repeatable error of the flown correction and its covariance; None: no prior
+        (the measurement is taken as it is, ``K = I``).
+    y : array
+        Measured coefficients (the fit), m.
+    R : array
+        Their covariance, m^2.
+    k : int
+        Harmonic number (recorded only).
+    """
+    y = np.asarray(y, dtype=float)
+    R = np.asarray(R, dtype=float)
+    n = y.size
+    if prior is None:
+        return HarmonicEstimate(k=k, estimate=y.copy(), covariance=R.copy(), innovation=None,
+                                innovation_cov=None, gain=np.eye(n))
+    x_minus = np.asarray(prior[0], dtype=float)
+    P_minus = np.asarray(prior[1], dtype=float)
+    S = P_minus + R
+    # K = P S^-1, via a solve on the symmetric S: K^T = S^-1 P.
+    K = np.linalg.solve(S, P_minus).T
+    nu = y - x_minus
+    x_plus = x_minus + K @ nu
+    IK = np.eye(n) - K
+    P_plus = IK @ P_minus @ IK.T + K @ R @ K.T
+    return HarmonicEstimate(k=k, estimate=x_plus, covariance=0.5 * (P_plus + P_plus.T),
+                            innovation=nu, innovation_cov=S, gain=K)
+
+
+def predicted_covariance(P_plus: np.ndarray, process_noise: float,
+                         J_se: np.ndarray | None = None,
+                         delta: np.ndarray | None = None) -> np.ndarray:
+    r"""Prior covariance of the next iteration: :math:`P^+ + q^2 I + \Sigma(\delta)`.
+
+    The change :math:`\delta` is known exactly once applied, so the error of the estimate
+    carries over unchanged. This holds for any law: one acting on the raw measurement predicts
+    :math:`y + J\delta` with ``P_plus = R``.
+    """
+    P = np.asarray(P_plus, dtype=float) + float(process_noise) ** 2 * np.eye(len(P_plus))
+    if J_se is not None and delta is not None:
+        P = P + model_covariance(J_se, delta)
+    return 0.5 * (P + P.T)
+
+
+def predict(estimate: np.ndarray, J: np.ndarray, delta: np.ndarray) -> np.ndarray:
+    r"""Predicted repeatable error after the correction changes by ``delta``:
+    :math:`\hat x^- = \hat x^+ + J \delta`."""
+    return np.asarray(estimate, dtype=float) + np.asarray(J, dtype=float) @ np.asarray(
+        delta, dtype=float)
+
+
+def priors_from(predicted: Sequence[np.ndarray] | None,
+                covariance: Sequence[np.ndarray] | None
+                ) -> list[tuple[np.ndarray, np.ndarray]] | None:
+    """Pair per-harmonic predicted errors with their covariances (None if either is missing)."""
+    if predicted is None or covariance is None or len(predicted) != len(covariance):
+        return None
+    return [(np.asarray(x, float), np.asarray(P, float))
+            for x, P in zip(predicted, covariance, strict=True)]

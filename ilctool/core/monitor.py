@@ -1,0 +1,450 @@
+r"""Convergence monitoring: did the last update do what it predicted?
+
+Every update predicts the repeatable error of the next flight, :math:`\hat x^-_k` per harmonic,
+with a covariance :math:`P^-_k` (:mod:`ilctool.core.kalman`; written into the corrections file as
+``predicted`` and ``filter``). The next fit measures :math:`y_k` with covariance :math:`R_k`. If
+the model is right and the rig unchanged, the innovation :math:`\nu_k = y_k - \hat x^-_k` is
+zero-mean with covariance :math:`S_k = P^-_k + R_k`, so its normalised square
+
+.. math::  \chi^2 = \sum_k \nu_k^T S_k^{-1} \nu_k
+
+follows a chi-square law with as many degrees of freedom as coefficients. The monitor calls the
+flight *inconsistent* when :math:`\chi^2` exceeds the ``1 - alpha`` quantile (error measured in
+units of its standard errors), and *diverged* when, in addition, the measured error is larger
+than both the predicted one and the error estimated for the flight before,
+:math:`\|y\| > \max(\|\hat x^-\|, \|\hat x^+_{prev}\|)`: the update made the error grow (a
+diverging law, a changed rig, a wrong model). An error that shrinks, only more slowly than
+predicted (a model that is somewhat off), is inconsistent but not diverged.
+
+What to do about it is decided here too, on plain values:
+
+* the Kalman law forgets its prior after any inconsistency (the next step trusts the
+  measurement, as ``gamma = 1`` would), so it follows a changed rig at once;
+* with ``on_divergence="rollback"`` a divergence makes the update write the best corrections
+  flown so far (smallest measured error) instead of a new step, and halves the step scale of
+  later updates (:data:`ROLLBACK_STEP_FACTOR`). When the flight was itself a rollback (the best
+  corrections re-flown) and still diverged, the rig has changed: there is nothing better to go
+  back to, so the update learns from the measurement.
+
+Pure decision logic: no files; the history of flown corrections is passed in as
+:class:`Candidate` values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ilctool.core.types import Corrections
+
+__all__ = [
+    "DEFAULT_ALPHA",
+    "ON_DIVERGENCE",
+    "ROLLBACK_STEP_FACTOR",
+    "Assessment",
+    "Candidate",
+    "assess",
+    "chi2_threshold",
+    "choose_rollback",
+    "LAWS",
+    "SupervisedResult",
+    "candidate_from_record",
+    "prior_of",
+    "supervised_update",
+]
+
+#: False-alarm probability of the chi-square test per update.
+DEFAULT_ALPHA = 1e-3
+#: What ``--on-divergence`` accepts: only report it, or go back to the best corrections.
+ON_DIVERGENCE = ("warn", "rollback")
+#: Factor on the step scale after a rollback.
+ROLLBACK_STEP_FACTOR = 0.5
+
+
+def chi2_threshold(dof: int, alpha: float = DEFAULT_ALPHA) -> float:
+    """The ``1 - alpha`` quantile of the chi-square law with ``dof`` degrees of freedom."""
+    from scipy.stats import chi2
+
+    return float(chi2.ppf(1.0 - alpha, dof))
+
+
+@dataclass(frozen=True)
+class Assessment:
+    """The monitor's verdict on one flight.
+
+    Attributes
+    ----------
+    verdict : str
+        ``unchecked`` (no prediction to compare with), ``ok``, ``inconsistent`` (chi-square test
+        failed, error not larger than predicted) or ``diverged``.
+    statistic : float or None
+        :math:`\\chi^2` of the innovations.
+    dof : int
+        Degrees of freedom (number of coefficients).
+    threshold : float
+        Quantile the statistic is compared with.
+    measured_norm, predicted_norm : float
+        Norms of all measured and predicted error coefficients, m (predicted None if unchecked).
+    worst_z : float
+        Largest innovation of one coefficient in units of its standard deviation
+        :math:`\\sqrt{S_{jj}}`.
+    """
+
+    verdict: str
+    statistic: float | None
+    dof: int
+    threshold: float
+    measured_norm: float
+    predicted_norm: float | None
+    worst_z: float | None
+
+    @property
+    def diverged(self) -> bool:
+        return self.verdict == "diverged"
+
+    @property
+    def inconsistent(self) -> bool:
+        return self.verdict in ("inconsistent", "diverged")
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"verdict": self.verdict, "statistic": self.statistic, "dof": self.dof,
+                "threshold": self.threshold, "measured_norm": self.measured_norm,
+                "predicted_norm": self.predicted_norm, "worst_z": self.worst_z}
+
+    def message(self, iteration: int) -> str | None:
+        """One line for the user when the flight was not as predicted, else None."""
+        if not self.inconsistent or self.statistic is None or self.predicted_norm is None:
+            return None
+        what = ("the error grew: divergence, a changed rig or a wrong model"
+                if self.diverged else "the error differs from the prediction (model mismatch?)")
+        return (f"iteration {iteration}: measured error {self.measured_norm:.4g} m against "
+                f"{self.predicted_norm:.4g} m predicted, chi2 {self.statistic:.1f} > "
+                f"{self.threshold:.1f} ({self.dof} coefficients, worst {self.worst_z:.1f} "
+                f"standard errors): {what}")
+
+
+def assess(measured: Sequence[np.ndarray], predicted: Sequence[np.ndarray] | None,
+           innovation_covs: Sequence[np.ndarray] | None,
+           alpha: float = DEFAULT_ALPHA, before: float | None = None) -> Assessment:
+    r"""Compare measured and predicted error coefficients (see the module docstring).
+
+    Parameters
+    ----------
+    measured : sequence of arrays
+        :math:`y_k` per harmonic, m.
+    predicted : sequence of arrays or None
+        :math:`\hat x^-_k`; None when the previous update made no prediction.
+    innovation_covs : sequence of arrays or None
+        :math:`S_k = P^-_k + R_k`, m^2.
+    alpha : float
+        False-alarm probability, 0 < alpha < 1.
+    before : float or None
+        Norm of the error estimated for the flight before (None: unknown, only the prediction
+        counts).
+    """
+    y = np.concatenate([np.ravel(v) for v in measured])
+    now = float(np.linalg.norm(y))
+    dof = int(y.size)
+    threshold = chi2_threshold(dof, alpha)
+    if predicted is None or innovation_covs is None:
+        return Assessment("unchecked", None, dof, threshold, now, None, None)
+    stat = 0.0
+    worst = 0.0
+    for yk, xk, Sk in zip(measured, predicted, innovation_covs, strict=True):
+        nu = np.asarray(yk, float) - np.asarray(xk, float)
+        S = np.asarray(Sk, float)
+        stat += float(nu @ np.linalg.solve(S, nu))
+        worst = max(worst, float(np.max(np.abs(nu) / np.sqrt(np.diag(S)))))
+    then = float(np.linalg.norm(np.concatenate([np.ravel(v) for v in predicted])))
+    if stat <= threshold:
+        verdict = "ok"
+    elif now > then and (before is None or now > before):
+        verdict = "diverged"
+    else:
+        verdict = "inconsistent"
+    return Assessment(verdict, stat, dof, threshold, now, then, worst)
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """Corrections flown once, with what was measured when flying them.
+
+    Attributes
+    ----------
+    corrections : Corrections
+        What was flown.
+    measured_norm : float
+        Norm of the error coefficients measured with them, m.
+    estimate : sequence of arrays
+        Repeatable error estimated for them per harmonic (the filter's posterior), m.
+    covariance : sequence of arrays
+        Its covariance per harmonic, m^2.
+    reference : mapping
+        Where they came from (file name, sha256), recorded by a rollback.
+    """
+
+    corrections: Corrections
+    measured_norm: float
+    estimate: Sequence[np.ndarray]
+    covariance: Sequence[np.ndarray]
+    reference: dict[str, Any]
+
+
+def _same(a: Corrections, b: Corrections) -> bool:
+    return (a.order == b.order and a.inputs == b.inputs and np.array_equal(a.r0, b.r0)
+            and np.array_equal(a.r, b.r) and np.array_equal(a.s, b.s))
+
+
+def choose_rollback(assessment: Assessment, current: Candidate,
+                    history: Sequence[Candidate], *, flown_was_rollback: bool,
+                    on_divergence: str) -> Candidate | None:
+    """The corrections to go back to, or None to keep learning from the measurement.
+
+    Only after a divergence with ``on_divergence == "rollback"``, not right after a rollback
+    (then the rig itself has changed), and only to corrections measured better than the
+    current ones. The latest measurement of a set of corrections counts (a rollback re-flies
+    them, and the re-flight says how good they are now).
+    """
+    if on_divergence not in ON_DIVERGENCE:
+        raise ValueError(f"on_divergence must be one of {ON_DIVERGENCE}, got {on_divergence!r}")
+    if on_divergence != "rollback" or not assessment.diverged or flown_was_rollback:
+        return None
+    latest: list[Candidate] = []
+    for cand in [*history, current]:  # oldest first: later measurements replace earlier ones
+        latest = [c for c in latest if not _same(c.corrections, cand.corrections)] + [cand]
+    best = min(latest, key=lambda c: c.measured_norm)
+    if _same(best.corrections, current.corrections):
+        return None
+    return best
+
+
+# ------------------------------------------------------------------ supervised (monitored) update
+
+#: Learning laws: ``fixed`` acts on the measured error with a fixed gamma (paper Eq. 25);
+#: ``kalman`` acts on the Kalman estimate of the repeatable error (``--gamma auto``).
+LAWS = ("fixed", "kalman")
+
+
+@dataclass(frozen=True, eq=False)
+class SupervisedResult:
+    """A monitored update.
+
+    Attributes
+    ----------
+    corrections : Corrections
+        What to write: a new step, or (``action == "rollback"``) the best corrections so far.
+    assessment : Assessment
+        The monitor's verdict on the flight the fit measured.
+    action : str
+        ``step`` (normal update), ``reset`` (Kalman prior dropped after an inconsistency, step
+        from the measurement) or ``rollback``.
+    update : UpdateResult or None
+        The update law's record (None on a rollback).
+    rollback_to : Candidate or None
+    estimates : list of HarmonicEstimate
+        The filter's posterior per harmonic for the flown corrections.
+    """
+
+    corrections: Corrections
+    assessment: Assessment
+    action: str
+    update: Any
+    rollback_to: Candidate | None
+    estimates: list[Any]
+
+    def message(self) -> str | None:
+        """What the user should be told (None when the flight was as predicted)."""
+        text = self.assessment.message(self.corrections.iteration - 1)
+        if text is None:
+            return None
+        if self.action == "rollback" and self.rollback_to is not None:
+            ref = self.rollback_to.reference.get("file") or "corrections"
+            text += (f"; rolled back to {ref} (iteration {self.rollback_to.corrections.iteration},"
+                     f" measured {self.rollback_to.measured_norm:.4g} m), step scale now "
+                     f"{self.corrections.filter.step_scale if self.corrections.filter else 1:g}")
+        elif self.action == "reset":
+            text += "; the Kalman estimate restarts from this measurement"
+        return text
+
+
+def _harmonics(pred: Any, order: int) -> list[np.ndarray]:
+    a0 = np.asarray(pred["a0"], dtype=float)
+    a = np.asarray(pred["a"], dtype=float).reshape(order, a0.size)
+    b = np.asarray(pred["b"], dtype=float).reshape(order, a0.size)
+    return [a0] + [np.concatenate([a[k], b[k]]) for k in range(order)]
+
+
+def _coefficients(vectors: Sequence[np.ndarray], outputs: Sequence[str]) -> dict[str, Any]:
+    p = len(outputs)
+    return {"outputs": list(outputs), "a0": np.asarray(vectors[0]).tolist(),
+            "a": [np.asarray(v)[:p].tolist() for v in vectors[1:]],
+            "b": [np.asarray(v)[p:].tolist() for v in vectors[1:]]}
+
+
+def prior_of(previous: Corrections | None, fit: Any,
+             process_noise: float) -> tuple[list[np.ndarray], list[np.ndarray]] | None:
+    """Predicted error per harmonic and its covariance from the flown corrections.
+
+    Files written without a filter state (older ones, or fixed-gamma updates before this
+    module) still carry ``predicted``; their covariance is taken as that of the new fit plus
+    the process noise (the prediction came from a measurement of the same rig).
+    """
+    from ilctool.core.kalman import measurement_covariance
+
+    if previous is None or not previous.predicted:
+        return None
+    pred = previous.predicted
+    if tuple(pred.get("outputs", ())) != tuple(fit.outputs) or len(pred["a"]) != fit.order:
+        return None
+    x = _harmonics(pred, fit.order)
+    if previous.filter is not None:
+        P = [np.asarray(c, dtype=float) for c in previous.filter.covariance]
+        if [c.shape for c in P] == [(v.size, v.size) for v in x]:
+            return x, P
+    P = [measurement_covariance(fit, k) + process_noise**2 * np.eye(v.size)
+         for k, v in enumerate(x)]
+    return x, P
+
+
+def candidate_from_record(flown: Corrections, record: Any,
+                          reference: dict[str, Any]) -> Candidate | None:
+    """The :class:`Candidate` a corrections file's ``monitor`` record describes (it measured
+    ``flown``, the corrections it was computed from); None if the record lacks an estimate."""
+    try:
+        est = record["estimate"]
+        order = len(est["a"])
+        estimate = _harmonics(est, order)
+        cov = [np.asarray(c, dtype=float) for c in record["estimate_covariance"]]
+        norm = float(record["measured_norm"])
+    except (KeyError, TypeError, ValueError):
+        return None
+    if order != flown.order or len(cov) != order + 1:
+        return None
+    return Candidate(corrections=flown, measured_norm=norm, estimate=estimate, covariance=cov,
+                     reference=dict(reference))
+
+
+def supervised_update(
+    fit: Any,
+    jacobians: Sequence[np.ndarray],
+    *,
+    inputs: Sequence[str],
+    omega: float,
+    previous: Corrections | None = None,
+    history: Sequence[Candidate] = (),
+    law: str = "fixed",
+    gamma: float = 1.0,
+    method: str = "pinv",
+    options: dict[str, Any] | None = None,
+    provenance: dict[str, Any] | None = None,
+    jacobian_se: Sequence[np.ndarray | None] | None = None,
+    process_noise: float | None = None,
+    alpha: float = DEFAULT_ALPHA,
+    on_divergence: str = "warn",
+) -> SupervisedResult:
+    r"""Monitor the last flight, then update: fixed-gamma or Kalman law, or roll back.
+
+    Parameters
+    ----------
+    fit : FourierFit
+        The flight's error coefficients.
+    jacobians : sequence of arrays
+        ``[J_0, ..., J_N]`` of the model.
+    inputs, omega, method, options, provenance
+        As :func:`ilctool.core.learning.update_from_jacobians`.
+    previous : Corrections or None
+        The corrections flown (their ``predicted`` and ``filter`` are the prior).
+    history : sequence of Candidate
+        Earlier flown corrections with their measurements, oldest first (for a rollback).
+    law : str
+        ``fixed``: step ``-gamma J^+ y`` on the measurement; ``kalman``: step
+        ``-gamma J^+ x^+`` on the filtered estimate (``gamma = 1``: ``--gamma auto``).
+        Both are multiplied by the step scale of ``previous`` (halved by rollbacks).
+    jacobian_se : sequence of arrays or None
+        Standard errors of the entries of each ``J_k`` (identified models), or None.
+    process_noise : float or None
+        q, m per iteration; default that of ``previous``, else
+        :data:`~ilctool.core.kalman.DEFAULT_PROCESS_NOISE`.
+    alpha : float
+        False-alarm probability of the monitor.
+    on_divergence : str
+        ``warn`` or ``rollback``.
+    """
+    from dataclasses import replace
+
+    from ilctool.core.kalman import (
+        DEFAULT_PROCESS_NOISE,
+        correct,
+        measurement_covariance,
+        predicted_covariance,
+    )
+    from ilctool.core.learning import update_from_jacobians
+    from ilctool.core.types import FilterState
+
+    if law not in LAWS:
+        raise ValueError(f"law must be one of {LAWS}, got {law!r}")
+    N = fit.order
+    q = (process_noise if process_noise is not None else
+         previous.filter.process_noise if previous is not None and previous.filter is not None
+         else DEFAULT_PROCESS_NOISE)
+    scale = previous.filter.step_scale if previous is not None and previous.filter else 1.0
+    flown = previous if previous is not None else Corrections.zero(N, omega, inputs)
+
+    measured = [fit.harmonic_error(k) for k in range(N + 1)]
+    R = [measurement_covariance(fit, k) for k in range(N + 1)]
+    prior = prior_of(previous, fit, q)
+    S = None if prior is None else [P + Rk for P, Rk in zip(prior[1], R, strict=True)]
+    before = None
+    if previous is not None and "estimate" in previous.monitor:
+        est = previous.monitor["estimate"]
+        before = float(np.linalg.norm(np.concatenate(
+            [np.ravel(est["a0"]), np.ravel(est["a"]), np.ravel(est["b"])])))
+    assessment = assess(measured, None if prior is None else prior[0], S, alpha, before)
+
+    use_prior = law == "kalman" and prior is not None and not assessment.inconsistent
+    estimates = [correct((prior[0][k], prior[1][k]) if use_prior and prior else None,
+                         measured[k], R[k], k) for k in range(N + 1)]
+    current = Candidate(corrections=flown, measured_norm=assessment.measured_norm,
+                        estimate=[e.estimate for e in estimates],
+                        covariance=[e.covariance for e in estimates],
+                        reference=dict((provenance or {}).get("previous") or {}))
+    record: dict[str, Any] = {
+        **assessment.as_dict(), "law": law, "alpha": alpha, "flown_iteration": flown.iteration,
+        "estimate": _coefficients(current.estimate, fit.outputs),
+        "estimate_covariance": [np.asarray(c).tolist() for c in current.covariance],
+    }
+    target = choose_rollback(assessment, current, history,
+                             flown_was_rollback=flown.monitor.get("action") == "rollback",
+                             on_divergence=on_divergence)
+    if target is not None:
+        t = target.corrections
+        filt = FilterState(covariance=tuple(predicted_covariance(c, q) for c in target.covariance),
+                           process_noise=q, step_scale=scale * ROLLBACK_STEP_FACTOR)
+        record.update(action="rollback", rollback_to={**target.reference,
+                                                      "iteration": t.iteration})
+        corr = Corrections(
+            iteration=flown.iteration + 1, order=t.order, omega=t.omega, inputs=t.inputs,
+            r0=t.r0, r=t.r, s=t.s, gamma=0.0, method="rollback",
+            predicted=_coefficients(target.estimate, fit.outputs),
+            constraints={"method": "rollback", "law": law}, provenance=dict(provenance or {}),
+            filter=filt, monitor=record)
+        return SupervisedResult(corr, assessment, "rollback", None, target, estimates)
+
+    action = "reset" if law == "kalman" and prior is not None and assessment.inconsistent \
+        else "step"
+    record["action"] = action
+    result = update_from_jacobians(
+        fit, jacobians, inputs=inputs, omega=omega, previous=previous, gamma=gamma * scale,
+        method=method, options=options, provenance=provenance,
+        errors=[e.estimate for e in estimates])
+    se_list = list(jacobian_se) if jacobian_se is not None else [None] * (N + 1)
+    covs = tuple(predicted_covariance(e.covariance, q, se_list[k], result.steps[k].delta)
+                 for k, e in enumerate(estimates))
+    corr = replace(result.corrections,
+                   constraints={**result.corrections.constraints, "law": law},
+                   filter=FilterState(covariance=covs, process_noise=q, step_scale=scale),
+                   monitor=record)
+    return SupervisedResult(corr, assessment, action, result, None, estimates)

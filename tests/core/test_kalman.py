@@ -1,0 +1,101 @@
+"""The Kalman estimate of the repeatable error (ilctool.core.kalman) against closed forms."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from ilctool.core.kalman import (
+    MIN_SE,
+    correct,
+    measurement_covariance,
+    model_covariance,
+    predict,
+    predicted_covariance,
+)
+from ilctool.core.types import FourierFit
+
+
+def _fit(a0_se, a_se, b_se):
+    p = len(a0_se)
+    return FourierFit(order=1, omega=4.0, outputs=tuple("uvw"[:p]), a0=np.zeros(p),
+                      a=np.zeros((1, p)), b=np.zeros((1, p)), a0_se=a0_se, a_se=[a_se],
+                      b_se=[b_se])
+
+
+def test_without_prior_the_measurement_is_taken_as_it_is():
+    y, R = np.array([0.1, -0.2]), np.diag([1e-4, 4e-4])
+    est = correct(None, y, R)
+    np.testing.assert_array_equal(est.estimate, y)
+    np.testing.assert_array_equal(est.covariance, R)
+    np.testing.assert_array_equal(est.gain, np.eye(2))
+    assert est.innovation is None
+
+
+def test_constant_error_without_process_noise_is_the_running_mean():
+    """q = 0 and equal noise: the filter is the running mean, gain 1/(i+1), variance r/(i+1)."""
+    rng = np.random.default_rng(3)
+    r = 0.01**2
+    ys = 0.05 + 0.01 * rng.normal(size=12)
+    est = correct(None, ys[:1], np.array([[r]]))
+    for i in range(1, 12):
+        prior = (est.estimate, predicted_covariance(est.covariance, 0.0))
+        est = correct(prior, ys[i:i + 1], np.array([[r]]))
+        np.testing.assert_allclose(est.gain, [[1 / (i + 1)]], rtol=1e-12)
+        np.testing.assert_allclose(est.estimate, [ys[:i + 1].mean()], rtol=1e-12)
+        np.testing.assert_allclose(est.covariance, [[r / (i + 1)]], rtol=1e-12)
+
+
+def test_process_noise_gives_the_steady_state_gain_of_the_random_walk():
+    """Scalar random walk: the prior variance converges to P = (Q + sqrt(Q^2 + 4 Q R)) / 2."""
+    q, r = 0.002, 0.005**2
+    est = correct(None, np.zeros(1), np.array([[r]]))
+    for _ in range(200):
+        P = predicted_covariance(est.covariance, q)
+        est = correct((est.estimate, P), np.zeros(1), np.array([[r]]))
+    Q = q * q
+    P_ss = (Q + np.sqrt(Q * Q + 4 * Q * r)) / 2
+    np.testing.assert_allclose(est.gain, [[P_ss / (P_ss + r)]], rtol=1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 6))
+def test_joseph_form_equals_the_information_form(seed, n):
+    """P+ (Joseph) equals (P^-1 + R^-1)^-1 and x+ the information-weighted mean."""
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n))
+    P = A @ A.T + 0.1 * np.eye(n)
+    R = np.diag(rng.uniform(0.1, 2.0, n))
+    x, y = rng.normal(size=n), rng.normal(size=n)
+    est = correct((x, P), y, R)
+    info = np.linalg.inv(P) + np.linalg.inv(R)
+    np.testing.assert_allclose(est.covariance, np.linalg.inv(info), rtol=1e-8, atol=1e-10)
+    mean = np.linalg.solve(info, np.linalg.solve(P, x) + np.linalg.solve(R, y))
+    np.testing.assert_allclose(est.estimate, mean, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(est.innovation_cov, P + R)
+
+
+def test_measurement_covariance_pools_cosine_and_sine_and_floors():
+    fit = _fit([0.001, 0.0, 0.003], [0.003, 0.0, 0.001], [0.001, 0.0, 0.007])
+    np.testing.assert_allclose(np.diag(measurement_covariance(fit, 0)),
+                               [1e-6, MIN_SE**2, 9e-6])
+    pooled = [(9e-6 + 1e-6) / 2, MIN_SE**2, (1e-6 + 49e-6) / 2]
+    np.testing.assert_allclose(np.diag(measurement_covariance(fit, 1)), pooled * 2)
+
+
+def test_model_uncertainty_adds_the_variance_of_j_delta():
+    """Monte Carlo: J with independent entry errors J_se, applied to a known delta."""
+    rng = np.random.default_rng(0)
+    J_se = rng.uniform(0.0, 0.1, size=(4, 3))
+    delta = np.array([0.5, -1.0, 2.0])
+    draws = (rng.normal(size=(100_000, 4, 3)) * J_se) @ delta
+    Sigma = model_covariance(J_se, delta)
+    np.testing.assert_allclose(np.diag(Sigma), draws.var(axis=0), rtol=0.03)
+    P = predicted_covariance(np.eye(4) * 1e-4, 0.01, J_se, delta)
+    np.testing.assert_allclose(P, np.eye(4) * (1e-4 + 1e-4) + Sigma)
+
+
+def test_predict_adds_the_models_change():
+    J = np.array([[1.0, 2.0], [0.0, 1.0]])
+    np.testing.assert_allclose(predict([1.0, 1.0], J, [0.5, -1.0]), [-0.5, 0.0])

@@ -1,0 +1,186 @@
+"""Convergence monitoring and the supervised update (ilctool.core.monitor)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from ilctool.core.harmonic import harmonic_matrices
+from ilctool.core.learning import update_from_jacobians
+from ilctool.core.monitor import (
+    Candidate,
+    assess,
+    candidate_from_record,
+    chi2_threshold,
+    choose_rollback,
+    supervised_update,
+)
+from ilctool.core.types import Corrections, FourierFit
+from tests.core.conftest import random_model
+
+
+def test_threshold_is_the_chi2_quantile():
+    assert chi2_threshold(9, 1e-3) == pytest.approx(27.877, abs=1e-3)
+
+
+def test_consistent_innovations_rarely_alarm():
+    """Innovations drawn from S itself: the alarm rate is alpha."""
+    rng = np.random.default_rng(1)
+    S = [np.diag([1e-4, 4e-4, 1e-4]), np.diag(np.full(6, 2e-4))]
+    L = [np.linalg.cholesky(s) for s in S]
+    alarms = 0
+    n = 4000
+    for _ in range(n):
+        pred = [rng.normal(size=3), rng.normal(size=6)]
+        meas = [p + l @ rng.normal(size=p.size) for p, l in zip(pred, L, strict=True)]
+        alarms += assess(meas, pred, S, alpha=0.01).inconsistent
+    assert alarms / n == pytest.approx(0.01, abs=0.006)
+
+
+def test_verdicts():
+    S = [np.eye(2) * 1e-6]
+    grown = assess([np.array([0.1, 0.0])], [np.array([0.01, 0.0])], S, before=0.05)
+    assert grown.verdict == "diverged" and grown.diverged
+    assert grown.statistic == pytest.approx(0.09**2 / 1e-6)
+    assert grown.worst_z == pytest.approx(90.0)
+    assert "grew" in grown.message(3)
+    slower = assess([np.array([0.04, 0.0])], [np.array([0.01, 0.0])], S, before=0.05)
+    assert slower.verdict == "inconsistent" and not slower.diverged
+    ok = assess([np.array([0.0105, 0.0])], [np.array([0.01, 0.0])], S)
+    assert ok.verdict == "ok" and ok.message(1) is None
+    first = assess([np.array([0.1, 0.0])], None, None)
+    assert first.verdict == "unchecked" and first.statistic is None
+    assert chi2.sf(grown.statistic, grown.dof) < 1e-3
+
+
+def _corr(value, it=1):
+    return Corrections(iteration=it, order=0, omega=2.0, inputs=("x",), r0=[value],
+                       r=np.zeros((0, 1)), s=np.zeros((0, 1)))
+
+
+def _cand(value, norm, it):
+    return Candidate(_corr(value, it), norm, [np.zeros(1)], [np.eye(1)], {"file": f"c{it}"})
+
+
+def test_rollback_goes_to_the_best_measured_and_not_twice():
+    diverged = assess([np.array([1.0])], [np.array([0.0])], [np.eye(1) * 1e-4], before=0.1)
+    history = [_cand(0.0, 1.0, 0), _cand(0.5, 0.1, 1), _cand(0.8, 0.3, 2)]
+    current = _cand(1.2, 0.9, 3)
+    best = choose_rollback(diverged, current, history, flown_was_rollback=False,
+                           on_divergence="rollback")
+    assert best is history[1]
+    assert choose_rollback(diverged, current, history, flown_was_rollback=False,
+                           on_divergence="warn") is None
+    assert choose_rollback(diverged, current, history, flown_was_rollback=True,
+                           on_divergence="rollback") is None
+    # a re-flight of the same corrections replaces their earlier measurement
+    refl = [*history, _cand(0.5, 0.95, 4)]
+    assert choose_rollback(diverged, current, refl, flown_was_rollback=False,
+                           on_divergence="rollback").corrections.r0[0] == 0.8
+    ok = assess([np.array([1.0])], [np.array([1.0])], [np.eye(1)])
+    assert choose_rollback(ok, current, history, flown_was_rollback=False,
+                           on_divergence="rollback") is None
+
+
+def _model_fit(rng, model, order, scale=0.05, se=1e-3):
+    p = model.n_outputs
+    return FourierFit(order=order, omega=model.omega, outputs=model.outputs,
+                      a0=rng.normal(size=p) * scale, a=rng.normal(size=(order, p)) * scale,
+                      b=rng.normal(size=(order, p)) * scale, a0_se=np.full(p, se),
+                      a_se=np.full((order, p), se), b_se=np.full((order, p), se))
+
+
+def _linear_flight(rng, Js, d, corr, se):
+    """The error the linear plant J c + d leaves, measured with noise of standard error se."""
+    e = [d[k] + Js[k] @ corr.harmonic_vector(k) for k in range(len(Js))]
+    e = [v + se * rng.normal(size=v.size) for v in e]
+    p = e[0].size
+    N = len(Js) - 1
+    return FourierFit(order=N, omega=corr.omega, outputs=tuple(f"y{i}" for i in range(p)),
+                      a0=e[0], a=[v[:p] for v in e[1:]], b=[v[p:] for v in e[1:]],
+                      a0_se=np.full(p, se), a_se=np.full((N, p), se),
+                      b_se=np.full((N, p), se))
+
+
+def test_first_kalman_step_is_the_gamma_one_step():
+    rng = np.random.default_rng(5)
+    model = random_model(rng, n=4, m=2, p=2)
+    Js = harmonic_matrices(model, 2)
+    fit = _model_fit(rng, model, 2)
+    kal = supervised_update(fit, Js, inputs=model.inputs, omega=model.omega, law="kalman")
+    ref = update_from_jacobians(fit, Js, inputs=model.inputs, omega=model.omega, gamma=1.0)
+    np.testing.assert_allclose(kal.corrections.r0, ref.corrections.r0)
+    np.testing.assert_allclose(kal.corrections.r, ref.corrections.r)
+    assert kal.assessment.verdict == "unchecked" and kal.action == "step"
+    assert kal.corrections.filter is not None
+    assert len(kal.corrections.filter.covariance) == 3
+
+
+def test_kalman_law_averages_noise_and_follows_a_change():
+    """Linear plant with a known J: the Kalman law ends closer to the truth than gamma = 1, and
+    a jump of the disturbance is flagged and followed at once."""
+    rng = np.random.default_rng(11)
+    J = [np.array([[1.0, 0.3], [0.2, 0.8]])]
+    se = 0.01
+    res = {}
+    for law in ("fixed", "kalman"):
+        d = [np.array([0.3, -0.2])]
+        prev, errs, verdicts = None, [], []
+        for i in range(30):
+            if i == 15:
+                d = [np.array([0.5, 0.1])]
+            corr = prev if prev is not None else Corrections.zero(0, 1.0, ("x", "y"))
+            true = d[0] + J[0] @ corr.r0
+            errs.append(float(np.linalg.norm(true)))
+            fit = _linear_flight(rng, J, d, corr, se)
+            out = supervised_update(fit, J, inputs=("x", "y"), omega=1.0, previous=prev,
+                                    law=law, gamma=1.0)
+            verdicts.append(out.assessment.verdict)
+            prev = out.corrections
+        res[law] = (np.array(errs), verdicts)
+    fixed, kal = res["fixed"][0], res["kalman"][0]
+    assert kal[3:15].mean() < 0.6 * fixed[3:15].mean()
+    assert res["kalman"][1][15] == "diverged"
+    assert kal[17] < 3 * se
+    assert sum(v != "ok" for v in res["kalman"][1][1:15]) <= 1
+
+
+def test_wrong_model_is_rolled_back_to_the_best():
+    """J of the model 2.5 times too small: gamma = 1 overshoots to -1.5 e. The monitor catches
+    it, the rollback writes the best corrections and halves the step, which then converges."""
+    rng = np.random.default_rng(2)
+    J_true = [np.array([[1.0]])]
+    J_model = [np.array([[0.4]])]
+    d = [np.array([0.2])]
+    prev, history, errs, actions = None, [], [], []
+    for _ in range(8):
+        corr = prev if prev is not None else Corrections.zero(0, 1.0, ("x",))
+        errs.append(abs(float(d[0][0] + J_true[0][0, 0] * corr.r0[0])))
+        fit = _linear_flight(rng, J_true, d, corr, 1e-3)
+        out = supervised_update(fit, J_model, inputs=("x",), omega=1.0, previous=prev,
+                                history=history, law="kalman", on_divergence="rollback")
+        history.append(Candidate(corr, out.assessment.measured_norm,
+                                 [e.estimate for e in out.estimates],
+                                 [e.covariance for e in out.estimates], {}))
+        actions.append(out.action)
+        prev = out.corrections
+    assert actions[1] == "rollback"
+    assert prev.filter.step_scale == 0.5
+    assert errs[2] == pytest.approx(errs[0], abs=5e-3)     # the best (zero) re-flown
+    assert max(errs[2:]) <= errs[0] + 5e-3
+    assert errs[-1] < 0.01
+
+
+def test_monitor_record_describes_the_flown_corrections():
+    rng = np.random.default_rng(4)
+    J = [np.array([[1.0, 0.0], [0.0, 2.0]])]
+    fit = _linear_flight(rng, J, [np.array([0.1, 0.2])], Corrections.zero(0, 1.0, ("x", "y")),
+                         1e-3)
+    out = supervised_update(fit, J, inputs=("x", "y"), omega=1.0, law="kalman")
+    cand = candidate_from_record(Corrections.zero(0, 1.0, ("x", "y")), out.corrections.monitor,
+                                 {"file": "c0.json"})
+    assert cand is not None
+    np.testing.assert_allclose(cand.estimate[0], fit.a0)
+    assert cand.measured_norm == pytest.approx(np.linalg.norm(fit.a0))
+    assert candidate_from_record(Corrections.zero(0, 1.0, ("x", "y")), {}, {}) is None
