@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from ilctool.cli.options import (
-    fit_from_options,
+    fit_log_options,
     fit_options,
     force_option,
     output_option,
@@ -19,19 +19,21 @@ from ilctool.cli.options import (
 from ilctool.core.types import FourierFit
 from ilctool.errors import OutputExistsError
 
-__all__ = ["command", "fit_table"]
+__all__ = ["command", "fit_header", "fit_table"]
 
 log = logging.getLogger(__name__)
 
-#: The outputs that are positions (m): the Fig. 4 norms are taken over these.
-POSITION_OUTPUTS = ("u", "v", "w")
+#: The outputs that are positions (m): the Fig. 4 norms are taken over these (the error of
+#: one frame: rotating u, v, w; inertial x, y, z; path along, cross, normal).
+POSITION_OUTPUTS = ("u", "v", "w", "x", "y", "z", "along", "cross", "normal")
 
 
 def fit_table(fit: FourierFit) -> str:
     """The Fig. 4 style summary: norms over the position outputs per harmonic, and the peaks.
 
     ``||C a0||``, ``||C a_k||`` and ``||C b_k||`` are Euclidean norms over the outputs among
-    u, v, w (m); other outputs (p, q) are listed by themselves.
+    the position errors of the fit's frame (u, v, w or x, y, z or along, cross, normal; m);
+    other outputs (p, q) are listed by themselves.
     """
     pos = [i for i, o in enumerate(fit.outputs) if o in POSITION_OUTPUTS]
     names = ",".join(fit.outputs[i] for i in pos)
@@ -68,46 +70,77 @@ Examples:
   ilctool fit flight.ulg --preset px4 --circles 5 --settle 1 -o fit.json
   ilctool fit run/ --window 30:45 --outputs u,v,w,p,q -o fit.json
   ilctool fit log.csv --topics my_topics.toml --iteration 2 -o fit.json
+  ilctool fit figure8.csv --topics nanobench.toml --path periodic --frame inertial \\
+      --order auto --circles 2 --settle 1 -o fit.json
 """,
 )
 @click.argument("log_path", metavar="LOG", type=click.Path(exists=True))
 @output_option("Fit file to write (JSON, ilctool.fit/1).")
 @fit_options
 @click.option("--outputs", default="u,v,w", show_default=True,
-              help="Errors to fit, from u,v,w,p,q.")
+              help="Errors to fit, from u,v,w,p,q (rotating frame).")
+@click.option("--path", "path_kind", type=click.Choice(["circle", "periodic", "auto"]),
+              default="circle", show_default=True,
+              help="Reference path: the paper's circle (angle phase), any periodic path "
+                   "(phase 2 pi (t - t0)/T, laps counted like circles), or auto (a circle "
+                   "if it is one, else periodic).")
+@click.option("--frame", type=click.Choice(["rotating", "inertial", "path"]), default=None,
+              help="Error frame: rotating (circle: u, v, w), inertial (x, y, z), path "
+                   "(along, cross, normal). Default: rotating for a circle, inertial else.")
+@click.option("--order-cap", "order_cap", type=click.IntRange(min=1), default=10,
+              show_default=True, help="Highest order --order auto tests.")
 @force_option
-def command(log_path: str, output: str, order: int, circles: int, settle: int,
+def command(log_path: str, output: str, order: int | str, circles: int, settle: int,
             window: str | None, iteration: int | None, preset_name: str | None,
-            topics_file: str | None, outputs: str, max_gap: float, stamp: str,
-            fmt: str | None, pendulum_length: float | None, force: bool) -> None:
-    """Fit the repeated tracking error of LOG as a Fourier series in the circle's phase.
+            topics_file: str | None, outputs: str, path_kind: str, frame: str | None,
+            order_cap: int, max_gap: float, stamp: str, fmt: str | None,
+            pendulum_length: float | None, force: bool) -> None:
+    """Fit the repeated tracking error of LOG as a Fourier series in the path's phase.
 
-    Finds the circle of the reference, the complete circles and the iterations, expresses the
-    error in the rotating frame (u radial, v tangential, w vertical) and averages the fit over
-    the last --circles complete circles of the iteration. Writes the fit file and prints the
-    harmonic norms (paper Fig. 4) and the peak error.
+    Finds the circle of the reference (or, with --path periodic, any closed periodic path:
+    figure-eight, Lissajous, vertical loop), the complete circles (laps) and the iterations,
+    expresses the error in the chosen frame (rotating: u radial, v tangential, w vertical)
+    and averages the fit over the last --circles complete laps of the iteration. Writes the
+    fit file (with the frame, the phase definition and, for --order auto, the order chosen
+    and why) and prints the harmonic norms (paper Fig. 4) and the peak error.
     """
     from ilctool.io.files import write_fit
+    from ilctool.workflows.fit import fit_log
 
     out = Path(output)
     if out.exists() and not force:
         raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
     t_start = time.perf_counter()
-    fit = fit_from_options(log_path, parse_outputs(outputs), order=order, circles=circles,
-                           settle=settle, window=window, iteration=iteration,
-                           preset_name=preset_name, topics_file=topics_file, max_gap=max_gap,
-                           stamp=stamp, fmt=fmt, pendulum_length=pendulum_length)
+    fit = fit_log(log_path, outputs=parse_outputs(outputs), path_kind=path_kind, frame=frame,
+                  order_cap=order_cap,
+                  **fit_log_options(order=order, circles=circles, settle=settle, window=window,
+                                    iteration=iteration, preset_name=preset_name,
+                                    topics_file=topics_file, max_gap=max_gap, stamp=stamp,
+                                    fmt=fmt, pendulum_length=pendulum_length))
     elapsed = time.perf_counter() - t_start
     write_fit(out, fit, force=force)
-    src = fit.source
-    circle = src.get("circle", {})
-    click.echo(
-        f"{src.get('file')}: circle R={circle.get('radius', float('nan')):.4f} m, "
-        f"Omega={fit.omega:+.4f} rad/s, centre ({circle.get('cx', float('nan')):.3f}, "
-        f"{circle.get('cy', float('nan')):.3f}), z0={circle.get('z0', float('nan')):.3f} m; "
-        f"iteration {src.get('iteration')}, circles {list(fit.circles)} "
-        f"({src.get('window_s', [0, 0])[0]:.2f}..{src.get('window_s', [0, 0])[1]:.2f} s, "
-        f"{src.get('samples')} samples)"
-    )
+    click.echo(fit_header(fit))
+    if fit.order_choice is not None:
+        click.echo(f"order: {fit.order_choice.get('reason')}")
     click.echo(fit_table(fit))
     click.echo(f"wrote {out} in {elapsed:.2f} s")
+
+
+def fit_header(fit: FourierFit) -> str:
+    """The first line of the printout: what path, phase, frame, laps and window were fitted."""
+    src = fit.source
+    nan = float("nan")
+    window = src.get("window_s", [0, 0])
+    tail = (f"iteration {src.get('iteration')}, circles {list(fit.circles)} "
+            f"({window[0]:.2f}..{window[1]:.2f} s, {src.get('samples')} samples)")
+    if "path" in src:
+        path = src["path"]
+        return (f"{src.get('file')}: periodic path T={path.get('period_s', nan):.4f} s "
+                f"(omega {fit.omega:+.4f} rad/s), {path.get('laps')} complete laps from "
+                f"t0={path.get('t0_s', nan):.3f} s, frame {fit.frame}; "
+                + tail.replace("circles", "laps", 1))
+    circle = src.get("circle", {})
+    frame = "" if fit.frame in (None, "rotating") else f", frame {fit.frame}"
+    return (f"{src.get('file')}: circle R={circle.get('radius', nan):.4f} m, "
+            f"Omega={fit.omega:+.4f} rad/s, centre ({circle.get('cx', nan):.3f}, "
+            f"{circle.get('cy', nan):.3f}), z0={circle.get('z0', nan):.3f} m{frame}; " + tail)

@@ -13,9 +13,9 @@ if TYPE_CHECKING:
     from ilctool.core.types import FourierFit
     from ilctool.io.topics import TopicMap
 
-__all__ = ["fit_from_options", "fit_log_options", "fit_options", "force_option", "name_values",
-           "output_option", "parse_outputs", "parse_window", "progress_enabled",
-           "topic_map_from_options"]
+__all__ = ["ORDER", "OrderType", "fit_from_options", "fit_log_options", "fit_options",
+           "force_option", "name_values", "output_option", "parse_outputs", "parse_window",
+           "progress_enabled", "topic_map_from_options"]
 
 force_option = click.option(
     "--force", is_flag=True, help="Overwrite an existing output file."
@@ -55,13 +55,38 @@ def name_values(items: tuple[str, ...] | list[str], option: str,
     return out
 
 
+class OrderType(click.ParamType):
+    """``--order``: a non-negative integer or ``auto``."""
+
+    name = "N|auto"
+
+    def convert(self, value: Any, param: click.Parameter | None,
+                ctx: click.Context | None) -> int | str:
+        if isinstance(value, int) and not isinstance(value, bool):
+            n = value
+        elif str(value).strip().lower() == "auto":
+            return "auto"
+        else:
+            try:
+                n = int(str(value))
+            except ValueError:
+                self.fail(f"{value!r} is neither a non-negative integer nor 'auto'", param, ctx)
+        if n < 0:
+            self.fail(f"{n} is negative", param, ctx)
+        return n
+
+
+ORDER = OrderType()
+
+
 def fit_options(func):
     """The options of fitting a log (``ilctool fit``, ``ilctool update LOG``)."""
     from ilctool.io.topics import PRESETS
 
     decorators = [
-        click.option("--order", type=click.IntRange(min=0), default=1, show_default=True,
-                     help="Harmonics N of the Fourier series."),
+        click.option("--order", type=ORDER, default="1", show_default=True,
+                     help="Harmonics N of the Fourier series, or 'auto': the highest harmonic "
+                          "significant against its standard error (recorded with the reason)."),
         click.option("--circles", type=click.IntRange(min=1), default=3, show_default=True,
                      help="Average the last M complete circles of the iteration."),
         click.option("--settle", type=click.IntRange(min=0), default=2, show_default=True,
@@ -131,7 +156,7 @@ def topic_map_from_options(preset_name: str | None, topics_file: str | None) -> 
     return base
 
 
-def fit_log_options(*, order: int, circles: int, settle: int, window: str | None,
+def fit_log_options(*, order: int | str, circles: int, settle: int, window: str | None,
                     iteration: int | None, preset_name: str | None, topics_file: str | None,
                     max_gap: float, stamp: str, fmt: str | None,
                     pendulum_length: float | None) -> dict[str, Any]:

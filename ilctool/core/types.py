@@ -215,6 +215,14 @@ class FourierFit:
         Peak horizontal position error ``max sqrt(u~^2 + v~^2)``, m, when u and v are outputs.
     source : mapping
         Where the data came from (file, sha256, topics, time window).
+    frame : str or None
+        Error frame: ``rotating`` (circle: u, v, w), ``inertial`` (x, y, z) or ``path``
+        (along, cross, normal); ``None`` in files written before frames existed (rotating).
+    phase : mapping or None
+        The phase definition: ``kind`` ``circle`` (angle about the centre) or ``periodic``
+        (``period_s``, ``t0_s``: theta = 2 pi (t - t0)/T, t in s since the log start).
+    order_choice : mapping or None
+        With ``--order auto``: the order picked per output and why.
     """
 
     order: int
@@ -231,6 +239,9 @@ class FourierFit:
     peak: np.ndarray | None = None
     peak_horizontal: float | None = None
     source: Mapping[str, Any] = field(default_factory=dict)
+    frame: str | None = None
+    phase: Mapping[str, Any] | None = None
+    order_choice: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         o = "fit"
@@ -263,6 +274,12 @@ class FourierFit:
             set_(self, "peak_horizontal", float(ph))
         set_(self, "circles", tuple(int(c) for c in self.circles))
         set_(self, "source", _freeze_mapping(self.source))
+        if self.frame is not None and not isinstance(self.frame, str):
+            raise FitError(f"fit: frame must be a name, got {self.frame!r}")
+        for name in ("phase", "order_choice"):
+            value = getattr(self, name)
+            if value is not None:
+                set_(self, name, _freeze_mapping(value))
 
     @property
     def n_outputs(self) -> int:

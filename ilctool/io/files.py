@@ -332,6 +332,12 @@ def fit_to_dict(fit: FourierFit) -> dict[str, Any]:
         doc["rms"] = _list(fit.rms)
     if fit.peak is not None:
         doc["peak"] = _list(fit.peak)
+    if fit.frame is not None:
+        doc["frame"] = fit.frame
+    if fit.phase is not None:
+        doc["phase"] = _jsonable(fit.phase)
+    if fit.order_choice is not None:
+        doc["order_choice"] = _jsonable(fit.order_choice)
     return doc
 
 
@@ -353,6 +359,7 @@ def read_fit(path: str | os.PathLike[str]) -> FourierFit:
         a=doc["a"], b=doc["b"], a0_se=doc["a0_se"], a_se=doc["a_se"], b_se=doc["b_se"],
         circles=circles["indices"], rms=doc.get("rms"), peak=doc.get("peak"),
         peak_horizontal=doc.get("peak_horizontal"), source=doc.get("source", {}),
+        frame=doc.get("frame"), phase=doc.get("phase"), order_choice=doc.get("order_choice"),
     ))
 
 

@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ilctool.core.order import DEFAULT_CAP as DEFAULT_ORDER_CAP
 from ilctool.core.segmentation import (
     Circle,
     IterationSegment,
@@ -60,7 +61,6 @@ from ilctool.core.segmentation import (
     circle_table,
     estimate_circle,
     iteration_segments,
-    plan_circles,
     segment,
 )
 from ilctool.core.types import FourierFit
@@ -68,6 +68,13 @@ from ilctool.errors import FitError, IlcError, LogFormatError, SegmentationError
 from ilctool.io.readers.base import LogReader
 from ilctool.io.signals import Signal, TopicInfo
 from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
+from ilctool.workflows.fit_periodic import (
+    check_path_options,
+    circle_phase,
+    fit_in_frame,
+    is_paper_case,
+    plan_path,
+)
 
 if TYPE_CHECKING:
     from ilctool.core.fourier import SeriesCoefficients
@@ -244,7 +251,7 @@ def _role_track(reader: LogReader, tmap: TopicMap, sig: Signal, role: str, t0_ns
 def fit_log(
     path: Path | str,
     *,
-    order: int = 1,
+    order: int | str = 1,
     circles: int = 3,
     settle: int = 2,
     window: tuple[float, float] | None = None,
@@ -256,6 +263,9 @@ def fit_log(
     fmt: str | None = None,
     min_radius_m: float = 0.05,
     pendulum_length_m: float | None = None,
+    path_kind: str = "circle",
+    frame: str | None = None,
+    order_cap: int = DEFAULT_ORDER_CAP,
 ) -> FourierFit:
     r"""Fit the repeated rotating-frame error of one iteration of a log as a Fourier series.
 
@@ -263,12 +273,13 @@ def fit_log(
     ----------
     path : path
         The log (any format :func:`~ilctool.io.readers.open_log` reads).
-    order : int
-        N, harmonics fitted.
+    order : int or "auto"
+        N, harmonics fitted; ``"auto"``: chosen from the data
+        (:func:`~ilctool.core.order.choose_order`, up to ``order_cap``).
     circles : int
-        Average the last ``circles`` complete circles of the iteration.
+        Average the last ``circles`` complete circles (laps) of the iteration.
     settle : int
-        Complete circles skipped after the start and after each iteration change.
+        Complete circles (laps) skipped after the start and after each iteration change.
     window : (float, float), optional
         ``(t0, t1)`` in s since the log's start: use every complete circle inside instead.
     topic_map : TopicMap, optional
@@ -288,14 +299,26 @@ def fit_log(
     pendulum_length_m : float, optional
         L for the nominal ``p_bar``; default from the log's metadata, else ``p_bar`` is the
         mean of ``p`` over the window.
+    path_kind : {"circle", "periodic", "auto"}
+        The reference's path: the paper's circle (angle phase), any periodic path (phase
+        ``2 pi (t - t0)/T``, laps for circles), or a circle if it is one, else periodic
+        (:mod:`ilctool.workflows.fit_periodic`).
+    frame : {"rotating", "inertial", "path"}, optional
+        Error frame; default ``rotating`` for a circle, ``inertial`` for a periodic path.
+        ``inertial`` and ``path`` fit x, y, z / along, cross, normal (``outputs`` is then
+        ignored, but may not ask for p, q).
+    order_cap : int
+        Highest order ``order="auto"`` tests.
 
     Returns
     -------
     FourierFit
-        ``omega`` is the estimated signed circle rate (rad/s); ``circles`` the indices of the
-        circles averaged; ``rms``, ``peak`` per output and ``peak_horizontal``
-        (:math:`\max\sqrt{\tilde u^2 + \tilde v^2}`) over those circles; ``source`` the file
-        name, sha256, format, topics, stamp, time window, iteration and circle.
+        ``omega`` is the estimated signed circle rate (rad/s; ``2 pi / T`` for a periodic
+        path); ``frame``, ``phase`` and (``order="auto"``) ``order_choice`` are recorded;
+        ``circles`` the indices of the circles averaged; ``rms``, ``peak`` per output and
+        ``peak_horizontal`` (:math:`\max\sqrt{\tilde u^2 + \tilde v^2}`) over those circles;
+        ``source`` the file name, sha256, format, topics, stamp, time window, iteration and
+        circle (or path).
 
     Raises
     ------
@@ -306,10 +329,11 @@ def fit_log(
     name = p.name
     outputs = tuple(outputs)
     try:
+        check_path_options(path_kind, frame, order, outputs)
         options = SegmentOptions(circles=circles, settle=settle, window=window,
                                  iteration=iteration, outputs=outputs, max_gap_s=max_gap_s,
                                  min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
-    except SegmentationError as err:
+    except (SegmentationError, FitError) as err:
         raise _prefixed(err, name) from None
     need_pendulum = "p" in outputs or "q" in outputs
     with _open(p, fmt) as reader:
@@ -336,8 +360,8 @@ def fit_log(
         default_iteration = _meta_int(meta, "ilctool.run", "iteration")
         try:
             log.debug("finding the circles of %s", name)
-            plan = plan_circles(reference, iteration=it_track, options=options,
-                                default_iteration=default_iteration)
+            plan = plan_path(reference, iteration=it_track, options=options,
+                             default_iteration=default_iteration, path=path_kind)
         except (LogFormatError, SegmentationError) as exc:
             raise _prefixed(exc, name) from None
         # The measurement (the bulk of a log) is read for the selected circles only; the margin
@@ -359,9 +383,7 @@ def fit_log(
             pendulum = _role_track(reader, tmap, pend_sig, "pendulum", t0_ns, clock_ns)
         fmt_name = reader.format
     log.debug("fitting %s", name)
-    seg, coef = _segment_and_fit(name, reference, measured, pendulum, it_track, options, plan,
-                                 order)
-    sel = seg.selection
+    sel = plan.selection
     to_ns = lambda t: int(t0_ns + round(t * 1e9))  # noqa: E731
     source: dict[str, Any] = {
         "file": name,
@@ -376,6 +398,12 @@ def fit_log(
         "iteration": sel.iteration,
         "settle": settle if window is None else None,
     }
+    if not is_paper_case(plan, frame, order):
+        return fit_in_frame(name, plan, reference, measured, pendulum, it_track, options,
+                            frame=frame, order=order, order_cap=order_cap, source=source)
+    assert isinstance(plan, Plan) and not isinstance(order, str)
+    seg, coef = _segment_and_fit(name, reference, measured, pendulum, it_track, options, plan,
+                                 order)
     return _fourier_fit(seg, coef, order, outputs, source)
 
 
@@ -415,7 +443,7 @@ def _fourier_fit(seg: Segmentation, coef: SeriesCoefficients, order: int,
     return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
                       b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=seg.selection.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
-                      source=source)
+                      source=source, frame="rotating", phase=circle_phase(circle))
 
 
 def fit_arrays(
@@ -423,7 +451,7 @@ def fit_arrays(
     measured_xyz: ArrayLike,
     reference_xyz: ArrayLike,
     *,
-    order: int = 1,
+    order: int | str = 1,
     circles: int = 3,
     settle: int = 2,
     window: tuple[float, float] | None = None,
@@ -434,6 +462,9 @@ def fit_arrays(
     min_radius_m: float = 0.05,
     pendulum_length_m: float | None = None,
     name: str = "arrays",
+    path_kind: str = "circle",
+    frame: str | None = None,
+    order_cap: int = DEFAULT_ORDER_CAP,
 ) -> FourierFit:
     r"""Fit the repeated rotating-frame error of plain arrays, as :func:`fit_log` fits a log.
 
@@ -451,6 +482,8 @@ def fit_arrays(
         Reference position on the circle, m; on ``t_s``, or on ``reference_t_s``.
     order, circles, settle, window, outputs, max_gap_s, min_radius_m, pendulum_length_m
         As for :func:`fit_log`.
+    path_kind, frame, order_cap
+        As for :func:`fit_log` (any periodic path, error frame, ``order="auto"``).
     reference_t_s : (n_r,) array, optional
         Times of the reference samples, s (default ``t_s``).
     pendulum_pq : (n, 2) array, optional
@@ -471,6 +504,7 @@ def fit_arrays(
     """
     outputs = tuple(outputs)
     try:
+        check_path_options(path_kind, frame, order, outputs)
         options = SegmentOptions(circles=circles, settle=settle, window=window,
                                  outputs=outputs, max_gap_s=max_gap_s,
                                  min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
@@ -486,14 +520,19 @@ def fit_arrays(
             if tr.values.shape[1] != 3:
                 raise LogFormatError(f"{tr.name}: needs 3 columns (x, y, z), got "
                                      f"{tr.values.shape[1]}")
-        plan = plan_circles(reference, options=options)
-    except (LogFormatError, SegmentationError) as exc:
+        plan = plan_path(reference, iteration=None, options=options, default_iteration=None,
+                         path=path_kind)
+    except (LogFormatError, SegmentationError, FitError) as exc:
         raise _prefixed(exc, name) from None
-    seg, coef = _segment_and_fit(name, reference, measured, pendulum, None, options, plan, order)
-    sel = seg.selection
+    sel = plan.selection
     source: dict[str, Any] = {"file": name, "window_s": [sel.t_start, sel.t_end],
                               "iteration": sel.iteration,
                               "settle": settle if window is None else None}
+    if not is_paper_case(plan, frame, order):
+        return fit_in_frame(name, plan, reference, measured, pendulum, None, options,
+                            frame=frame, order=order, order_cap=order_cap, source=source)
+    assert isinstance(plan, Plan) and not isinstance(order, str)
+    seg, coef = _segment_and_fit(name, reference, measured, pendulum, None, options, plan, order)
     return _fourier_fit(seg, coef, order, outputs, source)
 
 

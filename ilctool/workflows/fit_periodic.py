@@ -1,0 +1,265 @@
+r"""Any periodic path, any error frame, the order from the data: the parts of ``fit`` beyond
+the paper's circle.
+
+:func:`~ilctool.workflows.fit.fit_log` and :func:`~ilctool.workflows.fit.fit_arrays` call
+these when asked for ``path="periodic"`` (or ``"auto"`` on a reference that is not a circle),
+a frame other than the circle's rotating one, or ``order="auto"``; a circle in its rotating
+frame at a given order takes the paper's way, unchanged.
+
+- Path and phase: a circle keeps the angle phase of :mod:`ilctool.core.segmentation`; any
+  other closed path gets :func:`ilctool.core.periodic.detect_periodic`'s
+  :math:`\theta = 2\pi (t - t_0)/T` (optionally aligned to a nominal path), its complete laps
+  chosen by the same ``circles`` / ``settle`` / ``window`` / ``iteration`` rules as circles.
+- Frames (:mod:`ilctool.core.frames`): ``rotating`` (circles only), ``inertial``, ``path``.
+- Order: an integer, or ``"auto"`` (:func:`ilctool.core.order.choose_order`).
+
+The fit records ``frame``, ``phase`` (kind, period, t0, laps) and, for ``--order auto``,
+``order_choice`` (what was picked and why).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ilctool.core.frames import (
+    FRAME_OUTPUTS,
+    FRAMES,
+    FrameError,
+    circle_tangent,
+    inertial_error,
+    path_axes,
+    rotating_to_inertial,
+    to_path_frame,
+)
+from ilctool.core.order import DEFAULT_CAP, OrderChoice, choose_order
+from ilctool.core.periodic import PeriodicPath, align_phase, detect_periodic, lap_table
+from ilctool.core.segmentation import (
+    Circle,
+    CircleTable,
+    IterationSegment,
+    Plan,
+    SegmentOptions,
+    Selection,
+    Track,
+    check_finite,
+    check_gaps,
+    check_stamps,
+    iteration_segments,
+    plan_circles,
+    segment,
+    select_circles,
+)
+from ilctool.core.types import FourierFit
+from ilctool.errors import FitError, LogFormatError, SegmentationError
+
+__all__ = ["PATHS", "PeriodicPlan", "check_path_options", "plan_path", "fit_in_frame",
+           "circle_phase", "is_paper_case"]
+
+#: What ``path`` may be.
+PATHS: tuple[str, ...] = ("auto", "circle", "periodic")
+
+
+@dataclass(frozen=True, eq=False)
+class PeriodicPlan:
+    """The reference's part of a periodic segmentation: path, laps, iterations, selection
+    (the periodic counterpart of :class:`~ilctool.core.segmentation.Plan`)."""
+
+    path: PeriodicPath
+    table: CircleTable
+    iterations: tuple[IterationSegment, ...]
+    selection: Selection
+
+
+def check_path_options(path: str, frame: str | None, order: int | str,
+                       outputs: tuple[str, ...]) -> None:
+    """Refuse unknown path kinds, frames and orders, and outputs a frame cannot give.
+
+    Raises
+    ------
+    SegmentationError, FitError
+        One line saying what is allowed.
+    """
+    if path not in PATHS:
+        raise SegmentationError(f"path must be one of {', '.join(PATHS)}, got {path!r}")
+    if frame is not None and frame not in FRAMES:
+        raise SegmentationError(f"frame must be one of {', '.join(FRAMES)}, got {frame!r}")
+    if frame not in (None, "rotating") and any(o in ("p", "q") for o in outputs):
+        raise SegmentationError("outputs p and q are the pendulum's in the rotating frame; "
+                                f"the {frame} frame fits x, y, z errors only")
+    if path == "periodic" and frame == "rotating":
+        raise SegmentationError("the rotating frame is the circle's; use --frame inertial or "
+                                "--frame path for a periodic path")
+    if order != "auto" and (isinstance(order, bool) or not isinstance(order, (int, np.integer))
+                            or order < 0):
+        raise FitError(f"order must be a non-negative integer or 'auto', got {order!r}")
+
+
+def is_paper_case(plan: Plan | PeriodicPlan, frame: str | None, order: int | str) -> bool:
+    """Whether this is the paper's case (a circle, rotating frame, given order)."""
+    return isinstance(plan, Plan) and frame in (None, "rotating") and order != "auto"
+
+
+def _laps_message(err: SegmentationError) -> SegmentationError:
+    """The circle selection's message with "lap" for "circle"."""
+    return SegmentationError(str(err).replace("circle", "lap"))
+
+
+def plan_path(reference: Track, *, iteration: Track | None, options: SegmentOptions,
+              default_iteration: int | None, path: str,
+              nominal: Callable[[np.ndarray], np.ndarray] | None = None
+              ) -> Plan | PeriodicPlan:
+    """Find the circle (``path="circle"``), the periodic path (``"periodic"``), or the circle
+    and, if the reference is not one, the periodic path (``"auto"``); then the laps,
+    iterations and selection.
+
+    Raises
+    ------
+    LogFormatError, SegmentationError
+        Bad stamps; no circle / no periodic path (for ``"auto"``: both reasons); too few
+        complete laps; bad window or iteration.
+    """
+    if path in ("circle", "auto"):
+        try:
+            return plan_circles(reference, iteration=iteration, options=options,
+                                default_iteration=default_iteration)
+        except SegmentationError as err:
+            if path == "circle" or not str(err).startswith("no circular reference"):
+                raise
+            circle_reason = str(err)
+    else:
+        circle_reason = ""
+    for tr in [reference] + ([iteration] if iteration is not None and len(iteration) else []):
+        check_stamps(tr)
+    try:
+        found = detect_periodic(reference)
+        if nominal is not None:
+            found = align_phase(found, nominal)
+    except SegmentationError as err:
+        if circle_reason:
+            raise SegmentationError(f"{circle_reason}; {err}") from None
+        raise
+    table = lap_table(found, reference)
+    segs = iteration_segments(table, iteration, default_iteration)
+    try:
+        selection = select_circles(table, segs, circles=options.circles, settle=options.settle,
+                                   iteration=options.iteration, window=options.window)
+    except SegmentationError as err:
+        raise _laps_message(err) from None
+    return PeriodicPlan(found, table, segs, selection)
+
+
+def circle_phase(circle: Circle) -> dict[str, Any]:
+    """The phase record of a circle (the paper's angle phase)."""
+    return {"kind": "circle", "definition": "theta = unwrap(atan2(y_ref - cy, x_ref - cx))",
+            "omega": circle.omega, "period_s": circle.period_s, "cx": circle.cx,
+            "cy": circle.cy}
+
+
+def _error(name: str, plan: Plan | PeriodicPlan, reference: Track, measured: Track,
+           pendulum: Track | None, iteration: Track | None, options: SegmentOptions,
+           frame: str) -> tuple[FrameError, np.ndarray, float | None]:
+    """The error in ``frame`` over the selection, its inertial form (n, 3) and ``p_bar``."""
+    if isinstance(plan, Plan):
+        if frame == "rotating":
+            err = segment(reference, measured, pendulum=pendulum, iteration=iteration,
+                          options=options, plan=plan).error
+            xyz = (rotating_to_inertial(err) if all(o in err.outputs for o in "uvw")
+                   else np.full((err.t_s.size, 3), np.nan))
+            return (FrameError("rotating", err.t_s, err.theta, err.groups, err.outputs,
+                               err.values), xyz, err.p_bar)
+        full = segment(reference, measured, iteration=iteration, plan=plan,
+                       options=replace(options, outputs=("u", "v", "w"))).error
+        xyz = rotating_to_inertial(full)
+        values = xyz
+        if frame == "path":
+            axes = path_axes(circle_tangent(full.theta, plan.circle.omega),
+                             np.array([0.0, 0.0, 1.0]))
+            values = np.einsum("nij,nj->ni", axes, xyz)
+        return (FrameError(frame, full.t_s, full.theta, full.groups, FRAME_OUTPUTS[frame],
+                           values), xyz, None)
+    sel = plan.selection
+    t0, t1 = sel.t_start, sel.t_end
+    check_stamps(measured)
+    for tr in (reference, measured):
+        check_finite(tr, t0 - options.max_gap_s, t1 + options.max_gap_s, [0, 1, 2])
+        check_gaps(tr, t0, t1, options.max_gap_s)
+    t, xyz = inertial_error(measured, reference, t0, t1)
+    theta = plan.path.phase(t)
+    groups = np.searchsorted(plan.table.bounds, t, side="right") - 1
+    values = xyz if frame == "inertial" else to_path_frame(xyz, theta, plan.path.model)
+    return (FrameError(frame, t, theta, groups.astype(np.int64), FRAME_OUTPUTS[frame], values),
+            xyz, None)
+
+
+def fit_in_frame(name: str, plan: Plan | PeriodicPlan, reference: Track, measured: Track,
+                 pendulum: Track | None, iteration: Track | None, options: SegmentOptions,
+                 *, frame: str | None, order: int | str, order_cap: int = DEFAULT_CAP,
+                 source: Mapping[str, Any]) -> FourierFit:
+    """The error over the selected laps in ``frame``, its order and its Fourier fit.
+
+    Parameters
+    ----------
+    name : str
+        For messages.
+    plan : Plan or PeriodicPlan
+        From :func:`plan_path`.
+    reference, measured, pendulum, iteration : Track
+        As for :func:`~ilctool.core.segmentation.segment`.
+    options : SegmentOptions
+    frame : str or None
+        ``None``: ``rotating`` for a circle, ``inertial`` for a periodic path.
+    order : int or "auto"
+    order_cap : int
+        Highest order ``"auto"`` tests.
+    source : mapping
+        Completed with ``samples``, the circle or the path, and ``p_bar``.
+
+    Raises
+    ------
+    LogFormatError, SegmentationError, FitError
+        One line starting with ``name``.
+    """
+    from ilctool.core.fourier import fit_series
+    from ilctool.workflows.fit import _prefixed
+
+    if frame is None:
+        frame = "rotating" if isinstance(plan, Plan) else "inertial"
+    choice: OrderChoice | None = None
+    try:
+        err, xyz, p_bar = _error(name, plan, reference, measured, pendulum, iteration,
+                                 options, frame)
+        if order == "auto":
+            choice = choose_order(err.theta, err.values, err.groups, err.outputs,
+                                  cap=order_cap)
+            n = choice.order
+        else:
+            n = int(order)
+        coef = fit_series(err.theta, err.values, n, groups=err.groups)
+    except (LogFormatError, SegmentationError, FitError) as exc:
+        raise _prefixed(exc, name) from None
+    y = err.values
+    src: dict[str, Any] = {**source, "samples": int(y.shape[0])}
+    if isinstance(plan, Plan):
+        c = plan.circle
+        src["circle"] = {"cx": c.cx, "cy": c.cy, "z0": c.z0, "radius": c.radius,
+                         "omega": c.omega}
+        omega, phase = c.omega, circle_phase(c)
+    else:
+        pp = plan.path
+        src["path"] = {"period_s": pp.period_s, "t0_s": pp.t0_s, "laps": pp.laps,
+                       "center": [float(v) for v in pp.model.a0], "extent_m": pp.extent_m}
+        omega, phase = pp.omega, pp.describe()
+    if p_bar is not None:
+        src["p_bar"] = p_bar
+    peak_h = (float(np.max(np.hypot(xyz[:, 0], xyz[:, 1]))) if np.all(np.isfinite(xyz))
+              else None)
+    return FourierFit(order=n, omega=omega, outputs=err.outputs, a0=coef.a0, a=coef.a,
+                      b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
+                      circles=plan.selection.circles, rms=np.sqrt(np.mean(y**2, axis=0)),
+                      peak=np.max(np.abs(y), axis=0), peak_horizontal=peak_h, source=src,
+                      frame=frame, phase=phase,
+                      order_choice=None if choice is None else choice.describe())
