@@ -211,6 +211,9 @@ class PeriodicPath:
         The on-path tolerance used, m.
     coarse_period_s : float
         The autocorrelation estimate ``T0``, s.
+    sample_interval_s : float
+        Median interval of the reference samples, s: a lap that ends less than half of it
+        after the last on-path sample is complete.
     alignment_rms : float or None
         After :func:`align_phase`: RMS distance between the model and the nominal path, m.
     """
@@ -227,6 +230,7 @@ class PeriodicPath:
     extent_m: float
     tolerance_m: float
     coarse_period_s: float
+    sample_interval_s: float = 0.0
     alignment_rms: float | None = None
 
     @property
@@ -666,7 +670,23 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
                          axis=1)
     keep = on & (res <= max(5.0 * float(np.median(res[on])), opts.tol_abs_m))
     model, rss = _fit_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
-    bounds = _laps(t_start, t_end, period, t_start)
+    # Extend the interval outwards over samples that lie on the model at their own phase:
+    # the still test keeps ~tol/speed out at either end, but a hover on the path's first
+    # point is not on the path a moment earlier (nor the exit a moment after its end).
+    res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
+                         axis=1)
+    thr = min(max(5.0 * float(np.median(res[keep])), opts.tol_abs_m), tol)
+    idx = np.flatnonzero(on)
+    i0, i1 = int(idx[0]), int(idx[-1])
+    while i0 > 0 and res[i0 - 1] <= thr and t_start - t_raw[i0 - 1] <= 0.1 * period:
+        i0 -= 1
+    while i1 < t_raw.size - 1 and res[i1 + 1] <= thr and t_raw[i1 + 1] - t_end <= 0.1 * period:
+        i1 += 1
+    new_start = float(t_raw[i0])
+    model = model.shifted(-2 * np.pi * (new_start - t_start) / period)
+    t_start, t_end = new_start, float(t_raw[i1])
+    dt_raw = float(np.median(np.diff(t_raw)))
+    bounds = _laps(t_start, t_end + 0.5 * dt_raw, period, t_start)
     if bounds.size - 1 < opts.min_laps:
         raise SegmentationError(
             f"no periodic reference: {name} holds {max(bounds.size - 1, 0)} complete lap(s) "
@@ -675,7 +695,8 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
     return PeriodicPath(
         name=name, period_s=period, t0_s=t_start, t_start=t_start, t_end=t_end,
         bounds=bounds, model=model, residual_rms=float(np.sqrt(rss / max(keep.sum(), 1))),
-        drift_m=_drift(g, period)[0], extent_m=extent, tolerance_m=tol, coarse_period_s=period0)
+        drift_m=_drift(g, period)[0], extent_m=extent, tolerance_m=tol, coarse_period_s=period0,
+        sample_interval_s=dt_raw)
 
 
 # ------------------------------------------------------------------------------------------
@@ -735,7 +756,7 @@ def align_phase(path: PeriodicPath, nominal: Callable[[np.ndarray], np.ndarray],
             f"{path.name}: the reference does not follow the nominal path ({rms:.3g} m rms "
             f"apart at the best phase shift)")
     t0 = path.t0_s - phi * path.period_s / (2 * np.pi)
-    bounds = _laps(path.t_start, path.t_end, path.period_s, t0)
+    bounds = _laps(path.t_start, path.t_end + 0.5 * path.sample_interval_s, path.period_s, t0)
     if bounds.size < 2:
         raise SegmentationError(
             f"{path.name}: no complete lap in the phase of the nominal path "
@@ -748,7 +769,7 @@ def align_phase(path: PeriodicPath, nominal: Callable[[np.ndarray], np.ndarray],
         t_end=path.t_end, bounds=bounds, model=path.model.shifted(shift),
         residual_rms=path.residual_rms, drift_m=path.drift_m, extent_m=path.extent_m,
         tolerance_m=path.tolerance_m, coarse_period_s=path.coarse_period_s,
-        alignment_rms=rms)
+        sample_interval_s=path.sample_interval_s, alignment_rms=rms)
 
 
 def lap_table(path: PeriodicPath, reference: Track) -> CircleTable:
