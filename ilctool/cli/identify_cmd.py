@@ -18,16 +18,16 @@ from ilctool.cli.options import (
     progress_enabled,
     topic_map_from_options,
 )
-from ilctool.core.identification import (
-    DESIGNS,
-    JacobianEstimate,
+from ilctool.core.convergence import (
     convergence_radii,
     full_convergence_radius,
     iterations_to_reduce,
-    refine_jacobians,
     relative_difference,
 )
+from ilctool.core.estimation import JacobianEstimate
+from ilctool.core.excitation import DESIGNS
 from ilctool.core.learning import DEFAULT_GAMMA, check_gamma, model_jacobians
+from ilctool.core.refinement import refine_jacobians
 from ilctool.core.types import ClosedLoopModel, HarmonicModel
 from ilctool.errors import IdentificationError, OutputExistsError
 from ilctool.io.topics import PRESETS
@@ -349,7 +349,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     Js_id = harmonic.jacobians(harmonic.order)
     se_id: list[np.ndarray | None] = [None] * len(Js_id)
     if harmonic.J_se is not None and harmonic.J0_se is not None:
-        se_id = [np.array(harmonic.J0_se)] + [np.array(s) for s in harmonic.J_se]
+        se_id = [np.array(harmonic.J0_se), *(np.array(s) for s in harmonic.J_se)]
     cmp = None
     if reference_path is not None:
         reference = read_model(reference_path)
@@ -404,7 +404,7 @@ def _cross_check(harmonic: HarmonicModel, logs: Sequence[str], order: int, circl
                  flown: dict[str, str], corr_paths: Sequence[str]) -> list[float | None] | None:
     """Prediction NRMSE of the state-space J_k on the logs read as correction experiments
     (None when the logs cannot be read as such or do not vary)."""
-    from ilctool.core.identification import prediction_nrmse
+    from ilctool.core.estimation import prediction_nrmse
     from ilctool.errors import IlcError
     from ilctool.workflows.identify import experiments_from_logs, load_corrections_files
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -77,7 +78,7 @@ def command(ctx: click.Context, output: str, scenario: str, circles: float,
     target = Path(output)
     if (target.exists() or target.is_symlink()) and not force:
         raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
-    overrides = {}
+    overrides: dict[str, Any] = {}
     if radius is not None:
         overrides["radius_m"] = radius
     if rate is not None:

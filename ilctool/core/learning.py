@@ -25,7 +25,13 @@ from typing import Any
 import numpy as np
 
 from ilctool.core.harmonic import harmonic_matrices
-from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
+from ilctool.core.types import (
+    OMEGA_RTOL,
+    ClosedLoopModel,
+    Corrections,
+    FourierFit,
+    HarmonicModel,
+)
 from ilctool.errors import CorrectionsError, LimitError, MismatchError
 
 __all__ = [
@@ -52,8 +58,6 @@ __all__ = [
 DEFAULT_RCOND = 1e-6
 #: The paper's learning rate.
 DEFAULT_GAMMA = 0.3
-#: Largest relative difference between the fit's and the model's omega accepted as the same motion.
-OMEGA_RTOL = 0.02
 #: Hard amplitude limits on the correction v_hat(theta) per rig input channel (thrust in m/s^2,
 #: rates in rad/s). An update that would exceed one is refused. Channels not named are unlimited.
 #: The paper scenario's converged correction peaks at about 3.5 m/s^2 and 3.3 rad/s: the stiff
@@ -138,19 +142,26 @@ UpdateMethod = Callable[
     tuple[list[np.ndarray], dict[str, Any]],
 ]
 
+def _cvxpy_method(Js: Sequence[np.ndarray], errors: Sequence[np.ndarray], gamma: float,
+                  previous: Corrections, options: Mapping[str, Any]
+                  ) -> tuple[list[np.ndarray], dict[str, Any]]:
+    """The regularised, constrained law of :mod:`ilctool.core.regularized` (imports cvxpy)."""
+    from ilctool.core.regularized import solve_regularized
+
+    return solve_regularized(Js, errors, gamma, previous, options)
+
+
 #: Update laws by name. Each returns the per-harmonic changes and a JSON-able info mapping that
 #: is written into the corrections file as ``constraints``.
-METHODS: dict[str, UpdateMethod] = {"pinv": _pinv_method}
+METHODS: dict[str, UpdateMethod] = {"pinv": _pinv_method, "cvxpy": _cvxpy_method}
 
 
 def register_method(name: str, method: UpdateMethod) -> None:
-    """Add an update law to :data:`METHODS` (e.g. the cvxpy-regularised one)."""
+    """Add an update law to :data:`METHODS`."""
     METHODS[name] = method
 
 
 def _get_method(name: str) -> UpdateMethod:
-    if name == "cvxpy" and name not in METHODS:
-        import ilctool.core.regularized  # noqa: F401  (registers itself; imports cvxpy lazily)
     try:
         return METHODS[name]
     except KeyError:

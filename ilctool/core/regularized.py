@@ -1,4 +1,5 @@
-r"""Regularised, constrained update law solved with cvxpy (``method="cvxpy"``).
+r"""Regularised, constrained update law solved with cvxpy (``method="cvxpy"`` of
+:data:`ilctool.core.learning.METHODS`).
 
 All harmonics are solved jointly:
 
@@ -26,7 +27,6 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.learning import register_method
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError, SolverError
 
@@ -168,5 +168,3 @@ def solve_regularized(
     }
     return values, info
 
-
-register_method("cvxpy", solve_regularized)

@@ -16,7 +16,12 @@ import numpy as np
 
 from ilctool.errors import CorrectionsError, FitError, ModelError
 
-__all__ = ["ClosedLoopModel", "HarmonicModel", "FourierFit", "Corrections", "frozen_array"]
+__all__ = ["ClosedLoopModel", "HarmonicModel", "FourierFit", "Corrections", "OMEGA_RTOL",
+           "frozen_array"]
+
+#: Largest relative difference between two circle rates (of fits, models, corrections)
+#: accepted as the same motion.
+OMEGA_RTOL = 0.02
 
 
 def frozen_array(value: Any, name: str, *, ndim: int, owner: str) -> np.ndarray:

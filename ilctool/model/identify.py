@@ -474,7 +474,7 @@ def identify_state_space(
     ck = np.zeros((n + 1, m))
     if input_kind == "open-loop":
         Xs = np.vstack([s.x for s in segments])
-        F = np.vstack([s.u - s.correction for s in segments])         # type: ignore[operator]
+        F = np.vstack([s.u - s.correction for s in segments])
         Zk = np.column_stack([Xs, np.ones(len(Xs))])
         ck, *_ = np.linalg.lstsq(Zk, F, rcond=None)
         K = ck[:n].T
@@ -553,7 +553,7 @@ def _free_run(segments: Sequence[StateSegment], Ad: np.ndarray, Bd: np.ndarray,
         else:
             K, v0 = feedback
             A_step = Ad + Bd @ K
-            drive = (seg.correction + v0) @ Bd.T + offset + P @ periodic.T  # type: ignore[operator]
+            drive = (seg.correction + v0) @ Bd.T + offset + P @ periodic.T
         for t in range(len(seg) - 1):
             xh[t + 1] = A_step @ xh[t] + drive[t]
         out.append(xh)

@@ -80,7 +80,7 @@ _sqrt = math.sqrt
 _ZERO3 = (0.0, 0.0, 0.0)
 
 
-def _floats(v: Sequence[float] | np.ndarray) -> list[float] | tuple[float, ...]:
+def _floats(v: Sequence[float] | np.ndarray) -> Sequence[float]:
     """Python floats of a short vector (numpy scalars make :mod:`math` code much slower)."""
     if isinstance(v, np.ndarray):
         return v.tolist()
@@ -540,8 +540,8 @@ def reference_position(theta: float | np.ndarray, params: RigParameters):
     if np.ndim(theta) == 0:
         th = float(theta)
         return (cx + R * _cos(th), cy + R * _sin(th), params.height_m)
-    th = np.asarray(theta, dtype=np.float64)
-    return (cx + R * np.cos(th), cy + R * np.sin(th), np.full(th.shape, params.height_m))
+    ths = np.asarray(theta, dtype=np.float64)
+    return (cx + R * np.cos(ths), cy + R * np.sin(ths), np.full(ths.shape, params.height_m))
 
 
 def rk4_step(f: Callable[[np.ndarray], np.ndarray], X: np.ndarray, dt: float) -> np.ndarray:

@@ -230,18 +230,14 @@ def nominal_pendulum_offset(omega: float, radius_m: float, pendulum_length_m: fl
                             g_m_s2: float = 9.81) -> float:
     r"""Nominal pendulum offset ``p_bar``: the root in ``(-R, 0)`` of
 
-    .. math:: f(p) = \Omega^2 (R + p) + g p / \sqrt{L^2 - p^2}.
+    .. math:: f(p) = \Omega^2 (R + p) + g p / \sqrt{L^2 - p^2}
 
-    ``f`` is strictly increasing with ``f(-R) < 0 < f(0)``, so the root is unique (Brent's method).
+    (paper Eq. 12), m; computed by :func:`ilctool.core.segmentation.nominal_p_bar`, the one
+    home of it (``f`` is strictly increasing with ``f(-R) < 0 < f(0)``: a unique root).
     """
-    from scipy.optimize import brentq
+    from ilctool.core.segmentation import nominal_p_bar
 
-    w2, R, L, g = omega * omega, radius_m, pendulum_length_m, g_m_s2
-
-    def f(p: float) -> float:
-        return w2 * (R + p) + g * p / math.sqrt(L * L - p * p)
-
-    return float(brentq(f, -R, 0.0, xtol=1e-15, rtol=4 * np.finfo(float).eps, maxiter=200))
+    return nominal_p_bar(omega, radius_m, pendulum_length_m, g_m_s2)
 
 
 def nominal(params: RigParameters, *, check_limits: bool = True) -> Nominal:

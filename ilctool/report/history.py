@@ -90,7 +90,7 @@ def load_run(directory: str | os.PathLike[str]) -> RunHistory:
         rows = tuple(_row(d, e, i) for i, e in enumerate(doc["iterations"]))
         floor = _row(d, doc["noise_floor"], -1) if doc.get("noise_floor") else None
         return RunHistory(directory=d, rows=rows, noise_floor=floor, document=doc)
-    fits = []
+    fits: list[tuple[int, Path, FourierFit]] = []
     for path in sorted(d.glob("*.json")):
         try:
             head = json.loads(path.read_text(encoding="utf-8"))

@@ -1,7 +1,7 @@
 """The identification experiments of the simulated rig: one perturbation per flight.
 
 :func:`excitation_set` is the perturbation set of
-:func:`~ilctool.core.identification.excitation_design` for the rig's inputs, with default
+:func:`~ilctool.core.excitation.excitation_design` for the rig's inputs, with default
 amplitudes sized for it (responses of 2-6 cm at the default circle, far above the noise of the
 ``paper`` scenario's fits and small enough for the loop to stay linear).
 :func:`ilctool.workflows.simulate.fly_excitation` flies them and writes the files.
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-from ilctool.core.identification import excitation_design
+from ilctool.core.excitation import excitation_design
 from ilctool.core.types import Corrections
 from ilctool.model.rig import INPUT_NAMES, RigParameters
 
@@ -27,7 +27,7 @@ def excitation_set(order: int = 1, amplitudes: Mapping[str, float] | None = None
                    base: Corrections | None = None,
                    inputs: Sequence[str] = INPUT_NAMES) -> list[Corrections]:
     """The perturbation set for the rig (baseline first); see
-    :func:`~ilctool.core.identification.excitation_design`."""
+    :func:`~ilctool.core.excitation.excitation_design`."""
     amps = {k: v for k, v in DEFAULT_AMPLITUDES.items() if k in inputs}
     amps.update(dict(amplitudes or {}))   # an unknown name is refused by excitation_design
     omega = (params or RigParameters()).omega if base is None else base.omega

@@ -1,7 +1,7 @@
 """From flight logs to identification data: experiments (fit + correction flown) and state data.
 
 The glue between the log readers, :mod:`ilctool.workflows.fit` and the pure identification code
-(:mod:`ilctool.core.identification`, :mod:`ilctool.model.identify`); no command-line code.
+(:mod:`ilctool.core.estimation`, :mod:`ilctool.model.identify`); no command-line code.
 
 Which correction did a log fly?
 -------------------------------
@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.identification import Experiment, JacobianEstimate
-from ilctool.core.types import Corrections, FourierFit, HarmonicModel
+from ilctool.core.estimation import Experiment, JacobianEstimate
+from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IdentificationError, SegmentationError, TopicError
 from ilctool.io.topics import TopicMap
 
@@ -58,8 +58,6 @@ STATE_TOPIC = "/vehicle/state"
 COMMAND_TOPIC = "/vehicle/command"
 #: Value of ``flown`` meaning "this log flew no correction".
 ZERO = "zero"
-#: Largest relative difference of the circle rates of logs identified together.
-_OMEGA_RTOL = 0.02
 
 
 @dataclass(frozen=True, eq=False)
@@ -320,7 +318,7 @@ def identify(
     r"""The closed loop's harmonic response :math:`J_k` from correction experiments.
 
     Each log (each iteration segment of a log) is fitted and paired with the correction it
-    flew (module docstring); :func:`~ilctool.core.identification.estimate_jacobians` solves the
+    flew (module docstring); :func:`~ilctool.core.estimation.estimate_jacobians` solves the
     least-squares problem for ``J_0 .. J_N`` with standard errors.
 
     Parameters
@@ -332,7 +330,7 @@ def identify(
     order, circles, settle, flown, topic_map, outputs, hold_phase
         As for :func:`experiments_from_logs`.
     no_effect, structured, cross_harmonics
-        As for :func:`~ilctool.core.identification.estimate_jacobians`.
+        As for :func:`~ilctool.core.estimation.estimate_jacobians`.
     provenance : mapping, optional
         Recorded in the model.
 
@@ -347,7 +345,7 @@ def identify(
     IdentificationError
         Too few or too similar experiments, a correction that cannot be determined.
     """
-    from ilctool.core.identification import estimate_jacobians
+    from ilctool.core.estimation import estimate_jacobians
 
     experiments, how = experiments_from_logs(
         logs, order=order, circles=circles, settle=settle,
@@ -512,7 +510,7 @@ def state_segments_from_logs(
     if max(periods) - min(periods) > 1e-3 * T:
         raise IdentificationError(f"logs have different sample periods {sorted(set(periods))}")
     omega = float(np.mean(omegas))
-    if any(np.sign(w) != np.sign(omega) or abs(w - omega) > _OMEGA_RTOL * abs(omega)
+    if any(np.sign(w) != np.sign(omega) or abs(w - omega) > OMEGA_RTOL * abs(omega)
            for w in omegas):
         raise IdentificationError(
             f"logs fly different circle rates {sorted(round(w, 4) for w in omegas)} rad/s: "

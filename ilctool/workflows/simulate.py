@@ -92,8 +92,8 @@ def fly(config: SimConfig, output: str | os.PathLike[str] | None = None, *,
     if output is None:
         return Flight(result=result, log=None, fmt=None)
     fmt = fmt or infer_format(output)
-    return Flight(result=result, log=write_log(output, to_recording(result), fmt, force=force),
-                  fmt=fmt)
+    written = write_log(Path(output), to_recording(result), fmt, force=force)
+    return Flight(result=result, log=written, fmt=fmt)
 
 
 def simulate(output: str | os.PathLike[str] | None = None, *, scenario: str | Scenario = "paper",

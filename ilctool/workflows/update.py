@@ -4,7 +4,7 @@ r"""From a fit (or a log) and a model to the next corrections: one learning step
 (:math:`\delta_k = -\gamma J_k^{+} e_k`, Eq. 25, or the regularised cvxpy law), the divergence
 warning (measured error against what the previous update predicted), the hard amplitude limits
 and, given a second model taken as the truth, the robust convergence report
-(:func:`~ilctool.core.identification.convergence_radii`). :func:`update_files` is the same step
+(:func:`~ilctool.core.convergence.convergence_radii`). :func:`update_files` is the same step
 over files, as ``ilctool update`` runs it: fit the log (or read the fit), read the model and
 the previous corrections, record their sha256 in the provenance, then write the corrections
 file, its exports and, optionally, the fit. Everything that can fail on bad input runs before
@@ -27,7 +27,6 @@ from ilctool.core.learning import (
     DEFAULT_GAMMA,
     DEFAULT_HARD_LIMITS,
     DEFAULT_RCOND,
-    OMEGA_RTOL,
     HarmonicStep,
     UpdateResult,
     check_limits,
@@ -35,7 +34,7 @@ from ilctool.core.learning import (
     prediction_warning,
 )
 from ilctool.core.learning import update as learning_update
-from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
+from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError, OutputExistsError
 
 __all__ = ["Convergence", "UpdateOutcome", "UpdateFiles", "convergence", "hard_limits",
@@ -125,7 +124,7 @@ def convergence(model: Model, reference: Model, order: int, gamma: float,
     MismatchError
         The two models have other inputs, outputs or circle rates.
     """
-    from ilctool.core.identification import convergence_radii
+    from ilctool.core.convergence import convergence_radii
 
     if tuple(reference.inputs) != tuple(model.inputs) or (
             tuple(reference.outputs) != tuple(model.outputs)):
@@ -299,7 +298,8 @@ def update_files(
     if log_path is not None:
         from ilctool.workflows.fit import fit_log
 
-        fit = fit_log(log_path, **{**dict(fit_options or {}), "outputs": tuple(model.outputs)})
+        fit = fit_log(Path(log_path),
+                      **{**dict(fit_options or {}), "outputs": tuple(model.outputs)})
         fit_ref: dict[str, Any] = {"file": Path(log_path).name,
                                    "sha256": fit.source.get("sha256"), "kind": "log"}
     else:

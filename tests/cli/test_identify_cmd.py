@@ -12,7 +12,7 @@ import pytest
 
 from ilctool.cli.identify_cmd import parse_log_args
 from ilctool.cli.main import main
-from ilctool.core.identification import estimate_jacobians
+from ilctool.core.estimation import estimate_jacobians
 from ilctool.errors import IdentificationError
 from ilctool.io import files
 from ilctool.model.lqr import rig_model

@@ -7,25 +7,25 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ilctool.core.harmonic import complex_to_harmonic, harmonic_matrices
-from ilctool.core.identification import (
-    Experiment,
-    broyden_update,
-    coefficient_names,
+from ilctool.core.convergence import (
     convergence_radii,
-    correction_vector,
-    estimate_jacobians,
-    excitation_design,
     full_convergence_radius,
     iteration_matrix,
     iterations_to_reduce,
-    prediction_nrmse,
-    refine_jacobians,
     relative_difference,
-    rls_update,
     spectral_radius,
 )
+from ilctool.core.estimation import (
+    Experiment,
+    coefficient_names,
+    correction_vector,
+    estimate_jacobians,
+    prediction_nrmse,
+)
+from ilctool.core.excitation import excitation_design
+from ilctool.core.harmonic import complex_to_harmonic, harmonic_matrices
 from ilctool.core.learning import update_from_jacobians
+from ilctool.core.refinement import broyden_update, refine_jacobians, rls_update
 from ilctool.core.types import Corrections, FourierFit
 from ilctool.errors import IdentificationError
 from tests.core.conftest import random_model

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from ilctool.core.harmonic import harmonic_matrices
 from ilctool.core.learning import pinv_step, update, update_from_jacobians
-from ilctool.core.types import Corrections, FourierFit
+from ilctool.core.types import Corrections, FourierFit, HarmonicModel
 from ilctool.errors import CorrectionsError, MismatchError
 from tests.core.conftest import random_model
 
@@ -159,4 +159,25 @@ def test_mismatches_are_named():
         update_from_jacobians(fit, [np.zeros((2, 2)), np.zeros((3, 4))], inputs=model.inputs,
                               omega=3.0)
     with pytest.raises(CorrectionsError, match="unknown update method"):
+        update(fit, model, method="magic")
+
+
+def test_unknown_method_lists_every_method_and_cvxpy_is_registered_without_import():
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "from ilctool.core.learning import METHODS\n"
+            "print(sorted(METHODS), 'ilctool.core.regularized' in sys.modules, "
+            "'cvxpy' in sys.modules)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert res.stdout.strip() == "['cvxpy', 'pinv'] False False"
+    zero = np.zeros((0, 1))
+    fit = FourierFit(order=0, omega=3.0, outputs=("u",), a0=np.array([0.1]), a=zero, b=zero,
+                     a0_se=np.zeros(1), a_se=zero, b_se=zero)
+    model = HarmonicModel(omega=3.0, inputs=("a",), outputs=("u",), J0=np.eye(1),
+                          J=np.zeros((0, 2, 2)))
+    with pytest.raises(CorrectionsError, match=r"unknown update method 'magic'; choose one "
+                                               r"of: cvxpy, pinv$"):
         update(fit, model, method="magic")

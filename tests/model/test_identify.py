@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ilctool.core.convergence import relative_difference
 from ilctool.core.harmonic import harmonic_matrices
-from ilctool.core.identification import relative_difference
 from ilctool.core.types import ClosedLoopModel, Corrections
 from ilctool.errors import IdentificationError
 from ilctool.model.identify import (

@@ -24,16 +24,11 @@ from typing import Any
 import numpy as np
 import pytest
 
+from ilctool.core.convergence import convergence_radii, full_convergence_radius, relative_difference
+from ilctool.core.estimation import Experiment, estimate_jacobians
 from ilctool.core.harmonic import harmonic_matrices
-from ilctool.core.identification import (
-    Experiment,
-    convergence_radii,
-    estimate_jacobians,
-    full_convergence_radius,
-    refine_jacobians,
-    relative_difference,
-)
 from ilctool.core.learning import update_from_jacobians
+from ilctool.core.refinement import refine_jacobians
 from ilctool.core.types import Corrections, FourierFit
 from ilctool.model.lqr import rig_model
 from ilctool.workflows.identify import experiments_from_logs, load_corrections_files

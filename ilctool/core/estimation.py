@@ -24,70 +24,41 @@ says which harmonic, what rank was reached and which coefficients were not excit
 
 ``structured=True`` uses that a linear time-invariant loop has :math:`J_k` of the form
 :func:`~ilctool.core.harmonic.complex_to_harmonic` (``a - jb = G (r - js)``): a complex
-least-squares problem with half the unknowns, needing only ``m + 1`` experiments.
 
-Also here:
-
-* :func:`excitation_design`: the perturbation set (each input channel, cosine and sine,
-  k = 0..N, with a chosen amplitude) as :class:`~ilctool.core.types.Corrections`;
-* :func:`broyden_update`, :func:`rls_update`, :func:`refine_jacobians`: refinement of a prior
-  :math:`J_k` from the learning history itself, from the pairs (delta c, delta e) of consecutive
-  iterations;
-* :func:`iteration_matrix`, :func:`spectral_radius`, :func:`convergence_radii`: the robust
-  convergence check. Learning with :math:`J_{model}` on a loop whose truth is :math:`J_{true}`
-  propagates the error as :math:`e^i = (I - \gamma J_{true} J_{model}^+) e^{i-1}`; it converges
-  when the spectral radius of that matrix is below 1 for every harmonic.
+The design of the experiments is :mod:`ilctool.core.excitation`, the refinement of a prior from
+a learning history :mod:`ilctool.core.refinement`, the robust convergence check
+:mod:`ilctool.core.convergence`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ilctool.core.harmonic import complex_to_harmonic
-from ilctool.core.types import Corrections, FourierFit, HarmonicModel
+from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IdentificationError
 
 __all__ = [
     "DEFAULT_MAX_CONDITION",
-    "DEFAULT_PRIOR_REL_SE",
-    "DESIGNS",
     "Experiment",
     "HarmonicEstimate",
     "JacobianEstimate",
-    "RefinementResult",
     "coefficient_names",
     "correction_vector",
     "error_vector",
     "estimate_jacobians",
-    "excitation_design",
-    "broyden_update",
-    "rls_update",
-    "refine_jacobians",
-    "history_pairs",
-    "iteration_matrix",
-    "spectral_radius",
-    "convergence_radii",
-    "full_convergence_radius",
-    "relative_difference",
     "prediction_nrmse",
-    "iterations_to_reduce",
 ]
 
 #: Largest condition number of the (column-scaled, centred) excitation matrix accepted: beyond it
 #: the experiments are treated as collinear.
 DEFAULT_MAX_CONDITION = 1e6
-#: Prior relative standard error of a model's J_k used by :func:`refine_jacobians` ("rls") when
-#: the prior carries no standard errors.
-DEFAULT_PRIOR_REL_SE = 0.3
-#: Experiment designs of :func:`excitation_design`.
-DESIGNS = ("separate", "combined")
 #: Relative tolerance below which two correction vectors count as the same experiment.
 _DISTINCT_RTOL = 1e-9
-_OMEGA_RTOL = 0.02
 
 
 # ------------------------------------------------------------------------------------------
@@ -172,12 +143,12 @@ def _check_experiments(experiments: Sequence[Experiment], order: int | None
         omegas.append(ex.fit.omega)
     omega = float(np.median(omegas))
     for ex, w in zip(experiments, omegas, strict=True):
-        if np.sign(w) != np.sign(omega) or abs(w - omega) > _OMEGA_RTOL * abs(omega):
+        if np.sign(w) != np.sign(omega) or abs(w - omega) > OMEGA_RTOL * abs(omega):
             raise IdentificationError(
                 f"{ex.label or 'an experiment'}: circle rate {w:.6g} rad/s differs from the "
-                f"others' {omega:.6g} rad/s by more than {_OMEGA_RTOL:.0%}: not the same motion")
+                f"others' {omega:.6g} rad/s by more than {OMEGA_RTOL:.0%}: not the same motion")
         c = ex.corrections
-        if abs(c.omega - w) > _OMEGA_RTOL * abs(w):
+        if abs(c.omega - w) > OMEGA_RTOL * abs(w):
             raise IdentificationError(
                 f"{ex.label or 'an experiment'}: corrections are for omega {c.omega:.6g} rad/s "
                 f"but the flight's circle rate is {w:.6g} rad/s")
@@ -496,7 +467,8 @@ def estimate_jacobians(
         Cs.append(C_all[:, cols])
         EYs.append(np.array([error_vector(ex.fit, k)[0] for ex in experiments]))
         ESs.append(np.array([error_vector(ex.fit, k)[1] for ex in experiments]))
-    full = full_se = None
+    full: np.ndarray | None = None
+    full_se: np.ndarray | None = None
     if cross_harmonics:
         C_full = np.hstack(Cs)
         names_full = [n for k in range(order + 1) for n in coefficient_names(k, chosen)]
@@ -516,6 +488,7 @@ def estimate_jacobians(
             rank, cond, n_distinct = rank_f, cond_f, distinct_f
             beta, beta_se, res, dof, chi2, src = _wls_rows(X_full, EY, ES)
             B, B_se = beta[1:].T, beta_se[1:].T
+            assert full is not None and full_se is not None
             full[row0:row0 + B.shape[0]] = B
             full_se[row0:row0 + B.shape[0]] = B_se
             row0 += B.shape[0]
@@ -570,367 +543,6 @@ def estimate_jacobians(
                                                              if n not in chosen))
 
 
-# ------------------------------------------------------------------------------------------
-# excitation design
-# ------------------------------------------------------------------------------------------
-def _amplitudes(amplitudes: Mapping[str, float] | Sequence[float] | float,
-                inputs: Sequence[str]) -> np.ndarray:
-    if isinstance(amplitudes, Mapping):
-        unknown = [k for k in amplitudes if k not in inputs]
-        if unknown:
-            raise IdentificationError(f"amplitude for unknown input(s) {unknown}; inputs are "
-                                      f"{list(inputs)}")
-        missing = [n for n in inputs if n not in amplitudes]
-        if missing:
-            raise IdentificationError(f"no excitation amplitude for input(s) {missing}")
-        amp = np.array([float(amplitudes[n]) for n in inputs])
-    elif np.ndim(amplitudes) == 0:
-        amp = np.full(len(inputs), float(amplitudes))  # type: ignore[arg-type]
-    else:
-        amp = np.array([float(a) for a in amplitudes])  # type: ignore[union-attr]
-        if amp.shape != (len(inputs),):
-            raise IdentificationError(f"{amp.size} amplitudes for {len(inputs)} inputs")
-    if not np.all(np.isfinite(amp)) or np.any(amp < 0) or not np.any(amp > 0):
-        raise IdentificationError(
-            f"excitation amplitudes must be >= 0 and not all zero, got {amp.tolist()}")
-    return amp
-
-
-def excitation_design(
-    order: int,
-    inputs: Sequence[str],
-    amplitudes: Mapping[str, float] | Sequence[float] | float,
-    omega: float,
-    *,
-    design: str = "separate",
-    base: Corrections | None = None,
-    include_baseline: bool = True,
-) -> list[Corrections]:
-    r"""The perturbation set that identifies ``J_0 .. J_N`` by :func:`estimate_jacobians`.
-
-    Parameters
-    ----------
-    order : int
-        N.
-    inputs : sequence of str
-        The m correction channels.
-    amplitudes : mapping, sequence or float
-        Perturbation amplitude per channel, in the channel's unit (rig: m/s^2, rad/s). Choose it
-        large against the noise (the responses are about ``|J| * amplitude``) and small enough
-        for the loop to stay linear. Zero: do not excite that channel (declare it ``no_effect``
-        in :func:`estimate_jacobians`).
-    omega : float
-        rad/s, the circle rate.
-    design : {"separate", "combined"}
-        ``separate``: one coefficient per flight: ``r0[ch]`` for every channel, then
-        ``r_k[ch]`` (cosine) and ``s_k[ch]`` (sine) for k = 1..N: ``m (2N + 1)`` flights
-        (``m`` counts the excited channels). ``combined``: ``2m`` flights, flight ``j``
-        perturbing coefficient ``j`` of ``[s_k; r_k]`` for every k >= 1 at once and
-        ``r0[j mod m]`` with sign ``+`` (j < m) or ``-`` (j >= m); fewer flights, a peak
-        correction up to ``(N + 1)`` times the amplitude.
-    base : Corrections, optional
-        Operating point the perturbations are added to (e.g. the current learned correction);
-        default zero.
-    include_baseline : bool
-        Put the unperturbed ``base`` first (recommended: it measures the offset directly).
-
-    Returns
-    -------
-    list of Corrections
-        ``iteration`` numbers the flights (baseline 0); ``provenance["excitation"]`` records
-        the design, the index and the perturbed coefficients.
-    """
-    if design not in DESIGNS:
-        raise IdentificationError(f"unknown excitation design {design!r}; choose one of "
-                                  f"{', '.join(DESIGNS)}")
-    if int(order) != order or order < 0:
-        raise IdentificationError(f"order must be a non-negative integer, got {order}")
-    inputs = tuple(inputs)
-    m = len(inputs)
-    amp = _amplitudes(amplitudes, inputs)
-    if base is None:
-        base = Corrections.zero(order, omega, inputs)
-    if tuple(base.inputs) != inputs or base.order != order:
-        raise IdentificationError(
-            f"base corrections (inputs {list(base.inputs)}, order {base.order}) do not match "
-            f"the excitation (inputs {list(inputs)}, order {order})")
-    perturbations: list[tuple[np.ndarray, np.ndarray, np.ndarray, list[str]]] = []
-
-    def empty() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return np.zeros(m), np.zeros((order, m)), np.zeros((order, m))
-
-    active = [ch for ch in range(m) if amp[ch] > 0]
-    if design == "separate":
-        for ch in active:
-            r0, r, s = empty()
-            r0[ch] = amp[ch]
-            perturbations.append((r0, r, s, [f"r0[{inputs[ch]}]"]))
-        for k in range(1, order + 1):
-            for which in ("r", "s"):
-                for ch in active:
-                    r0, r, s = empty()
-                    (r if which == "r" else s)[k - 1, ch] = amp[ch]
-                    perturbations.append((r0, r, s, [f"{which}_{k}[{inputs[ch]}]"]))
-    else:
-        na = len(active)
-        for j in range(2 * na):
-            r0, r, s = empty()
-            ch = active[j % na]
-            first = j < na
-            r0[ch] = amp[ch] if first else -amp[ch]
-            names = [f"{'+' if first else '-'}r0[{inputs[ch]}]"]
-            for k in range(1, order + 1):
-                (s if first else r)[k - 1, ch] = amp[ch]
-                names.append(f"{'s' if first else 'r'}_{k}[{inputs[ch]}]")
-            perturbations.append((r0, r, s, names))
-    out = []
-    if include_baseline:
-        out.append(_with(base, np.zeros(m), np.zeros((order, m)), np.zeros((order, m)), 0,
-                         design, []))
-    for r0, r, s, names in perturbations:
-        out.append(_with(base, r0, r, s, len(out) if include_baseline else len(out) + 1,
-                         design, names))
-    return out
-
-
-def _with(base: Corrections, r0: np.ndarray, r: np.ndarray, s: np.ndarray, index: int,
-          design: str, names: list[str]) -> Corrections:
-    return Corrections(
-        iteration=index, order=base.order, omega=base.omega, inputs=base.inputs,
-        r0=base.r0 + r0, r=base.r + r, s=base.s + s, gamma=0.0, method="excitation",
-        provenance={"excitation": {"design": design, "index": index, "perturbed": names,
-                                   "base_iteration": base.iteration}})
-
-
-# ------------------------------------------------------------------------------------------
-# iteration-domain refinement
-# ------------------------------------------------------------------------------------------
-def history_pairs(experiments: Sequence[Experiment], k: int
-                  ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """``(delta c_k, delta e_k, se of delta e_k)`` of consecutive experiments (flight order)."""
-    out = []
-    for prev, cur in zip(experiments, experiments[1:], strict=False):
-        e1, s1 = error_vector(prev.fit, k)
-        e2, s2 = error_vector(cur.fit, k)
-        dc = correction_vector(cur.corrections, k) - correction_vector(prev.corrections, k)
-        out.append((dc, e2 - e1, np.sqrt(s1**2 + s2**2)))
-    return out
-
-
-def broyden_update(J: np.ndarray, dc: np.ndarray, de: np.ndarray, *,
-                   weights: np.ndarray | None = None) -> np.ndarray:
-    r"""Broyden's rank-one update: the J closest to ``J`` that explains the pair exactly.
-
-    .. math::  J^+ = J + \frac{(\Delta e - J \Delta c)\,(W \Delta c)^T}{\Delta c^T W \Delta c}
-
-    minimises :math:`\|(J^+ - J) W^{-1/2}\|_F` subject to :math:`J^+ \Delta c = \Delta e`.
-    ``weights`` (diagonal of W, one per entry of ``c``; default 1) balances channels of
-    different units. A zero ``dc`` leaves ``J`` unchanged.
-    """
-    J = np.asarray(J, dtype=float)
-    dc = np.asarray(dc, dtype=float)
-    w = np.ones_like(dc) if weights is None else np.asarray(weights, dtype=float)
-    wdc = w * dc
-    den = float(dc @ wdc)
-    if den <= 0.0:
-        return J.copy()
-    return J + np.outer(np.asarray(de, dtype=float) - J @ dc, wdc) / den
-
-
-def rls_update(J: np.ndarray, P: np.ndarray, dc: np.ndarray, de: np.ndarray, *,
-               noise_var: float = 1.0, forgetting: float = 1.0
-               ) -> tuple[np.ndarray, np.ndarray]:
-    r"""One recursive least-squares step on ``de = J dc + noise``.
-
-    Every row of ``J`` is a parameter vector with the common (scaled) covariance ``P`` (q x q),
-    the regressor ``dc`` and measurement noise variance ``noise_var``:
-
-    .. math::
-
-        g = \frac{P \Delta c}{\lambda\sigma^2 + \Delta c^T P \Delta c}, \quad
-        J^+ = J + (\Delta e - J \Delta c)\, g^T, \quad
-        P^+ = (P - g \Delta c^T P) / \lambda
-
-    with forgetting factor :math:`\lambda \in (0, 1]`. With ``P`` the prior covariance of the
-    entries this is the Bayesian update of a Gaussian prior; directions ``dc`` never excited keep
-    their prior value.
-    """
-    if not 0.0 < forgetting <= 1.0:
-        raise IdentificationError(f"forgetting factor must lie in (0, 1], got {forgetting}")
-    J = np.asarray(J, dtype=float)
-    P = np.asarray(P, dtype=float)
-    dc = np.asarray(dc, dtype=float)
-    Pdc = P @ dc
-    den = forgetting * float(noise_var) + float(dc @ Pdc)
-    if den <= 0.0:
-        return J.copy(), P.copy()
-    g = Pdc / den
-    J_new = J + np.outer(np.asarray(de, dtype=float) - J @ dc, g)
-    P_new = (P - np.outer(g, Pdc)) / forgetting
-    return J_new, 0.5 * (P_new + P_new.T)
-
-
-@dataclass(frozen=True, eq=False)
-class RefinementResult:
-    """Jacobians refined from a learning history, with what was used."""
-
-    jacobians: tuple[np.ndarray, ...]
-    jacobians_se: tuple[np.ndarray, ...] | None
-    method: str
-    pairs_used: tuple[int, ...]
-    info: Mapping[str, Any] = field(default_factory=dict)
-
-
-def refine_jacobians(
-    jacobians: Sequence[np.ndarray],
-    experiments: Sequence[Experiment],
-    *,
-    method: str = "rls",
-    jacobians_se: Sequence[np.ndarray] | None = None,
-    prior_rel_se: float = DEFAULT_PRIOR_REL_SE,
-    forgetting: float = 1.0,
-    min_step_rel: float = 1e-9,
-) -> RefinementResult:
-    r"""Refine prior ``J_k`` from the pairs (delta c_k, delta e_k) of consecutive iterations.
-
-    Parameters
-    ----------
-    jacobians : sequence of arrays
-        Prior ``[J_0, ..., J_N]`` (e.g. of the physics model).
-    experiments : sequence of Experiment
-        The learning history in flight order (iteration 0, 1, ...): each flight's corrections
-        and fit.
-    method : {"rls", "broyden"}
-        ``rls``: Bayesian recursive least squares with the prior covariance from
-        ``jacobians_se`` (or ``prior_rel_se`` times the RMS entry of each column of ``J_k``) and
-        the noise of each ``delta e`` from the fits' standard errors; returns standard errors.
-        ``broyden``: rank-one secant updates (no statistics), each pair explained exactly.
-    forgetting : float
-        RLS forgetting factor in (0, 1] (1: no forgetting).
-    min_step_rel : float
-        Pairs whose ``|delta c|`` is below this fraction of the largest are skipped.
-
-    Returns
-    -------
-    RefinementResult
-    """
-    if method not in ("rls", "broyden"):
-        raise IdentificationError(f"unknown refinement method {method!r}; choose rls or broyden")
-    if len(experiments) < 2:
-        raise IdentificationError(
-            f"refinement needs at least 2 consecutive iterations, got {len(experiments)}")
-    order = len(jacobians) - 1
-    if any(ex.fit.order < order for ex in experiments):
-        raise IdentificationError(f"a fit has lower order than the prior model ({order})")
-    Js, Ses, used = [], [], []
-    for k in range(order + 1):
-        J = np.array(jacobians[k], dtype=float)
-        pairs = history_pairs(experiments, k)
-        q = J.shape[1]
-        if any(dc.shape != (q,) or de.shape != (J.shape[0],) for dc, de, _ in pairs):
-            raise IdentificationError(f"harmonic {k}: prior J_{k} of shape {J.shape} does not "
-                                      "match the corrections and fits")
-        biggest = max(float(np.linalg.norm(dc)) for dc, _, _ in pairs)
-        if method == "broyden":
-            scale = _column_scale(J, None, prior_rel_se)
-            n_used = 0
-            for dc, de, _ in pairs:
-                if np.linalg.norm(dc) <= min_step_rel * biggest or biggest == 0:
-                    continue
-                J = broyden_update(J, dc, de, weights=scale**2)
-                n_used += 1
-            Js.append(J)
-            used.append(n_used)
-            continue
-        se_prior = (np.asarray(jacobians_se[k], dtype=float) if jacobians_se is not None
-                    else None)
-        col = _column_scale(J, se_prior, prior_rel_se)
-        P = np.diag(col**2)
-        n_used = 0
-        for dc, de, se in pairs:
-            if np.linalg.norm(dc) <= min_step_rel * biggest or biggest == 0:
-                continue
-            noise = float(np.mean(se**2)) if np.any(se > 0) else 1e-12 * float(np.max(col**2))
-            J, P = rls_update(J, P, dc, de, noise_var=noise, forgetting=forgetting)
-            n_used += 1
-        Js.append(J)
-        Ses.append(np.broadcast_to(np.sqrt(np.maximum(np.diag(P), 0.0)), J.shape).copy())
-        used.append(n_used)
-    return RefinementResult(jacobians=tuple(Js),
-                            jacobians_se=tuple(Ses) if method == "rls" else None,
-                            method=method, pairs_used=tuple(used),
-                            info={"forgetting": forgetting, "prior_rel_se": prior_rel_se})
-
-
-def _column_scale(J: np.ndarray, se: np.ndarray | None, rel: float) -> np.ndarray:
-    """Prior standard deviation per column of J (entries of c)."""
-    if se is not None and np.all(np.isfinite(se)) and np.any(se > 0):
-        col = np.sqrt(np.mean(se**2, axis=0))
-    else:
-        col = rel * np.sqrt(np.mean(J**2, axis=0))
-    overall = rel * float(np.sqrt(np.mean(J**2))) if J.size else 0.0
-    floor = overall if overall > 0 else 1.0
-    return np.where(col > 0, col, floor)
-
-
-# ------------------------------------------------------------------------------------------
-# robust convergence
-# ------------------------------------------------------------------------------------------
-def iteration_matrix(J_true: np.ndarray, J_model: np.ndarray, gamma: float,
-                     rcond: float = 1e-6) -> np.ndarray:
-    r"""``I - gamma J_true pinv(J_model)``: how the error of one harmonic propagates from one
-    iteration to the next when the update uses ``J_model`` and the loop is ``J_true``."""
-    Jt = np.asarray(J_true, dtype=float)
-    Jm = np.asarray(J_model, dtype=float)
-    if Jt.shape != Jm.shape:
-        raise IdentificationError(f"J_true has shape {Jt.shape} but J_model {Jm.shape}")
-    return np.eye(Jt.shape[0]) - float(gamma) * Jt @ np.linalg.pinv(Jm, rcond=rcond)
-
-
-def spectral_radius(M: np.ndarray) -> float:
-    """Largest absolute eigenvalue of a square matrix."""
-    return float(np.max(np.abs(np.linalg.eigvals(np.asarray(M, dtype=float)))))
-
-
-def convergence_radii(true_jacobians: Sequence[np.ndarray], model_jacobians: Sequence[np.ndarray],
-                      gamma: float, rcond: float = 1e-6) -> list[float]:
-    """Spectral radius of :func:`iteration_matrix` per harmonic (all < 1: learning converges).
-
-    For a tall ``J_true`` (more error coefficients than corrections) the part of the error
-    outside its range is untouched, so the radius is at least 1 there (paper Eq. 35).
-    """
-    if len(true_jacobians) != len(model_jacobians):
-        raise IdentificationError(f"{len(true_jacobians)} true and {len(model_jacobians)} model "
-                                  "harmonic matrices")
-    return [spectral_radius(iteration_matrix(Jt, Jm, gamma, rcond))
-            for Jt, Jm in zip(true_jacobians, model_jacobians, strict=True)]
-
-
-def full_convergence_radius(full_true: np.ndarray, model_jacobians: Sequence[np.ndarray],
-                            gamma: float, rcond: float = 1e-6) -> float:
-    r"""Spectral radius of ``I - gamma J_full blockdiag(pinv(J_k))`` over all harmonics.
-
-    ``full_true`` is the maneuver Jacobian with the coupling between harmonics
-    (:attr:`JacobianEstimate.full`: rows ``e_0, e_1, ...``, columns ``c_0, c_1, ...``); the
-    update law inverts only the diagonal blocks of its model. Coupling can make learning
-    diverge although every per-harmonic radius is below 1, or the reverse.
-    """
-    blocks = [np.linalg.pinv(np.asarray(J, dtype=float), rcond=rcond) for J in model_jacobians]
-    rows = sum(b.shape[0] for b in blocks)
-    cols = sum(b.shape[1] for b in blocks)
-    F = np.asarray(full_true, dtype=float)
-    if F.shape != (cols, rows):
-        raise IdentificationError(f"full Jacobian has shape {F.shape}, the model's harmonics "
-                                  f"need {(cols, rows)}")
-    P = np.zeros((rows, cols))
-    r = c = 0
-    for b in blocks:
-        P[r:r + b.shape[0], c:c + b.shape[1]] = b
-        r += b.shape[0]
-        c += b.shape[1]
-    return spectral_radius(np.eye(cols) - float(gamma) * F @ P)
-
-
 def prediction_nrmse(jacobians: Sequence[np.ndarray], experiments: Sequence[Experiment]
                      ) -> list[float | None]:
     r"""How well given ``J_k`` predict the differences between experiments, per harmonic.
@@ -949,20 +561,3 @@ def prediction_nrmse(jacobians: Sequence[np.ndarray], experiments: Sequence[Expe
         den = float(np.linalg.norm(Ec))
         out.append(float(np.linalg.norm(Ec - Cc @ np.asarray(J).T)) / den if den > 0 else None)
     return out
-
-
-def relative_difference(J_a: np.ndarray, J_b: np.ndarray) -> float:
-    """``||J_a - J_b||_F / ||J_b||_F``."""
-    nb = float(np.linalg.norm(J_b))
-    diff = float(np.linalg.norm(np.asarray(J_a) - np.asarray(J_b)))
-    return diff / nb if nb > 0 else float("inf")
-
-
-def iterations_to_reduce(radius: float, factor: float = 10.0) -> float:
-    """Iterations for an error mode to shrink by ``factor`` at spectral radius ``radius``
-    (inf when it does not converge)."""
-    if radius >= 1.0:
-        return float("inf")
-    if radius <= 0.0:
-        return 1.0
-    return float(np.log(factor) / -np.log(radius))
