@@ -3,7 +3,6 @@ data, or refinement of a prior model from a learning history)."""
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -18,26 +17,15 @@ from ilctool.cli.options import (
     progress_enabled,
     topic_map_from_options,
 )
-from ilctool.core.convergence import (
-    convergence_radii,
-    full_convergence_radius,
-    iterations_to_reduce,
-    relative_difference,
-)
+from ilctool.core.convergence import iterations_to_reduce
 from ilctool.core.estimation import JacobianEstimate
 from ilctool.core.excitation import DESIGNS
-from ilctool.core.learning import DEFAULT_GAMMA, check_gamma, model_jacobians
-from ilctool.core.refinement import refine_jacobians
-from ilctool.core.types import ClosedLoopModel, HarmonicModel
-from ilctool.errors import IdentificationError, OutputExistsError
+from ilctool.core.learning import DEFAULT_GAMMA, check_gamma
+from ilctool.errors import OutputExistsError
 from ilctool.io.topics import PRESETS
+from ilctool.workflows.identify_files import METHODS
 
-__all__ = ["command", "METHODS", "parse_log_args", "comparison", "format_table"]
-
-log = logging.getLogger(__name__)
-
-#: Identification methods of ``--method``.
-METHODS = ("experiments", "state-space", "rls", "broyden")
+__all__ = ["command", "parse_log_args", "format_table"]
 
 
 def parse_log_args(items: Sequence[str]) -> tuple[list[str], dict[str, str], list[str]]:
@@ -62,30 +50,6 @@ def parse_log_args(items: Sequence[str]) -> tuple[list[str], dict[str, str], lis
         else:
             logs.append(item)
     return logs, flown, corrections
-
-
-def comparison(identified: Sequence[np.ndarray], reference: Sequence[np.ndarray], gamma: float,
-               full: np.ndarray | None = None) -> dict[str, Any]:
-    """Identified vs reference J_k: relative difference and the robust convergence radii.
-
-    ``rho_reference_true``: spectral radius of ``I - gamma J_ref pinv(J_id)`` (learning with the
-    identified model if the reference were the truth); ``rho_identified_true``: of
-    ``I - gamma J_id pinv(J_ref)`` (learning with the reference model if the identified one is
-    the truth). With the full maneuver Jacobian (``full``), also the radius over all harmonics
-    with their coupling for each model.
-    """
-    out: dict[str, Any] = {
-        "gamma": gamma,
-        "relative_difference": [relative_difference(a, b)
-                                for a, b in zip(identified, reference, strict=True)],
-        "rho_reference_true": convergence_radii(reference, identified, gamma),
-        "rho_identified_true": convergence_radii(identified, reference, gamma),
-        "rho_identified_self": convergence_radii(identified, identified, gamma),
-    }
-    if full is not None:
-        out["rho_full_with_identified"] = full_convergence_radius(full, identified, gamma)
-        out["rho_full_with_reference"] = full_convergence_radius(full, reference, gamma)
-    return out
 
 
 def format_table(jacobians: Sequence[np.ndarray], se: Sequence[np.ndarray | None],
@@ -231,8 +195,6 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
       ilctool identify exc/*.mcap --method state-space -o ss.json
       ilctool identify learn/iter*.mcap --method rls --prior model.json -o refined.json
     """
-    from ilctool.io.files import read_model, sha256_file, write_model
-
     check_gamma(gamma)
     if Path(output).exists() and not force:
         raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
@@ -268,119 +230,30 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         raise click.UsageError("give LOG files or --fly-excitation DIR")
     if method in ("rls", "broyden") and prior_path is None:
         raise click.UsageError(f"--method {method} needs --prior MODEL")
-    outputs = parse_outputs(outputs_text)
-    tmap = topic_map_from_options(preset_name, topics_file)
-    provenance: dict[str, Any] = {
-        "tool": "ilctool identify", "method": method,
-        "logs": [{"file": Path(p).name, "sha256": sha256_file(p)} for p in log_args
-                 if Path(p).exists()],
-    }
+    from ilctool.workflows.identify_files import identify_files
 
-    estimate: JacobianEstimate | None = None
-    state_model: ClosedLoopModel | None = None
-    parameters: dict[str, Any] = {}
-    if method == "state-space":
-        from ilctool.model.identify import identify_state_space
-        from ilctool.workflows.identify import state_segments_from_logs
-
-        data = state_segments_from_logs(log_args, input_kind=input_kind, topic_map=tmap,
-                                        progress=say)
-        fit = identify_state_space(
-            data.segments, data.sample_s, states=data.states, inputs=data.inputs,
-            outputs=outputs, omega=data.omega, input_kind=input_kind,
-            disturbance_order=disturbance_order, harmonic_order=order, hold_phase=hold_phase,
-            no_effect=no_effect, provenance=provenance)
-        report = fit.report()
-        parameters["identification"] = report
-        harmonic = fit.harmonic
-        state_model = fit.model
-        _echo_state_space(fit)
-        check = _cross_check(harmonic, log_args, order, circles, settle, tmap, outputs,
-                             hold_phase, flown, corr_paths)
-        if check is not None:
-            report["harmonic_prediction_nrmse"] = check
-            click.echo("cross-check against the logs as correction experiments: prediction "
-                       "NRMSE of the error changes " + ", ".join(
-                           f"k={k} {v:.2f}" for k, v in enumerate(check) if v is not None))
-            if any(v is not None and v > 0.5 for v in check):
-                click.echo("warning: the state-space model explains less than half of how the "
-                           "error changed between the flights; prefer --method experiments",
-                           err=True)
-    else:
-        from ilctool.workflows.identify import (
-            experiments_from_logs,
-            identify,
-            load_corrections_files,
-        )
-
-        if method == "experiments":
-            ident = identify(log_args, corr_paths, order=order, circles=circles, settle=settle,
-                             flown=flown, topic_map=tmap, outputs=outputs,
-                             hold_phase=hold_phase, no_effect=no_effect, structured=structured,
-                             cross_harmonics=cross_harmonics, provenance=provenance,
-                             progress=say)
-            estimate, harmonic = ident.estimate, ident.model
-            parameters["identification"] = dict(harmonic.parameters["identification"])
-        else:
-            experiments, how = experiments_from_logs(
-                log_args, order=order, circles=circles, settle=settle,
-                corrections=load_corrections_files(corr_paths), flown=flown, topic_map=tmap,
-                outputs=outputs, hold_phase=hold_phase, progress=say)
-            prior = read_model(prior_path)  # type: ignore[arg-type]
-            Js = model_jacobians(prior, order)
-            se = None
-            if isinstance(prior, HarmonicModel) and prior.J_se is not None and \
-                    prior.J0_se is not None:
-                se = [np.array(prior.J0_se)] + [np.array(prior.J_se[k]) for k in range(order)]
-            ref = refine_jacobians(Js, experiments, method=method, jacobians_se=se,
-                                   forgetting=forgetting)
-            m, p = len(prior.inputs), len(prior.outputs)
-            J_se = None if ref.jacobians_se is None else np.array(ref.jacobians_se[1:]).reshape(
-                order, 2 * p, 2 * m)
-            parameters["identification"] = {
-                "method": method, "prior": Path(prior_path).name,  # type: ignore[arg-type]
-                "pairs_used": list(ref.pairs_used), "how": how, **dict(ref.info)}
-            harmonic = HarmonicModel(
-                omega=prior.omega, inputs=prior.inputs, outputs=prior.outputs,
-                J0=ref.jacobians[0], J=np.array(ref.jacobians[1:]).reshape(order, 2 * p, 2 * m),
-                J0_se=None if ref.jacobians_se is None else ref.jacobians_se[0], J_se=J_se,
-                method=method, provenance=provenance)
-
-    Js_id = harmonic.jacobians(harmonic.order)
-    se_id: list[np.ndarray | None] = [None] * len(Js_id)
-    if harmonic.J_se is not None and harmonic.J0_se is not None:
-        se_id = [np.array(harmonic.J0_se), *(np.array(s) for s in harmonic.J_se)]
-    cmp = None
-    if reference_path is not None:
-        reference = read_model(reference_path)
-        if tuple(reference.inputs) != tuple(harmonic.inputs) or \
-                tuple(reference.outputs) != tuple(harmonic.outputs):
-            raise IdentificationError(
-                f"reference model {Path(reference_path).name} has inputs "
-                f"{list(reference.inputs)} and outputs {list(reference.outputs)}, the "
-                f"identified {list(harmonic.inputs)} and {list(harmonic.outputs)}")
-        Js_ref = model_jacobians(reference, harmonic.order)
-        full = estimate.full if estimate is not None else None
-        cmp = comparison(Js_id, Js_ref, gamma, full)
-        cmp["reference"] = {"file": Path(reference_path).name,
-                            "sha256": sha256_file(reference_path)}
-        parameters["comparison"] = cmp
-
-    harmonic = HarmonicModel(
-        omega=harmonic.omega, inputs=harmonic.inputs, outputs=harmonic.outputs,
-        J0=harmonic.J0, J=harmonic.J, J0_se=harmonic.J0_se, J_se=harmonic.J_se,
-        method=harmonic.method if method != "experiments" else "correction-experiments",
-        parameters=parameters, provenance=provenance)
-    if state_model is not None:
-        state_model = ClosedLoopModel(
-            A_cl=state_model.A_cl, B=state_model.B, C=state_model.C, omega=state_model.omega,
-            states=state_model.states, inputs=state_model.inputs, outputs=state_model.outputs,
-            A=state_model.A, K=state_model.K, parameters=parameters, provenance=provenance)
-        write_model(output, state_model, harmonic=harmonic, force=force)
-    else:
-        write_model(output, harmonic, force=force)
-
-    click.echo(format_table(Js_id, se_id, estimate, cmp))
+    done = identify_files(
+        output, log_args, method=method, corrections=corr_paths, flown=flown, order=order,
+        circles=circles, settle=settle, outputs=parse_outputs(outputs_text),
+        topic_map=topic_map_from_options(preset_name, topics_file), hold_phase=hold_phase,
+        no_effect=no_effect, structured=structured, cross_harmonics=cross_harmonics,
+        input_kind=input_kind, disturbance_order=disturbance_order, prior_path=prior_path,
+        forgetting=forgetting, reference_path=reference_path, gamma=gamma, force=force,
+        progress=say)
+    if done.state_fit is not None:
+        _echo_state_space(done.state_fit)
+    check = done.cross_check
+    if check is not None:
+        click.echo("cross-check against the logs as correction experiments: prediction "
+                   "NRMSE of the error changes " + ", ".join(
+                       f"k={k} {v:.2f}" for k, v in enumerate(check) if v is not None))
+        if any(v is not None and v > 0.5 for v in check):
+            click.echo("warning: the state-space model explains less than half of how the "
+                       "error changed between the flights; prefer --method experiments",
+                       err=True)
+    harmonic, cmp = done.harmonic, done.comparison
+    click.echo(format_table(harmonic.jacobians(harmonic.order), done.jacobians_se,
+                            done.estimate, cmp))
     if cmp is not None:
         worst_id = max(cmp["rho_reference_true"])
         worst_ref = max(cmp["rho_identified_true"])
@@ -394,31 +267,9 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
                 "with the measured coupling between harmonics: rho "
                 f"{cmp['rho_full_with_identified']:.3f} (identified model), "
                 f"{cmp['rho_full_with_reference']:.3f} (reference model)")
-    forms = "state-space + harmonic" if state_model is not None else "harmonic"
+    forms = "state-space + harmonic" if done.state_model is not None else "harmonic"
     click.echo(f"wrote {output} ({forms} form, method {method}, order {harmonic.order}, "
                f"{len(log_args)} log(s))")
-
-
-def _cross_check(harmonic: HarmonicModel, logs: Sequence[str], order: int, circles: int,
-                 settle: int, tmap: Any, outputs: Sequence[str], hold_phase: str,
-                 flown: dict[str, str], corr_paths: Sequence[str]) -> list[float | None] | None:
-    """Prediction NRMSE of the state-space J_k on the logs read as correction experiments
-    (None when the logs cannot be read as such or do not vary)."""
-    from ilctool.core.estimation import prediction_nrmse
-    from ilctool.errors import IlcError
-    from ilctool.workflows.identify import experiments_from_logs, load_corrections_files
-
-    try:
-        experiments, _ = experiments_from_logs(
-            logs, order=order, circles=circles, settle=settle,
-            corrections=load_corrections_files(corr_paths), flown=flown, topic_map=tmap,
-            outputs=outputs, hold_phase=hold_phase)
-    except IlcError as err:
-        log.info("no harmonic cross-check: %s", err)
-        return None
-    if len(experiments) < 2 or tuple(experiments[0].fit.outputs) != tuple(harmonic.outputs):
-        return None
-    return prediction_nrmse(harmonic.jacobians(order), experiments)
 
 
 def _verdict(rho: float) -> str:
