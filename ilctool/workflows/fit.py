@@ -5,6 +5,7 @@ The glue between :mod:`ilctool.io.readers` and the numerical core
 
 >>> fit = fit_log("flight.mcap", order=1, circles=3, settle=2)    # doctest: +SKIP
 >>> info = describe_log("flight.mcap")                            # doctest: +SKIP
+>>> fit = fit_arrays(t_s, measured_xyz, reference_xyz, order=1)   # doctest: +SKIP
 
 Times
 -----

@@ -26,3 +26,18 @@ def test_crashed_flight_leaves_no_dangling_corrections(tmp_path):
     with pytest.raises(CrashError, match="fell|diverged"):
         fly_excitation(tmp_path, scenario="none", circles=0.5, amplitudes=amps)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["excite_00.json", "excite_00.mcap"]
+
+
+def test_simulate_in_memory_and_to_a_log(tmp_path):
+    from ilctool import OutputExistsError, fit_log, simulate
+
+    mem = simulate(scenario="none", circles=4.0, seed=2)
+    assert mem.log is None and mem.fmt is None
+    flight = simulate(tmp_path / "f.bag", scenario="none", circles=4.0, seed=2)
+    assert flight.fmt == "rosbag1" and flight.log == tmp_path / "f.bag" and flight.log.exists()
+    # the same flight: same seed, same samples
+    assert (mem.result.pose_measured == flight.result.pose_measured).all()
+    fit = fit_log(flight.log, circles=1, settle=1)
+    assert fit.source["format"] == "rosbag1"
+    with pytest.raises(OutputExistsError, match="exists"):
+        simulate(tmp_path / "f.bag", scenario="none", circles=4.0)
