@@ -25,10 +25,10 @@ KNOWN_CYCLE_EDGES: frozenset[tuple[str, str]] = frozenset({
     # the NED helpers of base imported by cdr: removed by the readers branch
     ("ilctool.io.readers.cdr", "ilctool.io.readers.base"),
 })
-#: Long modules being split on another branch.
+#: Long modules of other branches' files, to be split there (or to say why, "long module:").
 KNOWN_LONG: frozenset[str] = frozenset({
-    "ilctool.io.readers.cdr",         # split by the readers branch (issue 9, item 3)
-    "ilctool.core.segmentation",      # split by the periodic branch (core/periodic, frames)
+    "ilctool.io.readers.cdr",         # split into ilctool.io.ros by the readers branch
+    "ilctool.core.segmentation",      # 922 lines; its owners (reallogs, periodic) split it
 })
 
 
@@ -142,7 +142,7 @@ def test_cycle_finder_finds_a_planted_cycle():
 def test_no_import_cycle():
     graph = import_graph()
     for importer, imported in KNOWN_CYCLE_EDGES:
-        graph[importer].discard(imported)
+        graph.get(importer, set()).discard(imported)
     cycles = find_cycles(graph)
     assert not cycles, "import cycles among: " + "; ".join(" <-> ".join(c) for c in cycles)
 
