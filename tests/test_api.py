@@ -107,6 +107,12 @@ def test_load_and_save_dispatch_on_the_format_tag(tmp_path):
     back = load(tmp_path / "fit.json")
     assert isinstance(back, FourierFit)
     np.testing.assert_array_equal(back.a, fit.a)
+    model = HarmonicModel(omega=2.0, inputs=("a",), outputs=("u", "v", "w"),
+                          J0=np.ones((3, 1)), J=np.ones((1, 6, 2)))
+    save(tmp_path / "model.json", model)
+    loaded = load(tmp_path / "model.json")
+    assert isinstance(loaded, HarmonicModel)
+    np.testing.assert_array_equal(loaded.J, model.J)
     (tmp_path / "odd.json").write_text(json.dumps({"format": "ilctool.recipe/1"}))
     with pytest.raises(FileFormatError, match="ilctool.model/1, ilctool.fit/1, "
                                               "ilctool.corrections/1, ilctool.history/1"):

@@ -117,3 +117,14 @@ def test_in_memory_run_matches_the_files_and_writes_nothing(tmp_path, monkeypatc
     np.testing.assert_allclose(mem.corrections[0].r0, corr.r0, rtol=0, atol=1e-7)
     assert [r.measured_norm for r in mem.records] == pytest.approx(
         [r.measured_norm for r in on_disk.records], rel=1e-7)
+
+
+def test_public_load_reads_the_run_files(paper_run):
+    from ilctool import ClosedLoopModel, Corrections, FourierFit, load
+
+    d = paper_run.directory
+    history = load(d / "history.json")
+    assert history["format"] == "ilctool.history/1" and len(history["iterations"]) == 11
+    assert isinstance(load(d / "model.json"), ClosedLoopModel)
+    assert isinstance(load(d / "fit00.json"), FourierFit)
+    assert isinstance(load(d / "corr01.json"), Corrections)
