@@ -99,7 +99,7 @@ class CorrectionSchedule:
 
     @classmethod
     def of(cls, corrections: Corrections | None | Sequence[tuple[int, Corrections | None]]
-           ) -> CorrectionSchedule:
+           | CorrectionSchedule) -> CorrectionSchedule:
         """A schedule from one :class:`Corrections` (or ``None``) or a list of pairs."""
         if corrections is None or isinstance(corrections, Corrections):
             return cls(((0, corrections),))

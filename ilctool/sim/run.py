@@ -435,7 +435,7 @@ def simulate(config: SimConfig | None = None, *,
 
 
 def _fly(scenario: Scenario, params: RigParameters, nom: Nominal, plant: PlantConfig,
-         step: Callable[..., list[float]], ctrl: Controller, draws: NoiseDraws, *, h: float,
+         step: Callable[..., Any], ctrl: Controller, draws: NoiseDraws, *, h: float,
          n_sub: int, T: float, m: int, d_meas: int, d_cmd: int, k_start: int, k_end: int,
          i0: int, n_sim: int, progress: Callable[[int], None] | None) -> dict[str, list]:
     """The time loop. Returns per-sample and per-control-step lists (run-in included)."""
