@@ -1,0 +1,51 @@
+"""The bundled quad: a quadrotor under a cascaded position controller, flying a setpoint table.
+
+A second vehicle beside the pendulum rig (:mod:`ilctool.sim`), for learning on position-
+controlled flight stacks (Crazyflie, PX4, ArduPilot): corrections are setpoint offsets and the
+model is the closed loop's response from setpoint to position. Modules (data flows top down):
+
+- :mod:`~ilctool.sim.quad.scenarios`: tilt lag, command delay, thrust mismatch, wind and drag,
+  turbulence, motion-capture noise (the rig's disturbance models and TOML tables where they fit);
+- :mod:`~ilctool.sim.quad.params`: the vehicle and its PID position -> velocity -> attitude
+  cascade with velocity and acceleration feed-forward;
+- :mod:`~ilctool.sim.quad.schedule`: the setpoints of a flight: an approach along the path from
+  hover, then one period (a setpoint table or a :class:`~ilctool.core.nominal.NominalPath`)
+  looped from row 0;
+- :mod:`~ilctool.sim.quad.run`: :func:`simulate_quad` flies it, :class:`QuadResult`;
+- :mod:`~ilctool.sim.quad.linear`: the truth for tests: ``G(j w)`` per axis, the steady error;
+- :mod:`~ilctool.sim.quad.recording`: a flight as a log (every format of
+  :mod:`ilctool.io.writers`).
+
+Names are importable from here lazily::
+
+    from ilctool.sim.quad import QuadConfig, simulate_quad, quad_recording
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__all__ = ["QuadConfig", "QuadResult", "QuadParameters", "QuadScenario", "simulate_quad",
+           "load_quad_scenario", "quad_recording", "frequency_response", "steady_error",
+           "steady_response"]
+
+_LAZY = {
+    "QuadConfig": "ilctool.sim.quad.run",
+    "QuadResult": "ilctool.sim.quad.run",
+    "simulate_quad": "ilctool.sim.quad.run",
+    "QuadParameters": "ilctool.sim.quad.params",
+    "QuadScenario": "ilctool.sim.quad.scenarios",
+    "load_quad_scenario": "ilctool.sim.quad.scenarios",
+    "quad_recording": "ilctool.sim.quad.recording",
+    "frequency_response": "ilctool.sim.quad.linear",
+    "steady_error": "ilctool.sim.quad.linear",
+    "steady_response": "ilctool.sim.quad.linear",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ilctool.sim.quad' has no attribute {name!r}")
+    return getattr(importlib.import_module(module), name)
