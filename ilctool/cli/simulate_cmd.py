@@ -37,10 +37,20 @@ def summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (SimResult, la
 @click.command("simulate", context_settings={"help_option_names": ["-h", "--help"]})
 @click.option("-o", "--output", type=click.Path(), required=True,
               help="Log to write: a .mcap or .bag file, or a rosbag2 directory.")
-@click.option("--scenario", default="paper", show_default=True, metavar="NAME|FILE.toml",
-              help="Disturbances: none, noise-only, paper, or a scenario TOML file.")
-@click.option("--circles", type=click.FloatRange(min=0.5, max=1000), default=8.0,
-              show_default=True, help="Rounds of the circle to fly and log.")
+@click.option("--vehicle", type=click.Choice(["rig", "quad"]), default="rig", show_default=True,
+              help="rig: the paper's pendulum rig on its circle; quad: a quadrotor under a "
+                   "cascaded position controller (Crazyflie/PX4) flying a setpoint table.")
+@click.option("--scenario", default=None, metavar="NAME|FILE.toml",
+              help="Disturbances: none, noise-only, paper (rig) / default (quad), or a scenario "
+                   "TOML file [default: paper for the rig, default for the quad].")
+@click.option("--circles", type=click.FloatRange(min=0.5, max=1000), default=None,
+              help="Rounds of the circle (rig) or laps of the setpoint table after the "
+                   "approach (quad) to fly and log [default: 8 (rig), 5 (quad)].")
+@click.option("--setpoints", "setpoints_path", type=click.Path(dir_okay=False), default=None,
+              help="Quad: the setpoint table to loop (t,x,y,z,vx,vy,vz,ax,ay,az; row 0 = "
+                   "phase 0), e.g. from ilctool export --format setpoints.")
+@click.option("--path", "path_name", default=None, metavar="circle|figure8|lissajous|FILE.csv",
+              help="Quad: a nominal path to fly instead of --setpoints.")
 @click.option("--radius", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="Circle radius, m [default: 0.3].")
 @click.option("--rate", type=float, default=None,
@@ -54,7 +64,8 @@ def summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (SimResult, la
               help="Log format [default: rosbag1 for .bag, else mcap].")
 @force_option
 @click.pass_context
-def command(ctx: click.Context, output: str, scenario: str, circles: float,
+def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
+            circles: float | None, setpoints_path: str | None, path_name: str | None,
             radius: float | None, rate: float | None, corrections_path: str | None, seed: int,
             fmt: str | None, force: bool) -> None:
     """Fly the simulated quadrocopter with its pendulum around the circle and write a log.
@@ -69,7 +80,19 @@ def command(ctx: click.Context, output: str, scenario: str, circles: float,
       ilctool simulate -o quiet.bag --scenario noise-only --circles 4
       ilctool simulate -o it1.mcap --corrections corr01.json --seed 1
       ilctool simulate -o bag_dir --format rosbag2 --radius 0.4 --rate 3.5
+      ilctool simulate -o quad.mcap --vehicle quad --setpoints path1.csv --circles 5
     """
+    if vehicle == "quad":
+        if radius is not None or rate is not None or corrections_path is not None:
+            raise click.UsageError("--radius, --rate and --corrections apply to the rig; the "
+                                   "quad flies --setpoints (a shaped table) or --path")
+        _quad(ctx, output, scenario or "default", 5.0 if circles is None else circles,
+              setpoints_path, path_name, seed, fmt, force)
+        return
+    if setpoints_path is not None or path_name is not None:
+        raise click.UsageError("--setpoints and --path apply to --vehicle quad")
+    scenario = scenario or "paper"
+    circles = 8.0 if circles is None else circles
     from ilctool.model.rig import RigParameters
     from ilctool.sim.run import control_periods
     from ilctool.workflows.simulate import flight_config, fly
@@ -93,3 +116,42 @@ def command(ctx: click.Context, output: str, scenario: str, circles: float,
         flight = fly(config, target, fmt=fmt, force=force)
     assert flight.log is not None
     click.echo(summary(flight.result, flight.log, fmt))
+
+
+def quad_summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (QuadResult, lazy)
+    """One paragraph describing a finished flight of the quad."""
+    s = result.schedule
+    return (
+        f"Flew {result.config.laps:g} laps of {s.period_s:.3f} s after a {s.approach_s:.2f} s "
+        f"approach ({result.duration_s:.1f} s) on the quad, scenario '{result.scenario.name}' "
+        f"(seed {result.config.seed}): tracking error after the first lap RMS "
+        f"{result.rms_error_m():.3f} m, peak {result.peak_error_m():.3f} m. "
+        f"Wrote the {fmt} log {path}."
+    )
+
+
+def _quad(ctx: click.Context, output: str, scenario: str, laps: float,
+          setpoints_path: str | None, path_name: str | None, seed: int, fmt: str | None,
+          force: bool) -> None:
+    from ilctool.workflows.quad import fly_quad, load_setpoints, quad_config, quad_ticks
+
+    if (setpoints_path is None) == (path_name is None):
+        raise click.UsageError("--vehicle quad needs exactly one of --setpoints and --path")
+    target = Path(output)
+    if (target.exists() or target.is_symlink()) and not force:
+        raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
+    if path_name is not None:
+        raise click.UsageError("--path needs ilctool.sim.paths (not available yet); export a "
+                               "table and fly it with --setpoints")
+    assert setpoints_path is not None
+    table, sha = load_setpoints(setpoints_path)
+    config = quad_config(table, laps=laps, scenario=scenario, seed=seed, setpoints_sha256=sha)
+    fmt = fmt or infer_format(output)
+    if progress_enabled(ctx):
+        with click.progressbar(length=quad_ticks(config), label="flying", file=sys.stderr,
+                               show_eta=False) as bar:
+            flight = fly_quad(config, target, fmt=fmt, force=force, progress=bar.update)
+    else:
+        flight = fly_quad(config, target, fmt=fmt, force=force)
+    assert flight.log is not None
+    click.echo(quad_summary(flight.result, flight.log, fmt))
