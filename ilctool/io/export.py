@@ -1,4 +1,13 @@
-"""Export corrections for flight software: ROS 2 parameter YAML.
+"""Export corrections for flight software: ROS 2 parameter YAML, setpoint tables, Crazyflie.
+
+Corrections of the pendulum rig's inputs go out as ROS 2 parameters (:data:`EXPORTS`). For a
+position-controlled vehicle the correction is a setpoint offset added to a nominal path, and
+what the flight side needs is the *shaped path* itself (:data:`PATH_EXPORTS`,
+:func:`render_path_export`): ``setpoints`` (the CSV table ``t,x,y,z,vx,vy,vz,ax,ay,az`` of one
+period, :mod:`ilctool.io.setpoints`) or ``crazyflie`` (the high-level commander's
+piecewise-polynomial CSV). ``nominal=True`` renders the nominal path alone, in the same phase.
+
+ROS 2 parameters:
 
 The YAML holds one node's ``ros__parameters`` with scalars ``iteration``, ``order``,
 ``omega`` (rad/s), ``gamma``, the ``inputs`` name list, and one flat float list per input channel
@@ -12,12 +21,17 @@ from __future__ import annotations
 import os
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError
 from ilctool.io.files import atomic_write_text
 
-__all__ = ["EXPORTS", "channel_coefficients", "export_path", "ros2_params_yaml", "write_export"]
+if TYPE_CHECKING:
+    from ilctool.core.nominal import NominalPath
+
+__all__ = ["EXPORTS", "PATH_EXPORTS", "channel_coefficients", "export_path", "render_path_export",
+           "ros2_params_yaml", "write_export", "write_path_export"]
 
 _NODE_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_/]*$")
 
@@ -90,3 +104,53 @@ def write_export(corr: Corrections, kind: str, corrections_path: str | os.PathLi
     target = export_path(kind, corrections_path)
     render, _ = EXPORTS[kind]
     return atomic_write_text(target, render(corr), force=force)
+
+
+#: Path exports by name: file suffix. Rendered by :func:`render_path_export`.
+PATH_EXPORTS: dict[str, str] = {"setpoints": ".csv", "crazyflie": ".csv"}
+
+
+def render_path_export(kind: str, nominal: NominalPath, corrections: Corrections | None = None,
+                       *, nominal_only: bool = False, rate_hz: float = 100.0,
+                       tol_m: float = 1e-4) -> str:
+    """The text of a path export of the shaped path ``nominal + v_hat(corrections)``.
+
+    Parameters
+    ----------
+    kind : {"setpoints", "crazyflie"}
+    nominal : NominalPath
+        The path the user wants (what the corrections file stores).
+    corrections : Corrections, optional
+        Setpoint offsets, inputs ``x, y, z`` in metres, ``omega = 2 pi / T``.
+    nominal_only : bool
+        Render the nominal path alone (``--nominal``), ignoring ``corrections``.
+    rate_hz : float
+        Table rate of ``setpoints``, Hz.
+    tol_m : float
+        Largest position error of the ``crazyflie`` pieces against the path, m.
+
+    Raises
+    ------
+    CorrectionsError
+        Unknown kind, bad rate, a path the Crazyflie cannot hold.
+    MismatchError
+        Corrections that are not setpoint offsets of this path.
+    """
+    from ilctool.io.setpoints import crazyflie_csv, setpoints_csv, shaped_path
+
+    if kind not in PATH_EXPORTS:
+        raise CorrectionsError(f"unknown path export {kind!r}; choose one of: "
+                               f"{', '.join(PATH_EXPORTS)}")
+    path = nominal if nominal_only else shaped_path(nominal, corrections)
+    if kind == "setpoints":
+        return setpoints_csv(path, rate_hz)
+    return crazyflie_csv(path, tol_m=tol_m)
+
+
+def write_path_export(target: str | os.PathLike[str], kind: str, nominal: NominalPath,
+                      corrections: Corrections | None = None, *, nominal_only: bool = False,
+                      rate_hz: float = 100.0, tol_m: float = 1e-4, force: bool = False) -> Path:
+    """Render (:func:`render_path_export`) and write atomically; nothing is written on error."""
+    text = render_path_export(kind, nominal, corrections, nominal_only=nominal_only,
+                              rate_hz=rate_hz, tol_m=tol_m)
+    return atomic_write_text(target, text, force=force)
