@@ -111,5 +111,5 @@ def fly_quad(config: QuadConfig, output: str | os.PathLike[str] | None = None, *
     if output is None:
         return QuadFlight(result, None, None)
     fmt = fmt or infer_format(output)
-    log = write_log(output, quad_recording(result, topics), fmt, force=force)
+    log = write_log(Path(output), quad_recording(result, topics), fmt, force=force)
     return QuadFlight(result, log, fmt)
