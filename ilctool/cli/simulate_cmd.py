@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -100,7 +101,7 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
     target = Path(output)
     if (target.exists() or target.is_symlink()) and not force:
         raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
-    overrides = {}
+    overrides: dict[str, Any] = {}
     if radius is not None:
         overrides["radius_m"] = radius
     if rate is not None:

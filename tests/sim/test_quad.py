@@ -216,3 +216,25 @@ def test_scenarios(tmp_path: Path) -> None:
     odd = QuadScenario(delay=CommandDelay(0.015))
     with pytest.raises(SimulationError, match="multiple of the control period"):
         simulate_quad(QuadConfig(circle(), laps=1, scenario=odd))
+
+
+@pytest.mark.parametrize(("scenario", "before", "after"), [("none", 0.09, 0.001),
+                                                            ("default", 0.1, 0.01)])
+def test_inverting_the_true_response_removes_the_error(scenario: str, before: float,
+                                                       after: float) -> None:
+    """Offsets c_k (G_k^-1 - 1) p_k exported as a table: the flight follows the nominal path."""
+    a = np.zeros((2, 3))
+    b = np.zeros((2, 3))
+    b[0, 0], b[1, 1], a[0, 2] = 1.3, 0.4, 0.1
+    nominal = NominalPath(8.0, [0.0, 0.0, 1.0], a, b)
+    g = frequency_response(np.arange(1, 3) * nominal.omega, scenario=scenario)
+    c = (nominal.a - 1j * nominal.b) * (1.0 / g - 1.0)
+    shaped = nominal.shaped(np.zeros(3), c.real, -c.imag)
+    rms = []
+    for flown in (nominal, shaped):
+        result = simulate_quad(QuadConfig(setpoint_table(flown), laps=4, scenario=scenario))
+        m = result.lap_mask(2.0)
+        err = result.position_measured[m] - nominal.evaluate(
+            nominal.phase_at(result.schedule.tau_s[m]))
+        rms.append(float(np.sqrt(np.mean(np.sum(err**2, axis=1)))))
+    assert rms[0] > before and rms[1] < after  # measured: 11 cm -> 0.2 mm; 12 cm -> 7 mm
