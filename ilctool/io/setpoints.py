@@ -189,7 +189,8 @@ def parse_setpoints(text: str, source: str = "setpoints") -> SetpointTable:
     dt = (t[-1] - t[0]) / (len(t) - 1)
     if abs(t[0]) > 1e-9 or not dt > 0.0:
         raise FileFormatError(f"{source}: t must start at 0 and increase")
-    if np.max(np.abs(np.diff(t) - dt)) > 1e-6 * max(dt, 1e-3):
+    # uniform up to the rounding of a printed time (1 us) or 0.01 % of a sample interval
+    if np.max(np.abs(np.diff(t) - dt)) > 1e-6 + 1e-4 * dt:
         raise FileFormatError(f"{source}: t is not uniform (row 0 = phase 0, one period, "
                               "uniform samples)")
     return SetpointTable(np.arange(len(t)) * dt, data[:, 1:4].copy(), data[:, 4:7].copy(),

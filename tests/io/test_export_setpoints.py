@@ -112,6 +112,14 @@ def test_crazyflie_pieces_stay_within_1mm_and_are_c2(tmp_path: Path) -> None:
         worst = max(worst, float(np.abs(err).max()))
     assert worst < 1e-3
     assert worst < 1.1e-4  # the default tolerance, 0.1 mm
+    # the firmware holds float32 coefficients: still within 0.1 mm
+    r32 = rows[:, 1:25].astype(np.float32).astype(np.float64)
+    for i in range(rows.shape[0]):
+        tau = np.linspace(0.0, rows[i, 0], 50)
+        for axis in range(3):
+            got = np.polynomial.polynomial.polyval(tau, r32[i, 8 * axis: 8 * axis + 8])
+            want = shaped.evaluate(shaped.phase_at(edges[i] + tau))[:, axis]
+            assert np.abs(got - want).max() < 1.1e-4
     # the table the same path exports: the polynomials stay within 1 mm of it too
     table = read_setpoints(write_path_export(tmp_path / "p.csv", "setpoints", figure8(), corr))
     idx = np.minimum(np.searchsorted(edges, table.t, side="right") - 1, rows.shape[0] - 1)
@@ -177,6 +185,15 @@ def test_bad_tables_are_one_line_errors(text: str, match: str) -> None:
     with pytest.raises(FileFormatError, match=match) as info:
         parse_setpoints(text, "t.csv")
     assert "\n" not in str(info.value) and str(info.value).startswith("t.csv: ")
+
+
+def test_hand_written_table_with_printed_times(tmp_path: Path) -> None:
+    table = setpoint_table(NominalPath(2 * math.pi, [0, 0, 1], [[1.0, 0, 0]], [[0, 1.0, 0]]))
+    lines = [",".join(SETPOINT_COLUMNS)] + [",".join(f"{v:.6f}" for v in row)
+                                           for row in table.as_array()]
+    back = parse_setpoints("\n".join(lines) + "\n", "hand.csv")
+    assert back.period_s == pytest.approx(2 * math.pi, abs=1e-5)
+    np.testing.assert_allclose(back.position, table.position, atol=1e-6)
 
 
 def test_missing_table(tmp_path: Path) -> None:
