@@ -238,3 +238,21 @@ def test_inverting_the_true_response_removes_the_error(scenario: str, before: fl
             nominal.phase_at(result.schedule.tau_s[m]))
         rms.append(float(np.sqrt(np.mean(np.sum(err**2, axis=1)))))
     assert rms[0] > before and rms[1] < after  # measured: 11 cm -> 0.2 mm; 12 cm -> 7 mm
+
+
+def test_fit_of_a_quad_circle_log_is_the_true_response(tmp_path: Path) -> None:
+    """The rig's pipeline reads the quad's log (crazyswarm2 topics): the rotating-frame error
+    of a circle of radius R at w is (G(jw) - 1) R, u + j v, of the linear truth."""
+    from ilctool.workflows.fit import fit_log
+
+    path = circle(1.0)
+    write_setpoints(tmp_path / "circle.csv", path)
+    table, sha = load_setpoints(tmp_path / "circle.csv")
+    flight = fly_quad(quad_config(table, laps=5, scenario="none", setpoints_sha256=sha),
+                      tmp_path / "circle.mcap")
+    assert flight.log is not None
+    fit = fit_log(flight.log)
+    g = frequency_response([1.0], scenario="none")[0, 0]
+    assert abs(g - 1.0) > 0.1  # 12 cm of error on the 1 m circle
+    np.testing.assert_allclose(fit.a0[:2], [(g - 1.0).real, (g - 1.0).imag], atol=1e-4)
+    assert abs(fit.a0[2]) < 1e-5
