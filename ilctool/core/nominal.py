@@ -37,7 +37,7 @@ is what a corrections file stores.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -249,6 +249,38 @@ class NominalPath:
         if n % 2 == 0 and order == top:
             c[-1] *= 0.5
         return cls(period_s, spec[0].real, c.real, -c.imag)
+
+    @classmethod
+    def from_function(cls, position: Callable[[np.ndarray], Any], period_s: float, *,
+                      samples: int = 1024, tol_m: float = 1e-6) -> NominalPath:
+        r"""The Fourier series of a path given as a function of its phase.
+
+        Samples ``position(theta)`` (an ``(n, 3)`` array for ``n`` phases, m; e.g. the
+        ``position`` of a path of :mod:`ilctool.sim.paths`) at ``samples`` phases uniform in
+        ``[0, 2 pi)``, keeps the trigonometric interpolant (:meth:`from_samples`) and checks it
+        at the midpoints between samples.
+
+        Raises
+        ------
+        CorrectionsError
+            The series is off by more than ``tol_m`` at a midpoint (the path is not smooth
+            enough for ``samples``; pass more).
+        """
+        if (isinstance(samples, bool) or int(samples) != samples
+                or not 8 <= samples <= 2 * MAX_ORDER):
+            raise CorrectionsError(f"nominal path: samples must be an integer in [8, "
+                                   f"{2 * MAX_ORDER}], got {samples!r}")
+        n = int(samples)
+        theta = 2.0 * math.pi * np.arange(n) / n
+        path = cls.from_samples(np.asarray(position(theta), dtype=np.float64), period_s,
+                                order=(n - 1) // 2)
+        mid = theta + math.pi / n
+        worst = float(np.max(np.abs(path.evaluate(mid)
+                                    - np.asarray(position(mid), dtype=np.float64))))
+        if not worst <= tol_m:
+            raise CorrectionsError(f"nominal path: {n} samples leave {worst:.3g} m between "
+                                   f"samples (tolerance {tol_m:g} m); use more samples")
+        return path
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> NominalPath:

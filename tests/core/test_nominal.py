@@ -96,3 +96,19 @@ def test_dict_round_trip_and_bad_values() -> None:
         NominalPath.from_dict({"a": [], "b": []})
     with pytest.raises(CorrectionsError):
         path.shaped([0, 0], np.zeros((1, 3)), np.zeros((1, 3)))
+
+
+def test_from_function_is_exact_for_a_lissajous_and_refuses_a_corner() -> None:
+    def lissajous(th: np.ndarray) -> np.ndarray:
+        return np.column_stack((0.6 * np.sin(3 * th + math.pi / 2), 0.6 * np.sin(2 * th),
+                                np.ones_like(th)))
+    path = NominalPath.from_function(lissajous, 9.0, samples=64)
+    fine = np.linspace(0.0, 2 * math.pi, 77)
+    np.testing.assert_allclose(path.evaluate(fine), lissajous(fine), atol=1e-12)
+    np.testing.assert_allclose(path.evaluate(fine, 1)[:, 1],
+                               0.6 * 2 * (2 * math.pi / 9.0) * np.cos(2 * fine), atol=1e-12)
+
+    def square(th: np.ndarray) -> np.ndarray:  # corners: no finite series fits
+        return np.column_stack((np.sign(np.cos(th)), np.zeros_like(th), np.zeros_like(th)))
+    with pytest.raises(CorrectionsError, match="more samples"):
+        NominalPath.from_function(square, 4.0, samples=256)
