@@ -86,6 +86,8 @@ def test_model_is_stable_and_unit_gain_at_zero() -> None:
         assert all(np.abs(p).max() < 1.0 for p in closed_loop_poles(scenario=scen))
         np.testing.assert_allclose(frequency_response([0.0, 1e-4], scenario=scen), 1.0,
                                    atol=1e-6)
+    for params in (QuadParameters.crazyflie(), QuadParameters.px4()):
+        assert all(np.abs(p).max() < 1.0 for p in closed_loop_poles(params, "default"))
     slow = QuadScenario(tilt_lag=TiltLag(0.3), delay=CommandDelay(0.2))
     assert max(np.abs(p).max() for p in closed_loop_poles(QuadParameters(kv_xy=12.0), slow)) > 1
 

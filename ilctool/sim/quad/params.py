@@ -94,6 +94,21 @@ class QuadParameters:
         if not self.thrust_min_m_s2 < self.g_m_s2 < self.thrust_max_m_s2:
             raise SimulationError("quad: thrust bounds must bracket gravity")
 
+    @classmethod
+    def crazyflie(cls) -> QuadParameters:
+        """The defaults: gains of the Crazyflie's PID position controller (position P 2 1/s,
+        velocity PI 25 deg / (m/s) ~ 4 m/s^2 per m/s), velocity feed-forward only."""
+        return cls()
+
+    @classmethod
+    def px4(cls) -> QuadParameters:
+        """PX4 multicopter position control defaults (``MPC_XY_P`` 0.95, ``MPC_XY_VEL_P_ACC``
+        1.8, ``MPC_XY_VEL_I_ACC`` 0.4, ``MPC_Z_P`` 1, ``MPC_Z_VEL_P_ACC`` 4,
+        ``MPC_Z_VEL_I_ACC`` 2; velocity and acceleration feed-forward of
+        ``trajectory_setpoint``)."""
+        return cls(kp_xy=0.95, kv_xy=1.8, ki_xy=0.4, kp_z=1.0, kv_z=4.0, ki_z=2.0,
+                   ff_velocity=1.0, ff_acceleration=1.0)
+
     @property
     def dt_s(self) -> float:
         """Control period, s."""
