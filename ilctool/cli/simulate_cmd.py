@@ -51,7 +51,8 @@ def summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (SimResult, la
               help="Quad: the setpoint table to loop (t,x,y,z,vx,vy,vz,ax,ay,az; row 0 = "
                    "phase 0), e.g. from ilctool export --format setpoints.")
 @click.option("--path", "path_name", default=None, metavar="circle|figure8|lissajous|FILE.csv",
-              help="Quad: a nominal path to fly instead of --setpoints.")
+              help="Quad: a nominal path to fly instead of --setpoints (ilctool.sim.paths "
+                   "defaults, at 1 m/s mean speed; a t,x,y,z CSV at its own period).")
 @click.option("--radius", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="Circle radius, m [default: 0.3].")
 @click.option("--rate", type=float, default=None,
@@ -134,7 +135,13 @@ def quad_summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (QuadResu
 def _quad(ctx: click.Context, output: str, scenario: str, laps: float,
           setpoints_path: str | None, path_name: str | None, seed: int, fmt: str | None,
           force: bool) -> None:
-    from ilctool.workflows.quad import fly_quad, load_setpoints, quad_config, quad_ticks
+    from ilctool.workflows.quad import (
+        fly_quad,
+        load_setpoints,
+        path_source,
+        quad_config,
+        quad_ticks,
+    )
 
     if (setpoints_path is None) == (path_name is None):
         raise click.UsageError("--vehicle quad needs exactly one of --setpoints and --path")
@@ -142,11 +149,12 @@ def _quad(ctx: click.Context, output: str, scenario: str, laps: float,
     if (target.exists() or target.is_symlink()) and not force:
         raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
     if path_name is not None:
-        raise click.UsageError("--path needs ilctool.sim.paths (not available yet); export a "
-                               "table and fly it with --setpoints")
-    assert setpoints_path is not None
-    table, sha = load_setpoints(setpoints_path)
-    config = quad_config(table, laps=laps, scenario=scenario, seed=seed, setpoints_sha256=sha)
+        source: Any = path_source(path_name)
+        sha = ""
+    else:
+        assert setpoints_path is not None
+        source, sha = load_setpoints(setpoints_path)
+    config = quad_config(source, laps=laps, scenario=scenario, seed=seed, setpoints_sha256=sha)
     fmt = fmt or infer_format(output)
     if progress_enabled(ctx):
         with click.progressbar(length=quad_ticks(config), label="flying", file=sys.stderr,

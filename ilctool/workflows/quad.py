@@ -20,13 +20,17 @@ from typing import TYPE_CHECKING
 from ilctool.errors import OutputExistsError
 
 if TYPE_CHECKING:
-    from ilctool.core.nominal import NominalPath
     from ilctool.io.setpoints import SetpointTable
     from ilctool.sim.quad.params import QuadParameters
     from ilctool.sim.quad.run import QuadConfig, QuadResult
     from ilctool.sim.quad.scenarios import QuadScenario
+    from ilctool.sim.quad.schedule import PathSource, Source
 
-__all__ = ["QuadFlight", "load_setpoints", "quad_config", "fly_quad", "quad_ticks"]
+__all__ = ["QuadFlight", "load_setpoints", "path_source", "quad_config", "fly_quad",
+           "quad_ticks", "DEFAULT_SPEED_M_S"]
+
+#: Mean speed a named path is flown at unless told otherwise (the NanoBench flights' 1 m/s).
+DEFAULT_SPEED_M_S = 1.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,7 +50,31 @@ def load_setpoints(file: str | os.PathLike[str]) -> tuple[SetpointTable, str]:
     return read_setpoints(file), sha256_file(file)
 
 
-def quad_config(source: SetpointTable | NominalPath, *, laps: float = 5.0,
+def path_source(name: str, *, speed_m_s: float | None = None,
+                period_s: float | None = None) -> PathSource:
+    """A path of :mod:`ilctool.sim.paths` (``circle``, ``figure8``, ``lissajous`` with their
+    default sizes, or a ``t,x,y,z`` CSV file) and the period it is flown with: ``period_s``, else
+    the CSV's own period, else the period at mean speed ``speed_m_s``
+    (:data:`DEFAULT_SPEED_M_S`).
+
+    Raises
+    ------
+    SimulationError
+        Unknown path, unreadable CSV, bad speed or period.
+    """
+    from ilctool.sim.paths import TablePath, make_path
+    from ilctool.sim.quad.schedule import PathSource
+
+    path = make_path(name)
+    if period_s is None:
+        if isinstance(path, TablePath) and speed_m_s is None:
+            period_s = path.period_s
+        else:
+            period_s = path.period_for_speed(speed_m_s or DEFAULT_SPEED_M_S)
+    return PathSource(path, float(period_s))
+
+
+def quad_config(source: Source, *, laps: float = 5.0,
                 scenario: str | QuadScenario = "default", seed: int = 0, iteration: int = 0,
                 params: QuadParameters | None = None, approach_s: float | None = None,
                 setpoints_sha256: str = "") -> QuadConfig:

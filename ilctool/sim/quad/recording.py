@@ -24,7 +24,8 @@ Metadata records (decimal strings):
 * ``ilctool.path``: ``period_s`` (T), ``phase0_s`` (time of phase 0 of the first lap, s after
   the log's first stamp; lap ``i`` starts at ``phase0_s + i T``), ``laps``, ``phase``
   (``time``: ``theta = 2 pi (t - t0) / T``), ``frame`` (``inertial``), ``rate_hz``;
-* ``ilctool.run``: ``vehicle`` (``quad``), ``scenario``, ``scenario_source``, ``seed``,
+* ``ilctool.run``: ``vehicle`` (``quad``), ``source`` (``SetpointTable``, ``NominalPath`` or
+  ``path:<class>`` of :mod:`ilctool.sim.paths`), ``scenario``, ``scenario_source``, ``seed``,
   ``iteration``, ``setpoints_sha256``, ``version``.
 """
 
@@ -36,6 +37,7 @@ import numpy as np
 
 from ilctool.io.signals import Recording, TopicData, as_metadata
 from ilctool.sim.quad.run import QuadResult
+from ilctool.sim.quad.schedule import PathSource
 from ilctool.sim.recording import euler_to_quaternion
 
 __all__ = ["quad_recording", "quad_metadata", "QUAD_TOPICS", "TOPIC_SETS"]
@@ -65,7 +67,10 @@ def quad_metadata(result: QuadResult) -> dict[str, dict[str, str]]:
     path = as_metadata({"period_s": float(s.period_s), "phase0_s": float(s.approach_s),
                         "laps": float(cfg.laps), "phase": "time", "frame": "inertial",
                         "rate_hz": float(cfg.params.control_hz)})
-    run = as_metadata({"vehicle": "quad", "scenario": result.scenario.name,
+    src = cfg.source
+    kind = ("path:" + type(src.path).__name__ if isinstance(src, PathSource)
+            else type(src).__name__)
+    run = as_metadata({"vehicle": "quad", "source": kind, "scenario": result.scenario.name,
                        "scenario_source": result.scenario.source, "seed": int(cfg.seed),
                        "iteration": int(cfg.iteration),
                        "setpoints_sha256": cfg.setpoints_sha256, "version": __version__})

@@ -26,13 +26,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ilctool.core.nominal import NominalPath
 from ilctool.errors import CrashError, SimulationError
-from ilctool.io.setpoints import SetpointTable
 from ilctool.sim.disturbances import draw_noise
 from ilctool.sim.quad.params import QuadParameters
 from ilctool.sim.quad.scenarios import QuadScenario, load_quad_scenario
-from ilctool.sim.quad.schedule import Schedule, schedule
+from ilctool.sim.quad.schedule import PathSource, Schedule, Source, schedule
 
 __all__ = ["QuadConfig", "QuadResult", "simulate_quad", "effective_lags", "CRASH_DISTANCE_M"]
 
@@ -46,7 +44,7 @@ class QuadConfig:
 
     Attributes
     ----------
-    source : SetpointTable or NominalPath
+    source : SetpointTable, NominalPath or PathSource
         One period of the path, row 0 = phase 0, looped after the approach.
     laps : float
         Periods flown after the approach.
@@ -65,7 +63,7 @@ class QuadConfig:
         Stamp of ``t = 0`` in the log, ns since the epoch.
     """
 
-    source: SetpointTable | NominalPath
+    source: Source
     laps: float = 5.0
     scenario: QuadScenario | str = "default"
     params: QuadParameters = field(default_factory=QuadParameters)
@@ -169,8 +167,12 @@ def simulate_quad(config: QuadConfig,
     """
     p = config.params
     scen = load_quad_scenario(config.scenario)
-    if not isinstance(config.source, SetpointTable | NominalPath):
-        raise SimulationError("quad: source must be a SetpointTable or a NominalPath")
+    from ilctool.core.nominal import NominalPath
+    from ilctool.io.setpoints import SetpointTable
+
+    if not isinstance(config.source, SetpointTable | NominalPath | PathSource):
+        raise SimulationError("quad: source must be a SetpointTable, a NominalPath or a "
+                              "PathSource")
     dt = p.dt_s
     sched = schedule(config.source, config.laps, dt_s=dt, approach_s=config.approach_s)
     n = sched.t_s.shape[0]

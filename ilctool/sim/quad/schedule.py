@@ -1,10 +1,12 @@
 r"""The setpoint a flight of the quad follows: an approach, then one period looped.
 
-A periodic source (a :class:`~ilctool.io.setpoints.SetpointTable` or a
-:class:`~ilctool.core.nominal.NominalPath`) gives position ``P(tau)``, velocity ``P'(tau)`` and
+A periodic source (a :class:`~ilctool.io.setpoints.SetpointTable`, a
+:class:`~ilctool.core.nominal.NominalPath`, or a :class:`PathSource`: a path of
+:mod:`ilctool.sim.paths` flown with a period) gives position ``P(tau)``, velocity ``P'(tau)`` and
 acceleration ``P''(tau)`` at table time ``tau`` (s from phase 0, periodic with ``T``). A table is
 interpolated between its rows by the quintic Hermite polynomial of the rows' position, velocity
-and acceleration (C2; exactly the row at a row's time); a path is evaluated exactly.
+and acceleration (C2; exactly the row at a row's time); a path is evaluated exactly (a
+:class:`~ilctool.sim.paths.TablePath` through its spline's derivatives).
 
 The flight starts hovering at rest on the path and speeds up along it: over the approach
 ``0 <= t < T_a`` the table time runs at the rate ``sigma(u) = 10u^3 - 15u^4 + 6u^5``
@@ -25,8 +27,26 @@ import numpy as np
 from ilctool.core.nominal import NominalPath
 from ilctool.errors import SimulationError
 from ilctool.io.setpoints import SetpointTable
+from ilctool.sim.paths import Path
 
-__all__ = ["Schedule", "schedule", "periodic_state"]
+__all__ = ["Schedule", "PathSource", "Source", "schedule", "periodic_state"]
+
+
+@dataclass(frozen=True, eq=False)
+class PathSource:
+    """A path of :mod:`ilctool.sim.paths` flown with period ``period_s`` (s), phase 0 at
+    ``t = 0`` of the table time: ``theta = 2 pi tau / T``."""
+
+    path: Path
+    period_s: float
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.period_s) and self.period_s > 0):
+            raise SimulationError(f"quad: path period must be positive, got {self.period_s!r}")
+
+
+#: What a flight of the quad can loop.
+Source = SetpointTable | NominalPath | PathSource
 
 # Quintic Hermite on s in [0, 1]: P(s) = sum_j s^j (M @ [p0, h v0, h^2 a0, p1, h v1, h^2 a1])_j
 _HERMITE5 = np.array([
@@ -96,22 +116,25 @@ def _table_state(table: SetpointTable,
     return pos, vel, acc
 
 
-def periodic_state(source: SetpointTable | NominalPath,
+def periodic_state(source: Source,
                    tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``P, P', P''`` of a periodic source at table times ``tau_s`` (each (n, 3))."""
     tau = np.asarray(tau_s, dtype=np.float64)
     if isinstance(source, NominalPath):
         return source.state(tau)
+    if isinstance(source, PathSource):
+        theta = 2.0 * math.pi * tau / source.period_s
+        return source.path.state(theta, source.period_s)
     return _table_state(source, tau)
 
 
-def schedule(source: SetpointTable | NominalPath, laps: float, *, dt_s: float,
+def schedule(source: Source, laps: float, *, dt_s: float,
              approach_s: float | None = None) -> Schedule:
     """The setpoints of a flight: the approach, then ``laps`` periods (module docstring).
 
     Parameters
     ----------
-    source : SetpointTable or NominalPath
+    source : SetpointTable, NominalPath or PathSource
     laps : float
         Periods flown after the approach (> 0).
     dt_s : float
