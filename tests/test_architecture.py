@@ -29,7 +29,6 @@ KNOWN_CYCLE_EDGES: frozenset[tuple[str, str]] = frozenset({
 KNOWN_LONG: frozenset[str] = frozenset({
     "ilctool.io.readers.cdr",         # split into ilctool.io.ros by the readers branch
     "ilctool.core.segmentation",      # 922 lines; its owners (reallogs, periodic) split it
-    "ilctool.core.periodic",          # 768 lines; the periodic branch splits it or says why
 })
 
 

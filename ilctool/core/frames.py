@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ilctool.core.periodic import PathModel
+from ilctool.core.period import PathModel
 from ilctool.core.segmentation import RotatingError, Track
 from ilctool.errors import SegmentationError
 

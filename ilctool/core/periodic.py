@@ -45,6 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilctool.core.period import PathModel, coarse_period, fit_path_model, refine_period
 from ilctool.core.segmentation import CircleTable, Track
 from ilctool.errors import LogFormatError, SegmentationError
 
@@ -118,69 +119,6 @@ class PeriodicOptions:
             value = getattr(self, name)
             if isinstance(value, bool) or int(value) != value or value < lo:
                 raise SegmentationError(f"{name} must be an integer >= {lo}, got {value!r}")
-
-
-@dataclass(frozen=True, eq=False)
-class PathModel:
-    r"""A closed path as a Fourier series in its phase: the reference's own shape.
-
-    .. math::  r(\theta) = a_0 + \sum_{k=1}^{K} a_k \cos k\theta + b_k \sin k\theta
-
-    Attributes
-    ----------
-    a0 : (3,) array
-        Mean position, m.
-    a, b : (K, 3) arrays
-        Cosine and sine coefficients, m (row k-1 is harmonic k).
-    """
-
-    a0: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-
-    @property
-    def order(self) -> int:
-        """K, the number of harmonics."""
-        return int(self.a.shape[0])
-
-    def derivative(self, theta: np.ndarray, n: int = 0) -> np.ndarray:
-        r"""The ``n``-th derivative :math:`d^n r / d\theta^n` at phases ``theta``.
-
-        Returns an (m, 3) array in m/rad^n.
-        """
-        th = np.asarray(theta, dtype=np.float64).reshape(-1)
-        k = np.arange(1, self.order + 1, dtype=np.float64)
-        arg = np.outer(th, k)
-        c, s = np.cos(arg), np.sin(arg)
-        # d^n/dtheta^n of cos(k th) = k^n cos(k th + n pi/2); of sin = k^n sin(k th + n pi/2).
-        if n % 4 == 0:
-            dc, ds = c, s
-        elif n % 4 == 1:
-            dc, ds = -s, c
-        elif n % 4 == 2:
-            dc, ds = -c, -s
-        else:
-            dc, ds = s, -c
-        kn = k**n
-        out = (dc * kn) @ self.a + (ds * kn) @ self.b
-        if n == 0:
-            out = out + self.a0
-        return np.asarray(out)
-
-    def position(self, theta: np.ndarray) -> np.ndarray:
-        """Positions at phases ``theta`` (rad), (m, 3) in m."""
-        return self.derivative(theta, 0)
-
-    def shifted(self, phi: float) -> PathModel:
-        r"""The same path in the phase :math:`\theta' = \theta + \varphi`.
-
-        That is :math:`r'(\theta') = r(\theta' - \varphi)`.
-        """
-        k = np.arange(1, self.order + 1, dtype=np.float64)[:, None]
-        c, s = np.cos(k * phi), np.sin(k * phi)
-        # cos k(t - phi) = cos kt cos kphi + sin kt sin kphi,
-        # sin k(t - phi) = sin kt cos kphi - cos kt sin kphi.
-        return PathModel(self.a0.copy(), self.a * c - self.b * s, self.a * s + self.b * c)
 
 
 @dataclass(frozen=True, eq=False)
@@ -346,161 +284,6 @@ def _extent(r: np.ndarray) -> float:
 
 
 # ------------------------------------------------------------------------------------------
-# period
-# ------------------------------------------------------------------------------------------
-def _xcorr(a: np.ndarray, b: np.ndarray, nfft: int, nlag: int) -> np.ndarray:
-    """``sum_t a[t] b[t + L]`` for ``L = 0 .. nlag - 1`` (FFT)."""
-    fa = np.fft.rfft(a, nfft)
-    fb = np.fft.rfft(b, nfft)
-    return np.fft.irfft(np.conj(fa) * fb, nfft)[:nlag]
-
-
-def coarse_period(grid_t: np.ndarray, r: np.ndarray, w: np.ndarray, *,
-                  min_period_s: float, max_period_s: float, name: str,
-                  tolerance_m: float) -> float:
-    r"""The period of ``r`` from its normalised distance to itself a lag later (module step 2).
-
-    Parameters
-    ----------
-    grid_t : (n,) array
-        Uniform stamps, s.
-    r : (n, 3) array
-        Positions, m.
-    w : (n,) bool array
-        Samples to use (moving, valid).
-    min_period_s, max_period_s : float
-        Lags searched, s.
-    name : str
-        For messages.
-    tolerance_m : float
-        How close the best return must come (rms, m) to call the path periodic at all.
-
-    Returns
-    -------
-    float
-        ``T0``, s, to a fraction of a grid step.
-
-    Raises
-    ------
-    SegmentationError
-        The reference does not come back to itself within the lags searched.
-    """
-    n = grid_t.size
-    dt = float(grid_t[1] - grid_t[0])
-    wf = w.astype(np.float64)
-    nw = float(wf.sum())
-    if nw < 20:
-        raise SegmentationError(f"no periodic reference: {name} does not move")
-    mean = (r * wf[:, None]).sum(axis=0) / nw
-    rc = (r - mean) * wf[:, None]
-    var = float((rc**2).sum() / nw)
-    if not var > 0:
-        raise SegmentationError(f"no periodic reference: {name} does not move")
-    nfft = 1 << int(np.ceil(np.log2(2 * n)))
-    nlag = n
-    sww = _xcorr(wf, wf, nfft, nlag)
-    r2 = (rc**2).sum(axis=1)
-    srr = _xcorr(r2, wf, nfft, nlag) + _xcorr(wf, r2, nfft, nlag)
-    sx = sum(_xcorr(rc[:, c], rc[:, c], nfft, nlag) for c in range(3))
-    lags = np.arange(nlag)
-    ok = sww >= max(0.2 * nw, 10.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dn = np.where(ok, (srr - 2 * sx) / np.maximum(sww, 1.0) / (2 * var), np.inf)
-    lo = max(int(np.ceil(min_period_s / dt)), 2)
-    hi = min(int(np.floor(max_period_s / dt)), nlag - 2)
-    # Leave the main lobe: the first lag where the path is far from itself.
-    above = np.flatnonzero((dn[:hi] > 0.5) & (lags[:hi] >= 1) & np.isfinite(dn[:hi]))
-    if above.size == 0:
-        raise SegmentationError(
-            f"no periodic reference: {name} never moves away from where it was within "
-            f"{hi * dt:.3g} s (a period needs at least two laps of data)")
-    lo = max(lo, int(above[0]))
-    if lo >= hi:
-        raise SegmentationError(f"no periodic reference: {name} holds less than two laps")
-    seg = dn[lo:hi + 1]
-    best = float(np.min(seg))
-    rms_best = float(np.sqrt(max(best, 0.0) * 2 * var))
-    if not np.isfinite(best) or rms_best > 10 * tolerance_m and best > 0.1:
-        i = int(np.argmin(seg)) + lo if np.isfinite(best) else lo
-        raise SegmentationError(
-            f"no periodic reference: {name} does not repeat itself (closest return "
-            f"{rms_best:.3g} m rms after {i * dt:.3g} s)")
-    # First local minimum within 0.05 of the deepest (protects against picking 2T).
-    cand = np.flatnonzero((seg[1:-1] <= seg[:-2]) & (seg[1:-1] <= seg[2:])
-                          & (seg[1:-1] <= best + 0.05)) + 1
-    i = int(cand[0]) + lo if cand.size else int(np.argmin(seg)) + lo
-    # Parabola through three lags.
-    y0, y1, y2 = dn[i - 1], dn[i], dn[i + 1]
-    den = y0 - 2 * y1 + y2
-    frac = 0.5 * (y0 - y2) / den if np.isfinite(den) and den > 0 else 0.0
-    return float((i + float(np.clip(frac, -0.5, 0.5))) * dt)
-
-
-def _design(theta: np.ndarray, order: int) -> np.ndarray:
-    k = np.arange(1, order + 1, dtype=np.float64)
-    arg = np.outer(theta, k)
-    X = np.empty((theta.size, 2 * order + 1))
-    X[:, 0] = 1.0
-    X[:, 1::2] = np.cos(arg)
-    X[:, 2::2] = np.sin(arg)
-    return X
-
-
-def _fit_model(t: np.ndarray, xyz: np.ndarray, t0: float, period: float,
-               order: int) -> tuple[PathModel, float]:
-    """Least-squares path model in the phase ``2 pi (t - t0)/T`` and its residual sum of squares."""
-    X = _design(2 * np.pi * (t - t0) / period, order)
-    coef, *_ = np.linalg.lstsq(X, xyz, rcond=None)
-    rss = float(np.sum((xyz - X @ coef) ** 2))
-    return PathModel(coef[0].copy(), coef[1::2].copy(), coef[2::2].copy()), rss
-
-
-def refine_period(t: np.ndarray, xyz: np.ndarray, period0: float, order: int,
-                  rel_range: float = 0.02, points: int = 21) -> float:
-    r"""The period minimising the residual of a Fourier fit of order ``order`` (module step 4).
-
-    Parameters
-    ----------
-    t : (n,) array
-        On-path stamps, s.
-    xyz : (n, 3) array
-        On-path positions, m.
-    period0 : float
-        Starting estimate, s.
-    order : int
-        Harmonics of the fitted series.
-    rel_range : float
-        Search ``period0 * (1 +- rel_range)``.
-    points : int
-        Grid of periods over that range searched before Brent's method refines the best.
-
-    Returns
-    -------
-    float
-        T, s.
-    """
-    from scipy.optimize import minimize_scalar
-
-    t0 = float(t[0])
-
-    yy = float(np.sum(xyz**2))
-
-    def rss(period: float) -> float:
-        # Normal equations (the design is well conditioned over more than a lap).
-        X = _design(2 * np.pi * (t - t0) / period, order)
-        xty = X.T @ xyz
-        coef = np.linalg.solve(X.T @ X, xty)
-        return yy - float(np.sum(coef * xty))
-
-    grid = period0 * (1 + np.linspace(-rel_range, rel_range, points))
-    vals = np.array([rss(p) for p in grid])
-    i = int(np.clip(np.argmin(vals), 1, grid.size - 2))
-    res = minimize_scalar(rss, bounds=(float(grid[i - 1]), float(grid[i + 1])),
-                          method="bounded", options={"xatol": 1e-9 * period0})
-    return float(res.x)
-
-
-# ------------------------------------------------------------------------------------------
 # detection
 # ------------------------------------------------------------------------------------------
 def _mismatch(g: _Grid, period: float) -> np.ndarray:
@@ -646,14 +429,14 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
         order = _model_order(int(np.count_nonzero(on)), period, t_end - t_start, opts.model_order)
         period = refine_period(t_raw[on], xyz_raw[on], period, order,
                                *((0.02, 21) if model is None else (0.002, 5)))
-        model, _ = _fit_model(t_raw[on], xyz_raw[on], t_start, period, order)
+        model, _ = fit_path_model(t_raw[on], xyz_raw[on], t_start, period, order)
         # Leave out what is far from the path model at its phase (the first samples of an
         # exit), relative to the typical residual, and fit again.
         res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
                              axis=1)
         keep = on & (res <= max(5.0 * float(np.median(res[on])), opts.tol_abs_m))
         period = refine_period(t_raw[keep], xyz_raw[keep], period, order, 0.002, 5)
-        model, _ = _fit_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
+        model, _ = fit_path_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
         # Second pass: on the curve the reference traces (timing wander does not matter).
         t_start, t_end = _on_curve(g, model, t_start, period, tol, tol_match, opts.hole_s)
         if t_end - t_start < 1.5 * period:
@@ -665,11 +448,11 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
     on = (t_raw >= t_start - 1e-9) & (t_raw <= t_end + 1e-9)
     t_start, t_end = float(t_raw[on][0]), float(t_raw[on][-1])
     order = _model_order(int(np.count_nonzero(on)), period, t_end - t_start, opts.model_order)
-    model, _ = _fit_model(t_raw[on], xyz_raw[on], t_start, period, order)
+    model, _ = fit_path_model(t_raw[on], xyz_raw[on], t_start, period, order)
     res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
                          axis=1)
     keep = on & (res <= max(5.0 * float(np.median(res[on])), opts.tol_abs_m))
-    model, rss = _fit_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
+    model, rss = fit_path_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
     # Extend the interval outwards over samples that lie on the model at their own phase:
     # the still test keeps ~tol/speed out at either end, but a hover on the path's first
     # point is not on the path a moment earlier (nor the exit a moment after its end).

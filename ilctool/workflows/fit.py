@@ -71,7 +71,7 @@ from ilctool.io.signals import Signal, TopicInfo
 from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
 from ilctool.workflows.fit_periodic import (
     check_path_options,
-    circle_phase,
+    circle_phase_record,
     fit_in_frame,
     is_paper_case,
     plan_path,
@@ -400,8 +400,11 @@ def fit_log(
         "settle": settle if window is None else None,
     }
     if not is_paper_case(plan, frame, order):
-        return fit_in_frame(name, plan, reference, measured, pendulum, it_track, options,
-                            frame=frame, order=order, order_cap=order_cap, source=source)
+        try:
+            return fit_in_frame(name, plan, reference, measured, pendulum, it_track, options,
+                                frame=frame, order=order, order_cap=order_cap, source=source)
+        except (LogFormatError, SegmentationError, FitError) as exc:
+            raise _prefixed(exc, name) from None
     assert isinstance(plan, Plan) and not isinstance(order, str)
     seg, coef = _segment_and_fit(name, reference, measured, pendulum, it_track, options, plan,
                                  order)
@@ -444,7 +447,7 @@ def _fourier_fit(seg: Segmentation, coef: SeriesCoefficients, order: int,
     return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
                       b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=seg.selection.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
-                      source=source, frame="rotating", phase=circle_phase(circle))
+                      source=source, frame="rotating", phase=circle_phase_record(circle))
 
 
 def fit_arrays(
@@ -530,8 +533,11 @@ def fit_arrays(
                               "iteration": sel.iteration,
                               "settle": settle if window is None else None}
     if not is_paper_case(plan, frame, order):
-        return fit_in_frame(name, plan, reference, measured, pendulum, None, options,
-                            frame=frame, order=order, order_cap=order_cap, source=source)
+        try:
+            return fit_in_frame(name, plan, reference, measured, pendulum, None, options,
+                                frame=frame, order=order, order_cap=order_cap, source=source)
+        except (LogFormatError, SegmentationError, FitError) as exc:
+            raise _prefixed(exc, name) from None
     assert isinstance(plan, Plan) and not isinstance(order, str)
     seg, coef = _segment_and_fit(name, reference, measured, pendulum, None, options, plan, order)
     return _fourier_fit(seg, coef, order, outputs, source)

@@ -54,10 +54,10 @@ from ilctool.core.segmentation import (
     select_circles,
 )
 from ilctool.core.types import FourierFit
-from ilctool.errors import FitError, LogFormatError, SegmentationError
+from ilctool.errors import FitError, SegmentationError
 
 __all__ = ["PATHS", "PeriodicPlan", "check_path_options", "plan_path", "fit_in_frame",
-           "circle_phase", "is_paper_case"]
+           "circle_phase_record", "is_paper_case"]
 
 #: What ``path`` may be.
 PATHS: tuple[str, ...] = ("auto", "circle", "periodic")
@@ -152,7 +152,7 @@ def plan_path(reference: Track, *, iteration: Track | None, options: SegmentOpti
     return PeriodicPlan(found, table, segs, selection)
 
 
-def circle_phase(circle: Circle) -> dict[str, Any]:
+def circle_phase_record(circle: Circle) -> dict[str, Any]:
     """The phase record of a circle (the paper's angle phase)."""
     return {"kind": "circle", "definition": "theta = unwrap(atan2(y_ref - cy, x_ref - cx))",
             "omega": circle.omega, "period_s": circle.period_s, "cx": circle.cx,
@@ -221,33 +221,28 @@ def fit_in_frame(name: str, plan: Plan | PeriodicPlan, reference: Track, measure
     Raises
     ------
     LogFormatError, SegmentationError, FitError
-        One line starting with ``name``.
+        One line (the caller prefixes the file name).
     """
     from ilctool.core.fourier import fit_series
-    from ilctool.workflows.fit import _prefixed
 
     if frame is None:
         frame = "rotating" if isinstance(plan, Plan) else "inertial"
     choice: OrderChoice | None = None
-    try:
-        err, xyz, p_bar = _error(name, plan, reference, measured, pendulum, iteration,
-                                 options, frame)
-        if order == "auto":
-            choice = choose_order(err.theta, err.values, err.groups, err.outputs,
-                                  cap=order_cap)
-            n = choice.order
-        else:
-            n = int(order)
-        coef = fit_series(err.theta, err.values, n, groups=err.groups)
-    except (LogFormatError, SegmentationError, FitError) as exc:
-        raise _prefixed(exc, name) from None
+    err, xyz, p_bar = _error(name, plan, reference, measured, pendulum, iteration, options,
+                             frame)
+    if order == "auto":
+        choice = choose_order(err.theta, err.values, err.groups, err.outputs, cap=order_cap)
+        n = choice.order
+    else:
+        n = int(order)
+    coef = fit_series(err.theta, err.values, n, groups=err.groups)
     y = err.values
     src: dict[str, Any] = {**source, "samples": int(y.shape[0])}
     if isinstance(plan, Plan):
         c = plan.circle
         src["circle"] = {"cx": c.cx, "cy": c.cy, "z0": c.z0, "radius": c.radius,
                          "omega": c.omega}
-        omega, phase = c.omega, circle_phase(c)
+        omega, phase = c.omega, circle_phase_record(c)
     else:
         pp = plan.path
         src["path"] = {"period_s": pp.period_s, "t0_s": pp.t0_s, "laps": pp.laps,
