@@ -84,9 +84,13 @@ _LENGTH_KEYS = ("pendulum_length_m", "pendulum_length", "L")
 # ------------------------------------------------------------------------------------------
 # helpers
 # ------------------------------------------------------------------------------------------
-def _open(path: Path, fmt: str | None) -> LogReader:
+def _open(path: Path, fmt: str | None, topic_map: TopicMap | None = None) -> LogReader:
     from ilctool.io.readers import open_log
 
+    if topic_map is not None and topic_map.table is not None:
+        from ilctool.io.readers.tabular import open_table
+
+        return open_table(path, topic_map.table, fmt)
     return open_log(path, fmt)
 
 
@@ -306,7 +310,7 @@ def fit_log(
     except SegmentationError as err:
         raise _prefixed(err, name) from None
     need_pendulum = "p" in outputs or "q" in outputs
-    with _open(p, fmt) as reader:
+    with _open(p, fmt, topic_map) as reader:
         infos = reader.topics()
         required = ("measured", "reference") + (("pendulum",) if need_pendulum else ())
         tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name, required)
@@ -484,7 +488,7 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
     circle). Unreadable logs still raise :class:`LogFormatError`.
     """
     p = Path(path)
-    with _open(p, fmt) as reader:
+    with _open(p, fmt, topic_map) as reader:
         infos = tuple(reader.topics())
         meta = log_metadata(reader)
         present = [i.topic for i in infos]

@@ -26,7 +26,7 @@ from ilctool.core.identification import (
 from ilctool.core.learning import DEFAULT_GAMMA, check_gamma, model_jacobians
 from ilctool.core.types import ClosedLoopModel, HarmonicModel
 from ilctool.errors import IdentificationError, OutputExistsError
-from ilctool.io.topics import PRESETS
+from ilctool.io.topics import PRESET_NAMES
 
 __all__ = ["command", "METHODS", "parse_log_args", "comparison", "format_table"]
 
@@ -178,7 +178,7 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @click.option("--hold-phase", type=click.Choice(["middle", "start"]), default="middle",
               show_default=True,
               help="Where in each hold interval the flight system evaluates the correction.")
-@click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
+@click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
               help="Topic map preset (default: detected).")
 @click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
               help="Topic map TOML file.")

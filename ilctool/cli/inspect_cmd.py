@@ -8,7 +8,7 @@ import click
 import numpy as np
 
 from ilctool.cli.fit_cmd import topic_map_from_options
-from ilctool.io.topics import PRESETS
+from ilctool.io.topics import PRESET_NAMES
 
 __all__ = ["command", "format_description"]
 
@@ -75,7 +75,7 @@ Examples:
 """,
 )
 @click.argument("log_path", metavar="LOG", type=click.Path(exists=True))
-@click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
+@click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
               help="Topic preset (default: the first preset whose topics the log has).")
 @click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
               help="TOML topic map: role -> topic, fields, child_frame.")

@@ -46,7 +46,7 @@ def name_values(items: tuple[str, ...] | list[str], option: str,
 
 def fit_options(func):
     """The options of fitting a log (``ilctool fit``, ``ilctool update LOG``)."""
-    from ilctool.io.topics import PRESETS
+    from ilctool.io.topics import PRESET_NAMES
 
     decorators = [
         click.option("--order", type=click.IntRange(min=0), default=1, show_default=True,
@@ -61,7 +61,7 @@ def fit_options(func):
                           "instead."),
         click.option("--iteration", type=int, default=None,
                      help="Learning iteration to fit (default: the last in the log)."),
-        click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
+        click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
                      help="Topic preset (default: the first preset whose topics the log has)."),
         click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
                      help="TOML topic map: role -> topic, fields, child_frame."),

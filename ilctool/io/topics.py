@@ -47,6 +47,26 @@ level ``preset = "NAME"`` starts from a preset::
     [pendulum]
     topic = "/pole/position"
     fields = ["x", "y"]
+
+Table maps
+----------
+A CSV or Parquet log in any column layout (one row per sample, one column per value) reads
+through a map with a ``[table]`` section: ``time`` names the time column, ``time_unit`` its unit
+(``"s"``, the default, ``"ms"``, ``"us"`` or ``"ns"``; epoch times are fine), and each role lists
+its columns in ``fields`` (no ``topic``: the role's signal is the rows where any of its columns
+is filled)::
+
+    [table]
+    time = "t"
+    time_unit = "s"
+    [measured]
+    fields = ["px", "py", "pz"]
+    [reference]
+    fields = ["sp_ctrltarget_x", "sp_ctrltarget_y", "sp_ctrltarget_z"]
+
+The reader then presents one topic per role, named after the role (:data:`TABLE_TOPICS`).
+Shipped maps live in ``ilctool/io/maps/`` (:data:`MAP_FILES`) and are presets too
+(``--preset nanobench``: the NanoBench Crazyflie dataset).
 """
 
 from __future__ import annotations
@@ -60,8 +80,9 @@ from typing import Any
 
 from ilctool.errors import TopicError
 
-__all__ = ["RoleSpec", "TopicMap", "PRESETS", "ROLES", "preset", "load_topic_map",
-           "resolve_topic_map"]
+__all__ = ["RoleSpec", "TableSpec", "TopicMap", "PRESETS", "ROLES", "TIME_UNITS", "MAP_FILES",
+           "TABLE_PRESETS", "PRESET_NAMES",
+           "MAPS_DIR", "preset", "load_topic_map", "resolve_topic_map"]
 
 #: Role names in the order they are read.
 ROLES: tuple[str, ...] = ("measured", "reference", "pendulum", "iteration")
@@ -104,6 +125,46 @@ class RoleSpec:
         return self.topics[0]
 
 
+#: Units of a table's time column -> nanoseconds per unit.
+TIME_UNITS: Mapping[str, int] = {"s": 1_000_000_000, "ms": 1_000_000, "us": 1_000, "ns": 1}
+
+#: Directory of the topic maps shipped with ilctool.
+MAPS_DIR = Path(__file__).resolve().parent / "maps"
+#: preset name -> file name (in :data:`MAPS_DIR`) of the shipped table maps.
+MAP_FILES: Mapping[str, str] = {"nanobench": "nanobench.toml"}
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """How a table in its own column layout holds the roles (``[table]`` of a topic map).
+
+    Attributes
+    ----------
+    time : str
+        Name of the time column.
+    time_unit : str
+        Its unit, a key of :data:`TIME_UNITS`.
+    columns : tuple of (str, tuple of str)
+        ``(role, columns)`` per role, in :data:`ROLES` order.
+    """
+
+    time: str
+    time_unit: str = "s"
+    columns: tuple[tuple[str, tuple[str, ...]], ...] = ()
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.time, str) or not self.time.strip():
+            raise TopicError("[table] time must name a column")
+        if self.time_unit not in TIME_UNITS:
+            raise TopicError(f"[table] time_unit {self.time_unit!r} is not one of "
+                             f"{', '.join(TIME_UNITS)}")
+
+    @property
+    def ns_per_unit(self) -> int:
+        """Nanoseconds per unit of the time column."""
+        return TIME_UNITS[self.time_unit]
+
+
 @dataclass(frozen=True)
 class TopicMap:
     """Topics per role (see the module docstring). Defaults: the simulator's topics."""
@@ -115,6 +176,7 @@ class TopicMap:
     iteration: RoleSpec | None = field(
         default_factory=lambda: RoleSpec(("/ilc/iteration",), ("data",)))
     name: str = "ilctool"
+    table: TableSpec | None = None
 
     def __post_init__(self) -> None:
         for role in ROLES:
@@ -159,7 +221,15 @@ def _generic() -> TopicMap:
                     iteration=RoleSpec(("iteration",), ("data",)), name="generic")
 
 
-#: preset name -> factory of its TopicMap.
+def _shipped(name: str) -> Any:
+    def factory() -> TopicMap:
+        return replace(load_topic_map(MAPS_DIR / MAP_FILES[name]), name=name)
+
+    return factory
+
+
+#: preset name -> factory of its TopicMap (the log presets, tried in this order when none is
+#: given).
 PRESETS: Mapping[str, Any] = {
     "ilctool": TopicMap,
     "px4": _px4,
@@ -167,6 +237,10 @@ PRESETS: Mapping[str, Any] = {
     "crazyswarm2": _crazyswarm2,
     "generic": _generic,
 }
+#: preset name -> factory of the shipped table maps (used only when named: they name columns).
+TABLE_PRESETS: Mapping[str, Any] = {name: _shipped(name) for name in MAP_FILES}
+#: Every preset name ``--preset`` accepts.
+PRESET_NAMES: tuple[str, ...] = (*PRESETS, *TABLE_PRESETS)
 
 
 def preset(name: str) -> TopicMap:
@@ -177,9 +251,9 @@ def preset(name: str) -> TopicMap:
     TopicError
         Unknown preset (lists the presets).
     """
-    factory = PRESETS.get(name)
+    factory = PRESETS.get(name) or TABLE_PRESETS.get(name)
     if factory is None:
-        raise TopicError(f"unknown topic preset {name!r}; presets: {', '.join(PRESETS)}")
+        raise TopicError(f"unknown topic preset {name!r}; presets: {', '.join(PRESET_NAMES)}")
     return factory()
 
 
@@ -210,10 +284,12 @@ def load_topic_map(path: Path | str, base: TopicMap | None = None) -> TopicMap:
         raise TopicError(f"{p.name}: cannot read topic map ({err})") from None
     except tomllib.TOMLDecodeError as err:
         raise TopicError(f"{p.name}: not valid TOML ({err})") from None
-    unknown = [k for k in doc if k not in ROLES and k != "preset"]
+    unknown = [k for k in doc if k not in ROLES and k not in ("preset", "table")]
     if unknown:
         raise TopicError(f"{p.name}: unknown key(s) {', '.join(unknown)}; "
-                         f"roles: {', '.join(ROLES)} (and 'preset')")
+                         f"roles: {', '.join(ROLES)} (and 'preset', 'table')")
+    if "table" in doc:
+        return _table_map(p.name, doc)
     if "preset" in doc:
         if not isinstance(doc["preset"], str):
             raise TopicError(f"{p.name}: preset must be a string")
@@ -254,6 +330,55 @@ def load_topic_map(path: Path | str, base: TopicMap | None = None) -> TopicMap:
         return replace(tmap, **changes)
     except TopicError as err:
         raise TopicError(f"{p.name}: {err}") from None
+
+
+def _table_map(name: str, doc: Mapping[str, Any]) -> TopicMap:
+    """The topic map of a document with a ``[table]`` section (module docstring)."""
+    table = doc["table"]
+    if not isinstance(table, dict):
+        raise TopicError(f"{name}: [table] must be a table with keys time, time_unit")
+    bad = [k for k in table if k not in ("time", "time_unit")]
+    if bad:
+        raise TopicError(f"{name}: [table] has unknown key(s) {', '.join(bad)}; "
+                         "keys: time, time_unit")
+    if "preset" in doc:
+        raise TopicError(f"{name}: a map with a [table] section cannot start from a preset")
+    if "time" not in table:
+        raise TopicError(f"{name}: [table] needs time = \"<column>\"")
+    if not isinstance(table["time"], str):
+        raise TopicError(f"{name}: [table] time must be a string (a column name)")
+    unit = table.get("time_unit", "s")
+    if not isinstance(unit, str):
+        raise TopicError(f"{name}: [table] time_unit must be a string")
+    specs: dict[str, RoleSpec | None] = {}
+    columns: list[tuple[str, tuple[str, ...]]] = []
+    for role in ROLES:
+        entry = doc.get(role)
+        if entry is None or entry is False or entry == {}:
+            if role in ("measured", "reference"):
+                raise TopicError(f"{name}: a table map needs [{role}] fields = [...]")
+            specs[role] = None
+            continue
+        if not isinstance(entry, dict):
+            raise TopicError(f"{name}: [{role}] must be a table")
+        bad = [k for k in entry if k != "fields"]
+        if bad:
+            raise TopicError(f"{name}: [{role}] of a table map has unknown key(s) "
+                             f"{', '.join(bad)}; key: fields (the role's columns)")
+        if "fields" not in entry:
+            raise TopicError(f"{name}: [{role}] needs fields = [...] (its columns)")
+        fields = _str_list(entry["fields"], f"{name}: [{role}] fields")
+        if table["time"] in fields:
+            raise TopicError(f"{name}: [{role}] lists the time column {table['time']!r}")
+        specs[role] = RoleSpec((role,), fields)
+        columns.append((role, fields))
+    try:
+        spec = TableSpec(table["time"], unit, tuple(columns))
+        return TopicMap(measured=specs["measured"], reference=specs["reference"],  # type: ignore[arg-type]
+                        pendulum=specs["pendulum"], iteration=specs["iteration"],
+                        name=f"table+{name}", table=spec)
+    except TopicError as err:
+        raise TopicError(f"{name}: {err}") from None
 
 
 _PATTERN_CHARS = frozenset("*?[")

@@ -53,6 +53,9 @@ SUFFIXES: dict[str, str] = {
     ".ulg": "ulog",
     ".ulog": "ulog",
     ".csv": "csv",
+    ".csv.gz": "csv",
+    ".csv.zst": "csv",
+    ".csv.zstd": "csv",
     ".parquet": "parquet",
     ".pq": "parquet",
 }
@@ -136,7 +139,7 @@ def detect_format(path: Path | str) -> str:
     for magic, fmt in MAGIC.items():
         if head.startswith(magic):
             return fmt
-    by_suffix = SUFFIXES.get(p.suffix.lower())
+    by_suffix = SUFFIXES.get("".join(p.suffixes[-2:]).lower()) or SUFFIXES.get(p.suffix.lower())
     if by_suffix is not None:
         expected = [m for m, f in MAGIC.items() if f == by_suffix]
         if not expected:

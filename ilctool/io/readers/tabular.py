@@ -30,6 +30,18 @@ Guessed message types: fields ``x y z qx qy qz qw`` -> ``geometry_msgs/msg/PoseS
 SI in the z-up frame (no conversion). Parquet files may carry the log's metadata records as
 JSON under the schema metadata key ``ilctool.metadata``.
 
+Any other layout (a table map)
+------------------------------
+A table with its own column names (``t, px, py, pz, sp_x, ...``) is read through the
+``[table]`` section of a topic map (:class:`~ilctool.io.topics.TableSpec`, :func:`open_table`):
+the named time column in its unit (s, ms, us, ns; epoch times fine) must not go backwards, and
+each role becomes a topic named after the role holding its columns, over the rows where any of
+them is filled.
+
+Times outside the int64 range of nanoseconds (``|t| >= 2**63`` ns) are errors, never wrapped.
+CSV files may be compressed (``.csv.gz``, ``.csv.zst``: recognised by their magic bytes),
+decompressed as a stream of at most :data:`MAX_DECOMPRESSED_BYTES`.
+
 Both readers load the table once when opened (pandas, pyarrow; imported lazily). Anything that
 fails to parse is a :class:`~ilctool.errors.LogFormatError` naming the file.
 """
@@ -37,9 +49,11 @@ fails to parse is a :class:`~ilctool.errors.LogFormatError` naming the file.
 from __future__ import annotations
 
 import csv
+import io
 import json
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -54,8 +68,10 @@ from ilctool.io.readers.base import (
     missing_topic,
 )
 from ilctool.io.signals import FIELDS, Recording, Signal, TopicInfo
+from ilctool.io.topics import TableSpec
 
-__all__ = ["CsvReader", "ParquetReader", "TabularReader", "write_table", "METADATA_KEY"]
+__all__ = ["CsvReader", "ParquetReader", "TabularReader", "write_table", "open_table",
+           "column_listing", "METADATA_KEY", "MAX_DECOMPRESSED_BYTES"]
 
 #: Parquet schema-metadata key holding the log's metadata records (JSON object of objects).
 METADATA_KEY = b"ilctool.metadata"
@@ -91,13 +107,14 @@ class TabularReader(LogReader):
     format = ""
     _what = "table"
 
-    def __init__(self, path: Path | str) -> None:
+    def __init__(self, path: Path | str, table: TableSpec | None = None) -> None:
         super().__init__(path)
         name = self.path.name
         if not self.path.is_file():
             raise LogFormatError(f"{name}: no such file" if not self.path.exists()
                                  else f"{name}: not a file")
         self._meta: dict[str, dict[str, str]] = {}
+        self._table = table
         try:
             frame = self._load()
             self._topics = self._parse(frame)
@@ -116,28 +133,51 @@ class TabularReader(LogReader):
         return LogFormatError(f"{self.path.name}: {problem}")
 
     def _int_column(self, frame: Any, ns_col: str, s_col: str) -> np.ndarray | None:
+        if ns_col in frame.columns:
+            return self._time_ns(frame, ns_col, 1)
+        if s_col in frame.columns:
+            return self._time_ns(frame, s_col, 1_000_000_000)
+        return None
+
+    def _time_ns(self, frame: Any, col: str, ns_per_unit: int) -> np.ndarray:
+        """Column ``col`` (in units of ``ns_per_unit`` ns) as int64 nanoseconds.
+
+        Integer columns convert exactly; float columns (epoch seconds) to the nearest ns of
+        their float value. Anything outside the int64 range of nanoseconds (|t| < 2**63 ns,
+        about 292 years from 1970) is an error, not a wrap.
+        """
         import pandas as pd
 
-        if ns_col in frame.columns:
-            col = frame[ns_col]
-            if col.isna().any():
-                raise self._fail(f"column {ns_col} has empty cells")
-            if pd.api.types.is_integer_dtype(col.dtype):
-                return col.to_numpy(dtype=np.int64)
-            num = pd.to_numeric(col, errors="coerce")
-            if num.isna().any():
-                raise self._fail(f"column {ns_col} holds non-numeric values")
-            arr = num.to_numpy(dtype=np.float64)
-            if not np.all(arr == np.round(arr)) or np.any(np.abs(arr) > 9.2e18):
-                raise self._fail(f"column {ns_col} must hold integer nanoseconds")
+        series = frame[col]
+        if series.isna().any():
+            raise self._fail(f"column {col} has empty cells")
+        limit = (2**63 - 1) // ns_per_unit
+        if pd.api.types.is_integer_dtype(series.dtype):
+            arr = series.to_numpy()
+            lo, hi = int(arr.min()), int(arr.max())  # Python ints: no wrap for uint64
+            if hi > limit or lo < -limit:
+                bad = hi if hi > limit else lo
+                raise self._fail(f"time column {col!r} holds {bad}, outside the range of "
+                                 "int64 nanoseconds (|t| < 2**63 ns)")
+            return arr.astype(np.int64) * np.int64(ns_per_unit)
+        if pd.api.types.is_bool_dtype(series.dtype):
+            raise self._fail(f"time column {col!r} holds booleans, not times")
+        num = pd.to_numeric(series, errors="coerce")
+        if num.isna().any():
+            first = str(series[num.isna()].iloc[0])[:20]
+            raise self._fail(f"column {col} has empty, non-numeric values ({first!r})")
+        arr = num.to_numpy(dtype=np.float64)
+        if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) >= float(limit)):
+            bad = arr[~(np.isfinite(arr) & (np.abs(arr) < float(limit)))][0]
+            raise self._fail(f"time column {col!r} holds {bad!r}, outside the range of int64 "
+                             "nanoseconds (|t| < 2**63 ns)")
+        if ns_per_unit == 1:
+            if not np.all(arr == np.round(arr)):
+                raise self._fail(f"time column {col!r} must hold integer nanoseconds")
             return arr.astype(np.int64)
-        if s_col in frame.columns:
-            num = pd.to_numeric(frame[s_col], errors="coerce")
-            arr = num.to_numpy(dtype=np.float64)
-            if not np.all(np.isfinite(arr)) or np.any(np.abs(arr) > 9.2e9):
-                raise self._fail(f"column {s_col} has empty, non-numeric or huge values")
-            return np.round(arr * 1e9).astype(np.int64)
-        return None
+        whole = np.floor(arr)
+        return (whole.astype(np.int64) * np.int64(ns_per_unit)
+                + np.round((arr - whole) * ns_per_unit).astype(np.int64))
 
     def _numeric(self, frame: Any, col: str) -> np.ndarray:
         import pandas as pd
@@ -156,10 +196,13 @@ class TabularReader(LogReader):
         frame.columns = [str(c).strip() for c in frame.columns]
         if len(set(frame.columns)) != len(frame.columns):
             raise self._fail("duplicate column names")
+        if self._table is not None:
+            return self._parse_table(frame, self._table)
         t_ns = self._int_column(frame, "t_ns", "t_s")
         if t_ns is None:
-            cols = ", ".join(list(frame.columns)[:8]) or "(none)"
-            raise self._fail(f"no time column t_ns or t_s (columns: {cols})")
+            raise self._fail(f"no time column t_ns or t_s (columns: {column_listing(frame.columns)}"
+                             "); for a table in its own layout, use a topic map with a [table] "
+                             "section (--topics, e.g. --preset nanobench)")
         if t_ns.size == 0:
             raise self._fail("no rows")
         log_ns = self._int_column(frame, "log_time_ns", "log_t_s")
@@ -167,6 +210,37 @@ class TabularReader(LogReader):
         if "topic" in frame.columns:
             return self._parse_long(frame, t_ns, log_ns)
         return self._parse_wide(frame, t_ns, log_ns)
+
+    def _parse_table(self, frame: Any, table: TableSpec) -> dict[str, _Topic]:
+        """One topic per role of a table map: the rows where any of its columns is filled."""
+        cols = list(frame.columns)
+        wanted = [table.time] + [c for _, fields in table.columns for c in fields]
+        missing = [c for c in dict.fromkeys(wanted) if c not in frame.columns]
+        if missing:
+            which = ", ".join(repr(c) for c in missing)
+            raise self._fail(f"no column(s) {which} (the table has {len(cols)} column(s): "
+                             f"{column_listing(cols)})")
+        if len(frame) == 0:
+            raise self._fail("no rows")
+        t_ns = self._time_ns(frame, table.time, table.ns_per_unit)
+        back = np.flatnonzero(np.diff(t_ns) < 0)
+        if back.size:
+            i = int(back[0]) + 1
+            raise self._fail(f"time column {table.time!r} is not monotonic: row {i + 2} goes "
+                             f"back {(t_ns[i - 1] - t_ns[i]) * 1e-9:.6g} s "
+                             f"({back.size} such row(s))")
+        out: dict[str, _Topic] = {}
+        for role, fields in table.columns:
+            numeric = {c: self._numeric(frame, c) for c in fields}
+            filled = np.zeros(t_ns.size, dtype=bool)
+            for arr in numeric.values():
+                filled |= ~np.isnan(arr)
+            rows = np.flatnonzero(filled)
+            if rows.size == 0:
+                raise self._fail(f"the columns of role {role} ({', '.join(fields)}) are all empty")
+            out[role] = _Topic(GENERIC_MSGTYPE, tuple(fields), t_ns[rows], t_ns[rows],
+                               np.column_stack([numeric[c][rows] for c in fields]), None)
+        return out
 
     def _parse_long(self, frame: Any, t_ns: np.ndarray, log_ns: np.ndarray) -> dict[str, _Topic]:
         topic_col = frame["topic"]
@@ -295,7 +369,7 @@ class CsvReader(TabularReader):
 
         if self.path.stat().st_size == 0:
             raise self._fail("empty file")
-        with self.path.open("rb") as fh:
+        with _open_text(self.path) as fh:
             head = fh.read(4096)
         if b"\x00" in head:
             raise self._fail("not a CSV file (binary content)")
@@ -306,11 +380,11 @@ class CsvReader(TabularReader):
             if dups:  # pandas would silently rename them x.1, x.2
                 raise self._fail(f"duplicate column names {', '.join(dups)}")
         try:
-            with warnings.catch_warnings():
+            with warnings.catch_warnings(), _open_text(self.path) as fh:
                 # a row with more cells than the header: pandas only warns and drops data
                 warnings.simplefilter("error", pd.errors.ParserWarning)
                 return pd.read_csv(
-                    self.path, dtype={"topic": str, "msgtype": str, "text": str},
+                    fh, dtype={"topic": str, "msgtype": str, "text": str},
                     encoding="utf-8", low_memory=False, skipinitialspace=True, index_col=False,
                 )
         except pd.errors.EmptyDataError:
@@ -339,6 +413,87 @@ class ParquetReader(TabularReader):
                 raise self._fail("metadata ilctool.metadata is not an object of objects")
             self._meta = {str(k): {str(a): str(b) for a, b in v.items()} for k, v in meta.items()}
         return table.to_pandas()
+
+
+#: Leading bytes of the compressed CSV files read (gzip, zstd) -> codec.
+_COMPRESSED: dict[bytes, str] = {b"\x1f\x8b": "gzip", b"\x28\xb5\x2f\xfd": "zstd"}
+#: Most bytes a compressed CSV may expand to (a guard against decompression bombs), bytes.
+MAX_DECOMPRESSED_BYTES = 8 * 2**30
+
+
+class _Capped(io.RawIOBase):
+    """A read-only stream over ``inner`` that fails once more than ``limit`` bytes were read."""
+
+    def __init__(self, inner: Any, limit: int, name: str) -> None:
+        self._inner, self._left, self._name = inner, limit, name
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buf: Any) -> int:
+        data = self._inner.read(len(buf))
+        self._left -= len(data)
+        if self._left < 0:
+            raise LogFormatError(f"{self._name}: decompresses to more than "
+                                 f"{MAX_DECOMPRESSED_BYTES / 2**30:g} GiB")
+        buf[: len(data)] = data
+        return len(data)
+
+    def close(self) -> None:
+        self._inner.close()
+        super().close()
+
+
+@contextmanager
+def _open_text(path: Path) -> Iterator[Any]:
+    """A binary stream of a CSV file, decompressed (gzip, zstd: by magic bytes), bounded."""
+    with path.open("rb") as raw:
+        magic = raw.read(4)
+        raw.seek(0)
+        codec = next((c for m, c in _COMPRESSED.items() if magic.startswith(m)), None)
+        if codec is None:
+            yield raw
+            return
+        if codec == "gzip":
+            import gzip
+
+            inner: Any = gzip.GzipFile(fileobj=raw, mode="rb")
+        else:
+            import zstandard
+
+            inner = zstandard.ZstdDecompressor().stream_reader(raw)
+        with io.BufferedReader(_Capped(inner, MAX_DECOMPRESSED_BYTES, path.name),
+                               buffer_size=1 << 20) as fh:
+            yield fh
+
+
+def open_table(path: Path | str, table: TableSpec, fmt: str | None = None) -> TabularReader:
+    """Open a CSV or Parquet log through the ``[table]`` section of a topic map.
+
+    Raises
+    ------
+    LogFormatError
+        The log is not a table, or is unreadable (see :class:`TabularReader`).
+    """
+    from ilctool.io.readers.registry import detect_format
+
+    p = Path(path)
+    name = fmt or detect_format(p)
+    readers: dict[str, type[TabularReader]] = {"csv": CsvReader, "parquet": ParquetReader}
+    if name not in readers:
+        raise LogFormatError(f"{p.name}: a topic map with a [table] section reads CSV or "
+                             f"Parquet tables, not {name}")
+    return readers[name](p, table=table)
+
+
+def column_listing(columns: Sequence[Any], limit: int = 60) -> str:
+    """``"a, b, c"``: every column name, or the first ``limit`` and how many were left out."""
+    names = [str(c) for c in columns]
+    if not names:
+        return "(none)"
+    if len(names) <= limit:
+        return ", ".join(names)
+    return ", ".join(names[:limit]) + f", ... ({len(names) - limit} more)"
 
 
 def _one_line(err: BaseException) -> str:
