@@ -6,13 +6,11 @@ dataclasses. :func:`segment` chains them; the pieces are public for ``inspect`` 
 
 The steps
 ---------
-1. *Circle* (:func:`estimate_circle`): an algebraic (Kasa) least-squares circle fit of the
-   reference's horizontal positions, iterated with outlier trimming so that a take-off or a
-   transfer flight before the circle does not bias it; the circle is the longest contiguous run
-   of reference samples on it. Its rate is the least-squares slope of the unwrapped phase,
-
-   .. math::  \theta = \operatorname{unwrap}\,\operatorname{atan2}(y_{ref} - c_y, x_{ref} - c_x),
-              \qquad \theta \approx \theta_0 + \Omega\,t .
+1. *Circle* (:func:`~ilctool.core.circles.estimate_circle`, re-exported here with
+   :class:`Track`, :class:`Circle`, :func:`fit_circle` and :func:`circle_phase`): a robust
+   circle fit of the reference's horizontal positions and the interval where the reference is
+   on it (take-off, approach, landing and run-off excluded, repeated samples and short sags
+   tolerated); its rate is the least-squares slope of the unwrapped phase.
 
 2. *Complete circles* (:func:`circle_table`): with the progress
    :math:`s = \operatorname{sign}(\Omega)(\theta - \theta_{start})`, circle ``k`` is the time
@@ -42,6 +40,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ilctool.core.circles import (
+    Circle,
+    Track,
+    circle_phase,
+    estimate_circle,
+    fit_circle,
+)
 from ilctool.errors import LogFormatError, SegmentationError
 
 __all__ = [
@@ -80,81 +85,6 @@ G_M_S2 = 9.81
 # ------------------------------------------------------------------------------------------
 # value types
 # ------------------------------------------------------------------------------------------
-@dataclass(frozen=True, eq=False)
-class Track:
-    """One signal ready for segmentation.
-
-    Attributes
-    ----------
-    name : str
-        What to call it in messages (``"reference topic /vehicle/reference"``).
-    t_s : (n,) float array
-        Sample times, s (any common origin).
-    values : (n, k) float array
-        Samples, e.g. ``x, y, z`` in metres (z up) or the iteration number.
-    """
-
-    name: str
-    t_s: np.ndarray
-    values: np.ndarray
-
-    def __post_init__(self) -> None:
-        t = np.asarray(self.t_s, dtype=np.float64).reshape(-1)
-        v = np.asarray(self.values, dtype=np.float64)
-        if v.ndim == 1:
-            v = v[:, None]
-        if v.ndim != 2 or v.shape[0] != t.shape[0]:
-            raise LogFormatError(
-                f"{self.name}: {t.shape[0]} stamps but values of shape {np.shape(self.values)}"
-            )
-        object.__setattr__(self, "t_s", t)
-        object.__setattr__(self, "values", v)
-
-    def __len__(self) -> int:
-        return int(self.t_s.shape[0])
-
-
-@dataclass(frozen=True)
-class Circle:
-    """A horizontal circle estimated from the reference.
-
-    Attributes
-    ----------
-    cx, cy : float
-        Centre, m.
-    z0 : float
-        Height (median reference z on the circle), m.
-    radius : float
-        R > 0, m.
-    omega : float
-        Signed rate Omega, rad/s (positive = counter-clockwise seen from above).
-    t_start, t_end : float
-        Time span of the reference samples on the circle, s.
-    theta_start : float
-        Unwrapped phase at ``t_start``, rad (``atan2`` of the first sample, in (-pi, pi]).
-    n_samples : int
-        Reference samples on the circle.
-    radial_rms : float
-        RMS distance of those samples from the circle, m.
-    """
-
-    cx: float
-    cy: float
-    z0: float
-    radius: float
-    omega: float
-    t_start: float
-    t_end: float
-    theta_start: float
-    n_samples: int
-    radial_rms: float
-
-    @property
-    def period_s(self) -> float:
-        """Duration of one round, s."""
-        return 2 * np.pi / abs(self.omega)
-
-
 @dataclass(frozen=True, eq=False)
 class CircleTable:
     """The complete circles of a reference.
@@ -414,158 +344,8 @@ def check_gaps(track: Track, t0: float, t1: float, max_gap_s: float) -> None:
 
 
 # ------------------------------------------------------------------------------------------
-# circle geometry
+# complete circles
 # ------------------------------------------------------------------------------------------
-def fit_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
-    r"""Algebraic (Kasa) least-squares circle through points ``(x, y)``.
-
-    Solves :math:`x^2 + y^2 = 2 c_x x + 2 c_y y + c` in the least-squares sense (on coordinates
-    centred at their mean, for conditioning) and returns :math:`(c_x, c_y, R)` with
-    :math:`R = \sqrt{c + c_x^2 + c_y^2}`. Exact for points on a circle; for noisy points on a
-    full circle the bias is of the order of the noise variance over R.
-
-    Raises
-    ------
-    SegmentationError
-        Fewer than 3 points, points on a line or at one spot (no circle).
-    """
-    x = np.asarray(x, dtype=np.float64).reshape(-1)
-    y = np.asarray(y, dtype=np.float64).reshape(-1)
-    if x.size < 3:
-        raise SegmentationError(f"no circular reference: {x.size} point(s) cannot define a circle")
-    mx, my = float(x.mean()), float(y.mean())
-    xc, yc = x - mx, y - my
-    scale = float(np.sqrt(np.mean(xc**2 + yc**2)))
-    if not np.isfinite(scale) or scale < 1e-9:
-        raise SegmentationError("no circular reference: the reference does not move horizontally")
-    xs, ys = xc / scale, yc / scale
-    A = np.column_stack([2 * xs, 2 * ys, np.ones_like(xs)])
-    rhs = xs**2 + ys**2
-    sol, _, rank, sv = np.linalg.lstsq(A, rhs, rcond=None)
-    if rank < 3 or sv[-1] < 1e-9 * sv[0]:
-        raise SegmentationError("no circular reference: the reference moves on a line")
-    cxs, cys, c = sol
-    r2 = c + cxs**2 + cys**2
-    if not r2 > 0:
-        raise SegmentationError("no circular reference: circle fit failed")
-    return mx + scale * float(cxs), my + scale * float(cys), scale * float(np.sqrt(r2))
-
-
-def _longest_run(mask: np.ndarray) -> tuple[int, int]:
-    """``(i0, i1)`` of the longest run of True in ``mask`` (half-open), ``(0, 0)`` if none."""
-    m = np.concatenate([[False], mask, [False]]).astype(np.int8)
-    edges = np.flatnonzero(np.diff(m))
-    if edges.size == 0:
-        return 0, 0
-    starts, ends = edges[0::2], edges[1::2]
-    k = int(np.argmax(ends - starts))
-    return int(starts[k]), int(ends[k])
-
-
-def circle_phase(t_s: np.ndarray, xy: np.ndarray, cx: float, cy: float) -> np.ndarray:
-    """Unwrapped phase ``unwrap(atan2(y - cy, x - cx))`` of points ``xy`` (n, 2), rad."""
-    xy = np.asarray(xy, dtype=np.float64)
-    return np.unwrap(np.arctan2(xy[:, 1] - cy, xy[:, 0] - cx))
-
-
-def estimate_circle(
-    reference: Track,
-    *,
-    min_radius_m: float = 0.05,
-    max_radial_rms: float = 0.05,
-) -> Circle:
-    """Estimate the circle a reference flies: centre, radius, height and signed rate.
-
-    Parameters
-    ----------
-    reference : Track
-        Reference positions ``x, y, z`` (m); rows with NaN are ignored here.
-    min_radius_m : float
-        Smallest radius accepted, m.
-    max_radial_rms : float
-        Largest RMS distance of the on-circle samples from the circle, relative to R.
-
-    Returns
-    -------
-    Circle
-
-    Raises
-    ------
-    SegmentationError
-        "no circular reference: ..." when the reference hovers, moves on a line, is not round,
-        or its phase does not advance steadily.
-    """
-    name = reference.name
-    finite = np.all(np.isfinite(reference.values[:, :3]), axis=1) & np.isfinite(reference.t_s)
-    t = reference.t_s[finite]
-    xyz = reference.values[finite][:, :3]
-    n = t.size
-    if n < 10:
-        raise SegmentationError(f"no circular reference: {name} has {n} usable sample(s)")
-    try:
-        # Least trimmed squares: refit on the half of the samples closest to the circle, so
-        # that a take-off, a hover or a transfer flight (up to half the samples) is ignored.
-        keep = np.ones(n, dtype=bool)
-        for _ in range(20):
-            cx, cy, radius = fit_circle(xyz[keep, 0], xyz[keep, 1])
-            dr = np.abs(np.hypot(xyz[:, 0] - cx, xyz[:, 1] - cy) - radius)
-            dz = np.abs(xyz[:, 2] - float(np.median(xyz[keep, 2])))
-            new = np.zeros(n, dtype=bool)
-            new[np.argsort(np.hypot(dr, dz), kind="stable")[: max(10, n // 2)]] = True
-            if np.array_equal(new, keep):
-                break
-            keep = new
-        tol_r = max(16.0 * float(np.sqrt(np.mean(dr[keep] ** 2))), 1e-4 * radius + 1e-6)
-        tol_z = max(16.0 * float(np.sqrt(np.mean(dz[keep] ** 2))), 0.01 + 0.02 * radius)
-        i0, i1 = _longest_run((dr <= tol_r) & (dz <= tol_z))
-        # Trim samples at either end of the run where the reference stands still on the
-        # circle (the end of a take-off onto it, a stop): they would bias the rate.
-        phi = circle_phase(t[i0:i1], xyz[i0:i1, :2], cx, cy)
-        step = np.abs(np.diff(phi))
-        if step.size:
-            moving = np.flatnonzero(step > 0.1 * float(np.median(step)))
-            if moving.size:
-                i0, i1 = i0 + int(moving[0]), i0 + int(moving[-1]) + 2
-        if i1 - i0 < 10:
-            raise SegmentationError("no stretch of samples lies on a circle")
-        cx, cy, radius = fit_circle(xyz[i0:i1, 0], xyz[i0:i1, 1])
-    except SegmentationError as err:
-        reason = str(err).removeprefix("no circular reference: ")
-        raise SegmentationError(f"no circular reference: {name}: {reason}") from None
-    rho = np.hypot(xyz[i0:i1, 0] - cx, xyz[i0:i1, 1] - cy)
-    radial_rms = float(np.sqrt(np.mean((rho - radius) ** 2)))
-    z0 = float(np.median(xyz[i0:i1, 2]))
-    if radius < min_radius_m:
-        raise SegmentationError(
-            f"no circular reference: {name}: circle radius {radius:.3g} m is below "
-            f"{min_radius_m:g} m (hover?)"
-        )
-    if radial_rms > max_radial_rms * radius:
-        raise SegmentationError(
-            f"no circular reference: {name} is not round (radial rms {radial_rms:.3g} m "
-            f"for radius {radius:.3g} m)"
-        )
-    tt = t[i0:i1]
-    theta = circle_phase(tt, xyz[i0:i1, :2], cx, cy)
-    span = float(tt[-1] - tt[0])
-    if span <= 0:
-        raise SegmentationError(f"no circular reference: {name} spans no time")
-    tm = tt - tt.mean()
-    omega = float(np.dot(tm, theta - theta.mean()) / np.dot(tm, tm))
-    dth = np.diff(theta)
-    steady = float(np.mean(np.sign(dth) == np.sign(omega)))
-    turned = abs(float(theta[-1] - theta[0]))
-    if not np.isfinite(omega) or turned < np.pi / 2 or steady < 0.9:
-        raise SegmentationError(
-            f"no circular reference: {name}: its phase about the fitted centre "
-            f"({cx:.3g}, {cy:.3g}) does not advance (turned {np.degrees(turned):.0f} deg "
-            f"in {span:.3g} s)"
-        )
-    return Circle(cx=cx, cy=cy, z0=z0, radius=radius, omega=omega, t_start=float(tt[0]),
-                  t_end=float(tt[-1]), theta_start=float(theta[0]), n_samples=int(i1 - i0),
-                  radial_rms=radial_rms)
-
-
 def circle_table(reference: Track, circle: Circle) -> CircleTable:
     """The complete circles of ``reference`` on ``circle`` (see the module docstring).
 
