@@ -11,9 +11,18 @@ not an FFT.
 When the samples are labelled by circle (``groups``), each circle is fitted on its own and the
 result is the mean over circles; the standard errors are the circle-to-circle spread,
 ``std(ddof=1) / sqrt(M)``, so they include every error that is not repeated from circle to circle
-(noise, turbulence). With a single circle they fall back to the classical least-squares standard
-errors ``sqrt(diag(sigma^2 (X^T X)^-1))``, which assume white residuals and are therefore
-optimistic for coloured noise.
+(noise, turbulence): method ``"circle-spread"``.
+
+With a single circle there is no spread. The classical least-squares standard errors
+``sqrt(diag(sigma^2 (X^T X)^-1))`` (``"least-squares"``) assume white residuals; the residuals of
+a flight (turbulence, a lagging controller) are strongly autocorrelated, which makes them
+optimistic by a factor of the square root of the correlation time in samples. Samples given in
+time order can instead get the Newey-West (HAC) standard errors (``"newey-west"``),
+
+.. math::  \operatorname{Cov}\hat c = (X^T X)^{-1} \Big(\sum_{|l| \le L}
+           \big(1 - \tfrac{|l|}{L + 1}\big) \sum_t x_t e_t e_{t-l} x_{t-l}^T\Big) (X^T X)^{-1},
+
+with Bartlett weights and the bandwidth ``L`` from the residuals themselves (:func:`hac_lags`).
 """
 
 from __future__ import annotations
@@ -24,7 +33,11 @@ import numpy as np
 
 from ilctool.errors import FitError
 
-__all__ = ["SeriesCoefficients", "design_matrix", "evaluate_series", "fit_series", "pack", "unpack"]
+__all__ = ["SeriesCoefficients", "SE_METHODS", "design_matrix", "evaluate_series", "fit_series",
+           "hac_lags", "pack", "unpack"]
+
+#: How standard errors can be computed (see the module docstring).
+SE_METHODS: tuple[str, ...] = ("circle-spread", "newey-west", "least-squares")
 
 #: Largest condition number of the design matrix accepted before the phase coverage is called
 #: too poor to separate the harmonics (a half circle at order 3 has about 100).
@@ -48,6 +61,10 @@ class SeriesCoefficients:
         Circles the coefficients were averaged over (1 if no groups were given).
     residual_rms : (p,) array
         RMS of ``y`` minus the fitted series, per column.
+    se_method : str
+        How the standard errors were computed, one of :data:`SE_METHODS`.
+    se_lags : int or None
+        Newey-West bandwidth L in samples (``se_method == "newey-west"``).
     """
 
     a0: np.ndarray
@@ -59,6 +76,8 @@ class SeriesCoefficients:
     n_samples: int
     n_groups: int
     residual_rms: np.ndarray
+    se_method: str = "least-squares"
+    se_lags: int | None = None
 
     @property
     def order(self) -> int:
@@ -118,11 +137,55 @@ def _lstsq(X: np.ndarray, Y: np.ndarray, what: str) -> tuple[np.ndarray, np.ndar
     return coef, X @ coef
 
 
+def hac_lags(residuals: np.ndarray) -> int:
+    r"""Newey-West bandwidth L for time-ordered residuals (n, p), in samples.
+
+    Three times the longest lag (over the columns) at which the residual autocorrelation first
+    falls below :math:`1/e` (for AR(1) noise of correlation time :math:`\tau` samples this is
+    about :math:`3\tau`), at least the rule of thumb :math:`\lfloor 4 (n/100)^{2/9} \rfloor`
+    and at most ``n // 4``.
+    """
+    E = np.asarray(residuals, dtype=np.float64)
+    if E.ndim == 1:
+        E = E[:, None]
+    n = E.shape[0]
+    cap = max(n // 4, 1)
+    rule = int(np.floor(4 * (n / 100.0) ** (2.0 / 9.0)))
+    E = E - E.mean(axis=0)
+    size = 1 << int(np.ceil(np.log2(2 * n)))
+    spec = np.fft.rfft(E, n=size, axis=0)
+    acov = np.fft.irfft(spec * np.conj(spec), n=size, axis=0)[: cap + 1]
+    longest = 0
+    for j in range(E.shape[1]):
+        if acov[0, j] <= 0:
+            continue
+        below = np.flatnonzero(acov[:, j] / acov[0, j] < np.exp(-1.0))
+        longest = max(longest, int(below[0]) if below.size else cap)
+    return int(min(cap, max(rule, 3 * longest, 1)))
+
+
+def _newey_west(X: np.ndarray, E: np.ndarray, lags: int) -> np.ndarray:
+    """Newey-West standard errors (q, p) of least-squares coefficients (module docstring)."""
+    bread = np.linalg.inv(X.T @ X)
+    n, q = X.shape
+    out = np.empty((q, E.shape[1]))
+    for j in range(E.shape[1]):
+        S = X * E[:, j:j + 1]
+        meat = S.T @ S
+        for lag in range(1, min(lags, n - 1) + 1):
+            G = S[lag:].T @ S[:-lag]
+            meat += (1.0 - lag / (lags + 1.0)) * (G + G.T)
+        out[:, j] = np.sqrt(np.maximum(np.diag(bread @ meat @ bread), 0.0))
+    return out
+
+
 def fit_series(
     theta: np.ndarray,
     y: np.ndarray,
     order: int,
     groups: np.ndarray | None = None,
+    *,
+    single_se: str = "least-squares",
 ) -> SeriesCoefficients:
     r"""Least-squares fit of a Fourier series of order ``order`` to samples ``(theta_i, y_i)``.
 
@@ -161,6 +224,8 @@ def fit_series(
     if isinstance(order, bool) or int(order) != order or order < 0:
         raise FitError(f"order must be a non-negative integer, got {order!r}")
     order = int(order)
+    if single_se not in ("least-squares", "newey-west"):
+        raise FitError(f"single_se must be least-squares or newey-west, got {single_se!r}")
     X = design_matrix(th, order)
     n, q = X.shape
     p = Y.shape[1]
@@ -179,10 +244,15 @@ def fit_series(
         coef = per_circle.mean(axis=0)
         se = per_circle.std(axis=0, ddof=1) / np.sqrt(uniq.size)
         n_groups = int(uniq.size)
+        method, lags = "circle-spread", None
     else:
         coef, fitted = _lstsq(X, Y, "fit")
         dof = n - q
-        if dof > 0:
+        method, lags = single_se, None
+        if dof > 0 and single_se == "newey-west":
+            lags = hac_lags(Y - fitted)
+            se = _newey_west(X, Y - fitted, lags) * np.sqrt(n / dof)
+        elif dof > 0:
             sigma2 = np.sum((Y - fitted) ** 2, axis=0) / dof
             cov_diag = np.diag(np.linalg.inv(X.T @ X))
             se = np.sqrt(cov_diag[:, None] * sigma2[None, :])
@@ -194,4 +264,5 @@ def fit_series(
     a0, a, b = unpack(coef)
     a0_se, a_se, b_se = unpack(se)
     return SeriesCoefficients(a0=a0, a=a, b=b, a0_se=a0_se, a_se=a_se, b_se=b_se,
-                              n_samples=int(n), n_groups=n_groups, residual_rms=residual_rms)
+                              n_samples=int(n), n_groups=n_groups, residual_rms=residual_rms,
+                              se_method=method, se_lags=lags)
