@@ -19,12 +19,27 @@ from ilctool.cli.options import (
 from ilctool.core.types import FourierFit
 from ilctool.errors import OutputExistsError
 
-__all__ = ["command", "fit_table"]
+__all__ = ["command", "fit_table", "se_note"]
 
 log = logging.getLogger(__name__)
 
 #: The outputs that are positions (m): the Fig. 4 norms are taken over these.
 POSITION_OUTPUTS = ("u", "v", "w")
+
+
+def se_note(fit: FourierFit) -> str:
+    """How the standard errors of ``fit`` were computed, for the printout (``""``: unknown)."""
+    n = len(fit.circles)
+    if fit.se_method == "circle-spread":
+        return f"; circle-to-circle spread over {n} circles"
+    if fit.se_method == "newey-west":
+        lags = fit.source.get("se_lags")
+        bw = f", bandwidth {lags} samples" if lags is not None else ""
+        return (f"; one circle: Newey-West, autocorrelated residuals{bw}; "
+                "fit 2+ circles for a circle-to-circle spread")
+    if fit.se_method == "least-squares":
+        return "; one circle: least squares, white residuals assumed (optimistic)"
+    return ""
 
 
 def fit_table(fit: FourierFit) -> str:
@@ -43,7 +58,7 @@ def fit_table(fit: FourierFit) -> str:
         for k in range(1, fit.order + 1):
             lines.append(f"  k={k:<5d}  {np.linalg.norm(fit.a[k - 1, pos]):11.6f}   "
                          f"{np.linalg.norm(fit.b[k - 1, pos]):11.6f}")
-    lines.append("coefficients (value +- standard error) [m]:")
+    lines.append(f"coefficients (value +- standard error{se_note(fit)}) [m]:")
     for j, o in enumerate(fit.outputs):
         parts = [f"a0 {fit.a0[j]:+.5f}+-{fit.a0_se[j]:.5f}"]
         for k in range(1, fit.order + 1):
@@ -76,7 +91,7 @@ Examples:
 @click.option("--outputs", default="u,v,w", show_default=True,
               help="Errors to fit, from u,v,w,p,q.")
 @force_option
-def command(log_path: str, output: str, order: int, circles: int, settle: int,
+def command(log_path: str, output: str, order: int, circles: int | str, settle: int,
             window: str | None, iteration: int | None, preset_name: str | None,
             topics_file: str | None, outputs: str, max_gap: float, stamp: str,
             fmt: str | None, pendulum_length: float | None, force: bool) -> None:

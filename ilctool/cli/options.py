@@ -13,8 +13,9 @@ if TYPE_CHECKING:
     from ilctool.core.types import FourierFit
     from ilctool.io.topics import TopicMap
 
-__all__ = ["fit_from_options", "fit_options", "force_option", "name_values", "output_option",
-           "parse_outputs", "parse_window", "progress_enabled", "topic_map_from_options"]
+__all__ = ["CircleCount", "fit_from_options", "fit_options", "force_option", "name_values",
+           "output_option", "parse_outputs", "parse_window", "progress_enabled",
+           "topic_map_from_options"]
 
 force_option = click.option(
     "--force", is_flag=True, help="Overwrite an existing output file."
@@ -54,6 +55,27 @@ def name_values(items: tuple[str, ...] | list[str], option: str,
     return out
 
 
+class CircleCount(click.ParamType):
+    """``--circles``: a positive integer, or ``all`` (every complete circle after settling)."""
+
+    name = "M|all"
+
+    def convert(self, value: object, param: click.Parameter | None,
+                ctx: click.Context | None) -> int | str:
+        if isinstance(value, int) and not isinstance(value, bool) and value >= 1:
+            return value
+        text = str(value).strip().lower()
+        if text == "all":
+            return "all"
+        try:
+            count = int(text)
+        except ValueError:
+            self.fail(f"{value!r} is neither a positive integer nor 'all'", param, ctx)
+        if count < 1:
+            self.fail(f"{value!r} is not a positive integer", param, ctx)
+        return count
+
+
 def fit_options(func):
     """The options of fitting a log (``ilctool fit``, ``ilctool update LOG``)."""
     from ilctool.io.topics import PRESET_NAMES
@@ -61,8 +83,9 @@ def fit_options(func):
     decorators = [
         click.option("--order", type=click.IntRange(min=0), default=1, show_default=True,
                      help="Harmonics N of the Fourier series."),
-        click.option("--circles", type=click.IntRange(min=1), default=3, show_default=True,
-                     help="Average the last M complete circles of the iteration."),
+        click.option("--circles", type=CircleCount(), default=3, show_default=True,
+                     help="Average the last M complete circles of the iteration; 'all': "
+                          "every complete circle after --settle (short real flights)."),
         click.option("--settle", type=click.IntRange(min=0), default=2, show_default=True,
                      help="Complete circles skipped after the start and after each iteration "
                           "change."),
@@ -130,7 +153,7 @@ def topic_map_from_options(preset_name: str | None, topics_file: str | None) -> 
     return base
 
 
-def fit_from_options(log_path: str, outputs: tuple[str, ...], *, order: int, circles: int,
+def fit_from_options(log_path: str, outputs: tuple[str, ...], *, order: int, circles: int | str,
                      settle: int, window: str | None, iteration: int | None,
                      preset_name: str | None, topics_file: str | None, max_gap: float,
                      stamp: str, fmt: str | None, pendulum_length: float | None) -> FourierFit:

@@ -51,6 +51,7 @@ from ilctool.errors import LogFormatError, SegmentationError
 
 __all__ = [
     "OUTPUTS",
+    "ALL",
     "Track",
     "Circle",
     "CircleTable",
@@ -77,6 +78,9 @@ __all__ = [
 
 #: The rotating-frame error signals :func:`rotating_error` can produce, in SPEC order.
 OUTPUTS: tuple[str, ...] = ("u", "v", "w", "p", "q")
+
+#: ``circles`` value that selects every complete circle after settling.
+ALL = "all"
 
 #: Standard gravity used for the nominal pendulum offset, m/s^2.
 G_M_S2 = 9.81
@@ -178,8 +182,9 @@ class SegmentOptions:
 
     Attributes
     ----------
-    circles : int
-        Average the last ``circles`` complete circles of the iteration (default 3, as the paper).
+    circles : int or "all"
+        Average the last ``circles`` complete circles of the iteration (default 3, as the paper);
+        ``"all"``: every complete circle after settling (a short real flight has 2-5).
     settle : int
         Complete circles skipped after the start and after each iteration change (default 2).
     window : (float, float) or None
@@ -201,7 +206,7 @@ class SegmentOptions:
         Pendulum length L (base to centre of mass), m.
     """
 
-    circles: int = 3
+    circles: int | str = 3
     settle: int = 2
     window: tuple[float, float] | None = None
     iteration: int | None = None
@@ -212,8 +217,9 @@ class SegmentOptions:
     pendulum_length_m: float | None = None
 
     def __post_init__(self) -> None:
-        if not _is_count(self.circles, 1):
-            raise SegmentationError(f"circles must be a positive integer, got {self.circles!r}")
+        if self.circles != ALL and not _is_count(self.circles, 1):
+            raise SegmentationError(f"circles must be a positive integer or 'all', "
+                                    f"got {self.circles!r}")
         if not _is_count(self.settle, 0):
             raise SegmentationError(f"settle must be a non-negative integer, got {self.settle!r}")
         if self.window is not None:
@@ -252,8 +258,11 @@ def _is_count(value: object, minimum: int) -> bool:
 def _is_positive(value: object) -> bool:
     """Whether ``value`` is a finite number > 0."""
     try:
-        return bool(np.isfinite(value) and value > 0)  # type: ignore[arg-type,operator]
-    except TypeError:
+        if isinstance(value, (str, bytes, bool)):
+            return False
+        number = float(value)  # type: ignore[arg-type]
+        return bool(np.isfinite(number) and number > 0)
+    except (TypeError, ValueError):
         return False
 
 
@@ -442,7 +451,7 @@ def select_circles(
     table: CircleTable,
     segments: Sequence[IterationSegment],
     *,
-    circles: int = 3,
+    circles: int | str = 3,
     settle: int = 2,
     iteration: int | None = None,
     window: tuple[float, float] | None = None,
@@ -451,7 +460,8 @@ def select_circles(
 
     Without a window: the iteration ``iteration`` (default: the last segment of the log; a
     number that occurs in several segments picks the last of them), its first ``settle``
-    complete circles skipped, then its last ``circles`` complete circles. With a window
+    complete circles skipped, then its last ``circles`` complete circles (``"all"``: every one
+    left). With a window
     ``(t0, t1)``: every complete circle inside it.
 
     Raises
@@ -498,18 +508,39 @@ def select_circles(
         seg = matches[-1]
     usable = seg.circles[settle:]
     label = "" if seg.iteration is None else f" of iteration {seg.iteration}"
-    if len(usable) < circles:
+    want = max(len(usable), 1) if circles == ALL else int(circles)
+    if len(usable) < want:
         total = f"{len(seg.circles)} complete{label}"
         if len(seg.circles) != table.count:
             total += f", {table.count} in the log"
+        hint = _short_hint(len(seg.circles), want, circles == ALL)
         raise SegmentationError(
             f"only {len(usable)} complete circle(s){label} after skipping {settle} settling "
-            f"circle(s) ({total}); asked for {circles}"
+            f"circle(s) ({total}); asked for {circles}{hint}"
         )
-    chosen = usable[-circles:]
+    chosen = usable[-want:]
     skipped = tuple(k for k in seg.circles if k not in chosen)
     return Selection(tuple(chosen), float(table.bounds[chosen[0]]),
                      float(table.bounds[chosen[-1] + 1]), seg.iteration, skipped)
+
+
+def _short_hint(have: int, want: int, every: bool) -> str:
+    """What a flight with ``have`` complete circles can be fitted with (``--settle``/``--circles``;
+    ``every``: ``--circles all`` was asked)."""
+    if have == 0:
+        return ": the flight has no complete circle"
+    if every:
+        return (f"; the flight has {have} complete circle(s): use --settle N --circles all with "
+                f"N <= {have - 1} (--settle 0 keeps all {have})")
+    ways = []
+    if have >= want:
+        ways.append(f"--settle {have - want} --circles {want}")
+    else:
+        ways.append(f"--settle 0 --circles {have}")
+        if have > 1:
+            ways.append(f"--settle 1 --circles {have - 1}")
+    ways.append("--circles all (every complete circle after --settle)")
+    return f"; the flight has {have} complete circle(s): use " + ", or ".join(ways)
 
 
 # ------------------------------------------------------------------------------------------

@@ -214,6 +214,9 @@ class FourierFit:
         Peak horizontal position error ``max sqrt(u~^2 + v~^2)``, m, when u and v are outputs.
     source : mapping
         Where the data came from (file, sha256, topics, time window).
+    se_method : str or None
+        How the standard errors were computed (:data:`ilctool.core.fourier.SE_METHODS`:
+        ``"circle-spread"``, ``"newey-west"``, ``"least-squares"``); ``None``: not recorded.
     """
 
     order: int
@@ -230,6 +233,7 @@ class FourierFit:
     peak: np.ndarray | None = None
     peak_horizontal: float | None = None
     source: Mapping[str, Any] = field(default_factory=dict)
+    se_method: str | None = None
 
     def __post_init__(self) -> None:
         o = "fit"
@@ -262,6 +266,8 @@ class FourierFit:
             set_(self, "peak_horizontal", float(ph))
         set_(self, "circles", tuple(int(c) for c in self.circles))
         set_(self, "source", _freeze_mapping(self.source))
+        if self.se_method is not None and not isinstance(self.se_method, str):
+            raise FitError(f"fit: se_method must be a string, got {self.se_method!r}")
 
     @property
     def n_outputs(self) -> int:

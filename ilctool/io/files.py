@@ -322,6 +322,8 @@ def fit_to_dict(fit: FourierFit) -> dict[str, Any]:
         "peak_horizontal": fit.peak_horizontal,
         "source": _jsonable(fit.source),
     }
+    if fit.se_method is not None:
+        doc["se_method"] = fit.se_method
     if fit.rms is not None:
         doc["rms"] = _list(fit.rms)
     if fit.peak is not None:
@@ -347,6 +349,7 @@ def read_fit(path: str | os.PathLike[str]) -> FourierFit:
         a=doc["a"], b=doc["b"], a0_se=doc["a0_se"], a_se=doc["a_se"], b_se=doc["b_se"],
         circles=circles["indices"], rms=doc.get("rms"), peak=doc.get("peak"),
         peak_horizontal=doc.get("peak_horizontal"), source=doc.get("source", {}),
+        se_method=doc.get("se_method"),
     ))
 
 

@@ -243,7 +243,7 @@ def fit_log(
     path: Path | str,
     *,
     order: int = 1,
-    circles: int = 3,
+    circles: int | str = 3,
     settle: int = 2,
     window: tuple[float, float] | None = None,
     topic_map: TopicMap | None = None,
@@ -263,8 +263,9 @@ def fit_log(
         The log (any format :func:`~ilctool.io.readers.open_log` reads).
     order : int
         N, harmonics fitted.
-    circles : int
-        Average the last ``circles`` complete circles of the iteration.
+    circles : int or "all"
+        Average the last ``circles`` complete circles of the iteration (``"all"``: every
+        complete circle after settling).
     settle : int
         Complete circles skipped after the start and after each iteration change.
     window : (float, float), optional
@@ -363,7 +364,9 @@ def fit_log(
         from ilctool.core.fourier import fit_series
 
         err = seg.error
-        coef = fit_series(err.theta, err.values, order, groups=err.groups)
+        # One circle: its samples are in time order, autocorrelated -> Newey-West errors.
+        coef = fit_series(err.theta, err.values, order, groups=err.groups,
+                          single_se="newey-west")
     except (LogFormatError, SegmentationError, FitError) as exc:
         raise _prefixed(exc, name) from None
 
@@ -394,10 +397,12 @@ def fit_log(
     }
     if err.p_bar is not None:
         source["p_bar"] = err.p_bar
+    if coef.se_lags is not None:
+        source["se_lags"] = coef.se_lags
     return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
                       b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=sel.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
-                      source=source)
+                      source=source, se_method=coef.se_method)
 
 
 def _sha256(path: Path) -> str:
