@@ -17,6 +17,33 @@ def _fmt_s(value: float) -> str:
     return f"{value:.3f}" if np.isfinite(value) else ("start" if value < 0 else "end")
 
 
+def _path_lines(desc) -> list[str]:  # noqa: ANN001 - ilctool.workflows.fit.LogDescription
+    """On-path interval, laps, rate and what the detection excluded or tolerated."""
+    c = desc.circle
+    lines = []
+    span = c.t_end - c.t_start
+    lines.append(f"on path:   {c.t_start:.3f}..{c.t_end:.3f} s, {desc.complete_circles} complete "
+                 f"circles ({span:.2f} s, {c.n_samples} reference samples, "
+                 f"{span / c.period_s:.2f} rounds at {1.0 / c.period_s:.4f} Hz)")
+    if desc.laps:
+        laps = ", ".join(f"{k}: {a:.2f}..{b:.2f}" for k, (a, b) in enumerate(desc.laps))
+        lines.append(f"laps:      {len(desc.laps)} complete ({laps} s)")
+    else:
+        lines.append(f"laps:      none complete: on the circle {span:.2f} s, a round takes "
+                     f"{c.period_s:.2f} s")
+    excluded = []
+    if np.isfinite(c.t_first) and c.t_start - c.t_first > 0:
+        excluded.append(f"{c.t_first:.3f}..{c.t_start:.3f} s before the path "
+                        "(take-off, approach)")
+    if np.isfinite(c.t_last) and c.t_last - c.t_end > 0:
+        excluded.append(f"{c.t_end:.3f}..{c.t_last:.3f} s after it (landing, run-off)")
+    lines.append("excluded:  " + ("; ".join(excluded) if excluded else "nothing"))
+    lines.append(f"tolerated: radial tolerance {c.tolerance_m * 1e3:.2f} mm (radial rms "
+                 f"{c.radial_rms * 1e3:.3f} mm), {c.sags} short sag(s) bridged, "
+                 f"{c.repeated} repeated sample(s)")
+    return lines
+
+
 def format_description(desc) -> str:  # noqa: ANN001 - ilctool.workflows.fit.LogDescription
     """Human-readable text of a :class:`~ilctool.workflows.fit.LogDescription`."""
     lines = [
@@ -45,14 +72,16 @@ def format_description(desc) -> str:  # noqa: ANN001 - ilctool.workflows.fit.Log
     c = desc.circle
     if c is None:
         lines.append(desc.circle_problem or "no circular reference detected")
+        if desc.preset is not None:
+            lines.append("           (ilctool fit refuses this log: it needs a reference on a "
+                         "horizontal circle for at least one complete round)")
     else:
         direction = "counter-clockwise" if c.omega > 0 else "clockwise"
         lines.append(
             f"circle:    centre ({c.cx:.4f}, {c.cy:.4f}) m, z0 {c.z0:.4f} m, R {c.radius:.4f} m, "
             f"Omega {c.omega:+.4f} rad/s ({direction}, {c.period_s:.3f} s a round)"
         )
-        lines.append(f"           on the circle {c.t_start:.3f}..{c.t_end:.3f} s, "
-                     f"{desc.complete_circles} complete circles")
+        lines.extend(_path_lines(desc))
         if desc.circle_problem:
             lines.append(f"           {desc.circle_problem}")
     if desc.iterations:

@@ -441,6 +441,8 @@ class LogDescription:
         Why no circle was detected (``"no circular reference detected: ..."``).
     iterations : tuple of IterationSegment
         Iteration segments (s since the log start) with their complete circles.
+    laps : tuple of (float, float)
+        ``(start, end)`` of each complete circle, s since the log start.
     """
 
     file: str
@@ -455,6 +457,7 @@ class LogDescription:
     complete_circles: int
     circle_problem: str | None
     iterations: tuple[IterationSegment, ...]
+    laps: tuple[tuple[float, float], ...] = ()
 
     @property
     def duration_s(self) -> float:
@@ -475,7 +478,12 @@ class LogDescription:
                 "cx": self.circle.cx, "cy": self.circle.cy, "z0": self.circle.z0,
                 "radius": self.circle.radius, "omega": self.circle.omega,
                 "period_s": self.circle.period_s, "t_start_s": self.circle.t_start,
-                "t_end_s": self.circle.t_end, "complete_circles": self.complete_circles},
+                "t_end_s": self.circle.t_end, "complete_circles": self.complete_circles,
+                "laps_s": [list(lap) for lap in self.laps],
+                "tolerance_m": self.circle.tolerance_m, "radial_rms_m": self.circle.radial_rms,
+                "sags_bridged": self.circle.sags, "repeated_samples": self.circle.repeated,
+                "excluded_s": [[finite(self.circle.t_first), self.circle.t_start],
+                               [self.circle.t_end, finite(self.circle.t_last)]]},
             "circle_problem": self.circle_problem,
             "iterations": [{"iteration": s.iteration, "start_s": finite(s.start),
                             "end_s": finite(s.end), "circles": list(s.circles)}
@@ -505,6 +513,7 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
             problem: str | None = f"no circular reference detected: {err}"
         circle = None
         complete = 0
+        laps: tuple[tuple[float, float], ...] = ()
         segs: tuple[IterationSegment, ...] = ()
         if tmap is not None:
             problem = None
@@ -519,6 +528,7 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                 circle = estimate_circle(ref, min_radius_m=min_radius_m)
                 table = circle_table(ref, circle)
                 complete = table.count
+                laps = tuple(table.span(k) for k in range(table.count))
                 it_track = None
                 if roles.get("iteration") and tmap.iteration is not None:
                     isig = reader.read(roles["iteration"], stamp=stamp)  # type: ignore[arg-type]
@@ -539,5 +549,6 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
         file=p.name, format=reader.format, start_ns=_start_ns(infos), end_ns=_end_ns(infos),
         topics=infos, metadata=meta, preset=None if tmap is None else tmap.name,
         roles=dict(roles), circle=circle, complete_circles=complete, circle_problem=problem,
+        laps=laps,
         iterations=segs,
     )
