@@ -35,8 +35,8 @@ import numpy as np
 
 from ilctool.errors import LogFormatError, SegmentationError
 
-__all__ = ["Track", "Circle", "DETECT_POINTS", "fit_circle", "circle_phase", "estimate_circle",
-           "tolerance_floor"]
+__all__ = ["Track", "Circle", "DETECT_POINTS", "MAX_SAG_S", "fit_circle", "circle_phase",
+           "drop_duplicate_samples", "estimate_circle", "tolerance_floor"]
 
 #: Most reference samples the circle estimate (least trimmed squares) looks at, s.
 DETECT_POINTS = 4096
@@ -185,6 +185,23 @@ def circle_phase(t_s: np.ndarray, xy: np.ndarray, cx: float, cy: float) -> np.nd
     """Unwrapped phase ``unwrap(atan2(y - cy, x - cx))`` of points ``xy`` (n, 2), rad."""
     xy = np.asarray(xy, dtype=np.float64)
     return np.unwrap(np.arctan2(xy[:, 1] - cy, xy[:, 0] - cx))
+
+
+def drop_duplicate_samples(track: Track) -> Track:
+    """``track`` without the rows that repeat the previous row exactly (same stamp, same values).
+
+    A logger that writes a sample twice adds no information; the same stamp with other values
+    stays (and is refused by the stamp checks). Returns ``track`` itself when nothing repeats.
+    """
+    t, v = track.t_s, track.values
+    if t.size < 2:
+        return track
+    same = (t[1:] == t[:-1]) & np.all((v[1:] == v[:-1]) | (np.isnan(v[1:]) & np.isnan(v[:-1])),
+                                      axis=1)
+    if not same.any():
+        return track
+    keep = np.concatenate([[True], ~same])
+    return Track(track.name, t[keep], v[keep])
 
 
 def tolerance_floor(radius: float) -> float:

@@ -44,6 +44,7 @@ from ilctool.core.circles import (
     Circle,
     Track,
     circle_phase,
+    drop_duplicate_samples,
     estimate_circle,
     fit_circle,
 )
@@ -67,6 +68,7 @@ __all__ = [
     "check_gaps",
     "fit_circle",
     "estimate_circle",
+    "drop_duplicate_samples",
     "circle_phase",
     "circle_table",
     "iteration_segments",
@@ -659,6 +661,7 @@ def plan_circles(
         No circular reference, too few complete circles, bad window or iteration.
     """
     opts = options or SegmentOptions()
+    reference = drop_duplicate_samples(reference)
     for tr in [reference] + ([iteration] if iteration is not None and len(iteration) else []):
         check_stamps(tr)
     circle = estimate_circle(reference, min_radius_m=opts.min_radius_m)

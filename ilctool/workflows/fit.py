@@ -55,6 +55,7 @@ from ilctool.core.segmentation import (
     Track,
     check_stamps,
     circle_table,
+    drop_duplicate_samples,
     estimate_circle,
     iteration_segments,
     plan_circles,
@@ -523,7 +524,8 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                 sig = reader.read(roles["reference"], stamp=stamp,  # type: ignore[arg-type]
                                   child_frame=spec.child_frame)
                 clock_ns = _stamp_clock_ns(sig, stamp)
-                ref = _track(sig, spec.fields[:3], t0_ns, "reference", clock_ns)
+                ref = drop_duplicate_samples(_track(sig, spec.fields[:3], t0_ns, "reference",
+                                                    clock_ns))
                 check_stamps(ref)
                 circle = estimate_circle(ref, min_radius_m=min_radius_m)
                 table = circle_table(ref, circle)
