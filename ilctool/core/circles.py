@@ -17,8 +17,9 @@ and the circle's centre, radius, height and signed rate, in a way that survives 
    bridged (a logging dropout's chord, one bad sample); the longest run is the on-circle
    interval, trimmed of samples standing still at either end. Everything before and after it
    (take-off, approach, landing, run-off) is excluded and reported.
-4. *Geometry and rate* refitted on all on-circle samples of the interval (bridged samples left
-   out); the rate is the least-squares slope of the unwrapped phase,
+4. *Geometry and rate* refitted on the on-circle samples of the interval (bridged samples left
+   out; at most :data:`FIT_POINTS`, evenly strided); the rate is the least-squares slope of
+   the unwrapped phase,
 
    .. math::  \theta = \operatorname{unwrap}\,\operatorname{atan2}(y_{ref} - c_y, x_{ref} - c_x),
               \qquad \theta \approx \theta_0 + \Omega\,t .
@@ -35,11 +36,13 @@ import numpy as np
 
 from ilctool.errors import LogFormatError, SegmentationError
 
-__all__ = ["Track", "Circle", "DETECT_POINTS", "MAX_SAG_S", "fit_circle", "circle_phase",
-           "drop_duplicate_samples", "estimate_circle", "tolerance_floor"]
+__all__ = ["Track", "Circle", "DETECT_POINTS", "FIT_POINTS", "MAX_SAG_S", "fit_circle",
+           "circle_phase", "drop_duplicate_samples", "estimate_circle", "tolerance_floor"]
 
-#: Most reference samples the circle estimate (least trimmed squares) looks at, s.
-DETECT_POINTS = 4096
+#: Most reference samples the circle estimate (least trimmed squares) looks at.
+DETECT_POINTS = 2048
+#: Most on-circle samples of the final circle fit (evenly strided beyond).
+FIT_POINTS = 65536
 #: Longest off-circle excursion bridged inside the on-circle interval by default, s.
 MAX_SAG_S = 0.25
 
@@ -184,7 +187,22 @@ def _longest_run(mask: np.ndarray) -> tuple[int, int]:
 def circle_phase(t_s: np.ndarray, xy: np.ndarray, cx: float, cy: float) -> np.ndarray:
     """Unwrapped phase ``unwrap(atan2(y - cy, x - cx))`` of points ``xy`` (n, 2), rad."""
     xy = np.asarray(xy, dtype=np.float64)
-    return np.unwrap(np.arctan2(xy[:, 1] - cy, xy[:, 0] - cx))
+    return _phase(xy[:, 0], xy[:, 1], cx, cy)
+
+
+def _phase(x: np.ndarray, y: np.ndarray, cx: float, cy: float) -> np.ndarray:
+    """:func:`circle_phase` of coordinate arrays ``x``, ``y``."""
+    phi = np.arctan2(y - cy, x - cx)
+    if phi.size < 2:
+        return phi
+    # np.unwrap's rule (steps beyond pi are folded by whole turns), in fewer passes: the
+    # correction is a whole number of turns per step, accumulated exactly in integers.
+    turns = np.rint(np.diff(phi) * (1.0 / (2 * np.pi)))
+    if not turns.any():
+        return phi
+    out = phi.copy()
+    out[1:] -= (2 * np.pi) * np.cumsum(turns)
+    return out
 
 
 def drop_duplicate_samples(track: Track) -> Track:
@@ -196,11 +214,15 @@ def drop_duplicate_samples(track: Track) -> Track:
     t, v = track.t_s, track.values
     if t.size < 2:
         return track
-    same = (t[1:] == t[:-1]) & np.all((v[1:] == v[:-1]) | (np.isnan(v[1:]) & np.isnan(v[:-1])),
-                                      axis=1)
+    at = np.flatnonzero(t[1:] == t[:-1])
+    if at.size == 0:
+        return track
+    a, b = v[at], v[at + 1]
+    same = np.all((a == b) | (np.isnan(a) & np.isnan(b)), axis=1)
     if not same.any():
         return track
-    keep = np.concatenate([[True], ~same])
+    keep = np.ones(t.size, dtype=bool)
+    keep[at[same] + 1] = False
     return Track(track.name, t[keep], v[keep])
 
 
@@ -258,11 +280,15 @@ def estimate_circle(
     """
     name = reference.name
     finite = np.all(np.isfinite(reference.values[:, :3]), axis=1) & np.isfinite(reference.t_s)
-    t = reference.t_s[finite]
-    xyz = reference.values[finite][:, :3]
+    if finite.all():
+        t, xyz = reference.t_s, reference.values[:, :3]
+    else:
+        t, xyz = reference.t_s[finite], reference.values[finite][:, :3]
     n = t.size
     if n < 10:
         raise SegmentationError(f"no circular reference: {name} has {n} usable sample(s)")
+    # contiguous columns: a log's values are rows of many fields, strided passes are slow
+    x, y, z = (np.ascontiguousarray(xyz[:, j]) for j in range(3))
     stride = max(1, -(-n // DETECT_POINTS))
     xd = xyz[::stride]
     nd = xd.shape[0]
@@ -270,11 +296,16 @@ def estimate_circle(
         # Least trimmed squares: refit on the half of the samples closest to the circle, so
         # that a take-off, a hover or a transfer flight (up to half the samples) is ignored.
         keep = np.ones(nd, dtype=bool)
+        last = (np.inf, np.inf, np.inf)
         for _ in range(20):
             cx, cy, radius = fit_circle(xd[keep, 0], xd[keep, 1])
             zc = float(np.median(xd[keep, 2]))
             dr = np.abs(np.hypot(xd[:, 0] - cx, xd[:, 1] - cy) - radius)
             dz = np.abs(xd[:, 2] - zc)
+            moved = max(abs(cx - last[0]), abs(cy - last[1]), abs(radius - last[2]))
+            if moved <= 1e-12 * radius:  # converged (ties among equal distances may reshuffle)
+                break
+            last = (cx, cy, radius)
             new = np.zeros(nd, dtype=bool)
             new[np.argsort(np.hypot(dr, dz), kind="stable")[: max(10, nd // 2)]] = True
             if np.array_equal(new, keep):
@@ -283,14 +314,13 @@ def estimate_circle(
         tol_r = max(16.0 * float(np.sqrt(np.mean(dr[keep] ** 2))), tolerance_floor(radius))
         tol_z = max(16.0 * float(np.sqrt(np.mean(dz[keep] ** 2))), 0.01 + 0.02 * radius)
         # Every sample, at full resolution (cheap: no sorting).
-        on = ((np.abs(np.hypot(xyz[:, 0] - cx, xyz[:, 1] - cy) - radius) <= tol_r)
-              & (np.abs(xyz[:, 2] - zc) <= tol_z))
+        on = ((np.abs(np.hypot(x - cx, y - cy) - radius) <= tol_r)
+              & (np.abs(z - zc) <= tol_z))
         bridged, _ = _bridge(on, t, max_sag_s)
         i0, i1 = _longest_run(bridged)
         # Trim samples at either end of the run where the reference stands still on the
         # circle (the end of a take-off onto it, a stop): they would bias the rate.
-        phi = circle_phase(t[i0:i1], xyz[i0:i1, :2], cx, cy)
-        step = np.abs(np.diff(phi))
+        step = np.abs(np.diff(x[i0:i1])) + np.abs(np.diff(y[i0:i1]))
         if step.size:
             moving = np.flatnonzero(step > 0.1 * float(np.median(step[step > 0]))
                                     if np.any(step > 0) else step > 0)
@@ -299,14 +329,16 @@ def estimate_circle(
         if i1 - i0 < 10:
             raise SegmentationError("no stretch of samples lies on a circle")
         good = on[i0:i1]
-        cx, cy, radius = fit_circle(xyz[i0:i1, 0][good], xyz[i0:i1, 1][good])
+        fit_at = np.flatnonzero(good)
+        fit_at = fit_at[:: max(1, -(-fit_at.size // FIT_POINTS))] + i0
+        cx, cy, radius = fit_circle(x[fit_at], y[fit_at])
     except SegmentationError as err:
         reason = str(err).removeprefix("no circular reference: ")
         raise SegmentationError(f"no circular reference: {name}: {reason}") from None
     sags = int(np.count_nonzero(np.diff(np.concatenate([[1], good.astype(np.int8)])) < 0))
-    rho = np.hypot(xyz[i0:i1, 0] - cx, xyz[i0:i1, 1] - cy)
-    radial_rms = float(np.sqrt(np.mean((rho[good] - radius) ** 2)))
-    z0 = float(np.median(xyz[i0:i1, 2][good]))
+    rho = np.hypot(x[fit_at] - cx, y[fit_at] - cy)
+    radial_rms = float(np.sqrt(np.mean((rho - radius) ** 2)))
+    z0 = float(np.median(z[fit_at]))
     if radius < min_radius_m:
         raise SegmentationError(
             f"no circular reference: {name}: circle radius {radius:.3g} m is below "
@@ -320,7 +352,7 @@ def estimate_circle(
             "Lissajous or other path is not a circle"
         )
     tt = t[i0:i1]
-    theta = circle_phase(tt, xyz[i0:i1, :2], cx, cy)
+    theta = _phase(x[i0:i1], y[i0:i1], cx, cy)
     span = float(tt[-1] - tt[0])
     if span <= 0:
         raise SegmentationError(f"no circular reference: {name} spans no time")
@@ -336,7 +368,8 @@ def estimate_circle(
             f"({cx:.3g}, {cy:.3g}) does not advance (turned {np.degrees(turned):.0f} deg "
             f"in {span:.3g} s)"
         )
-    repeated = int(np.count_nonzero(np.all(np.diff(xyz[i0:i1], axis=0) == 0, axis=1)))
+    repeated = int(np.count_nonzero((np.diff(x[i0:i1]) == 0) & (np.diff(y[i0:i1]) == 0)
+                                    & (np.diff(z[i0:i1]) == 0)))
     return Circle(cx=cx, cy=cy, z0=z0, radius=radius, omega=omega, t_start=float(tt[0]),
                   t_end=float(tt[-1]), theta_start=float(theta[0]), n_samples=int(i1 - i0),
                   radial_rms=radial_rms, tolerance_m=tol_r, sags=sags, repeated=repeated,

@@ -367,17 +367,21 @@ def circle_table(reference: Track, circle: Circle) -> CircleTable:
         unwrap its phase).
     """
     t = reference.t_s
-    finite = np.all(np.isfinite(reference.values[:, :3]), axis=1)
-    on = (t >= circle.t_start) & (t <= circle.t_end) & finite
-    tt = t[on]
-    xyz = reference.values[on][:, :3]
-    theta = circle_phase(tt, xyz[:, :2], circle.cx, circle.cy)
+    i0 = int(np.searchsorted(t, circle.t_start, side="left"))
+    i1 = int(np.searchsorted(t, circle.t_end, side="right"))
+    xyz = reference.values[i0:i1, :3]
+    finite = np.all(np.isfinite(xyz), axis=1)
+    tt = t[i0:i1]
+    if not finite.all():
+        tt, xyz = tt[finite], xyz[finite]
+    xyz = np.ascontiguousarray(xyz.T)  # rows x, y, z: contiguous columns
+    theta = circle_phase(tt, xyz[:2].T, circle.cx, circle.cy)
     if theta.size > 1 and np.max(np.abs(np.diff(theta))) > np.pi / 2:
         raise LogFormatError(
             f"{reference.name}: the reference moves more than a quarter circle between two "
             "samples; it is sampled too sparsely to follow its phase"
         )
-    rho = np.hypot(xyz[:, 0] - circle.cx, xyz[:, 1] - circle.cy)
+    rho = np.hypot(xyz[0] - circle.cx, xyz[1] - circle.cy)
     sgn = 1.0 if circle.omega > 0 else -1.0
     progress = np.maximum.accumulate(sgn * (theta - theta[0]))
     n_complete = int(np.floor(progress[-1] / (2 * np.pi) + 1e-12))
@@ -386,7 +390,7 @@ def circle_table(reference: Track, circle: Circle) -> CircleTable:
     bounds = np.interp(levels, progress, tt) if n_complete > 0 else np.empty(0)
     if n_complete > 0:
         bounds[0] = tt[0]
-    return CircleTable(t_ref=tt, theta_ref=theta, rho_ref=rho, z_ref=xyz[:, 2],
+    return CircleTable(t_ref=tt, theta_ref=theta, rho_ref=rho, z_ref=xyz[2],
                        bounds=np.asarray(bounds, dtype=np.float64))
 
 
