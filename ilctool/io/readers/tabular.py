@@ -129,6 +129,26 @@ class TabularReader(LogReader):
     def _load(self) -> Any:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def _wanted(self, names: Sequence[str]) -> list[str] | None:
+        """The columns a table map reads (``None``: all; a map needs few of a wide table).
+
+        Raises
+        ------
+        LogFormatError
+            A column the map names is missing (the message lists every column of the table).
+        """
+        if self._table is None:
+            return None
+        header = [str(c).strip() for c in names]
+        wanted = list(dict.fromkeys([self._table.time] + [c for _, fields in self._table.columns
+                                                          for c in fields]))
+        missing = [c for c in wanted if c not in header]
+        if missing:
+            which = ", ".join(repr(c) for c in missing)
+            raise self._fail(f"no column(s) {which} (the table has {len(header)} column(s): "
+                             f"{column_listing(header)})")
+        return [n for n in names if str(n).strip() in wanted]
+
     def _fail(self, problem: str) -> LogFormatError:
         return LogFormatError(f"{self.path.name}: {problem}")
 
@@ -374,17 +394,19 @@ class CsvReader(TabularReader):
         if b"\x00" in head:
             raise self._fail("not a CSV file (binary content)")
         first = head.decode("utf-8", errors="replace").lstrip("\r\n").splitlines()
+        usecols = None
         if first:
             names = [c.strip() for c in next(csv.reader([first[0]]), [])]
             dups = sorted({c for c in names if names.count(c) > 1})
             if dups:  # pandas would silently rename them x.1, x.2
                 raise self._fail(f"duplicate column names {', '.join(dups)}")
+            usecols = self._wanted(names)
         try:
             with warnings.catch_warnings(), _open_text(self.path) as fh:
                 # a row with more cells than the header: pandas only warns and drops data
                 warnings.simplefilter("error", pd.errors.ParserWarning)
                 return pd.read_csv(
-                    fh, dtype={"topic": str, "msgtype": str, "text": str},
+                    fh, dtype={"topic": str, "msgtype": str, "text": str}, usecols=usecols,
                     encoding="utf-8", low_memory=False, skipinitialspace=True, index_col=False,
                 )
         except pd.errors.EmptyDataError:
@@ -402,7 +424,8 @@ class ParquetReader(TabularReader):
 
         if self.path.stat().st_size == 0:
             raise self._fail("empty file")
-        table = pq.read_table(self.path)
+        columns = self._wanted(pq.read_schema(self.path).names)
+        table = pq.read_table(self.path, columns=columns)
         raw = (table.schema.metadata or {}).get(METADATA_KEY)
         if raw is not None:
             try:
