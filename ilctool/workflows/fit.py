@@ -41,7 +41,8 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Mapping, Sequence
+import threading
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -318,6 +319,7 @@ def fit_log(
     except SegmentationError as err:
         raise _prefixed(err, name) from None
     need_pendulum = "p" in outputs or "q" in outputs
+    sha256 = _sha256_in_background(p)  # overlaps the reading (hashing releases the GIL)
     with _open(p, fmt, topic_map) as reader:
         infos = reader.topics()
         required = ("measured", "reference") + (("pendulum",) if need_pendulum else ())
@@ -371,7 +373,7 @@ def fit_log(
     to_ns = lambda t: int(t0_ns + round(t * 1e9))  # noqa: E731
     source: dict[str, Any] = {
         "file": name,
-        "sha256": _sha256(p),
+        "sha256": sha256(),
         "format": fmt_name,
         "preset": tmap.name,
         "topics": {k: v for k, v in topics.items() if v is not None},
@@ -505,6 +507,29 @@ def fit_arrays(
                               "iteration": sel.iteration,
                               "settle": settle if window is None else None}
     return _fourier_fit(seg, coef, order, outputs, source)
+
+
+def _sha256_in_background(path: Path) -> Callable[[], str]:
+    """Start :func:`_sha256` of ``path`` in a daemon thread; the returned call waits for it
+    (and raises its error)."""
+    box: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            box["digest"] = _sha256(path)
+        except BaseException as err:  # handed to the caller  # noqa: BLE001
+            box["error"] = err
+
+    thread = threading.Thread(target=work, name="ilctool-sha256", daemon=True)
+    thread.start()
+
+    def result() -> str:
+        thread.join()
+        if "error" in box:
+            raise box["error"]
+        return str(box["digest"])
+
+    return result
 
 
 def _sha256(path: Path) -> str:
