@@ -116,3 +116,44 @@ def test_too_few_samples_and_nan():
         fit_series(np.linspace(0, 6, 30), np.full(30, np.nan), 1)
     with pytest.raises(FitError, match="samples but y"):
         fit_series(np.linspace(0, 6, 30), np.zeros(29), 1)
+
+
+def test_single_circle_newey_west_accounts_for_autocorrelation():
+    """AR(1) residuals (correlation 0.9 per sample): the white-noise least-squares errors are
+    far too small, the Newey-West ones close to honest; the methods are recorded."""
+    from ilctool.core.fourier import hac_lags
+
+    rng = np.random.default_rng(5)
+    a0, a, b = np.array([0.1]), np.array([[0.2]]), np.array([[0.3]])
+    rho, n = 0.9, 600
+    th = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    hits = {"least-squares": 0, "newey-west": 0}
+    total = 0
+    for _ in range(150):
+        e = np.empty(n)
+        e[0] = rng.normal()
+        for i in range(1, n):
+            e[i] = rho * e[i - 1] + np.sqrt(1 - rho**2) * rng.normal()
+        y = evaluate_series(th, a0, a, b) + 0.05 * e[:, None]
+        for method in hits:
+            fit = fit_series(th, y, 1, single_se=method)
+            assert fit.se_method == method and fit.n_groups == 1
+            assert (fit.se_lags is not None) == (method == "newey-west")
+            est = np.r_[fit.a0 - a0, fit.a[0] - a[0], fit.b[0] - b[0]]
+            se = np.r_[fit.a0_se, fit.a_se[0], fit.b_se[0]]
+            hits[method] += int(np.sum(np.abs(est) <= 1.96 * se))
+        total += 3
+    assert hits["least-squares"] / total < 0.5
+    assert hits["newey-west"] / total > 0.8
+    # the bandwidth follows the correlation time (1/e at lag ~9.5): about 3 x that
+    assert 20 <= hac_lags(e) <= 40
+    with pytest.raises(FitError, match="single_se"):
+        fit_series(th, y, 1, single_se="bootstrap")
+
+
+def test_circle_spread_is_recorded():
+    th = np.tile(np.linspace(0, 2 * np.pi, 50, endpoint=False), 3)
+    g = np.repeat([0, 1, 2], 50)
+    y = np.sin(th) + 0.01 * np.random.default_rng(0).normal(size=th.size)
+    fit = fit_series(th, y, 1, groups=g, single_se="newey-west")
+    assert fit.se_method == "circle-spread" and fit.se_lags is None
