@@ -27,6 +27,7 @@ import itertools
 import json
 import os
 import platform
+import resource
 import subprocess
 import sys
 import tempfile
@@ -84,20 +85,24 @@ def naive_rosbags(path: Path, limit: int) -> tuple[int, float]:
     return sum(len(a) for a in arrays.values()), time.perf_counter() - start
 
 
-def whole_process(path: Path, out: Path, repeats: int) -> tuple[float, str]:
+def whole_process(path: Path, out: Path, repeats: int) -> tuple[float, float, str]:
+    """Best wall time and best CPU time (user + sys of the child, all threads) of the process."""
     exe = Path(sys.executable).with_name("ilctool")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-c",
                                           "from ilctool.cli.main import main; main()"]
-    best, text = float("inf"), ""
+    best, best_cpu, text = float("inf"), float("inf"), ""
     for _ in range(repeats):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         res = subprocess.run(cmd + ["fit", str(path), "-o", str(out), "--force"],
                              capture_output=True, text=True, check=False)
         elapsed = time.perf_counter() - start
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
         if res.returncode != 0:
             raise SystemExit(f"ilctool fit failed: {res.stderr.strip()}")
-        best, text = min(best, elapsed), res.stdout
-    return best, text
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        best, best_cpu, text = min(best, elapsed), min(best_cpu, cpu), res.stdout
+    return best, best_cpu, text
 
 
 def parts(path: Path) -> dict[str, float]:
@@ -139,10 +144,13 @@ def main() -> None:
         n_msgs = sum(len(td) for td in rec.topics)
         size_mb = path.stat().st_size / 1e6
         print(f"log: {args.hours:g} h, {n_msgs} messages, {size_mb:.0f} MB")
-        fit_s, text = whole_process(path, Path(tmp) / "fit.json", args.repeats)
-        print(f"(a) ilctool fit, whole process: {fit_s:.3f} s (best of {args.repeats})")
+        fit_s, fit_cpu, text = whole_process(path, Path(tmp) / "fit.json", args.repeats)
+        print(f"(a) ilctool fit, whole process: {fit_s:.3f} s wall, {fit_cpu:.3f} s CPU "
+              f"(best of {args.repeats}; load average {os.getloadavg()[0]:.1f})")
         print("    " + text.splitlines()[0])
+        cpu0 = time.process_time()
         n_naive, naive_s = naive_rosbags(path, args.naive_messages)
+        naive_cpu = (time.process_time() - cpu0) / n_naive * n_msgs
         naive_all = naive_s / n_naive * n_msgs
         print(f"(b) naive rosbags loop: {n_naive} messages in {naive_s:.2f} s -> "
               f"{naive_all:.1f} s for the whole log")
@@ -155,7 +163,9 @@ def main() -> None:
               f"<= 0.6 s: {'met' if fit_s <= 0.6 else 'NOT met'}")
         print(json.dumps({
             "hours": args.hours, "messages": n_msgs, "file_mb": size_mb,
-            "fit_whole_process_s": fit_s, "naive_rosbags_s": naive_all,
+            "fit_whole_process_s": fit_s, "fit_whole_process_cpu_s": fit_cpu,
+            "naive_rosbags_s": naive_all, "naive_rosbags_cpu_s": naive_cpu,
+            "load_average": os.getloadavg()[0],
             "naive_messages": n_naive, "ratio": ratio, **p,
             "python": platform.python_version(), "cpus": os.cpu_count(),
         }, sort_keys=True))
