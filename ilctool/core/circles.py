@@ -30,14 +30,16 @@ one-line :class:`~ilctool.errors.SegmentationError` starting "no circular refere
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ilctool.errors import LogFormatError, SegmentationError
 
-__all__ = ["Track", "Circle", "DETECT_POINTS", "FIT_POINTS", "MAX_SAG_S", "fit_circle",
-           "circle_phase", "drop_duplicate_samples", "estimate_circle", "tolerance_floor"]
+__all__ = ["Track", "Circle", "DETECT_POINTS", "FIT_POINTS", "MAX_SAG_S", "check_stamps",
+           "check_finite", "check_gaps", "fit_circle", "circle_phase", "drop_duplicate_samples",
+           "estimate_circle", "tolerance_floor"]
 
 #: Most reference samples the circle estimate (least trimmed squares) looks at.
 DETECT_POINTS = 2048
@@ -138,6 +140,83 @@ class Circle:
         return 2 * np.pi / abs(self.omega)
 
 
+# ------------------------------------------------------------------------------------------
+# sample checks (re-exported by ilctool.core.segmentation)
+# ------------------------------------------------------------------------------------------
+def check_stamps(track: Track) -> None:
+    """Require finite, strictly increasing stamps.
+
+    Raises
+    ------
+    LogFormatError
+        Non-finite, duplicated or backwards stamps (the message gives the first one and how
+        many there are).
+    """
+    t = track.t_s
+    if t.size == 0:
+        raise LogFormatError(f"{track.name}: no samples")
+    if not np.all(np.isfinite(t)):
+        raise LogFormatError(f"{track.name}: non-finite stamps")
+    d = np.diff(t)
+    dup = np.flatnonzero(d == 0)
+    back = np.flatnonzero(d < 0)
+    if back.size:
+        i = int(back[0])
+        raise LogFormatError(
+            f"{track.name}: {back.size} backwards stamp(s), first at t={t[i + 1]:.6f} s "
+            f"after t={t[i]:.6f} s"
+        )
+    if dup.size:
+        raise LogFormatError(
+            f"{track.name}: {dup.size} duplicated stamp(s), first at t={t[int(dup[0])]:.6f} s"
+        )
+
+
+def check_finite(track: Track, t0: float, t1: float, columns: Sequence[int] | None = None) -> None:
+    """Require finite values for the samples with ``t0 <= t <= t1``.
+
+    Raises
+    ------
+    LogFormatError
+        NaN or infinite values (count and first time).
+    """
+    sel = (track.t_s >= t0) & (track.t_s <= t1)
+    vals = track.values[sel] if columns is None else track.values[sel][:, list(columns)]
+    bad = ~np.all(np.isfinite(vals), axis=1)
+    if bad.any():
+        first = float(track.t_s[sel][bad][0])
+        raise LogFormatError(
+            f"{track.name}: {int(bad.sum())} sample(s) with NaN or infinite values in the "
+            f"window {t0:.3f}..{t1:.3f} s, first at t={first:.3f} s"
+        )
+
+
+def check_gaps(track: Track, t0: float, t1: float, max_gap_s: float) -> None:
+    """Require samples no further apart than ``max_gap_s`` over ``[t0, t1]``.
+
+    The distances from ``t0`` to the first sample and from the last sample to ``t1`` count as
+    gaps too (a signal that starts late does not cover the window).
+
+    Raises
+    ------
+    LogFormatError
+        The longest gap, where it is and the limit.
+    """
+    t = track.t_s
+    inside = t[(t >= t0) & (t <= t1)]
+    pts = np.concatenate([[t0], inside, [t1]])
+    gaps = np.diff(pts)
+    i = int(np.argmax(gaps))
+    if gaps[i] > max_gap_s:
+        raise LogFormatError(
+            f"{track.name}: gap of {gaps[i]:.3f} s at t={pts[i]:.3f} s in the window "
+            f"{t0:.3f}..{t1:.3f} s (limit --max-gap {max_gap_s:g} s)"
+        )
+
+
+# ------------------------------------------------------------------------------------------
+# circle geometry
+# ------------------------------------------------------------------------------------------
 def fit_circle(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     r"""Algebraic (Kasa) least-squares circle through points ``(x, y)``.
 

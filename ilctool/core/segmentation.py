@@ -43,6 +43,9 @@ import numpy as np
 from ilctool.core.circles import (
     Circle,
     Track,
+    check_finite,
+    check_gaps,
+    check_stamps,
     circle_phase,
     drop_duplicate_samples,
     estimate_circle,
@@ -278,80 +281,6 @@ class Segmentation:
     selection: Selection
     error: RotatingError
     options: SegmentOptions = field(default_factory=SegmentOptions)
-
-
-# ------------------------------------------------------------------------------------------
-# sample checks
-# ------------------------------------------------------------------------------------------
-def check_stamps(track: Track) -> None:
-    """Require finite, strictly increasing stamps.
-
-    Raises
-    ------
-    LogFormatError
-        Non-finite, duplicated or backwards stamps (the message gives the first one and how
-        many there are).
-    """
-    t = track.t_s
-    if t.size == 0:
-        raise LogFormatError(f"{track.name}: no samples")
-    if not np.all(np.isfinite(t)):
-        raise LogFormatError(f"{track.name}: non-finite stamps")
-    d = np.diff(t)
-    dup = np.flatnonzero(d == 0)
-    back = np.flatnonzero(d < 0)
-    if back.size:
-        i = int(back[0])
-        raise LogFormatError(
-            f"{track.name}: {back.size} backwards stamp(s), first at t={t[i + 1]:.6f} s "
-            f"after t={t[i]:.6f} s"
-        )
-    if dup.size:
-        raise LogFormatError(
-            f"{track.name}: {dup.size} duplicated stamp(s), first at t={t[int(dup[0])]:.6f} s"
-        )
-
-
-def check_finite(track: Track, t0: float, t1: float, columns: Sequence[int] | None = None) -> None:
-    """Require finite values for the samples with ``t0 <= t <= t1``.
-
-    Raises
-    ------
-    LogFormatError
-        NaN or infinite values (count and first time).
-    """
-    sel = (track.t_s >= t0) & (track.t_s <= t1)
-    vals = track.values[sel] if columns is None else track.values[sel][:, list(columns)]
-    bad = ~np.all(np.isfinite(vals), axis=1)
-    if bad.any():
-        first = float(track.t_s[sel][bad][0])
-        raise LogFormatError(
-            f"{track.name}: {int(bad.sum())} sample(s) with NaN or infinite values in the "
-            f"window {t0:.3f}..{t1:.3f} s, first at t={first:.3f} s"
-        )
-
-
-def check_gaps(track: Track, t0: float, t1: float, max_gap_s: float) -> None:
-    """Require samples no further apart than ``max_gap_s`` over ``[t0, t1]``.
-
-    The distances from ``t0`` to the first sample and from the last sample to ``t1`` count as
-    gaps too (a signal that starts late does not cover the window).
-
-    Raises
-    ------
-    LogFormatError
-        The longest gap, where it is and the limit.
-    """
-    t = track.t_s
-    inside = t[(t >= t0) & (t <= t1)]
-    pts = np.concatenate([[t0], inside, [t1]])
-    gaps = np.diff(pts)
-    i = int(np.argmax(gaps))
-    if gaps[i] > max_gap_s:
-        raise LogFormatError(
-            f"{track.name}: gap of {gaps[i]:.3f} s at t={pts[i]:.3f} s in the window "
-            f"{t0:.3f}..{t1:.3f} s (limit --max-gap {max_gap_s:g} s)"
-        )
 
 
 # ------------------------------------------------------------------------------------------
