@@ -217,3 +217,27 @@ def test_cli_fits_the_figure_eight(tmp_path: Path, capsys: pytest.CaptureFixture
     assert code == 1 and "rotating frame is the circle's" in err
     assert len(err.strip().splitlines()) == 1
     assert not out2.exists()
+
+
+def test_cli_on_the_real_csv_with_the_nanobench_map(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """``ilctool fit B3_figure8_fast_rep2.csv --preset nanobench --path periodic --frame
+    inertial``: the fit equals the one of the arrays read here (same samples, same laps)."""
+    from ilctool.io.files import read_fit
+
+    out = tmp_path / "fit.json"
+    code, text, err = run(["fit", str(DATA / FIGURE8), "--preset", "nanobench", "--path",
+                           "periodic", "--frame", "inertial", "--order", "3", "--circles",
+                           "all", "--settle", "0", "-o", str(out)], capsys)
+    assert code == 0, err
+    assert "4 complete laps" in text
+    fit = read_fit(out)
+    assert fit.frame == "inertial" and fit.circles == (0, 1, 2, 3)
+    t, ref, meas = load(FIGURE8)
+    mine = fit_arrays(t, meas, ref, path_kind="periodic", frame="inertial", order=3,
+                      circles=4, settle=0, name=FIGURE8)
+    assert fit.phase is not None and mine.phase is not None
+    assert fit.phase["period_s"] == pytest.approx(mine.phase["period_s"], rel=1e-9)
+    np.testing.assert_allclose(fit.a, mine.a, atol=1e-9)
+    np.testing.assert_allclose(fit.b, mine.b, atol=1e-9)
+    np.testing.assert_allclose(fit.a0, mine.a0, atol=1e-9)

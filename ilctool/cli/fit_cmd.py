@@ -19,13 +19,28 @@ from ilctool.cli.options import (
 from ilctool.core.types import FourierFit
 from ilctool.errors import OutputExistsError
 
-__all__ = ["command", "fit_header", "fit_table"]
+__all__ = ["command", "fit_header", "fit_table", "se_note"]
 
 log = logging.getLogger(__name__)
 
 #: The outputs that are positions (m): the Fig. 4 norms are taken over these (the error of
 #: one frame: rotating u, v, w; inertial x, y, z; path along, cross, normal).
 POSITION_OUTPUTS = ("u", "v", "w", "x", "y", "z", "along", "cross", "normal")
+
+
+def se_note(fit: FourierFit) -> str:
+    """How the standard errors of ``fit`` were computed, for the printout (``""``: unknown)."""
+    n = len(fit.circles)
+    if fit.se_method == "circle-spread":
+        return f"; circle-to-circle spread over {n} circles"
+    if fit.se_method == "newey-west":
+        lags = fit.source.get("se_lags")
+        bw = f", bandwidth {lags} samples" if lags is not None else ""
+        return (f"; one circle: Newey-West, autocorrelated residuals{bw}; "
+                "fit 2+ circles for a circle-to-circle spread")
+    if fit.se_method == "least-squares":
+        return "; one circle: least squares, white residuals assumed (optimistic)"
+    return ""
 
 
 def fit_table(fit: FourierFit) -> str:
@@ -45,7 +60,7 @@ def fit_table(fit: FourierFit) -> str:
         for k in range(1, fit.order + 1):
             lines.append(f"  k={k:<5d}  {np.linalg.norm(fit.a[k - 1, pos]):11.6f}   "
                          f"{np.linalg.norm(fit.b[k - 1, pos]):11.6f}")
-    lines.append("coefficients (value +- standard error) [m]:")
+    lines.append(f"coefficients (value +- standard error{se_note(fit)}) [m]:")
     for j, o in enumerate(fit.outputs):
         parts = [f"a0 {fit.a0[j]:+.5f}+-{fit.a0_se[j]:.5f}"]
         for k in range(1, fit.order + 1):
@@ -70,8 +85,9 @@ Examples:
   ilctool fit flight.ulg --preset px4 --circles 5 --settle 1 -o fit.json
   ilctool fit run/ --window 30:45 --outputs u,v,w,p,q -o fit.json
   ilctool fit log.csv --topics my_topics.toml --iteration 2 -o fit.json
-  ilctool fit figure8.csv --topics nanobench.toml --path periodic --frame inertial \\
-      --order auto --circles 2 --settle 1 -o fit.json
+  ilctool fit B2_circle_fast_rep3.csv --preset nanobench --settle 1 --circles all -o fit.json
+  ilctool fit B3_figure8_fast_rep2.csv --preset nanobench --path periodic --frame inertial \\
+      --order auto --settle 0 --circles all -o fit.json
 """,
 )
 @click.argument("log_path", metavar="LOG", type=click.Path(exists=True))
@@ -90,7 +106,7 @@ Examples:
 @click.option("--order-cap", "order_cap", type=click.IntRange(min=1), default=10,
               show_default=True, help="Highest order --order auto tests.")
 @force_option
-def command(log_path: str, output: str, order: int | str, circles: int, settle: int,
+def command(log_path: str, output: str, order: int | str, circles: int | str, settle: int,
             window: str | None, iteration: int | None, preset_name: str | None,
             topics_file: str | None, outputs: str, path_kind: str, frame: str | None,
             order_cap: int, max_gap: float, stamp: str, fmt: str | None,

@@ -227,6 +227,9 @@ class FourierFit:
         (``period_s``, ``t0_s``: theta = 2 pi (t - t0)/T, t in s since the log start).
     order_choice : mapping or None
         With ``--order auto``: the order picked per output and why.
+    se_method : str or None
+        How the standard errors were computed (:data:`ilctool.core.fourier.SE_METHODS`:
+        ``"circle-spread"``, ``"newey-west"``, ``"least-squares"``); ``None``: not recorded.
     """
 
     order: int
@@ -246,6 +249,7 @@ class FourierFit:
     frame: str | None = None
     phase: Mapping[str, Any] | None = None
     order_choice: Mapping[str, Any] | None = None
+    se_method: str | None = None
 
     def __post_init__(self) -> None:
         o = "fit"
@@ -284,6 +288,8 @@ class FourierFit:
             value = getattr(self, name)
             if value is not None:
                 set_(self, name, _freeze_mapping(value))
+        if self.se_method is not None and not isinstance(self.se_method, str):
+            raise FitError(f"fit: se_method must be a string, got {self.se_method!r}")
 
     @property
     def n_outputs(self) -> int:

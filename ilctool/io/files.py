@@ -328,6 +328,8 @@ def fit_to_dict(fit: FourierFit) -> dict[str, Any]:
         "peak_horizontal": fit.peak_horizontal,
         "source": _jsonable(fit.source),
     }
+    if fit.se_method is not None:
+        doc["se_method"] = fit.se_method
     if fit.rms is not None:
         doc["rms"] = _list(fit.rms)
     if fit.peak is not None:
@@ -360,6 +362,7 @@ def read_fit(path: str | os.PathLike[str]) -> FourierFit:
         circles=circles["indices"], rms=doc.get("rms"), peak=doc.get("peak"),
         peak_horizontal=doc.get("peak_horizontal"), source=doc.get("source", {}),
         frame=doc.get("frame"), phase=doc.get("phase"), order_choice=doc.get("order_choice"),
+        se_method=doc.get("se_method"),
     ))
 
 

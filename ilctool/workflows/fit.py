@@ -42,10 +42,11 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Mapping, Sequence
+import threading
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -55,30 +56,20 @@ from ilctool.core.segmentation import (
     Circle,
     IterationSegment,
     Plan,
-    Segmentation,
     SegmentOptions,
     Track,
     check_stamps,
     circle_table,
+    drop_duplicate_samples,
     estimate_circle,
     iteration_segments,
-    segment,
 )
 from ilctool.core.types import FourierFit
 from ilctool.errors import FitError, IlcError, LogFormatError, SegmentationError, TopicError
 from ilctool.io.readers.base import LogReader
 from ilctool.io.signals import Signal, TopicInfo
 from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
-from ilctool.workflows.fit_periodic import (
-    check_path_options,
-    circle_phase_record,
-    fit_in_frame,
-    is_paper_case,
-    plan_path,
-)
-
-if TYPE_CHECKING:
-    from ilctool.core.fourier import SeriesCoefficients
+from ilctool.workflows.fit_periodic import PeriodicPlan, check_path_options, fit_plan, plan_path
 
 __all__ = ["fit_log", "fit_arrays", "describe_log", "LogDescription", "log_metadata",
            "choose_topic_map", "DEFAULT_MAX_GAP_S", "METADATA_TOPIC"]
@@ -98,9 +89,13 @@ _LENGTH_KEYS = ("pendulum_length_m", "pendulum_length", "L")
 # ------------------------------------------------------------------------------------------
 # helpers
 # ------------------------------------------------------------------------------------------
-def _open(path: Path, fmt: str | None) -> LogReader:
+def _open(path: Path, fmt: str | None, topic_map: TopicMap | None = None) -> LogReader:
     from ilctool.io.readers import open_log
 
+    if topic_map is not None and topic_map.table is not None:
+        from ilctool.io.readers.tabular import open_table
+
+        return open_table(path, topic_map.table, fmt)
     return open_log(path, fmt)
 
 
@@ -253,7 +248,7 @@ def fit_log(
     path: Path | str,
     *,
     order: int | str = 1,
-    circles: int = 3,
+    circles: int | str = 3,
     settle: int = 2,
     window: tuple[float, float] | None = None,
     topic_map: TopicMap | None = None,
@@ -277,8 +272,9 @@ def fit_log(
     order : int or "auto"
         N, harmonics fitted; ``"auto"``: chosen from the data
         (:func:`~ilctool.core.order.choose_order`, up to ``order_cap``).
-    circles : int
-        Average the last ``circles`` complete circles (laps) of the iteration.
+    circles : int or "all"
+        Average the last ``circles`` complete circles (laps) of the iteration (``"all"``:
+        every complete circle after settling).
     settle : int
         Complete circles (laps) skipped after the start and after each iteration change.
     window : (float, float), optional
@@ -301,13 +297,11 @@ def fit_log(
         L for the nominal ``p_bar``; default from the log's metadata, else ``p_bar`` is the
         mean of ``p`` over the window.
     path_kind : {"circle", "periodic", "auto"}
-        The reference's path: the paper's circle (angle phase), any periodic path (phase
-        ``2 pi (t - t0)/T``, laps for circles), or a circle if it is one, else periodic
-        (:mod:`ilctool.workflows.fit_periodic`).
+        The paper's circle, any periodic path (phase ``2 pi (t - t0)/T``), or a circle if it
+        is one, else periodic (:mod:`ilctool.workflows.fit_periodic`).
     frame : {"rotating", "inertial", "path"}, optional
-        Error frame; default ``rotating`` for a circle, ``inertial`` for a periodic path.
-        ``inertial`` and ``path`` fit x, y, z / along, cross, normal (``outputs`` is then
-        ignored, but may not ask for p, q).
+        Error frame (default: ``rotating`` for a circle, else ``inertial``: x, y, z; ``path``:
+        along, cross, normal; ``outputs`` then ignored, p and q refused).
     order_cap : int
         Highest order ``order="auto"`` tests.
 
@@ -337,7 +331,8 @@ def fit_log(
     except (SegmentationError, FitError) as err:
         raise _prefixed(err, name) from None
     need_pendulum = "p" in outputs or "q" in outputs
-    with _open(p, fmt) as reader:
+    sha256 = _sha256_in_background(p)  # overlaps the reading (hashing releases the GIL)
+    with _open(p, fmt, topic_map) as reader:
         infos = reader.topics()
         required = ("measured", "reference") + (("pendulum",) if need_pendulum else ())
         tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name, required)
@@ -388,7 +383,7 @@ def fit_log(
     to_ns = lambda t: int(t0_ns + round(t * 1e9))  # noqa: E731
     source: dict[str, Any] = {
         "file": name,
-        "sha256": _sha256(p),
+        "sha256": sha256(),
         "format": fmt_name,
         "preset": tmap.name,
         "topics": {k: v for k, v in topics.items() if v is not None},
@@ -399,55 +394,19 @@ def fit_log(
         "iteration": sel.iteration,
         "settle": settle if window is None else None,
     }
-    if not is_paper_case(plan, frame, order):
-        try:
-            return fit_in_frame(name, plan, reference, measured, pendulum, it_track, options,
-                                frame=frame, order=order, order_cap=order_cap, source=source)
-        except (LogFormatError, SegmentationError, FitError) as exc:
-            raise _prefixed(exc, name) from None
-    assert isinstance(plan, Plan) and not isinstance(order, str)
-    seg, coef = _segment_and_fit(name, reference, measured, pendulum, it_track, options, plan,
-                                 order)
-    return _fourier_fit(seg, coef, order, outputs, source)
+    return _fit(name, plan, reference, measured, pendulum, it_track, options, source,
+                outputs=outputs, frame=frame, order=order, order_cap=order_cap)
 
 
-def _segment_and_fit(name: str, reference: Track, measured: Track, pendulum: Track | None,
-                     iteration: Track | None, options: SegmentOptions, plan: Plan | None,
-                     order: int) -> tuple[Segmentation, SeriesCoefficients]:
-    """Steps 4-5: the rotating-frame error over the selected circles and its Fourier fit."""
-    from ilctool.core.fourier import fit_series
-
+def _fit(name: str, plan: Plan | PeriodicPlan, reference: Track, measured: Track,
+         pendulum: Track | None, iteration: Track | None, options: SegmentOptions,
+         source: dict[str, Any], **how: Any) -> FourierFit:
+    """Steps 4-5 (:func:`~ilctool.workflows.fit_periodic.fit_plan`), errors prefixed."""
     try:
-        seg = segment(reference, measured, pendulum=pendulum, iteration=iteration,
-                      options=options, plan=plan)
-        err = seg.error
-        coef = fit_series(err.theta, err.values, order, groups=err.groups)
+        return fit_plan(plan, reference, measured, pendulum, iteration, options, source=source,
+                        **how)
     except (LogFormatError, SegmentationError, FitError) as exc:
         raise _prefixed(exc, name) from None
-    return seg, coef
-
-
-def _fourier_fit(seg: Segmentation, coef: SeriesCoefficients, order: int,
-                 outputs: tuple[str, ...], source: dict[str, Any]) -> FourierFit:
-    """The :class:`FourierFit` of a segmentation: coefficients, error statistics over the
-    circles averaged, and ``source`` completed with the samples, the circle and ``p_bar``."""
-    err = seg.error
-    y = err.values
-    rms = np.sqrt(np.mean(y**2, axis=0))
-    peak = np.max(np.abs(y), axis=0)
-    peak_h = None
-    if "u" in outputs and "v" in outputs:
-        peak_h = float(np.max(np.hypot(y[:, outputs.index("u")], y[:, outputs.index("v")])))
-    circle = seg.circle
-    source = {**source, "samples": int(y.shape[0]),
-              "circle": {"cx": circle.cx, "cy": circle.cy, "z0": circle.z0,
-                         "radius": circle.radius, "omega": circle.omega}}
-    if err.p_bar is not None:
-        source["p_bar"] = err.p_bar
-    return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
-                      b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
-                      circles=seg.selection.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
-                      source=source, frame="rotating", phase=circle_phase_record(circle))
 
 
 def fit_arrays(
@@ -532,15 +491,31 @@ def fit_arrays(
     source: dict[str, Any] = {"file": name, "window_s": [sel.t_start, sel.t_end],
                               "iteration": sel.iteration,
                               "settle": settle if window is None else None}
-    if not is_paper_case(plan, frame, order):
+    return _fit(name, plan, reference, measured, pendulum, None, options, source,
+                outputs=outputs, frame=frame, order=order, order_cap=order_cap)
+
+
+def _sha256_in_background(path: Path) -> Callable[[], str]:
+    """Start :func:`_sha256` of ``path`` in a daemon thread; the returned call waits for it
+    (and raises its error)."""
+    box: dict[str, Any] = {}
+
+    def work() -> None:
         try:
-            return fit_in_frame(name, plan, reference, measured, pendulum, None, options,
-                                frame=frame, order=order, order_cap=order_cap, source=source)
-        except (LogFormatError, SegmentationError, FitError) as exc:
-            raise _prefixed(exc, name) from None
-    assert isinstance(plan, Plan) and not isinstance(order, str)
-    seg, coef = _segment_and_fit(name, reference, measured, pendulum, None, options, plan, order)
-    return _fourier_fit(seg, coef, order, outputs, source)
+            box["digest"] = _sha256(path)
+        except BaseException as err:  # handed to the caller  # noqa: BLE001
+            box["error"] = err
+
+    thread = threading.Thread(target=work, name="ilctool-sha256", daemon=True)
+    thread.start()
+
+    def result() -> str:
+        thread.join()
+        if "error" in box:
+            raise box["error"]
+        return str(box["digest"])
+
+    return result
 
 
 def _sha256(path: Path) -> str:
@@ -579,6 +554,8 @@ class LogDescription:
         Why no circle was detected (``"no circular reference detected: ..."``).
     iterations : tuple of IterationSegment
         Iteration segments (s since the log start) with their complete circles.
+    laps : tuple of (float, float)
+        ``(start, end)`` of each complete circle, s since the log start.
     """
 
     file: str
@@ -593,6 +570,7 @@ class LogDescription:
     complete_circles: int
     circle_problem: str | None
     iterations: tuple[IterationSegment, ...]
+    laps: tuple[tuple[float, float], ...] = ()
 
     @property
     def duration_s(self) -> float:
@@ -613,7 +591,12 @@ class LogDescription:
                 "cx": self.circle.cx, "cy": self.circle.cy, "z0": self.circle.z0,
                 "radius": self.circle.radius, "omega": self.circle.omega,
                 "period_s": self.circle.period_s, "t_start_s": self.circle.t_start,
-                "t_end_s": self.circle.t_end, "complete_circles": self.complete_circles},
+                "t_end_s": self.circle.t_end, "complete_circles": self.complete_circles,
+                "laps_s": [list(lap) for lap in self.laps],
+                "tolerance_m": self.circle.tolerance_m, "radial_rms_m": self.circle.radial_rms,
+                "sags_bridged": self.circle.sags, "repeated_samples": self.circle.repeated,
+                "excluded_s": [[finite(self.circle.t_first), self.circle.t_start],
+                               [self.circle.t_end, finite(self.circle.t_last)]]},
             "circle_problem": self.circle_problem,
             "iterations": [{"iteration": s.iteration, "start_s": finite(s.start),
                             "end_s": finite(s.end), "circles": list(s.circles)}
@@ -631,7 +614,7 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
     circle). Unreadable logs still raise :class:`LogFormatError`.
     """
     p = Path(path)
-    with _open(p, fmt) as reader:
+    with _open(p, fmt, topic_map) as reader:
         infos = tuple(reader.topics())
         meta = log_metadata(reader)
         present = [i.topic for i in infos]
@@ -643,6 +626,7 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
             problem: str | None = f"no circular reference detected: {err}"
         circle = None
         complete = 0
+        laps: tuple[tuple[float, float], ...] = ()
         segs: tuple[IterationSegment, ...] = ()
         if tmap is not None:
             problem = None
@@ -652,11 +636,13 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                 sig = reader.read(roles["reference"], stamp=stamp,  # type: ignore[arg-type]
                                   child_frame=spec.child_frame)
                 clock_ns = _stamp_clock_ns(sig, stamp)
-                ref = _track(sig, spec.fields[:3], t0_ns, "reference", clock_ns)
+                ref = drop_duplicate_samples(_track(sig, spec.fields[:3], t0_ns, "reference",
+                                                    clock_ns))
                 check_stamps(ref)
                 circle = estimate_circle(ref, min_radius_m=min_radius_m)
                 table = circle_table(ref, circle)
                 complete = table.count
+                laps = tuple(table.span(k) for k in range(table.count))
                 it_track = None
                 if roles.get("iteration") and tmap.iteration is not None:
                     isig = reader.read(roles["iteration"], stamp=stamp)  # type: ignore[arg-type]
@@ -677,5 +663,6 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
         file=p.name, format=reader.format, start_ns=_start_ns(infos), end_ns=_end_ns(infos),
         topics=infos, metadata=meta, preset=None if tmap is None else tmap.name,
         roles=dict(roles), circle=circle, complete_circles=complete, circle_problem=problem,
+        laps=laps,
         iterations=segs,
     )

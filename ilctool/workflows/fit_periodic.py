@@ -56,7 +56,7 @@ from ilctool.core.segmentation import (
 from ilctool.core.types import FourierFit
 from ilctool.errors import FitError, SegmentationError
 
-__all__ = ["PATHS", "PeriodicPlan", "check_path_options", "plan_path", "fit_in_frame",
+__all__ = ["PATHS", "PeriodicPlan", "check_path_options", "plan_path", "fit_plan", "fit_in_frame",
            "circle_phase_record", "is_paper_case"]
 
 #: What ``path`` may be.
@@ -159,7 +159,7 @@ def circle_phase_record(circle: Circle) -> dict[str, Any]:
             "cy": circle.cy}
 
 
-def _error(name: str, plan: Plan | PeriodicPlan, reference: Track, measured: Track,
+def _error(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
            pendulum: Track | None, iteration: Track | None, options: SegmentOptions,
            frame: str) -> tuple[FrameError, np.ndarray, float | None]:
     """The error in ``frame`` over the selection, its inertial form (n, 3) and ``p_bar``."""
@@ -195,7 +195,7 @@ def _error(name: str, plan: Plan | PeriodicPlan, reference: Track, measured: Tra
             xyz, None)
 
 
-def fit_in_frame(name: str, plan: Plan | PeriodicPlan, reference: Track, measured: Track,
+def fit_in_frame(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
                  pendulum: Track | None, iteration: Track | None, options: SegmentOptions,
                  *, frame: str | None, order: int | str, order_cap: int = DEFAULT_CAP,
                  source: Mapping[str, Any]) -> FourierFit:
@@ -203,8 +203,6 @@ def fit_in_frame(name: str, plan: Plan | PeriodicPlan, reference: Track, measure
 
     Parameters
     ----------
-    name : str
-        For messages.
     plan : Plan or PeriodicPlan
         From :func:`plan_path`.
     reference, measured, pendulum, iteration : Track
@@ -228,14 +226,14 @@ def fit_in_frame(name: str, plan: Plan | PeriodicPlan, reference: Track, measure
     if frame is None:
         frame = "rotating" if isinstance(plan, Plan) else "inertial"
     choice: OrderChoice | None = None
-    err, xyz, p_bar = _error(name, plan, reference, measured, pendulum, iteration, options,
-                             frame)
+    err, xyz, p_bar = _error(plan, reference, measured, pendulum, iteration, options, frame)
     if order == "auto":
         choice = choose_order(err.theta, err.values, err.groups, err.outputs, cap=order_cap)
         n = choice.order
     else:
         n = int(order)
-    coef = fit_series(err.theta, err.values, n, groups=err.groups)
+    # One lap: its samples are in time order, autocorrelated -> Newey-West errors (as circles).
+    coef = fit_series(err.theta, err.values, n, groups=err.groups, single_se="newey-west")
     y = err.values
     src: dict[str, Any] = {**source, "samples": int(y.shape[0])}
     if isinstance(plan, Plan):
@@ -250,11 +248,67 @@ def fit_in_frame(name: str, plan: Plan | PeriodicPlan, reference: Track, measure
         omega, phase = pp.omega, pp.describe()
     if p_bar is not None:
         src["p_bar"] = p_bar
+    if coef.se_lags is not None:
+        src["se_lags"] = coef.se_lags
     peak_h = (float(np.max(np.hypot(xyz[:, 0], xyz[:, 1]))) if np.all(np.isfinite(xyz))
               else None)
     return FourierFit(order=n, omega=omega, outputs=err.outputs, a0=coef.a0, a=coef.a,
                       b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=plan.selection.circles, rms=np.sqrt(np.mean(y**2, axis=0)),
                       peak=np.max(np.abs(y), axis=0), peak_horizontal=peak_h, source=src,
-                      frame=frame, phase=phase,
+                      se_method=coef.se_method, frame=frame, phase=phase,
                       order_choice=None if choice is None else choice.describe())
+
+
+def fit_plan(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
+             pendulum: Track | None, iteration: Track | None, options: SegmentOptions, *,
+             outputs: tuple[str, ...], frame: str | None, order: int | str,
+             order_cap: int = DEFAULT_CAP, source: Mapping[str, Any]) -> FourierFit:
+    """Steps 4-5 of a fit: the paper's case (a circle, rotating frame, given order) as the
+    paper does it, anything else by :func:`fit_in_frame`.
+
+    Raises
+    ------
+    LogFormatError, SegmentationError, FitError
+        One line (the caller prefixes the file name).
+    """
+    if not is_paper_case(plan, frame, order):
+        return fit_in_frame(plan, reference, measured, pendulum, iteration, options,
+                            frame=frame, order=order, order_cap=order_cap, source=source)
+    assert isinstance(plan, Plan) and not isinstance(order, str)
+    return _paper_fit(plan, reference, measured, pendulum, iteration, options, order, outputs,
+                      source)
+
+
+def _paper_fit(plan: Plan, reference: Track, measured: Track, pendulum: Track | None,
+               iteration: Track | None, options: SegmentOptions, order: int,
+               outputs: tuple[str, ...], source: Mapping[str, Any]) -> FourierFit:
+    """The rotating-frame error over the selected circles, its Fourier fit, and the
+    :class:`FourierFit`: coefficients, error statistics over the circles averaged, and
+    ``source`` completed with the samples, the circle and ``p_bar``."""
+    from ilctool.core.fourier import fit_series
+
+    seg = segment(reference, measured, pendulum=pendulum, iteration=iteration, options=options,
+                  plan=plan)
+    err = seg.error
+    # One circle: its samples are in time order, autocorrelated -> Newey-West errors.
+    coef = fit_series(err.theta, err.values, order, groups=err.groups, single_se="newey-west")
+    y = err.values
+    rms = np.sqrt(np.mean(y**2, axis=0))
+    peak = np.max(np.abs(y), axis=0)
+    peak_h = None
+    if "u" in outputs and "v" in outputs:
+        peak_h = float(np.max(np.hypot(y[:, outputs.index("u")], y[:, outputs.index("v")])))
+    circle = seg.circle
+    src = {**source, "samples": int(y.shape[0]),
+           "circle": {"cx": circle.cx, "cy": circle.cy, "z0": circle.z0,
+                      "radius": circle.radius, "omega": circle.omega}}
+    if err.p_bar is not None:
+        src["p_bar"] = err.p_bar
+    if coef.se_lags is not None:
+        src["se_lags"] = coef.se_lags
+    return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
+                      b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
+                      circles=seg.selection.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
+                      source=src, se_method=coef.se_method, frame="rotating",
+                      phase=circle_phase_record(circle))
