@@ -9,28 +9,42 @@ Lissajous curves, loops in a vertical plane) and circles too when asked.
 The steps
 ---------
 1. *Grid.* The reference is interpolated onto a uniform grid (its median sample interval) and
-   the samples where it stands still for longer than :attr:`PeriodicOptions.still_s` (hover
-   before take-off, after landing) are set aside.
-2. *Coarse period* (:func:`coarse_period`): the mean squared distance of the moving reference
-   from itself a lag :math:`L` later,
+   the samples where it stays within half the on-path tolerance of where it was or will be
+   :attr:`PeriodicOptions.still_s` / 2 away (hover before take-off, after landing) are set
+   aside.
+2. *Coarse period* (:func:`~ilctool.core.period.coarse_period`): the mean squared distance of
+   the moving reference from itself a lag :math:`L` later,
 
    .. math::  D(L) = \frac{\sum_t w_t w_{t+L}\,\lVert r(t+L) - r(t)\rVert^2}{\sum_t w_t w_{t+L}},
 
    (``w`` the moving mask; all sums by FFT) normalised by twice the variance of the path. Its
    first deep minimum after the main lobe (within ``0.05`` of the deepest) is the period ``T0``,
-   refined to a fraction of a sample by a parabola through three lags.
-3. *On-path interval.* A sample is on the path when the reference one period later (or earlier)
-   is within :attr:`PeriodicOptions.tol_rel` of the path's extent of it; the longest run of such
-   samples (holes shorter than :attr:`PeriodicOptions.hole_s` closed) is the on-path interval
-   ``[t_start, t_end]``. Take-off, approach and landing do not repeat, so they fall outside.
-4. *Period* (:func:`refine_period`): the least-squares fit of a Fourier series of order
-   :attr:`PeriodicOptions.model_order` in :math:`2\pi (t - t_{start})/T` to the on-path
-   reference has a residual that is smallest at the true period; it is minimised over ``T``
-   (a grid of +-2 % of ``T0``, then Brent's method). Steps 3 and 4 are iterated twice.
-5. *Laps and phase.* :math:`\theta(t) = 2\pi (t - t_0)/T` with :math:`t_0 = t_{start}` the start
+   refined to a fraction of a sample by a parabola through three lags. The median of
+   :math:`r(t + T_0) - r(t)` is the drift per lap (refused above
+   :attr:`PeriodicOptions.drift_rel` of the extent; "does not repeat itself" when the
+   displacements scatter in no steady direction).
+3. *On-path interval, first pass.* A sample is near the path when the reference one period
+   later (or earlier) is within :attr:`PeriodicOptions.match_rel` of the path's extent of it
+   (loose: a logged setpoint's timing wanders); the longest run of such samples (holes shorter
+   than :attr:`PeriodicOptions.hole_s` closed) is a first interval. Take-off, approach and
+   landing do not repeat, so they fall outside.
+4. *Period* (:func:`~ilctool.core.period.refine_period`): the least-squares fit of a Fourier
+   series of order :attr:`PeriodicOptions.model_order` in :math:`2\pi (t - t_{start})/T` to
+   the on-path reference has a residual that is smallest at the true period; it is minimised
+   over ``T`` (a grid of +-2 % of ``T0``, then Brent's method), again without the samples far
+   from the fitted model (an exit's first samples).
+5. *On-path interval, second pass.* The samples within :attr:`PeriodicOptions.tol_rel` of the
+   extent of the closed curve the model traces (distance to the curve as a point set, so
+   timing wander does not matter) and loosely near it at their own phase; steps 4 and 5 run
+   three times; the interval is then extended over the samples on the model at their phase.
+6. *Laps and phase.* :math:`\theta(t) = 2\pi (t - t_0)/T` with :math:`t_0 = t_{start}` the start
    of the first complete lap; lap ``k`` spans :math:`t_0 + kT \le t < t_0 + (k+1)T`; only laps
-   that end by ``t_end`` count. :func:`align_phase` moves :math:`t_0` so that the phase matches a
-   nominal path's own phase (the path a corrections file describes).
+   that end by ``t_end`` (plus half a sample) count. :func:`align_phase` moves :math:`t_0` so
+   that the phase matches a nominal path's own phase (the path a corrections file describes).
+
+The ends of the interval are found to about the on-path tolerance over the speed (tens of ms
+on NanoBench); the period to well under 0.1 % (0.02 % on the NanoBench figure-eight against a
+Fourier-grid estimate).
 
 A reference that does not come back to itself is refused with a one-line
 :class:`~ilctool.errors.SegmentationError` that says why: it drifts (``"drifts 0.31 m per lap
