@@ -168,16 +168,16 @@ def write_px4_mcap(path: Path, n: int, seed: int = 0) -> Path:
 
 def px4_slow(path: Path, limit: int) -> tuple[int, float]:
     """The per-message path ilctool took before the layout decoder: rosbags objects from the
-    log's definition, :func:`~ilctool.io.readers.cdr.decode_objects` on the first ``limit``."""
+    log's definition, :func:`~ilctool.io.readers.decode_objects` on the first ``limit``."""
     from mcap.reader import make_reader
 
-    from ilctool.io.readers import cdr
+    from ilctool.io.ros.fallback import decode_objects, deserializer
 
     start = time.perf_counter()
-    deser = cdr.deserializer(PX4_VLP, PX4_VLP_DEF, ros1=False)
+    deser = deserializer(PX4_VLP, PX4_VLP_DEF, ros1=False)
     with path.open("rb") as fh:
         raws = [m.data for _, _, m in itertools.islice(make_reader(fh).iter_messages(), limit)]
-    cdr.decode_objects(PX4_VLP, [deser(r) for r in raws])
+    decode_objects(PX4_VLP, [deser(r) for r in raws])
     return len(raws), time.perf_counter() - start
 
 

@@ -22,6 +22,7 @@ __all__ = [
     "OutputError",
     "SolverError",
     "LimitError",
+    "ResourceLimitError",
     "SimulationError",
     "CrashError",
     "ScenarioError",
@@ -82,6 +83,13 @@ class SolverError(IlcError, RuntimeError):
 
 class LimitError(IlcError, ValueError):
     """A correction would exceed hard safety limits."""
+
+
+class ResourceLimitError(IlcError, MemoryError):
+    """Reading an input would exceed a resource budget of :mod:`ilctool.io.limits`.
+
+    The message names the limit and how to raise it (``ILCTOOL_MAX_MEMORY``).
+    """
 
 
 class SimulationError(IlcError, RuntimeError):

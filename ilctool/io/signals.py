@@ -115,7 +115,7 @@ class TopicData:
         ``std_msgs/msg/Float64MultiArray`` (n x k, column names in ``labels``),
         ``std_msgs/msg/Int32`` (n x 1), ``std_msgs/msg/String`` (``strings``),
         ``crazyflie_interfaces/msg/FullState`` (n x 16, ``x y z qx qy qz qw vx vy vz wx wy wz
-        ax ay az``); all types of :data:`ilctool.io.readers.cdr.ENCODABLE`, columns per
+        ax ay az``); all types of :data:`ilctool.io.ros.encode.ENCODABLE`, columns per
         :data:`FIELDS`.
     log_time_ns : (n,) int64 array
         Record time of each message.

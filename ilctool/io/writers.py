@@ -19,7 +19,7 @@ Formats (:data:`FORMATS`):
     A ROS 1 ``.bag`` (version 2.0, lz4 chunks) written with ``rosbags.rosbag1.Writer``; ROS 1
     has no metadata records, so the simulator also writes the ``/ilc/metadata`` String topic.
 
-Messages are serialised per topic in one vectorised step (:func:`ilctool.io.readers.cdr.encode`)
+Messages are serialised per topic in one vectorised step (:func:`ilctool.io.readers.encode`)
 and written in log-time order. Every format is written into a temporary path beside the target
 and renamed into place at the end, so a failed write never leaves a partial log, and an existing
 log is replaced only with ``force=True``.
@@ -40,7 +40,9 @@ from pathlib import Path
 import numpy as np
 
 from ilctool.errors import IlcError, LogFormatError, OutputError, OutputExistsError
-from ilctool.io.readers import cdr
+from ilctool.io.ros.definitions import MD5, RIHS01, msgdef
+from ilctool.io.ros.encode import ENCODABLE, encode
+from ilctool.io.ros.payloads import Payloads
 from ilctool.io.signals import Recording
 
 __all__ = ["FORMATS", "QOS_PROFILES_YAML", "write_log", "write_mcap"]
@@ -89,7 +91,7 @@ class _Encoded:
     topic: str
     msgtype: str
     log_time_ns: np.ndarray  # (n,) int64
-    payloads: cdr.Payloads
+    payloads: Payloads
 
 
 # ---------------------------------------------------------------------------------------------
@@ -210,7 +212,7 @@ def _write_mcap(
         schema_ids.setdefault(e.msgtype, len(schema_ids) + 1)
     schema_recs = [
         _record(_SCHEMA, _u16(sid) + _str(mt) + _str("ros2msg")
-                + _u32(len(d := cdr.msgdef(mt, 2).encode())) + d)
+                + _u32(len(d := msgdef(mt, 2).encode())) + d)
         for mt, sid in schema_ids.items()
     ]
     channel_recs = [
@@ -375,8 +377,8 @@ def _write_rosbag2(
                                                      sort_keys=True))
     with writer:
         conns = [
-            writer.add_connection(e.topic, e.msgtype, msgdef=cdr.msgdef(e.msgtype, 2),
-                                  rihs01=cdr.RIHS01[e.msgtype], offered_qos_profiles=qos)
+            writer.add_connection(e.topic, e.msgtype, msgdef=msgdef(e.msgtype, 2),
+                                  rihs01=RIHS01[e.msgtype], offered_qos_profiles=qos)
             for e in encs
         ]
         _write_all(writer, conns, encs)
@@ -396,8 +398,8 @@ def _write_rosbag1(path: Path, encs: Sequence[_Encoded], metadata: Mapping) -> N
     writer.set_compression(Writer.CompressionFormat.LZ4)
     with writer:
         conns = [
-            writer.add_connection(e.topic, e.msgtype, msgdef=cdr.msgdef(e.msgtype, 1),
-                                  md5sum=cdr.MD5[e.msgtype])
+            writer.add_connection(e.topic, e.msgtype, msgdef=msgdef(e.msgtype, 1),
+                                  md5sum=MD5[e.msgtype])
             for e in encs
         ]
         _write_all(writer, conns, encs)
@@ -424,10 +426,10 @@ def _encode(recording: Recording, *, ros1: bool) -> list[_Encoded]:
         if td.topic in seen:
             raise LogFormatError(f"cannot write log: topic {td.topic} given twice")
         seen.add(td.topic)
-        if td.msgtype not in cdr.ENCODABLE:
+        if td.msgtype not in ENCODABLE:
             raise LogFormatError(
                 f"cannot write topic {td.topic}: unsupported message type {td.msgtype!r} "
-                f"(writable: {', '.join(cdr.ENCODABLE)})"
+                f"(writable: {', '.join(ENCODABLE)})"
             )
         log_t = np.asarray(td.log_time_ns)
         if log_t.ndim != 1 or not np.issubdtype(log_t.dtype, np.integer):
@@ -437,7 +439,7 @@ def _encode(recording: Recording, *, ros1: bool) -> list[_Encoded]:
         if log_t.shape[0] and (log_t.min() < 0 or (ros1 and log_t.max() >= 2**32 * 10**9)):
             raise LogFormatError(f"cannot write topic {td.topic}: log times out of range")
         try:
-            payloads = cdr.encode(td, ros1=ros1)
+            payloads = encode(td, ros1=ros1)
         except (ValueError, TypeError, KeyError) as err:
             raise LogFormatError(f"cannot write topic {td.topic}: {err}") from None
         encs.append(_Encoded(td.topic, td.msgtype, log_t, payloads))
@@ -505,7 +507,7 @@ def write_log(
         Target file (``mcap``, ``rosbag1``) or bag directory (``rosbag2``, ``rosbag2-mcap``).
     recording : Recording
         Topics (see :class:`~ilctool.io.signals.TopicData` for the value layout per type;
-        :func:`ilctool.io.readers.cdr.encode` for the few types that use ``labels``) and
+        :func:`ilctool.io.readers.encode` for the few types that use ``labels``) and
         metadata records.
     fmt : {"mcap", "rosbag2", "rosbag2-mcap", "rosbag1"}
     force : bool

@@ -1,4 +1,4 @@
-"""The vectorised px4_msgs path (``cdr.fixed_layout`` / ``cdr.decode_px4``): CDR layouts from
+"""The vectorised px4_msgs path (``fixed_layout`` / ``decode_px4``): CDR layouts from
 the definition stored in the log, results identical to the per-message rosbags path (on both
 ``px4_msgs`` releases, both byte orders, MCAP and rosbag2), and corrupt payloads ending as
 ``CdrError`` / ``LogFormatError`` only."""
@@ -13,7 +13,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ilctool.errors import LogFormatError
-from ilctool.io.readers import cdr, open_log
+from ilctool.io.readers import open_log
+from ilctool.io.ros.decode import Decoded
+from ilctool.io.ros.dispatch import decode_batch
+from ilctool.io.ros.fallback import decode_objects, deserializer
+from ilctool.io.ros.layouts import decode_px4, fixed_layout
+from ilctool.io.ros.payloads import CdrError, Payloads
 from tests.px4_definitions import RELEASES, TSP, VLP
 from tests.test_ingest_px4_ros2 import (
     Flight,
@@ -32,13 +37,13 @@ DEFS = {(rel, VLP): RELEASES[rel][0] for rel in RELEASES} | {
     (rel, TSP): RELEASES[rel][2] for rel in RELEASES}
 
 
-def _slow(msgtype: str, definition: str, payloads: cdr.Payloads) -> cdr.Decoded:
+def _slow(msgtype: str, definition: str, payloads: Payloads) -> Decoded:
     """The per-message reference: rosbags objects from the same definition."""
-    deser = cdr.deserializer(msgtype, definition, ros1=False)
-    return cdr.decode_objects(msgtype, [deser(p) for p in payloads.rows()])
+    deser = deserializer(msgtype, definition, ros1=False)
+    return decode_objects(msgtype, [deser(p) for p in payloads.rows()])
 
 
-def _assert_same(got: cdr.Decoded, want: cdr.Decoded) -> None:
+def _assert_same(got: Decoded, want: Decoded) -> None:
     assert got.fields == want.fields
     assert got.rows is None and want.rows is None
     assert got.header_ns is not None and want.header_ns is not None
@@ -72,7 +77,7 @@ def test_layout_matches_rosbags(release, msgtype):
     """Offsets and size from the definition; a message serialised by rosbags with every field
     distinct reads back field by field at those offsets."""
     text = DEFS[(release, msgtype)]
-    layout = cdr.fixed_layout(msgtype, text)
+    layout = fixed_layout(msgtype, text)
     assert layout is not None
     ref = _c_offsets(text)
     assert layout.size == ref.pop("__size__")
@@ -109,7 +114,7 @@ def test_log_read_equals_slow_path(tmp_path, release, fmt):
         for topic, msgtype, text, _, msgs in topics:
             sig = log.read(topic)
             log_t = np.array([t for t, _ in msgs], np.int64)
-            want = _slow(msgtype, text, cdr.Payloads.from_bytes([p for _, p in msgs]))
+            want = _slow(msgtype, text, Payloads.from_bytes([p for _, p in msgs]))
             order = np.argsort(want.header_ns, kind="stable")
             assert sig.msgtype == msgtype and sig.fields == want.fields
             np.testing.assert_array_equal(sig.t_ns, want.header_ns[order])
@@ -120,7 +125,7 @@ def test_log_read_equals_slow_path(tmp_path, release, fmt):
             batch = next(iter(batches))
             batches.close()
             assert batch[2].definition == text  # what decode_batch lays the payloads out from
-            _assert_same(cdr.decode_batch(msgtype, batch[1], ros1=False, topic=topic,
+            _assert_same(decode_batch(msgtype, batch[1], ros1=False, topic=topic,
                                           deserialize=batch[2]),
                          _slow(msgtype, text, batch[1]))
 
@@ -136,20 +141,20 @@ def test_big_endian_and_padding(release, msgtype):
     big = [bytes(store.serialize_cdr(m, msgtype, little_endian=False)) for m in objs]
     assert big[0][:2] == b"\x00\x00"
     for batch in (big, [p + b"\x00" * (i % 4) for i, p in enumerate(rows)]):
-        payloads = cdr.Payloads.from_bytes(batch)
-        got = cdr.decode_px4(msgtype, payloads, text)
+        payloads = Payloads.from_bytes(batch)
+        got = decode_px4(msgtype, payloads, text)
         _assert_same(got, _slow(msgtype, text, payloads))
-        _assert_same(cdr.decode_batch(msgtype, payloads, ros1=False, topic="/t",
+        _assert_same(decode_batch(msgtype, payloads, ros1=False, topic="/t",
                                       definition=text), got)  # no deserialiser needed
-    _assert_same(cdr.decode_px4(msgtype, cdr.Payloads.from_bytes(big), text),
-                 cdr.decode_px4(msgtype, cdr.Payloads.from_bytes(rows), text))
+    _assert_same(decode_px4(msgtype, Payloads.from_bytes(big), text),
+                 decode_px4(msgtype, Payloads.from_bytes(rows), text))
 
 
 @pytest.mark.parametrize("msgtype", [VLP, TSP])
 def test_empty_batch(msgtype):
     text = DEFS[("main", msgtype)]
-    empty = cdr.Payloads.from_bytes([])
-    _assert_same(cdr.decode_px4(msgtype, empty, text), _slow(msgtype, text, empty))
+    empty = Payloads.from_bytes([])
+    _assert_same(decode_px4(msgtype, empty, text), _slow(msgtype, text, empty))
 
 
 _NESTED = """\
@@ -179,7 +184,7 @@ uint64 nanosec
 def test_nested_types_and_other_primitives():
     """Nested messages (same-package and qualified names, arrays of them), float64 values and a
     uint32 stamp: offsets follow the CDR rule, values equal the rosbags path."""
-    layout = cdr.fixed_layout(VLP, _NESTED)
+    layout = fixed_layout(VLP, _NESTED)
     assert layout is not None
     got = {k: v[0] for k, v in layout.fields.items()}
     assert got == {"flag": 0, "pair.0.a": 4, "pair.0.b": 8, "pair.0.c": 16, "pair.1.a": 20,
@@ -190,8 +195,8 @@ def test_nested_types_and_other_primitives():
     rng = np.random.default_rng(2)
     raw = rng.integers(0, 256, size=(50, 4 + 84), dtype=np.uint8)
     raw[:, :4] = [0, 1, 0, 0]
-    payloads = cdr.Payloads(raw, np.full(50, 88, np.int64))
-    _assert_same(cdr.decode_px4(VLP, payloads, _NESTED), _slow(VLP, _NESTED, payloads))
+    payloads = Payloads(raw, np.full(50, 88, np.int64))
+    _assert_same(decode_px4(VLP, payloads, _NESTED), _slow(VLP, _NESTED, payloads))
 
 
 @pytest.mark.parametrize("change", [
@@ -205,11 +210,11 @@ def test_nested_types_and_other_primitives():
 ])
 def test_definitions_without_layout_take_the_slow_path(change):
     text = _NESTED.replace(*change)
-    layout = cdr.fixed_layout(VLP, text)
+    layout = fixed_layout(VLP, text)
     assert (layout is not None) == change[1].startswith("float32 x  #")
     if layout is None:
-        with pytest.raises(cdr.CdrError, match="no fixed layout"):
-            cdr.decode_px4(VLP, cdr.Payloads.from_bytes([b"\x00\x01\x00\x00"]), text)
+        with pytest.raises(CdrError, match="no fixed layout"):
+            decode_px4(VLP, Payloads.from_bytes([b"\x00\x01\x00\x00"]), text)
 
 
 @pytest.mark.parametrize("text", [
@@ -219,10 +224,10 @@ def test_definitions_without_layout_take_the_slow_path(change):
     _NESTED.replace("uint32 timestamp\n", "float64 timestamp\n"),
 ])
 def test_unexpected_field_types_raise_cdr_error(text):
-    assert cdr.fixed_layout(VLP, text) is not None
-    raw = cdr.Payloads.from_bytes([b"\x00\x01\x00\x00" + bytes(96)])
-    with pytest.raises(cdr.CdrError):
-        cdr.decode_px4(VLP, raw, text)
+    assert fixed_layout(VLP, text) is not None
+    raw = Payloads.from_bytes([b"\x00\x01\x00\x00" + bytes(96)])
+    with pytest.raises(CdrError):
+        decode_px4(VLP, raw, text)
 
 
 def test_stamp_range():
@@ -231,18 +236,18 @@ def test_stamp_range():
     row = bytearray(b"\x00\x01\x00\x00" + bytes(64))
     for us, ok in ((2**63 // 1000, True), (2**63 // 1000 + 1, False), (2**64 - 1, False)):
         row[4:12] = us.to_bytes(8, "little")
-        payloads = cdr.Payloads.from_bytes([bytes(row)])
+        payloads = Payloads.from_bytes([bytes(row)])
         if ok:
-            _assert_same(cdr.decode_px4(TSP, payloads, text), _slow(TSP, text, payloads))
+            _assert_same(decode_px4(TSP, payloads, text), _slow(TSP, text, payloads))
             continue
-        with pytest.raises(cdr.CdrError, match="out of range"):
-            cdr.decode_px4(TSP, payloads, text)
-        with pytest.raises(cdr.CdrError):
-            cdr.decode_batch(TSP, payloads, ros1=False, topic="/t",
-                             deserialize=cdr.deserializer(TSP, text, ros1=False))
+        with pytest.raises(CdrError, match="out of range"):
+            decode_px4(TSP, payloads, text)
+        with pytest.raises(CdrError):
+            decode_batch(TSP, payloads, ros1=False, topic="/t",
+                             deserialize=deserializer(TSP, text, ros1=False))
 
 
-_DESERIALIZERS = {key: cdr.deserializer(key[1], text, ros1=False) for key, text in DEFS.items()}
+_DESERIALIZERS = {key: deserializer(key[1], text, ros1=False) for key, text in DEFS.items()}
 
 
 @st.composite
@@ -250,7 +255,7 @@ def _payload_batches(draw):
     """A batch of 1-4 payloads of one type: mostly well-formed (plausible stamps and floats,
     NaN / inf / -0.0 among them, either byte order), some of odd lengths or headers."""
     key = draw(st.sampled_from(sorted(DEFS)))
-    size = 4 + cdr.fixed_layout(key[1], DEFS[key]).size
+    size = 4 + fixed_layout(key[1], DEFS[key]).size
     header = draw(st.sampled_from([b"\x00\x01\x00\x00"] * 3 + [b"\x00\x00\x00\x00"] * 2 + [
         b"\x00\x01\x07\x09", b"\x01\x00\x00\x00", b"\x00\x02\x00\x00"]))
     order = ">" if header[1] == 0 else "<"
@@ -279,21 +284,21 @@ def test_fuzz_payloads_fast_equals_slow(case):
     (release, msgtype), rows = case
     text = DEFS[(release, msgtype)]
     deser = _DESERIALIZERS[(release, msgtype)]
-    payloads = cdr.Payloads.from_bytes(rows)
+    payloads = Payloads.from_bytes(rows)
     try:
-        want: cdr.Decoded | None = cdr.decode_objects(msgtype, [deser(r) for r in rows])
+        want: Decoded | None = decode_objects(msgtype, [deser(r) for r in rows])
     except Exception:
         want = None
     try:
-        fast = cdr.decode_px4(msgtype, payloads, text)
-    except cdr.CdrError:
+        fast = decode_px4(msgtype, payloads, text)
+    except CdrError:
         fast = None
     if fast is not None:
         assert want is not None
         _assert_same(fast, want)
     try:
-        got = cdr.decode_batch(msgtype, payloads, ros1=False, topic="/t", deserialize=deser)
-    except cdr.CdrError as err:
+        got = decode_batch(msgtype, payloads, ros1=False, topic="/t", deserialize=deser)
+    except CdrError as err:
         assert want is None and "/t" in str(err)
     else:
         assert want is not None
@@ -334,7 +339,7 @@ def test_corrupt_payloads_in_a_log(tmp_path, damage):
 def test_fuzz_log_never_other_exceptions(tmp_path_factory, data):
     """Garbled bytes in the payloads of a log: the read succeeds or raises LogFormatError."""
     text = DEFS[("v1.15", VLP)]
-    size = 4 + cdr.fixed_layout(VLP, text).size
+    size = 4 + fixed_layout(VLP, text).size
     rows = []
     for i in range(data.draw(st.integers(1, 6))):
         raw = bytearray(b"\x00\x01\x00\x00" + bytes(size - 4))

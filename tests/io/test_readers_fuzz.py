@@ -14,7 +14,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ilctool.errors import IlcError
-from ilctool.io.readers import cdr, open_log
+from ilctool.io.readers import open_log
+from ilctool.io.ros.decode import DECODABLE
+from ilctool.io.ros.definitions import MD5, msgdef
+from ilctool.io.ros.dispatch import decode_batch
+from ilctool.io.ros.encode import encode
+from ilctool.io.ros.fallback import deserializer
+from ilctool.io.ros.payloads import CdrError, Payloads
 from ilctool.io.signals import Recording
 from ilctool.io.writers import write_log
 
@@ -51,9 +57,9 @@ def _plain_mcap(path: Path, rec: Recording) -> Path:
         w = Writer(fh, compression=CompressionType.NONE, enable_crcs=False, chunk_size=600)
         w.start("ros2", "fuzz")
         for td in rec.topics:
-            sid = w.register_schema(td.msgtype, "ros2msg", cdr.msgdef(td.msgtype).encode())
+            sid = w.register_schema(td.msgtype, "ros2msg", msgdef(td.msgtype).encode())
             cid = w.register_channel(td.topic, "cdr", sid)
-            payloads = cdr.encode(td)
+            payloads = encode(td)
             for i, t in enumerate(td.log_time_ns.tolist()):
                 w.add_message(cid, log_time=t, data=payloads.row(i), publish_time=t)
         for name, values in rec.metadata.items():
@@ -68,9 +74,9 @@ def _plain_bag(path: Path, rec: Recording) -> Path:
 
     with Writer(path) as w:
         for td in rec.topics:
-            conn = w.add_connection(td.topic, td.msgtype, msgdef=cdr.msgdef(td.msgtype, 1),
-                                    md5sum=cdr.MD5[td.msgtype])
-            payloads = cdr.encode(td, ros1=True)
+            conn = w.add_connection(td.topic, td.msgtype, msgdef=msgdef(td.msgtype, 1),
+                                    md5sum=MD5[td.msgtype])
+            payloads = encode(td, ros1=True)
             for i, t in enumerate(td.log_time_ns.tolist()):
                 w.write(conn, t, payloads.row(i))
     return path
@@ -172,7 +178,7 @@ def test_garbage_blobs_in_sqlite(seeds, rows):
         _exercise(bag)
 
 
-_TYPES = [t for t in cdr.DECODABLE]
+_TYPES = [t for t in DECODABLE]
 
 
 @pytest.mark.parametrize("msgtype", _TYPES)
@@ -182,14 +188,14 @@ _TYPES = [t for t in cdr.DECODABLE]
 def test_decoders_on_mutated_payloads(msgtype, ros1, mutation, count):
     rec = make_recording(n=4, seed=1)
     td = next(t for t in rec.topics if t.msgtype == msgtype)
-    good = cdr.encode(td, ros1=ros1).rows()[:count]
+    good = encode(td, ros1=ros1).rows()[:count]
     bad = [_mutate(good[0], mutation), *good[1:]]
-    batch = cdr.Payloads.from_bytes(bad)
-    deser = cdr.deserializer(msgtype, None, ros1=ros1) if msgtype != "tf2_msgs/msg/TFMessage" \
-        or not ros1 else cdr.deserializer(msgtype, cdr.msgdef(msgtype, 1), ros1=True)
+    batch = Payloads.from_bytes(bad)
+    deser = deserializer(msgtype, None, ros1=ros1) if msgtype != "tf2_msgs/msg/TFMessage" \
+        or not ros1 else deserializer(msgtype, msgdef(msgtype, 1), ros1=True)
     try:
-        dec = cdr.decode_batch(msgtype, batch, ros1=ros1, topic="/t",
+        dec = decode_batch(msgtype, batch, ros1=ros1, topic="/t",
                                child_frame=CHILD.get(td.topic), deserialize=deser)
-    except cdr.CdrError:
+    except CdrError:
         return
     assert dec.values.ndim == 2 and dec.values.dtype == np.float64

@@ -11,9 +11,14 @@ import numpy as np
 import pytest
 
 from ilctool.errors import IlcError, LogFormatError, TopicError
-from ilctool.io.readers import cdr, detect_format, open_log
-from ilctool.io.readers.base import finish_signal, ned_to_zup, ned_yaw_to_zup
+from ilctool.io.frames import ned_to_zup, ned_yaw_to_zup
+from ilctool.io.readers import detect_format, open_log
+from ilctool.io.readers.base import finish_signal
 from ilctool.io.readers.registry import READERS
+from ilctool.io.ros.decode import decode
+from ilctool.io.ros.definitions import RIHS01, msgdef
+from ilctool.io.ros.encode import encode
+from ilctool.io.ros.fallback import decode_objects
 from ilctool.io.signals import FIELDS, Recording, TopicData
 from ilctool.io.writers import write_log
 
@@ -142,7 +147,7 @@ def _pose_payloads(n: int, frames: list[str] | None = None) -> list[bytes]:
         td = TopicData("/p", "geometry_msgs/msg/PoseStamped", np.array([i]),
                        np.full((1, 7), float(i)), header_stamp_ns=np.array([i * 10]),
                        frame_id=frames[i])
-        out.append(cdr.encode(td).row(0))
+        out.append(encode(td).row(0))
     return out
 
 
@@ -155,7 +160,7 @@ def _mcap_lib_file(path: Path, payloads: list[bytes], times: list[int], *,
         w = Writer(fh, **writer_kw)
         w.start("ros2", "test")
         sid = w.register_schema(msgtype, "ros2msg",
-                                (schema_text or cdr.msgdef(msgtype)).encode())
+                                (schema_text or msgdef(msgtype)).encode())
         cid = w.register_channel("/p", "cdr", sid)
         for t, p in zip(times, payloads, strict=True):
             w.add_message(cid, log_time=t, data=p, publish_time=t)
@@ -193,7 +198,7 @@ def test_mcap_ros2_writer_lz4_chunks(tmp_path):
     with path.open("wb") as fh:
         w = Writer(fh, chunk_size=2000, compression=CompressionType.LZ4)
         schema = w.register_msgdef("geometry_msgs/msg/PointStamped",
-                                   cdr.msgdef("geometry_msgs/msg/PointStamped"))
+                                   msgdef("geometry_msgs/msg/PointStamped"))
         for i in range(100):
             w.write_message("/pt", schema, {"header": {"stamp": {"sec": i, "nanosec": 7},
                                                        "frame_id": "f" * (i % 5)},
@@ -354,7 +359,7 @@ def test_full_state_from_other_writers(tmp_path):
     np.testing.assert_array_equal(sig.values, v)
     np.testing.assert_array_equal(sig.t_ns, td.header_stamp_ns)
 
-    msgs = [store.deserialize_cdr(cdr.encode(td).row(i), FULL_STATE) for i in range(len(td))]
+    msgs = [store.deserialize_cdr(encode(td).row(i), FULL_STATE) for i in range(len(td))]
     assert [_full_state_values(m) for m in msgs] == v.tolist()
     big = [bytes(store.serialize_cdr(m, FULL_STATE, little_endian=False)) for m in msgs]
     path = _mcap_lib_file(tmp_path / "big.mcap", big, td.log_time_ns.tolist(),
@@ -362,8 +367,8 @@ def test_full_state_from_other_writers(tmp_path):
     with open_log(path) as log:
         np.testing.assert_array_equal(log.read("/p").values, v)
     # the per-message fallback (rosbags objects) agrees with the vectorised decoder
-    fast = cdr.decode(FULL_STATE, cdr.encode(td))
-    slow = cdr.decode_objects(FULL_STATE, msgs)
+    fast = decode(FULL_STATE, encode(td))
+    slow = decode_objects(FULL_STATE, msgs)
     np.testing.assert_array_equal(slow.values, fast.values)
     np.testing.assert_array_equal(slow.header_ns, fast.header_ns)
     assert slow.fields == fast.fields == FIELDS[FULL_STATE]
@@ -371,7 +376,7 @@ def test_full_state_from_other_writers(tmp_path):
 
 def test_full_state_truncated_payload_is_a_log_format_error(tmp_path):
     td = _full_state_topic(n=4)
-    rows = cdr.encode(td).rows()
+    rows = encode(td).rows()
     path = _mcap_lib_file(tmp_path / "short.mcap", [rows[0], rows[1][:-8], *rows[2:]],
                           td.log_time_ns.tolist(), msgtype=FULL_STATE)
     with open_log(path) as log, pytest.raises(LogFormatError, match="short.mcap.*FullState"):
@@ -385,7 +390,7 @@ def test_float64multiarray_inconsistent_sizes_and_labels(tmp_path):
     def arr(vals, labels):
         td = TopicData("/p", "std_msgs/msg/Float64MultiArray", np.array([0]),
                        np.array([vals], dtype=float), labels=labels)
-        return cdr.encode(td).row(0)
+        return encode(td).row(0)
 
     mt = "std_msgs/msg/Float64MultiArray"
     sizes = [arr([1, 2], ("a", "b")), arr([1, 2, 3], ("a", "b", "c"))]
@@ -410,12 +415,12 @@ def test_rosbag2_compressed_by_rosbags(tmp_path, mode, ros_recording):
     from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
 
     td = ros_recording.topic("/vehicle/pose")
-    payloads = cdr.encode(td)
+    payloads = encode(td)
     writer = Writer(tmp_path / "zbag", version=8)
     writer.set_compression(CompressionMode[mode.upper()], CompressionFormat.ZSTD)
     with writer:
-        conn = writer.add_connection(td.topic, td.msgtype, msgdef=cdr.msgdef(td.msgtype),
-                                     rihs01=cdr.RIHS01[td.msgtype])
+        conn = writer.add_connection(td.topic, td.msgtype, msgdef=msgdef(td.msgtype),
+                                     rihs01=RIHS01[td.msgtype])
         for i, t in enumerate(td.log_time_ns.tolist()):
             writer.write(conn, t, payloads.row(i))
     with open_log(tmp_path / "zbag") as log:

@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ilctool.errors import IlcError, LogFormatError, TopicError
+from ilctool.io.frames import NED_TO_ZUP
 from ilctool.io.readers import open_log
-from ilctool.io.readers.base import NED_TO_ZUP
 from ilctool.io.readers.ulog import UlogReader, ulog_msgtype
 
 SAMPLE = Path(__file__).resolve().parent.parent / "data" / "px4" / "sample_px4_events.ulg"

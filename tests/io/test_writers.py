@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from ilctool.errors import LogFormatError, OutputExistsError
-from ilctool.io.readers import cdr
+from ilctool.io.ros.definitions import MD5, RIHS01, msgdef
+from ilctool.io.ros.encode import ENCODABLE, encode
 from ilctool.io.signals import Recording, TopicData
 from ilctool.io.writers import FORMATS, QOS_PROFILES_YAML, write_log, write_mcap
 
@@ -151,7 +152,7 @@ def test_cdr_bytes_identical_to_rosbags_serialisation(ros_recording):
     for ros1 in (False, True):
         store = _typestore(ros1)
         for td in ros_recording.topics:
-            payloads = cdr.encode(td, ros1=ros1)
+            payloads = encode(td, ros1=ros1)
             for i in range(len(payloads)):
                 raw = payloads.row(i)
                 if ros1:
@@ -166,13 +167,13 @@ def test_cdr_bytes_identical_to_rosbags_serialisation(ros_recording):
 def test_message_definitions_match_rosbags():
     for ros1 in (False, True):
         store = _typestore(ros1)
-        for msgtype in cdr.ENCODABLE:
+        for msgtype in ENCODABLE:
             text, digest = store.generate_msgdef(msgtype, ros_version=1 if ros1 else 2)
-            assert cdr.msgdef(msgtype, 1 if ros1 else 2) == text
+            assert msgdef(msgtype, 1 if ros1 else 2) == text
             if ros1:
-                assert cdr.MD5[msgtype] == digest
+                assert MD5[msgtype] == digest
             else:
-                assert cdr.RIHS01[msgtype] == store.hash_rihs01(msgtype)
+                assert RIHS01[msgtype] == store.hash_rihs01(msgtype)
 
 
 def test_rosbag2_custom_data_holds_the_metadata(ros_logs):

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ilctool.io.readers.base import NED_TO_ZUP, LogReader, ned_to_zup, ned_yaw_to_zup
+from ilctool.io.frames import NED_TO_ZUP, ned_to_zup, ned_yaw_to_zup
+from ilctool.io.readers.base import LogReader
 from ilctool.io.readers.registry import READERS, detect_format, reader_class, register
 
 __all__ = [

@@ -16,9 +16,11 @@ Contract shared by all readers
   are indexed by (so a reader can skip whole chunks); ``stamp`` chooses what ``Signal.t_ns``
   holds: ``"header"`` (header stamp where the message has one, else log time) or ``"log"``.
 - Values are SI, in the z-up inertial frame of SPEC 2. NED sources (PX4) are converted with
-  :data:`NED_TO_ZUP`, the NED -> ENU map ``(x, y, z) = (y_ned, x_ned, -z_ned)`` (east, north,
-  up: the frame ROS/mavros use for the same vehicle), and headings with
-  :func:`ned_yaw_to_zup` (``yaw = pi/2 - yaw_ned``, wrapped to (-pi, pi]).
+  :mod:`ilctool.io.frames` (NED -> ENU, ``(x, y, z) = (y_ned, x_ned, -z_ned)``).
+- Inputs are bounded by :mod:`ilctool.io.limits` (a :class:`~ilctool.errors.ResourceLimitError`
+  names the limit). Only the parsers' own exceptions on bad input (:data:`PARSER_ERRORS`, the
+  reader's ``corrupt_errors``) become a :class:`~ilctool.errors.LogFormatError`; anything else
+  is a bug and propagates as it is.
 """
 
 from __future__ import annotations
@@ -26,21 +28,26 @@ from __future__ import annotations
 import abc
 import contextlib
 import functools
+import sqlite3
+import struct
+import zlib
 from collections.abc import Callable, Generator, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, ClassVar, Literal, ParamSpec, TypeVar
+from typing import Any, ClassVar, Literal, ParamSpec, TypeVar
 
 import numpy as np
 
-from ilctool.errors import IlcError, LogFormatError, TopicError
+from ilctool.errors import IlcError, LogFormatError, ResourceLimitError, TopicError
+from ilctool.io.compression import DecompressError
+from ilctool.io.ros.dispatch import decode_batch, decode_strings
+from ilctool.io.ros.fallback import OBJECT_DECODABLE
+from ilctool.io.ros.payloads import CdrError, FrameError, Payloads
 from ilctool.io.signals import Signal, TopicInfo
 
-if TYPE_CHECKING:
-    from ilctool.io.readers.cdr import Payloads
-
 __all__ = [
-    "NED_TO_ZUP",
+    "PARSER_ERRORS",
+    "prefixed_limit",
     "Stamp",
     "Batch",
     "BatchedReader",
@@ -52,46 +59,11 @@ __all__ = [
     "guarded",
     "metadata_from_json",
     "missing_topic",
-    "ned_to_zup",
-    "ned_yaw_to_zup",
     "split_records",
     "window_mask",
 ]
 
 Stamp = Literal["header", "log"]
-
-#: Rotation taking NED coordinates to the z-up frame: ``p_zup = NED_TO_ZUP @ p_ned``, i.e.
-#: ``(x, y, z) = (y_ned, x_ned, -z_ned)`` (ENU). A proper rotation (determinant +1), so it also
-#: maps velocities, and a counter-clockwise circle seen from above stays counter-clockwise.
-NED_TO_ZUP: np.ndarray = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-NED_TO_ZUP.setflags(write=False)
-
-
-def ned_to_zup(xyz_ned: np.ndarray) -> np.ndarray:
-    """Convert ``(n, 3)`` NED vectors (positions or velocities) to the z-up (ENU) frame.
-
-    Parameters
-    ----------
-    xyz_ned : (n, 3) array_like
-        North, east, down components.
-
-    Returns
-    -------
-    (n, 3) float64 array
-        ``(east, north, up) = (y_ned, x_ned, -z_ned)``.
-    """
-    v = np.asarray(xyz_ned, dtype=np.float64)
-    return v @ NED_TO_ZUP.T
-
-
-def ned_yaw_to_zup(yaw_ned_rad: np.ndarray) -> np.ndarray:
-    """Convert a NED heading (from north, positive towards east) to a z-up yaw (from x, CCW).
-
-    ``yaw = pi/2 - yaw_ned``, wrapped to ``(-pi, pi]``. NaN stays NaN.
-    """
-    yaw = np.pi / 2 - np.asarray(yaw_ned_rad, dtype=np.float64)
-    return np.pi - np.mod(np.pi - yaw, 2 * np.pi)
-
 
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
@@ -105,22 +77,46 @@ def describe_error(err: BaseException) -> str:
     return f"corrupt or truncated data ({type(err).__name__}: {text})"
 
 
-def guarded(method: Callable[_P, _R]) -> Callable[_P, _R]:
-    """Decorate a reader method so that only :class:`IlcError` escapes it.
+#: The exceptions parsers raise on bad input (corrupt bytes, short files, bad compressed data,
+#: undecodable text, broken databases, values out of range): :func:`guarded` translates these
+#: (and the reader's own ``corrupt_errors``) and nothing else, so a bug in ilctool's code
+#: (``TypeError``, ``AttributeError``, ...) stays a traceback.
+PARSER_ERRORS: tuple[type[Exception], ...] = (
+    struct.error, UnicodeError, zlib.error, EOFError, OSError, OverflowError, sqlite3.Error,
+    DecompressError, CdrError,
+)
 
-    Exceptions from mcap, rosbags, zstandard, lz4, sqlite3, struct or numpy on corrupt input
-    become a :class:`LogFormatError` naming the file (``self.path``) and the problem.
+
+def _file_label(obj: object) -> str:
+    path = getattr(obj, "path", None)
+    return Path(path).name if path is not None else "log"
+
+
+def prefixed_limit(err: ResourceLimitError, name: str) -> ResourceLimitError:
+    """``err`` with ``"<name>: "`` in front of its message (unless it has it already)."""
+    text = str(err)
+    return err if text.startswith(f"{name}: ") else ResourceLimitError(f"{name}: {text}")
+
+
+def guarded(method: Callable[_P, _R]) -> Callable[_P, _R]:
+    """Decorate a reader method so that bad input ends as one :class:`IlcError`.
+
+    :data:`PARSER_ERRORS` and the reader's ``corrupt_errors`` become a :class:`LogFormatError`
+    naming the file (``self.path``) and the problem; a :class:`ResourceLimitError` gets the
+    file name in front. Any other exception is a bug and propagates unchanged.
     """
 
     @functools.wraps(method)
     def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        own: tuple[type[Exception], ...] = getattr(args[0], "corrupt_errors", ()) if args else ()
         try:
             return method(*args, **kwargs)
+        except ResourceLimitError as err:
+            raise prefixed_limit(err, _file_label(args[0] if args else None)) from None
         except IlcError:
             raise
-        except Exception as err:
-            path = getattr(args[0], "path", None) if args else None
-            name = Path(path).name if path is not None else "log"
+        except PARSER_ERRORS + own as err:
+            name = _file_label(args[0] if args else None)
             raise LogFormatError(f"{name}: {describe_error(err)}") from err
 
     return wrapper
@@ -316,7 +312,7 @@ class SignalBuffer:
         elif self._parts:
             log_t = np.concatenate([p[0] for p in self._parts])
             vals = np.concatenate([p[2] for p in self._parts])
-            hdr = (np.concatenate([p[1] for p in self._parts])  # type: ignore[misc]
+            hdr = (np.concatenate([p[1] for p in self._parts if p[1] is not None])
                    if self.has_header else None)
         else:
             log_t, vals, hdr = np.zeros(0, np.int64), np.zeros((0, len(fields))), None
@@ -413,16 +409,16 @@ class LogReader(abc.ABC):
 #: One batch of a topic's messages: log times ``(n,)`` ns, their raw payloads, and the
 #: deserialiser (raw bytes -> message object) the decoder's object fallback uses for them.
 #: A ``definition`` attribute on the deserialiser (the log's ``.msg`` text, or ``None``) lets
-#: :func:`~ilctool.io.readers.cdr.decode_batch` lay out px4_msgs payloads from it.
-Batch = tuple[np.ndarray, "Payloads", Callable[[bytes], Any]]
+#: :func:`~ilctool.io.ros.dispatch.decode_batch` lay out px4_msgs payloads from it.
+Batch = tuple[np.ndarray, Payloads, Callable[[bytes], Any]]
 
 
 class BatchedReader(LogReader):
     """A ROS log read as batches of raw payloads decoded vectorised (MCAP, rosbag2, ROS 1).
 
     Implements :meth:`read` and :meth:`read_strings` once: check the type, collect the batches
-    :meth:`_batches` yields, decode each with :func:`~ilctool.io.readers.cdr.decode_batch`
-    (:func:`~ilctool.io.readers.cdr.decode_strings`), translate decoding errors, build. A
+    :meth:`_batches` yields, decode each with :func:`~ilctool.io.ros.dispatch.decode_batch`
+    (:func:`~ilctool.io.ros.dispatch.decode_strings`), translate decoding errors, build. A
     subclass implements :meth:`_source` and :meth:`_batches` and sets the class attributes.
 
     Attributes
@@ -457,12 +453,18 @@ class BatchedReader(LogReader):
         except self.corrupt_errors as err:
             self.close()
             raise LogFormatError(f"{self.path.name}: {self.unreadable_label}: {err}") from None
-        except LogFormatError:
+        except ResourceLimitError as err:
+            self.close()
+            raise prefixed_limit(err, self.path.name) from None
+        except IlcError:
             self.close()
             raise
-        except Exception as err:
+        except PARSER_ERRORS as err:
             self.close()
             raise LogFormatError(f"{self.path.name}: {describe_error(err)}") from err
+        except BaseException:
+            self.close()
+            raise
 
     @abc.abstractmethod
     def _source(self, topic: str) -> tuple[str, Any]:
@@ -492,27 +494,25 @@ class BatchedReader(LogReader):
         stamp: Stamp = "header",
         child_frame: str | None = None,
     ) -> Signal:
-        from ilctool.io.readers import cdr
-
         check_stamp(stamp)
         msgtype, source = self._source(topic)
-        if msgtype not in cdr.OBJECT_DECODABLE:
+        if msgtype not in OBJECT_DECODABLE:
             raise LogFormatError(
                 f"{self.path.name}: topic {topic} has type {msgtype or self.untyped_label}, "
-                "which ilctool cannot read; readable: " + ", ".join(cdr.OBJECT_DECODABLE)
+                "which ilctool cannot read; readable: " + ", ".join(OBJECT_DECODABLE)
             )
         capacity, batches = self._batches(source, start_ns, end_ns)
         out = SignalBuffer(topic, msgtype, capacity=capacity)
         try:
             with contextlib.closing(batches):
                 for log_t, payloads, deserialize in batches:
-                    dec = cdr.decode_batch(msgtype, payloads, ros1=self.ros1, topic=topic,
+                    dec = decode_batch(msgtype, payloads, ros1=self.ros1, topic=topic,
                                            child_frame=child_frame, deserialize=deserialize)
                     out.add(log_t if dec.rows is None else log_t[dec.rows], dec.header_ns,
                             dec.values, dec.fields)
-        except cdr.FrameError as err:
+        except FrameError as err:
             raise TopicError(f"{self.path.name}: {err}") from None
-        except cdr.CdrError as err:
+        except CdrError as err:
             raise LogFormatError(f"{self.path.name}: {err}") from None
         except self.corrupt_errors as err:
             raise LogFormatError(f"{self.path.name}: {self.corrupt_label}: {err}") from None
@@ -520,8 +520,6 @@ class BatchedReader(LogReader):
 
     @guarded
     def read_strings(self, topic: str) -> list[tuple[int, str]]:
-        from ilctool.io.readers import cdr
-
         msgtype, source = self._source(topic)
         self._require_string(topic, msgtype)
         out: list[tuple[int, str]] = []
@@ -529,9 +527,9 @@ class BatchedReader(LogReader):
             batches = self._batches(source, None, None)[1]
             with contextlib.closing(batches):
                 for log_t, payloads, _ in batches:
-                    texts = cdr.decode_strings(payloads, ros1=self.ros1, topic=topic)
+                    texts = decode_strings(payloads, ros1=self.ros1, topic=topic)
                     out.extend(zip(log_t.tolist(), texts, strict=True))
-        except cdr.CdrError as err:
+        except CdrError as err:
             raise LogFormatError(f"{self.path.name}: {err}") from None
         except self.corrupt_errors as err:
             raise LogFormatError(f"{self.path.name}: {self.corrupt_label}: {err}") from None

@@ -6,7 +6,7 @@ channels, statistics, metadata indexes and chunk indexes; :meth:`McapReader.read
 chunks that hold the topic inside the time window, reads the topic's message index record after
 each chunk, decompresses that chunk alone (bounded memory), locates the message records through
 the index with numpy, and decodes all payloads of the chunk at once
-(:mod:`ilctool.io.readers.cdr`). Files without a summary or chunk indexes are scanned once on
+(:mod:`ilctool.io.ros.decode`). Files without a summary or chunk indexes are scanned once on
 open to build the same index in memory.
 
 Every problem (bad magic, missing footer, offsets outside the file, CRC mismatch, payloads that
@@ -15,6 +15,7 @@ do not decode) ends as a :class:`~ilctool.errors.LogFormatError` naming the file
 
 from __future__ import annotations
 
+import builtins
 import os
 import zlib
 from collections.abc import Generator, Iterator
@@ -24,8 +25,12 @@ from pathlib import Path
 import numpy as np
 
 from ilctool.errors import LogFormatError
-from ilctool.io.readers import cdr
+from ilctool.io import compression as compression_
+from ilctool.io import limits
 from ilctool.io.readers.base import Batch, BatchedReader, guarded, missing_topic
+from ilctool.io.ros.definitions import normalize_msgtype
+from ilctool.io.ros.fallback import deserializer
+from ilctool.io.ros.payloads import Payloads, gather_rows, payload_matrix
 from ilctool.io.signals import TopicInfo
 
 __all__ = ["McapReader", "MAGIC"]
@@ -39,9 +44,8 @@ _HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK = 0x01, 0x02, 0x03, 0x04, 
 _MESSAGE_INDEX, _CHUNK_INDEX, _STATISTICS, _METADATA = 0x07, 0x08, 0x0B, 0x0C
 _METADATA_INDEX, _DATA_END = 0x0D, 0x0F
 
-#: Largest uncompressed chunk accepted (a corrupt size field must not trigger a huge
-#: allocation).
-MAX_CHUNK_BYTES = 1 << 30
+#: Smallest chunk record (opcode, length, times, sizes, CRC, empty compression, records).
+_MIN_CHUNK = 9 + 8 + 8 + 8 + 4 + 4 + 8
 
 
 class _Bad(ValueError):
@@ -103,10 +107,10 @@ class _Buf:
             out[key] = sub.u64()
         return out
 
-    def strmap(self) -> dict[str, str]:
+    def strmap(self) -> dict[builtins.str, builtins.str]:
         size = self.u32()
         sub = _Buf(self.data, self.pos, self._need(size) + size)
-        out = {}
+        out: dict[builtins.str, builtins.str] = {}
         while sub.pos < sub.end:
             key = sub.str()
             out[key] = sub.str()
@@ -137,18 +141,15 @@ class _Chunk:
 
 
 def _decompress(data: bytes, compression: str, size: int) -> bytes:
-    if size > MAX_CHUNK_BYTES:
-        raise _Bad(f"chunk claims {size} uncompressed bytes")
+    """A chunk's records: checked against its declared size and ``unit_bytes`` first."""
+    what = f"a chunk of {size} uncompressed bytes"
     if compression == "":
+        limits.check(what, size, limits.current().unit_bytes, "unit_bytes")
         out = data
     elif compression == "zstd":
-        import zstandard
-
-        out = zstandard.ZstdDecompressor().decompress(data, max_output_size=max(size, 1))
+        out = compression_.zstd_exact(data, size, what)
     elif compression == "lz4":
-        import lz4.frame
-
-        out = lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=size)
+        out = compression_.lz4_exact(data, size, what)
     else:
         raise _Bad(f"unsupported chunk compression {compression!r}")
     if len(out) != size:
@@ -161,7 +162,7 @@ class McapReader(BatchedReader):
 
     format = "mcap"
     corrupt_label = "corrupt MCAP file"
-    corrupt_errors = (_Bad,)
+    corrupt_errors = (_Bad, compression_.DecompressError)
     unreadable_label = "not a readable MCAP file"
     untyped_label = "(no schema)"
 
@@ -237,6 +238,8 @@ class McapReader(BatchedReader):
 
     def _read_summary(self, start: int) -> bool:
         """Parse the summary section; False if it lacks what indexed reading needs."""
+        limits.check("the MCAP summary section", self._footer_start - start,
+                     limits.current().max_memory // 8, "max_memory / 8")
         data = self._read(start, self._footer_start - start)
         buf = _Buf(data)
         schemas: dict[int, tuple[str, str, str]] = {}
@@ -278,13 +281,35 @@ class McapReader(BatchedReader):
         if not channels or (not chunks and message_count):
             self._meta_offsets.clear()
             return False
+        chunks = self._checked_chunks(chunks, start)
         for cid, sid, topic, enc in channels:
             name, senc, sdata = schemas.get(sid, ("", "", ""))
-            self.channels[cid] = _Channel(cid, topic, cdr.normalize_msgtype(name), enc, senc,
+            self.channels[cid] = _Channel(cid, topic, normalize_msgtype(name), enc, senc,
                                           sdata)
         self.chunks = sorted(chunks, key=lambda c: (c.start, c.offset))
         self._counts = counts
         return True
+
+    def _checked_chunks(self, chunks: list[_Chunk], summary_start: int) -> list[_Chunk]:
+        """Chunk indexes de-duplicated (same offset) and checked to be disjoint records whose
+        message indexes lie between the chunk and the next one, so that no chunk or message
+        index is read twice and their number is bounded by the size of the data section."""
+        by_offset: dict[int, _Chunk] = {}
+        for c in chunks:
+            seen = by_offset.get(c.offset)
+            if seen is None:
+                by_offset[c.offset] = c
+            elif (seen.length, seen.uncompressed_size) != (c.length, c.uncompressed_size):
+                raise _Bad("two chunk indexes of one chunk disagree")
+        out = sorted(by_offset.values(), key=lambda c: c.offset)
+        for i, c in enumerate(out):
+            nxt = out[i + 1].offset if i + 1 < len(out) else summary_start
+            if c.length < _MIN_CHUNK or c.offset + c.length > nxt:
+                raise _Bad("chunk indexes describe overlapping chunks")
+            for off in c.index_offsets.values():
+                if not c.offset + c.length <= off < nxt:
+                    raise _Bad("message index outside the space after its chunk")
+        return out
 
     def _scan(self) -> None:
         """Build schemas, channels and message indexes by reading the whole data section."""
@@ -321,6 +346,12 @@ class McapReader(BatchedReader):
                 length = int.from_bytes(data[p + 1 : p + 9], "little")
                 if p + 9 + length > stop:
                     raise _Bad("record truncated")
+                if op == 0:
+                    raise _Bad(f"invalid record opcode 0x00 at byte {base + p}")
+                budget[0] -= 1
+                if budget[0] < 0:
+                    raise limits.exceeded("records of a summary-less MCAP", lim.index_entries + 1,
+                                          lim.index_entries, "index_entries", nbytes=False)
                 rec = _Buf(data, p + 9, p + 9 + length)
                 if op == _SCHEMA:
                     sid = rec.u16()
@@ -368,12 +399,16 @@ class McapReader(BatchedReader):
                     return
                 p += 9 + length
 
+        lim = limits.current()
+        limits.check("a summary-less MCAP (scanned in memory)", end - pos, lim.max_memory // 2,
+                     "max_memory / 2")
+        budget = [lim.index_entries]
         data = self._read(pos, end - pos)
         visit(data, pos, 0, len(data), None)
         flush_loose()
         for cid, (sid, topic, enc) in chans.items():
             name, senc, sdata = schemas.get(sid, ("", "", ""))
-            self.channels[cid] = _Channel(cid, topic, cdr.normalize_msgtype(name), enc, senc,
+            self.channels[cid] = _Channel(cid, topic, normalize_msgtype(name), enc, senc,
                                           sdata)
         self.chunks = sorted(chunks, key=lambda c: (c.start, c.offset))
         counts: dict[int, int] = {}
@@ -401,10 +436,18 @@ class McapReader(BatchedReader):
         size = head.u32()
         if size % 16 or size + 6 > length:
             raise _Bad("malformed message index")
+        if size // 16 > chunk.uncompressed_size // _MSG_HEAD:
+            raise _Bad("message index lists more messages than its chunk can hold")
         pairs = np.frombuffer(self._read(off + 15, size), dtype="<u8").reshape(-1, 2)
         if pairs.shape[0] and pairs.max() >= 2**63:
             raise _Bad("message index values out of range")
-        return pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+        times, offs = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
+        if offs.shape[0] > 1:
+            uniq, first = np.unique(offs, return_index=True)
+            if uniq.shape[0] != offs.shape[0]:  # repeated entries: keep each record once
+                keep = np.sort(first)
+                times, offs = times[keep], offs[keep]
+        return times, offs
 
     def _chunk_data(self, chunk: _Chunk) -> np.ndarray:
         if chunk.loose:
@@ -446,25 +489,26 @@ class McapReader(BatchedReader):
     def topics(self) -> list[TopicInfo]:
         if self._topics is None:
             infos = []
+            by_channel: dict[int, list[_Chunk]] = {}  # one pass: linear in the index size
+            for c in self.chunks:
+                ids = c.memory_index if c.memory_index is not None else c.index_offsets
+                for cid in ids:
+                    by_channel.setdefault(cid, []).append(c)
             counts = self._counts
             if counts is None:
-                counts = {}
-                for c in self.chunks:
-                    for cid in c.index_offsets:
-                        counts[cid] = counts.get(cid, 0) + int(self._message_index(c, cid)[0]
-                                                              .shape[0])
+                counts = {cid: sum(int(self._message_index(c, cid)[0].shape[0]) for c in cs)
+                          for cid, cs in by_channel.items()}
                 self._counts = counts
             for ch in self.channels.values():
-                start, end = self._span(ch.id)
+                start, end = self._span(ch.id, by_channel.get(ch.id, []))
                 infos.append(TopicInfo(ch.topic, ch.msgtype, int(counts.get(ch.id, 0)), start,
                                        end))
             self._topics = sorted(infos, key=lambda i: i.topic)
         return list(self._topics)
 
-    def _span(self, cid: int) -> tuple[int | None, int | None]:
-        chunks = [c for c in self.chunks
-                  if (c.memory_index is not None and cid in c.memory_index)
-                  or cid in c.index_offsets]
+    def _span(self, cid: int, chunks: list[_Chunk]) -> tuple[int | None, int | None]:
+        """First and last log time of channel ``cid`` from the message indexes of the chunks
+        that can hold them (those overlapping the earliest end / latest start)."""
         if not chunks:
             return None, None
         min_end = min(c.end for c in chunks)
@@ -520,12 +564,12 @@ class McapReader(BatchedReader):
 
     def _payload_batches(
         self, plan: list[tuple[_Chunk, list[tuple[int, np.ndarray, np.ndarray]]]],
-    ) -> Iterator[tuple[np.ndarray, cdr.Payloads]]:
+    ) -> Iterator[tuple[np.ndarray, Payloads]]:
         """Yield (log times, payloads) per chunk and channel of ``plan``.
 
         Chunks are read and decompressed by a small thread pool a few chunks ahead of the
         decoding (zstd, zlib and file reads release the GIL), so memory stays bounded to a few
-        chunks.
+        chunks: at most 3 ahead, and no more than ``inflight_bytes`` of the largest of them.
         """
         if len(plan) <= 1:
             for chunk, wanted in plan:
@@ -535,7 +579,8 @@ class McapReader(BatchedReader):
             return
         from concurrent.futures import ThreadPoolExecutor
 
-        ahead = 3
+        biggest = max(max(c.uncompressed_size for c, _ in plan), 1)
+        ahead = max(1, min(3, limits.current().inflight_bytes // biggest))
         with ThreadPoolExecutor(max_workers=2) as pool:
             futures = [pool.submit(self._chunk_data, c) for c, _ in plan[:ahead]]
             for i, (_, wanted) in enumerate(plan):
@@ -555,7 +600,7 @@ class McapReader(BatchedReader):
         fast = self._locate_uniform(buf, offs, cid, times)
         if fast is not None:
             return fast
-        head = cdr.gather_rows(buf, offs, _MSG_HEAD)
+        head = gather_rows(buf, offs, _MSG_HEAD)
 
         def field(a: int, b: int, kind: str) -> np.ndarray:
             return np.ascontiguousarray(head[:, a:b]).view(kind)[:, 0]
@@ -574,8 +619,8 @@ class McapReader(BatchedReader):
         if np.any(log_t >= 2**63):
             raise _Bad("message log time out of range")
         lens = length - 22
-        mat = cdr.payload_matrix(buf, offs + _MSG_HEAD, lens)
-        return log_t.astype(np.int64), cdr.Payloads(mat, lens)
+        mat = payload_matrix(buf, offs + _MSG_HEAD, lens)
+        return log_t.astype(np.int64), Payloads(mat, lens)
 
     @staticmethod
     def _locate_uniform(buf: np.ndarray, offs: np.ndarray, cid: int, times: np.ndarray):
@@ -589,7 +634,7 @@ class McapReader(BatchedReader):
         width = 9 + length
         if np.any(offs + width > buf.shape[0]):
             return None
-        rec = cdr.gather_rows(buf, offs, width)
+        rec = gather_rows(buf, offs, width)
         expect = np.empty((offs.shape[0], 23), dtype=np.uint8)
         expect[:, 0] = _MESSAGE
         expect[:, 1:9] = np.frombuffer(length.to_bytes(8, "little"), dtype=np.uint8)
@@ -599,13 +644,13 @@ class McapReader(BatchedReader):
         if not np.array_equal(rec[:, :23], expect):
             return None
         lens = np.full(offs.shape[0], length - 22, dtype=np.int64)
-        return times.astype(np.int64), cdr.Payloads(rec[:, _MSG_HEAD:], lens)
+        return times.astype(np.int64), Payloads(rec[:, _MSG_HEAD:], lens)
 
     def _deserializer(self, ch: _Channel):
         if ch.id not in self._deserializers:
             definition = ch.schema_data if ch.schema_encoding == "ros2msg" else None
             try:
-                self._deserializers[ch.id] = cdr.deserializer(ch.msgtype, definition, ros1=False)
+                self._deserializers[ch.id] = deserializer(ch.msgtype, definition, ros1=False)
             except Exception:
                 self._deserializers[ch.id] = None
         return self._deserializers[ch.id]
@@ -619,6 +664,9 @@ class McapReader(BatchedReader):
     ) -> tuple[int, Generator[Batch, None, None]]:
         plan = self._plan(source, start_ns, end_ns)
         capacity = sum(len(o) for _, w in plan for _, o, _ in w)
+        lim = limits.current().index_entries
+        limits.check(f"topic {source[0].topic}: messages to read", capacity, lim,
+                     "index_entries", nbytes=False)
         return capacity, ((log_t, payloads, _lazy(self, source[0]))
                           for log_t, payloads in self._payload_batches(plan))
 
@@ -635,7 +683,7 @@ def _lazy(reader: McapReader, ch: _Channel):
             raise ValueError(f"no message definition for {ch.msgtype}")
         return f(raw)  # type: ignore[operator]
 
-    # the schema text, for cdr.decode_batch's definition-driven layouts (px4_msgs)
+    # the schema text, for ros.dispatch.decode_batch's definition-driven layouts (px4_msgs)
     definition = ch.schema_data if ch.schema_encoding == "ros2msg" else None
     call.definition = definition  # type: ignore[attr-defined]
     return call

@@ -5,7 +5,7 @@ info records follow there; each chunk record is followed by one index data recor
 connection, whose ``(time, offset)`` entries become numpy arrays in one ``np.frombuffer``. A
 read visits only the chunks holding the topic inside the time window, decompresses each alone
 (none / lz4 / bz2), locates the message data records through the index offsets and decodes all
-payloads of the chunk at once in the ROS 1 wire format (:mod:`ilctool.io.readers.cdr`).
+payloads of the chunk at once in the ROS 1 wire format (:mod:`ilctool.io.ros.decode`).
 
 ROS 1 bags have no metadata records: :meth:`Rosbag1Reader.metadata` parses the JSON object of
 the ``/ilc/metadata`` String topic the simulator writes (``{"ilctool.circle": {...}, ...}``).
@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ilctool.errors import LogFormatError
-from ilctool.io.readers import cdr
+from ilctool.io import compression, limits
 from ilctool.io.readers.base import (
     Batch,
     BatchedReader,
@@ -31,6 +31,9 @@ from ilctool.io.readers.base import (
     metadata_from_json,
     missing_topic,
 )
+from ilctool.io.ros.definitions import normalize_msgtype
+from ilctool.io.ros.fallback import deserializer
+from ilctool.io.ros.payloads import Payloads, gather_rows, payload_matrix
 from ilctool.io.signals import TopicInfo
 
 __all__ = ["Rosbag1Reader", "MAGIC", "METADATA_TOPIC"]
@@ -41,7 +44,6 @@ METADATA_TOPIC = "/ilc/metadata"
 
 _OP_MSG, _OP_BAG, _OP_INDEX, _OP_CHUNK, _OP_CHUNK_INFO, _OP_CONN = 2, 3, 4, 5, 6, 7
 _INDEX_ENTRY = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])
-MAX_CHUNK_BYTES = 1 << 30
 
 
 class _Bad(ValueError):
@@ -115,7 +117,7 @@ class Rosbag1Reader(BatchedReader):
     format = "rosbag1"
     ros1 = True
     corrupt_label = "corrupt ROS 1 bag"
-    corrupt_errors = (_Bad,)
+    corrupt_errors = (_Bad, compression.DecompressError)
     unreadable_label = "not a readable ROS 1 bag"
 
     def __init__(self, path: Path | str) -> None:
@@ -177,6 +179,11 @@ class Rosbag1Reader(BatchedReader):
                                  " 'rosbag reindex' repairs it)")
         if not len(MAGIC) < index_pos <= self._size:
             raise _Bad("index position outside the file")
+        lim = limits.current()
+        limits.check("connections declared by the bag header", conn_count, lim.table_rows,
+                     "table_rows", nbytes=False)
+        limits.check("chunks declared by the bag header", chunk_count, lim.table_rows,
+                     "table_rows", nbytes=False)
         pos = index_pos
         for _ in range(conn_count):
             f, dpos, dlen = self._record(pos)
@@ -185,9 +192,10 @@ class Rosbag1Reader(BatchedReader):
             cid = _u32(f, b"conn")
             info = _fields(self._read(dpos, dlen))
             self.conns[cid] = _Conn(cid, _text(f.get(b"topic") or info.get(b"topic")),
-                                    cdr.normalize_msgtype(_text(info.get(b"type"))),
+                                    normalize_msgtype(_text(info.get(b"type"))),
                                     _text(info.get(b"message_definition")))
             pos = dpos + dlen
+        by_pos: dict[int, _ChunkRef] = {}  # repeated chunk infos: each chunk once
         for _ in range(chunk_count):
             f, dpos, dlen = self._record(pos)
             if f.get(b"op") != bytes([_OP_CHUNK_INFO]):
@@ -195,10 +203,21 @@ class Rosbag1Reader(BatchedReader):
             if _u32(f, b"ver") != 1:
                 raise _Bad("unsupported chunk info version")
             t0, t1 = _u64(f, b"start_time"), _u64(f, b"end_time")
-            self.chunks.append(_ChunkRef(_u64(f, b"chunk_pos"), _time(t0), _time(t1)))
+            cpos = _u64(f, b"chunk_pos")
+            if not len(MAGIC) < cpos < index_pos:
+                raise _Bad("chunk info points outside the data section")
+            by_pos.setdefault(cpos, _ChunkRef(cpos, _time(t0), _time(t1)))
             pos = dpos + dlen
-        for chunk in self.chunks:
+        self.chunks = sorted(by_pos.values(), key=lambda c: c.pos)
+        entries = 0
+        for i, chunk in enumerate(self.chunks):
             self._chunk_index(chunk)
+            nxt = self.chunks[i + 1].pos if i + 1 < len(self.chunks) else index_pos
+            if chunk.data_pos + chunk.data_len > nxt:
+                raise _Bad("chunks overlap")
+            entries += sum(int(t.shape[0]) for t, _ in chunk.index.values())
+            limits.check("messages indexed by the bag", entries, lim.index_entries,
+                         "index_entries", nbytes=False)
         self.chunks.sort(key=lambda c: (c.start, c.pos))
 
     def _chunk_index(self, chunk: _ChunkRef) -> None:
@@ -220,6 +239,8 @@ class Rosbag1Reader(BatchedReader):
             cid, count = _u32(head, b"conn"), _u32(head, b"count")
             if ilen != count * 12:
                 raise _Bad("index data of the wrong size")
+            if count > chunk.size // 8:  # a message data record takes at least 8 bytes
+                raise _Bad("index data lists more messages than its chunk can hold")
             entries = np.frombuffer(self._read(ipos, ilen), dtype=_INDEX_ENTRY)
             times = entries["sec"].astype(np.int64) * 1_000_000_000 + entries["nsec"]
             offs = entries["offset"].astype(np.int64)
@@ -230,19 +251,15 @@ class Rosbag1Reader(BatchedReader):
             pos = ipos + ilen
 
     def _chunk_data(self, chunk: _ChunkRef) -> np.ndarray:
+        what = f"a chunk of {chunk.size} uncompressed bytes"
+        limits.check(what, chunk.size, limits.current().unit_bytes, "unit_bytes")
         raw = self._read(chunk.data_pos, chunk.data_len)
-        if chunk.size > MAX_CHUNK_BYTES:
-            raise _Bad("chunk claims an impossible size")
         if chunk.compression == "none":
             out = raw
         elif chunk.compression == "lz4":
-            import lz4.frame
-
-            out = lz4.frame.LZ4FrameDecompressor().decompress(raw, max_length=chunk.size)
+            out = compression.lz4_exact(raw, chunk.size, what)
         elif chunk.compression == "bz2":
-            import bz2
-
-            out = bz2.BZ2Decompressor().decompress(raw, max_length=chunk.size)
+            out = compression.bz2_exact(raw, chunk.size, what)
         else:
             raise _Bad(f"unsupported chunk compression {chunk.compression!r}")
         if len(out) != chunk.size:
@@ -255,14 +272,17 @@ class Rosbag1Reader(BatchedReader):
         if self._topics is None:
             acc: dict[str, list[Any]] = {}
             for c in self.conns.values():
-                a = acc.setdefault(c.topic, [c.msgtype, 0, None, None])
-                for chunk in self.chunks:
-                    times = chunk.index.get(c.id, (np.zeros(0, np.int64),))[0]
-                    if times.shape[0]:
-                        a[1] += int(times.shape[0])
-                        lo, hi = int(times.min()), int(times.max())
-                        a[2] = lo if a[2] is None else min(a[2], lo)
-                        a[3] = hi if a[3] is None else max(a[3], hi)
+                acc.setdefault(c.topic, [c.msgtype, 0, None, None])
+            for chunk in self.chunks:  # one pass over the index: linear, not conns x chunks
+                for cid, (times, _) in chunk.index.items():
+                    conn = self.conns.get(cid)
+                    if conn is None or not times.shape[0]:
+                        continue
+                    a = acc[conn.topic]
+                    a[1] += int(times.shape[0])
+                    lo, hi = int(times.min()), int(times.max())
+                    a[2] = lo if a[2] is None else min(a[2], lo)
+                    a[3] = hi if a[3] is None else max(a[3], hi)
             self._topics = sorted((TopicInfo(k, *v) for k, v in acc.items()),
                                   key=lambda i: i.topic)
         return list(self._topics)
@@ -314,27 +334,27 @@ class Rosbag1Reader(BatchedReader):
                        self._deserializer(conns[0]))
 
     @staticmethod
-    def _locate(buf: np.ndarray, offs: np.ndarray, cid: int) -> cdr.Payloads:
+    def _locate(buf: np.ndarray, offs: np.ndarray, cid: int) -> Payloads:
         size = buf.shape[0]
         if np.any(offs + 4 > size):
             raise _Bad("index points outside its chunk")
-        hlen = cdr.gather_rows(buf, offs, 4).view("<u4")[:, 0].astype(np.int64)
+        hlen = gather_rows(buf, offs, 4).view("<u4")[:, 0].astype(np.int64)
         dlen_at = offs + 4 + hlen
         if np.any(dlen_at + 4 > size):
             raise _Bad("message record runs past its chunk")
-        dlen = cdr.gather_rows(buf, dlen_at, 4).view("<u4")[:, 0].astype(np.int64)
+        dlen = gather_rows(buf, dlen_at, 4).view("<u4")[:, 0].astype(np.int64)
         start = dlen_at + 4
         if np.any(start + dlen > size):
             raise _Bad("message data runs past its chunk")
         _check_headers(buf, offs, hlen, cid)
-        return cdr.Payloads(cdr.payload_matrix(buf, start, dlen), dlen)
+        return Payloads(payload_matrix(buf, start, dlen), dlen)
 
     def _deserializer(self, conn: _Conn):
         state: dict[str, Any] = {}
 
         def call(raw: bytes) -> Any:
             if "f" not in state:
-                state["f"] = cdr.deserializer(conn.msgtype, conn.msgdef or None, ros1=True)
+                state["f"] = deserializer(conn.msgtype, conn.msgdef or None, ros1=True)
             return state["f"](raw)
 
         return call
@@ -355,12 +375,12 @@ def _check_headers(buf: np.ndarray, offs: np.ndarray, hlen: np.ndarray, cid: int
     ``op`` and ``conn`` at the same places (vectorised). Records with other header lengths are
     parsed one by one.
     """
-    first = _fields(cdr.gather_rows(buf, offs[:1] + 4, int(hlen[0]))[0].tobytes())
+    first = _fields(gather_rows(buf, offs[:1] + 4, int(hlen[0]))[0].tobytes())
     if first.get(b"op") != bytes([_OP_MSG]) or _u32(first, b"conn") != cid:
         raise _Bad("index does not point at message data records of its connection")
     same = hlen == hlen[0]
     if same.all():
-        heads = cdr.gather_rows(buf, offs + 4, int(hlen[0]))
+        heads = gather_rows(buf, offs + 4, int(hlen[0]))
         row = heads[0].tobytes()
         for token in (b"op=" + bytes([_OP_MSG]), b"conn=" + cid.to_bytes(4, "little")):
             at = row.find(token)

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from ilctool.errors import LogFormatError
-from ilctool.io.readers import cdr
+from ilctool.io import compression, limits
 from ilctool.io.readers.base import (
     Batch,
     BatchedReader,
@@ -38,9 +38,16 @@ from ilctool.io.readers.base import (
     missing_topic,
     split_records,
 )
+from ilctool.io.ros.definitions import normalize_msgtype
+from ilctool.io.ros.fallback import deserializer
+from ilctool.io.ros.payloads import Payloads
 from ilctool.io.signals import FIELDS, Signal, TopicInfo
 
 __all__ = ["Rosbag2Reader", "custom_data_records"]
+
+
+class _NotTable(ValueError):
+    """A storage file whose topics / messages are not plain tables."""
 
 _BATCH_ROWS = 200_000
 
@@ -67,29 +74,94 @@ def _json_object(value: Any) -> Any:
         return None
 
 
+#: Deepest nesting accepted in metadata.yaml (rosbag2 writes 4 levels).
+_YAML_DEPTH = 64
+
+
+def _load_metadata(bag: str, path: Path) -> Any:
+    """``metadata.yaml`` parsed safely: size-bounded (``text_bytes``), no anchors or aliases
+    (rosbag2 writes none; expanding them is how a small file becomes gigabytes), bounded
+    nesting; then loaded with the safe loader."""
+    from ruamel.yaml import YAML
+    from ruamel.yaml.error import YAMLError
+    from ruamel.yaml.events import AliasEvent, CollectionEndEvent, CollectionStartEvent
+
+    size = path.stat().st_size
+    limits.check(f"{bag}: metadata.yaml", size, limits.current().text_bytes, "text_bytes")
+    try:
+        text = path.read_text(encoding="utf-8")
+        yaml = YAML(typ="safe", pure=True)
+        depth = 0
+        for event in yaml.parse(text):
+            if isinstance(event, AliasEvent) or getattr(event, "anchor", None) is not None:
+                raise LogFormatError(f"{bag}: metadata.yaml uses YAML anchors or aliases, "
+                                     "which rosbag2 never writes")
+            if isinstance(event, CollectionStartEvent):
+                depth += 1
+                if depth > _YAML_DEPTH:
+                    raise LogFormatError(f"{bag}: metadata.yaml nests deeper than "
+                                         f"{_YAML_DEPTH} levels")
+            elif isinstance(event, CollectionEndEvent):
+                depth -= 1
+        return yaml.load(text)
+    except (YAMLError, UnicodeDecodeError, ValueError) as err:
+        if isinstance(err, LogFormatError):
+            raise
+        raise LogFormatError(f"{bag}: metadata.yaml is not valid YAML "
+                             f"({type(err).__name__})") from None
+
+
 class _Sqlite:
-    """One ``.db3`` storage file."""
+    """One ``.db3`` storage file, opened read-only (URI ``mode=ro``, ``immutable``).
+
+    Only real tables are queried (``topics``, ``messages``, ``message_definitions`` must be
+    ``type = 'table'`` in ``sqlite_master``, not views nor virtual tables, whose queries could
+    run for ever); the small tables are row-counted against ``table_rows`` before they are
+    read, and no value longer than ``unit_bytes`` is returned (``SQLITE_LIMIT_LENGTH``).
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = path
         uri = f"file:{path.as_posix()}?mode=ro&immutable=1"
         self.db = sqlite3.connect(uri, uri=True, check_same_thread=False)
+        lim = limits.current()
         try:
+            self.db.setlimit(sqlite3.SQLITE_LIMIT_LENGTH, min(lim.unit_bytes, 2**31 - 1))
+            kinds: dict[str, tuple[str, str]] = {}
+            for name, typ, sql in self.db.execute(
+                "SELECT name, type, sql FROM sqlite_master WHERE name IN "
+                "('topics', 'messages', 'message_definitions')"
+            ):
+                kinds[str(name)] = (str(typ), str(sql or ""))
+            for name in ("topics", "messages", "message_definitions"):
+                typ, sql = kinds.get(name, ("table", ""))
+                if typ != "table" or sql.lstrip().upper().startswith("CREATE VIRTUAL"):
+                    raise _NotTable(f"{path.name}: {name} is a {typ}, not a table")
+            if "topics" not in kinds or "messages" not in kinds:
+                raise _NotTable(f"{path.name}: no topics or messages table")
+            self._check_rows("topics", lim.table_rows)
             rows = self.db.execute("SELECT id, name, type FROM topics").fetchall()
             self.topics = {str(name): (int(tid), str(typ)) for tid, name, typ in rows}
             self.msgdefs: dict[str, str] = {}
-            tables = {r[0] for r in self.db.execute(
-                "SELECT name FROM sqlite_master WHERE type='table'")}
-            if "message_definitions" in tables:
+            if "message_definitions" in kinds:
+                self._check_rows("message_definitions", lim.table_rows)
                 for typ, enc, text in self.db.execute(
                     "SELECT topic_type, encoding, encoded_message_definition "
                     "FROM message_definitions"
                 ):
                     if enc == "ros2msg":
                         self.msgdefs[str(typ)] = str(text)
-        except Exception:
+        except BaseException:
             self.db.close()
             raise
+
+    def _check_rows(self, table: str, bound: int) -> None:
+        """Refuse ``table`` if it holds more than ``bound`` rows (counted up to bound + 1)."""
+        (n,) = self.db.execute(
+            f"SELECT COUNT(*) FROM (SELECT 1 FROM {table} LIMIT ?)", (bound + 1,)  # noqa: S608
+        ).fetchone()
+        limits.check(f"{self.path.name}: rows of table {table}", int(n), bound, "table_rows",
+                     nbytes=False)
 
     @functools.cached_property
     def stats(self) -> dict[int, tuple[int, int, int]]:
@@ -114,7 +186,12 @@ class _Sqlite:
         # rowid order (a sequential scan); the reader sorts by log time afterwards
         cur = self.db.execute(query, args)
         while True:
-            batch = cur.fetchmany(_BATCH_ROWS)
+            try:
+                batch = cur.fetchmany(_BATCH_ROWS)
+            except sqlite3.DataError as err:  # a blob over SQLITE_LIMIT_LENGTH
+                lim = limits.current().unit_bytes
+                raise limits.exceeded(f"{self.path.name}: a message ({err})", lim + 1, lim,
+                                      "unit_bytes") from None
             if not batch:
                 return
             yield batch
@@ -131,6 +208,8 @@ class Rosbag2Reader(BatchedReader):
     """
 
     format = "rosbag2"
+    corrupt_label = "corrupt rosbag2 bag"
+    corrupt_errors = (compression.DecompressError,)
 
     def __init__(self, path: Path | str) -> None:
         super().__init__(path)
@@ -146,13 +225,7 @@ class Rosbag2Reader(BatchedReader):
         if not meta_path.is_file():
             raise LogFormatError(f"{self.path.name}: directory without metadata.yaml is not a "
                                  "rosbag2 bag")
-        from ruamel.yaml import YAML
-
-        try:
-            doc = YAML(typ="safe", pure=True).load(meta_path.read_text(encoding="utf-8"))
-        except Exception as err:
-            raise LogFormatError(f"{self.path.name}: metadata.yaml is not valid YAML "
-                                 f"({type(err).__name__})") from None
+        doc = _load_metadata(self.path.name, meta_path)
         info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
         if not isinstance(info, dict):
             raise LogFormatError(f"{self.path.name}: metadata.yaml lacks "
@@ -179,7 +252,7 @@ class Rosbag2Reader(BatchedReader):
         for entry in info.get("topics_with_message_count") or []:
             tm = entry.get("topic_metadata", {}) if isinstance(entry, dict) else {}
             if isinstance(tm, dict) and "name" in tm:
-                self._declared[str(tm["name"])] = cdr.normalize_msgtype(str(tm.get("type", "")))
+                self._declared[str(tm["name"])] = normalize_msgtype(str(tm.get("type", "")))
                 if tm.get("serialization_format", "cdr") != "cdr":
                     raise LogFormatError(f"{self.path.name}: topic {tm['name']} is not CDR")
         files = info.get("relative_file_paths") or []
@@ -206,18 +279,21 @@ class Rosbag2Reader(BatchedReader):
             raise LogFormatError(f"{self.path.name}: {p.name} is not an SQLite database")
         try:
             return _Sqlite(p)
+        except _NotTable as err:
+            raise LogFormatError(f"{self.path.name}: {err}; not a rosbag2 database") from None
         except sqlite3.Error as err:
             raise LogFormatError(f"{self.path.name}: {p.name}: corrupt database ({err})") from None
 
     def _decompress_files(self, paths: list[Path]) -> list[Path]:
-        import zstandard
-
+        """Expand ``compression_mode: file`` storage files into a temporary directory, each
+        bounded (:meth:`~ilctool.io.limits.Limits.expansion_for` its size) before writing."""
         self._tmp = tempfile.TemporaryDirectory(prefix="ilctool-rosbag2-")
         out = []
         for p in paths:
             dst = Path(self._tmp.name) / (p.stem if p.suffix == ".zstd" else p.name)
             with p.open("rb") as src, dst.open("wb") as fh:
-                zstandard.ZstdDecompressor().copy_stream(src, fh)
+                compression.zstd_to_file(src, fh, p.stat().st_size,
+                                         f"{p.name} once decompressed")
             out.append(dst)
         return out
 
@@ -244,7 +320,7 @@ class Rosbag2Reader(BatchedReader):
                     items = []
                     for name, (tid, typ) in store.topics.items():
                         n, t0, t1 = store.stats.get(tid, (0, None, None))
-                        items.append((name, cdr.normalize_msgtype(typ), n, t0, t1))
+                        items.append((name, normalize_msgtype(typ), n, t0, t1))
                 else:
                     items = [(i.topic, i.msgtype, i.count, i.start_ns, i.end_ns)
                              for i in store.topics()]
@@ -278,7 +354,7 @@ class Rosbag2Reader(BatchedReader):
         for store in self._stores:
             if isinstance(store, _Sqlite):
                 if topic in store.topics:
-                    return cdr.normalize_msgtype(store.topics[topic][1])
+                    return normalize_msgtype(store.topics[topic][1])
             elif topic in {c.topic for c in store.channels.values()}:
                 return next(c.msgtype for c in store.channels.values() if c.topic == topic)
         raise missing_topic(self.path, topic, [i.topic for i in self.topics()])
@@ -295,21 +371,26 @@ class Rosbag2Reader(BatchedReader):
     def _sqlite_batches(
         self, topic: str, msgtype: str, start_ns: int | None, end_ns: int | None,
     ) -> Generator[Batch, None, None]:
+        lim = limits.current()
+        total = 0
         for store in self._stores:
             entry = store.topics.get(topic)
             if entry is None:
                 continue
             tid, typ = entry
+            deserialize = _lazy_deserializer(msgtype, store.msgdefs.get(typ))
             for rows in store.rows(tid, start_ns, end_ns):
-                stamps, blobs = zip(*rows, strict=True)
+                total += len(rows)
+                limits.check(f"topic {topic}: messages to read", total, lim.index_entries,
+                             "index_entries", nbytes=False)
+                stamps, raw = zip(*rows, strict=True)
                 times = np.array(stamps, dtype=np.int64)
+                blobs: list[bytes] = list(raw)
                 if self.compression_mode == "message":
-                    import zstandard
-
-                    dec = zstandard.ZstdDecompressor()
-                    blobs = [dec.decompress(b, max_output_size=1 << 28) for b in blobs]
-                yield (times, cdr.Payloads.from_bytes(blobs),
-                       _lazy_deserializer(msgtype, store.msgdefs.get(typ)))
+                    blobs = [compression.zstd_bounded(b, f"topic {topic}: a compressed message")
+                             for b in blobs]
+                for a, b in _spans(blobs, lim.unit_bytes // 2):
+                    yield (times[a:b], Payloads.from_bytes(blobs[a:b]), deserialize)
 
     @guarded
     def read(
@@ -362,13 +443,32 @@ class Rosbag2Reader(BatchedReader):
         return out
 
 
+def _spans(blobs: list[bytes], cap: int) -> list[tuple[int, int]]:
+    """``[a, b)`` row ranges whose payload matrix (rows x longest payload) stays within ``cap``
+    bytes (a row longer than ``cap`` gets a range of its own)."""
+    n = len(blobs)
+    longest = max((len(b) for b in blobs), default=0)
+    if n * longest <= cap:
+        return [(0, n)]
+    out: list[tuple[int, int]] = []
+    a, width = 0, 0
+    for i, b in enumerate(blobs):
+        w = max(width, len(b))
+        if i > a and (i - a + 1) * w > cap:
+            out.append((a, i))
+            a, w = i, len(b)
+        width = w
+    out.append((a, n))
+    return out
+
+
 def _lazy_deserializer(msgtype: str, definition: str | None):
     state: dict[str, Any] = {}
 
     def call(raw: bytes) -> Any:
         if "f" not in state:
-            state["f"] = cdr.deserializer(msgtype, definition, ros1=False)
+            state["f"] = deserializer(msgtype, definition, ros1=False)
         return state["f"](raw)
 
-    call.definition = definition  # type: ignore[attr-defined]  # for cdr.decode_batch
+    call.definition = definition  # type: ignore[attr-defined]  # for ros.dispatch.decode_batch
     return call

@@ -5,8 +5,8 @@ Topic names are the uORB names; a second or later instance of a multi-instance t
 ``px4_msgs/msg/<CamelCase>``. Timestamps are PX4 boot time in microseconds, returned in
 nanoseconds.
 
-Converted topics (NED -> z-up, :data:`~ilctool.io.readers.base.NED_TO_ZUP`; headings with
-:func:`~ilctool.io.readers.base.ned_yaw_to_zup`), columns per
+Converted topics (NED -> z-up, :data:`~ilctool.io.frames.NED_TO_ZUP`; headings with
+:func:`~ilctool.io.frames.ned_yaw_to_zup`), columns per
 :data:`~ilctool.io.signals.FIELDS`:
 
 ============================== ================================ ===============================
@@ -40,14 +40,13 @@ from typing import Any
 import numpy as np
 
 from ilctool.errors import IlcError, LogFormatError
+from ilctool.io.frames import ned_to_zup, ned_yaw_to_zup
 from ilctool.io.readers.base import (
     LogReader,
     Stamp,
     check_stamp,
     finish_signal,
     missing_topic,
-    ned_to_zup,
-    ned_yaw_to_zup,
 )
 from ilctool.io.signals import FIELDS, Signal, TopicInfo
 
