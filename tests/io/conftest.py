@@ -9,9 +9,14 @@ from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 from ilctool.io.signals import Recording, TopicData
 from ilctool.io.writers import write_log
+
+# every property test of the I/O layer is derandomized (a fixed, reproducible corpus)
+settings.register_profile("ilctool-io", derandomize=True, deadline=None)
+settings.load_profile("ilctool-io")
 
 #: format -> file or directory name of the shared logs.
 LOG_NAMES = {"mcap": "rec.mcap", "rosbag2": "rec_bag2", "rosbag2-mcap": "rec_bag2m",

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from ilctool.errors import IlcError, LogFormatError, TopicError
@@ -165,8 +165,10 @@ def test_truncated_midway_reads_what_is_there(tmp_path):
 _DATA = SAMPLE.read_bytes()
 
 
-@settings(max_examples=40, deadline=None,
+@settings(max_examples=40, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+# pyulog 1.3.0 looped for ever on this one (a damaged message cut short in the definitions)
+@example(cut=2000, flips=[(118, 1880 & 255), (119, 1880 >> 8), (120, 0)])
 @given(cut=st.one_of(st.integers(0, 6000), st.integers(0, len(_DATA))),
        flips=st.lists(st.tuples(st.one_of(st.integers(0, 6000), st.integers(0, len(_DATA) - 1)),
                                 st.integers(0, 255)), max_size=12))

@@ -26,13 +26,21 @@ units and frame PX4 logged them, with ``timestamp`` as both stamps. ``stamp="log
 
 A truncated ULog (power lost while logging) is common: the data up to the damage is returned.
 An empty, foreign or unparseable file is a :class:`~ilctool.errors.LogFormatError`.
+
+Before pyulog runs, the definitions section is walked here (:func:`check_definitions`) the way
+pyulog 1.3.0 walks it: a message whose resynchronisation would move pyulog backwards (it then
+loops for ever), too many resynchronisation steps, a section larger than ``text_bytes``, or
+message formats that flatten to more than ``table_rows`` fields (nested arrays, recursive
+formats) are refused first (:mod:`ilctool.io.limits`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import os
 import re
+import struct
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -40,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from ilctool.errors import IlcError, LogFormatError
+from ilctool.io import limits
 from ilctool.io.frames import ned_to_zup, ned_yaw_to_zup
 from ilctool.io.readers.base import (
     LogReader,
@@ -50,7 +59,7 @@ from ilctool.io.readers.base import (
 )
 from ilctool.io.signals import FIELDS, Signal, TopicInfo
 
-__all__ = ["UlogReader", "CONVERTED", "ulog_msgtype"]
+__all__ = ["UlogReader", "CONVERTED", "check_definitions", "ulog_msgtype"]
 
 #: ULog file magic (the first 7 of the 16 header bytes).
 ULOG_MAGIC = b"ULog\x01\x12\x35"
@@ -88,6 +97,114 @@ def ulog_msgtype(name: str) -> str:
     return "px4_msgs/msg/" + "".join(part.capitalize() for part in name.split("_") if part)
 
 
+#: ULog message types read in the definitions section (flag bits, format, info, multi-info,
+#: parameter, parameter default) and those that end it (add logged message, logging, tagged).
+_DEFINITION_TYPES = frozenset(b"BFIMPQ")
+_SECTION_END = frozenset(b"ALC")
+#: Field types pyulog reads as numbers (any other type names a nested format).
+_BASE_TYPES = frozenset(("int8_t", "uint8_t", "int16_t", "uint16_t", "int32_t", "uint32_t",
+                         "int64_t", "uint64_t", "float", "double", "bool", "char"))
+def _format_fields(body: bytes) -> tuple[str, list[tuple[str, int]]] | None:
+    """``(name, [(type, array size or 0)])`` of a format message, ``None`` if malformed."""
+    try:
+        text = body.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    name, sep, rest = text.partition(":")
+    if not sep:
+        return None
+    fields = []
+    for item in rest.split(";"):
+        if not item:
+            continue
+        typ = item.split(" ")[0]
+        base, br, tail = typ.partition("[")
+        count = 0
+        if br:
+            digits = tail.partition("]")[0]
+            if not digits.isdigit():
+                return None
+            count = int(digits)
+        fields.append((base, count))
+    return name, fields
+
+
+def _flat_sizes(formats: dict[str, list[tuple[str, int]]], cap: int) -> int:
+    """The largest number of fields a format flattens to (pyulog expands nested arrays)."""
+    memo: dict[str, int] = {}
+
+    def flat(name: str, stack: tuple[str, ...]) -> int:
+        if name in memo:
+            return memo[name]
+        if name in stack:
+            raise LogFormatError(f"ULog format {name} contains itself")
+        total = 0
+        for typ, count in formats.get(name, []):
+            one = 1 if typ in _BASE_TYPES else flat(typ, (*stack, name))
+            total += one * max(count, 1)
+            if total > cap:
+                break
+        memo[name] = total
+        return total
+
+    return max((flat(n, ()) for n in formats), default=0)
+
+
+def check_definitions(path: Path, size: int) -> None:
+    """Walk the ULog definitions section as pyulog 1.3.0 does and refuse what would hang it.
+
+    Raises
+    ------
+    LogFormatError
+        A resynchronisation that would move backwards (pyulog's endless loop on a truncated,
+        damaged message), or a format that contains itself.
+    ResourceLimitError
+        The section is larger than ``text_bytes``, needs more than ``2 x loop_items``
+        resynchronisation steps, or a format flattens to more than ``table_rows`` fields.
+    """
+    lim = limits.current()
+    name = path.name
+    with path.open("rb") as fh:
+        data = fh.read(min(size, lim.text_bytes + 16))
+    pos, end, steps = 16, len(data), 0
+    formats: dict[str, list[tuple[str, int]]] = {}
+    while pos + 3 <= size:
+        if pos + 3 > end:
+            limits.check(f"{name}: the ULog definitions section", pos, lim.text_bytes,
+                         "text_bytes")
+            break
+        msg_size, msg_type = struct.unpack_from("<HB", data, pos)
+        if msg_type in _SECTION_END:
+            break
+        avail = min(msg_size, size - pos - 3)
+        if pos + 3 + avail > end:
+            limits.check(f"{name}: the ULog definitions section", pos + 3 + avail,
+                         lim.text_bytes, "text_bytes")
+        if msg_type in _DEFINITION_TYPES:
+            if msg_type == ord("F") and avail == msg_size:
+                parsed = _format_fields(data[pos + 3 : pos + 3 + msg_size])
+                if parsed is not None:
+                    formats[parsed[0]] = parsed[1]
+            pos += 3 + avail
+            continue
+        if msg_type == 0 or msg_size == 0 or msg_size > 10000:  # pyulog resyncs by one byte
+            new = pos + 1 + avail - msg_size
+            if new <= pos:
+                raise LogFormatError(f"{name}: truncated ULog: damaged message at byte {pos} "
+                                     "of the definitions section")
+            steps += 1
+            if steps > 2 * lim.loop_items:
+                raise limits.exceeded(f"{name}: resynchronisation steps in the ULog "
+                                      "definitions", steps, 2 * lim.loop_items,
+                                      "2 x loop_items", nbytes=False)
+            pos = new
+        else:
+            pos += 3 + avail
+    widest = _flat_sizes(formats, lim.table_rows)
+    limits.check(f"{name}: fields of a ULog message format (nested arrays)", widest,
+                 lim.table_rows, "table_rows", nbytes=False)
+
+
 def _us_to_ns(us: np.ndarray) -> np.ndarray:
     return np.asarray(us, dtype=np.int64) * 1000
 
@@ -111,6 +228,7 @@ class UlogReader(LogReader):
             what = "truncated ULog header" if head.startswith(ULOG_MAGIC[: len(head)]) else (
                 f"not a PX4 ULog file (starts with {head[:8]!r})")
             raise LogFormatError(f"{name}: {what}")
+        check_definitions(self.path, os.stat(self.path).st_size)
         try:
             import pyulog
         except ImportError as err:  # pragma: no cover - pyulog is a dependency
