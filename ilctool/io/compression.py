@@ -60,7 +60,15 @@ def zstd_exact(data: bytes | memoryview, size: int, what: str) -> bytes:
     declared = _zstd_frame_size(data)
     if declared >= 0 and declared != size:
         raise DecompressError(f"zstd frame declares {declared} bytes, its record {size}")
-    out = _zstd_read(data, size)
+    if declared == size:  # one-shot: zstd allocates the declared size and stops there
+        import zstandard
+
+        try:
+            out = zstandard.ZstdDecompressor().decompress(data)
+        except zstandard.ZstdError as err:
+            raise DecompressError(f"corrupt zstd data ({err})") from None
+    else:
+        out = _zstd_read(data, size)
     if len(out) != size:
         raise DecompressError(f"decompressed to {'more than ' if len(out) > size else ''}"
                               f"{min(len(out), size)} bytes, expected {size}")

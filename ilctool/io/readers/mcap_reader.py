@@ -442,7 +442,7 @@ class McapReader(BatchedReader):
         if pairs.shape[0] and pairs.max() >= 2**63:
             raise _Bad("message index values out of range")
         times, offs = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
-        if offs.shape[0] > 1:
+        if offs.shape[0] > 1 and not np.all(offs[1:] > offs[:-1]):
             uniq, first = np.unique(offs, return_index=True)
             if uniq.shape[0] != offs.shape[0]:  # repeated entries: keep each record once
                 keep = np.sort(first)
