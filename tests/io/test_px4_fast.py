@@ -20,7 +20,7 @@ from ilctool.io.ros.fallback import decode_objects, deserializer
 from ilctool.io.ros.layouts import decode_px4, fixed_layout
 from ilctool.io.ros.payloads import CdrError, Payloads
 from tests.px4_definitions import RELEASES, TSP, VLP
-from tests.test_ingest_px4_ros2 import (
+from tests.workflows.test_fit_px4_ros2 import (
     Flight,
     _message,
     _messages,

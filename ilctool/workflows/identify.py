@@ -1,7 +1,7 @@
 """From flight logs to identification data: experiments (fit + correction flown) and state data.
 
-The glue between the log readers, :mod:`ilctool.ingest` and the pure identification code
-(:mod:`ilctool.core.identification`, :mod:`ilctool.model.identify`); no command-line code.
+The glue between the log readers, :mod:`ilctool.workflows.fit` and the pure identification code
+(:mod:`ilctool.core.estimation`, :mod:`ilctool.model.identify`); no command-line code.
 
 Which correction did a log fly?
 -------------------------------
@@ -31,12 +31,14 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.identification import Experiment
-from ilctool.core.types import Corrections, FourierFit
+from ilctool.core.estimation import Experiment, JacobianEstimate
+from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IdentificationError, SegmentationError, TopicError
 from ilctool.io.topics import TopicMap
 
 __all__ = [
+    "Identified",
+    "identify",
     "CORRECTION_TOPIC",
     "STATE_TOPIC",
     "COMMAND_TOPIC",
@@ -56,8 +58,6 @@ STATE_TOPIC = "/vehicle/state"
 COMMAND_TOPIC = "/vehicle/command"
 #: Value of ``flown`` meaning "this log flew no correction".
 ZERO = "zero"
-#: Largest relative difference of the circle rates of logs identified together.
-_OMEGA_RTOL = 0.02
 
 
 @dataclass(frozen=True, eq=False)
@@ -157,7 +157,7 @@ class _LogInfo:
 
 
 def _describe(path: Path, topic_map: TopicMap | None, stamp: str) -> _LogInfo:
-    from ilctool.ingest import describe_log
+    from ilctool.workflows.fit import describe_log
 
     desc = describe_log(path, topic_map, stamp=stamp)
     if desc.circle is None:
@@ -190,7 +190,7 @@ def experiments_from_logs(
     ----------
     logs : sequence of paths
     order, circles, settle, topic_map, outputs, stamp
-        As for :func:`ilctool.ingest.fit_log` (per iteration segment).
+        As for :func:`ilctool.workflows.fit.fit_log` (per iteration segment).
     corrections : mapping sha256 -> LoadedCorrections
         Candidate corrections files (module docstring, rule 2).
     flown : mapping log path (as given) -> corrections file path, Corrections or ``"zero"``
@@ -215,9 +215,9 @@ def experiments_from_logs(
     LogFormatError, TopicError, SegmentationError, FitError
         From reading and fitting the logs.
     """
-    from ilctool.ingest import choose_topic_map, fit_log
     from ilctool.io.files import read_corrections
     from ilctool.io.readers import open_log
+    from ilctool.workflows.fit import choose_topic_map, fit_log
 
     corrections = dict(corrections or {})
     flown = dict(flown or {})
@@ -286,6 +286,78 @@ def experiments_from_logs(
         if got == 0:
             raise IdentificationError(f"{path.name}: no iteration segment with enough circles")
     return experiments, how
+
+
+@dataclass(frozen=True, eq=False)
+class Identified:
+    """An identified harmonic-form model, the estimate it came from and how each experiment's
+    correction was determined."""
+
+    model: HarmonicModel
+    estimate: JacobianEstimate
+    how: tuple[str, ...]
+
+
+def identify(
+    logs: Sequence[str | os.PathLike[str]],
+    corrections: Sequence[str | os.PathLike[str]] = (),
+    *,
+    order: int = 1,
+    circles: int = 3,
+    settle: int = 2,
+    flown: Mapping[str, str | Corrections] | None = None,
+    topic_map: TopicMap | None = None,
+    outputs: Sequence[str] = ("u", "v", "w"),
+    hold_phase: str = "middle",
+    no_effect: Sequence[str] = (),
+    structured: bool = False,
+    cross_harmonics: bool = False,
+    provenance: Mapping[str, Any] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Identified:
+    r"""The closed loop's harmonic response :math:`J_k` from correction experiments.
+
+    Each log (each iteration segment of a log) is fitted and paired with the correction it
+    flew (module docstring); :func:`~ilctool.core.estimation.estimate_jacobians` solves the
+    least-squares problem for ``J_0 .. J_N`` with standard errors.
+
+    Parameters
+    ----------
+    logs : sequence of paths
+        The flights (e.g. :func:`ilctool.workflows.simulate.fly_excitation`'s logs).
+    corrections : sequence of paths
+        The corrections files the logs may have flown (matched by sha256).
+    order, circles, settle, flown, topic_map, outputs, hold_phase
+        As for :func:`experiments_from_logs`.
+    no_effect, structured, cross_harmonics
+        As for :func:`~ilctool.core.estimation.estimate_jacobians`.
+    provenance : mapping, optional
+        Recorded in the model.
+
+    Returns
+    -------
+    Identified
+        ``model`` is the :class:`~ilctool.core.types.HarmonicModel` (method
+        ``correction-experiments``) that :func:`ilctool.workflows.update.update` takes.
+
+    Raises
+    ------
+    IdentificationError
+        Too few or too similar experiments, a correction that cannot be determined.
+    """
+    from ilctool.core.estimation import estimate_jacobians
+
+    experiments, how = experiments_from_logs(
+        logs, order=order, circles=circles, settle=settle,
+        corrections=load_corrections_files(corrections), flown=flown, topic_map=topic_map,
+        outputs=outputs, hold_phase=hold_phase, progress=progress)
+    estimate = estimate_jacobians(experiments, order, no_effect=no_effect, structured=structured,
+                                  cross_harmonics=cross_harmonics)
+    info: dict[str, Any] = {**estimate.summary(), "how": how}
+    if estimate.full is not None:
+        info["full"] = estimate.full.tolist()
+    model = estimate.to_model(parameters={"identification": info}, provenance=provenance)
+    return Identified(model=model, estimate=estimate, how=tuple(how))
 
 
 def _inputs_guess(experiments: Sequence[Experiment]) -> tuple[str, ...]:
@@ -362,9 +434,9 @@ def state_segments_from_logs(
         Logs that disagree on states, inputs, sample period or circle rate (by more than
         2 %), misaligned stamps, too little data.
     """
-    from ilctool.ingest import choose_topic_map, describe_log
     from ilctool.io.readers import open_log
     from ilctool.model.identify import StateSegment
+    from ilctool.workflows.fit import choose_topic_map, describe_log
 
     segments = []
     states: tuple[str, ...] | None = None
@@ -438,7 +510,7 @@ def state_segments_from_logs(
     if max(periods) - min(periods) > 1e-3 * T:
         raise IdentificationError(f"logs have different sample periods {sorted(set(periods))}")
     omega = float(np.mean(omegas))
-    if any(np.sign(w) != np.sign(omega) or abs(w - omega) > _OMEGA_RTOL * abs(omega)
+    if any(np.sign(w) != np.sign(omega) or abs(w - omega) > OMEGA_RTOL * abs(omega)
            for w in omegas):
         raise IdentificationError(
             f"logs fly different circle rates {sorted(round(w, 4) for w in omegas)} rad/s: "
