@@ -6,22 +6,18 @@ them. All budgets derive from one number, the memory budget ``M`` (bytes), read 
 environment variable ``ILCTOOL_MAX_MEMORY`` (``2G``, ``512M``, ``3000000000``; binary suffixes
 K, M, G, T, optionally followed by ``B`` or ``iB``) at every check, default 2 GiB:
 
-================== =============== =======================================================
-limit              default (M=2G)  bounds
-================== =============== =======================================================
-``unit_bytes``     M / 16, 128 MiB one decompressed chunk, compressed frame or message, one
-                                   payload batch matrix (``n x`` longest payload)
-``inflight_bytes`` M / 8, 256 MiB  chunks decompressed ahead of the decoding (read-ahead)
-``index_entries``  M / 64, 32 Mi   message-index entries / messages held for one file
-``loop_items``     M / 16 KiB, 128 Ki elements a declared count makes a Python loop walk
-                                   (TF transforms, joint names, array dimensions)
-``table_rows``     M / 4 KiB, 512 Ki rows of small tables (topics, definitions, connections,
-                                   chunks) and ULog formats' flattened fields
-``text_bytes``     M / 128, 16 MiB metadata.yaml, a schema or message definition
-``expansion_bytes`` 4 M, 8 GiB     a ``compression_mode: file`` storage file once expanded
-                                   (also at most :data:`EXPANSION_RATIO` x its compressed
-                                   size, and at least ``unit_bytes``)
-================== =============== =======================================================
+- ``unit_bytes`` (M / 16, 128 MiB): one decompressed chunk, compressed frame or message, one
+  payload batch matrix (``n x`` the longest payload);
+- ``inflight_bytes`` (M / 8, 256 MiB): chunks decompressed ahead of the decoding (read-ahead);
+- ``index_entries`` (M / 64, 32 Mi): message-index entries / messages held for one file;
+- ``loop_items`` (M / 16 KiB, 128 Ki): elements a declared count makes a Python loop walk
+  (TF transforms, joint names, array dimensions);
+- ``table_rows`` (M / 4 KiB, 512 Ki): rows of small tables (topics, definitions, connections,
+  chunks) and fields a ULog format flattens to;
+- ``text_bytes`` (M / 128, 16 MiB): metadata.yaml, the ULog definitions section;
+- ``expansion_bytes`` (4 M, 8 GiB): a ``compression_mode: file`` storage file once expanded
+  (also at most :data:`EXPANSION_RATIO` x its compressed size, and at least ``unit_bytes``);
+- readers also bound an MCAP summary section by M / 8 and a summary-less MCAP scan by M / 2.
 
 A real 10 GB log (chunks of a few MiB, messages of at most a few MiB) stays far inside them.
 Going over one raises :class:`~ilctool.errors.ResourceLimitError` with a one-line message that
@@ -134,16 +130,18 @@ def _human(n: int) -> str:
     return f"{n} B"
 
 
-def exceeded(what: str, need: int, limit: int, name: str, *, nbytes: bool = True) -> (
+def exceeded(what: str, need: int | None, limit: int, name: str, *, nbytes: bool = True) -> (
         ResourceLimitError):
-    """The error for ``what`` needing ``need`` against the limit ``name`` of ``limit``.
+    """The error for ``what`` needing ``need`` (``None``: unknown, more) against the limit
+    ``name`` of ``limit``.
 
     ``nbytes`` formats both as sizes (else as counts). The message says how to raise it.
     """
     fmt = _human if nbytes else (lambda x: f"{x:,}")
     mem = _human(current().max_memory)
+    amount = "more" if need is None else fmt(need)
     return ResourceLimitError(
-        f"{what}: {fmt(need)} exceeds the {name} limit of {fmt(limit)} (set {ENV} above "
+        f"{what}: {amount} exceeds the {name} limit of {fmt(limit)} (set {ENV} above "
         f"{mem} to raise it)"
     )
 

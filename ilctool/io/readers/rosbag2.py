@@ -5,7 +5,7 @@ compression and ``custom_data``. Reading a topic:
 
 - sqlite3 storage: one SQL query per storage file for the topic's rows inside the time window
   (``SELECT timestamp, data FROM messages WHERE topic_id = ? ...``, fetched in batches), then
-  the vectorised CDR decoder of :mod:`ilctool.io.readers.cdr` on each batch;
+  the vectorised CDR decoder of :mod:`ilctool.io.ros` on each batch;
 - mcap storage: :class:`~ilctool.io.readers.mcap_reader.McapReader` on each file.
 
 ``compression_mode: message`` (each blob zstd-compressed) is decompressed per message;
@@ -190,7 +190,7 @@ class _Sqlite:
                 batch = cur.fetchmany(_BATCH_ROWS)
             except sqlite3.DataError as err:  # a blob over SQLITE_LIMIT_LENGTH
                 lim = limits.current().unit_bytes
-                raise limits.exceeded(f"{self.path.name}: a message ({err})", lim + 1, lim,
+                raise limits.exceeded(f"{self.path.name}: a message ({err})", None, lim,
                                       "unit_bytes") from None
             if not batch:
                 return
