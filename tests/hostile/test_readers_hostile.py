@@ -353,6 +353,19 @@ def case_mcap_zstd_frame_declares_more(tmp: Path) -> Path:
          "usize": len(records)}])
 
 
+def case_mcap_lz4_frame_declares_more(tmp: Path) -> Path:
+    """An lz4 frame that states (and holds) 256 MiB, in a chunk record stating 8 KiB."""
+    import lz4.frame
+
+    msgs = pose_messages(50)
+    records = b"".join(mcap_message(c, t, p) for c, t, p in msgs)
+    comp = lz4.frame.LZ4FrameCompressor()
+    data = comp.begin(256 << 20) + b"".join(comp.compress(bytes(16 << 20)) for _ in range(16))
+    return build_mcap(tmp / "lz4.mcap", REF_TOPICS, [
+        {"messages": msgs, "compression": "lz4", "data": data + comp.flush(),
+         "usize": len(records)}])
+
+
 def case_mcap_repeated_chunk_index(tmp: Path) -> Path:
     """One chunk indexed 80 times by repeated chunk-index records."""
     return build_mcap(tmp / "chunkidx.mcap", REF_TOPICS,
@@ -425,12 +438,12 @@ def case_ros1_repeated_chunk_info(tmp: Path) -> Path:
 
 
 def case_ros1_bz2_declares_more(tmp: Path) -> Path:
-    """A bz2 chunk of 256 MiB of zeros whose chunk header declares the 8 KiB of its records."""
+    """A bz2 chunk of 64 MiB of zeros whose chunk header declares the 8 KiB of its records."""
     import bz2
 
     msgs = ros1_pose_messages(50)
     dec = bz2.BZ2Compressor(1)
-    raw = b"".join(dec.compress(bytes(16 << 20)) for _ in range(16)) + dec.flush()
+    raw = b"".join(dec.compress(bytes(16 << 20)) for _ in range(4)) + dec.flush()
     return ros1_bag(tmp / "bomb.bag", [(msgs, "bz2", None)], ROS1_CONNS, raw=raw)
 
 
@@ -524,6 +537,7 @@ def case_rosbag2_yaml_alias_bomb(tmp: Path) -> Path:
 #: case -> pattern of the one-line error, or None for a valid file read correctly.
 CASES: dict[str, tuple[Callable[[Path], Path], str | None]] = {
     "mcap_zstd_frame_declares_more": (case_mcap_zstd_frame_declares_more, r"zstd frame declares"),
+    "mcap_lz4_frame_declares_more": (case_mcap_lz4_frame_declares_more, r"lz4 frame declares"),
     "mcap_repeated_chunk_index": (case_mcap_repeated_chunk_index, None),
     "mcap_repeated_message_index": (case_mcap_repeated_message_index, None),
     "mcap_summaryless_zero_chunk": (case_mcap_summaryless_zero_chunk, r"unit_bytes.*ILCTOOL_MAX"),
