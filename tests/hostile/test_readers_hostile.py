@@ -475,7 +475,7 @@ def case_ulog_recursive_format(tmp: Path) -> Path:
 def case_ulog_truncated_definitions(tmp: Path) -> Path:
     """A damaged (type 0) message cut short in the definitions: pyulog 1.3.0 loops for ever."""
     return ulog_file(tmp / "cut.ulg", ["a:uint64_t timestamp;float x;"],
-                     tail=_u16(12000) + b"\x00" + bytes(300))
+                     tail=_u16(5000) + b"\x00" + bytes(4999))  # resync lands on itself
 
 
 def case_rosbag2_recursive_view(tmp: Path) -> Path:
