@@ -20,15 +20,10 @@ PACKAGE = Path(__file__).resolve().parents[1] / "ilctool"
 MAX_LINES = 700
 #: Layers the numerical core must not import.
 NOT_FROM_CORE = ("ilctool.io", "ilctool.cli", "ilctool.workflows", "ilctool.sim")
-#: Edges of a cycle being removed on another branch (importer, imported).
-KNOWN_CYCLE_EDGES: frozenset[tuple[str, str]] = frozenset({
-    # the NED helpers of base imported by cdr: removed by the readers branch
-    ("ilctool.io.readers.cdr", "ilctool.io.readers.base"),
-})
+#: Edges of a cycle being removed on another branch (importer, imported); none left.
+KNOWN_CYCLE_EDGES: frozenset[tuple[str, str]] = frozenset()
 #: Long modules of other branches' files, to be split there (or to say why, "long module:").
 KNOWN_LONG: frozenset[str] = frozenset({
-    "ilctool.io.readers.cdr",         # split into ilctool.io.ros by the readers branch
-    "ilctool.core.segmentation",      # 922 lines; its owners (reallogs, periodic) split it
     "ilctool.core.periodic",          # 768 lines; the periodic branch splits it or says why
 })
 
