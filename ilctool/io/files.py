@@ -22,6 +22,7 @@ import numpy as np
 
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import FileFormatError, IlcError, OutputError, OutputExistsError
+from ilctool.io.safe_load import load_json
 
 __all__ = [
     "KINDS",
@@ -147,38 +148,56 @@ def validate_document(document: Any, kind: str, where: str) -> None:
         raise FileFormatError(f"{where}: not a valid {kind} file: at {loc}: {message}{more}")
 
 
-def _reject_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not allowed")
+#: Largest model accepted: states of the state space, and inputs/outputs (channels). Checked
+#: before schema validation and any matrix work (a 2000-state model took 88 s to refuse).
+MAX_MODEL_STATES = 256
+MAX_CHANNELS = 64
+
+
+def _check_size(doc: dict[str, Any], kind: str, where: Path) -> None:
+    """Refuse a document whose declared dimensions exceed the caps, before validating it."""
+    if kind != "model":
+        names = {"outputs": doc.get("outputs"), "inputs": doc.get("inputs")}
+        for key, value in names.items():
+            if isinstance(value, list) and len(value) > MAX_CHANNELS:
+                raise FileFormatError(f"{where}: {len(value)} {key}, more than the "
+                                      f"{MAX_CHANNELS} ilctool accepts")
+        return
+    sizes = {"inputs": MAX_CHANNELS, "outputs": MAX_CHANNELS, "states": MAX_MODEL_STATES,
+             "A_cl": MAX_MODEL_STATES, "A": MAX_MODEL_STATES, "B": MAX_MODEL_STATES,
+             "C": MAX_CHANNELS, "K": MAX_CHANNELS}
+    for key, cap in sizes.items():
+        value = doc.get(key)
+        if isinstance(value, list) and len(value) > cap:
+            what = "states" if key in ("states", "A_cl", "A", "B") else key
+            raise FileFormatError(f"{where}: model has {len(value)} {what} ({key}), more than "
+                                  f"the {cap} ilctool accepts")
 
 
 def load_document(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
-    """Read, parse and schema-validate a file of ``kind``; every failure is a one-line error."""
+    """Read, parse and schema-validate a file of ``kind``; every failure is a one-line error.
+
+    The file is read with the bounds of :mod:`ilctool.io.safe_load` (size, nesting depth,
+    integer digits, finite numbers) and its dimensions checked against
+    :data:`MAX_MODEL_STATES` and :data:`MAX_CHANNELS` before the schema is applied.
+    """
     if kind not in KINDS:
         raise FileFormatError(f"unknown file kind {kind!r}; known kinds: {', '.join(KINDS)}")
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise FileFormatError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise FileFormatError(f"{p}: is a directory, expected a {kind} file") from None
-    except OSError as exc:
-        raise FileFormatError(f"{p}: cannot read ({exc.strerror})") from None
-    if not raw.strip():
-        raise FileFormatError(f"{p}: empty file, expected a {kind} file")
-    try:
-        doc = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
-    except UnicodeDecodeError:
-        raise FileFormatError(f"{p}: not UTF-8 text, expected a JSON {kind} file") from None
-    except ValueError as exc:
-        raise FileFormatError(f"{p}: not valid JSON ({exc})") from None
+    doc = load_json(p, f"{kind} file", FileFormatError)
     if not isinstance(doc, dict):
         raise FileFormatError(f"{p}: expected a JSON object, got {type(doc).__name__}")
     tag = doc.get("format")
     expected = f"ilctool.{kind}/1"
     if tag != expected:
-        what = f"format tag {tag!r}" if tag is not None else "no format tag"
+        if tag is None:
+            what = "no format tag"
+        elif isinstance(tag, str):
+            what = f"format tag {tag[:60]!r}" + ("..." if len(tag) > 60 else "")
+        else:
+            what = f"a format tag of type {type(tag).__name__}"
         raise FileFormatError(f"{p}: {what}, expected {expected!r}")
+    _check_size(doc, kind, p)
     validate_document(doc, kind, str(p))
     return doc
 

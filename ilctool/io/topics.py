@@ -199,17 +199,13 @@ def load_topic_map(path: Path | str, base: TopicMap | None = None) -> TopicMap:
     TopicError
         Unreadable TOML, unknown roles or keys, wrong value types (one line naming the file).
     """
-    import tomllib
+    from ilctool.io.safe_load import MAX_TOML_BYTES, loads_toml, read_bounded
 
     p = Path(path)
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise TopicError(f"{p.name}: topic map file not found") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise TopicError(f"{p.name}: cannot read topic map ({err})") from None
-    except tomllib.TOMLDecodeError as err:
-        raise TopicError(f"{p.name}: not valid TOML ({err})") from None
+    if not p.exists():
+        raise TopicError(f"{p.name}: topic map file not found")
+    doc = loads_toml(read_bounded(p, "topic map", MAX_TOML_BYTES, TopicError), p.name,
+                     "topic map", TopicError)
     unknown = [k for k in doc if k not in ROLES and k != "preset"]
     if unknown:
         raise TopicError(f"{p.name}: unknown key(s) {', '.join(unknown)}; "
@@ -257,7 +253,8 @@ def load_topic_map(path: Path | str, base: TopicMap | None = None) -> TopicMap:
 
 
 _PATTERN_CHARS = frozenset("*?[")
-_VERSION = re.compile(r"^(?P<base>.*)_v(?P<version>[0-9]+)$")
+#: A trailing message version; at most 9 digits, so a hostile name cannot make a huge integer.
+_VERSION = re.compile(r"^(?P<base>.*)_v(?P<version>[0-9]{1,9})$")
 
 
 def _match(candidate: str, have: set[str], source: str, role: str) -> str | None:

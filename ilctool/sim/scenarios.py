@@ -44,7 +44,6 @@ disturbance).
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -52,6 +51,7 @@ from pathlib import Path
 from typing import Any
 
 from ilctool.errors import ScenarioError
+from ilctool.io.safe_load import MAX_TOML_BYTES, loads_toml, read_bounded
 from ilctool.sim.disturbances import (
     MeasurementNoise,
     MocapFrame,
@@ -141,6 +141,32 @@ _TABLES: dict[str, tuple[str, ...]] = {
 _TOP_KEYS = ("name", "description")
 
 
+#: Physically meaningful range of each value (SI units, after deg -> rad): a value outside is
+#: refused with one line before the simulator divides by it or integrates with it.
+_RANGES: dict[tuple[str, str], tuple[float, float]] = {
+    ("thrust", "gain"): (0.25, 4.0),
+    ("wind", "velocity_m_s"): (-50.0, 50.0),
+    ("wind", "drag_horizontal_1_s"): (0.0, 10.0),
+    ("wind", "drag_vertical_1_s"): (0.0, 10.0),
+    ("mocap", "offset_m"): (-100.0, 100.0),
+    ("pendulum", "length_m"): (0.05, 20.0),
+    ("rate_lag", "time_constant_s"): (1e-3, 0.2),
+    ("turbulence", "correlation_time_s"): (1e-3, 1e3),
+}
+
+
+def _check_ranges(parts: Mapping[str, Any]) -> None:
+    """Refuse a disturbance value outside :data:`_RANGES` (``ScenarioError``, one line)."""
+    for (table, key), (lo, hi) in _RANGES.items():
+        part = parts.get(table)
+        value = getattr(part, key, None) if part is not None else None
+        if value is None:
+            continue
+        for v in (value if isinstance(value, tuple) else (value,)):
+            if not lo <= v <= hi:
+                raise ScenarioError(f"{table}.{key} must be within [{lo:g}, {hi:g}], got {v:g}")
+
+
 def scenario_names() -> tuple[str, ...]:
     """Names of the bundled scenarios."""
     return BUILTIN_SCENARIOS
@@ -214,6 +240,7 @@ def scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = None,
         kwargs["noise"] = MeasurementNoise(
             **_in_radians(t["noise"], "attitude", "[noise]"))
         kwargs["turbulence"] = Turbulence(**t["turbulence"])
+        _check_ranges(kwargs)
     except ScenarioError as exc:
         raise ScenarioError(f"{where}: {str(exc).removeprefix('scenario: ')}") from None
     scen_name = data.get("name", name or "custom")
@@ -225,11 +252,8 @@ def scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = None,
     return Scenario(name=scen_name, description=description, source=source, **kwargs)
 
 
-def _parse_toml(text: str, where: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"scenario {where}: not valid TOML ({exc})") from None
+def _parse_toml(text: str | bytes, where: str) -> dict[str, Any]:
+    return loads_toml(text, f"scenario {where}", "scenario file", ScenarioError)
 
 
 def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
@@ -255,13 +279,10 @@ def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
         return scenario_from_mapping(data, name=text_name, source=f"builtin:{text_name}")
     path = Path(name_or_path)
     if path.suffix.lower() == ".toml" or path.is_file():
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ScenarioError(f"scenario file {path} does not exist") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"scenario file {path} cannot be read ({exc})") from None
-        return scenario_from_mapping(_parse_toml(text, str(path)), name=path.stem,
+        if not path.exists():
+            raise ScenarioError(f"scenario file {path} does not exist")
+        raw = read_bounded(path, "scenario file", MAX_TOML_BYTES, ScenarioError)
+        return scenario_from_mapping(_parse_toml(raw, str(path)), name=path.stem,
                                      source=str(path))
     raise ScenarioError(
         f"unknown scenario {text_name!r}; known: {', '.join(BUILTIN_SCENARIOS)} "

@@ -1,0 +1,231 @@
+"""Bounded loaders for the small text files ilctool reads: JSON documents and TOML files.
+
+Every file a user hands to ilctool is untrusted. The standard parsers fail on hostile text with
+exceptions that are not about the file (``RecursionError`` for brackets nested ``1e5`` deep,
+``ValueError``/``OverflowError`` for an integer of thousands of digits, ``inf`` for ``1e400``)
+or allocate without a bound. The loaders here check, in this order, before anything else looks at
+the content:
+
+1. the size of the file (:data:`MAX_JSON_BYTES`, :data:`MAX_TOML_BYTES`), read with a bounded
+   read so a growing or special file cannot exceed it either;
+2. UTF-8;
+3. the parse itself, with integers limited to :data:`MAX_INT_DIGITS` digits and floats required
+   to be finite (JSON), and a recursion failure reported as nesting too deep;
+4. the nesting depth of the parsed value, at most :data:`MAX_DEPTH` containers (an iterative
+   walk), so no later recursive consumer (schema validation, ``dict`` copies) can overflow.
+
+Every failure raises the error class the caller names (a subclass of
+:class:`~ilctool.errors.IlcError`) with one line ``<file>: <problem>``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, NoReturn
+
+from ilctool.errors import FileFormatError, IlcError
+
+__all__ = [
+    "MAX_JSON_BYTES",
+    "MAX_TOML_BYTES",
+    "MAX_DEPTH",
+    "MAX_INT_DIGITS",
+    "read_bounded",
+    "loads_json",
+    "load_json",
+    "loads_toml",
+    "load_toml",
+    "check_depth",
+]
+
+#: Largest JSON document (model, fit, corrections, history) read, bytes. A 256-state model is
+#: about 3 MB; the cap bounds the parsed size to a few hundred MB even for ``[[],[],...]``.
+MAX_JSON_BYTES = 16 << 20
+#: Largest TOML file (topic map, scenario) read, bytes.
+MAX_TOML_BYTES = 1 << 20
+#: Deepest nesting of arrays/objects (tables) accepted; ilctool's own files need at most 5.
+MAX_DEPTH = 64
+#: Most digits of an integer literal; 64-bit nanosecond stamps have 19.
+MAX_INT_DIGITS = 64
+
+ErrorClass = Callable[[str], IlcError]
+
+
+def _fail(error: ErrorClass, message: str) -> NoReturn:
+    raise error(message) from None
+
+
+def read_bounded(path: str | os.PathLike[str], what: str, max_bytes: int,
+                 error: ErrorClass = FileFormatError) -> bytes:
+    """The bytes of ``path``, refusing a file larger than ``max_bytes``.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    what : str
+        What the file should be, for messages (``"model file"``, ``"topic map"``).
+    max_bytes : int
+        Largest size accepted, bytes. At most ``max_bytes + 1`` bytes are ever read.
+    error : callable
+        The :class:`~ilctool.errors.IlcError` subclass to raise.
+
+    Raises
+    ------
+    IlcError
+        Missing, a directory, unreadable, or too large: ``<path>: <problem>``.
+    """
+    p = Path(path)
+    try:
+        with open(p, "rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            if size > max_bytes:
+                _fail(error, f"{p}: {size} bytes, more than the {max_bytes} bytes a {what} may "
+                             "have")
+            data = fh.read(max_bytes + 1)
+    except FileNotFoundError:
+        _fail(error, f"{p}: no such file")
+    except IsADirectoryError:
+        _fail(error, f"{p}: is a directory, expected a {what}")
+    except OSError as exc:
+        _fail(error, f"{p}: cannot read ({exc.strerror or exc})")
+    if len(data) > max_bytes:  # a file that grew, or a device/FIFO with no size
+        _fail(error, f"{p}: more than the {max_bytes} bytes a {what} may have")
+    return data
+
+
+def check_depth(value: Any, where: str, limit: int = MAX_DEPTH,
+                error: ErrorClass = FileFormatError, int64: bool = False) -> None:
+    """Refuse a parsed value nested deeper than ``limit`` lists/dicts (iterative, no recursion).
+
+    With ``int64``, also refuse an integer outside the signed 64-bit range (TOML's integers).
+
+    Raises
+    ------
+    IlcError
+        ``<where>: nested more than <limit> levels deep`` (or an integer out of range).
+    """
+    stack: list[tuple[Any, int]] = [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        if int64 and isinstance(item, int) and not -(1 << 63) <= item < (1 << 63):
+            _fail(error, f"{where}: an integer of {item.bit_length()} bits is out of the "
+                         "64-bit range")
+        if isinstance(item, dict):
+            children: Any = item.values()
+        elif isinstance(item, list):
+            children = item
+        else:
+            continue
+        if depth > limit:
+            _fail(error, f"{where}: nested more than {limit} levels deep")
+        stack.extend((c, depth + 1) for c in children
+                     if isinstance(c, dict | list) or (int64 and isinstance(c, int)))
+
+
+def _parse_int(text: str) -> int:
+    digits = len(text.lstrip("-"))
+    if digits > MAX_INT_DIGITS:
+        raise ValueError(f"an integer of {digits} digits (at most {MAX_INT_DIGITS})")
+    return int(text)
+
+
+def _parse_float(text: str) -> float:
+    if len(text) > 1000:
+        raise ValueError(f"a number of {len(text)} characters")
+    value = float(text)
+    if value in (float("inf"), float("-inf")):
+        raise ValueError(f"number {text[:40]} is out of the range of a double")
+    return value
+
+
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not allowed")
+
+
+def _decode(data: bytes, where: str, what: str, error: ErrorClass) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        _fail(error, f"{where}: not UTF-8 text at byte {exc.start}, expected a {what}")
+
+
+def loads_json(text: str | bytes, where: str, what: str = "JSON file",
+               error: ErrorClass = FileFormatError) -> Any:
+    """Parse JSON text with bounded integers, finite numbers and bounded nesting.
+
+    Parameters
+    ----------
+    text : str or bytes
+        The document (bytes must be UTF-8).
+    where : str
+        The file (or other origin) for messages.
+    what : str
+        What the document should be, for messages.
+    error : callable
+        The :class:`~ilctool.errors.IlcError` subclass to raise.
+
+    Raises
+    ------
+    IlcError
+        Not UTF-8, not JSON, NaN/Infinity, a number out of range, nesting deeper than
+        :data:`MAX_DEPTH`: ``<where>: <problem>``.
+    """
+    if isinstance(text, bytes):
+        text = _decode(text, where, what, error)
+    try:
+        value = json.loads(text, parse_int=_parse_int, parse_float=_parse_float,
+                           parse_constant=_reject_constant)
+    except RecursionError:
+        _fail(error, f"{where}: nested more than {MAX_DEPTH} levels deep")
+    except ValueError as exc:  # JSONDecodeError and the hooks above
+        message = str(exc)
+        if len(message) > 200:
+            message = message[:197] + "..."
+        _fail(error, f"{where}: not valid JSON ({message})")
+    check_depth(value, where, error=error)
+    return value
+
+
+def load_json(path: str | os.PathLike[str], what: str = "JSON file",
+              error: ErrorClass = FileFormatError, max_bytes: int = MAX_JSON_BYTES) -> Any:
+    """Read and parse a JSON file: :func:`read_bounded` then :func:`loads_json`."""
+    data = read_bounded(path, what, max_bytes, error)
+    if not data.strip():
+        _fail(error, f"{path}: empty file, expected a {what}")
+    return loads_json(data, str(path), what, error)
+
+
+def loads_toml(text: str | bytes, where: str, what: str = "TOML file",
+               error: ErrorClass = FileFormatError) -> dict[str, Any]:
+    """Parse TOML text with bounded nesting (``tomllib``; no recursion failure escapes).
+
+    Raises
+    ------
+    IlcError
+        Not UTF-8, not TOML, or nesting deeper than :data:`MAX_DEPTH`.
+    """
+    import tomllib
+
+    if isinstance(text, bytes):
+        text = _decode(text, where, what, error)
+    try:
+        value = tomllib.loads(text)
+    except RecursionError:
+        _fail(error, f"{where}: nested more than {MAX_DEPTH} levels deep")
+    except tomllib.TOMLDecodeError as exc:
+        _fail(error, f"{where}: not valid TOML ({exc})")
+    except ValueError:  # an integer beyond Python's int/str conversion limit (4300 digits)
+        _fail(error, f"{where}: an integer literal is out of the 64-bit range")
+    check_depth(value, where, error=error, int64=True)
+    return value
+
+
+def load_toml(path: str | os.PathLike[str], what: str = "TOML file",
+              error: ErrorClass = FileFormatError,
+              max_bytes: int = MAX_TOML_BYTES) -> dict[str, Any]:
+    """Read and parse a TOML file: :func:`read_bounded` then :func:`loads_toml`."""
+    return loads_toml(read_bounded(path, what, max_bytes, error), str(path), what, error)
