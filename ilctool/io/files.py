@@ -2,9 +2,11 @@
 
 Every file is UTF-8 JSON with sorted keys, floats at full (round-trip) precision and a
 ``"format": "ilctool.<kind>/1"`` tag, validated against ``schemas/<kind>.schema.json`` (JSON Schema
-draft 2020-12) on write and on read. Writes are atomic (temporary file in the target directory,
-then ``os.replace``) and never overwrite an existing file unless ``force`` is given. NaN and
-infinity are refused both ways. Nothing is loaded with pickle or eval.
+draft 2020-12) on write and on read. Reads are bounded (:mod:`ilctool.io.safe_load`). Writes go
+through :mod:`ilctool.io.outputs` (re-exported here): a scratch file beside the target,
+published in one exclusive step unless ``force`` is given; an output equal to an input and a
+directory tree are always refused. NaN and infinity are refused both ways. Nothing is loaded
+with pickle or eval.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from collections.abc import Callable, Mapping
 from functools import cache
 from pathlib import Path
@@ -21,7 +22,22 @@ from typing import Any
 import numpy as np
 
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
-from ilctool.errors import FileFormatError, IlcError, OutputError, OutputExistsError
+from ilctool.errors import FileFormatError, IlcError
+from ilctool.io.outputs import (
+    SCRATCH_PREFIX,
+    STALE_SCRATCH_S,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_outputs,
+    clean_stale_scratch,
+    is_log_directory,
+    output_exists,
+    prepare_output_dir,
+    publish,
+    remove_scratch,
+    scratch_path,
+    staged_output,
+)
 from ilctool.io.safe_load import load_json
 
 __all__ = [
@@ -29,6 +45,19 @@ __all__ = [
     "SCHEMA_DIR",
     "atomic_write_text",
     "atomic_write_bytes",
+    "SCRATCH_PREFIX",
+    "STALE_SCRATCH_S",
+    "MAX_MODEL_STATES",
+    "MAX_CHANNELS",
+    "check_outputs",
+    "clean_stale_scratch",
+    "is_log_directory",
+    "output_exists",
+    "prepare_output_dir",
+    "publish",
+    "remove_scratch",
+    "scratch_path",
+    "staged_output",
     "dumps",
     "validate_document",
     "load_document",
@@ -64,56 +93,6 @@ def sha256_file(path: str | os.PathLike[str]) -> str:
             for block in iter(lambda: fh.read(1 << 20), b""):
                 h.update(block)
     return h.hexdigest()
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes, *, force: bool = False) -> Path:
-    """Write ``data`` to ``path`` atomically; refuse to replace an existing file unless ``force``.
-
-    Raises
-    ------
-    OutputExistsError
-        ``path`` exists and ``force`` is false, or is a directory.
-    OutputError
-        The file cannot be written (permissions, a parent that is a file, disk full).
-    """
-    target = Path(path)
-    if target.is_dir():
-        raise OutputExistsError(f"{target}: is a directory")
-    if target.exists() and not force:
-        raise OutputExistsError(f"{target}: already exists (use --force to overwrite)")
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{target}: cannot create the directory {target.parent} "
-                          f"({exc.strerror or exc})") from None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    except OSError as exc:
-        raise OutputError(f"{target}: cannot write ({exc.strerror or exc})") from None
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual mode
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise OutputError(f"{target}: cannot write ({exc.strerror or exc})") from None
-        raise
-    return target
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str, *, force: bool = False) -> Path:
-    """UTF-8 text version of :func:`atomic_write_bytes`."""
-    return atomic_write_bytes(path, text.encode("utf-8"), force=force)
 
 
 def dumps(document: Mapping[str, Any]) -> str:
