@@ -17,7 +17,6 @@ from ilctool.cli.options import (
     parse_outputs,
 )
 from ilctool.core.types import FourierFit
-from ilctool.errors import OutputExistsError
 
 __all__ = ["command", "fit_table"]
 
@@ -87,11 +86,10 @@ def command(log_path: str, output: str, order: int, circles: int, settle: int,
     the last --circles complete circles of the iteration. Writes the fit file and prints the
     harmonic norms (paper Fig. 4) and the peak error.
     """
-    from ilctool.io.files import write_fit
+    from ilctool.io.files import check_outputs, write_fit
 
     out = Path(output)
-    if out.exists() and not force:
-        raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
+    check_outputs([out], inputs=[log_path, topics_file], force=force)
     t_start = time.perf_counter()
     fit = fit_from_options(log_path, parse_outputs(outputs), order=order, circles=circles,
                            settle=settle, window=window, iteration=iteration,

@@ -30,7 +30,7 @@ from ilctool.core.identification import (
 )
 from ilctool.core.learning import DEFAULT_GAMMA, check_gamma, model_jacobians
 from ilctool.core.types import ClosedLoopModel, HarmonicModel
-from ilctool.errors import IdentificationError, OutputExistsError
+from ilctool.errors import IdentificationError
 from ilctool.io.topics import PRESETS
 
 __all__ = ["command", "METHODS", "parse_log_args", "comparison", "format_table"]
@@ -232,11 +232,12 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
       ilctool identify exc/*.mcap --method state-space -o ss.json
       ilctool identify learn/iter*.mcap --method rls --prior model.json -o refined.json
     """
-    from ilctool.io.files import read_model, sha256_file, write_model
+    from ilctool.io.files import check_outputs, read_model, sha256_file, write_model
 
     check_gamma(gamma)
-    if Path(output).exists() and not force:
-        raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
+    check_outputs([output], force=force, inputs=[
+        *(part for item in logs for part in item.split("=")), *corrections_paths, prior_path,
+        reference_path, topics_file, fly_dir])
     show = progress_enabled(ctx)
 
     def say(text: str) -> None:

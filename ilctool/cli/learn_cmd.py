@@ -6,6 +6,7 @@ import click
 
 from ilctool.cli.options import name_values
 from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS
+from ilctool.io.files import prepare_output_dir
 from ilctool.model.rig import INPUT_NAMES
 from ilctool.workflows.learn import IterationRecord, LearnConfig, run_learning
 
@@ -76,6 +77,7 @@ def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: s
                       method=method, seed=seed, log_format=log_format,
                       noise_floor=not no_noise_floor, method_options=options,
                       hard_limits=hard)
+    prepare_output_dir(out_dir, force=force)
     click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma {gamma:g}, "
                f"order {order}, method {method}, logs in {out_dir}/")
     click.echo(_header(order))

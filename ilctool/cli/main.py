@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import logging
+import signal
 import sys
 
 import click
@@ -88,8 +89,23 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     ctx.obj["quiet"] = quiet
 
 
+def _terminate(signum: int, frame: object) -> None:
+    # SIGTERM/SIGHUP unwind like an exception, so scratch files are removed on the way out
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the console script: run the group, translating errors to exit codes."""
+    """Entry point of the console script: run the group, translating errors to exit codes.
+
+    The one error boundary: an :class:`~ilctool.errors.IlcError`, and a file system, memory or
+    recursion failure that no layer translated, become one line ``error: ...`` and exit 1
+    (``-v``: the traceback instead).
+    """
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        try:
+            signal.signal(sig, _terminate)
+        except (ValueError, OSError):  # not the main thread
+            pass
     try:
         cli.main(args=argv, prog_name="ilctool", standalone_mode=False)
     except click.exceptions.Abort:
@@ -104,6 +120,18 @@ def main(argv: list[str] | None = None) -> None:
         if _verbose_requested(argv):
             raise
         click.echo(f"error: {exc}", err=True)
+        sys.exit(1)
+    except OSError as exc:
+        if _verbose_requested(argv):
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        click.echo(f"error: {where}{exc.strerror or exc}", err=True)
+        sys.exit(1)
+    except (MemoryError, RecursionError) as exc:
+        if _verbose_requested(argv):
+            raise
+        what = "out of memory" if isinstance(exc, MemoryError) else "input nested too deeply"
+        click.echo(f"error: {what} (run with -v for the traceback)", err=True)
         sys.exit(1)
     except KeyboardInterrupt:
         click.echo("Interrupted.", err=True)

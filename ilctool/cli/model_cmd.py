@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from ilctool.cli.options import force_option, output_option
-from ilctool.errors import ModelError, OutputExistsError
+from ilctool.errors import ModelError
 from ilctool.model.lqr import LqrWeights, rig_model
 from ilctool.model.rig import INPUT_NAMES, STATE_NAMES, RigParameters, nominal
 
@@ -95,11 +95,10 @@ def command(output: str, radius: float, rate: float | None, pendulum_length: flo
       ilctool model -o fast.json --radius 0.4 --rate 4.5 --q p=800 --r a=0.5
       ilctool model -o pend.json --outputs u,v,w,p,q --force
     """
-    from ilctool.io.files import write_model
+    from ilctool.io.files import check_outputs, write_model
 
     out = Path(output)
-    if out.exists() and not force:
-        raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
+    check_outputs([out], force=force)
     params = RigParameters(radius_m=radius, omega_rad_s=rate, pendulum_length_m=pendulum_length,
                            height_m=height)
     weights = LqrWeights().with_overrides(

@@ -8,7 +8,6 @@ from pathlib import Path
 import click
 
 from ilctool.cli.options import force_option, progress_enabled
-from ilctool.errors import OutputExistsError
 
 __all__ = ["command", "FORMAT_CHOICES", "infer_format", "summary"]
 
@@ -74,6 +73,7 @@ def command(ctx: click.Context, output: str, scenario: str, circles: float,
       ilctool simulate -o it1.mcap --corrections corr01.json --seed 1
       ilctool simulate -o bag_dir --format rosbag2 --radius 0.4 --rate 3.5
     """
+    from ilctool.io.files import check_outputs
     from ilctool.io.writers import write_log
     from ilctool.model.rig import RigParameters
     from ilctool.sim.recording import to_recording
@@ -82,8 +82,7 @@ def command(ctx: click.Context, output: str, scenario: str, circles: float,
 
     target = Path(output)
     fmt = fmt or infer_format(output)
-    if (target.exists() or target.is_symlink()) and not force:
-        raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
+    check_outputs([target], inputs=[corrections_path, scenario], force=force)
     scen = load_scenario(scenario)
     overrides = {}
     if radius is not None:

@@ -20,10 +20,11 @@ from ilctool.core.learning import (
     update,
 )
 from ilctool.core.types import ClosedLoopModel, HarmonicModel
-from ilctool.errors import IlcError, MismatchError, OutputExistsError
+from ilctool.errors import IlcError, MismatchError
 from ilctool.io.export import EXPORTS, export_path
 from ilctool.io.files import (
     atomic_write_text,
+    check_outputs,
     read_corrections,
     read_fit,
     read_model,
@@ -112,9 +113,9 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     if save_fit and log_path is None:
         raise click.UsageError("--save-fit needs LOG")
     export_paths = {kind: export_path(kind, output) for kind in exports}
-    for path in (output, save_fit, *export_paths.values()):
-        if path and Path(path).exists() and not force:
-            raise OutputExistsError(f"{path}: already exists (use --force to overwrite)")
+    check_outputs([output, save_fit, *export_paths.values()], force=force,
+                  inputs=[log_path, fit_path, model_path, previous_path, reference_path,
+                          fit_opts.get("topics_file")])
     model = read_model(model_path)
     if log_path is not None:
         from ilctool.cli.options import fit_from_options
