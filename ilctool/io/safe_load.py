@@ -11,7 +11,9 @@ the content:
 2. UTF-8;
 3. the parse itself, with integers limited to :data:`MAX_INT_DIGITS` digits and floats required
    to be finite (JSON), and a recursion failure reported as nesting too deep;
-4. the nesting depth of the parsed value, at most :data:`MAX_DEPTH` containers (an iterative
+4. for TOML, a dotted key of more than :data:`MAX_DEPTH` parts is refused before parsing
+   (``tomllib``'s memory grows with the square of the parts: 20 000 parts, 40 KB, > 1 GB);
+5. the nesting depth of the parsed value, at most :data:`MAX_DEPTH` containers (an iterative
    walk), so no later recursive consumer (schema validation, ``dict`` copies) can overflow.
 
 Every failure raises the error class the caller names (a subclass of
@@ -22,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn
@@ -52,6 +55,22 @@ MAX_DEPTH = 64
 MAX_INT_DIGITS = 64
 
 ErrorClass = Callable[[str], IlcError]
+
+#: One dotted-key part and its dot (bare or quoted key), matched without backtracking and only
+#: at the start of a bare key, so a scan of the whole text is linear.
+_KEY_DOT = re.compile(r"""(?<![A-Za-z0-9_-])(?:[A-Za-z0-9_-]++|"[^"\n]*+"|'[^'\n]*+')"""
+                      r"[ \t]*+\.[ \t]*+")
+
+
+def _longest_dotted_key(text: str) -> int:
+    """The most consecutive ``part.`` of any dotted key in ``text`` (over-counts in strings)."""
+    longest = run = 0
+    end = -1
+    for m in _KEY_DOT.finditer(text):
+        run = run + 1 if m.start() == end else 1
+        end = m.end()
+        longest = max(longest, run)
+    return longest
 
 
 def _fail(error: ErrorClass, message: str) -> NoReturn:
@@ -212,6 +231,8 @@ def loads_toml(text: str | bytes, where: str, what: str = "TOML file",
 
     if isinstance(text, bytes):
         text = _decode(text, where, what, error)
+    if _longest_dotted_key(text) >= MAX_DEPTH:  # tomllib's work grows with its square
+        _fail(error, f"{where}: a dotted key of more than {MAX_DEPTH} parts (nested too deep)")
     try:
         value = tomllib.loads(text)
     except RecursionError:
