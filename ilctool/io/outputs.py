@@ -382,10 +382,10 @@ def publish(tmp: str | os.PathLike[str], target: str | os.PathLike[str], *,
             _publish_force(src, t)
         else:
             _publish_exclusive(src, t)
-    except FileExistsError:
-        raise OutputExistsError(f"{t}: already exists (use --force to overwrite)") from None
     except IlcError:
         raise
+    except FileExistsError:
+        raise OutputExistsError(f"{t}: already exists (use --force to overwrite)") from None
     except OSError as exc:
         if exc.errno in (errno.ENOTEMPTY, errno.EEXIST, errno.ENOTDIR, errno.EISDIR) \
                 and not force:

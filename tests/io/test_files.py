@@ -194,3 +194,35 @@ def test_harmonic_model_round_trip_and_forms(tmp_path, model):
     np.testing.assert_allclose(a.r, b.r)
     np.testing.assert_allclose(a.s, b.s)
     np.testing.assert_allclose(a.r0, b.r0)
+
+
+def test_model_size_is_capped_before_validation(tmp_path, model):
+    doc = files.model_to_dict(model)
+    n = files.MAX_MODEL_STATES + 1
+    doc.update(states=[f"x{i}" for i in range(n)], A_cl=[[0] * n] * n)
+    path = tmp_path / "big.json"
+    path.write_text(json.dumps(doc))
+    with pytest.raises(FileFormatError, match=f"big.json: model has {n} states .*256"):
+        files.read_model(path)
+    doc = files.model_to_dict(model)
+    doc["outputs"] = [f"y{i}" for i in range(files.MAX_CHANNELS + 1)]
+    path.write_text(json.dumps(doc))
+    with pytest.raises(FileFormatError, match="65 outputs"):
+        files.read_model(path)
+
+
+def test_hostile_json_files_are_one_line(tmp_path, model):
+    good = json.loads(files.write_model(tmp_path / "m.json", model).read_text())
+    cases = {
+        "deep": '{"format": "ilctool.model/1", "x": ' + "[" * 100_000 + "]" * 100_000 + "}",
+        "digits": json.dumps(good).replace(json.dumps(good["omega"]), "1" + "0" * 4000),
+        "inf": json.dumps(good).replace(json.dumps(good["omega"]), "-1e999"),
+        "tag": json.dumps({**good, "format": "x" * 10_000}),
+    }
+    for name, text in cases.items():
+        (tmp_path / f"{name}.json").write_text(text)
+        with pytest.raises(FileFormatError) as info:
+            files.read_model(tmp_path / f"{name}.json")
+        message = str(info.value)
+        assert message.startswith(str(tmp_path / f"{name}.json") + ": ")
+        assert "\n" not in message and len(message) < 300
