@@ -7,7 +7,6 @@ ordered by the iteration recorded in their source (or by file name).
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 from ilctool.core.types import FourierFit
 from ilctool.errors import FileFormatError
 from ilctool.io.files import load_document, read_fit
+from ilctool.io.safe_load import load_json
 
 __all__ = ["IterationRow", "RunHistory", "coefficient_norms", "load_run", "format_table"]
 
@@ -93,8 +93,8 @@ def load_run(directory: str | os.PathLike[str]) -> RunHistory:
     fits = []
     for path in sorted(d.glob("*.json")):
         try:
-            head = json.loads(path.read_text(encoding="utf-8"))
-        except (ValueError, UnicodeDecodeError, OSError):
+            head = load_json(path)
+        except FileFormatError:
             continue
         if isinstance(head, dict) and head.get("format") == "ilctool.fit/1":
             fit = read_fit(path)

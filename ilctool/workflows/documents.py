@@ -10,38 +10,22 @@ picks the writer from the type of the object.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Any
 
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import FileFormatError
+from ilctool.io.safe_load import load_json
 
 __all__ = ["FORMATS", "load", "save"]
 
 #: Format tag -> file kind of the files :func:`load` reads.
 FORMATS: dict[str, str] = {f"ilctool.{kind}/1": kind
                            for kind in ("model", "fit", "corrections", "history")}
-#: Largest file :func:`load` reads, bytes (ilctool's files are a few kB to a few MB).
-MAX_BYTES = 256 * 1024 * 1024
-
-
 def _tag(path: Path) -> object:
-    try:
-        size = path.stat().st_size
-        if size > MAX_BYTES:
-            raise FileFormatError(f"{path}: {size} bytes, more than an ilctool file holds "
-                                  f"({MAX_BYTES})")
-        doc = json.loads(path.read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise FileFormatError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise FileFormatError(f"{path}: is a directory, expected an ilctool file") from None
-    except OSError as exc:
-        raise FileFormatError(f"{path}: cannot read ({exc.strerror})") from None
-    except (UnicodeDecodeError, ValueError):
-        raise FileFormatError(f"{path}: not a JSON ilctool file") from None
+    # bounded read and parse (size, depth, numbers): ilctool.io.safe_load
+    doc = load_json(path, "JSON ilctool file", FileFormatError)
     return doc.get("format") if isinstance(doc, dict) else None
 
 

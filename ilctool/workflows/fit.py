@@ -39,7 +39,6 @@ present. Pass a :class:`~ilctool.io.topics.TopicMap` to choose.
 
 from __future__ import annotations
 
-import json
 import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
@@ -66,6 +65,7 @@ from ilctool.core.segmentation import (
 from ilctool.core.types import FourierFit
 from ilctool.errors import FitError, IlcError, LogFormatError, SegmentationError, TopicError
 from ilctool.io.readers.base import LogReader
+from ilctool.io.safe_load import loads_json
 from ilctool.io.signals import Signal, TopicInfo
 from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
 
@@ -110,8 +110,8 @@ def log_metadata(reader: LogReader) -> dict[str, dict[str, str]]:
             payloads = []
         for _, text in payloads[:1]:
             try:
-                doc = json.loads(text)
-            except (json.JSONDecodeError, TypeError):
+                doc = loads_json(text, METADATA_TOPIC, "metadata record")
+            except (IlcError, TypeError):
                 continue
             if isinstance(doc, dict):
                 for name, rec in doc.items():
