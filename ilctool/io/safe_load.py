@@ -161,6 +161,60 @@ def _parse_float(text: str) -> float:
     return value
 
 
+#: Documents shorter than this (characters) are always parsed with the number hooks.
+_HOOKS_BELOW = 1 << 16
+
+
+def _suspicious_numbers(text: str) -> bool:
+    """Whether ``text`` has a digit run longer than :data:`MAX_INT_DIGITS`, or an exponent of
+    three or more digits (``e308``, ``E+400``): the only ways to write a JSON number beyond the
+    bounds. Vectorised; false positives (digits inside strings) only select the slow path."""
+    import numpy as np
+
+    a = np.frombuffer(text.encode("utf-8", "surrogatepass"), dtype=np.uint8)
+    edges = _run_edges(np, (a >= 0x30) & (a <= 0x39))
+    starts, lengths = edges[::2], edges[1::2] - edges[::2]
+    if lengths.size == 0:
+        return False
+    if int(lengths.max()) > MAX_INT_DIGITS:
+        return True
+    before = starts[(lengths >= 3) & (starts >= 1)] - 1
+    c = a[before]
+    signed = ((c == 0x2B) | (c == 0x2D)) & (before >= 1)
+    exp = (c == 0x45) | (c == 0x65)
+    c2 = a[before[signed] - 1]
+    return bool(exp.any() or ((c2 == 0x45) | (c2 == 0x65)).any())
+
+
+def _run_edges(np: Any, mask: Any) -> Any:
+    """Start, end, start, end, ... indices of the runs of True in a boolean array."""
+    zero = np.zeros(1, np.int8)
+    return np.flatnonzero(np.diff(np.concatenate((zero, mask.view(np.int8), zero))))
+
+
+def _json_text_depth(text: str) -> int:
+    """Deepest bracket nesting of *valid* JSON text, outside strings (vectorised, exact)."""
+    import numpy as np
+
+    a = np.frombuffer(text.encode("utf-8", "surrogatepass"), dtype=np.uint8)
+    quotes = np.flatnonzero(a == 0x22)
+    edges = _run_edges(np, a == 0x5C)  # runs of backslashes: a quote after an odd run is escaped
+    starts, ends = edges[::2], edges[1::2]
+    k = np.searchsorted(ends, quotes)
+    k_ok = k < ends.size
+    run = np.zeros(quotes.size, dtype=np.int64)
+    hit = k_ok.copy()
+    hit[k_ok] = ends[k[k_ok]] == quotes[k_ok]
+    run[hit] = ends[k[hit]] - starts[k[hit]]
+    real = quotes[run % 2 == 0]
+    inside = np.zeros(a.size + 1, dtype=np.int8)
+    np.add.at(inside, real, 1)
+    outside = (np.cumsum(inside[:-1]) % 2 == 0)  # an opening quote itself counts as inside
+    step = (((a == 0x5B) | (a == 0x7B)).astype(np.int8)
+            - ((a == 0x5D) | (a == 0x7D)).astype(np.int8)) * outside
+    return int(np.cumsum(step, dtype=np.int64).max(initial=0))
+
+
 def _reject_constant(name: str) -> Any:
     raise ValueError(f"{name} is not allowed")
 
@@ -195,9 +249,16 @@ def loads_json(text: str | bytes, where: str, what: str = "JSON file",
     """
     if isinstance(text, bytes):
         text = _decode(text, where, what, error)
+    # the number hooks cost a Python call per number (4 s for 4e6 numbers): large documents
+    # without a long digit run or a 3-digit exponent, which cannot hold an out-of-range
+    # number, are parsed without them
+    strict = len(text) < _HOOKS_BELOW or _suspicious_numbers(text)
     try:
-        value = json.loads(text, parse_int=_parse_int, parse_float=_parse_float,
-                           parse_constant=_reject_constant)
+        if strict:
+            value = json.loads(text, parse_int=_parse_int, parse_float=_parse_float,
+                               parse_constant=_reject_constant)
+        else:
+            value = json.loads(text, parse_constant=_reject_constant)
     except RecursionError:
         _fail(error, f"{where}: nested more than {MAX_DEPTH} levels deep")
     except ValueError as exc:  # JSONDecodeError and the hooks above
@@ -205,7 +266,10 @@ def loads_json(text: str | bytes, where: str, what: str = "JSON file",
         if len(message) > 200:
             message = message[:197] + "..."
         _fail(error, f"{where}: not valid JSON ({message})")
-    check_depth(value, where, error=error)
+    if strict:
+        check_depth(value, where, error=error)
+    elif _json_text_depth(text) > MAX_DEPTH:  # the walk costs 0.4 s per million values
+        _fail(error, f"{where}: nested more than {MAX_DEPTH} levels deep")
     return value
 
 

@@ -110,3 +110,38 @@ def test_check_depth_is_iterative():
         deep = [deep]
     with pytest.raises(FileFormatError, match="nested more than 64"):
         safe_load.check_depth(deep, "x")
+
+
+def _depth(value) -> int:
+    if isinstance(value, list):
+        return 1 + max((_depth(v) for v in value), default=0)
+    if isinstance(value, dict):
+        return 1 + max((_depth(v) for v in value.values()), default=0)
+    return 0
+
+
+_TRICKY = st.text(alphabet='[]{}"\\,:ab\u00e9\u2028', max_size=6)
+
+
+@settings(derandomize=True, max_examples=300, deadline=None)
+@given(value=st.recursive(st.integers() | _TRICKY,
+                          lambda c: st.lists(c, max_size=3)
+                          | st.dictionaries(_TRICKY, c, max_size=3), max_leaves=25),
+       ascii_only=st.booleans())
+def test_text_depth_of_large_documents_equals_the_nesting(value, ascii_only):
+    text = json.dumps(value, ensure_ascii=ascii_only)
+    assert safe_load._json_text_depth(text) == _depth(value)
+
+
+@pytest.mark.parametrize("tail, needle", [
+    ("[" * (MAX_DEPTH + 1) + "]" * (MAX_DEPTH + 1), "nested more than 64"),
+    ("1e400", "out of the range"),
+    ("-1E+999", "out of the range"),
+    ("1" * 65, "65 digits"),
+])
+def test_large_documents_take_the_fast_path_with_the_same_bounds(tail, needle):
+    pad = ", ".join(["0.5"] * 40_000)  # > 64 KiB of ordinary numbers
+    with pytest.raises(FileFormatError, match=needle):
+        safe_load.loads_json(f"[{pad}, {tail}]", "big.json")
+    ok = f'[{pad}, "e123 1e400 {"9" * 10}", [[1.5e300]]]'
+    assert safe_load.loads_json(ok, "big.json")[-1] == [[1.5e300]]
