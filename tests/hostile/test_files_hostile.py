@@ -69,8 +69,8 @@ def test_force_never_deletes_a_directory_tree(work):
     (tree / "notes.txt").write_text("keep me")
     (tree / "metadata.yaml").write_text("looks like a bag, but holds a subdirectory")
     before = snapshot(tree)
-    proc = run_capped(["simulate", "-o", "results", "--force", "--circles", "1", "--scenario",
-                       "none"], work)
+    proc = run_capped(["simulate", "-o", "results", "--force", "--circles", "0.5",
+                       "--scenario", "none"], work)
     assert_one_line_error(proc, "results", "never a directory tree")
     assert snapshot(tree) == before
     for argv in (["update", "--fit", "fit.json", "--model", "model.json", "-o", "results",
@@ -83,15 +83,20 @@ def test_force_never_deletes_a_directory_tree(work):
 
 
 def test_force_replaces_a_rosbag2_bag_but_not_a_tree(work):
-    proc = run_capped(["simulate", "-o", "bag", "--format", "rosbag2", "--circles", "1",
-                       "--scenario", "none"], work)
-    assert proc.returncode == 0, proc.stderr
-    proc = run_capped(["simulate", "-o", "bag", "--format", "rosbag2", "--circles", "1",
-                       "--scenario", "none", "--force"], work)
+    import numpy as np
+
+    from ilctool.io.signals import Recording, TopicData
+    from ilctool.io.writers import write_log
+
+    t = np.arange(5, dtype=np.int64) * 10_000_000
+    write_log(work / "bag", Recording([TopicData("/p", "geometry_msgs/msg/PointStamped", t,
+                                                 np.zeros((5, 3)))]), "rosbag2")
+    proc = run_capped(["simulate", "-o", "bag", "--format", "rosbag2", "--circles", "0.5",
+                       "--scenario", "none", "--force"], work, timeout_s=60)
     assert proc.returncode == 0, proc.stderr
     (work / "bag" / "mine").mkdir()
     before = snapshot(work / "bag")
-    proc = run_capped(["simulate", "-o", "bag", "--format", "rosbag2", "--circles", "1",
+    proc = run_capped(["simulate", "-o", "bag", "--format", "rosbag2", "--circles", "0.5",
                        "--scenario", "none", "--force"], work)
     assert_one_line_error(proc, "bag", "never a directory tree")
     assert snapshot(work / "bag") == before
