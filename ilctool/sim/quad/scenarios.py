@@ -27,7 +27,6 @@ apply to the quad and are errors. Bundled (``ilctool/sim/quad/scenarios/*.toml``
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -35,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from ilctool.errors import ScenarioError
+from ilctool.io.safe_load import MAX_TOML_BYTES, loads_toml, read_bounded
 from ilctool.sim.disturbances import MeasurementNoise, ThrustGain, Turbulence, Wind
 from ilctool.sim.scenarios import scenario_from_mapping
 
@@ -202,11 +202,9 @@ def quad_scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = No
                         tilt_lag=tilt, delay=delay, source=source)
 
 
-def _parse_toml(text: str, where: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"scenario {where}: not valid TOML ({exc})") from None
+def _parse_toml(text: str | bytes, where: str) -> dict[str, Any]:
+    # bounded parse (nesting, dotted keys, 64-bit integers): ilctool.io.safe_load
+    return loads_toml(text, f"scenario {where}", "scenario file", ScenarioError)
 
 
 def load_quad_scenario(name_or_path: str | Path | QuadScenario) -> QuadScenario:
@@ -227,13 +225,10 @@ def load_quad_scenario(name_or_path: str | Path | QuadScenario) -> QuadScenario:
                                           name=text_name, source=src)
     path = Path(name_or_path)
     if path.suffix.lower() == ".toml" or path.is_file():
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ScenarioError(f"scenario file {path} does not exist") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"scenario file {path} cannot be read ({exc})") from None
-        return quad_scenario_from_mapping(_parse_toml(text, str(path)), name=path.stem,
+        if not path.exists():
+            raise ScenarioError(f"scenario file {path} does not exist")
+        raw = read_bounded(path, "scenario file", MAX_TOML_BYTES, ScenarioError)
+        return quad_scenario_from_mapping(_parse_toml(raw, str(path)), name=path.stem,
                                           source=str(path))
     raise ScenarioError(f"unknown quad scenario {text_name!r}; known: "
                         f"{', '.join(QUAD_SCENARIOS)} (or the path of a .toml file)")
