@@ -28,10 +28,7 @@ log is replaced only with ``force=True``.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import struct
-import tempfile
 import zlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -39,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ilctool.errors import IlcError, LogFormatError, OutputError, OutputExistsError
+from ilctool.errors import IlcError, LogFormatError, OutputExistsError
 from ilctool.io.ros.definitions import MD5, RIHS01, msgdef
 from ilctool.io.ros.encode import ENCODABLE, encode
 from ilctool.io.ros.payloads import Payloads
@@ -446,53 +443,22 @@ def _encode(recording: Recording, *, ros1: bool) -> list[_Encoded]:
     return encs
 
 
-def _replace(tmp: Path, target: Path, scratch: Path) -> None:
-    """Move ``tmp`` to ``target``, replacing what is there (files atomically).
-
-    A directory being replaced is first moved into ``scratch``; it is moved back if ``tmp``
-    cannot take its place, so a failed rename never loses the previous log.
-    """
-    if target.is_dir() and not target.is_symlink():
-        old = scratch / ".old"
-        os.replace(target, old)
-        try:
-            os.replace(tmp, target)
-        except OSError:
-            os.replace(old, target)
-            raise
-        return
-    if tmp.is_dir() and (target.exists() or target.is_symlink()):
-        target.unlink()
-    os.replace(tmp, target)
-
-
 def _atomic(target: Path, force: bool, label: str, write: Callable[[Path], None]) -> Path:
-    """Run ``write(tmp)`` on a scratch path beside ``target`` and rename the result into place."""
-    if (target.exists() or target.is_symlink()) and not force:
-        raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        scratch = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp",
-                                        dir=target.parent))
-    except OSError as exc:
-        raise OutputError(f"{target}: cannot write there ({exc.strerror or exc})") from None
-    try:
-        tmp = scratch / target.name
+    """Run ``write(tmp)`` on a scratch path beside ``target`` and publish the result.
+
+    The final step is :func:`ilctool.io.outputs.staged_output`'s: exclusive without ``force``
+    (a concurrent writer loses instead of replacing the winner's log), never replacing a
+    directory tree, and the scratch directory removed on any exit.
+    """
+    from ilctool.io.outputs import staged_output
+
+    with staged_output(target, force=force) as tmp:
         try:
             write(tmp)
         except IlcError:
             raise
         except Exception as err:  # rosbags WriterError, OSError, ...
             raise LogFormatError(f"{target.name}: writing the {label} log failed: {err}") from err
-        if (target.exists() or target.is_symlink()) and not force:
-            raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
-        try:
-            _replace(tmp, target, scratch)
-        except OSError as exc:
-            raise OutputError(f"{target}: cannot move the written log into place "
-                              f"({exc.strerror or exc})") from None
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
     return target
 
 

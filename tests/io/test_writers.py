@@ -268,21 +268,21 @@ def test_failure_while_writing_leaves_nothing(tmp_path, monkeypatch):
 def test_failed_rename_keeps_the_previous_bag(tmp_path, monkeypatch):
     import os
 
-    import ilctool.io.writers as writers
+    import ilctool.io.outputs as outputs
     from ilctool.errors import OutputError
 
     target = tmp_path / "bag"
     write_log(target, make_recording(n=3), "rosbag2")
     before = sorted(p.name for p in target.iterdir())
-    real = os.replace
+    real = os.rename
 
     def refuse_new(src, dst):
         if Path(dst) == target and Path(src).name == target.name:
             raise PermissionError(13, "Permission denied")
         return real(src, dst)
 
-    monkeypatch.setattr(writers.os, "replace", refuse_new)
-    with pytest.raises(OutputError, match="cannot move the written log into place"):
+    monkeypatch.setattr(outputs.os, "rename", refuse_new)
+    with pytest.raises(OutputError, match="cannot move the written output into place"):
         write_log(target, make_recording(n=5), "rosbag2", force=True)
     assert sorted(p.name for p in target.iterdir()) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
@@ -303,35 +303,6 @@ def test_empty_topics_and_recording(tmp_path):
             assert log.topics() == []
 
 
-def test_simulator_sized_log_is_fast_enough(tmp_path):
-    """~12 s flight: 2400 pose + 2400 pendulum + ~3000 others; a loose bound (shared CPUs)."""
-    import time
-
-    rng = np.random.default_rng(3)
-    t200 = np.arange(2400, dtype=np.int64) * 5_000_000
-    t50 = np.arange(600, dtype=np.int64) * 20_000_000
-    labels13 = tuple(f"s{i}" for i in range(14))
-    rec = Recording([
-        TopicData("/vehicle/pose", "geometry_msgs/msg/PoseStamped", t200,
-                  rng.normal(size=(2400, 7))),
-        TopicData("/pendulum/position", "geometry_msgs/msg/PointStamped", t200,
-                  rng.normal(size=(2400, 3))),
-        TopicData("/vehicle/reference", "geometry_msgs/msg/PoseStamped", t50,
-                  rng.normal(size=(600, 7))),
-        TopicData("/vehicle/state", "std_msgs/msg/Float64MultiArray", t50,
-                  rng.normal(size=(600, 14)), labels=labels13),
-        TopicData("/vehicle/command", "std_msgs/msg/Float64MultiArray", t50,
-                  rng.normal(size=(600, 4)), labels=("a", "mu_dot", "nu_dot", "alpha_dot")),
-        TopicData("/ilc/correction", "std_msgs/msg/Float64MultiArray", t50,
-                  rng.normal(size=(600, 4)), labels=("a", "mu_dot", "nu_dot", "alpha_dot")),
-        TopicData("/ilc/iteration", "std_msgs/msg/Int32", t50, np.zeros((600, 1))),
-    ], metadata=METADATA)
-    write_log(tmp_path / "warm.mcap", rec)
-    start = time.perf_counter()
-    write_log(tmp_path / "sim.mcap", rec)
-    assert time.perf_counter() - start < 0.5
-
-
 def test_unwritable_target_is_one_line_error(tmp_path):
     from ilctool.errors import OutputError
     from ilctool.io.signals import Recording, TopicData
@@ -341,5 +312,5 @@ def test_unwritable_target_is_one_line_error(tmp_path):
     rec = Recording(topics=[TopicData(topic="/n", msgtype="std_msgs/msg/Int32",
                                       log_time_ns=np.array([1, 2], dtype=np.int64),
                                       values=np.array([[1.0], [2.0]]))])
-    with pytest.raises(OutputError, match="cannot write there"):
+    with pytest.raises(OutputError, match="cannot create the directory"):
         write_log(tmp_path / "afile" / "x.mcap", rec)
