@@ -17,7 +17,6 @@ from ilctool.cli.options import (
     parse_outputs,
 )
 from ilctool.core.types import FourierFit
-from ilctool.errors import OutputExistsError
 
 __all__ = ["command", "fit_header", "fit_table", "se_note"]
 
@@ -120,12 +119,11 @@ def command(log_path: str, output: str, order: int | str, circles: int | str, se
     fit file (with the frame, the phase definition and, for --order auto, the order chosen
     and why) and prints the harmonic norms (paper Fig. 4) and the peak error.
     """
-    from ilctool.io.files import write_fit
+    from ilctool.io.files import check_outputs, write_fit
     from ilctool.workflows.fit import fit_log
 
     out = Path(output)
-    if out.exists() and not force:
-        raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
+    check_outputs([out], inputs=[log_path, topics_file], force=force)
     t_start = time.perf_counter()
     fit = fit_log(log_path, outputs=parse_outputs(outputs), path_kind=path_kind, frame=frame,
                   order_cap=order_cap,

@@ -21,7 +21,6 @@ from ilctool.core.convergence import iterations_to_reduce
 from ilctool.core.estimation import JacobianEstimate
 from ilctool.core.excitation import DESIGNS
 from ilctool.core.learning import DEFAULT_GAMMA, check_gamma
-from ilctool.errors import OutputExistsError
 from ilctool.io.topics import PRESET_NAMES
 from ilctool.workflows.identify_files import METHODS
 
@@ -195,9 +194,12 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
       ilctool identify exc/*.mcap --method state-space -o ss.json
       ilctool identify learn/iter*.mcap --method rls --prior model.json -o refined.json
     """
+    from ilctool.io.files import check_outputs
+
     check_gamma(gamma)
-    if Path(output).exists() and not force:
-        raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
+    check_outputs([output], force=force, inputs=[
+        *(part for item in logs for part in item.split("=")), *corrections_paths, prior_path,
+        reference_path, topics_file, fly_dir])
     show = progress_enabled(ctx)
 
     def say(text: str) -> None:

@@ -19,7 +19,7 @@ Formats (:data:`FORMATS`):
     A ROS 1 ``.bag`` (version 2.0, lz4 chunks) written with ``rosbags.rosbag1.Writer``; ROS 1
     has no metadata records, so the simulator also writes the ``/ilc/metadata`` String topic.
 
-Messages are serialised per topic in one vectorised step (:func:`ilctool.io.readers.cdr.encode`)
+Messages are serialised per topic in one vectorised step (:func:`ilctool.io.readers.encode`)
 and written in log-time order. Every format is written into a temporary path beside the target
 and renamed into place at the end, so a failed write never leaves a partial log, and an existing
 log is replaced only with ``force=True``.
@@ -28,10 +28,7 @@ log is replaced only with ``force=True``.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import struct
-import tempfile
 import zlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -39,8 +36,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ilctool.errors import IlcError, LogFormatError, OutputError, OutputExistsError
-from ilctool.io.readers import cdr
+from ilctool.errors import IlcError, LogFormatError, OutputExistsError
+from ilctool.io.ros.definitions import MD5, RIHS01, msgdef
+from ilctool.io.ros.encode import ENCODABLE, encode
+from ilctool.io.ros.payloads import Payloads
 from ilctool.io.signals import Recording
 
 __all__ = ["FORMATS", "QOS_PROFILES_YAML", "write_log", "write_mcap"]
@@ -89,7 +88,7 @@ class _Encoded:
     topic: str
     msgtype: str
     log_time_ns: np.ndarray  # (n,) int64
-    payloads: cdr.Payloads
+    payloads: Payloads
 
 
 # ---------------------------------------------------------------------------------------------
@@ -210,7 +209,7 @@ def _write_mcap(
         schema_ids.setdefault(e.msgtype, len(schema_ids) + 1)
     schema_recs = [
         _record(_SCHEMA, _u16(sid) + _str(mt) + _str("ros2msg")
-                + _u32(len(d := cdr.msgdef(mt, 2).encode())) + d)
+                + _u32(len(d := msgdef(mt, 2).encode())) + d)
         for mt, sid in schema_ids.items()
     ]
     channel_recs = [
@@ -375,8 +374,8 @@ def _write_rosbag2(
                                                      sort_keys=True))
     with writer:
         conns = [
-            writer.add_connection(e.topic, e.msgtype, msgdef=cdr.msgdef(e.msgtype, 2),
-                                  rihs01=cdr.RIHS01[e.msgtype], offered_qos_profiles=qos)
+            writer.add_connection(e.topic, e.msgtype, msgdef=msgdef(e.msgtype, 2),
+                                  rihs01=RIHS01[e.msgtype], offered_qos_profiles=qos)
             for e in encs
         ]
         _write_all(writer, conns, encs)
@@ -396,8 +395,8 @@ def _write_rosbag1(path: Path, encs: Sequence[_Encoded], metadata: Mapping) -> N
     writer.set_compression(Writer.CompressionFormat.LZ4)
     with writer:
         conns = [
-            writer.add_connection(e.topic, e.msgtype, msgdef=cdr.msgdef(e.msgtype, 1),
-                                  md5sum=cdr.MD5[e.msgtype])
+            writer.add_connection(e.topic, e.msgtype, msgdef=msgdef(e.msgtype, 1),
+                                  md5sum=MD5[e.msgtype])
             for e in encs
         ]
         _write_all(writer, conns, encs)
@@ -424,10 +423,10 @@ def _encode(recording: Recording, *, ros1: bool) -> list[_Encoded]:
         if td.topic in seen:
             raise LogFormatError(f"cannot write log: topic {td.topic} given twice")
         seen.add(td.topic)
-        if td.msgtype not in cdr.ENCODABLE:
+        if td.msgtype not in ENCODABLE:
             raise LogFormatError(
                 f"cannot write topic {td.topic}: unsupported message type {td.msgtype!r} "
-                f"(writable: {', '.join(cdr.ENCODABLE)})"
+                f"(writable: {', '.join(ENCODABLE)})"
             )
         log_t = np.asarray(td.log_time_ns)
         if log_t.ndim != 1 or not np.issubdtype(log_t.dtype, np.integer):
@@ -437,60 +436,29 @@ def _encode(recording: Recording, *, ros1: bool) -> list[_Encoded]:
         if log_t.shape[0] and (log_t.min() < 0 or (ros1 and log_t.max() >= 2**32 * 10**9)):
             raise LogFormatError(f"cannot write topic {td.topic}: log times out of range")
         try:
-            payloads = cdr.encode(td, ros1=ros1)
+            payloads = encode(td, ros1=ros1)
         except (ValueError, TypeError, KeyError) as err:
             raise LogFormatError(f"cannot write topic {td.topic}: {err}") from None
         encs.append(_Encoded(td.topic, td.msgtype, log_t, payloads))
     return encs
 
 
-def _replace(tmp: Path, target: Path, scratch: Path) -> None:
-    """Move ``tmp`` to ``target``, replacing what is there (files atomically).
-
-    A directory being replaced is first moved into ``scratch``; it is moved back if ``tmp``
-    cannot take its place, so a failed rename never loses the previous log.
-    """
-    if target.is_dir() and not target.is_symlink():
-        old = scratch / ".old"
-        os.replace(target, old)
-        try:
-            os.replace(tmp, target)
-        except OSError:
-            os.replace(old, target)
-            raise
-        return
-    if tmp.is_dir() and (target.exists() or target.is_symlink()):
-        target.unlink()
-    os.replace(tmp, target)
-
-
 def _atomic(target: Path, force: bool, label: str, write: Callable[[Path], None]) -> Path:
-    """Run ``write(tmp)`` on a scratch path beside ``target`` and rename the result into place."""
-    if (target.exists() or target.is_symlink()) and not force:
-        raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        scratch = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp",
-                                        dir=target.parent))
-    except OSError as exc:
-        raise OutputError(f"{target}: cannot write there ({exc.strerror or exc})") from None
-    try:
-        tmp = scratch / target.name
+    """Run ``write(tmp)`` on a scratch path beside ``target`` and publish the result.
+
+    The final step is :func:`ilctool.io.outputs.staged_output`'s: exclusive without ``force``
+    (a concurrent writer loses instead of replacing the winner's log), never replacing a
+    directory tree, and the scratch directory removed on any exit.
+    """
+    from ilctool.io.outputs import staged_output
+
+    with staged_output(target, force=force) as tmp:
         try:
             write(tmp)
         except IlcError:
             raise
         except Exception as err:  # rosbags WriterError, OSError, ...
             raise LogFormatError(f"{target.name}: writing the {label} log failed: {err}") from err
-        if (target.exists() or target.is_symlink()) and not force:
-            raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
-        try:
-            _replace(tmp, target, scratch)
-        except OSError as exc:
-            raise OutputError(f"{target}: cannot move the written log into place "
-                              f"({exc.strerror or exc})") from None
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
     return target
 
 
@@ -505,7 +473,7 @@ def write_log(
         Target file (``mcap``, ``rosbag1``) or bag directory (``rosbag2``, ``rosbag2-mcap``).
     recording : Recording
         Topics (see :class:`~ilctool.io.signals.TopicData` for the value layout per type;
-        :func:`ilctool.io.readers.cdr.encode` for the few types that use ``labels``) and
+        :func:`ilctool.io.readers.encode` for the few types that use ``labels``) and
         metadata records.
     fmt : {"mcap", "rosbag2", "rosbag2-mcap", "rosbag1"}
     force : bool
