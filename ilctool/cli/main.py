@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("ilctool.cli.simulate_cmd", "Fly the simulated rig and write a log."),
     "learn": ("ilctool.cli.learn_cmd", "Run the whole learning experiment on the simulator."),
     "report": ("ilctool.cli.report_cmd", "Plot convergence and paths of a learning run."),
+    "batch": ("ilctool.cli.batch_cmd", "Fit, update or inspect many logs at once, on Dask."),
 }
 
 

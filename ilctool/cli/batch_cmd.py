@@ -1,0 +1,195 @@
+"""``ilctool batch fit|update|inspect``: many logs at once, on Dask."""
+
+from __future__ import annotations
+
+import logging
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import click
+
+from ilctool.cli.options import (
+    fit_options,
+    parse_outputs,
+    parse_window,
+    progress_enabled,
+    topic_map_from_options,
+)
+
+__all__ = ["command"]
+
+#: Error rows printed in full after a batch; the rest are in the summary.
+SHOWN_ERRORS = 20
+
+
+def _vehicles(text: str) -> str | tuple[str, ...] | None:
+    if text == "auto":
+        return "auto"
+    if text == "none":
+        return None
+    names = tuple(v.strip() for v in text.split(",") if v.strip())
+    if not names or len(set(names)) != len(names):
+        raise click.BadParameter(f"expected auto, none or distinct names cf1,cf2; got {text!r}",
+                                 param_hint="--vehicles")
+    return names
+
+
+def _batch_options(func: Callable[..., Any]) -> Callable[..., Any]:
+    decorators = [
+        click.argument("patterns", metavar="GLOB...", nargs=-1, required=True),
+        click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True,
+                     help="Output directory: one output per log, summary.parquet and "
+                          "summary.csv."),
+        click.option("--vehicles", default="auto", show_default=True,
+                     help="auto (one output per vehicle when a log holds several), none, or "
+                          "names cf1,cf2 (per vehicle in every log)."),
+        click.option("--workers", type=click.IntRange(min=0), default=None,
+                     help="Worker processes of a local Dask cluster (default: the cores); "
+                          "0 runs in this process."),
+        click.option("--scheduler", default=None, metavar="ADDRESS",
+                     help="Existing Dask scheduler, e.g. tcp://host:8786 (workers must see "
+                          "the logs and --out under the same paths)."),
+        click.option("--force", is_flag=True,
+                     help="Redo every log, even those whose outputs are up to date."),
+    ]
+    for decorator in reversed(decorators):
+        func = decorator(func)
+    return func
+
+
+def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None,
+         scheduler: str | None, vehicles: str, preset_name: str | None,
+         topics_file: str | None, **settings: Any) -> None:
+    from ilctool.workflows.batch import BatchSettings, expand_logs, run_batch
+
+    if scheduler is not None and workers is not None:
+        raise click.UsageError("give --workers or --scheduler, not both")
+    tmap = topic_map_from_options(preset_name, topics_file)
+    wanted = _vehicles(vehicles)
+    if tmap is not None and isinstance(wanted, tuple):
+        raise click.UsageError("--vehicles NAMES cannot be combined with --preset/--topics")
+    logs, empty = expand_logs(patterns, exclude=out_dir)
+    for pattern in empty:
+        click.echo(f"warning: {pattern}: matches no log", err=True)
+    if not logs:
+        raise click.UsageError("no log matched " + " ".join(patterns))
+    cfg = BatchSettings(kind=kind, topic_map=tmap, vehicles=None if tmap else wanted,
+                        **settings)
+    ctx = click.get_current_context()
+    show = progress_enabled(ctx)
+    if (ctx.find_root().obj or {}).get("verbose", 0) < 2:
+        # Dask's own INFO lines (scheduler, nannies, workers) only with -vv; importing
+        # distributed sets its loggers' levels, so import it first
+        if workers != 0 or scheduler is not None:
+            import distributed  # noqa: F401
+
+        logging.getLogger("distributed").setLevel(logging.WARNING)
+    with click.progressbar(length=len(logs), label=f"batch {kind}", file=sys.stderr,
+                           show_pos=True, hidden=not show) as bar:
+        result = run_batch(logs, out_dir, cfg, workers=workers, scheduler=scheduler,
+                           progress=lambda done, total, rows: bar.update(1))
+    errors = [r for r in result.rows if r.status == "error"]
+    for r in errors[:SHOWN_ERRORS]:
+        named = r.message.startswith(Path(r.log).name)
+        click.echo(f"error: {r.message}" if named else f"error: {r.log}: {r.message}", err=True)
+    if len(errors) > SHOWN_ERRORS:
+        click.echo(f"... and {len(errors) - SHOWN_ERRORS} more errors (see the summary)",
+                   err=True)
+    c = result.counts
+    click.echo(f"{len(logs)} logs, {len(result.rows)} rows: {c['ok']} done, {c['skipped']} "
+               f"up to date, {c['error']} errors in {result.seconds:.1f} s; wrote "
+               f"{result.summary_parquet} and {result.summary_csv}")
+
+
+def _fit_settings(order: int, circles: int, settle: int, window: str | None,
+                  iteration: int | None, max_gap: float, stamp: str, fmt: str | None,
+                  pendulum_length: float | None) -> dict[str, Any]:
+    return {"order": order, "circles": circles, "settle": settle,
+            "window": parse_window(window), "iteration": iteration, "max_gap_s": max_gap,
+            "stamp": stamp, "fmt": fmt, "pendulum_length_m": pendulum_length}
+
+
+@click.group("batch", context_settings={"help_option_names": ["-h", "--help"]})
+def command() -> None:
+    """Fit, update or inspect many logs at once, on a local or an existing Dask cluster.
+
+    One output per log (and per vehicle of a multi-vehicle log) in --out, named after the log
+    (flight03.mcap -> flight03.fit.json); summary.parquet and summary.csv with one row per log:
+    laps, error norms, status, the one-line error of a bad log. Outputs are written atomically
+    and record the sha256 of their log: re-running skips what is up to date, so an interrupted
+    batch resumes.
+    """
+
+
+@command.command("fit", epilog="""\b
+Examples:
+  ilctool batch fit 'archive/**/*.mcap' --out fits/
+  ilctool batch fit 'show/*.bag' --vehicles auto --workers 8 --out fits/
+  ilctool batch fit 'archive/*' --scheduler tcp://10.0.0.5:8786 --out /shared/fits
+""")
+@_batch_options
+@fit_options
+@click.option("--outputs", default="u,v,w", show_default=True,
+              help="Errors to fit, from u,v,w,p,q.")
+def fit_command(patterns: tuple[str, ...], out_dir: str, vehicles: str, workers: int | None,
+                scheduler: str | None, force: bool, preset_name: str | None,
+                topics_file: str | None, outputs: str, **fit_opts: Any) -> None:
+    """Fit every log matched by GLOB... as ``ilctool fit`` does: NAME.fit.json each."""
+    _run("fit", patterns, out_dir, workers, scheduler, vehicles, preset_name, topics_file,
+         outputs=parse_outputs(outputs), force=force, **_fit_settings(**fit_opts))
+
+
+@command.command("update", epilog="""\b
+Examples:
+  ilctool batch update 'iter0/*.mcap' --model model.json --out iter1/
+  ilctool batch update 'iter1/logs/*.mcap' --model model.json --previous iter1/ --out iter2/
+""")
+@_batch_options
+@click.option("--model", "model_path", type=click.Path(dir_okay=False, exists=True),
+              required=True, help="Closed-loop model file (ilctool model or identify).")
+@click.option("--previous", "previous_dir", type=click.Path(file_okay=False, exists=True),
+              default=None,
+              help="Directory of the corrections each log flew: NAME.corrections.json per log "
+                   "(the --out of the previous batch update). Omit to start from zero.")
+@click.option("--gamma", type=float, default=0.3, show_default=True,
+              help="Learning rate, 0 < gamma <= 1.")
+@click.option("--rcond", type=float, default=1e-6, show_default=True,
+              help="Pseudo-inverse cut-off, relative to the largest singular value of J_k.")
+@fit_options
+def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
+                   workers: int | None, scheduler: str | None, force: bool, model_path: str,
+                   previous_dir: str | None, gamma: float, rcond: float,
+                   preset_name: str | None, topics_file: str | None, **fit_opts: Any) -> None:
+    """Fit every log and compute its next corrections (pinv law, ``ilctool update LOG``):
+    NAME.fit.json and NAME.corrections.json each.
+
+    Each log (each vehicle) has its own corrections chain: with --previous DIR, the log NAME
+    flew DIR/NAME.corrections.json, so the --out of one batch update is the --previous of the
+    next when the logs keep their names (iter1/cf07.mcap, iter2/cf07.mcap).
+    """
+    _run("update", patterns, out_dir, workers, scheduler, vehicles, preset_name, topics_file,
+         model=model_path, previous=previous_dir, gamma=gamma, rcond=rcond, force=force,
+         **_fit_settings(**fit_opts))
+
+
+@command.command("inspect", epilog="""\b
+Examples:
+  ilctool batch inspect 'archive/**/*' --out info/
+""")
+@_batch_options
+@click.option("--preset", "preset_name", default=None,
+              help="Topic preset (default: the first preset whose topics the log has).")
+@click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
+              help="TOML topic map: role -> topic, fields, child_frame.")
+@click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
+              show_default=True, help="Sample time: header stamp or record (log) time.")
+@click.option("--format", "fmt", default=None, help="Log format (default: detected).")
+def inspect_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
+                    workers: int | None, scheduler: str | None, force: bool,
+                    preset_name: str | None, topics_file: str | None, stamp: str,
+                    fmt: str | None) -> None:
+    """Describe every log as ``ilctool inspect --json`` does: NAME.inspect.json each."""
+    _run("inspect", patterns, out_dir, workers, scheduler, vehicles, preset_name, topics_file,
+         stamp=stamp, fmt=fmt, force=force)

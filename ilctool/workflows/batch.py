@@ -1,0 +1,740 @@
+"""Many logs at once: fit, update or inspect an archive or a fleet, on Dask.
+
+>>> result = run_batch(["archive/a.mcap", "archive/b.bag"], "out", BatchSettings("fit"),
+...                    workers=2)                                     # doctest: +SKIP
+>>> result.counts                                                     # doctest: +SKIP
+{'ok': 2, 'skipped': 0, 'error': 0}
+
+Tasks
+-----
+One task per log, :func:`process_log`: it receives the log's path, its output name, the
+output directory and the :class:`BatchSettings` (all small), and returns the log's
+:class:`BatchRow` rows (one per vehicle). Every output is written by the task, atomically
+(:mod:`ilctool.io.files`), so a killed batch leaves whole files or none; nothing large travels
+through the scheduler. The same task runs on a :class:`distributed.LocalCluster` of processes
+(``workers=N``, one thread each), on an existing cluster (``scheduler="tcp://host:8786"``;
+the workers must see the logs and the output directory under the same paths), or in this
+process (``workers=0``, for debugging).
+
+Outputs
+-------
+Per log ``L`` with output name ``NAME`` (:func:`output_names`), and per vehicle ``V`` when the
+log holds several (``NAME.V``):
+
+============ ===================================================================================
+kind         files in the output directory
+============ ===================================================================================
+``fit``      ``NAME.fit.json``: what ``ilctool fit L`` writes (byte for byte)
+``update``   ``NAME.fit.json`` (outputs of the model) and ``NAME.corrections.json``: what
+             ``ilctool update L --model M [--previous P]`` writes, ``P`` being
+             ``PREVIOUS/NAME.corrections.json`` (the per-log ``--previous`` convention: the
+             output directory of the batch that computed the corrections the logs flew)
+``inspect``  ``NAME.inspect.json``: ``{"sha256", "vehicle", "stamp", "description"}`` with
+             the description of ``ilctool inspect --json``
+============ ===================================================================================
+
+plus ``summary.parquet`` and ``summary.csv`` (:data:`SUMMARY_COLUMNS`, one row per log and
+vehicle). A log that cannot be done (unreadable, a missing topic, no circle, ...) is a row with
+status ``error`` and its one-line message; the others go on.
+
+Resuming
+--------
+An output is *up to date* when it records the sha256 of the log it came from (``source.sha256``
+of a fit, ``provenance.fit.sha256`` of corrections, ``sha256`` of an inspect file) and the
+settings that matter (order, outputs, circles, settle, iteration, stamp, topic map; the model's
+and the previous corrections' sha256 for an update). Re-running a batch skips up-to-date
+outputs (status ``skipped``, the row filled from the output), so an interrupted batch resumes
+where it stopped. An existing output that is not up to date is an error row unless
+``force``; ``force`` redoes everything.
+
+Vehicles
+--------
+``vehicles="auto"`` looks for several vehicles in each log (:mod:`ilctool.io.vehicles`): two or
+more give one output per vehicle; otherwise the log is done as a single-vehicle log (the preset
+auto-detected as ``ilctool fit`` does). A tuple of names asks for those vehicles in every log
+(each a row, an error where the log lacks it); ``None`` never splits a log.
+"""
+
+from __future__ import annotations
+
+import glob
+import hashlib
+import io
+import json
+import logging
+import os
+import re
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ilctool.errors import IlcError, OutputError, TopicError
+from ilctool.io.topics import TopicMap
+
+__all__ = ["BATCH_KINDS", "SUMMARY_COLUMNS", "SUMMARY_NAME", "BatchRow", "BatchResult",
+           "BatchSettings", "expand_logs", "output_names", "process_log", "run_batch",
+           "write_summary"]
+
+log = logging.getLogger(__name__)
+
+#: What a batch does to each log.
+BATCH_KINDS = ("fit", "update", "inspect")
+#: File stem of the summary tables.
+SUMMARY_NAME = "summary"
+#: Suffixes dropped from a log's file name to make its output name.
+_LOG_SUFFIXES = frozenset({".mcap", ".bag", ".ulg", ".csv", ".parquet", ".db3"})
+_UNSAFE = re.compile(r"[^A-Za-z0-9_.+-]")
+#: Positions among the outputs: the error norms of the summary are taken over these.
+_POSITIONS = ("u", "v", "w")
+_MAX_MESSAGE = 400
+
+
+@dataclass(frozen=True)
+class BatchSettings:
+    """What to do to every log (the options of ``ilctool fit`` / ``update`` / ``inspect``).
+
+    Attributes
+    ----------
+    kind : {"fit", "update", "inspect"}
+    order, circles, settle, window, iteration, max_gap_s, stamp, fmt, min_radius_m,
+    pendulum_length_m, outputs
+        As :func:`ilctool.workflows.fit.fit_log` (``outputs``: ``fit`` only; ``update`` fits
+        the model's outputs).
+    topic_map : TopicMap, optional
+        One topic map for every log (then logs are never split into vehicles).
+    vehicles : "auto", tuple of str or None
+        Vehicles per log (module docstring).
+    model : str, optional
+        ``update``: the model file.
+    previous : str, optional
+        ``update``: directory of the previous corrections, ``NAME.corrections.json`` per log.
+    gamma, rcond, method
+        ``update``: the learning law (``ilctool update``).
+    force : bool
+        Redo and overwrite outputs even when up to date.
+    """
+
+    kind: str = "fit"
+    order: int = 1
+    circles: int = 3
+    settle: int = 2
+    window: tuple[float, float] | None = None
+    iteration: int | None = None
+    max_gap_s: float = 0.25
+    stamp: str = "header"
+    fmt: str | None = None
+    min_radius_m: float = 0.05
+    pendulum_length_m: float | None = None
+    outputs: tuple[str, ...] = ("u", "v", "w")
+    topic_map: TopicMap | None = None
+    vehicles: str | tuple[str, ...] | None = "auto"
+    model: str | None = None
+    previous: str | None = None
+    gamma: float = 0.3
+    rcond: float = 1e-6
+    method: str = "pinv"
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        if self.kind not in BATCH_KINDS:
+            raise ValueError(f"batch kind must be one of {', '.join(BATCH_KINDS)}, "
+                             f"got {self.kind!r}")
+        if self.kind == "update" and self.model is None:
+            raise ValueError("a batch update needs a model")
+        if isinstance(self.vehicles, str) and self.vehicles != "auto":
+            raise ValueError(f"vehicles must be 'auto', a tuple of names or None, "
+                             f"got {self.vehicles!r}")
+        object.__setattr__(self, "outputs", tuple(self.outputs))
+
+
+@dataclass(frozen=True)
+class BatchRow:
+    """One row of the summary: one log (and vehicle).
+
+    Attributes
+    ----------
+    log : str
+        The log's path.
+    vehicle : str
+        The vehicle (``""`` for a single-vehicle log).
+    topic : str
+        The measured topic (``topic[child_frame]`` for a tf tree).
+    output : str
+        The output file (name in the output directory).
+    status : {"ok", "skipped", "error"}
+    message : str
+        The one-line error, a warning (``update``: the prediction warning) or ``""``.
+    laps : int
+        Circles fitted (``inspect``: complete circles).
+    omega : float
+        Circle rate, rad/s (NaN if unknown).
+    a0_norm, a1_norm, b1_norm : float
+        :math:`\\|a_0\\|`, :math:`\\|a_1\\|`, :math:`\\|b_1\\|` over the position outputs
+        u, v, w, m.
+    e_norm : float
+        Norm of all fitted coefficients, m.
+    peak_horizontal, peak_w : float
+        Peak horizontal and height error over the fitted circles, m.
+    sha256 : str
+        The log's sha256.
+    seconds : float
+        Wall time of the log's task (0 for skipped rows).
+    """
+
+    log: str
+    vehicle: str = ""
+    topic: str = ""
+    output: str = ""
+    status: str = "error"
+    message: str = ""
+    laps: int = 0
+    omega: float = float("nan")
+    a0_norm: float = float("nan")
+    a1_norm: float = float("nan")
+    b1_norm: float = float("nan")
+    e_norm: float = float("nan")
+    peak_horizontal: float = float("nan")
+    peak_w: float = float("nan")
+    sha256: str = ""
+    seconds: float = 0.0
+
+
+#: Columns of the summary tables, in order.
+SUMMARY_COLUMNS: tuple[str, ...] = tuple(f.name for f in fields(BatchRow))
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """The rows of a batch (in the order of the logs) and the summary files written."""
+
+    rows: tuple[BatchRow, ...]
+    summary_parquet: Path
+    summary_csv: Path
+    seconds: float = 0.0
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def frame(self) -> Any:
+        """The summary as a :class:`pandas.DataFrame`."""
+        return _frame(self.rows)
+
+
+# ------------------------------------------------------------------------------------------
+# logs and names
+# ------------------------------------------------------------------------------------------
+def expand_logs(patterns: Iterable[str], exclude: Path | str | None = None
+                ) -> tuple[list[Path], list[str]]:
+    """The logs matched by shell-style patterns (``**`` recursive), and the patterns that
+    matched nothing.
+
+    A pattern that names an existing path is that path. Hidden names are not matched; paths
+    inside another match (the files of a ROS 2 bag directory) and inside ``exclude`` (the output
+    directory) are dropped; duplicates are kept once, in the order first matched.
+    """
+    ex = Path(exclude).resolve() if exclude is not None else None
+    found: dict[Path, None] = {}
+    empty: list[str] = []
+    for pattern in patterns:
+        p = Path(pattern)
+        hits = [p] if p.exists() else [Path(h) for h in sorted(glob.glob(pattern,
+                                                                        recursive=True))]
+        hits = [h for h in hits if not h.name.startswith(".")]
+        if not hits:
+            empty.append(pattern)
+        for h in hits:
+            r = h.resolve()
+            if ex is not None and (r == ex or ex in r.parents):
+                continue
+            found.setdefault(r, None)
+    paths = list(found)
+    dirs = {p for p in paths if p.is_dir()}
+    return [p for p in paths if not any(d in p.parents for d in dirs)], empty
+
+
+def _stem(path: Path) -> str:
+    return path.stem if path.suffix.lower() in _LOG_SUFFIXES and not path.is_dir() \
+        else path.name
+
+
+def output_names(logs: Sequence[Path | str]) -> list[str]:
+    """Output names of logs: stable (from the path only) and distinct.
+
+    A log's name is its file name without the log suffix (``flight03.mcap`` -> ``flight03``;
+    a bag directory keeps its name). Logs whose names collide get the full file name
+    (``flight.mcap``, ``flight.bag``), then as many parent directories as needed
+    (``day1__flight.mcap``). Characters other than letters, digits and ``_.+-`` become ``_``.
+    """
+    paths = [Path(p).resolve() for p in logs]
+
+    def name(p: Path, level: int) -> str:
+        if level == 0:
+            return _UNSAFE.sub("_", _stem(p))
+        parts = p.parts[1:][-level:] if level <= len(p.parts) - 1 else p.parts[1:]
+        return "__".join(_UNSAFE.sub("_", x) for x in parts)
+
+    levels = [0] * len(paths)
+    for _ in range(64):
+        names = [name(p, lv) for p, lv in zip(paths, levels, strict=True)]
+        groups: dict[str, list[int]] = {}
+        for i, n in enumerate(names):
+            groups.setdefault(n, []).append(i)
+        clash = [i for g in groups.values() if len(g) > 1 for i in g]
+        if not clash:
+            return names
+        for i in clash:
+            levels[i] += 1
+    # sanitising merged different paths: make them distinct with a hash of the path
+    return [f"{n}-{hashlib.sha256(str(p).encode()).hexdigest()[:8]}"
+            for n, p in zip(names, paths, strict=True)]
+
+
+def _vehicle_name(vehicle: str) -> str:
+    return _UNSAFE.sub("_", vehicle)
+
+
+# ------------------------------------------------------------------------------------------
+# the task
+# ------------------------------------------------------------------------------------------
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split())
+    return text if len(text) <= _MAX_MESSAGE else text[:_MAX_MESSAGE - 3] + "..."
+
+
+def _norms(doc: Mapping[str, Any]) -> dict[str, float]:
+    """Summary norms of a fit document."""
+    outputs = list(doc.get("outputs", []))
+    pos = [i for i, o in enumerate(outputs) if o in _POSITIONS]
+    a0 = np.asarray(doc["a0"], dtype=float)
+    a = np.asarray(doc["a"], dtype=float).reshape(-1, len(outputs))
+    b = np.asarray(doc["b"], dtype=float).reshape(-1, len(outputs))
+    nan = float("nan")
+    out = {
+        "laps": int(doc["circles"]["count"]),
+        "omega": float(doc["omega"]),
+        "a0_norm": float(np.linalg.norm(a0[pos])),
+        "a1_norm": float(np.linalg.norm(a[0, pos])) if a.shape[0] else nan,
+        "b1_norm": float(np.linalg.norm(b[0, pos])) if b.shape[0] else nan,
+        "e_norm": float(np.sqrt(np.sum(a0**2) + np.sum(a**2) + np.sum(b**2))),
+        "peak_horizontal": nan if doc.get("peak_horizontal") is None
+        else float(doc["peak_horizontal"]),
+        "peak_w": nan,
+    }
+    if "w" in outputs and doc.get("peak") is not None:
+        out["peak_w"] = float(doc["peak"][outputs.index("w")])
+    return out
+
+
+def _read_json(path: Path) -> dict[str, Any] | None:
+    """An output document, or ``None`` if it is not a readable JSON object."""
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def _fit_current(doc: Mapping[str, Any] | None, sha: str, s: BatchSettings,
+                 outputs: Sequence[str], tmap: TopicMap | None) -> bool:
+    """Whether a fit document came from the log of hash ``sha`` with settings ``s``."""
+    if doc is None or doc.get("format") != "ilctool.fit/1":
+        return False
+    src = doc.get("source") or {}
+    try:
+        return bool(
+            src.get("sha256") == sha and doc.get("order") == s.order
+            and list(doc.get("outputs", [])) == list(outputs) and src.get("stamp") == s.stamp
+            and src.get("settle") == (s.settle if s.window is None else None)
+            and (s.window is not None or doc["circles"]["count"] == s.circles)
+            and (s.iteration is None or src.get("iteration") == s.iteration)
+            and (tmap is None or src.get("preset") == tmap.name))
+    except (KeyError, TypeError):
+        return False
+
+
+def _fit_kwargs(s: BatchSettings, tmap: TopicMap | None) -> dict[str, Any]:
+    return {"order": s.order, "circles": s.circles, "settle": s.settle, "window": s.window,
+            "topic_map": tmap, "iteration": s.iteration, "max_gap_s": s.max_gap_s,
+            "stamp": s.stamp, "fmt": s.fmt, "min_radius_m": s.min_radius_m,
+            "pendulum_length_m": s.pendulum_length_m}
+
+
+def _topic_label(tmap: TopicMap | None, doc: Mapping[str, Any] | None) -> str:
+    if doc is not None:
+        topic = ((doc.get("source") or {}).get("topics") or {}).get("measured")
+        if topic:
+            frame = tmap.measured.child_frame if tmap is not None else None
+            return f"{topic}[{frame}]" if frame else str(topic)
+    if tmap is None:
+        return ""
+    frame = tmap.measured.child_frame
+    return f"{tmap.measured.topic}[{frame}]" if frame else tmap.measured.topic
+
+
+@dataclass(frozen=True)
+class _Job:
+    log: Path
+    sha: str
+    vehicle: str
+    tmap: TopicMap | None
+    name: str
+    problem: str | None = None
+
+
+def _stale(path: Path) -> IlcError:
+    return OutputError(f"{path}: exists but is not up to date (another log, other settings or "
+                       "an older model); use --force to redo it")
+
+
+def _do_fit(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
+    from ilctool.io.files import fit_to_dict, write_fit
+    from ilctool.workflows.fit import fit_log
+
+    target = out / f"{job.name}.fit.json"
+    row: dict[str, Any] = {"output": target.name}
+    if target.exists() and not s.force:
+        doc = _read_json(target)
+        if not _fit_current(doc, job.sha, s, s.outputs, job.tmap):
+            raise _stale(target)
+        assert doc is not None
+        return {**row, **_norms(doc), "status": "skipped", "topic": _topic_label(job.tmap, doc)}
+    fit = fit_log(job.log, outputs=s.outputs, **_fit_kwargs(s, job.tmap))
+    write_fit(target, fit, force=True)
+    doc = fit_to_dict(fit)
+    return {**row, **_norms(doc), "status": "ok", "topic": _topic_label(job.tmap, doc)}
+
+
+def _update_provenance(log_name: str, fit_sha: str, model: tuple[str, str],
+                       previous: tuple[str, str] | None) -> dict[str, Any]:
+    """The provenance ``ilctool update LOG`` records."""
+    return {
+        "tool": "ilctool update",
+        "fit": {"file": log_name, "sha256": fit_sha, "kind": "log"},
+        "model": {"file": model[0], "sha256": model[1]},
+        "previous": None if previous is None else {"file": previous[0], "sha256": previous[1]},
+    }
+
+
+def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: str
+               ) -> dict[str, Any]:
+    from ilctool.core.learning import DEFAULT_HARD_LIMITS, check_limits, prediction_warning
+    from ilctool.core.learning import update as learning_update
+    from ilctool.io.files import (
+        fit_to_dict,
+        read_corrections,
+        sha256_file,
+        write_corrections,
+        write_fit,
+    )
+    from ilctool.workflows.fit import fit_log
+
+    assert s.model is not None
+    fit_path = out / f"{job.name}.fit.json"
+    corr_path = out / f"{job.name}.corrections.json"
+    prev_path = None if s.previous is None else Path(s.previous) / f"{job.name}.corrections.json"
+    if prev_path is not None and not prev_path.is_file():
+        raise TopicError(f"{job.log.name}: no previous corrections {prev_path} (batch update "
+                         "--previous DIR reads DIR/<output name>.corrections.json)")
+    prev = None if prev_path is None else (prev_path.name, sha256_file(prev_path))
+    provenance = _update_provenance(job.log.name, job.sha, (Path(s.model).name, model_sha), prev)
+    outputs = tuple(model.outputs)
+    row: dict[str, Any] = {"output": corr_path.name}
+    if corr_path.exists() and not s.force:
+        doc = _read_json(corr_path)
+        fit_doc = _read_json(fit_path)
+        if (doc is None or doc.get("format") != "ilctool.corrections/1"
+                or doc.get("provenance") != provenance or doc.get("gamma") != s.gamma
+                or doc.get("method") != s.method
+                or not _fit_current(fit_doc, job.sha, s, outputs, job.tmap)):
+            raise _stale(corr_path)
+        assert fit_doc is not None
+        return {**row, **_norms(fit_doc), "status": "skipped",
+                "message": f"iteration {doc.get('iteration')}",
+                "topic": _topic_label(job.tmap, fit_doc)}
+    fit = fit_log(job.log, outputs=outputs, **_fit_kwargs(s, job.tmap))
+    previous = None if prev_path is None else read_corrections(prev_path)
+    warning = prediction_warning(fit, previous)
+    result = learning_update(fit, model, previous, gamma=s.gamma, method=s.method,
+                             options={"rcond": s.rcond}, provenance=provenance)
+    check_limits(result.corrections, {k: v for k, v in DEFAULT_HARD_LIMITS.items()
+                                      if k in model.inputs})
+    write_fit(fit_path, fit, force=True)
+    write_corrections(corr_path, result.corrections, force=True)
+    doc = fit_to_dict(fit)
+    message = f"iteration {result.corrections.iteration}" + (f"; warning: {warning}"
+                                                              if warning else "")
+    return {**row, **_norms(doc), "status": "ok", "message": message,
+            "topic": _topic_label(job.tmap, doc)}
+
+
+def _do_inspect(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
+    from ilctool.io.files import atomic_write_text, dumps
+    from ilctool.workflows.fit import describe_log
+
+    target = out / f"{job.name}.inspect.json"
+    row: dict[str, Any] = {"output": target.name}
+    preset = None if job.tmap is None else job.tmap.name
+    if target.exists() and not s.force:
+        doc = _read_json(target)
+        if doc is None or doc.get("sha256") != job.sha or doc.get("stamp") != s.stamp \
+                or doc.get("topic_map") != preset:
+            raise _stale(target)
+        desc = doc.get("description") or {}
+        status = "skipped"
+    else:
+        d = describe_log(job.log, job.tmap, fmt=s.fmt, stamp=s.stamp,
+                         min_radius_m=s.min_radius_m)
+        desc = d.to_dict()
+        doc = {"sha256": job.sha, "vehicle": job.vehicle, "stamp": s.stamp,
+               "topic_map": preset, "description": desc}
+        atomic_write_text(target, dumps(doc), force=True)
+        status = "ok"
+    circle = desc.get("circle") or {}
+    measured = (desc.get("roles") or {}).get("measured") or ""
+    frame = job.tmap.measured.child_frame if job.tmap is not None else None
+    return {**row, "status": status, "laps": int(circle.get("complete_circles", 0)),
+            "omega": float(circle.get("omega", float("nan"))),
+            "message": desc.get("circle_problem") or "",
+            "topic": f"{measured}[{frame}]" if frame and measured else measured}
+
+
+def _jobs(path: Path, sha: str, name: str, s: BatchSettings) -> list[_Job]:
+    """The jobs of one log: one, or one per vehicle."""
+    if s.topic_map is not None or s.vehicles is None:
+        return [_Job(path, sha, "", s.topic_map, name)]
+    from ilctool.io.readers import open_log
+    from ilctool.io.vehicles import discover_vehicles
+
+    with open_log(path, s.fmt) as reader:
+        found = discover_vehicles(reader)
+        present = [i.topic for i in reader.topics()]
+    if s.vehicles == "auto":
+        if len(found) < 2:
+            return [_Job(path, sha, next(iter(found), ""), None, name)]
+        return [_Job(path, sha, v, m, f"{name}.{_vehicle_name(v)}") for v, m in found.items()]
+    listing = ", ".join(found) or "none"
+    return [_Job(path, sha, v, found.get(v), f"{name}.{_vehicle_name(v)}",
+                 None if v in found else f"{path.name}: no vehicle {v!r} (vehicles found: "
+                                         f"{listing}; {len(present)} topics)")
+            for v in s.vehicles]
+
+
+def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
+                ) -> list[BatchRow]:
+    """The task of one log: its outputs written, its summary rows returned.
+
+    Never raises for a bad log: every :class:`~ilctool.errors.IlcError` (and any other
+    exception, reported as ``unexpected ...``) becomes a row with status ``error``.
+    """
+    from ilctool.io.files import read_model, sha256_file
+
+    t0 = time.perf_counter()
+    path = Path(log_path)
+    out = Path(out_dir)
+    base: dict[str, Any] = {"log": log_path}
+    try:
+        try:
+            sha = sha256_file(path)
+        except OSError as err:
+            raise OutputError(f"{path.name}: cannot read ({err.strerror or err})") from None
+        jobs = _jobs(path, sha, name, settings)
+        model = model_sha = None
+        if settings.kind == "update":
+            assert settings.model is not None
+            model, model_sha = read_model(settings.model), sha256_file(settings.model)
+    except Exception as err:  # noqa: BLE001 - a bad log is a row, never the end of the batch
+        return [BatchRow(**base, output=name, message=_message(err),
+                         seconds=time.perf_counter() - t0)]
+    rows = []
+    for job in jobs:
+        t1 = time.perf_counter()
+        common: dict[str, Any] = {**base, "vehicle": job.vehicle, "sha256": sha}
+        try:
+            if job.problem is not None:
+                raise TopicError(job.problem)
+            if settings.kind == "fit":
+                values = _do_fit(job, out, settings)
+            elif settings.kind == "update":
+                values = _do_update(job, out, settings, model, str(model_sha))
+            else:
+                values = _do_inspect(job, out, settings)
+        except Exception as err:  # noqa: BLE001
+            rows.append(BatchRow(**common, output=job.name, topic=_topic_label(job.tmap, None),
+                                 message=_message(err), seconds=time.perf_counter() - t1))
+            continue
+        seconds = 0.0 if values.get("status") == "skipped" else time.perf_counter() - t1
+        rows.append(BatchRow(**common, **values, seconds=seconds))
+    return rows
+
+
+def _message(err: BaseException) -> str:
+    if isinstance(err, IlcError):
+        return _one_line(err)
+    log.debug("unexpected error", exc_info=err)
+    return f"unexpected {type(err).__name__}: {_one_line(err)}"
+
+
+# ------------------------------------------------------------------------------------------
+# the batch
+# ------------------------------------------------------------------------------------------
+def _frame(rows: Sequence[BatchRow]) -> Any:
+    import pandas as pd
+
+    frame = pd.DataFrame([asdict(r) for r in rows], columns=list(SUMMARY_COLUMNS))
+    return frame.astype({"laps": "int64", "seconds": "float64"})
+
+
+def write_summary(rows: Sequence[BatchRow], out_dir: Path | str) -> tuple[Path, Path]:
+    """Write ``summary.parquet`` and ``summary.csv`` (atomically, replacing older ones)."""
+    from ilctool.io.files import atomic_write_bytes, atomic_write_text
+
+    frame = _frame(rows)
+    out = Path(out_dir)
+    buf = io.BytesIO()
+    frame.to_parquet(buf, index=False)
+    parquet = atomic_write_bytes(out / f"{SUMMARY_NAME}.parquet", buf.getvalue(), force=True)
+    csv = atomic_write_text(out / f"{SUMMARY_NAME}.csv", frame.to_csv(index=False), force=True)
+    return parquet, csv
+
+
+def _check(settings: BatchSettings) -> None:
+    """Refuse, before any task runs, what would fail every log (model, previous directory)."""
+    from ilctool.core.segmentation import SegmentOptions
+    from ilctool.errors import FileFormatError
+    from ilctool.io.files import read_model
+
+    SegmentOptions(circles=settings.circles, settle=settings.settle, window=settings.window,
+                   iteration=settings.iteration, outputs=settings.outputs,
+                   max_gap_s=settings.max_gap_s, min_radius_m=settings.min_radius_m,
+                   pendulum_length_m=settings.pendulum_length_m)
+    if settings.kind == "update":
+        assert settings.model is not None
+        read_model(settings.model)
+        if settings.previous is not None and not Path(settings.previous).is_dir():
+            raise FileFormatError(f"{settings.previous}: no such directory of previous "
+                                  "corrections")
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _absolute(settings: BatchSettings) -> BatchSettings:
+    from dataclasses import replace
+
+    changes: dict[str, Any] = {}
+    for key in ("model", "previous"):
+        value = getattr(settings, key)
+        if value is not None:
+            changes[key] = str(Path(value).resolve())
+    return replace(settings, **changes)
+
+
+def run_batch(
+    logs: Sequence[Path | str],
+    out_dir: Path | str,
+    settings: BatchSettings,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    progress: Callable[[int, int, list[BatchRow]], None] | None = None,
+) -> BatchResult:
+    """Do ``settings.kind`` to every log, one task per log, and write the summary.
+
+    Parameters
+    ----------
+    logs : sequence of path
+        The logs (files or bag directories); see :func:`expand_logs` for patterns.
+    out_dir : path
+        Output directory (created).
+    settings : BatchSettings
+    workers : int, optional
+        Worker processes of a local Dask cluster (one thread each); default the cores
+        available; ``0`` runs the tasks in this process, one after the other.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://host:8786``) instead of a local
+        cluster. The workers must see the logs and ``out_dir`` under the same paths.
+    client : distributed.Client, optional
+        An existing client to submit to (neither created nor closed here).
+    progress : callable, optional
+        ``progress(done, total, rows)`` after each log.
+
+    Returns
+    -------
+    BatchResult
+        Rows in the order of ``logs`` (a log's vehicles in the order found).
+
+    Raises
+    ------
+    IlcError
+        What would fail every log: an unreadable model, a missing ``previous`` directory, an
+        unwritable output directory. Bad logs are rows, never exceptions.
+    """
+    t0 = time.perf_counter()
+    paths = [Path(p).resolve() for p in logs]
+    names = output_names(paths)
+    out = Path(out_dir).resolve()
+    settings = _absolute(settings)
+    _check(settings)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"{out}: cannot create the output directory "
+                          f"({err.strerror or err})") from None
+    results: list[list[BatchRow] | None] = [None] * len(paths)
+
+    def done(i: int, rows: list[BatchRow]) -> None:
+        results[i] = rows
+        if progress is not None:
+            progress(sum(r is not None for r in results), len(paths), rows)
+
+    if client is None and scheduler is None and workers == 0:
+        for i, (p, n) in enumerate(zip(paths, names, strict=True)):
+            done(i, process_log(str(p), n, str(out), settings))
+    else:
+        _on_dask(paths, names, out, settings, done, workers=workers, scheduler=scheduler,
+                 client=client)
+    rows = tuple(r for group in results for r in (group or ()))
+    parquet, csv = write_summary(rows, out)
+    counts = {k: sum(r.status == k for r in rows) for k in ("ok", "skipped", "error")}
+    return BatchResult(rows=rows, summary_parquet=parquet, summary_csv=csv,
+                       seconds=time.perf_counter() - t0, counts=counts)
+
+
+def _on_dask(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
+             done: Callable[[int, list[BatchRow]], None], *, workers: int | None,
+             scheduler: str | None, client: Any) -> None:
+    """Submit one :func:`process_log` per log and hand each result to ``done``."""
+    import contextlib
+
+    from distributed import Client, LocalCluster, as_completed
+
+    with contextlib.ExitStack() as stack:
+        if client is None:
+            if scheduler is not None:
+                client = stack.enter_context(Client(scheduler))
+            else:
+                n = default_workers() if workers is None else max(1, workers)
+                cluster = stack.enter_context(LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=True,
+                    dashboard_address=None, silence_logs=logging.ERROR))
+                client = stack.enter_context(Client(cluster))
+        futures = client.map(process_log, [str(p) for p in paths], list(names),
+                             out_dir=str(out), settings=settings, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            i = index[fut.key]
+            try:
+                rows = fut.result()
+            except Exception as err:  # noqa: BLE001 - a worker died on this log (KilledWorker)
+                rows = [BatchRow(log=str(paths[i]), output=names[i],
+                                 message=f"task failed: {_message(err)}")]
+            done(i, rows)
+            fut.release()
