@@ -111,7 +111,12 @@ def _fit_settings(order: int, circles: int, settle: int, window: str | None,
             "stamp": stamp, "fmt": fmt, "pendulum_length_m": pendulum_length}
 
 
-@click.group("batch", context_settings={"help_option_names": ["-h", "--help"]})
+@click.group("batch", context_settings={"help_option_names": ["-h", "--help"]}, epilog="""\b
+Examples:
+  ilctool batch fit 'archive/**/*.mcap' --out fits/              # local processes
+  ilctool batch fit 'archive/*' --scheduler tcp://host:8786 --out /shared/fits
+  ilctool batch update 'iter1/*.mcap' --model model.json --previous iter1/ --out iter2/
+""")
 def command() -> None:
     """Fit, update or inspect many logs at once, on a local or an existing Dask cluster.
 
