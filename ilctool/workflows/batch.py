@@ -230,18 +230,21 @@ def expand_logs(patterns: Iterable[str], exclude: Path | str | None = None
     """The logs matched by shell-style patterns (``**`` recursive), and the patterns that
     matched nothing.
 
-    A pattern that names an existing path is that path. Hidden names are not matched; paths
-    inside another match (the files of a ROS 2 bag directory) and inside ``exclude`` (the output
-    directory) are dropped; duplicates are kept once, in the order first matched.
+    A pattern that names an existing path is that path. A directory matched by a pattern is a
+    log only if it is a ROS 2 bag (holds ``metadata.yaml``), and then the files inside it are
+    not logs of their own. Hidden names and paths inside ``exclude`` (the output directory)
+    are left out; duplicates are kept once, in the order first matched.
     """
     ex = Path(exclude).resolve() if exclude is not None else None
     found: dict[Path, None] = {}
     empty: list[str] = []
     for pattern in patterns:
         p = Path(pattern)
-        hits = [p] if p.exists() else [Path(h) for h in sorted(glob.glob(pattern,
-                                                                        recursive=True))]
-        hits = [h for h in hits if not h.name.startswith(".")]
+        if p.exists():
+            hits = [p]
+        else:
+            hits = [h for h in map(Path, sorted(glob.glob(pattern, recursive=True)))
+                    if not h.name.startswith(".") and (h.is_file() or _is_bag(h))]
         if not hits:
             empty.append(pattern)
         for h in hits:
@@ -250,8 +253,12 @@ def expand_logs(patterns: Iterable[str], exclude: Path | str | None = None
                 continue
             found.setdefault(r, None)
     paths = list(found)
-    dirs = {p for p in paths if p.is_dir()}
-    return [p for p in paths if not any(d in p.parents for d in dirs)], empty
+    bags = {p for p in paths if p.is_dir()}
+    return [p for p in paths if not any(d in p.parents for d in bags)], empty
+
+
+def _is_bag(path: Path) -> bool:
+    return path.is_dir() and (path / "metadata.yaml").is_file()
 
 
 def _stem(path: Path) -> str:
