@@ -235,7 +235,7 @@ def expand_logs(patterns: Iterable[str], exclude: Path | str | None = None
     not logs of their own. Hidden names and paths inside ``exclude`` (the output directory)
     are left out; duplicates are kept once, in the order first matched.
     """
-    ex = Path(exclude).resolve() if exclude is not None else None
+    ex = _abs(exclude) if exclude is not None else None
     found: dict[Path, None] = {}
     empty: list[str] = []
     for pattern in patterns:
@@ -248,13 +248,18 @@ def expand_logs(patterns: Iterable[str], exclude: Path | str | None = None
         if not hits:
             empty.append(pattern)
         for h in hits:
-            r = h.resolve()
+            r = _abs(h)
             if ex is not None and (r == ex or ex in r.parents):
                 continue
             found.setdefault(r, None)
     paths = list(found)
     bags = {p for p in paths if p.is_dir()}
     return [p for p in paths if not any(d in p.parents for d in bags)], empty
+
+
+def _abs(path: Path | str) -> Path:
+    """The absolute path, symbolic links kept (a link is a log of its own name)."""
+    return Path(os.path.abspath(path))
 
 
 def _is_bag(path: Path) -> bool:
@@ -274,7 +279,7 @@ def output_names(logs: Sequence[Path | str]) -> list[str]:
     (``flight.mcap``, ``flight.bag``), then as many parent directories as needed
     (``day1__flight.mcap``). Characters other than letters, digits and ``_.+-`` become ``_``.
     """
-    paths = [Path(p).resolve() for p in logs]
+    paths = [_abs(p) for p in logs]
 
     def name(p: Path, level: int) -> str:
         if level == 0:
@@ -639,7 +644,7 @@ def _absolute(settings: BatchSettings) -> BatchSettings:
     for key in ("model", "previous"):
         value = getattr(settings, key)
         if value is not None:
-            changes[key] = str(Path(value).resolve())
+            changes[key] = str(_abs(value))
     return replace(settings, **changes)
 
 
@@ -685,9 +690,9 @@ def run_batch(
         unwritable output directory. Bad logs are rows, never exceptions.
     """
     t0 = time.perf_counter()
-    paths = [Path(p).resolve() for p in logs]
+    paths = [_abs(p) for p in logs]
     names = output_names(paths)
-    out = Path(out_dir).resolve()
+    out = _abs(out_dir)
     settings = _absolute(settings)
     _check(settings)
     try:
