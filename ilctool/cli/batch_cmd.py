@@ -86,10 +86,13 @@ def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None
             import distributed  # noqa: F401
 
         logging.getLogger("distributed").setLevel(logging.WARNING)
-    with click.progressbar(length=len(logs), label=f"batch {kind}", file=sys.stderr,
-                           show_pos=True, hidden=not show) as bar:
-        result = run_batch(logs, out_dir, cfg, workers=workers, scheduler=scheduler,
-                           progress=lambda done, total, rows: bar.update(1))
+    if show:
+        with click.progressbar(length=len(logs), label=f"batch {kind}", file=sys.stderr,
+                               show_pos=True) as bar:
+            result = run_batch(logs, out_dir, cfg, workers=workers, scheduler=scheduler,
+                               progress=lambda done, total, rows: bar.update(1))
+    else:
+        result = run_batch(logs, out_dir, cfg, workers=workers, scheduler=scheduler)
     errors = [r for r in result.rows if r.status == "error"]
     for r in errors[:SHOWN_ERRORS]:
         named = r.message.startswith(Path(r.log).name)

@@ -1,0 +1,123 @@
+"""Batch fitting throughput: logs/s of ``run_batch`` with 1 and 2 Dask workers, same run.
+
+The archive (``--logs`` simulator flights of ``--circles`` circles of the ``paper`` scenario,
+formats MCAP, ROS 1 bag, ROS 2 bag (sqlite3), CSV and Parquet in turn, plus the 5 corrupt kinds
+of ``tests/batch_helpers.py``: truncated, garbage, no reference topic, empty, too short) is
+generated once into ``--cache`` and reused. For each worker count a
+:class:`distributed.LocalCluster` of processes (one thread each) is started and warmed up (a
+batch of 2 logs, so imports are not timed); then ``run_batch`` fits the whole archive into a
+fresh directory, ``--repeat`` times, worker counts interleaved; the best time per count is
+reported. The outputs of every run are checked byte for byte against the first run's, and the
+counts against the archive (``--logs`` fits, 5 error rows).
+
+Usage::
+
+    /work/venv/bin/python benchmarks/bench_batch.py [--logs 200] [--circles 20] [--repeat 2]
+        [--workers 1,2] [--cache ~/.cache/ilctool/bench_batch]
+
+Prints one line per run and a final JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests.batch_helpers
+
+from tests.batch_helpers import CORRUPT_KINDS, write_archive  # noqa: E402
+
+
+def archive(cache: Path, n: int, circles: float) -> list[Path]:
+    """The cached archive's logs (generated on first use)."""
+    root = cache / f"logs{n}_c{circles:g}"
+    if not (root / "complete.json").exists():
+        tmp = Path(tempfile.mkdtemp(prefix=".gen.", dir=cache))
+        t0 = time.perf_counter()
+        print(f"generating {n} logs + {len(CORRUPT_KINDS)} corrupt into {root} ...",
+              flush=True)
+        write_archive(tmp, n, circles=circles)
+        (tmp / "complete.json").write_text(json.dumps({"logs": n, "circles": circles}))
+        shutil.rmtree(root, ignore_errors=True)
+        tmp.rename(root)
+        print(f"generated in {time.perf_counter() - t0:.1f} s", flush=True)
+    return sorted(p for p in root.iterdir() if p.name != "complete.json")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--logs", type=int, default=200)
+    ap.add_argument("--circles", type=float, default=20.0)
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--workers", default="1,2")
+    ap.add_argument("--cache", type=Path,
+                    default=Path.home() / ".cache" / "ilctool" / "bench_batch")
+    args = ap.parse_args()
+    counts = [int(w) for w in args.workers.split(",")]
+
+    from distributed import Client, LocalCluster
+
+    from ilctool.workflows.batch import BatchSettings, run_batch
+
+    args.cache.mkdir(parents=True, exist_ok=True)
+    logs = archive(args.cache, args.logs, args.circles)
+    size = sum(f.stat().st_size for p in logs for f in ([p] if p.is_file() else p.iterdir()))
+    print(f"{len(logs)} logs, {size / 1e6:.0f} MB; {len(os.sched_getaffinity(0))} cores, "
+          f"load average {os.getloadavg()[0]:.1f}")
+    settings = BatchSettings("fit")
+    clusters = {}
+    clients = {}
+    best: dict[int, float] = {}
+    reference: dict[str, bytes] | None = None
+    scratch = Path(tempfile.mkdtemp(prefix="bench_batch."))
+    try:
+        for n in counts:
+            clusters[n] = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+            clients[n] = Client(clusters[n])
+            run_batch(logs[:2], scratch / f"warm{n}", settings, client=clients[n])
+        for rep in range(args.repeat):
+            for n in counts:
+                out = scratch / f"run{n}_{rep}"
+                t0 = time.perf_counter()
+                result = run_batch(logs, out, settings, client=clients[n])
+                dt = time.perf_counter() - t0
+                assert result.counts == {"ok": args.logs, "skipped": 0,
+                                         "error": len(CORRUPT_KINDS)}, result.counts
+                files = {p.name: p.read_bytes() for p in out.glob("*.fit.json")}
+                if reference is None:
+                    reference = files
+                assert files == reference, "outputs differ between runs"
+                best[n] = min(best.get(n, float("inf")), dt)
+                print(f"workers {n}: {len(logs)} logs in {dt:.2f} s = "
+                      f"{len(logs) / dt:.1f} logs/s (load {os.getloadavg()[0]:.1f})",
+                      flush=True)
+                shutil.rmtree(out)
+    finally:
+        for n in counts:
+            if n in clients:
+                clients[n].close()
+                clusters[n].close()
+        shutil.rmtree(scratch, ignore_errors=True)
+    rates = {n: len(logs) / best[n] for n in counts}
+    speedup = rates[counts[-1]] / rates[counts[0]] if len(counts) > 1 else 1.0
+    for n in counts:
+        print(f"best, {n} worker(s): {rates[n]:.1f} logs/s")
+    print(f"speed-up {counts[-1]} vs {counts[0]} workers: {speedup:.2f}x (target >= 1.7x on "
+          "2 cores)")
+    print(json.dumps({"logs": len(logs), "corrupt": len(CORRUPT_KINDS), "circles": args.circles,
+                      "logs_per_s": {str(n): rates[n] for n in counts},
+                      "best_s": {str(n): best[n] for n in counts}, "speedup": speedup,
+                      "cores": len(os.sched_getaffinity(0)), "python": platform.python_version(),
+                      "load_average": os.getloadavg()[0]}))
+
+
+if __name__ == "__main__":
+    main()
