@@ -385,10 +385,40 @@ def _topic_label(tmap: TopicMap | None, doc: Mapping[str, Any] | None) -> str:
     return f"{tmap.measured.topic}[{frame}]" if frame else tmap.measured.topic
 
 
+class _Hash:
+    """The sha256 of a log, computed once and only when needed (a fit hashes its log too)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._value: str | None = None
+
+    @property
+    def value(self) -> str:
+        if self._value is None:
+            from ilctool.io.files import sha256_file
+
+            try:
+                self._value = sha256_file(self.path)
+            except OSError as err:
+                raise OutputError(f"{self.path.name}: cannot read "
+                                  f"({err.strerror or err})") from None
+        return self._value
+
+    def known(self, value: str | None) -> None:
+        if self._value is None and value:
+            self._value = value
+
+    def value_or_empty(self) -> str:
+        try:
+            return self.value
+        except IlcError:
+            return ""
+
+
 @dataclass(frozen=True)
 class _Job:
     log: Path
-    sha: str
+    hash: _Hash
     vehicle: str
     tmap: TopicMap | None
     name: str
@@ -408,11 +438,12 @@ def _do_fit(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
     row: dict[str, Any] = {"output": target.name}
     if target.exists() and not s.force:
         doc = _read_json(target)
-        if not _fit_current(doc, job.sha, s, s.outputs, job.tmap):
+        if not _fit_current(doc, job.hash.value, s, s.outputs, job.tmap):
             raise _stale(target)
         assert doc is not None
         return {**row, **_norms(doc), "status": "skipped", "topic": _topic_label(job.tmap, doc)}
     fit = fit_log(job.log, outputs=s.outputs, **_fit_kwargs(s, job.tmap))
+    job.hash.known(fit.source.get("sha256"))
     write_fit(target, fit, force=True)
     doc = fit_to_dict(fit)
     return {**row, **_norms(doc), "status": "ok", "topic": _topic_label(job.tmap, doc)}
@@ -450,7 +481,8 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
         raise TopicError(f"{job.log.name}: no previous corrections {prev_path} (batch update "
                          "--previous DIR reads DIR/<output name>.corrections.json)")
     prev = None if prev_path is None else (prev_path.name, sha256_file(prev_path))
-    provenance = _update_provenance(job.log.name, job.sha, (Path(s.model).name, model_sha), prev)
+    provenance = _update_provenance(job.log.name, job.hash.value, (Path(s.model).name,
+                                                                    model_sha), prev)
     outputs = tuple(model.outputs)
     row: dict[str, Any] = {"output": corr_path.name}
     if corr_path.exists() and not s.force:
@@ -459,7 +491,7 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
         if (doc is None or doc.get("format") != "ilctool.corrections/1"
                 or doc.get("provenance") != provenance or doc.get("gamma") != s.gamma
                 or doc.get("method") != s.method
-                or not _fit_current(fit_doc, job.sha, s, outputs, job.tmap)):
+                or not _fit_current(fit_doc, job.hash.value, s, outputs, job.tmap)):
             raise _stale(corr_path)
         assert fit_doc is not None
         return {**row, **_norms(fit_doc), "status": "skipped",
@@ -490,7 +522,7 @@ def _do_inspect(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
     preset = None if job.tmap is None else job.tmap.name
     if target.exists() and not s.force:
         doc = _read_json(target)
-        if doc is None or doc.get("sha256") != job.sha or doc.get("stamp") != s.stamp \
+        if doc is None or doc.get("sha256") != job.hash.value or doc.get("stamp") != s.stamp \
                 or doc.get("topic_map") != preset:
             raise _stale(target)
         desc = doc.get("description") or {}
@@ -499,7 +531,7 @@ def _do_inspect(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
         d = describe_log(job.log, job.tmap, fmt=s.fmt, stamp=s.stamp,
                          min_radius_m=s.min_radius_m)
         desc = d.to_dict()
-        doc = {"sha256": job.sha, "vehicle": job.vehicle, "stamp": s.stamp,
+        doc = {"sha256": job.hash.value, "vehicle": job.vehicle, "stamp": s.stamp,
                "topic_map": preset, "description": desc}
         atomic_write_text(target, dumps(doc), force=True)
         status = "ok"
@@ -512,7 +544,7 @@ def _do_inspect(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
             "topic": f"{measured}[{frame}]" if frame and measured else measured}
 
 
-def _jobs(path: Path, sha: str, name: str, s: BatchSettings) -> list[_Job]:
+def _jobs(path: Path, sha: _Hash, name: str, s: BatchSettings) -> list[_Job]:
     """The jobs of one log: one, or one per vehicle."""
     if s.topic_map is not None or s.vehicles is None:
         return [_Job(path, sha, "", s.topic_map, name)]
@@ -546,11 +578,8 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
     path = Path(log_path)
     out = Path(out_dir)
     base: dict[str, Any] = {"log": log_path}
+    sha = _Hash(path)
     try:
-        try:
-            sha = sha256_file(path)
-        except OSError as err:
-            raise OutputError(f"{path.name}: cannot read ({err.strerror or err})") from None
         jobs = _jobs(path, sha, name, settings)
         model = model_sha = None
         if settings.kind == "update":
@@ -558,11 +587,11 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
             model, model_sha = read_model(settings.model), sha256_file(settings.model)
     except Exception as err:  # noqa: BLE001 - a bad log is a row, never the end of the batch
         return [BatchRow(**base, output=name, message=_message(err),
-                         seconds=time.perf_counter() - t0)]
+                         sha256=sha.value_or_empty(), seconds=time.perf_counter() - t0)]
     rows = []
     for job in jobs:
         t1 = time.perf_counter()
-        common: dict[str, Any] = {**base, "vehicle": job.vehicle, "sha256": sha}
+        common: dict[str, Any] = {**base, "vehicle": job.vehicle}
         try:
             if job.problem is not None:
                 raise TopicError(job.problem)
@@ -574,10 +603,11 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
                 values = _do_inspect(job, out, settings)
         except Exception as err:  # noqa: BLE001
             rows.append(BatchRow(**common, output=job.name, topic=_topic_label(job.tmap, None),
-                                 message=_message(err), seconds=time.perf_counter() - t1))
+                                 message=_message(err), sha256=sha.value_or_empty(),
+                                 seconds=time.perf_counter() - t1))
             continue
         seconds = 0.0 if values.get("status") == "skipped" else time.perf_counter() - t1
-        rows.append(BatchRow(**common, **values, seconds=seconds))
+        rows.append(BatchRow(**common, **values, sha256=sha.value_or_empty(), seconds=seconds))
     return rows
 
 

@@ -135,7 +135,7 @@ def test_task_never_raises(tmp_path):
     rows = process_log(str(tmp_path / "absent.mcap"), "absent", str(tmp_path / "o"),
                        BatchSettings("fit"))
     assert len(rows) == 1 and rows[0].status == "error"
-    assert rows[0].message.startswith("absent.mcap: cannot read")
+    assert rows[0].message == "absent.mcap: no such file or directory"
 
 
 def test_fleet_log_per_vehicle(client, tmp_path):
