@@ -10,6 +10,10 @@ fresh directory, ``--repeat`` times, worker counts interleaved; the best time pe
 reported. The outputs of every run are checked byte for byte against the first run's, and the
 counts against the archive (``--logs`` fits, 5 error rows).
 
+The machine is shared: as a ceiling for what the cores give, the same tasks
+(:func:`ilctool.workflows.batch.process_log`, log by log) also run on a plain
+:class:`concurrent.futures.ProcessPoolExecutor` of the same sizes in the same run.
+
 Usage::
 
     /work/venv/bin/python benchmarks/bench_batch.py [--logs 200] [--circles 20] [--repeat 2]
@@ -22,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import platform
 import shutil
@@ -62,9 +67,11 @@ def main() -> None:
     args = ap.parse_args()
     counts = [int(w) for w in args.workers.split(",")]
 
+    from concurrent.futures import ProcessPoolExecutor
+
     from distributed import Client, LocalCluster
 
-    from ilctool.workflows.batch import BatchSettings, run_batch
+    from ilctool.workflows.batch import BatchSettings, output_names, process_log, run_batch
 
     args.cache.mkdir(parents=True, exist_ok=True)
     logs = archive(args.cache, args.logs, args.circles)
@@ -75,14 +82,20 @@ def main() -> None:
     clusters = {}
     clients = {}
     best: dict[int, float] = {}
+    pool_best: dict[int, float] = {}
+    pools = {}
+    names = output_names(logs)
     reference: dict[str, bytes] | None = None
     scratch = Path(tempfile.mkdtemp(prefix="bench_batch."))
     try:
         for n in counts:
             clusters[n] = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       dashboard_address=None)
+                                       dashboard_address=None, silence_logs=logging.ERROR)
             clients[n] = Client(clusters[n])
             run_batch(logs[:2], scratch / f"warm{n}", settings, client=clients[n])
+            pools[n] = ProcessPoolExecutor(max_workers=n)
+            list(pools[n].map(process_log, [str(p) for p in logs[:2]], names[:2],
+                              [str(scratch / f"pwarm{n}")] * 2, [settings] * 2))
         for rep in range(args.repeat):
             for n in counts:
                 out = scratch / f"run{n}_{rep}"
@@ -100,21 +113,38 @@ def main() -> None:
                       f"{len(logs) / dt:.1f} logs/s (load {os.getloadavg()[0]:.1f})",
                       flush=True)
                 shutil.rmtree(out)
+                out = scratch / f"pool{n}_{rep}"
+                t0 = time.perf_counter()
+                rows = list(pools[n].map(process_log, [str(p) for p in logs], names,
+                                         [str(out)] * len(logs), [settings] * len(logs)))
+                dt = time.perf_counter() - t0
+                assert sum(len(r) for r in rows) == len(logs)
+                pool_best[n] = min(pool_best.get(n, float("inf")), dt)
+                print(f"  plain process pool {n}: {len(logs) / dt:.1f} logs/s "
+                      f"(load {os.getloadavg()[0]:.1f})", flush=True)
+                shutil.rmtree(out)
     finally:
+        for pool in pools.values():
+            pool.shutdown()
         for n in counts:
             if n in clients:
                 clients[n].close()
                 clusters[n].close()
         shutil.rmtree(scratch, ignore_errors=True)
     rates = {n: len(logs) / best[n] for n in counts}
+    pool_rates = {n: len(logs) / pool_best[n] for n in counts}
     speedup = rates[counts[-1]] / rates[counts[0]] if len(counts) > 1 else 1.0
+    pool_speedup = pool_rates[counts[-1]] / pool_rates[counts[0]] if len(counts) > 1 else 1.0
     for n in counts:
-        print(f"best, {n} worker(s): {rates[n]:.1f} logs/s")
+        print(f"best, {n} worker(s): {rates[n]:.1f} logs/s (plain process pool "
+              f"{pool_rates[n]:.1f})")
     print(f"speed-up {counts[-1]} vs {counts[0]} workers: {speedup:.2f}x (target >= 1.7x on "
-          "2 cores)")
+          f"2 cores); plain process pool: {pool_speedup:.2f}x")
     print(json.dumps({"logs": len(logs), "corrupt": len(CORRUPT_KINDS), "circles": args.circles,
                       "logs_per_s": {str(n): rates[n] for n in counts},
                       "best_s": {str(n): best[n] for n in counts}, "speedup": speedup,
+                      "pool_logs_per_s": {str(n): pool_rates[n] for n in counts},
+                      "pool_speedup": pool_speedup,
                       "cores": len(os.sched_getaffinity(0)), "python": platform.python_version(),
                       "load_average": os.getloadavg()[0]}))
 
