@@ -65,7 +65,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ilctool.errors import OutputError
+from ilctool.errors import IlcError, OutputError
 from ilctool.workflows.batch_task import (
     BATCH_KINDS,
     SUMMARY_COLUMNS,
@@ -76,11 +76,19 @@ from ilctool.workflows.batch_task import (
     safe_name,
 )
 
-__all__ = ["BATCH_KINDS", "SUMMARY_COLUMNS", "SUMMARY_NAME", "BatchRow", "BatchResult",
-           "BatchSettings", "default_workers", "expand_logs", "output_names", "process_log",
-           "run_batch", "write_summary"]
+__all__ = ["BATCH_KINDS", "SCHEDULER_TIMEOUT_S", "SUMMARY_COLUMNS", "SUMMARY_NAME", "BatchRow",
+           "BatchResult", "BatchSettings", "SchedulerError", "default_workers", "expand_logs",
+           "output_names", "process_log", "run_batch", "write_summary"]
 
 log = logging.getLogger(__name__)
+
+#: Seconds to wait for an existing scheduler (``--scheduler``) to answer.
+SCHEDULER_TIMEOUT_S = 10
+
+
+class SchedulerError(IlcError, ConnectionError):
+    """The Dask scheduler given cannot be reached."""
+
 
 #: File stem of the summary tables.
 SUMMARY_NAME = "summary"
@@ -329,7 +337,12 @@ def _on_dask(paths: Sequence[Path], names: Sequence[str], out: Path, settings: B
     with contextlib.ExitStack() as stack:
         if client is None:
             if scheduler is not None:
-                client = stack.enter_context(Client(scheduler))
+                try:
+                    client = stack.enter_context(Client(scheduler,
+                                                        timeout=SCHEDULER_TIMEOUT_S))
+                except (OSError, ValueError, TypeError) as err:
+                    raise SchedulerError(f"{scheduler}: cannot connect to the Dask scheduler "
+                                         f"({error_message(err)})") from None
             else:
                 n = default_workers() if workers is None else max(1, workers)
                 cluster = stack.enter_context(LocalCluster(

@@ -79,6 +79,18 @@ def test_usage_and_one_line_errors(archive, tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def test_unreachable_scheduler_is_one_line(archive, tmp_path, capsys):
+    from ilctool.cli.main import main
+
+    root, good, _ = archive
+    with pytest.raises(SystemExit) as exc:
+        main(["batch", "fit", str(good[0]), "--out", str(tmp_path / "o"), "--scheduler",
+              "tcp://127.0.0.1:9"])
+    assert exc.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("error: tcp://127.0.0.1:9: cannot connect to the Dask scheduler")
+
+
 def test_killed_half_way_resumes(archive, tmp_path):
     """Kill the batch (its process group: client, local cluster, workers) after a few outputs;
     the outputs present are whole, and the re-run redoes none of them."""
