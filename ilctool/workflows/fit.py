@@ -40,9 +40,9 @@ present. Pass a :class:`~ilctool.io.topics.TopicMap` to choose.
 
 from __future__ import annotations
 
-import json
 import logging
-from collections.abc import Mapping, Sequence
+import threading
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -59,6 +59,7 @@ from ilctool.core.segmentation import (
     Track,
     check_stamps,
     circle_table,
+    drop_duplicate_samples,
     estimate_circle,
     iteration_segments,
     plan_circles,
@@ -67,6 +68,7 @@ from ilctool.core.segmentation import (
 from ilctool.core.types import FourierFit
 from ilctool.errors import FitError, IlcError, LogFormatError, SegmentationError, TopicError
 from ilctool.io.readers.base import LogReader
+from ilctool.io.safe_load import loads_json
 from ilctool.io.signals import Signal, TopicInfo
 from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
 
@@ -91,9 +93,13 @@ _LENGTH_KEYS = ("pendulum_length_m", "pendulum_length", "L")
 # ------------------------------------------------------------------------------------------
 # helpers
 # ------------------------------------------------------------------------------------------
-def _open(path: Path, fmt: str | None) -> LogReader:
+def _open(path: Path, fmt: str | None, topic_map: TopicMap | None = None) -> LogReader:
     from ilctool.io.readers import open_log
 
+    if topic_map is not None and topic_map.table is not None:
+        from ilctool.io.readers.tabular import open_table
+
+        return open_table(path, topic_map.table, fmt)
     return open_log(path, fmt)
 
 
@@ -111,8 +117,8 @@ def log_metadata(reader: LogReader) -> dict[str, dict[str, str]]:
             payloads = []
         for _, text in payloads[:1]:
             try:
-                doc = json.loads(text)
-            except (json.JSONDecodeError, TypeError):
+                doc = loads_json(text, METADATA_TOPIC, "metadata record")
+            except (IlcError, TypeError):
                 continue
             if isinstance(doc, dict):
                 for name, rec in doc.items():
@@ -246,7 +252,7 @@ def fit_log(
     path: Path | str,
     *,
     order: int = 1,
-    circles: int = 3,
+    circles: int | str = 3,
     settle: int = 2,
     window: tuple[float, float] | None = None,
     topic_map: TopicMap | None = None,
@@ -266,8 +272,9 @@ def fit_log(
         The log (any format :func:`~ilctool.io.readers.open_log` reads).
     order : int
         N, harmonics fitted.
-    circles : int
-        Average the last ``circles`` complete circles of the iteration.
+    circles : int or "all"
+        Average the last ``circles`` complete circles of the iteration (``"all"``: every
+        complete circle after settling).
     settle : int
         Complete circles skipped after the start and after each iteration change.
     window : (float, float), optional
@@ -313,7 +320,8 @@ def fit_log(
     except SegmentationError as err:
         raise _prefixed(err, name) from None
     need_pendulum = "p" in outputs or "q" in outputs
-    with _open(p, fmt) as reader:
+    sha256 = _sha256_in_background(p)  # overlaps the reading (hashing releases the GIL)
+    with _open(p, fmt, topic_map) as reader:
         infos = reader.topics()
         required = ("measured", "reference") + (("pendulum",) if need_pendulum else ())
         tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name, required)
@@ -366,7 +374,7 @@ def fit_log(
     to_ns = lambda t: int(t0_ns + round(t * 1e9))  # noqa: E731
     source: dict[str, Any] = {
         "file": name,
-        "sha256": _sha256(p),
+        "sha256": sha256(),
         "format": fmt_name,
         "preset": tmap.name,
         "topics": {k: v for k, v in topics.items() if v is not None},
@@ -390,7 +398,9 @@ def _segment_and_fit(name: str, reference: Track, measured: Track, pendulum: Tra
         seg = segment(reference, measured, pendulum=pendulum, iteration=iteration,
                       options=options, plan=plan)
         err = seg.error
-        coef = fit_series(err.theta, err.values, order, groups=err.groups)
+        # One circle: its samples are in time order, autocorrelated -> Newey-West errors.
+        coef = fit_series(err.theta, err.values, order, groups=err.groups,
+                          single_se="newey-west")
     except (LogFormatError, SegmentationError, FitError) as exc:
         raise _prefixed(exc, name) from None
     return seg, coef
@@ -413,10 +423,12 @@ def _fourier_fit(seg: Segmentation, coef: SeriesCoefficients, order: int,
                          "radius": circle.radius, "omega": circle.omega}}
     if err.p_bar is not None:
         source["p_bar"] = err.p_bar
+    if coef.se_lags is not None:
+        source["se_lags"] = coef.se_lags
     return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
                       b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=seg.selection.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
-                      source=source)
+                      source=source, se_method=coef.se_method)
 
 
 def fit_arrays(
@@ -498,6 +510,29 @@ def fit_arrays(
     return _fourier_fit(seg, coef, order, outputs, source)
 
 
+def _sha256_in_background(path: Path) -> Callable[[], str]:
+    """Start :func:`_sha256` of ``path`` in a daemon thread; the returned call waits for it
+    (and raises its error)."""
+    box: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            box["digest"] = _sha256(path)
+        except BaseException as err:  # handed to the caller  # noqa: BLE001
+            box["error"] = err
+
+    thread = threading.Thread(target=work, name="ilctool-sha256", daemon=True)
+    thread.start()
+
+    def result() -> str:
+        thread.join()
+        if "error" in box:
+            raise box["error"]
+        return str(box["digest"])
+
+    return result
+
+
 def _sha256(path: Path) -> str:
     from ilctool.io.files import sha256_file
 
@@ -534,6 +569,8 @@ class LogDescription:
         Why no circle was detected (``"no circular reference detected: ..."``).
     iterations : tuple of IterationSegment
         Iteration segments (s since the log start) with their complete circles.
+    laps : tuple of (float, float)
+        ``(start, end)`` of each complete circle, s since the log start.
     """
 
     file: str
@@ -548,6 +585,7 @@ class LogDescription:
     complete_circles: int
     circle_problem: str | None
     iterations: tuple[IterationSegment, ...]
+    laps: tuple[tuple[float, float], ...] = ()
 
     @property
     def duration_s(self) -> float:
@@ -568,7 +606,12 @@ class LogDescription:
                 "cx": self.circle.cx, "cy": self.circle.cy, "z0": self.circle.z0,
                 "radius": self.circle.radius, "omega": self.circle.omega,
                 "period_s": self.circle.period_s, "t_start_s": self.circle.t_start,
-                "t_end_s": self.circle.t_end, "complete_circles": self.complete_circles},
+                "t_end_s": self.circle.t_end, "complete_circles": self.complete_circles,
+                "laps_s": [list(lap) for lap in self.laps],
+                "tolerance_m": self.circle.tolerance_m, "radial_rms_m": self.circle.radial_rms,
+                "sags_bridged": self.circle.sags, "repeated_samples": self.circle.repeated,
+                "excluded_s": [[finite(self.circle.t_first), self.circle.t_start],
+                               [self.circle.t_end, finite(self.circle.t_last)]]},
             "circle_problem": self.circle_problem,
             "iterations": [{"iteration": s.iteration, "start_s": finite(s.start),
                             "end_s": finite(s.end), "circles": list(s.circles)}
@@ -586,7 +629,7 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
     circle). Unreadable logs still raise :class:`LogFormatError`.
     """
     p = Path(path)
-    with _open(p, fmt) as reader:
+    with _open(p, fmt, topic_map) as reader:
         infos = tuple(reader.topics())
         meta = log_metadata(reader)
         present = [i.topic for i in infos]
@@ -598,6 +641,7 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
             problem: str | None = f"no circular reference detected: {err}"
         circle = None
         complete = 0
+        laps: tuple[tuple[float, float], ...] = ()
         segs: tuple[IterationSegment, ...] = ()
         if tmap is not None:
             problem = None
@@ -607,11 +651,13 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                 sig = reader.read(roles["reference"], stamp=stamp,  # type: ignore[arg-type]
                                   child_frame=spec.child_frame)
                 clock_ns = _stamp_clock_ns(sig, stamp)
-                ref = _track(sig, spec.fields[:3], t0_ns, "reference", clock_ns)
+                ref = drop_duplicate_samples(_track(sig, spec.fields[:3], t0_ns, "reference",
+                                                    clock_ns))
                 check_stamps(ref)
                 circle = estimate_circle(ref, min_radius_m=min_radius_m)
                 table = circle_table(ref, circle)
                 complete = table.count
+                laps = tuple(table.span(k) for k in range(table.count))
                 it_track = None
                 if roles.get("iteration") and tmap.iteration is not None:
                     isig = reader.read(roles["iteration"], stamp=stamp)  # type: ignore[arg-type]
@@ -632,5 +678,6 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
         file=p.name, format=reader.format, start_ns=_start_ns(infos), end_ns=_end_ns(infos),
         topics=infos, metadata=meta, preset=None if tmap is None else tmap.name,
         roles=dict(roles), circle=circle, complete_circles=complete, circle_problem=problem,
+        laps=laps,
         iterations=segs,
     )
