@@ -90,7 +90,7 @@ def main() -> None:
     try:
         for n in counts:
             clusters[n] = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, silence_logs=logging.ERROR)
+                                       dashboard_address=":0", silence_logs=logging.ERROR)
             clients[n] = Client(clusters[n])
             run_batch(logs[:2], scratch / f"warm{n}", settings, client=clients[n])
             pools[n] = ProcessPoolExecutor(max_workers=n)

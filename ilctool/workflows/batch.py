@@ -347,7 +347,7 @@ def _on_dask(paths: Sequence[Path], names: Sequence[str], out: Path, settings: B
                 n = default_workers() if workers is None else max(1, workers)
                 cluster = stack.enter_context(LocalCluster(
                     n_workers=n, threads_per_worker=1, processes=True,
-                    dashboard_address=None, silence_logs=logging.ERROR))
+                    dashboard_address=":0", silence_logs=logging.ERROR))
                 client = stack.enter_context(Client(cluster))
         futures = client.map(process_log, [str(p) for p in paths], list(names),
                              out_dir=str(out), settings=settings, pure=False)
