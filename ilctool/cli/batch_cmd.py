@@ -6,17 +6,21 @@ import logging
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from ilctool.cli.options import (
+    fit_log_options,
     fit_options,
     parse_outputs,
-    parse_window,
     progress_enabled,
     topic_map_from_options,
 )
+from ilctool.io.topics import PRESET_NAMES
+
+if TYPE_CHECKING:
+    from ilctool.io.topics import TopicMap
 
 __all__ = ["command"]
 
@@ -60,13 +64,13 @@ def _batch_options(func: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None,
-         scheduler: str | None, vehicles: str, preset_name: str | None,
-         topics_file: str | None, **settings: Any) -> None:
+         scheduler: str | None, vehicles: str, topic_map: TopicMap | None,
+         **settings: Any) -> None:
     from ilctool.workflows.batch import BatchSettings, expand_logs, run_batch
 
     if scheduler is not None and workers is not None:
         raise click.UsageError("give --workers or --scheduler, not both")
-    tmap = topic_map_from_options(preset_name, topics_file)
+    tmap = topic_map
     wanted = _vehicles(vehicles)
     if tmap is not None and isinstance(wanted, tuple):
         raise click.UsageError("--vehicles NAMES cannot be combined with --preset/--topics")
@@ -106,12 +110,6 @@ def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None
                f"{result.summary_parquet} and {result.summary_csv}")
 
 
-def _fit_settings(order: int, circles: int, settle: int, window: str | None,
-                  iteration: int | None, max_gap: float, stamp: str, fmt: str | None,
-                  pendulum_length: float | None) -> dict[str, Any]:
-    return {"order": order, "circles": circles, "settle": settle,
-            "window": parse_window(window), "iteration": iteration, "max_gap_s": max_gap,
-            "stamp": stamp, "fmt": fmt, "pendulum_length_m": pendulum_length}
 
 
 @click.group("batch", context_settings={"help_option_names": ["-h", "--help"]}, epilog="""\b
@@ -142,11 +140,10 @@ Examples:
 @click.option("--outputs", default="u,v,w", show_default=True,
               help="Errors to fit, from u,v,w,p,q.")
 def fit_command(patterns: tuple[str, ...], out_dir: str, vehicles: str, workers: int | None,
-                scheduler: str | None, force: bool, preset_name: str | None,
-                topics_file: str | None, outputs: str, **fit_opts: Any) -> None:
+                scheduler: str | None, force: bool, outputs: str, **fit_opts: Any) -> None:
     """Fit every log matched by GLOB... as ``ilctool fit`` does: NAME.fit.json each."""
-    _run("fit", patterns, out_dir, workers, scheduler, vehicles, preset_name, topics_file,
-         outputs=parse_outputs(outputs), force=force, **_fit_settings(**fit_opts))
+    _run("fit", patterns, out_dir, workers, scheduler, vehicles, outputs=parse_outputs(outputs),
+         force=force, **fit_log_options(**fit_opts))
 
 
 @command.command("update", epilog="""\b
@@ -169,7 +166,7 @@ Examples:
 def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
                    workers: int | None, scheduler: str | None, force: bool, model_path: str,
                    previous_dir: str | None, gamma: float, rcond: float,
-                   preset_name: str | None, topics_file: str | None, **fit_opts: Any) -> None:
+                   **fit_opts: Any) -> None:
     """Fit every log and compute its next corrections (pinv law, ``ilctool update LOG``):
     NAME.fit.json and NAME.corrections.json each.
 
@@ -177,9 +174,9 @@ def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
     flew DIR/NAME.corrections.json, so the --out of one batch update is the --previous of the
     next when the logs keep their names (iter1/cf07.mcap, iter2/cf07.mcap).
     """
-    _run("update", patterns, out_dir, workers, scheduler, vehicles, preset_name, topics_file,
-         model=model_path, previous=previous_dir, gamma=gamma, rcond=rcond, force=force,
-         **_fit_settings(**fit_opts))
+    _run("update", patterns, out_dir, workers, scheduler, vehicles, model=model_path,
+         previous=previous_dir, gamma=gamma, rcond=rcond, force=force,
+         **fit_log_options(**fit_opts))
 
 
 @command.command("inspect", epilog="""\b
@@ -187,7 +184,7 @@ Examples:
   ilctool batch inspect 'archive/**/*' --out info/
 """)
 @_batch_options
-@click.option("--preset", "preset_name", default=None,
+@click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
               help="Topic preset (default: the first preset whose topics the log has).")
 @click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
               help="TOML topic map: role -> topic, fields, child_frame.")
@@ -199,5 +196,5 @@ def inspect_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
                     preset_name: str | None, topics_file: str | None, stamp: str,
                     fmt: str | None) -> None:
     """Describe every log as ``ilctool inspect --json`` does: NAME.inspect.json each."""
-    _run("inspect", patterns, out_dir, workers, scheduler, vehicles, preset_name, topics_file,
-         stamp=stamp, fmt=fmt, force=force)
+    _run("inspect", patterns, out_dir, workers, scheduler, vehicles,
+         topic_map_from_options(preset_name, topics_file), stamp=stamp, fmt=fmt, force=force)

@@ -61,7 +61,7 @@ class BatchSettings:
 
     kind: str = "fit"
     order: int = 1
-    circles: int = 3
+    circles: int | str = 3
     settle: int = 2
     window: tuple[float, float] | None = None
     iteration: int | None = None
@@ -206,7 +206,8 @@ def _fit_current(doc: Mapping[str, Any] | None, sha: str, s: BatchSettings,
             src.get("sha256") == sha and doc.get("order") == s.order
             and list(doc.get("outputs", [])) == list(outputs) and src.get("stamp") == s.stamp
             and src.get("settle") == (s.settle if s.window is None else None)
-            and (s.window is not None or doc["circles"]["count"] == s.circles)
+            and (s.window is not None or not isinstance(s.circles, int)
+                 or doc["circles"]["count"] == s.circles)
             and (s.iteration is None or src.get("iteration") == s.iteration)
             and (tmap is None or src.get("preset") == tmap.name))
     except (KeyError, TypeError):

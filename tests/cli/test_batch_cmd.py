@@ -91,6 +91,11 @@ def test_unreachable_scheduler_is_one_line(archive, tmp_path, capsys):
     assert err[-1].startswith("error: tcp://127.0.0.1:9: cannot connect to the Dask scheduler")
 
 
+def _fits(out):
+    """The fit outputs (not the hidden scratch files of writes in progress)."""
+    return [p for p in out.glob("*.fit.json") if not p.name.startswith(".")]
+
+
 def test_killed_half_way_resumes(archive, tmp_path):
     """Kill the batch (its process group: client, local cluster, workers) after a few outputs;
     the outputs present are whole, and the re-run redoes none of them."""
@@ -107,7 +112,7 @@ def test_killed_half_way_resumes(archive, tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 240
     try:
-        while len(list(out.glob("*.fit.json"))) < 3:
+        while len(list(_fits(out))) < 3:
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no outputs appeared"
             time.sleep(0.01)
@@ -115,7 +120,7 @@ def test_killed_half_way_resumes(archive, tmp_path):
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     time.sleep(0.5)
-    done = {p.name: p.stat().st_mtime_ns for p in out.glob("*.fit.json")}
+    done = {p.name: p.stat().st_mtime_ns for p in _fits(out)}
     assert 3 <= len(done) < 40, len(done)
     assert not (out / "summary.csv").exists()
     import json
@@ -128,7 +133,7 @@ def test_killed_half_way_resumes(archive, tmp_path):
     table = pd.read_csv(out / "summary.csv")
     assert len(table) == 40 and set(table["status"]) == {"ok", "skipped"}
     skipped = set(table.loc[table["status"] == "skipped", "output"])
-    assert skipped == set(done)
-    assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.fit.json")
+    assert skipped == set(done), (sorted(skipped ^ set(done)), table.to_string())
+    assert {p.name: p.stat().st_mtime_ns for p in _fits(out)
             if p.name in done} == done
-    assert len(list(out.glob("*.fit.json"))) == 40
+    assert len(list(_fits(out))) == 40

@@ -49,7 +49,8 @@ def _fit_bytes(log: Path, **kw) -> bytes:
 
 
 def _outputs(out: Path) -> dict[str, int]:
-    return {p.name: p.stat().st_mtime_ns for p in out.glob("*.fit.json")}
+    return {p.name: p.stat().st_mtime_ns for p in out.glob("*.fit.json")
+            if not p.name.startswith(".")}
 
 
 def test_fit_archive_identical_to_single_fits(archive, client, tmp_path):
