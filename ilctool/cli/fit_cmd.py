@@ -94,22 +94,28 @@ Examples:
 @fit_options
 @click.option("--outputs", default="u,v,w", show_default=True,
               help="Errors to fit, from u,v,w,p,q (rotating frame).")
-@click.option("--path", "path_kind", type=click.Choice(["circle", "periodic", "auto"]),
+# --path and --frame are checked by the fit (check_path_options): a bad value is one line.
+@click.option("--path", "path_kind", metavar="circle|periodic|auto",
               default="circle", show_default=True,
               help="Reference path: the paper's circle (angle phase), any periodic path "
                    "(phase 2 pi (t - t0)/T, laps counted like circles), or auto (a circle "
                    "if it is one, else periodic).")
-@click.option("--frame", type=click.Choice(["rotating", "inertial", "path"]), default=None,
+@click.option("--frame", metavar="rotating|inertial|path", default=None,
               help="Error frame: rotating (circle: u, v, w), inertial (x, y, z), path "
                    "(along, cross, normal). Default: rotating for a circle, inertial else.")
 @click.option("--order-cap", "order_cap", type=click.IntRange(min=1), default=10,
               show_default=True, help="Highest order --order auto tests.")
+@click.option("--nominal", "nominal_file", type=click.Path(exists=True, dir_okay=False),
+              default=None,
+              help="--path periodic: phase aligned to the path this corrections file (its "
+                   "nominal path shaped by its offsets) or setpoint table (.csv) describes; "
+                   "default: the phase starts at the first complete lap.")
 @force_option
 def command(log_path: str, output: str, order: int | str, circles: int | str, settle: int,
             window: str | None, iteration: int | None, preset_name: str | None,
             topics_file: str | None, outputs: str, path_kind: str, frame: str | None,
             order_cap: int, max_gap: float, stamp: str, fmt: str | None,
-            pendulum_length: float | None, force: bool) -> None:
+            pendulum_length: float | None, nominal_file: str | None, force: bool) -> None:
     """Fit the repeated tracking error of LOG as a Fourier series in the path's phase.
 
     Finds the circle of the reference (or, with --path periodic, any closed periodic path:
@@ -121,12 +127,14 @@ def command(log_path: str, output: str, order: int | str, circles: int | str, se
     """
     from ilctool.io.files import check_outputs, write_fit
     from ilctool.workflows.fit import fit_log
+    from ilctool.workflows.fit_periodic import load_nominal
 
     out = Path(output)
-    check_outputs([out], inputs=[log_path, topics_file], force=force)
+    check_outputs([out], inputs=[log_path, topics_file, nominal_file], force=force)
     t_start = time.perf_counter()
+    nominal = None if nominal_file is None else load_nominal(nominal_file)
     fit = fit_log(log_path, outputs=parse_outputs(outputs), path_kind=path_kind, frame=frame,
-                  order_cap=order_cap,
+                  order_cap=order_cap, nominal=nominal,
                   **fit_log_options(order=order, circles=circles, settle=settle, window=window,
                                     iteration=iteration, preset_name=preset_name,
                                     topics_file=topics_file, max_gap=max_gap, stamp=stamp,
@@ -151,7 +159,9 @@ def fit_header(fit: FourierFit) -> str:
         path = src["path"]
         return (f"{src.get('file')}: periodic path T={path.get('period_s', nan):.4f} s "
                 f"(omega {fit.omega:+.4f} rad/s), {path.get('laps')} complete laps from "
-                f"t0={path.get('t0_s', nan):.3f} s, frame {fit.frame}; "
+                f"t0={path.get('t0_s', nan):.3f} s"
+                + (" (aligned to the nominal path)" if (fit.phase or {}).get("aligned") else "")
+                + f", frame {fit.frame}; "
                 + tail.replace("circles", "laps", 1))
     circle = src.get("circle", {})
     frame = "" if fit.frame in (None, "rotating") else f", frame {fit.frame}"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import click
 import numpy as np
@@ -44,6 +45,41 @@ def _path_lines(desc) -> list[str]:  # noqa: ANN001 - ilctool.workflows.fit.LogD
     return lines
 
 
+def _periodic_lines(desc) -> list[str]:  # noqa: ANN001 - ilctool.workflows.fit.LogDescription
+    """The periodic path: period, on-path interval, laps, what was excluded (or the refusal)."""
+    per = desc.periodic
+    if per is None:
+        return []
+    p = per.path
+    if p is None:
+        return [f"periodic:  {per.problem}"]
+    span = p.t_end - p.t_start
+    drift = ", ".join(f"{a} {d * 1e3:+.1f}" for a, d in zip("xyz", p.drift_m, strict=True))
+    lines = [f"periodic:  T {p.period_s:.5f} s ({1.0 / p.period_s:.4f} Hz), extent "
+             f"{p.extent_m:.3f} m, phase 2 pi (t - t0)/T from t0 {p.t0_s:.3f} s (start of the "
+             "first complete lap)",
+             f"on path:   {p.t_start:.3f}..{p.t_end:.3f} s ({span:.2f} s, {span / p.period_s:.2f} "
+             f"periods), residual rms {p.residual_rms * 1e3:.2f} mm, drift per lap "
+             f"[mm] {drift}"]
+    if p.laps:
+        laps = ", ".join(f"{k}: {a:.2f}..{b:.2f}" for k, (a, b) in
+                         enumerate(p.span(k) for k in range(p.laps)))
+        lines.append(f"laps:      {p.laps} complete ({laps} s)")
+    excluded = []
+    if p.t_start - per.t_first > 0:
+        excluded.append(f"{per.t_first:.3f}..{p.t_start:.3f} s before the path "
+                        "(take-off, approach)")
+    if p.laps and p.t_start < p.bounds[0]:
+        excluded.append(f"{p.t_start:.3f}..{p.bounds[0]:.3f} s on the path before the first "
+                        "complete lap")
+    if p.laps and p.bounds[-1] < p.t_end:
+        excluded.append(f"{p.bounds[-1]:.3f}..{p.t_end:.3f} s of an incomplete last lap")
+    if per.t_last - p.t_end > 0:
+        excluded.append(f"{p.t_end:.3f}..{per.t_last:.3f} s after it (exit, landing)")
+    lines.append("excluded:  " + ("; ".join(excluded) if excluded else "nothing"))
+    return lines
+
+
 def format_description(desc) -> str:  # noqa: ANN001 - ilctool.workflows.fit.LogDescription
     """Human-readable text of a :class:`~ilctool.workflows.fit.LogDescription`."""
     lines = [
@@ -72,7 +108,9 @@ def format_description(desc) -> str:  # noqa: ANN001 - ilctool.workflows.fit.Log
     c = desc.circle
     if c is None:
         lines.append(desc.circle_problem or "no circular reference detected")
-        if desc.preset is not None:
+        if desc.periodic is not None and desc.periodic.path is not None:
+            lines.append("           (periodic: ilctool fit --path periodic fits this log)")
+        elif desc.preset is not None:
             lines.append("           (ilctool fit refuses this log: it needs a reference on a "
                          "horizontal circle for at least one complete round)")
     else:
@@ -84,6 +122,7 @@ def format_description(desc) -> str:  # noqa: ANN001 - ilctool.workflows.fit.Log
         lines.extend(_path_lines(desc))
         if desc.circle_problem:
             lines.append(f"           {desc.circle_problem}")
+    lines.extend(_periodic_lines(desc))
     if desc.iterations:
         lines.append("iterations:")
         for seg in desc.iterations:
@@ -101,6 +140,7 @@ Examples:
   ilctool inspect flight.mcap
   ilctool inspect flight.ulg --preset px4
   ilctool inspect bag_dir/ --json > info.json
+  ilctool inspect B3_figure8_fast_rep2.csv --preset nanobench --path periodic
 """,
 )
 @click.argument("log_path", metavar="LOG", type=click.Path(exists=True))
@@ -112,18 +152,28 @@ Examples:
               show_default=True, help="Sample time: header stamp or record (log) time.")
 @click.option("--format", "fmt", default=None, help="Log format (default: detected).")
 @click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
+@click.option("--path", "path_kind", metavar="circle|periodic|auto", default="circle",
+              show_default=True,
+              help="Also describe the periodic path (period, on-path interval, laps, what "
+                   "was excluded, or why it is not periodic): periodic, or auto when the "
+                   "reference is not a circle.")
 def command(log_path: str, preset_name: str | None, topics_file: str | None, stamp: str,
-            fmt: str | None, as_json: bool) -> None:
+            fmt: str | None, as_json: bool, path_kind: str) -> None:
     """Describe LOG: format, duration, topics (types, counts, rates), the detected circle
     (centre, radius, Omega, complete circles) and the learning iterations it holds.
 
     A log without a circle (a hover) is described all the same, with "no circular reference
     detected" in place of the circle.
     """
+    from ilctool.errors import SegmentationError
     from ilctool.workflows.fit import describe_log
+    from ilctool.workflows.fit_periodic import PATHS
 
+    if path_kind not in PATHS:
+        raise SegmentationError(f"{Path(log_path).name}: path must be one of "
+                                f"{', '.join(PATHS)}, got {path_kind!r}")
     tmap = topic_map_from_options(preset_name, topics_file)
-    desc = describe_log(log_path, tmap, fmt=fmt, stamp=stamp)
+    desc = describe_log(log_path, tmap, fmt=fmt, stamp=stamp, path_kind=path_kind)
     if as_json:
         click.echo(json.dumps(desc.to_dict(), indent=2, sort_keys=True))
     else:

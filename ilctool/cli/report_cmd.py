@@ -34,3 +34,12 @@ def command(directory: str, output: str | None, force: bool) -> None:
     target = output if output is not None else f"{directory.rstrip('/')}/report.png"
     path = render_report(run, target, table, force=force)
     click.echo(f"wrote {path}")
+    # A periodic path (fit --path periodic): its path figure beside, <name>_path.<ext>.
+    from pathlib import Path
+
+    from ilctool.report.path_figure import render_path_report
+
+    t = Path(target)
+    path_fig = render_path_report(run, t.with_name(f"{t.stem}_path{t.suffix}"), force=force)
+    if path_fig is not None:
+        click.echo(f"wrote {path_fig} (path, laps, error per harmonic and over a period)")

@@ -50,6 +50,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ilctool.core.nominal import NominalPath
 from ilctool.core.order import DEFAULT_CAP as DEFAULT_ORDER_CAP
 from ilctool.core.segmentation import (
     Circle,
@@ -69,7 +70,14 @@ from ilctool.io.readers.base import LogReader
 from ilctool.io.safe_load import loads_json
 from ilctool.io.signals import Signal, TopicInfo
 from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
-from ilctool.workflows.fit_periodic import PeriodicPlan, check_path_options, fit_plan, plan_path
+from ilctool.workflows.fit_periodic import (
+    PeriodicDescription,
+    PeriodicPlan,
+    check_path_options,
+    describe_periodic,
+    fit_plan,
+    plan_path,
+)
 
 __all__ = ["fit_log", "fit_arrays", "describe_log", "LogDescription", "log_metadata",
            "choose_topic_map", "DEFAULT_MAX_GAP_S", "METADATA_TOPIC"]
@@ -262,6 +270,7 @@ def fit_log(
     path_kind: str = "circle",
     frame: str | None = None,
     order_cap: int = DEFAULT_ORDER_CAP,
+    nominal: NominalPath | None = None,
 ) -> FourierFit:
     r"""Fit the repeated rotating-frame error of one iteration of a log as a Fourier series.
 
@@ -304,6 +313,10 @@ def fit_log(
         along, cross, normal; ``outputs`` then ignored, p and q refused).
     order_cap : int
         Highest order ``order="auto"`` tests.
+    nominal : NominalPath, optional
+        ``path_kind="periodic"``: the phase is this path's own phase (t0 aligned to it)
+        instead of starting at the first complete lap
+        (:func:`~ilctool.workflows.fit_periodic.load_nominal` reads one from a file).
 
     Returns
     -------
@@ -324,7 +337,7 @@ def fit_log(
     name = p.name
     outputs = tuple(outputs)
     try:
-        check_path_options(path_kind, frame, order, outputs)
+        check_path_options(path_kind, frame, order, outputs, nominal)
         options = SegmentOptions(circles=circles, settle=settle, window=window,
                                  iteration=iteration, outputs=outputs, max_gap_s=max_gap_s,
                                  min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
@@ -357,7 +370,8 @@ def fit_log(
         try:
             log.debug("finding the circles of %s", name)
             plan = plan_path(reference, iteration=it_track, options=options,
-                             default_iteration=default_iteration, path=path_kind)
+                             default_iteration=default_iteration, path=path_kind,
+                             nominal=nominal)
         except (LogFormatError, SegmentationError) as exc:
             raise _prefixed(exc, name) from None
         # The measurement (the bulk of a log) is read for the selected circles only; the margin
@@ -428,6 +442,7 @@ def fit_arrays(
     path_kind: str = "circle",
     frame: str | None = None,
     order_cap: int = DEFAULT_ORDER_CAP,
+    nominal: NominalPath | None = None,
 ) -> FourierFit:
     r"""Fit the repeated rotating-frame error of plain arrays, as :func:`fit_log` fits a log.
 
@@ -445,8 +460,9 @@ def fit_arrays(
         Reference position on the circle, m; on ``t_s``, or on ``reference_t_s``.
     order, circles, settle, window, outputs, max_gap_s, min_radius_m, pendulum_length_m
         As for :func:`fit_log`.
-    path_kind, frame, order_cap
-        As for :func:`fit_log` (any periodic path, error frame, ``order="auto"``).
+    path_kind, frame, order_cap, nominal
+        As for :func:`fit_log` (any periodic path, error frame, ``order="auto"``, phase of a
+        nominal path).
     reference_t_s : (n_r,) array, optional
         Times of the reference samples, s (default ``t_s``).
     pendulum_pq : (n, 2) array, optional
@@ -467,7 +483,7 @@ def fit_arrays(
     """
     outputs = tuple(outputs)
     try:
-        check_path_options(path_kind, frame, order, outputs)
+        check_path_options(path_kind, frame, order, outputs, nominal)
         options = SegmentOptions(circles=circles, settle=settle, window=window,
                                  outputs=outputs, max_gap_s=max_gap_s,
                                  min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
@@ -484,7 +500,7 @@ def fit_arrays(
                 raise LogFormatError(f"{tr.name}: needs 3 columns (x, y, z), got "
                                      f"{tr.values.shape[1]}")
         plan = plan_path(reference, iteration=None, options=options, default_iteration=None,
-                         path=path_kind)
+                         path=path_kind, nominal=nominal)
     except (LogFormatError, SegmentationError, FitError) as exc:
         raise _prefixed(exc, name) from None
     sel = plan.selection
@@ -571,6 +587,7 @@ class LogDescription:
     circle_problem: str | None
     iterations: tuple[IterationSegment, ...]
     laps: tuple[tuple[float, float], ...] = ()
+    periodic: PeriodicDescription | None = None
 
     @property
     def duration_s(self) -> float:
@@ -598,6 +615,7 @@ class LogDescription:
                 "excluded_s": [[finite(self.circle.t_first), self.circle.t_start],
                                [self.circle.t_end, finite(self.circle.t_last)]]},
             "circle_problem": self.circle_problem,
+            "periodic": None if self.periodic is None else self.periodic.to_dict(),
             "iterations": [{"iteration": s.iteration, "start_s": finite(s.start),
                             "end_s": finite(s.end), "circles": list(s.circles)}
                            for s in self.iterations],
@@ -606,8 +624,9 @@ class LogDescription:
 
 def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                  fmt: str | None = None, stamp: str = "header",
-                 min_radius_m: float = 0.05) -> LogDescription:
-    """Describe a log: topics, metadata, the detected circle and the iterations.
+                 min_radius_m: float = 0.05, path_kind: str = "circle") -> LogDescription:
+    """Describe a log: topics, metadata, the detected circle and the iterations (and, for
+    ``path_kind`` ``"periodic"``, or ``"auto"`` without a complete circle, the periodic path).
 
     Unlike :func:`fit_log` this does not fail on a log without a circle or without the
     topics of a preset: it reports what it found (``circle_problem`` says why there is no
@@ -625,6 +644,8 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
             tmap, roles = None, {}
             problem: str | None = f"no circular reference detected: {err}"
         circle = None
+        ref: Track | None = None
+        periodic: PeriodicDescription | None = None
         complete = 0
         laps: tuple[tuple[float, float], ...] = ()
         segs: tuple[IterationSegment, ...] = ()
@@ -659,10 +680,12 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                     problem = f"no circular reference detected: {text}"
                 else:
                     problem = f"circle found but: {err}"
+            if ref is not None and (path_kind == "periodic" or (path_kind == "auto"
+                                                                and complete == 0)):
+                periodic = describe_periodic(ref)
     return LogDescription(
         file=p.name, format=reader.format, start_ns=_start_ns(infos), end_ns=_end_ns(infos),
         topics=infos, metadata=meta, preset=None if tmap is None else tmap.name,
         roles=dict(roles), circle=circle, complete_circles=complete, circle_problem=problem,
-        laps=laps,
-        iterations=segs,
+        laps=laps, iterations=segs, periodic=periodic,
     )

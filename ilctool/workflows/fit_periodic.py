@@ -19,9 +19,10 @@ The fit records ``frame``, ``phase`` (kind, period, t0, laps) and, for ``--order
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+import os
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -54,10 +55,17 @@ from ilctool.core.segmentation import (
     select_circles,
 )
 from ilctool.core.types import FourierFit
-from ilctool.errors import FitError, SegmentationError
+from ilctool.errors import CorrectionsError, FitError, IlcError, SegmentationError
+
+if TYPE_CHECKING:
+    from ilctool.core.nominal import NominalPath
 
 __all__ = ["PATHS", "PeriodicPlan", "check_path_options", "plan_path", "fit_plan", "fit_in_frame",
-           "circle_phase_record", "is_paper_case"]
+           "circle_phase_record", "is_paper_case", "load_nominal", "NOMINAL_PERIOD_RTOL",
+           "PeriodicDescription", "describe_periodic"]
+
+#: Largest relative difference between the log's period and a nominal path's.
+NOMINAL_PERIOD_RTOL = 0.01
 
 #: What ``path`` may be.
 PATHS: tuple[str, ...] = ("auto", "circle", "periodic")
@@ -75,7 +83,7 @@ class PeriodicPlan:
 
 
 def check_path_options(path: str, frame: str | None, order: int | str,
-                       outputs: tuple[str, ...]) -> None:
+                       outputs: tuple[str, ...], nominal: NominalPath | None = None) -> None:
     """Refuse unknown path kinds, frames and orders, and outputs a frame cannot give.
 
     Raises
@@ -93,6 +101,9 @@ def check_path_options(path: str, frame: str | None, order: int | str,
     if path == "periodic" and frame == "rotating":
         raise SegmentationError("the rotating frame is the circle's; use --frame inertial or "
                                 "--frame path for a periodic path")
+    if nominal is not None and path != "periodic":
+        raise SegmentationError("a nominal path aligns the phase of a periodic path: use it "
+                                "with --path periodic")
     if order != "auto" and (isinstance(order, bool) or not isinstance(order, (int, np.integer))
                             or order < 0):
         raise FitError(f"order must be a non-negative integer or 'auto', got {order!r}")
@@ -105,29 +116,36 @@ def is_paper_case(plan: Plan | PeriodicPlan, frame: str | None, order: int | str
 
 def _laps_message(err: SegmentationError) -> SegmentationError:
     """The circle selection's message with "lap" for "circle"."""
-    return SegmentationError(str(err).replace("circle", "lap"))
+    return SegmentationError(str(err).replace("circle", "lap").replace("--laps", "--circles"))
 
 
 def plan_path(reference: Track, *, iteration: Track | None, options: SegmentOptions,
               default_iteration: int | None, path: str,
-              nominal: Callable[[np.ndarray], np.ndarray] | None = None
-              ) -> Plan | PeriodicPlan:
+              nominal: NominalPath | None = None) -> Plan | PeriodicPlan:
     """Find the circle (``path="circle"``), the periodic path (``"periodic"``), or the circle
     and, if the reference is not one, the periodic path (``"auto"``); then the laps,
     iterations and selection.
+
+    The periodic phase starts at the first complete lap; given ``nominal`` (the path a
+    corrections file or setpoint table describes, :func:`load_nominal`) it is the nominal
+    path's own phase instead (:func:`~ilctool.core.periodic.align_phase`), so coefficients
+    of logs of the same path compare harmonic by harmonic.
 
     Raises
     ------
     LogFormatError, SegmentationError
         Bad stamps; no circle / no periodic path (for ``"auto"``: both reasons); too few
-        complete laps; bad window or iteration.
+        complete laps; bad window or iteration; a nominal path of another period or shape.
     """
     if path in ("circle", "auto"):
         try:
             return plan_circles(reference, iteration=iteration, options=options,
                                 default_iteration=default_iteration)
         except SegmentationError as err:
-            if path == "circle" or not str(err).startswith("no circular reference"):
+            # auto: not a circle, or a "circle" without one complete round (a figure-eight
+            # seen from its centre) -> periodic
+            if path == "circle" or not (str(err).startswith("no circular reference")
+                                        or "no complete circle" in str(err)):
                 raise
             circle_reason = str(err)
     else:
@@ -137,7 +155,11 @@ def plan_path(reference: Track, *, iteration: Track | None, options: SegmentOpti
     try:
         found = detect_periodic(reference)
         if nominal is not None:
-            found = align_phase(found, nominal)
+            if abs(found.period_s - nominal.period_s) > NOMINAL_PERIOD_RTOL * nominal.period_s:
+                raise SegmentationError(
+                    f"the reference's period {found.period_s:.4f} s is not the nominal path's "
+                    f"{nominal.period_s:.4f} s")
+            found = align_phase(found, nominal.evaluate)
     except SegmentationError as err:
         if circle_reason:
             raise SegmentationError(f"{circle_reason}; {err}") from None
@@ -150,6 +172,79 @@ def plan_path(reference: Track, *, iteration: Track | None, options: SegmentOpti
     except SegmentationError as err:
         raise _laps_message(err) from None
     return PeriodicPlan(found, table, segs, selection)
+
+
+def load_nominal(file: str | os.PathLike[str]) -> NominalPath:
+    """The path a corrections file (``.json``: its nominal path shaped by its setpoint
+    offsets, the path the next flight flies) or a setpoint table (``.csv``, one period) describes.
+
+    Raises
+    ------
+    FileFormatError, CorrectionsError
+        Unreadable file; corrections without a nominal path (one line naming the file).
+    """
+    from pathlib import Path
+
+    from ilctool.core.nominal import NominalPath
+
+    p = Path(file)
+    if p.suffix.lower() == ".json":
+        from ilctool.io.files import read_corrections
+        from ilctool.io.setpoints import shaped_path
+
+        corr = read_corrections(p)
+        # Corrections.nominal: setpoint offsets of a path (issue 16, the stack branch)
+        nominal: Mapping[str, Any] | None = getattr(corr, "nominal", None)
+        if not nominal:
+            raise CorrectionsError(f"{p.name}: corrections hold no nominal path (setpoint "
+                                   "offsets of a path carry one)")
+        try:
+            return shaped_path(NominalPath.from_dict(nominal), corr)
+        except IlcError as err:  # CorrectionsError, MismatchError
+            raise type(err)(f"{p.name}: {err}") from None
+    from ilctool.io.setpoints import read_setpoints
+
+    table = read_setpoints(p)
+    try:
+        return NominalPath.from_samples(table.position, table.period_s,
+                                        order=min(len(table) // 2, 64))
+    except CorrectionsError as err:
+        raise CorrectionsError(f"{p.name}: {err}") from None
+
+
+@dataclass(frozen=True, eq=False)
+class PeriodicDescription:
+    """What ``ilctool inspect --path periodic|auto`` shows of a reference: the periodic path
+    (or why there is none) and the span of the reference, s since the log's start."""
+
+    path: PeriodicPath | None
+    problem: str | None
+    t_first: float
+    t_last: float
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-serialisable view (``inspect --json``)."""
+        p = self.path
+        if p is None:
+            return {"problem": self.problem}
+        return {**p.describe(), "laps_s": [list(p.span(k)) for k in range(p.laps)],
+                "drift_m": [float(v) for v in p.drift_m], "extent_m": p.extent_m,
+                "tolerance_m": p.tolerance_m,
+                "excluded_s": [[self.t_first, p.t_start], [p.t_end, self.t_last]]}
+
+
+def describe_periodic(reference: Track) -> PeriodicDescription:
+    """:func:`~ilctool.core.periodic.detect_periodic` of ``reference``, a refusal kept as
+    its one-line reason instead of raised."""
+    t = reference.t_s
+    first, last = (float(t[0]), float(t[-1])) if t.size else (float("nan"), float("nan"))
+    try:
+        check_stamps(reference)
+        return PeriodicDescription(detect_periodic(reference), None, first, last)
+    except SegmentationError as err:
+        return PeriodicDescription(None, f"no periodic reference: {err}".replace(
+            "no periodic reference: no periodic reference: ", "no periodic reference: "),
+            first, last)
 
 
 def circle_phase_record(circle: Circle) -> dict[str, Any]:
@@ -225,6 +320,9 @@ def fit_in_frame(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
 
     if frame is None:
         frame = "rotating" if isinstance(plan, Plan) else "inertial"
+    if frame == "rotating" and not isinstance(plan, Plan):
+        raise SegmentationError("the reference is not a circle: the rotating frame is the "
+                                "circle's; use --frame inertial or --frame path")
     choice: OrderChoice | None = None
     err, xyz, p_bar = _error(plan, reference, measured, pendulum, iteration, options, frame)
     if order == "auto":

@@ -1,0 +1,65 @@
+"""``ilctool inspect --path periodic|auto``: the periodic path of a log (period, on-path
+interval, laps, what was excluded) or why there is none."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from ilctool.cli.main import main
+
+_REPO = Path(__file__).resolve().parents[2]
+DATA = next((d for d in (_REPO / ".." / "shared" / "data" / "nanobench",
+                         _REPO / ".." / ".." / "shared" / "data" / "nanobench") if d.is_dir()),
+            _REPO / ".." / "shared" / "data" / "nanobench")
+
+
+def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    out, err = capsys.readouterr()
+    return int(exc.value.code or 0), out, err
+
+
+def test_the_nanobench_figure_eight(capsys: pytest.CaptureFixture[str]) -> None:
+    log = str(DATA / "B3_figure8_fast_rep2.csv")
+    code, out, err = run(["inspect", log, "--preset", "nanobench", "--path", "periodic"], capsys)
+    assert code == 0, err
+    # the period of tests/test_nanobench_periodic.py (7.38139 s independently), 4 laps
+    assert "periodic:  T 7.38" in out
+    assert "laps:      4 complete (0: 5.43..12.81" in out
+    assert "excluded:  0.000..5.430 s before the path (take-off, approach)" in out
+    assert "of an incomplete last lap" in out and "after it (exit, landing)" in out
+    assert "ilctool fit --path periodic fits this log" in out
+    code, out, _ = run(["inspect", log, "--preset", "nanobench", "--path", "auto", "--json"],
+                       capsys)
+    doc = json.loads(out)
+    per = doc["periodic"]
+    assert per["laps"] == 4 and per["period_s"] == pytest.approx(7.3814, rel=2e-3)
+    assert len(per["laps_s"]) == 4 and per["excluded_s"][0][0] == 0.0
+    # the default (circle) does not look for it
+    code, out, _ = run(["inspect", log, "--preset", "nanobench"], capsys)
+    assert code == 0 and "periodic:" not in out
+
+
+def test_a_climbing_helix_says_why(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    t = np.arange(0.0, 30.0, 0.01)
+    th = 2 * np.pi * t / 5.0
+    ref = np.column_stack([0.5 * np.sin(th), 0.25 * np.sin(2 * th), 1.0 + 0.31 * t / 5.0])
+    cols: dict[str, np.ndarray] = {"t_s": t}
+    for topic in ("/vehicle/pose", "/vehicle/reference"):
+        for i, ax in enumerate("xyz"):
+            cols[f"{topic}.{ax}"] = ref[:, i]
+    log = tmp_path / "helix.csv"
+    pd.DataFrame(cols).to_csv(log, index=False)
+    code, out, err = run(["inspect", str(log), "--path", "periodic"], capsys)
+    assert code == 0, err
+    line = next(x for x in out.splitlines() if x.startswith("periodic:"))
+    assert "no periodic reference:" in line and "drifts 0.3" in line and "per lap in z" in line
+    code, _, err = run(["inspect", str(log), "--path", "spiral"], capsys)
+    assert code == 1 and err.strip() == ("error: helix.csv: path must be one of auto, circle, "
+                                         "periodic, got 'spiral'")
