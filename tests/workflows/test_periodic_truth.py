@@ -113,8 +113,8 @@ def test_with_noise_the_truth_is_within_the_standard_errors(logs: dict, name: st
                         (fit.a0 / fit.a0_se).ravel()])
     z = z[np.isfinite(z)]  # a figure-eight in x-y has no z motion: its SE can be 0 / 0
     assert z.size >= 9
-    # Each |z| below Student's t(3) 99.9 % (measured max 5.6), and together near 1 (rms
-    # measured 1.0 to 2.4: the lap-spread SE of 4 laps has 3 degrees of freedom, rms 1.7)
+    # Each |z| below Student's t(3) 99.9 % (measured max 4.1), and together near 1 (rms
+    # measured 0.73 to 1.53 over 5 laps: a lap-spread SE of n laps has n - 1 degrees of freedom)
     assert np.abs(z).max() < T3_999
     assert np.sqrt(np.mean(z**2)) < 3.0
     # the noise is much below the error it is measured against
