@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import click
 
-from ilctool.cli.options import name_values
-from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS
+from ilctool.cli.options import law_options, name_values, resolve_law
+from ilctool.core.learning import DEFAULT_HARD_LIMITS
 from ilctool.model.rig import INPUT_NAMES
 from ilctool.workflows.learn import IterationRecord, LearnConfig, run_learning
 
@@ -15,7 +15,7 @@ __all__ = ["command"]
 def _header(order: int) -> str:
     cols = "".join(f"  {f'|a{k}|':>7}  {f'|b{k}|':>7}" for k in range(1, order + 1))
     return (f"{'iter':>5}  {'|a0|':>7}{cols}  {'peak xy':>8}  {'peak z':>7}  "
-            f"{'|e|':>7}  {'pred':>7}  {'s':>5}   [m]")
+            f"{'|e|':>7}  {'pred':>7}  {'s':>5}   [m]  monitor")
 
 
 def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
@@ -25,7 +25,14 @@ def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
     ph = rec.peak_horizontal if rec.peak_horizontal is not None else float("nan")
     pz = rec.peak_height if rec.peak_height is not None else float("nan")
     return (f"{label or rec.iteration:>5}  {n['a0']:>7.4f}{cols}  {ph:>8.4f}  {pz:>7.4f}  "
-            f"{rec.measured_norm:>7.4f}  {pred}  {rec.wall_time_s:>5.1f}")
+            f"{rec.measured_norm:>7.4f}  {pred}  {rec.wall_time_s:>5.1f}{_mark(rec)}")
+
+
+def _mark(rec: IterationRecord) -> str:
+    """The monitor's mark of an iteration: nothing when it went as predicted."""
+    if rec.verdict in (None, "ok", "unchecked") and rec.action in (None, "step"):
+        return ""
+    return f"        {rec.verdict.upper() if rec.verdict else ''} {rec.action or ''}".rstrip()
 
 
 @click.command("learn", context_settings={"help_option_names": ["-h", "--help"]})
@@ -33,8 +40,7 @@ def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
               help="Directory for every log, fit and corrections file, and history.json.")
 @click.option("--iterations", type=click.IntRange(0, 200), default=10, show_default=True,
               help="Updates to make (the first flight, iteration 0, has no correction).")
-@click.option("--gamma", type=float, default=DEFAULT_GAMMA, show_default=True,
-              help="Learning rate, 0 < gamma <= 1.")
+@law_options
 @click.option("--order", type=click.IntRange(0, 10), default=1, show_default=True,
               help="Fourier order N of fit and correction.")
 @click.option("--scenario", default="paper", show_default=True,
@@ -51,23 +57,37 @@ def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
 @click.option("--limit", "limits", multiple=True, metavar="INPUT=MAX",
               help="Hard limit on a correction channel (stop if exceeded). Defaults: "
                    + ", ".join(f"{k}={v:g}" for k, v in DEFAULT_HARD_LIMITS.items()) + ".")
-@click.option("--no-noise-floor", is_flag=True, help="Skip the noise-floor flight.")
+@click.option("--change-at", type=click.IntRange(1, None), default=None,
+              help="Iteration from which --change-scenario is flown (a changed rig).")
+@click.option("--change-scenario", default=None,
+              help="Scenario flown from --change-at on (name or TOML file), e.g. a weaker "
+                   "thrust gain.")
+@click.option("--no-noise-floor", is_flag=True, help="Skip the noise-floor flights.")
 @click.option("--force", is_flag=True, help="Reuse a non-empty output directory.")
-def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: str,
-            method: str, seed: int, log_format: str, bounds: tuple[str, ...],
-            limits: tuple[str, ...], no_noise_floor: bool, force: bool) -> None:
+def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
+            process_noise: float | None, on_divergence: str, alpha: float, order: int,
+            scenario: str, method: str, seed: int, log_format: str, bounds: tuple[str, ...],
+            limits: tuple[str, ...], change_at: int | None, change_scenario: str | None,
+            no_noise_floor: bool, force: bool) -> None:
     """Fly the simulator, fit the error, update the corrections; repeat.
 
     Each iteration flies 2 settling + 3 measured circles (as the paper), fits the measured
-    circles and computes the next corrections. At the end the noise-only scenario shows the
-    error floor that learning cannot remove (learned the same way, in DIR/noise_floor/).
+    circles and computes the next corrections. Each update is monitored: an iteration whose
+    error grew against the prediction is marked (DIVERGED; with --on-divergence rollback the
+    best corrections so far are flown again). At the end the noise floor is measured:
+    corrections learned without noise (the scenario without noise and turbulence, in
+    DIR/noise_floor/), flown with it; "x times the floor" compares against that.
 
     \b
     Examples:
       ilctool learn --out run1
       ilctool learn --out run2 --iterations 5 --gamma 0.5 --method cvxpy --seed 3
+      ilctool learn --out run3 --gamma auto --on-divergence rollback
       ilctool report run1
     """
+    if (change_at is None) != (change_scenario is None):
+        raise click.UsageError("--change-at and --change-scenario go together")
+    law, gamma = resolve_law(gamma, law)
     if bounds and method != "cvxpy":
         raise click.UsageError("--bound needs --method cvxpy")
     hard = {**DEFAULT_HARD_LIMITS, **name_values(limits, "--limit", INPUT_NAMES)}
@@ -75,8 +95,11 @@ def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: s
     cfg = LearnConfig(iterations=iterations, gamma=gamma, order=order, scenario=scenario,
                       method=method, seed=seed, log_format=log_format,
                       noise_floor=not no_noise_floor, method_options=options,
-                      hard_limits=hard)
-    click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma {gamma:g}, "
+                      hard_limits=hard, law=law, process_noise=process_noise,
+                      on_divergence=on_divergence, alpha=alpha, change_at=change_at,
+                      change_scenario=change_scenario)
+    rate = "auto (kalman)" if law == "kalman" and gamma == 1.0 else f"{gamma:g} ({law})"
+    click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma {rate}, "
                f"order {order}, method {method}, logs in {out_dir}/")
     click.echo(_header(order))
     result = run_learning(cfg, out_dir, force=force,
@@ -94,8 +117,12 @@ def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: s
                    f"{last.peak_height * 100:.1f} cm")
     fl = result.noise_floor
     if fl is not None and fl.peak_horizontal and last.peak_horizontal:
-        click.echo(f"noise floor (scenario noise-only, learned the same way): peak horizontal "
-                   f"{fl.peak_horizontal * 100:.1f} cm, |e| {fl.measured_norm:.4f} m; final "
-                   f"iteration is {last.peak_horizontal / fl.peak_horizontal:.2f}x the floor "
+        click.echo(f"noise floor (corrections learned without noise, flown with it): peak "
+                   f"horizontal {fl.peak_horizontal * 100:.1f} cm, |e| {fl.measured_norm:.4f} m; "
+                   f"final iteration is {last.peak_horizontal / fl.peak_horizontal:.2f}x the floor "
                    f"peak, {last.measured_norm / max(fl.measured_norm, 1e-12):.2f}x its |e|")
+    marked = [r.iteration for r in result.records if r.verdict == "diverged"]
+    if marked:
+        click.echo("the monitor flagged iteration(s) " + ", ".join(map(str, marked))
+                   + " (error grew against the prediction)")
     click.echo(f"wrote {out_dir}/history.json; see `ilctool report {out_dir}`")

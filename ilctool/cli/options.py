@@ -13,8 +13,9 @@ if TYPE_CHECKING:
     from ilctool.core.types import FourierFit
     from ilctool.io.topics import TopicMap
 
-__all__ = ["fit_from_options", "fit_options", "force_option", "name_values", "output_option",
-           "parse_outputs", "parse_window", "progress_enabled", "topic_map_from_options"]
+__all__ = ["fit_from_options", "fit_options", "force_option", "law_options", "name_values",
+           "output_option", "parse_outputs", "parse_window", "progress_enabled", "resolve_law",
+           "topic_map_from_options"]
 
 force_option = click.option(
     "--force", is_flag=True, help="Overwrite an existing output file."
@@ -144,3 +145,62 @@ def fit_from_options(log_path: str, outputs: tuple[str, ...], *, order: int, cir
                    topic_map=topic_map_from_options(preset_name, topics_file), outputs=outputs,
                    iteration=iteration, max_gap_s=max_gap, stamp=stamp, fmt=fmt,
                    pendulum_length_m=pendulum_length)
+
+
+class _Gamma(click.ParamType):
+    """A learning rate ``0 < gamma <= 1`` or ``auto``."""
+
+    name = "GAMMA|auto"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float) or value == "auto":
+            return value
+        try:
+            g = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is neither a number nor 'auto'", param, ctx)
+        if not 0.0 < g <= 1.0:
+            self.fail(f"gamma must satisfy 0 < gamma <= 1, got {value}", param, ctx)
+        return g
+
+
+def law_options(func):
+    """The learning law and the convergence monitor (``update`` and ``learn``)."""
+    from ilctool.core.kalman import DEFAULT_PROCESS_NOISE
+    from ilctool.core.learning import DEFAULT_GAMMA
+    from ilctool.core.monitor import DEFAULT_ALPHA, LAWS, ON_DIVERGENCE
+
+    options = [
+        click.option("--gamma", type=_Gamma(), default=DEFAULT_GAMMA, show_default=True,
+                     help="Learning rate 0 < gamma <= 1, or auto: the Kalman law (full step "
+                          "on the Kalman estimate of the repeatable error, large while it is "
+                          "uncertain, shrinking as it settles)."),
+        click.option("--law", type=click.Choice(LAWS), default=None,
+                     help="fixed: step -gamma pinv(J) e on the measured error (Eq. 25); "
+                          "kalman: on the filtered error (gamma scales it). Default: kalman "
+                          "with --gamma auto, else fixed."),
+        click.option("--process-noise", type=click.FloatRange(0.0, None), default=None,
+                     help="kalman: drift of each repeatable error coefficient per iteration, "
+                          f"m (default {DEFAULT_PROCESS_NOISE:g}, or that of --previous)."),
+        click.option("--on-divergence", type=click.Choice(ON_DIVERGENCE), default="warn",
+                     show_default=True,
+                     help="When the error grew against the prediction: warn, or roll back to "
+                          "the best corrections so far with a halved step."),
+        click.option("--alarm-probability", "alpha", default=DEFAULT_ALPHA, show_default=True,
+                     type=click.FloatRange(0.0, 1.0, min_open=True, max_open=True),
+                     help="False-alarm probability of the monitor's chi-square test."),
+    ]
+    for option in reversed(options):
+        func = option(func)
+    return func
+
+
+def resolve_law(gamma: float | str, law: str | None) -> tuple[str, float]:
+    """``(law, gamma)`` from ``--gamma`` and ``--law``: ``auto`` means the Kalman law with a
+    full step."""
+    if gamma == "auto":
+        if law == "fixed":
+            raise click.UsageError("--gamma auto is the kalman law; it cannot go with "
+                                   "--law fixed")
+        return "kalman", 1.0
+    return law or "fixed", float(gamma)

@@ -8,16 +8,20 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ilctool.cli.options import fit_options, force_option, name_values, output_option
+from ilctool.cli.options import (
+    fit_options,
+    force_option,
+    law_options,
+    name_values,
+    output_option,
+    resolve_law,
+)
 from ilctool.core.learning import (
-    DEFAULT_GAMMA,
     DEFAULT_HARD_LIMITS,
     DEFAULT_RCOND,
     OMEGA_RTOL,
     UpdateResult,
     check_limits,
-    prediction_warning,
-    update,
 )
 from ilctool.core.types import ClosedLoopModel, HarmonicModel
 from ilctool.errors import IlcError, MismatchError, OutputExistsError
@@ -56,8 +60,11 @@ def format_update_table(result: UpdateResult) -> str:
               help="Closed-loop model file (ilctool model or identify).")
 @click.option("--previous", "previous_path", type=click.Path(dir_okay=False), default=None,
               help="Corrections flown in the last iteration. Omit to start from zero.")
-@click.option("--gamma", type=float, default=DEFAULT_GAMMA, show_default=True,
-              help="Learning rate, 0 < gamma <= 1.")
+@law_options
+@click.option("--history", "history_dir", type=click.Path(file_okay=False), default=None,
+              help="Directory of earlier corrections files (e.g. a learn directory) to find "
+                   "the best corrections for --on-divergence rollback; default: the chain "
+                   "of --previous files.")
 @click.option("--method", type=click.Choice(["pinv", "cvxpy"]), default="pinv",
               show_default=True, help="Update law: pseudo-inverse (Eq. 25) or regularised.")
 @click.option("--rcond", type=float, default=DEFAULT_RCOND, show_default=True,
@@ -88,13 +95,18 @@ def format_update_table(result: UpdateResult) -> str:
 @output_option("Corrections file to write.")
 @force_option
 def command(log_path: str | None, fit_path: str | None, model_path: str,
-            previous_path: str | None, gamma: float, method: str, rcond: float,
+            previous_path: str | None, gamma: float | str, law: str | None,
+            process_noise: float | None, on_divergence: str, alpha: float,
+            history_dir: str | None, method: str, rcond: float,
             lam: float | None, smoothness: float, bounds: tuple[str, ...],
             trust_region: float | None, weights: tuple[str, ...], limits: tuple[str, ...],
             exports: tuple[str, ...], reference_path: str | None, save_fit: str | None,
             output: str, force: bool, **fit_opts) -> None:
     """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
-    the regularised, constrained cvxpy law.
+    the regularised, constrained cvxpy law; with --gamma auto, on the Kalman estimate of the
+    repeatable error instead of the measured e_k (the filter state travels in the corrections
+    file). Each update checks the measured error against what the previous one predicted and
+    says when it grew; --on-divergence rollback then writes the best corrections so far.
 
     With LOG instead of --fit, the log is fitted first (the fit options below, outputs those
     of the model), in one step.
@@ -106,6 +118,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
       ilctool update --fit fit1.json --model model.json --previous corr1.json -o corr2.json
       ilctool update --fit fit1.json --model model.json --previous corr1.json \\
           --method cvxpy --bound a=2 --bound mu_dot=0.5 --export ros2-params -o corr2.json
+      ilctool update --fit fit3.json --model model.json --previous corr3.json \\
+          --gamma auto --on-divergence rollback -o corr4.json
     """
     if (log_path is None) == (fit_path is None):
         raise click.UsageError("give either LOG or --fit FIT")
@@ -143,9 +157,16 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     hard = {k: v for k, v in DEFAULT_HARD_LIMITS.items() if k in model.inputs}
     hard.update(name_values(limits, "--limit", model.inputs))
 
-    warning = prediction_warning(fit, previous)
-    if warning:
-        log.warning("warning: %s", warning)
+    law, gamma = resolve_law(gamma, law)
+    from ilctool.workflows.monitored import (
+        history_from_chain,
+        history_from_dir,
+        monitored_update,
+    )
+
+    history = (history_from_dir(history_dir) if history_dir else
+               history_from_chain(previous_path)
+               if previous_path and on_divergence == "rollback" else [])
     provenance = {
         "tool": "ilctool update",
         "fit": fit_ref,
@@ -153,25 +174,38 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         "previous": (None if previous_path is None else
                      {"file": Path(previous_path).name, "sha256": sha256_file(previous_path)}),
     }
-    result = update(fit, model, previous, gamma=gamma, method=method, options=options,
-                    provenance=provenance)
-    peaks = check_limits(result.corrections, hard)
+    supervised = monitored_update(fit, model, previous, history=history, law=law, gamma=gamma,
+                                  method=method, options=options, provenance=provenance,
+                                  process_noise=process_noise, alpha=alpha,
+                                  on_divergence=on_divergence)
+    message = supervised.message()
+    if message:
+        log.warning("warning: %s", message)
+    corrections = supervised.corrections
+    peaks = check_limits(corrections, hard)
     # Everything that can fail on bad input runs before the first file is written.
     radii = _convergence_report(model, model_path, reference_path, fit.order, gamma, rcond)
-    rendered = {path: EXPORTS[kind][0](result.corrections) for kind, path in export_paths.items()}
+    rendered = {path: EXPORTS[kind][0](corrections) for kind, path in export_paths.items()}
     if save_fit:
         write_fit(save_fit, fit, force=force)
-    write_corrections(output, result.corrections, force=force)
+    write_corrections(output, corrections, force=force)
     for path, text in rendered.items():
         click.echo(f"wrote {atomic_write_text(path, text, force=force)}")
-    click.echo(format_update_table(result))
-    active = result.corrections.constraints.get("active")
+    if supervised.update is not None:
+        click.echo(format_update_table(supervised.update))
+    a = supervised.assessment
+    if a.statistic is not None:
+        click.echo(f"monitor: {a.verdict}, chi2 {a.statistic:.1f} (threshold {a.threshold:.1f}, "
+                   f"{a.dof} coefficients); measured {a.measured_norm:.4g} m, predicted "
+                   f"{a.predicted_norm:.4g} m; action {supervised.action}")
+    active = corrections.constraints.get("active")
     click.echo("peak correction: " + ", ".join(f"{k} {v:.3g}" for k, v in peaks.items())
                + (f"; active constraints: {', '.join(active)}" if active else ""))
     if radii:
         click.echo(radii)
-    click.echo(f"wrote {output} (iteration {result.corrections.iteration}, method {method}, "
-               f"gamma {gamma:g})")
+    step = (f"law {law}, gamma {corrections.gamma:g}" if supervised.action != "rollback" else
+            "rollback to the best corrections so far")
+    click.echo(f"wrote {output} (iteration {corrections.iteration}, method {method}, {step})")
 
 
 def _convergence_report(model: ClosedLoopModel | HarmonicModel, model_path: str,

@@ -35,6 +35,12 @@ step is that of ``gamma = 1``; as evidence accumulates :math:`K` shrinks towards
 (``q = 0``: :math:`K = 1/(i+1)` for equal noise) or a steady gain set by ``q``. The innovation
 :math:`\nu` with its covariance :math:`S` is what :mod:`ilctool.core.monitor` tests.
 
+When the monitor finds the innovation inconsistent with :math:`S` (the rig changed, or the model
+predicted the change of the error badly), the prior is widened where it was wrong
+(:func:`inflate`): :math:`P^- \leftarrow P^- + \mathrm{diag}(\max(\nu_j^2 - S_{jj}, 0))`, so
+:math:`S_{jj} \ge \nu_j^2` and the gain goes to about one on the coefficients that moved, while
+the others keep their average.
+
 Pure numerics: arrays in, arrays out; the state travels in the corrections file
 (:class:`~ilctool.core.types.FilterState`).
 """
@@ -53,6 +59,7 @@ __all__ = [
     "MIN_SE",
     "HarmonicEstimate",
     "correct",
+    "inflate",
     "measurement_covariance",
     "model_covariance",
     "predict",
@@ -171,6 +178,16 @@ def predicted_covariance(P_plus: np.ndarray, process_noise: float,
     if J_se is not None and delta is not None:
         P = P + model_covariance(J_se, delta)
     return 0.5 * (P + P.T)
+
+
+def inflate(P_minus: np.ndarray, innovation: np.ndarray, R: np.ndarray) -> np.ndarray:
+    r"""Widen a prior that an innovation contradicts:
+    :math:`P^- + \mathrm{diag}(\max(\nu_j^2 - (P^-_{jj} + R_{jj}), 0))` (see the module
+    docstring)."""
+    P = np.asarray(P_minus, dtype=float)
+    nu = np.asarray(innovation, dtype=float)
+    excess = np.maximum(nu**2 - (np.diag(P) + np.diag(np.asarray(R, dtype=float))), 0.0)
+    return P + np.diag(excess)
 
 
 def predict(estimate: np.ndarray, J: np.ndarray, delta: np.ndarray) -> np.ndarray:

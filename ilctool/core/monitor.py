@@ -12,14 +12,17 @@ follows a chi-square law with as many degrees of freedom as coefficients. The mo
 flight *inconsistent* when :math:`\chi^2` exceeds the ``1 - alpha`` quantile (error measured in
 units of its standard errors), and *diverged* when, in addition, the measured error is larger
 than both the predicted one and the error estimated for the flight before,
-:math:`\|y\| > \max(\|\hat x^-\|, \|\hat x^+_{prev}\|)`: the update made the error grow (a
-diverging law, a changed rig, a wrong model). An error that shrinks, only more slowly than
-predicted (a model that is somewhat off), is inconsistent but not diverged.
+:math:`\|y\| > \|\hat x^-\|` and :math:`\|y\| > \|\hat x^+_{prev}\| + g \sqrt{\mathrm{tr} R}`
+(:data:`GROWTH_SIGMAS` g; :math:`\sqrt{\mathrm{tr} R}` is the size of the noise on
+:math:`\|y\|`): the update made the error grow (a diverging law, a changed rig, a wrong
+model). An error that shrinks, only more slowly than predicted (a model that is somewhat off),
+is inconsistent but not diverged.
 
 What to do about it is decided here too, on plain values:
 
-* the Kalman law forgets its prior after any inconsistency (the next step trusts the
-  measurement, as ``gamma = 1`` would), so it follows a changed rig at once;
+* the Kalman law widens its prior after any inconsistency where the innovation contradicts it
+  (:func:`~ilctool.core.kalman.inflate`; the step on those coefficients is then the
+  ``gamma = 1`` step), so it follows a changed rig at once;
 * with ``on_divergence="rollback"`` a divergence makes the update write the best corrections
   flown so far (smallest measured error) instead of a new step, and halves the step scale of
   later updates (:data:`ROLLBACK_STEP_FACTOR`). When the flight was itself a rollback (the best
@@ -42,6 +45,8 @@ from ilctool.core.types import Corrections
 
 __all__ = [
     "DEFAULT_ALPHA",
+    "DEFAULT_MODEL_UNCERTAINTY",
+    "GROWTH_SIGMAS",
     "ON_DIVERGENCE",
     "ROLLBACK_STEP_FACTOR",
     "Assessment",
@@ -60,6 +65,13 @@ __all__ = [
 DEFAULT_ALPHA = 1e-3
 #: What ``--on-divergence`` accepts: only report it, or go back to the best corrections.
 ON_DIVERGENCE = ("warn", "rollback")
+#: How far (in units of the noise on the norm, sqrt(tr R)) the error must exceed the estimate of
+#: the flight before to count as grown.
+GROWTH_SIGMAS = 3.0
+#: Relative uncertainty assumed for every model's J_k entries (see :func:`supervised_update`):
+#: the simulated rig's J_1 differs from its 13-state model's by 25-75 % (wind drag, pendulum
+#: length, rate lag), and from one identified about another operating point by about 25 %.
+DEFAULT_MODEL_UNCERTAINTY = 0.25
 #: Factor on the step scale after a rollback.
 ROLLBACK_STEP_FACTOR = 0.5
 
@@ -128,7 +140,8 @@ class Assessment:
 
 def assess(measured: Sequence[np.ndarray], predicted: Sequence[np.ndarray] | None,
            innovation_covs: Sequence[np.ndarray] | None,
-           alpha: float = DEFAULT_ALPHA, before: float | None = None) -> Assessment:
+           alpha: float = DEFAULT_ALPHA, before: float | None = None,
+           noise: float = 0.0) -> Assessment:
     r"""Compare measured and predicted error coefficients (see the module docstring).
 
     Parameters
@@ -144,6 +157,9 @@ def assess(measured: Sequence[np.ndarray], predicted: Sequence[np.ndarray] | Non
     before : float or None
         Norm of the error estimated for the flight before (None: unknown, only the prediction
         counts).
+    noise : float
+        :math:`\sqrt{\mathrm{tr} R}`, m: the growth over ``before`` must exceed
+        :data:`GROWTH_SIGMAS` times it.
     """
     y = np.concatenate([np.ravel(v) for v in measured])
     now = float(np.linalg.norm(y))
@@ -161,7 +177,7 @@ def assess(measured: Sequence[np.ndarray], predicted: Sequence[np.ndarray] | Non
     then = float(np.linalg.norm(np.concatenate([np.ravel(v) for v in predicted])))
     if stat <= threshold:
         verdict = "ok"
-    elif now > then and (before is None or now > before):
+    elif now > then and (before is None or now > before + GROWTH_SIGMAS * noise):
         verdict = "diverged"
     else:
         verdict = "inconsistent"
@@ -239,8 +255,8 @@ class SupervisedResult:
     assessment : Assessment
         The monitor's verdict on the flight the fit measured.
     action : str
-        ``step`` (normal update), ``reset`` (Kalman prior dropped after an inconsistency, step
-        from the measurement) or ``rollback``.
+        ``step`` (normal update), ``adapt`` (Kalman prior widened after an inconsistency) or
+        ``rollback``.
     update : UpdateResult or None
         The update law's record (None on a rollback).
     rollback_to : Candidate or None
@@ -265,8 +281,8 @@ class SupervisedResult:
             text += (f"; rolled back to {ref} (iteration {self.rollback_to.corrections.iteration},"
                      f" measured {self.rollback_to.measured_norm:.4g} m), step scale now "
                      f"{self.corrections.filter.step_scale if self.corrections.filter else 1:g}")
-        elif self.action == "reset":
-            text += "; the Kalman estimate restarts from this measurement"
+        elif self.action == "adapt":
+            text += "; the Kalman estimate follows this measurement where it moved"
         return text
 
 
@@ -327,6 +343,14 @@ def candidate_from_record(flown: Corrections, record: Any,
                      reference=dict(reference))
 
 
+def _entry_se(J: np.ndarray, J_se: np.ndarray | None, rho: float) -> np.ndarray:
+    """Standard error of each entry of J: the model's own and rho |J|, combined."""
+    var = (rho * np.asarray(J, dtype=float)) ** 2
+    if J_se is not None:
+        var = var + np.asarray(J_se, dtype=float) ** 2
+    return np.sqrt(var)
+
+
 def supervised_update(
     fit: Any,
     jacobians: Sequence[np.ndarray],
@@ -342,6 +366,7 @@ def supervised_update(
     provenance: dict[str, Any] | None = None,
     jacobian_se: Sequence[np.ndarray | None] | None = None,
     process_noise: float | None = None,
+    model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY,
     alpha: float = DEFAULT_ALPHA,
     on_divergence: str = "warn",
 ) -> SupervisedResult:
@@ -368,6 +393,11 @@ def supervised_update(
     process_noise : float or None
         q, m per iteration; default that of ``previous``, else
         :data:`~ilctool.core.kalman.DEFAULT_PROCESS_NOISE`.
+    model_uncertainty : float
+        rho, relative standard error assumed for every entry of ``J_k`` on top of
+        ``jacobian_se``: the prediction of a step's effect is uncertain by
+        :math:`\sqrt{J^{se\,2} + (\rho J)^2}` per entry, so a large step leaves a wide prior
+        and the next gain near one; small steps near convergence leave the averaging alone.
     alpha : float
         False-alarm probability of the monitor.
     on_divergence : str
@@ -378,6 +408,7 @@ def supervised_update(
     from ilctool.core.kalman import (
         DEFAULT_PROCESS_NOISE,
         correct,
+        inflate,
         measurement_covariance,
         predicted_covariance,
     )
@@ -402,11 +433,16 @@ def supervised_update(
         est = previous.monitor["estimate"]
         before = float(np.linalg.norm(np.concatenate(
             [np.ravel(est["a0"]), np.ravel(est["a"]), np.ravel(est["b"])])))
-    assessment = assess(measured, None if prior is None else prior[0], S, alpha, before)
+    noise = float(np.sqrt(sum(np.trace(Rk) for Rk in R)))
+    assessment = assess(measured, None if prior is None else prior[0], S, alpha, before, noise)
 
-    use_prior = law == "kalman" and prior is not None and not assessment.inconsistent
-    estimates = [correct((prior[0][k], prior[1][k]) if use_prior and prior else None,
-                         measured[k], R[k], k) for k in range(N + 1)]
+    if law == "kalman" and prior is not None:
+        P_minus = [inflate(P, measured[k] - prior[0][k], R[k]) if assessment.inconsistent
+                   else P for k, P in enumerate(prior[1])]
+        estimates = [correct((prior[0][k], P_minus[k]), measured[k], R[k], k)
+                     for k in range(N + 1)]
+    else:
+        estimates = [correct(None, measured[k], R[k], k) for k in range(N + 1)]
     current = Candidate(corrections=flown, measured_norm=assessment.measured_norm,
                         estimate=[e.estimate for e in estimates],
                         covariance=[e.covariance for e in estimates],
@@ -433,7 +469,7 @@ def supervised_update(
             filter=filt, monitor=record)
         return SupervisedResult(corr, assessment, "rollback", None, target, estimates)
 
-    action = "reset" if law == "kalman" and prior is not None and assessment.inconsistent \
+    action = "adapt" if law == "kalman" and prior is not None and assessment.inconsistent \
         else "step"
     record["action"] = action
     result = update_from_jacobians(
@@ -441,7 +477,10 @@ def supervised_update(
         method=method, options=options, provenance=provenance,
         errors=[e.estimate for e in estimates])
     se_list = list(jacobian_se) if jacobian_se is not None else [None] * (N + 1)
-    covs = tuple(predicted_covariance(e.covariance, q, se_list[k], result.steps[k].delta)
+    covs = tuple(predicted_covariance(e.covariance, q,
+                                      _entry_se(result.steps[k].J, se_list[k],
+                                                model_uncertainty),
+                                      result.steps[k].delta)
                  for k, e in enumerate(estimates))
     corr = replace(result.corrections,
                    constraints={**result.corrections.constraints, "law": law},

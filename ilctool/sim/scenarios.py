@@ -102,6 +102,15 @@ class Scenario:
         return any(d.active for d in (self.thrust, self.wind, self.mocap, self.pendulum,
                                       self.rate_lag))
 
+    def without_noise(self) -> Scenario:
+        """The same scenario with its non-repeatable disturbances (noise, turbulence) removed:
+        what corrections can learn. Named ``<name>-repeatable``."""
+        from dataclasses import replace
+
+        return replace(self, noise=MeasurementNoise(), turbulence=Turbulence(),
+                       name=f"{self.name}-repeatable",
+                       description=f"{self.description} (no noise, no turbulence)")
+
     @property
     def random(self) -> bool:
         """Whether any non-repeatable (seeded random) disturbance is active."""

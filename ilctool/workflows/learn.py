@@ -3,9 +3,16 @@
 Each iteration flies the simulator with the current corrections for ``settle + measure`` circles
 (paper: wait 2 circles, average 3), writes the log, fits the error of the last ``measure`` circles
 and computes the next corrections. Every log, fit and corrections file is kept in the output
-directory with an index, ``history.json``. At the end the same scenario without its repeatable
-disturbances (``noise-only``) is learned the same way, in ``noise_floor/``: its last iteration is
-the noise floor, the error that learning can not remove.
+directory with an index, ``history.json``. Every update is monitored
+(:mod:`ilctool.core.monitor`); an iteration whose error grew against the prediction is marked in
+the history (``verdict``, ``action``), and ``on_divergence="rollback"`` goes back to the best
+corrections so far.
+
+The noise floor, the error that learning cannot remove, is measured as issue 15 defines it:
+corrections learned *without* noise (the scenario with its repeatable disturbances but no noise
+or turbulence, :data:`FLOOR_ITERATIONS` iterations at gamma = 1, in ``noise_floor/``), flown
+*with* the noise, with the seed of the last iteration. "x times the floor" then compares the
+last iteration with the best corrections there are, under the same noise.
 """
 
 from __future__ import annotations
@@ -20,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.learning import DEFAULT_GAMMA, check_limits, prediction_warning, update
+from ilctool.core.learning import DEFAULT_GAMMA, check_limits
+from ilctool.core.monitor import DEFAULT_ALPHA, Candidate
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
 from ilctool.errors import OutputExistsError
 from ilctool.io.files import (
@@ -33,12 +41,13 @@ from ilctool.io.files import (
 )
 from ilctool.report.history import coefficient_norms
 
-__all__ = ["LearnConfig", "IterationRecord", "LearnResult", "run_learning", "NOISE_FLOOR_SCENARIO"]
+__all__ = ["LearnConfig", "IterationRecord", "LearnResult", "run_learning", "FLOOR_ITERATIONS"]
 
 log = logging.getLogger(__name__)
 
-#: The scenario flown for the noise floor: the same noise, no repeatable disturbance.
-NOISE_FLOOR_SCENARIO = "noise-only"
+#: Iterations of the noise-free learning that gives the floor's corrections (gamma = 1: the
+#: bundled rig's slowest mode contracts by 0.76 per iteration, so 30 leave ~1e-4 of the error).
+FLOOR_ITERATIONS = 30
 #: Sub-directory of a learn directory holding the noise-floor run.
 NOISE_FLOOR_DIR = "noise_floor"
 
@@ -59,6 +68,18 @@ class LearnConfig:
     noise_floor: bool = True
     method_options: dict[str, Any] = field(default_factory=dict)
     hard_limits: dict[str, float] = field(default_factory=dict)
+    law: str = "fixed"
+    process_noise: float | None = None
+    on_divergence: str = "warn"
+    alpha: float = DEFAULT_ALPHA
+    change_at: int | None = None
+    change_scenario: str | None = None
+
+    def scenario_at(self, i: int) -> str:
+        """The scenario flown in iteration i (``change_scenario`` from ``change_at`` on)."""
+        if self.change_at is not None and self.change_scenario and i >= self.change_at:
+            return self.change_scenario
+        return self.scenario
 
 
 @dataclass(frozen=True)
@@ -76,6 +97,8 @@ class IterationRecord:
     measured_norm: float
     predicted_norm: float | None
     wall_time_s: float
+    verdict: str | None = None
+    action: str | None = None
 
 
 @dataclass(frozen=True)
@@ -104,13 +127,15 @@ def _peak_height(fit: FourierFit) -> float | None:
 
 
 def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
-                 log_path: Path, fit_path: Path, *, force: bool = False) -> FourierFit:
+                 log_path: Path, fit_path: Path, *, force: bool = False,
+                 scenario: Any = None) -> FourierFit:
     from ilctool.io.writers import write_log
     from ilctool.sim.recording import to_recording
     from ilctool.sim.run import SimConfig, simulate
     from ilctool.workflows.fit import fit_log
 
-    result = simulate(SimConfig(scenario=cfg.scenario, circles=cfg.settle + cfg.measure,
+    result = simulate(SimConfig(scenario=scenario if scenario is not None else cfg.scenario,
+                                circles=cfg.settle + cfg.measure,
                                 corrections=corrections, seed=seed))
     write_log(log_path, to_recording(result), cfg.log_format, force=force)
     fit = fit_log(log_path, order=cfg.order, circles=cfg.measure, settle=cfg.settle)
@@ -148,6 +173,23 @@ def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: 
     if out.exists() and any(out.iterdir()) and not force:
         raise OutputExistsError(f"{out}: directory is not empty (use --force to reuse it)")
     out.mkdir(parents=True, exist_ok=True)
+    records, _ = _learn(cfg, out, cfg.scenario_at, force=force, on_iteration=on_iteration,
+                        history=lambda recs: _write_history(out, cfg, recs, None))
+    floor = None
+    if cfg.noise_floor:
+        floor = _noise_floor(cfg, out, force=force)
+        _write_history(out, cfg, records, floor)
+    return LearnResult(directory=out, records=tuple(records), noise_floor=floor)
+
+
+def _learn(cfg: LearnConfig, out: Path, scenario_at: Callable[[int], Any], *, force: bool,
+           on_iteration: Callable[[IterationRecord], None] | None = None,
+           history: Callable[[list[IterationRecord]], None] | None = None,
+           report: int = logging.WARNING
+           ) -> tuple[list[IterationRecord], tuple[Corrections | None, str | None]]:
+    """Fly, fit and update ``cfg.iterations`` times in ``out``; the records and the last
+    corrections written (with their file name)."""
+    from ilctool.workflows.monitored import monitored_update
 
     model = _rig_model()
     write_model(out / "model.json", model, force=True)
@@ -155,28 +197,43 @@ def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: 
     hard = {k: v for k, v in cfg.hard_limits.items() if k in model.inputs}
 
     records: list[IterationRecord] = []
+    flown_history: list[Candidate] = []
     corrections: Corrections | None = None
     corr_name: str | None = None
     for i in range(cfg.iterations + 1):
         t0 = time.perf_counter()
         log_name, fit_name = _log_name(i, cfg.log_format), f"fit{i:02d}.json"
         fit = _fly_and_fit(cfg, corrections, cfg.seed + i, out / log_name, out / fit_name,
-                           force=force)
-        warning = prediction_warning(fit, corrections)
-        if warning:
-            log.warning("warning: iteration %d: %s", i, warning)
+                           force=force, scenario=scenario_at(i))
         next_name = None
+        verdict = action = None
         if i < cfg.iterations:
             next_name = f"corr{i + 1:02d}.json"
+            corr_ref = (None if corr_name is None else
+                        {"file": corr_name, "sha256": sha256_file(out / corr_name)})
             provenance = {
                 "tool": "ilctool learn",
                 "fit": {"file": fit_name, "sha256": sha256_file(out / fit_name)},
                 "model": {"file": "model.json", "sha256": model_sha},
-                "previous": (None if corr_name is None else
-                             {"file": corr_name, "sha256": sha256_file(out / corr_name)}),
+                "previous": corr_ref,
             }
-            new = update(fit, model, corrections, gamma=cfg.gamma, method=cfg.method,
-                         options=cfg.method_options, provenance=provenance).corrections
+            sup = monitored_update(fit, model, corrections, history=flown_history, law=cfg.law,
+                                   gamma=cfg.gamma, method=cfg.method,
+                                   options=cfg.method_options, provenance=provenance,
+                                   process_noise=cfg.process_noise, alpha=cfg.alpha,
+                                   on_divergence=cfg.on_divergence)
+            message = sup.message()
+            if message:
+                log.log(report, "warning: %s", message)
+            verdict, action = sup.assessment.verdict, sup.action
+            flown_history.append(Candidate(
+                corrections=(corrections if corrections is not None else
+                             Corrections.zero(fit.order, model.omega, model.inputs)),
+                measured_norm=sup.assessment.measured_norm,
+                estimate=[e.estimate for e in sup.estimates],
+                covariance=[e.covariance for e in sup.estimates],
+                reference=dict(corr_ref or {})))
+            new = sup.corrections
             if hard:
                 check_limits(new, hard)
             write_corrections(out / next_name, new, force=force)
@@ -185,30 +242,44 @@ def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: 
             corrections_next=next_name, norms=coefficient_norms(fit),
             peak_horizontal=fit.peak_horizontal, peak_height=_peak_height(fit),
             measured_norm=_fit_norm(fit), predicted_norm=_predicted_norm(corrections),
-            wall_time_s=time.perf_counter() - t0,
+            wall_time_s=time.perf_counter() - t0, verdict=verdict, action=action,
         )
         records.append(record)
         if on_iteration is not None:
             on_iteration(record)
         if next_name is not None:
             corrections, corr_name = new, next_name
-        _write_history(out, cfg, records, None)
+        if history is not None:
+            history(records)
+    return records, (corrections, corr_name)
 
-    floor = None
-    if cfg.noise_floor:
-        # The same flights without the repeatable disturbances, learned the same way: what is
-        # left is the non-repeatable error (noise, turbulence) that no correction can remove.
-        # Learning matters here too: the rig's own 20 ms rate lag leaves a repeatable offset.
-        sub = replace(cfg, scenario=NOISE_FLOOR_SCENARIO, noise_floor=False,
-                      seed=cfg.seed + 1000)
-        inner = run_learning(sub, out / NOISE_FLOOR_DIR, force=force)
-        last = inner.records[-1]
-        floor = replace(last, log=f"{NOISE_FLOOR_DIR}/{last.log}",
-                        fit=f"{NOISE_FLOOR_DIR}/{last.fit}",
-                        corrections_flown=(None if last.corrections_flown is None else
-                                           f"{NOISE_FLOOR_DIR}/{last.corrections_flown}"))
-        _write_history(out, cfg, records, floor)
-    return LearnResult(directory=out, records=tuple(records), noise_floor=floor)
+
+def _noise_floor(cfg: LearnConfig, out: Path, *, force: bool) -> IterationRecord:
+    """Corrections learned without noise, flown with it (see the module docstring)."""
+    from ilctool.sim.scenarios import load_scenario
+
+    sub_dir = out / NOISE_FLOOR_DIR
+    sub_dir.mkdir(parents=True, exist_ok=True)
+    scenario = load_scenario(cfg.scenario)
+    clean = scenario.without_noise()
+    sub = replace(cfg, iterations=FLOOR_ITERATIONS, gamma=1.0, law="fixed", noise_floor=False,
+                  on_divergence="rollback", change_at=None, change_scenario=None)
+    # noise-free fits have tiny standard errors: the model's mismatch shows as inconsistency
+    # in every iteration, which is expected here and not worth a warning
+    _, (corr, corr_name) = _learn(sub, sub_dir, lambda i: clean, force=force,
+                                  report=logging.DEBUG)
+    t0 = time.perf_counter()
+    log_name, fit_name = f"floor_{_log_name(cfg.iterations, cfg.log_format)}", "floor.json"
+    fit = _fly_and_fit(cfg, corr, cfg.seed + cfg.iterations, sub_dir / log_name,
+                       sub_dir / fit_name, force=force, scenario=scenario)
+    return IterationRecord(
+        iteration=cfg.iterations, log=f"{NOISE_FLOOR_DIR}/{log_name}",
+        fit=f"{NOISE_FLOOR_DIR}/{fit_name}",
+        corrections_flown=None if corr_name is None else f"{NOISE_FLOOR_DIR}/{corr_name}",
+        corrections_next=None, norms=coefficient_norms(fit),
+        peak_horizontal=fit.peak_horizontal, peak_height=_peak_height(fit),
+        measured_norm=_fit_norm(fit), predicted_norm=None,
+        wall_time_s=time.perf_counter() - t0)
 
 
 def _write_history(out: Path, cfg: LearnConfig, records: list[IterationRecord],

@@ -1,0 +1,335 @@
+"""Learning laws on the bundled rig: every fixed gamma beside ``--gamma auto`` (issue 15).
+
+Each run flies the paper's protocol in memory (``paper`` scenario, 2 settling + 3 measured
+circles, order 1, iteration i flown with seed ``seed + i``), fits the measured error exactly as
+``ilctool fit`` does (same :func:`~ilctool.core.fourier.fit_series` on the motion-capture
+error; an equality the test checks) and updates with
+:func:`ilctool.workflows.monitored.monitored_update`, the function ``ilctool update`` and
+``ilctool learn`` call. Measured per iteration:
+
+- ``repeatable``: norm of the fitted-harmonic coefficients (a0, a1, b1) of the *true* error,
+  seen in the motion-capture frame (its tilt is a repeatable disturbance learning acts on) but
+  without the motion-capture noise; it holds the flight's turbulence response, as the oracle's
+  does with the same seed;
+- ``peak``: the peak horizontal error as measured (what ``ilctool learn`` prints).
+
+The oracle: corrections learned without noise (the scenario minus noise and turbulence, 30
+iterations at gamma = 1), flown with the noise and the same seeds; ratios are law / oracle,
+averaged over iterations 3-10 and the seeds.
+
+Two models: ``rig``, the 13-state model of the controller (what ``ilctool model`` gives; the
+paper scenario's wind drag, pendulum length and rate lag leave its slowest mode contracting by
+0.76 per iteration even at gamma = 1), and ``matched``, J_k at the operating point identified by
+central differences on noise-free flights about the oracle's corrections (the best an
+identification can do), with which gamma = 1 reaches the floor in one step and noise is all
+that is left. Scenarios with the matched model: a rig change (thrust gain x 0.9 from
+iteration 5) and a wrong model (J_1 turned by 70 degrees, so gamma = 1 diverges) learned with
+``--on-divergence rollback``.
+
+Usage::
+
+    python benchmarks/bench_learning_laws.py [--seeds 0 100 200 300 400 500] [--iterations 10]
+
+Prints tables and a final JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from ilctool.core.fourier import fit_series
+from ilctool.core.monitor import Candidate
+from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
+from ilctool.errors import CrashError
+from ilctool.model.rig import RigParameters
+from ilctool.sim.disturbances import ThrustGain
+from ilctool.sim.run import SimConfig, SimResult, controller_model, simulate
+from ilctool.sim.scenarios import Scenario, load_scenario
+from ilctool.workflows.monitored import monitored_update
+
+SETTLE, MEASURE, ORDER = 2, 3, 1
+FIXED_GAMMAS = (0.3, 0.5, 1.0)
+ORACLE_ITERATIONS = 30
+WRONG_PHASE_DEG = 70.0
+Model = ClosedLoopModel | HarmonicModel
+
+
+def _fit_error(res: SimResult, err: np.ndarray, outputs: Sequence[str]) -> FourierFit:
+    per = res.params.period_s
+    circle = np.floor(res.t_s / per + 1e-9).astype(int)
+    sel = (circle >= SETTLE) & (circle < SETTLE + MEASURE)
+    c = fit_series(res.theta[sel], err[sel], ORDER, groups=circle[sel])
+    e = err[sel]
+    return FourierFit(order=ORDER, omega=res.params.omega, outputs=tuple(outputs), a0=c.a0,
+                      a=c.a, b=c.b, a0_se=c.a0_se, a_se=c.a_se, b_se=c.b_se,
+                      peak=np.max(np.abs(e), axis=0),
+                      peak_horizontal=float(np.max(np.hypot(e[:, 0], e[:, 1]))))
+
+
+def truth_in_mocap_frame(res: SimResult) -> np.ndarray:
+    """Rotating-frame error ``(u~, v~, w~)`` of the true position seen through the motion
+    capture's frame error (offset, tilt) without its noise, m."""
+    mocap = res.scenario.mocap
+    pos = res.state[:, :3] @ np.array(mocap.rotation()).T + np.asarray(mocap.offset_m)
+    cx, cy = res.params.center_xy_m
+    c, s = np.cos(res.theta), np.sin(res.theta)
+    dx, dy = pos[:, 0] - cx, pos[:, 1] - cy
+    return np.column_stack((c * dx + s * dy - res.params.radius_m, c * dy - s * dx,
+                            pos[:, 2] - res.params.height_m))
+
+
+def norm(fit: FourierFit) -> float:
+    return float(np.linalg.norm(np.r_[fit.a0, fit.a.ravel(), fit.b.ravel()]))
+
+
+@dataclass(frozen=True)
+class Flight:
+    fit: FourierFit          # as measured
+    repeatable: float        # |true fitted coefficients| (see the module docstring), m
+    peak: float              # measured peak horizontal error, m
+
+
+def fly(scenario: Scenario, corrections: Corrections | None, seed: int) -> Flight:
+    res = simulate(SimConfig(scenario=scenario, circles=SETTLE + MEASURE,
+                             corrections=corrections, seed=seed))
+    fit = _fit_error(res, res.measured_error(), ("u", "v", "w"))
+    truth = _fit_error(res, truth_in_mocap_frame(res), ("u", "v", "w"))
+    return Flight(fit=fit, repeatable=norm(truth), peak=float(fit.peak_horizontal or 0.0))
+
+
+@dataclass
+class Run:
+    flights: list[Flight]
+    verdicts: list[str]
+    actions: list[str]
+    crashed_at: int | None = None
+
+    def rep(self) -> np.ndarray:
+        return np.array([f.repeatable for f in self.flights])
+
+    def peaks(self) -> np.ndarray:
+        return np.array([f.peak for f in self.flights])
+
+
+def learn(model: Model, scenario_at: Callable[[int], Scenario], seed: int, iterations: int, *,
+          law: str = "fixed", gamma: float = 1.0, on_divergence: str = "warn") -> Run:
+    """The learning loop of ``ilctool learn``, in memory."""
+    prev: Corrections | None = None
+    history: list[Candidate] = []
+    run = Run([], [], [])
+    for i in range(iterations + 1):
+        try:
+            flight = fly(scenario_at(i), prev, seed + i)
+        except CrashError:  # a diverging law: the simulated vehicle left the circle
+            run.crashed_at = i
+            break
+        run.flights.append(flight)
+        if i == iterations:
+            break
+        sup = monitored_update(flight.fit, model, prev, history=history, law=law, gamma=gamma,
+                               on_divergence=on_divergence,
+                               provenance={"previous": {"file": f"corr{i:02d}"}})
+        run.verdicts.append(sup.assessment.verdict)
+        run.actions.append(sup.action)
+        history.append(Candidate(
+            prev if prev is not None else Corrections.zero(ORDER, model.omega, model.inputs),
+            sup.assessment.measured_norm, [e.estimate for e in sup.estimates],
+            [e.covariance for e in sup.estimates], {"file": f"corr{i:02d}"}))
+        prev = sup.corrections
+    return run
+
+
+def oracle_corrections(model: Model, scenario: Scenario) -> Corrections:
+    """Learned without noise: the scenario minus noise and turbulence, gamma = 1."""
+    clean = scenario.without_noise()
+    prev: Corrections | None = None
+    for i in range(ORACLE_ITERATIONS):
+        fit = fly(clean, prev, 0).fit
+        prev = monitored_update(fit, model, prev, gamma=1.0, on_divergence="rollback",
+                                provenance={"previous": {"file": f"o{i}"}}).corrections
+    assert prev is not None
+    return prev
+
+
+def matched_model(rig: ClosedLoopModel, scenario: Scenario, at: Corrections,
+                  step: float = 0.02) -> HarmonicModel:
+    """J_0, J_1 of the simulated rig about ``at``: central differences, noise-free flights."""
+    clean = scenario.without_noise()
+    m = rig.n_inputs
+
+    def vec(c: Corrections) -> np.ndarray:
+        f = fly(clean, c, 0).fit
+        return np.r_[f.a0, f.a[0], f.b[0]]
+
+    J0 = np.zeros((3, m))
+    J1 = np.zeros((6, 2 * m))
+    for j in range(3 * m):
+        out = []
+        for sign in (1.0, -1.0):
+            r0, r, s = np.array(at.r0), np.array(at.r), np.array(at.s)
+            if j < m:
+                r0[j] += sign * step
+            elif j < 2 * m:
+                s[0, j - m] += sign * step
+            else:
+                r[0, j - 2 * m] += sign * step
+            out.append(vec(replace(at, r0=r0, r=r, s=s)))
+        d = (out[0] - out[1]) / (2 * step)
+        if j < m:
+            J0[:, j] = d[:3]
+        else:
+            J1[:, j - m] = d[3:]
+    return HarmonicModel(omega=rig.omega, inputs=rig.inputs, outputs=rig.outputs, J0=J0,
+                         J=J1[None], method="central-differences")
+
+
+def phase_error(model: HarmonicModel, degrees: float) -> HarmonicModel:
+    """The model with every harmonic response ``G(jkw)`` turned by ``degrees`` (a wrong
+    latency, say): ``I - J pinv(J_wrong)`` has eigenvalues ``1 - exp(-j phi)``, of modulus
+    ``2 sin(phi / 2)``, > 1 beyond 60 degrees."""
+    from ilctool.core.harmonic import complex_to_harmonic, harmonic_to_complex
+
+    turn = np.exp(1j * np.radians(degrees))
+    J = np.array([complex_to_harmonic(harmonic_to_complex(Jk) * turn) for Jk in model.J])
+    return replace(model, J=J, method="wrong-phase")
+
+
+def law_table(model: Model, paper: Scenario, oracle: Corrections, seeds: Sequence[int],
+              iterations: int) -> dict[str, Any]:
+    """Repeatable and peak error of every law against the oracle's, iterations 3..end."""
+    runs: dict[str, list[Run]] = {}
+    for seed in seeds:
+        runs.setdefault("oracle", []).append(
+            Run([fly(paper, oracle, seed + i) for i in range(iterations + 1)], [], []))
+        for g in FIXED_GAMMAS:
+            runs.setdefault(f"gamma {g:g}", []).append(
+                learn(model, lambda i: paper, seed, iterations, gamma=g))
+        runs.setdefault("auto", []).append(
+            learn(model, lambda i: paper, seed, iterations, law="kalman"))
+    rep_o = np.mean([r.rep()[3:] for r in runs["oracle"]])
+    peak_o = np.mean([r.peaks()[3:] for r in runs["oracle"]])
+    out: dict[str, Any] = {}
+    for name, rs in runs.items():
+        rep = np.array([r.rep() for r in rs])
+        peak = np.array([r.peaks() for r in rs])
+        alarms = [(seed, i + 1) for seed, r in zip(seeds, rs, strict=True)
+                  for i, v in enumerate(r.verdicts) if v == "diverged"]
+        out[name] = {"repeatable_ratio": float(rep[:, 3:].mean() / rep_o),
+                     "peak_ratio": float(peak[:, 3:].mean() / peak_o),
+                     "repeatable_m": rep.mean(axis=0).tolist(),
+                     "peak_m": peak.mean(axis=0).tolist(),
+                     "first_iteration_m": float(rep[:, 1].mean()),
+                     "divergence_alarms": alarms}
+    return out
+
+
+def rig_change(model: Model, paper: Scenario, seeds: Sequence[int], iterations: int,
+               at: int = 5, gain: float = 0.9) -> dict[str, Any]:
+    """Thrust gain x ``gain`` from iteration ``at``: caught, and iterations to re-converge
+    (repeatable error within 1.5x the changed rig's oracle)."""
+    changed = replace(paper, thrust=ThrustGain(gain=paper.thrust.gain * gain),
+                      name="paper-weaker-thrust")
+    oracle2 = oracle_corrections(model, changed)
+
+    def scen(i: int) -> Scenario:
+        return changed if i >= at else paper
+
+    out: dict[str, Any] = {}
+    for name, law, g in (("auto", "kalman", 1.0), ("gamma 0.3", "fixed", 0.3),
+                         ("gamma 1", "fixed", 1.0)):
+        caught, recon, ratios = [], [], []
+        for seed in seeds:
+            run = learn(model, scen, seed, iterations, law=law, gamma=g)
+            ref = np.array([fly(changed, oracle2, seed + i).repeatable
+                            for i in range(iterations + 1)])
+            r = run.rep() / ref
+            ratios.append(r.tolist())
+            caught.append(run.verdicts[at] == "diverged")
+            after = [i for i in range(at + 1, iterations + 1) if r[i] <= 1.5]
+            recon.append(after[0] - at if after else None)
+        out[name] = {"caught": caught, "iterations_to_reconverge": recon,
+                     "ratio_to_changed_oracle": np.mean(ratios, axis=0).round(3).tolist()}
+    return out
+
+
+def wrong_model(model: HarmonicModel, paper: Scenario, seeds: Sequence[int],
+                iterations: int) -> dict[str, Any]:
+    """J_1 with a 70 degree phase error: gamma = 1 diverges (|1 - exp(-j 70 deg)| = 1.15); with
+    rollback the divergence is caught, the best corrections re-flown and the step halved
+    (|1 - 0.5 exp(-j 70 deg)| = 0.95)."""
+    wrong = phase_error(model, WRONG_PHASE_DEG)
+    out: dict[str, Any] = {}
+    for name, law, g, od in (("gamma 1", "fixed", 1.0, "warn"),
+                             ("gamma 1 + rollback", "fixed", 1.0, "rollback"),
+                             ("auto + rollback", "kalman", 1.0, "rollback")):
+        rows = []
+        for seed in seeds:
+            run = learn(wrong, lambda i: paper, seed, iterations, law=law, gamma=g,
+                        on_divergence=od)
+            rep = run.rep()
+            flagged = [i + 1 for i, v in enumerate(run.verdicts) if v == "diverged"]
+            # flight i+1 flies what the update after flight i wrote: after a rollback it must
+            # not be worse than the best flight before it
+            worse = []
+            for i, a in enumerate(run.actions):
+                if a == "rollback":
+                    worse.append(float(rep[i + 1] / rep[: i + 1].min()))
+            rows.append({"repeatable_m": rep.round(4).tolist(), "flagged": flagged,
+                         "crashed_at": run.crashed_at,
+                         "rollbacks": [i for i, a in enumerate(run.actions) if a == "rollback"],
+                         "rolled_back_vs_best": worse,
+                         "final_vs_best": float(rep[-1] / rep.min())})
+        out[name] = rows
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 100, 200, 300, 400, 500])
+    ap.add_argument("--iterations", type=int, default=10)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    paper = load_scenario("paper")
+    rig = controller_model(RigParameters())
+    oracle = oracle_corrections(rig, paper)
+    matched = matched_model(rig, paper, oracle)
+    result: dict[str, Any] = {"seeds": args.seeds, "iterations": args.iterations}
+    for label, model in (("rig", rig), ("matched", matched)):
+        table = law_table(model, paper, oracle, args.seeds, args.iterations)
+        result[f"laws_{label}_model"] = table
+        print(f"\n{label} model: iterations 3-{args.iterations}, {len(args.seeds)} seeds, "
+              "ratios to the oracle (learned without noise, flown with it)")
+        print(f"{'law':>10}  {'repeatable':>10}  {'peak':>6}  {'it1 [m]':>8}  "
+              "false divergence alarms (seed, iteration)")
+        for name, row in table.items():
+            print(f"{name:>10}  {row['repeatable_ratio']:>10.3f}  {row['peak_ratio']:>6.3f}  "
+                  f"{row['first_iteration_m']:>8.4f}  {row['divergence_alarms']}")
+    change = rig_change(matched, paper, args.seeds, args.iterations)
+    result["rig_change"] = change
+    print("\nrig change (thrust gain x 0.9 from iteration 5), matched model:")
+    for name, row in change.items():
+        print(f"{name:>10}  caught {sum(row['caught'])}/{len(row['caught'])}  re-converged "
+              f"after {row['iterations_to_reconverge']}  ratio {row['ratio_to_changed_oracle']}")
+    bad = wrong_model(matched, paper, args.seeds, args.iterations)
+    result["wrong_model"] = bad
+    print(f"\nwrong model (J_1 turned by {WRONG_PHASE_DEG:g} deg):")
+    for name, rows in bad.items():
+        for seed, row in zip(args.seeds, rows, strict=True):
+            crash = (f" CRASHED at iteration {row['crashed_at']}"
+                     if row["crashed_at"] is not None else "")
+            print(f"{name:>18} seed {seed:>4}: flagged {row['flagged']} rollbacks "
+                  f"{row['rollbacks']} rolled-back/best {np.round(row['rolled_back_vs_best'], 3)}"
+                  f" |e| {row['repeatable_m']}{crash}")
+    result["wall_time_s"] = time.perf_counter() - t0
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()

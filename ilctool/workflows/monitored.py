@@ -1,0 +1,158 @@
+"""Monitored update: the noise-aware laws and the convergence monitor over corrections files.
+
+:func:`ilctool.core.monitor.supervised_update` decides on plain values; this module finds the
+history it needs for a rollback in files:
+
+- ``--history DIR``: every corrections file in DIR (``*.json`` with the corrections format tag;
+  a learn directory's ``corrN.json``); each file's ``monitor`` record describes the corrections it
+  was computed from, found in DIR by the sha256 its provenance names;
+- otherwise the chain of ``--previous`` files: each file's ``provenance.previous`` names the
+  file (beside it) and sha256 of the one before, followed back at most :data:`MAX_CHAIN` files.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from ilctool.core.learning import model_jacobians
+from ilctool.core.monitor import (
+    DEFAULT_ALPHA,
+    DEFAULT_MODEL_UNCERTAINTY,
+    Candidate,
+    SupervisedResult,
+    candidate_from_record,
+    supervised_update,
+)
+from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
+from ilctool.errors import FileFormatError, IlcError, MismatchError
+from ilctool.io.files import read_corrections, sha256_file
+
+__all__ = ["MAX_CHAIN", "MAX_HISTORY_FILES", "history_from_chain", "history_from_dir",
+           "jacobian_standard_errors", "monitored_update"]
+
+log = logging.getLogger(__name__)
+
+#: Most ``--previous`` files followed back (a chain is untrusted input: it may loop).
+MAX_CHAIN = 1000
+#: Most corrections files read from a ``--history`` directory.
+MAX_HISTORY_FILES = 5000
+
+
+def jacobian_standard_errors(model: ClosedLoopModel | HarmonicModel, order: int
+                             ) -> list[Any] | None:
+    """``[J0_se, J_se[0], ...]`` of an identified model carrying them, else None."""
+    if not isinstance(model, HarmonicModel) or model.J_se is None:
+        return None
+    j0 = model.J0_se
+    return [j0] + [model.J_se[k] for k in range(order)]
+
+
+def _candidate(corr: Corrections, flown: Corrections | None,
+               flown_ref: Mapping[str, Any]) -> Candidate | None:
+    if flown is None or not corr.monitor:
+        return None
+    return candidate_from_record(flown, corr.monitor, dict(flown_ref))
+
+
+def _zero_like(corr: Corrections) -> Corrections:
+    return Corrections.zero(corr.order, corr.omega, corr.inputs)
+
+
+def history_from_chain(previous_path: str | os.PathLike[str]) -> list[Candidate]:
+    """Candidates from the chain of ``provenance.previous`` files ending at ``previous_path``
+    (oldest first; the zero corrections the first update learned from included). A missing or
+    changed file ends the chain (with a warning)."""
+    out: list[Candidate] = []
+    path = Path(previous_path)
+    seen: set[str] = set()
+    corr = read_corrections(path)
+    for _ in range(MAX_CHAIN):
+        ref = (corr.provenance or {}).get("previous")
+        if ref is None:  # the first update: it flew no corrections
+            cand = _candidate(corr, _zero_like(corr), {"file": None, "iteration": 0})
+            if cand is not None:
+                out.append(cand)
+            break
+        if not isinstance(ref, Mapping) or not isinstance(ref.get("file"), str):
+            break
+        before = path.parent / Path(ref["file"]).name
+        if not before.is_file():
+            log.warning("warning: %s: previous corrections %s not found; history ends there",
+                        path, before.name)
+            break
+        sha = sha256_file(before)
+        if ref.get("sha256") not in (None, sha):
+            log.warning("warning: %s: %s changed since it was used (sha256); history ends "
+                        "there", path, before.name)
+            break
+        if sha in seen:
+            break
+        seen.add(sha)
+        flown = read_corrections(before)
+        cand = _candidate(corr, flown, {"file": before.name, "sha256": sha})
+        if cand is not None:
+            out.append(cand)
+        path, corr = before, flown
+    out.reverse()
+    return out
+
+
+def history_from_dir(directory: str | os.PathLike[str]) -> list[Candidate]:
+    """Candidates from every corrections file in ``directory``, ordered by iteration."""
+    d = Path(directory)
+    if not d.is_dir():
+        raise FileFormatError(f"{d}: --history must be a directory")
+    files: dict[str, tuple[Path, Corrections]] = {}
+    for n, p in enumerate(sorted(d.glob("*.json"))):
+        if n >= MAX_HISTORY_FILES:
+            log.warning("warning: %s: more than %d files, the rest ignored", d,
+                        MAX_HISTORY_FILES)
+            break
+        try:
+            files[sha256_file(p)] = (p, read_corrections(p))
+        except (OSError, IlcError):  # other kinds of file (fits, the model, history.json)
+            continue
+    found: list[tuple[int, Candidate]] = []
+    for corr in (c for _, c in files.values()):
+        ref = (corr.provenance or {}).get("previous")
+        if ref is None and corr.monitor:  # the first update: it flew no corrections
+            first = _candidate(corr, _zero_like(corr), {"file": None, "iteration": 0})
+            if first is not None:
+                found.append((0, first))
+            continue
+        if not isinstance(ref, Mapping):
+            continue
+        entry = files.get(str(ref.get("sha256")))
+        if entry is None:
+            continue
+        cand = _candidate(corr, entry[1], {"file": entry[0].name, "sha256": ref["sha256"]})
+        if cand is not None:
+            found.append((entry[1].iteration, cand))
+    found.sort(key=lambda t: t[0])
+    return [c for _, c in found]
+
+
+def monitored_update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
+                     previous: Corrections | None = None, *,
+                     history: Sequence[Candidate] = (), law: str = "fixed", gamma: float = 0.3,
+                     method: str = "pinv", options: Mapping[str, Any] | None = None,
+                     provenance: Mapping[str, Any] | None = None,
+                     process_noise: float | None = None,
+                     model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY,
+                     alpha: float = DEFAULT_ALPHA,
+                     on_divergence: str = "warn") -> SupervisedResult:
+    """:func:`~ilctool.core.monitor.supervised_update` with the model's ``J_k`` (and their
+    standard errors, for an identified model); checks the fit's outputs against the model's."""
+    if tuple(fit.outputs) != tuple(model.outputs):
+        raise MismatchError(f"fit outputs ({', '.join(fit.outputs)}) differ from model outputs "
+                            f"({', '.join(model.outputs)})")
+    return supervised_update(
+        fit, model_jacobians(model, fit.order), inputs=model.inputs, omega=model.omega,
+        previous=previous, history=history, law=law, gamma=gamma, method=method,
+        options=dict(options or {}), provenance=dict(provenance or {}),
+        jacobian_se=jacobian_standard_errors(model, fit.order), process_noise=process_noise,
+        model_uncertainty=model_uncertainty, alpha=alpha, on_divergence=on_divergence)
