@@ -13,6 +13,14 @@ corrections learned *without* noise (the scenario with its repeatable disturbanc
 or turbulence, :data:`FLOOR_ITERATIONS` iterations at gamma = 1, in ``noise_floor/``), flown
 *with* the noise, with the seed of the last iteration. "x times the floor" then compares the
 last iteration with the best corrections there are, under the same noise.
+
+With ``directory=None`` nothing is written: each flight is fitted from the simulator's arrays
+(:func:`~ilctool.workflows.fit.fit_arrays` on the same samples, stamps and reference rate the log
+would hold, so the fits equal those of the logs up to the nanosecond rounding of the stamps),
+and the fits and corrections are returned in the :class:`LearnResult`.
+
+>>> run = run_learning(LearnConfig(iterations=3, noise_floor=False))     # doctest: +SKIP
+>>> [r.peak_horizontal for r in run.records]                            # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -23,7 +31,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -40,6 +48,9 @@ from ilctool.io.files import (
     write_model,
 )
 from ilctool.report.history import coefficient_norms
+
+if TYPE_CHECKING:
+    from ilctool.sim.run import SimResult
 
 __all__ = ["LearnConfig", "IterationRecord", "LearnResult", "run_learning", "FLOOR_ITERATIONS"]
 
@@ -84,11 +95,11 @@ class LearnConfig:
 
 @dataclass(frozen=True)
 class IterationRecord:
-    """What one iteration flew and measured."""
+    """What one iteration flew and measured (file names ``None`` when run in memory)."""
 
     iteration: int
-    log: str
-    fit: str
+    log: str | None
+    fit: str | None
     corrections_flown: str | None
     corrections_next: str | None
     norms: dict[str, Any]
@@ -101,11 +112,19 @@ class IterationRecord:
     action: str | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LearnResult:
-    directory: Path
+    """A learning run: one record per iteration, the fits and the corrections computed.
+
+    ``corrections[i]`` is the correction computed from ``fits[i]`` (flown in iteration i + 1);
+    ``directory`` is ``None`` for a run in memory.
+    """
+
+    directory: Path | None
     records: tuple[IterationRecord, ...]
     noise_floor: IterationRecord | None
+    fits: tuple[FourierFit, ...] = ()
+    corrections: tuple[Corrections, ...] = ()
 
 
 def _fit_norm(fit: FourierFit) -> float:
@@ -127,20 +146,38 @@ def _peak_height(fit: FourierFit) -> float | None:
 
 
 def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
-                 log_path: Path, fit_path: Path, *, force: bool = False,
-                 scenario: Any = None) -> FourierFit:
-    from ilctool.io.writers import write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+                 log_path: Path | None, fit_path: Path | None, *,
+                 force: bool = False, scenario: Any = None) -> FourierFit:
+    """Fly one iteration and fit it: from the log written to ``log_path``, or, with
+    ``log_path=None``, from the simulator's arrays as the log would hold them."""
+    from ilctool.sim.run import SimConfig
     from ilctool.workflows.fit import fit_log
+    from ilctool.workflows.simulate import fly
 
-    result = simulate(SimConfig(scenario=scenario if scenario is not None else cfg.scenario,
-                                circles=cfg.settle + cfg.measure,
-                                corrections=corrections, seed=seed))
-    write_log(log_path, to_recording(result), cfg.log_format, force=force)
+    config = SimConfig(scenario=scenario if scenario is not None else cfg.scenario,
+                       circles=cfg.settle + cfg.measure, corrections=corrections, seed=seed)
+    flight = fly(config, log_path, fmt=cfg.log_format, force=force)
+    if log_path is None:
+        return _fit_flight(cfg, flight.result)
     fit = fit_log(log_path, order=cfg.order, circles=cfg.measure, settle=cfg.settle)
-    write_fit(fit_path, fit, force=force)
+    if fit_path is not None:
+        write_fit(fit_path, fit, force=force)
     return fit
+
+
+def _fit_flight(cfg: LearnConfig, result: SimResult) -> FourierFit:
+    """The fit :func:`~ilctool.workflows.fit.fit_log` makes of the flight's log, from arrays:
+    the motion capture on its stamps (times of validity), the reference at the control rate,
+    the pendulum length of the rig (as in the log's metadata)."""
+    from ilctool.sim.run import CONTROL_HZ, SAMPLE_HZ
+    from ilctool.workflows.fit import fit_arrays
+
+    every = SAMPLE_HZ // CONTROL_HZ
+    t = np.rint(result.t_s * 1e9) * 1e-9   # the log's stamps are whole nanoseconds
+    return fit_arrays(t, result.pose_measured[:, :3], result.reference[::every],
+                      reference_t_s=t[::every], order=cfg.order, circles=cfg.measure,
+                      settle=cfg.settle, pendulum_length_m=result.params.pendulum_length_m,
+                      name=f"flight (scenario {result.scenario.name}, seed {result.config.seed})")
 
 
 def _rig_model() -> ClosedLoopModel:
@@ -157,66 +194,83 @@ def _log_name(i: int, fmt: str) -> str:
         fmt, f"iter{i:02d}_{fmt}")
 
 
-def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: bool = False,
+def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str] | None = None, *,
+                 force: bool = False,
                  on_iteration: Callable[[IterationRecord], None] | None = None) -> LearnResult:
     """Run the learning experiment; see the module docstring.
 
     Parameters
     ----------
     cfg : LearnConfig
-    directory : path
-        Output directory; must be empty or absent unless ``force``.
+    directory : path, optional
+        Output directory; must be empty or absent unless ``force``. ``None``: run in memory,
+        write nothing.
     on_iteration : callable, optional
         Called with each :class:`IterationRecord` as soon as it is measured (live table).
     """
-    out = Path(directory)
-    if out.exists() and any(out.iterdir()) and not force:
-        raise OutputExistsError(f"{out}: directory is not empty (use --force to reuse it)")
-    out.mkdir(parents=True, exist_ok=True)
-    records, _ = _learn(cfg, out, cfg.scenario_at, force=force, on_iteration=on_iteration,
-                        history=lambda recs: _write_history(out, cfg, recs, None))
+    out = None if directory is None else Path(directory)
+    if out is not None:
+        if out.exists() and any(out.iterdir()) and not force:
+            raise OutputExistsError(f"{out}: directory is not empty (use --force to reuse it)")
+        out.mkdir(parents=True, exist_ok=True)
+    history = None if out is None else (lambda recs: _write_history(out, cfg, recs, None))
+    records, fits, computed, _ = _learn(cfg, out, cfg.scenario_at, force=force,
+                                        on_iteration=on_iteration, history=history)
     floor = None
     if cfg.noise_floor:
         floor = _noise_floor(cfg, out, force=force)
-        _write_history(out, cfg, records, floor)
-    return LearnResult(directory=out, records=tuple(records), noise_floor=floor)
+        if out is not None:
+            _write_history(out, cfg, records, floor)
+    return LearnResult(directory=out, records=tuple(records), noise_floor=floor,
+                       fits=tuple(fits), corrections=tuple(computed))
 
 
-def _learn(cfg: LearnConfig, out: Path, scenario_at: Callable[[int], Any], *, force: bool,
-           on_iteration: Callable[[IterationRecord], None] | None = None,
+def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any], *,
+           force: bool, on_iteration: Callable[[IterationRecord], None] | None = None,
            history: Callable[[list[IterationRecord]], None] | None = None,
            report: int = logging.WARNING
-           ) -> tuple[list[IterationRecord], tuple[Corrections | None, str | None]]:
-    """Fly, fit and update ``cfg.iterations`` times in ``out``; the records and the last
-    corrections written (with their file name)."""
+           ) -> tuple[list[IterationRecord], list[FourierFit], list[Corrections], str | None]:
+    """Fly, fit and update ``cfg.iterations`` times (in ``out``, or in memory): the records,
+    the fits, the corrections computed and the file name of the last one."""
     from ilctool.workflows.monitored import monitored_update
 
     model = _rig_model()
-    write_model(out / "model.json", model, force=True)
-    model_sha = sha256_file(out / "model.json")
+    model_sha = None
+    if out is not None:
+        write_model(out / "model.json", model, force=True)
+        model_sha = sha256_file(out / "model.json")
     hard = {k: v for k, v in cfg.hard_limits.items() if k in model.inputs}
 
     records: list[IterationRecord] = []
+    fits: list[FourierFit] = []
+    computed: list[Corrections] = []
     flown_history: list[Candidate] = []
     corrections: Corrections | None = None
     corr_name: str | None = None
     for i in range(cfg.iterations + 1):
         t0 = time.perf_counter()
-        log_name, fit_name = _log_name(i, cfg.log_format), f"fit{i:02d}.json"
-        fit = _fly_and_fit(cfg, corrections, cfg.seed + i, out / log_name, out / fit_name,
-                           force=force, scenario=scenario_at(i))
+        log_name: str | None = _log_name(i, cfg.log_format)
+        fit_name: str | None = f"fit{i:02d}.json"
+        if out is None:
+            log_name = fit_name = None
+        fit = _fly_and_fit(cfg, corrections, cfg.seed + i,
+                           None if out is None else out / str(log_name),
+                           None if out is None else out / str(fit_name), force=force,
+                           scenario=scenario_at(i))
+        fits.append(fit)
         next_name = None
         verdict = action = None
         if i < cfg.iterations:
             next_name = f"corr{i + 1:02d}.json"
-            corr_ref = (None if corr_name is None else
+            corr_ref = (None if corr_name is None or out is None else
                         {"file": corr_name, "sha256": sha256_file(out / corr_name)})
-            provenance = {
-                "tool": "ilctool learn",
-                "fit": {"file": fit_name, "sha256": sha256_file(out / fit_name)},
-                "model": {"file": "model.json", "sha256": model_sha},
-                "previous": corr_ref,
-            }
+            provenance: dict[str, Any] = {"tool": "ilctool learn"}
+            if out is not None:
+                provenance.update({
+                    "fit": {"file": fit_name, "sha256": sha256_file(out / str(fit_name))},
+                    "model": {"file": "model.json", "sha256": model_sha},
+                    "previous": corr_ref,
+                })
             sup = monitored_update(fit, model, corrections, history=flown_history, law=cfg.law,
                                    gamma=cfg.gamma, method=cfg.method,
                                    options=cfg.method_options, provenance=provenance,
@@ -236,7 +290,11 @@ def _learn(cfg: LearnConfig, out: Path, scenario_at: Callable[[int], Any], *, fo
             new = sup.corrections
             if hard:
                 check_limits(new, hard)
-            write_corrections(out / next_name, new, force=force)
+            computed.append(new)
+            if out is None:
+                next_name = None
+            else:
+                write_corrections(out / next_name, new, force=force)
         record = IterationRecord(
             iteration=i, log=log_name, fit=fit_name, corrections_flown=corr_name,
             corrections_next=next_name, norms=coefficient_norms(fit),
@@ -247,38 +305,44 @@ def _learn(cfg: LearnConfig, out: Path, scenario_at: Callable[[int], Any], *, fo
         records.append(record)
         if on_iteration is not None:
             on_iteration(record)
-        if next_name is not None:
+        if i < cfg.iterations:
             corrections, corr_name = new, next_name
         if history is not None:
             history(records)
-    return records, (corrections, corr_name)
+    return records, fits, computed, corr_name
 
 
-def _noise_floor(cfg: LearnConfig, out: Path, *, force: bool) -> IterationRecord:
+def _noise_floor(cfg: LearnConfig, out: Path | None, *, force: bool) -> IterationRecord:
     """Corrections learned without noise, flown with it (see the module docstring)."""
     from ilctool.sim.scenarios import load_scenario
 
-    sub_dir = out / NOISE_FLOOR_DIR
-    sub_dir.mkdir(parents=True, exist_ok=True)
+    sub_dir = None if out is None else out / NOISE_FLOOR_DIR
+    if sub_dir is not None:
+        sub_dir.mkdir(parents=True, exist_ok=True)
     scenario = load_scenario(cfg.scenario)
     clean = scenario.without_noise()
     sub = replace(cfg, iterations=FLOOR_ITERATIONS, gamma=1.0, law="fixed", noise_floor=False,
                   on_divergence="rollback", change_at=None, change_scenario=None)
     # noise-free fits have tiny standard errors: the model's mismatch shows as inconsistency
     # in every iteration, which is expected here and not worth a warning
-    _, (corr, corr_name) = _learn(sub, sub_dir, lambda i: clean, force=force,
-                                  report=logging.DEBUG)
+    _, _, computed, corr_name = _learn(sub, sub_dir, lambda i: clean, force=force,
+                                       report=logging.DEBUG)
     t0 = time.perf_counter()
-    log_name, fit_name = f"floor_{_log_name(cfg.iterations, cfg.log_format)}", "floor.json"
-    fit = _fly_and_fit(cfg, corr, cfg.seed + cfg.iterations, sub_dir / log_name,
-                       sub_dir / fit_name, force=force, scenario=scenario)
+    log_name = f"floor_{_log_name(cfg.iterations, cfg.log_format)}"
+    fit_name = "floor.json"
+    fit = _fly_and_fit(cfg, computed[-1] if computed else None, cfg.seed + cfg.iterations,
+                       None if sub_dir is None else sub_dir / log_name,
+                       None if sub_dir is None else sub_dir / fit_name, force=force,
+                       scenario=scenario)
+
+    def where(name: str | None) -> str | None:
+        return None if out is None or name is None else f"{NOISE_FLOOR_DIR}/{name}"
+
     return IterationRecord(
-        iteration=cfg.iterations, log=f"{NOISE_FLOOR_DIR}/{log_name}",
-        fit=f"{NOISE_FLOOR_DIR}/{fit_name}",
-        corrections_flown=None if corr_name is None else f"{NOISE_FLOOR_DIR}/{corr_name}",
-        corrections_next=None, norms=coefficient_norms(fit),
-        peak_horizontal=fit.peak_horizontal, peak_height=_peak_height(fit),
-        measured_norm=_fit_norm(fit), predicted_norm=None,
+        iteration=cfg.iterations, log=where(log_name), fit=where(fit_name),
+        corrections_flown=where(corr_name), corrections_next=None,
+        norms=coefficient_norms(fit), peak_horizontal=fit.peak_horizontal,
+        peak_height=_peak_height(fit), measured_norm=_fit_norm(fit), predicted_norm=None,
         wall_time_s=time.perf_counter() - t0)
 
 

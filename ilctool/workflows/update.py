@@ -1,0 +1,377 @@
+r"""From a fit (or a log) and a model to the next corrections: one learning step.
+
+:func:`update` is the step in memory: the learning law of :func:`ilctool.core.learning.update`
+(:math:`\delta_k = -\gamma J_k^{+} e_k`, Eq. 25, or the regularised cvxpy law; with
+``law="kalman"`` on the Kalman estimate of the repeatable error, :mod:`ilctool.core.kalman`),
+the convergence monitor (measured error against what the previous update predicted, in units of
+the standard errors, :mod:`ilctool.core.monitor`; optionally a rollback to the best corrections
+so far, found by :mod:`ilctool.workflows.monitored`), the hard amplitude limits
+and, given a second model taken as the truth, the robust convergence report
+(:func:`~ilctool.core.identification.convergence_radii`). :func:`update_files` is the same step
+over files, as ``ilctool update`` runs it: fit the log (or read the fit), read the model and
+the previous corrections, record their sha256 in the provenance, then write the corrections
+file, its exports and, optionally, the fit. Everything that can fail on bad input runs before
+the first file is written.
+
+>>> step = update(fit, model, previous, gamma=0.3)            # doctest: +SKIP
+>>> step.corrections.r0, step.peaks                           # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from ilctool.core.learning import (
+    DEFAULT_GAMMA,
+    DEFAULT_HARD_LIMITS,
+    DEFAULT_RCOND,
+    OMEGA_RTOL,
+    HarmonicStep,
+    UpdateResult,
+    check_limits,
+    model_jacobians,
+)
+from ilctool.core.monitor import (
+    DEFAULT_ALPHA,
+    DEFAULT_MODEL_UNCERTAINTY,
+    Candidate,
+    SupervisedResult,
+)
+from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
+from ilctool.errors import IlcError, MismatchError, OutputExistsError
+
+__all__ = ["Convergence", "UpdateOutcome", "UpdateFiles", "convergence", "hard_limits",
+           "update", "update_files"]
+
+log = logging.getLogger(__name__)
+
+Model = ClosedLoopModel | HarmonicModel
+
+
+@dataclass(frozen=True)
+class Convergence:
+    r"""The robust convergence condition against a model taken as the truth.
+
+    Attributes
+    ----------
+    label : str
+        What the reference model is (a file name, "its state-space form").
+    radii : tuple of float
+        :math:`\rho(I - \gamma J_{ref,k} J_{model,k}^{+})` per harmonic k = 0..N.
+    """
+
+    label: str
+    radii: tuple[float, ...]
+
+    @property
+    def verdict(self) -> str:
+        """``converges`` (all radii < 1), ``diverges`` (one > 1), or the Eq. 35 case (= 1)."""
+        worst = max(self.radii)
+        if worst < 1 - 1e-9:
+            return "converges"
+        if worst <= 1 + 1e-9:
+            return "leaves the error outside the range of J_k untouched (Eq. 35)"
+        return "diverges"
+
+    def text(self) -> str:
+        """One line: the radii per harmonic and the verdict."""
+        return (f"robust convergence vs {self.label}: rho(I - gamma J_ref pinv(J_model)) = "
+                + ", ".join(f"k={k} {r:.3f}" for k, r in enumerate(self.radii))
+                + f" ({self.verdict} if that model is the truth)")
+
+
+@dataclass(frozen=True, eq=False)
+class UpdateOutcome:
+    """One learning step: the new corrections and what was checked on the way.
+
+    Attributes
+    ----------
+    result : UpdateResult or None
+        The per-harmonic record of the learning law (None after a rollback: no step).
+    peaks : dict
+        Peak of :math:`|\\hat v(\\theta)|` per input channel of the new corrections.
+    warning : str or None
+        The monitor's message when the flight was not as predicted (the error grew, or
+        differs from the prediction), else None.
+    convergence : Convergence or None
+        The robust convergence report, when a reference model was given.
+    supervised : SupervisedResult or None
+        The monitor's verdict and action (:func:`ilctool.core.monitor.supervised_update`).
+    """
+
+    result: UpdateResult | None
+    peaks: dict[str, float]
+    warning: str | None
+    convergence: Convergence | None
+    supervised: SupervisedResult | None = None
+
+    @property
+    def corrections(self) -> Corrections:
+        if self.supervised is not None:
+            return self.supervised.corrections
+        assert self.result is not None
+        return self.result.corrections
+
+    @property
+    def steps(self) -> tuple[HarmonicStep, ...]:
+        return () if self.result is None else self.result.steps
+
+
+def hard_limits(model: Model, limits: Mapping[str, float] | None = None) -> dict[str, float]:
+    """The hard limits for the model's inputs: :data:`DEFAULT_HARD_LIMITS` of the channels the
+    model has, overridden by ``limits``."""
+    hard = {k: v for k, v in DEFAULT_HARD_LIMITS.items() if k in model.inputs}
+    hard.update({k: float(v) for k, v in (limits or {}).items()})
+    return hard
+
+
+def convergence(model: Model, reference: Model, order: int, gamma: float,
+                rcond: float = DEFAULT_RCOND, label: str = "the reference model") -> Convergence:
+    r"""Spectral radii of :math:`I - \gamma J_{ref} J_{model}^{+}` per harmonic.
+
+    Raises
+    ------
+    MismatchError
+        The two models have other inputs, outputs or circle rates.
+    """
+    from ilctool.core.identification import convergence_radii
+
+    if tuple(reference.inputs) != tuple(model.inputs) or (
+            tuple(reference.outputs) != tuple(model.outputs)):
+        raise MismatchError(f"reference model {label} has other inputs/outputs than the model")
+    if abs(reference.omega - model.omega) > OMEGA_RTOL * abs(model.omega):
+        raise MismatchError(f"reference model {label} has omega {reference.omega:.6g} rad/s, "
+                            f"the model {model.omega:.6g} rad/s")
+    radii = convergence_radii(model_jacobians(reference, order), model_jacobians(model, order),
+                              gamma, rcond)
+    return Convergence(label=label, radii=tuple(float(r) for r in radii))
+
+
+def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *,
+           gamma: float = DEFAULT_GAMMA, method: str = "pinv",
+           options: Mapping[str, Any] | None = None,
+           limits: Mapping[str, float] | None = None,
+           reference: Model | None = None, reference_label: str = "the reference model",
+           provenance: Mapping[str, Any] | None = None, law: str = "fixed",
+           process_noise: float | None = None,
+           model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY, alpha: float = DEFAULT_ALPHA,
+           on_divergence: str = "warn", history: Sequence[Candidate] = ()) -> UpdateOutcome:
+    r"""One learning step in memory: the next corrections from a fit and a model.
+
+    Parameters
+    ----------
+    fit : FourierFit
+        Error coefficients of the last iteration (outputs those of the model).
+    model : ClosedLoopModel or HarmonicModel
+    previous : Corrections, optional
+        The corrections flown in the last iteration; zero if omitted.
+    gamma : float
+        Learning rate, 0 < gamma <= 1.
+    method : str
+        ``pinv`` (Eq. 25) or ``cvxpy`` (regularised, constrained); see
+        :func:`ilctool.core.learning.update`.
+    options : mapping, optional
+        Options of the method (``rcond``; ``lambda``, ``smoothness``, ``bounds``,
+        ``trust_region``, ``output_weights`` for cvxpy).
+    limits : mapping, optional
+        Hard amplitude limits per input channel, over :data:`DEFAULT_HARD_LIMITS`.
+    reference : model, optional
+        A second model taken as the truth: report the robust convergence condition.
+    provenance : mapping, optional
+        Recorded in the corrections.
+    law : str
+        ``fixed`` (gamma on the measured error) or ``kalman`` (``--gamma auto``: gamma on the
+        Kalman estimate of the repeatable error; its state travels in the corrections).
+    process_noise, model_uncertainty, alpha, on_divergence
+        Of the Kalman law and the monitor: see
+        :func:`ilctool.core.monitor.supervised_update`.
+    history : sequence of Candidate
+        Corrections flown before, with their measurements (for ``on_divergence="rollback"``;
+        :func:`ilctool.workflows.monitored.history_from_chain`).
+
+    Returns
+    -------
+    UpdateOutcome
+
+    Raises
+    ------
+    MismatchError, CorrectionsError, SolverError
+        The fit, model and previous corrections do not belong together; bad options.
+    LimitError
+        The new correction exceeds a hard limit (nothing to write).
+    """
+    from ilctool.workflows.monitored import monitored_update
+
+    sup = monitored_update(fit, model, previous, history=history, law=law, gamma=gamma,
+                           method=method, options=options, provenance=provenance,
+                           process_noise=process_noise, model_uncertainty=model_uncertainty,
+                           alpha=alpha, on_divergence=on_divergence)
+    warning = sup.message()
+    if warning:
+        log.warning("warning: %s", warning)
+    peaks = check_limits(sup.corrections, hard_limits(model, limits))
+    conv = None
+    if reference is not None:
+        rcond = float((options or {}).get("rcond", DEFAULT_RCOND))
+        conv = convergence(model, reference, fit.order, gamma, rcond, reference_label)
+    return UpdateOutcome(result=sup.update, peaks=peaks, warning=warning, convergence=conv,
+                         supervised=sup)
+
+
+@dataclass(frozen=True, eq=False)
+class UpdateFiles:
+    """What :func:`update_files` computed and wrote."""
+
+    outcome: UpdateOutcome
+    fit: FourierFit
+    corrections_path: Path
+    fit_path: Path | None
+    exports: tuple[Path, ...]
+
+
+def _ref(path: str | os.PathLike[str]) -> dict[str, str]:
+    from ilctool.io.files import sha256_file
+
+    return {"file": Path(path).name, "sha256": sha256_file(path)}
+
+
+def _reference_model(model: Model, model_path: str | os.PathLike[str],
+                     reference_path: str | os.PathLike[str] | None
+                     ) -> tuple[Model | None, str]:
+    """The model to check robust convergence against: the ``reference_path`` one, or the
+    state-space form beside a harmonic form in the model's own file."""
+    from ilctool.io.files import read_model
+
+    if reference_path is not None:
+        return read_model(reference_path), Path(reference_path).name
+    if isinstance(model, HarmonicModel):
+        try:
+            return read_model(model_path, form="state-space"), "its state-space form"
+        except IlcError:
+            return None, ""
+    return None, ""
+
+
+def update_files(
+    output: str | os.PathLike[str],
+    *,
+    model_path: str | os.PathLike[str],
+    fit_path: str | os.PathLike[str] | None = None,
+    log_path: str | os.PathLike[str] | None = None,
+    fit_options: Mapping[str, Any] | None = None,
+    previous_path: str | os.PathLike[str] | None = None,
+    model: Model | None = None,
+    gamma: float = DEFAULT_GAMMA,
+    method: str = "pinv",
+    options: Mapping[str, Any] | None = None,
+    limits: Mapping[str, float] | None = None,
+    reference_path: str | os.PathLike[str] | None = None,
+    save_fit: str | os.PathLike[str] | None = None,
+    exports: Sequence[str] = (),
+    force: bool = False,
+    law: str = "fixed",
+    process_noise: float | None = None,
+    alpha: float = DEFAULT_ALPHA,
+    on_divergence: str = "warn",
+    history_dir: str | os.PathLike[str] | None = None,
+) -> UpdateFiles:
+    """One learning step over files (``ilctool update``).
+
+    Parameters
+    ----------
+    output : path
+        Corrections file to write.
+    model_path : path
+        Closed-loop model file; ``model`` is its content when already read.
+    fit_path, log_path : path
+        Exactly one: the fit file, or a log fitted here (with ``fit_options``, keyword
+        arguments of :func:`ilctool.workflows.fit.fit_log`; the outputs are the model's).
+    previous_path : path, optional
+        The corrections flown in the last iteration.
+    gamma, method, options, limits
+        As for :func:`update`.
+    reference_path : path, optional
+        A model taken as the truth for the convergence report (default: the state-space form
+        beside a harmonic model in ``model_path``, if there is one).
+    save_fit : path, optional
+        With ``log_path``: also write the fit file.
+    exports : sequence of str
+        Export formats (:data:`ilctool.io.export.EXPORTS`) written beside ``output``.
+    force : bool
+        Overwrite existing outputs.
+    law, process_noise, alpha, on_divergence
+        As for :func:`update`.
+    history_dir : path, optional
+        Directory of earlier corrections files to roll back to (default: the chain of
+        ``previous_path`` files, read only for ``on_divergence="rollback"``).
+
+    Raises
+    ------
+    OutputExistsError
+        An output exists and not ``force`` (checked before anything is read).
+    IlcError
+        As for :func:`update` and the readers; nothing is written then.
+    """
+    from ilctool.io.export import EXPORTS, export_path
+    from ilctool.io.files import (
+        atomic_write_text,
+        read_corrections,
+        read_fit,
+        read_model,
+        write_corrections,
+        write_fit,
+    )
+
+    if (log_path is None) == (fit_path is None):
+        raise ValueError("give exactly one of fit_path and log_path")
+    if save_fit is not None and log_path is None:
+        raise ValueError("save_fit needs log_path")
+    export_paths = {kind: export_path(kind, output) for kind in exports}
+    for path in (output, save_fit, *export_paths.values()):
+        if path and Path(path).exists() and not force:
+            raise OutputExistsError(f"{path}: already exists (use --force to overwrite)")
+    if model is None:
+        model = read_model(model_path)
+    if log_path is not None:
+        from ilctool.workflows.fit import fit_log
+
+        fit = fit_log(log_path, **{**dict(fit_options or {}), "outputs": tuple(model.outputs)})
+        fit_ref: dict[str, Any] = {"file": Path(log_path).name,
+                                   "sha256": fit.source.get("sha256"), "kind": "log"}
+    else:
+        assert fit_path is not None
+        fit = read_fit(fit_path)
+        fit_ref = _ref(fit_path)
+    previous = read_corrections(previous_path) if previous_path else None
+    provenance = {
+        "tool": "ilctool update",
+        "fit": fit_ref,
+        "model": _ref(model_path),
+        "previous": None if previous_path is None else _ref(previous_path),
+    }
+    from ilctool.workflows.monitored import history_from_chain, history_from_dir
+
+    history = (history_from_dir(history_dir) if history_dir is not None else
+               history_from_chain(previous_path)
+               if previous_path is not None and on_divergence == "rollback" else [])
+    outcome = update(fit, model, previous, gamma=gamma, method=method, options=options,
+                     limits=limits, provenance=provenance, law=law,
+                     process_noise=process_noise, alpha=alpha, on_divergence=on_divergence,
+                     history=history)
+    reference, label = _reference_model(model, model_path, reference_path)
+    if reference is not None:
+        rcond = float((options or {}).get("rcond", DEFAULT_RCOND))
+        outcome = replace(outcome, convergence=convergence(model, reference, fit.order, gamma,
+                                                           rcond, label))
+    rendered = {path: EXPORTS[kind][0](outcome.corrections)
+                for kind, path in export_paths.items()}
+    fit_written = write_fit(save_fit, fit, force=force) if save_fit else None
+    written = write_corrections(output, outcome.corrections, force=force)
+    exported = tuple(atomic_write_text(path, text, force=force) for path, text in rendered.items())
+    return UpdateFiles(outcome=outcome, fit=fit, corrections_path=written, fit_path=fit_written,
+                       exports=exported)
