@@ -219,7 +219,7 @@ def law_table(model: Model, paper: Scenario, oracle: Corrections, seeds: Sequenc
     for name, rs in runs.items():
         rep = np.array([r.rep() for r in rs])
         peak = np.array([r.peaks() for r in rs])
-        alarms = [(seed, i + 1) for seed, r in zip(seeds, rs, strict=True)
+        alarms = [(seed, i) for seed, r in zip(seeds, rs, strict=True)
                   for i, v in enumerate(r.verdicts) if v == "diverged"]
         out[name] = {"repeatable_ratio": float(rep[:, 3:].mean() / rep_o),
                      "peak_ratio": float(peak[:, 3:].mean() / peak_o),
@@ -274,7 +274,7 @@ def wrong_model(model: HarmonicModel, paper: Scenario, seeds: Sequence[int],
             run = learn(wrong, lambda i: paper, seed, iterations, law=law, gamma=g,
                         on_divergence=od)
             rep = run.rep()
-            flagged = [i + 1 for i, v in enumerate(run.verdicts) if v == "diverged"]
+            flagged = [i for i, v in enumerate(run.verdicts) if v == "diverged"]
             # flight i+1 flies what the update after flight i wrote: after a rollback it must
             # not be worse than the best flight before it
             worse = []

@@ -227,3 +227,7 @@ def test_learn_marks_divergence_and_reports_the_floor(tmp_path, run_cli):
     assert doc["noise_floor"]["corrections_flown"].startswith("noise_floor/corr")
     floor_corr = files.read_corrections(out / doc["noise_floor"]["corrections_flown"])
     assert floor_corr.iteration == 30
+    res = run_cli("report", str(out))
+    assert res.returncode == 0, res.stderr
+    marked = [line for line in res.stdout.splitlines() if "DIVERGED" in line]
+    assert marked and marked[0].split()[0] == "5"

@@ -30,7 +30,7 @@ def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
 
 def _mark(rec: IterationRecord) -> str:
     """The monitor's mark of an iteration: nothing when it went as predicted."""
-    if rec.verdict in (None, "ok", "unchecked") and rec.action in (None, "step"):
+    if rec.verdict != "diverged" and rec.action in (None, "step"):
         return ""
     return f"        {rec.verdict.upper() if rec.verdict else ''} {rec.action or ''}".rstrip()
 

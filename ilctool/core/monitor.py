@@ -127,11 +127,11 @@ class Assessment:
                 "predicted_norm": self.predicted_norm, "worst_z": self.worst_z}
 
     def message(self, iteration: int) -> str | None:
-        """One line for the user when the flight was not as predicted, else None."""
-        if not self.inconsistent or self.statistic is None or self.predicted_norm is None:
+        """One line for the user when the error grew against the prediction, else None (an
+        error that shrinks more slowly than predicted is recorded, not reported)."""
+        if not self.diverged or self.statistic is None or self.predicted_norm is None:
             return None
-        what = ("the error grew: divergence, a changed rig or a wrong model"
-                if self.diverged else "the error differs from the prediction (model mismatch?)")
+        what = "the error grew: divergence, a changed rig or a wrong model"
         return (f"iteration {iteration}: measured error {self.measured_norm:.4g} m against "
                 f"{self.predicted_norm:.4g} m predicted, chi2 {self.statistic:.1f} > "
                 f"{self.threshold:.1f} ({self.dof} coefficients, worst {self.worst_z:.1f} "
@@ -283,6 +283,9 @@ class SupervisedResult:
                      f"{self.corrections.filter.step_scale if self.corrections.filter else 1:g}")
         elif self.action == "adapt":
             text += "; the Kalman estimate follows this measurement where it moved"
+        else:
+            text += ("; consider --on-divergence rollback or a smaller --gamma"
+                     if self.corrections.constraints.get("law") == "fixed" else "")
         return text
 
 

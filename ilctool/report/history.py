@@ -41,6 +41,8 @@ class IterationRow:
     fit: FourierFit
     log_path: Path | None = None
     corrections_path: Path | None = None
+    verdict: str | None = None
+    action: str | None = None
 
     @property
     def norms(self) -> dict[str, Any]:
@@ -70,6 +72,7 @@ def _row(directory: Path, entry: dict[str, Any], default_iter: int) -> Iteration
         log_path=directory / entry["log"] if entry.get("log") else None,
         corrections_path=(directory / entry["corrections_flown"]
                           if entry.get("corrections_flown") else None),
+        verdict=entry.get("verdict"), action=entry.get("action"),
     )
 
 
@@ -126,6 +129,9 @@ def format_table(run: RunHistory) -> str:
         pz = row.peak_of("w")
         text += f"  {ph if ph is not None else float('nan'):>8.4f}"
         text += f"  {pz if pz is not None else float('nan'):>8.4f}"
+        if row.verdict == "diverged" or row.action == "rollback":
+            # the monitor: the error grew against the prediction (issue 15)
+            text += f"  {(row.verdict or '').upper()} {row.action or ''}".rstrip()
         return text
 
     for row in run.rows:

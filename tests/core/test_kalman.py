@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -99,3 +100,30 @@ def test_model_uncertainty_adds_the_variance_of_j_delta():
 def test_predict_adds_the_models_change():
     J = np.array([[1.0, 2.0], [0.0, 1.0]])
     np.testing.assert_allclose(predict([1.0, 1.0], J, [0.5, -1.0]), [-0.5, 0.0])
+
+
+def test_inflate_makes_the_prior_cover_the_innovation():
+    """After inflation S_jj >= nu_j^2: the coefficient that moved gets a gain near one, the
+    others keep theirs."""
+    from ilctool.core.kalman import inflate
+
+    P = np.diag([1e-6, 1e-6])
+    R = np.diag([1e-4, 1e-4])
+    nu = np.array([0.1, 0.001])
+    Pi = inflate(P, nu, R)
+    np.testing.assert_allclose(np.diag(Pi + R), [0.01, 1e-4 + 1e-6])
+    est = correct((np.zeros(2), Pi), nu, R)
+    assert est.gain[0, 0] == pytest.approx(1 - 1e-4 / 0.01)
+    assert est.gain[1, 1] == pytest.approx(1e-6 / (1e-6 + 1e-4))
+
+
+def test_model_uncertainty_widens_the_prior_after_a_large_step():
+    """The same posterior, a large step: with J_se the next prior is wider, so the next gain
+    is larger (the filter trusts the measurement more after an uncertain prediction)."""
+    P = np.eye(2) * 1e-6
+    R = np.eye(2) * 1e-4
+    delta = np.array([1.0, -2.0])
+    J_se = np.full((2, 2), 0.01)
+    narrow = correct((np.zeros(2), predicted_covariance(P, 0.0)), np.ones(2), R)
+    wide = correct((np.zeros(2), predicted_covariance(P, 0.0, J_se, delta)), np.ones(2), R)
+    assert np.all(np.diag(wide.gain) > 5 * np.diag(narrow.gain))

@@ -47,6 +47,7 @@ def test_verdicts():
     assert "grew" in grown.message(3)
     slower = assess([np.array([0.04, 0.0])], [np.array([0.01, 0.0])], S, before=0.05)
     assert slower.verdict == "inconsistent" and not slower.diverged
+    assert slower.message(2) is None  # shrinking, only more slowly: recorded, not reported
     ok = assess([np.array([0.0105, 0.0])], [np.array([0.01, 0.0])], S)
     assert ok.verdict == "ok" and ok.message(1) is None
     first = assess([np.array([0.1, 0.0])], None, None)
