@@ -290,6 +290,102 @@ def wrong_model(model: HarmonicModel, paper: Scenario, seeds: Sequence[int],
     return out
 
 
+# ----------------------------------------------------------------------------- the bundled quad
+
+QUAD_RADIUS_M = 1.0
+QUAD_PERIOD_S = 2 * np.pi
+QUAD_AXES = ("x", "y", "z")
+
+
+def quad_nominal() -> Any:
+    """A circle of 1 m at 1 m height, one lap per 2 pi s (omega = 1 rad/s)."""
+    from ilctool.core.nominal import NominalPath
+
+    a, b = np.zeros((1, 3)), np.zeros((1, 3))
+    a[0, 0] = b[0, 1] = QUAD_RADIUS_M
+    return NominalPath(QUAD_PERIOD_S, [0.0, 0.0, 1.0], a, b)
+
+
+def quad_model(scenario: Any) -> HarmonicModel:
+    """J_0, J_1 from setpoint offset to position of the quad's linear closed loop
+    (:func:`ilctool.sim.quad.linear.frequency_response`) on ``scenario``'s plant."""
+    from ilctool.core.harmonic import complex_to_harmonic
+    from ilctool.sim.quad.linear import frequency_response
+
+    w = 2 * np.pi / QUAD_PERIOD_S
+    g0, g1 = frequency_response([0.0, w], scenario=scenario)
+    return HarmonicModel(omega=w, inputs=QUAD_AXES, outputs=QUAD_AXES, J0=np.diag(g0.real),
+                         J=complex_to_harmonic(np.diag(g1))[None], method="linear")
+
+
+def fly_quad_once(scenario: Any, corrections: Corrections | None, seed: int) -> Flight:
+    """One quad flight: the setpoints are the nominal circle shaped by the corrections; the
+    error is measured against the nominal path, in its phase (inertial frame)."""
+    from ilctool.sim.quad.run import QuadConfig, simulate_quad
+
+    nominal = quad_nominal()
+    source = (nominal if corrections is None else
+              nominal.shaped(corrections.r0, corrections.r, corrections.s))
+    res = simulate_quad(QuadConfig(source, laps=SETTLE + MEASURE, scenario=scenario, seed=seed))
+    sched = res.schedule
+    lap = np.floor((res.t_s - sched.approach_s) / sched.period_s + 1e-9).astype(int)
+    sel = (lap >= SETTLE) & (lap < SETTLE + MEASURE)
+    theta = nominal.phase_at(sched.tau_s[sel])
+    target = nominal.evaluate(theta)
+
+    def fit_of(pos: np.ndarray) -> FourierFit:
+        err = pos[sel] - target
+        c = fit_series(theta, err, ORDER, groups=lap[sel])
+        return FourierFit(order=ORDER, omega=nominal.omega, outputs=QUAD_AXES, a0=c.a0, a=c.a,
+                          b=c.b, a0_se=c.a0_se, a_se=c.a_se, b_se=c.b_se,
+                          peak_horizontal=float(np.max(np.hypot(err[:, 0], err[:, 1]))))
+
+    fit = fit_of(res.position_measured)
+    return Flight(fit=fit, repeatable=norm(fit_of(res.position)),
+                  peak=float(fit.peak_horizontal or 0.0))
+
+
+def quad_laws(seeds: Sequence[int], iterations: int) -> dict[str, Any]:
+    """The law table on the quad (``default`` scenario), with the linear model of the
+    ``none`` plant (no tilt lag, delay, thrust or drag error: a nominal model) and of the
+    ``default`` one (the linear truth)."""
+    from ilctool.sim.quad.scenarios import load_quad_scenario
+
+    scen = load_quad_scenario("default")
+    clean = replace(scen, noise=type(scen.noise)(), turbulence=type(scen.turbulence)(),
+                    name="default-repeatable")
+    out: dict[str, Any] = {}
+    for label, model in (("nominal", quad_model("none")), ("matched", quad_model(scen))):
+        prev: Corrections | None = None
+        for i in range(ORACLE_ITERATIONS):
+            fit = fly_quad_once(clean, prev, 0).fit
+            prev = monitored_update(fit, model, prev, gamma=1.0, on_divergence="rollback",
+                                    provenance={"previous": {"file": f"o{i}"}}).corrections
+        oracle = prev
+        runs: dict[str, list[list[Flight]]] = {}
+        for seed in seeds:
+            runs.setdefault("oracle", []).append(
+                [fly_quad_once(scen, oracle, seed + i) for i in range(iterations + 1)])
+            for name, law, g in [*((f"gamma {g:g}", "fixed", g) for g in FIXED_GAMMAS),
+                                 ("auto", "kalman", 1.0)]:
+                flights: list[Flight] = []
+                p: Corrections | None = None
+                for i in range(iterations + 1):
+                    f = fly_quad_once(scen, p, seed + i)
+                    flights.append(f)
+                    p = monitored_update(f.fit, model, p, law=law, gamma=g).corrections
+                runs.setdefault(name, []).append(flights)
+        rep_o = np.mean([[f.repeatable for f in r[3:]] for r in runs["oracle"]])
+        peak_o = np.mean([[f.peak for f in r[3:]] for r in runs["oracle"]])
+        out[label] = {name: {
+            "repeatable_ratio": float(np.mean([[f.repeatable for f in r[3:]] for r in rs])
+                                      / rep_o),
+            "peak_ratio": float(np.mean([[f.peak for f in r[3:]] for r in rs]) / peak_o),
+            "first_iteration_m": float(np.mean([r[1].repeatable for r in rs]))}
+            for name, rs in runs.items()}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 100, 200, 300, 400, 500])
@@ -311,6 +407,15 @@ def main() -> None:
         for name, row in table.items():
             print(f"{name:>10}  {row['repeatable_ratio']:>10.3f}  {row['peak_ratio']:>6.3f}  "
                   f"{row['first_iteration_m']:>8.4f}  {row['divergence_alarms']}")
+    quad = quad_laws(args.seeds, args.iterations)
+    result["quad"] = quad
+    for label, table in quad.items():
+        print(f"\nquad ({label} linear model), scenario default: iterations 3-{args.iterations}, "
+              "ratios to the oracle")
+        print(f"{'law':>10}  {'repeatable':>10}  {'peak':>6}  {'it1 [m]':>8}")
+        for name, row in table.items():
+            print(f"{name:>10}  {row['repeatable_ratio']:>10.3f}  {row['peak_ratio']:>6.3f}  "
+                  f"{row['first_iteration_m']:>8.4f}")
     change = rig_change(matched, paper, args.seeds, args.iterations)
     result["rig_change"] = change
     print("\nrig change (thrust gain x 0.9 from iteration 5), matched model:")

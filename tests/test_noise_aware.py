@@ -17,11 +17,14 @@ import pytest
 
 from benchmarks.bench_learning_laws import (
     fly,
+    fly_quad_once,
     learn,
     matched_model,
     oracle_corrections,
     phase_error,
+    quad_model,
 )
+from ilctool.workflows.monitored import monitored_update
 from ilctool.core.types import FourierFit
 from ilctool.io import files
 from ilctool.model.rig import RigParameters
@@ -97,6 +100,35 @@ def test_wrong_model_is_rolled_back_and_never_worse_than_the_best(rig):
         for i in rollbacks:   # what a rollback writes flies no worse than the best so far
             assert rep[i + 1] <= 1.2 * rep[: i + 1].min()
         assert rep[-1] <= rep[: rollbacks[0] + 1].min()
+
+
+def test_quad_auto_beats_gamma_one():
+    """The bundled quad (default scenario, its linear model): --gamma auto ends nearer the
+    oracle than gamma = 1 (benchmark, 6 seeds: 1.19x against 1.54x; peak 1.02x)."""
+    from ilctool.sim.quad.scenarios import load_quad_scenario
+
+    scen = load_quad_scenario("default")
+    clean = replace(scen, noise=type(scen.noise)(), turbulence=type(scen.turbulence)())
+    model = quad_model(scen)
+    oracle = None
+    for _ in range(6):
+        oracle = monitored_update(fly_quad_once(clean, oracle, 0).fit, model, oracle,
+                                  gamma=1.0).corrections
+    ref = [fly_quad_once(scen, oracle, i) for i in range(3, 11)]
+    rep, peak = {}, {}
+    for law in ("kalman", "fixed"):
+        corr, flights = None, []
+        for i in range(11):
+            f = fly_quad_once(scen, corr, i)
+            flights.append(f)
+            corr = monitored_update(f.fit, model, corr, law=law, gamma=1.0).corrections
+        rep[law] = np.mean([f.repeatable for f in flights[3:]])
+        peak[law] = np.mean([f.peak for f in flights[3:]])
+    ref_rep, ref_peak = np.mean([f.repeatable for f in ref]), np.mean([f.peak for f in ref])
+    print({k: v / ref_rep for k, v in rep.items()}, {k: v / ref_peak for k, v in peak.items()})
+    assert rep["kalman"] < rep["fixed"]
+    assert rep["kalman"] < 1.35 * ref_rep
+    assert peak["kalman"] <= 1.15 * ref_peak   # one seed here; 6 seeds: 1.02
 
 
 # ------------------------------------------------------------------------ command line, files
