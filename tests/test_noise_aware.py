@@ -24,13 +24,13 @@ from benchmarks.bench_learning_laws import (
     phase_error,
     quad_model,
 )
-from ilctool.workflows.monitored import monitored_update
 from ilctool.core.types import FourierFit
 from ilctool.io import files
 from ilctool.model.rig import RigParameters
 from ilctool.sim.disturbances import ThrustGain
 from ilctool.sim.run import controller_model
 from ilctool.sim.scenarios import load_scenario
+from ilctool.workflows.monitored import monitored_update
 from tests.core.conftest import random_model
 
 SEEDS = (0, 100)
