@@ -17,7 +17,11 @@ The oracle: corrections learned without noise (the scenario minus noise and turb
 iterations at gamma = 1), flown with the noise and the same seeds; ratios are law / oracle,
 averaged over iterations 3-10 and the seeds.
 
-Two models: ``rig``, the 13-state model of the controller (what ``ilctool model`` gives; the
+The same law table on the bundled quad (:mod:`ilctool.sim.quad`, scenario ``default``, a 1 m
+circle at 1 rad/s; corrections are setpoint offsets, the error is measured against the nominal
+path) with the linear closed loop of the ``default`` plant and of the ``none`` one.
+
+Two models on the rig: ``rig``, the 13-state model of the controller (what ``ilctool model`` gives; the
 paper scenario's wind drag, pendulum length and rate lag leave its slowest mode contracting by
 0.76 per iteration even at gamma = 1), and ``matched``, J_k at the operating point identified by
 central differences on noise-free flights about the oracle's corrections (the best an
@@ -303,7 +307,7 @@ def quad_nominal() -> Any:
 
     a, b = np.zeros((1, 3)), np.zeros((1, 3))
     a[0, 0] = b[0, 1] = QUAD_RADIUS_M
-    return NominalPath(QUAD_PERIOD_S, [0.0, 0.0, 1.0], a, b)
+    return NominalPath(QUAD_PERIOD_S, np.array([0.0, 0.0, 1.0]), a, b)
 
 
 def quad_model(scenario: Any) -> HarmonicModel:
@@ -313,7 +317,7 @@ def quad_model(scenario: Any) -> HarmonicModel:
     from ilctool.sim.quad.linear import frequency_response
 
     w = 2 * np.pi / QUAD_PERIOD_S
-    g0, g1 = frequency_response([0.0, w], scenario=scenario)
+    g0, g1 = frequency_response(np.array([0.0, w]), scenario=scenario)
     return HarmonicModel(omega=w, inputs=QUAD_AXES, outputs=QUAD_AXES, J0=np.diag(g0.real),
                          J=complex_to_harmonic(np.diag(g1))[None], method="linear")
 

@@ -104,7 +104,7 @@ def test_wrong_model_is_rolled_back_and_never_worse_than_the_best(rig):
 
 def test_quad_auto_beats_gamma_one():
     """The bundled quad (default scenario, its linear model): --gamma auto ends nearer the
-    oracle than gamma = 1 (benchmark, 6 seeds: 1.19x against 1.54x; peak 1.02x)."""
+    oracle than gamma = 1 (benchmark, 6 seeds: 1.17x against 1.49x; peak 1.02x)."""
     from ilctool.sim.quad.scenarios import load_quad_scenario
 
     scen = load_quad_scenario("default")
