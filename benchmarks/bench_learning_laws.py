@@ -21,9 +21,9 @@ The same law table on the bundled quad (:mod:`ilctool.sim.quad`, scenario ``defa
 circle at 1 rad/s; corrections are setpoint offsets, the error is measured against the nominal
 path) with the linear closed loop of the ``default`` plant and of the ``none`` one.
 
-Two models on the rig: ``rig``, the 13-state model of the controller (what ``ilctool model`` gives; the
-paper scenario's wind drag, pendulum length and rate lag leave its slowest mode contracting by
-0.76 per iteration even at gamma = 1), and ``matched``, J_k at the operating point identified by
+Two models on the rig: ``rig``, the 13-state model of the controller (what ``ilctool model``
+gives; the paper scenario's wind drag, pendulum length and rate lag leave its slowest mode
+contracting by 0.76 per iteration even at gamma = 1), and ``matched``, J_k at the operating point identified by
 central differences on noise-free flights about the oracle's corrections (the best an
 identification can do), with which gamma = 1 reaches the floor in one step and noise is all
 that is left. Scenarios with the matched model: a rig change (thrust gain x 0.9 from
