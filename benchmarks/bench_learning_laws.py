@@ -23,12 +23,13 @@ path) with the linear closed loop of the ``default`` plant and of the ``none`` o
 
 Two models on the rig: ``rig``, the 13-state model of the controller (what ``ilctool model``
 gives; the paper scenario's wind drag, pendulum length and rate lag leave its slowest mode
-contracting by 0.76 per iteration even at gamma = 1), and ``matched``, J_k at the operating point identified by
-central differences on noise-free flights about the oracle's corrections (the best an
-identification can do), with which gamma = 1 reaches the floor in one step and noise is all
-that is left. Scenarios with the matched model: a rig change (thrust gain x 0.9 from
-iteration 5) and a wrong model (J_1 turned by 70 degrees, so gamma = 1 diverges) learned with
-``--on-divergence rollback``.
+contracting by 0.76 per iteration even at gamma = 1), and ``matched``, J_k at the operating
+point identified by central differences on noise-free flights about the oracle's corrections
+(the best an identification can do), with which gamma = 1 is near the floor after three
+iterations (the rig is nonlinear: J at zero corrections differs by about 25 %) and noise is
+what is left. Scenarios with the matched model: a rig change (thrust gain x 0.9 from
+iteration 5) and a wrong model (J_1 turned by 70 degrees, so gamma = 1 diverges) learned
+with ``--on-divergence rollback``.
 
 Usage::
 
