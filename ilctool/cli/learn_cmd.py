@@ -6,6 +6,7 @@ import click
 
 from ilctool.cli.options import law_options, name_values, resolve_law
 from ilctool.core.learning import DEFAULT_HARD_LIMITS
+from ilctool.io.files import prepare_output_dir
 from ilctool.model.rig import INPUT_NAMES
 from ilctool.workflows.learn import IterationRecord, LearnConfig, run_learning
 
@@ -98,6 +99,7 @@ def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
                       hard_limits=hard, law=law, process_noise=process_noise,
                       on_divergence=on_divergence, alpha=alpha, change_at=change_at,
                       change_scenario=change_scenario)
+    prepare_output_dir(out_dir, force=force)
     rate = "auto (kalman)" if law == "kalman" and gamma == 1.0 else f"{gamma:g} ({law})"
     click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma {rate}, "
                f"order {order}, method {method}, logs in {out_dir}/")

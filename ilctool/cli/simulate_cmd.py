@@ -9,7 +9,6 @@ from typing import Any
 import click
 
 from ilctool.cli.options import force_option, progress_enabled
-from ilctool.errors import OutputExistsError
 from ilctool.workflows.simulate import infer_format
 
 __all__ = ["command", "FORMAT_CHOICES", "summary"]
@@ -84,6 +83,9 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
       ilctool simulate -o bag_dir --format rosbag2 --radius 0.4 --rate 3.5
       ilctool simulate -o quad.mcap --vehicle quad --setpoints path1.csv --circles 5
     """
+    from ilctool.io.files import check_outputs
+
+    check_outputs([output], inputs=[corrections_path, scenario, setpoints_path], force=force)
     if vehicle == "quad":
         if radius is not None or rate is not None or corrections_path is not None:
             raise click.UsageError("--radius, --rate and --corrections apply to the rig; the "
@@ -100,8 +102,6 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
     from ilctool.workflows.simulate import flight_config, fly
 
     target = Path(output)
-    if (target.exists() or target.is_symlink()) and not force:
-        raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
     overrides: dict[str, Any] = {}
     if radius is not None:
         overrides["radius_m"] = radius
@@ -145,9 +145,7 @@ def _quad(ctx: click.Context, output: str, scenario: str, laps: float,
 
     if (setpoints_path is None) == (path_name is None):
         raise click.UsageError("--vehicle quad needs exactly one of --setpoints and --path")
-    target = Path(output)
-    if (target.exists() or target.is_symlink()) and not force:
-        raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
+    target = Path(output)  # checked by command (files.check_outputs)
     if path_name is not None:
         source: Any = path_source(path_name)
         sha = ""
