@@ -340,7 +340,8 @@ def candidate_from_record(flown: Corrections, record: Any,
         norm = float(record["measured_norm"])
     except (KeyError, TypeError, ValueError):
         return None
-    if order != flown.order or len(cov) != order + 1:
+    if order != flown.order or len(cov) != order + 1 or any(
+            c.shape != (v.size, v.size) for c, v in zip(cov, estimate, strict=True)):
         return None
     return Candidate(corrections=flown, measured_norm=norm, estimate=estimate, covariance=cov,
                      reference=dict(reference))
@@ -455,6 +456,10 @@ def supervised_update(
         "estimate": _coefficients(current.estimate, fit.outputs),
         "estimate_covariance": [np.asarray(c).tolist() for c in current.covariance],
     }
+    # only history that fits this update (a --history directory may hold other runs' files)
+    history = [c for c in history
+               if c.corrections.inputs == tuple(inputs) and c.corrections.order == N
+               and [np.shape(e) for e in c.estimate] == [m.shape for m in measured]]
     target = choose_rollback(assessment, current, history,
                              flown_was_rollback=flown.monitor.get("action") == "rollback",
                              on_divergence=on_divergence)

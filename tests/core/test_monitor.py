@@ -185,3 +185,21 @@ def test_monitor_record_describes_the_flown_corrections():
     np.testing.assert_allclose(cand.estimate[0], fit.a0)
     assert cand.measured_norm == pytest.approx(np.linalg.norm(fit.a0))
     assert candidate_from_record(Corrections.zero(0, 1.0, ("x", "y")), {}, {}) is None
+
+
+def test_records_that_do_not_fit_are_not_candidates():
+    """A monitor record with a covariance of the wrong shape, or history of another run
+    (other inputs), is ignored rather than rolled back to."""
+    zero = Corrections.zero(0, 1.0, ("x", "y"))
+    bad = {"estimate": {"outputs": ["u", "v"], "a0": [0.1, 0.2], "a": [], "b": []},
+           "estimate_covariance": [[[1.0]]], "measured_norm": 0.2}
+    assert candidate_from_record(zero, bad, {}) is None
+    other = Candidate(Corrections.zero(0, 1.0, ("p", "q")), 0.0, [np.zeros(2)], [np.eye(2)], {})
+    J = [np.eye(2)]
+    first = supervised_update(_linear_flight(np.random.default_rng(0), J, [np.array([0.1, 0.1])],
+                                             zero, 1e-3), J, inputs=("x", "y"), omega=1.0)
+    grown = _linear_flight(np.random.default_rng(1), J, [np.array([1.0, 1.0])],
+                           first.corrections, 1e-3)
+    out = supervised_update(grown, J, inputs=("x", "y"), omega=1.0, previous=first.corrections,
+                            history=[other], on_divergence="rollback")
+    assert out.assessment.diverged and out.action == "step"
