@@ -310,16 +310,8 @@ def _update_provenance(log_name: str, fit_sha: str, model: tuple[str, str],
 
 def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: str
                ) -> dict[str, Any]:
-    from ilctool.core.learning import DEFAULT_HARD_LIMITS, check_limits, prediction_warning
-    from ilctool.core.learning import update as learning_update
-    from ilctool.io.files import (
-        fit_to_dict,
-        read_corrections,
-        sha256_file,
-        write_corrections,
-        write_fit,
-    )
-    from ilctool.workflows.fit import fit_log
+    from ilctool.io.files import fit_to_dict, sha256_file
+    from ilctool.workflows.update import update_files
 
     assert s.model is not None
     fit_path = out / f"{job.name}.fit.json"
@@ -345,15 +337,14 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
         return {**row, **_norms(fit_doc), "status": "skipped",
                 "message": f"iteration {doc.get('iteration')}",
                 "topic": _topic_label(job.tmap, fit_doc)}
-    fit = fit_log(job.log, outputs=outputs, **_fit_kwargs(s, job.tmap))
-    previous = None if prev_path is None else read_corrections(prev_path)
-    warning = prediction_warning(fit, previous)
-    result = learning_update(fit, model, previous, gamma=s.gamma, method=s.method,
-                             options={"rcond": s.rcond}, provenance=provenance)
-    check_limits(result.corrections, {k: v for k, v in DEFAULT_HARD_LIMITS.items()
-                                      if k in model.inputs})
-    write_fit(fit_path, fit, force=True)
-    write_corrections(corr_path, result.corrections, force=True)
+    # The very step of ``ilctool update LOG --save-fit``: one home for the update, its
+    # monitor and its provenance (the resume check above compares against the same record).
+    files = update_files(corr_path, model_path=s.model, log_path=job.log,
+                         fit_options=_fit_kwargs(s, job.tmap), previous_path=prev_path,
+                         model=model, gamma=s.gamma, method=s.method,
+                         options={"rcond": s.rcond}, save_fit=fit_path, force=True)
+    fit, warning = files.fit, files.outcome.warning
+    result = files.outcome
     doc = fit_to_dict(fit)
     message = f"iteration {result.corrections.iteration}" + (f"; warning: {warning}"
                                                               if warning else "")
