@@ -11,10 +11,12 @@ from ilctool.cli.options import (
     fit_log_options,
     fit_options,
     force_option,
+    law_options,
     name_values,
     output_option,
+    resolve_law,
 )
-from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
+from ilctool.core.learning import DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
 from ilctool.io.export import EXPORTS, export_path
 from ilctool.io.files import check_outputs, read_model
 
@@ -40,8 +42,11 @@ def format_update_table(result: UpdateResult) -> str:
               help="Closed-loop model file (ilctool model or identify).")
 @click.option("--previous", "previous_path", type=click.Path(dir_okay=False), default=None,
               help="Corrections flown in the last iteration. Omit to start from zero.")
-@click.option("--gamma", type=float, default=DEFAULT_GAMMA, show_default=True,
-              help="Learning rate, 0 < gamma <= 1.")
+@law_options
+@click.option("--history", "history_dir", type=click.Path(file_okay=False), default=None,
+              help="Directory of earlier corrections files (e.g. a learn directory) to find "
+                   "the best corrections for --on-divergence rollback; default: the chain "
+                   "of --previous files.")
 @click.option("--method", type=click.Choice(["pinv", "cvxpy"]), default="pinv",
               show_default=True, help="Update law: pseudo-inverse (Eq. 25) or regularised.")
 @click.option("--rcond", type=float, default=DEFAULT_RCOND, show_default=True,
@@ -72,13 +77,18 @@ def format_update_table(result: UpdateResult) -> str:
 @output_option("Corrections file to write.")
 @force_option
 def command(log_path: str | None, fit_path: str | None, model_path: str,
-            previous_path: str | None, gamma: float, method: str, rcond: float,
+            previous_path: str | None, gamma: float | str, law: str | None,
+            process_noise: float | None, on_divergence: str, alpha: float,
+            history_dir: str | None, method: str, rcond: float,
             lam: float | None, smoothness: float, bounds: tuple[str, ...],
             trust_region: float | None, weights: tuple[str, ...], limits: tuple[str, ...],
             exports: tuple[str, ...], reference_path: str | None, save_fit: str | None,
             output: str, force: bool, **fit_opts: Any) -> None:
     """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
-    the regularised, constrained cvxpy law.
+    the regularised, constrained cvxpy law; with --gamma auto, on the Kalman estimate of the
+    repeatable error instead of the measured e_k (the filter state travels in the corrections
+    file). Each update checks the measured error against what the previous one predicted and
+    says when it grew; --on-divergence rollback then writes the best corrections so far.
 
     With LOG instead of --fit, the log is fitted first (the fit options below, outputs those
     of the model), in one step.
@@ -90,6 +100,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
       ilctool update --fit fit1.json --model model.json --previous corr1.json -o corr2.json
       ilctool update --fit fit1.json --model model.json --previous corr1.json \\
           --method cvxpy --bound a=2 --bound mu_dot=0.5 --export ros2-params -o corr2.json
+      ilctool update --fit fit3.json --model model.json --previous corr3.json \\
+          --gamma auto --on-divergence rollback -o corr4.json
     """
     if (log_path is None) == (fit_path is None):
         raise click.UsageError("give either LOG or --fit FIT")
@@ -97,6 +109,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         raise click.UsageError("--save-fit needs LOG")
     from ilctool.workflows.update import update_files
 
+    law, gamma = resolve_law(gamma, law)
     check_outputs([output, save_fit, *(export_path(kind, output) for kind in exports)],
                   force=force, inputs=[log_path, fit_path, model_path, previous_path,
                                        reference_path, fit_opts.get("topics_file")])
@@ -121,15 +134,25 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
                         gamma=gamma, method=method, options=options,
                         limits=name_values(limits, "--limit", model.inputs),
                         reference_path=reference_path, save_fit=save_fit, exports=exports,
-                        force=force)
+                        force=force, law=law, process_noise=process_noise, alpha=alpha,
+                        on_divergence=on_divergence, history_dir=history_dir)
     outcome = done.outcome
     for path in done.exports:
         click.echo(f"wrote {path}")
-    click.echo(format_update_table(outcome.result))
+    if outcome.result is not None:
+        click.echo(format_update_table(outcome.result))
+    sup = outcome.supervised
+    if sup is not None and sup.assessment.statistic is not None:
+        a = sup.assessment
+        click.echo(f"monitor: {a.verdict}, chi2 {a.statistic:.1f} (threshold {a.threshold:.1f}, "
+                   f"{a.dof} coefficients); measured {a.measured_norm:.4g} m, predicted "
+                   f"{a.predicted_norm:.4g} m; action {sup.action}")
     active = outcome.corrections.constraints.get("active")
     click.echo("peak correction: " + ", ".join(f"{k} {v:.3g}" for k, v in outcome.peaks.items())
                + (f"; active constraints: {', '.join(active)}" if active else ""))
     if outcome.convergence is not None:
         click.echo(outcome.convergence.text())
-    click.echo(f"wrote {output} (iteration {outcome.corrections.iteration}, method {method}, "
-               f"gamma {gamma:g})")
+    corr = outcome.corrections
+    step = (f"law {law}, gamma {corr.gamma:g}" if outcome.result is not None else
+            "rollback to the best corrections so far")
+    click.echo(f"wrote {output} (iteration {corr.iteration}, method {method}, {step})")
