@@ -572,6 +572,8 @@ class LogDescription:
         Iteration segments (s since the log start) with their complete circles.
     laps : tuple of (float, float)
         ``(start, end)`` of each complete circle, s since the log start.
+    periodic : PeriodicDescription or None
+        The periodic path (or why there is none) when asked for (``path_kind``).
     """
 
     file: str
