@@ -10,6 +10,7 @@ import click
 import numpy as np
 
 from ilctool.cli.options import (
+    InputPath,
     fit_from_options,
     fit_options,
     force_option,
@@ -70,7 +71,7 @@ Examples:
   ilctool fit log.csv --topics my_topics.toml --iteration 2 -o fit.json
 """,
 )
-@click.argument("log_path", metavar="LOG", type=click.Path(exists=True))
+@click.argument("log_path", metavar="LOG", type=InputPath("log"))
 @output_option("Fit file to write (JSON, ilctool.fit/1).")
 @fit_options
 @click.option("--outputs", default="u,v,w", show_default=True,

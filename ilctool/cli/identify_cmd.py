@@ -11,6 +11,7 @@ import click
 import numpy as np
 
 from ilctool.cli.options import (
+    InputPath,
     force_option,
     output_option,
     parse_outputs,
@@ -114,7 +115,7 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @click.option("--settle", type=click.IntRange(min=0), default=2, show_default=True,
               help="Circles skipped after the start and after each iteration change.")
 @click.option("--corrections", "corrections_paths", multiple=True,
-              type=click.Path(dir_okay=False, exists=True),
+              type=InputPath("file", dir_okay=False),
               help="Corrections files the logs may have flown (matched by the sha256 in the "
                    "log's metadata). Repeatable.")
 @click.option("--structured", is_flag=True,
@@ -133,12 +134,12 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
                    "command (open loop, plus a fitted feedback gain).")
 @click.option("--disturbance-order", type=click.IntRange(min=0), default=1, show_default=True,
               help="state-space: harmonics of the periodic disturbance regressors.")
-@click.option("--prior", "prior_path", type=click.Path(dir_okay=False, exists=True),
+@click.option("--prior", "prior_path", type=InputPath("file", dir_okay=False),
               default=None, help="rls/broyden: the model to refine.")
 @click.option("--forgetting", type=click.FloatRange(min=0, max=1, min_open=True), default=1.0,
               show_default=True, help="rls: forgetting factor.")
 @click.option("--reference-model", "reference_path",
-              type=click.Path(dir_okay=False, exists=True), default=None,
+              type=InputPath("file", dir_okay=False), default=None,
               help="Compare with this model (e.g. ilctool model): relative difference and the "
                    "spectral radii of I - gamma J_ref pinv(J_id) and vice versa.")
 @click.option("--gamma", type=float, default=DEFAULT_GAMMA, show_default=True,

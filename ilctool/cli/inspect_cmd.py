@@ -7,7 +7,7 @@ import json
 import click
 import numpy as np
 
-from ilctool.cli.options import topic_map_from_options
+from ilctool.cli.options import InputPath, topic_map_from_options
 from ilctool.io.topics import PRESETS
 
 __all__ = ["command", "format_description"]
@@ -74,7 +74,7 @@ Examples:
   ilctool inspect bag_dir/ --json > info.json
 """,
 )
-@click.argument("log_path", metavar="LOG", type=click.Path(exists=True))
+@click.argument("log_path", metavar="LOG", type=InputPath("log"))
 @click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
               help="Topic preset (default: the first preset whose topics the log has).")
 @click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,

@@ -7,7 +7,12 @@ import click
 from ilctool.cli.options import name_values
 from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS
 from ilctool.model.rig import INPUT_NAMES
-from ilctool.workflows.learn import IterationRecord, LearnConfig, run_learning
+from ilctool.workflows.learn import (
+    IterationRecord,
+    LearnConfig,
+    check_output_directory,
+    run_learning,
+)
 
 __all__ = ["command"]
 
@@ -76,6 +81,7 @@ def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: s
                       method=method, seed=seed, log_format=log_format,
                       noise_floor=not no_noise_floor, method_options=options,
                       hard_limits=hard)
+    check_output_directory(out_dir, force=force)  # refused before the header is printed
     click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma {gamma:g}, "
                f"order {order}, method {method}, logs in {out_dir}/")
     click.echo(_header(order))

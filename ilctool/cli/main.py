@@ -11,14 +11,16 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import logging
+import re
 import sys
+import textwrap
 
 import click
 
 from ilctool import __version__
 from ilctool.errors import IlcError
 
-__all__ = ["cli", "main", "COMMANDS"]
+__all__ = ["cli", "main", "COMMANDS", "examples_last"]
 
 #: command name -> (module, one-line help). Help text lives here so listing needs no import.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -46,7 +48,28 @@ class LazyGroup(click.Group):
         if ctx.resilient_parsing or _listing(ctx):
             # Listing commands (``ilctool --help``): a light placeholder with the short help.
             return click.Command(cmd_name, short_help=entry[1], help=entry[1])
-        return importlib.import_module(entry[0]).command
+        return examples_last(importlib.import_module(entry[0]).command)
+
+
+_EXAMPLES = re.compile(r"\n[ \t]*\x08?[ \t]*\n?[ \t]*Examples:[ \t]*\n")
+
+
+def examples_last(command: click.Command) -> click.Command:
+    """Move an ``Examples:`` block at the end of a command's help text into its epilog, so
+    ``--help`` shows it after the options (and, for the group, after the commands).
+
+    Commands keep their examples in the docstring, where they are read with the code; this
+    puts them where a user looks last. A command that already has an epilog is left alone.
+    """
+    if command.epilog or not command.help:
+        return command
+    match = _EXAMPLES.search(command.help)
+    if match is None:
+        return command
+    body = textwrap.dedent(command.help[match.end():]).rstrip()
+    command.help = command.help[:match.start()].rstrip()
+    command.epilog = "\b\nExamples:\n" + textwrap.indent(body, "  ")
+    return command
 
 
 def _available(module: str) -> bool:
@@ -86,6 +109,9 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     ctx.ensure_object(dict)
     ctx.obj["verbose"] = verbose
     ctx.obj["quiet"] = quiet
+
+
+examples_last(cli)
 
 
 def main(argv: list[str] | None = None) -> None:

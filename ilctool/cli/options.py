@@ -3,19 +3,42 @@
 from __future__ import annotations
 
 import math
+import os
 from typing import TYPE_CHECKING, Any
 
 import click
 
-from ilctool.errors import SegmentationError
+from ilctool.errors import FileFormatError, LogFormatError, SegmentationError
 
 if TYPE_CHECKING:
     from ilctool.core.types import FourierFit
     from ilctool.io.topics import TopicMap
 
-__all__ = ["fit_from_options", "fit_log_options", "fit_options", "force_option", "name_values",
-           "output_option", "parse_outputs", "parse_window", "progress_enabled",
+__all__ = ["InputPath", "fit_from_options", "fit_log_options", "fit_options", "force_option",
+           "name_values", "output_option", "parse_outputs", "parse_window", "progress_enabled",
            "topic_map_from_options"]
+
+class InputPath(click.Path):
+    """A path that must exist, checked the way every input file is: a missing path is one
+    line ``error: <path>: no such file or directory`` and exit 1 (an :class:`IlcError` through
+    the command line's error boundary), not a click usage error.
+
+    ``kind`` picks the error class: ``"log"`` (:class:`LogFormatError`, a flight log) or
+    ``"file"`` (:class:`FileFormatError`, an ilctool JSON file).
+    """
+
+    def __init__(self, kind: str = "log", *, dir_okay: bool = True) -> None:
+        super().__init__(exists=False, dir_okay=dir_okay)
+        self.kind = kind
+
+    def convert(self, value: Any, param: click.Parameter | None,
+                ctx: click.Context | None) -> Any:
+        path = super().convert(value, param, ctx)
+        if not os.path.lexists(os.fsdecode(path)):
+            error = LogFormatError if self.kind == "log" else FileFormatError
+            raise error(f"{os.fsdecode(path)}: no such file or directory")
+        return path
+
 
 force_option = click.option(
     "--force", is_flag=True, help="Overwrite an existing output file."

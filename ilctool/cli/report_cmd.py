@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from ilctool.cli.options import force_option
@@ -11,7 +13,7 @@ __all__ = ["command"]
 
 
 @click.command("report", context_settings={"help_option_names": ["-h", "--help"]})
-@click.argument("directory", type=click.Path(file_okay=False))
+@click.argument("directory", type=click.Path(file_okay=False))  # checked by load_run
 @click.option("-o", "--output", default=None, type=click.Path(dir_okay=False),
               help="Figure to write (.png, .pdf or .svg). Default: DIRECTORY/report.png.")
 @force_option
@@ -26,11 +28,12 @@ def command(directory: str, output: str | None, force: bool) -> None:
       ilctool report run1                    # writes run1/report.png
       ilctool report run1 -o report.pdf --force
     """
-    from ilctool.report.figures import render_report
+    from ilctool.report.figures import check_report_output, render_report
 
+    target = output if output is not None else str(Path(directory) / "report.png")
+    check_report_output(target, force=force)  # refused before anything is printed
     run = load_run(directory)
     table = format_table(run)
     click.echo(table)
-    target = output if output is not None else f"{directory.rstrip('/')}/report.png"
     path = render_report(run, target, table, force=force)
     click.echo(f"wrote {path}")

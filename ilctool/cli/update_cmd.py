@@ -9,6 +9,7 @@ import click
 import numpy as np
 
 from ilctool.cli.options import (
+    InputPath,
     fit_log_options,
     fit_options,
     force_option,
@@ -35,7 +36,7 @@ def format_update_table(result: UpdateResult) -> str:
 
 
 @click.command("update", context_settings={"help_option_names": ["-h", "--help"]})
-@click.argument("log_path", metavar="[LOG]", required=False, type=click.Path(exists=True))
+@click.argument("log_path", metavar="[LOG]", required=False, type=InputPath("log"))
 @click.option("--fit", "fit_path", type=click.Path(dir_okay=False), default=None,
               help="Fit file of the last iteration's error (ilctool fit). Or give LOG.")
 @click.option("--model", "model_path", type=click.Path(dir_okay=False), required=True,

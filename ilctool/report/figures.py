@@ -1,7 +1,8 @@
 """The report figures of a learning run (matplotlib, imported lazily, Agg backend).
 
 - Fig. 4 of the paper: norms of the error Fourier coefficients per iteration (``||a0||``,
-  ``||a_k||``, ``||b_k||``) plus the peak horizontal and height errors, with the noise floor.
+  ``||a_k||``, ``||b_k||``) plus the peak horizontal and height errors, with the noise floor,
+  on a logarithmic axis, the learning settings in the title.
 - Fig. 5 of the paper: the horizontal path before learning and after the last iteration, with the
   nominal circle dotted. Paths come from the logs (measured pose over the fitted circles).
 """
@@ -17,7 +18,8 @@ import numpy as np
 from ilctool.errors import FileFormatError, IlcError, OutputExistsError
 from ilctool.report.history import IterationRow, RunHistory
 
-__all__ = ["horizontal_path", "plot_convergence", "plot_paths", "render_report"]
+__all__ = ["check_report_output", "horizontal_path", "plot_convergence", "plot_paths",
+           "render_report"]
 
 POSE_TOPIC = "/vehicle/pose"
 REFERENCE_TOPIC = "/vehicle/reference"
@@ -47,32 +49,60 @@ def horizontal_path(row: IterationRow) -> dict[str, np.ndarray] | None:
             "x_ref": refs.column("x"), "y_ref": refs.column("y")}
 
 
-def plot_convergence(ax: Any, run: RunHistory) -> None:
-    """Fig. 4: coefficient norms and peaks per iteration."""
+def plot_convergence(ax: Any, run: RunHistory, *, title: str | None = None) -> None:
+    """Fig. 4: coefficient norms and peak errors per iteration, on a log axis.
+
+    Draws ``||a0||``, ``||a_k||``, ``||b_k||`` (m) and the peak horizontal and peak height
+    errors (m) of each iteration, and, if the run measured one, the noise floor of ``||a0||``
+    and of the peak horizontal error as labelled horizontal lines. The y axis is logarithmic
+    (convergence is geometric: a straight line), the x ticks are the integer iterations, and the
+    title names the learning settings (:func:`~ilctool.report.history.settings_text`) unless
+    ``title`` is given.
+    """
+    from matplotlib.ticker import MaxNLocator
+
+    from ilctool.report.history import settings_text
+
     its = [r.iteration for r in run.rows]
     norms = [r.norms for r in run.rows]
     N = max(r.fit.order for r in run.rows)
-    ax.plot(its, [n["a0"] for n in norms], "o-", label=r"$\|a_0\|$")
+    ax.plot(its, _positive([n["a0"] for n in norms]), "o-", color="C0", label=r"$\|a_0\|$")
     for k in range(N):
-        ax.plot(its, [n["a"][k] if k < len(n["a"]) else np.nan for n in norms], "s-",
-                label=rf"$\|a_{k + 1}\|$")
-        ax.plot(its, [n["b"][k] if k < len(n["b"]) else np.nan for n in norms], "^-",
-                label=rf"$\|b_{k + 1}\|$")
+        ax.plot(its, _positive([n["a"][k] if k < len(n["a"]) else np.nan for n in norms]),
+                "s-", color=f"C{(2 * k + 1) % 10}", label=rf"$\|a_{k + 1}\|$")
+        ax.plot(its, _positive([n["b"][k] if k < len(n["b"]) else np.nan for n in norms]),
+                "^-", color=f"C{(2 * k + 2) % 10}", label=rf"$\|b_{k + 1}\|$")
     peaks = [r.fit.peak_horizontal for r in run.rows]
-    if all(p is not None for p in peaks):
-        ax.plot(its, peaks, "k--", lw=1, label="peak horizontal error")
+    if any(p is not None for p in peaks):
+        ax.plot(its, _positive([np.nan if p is None else p for p in peaks]), "k--", lw=1,
+                label="peak horizontal error")
+    heights = [r.peak_of("w") for r in run.rows]
+    if any(h is not None for h in heights):
+        ax.plot(its, _positive([np.nan if h is None else h for h in heights]), "--",
+                color="C7", lw=1, label="peak height error")
     if run.noise_floor is not None:
         fl = run.noise_floor
-        ax.axhline(fl.norms["a0"], color="C0", ls=":", lw=1)
-        if fl.fit.peak_horizontal is not None:
+        if fl.norms["a0"] > 0:
+            ax.axhline(fl.norms["a0"], color="C0", ls=":", lw=1,
+                       label=r"noise floor $\|a_0\|$")
+        if fl.fit.peak_horizontal is not None and fl.fit.peak_horizontal > 0:
             ax.axhline(fl.fit.peak_horizontal, color="k", ls=":", lw=1,
-                       label="noise floor (peak)")
+                       label="noise floor (peak horizontal)")
+    ax.set_yscale("log")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("iteration")
-    ax.set_ylabel("error coefficient norm [m]")
-    ax.set_title("Convergence of the error Fourier coefficients")
-    ax.set_ylim(bottom=0)
-    ax.grid(True, alpha=0.3)
+    ax.set_ylabel("error coefficient norm, peak error [m]")
+    ax.set_title(title if title is not None else
+                 "Convergence of the error Fourier coefficients\n" + settings_text(run),
+                 fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
+
+
+def _positive(values: list[float]) -> np.ndarray:
+    """Values for a log axis: zeros and negatives (nothing to draw) become NaN."""
+    arr = np.asarray(values, dtype=float)
+    return np.where(arr > 0, arr, np.nan)
 
 
 def plot_paths(ax: Any, run: RunHistory) -> bool:
@@ -98,6 +128,25 @@ def plot_paths(ax: Any, run: RunHistory) -> bool:
     return True
 
 
+def check_report_output(output: str | os.PathLike[str], *, force: bool = False) -> Path:
+    """The figure path, refused before any work: a suffix other than .png/.pdf/.svg, or an
+    existing file without ``force`` (the write checks again, atomically).
+
+    Raises
+    ------
+    FileFormatError
+        Unknown figure format.
+    OutputExistsError
+        ``output`` exists and ``force`` is false.
+    """
+    out = Path(output)
+    if out.suffix.lower().lstrip(".") not in ("png", "pdf", "svg"):
+        raise FileFormatError(f"{out}: report format must be .png, .pdf or .svg")
+    if out.exists() and not force:
+        raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
+    return out
+
+
 def render_report(run: RunHistory, output: str | os.PathLike[str], table: str, *,
                   force: bool = False) -> Path:
     """Write the figure (PNG or PDF by suffix) with both plots and the numbers as a table."""
@@ -108,12 +157,8 @@ def render_report(run: RunHistory, output: str | os.PathLike[str], table: str, *
 
     from ilctool.io.files import atomic_write_bytes
 
-    out = Path(output)
+    out = check_report_output(output, force=force)  # before the slow rendering
     fmt = out.suffix.lower().lstrip(".")
-    if fmt not in ("png", "pdf", "svg"):
-        raise FileFormatError(f"{out}: report format must be .png, .pdf or .svg")
-    if out.exists() and not force:  # before the slow rendering; the write checks again
-        raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
     fig = plt.figure(figsize=(12, 7.5))
     grid = fig.add_gridspec(2, 2, height_ratios=[3, 1.3])
     plot_convergence(fig.add_subplot(grid[0, 0]), run)

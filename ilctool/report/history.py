@@ -2,7 +2,9 @@
 
 A directory written by ``ilctool learn`` has ``history.json`` (schema ``history``) listing each
 iteration's log, fit and corrections. Any other directory of fit files works too: the fits are
-ordered by the iteration recorded in their source (or by file name).
+ordered by the iteration recorded in their source (or by file name; numbered in that order when
+the recorded iterations are not distinct), each with the log named in its ``source.file`` if it
+is found (beside the fits or relative to the working directory).
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ from ilctool.core.types import FourierFit
 from ilctool.errors import FileFormatError
 from ilctool.io.files import load_document, read_fit
 
-__all__ = ["IterationRow", "RunHistory", "coefficient_norms", "load_run", "format_table"]
+__all__ = ["IterationRow", "RunHistory", "coefficient_norms", "fit_log_path", "format_table",
+           "load_run", "settings_text"]
 
 
 def coefficient_norms(fit: FourierFit) -> dict[str, Any]:
@@ -103,21 +106,92 @@ def load_run(directory: str | os.PathLike[str]) -> RunHistory:
     if not fits:
         raise FileFormatError(f"{d}: no history.json and no fit files to report on")
     fits.sort(key=lambda item: (item[0], item[1].name))
-    rows = tuple(IterationRow(iteration=i, fit_path=p, fit=f) for i, p, f in fits)
+    if len({i for i, _, _ in fits}) < len(fits):  # e.g. flights that all log iteration 0
+        fits = [(n, p, f) for n, (_, p, f) in enumerate(fits)]
+    rows = tuple(IterationRow(iteration=i, fit_path=p, fit=f, log_path=fit_log_path(d, f))
+                 for i, p, f in fits)
     return RunHistory(directory=d, rows=rows, noise_floor=None, document=None)
+
+
+def fit_log_path(directory: Path, fit: FourierFit) -> Path | None:
+    """The log a fit was made from (``source.file``), if it can be found.
+
+    ``source.file`` is the path as given to ``ilctool fit``: tried as it is (absolute, or
+    relative to the working directory), then relative to ``directory`` (the folder of the
+    fits), then by its name alone in ``directory``. None if none of them exists.
+    """
+    name = fit.source.get("file")
+    if not isinstance(name, str) or not name:
+        return None
+    given = Path(name)
+    candidates = [given] if given.is_absolute() else [directory / given, given]
+    candidates.append(directory / given.name)
+    for path in candidates:
+        if path.exists():
+            return path
+    return None
+
+
+def settings_text(run: RunHistory) -> str:
+    """The learning settings of a run in one line: method, gamma (and law), bounds, order.
+
+    From ``history.json`` when there is one; for a folder of fits, from the corrections files
+    beside them (``method``, ``gamma``, ``constraints.bounds``), else "settings not recorded".
+    """
+    parts: list[str] = []
+    if run.document is not None:
+        st = run.document.get("settings", {})
+        parts.append(f"method {st.get('method', '?')}")
+        law = st.get("law")
+        gamma = st.get("gamma")
+        g = f"{gamma:g}" if isinstance(gamma, (int, float)) else str(gamma)
+        parts.append(f"gamma {g}" + (f" ({law})" if law and law != "fixed" else ""))
+        bounds = (st.get("method_options") or {}).get("bounds") or {}
+        parts.append("bounds " + (", ".join(f"{k}={v:g}" for k, v in sorted(bounds.items()))
+                                  if bounds else "none"))
+        if "order" in st:
+            parts.append(f"order {st['order']}")
+        if "scenario" in st:
+            parts.append(f"scenario {st['scenario']}")
+        return ", ".join(parts)
+    methods: set[str] = set()
+    gammas: set[float] = set()
+    bounds_seen: dict[str, float] = {}
+    for path in sorted(run.directory.glob("*.json")):
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except (ValueError, UnicodeDecodeError, OSError):
+            continue
+        if not (isinstance(doc, dict) and doc.get("format") == "ilctool.corrections/1"):
+            continue
+        if isinstance(doc.get("method"), str):
+            methods.add(doc["method"])
+        if isinstance(doc.get("gamma"), (int, float)):
+            gammas.add(float(doc["gamma"]))
+        cons = doc.get("constraints")
+        if isinstance(cons, dict) and isinstance(cons.get("bounds"), dict):
+            bounds_seen.update({str(k): float(v) for k, v in cons["bounds"].items()
+                                if isinstance(v, (int, float))})
+    if not methods and not gammas:
+        return "settings not recorded (a folder of fits without corrections files)"
+    parts.append("method " + "/".join(sorted(methods)) if methods else "method ?")
+    parts.append("gamma " + "/".join(f"{g:g}" for g in sorted(gammas)) if gammas else "gamma ?")
+    parts.append("bounds " + (", ".join(f"{k}={v:g}" for k, v in sorted(bounds_seen.items()))
+                              if bounds_seen else "none"))
+    return ", ".join(parts)
 
 
 def format_table(run: RunHistory) -> str:
     """The numbers behind Fig. 4, one line per iteration (and the noise floor)."""
     N = max(r.fit.order for r in run.rows)
-    head = f"{'iter':>4}  {'|a0|':>8}" + "".join(f"  {f'|a{k}|':>8}  {f'|b{k}|':>8}"
+    head = f"{'iter':>5}  {'|a0|':>8}" + "".join(f"  {f'|a{k}|':>8}  {f'|b{k}|':>8}"
                                                   for k in range(1, N + 1))
     head += f"  {'peak xy':>8}  {'peak z':>8}"
     lines = [head + "   [m]"]
 
     def line(label: str, row: IterationRow) -> str:
         n = row.norms
-        text = f"{label:>4}  {n['a0']:>8.4f}"
+        text = f"{label:>5}  {n['a0']:>8.4f}"
         for k in range(N):
             a = n["a"][k] if k < len(n["a"]) else float("nan")
             b = n["b"][k] if k < len(n["b"]) else float("nan")

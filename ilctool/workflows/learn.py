@@ -30,7 +30,7 @@ import numpy as np
 
 from ilctool.core.learning import DEFAULT_GAMMA, check_limits, prediction_warning, update
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
-from ilctool.errors import OutputExistsError
+from ilctool.errors import OutputError, OutputExistsError
 from ilctool.io.files import (
     atomic_write_text,
     dumps,
@@ -44,7 +44,8 @@ from ilctool.report.history import coefficient_norms
 if TYPE_CHECKING:
     from ilctool.sim.run import SimResult
 
-__all__ = ["LearnConfig", "IterationRecord", "LearnResult", "run_learning", "NOISE_FLOOR_SCENARIO"]
+__all__ = ["LearnConfig", "IterationRecord", "LearnResult", "run_learning", "NOISE_FLOOR_SCENARIO",
+           "check_output_directory"]
 
 log = logging.getLogger(__name__)
 
@@ -169,6 +170,24 @@ def _log_name(i: int, fmt: str) -> str:
     """``iterNN.mcap``, ``iterNN.bag``, or a bag directory ``iterNN_rosbag2``."""
     return {"mcap": f"iter{i:02d}.mcap", "rosbag1": f"iter{i:02d}.bag"}.get(
         fmt, f"iter{i:02d}_{fmt}")
+
+
+def check_output_directory(directory: str | os.PathLike[str], *, force: bool = False) -> None:
+    """Refuse a non-empty output directory (unless ``force``) before anything is flown or
+    printed; :func:`run_learning` checks the same.
+
+    Raises
+    ------
+    OutputExistsError
+        ``directory`` exists, is not empty and ``force`` is false.
+    OutputError
+        ``directory`` is a file.
+    """
+    out = Path(directory)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out}: exists and is not a directory")
+    if out.exists() and any(out.iterdir()) and not force:
+        raise OutputExistsError(f"{out}: directory is not empty (use --force to reuse it)")
 
 
 def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str] | None = None, *,
