@@ -8,9 +8,11 @@ the traceback.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.util
 import logging
+import os
 import re
 import sys
 import textwrap
@@ -21,6 +23,9 @@ from ilctool import __version__
 from ilctool.errors import IlcError
 
 __all__ = ["cli", "main", "COMMANDS", "examples_last"]
+
+#: Commands whose standard output is the result asked for (not a summary): -q keeps it.
+QUIET_KEEPS_OUTPUT = frozenset({"inspect"})
 
 #: command name -> (module, one-line help). Help text lives here so listing needs no import.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -93,7 +98,9 @@ class _Group(LazyGroup):
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "--version", prog_name="ilctool")
 @click.option("-v", "--verbose", count=True, help="More output; tracebacks on errors.")
-@click.option("-q", "--quiet", is_flag=True, help="Only warnings and errors.")
+@click.option("-q", "--quiet", is_flag=True,
+              help="Only warnings and errors: no progress, no summaries (inspect still "
+                   "prints its description).")
 @click.pass_context
 def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     """Offline iterative learning for periodic quadrocopter trajectories.
@@ -109,6 +116,9 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     ctx.ensure_object(dict)
     ctx.obj["verbose"] = verbose
     ctx.obj["quiet"] = quiet
+    if quiet and ctx.invoked_subcommand not in QUIET_KEEPS_OUTPUT:
+        # -q: no summaries on stdout (warnings and errors go to stderr and stay)
+        ctx.with_resource(contextlib.redirect_stdout(open(os.devnull, "w")))  # noqa: SIM115
 
 
 examples_last(cli)

@@ -85,9 +85,9 @@ def command(output: str, radius: float, rate: float | None, pendulum_length: flo
             linearization: str, force: bool) -> None:
     """Write the closed-loop model of the bundled rig under its LQR feedback.
 
-    Linearizes the rotating-frame dynamics about the nominal circle (SPEC 3.4), designs the
-    LQR gain K (v~ = K x~) with python-control and writes A_cl = A + B K, B, C, A and K. The
-    simulator flies exactly this controller for the same options.
+    Linearizes the rotating-frame dynamics about the nominal circle (docs/conventions.md),
+    designs the LQR gain K (v~ = K x~) with python-control and writes A_cl = A + B K, B, C, A
+    and K. The simulator flies exactly this controller for the same options.
 
     \b
     Examples:

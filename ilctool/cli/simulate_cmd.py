@@ -12,10 +12,15 @@ from ilctool.cli.options import force_option, progress_enabled
 from ilctool.errors import OutputExistsError
 from ilctool.workflows.simulate import infer_format
 
-__all__ = ["command", "FORMAT_CHOICES", "summary"]
+__all__ = ["command", "FORMAT_CHOICES", "plural", "summary"]
 
 #: Log formats ``--format`` accepts.
 FORMAT_CHOICES = ("mcap", "rosbag2", "rosbag2-mcap", "rosbag1")
+
+
+def plural(count: float, noun: str) -> str:
+    """``1 circle``, ``2.5 circles``."""
+    return f"{count:g} {noun}" + ("" if count == 1 else "s")
 
 
 def summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (SimResult, lazily imported)
@@ -26,7 +31,7 @@ def summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (SimResult, la
     if any(its):
         corr = "corrections of iteration " + ", ".join(str(i) for i in its)
     return (
-        f"Flew {result.config.circles:g} circles ({result.duration_s:.1f} s) of scenario "
+        f"Flew {plural(result.config.circles, 'circle')} ({result.duration_s:.1f} s) of scenario "
         f"'{result.scenario.name}' (seed {result.config.seed}, {corr}) on the circle "
         f"R = {p.radius_m:.3g} m, Omega = {p.omega:.4g} rad/s: peak horizontal error "
         f"{result.peak_horizontal_m():.3f} m, peak height error {result.peak_height_m():.3f} m, "
@@ -111,7 +116,9 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
                            corrections=corrections_path, seed=seed)
     fmt = fmt or infer_format(output)
     if progress_enabled(ctx):
-        with click.progressbar(length=control_periods(config), label="flying", file=sys.stderr,
+        label = (f"flying {plural(circles, 'circle')} of scenario '{scenario}' "
+                 f"(seed {seed}) into {target}")
+        with click.progressbar(length=control_periods(config), label=label, file=sys.stderr,
                                show_eta=False) as bar:
             flight = fly(config, target, fmt=fmt, force=force, progress=bar.update)
     else:
@@ -124,7 +131,8 @@ def quad_summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (QuadResu
     """One paragraph describing a finished flight of the quad."""
     s = result.schedule
     return (
-        f"Flew {result.config.laps:g} laps of {s.period_s:.3f} s after a {s.approach_s:.2f} s "
+        f"Flew {plural(result.config.laps, 'lap')} of {s.period_s:.3f} s after a "
+        f"{s.approach_s:.2f} s "
         f"approach ({result.duration_s:.1f} s) on the quad, scenario '{result.scenario.name}' "
         f"(seed {result.config.seed}): tracking error after the first lap RMS "
         f"{result.rms_error_m():.3f} m, peak {result.peak_error_m():.3f} m. "
@@ -157,7 +165,9 @@ def _quad(ctx: click.Context, output: str, scenario: str, laps: float,
     config = quad_config(source, laps=laps, scenario=scenario, seed=seed, setpoints_sha256=sha)
     fmt = fmt or infer_format(output)
     if progress_enabled(ctx):
-        with click.progressbar(length=quad_ticks(config), label="flying", file=sys.stderr,
+        label = (f"flying the quad: {plural(laps, 'lap')} of scenario '{scenario}' "
+                 f"(seed {seed}) into {target}")
+        with click.progressbar(length=quad_ticks(config), label=label, file=sys.stderr,
                                show_eta=False) as bar:
             flight = fly_quad(config, target, fmt=fmt, force=force, progress=bar.update)
     else:

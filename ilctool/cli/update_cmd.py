@@ -17,6 +17,7 @@ from ilctool.cli.options import (
     output_option,
 )
 from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
+from ilctool.core.regularized import DEFAULT_LAMBDA
 from ilctool.errors import OutputExistsError
 from ilctool.io.export import EXPORTS, export_path
 from ilctool.io.files import read_model
@@ -50,7 +51,8 @@ def format_update_table(result: UpdateResult) -> str:
 @click.option("--rcond", type=float, default=DEFAULT_RCOND, show_default=True,
               help="Pseudo-inverse cut-off, relative to the largest singular value of J_k.")
 @click.option("--lambda", "lam", type=float, default=None,
-              help="cvxpy: ridge weight on the change of the coefficients.")
+              help="cvxpy: ridge weight on the change of the coefficients.  "
+                   f"[default: {DEFAULT_LAMBDA:g}]")
 @click.option("--smoothness", type=float, default=0.0, show_default=True,
               help="cvxpy: weight of the k^2 penalty on higher harmonics.")
 @click.option("--bound", "bounds", multiple=True, metavar="INPUT=MAX",
@@ -71,6 +73,8 @@ def format_update_table(result: UpdateResult) -> str:
                    "truth: spectral radius of I - gamma J_ref pinv(J_model) per harmonic.")
 @click.option("--save-fit", type=click.Path(dir_okay=False), default=None,
               help="With LOG: also write the fit file.")
+@click.option("--force-iteration", is_flag=True,
+              help="Update even if the fit's iteration is not the one --previous was flown in.")
 @fit_options
 @output_option("Corrections file to write.")
 @force_option
@@ -79,7 +83,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
             lam: float | None, smoothness: float, bounds: tuple[str, ...],
             trust_region: float | None, weights: tuple[str, ...], limits: tuple[str, ...],
             exports: tuple[str, ...], reference_path: str | None, save_fit: str | None,
-            output: str, force: bool, **fit_opts: Any) -> None:
+            output: str, force: bool, force_iteration: bool, **fit_opts: Any) -> None:
     """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
     the regularised, constrained cvxpy law.
 
@@ -124,7 +128,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
                         gamma=gamma, method=method, options=options,
                         limits=name_values(limits, "--limit", model.inputs),
                         reference_path=reference_path, save_fit=save_fit, exports=exports,
-                        force=force)
+                        force=force, check_iteration=not force_iteration)
     outcome = done.outcome
     for path in done.exports:
         click.echo(f"wrote {path}")

@@ -37,8 +37,8 @@ from ilctool.core.learning import update as learning_update
 from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError, OutputExistsError
 
-__all__ = ["Convergence", "UpdateOutcome", "UpdateFiles", "convergence", "hard_limits",
-           "update", "update_files"]
+__all__ = ["Convergence", "UpdateOutcome", "UpdateFiles", "check_flown", "convergence",
+           "hard_limits", "update", "update_files"]
 
 log = logging.getLogger(__name__)
 
@@ -242,6 +242,7 @@ def update_files(
     save_fit: str | os.PathLike[str] | None = None,
     exports: Sequence[str] = (),
     force: bool = False,
+    check_iteration: bool = True,
 ) -> UpdateFiles:
     """One learning step over files (``ilctool update``).
 
@@ -267,11 +268,15 @@ def update_files(
         Export formats (:data:`ilctool.io.export.EXPORTS`) written beside ``output``.
     force : bool
         Overwrite existing outputs.
+    check_iteration : bool
+        Refuse a fit whose flight did not fly ``previous_path`` (:func:`check_flown`).
 
     Raises
     ------
     OutputExistsError
         An output exists and not ``force`` (checked before anything is read).
+    MismatchError
+        The fit's iteration is not the previous corrections' (with ``check_iteration``).
     IlcError
         As for :func:`update` and the readers; nothing is written then.
     """
@@ -307,6 +312,9 @@ def update_files(
         fit = read_fit(fit_path)
         fit_ref = _ref(fit_path)
     previous = read_corrections(previous_path) if previous_path else None
+    if check_iteration:
+        check_flown(fit, previous, fit_name=str(fit_path if fit_path is not None else log_path),
+                    previous_name=None if previous_path is None else str(previous_path))
     provenance = {
         "tool": "ilctool update",
         "fit": fit_ref,
@@ -327,3 +335,35 @@ def update_files(
     exported = tuple(atomic_write_text(path, text, force=force) for path, text in rendered.items())
     return UpdateFiles(outcome=outcome, fit=fit, corrections_path=written, fit_path=fit_written,
                        exports=exported)
+
+
+def check_flown(fit: FourierFit, previous: Corrections | None, *, fit_name: str = "fit",
+                previous_name: str | None = None) -> None:
+    """Refuse to learn from a flight that did not fly ``previous``.
+
+    The corrections of iteration i (``previous.iteration``) are flown in iteration i, and a
+    fit records the iteration of its flight (``source.iteration``, from the log's iteration
+    topic). If both are known they must agree; without ``previous`` (start from zero) the
+    flight must be iteration 0. A fit without a recorded iteration (a log without an iteration
+    topic) is not checked.
+
+    Raises
+    ------
+    MismatchError
+        The iterations disagree; the message names both.
+    """
+    it = fit.source.get("iteration")
+    if not isinstance(it, int) or isinstance(it, bool):
+        return
+    hint = "give the matching files, or --force-iteration to update anyway"
+    if previous is None:
+        if it != 0:
+            raise MismatchError(
+                f"{fit_name}: fit of iteration {it} (flown with the corrections of iteration "
+                f"{it}) but no --previous corrections (iteration 0); {hint}")
+        return
+    if it != previous.iteration:
+        raise MismatchError(
+            f"{fit_name}: fit of iteration {it} but --previous {previous_name or 'corrections'} "
+            f"is iteration {previous.iteration} (flown in iteration {previous.iteration}); "
+            f"{hint}")

@@ -43,7 +43,7 @@ def test_help_has_examples(capsys):
 
 def test_fit_writes_file_and_prints_table(logs, log, tmp_path, capsys):
     out_path = tmp_path / "fit.json"
-    code, out, err = run(["-q", "fit", str(logs["mcap"]), "-o", str(out_path), "--order", "2",
+    code, out, err = run(["fit", str(logs["mcap"]), "-o", str(out_path), "--order", "2",
                           "--outputs", "u,v,w,q"], capsys)
     assert code == 0, err
     fit = read_fit(out_path)

@@ -25,10 +25,11 @@ from ilctool.workflows.identify import (
 CIRCLES = ["--circles", "3", "--settle", "1"]
 
 
-def run(capsys, *args: str) -> tuple[int, str, str]:
-    """Run the CLI in-process; (exit code, stdout, stderr)."""
+def run(capsys, *args: str, quiet: bool = True) -> tuple[int, str, str]:
+    """Run the CLI in-process; (exit code, stdout, stderr). ``quiet``: -q (no progress, no
+    summaries)."""
     with pytest.raises(SystemExit) as info:
-        main(["-q", *args])
+        main(["-q", *args] if quiet else list(args))
     out = capsys.readouterr()
     return int(info.value.code or 0), out.out, out.err
 
@@ -49,7 +50,7 @@ def test_identify_from_logs_writes_a_model_update_accepts(capsys, flights, tmp_p
     logs = [str(f.log) for f in fl]
     corr = ["--corrections", str(fl[0].corrections)] + [str(f.corrections) for f in fl[1:]]
     code, out, err = run(capsys, "identify", *logs, *corr, *CIRCLES, "--reference-model",
-                         str(d / "physics.json"), "-o", str(tmp_path / "id.json"))
+                         str(d / "physics.json"), "-o", str(tmp_path / "id.json"), quiet=False)
     assert code == 0, err
     assert "rho(ref true)" in out and "robust convergence at gamma 0.3" in out
     model = files.read_model(tmp_path / "id.json")
@@ -109,7 +110,8 @@ def test_state_space_method(capsys, flights, tmp_path):
     logs = [str(f.log) for f in fl]
     code, out, err = run(capsys, "identify", *logs, *CIRCLES, "--method", "state-space",
                          "--reference-model",
-                         str(d / "physics.json"), "-o", str(tmp_path / "ss.json"))
+                         str(d / "physics.json"), "-o", str(tmp_path / "ss.json"),
+                         quiet=False)
     assert code == 0, err
     assert "one-step NRMSE" in out and "free-run NRMSE" in out
     assert "cross-check against the logs as correction experiments" in out

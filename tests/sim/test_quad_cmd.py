@@ -31,7 +31,7 @@ def table(tmp_path: Path) -> Path:
 
 def test_quad_flies_a_table(tmp_path: Path, capsys, table: Path) -> None:  # noqa: ANN001
     out = tmp_path / "q.bag"
-    code, text, err = run(capsys, "-q", "simulate", "--vehicle", "quad", "--setpoints",
+    code, text, err = run(capsys, "simulate", "--vehicle", "quad", "--setpoints",
                           str(table), "-o", str(out), "--circles", "2", "--scenario", "none")
     assert code == 0, err
     assert "2 laps of 4.000 s" in text and "rosbag1" in text and "scenario 'none'" in text
@@ -87,7 +87,7 @@ def test_quad_flies_a_named_or_csv_path(tmp_path: Path, capsys, name: str) -> No
                                                 for r in rows) + "\n")
         name = str(csv)
     out = tmp_path / "p.mcap"
-    code, text, err = run(capsys, "-q", "simulate", "--vehicle", "quad", "--path", name,
+    code, text, err = run(capsys, "simulate", "--vehicle", "quad", "--path", name,
                           "-o", str(out), "--circles", "2")
     assert code == 0, err
     source = path_source(name)

@@ -61,7 +61,7 @@ def test_radius_rate_format_and_corrections(tmp_path, capsys):
                        r0=[0.1, 0.0, 0.0, 0.0], r=np.zeros((0, 4)), s=np.zeros((0, 4)))
     files.write_corrections(tmp_path / "corr.json", corr)
     bag = tmp_path / "bag"
-    code, out, err = run(capsys, "-q", "simulate", "-o", str(bag), "--format", "rosbag2",
+    code, out, err = run(capsys, "simulate", "-o", str(bag), "--format", "rosbag2",
                          "--radius", "0.4", "--rate", "3.5", "--corrections",
                          str(tmp_path / "corr.json"), "--circles", "1.5", "--scenario", "none")
     assert code == 0, err
