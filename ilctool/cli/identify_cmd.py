@@ -125,7 +125,9 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
                    "maneuver Jacobian; needs m(2N+1)+1 experiments).")
 @click.option("--no-effect", "no_effect_text", default=None, metavar="A,B,...",
               help="Input channels assumed not to affect the outputs (zero columns of J_k, "
-                   "not excited by --fly-excitation), e.g. alpha_dot on the rig.")
+                   "not excited by --fly-excitation), e.g. alpha_dot on the rig; 'none': "
+                   "every channel. Default with --fly-excitation: alpha_dot (the rig's "
+                   "heading rate moves no error), unless given an --amplitude.")
 @click.option("--outputs", "outputs_text", default="u,v,w", show_default=True,
               help="Error signals (from u, v, w, p, q).")
 @click.option("--input-kind", type=click.Choice(["closed-loop", "open-loop"]),
@@ -206,11 +208,19 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
             click.echo(text, err=True)
 
     log_args, flown, json_args = parse_log_args(logs)
-    no_effect = tuple(s.strip() for s in (no_effect_text or "").split(",") if s.strip())
+    no_effect = tuple(s.strip() for s in (no_effect_text or "").split(",")
+                      if s.strip() and s.strip().lower() != "none")
     corr_paths = list(corrections_paths) + json_args
     if fly_dir is not None:
         from ilctool.model.rig import INPUT_NAMES
+        from ilctool.sim.excitation import NO_EFFECT
         from ilctool.workflows.simulate import fly_excitation
+
+        if no_effect_text is None:  # the rig's channels that move nothing, unless excited
+            no_effect = tuple(n for n in NO_EFFECT if n not in _amplitudes(amplitudes))
+            if no_effect:
+                say(f"not exciting {', '.join(no_effect)}: no effect on the rig's errors "
+                    "(--no-effect none excites every channel)")
 
         unknown = [n for n in no_effect if n not in INPUT_NAMES]
         if unknown:  # refused now rather than after flying the whole set

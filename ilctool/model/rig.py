@@ -37,6 +37,7 @@ import numpy as np
 from ilctool.errors import ModelError
 
 __all__ = [
+    "INPUT_UNITS",
     "RigParameters",
     "Nominal",
     "nominal",
@@ -56,6 +57,9 @@ STATE_NAMES: tuple[str, ...] = (
 )
 #: Transformed inputs ``v = (a, mu_dot, nu_dot, alpha_dot)``: m/s^2, rad/s, rad/s, rad/s.
 INPUT_NAMES: tuple[str, ...] = ("a", "mu_dot", "nu_dot", "alpha_dot")
+#: Unit of each input (for labels).
+INPUT_UNITS: dict[str, str] = {"a": "m/s^2", "mu_dot": "rad/s", "nu_dot": "rad/s",
+                               "alpha_dot": "rad/s"}
 #: Default outputs: the rotating-frame position errors, m.
 OUTPUT_NAMES: tuple[str, ...] = ("u", "v", "w")
 N_STATES = len(STATE_NAMES)

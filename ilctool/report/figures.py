@@ -18,8 +18,8 @@ import numpy as np
 from ilctool.errors import FileFormatError, IlcError, OutputExistsError
 from ilctool.report.history import IterationRow, RunHistory
 
-__all__ = ["check_report_output", "horizontal_path", "plot_convergence", "plot_paths",
-           "render_report"]
+__all__ = ["ZERO_RELATIVE", "check_report_output", "horizontal_path", "plot_convergence",
+           "plot_corrections", "plot_paths", "render_report"]
 
 POSE_TOPIC = "/vehicle/pose"
 REFERENCE_TOPIC = "/vehicle/reference"
@@ -145,6 +145,55 @@ def check_report_output(output: str | os.PathLike[str], *, force: bool = False) 
     if out.exists() and not force:
         raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
     return out
+
+
+#: A correction channel whose peak over every iteration is below this fraction of the largest
+#: channel's (relative to its unit) is numerically zero: drawn as 0, marked "no correction".
+ZERO_RELATIVE = 1e-9
+
+
+def plot_corrections(axes: Any, run: RunHistory, *, points: int = 361) -> list[str]:
+    """The correction inputs ``v_hat(theta)`` flown in each iteration over one period, one axis
+    per input channel, with the channel's unit on the y axis.
+
+    A channel that is numerically zero in every iteration (peak below :data:`ZERO_RELATIVE`
+    times the largest peak, e.g. the rig's heading rate ``alpha_dot``, whose 1e-15 values are
+    round-off) is drawn as an exact zero and titled "no correction". Returns those channels.
+    ``axes`` holds one matplotlib axis per input; iterations without corrections are skipped.
+    """
+    from ilctool.io.files import read_corrections
+    from ilctool.model.rig import INPUT_UNITS
+
+    theta = np.linspace(0.0, 2.0 * np.pi, points)
+    flown = [(row.iteration, read_corrections(row.corrections_path))
+             for row in run.rows if row.corrections_path is not None]
+    axes = list(np.ravel(axes))
+    if not flown:
+        return []
+    inputs = flown[0][1].inputs
+    values = [corr.evaluate(theta) for _, corr in flown]
+    peaks = np.max(np.abs(np.stack(values)), axis=(0, 1))
+    zero = [name for j, name in enumerate(inputs)
+            if peaks[j] <= ZERO_RELATIVE * max(float(peaks.max()), 1e-300)]
+    for j, name in enumerate(inputs[:len(axes)]):
+        ax = axes[j]
+        for (it, _), v in zip(flown, values, strict=True):
+            ax.plot(np.degrees(theta), np.zeros_like(theta) if name in zero else v[:, j],
+                    label=f"iteration {it}")
+        ax.set_title(f"{name}: no correction (numerically zero)" if name in zero else name,
+                     fontsize=10)
+        ax.set_xlabel("phase theta [deg]")
+        ax.set_ylabel(f"{name} [{INPUT_UNITS.get(name, '?')}]")
+        ax.xaxis.set_major_locator(_degree_ticks())
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7)
+    return zero
+
+
+def _degree_ticks() -> Any:
+    from matplotlib.ticker import MultipleLocator
+
+    return MultipleLocator(90)
 
 
 def render_report(run: RunHistory, output: str | os.PathLike[str], table: str, *,

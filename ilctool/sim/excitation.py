@@ -15,11 +15,17 @@ from ilctool.core.excitation import excitation_design
 from ilctool.core.types import Corrections
 from ilctool.model.rig import INPUT_NAMES, RigParameters
 
-__all__ = ["DEFAULT_AMPLITUDES", "excitation_set"]
+__all__ = ["DEFAULT_AMPLITUDES", "NO_EFFECT", "excitation_set"]
 
 #: Perturbation amplitude per rig input: thrust m/s^2, rates rad/s.
 DEFAULT_AMPLITUDES: Mapping[str, float] = {"a": 1.5, "mu_dot": 0.45, "nu_dot": 0.45,
                                            "alpha_dot": 0.45}
+
+
+#: Rig inputs that move none of the errors u, v, w, p, q: the heading rate (the rotating-frame
+#: errors do not depend on the heading; the physics model's J_k have zero columns for it).
+#: ``ilctool identify --fly-excitation`` neither excites nor identifies them unless asked to.
+NO_EFFECT: tuple[str, ...] = ("alpha_dot",)
 
 
 def excitation_set(order: int = 1, amplitudes: Mapping[str, float] | None = None, *,

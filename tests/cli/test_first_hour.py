@@ -144,3 +144,27 @@ def test_update_refuses_fit_of_another_iteration(capfd, tmp_path, monkeypatch):
     code, out, _ = run(capfd, "update", "--fit", "fit0.json", "--model", "model.json",
                        "--previous", "corr1.json", "-o", "corr2.json", "--force-iteration")
     assert code == 0 and "wrote corr2.json (iteration 2" in out
+
+
+def test_fly_excitation_default_puts_no_correction_on_alpha_dot(capfd, tmp_path, monkeypatch):
+    """The README's first identify example, without --no-effect: alpha_dot is neither excited
+    nor identified, so the update leaves it at zero."""
+    from ilctool.io.files import read_corrections, read_model, write_fit
+    from ilctool.workflows.fit import fit_log
+
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capfd, "identify", "--fly-excitation", "exc", "--scenario",
+                         "noise-only", "--circles", "1", "--settle", "1", "-o", "id.json")
+    assert code == 0, err
+    assert "not exciting alpha_dot" in err
+    assert "10 log(s)" in out  # baseline + 3 inputs x (k = 0, cos 1, sin 1): not alpha_dot
+    model = read_model("id.json")
+    j = model.inputs.index("alpha_dot")
+    assert np.all(model.J0[:, j] == 0) and np.all(model.J[0][:, [j, j + len(model.inputs)]] == 0)
+    write_fit("fit0.json", fit_log(SAMPLE))
+    code, out, err = run(capfd, "update", "--fit", "fit0.json", "--model", "id.json",
+                         "-o", "corr1.json")
+    assert code == 0, err
+    corr = read_corrections("corr1.json")
+    assert abs(corr.r0[j]) < 1e-12 and np.all(np.abs(corr.r[:, j]) < 1e-12)
+    assert np.all(np.abs(corr.s[:, j]) < 1e-12) and abs(corr.r0[0]) > 1e-3

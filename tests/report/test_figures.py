@@ -177,3 +177,35 @@ def test_report_refuses_existing_figure_before_printing(rig_dir, tmp_path):
     assert out.read_bytes() == b"x"
     res = _ilctool("report", str(rig_dir), "-o", str(tmp_path / "r.jpg"), cwd=tmp_path)
     assert res.returncode == 1 and res.stdout == "" and ".png, .pdf or .svg" in res.stderr
+
+
+def test_correction_panels_units_and_numerically_zero_channel(tmp_path):
+    from ilctool.core.types import Corrections
+    from ilctool.io.files import write_corrections
+    from ilctool.report.figures import plot_corrections
+
+    inputs = ("a", "mu_dot", "nu_dot", "alpha_dot")
+    rows = [IterationRow(0, tmp_path / "f0.json", _fit(0))]
+    for i in (1, 2):
+        corr = Corrections(iteration=i, order=1, omega=4.1, inputs=inputs,
+                           r0=np.array([0.5 * i, 0.0, 0.0, 1e-16]),
+                           r=np.array([[0.2 * i, 0.1, 0.0, -2e-15]]),
+                           s=np.array([[0.0, 0.0, 0.3, 3e-16]]), gamma=0.3, method="pinv")
+        write_corrections(tmp_path / f"c{i}.json", corr)
+        rows.append(IterationRow(i, tmp_path / f"f{i}.json", _fit(i),
+                                 corrections_path=tmp_path / f"c{i}.json"))
+    run = RunHistory(directory=tmp_path, rows=tuple(rows), noise_floor=None, document=None)
+    fig, axes = plt.subplots(1, 4)
+    try:
+        assert plot_corrections(axes, run) == ["alpha_dot"]
+        assert [ax.get_ylabel() for ax in axes] == ["a [m/s^2]", "mu_dot [rad/s]",
+                                                    "nu_dot [rad/s]", "alpha_dot [rad/s]"]
+        assert "no correction" in axes[3].get_title() and axes[0].get_title() == "a"
+        assert all(np.all(li.get_ydata() == 0) for li in axes[3].get_lines())
+        # a's panel: r0 + r1 cos(theta) of iteration 2 at theta = 0
+        a2 = axes[0].get_lines()[1]
+        assert a2.get_ydata()[0] == pytest.approx(1.0 + 0.4)
+        assert [t.get_text() for t in axes[0].get_legend().get_texts()] == ["iteration 1",
+                                                                             "iteration 2"]
+    finally:
+        plt.close(fig)

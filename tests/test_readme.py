@@ -1,0 +1,111 @@
+"""Every ``ilctool`` command of the README's ```bash blocks works, literally, in order.
+
+The commands run in one temporary directory (state flows from one to the next, as for a user
+typing them) holding a copy of ``sample_logs/``. Skipped: lines that are not ``ilctool``
+commands (the install lines, ``jupyter``: tests/test_notebook.py runs that one) and lines
+ending in ``# not run in tests`` (commands that need what a test cannot have: your own
+flight logs, a cluster address).
+"""
+
+from __future__ import annotations
+
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+README = REPO / "README.md"
+SKIP_MARK = "# not run in tests"
+BLOCK = re.compile(r"^```bash[ \t]*\n(.*?)^```", re.MULTILINE | re.DOTALL)
+
+
+def bash_lines(text: str) -> list[str]:
+    """The command lines of the ```bash blocks of ``text``, continuation lines joined."""
+    lines: list[str] = []
+    for block in BLOCK.findall(text):
+        pending = ""
+        for raw in block.splitlines():
+            line = raw.rstrip()
+            if line.endswith("\\"):
+                pending += line[:-1].rstrip() + " "
+                continue
+            line = (pending + line.strip()).strip()
+            pending = ""
+            if line and not line.startswith("#"):
+                lines.append(line)
+    return lines
+
+
+def readme_commands(text: str) -> list[str]:
+    """The ``ilctool`` lines to run (without those marked ``# not run in tests``)."""
+    return [ln for ln in bash_lines(text)
+            if ln.startswith("ilctool ") and not ln.endswith(SKIP_MARK)]
+
+
+def _argv(line: str) -> list[str]:
+    """The line run by bash as it is (globs, quotes, comments), ``ilctool`` being this
+    interpreter's (``python -m ilctool``, the console script's entry point)."""
+    assert shlex.split(line, comments=True)[0] == "ilctool"
+    prelude = f'ilctool() {{ {shlex.quote(sys.executable)} -m ilctool "$@"; }}\n'
+    return ["bash", "-c", prelude + line]
+
+
+def test_bash_lines_parser():
+    text = ("x\n```bash\n# comment\nilctool a  # note\nilctool b \\\n    --c d\n\n```\n"
+            "```\nilctool not-bash\n```\n```bash\nilctool e  # not run in tests\n```\n")
+    assert bash_lines(text) == ["ilctool a  # note", "ilctool b --c d",
+                                "ilctool e  # not run in tests"]
+    assert readme_commands(text) == ["ilctool a  # note", "ilctool b --c d"]
+    res = subprocess.run(_argv("ilctool --version  # a comment"), capture_output=True,
+                         text=True, timeout=60)
+    assert res.returncode == 0 and res.stdout.startswith("ilctool")
+
+
+def test_readme_stands_alone():
+    """No reference to a document that is not in the repository; linked docs exist."""
+    text = README.read_text(encoding="utf-8")
+    assert not re.search(r"\bSPEC\b", text)
+    for target in re.findall(r"\]\(([^)#\s]+)", text):
+        if not re.match(r"[a-z]+://", target):
+            assert (REPO / target).exists(), f"README links to missing {target}"
+    for doc in ("benchmarks/README.md", "sample_logs/README.md", "docs/conventions.md"):
+        body = (REPO / doc).read_text(encoding="utf-8")
+        assert not re.search(r"\bSPEC\b", body), doc
+        assert "/work/" not in body, f"{doc} names a developer-machine path"
+
+
+def test_readme_commands_run(tmp_path):
+    commands = readme_commands(README.read_text(encoding="utf-8"))
+    assert len(commands) >= 10
+    shutil.copytree(REPO / "sample_logs", tmp_path / "sample_logs")
+    failures, timings = [], []
+    start = time.perf_counter()
+    for line in commands:
+        t0 = time.perf_counter()
+        res = subprocess.run(_argv(line), cwd=tmp_path, capture_output=True, text=True,
+                             timeout=300, stdin=subprocess.DEVNULL)
+        timings.append((time.perf_counter() - t0, line))
+        if res.returncode != 0:
+            failures.append(f"{line}\n  exit {res.returncode}: {res.stderr.strip()[-500:]}")
+    slowest = ", ".join(f"{t:.1f} s {ln[:40]}" for t, ln in sorted(timings)[-3:])
+    print(f"{len(commands)} README commands in {time.perf_counter() - start:.1f} s; "
+          f"slowest: {slowest}")
+    assert not failures, "README commands failed:\n" + "\n".join(failures)
+
+
+@pytest.mark.parametrize("doc", ["README.md", "sample_logs/README.md"])
+def test_fenced_sample_commands_name_files_that_exist(doc):
+    """``sample_logs/...`` paths in the docs exist."""
+    text = (REPO / doc).read_text(encoding="utf-8")
+    base = REPO if doc == "README.md" else REPO / "sample_logs"
+    for name in set(re.findall(r"sample_logs/[\w./-]+\w", text)):
+        assert (REPO / name).exists(), name
+    if doc != "README.md":
+        for name in set(re.findall(r"`(\w+\.(?:mcap|bag))`", text)):
+            assert (base / name).exists(), name
