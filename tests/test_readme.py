@@ -1,7 +1,8 @@
 """Every ``ilctool`` command of the README's ```bash blocks works, literally, in order.
 
 The commands run in one temporary directory (state flows from one to the next, as for a user
-typing them) holding a copy of ``sample_logs/``. Skipped: lines that are not ``ilctool``
+typing them) holding a copy of ``sample_logs/`` and links to the real flights of
+``../shared/data/nanobench/`` that the README names. Skipped: lines that are not ``ilctool``
 commands (the install lines, ``jupyter``: tests/test_notebook.py runs that one) and lines
 ending in ``# not run in tests`` (commands that need what a test cannot have: your own
 flight logs, a cluster address).
@@ -80,15 +81,31 @@ def test_readme_stands_alone():
         assert "/work/" not in body, f"{doc} names a developer-machine path"
 
 
+def _workdir(tmp_path: Path) -> Path:
+    """A directory like a user's: ``sample_logs/`` copied in, the real flights the README
+    names (``../shared/data/nanobench/``, a sibling of the checkout) linked in by name and
+    reachable as ``../shared`` too."""
+    work = tmp_path / "work"
+    shutil.copytree(REPO / "sample_logs", work / "sample_logs")
+    # the shared directory is a sibling of the checkout (CI); a worktree sits one deeper
+    shared = next((p for p in (REPO.parent / "shared", REPO.parent.parent / "shared")
+                   if p.is_dir()), None)
+    if shared is not None:
+        (tmp_path / "shared").symlink_to(shared, target_is_directory=True)
+        for path in sorted((shared / "data" / "nanobench").glob("*")):
+            (work / path.name).symlink_to(path)
+    return work
+
+
 def test_readme_commands_run(tmp_path):
     commands = readme_commands(README.read_text(encoding="utf-8"))
     assert len(commands) >= 10
-    shutil.copytree(REPO / "sample_logs", tmp_path / "sample_logs")
+    work = _workdir(tmp_path)
     failures, timings = [], []
     start = time.perf_counter()
     for line in commands:
         t0 = time.perf_counter()
-        res = subprocess.run(_argv(line), cwd=tmp_path, capture_output=True, text=True,
+        res = subprocess.run(_argv(line), cwd=work, capture_output=True, text=True,
                              timeout=300, stdin=subprocess.DEVNULL)
         timings.append((time.perf_counter() - t0, line))
         if res.returncode != 0:

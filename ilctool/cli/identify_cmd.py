@@ -22,8 +22,7 @@ from ilctool.core.convergence import iterations_to_reduce
 from ilctool.core.estimation import JacobianEstimate
 from ilctool.core.excitation import DESIGNS
 from ilctool.core.learning import DEFAULT_GAMMA, check_gamma
-from ilctool.errors import OutputExistsError
-from ilctool.io.topics import PRESETS
+from ilctool.io.topics import PRESET_NAMES
 from ilctool.workflows.identify_files import METHODS
 
 __all__ = ["command", "parse_log_args", "format_table"]
@@ -149,7 +148,7 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @click.option("--hold-phase", type=click.Choice(["middle", "start"]), default="middle",
               show_default=True,
               help="Where in each hold interval the flight system evaluates the correction.")
-@click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
+@click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
               help="Topic map preset (default: detected).")
 @click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
               help="Topic map TOML file.")
@@ -198,9 +197,12 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
       ilctool identify exc/*.mcap --method state-space -o ss.json
       ilctool identify learn/iter*.mcap --method rls --prior model.json -o refined.json
     """
+    from ilctool.io.files import check_outputs
+
     check_gamma(gamma)
-    if Path(output).exists() and not force:
-        raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
+    check_outputs([output], force=force, inputs=[
+        *(part for item in logs for part in item.split("=")), *corrections_paths, prior_path,
+        reference_path, topics_file, fly_dir])
     show = progress_enabled(ctx)
 
     def say(text: str) -> None:

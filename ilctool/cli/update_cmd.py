@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import click
@@ -18,9 +17,8 @@ from ilctool.cli.options import (
 )
 from ilctool.core.learning import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
 from ilctool.core.regularized import DEFAULT_LAMBDA
-from ilctool.errors import OutputExistsError
 from ilctool.io.export import EXPORTS, export_path
-from ilctool.io.files import read_model
+from ilctool.io.files import check_outputs, read_model
 
 __all__ = ["command", "format_update_table"]
 
@@ -104,9 +102,9 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         raise click.UsageError("--save-fit needs LOG")
     from ilctool.workflows.update import update_files
 
-    for path in (output, save_fit, *(export_path(kind, output) for kind in exports)):
-        if path and Path(path).exists() and not force:
-            raise OutputExistsError(f"{path}: already exists (use --force to overwrite)")
+    check_outputs([output, save_fit, *(export_path(kind, output) for kind in exports)],
+                  force=force, inputs=[log_path, fit_path, model_path, previous_path,
+                                       reference_path, fit_opts.get("topics_file")])
     model = read_model(model_path)
     fit_kwargs = fit_log_options(**fit_opts) if log_path is not None else None
     options: dict[str, Any] = {"rcond": rcond}

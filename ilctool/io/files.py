@@ -2,9 +2,11 @@
 
 Every file is UTF-8 JSON with sorted keys, floats at full (round-trip) precision and a
 ``"format": "ilctool.<kind>/1"`` tag, validated against ``schemas/<kind>.schema.json`` (JSON Schema
-draft 2020-12) on write and on read. Writes are atomic (temporary file in the target directory,
-then ``os.replace``) and never overwrite an existing file unless ``force`` is given. NaN and
-infinity are refused both ways. Nothing is loaded with pickle or eval.
+draft 2020-12) on write and on read. Reads are bounded (:mod:`ilctool.io.safe_load`). Writes go
+through :mod:`ilctool.io.outputs` (re-exported here): a scratch file beside the target,
+published in one exclusive step unless ``force`` is given; an output equal to an input and a
+directory tree are always refused. NaN and infinity are refused both ways. Nothing is loaded
+with pickle or eval.
 """
 
 from __future__ import annotations
@@ -12,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from collections.abc import Callable, Mapping
 from functools import cache
 from pathlib import Path
@@ -27,13 +28,42 @@ from ilctool.core.types import (
     FourierFit,
     HarmonicModel,
 )
-from ilctool.errors import FileFormatError, IlcError, OutputError, OutputExistsError
+from ilctool.errors import FileFormatError, IlcError
+from ilctool.io.outputs import (
+    SCRATCH_PREFIX,
+    STALE_SCRATCH_S,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_outputs,
+    clean_stale_scratch,
+    is_log_directory,
+    output_exists,
+    prepare_output_dir,
+    publish,
+    remove_scratch,
+    scratch_path,
+    staged_output,
+)
+from ilctool.io.safe_load import load_json
 
 __all__ = [
     "KINDS",
     "SCHEMA_DIR",
     "atomic_write_text",
     "atomic_write_bytes",
+    "SCRATCH_PREFIX",
+    "STALE_SCRATCH_S",
+    "MAX_MODEL_STATES",
+    "MAX_CHANNELS",
+    "check_outputs",
+    "clean_stale_scratch",
+    "is_log_directory",
+    "output_exists",
+    "prepare_output_dir",
+    "publish",
+    "remove_scratch",
+    "scratch_path",
+    "staged_output",
     "dumps",
     "validate_document",
     "load_document",
@@ -71,56 +101,6 @@ def sha256_file(path: str | os.PathLike[str]) -> str:
     return h.hexdigest()
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes, *, force: bool = False) -> Path:
-    """Write ``data`` to ``path`` atomically; refuse to replace an existing file unless ``force``.
-
-    Raises
-    ------
-    OutputExistsError
-        ``path`` exists and ``force`` is false, or is a directory.
-    OutputError
-        The file cannot be written (permissions, a parent that is a file, disk full).
-    """
-    target = Path(path)
-    if target.is_dir():
-        raise OutputExistsError(f"{target}: is a directory")
-    if target.exists() and not force:
-        raise OutputExistsError(f"{target}: already exists (use --force to overwrite)")
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"{target}: cannot create the directory {target.parent} "
-                          f"({exc.strerror or exc})") from None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    except OSError as exc:
-        raise OutputError(f"{target}: cannot write ({exc.strerror or exc})") from None
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs get the usual mode
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise OutputError(f"{target}: cannot write ({exc.strerror or exc})") from None
-        raise
-    return target
-
-
-def atomic_write_text(path: str | os.PathLike[str], text: str, *, force: bool = False) -> Path:
-    """UTF-8 text version of :func:`atomic_write_bytes`."""
-    return atomic_write_bytes(path, text.encode("utf-8"), force=force)
-
-
 def dumps(document: Mapping[str, Any]) -> str:
     """Serialise a document: sorted keys, full float precision, NaN refused."""
     try:
@@ -153,38 +133,56 @@ def validate_document(document: Any, kind: str, where: str) -> None:
         raise FileFormatError(f"{where}: not a valid {kind} file: at {loc}: {message}{more}")
 
 
-def _reject_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not allowed")
+#: Largest model accepted: states of the state space, and inputs/outputs (channels). Checked
+#: before schema validation and any matrix work (a 2000-state model took 88 s to refuse).
+MAX_MODEL_STATES = 256
+MAX_CHANNELS = 64
+
+
+def _check_size(doc: dict[str, Any], kind: str, where: Path) -> None:
+    """Refuse a document whose declared dimensions exceed the caps, before validating it."""
+    if kind != "model":
+        names = {"outputs": doc.get("outputs"), "inputs": doc.get("inputs")}
+        for key, value in names.items():
+            if isinstance(value, list) and len(value) > MAX_CHANNELS:
+                raise FileFormatError(f"{where}: {len(value)} {key}, more than the "
+                                      f"{MAX_CHANNELS} ilctool accepts")
+        return
+    sizes = {"inputs": MAX_CHANNELS, "outputs": MAX_CHANNELS, "states": MAX_MODEL_STATES,
+             "A_cl": MAX_MODEL_STATES, "A": MAX_MODEL_STATES, "B": MAX_MODEL_STATES,
+             "C": MAX_CHANNELS, "K": MAX_CHANNELS}
+    for key, cap in sizes.items():
+        value = doc.get(key)
+        if isinstance(value, list) and len(value) > cap:
+            what = "states" if key in ("states", "A_cl", "A", "B") else key
+            raise FileFormatError(f"{where}: model has {len(value)} {what} ({key}), more than "
+                                  f"the {cap} ilctool accepts")
 
 
 def load_document(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
-    """Read, parse and schema-validate a file of ``kind``; every failure is a one-line error."""
+    """Read, parse and schema-validate a file of ``kind``; every failure is a one-line error.
+
+    The file is read with the bounds of :mod:`ilctool.io.safe_load` (size, nesting depth,
+    integer digits, finite numbers) and its dimensions checked against
+    :data:`MAX_MODEL_STATES` and :data:`MAX_CHANNELS` before the schema is applied.
+    """
     if kind not in KINDS:
         raise FileFormatError(f"unknown file kind {kind!r}; known kinds: {', '.join(KINDS)}")
     p = Path(path)
-    try:
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise FileFormatError(f"{p}: no such file") from None
-    except IsADirectoryError:
-        raise FileFormatError(f"{p}: is a directory, expected a {kind} file") from None
-    except OSError as exc:
-        raise FileFormatError(f"{p}: cannot read ({exc.strerror})") from None
-    if not raw.strip():
-        raise FileFormatError(f"{p}: empty file, expected a {kind} file")
-    try:
-        doc = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
-    except UnicodeDecodeError:
-        raise FileFormatError(f"{p}: not UTF-8 text, expected a JSON {kind} file") from None
-    except ValueError as exc:
-        raise FileFormatError(f"{p}: not valid JSON ({exc})") from None
+    doc = load_json(p, f"{kind} file", FileFormatError)
     if not isinstance(doc, dict):
         raise FileFormatError(f"{p}: expected a JSON object, got {type(doc).__name__}")
     tag = doc.get("format")
     expected = f"ilctool.{kind}/1"
     if tag != expected:
-        what = f"format tag {tag!r}" if tag is not None else "no format tag"
+        if tag is None:
+            what = "no format tag"
+        elif isinstance(tag, str):
+            what = f"format tag {tag[:60]!r}" + ("..." if len(tag) > 60 else "")
+        else:
+            what = f"a format tag of type {type(tag).__name__}"
         raise FileFormatError(f"{p}: {what}, expected {expected!r}")
+    _check_size(doc, kind, p)
     validate_document(doc, kind, str(p))
     return doc
 
@@ -328,6 +326,8 @@ def fit_to_dict(fit: FourierFit) -> dict[str, Any]:
         "peak_horizontal": fit.peak_horizontal,
         "source": _jsonable(fit.source),
     }
+    if fit.se_method is not None:
+        doc["se_method"] = fit.se_method
     if fit.rms is not None:
         doc["rms"] = _list(fit.rms)
     if fit.peak is not None:
@@ -353,6 +353,7 @@ def read_fit(path: str | os.PathLike[str]) -> FourierFit:
         a=doc["a"], b=doc["b"], a0_se=doc["a0_se"], a_se=doc["a_se"], b_se=doc["b_se"],
         circles=circles["indices"], rms=doc.get("rms"), peak=doc.get("peak"),
         peak_horizontal=doc.get("peak_horizontal"), source=doc.get("source", {}),
+        se_method=doc.get("se_method"),
     ))
 
 

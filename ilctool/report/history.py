@@ -9,7 +9,6 @@ is found (beside the fits or relative to the working directory).
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +19,7 @@ import numpy as np
 from ilctool.core.types import FourierFit
 from ilctool.errors import FileFormatError
 from ilctool.io.files import load_document, read_fit
+from ilctool.io.safe_load import load_json
 
 __all__ = ["IterationRow", "RunHistory", "coefficient_norms", "fit_log_path", "format_table",
            "load_run", "settings_text"]
@@ -96,8 +96,8 @@ def load_run(directory: str | os.PathLike[str]) -> RunHistory:
     fits: list[tuple[int, Path, FourierFit]] = []
     for path in sorted(d.glob("*.json")):
         try:
-            head = json.loads(path.read_text(encoding="utf-8"))
-        except (ValueError, UnicodeDecodeError, OSError):
+            head = load_json(path)
+        except FileFormatError:
             continue
         if isinstance(head, dict) and head.get("format") == "ilctool.fit/1":
             fit = read_fit(path)
@@ -116,9 +116,9 @@ def load_run(directory: str | os.PathLike[str]) -> RunHistory:
 def fit_log_path(directory: Path, fit: FourierFit) -> Path | None:
     """The log a fit was made from (``source.file``), if it can be found.
 
-    ``source.file`` is the path as given to ``ilctool fit``: tried as it is (absolute, or
-    relative to the working directory), then relative to ``directory`` (the folder of the
-    fits), then by its name alone in ``directory``. None if none of them exists.
+    ``source.file`` (the log's name as ``ilctool fit`` records it) is tried relative to
+    ``directory`` (the folder of the fits) first, then as it is (absolute, or relative to the
+    working directory), then by its name alone in ``directory``. None if none exists.
     """
     name = fit.source.get("file")
     if not isinstance(name, str) or not name:
@@ -159,8 +159,8 @@ def settings_text(run: RunHistory) -> str:
     bounds_seen: dict[str, float] = {}
     for path in sorted(run.directory.glob("*.json")):
         try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-        except (ValueError, UnicodeDecodeError, OSError):
+            doc = load_json(path)
+        except FileFormatError:
             continue
         if not (isinstance(doc, dict) and doc.get("format") == "ilctool.corrections/1"):
             continue
