@@ -23,9 +23,7 @@ NOT_FROM_CORE = ("ilctool.io", "ilctool.cli", "ilctool.workflows", "ilctool.sim"
 #: Edges of a cycle being removed on another branch (importer, imported); none left.
 KNOWN_CYCLE_EDGES: frozenset[tuple[str, str]] = frozenset()
 #: Long modules of other branches' files, to be split there (or to say why, "long module:").
-KNOWN_LONG: frozenset[str] = frozenset({
-    "ilctool.core.periodic",          # 768 lines; the periodic branch splits it or says why
-})
+KNOWN_LONG: frozenset[str] = frozenset()  # none left (core/periodic.py split: period.py)
 
 
 def _module_name(path: Path) -> str:

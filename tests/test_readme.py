@@ -1,8 +1,8 @@
 """Every ``ilctool`` command of the README's ```bash blocks works, literally, in order.
 
 The commands run in one temporary directory (state flows from one to the next, as for a user
-typing them) holding a copy of ``sample_logs/`` and links to the real flights of
-``../shared/data/nanobench/`` that the README names. Skipped: lines that are not ``ilctool``
+typing them) holding a copy of ``sample_logs/``, an ``archive/`` of the bundled logs and links
+to the real flights of ``../shared/data/nanobench/`` that the README names. Skipped: lines that are not ``ilctool``
 commands (the install lines, ``jupyter``: tests/test_notebook.py runs that one) and lines
 ending in ``# not run in tests`` (commands that need what a test cannot have: your own
 flight logs, a cluster address).
@@ -82,11 +82,17 @@ def test_readme_stands_alone():
 
 
 def _workdir(tmp_path: Path) -> Path:
-    """A directory like a user's: ``sample_logs/`` copied in, the real flights the README
-    names (``../shared/data/nanobench/``, a sibling of the checkout) linked in by name and
-    reachable as ``../shared`` too."""
+    """A directory like a user's: ``sample_logs/`` copied in, an ``archive/`` of the bundled
+    logs (for ``ilctool batch``), the real flights the README names
+    (``../shared/data/nanobench/``, a sibling of the checkout) linked in by name and reachable
+    as ``../shared`` too."""
     work = tmp_path / "work"
     shutil.copytree(REPO / "sample_logs", work / "sample_logs")
+    # an archive of flight logs for `ilctool batch`: the bundled ones
+    (work / "archive").mkdir()
+    for path in sorted((REPO / "sample_logs").glob("*.*")):
+        if path.suffix in (".mcap", ".bag"):
+            (work / "archive" / path.name).symlink_to(path)
     # the shared directory is a sibling of the checkout (CI); a worktree sits one deeper
     shared = next((p for p in (REPO.parent / "shared", REPO.parent.parent / "shared")
                    if p.is_dir()), None)

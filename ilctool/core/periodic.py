@@ -9,28 +9,42 @@ Lissajous curves, loops in a vertical plane) and circles too when asked.
 The steps
 ---------
 1. *Grid.* The reference is interpolated onto a uniform grid (its median sample interval) and
-   the samples where it stands still for longer than :attr:`PeriodicOptions.still_s` (hover
-   before take-off, after landing) are set aside.
-2. *Coarse period* (:func:`coarse_period`): the mean squared distance of the moving reference
-   from itself a lag :math:`L` later,
+   the samples where it stays within half the on-path tolerance of where it was or will be
+   :attr:`PeriodicOptions.still_s` / 2 away (hover before take-off, after landing) are set
+   aside.
+2. *Coarse period* (:func:`~ilctool.core.period.coarse_period`): the mean squared distance of
+   the moving reference from itself a lag :math:`L` later,
 
    .. math::  D(L) = \frac{\sum_t w_t w_{t+L}\,\lVert r(t+L) - r(t)\rVert^2}{\sum_t w_t w_{t+L}},
 
    (``w`` the moving mask; all sums by FFT) normalised by twice the variance of the path. Its
    first deep minimum after the main lobe (within ``0.05`` of the deepest) is the period ``T0``,
-   refined to a fraction of a sample by a parabola through three lags.
-3. *On-path interval.* A sample is on the path when the reference one period later (or earlier)
-   is within :attr:`PeriodicOptions.tol_rel` of the path's extent of it; the longest run of such
-   samples (holes shorter than :attr:`PeriodicOptions.hole_s` closed) is the on-path interval
-   ``[t_start, t_end]``. Take-off, approach and landing do not repeat, so they fall outside.
-4. *Period* (:func:`refine_period`): the least-squares fit of a Fourier series of order
-   :attr:`PeriodicOptions.model_order` in :math:`2\pi (t - t_{start})/T` to the on-path
-   reference has a residual that is smallest at the true period; it is minimised over ``T``
-   (a grid of +-2 % of ``T0``, then Brent's method). Steps 3 and 4 are iterated twice.
-5. *Laps and phase.* :math:`\theta(t) = 2\pi (t - t_0)/T` with :math:`t_0 = t_{start}` the start
+   refined to a fraction of a sample by a parabola through three lags. The median of
+   :math:`r(t + T_0) - r(t)` is the drift per lap (refused above
+   :attr:`PeriodicOptions.drift_rel` of the extent; "does not repeat itself" when the
+   displacements scatter in no steady direction).
+3. *On-path interval, first pass.* A sample is near the path when the reference one period
+   later (or earlier) is within :attr:`PeriodicOptions.match_rel` of the path's extent of it
+   (loose: a logged setpoint's timing wanders); the longest run of such samples (holes shorter
+   than :attr:`PeriodicOptions.hole_s` closed) is a first interval. Take-off, approach and
+   landing do not repeat, so they fall outside.
+4. *Period* (:func:`~ilctool.core.period.refine_period`): the least-squares fit of a Fourier
+   series of order :attr:`PeriodicOptions.model_order` in :math:`2\pi (t - t_{start})/T` to
+   the on-path reference has a residual that is smallest at the true period; it is minimised
+   over ``T`` (a grid of +-2 % of ``T0``, then Brent's method), again without the samples far
+   from the fitted model (an exit's first samples).
+5. *On-path interval, second pass.* The samples within :attr:`PeriodicOptions.tol_rel` of the
+   extent of the closed curve the model traces (distance to the curve as a point set, so
+   timing wander does not matter) and loosely near it at their own phase; steps 4 and 5 run
+   three times; the interval is then extended over the samples on the model at their phase.
+6. *Laps and phase.* :math:`\theta(t) = 2\pi (t - t_0)/T` with :math:`t_0 = t_{start}` the start
    of the first complete lap; lap ``k`` spans :math:`t_0 + kT \le t < t_0 + (k+1)T`; only laps
-   that end by ``t_end`` count. :func:`align_phase` moves :math:`t_0` so that the phase matches a
-   nominal path's own phase (the path a corrections file describes).
+   that end by ``t_end`` (plus half a sample) count. :func:`align_phase` moves :math:`t_0` so
+   that the phase matches a nominal path's own phase (the path a corrections file describes).
+
+The ends of the interval are found to about the on-path tolerance over the speed (tens of ms
+on NanoBench); the period to well under 0.1 % (0.02 % on the NanoBench figure-eight against a
+Fourier-grid estimate).
 
 A reference that does not come back to itself is refused with a one-line
 :class:`~ilctool.errors.SegmentationError` that says why: it drifts (``"drifts 0.31 m per lap
@@ -45,6 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilctool.core.period import PathModel, coarse_period, fit_path_model, refine_period
 from ilctool.core.segmentation import CircleTable, Track
 from ilctool.errors import LogFormatError, SegmentationError
 
@@ -121,69 +136,6 @@ class PeriodicOptions:
 
 
 @dataclass(frozen=True, eq=False)
-class PathModel:
-    r"""A closed path as a Fourier series in its phase: the reference's own shape.
-
-    .. math::  r(\theta) = a_0 + \sum_{k=1}^{K} a_k \cos k\theta + b_k \sin k\theta
-
-    Attributes
-    ----------
-    a0 : (3,) array
-        Mean position, m.
-    a, b : (K, 3) arrays
-        Cosine and sine coefficients, m (row k-1 is harmonic k).
-    """
-
-    a0: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-
-    @property
-    def order(self) -> int:
-        """K, the number of harmonics."""
-        return int(self.a.shape[0])
-
-    def derivative(self, theta: np.ndarray, n: int = 0) -> np.ndarray:
-        r"""The ``n``-th derivative :math:`d^n r / d\theta^n` at phases ``theta``.
-
-        Returns an (m, 3) array in m/rad^n.
-        """
-        th = np.asarray(theta, dtype=np.float64).reshape(-1)
-        k = np.arange(1, self.order + 1, dtype=np.float64)
-        arg = np.outer(th, k)
-        c, s = np.cos(arg), np.sin(arg)
-        # d^n/dtheta^n of cos(k th) = k^n cos(k th + n pi/2); of sin = k^n sin(k th + n pi/2).
-        if n % 4 == 0:
-            dc, ds = c, s
-        elif n % 4 == 1:
-            dc, ds = -s, c
-        elif n % 4 == 2:
-            dc, ds = -c, -s
-        else:
-            dc, ds = s, -c
-        kn = k**n
-        out = (dc * kn) @ self.a + (ds * kn) @ self.b
-        if n == 0:
-            out = out + self.a0
-        return np.asarray(out)
-
-    def position(self, theta: np.ndarray) -> np.ndarray:
-        """Positions at phases ``theta`` (rad), (m, 3) in m."""
-        return self.derivative(theta, 0)
-
-    def shifted(self, phi: float) -> PathModel:
-        r"""The same path in the phase :math:`\theta' = \theta + \varphi`.
-
-        That is :math:`r'(\theta') = r(\theta' - \varphi)`.
-        """
-        k = np.arange(1, self.order + 1, dtype=np.float64)[:, None]
-        c, s = np.cos(k * phi), np.sin(k * phi)
-        # cos k(t - phi) = cos kt cos kphi + sin kt sin kphi,
-        # sin k(t - phi) = sin kt cos kphi - cos kt sin kphi.
-        return PathModel(self.a0.copy(), self.a * c - self.b * s, self.a * s + self.b * c)
-
-
-@dataclass(frozen=True, eq=False)
 class PeriodicPath:
     r"""What :func:`detect_periodic` found.
 
@@ -211,6 +163,9 @@ class PeriodicPath:
         The on-path tolerance used, m.
     coarse_period_s : float
         The autocorrelation estimate ``T0``, s.
+    sample_interval_s : float
+        Median interval of the reference samples, s: a lap that ends less than half of it
+        after the last on-path sample is complete.
     alignment_rms : float or None
         After :func:`align_phase`: RMS distance between the model and the nominal path, m.
     """
@@ -227,6 +182,7 @@ class PeriodicPath:
     extent_m: float
     tolerance_m: float
     coarse_period_s: float
+    sample_interval_s: float = 0.0
     alignment_rms: float | None = None
 
     @property
@@ -339,161 +295,6 @@ def _grid(reference: Track, opts: PeriodicOptions) -> tuple[_Grid, np.ndarray, n
 def _extent(r: np.ndarray) -> float:
     lo, hi = np.percentile(r, [2, 98], axis=0)
     return float(np.max(hi - lo))
-
-
-# ------------------------------------------------------------------------------------------
-# period
-# ------------------------------------------------------------------------------------------
-def _xcorr(a: np.ndarray, b: np.ndarray, nfft: int, nlag: int) -> np.ndarray:
-    """``sum_t a[t] b[t + L]`` for ``L = 0 .. nlag - 1`` (FFT)."""
-    fa = np.fft.rfft(a, nfft)
-    fb = np.fft.rfft(b, nfft)
-    return np.fft.irfft(np.conj(fa) * fb, nfft)[:nlag]
-
-
-def coarse_period(grid_t: np.ndarray, r: np.ndarray, w: np.ndarray, *,
-                  min_period_s: float, max_period_s: float, name: str,
-                  tolerance_m: float) -> float:
-    r"""The period of ``r`` from its normalised distance to itself a lag later (module step 2).
-
-    Parameters
-    ----------
-    grid_t : (n,) array
-        Uniform stamps, s.
-    r : (n, 3) array
-        Positions, m.
-    w : (n,) bool array
-        Samples to use (moving, valid).
-    min_period_s, max_period_s : float
-        Lags searched, s.
-    name : str
-        For messages.
-    tolerance_m : float
-        How close the best return must come (rms, m) to call the path periodic at all.
-
-    Returns
-    -------
-    float
-        ``T0``, s, to a fraction of a grid step.
-
-    Raises
-    ------
-    SegmentationError
-        The reference does not come back to itself within the lags searched.
-    """
-    n = grid_t.size
-    dt = float(grid_t[1] - grid_t[0])
-    wf = w.astype(np.float64)
-    nw = float(wf.sum())
-    if nw < 20:
-        raise SegmentationError(f"no periodic reference: {name} does not move")
-    mean = (r * wf[:, None]).sum(axis=0) / nw
-    rc = (r - mean) * wf[:, None]
-    var = float((rc**2).sum() / nw)
-    if not var > 0:
-        raise SegmentationError(f"no periodic reference: {name} does not move")
-    nfft = 1 << int(np.ceil(np.log2(2 * n)))
-    nlag = n
-    sww = _xcorr(wf, wf, nfft, nlag)
-    r2 = (rc**2).sum(axis=1)
-    srr = _xcorr(r2, wf, nfft, nlag) + _xcorr(wf, r2, nfft, nlag)
-    sx = sum(_xcorr(rc[:, c], rc[:, c], nfft, nlag) for c in range(3))
-    lags = np.arange(nlag)
-    ok = sww >= max(0.2 * nw, 10.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        dn = np.where(ok, (srr - 2 * sx) / np.maximum(sww, 1.0) / (2 * var), np.inf)
-    lo = max(int(np.ceil(min_period_s / dt)), 2)
-    hi = min(int(np.floor(max_period_s / dt)), nlag - 2)
-    # Leave the main lobe: the first lag where the path is far from itself.
-    above = np.flatnonzero((dn[:hi] > 0.5) & (lags[:hi] >= 1) & np.isfinite(dn[:hi]))
-    if above.size == 0:
-        raise SegmentationError(
-            f"no periodic reference: {name} never moves away from where it was within "
-            f"{hi * dt:.3g} s (a period needs at least two laps of data)")
-    lo = max(lo, int(above[0]))
-    if lo >= hi:
-        raise SegmentationError(f"no periodic reference: {name} holds less than two laps")
-    seg = dn[lo:hi + 1]
-    best = float(np.min(seg))
-    rms_best = float(np.sqrt(max(best, 0.0) * 2 * var))
-    if not np.isfinite(best) or rms_best > 10 * tolerance_m and best > 0.1:
-        i = int(np.argmin(seg)) + lo if np.isfinite(best) else lo
-        raise SegmentationError(
-            f"no periodic reference: {name} does not repeat itself (closest return "
-            f"{rms_best:.3g} m rms after {i * dt:.3g} s)")
-    # First local minimum within 0.05 of the deepest (protects against picking 2T).
-    cand = np.flatnonzero((seg[1:-1] <= seg[:-2]) & (seg[1:-1] <= seg[2:])
-                          & (seg[1:-1] <= best + 0.05)) + 1
-    i = int(cand[0]) + lo if cand.size else int(np.argmin(seg)) + lo
-    # Parabola through three lags.
-    y0, y1, y2 = dn[i - 1], dn[i], dn[i + 1]
-    den = y0 - 2 * y1 + y2
-    frac = 0.5 * (y0 - y2) / den if np.isfinite(den) and den > 0 else 0.0
-    return float((i + float(np.clip(frac, -0.5, 0.5))) * dt)
-
-
-def _design(theta: np.ndarray, order: int) -> np.ndarray:
-    k = np.arange(1, order + 1, dtype=np.float64)
-    arg = np.outer(theta, k)
-    X = np.empty((theta.size, 2 * order + 1))
-    X[:, 0] = 1.0
-    X[:, 1::2] = np.cos(arg)
-    X[:, 2::2] = np.sin(arg)
-    return X
-
-
-def _fit_model(t: np.ndarray, xyz: np.ndarray, t0: float, period: float,
-               order: int) -> tuple[PathModel, float]:
-    """Least-squares path model in the phase ``2 pi (t - t0)/T`` and its residual sum of squares."""
-    X = _design(2 * np.pi * (t - t0) / period, order)
-    coef, *_ = np.linalg.lstsq(X, xyz, rcond=None)
-    rss = float(np.sum((xyz - X @ coef) ** 2))
-    return PathModel(coef[0].copy(), coef[1::2].copy(), coef[2::2].copy()), rss
-
-
-def refine_period(t: np.ndarray, xyz: np.ndarray, period0: float, order: int,
-                  rel_range: float = 0.02, points: int = 21) -> float:
-    r"""The period minimising the residual of a Fourier fit of order ``order`` (module step 4).
-
-    Parameters
-    ----------
-    t : (n,) array
-        On-path stamps, s.
-    xyz : (n, 3) array
-        On-path positions, m.
-    period0 : float
-        Starting estimate, s.
-    order : int
-        Harmonics of the fitted series.
-    rel_range : float
-        Search ``period0 * (1 +- rel_range)``.
-    points : int
-        Grid of periods over that range searched before Brent's method refines the best.
-
-    Returns
-    -------
-    float
-        T, s.
-    """
-    from scipy.optimize import minimize_scalar
-
-    t0 = float(t[0])
-
-    yy = float(np.sum(xyz**2))
-
-    def rss(period: float) -> float:
-        # Normal equations (the design is well conditioned over more than a lap).
-        X = _design(2 * np.pi * (t - t0) / period, order)
-        xty = X.T @ xyz
-        coef = np.linalg.solve(X.T @ X, xty)
-        return yy - float(np.sum(coef * xty))
-
-    grid = period0 * (1 + np.linspace(-rel_range, rel_range, points))
-    vals = np.array([rss(p) for p in grid])
-    i = int(np.clip(np.argmin(vals), 1, grid.size - 2))
-    res = minimize_scalar(rss, bounds=(float(grid[i - 1]), float(grid[i + 1])),
-                          method="bounded", options={"xatol": 1e-9 * period0})
-    return float(res.x)
 
 
 # ------------------------------------------------------------------------------------------
@@ -642,14 +443,14 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
         order = _model_order(int(np.count_nonzero(on)), period, t_end - t_start, opts.model_order)
         period = refine_period(t_raw[on], xyz_raw[on], period, order,
                                *((0.02, 21) if model is None else (0.002, 5)))
-        model, _ = _fit_model(t_raw[on], xyz_raw[on], t_start, period, order)
+        model, _ = fit_path_model(t_raw[on], xyz_raw[on], t_start, period, order)
         # Leave out what is far from the path model at its phase (the first samples of an
         # exit), relative to the typical residual, and fit again.
         res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
                              axis=1)
         keep = on & (res <= max(5.0 * float(np.median(res[on])), opts.tol_abs_m))
         period = refine_period(t_raw[keep], xyz_raw[keep], period, order, 0.002, 5)
-        model, _ = _fit_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
+        model, _ = fit_path_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
         # Second pass: on the curve the reference traces (timing wander does not matter).
         t_start, t_end = _on_curve(g, model, t_start, period, tol, tol_match, opts.hole_s)
         if t_end - t_start < 1.5 * period:
@@ -661,12 +462,28 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
     on = (t_raw >= t_start - 1e-9) & (t_raw <= t_end + 1e-9)
     t_start, t_end = float(t_raw[on][0]), float(t_raw[on][-1])
     order = _model_order(int(np.count_nonzero(on)), period, t_end - t_start, opts.model_order)
-    model, _ = _fit_model(t_raw[on], xyz_raw[on], t_start, period, order)
+    model, _ = fit_path_model(t_raw[on], xyz_raw[on], t_start, period, order)
     res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
                          axis=1)
     keep = on & (res <= max(5.0 * float(np.median(res[on])), opts.tol_abs_m))
-    model, rss = _fit_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
-    bounds = _laps(t_start, t_end, period, t_start)
+    model, rss = fit_path_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
+    # Extend the interval outwards over samples that lie on the model at their own phase:
+    # the still test keeps ~tol/speed out at either end, but a hover on the path's first
+    # point is not on the path a moment earlier (nor the exit a moment after its end).
+    res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
+                         axis=1)
+    thr = min(max(5.0 * float(np.median(res[keep])), opts.tol_abs_m), tol)
+    idx = np.flatnonzero(on)
+    i0, i1 = int(idx[0]), int(idx[-1])
+    while i0 > 0 and res[i0 - 1] <= thr and t_start - t_raw[i0 - 1] <= 0.1 * period:
+        i0 -= 1
+    while i1 < t_raw.size - 1 and res[i1 + 1] <= thr and t_raw[i1 + 1] - t_end <= 0.1 * period:
+        i1 += 1
+    new_start = float(t_raw[i0])
+    model = model.shifted(-2 * np.pi * (new_start - t_start) / period)
+    t_start, t_end = new_start, float(t_raw[i1])
+    dt_raw = float(np.median(np.diff(t_raw)))
+    bounds = _laps(t_start, t_end + 0.5 * dt_raw, period, t_start)
     if bounds.size - 1 < opts.min_laps:
         raise SegmentationError(
             f"no periodic reference: {name} holds {max(bounds.size - 1, 0)} complete lap(s) "
@@ -675,7 +492,8 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
     return PeriodicPath(
         name=name, period_s=period, t0_s=t_start, t_start=t_start, t_end=t_end,
         bounds=bounds, model=model, residual_rms=float(np.sqrt(rss / max(keep.sum(), 1))),
-        drift_m=_drift(g, period)[0], extent_m=extent, tolerance_m=tol, coarse_period_s=period0)
+        drift_m=_drift(g, period)[0], extent_m=extent, tolerance_m=tol, coarse_period_s=period0,
+        sample_interval_s=dt_raw)
 
 
 # ------------------------------------------------------------------------------------------
@@ -735,7 +553,7 @@ def align_phase(path: PeriodicPath, nominal: Callable[[np.ndarray], np.ndarray],
             f"{path.name}: the reference does not follow the nominal path ({rms:.3g} m rms "
             f"apart at the best phase shift)")
     t0 = path.t0_s - phi * path.period_s / (2 * np.pi)
-    bounds = _laps(path.t_start, path.t_end, path.period_s, t0)
+    bounds = _laps(path.t_start, path.t_end + 0.5 * path.sample_interval_s, path.period_s, t0)
     if bounds.size < 2:
         raise SegmentationError(
             f"{path.name}: no complete lap in the phase of the nominal path "
@@ -748,7 +566,7 @@ def align_phase(path: PeriodicPath, nominal: Callable[[np.ndarray], np.ndarray],
         t_end=path.t_end, bounds=bounds, model=path.model.shifted(shift),
         residual_rms=path.residual_rms, drift_m=path.drift_m, extent_m=path.extent_m,
         tolerance_m=path.tolerance_m, coarse_period_s=path.coarse_period_s,
-        alignment_rms=rms)
+        sample_interval_s=path.sample_interval_s, alignment_rms=rms)
 
 
 def lap_table(path: PeriodicPath, reference: Track) -> CircleTable:

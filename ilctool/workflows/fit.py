@@ -45,16 +45,16 @@ import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ilctool.core.order import DEFAULT_CAP as DEFAULT_ORDER_CAP
 from ilctool.core.segmentation import (
     Circle,
     IterationSegment,
     Plan,
-    Segmentation,
     SegmentOptions,
     Track,
     check_stamps,
@@ -62,8 +62,6 @@ from ilctool.core.segmentation import (
     drop_duplicate_samples,
     estimate_circle,
     iteration_segments,
-    plan_circles,
-    segment,
 )
 from ilctool.core.types import FourierFit
 from ilctool.errors import FitError, IlcError, LogFormatError, SegmentationError, TopicError
@@ -71,9 +69,7 @@ from ilctool.io.readers.base import LogReader
 from ilctool.io.safe_load import loads_json
 from ilctool.io.signals import Signal, TopicInfo
 from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
-
-if TYPE_CHECKING:
-    from ilctool.core.fourier import SeriesCoefficients
+from ilctool.workflows.fit_periodic import PeriodicPlan, check_path_options, fit_plan, plan_path
 
 __all__ = ["fit_log", "fit_arrays", "describe_log", "LogDescription", "log_metadata",
            "choose_topic_map", "DEFAULT_MAX_GAP_S", "METADATA_TOPIC"]
@@ -251,7 +247,7 @@ def _role_track(reader: LogReader, tmap: TopicMap, sig: Signal, role: str, t0_ns
 def fit_log(
     path: Path | str,
     *,
-    order: int = 1,
+    order: int | str = 1,
     circles: int | str = 3,
     settle: int = 2,
     window: tuple[float, float] | None = None,
@@ -263,6 +259,9 @@ def fit_log(
     fmt: str | None = None,
     min_radius_m: float = 0.05,
     pendulum_length_m: float | None = None,
+    path_kind: str = "circle",
+    frame: str | None = None,
+    order_cap: int = DEFAULT_ORDER_CAP,
 ) -> FourierFit:
     r"""Fit the repeated rotating-frame error of one iteration of a log as a Fourier series.
 
@@ -270,13 +269,14 @@ def fit_log(
     ----------
     path : path
         The log (any format :func:`~ilctool.io.readers.open_log` reads).
-    order : int
-        N, harmonics fitted.
+    order : int or "auto"
+        N, harmonics fitted; ``"auto"``: chosen from the data
+        (:func:`~ilctool.core.order.choose_order`, up to ``order_cap``).
     circles : int or "all"
-        Average the last ``circles`` complete circles of the iteration (``"all"``: every
-        complete circle after settling).
+        Average the last ``circles`` complete circles (laps) of the iteration (``"all"``:
+        every complete circle after settling).
     settle : int
-        Complete circles skipped after the start and after each iteration change.
+        Complete circles (laps) skipped after the start and after each iteration change.
     window : (float, float), optional
         ``(t0, t1)`` in s since the log's start: use every complete circle inside instead.
     topic_map : TopicMap, optional
@@ -296,14 +296,24 @@ def fit_log(
     pendulum_length_m : float, optional
         L for the nominal ``p_bar``; default from the log's metadata, else ``p_bar`` is the
         mean of ``p`` over the window.
+    path_kind : {"circle", "periodic", "auto"}
+        The paper's circle, any periodic path (phase ``2 pi (t - t0)/T``), or a circle if it
+        is one, else periodic (:mod:`ilctool.workflows.fit_periodic`).
+    frame : {"rotating", "inertial", "path"}, optional
+        Error frame (default: ``rotating`` for a circle, else ``inertial``: x, y, z; ``path``:
+        along, cross, normal; ``outputs`` then ignored, p and q refused).
+    order_cap : int
+        Highest order ``order="auto"`` tests.
 
     Returns
     -------
     FourierFit
-        ``omega`` is the estimated signed circle rate (rad/s); ``circles`` the indices of the
-        circles averaged; ``rms``, ``peak`` per output and ``peak_horizontal``
-        (:math:`\max\sqrt{\tilde u^2 + \tilde v^2}`) over those circles; ``source`` the file
-        name, sha256, format, topics, stamp, time window, iteration and circle.
+        ``omega`` is the estimated signed circle rate (rad/s; ``2 pi / T`` for a periodic
+        path); ``frame``, ``phase`` and (``order="auto"``) ``order_choice`` are recorded;
+        ``circles`` the indices of the circles averaged; ``rms``, ``peak`` per output and
+        ``peak_horizontal`` (:math:`\max\sqrt{\tilde u^2 + \tilde v^2}`) over those circles;
+        ``source`` the file name, sha256, format, topics, stamp, time window, iteration and
+        circle (or path).
 
     Raises
     ------
@@ -314,10 +324,11 @@ def fit_log(
     name = p.name
     outputs = tuple(outputs)
     try:
+        check_path_options(path_kind, frame, order, outputs)
         options = SegmentOptions(circles=circles, settle=settle, window=window,
                                  iteration=iteration, outputs=outputs, max_gap_s=max_gap_s,
                                  min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
-    except SegmentationError as err:
+    except (SegmentationError, FitError) as err:
         raise _prefixed(err, name) from None
     need_pendulum = "p" in outputs or "q" in outputs
     sha256 = _sha256_in_background(p)  # overlaps the reading (hashing releases the GIL)
@@ -345,8 +356,8 @@ def fit_log(
         default_iteration = _meta_int(meta, "ilctool.run", "iteration")
         try:
             log.debug("finding the circles of %s", name)
-            plan = plan_circles(reference, iteration=it_track, options=options,
-                                default_iteration=default_iteration)
+            plan = plan_path(reference, iteration=it_track, options=options,
+                             default_iteration=default_iteration, path=path_kind)
         except (LogFormatError, SegmentationError) as exc:
             raise _prefixed(exc, name) from None
         # The measurement (the bulk of a log) is read for the selected circles only; the margin
@@ -368,9 +379,7 @@ def fit_log(
             pendulum = _role_track(reader, tmap, pend_sig, "pendulum", t0_ns, clock_ns)
         fmt_name = reader.format
     log.debug("fitting %s", name)
-    seg, coef = _segment_and_fit(name, reference, measured, pendulum, it_track, options, plan,
-                                 order)
-    sel = seg.selection
+    sel = plan.selection
     to_ns = lambda t: int(t0_ns + round(t * 1e9))  # noqa: E731
     source: dict[str, Any] = {
         "file": name,
@@ -385,50 +394,19 @@ def fit_log(
         "iteration": sel.iteration,
         "settle": settle if window is None else None,
     }
-    return _fourier_fit(seg, coef, order, outputs, source)
+    return _fit(name, plan, reference, measured, pendulum, it_track, options, source,
+                outputs=outputs, frame=frame, order=order, order_cap=order_cap)
 
 
-def _segment_and_fit(name: str, reference: Track, measured: Track, pendulum: Track | None,
-                     iteration: Track | None, options: SegmentOptions, plan: Plan | None,
-                     order: int) -> tuple[Segmentation, SeriesCoefficients]:
-    """Steps 4-5: the rotating-frame error over the selected circles and its Fourier fit."""
-    from ilctool.core.fourier import fit_series
-
+def _fit(name: str, plan: Plan | PeriodicPlan, reference: Track, measured: Track,
+         pendulum: Track | None, iteration: Track | None, options: SegmentOptions,
+         source: dict[str, Any], **how: Any) -> FourierFit:
+    """Steps 4-5 (:func:`~ilctool.workflows.fit_periodic.fit_plan`), errors prefixed."""
     try:
-        seg = segment(reference, measured, pendulum=pendulum, iteration=iteration,
-                      options=options, plan=plan)
-        err = seg.error
-        # One circle: its samples are in time order, autocorrelated -> Newey-West errors.
-        coef = fit_series(err.theta, err.values, order, groups=err.groups,
-                          single_se="newey-west")
+        return fit_plan(plan, reference, measured, pendulum, iteration, options, source=source,
+                        **how)
     except (LogFormatError, SegmentationError, FitError) as exc:
         raise _prefixed(exc, name) from None
-    return seg, coef
-
-
-def _fourier_fit(seg: Segmentation, coef: SeriesCoefficients, order: int,
-                 outputs: tuple[str, ...], source: dict[str, Any]) -> FourierFit:
-    """The :class:`FourierFit` of a segmentation: coefficients, error statistics over the
-    circles averaged, and ``source`` completed with the samples, the circle and ``p_bar``."""
-    err = seg.error
-    y = err.values
-    rms = np.sqrt(np.mean(y**2, axis=0))
-    peak = np.max(np.abs(y), axis=0)
-    peak_h = None
-    if "u" in outputs and "v" in outputs:
-        peak_h = float(np.max(np.hypot(y[:, outputs.index("u")], y[:, outputs.index("v")])))
-    circle = seg.circle
-    source = {**source, "samples": int(y.shape[0]),
-              "circle": {"cx": circle.cx, "cy": circle.cy, "z0": circle.z0,
-                         "radius": circle.radius, "omega": circle.omega}}
-    if err.p_bar is not None:
-        source["p_bar"] = err.p_bar
-    if coef.se_lags is not None:
-        source["se_lags"] = coef.se_lags
-    return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
-                      b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
-                      circles=seg.selection.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
-                      source=source, se_method=coef.se_method)
 
 
 def fit_arrays(
@@ -436,7 +414,7 @@ def fit_arrays(
     measured_xyz: ArrayLike,
     reference_xyz: ArrayLike,
     *,
-    order: int = 1,
+    order: int | str = 1,
     circles: int = 3,
     settle: int = 2,
     window: tuple[float, float] | None = None,
@@ -447,6 +425,9 @@ def fit_arrays(
     min_radius_m: float = 0.05,
     pendulum_length_m: float | None = None,
     name: str = "arrays",
+    path_kind: str = "circle",
+    frame: str | None = None,
+    order_cap: int = DEFAULT_ORDER_CAP,
 ) -> FourierFit:
     r"""Fit the repeated rotating-frame error of plain arrays, as :func:`fit_log` fits a log.
 
@@ -464,6 +445,8 @@ def fit_arrays(
         Reference position on the circle, m; on ``t_s``, or on ``reference_t_s``.
     order, circles, settle, window, outputs, max_gap_s, min_radius_m, pendulum_length_m
         As for :func:`fit_log`.
+    path_kind, frame, order_cap
+        As for :func:`fit_log` (any periodic path, error frame, ``order="auto"``).
     reference_t_s : (n_r,) array, optional
         Times of the reference samples, s (default ``t_s``).
     pendulum_pq : (n, 2) array, optional
@@ -484,6 +467,7 @@ def fit_arrays(
     """
     outputs = tuple(outputs)
     try:
+        check_path_options(path_kind, frame, order, outputs)
         options = SegmentOptions(circles=circles, settle=settle, window=window,
                                  outputs=outputs, max_gap_s=max_gap_s,
                                  min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
@@ -499,15 +483,16 @@ def fit_arrays(
             if tr.values.shape[1] != 3:
                 raise LogFormatError(f"{tr.name}: needs 3 columns (x, y, z), got "
                                      f"{tr.values.shape[1]}")
-        plan = plan_circles(reference, options=options)
-    except (LogFormatError, SegmentationError) as exc:
+        plan = plan_path(reference, iteration=None, options=options, default_iteration=None,
+                         path=path_kind)
+    except (LogFormatError, SegmentationError, FitError) as exc:
         raise _prefixed(exc, name) from None
-    seg, coef = _segment_and_fit(name, reference, measured, pendulum, None, options, plan, order)
-    sel = seg.selection
+    sel = plan.selection
     source: dict[str, Any] = {"file": name, "window_s": [sel.t_start, sel.t_end],
                               "iteration": sel.iteration,
                               "settle": settle if window is None else None}
-    return _fourier_fit(seg, coef, order, outputs, source)
+    return _fit(name, plan, reference, measured, pendulum, None, options, source,
+                outputs=outputs, frame=frame, order=order, order_cap=order_cap)
 
 
 def _sha256_in_background(path: Path) -> Callable[[], str]:
