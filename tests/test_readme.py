@@ -2,10 +2,10 @@
 
 The commands run in one temporary directory (state flows from one to the next, as for a user
 typing them) holding a copy of ``sample_logs/``, an ``archive/`` of the bundled logs and links
-to the real flights of ``../shared/data/nanobench/`` that the README names. Skipped: lines that are not ``ilctool``
-commands (the install lines, ``jupyter``: tests/test_notebook.py runs that one) and lines
-ending in ``# not run in tests`` (commands that need what a test cannot have: your own
-flight logs, a cluster address).
+to the real flights of ``../shared/data/nanobench/`` that the README names. Skipped: lines that
+are not ``ilctool`` commands (the install lines, ``jupyter``: tests/test_notebook.py runs that
+one) and lines ending in ``# not run in tests`` (commands that need what a test cannot have:
+your own flight logs, a cluster address).
 """
 
 from __future__ import annotations

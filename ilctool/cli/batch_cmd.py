@@ -162,11 +162,14 @@ Examples:
               help="Learning rate, 0 < gamma <= 1.")
 @click.option("--rcond", type=float, default=1e-6, show_default=True,
               help="Pseudo-inverse cut-off, relative to the largest singular value of J_k.")
+@click.option("--force-iteration", is_flag=True,
+              help="Update even if a log's iteration is not the one its previous corrections "
+                   "were flown in.")
 @fit_options
 def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
                    workers: int | None, scheduler: str | None, force: bool, model_path: str,
                    previous_dir: str | None, gamma: float, rcond: float,
-                   **fit_opts: Any) -> None:
+                   force_iteration: bool, **fit_opts: Any) -> None:
     """Fit every log and compute its next corrections (pinv law, ``ilctool update LOG``):
     NAME.fit.json and NAME.corrections.json each.
 
@@ -176,7 +179,7 @@ def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
     """
     _run("update", patterns, out_dir, workers, scheduler, vehicles, model=model_path,
          previous=previous_dir, gamma=gamma, rcond=rcond, force=force,
-         **fit_log_options(**fit_opts))
+         check_iteration=not force_iteration, **fit_log_options(**fit_opts))
 
 
 @command.command("inspect", epilog="""\b

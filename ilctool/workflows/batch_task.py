@@ -57,6 +57,9 @@ class BatchSettings:
         ``update``: the learning law (``ilctool update``).
     force : bool
         Redo and overwrite outputs even when up to date.
+    check_iteration : bool
+        ``update``: refuse a log whose iteration is not the one its previous corrections were
+        flown in (as ``ilctool update``; False: ``--force-iteration``).
     """
 
     kind: str = "fit"
@@ -79,6 +82,7 @@ class BatchSettings:
     rcond: float = 1e-6
     method: str = "pinv"
     force: bool = False
+    check_iteration: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in BATCH_KINDS:
@@ -342,7 +346,8 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
     files = update_files(corr_path, model_path=s.model, log_path=job.log,
                          fit_options=_fit_kwargs(s, job.tmap), previous_path=prev_path,
                          model=model, gamma=s.gamma, method=s.method,
-                         options={"rcond": s.rcond}, save_fit=fit_path, force=True)
+                         options={"rcond": s.rcond}, save_fit=fit_path, force=True,
+                         check_iteration=s.check_iteration)
     fit, warning = files.fit, files.outcome.warning
     result = files.outcome
     doc = fit_to_dict(fit)

@@ -198,10 +198,13 @@ def test_update_chain(archive, client, tmp_path):
     res = runner.invoke(cli, ["update", str(good[0]), "--model", str(model), "-o", str(ref)])
     assert res.exit_code == 0, res.output
     assert (it1 / "flight000.corrections.json").read_bytes() == ref.read_bytes()
-    # next iteration: each log's previous corrections by its name in it1/
+    # next iteration: each log's previous corrections by its name in it1/ (the archive's logs
+    # are all iteration 0, reused here as if flown with it1's corrections: the iteration check
+    # of ilctool update, which refuses that, is overridden as by --force-iteration)
     it2 = tmp_path / "it2"
     r2 = run_batch(good[:4], it2, BatchSettings("update", model=str(model),
-                                                previous=str(it1)), client=client)
+                                                previous=str(it1), check_iteration=False),
+                   client=client)
     assert [r.status for r in r2.rows[:3]] == ["ok"] * 3
     assert r2.rows[3].status == "error" and "no previous corrections" in r2.rows[3].message
     corr = read_corrections(it2 / "flight001.corrections.json")
@@ -210,11 +213,18 @@ def test_update_chain(archive, client, tmp_path):
                                                                 "flight001.corrections.json")
     ref2 = tmp_path / "ref2.json"
     res = runner.invoke(cli, ["update", str(good[1]), "--model", str(model), "--previous",
-                              str(it1 / "flight001.corrections.json"), "-o", str(ref2)])
+                              str(it1 / "flight001.corrections.json"), "-o", str(ref2),
+                              "--force-iteration"])
     assert res.exit_code == 0, res.output
     assert (it2 / "flight001.corrections.json").read_bytes() == ref2.read_bytes()
     again = run_batch(good[:3], it2, BatchSettings("update", model=str(model),
-                                                   previous=str(it1)), client=client)
+                                                   previous=str(it1), check_iteration=False),
+                      client=client)
+    refused = run_batch(good[:1], tmp_path / "it2b", BatchSettings("update", model=str(model),
+                                                                   previous=str(it1)),
+                        client=client)
+    assert refused.rows[0].status == "error"
+    assert "fit of iteration 0 but --previous" in refused.rows[0].message
     assert [r.status for r in again.rows] == ["skipped"] * 3
 
 
