@@ -315,6 +315,12 @@ class Corrections:
         None in files written before the noise-aware laws.
     monitor : mapping
         What :mod:`ilctool.core.monitor` concluded about the flight this update learned from.
+    nominal : mapping
+        Setpoint offsets (inputs ``x, y, z``, m) only: the nominal path they shape, as
+        :meth:`ilctool.core.nominal.NominalPath.as_dict` (period, phase definition, series);
+        empty otherwise.
+    frame : str or None
+        Setpoint offsets only: the frame of the inputs (``inertial``).
     """
 
     iteration: int
@@ -331,6 +337,8 @@ class Corrections:
     provenance: Mapping[str, Any] = field(default_factory=dict)
     filter: FilterState | None = None
     monitor: Mapping[str, Any] = field(default_factory=dict)
+    nominal: Mapping[str, Any] = field(default_factory=dict)
+    frame: str | None = None
 
     def __post_init__(self) -> None:
         o = "corrections"
@@ -371,6 +379,9 @@ class Corrections:
         set_(self, "constraints", _freeze_mapping(self.constraints))
         set_(self, "provenance", _freeze_mapping(self.provenance))
         set_(self, "monitor", _freeze_mapping(self.monitor))
+        set_(self, "nominal", _freeze_mapping(self.nominal))
+        if self.frame is not None:
+            set_(self, "frame", str(self.frame))
         if self.filter is not None and len(self.filter.covariance) != N + 1:
             raise CorrectionsError(f"corrections: filter has {len(self.filter.covariance)} "
                                    f"covariances, expected {N + 1} (order {N})")

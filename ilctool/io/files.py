@@ -378,6 +378,8 @@ def corrections_to_dict(corr: Corrections) -> dict[str, Any]:
             "process_noise": corr.filter.process_noise,
             "step_scale": corr.filter.step_scale}}),
         **({"monitor": _jsonable(corr.monitor)} if corr.monitor else {}),
+        **({"nominal": _jsonable(corr.nominal)} if corr.nominal else {}),
+        **({"frame": corr.frame} if corr.frame is not None else {}),
     }
 
 
@@ -406,4 +408,5 @@ def read_corrections(path: str | os.PathLike[str]) -> Corrections:
             process_noise=doc["filter"]["process_noise"],
             step_scale=doc["filter"]["step_scale"]),
         monitor=doc.get("monitor", {}),
+        nominal=doc.get("nominal", {}), frame=doc.get("frame"),
     ))

@@ -1,0 +1,714 @@
+r"""Learning on any flight stack: setpoint-offset corrections of a periodic path, over files.
+
+A position-controlled vehicle (Crazyflie, PX4, ArduPilot, the bundled quad) flies the path it
+is sent. What learning changes is that path: the corrections are setpoint offsets (inputs
+``x, y, z``, m, inertial frame) in the phase of a *nominal path* (the path the user wants,
+:class:`~ilctool.core.nominal.NominalPath`), and the flight side flies the *shaped path*
+``nominal + v_hat`` (``ilctool export``). The loop a user runs::
+
+    ilctool identify --method reference flight0.csv -o model.json
+    ilctool update flight0.csv --model model.json -o corr1.json
+    ilctool export corr1.json --format setpoints -o path1.csv     # fly it, log flight1.csv
+    ilctool update flight1.csv --model model.json --previous corr1.json -o corr2.json
+
+Pieces:
+
+* :func:`read_flight`: a log's measured and reference positions, its period and phase
+  (:func:`~ilctool.core.periodic.detect_periodic`) and the complete laps used (``settle``
+  skipped, the last ``circles``, or those inside ``window``).
+* :func:`error_fit`: the Fourier fit (outputs ``x, y, z``) of measured position minus the
+  **nominal** path at the log's phase. With previous corrections the phase is aligned to the
+  shaped path the log flew (:func:`~ilctool.core.periodic.align_phase`), so the error is measured
+  against the nominal path, not against the shaped setpoint the log holds. Without, the nominal
+  path is the reference the log flew.
+* :func:`identify_reference`: the closed loop's ``G(j k w)`` per axis from ordinary flights
+  (:mod:`ilctool.core.reference_id`), as a harmonic model with its parametric fit.
+* :func:`model_at`: that model's harmonic form at another fundamental and order.
+* :func:`update_setpoints`: one learning step over files (the law of
+  :func:`ilctool.workflows.update.update`), the corrections file carrying the nominal path.
+* :func:`predict`: the error a path will have before it is flown.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ilctool.core.nominal import NominalPath
+from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
+from ilctool.errors import IlcError, MismatchError, ModelError, OutputExistsError
+
+if TYPE_CHECKING:
+    from ilctool.core.periodic import PeriodicPath
+    from ilctool.core.reference_id import ResponsePoint, SecondOrderDelay
+    from ilctool.io.topics import TopicMap
+    from ilctool.workflows.update import UpdateOutcome
+
+__all__ = ["Flight", "Prediction", "FRAMES", "OFFSET_INPUTS", "DEFAULT_OFFSET_LIMIT_M",
+           "DEFAULT_HARMONICS", "read_flight", "error_fit", "identify_reference",
+           "is_setpoint_model", "model_at", "model_response", "update_setpoints", "predict",
+           "nominal_of", "export_corrections"]
+
+log = logging.getLogger(__name__)
+
+#: Frames setpoint offsets may be learned in (the path frame rotates with the phase, so an
+#: offset there is not a fixed linear map of the inertial response: not supported).
+FRAMES: tuple[str, ...] = ("inertial",)
+#: Inputs (and outputs) of a setpoint-offset model, m.
+OFFSET_INPUTS: tuple[str, str, str] = ("x", "y", "z")
+#: Hard limit on each setpoint offset unless ``--limit`` says otherwise, m.
+DEFAULT_OFFSET_LIMIT_M = 1.0
+#: Harmonics a reference-identified model file carries.
+DEFAULT_HARMONICS = 12
+#: How the axes share a parametric fit (:func:`identify_reference`).
+POOLS: tuple[str, ...] = ("horizontal", "each")
+#: ``HarmonicModel.method`` of a model identified from the reference.
+METHOD = "reference"
+
+
+# ------------------------------------------------------------------------------------ flights
+@dataclass(frozen=True, eq=False)
+class Flight:
+    """What :func:`read_flight` read.
+
+    Attributes
+    ----------
+    name, sha256 : str
+        The log's file name and hash.
+    t_ref, reference : (n,), (n, 3) arrays
+        Reference stamps (s since the log's start) and positions, m.
+    t_meas, measured : (m,), (m, 3) arrays
+        Measured stamps and positions.
+    path : PeriodicPath
+        Period, phase origin and complete laps of the reference.
+    laps : tuple of int
+        Complete laps used.
+    source : dict
+        File, sha256, format, topics, stamp (for provenance).
+    """
+
+    name: str
+    sha256: str
+    t_ref: np.ndarray
+    reference: np.ndarray
+    t_meas: np.ndarray
+    measured: np.ndarray
+    path: PeriodicPath
+    laps: tuple[int, ...]
+    source: dict[str, Any]
+
+    @property
+    def period_s(self) -> float:
+        return float(self.path.period_s)
+
+    def lap_labels(self, t: np.ndarray, path: PeriodicPath | None = None) -> np.ndarray:
+        """Lap of each stamp among :attr:`laps` (-1 outside them)."""
+        lab = (path or self.path).lap_of(t)
+        return np.where(np.isin(lab, self.laps), lab, -1)
+
+
+def _choose_laps(path: PeriodicPath, settle: int, circles: int | None,
+                 window: tuple[float, float] | None, name: str) -> tuple[int, ...]:
+    from ilctool.errors import SegmentationError
+
+    if window is not None:
+        laps = tuple(k for k in range(path.laps)
+                     if path.span(k)[0] >= window[0] and path.span(k)[1] <= window[1])
+    else:
+        laps = tuple(range(settle, path.laps))
+        if circles is not None:
+            laps = laps[-circles:]
+    if not laps:
+        raise SegmentationError(f"{name}: no complete lap of the {path.period_s:.4g} s path "
+                                f"left ({path.laps} laps, settle {settle}"
+                                + (f", window {window[0]:g}:{window[1]:g} s" if window else "")
+                                + ")")
+    return laps
+
+
+def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = None,
+                stamp: str = "header", fmt: str | None = None, settle: int = 1,
+                circles: int | None = None, window: tuple[float, float] | None = None
+                ) -> Flight:
+    """Read a log's measured and reference positions and find its periodic path.
+
+    Parameters
+    ----------
+    path : path
+        The log (any format of :func:`~ilctool.io.readers.open_log`).
+    topic_map : TopicMap, optional
+        Roles -> topics (``None``: the first preset whose topics the log has).
+    stamp, fmt
+        As for :func:`~ilctool.workflows.fit.fit_log`.
+    settle : int
+        Complete laps skipped at the start.
+    circles : int, optional
+        Use the last ``circles`` complete laps (default all after ``settle``).
+    window : (float, float), optional
+        Use the complete laps inside ``(t0, t1)``, s since the log's start.
+
+    Raises
+    ------
+    LogFormatError, TopicError, SegmentationError
+        One line naming the file.
+    """
+    from ilctool.core.periodic import detect_periodic
+    from ilctool.workflows.fit import (
+        _check_clock,
+        _open,
+        _prefixed,
+        _read_signal,
+        _role_track,
+        _sha256,
+        _stamp_clock_ns,
+        _start_ns,
+        choose_topic_map,
+    )
+
+    p = Path(path)
+    name = p.name
+    with _open(p, fmt) as reader:
+        infos = reader.topics()
+        tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name)
+        t0_ns = _start_ns(infos)
+        ref_sig = _read_signal(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]
+                               stamp)
+        clock_ns = _stamp_clock_ns(ref_sig, stamp)
+        ref = _role_track(reader, tmap, ref_sig, "reference", t0_ns, clock_ns)
+        meas_sig = _read_signal(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
+                                stamp)
+        _check_clock(meas_sig, ref_sig, name, "measured")
+        meas = _role_track(reader, tmap, meas_sig, "measured", t0_ns, clock_ns)
+        fmt_name = reader.format
+    try:
+        periodic = detect_periodic(replace(ref, name=f"{name}: reference"))
+    except IlcError as err:
+        raise _prefixed(err, name) from None
+    laps = _choose_laps(periodic, settle, circles, window, name)
+    ok_r = np.all(np.isfinite(ref.values), axis=1)
+    ok_m = np.all(np.isfinite(meas.values), axis=1)
+    source = {"file": name, "sha256": _sha256(p), "format": fmt_name, "preset": tmap.name,
+              "topics": {k: v for k, v in topics.items() if v is not None}, "stamp": stamp}
+    return Flight(name=name, sha256=source["sha256"], t_ref=ref.t_s[ok_r],
+                  reference=ref.values[ok_r], t_meas=meas.t_s[ok_m], measured=meas.values[ok_m],
+                  path=periodic, laps=laps, source=source)
+
+
+#: Harmonics of the nominal path taken from a flight's reference (at most).
+NOMINAL_ORDER = 24
+
+
+def nominal_of(flight: Flight, order: int = NOMINAL_ORDER) -> NominalPath:
+    """The reference a flight flew over its laps used, as a nominal path in their phase
+    (least-squares series of order ``order``, capped at a quarter of the samples of a lap)."""
+    from ilctool.core.fourier import fit_series
+
+    lab = flight.lap_labels(flight.t_ref)
+    sel = lab >= 0
+    per_lap = int(np.sum(sel)) // max(len(flight.laps), 1)
+    n = max(1, min(order, per_lap // 4))
+    coef = fit_series(flight.path.phase(flight.t_ref[sel]), flight.reference[sel], n)
+    return NominalPath(flight.period_s, coef.a0, coef.a, coef.b)
+
+
+def _aligned(flight: Flight, flown: NominalPath) -> PeriodicPath:
+    """The flight's phase moved onto the phase of the path it flew (``flown``)."""
+    from ilctool.core.periodic import align_phase
+
+    return align_phase(flight.path, flown.evaluate)
+
+
+# --------------------------------------------------------------------------------------- fits
+def error_fit(flight: Flight, nominal: NominalPath, order: int,
+              flown: NominalPath | None = None) -> FourierFit:
+    r"""Fourier fit of measured position minus the nominal path at the flight's phase.
+
+    Parameters
+    ----------
+    flight : Flight
+    nominal : NominalPath
+        The path wanted; the error is ``p(t) - nominal(theta(t))``, outputs ``x, y, z``, m.
+    order : int
+        Harmonics fitted.
+    flown : NominalPath, optional
+        The path the log flew (the shaped path), if not ``nominal`` itself: the phase is
+        aligned to it. ``None`` and a ``nominal`` that is the flight's own reference
+        (:func:`nominal_of`) keep the flight's phase.
+
+    Raises
+    ------
+    MismatchError
+        The flight's period differs from the nominal path's.
+    FitError
+        Too few samples for the order.
+    """
+    from ilctool.core.fourier import fit_series
+
+    if abs(flight.period_s - nominal.period_s) > OMEGA_RTOL * nominal.period_s:
+        raise MismatchError(f"{flight.name}: period {flight.period_s:.4f} s differs from the "
+                            f"nominal path's {nominal.period_s:.4f} s")
+    path = _aligned(flight, flown) if flown is not None else flight.path
+    lab = flight.lap_labels(flight.t_meas, path)
+    # align_phase recounts the laps: use those of the aligned phase that lie within the laps
+    # chosen (half a period of slack either side)
+    if flown is not None:
+        first = flight.path.span(flight.laps[0])[0] - 0.5 * path.period_s
+        last = flight.path.span(flight.laps[-1])[1] + 0.5 * path.period_s
+        inside = [k for k in range(path.laps)
+                  if path.span(k)[0] >= first and path.span(k)[1] <= last]
+        lap_all = path.lap_of(flight.t_meas)
+        lab = np.where(np.isin(lap_all, inside), lap_all, -1)
+    sel = lab >= 0
+    if not np.any(sel):
+        from ilctool.errors import SegmentationError
+
+        raise SegmentationError(f"{flight.name}: no measured samples in the laps used")
+    t = flight.t_meas[sel]
+    theta = path.phase(t)
+    err = flight.measured[sel] - nominal.evaluate(theta)
+    coef = fit_series(theta, err, order, groups=lab[sel])
+    rms = np.sqrt(np.mean(err**2, axis=0))
+    peak = np.max(np.abs(err), axis=0)
+    circles = tuple(int(c) for c in np.unique(lab[sel]))
+    source = {**flight.source, "samples": int(t.shape[0]), "frame": "inertial",
+              "phase": {**path.describe(), "definition": "2 pi (t - t0) / period_s"},
+              "window_s": [float(t[0]), float(t[-1])]}
+    return FourierFit(order=order, omega=nominal.omega, outputs=OFFSET_INPUTS, a0=coef.a0,
+                      a=coef.a, b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
+                      circles=circles, rms=rms, peak=peak,
+                      peak_horizontal=float(np.max(np.hypot(err[:, 0], err[:, 1]))),
+                      source=source)
+
+
+# ------------------------------------------------------------------------------------- models
+def is_setpoint_model(model: Any) -> bool:
+    """Whether a model's inputs are setpoint offsets ``x, y, z``."""
+    return tuple(getattr(model, "inputs", ())) == OFFSET_INPUTS
+
+
+def _frame_of(model: HarmonicModel) -> str:
+    return str(model.parameters.get("frame", "inertial"))
+
+
+def model_response(model: HarmonicModel) -> list[SecondOrderDelay] | None:
+    """The parametric fit per axis of a reference-identified model (``None`` if it has none)."""
+    from ilctool.core.reference_id import SecondOrderDelay
+
+    fits = model.parameters.get("reference_fit")
+    if fits is None:
+        return None
+    try:
+        return [SecondOrderDelay.from_dict(fits[a]) for a in OFFSET_INPUTS]
+    except (KeyError, TypeError):
+        raise ModelError("model: reference_fit needs entries x, y, z") from None
+
+
+def model_at(model: HarmonicModel, omega: float, order: int) -> HarmonicModel:
+    """The harmonic form of a setpoint-offset model at fundamental ``omega`` up to ``order``.
+
+    A model with a parametric fit is evaluated there; one without must already be at ``omega``
+    (within :data:`~ilctool.core.types.OMEGA_RTOL`) with enough harmonics.
+
+    Raises
+    ------
+    MismatchError
+        Another fundamental and no parametric fit.
+    ModelError
+        Too few harmonics.
+    """
+    from ilctool.core.reference_id import MAX_HARMONICS, offset_jacobians
+
+    fits = model_response(model)
+    if fits is None:
+        if abs(abs(model.omega) - abs(omega)) > OMEGA_RTOL * abs(omega):
+            raise MismatchError(f"model omega {model.omega:.6g} rad/s differs from the path's "
+                                f"{omega:.6g} rad/s and the model has no parametric fit")
+        if model.order < order:
+            raise ModelError(f"model: harmonic form has order {model.order}, the fit needs "
+                             f"{order}")
+        return model
+    if not 0 <= order <= MAX_HARMONICS:
+        raise ModelError(f"model: order {order} outside 0..{MAX_HARMONICS}")
+    k = np.arange(order + 1)
+    G = np.column_stack([f.response(k * abs(omega)) for f in fits])
+    G[0] = 1.0
+    J0, J = offset_jacobians(G)
+    return replace(model, omega=float(omega), J0=J0, J=J, J0_se=None, J_se=None)
+
+
+def identify_reference(flights: Sequence[Flight], *, harmonics: int = DEFAULT_HARMONICS,
+                       order: int = 8, frame: str = "inertial", pool: str = "horizontal",
+                       min_amplitude_rel: float | None = None,
+                       min_amplitude_m: float | None = None
+                       ) -> tuple[HarmonicModel, list[ResponsePoint], list[SecondOrderDelay]]:
+    r"""``G(j k w)`` per axis from the reference of ordinary flights, and its parametric fit.
+
+    Parameters
+    ----------
+    flights : sequence of Flight
+        Several logs, speeds and paths may be pooled.
+    harmonics : int
+        Harmonics the written model carries (at the first flight's fundamental).
+    order : int
+        Harmonics of each lap fitted when looking for the ones the reference contains.
+    frame : str
+        ``inertial`` (:data:`FRAMES`).
+    pool : {"horizontal", "each"}
+        ``horizontal``: x and y share one fit from the points of both (a multirotor's
+        horizontal loops are alike, and a figure-eight then gives two frequencies); ``each``:
+        one fit per axis.
+
+    Returns
+    -------
+    model : HarmonicModel
+        Inputs and outputs ``x, y, z``; ``parameters`` hold the frame, the measured points
+        (with standard errors) and the fit per axis (``reference_fit``).
+    points : list of ResponsePoint
+        Measured ``G`` values (pooled over logs at the same frequency).
+    fits : list of SecondOrderDelay
+        Per axis x, y, z. An axis (group) no reference moved (z of a flat path) takes the fit
+        of all points (recorded as ``"borrowed": true``).
+
+    Raises
+    ------
+    ModelError
+        No flight, no harmonic to fit, an unknown frame.
+    """
+    from ilctool.core.reference_id import (
+        DEFAULT_MIN_AMPLITUDE_M,
+        DEFAULT_MIN_AMPLITUDE_REL,
+        fit_response,
+        lap_harmonics,
+        pool_points,
+        response_points,
+    )
+
+    if frame not in FRAMES:
+        raise ModelError(f"setpoint offsets are learned in the {' or '.join(FRAMES)} frame, "
+                         f"not {frame!r}")
+    if pool not in POOLS:
+        raise ModelError(f"pool must be one of {', '.join(POOLS)}, got {pool!r}")
+    if not flights:
+        raise ModelError("reference identification: no flight")
+    points: list[ResponsePoint] = []
+    for f in flights:
+        lab_r = f.lap_labels(f.t_ref)
+        lab_m = f.lap_labels(f.t_meas)
+        R = lap_harmonics(f.path.phase(f.t_ref[lab_r >= 0]), f.reference[lab_r >= 0],
+                          lab_r[lab_r >= 0], order)
+        P = lap_harmonics(f.path.phase(f.t_meas[lab_m >= 0]), f.measured[lab_m >= 0],
+                          lab_m[lab_m >= 0], order)
+        n = min(R.shape[0], P.shape[0])
+        if n == 0:
+            raise ModelError(f"{f.name}: no complete lap with enough samples")
+        points += response_points(
+            R[:n], P[:n], f.path.omega, source=f.name,
+            min_amplitude_rel=(DEFAULT_MIN_AMPLITUDE_REL if min_amplitude_rel is None
+                               else min_amplitude_rel),
+            min_amplitude_m=(DEFAULT_MIN_AMPLITUDE_M if min_amplitude_m is None
+                             else min_amplitude_m))
+    pooled = pool_points(points)
+    if not pooled:
+        raise ModelError("reference identification: the references contain no harmonic above "
+                         "the amplitude threshold")
+    everything = fit_response(pooled)
+    groups = ((0, 1), (2,)) if pool == "horizontal" else ((0,), (1,), (2,))
+    by_axis: dict[int, tuple[SecondOrderDelay, bool]] = {}
+    for group in groups:
+        mine = [p for p in pooled if p.axis in group]
+        fit = fit_response(mine) if mine else everything
+        for axis in group:
+            by_axis[axis] = (fit, not mine)
+    fits = [by_axis[a][0] for a in range(3)]
+    fit_docs: dict[str, Any] = {name: {**by_axis[a][0].as_dict(), "borrowed": by_axis[a][1],
+                                       "pool": pool}
+                                for a, name in enumerate(OFFSET_INPUTS)}
+    omega = flights[0].path.omega
+    k = np.arange(harmonics + 1)
+    G = np.column_stack([f.response(k * omega) for f in fits])
+    G[0] = 1.0
+    from ilctool.core.reference_id import offset_jacobians
+
+    J0, J = offset_jacobians(G)
+    model = HarmonicModel(
+        omega=omega, inputs=OFFSET_INPUTS, outputs=OFFSET_INPUTS, J0=J0, J=J, method=METHOD,
+        parameters={"kind": "setpoint-offsets", "frame": frame, "reference_fit": fit_docs,
+                    "points": [p.as_dict() for p in pooled]},
+        provenance={"tool": "ilctool identify --method reference",
+                    "logs": [{"file": f.name, "sha256": f.sha256, "period_s": f.period_s,
+                              "laps": list(f.laps)} for f in flights]})
+    return model, pooled, fits
+
+
+# ------------------------------------------------------------------------------------- update
+def _nominal_from(corr: Corrections, name: str) -> NominalPath:
+    from ilctool.errors import CorrectionsError
+
+    if not corr.nominal:
+        raise CorrectionsError(f"{name}: corrections hold no nominal path (not setpoint "
+                               "offsets of a path; written by an update of another model?)")
+    try:
+        return NominalPath.from_dict(corr.nominal)
+    except CorrectionsError as err:
+        raise CorrectionsError(f"{name}: {err}") from None
+
+
+def update_setpoints(
+    output: str | os.PathLike[str],
+    *,
+    log_path: str | os.PathLike[str],
+    model_path: str | os.PathLike[str],
+    model: HarmonicModel | None = None,
+    previous_path: str | os.PathLike[str] | None = None,
+    order: int = 1,
+    frame: str = "inertial",
+    read_options: Mapping[str, Any] | None = None,
+    gamma: float = 0.3,
+    method: str = "pinv",
+    options: Mapping[str, Any] | None = None,
+    limits: Mapping[str, float] | None = None,
+    save_fit: str | os.PathLike[str] | None = None,
+    force: bool = False,
+) -> tuple[UpdateOutcome, FourierFit, Path]:
+    """One learning step of setpoint offsets over files (``ilctool update`` with such a model).
+
+    The log's error is measured against the nominal path (the previous corrections' one, else
+    the reference the log flew), the law of :func:`ilctool.workflows.update.update` gives the
+    next offsets, and the corrections file carries the nominal path and the frame. Every check
+    runs before a file is written.
+
+    Parameters
+    ----------
+    output : path
+        Corrections file to write.
+    log_path : path
+        The flight of the last iteration.
+    model_path, model
+        The setpoint-offset model file (and its content when already read).
+    previous_path : path, optional
+        The corrections flown in that flight (its shaped path); none for the first flight.
+    order : int
+        Harmonics of the error fitted and corrected.
+    frame : str
+        Frame of the offsets: must be the model's and the previous corrections'.
+    read_options : mapping, optional
+        Keyword arguments of :func:`read_flight` (topic_map, stamp, fmt, settle, circles,
+        window).
+    gamma, method, options
+        As for :func:`ilctool.workflows.update.update`.
+    limits : mapping, optional
+        Largest offset per axis, m (default :data:`DEFAULT_OFFSET_LIMIT_M` each); an update
+        whose shaped path would exceed one is refused (nothing is written).
+    save_fit : path, optional
+        Also write the error fit.
+
+    Raises
+    ------
+    OutputExistsError, MismatchError, LimitError, IlcError
+        One line; nothing is written.
+    """
+    from ilctool.io.files import read_corrections, read_model, write_corrections, write_fit
+    from ilctool.workflows.update import update
+
+    for target in (output, save_fit):
+        if target and Path(target).exists() and not force:
+            raise OutputExistsError(f"{target}: already exists (use --force to overwrite)")
+    model_name = Path(model_path).name
+    if model is None:
+        read = read_model(model_path)
+        if not isinstance(read, HarmonicModel):
+            raise MismatchError(f"{model_name}: not a setpoint-offset model")
+        model = read
+    if not is_setpoint_model(model):
+        raise MismatchError(f"{model_name}: model inputs ({', '.join(model.inputs)}) are not "
+                            f"setpoint offsets ({', '.join(OFFSET_INPUTS)})")
+    if frame not in FRAMES:
+        raise MismatchError(f"setpoint offsets are learned in the {' or '.join(FRAMES)} frame, "
+                            f"not {frame!r}")
+    if _frame_of(model) != frame:
+        raise MismatchError(f"{model_name}: model is in the {_frame_of(model)} frame, the "
+                            f"update in the {frame} frame")
+    previous = None
+    if previous_path is not None:
+        prev_name = Path(previous_path).name
+        previous = read_corrections(previous_path)
+        if tuple(previous.inputs) != OFFSET_INPUTS:
+            raise MismatchError(f"{prev_name}: corrections inputs ({', '.join(previous.inputs)})"
+                                f" differ from the model inputs ({', '.join(model.inputs)})")
+        if (previous.frame or "inertial") != frame:
+            raise MismatchError(f"{prev_name}: corrections are in the {previous.frame} frame, "
+                                f"the update in the {frame} frame")
+        nominal = _nominal_from(previous, prev_name)
+        if previous.order != order:
+            raise MismatchError(f"{prev_name}: corrections have order {previous.order}, the "
+                                f"update fits order {order}")
+    flight = read_flight(log_path, **dict(read_options or {}))
+    if previous is None:
+        nominal = nominal_of(flight)
+        fit = error_fit(flight, nominal, order)
+    else:
+        if abs(flight.period_s - nominal.period_s) > OMEGA_RTOL * nominal.period_s:
+            raise MismatchError(f"{flight.name}: period {flight.period_s:.4f} s differs from "
+                                f"the {nominal.period_s:.4f} s of {Path(previous_path or '').name}")
+        flown = nominal.shaped(previous.r0, previous.r, previous.s)
+        fit = error_fit(flight, nominal, order, flown=flown)
+    harmonic = model_at(model, nominal.omega, order)
+    hard = {a: DEFAULT_OFFSET_LIMIT_M for a in OFFSET_INPUTS}
+    hard.update({k: float(v) for k, v in (limits or {}).items()})
+    provenance = {"tool": "ilctool update", "fit": {"file": flight.name,
+                                                   "sha256": flight.sha256, "kind": "log"},
+                  "model": _file_ref(model_path),
+                  "previous": None if previous_path is None else _file_ref(previous_path)}
+    outcome = update(fit, harmonic, previous, gamma=gamma, method=method, options=options,
+                     limits=hard, provenance=provenance)
+    corr = replace(outcome.result.corrections, nominal=nominal.as_dict(), frame=frame)
+    outcome = replace(outcome, result=replace(outcome.result, corrections=corr))
+    if save_fit:
+        write_fit(save_fit, fit, force=force)
+    written = write_corrections(output, corr, force=force)
+    return outcome, fit, written
+
+
+def _file_ref(path: str | os.PathLike[str]) -> dict[str, str]:
+    from ilctool.io.files import sha256_file
+
+    return {"file": Path(path).name, "sha256": sha256_file(path)}
+
+
+def export_corrections(corrections_path: str | os.PathLike[str], kind: str,
+                       output: str | os.PathLike[str], *, nominal_only: bool = False,
+                       rate_hz: float = 100.0, force: bool = False) -> Path:
+    """``ilctool export``: a corrections file as a setpoint table, Crazyflie trajectory (the
+    shaped path) or ROS 2 parameters.
+
+    Raises
+    ------
+    OutputExistsError, CorrectionsError
+        One line; nothing is written.
+    """
+    from ilctool.io.export import EXPORTS, PATH_EXPORTS, write_path_export
+    from ilctool.io.files import atomic_write_text, read_corrections
+
+    if Path(output).exists() and not force:
+        raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
+    corr = read_corrections(corrections_path)
+    name = Path(corrections_path).name
+    if kind in PATH_EXPORTS:
+        nominal = _nominal_from(corr, name)
+        return write_path_export(output, kind, nominal, corr, nominal_only=nominal_only,
+                                 rate_hz=rate_hz, force=force)
+    if kind in EXPORTS:
+        if nominal_only:
+            from ilctool.errors import CorrectionsError
+
+            raise CorrectionsError(f"--nominal applies to {', '.join(PATH_EXPORTS)}, not {kind}")
+        return atomic_write_text(output, EXPORTS[kind][0](corr), force=force)
+    from ilctool.errors import CorrectionsError
+
+    raise CorrectionsError(f"unknown export {kind!r}; choose one of "
+                           f"{', '.join([*PATH_EXPORTS, *EXPORTS])}")
+
+
+# ------------------------------------------------------------------------------------ predict
+@dataclass(frozen=True, eq=False)
+class Prediction:
+    """The steady error of a path from a model, and (for a log) the error it measured.
+
+    Attributes
+    ----------
+    path : NominalPath
+        The setpoint path.
+    a, b : (N, 3) arrays
+        Predicted error coefficients, inertial x, y, z, m.
+    theta : (n,) array
+        Phase grid of one period, rad.
+    inertial : (n, 3) array
+        Predicted error on the grid, m.
+    path_frame : (n, 3) array
+        The same in the path frame (along-track, cross-track, normal), m.
+    measured_inertial, measured_path : (n, 3) arrays or None
+        For a log: the measured error (mean lap, position minus setpoint) on the same grid.
+    measured_spread : (3,) arrays or None
+        Standard deviation over laps of the per-lap RMS of the along/cross/normal error, m.
+    """
+
+    path: NominalPath
+    a: np.ndarray
+    b: np.ndarray
+    theta: np.ndarray
+    inertial: np.ndarray
+    path_frame: np.ndarray
+    measured_inertial: np.ndarray | None = None
+    measured_path: np.ndarray | None = None
+    measured_spread: np.ndarray | None = None
+
+
+def _rms(x: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.mean(np.asarray(x) ** 2, axis=0))
+
+
+def _to_path_frame(err: np.ndarray, theta: np.ndarray, path: NominalPath) -> np.ndarray:
+    from ilctool.core.frames import path_axes, plane_normal
+    from ilctool.core.periodic import PathModel
+
+    model = PathModel(np.array(path.a0), np.array(path.a), np.array(path.b))
+    axes = path_axes(path.evaluate(theta, 1), plane_normal(model))
+    return np.einsum("nij,nj->ni", axes, err)
+
+
+def predict(model: HarmonicModel, path: NominalPath, flight: Flight | None = None, *,
+            samples: int = 720, order: int = 8) -> Prediction:
+    r"""The error ``(G(j k w) - 1) R_k`` of setpoint path ``path`` before it is flown.
+
+    Parameters
+    ----------
+    model : HarmonicModel
+        A setpoint-offset model (:func:`model_at` evaluates it at the path's harmonics).
+    path : NominalPath
+        The setpoints sent, one period.
+    flight : Flight, optional
+        A flight of that path: its measured error (position minus setpoint, lap by lap) is
+        returned beside the prediction.
+    samples : int
+        Phase grid of one period.
+    order : int
+        Harmonics of the measured error kept.
+    """
+    n = path.order
+    harmonic = model_at(model, path.omega, n)
+    from ilctool.core.harmonic import harmonic_to_complex
+    from ilctool.core.reference_id import predicted_error
+
+    G = np.array([np.diag(harmonic_to_complex(harmonic.J[k])) for k in range(n)]).reshape(n, 3)
+    a, b = predicted_error(path.a, path.b, G)
+    theta = 2 * math.pi * np.arange(samples) / samples
+    err = NominalPath(path.period_s, np.zeros(3), a, b)
+    pred = err.evaluate(theta) - err.a0
+    out = Prediction(path, a, b, theta, pred, _to_path_frame(pred, theta, path))
+    if flight is None:
+        return out
+    from ilctool.core.fourier import evaluate_series, fit_series
+
+    lab = flight.lap_labels(flight.t_meas)
+    lab_r = flight.lap_labels(flight.t_ref)
+    sel = lab >= 0
+    th = flight.path.phase(flight.t_meas[sel])
+    ref_at = nominal_of(flight).evaluate(th)
+    e = flight.measured[sel] - ref_at
+    coef = fit_series(th, e, order, groups=lab[sel])
+    mean = evaluate_series(theta, coef.a0, coef.a, coef.b)
+    per_lap = []
+    for lap in np.unique(lab[sel]):
+        s = lab[sel] == lap
+        per_lap.append(_rms(_to_path_frame(e[s], th[s], path)))
+    del lab_r
+    spread = np.std(np.array(per_lap), axis=0, ddof=1) if len(per_lap) > 1 else None
+    return replace(out, measured_inertial=mean,
+                   measured_path=_to_path_frame(mean, theta, path), measured_spread=spread)
