@@ -12,6 +12,7 @@ import numpy as np
 
 from ilctool.cli.options import (
     force_option,
+    frame_option,
     output_option,
     parse_outputs,
     progress_enabled,
@@ -103,7 +104,8 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @click.argument("logs", nargs=-1, metavar="LOG[=CORR.json]... [CORR.json]...")
 @output_option("Model file to write (harmonic form; state-space form too for "
                "--method state-space).")
-@click.option("--method", type=click.Choice(METHODS), default="experiments", show_default=True,
+@click.option("--method", type=click.Choice([*METHODS, "reference"]), default="experiments",
+              show_default=True,
               help="experiments: least squares on flights with different, known corrections; "
                    "state-space: least squares on the logged state and inputs; rls/broyden: "
                    "refine --prior from consecutive iterations of a learning history.")
@@ -165,6 +167,14 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @click.option("--format", "fmt", type=click.Choice(["mcap", "rosbag2", "rosbag2-mcap",
                                                       "rosbag1"]),
               default="mcap", show_default=True, help="--fly-excitation: log format.")
+@frame_option
+@click.option("--window", metavar="T0:T1", default=None,
+              help="reference: use the complete laps inside T0..T1 s.")
+@click.option("--harmonics", type=click.IntRange(min=1, max=1000), default=12,
+              show_default=True, help="reference: harmonics J_k the model file carries.")
+@click.option("--pool", type=click.Choice(["horizontal", "each"]), default="horizontal",
+              show_default=True,
+              help="reference: one parametric fit for x and y together, or one per axis.")
 @force_option
 @click.pass_context
 def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str, order: int,
@@ -174,7 +184,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
             forgetting: float, reference_path: str | None, gamma: float, hold_phase: str,
             preset_name: str | None, topics_file: str | None, fly_dir: str | None,
             scenario: str, design: str, amplitudes: tuple[str, ...], seed: int, fmt: str,
-            force: bool) -> None:
+            frame: str, window: str | None, harmonics: int, pool: str, force: bool) -> None:
     """Identify the closed loop's harmonic response J_k from flight logs and write a model
     file that ilctool update uses.
 
@@ -194,10 +204,24 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
       ilctool identify base.mcap=zero pert.mcap=pert.json ... -o id.json
       ilctool identify exc/*.mcap --method state-space -o ss.json
       ilctool identify learn/iter*.mcap --method rls --prior model.json -o refined.json
+      ilctool identify --method reference flight0.csv --preset nanobench -o model.json
+
+    \b
+    reference: the closed loop's setpoint -> position response G(j k w) per axis at the
+    harmonics the reference of ordinary flights contains (several logs and speeds pooled,
+    standard errors from the spread between laps), fitted by a second-order loop with delay so
+    that every harmonic has a value: a setpoint-offset model (inputs x, y, z) for ilctool
+    update and ilctool export. --settle and --circles count laps of the periodic path.
     """
     check_gamma(gamma)
     if Path(output).exists() and not force:
         raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
+    if method == "reference":
+        _identify_reference(logs, output, circles=circles, settle=settle, window=window,
+                            preset_name=preset_name, topics_file=topics_file, frame=frame,
+                            harmonics=harmonics, pool=pool, reference_path=reference_path,
+                            force=force)
+        return
     show = progress_enabled(ctx)
 
     def say(text: str) -> None:
@@ -293,3 +317,47 @@ def _echo_state_space(fit: Any) -> None:
     click.echo(f"  slowest pole {slow.real:.3g}{slow.imag:+.3g}j 1/s"
                + (f"; no continuous model: {fit.continuous_problem}"
                   if fit.continuous_problem else ""))
+
+
+def _identify_reference(logs: Sequence[str], output: str, *, circles: int, settle: int,
+                        window: str | None, preset_name: str | None, topics_file: str | None,
+                        frame: str, harmonics: int, pool: str, reference_path: str | None,
+                        force: bool) -> None:
+    """``identify --method reference``: a setpoint-offset model from ordinary flights."""
+    from ilctool.cli.options import stack_read_options
+    from ilctool.core.reference_id import AXES
+    from ilctool.io.files import read_model, write_model
+    from ilctool.workflows.stack import identify_reference, model_at, read_flight
+
+    if not logs:
+        raise click.UsageError("give the LOG files of ordinary flights")
+    read = stack_read_options(circles=circles, settle=settle, window=window,
+                              preset_name=preset_name, topics_file=topics_file)
+    flights = [read_flight(log, **read) for log in logs]
+    model, points, fits = identify_reference(flights, harmonics=harmonics, frame=frame,
+                                             pool=pool)
+    click.echo(f"{'axis':>4}  {'k':>2}  {'omega':>7}  {'|G|':>7}  {'phase':>8}  {'SE':>7}  "
+               f"{'|R_k| m':>7}  {'laps':>4}  log")
+    for p in points:
+        click.echo(f"{AXES[p.axis]:>4}  {p.k:>2}  {p.omega:7.3f}  {abs(p.value):7.4f}  "
+                   f"{np.degrees(np.angle(p.value)):7.2f}d  {p.se:7.4f}  {p.amplitude_m:7.3f}  "
+                   f"{p.laps:>4}  {p.source}")
+    for axis, f in zip(AXES, fits, strict=True):
+        click.echo(f"fit {axis}: G(s) = wn^2/(s^2 + 2 zeta wn s + wn^2) exp(-s tau): wn "
+                   f"{f.wn:.3f} rad/s, zeta {f.zeta:.3f}, tau {f.delay_s * 1e3:.1f} ms "
+                   f"({f.points} points, weighted rms {f.rms:.2f}"
+                   + (", priors decide what one frequency leaves open" if f.fixed else "")
+                   + (", borrowed" if model.parameters["reference_fit"][axis]["borrowed"]
+                      else "") + ")")
+    if reference_path is not None:
+        ref = read_model(reference_path)
+        ref_h = model_at(ref, model.omega, harmonics) if hasattr(ref, "J") else None
+        if ref_h is None:
+            raise click.UsageError("--reference-model: needs a harmonic-form setpoint model")
+        for k in range(1, harmonics + 1):
+            d = float(np.linalg.norm(model.J[k - 1] - ref_h.J[k - 1])
+                      / max(float(np.linalg.norm(ref_h.J[k - 1])), 1e-300))
+            click.echo(f"k={k}: |J - J_ref| / |J_ref| = {d:.3f}")
+    write_model(output, model, force=force)
+    click.echo(f"wrote {output} (setpoint offsets x, y, z, {frame} frame, method reference, "
+               f"{harmonics} harmonics at omega {model.omega:.4f} rad/s, {len(flights)} logs)")

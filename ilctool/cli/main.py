@@ -30,6 +30,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("ilctool.cli.simulate_cmd", "Fly the simulated rig and write a log."),
     "learn": ("ilctool.cli.learn_cmd", "Run the whole learning experiment on the simulator."),
     "report": ("ilctool.cli.report_cmd", "Plot convergence and paths of a learning run."),
+    "export": ("ilctool.cli.export_cmd", "Write a corrections file for the flight side."),
+    "predict": ("ilctool.cli.predict_cmd", "Predict a path's error from a model, before flying."),
 }
 
 

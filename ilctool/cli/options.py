@@ -13,9 +13,9 @@ if TYPE_CHECKING:
     from ilctool.core.types import FourierFit
     from ilctool.io.topics import TopicMap
 
-__all__ = ["fit_from_options", "fit_log_options", "fit_options", "force_option", "name_values",
-           "output_option", "parse_outputs", "parse_window", "progress_enabled",
-           "topic_map_from_options"]
+__all__ = ["fit_from_options", "fit_log_options", "fit_options", "force_option", "frame_option",
+           "name_values", "output_option", "parse_outputs", "parse_window", "progress_enabled",
+           "stack_read_options", "topic_map_from_options"]
 
 force_option = click.option(
     "--force", is_flag=True, help="Overwrite an existing output file."
@@ -150,3 +150,18 @@ def fit_from_options(log_path: str, outputs: tuple[str, ...], **fit_opts: Any) -
     from ilctool.workflows.fit import fit_log
 
     return fit_log(log_path, outputs=outputs, **fit_log_options(**fit_opts))
+
+
+def stack_read_options(*, circles: int | None, settle: int, window: str | None,
+                       preset_name: str | None, topics_file: str | None, stamp: str = "header",
+                       fmt: str | None = None) -> dict[str, Any]:
+    """Keyword arguments of :func:`ilctool.workflows.stack.read_flight` from the fit options
+    (setpoint-offset commands: ``update`` with such a model, ``identify --method reference``,
+    ``predict``)."""
+    return {"topic_map": topic_map_from_options(preset_name, topics_file), "stamp": stamp,
+            "fmt": fmt, "settle": settle, "circles": circles, "window": parse_window(window)}
+
+
+frame_option = click.option(
+    "--frame", type=click.Choice(["inertial"]), default="inertial", show_default=True,
+    help="Frame of setpoint offsets and their error (x, y, z; m).")

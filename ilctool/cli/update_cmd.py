@@ -12,6 +12,7 @@ from ilctool.cli.options import (
     fit_log_options,
     fit_options,
     force_option,
+    frame_option,
     name_values,
     output_option,
 )
@@ -71,6 +72,7 @@ def format_update_table(result: UpdateResult) -> str:
 @click.option("--save-fit", type=click.Path(dir_okay=False), default=None,
               help="With LOG: also write the fit file.")
 @fit_options
+@frame_option
 @output_option("Corrections file to write.")
 @force_option
 def command(log_path: str | None, fit_path: str | None, model_path: str,
@@ -78,7 +80,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
             lam: float | None, smoothness: float, bounds: tuple[str, ...],
             trust_region: float | None, weights: tuple[str, ...], limits: tuple[str, ...],
             exports: tuple[str, ...], reference_path: str | None, save_fit: str | None,
-            output: str, force: bool, **fit_opts: Any) -> None:
+            output: str, force: bool, frame: str, **fit_opts: Any) -> None:
     """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
     the regularised, constrained cvxpy law.
 
@@ -103,7 +105,11 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         if path and Path(path).exists() and not force:
             raise OutputExistsError(f"{path}: already exists (use --force to overwrite)")
     model = read_model(model_path)
-    fit_kwargs = fit_log_options(**fit_opts) if log_path is not None else None
+    from ilctool.workflows.stack import is_setpoint_model
+
+    setpoints = is_setpoint_model(model)
+    fit_kwargs = (fit_log_options(**fit_opts) if log_path is not None and not setpoints
+                  else None)
     options: dict[str, Any] = {"rcond": rcond}
     if method == "cvxpy":
         weight_map = name_values(weights, "--weight", model.outputs)
@@ -118,6 +124,11 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     elif bounds or trust_region is not None or weights or lam is not None:
         raise click.UsageError("--bound, --trust-region, --weight and --lambda need "
                                "--method cvxpy")
+    if setpoints:
+        _update_setpoints(log_path, model_path, model, previous_path, gamma, method, options,
+                          name_values(limits, "--limit", model.inputs), save_fit, frame,
+                          exports, output, force, fit_opts)
+        return
     done = update_files(output, model_path=model_path, model=model, fit_path=fit_path,
                         log_path=log_path, fit_options=fit_kwargs, previous_path=previous_path,
                         gamma=gamma, method=method, options=options,
@@ -135,3 +146,36 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         click.echo(outcome.convergence.text())
     click.echo(f"wrote {output} (iteration {outcome.corrections.iteration}, method {method}, "
                f"gamma {gamma:g})")
+
+
+def _update_setpoints(log_path: str | None, model_path: str, model: Any,
+                      previous_path: str | None, gamma: float, method: str,
+                      options: dict[str, Any], limits: dict[str, float], save_fit: str | None,
+                      frame: str, exports: tuple[str, ...], output: str, force: bool,
+                      fit_opts: dict[str, Any]) -> None:
+    """``ilctool update LOG`` with a setpoint-offset model (:mod:`ilctool.workflows.stack`)."""
+    from ilctool.cli.options import stack_read_options
+    from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M, update_setpoints
+
+    if log_path is None:
+        raise click.UsageError("a setpoint-offset model learns from LOG, not --fit")
+    if exports:
+        raise click.UsageError("setpoint offsets: use ilctool export CORR --format setpoints")
+    read = stack_read_options(circles=fit_opts["circles"], settle=fit_opts["settle"],
+                              window=fit_opts["window"], preset_name=fit_opts["preset_name"],
+                              topics_file=fit_opts["topics_file"], stamp=fit_opts["stamp"],
+                              fmt=fit_opts["fmt"])
+    outcome, fit, _ = update_setpoints(
+        output, log_path=log_path, model_path=model_path, model=model,
+        previous_path=previous_path, order=fit_opts["order"], frame=frame, read_options=read,
+        gamma=gamma, method=method, options=options, limits=limits, save_fit=save_fit,
+        force=force)
+    rms = float(np.sqrt(np.sum(np.asarray(fit.rms) ** 2)))
+    click.echo(f"error against the nominal path: rms {rms:.4g} m (x {fit.rms[0]:.3g}, "
+               f"y {fit.rms[1]:.3g}, z {fit.rms[2]:.3g}) over laps {list(fit.circles)}")
+    click.echo(format_update_table(outcome.result))
+    click.echo("peak setpoint offset [m]: " + ", ".join(f"{k} {v:.3g}"
+                                                       for k, v in outcome.peaks.items())
+               + f" (limit {DEFAULT_OFFSET_LIMIT_M:g} m unless --limit)")
+    click.echo(f"wrote {output} (iteration {outcome.corrections.iteration}, setpoint offsets "
+               f"in the {frame} frame, method {method}, gamma {gamma:g})")

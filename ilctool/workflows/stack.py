@@ -54,7 +54,7 @@ if TYPE_CHECKING:
 __all__ = ["Flight", "Prediction", "FRAMES", "OFFSET_INPUTS", "DEFAULT_OFFSET_LIMIT_M",
            "DEFAULT_HARMONICS", "read_flight", "error_fit", "identify_reference",
            "is_setpoint_model", "model_at", "model_response", "update_setpoints", "predict",
-           "nominal_of", "export_corrections"]
+           "nominal_of", "export_corrections", "load_path"]
 
 log = logging.getLogger(__name__)
 
@@ -712,3 +712,35 @@ def predict(model: HarmonicModel, path: NominalPath, flight: Flight | None = Non
     spread = np.std(np.array(per_lap), axis=0, ddof=1) if len(per_lap) > 1 else None
     return replace(out, measured_inertial=mean,
                    measured_path=_to_path_frame(mean, theta, path), measured_spread=spread)
+
+
+def load_path(target: str, *, speed_m_s: float | None = None,
+              read_options: Mapping[str, Any] | None = None
+              ) -> tuple[NominalPath, Flight | None]:
+    """The setpoint path named by ``target``: a named path of :mod:`ilctool.sim.paths`
+    (period at ``speed_m_s``), a setpoint table CSV (``t,x,y,...``), or a log (its reference
+    as flown, and the flight).
+
+    Raises
+    ------
+    IlcError
+        Unreadable file or log; one line.
+    """
+    from ilctool.sim.paths import PATH_KINDS
+
+    if target in PATH_KINDS:
+        from ilctool.workflows.quad import path_source
+
+        src = path_source(target, speed_m_s=speed_m_s)
+        return NominalPath.from_function(src.path.position, src.period_s), None
+    if target.lower().endswith(".csv"):
+        from ilctool.io.setpoints import read_setpoints
+
+        try:
+            table = read_setpoints(target)
+        except IlcError:
+            table = None
+        if table is not None:
+            return NominalPath.from_samples(table.position, table.period_s), None
+    flight = read_flight(target, **dict(read_options or {}))
+    return nominal_of(flight), flight

@@ -1,0 +1,43 @@
+"""``ilctool export``: a corrections file for the flight side (shaped path or ROS 2 params)."""
+
+from __future__ import annotations
+
+import click
+
+from ilctool.cli.options import force_option, output_option
+
+__all__ = ["command", "FORMATS"]
+
+#: Export formats (io.export.PATH_EXPORTS and EXPORTS), listed without importing numpy.
+FORMATS = ("setpoints", "crazyflie", "ros2-params")
+
+
+@click.command("export", context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("corrections_path", metavar="CORR.json", type=click.Path(exists=True,
+                                                                          dir_okay=False))
+@click.option("--format", "kind", type=click.Choice(FORMATS), required=True,
+              help="setpoints: CSV t,x,y,z,vx,vy,vz,ax,ay,az of one period of the shaped path "
+                   "(row 0 = phase 0); crazyflie: the high-level commander's polynomial CSV; "
+                   "ros2-params: the coefficients as ROS 2 parameters.")
+@click.option("--rate", "rate_hz", type=float, default=100.0, show_default=True,
+              help="setpoints: table rate, Hz.")
+@click.option("--nominal", "nominal_only", is_flag=True,
+              help="The nominal path alone (no correction), in the same phase.")
+@output_option("File to write.")
+@force_option
+def command(corrections_path: str, kind: str, rate_hz: float, nominal_only: bool, output: str,
+            force: bool) -> None:
+    """Write what the flight side flies: the shaped path (nominal path + setpoint offsets) of
+    a corrections file written by ilctool update with a setpoint-offset model.
+
+    \b
+    Examples:
+      ilctool export corr1.json --format setpoints -o path1.csv
+      ilctool export corr1.json --format crazyflie -o traj1.csv
+      ilctool export corr1.json --format setpoints --nominal -o nominal.csv
+    """
+    from ilctool.workflows.stack import export_corrections
+
+    written = export_corrections(corrections_path, kind, output, nominal_only=nominal_only,
+                                 rate_hz=rate_hz, force=force)
+    click.echo(f"wrote {written} ({kind}{', nominal path' if nominal_only else ''})")

@@ -1,0 +1,73 @@
+"""``ilctool predict``: the error a path will have before it is flown, from a model."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import click
+
+from ilctool.cli.options import frame_option, stack_read_options
+
+__all__ = ["command"]
+
+
+@click.command("predict", context_settings={"help_option_names": ["-h", "--help"]})
+@click.argument("target", metavar="LOG_OR_PATH")
+@click.option("--model", "model_path", type=click.Path(exists=True, dir_okay=False),
+              required=True, help="Setpoint-offset model (identify --method reference).")
+@click.option("--speed", type=float, default=None,
+              help="Named path (circle, figure8, lissajous): mean speed, m/s (default 1).")
+@click.option("--circles", type=click.IntRange(min=1), default=None,
+              help="LOG: use the last M complete laps (default all after --settle).")
+@click.option("--settle", type=click.IntRange(min=0), default=1, show_default=True,
+              help="LOG: complete laps skipped at the start.")
+@click.option("--window", metavar="T0:T1", default=None, help="LOG: laps inside T0..T1 s.")
+@click.option("--preset", "preset_name", default=None, help="LOG: topic preset.")
+@click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
+              help="LOG: TOML topic map.")
+@click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
+              show_default=True, help="LOG: sample time.")
+@frame_option
+def command(target: str, model_path: str, speed: float | None, frame: str,
+            **read: Any) -> None:
+    """Predict position minus setpoint, (G(j k w) - 1) R_k per harmonic, for a path: a log
+    of it (its reference; the measured error is printed beside), a setpoint table (.csv) or
+    a named path. RMS per axis, inertial (x, y, z) and path frame (along-track, cross-track
+    (radial on a circle), normal).
+
+    \b
+    Examples:
+      ilctool predict --model model.json flight_slow.csv --preset nanobench
+      ilctool predict --model model.json figure8 --speed 1.5
+      ilctool predict --model model.json path1.csv
+    """
+    import numpy as np
+
+    from ilctool.io.files import read_model
+    from ilctool.workflows.stack import (
+        is_setpoint_model,
+        load_path,
+        predict,
+    )
+
+    model = read_model(model_path)
+    if not is_setpoint_model(model):
+        from ilctool.errors import MismatchError
+
+        raise MismatchError(f"{Path(model_path).name}: not a setpoint-offset model (inputs "
+                            f"{', '.join(model.inputs)})")
+    path, flight = load_path(target, speed_m_s=speed, read_options=stack_read_options(**read))
+    pred = predict(model, path, flight)  # type: ignore[arg-type]
+    rms = lambda x: np.sqrt(np.mean(np.asarray(x) ** 2, axis=0))  # noqa: E731
+    click.echo(f"path: period {path.period_s:.4g} s, {path.order} harmonics; frame {frame}")
+    click.echo(f"{'':>12}  {'x':>8}  {'y':>8}  {'z':>8}  {'along':>8}  {'cross':>8}  "
+               f"{'normal':>8}   [rms, m]")
+    rows = [("predicted", rms(pred.inertial), rms(pred.path_frame))]
+    if pred.measured_inertial is not None and pred.measured_path is not None:
+        rows.append(("measured", rms(pred.measured_inertial), rms(pred.measured_path)))
+    for label, a, b in rows:
+        click.echo(f"{label:>12}  " + "  ".join(f"{v:8.4f}" for v in (*a, *b)))
+    if pred.measured_spread is not None:
+        click.echo(f"{'lap spread':>12}  {'':>8}  {'':>8}  {'':>8}  "
+                   + "  ".join(f"{v:8.4f}" for v in pred.measured_spread))
