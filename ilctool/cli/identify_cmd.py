@@ -23,7 +23,7 @@ from ilctool.core.estimation import JacobianEstimate
 from ilctool.core.excitation import DESIGNS
 from ilctool.core.learning import DEFAULT_GAMMA, check_gamma
 from ilctool.errors import OutputExistsError
-from ilctool.io.topics import PRESETS
+from ilctool.io.topics import PRESET_NAMES
 from ilctool.workflows.identify_files import METHODS
 
 __all__ = ["command", "parse_log_args", "format_table"]
@@ -148,7 +148,7 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @click.option("--hold-phase", type=click.Choice(["middle", "start"]), default="middle",
               show_default=True,
               help="Where in each hold interval the flight system evaluates the correction.")
-@click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
+@click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
               help="Topic map preset (default: detected).")
 @click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
               help="Topic map TOML file.")
