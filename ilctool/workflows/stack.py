@@ -174,7 +174,7 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
 
     p = Path(path)
     name = p.name
-    with _open(p, fmt) as reader:
+    with _open(p, fmt, topic_map) as reader:
         infos = reader.topics()
         tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name)
         t0_ns = _start_ns(infos)
