@@ -196,7 +196,7 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
     ok_m = np.all(np.isfinite(meas.values), axis=1)
     source = {"file": name, "sha256": _sha256(p), "format": fmt_name, "preset": tmap.name,
               "topics": {k: v for k, v in topics.items() if v is not None}, "stamp": stamp}
-    return Flight(name=name, sha256=source["sha256"], t_ref=ref.t_s[ok_r],
+    return Flight(name=name, sha256=str(source["sha256"]), t_ref=ref.t_s[ok_r],
                   reference=ref.values[ok_r], t_meas=meas.t_s[ok_m], measured=meas.values[ok_m],
                   path=periodic, laps=laps, source=source)
 
