@@ -45,11 +45,8 @@ def command(target: str, model_path: str, speed: float | None, frame: str,
     import numpy as np
 
     from ilctool.io.files import read_model
-    from ilctool.workflows.stack import (
-        is_setpoint_model,
-        load_path,
-        predict,
-    )
+    from ilctool.workflows.predict import load_path, predict
+    from ilctool.workflows.stack import is_setpoint_model
 
     model = read_model(model_path)
     if not is_setpoint_model(model):

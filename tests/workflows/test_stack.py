@@ -60,7 +60,9 @@ def test_nanobench_fast_model_predicts_slow_along_track() -> None:
     slow = stack.read_flight(NANOBENCH / "B2_circle_slow_rep2.csv", **read)
     model, points, _ = stack.identify_reference([fast])
     assert all(p.se < 0.02 for p in points)
-    pred = stack.predict(model, stack.nominal_of(slow), slow)
+    from ilctool.workflows.predict import predict
+
+    pred = predict(model, stack.nominal_of(slow), slow)
     along_pred = float(np.sqrt(np.mean(pred.path_frame[:, 0] ** 2)))
     along_meas = float(np.sqrt(np.mean(pred.measured_path[:, 0] ** 2)))
     # one speed only fixes G at 1 rad/s; at 0.5 rad/s the prediction is within 20 %

@@ -1,0 +1,187 @@
+r"""``ilctool learn --vehicle quad``: the user's loop on the bundled quad, through the files.
+
+Each iteration is what a user of a real flight stack runs (:mod:`ilctool.workflows.stack`):
+
+1. iteration 0 flies the nominal path (``circle``, ``figure8``, ``lissajous`` or a ``t,x,y,z``
+   CSV) and ``identify --method reference`` makes the model from that first flight only;
+2. ``update LOG --model --previous`` measures the error against the nominal path and writes
+   ``corr<i>.json``;
+3. ``export corr<i>.json --format setpoints`` writes ``path<i>.csv``;
+4. the quad flies ``path<i>.csv`` (row 0 = phase 0) and logs ``flight<i>.mcap``.
+
+:func:`noise_floor` is the error learning cannot remove: corrections learned the same way on
+noise-free flights (scenario ``none``), then flown with the noise of the scenario.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ilctool.core.types import FourierFit
+from ilctool.errors import OutputExistsError
+
+__all__ = ["QuadIteration", "QuadLearning", "learn_quad", "noise_floor", "path_order"]
+
+
+@dataclass(frozen=True)
+class QuadIteration:
+    """One flight of the loop: its RMS 3-D error against the nominal path (m) and files."""
+
+    iteration: int
+    rms_m: float
+    log: Path
+    corrections: Path | None
+    setpoints: Path | None
+
+
+@dataclass(frozen=True)
+class QuadLearning:
+    """The loop: the iterations, the model file and the order learned."""
+
+    iterations: tuple[QuadIteration, ...]
+    model: Path
+    order: int
+
+    @property
+    def rms(self) -> list[float]:
+        return [it.rms_m for it in self.iterations]
+
+
+def path_order(points: list[Any]) -> int:
+    """The highest harmonic a reference contains (of the identification's points)."""
+    return max((int(p.k) for p in points), default=1)
+
+
+def _rms(fit: FourierFit) -> float:
+    return float(np.sqrt(np.sum(np.asarray(fit.rms) ** 2)))
+
+
+def learn_quad(path: str, out_dir: str | os.PathLike[str], *, iterations: int = 5,
+               gamma: float = 1.0, order: int | None = None, scenario: str = "default",
+               laps: float = 5.0, settle: int = 1, seed: int = 0,
+               model_path: str | os.PathLike[str] | None = None, force: bool = False,
+               on_iteration: Callable[[QuadIteration], None] | None = None) -> QuadLearning:
+    """Learn setpoint offsets for ``path`` on the bundled quad through the user's files.
+
+    Parameters
+    ----------
+    path : str
+        ``circle``, ``figure8``, ``lissajous`` (1 m/s) or a ``t,x,y,z`` CSV.
+    out_dir : path
+        Directory of every log, model, corrections and setpoint file.
+    iterations : int
+        Updates made (flights ``iterations + 1``).
+    gamma : float
+        Learning rate.
+    order : int, optional
+        Harmonics learned (default: the highest one the reference contains).
+    scenario : str
+        Quad scenario (``default``: wind, turbulence, motion-capture noise; ``none``).
+    laps, settle
+        Laps flown per flight and skipped before the error is measured.
+    seed : int
+        Flight ``i`` uses seed ``seed + i``.
+    model_path : path, optional
+        Use this setpoint-offset model instead of identifying one from flight 0.
+
+    Raises
+    ------
+    OutputExistsError
+        ``out_dir`` holds files and not ``force``.
+    IlcError
+        A flight, fit or update failed (one line).
+    """
+    from ilctool.io.files import write_model
+    from ilctool.workflows.quad import fly_quad, load_setpoints, path_source, quad_config
+    from ilctool.workflows.stack import (
+        error_fit,
+        export_corrections,
+        identify_reference,
+        nominal_of,
+        read_flight,
+        update_setpoints,
+    )
+
+    out = Path(out_dir)
+    if out.exists() and any(out.iterdir()) and not force:
+        raise OutputExistsError(f"{out}: not empty (use --force to reuse it)")
+    out.mkdir(parents=True, exist_ok=True)
+    read: dict[str, Any] = {"settle": settle}
+    log0 = out / "flight0.mcap"
+    fly_quad(quad_config(path_source(path), laps=laps, scenario=scenario, seed=seed), log0,
+             force=True)
+    flight0 = read_flight(log0, **read)
+    model = out / "model.json" if model_path is None else Path(model_path)
+    if model_path is None:
+        ident, points, _ = identify_reference([flight0])
+        write_model(model, ident, force=True)
+        if order is None:
+            order = path_order(points)
+    if order is None:
+        order = 1
+    records = [QuadIteration(0, _rms(error_fit(flight0, nominal_of(flight0), order)), log0,
+                             None, None)]
+    if on_iteration:
+        on_iteration(records[0])
+    previous: Path | None = None
+    for i in range(1, iterations + 1):
+        corr = out / f"corr{i}.json"
+        update_setpoints(corr, log_path=records[-1].log, model_path=model,
+                         previous_path=previous, order=order, read_options=read, gamma=gamma,
+                         force=True)
+        table_path = export_corrections(corr, "setpoints", out / f"path{i}.csv", force=True)
+        table, sha = load_setpoints(table_path)
+        log = out / f"flight{i}.mcap"
+        fly_quad(quad_config(table, laps=laps, scenario=scenario, seed=seed + i, iteration=i,
+                             setpoints_sha256=sha), log, force=True)
+        rms = _flight_rms(log, corr, order, read)
+        records.append(QuadIteration(i, rms, log, corr, table_path))
+        if on_iteration:
+            on_iteration(records[-1])
+        previous = corr
+    return QuadLearning(tuple(records), model, int(order))
+
+
+def _flight_rms(log: Path, corr: Path, order: int, read: dict[str, Any]) -> float:
+    """RMS error against the nominal path of a flight of the shaped path of ``corr``."""
+    from ilctool.io.files import read_corrections
+    from ilctool.workflows.stack import _nominal_from, error_fit, read_flight
+
+    c = read_corrections(corr)
+    nominal = _nominal_from(c, corr.name)
+    return _rms(error_fit(read_flight(log, **read), nominal, order,
+                          flown=nominal.shaped(c.r0, c.r, c.s)))
+
+
+def noise_floor(path: str, out_dir: str | os.PathLike[str], *, model_path: str | os.PathLike[str],
+                order: int, scenario: str = "default", iterations: int = 8, gamma: float = 1.0,
+                laps: float = 5.0, settle: int = 1, seed: int = 1000, force: bool = False
+                ) -> tuple[float, QuadLearning]:
+    """The error learning cannot remove: learn on noise-free flights (scenario ``none``), then
+    fly the last corrections in ``scenario``; returns that flight's RMS (m) and the run."""
+    from ilctool.io.files import read_corrections
+    from ilctool.workflows.quad import fly_quad, load_setpoints, quad_config
+    from ilctool.workflows.stack import export_corrections
+
+    clean = learn_quad(path, Path(out_dir) / "clean", iterations=iterations, gamma=gamma,
+                       order=order, scenario="none", laps=laps, settle=settle, seed=seed,
+                       model_path=model_path, force=force)
+    last = clean.iterations[-1].corrections
+    assert last is not None
+    read_corrections(last)
+    table_path = export_corrections(last, "setpoints", Path(out_dir) / "floor.csv", force=True)
+    table, sha = load_setpoints(table_path)
+    log = Path(out_dir) / "floor.mcap"
+    fly_quad(quad_config(table, laps=laps, scenario=scenario, seed=seed + 500,
+                         setpoints_sha256=sha), log, force=True)
+    rms = _flight_rms(log, last, order, {"settle": settle})
+    if not math.isfinite(rms):
+        raise ValueError("noise floor: no error measured")
+    return rms, clean
