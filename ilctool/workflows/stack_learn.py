@@ -10,7 +10,7 @@ Each iteration is what a user of a real flight stack runs (:mod:`ilctool.workflo
 4. the quad flies ``path<i>.csv`` (row 0 = phase 0) and logs ``flight<i>.mcap``.
 
 :func:`noise_floor` is the error learning cannot remove: corrections learned the same way on
-noise-free flights (scenario ``none``), then flown with the noise of the scenario.
+noise-free flights (the scenario without noise and turbulence), then flown with them.
 """
 
 from __future__ import annotations
@@ -18,16 +18,20 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ilctool.core.types import FourierFit
 from ilctool.errors import OutputExistsError
 
-__all__ = ["QuadIteration", "QuadLearning", "learn_quad", "noise_floor", "path_order"]
+if TYPE_CHECKING:
+    from ilctool.sim.quad.scenarios import QuadScenario
+
+__all__ = ["QuadIteration", "QuadLearning", "learn_quad", "noise_floor", "noise_free",
+           "path_order"]
 
 
 @dataclass(frozen=True)
@@ -64,7 +68,8 @@ def _rms(fit: FourierFit) -> float:
 
 
 def learn_quad(path: str, out_dir: str | os.PathLike[str], *, iterations: int = 5,
-               gamma: float = 1.0, order: int | None = None, scenario: str = "default",
+               gamma: float = 1.0, order: int | None = None,
+               scenario: str | QuadScenario = "default",
                laps: float = 5.0, settle: int = 1, seed: int = 0,
                model_path: str | os.PathLike[str] | None = None, force: bool = False,
                on_iteration: Callable[[QuadIteration], None] | None = None) -> QuadLearning:
@@ -160,18 +165,30 @@ def _flight_rms(log: Path, corr: Path, order: int, read: dict[str, Any]) -> floa
                           flown=nominal.shaped(c.r0, c.r, c.s)))
 
 
+def noise_free(scenario: str | QuadScenario) -> QuadScenario:
+    """``scenario`` without its random part (motion-capture noise, turbulence): the same
+    plant, wind and lags."""
+    from ilctool.sim.quad.scenarios import load_quad_scenario
+
+    scen = load_quad_scenario(scenario)
+    return replace(scen, name=f"{scen.name}-noise-free", noise=type(scen.noise)(),
+                   turbulence=type(scen.turbulence)())
+
+
 def noise_floor(path: str, out_dir: str | os.PathLike[str], *, model_path: str | os.PathLike[str],
-                order: int, scenario: str = "default", iterations: int = 8, gamma: float = 1.0,
-                laps: float = 5.0, settle: int = 1, seed: int = 1000, force: bool = False
-                ) -> tuple[float, QuadLearning]:
-    """The error learning cannot remove: learn on noise-free flights (scenario ``none``), then
-    fly the last corrections in ``scenario``; returns that flight's RMS (m) and the run."""
+                order: int, scenario: str | QuadScenario = "default", iterations: int = 8,
+                gamma: float = 1.0, laps: float = 5.0, settle: int = 1, seed: int = 1000,
+                force: bool = False) -> tuple[float, QuadLearning]:
+    """The error learning cannot remove: learn on noise-free flights (``scenario`` without
+    noise and turbulence, :func:`noise_free`), then fly the last corrections in ``scenario``
+    itself; returns that flight's RMS (m) and the noise-free run."""
     from ilctool.io.files import read_corrections
     from ilctool.workflows.quad import fly_quad, load_setpoints, quad_config
     from ilctool.workflows.stack import export_corrections
 
     clean = learn_quad(path, Path(out_dir) / "clean", iterations=iterations, gamma=gamma,
-                       order=order, scenario="none", laps=laps, settle=settle, seed=seed,
+                       order=order, scenario=noise_free(scenario), laps=laps, settle=settle,
+                       seed=seed,
                        model_path=model_path, force=force)
     last = clean.iterations[-1].corrections
     assert last is not None
