@@ -35,8 +35,9 @@ def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
               help="Updates to make (the first flight, iteration 0, has no correction).")
 @click.option("--gamma", type=float, default=DEFAULT_GAMMA, show_default=True,
               help="Learning rate, 0 < gamma <= 1.")
-@click.option("--order", type=click.IntRange(0, 10), default=1, show_default=True,
-              help="Fourier order N of fit and correction.")
+@click.option("--order", type=click.IntRange(0, 10), default=None,
+              help="Fourier order N of fit and correction (rig: default 1; quad: default the "
+                   "highest harmonic the nominal path contains).")
 @click.option("--scenario", default="paper", show_default=True,
               help="Simulator scenario: paper, noise-only, none, or a TOML file.")
 @click.option("--method", type=click.Choice(["pinv", "cvxpy"]), default="pinv",
@@ -52,10 +53,17 @@ def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
               help="Hard limit on a correction channel (stop if exceeded). Defaults: "
                    + ", ".join(f"{k}={v:g}" for k, v in DEFAULT_HARD_LIMITS.items()) + ".")
 @click.option("--no-noise-floor", is_flag=True, help="Skip the noise-floor flight.")
+@click.option("--vehicle", type=click.Choice(["rig", "quad"]), default="rig", show_default=True,
+              help="rig: the paper's pendulum rig; quad: the bundled quadrotor learning "
+                   "setpoint offsets through the user's files (identify --method reference "
+                   "-> update -> export -> fly the table).")
+@click.option("--path", "path_name", default="circle", show_default=True,
+              metavar="circle|figure8|lissajous|FILE.csv", help="quad: the nominal path.")
 @click.option("--force", is_flag=True, help="Reuse a non-empty output directory.")
-def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: str,
+def command(out_dir: str, iterations: int, gamma: float, order: int | None, scenario: str,
             method: str, seed: int, log_format: str, bounds: tuple[str, ...],
-            limits: tuple[str, ...], no_noise_floor: bool, force: bool) -> None:
+            limits: tuple[str, ...], no_noise_floor: bool, vehicle: str, path_name: str,
+            force: bool) -> None:
     """Fly the simulator, fit the error, update the corrections; repeat.
 
     Each iteration flies 2 settling + 3 measured circles (as the paper), fits the measured
@@ -67,7 +75,14 @@ def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: s
       ilctool learn --out run1
       ilctool learn --out run2 --iterations 5 --gamma 0.5 --method cvxpy --seed 3
       ilctool report run1
+      ilctool learn --vehicle quad --path figure8 --out fig8 --iterations 5 --gamma 1
     """
+    if vehicle == "quad":
+        _learn_quad(out_dir, path_name, iterations, gamma, scenario, seed, no_noise_floor,
+                    order, force)
+        return
+    if order is None:
+        order = 1
     if bounds and method != "cvxpy":
         raise click.UsageError("--bound needs --method cvxpy")
     hard = {**DEFAULT_HARD_LIMITS, **name_values(limits, "--limit", INPUT_NAMES)}
@@ -99,3 +114,31 @@ def command(out_dir: str, iterations: int, gamma: float, order: int, scenario: s
                    f"iteration is {last.peak_horizontal / fl.peak_horizontal:.2f}x the floor "
                    f"peak, {last.measured_norm / max(fl.measured_norm, 1e-12):.2f}x its |e|")
     click.echo(f"wrote {out_dir}/history.json; see `ilctool report {out_dir}`")
+
+
+def _learn_quad(out_dir: str, path_name: str, iterations: int, gamma: float, scenario: str,
+                seed: int, no_noise_floor: bool, order: int | None, force: bool) -> None:
+    """``learn --vehicle quad``: :func:`ilctool.workflows.stack_learn.learn_quad`."""
+    from pathlib import Path
+
+    from ilctool.workflows.stack_learn import QuadIteration, learn_quad, noise_floor
+
+    scen = "default" if scenario == "paper" else scenario
+    click.echo(f"learning setpoint offsets on the quad: path {path_name}, scenario {scen!r}, "
+               f"{iterations} iterations, gamma {gamma:g}; files in {out_dir}/")
+    click.echo(f"{'iter':>5}  {'rms [m]':>9}  setpoints flown")
+
+    def show(rec: QuadIteration) -> None:
+        click.echo(f"{rec.iteration:>5}  {rec.rms_m:9.4f}  "
+                   f"{rec.setpoints.name if rec.setpoints else 'nominal path'}")
+
+    run = learn_quad(path_name, out_dir, iterations=iterations, gamma=gamma, order=order,
+                     scenario=scen, seed=seed, force=force, on_iteration=show)
+    rms = run.rms
+    click.echo(f"order {run.order}; rms error against the nominal path {rms[0]:.4f} m -> "
+               f"{rms[-1]:.4f} m ({rms[0] / max(rms[-1], 1e-12):.1f}x); model {run.model.name}")
+    if not no_noise_floor:
+        floor, _ = noise_floor(path_name, Path(out_dir) / "noise_floor", model_path=run.model,
+                               order=run.order, scenario=scen, gamma=gamma, force=True)
+        click.echo(f"noise floor (learned without noise and turbulence, flown with them): "
+                   f"{floor:.4f} m; final iteration {rms[-1] / floor:.2f}x the floor")
