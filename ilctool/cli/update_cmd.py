@@ -108,6 +108,15 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     from ilctool.workflows.stack import is_setpoint_model
 
     setpoints = is_setpoint_model(model)
+    if not setpoints and previous_path is not None:
+        from ilctool.errors import MismatchError
+        from ilctool.io.files import read_corrections
+
+        prev = read_corrections(previous_path)
+        if prev.nominal:
+            raise MismatchError(f"{model_path}: model inputs ({', '.join(model.inputs)}) differ "
+                                f"from the setpoint offsets ({', '.join(prev.inputs)}) of "
+                                f"{previous_path}")
     fit_kwargs = (fit_log_options(**fit_opts) if log_path is not None and not setpoints
                   else None)
     options: dict[str, Any] = {"rcond": rcond}
