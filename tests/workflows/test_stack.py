@@ -1,5 +1,7 @@
 """workflows.stack: the user's loop on the bundled quad through files, and one-line errors."""
 
+import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +50,19 @@ def test_quad_figure8_loop_through_files(tmp_path: Path) -> None:
     with pytest.raises(IlcError, match="order"):
         stack.update_setpoints(tmp_path / "bad.json", log_path=tmp_path / "f2.mcap",
                                model_path=tmp_path / "m.json", previous_path=prev, order=3)
+    # another period in the previous corrections, another frame in the model: one line each
+    doc = json.loads((tmp_path / "c2.json").read_text())
+    doc["nominal"]["period_s"] *= 1.5
+    (tmp_path / "c_other.json").write_text(json.dumps(doc))
+    with pytest.raises(IlcError, match="period"):
+        stack.update_setpoints(tmp_path / "bad.json", log_path=tmp_path / "f2.mcap",
+                               model_path=tmp_path / "m.json",
+                               previous_path=tmp_path / "c_other.json", order=2)
+    write_model(tmp_path / "m_path.json",
+                replace(model, parameters={**model.parameters, "frame": "path"}))
+    with pytest.raises(IlcError, match="frame"):
+        stack.update_setpoints(tmp_path / "bad.json", log_path=tmp_path / "f2.mcap",
+                               model_path=tmp_path / "m_path.json", previous_path=prev, order=2)
     assert not (tmp_path / "bad.json").exists()
 
 
