@@ -22,7 +22,6 @@ from ilctool.core.convergence import iterations_to_reduce
 from ilctool.core.estimation import JacobianEstimate
 from ilctool.core.excitation import DESIGNS
 from ilctool.core.learning import DEFAULT_GAMMA, check_gamma
-from ilctool.errors import OutputExistsError
 from ilctool.io.topics import PRESET_NAMES
 from ilctool.workflows.identify_files import METHODS
 
@@ -213,9 +212,12 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     that every harmonic has a value: a setpoint-offset model (inputs x, y, z) for ilctool
     update and ilctool export. --settle and --circles count laps of the periodic path.
     """
+    from ilctool.io.files import check_outputs
+
     check_gamma(gamma)
-    if Path(output).exists() and not force:
-        raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
+    check_outputs([output], force=force, inputs=[
+        *(part for item in logs for part in item.split("=")), *corrections_paths, prior_path,
+        reference_path, topics_file, fly_dir])
     if method == "reference":
         _identify_reference(logs, output, circles=circles, settle=settle, window=window,
                             preset_name=preset_name, topics_file=topics_file, frame=frame,
@@ -351,7 +353,10 @@ def _identify_reference(logs: Sequence[str], output: str, *, circles: int, settl
                       else "") + ")")
     if reference_path is not None:
         ref = read_model(reference_path)
-        ref_h = model_at(ref, model.omega, harmonics) if hasattr(ref, "J") else None
+        from ilctool.core.types import HarmonicModel
+
+        ref_h = (model_at(ref, model.omega, harmonics) if isinstance(ref, HarmonicModel)
+                 else None)
         if ref_h is None:
             raise click.UsageError("--reference-model: needs a harmonic-form setpoint model")
         for k in range(1, harmonics + 1):

@@ -7,7 +7,6 @@ ordered by the iteration recorded in their source (or by file name).
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +17,7 @@ import numpy as np
 from ilctool.core.types import FourierFit
 from ilctool.errors import FileFormatError
 from ilctool.io.files import load_document, read_fit
+from ilctool.io.safe_load import load_json
 
 __all__ = ["IterationRow", "RunHistory", "coefficient_norms", "load_run", "format_table"]
 
@@ -41,6 +41,8 @@ class IterationRow:
     fit: FourierFit
     log_path: Path | None = None
     corrections_path: Path | None = None
+    verdict: str | None = None
+    action: str | None = None
 
     @property
     def norms(self) -> dict[str, Any]:
@@ -70,6 +72,7 @@ def _row(directory: Path, entry: dict[str, Any], default_iter: int) -> Iteration
         log_path=directory / entry["log"] if entry.get("log") else None,
         corrections_path=(directory / entry["corrections_flown"]
                           if entry.get("corrections_flown") else None),
+        verdict=entry.get("verdict"), action=entry.get("action"),
     )
 
 
@@ -93,8 +96,8 @@ def load_run(directory: str | os.PathLike[str]) -> RunHistory:
     fits: list[tuple[int, Path, FourierFit]] = []
     for path in sorted(d.glob("*.json")):
         try:
-            head = json.loads(path.read_text(encoding="utf-8"))
-        except (ValueError, UnicodeDecodeError, OSError):
+            head = load_json(path)
+        except FileFormatError:
             continue
         if isinstance(head, dict) and head.get("format") == "ilctool.fit/1":
             fit = read_fit(path)
@@ -126,6 +129,9 @@ def format_table(run: RunHistory) -> str:
         pz = row.peak_of("w")
         text += f"  {ph if ph is not None else float('nan'):>8.4f}"
         text += f"  {pz if pz is not None else float('nan'):>8.4f}"
+        if row.verdict == "diverged" or row.action == "rollback":
+            # the monitor: the error grew against the prediction (issue 15)
+            text += f"  {(row.verdict or '').upper()} {row.action or ''}".rstrip()
         return text
 
     for row in run.rows:

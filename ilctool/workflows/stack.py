@@ -52,7 +52,7 @@ if TYPE_CHECKING:
 
 __all__ = ["Flight", "FRAMES", "OFFSET_INPUTS", "DEFAULT_OFFSET_LIMIT_M",
            "DEFAULT_HARMONICS", "read_flight", "error_fit", "identify_reference",
-           "is_setpoint_model", "model_at", "model_response", "update_setpoints",
+           "is_setpoint_model", "auto_order", "model_at", "model_response", "update_setpoints",
            "nominal_of", "export_corrections", "POOLS", "NOMINAL_ORDER"]
 
 log = logging.getLogger(__name__)
@@ -307,6 +307,16 @@ def model_response(model: HarmonicModel) -> list[SecondOrderDelay] | None:
         return [SecondOrderDelay.from_dict(fits[a]) for a in OFFSET_INPUTS]
     except (KeyError, TypeError):
         raise ModelError("model: reference_fit needs entries x, y, z") from None
+
+
+def auto_order(model: HarmonicModel) -> int:
+    """``--order auto`` for a setpoint-offset model: the highest harmonic at which its
+    reference identification measured ``G`` (1 if it has no such record)."""
+    points = model.parameters.get("points") or []
+    try:
+        return max([int(p["k"]) for p in points] or [1])
+    except (KeyError, TypeError, ValueError):
+        return 1
 
 
 def model_at(model: HarmonicModel, omega: float, order: int) -> HarmonicModel:
@@ -567,8 +577,12 @@ def update_setpoints(
                   "previous": None if previous_path is None else _file_ref(previous_path)}
     outcome = update(fit, harmonic, previous, gamma=gamma, method=method, options=options,
                      limits=hard, provenance=provenance)
-    corr = replace(outcome.result.corrections, nominal=nominal.as_dict(), frame=frame)
-    outcome = replace(outcome, result=replace(outcome.result, corrections=corr))
+    corr = replace(outcome.corrections, nominal=nominal.as_dict(), frame=frame)
+    outcome = replace(
+        outcome,
+        result=None if outcome.result is None else replace(outcome.result, corrections=corr),
+        supervised=(None if outcome.supervised is None
+                    else replace(outcome.supervised, corrections=corr)))
     if save_fit:
         write_fit(save_fit, fit, force=force)
     written = write_corrections(output, corr, force=force)

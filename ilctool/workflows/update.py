@@ -1,8 +1,11 @@
 r"""From a fit (or a log) and a model to the next corrections: one learning step.
 
 :func:`update` is the step in memory: the learning law of :func:`ilctool.core.learning.update`
-(:math:`\delta_k = -\gamma J_k^{+} e_k`, Eq. 25, or the regularised cvxpy law), the divergence
-warning (measured error against what the previous update predicted), the hard amplitude limits
+(:math:`\delta_k = -\gamma J_k^{+} e_k`, Eq. 25, or the regularised cvxpy law; with
+``law="kalman"`` on the Kalman estimate of the repeatable error, :mod:`ilctool.core.kalman`),
+the convergence monitor (measured error against what the previous update predicted, in units of
+the standard errors, :mod:`ilctool.core.monitor`; optionally a rollback to the best corrections
+so far, found by :mod:`ilctool.workflows.monitored`), the hard amplitude limits
 and, given a second model taken as the truth, the robust convergence report
 (:func:`~ilctool.core.convergence.convergence_radii`). :func:`update_files` is the same step
 over files, as ``ilctool update`` runs it: fit the log (or read the fit), read the model and
@@ -31,9 +34,13 @@ from ilctool.core.learning import (
     UpdateResult,
     check_limits,
     model_jacobians,
-    prediction_warning,
 )
-from ilctool.core.learning import update as learning_update
+from ilctool.core.monitor import (
+    DEFAULT_ALPHA,
+    DEFAULT_MODEL_UNCERTAINTY,
+    Candidate,
+    SupervisedResult,
+)
 from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError, OutputExistsError
 
@@ -83,28 +90,35 @@ class UpdateOutcome:
 
     Attributes
     ----------
-    result : UpdateResult
-        The corrections and the per-harmonic record of the learning law.
+    result : UpdateResult or None
+        The per-harmonic record of the learning law (None after a rollback: no step).
     peaks : dict
         Peak of :math:`|\\hat v(\\theta)|` per input channel of the new corrections.
     warning : str or None
-        The divergence warning (measured error far above the previous prediction).
+        The monitor's message when the flight was not as predicted (the error grew, or
+        differs from the prediction), else None.
     convergence : Convergence or None
         The robust convergence report, when a reference model was given.
+    supervised : SupervisedResult or None
+        The monitor's verdict and action (:func:`ilctool.core.monitor.supervised_update`).
     """
 
-    result: UpdateResult
+    result: UpdateResult | None
     peaks: dict[str, float]
     warning: str | None
     convergence: Convergence | None
+    supervised: SupervisedResult | None = None
 
     @property
     def corrections(self) -> Corrections:
+        if self.supervised is not None:
+            return self.supervised.corrections
+        assert self.result is not None
         return self.result.corrections
 
     @property
     def steps(self) -> tuple[HarmonicStep, ...]:
-        return self.result.steps
+        return () if self.result is None else self.result.steps
 
 
 def hard_limits(model: Model, limits: Mapping[str, float] | None = None) -> dict[str, float]:
@@ -142,7 +156,10 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
            options: Mapping[str, Any] | None = None,
            limits: Mapping[str, float] | None = None,
            reference: Model | None = None, reference_label: str = "the reference model",
-           provenance: Mapping[str, Any] | None = None) -> UpdateOutcome:
+           provenance: Mapping[str, Any] | None = None, law: str = "fixed",
+           process_noise: float | None = None,
+           model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY, alpha: float = DEFAULT_ALPHA,
+           on_divergence: str = "warn", history: Sequence[Candidate] = ()) -> UpdateOutcome:
     r"""One learning step in memory: the next corrections from a fit and a model.
 
     Parameters
@@ -166,6 +183,15 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
         A second model taken as the truth: report the robust convergence condition.
     provenance : mapping, optional
         Recorded in the corrections.
+    law : str
+        ``fixed`` (gamma on the measured error) or ``kalman`` (``--gamma auto``: gamma on the
+        Kalman estimate of the repeatable error; its state travels in the corrections).
+    process_noise, model_uncertainty, alpha, on_divergence
+        Of the Kalman law and the monitor: see
+        :func:`ilctool.core.monitor.supervised_update`.
+    history : sequence of Candidate
+        Corrections flown before, with their measurements (for ``on_divergence="rollback"``;
+        :func:`ilctool.workflows.monitored.history_from_chain`).
 
     Returns
     -------
@@ -178,17 +204,22 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
     LimitError
         The new correction exceeds a hard limit (nothing to write).
     """
-    warning = prediction_warning(fit, previous)
+    from ilctool.workflows.monitored import monitored_update
+
+    sup = monitored_update(fit, model, previous, history=history, law=law, gamma=gamma,
+                           method=method, options=options, provenance=provenance,
+                           process_noise=process_noise, model_uncertainty=model_uncertainty,
+                           alpha=alpha, on_divergence=on_divergence)
+    warning = sup.message()
     if warning:
         log.warning("warning: %s", warning)
-    result = learning_update(fit, model, previous, gamma=gamma, method=method, options=options,
-                             provenance=provenance)
-    peaks = check_limits(result.corrections, hard_limits(model, limits))
+    peaks = check_limits(sup.corrections, hard_limits(model, limits))
     conv = None
     if reference is not None:
         rcond = float((options or {}).get("rcond", DEFAULT_RCOND))
         conv = convergence(model, reference, fit.order, gamma, rcond, reference_label)
-    return UpdateOutcome(result=result, peaks=peaks, warning=warning, convergence=conv)
+    return UpdateOutcome(result=sup.update, peaks=peaks, warning=warning, convergence=conv,
+                         supervised=sup)
 
 
 @dataclass(frozen=True, eq=False)
@@ -242,6 +273,11 @@ def update_files(
     save_fit: str | os.PathLike[str] | None = None,
     exports: Sequence[str] = (),
     force: bool = False,
+    law: str = "fixed",
+    process_noise: float | None = None,
+    alpha: float = DEFAULT_ALPHA,
+    on_divergence: str = "warn",
+    history_dir: str | os.PathLike[str] | None = None,
 ) -> UpdateFiles:
     """One learning step over files (``ilctool update``).
 
@@ -267,6 +303,11 @@ def update_files(
         Export formats (:data:`ilctool.io.export.EXPORTS`) written beside ``output``.
     force : bool
         Overwrite existing outputs.
+    law, process_noise, alpha, on_divergence
+        As for :func:`update`.
+    history_dir : path, optional
+        Directory of earlier corrections files to roll back to (default: the chain of
+        ``previous_path`` files, read only for ``on_divergence="rollback"``).
 
     Raises
     ------
@@ -313,8 +354,15 @@ def update_files(
         "model": _ref(model_path),
         "previous": None if previous_path is None else _ref(previous_path),
     }
+    from ilctool.workflows.monitored import history_from_chain, history_from_dir
+
+    history = (history_from_dir(history_dir) if history_dir is not None else
+               history_from_chain(previous_path)
+               if previous_path is not None and on_divergence == "rollback" else [])
     outcome = update(fit, model, previous, gamma=gamma, method=method, options=options,
-                     limits=limits, provenance=provenance)
+                     limits=limits, provenance=provenance, law=law,
+                     process_noise=process_noise, alpha=alpha, on_divergence=on_divergence,
+                     history=history)
     reference, label = _reference_model(model, model_path, reference_path)
     if reference is not None:
         rcond = float((options or {}).get("rcond", DEFAULT_RCOND))

@@ -47,6 +47,7 @@ def test_verdicts():
     assert "grew" in grown.message(3)
     slower = assess([np.array([0.04, 0.0])], [np.array([0.01, 0.0])], S, before=0.05)
     assert slower.verdict == "inconsistent" and not slower.diverged
+    assert slower.message(2) is None  # shrinking, only more slowly: recorded, not reported
     ok = assess([np.array([0.0105, 0.0])], [np.array([0.01, 0.0])], S)
     assert ok.verdict == "ok" and ok.message(1) is None
     first = assess([np.array([0.1, 0.0])], None, None)
@@ -184,3 +185,21 @@ def test_monitor_record_describes_the_flown_corrections():
     np.testing.assert_allclose(cand.estimate[0], fit.a0)
     assert cand.measured_norm == pytest.approx(np.linalg.norm(fit.a0))
     assert candidate_from_record(Corrections.zero(0, 1.0, ("x", "y")), {}, {}) is None
+
+
+def test_records_that_do_not_fit_are_not_candidates():
+    """A monitor record with a covariance of the wrong shape, or history of another run
+    (other inputs), is ignored rather than rolled back to."""
+    zero = Corrections.zero(0, 1.0, ("x", "y"))
+    bad = {"estimate": {"outputs": ["u", "v"], "a0": [0.1, 0.2], "a": [], "b": []},
+           "estimate_covariance": [[[1.0]]], "measured_norm": 0.2}
+    assert candidate_from_record(zero, bad, {}) is None
+    other = Candidate(Corrections.zero(0, 1.0, ("p", "q")), 0.0, [np.zeros(2)], [np.eye(2)], {})
+    J = [np.eye(2)]
+    first = supervised_update(_linear_flight(np.random.default_rng(0), J, [np.array([0.1, 0.1])],
+                                             zero, 1e-3), J, inputs=("x", "y"), omega=1.0)
+    grown = _linear_flight(np.random.default_rng(1), J, [np.array([1.0, 1.0])],
+                           first.corrections, 1e-3)
+    out = supervised_update(grown, J, inputs=("x", "y"), omega=1.0, previous=first.corrections,
+                            history=[other], on_divergence="rollback")
+    assert out.assessment.diverged and out.action == "step"

@@ -1,0 +1,363 @@
+"""Many logs at once: fit, update or inspect an archive or a fleet, on Dask.
+
+>>> result = run_batch(["archive/a.mcap", "archive/b.bag"], "out", BatchSettings("fit"),
+...                    workers=2)                                     # doctest: +SKIP
+>>> result.counts                                                     # doctest: +SKIP
+{'ok': 2, 'skipped': 0, 'error': 0}
+
+Tasks
+-----
+One task per log, :func:`process_log`: it receives the log's path, its output name, the
+output directory and the :class:`BatchSettings` (all small), and returns the log's
+:class:`BatchRow` rows (one per vehicle). Every output is written by the task, atomically
+(:mod:`ilctool.io.files`), so a killed batch leaves whole files or none; nothing large travels
+through the scheduler. The same task runs on a :class:`distributed.LocalCluster` of processes
+(``workers=N``, one thread each), on an existing cluster (``scheduler="tcp://host:8786"``;
+the workers must see the logs and the output directory under the same paths), or in this
+process (``workers=0``, for debugging).
+
+Outputs
+-------
+Per log ``L`` with output name ``NAME`` (:func:`output_names`), and per vehicle ``V`` when the
+log holds several (``NAME.V``):
+
+============ ===================================================================================
+kind         files in the output directory
+============ ===================================================================================
+``fit``      ``NAME.fit.json``: what ``ilctool fit L`` writes (byte for byte)
+``update``   ``NAME.fit.json`` (outputs of the model) and ``NAME.corrections.json``: what
+             ``ilctool update L --model M [--previous P]`` writes, ``P`` being
+             ``PREVIOUS/NAME.corrections.json`` (the per-log ``--previous`` convention: the
+             output directory of the batch that computed the corrections the logs flew)
+``inspect``  ``NAME.inspect.json``: ``{"sha256", "vehicle", "stamp", "description"}`` with
+             the description of ``ilctool inspect --json``
+============ ===================================================================================
+
+plus ``summary.parquet`` and ``summary.csv`` (:data:`SUMMARY_COLUMNS`, one row per log and
+vehicle). A log that cannot be done (unreadable, a missing topic, no circle, ...) is a row with
+status ``error`` and its one-line message; the others go on.
+
+Resuming
+--------
+An output is *up to date* when it records the sha256 of the log it came from (``source.sha256``
+of a fit, ``provenance.fit.sha256`` of corrections, ``sha256`` of an inspect file) and the
+settings that matter (order, outputs, circles, settle, iteration, stamp, topic map; the model's
+and the previous corrections' sha256 for an update). Re-running a batch skips up-to-date
+outputs (status ``skipped``, the row filled from the output), so an interrupted batch resumes
+where it stopped. An existing output that is not up to date is an error row unless
+``force``; ``force`` redoes everything.
+
+Vehicles
+--------
+``vehicles="auto"`` looks for several vehicles in each log (:mod:`ilctool.io.vehicles`): two or
+more give one output per vehicle; otherwise the log is done as a single-vehicle log (the preset
+auto-detected as ``ilctool fit`` does). A tuple of names asks for those vehicles in every log
+(each a row, an error where the log lacks it); ``None`` never splits a log.
+"""
+import glob
+import hashlib
+import io
+import logging
+import os
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ilctool.errors import IlcError, OutputError
+from ilctool.workflows.batch_task import (
+    BATCH_KINDS,
+    SUMMARY_COLUMNS,
+    BatchRow,
+    BatchSettings,
+    error_message,
+    process_log,
+    safe_name,
+)
+
+__all__ = ["BATCH_KINDS", "SCHEDULER_TIMEOUT_S", "SUMMARY_COLUMNS", "SUMMARY_NAME", "BatchRow",
+           "BatchResult", "BatchSettings", "SchedulerError", "default_workers", "expand_logs",
+           "output_names", "process_log", "run_batch", "write_summary"]
+
+log = logging.getLogger(__name__)
+
+#: Seconds to wait for an existing scheduler (``--scheduler``) to answer.
+SCHEDULER_TIMEOUT_S = 10
+
+
+class SchedulerError(IlcError, ConnectionError):
+    """The Dask scheduler given cannot be reached."""
+
+
+#: File stem of the summary tables.
+SUMMARY_NAME = "summary"
+#: Suffixes dropped from a log's file name to make its output name.
+_LOG_SUFFIXES = frozenset({".mcap", ".bag", ".ulg", ".csv", ".parquet", ".db3"})
+
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """The rows of a batch (in the order of the logs) and the summary files written."""
+
+    rows: tuple[BatchRow, ...]
+    summary_parquet: Path
+    summary_csv: Path
+    seconds: float = 0.0
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def frame(self) -> Any:
+        """The summary as a :class:`pandas.DataFrame`."""
+        return _frame(self.rows)
+
+
+# ------------------------------------------------------------------------------------------
+# logs and names
+# ------------------------------------------------------------------------------------------
+def expand_logs(patterns: Iterable[str], exclude: Path | str | None = None
+                ) -> tuple[list[Path], list[str]]:
+    """The logs matched by shell-style patterns (``**`` recursive), and the patterns that
+    matched nothing.
+
+    A pattern that names an existing path is that path. A directory matched by a pattern is a
+    log only if it is a ROS 2 bag (holds ``metadata.yaml``), and then the files inside it are
+    not logs of their own. Hidden names and paths inside ``exclude`` (the output directory)
+    are left out; duplicates are kept once, in the order first matched.
+    """
+    ex = _abs(exclude) if exclude is not None else None
+    found: dict[Path, None] = {}
+    empty: list[str] = []
+    for pattern in patterns:
+        p = Path(pattern)
+        if p.exists():
+            hits = [p]
+        else:
+            hits = [h for h in map(Path, sorted(glob.glob(pattern, recursive=True)))
+                    if not h.name.startswith(".") and (h.is_file() or _is_bag(h))]
+        if not hits:
+            empty.append(pattern)
+        for h in hits:
+            r = _abs(h)
+            if ex is not None and (r == ex or ex in r.parents):
+                continue
+            found.setdefault(r, None)
+    paths = list(found)
+    bags = {p for p in paths if p.is_dir()}
+    return [p for p in paths if not any(d in p.parents for d in bags)], empty
+
+
+def _abs(path: Path | str) -> Path:
+    """The absolute path, symbolic links kept (a link is a log of its own name)."""
+    return Path(os.path.abspath(path))
+
+
+def _is_bag(path: Path) -> bool:
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
+def _stem(path: Path) -> str:
+    return path.stem if path.suffix.lower() in _LOG_SUFFIXES and not path.is_dir() \
+        else path.name
+
+
+def output_names(logs: Sequence[Path | str]) -> list[str]:
+    """Output names of logs: stable (from the path only) and distinct.
+
+    A log's name is its file name without the log suffix (``flight03.mcap`` -> ``flight03``;
+    a bag directory keeps its name). Logs whose names collide get the full file name
+    (``flight.mcap``, ``flight.bag``), then as many parent directories as needed
+    (``day1__flight.mcap``). Characters other than letters, digits and ``_.+-`` become ``_``.
+    """
+    paths = [_abs(p) for p in logs]
+
+    def name(p: Path, level: int) -> str:
+        if level == 0:
+            return safe_name(_stem(p))
+        parts = p.parts[1:][-level:] if level <= len(p.parts) - 1 else p.parts[1:]
+        return "__".join(safe_name(x) for x in parts)
+
+    levels = [0] * len(paths)
+    for _ in range(64):
+        names = [name(p, lv) for p, lv in zip(paths, levels, strict=True)]
+        groups: dict[str, list[int]] = {}
+        for i, n in enumerate(names):
+            groups.setdefault(n, []).append(i)
+        clash = [i for g in groups.values() if len(g) > 1 for i in g]
+        if not clash:
+            return names
+        for i in clash:
+            levels[i] += 1
+    # sanitising merged different paths: make them distinct with a hash of the path
+    return [f"{n}-{hashlib.sha256(str(p).encode()).hexdigest()[:8]}"
+            for n, p in zip(names, paths, strict=True)]
+
+
+
+# ------------------------------------------------------------------------------------------
+# the batch
+# ------------------------------------------------------------------------------------------
+def _frame(rows: Sequence[BatchRow]) -> Any:
+    import pandas as pd
+
+    frame = pd.DataFrame([asdict(r) for r in rows], columns=list(SUMMARY_COLUMNS))
+    return frame.astype({"laps": "int64", "seconds": "float64"})
+
+
+def write_summary(rows: Sequence[BatchRow], out_dir: Path | str) -> tuple[Path, Path]:
+    """Write ``summary.parquet`` and ``summary.csv`` (atomically, replacing older ones)."""
+    from ilctool.io.files import atomic_write_bytes, atomic_write_text
+
+    frame = _frame(rows)
+    out = Path(out_dir)
+    buf = io.BytesIO()
+    frame.to_parquet(buf, index=False)
+    parquet = atomic_write_bytes(out / f"{SUMMARY_NAME}.parquet", buf.getvalue(), force=True)
+    csv = atomic_write_text(out / f"{SUMMARY_NAME}.csv", frame.to_csv(index=False), force=True)
+    return parquet, csv
+
+
+def _check(settings: BatchSettings) -> None:
+    """Refuse, before any task runs, what would fail every log (model, previous directory)."""
+    from ilctool.core.segmentation import SegmentOptions
+    from ilctool.errors import FileFormatError
+    from ilctool.io.files import read_model
+
+    SegmentOptions(circles=settings.circles, settle=settings.settle, window=settings.window,
+                   iteration=settings.iteration, outputs=settings.outputs,
+                   max_gap_s=settings.max_gap_s, min_radius_m=settings.min_radius_m,
+                   pendulum_length_m=settings.pendulum_length_m)
+    if settings.kind == "update":
+        assert settings.model is not None
+        read_model(settings.model)
+        if settings.previous is not None and not Path(settings.previous).is_dir():
+            raise FileFormatError(f"{settings.previous}: no such directory of previous "
+                                  "corrections")
+
+
+def default_workers() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+def _absolute(settings: BatchSettings) -> BatchSettings:
+    from dataclasses import replace
+
+    changes: dict[str, Any] = {}
+    for key in ("model", "previous"):
+        value = getattr(settings, key)
+        if value is not None:
+            changes[key] = str(_abs(value))
+    return replace(settings, **changes)
+
+
+def run_batch(
+    logs: Sequence[Path | str],
+    out_dir: Path | str,
+    settings: BatchSettings,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    progress: Callable[[int, int, list[BatchRow]], None] | None = None,
+) -> BatchResult:
+    """Do ``settings.kind`` to every log, one task per log, and write the summary.
+
+    Parameters
+    ----------
+    logs : sequence of path
+        The logs (files or bag directories); see :func:`expand_logs` for patterns.
+    out_dir : path
+        Output directory (created).
+    settings : BatchSettings
+    workers : int, optional
+        Worker processes of a local Dask cluster (one thread each); default the cores
+        available; ``0`` runs the tasks in this process, one after the other.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://host:8786``) instead of a local
+        cluster. The workers must see the logs and ``out_dir`` under the same paths.
+    client : distributed.Client, optional
+        An existing client to submit to (neither created nor closed here).
+    progress : callable, optional
+        ``progress(done, total, rows)`` after each log.
+
+    Returns
+    -------
+    BatchResult
+        Rows in the order of ``logs`` (a log's vehicles in the order found).
+
+    Raises
+    ------
+    IlcError
+        What would fail every log: an unreadable model, a missing ``previous`` directory, an
+        unwritable output directory. Bad logs are rows, never exceptions.
+    """
+    t0 = time.perf_counter()
+    paths = [_abs(p) for p in logs]
+    names = output_names(paths)
+    out = _abs(out_dir)
+    settings = _absolute(settings)
+    _check(settings)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise OutputError(f"{out}: cannot create the output directory "
+                          f"({err.strerror or err})") from None
+    results: list[list[BatchRow] | None] = [None] * len(paths)
+
+    def done(i: int, rows: list[BatchRow]) -> None:
+        results[i] = rows
+        if progress is not None:
+            progress(sum(r is not None for r in results), len(paths), rows)
+
+    if client is None and scheduler is None and workers == 0:
+        for i, (p, n) in enumerate(zip(paths, names, strict=True)):
+            done(i, process_log(str(p), n, str(out), settings))
+    else:
+        _on_dask(paths, names, out, settings, done, workers=workers, scheduler=scheduler,
+                 client=client)
+    rows = tuple(r for group in results for r in (group or ()))
+    parquet, csv = write_summary(rows, out)
+    counts = {k: sum(r.status == k for r in rows) for k in ("ok", "skipped", "error")}
+    return BatchResult(rows=rows, summary_parquet=parquet, summary_csv=csv,
+                       seconds=time.perf_counter() - t0, counts=counts)
+
+
+def _on_dask(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
+             done: Callable[[int, list[BatchRow]], None], *, workers: int | None,
+             scheduler: str | None, client: Any) -> None:
+    """Submit one :func:`process_log` per log and hand each result to ``done``."""
+    import contextlib
+
+    from distributed import Client, LocalCluster, as_completed
+
+    with contextlib.ExitStack() as stack:
+        if client is None:
+            if scheduler is not None:
+                try:
+                    client = stack.enter_context(Client(scheduler,
+                                                        timeout=SCHEDULER_TIMEOUT_S))
+                except (OSError, ValueError, TypeError) as err:
+                    raise SchedulerError(f"{scheduler}: cannot connect to the Dask scheduler "
+                                         f"({error_message(err)})") from None
+            else:
+                n = default_workers() if workers is None else max(1, workers)
+                cluster = stack.enter_context(LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=True,
+                    dashboard_address=":0", silence_logs=logging.ERROR))
+                client = stack.enter_context(Client(cluster))
+        futures = client.map(process_log, [str(p) for p in paths], list(names),
+                             out_dir=str(out), settings=settings, pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in as_completed(futures):
+            i = index[fut.key]
+            try:
+                rows = fut.result()
+            except Exception as err:  # noqa: BLE001 - a worker died on this log (KilledWorker)
+                rows = [BatchRow(log=str(paths[i]), output=names[i],
+                                 message=f"task failed: {error_message(err)}")]
+            done(i, rows)
+            fut.release()
