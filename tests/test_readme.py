@@ -46,7 +46,13 @@ def bash_lines(text: str) -> list[str]:
 def readme_commands(text: str) -> list[str]:
     """The ``ilctool`` lines to run (without those marked ``# not run in tests``)."""
     return [ln for ln in bash_lines(text)
-            if ln.startswith("ilctool ") and not ln.endswith(SKIP_MARK)]
+            if ln.startswith("ilctool ") and not _marked(ln)]
+
+
+def _marked(line: str) -> bool:
+    """``... # not run in tests`` or ``... # a note; not run in tests``."""
+    _, hash_, comment = line.partition(" #")
+    return bool(hash_) and comment.rstrip().endswith(SKIP_MARK[2:])
 
 
 def _argv(line: str) -> list[str]:
@@ -59,9 +65,11 @@ def _argv(line: str) -> list[str]:
 
 def test_bash_lines_parser():
     text = ("x\n```bash\n# comment\nilctool a  # note\nilctool b \\\n    --c d\n\n```\n"
-            "```\nilctool not-bash\n```\n```bash\nilctool e  # not run in tests\n```\n")
+            "```\nilctool not-bash\n```\n```bash\nilctool e  # not run in tests\n"
+            "ilctool f  # a note; not run in tests\n```\n")
     assert bash_lines(text) == ["ilctool a  # note", "ilctool b --c d",
-                                "ilctool e  # not run in tests"]
+                                "ilctool e  # not run in tests",
+                                "ilctool f  # a note; not run in tests"]
     assert readme_commands(text) == ["ilctool a  # note", "ilctool b --c d"]
     res = subprocess.run(_argv("ilctool --version  # a comment"), capture_output=True,
                          text=True, timeout=60)
