@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ilctool.cli.options import topic_map_from_options
+from ilctool.cli.options import InputPath, topic_map_from_options
 from ilctool.io.topics import PRESET_NAMES
 
 __all__ = ["command", "format_description"]
@@ -143,7 +143,7 @@ Examples:
   ilctool inspect B3_figure8_fast_rep2.csv --preset nanobench --path periodic
 """,
 )
-@click.argument("log_path", metavar="LOG", type=click.Path(exists=True))
+@click.argument("log_path", metavar="LOG", type=InputPath("log"))
 @click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
               help="Topic preset (default: the first preset whose topics the log has).")
 @click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,

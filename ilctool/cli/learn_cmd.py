@@ -8,7 +8,11 @@ from ilctool.cli.options import law_options, name_values, resolve_law
 from ilctool.core.learning import DEFAULT_HARD_LIMITS
 from ilctool.io.files import prepare_output_dir
 from ilctool.model.rig import INPUT_NAMES
-from ilctool.workflows.learn import IterationRecord, LearnConfig, run_learning
+from ilctool.workflows.learn import (
+    IterationRecord,
+    LearnConfig,
+    run_learning,
+)
 
 __all__ = ["command"]
 
@@ -42,8 +46,9 @@ def _mark(rec: IterationRecord) -> str:
 @click.option("--iterations", type=click.IntRange(0, 200), default=10, show_default=True,
               help="Updates to make (the first flight, iteration 0, has no correction).")
 @law_options
-@click.option("--order", type=click.IntRange(0, 10), default=1, show_default=True,
-              help="Fourier order N of fit and correction.")
+@click.option("--order", type=click.IntRange(0, 10), default=None,
+              help="Fourier order N of fit and correction (rig: default 1; quad: default the "
+                   "highest harmonic the nominal path contains).")
 @click.option("--scenario", default="paper", show_default=True,
               help="Simulator scenario: paper, noise-only, none, or a TOML file.")
 @click.option("--method", type=click.Choice(["pinv", "cvxpy"]), default="pinv",
@@ -64,12 +69,18 @@ def _mark(rec: IterationRecord) -> str:
               help="Scenario flown from --change-at on (name or TOML file), e.g. a weaker "
                    "thrust gain.")
 @click.option("--no-noise-floor", is_flag=True, help="Skip the noise-floor flights.")
+@click.option("--vehicle", type=click.Choice(["rig", "quad"]), default="rig", show_default=True,
+              help="rig: the paper's pendulum rig; quad: the bundled quadrotor learning "
+                   "setpoint offsets through the user's files (identify --method reference "
+                   "-> update -> export -> fly the table).")
+@click.option("--path", "path_name", default="circle", show_default=True,
+              metavar="circle|figure8|lissajous|FILE.csv", help="quad: the nominal path.")
 @click.option("--force", is_flag=True, help="Reuse a non-empty output directory.")
 def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
-            process_noise: float | None, on_divergence: str, alpha: float, order: int,
+            process_noise: float | None, on_divergence: str, alpha: float, order: int | None,
             scenario: str, method: str, seed: int, log_format: str, bounds: tuple[str, ...],
             limits: tuple[str, ...], change_at: int | None, change_scenario: str | None,
-            no_noise_floor: bool, force: bool) -> None:
+            no_noise_floor: bool, vehicle: str, path_name: str, force: bool) -> None:
     """Fly the simulator, fit the error, update the corrections; repeat.
 
     Each iteration flies 2 settling + 3 measured circles (as the paper), fits the measured
@@ -85,7 +96,17 @@ def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
       ilctool learn --out run2 --iterations 5 --gamma 0.5 --method cvxpy --seed 3
       ilctool learn --out run3 --gamma auto --on-divergence rollback
       ilctool report run1
+      ilctool learn --vehicle quad --path figure8 --out fig8 --iterations 5 --gamma 1
     """
+    if vehicle == "quad":
+        if gamma == "auto" or law == "kalman":
+            raise click.UsageError("--vehicle quad: the Kalman law is not available for "
+                                   "setpoint offsets yet; give --gamma a number")
+        _learn_quad(out_dir, path_name, iterations, float(gamma), scenario, seed,
+                    no_noise_floor, order, force)
+        return
+    if order is None:
+        order = 1
     if (change_at is None) != (change_scenario is None):
         raise click.UsageError("--change-at and --change-scenario go together")
     law, gamma = resolve_law(gamma, law)
@@ -99,7 +120,7 @@ def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
                       hard_limits=hard, law=law, process_noise=process_noise,
                       on_divergence=on_divergence, alpha=alpha, change_at=change_at,
                       change_scenario=change_scenario)
-    prepare_output_dir(out_dir, force=force)
+    prepare_output_dir(out_dir, force=force)  # refused before the header is printed
     rate = "auto (kalman)" if law == "kalman" and gamma == 1.0 else f"{gamma:g} ({law})"
     click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma {rate}, "
                f"order {order}, method {method}, logs in {out_dir}/")
@@ -128,3 +149,31 @@ def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
         click.echo("the monitor flagged iteration(s) " + ", ".join(map(str, marked))
                    + " (error grew against the prediction)")
     click.echo(f"wrote {out_dir}/history.json; see `ilctool report {out_dir}`")
+
+
+def _learn_quad(out_dir: str, path_name: str, iterations: int, gamma: float, scenario: str,
+                seed: int, no_noise_floor: bool, order: int | None, force: bool) -> None:
+    """``learn --vehicle quad``: :func:`ilctool.workflows.stack_learn.learn_quad`."""
+    from pathlib import Path
+
+    from ilctool.workflows.stack_learn import QuadIteration, learn_quad, noise_floor
+
+    scen = "default" if scenario == "paper" else scenario
+    click.echo(f"learning setpoint offsets on the quad: path {path_name}, scenario {scen!r}, "
+               f"{iterations} iterations, gamma {gamma:g}; files in {out_dir}/")
+    click.echo(f"{'iter':>5}  {'rms [m]':>9}  setpoints flown")
+
+    def show(rec: QuadIteration) -> None:
+        click.echo(f"{rec.iteration:>5}  {rec.rms_m:9.4f}  "
+                   f"{rec.setpoints.name if rec.setpoints else 'nominal path'}")
+
+    run = learn_quad(path_name, out_dir, iterations=iterations, gamma=gamma, order=order,
+                     scenario=scen, seed=seed, force=force, on_iteration=show)
+    rms = run.rms
+    click.echo(f"order {run.order}; rms error against the nominal path {rms[0]:.4f} m -> "
+               f"{rms[-1]:.4f} m ({rms[0] / max(rms[-1], 1e-12):.1f}x); model {run.model.name}")
+    if not no_noise_floor:
+        floor, _ = noise_floor(path_name, Path(out_dir) / "noise_floor", model_path=run.model,
+                               order=run.order, scenario=scen, gamma=gamma, force=True)
+        click.echo(f"noise floor (learned without noise and turbulence, flown with them): "
+                   f"{floor:.4f} m; final iteration {rms[-1] / floor:.2f}x the floor")

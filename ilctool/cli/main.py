@@ -8,18 +8,25 @@ the traceback.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.util
 import logging
+import os
+import re
 import signal
 import sys
+import textwrap
 
 import click
 
 from ilctool import __version__
 from ilctool.errors import IlcError
 
-__all__ = ["cli", "main", "COMMANDS"]
+__all__ = ["cli", "main", "COMMANDS", "examples_last"]
+
+#: Commands whose standard output is the result asked for (not a summary): -q keeps it.
+QUIET_KEEPS_OUTPUT = frozenset({"inspect"})
 
 #: command name -> (module, one-line help). Help text lives here so listing needs no import.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -31,6 +38,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "simulate": ("ilctool.cli.simulate_cmd", "Fly the simulated rig and write a log."),
     "learn": ("ilctool.cli.learn_cmd", "Run the whole learning experiment on the simulator."),
     "report": ("ilctool.cli.report_cmd", "Plot convergence and paths of a learning run."),
+    "export": ("ilctool.cli.export_cmd", "Write a corrections file for the flight side."),
+    "predict": ("ilctool.cli.predict_cmd", "Predict a path's error from a model, before flying."),
     "batch": ("ilctool.cli.batch_cmd", "Fit, update or inspect many logs at once, on Dask."),
 }
 
@@ -48,7 +57,28 @@ class LazyGroup(click.Group):
         if ctx.resilient_parsing or _listing(ctx):
             # Listing commands (``ilctool --help``): a light placeholder with the short help.
             return click.Command(cmd_name, short_help=entry[1], help=entry[1])
-        return importlib.import_module(entry[0]).command
+        return examples_last(importlib.import_module(entry[0]).command)
+
+
+_EXAMPLES = re.compile(r"\n[ \t]*\x08?[ \t]*\n?[ \t]*Examples:[ \t]*\n")
+
+
+def examples_last(command: click.Command) -> click.Command:
+    """Move an ``Examples:`` block at the end of a command's help text into its epilog, so
+    ``--help`` shows it after the options (and, for the group, after the commands).
+
+    Commands keep their examples in the docstring, where they are read with the code; this
+    puts them where a user looks last. A command that already has an epilog is left alone.
+    """
+    if command.epilog or not command.help:
+        return command
+    match = _EXAMPLES.search(command.help)
+    if match is None:
+        return command
+    body = textwrap.dedent(command.help[match.end():]).rstrip()
+    command.help = command.help[:match.start()].rstrip()
+    command.epilog = "\b\nExamples:\n" + textwrap.indent(body, "  ")
+    return command
 
 
 def _available(module: str) -> bool:
@@ -72,7 +102,9 @@ class _Group(LazyGroup):
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, "--version", prog_name="ilctool")
 @click.option("-v", "--verbose", count=True, help="More output; tracebacks on errors.")
-@click.option("-q", "--quiet", is_flag=True, help="Only warnings and errors.")
+@click.option("-q", "--quiet", is_flag=True,
+              help="Only warnings and errors: no progress, no summaries (inspect still "
+                   "prints its description).")
 @click.pass_context
 def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     """Offline iterative learning for periodic quadrocopter trajectories.
@@ -88,6 +120,12 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
     ctx.ensure_object(dict)
     ctx.obj["verbose"] = verbose
     ctx.obj["quiet"] = quiet
+    if quiet and ctx.invoked_subcommand not in QUIET_KEEPS_OUTPUT:
+        # -q: no summaries on stdout (warnings and errors go to stderr and stay)
+        ctx.with_resource(contextlib.redirect_stdout(open(os.devnull, "w")))  # noqa: SIM115
+
+
+examples_last(cli)
 
 
 def _terminate(signum: int, frame: object) -> None:

@@ -3,20 +3,44 @@
 from __future__ import annotations
 
 import math
+import os
 from typing import TYPE_CHECKING, Any
 
 import click
 
-from ilctool.errors import SegmentationError
+from ilctool.errors import FileFormatError, LogFormatError, SegmentationError
 
 if TYPE_CHECKING:
     from ilctool.core.types import FourierFit
     from ilctool.io.topics import TopicMap
 
-__all__ = ["ORDER", "CircleCount", "OrderType", "fit_from_options", "fit_log_options",
-           "fit_options", "force_option", "law_options", "name_values", "output_option",
-           "parse_outputs", "parse_window", "progress_enabled", "resolve_law",
-           "topic_map_from_options"]
+__all__ = ["ORDER", "CircleCount", "InputPath", "OrderType", "fit_from_options",
+           "fit_log_options", "fit_options", "force_option", "frame_option", "law_options",
+           "name_values", "output_option", "parse_outputs", "parse_window", "progress_enabled",
+           "resolve_law", "stack_read_options", "topic_map_from_options"]
+
+
+class InputPath(click.Path):
+    """A path that must exist, checked the way every input file is: a missing path is one
+    line ``error: <path>: no such file or directory`` and exit 1 (an :class:`IlcError` through
+    the command line's error boundary), not a click usage error.
+
+    ``kind`` picks the error class: ``"log"`` (:class:`LogFormatError`, a flight log) or
+    ``"file"`` (:class:`FileFormatError`, an ilctool JSON file).
+    """
+
+    def __init__(self, kind: str = "log", *, dir_okay: bool = True) -> None:
+        super().__init__(exists=False, dir_okay=dir_okay)
+        self.kind = kind
+
+    def convert(self, value: Any, param: click.Parameter | None,
+                ctx: click.Context | None) -> Any:
+        path = super().convert(value, param, ctx)
+        if not os.path.lexists(os.fsdecode(path)):
+            error = LogFormatError if self.kind == "log" else FileFormatError
+            raise error(f"{os.fsdecode(path)}: no such file or directory")
+        return path
+
 
 force_option = click.option(
     "--force", is_flag=True, help="Overwrite an existing output file."
@@ -198,6 +222,23 @@ def fit_from_options(log_path: str, outputs: tuple[str, ...], **fit_opts: Any) -
     from ilctool.workflows.fit import fit_log
 
     return fit_log(log_path, outputs=outputs, **fit_log_options(**fit_opts))
+
+
+def stack_read_options(*, circles: int | str | None, settle: int, window: str | None,
+                       preset_name: str | None, topics_file: str | None, stamp: str = "header",
+                       fmt: str | None = None) -> dict[str, Any]:
+    """Keyword arguments of :func:`ilctool.workflows.stack.read_flight` from the fit options
+    (setpoint-offset commands: ``update`` with such a model, ``identify --method reference``,
+    ``predict``)."""
+    return {"topic_map": topic_map_from_options(preset_name, topics_file), "stamp": stamp,
+            "fmt": fmt, "settle": settle,
+            "circles": None if circles in (None, "all") else int(circles),
+            "window": parse_window(window)}
+
+
+frame_option = click.option(
+    "--frame", type=click.Choice(["inertial"]), default="inertial", show_default=True,
+    help="Frame of setpoint offsets and their error (x, y, z; m).")
 
 
 class _Gamma(click.ParamType):
