@@ -66,10 +66,11 @@ WRONG_PHASE_DEG = 70.0
 Model = ClosedLoopModel | HarmonicModel
 
 
-def _fit_error(res: SimResult, err: np.ndarray, outputs: Sequence[str]) -> FourierFit:
+def _fit_error(res: SimResult, err: np.ndarray, outputs: Sequence[str],
+               settle: int = SETTLE) -> FourierFit:
     per = res.params.period_s
     circle = np.floor(res.t_s / per + 1e-9).astype(int)
-    sel = (circle >= SETTLE) & (circle < SETTLE + MEASURE)
+    sel = (circle >= settle) & (circle < settle + MEASURE)
     c = fit_series(res.theta[sel], err[sel], ORDER, groups=circle[sel])
     e = err[sel]
     return FourierFit(order=ORDER, omega=res.params.omega, outputs=tuple(outputs), a0=c.a0,
@@ -101,11 +102,12 @@ class Flight:
     peak: float              # measured peak horizontal error, m
 
 
-def fly(scenario: Scenario, corrections: Corrections | None, seed: int) -> Flight:
-    res = simulate(SimConfig(scenario=scenario, circles=SETTLE + MEASURE,
+def fly(scenario: Scenario, corrections: Corrections | None, seed: int,
+        settle: int = SETTLE) -> Flight:
+    res = simulate(SimConfig(scenario=scenario, circles=settle + MEASURE,
                              corrections=corrections, seed=seed))
-    fit = _fit_error(res, res.measured_error(), ("u", "v", "w"))
-    truth = _fit_error(res, truth_in_mocap_frame(res), ("u", "v", "w"))
+    fit = _fit_error(res, res.measured_error(), ("u", "v", "w"), settle)
+    truth = _fit_error(res, truth_in_mocap_frame(res), ("u", "v", "w"), settle)
     return Flight(fit=fit, repeatable=norm(truth), peak=float(fit.peak_horizontal or 0.0))
 
 
@@ -161,6 +163,31 @@ def oracle_corrections(model: Model, scenario: Scenario) -> Corrections:
                                 provenance={"previous": {"file": f"o{i}"}}).corrections
     assert prev is not None
     return prev
+
+
+def standard_error_check(scenario: Scenario, corrections: Corrections, seeds: Sequence[int],
+                         settle: Sequence[int] = (SETTLE, 2 * SETTLE)) -> dict[str, Any]:
+    """Are a fit's standard errors the spread of its coefficients? Fixed ``corrections`` flown
+    with every seed: the root-mean-square standard error of each coefficient (a0, a1, b1 over
+    u, v, w) over the across-seed standard deviation of the coefficient itself, with ``SETTLE``
+    settling circles and with twice as many (a start transient left in the measured circles
+    would inflate the circle-to-circle spread and so the ratio). With n seeds the ratio is
+    known to about 1 / sqrt(2 (n - 1)) (22 % for 12 seeds)."""
+    out: dict[str, Any] = {}
+    for n_settle in settle:
+        ys, ses = [], []
+        for seed in seeds:
+            f = fly(scenario, corrections, seed, settle=n_settle).fit
+            ys.append(np.r_[f.a0, f.a[0], f.b[0]])
+            ses.append(np.r_[f.a0_se, f.a_se[0], f.b_se[0]])
+        spread = np.std(ys, axis=0, ddof=1)
+        rms_se = np.sqrt(np.mean(np.square(ses), axis=0))
+        ratio = rms_se / spread
+        out[f"settle {n_settle}"] = {"spread_m": spread.round(5).tolist(),
+                                     "rms_se_m": rms_se.round(5).tolist(),
+                                     "ratio": ratio.round(3).tolist(),
+                                     "mean_ratio": float(np.mean(ratio))}
+    return out
 
 
 def matched_model(rig: ClosedLoopModel, scenario: Scenario, at: Corrections,
@@ -402,6 +429,12 @@ def main() -> None:
     oracle = oracle_corrections(rig, paper)
     matched = matched_model(rig, paper, oracle)
     result: dict[str, Any] = {"seeds": args.seeds, "iterations": args.iterations}
+    se = standard_error_check(paper, oracle, [1000 + i for i in range(12)])
+    result["standard_errors"] = se
+    print("fit standard errors / across-seed spread of the coefficient, oracle corrections, "
+          "12 seeds (a0 u v w, a1 u v w, b1 u v w):")
+    for name, row in se.items():
+        print(f"{name:>10}  mean {row['mean_ratio']:.2f}  {row['ratio']}")
     for label, model in (("rig", rig), ("matched", matched)):
         table = law_table(model, paper, oracle, args.seeds, args.iterations)
         result[f"laws_{label}_model"] = table
@@ -412,6 +445,10 @@ def main() -> None:
         for name, row in table.items():
             print(f"{name:>10}  {row['repeatable_ratio']:>10.3f}  {row['peak_ratio']:>6.3f}  "
                   f"{row['first_iteration_m']:>8.4f}  {row['divergence_alarms']}")
+        o = np.array(table["oracle"]["repeatable_m"])
+        for name in ("gamma 1", "auto"):
+            print(f"{name:>10}  per iteration / oracle: "
+                  f"{(np.array(table[name]['repeatable_m']) / o).round(2).tolist()}")
     quad = quad_laws(args.seeds, args.iterations)
     result["quad"] = quad
     for label, table in quad.items():

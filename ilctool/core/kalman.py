@@ -63,7 +63,9 @@ __all__ = [
     "measurement_covariance",
     "model_covariance",
     "predict",
+    "pooled_covariance",
     "predicted_covariance",
+    "rescaled_covariance",
     "priors_from",
 ]
 
@@ -120,6 +122,49 @@ def measurement_covariance(fit: FourierFit, k: int, min_se: float = MIN_SE) -> n
         pooled = 0.5 * (np.asarray(fit.a_se[k - 1]) ** 2 + np.asarray(fit.b_se[k - 1]) ** 2)
         var = np.concatenate([pooled, pooled])
     return np.diag(np.maximum(var, min_se**2))
+
+
+def pooled_covariance(R: Sequence[np.ndarray], previous: Sequence[np.ndarray] | None,
+                      flights: int) -> list[np.ndarray]:
+    r"""Measurement covariance pooled over the flights of a learning run, per harmonic.
+
+    The standard errors of one fit of M circles come from M - 1 degrees of freedom per
+    coefficient (three circles: two, doubled by pooling cosine and sine), so from flight to
+    flight :math:`\hat R` varies by a factor of several even when the noise does not
+    (:math:`\chi^2_4 / 4` has a 90 % range of 0.18-2.4), and the Kalman gain
+    :math:`K = P (P + \hat R)^{-1}` with it: a flight whose noise happens to look small takes
+    most of the weight, one whose noise looks large is ignored (measured on the bundled rig:
+    gains jumping between 0.04 and 0.8 where the running mean gives 1/7-1/10). The rig's noise
+    (turbulence, motion-capture noise) is the same from one flight to the next, so the best
+    estimate of it is the mean over all flights measured so far,
+
+    .. math::  \bar R^{(n+1)} = \frac{n \bar R^{(n)} + \hat R}{n + 1},
+
+    with ``flights`` = n the number of fits pooled in ``previous`` (0 or ``previous`` None: the
+    fit's own ``R``). With :math:`\bar R` equal for every flight and no process noise, the
+    filter is exactly the running mean of the measurements (gain 1/(i+1)).
+    """
+    if previous is None or flights <= 0 or [np.shape(p) for p in previous] != [
+            np.shape(r) for r in R]:
+        return [np.asarray(r, dtype=float).copy() for r in R]
+    n = float(flights)
+    return [(n * np.asarray(p, dtype=float) + np.asarray(r, dtype=float)) / (n + 1.0)
+            for p, r in zip(previous, R, strict=True)]
+
+
+def rescaled_covariance(P: np.ndarray, R_old: np.ndarray, R_new: np.ndarray) -> np.ndarray:
+    r"""A covariance computed with the pooled noise ``R_old``, re-expressed for ``R_new``:
+    :math:`D P D` with :math:`D = \mathrm{diag}(\sqrt{R^{new}_{jj} / R^{old}_{jj}})`.
+
+    The pooled :math:`\bar R` is an estimate of one noise level, the same for every flight;
+    when a new flight refines it, the prior built from the earlier estimate is scaled as if
+    the filter had used the new one from the start. With no process noise and an exact
+    model this is exact (the posterior of the running mean is :math:`\bar R / n`), so the gain
+    is 1/(i+1) whatever the flights' own standard errors were."""
+    d = np.sqrt(np.maximum(np.diag(np.asarray(R_new, dtype=float)), MIN_SE**2)
+                / np.maximum(np.diag(np.asarray(R_old, dtype=float)), MIN_SE**2))
+    P = np.asarray(P, dtype=float) * np.outer(d, d)
+    return 0.5 * (P + P.T)
 
 
 def model_covariance(J_se: np.ndarray, delta: np.ndarray) -> np.ndarray:

@@ -35,7 +35,7 @@ Pure decision logic: no files; the history of flown corrections is passed in as
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -347,6 +347,26 @@ def candidate_from_record(flown: Corrections, record: Any,
                      reference=dict(reference))
 
 
+def _noise_pool(previous: Corrections | None) -> tuple[list[np.ndarray] | None, int]:
+    """The measurement covariance pooled over earlier flights (:func:`~ilctool.core.kalman.
+    pooled_covariance`), recorded by the update that wrote ``previous``, and how many flights
+    it holds; (None, 0) when there is none (first update, older files)."""
+    if previous is None:
+        return None, 0
+    noise = previous.monitor.get("noise")
+    if not isinstance(noise, Mapping):
+        return None, 0
+    try:
+        cov = [np.asarray(c, dtype=float) for c in noise["covariance"]]
+        flights = int(noise["flights"])
+    except (KeyError, TypeError, ValueError):
+        return None, 0
+    if flights < 1 or any(c.ndim != 2 or c.shape[0] != c.shape[1] or not np.all(np.isfinite(c))
+                          for c in cov):
+        return None, 0
+    return cov, flights
+
+
 def _entry_se(J: np.ndarray, J_se: np.ndarray | None, rho: float) -> np.ndarray:
     """Standard error of each entry of J: the model's own and rho |J|, combined."""
     var = (rho * np.asarray(J, dtype=float)) ** 2
@@ -414,7 +434,9 @@ def supervised_update(
         correct,
         inflate,
         measurement_covariance,
+        pooled_covariance,
         predicted_covariance,
+        rescaled_covariance,
     )
     from ilctool.core.learning import update_from_jacobians
     from ilctool.core.types import FilterState
@@ -429,8 +451,16 @@ def supervised_update(
     flown = previous if previous is not None else Corrections.zero(N, omega, inputs)
 
     measured = [fit.harmonic_error(k) for k in range(N + 1)]
-    R = [measurement_covariance(fit, k) for k in range(N + 1)]
+    R_fit = [measurement_covariance(fit, k) for k in range(N + 1)]
+    pool_prev, pooled_flights = _noise_pool(previous)
+    if pool_prev is None or [c.shape for c in pool_prev] != [r.shape for r in R_fit]:
+        pool_prev, pooled_flights = None, 0
+    R = pooled_covariance(R_fit, pool_prev, pooled_flights)
+    pooled_flights += 1
     prior = prior_of(previous, fit, q)
+    if prior is not None and pool_prev is not None:
+        prior = (prior[0], [rescaled_covariance(P, old, new)
+                            for P, old, new in zip(prior[1], pool_prev, R, strict=True)])
     S = None if prior is None else [P + Rk for P, Rk in zip(prior[1], R, strict=True)]
     before = None
     if previous is not None and "estimate" in previous.monitor:
@@ -455,6 +485,8 @@ def supervised_update(
         **assessment.as_dict(), "law": law, "alpha": alpha, "flown_iteration": flown.iteration,
         "estimate": _coefficients(current.estimate, fit.outputs),
         "estimate_covariance": [np.asarray(c).tolist() for c in current.covariance],
+        "noise": {"covariance": [np.asarray(r).tolist() for r in R],
+                  "flights": pooled_flights},
     }
     # only history that fits this update (a --history directory may hold other runs' files)
     history = [c for c in history

@@ -12,6 +12,7 @@ from ilctool.core.kalman import (
     correct,
     measurement_covariance,
     model_covariance,
+    pooled_covariance,
     predict,
     predicted_covariance,
 )
@@ -127,3 +128,17 @@ def test_model_uncertainty_widens_the_prior_after_a_large_step():
     narrow = correct((np.zeros(2), predicted_covariance(P, 0.0)), np.ones(2), R)
     wide = correct((np.zeros(2), predicted_covariance(P, 0.0, J_se, delta)), np.ones(2), R)
     assert np.all(np.diag(wide.gain) > 5 * np.diag(narrow.gain))
+
+
+def test_pooled_covariance_is_the_mean_over_the_flights():
+    rng = np.random.default_rng(8)
+    Rs = [[np.diag(rng.uniform(1e-6, 1e-4, size=n)) for n in (3, 6)] for _ in range(5)]
+    pool = pooled_covariance(Rs[0], None, 0)
+    for i in range(1, 5):
+        pool = pooled_covariance(Rs[i], pool, i)
+        for k in range(2):
+            np.testing.assert_allclose(pool[k], np.mean([R[k] for R in Rs[:i + 1]], axis=0),
+                                       rtol=1e-12)
+    # shapes that do not fit (another run's record): start again from the fit's own
+    fresh = pooled_covariance([np.eye(2)], pool, 5)
+    np.testing.assert_array_equal(fresh[0], np.eye(2))

@@ -147,6 +147,31 @@ def test_kalman_law_averages_noise_and_follows_a_change():
     assert sum(v != "ok" for v in res["kalman"][1][1:15]) <= 1
 
 
+def test_noise_is_pooled_over_the_flights_so_the_gain_is_the_running_mean():
+    """Standard errors of 3 circles scatter by their 2-dof law around the true se; the update
+    pools them over the chain (record ``noise``), so with an exact model and no process noise
+    or model uncertainty the gain is the running mean's 1/(i+1), not each flight's se."""
+    rng = np.random.default_rng(4)
+    J = [np.array([[1.0]])]
+    se, d = 0.01, [np.array([0.2])]
+    prev, fitted = None, []
+    for i in range(12):
+        corr = prev if prev is not None else Corrections.zero(0, 1.0, ("x",))
+        fit = _linear_flight(rng, J, d, corr, se)
+        se_hat = se * np.sqrt(rng.chisquare(2) / 2)  # what 3 circles estimate
+        fit = FourierFit(order=0, omega=1.0, outputs=fit.outputs, a0=fit.a0, a=fit.a, b=fit.b,
+                         a0_se=[se_hat], a_se=fit.a_se, b_se=fit.b_se)
+        fitted.append(se_hat**2)
+        out = supervised_update(fit, J, inputs=("x",), omega=1.0, previous=prev, law="kalman",
+                                gamma=1.0, process_noise=0.0, model_uncertainty=0.0)
+        noise = out.corrections.monitor["noise"]
+        assert noise["flights"] == i + 1
+        np.testing.assert_allclose(noise["covariance"][0], [[np.mean(fitted)]], rtol=1e-9)
+        if i >= 1:  # the prior is re-expressed for the refined pooled R: exactly 1/(i+1)
+            np.testing.assert_allclose(out.estimates[0].gain, [[1 / (i + 1)]], rtol=1e-9)
+        prev = out.corrections
+
+
 def test_wrong_model_is_rolled_back_to_the_best():
     """J of the model 2.5 times too small: gamma = 1 overshoots to -1.5 e. The monitor catches
     it, the rollback writes the best corrections and halves the step, which then converges."""
