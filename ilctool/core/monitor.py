@@ -461,13 +461,15 @@ def supervised_update(
     if prior is not None and pool_prev is not None:
         prior = (prior[0], [rescaled_covariance(P, old, new)
                             for P, old, new in zip(prior[1], pool_prev, R, strict=True)])
-    S = None if prior is None else [P + Rk for P, Rk in zip(prior[1], R, strict=True)]
+    # The monitor judges the flight by its own standard errors (a test against this flight's
+    # spread, as the verdicts were calibrated); the filter weighs it by the pooled noise.
+    S = None if prior is None else [P + Rk for P, Rk in zip(prior[1], R_fit, strict=True)]
     before = None
     if previous is not None and "estimate" in previous.monitor:
         est = previous.monitor["estimate"]
         before = float(np.linalg.norm(np.concatenate(
             [np.ravel(est["a0"]), np.ravel(est["a"]), np.ravel(est["b"])])))
-    noise = float(np.sqrt(sum(np.trace(Rk) for Rk in R)))
+    noise = float(np.sqrt(sum(np.trace(Rk) for Rk in R_fit)))
     assessment = assess(measured, None if prior is None else prior[0], S, alpha, before, noise)
 
     if law == "kalman" and prior is not None:

@@ -154,7 +154,7 @@ def test_noise_is_pooled_over_the_flights_so_the_gain_is_the_running_mean():
     rng = np.random.default_rng(4)
     J = [np.array([[1.0]])]
     se, d = 0.01, [np.array([0.2])]
-    prev, fitted = None, []
+    prev, fitted, steps = None, [], 0
     for i in range(12):
         corr = prev if prev is not None else Corrections.zero(0, 1.0, ("x",))
         fit = _linear_flight(rng, J, d, corr, se)
@@ -163,13 +163,17 @@ def test_noise_is_pooled_over_the_flights_so_the_gain_is_the_running_mean():
                          a0_se=[se_hat], a_se=fit.a_se, b_se=fit.b_se)
         fitted.append(se_hat**2)
         out = supervised_update(fit, J, inputs=("x",), omega=1.0, previous=prev, law="kalman",
-                                gamma=1.0, process_noise=0.0, model_uncertainty=0.0)
+                                gamma=1.0, process_noise=0.0, model_uncertainty=0.0,
+                                alpha=1e-12)  # the monitor judges by each flight's own se
         noise = out.corrections.monitor["noise"]
         assert noise["flights"] == i + 1
         np.testing.assert_allclose(noise["covariance"][0], [[np.mean(fitted)]], rtol=1e-9)
-        if i >= 1:  # the prior is re-expressed for the refined pooled R: exactly 1/(i+1)
+        # the prior is re-expressed for the refined pooled R: exactly 1/(i+1)
+        if i >= 1:
             np.testing.assert_allclose(out.estimates[0].gain, [[1 / (i + 1)]], rtol=1e-9)
+            steps += 1
         prev = out.corrections
+    assert steps == 11
 
 
 def test_wrong_model_is_rolled_back_to_the_best():
