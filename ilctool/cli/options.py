@@ -14,9 +14,9 @@ if TYPE_CHECKING:
     from ilctool.io.topics import TopicMap
 
 __all__ = ["ORDER", "CircleCount", "OrderType", "fit_from_options", "fit_log_options",
-           "fit_options", "force_option", "law_options", "name_values", "output_option",
-           "parse_outputs", "parse_window", "progress_enabled", "resolve_law",
-           "topic_map_from_options"]
+           "fit_options", "force_option", "frame_option", "law_options", "name_values",
+           "output_option", "parse_outputs", "parse_window", "progress_enabled", "resolve_law",
+           "stack_read_options", "topic_map_from_options"]
 
 force_option = click.option(
     "--force", is_flag=True, help="Overwrite an existing output file."
@@ -198,6 +198,23 @@ def fit_from_options(log_path: str, outputs: tuple[str, ...], **fit_opts: Any) -
     from ilctool.workflows.fit import fit_log
 
     return fit_log(log_path, outputs=outputs, **fit_log_options(**fit_opts))
+
+
+def stack_read_options(*, circles: int | str | None, settle: int, window: str | None,
+                       preset_name: str | None, topics_file: str | None, stamp: str = "header",
+                       fmt: str | None = None) -> dict[str, Any]:
+    """Keyword arguments of :func:`ilctool.workflows.stack.read_flight` from the fit options
+    (setpoint-offset commands: ``update`` with such a model, ``identify --method reference``,
+    ``predict``)."""
+    return {"topic_map": topic_map_from_options(preset_name, topics_file), "stamp": stamp,
+            "fmt": fmt, "settle": settle,
+            "circles": None if circles in (None, "all") else int(circles),
+            "window": parse_window(window)}
+
+
+frame_option = click.option(
+    "--frame", type=click.Choice(["inertial"]), default="inertial", show_default=True,
+    help="Frame of setpoint offsets and their error (x, y, z; m).")
 
 
 class _Gamma(click.ParamType):
