@@ -74,7 +74,8 @@ def test_nanobench_fast_model_predicts_slow_along_track() -> None:
     fast = stack.read_flight(NANOBENCH / "B2_circle_fast_rep3.csv", **read)
     slow = stack.read_flight(NANOBENCH / "B2_circle_slow_rep2.csv", **read)
     model, points, _ = stack.identify_reference([fast])
-    assert all(p.se < 0.02 for p in points)
+    # lap-to-lap spread of G at 1 rad/s from 4 laps: x 0.06, y 0.02 (measured)
+    assert all(p.se < 0.1 for p in points)
     from ilctool.workflows.predict import predict
 
     pred = predict(model, stack.nominal_of(slow), slow)
