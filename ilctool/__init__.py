@@ -19,7 +19,6 @@ Names are loaded on first use (module ``__getattr__``), so ``import ilctool`` an
 from __future__ import annotations
 
 import importlib
-from importlib.metadata import PackageNotFoundError, version
 from typing import TYPE_CHECKING, Any
 
 from ilctool.errors import (
@@ -42,10 +41,15 @@ from ilctool.errors import (
     TopicError,
 )
 
-try:
-    __version__ = version("ilctool")
-except PackageNotFoundError:  # running from a source tree that was never installed
-    __version__ = "0.0.0+unknown"
+
+def _version() -> str:
+    # importlib.metadata costs ~40 ms at import: read only when __version__ is first asked for.
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("ilctool")
+    except PackageNotFoundError:  # running from a source tree that was never installed
+        return "0.0.0+unknown"
 
 if TYPE_CHECKING:
     from ilctool.core.learning import UpdateResult
@@ -134,6 +138,9 @@ __all__ = [
 
 
 def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        globals()[name] = value = _version()
+        return value
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'ilctool' has no attribute {name!r}")

@@ -20,7 +20,6 @@ import textwrap
 
 import click
 
-from ilctool import __version__
 from ilctool.errors import IlcError
 
 __all__ = ["cli", "main", "COMMANDS", "examples_last"]
@@ -99,8 +98,19 @@ class _Group(LazyGroup):
             ctx._ilc_listing = False  # type: ignore[attr-defined]
 
 
+def _print_version(ctx: click.Context, value: bool) -> None:
+    if not value or ctx.resilient_parsing:
+        return
+    import ilctool
+
+    click.echo(f"ilctool, version {ilctool.__version__}")
+    ctx.exit()
+
+
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, "--version", prog_name="ilctool")
+@click.option("--version", is_flag=True, expose_value=False, is_eager=True,
+              callback=lambda ctx, _param, value: _print_version(ctx, value),
+              help="Show the version and exit.")
 @click.option("-v", "--verbose", count=True, help="More output; tracebacks on errors.")
 @click.option("-q", "--quiet", is_flag=True,
               help="Only warnings and errors: no progress, no summaries (inspect still "
