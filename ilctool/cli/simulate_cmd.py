@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -115,16 +116,22 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
     config = flight_config(scenario=scenario, circles=circles, params=RigParameters(**overrides),
                            corrections=corrections_path, seed=seed)
     fmt = fmt or infer_format(output)
-    if progress_enabled(ctx):
-        label = (f"flying {plural(circles, 'circle')} of scenario '{scenario}' "
-                 f"(seed {seed}) into {target}")
-        with click.progressbar(length=control_periods(config), label=label, file=sys.stderr,
-                               show_eta=False) as bar:
-            flight = fly(config, target, fmt=fmt, force=force, progress=bar.update)
-    else:
-        flight = fly(config, target, fmt=fmt, force=force)
+    label = (f"flying {plural(circles, 'circle')} of scenario '{scenario}' "
+             f"(seed {seed}) into {target}")
+    flight = _with_progress(ctx, label, lambda: control_periods(config),
+                            lambda **kw: fly(config, target, fmt=fmt, force=force, **kw))
     assert flight.log is not None
     click.echo(summary(flight.result, flight.log, fmt))
+
+
+def _with_progress(ctx: click.Context, label: str, length: Callable[[], int],
+                   run: Callable[..., Any]) -> Any:
+    """``run()``, with a progress bar of ``length()`` steps on stderr unless quiet."""
+    if not progress_enabled(ctx):
+        return run()
+    with click.progressbar(length=length(), label=label, file=sys.stderr,
+                           show_eta=False) as bar:
+        return run(progress=bar.update)
 
 
 def quad_summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (QuadResult, lazy)
@@ -162,13 +169,9 @@ def _quad(ctx: click.Context, output: str, scenario: str, laps: float,
         source, sha = load_setpoints(setpoints_path)
     config = quad_config(source, laps=laps, scenario=scenario, seed=seed, setpoints_sha256=sha)
     fmt = fmt or infer_format(output)
-    if progress_enabled(ctx):
-        label = (f"flying the quad: {plural(laps, 'lap')} of scenario '{scenario}' "
-                 f"(seed {seed}) into {target}")
-        with click.progressbar(length=quad_ticks(config), label=label, file=sys.stderr,
-                               show_eta=False) as bar:
-            flight = fly_quad(config, target, fmt=fmt, force=force, progress=bar.update)
-    else:
-        flight = fly_quad(config, target, fmt=fmt, force=force)
+    label = (f"flying the quad: {plural(laps, 'lap')} of scenario '{scenario}' "
+             f"(seed {seed}) into {target}")
+    flight = _with_progress(ctx, label, lambda: quad_ticks(config),
+                            lambda **kw: fly_quad(config, target, fmt=fmt, force=force, **kw))
     assert flight.log is not None
     click.echo(quad_summary(flight.result, flight.log, fmt))
