@@ -13,11 +13,11 @@ import click
 from ilctool.cli.options import (
     fit_log_options,
     fit_options,
+    log_source_options,
     parse_outputs,
     progress_enabled,
     topic_map_from_options,
 )
-from ilctool.io.topics import PRESET_NAMES
 
 if TYPE_CHECKING:
     from ilctool.io.topics import TopicMap
@@ -187,13 +187,7 @@ Examples:
   ilctool batch inspect 'archive/**/*' --out info/
 """)
 @_batch_options
-@click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
-              help="Topic preset (default: the first preset whose topics the log has).")
-@click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
-              help="TOML topic map: role -> topic, fields, child_frame.")
-@click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
-              show_default=True, help="Sample time: header stamp or record (log) time.")
-@click.option("--format", "fmt", default=None, help="Log format (default: detected).")
+@log_source_options
 def inspect_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
                     workers: int | None, scheduler: str | None, force: bool,
                     preset_name: str | None, topics_file: str | None, stamp: str,

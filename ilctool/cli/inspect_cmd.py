@@ -8,8 +8,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ilctool.cli.options import InputPath, topic_map_from_options
-from ilctool.io.topics import PRESET_NAMES
+from ilctool.cli.options import InputPath, log_source_options, topic_map_from_options
 
 __all__ = ["command", "format_description"]
 
@@ -144,13 +143,7 @@ Examples:
 """,
 )
 @click.argument("log_path", metavar="LOG", type=InputPath("log"))
-@click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
-              help="Topic preset (default: the first preset whose topics the log has).")
-@click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
-              help="TOML topic map: role -> topic, fields, child_frame.")
-@click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
-              show_default=True, help="Sample time: header stamp or record (log) time.")
-@click.option("--format", "fmt", default=None, help="Log format (default: detected).")
+@log_source_options
 @click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
 @click.option("--path", "path_kind", metavar="circle|periodic|auto", default="circle",
               show_default=True,

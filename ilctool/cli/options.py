@@ -16,6 +16,7 @@ if TYPE_CHECKING:
 
 __all__ = ["ORDER", "CircleCount", "InputPath", "OrderType", "fit_from_options",
            "fit_log_options", "fit_options", "force_option", "frame_option", "law_options",
+           "log_source_options",
            "name_values", "output_option", "parse_outputs", "parse_window", "progress_enabled",
            "resolve_law", "stack_read_options", "topic_map_from_options"]
 
@@ -125,10 +126,36 @@ class CircleCount(click.ParamType):
         return count
 
 
-def fit_options(func):
-    """The options of fitting a log (``ilctool fit``, ``ilctool update LOG``)."""
+def _topic_options() -> list[Any]:
+    """``--preset`` and ``--topics``: which topics of a log hold which role."""
     from ilctool.io.topics import PRESET_NAMES
 
+    return [
+        click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
+                     help="Topic preset (default: the first preset whose topics the log has)."),
+        click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
+                     help="TOML topic map: role -> topic, fields, child_frame."),
+    ]
+
+
+def _reading_options() -> list[Any]:
+    """``--stamp`` and ``--format``: how a log's samples are read."""
+    return [
+        click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
+                     show_default=True, help="Sample time: header stamp or record (log) time."),
+        click.option("--format", "fmt", default=None, help="Log format (default: detected)."),
+    ]
+
+
+def log_source_options(func):
+    """``--preset``, ``--topics``, ``--stamp``, ``--format`` (``inspect``, ``batch inspect``)."""
+    for decorator in reversed([*_topic_options(), *_reading_options()]):
+        func = decorator(func)
+    return func
+
+
+def fit_options(func):
+    """The options of fitting a log (``ilctool fit``, ``ilctool update LOG``)."""
     decorators = [
         click.option("--order", type=ORDER, default="1", show_default=True,
                      help="Harmonics N of the Fourier series, or 'auto': the highest harmonic "
@@ -144,15 +171,10 @@ def fit_options(func):
                           "instead."),
         click.option("--iteration", type=int, default=None,
                      help="Learning iteration to fit (default: the last in the log)."),
-        click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
-                     help="Topic preset (default: the first preset whose topics the log has)."),
-        click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
-                     help="TOML topic map: role -> topic, fields, child_frame."),
+        *_topic_options(),
         click.option("--max-gap", "max_gap", type=float, default=0.25, show_default=True,
                      help="Longest gap between samples inside the window, s."),
-        click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
-                     show_default=True, help="Sample time: header stamp or record (log) time."),
-        click.option("--format", "fmt", default=None, help="Log format (default: detected)."),
+        *_reading_options(),
         click.option("--pendulum-length", "pendulum_length", type=float, default=None,
                      help="Pendulum length L, m, for the nominal p_bar (default: log "
                           "metadata, else the mean of p)."),
