@@ -8,7 +8,10 @@ Then times in the same run:
 
 (a) ``ilctool fit LOG -o fit.json`` as a fresh process (interpreter start, imports, reading,
     circle detection on the whole reference, the fit of the last 3 circles, writing the fit;
-    best of ``--repeats``);
+    best of ``--repeats``), wall time and CPU time (user + sys of the process, all threads:
+    the steadier figure on a shared machine). ilctool's bytecode is compiled first, as
+    ``pip install`` does (an editable checkout under ``PYTHONDONTWRITEBYTECODE=1`` would
+    otherwise recompile every module in every run, ~40 ms); ``--no-compile`` skips that;
 (b) the naive rosbags loop a user would write to get the two topics into arrays
     (``AnyReader.messages`` + ``deserialize``), on the first ``--naive-messages`` messages and
     scaled to the whole log;
@@ -23,6 +26,7 @@ Run: ``python benchmarks/bench_fit.py [--hours 1] [--repeats 3]``
 from __future__ import annotations
 
 import argparse
+import compileall
 import itertools
 import json
 import os
@@ -136,7 +140,13 @@ def main() -> None:
     ap.add_argument("--hours", type=float, default=1.0)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--naive-messages", type=int, default=100_000)
+    ap.add_argument("--no-compile", action="store_true",
+                    help="do not compile ilctool's bytecode before timing")
     args = ap.parse_args()
+    if not args.no_compile:
+        import ilctool
+
+        compileall.compile_dir(Path(ilctool.__file__).parent, quiet=1)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "long.mcap"
         rec = make_recording(args.hours)
@@ -146,7 +156,8 @@ def main() -> None:
         print(f"log: {args.hours:g} h, {n_msgs} messages, {size_mb:.0f} MB")
         fit_s, fit_cpu, text = whole_process(path, Path(tmp) / "fit.json", args.repeats)
         print(f"(a) ilctool fit, whole process: {fit_s:.3f} s wall, {fit_cpu:.3f} s CPU "
-              f"(best of {args.repeats}; load average {os.getloadavg()[0]:.1f})")
+              f"(best of {args.repeats}; load average {os.getloadavg()[0]:.1f}; bytecode "
+              f"{'not ' if args.no_compile else ''}precompiled)")
         print("    " + text.splitlines()[0])
         cpu0 = time.process_time()
         n_naive, naive_s = naive_rosbags(path, args.naive_messages)
@@ -165,7 +176,7 @@ def main() -> None:
             "hours": args.hours, "messages": n_msgs, "file_mb": size_mb,
             "fit_whole_process_s": fit_s, "fit_whole_process_cpu_s": fit_cpu,
             "naive_rosbags_s": naive_all, "naive_rosbags_cpu_s": naive_cpu,
-            "load_average": os.getloadavg()[0],
+            "load_average": os.getloadavg()[0], "precompiled": not args.no_compile,
             "naive_messages": n_naive, "ratio": ratio, **p,
             "python": platform.python_version(), "cpus": os.cpu_count(),
         }, sort_keys=True))

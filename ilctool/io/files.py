@@ -45,6 +45,7 @@ from ilctool.io.outputs import (
     staged_output,
 )
 from ilctool.io.safe_load import load_json
+from ilctool.io.schema_subset import SubsetValidator, compile_subset
 
 __all__ = [
     "KINDS",
@@ -109,17 +110,36 @@ def dumps(document: Mapping[str, Any]) -> str:
         raise FileFormatError(f"cannot write non-finite number: {exc}") from None
 
 
+def _schema(kind: str) -> dict[str, Any]:
+    doc: dict[str, Any] = json.loads((SCHEMA_DIR / f"{kind}.schema.json").read_text(
+        encoding="utf-8"))
+    return doc
+
+
 @cache
-def _validator(kind: str):
+def _fast_validator(kind: str) -> SubsetValidator | None:
+    return compile_subset(_schema(kind))
+
+
+@cache
+def _validator(kind: str) -> Any:
     from jsonschema import Draft202012Validator
 
-    schema = json.loads((SCHEMA_DIR / f"{kind}.schema.json").read_text(encoding="utf-8"))
+    schema = _schema(kind)
     Draft202012Validator.check_schema(schema)
     return Draft202012Validator(schema)
 
 
 def validate_document(document: Any, kind: str, where: str) -> None:
-    """Validate a document against its kind's schema; FileFormatError naming ``where``."""
+    """Validate a document against its kind's schema; FileFormatError naming ``where``.
+
+    A document the fast subset check (:mod:`ilctool.io.schema_subset`) proves valid is
+    accepted without importing :mod:`jsonschema` (about 85 ms of start-up); any other goes
+    to :mod:`jsonschema`, which decides and words the error.
+    """
+    fast = _fast_validator(kind)
+    if fast is not None and fast.proves_valid(document):
+        return
     from jsonschema.exceptions import best_match
 
     errors = list(_validator(kind).iter_errors(document))
