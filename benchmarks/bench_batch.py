@@ -4,7 +4,8 @@ The archive (``--logs`` simulator flights of ``--circles`` circles of the ``pape
 formats MCAP, ROS 1 bag, ROS 2 bag (sqlite3), CSV and Parquet in turn, plus the 5 corrupt kinds
 of ``tests/batch_helpers.py``: truncated, garbage, no reference topic, empty, too short) is
 generated once into ``--cache`` and reused. For each worker count a
-:class:`distributed.LocalCluster` of processes (one thread each) is started and warmed up (a
+:class:`distributed.LocalCluster` of processes (one thread each, as ``run_batch(workers=N)``
+starts it) is started and warmed up (a
 batch of 2 logs, so imports are not timed); then ``run_batch`` fits the whole archive into a
 fresh directory, ``--repeat`` times, worker counts interleaved; the best time per count is
 reported. The outputs of every run are checked byte for byte against the first run's, and the
@@ -12,7 +13,12 @@ counts against the archive (``--logs`` fits, 5 error rows).
 
 The machine is shared: as a ceiling for what the cores give, the same tasks
 (:func:`ilctool.workflows.batch.process_log`, log by log) also run on a plain
-:class:`concurrent.futures.ProcessPoolExecutor` of the same sizes in the same run.
+:class:`concurrent.futures.ProcessPoolExecutor` of the same sizes in the same run. Each run
+also prints the CPU time per log (user + sys of this process, which holds the scheduler, the
+client and the nannies, plus the worker processes; for the pool: its processes), a figure
+that other jobs on the machine disturb much less than wall time; their difference is Dask's
+overhead per log. Distributed's INFO lines are silenced (warnings and errors only), as in
+``ilctool batch``.
 
 Usage::
 
@@ -69,9 +75,22 @@ def main() -> None:
 
     from concurrent.futures import ProcessPoolExecutor
 
-    from distributed import Client, LocalCluster
+    import psutil
+    from distributed import Client
 
-    from ilctool.workflows.batch import BatchSettings, output_names, process_log, run_batch
+    from ilctool.workflows.batch import (
+        BatchSettings,
+        _local_cluster,
+        output_names,
+        process_log,
+        run_batch,
+    )
+
+    # the level LocalCluster restores when it closes (its silence_logs lasts while it runs)
+    logging.getLogger("distributed").setLevel(logging.WARNING)
+
+    def cpu_s(pids: list[int]) -> float:
+        return sum(sum(psutil.Process(p).cpu_times()[:2]) for p in pids)
 
     args.cache.mkdir(parents=True, exist_ok=True)
     logs = archive(args.cache, args.logs, args.circles)
@@ -83,14 +102,15 @@ def main() -> None:
     clients = {}
     best: dict[int, float] = {}
     pool_best: dict[int, float] = {}
+    cpu_best: dict[int, float] = {}
+    pool_cpu_best: dict[int, float] = {}
     pools = {}
     names = output_names(logs)
     reference: dict[str, bytes] | None = None
     scratch = Path(tempfile.mkdtemp(prefix="bench_batch."))
     try:
         for n in counts:
-            clusters[n] = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=logging.ERROR)
+            clusters[n] = _local_cluster(n)  # what run_batch(workers=n) starts
             clients[n] = Client(clusters[n])
             run_batch(logs[:2], scratch / f"warm{n}", settings, client=clients[n])
             pools[n] = ProcessPoolExecutor(max_workers=n)
@@ -99,9 +119,13 @@ def main() -> None:
         for rep in range(args.repeat):
             for n in counts:
                 out = scratch / f"run{n}_{rep}"
+                pids = [os.getpid(), *clients[n].run(os.getpid).values()]
+                c0 = cpu_s(pids)
                 t0 = time.perf_counter()
                 result = run_batch(logs, out, settings, client=clients[n])
                 dt = time.perf_counter() - t0
+                cpu = (cpu_s(pids) - c0) / len(logs)
+                cpu_best[n] = min(cpu_best.get(n, float("inf")), cpu)
                 assert result.counts == {"ok": args.logs, "skipped": 0,
                                          "error": len(CORRUPT_KINDS)}, result.counts
                 files = {p.name: p.read_bytes() for p in out.glob("*.fit.json")}
@@ -110,18 +134,23 @@ def main() -> None:
                 assert files == reference, "outputs differ between runs"
                 best[n] = min(best.get(n, float("inf")), dt)
                 print(f"workers {n}: {len(logs)} logs in {dt:.2f} s = "
-                      f"{len(logs) / dt:.1f} logs/s (load {os.getloadavg()[0]:.1f})",
-                      flush=True)
+                      f"{len(logs) / dt:.1f} logs/s, CPU {cpu * 1e3:.0f} ms per log "
+                      f"(load {os.getloadavg()[0]:.1f})", flush=True)
                 shutil.rmtree(out)
                 out = scratch / f"pool{n}_{rep}"
+                ppids = [p.pid for p in pools[n]._processes.values()]
+                c0 = cpu_s(ppids)
                 t0 = time.perf_counter()
                 rows = list(pools[n].map(process_log, [str(p) for p in logs], names,
                                          [str(out)] * len(logs), [settings] * len(logs)))
                 dt = time.perf_counter() - t0
                 assert sum(len(r) for r in rows) == len(logs)
                 pool_best[n] = min(pool_best.get(n, float("inf")), dt)
-                print(f"  plain process pool {n}: {len(logs) / dt:.1f} logs/s "
-                      f"(load {os.getloadavg()[0]:.1f})", flush=True)
+                pcpu = (cpu_s(ppids) - c0) / len(logs)
+                pool_cpu_best[n] = min(pool_cpu_best.get(n, float("inf")), pcpu)
+                print(f"  plain process pool {n}: {len(logs) / dt:.1f} logs/s, CPU "
+                      f"{pcpu * 1e3:.0f} ms per log (load {os.getloadavg()[0]:.1f})",
+                      flush=True)
                 shutil.rmtree(out)
     finally:
         for pool in pools.values():
@@ -136,8 +165,9 @@ def main() -> None:
     speedup = rates[counts[-1]] / rates[counts[0]] if len(counts) > 1 else 1.0
     pool_speedup = pool_rates[counts[-1]] / pool_rates[counts[0]] if len(counts) > 1 else 1.0
     for n in counts:
-        print(f"best, {n} worker(s): {rates[n]:.1f} logs/s (plain process pool "
-              f"{pool_rates[n]:.1f})")
+        print(f"best, {n} worker(s): {rates[n]:.1f} logs/s, CPU {cpu_best[n] * 1e3:.0f} ms per "
+              f"log (plain process pool {pool_rates[n]:.1f} logs/s, "
+              f"{pool_cpu_best[n] * 1e3:.0f} ms per log)")
     print(f"speed-up {counts[-1]} vs {counts[0]} workers: {speedup:.2f}x (target >= 1.7x on "
           f"2 cores); plain process pool: {pool_speedup:.2f}x")
     print(json.dumps({"logs": len(logs), "corrupt": len(CORRUPT_KINDS), "circles": args.circles,
@@ -145,6 +175,8 @@ def main() -> None:
                       "best_s": {str(n): best[n] for n in counts}, "speedup": speedup,
                       "pool_logs_per_s": {str(n): pool_rates[n] for n in counts},
                       "pool_speedup": pool_speedup,
+                      "cpu_ms_per_log": {str(n): cpu_best[n] * 1e3 for n in counts},
+                      "pool_cpu_ms_per_log": {str(n): pool_cpu_best[n] * 1e3 for n in counts},
                       "cores": len(os.sched_getaffinity(0)), "python": platform.python_version(),
                       "load_average": os.getloadavg()[0]}))
 

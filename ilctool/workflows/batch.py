@@ -7,14 +7,15 @@
 
 Tasks
 -----
-One task per log, :func:`process_log`: it receives the log's path, its output name, the
-output directory and the :class:`BatchSettings` (all small), and returns the log's
-:class:`BatchRow` rows (one per vehicle). Every output is written by the task, atomically
-(:mod:`ilctool.io.files`), so a killed batch leaves whole files or none; nothing large travels
-through the scheduler. The same task runs on a :class:`distributed.LocalCluster` of processes
-(``workers=N``, one thread each), on an existing cluster (``scheduler="tcp://host:8786"``;
-the workers must see the logs and the output directory under the same paths), or in this
-process (``workers=0``, for debugging).
+One task per chunk of logs (:func:`chunk_sizes`: up to :data:`MAX_CHUNK` logs, the last tasks
+one log each), :func:`process_logs`: it receives the logs' paths and output names, the output
+directory and the :class:`BatchSettings` (all small), runs :func:`process_log` on each log and
+returns each log's :class:`BatchRow` rows (one per vehicle). Every output is written by the
+task, atomically (:mod:`ilctool.io.files`), so a killed batch leaves whole files or none;
+nothing large travels through the scheduler. The same task runs on a
+:class:`distributed.LocalCluster` of processes (``workers=N``, one thread each), on an existing
+cluster (``scheduler="tcp://host:8786"``; the workers must see the logs and the output
+directory under the same paths), or in this process (``workers=0``, for debugging).
 
 Outputs
 -------
@@ -73,12 +74,14 @@ from ilctool.workflows.batch_task import (
     BatchSettings,
     error_message,
     process_log,
+    process_logs,
     safe_name,
 )
 
-__all__ = ["BATCH_KINDS", "SCHEDULER_TIMEOUT_S", "SUMMARY_COLUMNS", "SUMMARY_NAME", "BatchRow",
-           "BatchResult", "BatchSettings", "SchedulerError", "default_workers", "expand_logs",
-           "output_names", "process_log", "run_batch", "write_summary"]
+__all__ = ["BATCH_KINDS", "LOCAL_CLUSTER_CONFIG", "MAX_CHUNK", "SCHEDULER_TIMEOUT_S",
+           "SUMMARY_COLUMNS", "SUMMARY_NAME", "TASKS_PER_WORKER", "BatchRow", "BatchResult",
+           "BatchSettings", "SchedulerError", "chunk_sizes", "default_workers", "expand_logs",
+           "output_names", "process_log", "process_logs", "run_batch", "write_summary"]
 
 log = logging.getLogger(__name__)
 
@@ -89,6 +92,21 @@ SCHEDULER_TIMEOUT_S = 10
 class SchedulerError(IlcError, ConnectionError):
     """The Dask scheduler given cannot be reached."""
 
+
+#: Tasks per worker that :func:`chunk_sizes` aims at while logs remain (balance).
+TASKS_PER_WORKER = 4
+#: Most logs in one task.
+MAX_CHUNK = 16
+#: Dask settings of the local cluster ``run_batch`` starts (an existing cluster keeps its
+#: own): no statistical profiler sampling every worker's stack every 10 ms, and the
+#: event-loop watchdog, system monitor and memory monitor ticking less often (their CPU in
+#: every process, ~3 % each idle, competes with the fits on a small machine).
+LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "500ms",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
 
 #: File stem of the summary tables.
 SUMMARY_NAME = "summary"
@@ -264,7 +282,7 @@ def run_batch(
     client: Any = None,
     progress: Callable[[int, int, list[BatchRow]], None] | None = None,
 ) -> BatchResult:
-    """Do ``settings.kind`` to every log, one task per log, and write the summary.
+    """Do ``settings.kind`` to every log, in tasks of a few logs each, and write the summary.
 
     Parameters
     ----------
@@ -326,13 +344,44 @@ def run_batch(
                        seconds=time.perf_counter() - t0, counts=counts)
 
 
+def chunk_sizes(n_logs: int, n_workers: int) -> list[int]:
+    """Logs per task: guided self-scheduling, large chunks first and single logs last.
+
+    Each task takes ``ceil(remaining / (TASKS_PER_WORKER * n_workers))`` logs, at most
+    :data:`MAX_CHUNK`: few scheduler round trips (about 30 tasks for 200 logs on 2 workers
+    instead of 200), every worker busy to the end (the last tasks are one log each), and the
+    progress bar moving at least every :data:`MAX_CHUNK` logs.
+    """
+    sizes = []
+    remaining = n_logs
+    per = TASKS_PER_WORKER * max(1, n_workers)
+    while remaining > 0:
+        k = min(MAX_CHUNK, -(-remaining // per))
+        sizes.append(k)
+        remaining -= k
+    return sizes
+
+
+def _local_cluster(n: int) -> Any:
+    """A :class:`distributed.LocalCluster` of ``n`` one-thread worker processes, quiet and
+    without the per-worker statistical profiler (:data:`LOCAL_CLUSTER_CONFIG`)."""
+    import dask
+    from distributed import LocalCluster
+
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+        return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                            dashboard_address=":0", silence_logs=logging.ERROR)
+
+
 def _on_dask(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
              done: Callable[[int, list[BatchRow]], None], *, workers: int | None,
              scheduler: str | None, client: Any) -> None:
-    """Submit one :func:`process_log` per log and hand each result to ``done``."""
+    """Submit :func:`process_logs` over chunks of the logs (:func:`chunk_sizes`) and hand each
+    log's rows to ``done``. A chunk whose task failed (a worker died) is resubmitted one log
+    per task, so only the log that kills a worker is an error row."""
     import contextlib
 
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
 
     with contextlib.ExitStack() as stack:
         if client is None:
@@ -345,19 +394,37 @@ def _on_dask(paths: Sequence[Path], names: Sequence[str], out: Path, settings: B
                                          f"({error_message(err)})") from None
             else:
                 n = default_workers() if workers is None else max(1, workers)
-                cluster = stack.enter_context(LocalCluster(
-                    n_workers=n, threads_per_worker=1, processes=True,
-                    dashboard_address=":0", silence_logs=logging.ERROR))
+                cluster = stack.enter_context(_local_cluster(n))
                 client = stack.enter_context(Client(cluster))
-        futures = client.map(process_log, [str(p) for p in paths], list(names),
-                             out_dir=str(out), settings=settings, pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        for fut in as_completed(futures):
-            i = index[fut.key]
+        n_workers = len(client.scheduler_info().get("workers", {}))
+        items = [(str(p), name) for p, name in zip(paths, names, strict=True)]
+        chunks: list[list[int]] = []
+        start = 0
+        for k in chunk_sizes(len(items), n_workers):
+            chunks.append(list(range(start, start + k)))
+            start += k
+
+        def submit(group: list[int]) -> Any:
+            return client.submit(process_logs, [items[i] for i in group], str(out), settings,
+                                 pure=False)
+
+        futures = {}
+        for group in chunks:
+            futures[submit(group)] = group
+        pending = as_completed(list(futures))
+        for fut in pending:
+            group = futures.pop(fut)
             try:
-                rows = fut.result()
-            except Exception as err:  # noqa: BLE001 - a worker died on this log (KilledWorker)
-                rows = [BatchRow(log=str(paths[i]), output=names[i],
-                                 message=f"task failed: {error_message(err)}")]
-            done(i, rows)
+                results = fut.result()
+            except Exception as err:  # noqa: BLE001 - a worker died on a log (KilledWorker)
+                if len(group) > 1:
+                    for i in group:
+                        retry = submit([i])
+                        futures[retry] = [i]
+                        pending.add(retry)
+                    continue
+                results = [[BatchRow(log=str(paths[group[0]]), output=names[group[0]],
+                                     message=f"task failed: {error_message(err)}")]]
+            for i, rows in zip(group, results, strict=True):
+                done(i, rows)
             fut.release()

@@ -22,7 +22,7 @@ from ilctool.errors import IlcError, OutputError, TopicError
 from ilctool.io.topics import TopicMap
 
 __all__ = ["BATCH_KINDS", "SUMMARY_COLUMNS", "BatchRow", "BatchSettings", "error_message",
-           "process_log", "safe_name"]
+           "process_log", "process_logs", "safe_name"]
 
 log = logging.getLogger(__name__)
 
@@ -416,8 +416,6 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
     Never raises for a bad log: every :class:`~ilctool.errors.IlcError` (and any other
     exception, reported as ``unexpected ...``) becomes a row with status ``error``.
     """
-    from ilctool.io.files import read_model, sha256_file
-
     t0 = time.perf_counter()
     path = Path(log_path)
     out = Path(out_dir)
@@ -428,7 +426,7 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
         model = model_sha = None
         if settings.kind == "update":
             assert settings.model is not None
-            model, model_sha = read_model(settings.model), sha256_file(settings.model)
+            model, model_sha = _model(settings.model)
     except Exception as err:  # noqa: BLE001 - a bad log is a row, never the end of the batch
         return [BatchRow(**base, output=name, message=error_message(err),
                          sha256=sha.value_or_empty(), seconds=time.perf_counter() - t0)]
@@ -453,6 +451,34 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
         seconds = 0.0 if values.get("status") == "skipped" else time.perf_counter() - t1
         rows.append(BatchRow(**common, **values, sha256=sha.value_or_empty(), seconds=seconds))
     return rows
+
+
+def process_logs(items: Sequence[tuple[str, str]], out_dir: str, settings: BatchSettings
+                 ) -> list[list[BatchRow]]:
+    """The task of a chunk of logs: :func:`process_log` on each ``(log_path, name)``, in order.
+
+    One task for several logs saves the scheduler round trip of each (about 4 ms of CPU per
+    task between client, scheduler and worker); a bad log is still only its own error rows.
+    """
+    return [process_log(log_path, name, out_dir, settings) for log_path, name in items]
+
+
+def _model(path: str) -> tuple[Any, str]:
+    """The model of a batch update and its sha256, read once per worker process while the
+    file is unchanged (same size and modification time), not once per log."""
+    from ilctool.io.files import read_model, sha256_file
+
+    st = Path(path).stat()
+    key = (path, st.st_size, st.st_mtime_ns)
+    if key not in _MODELS:
+        _MODELS.clear()
+        sha = sha256_file(path)
+        _MODELS[key] = (read_model(path), sha)
+    return _MODELS[key]
+
+
+#: The last model read by :func:`_model` (one entry).
+_MODELS: dict[tuple[str, int, int], tuple[Any, str]] = {}
 
 
 def error_message(err: BaseException) -> str:

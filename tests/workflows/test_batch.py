@@ -13,11 +13,15 @@ import pytest
 
 from ilctool.io.files import dumps, fit_to_dict, read_corrections, sha256_file
 from ilctool.workflows.batch import (
+    LOCAL_CLUSTER_CONFIG,
+    MAX_CHUNK,
     SUMMARY_COLUMNS,
     BatchSettings,
+    chunk_sizes,
     expand_logs,
     output_names,
     process_log,
+    process_logs,
     run_batch,
 )
 from ilctool.workflows.fit import fit_log
@@ -130,6 +134,42 @@ def test_changed_log_is_not_up_to_date(archive, tmp_path):
     assert run_batch([a], out, BatchSettings("fit", force=True),
                      workers=0).rows[0].status == "ok"
     assert (out / "a.fit.json").read_bytes() == _fit_bytes(a)
+
+
+@pytest.mark.parametrize("n_logs, n_workers", [(1, 1), (3, 4), (10, 2), (200, 2), (205, 1),
+                                               (1000, 8), (7, 0)])
+def test_chunks_cover_the_logs_few_tasks_single_logs_last(n_logs, n_workers):
+    sizes = chunk_sizes(n_logs, n_workers)
+    assert sum(sizes) == n_logs and all(1 <= k <= MAX_CHUNK for k in sizes)
+    assert sizes == sorted(sizes, reverse=True)
+    assert sizes[-min(n_logs, max(n_workers, 1)):] == [1] * min(n_logs, max(n_workers, 1))
+    if n_logs >= 100:
+        assert len(sizes) <= n_logs / 5
+
+
+def test_chunk_task_is_the_log_tasks(archive, tmp_path):
+    root, good, bad = archive
+    items = [(str(p), p.stem) for p in good[:2] + bad[:1]]
+    s = BatchSettings("fit")
+    together = process_logs(items, str(tmp_path / "a"), s)
+    alone = [process_log(p, n, str(tmp_path / "b"), s) for p, n in items]
+    strip = [[(r.log, r.status, r.message, r.e_norm, r.output) for r in rows]
+             for rows in together]
+    assert strip == [[(r.log, r.status, r.message, r.e_norm, r.output) for r in rows]
+                     for rows in alone]
+    for name in ("flight000.fit.json", "flight001.fit.json"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+
+
+def test_local_cluster_workers_run_without_the_profiler():
+    import dask
+    from distributed import Client
+
+    from ilctool.workflows.batch import _local_cluster
+
+    with _local_cluster(1) as cluster, Client(cluster) as c:
+        got = c.run(lambda: {k: dask.config.get(k) for k in LOCAL_CLUSTER_CONFIG})
+    assert list(got.values()) == [LOCAL_CLUSTER_CONFIG]
 
 
 def test_task_never_raises(tmp_path):
