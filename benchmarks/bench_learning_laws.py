@@ -126,7 +126,8 @@ class Run:
 
 
 def learn(model: Model, scenario_at: Callable[[int], Scenario], seed: int, iterations: int, *,
-          law: str = "fixed", gamma: float = 1.0, on_divergence: str = "warn") -> Run:
+          law: str = "fixed", gamma: float = 1.0, on_divergence: str = "warn",
+          learn_model: bool = True) -> Run:
     """The learning loop of ``ilctool learn``, in memory."""
     prev: Corrections | None = None
     history: list[Candidate] = []
@@ -141,7 +142,7 @@ def learn(model: Model, scenario_at: Callable[[int], Scenario], seed: int, itera
         if i == iterations:
             break
         sup = monitored_update(flight.fit, model, prev, history=history, law=law, gamma=gamma,
-                               on_divergence=on_divergence,
+                               on_divergence=on_divergence, learn_model=learn_model,
                                provenance={"previous": {"file": f"corr{i:02d}"}})
         run.verdicts.append(sup.assessment.verdict)
         run.actions.append(sup.action)
@@ -245,6 +246,8 @@ def law_table(model: Model, paper: Scenario, oracle: Corrections, seeds: Sequenc
                 learn(model, lambda i: paper, seed, iterations, gamma=g))
         runs.setdefault("auto", []).append(
             learn(model, lambda i: paper, seed, iterations, law="kalman"))
+        runs.setdefault("auto, J as given", []).append(
+            learn(model, lambda i: paper, seed, iterations, law="kalman", learn_model=False))
     rep_o = np.mean([r.rep()[3:] for r in runs["oracle"]])
     peak_o = np.mean([r.peaks()[3:] for r in runs["oracle"]])
     out: dict[str, Any] = {}
@@ -398,14 +401,16 @@ def quad_laws(seeds: Sequence[int], iterations: int) -> dict[str, Any]:
         for seed in seeds:
             runs.setdefault("oracle", []).append(
                 [fly_quad_once(scen, oracle, seed + i) for i in range(iterations + 1)])
-            for name, law, g in [*((f"gamma {g:g}", "fixed", g) for g in FIXED_GAMMAS),
-                                 ("auto", "kalman", 1.0)]:
+            for name, law, g, learn_j in [
+                    *((f"gamma {g:g}", "fixed", g, False) for g in FIXED_GAMMAS),
+                    ("auto", "kalman", 1.0, True), ("auto, J as given", "kalman", 1.0, False)]:
                 flights: list[Flight] = []
                 p: Corrections | None = None
                 for i in range(iterations + 1):
                     f = fly_quad_once(scen, p, seed + i)
                     flights.append(f)
-                    p = monitored_update(f.fit, model, p, law=law, gamma=g).corrections
+                    p = monitored_update(f.fit, model, p, law=law, gamma=g,
+                                         learn_model=learn_j).corrections
                 runs.setdefault(name, []).append(flights)
         rep_o = np.mean([[f.repeatable for f in r[3:]] for r in runs["oracle"]])
         peak_o = np.mean([[f.peak for f in r[3:]] for r in runs["oracle"]])
@@ -440,23 +445,23 @@ def main() -> None:
         result[f"laws_{label}_model"] = table
         print(f"\n{label} model: iterations 3-{args.iterations}, {len(args.seeds)} seeds, "
               "ratios to the oracle (learned without noise, flown with it)")
-        print(f"{'law':>10}  {'repeatable':>10}  {'peak':>6}  {'it1 [m]':>8}  "
+        print(f"{'law':>16}  {'repeatable':>10}  {'peak':>6}  {'it1 [m]':>8}  "
               "false divergence alarms (seed, iteration)")
         for name, row in table.items():
-            print(f"{name:>10}  {row['repeatable_ratio']:>10.3f}  {row['peak_ratio']:>6.3f}  "
+            print(f"{name:>16}  {row['repeatable_ratio']:>10.3f}  {row['peak_ratio']:>6.3f}  "
                   f"{row['first_iteration_m']:>8.4f}  {row['divergence_alarms']}")
         o = np.array(table["oracle"]["repeatable_m"])
-        for name in ("gamma 1", "auto"):
-            print(f"{name:>10}  per iteration / oracle: "
+        for name in ("gamma 1", "auto", "auto, J as given"):
+            print(f"{name:>16}  per iteration / oracle: "
                   f"{(np.array(table[name]['repeatable_m']) / o).round(2).tolist()}")
     quad = quad_laws(args.seeds, args.iterations)
     result["quad"] = quad
     for label, table in quad.items():
         print(f"\nquad ({label} linear model), scenario default: iterations 3-{args.iterations}, "
               "ratios to the oracle")
-        print(f"{'law':>10}  {'repeatable':>10}  {'peak':>6}  {'it1 [m]':>8}")
+        print(f"{'law':>16}  {'repeatable':>10}  {'peak':>6}  {'it1 [m]':>8}")
         for name, row in table.items():
-            print(f"{name:>10}  {row['repeatable_ratio']:>10.3f}  {row['peak_ratio']:>6.3f}  "
+            print(f"{name:>16}  {row['repeatable_ratio']:>10.3f}  {row['peak_ratio']:>6.3f}  "
                   f"{row['first_iteration_m']:>8.4f}")
     change = rig_change(matched, paper, args.seeds, args.iterations)
     result["rig_change"] = change

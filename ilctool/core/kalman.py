@@ -41,6 +41,28 @@ predicted the change of the error badly), the prior is widened where it was wron
 :math:`S_{jj} \ge \nu_j^2` and the gain goes to about one on the coefficients that moved, while
 the others keep their average.
 
+**Learning the model's error** (:func:`correct_joint`, :func:`predict_joint`). A model's
+:math:`J_k` is off the rig's operating point by tens of percent (the 13-state model of the
+bundled rig: 25-35 %), a persistent bias the term :math:`\Sigma_k(\delta)` only widens the
+prior for, leaving a slow mode that no step size removes. The filter can estimate it: with the
+correction :math:`J_k + \Delta J(\theta_k)`, :math:`\Delta J(\theta) = \sum_j \theta_j B_j`
+(:func:`jacobian_basis`: the structure of a harmonic response, :math:`G = G_r + j G_i` per
+entry, or every entry), the state :math:`z = (x, \theta)` evolves linearly for the known step,
+
+.. math::  x^{i+1} = x^i + (J_k + \Delta J(\theta)) \delta + w, \quad \theta^{i+1} = \theta^i,
+           \qquad F = \begin{bmatrix} I & D(\delta) \\ 0 & I \end{bmatrix},
+           \quad D(\delta)_{:, j} = B_j \delta,
+
+and the fit measures :math:`H z = x`: an ordinary Kalman filter (no linearisation; the
+:math:`\delta` of the step is known when the prior is formed). The prior of :math:`\theta` is
+zero with the model's uncertainty (:func:`parameter_covariance` of ``J_se`` and a relative
+:math:`\rho`), so the filter learns J where the steps excited it, in proportion to how
+informative each step was against the noise (a step small against the fit's standard errors
+moves :math:`\theta` by little), and the model stays the prior elsewhere. The innovation
+:math:`\nu` is then the residual of the regression :math:`\Delta e = J \Delta c`: it is the
+recursive least-squares update of :mod:`ilctool.core.refinement` with the noise of both fits
+and the estimate of the error counted correctly.
+
 Pure numerics: arrays in, arrays out; the state travels in the corrections file
 (:class:`~ilctool.core.types.FilterState`).
 """
@@ -58,11 +80,16 @@ __all__ = [
     "DEFAULT_PROCESS_NOISE",
     "MIN_SE",
     "HarmonicEstimate",
+    "corrected_jacobian",
     "correct",
+    "correct_joint",
     "inflate",
+    "jacobian_basis",
     "measurement_covariance",
     "model_covariance",
+    "parameter_covariance",
     "predict",
+    "predict_joint",
     "pooled_covariance",
     "predicted_covariance",
     "rescaled_covariance",
@@ -94,7 +121,13 @@ class HarmonicEstimate:
     innovation_cov : array or None
         :math:`S = P^- + R`.
     gain : array
-        Kalman gain K (identity without a prior).
+        Kalman gain K of the error coefficients (identity without a prior).
+    parameters : array or None
+        Posterior of the model correction :math:`\\hat\\theta^+` (:func:`correct_joint`;
+        None for the error-only filter).
+    joint_covariance : array or None
+        Posterior covariance of :math:`(x, \\theta)` (:func:`correct_joint`), m^2 and
+        m^2/unit^2.
     """
 
     k: int
@@ -103,6 +136,8 @@ class HarmonicEstimate:
     innovation: np.ndarray | None
     innovation_cov: np.ndarray | None
     gain: np.ndarray
+    parameters: np.ndarray | None = None
+    joint_covariance: np.ndarray | None = None
 
 
 def measurement_covariance(fit: FourierFit, k: int, min_se: float = MIN_SE) -> np.ndarray:
@@ -250,3 +285,103 @@ def priors_from(predicted: Sequence[np.ndarray] | None,
         return None
     return [(np.asarray(x, float), np.asarray(P, float))
             for x, P in zip(predicted, covariance, strict=True)]
+
+
+def jacobian_basis(J: np.ndarray, k: int, structured: bool | None = None) -> np.ndarray:
+    r"""Basis :math:`B_j` (n_theta x rows x cols) of the corrections of ``J_k`` to learn.
+
+    For k >= 1 and a ``J_k`` of the structured form of a harmonic response
+    (:func:`~ilctool.core.harmonic.complex_to_harmonic`; ``structured`` None: detected), one
+    basis matrix for the real and one for the imaginary part of every entry of :math:`G`
+    (2 p m parameters: a step then informs the whole response it excites); otherwise (k = 0,
+    or a general identified ``J_k``) every entry (rows x cols parameters)."""
+    from ilctool.core.harmonic import complex_to_harmonic, harmonic_to_complex
+
+    J = np.asarray(J, dtype=float)
+    rows, cols = J.shape
+    if structured is None:
+        structured = (k >= 1 and rows % 2 == 0 and cols % 2 == 0 and bool(np.allclose(
+            complex_to_harmonic(harmonic_to_complex(J)), J, rtol=0.0,
+            atol=1e-9 * max(float(np.max(np.abs(J), initial=0.0)), 1e-300))))
+    if structured and k >= 1:
+        p, m = rows // 2, cols // 2
+        out = []
+        for j in range(p):
+            for col in range(m):
+                for unit in (1.0, 1j):
+                    G = np.zeros((p, m), dtype=complex)
+                    G[j, col] = unit
+                    out.append(complex_to_harmonic(G))
+        return np.array(out)
+    basis = np.zeros((rows * cols, rows, cols))
+    idx = np.arange(rows * cols)
+    basis[idx, idx // cols, idx % cols] = 1.0
+    return basis
+
+
+def parameter_covariance(basis: np.ndarray, entry_se: np.ndarray) -> np.ndarray:
+    r"""Prior covariance of :math:`\theta`, diagonal: the variance of :math:`\theta_j` is the
+    mean of ``entry_se``:math:`^2` over the entries :math:`B_j` touches (weighted by
+    :math:`B_j^2`)."""
+    B2 = np.asarray(basis, dtype=float) ** 2
+    se2 = np.asarray(entry_se, dtype=float) ** 2
+    w = B2.sum(axis=(1, 2))
+    var = np.einsum("jab,ab->j", B2, se2) / np.where(w > 0, w, 1.0)
+    return np.diag(var)
+
+
+def corrected_jacobian(J: np.ndarray, basis: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    r""":math:`J_k + \Delta J(\theta) = J_k + \sum_j \theta_j B_j`."""
+    return np.asarray(J, dtype=float) + np.einsum("j,jab->ab", np.asarray(theta, dtype=float),
+                                                  np.asarray(basis, dtype=float))
+
+
+def correct_joint(prior: tuple[np.ndarray, np.ndarray], y: np.ndarray, R: np.ndarray,
+                  k: int = 0) -> HarmonicEstimate:
+    r"""Measurement update of the joint state :math:`z = (x, \theta)` of one harmonic.
+
+    ``prior`` is :math:`(\hat z^-, P_z^-)` (n + n_theta); the fit measures
+    :math:`y = H z + n`, :math:`H = [I\ 0]`:
+    :math:`S = P^-_{xx} + R`, :math:`K = P^-_{z x} S^{-1}`, :math:`\hat z^+ = \hat z^- + K \nu`,
+    :math:`P^+ = (I - K H) P^- (I - K H)^T + K R K^T` (Joseph form). The result's ``estimate``,
+    ``covariance`` and ``gain`` are those of the error part (as :func:`correct`),
+    ``parameters`` and ``joint_covariance`` the rest."""
+    y = np.asarray(y, dtype=float)
+    R = np.asarray(R, dtype=float)
+    z = np.asarray(prior[0], dtype=float)
+    P = np.asarray(prior[1], dtype=float)
+    n, N = y.size, z.size
+    S = P[:n, :n] + R
+    K = np.linalg.solve(S, P[:n, :]).T            # N x n, K^T = S^-1 P_xz
+    nu = y - z[:n]
+    z_plus = z + K @ nu
+    IKH = np.eye(N)
+    IKH[:, :n] -= K
+    P_plus = IKH @ P @ IKH.T + K @ R @ K.T
+    P_plus = 0.5 * (P_plus + P_plus.T)
+    return HarmonicEstimate(k=k, estimate=z_plus[:n], covariance=P_plus[:n, :n].copy(),
+                            innovation=nu, innovation_cov=S, gain=K[:n], parameters=z_plus[n:],
+                            joint_covariance=P_plus)
+
+
+def predict_joint(estimate: np.ndarray, theta: np.ndarray, joint_covariance: np.ndarray,
+                  J: np.ndarray, basis: np.ndarray, delta: np.ndarray, process_noise: float,
+                  parameter_noise: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    r"""Prior of the next iteration for the joint state (see the module docstring):
+    :math:`\hat x^- = \hat x^+ + (J + \Delta J(\hat\theta)) \delta`,
+    :math:`P^- = F P^+ F^T + \mathrm{diag}(q^2 I, Q_\theta)` (``parameter_noise``:
+    :math:`Q_\theta`, default zero). Returns :math:`(\hat x^-, P_z^-)`; :math:`\theta` is
+    carried over."""
+    x = np.asarray(estimate, dtype=float)
+    n = x.size
+    d = np.asarray(delta, dtype=float)
+    B = np.asarray(basis, dtype=float)
+    D = np.einsum("jab,b->aj", B, d)                # n x n_theta
+    F = np.eye(n + B.shape[0])
+    F[:n, n:] = D
+    P = F @ np.asarray(joint_covariance, dtype=float) @ F.T
+    P[:n, :n] += float(process_noise) ** 2 * np.eye(n)
+    if parameter_noise is not None:
+        P[n:, n:] += np.asarray(parameter_noise, dtype=float)
+    x_minus = x + corrected_jacobian(J, B, theta) @ d
+    return x_minus, 0.5 * (P + P.T)

@@ -45,6 +45,7 @@ from ilctool.core.types import Corrections
 
 __all__ = [
     "DEFAULT_ALPHA",
+    "DEFAULT_MODEL_DRIFT",
     "DEFAULT_MODEL_UNCERTAINTY",
     "GROWTH_SIGMAS",
     "ON_DIVERGENCE",
@@ -72,6 +73,12 @@ GROWTH_SIGMAS = 3.0
 #: the simulated rig's J_1 differs from its 13-state model's by 25-75 % (wind drag, pendulum
 #: length, rate lag), and from one identified about another operating point by about 25 %.
 DEFAULT_MODEL_UNCERTAINTY = 0.25
+#: Relative drift per iteration of the error of the model's J_k that the learned correction
+#: follows (the rig is nonlinear: J_k about the corrections being flown changes as they
+#: converge; on the bundled rig J_1 at zero corrections and at the converged ones differ by
+#: half). Measured on the bundled rig: 0.2 better than 0 and 0.1 (and without the fresh term
+#: of ``model_uncertainty`` a seed in six diverged or crashed).
+DEFAULT_MODEL_DRIFT = 0.2
 #: Factor on the step scale after a rollback.
 ROLLBACK_STEP_FACTOR = 0.5
 
@@ -375,6 +382,58 @@ def _entry_se(J: np.ndarray, J_se: np.ndarray | None, rho: float) -> np.ndarray:
     return np.sqrt(var)
 
 
+def _block_diag(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    n, m = len(A), len(B)
+    out = np.zeros((n + m, n + m))
+    out[:n, :n] = A
+    out[n:, n:] = B
+    return out
+
+
+def _theta(e: Any) -> np.ndarray:
+    if e.parameters is None:
+        raise ValueError("estimate without model parameters")
+    return np.asarray(e.parameters, dtype=float)
+
+
+def _joint(e: Any) -> np.ndarray:
+    if e.joint_covariance is None:
+        raise ValueError("estimate without a joint covariance")
+    return np.asarray(e.joint_covariance, dtype=float)
+
+
+def _joint_prior(previous: Corrections | None, x_minus: Sequence[np.ndarray],
+                 P_minus: Sequence[np.ndarray], bases: Sequence[np.ndarray],
+                 theta_cov: Sequence[np.ndarray], pool_prev: Sequence[np.ndarray] | None,
+                 R: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Prior ``(z, P_z)`` of the joint state per harmonic: the model correction and its
+    covariance from ``previous``'s filter when it carries them for this model's basis (the
+    error block replaced by ``P_minus``, already re-expressed for the pooled noise and
+    widened; the cross-covariance re-expressed alike), else zero with ``theta_cov``."""
+    from ilctool.core.kalman import MIN_SE
+
+    filt = previous.filter if previous is not None else None
+    out = []
+    for k, (x, P, B, T) in enumerate(zip(x_minus, P_minus, bases, theta_cov, strict=True)):
+        n, nt = len(x), len(B)
+        th, PJ = None, None
+        if filt is not None and filt.parameters is not None and filt.joint_covariance \
+                is not None and len(filt.parameters) == len(x_minus):
+            th, PJ = filt.parameters[k], filt.joint_covariance[k]
+        if th is None or PJ is None or th.shape != (nt,) or PJ.shape != (n + nt, n + nt):
+            out.append((np.concatenate([x, np.zeros(nt)]), _block_diag(P, T)))
+            continue
+        Pz = np.array(PJ, dtype=float)
+        if pool_prev is not None:
+            d = np.sqrt(np.maximum(np.diag(R[k]), MIN_SE**2)
+                        / np.maximum(np.diag(pool_prev[k]), MIN_SE**2))
+            Pz[:n, n:] *= d[:, None]
+            Pz[n:, :n] *= d[None, :]
+        Pz[:n, :n] = P
+        out.append((np.concatenate([x, th]), 0.5 * (Pz + Pz.T)))
+    return out
+
+
 def supervised_update(
     fit: Any,
     jacobians: Sequence[np.ndarray],
@@ -393,6 +452,8 @@ def supervised_update(
     model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY,
     alpha: float = DEFAULT_ALPHA,
     on_divergence: str = "warn",
+    learn_model: bool = True,
+    model_drift: float | None = None,
 ) -> SupervisedResult:
     r"""Monitor the last flight, then update: fixed-gamma or Kalman law, or roll back.
 
@@ -426,15 +487,26 @@ def supervised_update(
         False-alarm probability of the monitor.
     on_divergence : str
         ``warn`` or ``rollback``.
+    learn_model : bool
+        With the ``kalman`` law, also estimate the error of the model's ``J_k`` from the
+        flights (:func:`~ilctool.core.kalman.correct_joint`; prior: zero with the
+        uncertainty above) and step with the corrected ``J_k``; the estimate travels in the
+        corrections file (``filter.parameters``). False: the model as given.
     """
     from dataclasses import replace
 
     from ilctool.core.kalman import (
         DEFAULT_PROCESS_NOISE,
         correct,
+        correct_joint,
+        corrected_jacobian,
         inflate,
+        jacobian_basis,
         measurement_covariance,
+        model_covariance,
+        parameter_covariance,
         pooled_covariance,
+        predict_joint,
         predicted_covariance,
         rescaled_covariance,
     )
@@ -472,13 +544,37 @@ def supervised_update(
     noise = float(np.sqrt(sum(np.trace(Rk) for Rk in R_fit)))
     assessment = assess(measured, None if prior is None else prior[0], S, alpha, before, noise)
 
+    Js = [np.asarray(J, dtype=float) for J in jacobians[: N + 1]]
+    se_list = list(jacobian_se) if jacobian_se is not None else [None] * (N + 1)
+    joint = law == "kalman" and learn_model and len(Js) == N + 1
+    bases: list[np.ndarray] = []
+    if joint:
+        bases = [jacobian_basis(J, k) for k, J in enumerate(Js)]
+        theta0 = [parameter_covariance(B, _entry_se(J, se_list[k], model_uncertainty))
+                  for k, (B, J) in enumerate(zip(bases, Js, strict=True))]
+        drift = DEFAULT_MODEL_DRIFT if model_drift is None else float(model_drift)
+        theta_q = [parameter_covariance(B, _entry_se(J, None, drift))
+                   for B, J in zip(bases, Js, strict=True)]
     if law == "kalman" and prior is not None:
         P_minus = [inflate(P, measured[k] - prior[0][k], R[k]) if assessment.inconsistent
                    else P for k, P in enumerate(prior[1])]
-        estimates = [correct((prior[0][k], P_minus[k]), measured[k], R[k], k)
-                     for k in range(N + 1)]
+        if joint:
+            zP = _joint_prior(previous, prior[0], P_minus, bases, theta0, pool_prev, R)
+            estimates = [correct_joint(zP[k], measured[k], R[k], k) for k in range(N + 1)]
+        else:
+            estimates = [correct((prior[0][k], P_minus[k]), measured[k], R[k], k)
+                         for k in range(N + 1)]
     else:
         estimates = [correct(None, measured[k], R[k], k) for k in range(N + 1)]
+        if joint:
+            estimates = [replace(e, parameters=np.zeros(len(bases[k])),
+                                 joint_covariance=_block_diag(e.covariance, theta0[k]))
+                         for k, e in enumerate(estimates)]
+    if joint:
+        Js = [corrected_jacobian(J, bases[k], _theta(estimates[k]))
+              for k, J in enumerate(Js)]
+        record_model = [float(np.linalg.norm(Jh - J0)) / max(float(np.linalg.norm(J0)), 1e-300)
+                        for Jh, J0 in zip(Js, jacobians, strict=False)]
     current = Candidate(corrections=flown, measured_norm=assessment.measured_norm,
                         estimate=[e.estimate for e in estimates],
                         covariance=[e.covariance for e in estimates],
@@ -490,6 +586,8 @@ def supervised_update(
         "noise": {"covariance": [np.asarray(r).tolist() for r in R],
                   "flights": pooled_flights},
     }
+    if joint:
+        record["model_correction"] = record_model
     # only history that fits this update (a --history directory may hold other runs' files)
     history = [c for c in history
                if c.corrections.inputs == tuple(inputs) and c.corrections.order == N
@@ -499,8 +597,16 @@ def supervised_update(
                              on_divergence=on_divergence)
     if target is not None:
         t = target.corrections
-        filt = FilterState(covariance=tuple(predicted_covariance(c, q) for c in target.covariance),
-                           process_noise=q, step_scale=scale * ROLLBACK_STEP_FACTOR)
+        back = tuple(predicted_covariance(c, q) for c in target.covariance)
+        filt = FilterState(covariance=back, process_noise=q,
+                           step_scale=scale * ROLLBACK_STEP_FACTOR,
+                           # what the flights taught about the model stays (the step that
+                           # diverged is the most informative about it)
+                           **({} if not joint else {
+                               "parameters": tuple(_theta(e) for e in estimates),
+                               "joint_covariance": tuple(
+                                   _block_diag(c, _joint(e)[len(c):, len(c):])
+                                   for c, e in zip(back, estimates, strict=True))}))
         record.update(action="rollback", rollback_to={**target.reference,
                                                       "iteration": t.iteration})
         corr = Corrections(
@@ -515,17 +621,31 @@ def supervised_update(
         else "step"
     record["action"] = action
     result = update_from_jacobians(
-        fit, jacobians, inputs=inputs, omega=omega, previous=previous, gamma=gamma * scale,
-        method=method, options=options, provenance=provenance,
+        fit, Js if joint else jacobians, inputs=inputs, omega=omega, previous=previous,
+        gamma=gamma * scale, method=method, options=options, provenance=provenance,
         errors=[e.estimate for e in estimates])
-    se_list = list(jacobian_se) if jacobian_se is not None else [None] * (N + 1)
-    covs = tuple(predicted_covariance(e.covariance, q,
-                                      _entry_se(result.steps[k].J, se_list[k],
-                                                model_uncertainty),
-                                      result.steps[k].delta)
-                 for k, e in enumerate(estimates))
+    if joint:
+        nxt = [predict_joint(e.estimate, _theta(e), _joint(e), jacobians[k], bases[k],
+                             result.steps[k].delta, q, theta_q[k])
+               for k, e in enumerate(estimates)]
+        # the step's effect is also uncertain afresh each time (the rig is nonlinear: no one
+        # J explains a large step), so a large step teaches the persistent part less
+        for k, (_, P) in enumerate(nxt):
+            n = len(estimates[k].estimate)
+            P[:n, :n] += model_covariance(
+                _entry_se(jacobians[k], se_list[k], model_uncertainty), result.steps[k].delta)
+        filt = FilterState(covariance=tuple(P[:len(e.estimate), :len(e.estimate)]
+                                            for (_, P), e in zip(nxt, estimates, strict=True)),
+                           process_noise=q, step_scale=scale,
+                           parameters=tuple(_theta(e) for e in estimates),
+                           joint_covariance=tuple(P for _, P in nxt))
+    else:
+        filt = FilterState(covariance=tuple(
+            predicted_covariance(e.covariance, q,
+                                 _entry_se(result.steps[k].J, se_list[k], model_uncertainty),
+                                 result.steps[k].delta)
+            for k, e in enumerate(estimates)), process_noise=q, step_scale=scale)
     corr = replace(result.corrections,
                    constraints={**result.corrections.constraints, "law": law},
-                   filter=FilterState(covariance=covs, process_noise=q, step_scale=scale),
-                   monitor=record)
+                   filter=filt, monitor=record)
     return SupervisedResult(corr, assessment, action, result, None, estimates)

@@ -536,11 +536,19 @@ class FilterState:
         q, standard deviation of the drift of each error coefficient per iteration, m.
     step_scale : float
         Factor on the step of the next update, in (0, 1]; a rollback halves it.
+    parameters : tuple of arrays or None
+        Per harmonic, the estimated correction :math:`\\theta_k` of the model's ``J_k``
+        (coefficients of :func:`ilctool.core.kalman.jacobian_basis`); None: not learned.
+    joint_covariance : tuple of arrays or None
+        Per harmonic, the covariance of the predicted error and :math:`\\theta_k` together
+        ((n + n_theta) square; its leading n x n block is ``covariance``); with ``parameters``.
     """
 
     covariance: tuple[np.ndarray, ...]
     process_noise: float = 0.0
     step_scale: float = 1.0
+    parameters: tuple[np.ndarray, ...] | None = None
+    joint_covariance: tuple[np.ndarray, ...] | None = None
 
     def __post_init__(self) -> None:
         o = "corrections"
@@ -552,6 +560,26 @@ class FilterState:
                                        f"a non-negative diagonal, got shape {arr.shape}")
             covs.append(arr)
         object.__setattr__(self, "covariance", tuple(covs))
+        if (self.parameters is None) != (self.joint_covariance is None):
+            raise CorrectionsError(f"{o}: filter parameters and joint_covariance go together")
+        if self.parameters is not None and self.joint_covariance is not None:
+            if not (len(self.parameters) == len(self.joint_covariance) == len(covs)):
+                raise CorrectionsError(f"{o}: filter parameters, joint_covariance and "
+                                       "covariance differ in number of harmonics")
+            thetas, joints = [], []
+            for k, (th, PJ) in enumerate(zip(self.parameters, self.joint_covariance,
+                                             strict=True)):
+                t = frozen_array(th, f"filter parameters {k}", ndim=1, owner=o)
+                J = frozen_array(PJ, f"filter joint_covariance {k}", ndim=2, owner=o)
+                size = covs[k].shape[0] + t.size
+                if J.shape != (size, size) or np.any(np.diag(J) < 0):
+                    raise CorrectionsError(f"{o}: filter joint_covariance {k} must be "
+                                           f"{size} x {size} with a non-negative diagonal, "
+                                           f"got shape {J.shape}")
+                thetas.append(t)
+                joints.append(J)
+            object.__setattr__(self, "parameters", tuple(thetas))
+            object.__setattr__(self, "joint_covariance", tuple(joints))
         for name, lo in (("process_noise", 0.0), ("step_scale", 0.0)):
             try:
                 v = float(getattr(self, name))

@@ -384,7 +384,10 @@ def corrections_to_dict(corr: Corrections) -> dict[str, Any]:
         **({} if corr.filter is None else {"filter": {
             "covariance": [_list(c) for c in corr.filter.covariance],
             "process_noise": corr.filter.process_noise,
-            "step_scale": corr.filter.step_scale}}),
+            "step_scale": corr.filter.step_scale,
+            **({} if corr.filter.parameters is None or corr.filter.joint_covariance is None
+               else {"parameters": [_list(t) for t in corr.filter.parameters],
+                     "joint_covariance": [_list(c) for c in corr.filter.joint_covariance]})}}),
         **({"monitor": _jsonable(corr.monitor)} if corr.monitor else {}),
         **({"nominal": _jsonable(corr.nominal)} if corr.nominal else {}),
         **({"frame": corr.frame} if corr.frame is not None else {}),
@@ -414,7 +417,11 @@ def read_corrections(path: str | os.PathLike[str]) -> Corrections:
         filter=None if "filter" not in doc else FilterState(
             covariance=tuple(doc["filter"]["covariance"]),
             process_noise=doc["filter"]["process_noise"],
-            step_scale=doc["filter"]["step_scale"]),
+            step_scale=doc["filter"]["step_scale"],
+            parameters=(None if doc["filter"].get("parameters") is None
+                        else tuple(doc["filter"]["parameters"])),
+            joint_covariance=(None if doc["filter"].get("joint_covariance") is None
+                              else tuple(doc["filter"]["joint_covariance"]))),
         monitor=doc.get("monitor", {}),
         nominal=doc.get("nominal", {}), frame=doc.get("frame"),
     ))

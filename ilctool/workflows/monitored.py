@@ -144,7 +144,9 @@ def monitored_update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
                      process_noise: float | None = None,
                      model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY,
                      alpha: float = DEFAULT_ALPHA,
-                     on_divergence: str = "warn") -> SupervisedResult:
+                     on_divergence: str = "warn",
+                     learn_model: bool = True,
+                     model_drift: float | None = None) -> SupervisedResult:
     """:func:`~ilctool.core.monitor.supervised_update` with the model's ``J_k`` (and their
     standard errors, for an identified model); checks the fit's outputs against the model's."""
     if tuple(fit.outputs) != tuple(model.outputs):
@@ -155,4 +157,5 @@ def monitored_update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
         previous=previous, history=history, law=law, gamma=gamma, method=method,
         options=dict(options or {}), provenance=dict(provenance or {}),
         jacobian_se=jacobian_standard_errors(model, fit.order), process_noise=process_noise,
-        model_uncertainty=model_uncertainty, alpha=alpha, on_divergence=on_divergence)
+        model_uncertainty=model_uncertainty, alpha=alpha, on_divergence=on_divergence,
+        learn_model=learn_model, model_drift=model_drift)
