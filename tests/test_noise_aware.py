@@ -70,11 +70,33 @@ def test_auto_beats_every_fixed_gamma_and_meets_the_peak_floor(rig):
     orc = [[fly(paper, oracle, s + i) for i in range(3, 11)] for s in SEEDS]
     rep_o = np.mean([[f.repeatable for f in row] for row in orc])
     peak_o = np.mean([[f.peak for f in row] for row in orc])
-    # measured (6 seeds, benchmark): auto 1.20, gamma 1 1.28, gamma 0.5 1.49 of the oracle
+    # measured (6 seeds, benchmark): auto 1.12, gamma 1 1.28, gamma 0.5 1.49 of the oracle
     assert rep["auto"] < rep["g1"] < rep["g0.5"]
     assert rep["auto"] / rep_o < 1.3
     assert peak["auto"] / peak_o <= 1.1
     assert first["auto"] == pytest.approx(first["g1"], rel=1e-9)  # the first step is gamma 1's
+
+
+def test_auto_learns_the_error_of_the_13_state_model(rig):
+    """The model ``ilctool model`` gives is 25-50 % off the nonlinear rig's operating point;
+    learning its error from the flights takes about a third of gamma = 1's excess away
+    (benchmark, 6 seeds: auto 1.42x the oracle, the model as given 1.64x, gamma 1 1.95x)."""
+    paper, model, oracle, _ = rig
+    rep, peak = {}, {}
+    for name, kw in (("auto", {"law": "kalman"}),
+                     ("as given", {"law": "kalman", "learn_model": False}),
+                     ("g1", {"gamma": 1.0})):
+        runs = [learn(model, lambda i: paper, s, 10, **kw) for s in SEEDS]
+        assert all(r.crashed_at is None for r in runs)
+        rep[name] = np.mean([r.rep()[3:] for r in runs])
+        peak[name] = np.mean([r.peaks()[3:] for r in runs])
+    orc = [[fly(paper, oracle, s + i) for i in range(3, 11)] for s in SEEDS]
+    rep_o = np.mean([[f.repeatable for f in row] for row in orc])
+    peak_o = np.mean([[f.peak for f in row] for row in orc])
+    print({k: v / rep_o for k, v in rep.items()}, {k: v / peak_o for k, v in peak.items()})
+    assert rep["auto"] < rep["as given"] < rep["g1"]
+    assert rep["auto"] / rep_o < 1.6
+    assert peak["auto"] / peak_o < 1.2
 
 
 def test_rig_change_is_caught_and_followed(rig):
@@ -191,6 +213,11 @@ def test_cli_auto_writes_a_filter_state_that_old_files_lack(chain, run_cli):
     assert doc["constraints"]["law"] == "kalman" and doc["gamma"] == 1.0
     assert [np.shape(c) for c in doc["filter"]["covariance"]] == [(3, 3), (6, 6)]
     assert doc["monitor"]["verdict"] == "ok" and doc["monitor"]["action"] == "step"
+    # the learned correction of the model: 3 x 2 entries of J_0, 2 x 3 x 2 of the response G_1
+    assert [len(t) for t in doc["filter"]["parameters"]] == [6, 12]
+    assert [np.shape(c) for c in doc["filter"]["joint_covariance"]] == [(9, 9), (18, 18)]
+    np.testing.assert_allclose(np.asarray(doc["filter"]["joint_covariance"][1])[:6, :6],
+                               doc["filter"]["covariance"][1])
     # a file written before the noise-aware laws is still valid and works as --previous
     old = {k: v for k, v in json.loads((d / "corr1.json").read_text()).items()
            if k not in ("filter", "monitor")}

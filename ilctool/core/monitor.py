@@ -73,12 +73,13 @@ GROWTH_SIGMAS = 3.0
 #: the simulated rig's J_1 differs from its 13-state model's by 25-75 % (wind drag, pendulum
 #: length, rate lag), and from one identified about another operating point by about 25 %.
 DEFAULT_MODEL_UNCERTAINTY = 0.25
-#: Relative drift per iteration of the error of the model's J_k that the learned correction
-#: follows (the rig is nonlinear: J_k about the corrections being flown changes as they
-#: converge; on the bundled rig J_1 at zero corrections and at the converged ones differ by
-#: half). Measured on the bundled rig: 0.2 better than 0 and 0.1 (and without the fresh term
-#: of ``model_uncertainty`` a seed in six diverged or crashed).
-DEFAULT_MODEL_DRIFT = 0.2
+#: Drift per iteration of the error of the model's J_k that the learned correction follows,
+#: as a fraction of its prior standard deviation (the rig is nonlinear: J_k about the
+#: corrections being flown changes as they converge; on the bundled rig J_1 at zero
+#: corrections and at the converged ones differ by half). Measured on the bundled rig: 0.8
+#: (0.2 |J| with the default model uncertainty) better than 0 and 0.4 (and without the fresh
+#: term of ``model_uncertainty`` a seed in six diverged or crashed).
+DEFAULT_MODEL_DRIFT = 0.8
 #: Factor on the step scale after a rollback.
 ROLLBACK_STEP_FACTOR = 0.5
 
@@ -492,6 +493,10 @@ def supervised_update(
         flights (:func:`~ilctool.core.kalman.correct_joint`; prior: zero with the
         uncertainty above) and step with the corrected ``J_k``; the estimate travels in the
         corrections file (``filter.parameters``). False: the model as given.
+    model_drift : float or None
+        How fast the learned correction may change: per iteration its covariance grows by
+        ``model_drift**2`` times its prior covariance (default
+        :data:`DEFAULT_MODEL_DRIFT`).
     """
     from dataclasses import replace
 
@@ -553,8 +558,7 @@ def supervised_update(
         theta0 = [parameter_covariance(B, _entry_se(J, se_list[k], model_uncertainty))
                   for k, (B, J) in enumerate(zip(bases, Js, strict=True))]
         drift = DEFAULT_MODEL_DRIFT if model_drift is None else float(model_drift)
-        theta_q = [parameter_covariance(B, _entry_se(J, None, drift))
-                   for B, J in zip(bases, Js, strict=True)]
+        theta_q = [drift**2 * T for T in theta0]
     if law == "kalman" and prior is not None:
         P_minus = [inflate(P, measured[k] - prior[0][k], R[k]) if assessment.inconsistent
                    else P for k, P in enumerate(prior[1])]

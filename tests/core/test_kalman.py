@@ -142,3 +142,97 @@ def test_pooled_covariance_is_the_mean_over_the_flights():
     # shapes that do not fit (another run's record): start again from the fit's own
     fresh = pooled_covariance([np.eye(2)], pool, 5)
     np.testing.assert_array_equal(fresh[0], np.eye(2))
+
+
+# ------------------------------------------------------------- the model's error, learned jointly
+
+def test_basis_of_a_harmonic_response_is_its_real_and_imaginary_parts():
+    from ilctool.core.harmonic import complex_to_harmonic, harmonic_to_complex
+    from ilctool.core.kalman import corrected_jacobian, jacobian_basis
+
+    rng = np.random.default_rng(0)
+    G = rng.normal(size=(3, 2)) + 1j * rng.normal(size=(3, 2))
+    J = complex_to_harmonic(G)
+    B = jacobian_basis(J, 1)
+    assert B.shape == (12, 6, 4)                      # 2 p m parameters
+    theta = rng.normal(size=12)
+    dJ = corrected_jacobian(J, B, theta) - J          # any theta stays a harmonic response
+    np.testing.assert_allclose(complex_to_harmonic(harmonic_to_complex(dJ)), dJ, atol=1e-15)
+    np.testing.assert_allclose(harmonic_to_complex(dJ), (theta[0::2] + 1j * theta[1::2])
+                               .reshape(3, 2), atol=1e-15)
+    # k = 0, or a general J_k: every entry
+    assert jacobian_basis(J, 0).shape == (24, 6, 4)
+    assert jacobian_basis(J + 1e-3 * rng.normal(size=J.shape), 1).shape == (24, 6, 4)
+
+
+def test_parameter_prior_is_the_entries_variance():
+    from ilctool.core.kalman import jacobian_basis, parameter_covariance
+
+    se = np.array([[0.1, 0.2], [0.3, 0.4]])
+    P = parameter_covariance(jacobian_basis(np.ones((2, 2)), 0), se)
+    np.testing.assert_allclose(np.diag(P), se.ravel() ** 2)
+
+
+def test_joint_update_without_model_uncertainty_is_the_plain_update():
+    from ilctool.core.kalman import correct_joint
+
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(4, 4))
+    P, R = A @ A.T, np.diag(rng.uniform(0.5, 2, size=4))
+    x, y = rng.normal(size=4), rng.normal(size=4)
+    Pz = np.zeros((7, 7))
+    Pz[:4, :4] = P
+    joint = correct_joint((np.r_[x, 0.1, 0.2, 0.3], Pz), y, R)
+    plain = correct((x, P), y, R)
+    np.testing.assert_allclose(joint.estimate, plain.estimate, rtol=1e-12)
+    np.testing.assert_allclose(joint.covariance, plain.covariance, rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(joint.parameters, [0.1, 0.2, 0.3])
+
+
+def test_joint_filter_with_a_known_error_is_recursive_least_squares():
+    """With the error before the step known exactly (P_xx = 0) and a prior shared by the rows
+    of J, the learned correction is refinement.rls_update's (an independent formula)."""
+    from ilctool.core.kalman import correct_joint, corrected_jacobian, jacobian_basis
+    from ilctool.core.refinement import rls_update
+
+    rng = np.random.default_rng(2)
+    n, m, s2 = 3, 2, 0.01
+    J = rng.normal(size=(n, m))
+    Pc = np.diag([0.3, 0.5])                       # covariance of each row of J
+    B = jacobian_basis(J, 0)
+    Pz = np.zeros((n + n * m, n + n * m))
+    Pz[n:, n:] = np.kron(np.eye(n), Pc)
+    J_rls, P_rls, theta = J.copy(), Pc.copy(), np.zeros(n * m)
+    x = rng.normal(size=n)
+    for _ in range(3):
+        dc, de = rng.normal(size=m), rng.normal(size=n)
+        D = np.einsum("jab,b->aj", B, dc)
+        F = np.eye(n + n * m)
+        F[:n, n:] = D
+        P = F @ Pz @ F.T
+        z = np.r_[x + corrected_jacobian(J, B, theta) @ dc, theta]
+        est = correct_joint((z, P), x + de, s2 * np.eye(n))
+        theta = est.parameters
+        Pz = est.joint_covariance.copy()
+        Pz[:n, :] = 0.0
+        Pz[:, :n] = 0.0                              # the next error known exactly again
+        J_rls, P_rls = rls_update(J_rls, P_rls, dc, de, noise_var=s2)
+    np.testing.assert_allclose(corrected_jacobian(J, B, theta), J_rls, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(Pz[n:, n:], np.kron(np.eye(n), P_rls), rtol=1e-10, atol=1e-14)
+
+
+def test_predict_joint_carries_the_correction_into_the_prediction():
+    from ilctool.core.kalman import jacobian_basis, predict_joint
+
+    J = np.array([[1.0, 0.0], [0.0, 2.0]])
+    B = jacobian_basis(J, 0)
+    theta = np.array([0.5, 0.0, 0.0, -1.0])
+    P = np.eye(6) * 0.01
+    x, Pm = predict_joint(np.zeros(2), theta, P, J, B, np.array([1.0, 1.0]), 0.1, 0.02 * np.eye(4))
+    np.testing.assert_allclose(x, [1.5, 1.0])
+    F = np.eye(6)
+    F[:2, 2:] = [[1, 1, 0, 0], [0, 0, 1, 1]]
+    expect = F @ P @ F.T
+    expect[:2, :2] += 0.01 * np.eye(2)
+    expect[2:, 2:] += 0.02 * np.eye(4)
+    np.testing.assert_allclose(Pm, expect)
