@@ -98,9 +98,11 @@ __all__ = [
 
 #: Default process noise q: standard deviation of the change of each repeatable error
 #: coefficient from one iteration to the next, m. Small against the rig's coefficient standard
-#: errors (a few mm), so a steady rig is averaged over many iterations; the monitor resets the
-#: filter when the rig changes faster than that.
-DEFAULT_PROCESS_NOISE = 5e-4
+#: errors (a few mm; the bundled quad's: about 1 mm), so a steady rig is averaged over many
+#: iterations; the monitor widens the filter when the rig changes faster than that. Measured
+#: (benchmarks/bench_learning_laws.py, 6 seeds): 0.25 mm gives the quad 1.12x its oracle where
+#: 0.5 mm gave 1.15x, the rig unchanged.
+DEFAULT_PROCESS_NOISE = 2.5e-4
 #: Floor on a coefficient's standard error, m (a noise-free fit has se = 0: keep S invertible).
 MIN_SE = 1e-5
 
