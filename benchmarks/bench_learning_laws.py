@@ -21,6 +21,10 @@ The same law table on the bundled quad (:mod:`ilctool.sim.quad`, scenario ``defa
 circle at 1 rad/s; corrections are setpoint offsets, the error is measured against the nominal
 path) with the linear closed loop of the ``default`` plant and of the ``none`` one.
 
+Beside every fixed gamma, ``auto`` (the ``kalman`` law, which also learns the error of the
+model's J_k from the flights) and ``auto, J as given`` (the same law with ``learn_model=False``:
+the model's J_k as they are).
+
 Two models on the rig: ``rig``, the 13-state model of the controller (what ``ilctool model``
 gives; the paper scenario's wind drag, pendulum length and rate lag leave its slowest mode
 contracting by 0.76 per iteration even at gamma = 1), and ``matched``, J_k at the operating

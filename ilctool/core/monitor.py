@@ -22,7 +22,9 @@ What to do about it is decided here too, on plain values:
 
 * the Kalman law widens its prior after any inconsistency where the innovation contradicts it
   (:func:`~ilctool.core.kalman.inflate`; the step on those coefficients is then the
-  ``gamma = 1`` step), so it follows a changed rig at once;
+  ``gamma = 1`` step), so it follows a changed rig at once; it also learns the error of the
+  model's ``J_k`` (:func:`~ilctool.core.kalman.correct_joint`, ``learn_model``), which a
+  rollback keeps (the step that diverged is the most informative about the model);
 * with ``on_divergence="rollback"`` a divergence makes the update write the best corrections
   flown so far (smallest measured error) instead of a new step, and halves the step scale of
   later updates (:data:`ROLLBACK_STEP_FACTOR`). When the flight was itself a rollback (the best

@@ -232,3 +232,53 @@ def test_records_that_do_not_fit_are_not_candidates():
     out = supervised_update(grown, J, inputs=("x", "y"), omega=1.0, previous=first.corrections,
                             history=[other], on_divergence="rollback")
     assert out.assessment.diverged and out.action == "step"
+
+
+def test_kalman_law_learns_a_model_that_is_off():
+    """Order 1, the model 40 % too large (and its harmonic response turned by 20 degrees): the
+    error contracts by about 0.4 per iteration with the model as given; learning J from the
+    flights contracts faster, the learned J_1 approaches the plant's, and the state travels in
+    the corrections' filter."""
+    import json
+    import tempfile
+    from pathlib import Path
+
+    from ilctool.core.harmonic import complex_to_harmonic, harmonic_to_complex
+    from ilctool.core.kalman import corrected_jacobian, jacobian_basis
+    from ilctool.io.files import corrections_to_dict, read_corrections
+
+    G = np.array([[1.0 + 0.5j, 0.2], [0.1j, 0.8 - 0.3j]])
+    J_true = [np.array([[1.0, 0.2], [0.1, 0.9]]), complex_to_harmonic(G)]
+    J_model = [1.4 * J_true[0], complex_to_harmonic(1.4 * np.exp(0.35j) * G)]
+    d = [np.array([0.1, -0.2]), np.array([0.3, -0.1, 0.2, 0.15])]
+    res = {}
+    for learn in (False, True):
+        rng = np.random.default_rng(8)
+        prev, errs = None, []
+        for _ in range(6):
+            corr = prev if prev is not None else Corrections.zero(1, 1.0, ("x", "y"))
+            errs.append(float(np.linalg.norm(np.concatenate(
+                [d[k] + J_true[k] @ corr.harmonic_vector(k) for k in range(2)]))))
+            fit = _linear_flight(rng, J_true, d, corr, 1e-3)
+            out = supervised_update(fit, J_model, inputs=("x", "y"), omega=1.0, previous=prev,
+                                    law="kalman", learn_model=learn)
+            prev = out.corrections
+        res[learn] = (errs, prev)
+    assert res[True][0][0] == res[False][0][0]
+    assert res[True][0][1] == pytest.approx(res[False][0][1], rel=1e-12)  # gamma 1's first step
+    # measured: 0.045, 0.011, 0.0039 m against 0.070, 0.028, 0.011 m with the model as given
+    assert all(a < 0.7 * b for a, b in zip(res[True][0][2:5], res[False][0][2:5], strict=True))
+    assert res[True][0][4] < 0.5 * res[False][0][4]
+    filt = res[True][1].filter
+    assert res[False][1].filter.parameters is None
+    assert [t.size for t in filt.parameters] == [4, 8]
+    J1 = corrected_jacobian(J_model[1], jacobian_basis(J_model[1], 1), filt.parameters[1])
+    assert (np.linalg.norm(harmonic_to_complex(J1) - G)
+            < 0.5 * np.linalg.norm(harmonic_to_complex(J_model[1]) - G))
+    # a corrections file keeps the state
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "c.json"
+        path.write_text(json.dumps(corrections_to_dict(res[True][1])))
+        back = read_corrections(path).filter
+    for a, b in zip(back.joint_covariance, filt.joint_covariance, strict=True):
+        np.testing.assert_array_equal(a, b)
