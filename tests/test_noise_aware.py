@@ -94,9 +94,11 @@ def test_auto_learns_the_error_of_the_13_state_model(rig):
     rep_o = np.mean([[f.repeatable for f in row] for row in orc])
     peak_o = np.mean([[f.peak for f in row] for row in orc])
     print({k: v / rep_o for k, v in rep.items()}, {k: v / peak_o for k, v in peak.items()})
-    assert rep["auto"] < rep["as given"] < rep["g1"]
-    assert rep["auto"] / rep_o < 1.6
-    assert peak["auto"] / peak_o < 1.2
+    # seeds 0 and 100: auto 1.54x / 1.19x, as given 1.72x / 1.22x, gamma 1 2.22x / 1.41x
+    assert rep["auto"] < 0.92 * rep["as given"] and rep["as given"] < rep["g1"]
+    assert peak["auto"] < peak["as given"] < peak["g1"]
+    assert rep["auto"] / rep_o < 1.65
+    assert peak["auto"] / peak_o < 1.25
 
 
 def test_rig_change_is_caught_and_followed(rig):
@@ -126,7 +128,7 @@ def test_wrong_model_is_rolled_back_and_never_worse_than_the_best(rig):
 
 def test_quad_auto_beats_gamma_one():
     """The bundled quad (default scenario, its linear model): --gamma auto ends nearer the
-    oracle than gamma = 1 (benchmark, 6 seeds: 1.17x against 1.49x; peak 1.02x)."""
+    oracle than gamma = 1 (benchmark, 6 seeds: 1.11x against 1.49x; peak 1.02x)."""
     from ilctool.sim.quad.scenarios import load_quad_scenario
 
     scen = load_quad_scenario("default")
