@@ -8,8 +8,8 @@ use:
 ``type`` (one or a list), ``properties``, ``required``, ``additionalProperties`` (boolean or a
 schema), ``items`` (one schema for every item), ``minItems``, ``maxItems``, ``uniqueItems``,
 ``minLength``, ``minimum``, ``maximum``, ``exclusiveMinimum``, ``exclusiveMaximum``,
-``const`` and ``enum`` (string values), ``anyOf``, ``oneOf``; annotations (``$schema``,
-``$id``, ``title``, ``description``) are ignored.
+``const`` and ``enum`` (string values), ``anyOf``, ``oneOf``, ``dependentRequired``;
+annotations (``$schema``, ``$id``, ``title``, ``description``) are ignored.
 
 It is an accelerator, not a second authority: :func:`compile_subset` refuses (returns
 ``None``) a schema with any other keyword, and :func:`SubsetValidator.proves_valid` answers
@@ -34,7 +34,8 @@ __all__ = ["SUPPORTED_KEYWORDS", "SubsetValidator", "compile_subset"]
 SUPPORTED_KEYWORDS = frozenset({
     "type", "properties", "required", "additionalProperties", "items", "minItems", "maxItems",
     "uniqueItems", "minLength", "minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum",
-    "const", "enum", "anyOf", "oneOf", "$schema", "$id", "title", "description",
+    "const", "enum", "anyOf", "oneOf", "dependentRequired", "$schema", "$id", "title",
+    "description",
 })
 
 _Check = Callable[[Any], bool]
@@ -185,6 +186,14 @@ def _object(schema: Mapping[str, Any]) -> list[_Check]:
         if not isinstance(required, list) or not all(isinstance(k, str) for k in required):
             raise _Refused("required")
         out.append(lambda x: not isinstance(x, dict) or all(k in x for k in required))
+    if "dependentRequired" in schema:
+        deps = schema["dependentRequired"]
+        if not isinstance(deps, dict) or not all(
+                isinstance(v, list) and all(isinstance(k, str) for k in v)
+                for v in deps.values()):
+            raise _Refused("dependentRequired")
+        out.append(lambda x: not isinstance(x, dict) or all(
+            all(k in x for k in needed) for key, needed in deps.items() if key in x))
     if "additionalProperties" in schema:
         extra = _compile(schema["additionalProperties"])
         known = frozenset(props)

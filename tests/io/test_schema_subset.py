@@ -60,6 +60,10 @@ def instance(draw: st.DrawFn, schema: Any, depth: int = 0) -> Any:
         req = set(schema.get("required", []))
         doc = {k: instance(draw, v, depth + 1) for k, v in props.items()
                if k in req or (depth < 6 and draw(st.booleans()))}
+        for key, needed in schema.get("dependentRequired", {}).items():
+            if key in doc:
+                doc.update({k: instance(draw, props[k], depth + 1) for k in needed
+                            if k not in doc})
         extra = schema.get("additionalProperties", True)
         if extra is not False and draw(st.booleans()):
             doc["extra_" + draw(st.sampled_from("abc"))] = instance(draw, extra, depth + 1)
@@ -164,6 +168,7 @@ def test_refuses_keywords_outside_the_subset():
     assert compile_subset({"type": "object", "patternProperties": {"^a": {}}}) is None
     assert compile_subset({"$ref": "#/$defs/x"}) is None
     assert compile_subset({"enum": [1, 2]}) is None  # non-string enums: jsonschema's equality
+    assert compile_subset({"dependentSchemas": {"a": {}}}) is None
     fast = compile_subset({"type": "array", "uniqueItems": True})
     assert fast is not None and not fast.proves_valid([1, 2])  # undecided -> not proven
     assert fast.proves_valid(["a", "b"]) and not fast.proves_valid(["a", "a"])
