@@ -28,14 +28,13 @@ def command(directory: str, output: str | None, force: bool) -> None:
       ilctool report run1                    # writes run1/report.png
       ilctool report run1 -o report.pdf --force
     """
-    from ilctool.report.figures import check_report_output, render_report
+    from ilctool.report.figures import render_report
 
     target = output if output is not None else str(Path(directory) / "report.png")
-    check_report_output(target, force=force)  # refused before anything is printed
     run = load_run(directory)
     table = format_table(run)
+    path = render_report(run, target, table, force=force)  # refused before anything is printed
     click.echo(table)
-    path = render_report(run, target, table, force=force)
     click.echo(f"wrote {path}")
     # A periodic path (fit --path periodic): its path figure beside, <name>_path.<ext>.
     from ilctool.report.path_figure import render_path_report

@@ -90,8 +90,11 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
       ilctool simulate -o quad.mcap --vehicle quad --setpoints path1.csv --circles 5
     """
     from ilctool.io.files import check_outputs
+    from ilctool.workflows.simulate import source_files
 
-    check_outputs([output], inputs=[corrections_path, scenario, setpoints_path], force=force)
+    # before the progress bar (the workflows check again with what they read)
+    check_outputs([output], inputs=source_files(corrections_path, scenario, setpoints_path,
+                                                path_name), force=force)
     if vehicle == "quad":
         if radius is not None or rate is not None or corrections_path is not None:
             raise click.UsageError("--radius, --rate and --corrections apply to the rig; the "

@@ -15,11 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.errors import FileFormatError, IlcError, OutputExistsError
+from ilctool.errors import FileFormatError, IlcError
 from ilctool.report.history import IterationRow, RunHistory
 
-__all__ = ["ZERO_RELATIVE", "check_report_output", "horizontal_path", "plot_convergence",
-           "plot_corrections", "plot_paths", "render_report"]
+__all__ = ["ZERO_RELATIVE", "check_report_output", "figure_format", "horizontal_path",
+           "plot_convergence", "plot_corrections", "plot_paths", "render_report", "run_inputs",
+           "write_figure"]
 
 POSE_TOPIC = "/vehicle/pose"
 REFERENCE_TOPIC = "/vehicle/reference"
@@ -128,23 +129,66 @@ def plot_paths(ax: Any, run: RunHistory) -> bool:
     return True
 
 
-def check_report_output(output: str | os.PathLike[str], *, force: bool = False) -> Path:
-    """The figure path, refused before any work: a suffix other than .png/.pdf/.svg, or an
-    existing file without ``force`` (the write checks again, atomically).
+def figure_format(output: str | os.PathLike[str]) -> str:
+    """The format of a figure file from its suffix: ``png``, ``pdf`` or ``svg``.
+
+    Raises
+    ------
+    FileFormatError
+        Any other suffix.
+    """
+    fmt = Path(output).suffix.lower().lstrip(".")
+    if fmt not in ("png", "pdf", "svg"):
+        raise FileFormatError(f"{output}: report format must be .png, .pdf or .svg")
+    return fmt
+
+
+def run_inputs(run: RunHistory) -> list[Path]:
+    """The files a report of ``run`` reads: its directory, ``history.json`` and every
+    iteration's fit, log and corrections file (an output must not replace one)."""
+    rows = (*run.rows, *((run.noise_floor,) if run.noise_floor is not None else ()))
+    return [run.directory, run.directory / "history.json",
+            *(p for r in rows for p in (r.fit_path, r.log_path, r.corrections_path)
+              if p is not None)]
+
+
+def check_report_output(output: str | os.PathLike[str], *, run: RunHistory | None = None,
+                        force: bool = False) -> Path:
+    """The figure path, refused before any work: a suffix other than .png/.pdf/.svg, one of the
+    files of ``run`` (:func:`run_inputs`, whatever ``force`` says), or an existing file without
+    ``force`` (the write checks again, atomically).
 
     Raises
     ------
     FileFormatError
         Unknown figure format.
+    OutputError
+        ``output`` is one of the run's files or its directory.
     OutputExistsError
         ``output`` exists and ``force`` is false.
     """
-    out = Path(output)
-    if out.suffix.lower().lstrip(".") not in ("png", "pdf", "svg"):
-        raise FileFormatError(f"{out}: report format must be .png, .pdf or .svg")
-    if out.exists() and not force:
-        raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
-    return out
+    from ilctool.io.outputs import check_outputs
+
+    figure_format(output)
+    return check_outputs([output], inputs=run_inputs(run) if run is not None else (),
+                         force=force)[0]
+
+
+def write_figure(fig: Any, output: str | os.PathLike[str], *, force: bool = False) -> Path:
+    """Render the matplotlib figure ``fig`` in the format of ``output``'s suffix, close it and
+    write the bytes atomically (:func:`ilctool.io.outputs.atomic_write_bytes`)."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    from ilctool.io.outputs import atomic_write_bytes
+
+    buf = io.BytesIO()
+    try:
+        fig.savefig(buf, format=figure_format(output), dpi=110)
+    finally:
+        plt.close(fig)
+    return atomic_write_bytes(output, buf.getvalue(), force=force)
 
 
 #: A correction channel whose peak over every iteration is below this fraction of the largest
@@ -198,16 +242,19 @@ def _degree_ticks() -> Any:
 
 def render_report(run: RunHistory, output: str | os.PathLike[str], table: str, *,
                   force: bool = False) -> Path:
-    """Write the figure (PNG or PDF by suffix) with both plots and the numbers as a table."""
+    """Write the figure (PNG, PDF or SVG by suffix) with both plots and the numbers as a table.
+
+    Raises
+    ------
+    FileFormatError, OutputError, OutputExistsError
+        As for :func:`check_report_output` (checked before the rendering).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ilctool.io.files import atomic_write_bytes
-
-    out = check_report_output(output, force=force)  # before the slow rendering
-    fmt = out.suffix.lower().lstrip(".")
+    out = check_report_output(output, run=run, force=force)  # before the slow rendering
     fig = plt.figure(figsize=(12, 7.5))
     grid = fig.add_gridspec(2, 2, height_ratios=[3, 1.3])
     plot_convergence(fig.add_subplot(grid[0, 0]), run)
@@ -220,11 +267,4 @@ def render_report(run: RunHistory, output: str | os.PathLike[str], table: str, *
     ax_tab.text(0.0, 1.0, table, family="monospace", fontsize=8, va="top", ha="left")
     fig.suptitle(f"ilctool report: {run.directory.name}")
     fig.tight_layout()
-    import io
-
-    buf = io.BytesIO()
-    try:
-        fig.savefig(buf, format=fmt, dpi=110)
-    finally:
-        plt.close(fig)
-    return atomic_write_bytes(out, buf.getvalue(), force=force)
+    return write_figure(fig, out, force=force)

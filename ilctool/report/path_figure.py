@@ -27,8 +27,14 @@ from typing import Any
 import numpy as np
 
 from ilctool.core.types import FourierFit
-from ilctool.errors import FileFormatError, IlcError, OutputExistsError
-from ilctool.report.figures import POSE_TOPIC, REFERENCE_TOPIC
+from ilctool.errors import IlcError
+from ilctool.report.figures import (
+    POSE_TOPIC,
+    REFERENCE_TOPIC,
+    check_report_output,
+    figure_format,
+    write_figure,
+)
 from ilctool.report.history import IterationRow, RunHistory
 
 __all__ = ["PathData", "is_periodic_fit", "read_path_data", "path_figure", "render_path_report",
@@ -187,35 +193,19 @@ def render_path_report(run: RunHistory, output: str | os.PathLike[str], *,
 
     Raises
     ------
-    FileFormatError, OutputExistsError
-        Bad suffix; the output exists and not ``force``.
+    FileFormatError, OutputError, OutputExistsError
+        Bad suffix; the output is one of the run's files; it exists and not ``force``.
     """
-    from ilctool.io.files import atomic_write_bytes
-
     row = run.rows[-1]
-    out = Path(output)
-    fmt = out.suffix.lower().lstrip(".")
-    if fmt not in ("png", "pdf", "svg"):
-        raise FileFormatError(f"{out}: report format must be .png, .pdf or .svg")
+    figure_format(output)
     if not is_periodic_fit(row.fit):
         return None
     log = _log_of(row, run.directory)
     if log is None:
         return None
-    if out.exists() and not force:
-        raise OutputExistsError(f"{out}: already exists (use --force to overwrite)")
+    out = check_report_output(output, run=run, force=force)
     try:
         data = read_path_data(row.fit, log)
     except IlcError:
         return None
-    import io
-
-    import matplotlib.pyplot as plt
-
-    fig = path_figure(row.fit, data)
-    buf = io.BytesIO()
-    try:
-        fig.savefig(buf, format=fmt, dpi=110)
-    finally:
-        plt.close(fig)
-    return atomic_write_bytes(out, buf.getvalue(), force=force)
+    return write_figure(path_figure(row.fit, data), out, force=force)

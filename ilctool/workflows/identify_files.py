@@ -31,7 +31,7 @@ from ilctool.core.convergence import (
 )
 from ilctool.core.estimation import JacobianEstimate
 from ilctool.core.types import ClosedLoopModel, Corrections, HarmonicModel
-from ilctool.errors import IdentificationError, IlcError, OutputExistsError
+from ilctool.errors import IdentificationError, IlcError
 from ilctool.io.topics import TopicMap
 
 __all__ = ["METHODS", "IdentifyOutcome", "comparison", "identify_files"]
@@ -154,14 +154,18 @@ def identify_files(
     ------
     OutputExistsError
         ``output`` exists and not ``force`` (checked first).
+    OutputError
+        ``output`` is one of the input files, whatever ``force`` says (checked first).
     IdentificationError
         Unknown method, no prior for a refinement, a reference model with other inputs or
         outputs, and the failures of the identification itself.
     """
-    from ilctool.io.files import read_model, sha256_file, write_model
+    from ilctool.io.files import check_outputs, read_model, sha256_file, write_model
+    from ilctool.workflows.identify import ZERO
 
-    if Path(output).exists() and not force:
-        raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
+    check_outputs([output], force=force, inputs=[
+        *logs, *corrections, prior_path, reference_path,
+        *(v for v in (flown or {}).values() if isinstance(v, (str, os.PathLike)) and v != ZERO)])
     if method not in METHODS:
         raise IdentificationError(f"unknown identification method {method!r}; choose one of: "
                                   f"{', '.join(METHODS)}")

@@ -12,12 +12,10 @@ of :mod:`ilctool.sim.quad.recording`, in any format of :mod:`ilctool.io.writers`
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
-
-from ilctool.errors import OutputExistsError
 
 if TYPE_CHECKING:
     from ilctool.io.setpoints import SetpointTable
@@ -99,7 +97,8 @@ def quad_ticks(config: QuadConfig) -> int:
 
 def fly_quad(config: QuadConfig, output: str | os.PathLike[str] | None = None, *,
              fmt: str | None = None, topics: str = "crazyswarm2", force: bool = False,
-             progress: Callable[[int], None] | None = None) -> QuadFlight:
+             progress: Callable[[int], None] | None = None,
+             inputs: Iterable[str | os.PathLike[str] | None] = ()) -> QuadFlight:
     """Fly ``config`` and, given ``output``, write its log.
 
     Parameters
@@ -113,14 +112,20 @@ def fly_quad(config: QuadConfig, output: str | os.PathLike[str] | None = None, *
     topics : str
         ``crazyswarm2`` (``/cf1/pose``, ``/cf1/cmd_full_state``) or ``ilctool``
         (``/vehicle/pose``, ``/vehicle/reference``).
+    inputs : iterable of path
+        The files ``config`` was read from (setpoint table, scenario): ``output`` must not be
+        one of them.
 
     Raises
     ------
     OutputExistsError
         ``output`` exists and not ``force`` (checked before flying).
+    OutputError
+        ``output`` is one of ``inputs``, whatever ``force`` says.
     IlcError
         A crashed flight, a bad configuration, an unwritable log.
     """
+    from ilctool.io.outputs import check_outputs
     from ilctool.io.writers import write_log
     from ilctool.sim.quad.recording import TOPIC_SETS, quad_recording
     from ilctool.sim.quad.run import simulate_quad
@@ -132,9 +137,7 @@ def fly_quad(config: QuadConfig, output: str | os.PathLike[str] | None = None, *
         raise SimulationError(f"unknown topic set {topics!r}; choose one of "
                               f"{', '.join(TOPIC_SETS)}")
     if output is not None:
-        target = Path(output)
-        if (target.exists() or target.is_symlink()) and not force:
-            raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
+        check_outputs([output], inputs=inputs, force=force)
     result = simulate_quad(config, progress=progress)
     if output is None:
         return QuadFlight(result, None, None)

@@ -18,13 +18,12 @@ files are what a user plans and flies on a real rig.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ilctool.core.types import Corrections
-from ilctool.errors import OutputExistsError
 from ilctool.model.rig import RigParameters
 from ilctool.sim.excitation import excitation_set
 
@@ -33,7 +32,7 @@ if TYPE_CHECKING:
     from ilctool.sim.scenarios import Scenario
 
 __all__ = ["ExcitationFlight", "Flight", "flight_config", "fly", "fly_excitation", "infer_format",
-           "log_name", "simulate"]
+           "log_name", "simulate", "source_files"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,22 +71,37 @@ def flight_config(*, scenario: str | Scenario = "paper", circles: float = 8.0,
                      corrections=corr, seed=seed, corrections_sha256=corrections_sha256)
 
 
-def _check_free(target: Path, force: bool) -> None:
-    if (target.exists() or target.is_symlink()) and not force:
-        raise OutputExistsError(f"{target}: exists (use --force to overwrite)")
+def source_files(*sources: object) -> list[str | os.PathLike[str]]:
+    """The files among what a flight's configuration is read from: the inputs an output must
+    not replace. A bundled scenario's name (``paper``, ``default``, ...), a
+    :class:`~ilctool.core.types.Corrections`, ``None`` or a path where nothing is are not."""
+    from ilctool.sim.quad.scenarios import QUAD_SCENARIOS
+    from ilctool.sim.scenarios import BUILTIN_SCENARIOS
+
+    names = (*BUILTIN_SCENARIOS, *QUAD_SCENARIOS)
+    return [s for s in sources
+            if (isinstance(s, os.PathLike) or (isinstance(s, str) and s not in names))
+            and os.path.lexists(s)]
 
 
 def fly(config: SimConfig, output: str | os.PathLike[str] | None = None, *,
         fmt: str | None = None, force: bool = False,
-        progress: Callable[[int], None] | None = None) -> Flight:
+        progress: Callable[[int], None] | None = None,
+        inputs: Iterable[str | os.PathLike[str] | None] = ()) -> Flight:
     """Fly ``config`` and, given ``output``, write its log in ``fmt`` (default
-    :func:`infer_format`); ``progress`` as for :func:`ilctool.sim.run.simulate`."""
+    :func:`infer_format`); ``progress`` as for :func:`ilctool.sim.run.simulate`.
+
+    ``inputs`` are the files ``config`` was read from: ``output`` is refused
+    (:func:`ilctool.io.outputs.check_outputs`) before flying if it is one of them, or exists
+    and not ``force``.
+    """
+    from ilctool.io.outputs import check_outputs
     from ilctool.io.writers import write_log
     from ilctool.sim.recording import to_recording
     from ilctool.sim.run import simulate as run_simulation
 
     if output is not None:
-        _check_free(Path(output), force)
+        check_outputs([output], inputs=inputs, force=force)
     result = run_simulation(config, progress=progress)
     if output is None:
         return Flight(result=result, log=None, fmt=None)
@@ -125,14 +139,19 @@ def simulate(output: str | os.PathLike[str] | None = None, *, scenario: str | Sc
     ------
     OutputExistsError
         ``output`` exists and not ``force`` (before flying).
+    OutputError
+        ``output`` is the scenario or corrections file, whatever ``force`` says.
     IlcError
         A bad scenario or corrections file, a crashed flight, an unwritable log.
     """
+    from ilctool.io.outputs import check_outputs
+
+    inputs = source_files(scenario, corrections)
     if output is not None:
-        _check_free(Path(output), force)
+        check_outputs([output], inputs=inputs, force=force)
     config = flight_config(scenario=scenario, circles=circles, params=params,
                            corrections=corrections, seed=seed)
-    return fly(config, output, fmt=fmt, force=force, progress=progress)
+    return fly(config, output, fmt=fmt, force=force, progress=progress, inputs=inputs)
 
 
 @dataclass(frozen=True)
@@ -196,6 +215,7 @@ def fly_excitation(
     """
     from ilctool.errors import LogFormatError
     from ilctool.io.files import sha256_file, write_corrections
+    from ilctool.io.outputs import check_outputs
     from ilctool.io.writers import FORMATS, write_log
     from ilctool.sim.recording import to_recording
     from ilctool.sim.run import SimConfig, simulate
@@ -208,11 +228,9 @@ def fly_excitation(
     if fmt not in FORMATS:
         raise LogFormatError(f"unknown log format {fmt!r}; choose one of: {', '.join(FORMATS)}")
     out.mkdir(parents=True, exist_ok=True)
-    if not force:
-        clash = [p for i in range(len(corrs))
-                 for p in (out / f"excite_{i:02d}.json", out / log_name(i, fmt)) if p.exists()]
-        if clash:
-            raise OutputExistsError(f"{clash[0]}: already exists (use --force to overwrite)")
+    check_outputs([p for i in range(len(corrs))
+                   for p in (out / f"excite_{i:02d}.json", out / log_name(i, fmt))],
+                  inputs=source_files(scenario), force=force)
     flights = []
     for i, corr in enumerate(corrs):
         cpath = out / f"excite_{i:02d}.json"

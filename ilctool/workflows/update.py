@@ -42,7 +42,7 @@ from ilctool.core.monitor import (
     SupervisedResult,
 )
 from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, FourierFit, HarmonicModel
-from ilctool.errors import IlcError, MismatchError, OutputExistsError
+from ilctool.errors import IlcError, MismatchError
 
 __all__ = ["Convergence", "UpdateOutcome", "UpdateFiles", "check_flown", "convergence",
            "hard_limits", "update", "update_files"]
@@ -316,6 +316,8 @@ def update_files(
     ------
     OutputExistsError
         An output exists and not ``force`` (checked before anything is read).
+    OutputError
+        An output is one of the inputs (or holds one), whatever ``force`` says.
     MismatchError
         The fit's iteration is not the previous corrections' (with ``check_iteration``).
     IlcError
@@ -324,6 +326,7 @@ def update_files(
     from ilctool.io.export import EXPORTS, export_path
     from ilctool.io.files import (
         atomic_write_text,
+        check_outputs,
         read_corrections,
         read_fit,
         read_model,
@@ -336,9 +339,8 @@ def update_files(
     if save_fit is not None and log_path is None:
         raise ValueError("save_fit needs log_path")
     export_paths = {kind: export_path(kind, output) for kind in exports}
-    for path in (output, save_fit, *export_paths.values()):
-        if path and Path(path).exists() and not force:
-            raise OutputExistsError(f"{path}: already exists (use --force to overwrite)")
+    check_outputs([output, save_fit, *export_paths.values()], force=force, inputs=[
+        log_path, fit_path, model_path, previous_path, reference_path, history_dir])
     if model is None:
         model = read_model(model_path)
     if log_path is not None:
