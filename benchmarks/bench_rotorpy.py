@@ -17,11 +17,13 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
-import json
-import tempfile
+import sys
 import time
 from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks.path_runs
+from benchmarks.path_runs import main_over_paths, rms_curve  # noqa: E402
 
 
 def run(path: str, work: Path, iterations: int, gamma: float, laps: float) -> dict[str, object]:
@@ -68,22 +70,12 @@ def run(path: str, work: Path, iterations: int, gamma: float, laps: float) -> di
             "ok": bool(rms[0] / min(rms[1:4]) >= 10), "wall_s": time.perf_counter() - t0}
 
 
+def _describe(r: dict[str, Any]) -> str:
+    return f"rms [cm] {rms_curve(r['rms_m'], 3)}; drop {r['drop']:.0f}x"
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--paths", default="circle,figure8,lissajous")
-    ap.add_argument("--iterations", type=int, default=3)
-    ap.add_argument("--gamma", type=float, default=1.0)
-    ap.add_argument("--laps", type=float, default=5.0)
-    args = ap.parse_args()
-    results = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for path in args.paths.split(","):
-            r = run(path, Path(tmp), args.iterations, args.gamma, args.laps)
-            results.append(r)
-            curve = "  ".join(f"{v * 100:.3f}" for v in r["rms_m"])  # type: ignore[attr-defined]
-            print(f"{path:>10} (order {r['order']}): rms [cm] {curve}; drop {r['drop']:.0f}x; "
-                  f"{'ok' if r['ok'] else 'NOT MET'} ({r['wall_s']:.0f} s)")
-    print(json.dumps({"benchmark": "rotorpy", "gamma": args.gamma, "results": results}))
+    main_over_paths("rotorpy", __doc__ or "", run, iterations=3, describe=_describe)
 
 
 if __name__ == "__main__":

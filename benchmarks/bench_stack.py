@@ -22,11 +22,13 @@ Prints the curves and a final JSON line.
 
 from __future__ import annotations
 
-import argparse
-import json
-import tempfile
+import sys
 import time
 from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks.path_runs
+from benchmarks.path_runs import main_over_paths, rms_curve  # noqa: E402
 
 
 def run(path: str, work: Path, iterations: int, gamma: float, laps: float) -> dict[str, object]:
@@ -44,24 +46,13 @@ def run(path: str, work: Path, iterations: int, gamma: float, laps: float) -> di
             "wall_s": time.perf_counter() - t0}
 
 
+def _describe(r: dict[str, Any]) -> str:
+    return (f"rms [cm] {rms_curve(r['rms_m'], 2)}; floor {r['floor_m'] * 100:.2f} cm; drop "
+            f"{r['drop']:.1f}x; final {r['final_over_floor']:.2f}x floor")
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--paths", default="circle,figure8,lissajous")
-    ap.add_argument("--iterations", type=int, default=5)
-    ap.add_argument("--gamma", type=float, default=1.0)
-    ap.add_argument("--laps", type=float, default=5.0)
-    args = ap.parse_args()
-    results = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for path in args.paths.split(","):
-            r = run(path, Path(tmp), args.iterations, args.gamma, args.laps)
-            results.append(r)
-            curve = "  ".join(f"{v * 100:.2f}" for v in r["rms_m"])  # type: ignore[attr-defined]
-            print(f"{path:>10} (order {r['order']}): rms [cm] {curve}; floor "
-                  f"{r['floor_m'] * 100:.2f} cm; drop {r['drop']:.1f}x; final "  # type: ignore[operator]
-                  f"{r['final_over_floor']:.2f}x floor; {'ok' if r['ok'] else 'NOT MET'} "
-                  f"({r['wall_s']:.0f} s)")
-    print(json.dumps({"benchmark": "stack", "gamma": args.gamma, "results": results}))
+    main_over_paths("stack", __doc__ or "", run, iterations=5, describe=_describe)
 
 
 if __name__ == "__main__":
