@@ -44,7 +44,7 @@ disturbance).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -63,7 +63,7 @@ from ilctool.sim.disturbances import (
 )
 
 __all__ = ["Scenario", "BUILTIN_SCENARIOS", "scenario_names", "load_scenario",
-           "scenario_from_mapping"]
+           "scenario_document", "scenario_from_mapping"]
 
 #: Names of the bundled scenarios (files ``ilctool/sim/scenarios/<name>.toml``).
 BUILTIN_SCENARIOS: tuple[str, ...] = ("none", "noise-only", "paper")
@@ -262,7 +262,38 @@ def scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = None,
 
 
 def _parse_toml(text: str | bytes, where: str) -> dict[str, Any]:
+    # bounded parse (nesting, dotted keys, 64-bit integers): ilctool.io.safe_load
     return loads_toml(text, f"scenario {where}", "scenario file", ScenarioError)
+
+
+def scenario_document(name_or_path: str | Path, *, builtins: Sequence[str], package: str,
+                      kind: str = "scenario",
+                      source_prefix: str = "") -> tuple[dict[str, Any], str, str]:
+    """The table of a bundled scenario or of a user's ``.toml`` file, its name and its source.
+
+    A ``str`` in ``builtins`` names the file ``scenarios/<name>.toml`` of ``package`` (source
+    ``builtin:<source_prefix><name>``); anything else ending in ``.toml`` or naming an existing
+    file is read (bounded, :data:`~ilctool.io.safe_load.MAX_TOML_BYTES`), named by its stem.
+    What :func:`load_scenario` and :func:`ilctool.sim.quad.scenarios.load_quad_scenario` share.
+
+    Raises
+    ------
+    ScenarioError
+        Unknown name (the message lists ``builtins``), a missing, unreadable or invalid file.
+    """
+    text_name = str(name_or_path)
+    if text_name in builtins and not isinstance(name_or_path, Path):
+        ref = resources.files(package).joinpath("scenarios", f"{text_name}.toml")
+        source = f"builtin:{source_prefix}{text_name}"
+        return _parse_toml(ref.read_text(encoding="utf-8"), source), text_name, source
+    path = Path(name_or_path)
+    if path.suffix.lower() == ".toml" or path.is_file():
+        if not path.exists():
+            raise ScenarioError(f"scenario file {path} does not exist")
+        raw = read_bounded(path, "scenario file", MAX_TOML_BYTES, ScenarioError)
+        return _parse_toml(raw, str(path)), path.stem, str(path)
+    raise ScenarioError(f"unknown {kind} {text_name!r}; known: {', '.join(builtins)} "
+                        "(or the path of a .toml file)")
 
 
 def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
@@ -281,18 +312,6 @@ def load_scenario(name_or_path: str | Path | Scenario) -> Scenario:
     """
     if isinstance(name_or_path, Scenario):
         return name_or_path
-    text_name = str(name_or_path)
-    if text_name in BUILTIN_SCENARIOS and not isinstance(name_or_path, Path):
-        ref = resources.files("ilctool.sim").joinpath("scenarios", f"{text_name}.toml")
-        data = _parse_toml(ref.read_text(encoding="utf-8"), f"builtin:{text_name}")
-        return scenario_from_mapping(data, name=text_name, source=f"builtin:{text_name}")
-    path = Path(name_or_path)
-    if path.suffix.lower() == ".toml" or path.is_file():
-        if not path.exists():
-            raise ScenarioError(f"scenario file {path} does not exist")
-        raw = read_bounded(path, "scenario file", MAX_TOML_BYTES, ScenarioError)
-        return scenario_from_mapping(_parse_toml(raw, str(path)), name=path.stem,
-                                     source=str(path))
-    raise ScenarioError(
-        f"unknown scenario {text_name!r}; known: {', '.join(BUILTIN_SCENARIOS)} "
-        "(or the path of a .toml file)")
+    data, name, source = scenario_document(name_or_path, builtins=BUILTIN_SCENARIOS,
+                                           package="ilctool.sim")
+    return scenario_from_mapping(data, name=name, source=source)

@@ -29,14 +29,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from ilctool.errors import ScenarioError
-from ilctool.io.safe_load import MAX_TOML_BYTES, loads_toml, read_bounded
 from ilctool.sim.disturbances import MeasurementNoise, ThrustGain, Turbulence, Wind
-from ilctool.sim.scenarios import scenario_from_mapping
+from ilctool.sim.scenarios import scenario_document, scenario_from_mapping
 
 __all__ = ["QuadScenario", "TiltLag", "CommandDelay", "QUAD_SCENARIOS", "load_quad_scenario",
            "quad_scenario_from_mapping"]
@@ -202,11 +200,6 @@ def quad_scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = No
                         tilt_lag=tilt, delay=delay, source=source)
 
 
-def _parse_toml(text: str | bytes, where: str) -> dict[str, Any]:
-    # bounded parse (nesting, dotted keys, 64-bit integers): ilctool.io.safe_load
-    return loads_toml(text, f"scenario {where}", "scenario file", ScenarioError)
-
-
 def load_quad_scenario(name_or_path: str | Path | QuadScenario) -> QuadScenario:
     """A bundled quad scenario by name (:data:`QUAD_SCENARIOS`) or a user's ``.toml`` file.
 
@@ -217,18 +210,7 @@ def load_quad_scenario(name_or_path: str | Path | QuadScenario) -> QuadScenario:
     """
     if isinstance(name_or_path, QuadScenario):
         return name_or_path
-    text_name = str(name_or_path)
-    if text_name in QUAD_SCENARIOS and not isinstance(name_or_path, Path):
-        ref = resources.files("ilctool.sim.quad").joinpath("scenarios", f"{text_name}.toml")
-        src = f"builtin:quad/{text_name}"
-        return quad_scenario_from_mapping(_parse_toml(ref.read_text(encoding="utf-8"), src),
-                                          name=text_name, source=src)
-    path = Path(name_or_path)
-    if path.suffix.lower() == ".toml" or path.is_file():
-        if not path.exists():
-            raise ScenarioError(f"scenario file {path} does not exist")
-        raw = read_bounded(path, "scenario file", MAX_TOML_BYTES, ScenarioError)
-        return quad_scenario_from_mapping(_parse_toml(raw, str(path)), name=path.stem,
-                                          source=str(path))
-    raise ScenarioError(f"unknown quad scenario {text_name!r}; known: "
-                        f"{', '.join(QUAD_SCENARIOS)} (or the path of a .toml file)")
+    data, name, source = scenario_document(name_or_path, builtins=QUAD_SCENARIOS,
+                                           package="ilctool.sim.quad", kind="quad scenario",
+                                           source_prefix="quad/")
+    return quad_scenario_from_mapping(data, name=name, source=source)
