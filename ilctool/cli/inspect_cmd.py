@@ -122,14 +122,30 @@ def format_description(desc) -> str:  # noqa: ANN001 - ilctool.workflows.fit.Log
         if desc.circle_problem:
             lines.append(f"           {desc.circle_problem}")
     lines.extend(_periodic_lines(desc))
-    if desc.iterations:
-        lines.append("iterations:")
-        for seg in desc.iterations:
-            label = "(unknown)" if seg.iteration is None else str(seg.iteration)
-            circles = (f"circles {seg.circles[0]}..{seg.circles[-1]} ({len(seg.circles)})"
-                       if seg.circles else "no complete circle")
-            lines.append(f"  {label:>9}: {_fmt_s(seg.start)}..{_fmt_s(seg.end)} s, {circles}")
+    lines.extend(_iteration_lines(desc))
     return "\n".join(lines)
+
+
+def _iteration_lines(desc) -> list[str]:  # noqa: ANN001 - ilctool.workflows.fit.LogDescription
+    """The iterations with the complete laps of the path inside each: the laps of the periodic
+    path when it was described (a figure-eight, a Lissajous path, or a circle fitted as one),
+    else the complete circles."""
+    per = desc.periodic
+    if per is not None and per.path is not None:
+        segs, unit, none = per.iterations, "laps", "no complete lap of the periodic path"
+    else:
+        segs, unit, none = desc.iterations, "circles", "no complete circle"
+        if desc.complete_circles == 0 and per is None:
+            none += " (another periodic path? --path auto describes it)"
+    if not segs:
+        return []
+    lines = ["iterations:"]
+    for seg in segs:
+        label = "(unknown)" if seg.iteration is None else str(seg.iteration)
+        laps = (f"{unit} {seg.circles[0]}..{seg.circles[-1]} ({len(seg.circles)})"
+                if seg.circles else none)
+        lines.append(f"  {label:>9}: {_fmt_s(seg.start)}..{_fmt_s(seg.end)} s, {laps}")
+    return lines
 
 
 @click.command(

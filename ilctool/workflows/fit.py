@@ -651,6 +651,7 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
         complete = 0
         laps: tuple[tuple[float, float], ...] = ()
         segs: tuple[IterationSegment, ...] = ()
+        it_track: Track | None = None
         if tmap is not None:
             problem = None
             t0_ns = _start_ns(infos)
@@ -666,7 +667,6 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                 table = circle_table(ref, circle)
                 complete = table.count
                 laps = tuple(table.span(k) for k in range(table.count))
-                it_track = None
                 if roles.get("iteration") and tmap.iteration is not None:
                     isig = reader.read(roles["iteration"], stamp=stamp)  # type: ignore[arg-type]
                     _check_clock(isig, sig, p.name, "iteration")
@@ -684,7 +684,8 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                     problem = f"circle found but: {err}"
             if ref is not None and (path_kind == "periodic" or (path_kind == "auto"
                                                                 and complete == 0)):
-                periodic = describe_periodic(ref)
+                periodic = describe_periodic(ref, it_track,
+                                             _meta_int(meta, "ilctool.run", "iteration"))
     return LogDescription(
         file=p.name, format=reader.format, start_ns=_start_ns(infos), end_ns=_end_ns(infos),
         topics=infos, metadata=meta, preset=None if tmap is None else tmap.name,

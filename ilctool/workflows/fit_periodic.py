@@ -215,12 +215,16 @@ def load_nominal(file: str | os.PathLike[str]) -> NominalPath:
 @dataclass(frozen=True, eq=False)
 class PeriodicDescription:
     """What ``ilctool inspect --path periodic|auto`` shows of a reference: the periodic path
-    (or why there is none) and the span of the reference, s since the log's start."""
+    (or why there is none), the span of the reference, s since the log's start, and the
+    learning iterations with the complete laps of the path inside each
+    (:func:`~ilctool.core.segmentation.iteration_segments` over the laps, what
+    ``fit --path periodic`` selects from; their ``circles`` are lap indices)."""
 
     path: PeriodicPath | None
     problem: str | None
     t_first: float
     t_last: float
+    iterations: tuple[IterationSegment, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-serialisable view (``inspect --json``)."""
@@ -230,21 +234,30 @@ class PeriodicDescription:
         return {**p.describe(), "laps_s": [list(p.span(k)) for k in range(p.laps)],
                 "drift_m": [float(v) for v in p.drift_m], "extent_m": p.extent_m,
                 "tolerance_m": p.tolerance_m,
-                "excluded_s": [[self.t_first, p.t_start], [p.t_end, self.t_last]]}
+                "excluded_s": [[self.t_first, p.t_start], [p.t_end, self.t_last]],
+                "iterations": [{"iteration": s.iteration,
+                                "start_s": s.start if np.isfinite(s.start) else None,
+                                "end_s": s.end if np.isfinite(s.end) else None,
+                                "laps": list(s.circles)} for s in self.iterations]}
 
 
-def describe_periodic(reference: Track) -> PeriodicDescription:
+def describe_periodic(reference: Track, iteration: Track | None = None,
+                      default_iteration: int | None = None) -> PeriodicDescription:
     """:func:`~ilctool.core.periodic.detect_periodic` of ``reference``, a refusal kept as
-    its one-line reason instead of raised."""
+    its one-line reason instead of raised; with the iteration segments of its laps
+    (``iteration``: the iteration topic's track, ``default_iteration``: the number of a log
+    without one, as for :func:`~ilctool.core.segmentation.iteration_segments`)."""
     t = reference.t_s
     first, last = (float(t[0]), float(t[-1])) if t.size else (float("nan"), float("nan"))
     try:
         check_stamps(reference)
-        return PeriodicDescription(detect_periodic(reference), None, first, last)
+        found = detect_periodic(reference)
     except SegmentationError as err:
         return PeriodicDescription(None, f"no periodic reference: {err}".replace(
             "no periodic reference: no periodic reference: ", "no periodic reference: "),
             first, last)
+    segs = iteration_segments(lap_table(found, reference), iteration, default_iteration)
+    return PeriodicDescription(found, None, first, last, segs)
 
 
 def circle_phase_record(circle: Circle) -> dict[str, Any]:

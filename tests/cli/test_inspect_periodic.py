@@ -63,3 +63,50 @@ def test_a_climbing_helix_says_why(tmp_path: Path, capsys: pytest.CaptureFixture
     code, _, err = run(["inspect", str(log), "--path", "spiral"], capsys)
     assert code == 1 and err.strip() == ("error: helix.csv: path must be one of auto, circle, "
                                          "periodic, got 'spiral'")
+
+
+def test_iterations_count_laps_of_the_periodic_path(capsys: pytest.CaptureFixture[str]) -> None:
+    # the NanoBench figure-eight: its one iteration holds the 4 complete laps, named as laps
+    log = str(DATA / "B3_figure8_fast_rep2.csv")
+    code, out, err = run(["inspect", log, "--preset", "nanobench", "--path", "periodic"], capsys)
+    assert code == 0, err
+    lines = out.splitlines()
+    tail = lines[lines.index("iterations:"):]
+    assert tail == ["iterations:", "  (unknown): start..end s, laps 0..3 (4)"]
+    code, out, _ = run(["inspect", log, "--preset", "nanobench", "--path", "periodic", "--json"],
+                       capsys)
+    its = json.loads(out)["periodic"]["iterations"]
+    assert its == [{"iteration": None, "start_s": None, "end_s": None, "laps": [0, 1, 2, 3]}]
+
+
+@pytest.mark.parametrize("path", ["figure8", "lissajous"])
+def test_a_simulated_periodic_flight_lists_laps_not_circles(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], path: str) -> None:
+    from ilctool.workflows.quad import fly_quad, path_source, quad_config
+
+    log = tmp_path / f"{path}.mcap"
+    src = path_source(path)
+    fly_quad(quad_config(src, laps=3.5, scenario="none", iteration=2), log)
+    code, out, err = run(["inspect", str(log), "--path", "auto"], capsys)
+    assert code == 0, err
+    lines = out.splitlines()
+    tail = lines[lines.index("iterations:"):]
+    assert len(tail) == 2 and tail[1].startswith("          2: start..end s, laps 0..")
+    assert "circle" not in tail[1]
+    # laps the periodic path counts: those of its "laps:" line
+    laps_line = next(x for x in lines if x.startswith("laps:") and "complete (" in x)
+    n = int(laps_line.split()[1])
+    assert n >= 2 and tail[1].endswith(f"laps 0..{n - 1} ({n})")
+    code, out, _ = run(["inspect", str(log), "--path", "auto", "--json"], capsys)
+    doc = json.loads(out)["periodic"]
+    assert [it["laps"] for it in doc["iterations"]] == [list(range(n))]
+    assert doc["iterations"][0]["iteration"] == 2
+    # the default (circle) does not describe the periodic path: it says where to look
+    code, out, _ = run(["inspect", str(log)], capsys)
+    lines = out.splitlines()
+    if "iterations:" in lines:  # the figure-eight: a half-lap arc passes for a circle
+        assert lines[lines.index("iterations:") + 1] == (
+            "          2: start..end s, no complete circle (another periodic path? --path auto "
+            "describes it)")
+    else:  # the Lissajous path: no circle, no iterations of circles
+        assert "not on a circle" in out
