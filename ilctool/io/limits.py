@@ -15,6 +15,8 @@ K, M, G, T, optionally followed by ``B`` or ``iB``) at every check, default 2 Gi
 - ``table_rows`` (M / 4 KiB, 512 Ki): rows of small tables (topics, definitions, connections,
   chunks) and fields a ULog format flattens to;
 - ``text_bytes`` (M / 128, 16 MiB): metadata.yaml, the ULog definitions section;
+- ``parsed_bytes`` (M / 4, 512 MiB): the part of a log a reader must parse whole in memory
+  (the ULog data section pyulog loads: it holds about 1.75 x the bytes it loads);
 - ``expansion_bytes`` (4 M, 8 GiB): a ``compression_mode: file`` storage file once expanded
   (also at most :data:`EXPANSION_RATIO` x its compressed size, and at least ``unit_bytes``);
 - readers also bound an MCAP summary section by M / 8 and a summary-less MCAP scan by M / 2.
@@ -106,6 +108,12 @@ class Limits:
     def text_bytes(self) -> int:
         """Largest metadata / definition text, bytes (M / 128)."""
         return self.max_memory // 128
+
+    @property
+    def parsed_bytes(self) -> int:
+        """Largest log data a reader parses whole in memory (the ULog data section), bytes
+        (M / 4)."""
+        return self.max_memory // 4
 
     @property
     def expansion_bytes(self) -> int:

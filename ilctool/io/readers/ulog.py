@@ -31,7 +31,8 @@ Before pyulog runs, the definitions section is walked here (:func:`check_definit
 pyulog 1.3.0 walks it: a message whose resynchronisation would move pyulog backwards (it then
 loops for ever), too many resynchronisation steps, a section larger than ``text_bytes``, or
 message formats that flatten to more than ``table_rows`` fields (nested arrays, recursive
-formats) are refused first (:mod:`ilctool.io.limits`).
+formats) are refused first (:mod:`ilctool.io.limits`), and so is a data section larger than
+``parsed_bytes`` (pyulog loads it whole, :func:`check_data_section`).
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ from ilctool.io.readers.base import (
 )
 from ilctool.io.signals import FIELDS, Signal, TopicInfo
 
-__all__ = ["UlogReader", "CONVERTED", "check_definitions", "ulog_msgtype"]
+__all__ = ["UlogReader", "CONVERTED", "check_data_section", "check_definitions", "ulog_msgtype"]
 
 #: ULog file magic (the first 7 of the 16 header bytes).
 ULOG_MAGIC = b"ULog\x01\x12\x35"
@@ -150,8 +151,13 @@ def _flat_sizes(formats: dict[str, list[tuple[str, int]]], cap: int) -> int:
     return max((flat(n, ()) for n in formats), default=0)
 
 
-def check_definitions(path: Path, size: int) -> None:
+def check_definitions(path: Path, size: int) -> int:
     """Walk the ULog definitions section as pyulog 1.3.0 does and refuse what would hang it.
+
+    Returns
+    -------
+    int
+        The offset where the data section starts (the file size if it has none).
 
     Raises
     ------
@@ -203,6 +209,22 @@ def check_definitions(path: Path, size: int) -> None:
     widest = _flat_sizes(formats, lim.table_rows)
     limits.check(f"{name}: fields of a ULog message format (nested arrays)", widest,
                  lim.table_rows, "table_rows", nbytes=False)
+    return min(pos, size)
+
+
+def check_data_section(path: Path, size: int, data_start: int) -> None:
+    """Refuse, before pyulog loads it, a data section larger than ``parsed_bytes``.
+
+    pyulog parses the whole data section into memory (about 1.75 x its size: the message
+    bytes per topic, then their columns), so the file's own size bounds what opening it costs.
+
+    Raises
+    ------
+    ResourceLimitError
+        ``size - data_start`` exceeds ``parsed_bytes`` (M / 4 of ``ILCTOOL_MAX_MEMORY``).
+    """
+    limits.check(f"{path.name}: the ULog data section (pyulog loads it whole)",
+                 size - data_start, limits.current().parsed_bytes, "parsed_bytes")
 
 
 def _us_to_ns(us: np.ndarray) -> np.ndarray:
@@ -228,7 +250,8 @@ class UlogReader(LogReader):
             what = "truncated ULog header" if head.startswith(ULOG_MAGIC[: len(head)]) else (
                 f"not a PX4 ULog file (starts with {head[:8]!r})")
             raise LogFormatError(f"{name}: {what}")
-        check_definitions(self.path, os.stat(self.path).st_size)
+        size = os.stat(self.path).st_size
+        check_data_section(self.path, size, check_definitions(self.path, size))
         try:
             import pyulog
         except ImportError as err:  # pragma: no cover - pyulog is a dependency
