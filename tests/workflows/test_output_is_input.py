@@ -124,11 +124,10 @@ def test_identify_files_refuses_an_input_as_output(tmp_path, role):
 
 
 def test_render_report_refuses_the_run_directory(tmp_path):
-    from tests.report.test_report import _fit
-
     from ilctool.io.files import write_fit
     from ilctool.report.figures import render_report
     from ilctool.report.history import format_table, load_run
+    from tests.report.test_report import _fit
 
     run_dir = tmp_path / "run.png"
     run_dir.mkdir()
@@ -173,9 +172,8 @@ def test_cli_report_refuses_a_file_of_the_run(capfd, tmp_path, monkeypatch):
     # a learning run whose history names a log with a figure's suffix: -o on it is refused
     import json
 
-    from tests.report.test_report import _fit
-
     from ilctool.io.files import write_fit
+    from tests.report.test_report import _fit
 
     monkeypatch.chdir(tmp_path)
     run = tmp_path / "run"

@@ -31,8 +31,9 @@ Before pyulog runs, the definitions section is walked here (:func:`check_definit
 pyulog 1.3.0 walks it: a message whose resynchronisation would move pyulog backwards (it then
 loops for ever), too many resynchronisation steps, a section larger than ``text_bytes``, or
 message formats that flatten to more than ``table_rows`` fields (nested arrays, recursive
-formats) are refused first (:mod:`ilctool.io.limits`), and so is a data section larger than
-``parsed_bytes`` (pyulog loads it whole, :func:`check_data_section`).
+formats) are refused first (:mod:`ilctool.io.limits`). pyulog parses what it loads whole into
+memory (about 1.75 x the bytes): a data section over ``parsed_bytes`` is indexed instead and
+each topic loaded alone when read (:class:`UlogReader`).
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ import io
 import os
 import re
 import struct
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -58,9 +60,10 @@ from ilctool.io.readers.base import (
     finish_signal,
     missing_topic,
 )
+from ilctool.io.readers.ulog_index import DataIndex, index_data
 from ilctool.io.signals import FIELDS, Signal, TopicInfo
 
-__all__ = ["UlogReader", "CONVERTED", "check_data_section", "check_definitions", "ulog_msgtype"]
+__all__ = ["UlogReader", "CONVERTED", "Definitions", "check_definitions", "ulog_msgtype"]
 
 #: ULog file magic (the first 7 of the 16 header bytes).
 ULOG_MAGIC = b"ULog\x01\x12\x35"
@@ -105,8 +108,9 @@ _SECTION_END = frozenset(b"ALC")
 #: Field types pyulog reads as numbers (any other type names a nested format).
 _BASE_TYPES = frozenset(("int8_t", "uint8_t", "int16_t", "uint16_t", "int32_t", "uint32_t",
                          "int64_t", "uint64_t", "float", "double", "bool", "char"))
-def _format_fields(body: bytes) -> tuple[str, list[tuple[str, int]]] | None:
-    """``(name, [(type, array size or 0)])`` of a format message, ``None`` if malformed."""
+def _format_fields(body: bytes) -> tuple[str, list[tuple[str, int, str]]] | None:
+    """``(name, [(type, array size or 0, field name)])`` of a format message, ``None`` if
+    malformed."""
     try:
         text = body.decode("utf-8")
     except UnicodeDecodeError:
@@ -118,7 +122,7 @@ def _format_fields(body: bytes) -> tuple[str, list[tuple[str, int]]] | None:
     for item in rest.split(";"):
         if not item:
             continue
-        typ = item.split(" ")[0]
+        typ, _, field = item.partition(" ")
         base, br, tail = typ.partition("[")
         count = 0
         if br:
@@ -126,11 +130,11 @@ def _format_fields(body: bytes) -> tuple[str, list[tuple[str, int]]] | None:
             if not digits.isdigit():
                 return None
             count = int(digits)
-        fields.append((base, count))
+        fields.append((base, count, field.strip()))
     return name, fields
 
 
-def _flat_sizes(formats: dict[str, list[tuple[str, int]]], cap: int) -> int:
+def _flat_sizes(formats: dict[str, list[tuple[str, int, str]]], cap: int) -> int:
     """The largest number of fields a format flattens to (pyulog expands nested arrays)."""
     memo: dict[str, int] = {}
 
@@ -140,7 +144,7 @@ def _flat_sizes(formats: dict[str, list[tuple[str, int]]], cap: int) -> int:
         if name in stack:
             raise LogFormatError(f"ULog format {name} contains itself")
         total = 0
-        for typ, count in formats.get(name, []):
+        for typ, count, _ in formats.get(name, []):
             one = 1 if typ in _BASE_TYPES else flat(typ, (*stack, name))
             total += one * max(count, 1)
             if total > cap:
@@ -151,13 +155,21 @@ def _flat_sizes(formats: dict[str, list[tuple[str, int]]], cap: int) -> int:
     return max((flat(n, ()) for n in formats), default=0)
 
 
-def check_definitions(path: Path, size: int) -> int:
+@dataclass(frozen=True)
+class Definitions:
+    """What :func:`check_definitions` read: where the data section starts (the file size if
+    there is none) and the message formats (``name -> [(type, array size or 0, field)]``)."""
+
+    data_start: int
+    formats: dict[str, list[tuple[str, int, str]]]
+
+
+def check_definitions(path: Path, size: int) -> Definitions:
     """Walk the ULog definitions section as pyulog 1.3.0 does and refuse what would hang it.
 
     Returns
     -------
-    int
-        The offset where the data section starts (the file size if it has none).
+    Definitions
 
     Raises
     ------
@@ -173,7 +185,7 @@ def check_definitions(path: Path, size: int) -> int:
     with path.open("rb") as fh:
         data = fh.read(min(size, lim.text_bytes + 16))
     pos, end, steps = 16, len(data), 0
-    formats: dict[str, list[tuple[str, int]]] = {}
+    formats: dict[str, list[tuple[str, int, str]]] = {}
     while pos + 3 <= size:
         if pos + 3 > end:
             limits.check(f"{name}: the ULog definitions section", pos, lim.text_bytes,
@@ -209,22 +221,37 @@ def check_definitions(path: Path, size: int) -> int:
     widest = _flat_sizes(formats, lim.table_rows)
     limits.check(f"{name}: fields of a ULog message format (nested arrays)", widest,
                  lim.table_rows, "table_rows", nbytes=False)
-    return min(pos, size)
+    return Definitions(min(pos, size), formats)
 
 
-def check_data_section(path: Path, size: int, data_start: int) -> None:
-    """Refuse, before pyulog loads it, a data section larger than ``parsed_bytes``.
+def _pyulog(path: Path, names: Sequence[str] | None = None, *,
+            header_only: bool = False) -> Any:
+    """``pyulog.ULog`` of ``path``: every topic, only the uORB topics ``names``
+    (``message_name_filter_list``), or the definitions only; its errors as one line."""
+    try:
+        import pyulog
+    except ImportError as err:  # pragma: no cover - pyulog is a dependency
+        raise LogFormatError(f"{path.name}: reading ULog needs pyulog ({err})") from None
+    try:
+        # pyulog prints "File corruption detected" to stdout; keep the CLI output clean.
+        with contextlib.redirect_stdout(io.StringIO()):
+            return pyulog.ULog(str(path), message_name_filter_list=None if names is None
+                               else list(names), parse_header_only=header_only)
+    except IlcError:
+        raise
+    except Exception as err:  # pyulog raises anything from struct.error to IndexError
+        raise LogFormatError(f"{path.name}: unreadable ULog ({type(err).__name__}: {err})") \
+            from None
 
-    pyulog parses the whole data section into memory (about 1.75 x its size: the message
-    bytes per topic, then their columns), so the file's own size bounds what opening it costs.
 
-    Raises
-    ------
-    ResourceLimitError
-        ``size - data_start`` exceeds ``parsed_bytes`` (M / 4 of ``ILCTOOL_MAX_MEMORY``).
-    """
-    limits.check(f"{path.name}: the ULog data section (pyulog loads it whole)",
-                 size - data_start, limits.current().parsed_bytes, "parsed_bytes")
+def _topic_data(ulog: Any) -> dict[str, Any]:
+    """Topic (``name`` or ``name_<instance>``) -> pyulog data of the topics with samples."""
+    out: dict[str, Any] = {}
+    for d in ulog.data_list:
+        ts = d.data.get("timestamp")
+        if ts is not None and len(ts):
+            out[d.name if d.multi_id == 0 else f"{d.name}_{d.multi_id}"] = d
+    return out
 
 
 def _us_to_ns(us: np.ndarray) -> np.ndarray:
@@ -232,7 +259,14 @@ def _us_to_ns(us: np.ndarray) -> np.ndarray:
 
 
 class UlogReader(LogReader):
-    """An open PX4 ULog file (parsed once, in full, by pyulog when opened)."""
+    """An open PX4 ULog file.
+
+    A data section up to ``parsed_bytes`` (:mod:`ilctool.io.limits`) is parsed once, in
+    full, by pyulog when opened. A larger one is indexed instead
+    (:func:`~ilctool.io.readers.ulog_index.index_data`, bounded memory) and pyulog loads only
+    the uORB topic a :meth:`read` asks for (``message_name_filter_list``), each at most
+    ``parsed_bytes``: memory follows the topics read, not the file.
+    """
 
     format = "ulog"
 
@@ -251,35 +285,51 @@ class UlogReader(LogReader):
                 f"not a PX4 ULog file (starts with {head[:8]!r})")
             raise LogFormatError(f"{name}: {what}")
         size = os.stat(self.path).st_size
-        check_data_section(self.path, size, check_definitions(self.path, size))
-        try:
-            import pyulog
-        except ImportError as err:  # pragma: no cover - pyulog is a dependency
-            raise LogFormatError(f"{name}: reading ULog needs pyulog ({err})") from None
-        try:
-            # pyulog prints "File corruption detected" to stdout; keep the CLI output clean.
-            with contextlib.redirect_stdout(io.StringIO()):
-                ulog = pyulog.ULog(str(self.path))
-        except IlcError:
-            raise
-        except Exception as err:  # pyulog raises anything from struct.error to IndexError
-            raise LogFormatError(f"{name}: unreadable ULog ({type(err).__name__}: {err})") from None
-        self._ulog = ulog
-        self.corrupt = bool(getattr(ulog, "file_corruption", False))
-        self._data: dict[str, Any] = {}
-        for d in ulog.data_list:
-            topic = d.name if d.multi_id == 0 else f"{d.name}_{d.multi_id}"
-            ts = d.data.get("timestamp")
-            if ts is None or len(ts) == 0:
-                continue
-            self._data[topic] = d
-        if not self._data:
+        defs = check_definitions(self.path, size)
+        self._index: DataIndex | None = None
+        if size - defs.data_start <= limits.current().parsed_bytes:
+            self._ulog = _pyulog(self.path)
+            self.corrupt = bool(getattr(self._ulog, "file_corruption", False))
+            self._data: dict[str, Any] = _topic_data(self._ulog)
+            present = list(self._data)
+        else:
+            self._index = index_data(self.path, defs.data_start, size, defs.formats)
+            self._ulog = _pyulog(self.path, header_only=True)
+            self.corrupt = self._index.corrupt
+            self._data = {}
+            present = list(self._index.topics)
+        if not present:
             raise LogFormatError(
                 f"{name}: ULog holds no data messages (empty or truncated after its definitions)"
             )
 
+    def _load(self, topic: str) -> Any:
+        """The pyulog data of ``topic``; in the indexed mode loaded now (its uORB name only,
+        refused over ``parsed_bytes``)."""
+        d = self._data.get(topic)
+        if d is not None or self._index is None:
+            if d is None:
+                raise missing_topic(self.path, topic, list(self._data))
+            return d
+        t = self._index.topics.get(topic)
+        if t is None:
+            raise missing_topic(self.path, topic, list(self._index.topics))
+        limits.check(f"{self.path.name}: topic {t.name} of the ULog (pyulog loads it whole)",
+                     self._index.name_bytes(t.name), limits.current().parsed_bytes,
+                     "parsed_bytes")
+        self._data.update(_topic_data(_pyulog(self.path, [t.name])))
+        d = self._data.get(topic)
+        if d is None:
+            raise LogFormatError(f"{self.path.name}: topic {topic}: pyulog found no samples")
+        return d
+
     # -- interface -------------------------------------------------------------------------
     def topics(self) -> list[TopicInfo]:
+        if self._index is not None:
+            return sorted((TopicInfo(topic, ulog_msgtype(t.name), t.count,
+                                     *((t.first_us * 1000, t.last_us * 1000) if t.count else ()))
+                           for topic, t in self._index.topics.items()),
+                          key=lambda i: i.topic)
         out = []
         for topic, d in self._data.items():
             ts = _us_to_ns(d.data["timestamp"])
@@ -308,9 +358,7 @@ class UlogReader(LogReader):
         child_frame: str | None = None,
     ) -> Signal:
         stamp = check_stamp(stamp)
-        d = self._data.get(topic)
-        if d is None:
-            raise missing_topic(self.path, topic, list(self._data))
+        d = self._load(topic)
         keep = np.asarray(d.data["timestamp"]) != 0  # 0: published before the clock ran
         data = {k: np.asarray(v)[keep] for k, v in d.data.items()}
         log_ns = _us_to_ns(data["timestamp"])
