@@ -19,7 +19,8 @@ K, M, G, T, optionally followed by ``B`` or ``iB``) at every check, default 2 Gi
   (the ULog data section pyulog loads: it holds about 1.75 x the bytes it loads);
 - ``expansion_bytes`` (4 M, 8 GiB): a ``compression_mode: file`` storage file once expanded
   (also at most :data:`EXPANSION_RATIO` x its compressed size, and at least ``unit_bytes``);
-- readers also bound an MCAP summary section by M / 8 and a summary-less MCAP scan by M / 2.
+- readers also bound an MCAP summary section by M / 8 (a summary-less MCAP is scanned record
+  by record: its size is not bounded).
 
 A real 10 GB log (chunks of a few MiB, messages of at most a few MiB) stays far inside them.
 Going over one raises :class:`~ilctool.errors.ResourceLimitError` with a one-line message that

@@ -7,7 +7,9 @@ chunks that hold the topic inside the time window, reads the topic's message ind
 each chunk, decompresses that chunk alone (bounded memory), locates the message records through
 the index with numpy, and decodes all payloads of the chunk at once
 (:mod:`ilctool.io.ros.decode`). Files without a summary or chunk indexes are scanned once on
-open to build the same index in memory.
+open, record by record (bounded memory whatever the file's size: a 1 MiB window, one chunk of
+at most ``unit_bytes``, the index), to build the same index in memory; attachments and other
+records are skipped unread.
 
 Every problem (bad magic, missing footer, offsets outside the file, CRC mismatch, payloads that
 do not decode) ends as a :class:`~ilctool.errors.LogFormatError` naming the file.
@@ -15,11 +17,9 @@ do not decode) ends as a :class:`~ilctool.errors.LogFormatError` naming the file
 
 from __future__ import annotations
 
-import builtins
 import os
 import zlib
 from collections.abc import Generator, Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +28,28 @@ from ilctool.errors import LogFormatError
 from ilctool.io import compression as compression_
 from ilctool.io import limits
 from ilctool.io.readers.base import Batch, BatchedReader, guarded, missing_topic
+from ilctool.io.readers.mcap_records import (
+    CHANNEL,
+    CHUNK,
+    CHUNK_INDEX,
+    DATA_END,
+    FOOTER,
+    HEADER,
+    MESSAGE,
+    MESSAGE_INDEX,
+    METADATA,
+    METADATA_INDEX,
+    MIN_CHUNK,
+    SCAN_WINDOW,
+    SCHEMA,
+    STATISTICS,
+    Bad,
+    Buf,
+    Channel,
+    Chunk,
+    decompress_chunk,
+    schema_text,
+)
 from ilctool.io.ros.definitions import normalize_msgtype
 from ilctool.io.ros.fallback import deserializer
 from ilctool.io.ros.payloads import Payloads, gather_rows, payload_matrix
@@ -39,138 +61,20 @@ MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_BYTES = 1 + 8 + 20
 _MSG_HEAD = 31  # opcode, length, channel id, sequence, log time, publish time
 
-# opcodes
-_HEADER, _FOOTER, _SCHEMA, _CHANNEL, _MESSAGE, _CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-_MESSAGE_INDEX, _CHUNK_INDEX, _STATISTICS, _METADATA = 0x07, 0x08, 0x0B, 0x0C
-_METADATA_INDEX, _DATA_END = 0x0D, 0x0F
-
-#: Smallest chunk record (opcode, length, times, sizes, CRC, empty compression, records).
-_MIN_CHUNK = 9 + 8 + 8 + 8 + 4 + 4 + 8
-
-
-class _Bad(ValueError):
-    """Structural problem in the file (becomes LogFormatError)."""
-
-
-class _Buf:
-    """Bounds-checked little-endian reads from a bytes object."""
-
-    __slots__ = ("data", "pos", "end")
-
-    def __init__(self, data: bytes, pos: int = 0, end: int | None = None) -> None:
-        self.data = data
-        self.pos = pos
-        self.end = len(data) if end is None else end
-
-    def _need(self, n: int) -> int:
-        p = self.pos
-        if n < 0 or p + n > self.end:
-            raise _Bad("record truncated")
-        self.pos = p + n
-        return p
-
-    def u8(self) -> int:
-        return self.data[self._need(1)]
-
-    def u16(self) -> int:
-        p = self._need(2)
-        return int.from_bytes(self.data[p : p + 2], "little")
-
-    def u32(self) -> int:
-        p = self._need(4)
-        return int.from_bytes(self.data[p : p + 4], "little")
-
-    def u64(self) -> int:
-        p = self._need(8)
-        return int.from_bytes(self.data[p : p + 8], "little")
-
-    def raw(self, n: int) -> bytes:
-        p = self._need(n)
-        return self.data[p : p + n]
-
-    def str(self) -> str:
-        try:
-            return self.raw(self.u32()).decode("utf-8")
-        except UnicodeDecodeError:
-            raise _Bad("string is not valid UTF-8") from None
-
-    def bytes32(self) -> bytes:
-        return self.raw(self.u32())
-
-    def idmap(self) -> dict[int, int]:
-        """A ``uint16 -> uint64`` map (channel id to offset or count), length-prefixed."""
-        size = self.u32()
-        sub = _Buf(self.data, self.pos, self._need(size) + size)
-        out = {}
-        while sub.pos < sub.end:
-            key = sub.u16()
-            out[key] = sub.u64()
-        return out
-
-    def strmap(self) -> dict[builtins.str, builtins.str]:
-        size = self.u32()
-        sub = _Buf(self.data, self.pos, self._need(size) + size)
-        out: dict[builtins.str, builtins.str] = {}
-        while sub.pos < sub.end:
-            key = sub.str()
-            out[key] = sub.str()
-        return out
-
-
-@dataclass
-class _Channel:
-    id: int
-    topic: str
-    msgtype: str
-    encoding: str
-    schema_encoding: str
-    schema_data: str
-
-
-@dataclass
-class _Chunk:
-    start: int
-    end: int
-    offset: int  # of the chunk record (indexed) or of the loose-message run (scan)
-    length: int
-    compression: str
-    uncompressed_size: int
-    index_offsets: dict[int, int] = field(default_factory=dict)  # channel -> message index
-    memory_index: dict[int, tuple[np.ndarray, np.ndarray]] | None = None  # scan mode
-    loose: bool = False  # a run of messages outside chunks, stored raw in the file
-
-
-def _decompress(data: bytes, compression: str, size: int) -> bytes:
-    """A chunk's records: checked against its declared size and ``unit_bytes`` first."""
-    what = f"a chunk of {size} uncompressed bytes"
-    if compression == "":
-        limits.check(what, size, limits.current().unit_bytes, "unit_bytes")
-        out = data
-    elif compression == "zstd":
-        out = compression_.zstd_exact(data, size, what)
-    elif compression == "lz4":
-        out = compression_.lz4_exact(data, size, what)
-    else:
-        raise _Bad(f"unsupported chunk compression {compression!r}")
-    if len(out) != size:
-        raise _Bad(f"chunk decompressed to {len(out)} bytes, expected {size}")
-    return out
-
-
 class McapReader(BatchedReader):
     """Reader for ``.mcap`` files (ROS 2 profile, CDR messages); see the module docstring."""
 
     format = "mcap"
     corrupt_label = "corrupt MCAP file"
-    corrupt_errors = (_Bad, compression_.DecompressError)
+    corrupt_errors = (Bad, compression_.DecompressError)
     unreadable_label = "not a readable MCAP file"
     untyped_label = "(no schema)"
 
     def __init__(self, path: Path | str) -> None:
         super().__init__(path)
         self._fh = None
-        self.channels: dict[int, _Channel] = {}
-        self.chunks: list[_Chunk] = []
+        self.channels: dict[int, Channel] = {}
+        self.chunks: list[Chunk] = []
         self._counts: dict[int, int] | None = None
         self._meta_offsets: list[tuple[int, int]] = []
         self._meta_records: dict[str, dict[str, str]] | None = None
@@ -186,7 +90,7 @@ class McapReader(BatchedReader):
     # -- low level ---------------------------------------------------------------------------
     def _read(self, offset: int, n: int) -> bytes:
         if offset < 0 or n < 0 or offset + n > self._size:
-            raise _Bad(f"offset {offset}+{n} outside the file ({self._size} bytes)")
+            raise Bad(f"offset {offset}+{n} outside the file ({self._size} bytes)")
         if self._fh is None:
             raise LogFormatError(f"{self.path.name}: reader is closed")
         data = os.pread(self._fh.fileno(), n, offset) if n else b""
@@ -196,7 +100,7 @@ class McapReader(BatchedReader):
                 break
             data += more
         if len(data) != n:
-            raise _Bad("file shorter than its index says")
+            raise Bad("file shorter than its index says")
         return data
 
     def close(self) -> None:
@@ -214,10 +118,10 @@ class McapReader(BatchedReader):
             if MAGIC.startswith(head):
                 raise LogFormatError(f"{self.path.name}: truncated MCAP file ({size} bytes)")
             raise LogFormatError(f"{self.path.name}: not an MCAP file (starts with {head[:8]!r})")
-        if len(head) < 17 or head[8] != _HEADER:
+        if len(head) < 17 or head[8] != HEADER:
             raise LogFormatError(f"{self.path.name}: truncated MCAP file (no header record)")
         hlen = int.from_bytes(head[9:17], "little")
-        header = _Buf(self._read(17, hlen))
+        header = Buf(self._read(17, hlen))
         self.profile = header.str()
         self.library = header.str()
         self._data_start = 17 + hlen
@@ -226,9 +130,9 @@ class McapReader(BatchedReader):
                 f"{self.path.name}: truncated MCAP file (no footer; the recording may have been "
                 "interrupted)"
             )
-        foot = _Buf(self._read(size - 8 - _FOOTER_BYTES, _FOOTER_BYTES))
-        if foot.u8() != _FOOTER or foot.u64() != 20:
-            raise _Bad("invalid footer record")
+        foot = Buf(self._read(size - 8 - _FOOTER_BYTES, _FOOTER_BYTES))
+        if foot.u8() != FOOTER or foot.u64() != 20:
+            raise Bad("invalid footer record")
         summary_start = foot.u64()
         self._footer_start = size - 8 - _FOOTER_BYTES
         if summary_start and self._data_start <= summary_start <= self._footer_start:
@@ -241,23 +145,23 @@ class McapReader(BatchedReader):
         limits.check("the MCAP summary section", self._footer_start - start,
                      limits.current().max_memory // 8, "max_memory / 8")
         data = self._read(start, self._footer_start - start)
-        buf = _Buf(data)
+        buf = Buf(data)
         schemas: dict[int, tuple[str, str, str]] = {}
         channels: list[tuple[int, int, str, str]] = []
-        chunks: list[_Chunk] = []
+        chunks: list[Chunk] = []
         counts: dict[int, int] | None = None
         message_count = None
         while buf.pos < buf.end:
             op = buf.u8()
             length = buf.u64()
-            rec = _Buf(data, buf.pos, buf._need(length) + length)
-            if op == _SCHEMA:
+            rec = Buf(data, buf.pos, buf._need(length) + length)
+            if op == SCHEMA:
                 sid = rec.u16()
-                schemas[sid] = (rec.str(), rec.str(), _text(rec.bytes32()))
-            elif op == _CHANNEL:
+                schemas[sid] = (rec.str(), rec.str(), schema_text(rec.bytes32()))
+            elif op == CHANNEL:
                 cid, sid = rec.u16(), rec.u16()
                 channels.append((cid, sid, rec.str(), rec.str()))
-            elif op == _CHUNK_INDEX:
+            elif op == CHUNK_INDEX:
                 t0, t1, off, clen = rec.u64(), rec.u64(), rec.u64(), rec.u64()
                 offsets = rec.idmap()
                 rec.u64()  # message index length
@@ -265,9 +169,9 @@ class McapReader(BatchedReader):
                 rec.u64()  # compressed size
                 usize = rec.u64()
                 if off + clen > self._footer_start or off < self._data_start:
-                    raise _Bad("chunk index points outside the data section")
-                chunks.append(_Chunk(t0, t1, off, clen, comp, usize, offsets))
-            elif op == _STATISTICS:
+                    raise Bad("chunk index points outside the data section")
+                chunks.append(Chunk(t0, t1, off, clen, comp, usize, offsets))
+            elif op == STATISTICS:
                 message_count = rec.u64()
                 rec.u16()
                 for _ in range(4):
@@ -275,7 +179,7 @@ class McapReader(BatchedReader):
                 rec.u64()
                 rec.u64()
                 counts = rec.idmap()
-            elif op == _METADATA_INDEX:
+            elif op == METADATA_INDEX:
                 off, mlen = rec.u64(), rec.u64()
                 self._meta_offsets.append((off, mlen))
         if not channels or (not chunks and message_count):
@@ -284,35 +188,36 @@ class McapReader(BatchedReader):
         chunks = self._checked_chunks(chunks, start)
         for cid, sid, topic, enc in channels:
             name, senc, sdata = schemas.get(sid, ("", "", ""))
-            self.channels[cid] = _Channel(cid, topic, normalize_msgtype(name), enc, senc,
+            self.channels[cid] = Channel(cid, topic, normalize_msgtype(name), enc, senc,
                                           sdata)
         self.chunks = sorted(chunks, key=lambda c: (c.start, c.offset))
         self._counts = counts
         return True
 
-    def _checked_chunks(self, chunks: list[_Chunk], summary_start: int) -> list[_Chunk]:
+    def _checked_chunks(self, chunks: list[Chunk], summary_start: int) -> list[Chunk]:
         """Chunk indexes de-duplicated (same offset) and checked to be disjoint records whose
         message indexes lie between the chunk and the next one, so that no chunk or message
         index is read twice and their number is bounded by the size of the data section."""
-        by_offset: dict[int, _Chunk] = {}
+        by_offset: dict[int, Chunk] = {}
         for c in chunks:
             seen = by_offset.get(c.offset)
             if seen is None:
                 by_offset[c.offset] = c
             elif (seen.length, seen.uncompressed_size) != (c.length, c.uncompressed_size):
-                raise _Bad("two chunk indexes of one chunk disagree")
+                raise Bad("two chunk indexes of one chunk disagree")
         out = sorted(by_offset.values(), key=lambda c: c.offset)
         for i, c in enumerate(out):
             nxt = out[i + 1].offset if i + 1 < len(out) else summary_start
-            if c.length < _MIN_CHUNK or c.offset + c.length > nxt:
-                raise _Bad("chunk indexes describe overlapping chunks")
+            if c.length < MIN_CHUNK or c.offset + c.length > nxt:
+                raise Bad("chunk indexes describe overlapping chunks")
             for off in c.index_offsets.values():
                 if not c.offset + c.length <= off < nxt:
-                    raise _Bad("message index outside the space after its chunk")
+                    raise Bad("message index outside the space after its chunk")
         return out
 
     def _scan(self) -> None:
-        """Build schemas, channels and message indexes by reading the whole data section."""
+        """Build schemas, channels and message indexes by walking the data section record by
+        record (bounded memory: a window, one record, the index)."""
         end = self._footer_start
         pos = self._data_start
         schemas: dict[int, tuple[str, str, str]] = {}
@@ -321,7 +226,7 @@ class McapReader(BatchedReader):
         loose: dict[int, list[tuple[int, int]]] = {}
         loose_start = None
         loose_end = None
-        chunks: list[_Chunk] = []
+        chunks: list[Chunk] = []
 
         def flush_loose() -> None:
             nonlocal loose_start, loose_end, loose
@@ -331,35 +236,35 @@ class McapReader(BatchedReader):
                            np.array([o - loose_start for _, o in v], dtype=np.int64))
                      for cid, v in loose.items()}
             times = np.concatenate([x[0] for x in index.values()])
-            chunks.append(_Chunk(int(times.min()), int(times.max()), loose_start,
+            chunks.append(Chunk(int(times.min()), int(times.max()), loose_start,
                                  loose_end - loose_start, "", loose_end - loose_start,
                                  memory_index=index, loose=True))
             loose, loose_start, loose_end = {}, None, None
 
-        def visit(data: bytes, base: int, start: int, stop: int, in_chunk: _Chunk | None) -> None:
+        def visit(data: bytes, base: int, start: int, stop: int, in_chunk: Chunk | None) -> None:
             nonlocal loose_start, loose_end
             p = start
             while p < stop:
                 if p + 9 > stop:
-                    raise _Bad("record truncated")
+                    raise Bad("record truncated")
                 op = data[p]
                 length = int.from_bytes(data[p + 1 : p + 9], "little")
                 if p + 9 + length > stop:
-                    raise _Bad("record truncated")
+                    raise Bad("record truncated")
                 if op == 0:
-                    raise _Bad(f"invalid record opcode 0x00 at byte {base + p}")
+                    raise Bad(f"invalid record opcode 0x00 at byte {base + p}")
                 budget[0] -= 1
                 if budget[0] < 0:
                     raise limits.exceeded("records of a summary-less MCAP", lim.index_entries + 1,
                                           lim.index_entries, "index_entries", nbytes=False)
-                rec = _Buf(data, p + 9, p + 9 + length)
-                if op == _SCHEMA:
+                rec = Buf(data, p + 9, p + 9 + length)
+                if op == SCHEMA:
                     sid = rec.u16()
-                    schemas[sid] = (rec.str(), rec.str(), _text(rec.bytes32()))
-                elif op == _CHANNEL:
+                    schemas[sid] = (rec.str(), rec.str(), schema_text(rec.bytes32()))
+                elif op == CHANNEL:
                     cid, sid = rec.u16(), rec.u16()
                     chans[cid] = (sid, rec.str(), rec.str())
-                elif op == _MESSAGE:
+                elif op == MESSAGE:
                     cid = rec.u16()
                     rec.u32()
                     t = rec.u64()
@@ -374,16 +279,16 @@ class McapReader(BatchedReader):
                             loose_start = base + p
                         loose.setdefault(cid, []).append((t, base + p))
                         loose_end = base + p + 9 + length
-                elif op == _CHUNK and in_chunk is None:
+                elif op == CHUNK and in_chunk is None:
                     flush_loose()
                     t0, t1, usize = rec.u64(), rec.u64(), rec.u64()
                     crc = rec.u32()
                     comp = rec.str()
                     clen = rec.u64()
-                    raw = _decompress(rec.raw(clen), comp, usize)
+                    raw = decompress_chunk(rec.raw(clen), comp, usize)
                     if crc and zlib.crc32(raw) != crc:
-                        raise _Bad("chunk CRC mismatch")
-                    chunk = _Chunk(t0, t1, base + p, 9 + length, comp, usize, memory_index={})
+                        raise Bad("chunk CRC mismatch")
+                    chunk = Chunk(t0, t1, base + p, 9 + length, comp, usize, memory_index={})
                     visit(raw, 0, 0, len(raw), chunk)
                     assert chunk.memory_index is not None
                     chunk.memory_index = {
@@ -392,23 +297,73 @@ class McapReader(BatchedReader):
                     }
                     if chunk.memory_index:
                         chunks.append(chunk)
-                elif op == _METADATA and in_chunk is None:
+                elif op == METADATA and in_chunk is None:
                     name = rec.str()
                     meta[name] = rec.strmap()
-                elif op in (_DATA_END, _FOOTER) and in_chunk is None:
+                elif op in (DATA_END, FOOTER) and in_chunk is None:
                     return
                 p += 9 + length
 
         lim = limits.current()
-        limits.check("a summary-less MCAP (scanned in memory)", end - pos, lim.max_memory // 2,
-                     "max_memory / 2")
         budget = [lim.index_entries]
-        data = self._read(pos, end - pos)
-        visit(data, pos, 0, len(data), None)
+        window, window_at = b"", pos
+
+        def view(at: int, n: int) -> bytes:
+            """Bytes ``at..at+n`` of the file, through a window of :data:`SCAN_WINDOW`."""
+            nonlocal window, window_at
+            if n > SCAN_WINDOW:
+                return self._read(at, n)
+            if at < window_at or at + n > window_at + len(window):
+                window, window_at = self._read(at, min(SCAN_WINDOW, end - at)), at
+            return window[at - window_at : at - window_at + n]
+
+        # One top-level record at a time: memory is the window, one record (a chunk is at most
+        # unit_bytes) and the index being built, whatever the file's size.
+        while pos < end:
+            off = pos - window_at
+            head = (window[off : off + 23] if 0 <= off and off + 23 <= len(window)
+                    else view(pos, min(9 + 14, end - pos)))
+            if len(head) < 9:
+                raise Bad("record truncated")
+            op = head[0]
+            length = int.from_bytes(head[1:9], "little")
+            if pos + 9 + length > end:
+                raise Bad("record truncated")
+            if op == 0:
+                raise Bad(f"invalid record opcode 0x00 at byte {pos}")
+            if op in (DATA_END, FOOTER):
+                break
+            if op == MESSAGE:  # outside chunks: index it from its head, the payload stays
+                if length < 14:
+                    raise Bad("record truncated")
+                budget[0] -= 1
+                if budget[0] < 0:
+                    raise limits.exceeded("records of a summary-less MCAP", lim.index_entries + 1,
+                                          lim.index_entries, "index_entries", nbytes=False)
+                if loose_start is None:
+                    loose_start = pos
+                loose.setdefault(int.from_bytes(head[9:11], "little"), []).append(
+                    (int.from_bytes(head[15:23], "little"), pos))
+                loose_end = pos + 9 + length
+                if loose_end - loose_start > lim.unit_bytes // 4:
+                    flush_loose()  # a run read back whole by read(): keep it small
+            else:
+                flush_loose()  # a run holds messages only (not an attachment between them)
+                if op in (SCHEMA, CHANNEL, CHUNK, METADATA):
+                    limits.check("an MCAP record", 9 + length, lim.unit_bytes, "unit_bytes")
+                    record = view(pos, 9 + length)
+                    visit(record, pos, 0, len(record), None)
+                else:  # message indexes, attachments, ...: skipped unread
+                    budget[0] -= 1
+                    if budget[0] < 0:
+                        raise limits.exceeded("records of a summary-less MCAP",
+                                              lim.index_entries + 1, lim.index_entries,
+                                              "index_entries", nbytes=False)
+            pos += 9 + length
         flush_loose()
         for cid, (sid, topic, enc) in chans.items():
             name, senc, sdata = schemas.get(sid, ("", "", ""))
-            self.channels[cid] = _Channel(cid, topic, normalize_msgtype(name), enc, senc,
+            self.channels[cid] = Channel(cid, topic, normalize_msgtype(name), enc, senc,
                                           sdata)
         self.chunks = sorted(chunks, key=lambda c: (c.start, c.offset))
         counts: dict[int, int] = {}
@@ -420,27 +375,27 @@ class McapReader(BatchedReader):
         self._meta_records = meta
 
     # -- indexes -----------------------------------------------------------------------------
-    def _message_index(self, chunk: _Chunk, cid: int) -> tuple[np.ndarray, np.ndarray]:
+    def _message_index(self, chunk: Chunk, cid: int) -> tuple[np.ndarray, np.ndarray]:
         """(log times, record offsets inside the uncompressed chunk) of channel ``cid``."""
         if chunk.memory_index is not None:
             return chunk.memory_index.get(cid, (np.zeros(0, np.int64), np.zeros(0, np.int64)))
         off = chunk.index_offsets.get(cid)
         if off is None:
             return np.zeros(0, np.int64), np.zeros(0, np.int64)
-        head = _Buf(self._read(off, 15))
-        if head.u8() != _MESSAGE_INDEX:
-            raise _Bad("message index offset does not point at a message index")
+        head = Buf(self._read(off, 15))
+        if head.u8() != MESSAGE_INDEX:
+            raise Bad("message index offset does not point at a message index")
         length = head.u64()
         if head.u16() != cid or length < 6:
-            raise _Bad("message index of the wrong channel")
+            raise Bad("message index of the wrong channel")
         size = head.u32()
         if size % 16 or size + 6 > length:
-            raise _Bad("malformed message index")
+            raise Bad("malformed message index")
         if size // 16 > chunk.uncompressed_size // _MSG_HEAD:
-            raise _Bad("message index lists more messages than its chunk can hold")
+            raise Bad("message index lists more messages than its chunk can hold")
         pairs = np.frombuffer(self._read(off + 15, size), dtype="<u8").reshape(-1, 2)
         if pairs.shape[0] and pairs.max() >= 2**63:
-            raise _Bad("message index values out of range")
+            raise Bad("message index values out of range")
         times, offs = pairs[:, 0].astype(np.int64), pairs[:, 1].astype(np.int64)
         if offs.shape[0] > 1 and not np.all(offs[1:] > offs[:-1]):
             uniq, first = np.unique(offs, return_index=True)
@@ -449,28 +404,28 @@ class McapReader(BatchedReader):
                 times, offs = times[keep], offs[keep]
         return times, offs
 
-    def _chunk_data(self, chunk: _Chunk) -> np.ndarray:
+    def _chunk_data(self, chunk: Chunk) -> np.ndarray:
         if chunk.loose:
             return np.frombuffer(self._read(chunk.offset, chunk.length), dtype=np.uint8)
         data = self._read(chunk.offset, chunk.length)
-        rec = _Buf(data)
-        if rec.u8() != _CHUNK:
-            raise _Bad("chunk index does not point at a chunk")
+        rec = Buf(data)
+        if rec.u8() != CHUNK:
+            raise Bad("chunk index does not point at a chunk")
         length = rec.u64()
         if length + 9 != chunk.length:
-            raise _Bad("chunk length differs from its index")
+            raise Bad("chunk length differs from its index")
         rec.u64()
         rec.u64()
         usize = rec.u64()
         crc = rec.u32()
         comp = rec.str()
         clen = rec.u64()
-        raw = _decompress(rec.raw(clen), comp, usize)
+        raw = decompress_chunk(rec.raw(clen), comp, usize)
         if crc and zlib.crc32(raw) != crc:
-            raise _Bad("chunk CRC mismatch (corrupt file)")
+            raise Bad("chunk CRC mismatch (corrupt file)")
         return np.frombuffer(raw, dtype=np.uint8)
 
-    def _channels_of(self, topic: str) -> list[_Channel]:
+    def _channels_of(self, topic: str) -> list[Channel]:
         chans = [c for c in self.channels.values() if c.topic == topic]
         if not chans:
             raise missing_topic(self.path, topic, sorted({c.topic for c in self.channels.values()}))
@@ -489,7 +444,7 @@ class McapReader(BatchedReader):
     def topics(self) -> list[TopicInfo]:
         if self._topics is None:
             infos = []
-            by_channel: dict[int, list[_Chunk]] = {}  # one pass: linear in the index size
+            by_channel: dict[int, list[Chunk]] = {}  # one pass: linear in the index size
             for c in self.chunks:
                 ids = c.memory_index if c.memory_index is not None else c.index_offsets
                 for cid in ids:
@@ -506,7 +461,7 @@ class McapReader(BatchedReader):
             self._topics = sorted(infos, key=lambda i: i.topic)
         return list(self._topics)
 
-    def _span(self, cid: int, chunks: list[_Chunk]) -> tuple[int | None, int | None]:
+    def _span(self, cid: int, chunks: list[Chunk]) -> tuple[int | None, int | None]:
         """First and last log time of channel ``cid`` from the message indexes of the chunks
         that can hold them (those overlapping the earliest end / latest start)."""
         if not chunks:
@@ -526,9 +481,9 @@ class McapReader(BatchedReader):
         if self._meta_records is None:
             records: dict[str, dict[str, str]] = {}
             for off, length in self._meta_offsets:
-                rec = _Buf(self._read(off, length))
-                if rec.u8() != _METADATA:
-                    raise _Bad("metadata index does not point at a metadata record")
+                rec = Buf(self._read(off, length))
+                if rec.u8() != METADATA:
+                    raise Bad("metadata index does not point at a metadata record")
                 rec.u64()
                 name = rec.str()
                 records[name] = rec.strmap()
@@ -536,11 +491,11 @@ class McapReader(BatchedReader):
         return {k: dict(v) for k, v in self._meta_records.items()}
 
     def _plan(
-        self, chans: list[_Channel], start_ns: int | None, end_ns: int | None,
-    ) -> list[tuple[_Chunk, list[tuple[int, np.ndarray, np.ndarray]]]]:
+        self, chans: list[Channel], start_ns: int | None, end_ns: int | None,
+    ) -> list[tuple[Chunk, list[tuple[int, np.ndarray, np.ndarray]]]]:
         """The chunks to read and, per chunk, (channel, record offsets, log times) wanted."""
         ids = sorted({c.id for c in chans})
-        plan: list[tuple[_Chunk, list[tuple[int, np.ndarray, np.ndarray]]]] = []
+        plan: list[tuple[Chunk, list[tuple[int, np.ndarray, np.ndarray]]]] = []
         for chunk in self.chunks:
             if start_ns is not None and chunk.end < start_ns:
                 continue
@@ -563,7 +518,7 @@ class McapReader(BatchedReader):
         return plan
 
     def _payload_batches(
-        self, plan: list[tuple[_Chunk, list[tuple[int, np.ndarray, np.ndarray]]]],
+        self, plan: list[tuple[Chunk, list[tuple[int, np.ndarray, np.ndarray]]]],
     ) -> Iterator[tuple[np.ndarray, Payloads]]:
         """Yield (log times, payloads) per chunk and channel of ``plan``.
 
@@ -596,7 +551,7 @@ class McapReader(BatchedReader):
         """(log times, payloads) of the message records at ``offs`` of a chunk."""
         size = buf.shape[0]
         if np.any(offs < 0) or np.any(offs + _MSG_HEAD > size):
-            raise _Bad("message index points outside its chunk")
+            raise Bad("message index points outside its chunk")
         fast = self._locate_uniform(buf, offs, cid, times)
         if fast is not None:
             return fast
@@ -605,19 +560,19 @@ class McapReader(BatchedReader):
         def field(a: int, b: int, kind: str) -> np.ndarray:
             return np.ascontiguousarray(head[:, a:b]).view(kind)[:, 0]
 
-        if np.any(head[:, 0] != _MESSAGE):
-            raise _Bad("message index does not point at message records")
+        if np.any(head[:, 0] != MESSAGE):
+            raise Bad("message index does not point at message records")
         length = field(1, 9, "<u8")
         if np.any(length < 22) or np.any(length > size):
-            raise _Bad("message record of impossible length")
+            raise Bad("message record of impossible length")
         length = length.astype(np.int64)
         if np.any(offs + 9 + length > size):
-            raise _Bad("message record runs past its chunk")
+            raise Bad("message record runs past its chunk")
         if np.any(field(9, 11, "<u2") != cid):
-            raise _Bad("message index points at another channel's messages")
+            raise Bad("message index points at another channel's messages")
         log_t = field(15, 23, "<u8")
         if np.any(log_t >= 2**63):
-            raise _Bad("message log time out of range")
+            raise Bad("message log time out of range")
         lens = length - 22
         mat = payload_matrix(buf, offs + _MSG_HEAD, lens)
         return log_t.astype(np.int64), Payloads(mat, lens)
@@ -636,7 +591,7 @@ class McapReader(BatchedReader):
             return None
         rec = gather_rows(buf, offs, width)
         expect = np.empty((offs.shape[0], 23), dtype=np.uint8)
-        expect[:, 0] = _MESSAGE
+        expect[:, 0] = MESSAGE
         expect[:, 1:9] = np.frombuffer(length.to_bytes(8, "little"), dtype=np.uint8)
         expect[:, 9:11] = np.frombuffer(cid.to_bytes(2, "little"), dtype=np.uint8)
         expect[:, 11:15] = rec[:, 11:15]  # sequence: anything
@@ -646,7 +601,7 @@ class McapReader(BatchedReader):
         lens = np.full(offs.shape[0], length - 22, dtype=np.int64)
         return times.astype(np.int64), Payloads(rec[:, _MSG_HEAD:], lens)
 
-    def _deserializer(self, ch: _Channel):
+    def _deserializer(self, ch: Channel):
         if ch.id not in self._deserializers:
             definition = ch.schema_data if ch.schema_encoding == "ros2msg" else None
             try:
@@ -655,12 +610,12 @@ class McapReader(BatchedReader):
                 self._deserializers[ch.id] = None
         return self._deserializers[ch.id]
 
-    def _source(self, topic: str) -> tuple[str, list[_Channel]]:
+    def _source(self, topic: str) -> tuple[str, list[Channel]]:
         chans = self._channels_of(topic)
         return chans[0].msgtype, chans
 
     def _batches(
-        self, source: list[_Channel], start_ns: int | None, end_ns: int | None,
+        self, source: list[Channel], start_ns: int | None, end_ns: int | None,
     ) -> tuple[int, Generator[Batch, None, None]]:
         plan = self._plan(source, start_ns, end_ns)
         capacity = sum(len(o) for _, w in plan for _, o, _ in w)
@@ -671,7 +626,7 @@ class McapReader(BatchedReader):
                           for log_t, payloads in self._payload_batches(plan))
 
 
-def _lazy(reader: McapReader, ch: _Channel):
+def _lazy(reader: McapReader, ch: Channel):
     """A deserialiser built on first use (loading rosbags only if the fallback runs)."""
     state: dict[str, object] = {}
 
@@ -687,10 +642,3 @@ def _lazy(reader: McapReader, ch: _Channel):
     definition = ch.schema_data if ch.schema_encoding == "ros2msg" else None
     call.definition = definition  # type: ignore[attr-defined]
     return call
-
-
-def _text(raw: bytes) -> str:
-    try:
-        return raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise _Bad("schema text is not valid UTF-8") from None
