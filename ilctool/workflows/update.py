@@ -339,8 +339,9 @@ def update_files(
     if save_fit is not None and log_path is None:
         raise ValueError("save_fit needs log_path")
     export_paths = {kind: export_path(kind, output) for kind in exports}
-    check_outputs([output, save_fit, *export_paths.values()], force=force, inputs=[
-        log_path, fit_path, model_path, previous_path, reference_path, history_dir])
+    check_outputs([p for p in (output, save_fit, *export_paths.values()) if p], force=force,
+                  inputs=[log_path, fit_path, model_path, previous_path, reference_path,
+                          history_dir])
     if model is None:
         model = read_model(model_path)
     if log_path is not None:
