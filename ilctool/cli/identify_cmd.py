@@ -17,6 +17,7 @@ from ilctool.cli.options import (
     output_option,
     parse_outputs,
     progress_enabled,
+    settle_time_option,
     topic_map_from_options,
 )
 from ilctool.core.convergence import iterations_to_reduce
@@ -172,6 +173,7 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @frame_option
 @click.option("--window", metavar="T0:T1", default=None,
               help="reference: use the complete laps inside T0..T1 s.")
+@settle_time_option
 @click.option("--harmonics", type=click.IntRange(min=1, max=1000), default=12,
               show_default=True, help="reference: harmonics J_k the model file carries.")
 @click.option("--pool", type=click.Choice(["horizontal", "each"]), default="horizontal",
@@ -186,7 +188,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
             forgetting: float, reference_path: str | None, gamma: float, hold_phase: str,
             preset_name: str | None, topics_file: str | None, fly_dir: str | None,
             scenario: str, design: str, amplitudes: tuple[str, ...], seed: int, fmt: str,
-            frame: str, window: str | None, harmonics: int, pool: str, force: bool) -> None:
+            frame: str, window: str | None, settle_time: float, harmonics: int, pool: str,
+            force: bool) -> None:
     """Identify the closed loop's harmonic response J_k from flight logs and write a model
     file that ilctool update uses.
 
@@ -223,7 +226,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         reference_path, topics_file, fly_dir])
     if method == "reference":
         _identify_reference(logs, output, circles=circles, settle=settle, window=window,
-                            preset_name=preset_name, topics_file=topics_file, frame=frame,
+                            settle_time=settle_time, preset_name=preset_name, topics_file=topics_file, frame=frame,
                             harmonics=harmonics, pool=pool, reference_path=reference_path,
                             force=force)
         return
@@ -333,7 +336,7 @@ def _echo_state_space(fit: Any) -> None:
 
 
 def _identify_reference(logs: Sequence[str], output: str, *, circles: int, settle: int,
-                        window: str | None, preset_name: str | None, topics_file: str | None,
+                        window: str | None, settle_time: float, preset_name: str | None, topics_file: str | None,
                         frame: str, harmonics: int, pool: str, reference_path: str | None,
                         force: bool) -> None:
     """``identify --method reference``: a setpoint-offset model from ordinary flights."""
@@ -345,7 +348,8 @@ def _identify_reference(logs: Sequence[str], output: str, *, circles: int, settl
     if not logs:
         raise click.UsageError("give the LOG files of ordinary flights")
     read = stack_read_options(circles=circles, settle=settle, window=window,
-                              preset_name=preset_name, topics_file=topics_file)
+                              preset_name=preset_name, topics_file=topics_file,
+                              settle_time=settle_time)
     flights = [read_flight(log, **read) for log in logs]
     model, points, fits = identify_reference(flights, harmonics=harmonics, frame=frame,
                                              pool=pool)
@@ -356,10 +360,13 @@ def _identify_reference(logs: Sequence[str], output: str, *, circles: int, settl
                    f"{np.degrees(np.angle(p.value)):7.2f}d  {p.se:7.4f}  {p.amplitude_m:7.3f}  "
                    f"{p.laps:>4}  {p.source}")
     for axis, f in zip(AXES, fits, strict=True):
-        click.echo(f"fit {axis}: G(s) = wn^2/(s^2 + 2 zeta wn s + wn^2) exp(-s tau): wn "
-                   f"{f.wn:.3f} rad/s, zeta {f.zeta:.3f}, tau {f.delay_s * 1e3:.1f} ms "
+        click.echo(f"fit {axis}: G(s) = (1 + b s) wn^2/(s^2 + 2 zeta wn s + wn^2) exp(-s tau): "
+                   f"wn {f.wn:.3f} rad/s, zeta {f.zeta:.3f}, tau {f.delay_s * 1e3:.1f} ms, "
+                   f"b {f.lead_s * 1e3:.0f} ms "
                    f"({f.points} points, weighted rms {f.rms:.2f}"
-                   + (", priors decide what one frequency leaves open" if f.fixed else "")
+                   + (", priors decide what one frequency leaves open"
+                      if "prior" in f.fixed else "")
+                   + (", b held at 0 (fewer than 3 frequencies)" if "lead" in f.fixed else "")
                    + (", borrowed" if model.parameters["reference_fit"][axis]["borrowed"]
                       else "") + ")")
     if reference_path is not None:

@@ -248,14 +248,22 @@ def fit_from_options(log_path: str, outputs: tuple[str, ...], **fit_opts: Any) -
 
 def stack_read_options(*, circles: int | str | None, settle: int, window: str | None,
                        preset_name: str | None, topics_file: str | None, stamp: str = "header",
-                       fmt: str | None = None) -> dict[str, Any]:
+                       fmt: str | None = None, settle_time: float = 0.0) -> dict[str, Any]:
     """Keyword arguments of :func:`ilctool.workflows.stack.read_flight` from the fit options
     (setpoint-offset commands: ``update`` with such a model, ``identify --method reference``,
     ``predict``)."""
     return {"topic_map": topic_map_from_options(preset_name, topics_file), "stamp": stamp,
             "fmt": fmt, "settle": settle,
             "circles": None if circles in (None, "all") else int(circles),
-            "window": parse_window(window)}
+            "window": parse_window(window), "settle_s": settle_time}
+
+
+#: ``--settle-time`` of the setpoint-offset commands (``identify --method reference``,
+#: ``predict``).
+settle_time_option = click.option(
+    "--settle-time", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+    help="Seconds after the path begins before the first lap (the entry transient of a "
+         "vehicle stepping onto its path from a hover; NanoBench: 2).")
 
 
 frame_option = click.option(

@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from ilctool.cli.options import frame_option, stack_read_options
+from ilctool.cli.options import frame_option, settle_time_option, stack_read_options
 
 __all__ = ["command"]
 
@@ -28,13 +28,15 @@ __all__ = ["command"]
               help="LOG: TOML topic map.")
 @click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
               show_default=True, help="LOG: sample time.")
+@settle_time_option
 @frame_option
 def command(target: str, model_path: str, speed: float | None, frame: str,
             **read: Any) -> None:
     """Predict position minus setpoint, (G(j k w) - 1) R_k per harmonic, for a path: a log
     of it (its reference; the measured error is printed beside), a setpoint table (.csv) or
     a named path. RMS per axis, inertial (x, y, z) and path frame (along-track, cross-track
-    (radial on a circle), normal).
+    (radial on a circle, positive inwards), normal); then the mean over a lap in the path
+    frame (a circle's steady along-track and radial error).
 
     \b
     Examples:
@@ -68,3 +70,9 @@ def command(target: str, model_path: str, speed: float | None, frame: str,
     if pred.measured_spread is not None:
         click.echo(f"{'lap spread':>12}  {'':>8}  {'':>8}  {'':>8}  "
                    + "  ".join(f"{v:8.4f}" for v in pred.measured_spread))
+    means = [("predicted", pred.path_frame)]
+    if pred.measured_path is not None:
+        means.append(("measured", pred.measured_path))
+    for label, pf in means:
+        click.echo(f"{label:>12}  {'':>8}  {'':>8}  {'':>8}  "
+                   + "  ".join(f"{v:8.4f}" for v in np.mean(pf, axis=0)) + "   [mean, m]")

@@ -60,7 +60,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ilctool.core.period import PathModel, coarse_period, fit_path_model, refine_period
-from ilctool.core.segmentation import CircleTable, Track
+from ilctool.core.segmentation import Circle, CircleTable, Track
 from ilctool.errors import LogFormatError, SegmentationError
 
 __all__ = [
@@ -70,6 +70,8 @@ __all__ = [
     "coarse_period",
     "refine_period",
     "detect_periodic",
+    "periodic_from_circle",
+    "start_later",
     "align_phase",
     "lap_table",
     "AXES",
@@ -494,6 +496,76 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
         bounds=bounds, model=model, residual_rms=float(np.sqrt(rss / max(keep.sum(), 1))),
         drift_m=_drift(g, period)[0], extent_m=extent, tolerance_m=tol, coarse_period_s=period0,
         sample_interval_s=dt_raw)
+
+
+def periodic_from_circle(reference: Track, circle: Circle, order: int = 24) -> PeriodicPath:
+    r"""A circle found by :func:`~ilctool.core.circles.estimate_circle` as a periodic path.
+
+    :func:`detect_periodic` needs the reference to repeat itself over 1.5 periods; a circle is
+    recognised from its geometry alone, so a flight with between one and 1.5 rounds on the
+    circle (NanoBench's 15 s slow circle: 1.19 rounds) still has its complete lap. The
+    period is the circle's ``2 pi / |Omega|`` (its phase fitted linearly in time), the phase
+    origin the start of the on-circle interval, laps ``t_start + k T``; the path model is the
+    Fourier series of order ``order`` (at most a quarter of the samples per lap) fitted to the
+    on-circle reference.
+
+    Parameters
+    ----------
+    reference : Track
+        Reference positions ``x, y, z`` (m), stamps in s.
+    circle : Circle
+        Its circle.
+
+    Raises
+    ------
+    SegmentationError
+        Not one complete round on the circle.
+    """
+    period = float(circle.period_s)
+    t = reference.t_s
+    xyz = reference.values[:, :3]
+    on = ((t >= circle.t_start) & (t <= circle.t_end) & np.all(np.isfinite(xyz), axis=1)
+          & np.isfinite(t))
+    t_on, xyz_on = t[on], xyz[on]
+    dt = float(np.median(np.diff(t_on))) if t_on.size > 1 else 0.0
+    bounds = _laps(circle.t_start, circle.t_end + 0.5 * dt, period, circle.t_start)
+    if bounds.size < 2 or t_on.size < 10:
+        raise SegmentationError(
+            f"no periodic reference: {reference.name} holds no complete round of its "
+            f"{period:.4g} s circle ({circle.t_start:.3f}..{circle.t_end:.3f} s)")
+    n = _model_order(int(t_on.size), period, circle.t_end - circle.t_start, order)
+    model, rss = fit_path_model(t_on, xyz_on, circle.t_start, period, n)
+    return PeriodicPath(
+        name=reference.name, period_s=period, t0_s=circle.t_start, t_start=circle.t_start,
+        t_end=circle.t_end, bounds=bounds, model=model,
+        residual_rms=float(np.sqrt(rss / t_on.size)), drift_m=np.zeros(3),
+        extent_m=_extent(xyz_on), tolerance_m=float(circle.tolerance_m),
+        coarse_period_s=period, sample_interval_s=dt)
+
+
+def start_later(path: PeriodicPath, seconds: float) -> PeriodicPath:
+    r"""The same path with its laps (and phase origin) starting ``seconds`` later.
+
+    A vehicle that enters its path from a hover (NanoBench: a 1 m step from the circle's
+    centre onto it) needs a second or two to settle; the first lap that starts after that has
+    no entry transient. ``t0 -> t0 + seconds``, laps ``t0 + k T`` that end by ``t_end``, the
+    model shifted to the new phase; ``t_start``, ``t_end`` and the period are unchanged.
+
+    Raises
+    ------
+    SegmentationError
+        ``seconds`` negative or not finite.
+    """
+    if not (np.isfinite(seconds) and seconds >= 0):
+        raise SegmentationError(f"settle time must be a number >= 0 s, got {seconds!r}")
+    if seconds == 0:
+        return path
+    from dataclasses import replace
+
+    t0 = path.t0_s + float(seconds)
+    bounds = _laps(t0, path.t_end + 0.5 * path.sample_interval_s, path.period_s, t0)
+    return replace(path, t0_s=t0, bounds=bounds,
+                   model=path.model.shifted(-2 * np.pi * float(seconds) / path.period_s))
 
 
 # ------------------------------------------------------------------------------------------

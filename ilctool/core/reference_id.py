@@ -12,10 +12,15 @@ so every harmonic the reference itself contains (``|R_{i,k}|`` well above zero) 
 ``G_i`` at ``k w`` without an extra flight: :func:`response_points` estimates it lap by lap
 (mean over laps and its standard error). Pooled over logs and speeds, the points are fitted by
 a second-order loop with a delay per axis (:func:`fit_response`, :class:`SecondOrderDelay`)
+and, from three measured frequencies on, a lead zero
 
-.. math::  G(s) = \frac{w_n^2}{s^2 + 2 \zeta w_n s + w_n^2} e^{-s \tau},
+.. math::  G(s) = \frac{(1 + b s)\, w_n^2}{s^2 + 2 \zeta w_n s + w_n^2} e^{-s \tau},
 
-so that every harmonic a learning update needs has a value. With setpoint offsets
+so that every harmonic a learning update needs has a value. The zero is what a stack that
+feeds the setpoint's velocity forward (Crazyflie's high-level commander) shows: ``|G| > 1``
+with little phase at low frequency. On the NanoBench circles (0.5, 0.75, 1.0 rad/s) the
+three-parameter form leaves residuals of 1.4 standard errors and predicts the 0.75 rad/s
+radial error 50 % too large; with the zero (``b`` 0.45 s) 0.5 standard errors. With setpoint offsets
 ``v_hat(theta) = r_0 + sum r_k cos + s_k sin`` (inputs ``x, y, z``, m) the error
 ``e = p - nominal`` changes by ``G_i`` times the offset, which in the layout of
 :class:`~ilctool.core.types.HarmonicModel` (``[s_k; r_k] -> [a_k; b_k]``) is
@@ -38,7 +43,8 @@ from ilctool.errors import ModelError
 
 __all__ = ["ResponsePoint", "SecondOrderDelay", "AXES", "DEFAULT_MIN_AMPLITUDE_REL",
            "DEFAULT_MIN_AMPLITUDE_M", "lap_harmonics", "response_points", "pool_points",
-           "fit_response", "offset_jacobians", "predicted_error", "MAX_HARMONICS"]
+           "fit_response", "offset_jacobians", "predicted_error", "MAX_HARMONICS",
+           "LEAD_MIN_FREQUENCIES"]
 
 #: Axes of a setpoint-offset model (inertial frame, z up).
 AXES: tuple[str, str, str] = ("x", "y", "z")
@@ -174,8 +180,14 @@ def response_points(reference: np.ndarray, measured: np.ndarray, omega: float, *
 
 def pool_points(points: Sequence[ResponsePoint], omega_rtol: float = 0.01
                 ) -> list[ResponsePoint]:
-    """Merge points of one axis at the same frequency (within ``omega_rtol``) from several
-    logs: inverse-variance mean (plain mean when a standard error is missing)."""
+    r"""Merge points of one axis at the same frequency (within ``omega_rtol``) from several
+    logs: inverse-variance mean (plain mean when a standard error is missing).
+
+    The standard error of the mean is ``1 / sqrt(sum w)`` scaled by the Birge ratio
+    ``sqrt(chi^2 / (n - 1))`` when that exceeds 1: logs flown on other days scatter more
+    than their own laps say (NanoBench: ``|G|`` at 1 rad/s 1.03 on one day, 1.07 on another),
+    and a standard error from two or three laps can be small by chance.
+    """
     out: list[ResponsePoint] = []
     for axis in range(3):
         pts = sorted((p for p in points if p.axis == axis), key=lambda p: p.omega)
@@ -194,10 +206,13 @@ def pool_points(points: Sequence[ResponsePoint], omega_rtol: float = 0.01
             if np.all(np.isfinite(ses)) and np.all(ses > 0):
                 w = 1.0 / ses**2
                 mean = complex(np.sum(w * vals) / np.sum(w))
-                se = float(1.0 / math.sqrt(float(np.sum(w))))
+                chi2 = float(np.sum(w * np.abs(vals - mean) ** 2))
+                birge = math.sqrt(max(chi2 / (len(g) - 1), 1.0))
+                se = birge * float(1.0 / math.sqrt(float(np.sum(w))))
             else:
+                # a log of one lap has no standard error: the scatter of the logs' values
                 mean = complex(np.mean(vals))
-                se = float(np.std(np.abs(vals - mean), ddof=1) / math.sqrt(len(g)))
+                se = float(np.sqrt(np.sum(np.abs(vals - mean) ** 2) / (len(g) - 1) / len(g)))
             out.append(ResponsePoint(axis, g[0].k, float(np.mean([p.omega for p in g])), mean,
                                      se, float(np.mean([p.amplitude_m for p in g])),
                                      sum(p.laps for p in g),
@@ -207,7 +222,8 @@ def pool_points(points: Sequence[ResponsePoint], omega_rtol: float = 0.01
 
 @dataclass(frozen=True)
 class SecondOrderDelay:
-    r"""``G(s) = w_n^2 / (s^2 + 2 zeta w_n s + w_n^2) exp(-s tau)``, unit static gain.
+    r"""``G(s) = (1 + b s) w_n^2 / (s^2 + 2 zeta w_n s + w_n^2) exp(-s tau)``, unit static
+    gain.
 
     Attributes
     ----------
@@ -218,11 +234,15 @@ class SecondOrderDelay:
     delay_s : float
         ``tau``, s (>= 0).
     fixed : tuple of str
-        Parameters held at their prior (too few measured frequencies to fit them).
+        Parameters held at their prior (too few measured frequencies to fit them):
+        ``"prior"`` (one frequency: the priors choose), ``"lead"`` (fewer than three: ``b``
+        held at 0).
     rms : float
         RMS of the weighted complex residuals of the fit (1 = at the standard errors).
     points : int
         Measured frequencies fitted.
+    lead_s : float
+        ``b``, s (>= 0; 0: no zero).
     """
 
     wn: float
@@ -231,17 +251,18 @@ class SecondOrderDelay:
     fixed: tuple[str, ...] = ()
     rms: float = 0.0
     points: int = 0
+    lead_s: float = 0.0
 
     def response(self, omega: np.ndarray | float) -> np.ndarray:
         """``G(j omega)`` (complex, shape of ``omega``; ``G(-j w) = conj G(j w)``)."""
         s = 1j * np.asarray(omega, dtype=np.float64)
-        return (self.wn**2 / (s * s + 2 * self.zeta * self.wn * s + self.wn**2)
-                * np.exp(-s * self.delay_s))
+        return ((1.0 + self.lead_s * s) * self.wn**2
+                / (s * s + 2 * self.zeta * self.wn * s + self.wn**2) * np.exp(-s * self.delay_s))
 
     def as_dict(self) -> dict[str, Any]:
         return {"form": "second-order-delay", "wn": self.wn, "zeta": self.zeta,
-                "delay_s": self.delay_s, "fixed": list(self.fixed), "rms": self.rms,
-                "points": self.points}
+                "delay_s": self.delay_s, "lead_s": self.lead_s, "fixed": list(self.fixed),
+                "rms": self.rms, "points": self.points}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SecondOrderDelay:
@@ -256,20 +277,24 @@ class SecondOrderDelay:
             if data.get("form", "second-order-delay") != "second-order-delay":
                 raise ModelError(f"model: unknown response form {data.get('form')!r}")
             wn, zeta, tau = float(data["wn"]), float(data["zeta"]), float(data["delay_s"])
+            lead = float(data.get("lead_s", 0.0))
         except (KeyError, TypeError, ValueError, AttributeError):
             raise ModelError("model: a reference fit needs numbers wn, zeta, delay_s") from None
         if not (math.isfinite(wn) and wn > 0 and math.isfinite(zeta) and zeta > 0
-                and math.isfinite(tau) and 0 <= tau < 60):
+                and math.isfinite(tau) and 0 <= tau < 60 and math.isfinite(lead)
+                and 0 <= lead < 60):
             raise ModelError(f"model: reference fit out of range (wn {wn}, zeta {zeta}, "
-                             f"delay {tau} s)")
+                             f"delay {tau} s, lead {lead} s)")
         return cls(wn, zeta, tau, tuple(str(f) for f in data.get("fixed", ())),
-                   float(data.get("rms", 0.0)), int(data.get("points", 0)))
+                   float(data.get("rms", 0.0)), int(data.get("points", 0)), lead)
 
 
 #: Prior of the damping ratio (decides what too few measured frequencies leave open).
 PRIOR_ZETA = 0.7
 #: Weight of the priors against residuals scaled by their standard errors.
 PRIOR_WEIGHT = 0.1
+#: Distinct measured frequencies from which the lead zero ``b`` is fitted (below: ``b = 0``).
+LEAD_MIN_FREQUENCIES = 3
 
 
 def fit_response(points: Sequence[ResponsePoint]) -> SecondOrderDelay:
@@ -278,7 +303,9 @@ def fit_response(points: Sequence[ResponsePoint]) -> SecondOrderDelay:
     Residuals ``(G_model(j w_i) - G_i) / se_i`` (real and imaginary parts; ``se`` floored at
     1 % of ``|G_i|`` and replaced by it when missing). With a single frequency (two real
     numbers for three parameters) weak priors (:data:`PRIOR_ZETA`, little delay) choose among
-    the models that fit it; ``fixed`` then says ``("prior",)``.
+    the models that fit it; ``fixed`` then says ``("prior",)``. The lead zero is fitted from
+    :data:`LEAD_MIN_FREQUENCIES` distinct frequencies on (six real numbers for four
+    parameters); below, ``b = 0`` and ``fixed`` holds ``"lead"``.
 
     Raises
     ------
@@ -295,35 +322,40 @@ def fit_response(points: Sequence[ResponsePoint]) -> SecondOrderDelay:
     se = np.array([p.se if math.isfinite(p.se) else 0.0 for p in pts])
     se = np.maximum(se, 0.01 * np.maximum(np.abs(g), 1e-3))
     w_lo = float(np.min(w))
+    distinct = len(np.unique(np.round(w, 6)))
+    with_lead = distinct >= LEAD_MIN_FREQUENCIES
 
-    def unpack(x: np.ndarray) -> tuple[float, float, float]:
-        return float(np.exp(x[0])), float(np.exp(x[2])), float(x[1])
+    def unpack(x: np.ndarray) -> tuple[float, float, float, float]:
+        return (float(np.exp(x[0])), float(np.exp(x[2])), float(x[1]),
+                float(x[3]) if with_lead else 0.0)
 
     def residual(x: np.ndarray) -> np.ndarray:
-        wn, zeta, tau = unpack(x)
-        r = (SecondOrderDelay(wn, zeta, tau).response(w) - g) / se
+        wn, zeta, tau, lead = unpack(x)
+        r = (SecondOrderDelay(wn, zeta, tau, lead_s=lead).response(w) - g) / se
         # weak priors (zeta near PRIOR_ZETA, little delay) only decide what the data leave
         # open (one frequency: two numbers for three parameters)
         prior = PRIOR_WEIGHT * np.array([x[2] - math.log(PRIOR_ZETA), tau * w_lo])
         return np.concatenate([r.real, r.imag, prior])
 
     phase = -float(np.angle(g[np.argmin(w)]))
-    lo = np.array([math.log(1e-3), 0.0, math.log(0.02)])
-    hi = np.array([math.log(1e4), 30.0, math.log(20.0)])
+    lo = np.array([math.log(1e-3), 0.0, math.log(0.02)] + ([0.0] if with_lead else []))
+    hi = np.array([math.log(1e4), 30.0, math.log(20.0)] + ([30.0] if with_lead else []))
     best = None
     for wn0 in (2.0 * w_lo, 5.0 * w_lo, 15.0 * w_lo):
         for zeta0 in (0.3, PRIOR_ZETA):
-            tau0 = max(phase / w_lo - 2 * zeta0 / wn0, 0.0)
-            x0 = np.array([math.log(wn0), tau0, math.log(zeta0)])
-            sol = least_squares(residual, np.clip(x0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi),
-                                method="trf")
-            if best is None or sol.cost < best.cost:
-                best = sol
+            for lead0 in ((0.0, 1.0 / wn0) if with_lead else (0.0,)):
+                tau0 = max(phase / w_lo - 2 * zeta0 / wn0 + lead0, 0.0)
+                x0 = np.array([math.log(wn0), tau0, math.log(zeta0)]
+                              + ([lead0] if with_lead else []))
+                sol = least_squares(residual, np.clip(x0, lo + 1e-9, hi - 1e-9),
+                                    bounds=(lo, hi), method="trf")
+                if best is None or sol.cost < best.cost:
+                    best = sol
     assert best is not None
-    wn, zeta, tau = unpack(best.x)
+    wn, zeta, tau, lead = unpack(best.x)
     rms = float(np.sqrt(np.mean(best.fun[:-2] ** 2)))
-    distinct = len(np.unique(np.round(w, 6)))
-    return SecondOrderDelay(wn, zeta, tau, ("prior",) if distinct < 2 else (), rms, len(pts))
+    fixed = (("prior",) if distinct < 2 else ()) + (() if with_lead else ("lead",))
+    return SecondOrderDelay(wn, zeta, tau, fixed, rms, len(pts), lead)
 
 
 def offset_jacobians(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -134,8 +134,8 @@ def _choose_laps(path: PeriodicPath, settle: int, circles: int | None,
 
 def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = None,
                 stamp: str = "header", fmt: str | None = None, settle: int = 1,
-                circles: int | None = None, window: tuple[float, float] | None = None
-                ) -> Flight:
+                circles: int | None = None, window: tuple[float, float] | None = None,
+                settle_s: float = 0.0) -> Flight:
     """Read a log's measured and reference positions and find its periodic path.
 
     Parameters
@@ -151,7 +151,11 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
     circles : int, optional
         Use the last ``circles`` complete laps (default all after ``settle``).
     window : (float, float), optional
-        Use the complete laps inside ``(t0, t1)``, s since the log's start.
+        Use the complete laps inside ``(t0, t1)``, s since the log's start; the periodic path
+        is detected from the reference samples inside it only.
+    settle_s : float
+        Seconds after the path begins before the first lap starts (the entry transient of a
+        vehicle that steps onto its path from a hover; 0: laps start where the path does).
 
     Raises
     ------
@@ -159,6 +163,7 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
         One line naming the file.
     """
     from ilctool.core.periodic import detect_periodic
+    from ilctool.errors import SegmentationError
     from ilctool.workflows.fit import (
         _check_clock,
         _open,
@@ -186,10 +191,27 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
         _check_clock(meas_sig, ref_sig, name, "measured")
         meas = _role_track(reader, tmap, meas_sig, "measured", t0_ns, clock_ns)
         fmt_name = reader.format
+    track = replace(ref, name=f"{name}: reference")
+    if window is not None:
+        # the path is looked for inside the window only: a setpoint that is garbage outside
+        # it (NanoBench B2_circle_medium_rep3 extrapolates it 8 m along a line after 31.3 s)
+        # does not hide the laps inside
+        inside = (ref.t_s >= window[0]) & (ref.t_s <= window[1])
+        track = replace(track, t_s=ref.t_s[inside], values=ref.values[inside])
     try:
-        periodic = detect_periodic(replace(ref, name=f"{name}: reference"))
+        try:
+            periodic = detect_periodic(track)
+        except SegmentationError as first:
+            periodic = _circle_path(track, first)
     except IlcError as err:
         raise _prefixed(err, name) from None
+    if settle_s:
+        from ilctool.core.periodic import start_later
+
+        try:
+            periodic = start_later(periodic, settle_s)
+        except IlcError as err:
+            raise _prefixed(err, name) from None
     laps = _choose_laps(periodic, settle, circles, window, name)
     ok_r = np.all(np.isfinite(ref.values), axis=1)
     ok_m = np.all(np.isfinite(meas.values), axis=1)
@@ -198,6 +220,19 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
     return Flight(name=name, sha256=str(source["sha256"]), t_ref=ref.t_s[ok_r],
                   reference=ref.values[ok_r], t_meas=meas.t_s[ok_m], measured=meas.values[ok_m],
                   path=periodic, laps=laps, source=source)
+
+
+def _circle_path(track: Any, refused: Exception) -> PeriodicPath:
+    """A reference :func:`~ilctool.core.periodic.detect_periodic` refused, as a circle if it is
+    one with a complete round (fewer than 1.5 rounds do not repeat themselves; a circle's
+    geometry is enough); else the refusal."""
+    from ilctool.core.circles import estimate_circle
+    from ilctool.core.periodic import periodic_from_circle
+
+    try:
+        return periodic_from_circle(track, estimate_circle(track))
+    except IlcError:
+        raise refused from None
 
 
 #: Harmonics of the nominal path taken from a flight's reference (at most).
