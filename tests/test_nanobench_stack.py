@@ -67,7 +67,8 @@ def _independent_laps(speed: str, rep: int) -> list[tuple[float, float]]:
     out = []
     k = 0
     while a_start + 2 * np.pi * (k + 1) <= ang[-1]:
-        sel = (tt >= start) & (ang >= a_start + 2 * np.pi * k) & (ang < a_start + 2 * np.pi * (k + 1))
+        lo_a = a_start + 2 * np.pi * k
+        sel = (tt >= start) & (ang >= lo_a) & (ang < lo_a + 2 * np.pi)
         out.append((float(np.mean(along[sel])), float(np.mean(radial[sel]))))
         k += 1
     return out

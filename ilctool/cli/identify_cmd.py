@@ -226,7 +226,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         reference_path, topics_file, fly_dir])
     if method == "reference":
         _identify_reference(logs, output, circles=circles, settle=settle, window=window,
-                            settle_time=settle_time, preset_name=preset_name, topics_file=topics_file, frame=frame,
+                            settle_time=settle_time, preset_name=preset_name,
+                            topics_file=topics_file, frame=frame,
                             harmonics=harmonics, pool=pool, reference_path=reference_path,
                             force=force)
         return
@@ -336,7 +337,8 @@ def _echo_state_space(fit: Any) -> None:
 
 
 def _identify_reference(logs: Sequence[str], output: str, *, circles: int, settle: int,
-                        window: str | None, settle_time: float, preset_name: str | None, topics_file: str | None,
+                        window: str | None, settle_time: float, preset_name: str | None,
+                        topics_file: str | None,
                         frame: str, harmonics: int, pool: str, reference_path: str | None,
                         force: bool) -> None:
     """``identify --method reference``: a setpoint-offset model from ordinary flights."""

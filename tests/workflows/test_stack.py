@@ -12,7 +12,7 @@ from ilctool.io.files import read_corrections, write_model
 from ilctool.workflows import stack
 from ilctool.workflows.quad import fly_quad, load_setpoints, path_source, quad_config
 
-NANOBENCH = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "nanobench"
+NANOBENCH = Path(__file__).resolve().parents[1] / "data" / "nanobench"  # vendored, BSD-3
 
 
 def test_quad_figure8_loop_through_files(tmp_path: Path) -> None:
@@ -71,8 +71,8 @@ def test_nanobench_fast_model_predicts_slow_along_track() -> None:
     from ilctool.io.topics import preset
 
     read = {"topic_map": preset("nanobench"), "settle": 0}
-    fast = stack.read_flight(NANOBENCH / "B2_circle_fast_rep3.csv", **read)
-    slow = stack.read_flight(NANOBENCH / "B2_circle_slow_rep2.csv", **read)
+    fast = stack.read_flight(NANOBENCH / "B2_circle_fast_rep3.csv.gz", **read)
+    slow = stack.read_flight(NANOBENCH / "B2_circle_slow_rep2.csv.gz", **read)
     model, points, _ = stack.identify_reference([fast])
     # lap-to-lap spread of G at 1 rad/s from 4 laps: x 0.06, y 0.02 (measured)
     assert all(p.se < 0.1 for p in points)
