@@ -6,8 +6,8 @@ Protocol (leave one repetition out): for each repetition r = 1, 2, 3 the model i
 from the other two repetitions of all three speeds (0.5, 0.75, 1.0 rad/s) and predicts the
 steady along-track and radial error of repetition r at every speed. Laps start 2 s after the
 vehicle steps onto the circle from its centre (``settle_s``: the entry transient is over by
-1.5 s). ``B2_circle_medium_rep3`` is read inside 0..31.3 s (its logged setpoint leaves the circle
-along a line afterwards; see the data README).
+1.5 s). ``B2_circle_medium_rep3``'s logged setpoint leaves the circle along a line after 31.3 s
+(see the data README): its laps end there.
 
 "Within their spread": the along-track (radial) error of a lap is the mean over the lap of
 ``(p - r) . t_hat`` (``. r_hat``), p the Vicon position, r the setpoint of the same row,
@@ -34,7 +34,6 @@ DATA = Path(__file__).resolve().parent / "data" / "nanobench"
 SPEEDS = {"slow": 0.5, "medium": 0.75, "fast": 1.0}  # rad/s on R = 1 m (metadata)
 REPS = (1, 2, 3)
 SETTLE_S = 2.0
-WINDOWS = {("medium", 3): (0.0, 31.3)}
 
 
 def _name(speed: str, rep: int) -> str:
@@ -48,10 +47,9 @@ def _independent_laps(speed: str, rep: int) -> list[tuple[float, float]]:
     t = df["t"].to_numpy() - df["t"].iloc[0]
     r = df[["sp_ctrltarget_x", "sp_ctrltarget_y"]].to_numpy()
     p = df[["px", "py"]].to_numpy()
-    lo, hi = WINDOWS.get((speed, rep), (-np.inf, np.inf))
     # on the circle: R 1 m about the origin within 5 mm, at 1 m height
     on = ((np.abs(np.hypot(r[:, 0], r[:, 1]) - 1.0) < 5e-3)
-          & (np.abs(df["sp_ctrltarget_z"].to_numpy() - 1.0) < 5e-3) & (t >= lo) & (t <= hi))
+          & (np.abs(df["sp_ctrltarget_z"].to_numpy() - 1.0) < 5e-3))
     idx = np.flatnonzero(on)
     runs = np.split(idx, np.flatnonzero(np.diff(idx) > 30) + 1)  # gaps > 0.3 s end a run
     run = max(runs, key=len)
@@ -77,9 +75,7 @@ def _independent_laps(speed: str, rep: int) -> list[tuple[float, float]]:
 @pytest.fixture(scope="module")
 def flights() -> dict[tuple[str, int], stack.Flight]:
     read = {"topic_map": preset("nanobench"), "settle": 0, "settle_s": SETTLE_S}
-    return {(s, r): stack.read_flight(DATA / _name(s, r), **read,
-                                      window=WINDOWS.get((s, r)))
-            for s in SPEEDS for r in REPS}
+    return {(s, r): stack.read_flight(DATA / _name(s, r), **read) for s in SPEEDS for r in REPS}
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +84,7 @@ def lap_values() -> dict[tuple[str, int], list[tuple[float, float]]]:
 
 
 def test_laps_used_agree_with_the_independent_count(flights, lap_values) -> None:
-    # 15 s flights: one lap (fast: two); 30 s: slow 2, medium 3 (rep3 in its window: 2), fast 4
+    # 15 s flights: one lap (fast: two); 30 s: slow 2, medium 3 (rep3, to 31.3 s: 2), fast 4
     expect = {"slow": (1, 2, 2), "medium": (1, 3, 2), "fast": (2, 4, 4)}
     for (s, r), f in flights.items():
         assert len(f.laps) == len(lap_values[s, r]) == expect[s][r - 1], (s, r)

@@ -39,7 +39,7 @@ from ilctool.errors import LogFormatError, SegmentationError
 
 __all__ = ["Track", "Circle", "DETECT_POINTS", "FIT_POINTS", "MAX_SAG_S", "check_stamps",
            "check_finite", "check_gaps", "fit_circle", "circle_phase", "drop_duplicate_samples",
-           "estimate_circle", "tolerance_floor"]
+           "estimate_circle", "tolerance_floor", "LTS_ITERATIONS"]
 
 #: Most reference samples the circle estimate (least trimmed squares) looks at.
 DETECT_POINTS = 2048
@@ -47,6 +47,11 @@ DETECT_POINTS = 2048
 FIT_POINTS = 65536
 #: Longest off-circle excursion bridged inside the on-circle interval by default, s.
 MAX_SAG_S = 0.25
+#: Most refits of the least-trimmed-squares circle (each stops early once the circle stops
+#: moving). A log that is a quarter far off its circle converges slowly from the fit of all
+#: samples: NanoBench B2_circle_medium_rep3 (its setpoint runs 8 m along a line for its last
+#: 10 s) needs 22.
+LTS_ITERATIONS = 100
 
 
 @dataclass(frozen=True, eq=False)
@@ -376,7 +381,7 @@ def estimate_circle(
         # that a take-off, a hover or a transfer flight (up to half the samples) is ignored.
         keep = np.ones(nd, dtype=bool)
         last = (np.inf, np.inf, np.inf)
-        for _ in range(20):
+        for _ in range(LTS_ITERATIONS):
             cx, cy, radius = fit_circle(xd[keep, 0], xd[keep, 1])
             zc = float(np.median(xd[keep, 2]))
             dr = np.abs(np.hypot(xd[:, 0] - cx, xd[:, 1] - cy) - radius)
