@@ -9,8 +9,9 @@ vehicle steps onto the circle from its centre (``settle_s``: the entry transient
 1.5 s). ``B2_circle_medium_rep3``'s logged setpoint leaves the circle along a line after 31.3 s
 (see the data README): its laps end there.
 
-"Within their spread": the along-track (radial) error of a lap is the mean over the lap of
-``(p - r) . t_hat`` (``. r_hat``), p the Vicon position, r the setpoint of the same row,
+"Within their spread": the along-track (radial, vertical) error of a lap is the mean over the
+lap of ``(p - r) . t_hat`` (``. r_hat``, ``. z``), p the Vicon position, r the setpoint of the
+same row,
 ``r_hat`` outward from the centre, ``t_hat`` the direction of travel (counter-clockwise). Over
 all complete laps of the three repetitions at one speed those values have a mean ``m`` and a
 standard deviation ``s``; a prediction is within the spread when ``|pred - m| <= 2 s`` (where a
@@ -40,9 +41,9 @@ def _name(speed: str, rep: int) -> str:
     return f"B2_circle_{speed}_rep{rep}.csv.gz"
 
 
-def _independent_laps(speed: str, rep: int) -> list[tuple[float, float]]:
-    """Per complete lap (from ``SETTLE_S`` after the entry): mean along-track and radial error,
-    m, from the raw columns with numpy alone."""
+def _independent_laps(speed: str, rep: int) -> list[tuple[float, float, float]]:
+    """Per complete lap (from ``SETTLE_S`` after the entry): mean along-track, radial and
+    vertical error, m, from the raw columns with numpy alone."""
     df = pd.read_csv(DATA / _name(speed, rep))
     t = df["t"].to_numpy() - df["t"].iloc[0]
     r = df[["sp_ctrltarget_x", "sp_ctrltarget_y"]].to_numpy()
@@ -62,12 +63,14 @@ def _independent_laps(speed: str, rep: int) -> list[tuple[float, float]]:
     that = np.column_stack([-rhat[:, 1], rhat[:, 0]])
     e = p[i0:i1 + 1] - r[i0:i1 + 1]
     along, radial = np.sum(e * that, axis=1), np.sum(e * rhat, axis=1)
+    vertical = (df["pz"].to_numpy() - df["sp_ctrltarget_z"].to_numpy())[i0:i1 + 1]
     out = []
     k = 0
     while a_start + 2 * np.pi * (k + 1) <= ang[-1]:
         lo_a = a_start + 2 * np.pi * k
         sel = (tt >= start) & (ang >= lo_a) & (ang < lo_a + 2 * np.pi)
-        out.append((float(np.mean(along[sel])), float(np.mean(radial[sel]))))
+        out.append((float(np.mean(along[sel])), float(np.mean(radial[sel])),
+                    float(np.mean(vertical[sel]))))
         k += 1
     return out
 
@@ -144,19 +147,21 @@ def test_held_out_repetitions_are_predicted_within_their_spread(flights, lap_val
         for s in SPEEDS:
             f = flights[s, hold]
             pred = predict(model, stack.nominal_of(f), f)
-            # path frame: along-track, cross-track (inwards on a counter-clockwise circle)
-            along, radial = float(np.mean(pred.path_frame[:, 0])), -float(
-                np.mean(pred.path_frame[:, 1]))
+            # path frame: along-track, cross-track (inwards on a counter-clockwise circle),
+            # normal (up); the vertical error is the model's constant offset d_z
+            mean = np.mean(pred.path_frame, axis=0) * [1, -1, 1]
             m, sd = band[s]
-            for q, value in ((0, along), (1, radial)):
-                z = abs(value - m[q]) / sd[q]
+            for q in range(3):
+                z = abs(mean[q] - m[q]) / sd[q]
                 worst = max(worst, z)
-                assert z <= 2.0, (hold, s, ("along", "radial")[q], value, m[q], sd[q])
+                assert z <= 2.0, (hold, s, ("along", "radial", "vertical")[q], mean[q], m[q],
+                                  sd[q])
             # ilctool's own measured mean (mean lap) agrees with the numpy lap values
             held = np.mean(lap_values[s, hold], axis=0)
-            meas = np.mean(pred.measured_path, axis=0)
-            assert abs(meas[0] - held[0]) < 5e-3 and abs(-meas[1] - held[1]) < 5e-3
-    # a model that knew nothing (G = 1: no error) would be > 6 standard deviations away along-track
+            meas = np.mean(pred.measured_path, axis=0) * [1, -1, 1]
+            assert np.all(np.abs(meas - held) < 5e-3), (hold, s, meas, held)
+    # a model that knew nothing (G = 1, d = 0: no error) would be > 6 standard deviations
+    # away along-track
     assert worst < 2.0
     for s in SPEEDS:
         m, sd = band[s]

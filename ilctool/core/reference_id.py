@@ -25,7 +25,12 @@ radial error 50 % too large; with the zero (``b`` 0.45 s) 0.5 standard errors. W
 ``e = p - nominal`` changes by ``G_i`` times the offset, which in the layout of
 :class:`~ilctool.core.types.HarmonicModel` (``[s_k; r_k] -> [a_k; b_k]``) is
 :func:`offset_jacobians`. :func:`predicted_error` is the steady error ``(G - 1) R`` of a path
-before it is flown.
+before it is flown; :func:`static_offset` the constant error ``d`` no setpoint causes (a
+multirotor's hover bias, a motion-capture origin: NanoBench z +3 cm at every speed, x and y
+within 1 cm),
+so that ``p = G r + d``. Over a complete lap of a circle ``d`` averages out of the along-track
+and radial error (it is a first harmonic in the path frame) but not out of their RMS, nor out
+of the vertical error.
 
 Pure numerics (numpy; scipy's ``least_squares`` in :func:`fit_response`).
 """
@@ -44,7 +49,7 @@ from ilctool.errors import ModelError
 __all__ = ["ResponsePoint", "SecondOrderDelay", "AXES", "DEFAULT_MIN_AMPLITUDE_REL",
            "DEFAULT_MIN_AMPLITUDE_M", "lap_harmonics", "response_points", "pool_points",
            "fit_response", "offset_jacobians", "predicted_error", "MAX_HARMONICS",
-           "LEAD_MIN_FREQUENCIES"]
+           "LEAD_MIN_FREQUENCIES", "lap_means", "static_offset"]
 
 #: Axes of a setpoint-offset model (inertial frame, z up).
 AXES: tuple[str, str, str] = ("x", "y", "z")
@@ -136,6 +141,57 @@ def lap_harmonics(theta: np.ndarray, values: np.ndarray, laps: np.ndarray, order
     if not out:
         return np.zeros((0, order, 3), dtype=complex)
     return np.asarray(out)
+
+
+def lap_means(theta: np.ndarray, values: np.ndarray, laps: np.ndarray, order: int
+              ) -> np.ndarray:
+    r"""Mean ``a_0`` of each lap (the constant of the same least-squares series as
+    :func:`lap_harmonics`, same laps kept), (L, 3), m."""
+    from ilctool.core.fourier import design_matrix
+
+    th = np.asarray(theta, dtype=np.float64)
+    y = np.asarray(values, dtype=np.float64)
+    lab = np.asarray(laps)
+    out = []
+    for lap in np.unique(lab):
+        sel = lab == lap
+        if int(np.sum(sel)) < 2 * order + 2:
+            continue
+        coef, *_ = np.linalg.lstsq(design_matrix(th[sel], order), y[sel], rcond=None)
+        out.append(coef[0])
+    return np.asarray(out).reshape(-1, 3)
+
+
+def static_offset(reference_means: np.ndarray, measured_means: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    r"""The constant error ``d = mean(p_bar - r_bar)`` over laps, and its standard error.
+
+    Parameters
+    ----------
+    reference_means, measured_means : (L, 3) arrays
+        Lap means (:func:`lap_means`) of the reference and of the position, the same laps
+        (several logs stacked), m.
+
+    Returns
+    -------
+    d, se : (3,) arrays
+        m; ``se = std / sqrt(L)`` over laps (``nan`` from one lap).
+
+    Raises
+    ------
+    ModelError
+        Shapes differ or no lap.
+    """
+    R = np.asarray(reference_means, dtype=np.float64)
+    P = np.asarray(measured_means, dtype=np.float64)
+    if R.shape != P.shape or R.ndim != 2 or R.shape[0] == 0 or R.shape[1] != 3:
+        raise ModelError(f"reference identification: lap means of shapes {R.shape} and "
+                         f"{P.shape} (need the same laps, >= 1, x y z)")
+    diff = P - R
+    n = diff.shape[0]
+    se = (np.std(diff, axis=0, ddof=1) / math.sqrt(n) if n > 1
+          else np.full(3, float("nan")))
+    return diff.mean(axis=0), se
 
 
 def response_points(reference: np.ndarray, measured: np.ndarray, omega: float, *,

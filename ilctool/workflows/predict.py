@@ -20,7 +20,10 @@ from ilctool.core.types import HarmonicModel
 from ilctool.errors import IlcError
 from ilctool.workflows.stack import Flight, model_at, nominal_of, read_flight
 
-__all__ = ["Prediction", "predict", "load_path"]
+__all__ = ["Prediction", "predict", "load_path", "model_offset"]
+
+#: Largest constant error a model file may declare, m (bounds untrusted input).
+MAX_OFFSET_M = 100.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,6 +46,9 @@ class Prediction:
         For a log: the measured error (mean lap, position minus setpoint) on the same grid.
     measured_spread : (3,) arrays or None
         Standard deviation over laps of the per-lap RMS of the along/cross/normal error, m.
+    offset : (3,) array
+        The model's constant error ``d`` (:func:`model_offset`) included in ``inertial`` and
+        ``path_frame``, m.
     """
 
     path: NominalPath
@@ -54,6 +60,30 @@ class Prediction:
     measured_inertial: np.ndarray | None = None
     measured_path: np.ndarray | None = None
     measured_spread: np.ndarray | None = None
+    offset: np.ndarray | None = None
+
+
+def model_offset(model: HarmonicModel) -> np.ndarray:
+    """The constant error ``d`` (x, y, z, m) a reference-identified model records
+    (``parameters["offset_m"]``); zeros for a model without one.
+
+    Raises
+    ------
+    ModelError
+        Not three finite numbers within :data:`MAX_OFFSET_M`.
+    """
+    from ilctool.errors import ModelError
+
+    doc = model.parameters.get("offset_m")
+    if doc is None:
+        return np.zeros(3)
+    try:
+        d = np.array([float(doc[a]) for a in ("x", "y", "z")])
+    except (KeyError, TypeError, ValueError):
+        raise ModelError("model: offset_m needs numbers x, y, z (m)") from None
+    if not (np.all(np.isfinite(d)) and np.all(np.abs(d) <= MAX_OFFSET_M)):
+        raise ModelError(f"model: offset_m out of range ({', '.join(f'{v:g}' for v in d)} m)")
+    return d
 
 
 def _rms(x: np.ndarray) -> np.ndarray:
@@ -71,7 +101,8 @@ def _to_path_frame(err: np.ndarray, theta: np.ndarray, path: NominalPath) -> np.
 
 def predict(model: HarmonicModel, path: NominalPath, flight: Flight | None = None, *,
             samples: int = 720, order: int = 8) -> Prediction:
-    r"""The error ``(G(j k w) - 1) R_k`` of setpoint path ``path`` before it is flown.
+    r"""The error ``(G(j k w) - 1) R_k + d`` of setpoint path ``path`` before it is flown
+    (``d`` the model's constant error, :func:`model_offset`).
 
     Parameters
     ----------
@@ -96,8 +127,9 @@ def predict(model: HarmonicModel, path: NominalPath, flight: Flight | None = Non
     a, b = predicted_error(path.a, path.b, G)
     theta = 2 * math.pi * np.arange(samples) / samples
     err = NominalPath(path.period_s, np.zeros(3), a, b)
-    pred = err.evaluate(theta) - err.a0
-    out = Prediction(path, a, b, theta, pred, _to_path_frame(pred, theta, path))
+    d = model_offset(model)
+    pred = err.evaluate(theta) - err.a0 + d
+    out = Prediction(path, a, b, theta, pred, _to_path_frame(pred, theta, path), offset=d)
     if flight is None:
         return out
     from ilctool.core.fourier import evaluate_series, fit_series

@@ -413,7 +413,9 @@ def identify_reference(flights: Sequence[Flight], *, harmonics: int = DEFAULT_HA
     -------
     model : HarmonicModel
         Inputs and outputs ``x, y, z``; ``parameters`` hold the frame, the measured points
-        (with standard errors) and the fit per axis (``reference_fit``).
+        (with standard errors), the fit per axis (``reference_fit``) and the constant error
+        no setpoint causes (``offset_m``: x, y, z, se, laps; used by ``predict`` only, the
+        learning law's ``J_0`` stays 1).
     points : list of ResponsePoint
         Measured ``G`` values (pooled over logs at the same frequency).
     fits : list of SecondOrderDelay
@@ -430,8 +432,10 @@ def identify_reference(flights: Sequence[Flight], *, harmonics: int = DEFAULT_HA
         DEFAULT_MIN_AMPLITUDE_REL,
         fit_response,
         lap_harmonics,
+        lap_means,
         pool_points,
         response_points,
+        static_offset,
     )
 
     if frame not in FRAMES:
@@ -442,6 +446,7 @@ def identify_reference(flights: Sequence[Flight], *, harmonics: int = DEFAULT_HA
     if not flights:
         raise ModelError("reference identification: no flight")
     points: list[ResponsePoint] = []
+    means_r, means_p = [], []
     for f in flights:
         lab_r = f.lap_labels(f.t_ref)
         lab_m = f.lap_labels(f.t_meas)
@@ -452,6 +457,10 @@ def identify_reference(flights: Sequence[Flight], *, harmonics: int = DEFAULT_HA
         n = min(R.shape[0], P.shape[0])
         if n == 0:
             raise ModelError(f"{f.name}: no complete lap with enough samples")
+        means_r.append(lap_means(f.path.phase(f.t_ref[lab_r >= 0]), f.reference[lab_r >= 0],
+                                 lab_r[lab_r >= 0], order)[:n])
+        means_p.append(lap_means(f.path.phase(f.t_meas[lab_m >= 0]), f.measured[lab_m >= 0],
+                                 lab_m[lab_m >= 0], order)[:n])
         points += response_points(
             R[:n], P[:n], f.path.omega, source=f.name,
             min_amplitude_rel=(DEFAULT_MIN_AMPLITUDE_REL if min_amplitude_rel is None
@@ -474,6 +483,10 @@ def identify_reference(flights: Sequence[Flight], *, harmonics: int = DEFAULT_HA
     fit_docs: dict[str, Any] = {name: {**by_axis[a][0].as_dict(), "borrowed": by_axis[a][1],
                                        "pool": pool}
                                 for a, name in enumerate(OFFSET_INPUTS)}
+    d, d_se = static_offset(np.concatenate(means_r), np.concatenate(means_p))
+    offset_doc = {"x": float(d[0]), "y": float(d[1]), "z": float(d[2]),
+                  "se": [None if not np.isfinite(v) else float(v) for v in d_se],
+                  "laps": int(sum(m.shape[0] for m in means_r))}
     omega = flights[0].path.omega
     k = np.arange(harmonics + 1)
     G = np.column_stack([f.response(k * omega) for f in fits])
@@ -484,7 +497,7 @@ def identify_reference(flights: Sequence[Flight], *, harmonics: int = DEFAULT_HA
     model = HarmonicModel(
         omega=omega, inputs=OFFSET_INPUTS, outputs=OFFSET_INPUTS, J0=J0, J=J, method=METHOD,
         parameters={"kind": "setpoint-offsets", "frame": frame, "reference_fit": fit_docs,
-                    "points": [p.as_dict() for p in pooled]},
+                    "points": [p.as_dict() for p in pooled], "offset_m": offset_doc},
         provenance={"tool": "ilctool identify --method reference",
                     "logs": [{"file": f.name, "sha256": f.sha256, "period_s": f.period_s,
                               "laps": list(f.laps)} for f in flights]})
