@@ -193,3 +193,29 @@ def test_lap_table_feeds_the_circle_selection() -> None:
     assert sel.t_end == pytest.approx(p.bounds[4])
     np.testing.assert_array_equal(p.lap_of(np.array([p.bounds[1] + 0.1, 0.0, 40.0])),
                                   [1, -1, 4])
+
+
+def test_a_circle_of_fewer_than_1_5_rounds_and_a_later_start() -> None:
+    from ilctool.core.circles import estimate_circle
+    from ilctool.core.periodic import periodic_from_circle, start_later
+
+    period = 12.566
+    ref = flight(CirclePath(), period, 5.0, 5.0 + 1.19 * period)
+    with pytest.raises(SegmentationError, match="no periodic reference"):
+        detect_periodic(ref)  # does not repeat itself over 1.5 periods
+    p = periodic_from_circle(ref, estimate_circle(ref))
+    assert p.period_s == pytest.approx(period, rel=1e-4) and p.laps == 1
+    assert p.t0_s == pytest.approx(5.0, abs=0.02)
+    # the phase is the circle's: the model at the phase reproduces the reference
+    on = (ref.t_s >= p.t_start) & (ref.t_s <= p.t_end)
+    err = ref.values[on] - p.model.position(p.phase(ref.t_s[on]))
+    assert np.max(np.abs(err)) < 1e-3
+    # laps starting 2 s later: one lap still fits in 1.19 rounds, same phase at the same time
+    q = start_later(p, 2.0)
+    assert q.laps == 1 and q.bounds[0] == pytest.approx(p.t0_s + 2.0)
+    t = ref.t_s[on]
+    np.testing.assert_allclose(q.model.position(q.phase(t)), p.model.position(p.phase(t)),
+                               atol=1e-9)
+    assert start_later(p, 3.0).laps == 0
+    with pytest.raises(SegmentationError, match="settle time"):
+        start_later(p, -1.0)
