@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ilctool.io.signals import Recording, TopicData
+from ilctool.threads import limit_blas_threads
 
 __all__ = ["ARCHIVE_FORMATS", "CORRUPT_KINDS", "flight", "write_archive", "write_fleet_log",
            "write_log_any"]
@@ -126,5 +127,5 @@ def write_fleet_log(stem: Path, seeds: Sequence[int], fmt: str = "mcap", *,
 def env_without_threads() -> dict[str, str]:
     """The environment for a subprocess, with numerical libraries on one thread."""
     env = dict(os.environ)
-    env.update({"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
+    limit_blas_threads(env, override=True)
     return env

@@ -21,6 +21,10 @@ import textwrap
 import click
 
 from ilctool.errors import IlcError
+from ilctool.threads import limit_blas_threads
+
+# before any command imports numpy (see ilctool.threads)
+limit_blas_threads(os.environ)
 
 __all__ = ["cli", "main", "COMMANDS", "examples_last"]
 

@@ -15,6 +15,8 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from ilctool.threads import limit_blas_threads
+
 __all__ = ["run_capped", "popen_capped", "assert_one_line_error", "REPO_ROOT"]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -69,8 +71,7 @@ def child_env_for(env: dict[str, str] | None) -> dict[str, str]:
     child_env["PYTHONPATH"] = os.pathsep.join(
         [str(REPO_ROOT)] + ([child_env["PYTHONPATH"]] if child_env.get("PYTHONPATH") else []))
     # numerical libraries reserve large virtual arenas per thread; keep the child single-threaded
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        child_env.setdefault(var, "1")
+    limit_blas_threads(child_env)
     if env:
         child_env.update(env)
     return child_env

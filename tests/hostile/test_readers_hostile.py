@@ -30,6 +30,7 @@ import pytest
 from ilctool.io.ros.definitions import msgdef
 from ilctool.io.ros.encode import encode
 from ilctool.io.signals import TopicData
+from ilctool.threads import limit_blas_threads
 
 GiB = 1 << 30
 POSE = "geometry_msgs/msg/PoseStamped"
@@ -43,7 +44,7 @@ def _limit_memory() -> None:
 def run_inspect(path: Path, *extra: str) -> subprocess.CompletedProcess[str]:
     """``python -m ilctool inspect PATH`` under a 1 GiB address-space cap and a 30 s bound."""
     env = {k: v for k, v in os.environ.items() if k != "ILCTOOL_MAX_MEMORY"}
-    env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    limit_blas_threads(env, override=True)
     return subprocess.run(
         [sys.executable, "-m", "ilctool", "inspect", str(path), *extra],
         capture_output=True, text=True, timeout=30, preexec_fn=_limit_memory, env=env,
