@@ -129,7 +129,7 @@ def test_figure_eight_and_lissajous_are_refused_in_one_line(data, flight, tmp_pa
     lines = err.strip().splitlines()
     assert len(lines) == 1
     assert lines[0].startswith(f"error: {flight}.csv: no circular reference")
-    assert "is not on a circle" in lines[0] and "figure-eight" in lines[0]
+    assert lines[0].endswith("a figure-eight, Lissajous or other path is not a circle")
 
 
 def test_cli_end_to_end_with_a_copied_map(data, tmp_path, capsys):

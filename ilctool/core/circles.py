@@ -9,7 +9,8 @@ and the circle's centre, radius, height and signed rate, in a way that survives 
    landing or run-off segments (up to half the samples) do not bias it.
 2. *Tolerance* from the data's own scale with a millimetre floor: a sample is on the circle when
    its radial distance is at most
-   :math:`\max(16\,\mathrm{rms}_{\text{trimmed}},\ \min(1\,\mathrm{mm} + 10^{-3} R,\ 0.05 R))`
+   :math:`\min(\max(16\,\mathrm{rms}_{\text{trimmed}},\ f),\ \max(f,\ 0.02 R))` with the floor
+   :math:`f = \min(1\,\mathrm{mm} + 10^{-3} R,\ 0.05 R)`,
    and its height is near the circle's. A generated setpoint is nearly perfect (rms of
    micrometres), so the floor, not the rms, decides: repeated samples and sub-millimetre chord
    sags of a resampled setpoint stay on the circle.
@@ -24,8 +25,9 @@ and the circle's centre, radius, height and signed rate, in a way that survives 
    .. math::  \theta = \operatorname{unwrap}\,\operatorname{atan2}(y_{ref} - c_y, x_{ref} - c_x),
               \qquad \theta \approx \theta_0 + \Omega\,t .
 
-A reference that is not a circle (a hover, a line, a figure-eight, a Lissajous curve) raises a
-one-line :class:`~ilctool.errors.SegmentationError` starting "no circular reference".
+A reference that is not a circle (a hover, a line, a figure-eight, a Lissajous curve; near a
+circle for less than a round while it travels on off it farther than a round) raises a one-line
+:class:`~ilctool.errors.SegmentationError` starting "no circular reference".
 """
 
 from __future__ import annotations
@@ -332,6 +334,13 @@ def _bridge(on: np.ndarray, t: np.ndarray, max_sag_s: float) -> tuple[np.ndarray
     return out, int(np.count_nonzero(short))
 
 
+def _check_radius(radius: float, min_radius_m: float) -> None:
+    """SegmentationError (a reason; the caller names the track) for a radius below the least."""
+    if radius < min_radius_m:
+        raise SegmentationError(
+            f"circle radius {radius:.3g} m is below {min_radius_m:g} m (hover?)")
+
+
 def estimate_circle(
     reference: Track,
     *,
@@ -395,7 +404,12 @@ def estimate_circle(
             if np.array_equal(new, keep):
                 break
             keep = new
-        tol_r = max(16.0 * float(np.sqrt(np.mean(dr[keep] ** 2))), tolerance_floor(radius))
+        _check_radius(radius, min_radius_m)  # a hover: before its tolerance means anything
+        # at most 2 % of R: a trimmed half that holds a take-off or a run-off (a short flight)
+        # has a large rms, and a tolerance of tens of centimetres would take those legs for
+        # part of the circle
+        tol_r = min(max(16.0 * float(np.sqrt(np.mean(dr[keep] ** 2))), tolerance_floor(radius)),
+                    max(tolerance_floor(radius), 0.02 * radius))
         tol_z = max(16.0 * float(np.sqrt(np.mean(dz[keep] ** 2))), 0.01 + 0.02 * radius)
         # Every sample, at full resolution (cheap: no sorting).
         on = ((np.abs(np.hypot(x - cx, y - cy) - radius) <= tol_r)
@@ -423,11 +437,10 @@ def estimate_circle(
     rho = np.hypot(x[fit_at] - cx, y[fit_at] - cy)
     radial_rms = float(np.sqrt(np.mean((rho - radius) ** 2)))
     z0 = float(np.median(z[fit_at]))
-    if radius < min_radius_m:
-        raise SegmentationError(
-            f"no circular reference: {name}: circle radius {radius:.3g} m is below "
-            f"{min_radius_m:g} m (hover?)"
-        )
+    try:
+        _check_radius(radius, min_radius_m)
+    except SegmentationError as err:
+        raise SegmentationError(f"no circular reference: {name}: {err}") from None
     if radial_rms > max_radial_rms * radius:
         raise SegmentationError(
             f"no circular reference: {name} is not on a circle (its best circle, R "
@@ -446,6 +459,21 @@ def estimate_circle(
     moved = dth != 0
     steady = float(np.mean(np.sign(dth[moved]) == np.sign(omega))) if moved.any() else 0.0
     turned = abs(float(theta[-1] - theta[0]))
+    if turned < 2 * np.pi:
+        # Less than a round on the circle while the reference travels on, off it, farther than
+        # a round: an arc of another path (a figure-eight's lobe), not a short circle flight.
+        # Approach and landing legs are a few metres at most.
+        off = np.ones(n, dtype=bool)
+        off[i0:i1] = False
+        steps = np.hypot(np.diff(x), np.diff(y))
+        travelled_off = float(np.sum(steps[off[1:] & off[:-1]]))
+        if travelled_off > 2 * np.pi * radius:
+            raise SegmentationError(
+                f"no circular reference: {name} is near a circle (R {radius:.3g} m) for only "
+                f"{turned / (2 * np.pi):.2f} round(s) ({tt[0]:.3f}..{tt[-1]:.3f} s) and travels "
+                f"{travelled_off:.3g} m off it: a figure-eight, Lissajous or other path is not "
+                "a circle"
+            )
     if not np.isfinite(omega) or turned < np.pi / 2 or steady < 0.9:
         raise SegmentationError(
             f"no circular reference: {name}: its phase about the fitted centre "

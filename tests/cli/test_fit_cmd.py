@@ -171,7 +171,7 @@ def test_px4_hover_refused(tmp_path, capsys):
     assert code == 1 and not out_path.exists()
     errors = [ln for ln in err.splitlines() if ln.startswith("error:")]
     assert errors == ["error: sample_px4_events.ulg: no circular reference: reference topic "
-                      "trajectory_setpoint: circle radius 0.00637 m is below 0.05 m (hover?)"]
+                      "trajectory_setpoint: circle radius 0.02 m is below 0.05 m (hover?)"]
     assert "Traceback" not in err
 
 

@@ -4,6 +4,7 @@ interval, laps, what was excluded) or why there is none."""
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -101,12 +102,12 @@ def test_a_simulated_periodic_flight_lists_laps_not_circles(
     doc = json.loads(out)["periodic"]
     assert [it["laps"] for it in doc["iterations"]] == [list(range(n))]
     assert doc["iterations"][0]["iteration"] == 2
-    # the default (circle) does not describe the periodic path: it says where to look
+    # the default (circle) does not take the periodic path for a circle (a figure-eight's lobe
+    # is near one for half a round): no iterations of circles, a refusal that names the path
     code, out, _ = run(["inspect", str(log)], capsys)
     lines = out.splitlines()
-    if "iterations:" in lines:  # the figure-eight: a half-lap arc passes for a circle
-        assert lines[lines.index("iterations:") + 1] == (
-            "          2: start..end s, no complete circle (another periodic path? --path auto "
-            "describes it)")
-    else:  # the Lissajous path: no circle, no iterations of circles
-        assert "not on a circle" in out
+    assert "iterations:" not in lines
+    assert "no circular reference" in out
+    if path == "figure8":  # the lobe's arc: refused for the path it travels off it
+        assert re.search(r"near a circle \(R [0-9.]+ m\) for only 0\.\d+ round\(s\) .*"
+                         r"travels [0-9.]+ m off it", out), out

@@ -105,8 +105,17 @@ def test_figure_eight_is_not_a_circle():
     t = np.arange(0, 40, 0.01)
     s = 0.5 * t
     xyz = np.column_stack([1.3 * np.sin(s), 0.65 * np.sin(2 * s), np.ones_like(t)])
-    with pytest.raises(SegmentationError, match="not on a circle.*figure-eight"):
+    with pytest.raises(SegmentationError,
+                       match="figure-eight, Lissajous or other path is not a circle"):
         estimate_circle(Track("fig8", t, xyz))
+
+
+def test_less_than_a_round_is_still_a_circle_when_nothing_else_is_flown():
+    # a short flight: half a round of the circle between a take-off and a landing of 1 m each
+    t, xyz = setpoint(t0=5.0, t1=5.0 + np.pi, before=3.0, after=1.0)
+    circle = estimate_circle(Track("half", t, xyz))
+    assert circle.radius == pytest.approx(R, rel=0.05)
+    assert 0.45 < abs(circle.omega) * (circle.t_end - circle.t_start) / (2 * np.pi) < 0.55
 
 
 def test_circle_phase_matches_numpy_unwrap():
