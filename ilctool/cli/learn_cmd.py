@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import click
 
 from ilctool.cli.options import law_options, name_values, resolve_law
@@ -13,6 +15,9 @@ from ilctool.workflows.learn import (
     LearnConfig,
     run_learning,
 )
+
+if TYPE_CHECKING:
+    from ilctool.workflows.stack_learn import QuadIteration
 
 __all__ = ["command"]
 
@@ -33,7 +38,7 @@ def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
             f"{rec.measured_norm:>7.4f}  {pred}  {rec.wall_time_s:>5.1f}{_mark(rec)}")
 
 
-def _mark(rec: IterationRecord) -> str:
+def _mark(rec: IterationRecord | QuadIteration) -> str:
     """The monitor's mark of an iteration: nothing when it went as predicted."""
     if rec.verdict != "diverged" and rec.action in (None, "step"):
         return ""
@@ -98,18 +103,16 @@ def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
       ilctool report run1
       ilctool learn --vehicle quad --path figure8 --out fig8 --iterations 5 --gamma 1
     """
+    law, gamma = resolve_law(gamma, law)
     if vehicle == "quad":
-        if gamma == "auto" or law == "kalman":
-            raise click.UsageError("--vehicle quad: the Kalman law is not available for "
-                                   "setpoint offsets yet; give --gamma a number")
-        _learn_quad(out_dir, path_name, iterations, float(gamma), scenario, seed,
-                    no_noise_floor, order, force)
+        _learn_quad(out_dir, path_name, iterations, gamma, scenario, seed, no_noise_floor,
+                    order, force, {"law": law, "process_noise": process_noise, "alpha": alpha,
+                                   "on_divergence": on_divergence})
         return
     if order is None:
         order = 1
     if (change_at is None) != (change_scenario is None):
         raise click.UsageError("--change-at and --change-scenario go together")
-    law, gamma = resolve_law(gamma, law)
     if bounds and method != "cvxpy":
         raise click.UsageError("--bound needs --method cvxpy")
     hard = {**DEFAULT_HARD_LIMITS, **name_values(limits, "--limit", INPUT_NAMES)}
@@ -121,8 +124,8 @@ def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
                       on_divergence=on_divergence, alpha=alpha, change_at=change_at,
                       change_scenario=change_scenario)
     prepare_output_dir(out_dir, force=force)  # refused before the header is printed
-    rate = "auto (kalman)" if law == "kalman" and gamma == 1.0 else f"{gamma:g} ({law})"
-    click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma {rate}, "
+    click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma "
+               f"{_rate(law, gamma)}, "
                f"order {order}, method {method}, logs in {out_dir}/")
     click.echo(_header(order))
     result = run_learning(cfg, out_dir, force=force,
@@ -151,29 +154,40 @@ def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
     click.echo(f"wrote {out_dir}/history.json; see `ilctool report {out_dir}`")
 
 
+def _rate(law: str, gamma: float) -> str:
+    """The learning rate as the header prints it."""
+    return "auto (kalman)" if law == "kalman" and gamma == 1.0 else f"{gamma:g} ({law})"
+
+
 def _learn_quad(out_dir: str, path_name: str, iterations: int, gamma: float, scenario: str,
-                seed: int, no_noise_floor: bool, order: int | None, force: bool) -> None:
+                seed: int, no_noise_floor: bool, order: int | None, force: bool,
+                monitored: dict[str, Any]) -> None:
     """``learn --vehicle quad``: :func:`ilctool.workflows.stack_learn.learn_quad`."""
     from pathlib import Path
 
-    from ilctool.workflows.stack_learn import QuadIteration, learn_quad, noise_floor
+    from ilctool.workflows.stack_learn import learn_quad, noise_floor
 
     scen = "default" if scenario == "paper" else scenario
     click.echo(f"learning setpoint offsets on the quad: path {path_name}, scenario {scen!r}, "
-               f"{iterations} iterations, gamma {gamma:g}; files in {out_dir}/")
-    click.echo(f"{'iter':>5}  {'rms [m]':>9}  setpoints flown")
+               f"{iterations} iterations, gamma {_rate(monitored['law'], gamma)}; files in "
+               f"{out_dir}/")
+    click.echo(f"{'iter':>5}  {'rms [m]':>9}  {'setpoints flown':<16}  monitor")
 
     def show(rec: QuadIteration) -> None:
-        click.echo(f"{rec.iteration:>5}  {rec.rms_m:9.4f}  "
-                   f"{rec.setpoints.name if rec.setpoints else 'nominal path'}")
+        flown = rec.setpoints.name if rec.setpoints else "nominal path"
+        click.echo(f"{rec.iteration:>5}  {rec.rms_m:9.4f}  {flown:<16}{_mark(rec)}".rstrip())
 
     run = learn_quad(path_name, out_dir, iterations=iterations, gamma=gamma, order=order,
-                     scenario=scen, seed=seed, force=force, on_iteration=show)
+                     scenario=scen, seed=seed, force=force, on_iteration=show, **monitored)
     rms = run.rms
     click.echo(f"order {run.order}; rms error against the nominal path {rms[0]:.4f} m -> "
                f"{rms[-1]:.4f} m ({rms[0] / max(rms[-1], 1e-12):.1f}x); model {run.model.name}")
+    marked = [r.iteration for r in run.iterations if r.verdict == "diverged"]
+    if marked:
+        click.echo("the monitor flagged iteration(s) " + ", ".join(map(str, marked))
+                   + " (error grew against the prediction)")
     if not no_noise_floor:
         floor, _ = noise_floor(path_name, Path(out_dir) / "noise_floor", model_path=run.model,
-                               order=run.order, scenario=scen, gamma=gamma, force=True)
-        click.echo(f"noise floor (learned without noise and turbulence, flown with them): "
-                   f"{floor:.4f} m; final iteration {rms[-1] / floor:.2f}x the floor")
+                               order=run.order, scenario=scen, force=True)
+        click.echo(f"noise floor (learned without noise and turbulence, gamma 1, flown with "
+                   f"them): {floor:.4f} m; final iteration {rms[-1] / floor:.2f}x the floor")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import click
 import numpy as np
@@ -22,6 +22,9 @@ from ilctool.core.learning import DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResu
 from ilctool.core.regularized import DEFAULT_LAMBDA
 from ilctool.io.export import EXPORTS, export_path
 from ilctool.io.files import check_outputs, read_model
+
+if TYPE_CHECKING:
+    from ilctool.workflows.update import UpdateOutcome
 
 __all__ = ["command", "format_update_table"]
 
@@ -150,49 +153,56 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     elif bounds or trust_region is not None or weights or lam is not None:
         raise click.UsageError("--bound, --trust-region, --weight and --lambda need "
                                "--method cvxpy")
+    monitored: dict[str, Any] = {"law": law, "process_noise": process_noise, "alpha": alpha,
+                 "on_divergence": on_divergence, "history_dir": history_dir}
     if setpoints:
-        if law != "fixed":
-            raise click.UsageError("setpoint offsets: the Kalman law (--gamma auto, --law "
-                                   "kalman) is not available yet; give --gamma a number")
         _update_setpoints(log_path, model_path, model, previous_path, gamma, method, options,
                           name_values(limits, "--limit", model.inputs), save_fit, frame,
-                          exports, output, force, fit_opts)
+                          exports, output, force, fit_opts, monitored)
         return
     done = update_files(output, model_path=model_path, model=model, fit_path=fit_path,
                         log_path=log_path, fit_options=fit_kwargs, previous_path=previous_path,
                         gamma=gamma, method=method, options=options,
                         limits=name_values(limits, "--limit", model.inputs),
                         reference_path=reference_path, save_fit=save_fit, exports=exports,
-                        force=force, law=law, process_noise=process_noise, alpha=alpha,
-                        on_divergence=on_divergence, history_dir=history_dir,
-                        check_iteration=not force_iteration)
+                        force=force, check_iteration=not force_iteration, **monitored)
     outcome = done.outcome
     for path in done.exports:
         click.echo(f"wrote {path}")
     if outcome.result is not None:
         click.echo(format_update_table(outcome.result))
+    _echo_monitor(outcome)
+    active = outcome.corrections.constraints.get("active")
+    click.echo("peak correction: " + ", ".join(f"{k} {v:.3g}" for k, v in outcome.peaks.items())
+               + (f"; active constraints: {', '.join(active)}" if active else ""))
+    if outcome.convergence is not None:
+        click.echo(outcome.convergence.text())
+    click.echo(f"wrote {output} (iteration {outcome.corrections.iteration}, method {method}, "
+               f"{_step_text(outcome, law)})")
+
+
+def _echo_monitor(outcome: UpdateOutcome) -> None:
+    """The monitor's line: verdict on the flight learned from, and the action taken."""
     sup = outcome.supervised
     if sup is not None and sup.assessment.statistic is not None:
         a = sup.assessment
         click.echo(f"monitor: {a.verdict}, chi2 {a.statistic:.1f} (threshold {a.threshold:.1f}, "
                    f"{a.dof} coefficients); measured {a.measured_norm:.4g} m, predicted "
                    f"{a.predicted_norm:.4g} m; action {sup.action}")
-    active = outcome.corrections.constraints.get("active")
-    click.echo("peak correction: " + ", ".join(f"{k} {v:.3g}" for k, v in outcome.peaks.items())
-               + (f"; active constraints: {', '.join(active)}" if active else ""))
-    if outcome.convergence is not None:
-        click.echo(outcome.convergence.text())
-    corr = outcome.corrections
-    step = (f"law {law}, gamma {corr.gamma:g}" if outcome.result is not None else
-            "rollback to the best corrections so far")
-    click.echo(f"wrote {output} (iteration {corr.iteration}, method {method}, {step})")
+
+
+def _step_text(outcome: UpdateOutcome, law: str) -> str:
+    """What the update did: the law's step, or a rollback."""
+    if outcome.result is None:
+        return "rollback to the best corrections so far"
+    return f"law {law}, gamma {outcome.corrections.gamma:g}"
 
 
 def _update_setpoints(log_path: str | None, model_path: str, model: Any,
                       previous_path: str | None, gamma: float, method: str,
                       options: dict[str, Any], limits: dict[str, float], save_fit: str | None,
                       frame: str, exports: tuple[str, ...], output: str, force: bool,
-                      fit_opts: dict[str, Any]) -> None:
+                      fit_opts: dict[str, Any], monitored: dict[str, Any]) -> None:
     """``ilctool update LOG`` with a setpoint-offset model (:mod:`ilctool.workflows.stack`)."""
     from ilctool.cli.options import stack_read_options
     from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M, auto_order, update_setpoints
@@ -211,15 +221,16 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
         order=auto_order(model) if fit_opts["order"] == "auto" else int(fit_opts["order"]),
         frame=frame, read_options=read,
         gamma=gamma, method=method, options=options, limits=limits, save_fit=save_fit,
-        force=force)
+        force=force, **monitored)
     per_axis = np.asarray(fit.rms)
     rms = float(np.sqrt(np.sum(per_axis ** 2)))
     click.echo(f"error against the nominal path: rms {rms:.4g} m (x {per_axis[0]:.3g}, "
                f"y {per_axis[1]:.3g}, z {per_axis[2]:.3g}) over laps {list(fit.circles)}")
     if outcome.result is not None:
         click.echo(format_update_table(outcome.result))
+    _echo_monitor(outcome)
     click.echo("peak setpoint offset [m]: " + ", ".join(f"{k} {v:.3g}"
                                                        for k, v in outcome.peaks.items())
                + f" (limit {DEFAULT_OFFSET_LIMIT_M:g} m unless --limit)")
     click.echo(f"wrote {output} (iteration {outcome.corrections.iteration}, setpoint offsets "
-               f"in the {frame} frame, method {method}, gamma {gamma:g})")
+               f"in the {frame} frame, method {method}, {_step_text(outcome, monitored['law'])})")

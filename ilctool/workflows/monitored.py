@@ -31,8 +31,8 @@ from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, Harmoni
 from ilctool.errors import FileFormatError, IlcError, MismatchError
 from ilctool.io.files import read_corrections, sha256_file
 
-__all__ = ["MAX_CHAIN", "MAX_HISTORY_FILES", "history_from_chain", "history_from_dir",
-           "jacobian_standard_errors", "monitored_update"]
+__all__ = ["MAX_CHAIN", "MAX_HISTORY_FILES", "history_for", "history_from_chain",
+           "history_from_dir", "jacobian_standard_errors", "monitored_update"]
 
 log = logging.getLogger(__name__)
 
@@ -59,7 +59,12 @@ def _candidate(corr: Corrections, flown: Corrections | None,
 
 
 def _zero_like(corr: Corrections) -> Corrections:
-    return Corrections.zero(corr.order, corr.omega, corr.inputs)
+    """The zero corrections the first update of a chain learned from (for setpoint offsets:
+    of the same nominal path)."""
+    from dataclasses import replace
+
+    return replace(Corrections.zero(corr.order, corr.omega, corr.inputs),
+                   nominal=corr.nominal, frame=corr.frame)
 
 
 def history_from_chain(previous_path: str | os.PathLike[str]) -> list[Candidate]:
@@ -134,6 +139,19 @@ def history_from_dir(directory: str | os.PathLike[str]) -> list[Candidate]:
             found.append((entry[1].iteration, cand))
     found.sort(key=lambda t: t[0])
     return [c for _, c in found]
+
+
+def history_for(previous_path: str | os.PathLike[str] | None,
+                history_dir: str | os.PathLike[str] | None,
+                on_divergence: str) -> list[Candidate]:
+    """The history an update over files rolls back into (``ilctool update``, every model kind):
+    the corrections files of ``history_dir`` when given (``--history``), else, for
+    ``on_divergence="rollback"``, the chain of ``--previous`` files; otherwise none."""
+    if history_dir is not None:
+        return history_from_dir(history_dir)
+    if previous_path is not None and on_divergence == "rollback":
+        return history_from_chain(previous_path)
+    return []
 
 
 def monitored_update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,

@@ -218,10 +218,19 @@ def nominal_of(flight: Flight, order: int = NOMINAL_ORDER) -> NominalPath:
 
 
 def _aligned(flight: Flight, flown: NominalPath) -> PeriodicPath:
-    """The flight's phase moved onto the phase of the path it flew (``flown``)."""
+    """The flight's phase moved onto the phase of the path it flew (``flown``).
+
+    The shape aligned is the reference over the laps used (:func:`nominal_of`), not the
+    detection's path model: that one is fitted over the whole on-path interval, which may
+    reach into an approach flown along the path at another speed (the bundled quad's: its
+    model's harmonics 2-15 then held 5-9 cm, and the alignment was off by about 30 ms).
+    """
+    from ilctool.core.period import PathModel
     from ilctool.core.periodic import align_phase
 
-    return align_phase(flight.path, flown.evaluate)
+    own = nominal_of(flight)
+    laps_shape = replace(flight.path, model=PathModel(own.a0, own.a, own.b))
+    return align_phase(laps_shape, flown.evaluate)
 
 
 # --------------------------------------------------------------------------------------- fits
@@ -485,13 +494,20 @@ def update_setpoints(
     limits: Mapping[str, float] | None = None,
     save_fit: str | os.PathLike[str] | None = None,
     force: bool = False,
+    law: str = "fixed",
+    process_noise: float | None = None,
+    alpha: float | None = None,
+    on_divergence: str = "warn",
+    history_dir: str | os.PathLike[str] | None = None,
 ) -> tuple[UpdateOutcome, FourierFit, Path]:
     """One learning step of setpoint offsets over files (``ilctool update`` with such a model).
 
     The log's error is measured against the nominal path (the previous corrections' one, else
-    the reference the log flew), the law of :func:`ilctool.workflows.update.update` gives the
-    next offsets, and the corrections file carries the nominal path and the frame. Every check
-    runs before a file is written.
+    the reference the log flew), the monitored law of :func:`ilctool.workflows.update.update`
+    (fixed gamma or Kalman, the convergence monitor, a rollback) gives the next offsets, and the
+    corrections file carries the nominal path and the frame beside the filter state and the
+    monitor's record, so each call is stateless: everything the next one needs is in the
+    files. Every check runs before a file is written.
 
     Parameters
     ----------
@@ -517,13 +533,20 @@ def update_setpoints(
         whose shaped path would exceed one is refused (nothing is written).
     save_fit : path, optional
         Also write the error fit.
+    law, process_noise, alpha, on_divergence
+        As for :func:`ilctool.workflows.update.update` (``alpha`` None: its default).
+    history_dir : path, optional
+        Earlier corrections files to roll back into (default: the chain of ``previous_path``
+        files, :func:`ilctool.workflows.monitored.history_for`).
 
     Raises
     ------
     OutputExistsError, MismatchError, LimitError, IlcError
         One line; nothing is written.
     """
+    from ilctool.core.monitor import DEFAULT_ALPHA
     from ilctool.io.files import read_corrections, read_model, write_corrections, write_fit
+    from ilctool.workflows.monitored import history_for
     from ilctool.workflows.update import update
 
     for target in (output, save_fit):
@@ -575,8 +598,12 @@ def update_setpoints(
                                                    "sha256": flight.sha256, "kind": "log"},
                   "model": _file_ref(model_path),
                   "previous": None if previous_path is None else _file_ref(previous_path)}
+    history = [c for c in history_for(previous_path, history_dir, on_divergence)
+               if _same_nominal(c.corrections, nominal)]
     outcome = update(fit, harmonic, previous, gamma=gamma, method=method, options=options,
-                     limits=hard, provenance=provenance)
+                     limits=hard, provenance=provenance, law=law, process_noise=process_noise,
+                     alpha=DEFAULT_ALPHA if alpha is None else alpha,
+                     on_divergence=on_divergence, history=history)
     corr = replace(outcome.corrections, nominal=nominal.as_dict(), frame=frame)
     outcome = replace(
         outcome,
@@ -587,6 +614,20 @@ def update_setpoints(
         write_fit(save_fit, fit, force=force)
     written = write_corrections(output, corr, force=force)
     return outcome, fit, written
+
+
+def _same_nominal(corr: Corrections, nominal: NominalPath) -> bool:
+    """Whether corrections shape ``nominal`` (a ``--history`` directory may hold other paths'
+    files)."""
+    if not corr.nominal:
+        return False
+    try:
+        other = NominalPath.from_dict(corr.nominal)
+    except IlcError:
+        return False
+    return (other.period_s == nominal.period_s and other.order == nominal.order
+            and all(np.array_equal(getattr(other, f), getattr(nominal, f))
+                    for f in ("a0", "a", "b")))
 
 
 def _file_ref(path: str | os.PathLike[str]) -> dict[str, str]:

@@ -36,13 +36,18 @@ __all__ = ["QuadIteration", "QuadLearning", "learn_quad", "noise_floor", "noise_
 
 @dataclass(frozen=True)
 class QuadIteration:
-    """One flight of the loop: its RMS 3-D error against the nominal path (m) and files."""
+    """One flight of the loop: its RMS 3-D error against the nominal path (m), its files
+    (``corrections``: those flown, ``setpoints``: their table) and the monitor's verdict on it
+    and action of the update learned from it (:class:`~ilctool.core.monitor.SupervisedResult`;
+    ``None`` for the last flight, no update learned from it)."""
 
     iteration: int
     rms_m: float
     log: Path
     corrections: Path | None
     setpoints: Path | None
+    verdict: str | None = None
+    action: str | None = None
 
 
 @dataclass(frozen=True)
@@ -72,7 +77,9 @@ def learn_quad(path: str, out_dir: str | os.PathLike[str], *, iterations: int = 
                scenario: str | QuadScenario = "default",
                laps: float = 5.0, settle: int = 1, seed: int = 0,
                model_path: str | os.PathLike[str] | None = None, force: bool = False,
-               on_iteration: Callable[[QuadIteration], None] | None = None) -> QuadLearning:
+               on_iteration: Callable[[QuadIteration], None] | None = None,
+               law: str = "fixed", process_noise: float | None = None,
+               alpha: float | None = None, on_divergence: str = "warn") -> QuadLearning:
     """Learn setpoint offsets for ``path`` on the bundled quad through the user's files.
 
     Parameters
@@ -95,6 +102,12 @@ def learn_quad(path: str, out_dir: str | os.PathLike[str], *, iterations: int = 
         Flight ``i`` uses seed ``seed + i``.
     model_path : path, optional
         Use this setpoint-offset model instead of identifying one from flight 0.
+    on_iteration : callable, optional
+        Called with each flight's record once the update learned from it is written.
+    law, process_noise, alpha, on_divergence
+        The learning law and the monitor, as ``ilctool update`` takes them
+        (:func:`~ilctool.workflows.stack.update_setpoints`; ``law="kalman"``, ``gamma=1``:
+        ``--gamma auto``). A rollback rolls back along the chain of corrections files.
 
     Raises
     ------
@@ -131,25 +144,34 @@ def learn_quad(path: str, out_dir: str | os.PathLike[str], *, iterations: int = 
             order = path_order(points)
     if order is None:
         order = 1
-    records = [QuadIteration(0, _rms(error_fit(flight0, nominal_of(flight0), order)), log0,
-                             None, None)]
-    if on_iteration:
-        on_iteration(records[0])
-    previous: Path | None = None
-    for i in range(1, iterations + 1):
-        corr = out / f"corr{i}.json"
-        update_setpoints(corr, log_path=records[-1].log, model_path=model,
-                         previous_path=previous, order=order, read_options=read, gamma=gamma,
-                         force=True)
-        table_path = export_corrections(corr, "setpoints", out / f"path{i}.csv", force=True)
-        table, sha = load_setpoints(table_path)
-        log = out / f"flight{i}.mcap"
-        fly_quad(quad_config(table, laps=laps, scenario=scenario, seed=seed + i, iteration=i,
-                             setpoints_sha256=sha), log, force=True)
-        rms = _flight_rms(log, corr, order, read)
-        records.append(QuadIteration(i, rms, log, corr, table_path))
+    records: list[QuadIteration] = []
+    log, previous, table_path = log0, None, None
+    for i in range(iterations + 1):
+        verdict = action = None
+        if i < iterations:  # the update learned from flight i; its fit is flight i's error
+            corr = out / f"corr{i + 1}.json"
+            outcome, fit, _ = update_setpoints(
+                corr, log_path=log, model_path=model, previous_path=previous, order=order,
+                read_options=read, gamma=gamma, force=True, law=law,
+                process_noise=process_noise, alpha=alpha, on_divergence=on_divergence)
+            rms = _rms(fit)
+            if outcome.supervised is not None:
+                verdict = outcome.supervised.assessment.verdict
+                action = outcome.supervised.action
+        elif previous is None:
+            rms = _rms(error_fit(flight0, nominal_of(flight0), order))
+        else:
+            rms = _flight_rms(log, previous, order, read)
+        records.append(QuadIteration(i, rms, log, previous, table_path, verdict, action))
         if on_iteration:
             on_iteration(records[-1])
+        if i == iterations:
+            break
+        table_path = export_corrections(corr, "setpoints", out / f"path{i + 1}.csv", force=True)
+        table, sha = load_setpoints(table_path)
+        log = out / f"flight{i + 1}.mcap"
+        fly_quad(quad_config(table, laps=laps, scenario=scenario, seed=seed + i + 1,
+                             iteration=i + 1, setpoints_sha256=sha), log, force=True)
         previous = corr
     return QuadLearning(tuple(records), model, int(order))
 

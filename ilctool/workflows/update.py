@@ -362,11 +362,9 @@ def update_files(
         "model": _ref(model_path),
         "previous": None if previous_path is None else _ref(previous_path),
     }
-    from ilctool.workflows.monitored import history_from_chain, history_from_dir
+    from ilctool.workflows.monitored import history_for
 
-    history = (history_from_dir(history_dir) if history_dir is not None else
-               history_from_chain(previous_path)
-               if previous_path is not None and on_divergence == "rollback" else [])
+    history = history_for(previous_path, history_dir, on_divergence)
     outcome = update(fit, model, previous, gamma=gamma, method=method, options=options,
                      limits=limits, provenance=provenance, law=law,
                      process_noise=process_noise, alpha=alpha, on_divergence=on_divergence,
