@@ -221,6 +221,13 @@ def experiments_from_logs(
 
     corrections = dict(corrections or {})
     flown = dict(flown or {})
+    for loaded in corrections.values():
+        _refuse_setpoint_offsets(loaded.corrections, loaded.path.name)
+    for given in flown.values():  # before any log is read
+        if isinstance(given, Corrections):
+            _refuse_setpoint_offsets(given, "given corrections")
+        elif given != ZERO:
+            _refuse_setpoint_offsets(read_corrections(given), Path(given).name)
     experiments: list[Experiment] = []
     how: list[str] = []
     for raw in logs:
@@ -286,6 +293,18 @@ def experiments_from_logs(
         if got == 0:
             raise IdentificationError(f"{path.name}: no iteration segment with enough circles")
     return experiments, how
+
+
+def _refuse_setpoint_offsets(corr: Corrections, name: str) -> None:
+    """Correction experiments are fits of the rig's error against the log's own reference;
+    setpoint offsets change that reference (the error is measured against the nominal path,
+    :mod:`ilctool.workflows.stack`), and a few update iterations do not excite ``G`` on each
+    axis apart. Refused in one line, pointing at the method that works."""
+    if corr.nominal:
+        raise IdentificationError(
+            f"{name}: setpoint-offset corrections (inputs {', '.join(corr.inputs)} of a nominal "
+            "path): --method experiments does not identify them; use --method reference on "
+            "the flights (the closed loop's G from the path's own harmonics)")
 
 
 @dataclass(frozen=True, eq=False)

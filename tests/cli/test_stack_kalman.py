@@ -1,0 +1,180 @@
+"""The noise-aware law and the monitor on setpoint offsets, through the real entry point on
+bundled-quad logs: ``simulate --vehicle quad`` -> ``identify --method reference`` -> ``update
+--gamma auto`` -> ``export`` -> fly the table; a wrong model caught and rolled back."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ilctool.cli.main import main
+from ilctool.io.files import read_corrections
+from ilctool.io.setpoints import read_setpoints
+
+RMS = re.compile(r"error against the nominal path: rms ([0-9.e-]+) m")
+
+
+def run(capsys, *args: str | Path) -> tuple[int, str, str]:  # noqa: ANN001
+    with pytest.raises(SystemExit) as exc:
+        main([str(a) for a in args])
+    out = capsys.readouterr()
+    return int(exc.value.code or 0), out.out, out.err
+
+
+def ok(capsys, *args: str | Path) -> str:  # noqa: ANN001
+    code, out, err = run(capsys, *args)
+    assert code == 0, err
+    return out
+
+
+def rms_of(text: str) -> float:
+    m = RMS.search(text)
+    assert m, text
+    return float(m.group(1))
+
+
+def fly(capsys, corr: Path, seed: int, d: Path, name: str) -> Path:  # noqa: ANN001
+    """Export ``corr`` as a setpoint table and fly it on the quad (as a user would)."""
+    ok(capsys, "export", corr, "--format", "setpoints", "-o", d / f"{name}.csv")
+    ok(capsys, "simulate", "--vehicle", "quad", "--setpoints", d / f"{name}.csv", "--seed",
+       str(seed), "-o", d / f"{name}.mcap")
+    return d / f"{name}.mcap"
+
+
+def update(capsys, log: Path, model: Path, out: Path, *extra: str | Path) -> str:  # noqa: ANN001
+    return ok(capsys, "update", log, "--model", model, "--settle", "1", "-o", out, *extra)
+
+
+def coefficients(path: Path) -> np.ndarray:
+    c = read_corrections(path)
+    return np.concatenate([np.ravel(c.r0), np.ravel(c.r), np.ravel(c.s)])
+
+
+@pytest.fixture(scope="module")
+def flight0(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """Flight 0 on the nominal circle (1 m at 1 m/s, scenario default) and the model
+    identified from it alone."""
+    d = tmp_path_factory.mktemp("quad")
+    for args in (("simulate", "--vehicle", "quad", "--path", "circle", "-o", d / "f0.mcap"),
+                 ("identify", "--method", "reference", d / "f0.mcap", "--settle", "1", "-o",
+                  d / "model.json")):
+        with pytest.raises(SystemExit) as exc:
+            main([str(a) for a in args])
+        assert not exc.value.code
+    return d / "f0.mcap", d / "model.json"
+
+
+def test_auto_first_step_is_gamma_one_then_error_falls(capsys, tmp_path: Path,  # noqa: ANN001
+                                                        flight0: tuple[Path, Path]) -> None:
+    f0, model = flight0
+    update(capsys, f0, model, tmp_path / "g1.json", "--gamma", "1")
+    out = update(capsys, f0, model, tmp_path / "a1.json", "--gamma", "auto")
+    assert "law kalman" in out
+    # no prior yet: the Kalman step is the gamma = 1 step
+    np.testing.assert_allclose(coefficients(tmp_path / "a1.json"),
+                               coefficients(tmp_path / "g1.json"), rtol=0, atol=1e-12)
+    a1 = read_corrections(tmp_path / "a1.json")
+    assert a1.filter is not None and a1.nominal and a1.frame == "inertial"
+    assert a1.constraints["law"] == "kalman" and a1.monitor["verdict"] == "unchecked"
+    rms = [rms_of(out)]
+    for i in range(1, 4):
+        log = fly(capsys, tmp_path / f"a{i}.json", i, tmp_path, f"f{i}")
+        out = update(capsys, log, model, tmp_path / f"a{i + 1}.json", "--previous",
+                     tmp_path / f"a{i}.json", "--gamma", "auto")
+        assert "monitor: " in out and "diverged" not in out
+        rms.append(rms_of(out))
+    assert rms[1] < rms[0] / 10 and max(rms[1:]) < rms[0] / 8, rms  # 13.7 cm -> < 1.5 cm
+    # stateless and reproducible: the same files give the same corrections file
+    update(capsys, tmp_path / "f3.mcap", model, tmp_path / "again.json", "--previous",
+           tmp_path / "a3.json", "--gamma", "auto")
+    assert (json.loads((tmp_path / "again.json").read_text())
+            == json.loads((tmp_path / "a4.json").read_text()))
+    # settled: the filtered step is smaller than gamma = 1's on the same measurement
+    update(capsys, tmp_path / "f3.mcap", model, tmp_path / "g4.json", "--previous",
+           tmp_path / "a3.json", "--gamma", "1")
+    before = coefficients(tmp_path / "a3.json")
+    assert (np.linalg.norm(coefficients(tmp_path / "a4.json") - before)
+            < np.linalg.norm(coefficients(tmp_path / "g4.json") - before))
+    # --limit still holds with the Kalman law: refused in one line, nothing written
+    code, _, err = run(capsys, "update", tmp_path / "f3.mcap", "--model", model, "--settle",
+                       "1", "--previous", tmp_path / "a3.json", "--gamma", "auto", "--limit",
+                       "x=0.01", "-o", tmp_path / "bad.json")
+    assert code == 1 and err.startswith("error:") and "limit" in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "bad.json").exists()
+
+
+def wrong_model(model: Path, out: Path) -> Path:
+    """The identified model with 1.2 s of extra delay on every axis: J_1 turned by about 70
+    degrees at 1 rad/s, which makes the gamma = 1 step grow the error (|1 - e^{-j 70}| = 1.15;
+    a halved step contracts, |1 - 0.5 e^{-j 70}| = 0.95)."""
+    doc = json.loads(model.read_text())
+    for axis in "xyz":
+        doc["parameters"]["reference_fit"][axis]["delay_s"] = 1.2
+    out.write_text(json.dumps(doc))
+    return out
+
+
+def test_wrong_model_is_caught_and_rolled_back(capsys, tmp_path: Path,  # noqa: ANN001
+                                               flight0: tuple[Path, Path]) -> None:
+    f0, model = flight0
+    shutil.copy(f0, tmp_path / "f0.mcap")
+    wrong = wrong_model(model, tmp_path / "wrong.json")
+    law = ("--gamma", "auto", "--on-divergence", "rollback")
+    rms0 = rms_of(update(capsys, tmp_path / "f0.mcap", wrong, tmp_path / "w1.json", *law))
+    f1 = fly(capsys, tmp_path / "w1.json", 1, tmp_path, "f1")
+    code, out, err = run(capsys, "update", f1, "--model", wrong, "--settle", "1", "--previous",
+                         tmp_path / "w1.json", *law, "-o", tmp_path / "w2.json")
+    assert code == 0, err
+    rms1 = rms_of(out)
+    assert rms1 > 1.1 * rms0  # the wrong model made the error grow
+    assert "monitor: diverged" in out and "action rollback" in out
+    assert "rolled back" in err and "rollback to the best corrections so far" in out
+    w2 = read_corrections(tmp_path / "w2.json")
+    assert w2.monitor["action"] == "rollback" and w2.filter is not None
+    assert w2.filter.step_scale == 0.5
+    assert not np.any(coefficients(tmp_path / "w2.json"))  # the best so far: flight 0's
+    assert w2.nominal == read_corrections(tmp_path / "w1.json").nominal
+    # --history DIR finds the same best corrections
+    update(capsys, f1, wrong, tmp_path / "h2.json", "--previous", tmp_path / "w1.json", *law,
+           "--history", tmp_path)
+    np.testing.assert_array_equal(coefficients(tmp_path / "h2.json"), 0.0)
+    # the rolled-back table is the nominal path, and flying it is not worse than the best
+    ok(capsys, "export", tmp_path / "w2.json", "--format", "setpoints", "--nominal", "-o",
+       tmp_path / "nominal.csv")
+    f2 = fly(capsys, tmp_path / "w2.json", 2, tmp_path, "f2")
+    np.testing.assert_allclose(read_setpoints(tmp_path / "f2.csv").position,
+                               read_setpoints(tmp_path / "nominal.csv").position, atol=1e-12)
+    out = update(capsys, f2, wrong, tmp_path / "w3.json", "--previous", tmp_path / "w2.json",
+                 *law)
+    assert rms_of(out) < 1.05 * rms0 and "action rollback" not in out
+
+
+def test_mismatched_files_are_one_line_errors(capsys, tmp_path: Path,  # noqa: ANN001
+                                              flight0: tuple[Path, Path]) -> None:
+    f0, model = flight0
+    update(capsys, f0, model, tmp_path / "c1.json", "--gamma", "auto")
+    ok(capsys, "model", "-o", tmp_path / "rig.json")
+    for extra, what in ((("--order", "2"), "order"), (("--model", tmp_path / "rig.json"), "")):
+        args = ["update", f0, "--model", model, "--settle", "1", "--previous",
+                tmp_path / "c1.json", "--gamma", "auto", "--on-divergence", "rollback",
+                "-o", tmp_path / "bad.json"]
+        if extra[0] == "--model":
+            args[3] = extra[1]
+        else:
+            args += list(extra)
+        code, _, err = run(capsys, *args)
+        assert code == 1 and err.startswith("error:") and what in err, err
+        assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "bad.json").exists()
+    # correction experiments with setpoint offsets: refused in one line, nothing written
+    for args in ((f"{f0}={tmp_path / 'c1.json'}",), (f0, "--corrections", tmp_path / "c1.json")):
+        code, _, err = run(capsys, "identify", "--method", "experiments", *args, "--settle", "1",
+                           "-o", tmp_path / "bad.json")
+        assert code == 1 and err.startswith("error: c1.json: setpoint-offset corrections"), err
+        assert "--method reference" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "bad.json").exists()
