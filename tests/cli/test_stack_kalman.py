@@ -4,6 +4,8 @@ bundled-quad logs: ``simulate --vehicle quad`` -> ``identify --method reference`
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import re
 import shutil
@@ -69,43 +71,71 @@ def flight0(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     return d / "f0.mcap", d / "model.json"
 
 
-def test_auto_first_step_is_gamma_one_then_error_falls(capsys, tmp_path: Path,  # noqa: ANN001
-                                                        flight0: tuple[Path, Path]) -> None:
+@pytest.fixture(scope="module")
+def auto_loop(flight0: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory
+              ) -> tuple[Path, list[float], list[str]]:
+    """Three iterations of ``update --gamma auto`` -> export -> fly from flight 0 (a1..a4),
+    and ``update --gamma 1`` on flight 0 (g1): the directory, RMS per flight, outputs."""
+    d = tmp_path_factory.mktemp("auto")
     f0, model = flight0
-    update(capsys, f0, model, tmp_path / "g1.json", "--gamma", "1")
-    out = update(capsys, f0, model, tmp_path / "a1.json", "--gamma", "auto")
-    assert "law kalman" in out
+    outs: list[str] = []
+
+    def cli(*args: str | Path) -> str:  # capsys is function-scoped: capture by hand
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf), pytest.raises(SystemExit) as exc:
+            main([str(a) for a in args])
+        assert not exc.value.code, buf.getvalue()
+        return buf.getvalue()
+
+    cli("update", f0, "--model", model, "--settle", "1", "-o", d / "g1.json", "--gamma", "1")
+    outs.append(cli("update", f0, "--model", model, "--settle", "1", "-o", d / "a1.json",
+                    "--gamma", "auto"))
+    for i in range(1, 4):
+        cli("export", d / f"a{i}.json", "--format", "setpoints", "-o", d / f"f{i}.csv")
+        cli("simulate", "--vehicle", "quad", "--setpoints", d / f"f{i}.csv", "--seed", str(i),
+            "-o", d / f"f{i}.mcap")
+        outs.append(cli("update", d / f"f{i}.mcap", "--model", model, "--settle", "1",
+                        "--previous", d / f"a{i}.json", "--gamma", "auto",
+                        "-o", d / f"a{i + 1}.json"))
+    return d, [rms_of(o) for o in outs], outs
+
+
+def test_auto_first_step_is_gamma_one_then_error_falls(
+        auto_loop: tuple[Path, list[float], list[str]]) -> None:
+    d, rms, outs = auto_loop
+    assert "law kalman" in outs[0]
     # no prior yet: the Kalman step is the gamma = 1 step
-    np.testing.assert_allclose(coefficients(tmp_path / "a1.json"),
-                               coefficients(tmp_path / "g1.json"), rtol=0, atol=1e-12)
-    a1 = read_corrections(tmp_path / "a1.json")
+    np.testing.assert_allclose(coefficients(d / "a1.json"), coefficients(d / "g1.json"),
+                               rtol=0, atol=1e-12)
+    a1 = read_corrections(d / "a1.json")
     assert a1.filter is not None and a1.nominal and a1.frame == "inertial"
     assert a1.constraints["law"] == "kalman" and a1.monitor["verdict"] == "unchecked"
-    rms = [rms_of(out)]
-    for i in range(1, 4):
-        log = fly(capsys, tmp_path / f"a{i}.json", i, tmp_path, f"f{i}")
-        out = update(capsys, log, model, tmp_path / f"a{i + 1}.json", "--previous",
-                     tmp_path / f"a{i}.json", "--gamma", "auto")
+    for out in outs[1:]:
         assert "monitor: " in out and "diverged" not in out
-        rms.append(rms_of(out))
     assert rms[1] < rms[0] / 10 and max(rms[1:]) < rms[0] / 8, rms  # 13.7 cm -> < 1.5 cm
+
+
+def test_auto_is_reproducible_settles_and_keeps_the_limit(
+        capsys, auto_loop: tuple[Path, list[float], list[str]],  # noqa: ANN001
+        flight0: tuple[Path, Path]) -> None:
+    d, _, _ = auto_loop
+    model = flight0[1]
     # stateless and reproducible: the same files give the same corrections file
-    update(capsys, tmp_path / "f3.mcap", model, tmp_path / "again.json", "--previous",
-           tmp_path / "a3.json", "--gamma", "auto")
-    assert (json.loads((tmp_path / "again.json").read_text())
-            == json.loads((tmp_path / "a4.json").read_text()))
+    update(capsys, d / "f3.mcap", model, d / "again.json", "--previous", d / "a3.json",
+           "--gamma", "auto")
+    assert json.loads((d / "again.json").read_text()) == json.loads((d / "a4.json").read_text())
     # settled: the filtered step is smaller than gamma = 1's on the same measurement
-    update(capsys, tmp_path / "f3.mcap", model, tmp_path / "g4.json", "--previous",
-           tmp_path / "a3.json", "--gamma", "1")
-    before = coefficients(tmp_path / "a3.json")
-    assert (np.linalg.norm(coefficients(tmp_path / "a4.json") - before)
-            < np.linalg.norm(coefficients(tmp_path / "g4.json") - before))
+    update(capsys, d / "f3.mcap", model, d / "g4.json", "--previous", d / "a3.json",
+           "--gamma", "1")
+    before = coefficients(d / "a3.json")
+    assert (np.linalg.norm(coefficients(d / "a4.json") - before)
+            < np.linalg.norm(coefficients(d / "g4.json") - before))
     # --limit still holds with the Kalman law: refused in one line, nothing written
-    code, _, err = run(capsys, "update", tmp_path / "f3.mcap", "--model", model, "--settle",
-                       "1", "--previous", tmp_path / "a3.json", "--gamma", "auto", "--limit",
-                       "x=0.01", "-o", tmp_path / "bad.json")
+    code, _, err = run(capsys, "update", d / "f3.mcap", "--model", model, "--settle", "1",
+                       "--previous", d / "a3.json", "--gamma", "auto", "--limit", "x=0.01",
+                       "-o", d / "bad.json")
     assert code == 1 and err.startswith("error:") and "limit" in err
-    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "bad.json").exists()
+    assert len(err.strip().splitlines()) == 1 and not (d / "bad.json").exists()
 
 
 def wrong_model(model: Path, out: Path) -> Path:
