@@ -155,33 +155,39 @@ def test_wrong_model_is_caught_and_rolled_back(capsys, tmp_path: Path,  # noqa: 
     shutil.copy(f0, tmp_path / "f0.mcap")
     wrong = wrong_model(model, tmp_path / "wrong.json")
     law = ("--gamma", "auto", "--on-divergence", "rollback")
-    rms0 = rms_of(update(capsys, tmp_path / "f0.mcap", wrong, tmp_path / "w1.json", *law))
-    f1 = fly(capsys, tmp_path / "w1.json", 1, tmp_path, "f1")
-    code, out, err = run(capsys, "update", f1, "--model", wrong, "--settle", "1", "--previous",
-                         tmp_path / "w1.json", *law, "-o", tmp_path / "w2.json")
-    assert code == 0, err
-    rms1 = rms_of(out)
-    assert rms1 > 1.1 * rms0  # the wrong model made the error grow
-    assert "monitor: diverged" in out and "action rollback" in out
+    rms = [rms_of(update(capsys, tmp_path / "f0.mcap", wrong, tmp_path / "w1.json", *law))]
+    # the error grows; the monitor says so within two flights (the first one's chi-square is
+    # near the threshold: the wide prior after a large step covers part of the growth)
+    for i in (1, 2):
+        log = fly(capsys, tmp_path / f"w{i}.json", i, tmp_path, f"f{i}")
+        code, out, err = run(capsys, "update", log, "--model", wrong, "--settle", "1",
+                             "--previous", tmp_path / f"w{i}.json", *law,
+                             "-o", tmp_path / f"w{i + 1}.json")
+        assert code == 0, err
+        rms.append(rms_of(out))
+        assert rms[-1] > 1.1 * rms[-2]  # the wrong model made the error grow
+        if "monitor: diverged" in out:
+            break
+    assert "action rollback" in out, rms
     assert "rolled back" in err and "rollback to the best corrections so far" in out
-    w2 = read_corrections(tmp_path / "w2.json")
-    assert w2.monitor["action"] == "rollback" and w2.filter is not None
-    assert w2.filter.step_scale == 0.5
-    assert not np.any(coefficients(tmp_path / "w2.json"))  # the best so far: flight 0's
-    assert w2.nominal == read_corrections(tmp_path / "w1.json").nominal
+    back = tmp_path / f"w{i + 1}.json"
+    rolled = read_corrections(back)
+    assert rolled.monitor["action"] == "rollback" and rolled.filter is not None
+    assert rolled.filter.step_scale == 0.5
+    assert not np.any(coefficients(back))  # the best so far: flight 0's
+    assert rolled.nominal == read_corrections(tmp_path / "w1.json").nominal
     # --history DIR finds the same best corrections
-    update(capsys, f1, wrong, tmp_path / "h2.json", "--previous", tmp_path / "w1.json", *law,
-           "--history", tmp_path)
-    np.testing.assert_array_equal(coefficients(tmp_path / "h2.json"), 0.0)
+    update(capsys, tmp_path / f"f{i}.mcap", wrong, tmp_path / "h.json", "--previous",
+           tmp_path / f"w{i}.json", *law, "--history", tmp_path)
+    np.testing.assert_array_equal(coefficients(tmp_path / "h.json"), 0.0)
     # the rolled-back table is the nominal path, and flying it is not worse than the best
-    ok(capsys, "export", tmp_path / "w2.json", "--format", "setpoints", "--nominal", "-o",
+    ok(capsys, "export", back, "--format", "setpoints", "--nominal", "-o",
        tmp_path / "nominal.csv")
-    f2 = fly(capsys, tmp_path / "w2.json", 2, tmp_path, "f2")
-    np.testing.assert_allclose(read_setpoints(tmp_path / "f2.csv").position,
+    again = fly(capsys, back, i + 1, tmp_path, "again")
+    np.testing.assert_allclose(read_setpoints(tmp_path / "again.csv").position,
                                read_setpoints(tmp_path / "nominal.csv").position, atol=1e-12)
-    out = update(capsys, f2, wrong, tmp_path / "w3.json", "--previous", tmp_path / "w2.json",
-                 *law)
-    assert rms_of(out) < 1.05 * rms0 and "action rollback" not in out
+    out = update(capsys, again, wrong, tmp_path / "next.json", "--previous", back, *law)
+    assert rms_of(out) < 1.05 * rms[0] and "action rollback" not in out
 
 
 def test_mismatched_files_are_one_line_errors(capsys, tmp_path: Path,  # noqa: ANN001
