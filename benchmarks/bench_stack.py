@@ -19,16 +19,21 @@ Usage::
     python benchmarks/bench_stack.py [--paths circle,figure8,lissajous] [--iterations 5]
                                      [--gammas 1,auto] [--laps 5] [--seed 0]
 
-Prints the curves and a final JSON line.
+Prints the curves and a final JSON line. (Not :func:`benchmarks.path_runs.main_over_paths`:
+several laws per path share one floor.)
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks.path_runs
+from benchmarks.path_runs import rms_curve  # noqa: E402
 
 
 def run(path: str, work: Path, iterations: int, gamma: str, laps: float, seed: int,
@@ -71,7 +76,7 @@ def main() -> None:
                 r = run(path, Path(tmp), args.iterations, gamma, args.laps, args.seed, floor)
                 floor = r["floor_m"]  # type: ignore[assignment]
                 results.append(r)
-                curve = "  ".join(f"{v * 100:.2f}" for v in r["rms_m"])  # type: ignore[attr-defined]
+                curve = rms_curve(r["rms_m"], 2)  # type: ignore[arg-type]
                 print(f"{path:>10} (order {r['order']}) gamma {gamma:>4}: rms [cm] {curve}; "
                       f"floor {r['floor_m'] * 100:.2f} cm; drop {r['drop']:.1f}x; final "  # type: ignore[operator]
                       f"{r['final_over_floor']:.2f}x, mean of iterations 3.. "
