@@ -256,9 +256,8 @@ def _aligned(flight: Flight, flown: NominalPath) -> PeriodicPath:
     """The flight's phase moved onto the phase of the path it flew (``flown``).
 
     The shape aligned is the reference over the laps used (:func:`nominal_of`), not the
-    detection's path model: that one is fitted over the whole on-path interval, which may
-    reach into an approach flown along the path at another speed (the bundled quad's: its
-    model's harmonics 2-15 then held 5-9 cm, and the alignment was off by about 30 ms).
+    detection's path model, which may reach into an approach flown along the path at another
+    speed (the bundled quad's: harmonics 2-15 of 5-9 cm, the alignment 30 ms off).
     """
     from ilctool.core.period import PathModel
     from ilctool.core.periodic import align_phase
@@ -595,7 +594,7 @@ def update_setpoints(
     from ilctool.core.monitor import DEFAULT_ALPHA
     from ilctool.io.files import read_corrections, read_model, write_corrections, write_fit
     from ilctool.workflows.monitored import history_for
-    from ilctool.workflows.update import update
+    from ilctool.workflows.update import file_ref, update
 
     for target in (output, save_fit):
         if target and Path(target).exists() and not force:
@@ -644,10 +643,12 @@ def update_setpoints(
     hard.update({k: float(v) for k, v in (limits or {}).items()})
     provenance = {"tool": "ilctool update", "fit": {"file": flight.name,
                                                    "sha256": flight.sha256, "kind": "log"},
-                  "model": _file_ref(model_path),
-                  "previous": None if previous_path is None else _file_ref(previous_path)}
+                  "model": file_ref(model_path),
+                  "previous": None if previous_path is None else file_ref(previous_path)}
+    # only corrections of this nominal path (a --history directory may hold other paths')
+    wanted = nominal.as_dict()
     history = [c for c in history_for(previous_path, history_dir, on_divergence)
-               if _same_nominal(c.corrections, nominal)]
+               if c.corrections.nominal == wanted]
     outcome = update(fit, harmonic, previous, gamma=gamma, method=method, options=options,
                      limits=hard, provenance=provenance, law=law, process_noise=process_noise,
                      alpha=DEFAULT_ALPHA if alpha is None else alpha,
@@ -662,26 +663,6 @@ def update_setpoints(
         write_fit(save_fit, fit, force=force)
     written = write_corrections(output, corr, force=force)
     return outcome, fit, written
-
-
-def _same_nominal(corr: Corrections, nominal: NominalPath) -> bool:
-    """Whether corrections shape ``nominal`` (a ``--history`` directory may hold other paths'
-    files)."""
-    if not corr.nominal:
-        return False
-    try:
-        other = NominalPath.from_dict(corr.nominal)
-    except IlcError:
-        return False
-    return (other.period_s == nominal.period_s and other.order == nominal.order
-            and all(np.array_equal(getattr(other, f), getattr(nominal, f))
-                    for f in ("a0", "a", "b")))
-
-
-def _file_ref(path: str | os.PathLike[str]) -> dict[str, str]:
-    from ilctool.io.files import sha256_file
-
-    return {"file": Path(path).name, "sha256": sha256_file(path)}
 
 
 def export_corrections(corrections_path: str | os.PathLike[str], kind: str,

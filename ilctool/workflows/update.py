@@ -45,7 +45,7 @@ from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, Fourier
 from ilctool.errors import IlcError, MismatchError
 
 __all__ = ["Convergence", "UpdateOutcome", "UpdateFiles", "check_flown", "convergence",
-           "hard_limits", "update", "update_files"]
+           "file_ref", "hard_limits", "update", "update_files"]
 
 log = logging.getLogger(__name__)
 
@@ -233,7 +233,8 @@ class UpdateFiles:
     exports: tuple[Path, ...]
 
 
-def _ref(path: str | os.PathLike[str]) -> dict[str, str]:
+def file_ref(path: str | os.PathLike[str]) -> dict[str, str]:
+    """A file as provenance names it: its name and sha256."""
     from ilctool.io.files import sha256_file
 
     return {"file": Path(path).name, "sha256": sha256_file(path)}
@@ -354,7 +355,7 @@ def update_files(
     else:
         assert fit_path is not None
         fit = read_fit(fit_path)
-        fit_ref = _ref(fit_path)
+        fit_ref = file_ref(fit_path)
     previous = read_corrections(previous_path) if previous_path else None
     if check_iteration:
         check_flown(fit, previous, fit_name=str(fit_path if fit_path is not None else log_path),
@@ -362,8 +363,8 @@ def update_files(
     provenance = {
         "tool": "ilctool update",
         "fit": fit_ref,
-        "model": _ref(model_path),
-        "previous": None if previous_path is None else _ref(previous_path),
+        "model": file_ref(model_path),
+        "previous": None if previous_path is None else file_ref(previous_path),
     }
     from ilctool.workflows.monitored import history_for
 
