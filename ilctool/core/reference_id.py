@@ -124,29 +124,14 @@ def lap_harmonics(theta: np.ndarray, values: np.ndarray, laps: np.ndarray, order
     (L, order, 3) complex array
         Per kept lap (ascending label), per harmonic, per axis.
     """
-    from ilctool.core.fourier import design_matrix, unpack
-
-    th = np.asarray(theta, dtype=np.float64)
-    y = np.asarray(values, dtype=np.float64)
-    lab = np.asarray(laps)
-    out = []
-    for lap in np.unique(lab):
-        sel = lab == lap
-        if int(np.sum(sel)) < 2 * order + 2:
-            continue
-        X = design_matrix(th[sel], order)
-        coef, *_ = np.linalg.lstsq(X, y[sel], rcond=None)
-        _, a, b = unpack(coef)
-        out.append(a - 1j * b)
-    if not out:
-        return np.zeros((0, order, 3), dtype=complex)
-    return np.asarray(out)
+    coef = _lap_coefficients(theta, values, laps, order)  # columns 1, cos, sin, cos 2, ...
+    return coef[:, 1::2, :] - 1j * coef[:, 2::2, :]
 
 
-def lap_means(theta: np.ndarray, values: np.ndarray, laps: np.ndarray, order: int
-              ) -> np.ndarray:
-    r"""Mean ``a_0`` of each lap (the constant of the same least-squares series as
-    :func:`lap_harmonics`, same laps kept), (L, 3), m."""
+def _lap_coefficients(theta: np.ndarray, values: np.ndarray, laps: np.ndarray, order: int
+                      ) -> np.ndarray:
+    """Least-squares series coefficients of each lap with at least ``2 order + 2`` samples,
+    (L, 2 order + 1, 3), in :func:`ilctool.core.fourier.design_matrix`'s column order."""
     from ilctool.core.fourier import design_matrix
 
     th = np.asarray(theta, dtype=np.float64)
@@ -158,8 +143,15 @@ def lap_means(theta: np.ndarray, values: np.ndarray, laps: np.ndarray, order: in
         if int(np.sum(sel)) < 2 * order + 2:
             continue
         coef, *_ = np.linalg.lstsq(design_matrix(th[sel], order), y[sel], rcond=None)
-        out.append(coef[0])
-    return np.asarray(out).reshape(-1, 3)
+        out.append(coef)
+    return np.asarray(out).reshape(-1, 2 * order + 1, 3)
+
+
+def lap_means(theta: np.ndarray, values: np.ndarray, laps: np.ndarray, order: int
+              ) -> np.ndarray:
+    r"""Mean ``a_0`` of each lap (the constant of the same least-squares series as
+    :func:`lap_harmonics`, same laps kept), (L, 3), m."""
+    return _lap_coefficients(theta, values, laps, order)[:, 0, :]
 
 
 def static_offset(reference_means: np.ndarray, measured_means: np.ndarray
