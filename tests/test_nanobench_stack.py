@@ -166,3 +166,52 @@ def test_held_out_repetitions_are_predicted_within_their_spread(flights, lap_val
     for s in SPEEDS:
         m, sd = band[s]
         assert abs(m[0]) / sd[0] > 6
+
+
+def test_the_user_loop_on_real_flights_with_a_settle_time(tmp_path: Path, capsys) -> None:
+    """identify -> update -> export on NanoBench through the CLI: with --settle-time the
+    update's laps start after the entry transient, as identify's and predict's do."""
+    from ilctool.cli.main import main
+    from ilctool.io.files import read_corrections
+
+    def cli(*argv: str) -> tuple[int, str]:
+        try:
+            main([*argv])
+        except SystemExit as exc:
+            code = int(exc.code or 0)
+        else:
+            code = 0
+        captured = capsys.readouterr()
+        return code, captured.out + captured.err
+
+    read = ["--preset", "nanobench", "--frame", "inertial", "--settle", "0", "--settle-time",
+            str(SETTLE_S)]
+    model = tmp_path / "model.json"
+    code, out = cli("identify", "--method", "reference", str(DATA / _name("fast", 1)),
+                    str(DATA / _name("fast", 2)), *read, "--circles", "9", "-o", str(model))
+    assert code == 0, out
+    corr = tmp_path / "corr1.json"
+    code, out = cli("update", str(DATA / _name("fast", 3)), "--model", str(model), *read,
+                    "--circles", "3", "--gamma", "1", "-o", str(corr))
+    assert code == 0, out
+    doc = read_corrections(corr)
+    assert doc.nominal is not None and doc.inputs == ("x", "y", "z")
+    code, out = cli("export", str(corr), "--format", "setpoints", "-o", str(tmp_path / "p.csv"))
+    assert code == 0, out
+    code, out = cli("export", str(corr), "--format", "setpoints", "--nominal", "-o",
+                    str(tmp_path / "n.csv"))
+    assert code == 0, out
+    shaped, nominal = pd.read_csv(tmp_path / "p.csv"), pd.read_csv(tmp_path / "n.csv")
+    assert list(shaped.columns[:4]) == ["t", "x", "y", "z"] and len(shaped) == len(nominal)
+    # The vehicle trails its setpoint by about 32 deg at 1 rad/s (G above), so the shaped
+    # circle leads the nominal one (counter-clockwise) by about that much: c = (1/G - 1) r.
+    lead = np.angle(np.exp(1j * (np.arctan2(shaped["y"], shaped["x"])
+                                 - np.arctan2(nominal["y"], nominal["x"]))), deg=True)
+    assert 20.0 < float(np.median(lead)) < 45.0
+    # --settle-time is for setpoint-offset models only: the rig's model refuses it in one line
+    rig = tmp_path / "rig.json"
+    assert cli("model", "-o", str(rig))[0] == 0
+    code, out = cli("update", str(DATA / _name("fast", 3)), "--model", str(rig), "--preset",
+                    "nanobench", "--settle-time", "2", "-o", str(tmp_path / "c.json"))
+    assert code == 2 and "--settle-time is for setpoint-offset models" in out
+    assert not (tmp_path / "c.json").exists()

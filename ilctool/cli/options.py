@@ -259,7 +259,7 @@ def stack_read_options(*, circles: int | str | None, settle: int, window: str | 
 
 
 #: ``--settle-time`` of the setpoint-offset commands (``identify --method reference``,
-#: ``predict``).
+#: ``predict``, ``update`` with a setpoint-offset model).
 settle_time_option = click.option(
     "--settle-time", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
     help="Seconds after the path begins before the first lap (the entry transient of a "

@@ -17,6 +17,7 @@ from ilctool.cli.options import (
     name_values,
     output_option,
     resolve_law,
+    settle_time_option,
 )
 from ilctool.core.learning import DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
 from ilctool.core.regularized import DEFAULT_LAMBDA
@@ -84,6 +85,7 @@ def format_update_table(result: UpdateResult) -> str:
               help="Update even if the fit's iteration is not the one --previous was flown in.")
 @fit_options
 @frame_option
+@settle_time_option
 @output_option("Corrections file to write.")
 @force_option
 def command(log_path: str | None, fit_path: str | None, model_path: str,
@@ -94,7 +96,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
             trust_region: float | None, weights: tuple[str, ...], limits: tuple[str, ...],
             exports: tuple[str, ...], reference_path: str | None, save_fit: str | None,
             output: str, force: bool, force_iteration: bool, frame: str,
-            **fit_opts: Any) -> None:
+            settle_time: float, **fit_opts: Any) -> None:
     """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
     the regularised, constrained cvxpy law; with --gamma auto, on the Kalman estimate of the
     repeatable error instead of the measured e_k (the filter state travels in the corrections
@@ -128,6 +130,9 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     from ilctool.workflows.stack import is_setpoint_model
 
     setpoints = is_setpoint_model(model)
+    if settle_time and not setpoints:
+        raise click.UsageError("--settle-time is for setpoint-offset models (identify --method "
+                               "reference); the rig's fit skips --settle circles")
     if not setpoints and previous_path is not None:
         from ilctool.errors import MismatchError
         from ilctool.io.files import read_corrections
@@ -158,7 +163,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     if setpoints:
         _update_setpoints(log_path, model_path, model, previous_path, gamma, method, options,
                           name_values(limits, "--limit", model.inputs), save_fit, frame,
-                          exports, output, force, fit_opts, monitored)
+                          exports, output, force,
+                          {**fit_opts, "settle_time": settle_time}, monitored)
         return
     done = update_files(output, model_path=model_path, model=model, fit_path=fit_path,
                         log_path=log_path, fit_options=fit_kwargs, previous_path=previous_path,
@@ -214,7 +220,7 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
     read = stack_read_options(circles=fit_opts["circles"], settle=fit_opts["settle"],
                               window=fit_opts["window"], preset_name=fit_opts["preset_name"],
                               topics_file=fit_opts["topics_file"], stamp=fit_opts["stamp"],
-                              fmt=fit_opts["fmt"])
+                              fmt=fit_opts["fmt"], settle_time=fit_opts["settle_time"])
     outcome, fit, _ = update_setpoints(
         output, log_path=log_path, model_path=model_path, model=model,
         previous_path=previous_path,
