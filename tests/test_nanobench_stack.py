@@ -188,8 +188,12 @@ def test_the_user_loop_on_real_flights_with_a_settle_time(tmp_path: Path, capsys
             str(SETTLE_S)]
     model = tmp_path / "model.json"
     code, out = cli("identify", "--method", "reference", str(DATA / _name("fast", 1)),
-                    str(DATA / _name("fast", 2)), *read, "--circles", "9", "-o", str(model))
+                    str(DATA / _name("fast", 2)), *read, "--circles", "all", "-o", str(model))
     assert code == 0, out
+    # 'all' laps is for the reference method; the correction experiments count circles
+    code, out = cli("identify", str(DATA / _name("fast", 1)), "--preset", "nanobench",
+                    "--circles", "all", "-o", str(tmp_path / "x.json"))
+    assert code == 2 and "'all' is for --method reference" in out
     corr = tmp_path / "corr1.json"
     code, out = cli("update", str(DATA / _name("fast", 3)), "--model", str(model), *read,
                     "--circles", "3", "--gamma", "1", "-o", str(corr))

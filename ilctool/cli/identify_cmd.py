@@ -11,6 +11,7 @@ import click
 import numpy as np
 
 from ilctool.cli.options import (
+    CircleCount,
     InputPath,
     force_option,
     frame_option,
@@ -112,8 +113,9 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
                    "refine --prior from consecutive iterations of a learning history.")
 @click.option("--order", type=click.IntRange(min=0), default=1, show_default=True,
               help="Harmonics N to identify.")
-@click.option("--circles", type=click.IntRange(min=1), default=3, show_default=True,
-              help="Circles averaged per fit (per log or iteration).")
+@click.option("--circles", type=CircleCount(), default=3, show_default=True,
+              help="Circles averaged per fit (per log or iteration); with --method reference "
+                   "also 'all': every complete lap after settling.")
 @click.option("--settle", type=click.IntRange(min=0), default=2, show_default=True,
               help="Circles skipped after the start and after each iteration change.")
 @click.option("--corrections", "corrections_paths", multiple=True,
@@ -182,7 +184,7 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @force_option
 @click.pass_context
 def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str, order: int,
-            circles: int, settle: int, corrections_paths: tuple[str, ...], structured: bool,
+            circles: int | str, settle: int, corrections_paths: tuple[str, ...], structured: bool,
             cross_harmonics: bool, no_effect_text: str | None, outputs_text: str,
             input_kind: str, disturbance_order: int, prior_path: str | None,
             forgetting: float, reference_path: str | None, gamma: float, hold_phase: str,
@@ -224,6 +226,9 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     check_outputs([output], force=force, inputs=[
         *(part for item in logs for part in item.split("=")), *corrections_paths, prior_path,
         reference_path, topics_file, fly_dir])
+    if circles == "all" and method != "reference":
+        raise click.BadParameter("'all' is for --method reference; give a number of circles",
+                                 param_hint="--circles")
     if method == "reference":
         _identify_reference(logs, output, circles=circles, settle=settle, window=window,
                             settle_time=settle_time, preset_name=preset_name,
@@ -237,6 +242,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         if show:
             click.echo(text, err=True)
 
+    n_circles = int(circles)  # a number here: 'all' was refused above
     log_args, flown, json_args = parse_log_args(logs)
     no_effect = tuple(s.strip() for s in (no_effect_text or "").split(",")
                       if s.strip() and s.strip().lower() != "none")
@@ -260,7 +266,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         flights = fly_excitation(
             fly_dir, order=order,
             amplitudes={**_amplitudes(amplitudes), **{n: 0.0 for n in no_effect}}, design=design,
-            scenario=scenario, circles=float(settle + circles), seed=seed, fmt=fmt,
+            scenario=scenario, circles=float(settle + n_circles), seed=seed, fmt=fmt,
             force=force, progress=lambda f: say(f"  flew {f.log.name}: "
                                                 f"{', '.join(f.perturbed) or 'baseline'}"))
         log_args += [str(f.log) for f in flights]
@@ -275,7 +281,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
 
     done = identify_files(
         output, log_args, method=method, corrections=corr_paths, flown=flown, order=order,
-        circles=circles, settle=settle, outputs=parse_outputs(outputs_text),
+        circles=n_circles, settle=settle, outputs=parse_outputs(outputs_text),
         topic_map=topic_map_from_options(preset_name, topics_file), hold_phase=hold_phase,
         no_effect=no_effect, structured=structured, cross_harmonics=cross_harmonics,
         input_kind=input_kind, disturbance_order=disturbance_order, prior_path=prior_path,
@@ -336,7 +342,7 @@ def _echo_state_space(fit: Any) -> None:
                   if fit.continuous_problem else ""))
 
 
-def _identify_reference(logs: Sequence[str], output: str, *, circles: int, settle: int,
+def _identify_reference(logs: Sequence[str], output: str, *, circles: int | str, settle: int,
                         window: str | None, settle_time: float, preset_name: str | None,
                         topics_file: str | None,
                         frame: str, harmonics: int, pool: str, reference_path: str | None,
