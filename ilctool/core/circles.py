@@ -26,8 +26,8 @@ and the circle's centre, radius, height and signed rate, in a way that survives 
               \qquad \theta \approx \theta_0 + \Omega\,t .
 
 A reference that is not a circle (a hover, a line, a figure-eight, a Lissajous curve; near a
-circle for less than a round while it travels on off it farther than a round) raises a one-line
-:class:`~ilctool.errors.SegmentationError` starting "no circular reference".
+circle for less than a round while it travels farther than a round's length off it) raises a
+one-line :class:`~ilctool.errors.SegmentationError` starting "no circular reference".
 """
 
 from __future__ import annotations
@@ -460,8 +460,8 @@ def estimate_circle(
     steady = float(np.mean(np.sign(dth[moved]) == np.sign(omega))) if moved.any() else 0.0
     turned = abs(float(theta[-1] - theta[0]))
     if turned < 2 * np.pi:
-        # Less than a round on the circle while the reference travels on, off it, farther than
-        # a round: an arc of another path (a figure-eight's lobe), not a short circle flight.
+        # Less than a round on the circle while the reference travels farther than a round's
+        # length off it: an arc of another path (a figure-eight's lobe), not a short flight.
         # Approach and landing legs are a few metres at most.
         off = np.ones(n, dtype=bool)
         off[i0:i1] = False
