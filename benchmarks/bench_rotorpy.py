@@ -34,7 +34,7 @@ def run(path: str, work: Path, iterations: int, gamma: float, laps: float) -> di
     from ilctool.io.setpoints import read_setpoints, setpoint_table
     from ilctool.io.topics import load_topic_map
     from ilctool.sim.rotorpy_bridge import fly_rotorpy, write_topic_map
-    from ilctool.workflows import stack
+    from ilctool.workflows import stack, stack_model
     from ilctool.workflows.quad import path_source
     from ilctool.workflows.stack_learn import path_order
 
@@ -46,7 +46,7 @@ def run(path: str, work: Path, iterations: int, gamma: float, laps: float) -> di
     fly_rotorpy(table.position, table.period_s, d / "flight0.csv", laps=laps)
     read = {"topic_map": load_topic_map(write_topic_map(d / "rotorpy.toml")), "settle": 1}
     flight0 = stack.read_flight(d / "flight0.csv", **read)
-    model, points, _ = stack.identify_reference([flight0])
+    model, points, _ = stack_model.identify_reference([flight0])
     write_model(d / "model.json", model)
     order = path_order(points)
     rms = [float(np.sqrt(np.sum(stack.error_fit(flight0, stack.nominal_of(flight0),

@@ -28,7 +28,7 @@ import pandas as pd
 import pytest
 
 from ilctool.io.topics import preset
-from ilctool.workflows import stack
+from ilctool.workflows import stack, stack_model
 from ilctool.workflows.predict import predict
 
 DATA = Path(__file__).resolve().parent / "data" / "nanobench"
@@ -95,7 +95,7 @@ def test_laps_used_agree_with_the_independent_count(flights, lap_values) -> None
 
 
 def test_G_per_axis_with_standard_errors_at_three_speeds(flights) -> None:
-    model, points, fits = stack.identify_reference(list(flights.values()))
+    model, points, fits = stack_model.identify_reference(list(flights.values()))
     assert {(p.axis, round(p.omega, 1)) for p in points} == {
         (a, w) for a in (0, 1) for w in (0.5, 0.8, 1.0)}
     for p in points:
@@ -130,7 +130,7 @@ def _lap_mean_G(f: stack.Flight, axis: int) -> complex:
 def test_points_match_an_independent_fourier_ratio(flights) -> None:
     for s in SPEEDS:
         f = flights[s, 2]
-        _, points, _ = stack.identify_reference([f])
+        _, points, _ = stack_model.identify_reference([f])
         for p in points:
             assert abs(p.value - _lap_mean_G(f, p.axis)) < 0.01, (s, p.axis)
 
@@ -142,7 +142,7 @@ def test_held_out_repetitions_are_predicted_within_their_spread(flights, lap_val
         band[s] = (laps.mean(axis=0), laps.std(axis=0, ddof=1))
     worst = 0.0
     for hold in REPS:
-        model, _, _ = stack.identify_reference(
+        model, _, _ = stack_model.identify_reference(
             [flights[s, r] for s in SPEEDS for r in REPS if r != hold])
         for s in SPEEDS:
             f = flights[s, hold]

@@ -349,9 +349,10 @@ def _identify_reference(logs: Sequence[str], output: str, *, circles: int | str,
                         force: bool) -> None:
     """``identify --method reference``: a setpoint-offset model from ordinary flights."""
     from ilctool.cli.options import stack_read_options
-    from ilctool.core.reference_id import AXES
+    from ilctool.core.nominal import AXES
     from ilctool.io.files import read_model, write_model
-    from ilctool.workflows.stack import identify_reference, model_at, read_flight
+    from ilctool.workflows.stack import read_flight
+    from ilctool.workflows.stack_model import identify_reference, model_at
 
     if not logs:
         raise click.UsageError("give the LOG files of ordinary flights")

@@ -48,7 +48,7 @@ def command(target: str, model_path: str, speed: float | None, frame: str,
 
     from ilctool.io.files import read_model
     from ilctool.workflows.predict import load_path, predict
-    from ilctool.workflows.stack import is_setpoint_model
+    from ilctool.workflows.stack_model import is_setpoint_model
 
     model = read_model(model_path)
     if not is_setpoint_model(model):

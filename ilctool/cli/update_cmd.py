@@ -127,7 +127,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
                   force=force, inputs=[log_path, fit_path, model_path, previous_path,
                                        reference_path, fit_opts.get("topics_file")])
     model = read_model(model_path)
-    from ilctool.workflows.stack import is_setpoint_model
+    from ilctool.workflows.stack_model import is_setpoint_model
 
     setpoints = is_setpoint_model(model)
     if settle_time and not setpoints:
@@ -211,7 +211,8 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
                       fit_opts: dict[str, Any], monitored: dict[str, Any]) -> None:
     """``ilctool update LOG`` with a setpoint-offset model (:mod:`ilctool.workflows.stack`)."""
     from ilctool.cli.options import stack_read_options
-    from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M, auto_order, update_setpoints
+    from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M, update_setpoints
+    from ilctool.workflows.stack_model import auto_order
 
     if log_path is None:
         raise click.UsageError("a setpoint-offset model learns from LOG, not --fit")

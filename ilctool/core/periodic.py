@@ -59,6 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilctool.core.nominal import AXES
 from ilctool.core.period import PathModel, coarse_period, fit_path_model, refine_period
 from ilctool.core.segmentation import Circle, CircleTable, Track
 from ilctool.errors import LogFormatError, SegmentationError
@@ -74,11 +75,8 @@ __all__ = [
     "start_later",
     "align_phase",
     "lap_table",
-    "AXES",
 ]
 
-#: Names of the inertial axes, for messages.
-AXES: tuple[str, ...] = ("x", "y", "z")
 
 #: Most grid points the detection allocates (a 2 h log at 200 Hz has 1.4 M).
 MAX_GRID = 4_000_000

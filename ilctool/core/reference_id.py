@@ -44,15 +44,14 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.core.nominal import AXES  # a setpoint-offset model's axes: the nominal path's
 from ilctool.errors import ModelError
 
-__all__ = ["ResponsePoint", "SecondOrderDelay", "AXES", "DEFAULT_MIN_AMPLITUDE_REL",
+__all__ = ["ResponsePoint", "SecondOrderDelay", "DEFAULT_MIN_AMPLITUDE_REL",
            "DEFAULT_MIN_AMPLITUDE_M", "lap_harmonics", "response_points", "pool_points",
            "fit_response", "offset_jacobians", "predicted_error", "MAX_HARMONICS",
            "LEAD_MIN_FREQUENCIES", "lap_means", "static_offset"]
 
-#: Axes of a setpoint-offset model (inertial frame, z up).
-AXES: tuple[str, str, str] = ("x", "y", "z")
 #: A harmonic of the reference is used when its amplitude exceeds this fraction of the largest
 #: harmonic amplitude of the reference (any axis) ...
 DEFAULT_MIN_AMPLITUDE_REL = 0.05

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ilctool.core.nominal import AXES as OFFSET_INPUTS  # setpoint offsets, m
 from ilctool.core.nominal import NominalPath
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError, FileFormatError, MismatchError
@@ -65,8 +66,6 @@ CRAZYFLIE_COLUMNS: tuple[str, ...] = ("Duration",) + tuple(
 CRAZYFLIE_MAX_PIECES = 31
 #: Most rows a setpoint table may have (one period; about 28 h at 100 Hz).
 MAX_TABLE_ROWS = 10_000_000
-#: Setpoint offsets are these inputs, in metres.
-OFFSET_INPUTS: tuple[str, str, str] = ("x", "y", "z")
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,7 +1,7 @@
 r"""``ilctool predict``: the error a path will have before it is flown, from a setpoint model.
 
 :func:`predict` applies ``G(j k w) - 1`` of a setpoint-offset model
-(:func:`ilctool.workflows.stack.model_at`) to the harmonics of a path; :func:`load_path` reads
+(:func:`ilctool.workflows.stack_model.model_at`) to the harmonics of a path; :func:`load_path` reads
 the path from a named path, a setpoint table or a log (whose measured error is then returned
 beside the prediction, lap by lap).
 """
@@ -18,7 +18,8 @@ import numpy as np
 from ilctool.core.nominal import NominalPath
 from ilctool.core.types import HarmonicModel
 from ilctool.errors import IlcError
-from ilctool.workflows.stack import Flight, model_at, nominal_of, read_flight
+from ilctool.workflows.stack import Flight, nominal_of, read_flight
+from ilctool.workflows.stack_model import model_at
 
 __all__ = ["Prediction", "predict", "load_path", "model_offset"]
 

@@ -121,11 +121,11 @@ def learn_quad(path: str, out_dir: str | os.PathLike[str], *, iterations: int = 
     from ilctool.workflows.stack import (
         error_fit,
         export_corrections,
-        identify_reference,
         nominal_of,
         read_flight,
         update_setpoints,
     )
+    from ilctool.workflows.stack_model import identify_reference
 
     out = Path(out_dir)
     if out.exists() and any(out.iterdir()) and not force:

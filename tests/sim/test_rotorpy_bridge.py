@@ -13,7 +13,7 @@ from ilctool.io.files import read_corrections, write_model
 from ilctool.io.setpoints import read_setpoints, setpoint_table
 from ilctool.io.topics import load_topic_map
 from ilctool.sim.rotorpy_bridge import TableTrajectory, fly_rotorpy, write_topic_map
-from ilctool.workflows import stack
+from ilctool.workflows import stack, stack_model
 from ilctool.workflows.quad import path_source
 
 
@@ -35,7 +35,7 @@ def test_rotorpy_circle_learning_cuts_the_error(tmp_path: Path) -> None:
     fly_rotorpy(table.position, table.period_s, tmp_path / "f0.csv", laps=3)
     read = {"topic_map": load_topic_map(write_topic_map(tmp_path / "rp.toml")), "settle": 1}
     f0 = stack.read_flight(tmp_path / "f0.csv", **read)
-    model, _, _ = stack.identify_reference([f0])
+    model, _, _ = stack_model.identify_reference([f0])
     write_model(tmp_path / "m.json", model)
     _, fit0, _ = stack.update_setpoints(tmp_path / "c1.json", log_path=tmp_path / "f0.csv",
                                         model_path=tmp_path / "m.json", order=1,

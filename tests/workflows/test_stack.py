@@ -9,7 +9,7 @@ import pytest
 
 from ilctool.errors import IlcError
 from ilctool.io.files import read_corrections, write_model
-from ilctool.workflows import stack
+from ilctool.workflows import stack, stack_model
 from ilctool.workflows.quad import fly_quad, load_setpoints, path_source, quad_config
 
 NANOBENCH = Path(__file__).resolve().parents[1] / "data" / "nanobench"  # vendored, BSD-3
@@ -18,7 +18,7 @@ NANOBENCH = Path(__file__).resolve().parents[1] / "data" / "nanobench"  # vendor
 def test_quad_figure8_loop_through_files(tmp_path: Path) -> None:
     fly_quad(quad_config(path_source("figure8"), laps=4, scenario="none"), tmp_path / "f0.mcap")
     f0 = stack.read_flight(tmp_path / "f0.mcap")
-    model, points, _ = stack.identify_reference([f0])
+    model, points, _ = stack_model.identify_reference([f0])
     assert {(p.axis, p.k) for p in points} == {(0, 1), (1, 2)}
     write_model(tmp_path / "m.json", model)
     prev = None
@@ -73,7 +73,7 @@ def test_nanobench_fast_model_predicts_slow_along_track() -> None:
     read = {"topic_map": preset("nanobench"), "settle": 0}
     fast = stack.read_flight(NANOBENCH / "B2_circle_fast_rep3.csv.gz", **read)
     slow = stack.read_flight(NANOBENCH / "B2_circle_slow_rep2.csv.gz", **read)
-    model, points, _ = stack.identify_reference([fast])
+    model, points, _ = stack_model.identify_reference([fast])
     # lap-to-lap spread of G at 1 rad/s from 4 laps: x 0.06, y 0.02 (measured)
     assert all(p.se < 0.1 for p in points)
     from ilctool.workflows.predict import predict
