@@ -11,10 +11,12 @@ import click
 import numpy as np
 
 from ilctool.cli.options import (
+    FIT_LAPS,
     CircleCount,
     InputPath,
     force_option,
     frame_option,
+    lap_default_text,
     output_option,
     parse_outputs,
     progress_enabled,
@@ -113,10 +115,14 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
                    "refine --prior from consecutive iterations of a learning history.")
 @click.option("--order", type=click.IntRange(min=0), default=1, show_default=True,
               help="Harmonics N to identify.")
-@click.option("--circles", type=CircleCount(), default=3, show_default=True,
+@click.option("--circles", type=CircleCount(), default=None,
+              show_default=lap_default_text("circles", FIT_LAPS.circles,
+                                            preset_applies="--method reference"),
               help="Circles averaged per fit (per log or iteration); with --method reference "
                    "also 'all': every complete lap after settling.")
-@click.option("--settle", type=click.IntRange(min=0), default=2, show_default=True,
+@click.option("--settle", type=click.IntRange(min=0), default=None,
+              show_default=lap_default_text("settle", FIT_LAPS.settle,
+                                            preset_applies="--method reference"),
               help="Circles skipped after the start and after each iteration change.")
 @click.option("--corrections", "corrections_paths", multiple=True,
               type=InputPath("file", dir_okay=False),
@@ -184,14 +190,15 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @force_option
 @click.pass_context
 def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str, order: int,
-            circles: int | str, settle: int, corrections_paths: tuple[str, ...], structured: bool,
+            circles: int | str | None, settle: int | None,
+            corrections_paths: tuple[str, ...], structured: bool,
             cross_harmonics: bool, no_effect_text: str | None, outputs_text: str,
             input_kind: str, disturbance_order: int, prior_path: str | None,
             forgetting: float, reference_path: str | None, gamma: float, hold_phase: str,
             preset_name: str | None, topics_file: str | None, fly_dir: str | None,
             scenario: str, design: str, amplitudes: tuple[str, ...], seed: int, fmt: str,
-            frame: str, window: str | None, settle_time: float, harmonics: int, pool: str,
-            force: bool) -> None:
+            frame: str, window: str | None, settle_time: float | None, harmonics: int,
+            pool: str, force: bool) -> None:
     """Identify the closed loop's harmonic response J_k from flight logs and write a model
     file that ilctool update uses.
 
@@ -242,7 +249,10 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         if show:
             click.echo(text, err=True)
 
-    n_circles = int(circles)  # a number here: 'all' was refused above
+    # The experiment methods count circles of the simulator's flights: a topic map's lap
+    # defaults (real flights) are for --method reference.
+    n_settle = int(FIT_LAPS.settle if settle is None else settle)  # type: ignore[arg-type]
+    n_circles = int(circles if circles is not None else FIT_LAPS.circles)  # type: ignore[arg-type]
     log_args, flown, json_args = parse_log_args(logs)
     no_effect = tuple(s.strip() for s in (no_effect_text or "").split(",")
                       if s.strip() and s.strip().lower() != "none")
@@ -266,7 +276,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         flights = fly_excitation(
             fly_dir, order=order,
             amplitudes={**_amplitudes(amplitudes), **{n: 0.0 for n in no_effect}}, design=design,
-            scenario=scenario, circles=float(settle + n_circles), seed=seed, fmt=fmt,
+            scenario=scenario, circles=float(n_settle + n_circles), seed=seed, fmt=fmt,
             force=force, progress=lambda f: say(f"  flew {f.log.name}: "
                                                 f"{', '.join(f.perturbed) or 'baseline'}"))
         log_args += [str(f.log) for f in flights]
@@ -281,7 +291,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
 
     done = identify_files(
         output, log_args, method=method, corrections=corr_paths, flown=flown, order=order,
-        circles=n_circles, settle=settle, outputs=parse_outputs(outputs_text),
+        circles=n_circles, settle=n_settle, outputs=parse_outputs(outputs_text),
         topic_map=topic_map_from_options(preset_name, topics_file), hold_phase=hold_phase,
         no_effect=no_effect, structured=structured, cross_harmonics=cross_harmonics,
         input_kind=input_kind, disturbance_order=disturbance_order, prior_path=prior_path,
@@ -342,8 +352,9 @@ def _echo_state_space(fit: Any) -> None:
                   if fit.continuous_problem else ""))
 
 
-def _identify_reference(logs: Sequence[str], output: str, *, circles: int | str, settle: int,
-                        window: str | None, settle_time: float, preset_name: str | None,
+def _identify_reference(logs: Sequence[str], output: str, *, circles: int | str | None,
+                        settle: int | None, window: str | None, settle_time: float | None,
+                        preset_name: str | None,
                         topics_file: str | None,
                         frame: str, harmonics: int, pool: str, reference_path: str | None,
                         force: bool) -> None:

@@ -12,9 +12,10 @@ from ilctool.errors import FileFormatError, LogFormatError, SegmentationError
 
 if TYPE_CHECKING:
     from ilctool.core.types import FourierFit
-    from ilctool.io.topics import TopicMap
+    from ilctool.io.topics import LapDefaults, TopicMap
 
 __all__ = ["ORDER", "CircleCount", "InputPath", "OrderType", "fit_from_options",
+           "FIT_LAPS", "PREDICT_LAPS", "lap_default_text", "resolve_laps",
            "fit_log_options", "fit_options", "force_option", "frame_option", "law_options",
            "log_source_options",
            "name_values", "output_option", "parse_outputs", "parse_window", "progress_enabled",
@@ -154,16 +155,67 @@ def log_source_options(func):
     return func
 
 
+def _builtin_laps(settle: int, circles: int | str | None, settle_time_s: float) -> LapDefaults:
+    from ilctool.io.topics import LapDefaults
+
+    return LapDefaults(settle, circles, settle_time_s)
+
+
+#: Built-in lap choice of ``fit``, ``update``, ``batch`` and ``identify`` (the simulator's
+#: flights: 2 settling circles, the last 3 measured; laps start where the path does).
+FIT_LAPS = _builtin_laps(2, 3, 0.0)
+#: Built-in lap choice of ``predict LOG``: every complete lap after the first.
+PREDICT_LAPS = _builtin_laps(1, "all", 0.0)
+
+
+def lap_default_text(key: str, builtin: object, *, preset_applies: str = "") -> str:
+    """What ``--help`` shows as the default of ``--settle``, ``--circles`` or ``--settle-time``
+    (``key``: a :class:`~ilctool.io.topics.LapDefaults` field): the built-in value and where
+    a preset's or a topic map's ``[defaults]`` replace it (``preset_applies``: when, if not
+    always)."""
+    from ilctool.io.topics import TABLE_PRESETS
+
+    def text(value: object) -> str:
+        return f"{value:g}" if isinstance(value, float) else str(value)
+
+    parts = [text(builtin)]
+    for name, factory in TABLE_PRESETS.items():
+        value = getattr(factory().defaults, key)
+        if value is not None and text(value) != text(builtin):
+            parts.append(f"{text(value)} with --preset {name}")
+    parts.append("a --topics map's [defaults]")
+    return ", or ".join(parts) + (f" ({preset_applies})" if preset_applies else "")
+
+
+def resolve_laps(tmap: TopicMap | None, builtin: LapDefaults, *, settle: int | None,
+                 circles: int | str | None, settle_time: float | None = None
+                 ) -> tuple[int, int | str | None, float]:
+    """``(settle, circles, settle_time)``: an option given on the command line (not ``None``)
+    wins, then the topic map's :class:`~ilctool.io.topics.LapDefaults` (``--preset
+    nanobench``, a ``--topics`` map's ``[defaults]``), then the command's ``builtin``."""
+
+    def pick(given: Any, key: str) -> Any:
+        if given is not None:
+            return given
+        mapped = getattr(tmap.defaults, key) if tmap is not None else None
+        return mapped if mapped is not None else getattr(builtin, key)
+
+    return (int(pick(settle, "settle")), pick(circles, "circles"),
+            float(pick(settle_time, "settle_time_s")))
+
+
 def fit_options(func):
     """The options of fitting a log (``ilctool fit``, ``ilctool update LOG``)."""
     decorators = [
         click.option("--order", type=ORDER, default="1", show_default=True,
                      help="Harmonics N of the Fourier series, or 'auto': the highest harmonic "
                           "significant against its standard error (recorded with the reason)."),
-        click.option("--circles", type=CircleCount(), default=3, show_default=True,
+        click.option("--circles", type=CircleCount(), default=None,
+                     show_default=lap_default_text("circles", FIT_LAPS.circles),
                      help="Average the last M complete circles of the iteration; 'all': "
                           "every complete circle after --settle (short real flights)."),
-        click.option("--settle", type=click.IntRange(min=0), default=2, show_default=True,
+        click.option("--settle", type=click.IntRange(min=0), default=None,
+                     show_default=lap_default_text("settle", FIT_LAPS.settle),
                      help="Complete circles skipped after the start and after each iteration "
                           "change."),
         click.option("--window", metavar="T0:T1", default=None,
@@ -225,16 +277,19 @@ def topic_map_from_options(preset_name: str | None, topics_file: str | None) -> 
     return base
 
 
-def fit_log_options(*, order: int | str, circles: int | str, settle: int, window: str | None,
-                    iteration: int | None, preset_name: str | None, topics_file: str | None,
-                    max_gap: float, stamp: str, fmt: str | None,
+def fit_log_options(*, order: int | str, circles: int | str | None, settle: int | None,
+                    window: str | None, iteration: int | None, preset_name: str | None,
+                    topics_file: str | None, max_gap: float, stamp: str, fmt: str | None,
                     pendulum_length: float | None) -> dict[str, Any]:
     """The values of :func:`fit_options` as keyword arguments of
-    :func:`~ilctool.workflows.fit.fit_log` (all but ``outputs``)."""
+    :func:`~ilctool.workflows.fit.fit_log` (all but ``outputs``); ``--settle`` and
+    ``--circles`` not given (``None``) are the topic map's defaults, else :data:`FIT_LAPS`."""
     if not (math.isfinite(max_gap) and max_gap > 0):
         raise SegmentationError(f"--max-gap must be a positive number of seconds, got {max_gap}")
+    tmap = topic_map_from_options(preset_name, topics_file)
+    settle, circles, _ = resolve_laps(tmap, FIT_LAPS, settle=settle, circles=circles)
     return {"order": order, "circles": circles, "settle": settle, "window": parse_window(window),
-            "topic_map": topic_map_from_options(preset_name, topics_file),
+            "topic_map": tmap,
             "iteration": iteration, "max_gap_s": max_gap, "stamp": stamp, "fmt": fmt,
             "pendulum_length_m": pendulum_length}
 
@@ -246,24 +301,29 @@ def fit_from_options(log_path: str, outputs: tuple[str, ...], **fit_opts: Any) -
     return fit_log(log_path, outputs=outputs, **fit_log_options(**fit_opts))
 
 
-def stack_read_options(*, circles: int | str | None, settle: int, window: str | None,
+def stack_read_options(*, circles: int | str | None, settle: int | None, window: str | None,
                        preset_name: str | None, topics_file: str | None, stamp: str = "header",
-                       fmt: str | None = None, settle_time: float = 0.0) -> dict[str, Any]:
+                       fmt: str | None = None, settle_time: float | None = None,
+                       builtin: LapDefaults = FIT_LAPS) -> dict[str, Any]:
     """Keyword arguments of :func:`ilctool.workflows.stack.read_flight` from the fit options
     (setpoint-offset commands: ``update`` with such a model, ``identify --method reference``,
-    ``predict``)."""
-    return {"topic_map": topic_map_from_options(preset_name, topics_file), "stamp": stamp,
-            "fmt": fmt, "settle": settle,
+    ``predict``); options not given (``None``) are the topic map's defaults, else
+    ``builtin``'s (:func:`resolve_laps`)."""
+    tmap = topic_map_from_options(preset_name, topics_file)
+    settle, circles, settle_s = resolve_laps(tmap, builtin, settle=settle, circles=circles,
+                                             settle_time=settle_time)
+    return {"topic_map": tmap, "stamp": stamp, "fmt": fmt, "settle": settle,
             "circles": None if circles in (None, "all") else int(circles),
-            "window": parse_window(window), "settle_s": settle_time}
+            "window": parse_window(window), "settle_s": settle_s}
 
 
 #: ``--settle-time`` of the setpoint-offset commands (``identify --method reference``,
 #: ``predict``, ``update`` with a setpoint-offset model).
 settle_time_option = click.option(
-    "--settle-time", type=click.FloatRange(min=0.0), default=0.0, show_default=True,
+    "--settle-time", type=click.FloatRange(min=0.0), default=None,
+    show_default=lap_default_text("settle_time_s", FIT_LAPS.settle_time_s),
     help="Seconds after the path begins before the first lap (the entry transient of a "
-         "vehicle stepping onto its path from a hover; NanoBench: 2).")
+         "vehicle stepping onto its path from a hover).")
 
 
 frame_option = click.option(

@@ -7,7 +7,14 @@ from typing import Any
 
 import click
 
-from ilctool.cli.options import frame_option, settle_time_option, stack_read_options
+from ilctool.cli.options import (
+    PREDICT_LAPS,
+    CircleCount,
+    frame_option,
+    lap_default_text,
+    settle_time_option,
+    stack_read_options,
+)
 
 __all__ = ["command"]
 
@@ -18,9 +25,11 @@ __all__ = ["command"]
               required=True, help="Setpoint-offset model (identify --method reference).")
 @click.option("--speed", type=float, default=None,
               help="Named path (circle, figure8, lissajous): mean speed, m/s (default 1).")
-@click.option("--circles", type=click.IntRange(min=1), default=None,
-              help="LOG: use the last M complete laps (default all after --settle).")
-@click.option("--settle", type=click.IntRange(min=0), default=1, show_default=True,
+@click.option("--circles", type=CircleCount(), default=None,
+              show_default=lap_default_text("circles", PREDICT_LAPS.circles),
+              help="LOG: use the last M complete laps; 'all': every one after --settle.")
+@click.option("--settle", type=click.IntRange(min=0), default=None,
+              show_default=lap_default_text("settle", PREDICT_LAPS.settle),
               help="LOG: complete laps skipped at the start.")
 @click.option("--window", metavar="T0:T1", default=None, help="LOG: laps inside T0..T1 s.")
 @click.option("--preset", "preset_name", default=None, help="LOG: topic preset.")
@@ -56,7 +65,8 @@ def command(target: str, model_path: str, speed: float | None, frame: str,
 
         raise MismatchError(f"{Path(model_path).name}: not a setpoint-offset model (inputs "
                             f"{', '.join(model.inputs)})")
-    path, flight = load_path(target, speed_m_s=speed, read_options=stack_read_options(**read))
+    path, flight = load_path(target, speed_m_s=speed, read_options=stack_read_options(
+        **read, builtin=PREDICT_LAPS))
     pred = predict(model, path, flight)  # type: ignore[arg-type]
     rms = lambda x: np.sqrt(np.mean(np.asarray(x) ** 2, axis=0))  # noqa: E731
     click.echo(f"path: period {path.period_s:.4g} s, {path.order} harmonics; frame {frame}")

@@ -66,6 +66,7 @@ __all__ = [
     "Segmentation",
     "Plan",
     "plan_circles",
+    "short_flight_hint",
     "check_stamps",
     "check_finite",
     "check_gaps",
@@ -448,7 +449,7 @@ def select_circles(
         total = f"{len(seg.circles)} complete{label}"
         if len(seg.circles) != table.count:
             total += f", {table.count} in the log"
-        hint = _short_hint(len(seg.circles), want, circles == ALL)
+        hint = short_flight_hint(len(seg.circles), want, circles == ALL)
         raise SegmentationError(
             f"only {len(usable)} complete circle(s){label} after skipping {settle} settling "
             f"circle(s) ({total}); asked for {circles}{hint}"
@@ -459,13 +460,14 @@ def select_circles(
                      float(table.bounds[chosen[-1] + 1]), seg.iteration, skipped)
 
 
-def _short_hint(have: int, want: int, every: bool) -> str:
-    """What a flight with ``have`` complete circles can be fitted with (``--settle``/``--circles``;
-    ``every``: ``--circles all`` was asked)."""
+def short_flight_hint(have: int, want: int, every: bool, unit: str = "circle") -> str:
+    """What a flight with ``have`` complete circles (laps: ``unit``) can be fitted with: the
+    ``--settle``/``--circles`` flags that work (``want``: circles asked for; ``every``:
+    ``--circles all`` was asked), as the tail of a one-line error."""
     if have == 0:
-        return ": the flight has no complete circle"
+        return f": the flight has no complete {unit}"
     if every:
-        return (f"; the flight has {have} complete circle(s): use --settle N --circles all with "
+        return (f"; the flight has {have} complete {unit}(s): use --settle N --circles all with "
                 f"N <= {have - 1} (--settle 0 keeps all {have})")
     ways = []
     if have >= want:
@@ -474,8 +476,8 @@ def _short_hint(have: int, want: int, every: bool) -> str:
         ways.append(f"--settle 0 --circles {have}")
         if have > 1:
             ways.append(f"--settle 1 --circles {have - 1}")
-    ways.append("--circles all (every complete circle after --settle)")
-    return f"; the flight has {have} complete circle(s): use " + ", or ".join(ways)
+    ways.append(f"--settle 0 --circles all (every complete {unit})")
+    return f"; the flight has {have} complete {unit}(s): use " + ", or ".join(ways)
 
 
 # ------------------------------------------------------------------------------------------

@@ -67,6 +67,20 @@ is filled)::
 The reader then presents one topic per role, named after the role (:data:`TABLE_TOPICS`).
 Shipped maps live in ``ilctool/io/maps/`` (:data:`MAP_FILES`) and are presets too
 (``--preset nanobench``: the NanoBench Crazyflie dataset).
+
+Lap defaults
+------------
+A map (a table map or a topic map) may say how the laps of its logs are chosen when the
+command line does not (:class:`LapDefaults`): real flights hold 2-5 laps and enter their path
+from a hover, where the built-in ``--settle 2 --circles 3`` expects a simulator's 5::
+
+    [defaults]
+    settle = 0            # --settle: complete laps skipped after the start
+    circles = "all"       # --circles: laps used (a positive integer or "all")
+    settle_time = 2.0     # --settle-time: s after the path begins before the first lap
+
+An option given on the command line always wins; then the map's value; then the command's
+built-in default.
 """
 
 from __future__ import annotations
@@ -80,8 +94,8 @@ from typing import Any
 
 from ilctool.errors import TopicError
 
-__all__ = ["RoleSpec", "TableSpec", "TopicMap", "PRESETS", "ROLES", "TIME_UNITS", "MAP_FILES",
-           "TABLE_PRESETS", "PRESET_NAMES",
+__all__ = ["RoleSpec", "TableSpec", "TopicMap", "LapDefaults", "PRESETS", "ROLES", "TIME_UNITS",
+           "MAP_FILES", "TABLE_PRESETS", "PRESET_NAMES",
            "MAPS_DIR", "preset", "load_topic_map", "resolve_topic_map"]
 
 #: Role names in the order they are read.
@@ -166,8 +180,76 @@ class TableSpec:
 
 
 @dataclass(frozen=True)
+class LapDefaults:
+    """How the laps of a map's logs are chosen unless the command line says (``[defaults]``).
+
+    Attributes
+    ----------
+    settle : int or None
+        ``--settle``: complete laps skipped after the start (``None``: the command's own).
+    circles : int, "all" or None
+        ``--circles``: the last M complete laps, or every one after ``settle``.
+    settle_time_s : float or None
+        ``--settle-time``: seconds after the path begins before the first lap, s.
+    """
+
+    settle: int | None = None
+    circles: int | str | None = None
+    settle_time_s: float | None = None
+
+    def describe(self) -> str:
+        """The values set, as command-line flags (``"--settle 0 --circles all"``)."""
+        parts = []
+        if self.settle is not None:
+            parts.append(f"--settle {self.settle}")
+        if self.circles is not None:
+            parts.append(f"--circles {self.circles}")
+        if self.settle_time_s is not None:
+            parts.append(f"--settle-time {self.settle_time_s:g}")
+        return " ".join(parts)
+
+
+#: Keys of a ``[defaults]`` table -> LapDefaults field.
+_DEFAULT_KEYS: Mapping[str, str] = {"settle": "settle", "circles": "circles",
+                                    "settle_time": "settle_time_s"}
+
+
+def _lap_defaults(name: str, entry: Any) -> LapDefaults:
+    """The ``[defaults]`` table of map ``name`` (module docstring), checked."""
+    if not isinstance(entry, dict):
+        raise TopicError(f"{name}: [defaults] must be a table with keys "
+                         f"{', '.join(_DEFAULT_KEYS)}")
+    bad = [k for k in entry if k not in _DEFAULT_KEYS]
+    if bad:
+        raise TopicError(f"{name}: [defaults] has unknown key(s) {', '.join(bad)}; keys: "
+                         f"{', '.join(_DEFAULT_KEYS)}")
+    settle = entry.get("settle")
+    if settle is not None and (isinstance(settle, bool) or not isinstance(settle, int)
+                               or not 0 <= settle <= 1_000_000):
+        raise TopicError(f"{name}: [defaults] settle must be an integer >= 0, got {settle!r}")
+    circles = entry.get("circles")
+    if circles is not None and circles != "all" and (
+            isinstance(circles, bool) or not isinstance(circles, int)
+            or not 1 <= circles <= 1_000_000):
+        raise TopicError(f"{name}: [defaults] circles must be a positive integer or \"all\", "
+                         f"got {circles!r}")
+    settle_time = entry.get("settle_time")
+    if settle_time is not None and (
+            isinstance(settle_time, bool) or not isinstance(settle_time, int | float)
+            or not 0.0 <= float(settle_time) <= 1e6):
+        raise TopicError(f"{name}: [defaults] settle_time must be a number of seconds >= 0, "
+                         f"got {settle_time!r}")
+    return LapDefaults(settle, circles,
+                       None if settle_time is None else float(settle_time))
+
+
+@dataclass(frozen=True)
 class TopicMap:
-    """Topics per role (see the module docstring). Defaults: the simulator's topics."""
+    """Topics per role (see the module docstring). Defaults: the simulator's topics.
+
+    ``defaults`` (:class:`LapDefaults`): how the laps of the map's logs are chosen when the
+    command line does not say (a map's ``[defaults]`` table; ``--preset nanobench``'s).
+    """
 
     measured: RoleSpec = field(default_factory=lambda: RoleSpec(("/vehicle/pose",)))
     reference: RoleSpec = field(default_factory=lambda: RoleSpec(("/vehicle/reference",)))
@@ -177,6 +259,7 @@ class TopicMap:
         default_factory=lambda: RoleSpec(("/ilc/iteration",), ("data",)))
     name: str = "ilctool"
     table: TableSpec | None = None
+    defaults: LapDefaults = field(default_factory=LapDefaults)
 
     def __post_init__(self) -> None:
         for role in ROLES:
@@ -280,12 +363,14 @@ def load_topic_map(path: Path | str, base: TopicMap | None = None) -> TopicMap:
         raise TopicError(f"{p.name}: topic map file not found")
     doc = loads_toml(read_bounded(p, "topic map", MAX_TOML_BYTES, TopicError), p.name,
                      "topic map", TopicError)
-    unknown = [k for k in doc if k not in ROLES and k not in ("preset", "table")]
+    unknown = [k for k in doc if k not in ROLES and k not in ("preset", "table", "defaults")]
     if unknown:
         raise TopicError(f"{p.name}: unknown key(s) {', '.join(unknown)}; "
-                         f"roles: {', '.join(ROLES)} (and 'preset', 'table')")
+                         f"roles: {', '.join(ROLES)} (and 'preset', 'table', 'defaults')")
+    defaults = _lap_defaults(p.name, doc["defaults"]) if "defaults" in doc else None
     if "table" in doc:
-        return _table_map(p.name, doc)
+        table_map = _table_map(p.name, doc)
+        return table_map if defaults is None else replace(table_map, defaults=defaults)
     if "preset" in doc:
         if not isinstance(doc["preset"], str):
             raise TopicError(f"{p.name}: preset must be a string")
@@ -293,6 +378,8 @@ def load_topic_map(path: Path | str, base: TopicMap | None = None) -> TopicMap:
     else:
         tmap = base or TopicMap()
     changes: dict[str, Any] = {"name": f"{tmap.name}+{p.name}"}
+    if defaults is not None:
+        changes["defaults"] = defaults
     for role in ROLES:
         if role not in doc:
             continue

@@ -108,21 +108,25 @@ class Flight:
 
 def _choose_laps(path: PeriodicPath, settle: int, circles: int | None,
                  window: tuple[float, float] | None, name: str) -> tuple[int, ...]:
+    from ilctool.core.segmentation import short_flight_hint
     from ilctool.errors import SegmentationError
 
     if window is not None:
         laps = tuple(k for k in range(path.laps)
                      if path.span(k)[0] >= window[0] and path.span(k)[1] <= window[1])
-    else:
-        laps = tuple(range(settle, path.laps))
-        if circles is not None:
-            laps = laps[-circles:]
-    if not laps:
-        raise SegmentationError(f"{name}: no complete lap of the {path.period_s:.4g} s path "
-                                f"left ({path.laps} laps, settle {settle}"
-                                + (f", window {window[0]:g}:{window[1]:g} s" if window else "")
-                                + ")")
-    return laps
+        if not laps:
+            raise SegmentationError(f"{name}: no complete lap of the {path.period_s:.4g} s path "
+                                    f"inside the window {window[0]:g}:{window[1]:g} s "
+                                    f"({path.laps} laps in the log)")
+        return laps
+    laps = tuple(range(settle, path.laps))
+    if not laps or (circles is not None and len(laps) < circles):
+        hint = short_flight_hint(path.laps, circles or 1, circles is None, unit="lap")
+        asked = "" if circles is None else f"; asked for {circles}"
+        raise SegmentationError(f"{name}: only {len(laps)} complete lap(s) of the "
+                                f"{path.period_s:.4g} s path after skipping {settle} settling "
+                                f"lap(s){asked}{hint}")
+    return laps if circles is None else laps[-circles:]
 
 
 def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = None,
