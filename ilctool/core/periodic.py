@@ -36,7 +36,14 @@ The steps
 5. *On-path interval, second pass.* The samples within :attr:`PeriodicOptions.tol_rel` of the
    extent of the closed curve the model traces (distance to the curve as a point set, so
    timing wander does not matter) and loosely near it at their own phase; steps 4 and 5 run
-   three times; the interval is then extended over the samples on the model at their phase.
+   three times.
+   *Steady ends:* an approach (or run-off) flown along the path but not at its speed lies on
+   the curve behind its phase; the run of samples that starts (ends) the interval and stands
+   out of the reference's own scatter about the model at its phase (a running median above
+   five times the median over the laps) is left out, the period refined on what is left. The
+   interval is then extended over the samples on the model at their phase, and the **path
+   model is fitted to the complete laps only** (the shape every user of it sees: the phase
+   alignment to a nominal path, the path frame, the lap table).
 6. *Laps and phase.* :math:`\theta(t) = 2\pi (t - t_0)/T` with :math:`t_0 = t_{start}` the start
    of the first complete lap; lap ``k`` spans :math:`t_0 + kT \le t < t_0 + (k+1)T`; only laps
    that end by ``t_end`` (plus half a sample) count. :func:`align_phase` moves :math:`t_0` so
@@ -377,6 +384,71 @@ def _model_order(n_on: int, period: float, span: float, cap: int) -> int:
     return int(max(1, min(cap, per_lap // 4)))
 
 
+def _lap_model(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: float, period: float,
+               order: int, dt: float) -> tuple[PathModel, float, np.ndarray]:
+    """The path model fitted to the reference over the complete laps of ``[t_start, t_end]``
+    (phase ``2 pi (t - t_start)/T``), its residual sum of squares (m^2) and the samples used
+    (bool mask); every sample of the interval when it holds no complete lap."""
+    bounds = _laps(t_start, t_end + 0.5 * dt, period, t_start)
+    if bounds.size >= 2:
+        lap = (t >= bounds[0] - 1e-9) & (t < bounds[-1] - 1e-9)
+    else:
+        lap = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
+    model, rss = fit_path_model(t[lap], xyz[lap], t_start, period, order)
+    return model, rss, lap
+
+
+def _leading_run(mask: np.ndarray, limit: int) -> int:
+    """Length of the run of True that starts ``mask``, at most ``limit``."""
+    head = np.asarray(mask[:max(limit, 0)], dtype=bool)
+    return int(head.size if head.all() else np.argmin(head))
+
+
+def _steady_interval(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: float,
+                     period: float, order: int, tol_abs: float,
+                     dt: float) -> tuple[float, float, float]:
+    r"""``(t_start, t_end, period)`` without the ends of the on-path interval that are flown
+    along the path but not at its speed.
+
+    An approach that speeds up along the path (the bundled quad's) lies on the closed curve
+    but behind its phase, by up to the loose phase tolerance of the on-curve pass; fitted as
+    if it were a lap it bends the path model (harmonics of several cm) and the period. Here
+    the model is fitted to the complete laps, and within half a period of either end of the
+    interval the run of samples that starts (ends) it and whose distance from the model at
+    their phase, as a running median over :math:`\min(0.5\,\mathrm{s}, T/8)` (a real
+    setpoint's timing wanders from sample to sample; an approach's lag does not), exceeds
+    five times the median distance over the laps (at least ``tol_abs``: what stands out of
+    the reference's own scatter) is left out; three times, the period refined on what is
+    left each time.
+    """
+    from scipy.ndimage import median_filter
+
+    first, last = t_start, t_end
+    on = (t >= first - 1e-9) & (t <= last + 1e-9)
+    inside = np.flatnonzero(on)
+    width = max(int(round(min(0.5, period / 8) / max(dt, 1e-12))), 1) | 1
+    for _ in range(3):
+        steady = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
+        period = refine_period(t[steady], xyz[steady], period, order, 0.002, 5)
+        model, _, lap = _lap_model(t, xyz, t_start, t_end, period, order, dt)
+        res = np.linalg.norm(xyz[inside] - model.position(2 * np.pi * (t[inside] - t_start)
+                                                          / period), axis=1)
+        thr = max(5.0 * float(np.median(res[lap[inside]])), tol_abs)
+        off = median_filter(res, size=width, mode="nearest") > thr
+        # only the stretch that starts (ends) the interval: a glitch inside stays a lap's
+        half = int(np.searchsorted(t[inside], first + 0.5 * period))
+        back = inside.size - int(np.searchsorted(t[inside], last - 0.5 * period))
+        i0 = _leading_run(off, half)
+        i1 = inside.size - 1 - _leading_run(off[::-1], back)
+        if i1 <= i0 or t[inside[i1]] - t[inside[i0]] < 1.5 * period:
+            break  # not a lap and a half left: keep the interval as the on-curve pass found it
+        new_start, new_end = float(t[inside[i0]]), float(t[inside[i1]])
+        if new_start == t_start and new_end == t_end:
+            break
+        t_start, t_end = new_start, new_end
+    return t_start, t_end, period
+
+
 def detect_periodic(reference: Track, options: PeriodicOptions | None = None) -> PeriodicPath:
     """On-path interval, period, complete laps and phase of a periodic reference.
 
@@ -457,41 +529,41 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
             raise SegmentationError(
                 f"no periodic reference: {name} stays within {tol:.3g} m of the closed path "
                 f"it traces for only {max(t_end - t_start, 0):.3g} s (period {period:.4g} s)")
-    # Snap the interval to the raw samples inside it; the final model leaves out what is
-    # far from the path at its phase, as above.
+    # Snap the interval to the raw samples inside it.
     on = (t_raw >= t_start - 1e-9) & (t_raw <= t_end + 1e-9)
     t_start, t_end = float(t_raw[on][0]), float(t_raw[on][-1])
     order = _model_order(int(np.count_nonzero(on)), period, t_end - t_start, opts.model_order)
-    model, _ = fit_path_model(t_raw[on], xyz_raw[on], t_start, period, order)
-    res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
-                         axis=1)
-    keep = on & (res <= max(5.0 * float(np.median(res[on])), opts.tol_abs_m))
-    model, rss = fit_path_model(t_raw[keep], xyz_raw[keep], t_start, period, order)
+    dt_raw = float(np.median(np.diff(t_raw)))
+    # Leave out the ends flown along the path but not at its speed (an approach that speeds
+    # up along it lies on the curve, off its phase), then fit the model on the laps alone.
+    t_start, t_end, period = _steady_interval(t_raw, xyz_raw, t_start, t_end, period, order,
+                                              opts.tol_abs_m, dt_raw)
+    model, _, lap = _lap_model(t_raw, xyz_raw, t_start, t_end, period, order, dt_raw)
     # Extend the interval outwards over samples that lie on the model at their own phase:
     # the still test keeps ~tol/speed out at either end, but a hover on the path's first
     # point is not on the path a moment earlier (nor the exit a moment after its end).
     res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
                          axis=1)
-    thr = min(max(5.0 * float(np.median(res[keep])), opts.tol_abs_m), tol)
-    idx = np.flatnonzero(on)
+    thr = min(max(5.0 * float(np.median(res[lap])), opts.tol_abs_m), tol)
+    idx = np.flatnonzero((t_raw >= t_start - 1e-9) & (t_raw <= t_end + 1e-9))
     i0, i1 = int(idx[0]), int(idx[-1])
     while i0 > 0 and res[i0 - 1] <= thr and t_start - t_raw[i0 - 1] <= 0.1 * period:
         i0 -= 1
     while i1 < t_raw.size - 1 and res[i1 + 1] <= thr and t_raw[i1 + 1] - t_end <= 0.1 * period:
         i1 += 1
-    new_start = float(t_raw[i0])
-    model = model.shifted(-2 * np.pi * (new_start - t_start) / period)
-    t_start, t_end = new_start, float(t_raw[i1])
-    dt_raw = float(np.median(np.diff(t_raw)))
+    t_start, t_end = float(t_raw[i0]), float(t_raw[i1])
     bounds = _laps(t_start, t_end + 0.5 * dt_raw, period, t_start)
     if bounds.size - 1 < opts.min_laps:
         raise SegmentationError(
             f"no periodic reference: {name} holds {max(bounds.size - 1, 0)} complete lap(s) "
             f"of {period:.4g} s on the path ({t_start:.3f}..{t_end:.3f} s); "
             f"need {opts.min_laps}")
+    # The path model of the complete laps only, in their phase (what every user of it sees:
+    # the phase alignment to a nominal path, the path frame, the lap table).
+    model, rss, lap = _lap_model(t_raw, xyz_raw, t_start, t_end, period, order, dt_raw)
     return PeriodicPath(
         name=name, period_s=period, t0_s=t_start, t_start=t_start, t_end=t_end,
-        bounds=bounds, model=model, residual_rms=float(np.sqrt(rss / max(keep.sum(), 1))),
+        bounds=bounds, model=model, residual_rms=float(np.sqrt(rss / max(lap.sum(), 1))),
         drift_m=_drift(g, period)[0], extent_m=extent, tolerance_m=tol, coarse_period_s=period0,
         sample_interval_s=dt_raw)
 
@@ -505,7 +577,7 @@ def periodic_from_circle(reference: Track, circle: Circle, order: int = 24) -> P
     period is the circle's ``2 pi / |Omega|`` (its phase fitted linearly in time), the phase
     origin the start of the on-circle interval, laps ``t_start + k T``; the path model is the
     Fourier series of order ``order`` (at most a quarter of the samples per lap) fitted to the
-    on-circle reference.
+    reference over the complete laps.
 
     Parameters
     ----------
@@ -532,11 +604,11 @@ def periodic_from_circle(reference: Track, circle: Circle, order: int = 24) -> P
             f"no periodic reference: {reference.name} holds no complete round of its "
             f"{period:.4g} s circle ({circle.t_start:.3f}..{circle.t_end:.3f} s)")
     n = _model_order(int(t_on.size), period, circle.t_end - circle.t_start, order)
-    model, rss = fit_path_model(t_on, xyz_on, circle.t_start, period, n)
+    model, rss, lap = _lap_model(t_on, xyz_on, circle.t_start, circle.t_end, period, n, dt)
     return PeriodicPath(
         name=reference.name, period_s=period, t0_s=circle.t_start, t_start=circle.t_start,
         t_end=circle.t_end, bounds=bounds, model=model,
-        residual_rms=float(np.sqrt(rss / t_on.size)), drift_m=np.zeros(3),
+        residual_rms=float(np.sqrt(rss / max(int(lap.sum()), 1))), drift_m=np.zeros(3),
         extent_m=_extent(xyz_on), tolerance_m=float(circle.tolerance_m),
         coarse_period_s=period, sample_interval_s=dt)
 

@@ -250,18 +250,12 @@ def nominal_of(flight: Flight, order: int = NOMINAL_ORDER) -> NominalPath:
 
 
 def _aligned(flight: Flight, flown: NominalPath) -> PeriodicPath:
-    """The flight's phase moved onto the phase of the path it flew (``flown``).
-
-    The shape aligned is the reference over the laps used (:func:`nominal_of`), not the
-    detection's path model, which may reach into an approach flown along the path at another
-    speed (the bundled quad's: harmonics 2-15 of 5-9 cm, the alignment 30 ms off).
-    """
-    from ilctool.core.period import PathModel
+    """The flight's phase moved onto the phase of the path it flew (``flown``): the
+    detection's path model (the reference over the complete laps,
+    :func:`~ilctool.core.periodic.detect_periodic`) aligned to it."""
     from ilctool.core.periodic import align_phase
 
-    own = nominal_of(flight)
-    laps_shape = replace(flight.path, model=PathModel(own.a0, own.a, own.b))
-    return align_phase(laps_shape, flown.evaluate)
+    return align_phase(flight.path, flown.evaluate)
 
 
 # --------------------------------------------------------------------------------------- fits
