@@ -85,9 +85,10 @@ Examples:
   ilctool fit flight.ulg --preset px4 --circles 5 --settle 1 -o fit.json
   ilctool fit run/ --window 30:45 --outputs u,v,w,p,q -o fit.json
   ilctool fit log.csv --topics my_topics.toml --iteration 2 -o fit.json
-  ilctool fit B2_circle_fast_rep3.csv --preset nanobench --settle 1 --circles all -o fit.json
+  ilctool fit B2_circle_fast_rep3.csv --preset nanobench -o fit.json
+  ilctool fit B2_circle_fast_rep3.csv --preset nanobench --settle 1 -o fit.json
   ilctool fit B3_figure8_fast_rep2.csv --preset nanobench --path periodic --frame inertial \\
-      --order auto --settle 0 --circles all -o fit.json
+      --order auto -o fit.json
 """,
 )
 @click.argument("log_path", metavar="LOG", type=InputPath("log"))

@@ -418,8 +418,8 @@ def _steady_interval(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: floa
     their phase, as a running median over :math:`\min(0.5\,\mathrm{s}, T/8)` (a real
     setpoint's timing wanders from sample to sample; an approach's lag does not), exceeds
     five times the median distance over the laps (at least ``tol_abs``: what stands out of
-    the reference's own scatter) is left out; three times, the period refined on what is
-    left each time.
+    the reference's own scatter) is left out (three times), and the period refined on what is
+    left.
     """
     from scipy.ndimage import median_filter
 
@@ -428,8 +428,6 @@ def _steady_interval(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: floa
     inside = np.flatnonzero(on)
     width = max(int(round(min(0.5, period / 8) / max(dt, 1e-12))), 1) | 1
     for _ in range(3):
-        steady = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
-        period = refine_period(t[steady], xyz[steady], period, order, 0.002, 5)
         model, _, lap = _lap_model(t, xyz, t_start, t_end, period, order, dt)
         res = np.linalg.norm(xyz[inside] - model.position(2 * np.pi * (t[inside] - t_start)
                                                           / period), axis=1)
@@ -446,6 +444,10 @@ def _steady_interval(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: floa
         if new_start == t_start and new_end == t_end:
             break
         t_start, t_end = new_start, new_end
+    if (t_start, t_end) != (first, last):
+        # the period of what is left (the approach's lag biased it)
+        steady = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
+        period = refine_period(t[steady], xyz[steady], period, order, 0.002, 5)
     return t_start, t_end, period
 
 

@@ -45,19 +45,19 @@ def test_an_approach_along_the_path_is_not_a_lap(name: str) -> None:
     path = PATHS[name]
     t, ref, period, t_a = _flight(path)
     p = detect_periodic(Track("reference", t, ref))
-    # measured: 1.2e-6 / 1.4e-6 / 3.5e-7 (5.4e-5 / 3.5e-5 / 7.1e-6 before)
+    # measured: 1.5e-6 / 1.3e-6 / 3.5e-7 (5.4e-5 / 3.5e-5 / 7.1e-6 before)
     assert p.period_s == pytest.approx(period, rel=1e-5)
     assert p.laps == LAPS
     # the path begins where the approach is on the path at its phase, late in the approach
-    # (measured 0.36, 0.33, 0.44 s before phase 0; 1.67, 1.63, 1.90 s before)
+    # (measured 0.44, 0.38, 0.46 s before phase 0; 1.67, 1.63, 1.90 s before)
     assert t_a - 0.6 < p.t_start < t_a
-    # the model is the path's closed form at the phase 2 pi (t - t0)/T: measured 0.13 / 0.10 /
-    # 0.07 mm (1.1 m / 0.53 m / 0.09 m before)
+    # the model is the path's closed form at the phase 2 pi (t - t0)/T: measured 0.28 / 0.17 /
+    # 0.09 mm (1.1 m / 0.53 m / 0.09 m before)
     th = 2 * np.pi * np.arange(720) / 720
     truth = path.position(th + 2 * np.pi * (p.t0_s - t_a) / period)
     assert np.max(np.linalg.norm(p.model.position(th) - truth, axis=1)) < 5e-4
     # aligned to the nominal path (the path itself), phase 0 is the simulator's: measured
-    # 0.02 ms (30 ms / 8 ms / 0.8 ms before)
+    # 0.03 / 0.02 / 0.01 ms (30 ms / 8 ms / 0.8 ms before)
     aligned = align_phase(p, path.position)
     offset = (aligned.t0_s - t_a + period / 2) % period - period / 2
     assert abs(offset) < 5e-4
