@@ -25,15 +25,23 @@ Beside every fixed gamma, ``auto`` (the ``kalman`` law, which also learns the er
 model's J_k from the flights) and ``auto, J as given`` (the same law with ``learn_model=False``:
 the model's J_k as they are).
 
-Two models on the rig: ``rig``, the 13-state model of the controller (what ``ilctool model``
+Three models on the rig: ``rig``, the 13-state model of the controller (what ``ilctool model``
 gives; the paper scenario's wind drag, pendulum length and rate lag leave its slowest mode
-contracting by 0.76 per iteration even at gamma = 1), and ``matched``, J_k at the operating
+contracting by 0.76 per iteration even at gamma = 1); ``matched``, J_k at the operating
 point identified by central differences on noise-free flights about the oracle's corrections
 (the best an identification can do), with which gamma = 1 is near the floor after three
 iterations (the rig is nonlinear: J at zero corrections differs by about 25 %) and noise is
-what is left. Scenarios with the matched model: a rig change (thrust gain x 0.9 from
-iteration 5) and a wrong model (J_1 turned by 70 degrees, so gamma = 1 diverges) learned
-with ``--on-divergence rollback``.
+what is left; and ``identified``, what a user gets from ``ilctool identify`` (perturbation
+flights with noise about the corrections of three iterations with the 13-state model; with
+standard errors of its entries, which the Kalman law takes into account).
+
+With the 13-state model the excess over the oracle is the transient of a model 25-75 % off a
+nonlinear rig, not noise: ``bound`` flies the corrections of learners that see no noise at
+all (gamma = 1; Broyden's exact secant update of the stacked map; Newton with J measured
+about every iterate, which takes 24 extra flights an iteration) with the noise, so their
+ratio is what no law learning from noisy flights can beat. Scenarios with the matched model:
+a rig change (thrust gain x 0.9 from iteration 5) and a wrong model (J_1 turned by 70
+degrees, so gamma = 1 diverges) learned with ``--on-divergence rollback``.
 
 Usage::
 
@@ -329,6 +337,116 @@ def wrong_model(model: HarmonicModel, paper: Scenario, seeds: Sequence[int],
     return out
 
 
+IDENTIFY_AFTER = 3
+IDENTIFY_SEED = 5000
+
+
+def identified_model(rig: ClosedLoopModel, scenario: Scenario, seed: int = IDENTIFY_SEED,
+                     after: int = IDENTIFY_AFTER) -> HarmonicModel:
+    """What a user does when the 13-state model converges slowly: learn ``after`` iterations
+    with it (gamma = 1, noisy flights), then identify J_0, J_1 about those corrections from
+    the perturbation flights of ``ilctool identify --fly-excitation`` (the ``separate``
+    design at its default amplitudes, ``alpha_dot`` declared without effect), every flight
+    with noise and turbulence; the model carries the standard errors of its entries."""
+    from ilctool.core.estimation import Experiment, estimate_jacobians
+    from ilctool.sim.excitation import excitation_set
+
+    prev: Corrections | None = None
+    for i in range(after):
+        fit = fly(scenario, prev, seed + 100 + i).fit
+        prev = monitored_update(fit, rig, prev, gamma=1.0,
+                                provenance={"previous": {"file": f"q{i}"}}).corrections
+    corrs = excitation_set(ORDER, {"alpha_dot": 0.0}, base=prev)
+    experiments = [Experiment(c, fly(scenario, c, seed + i).fit, f"excite_{i:02d}")
+                   for i, c in enumerate(corrs)]
+    return estimate_jacobians(experiments, ORDER, no_effect=("alpha_dot",)).to_model()
+
+
+def _stacked(c: Corrections) -> np.ndarray:
+    return np.concatenate([c.harmonic_vector(k) for k in range(ORDER + 1)])
+
+
+def _unstacked(v: np.ndarray, like: Corrections) -> Corrections:
+    m = like.n_inputs
+    return replace(like, r0=v[:m], s=v[m:2 * m][None], r=v[2 * m:3 * m][None])
+
+
+def _error(fit: FourierFit) -> np.ndarray:
+    return np.concatenate([fit.harmonic_error(k) for k in range(ORDER + 1)])
+
+
+def noise_free_learners(model: ClosedLoopModel, scenario: Scenario, iterations: int,
+                        step: float = 0.02) -> dict[str, list[Corrections]]:
+    """Corrections of learners that see no noise at all, iteration by iteration, on the
+    stacked map c -> e (every harmonic, the coupling between harmonics included):
+
+    - ``gamma 1``: the model as given;
+    - ``exact secants``: Broyden's update of the stacked J from every pair of flights (the
+      model as the start; exact, since the fits are noise-free), the most a learner can take
+      from the flights alone;
+    - ``exact local J``: Newton's step with J measured about every iterate by central
+      differences (24 extra flights per iteration: information a learning run does not have).
+    """
+    clean = scenario.without_noise()
+    zero = Corrections.zero(ORDER, model.omega, model.inputs)
+    from ilctool.core.learning import model_jacobians
+
+    Js = model_jacobians(model, ORDER)
+    J_model = np.zeros((sum(len(J) for J in Js), sum(J.shape[1] for J in Js)))
+    r = c_ = 0
+    for J in Js:
+        J_model[r:r + len(J), c_:c_ + J.shape[1]] = J
+        r, c_ = r + len(J), c_ + J.shape[1]
+
+    def err(v: np.ndarray) -> np.ndarray:
+        return _error(fly(clean, _unstacked(v, zero), 0).fit)
+
+    def local(v: np.ndarray) -> np.ndarray:
+        cols = []
+        for j in range(v.size):
+            d = np.zeros(v.size)
+            d[j] = step
+            cols.append((err(v + d) - err(v - d)) / (2 * step))
+        return np.column_stack(cols)
+
+    out: dict[str, list[Corrections]] = {}
+    for name in ("gamma 1", "exact secants", "exact local J"):
+        v = np.zeros(J_model.shape[1])
+        J = J_model.copy()
+        seq = [zero]
+        e = err(v)
+        for _ in range(iterations):
+            if name == "exact local J":
+                J = local(v)
+            dv = -np.linalg.pinv(J) @ e
+            v = v + dv
+            e_new = err(v)
+            if name == "exact secants":
+                J = J + np.outer(e_new - e - J @ dv, dv) / float(dv @ dv)
+            e = e_new
+            seq.append(replace(_unstacked(v, zero), iteration=len(seq)))
+        out[name] = seq
+    return out
+
+
+def bound_table(model: ClosedLoopModel, paper: Scenario, oracle: Corrections,
+                seeds: Sequence[int], iterations: int) -> dict[str, Any]:
+    """The noise-free learners' corrections flown with the noise (iteration i with seed
+    ``seed + i``, as every law), against the oracle: what no learning law that sees noise can
+    beat, in the issue's units."""
+    learners = noise_free_learners(model, paper, iterations)
+    orc = np.array([[fly(paper, oracle, s + i).repeatable for i in range(iterations + 1)]
+                    for s in seeds])
+    out: dict[str, Any] = {}
+    for name, seq in learners.items():
+        clean = np.array([fly(paper.without_noise(), c, 0).repeatable for c in seq])
+        rep = np.array([[fly(paper, c, s + i).repeatable for i, c in enumerate(seq)]
+                        for s in seeds])
+        out[name] = {"repeatable_ratio": float(rep[:, 3:].mean() / orc[:, 3:].mean()),
+                     "noise_free_over_floor": (clean / orc.mean()).round(2).tolist()}
+    return out
+
+
 # ----------------------------------------------------------------------------- the bundled quad
 
 QUAD_RADIUS_M = 1.0
@@ -444,7 +562,8 @@ def main() -> None:
           "12 seeds (a0 u v w, a1 u v w, b1 u v w):")
     for name, row in se.items():
         print(f"{name:>10}  mean {row['mean_ratio']:.2f}  {row['ratio']}")
-    for label, model in (("rig", rig), ("matched", matched)):
+    identified = identified_model(rig, paper)
+    for label, model in (("rig", rig), ("matched", matched), ("identified", identified)):
         table = law_table(model, paper, oracle, args.seeds, args.iterations)
         result[f"laws_{label}_model"] = table
         print(f"\n{label} model: iterations 3-{args.iterations}, {len(args.seeds)} seeds, "
@@ -458,6 +577,12 @@ def main() -> None:
         for name in ("gamma 1", "auto", "auto, J as given"):
             print(f"{name:>16}  per iteration / oracle: "
                   f"{(np.array(table[name]['repeatable_m']) / o).round(2).tolist()}")
+    bound = bound_table(rig, paper, oracle, args.seeds, args.iterations)
+    result["bound_rig_model"] = bound
+    print("\nrig model, learners that see no noise (their corrections flown with the noise): "
+          "ratio to the oracle, iterations 3-10, and the noise-free error over the floor")
+    for name, row in bound.items():
+        print(f"{name:>16}  {row['repeatable_ratio']:>10.3f}  {row['noise_free_over_floor']}")
     quad = quad_laws(args.seeds, args.iterations)
     result["quad"] = quad
     for label, table in quad.items():

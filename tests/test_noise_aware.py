@@ -18,6 +18,7 @@ import pytest
 from benchmarks.bench_learning_laws import (
     fly,
     fly_quad_once,
+    identified_model,
     learn,
     matched_model,
     oracle_corrections,
@@ -99,6 +100,32 @@ def test_auto_learns_the_error_of_the_13_state_model(rig):
     assert peak["auto"] < peak["as given"] < peak["g1"]
     assert rep["auto"] / rep_o < 1.65
     assert peak["auto"] / peak_o < 1.25
+
+
+def test_auto_with_an_identified_model_and_its_standard_errors(rig):
+    """The user's way out of the 13-state model's transient: a model identified about the
+    corrections of three iterations (``ilctool identify``'s perturbation flights, with noise),
+    whose entries carry standard errors that the Kalman law counts. Benchmark, 6 seeds: auto
+    1.14x the oracle (peak 1.01x), gamma 1 1.22x."""
+    paper, model, oracle, _ = rig
+    identified = identified_model(model, paper)
+    assert identified.J_se is not None and identified.J0_se is not None
+    assert float(np.max(identified.J_se)) > 0.0
+    rep, peak, first = {}, {}, {}
+    for name, law, g in (("auto", "kalman", 1.0), ("g1", "fixed", 1.0)):
+        runs = [learn(identified, lambda i: paper, s, 10, law=law, gamma=g) for s in SEEDS]
+        assert all(r.crashed_at is None for r in runs)
+        rep[name] = np.mean([r.rep()[3:] for r in runs])
+        peak[name] = np.mean([r.peaks()[3:] for r in runs])
+        first[name] = np.mean([r.rep()[1] for r in runs])
+    orc = [[fly(paper, oracle, s + i) for i in range(3, 11)] for s in SEEDS]
+    rep_o = np.mean([[f.repeatable for f in row] for row in orc])
+    peak_o = np.mean([[f.peak for f in row] for row in orc])
+    print({k: v / rep_o for k, v in rep.items()}, {k: v / peak_o for k, v in peak.items()})
+    assert rep["auto"] < rep["g1"]
+    assert rep["auto"] / rep_o < 1.25
+    assert peak["auto"] / peak_o <= 1.1
+    assert first["auto"] == pytest.approx(first["g1"], rel=1e-9)
 
 
 def test_rig_change_is_caught_and_followed(rig):
