@@ -160,6 +160,11 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @click.option("--fly-excitation", "fly_dir", type=click.Path(file_okay=False), default=None,
               help="First fly the excitation set with the simulator into this directory "
                    "(corrections files and logs), then identify from those logs.")
+@click.option("--about", "about_path", type=InputPath("file", dir_okay=False), default=None,
+              metavar="CORR.json",
+              help="--fly-excitation: perturb about these corrections (the operating point, "
+                   "e.g. the latest learned ones: J about them is what the next steps need); "
+                   "default zero corrections.")
 @click.option("--scenario", default="paper", show_default=True, metavar="NAME|FILE.toml",
               help="--fly-excitation: simulator scenario.")
 @click.option("--design", type=click.Choice(DESIGNS), default="separate", show_default=True,
@@ -189,7 +194,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
             input_kind: str, disturbance_order: int, prior_path: str | None,
             forgetting: float, reference_path: str | None, gamma: float, hold_phase: str,
             preset_name: str | None, topics_file: str | None, fly_dir: str | None,
-            scenario: str, design: str, amplitudes: tuple[str, ...], seed: int, fmt: str,
+            about_path: str | None, scenario: str, design: str, amplitudes: tuple[str, ...],
+            seed: int, fmt: str,
             frame: str, window: str | None, settle_time: float, harmonics: int, pool: str,
             force: bool) -> None:
     """Identify the closed loop's harmonic response J_k from flight logs and write a model
@@ -206,6 +212,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     \b
     Examples:
       ilctool identify --fly-excitation exc/ --scenario paper -o identified.json
+      ilctool identify --fly-excitation exc3/ --about corr3.json -o at3.json
       ilctool identify exc/excite_* -o id.json --reference-model model.json
       ilctool identify exc/*.mcap --corrections c1.json --corrections c2.json -o id.json
       ilctool identify base.mcap=zero pert.mcap=pert.json ... -o id.json
@@ -225,7 +232,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     check_gamma(gamma)
     check_outputs([output], force=force, inputs=[
         *(part for item in logs for part in item.split("=")), *corrections_paths, prior_path,
-        reference_path, topics_file, fly_dir])
+        reference_path, topics_file, fly_dir, about_path])
     if circles == "all" and method != "reference":
         raise click.BadParameter("'all' is for --method reference; give a number of circles",
                                  param_hint="--circles")
@@ -262,17 +269,24 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         if unknown:  # refused now rather than after flying the whole set
             raise click.BadParameter(f"unknown input(s) {', '.join(unknown)}; the rig's inputs "
                                      f"are {', '.join(INPUT_NAMES)}", param_hint="--no-effect")
-        say(f"flying the excitation set ({design}, order {order}) in {fly_dir} ...")
+        base = None
+        if about_path is not None:
+            from ilctool.io.files import read_corrections
+
+            base = read_corrections(about_path)
+        say(f"flying the excitation set ({design}, order {order}"
+            f"{'' if base is None else f', about {about_path}'}) in {fly_dir} ...")
         flights = fly_excitation(
-            fly_dir, order=order,
+            fly_dir, order=order, base=base,
             amplitudes={**_amplitudes(amplitudes), **{n: 0.0 for n in no_effect}}, design=design,
             scenario=scenario, circles=float(settle + n_circles), seed=seed, fmt=fmt,
             force=force, progress=lambda f: say(f"  flew {f.log.name}: "
                                                 f"{', '.join(f.perturbed) or 'baseline'}"))
         log_args += [str(f.log) for f in flights]
         corr_paths += [str(f.corrections) for f in flights]
-    elif amplitudes:
-        raise click.UsageError("--amplitude needs --fly-excitation")
+    elif amplitudes or about_path is not None:
+        raise click.UsageError(f"{'--amplitude' if amplitudes else '--about'} needs "
+                               "--fly-excitation")
     if not log_args:
         raise click.UsageError("give LOG files or --fly-excitation DIR")
     if method in ("rls", "broyden") and prior_path is None:

@@ -253,3 +253,54 @@ def test_one_log_with_several_iterations_gives_one_experiment_each(tmp_path):
         for name in ("r0", "r", "s"):
             np.testing.assert_allclose(getattr(e.corrections, name), getattr(c, name),
                                        atol=1e-9)
+
+
+def test_fly_excitation_about_the_operating_point(capsys, tmp_path):
+    """``--about CORR``: the excitation set is flown about given corrections, and the model is
+    J there, which a nonlinear rig needs (the paper scenario without its noise; the corrections
+    near the converged ones). Checked against central differences of in-memory flights about
+    the same corrections (benchmarks/bench_learning_laws.py's ``matched_model``)."""
+    import re
+    from importlib import resources
+
+    from benchmarks.bench_learning_laws import matched_model
+    from ilctool.core.types import Corrections
+    from ilctool.model.rig import INPUT_NAMES, RigParameters
+    from ilctool.sim.run import controller_model
+    from ilctool.sim.scenarios import load_scenario
+
+    paper = resources.files("ilctool.sim").joinpath("scenarios", "paper.toml").read_text()
+    clean = tmp_path / "clean.toml"
+    clean.write_text(re.sub(r"\n\[noise\].*", "\n", paper, flags=re.S))
+    omega = RigParameters().omega
+    base = Corrections(iteration=3, order=1, omega=omega, inputs=INPUT_NAMES,
+                       r0=np.array([-0.33, 0.83, -1.06, 0.0]),
+                       r=np.array([[3.29, -2.04, -0.73, 0.0]]),
+                       s=np.array([[-0.25, 0.54, -2.32, 0.0]]), gamma=1.0, method="pinv")
+    files.write_corrections(tmp_path / "base.json", base)
+    code, _, err = run(capsys, "identify", "--fly-excitation", str(tmp_path / "exc"), "--about",
+                       str(tmp_path / "base.json"), "--scenario", str(clean), "--circles", "2",
+                       "--settle", "2", "-o", str(tmp_path / "at.json"))
+    assert code == 0, err
+    flown = [files.read_corrections(p) for p in sorted((tmp_path / "exc").glob("excite_*.json"))]
+    assert len(flown) == 1 + 3 * 3                  # baseline + r0, r_1, s_1 of a, mu_dot, nu_dot
+    for name in ("r0", "r", "s"):
+        np.testing.assert_array_equal(getattr(flown[0], name), getattr(base, name))
+    for c in flown[1:]:                             # one coefficient perturbed each
+        d = np.concatenate([(getattr(c, n) - getattr(base, n)).ravel() for n in ("r0", "r", "s")])
+        assert np.count_nonzero(np.abs(d) > 1e-12) == 1
+    model = files.read_model(tmp_path / "at.json")
+    scenario = load_scenario(clean)
+    rig = controller_model(RigParameters())
+    at_base = matched_model(rig, scenario, base)
+    at_zero = matched_model(rig, scenario, Corrections.zero(1, omega, INPUT_NAMES))
+    for mine, there, zero in ((model.J0, at_base.J0, at_zero.J0),
+                              (model.J[0], at_base.J[0], at_zero.J[0])):
+        off = np.linalg.norm(mine - there) / np.linalg.norm(there)
+        # measured: 12 % and 7 % (the perturbations are 10-20x the central differences' steps)
+        # where J about zero corrections is 27 % and 52 % away
+        assert off < 0.2
+        assert off < 0.6 * np.linalg.norm(zero - there) / np.linalg.norm(there)
+    code, _, err = run(capsys, "identify", "--about", str(tmp_path / "base.json"), "x.mcap",
+                       "-o", str(tmp_path / "n.json"))
+    assert code == 2 and "--about needs --fly-excitation" in err
