@@ -377,43 +377,60 @@ def _error(fit: FourierFit) -> np.ndarray:
 
 def noise_free_learners(model: ClosedLoopModel, scenario: Scenario, iterations: int,
                         step: float = 0.02) -> dict[str, list[Corrections]]:
-    """Corrections of learners that see no noise at all, iteration by iteration, on the
-    stacked map c -> e (every harmonic, the coupling between harmonics included):
+    r"""Corrections of learners that see no noise at all, iteration by iteration, on the
+    stacked map c -> e (every harmonic; J the model's, block-diagonal, to start):
 
     - ``gamma 1``: the model as given;
-    - ``exact secants``: Broyden's update of the stacked J from every pair of flights (the
-      model as the start; exact, since the fits are noise-free), the most a learner can take
-      from the flights alone;
+    - ``exact secants``: Broyden's update of the stacked J (the coupling between harmonics
+      learned too) from each pair of consecutive flights, exact since the fits are noise-free;
+    - ``exact secants, per harmonic``: the same per harmonic block (no coupling);
+    - ``exact multi-secant``: the least change of the model's J that explains every pair of
+      flights so far, :math:`J = J_m + (\Delta E - J_m \Delta C) \Delta C^+`;
     - ``exact local J``: Newton's step with J measured about every iterate by central
       differences (24 extra flights per iteration: information a learning run does not have).
+
+    The secant learners are what a learner can take from the flights alone, without noise.
     """
-    clean = scenario.without_noise()
-    zero = Corrections.zero(ORDER, model.omega, model.inputs)
+    from scipy.linalg import block_diag
+
     from ilctool.core.learning import model_jacobians
 
+    clean = scenario.without_noise()
+    zero = Corrections.zero(ORDER, model.omega, model.inputs)
     Js = model_jacobians(model, ORDER)
-    J_model = np.zeros((sum(len(J) for J in Js), sum(J.shape[1] for J in Js)))
-    r = c_ = 0
-    for J in Js:
-        J_model[r:r + len(J), c_:c_ + J.shape[1]] = J
-        r, c_ = r + len(J), c_ + J.shape[1]
+    J_model = block_diag(*Js)
+    rows = np.cumsum([0] + [len(J) for J in Js])
+    cols = np.cumsum([0] + [J.shape[1] for J in Js])
 
     def err(v: np.ndarray) -> np.ndarray:
         return _error(fly(clean, _unstacked(v, zero), 0).fit)
 
     def local(v: np.ndarray) -> np.ndarray:
-        cols = []
+        out = []
         for j in range(v.size):
             d = np.zeros(v.size)
             d[j] = step
-            cols.append((err(v + d) - err(v - d)) / (2 * step))
-        return np.column_stack(cols)
+            out.append((err(v + d) - err(v - d)) / (2 * step))
+        return np.column_stack(out)
 
-    out: dict[str, list[Corrections]] = {}
-    for name in ("gamma 1", "exact secants", "exact local J"):
+    def broyden(J: np.ndarray, dv: np.ndarray, de: np.ndarray, blocks: bool) -> np.ndarray:
+        J = J.copy()
+        if not blocks:
+            return J + np.outer(de - J @ dv, dv) / float(dv @ dv)
+        for r0, r1, c0, c1 in zip(rows[:-1], rows[1:], cols[:-1], cols[1:], strict=True):
+            d = dv[c0:c1]
+            if float(d @ d) > 0.0:
+                J[r0:r1, c0:c1] += np.outer(de[r0:r1] - J[r0:r1] @ dv, d) / float(d @ d)
+        return J
+
+    learners: dict[str, list[Corrections]] = {}
+    for name in ("gamma 1", "exact secants", "exact secants, per harmonic",
+                 "exact multi-secant", "exact local J"):
         v = np.zeros(J_model.shape[1])
         J = J_model.copy()
         seq = [zero]
+        dvs: list[np.ndarray] = []
+        des: list[np.ndarray] = []
         e = err(v)
         for _ in range(iterations):
             if name == "exact local J":
@@ -421,12 +438,19 @@ def noise_free_learners(model: ClosedLoopModel, scenario: Scenario, iterations: 
             dv = -np.linalg.pinv(J) @ e
             v = v + dv
             e_new = err(v)
+            dvs.append(dv)
+            des.append(e_new - e)
             if name == "exact secants":
-                J = J + np.outer(e_new - e - J @ dv, dv) / float(dv @ dv)
+                J = broyden(J, dv, e_new - e, blocks=False)
+            elif name == "exact secants, per harmonic":
+                J = broyden(J, dv, e_new - e, blocks=True)
+            elif name == "exact multi-secant":
+                C, E = np.column_stack(dvs), np.column_stack(des)
+                J = J_model + (E - J_model @ C) @ np.linalg.pinv(C)
             e = e_new
             seq.append(replace(_unstacked(v, zero), iteration=len(seq)))
-        out[name] = seq
-    return out
+        learners[name] = seq
+    return learners
 
 
 def bound_table(model: ClosedLoopModel, paper: Scenario, oracle: Corrections,
