@@ -258,6 +258,40 @@ def test_cli_auto_writes_a_filter_state_that_old_files_lack(chain, run_cli):
     assert files.read_corrections(d / "from_old.json").filter is not None
 
 
+def test_cli_a_new_model_restarts_the_learned_correction(chain, run_cli):
+    """Switching to another model in a chain (a model identified after a few iterations):
+    the learned correction of the old model's J is not applied to the new one."""
+    d, model, common = chain
+    other = random_model(np.random.default_rng(6), 5, 2, 3, omega=4.1)
+    files.write_model(d / "other.json", other)
+    res = run_cli("update", "--fit", str(d / "fit1.json"), "--model", str(d / "other.json"),
+                  "--gamma", "auto", "--previous", str(d / "corr2.json"), "-o",
+                  str(d / "new.json"))
+    assert res.returncode == 0, res.stderr
+    assert "note: the model differs from the one the Kalman law learned" in res.stderr
+    assert files.read_corrections(d / "new.json").monitor["model_changed"] is True
+    res = run_cli("update", "--fit", str(d / "fit1.json"), *common, "--previous",
+                  str(d / "corr2.json"), "-o", str(d / "same.json"))
+    assert res.returncode == 0 and "note:" not in res.stderr
+    assert "model_changed" not in files.read_corrections(d / "same.json").monitor
+
+
+def test_cli_a_filter_state_too_large_to_compute_with_is_one_line(chain, run_cli):
+    """A hostile or corrupted filter state (finite, but overflowing): a one-line error, no
+    numpy warning, no output file."""
+    d, model, common = chain
+    doc = json.loads((d / "corr2.json").read_text())
+    doc["filter"]["parameters"][1] = [1e308] * len(doc["filter"]["parameters"][1])
+    (d / "huge.json").write_text(json.dumps(doc))
+    res = run_cli("update", "--fit", str(d / "fit2.json"), *common, "--previous",
+                  str(d / "huge.json"), "-o", str(d / "out.json"))
+    assert res.returncode == 1
+    assert res.stderr.strip().splitlines() == [
+        "error: the update is not finite: the fit or the previous corrections' filter state "
+        "hold values too large to compute with"]
+    assert not (d / "out.json").exists()
+
+
 @pytest.mark.parametrize("where", ["chain", "history"])
 def test_cli_divergence_warns_and_rolls_back_to_the_best(chain, where, run_cli):
     d, model, common = chain

@@ -292,7 +292,8 @@ def law_options(func):
     """The learning law and the convergence monitor (``update`` and ``learn``)."""
     from ilctool.core.kalman import DEFAULT_PROCESS_NOISE
     from ilctool.core.learning import DEFAULT_GAMMA
-    from ilctool.core.monitor import DEFAULT_ALPHA, LAWS, ON_DIVERGENCE
+    from ilctool.core.monitor import DEFAULT_ALPHA, ON_DIVERGENCE
+    from ilctool.core.supervised import LAWS
 
     options = [
         click.option("--gamma", type=_Gamma(), default=DEFAULT_GAMMA, show_default=True,

@@ -87,6 +87,7 @@ __all__ = [
     "jacobian_basis",
     "measurement_covariance",
     "model_covariance",
+    "model_digest",
     "parameter_covariance",
     "predict",
     "predict_joint",
@@ -210,6 +211,26 @@ def model_covariance(J_se: np.ndarray, delta: np.ndarray) -> np.ndarray:
     se = np.asarray(J_se, dtype=float)
     d = np.asarray(delta, dtype=float)
     return np.diag((se**2) @ (d**2))
+
+
+def model_digest(jacobians: Sequence[np.ndarray], digits: int = 6) -> str:
+    r"""Fingerprint of the model whose error :math:`\theta` is learned: sha256 of every
+    ``J_k`` (shapes, and entries rounded to ``digits`` significant digits of the ``J_k``'s
+    largest entry, so the same model computed on another machine, equal to 1e-15 or so, gives
+    the same digest). A learned correction belongs to the model it was learned for: an update
+    with another model (a newly identified one) starts it again from zero."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for J in jacobians:
+        arr = np.asarray(J, dtype=float)
+        scale = float(np.max(np.abs(arr), initial=0.0))
+        q = np.zeros(arr.shape, dtype=np.int64) if scale == 0.0 or not np.isfinite(scale) \
+            else np.rint(arr / scale * 10.0**digits).astype(np.int64)
+        h.update(repr(arr.shape).encode())
+        h.update(f"{scale:.{digits - 1}e}".encode())
+        h.update(q.tobytes())
+    return h.hexdigest()
 
 
 def correct(prior: tuple[np.ndarray, np.ndarray] | None, y: np.ndarray, R: np.ndarray,

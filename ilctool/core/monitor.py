@@ -18,7 +18,7 @@ than both the predicted one and the error estimated for the flight before,
 model). An error that shrinks, only more slowly than predicted (a model that is somewhat off),
 is inconsistent but not diverged.
 
-What to do about it is decided here too, on plain values:
+What to do about it (:func:`ilctool.core.supervised.supervised_update` acts on it):
 
 * the Kalman law widens its prior after any inconsistency where the innovation contradicts it
   (:func:`~ilctool.core.kalman.inflate`; the step on those coefficients is then the
@@ -37,7 +37,7 @@ Pure decision logic: no files; the history of flown corrections is passed in as
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,21 +47,16 @@ from ilctool.core.types import Corrections
 
 __all__ = [
     "DEFAULT_ALPHA",
-    "DEFAULT_MODEL_DRIFT",
-    "DEFAULT_MODEL_UNCERTAINTY",
     "GROWTH_SIGMAS",
     "ON_DIVERGENCE",
     "ROLLBACK_STEP_FACTOR",
     "Assessment",
     "Candidate",
     "assess",
+    "candidate_from_record",
     "chi2_threshold",
     "choose_rollback",
-    "LAWS",
-    "SupervisedResult",
-    "candidate_from_record",
-    "prior_of",
-    "supervised_update",
+    "record_harmonics",
 ]
 
 #: False-alarm probability of the chi-square test per update.
@@ -71,17 +66,6 @@ ON_DIVERGENCE = ("warn", "rollback")
 #: How far (in units of the noise on the norm, sqrt(tr R)) the error must exceed the estimate of
 #: the flight before to count as grown.
 GROWTH_SIGMAS = 3.0
-#: Relative uncertainty assumed for every model's J_k entries (see :func:`supervised_update`):
-#: the simulated rig's J_1 differs from its 13-state model's by 25-75 % (wind drag, pendulum
-#: length, rate lag), and from one identified about another operating point by about 25 %.
-DEFAULT_MODEL_UNCERTAINTY = 0.25
-#: Drift per iteration of the error of the model's J_k that the learned correction follows,
-#: as a fraction of its prior standard deviation (the rig is nonlinear: J_k about the
-#: corrections being flown changes as they converge; on the bundled rig J_1 at zero
-#: corrections and at the converged ones differ by half). Measured on the bundled rig: 0.8
-#: (0.2 |J| with the default model uncertainty) better than 0 and 0.4 (and without the fresh
-#: term of ``model_uncertainty`` a seed in six diverged or crashed).
-DEFAULT_MODEL_DRIFT = 0.8
 #: Factor on the step scale after a rollback.
 ROLLBACK_STEP_FACTOR = 0.5
 
@@ -247,95 +231,13 @@ def choose_rollback(assessment: Assessment, current: Candidate,
     return best
 
 
-# ------------------------------------------------------------------ supervised (monitored) update
-
-#: Learning laws: ``fixed`` acts on the measured error with a fixed gamma (paper Eq. 25);
-#: ``kalman`` acts on the Kalman estimate of the repeatable error (``--gamma auto``).
-LAWS = ("fixed", "kalman")
-
-
-@dataclass(frozen=True, eq=False)
-class SupervisedResult:
-    """A monitored update.
-
-    Attributes
-    ----------
-    corrections : Corrections
-        What to write: a new step, or (``action == "rollback"``) the best corrections so far.
-    assessment : Assessment
-        The monitor's verdict on the flight the fit measured.
-    action : str
-        ``step`` (normal update), ``adapt`` (Kalman prior widened after an inconsistency) or
-        ``rollback``.
-    update : UpdateResult or None
-        The update law's record (None on a rollback).
-    rollback_to : Candidate or None
-    estimates : list of HarmonicEstimate
-        The filter's posterior per harmonic for the flown corrections.
-    """
-
-    corrections: Corrections
-    assessment: Assessment
-    action: str
-    update: Any
-    rollback_to: Candidate | None
-    estimates: list[Any]
-
-    def message(self) -> str | None:
-        """What the user should be told (None when the flight was as predicted)."""
-        text = self.assessment.message(self.corrections.iteration - 1)
-        if text is None:
-            return None
-        if self.action == "rollback" and self.rollback_to is not None:
-            ref = self.rollback_to.reference.get("file") or "corrections"
-            text += (f"; rolled back to {ref} (iteration {self.rollback_to.corrections.iteration},"
-                     f" measured {self.rollback_to.measured_norm:.4g} m), step scale now "
-                     f"{self.corrections.filter.step_scale if self.corrections.filter else 1:g}")
-        elif self.action == "adapt":
-            text += "; the Kalman estimate follows this measurement where it moved"
-        else:
-            text += ("; consider --on-divergence rollback or a smaller --gamma"
-                     if self.corrections.constraints.get("law") == "fixed" else "")
-        return text
-
-
-def _harmonics(pred: Any, order: int) -> list[np.ndarray]:
-    a0 = np.asarray(pred["a0"], dtype=float)
-    a = np.asarray(pred["a"], dtype=float).reshape(order, a0.size)
-    b = np.asarray(pred["b"], dtype=float).reshape(order, a0.size)
+def record_harmonics(record: Any, order: int) -> list[np.ndarray]:
+    """Per-harmonic vectors ``[a0, [a_1; b_1], ...]`` of a ``predicted`` or ``estimate``
+    record (``a0``, ``a``, ``b`` lists)."""
+    a0 = np.asarray(record["a0"], dtype=float)
+    a = np.asarray(record["a"], dtype=float).reshape(order, a0.size)
+    b = np.asarray(record["b"], dtype=float).reshape(order, a0.size)
     return [a0] + [np.concatenate([a[k], b[k]]) for k in range(order)]
-
-
-def _coefficients(vectors: Sequence[np.ndarray], outputs: Sequence[str]) -> dict[str, Any]:
-    p = len(outputs)
-    return {"outputs": list(outputs), "a0": np.asarray(vectors[0]).tolist(),
-            "a": [np.asarray(v)[:p].tolist() for v in vectors[1:]],
-            "b": [np.asarray(v)[p:].tolist() for v in vectors[1:]]}
-
-
-def prior_of(previous: Corrections | None, fit: Any,
-             process_noise: float) -> tuple[list[np.ndarray], list[np.ndarray]] | None:
-    """Predicted error per harmonic and its covariance from the flown corrections.
-
-    Files written without a filter state (older ones, or fixed-gamma updates before this
-    module) still carry ``predicted``; their covariance is taken as that of the new fit plus
-    the process noise (the prediction came from a measurement of the same rig).
-    """
-    from ilctool.core.kalman import measurement_covariance
-
-    if previous is None or not previous.predicted:
-        return None
-    pred = previous.predicted
-    if tuple(pred.get("outputs", ())) != tuple(fit.outputs) or len(pred["a"]) != fit.order:
-        return None
-    x = _harmonics(pred, fit.order)
-    if previous.filter is not None:
-        P = [np.asarray(c, dtype=float) for c in previous.filter.covariance]
-        if [c.shape for c in P] == [(v.size, v.size) for v in x]:
-            return x, P
-    P = [measurement_covariance(fit, k) + process_noise**2 * np.eye(v.size)
-         for k, v in enumerate(x)]
-    return x, P
 
 
 def candidate_from_record(flown: Corrections, record: Any,
@@ -345,7 +247,7 @@ def candidate_from_record(flown: Corrections, record: Any,
     try:
         est = record["estimate"]
         order = len(est["a"])
-        estimate = _harmonics(est, order)
+        estimate = record_harmonics(est, order)
         cov = [np.asarray(c, dtype=float) for c in record["estimate_covariance"]]
         norm = float(record["measured_norm"])
     except (KeyError, TypeError, ValueError):
@@ -355,303 +257,3 @@ def candidate_from_record(flown: Corrections, record: Any,
         return None
     return Candidate(corrections=flown, measured_norm=norm, estimate=estimate, covariance=cov,
                      reference=dict(reference))
-
-
-def _noise_pool(previous: Corrections | None) -> tuple[list[np.ndarray] | None, int]:
-    """The measurement covariance pooled over earlier flights (:func:`~ilctool.core.kalman.
-    pooled_covariance`), recorded by the update that wrote ``previous``, and how many flights
-    it holds; (None, 0) when there is none (first update, older files)."""
-    if previous is None:
-        return None, 0
-    noise = previous.monitor.get("noise")
-    if not isinstance(noise, Mapping):
-        return None, 0
-    try:
-        cov = [np.asarray(c, dtype=float) for c in noise["covariance"]]
-        flights = int(noise["flights"])
-    except (KeyError, TypeError, ValueError):
-        return None, 0
-    if flights < 1 or any(c.ndim != 2 or c.shape[0] != c.shape[1] or not np.all(np.isfinite(c))
-                          for c in cov):
-        return None, 0
-    return cov, flights
-
-
-def _entry_se(J: np.ndarray, J_se: np.ndarray | None, rho: float) -> np.ndarray:
-    """Standard error of each entry of J: the model's own and rho |J|, combined."""
-    var = (rho * np.asarray(J, dtype=float)) ** 2
-    if J_se is not None:
-        var = var + np.asarray(J_se, dtype=float) ** 2
-    return np.sqrt(var)
-
-
-def _block_diag(A: np.ndarray, B: np.ndarray) -> np.ndarray:
-    n, m = len(A), len(B)
-    out = np.zeros((n + m, n + m))
-    out[:n, :n] = A
-    out[n:, n:] = B
-    return out
-
-
-def _theta(e: Any) -> np.ndarray:
-    if e.parameters is None:
-        raise ValueError("estimate without model parameters")
-    return np.asarray(e.parameters, dtype=float)
-
-
-def _joint(e: Any) -> np.ndarray:
-    if e.joint_covariance is None:
-        raise ValueError("estimate without a joint covariance")
-    return np.asarray(e.joint_covariance, dtype=float)
-
-
-def _joint_prior(previous: Corrections | None, x_minus: Sequence[np.ndarray],
-                 P_minus: Sequence[np.ndarray], bases: Sequence[np.ndarray],
-                 theta_cov: Sequence[np.ndarray], pool_prev: Sequence[np.ndarray] | None,
-                 R: Sequence[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Prior ``(z, P_z)`` of the joint state per harmonic: the model correction and its
-    covariance from ``previous``'s filter when it carries them for this model's basis (the
-    error block replaced by ``P_minus``, already re-expressed for the pooled noise and
-    widened; the cross-covariance re-expressed alike), else zero with ``theta_cov``."""
-    from ilctool.core.kalman import MIN_SE
-
-    filt = previous.filter if previous is not None else None
-    out = []
-    for k, (x, P, B, T) in enumerate(zip(x_minus, P_minus, bases, theta_cov, strict=True)):
-        n, nt = len(x), len(B)
-        th, PJ = None, None
-        if filt is not None and filt.parameters is not None and filt.joint_covariance \
-                is not None and len(filt.parameters) == len(x_minus):
-            th, PJ = filt.parameters[k], filt.joint_covariance[k]
-        if th is None or PJ is None or th.shape != (nt,) or PJ.shape != (n + nt, n + nt):
-            out.append((np.concatenate([x, np.zeros(nt)]), _block_diag(P, T)))
-            continue
-        Pz = np.array(PJ, dtype=float)
-        if pool_prev is not None:
-            d = np.sqrt(np.maximum(np.diag(R[k]), MIN_SE**2)
-                        / np.maximum(np.diag(pool_prev[k]), MIN_SE**2))
-            Pz[:n, n:] *= d[:, None]
-            Pz[n:, :n] *= d[None, :]
-        Pz[:n, :n] = P
-        out.append((np.concatenate([x, th]), 0.5 * (Pz + Pz.T)))
-    return out
-
-
-def supervised_update(
-    fit: Any,
-    jacobians: Sequence[np.ndarray],
-    *,
-    inputs: Sequence[str],
-    omega: float,
-    previous: Corrections | None = None,
-    history: Sequence[Candidate] = (),
-    law: str = "fixed",
-    gamma: float = 1.0,
-    method: str = "pinv",
-    options: dict[str, Any] | None = None,
-    provenance: dict[str, Any] | None = None,
-    jacobian_se: Sequence[np.ndarray | None] | None = None,
-    process_noise: float | None = None,
-    model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY,
-    alpha: float = DEFAULT_ALPHA,
-    on_divergence: str = "warn",
-    learn_model: bool = True,
-    model_drift: float | None = None,
-) -> SupervisedResult:
-    r"""Monitor the last flight, then update: fixed-gamma or Kalman law, or roll back.
-
-    Parameters
-    ----------
-    fit : FourierFit
-        The flight's error coefficients.
-    jacobians : sequence of arrays
-        ``[J_0, ..., J_N]`` of the model.
-    inputs, omega, method, options, provenance
-        As :func:`ilctool.core.learning.update_from_jacobians`.
-    previous : Corrections or None
-        The corrections flown (their ``predicted`` and ``filter`` are the prior).
-    history : sequence of Candidate
-        Earlier flown corrections with their measurements, oldest first (for a rollback).
-    law : str
-        ``fixed``: step ``-gamma J^+ y`` on the measurement; ``kalman``: step
-        ``-gamma J^+ x^+`` on the filtered estimate (``gamma = 1``: ``--gamma auto``).
-        Both are multiplied by the step scale of ``previous`` (halved by rollbacks).
-    jacobian_se : sequence of arrays or None
-        Standard errors of the entries of each ``J_k`` (identified models), or None.
-    process_noise : float or None
-        q, m per iteration; default that of ``previous``, else
-        :data:`~ilctool.core.kalman.DEFAULT_PROCESS_NOISE`.
-    model_uncertainty : float
-        rho, relative standard error assumed for every entry of ``J_k`` on top of
-        ``jacobian_se``: the prediction of a step's effect is uncertain by
-        :math:`\sqrt{J^{se\,2} + (\rho J)^2}` per entry, so a large step leaves a wide prior
-        and the next gain near one; small steps near convergence leave the averaging alone.
-    alpha : float
-        False-alarm probability of the monitor.
-    on_divergence : str
-        ``warn`` or ``rollback``.
-    learn_model : bool
-        With the ``kalman`` law, also estimate the error of the model's ``J_k`` from the
-        flights (:func:`~ilctool.core.kalman.correct_joint`; prior: zero with the
-        uncertainty above) and step with the corrected ``J_k``; the estimate travels in the
-        corrections file (``filter.parameters``). False: the model as given.
-    model_drift : float or None
-        How fast the learned correction may change: per iteration its covariance grows by
-        ``model_drift**2`` times its prior covariance (default
-        :data:`DEFAULT_MODEL_DRIFT`).
-    """
-    from dataclasses import replace
-
-    from ilctool.core.kalman import (
-        DEFAULT_PROCESS_NOISE,
-        correct,
-        correct_joint,
-        corrected_jacobian,
-        inflate,
-        jacobian_basis,
-        measurement_covariance,
-        model_covariance,
-        parameter_covariance,
-        pooled_covariance,
-        predict_joint,
-        predicted_covariance,
-        rescaled_covariance,
-    )
-    from ilctool.core.learning import update_from_jacobians
-    from ilctool.core.types import FilterState
-
-    if law not in LAWS:
-        raise ValueError(f"law must be one of {LAWS}, got {law!r}")
-    N = fit.order
-    q = (process_noise if process_noise is not None else
-         previous.filter.process_noise if previous is not None and previous.filter is not None
-         else DEFAULT_PROCESS_NOISE)
-    scale = previous.filter.step_scale if previous is not None and previous.filter else 1.0
-    flown = previous if previous is not None else Corrections.zero(N, omega, inputs)
-
-    measured = [fit.harmonic_error(k) for k in range(N + 1)]
-    R_fit = [measurement_covariance(fit, k) for k in range(N + 1)]
-    pool_prev, pooled_flights = _noise_pool(previous)
-    if pool_prev is None or [c.shape for c in pool_prev] != [r.shape for r in R_fit]:
-        pool_prev, pooled_flights = None, 0
-    R = pooled_covariance(R_fit, pool_prev, pooled_flights)
-    pooled_flights += 1
-    prior = prior_of(previous, fit, q)
-    if prior is not None and pool_prev is not None:
-        prior = (prior[0], [rescaled_covariance(P, old, new)
-                            for P, old, new in zip(prior[1], pool_prev, R, strict=True)])
-    # The monitor judges the flight by its own standard errors (a test against this flight's
-    # spread, as the verdicts were calibrated); the filter weighs it by the pooled noise.
-    S = None if prior is None else [P + Rk for P, Rk in zip(prior[1], R_fit, strict=True)]
-    before = None
-    if previous is not None and "estimate" in previous.monitor:
-        est = previous.monitor["estimate"]
-        before = float(np.linalg.norm(np.concatenate(
-            [np.ravel(est["a0"]), np.ravel(est["a"]), np.ravel(est["b"])])))
-    noise = float(np.sqrt(sum(np.trace(Rk) for Rk in R_fit)))
-    assessment = assess(measured, None if prior is None else prior[0], S, alpha, before, noise)
-
-    Js = [np.asarray(J, dtype=float) for J in jacobians[: N + 1]]
-    se_list = list(jacobian_se) if jacobian_se is not None else [None] * (N + 1)
-    joint = law == "kalman" and learn_model and len(Js) == N + 1
-    bases: list[np.ndarray] = []
-    if joint:
-        bases = [jacobian_basis(J, k) for k, J in enumerate(Js)]
-        theta0 = [parameter_covariance(B, _entry_se(J, se_list[k], model_uncertainty))
-                  for k, (B, J) in enumerate(zip(bases, Js, strict=True))]
-        drift = DEFAULT_MODEL_DRIFT if model_drift is None else float(model_drift)
-        theta_q = [drift**2 * T for T in theta0]
-    if law == "kalman" and prior is not None:
-        P_minus = [inflate(P, measured[k] - prior[0][k], R[k]) if assessment.inconsistent
-                   else P for k, P in enumerate(prior[1])]
-        if joint:
-            zP = _joint_prior(previous, prior[0], P_minus, bases, theta0, pool_prev, R)
-            estimates = [correct_joint(zP[k], measured[k], R[k], k) for k in range(N + 1)]
-        else:
-            estimates = [correct((prior[0][k], P_minus[k]), measured[k], R[k], k)
-                         for k in range(N + 1)]
-    else:
-        estimates = [correct(None, measured[k], R[k], k) for k in range(N + 1)]
-        if joint:
-            estimates = [replace(e, parameters=np.zeros(len(bases[k])),
-                                 joint_covariance=_block_diag(e.covariance, theta0[k]))
-                         for k, e in enumerate(estimates)]
-    if joint:
-        Js = [corrected_jacobian(J, bases[k], _theta(estimates[k]))
-              for k, J in enumerate(Js)]
-        record_model = [float(np.linalg.norm(Jh - J0)) / max(float(np.linalg.norm(J0)), 1e-300)
-                        for Jh, J0 in zip(Js, jacobians, strict=False)]
-    current = Candidate(corrections=flown, measured_norm=assessment.measured_norm,
-                        estimate=[e.estimate for e in estimates],
-                        covariance=[e.covariance for e in estimates],
-                        reference=dict((provenance or {}).get("previous") or {}))
-    record: dict[str, Any] = {
-        **assessment.as_dict(), "law": law, "alpha": alpha, "flown_iteration": flown.iteration,
-        "estimate": _coefficients(current.estimate, fit.outputs),
-        "estimate_covariance": [np.asarray(c).tolist() for c in current.covariance],
-        "noise": {"covariance": [np.asarray(r).tolist() for r in R],
-                  "flights": pooled_flights},
-    }
-    if joint:
-        record["model_correction"] = record_model
-    # only history that fits this update (a --history directory may hold other runs' files)
-    history = [c for c in history
-               if c.corrections.inputs == tuple(inputs) and c.corrections.order == N
-               and [np.shape(e) for e in c.estimate] == [m.shape for m in measured]]
-    target = choose_rollback(assessment, current, history,
-                             flown_was_rollback=flown.monitor.get("action") == "rollback",
-                             on_divergence=on_divergence)
-    if target is not None:
-        t = target.corrections
-        back = tuple(predicted_covariance(c, q) for c in target.covariance)
-        filt = FilterState(covariance=back, process_noise=q,
-                           step_scale=scale * ROLLBACK_STEP_FACTOR,
-                           # what the flights taught about the model stays (the step that
-                           # diverged is the most informative about it)
-                           **({} if not joint else {
-                               "parameters": tuple(_theta(e) for e in estimates),
-                               "joint_covariance": tuple(
-                                   _block_diag(c, _joint(e)[len(c):, len(c):])
-                                   for c, e in zip(back, estimates, strict=True))}))
-        record.update(action="rollback", rollback_to={**target.reference,
-                                                      "iteration": t.iteration})
-        corr = Corrections(
-            iteration=flown.iteration + 1, order=t.order, omega=t.omega, inputs=t.inputs,
-            r0=t.r0, r=t.r, s=t.s, gamma=0.0, method="rollback",
-            predicted=_coefficients(target.estimate, fit.outputs),
-            constraints={"method": "rollback", "law": law}, provenance=dict(provenance or {}),
-            filter=filt, monitor=record)
-        return SupervisedResult(corr, assessment, "rollback", None, target, estimates)
-
-    action = "adapt" if law == "kalman" and prior is not None and assessment.inconsistent \
-        else "step"
-    record["action"] = action
-    result = update_from_jacobians(
-        fit, Js if joint else jacobians, inputs=inputs, omega=omega, previous=previous,
-        gamma=gamma * scale, method=method, options=options, provenance=provenance,
-        errors=[e.estimate for e in estimates])
-    if joint:
-        nxt = [predict_joint(e.estimate, _theta(e), _joint(e), jacobians[k], bases[k],
-                             result.steps[k].delta, q, theta_q[k])
-               for k, e in enumerate(estimates)]
-        # the step's effect is also uncertain afresh each time (the rig is nonlinear: no one
-        # J explains a large step), so a large step teaches the persistent part less
-        for k, (_, P) in enumerate(nxt):
-            n = len(estimates[k].estimate)
-            P[:n, :n] += model_covariance(
-                _entry_se(jacobians[k], se_list[k], model_uncertainty), result.steps[k].delta)
-        filt = FilterState(covariance=tuple(P[:len(e.estimate), :len(e.estimate)]
-                                            for (_, P), e in zip(nxt, estimates, strict=True)),
-                           process_noise=q, step_scale=scale,
-                           parameters=tuple(_theta(e) for e in estimates),
-                           joint_covariance=tuple(P for _, P in nxt))
-    else:
-        filt = FilterState(covariance=tuple(
-            predicted_covariance(e.covariance, q,
-                                 _entry_se(result.steps[k].J, se_list[k], model_uncertainty),
-                                 result.steps[k].delta)
-            for k, e in enumerate(estimates)), process_noise=q, step_scale=scale)
-    corr = replace(result.corrections,
-                   constraints={**result.corrections.constraints, "law": law},
-                   filter=filt, monitor=record)
-    return SupervisedResult(corr, assessment, action, result, None, estimates)

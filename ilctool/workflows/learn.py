@@ -279,6 +279,8 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
             message = sup.message()
             if message:
                 log.log(report, "warning: %s", message)
+            if sup.note():
+                log.log(report, "note: %s", sup.note())
             verdict, action = sup.assessment.verdict, sup.action
             flown_history.append(Candidate(
                 corrections=(corrections if corrections is not None else

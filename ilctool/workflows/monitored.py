@@ -1,6 +1,6 @@
 """Monitored update: the noise-aware laws and the convergence monitor over corrections files.
 
-:func:`ilctool.core.monitor.supervised_update` decides on plain values; this module finds the
+:func:`ilctool.core.supervised.supervised_update` decides on plain values; this module finds the
 history it needs for a rollback in files:
 
 - ``--history DIR``: every corrections file in DIR (``*.json`` with the corrections format tag;
@@ -19,14 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from ilctool.core.learning import model_jacobians
-from ilctool.core.monitor import (
-    DEFAULT_ALPHA,
-    DEFAULT_MODEL_UNCERTAINTY,
-    Candidate,
-    SupervisedResult,
-    candidate_from_record,
-    supervised_update,
-)
+from ilctool.core.monitor import DEFAULT_ALPHA, Candidate, candidate_from_record
+from ilctool.core.supervised import DEFAULT_MODEL_UNCERTAINTY, SupervisedResult, supervised_update
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import FileFormatError, IlcError, MismatchError
 from ilctool.io.files import read_corrections, sha256_file
@@ -165,7 +159,7 @@ def monitored_update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
                      on_divergence: str = "warn",
                      learn_model: bool = True,
                      model_drift: float | None = None) -> SupervisedResult:
-    """:func:`~ilctool.core.monitor.supervised_update` with the model's ``J_k`` (and their
+    """:func:`~ilctool.core.supervised.supervised_update` with the model's ``J_k`` (and their
     standard errors, for an identified model); checks the fit's outputs against the model's."""
     if tuple(fit.outputs) != tuple(model.outputs):
         raise MismatchError(f"fit outputs ({', '.join(fit.outputs)}) differ from model outputs "

@@ -38,7 +38,7 @@ __all__ = ["QuadIteration", "QuadLearning", "learn_quad", "noise_floor", "noise_
 class QuadIteration:
     """One flight of the loop: its RMS 3-D error against the nominal path (m), its files
     (``corrections``: those flown, ``setpoints``: their table) and the monitor's verdict on it
-    and action of the update learned from it (:class:`~ilctool.core.monitor.SupervisedResult`;
+    and action of the update learned from it (:class:`~ilctool.core.supervised.SupervisedResult`;
     ``None`` for the last flight, no update learned from it)."""
 
     iteration: int

@@ -35,12 +35,8 @@ from ilctool.core.learning import (
     check_limits,
     model_jacobians,
 )
-from ilctool.core.monitor import (
-    DEFAULT_ALPHA,
-    DEFAULT_MODEL_UNCERTAINTY,
-    Candidate,
-    SupervisedResult,
-)
+from ilctool.core.monitor import DEFAULT_ALPHA, Candidate
+from ilctool.core.supervised import DEFAULT_MODEL_UNCERTAINTY, SupervisedResult
 from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError
 
@@ -100,7 +96,7 @@ class UpdateOutcome:
     convergence : Convergence or None
         The robust convergence report, when a reference model was given.
     supervised : SupervisedResult or None
-        The monitor's verdict and action (:func:`ilctool.core.monitor.supervised_update`).
+        The monitor's verdict and action (:func:`ilctool.core.supervised.supervised_update`).
     """
 
     result: UpdateResult | None
@@ -188,7 +184,7 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
         Kalman estimate of the repeatable error; its state travels in the corrections).
     process_noise, model_uncertainty, alpha, on_divergence
         Of the Kalman law and the monitor: see
-        :func:`ilctool.core.monitor.supervised_update`.
+        :func:`ilctool.core.supervised.supervised_update`.
     history : sequence of Candidate
         Corrections flown before, with their measurements (for ``on_divergence="rollback"``;
         :func:`ilctool.workflows.monitored.history_from_chain`).
@@ -213,6 +209,8 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
     warning = sup.message()
     if warning:
         log.warning("warning: %s", warning)
+    if sup.note():
+        log.warning("note: %s", sup.note())
     peaks = check_limits(sup.corrections, hard_limits(model, limits))
     conv = None
     if reference is not None:

@@ -1,4 +1,5 @@
-"""Convergence monitoring and the supervised update (ilctool.core.monitor)."""
+"""Convergence monitoring (ilctool.core.monitor) and the supervised update
+(ilctool.core.supervised)."""
 
 from __future__ import annotations
 
@@ -14,8 +15,8 @@ from ilctool.core.monitor import (
     candidate_from_record,
     chi2_threshold,
     choose_rollback,
-    supervised_update,
 )
+from ilctool.core.supervised import supervised_update
 from ilctool.core.types import Corrections, FourierFit
 from tests.core.conftest import random_model
 
@@ -282,3 +283,65 @@ def test_kalman_law_learns_a_model_that_is_off():
         back = read_corrections(path).filter
     for a, b in zip(back.joint_covariance, filt.joint_covariance, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_a_new_model_restarts_the_learned_correction():
+    """The learned correction of J belongs to the model it was learned for (its digest is in
+    the monitor record): an update with another model (a newly identified one) starts it from
+    zero, exactly as from corrections whose filter carries none, and says so; the same model
+    keeps it."""
+    from dataclasses import replace
+
+    from ilctool.core.harmonic import complex_to_harmonic
+    from ilctool.core.kalman import model_digest
+    from ilctool.core.types import FilterState
+
+    G = np.array([[1.0 + 0.5j, 0.2], [0.1j, 0.8 - 0.3j]])
+    J_true = [np.array([[1.0, 0.2], [0.1, 0.9]]), complex_to_harmonic(G)]
+    J_a = [1.4 * J_true[0], complex_to_harmonic(1.4 * np.exp(0.35j) * G)]
+    J_b = [1.1 * J_true[0], complex_to_harmonic(1.1 * np.exp(0.1j) * G)]
+    d = [np.array([0.1, -0.2]), np.array([0.3, -0.1, 0.2, 0.15])]
+    rng = np.random.default_rng(3)
+    prev = None
+    for _ in range(3):
+        corr = prev if prev is not None else Corrections.zero(1, 1.0, ("x", "y"))
+        fit = _linear_flight(rng, J_true, d, corr, 1e-3)
+        prev = supervised_update(fit, J_a, inputs=("x", "y"), omega=1.0, previous=prev,
+                                 law="kalman").corrections
+    assert prev.monitor["model_digest"] == model_digest(J_a)
+    assert max(float(np.max(np.abs(t))) for t in prev.filter.parameters) > 0.0
+    fit = _linear_flight(rng, J_true, d, prev, 1e-3)
+    same = supervised_update(fit, J_a, inputs=("x", "y"), omega=1.0, previous=prev,
+                             law="kalman")
+    assert "model_changed" not in same.corrections.monitor and same.note() is None
+    switched = supervised_update(fit, J_b, inputs=("x", "y"), omega=1.0, previous=prev,
+                                 law="kalman")
+    assert switched.corrections.monitor["model_changed"] is True
+    assert "starts again from zero" in switched.note()
+    f = prev.filter
+    forgotten = replace(prev, filter=FilterState(covariance=f.covariance,
+                                                 process_noise=f.process_noise,
+                                                 step_scale=f.step_scale))
+    fresh = supervised_update(fit, J_b, inputs=("x", "y"), omega=1.0, previous=forgotten,
+                              law="kalman")
+    for name in ("r0", "r", "s"):
+        np.testing.assert_array_equal(getattr(switched.corrections, name),
+                                      getattr(fresh.corrections, name))
+    for a, b in zip(switched.corrections.filter.parameters, fresh.corrections.filter.parameters,
+                    strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_model_digest_is_the_model_not_its_rounding():
+    from ilctool.core.harmonic import complex_to_harmonic, harmonic_to_complex
+    from ilctool.core.kalman import model_digest
+
+    rng = np.random.default_rng(11)
+    Js = [rng.normal(size=(3, 4)), rng.normal(size=(6, 8))]
+    assert model_digest(Js) == model_digest([J * (1.0 + 1e-14) for J in Js])
+    assert model_digest(Js) == model_digest([J.tolist() for J in Js])
+    turned = [Js[0], complex_to_harmonic(harmonic_to_complex(Js[1]) * np.exp(0.01j))]
+    assert model_digest(Js) != model_digest(turned)          # same singular values, other J
+    assert model_digest(Js) != model_digest([Js[0], 1.001 * Js[1]])
+    assert model_digest(Js) != model_digest(Js[:1])
+    assert model_digest([np.zeros((2, 2))]) != model_digest([np.zeros((2, 3))])
