@@ -60,21 +60,32 @@ def test_in_memory_fit_is_the_fit_of_the_log(tmp_path):
         np.testing.assert_allclose(getattr(mem, name), getattr(logged, name), atol=1e-9)
 
 
-def test_auto_beats_every_fixed_gamma_and_meets_the_peak_floor(rig):
-    paper, _, oracle, matched = rig
-    rep, peak, first = {}, {}, {}
-    for name, law, g in (("auto", "kalman", 1.0), ("g1", "fixed", 1.0), ("g0.5", "fixed", 0.5)):
-        runs = [learn(matched, lambda i: paper, s, 10, law=law, gamma=g) for s in SEEDS]
-        rep[name] = np.mean([r.rep()[3:] for r in runs])
-        peak[name] = np.mean([r.peaks()[3:] for r in runs])
-        first[name] = np.mean([r.rep()[1] for r in runs])
+def _ratios(model, paper, oracle, laws):
+    """Per law (name -> ``learn`` keywords), over SEEDS and iterations 3-10: the repeatable
+    and peak error as multiples of the oracle's, and the mean repeatable error of iteration 1
+    (m)."""
     orc = [[fly(paper, oracle, s + i) for i in range(3, 11)] for s in SEEDS]
     rep_o = np.mean([[f.repeatable for f in row] for row in orc])
     peak_o = np.mean([[f.peak for f in row] for row in orc])
+    rep, peak, first = {}, {}, {}
+    for name, kw in laws.items():
+        runs = [learn(model, lambda i: paper, s, 10, **kw) for s in SEEDS]
+        assert all(r.crashed_at is None for r in runs), name
+        rep[name] = np.mean([r.rep()[3:] for r in runs]) / rep_o
+        peak[name] = np.mean([r.peaks()[3:] for r in runs]) / peak_o
+        first[name] = np.mean([r.rep()[1] for r in runs])
+    print(rep, peak)
+    return rep, peak, first
+
+
+def test_auto_beats_every_fixed_gamma_and_meets_the_peak_floor(rig):
+    paper, _, oracle, matched = rig
+    rep, peak, first = _ratios(matched, paper, oracle, {
+        "auto": {"law": "kalman"}, "g1": {"gamma": 1.0}, "g0.5": {"gamma": 0.5}})
     # measured (6 seeds, benchmark): auto 1.12, gamma 1 1.28, gamma 0.5 1.49 of the oracle
     assert rep["auto"] < rep["g1"] < rep["g0.5"]
-    assert rep["auto"] / rep_o < 1.3
-    assert peak["auto"] / peak_o <= 1.1
+    assert rep["auto"] < 1.3
+    assert peak["auto"] <= 1.1
     assert first["auto"] == pytest.approx(first["g1"], rel=1e-9)  # the first step is gamma 1's
 
 
@@ -83,23 +94,14 @@ def test_auto_learns_the_error_of_the_13_state_model(rig):
     learning its error from the flights takes about a third of gamma = 1's excess away
     (benchmark, 6 seeds: auto 1.42x the oracle, the model as given 1.64x, gamma 1 1.95x)."""
     paper, model, oracle, _ = rig
-    rep, peak = {}, {}
-    for name, kw in (("auto", {"law": "kalman"}),
-                     ("as given", {"law": "kalman", "learn_model": False}),
-                     ("g1", {"gamma": 1.0})):
-        runs = [learn(model, lambda i: paper, s, 10, **kw) for s in SEEDS]
-        assert all(r.crashed_at is None for r in runs)
-        rep[name] = np.mean([r.rep()[3:] for r in runs])
-        peak[name] = np.mean([r.peaks()[3:] for r in runs])
-    orc = [[fly(paper, oracle, s + i) for i in range(3, 11)] for s in SEEDS]
-    rep_o = np.mean([[f.repeatable for f in row] for row in orc])
-    peak_o = np.mean([[f.peak for f in row] for row in orc])
-    print({k: v / rep_o for k, v in rep.items()}, {k: v / peak_o for k, v in peak.items()})
+    rep, peak, _ = _ratios(model, paper, oracle, {
+        "auto": {"law": "kalman"}, "as given": {"law": "kalman", "learn_model": False},
+        "g1": {"gamma": 1.0}})
     # seeds 0 and 100: auto 1.54x / 1.19x, as given 1.72x / 1.22x, gamma 1 2.22x / 1.41x
     assert rep["auto"] < 0.92 * rep["as given"] and rep["as given"] < rep["g1"]
     assert peak["auto"] < peak["as given"] < peak["g1"]
-    assert rep["auto"] / rep_o < 1.65
-    assert peak["auto"] / peak_o < 1.25
+    assert rep["auto"] < 1.65
+    assert peak["auto"] < 1.25
 
 
 def test_auto_with_an_identified_model_and_its_standard_errors(rig):
@@ -111,20 +113,12 @@ def test_auto_with_an_identified_model_and_its_standard_errors(rig):
     identified = identified_model(model, paper)
     assert identified.J_se is not None and identified.J0_se is not None
     assert float(np.max(identified.J_se)) > 0.0
-    rep, peak, first = {}, {}, {}
-    for name, law, g in (("auto", "kalman", 1.0), ("g1", "fixed", 1.0)):
-        runs = [learn(identified, lambda i: paper, s, 10, law=law, gamma=g) for s in SEEDS]
-        assert all(r.crashed_at is None for r in runs)
-        rep[name] = np.mean([r.rep()[3:] for r in runs])
-        peak[name] = np.mean([r.peaks()[3:] for r in runs])
-        first[name] = np.mean([r.rep()[1] for r in runs])
-    orc = [[fly(paper, oracle, s + i) for i in range(3, 11)] for s in SEEDS]
-    rep_o = np.mean([[f.repeatable for f in row] for row in orc])
-    peak_o = np.mean([[f.peak for f in row] for row in orc])
-    print({k: v / rep_o for k, v in rep.items()}, {k: v / peak_o for k, v in peak.items()})
+    rep, peak, first = _ratios(identified, paper, oracle, {
+        "auto": {"law": "kalman"}, "g1": {"gamma": 1.0}})
+    # seeds 0 and 100: auto 1.20x / 1.04x, gamma 1 1.33x / 1.04x
     assert rep["auto"] < rep["g1"]
-    assert rep["auto"] / rep_o < 1.25
-    assert peak["auto"] / peak_o <= 1.1
+    assert rep["auto"] < 1.25
+    assert peak["auto"] <= 1.1
     assert first["auto"] == pytest.approx(first["g1"], rel=1e-9)
 
 
