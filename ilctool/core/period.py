@@ -8,7 +8,10 @@ Pure numpy/scipy, no I/O; the numerical steps 2 and 4 of :mod:`ilctool.core.peri
 - :func:`refine_period`: the period minimising the residual of a least-squares Fourier fit of
   the on-path reference (grid, then Brent's method);
 - :class:`PathModel` / :func:`fit_path_model`: the reference as a Fourier series in its phase,
-  with exact derivatives (the tangent of the path frame).
+  with exact derivatives (the tangent of the path frame); :func:`fit_lap_model`: that series
+  over the complete laps (:func:`lap_bounds`) alone;
+- :func:`steady_interval`: the on-path interval without the ends flown along the path but not
+  at its speed (an approach that speeds up along it).
 """
 
 from __future__ import annotations
@@ -19,7 +22,8 @@ import numpy as np
 
 from ilctool.errors import SegmentationError
 
-__all__ = ["PathModel", "coarse_period", "refine_period", "fit_path_model", "design_xyz"]
+__all__ = ["PathModel", "coarse_period", "refine_period", "fit_path_model", "design_xyz",
+           "lap_bounds", "fit_lap_model", "steady_interval"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -238,3 +242,95 @@ def refine_period(t: np.ndarray, xyz: np.ndarray, period0: float, order: int,
     res = minimize_scalar(rss, bounds=(float(grid[i - 1]), float(grid[i + 1])),
                           method="bounded", options={"xatol": 1e-9 * period0})
     return float(res.x)
+
+
+def lap_bounds(t_start: float, t_end: float, period: float, t0: float) -> np.ndarray:
+    """Bounds of the complete laps of phase origin ``t0`` inside ``[t_start, t_end]`` (s): lap
+    starts ``t0 + k T`` and the end of the last, or an empty array."""
+    eps = 1e-9 * period
+    k0 = int(np.ceil((t_start - t0) / period - eps / period))
+    first = t0 + k0 * period
+    n = int(np.floor((t_end - first + eps) / period))
+    return first + period * np.arange(max(n, 0) + 1) if n > 0 else np.empty(0)
+
+
+def fit_lap_model(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: float, period: float,
+                  order: int, dt: float) -> tuple[PathModel, float, np.ndarray]:
+    """The path model fitted to the reference over the complete laps of ``[t_start, t_end]``
+    (phase ``2 pi (t - t_start)/T``), its residual sum of squares (m^2) and the samples used
+    (bool mask); every sample of the interval when it holds no complete lap."""
+    bounds = lap_bounds(t_start, t_end + 0.5 * dt, period, t_start)
+    if bounds.size >= 2:
+        lap = (t >= bounds[0] - 1e-9) & (t < bounds[-1] - 1e-9)
+    else:
+        lap = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
+    model, rss = fit_path_model(t[lap], xyz[lap], t_start, period, order)
+    return model, rss, lap
+
+
+def _leading_run(mask: np.ndarray, limit: int) -> int:
+    """Length of the run of True that starts ``mask``, at most ``limit``."""
+    head = np.asarray(mask[:max(limit, 0)], dtype=bool)
+    return int(head.size if head.all() else np.argmin(head))
+
+
+def steady_interval(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: float,
+                    period: float, order: int, tol_abs: float,
+                    dt: float) -> tuple[float, float, float]:
+    r"""``(t_start, t_end, period)`` without the ends of the on-path interval that are flown
+    along the path but not at its speed.
+
+    An approach that speeds up along the path (the bundled quad's) lies on the closed curve
+    but behind its phase, by up to the loose phase tolerance of the on-curve pass; fitted as
+    if it were a lap it bends the path model (harmonics of several cm) and the period. Here
+    the model is fitted to the complete laps, and within half a period of either end of the
+    interval the run of samples that starts (ends) it and whose distance from the model at
+    their phase, as a running median over :math:`\min(0.5\,\mathrm{s}, T/8)` (a real
+    setpoint's timing wanders from sample to sample; an approach's lag does not), exceeds
+    five times the median distance over the laps (at least ``tol_abs``: what stands out of
+    the reference's own scatter) is left out (three times), and the period refined on what is
+    left.
+
+    Parameters
+    ----------
+    t, xyz : (n,), (n, 3) arrays
+        Reference stamps (s, increasing) and positions (m).
+    t_start, t_end : float
+        On-path interval, s (at least 1.5 periods).
+    period : float
+        T, s.
+    order : int
+        Harmonics of the path model.
+    tol_abs : float
+        Floor of the threshold, m.
+    dt : float
+        Median sample interval, s.
+    """
+    from scipy.ndimage import median_filter
+
+    first, last = t_start, t_end
+    on = (t >= first - 1e-9) & (t <= last + 1e-9)
+    inside = np.flatnonzero(on)
+    width = max(int(round(min(0.5, period / 8) / max(dt, 1e-12))), 1) | 1
+    for _ in range(3):
+        model, _, lap = fit_lap_model(t, xyz, t_start, t_end, period, order, dt)
+        res = np.linalg.norm(xyz[inside] - model.position(2 * np.pi * (t[inside] - t_start)
+                                                          / period), axis=1)
+        thr = max(5.0 * float(np.median(res[lap[inside]])), tol_abs)
+        off = median_filter(res, size=width, mode="nearest") > thr
+        # only the stretch that starts (ends) the interval: a glitch inside stays a lap's
+        half = int(np.searchsorted(t[inside], first + 0.5 * period))
+        back = inside.size - int(np.searchsorted(t[inside], last - 0.5 * period))
+        i0 = _leading_run(off, half)
+        i1 = inside.size - 1 - _leading_run(off[::-1], back)
+        if i1 <= i0 or t[inside[i1]] - t[inside[i0]] < 1.5 * period:
+            break  # not a lap and a half left: keep the interval as the on-curve pass found it
+        new_start, new_end = float(t[inside[i0]]), float(t[inside[i1]])
+        if new_start == t_start and new_end == t_end:
+            break
+        t_start, t_end = new_start, new_end
+    if (t_start, t_end) != (first, last):
+        # the period of what is left (the approach's lag biased it)
+        steady = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
+        period = refine_period(t[steady], xyz[steady], period, order, 0.002, 5)
+    return t_start, t_end, period

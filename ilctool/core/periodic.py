@@ -37,13 +37,14 @@ The steps
    extent of the closed curve the model traces (distance to the curve as a point set, so
    timing wander does not matter) and loosely near it at their own phase; steps 4 and 5 run
    three times.
-   *Steady ends:* an approach (or run-off) flown along the path but not at its speed lies on
-   the curve behind its phase; the run of samples that starts (ends) the interval and stands
-   out of the reference's own scatter about the model at its phase (a running median above
-   five times the median over the laps) is left out, the period refined on what is left. The
-   interval is then extended over the samples on the model at their phase, and the **path
-   model is fitted to the complete laps only** (the shape every user of it sees: the phase
-   alignment to a nominal path, the path frame, the lap table).
+   *Steady ends* (:func:`~ilctool.core.period.steady_interval`): an approach (or run-off)
+   flown along the path but not at its speed lies on the curve behind its phase; the run of
+   samples that starts (ends) the interval and stands out of the reference's own scatter
+   about the model at its phase (a running median above five times the median over the laps)
+   is left out, the period refined on what is left. The interval is then extended over the
+   samples on the model at their phase, and the **path model is fitted to the complete laps
+   only** (the shape every user of it sees: the phase alignment to a nominal path, the path
+   frame, the lap table).
 6. *Laps and phase.* :math:`\theta(t) = 2\pi (t - t_0)/T` with :math:`t_0 = t_{start}` the start
    of the first complete lap; lap ``k`` spans :math:`t_0 + kT \le t < t_0 + (k+1)T`; only laps
    that end by ``t_end`` (plus half a sample) count. :func:`align_phase` moves :math:`t_0` so
@@ -67,7 +68,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from ilctool.core.nominal import AXES
-from ilctool.core.period import PathModel, coarse_period, fit_path_model, refine_period
+from ilctool.core.period import (
+    PathModel,
+    coarse_period,
+    fit_lap_model,
+    fit_path_model,
+    lap_bounds,
+    refine_period,
+    steady_interval,
+)
 from ilctool.core.segmentation import Circle, CircleTable, Track
 from ilctool.errors import LogFormatError, SegmentationError
 
@@ -369,86 +378,10 @@ def _on_curve(g: _Grid, model: PathModel, t0: float, period: float, tol: float,
     return float(g.t[i0]), float(g.t[i1 - 1])
 
 
-def _laps(t_start: float, t_end: float, period: float, t0: float) -> np.ndarray:
-    """Bounds of the complete laps of phase origin ``t0`` inside ``[t_start, t_end]``."""
-    eps = 1e-9 * period
-    k0 = int(np.ceil((t_start - t0) / period - eps / period))
-    first = t0 + k0 * period
-    n = int(np.floor((t_end - first + eps) / period))
-    return first + period * np.arange(max(n, 0) + 1) if n > 0 else np.empty(0)
-
-
 def _model_order(n_on: int, period: float, span: float, cap: int) -> int:
     """Harmonics of the path model: at most ``cap`` and a quarter of the samples per lap."""
     per_lap = n_on * period / max(span, 1e-12)
     return int(max(1, min(cap, per_lap // 4)))
-
-
-def _lap_model(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: float, period: float,
-               order: int, dt: float) -> tuple[PathModel, float, np.ndarray]:
-    """The path model fitted to the reference over the complete laps of ``[t_start, t_end]``
-    (phase ``2 pi (t - t_start)/T``), its residual sum of squares (m^2) and the samples used
-    (bool mask); every sample of the interval when it holds no complete lap."""
-    bounds = _laps(t_start, t_end + 0.5 * dt, period, t_start)
-    if bounds.size >= 2:
-        lap = (t >= bounds[0] - 1e-9) & (t < bounds[-1] - 1e-9)
-    else:
-        lap = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
-    model, rss = fit_path_model(t[lap], xyz[lap], t_start, period, order)
-    return model, rss, lap
-
-
-def _leading_run(mask: np.ndarray, limit: int) -> int:
-    """Length of the run of True that starts ``mask``, at most ``limit``."""
-    head = np.asarray(mask[:max(limit, 0)], dtype=bool)
-    return int(head.size if head.all() else np.argmin(head))
-
-
-def _steady_interval(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: float,
-                     period: float, order: int, tol_abs: float,
-                     dt: float) -> tuple[float, float, float]:
-    r"""``(t_start, t_end, period)`` without the ends of the on-path interval that are flown
-    along the path but not at its speed.
-
-    An approach that speeds up along the path (the bundled quad's) lies on the closed curve
-    but behind its phase, by up to the loose phase tolerance of the on-curve pass; fitted as
-    if it were a lap it bends the path model (harmonics of several cm) and the period. Here
-    the model is fitted to the complete laps, and within half a period of either end of the
-    interval the run of samples that starts (ends) it and whose distance from the model at
-    their phase, as a running median over :math:`\min(0.5\,\mathrm{s}, T/8)` (a real
-    setpoint's timing wanders from sample to sample; an approach's lag does not), exceeds
-    five times the median distance over the laps (at least ``tol_abs``: what stands out of
-    the reference's own scatter) is left out (three times), and the period refined on what is
-    left.
-    """
-    from scipy.ndimage import median_filter
-
-    first, last = t_start, t_end
-    on = (t >= first - 1e-9) & (t <= last + 1e-9)
-    inside = np.flatnonzero(on)
-    width = max(int(round(min(0.5, period / 8) / max(dt, 1e-12))), 1) | 1
-    for _ in range(3):
-        model, _, lap = _lap_model(t, xyz, t_start, t_end, period, order, dt)
-        res = np.linalg.norm(xyz[inside] - model.position(2 * np.pi * (t[inside] - t_start)
-                                                          / period), axis=1)
-        thr = max(5.0 * float(np.median(res[lap[inside]])), tol_abs)
-        off = median_filter(res, size=width, mode="nearest") > thr
-        # only the stretch that starts (ends) the interval: a glitch inside stays a lap's
-        half = int(np.searchsorted(t[inside], first + 0.5 * period))
-        back = inside.size - int(np.searchsorted(t[inside], last - 0.5 * period))
-        i0 = _leading_run(off, half)
-        i1 = inside.size - 1 - _leading_run(off[::-1], back)
-        if i1 <= i0 or t[inside[i1]] - t[inside[i0]] < 1.5 * period:
-            break  # not a lap and a half left: keep the interval as the on-curve pass found it
-        new_start, new_end = float(t[inside[i0]]), float(t[inside[i1]])
-        if new_start == t_start and new_end == t_end:
-            break
-        t_start, t_end = new_start, new_end
-    if (t_start, t_end) != (first, last):
-        # the period of what is left (the approach's lag biased it)
-        steady = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
-        period = refine_period(t[steady], xyz[steady], period, order, 0.002, 5)
-    return t_start, t_end, period
 
 
 def detect_periodic(reference: Track, options: PeriodicOptions | None = None) -> PeriodicPath:
@@ -538,9 +471,9 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
     dt_raw = float(np.median(np.diff(t_raw)))
     # Leave out the ends flown along the path but not at its speed (an approach that speeds
     # up along it lies on the curve, off its phase), then fit the model on the laps alone.
-    t_start, t_end, period = _steady_interval(t_raw, xyz_raw, t_start, t_end, period, order,
+    t_start, t_end, period = steady_interval(t_raw, xyz_raw, t_start, t_end, period, order,
                                               opts.tol_abs_m, dt_raw)
-    model, _, lap = _lap_model(t_raw, xyz_raw, t_start, t_end, period, order, dt_raw)
+    model, _, lap = fit_lap_model(t_raw, xyz_raw, t_start, t_end, period, order, dt_raw)
     # Extend the interval outwards over samples that lie on the model at their own phase:
     # the still test keeps ~tol/speed out at either end, but a hover on the path's first
     # point is not on the path a moment earlier (nor the exit a moment after its end).
@@ -554,7 +487,7 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
     while i1 < t_raw.size - 1 and res[i1 + 1] <= thr and t_raw[i1 + 1] - t_end <= 0.1 * period:
         i1 += 1
     t_start, t_end = float(t_raw[i0]), float(t_raw[i1])
-    bounds = _laps(t_start, t_end + 0.5 * dt_raw, period, t_start)
+    bounds = lap_bounds(t_start, t_end + 0.5 * dt_raw, period, t_start)
     if bounds.size - 1 < opts.min_laps:
         raise SegmentationError(
             f"no periodic reference: {name} holds {max(bounds.size - 1, 0)} complete lap(s) "
@@ -562,7 +495,7 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
             f"need {opts.min_laps}")
     # The path model of the complete laps only, in their phase (what every user of it sees:
     # the phase alignment to a nominal path, the path frame, the lap table).
-    model, rss, lap = _lap_model(t_raw, xyz_raw, t_start, t_end, period, order, dt_raw)
+    model, rss, lap = fit_lap_model(t_raw, xyz_raw, t_start, t_end, period, order, dt_raw)
     return PeriodicPath(
         name=name, period_s=period, t0_s=t_start, t_start=t_start, t_end=t_end,
         bounds=bounds, model=model, residual_rms=float(np.sqrt(rss / max(lap.sum(), 1))),
@@ -600,13 +533,13 @@ def periodic_from_circle(reference: Track, circle: Circle, order: int = 24) -> P
           & np.isfinite(t))
     t_on, xyz_on = t[on], xyz[on]
     dt = float(np.median(np.diff(t_on))) if t_on.size > 1 else 0.0
-    bounds = _laps(circle.t_start, circle.t_end + 0.5 * dt, period, circle.t_start)
+    bounds = lap_bounds(circle.t_start, circle.t_end + 0.5 * dt, period, circle.t_start)
     if bounds.size < 2 or t_on.size < 10:
         raise SegmentationError(
             f"no periodic reference: {reference.name} holds no complete round of its "
             f"{period:.4g} s circle ({circle.t_start:.3f}..{circle.t_end:.3f} s)")
     n = _model_order(int(t_on.size), period, circle.t_end - circle.t_start, order)
-    model, rss, lap = _lap_model(t_on, xyz_on, circle.t_start, circle.t_end, period, n, dt)
+    model, rss, lap = fit_lap_model(t_on, xyz_on, circle.t_start, circle.t_end, period, n, dt)
     return PeriodicPath(
         name=reference.name, period_s=period, t0_s=circle.t_start, t_start=circle.t_start,
         t_end=circle.t_end, bounds=bounds, model=model,
@@ -635,7 +568,7 @@ def start_later(path: PeriodicPath, seconds: float) -> PeriodicPath:
     from dataclasses import replace
 
     t0 = path.t0_s + float(seconds)
-    bounds = _laps(t0, path.t_end + 0.5 * path.sample_interval_s, path.period_s, t0)
+    bounds = lap_bounds(t0, path.t_end + 0.5 * path.sample_interval_s, path.period_s, t0)
     return replace(path, t0_s=t0, bounds=bounds,
                    model=path.model.shifted(-2 * np.pi * float(seconds) / path.period_s))
 
@@ -697,7 +630,8 @@ def align_phase(path: PeriodicPath, nominal: Callable[[np.ndarray], np.ndarray],
             f"{path.name}: the reference does not follow the nominal path ({rms:.3g} m rms "
             f"apart at the best phase shift)")
     t0 = path.t0_s - phi * path.period_s / (2 * np.pi)
-    bounds = _laps(path.t_start, path.t_end + 0.5 * path.sample_interval_s, path.period_s, t0)
+    bounds = lap_bounds(path.t_start, path.t_end + 0.5 * path.sample_interval_s, path.period_s,
+                        t0)
     if bounds.size < 2:
         raise SegmentationError(
             f"{path.name}: no complete lap in the phase of the nominal path "
