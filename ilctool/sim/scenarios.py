@@ -44,8 +44,9 @@ disturbance).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -63,7 +64,8 @@ from ilctool.sim.disturbances import (
 )
 
 __all__ = ["Scenario", "BUILTIN_SCENARIOS", "scenario_names", "load_scenario",
-           "scenario_document", "scenario_from_mapping"]
+           "scenario_document", "scenario_from_mapping", "checked_tables", "disturbance_table",
+           "located"]
 
 #: Names of the bundled scenarios (files ``ilctool/sim/scenarios/<name>.toml``).
 BUILTIN_SCENARIOS: tuple[str, ...] = ("none", "noise-only", "paper")
@@ -118,24 +120,8 @@ class Scenario:
 
     def as_dict(self) -> dict[str, Any]:
         """The scenario as the nested mapping of its TOML file (SI units, radians)."""
-        return {
-            "name": self.name,
-            "description": self.description,
-            "thrust": {"gain": self.thrust.gain},
-            "wind": {"velocity_m_s": list(self.wind.velocity_m_s),
-                     "drag_horizontal_1_s": self.wind.drag_horizontal_1_s,
-                     "drag_vertical_1_s": self.wind.drag_vertical_1_s},
-            "mocap": {"offset_m": list(self.mocap.offset_m),
-                      "tilt_rad": list(self.mocap.tilt_rad)},
-            "pendulum": {"length_m": self.pendulum.length_m},
-            "rate_lag": {"time_constant_s": self.rate_lag.time_constant_s},
-            "noise": {"position_m": self.noise.position_m,
-                      "attitude_rad": self.noise.attitude_rad,
-                      "pendulum_m": self.noise.pendulum_m},
-            "turbulence": {"std_m_s2": self.turbulence.std_m_s2,
-                           "vertical_ratio": self.turbulence.vertical_ratio,
-                           "correlation_time_s": self.turbulence.correlation_time_s},
-        }
+        return {"name": self.name, "description": self.description,
+                **{table: disturbance_table(getattr(self, table)) for table in _TABLES}}
 
 
 _TABLES: dict[str, tuple[str, ...]] = {
@@ -202,6 +188,62 @@ def _float(value: Any, what: str) -> float:
     return float(value)
 
 
+def checked_tables(data: Mapping[str, Any], tables: Mapping[str, tuple[str, ...]],
+                   where: str) -> dict[str, Mapping[str, Any]]:
+    """The tables ``tables`` names, taken from ``data`` (an absent one is empty), checked.
+
+    Parameters
+    ----------
+    data : mapping
+        Parsed scenario document.
+    tables : mapping of str to tuple of str
+        Each table's name and the keys it may hold.
+    where : str
+        Prefix of error messages (``scenario <source>``).
+
+    Raises
+    ------
+    ScenarioError
+        A named entry that is not a table, or a key the table may not hold.
+    """
+    out: dict[str, Mapping[str, Any]] = {}
+    for table, keys in tables.items():
+        value = data.get(table, {})
+        if not isinstance(value, Mapping):
+            raise ScenarioError(f"{where}: [{table}] must be a table, got {value!r}")
+        for key in value:
+            if key not in keys:
+                raise ScenarioError(
+                    f"{where}: unknown key {key!r} in [{table}]; expected {', '.join(keys)}")
+        out[table] = value
+    return out
+
+
+@contextmanager
+def located(where: str) -> Iterator[None]:
+    """Re-raise a disturbance's ``ScenarioError`` (``scenario: <problem>``) as
+    ``<where>: <problem>``, so the message names the scenario it came from."""
+    try:
+        yield
+    except ScenarioError as exc:
+        raise ScenarioError(f"{where}: {str(exc).removeprefix('scenario: ')}") from None
+
+
+def disturbance_table(part: Any, *, drop_none: bool = False) -> dict[str, Any]:
+    """The TOML table of one disturbance dataclass: its fields by name (SI units, radians).
+
+    Tuples become lists; with ``drop_none`` a field that is ``None`` (the vehicle's nominal)
+    is left out.
+    """
+    out: dict[str, Any] = {}
+    for f in fields(part):
+        value = getattr(part, f.name)
+        if value is None and drop_none:
+            continue
+        out[f.name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
 def scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = None,
                           source: str = "") -> Scenario:
     """Build a :class:`Scenario` from the parsed contents of a scenario TOML file.
@@ -227,18 +269,8 @@ def scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = None,
         if key not in _TABLES and key not in _TOP_KEYS:
             raise ScenarioError(
                 f"{where}: unknown entry {key!r}; expected {', '.join(_TOP_KEYS + tuple(_TABLES))}")
-    tables: dict[str, Mapping[str, Any]] = {}
-    for table, keys in _TABLES.items():
-        value = data.get(table, {})
-        if not isinstance(value, Mapping):
-            raise ScenarioError(f"{where}: [{table}] must be a table, got {value!r}")
-        for key in value:
-            if key not in keys:
-                raise ScenarioError(
-                    f"{where}: unknown key {key!r} in [{table}]; expected {', '.join(keys)}")
-        tables[table] = value
-    try:
-        t = tables
+    t = checked_tables(data, _TABLES, where)
+    with located(where):
         kwargs: dict[str, Any] = {}
         if "gain" in t["thrust"]:
             kwargs["thrust"] = ThrustGain(gain=t["thrust"]["gain"])
@@ -250,8 +282,6 @@ def scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = None,
             **_in_radians(t["noise"], "attitude", "[noise]"))
         kwargs["turbulence"] = Turbulence(**t["turbulence"])
         _check_ranges(kwargs)
-    except ScenarioError as exc:
-        raise ScenarioError(f"{where}: {str(exc).removeprefix('scenario: ')}") from None
     scen_name = data.get("name", name or "custom")
     description = data.get("description", "")
     if not isinstance(scen_name, str) or not scen_name:

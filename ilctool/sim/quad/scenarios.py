@@ -34,7 +34,13 @@ from typing import Any
 
 from ilctool.errors import ScenarioError
 from ilctool.sim.disturbances import MeasurementNoise, ThrustGain, Turbulence, Wind
-from ilctool.sim.scenarios import scenario_document, scenario_from_mapping
+from ilctool.sim.scenarios import (
+    checked_tables,
+    disturbance_table,
+    located,
+    scenario_document,
+    scenario_from_mapping,
+)
 
 __all__ = ["QuadScenario", "TiltLag", "CommandDelay", "QUAD_SCENARIOS", "load_quad_scenario",
            "quad_scenario_from_mapping"]
@@ -45,6 +51,8 @@ QUAD_SCENARIOS: tuple[str, ...] = ("none", "noise-only", "default")
 _OWN_TABLES: dict[str, tuple[str, ...]] = {"tilt_lag": ("time_constant_s",),
                                            "delay": ("command_s",)}
 _RIG_ONLY = ("mocap", "pendulum", "rate_lag")
+#: The tables of :meth:`QuadScenario.as_dict`, in its order.
+_TABLES = ("thrust", "wind", "noise", "turbulence", "tilt_lag", "delay")
 
 
 def _optional_number(value: Any, what: str, maximum: float) -> float | None:
@@ -140,23 +148,12 @@ class QuadScenario:
         return self.noise.active or self.turbulence.active
 
     def as_dict(self) -> dict[str, Any]:
-        """The scenario as the nested mapping of its TOML file (SI units, radians)."""
-        return {
-            "name": self.name, "description": self.description,
-            "thrust": {"gain": self.thrust.gain},
-            "wind": {"velocity_m_s": list(self.wind.velocity_m_s),
-                     "drag_horizontal_1_s": self.wind.drag_horizontal_1_s,
-                     "drag_vertical_1_s": self.wind.drag_vertical_1_s},
-            "noise": {"position_m": self.noise.position_m,
-                      "attitude_rad": self.noise.attitude_rad},
-            "turbulence": {"std_m_s2": self.turbulence.std_m_s2,
-                           "vertical_ratio": self.turbulence.vertical_ratio,
-                           "correlation_time_s": self.turbulence.correlation_time_s},
-            "tilt_lag": ({} if self.tilt_lag.time_constant_s is None
-                         else {"time_constant_s": self.tilt_lag.time_constant_s}),
-            "delay": ({} if self.delay.command_s is None
-                      else {"command_s": self.delay.command_s}),
-        }
+        """The scenario as the nested mapping of its TOML file (SI units, radians); a lag or
+        delay left at the vehicle's nominal is an empty table."""
+        tables = {table: disturbance_table(getattr(self, table), drop_none=True)
+                  for table in _TABLES}
+        del tables["noise"]["pendulum_m"]
+        return {"name": self.name, "description": self.description, **tables}
 
 
 def quad_scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = None,
@@ -171,17 +168,8 @@ def quad_scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = No
     where = f"scenario {source or name or '?'}"
     if not isinstance(data, Mapping):
         raise ScenarioError(f"{where}: expected a table of disturbances")
-    shared = dict(data)
-    own: dict[str, Mapping[str, Any]] = {}
-    for table, keys in _OWN_TABLES.items():
-        value = shared.pop(table, {})
-        if not isinstance(value, Mapping):
-            raise ScenarioError(f"{where}: [{table}] must be a table, got {value!r}")
-        for key in value:
-            if key not in keys:
-                raise ScenarioError(
-                    f"{where}: unknown key {key!r} in [{table}]; expected {', '.join(keys)}")
-        own[table] = value
+    own = checked_tables(data, _OWN_TABLES, where)
+    shared = {key: value for key, value in data.items() if key not in _OWN_TABLES}
     for table in _RIG_ONLY:
         if table in shared:
             raise ScenarioError(f"{where}: [{table}] applies to the pendulum rig, not the quad")
@@ -190,11 +178,9 @@ def quad_scenario_from_mapping(data: Mapping[str, Any], *, name: str | None = No
         raise ScenarioError(f"{where}: [noise] pendulum_m applies to the pendulum rig, not the "
                             "quad")
     base = scenario_from_mapping(shared, name=name, source=source)
-    try:
+    with located(where):
         tilt = TiltLag(own["tilt_lag"].get("time_constant_s"))
         delay = CommandDelay(own["delay"].get("command_s"))
-    except ScenarioError as exc:
-        raise ScenarioError(f"{where}: {str(exc).removeprefix('scenario: ')}") from None
     return QuadScenario(name=base.name, description=base.description, thrust=base.thrust,
                         wind=base.wind, noise=base.noise, turbulence=base.turbulence,
                         tilt_lag=tilt, delay=delay, source=source)
