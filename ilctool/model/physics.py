@@ -180,15 +180,13 @@ def plant_derivative(
     """
     X = _floats(X)
     cwx, cwy, cwz = _floats(rate_cmd_rad_s)
-    dx, dy, dz = _floats(accel_disturbance_m_s2)
-    L = params.pendulum_length_m if pendulum_length_m is None else pendulum_length_m
     al, be, ga = X[6], X[7], X[8]
     ca, sa, cb, sb, cg, sg = _cos(al), _sin(al), _cos(be), _sin(be), _cos(ga), _sin(ga)
     sbcg = sb * cg
     nx, ny, nz = ca * sbcg + sa * sg, sa * sbcg - ca * sg, cb * cg     # thrust_direction
     a = _thrust(thrust_cmd_m_s2, params, thrust_gain)
-    return np.array(_derivative(X, cb, sb, cg, sg, nx, ny, nz, cwx, cwy, cwz, a, params.g_m_s2, L,
-                                1.0 / params.rate_time_constant_s, dx, dy, dz))
+    return np.array(_derivative(X, cb, sb, cg, sg, nx, ny, nz, cwx, cwy, cwz, a,
+                                *_constants(params, accel_disturbance_m_s2, pendulum_length_m)))
 
 
 def body_rates_from_rotating(
@@ -322,13 +320,21 @@ def _fused(X: Sequence[float], theta: float, a: float, mud: float, nud: float, a
     return _derivative(X, cb, sb, cg, sg, nx, ny, nz, cwx, cwy, cwz, a, g, L, itau, dx, dy, dz)
 
 
-def _fused_args(v4, params, accel_disturbance_m_s2, thrust_gain, pendulum_length_m, omega):
-    a, mud, nud, ald = _floats(v4)
+def _constants(params: RigParameters, accel_disturbance_m_s2: Sequence[float] | np.ndarray,
+               pendulum_length_m: float | None) -> tuple[float, float, float, float, float, float]:
+    """The trailing arguments of :func:`_derivative`: ``(g, L, 1/tau, dx, dy, dz)``, with
+    ``pendulum_length_m`` (m) overriding the rig's ``L`` and ``tau`` the rate loop's time
+    constant, s."""
     dx, dy, dz = _floats(accel_disturbance_m_s2)
     L = params.pendulum_length_m if pendulum_length_m is None else pendulum_length_m
+    return (params.g_m_s2, L, 1.0 / params.rate_time_constant_s, dx, dy, dz)
+
+
+def _fused_args(v4, params, accel_disturbance_m_s2, thrust_gain, pendulum_length_m, omega):
+    a, mud, nud, ald = _floats(v4)
     W = params.omega if omega is None else omega
-    return (_thrust(a, params, thrust_gain), mud, nud, ald, W, params.g_m_s2, L,
-            1.0 / params.rate_time_constant_s, dx, dy, dz)
+    return (_thrust(a, params, thrust_gain), mud, nud, ald, W,
+            *_constants(params, accel_disturbance_m_s2, pendulum_length_m))
 
 
 def plant_derivative_v(
