@@ -8,7 +8,7 @@ import click
 
 from ilctool.cli.options import law_options, name_values, resolve_law
 from ilctool.core.learning import DEFAULT_HARD_LIMITS
-from ilctool.io.files import prepare_output_dir
+from ilctool.io.outputs import prepare_output_dir
 from ilctool.model.rig import INPUT_NAMES
 from ilctool.workflows.learn import (
     IterationRecord,

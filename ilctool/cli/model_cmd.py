@@ -95,7 +95,8 @@ def command(output: str, radius: float, rate: float | None, pendulum_length: flo
       ilctool model -o fast.json --radius 0.4 --rate 4.5 --q p=800 --r a=0.5
       ilctool model -o pend.json --outputs u,v,w,p,q --force
     """
-    from ilctool.io.files import check_outputs, write_model
+    from ilctool.io.files import write_model
+    from ilctool.io.outputs import check_outputs
 
     out = Path(output)
     check_outputs([out], force=force)

@@ -89,7 +89,7 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
       ilctool simulate -o bag_dir --format rosbag2 --radius 0.4 --rate 3.5
       ilctool simulate -o quad.mcap --vehicle quad --setpoints path1.csv --circles 5
     """
-    from ilctool.io.files import check_outputs
+    from ilctool.io.outputs import check_outputs
     from ilctool.workflows.simulate import source_files
 
     # before the progress bar (the workflows check again with what they read)

@@ -22,7 +22,8 @@ from ilctool.cli.options import (
 from ilctool.core.learning import DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
 from ilctool.core.regularized import DEFAULT_LAMBDA
 from ilctool.io.export import EXPORTS, export_path
-from ilctool.io.files import check_outputs, read_model
+from ilctool.io.files import read_model
+from ilctool.io.outputs import check_outputs
 
 if TYPE_CHECKING:
     from ilctool.workflows.update import UpdateOutcome

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError
-from ilctool.io.files import atomic_write_text
+from ilctool.io.outputs import atomic_write_text
 
 if TYPE_CHECKING:
     from ilctool.core.nominal import NominalPath

@@ -3,7 +3,7 @@
 Every file is UTF-8 JSON with sorted keys, floats at full (round-trip) precision and a
 ``"format": "ilctool.<kind>/1"`` tag, validated against ``schemas/<kind>.schema.json`` (JSON Schema
 draft 2020-12) on write and on read. Reads are bounded (:mod:`ilctool.io.safe_load`). Writes go
-through :mod:`ilctool.io.outputs` (re-exported here): a scratch file beside the target,
+through :mod:`ilctool.io.outputs` (import its names from there): a scratch file beside the target,
 published in one exclusive step unless ``force`` is given; an output equal to an input and a
 directory tree are always refused. NaN and infinity are refused both ways. Nothing is loaded
 with pickle or eval.
@@ -30,19 +30,10 @@ from ilctool.core.types import (
 )
 from ilctool.errors import FileFormatError, IlcError
 from ilctool.io.outputs import (
-    SCRATCH_PREFIX,
-    STALE_SCRATCH_S,
-    atomic_write_bytes,
     atomic_write_text,
-    check_outputs,
-    clean_stale_scratch,
-    is_log_directory,
-    output_exists,
-    prepare_output_dir,
-    publish,
-    remove_scratch,
-    scratch_path,
-    staged_output,
+    # not this module's: importable from here only until ilctool/cli/fit_cmd.py and
+    # identify_cmd.py import it from ilctool.io.outputs
+    check_outputs,  # noqa: F401
 )
 from ilctool.io.safe_load import load_json
 from ilctool.io.schema_subset import SubsetValidator, compile_subset
@@ -50,21 +41,8 @@ from ilctool.io.schema_subset import SubsetValidator, compile_subset
 __all__ = [
     "KINDS",
     "SCHEMA_DIR",
-    "atomic_write_text",
-    "atomic_write_bytes",
-    "SCRATCH_PREFIX",
-    "STALE_SCRATCH_S",
     "MAX_MODEL_STATES",
     "MAX_CHANNELS",
-    "check_outputs",
-    "clean_stale_scratch",
-    "is_log_directory",
-    "output_exists",
-    "prepare_output_dir",
-    "publish",
-    "remove_scratch",
-    "scratch_path",
-    "staged_output",
     "dumps",
     "validate_document",
     "load_document",

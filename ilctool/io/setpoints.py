@@ -37,7 +37,7 @@ from ilctool.core.nominal import AXES as OFFSET_INPUTS  # setpoint offsets, m
 from ilctool.core.nominal import NominalPath
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError, FileFormatError, MismatchError
-from ilctool.io.files import atomic_write_text
+from ilctool.io.outputs import atomic_write_text
 
 __all__ = [
     "SETPOINT_COLUMNS",

@@ -224,7 +224,7 @@ def _frame(rows: Sequence[BatchRow]) -> Any:
 
 def write_summary(rows: Sequence[BatchRow], out_dir: Path | str) -> tuple[Path, Path]:
     """Write ``summary.parquet`` and ``summary.csv`` (atomically, replacing older ones)."""
-    from ilctool.io.files import atomic_write_bytes, atomic_write_text
+    from ilctool.io.outputs import atomic_write_bytes, atomic_write_text
 
     frame = _frame(rows)
     out = Path(out_dir)

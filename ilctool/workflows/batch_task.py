@@ -358,7 +358,8 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
 
 
 def _do_inspect(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
-    from ilctool.io.files import atomic_write_text, dumps
+    from ilctool.io.files import dumps
+    from ilctool.io.outputs import atomic_write_text
     from ilctool.workflows.fit import describe_log
 
     target = out / f"{job.name}.inspect.json"

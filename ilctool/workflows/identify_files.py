@@ -160,7 +160,8 @@ def identify_files(
         Unknown method, no prior for a refinement, a reference model with other inputs or
         outputs, and the failures of the identification itself.
     """
-    from ilctool.io.files import check_outputs, read_model, sha256_file, write_model
+    from ilctool.io.files import read_model, sha256_file, write_model
+    from ilctool.io.outputs import check_outputs
     from ilctool.workflows.identify import ZERO
 
     check_outputs([output], force=force, inputs=[

@@ -326,14 +326,13 @@ def update_files(
     """
     from ilctool.io.export import EXPORTS, export_path
     from ilctool.io.files import (
-        atomic_write_text,
-        check_outputs,
         read_corrections,
         read_fit,
         read_model,
         write_corrections,
         write_fit,
     )
+    from ilctool.io.outputs import atomic_write_text, check_outputs
 
     if (log_path is None) == (fit_path is None):
         raise ValueError("give exactly one of fit_path and log_path")

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from ilctool.io.files import SCRATCH_PREFIX, STALE_SCRATCH_S
+from ilctool.io.outputs import SCRATCH_PREFIX, STALE_SCRATCH_S
 from tests.hostile._run import assert_one_line_error, popen_capped, run_capped
 
 
@@ -144,7 +144,7 @@ def test_an_output_holding_an_input_is_refused(work):
     proc = run_capped(["report", "run", "-o", "run", "--force"], work)
     assert proc.returncode in (1, 2) and "Traceback" not in proc.stderr
     from ilctool.errors import OutputError
-    from ilctool.io.files import check_outputs
+    from ilctool.io.outputs import check_outputs
 
     with pytest.raises(OutputError, match="holds the input"):
         check_outputs([work / "run"], inputs=[work / "run" / "fit.json"], force=True)
