@@ -18,7 +18,6 @@ do not decode) ends as a :class:`~ilctool.errors.LogFormatError` naming the file
 from __future__ import annotations
 
 import os
-import zlib
 from collections.abc import Generator, Iterator
 from pathlib import Path
 
@@ -47,7 +46,7 @@ from ilctool.io.readers.mcap_records import (
     Buf,
     Channel,
     Chunk,
-    decompress_chunk,
+    read_chunk,
     schema_text,
 )
 from ilctool.io.ros.definitions import normalize_msgtype
@@ -281,13 +280,7 @@ class McapReader(BatchedReader):
                         loose_end = base + p + 9 + length
                 elif op == CHUNK and in_chunk is None:
                     flush_loose()
-                    t0, t1, usize = rec.u64(), rec.u64(), rec.u64()
-                    crc = rec.u32()
-                    comp = rec.str()
-                    clen = rec.u64()
-                    raw = decompress_chunk(rec.raw(clen), comp, usize)
-                    if crc and zlib.crc32(raw) != crc:
-                        raise Bad("chunk CRC mismatch")
+                    t0, t1, comp, usize, raw = read_chunk(rec)
                     chunk = Chunk(t0, t1, base + p, 9 + length, comp, usize, memory_index={})
                     visit(raw, 0, 0, len(raw), chunk)
                     assert chunk.memory_index is not None
@@ -414,16 +407,7 @@ class McapReader(BatchedReader):
         length = rec.u64()
         if length + 9 != chunk.length:
             raise Bad("chunk length differs from its index")
-        rec.u64()
-        rec.u64()
-        usize = rec.u64()
-        crc = rec.u32()
-        comp = rec.str()
-        clen = rec.u64()
-        raw = decompress_chunk(rec.raw(clen), comp, usize)
-        if crc and zlib.crc32(raw) != crc:
-            raise Bad("chunk CRC mismatch (corrupt file)")
-        return np.frombuffer(raw, dtype=np.uint8)
+        return np.frombuffer(read_chunk(rec)[4], dtype=np.uint8)
 
     def _channels_of(self, topic: str) -> list[Channel]:
         chans = [c for c in self.channels.values() if c.topic == topic]

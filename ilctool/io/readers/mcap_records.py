@@ -7,6 +7,7 @@ access here: every function works on bytes already read.
 from __future__ import annotations
 
 import builtins
+import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +18,7 @@ from ilctool.io import limits
 __all__ = ["Bad", "Buf", "CHANNEL", "CHUNK", "CHUNK_INDEX", "Channel", "Chunk", "DATA_END",
            "FOOTER", "HEADER", "MESSAGE", "MESSAGE_INDEX", "METADATA", "METADATA_INDEX",
            "MIN_CHUNK", "SCAN_WINDOW", "STATISTICS", "SCHEMA", "decompress_chunk",
-           "schema_text"]
+           "read_chunk", "schema_text"]
 
 # opcodes
 HEADER, FOOTER, SCHEMA, CHANNEL, MESSAGE, CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
@@ -137,6 +138,30 @@ def decompress_chunk(data: bytes, compression: str, size: int) -> bytes:
     if len(out) != size:
         raise Bad(f"chunk decompressed to {len(out)} bytes, expected {size}")
     return out
+
+
+def read_chunk(rec: Buf) -> tuple[int, int, str, int, bytes]:
+    """The body of a Chunk record (after opcode and length), its records decompressed.
+
+    Returns
+    -------
+    (start_ns, end_ns, compression, uncompressed_size, records) : tuple
+        The message time span the record declares (ns), its compression, the declared size of
+        its records (bytes) and the records, checked against that size and the CRC-32 (when
+        nonzero).
+
+    Raises
+    ------
+    Bad
+        A truncated record, an unsupported compression, a size or CRC mismatch.
+    """
+    start, end, size = rec.u64(), rec.u64(), rec.u64()
+    crc = rec.u32()
+    compression = rec.str()
+    raw = decompress_chunk(rec.raw(rec.u64()), compression, size)
+    if crc and zlib.crc32(raw) != crc:
+        raise Bad("chunk CRC mismatch")
+    return start, end, compression, size, raw
 
 
 
