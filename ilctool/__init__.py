@@ -18,7 +18,6 @@ Names are loaded on first use (module ``__getattr__``), so ``import ilctool`` an
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING, Any
 
 from ilctool.errors import (
@@ -40,6 +39,7 @@ from ilctool.errors import (
     SolverError,
     TopicError,
 )
+from ilctool.lazy import lazy_attribute
 
 
 def _version() -> str:
@@ -141,10 +141,7 @@ def __getattr__(name: str) -> Any:
     if name == "__version__":
         globals()[name] = value = _version()
         return value
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ilctool' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
+    value = lazy_attribute(__name__, _LAZY, name)
     globals()[name] = value  # later accesses skip __getattr__
     return value
 

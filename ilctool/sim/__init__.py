@@ -17,8 +17,9 @@ The main names are importable from here (lazily, so ``import ilctool.sim`` stays
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
+
+from ilctool.lazy import lazy_attribute
 
 __all__ = ["SimConfig", "SimResult", "simulate", "Scenario", "load_scenario", "to_recording"]
 
@@ -33,7 +34,4 @@ _LAZY = {
 
 
 def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ilctool.sim' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+    return lazy_attribute(__name__, _LAZY, name)

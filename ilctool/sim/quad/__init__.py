@@ -23,8 +23,9 @@ Names are importable from here lazily::
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
+
+from ilctool.lazy import lazy_attribute
 
 __all__ = ["QuadConfig", "QuadResult", "QuadParameters", "QuadScenario", "simulate_quad",
            "load_quad_scenario", "quad_recording", "frequency_response", "steady_error",
@@ -45,7 +46,4 @@ _LAZY = {
 
 
 def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'ilctool.sim.quad' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+    return lazy_attribute(__name__, _LAZY, name)
