@@ -31,10 +31,10 @@ import functools
 import sqlite3
 import struct
 import zlib
-from collections.abc import Callable, Generator, Mapping, Sequence
+from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import Any, ClassVar, Literal, ParamSpec, TypeVar
+from typing import Any, ClassVar, Literal, ParamSpec, Protocol, TypeVar
 
 import numpy as np
 
@@ -59,6 +59,7 @@ __all__ = [
     "guarded",
     "metadata_from_json",
     "missing_topic",
+    "topic_connections",
     "split_records",
     "window_mask",
 ]
@@ -67,6 +68,19 @@ Stamp = Literal["header", "log"]
 
 _P = ParamSpec("_P")
 _R = TypeVar("_R")
+
+
+class _Connection(Protocol):
+    """What :func:`topic_connections` reads of a connection (MCAP channel, rosbag1 connection)."""
+
+    @property
+    def topic(self) -> str: ...
+
+    @property
+    def msgtype(self) -> str: ...
+
+
+_C = TypeVar("_C", bound=_Connection)
 
 
 def describe_error(err: BaseException) -> str:
@@ -197,6 +211,35 @@ def missing_topic(path: Path | str, topic: str, present: Sequence[str]) -> Topic
     """The :class:`TopicError` for a topic a log lacks, listing the topics it has."""
     listing = ", ".join(sorted(present)) if present else "(none)"
     return TopicError(f"{Path(path).name}: no topic {topic!r}; topics present: {listing}")
+
+
+def topic_connections(path: Path | str, topic: str, connections: Iterable[_C]) -> list[_C]:
+    """The connections of a log that carry ``topic``, all of one message type.
+
+    Parameters
+    ----------
+    path : Path or str
+        The log (named in messages).
+    topic : str
+    connections : iterable
+        Every connection (channel) of the log, each with ``topic`` and ``msgtype``.
+
+    Raises
+    ------
+    TopicError
+        No connection carries ``topic`` (:func:`missing_topic`).
+    LogFormatError
+        Its connections declare different message types.
+    """
+    every = list(connections)
+    found = [c for c in every if c.topic == topic]
+    if not found:
+        raise missing_topic(path, topic, sorted({c.topic for c in every}))
+    types = {c.msgtype for c in found}
+    if len(types) > 1:
+        raise LogFormatError(f"{Path(path).name}: topic {topic} has several message types: "
+                             + ", ".join(sorted(types)))
+    return found
 
 
 def finish_signal(

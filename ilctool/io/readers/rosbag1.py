@@ -29,7 +29,7 @@ from ilctool.io.readers.base import (
     BatchedReader,
     guarded,
     metadata_from_json,
-    missing_topic,
+    topic_connections,
 )
 from ilctool.io.ros.definitions import normalize_msgtype
 from ilctool.io.ros.fallback import deserializer
@@ -288,14 +288,7 @@ class Rosbag1Reader(BatchedReader):
         return list(self._topics)
 
     def _conns_of(self, topic: str) -> list[_Conn]:
-        conns = [c for c in self.conns.values() if c.topic == topic]
-        if not conns:
-            raise missing_topic(self.path, topic, sorted({c.topic for c in self.conns.values()}))
-        types = {c.msgtype for c in conns}
-        if len(types) > 1:
-            raise LogFormatError(f"{self.path.name}: topic {topic} has several message types: "
-                                 + ", ".join(sorted(types)))
-        return conns
+        return topic_connections(self.path, topic, self.conns.values())
 
     def _source(self, topic: str) -> tuple[str, list[_Conn]]:
         conns = self._conns_of(topic)
