@@ -26,7 +26,7 @@ import numpy as np
 from ilctool.errors import LogFormatError
 from ilctool.io import compression as compression_
 from ilctool.io import limits
-from ilctool.io.readers.base import Batch, BatchedReader, guarded, missing_topic
+from ilctool.io.readers.base import Batch, BatchedReader, guarded, topic_connections
 from ilctool.io.readers.mcap_records import (
     CHANNEL,
     CHUNK,
@@ -46,8 +46,9 @@ from ilctool.io.readers.mcap_records import (
     Buf,
     Channel,
     Chunk,
+    read_channel,
     read_chunk,
-    schema_text,
+    read_schema,
 )
 from ilctool.io.ros.definitions import normalize_msgtype
 from ilctool.io.ros.fallback import deserializer
@@ -155,11 +156,10 @@ class McapReader(BatchedReader):
             length = buf.u64()
             rec = Buf(data, buf.pos, buf._need(length) + length)
             if op == SCHEMA:
-                sid = rec.u16()
-                schemas[sid] = (rec.str(), rec.str(), schema_text(rec.bytes32()))
+                sid, schema = read_schema(rec)
+                schemas[sid] = schema
             elif op == CHANNEL:
-                cid, sid = rec.u16(), rec.u16()
-                channels.append((cid, sid, rec.str(), rec.str()))
+                channels.append(read_channel(rec))
             elif op == CHUNK_INDEX:
                 t0, t1, off, clen = rec.u64(), rec.u64(), rec.u64(), rec.u64()
                 offsets = rec.idmap()
@@ -258,11 +258,11 @@ class McapReader(BatchedReader):
                                           lim.index_entries, "index_entries", nbytes=False)
                 rec = Buf(data, p + 9, p + 9 + length)
                 if op == SCHEMA:
-                    sid = rec.u16()
-                    schemas[sid] = (rec.str(), rec.str(), schema_text(rec.bytes32()))
+                    sid, schema = read_schema(rec)
+                    schemas[sid] = schema
                 elif op == CHANNEL:
-                    cid, sid = rec.u16(), rec.u16()
-                    chans[cid] = (sid, rec.str(), rec.str())
+                    cid, sid, topic, encoding = read_channel(rec)
+                    chans[cid] = (sid, topic, encoding)
                 elif op == MESSAGE:
                     cid = rec.u16()
                     rec.u32()
@@ -410,13 +410,7 @@ class McapReader(BatchedReader):
         return np.frombuffer(read_chunk(rec)[4], dtype=np.uint8)
 
     def _channels_of(self, topic: str) -> list[Channel]:
-        chans = [c for c in self.channels.values() if c.topic == topic]
-        if not chans:
-            raise missing_topic(self.path, topic, sorted({c.topic for c in self.channels.values()}))
-        types = {c.msgtype for c in chans}
-        if len(types) > 1:
-            raise LogFormatError(f"{self.path.name}: topic {topic} has several message types: "
-                                 + ", ".join(sorted(types)))
+        chans = topic_connections(self.path, topic, self.channels.values())
         for c in chans:
             if c.encoding != "cdr":
                 raise LogFormatError(f"{self.path.name}: topic {topic} uses message encoding "

@@ -18,7 +18,7 @@ from ilctool.io import limits
 __all__ = ["Bad", "Buf", "CHANNEL", "CHUNK", "CHUNK_INDEX", "Channel", "Chunk", "DATA_END",
            "FOOTER", "HEADER", "MESSAGE", "MESSAGE_INDEX", "METADATA", "METADATA_INDEX",
            "MIN_CHUNK", "SCAN_WINDOW", "STATISTICS", "SCHEMA", "decompress_chunk",
-           "read_chunk", "schema_text"]
+           "read_channel", "read_chunk", "read_schema", "schema_text"]
 
 # opcodes
 HEADER, FOOTER, SCHEMA, CHANNEL, MESSAGE, CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
@@ -138,6 +138,19 @@ def decompress_chunk(data: bytes, compression: str, size: int) -> bytes:
     if len(out) != size:
         raise Bad(f"chunk decompressed to {len(out)} bytes, expected {size}")
     return out
+
+
+def read_schema(rec: Buf) -> tuple[int, tuple[str, str, str]]:
+    """The body of a Schema record: ``(id, (name, encoding, text))``, the text UTF-8."""
+    sid = rec.u16()
+    return sid, (rec.str(), rec.str(), schema_text(rec.bytes32()))
+
+
+def read_channel(rec: Buf) -> tuple[int, int, str, str]:
+    """The body of a Channel record up to its metadata: ``(id, schema id, topic, message
+    encoding)``."""
+    cid, sid = rec.u16(), rec.u16()
+    return cid, sid, rec.str(), rec.str()
 
 
 def read_chunk(rec: Buf) -> tuple[int, int, str, int, bytes]:
