@@ -116,6 +116,8 @@ class TabularReader(LogReader):
         self._meta: dict[str, dict[str, str]] = {}
         self._table = table
         try:
+            if self.path.stat().st_size == 0:
+                raise self._fail("empty file")
             frame = self._load()
             self._topics = self._parse(frame)
         except IlcError:
@@ -387,8 +389,6 @@ class CsvReader(TabularReader):
     def _load(self) -> Any:
         import pandas as pd
 
-        if self.path.stat().st_size == 0:
-            raise self._fail("empty file")
         with _open_text(self.path) as fh:
             head = fh.read(4096)
         if b"\x00" in head:
@@ -422,8 +422,6 @@ class ParquetReader(TabularReader):
     def _load(self) -> Any:
         import pyarrow.parquet as pq
 
-        if self.path.stat().st_size == 0:
-            raise self._fail("empty file")
         columns = self._wanted(pq.read_schema(self.path).names)
         table = pq.read_table(self.path, columns=columns)
         raw = (table.schema.metadata or {}).get(METADATA_KEY)
