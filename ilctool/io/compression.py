@@ -53,6 +53,14 @@ def _zstd_read(data: bytes | memoryview, cap: int) -> bytes:
     return parts[0] if len(parts) == 1 else b"".join(parts)
 
 
+def _check_size(got: int, size: int, *, more: bool) -> None:
+    """Refuse an output of ``got`` bytes (``more``: and more were to come) where its container
+    declared ``size`` bytes (:class:`DecompressError`)."""
+    if got != size or more:
+        raise DecompressError(f"decompressed to {'more than ' if more else ''}{got} bytes, "
+                              f"expected {size}")
+
+
 def zstd_exact(data: bytes | memoryview, size: int, what: str) -> bytes:
     """Decompress a zstd block its container says holds ``size`` bytes (checked, bounded)."""
     lim = limits.current()
@@ -69,9 +77,7 @@ def zstd_exact(data: bytes | memoryview, size: int, what: str) -> bytes:
             raise DecompressError(f"corrupt zstd data ({err})") from None
     else:
         out = _zstd_read(data, size)
-    if len(out) != size:
-        raise DecompressError(f"decompressed to {'more than ' if len(out) > size else ''}"
-                              f"{min(len(out), size)} bytes, expected {size}")
+    _check_size(min(len(out), size), size, more=len(out) > size)
     return out
 
 
@@ -133,9 +139,7 @@ def lz4_exact(data: bytes | memoryview, size: int, what: str) -> bytes:
         more = not dec.eof and len(out) == size and bool(dec.decompress(b"", max_length=1))
     except RuntimeError as err:  # lz4 reports corrupt frames as RuntimeError
         raise DecompressError(f"corrupt lz4 data ({err})") from None
-    if len(out) != size or more:
-        raise DecompressError(f"decompressed to {'more than ' if more else ''}{len(out)} "
-                              f"bytes, expected {size}")
+    _check_size(len(out), size, more=more)
     return bytes(out)
 
 
@@ -152,7 +156,5 @@ def bz2_exact(data: bytes | memoryview, size: int, what: str) -> bytes:
                 and bool(dec.decompress(b"", max_length=1)))
     except (OSError, EOFError) as err:
         raise DecompressError(f"corrupt bz2 data ({err})") from None
-    if len(out) != size or more:
-        raise DecompressError(f"decompressed to {'more than ' if more else ''}{len(out)} "
-                              f"bytes, expected {size}")
+    _check_size(len(out), size, more=more)
     return out
