@@ -25,7 +25,8 @@ from ilctool.errors import LogFormatError
 if TYPE_CHECKING:
     from ilctool.io.readers.base import LogReader
 
-__all__ = ["READERS", "MAGIC", "SUFFIXES", "detect_format", "reader_class", "register"]
+__all__ = ["READERS", "MAGIC", "SUFFIXES", "detect_format", "read_head", "reader_class",
+           "register"]
 
 #: format name -> "module:Class" of its reader.
 READERS: dict[str, str] = {
@@ -115,6 +116,24 @@ def _detect_directory(path: Path) -> str:
     return fmt
 
 
+def read_head(path: Path, size: int = 16) -> bytes:
+    """The first ``size`` bytes of a log file (fewer when it is shorter), to tell its format.
+
+    Raises
+    ------
+    LogFormatError
+        ``<file>: cannot read: <reason>`` or ``<file>: empty file``.
+    """
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(size)
+    except OSError as err:
+        raise LogFormatError(f"{path.name}: cannot read: {err.strerror}") from None
+    if not head:
+        raise LogFormatError(f"{path.name}: empty file")
+    return head
+
+
 def detect_format(path: Path | str) -> str:
     """The format name of the log at ``path`` (see the module docstring for the rules).
 
@@ -129,13 +148,7 @@ def detect_format(path: Path | str) -> str:
         return _detect_directory(p)
     if not p.exists():
         raise LogFormatError(f"{p.name}: no such file or directory")
-    try:
-        with p.open("rb") as fh:
-            head = fh.read(16)
-    except OSError as err:
-        raise LogFormatError(f"{p.name}: cannot read: {err.strerror}") from None
-    if not head:
-        raise LogFormatError(f"{p.name}: empty file")
+    head = read_head(p)
     for magic, fmt in MAGIC.items():
         if head.startswith(magic):
             return fmt

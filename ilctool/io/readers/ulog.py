@@ -60,6 +60,7 @@ from ilctool.io.readers.base import (
     finish_signal,
     missing_topic,
 )
+from ilctool.io.readers.registry import read_head
 from ilctool.io.readers.ulog_index import DataIndex, index_data
 from ilctool.io.signals import FIELDS, Signal, TopicInfo
 
@@ -273,13 +274,7 @@ class UlogReader(LogReader):
     def __init__(self, path: Path | str) -> None:
         super().__init__(path)
         name = self.path.name
-        try:
-            with self.path.open("rb") as fh:
-                head = fh.read(16)
-        except OSError as err:
-            raise LogFormatError(f"{name}: cannot read: {err.strerror}") from None
-        if not head:
-            raise LogFormatError(f"{name}: empty file")
+        head = read_head(self.path)
         if not head.startswith(ULOG_MAGIC[: len(head)]) or len(head) < 16:
             what = "truncated ULog header" if head.startswith(ULOG_MAGIC[: len(head)]) else (
                 f"not a PX4 ULog file (starts with {head[:8]!r})")
