@@ -12,9 +12,9 @@ import pytest
 
 from ilctool.errors import IlcError, LogFormatError, TopicError
 from ilctool.io.frames import ned_to_zup, ned_yaw_to_zup
-from ilctool.io.readers import detect_format, open_log
+from ilctool.io.readers import open_log
 from ilctool.io.readers.base import finish_signal
-from ilctool.io.readers.registry import READERS
+from ilctool.io.readers.registry import READERS, detect_format
 from ilctool.io.ros.decode import decode
 from ilctool.io.ros.definitions import RIHS01, msgdef
 from ilctool.io.ros.encode import encode

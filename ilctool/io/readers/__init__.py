@@ -6,27 +6,22 @@
 
 Formats (see :mod:`ilctool.io.readers.registry`): ``mcap``, ``rosbag2`` (sqlite3 bag
 directory), ``rosbag2-mcap`` (mcap bag directory), ``rosbag1``, ``ulog``, ``csv``, ``parquet``.
+Every other name is imported from its own module: the interface from
+:mod:`~ilctool.io.readers.base`, format detection and registration from
+:mod:`~ilctool.io.readers.registry`, the NED conversions from :mod:`ilctool.io.frames`.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from ilctool.io.frames import NED_TO_ZUP, ned_to_zup, ned_yaw_to_zup
-from ilctool.io.readers.base import LogReader
-from ilctool.io.readers.registry import READERS, detect_format, reader_class, register
+from ilctool.io.readers.registry import detect_format, reader_class
 
-__all__ = [
-    "NED_TO_ZUP",
-    "READERS",
-    "LogReader",
-    "detect_format",
-    "ned_to_zup",
-    "ned_yaw_to_zup",
-    "open_log",
-    "reader_class",
-    "register",
-]
+if TYPE_CHECKING:
+    from ilctool.io.readers.base import LogReader
+
+__all__ = ["open_log"]
 
 
 def open_log(path: Path | str, fmt: str | None = None) -> LogReader:
