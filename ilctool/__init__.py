@@ -18,6 +18,7 @@ Names are loaded on first use (module ``__getattr__``), so ``import ilctool`` an
 
 from __future__ import annotations
 
+import importlib
 from typing import TYPE_CHECKING, Any
 
 from ilctool.errors import (
@@ -39,7 +40,6 @@ from ilctool.errors import (
     SolverError,
     TopicError,
 )
-from ilctool.lazy import lazy_attribute
 
 
 def _version() -> str:
@@ -141,7 +141,10 @@ def __getattr__(name: str) -> Any:
     if name == "__version__":
         globals()[name] = value = _version()
         return value
-    value = lazy_attribute(__name__, _LAZY, name)
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ilctool' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
     globals()[name] = value  # later accesses skip __getattr__
     return value
 

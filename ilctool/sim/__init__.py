@@ -10,28 +10,10 @@ Modules (data flows top to bottom):
 - :mod:`~ilctool.sim.run`: :func:`simulate` ties them into a flight, :class:`SimResult`;
 - :mod:`~ilctool.sim.recording`: a flight as the log of the simulator's log contract.
 
-The main names are importable from here (lazily, so ``import ilctool.sim`` stays light)::
-
-    from ilctool.sim import SimConfig, simulate, to_recording
+Import each name from its module (``from ilctool.sim.run import SimConfig, simulate``); the
+package itself imports nothing, so ``import ilctool.sim.scenarios`` stays light.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
-from ilctool.lazy import lazy_attribute
-
-__all__ = ["SimConfig", "SimResult", "simulate", "Scenario", "load_scenario", "to_recording"]
-
-_LAZY = {
-    "SimConfig": "ilctool.sim.run",
-    "SimResult": "ilctool.sim.run",
-    "simulate": "ilctool.sim.run",
-    "Scenario": "ilctool.sim.scenarios",
-    "load_scenario": "ilctool.sim.scenarios",
-    "to_recording": "ilctool.sim.recording",
-}
-
-
-def __getattr__(name: str) -> Any:
-    return lazy_attribute(__name__, _LAZY, name)
+__all__: list[str] = []

@@ -16,34 +16,10 @@ model is the closed loop's response from setpoint to position. Modules (data flo
 - :mod:`~ilctool.sim.quad.recording`: a flight as a log (every format of
   :mod:`ilctool.io.writers`).
 
-Names are importable from here lazily::
-
-    from ilctool.sim.quad import QuadConfig, simulate_quad, quad_recording
+Import each name from its module (``from ilctool.sim.quad.run import QuadConfig,
+simulate_quad``); the package itself imports nothing.
 """
 
 from __future__ import annotations
 
-from typing import Any
-
-from ilctool.lazy import lazy_attribute
-
-__all__ = ["QuadConfig", "QuadResult", "QuadParameters", "QuadScenario", "simulate_quad",
-           "load_quad_scenario", "quad_recording", "frequency_response", "steady_error",
-           "steady_response"]
-
-_LAZY = {
-    "QuadConfig": "ilctool.sim.quad.run",
-    "QuadResult": "ilctool.sim.quad.run",
-    "simulate_quad": "ilctool.sim.quad.run",
-    "QuadParameters": "ilctool.sim.quad.params",
-    "QuadScenario": "ilctool.sim.quad.scenarios",
-    "load_quad_scenario": "ilctool.sim.quad.scenarios",
-    "quad_recording": "ilctool.sim.quad.recording",
-    "frequency_response": "ilctool.sim.quad.linear",
-    "steady_error": "ilctool.sim.quad.linear",
-    "steady_response": "ilctool.sim.quad.linear",
-}
-
-
-def __getattr__(name: str) -> Any:
-    return lazy_attribute(__name__, _LAZY, name)
+__all__: list[str] = []
