@@ -78,13 +78,8 @@ def main() -> None:
     import psutil
     from distributed import Client
 
-    from ilctool.workflows.batch import (
-        BatchSettings,
-        _local_cluster,
-        output_names,
-        process_log,
-        run_batch,
-    )
+    from ilctool.workflows.batch import _local_cluster, output_names, run_batch
+    from ilctool.workflows.batch_task import BatchSettings, process_log
 
     # the level LocalCluster restores when it closes (its silence_logs lasts while it runs)
     logging.getLogger("distributed").setLevel(logging.WARNING)

@@ -66,7 +66,8 @@ def _batch_options(func: Callable[..., Any]) -> Callable[..., Any]:
 def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None,
          scheduler: str | None, vehicles: str, topic_map: TopicMap | None,
          **settings: Any) -> None:
-    from ilctool.workflows.batch import BatchSettings, expand_logs, run_batch
+    from ilctool.workflows.batch import expand_logs, run_batch
+    from ilctool.workflows.batch_task import BatchSettings
 
     if scheduler is not None and workers is not None:
         raise click.UsageError("give --workers or --scheduler, not both")

@@ -68,7 +68,6 @@ from typing import Any
 
 from ilctool.errors import IlcError, OutputError
 from ilctool.workflows.batch_task import (
-    BATCH_KINDS,
     SUMMARY_COLUMNS,
     BatchRow,
     BatchSettings,
@@ -78,10 +77,9 @@ from ilctool.workflows.batch_task import (
     safe_name,
 )
 
-__all__ = ["BATCH_KINDS", "LOCAL_CLUSTER_CONFIG", "MAX_CHUNK", "SCHEDULER_TIMEOUT_S",
-           "SUMMARY_COLUMNS", "SUMMARY_NAME", "TASKS_PER_WORKER", "BatchRow", "BatchResult",
-           "BatchSettings", "SchedulerError", "chunk_sizes", "default_workers", "expand_logs",
-           "output_names", "process_log", "process_logs", "run_batch", "write_summary"]
+__all__ = ["LOCAL_CLUSTER_CONFIG", "MAX_CHUNK", "SCHEDULER_TIMEOUT_S", "SUMMARY_NAME",
+           "TASKS_PER_WORKER", "BatchResult", "SchedulerError", "chunk_sizes", "default_workers",
+           "expand_logs", "output_names", "run_batch", "write_summary"]
 
 log = logging.getLogger(__name__)
 

@@ -15,14 +15,16 @@ from ilctool.io.files import dumps, fit_to_dict, read_corrections, sha256_file
 from ilctool.workflows.batch import (
     LOCAL_CLUSTER_CONFIG,
     MAX_CHUNK,
-    SUMMARY_COLUMNS,
-    BatchSettings,
     chunk_sizes,
     expand_logs,
     output_names,
+    run_batch,
+)
+from ilctool.workflows.batch_task import (
+    SUMMARY_COLUMNS,
+    BatchSettings,
     process_log,
     process_logs,
-    run_batch,
 )
 from ilctool.workflows.fit import fit_log
 from tests.batch_helpers import write_archive, write_fleet_log
