@@ -16,8 +16,8 @@ import pandas as pd
 import pytest
 
 from ilctool.cli.main import main
+from ilctool.core.circles import Track
 from ilctool.core.periodic import detect_periodic
-from ilctool.core.segmentation import Track
 from ilctool.errors import SegmentationError
 from ilctool.workflows.fit import fit_arrays
 

@@ -29,8 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilctool.core.circles import Track
 from ilctool.core.period import PathModel
-from ilctool.core.segmentation import RotatingError, Track
+from ilctool.core.segmentation import RotatingError
 from ilctool.errors import SegmentationError
 
 __all__ = [

@@ -49,15 +49,12 @@ from ilctool.core.circles import (
     circle_phase,
     drop_duplicate_samples,
     estimate_circle,
-    fit_circle,
 )
 from ilctool.errors import LogFormatError, SegmentationError
 
 __all__ = [
     "OUTPUTS",
     "ALL",
-    "Track",
-    "Circle",
     "CircleTable",
     "IterationSegment",
     "Selection",
@@ -66,13 +63,6 @@ __all__ = [
     "Segmentation",
     "Plan",
     "plan_circles",
-    "check_stamps",
-    "check_finite",
-    "check_gaps",
-    "fit_circle",
-    "estimate_circle",
-    "drop_duplicate_samples",
-    "circle_phase",
     "circle_table",
     "iteration_segments",
     "select_circles",

@@ -50,18 +50,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ilctool.core.circles import (
+    Circle,
+    Track,
+    check_stamps,
+    drop_duplicate_samples,
+    estimate_circle,
+)
 from ilctool.core.nominal import NominalPath
 from ilctool.core.order import DEFAULT_CAP as DEFAULT_ORDER_CAP
 from ilctool.core.segmentation import (
-    Circle,
     IterationSegment,
     Plan,
     SegmentOptions,
-    Track,
-    check_stamps,
     circle_table,
-    drop_duplicate_samples,
-    estimate_circle,
     iteration_segments,
 )
 from ilctool.core.types import FourierFit

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ilctool.core.circles import Circle, Track, check_finite, check_gaps, check_stamps
 from ilctool.core.frames import (
     FRAME_OUTPUTS,
     FRAMES,
@@ -39,16 +40,11 @@ from ilctool.core.frames import (
 from ilctool.core.order import DEFAULT_CAP, OrderChoice, choose_order
 from ilctool.core.periodic import PeriodicPath, align_phase, detect_periodic, lap_table
 from ilctool.core.segmentation import (
-    Circle,
     CircleTable,
     IterationSegment,
     Plan,
     SegmentOptions,
     Selection,
-    Track,
-    check_finite,
-    check_gaps,
-    check_stamps,
     iteration_segments,
     plan_circles,
     segment,

@@ -90,7 +90,7 @@ def _reference_phase(reader: Any, tmap: TopicMap, topics: Mapping[str, str | Non
                      t0_ns: int, cx: float, cy: float, stamp: str
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Reference stamps (s since the log start) and their unwrapped circle phase."""
-    from ilctool.core.segmentation import circle_phase
+    from ilctool.core.circles import circle_phase
 
     spec = tmap.reference
     sig = reader.read(topics["reference"], stamp=stamp, child_frame=spec.child_frame)

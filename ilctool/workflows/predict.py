@@ -93,7 +93,7 @@ def _rms(x: np.ndarray) -> np.ndarray:
 
 def _to_path_frame(err: np.ndarray, theta: np.ndarray, path: NominalPath) -> np.ndarray:
     from ilctool.core.frames import path_axes, plane_normal
-    from ilctool.core.periodic import PathModel
+    from ilctool.core.period import PathModel
 
     model = PathModel(np.array(path.a0), np.array(path.a), np.array(path.b))
     axes = path_axes(path.evaluate(theta, 1), plane_normal(model))

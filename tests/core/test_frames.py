@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ilctool.core.circles import Track
 from ilctool.core.frames import (
     FRAME_OUTPUTS,
     circle_tangent,
@@ -15,8 +16,8 @@ from ilctool.core.frames import (
     rotating_to_inertial,
     to_path_frame,
 )
-from ilctool.core.periodic import PathModel
-from ilctool.core.segmentation import SegmentOptions, Track, segment
+from ilctool.core.period import PathModel
+from ilctool.core.segmentation import SegmentOptions, segment
 from ilctool.errors import SegmentationError
 from ilctool.sim.paths import CirclePath, Figure8Path, LissajousPath, Path
 

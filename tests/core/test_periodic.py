@@ -6,13 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ilctool.core.circles import Track
 from ilctool.core.periodic import (
     PeriodicOptions,
     align_phase,
     detect_periodic,
     lap_table,
 )
-from ilctool.core.segmentation import Track, iteration_segments, select_circles
+from ilctool.core.segmentation import iteration_segments, select_circles
 from ilctool.errors import SegmentationError
 from ilctool.sim.paths import CirclePath, Figure8Path, LissajousPath, Path
 

@@ -7,16 +7,18 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from ilctool.core.fourier import fit_series
-from ilctool.core.segmentation import (
-    SegmentOptions,
+from ilctool.core.circles import (
     Track,
     check_finite,
     check_gaps,
     check_stamps,
-    circle_table,
     estimate_circle,
     fit_circle,
+)
+from ilctool.core.fourier import fit_series
+from ilctool.core.segmentation import (
+    SegmentOptions,
+    circle_table,
     iteration_segments,
     nominal_p_bar,
     rotating_error,
