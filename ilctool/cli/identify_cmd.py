@@ -227,7 +227,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     that every harmonic has a value: a setpoint-offset model (inputs x, y, z) for ilctool
     update and ilctool export. --settle and --circles count laps of the periodic path.
     """
-    from ilctool.io.files import check_outputs
+    from ilctool.io.outputs import check_outputs
 
     check_gamma(gamma)
     check_outputs([output], force=force, inputs=[

@@ -39,14 +39,8 @@ from ilctool.core.learning import DEFAULT_GAMMA, check_limits
 from ilctool.core.monitor import DEFAULT_ALPHA, Candidate
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
 from ilctool.errors import OutputExistsError
-from ilctool.io.files import (
-    atomic_write_text,
-    dumps,
-    sha256_file,
-    write_corrections,
-    write_fit,
-    write_model,
-)
+from ilctool.io.files import dumps, sha256_file, write_corrections, write_fit, write_model
+from ilctool.io.outputs import atomic_write_text
 from ilctool.report.history import coefficient_norms
 
 if TYPE_CHECKING:
