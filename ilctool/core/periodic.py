@@ -67,6 +67,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilctool.core.circles import Circle, Track
 from ilctool.core.nominal import AXES
 from ilctool.core.period import (
     PathModel,
@@ -77,15 +78,12 @@ from ilctool.core.period import (
     refine_period,
     steady_interval,
 )
-from ilctool.core.segmentation import Circle, CircleTable, Track
+from ilctool.core.segmentation import CircleTable
 from ilctool.errors import LogFormatError, SegmentationError
 
 __all__ = [
     "PeriodicOptions",
-    "PathModel",
     "PeriodicPath",
-    "coarse_period",
-    "refine_period",
     "detect_periodic",
     "periodic_from_circle",
     "start_later",

@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ilctool.core.circles import Track
 from ilctool.core.periodic import align_phase, detect_periodic
-from ilctool.core.segmentation import Track
 from ilctool.sim.paths import CirclePath, Figure8Path, LissajousPath
 from ilctool.sim.paths import Path as SimPath
 from ilctool.sim.quad.schedule import PathSource, schedule
