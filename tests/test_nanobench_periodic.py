@@ -237,7 +237,10 @@ def test_cli_on_the_real_csv_with_the_nanobench_map(tmp_path: Path,
     mine = fit_arrays(t, meas, ref, path_kind="periodic", frame="inertial", order=3,
                       circles=4, settle=0, name=FIGURE8)
     assert fit.phase is not None and mine.phase is not None
-    assert fit.phase["period_s"] == pytest.approx(mine.phase["period_s"], rel=1e-9)
-    np.testing.assert_allclose(fit.a, mine.a, atol=1e-9)
-    np.testing.assert_allclose(fit.b, mine.b, atol=1e-9)
+    # Equal up to the period search's tolerance (1e-9 T): the stamps are epoch seconds
+    # (1.8e9 s), and the reader's conversion to its time base and this test's t - t[0] round
+    # differently in the last bits, so the search may stop elsewhere within its tolerance.
+    assert fit.phase["period_s"] == pytest.approx(mine.phase["period_s"], rel=1e-8)
+    np.testing.assert_allclose(fit.a, mine.a, atol=1e-6)
+    np.testing.assert_allclose(fit.b, mine.b, atol=1e-6)
     np.testing.assert_allclose(fit.a0, mine.a0, atol=1e-9)

@@ -127,7 +127,8 @@ def command(log_path: str, output: str, order: int | str, circles: int | str, se
     fit file (with the frame, the phase definition and, for --order auto, the order chosen
     and why) and prints the harmonic norms (paper Fig. 4) and the peak error.
     """
-    from ilctool.io.files import check_outputs, write_fit
+    from ilctool.io.files import write_fit
+    from ilctool.io.outputs import check_outputs
     from ilctool.workflows.fit import fit_log
     from ilctool.workflows.fit_periodic import load_nominal
 

@@ -163,7 +163,7 @@ def _quad(ctx: click.Context, output: str, scenario: str, laps: float,
 
     if (setpoints_path is None) == (path_name is None):
         raise click.UsageError("--vehicle quad needs exactly one of --setpoints and --path")
-    target = Path(output)  # checked by command (files.check_outputs)
+    target = Path(output)  # checked by command (outputs.check_outputs)
     if path_name is not None:
         source: Any = path_source(path_name)
         sha = ""

@@ -84,16 +84,36 @@ class SeriesCoefficients:
         return int(self.a.shape[0])
 
 
+#: Harmonics computed by the angle-addition recurrence between two exact evaluations of
+#: cos and sin (its rounding error grows by about one ulp per step).
+RECURRENCE_SPAN = 16
+
+
 def design_matrix(theta: np.ndarray, order: int) -> np.ndarray:
-    """Regressors ``[1, cos θ, sin θ, cos 2θ, sin 2θ, ..., cos Nθ, sin Nθ]``, shape (n, 2N+1)."""
+    r"""Regressors ``[1, cos θ, sin θ, cos 2θ, sin 2θ, ..., cos Nθ, sin Nθ]``, shape (n, 2N+1).
+
+    Harmonic k + 1 comes from harmonic k by angle addition,
+    :math:`\cos (k+1)θ = \cos kθ \cos θ - \sin kθ \sin θ`,
+    :math:`\sin (k+1)θ = \sin kθ \cos θ + \cos kθ \sin θ`, re-evaluated exactly every
+    :data:`RECURRENCE_SPAN` harmonics: a few times faster than cos and sin of every kθ, equal
+    to them within 1e-12 (the path detection's period search builds this matrix a hundred
+    times for 24 harmonics)."""
     th = np.asarray(theta, dtype=np.float64).reshape(-1)
     if order < 0:
         raise FitError(f"order must be >= 0, got {order}")
     X = np.empty((th.size, 2 * order + 1))
     X[:, 0] = 1.0
+    if order == 0:
+        return X
+    c1, s1 = np.cos(th), np.sin(th)
+    c, s = c1, s1
     for k in range(1, order + 1):
-        X[:, 2 * k - 1] = np.cos(k * th)
-        X[:, 2 * k] = np.sin(k * th)
+        if k > 1 and (k - 1) % RECURRENCE_SPAN == 0:
+            c, s = np.cos(k * th), np.sin(k * th)
+        elif k > 1:
+            c, s = c * c1 - s * s1, s * c1 + c * s1
+        X[:, 2 * k - 1] = c
+        X[:, 2 * k] = s
     return X
 
 

@@ -20,9 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilctool.core.fourier import design_matrix
 from ilctool.errors import SegmentationError
 
-__all__ = ["PathModel", "coarse_period", "refine_period", "fit_path_model", "design_xyz",
+__all__ = ["MAX_SEARCH_SAMPLES", "PathModel", "coarse_period", "refine_period", "fit_path_model",
            "lap_bounds", "fit_lap_model", "steady_interval"]
 
 
@@ -56,8 +57,8 @@ class PathModel:
         """
         th = np.asarray(theta, dtype=np.float64).reshape(-1)
         k = np.arange(1, self.order + 1, dtype=np.float64)
-        arg = np.outer(th, k)
-        c, s = np.cos(arg), np.sin(arg)
+        X = design_matrix(th, self.order)
+        c, s = X[:, 1::2], X[:, 2::2]
         # d^n/dtheta^n of cos(k th) = k^n cos(k th + n pi/2); of sin = k^n sin(k th + n pi/2).
         if n % 4 == 0:
             dc, ds = c, s
@@ -177,26 +178,21 @@ def coarse_period(grid_t: np.ndarray, r: np.ndarray, w: np.ndarray, *,
     return float((i + float(np.clip(frac, -0.5, 0.5))) * dt)
 
 
-def design_xyz(theta: np.ndarray, order: int) -> np.ndarray:
-    """Regressors ``[1, cos θ, sin θ, cos 2θ, sin 2θ, ...]`` as
-    :func:`ilctool.core.fourier.design_matrix` (n, 2 order + 1)."""
-    k = np.arange(1, order + 1, dtype=np.float64)
-    arg = np.outer(theta, k)
-    X = np.empty((theta.size, 2 * order + 1))
-    X[:, 0] = 1.0
-    X[:, 1::2] = np.cos(arg)
-    X[:, 2::2] = np.sin(arg)
-    return X
-
-
 def fit_path_model(t: np.ndarray, xyz: np.ndarray, t0: float, period: float,
                    order: int) -> tuple[PathModel, float]:
     """Least-squares path model of order ``order`` in the phase ``2 pi (t - t0)/T`` (t in s,
     xyz (n, 3) in m) and its residual sum of squares, m^2."""
-    X = design_xyz(2 * np.pi * (t - t0) / period, order)
-    coef, *_ = np.linalg.lstsq(X, xyz, rcond=None)
+    X = design_matrix(2 * np.pi * (t - t0) / period, order)
+    try:  # normal equations: the design over a lap or more is well conditioned, and 5x faster
+        coef = np.linalg.solve(X.T @ X, X.T @ xyz)
+    except np.linalg.LinAlgError:
+        coef, *_ = np.linalg.lstsq(X, xyz, rcond=None)
     rss = float(np.sum((xyz - X @ coef) ** 2))
     return PathModel(coef[0].copy(), coef[1::2].copy(), coef[2::2].copy()), rss
+
+
+#: Most samples :func:`refine_period` searches on (longer logs are searched on every k-th).
+MAX_SEARCH_SAMPLES = 20000
 
 
 def refine_period(t: np.ndarray, xyz: np.ndarray, period0: float, order: int,
@@ -226,12 +222,15 @@ def refine_period(t: np.ndarray, xyz: np.ndarray, period0: float, order: int,
     from scipy.optimize import minimize_scalar
 
     t0 = float(t[0])
-
+    # A long log is searched on every k-th sample: the residual's minimum over the period
+    # hardly moves (many laps of a smooth path), and a search costs ~40 fits.
+    stride = max(1, -(-t.size // MAX_SEARCH_SAMPLES))
+    t, xyz = t[::stride], xyz[::stride]
     yy = float(np.sum(xyz**2))
 
     def rss(period: float) -> float:
         # Normal equations (the design is well conditioned over more than a lap).
-        X = design_xyz(2 * np.pi * (t - t0) / period, order)
+        X = design_matrix(2 * np.pi * (t - t0) / period, order)
         xty = X.T @ xyz
         coef = np.linalg.solve(X.T @ X, xty)
         return yy - float(np.sum(coef * xty))

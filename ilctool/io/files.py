@@ -29,12 +29,7 @@ from ilctool.core.types import (
     HarmonicModel,
 )
 from ilctool.errors import FileFormatError, IlcError
-from ilctool.io.outputs import (
-    atomic_write_text,
-    # not this module's: importable from here only until ilctool/cli/fit_cmd.py and
-    # identify_cmd.py import it from ilctool.io.outputs
-    check_outputs,  # noqa: F401
-)
+from ilctool.io.outputs import atomic_write_text
 from ilctool.io.safe_load import load_json
 from ilctool.io.schema_subset import SubsetValidator, compile_subset
 

@@ -485,7 +485,8 @@ def export_corrections(corrections_path: str | os.PathLike[str], kind: str,
         One line; nothing is written.
     """
     from ilctool.io.export import EXPORTS, PATH_EXPORTS, write_path_export
-    from ilctool.io.files import atomic_write_text, read_corrections
+    from ilctool.io.files import read_corrections
+    from ilctool.io.outputs import atomic_write_text
 
     if Path(output).exists() and not force:
         raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
