@@ -217,8 +217,9 @@ def model_digest(jacobians: Sequence[np.ndarray], digits: int = 6) -> str:
     r"""Fingerprint of the model whose error :math:`\theta` is learned: sha256 of every
     ``J_k`` (shapes, and entries rounded to ``digits`` significant digits of the ``J_k``'s
     largest entry, so the same model computed on another machine, equal to 1e-15 or so, gives
-    the same digest). A learned correction belongs to the model it was learned for: an update
-    with another model (a newly identified one) starts it again from zero."""
+    the same digest but for an entry that falls on a rounding boundary, which only restarts the
+    correction). A learned correction belongs to the model it was learned for: an update with
+    another model (a newly identified one) starts it again from zero."""
     import hashlib
 
     h = hashlib.sha256()
