@@ -26,8 +26,8 @@ SHARED = next((p for p in _CANDIDATES if p.is_dir()), _CANDIDATES[0])
 VENDORED = ROOT / "tests" / "data" / "nanobench"
 MAP = ROOT / "ilctool" / "io" / "maps" / "nanobench.toml"
 #: what --preset nanobench stands for
-EXPLICIT = ["--settle", "0", "--circles", "all"]
-EXPLICIT_STACK = [*EXPLICIT, "--settle-time", "2"]
+EXPLICIT = ["--settle", "0", "--circles", "all", "--settle-time", "2"]
+EXPLICIT_STACK = EXPLICIT
 
 
 def cli(argv: list[object], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
@@ -66,16 +66,24 @@ def _json(path: Path) -> dict:
 
 
 @pytest.mark.parametrize("flight, laps", [("B2_circle_fast_rep3", 4), ("B2_circle_slow_rep2", 2)])
-def test_fit_with_the_preset_alone_uses_every_lap(shared, tmp_path, capsys, flight, laps):
+def test_fit_with_the_preset_alone_leaves_out_the_entry_lap(shared, tmp_path, capsys, flight,
+                                                            laps):
+    """Every lap but the first, whose first 2 s are the step from the hover onto the circle
+    (its peak error is the 1 m step); --settle-time 0 keeps it."""
     log = shared / f"{flight}.csv"
-    a, b = tmp_path / "preset.json", tmp_path / "explicit.json"
+    a, b, c = tmp_path / "preset.json", tmp_path / "explicit.json", tmp_path / "all.json"
     code, out, err = cli(["fit", log, "--preset", "nanobench", "-o", a], capsys)
     assert code == 0, err
-    assert f"circles {list(range(laps))}" in out
+    assert f"circles {list(range(1, laps))}" in out
     assert cli(["fit", log, "--preset", "nanobench", *EXPLICIT, "-o", b], capsys)[0] == 0
     da, db = _json(a), _json(b)
-    assert da["circles"] == {"count": laps, "indices": list(range(laps))}
-    assert da == db
+    assert da["circles"] == {"count": laps - 1, "indices": list(range(1, laps))}
+    assert da == db and da["source"]["settle_time_s"] == 2.0
+    assert cli(["fit", log, "--preset", "nanobench", "--settle-time", "0", "-o", c],
+               capsys)[0] == 0
+    dc = _json(c)
+    assert dc["circles"]["indices"] == list(range(laps))
+    assert dc["peak_horizontal"] > 0.9 > da["peak_horizontal"]
 
 
 def test_fit_periodic_figure_eight_with_the_preset_alone(shared, tmp_path, capsys):
@@ -85,7 +93,7 @@ def test_fit_periodic_figure_eight_with_the_preset_alone(shared, tmp_path, capsy
     code, _, err = cli([*base, "-o", a], capsys)
     assert code == 0, err
     assert cli([*base, *EXPLICIT, "-o", b], capsys)[0] == 0
-    assert _json(a)["circles"]["indices"] == [0, 1, 2, 3]  # the 4 laps a person counts
+    assert _json(a)["circles"]["indices"] == [1, 2, 3]  # the 4 laps but the entry one
     assert _json(a) == _json(b)
 
 
@@ -195,6 +203,7 @@ def test_short_log_without_a_preset_names_its_laps_and_working_flags(tmp_path, c
 
 @pytest.mark.parametrize("command, option, shown", [
     ("fit", "--settle", "2, or 0 with --preset nanobench"),
+    ("fit", "--settle-time", "0, or 2 with --preset nanobench"),
     ("fit", "--circles", "3, or all with --preset nanobench"),
     ("identify", "--settle-time", "0, or 2 with --preset nanobench"),
     ("predict", "--settle", "1, or 0 with --preset nanobench"),

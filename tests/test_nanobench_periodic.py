@@ -228,7 +228,7 @@ def test_cli_on_the_real_csv_with_the_nanobench_map(tmp_path: Path,
     out = tmp_path / "fit.json"
     code, text, err = run(["fit", str(DATA / FIGURE8), "--preset", "nanobench", "--path",
                            "periodic", "--frame", "inertial", "--order", "3", "--circles",
-                           "all", "--settle", "0", "-o", str(out)], capsys)
+                           "all", "--settle", "0", "--settle-time", "0", "-o", str(out)], capsys)
     assert code == 0, err
     assert "4 complete laps" in text
     fit = read_fit(out)

@@ -180,7 +180,9 @@ def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
     """
     _run("update", patterns, out_dir, workers, scheduler, vehicles, model=model_path,
          previous=previous_dir, gamma=gamma, rcond=rcond, force=force,
-         check_iteration=not force_iteration, **fit_log_options(**fit_opts))
+         check_iteration=not force_iteration,
+         # the rig's fit skips --settle circles, as ilctool update's (settle_time 0)
+         **fit_log_options(**fit_opts, settle_time=0.0))
 
 
 @command.command("inspect", epilog="""\b

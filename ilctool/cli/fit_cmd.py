@@ -16,6 +16,7 @@ from ilctool.cli.options import (
     force_option,
     output_option,
     parse_outputs,
+    settle_time_option,
 )
 from ilctool.core.types import FourierFit
 
@@ -86,7 +87,7 @@ Examples:
   ilctool fit run/ --window 30:45 --outputs u,v,w,p,q -o fit.json
   ilctool fit log.csv --topics my_topics.toml --iteration 2 -o fit.json
   ilctool fit B2_circle_fast_rep3.csv --preset nanobench -o fit.json
-  ilctool fit B2_circle_fast_rep3.csv --preset nanobench --settle 1 -o fit.json
+  ilctool fit B2_circle_fast_rep3.csv --preset nanobench --settle-time 0 -o fit.json
   ilctool fit B3_figure8_fast_rep2.csv --preset nanobench --path periodic --frame inertial \\
       --order auto -o fit.json
 """,
@@ -112,12 +113,14 @@ Examples:
               help="--path periodic: phase aligned to the path this corrections file (its "
                    "nominal path shaped by its offsets) or setpoint table (.csv) describes; "
                    "default: the phase starts at the first complete lap.")
+@settle_time_option
 @force_option
 def command(log_path: str, output: str, order: int | str, circles: int | str, settle: int,
             window: str | None, iteration: int | None, preset_name: str | None,
             topics_file: str | None, outputs: str, path_kind: str, frame: str | None,
             order_cap: int, max_gap: float, stamp: str, fmt: str | None,
-            pendulum_length: float | None, nominal_file: str | None, force: bool) -> None:
+            pendulum_length: float | None, nominal_file: str | None,
+            settle_time: float | None, force: bool) -> None:
     """Fit the repeated tracking error of LOG as a Fourier series in the path's phase.
 
     Finds the circle of the reference (or, with --path periodic, any closed periodic path:
@@ -139,6 +142,7 @@ def command(log_path: str, output: str, order: int | str, circles: int | str, se
     fit = fit_log(log_path, outputs=parse_outputs(outputs), path_kind=path_kind, frame=frame,
                   order_cap=order_cap, nominal=nominal,
                   **fit_log_options(order=order, circles=circles, settle=settle, window=window,
+                                    settle_time=settle_time,
                                     iteration=iteration, preset_name=preset_name,
                                     topics_file=topics_file, max_gap=max_gap, stamp=stamp,
                                     fmt=fmt, pendulum_length=pendulum_length))

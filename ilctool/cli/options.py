@@ -280,16 +280,19 @@ def topic_map_from_options(preset_name: str | None, topics_file: str | None) -> 
 def fit_log_options(*, order: int | str, circles: int | str | None, settle: int | None,
                     window: str | None, iteration: int | None, preset_name: str | None,
                     topics_file: str | None, max_gap: float, stamp: str, fmt: str | None,
-                    pendulum_length: float | None) -> dict[str, Any]:
+                    pendulum_length: float | None,
+                    settle_time: float | None = None) -> dict[str, Any]:
     """The values of :func:`fit_options` as keyword arguments of
-    :func:`~ilctool.workflows.fit.fit_log` (all but ``outputs``); ``--settle`` and
-    ``--circles`` not given (``None``) are the topic map's defaults, else :data:`FIT_LAPS`."""
+    :func:`~ilctool.workflows.fit.fit_log` (all but ``outputs``); ``--settle``, ``--circles``
+    and ``--settle-time`` not given (``None``) are the topic map's defaults, else
+    :data:`FIT_LAPS`."""
     if not (math.isfinite(max_gap) and max_gap > 0):
         raise SegmentationError(f"--max-gap must be a positive number of seconds, got {max_gap}")
     tmap = topic_map_from_options(preset_name, topics_file)
-    settle, circles, _ = resolve_laps(tmap, FIT_LAPS, settle=settle, circles=circles)
+    settle, circles, settle_s = resolve_laps(tmap, FIT_LAPS, settle=settle, circles=circles,
+                                             settle_time=settle_time)
     return {"order": order, "circles": circles, "settle": settle, "window": parse_window(window),
-            "topic_map": tmap,
+            "topic_map": tmap, "settle_time": settle_s,
             "iteration": iteration, "max_gap_s": max_gap, "stamp": stamp, "fmt": fmt,
             "pendulum_length_m": pendulum_length}
 
@@ -317,8 +320,8 @@ def stack_read_options(*, circles: int | str | None, settle: int | None, window:
             "window": parse_window(window), "settle_s": settle_s}
 
 
-#: ``--settle-time`` of the setpoint-offset commands (``identify --method reference``,
-#: ``predict``, ``update`` with a setpoint-offset model).
+#: ``--settle-time`` of ``fit`` and the setpoint-offset commands (``identify --method
+#: reference``, ``predict``, ``update`` with a setpoint-offset model).
 settle_time_option = click.option(
     "--settle-time", type=click.FloatRange(min=0.0), default=None,
     show_default=lap_default_text("settle_time_s", FIT_LAPS.settle_time_s),

@@ -143,8 +143,9 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
             raise MismatchError(f"{model_path}: model inputs ({', '.join(model.inputs)}) differ "
                                 f"from the setpoint offsets ({', '.join(prev.inputs)}) of "
                                 f"{previous_path}")
-    fit_kwargs = (fit_log_options(**fit_opts) if log_path is not None and not setpoints
-                  else None)
+    # the rig's fit skips --settle circles (settle_time 0, whatever a topic map says)
+    fit_kwargs = (fit_log_options(**fit_opts, settle_time=0.0)
+                  if log_path is not None and not setpoints else None)
     options: dict[str, Any] = {"rcond": rcond}
     if method == "cvxpy":
         weight_map = name_values(weights, "--weight", model.outputs)

@@ -183,6 +183,10 @@ class SegmentOptions:
         ``"all"``: every complete circle after settling (a short real flight has 2-5).
     settle : int
         Complete circles skipped after the start and after each iteration change (default 2).
+    settle_time_s : float
+        Seconds after the first complete circle of the iteration begins within which no
+        averaged circle may start (the entry transient of a vehicle stepping onto its path
+        from a hover; default 0).
     window : (float, float) or None
         ``(t0, t1)``, s: use every complete circle inside this window instead (``circles``,
         ``settle`` and ``iteration`` are then ignored; the window must not span a change).
@@ -207,6 +211,7 @@ class SegmentOptions:
     window: tuple[float, float] | None = None
     iteration: int | None = None
     outputs: tuple[str, ...] = ("u", "v", "w")
+    settle_time_s: float = 0.0
     max_gap_s: float = 0.25
     min_radius_m: float = 0.05
     p_bar: float | None = None
@@ -218,6 +223,10 @@ class SegmentOptions:
                                     f"got {self.circles!r}")
         if not _is_count(self.settle, 0):
             raise SegmentationError(f"settle must be a non-negative integer, got {self.settle!r}")
+        if isinstance(self.settle_time_s, bool) or not isinstance(self.settle_time_s, int | float) \
+                or not 0.0 <= float(self.settle_time_s) < float("inf"):
+            raise SegmentationError(f"settle time must be a number >= 0 s, "
+                                    f"got {self.settle_time_s!r}")
         if self.window is not None:
             try:
                 t0, t1 = (float(v) for v in self.window)
@@ -381,12 +390,14 @@ def select_circles(
     settle: int = 2,
     iteration: int | None = None,
     window: tuple[float, float] | None = None,
+    settle_time_s: float = 0.0,
 ) -> Selection:
     """Choose the complete circles to average.
 
     Without a window: the iteration ``iteration`` (default: the last segment of the log; a
     number that occurs in several segments picks the last of them), its first ``settle``
-    complete circles skipped, then its last ``circles`` complete circles (``"all"``: every one
+    complete circles skipped, and those that start less than ``settle_time_s`` after its first
+    complete circle, then its last ``circles`` complete circles (``"all"``: every one
     left). With a window
     ``(t0, t1)``: every complete circle inside it.
 
@@ -433,6 +444,11 @@ def select_circles(
                                     f"iterations present: {listing}")
         seg = matches[-1]
     usable = seg.circles[settle:]
+    skip = f"{settle} settling circle(s)"
+    if settle_time_s > 0 and seg.circles:
+        begins = float(table.bounds[seg.circles[0]]) + float(settle_time_s)
+        usable = tuple(k for k in usable if table.bounds[k] >= begins - 1e-9)
+        skip += f" and those starting within {settle_time_s:g} s"
     label = "" if seg.iteration is None else f" of iteration {seg.iteration}"
     want = max(len(usable), 1) if circles == ALL else int(circles)
     if len(usable) < want:
@@ -440,9 +456,11 @@ def select_circles(
         if len(seg.circles) != table.count:
             total += f", {table.count} in the log"
         hint = short_flight_hint(len(seg.circles), want, circles == ALL)
+        if settle_time_s > 0:
+            hint += " and --settle-time 0"
         raise SegmentationError(
-            f"only {len(usable)} complete circle(s){label} after skipping {settle} settling "
-            f"circle(s) ({total}); asked for {circles}{hint}"
+            f"only {len(usable)} complete circle(s){label} after skipping {skip} "
+            f"({total}); asked for {circles}{hint}"
         )
     chosen = usable[-want:]
     skipped = tuple(k for k in seg.circles if k not in chosen)
@@ -593,7 +611,8 @@ def plan_circles(
     table = circle_table(reference, circle)
     segs = iteration_segments(table, iteration, default_iteration)
     selection = select_circles(table, segs, circles=opts.circles, settle=opts.settle,
-                               iteration=opts.iteration, window=opts.window)
+                               iteration=opts.iteration, window=opts.window,
+                               settle_time_s=opts.settle_time_s)
     return Plan(circle, table, segs, selection)
 
 

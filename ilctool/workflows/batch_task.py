@@ -41,8 +41,8 @@ class BatchSettings:
     Attributes
     ----------
     kind : {"fit", "update", "inspect"}
-    order, circles, settle, window, iteration, max_gap_s, stamp, fmt, min_radius_m,
-    pendulum_length_m, outputs
+    order, circles, settle, settle_time, window, iteration, max_gap_s, stamp, fmt,
+    min_radius_m, pendulum_length_m, outputs
         As :func:`ilctool.workflows.fit.fit_log` (``outputs``: ``fit`` only; ``update`` fits
         the model's outputs).
     topic_map : TopicMap, optional
@@ -66,6 +66,7 @@ class BatchSettings:
     order: int = 1
     circles: int | str = 3
     settle: int = 2
+    settle_time: float = 0.0
     window: tuple[float, float] | None = None
     iteration: int | None = None
     max_gap_s: float = 0.25
@@ -219,7 +220,8 @@ def _fit_current(doc: Mapping[str, Any] | None, sha: str, s: BatchSettings,
 
 
 def _fit_kwargs(s: BatchSettings, tmap: TopicMap | None) -> dict[str, Any]:
-    return {"order": s.order, "circles": s.circles, "settle": s.settle, "window": s.window,
+    return {"order": s.order, "circles": s.circles, "settle": s.settle,
+            "settle_time": s.settle_time, "window": s.window,
             "topic_map": tmap, "iteration": s.iteration, "max_gap_s": s.max_gap_s,
             "stamp": s.stamp, "fmt": s.fmt, "min_radius_m": s.min_radius_m,
             "pendulum_length_m": s.pendulum_length_m}

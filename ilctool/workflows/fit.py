@@ -96,9 +96,7 @@ METADATA_TOPIC = "/ilc/metadata"
 _LENGTH_KEYS = ("pendulum_length_m", "pendulum_length", "L")
 
 
-# ------------------------------------------------------------------------------------------
-# helpers
-# ------------------------------------------------------------------------------------------
+# ---------- helpers --------------------------------------------------------------------
 def _open(path: Path, fmt: str | None, topic_map: TopicMap | None = None) -> LogReader:
     from ilctool.io.readers import open_log
 
@@ -251,15 +249,14 @@ def _role_track(reader: LogReader, tmap: TopicMap, sig: Signal, role: str, t0_ns
         raise _prefixed(err, reader.path.name) from None
 
 
-# ------------------------------------------------------------------------------------------
-# fit
-# ------------------------------------------------------------------------------------------
+# ---------- fit ------------------------------------------------------------------------
 def fit_log(
     path: Path | str,
     *,
     order: int | str = 1,
     circles: int | str = 3,
     settle: int = 2,
+    settle_time: float = 0.0,
     window: tuple[float, float] | None = None,
     topic_map: TopicMap | None = None,
     outputs: Sequence[str] = ("u", "v", "w"),
@@ -288,6 +285,9 @@ def fit_log(
         every complete circle after settling).
     settle : int
         Complete circles (laps) skipped after the start and after each iteration change.
+    settle_time : float
+        Also skip the circles that start less than this many seconds after the iteration's
+        first complete circle (an entry transient), s.
     window : (float, float), optional
         ``(t0, t1)`` in s since the log's start: use every complete circle inside instead.
     topic_map : TopicMap, optional
@@ -342,7 +342,8 @@ def fit_log(
         check_path_options(path_kind, frame, order, outputs, nominal)
         options = SegmentOptions(circles=circles, settle=settle, window=window,
                                  iteration=iteration, outputs=outputs, max_gap_s=max_gap_s,
-                                 min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
+                                 min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m,
+                                 settle_time_s=settle_time)
     except (SegmentationError, FitError) as err:
         raise _prefixed(err, name) from None
     need_pendulum = "p" in outputs or "q" in outputs
@@ -409,6 +410,7 @@ def fit_log(
         "log_start_ns": t0_ns,
         "iteration": sel.iteration,
         "settle": settle if window is None else None,
+        **({"settle_time_s": settle_time} if settle_time and window is None else {}),
     }
     return _fit(name, plan, reference, measured, pendulum, it_track, options, source,
                 outputs=outputs, frame=frame, order=order, order_cap=order_cap)
@@ -433,6 +435,7 @@ def fit_arrays(
     order: int | str = 1,
     circles: int = 3,
     settle: int = 2,
+    settle_time: float = 0.0,
     window: tuple[float, float] | None = None,
     reference_t_s: ArrayLike | None = None,
     pendulum_pq: ArrayLike | None = None,
@@ -460,7 +463,8 @@ def fit_arrays(
         Measured position, m, z up.
     reference_xyz : (n, 3) or (n_r, 3) array
         Reference position on the circle, m; on ``t_s``, or on ``reference_t_s``.
-    order, circles, settle, window, outputs, max_gap_s, min_radius_m, pendulum_length_m
+    order, circles, settle, settle_time, window, outputs, max_gap_s, min_radius_m,
+    pendulum_length_m
         As for :func:`fit_log`.
     path_kind, frame, order_cap, nominal
         As for :func:`fit_log` (any periodic path, error frame, ``order="auto"``, phase of a
@@ -487,7 +491,7 @@ def fit_arrays(
     try:
         check_path_options(path_kind, frame, order, outputs, nominal)
         options = SegmentOptions(circles=circles, settle=settle, window=window,
-                                 outputs=outputs, max_gap_s=max_gap_s,
+                                 outputs=outputs, max_gap_s=max_gap_s, settle_time_s=settle_time,
                                  min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
         t = np.asarray(t_s, dtype=np.float64)
         measured = Track("measured position", t, np.asarray(measured_xyz, dtype=np.float64))
@@ -545,9 +549,7 @@ def _sha256(path: Path) -> str:
         raise LogFormatError(f"{path.name}: cannot read to hash it ({err.strerror})") from None
 
 
-# ------------------------------------------------------------------------------------------
-# describe (inspect)
-# ------------------------------------------------------------------------------------------
+# ---------- describe (inspect) ---------------------------------------------------------
 @dataclass(frozen=True)
 class LogDescription:
     """What ``ilctool inspect`` shows of a log.

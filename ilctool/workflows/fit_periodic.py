@@ -164,7 +164,8 @@ def plan_path(reference: Track, *, iteration: Track | None, options: SegmentOpti
     segs = iteration_segments(table, iteration, default_iteration)
     try:
         selection = select_circles(table, segs, circles=options.circles, settle=options.settle,
-                                   iteration=options.iteration, window=options.window)
+                                   iteration=options.iteration, window=options.window,
+                                   settle_time_s=options.settle_time_s)
     except SegmentationError as err:
         raise _laps_message(err) from None
     return PeriodicPlan(found, table, segs, selection)

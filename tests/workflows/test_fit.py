@@ -486,3 +486,32 @@ def test_simulator_log_with_two_iterations(tmp_path):
     # the correction moved the error: the two iterations differ by far more than the noise
     f0, f1 = fit_log(path, iteration=0), fit_log(path)
     assert np.linalg.norm(f1.a0 - f0.a0) > 0.01
+
+
+def test_settle_time_leaves_out_the_circles_of_an_entry_transient():
+    """``settle_time``: no averaged circle starts less than that many seconds after the first
+    complete one (closed form: a circle of period 2 pi s whose first complete circle starts at
+    t = 0 has circle k start at 2 pi k), for the circle and for any periodic path; a value that
+    is not a number of seconds >= 0 is one line."""
+    from ilctool.workflows.fit import fit_arrays
+
+    period = 2 * np.pi
+    t = np.arange(0.0, 6.5 * period, 0.01)
+    ref = np.column_stack([np.cos(t), np.sin(t), np.ones_like(t)])
+    meas = ref + np.column_stack([0.02 * np.cos(t), 0.01 * np.ones_like(t), 0.0 * t])
+    common = {"order": 1, "circles": "all", "settle": 0}
+    assert fit_arrays(t, meas, ref, **common).circles == (0, 1, 2, 3, 4, 5)
+    assert fit_arrays(t, meas, ref, settle_time=period - 0.1, **common).circles == (1, 2, 3, 4, 5)
+    assert fit_arrays(t, meas, ref, settle_time=period + 0.1, **common).circles == (2, 3, 4, 5)
+    # --settle counts first: 3 skipped, then none of the rest starts within the time
+    assert fit_arrays(t, meas, ref, settle_time=period + 0.1,
+                      **{**common, "settle": 3}).circles == (3, 4, 5)
+    periodic = fit_arrays(t, meas, ref, settle_time=period + 0.1, path_kind="periodic",
+                          frame="inertial", **common)
+    assert periodic.circles == (2, 3, 4, 5)
+    with pytest.raises(SegmentationError) as err:
+        fit_arrays(t, meas, ref, settle_time=5 * period + 0.1, order=1, circles=3, settle=0)
+    assert "starting within" in str(err.value) and "--settle-time 0" in str(err.value)
+    for bad in (-1.0, float("nan"), True):
+        with pytest.raises(SegmentationError, match="settle time must be a number"):
+            fit_arrays(t, meas, ref, settle_time=bad, **common)
