@@ -456,7 +456,7 @@ def select_circles(
         if len(seg.circles) != table.count:
             total += f", {table.count} in the log"
         hint = short_flight_hint(len(seg.circles), want, circles == ALL)
-        if settle_time_s > 0:
+        if settle_time_s > 0 and seg.circles:   # the flags above count every circle
             hint += " and --settle-time 0"
         raise SegmentationError(
             f"only {len(usable)} complete circle(s){label} after skipping {skip} "
