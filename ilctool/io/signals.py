@@ -16,7 +16,12 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FIELDS", "Signal", "TopicInfo", "TopicData", "Recording", "as_metadata"]
+__all__ = ["FIELDS", "METADATA_TOPIC", "Signal", "TopicInfo", "TopicData", "Recording",
+           "as_metadata"]
+
+#: String topic carrying a log's metadata records as JSON, for formats without native metadata
+#: records (ROS 1 bags); the simulator writes it in every format.
+METADATA_TOPIC = "/ilc/metadata"
 
 #: Column names of the float array a reader returns for each supported message type.
 #: Array-valued types (Float64MultiArray) take their column names from the message layout labels

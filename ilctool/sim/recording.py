@@ -32,7 +32,7 @@ import json
 
 import numpy as np
 
-from ilctool.io.signals import Recording, TopicData, as_metadata
+from ilctool.io.signals import METADATA_TOPIC, Recording, TopicData, as_metadata
 from ilctool.model.rig import INPUT_NAMES, STATE_NAMES
 from ilctool.sim.run import CONTROL_HZ, SAMPLE_HZ, SimResult
 
@@ -48,7 +48,7 @@ TOPICS: dict[str, str] = {
     "/vehicle/command": "std_msgs/msg/Float64MultiArray",
     "/ilc/correction": "std_msgs/msg/Float64MultiArray",
     "/ilc/iteration": "std_msgs/msg/Int32",
-    "/ilc/metadata": "std_msgs/msg/String",
+    METADATA_TOPIC: "std_msgs/msg/String",
 }
 #: Column names of ``/vehicle/state``.
 STATE_LABELS: tuple[str, ...] = STATE_NAMES + ("theta",)
@@ -141,7 +141,7 @@ def to_recording(result: SimResult) -> Recording:
                   np.array(result.correction), labels=INPUT_LABELS),
         TopicData("/ilc/iteration", TOPICS["/ilc/iteration"], t_ctl,
                   result.iteration.astype(np.float64)[:, None]),
-        TopicData("/ilc/metadata", TOPICS["/ilc/metadata"], np.array([start], dtype=np.int64),
+        TopicData(METADATA_TOPIC, TOPICS[METADATA_TOPIC], np.array([start], dtype=np.int64),
                   strings=(json.dumps(meta, sort_keys=True),)),
     ]
     return Recording(topics=topics, metadata=meta)

@@ -7,42 +7,21 @@ The glue between :mod:`ilctool.io.readers` and the numerical core
 >>> info = describe_log("flight.mcap")                            # doctest: +SKIP
 >>> fit = fit_arrays(t_s, measured_xyz, reference_xyz, order=1)   # doctest: +SKIP
 
-Times
------
-Sample stamps are int nanoseconds in the log; here they become float seconds since the log's
-start (the earliest record time of any topic), which is also the origin of ``window``.
-
 Reading and checking
 --------------------
 The reference (and the iteration signal) is read in full: it defines the circles. The
 measurement and the pendulum, the bulk of a log, are read only over the selected circles plus
-:data:`READ_MARGIN_S`. Stamps are checked (duplicated, backwards) over what is read; NaN samples
-and gaps longer than ``max_gap_s`` only inside the fitted window, so a take-off with NaN
-setpoints (PX4) or a dropout before the circles used does not spoil a log.
-
-Clocks
-------
-With ``stamp="header"`` the sample stamps may run on another clock than the record time: ROS 2
-simulation time, or PX4 boot time when the uXRCE-DDS bridge does not synchronise clocks. The
-clock of the reference decides: when its stamps differ from their record times by more than
-:data:`READ_MARGIN_S` (median), times count from the log's start expressed in that clock, and
-the measurement is read over the record times that correspond to the selected circles. Stamped
-signals must share the reference's clock (their record-time offsets agree within
-:data:`READ_MARGIN_S`), else a :class:`~ilctool.errors.LogFormatError` suggests
-``stamp="log"``; unstamped ones (an ``Int32`` iteration topic) are moved onto it.
-
-Topic maps
-----------
-``topic_map=None`` picks the first preset of :data:`~ilctool.io.topics.PRESETS` whose measured
-and reference topics the log has (``ilctool`` first); if none fits, the error lists the topics
-present. Pass a :class:`~ilctool.io.topics.TopicMap` to choose.
+:data:`~ilctool.workflows.log_tracks.READ_MARGIN_S`. Stamps are checked (duplicated, backwards)
+over what is read; NaN samples and gaps longer than ``max_gap_s`` only inside the fitted
+window, so a take-off with NaN setpoints (PX4) or a dropout before the circles used does not
+spoil a log. Times, clocks and the choice of topic map are :mod:`ilctool.workflows.log_tracks`'
+(times count from the log's start, which is also the origin of ``window``).
 """
 
 from __future__ import annotations
 
 import logging
-import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -67,11 +46,9 @@ from ilctool.core.segmentation import (
     iteration_segments,
 )
 from ilctool.core.types import FourierFit
-from ilctool.errors import FitError, IlcError, LogFormatError, SegmentationError, TopicError
-from ilctool.io.readers.base import LogReader
-from ilctool.io.safe_load import loads_json
-from ilctool.io.signals import Signal, TopicInfo
-from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
+from ilctool.errors import FitError, LogFormatError, SegmentationError, TopicError
+from ilctool.io.signals import TopicInfo
+from ilctool.io.topics import TopicMap
 from ilctool.workflows.fit_periodic import (
     PeriodicDescription,
     PeriodicPlan,
@@ -80,173 +57,30 @@ from ilctool.workflows.fit_periodic import (
     fit_plan,
     plan_path,
 )
+from ilctool.workflows.log_tracks import (
+    READ_MARGIN_S,
+    check_clock,
+    choose_topic_map,
+    first_record_ns,
+    last_record_ns,
+    log_metadata,
+    meta_int,
+    meta_length,
+    open_reader,
+    prefixed,
+    read_signal,
+    role_track,
+    sha256_in_background,
+    signal_track,
+    stamp_clock_ns,
+)
 
-__all__ = ["fit_log", "fit_arrays", "describe_log", "LogDescription", "log_metadata",
-           "choose_topic_map", "DEFAULT_MAX_GAP_S", "METADATA_TOPIC"]
+__all__ = ["fit_log", "fit_arrays", "describe_log", "LogDescription", "DEFAULT_MAX_GAP_S"]
 
 log = logging.getLogger(__name__)
 
 #: Default longest gap between samples inside the fitted window, s.
 DEFAULT_MAX_GAP_S = 0.25
-#: Extra time read before and after the selected circles, s (covers header-stamp vs record-time
-#: offsets such as motion-capture latency).
-READ_MARGIN_S = 2.0
-#: String topic that carries the metadata records as JSON (ROS 1 bags have no metadata records).
-METADATA_TOPIC = "/ilc/metadata"
-_LENGTH_KEYS = ("pendulum_length_m", "pendulum_length", "L")
-
-
-# ---------- helpers --------------------------------------------------------------------
-def _open(path: Path, fmt: str | None, topic_map: TopicMap | None = None) -> LogReader:
-    from ilctool.io.readers import open_log
-
-    if topic_map is not None and topic_map.table is not None:
-        from ilctool.io.readers.tabular import open_table
-
-        return open_table(path, topic_map.table, fmt)
-    return open_log(path, fmt)
-
-
-def log_metadata(reader: LogReader) -> dict[str, dict[str, str]]:
-    """Metadata records of a log, completed from the ``/ilc/metadata`` JSON String topic.
-
-    Records the log carries natively win over those of the String topic. Unparseable JSON is
-    ignored (the metadata is informative, never required).
-    """
-    meta = {k: dict(v) for k, v in reader.metadata().items()}
-    if METADATA_TOPIC in {i.topic for i in reader.topics()}:
-        try:
-            payloads = reader.read_strings(METADATA_TOPIC)
-        except IlcError:
-            payloads = []
-        for _, text in payloads[:1]:
-            try:
-                doc = loads_json(text, METADATA_TOPIC, "metadata record")
-            except (IlcError, TypeError):
-                continue
-            if isinstance(doc, dict):
-                for name, rec in doc.items():
-                    if isinstance(rec, dict) and name not in meta:
-                        meta[str(name)] = {str(k): str(v) for k, v in rec.items()}
-    return meta
-
-
-def choose_topic_map(topic_map: TopicMap | None, present: Sequence[str], source: str,
-                     required: Sequence[str] = ("measured", "reference")
-                     ) -> tuple[TopicMap, dict[str, str | None]]:
-    """The topic map to use and its resolved topics (auto-detecting a preset if ``None``)."""
-    if topic_map is not None:
-        return topic_map, resolve_topic_map(topic_map, present, source, required=required)
-    for name in PRESETS:
-        tmap = preset(name)
-        try:
-            return tmap, resolve_topic_map(tmap, present, source, required=required)
-        except TopicError:
-            continue
-    tmap = TopicMap()
-    return tmap, resolve_topic_map(tmap, present, source, required=required)
-
-
-def _track(sig: Signal, fields: Sequence[str], t0_ns: int, role: str,
-           clock_ns: int = 0) -> Track:
-    """The Track of ``sig`` in seconds since ``t0_ns`` (a record time).
-
-    ``clock_ns`` is the offset (record time minus stamp) of the reference's stamp clock when it
-    is not the record clock (see "Clocks" in the module docstring); stamped signals then count
-    from ``t0_ns - clock_ns``, unstamped ones (stamps = record times) from ``t0_ns``.
-    """
-    cols = np.column_stack([sig.column(f) for f in fields]) if fields else sig.values
-    t0 = t0_ns - clock_ns if clock_ns and _stamped(sig) else t0_ns
-    t_s = (sig.t_ns - np.int64(t0)).astype(np.float64) * 1e-9
-    return Track(f"{role} topic {sig.topic}", t_s, cols)
-
-
-def _stamped(sig: Signal) -> bool:
-    """Whether the stamps of ``sig`` are its own (a header), not its record times."""
-    return not np.array_equal(sig.t_ns, sig.log_time_ns)
-
-
-def _clock_offset_ns(sig: Signal) -> int:
-    """Median of record time minus stamp, ns (0 for an empty signal)."""
-    if len(sig) == 0:
-        return 0
-    return int(np.median(sig.log_time_ns - sig.t_ns))
-
-
-def _stamp_clock_ns(sig: Signal, stamp: str) -> int:
-    """The offset of the stamp clock of ``sig`` from the record clock, if it is another clock
-    (offset beyond :data:`READ_MARGIN_S`), else 0."""
-    if stamp != "header" or not _stamped(sig):
-        return 0
-    off = _clock_offset_ns(sig)
-    return off if abs(off) > READ_MARGIN_S * 1e9 else 0
-
-
-def _check_clock(sig: Signal, reference: Signal, name: str, role: str) -> None:
-    """Refuse a stamped signal whose stamps run on another clock than the reference's."""
-    if not (_stamped(sig) and _stamped(reference) and len(sig) and len(reference)):
-        return
-    gap_s = (_clock_offset_ns(sig) - _clock_offset_ns(reference)) * 1e-9
-    if abs(gap_s) > READ_MARGIN_S:
-        raise LogFormatError(
-            f"{name}: the header stamps of {role} topic {sig.topic} and reference topic "
-            f"{reference.topic} run on different clocks ({gap_s:+.3f} s apart relative to the "
-            "record times); use the record times (stamp='log', --stamp log)"
-        )
-
-
-def _meta_int(meta: Mapping[str, Mapping[str, str]], record: str, key: str) -> int | None:
-    try:
-        return int(meta[record][key])
-    except (KeyError, TypeError, ValueError):
-        return None
-
-
-def _meta_length(meta: Mapping[str, Mapping[str, str]]) -> float | None:
-    for rec in ("ilctool.run", "ilctool.circle", "ilctool.rig"):
-        for key in _LENGTH_KEYS:
-            try:
-                value = float(meta[rec][key])
-            except (KeyError, TypeError, ValueError):
-                continue
-            if np.isfinite(value) and value > 0:
-                return value
-    return None
-
-
-def _start_ns(infos: Sequence[TopicInfo]) -> int:
-    starts = [i.start_ns for i in infos if i.start_ns is not None]
-    return int(min(starts)) if starts else 0
-
-
-def _end_ns(infos: Sequence[TopicInfo]) -> int:
-    ends = [i.end_ns for i in infos if i.end_ns is not None]
-    return int(max(ends)) if ends else 0
-
-
-def _prefixed(err: IlcError, name: str) -> IlcError:
-    text = str(err)
-    if text.startswith(f"{name}:"):
-        return err
-    return type(err)(f"{name}: {text}")
-
-
-def _read_signal(reader: LogReader, tmap: TopicMap, topic: str, role: str, stamp: str,
-                 start_ns: int | None = None, end_ns: int | None = None) -> Signal:
-    spec = tmap.roles()[role]
-    log.debug("reading %s topic %s", role, topic)
-    return reader.read(topic, stamp=stamp, child_frame=spec.child_frame,  # type: ignore[arg-type]
-                       start_ns=start_ns, end_ns=end_ns)
-
-
-def _role_track(reader: LogReader, tmap: TopicMap, sig: Signal, role: str, t0_ns: int,
-                clock_ns: int = 0) -> Track:
-    spec = tmap.roles()[role]
-    n = {"iteration": 1, "pendulum": 2}.get(role, 3)
-    try:
-        return _track(sig, spec.fields[:n], t0_ns, role, clock_ns)
-    except (TopicError, LogFormatError) as err:
-        raise _prefixed(err, reader.path.name) from None
 
 
 # ---------- fit ------------------------------------------------------------------------
@@ -345,38 +179,38 @@ def fit_log(
                                  min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m,
                                  settle_time_s=settle_time)
     except (SegmentationError, FitError) as err:
-        raise _prefixed(err, name) from None
+        raise prefixed(err, name) from None
     need_pendulum = "p" in outputs or "q" in outputs
-    sha256 = _sha256_in_background(p)  # overlaps the reading (hashing releases the GIL)
-    with _open(p, fmt, topic_map) as reader:
+    sha256 = sha256_in_background(p)  # overlaps the reading (hashing releases the GIL)
+    with open_reader(p, fmt, topic_map) as reader:
         infos = reader.topics()
         required = ("measured", "reference") + (("pendulum",) if need_pendulum else ())
         tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name, required)
         if not need_pendulum:
             topics["pendulum"] = None
-        t0_ns = _start_ns(infos)
+        t0_ns = first_record_ns(infos)
         meta = log_metadata(reader)
-        ref_sig = _read_signal(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]
+        ref_sig = read_signal(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]
                                stamp)
-        clock_ns = _stamp_clock_ns(ref_sig, stamp)
-        reference = _role_track(reader, tmap, ref_sig, "reference", t0_ns, clock_ns)
+        clock_ns = stamp_clock_ns(ref_sig, stamp)
+        reference = role_track(reader, tmap, ref_sig, "reference", t0_ns, clock_ns)
         it_track = None
         if topics["iteration"] is not None:
-            it_sig = _read_signal(reader, tmap, topics["iteration"], "iteration", stamp)
-            _check_clock(it_sig, ref_sig, name, "iteration")
-            it_track = _role_track(reader, tmap, it_sig, "iteration", t0_ns, clock_ns)
+            it_sig = read_signal(reader, tmap, topics["iteration"], "iteration", stamp)
+            check_clock(it_sig, ref_sig, name, "iteration")
+            it_track = role_track(reader, tmap, it_sig, "iteration", t0_ns, clock_ns)
         if need_pendulum and options.pendulum_length_m is None:
-            length = _meta_length(meta)
+            length = meta_length(meta)
             if length is not None:
                 options = replace(options, pendulum_length_m=length)
-        default_iteration = _meta_int(meta, "ilctool.run", "iteration")
+        default_iteration = meta_int(meta, "ilctool.run", "iteration")
         try:
             log.debug("finding the circles of %s", name)
             plan = plan_path(reference, iteration=it_track, options=options,
                              default_iteration=default_iteration, path=path_kind,
                              nominal=nominal)
         except (LogFormatError, SegmentationError) as exc:
-            raise _prefixed(exc, name) from None
+            raise prefixed(exc, name) from None
         # The measurement (the bulk of a log) is read for the selected circles only; the margin
         # covers the delivery latency between header stamps and record times.
         # (Times are in the reference's clock, counted from the log's start: the record-time
@@ -384,16 +218,16 @@ def fit_log(
         margin_s = READ_MARGIN_S + options.max_gap_s
         lo_ns = t0_ns + int(np.floor((plan.selection.t_start - margin_s) * 1e9))
         hi_ns = t0_ns + int(np.ceil((plan.selection.t_end + margin_s) * 1e9))
-        meas_sig = _read_signal(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
+        meas_sig = read_signal(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
                                 stamp, lo_ns, hi_ns)
-        _check_clock(meas_sig, ref_sig, name, "measured")
-        measured = _role_track(reader, tmap, meas_sig, "measured", t0_ns, clock_ns)
+        check_clock(meas_sig, ref_sig, name, "measured")
+        measured = role_track(reader, tmap, meas_sig, "measured", t0_ns, clock_ns)
         pendulum = None
         if need_pendulum:
-            pend_sig = _read_signal(reader, tmap, topics["pendulum"], "pendulum",  # type: ignore[arg-type]
+            pend_sig = read_signal(reader, tmap, topics["pendulum"], "pendulum",  # type: ignore[arg-type]
                                     stamp, lo_ns, hi_ns)
-            _check_clock(pend_sig, ref_sig, name, "pendulum")
-            pendulum = _role_track(reader, tmap, pend_sig, "pendulum", t0_ns, clock_ns)
+            check_clock(pend_sig, ref_sig, name, "pendulum")
+            pendulum = role_track(reader, tmap, pend_sig, "pendulum", t0_ns, clock_ns)
         fmt_name = reader.format
     log.debug("fitting %s", name)
     sel = plan.selection
@@ -424,7 +258,7 @@ def _fit(name: str, plan: Plan | PeriodicPlan, reference: Track, measured: Track
         return fit_plan(plan, reference, measured, pendulum, iteration, options, source=source,
                         **how)
     except (LogFormatError, SegmentationError, FitError) as exc:
-        raise _prefixed(exc, name) from None
+        raise prefixed(exc, name) from None
 
 
 def fit_arrays(
@@ -508,45 +342,13 @@ def fit_arrays(
         plan = plan_path(reference, iteration=None, options=options, default_iteration=None,
                          path=path_kind, nominal=nominal)
     except (LogFormatError, SegmentationError, FitError) as exc:
-        raise _prefixed(exc, name) from None
+        raise prefixed(exc, name) from None
     sel = plan.selection
     source: dict[str, Any] = {"file": name, "window_s": [sel.t_start, sel.t_end],
                               "iteration": sel.iteration,
                               "settle": settle if window is None else None}
     return _fit(name, plan, reference, measured, pendulum, None, options, source,
                 outputs=outputs, frame=frame, order=order, order_cap=order_cap)
-
-
-def _sha256_in_background(path: Path) -> Callable[[], str]:
-    """Start :func:`_sha256` of ``path`` in a daemon thread; the returned call waits for it
-    (and raises its error)."""
-    box: dict[str, Any] = {}
-
-    def work() -> None:
-        try:
-            box["digest"] = _sha256(path)
-        except BaseException as err:  # handed to the caller  # noqa: BLE001
-            box["error"] = err
-
-    thread = threading.Thread(target=work, name="ilctool-sha256", daemon=True)
-    thread.start()
-
-    def result() -> str:
-        thread.join()
-        if "error" in box:
-            raise box["error"]
-        return str(box["digest"])
-
-    return result
-
-
-def _sha256(path: Path) -> str:
-    from ilctool.io.files import sha256_file
-
-    try:
-        return sha256_file(path)
-    except OSError as err:
-        raise LogFormatError(f"{path.name}: cannot read to hash it ({err.strerror})") from None
 
 
 # ---------- describe (inspect) ---------------------------------------------------------
@@ -639,7 +441,7 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
     circle). Unreadable logs still raise :class:`LogFormatError`.
     """
     p = Path(path)
-    with _open(p, fmt, topic_map) as reader:
+    with open_reader(p, fmt, topic_map) as reader:
         infos = tuple(reader.topics())
         meta = log_metadata(reader)
         present = [i.topic for i in infos]
@@ -658,13 +460,13 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
         it_track: Track | None = None
         if tmap is not None:
             problem = None
-            t0_ns = _start_ns(infos)
+            t0_ns = first_record_ns(infos)
             spec = tmap.reference
             try:
                 sig = reader.read(roles["reference"], stamp=stamp,  # type: ignore[arg-type]
                                   child_frame=spec.child_frame)
-                clock_ns = _stamp_clock_ns(sig, stamp)
-                ref = drop_duplicate_samples(_track(sig, spec.fields[:3], t0_ns, "reference",
+                clock_ns = stamp_clock_ns(sig, stamp)
+                ref = drop_duplicate_samples(signal_track(sig, spec.fields[:3], t0_ns, "reference",
                                                     clock_ns))
                 check_stamps(ref)
                 circle = estimate_circle(ref, min_radius_m=min_radius_m)
@@ -673,13 +475,13 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
                 laps = tuple(table.span(k) for k in range(table.count))
                 if roles.get("iteration") and tmap.iteration is not None:
                     isig = reader.read(roles["iteration"], stamp=stamp)  # type: ignore[arg-type]
-                    _check_clock(isig, sig, p.name, "iteration")
-                    it_track = _track(isig, tmap.iteration.fields[:1], t0_ns, "iteration",
+                    check_clock(isig, sig, p.name, "iteration")
+                    it_track = signal_track(isig, tmap.iteration.fields[:1], t0_ns, "iteration",
                                       clock_ns)
                     if len(it_track):
                         check_stamps(it_track)
                 segs = iteration_segments(table, it_track,
-                                          _meta_int(meta, "ilctool.run", "iteration"))
+                                          meta_int(meta, "ilctool.run", "iteration"))
             except (SegmentationError, LogFormatError, TopicError) as err:
                 if circle is None:
                     text = str(err).removeprefix("no circular reference: ")
@@ -689,10 +491,11 @@ def describe_log(path: Path | str, topic_map: TopicMap | None = None, *,
             if ref is not None and (path_kind == "periodic" or (path_kind == "auto"
                                                                 and complete == 0)):
                 periodic = describe_periodic(ref, it_track,
-                                             _meta_int(meta, "ilctool.run", "iteration"))
+                                             meta_int(meta, "ilctool.run", "iteration"))
     return LogDescription(
-        file=p.name, format=reader.format, start_ns=_start_ns(infos), end_ns=_end_ns(infos),
-        topics=infos, metadata=meta, preset=None if tmap is None else tmap.name,
+        file=p.name, format=reader.format, start_ns=first_record_ns(infos),
+        end_ns=last_record_ns(infos), topics=infos, metadata=meta,
+        preset=None if tmap is None else tmap.name,
         roles=dict(roles), circle=circle, complete_circles=complete, circle_problem=problem,
         laps=laps, iterations=segs, periodic=periodic,
     )

@@ -217,7 +217,8 @@ def experiments_from_logs(
     """
     from ilctool.io.files import read_corrections
     from ilctool.io.readers import open_log
-    from ilctool.workflows.fit import choose_topic_map, fit_log
+    from ilctool.workflows.fit import fit_log
+    from ilctool.workflows.log_tracks import choose_topic_map
 
     corrections = dict(corrections or {})
     flown = dict(flown or {})
@@ -455,7 +456,8 @@ def state_segments_from_logs(
     """
     from ilctool.io.readers import open_log
     from ilctool.model.identify import StateSegment
-    from ilctool.workflows.fit import choose_topic_map, describe_log
+    from ilctool.workflows.fit import describe_log
+    from ilctool.workflows.log_tracks import choose_topic_map
 
     segments = []
     states: tuple[str, ...] | None = None

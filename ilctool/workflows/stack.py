@@ -161,32 +161,32 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
     """
     from ilctool.core.periodic import detect_periodic
     from ilctool.errors import SegmentationError
-    from ilctool.workflows.fit import (
-        _check_clock,
-        _open,
-        _prefixed,
-        _read_signal,
-        _role_track,
-        _sha256,
-        _stamp_clock_ns,
-        _start_ns,
+    from ilctool.workflows.log_tracks import (
+        check_clock,
         choose_topic_map,
+        first_record_ns,
+        log_sha256,
+        open_reader,
+        prefixed,
+        read_signal,
+        role_track,
+        stamp_clock_ns,
     )
 
     p = Path(path)
     name = p.name
-    with _open(p, fmt, topic_map) as reader:
+    with open_reader(p, fmt, topic_map) as reader:
         infos = reader.topics()
         tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name)
-        t0_ns = _start_ns(infos)
-        ref_sig = _read_signal(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]
+        t0_ns = first_record_ns(infos)
+        ref_sig = read_signal(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]
                                stamp)
-        clock_ns = _stamp_clock_ns(ref_sig, stamp)
-        ref = _role_track(reader, tmap, ref_sig, "reference", t0_ns, clock_ns)
-        meas_sig = _read_signal(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
+        clock_ns = stamp_clock_ns(ref_sig, stamp)
+        ref = role_track(reader, tmap, ref_sig, "reference", t0_ns, clock_ns)
+        meas_sig = read_signal(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
                                 stamp)
-        _check_clock(meas_sig, ref_sig, name, "measured")
-        meas = _role_track(reader, tmap, meas_sig, "measured", t0_ns, clock_ns)
+        check_clock(meas_sig, ref_sig, name, "measured")
+        meas = role_track(reader, tmap, meas_sig, "measured", t0_ns, clock_ns)
         fmt_name = reader.format
     track = replace(ref, name=f"{name}: reference")
     if window is not None:
@@ -201,18 +201,18 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
         except SegmentationError as first:
             periodic = _circle_path(track, first)
     except IlcError as err:
-        raise _prefixed(err, name) from None
+        raise prefixed(err, name) from None
     if settle_s:
         from ilctool.core.periodic import start_later
 
         try:
             periodic = start_later(periodic, settle_s)
         except IlcError as err:
-            raise _prefixed(err, name) from None
+            raise prefixed(err, name) from None
     laps = _choose_laps(periodic, settle, circles, window, name)
     ok_r = np.all(np.isfinite(ref.values), axis=1)
     ok_m = np.all(np.isfinite(meas.values), axis=1)
-    source = {"file": name, "sha256": _sha256(p), "format": fmt_name, "preset": tmap.name,
+    source = {"file": name, "sha256": log_sha256(p), "format": fmt_name, "preset": tmap.name,
               "topics": {k: v for k, v in topics.items() if v is not None}, "stamp": stamp}
     return Flight(name=name, sha256=str(source["sha256"]), t_ref=ref.t_s[ok_r],
                   reference=ref.values[ok_r], t_meas=meas.t_s[ok_m], measured=meas.values[ok_m],

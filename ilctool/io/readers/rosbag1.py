@@ -34,13 +34,12 @@ from ilctool.io.readers.base import (
 from ilctool.io.ros.definitions import normalize_msgtype
 from ilctool.io.ros.fallback import deserializer
 from ilctool.io.ros.payloads import Payloads, gather_rows, payload_matrix
-from ilctool.io.signals import TopicInfo
+from ilctool.io.signals import METADATA_TOPIC, TopicInfo
 
-__all__ = ["Rosbag1Reader", "MAGIC", "METADATA_TOPIC"]
+__all__ = ["Rosbag1Reader", "MAGIC"]
 
 MAGIC = b"#ROSBAG V2.0\n"
 #: The String topic holding the recording metadata as JSON.
-METADATA_TOPIC = "/ilc/metadata"
 
 _OP_MSG, _OP_BAG, _OP_INDEX, _OP_CHUNK, _OP_CHUNK_INFO, _OP_CONN = 2, 3, 4, 5, 6, 7
 _INDEX_ENTRY = np.dtype([("sec", "<u4"), ("nsec", "<u4"), ("offset", "<u4")])

@@ -35,7 +35,7 @@ import json
 
 import numpy as np
 
-from ilctool.io.signals import Recording, TopicData, as_metadata
+from ilctool.io.signals import METADATA_TOPIC, Recording, TopicData, as_metadata
 from ilctool.sim.quad.run import QuadResult
 from ilctool.sim.quad.schedule import PathSource
 from ilctool.sim.recording import euler_to_quaternion
@@ -54,7 +54,7 @@ QUAD_TOPICS: dict[str, str] = {
     "/vehicle/pose": "geometry_msgs/msg/PoseStamped",
     "/vehicle/reference": "geometry_msgs/msg/PoseStamped",
     "/ilc/iteration": "std_msgs/msg/Int32",
-    "/ilc/metadata": "std_msgs/msg/String",
+    METADATA_TOPIC: "std_msgs/msg/String",
 }
 
 
@@ -107,7 +107,7 @@ def quad_recording(result: QuadResult, topics: str = "crazyswarm2") -> Recording
         TopicData(reference, QUAD_TOPICS[reference], t_ns, ref_values, header_stamp_ns=t_ns),
         TopicData("/ilc/iteration", QUAD_TOPICS["/ilc/iteration"], t_ns,
                   np.full((n, 1), float(cfg.iteration))),
-        TopicData("/ilc/metadata", QUAD_TOPICS["/ilc/metadata"], t_ns[:1].copy(),
+        TopicData(METADATA_TOPIC, QUAD_TOPICS[METADATA_TOPIC], t_ns[:1].copy(),
                   strings=(json.dumps(meta, sort_keys=True),)),
     ]
     return Recording(topics=data, metadata=meta)
