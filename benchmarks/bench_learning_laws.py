@@ -362,10 +362,6 @@ def identified_model(rig: ClosedLoopModel, scenario: Scenario, seed: int = IDENT
     return estimate_jacobians(experiments, ORDER, no_effect=("alpha_dot",)).to_model()
 
 
-def _stacked(c: Corrections) -> np.ndarray:
-    return np.concatenate([c.harmonic_vector(k) for k in range(ORDER + 1)])
-
-
 def _unstacked(v: np.ndarray, like: Corrections) -> Corrections:
     m = like.n_inputs
     return replace(like, r0=v[:m], s=v[m:2 * m][None], r=v[2 * m:3 * m][None])
