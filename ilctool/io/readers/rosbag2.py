@@ -316,6 +316,7 @@ class Rosbag2Reader(BatchedReader):
             for name, typ in self._declared.items():
                 acc[name] = [typ, 0, None, None]
             for store in self._stores:
+                items: list[tuple[str, str, int, int | None, int | None]]
                 if isinstance(store, _Sqlite):
                     items = []
                     for name, (tid, typ) in store.topics.items():
@@ -329,6 +330,7 @@ class Rosbag2Reader(BatchedReader):
                     a[1] += n
                     if t0 is not None:
                         a[2] = t0 if a[2] is None else min(a[2], t0)
+                    if t1 is not None:
                         a[3] = t1 if a[3] is None else max(a[3], t1)
             self._topics = sorted(
                 (TopicInfo(k, v[0], int(v[1]), v[2], v[3]) for k, v in acc.items()),
