@@ -41,16 +41,6 @@ from ilctool.errors import (
     TopicError,
 )
 
-
-def _version() -> str:
-    # importlib.metadata costs ~40 ms at import: read only when __version__ is first asked for.
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("ilctool")
-    except PackageNotFoundError:  # running from a source tree that was never installed
-        return "0.0.0+unknown"
-
 if TYPE_CHECKING:
     from ilctool.core.learning import UpdateResult
     from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
@@ -139,7 +129,9 @@ __all__ = [
 
 def __getattr__(name: str) -> Any:
     if name == "__version__":
-        globals()[name] = value = _version()
+        from ilctool._version import package_version
+
+        globals()[name] = value = package_version()
         return value
     module = _LAZY.get(name)
     if module is None:

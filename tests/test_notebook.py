@@ -67,8 +67,13 @@ def env(tmp_path_factory) -> dict[str, str]:
 
 
 def test_from_repository_root_makes_its_run_in_the_temp_dir(env, tmp_path):
+    """From the root of a checkout with no ``run1`` (the README's main job, run first in the
+    same checkout, leaves one in the real repository: a copy of the layout has none)."""
     before = _untracked()
-    _jupyter(readme_command(), REPO, env, tmp_path)
+    repo = tmp_path / "checkout"
+    (repo / "notebooks").mkdir(parents=True)
+    shutil.copy(NOTEBOOK, repo / "notebooks")
+    _jupyter(readme_command(), repo, env, tmp_path)
     text, images = _outputs(tmp_path)
     run_dir = Path(env["TMPDIR"]) / "ilctool-notebook-run"
     assert f"learning run: {run_dir.resolve()}" in text

@@ -280,15 +280,15 @@ def _phase(x: np.ndarray, y: np.ndarray, cx: float, cy: float) -> np.ndarray:
     """:func:`circle_phase` of coordinate arrays ``x``, ``y``."""
     phi = np.arctan2(y - cy, x - cx)
     if phi.size < 2:
-        return phi
+        return np.asarray(phi)
     # np.unwrap's rule (steps beyond pi are folded by whole turns), in fewer passes: the
     # correction is a whole number of turns per step, accumulated exactly in integers.
     turns = np.rint(np.diff(phi) * (1.0 / (2 * np.pi)))
     if not turns.any():
-        return phi
+        return np.asarray(phi)
     out = phi.copy()
     out[1:] -= (2 * np.pi) * np.cumsum(turns)
-    return out
+    return np.asarray(out)
 
 
 def drop_duplicate_samples(track: Track) -> Track:

@@ -30,7 +30,7 @@ def iteration_matrix(J_true: np.ndarray, J_model: np.ndarray, gamma: float,
     Jm = np.asarray(J_model, dtype=float)
     if Jt.shape != Jm.shape:
         raise IdentificationError(f"J_true has shape {Jt.shape} but J_model {Jm.shape}")
-    return np.eye(Jt.shape[0]) - float(gamma) * Jt @ np.linalg.pinv(Jm, rcond=rcond)
+    return np.asarray(np.eye(Jt.shape[0]) - float(gamma) * Jt @ np.linalg.pinv(Jm, rcond=rcond))
 
 
 def spectral_radius(M: np.ndarray) -> float:

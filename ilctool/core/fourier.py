@@ -138,7 +138,7 @@ def unpack(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def evaluate_series(theta: np.ndarray, a0: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Evaluate the series at phases ``theta`` (rad); returns shape (n, p)."""
     coef = pack(a0, a, b)
-    return design_matrix(theta, coef.shape[0] // 2) @ coef
+    return np.asarray(design_matrix(theta, coef.shape[0] // 2) @ coef)
 
 
 def _lstsq(X: np.ndarray, Y: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:

@@ -164,7 +164,7 @@ def path_axes(tangent: np.ndarray, normal: np.ndarray | None) -> np.ndarray:
 def to_path_frame(error_xyz: np.ndarray, theta: np.ndarray, model: PathModel) -> np.ndarray:
     """The inertial error ``(n, 3)`` at phases ``theta`` in the path frame of ``model``, m."""
     axes = path_axes(model.derivative(theta, 1), plane_normal(model))
-    return np.einsum("nij,nj->ni", axes, np.asarray(error_xyz, dtype=np.float64))
+    return np.asarray(np.einsum("nij,nj->ni", axes, np.asarray(error_xyz, dtype=np.float64)))
 
 
 def rotating_to_inertial(error: RotatingError) -> np.ndarray:
@@ -191,4 +191,4 @@ def circle_tangent(theta: np.ndarray, omega: float) -> np.ndarray:
     :math:`\operatorname{sign}(\Omega)(-\sin\theta, \cos\theta, 0)`, (n, 3)."""
     th = np.asarray(theta, dtype=np.float64)
     sgn = 1.0 if omega > 0 else -1.0
-    return sgn * np.column_stack([-np.sin(th), np.cos(th), np.zeros_like(th)])
+    return np.asarray(sgn * np.column_stack([-np.sin(th), np.cos(th), np.zeros_like(th)]))

@@ -69,7 +69,7 @@ def dc_matrix(model: ClosedLoopModel, *, check: bool = True) -> np.ndarray:
     """``J_0 = -C A_cl^{-1} B`` (p x m): steady error per unit constant correction ``r0``."""
     if check:
         check_stable(model)
-    return -model.C @ _solve(model.A_cl, model.B, "A_cl (harmonic 0)")
+    return np.asarray(-model.C @ _solve(model.A_cl, model.B, "A_cl (harmonic 0)"))
 
 
 def harmonic_matrix(model: ClosedLoopModel, k: int, *, check: bool = True) -> np.ndarray:
@@ -105,7 +105,7 @@ def harmonic_matrix(model: ClosedLoopModel, k: int, *, check: bool = True) -> np
     CC = np.zeros((2 * p, 2 * n))
     CC[:p, :n] = model.C
     CC[p:, n:] = model.C
-    return CC @ X
+    return np.asarray(CC @ X)
 
 
 def harmonic_matrices(model: ClosedLoopModel, order: int) -> list[np.ndarray]:
@@ -134,4 +134,4 @@ def harmonic_to_complex(J: np.ndarray) -> np.ndarray:
     p, m = J.shape[0] // 2, J.shape[1] // 2
     Gi = 0.5 * (J[:p, :m] - J[p:, m:])
     Gr = 0.5 * (J[:p, m:] + J[p:, :m])
-    return Gr + 1j * Gi
+    return np.asarray(Gr + 1j * Gi)

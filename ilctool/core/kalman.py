@@ -202,7 +202,7 @@ def rescaled_covariance(P: np.ndarray, R_old: np.ndarray, R_new: np.ndarray) -> 
     d = np.sqrt(np.maximum(np.diag(np.asarray(R_new, dtype=float)), MIN_SE**2)
                 / np.maximum(np.diag(np.asarray(R_old, dtype=float)), MIN_SE**2))
     P = np.asarray(P, dtype=float) * np.outer(d, d)
-    return 0.5 * (P + P.T)
+    return np.asarray(0.5 * (P + P.T))
 
 
 def model_covariance(J_se: np.ndarray, delta: np.ndarray) -> np.ndarray:
@@ -281,7 +281,7 @@ def predicted_covariance(P_plus: np.ndarray, process_noise: float,
     P = np.asarray(P_plus, dtype=float) + float(process_noise) ** 2 * np.eye(len(P_plus))
     if J_se is not None and delta is not None:
         P = P + model_covariance(J_se, delta)
-    return 0.5 * (P + P.T)
+    return np.asarray(0.5 * (P + P.T))
 
 
 def inflate(P_minus: np.ndarray, innovation: np.ndarray, R: np.ndarray) -> np.ndarray:
@@ -291,14 +291,14 @@ def inflate(P_minus: np.ndarray, innovation: np.ndarray, R: np.ndarray) -> np.nd
     P = np.asarray(P_minus, dtype=float)
     nu = np.asarray(innovation, dtype=float)
     excess = np.maximum(nu**2 - (np.diag(P) + np.diag(np.asarray(R, dtype=float))), 0.0)
-    return P + np.diag(excess)
+    return np.asarray(P + np.diag(excess))
 
 
 def predict(estimate: np.ndarray, J: np.ndarray, delta: np.ndarray) -> np.ndarray:
     r"""Predicted repeatable error after the correction changes by ``delta``:
     :math:`\hat x^- = \hat x^+ + J \delta`."""
-    return np.asarray(estimate, dtype=float) + np.asarray(J, dtype=float) @ np.asarray(
-        delta, dtype=float)
+    change: np.ndarray = np.asarray(J, dtype=float) @ np.asarray(delta, dtype=float)
+    return np.asarray(np.asarray(estimate, dtype=float) + change)
 
 
 def priors_from(predicted: Sequence[np.ndarray] | None,
@@ -356,8 +356,9 @@ def parameter_covariance(basis: np.ndarray, entry_se: np.ndarray) -> np.ndarray:
 
 def corrected_jacobian(J: np.ndarray, basis: np.ndarray, theta: np.ndarray) -> np.ndarray:
     r""":math:`J_k + \Delta J(\theta) = J_k + \sum_j \theta_j B_j`."""
-    return np.asarray(J, dtype=float) + np.einsum("j,jab->ab", np.asarray(theta, dtype=float),
-                                                  np.asarray(basis, dtype=float))
+    delta_J: np.ndarray = np.einsum("j,jab->ab", np.asarray(theta, dtype=float),
+                                    np.asarray(basis, dtype=float))
+    return np.asarray(np.asarray(J, dtype=float) + delta_J)
 
 
 def correct_joint(prior: tuple[np.ndarray, np.ndarray], y: np.ndarray, R: np.ndarray,

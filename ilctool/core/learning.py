@@ -118,7 +118,8 @@ def check_gamma(gamma: float) -> float:
 def pinv_step(J: np.ndarray, e: np.ndarray, gamma: float, rcond: float = DEFAULT_RCOND
               ) -> np.ndarray:
     """``delta = -gamma * pinv(J, rcond) @ e`` (paper Eq. 25)."""
-    return -check_gamma(gamma) * (np.linalg.pinv(J, rcond=rcond) @ np.asarray(e, dtype=float))
+    step: np.ndarray = np.linalg.pinv(J, rcond=rcond) @ np.asarray(e, dtype=float)
+    return np.asarray(-check_gamma(gamma) * step)
 
 
 def _rank_condition(J: np.ndarray, rcond: float) -> tuple[int, float]:

@@ -124,7 +124,7 @@ def lap_harmonics(theta: np.ndarray, values: np.ndarray, laps: np.ndarray, order
         Per kept lap (ascending label), per harmonic, per axis.
     """
     coef = _lap_coefficients(theta, values, laps, order)  # columns 1, cos, sin, cos 2, ...
-    return coef[:, 1::2, :] - 1j * coef[:, 2::2, :]
+    return np.asarray(coef[:, 1::2, :] - 1j * coef[:, 2::2, :])
 
 
 def _lap_coefficients(theta: np.ndarray, values: np.ndarray, laps: np.ndarray, order: int
@@ -303,8 +303,9 @@ class SecondOrderDelay:
     def response(self, omega: np.ndarray | float) -> np.ndarray:
         """``G(j omega)`` (complex, shape of ``omega``; ``G(-j w) = conj G(j w)``)."""
         s = 1j * np.asarray(omega, dtype=np.float64)
-        return ((1.0 + self.lead_s * s) * self.wn**2
-                / (s * s + 2 * self.zeta * self.wn * s + self.wn**2) * np.exp(-s * self.delay_s))
+        return np.asarray((1.0 + self.lead_s * s) * self.wn**2
+                          / (s * s + 2 * self.zeta * self.wn * s + self.wn**2)
+                          * np.exp(-s * self.delay_s))
 
     def as_dict(self) -> dict[str, Any]:
         return {"form": "second-order-delay", "wn": self.wn, "zeta": self.zeta,

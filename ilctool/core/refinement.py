@@ -54,7 +54,7 @@ def broyden_update(J: np.ndarray, dc: np.ndarray, de: np.ndarray, *,
     den = float(dc @ wdc)
     if den <= 0.0:
         return J.copy()
-    return J + np.outer(np.asarray(de, dtype=float) - J @ dc, wdc) / den
+    return np.asarray(J + np.outer(np.asarray(de, dtype=float) - J @ dc, wdc) / den)
 
 
 def rls_update(J: np.ndarray, P: np.ndarray, dc: np.ndarray, de: np.ndarray, *,

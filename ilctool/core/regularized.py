@@ -79,7 +79,10 @@ def solve_regularized(
     solver : str
         Force a cvxpy solver name instead of the fallback chain.
     """
-    import cvxpy as cp
+    import importlib
+
+    # cvxpy's atoms are untyped module attributes: one Any at the boundary
+    cp: Any = importlib.import_module("cvxpy")
 
     lam = float(options.get("lambda", DEFAULT_LAMBDA))
     sigma = float(options.get("smoothness", 0.0))

@@ -505,7 +505,7 @@ def nominal_p_bar(omega: float, radius: float, length_m: float, g: float = G_M_S
         raise SegmentationError(f"no nominal pendulum offset for R={R:g} m, L={L:g} m")
 
     def f(p: float) -> float:
-        return w2 * (R + p) + g * p / np.sqrt(L * L - p * p)
+        return float(w2 * (R + p) + g * p / np.sqrt(L * L - p * p))
 
     lo, hi = -R, 0.0  # f(lo) < 0 < f(hi)
     for _ in range(200):

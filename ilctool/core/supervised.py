@@ -167,7 +167,7 @@ def _entry_se(J: np.ndarray, J_se: np.ndarray | None, rho: float) -> np.ndarray:
     var = (rho * np.asarray(J, dtype=float)) ** 2
     if J_se is not None:
         var = var + np.asarray(J_se, dtype=float) ** 2
-    return np.sqrt(var)
+    return np.asarray(np.sqrt(var))
 
 
 def _block_diag(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -233,7 +233,7 @@ def _finite(corr: Corrections) -> None:
         if isinstance(value, (list, tuple)):
             return [x for v in value for x in numbers(v)]
         if isinstance(value, np.ndarray):
-            return value.astype(float).ravel().tolist()
+            return list(value.astype(float).ravel().tolist())
         return [float(value)] if isinstance(value, (int, float)) else []
 
     arrays = [corr.r0, corr.r, corr.s, *(numbers(x) for x in (corr.predicted, corr.monitor))]

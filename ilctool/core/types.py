@@ -89,7 +89,8 @@ def _order(value: Any, owner: str, err: type[Exception]) -> int:
     return int(value)
 
 
-def _expect_shape(arr: np.ndarray, shape: tuple[int, ...], name: str, owner: str, err) -> None:
+def _expect_shape(arr: np.ndarray, shape: tuple[int, ...], name: str, owner: str,
+                  err: type[Exception]) -> None:
     if arr.shape != shape:
         raise err(f"{owner}: {name} has shape {arr.shape}, expected {shape}")
 
@@ -181,15 +182,15 @@ class ClosedLoopModel:
 
     @property
     def n_states(self) -> int:
-        return self.A_cl.shape[0]
+        return int(self.A_cl.shape[0])
 
     @property
     def n_inputs(self) -> int:
-        return self.B.shape[1]
+        return int(self.B.shape[1])
 
     @property
     def n_outputs(self) -> int:
-        return self.C.shape[0]
+        return int(self.C.shape[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -302,6 +303,50 @@ class FourierFit:
         if not 1 <= k <= self.order:
             raise FitError(f"fit: harmonic {k} outside 0..{self.order}")
         return np.concatenate([self.a[k - 1], self.b[k - 1]])
+
+    def vector(self) -> np.ndarray:
+        """All coefficients stacked harmonic by harmonic: ``[a_0; a_1; b_1; ...; a_N; b_N]``.
+
+        Returns
+        -------
+        (p (2N + 1),) array
+            Metres; harmonic ``k``'s block is :meth:`harmonic_error` ``(k)``.
+
+        Examples
+        --------
+        >>> from ilctool.core.types import FourierFit
+        >>> fit = FourierFit(order=1, omega=1.0, outputs=("x",), a0=[0.1], a=[[0.3]], b=[[0.4]],
+        ...                  a0_se=[0.0], a_se=[[0.0]], b_se=[[0.0]])
+        >>> fit.vector().tolist()
+        [0.1, 0.3, 0.4]
+        """
+        return np.concatenate([self.harmonic_error(k) for k in range(self.order + 1)])
+
+    def norm(self) -> float:
+        """Euclidean norm of every coefficient (:meth:`vector`), m: the ``|e|`` of a learning run.
+
+        Examples
+        --------
+        >>> from ilctool.core.types import FourierFit
+        >>> FourierFit(order=1, omega=1.0, outputs=("x",), a0=[0.0], a=[[0.3]], b=[[0.4]],
+        ...            a0_se=[0.0], a_se=[[0.0]], b_se=[[0.0]]).norm()
+        0.5
+        """
+        return float(np.linalg.norm(self.vector()))
+
+    def coefficient_norms(self) -> dict[str, Any]:
+        """The paper's Fig. 4 quantities over all outputs, m.
+
+        Returns
+        -------
+        dict
+            ``a0``: ``||a_0||``; ``a``, ``b``: lists of ``||a_k||`` and ``||b_k||``, k = 1..N.
+        """
+        return {
+            "a0": float(np.linalg.norm(self.a0)),
+            "a": [float(np.linalg.norm(row)) for row in self.a],
+            "b": [float(np.linalg.norm(row)) for row in self.b],
+        }
 
 
 @dataclass(frozen=True, eq=False)

@@ -191,7 +191,7 @@ def _write_mcap(
     compression: str = "zstd",
     zstd_level: int = 3,
 ) -> None:
-    from ilctool import __version__
+    from ilctool._version import package_version
 
     if compression == "zstd":
         import zstandard
@@ -240,7 +240,7 @@ def _write_mcap(
     with path.open("wb") as fh:
         out = _Out(fh)
         out.write(_MAGIC)
-        out.write(_record(_HEADER, _str("ros2") + _str(f"ilctool {__version__}")))
+        out.write(_record(_HEADER, _str("ros2") + _str(f"ilctool {package_version()}")))
         for rec in schema_recs + channel_recs:
             out.write(rec)
         chunk_indexes: list[bytes] = []

@@ -238,7 +238,7 @@ def rig_model(params: RigParameters = _DEFAULT_RIG, weights: LqrWeights = _DEFAU
     ModelError
         On bad outputs, a circle the rig cannot fly, or no stabilizing LQR.
     """
-    from ilctool import __version__
+    from ilctool._version import package_version
 
     C = output_matrix(outputs)
     nom = nominal(params)
@@ -254,7 +254,7 @@ def rig_model(params: RigParameters = _DEFAULT_RIG, weights: LqrWeights = _DEFAU
         "yaw": "alpha is the inertial yaw; nominal alpha = 0, alpha_dot = 0",
         "slowest_pole_real_1_s": float(poles.real.max()),
     }
-    prov = {"tool": "ilctool model", "version": __version__}
+    prov = {"tool": "ilctool model", "version": package_version()}
     prov.update(dict(provenance or {}))
     return ClosedLoopModel(A_cl=A_cl, B=B, C=C, omega=params.omega, states=STATE_NAMES,
                            inputs=INPUT_NAMES, outputs=tuple(outputs), A=A, K=K,

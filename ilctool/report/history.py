@@ -14,8 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from ilctool.core.types import FourierFit
 from ilctool.errors import FileFormatError
 from ilctool.io.files import load_document, read_fit
@@ -26,13 +24,8 @@ __all__ = ["IterationRow", "RunHistory", "coefficient_norms", "fit_log_path", "f
 
 
 def coefficient_norms(fit: FourierFit) -> dict[str, Any]:
-    """Fig. 4 quantities: ``||a0||`` and, per harmonic, ``||a_k||`` and ``||b_k||`` (over all
-    outputs of the fit, m)."""
-    return {
-        "a0": float(np.linalg.norm(fit.a0)),
-        "a": [float(np.linalg.norm(row)) for row in fit.a],
-        "b": [float(np.linalg.norm(row)) for row in fit.b],
-    }
+    """Fig. 4 quantities of a fit (:meth:`FourierFit.coefficient_norms`), m."""
+    return fit.coefficient_norms()
 
 
 @dataclass(frozen=True)

@@ -71,7 +71,7 @@ def euler_to_quaternion(alpha: np.ndarray, beta: np.ndarray, gamma: np.ndarray) 
 
 def run_metadata(result: SimResult) -> dict[str, dict[str, str]]:
     """The ``ilctool.circle`` and ``ilctool.run`` metadata records of a flight."""
-    from ilctool import __version__
+    from ilctool._version import package_version
 
     p = result.params
     cfg = result.config
@@ -87,7 +87,7 @@ def run_metadata(result: SimResult) -> dict[str, dict[str, str]]:
         "seed": int(cfg.seed),
         "iteration": int(its[0]) if len(its) else 0,
         "corrections_sha256": cfg.corrections_sha256,
-        "version": __version__,
+        "version": package_version(),
         "circles": float(cfg.circles),
         "schedule": schedule,
         "pendulum_length_m": float(p.pendulum_length_m),

@@ -41,7 +41,6 @@ from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
 from ilctool.errors import OutputExistsError
 from ilctool.io.files import dumps, sha256_file, write_corrections, write_fit, write_model
 from ilctool.io.outputs import atomic_write_text
-from ilctool.report.history import coefficient_norms
 
 if TYPE_CHECKING:
     from ilctool.sim.run import SimResult
@@ -119,10 +118,6 @@ class LearnResult:
     noise_floor: IterationRecord | None
     fits: tuple[FourierFit, ...] = ()
     corrections: tuple[Corrections, ...] = ()
-
-
-def _fit_norm(fit: FourierFit) -> float:
-    return float(np.linalg.norm(np.concatenate([fit.a0, np.ravel(fit.a), np.ravel(fit.b)])))
 
 
 def _predicted_norm(corr: Corrections | None) -> float | None:
@@ -293,9 +288,9 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
                 write_corrections(out / next_name, new, force=force)
         record = IterationRecord(
             iteration=i, log=log_name, fit=fit_name, corrections_flown=corr_name,
-            corrections_next=next_name, norms=coefficient_norms(fit),
+            corrections_next=next_name, norms=fit.coefficient_norms(),
             peak_horizontal=fit.peak_horizontal, peak_height=_peak_height(fit),
-            measured_norm=_fit_norm(fit), predicted_norm=_predicted_norm(corrections),
+            measured_norm=fit.norm(), predicted_norm=_predicted_norm(corrections),
             wall_time_s=time.perf_counter() - t0, verdict=verdict, action=action,
         )
         records.append(record)
@@ -337,14 +332,14 @@ def _noise_floor(cfg: LearnConfig, out: Path | None, *, force: bool) -> Iteratio
     return IterationRecord(
         iteration=cfg.iterations, log=where(log_name), fit=where(fit_name),
         corrections_flown=where(corr_name), corrections_next=None,
-        norms=coefficient_norms(fit), peak_horizontal=fit.peak_horizontal,
-        peak_height=_peak_height(fit), measured_norm=_fit_norm(fit), predicted_norm=None,
+        norms=fit.coefficient_norms(), peak_horizontal=fit.peak_horizontal,
+        peak_height=_peak_height(fit), measured_norm=fit.norm(), predicted_norm=None,
         wall_time_s=time.perf_counter() - t0)
 
 
 def _write_history(out: Path, cfg: LearnConfig, records: list[IterationRecord],
                    floor: IterationRecord | None) -> None:
-    from ilctool import __version__
+    from ilctool._version import package_version
     from ilctool.io.files import validate_document
 
     doc = {
@@ -353,7 +348,7 @@ def _write_history(out: Path, cfg: LearnConfig, records: list[IterationRecord],
         "model": "model.json",
         "iterations": [asdict(r) for r in records],
         "noise_floor": asdict(floor) if floor is not None else None,
-        "provenance": {"tool": "ilctool learn", "version": __version__},
+        "provenance": {"tool": "ilctool learn", "version": package_version()},
     }
     validate_document(doc, "history", str(out / "history.json"))
     atomic_write_text(out / "history.json", dumps(doc), force=True)

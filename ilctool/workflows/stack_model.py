@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -21,8 +21,8 @@ from ilctool.core.types import OMEGA_RTOL, HarmonicModel
 from ilctool.errors import MismatchError, ModelError
 
 if TYPE_CHECKING:
+    from ilctool.core.periodic import PeriodicPath
     from ilctool.core.reference_id import ResponsePoint, SecondOrderDelay
-    from ilctool.workflows.stack import Flight
 
 __all__ = ["FRAMES", "OFFSET_INPUTS", "DEFAULT_HARMONICS", "POOLS", "METHOD",
            "identify_reference", "is_setpoint_model", "auto_order", "model_at",
@@ -105,7 +105,41 @@ def model_at(model: HarmonicModel, omega: float, order: int) -> HarmonicModel:
     return replace(model, omega=float(omega), J0=J0, J=J, J0_se=None, J_se=None)
 
 
-def identify_reference(flights: Sequence[Flight], *, harmonics: int = DEFAULT_HARMONICS,
+class LappedFlight(Protocol):
+    """What identification reads of a flight (:class:`ilctool.workflows.stack.Flight` is one):
+    the reference and measured tracks (s, m), the periodic path and the laps used."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def sha256(self) -> str: ...
+
+    @property
+    def t_ref(self) -> np.ndarray: ...
+
+    @property
+    def reference(self) -> np.ndarray: ...
+
+    @property
+    def t_meas(self) -> np.ndarray: ...
+
+    @property
+    def measured(self) -> np.ndarray: ...
+
+    @property
+    def path(self) -> PeriodicPath: ...
+
+    @property
+    def laps(self) -> tuple[int, ...]: ...
+
+    @property
+    def period_s(self) -> float: ...
+
+    def lap_labels(self, t: np.ndarray, path: PeriodicPath | None = None) -> np.ndarray: ...
+
+
+def identify_reference(flights: Sequence[LappedFlight], *, harmonics: int = DEFAULT_HARMONICS,
                        order: int = 8, frame: str = "inertial", pool: str = "horizontal",
                        min_amplitude_rel: float | None = None,
                        min_amplitude_m: float | None = None
@@ -114,7 +148,7 @@ def identify_reference(flights: Sequence[Flight], *, harmonics: int = DEFAULT_HA
 
     Parameters
     ----------
-    flights : sequence of Flight
+    flights : sequence of LappedFlight
         Several logs, speeds and paths may be pooled.
     harmonics : int
         Harmonics the written model carries (at the first flight's fundamental).

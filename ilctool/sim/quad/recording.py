@@ -60,7 +60,7 @@ QUAD_TOPICS: dict[str, str] = {
 
 def quad_metadata(result: QuadResult) -> dict[str, dict[str, str]]:
     """The ``ilctool.path`` and ``ilctool.run`` metadata records of a flight."""
-    from ilctool import __version__
+    from ilctool._version import package_version
 
     cfg = result.config
     s = result.schedule
@@ -73,7 +73,7 @@ def quad_metadata(result: QuadResult) -> dict[str, dict[str, str]]:
     run = as_metadata({"vehicle": "quad", "source": kind, "scenario": result.scenario.name,
                        "scenario_source": result.scenario.source, "seed": int(cfg.seed),
                        "iteration": int(cfg.iteration),
-                       "setpoints_sha256": cfg.setpoints_sha256, "version": __version__})
+                       "setpoints_sha256": cfg.setpoints_sha256, "version": package_version()})
     return {"ilctool.path": path, "ilctool.run": run}
 
 
