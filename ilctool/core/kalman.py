@@ -94,7 +94,6 @@ __all__ = [
     "pooled_covariance",
     "predicted_covariance",
     "rescaled_covariance",
-    "priors_from",
 ]
 
 #: Default process noise q: standard deviation of the change of each repeatable error
@@ -299,16 +298,6 @@ def predict(estimate: np.ndarray, J: np.ndarray, delta: np.ndarray) -> np.ndarra
     :math:`\hat x^- = \hat x^+ + J \delta`."""
     change: np.ndarray = np.asarray(J, dtype=float) @ np.asarray(delta, dtype=float)
     return np.asarray(np.asarray(estimate, dtype=float) + change)
-
-
-def priors_from(predicted: Sequence[np.ndarray] | None,
-                covariance: Sequence[np.ndarray] | None
-                ) -> list[tuple[np.ndarray, np.ndarray]] | None:
-    """Pair per-harmonic predicted errors with their covariances (None if either is missing)."""
-    if predicted is None or covariance is None or len(predicted) != len(covariance):
-        return None
-    return [(np.asarray(x, float), np.asarray(P, float))
-            for x, P in zip(predicted, covariance, strict=True)]
 
 
 def jacobian_basis(J: np.ndarray, k: int, structured: bool | None = None) -> np.ndarray:

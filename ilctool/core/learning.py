@@ -48,7 +48,6 @@ __all__ = [
     "DEFAULT_HARD_LIMITS",
     "prediction_warning",
     "pinv_step",
-    "register_method",
     "update",
     "update_from_jacobians",
 ]
@@ -155,11 +154,6 @@ def _cvxpy_method(Js: Sequence[np.ndarray], errors: Sequence[np.ndarray], gamma:
 #: Update laws by name. Each returns the per-harmonic changes and a JSON-able info mapping that
 #: is written into the corrections file as ``constraints``.
 METHODS: dict[str, UpdateMethod] = {"pinv": _pinv_method, "cvxpy": _cvxpy_method}
-
-
-def register_method(name: str, method: UpdateMethod) -> None:
-    """Add an update law to :data:`METHODS`."""
-    METHODS[name] = method
 
 
 def _get_method(name: str) -> UpdateMethod:

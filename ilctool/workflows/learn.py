@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ilctool.core.learning import DEFAULT_GAMMA, check_limits
-from ilctool.core.monitor import DEFAULT_ALPHA, Candidate
+from ilctool.core.monitor import DEFAULT_ALPHA
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
 from ilctool.errors import OutputExistsError
 from ilctool.io.files import dumps, sha256_file, write_corrections, write_fit, write_model
@@ -221,7 +221,7 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
            ) -> tuple[list[IterationRecord], list[FourierFit], list[Corrections], str | None]:
     """Fly, fit and update ``cfg.iterations`` times (in ``out``, or in memory): the records,
     the fits, the corrections computed and the file name of the last one."""
-    from ilctool.workflows.monitored import monitored_update
+    from ilctool.workflows.learner import LawSettings, Learner
 
     model = _rig_model()
     model_sha = None
@@ -229,11 +229,13 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
         write_model(out / "model.json", model, force=True)
         model_sha = sha256_file(out / "model.json")
     hard = {k: v for k, v in cfg.hard_limits.items() if k in model.inputs}
+    learner = Learner(model, settings=LawSettings(
+        gamma=cfg.gamma, law=cfg.law, method=cfg.method, method_options=cfg.method_options,
+        process_noise=cfg.process_noise, alpha=cfg.alpha, on_divergence=cfg.on_divergence))
 
     records: list[IterationRecord] = []
     fits: list[FourierFit] = []
     computed: list[Corrections] = []
-    flown_history: list[Candidate] = []
     corrections: Corrections | None = None
     corr_name: str | None = None
     for i in range(cfg.iterations + 1):
@@ -260,25 +262,13 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
                     "model": {"file": "model.json", "sha256": model_sha},
                     "previous": corr_ref,
                 })
-            sup = monitored_update(fit, model, corrections, history=flown_history, law=cfg.law,
-                                   gamma=cfg.gamma, method=cfg.method,
-                                   options=cfg.method_options, provenance=provenance,
-                                   process_noise=cfg.process_noise, alpha=cfg.alpha,
-                                   on_divergence=cfg.on_divergence)
-            message = sup.message()
-            if message:
-                log.log(report, "warning: %s", message)
-            if sup.note():
-                log.log(report, "note: %s", sup.note())
-            verdict, action = sup.assessment.verdict, sup.action
-            flown_history.append(Candidate(
-                corrections=(corrections if corrections is not None else
-                             Corrections.zero(fit.order, model.omega, model.inputs)),
-                measured_norm=sup.assessment.measured_norm,
-                estimate=[e.estimate for e in sup.estimates],
-                covariance=[e.covariance for e in sup.estimates],
-                reference=dict(corr_ref or {})))
-            new = sup.corrections
+            new = learner.step(fit, provenance=provenance, reference=corr_ref)
+            step = learner.history[-1]
+            if step.message:
+                log.log(report, "warning: %s", step.message)
+            if step.note:
+                log.log(report, "note: %s", step.note)
+            verdict, action = step.verdict, step.action
             if hard:
                 check_limits(new, hard)
             computed.append(new)
