@@ -239,7 +239,7 @@ def phase_error(model: HarmonicModel, degrees: float) -> HarmonicModel:
     """The model with every harmonic response ``G(jkw)`` turned by ``degrees`` (a wrong
     latency, say): ``I - J pinv(J_wrong)`` has eigenvalues ``1 - exp(-j phi)``, of modulus
     ``2 sin(phi / 2)``, > 1 beyond 60 degrees."""
-    from ilctool.core.harmonic import complex_to_harmonic, harmonic_to_complex
+    from ilctool.core.types import complex_to_harmonic, harmonic_to_complex
 
     turn = np.exp(1j * np.radians(degrees))
     J = np.array([complex_to_harmonic(harmonic_to_complex(Jk) * turn) for Jk in model.J])
@@ -486,7 +486,7 @@ def quad_nominal() -> Any:
 def quad_model(scenario: Any) -> HarmonicModel:
     """J_0, J_1 from setpoint offset to position of the quad's linear closed loop
     (:func:`ilctool.sim.quad.linear.frequency_response`) on ``scenario``'s plant."""
-    from ilctool.core.harmonic import complex_to_harmonic
+    from ilctool.core.types import complex_to_harmonic
     from ilctool.sim.quad.linear import frequency_response
 
     w = 2 * np.pi / QUAD_PERIOD_S

@@ -45,12 +45,15 @@ if TYPE_CHECKING:
     from ilctool.core.learning import UpdateResult
     from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
     from ilctool.io.topics import TopicMap
+    from ilctool.model.lqr import rig_model
     from ilctool.model.rig import RigParameters
+    from ilctool.sim.excitation import excitation_set
     from ilctool.workflows.documents import load, save
     from ilctool.workflows.fit import LogDescription, describe_log, fit_arrays, fit_log
-    from ilctool.workflows.identify import Identified, identify
+    from ilctool.workflows.identify import Identified, identify, identify_experiments
     from ilctool.workflows.learn import LearnConfig, LearnResult, run_learning
-    from ilctool.workflows.simulate import Flight, fly_excitation, simulate
+    from ilctool.workflows.learner import LawSettings, Learner, LearnerStep
+    from ilctool.workflows.simulate import Flight, fit_flight, fly_excitation, simulate
     from ilctool.workflows.update import Convergence, UpdateOutcome, update
 
 #: Public name -> module that defines it (imported on first access).
@@ -63,6 +66,13 @@ _LAZY: dict[str, str] = {
     "UpdateOutcome": "ilctool.workflows.update",
     "Convergence": "ilctool.workflows.update",
     "identify": "ilctool.workflows.identify",
+    "identify_experiments": "ilctool.workflows.identify",
+    "rig_model": "ilctool.model.lqr",
+    "Learner": "ilctool.workflows.learner",
+    "LawSettings": "ilctool.workflows.learner",
+    "LearnerStep": "ilctool.workflows.learner",
+    "fit_flight": "ilctool.workflows.simulate",
+    "excitation_set": "ilctool.sim.excitation",
     "Identified": "ilctool.workflows.identify",
     "simulate": "ilctool.workflows.simulate",
     "fly_excitation": "ilctool.workflows.simulate",
@@ -91,7 +101,14 @@ __all__ = [
     "UpdateOutcome",
     "Convergence",
     "identify",
+    "identify_experiments",
     "Identified",
+    "rig_model",
+    "Learner",
+    "LawSettings",
+    "LearnerStep",
+    "fit_flight",
+    "excitation_set",
     "simulate",
     "fly_excitation",
     "Flight",

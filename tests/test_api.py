@@ -143,5 +143,25 @@ def test_readme_library_example_runs(tmp_path, monkeypatch):
     blocks = re.findall(r"```python\n(.*?)```", section, re.S)
     assert blocks, "the README's Library API section has a python example"
     monkeypatch.chdir(tmp_path)
-    exec(compile(blocks[0], "README.md", "exec"), {})  # noqa: S102
+    exec(compile(blocks[1], "README.md", "exec"), {})  # noqa: S102
     assert load(tmp_path / "corr1.json").iteration == 1
+
+
+def test_readme_notebook_example_simulates_identifies_learns_and_plots(tmp_path, monkeypatch):
+    """The first example, with objects only: the numbers the README states."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    text = README.read_text(encoding="utf-8")
+    section = text.split("## Library API", 1)[1].split("\n## ", 1)[0]
+    code = re.findall(r"```python\n(.*?)```", section, re.S)[0]
+    assert len(code.strip().splitlines()) <= 32
+    monkeypatch.chdir(tmp_path)
+    names: dict[str, object] = {}
+    exec(compile(code, "README.md", "exec"), names)  # noqa: S102
+    errors = names["errors"]
+    assert isinstance(errors, list) and len(errors) == 6
+    assert f"{errors[0]:.3f}" == "0.554" and f"{errors[-1]:.3f}" == "0.020"
+    learner = names["learner"]
+    assert isinstance(learner, ilctool.Learner) and len(learner.history) == 6
+    assert (tmp_path / "learning.png").stat().st_size > 10_000

@@ -38,8 +38,13 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.harmonic import complex_to_harmonic
-from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
+from ilctool.core.types import (
+    OMEGA_RTOL,
+    Corrections,
+    FourierFit,
+    HarmonicModel,
+    complex_to_harmonic,
+)
 from ilctool.errors import IdentificationError
 
 __all__ = [

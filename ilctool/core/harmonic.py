@@ -32,8 +32,6 @@ __all__ = [
     "dc_matrix",
     "harmonic_matrix",
     "harmonic_matrices",
-    "complex_to_harmonic",
-    "harmonic_to_complex",
 ]
 
 #: Block matrices whose reciprocal condition number falls below this are treated as singular.
@@ -112,26 +110,3 @@ def harmonic_matrices(model: ClosedLoopModel, order: int) -> list[np.ndarray]:
     """``[J_0, J_1, ..., J_N]`` for ``order`` N (stability checked once)."""
     check_stable(model)
     return [harmonic_matrix(model, k, check=False) for k in range(order + 1)]
-
-
-def complex_to_harmonic(G: np.ndarray) -> np.ndarray:
-    """Real (2p x 2m) ``J_k`` equivalent to a complex response ``G(jkw)`` (p x m).
-
-    From ``a - j b = G (r - j s)`` with ``G = Gr + j Gi``: ``a = Gr r + Gi s`` and
-    ``b = Gr s - Gi r``, i.e. ``[a; b] = [[Gi, Gr], [Gr, -Gi]] [s; r]``.
-    """
-    G = np.asarray(G, dtype=np.complex128)
-    Gr, Gi = G.real, G.imag
-    return np.block([[Gi, Gr], [Gr, -Gi]])
-
-
-def harmonic_to_complex(J: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`complex_to_harmonic`: complex ``G`` (p x m) from ``J_k`` (2p x 2m).
-
-    Only exact for ``J`` of the structured form; a general real J keeps its structured part.
-    """
-    J = np.asarray(J, dtype=np.float64)
-    p, m = J.shape[0] // 2, J.shape[1] // 2
-    Gi = 0.5 * (J[:p, :m] - J[p:, m:])
-    Gr = 0.5 * (J[:p, m:] + J[p:, :m])
-    return np.asarray(Gr + 1j * Gi)

@@ -423,7 +423,7 @@ def offset_jacobians(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     J : (N, 6, 6) array
         ``[s_k; r_k] -> [a_k; b_k]`` (:class:`~ilctool.core.types.HarmonicModel` layout).
     """
-    from ilctool.core.harmonic import complex_to_harmonic
+    from ilctool.core.types import complex_to_harmonic
 
     g = np.asarray(G, dtype=complex)
     J0 = np.diag(g[0].real)

@@ -17,7 +17,7 @@ import numpy as np
 from ilctool.errors import CorrectionsError, FitError, ModelError
 
 __all__ = ["ClosedLoopModel", "HarmonicModel", "FourierFit", "Corrections", "FilterState",
-           "OMEGA_RTOL", "frozen_array"]
+           "OMEGA_RTOL", "frozen_array", "complex_to_harmonic", "harmonic_to_complex"]
 
 #: Largest relative difference between two circle rates (of fits, models, corrections)
 #: accepted as the same motion.
@@ -93,6 +93,42 @@ def _expect_shape(arr: np.ndarray, shape: tuple[int, ...], name: str, owner: str
                   err: type[Exception]) -> None:
     if arr.shape != shape:
         raise err(f"{owner}: {name} has shape {arr.shape}, expected {shape}")
+
+
+def complex_to_harmonic(G: np.ndarray) -> np.ndarray:
+    """Real (2p x 2m) ``J_k`` equivalent to a complex response ``G(jkw)`` (p x m).
+
+    From ``a - j b = G (r - j s)`` with ``G = Gr + j Gi``: ``a = Gr r + Gi s`` and
+    ``b = Gr s - Gi r``, i.e. ``[a; b] = [[Gi, Gr], [Gr, -Gi]] [s; r]`` (the layout of
+    :attr:`HarmonicModel.J`).
+    """
+    G = np.asarray(G, dtype=np.complex128)
+    Gr, Gi = G.real, G.imag
+    return np.block([[Gi, Gr], [Gr, -Gi]])
+
+
+def harmonic_to_complex(J: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`complex_to_harmonic`: complex ``G`` (p x m) from ``J_k`` (2p x 2m).
+
+    Only exact for ``J`` of the structured form; a general real J keeps its structured part.
+    """
+    J = np.asarray(J, dtype=np.float64)
+    p, m = J.shape[0] // 2, J.shape[1] // 2
+    Gi = 0.5 * (J[:p, :m] - J[p:, m:])
+    Gr = 0.5 * (J[:p, m:] + J[p:, :m])
+    return np.asarray(Gr + 1j * Gi)
+
+
+def _labels(given: Sequence[str] | None, sys: Any, attr: str, prefix: str,
+            count: int) -> tuple[str, ...]:
+    """Names given, else the system's own labels (python-control's ``input_labels`` ...),
+    else ``prefix0, prefix1, ...``."""
+    if given is not None:
+        return tuple(given)
+    labels = getattr(sys, attr, None)
+    if labels is not None and len(labels) == count:
+        return tuple(str(n) for n in labels)
+    return tuple(f"{prefix}{i}" for i in range(count))
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,6 +215,106 @@ class ClosedLoopModel:
             set_(self, "K", K)
         set_(self, "parameters", _freeze_mapping(self.parameters))
         set_(self, "provenance", _freeze_mapping(self.provenance))
+
+    @classmethod
+    def from_ss(cls, sys: Any, omega: float, *, inputs: Sequence[str] | None = None,
+                outputs: Sequence[str] | None = None, states: Sequence[str] | None = None
+                ) -> ClosedLoopModel:
+        r"""The closed loop of a state-space system, e.g. a ``control.StateSpace``.
+
+        Parameters
+        ----------
+        sys : object with ``A``, ``B``, ``C``, ``D``
+            A stable continuous-time closed loop :math:`\dot x = A x + B \hat v`,
+            :math:`y = C x + D \hat v`; ``D`` must be zero (the error of a periodic steady
+            state is the state's). A python-control ``StateSpace`` (its ``input_labels``,
+            ``output_labels``, ``state_labels`` name the channels) or any such object.
+        omega : float
+            Fundamental frequency of the periodic motion, rad/s, signed.
+        inputs, outputs, states : sequence of str, optional
+            Names (default: the system's labels, else ``u0``, ``y0``, ``x0``, ...).
+
+        Returns
+        -------
+        ClosedLoopModel
+            ``A_cl = A``; :meth:`harmonic` ``(k)`` is the system's response at ``j k omega``.
+
+        Raises
+        ------
+        TypeError
+            ``sys`` has no ``A``, ``B``, ``C`` matrices.
+        ModelError
+            Non-zero ``D``, a discrete-time system, inconsistent shapes or names.
+
+        Examples
+        --------
+        >>> import control
+        >>> from ilctool.core.types import ClosedLoopModel
+        >>> sys = control.ss([[-2.0]], [[2.0]], [[1.0]], [[0.0]], inputs="r", outputs="e")
+        >>> model = ClosedLoopModel.from_ss(sys, omega=2.0)
+        >>> model.inputs, model.outputs
+        (('r',), ('e',))
+        >>> complex(model.harmonic(1)[0, 0])
+        (0.5-0.5j)
+        """
+        try:
+            A, B, C = (np.asarray(getattr(sys, n), dtype=float) for n in ("A", "B", "C"))
+        except AttributeError:
+            raise TypeError(f"sys must be a state-space system with A, B, C, got "
+                            f"{type(sys).__name__}") from None
+        D = getattr(sys, "D", None)
+        if D is not None and np.any(np.asarray(D, dtype=float) != 0):
+            raise ModelError("model: sys has a non-zero D; the closed loop's outputs are its "
+                             "states' (y = C x)")
+        dt = getattr(sys, "dt", 0)
+        if dt not in (0, None):
+            raise ModelError(f"model: sys is discrete-time (dt = {dt}); give the continuous "
+                             "closed loop")
+        if A.ndim != 2 or B.ndim != 2 or C.ndim != 2:
+            raise ModelError("model: A, B and C must be matrices")
+        return cls(A_cl=A, B=B, C=C, omega=omega,
+                   states=_labels(states, sys, "state_labels", "x", A.shape[0]),
+                   inputs=_labels(inputs, sys, "input_labels", "u", B.shape[1]),
+                   outputs=_labels(outputs, sys, "output_labels", "y", C.shape[0]))
+
+    def to_ss(self) -> Any:
+        """The closed loop as a ``control.StateSpace`` (D = 0), its channels labelled.
+
+        Examples
+        --------
+        >>> import ilctool
+        >>> sys = ilctool.rig_model().to_ss()
+        >>> sys.ninputs, sys.noutputs, sys.nstates
+        (4, 3, 13)
+        """
+        import control
+
+        return control.ss(np.array(self.A_cl), np.array(self.B), np.array(self.C),
+                          np.zeros((self.n_outputs, self.n_inputs)), states=list(self.states),
+                          inputs=list(self.inputs), outputs=list(self.outputs))
+
+    def harmonic(self, k: int) -> np.ndarray:
+        r"""The complex response at harmonic ``k``: :math:`G(j k \omega) = C (j k \omega I -
+        A_{cl})^{-1} B` (p x m; k = 0: the steady gain :math:`-C A_{cl}^{-1} B`).
+
+        The learning law's real ``J_k`` (2p x 2m) is :func:`complex_to_harmonic` of it
+        (:func:`ilctool.core.harmonic.harmonic_matrix`).
+
+        Raises
+        ------
+        ValueError
+            ``k`` is not a non-negative integer.
+        ModelError
+            ``j k omega`` is an eigenvalue of ``A_cl``.
+        """
+        if isinstance(k, bool) or not isinstance(k, int | np.integer) or k < 0:
+            raise ValueError(f"k must be a non-negative integer, got {k!r}")
+        M = 1j * int(k) * self.omega * np.eye(self.n_states) - self.A_cl
+        try:
+            X = np.linalg.solve(M, self.B.astype(complex))
+        except np.linalg.LinAlgError:
+            raise ModelError(f"model: j {k} omega is an eigenvalue of A_cl") from None
+        return np.asarray(self.C @ X)
 
     @property
     def n_states(self) -> int:
@@ -547,6 +683,73 @@ class HarmonicModel:
         set_(self, "method", str(self.method))
         set_(self, "parameters", _freeze_mapping(self.parameters))
         set_(self, "provenance", _freeze_mapping(self.provenance))
+
+    @classmethod
+    def from_frequency_response(cls, response: Any, omega: float, order: int, *,
+                                inputs: Sequence[str], outputs: Sequence[str],
+                                method: str = "frequency-response") -> HarmonicModel:
+        r"""The harmonic form of a closed loop known by its frequency response.
+
+        Parameters
+        ----------
+        response : callable or sequence
+            ``response(s)`` -> the (p, m) complex :math:`G(s)`, called at :math:`s = j k
+            \omega` for k = 0..order (a python-control system is such a callable); or the
+            sequence :math:`G(0), G(j\omega), ..., G(jN\omega)`.
+        omega : float
+            Fundamental frequency, rad/s, signed.
+        order : int
+            N, the harmonics the model carries.
+        inputs, outputs : sequence of str
+            The m correction channels and p outputs.
+        method : str
+            Recorded as :attr:`method`.
+
+        Returns
+        -------
+        HarmonicModel
+            ``J0 = G(0)`` (real), ``J[k-1] = complex_to_harmonic(G(j k omega))``.
+
+        Raises
+        ------
+        ValueError
+            ``order`` is not a non-negative integer.
+        ModelError
+            A response of another shape than (p, m), or a complex ``G(0)``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from ilctool.core.types import HarmonicModel
+        >>> model = HarmonicModel.from_frequency_response(
+        ...     lambda s: np.array([[2.0 / (s + 2.0)]]), omega=2.0, order=1,
+        ...     inputs=["r"], outputs=["e"])
+        >>> model.J[0].tolist()
+        [[-0.5, 0.5], [0.5, 0.5]]
+        """
+        if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 0:
+            raise ValueError(f"order must be a non-negative integer, got {order!r}")
+        w = _omega(omega, "model", ModelError)
+        p, m = len(outputs), len(inputs)
+        if callable(response):
+            values = [response(1j * k * w) for k in range(int(order) + 1)]
+        else:
+            values = list(response)
+            if len(values) != order + 1:
+                raise ModelError(f"model: {len(values)} responses for harmonics 0..{order}")
+        G: list[np.ndarray] = []
+        for k, value in enumerate(values):
+            g = np.asarray(value, dtype=np.complex128)
+            g = g.reshape(1, 1) if g.ndim == 0 else g
+            if g.shape != (p, m):
+                raise ModelError(f"model: the response at harmonic {k} has shape {g.shape}, "
+                                 f"expected ({p}, {m})")
+            G.append(g)
+        if np.any(np.abs(G[0].imag) > 1e-9 * max(1.0, float(np.abs(G[0]).max()))):
+            raise ModelError("model: the steady response G(0) must be real")
+        J = np.array([complex_to_harmonic(g) for g in G[1:]]).reshape(int(order), 2 * p, 2 * m)
+        return cls(omega=w, inputs=tuple(inputs), outputs=tuple(outputs), J0=G[0].real, J=J,
+                   method=method)
 
     @property
     def order(self) -> int:

@@ -50,8 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.harmonic import complex_to_harmonic
-from ilctool.core.types import ClosedLoopModel, HarmonicModel
+from ilctool.core.types import ClosedLoopModel, HarmonicModel, complex_to_harmonic
 from ilctool.errors import IdentificationError
 
 __all__ = [

@@ -211,16 +211,18 @@ def rig_gain(params: RigParameters = _DEFAULT_RIG, weights: LqrWeights = _DEFAUL
     return design_lqr(A, B, weights)
 
 
-def rig_model(params: RigParameters = _DEFAULT_RIG, weights: LqrWeights = _DEFAULT_WEIGHTS,
+def rig_model(params: RigParameters | None = None, weights: LqrWeights | None = None,
               outputs: Sequence[str] = OUTPUT_NAMES, *, linearization: str = "analytic",
               provenance: Mapping[str, Any] | None = None) -> ClosedLoopModel:
-    """Closed-loop model of the bundled rig under its LQR feedback.
+    """Closed-loop model of the bundled rig under its LQR feedback (what ``ilctool model``
+    writes).
 
     Parameters
     ----------
-    params : RigParameters
-        Rig and circle; ``omega`` of the model is ``params.omega``.
-    weights : LqrWeights
+    params : RigParameters, optional
+        Rig and circle (default the paper's); ``omega`` of the model is ``params.omega``.
+    weights : LqrWeights, optional
+        The LQR weights (default the controller the simulator flies).
     outputs : sequence of str
         Any of :data:`STATE_NAMES`; default ``("u", "v", "w")`` (position errors, m).
     linearization : {"analytic", "numeric"}
@@ -235,11 +237,26 @@ def rig_model(params: RigParameters = _DEFAULT_RIG, weights: LqrWeights = _DEFAU
 
     Raises
     ------
+    TypeError
+        ``params`` or ``weights`` of another type.
     ModelError
         On bad outputs, a circle the rig cannot fly, or no stabilizing LQR.
+
+    Examples
+    --------
+    >>> import ilctool
+    >>> model = ilctool.rig_model()
+    >>> model.inputs, model.outputs, round(model.omega, 4)
+    (('a', 'mu_dot', 'nu_dot', 'alpha_dot'), ('u', 'v', 'w'), 4.1463)
     """
     from ilctool._version import package_version
 
+    params = _DEFAULT_RIG if params is None else params
+    weights = _DEFAULT_WEIGHTS if weights is None else weights
+    if not isinstance(params, RigParameters):
+        raise TypeError(f"params must be RigParameters, got {type(params).__name__}")
+    if not isinstance(weights, LqrWeights):
+        raise TypeError(f"weights must be LqrWeights, got {type(weights).__name__}")
     C = output_matrix(outputs)
     nom = nominal(params)
     A, B = _linearize(params, linearization)

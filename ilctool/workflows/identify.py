@@ -39,6 +39,7 @@ from ilctool.io.topics import TopicMap
 __all__ = [
     "Identified",
     "identify",
+    "identify_experiments",
     "CORRECTION_TOPIC",
     "STATE_TOPIC",
     "COMMAND_TOPIC",
@@ -538,3 +539,65 @@ def state_segments_from_logs(
             "one linear model describes one circle")
     return StateData(tuple(segments), T, omega, states, inputs)
 
+
+
+def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[FourierFit], *,
+                         order: int | None = None, no_effect: Sequence[str] = (),
+                         structured: bool = False, cross_harmonics: bool = False,
+                         provenance: Mapping[str, Any] | None = None) -> Identified:
+    r"""The closed loop's harmonic response :math:`J_k` from experiments held in memory.
+
+    Experiment ``i`` flew ``corrections[i]`` and measured ``fits[i]``;
+    :func:`~ilctool.core.estimation.estimate_jacobians` solves the least-squares problem for
+    ``J_0 .. J_N`` with standard errors, as :func:`identify` does for logs.
+
+    Parameters
+    ----------
+    corrections : sequence of Corrections
+        What each flight flew (known exactly; e.g.
+        :func:`ilctool.sim.excitation.excitation_set`).
+    fits : sequence of FourierFit
+        The error each flight left, in the same order.
+    order : int, optional
+        N; default the lowest order of the fits.
+    no_effect, structured, cross_harmonics
+        As for :func:`~ilctool.core.estimation.estimate_jacobians`.
+    provenance : mapping, optional
+        Recorded in the model.
+
+    Returns
+    -------
+    Identified
+        ``model`` is the :class:`~ilctool.core.types.HarmonicModel` that
+        :class:`ilctool.workflows.learner.Learner` and :func:`ilctool.workflows.update.update`
+        take.
+
+    Raises
+    ------
+    TypeError
+        An element is not Corrections / FourierFit.
+    ValueError
+        ``corrections`` and ``fits`` differ in length.
+    IdentificationError
+        Too few or too similar experiments.
+    """
+    from ilctool.core.estimation import estimate_jacobians
+
+    corrections, fits = list(corrections), list(fits)
+    if len(corrections) != len(fits):
+        raise ValueError(f"corrections and fits must pair up: {len(corrections)} corrections, "
+                         f"{len(fits)} fits")
+    for i, (c, f) in enumerate(zip(corrections, fits, strict=True)):
+        if not isinstance(c, Corrections):
+            raise TypeError(f"corrections[{i}] must be Corrections, got {type(c).__name__}")
+        if not isinstance(f, FourierFit):
+            raise TypeError(f"fits[{i}] must be a FourierFit, got {type(f).__name__}")
+    experiments = [Experiment(corrections=c, fit=f, label=f"experiment {i}")
+                   for i, (c, f) in enumerate(zip(corrections, fits, strict=True))]
+    estimate = estimate_jacobians(experiments, order, no_effect=no_effect, structured=structured,
+                                  cross_harmonics=cross_harmonics)
+    how = tuple("given" for _ in experiments)
+    model = estimate.to_model(parameters={"identification": {**estimate.summary(),
+                                                             "how": list(how)}},
+                              provenance=provenance)
+    return Identified(model=model, estimate=estimate, how=how)

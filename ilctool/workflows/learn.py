@@ -43,7 +43,7 @@ from ilctool.io.files import dumps, sha256_file, write_corrections, write_fit, w
 from ilctool.io.outputs import atomic_write_text
 
 if TYPE_CHECKING:
-    from ilctool.sim.run import SimResult
+    pass
 
 __all__ = ["LearnConfig", "IterationRecord", "LearnResult", "run_learning", "FLOOR_ITERATIONS"]
 
@@ -141,32 +141,17 @@ def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
     ``log_path=None``, from the simulator's arrays as the log would hold them."""
     from ilctool.sim.run import SimConfig
     from ilctool.workflows.fit import fit_log
-    from ilctool.workflows.simulate import fly
+    from ilctool.workflows.simulate import fit_flight, fly
 
     config = SimConfig(scenario=scenario if scenario is not None else cfg.scenario,
                        circles=cfg.settle + cfg.measure, corrections=corrections, seed=seed)
     flight = fly(config, log_path, fmt=cfg.log_format, force=force)
     if log_path is None:
-        return _fit_flight(cfg, flight.result)
+        return fit_flight(flight, order=cfg.order, circles=cfg.measure, settle=cfg.settle)
     fit = fit_log(log_path, order=cfg.order, circles=cfg.measure, settle=cfg.settle)
     if fit_path is not None:
         write_fit(fit_path, fit, force=force)
     return fit
-
-
-def _fit_flight(cfg: LearnConfig, result: SimResult) -> FourierFit:
-    """The fit :func:`~ilctool.workflows.fit.fit_log` makes of the flight's log, from arrays:
-    the motion capture on its stamps (times of validity), the reference at the control rate,
-    the pendulum length of the rig (as in the log's metadata)."""
-    from ilctool.sim.run import CONTROL_HZ, SAMPLE_HZ
-    from ilctool.workflows.fit import fit_arrays
-
-    every = SAMPLE_HZ // CONTROL_HZ
-    t = np.rint(result.t_s * 1e9) * 1e-9   # the log's stamps are whole nanoseconds
-    return fit_arrays(t, result.pose_measured[:, :3], result.reference[::every],
-                      reference_t_s=t[::every], order=cfg.order, circles=cfg.measure,
-                      settle=cfg.settle, pendulum_length_m=result.params.pendulum_length_m,
-                      name=f"flight (scenario {result.scenario.name}, seed {result.config.seed})")
 
 
 def _rig_model() -> ClosedLoopModel:

@@ -121,8 +121,8 @@ def predict(model: HarmonicModel, path: NominalPath, flight: Flight | None = Non
     """
     n = path.order
     harmonic = model_at(model, path.omega, n)
-    from ilctool.core.harmonic import harmonic_to_complex
     from ilctool.core.reference_id import predicted_error
+    from ilctool.core.types import harmonic_to_complex
 
     G = np.array([np.diag(harmonic_to_complex(harmonic.J[k])) for k in range(n)]).reshape(n, 3)
     a, b = predicted_error(path.a, path.b, G)

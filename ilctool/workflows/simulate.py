@@ -18,12 +18,14 @@ files are what a user plans and flies on a real rig.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ilctool.core.types import Corrections
+import numpy as np
+
+from ilctool.core.types import Corrections, FourierFit
 from ilctool.model.rig import RigParameters
 from ilctool.sim.excitation import excitation_set
 
@@ -31,8 +33,8 @@ if TYPE_CHECKING:
     from ilctool.sim.run import SimConfig, SimResult
     from ilctool.sim.scenarios import Scenario
 
-__all__ = ["ExcitationFlight", "Flight", "flight_config", "fly", "fly_excitation", "infer_format",
-           "log_name", "simulate", "source_files"]
+__all__ = ["ExcitationFlight", "Flight", "fit_flight", "flight_config", "fly", "fly_excitation",
+           "infer_format", "log_name", "simulate", "source_files"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -250,3 +252,58 @@ def fly_excitation(
         if progress is not None:
             progress(flight)
     return flights
+
+
+def fit_flight(flight: Flight, *, order: int | str = 1, circles: int = 3, settle: int = 2,
+               outputs: Sequence[str] = ("u", "v", "w")) -> FourierFit:
+    """The Fourier fit of a simulated flight's error, from its arrays (no file is read).
+
+    The same fit :func:`ilctool.workflows.fit.fit_log` makes of the flight's log: the motion
+    capture on its stamps (times of validity, whole nanoseconds as in a log), the reference
+    at the control rate, the rig's pendulum length.
+
+    Parameters
+    ----------
+    flight : Flight
+        What :func:`simulate` returned.
+    order : int or "auto"
+        Harmonics fitted.
+    circles : int
+        The last complete circles averaged.
+    settle : int
+        Complete circles skipped after the start.
+    outputs : sequence of str
+        Error signals, from ``u, v, w, p, q`` (m).
+
+    Returns
+    -------
+    FourierFit
+
+    Raises
+    ------
+    TypeError
+        ``flight`` is not a :class:`Flight`.
+    SegmentationError, FitError
+        Too few complete circles for ``settle`` and ``circles``.
+
+    Examples
+    --------
+    >>> import ilctool
+    >>> flight = ilctool.simulate(scenario="none", circles=3)
+    >>> fit = ilctool.fit_flight(flight, settle=1, circles=2)
+    >>> fit.outputs, fit.order
+    (('u', 'v', 'w'), 1)
+    """
+    from ilctool.sim.run import CONTROL_HZ, SAMPLE_HZ
+    from ilctool.workflows.fit import fit_arrays
+
+    if not isinstance(flight, Flight):
+        raise TypeError(f"flight must be what ilctool.simulate returns, got "
+                        f"{type(flight).__name__}")
+    result = flight.result
+    every = SAMPLE_HZ // CONTROL_HZ
+    t = np.rint(result.t_s * 1e9) * 1e-9   # the log's stamps are whole nanoseconds
+    return fit_arrays(t, result.pose_measured[:, :3], result.reference[::every],
+                      reference_t_s=t[::every], order=order, circles=circles, settle=settle,
+                      outputs=outputs, pendulum_length_m=result.params.pendulum_length_m,
+                      name=f"flight (scenario {result.scenario.name}, seed {result.config.seed})")

@@ -202,6 +202,13 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
     """
     from ilctool.workflows.monitored import monitored_update
 
+    if not isinstance(fit, FourierFit):
+        raise TypeError(f"fit must be a FourierFit, got {type(fit).__name__}")
+    if not isinstance(model, ClosedLoopModel | HarmonicModel):
+        raise TypeError(f"model must be a ClosedLoopModel or HarmonicModel (ilctool.load reads "
+                        f"a model file), got {type(model).__name__}")
+    if previous is not None and not isinstance(previous, Corrections):
+        raise TypeError(f"previous must be Corrections or None, got {type(previous).__name__}")
     sup = monitored_update(fit, model, previous, history=history, law=law, gamma=gamma,
                            method=method, options=options, provenance=provenance,
                            process_noise=process_noise, model_uncertainty=model_uncertainty,

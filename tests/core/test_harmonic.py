@@ -11,13 +11,11 @@ from scipy.integrate import solve_ivp
 
 from ilctool.core.harmonic import (
     check_stable,
-    complex_to_harmonic,
     dc_matrix,
     harmonic_matrices,
     harmonic_matrix,
-    harmonic_to_complex,
 )
-from ilctool.core.types import ClosedLoopModel
+from ilctool.core.types import ClosedLoopModel, complex_to_harmonic, harmonic_to_complex
 from ilctool.errors import ModelError
 from tests.core.conftest import random_model
 

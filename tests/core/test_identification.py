@@ -23,10 +23,10 @@ from ilctool.core.estimation import (
     prediction_nrmse,
 )
 from ilctool.core.excitation import excitation_design
-from ilctool.core.harmonic import complex_to_harmonic, harmonic_matrices
+from ilctool.core.harmonic import harmonic_matrices
 from ilctool.core.learning import update_from_jacobians
 from ilctool.core.refinement import broyden_update, refine_jacobians, rls_update
-from ilctool.core.types import Corrections, FourierFit
+from ilctool.core.types import Corrections, FourierFit, complex_to_harmonic
 from ilctool.errors import IdentificationError
 from tests.core.conftest import random_model
 

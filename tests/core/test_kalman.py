@@ -147,8 +147,8 @@ def test_pooled_covariance_is_the_mean_over_the_flights():
 # ------------------------------------------------------------- the model's error, learned jointly
 
 def test_basis_of_a_harmonic_response_is_its_real_and_imaginary_parts():
-    from ilctool.core.harmonic import complex_to_harmonic, harmonic_to_complex
     from ilctool.core.kalman import corrected_jacobian, jacobian_basis
+    from ilctool.core.types import complex_to_harmonic, harmonic_to_complex
 
     rng = np.random.default_rng(0)
     G = rng.normal(size=(3, 2)) + 1j * rng.normal(size=(3, 2))

@@ -244,8 +244,8 @@ def test_kalman_law_learns_a_model_that_is_off():
     import tempfile
     from pathlib import Path
 
-    from ilctool.core.harmonic import complex_to_harmonic, harmonic_to_complex
     from ilctool.core.kalman import corrected_jacobian, jacobian_basis
+    from ilctool.core.types import complex_to_harmonic, harmonic_to_complex
     from ilctool.io.files import corrections_to_dict, read_corrections
 
     G = np.array([[1.0 + 0.5j, 0.2], [0.1j, 0.8 - 0.3j]])
@@ -292,9 +292,8 @@ def test_a_new_model_restarts_the_learned_correction():
     keeps it."""
     from dataclasses import replace
 
-    from ilctool.core.harmonic import complex_to_harmonic
     from ilctool.core.kalman import model_digest
-    from ilctool.core.types import FilterState
+    from ilctool.core.types import FilterState, complex_to_harmonic
 
     G = np.array([[1.0 + 0.5j, 0.2], [0.1j, 0.8 - 0.3j]])
     J_true = [np.array([[1.0, 0.2], [0.1, 0.9]]), complex_to_harmonic(G)]
@@ -333,8 +332,8 @@ def test_a_new_model_restarts_the_learned_correction():
 
 
 def test_model_digest_is_the_model_not_its_rounding():
-    from ilctool.core.harmonic import complex_to_harmonic, harmonic_to_complex
     from ilctool.core.kalman import model_digest
+    from ilctool.core.types import complex_to_harmonic, harmonic_to_complex
 
     rng = np.random.default_rng(11)
     Js = [rng.normal(size=(3, 4)), rng.normal(size=(6, 8))]
