@@ -149,3 +149,11 @@ def test_identify_experiments_from_objects_in_memory():
 def test_docstring_examples_run(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)
     assert result.failed == 0 and result.attempted > 0
+
+
+def test_a_moved_name_still_imports_with_a_deprecation_warning():
+    from ilctool.core import types
+
+    with pytest.warns(DeprecationWarning, match="moved to ilctool.core.types"):
+        from ilctool.core.harmonic import complex_to_harmonic as old
+    assert old is types.complex_to_harmonic

@@ -110,3 +110,19 @@ def harmonic_matrices(model: ClosedLoopModel, order: int) -> list[np.ndarray]:
     """``[J_0, J_1, ..., J_N]`` for ``order`` N (stability checked once)."""
     check_stable(model)
     return [harmonic_matrix(model, k, check=False) for k in range(order + 1)]
+
+
+#: Names that moved (old import path of a notebook -> their home), kept for one release.
+_MOVED = {"complex_to_harmonic": "ilctool.core.types", "harmonic_to_complex": "ilctool.core.types"}
+
+
+def __getattr__(name: str) -> object:
+    home = _MOVED.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+    import warnings
+
+    warnings.warn(f"{__name__}.{name} moved to {home}.{name}; the old path goes in the next "
+                  "release", DeprecationWarning, stacklevel=2)
+    return getattr(importlib.import_module(home), name)
