@@ -63,6 +63,7 @@ import numpy as np
 
 from ilctool.core.fourier import fit_series
 from ilctool.core.monitor import Candidate
+from ilctool.core.supervised import LawSettings
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import CrashError
 from ilctool.model.rig import RigParameters
@@ -153,9 +154,11 @@ def learn(model: Model, scenario_at: Callable[[int], Scenario], seed: int, itera
         run.flights.append(flight)
         if i == iterations:
             break
-        sup = monitored_update(flight.fit, model, prev, history=history, law=law, gamma=gamma,
-                               on_divergence=on_divergence, learn_model=learn_model,
-                               provenance={"previous": {"file": f"corr{i:02d}"}})
+        sup = monitored_update(flight.fit, model, prev, history=history,
+                               provenance={"previous": {"file": f"corr{i:02d}"}},
+                               settings=LawSettings(law=law, gamma=gamma,
+                                                    on_divergence=on_divergence,
+                                                    learn_model=learn_model))
         run.verdicts.append(sup.assessment.verdict)
         run.actions.append(sup.action)
         history.append(Candidate(
@@ -172,8 +175,9 @@ def oracle_corrections(model: Model, scenario: Scenario) -> Corrections:
     prev: Corrections | None = None
     for i in range(ORACLE_ITERATIONS):
         fit = fly(clean, prev, 0).fit
-        prev = monitored_update(fit, model, prev, gamma=1.0, on_divergence="rollback",
-                                provenance={"previous": {"file": f"o{i}"}}).corrections
+        prev = monitored_update(fit, model, prev, provenance={"previous": {"file": f"o{i}"}},
+                                settings=LawSettings(gamma=1.0,
+                                                     on_divergence="rollback")).corrections
     assert prev is not None
     return prev
 
@@ -354,8 +358,8 @@ def identified_model(rig: ClosedLoopModel, scenario: Scenario, seed: int = IDENT
     prev: Corrections | None = None
     for i in range(after):
         fit = fly(scenario, prev, seed + 100 + i).fit
-        prev = monitored_update(fit, rig, prev, gamma=1.0,
-                                provenance={"previous": {"file": f"q{i}"}}).corrections
+        prev = monitored_update(fit, rig, prev, provenance={"previous": {"file": f"q{i}"}},
+                                settings=LawSettings(gamma=1.0)).corrections
     corrs = excitation_set(ORDER, {"alpha_dot": 0.0}, base=prev)
     experiments = [Experiment(c, fly(scenario, c, seed + i).fit, f"excite_{i:02d}")
                    for i, c in enumerate(corrs)]
@@ -536,8 +540,9 @@ def quad_laws(seeds: Sequence[int], iterations: int) -> dict[str, Any]:
         prev: Corrections | None = None
         for i in range(ORACLE_ITERATIONS):
             fit = fly_quad_once(clean, prev, 0).fit
-            prev = monitored_update(fit, model, prev, gamma=1.0, on_divergence="rollback",
-                                    provenance={"previous": {"file": f"o{i}"}}).corrections
+            prev = monitored_update(fit, model, prev, provenance={"previous": {"file": f"o{i}"}},
+                                    settings=LawSettings(gamma=1.0,
+                                                         on_divergence="rollback")).corrections
         oracle = prev
         runs: dict[str, list[list[Flight]]] = {}
         for seed in seeds:
@@ -551,8 +556,9 @@ def quad_laws(seeds: Sequence[int], iterations: int) -> dict[str, Any]:
                 for i in range(iterations + 1):
                     f = fly_quad_once(scen, p, seed + i)
                     flights.append(f)
-                    p = monitored_update(f.fit, model, p, law=law, gamma=g,
-                                         learn_model=learn_j).corrections
+                    p = monitored_update(f.fit, model, p,
+                                         settings=LawSettings(law=law, gamma=g,
+                                                              learn_model=learn_j)).corrections
                 runs.setdefault(name, []).append(flights)
         rep_o = np.mean([[f.repeatable for f in r[3:]] for r in runs["oracle"]])
         peak_o = np.mean([[f.peak for f in r[3:]] for r in runs["oracle"]])

@@ -43,6 +43,7 @@ from ilctool.errors import (
 
 if TYPE_CHECKING:
     from ilctool.core.learning import UpdateResult
+    from ilctool.core.supervised import LawSettings
     from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
     from ilctool.io.topics import TopicMap
     from ilctool.model.lqr import rig_model
@@ -52,7 +53,7 @@ if TYPE_CHECKING:
     from ilctool.workflows.fit import LogDescription, describe_log, fit_arrays, fit_log
     from ilctool.workflows.identify import Identified, identify, identify_experiments
     from ilctool.workflows.learn import LearnConfig, LearnResult, run_learning
-    from ilctool.workflows.learner import LawSettings, Learner, LearnerStep
+    from ilctool.workflows.learner import Learner, LearnerStep
     from ilctool.workflows.simulate import Flight, fit_flight, fly_excitation, simulate
     from ilctool.workflows.update import Convergence, UpdateOutcome, update
 
@@ -69,7 +70,7 @@ _LAZY: dict[str, str] = {
     "identify_experiments": "ilctool.workflows.identify",
     "rig_model": "ilctool.model.lqr",
     "Learner": "ilctool.workflows.learner",
-    "LawSettings": "ilctool.workflows.learner",
+    "LawSettings": "ilctool.core.supervised",
     "LearnerStep": "ilctool.workflows.learner",
     "fit_flight": "ilctool.workflows.simulate",
     "excitation_set": "ilctool.sim.excitation",

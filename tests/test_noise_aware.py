@@ -25,6 +25,7 @@ from benchmarks.bench_learning_laws import (
     phase_error,
     quad_model,
 )
+from ilctool.core.supervised import LawSettings
 from ilctool.core.types import FourierFit
 from ilctool.io import files
 from ilctool.model.rig import RigParameters
@@ -158,7 +159,7 @@ def test_quad_auto_beats_gamma_one():
     oracle = None
     for _ in range(6):
         oracle = monitored_update(fly_quad_once(clean, oracle, 0).fit, model, oracle,
-                                  gamma=1.0).corrections
+                                  settings=LawSettings(gamma=1.0)).corrections
     ref = [fly_quad_once(scen, oracle, i) for i in range(3, 11)]
     rep, peak = {}, {}
     for law in ("kalman", "fixed"):
@@ -166,7 +167,8 @@ def test_quad_auto_beats_gamma_one():
         for i in range(11):
             f = fly_quad_once(scen, corr, i)
             flights.append(f)
-            corr = monitored_update(f.fit, model, corr, law=law, gamma=1.0).corrections
+            corr = monitored_update(f.fit, model, corr, settings=LawSettings(law=law,
+                                                                             gamma=1.0)).corrections
         rep[law] = np.mean([f.repeatable for f in flights[3:]])
         peak[law] = np.mean([f.peak for f in flights[3:]])
     ref_rep, ref_peak = np.mean([f.repeatable for f in ref]), np.mean([f.peak for f in ref])

@@ -15,11 +15,12 @@ Pure numerics: no files; the history of flown corrections is passed in as
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from ilctool.core.learning import METHODS, check_gamma
 from ilctool.core.monitor import (
     DEFAULT_ALPHA,
     ROLLBACK_STEP_FACTOR,
@@ -30,11 +31,14 @@ from ilctool.core.monitor import (
     record_harmonics,
 )
 from ilctool.core.types import Corrections
+from ilctool.errors import CorrectionsError
 
 __all__ = [
     "DEFAULT_MODEL_DRIFT",
     "DEFAULT_MODEL_UNCERTAINTY",
     "LAWS",
+    "ON_DIVERGENCE",
+    "LawSettings",
     "SupervisedResult",
     "prior_of",
     "supervised_update",
@@ -55,6 +59,84 @@ DEFAULT_MODEL_DRIFT = 0.8
 #: Learning laws: ``fixed`` acts on the measured error with a fixed gamma (paper Eq. 25);
 #: ``kalman`` acts on the Kalman estimate of the repeatable error (``--gamma auto``).
 LAWS = ("fixed", "kalman")
+#: What the monitor does with a flight whose error grew against the prediction.
+ON_DIVERGENCE = ("warn", "rollback")
+
+
+@dataclass(frozen=True)
+class LawSettings:
+    """How the next corrections are computed: the learning law, its method and the monitor.
+
+    Parameters
+    ----------
+    gamma : float
+        Learning rate, 0 < gamma <= 1 (with ``law="kalman"`` the rate on the estimate; 1 is
+        what ``--gamma auto`` uses).
+    law : {"fixed", "kalman"}
+        ``fixed``: gamma on the measured error (paper Eq. 25); ``kalman``: gamma on the Kalman
+        estimate of the repeatable error (:data:`LAWS`).
+    method : {"pinv", "cvxpy"}
+        The paper's pseudo-inverse or the cvxpy-regularised, constrained law
+        (:data:`ilctool.core.learning.METHODS`).
+    method_options : mapping
+        Of the method: ``rcond``; ``lambda``, ``smoothness``, ``bounds``, ``trust_region``,
+        ``output_weights`` for cvxpy.
+    process_noise : float or None
+        q of the Kalman law, m per iteration; default that of the previous corrections, else
+        :data:`~ilctool.core.kalman.DEFAULT_PROCESS_NOISE`.
+    model_uncertainty : float
+        rho, relative standard error assumed for every entry of ``J_k`` on top of the
+        model's own standard errors (:func:`supervised_update`).
+    alpha : float
+        False-alarm probability of the monitor.
+    on_divergence : {"warn", "rollback"}
+    learn_model : bool
+        With the ``kalman`` law, also learn the error of the model's ``J_k``.
+    model_drift : float or None
+        How fast that learned correction may change (default :data:`DEFAULT_MODEL_DRIFT`).
+
+    Raises
+    ------
+    TypeError
+        ``gamma`` is not a number, ``method_options`` not a mapping.
+    CorrectionsError
+        A value outside its range or choices (a ``ValueError``).
+    """
+
+    gamma: float = 1.0
+    law: str = "fixed"
+    method: str = "pinv"
+    method_options: Mapping[str, Any] = field(default_factory=dict)
+    process_noise: float | None = None
+    model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY
+    alpha: float = DEFAULT_ALPHA
+    on_divergence: str = "warn"
+    learn_model: bool = True
+    model_drift: float | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.gamma, bool) or not isinstance(self.gamma, int | float | np.floating):
+            raise TypeError(f"gamma must be a number, got {type(self.gamma).__name__}")
+        check_gamma(self.gamma)
+        choices = (("law", self.law, LAWS), ("method", self.method, tuple(METHODS)),
+                   ("on_divergence", self.on_divergence, ON_DIVERGENCE))
+        for name, value, allowed in choices:
+            if value not in allowed:
+                raise CorrectionsError(f"{name} must be one of {', '.join(allowed)}, "
+                                       f"got {value!r}")
+        if not isinstance(self.method_options, Mapping):
+            raise TypeError("method_options must be a mapping")
+
+    @classmethod
+    def from_gamma(cls, gamma: float | str, **options: Any) -> LawSettings:
+        """Settings from a gamma as the command line takes it: a number (the fixed law), or
+        ``"auto"`` (the Kalman law at gamma 1)."""
+        if isinstance(gamma, str):
+            if gamma.strip().lower() != "auto":
+                raise CorrectionsError(f"gamma must be a number in (0, 1] or 'auto', "
+                                       f"got {gamma!r}")
+            return cls(gamma=1.0, law="kalman", **options)
+        return cls(gamma=gamma, **options)
 
 
 @dataclass(frozen=True, eq=False)
@@ -254,18 +336,9 @@ def supervised_update(
     omega: float,
     previous: Corrections | None = None,
     history: Sequence[Candidate] = (),
-    law: str = "fixed",
-    gamma: float = 1.0,
-    method: str = "pinv",
-    options: dict[str, Any] | None = None,
-    provenance: dict[str, Any] | None = None,
+    settings: LawSettings | None = None,
+    provenance: Mapping[str, Any] | None = None,
     jacobian_se: Sequence[np.ndarray | None] | None = None,
-    process_noise: float | None = None,
-    model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY,
-    alpha: float = DEFAULT_ALPHA,
-    on_divergence: str = "warn",
-    learn_model: bool = True,
-    model_drift: float | None = None,
 ) -> SupervisedResult:
     r"""Monitor the last flight, then update: fixed-gamma or Kalman law, or roll back.
 
@@ -275,39 +348,25 @@ def supervised_update(
         The flight's error coefficients.
     jacobians : sequence of arrays
         ``[J_0, ..., J_N]`` of the model.
-    inputs, omega, method, options, provenance
+    inputs, omega, provenance
         As :func:`ilctool.core.learning.update_from_jacobians`.
     previous : Corrections or None
         The corrections flown (their ``predicted`` and ``filter`` are the prior).
     history : sequence of Candidate
         Earlier flown corrections with their measurements, oldest first (for a rollback).
-    law : str
-        ``fixed``: step ``-gamma J^+ y`` on the measurement; ``kalman``: step
-        ``-gamma J^+ x^+`` on the filtered estimate (``gamma = 1``: ``--gamma auto``).
-        Both are multiplied by the step scale of ``previous`` (halved by rollbacks).
+    settings : LawSettings, optional
+        The law, its method and the monitor (default ``LawSettings()``: the fixed law at
+        gamma 1). ``fixed`` steps ``-gamma J^+ y`` on the measurement; ``kalman`` steps
+        ``-gamma J^+ x^+`` on the filtered estimate; both are multiplied by the step scale of
+        ``previous`` (halved by rollbacks). ``model_uncertainty`` (rho) widens the prediction
+        of a step's effect to :math:`\sqrt{J^{se\,2} + (\rho J)^2}` per entry, so a large
+        step leaves a wide prior and the next gain near one. ``learn_model``: with the
+        ``kalman`` law, also estimate the error of the model's ``J_k`` from the flights
+        (:func:`~ilctool.core.kalman.correct_joint`); the estimate travels in the corrections
+        file (``filter.parameters``); its covariance grows by ``model_drift**2`` times its
+        prior covariance per iteration.
     jacobian_se : sequence of arrays or None
         Standard errors of the entries of each ``J_k`` (identified models), or None.
-    process_noise : float or None
-        q, m per iteration; default that of ``previous``, else
-        :data:`~ilctool.core.kalman.DEFAULT_PROCESS_NOISE`.
-    model_uncertainty : float
-        rho, relative standard error assumed for every entry of ``J_k`` on top of
-        ``jacobian_se``: the prediction of a step's effect is uncertain by
-        :math:`\sqrt{J^{se\,2} + (\rho J)^2}` per entry, so a large step leaves a wide prior
-        and the next gain near one; small steps near convergence leave the averaging alone.
-    alpha : float
-        False-alarm probability of the monitor.
-    on_divergence : str
-        ``warn`` or ``rollback``.
-    learn_model : bool
-        With the ``kalman`` law, also estimate the error of the model's ``J_k`` from the
-        flights (:func:`~ilctool.core.kalman.correct_joint`; prior: zero with the
-        uncertainty above) and step with the corrected ``J_k``; the estimate travels in the
-        corrections file (``filter.parameters``). False: the model as given.
-    model_drift : float or None
-        How fast the learned correction may change: per iteration its covariance grows by
-        ``model_drift**2`` times its prior covariance (default
-        :data:`DEFAULT_MODEL_DRIFT`).
     """
     from dataclasses import replace
 
@@ -330,8 +389,13 @@ def supervised_update(
     from ilctool.core.learning import update_from_jacobians
     from ilctool.core.types import FilterState
 
-    if law not in LAWS:
-        raise ValueError(f"law must be one of {LAWS}, got {law!r}")
+    s = LawSettings() if settings is None else settings
+    if not isinstance(s, LawSettings):
+        raise TypeError(f"settings must be LawSettings, got {type(s).__name__}")
+    law, gamma, method, alpha, on_divergence = s.law, s.gamma, s.method, s.alpha, s.on_divergence
+    options = dict(s.method_options)
+    process_noise, model_uncertainty = s.process_noise, s.model_uncertainty
+    learn_model, model_drift = s.learn_model, s.model_drift
     N = fit.order
     q = (process_noise if process_noise is not None else
          previous.filter.process_noise if previous is not None and previous.filter is not None

@@ -206,7 +206,8 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
            ) -> tuple[list[IterationRecord], list[FourierFit], list[Corrections], str | None]:
     """Fly, fit and update ``cfg.iterations`` times (in ``out``, or in memory): the records,
     the fits, the corrections computed and the file name of the last one."""
-    from ilctool.workflows.learner import LawSettings, Learner
+    from ilctool.core.supervised import LawSettings
+    from ilctool.workflows.learner import Learner
 
     model = _rig_model()
     model_sha = None

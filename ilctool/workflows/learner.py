@@ -18,78 +18,15 @@ flight the fit measured.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
-from ilctool.core.learning import METHODS, check_gamma
-from ilctool.core.monitor import DEFAULT_ALPHA, Candidate
-from ilctool.core.supervised import LAWS
+from ilctool.core.monitor import Candidate
+from ilctool.core.supervised import LawSettings
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import CorrectionsError
 
-__all__ = ["LawSettings", "LearnerStep", "Learner"]
-
-_ON_DIVERGENCE: tuple[str, ...] = ("warn", "rollback")
-
-
-@dataclass(frozen=True)
-class LawSettings:
-    """How a :class:`Learner` computes the next corrections.
-
-    Parameters
-    ----------
-    gamma : float
-        Learning rate, 0 < gamma <= 1 (with ``law="kalman"`` the rate on the estimate; 1 is
-        what ``--gamma auto`` uses).
-    law : {"fixed", "kalman"}
-        ``fixed``: gamma on the measured error; ``kalman``: gamma on the Kalman estimate of the
-        repeatable error (:data:`ilctool.core.supervised.LAWS`).
-    method : {"pinv", "cvxpy"}
-        The paper's pseudo-inverse (Eq. 25) or the cvxpy-regularised, constrained law
-        (:data:`ilctool.core.learning.METHODS`).
-    method_options : mapping
-        Of the method: ``rcond``; ``lambda``, ``smoothness``, ``bounds``, ``trust_region``,
-        ``output_weights`` for cvxpy.
-    process_noise : float or None
-        Of the Kalman law, m (None: its default).
-    alpha : float
-        The monitor's significance level.
-    on_divergence : {"warn", "rollback"}
-        What the monitor does with a flight whose error grew against the prediction.
-    """
-
-    gamma: float = 0.3
-    law: str = "fixed"
-    method: str = "pinv"
-    method_options: Mapping[str, Any] = field(default_factory=dict)
-    process_noise: float | None = None
-    alpha: float = DEFAULT_ALPHA
-    on_divergence: str = "warn"
-
-    def __post_init__(self) -> None:
-        if isinstance(self.gamma, bool) or not isinstance(self.gamma, int | float):
-            raise TypeError(f"gamma must be a number, got {type(self.gamma).__name__}")
-        check_gamma(self.gamma)
-        choices = (("law", self.law, LAWS), ("method", self.method, tuple(METHODS)),
-                   ("on_divergence", self.on_divergence, _ON_DIVERGENCE))
-        for name, value, allowed in choices:
-            if value not in allowed:
-                raise CorrectionsError(f"{name} must be one of {', '.join(allowed)}, "
-                                       f"got {value!r}")
-        if not isinstance(self.method_options, Mapping):
-            raise TypeError("method_options must be a mapping")
-
-    @classmethod
-    def from_gamma(cls, gamma: float | str, **options: Any) -> LawSettings:
-        """Settings from a gamma as the command line takes it: a number (the fixed law), or
-        ``"auto"`` (the Kalman law at gamma 1)."""
-        if isinstance(gamma, str):
-            if gamma.strip().lower() != "auto":
-                raise CorrectionsError(f"gamma must be a number in (0, 1] or 'auto', "
-                                       f"got {gamma!r}")
-            return cls(gamma=1.0, law="kalman", **options)
-        return cls(gamma=gamma, **options)
-
+__all__ = ["LearnerStep", "Learner"]
 
 @dataclass(frozen=True, eq=False)
 class LearnerStep:
@@ -213,11 +150,8 @@ class Learner:
             raise TypeError(f"fit must be a FourierFit, got {type(fit).__name__}")
         s = self.settings
         flown = self._corrections
-        sup = monitored_update(fit, self.model, flown, history=self._flown, law=s.law,
-                               gamma=float(s.gamma), method=s.method,
-                               options=s.method_options, provenance=provenance,
-                               process_noise=s.process_noise, alpha=s.alpha,
-                               on_divergence=s.on_divergence)
+        sup = monitored_update(fit, self.model, flown, history=self._flown, settings=s,
+                               provenance=provenance)
         self._flown.append(Candidate(
             corrections=(flown if flown is not None else
                          Corrections.zero(fit.order, self.model.omega, self.model.inputs)),

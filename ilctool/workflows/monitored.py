@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from ilctool.core.learning import model_jacobians
-from ilctool.core.monitor import DEFAULT_ALPHA, Candidate, candidate_from_record
-from ilctool.core.supervised import DEFAULT_MODEL_UNCERTAINTY, SupervisedResult, supervised_update
+from ilctool.core.monitor import Candidate, candidate_from_record
+from ilctool.core.supervised import LawSettings, SupervisedResult, supervised_update
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import FileFormatError, IlcError, MismatchError
 from ilctool.io.files import read_corrections, sha256_file
@@ -150,24 +150,18 @@ def history_for(previous_path: str | os.PathLike[str] | None,
 
 def monitored_update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
                      previous: Corrections | None = None, *,
-                     history: Sequence[Candidate] = (), law: str = "fixed", gamma: float = 0.3,
-                     method: str = "pinv", options: Mapping[str, Any] | None = None,
-                     provenance: Mapping[str, Any] | None = None,
-                     process_noise: float | None = None,
-                     model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY,
-                     alpha: float = DEFAULT_ALPHA,
-                     on_divergence: str = "warn",
-                     learn_model: bool = True,
-                     model_drift: float | None = None) -> SupervisedResult:
+                     history: Sequence[Candidate] = (), settings: LawSettings | None = None,
+                     provenance: Mapping[str, Any] | None = None) -> SupervisedResult:
     """:func:`~ilctool.core.supervised.supervised_update` with the model's ``J_k`` (and their
-    standard errors, for an identified model); checks the fit's outputs against the model's."""
+    standard errors, for an identified model); checks the fit's outputs against the model's.
+
+    ``settings`` default: ``LawSettings(gamma=0.3)``, the paper's fixed law."""
     if tuple(fit.outputs) != tuple(model.outputs):
         raise MismatchError(f"fit outputs ({', '.join(fit.outputs)}) differ from model outputs "
                             f"({', '.join(model.outputs)})")
     return supervised_update(
         fit, model_jacobians(model, fit.order), inputs=model.inputs, omega=model.omega,
-        previous=previous, history=history, law=law, gamma=gamma, method=method,
-        options=dict(options or {}), provenance=dict(provenance or {}),
-        jacobian_se=jacobian_standard_errors(model, fit.order), process_noise=process_noise,
-        model_uncertainty=model_uncertainty, alpha=alpha, on_divergence=on_divergence,
-        learn_model=learn_model, model_drift=model_drift)
+        previous=previous, history=history,
+        settings=LawSettings(gamma=0.3) if settings is None else settings,
+        provenance=dict(provenance or {}),
+        jacobian_se=jacobian_standard_errors(model, fit.order))

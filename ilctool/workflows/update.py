@@ -36,7 +36,7 @@ from ilctool.core.learning import (
     model_jacobians,
 )
 from ilctool.core.monitor import DEFAULT_ALPHA, Candidate
-from ilctool.core.supervised import DEFAULT_MODEL_UNCERTAINTY, SupervisedResult
+from ilctool.core.supervised import DEFAULT_MODEL_UNCERTAINTY, LawSettings, SupervisedResult
 from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError
 
@@ -209,10 +209,12 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
                         f"a model file), got {type(model).__name__}")
     if previous is not None and not isinstance(previous, Corrections):
         raise TypeError(f"previous must be Corrections or None, got {type(previous).__name__}")
-    sup = monitored_update(fit, model, previous, history=history, law=law, gamma=gamma,
-                           method=method, options=options, provenance=provenance,
-                           process_noise=process_noise, model_uncertainty=model_uncertainty,
-                           alpha=alpha, on_divergence=on_divergence)
+    settings = LawSettings(gamma=gamma, law=law, method=method,
+                           method_options=dict(options or {}), process_noise=process_noise,
+                           model_uncertainty=model_uncertainty, alpha=alpha,
+                           on_divergence=on_divergence)
+    sup = monitored_update(fit, model, previous, history=history, settings=settings,
+                           provenance=provenance)
     warning = sup.message()
     if warning:
         log.warning("warning: %s", warning)

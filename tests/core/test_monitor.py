@@ -16,7 +16,7 @@ from ilctool.core.monitor import (
     chi2_threshold,
     choose_rollback,
 )
-from ilctool.core.supervised import supervised_update
+from ilctool.core.supervised import LawSettings, supervised_update
 from ilctool.core.types import Corrections, FourierFit
 from tests.core.conftest import random_model
 
@@ -110,7 +110,8 @@ def test_first_kalman_step_is_the_gamma_one_step():
     model = random_model(rng, n=4, m=2, p=2)
     Js = harmonic_matrices(model, 2)
     fit = _model_fit(rng, model, 2)
-    kal = supervised_update(fit, Js, inputs=model.inputs, omega=model.omega, law="kalman")
+    kal = supervised_update(fit, Js, inputs=model.inputs, omega=model.omega,
+                            settings=LawSettings(law="kalman"))
     ref = update_from_jacobians(fit, Js, inputs=model.inputs, omega=model.omega, gamma=1.0)
     np.testing.assert_allclose(kal.corrections.r0, ref.corrections.r0)
     np.testing.assert_allclose(kal.corrections.r, ref.corrections.r)
@@ -137,7 +138,7 @@ def test_kalman_law_averages_noise_and_follows_a_change():
             errs.append(float(np.linalg.norm(true)))
             fit = _linear_flight(rng, J, d, corr, se)
             out = supervised_update(fit, J, inputs=("x", "y"), omega=1.0, previous=prev,
-                                    law=law, gamma=1.0)
+                                    settings=LawSettings(law=law, gamma=1.0))
             verdicts.append(out.assessment.verdict)
             prev = out.corrections
         res[law] = (np.array(errs), verdicts)
@@ -163,9 +164,10 @@ def test_noise_is_pooled_over_the_flights_so_the_gain_is_the_running_mean():
         fit = FourierFit(order=0, omega=1.0, outputs=fit.outputs, a0=fit.a0, a=fit.a, b=fit.b,
                          a0_se=[se_hat], a_se=fit.a_se, b_se=fit.b_se)
         fitted.append(se_hat**2)
-        out = supervised_update(fit, J, inputs=("x",), omega=1.0, previous=prev, law="kalman",
-                                gamma=1.0, process_noise=0.0, model_uncertainty=0.0,
-                                alpha=1e-12)  # the monitor judges by each flight's own se
+        out = supervised_update(fit, J, inputs=("x",), omega=1.0, previous=prev,
+                                # the monitor judges by each flight's own se
+                                settings=LawSettings(law="kalman", gamma=1.0, process_noise=0.0,
+                                                     model_uncertainty=0.0, alpha=1e-12))
         noise = out.corrections.monitor["noise"]
         assert noise["flights"] == i + 1
         np.testing.assert_allclose(noise["covariance"][0], [[np.mean(fitted)]], rtol=1e-9)
@@ -190,7 +192,8 @@ def test_wrong_model_is_rolled_back_to_the_best():
         errs.append(abs(float(d[0][0] + J_true[0][0, 0] * corr.r0[0])))
         fit = _linear_flight(rng, J_true, d, corr, 1e-3)
         out = supervised_update(fit, J_model, inputs=("x",), omega=1.0, previous=prev,
-                                history=history, law="kalman", on_divergence="rollback")
+                                history=history,
+                                settings=LawSettings(law="kalman", on_divergence="rollback"))
         history.append(Candidate(corr, out.assessment.measured_norm,
                                  [e.estimate for e in out.estimates],
                                  [e.covariance for e in out.estimates], {}))
@@ -208,7 +211,8 @@ def test_monitor_record_describes_the_flown_corrections():
     J = [np.array([[1.0, 0.0], [0.0, 2.0]])]
     fit = _linear_flight(rng, J, [np.array([0.1, 0.2])], Corrections.zero(0, 1.0, ("x", "y")),
                          1e-3)
-    out = supervised_update(fit, J, inputs=("x", "y"), omega=1.0, law="kalman")
+    out = supervised_update(fit, J, inputs=("x", "y"), omega=1.0,
+                            settings=LawSettings(law="kalman"))
     cand = candidate_from_record(Corrections.zero(0, 1.0, ("x", "y")), out.corrections.monitor,
                                  {"file": "c0.json"})
     assert cand is not None
@@ -231,7 +235,7 @@ def test_records_that_do_not_fit_are_not_candidates():
     grown = _linear_flight(np.random.default_rng(1), J, [np.array([1.0, 1.0])],
                            first.corrections, 1e-3)
     out = supervised_update(grown, J, inputs=("x", "y"), omega=1.0, previous=first.corrections,
-                            history=[other], on_divergence="rollback")
+                            history=[other], settings=LawSettings(on_divergence="rollback"))
     assert out.assessment.diverged and out.action == "step"
 
 
@@ -262,7 +266,7 @@ def test_kalman_law_learns_a_model_that_is_off():
                 [d[k] + J_true[k] @ corr.harmonic_vector(k) for k in range(2)]))))
             fit = _linear_flight(rng, J_true, d, corr, 1e-3)
             out = supervised_update(fit, J_model, inputs=("x", "y"), omega=1.0, previous=prev,
-                                    law="kalman", learn_model=learn)
+                                    settings=LawSettings(law="kalman", learn_model=learn))
             prev = out.corrections
         res[learn] = (errs, prev)
     assert res[True][0][0] == res[False][0][0]
@@ -306,15 +310,15 @@ def test_a_new_model_restarts_the_learned_correction():
         corr = prev if prev is not None else Corrections.zero(1, 1.0, ("x", "y"))
         fit = _linear_flight(rng, J_true, d, corr, 1e-3)
         prev = supervised_update(fit, J_a, inputs=("x", "y"), omega=1.0, previous=prev,
-                                 law="kalman").corrections
+                                 settings=LawSettings(law="kalman")).corrections
     assert prev.monitor["model_digest"] == model_digest(J_a)
     assert max(float(np.max(np.abs(t))) for t in prev.filter.parameters) > 0.0
     fit = _linear_flight(rng, J_true, d, prev, 1e-3)
     same = supervised_update(fit, J_a, inputs=("x", "y"), omega=1.0, previous=prev,
-                             law="kalman")
+                             settings=LawSettings(law="kalman"))
     assert "model_changed" not in same.corrections.monitor and same.note() is None
     switched = supervised_update(fit, J_b, inputs=("x", "y"), omega=1.0, previous=prev,
-                                 law="kalman")
+                                 settings=LawSettings(law="kalman"))
     assert switched.corrections.monitor["model_changed"] is True
     assert "starts again from zero" in switched.note()
     f = prev.filter
@@ -322,7 +326,7 @@ def test_a_new_model_restarts_the_learned_correction():
                                                  process_noise=f.process_noise,
                                                  step_scale=f.step_scale))
     fresh = supervised_update(fit, J_b, inputs=("x", "y"), omega=1.0, previous=forgotten,
-                              law="kalman")
+                              settings=LawSettings(law="kalman"))
     for name in ("r0", "r", "s"):
         np.testing.assert_array_equal(getattr(switched.corrections, name),
                                       getattr(fresh.corrections, name))
