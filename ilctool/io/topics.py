@@ -33,6 +33,8 @@ preset          measured                           reference
 ``mavros``      ``/mavros/local_position/pose``    ``/mavros/setpoint_position/local``
 ``crazyswarm2`` ``/cf1/pose``                      ``/cf1/cmd_full_state`` (``crazyflie_
                                                    interfaces/msg/FullState``)
+``crazyflie``   ``stateEstimateZ``, else           ``ctrltargetZ``, else ``ctrltarget``
+                ``stateEstimate`` (uSD deck log)
 ``generic``     ``measured``                       ``reference`` (+ ``pendulum``,
                                                    ``iteration``): tables with role-named topics
 =============== ================================== ============================================
@@ -298,6 +300,14 @@ def _crazyswarm2() -> TopicMap:
                     pendulum=None, iteration=None, name="crazyswarm2")
 
 
+def _crazyflie() -> TopicMap:
+    # uSD deck log groups (ilctool.io.readers.cfusd): the int16 mm groups, read in m, else the
+    # float ones
+    return TopicMap(measured=RoleSpec(("stateEstimateZ", "stateEstimate")),
+                    reference=RoleSpec(("ctrltargetZ", "ctrltarget")),
+                    pendulum=None, iteration=None, name="crazyflie")
+
+
 def _generic() -> TopicMap:
     return TopicMap(measured=RoleSpec(("measured",)), reference=RoleSpec(("reference",)),
                     pendulum=RoleSpec(("pendulum",), ("x", "y")),
@@ -318,6 +328,7 @@ PRESETS: Mapping[str, Any] = {
     "px4": _px4,
     "mavros": _mavros,
     "crazyswarm2": _crazyswarm2,
+    "crazyflie": _crazyflie,
     "generic": _generic,
 }
 #: preset name -> factory of the shipped table maps (used only when named: they name columns).

@@ -466,7 +466,7 @@ def test_detection(ros_logs, tmp_path):
         ("short.mcap", b"\x89MC", "truncated MCAP"),
         ("foreign.mcap", b"PK\x03\x04 not mcap at all", "not a MCAP file.*PK"),
         ("foreign.bag", b"hello world, not a bag", "not a ROS 1 bag file"),
-        ("mystery.xyz", b"\x00\x01\x02\x03garbage", r"unknown log format.*known formats: csv"),
+        ("mystery.xyz", b"\x00\x01\x02\x03garbage", r"unknown log format.*known formats: .*csv"),
     ],
 )
 def test_detection_failures(tmp_path, name, content, match):

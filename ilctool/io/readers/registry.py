@@ -9,7 +9,8 @@ Detection (:func:`detect_format`), in this order:
 1. a directory: a rosbag2 bag if it holds ``metadata.yaml``; its ``storage_identifier`` picks
    ``rosbag2`` (sqlite3) or ``rosbag2-mcap``;
 2. a file's magic bytes (:data:`MAGIC`): MCAP ``\\x89MCAP0\\r\\n``, ROS 1 ``#ROSBAG V2.0``, PX4
-   ``ULog\\x01\\x12\\x35``, Parquet ``PAR1``;
+   ``ULog\\x01\\x12\\x35``, Parquet ``PAR1``, Crazyflie uSD deck log ``\\xbc`` and version 1 or 2
+   (u16);
 3. its suffix (:data:`SUFFIXES`); a suffix whose format has a magic the file lacks is an error
    ("not an MCAP file"), not a guess; text formats (CSV) go by suffix alone.
 """
@@ -37,6 +38,8 @@ READERS: dict[str, str] = {
     "ulog": "ilctool.io.readers.ulog:UlogReader",
     "csv": "ilctool.io.readers.tabular:CsvReader",
     "parquet": "ilctool.io.readers.tabular:ParquetReader",
+    "cfusd": "ilctool.io.readers.cfusd:CfusdReader",
+    "cfusd-unclosed": "ilctool.io.readers.cfusd:CfusdUnclosedReader",
 }
 
 #: leading bytes -> format name.
@@ -45,6 +48,8 @@ MAGIC: dict[bytes, str] = {
     b"#ROSBAG V2.0": "rosbag1",
     b"ULog\x01\x12\x35": "ulog",
     b"PAR1": "parquet",
+    b"\xbc\x01\x00": "cfusd",
+    b"\xbc\x02\x00": "cfusd",
 }
 
 #: lower-case file suffix -> format name.
