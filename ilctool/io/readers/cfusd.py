@@ -62,7 +62,7 @@ import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar
+from typing import ClassVar, TypeVar
 
 import numpy as np
 
@@ -102,6 +102,9 @@ SCALED: Mapping[str, Mapping[str, float]] = {
     "ctrltargetZ": dict.fromkeys(_MM, 1000.0),
 }
 
+_T = TypeVar("_T", int, str)
+#: A name: printable ASCII without spaces, at least one character.
+_PRINTABLE = re.compile(rb"[\x21-\x7e]+")
 _VARIABLE = re.compile(r"^(?P<name>[^()]+)\((?P<type>[BbHhIife])\)$")
 #: Fewest header bytes a block type takes (id, a one-character name and its NUL, the count),
 #: and a variable (``x(f)`` and its NUL).
@@ -152,7 +155,7 @@ def _cstring(buf: bytes, pos: int, fail: str, what: str) -> tuple[str, int]:
         raise LogFormatError(f"{fail}: a {what} at byte {pos} is longer than {MAX_NAME_BYTES} "
                              "bytes")
     raw = buf[pos:end]
-    if not raw or not all(32 < c < 127 for c in raw):
+    if _PRINTABLE.fullmatch(raw) is None:
         raise LogFormatError(f"{fail}: the {what} at byte {pos} is not a printable ASCII name "
                              f"({raw[:20]!r})")
     return raw.decode("ascii"), end + 1
@@ -162,6 +165,16 @@ def _u16(buf: bytes, pos: int, fail: str, what: str) -> int:
     if pos + 2 > len(buf):
         raise LogFormatError(f"{fail}: truncated header (the {what} is cut off)")
     return int(struct.unpack_from("<H", buf, pos)[0])
+
+
+def _first_repeat(values: Sequence[_T]) -> _T | None:
+    """The first value of ``values`` that an earlier one equals, or ``None``."""
+    seen: set[_T] = set()
+    for v in values:
+        if v in seen:
+            return v
+        seen.add(v)
+    return None
 
 
 def _parse_header(buf: bytes, fail: str) -> tuple[int, tuple[_Block, ...], int]:
@@ -205,12 +218,12 @@ def _parse_header(buf: bytes, fail: str) -> tuple[int, tuple[_Block, ...], int]:
                                      f"'name(T)' with T one of {''.join(TYPE_CODES)}")
             variables.append((m["name"], m["type"]))
         blocks.append(_Block(block_id, name, tuple(variables)))
-    ids = [b.block_id for b in blocks]
-    names = [b.name for b in blocks]
-    for what, values in (("id", ids), ("name", names)):
-        dup = next((v for i, v in enumerate(values) if v in values[:i]), None)
-        if dup is not None:
-            raise LogFormatError(f"{fail}: two block types have the {what} {dup!r}")
+    dup_id = _first_repeat([b.block_id for b in blocks])
+    if dup_id is not None:
+        raise LogFormatError(f"{fail}: two block types have the id {dup_id}")
+    dup_name = _first_repeat([b.name for b in blocks])
+    if dup_name is not None:
+        raise LogFormatError(f"{fail}: two block types have the name {dup_name!r}")
     return version, tuple(blocks), pos
 
 
@@ -233,7 +246,7 @@ def _topics(blocks: Sequence[_Block], fail: str) -> dict[str, _Topic]:
                                      "groups")
             owner[topic] = (k, group)
             names = [c[1] for c in cols]
-            dup = next((n for i, n in enumerate(names) if n in names[:i]), None)
+            dup = _first_repeat(names)
             if dup is not None:
                 raise LogFormatError(f"{fail}: block {block.name} lists variable "
                                      f"{dup if group is None else group + '.' + dup} twice")
