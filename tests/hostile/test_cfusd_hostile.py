@@ -37,7 +37,7 @@ def _random_after_magic() -> bytes:
 
 
 @pytest.mark.parametrize("name, make, pattern", [
-    ("bomb", _counts_bomb, "declares 65535 block types, the file holds at most 201"),
+    ("bomb", _counts_bomb, "declares 65535 block types, the file holds at most 167"),
     ("noise", _random_after_magic, "not a printable ASCII name"),
     ("half", lambda: REAL.read_bytes()[: len(REAL.read_bytes()) // 2], "CRC-32"),
 ])

@@ -108,7 +108,7 @@ _PRINTABLE = re.compile(rb"[\x21-\x7e]+")
 _VARIABLE = re.compile(r"^(?P<name>[^()]+)\((?P<type>[BbHhIife])\)$")
 #: Fewest header bytes a block type takes (id, a one-character name and its NUL, the count),
 #: and a variable (``x(f)`` and its NUL).
-_MIN_BLOCK_BYTES = 5
+_MIN_BLOCK_BYTES = 6
 _MIN_VARIABLE_BYTES = 5
 
 
