@@ -1,8 +1,8 @@
 """The public library API: ``from ilctool import ...`` alone, from arrays to an update.
 
-The README's "Library API" example is run as it stands, and the same code is checked here
-against closed forms (the fitted coefficients) and an independent computation of the update
-``delta_k = -gamma pinv(J_k) e_k`` (paper Eq. 25).
+The library guide's examples (``docs/api.md``) are run as they stand, and the same code is
+checked here against closed forms (the fitted coefficients) and an independent computation of
+the update ``delta_k = -gamma pinv(J_k) e_k`` (paper Eq. 25).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from ilctool import (
 )
 
 README = Path(__file__).resolve().parents[1] / "README.md"
+LIBRARY = Path(__file__).resolve().parents[1] / "docs" / "api.md"
 
 
 def _example_data() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -138,10 +139,9 @@ def test_every_public_name_resolves_and_import_stays_light():
 
 
 def test_readme_library_example_runs(tmp_path, monkeypatch):
-    text = README.read_text(encoding="utf-8")
-    section = text.split("## Library API", 1)[1].split("\n## ", 1)[0]
+    section = LIBRARY.read_text(encoding="utf-8")
     blocks = re.findall(r"```python\n(.*?)```", section, re.S)
-    assert blocks, "the README's Library API section has a python example"
+    assert blocks, "the library guide has a python example"
     monkeypatch.chdir(tmp_path)
     exec(compile(blocks[1], "README.md", "exec"), {})  # noqa: S102
     assert load(tmp_path / "corr1.json").iteration == 1
@@ -152,8 +152,7 @@ def test_readme_notebook_example_simulates_identifies_learns_and_plots(tmp_path,
     import matplotlib
 
     matplotlib.use("Agg")
-    text = README.read_text(encoding="utf-8")
-    section = text.split("## Library API", 1)[1].split("\n## ", 1)[0]
+    section = LIBRARY.read_text(encoding="utf-8")
     code = re.findall(r"```python\n(.*?)```", section, re.S)[0]
     assert len(code.strip().splitlines()) <= 32
     monkeypatch.chdir(tmp_path)

@@ -83,6 +83,7 @@ def test_readme_stands_alone():
     for target in re.findall(r"\]\(([^)#\s]+)", text):
         if not re.match(r"[a-z]+://", target):
             assert (REPO / target).exists(), f"README links to missing {target}"
+    assert len(text.splitlines()) <= 250, "the README stays short: guides go to docs/"
     for doc in ("benchmarks/README.md", "sample_logs/README.md", "docs/conventions.md"):
         body = (REPO / doc).read_text(encoding="utf-8")
         assert not re.search(r"\bSPEC\b", body), doc
@@ -96,6 +97,7 @@ def _workdir(tmp_path: Path) -> Path:
     as ``../shared`` too."""
     work = tmp_path / "work"
     shutil.copytree(REPO / "sample_logs", work / "sample_logs")
+    shutil.copytree(REPO / "tests" / "data", work / "tests" / "data")
     # an archive of flight logs for `ilctool batch`: the bundled ones
     (work / "archive").mkdir()
     for path in sorted((REPO / "sample_logs").glob("*.*")):

@@ -297,8 +297,7 @@ def fit_arrays(
         Measured position, m, z up.
     reference_xyz : (n, 3) or (n_r, 3) array
         Reference position on the circle, m; on ``t_s``, or on ``reference_t_s``.
-    order, circles, settle, settle_time, window, outputs, max_gap_s, min_radius_m,
-    pendulum_length_m
+    order, circles, settle, settle_time, window, outputs, max_gap_s, min_radius_m, pendulum_length_m
         As for :func:`fit_log`.
     path_kind, frame, order_cap, nominal
         As for :func:`fit_log` (any periodic path, error frame, ``order="auto"``, phase of a
