@@ -33,6 +33,12 @@ preset          measured                           reference
 ``mavros``      ``/mavros/local_position/pose``    ``/mavros/setpoint_position/local``
 ``crazyswarm2`` ``/cf1/pose``                      ``/cf1/cmd_full_state`` (``crazyflie_
                                                    interfaces/msg/FullState``)
+``ardupilot``   ``PSC/position``, else ``NTUN/     ``PSC/target``, else ``NTUN/target``
+                position`` (DataFlash; derived     (the position controller's target)
+                from PSCN/PSCE/PSCD or NTUN+CTUN,
+                NED converted by the reader)
+``mavlink``     ``LOCAL_POSITION_NED`` (tlog; NED  ``POSITION_TARGET_LOCAL_NED``
+                converted by the reader)
 ``generic``     ``measured``                       ``reference`` (+ ``pendulum``,
                                                    ``iteration``): tables with role-named topics
 =============== ================================== ============================================
@@ -298,6 +304,19 @@ def _crazyswarm2() -> TopicMap:
                     pendulum=None, iteration=None, name="crazyswarm2")
 
 
+def _ardupilot() -> TopicMap:
+    # DataFlash: the derived topics of the position controller (ilctool.io.readers.ardupilot)
+    return TopicMap(measured=RoleSpec(("PSC/position", "NTUN/position")),
+                    reference=RoleSpec(("PSC/target", "NTUN/target")),
+                    pendulum=None, iteration=None, name="ardupilot")
+
+
+def _mavlink() -> TopicMap:
+    return TopicMap(measured=RoleSpec(("LOCAL_POSITION_NED",)),
+                    reference=RoleSpec(("POSITION_TARGET_LOCAL_NED",)),
+                    pendulum=None, iteration=None, name="mavlink")
+
+
 def _generic() -> TopicMap:
     return TopicMap(measured=RoleSpec(("measured",)), reference=RoleSpec(("reference",)),
                     pendulum=RoleSpec(("pendulum",), ("x", "y")),
@@ -318,6 +337,8 @@ PRESETS: Mapping[str, Any] = {
     "px4": _px4,
     "mavros": _mavros,
     "crazyswarm2": _crazyswarm2,
+    "ardupilot": _ardupilot,
+    "mavlink": _mavlink,
     "generic": _generic,
 }
 #: preset name -> factory of the shipped table maps (used only when named: they name columns).

@@ -9,9 +9,10 @@ Detection (:func:`detect_format`), in this order:
 1. a directory: a rosbag2 bag if it holds ``metadata.yaml``; its ``storage_identifier`` picks
    ``rosbag2`` (sqlite3) or ``rosbag2-mcap``;
 2. a file's magic bytes (:data:`MAGIC`): MCAP ``\\x89MCAP0\\r\\n``, ROS 1 ``#ROSBAG V2.0``, PX4
-   ``ULog\\x01\\x12\\x35``, Parquet ``PAR1``;
+   ``ULog\\x01\\x12\\x35``, Parquet ``PAR1``, ArduPilot DataFlash ``\\xa3\\x95``;
 3. its suffix (:data:`SUFFIXES`); a suffix whose format has a magic the file lacks is an error
-   ("not an MCAP file"), not a guess; text formats (CSV) go by suffix alone.
+   ("not an MCAP file"), not a guess; text formats (CSV) go by suffix alone, and so does a
+   MAVLink ``.tlog`` (no magic: its reader checks that a frame follows the 8-byte stamp).
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ READERS: dict[str, str] = {
     "ulog": "ilctool.io.readers.ulog:UlogReader",
     "csv": "ilctool.io.readers.tabular:CsvReader",
     "parquet": "ilctool.io.readers.tabular:ParquetReader",
+    "dataflash": "ilctool.io.readers.ardupilot:DataFlashReader",
+    "tlog": "ilctool.io.readers.ardupilot:TlogReader",
 }
 
 #: leading bytes -> format name.
@@ -45,6 +48,7 @@ MAGIC: dict[bytes, str] = {
     b"#ROSBAG V2.0": "rosbag1",
     b"ULog\x01\x12\x35": "ulog",
     b"PAR1": "parquet",
+    b"\xa3\x95": "dataflash",  # ArduPilot DataFlash: every message starts 0xA3 0x95
 }
 
 #: lower-case file suffix -> format name.
@@ -59,12 +63,15 @@ SUFFIXES: dict[str, str] = {
     ".csv.zstd": "csv",
     ".parquet": "parquet",
     ".pq": "parquet",
+    ".bin": "dataflash",
+    ".tlog": "tlog",  # no magic: the reader checks a MAVLink frame follows the 8-byte stamp
 }
 
 #: rosbag2 ``storage_identifier`` -> format name.
 _STORAGE_IDS: dict[str, str] = {"sqlite3": "rosbag2", "mcap": "rosbag2-mcap"}
 
-_HUMAN = {"mcap": "MCAP", "rosbag1": "ROS 1 bag", "ulog": "PX4 ULog", "parquet": "Parquet"}
+_HUMAN = {"mcap": "MCAP", "rosbag1": "ROS 1 bag", "ulog": "PX4 ULog", "parquet": "Parquet",
+          "dataflash": "ArduPilot DataFlash"}
 
 
 def register(
