@@ -21,6 +21,8 @@ def test_default_is_the_simulator_contract():
     ("px4", "vehicle_local_position", "trajectory_setpoint"),
     ("mavros", "/mavros/local_position/pose", "/mavros/setpoint_position/local"),
     ("crazyswarm2", "/cf1/pose", "/cf1/cmd_full_state"),
+    ("ardupilot", "PSC/position", "PSC/target"),
+    ("mavlink", "LOCAL_POSITION_NED", "POSITION_TARGET_LOCAL_NED"),
     ("generic", "measured", "reference"),
 ])
 def test_presets(name, measured, reference):
@@ -80,9 +82,10 @@ def test_topic_patterns(tmp_path):
 
 def test_unknown_preset_lists_options():
     with pytest.raises(TopicError, match="unknown topic preset 'ros'; presets: ilctool, px4, "
-                                         "mavros, crazyswarm2, generic"):
+                                         "mavros, crazyswarm2, ardupilot, mavlink, generic"):
         preset("ros")
-    assert list(PRESETS) == ["ilctool", "px4", "mavros", "crazyswarm2", "generic"]
+    assert list(PRESETS) == ["ilctool", "px4", "mavros", "crazyswarm2", "ardupilot", "mavlink",
+                             "generic"]
 
 
 def test_missing_topic_lists_present():
