@@ -136,7 +136,7 @@ def _quiet() -> Iterator[None]:
 
 
 def _pymavlink_error(name: str, err: BaseException, what: str) -> LogFormatError:
-    return LogFormatError(f"{name}: unreadable {what} ({describe_error(err)})")
+    return LogFormatError(f"{name}: unreadable {what}: {describe_error(err)}")
 
 
 def _count_headers(path: Path, size: int, cap: int) -> int:
