@@ -21,23 +21,29 @@ FORMATS = ("setpoints", "crazyflie", "ros2-params")
                    "ros2-params: the coefficients as ROS 2 parameters.")
 @click.option("--rate", "rate_hz", type=float, default=100.0, show_default=True,
               help="setpoints: table rate, Hz.")
+@click.option("--frame", type=click.Choice(("enu", "ned")), default="enu", show_default=True,
+              help="setpoints: enu (ilctool's z-up frame, t,x,y,z,...) or ned for a NED "
+                   "autopilot (t,north,east,down,v_north,...,a_down: PX4 offboard "
+                   "TrajectorySetpoint, ArduPilot Guided SET_POSITION_TARGET_LOCAL_NED).")
 @click.option("--nominal", "nominal_only", is_flag=True,
               help="The nominal path alone (no correction), in the same phase.")
 @output_option("File to write.")
 @force_option
-def command(corrections_path: str, kind: str, rate_hz: float, nominal_only: bool, output: str,
-            force: bool) -> None:
+def command(corrections_path: str, kind: str, rate_hz: float, frame: str, nominal_only: bool,
+            output: str, force: bool) -> None:
     """Write what the flight side flies: the shaped path (nominal path + setpoint offsets) of
     a corrections file written by ilctool update with a setpoint-offset model.
 
     \b
     Examples:
       ilctool export corr1.json --format setpoints -o path1.csv
+      ilctool export corr1.json --format setpoints --frame ned --rate 50 -o path1_ned.csv
       ilctool export corr1.json --format crazyflie -o traj1.csv
       ilctool export corr1.json --format setpoints --nominal -o nominal.csv
     """
     from ilctool.workflows.stack import export_corrections
 
     written = export_corrections(corrections_path, kind, output, nominal_only=nominal_only,
-                                 rate_hz=rate_hz, force=force)
-    click.echo(f"wrote {written} ({kind}{', nominal path' if nominal_only else ''})")
+                                 rate_hz=rate_hz, force=force, frame=frame)
+    ned = ", NED" if frame == "ned" else ""
+    click.echo(f"wrote {written} ({kind}{ned}{', nominal path' if nominal_only else ''})")

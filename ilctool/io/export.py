@@ -4,8 +4,10 @@ Corrections of the pendulum rig's inputs go out as ROS 2 parameters (:data:`EXPO
 position-controlled vehicle the correction is a setpoint offset added to a nominal path, and
 what the flight side needs is the *shaped path* itself (:data:`PATH_EXPORTS`,
 :func:`render_path_export`): ``setpoints`` (the CSV table ``t,x,y,z,vx,vy,vz,ax,ay,az`` of one
-period, :mod:`ilctool.io.setpoints`) or ``crazyflie`` (the high-level commander's
-piecewise-polynomial CSV). ``nominal=True`` renders the nominal path alone, in the same phase.
+period, :mod:`ilctool.io.setpoints`; ``frame="ned"``: the same table in NED for PX4 offboard
+``TrajectorySetpoint`` or ArduPilot Guided ``SET_POSITION_TARGET_LOCAL_NED``) or ``crazyflie``
+(the high-level commander's piecewise-polynomial CSV). ``nominal=True`` renders the nominal
+path alone, in the same phase.
 
 ROS 2 parameters:
 
@@ -112,7 +114,7 @@ PATH_EXPORTS: dict[str, str] = {"setpoints": ".csv", "crazyflie": ".csv"}
 
 def render_path_export(kind: str, nominal: NominalPath, corrections: Corrections | None = None,
                        *, nominal_only: bool = False, rate_hz: float = 100.0,
-                       tol_m: float = 1e-4) -> str:
+                       tol_m: float = 1e-4, frame: str = "enu") -> str:
     """The text of a path export of the shaped path ``nominal + v_hat(corrections)``.
 
     Parameters
@@ -128,11 +130,14 @@ def render_path_export(kind: str, nominal: NominalPath, corrections: Corrections
         Table rate of ``setpoints``, Hz.
     tol_m : float
         Largest position error of the ``crazyflie`` pieces against the path, m.
+    frame : {"enu", "ned"}
+        Frame of the ``setpoints`` table (:func:`~ilctool.io.setpoints.setpoints_csv`).
 
     Raises
     ------
     CorrectionsError
-        Unknown kind, bad rate, a path the Crazyflie cannot hold.
+        Unknown kind, bad rate, a path the Crazyflie cannot hold, ``frame="ned"`` for
+        ``crazyflie``.
     MismatchError
         Corrections that are not setpoint offsets of this path.
     """
@@ -141,16 +146,20 @@ def render_path_export(kind: str, nominal: NominalPath, corrections: Corrections
     if kind not in PATH_EXPORTS:
         raise CorrectionsError(f"unknown path export {kind!r}; choose one of: "
                                f"{', '.join(PATH_EXPORTS)}")
+    if kind != "setpoints" and frame != "enu":
+        raise CorrectionsError(f"--frame {frame} applies to --format setpoints, not {kind} "
+                               "(the Crazyflie commander takes its own z-up frame)")
     path = nominal if nominal_only else shaped_path(nominal, corrections)
     if kind == "setpoints":
-        return setpoints_csv(path, rate_hz)
+        return setpoints_csv(path, rate_hz, frame)
     return crazyflie_csv(path, tol_m=tol_m)
 
 
 def write_path_export(target: str | os.PathLike[str], kind: str, nominal: NominalPath,
                       corrections: Corrections | None = None, *, nominal_only: bool = False,
-                      rate_hz: float = 100.0, tol_m: float = 1e-4, force: bool = False) -> Path:
+                      rate_hz: float = 100.0, tol_m: float = 1e-4, force: bool = False,
+                      frame: str = "enu") -> Path:
     """Render (:func:`render_path_export`) and write atomically; nothing is written on error."""
     text = render_path_export(kind, nominal, corrections, nominal_only=nominal_only,
-                              rate_hz=rate_hz, tol_m=tol_m)
+                              rate_hz=rate_hz, tol_m=tol_m, frame=frame)
     return atomic_write_text(target, text, force=force)

@@ -1,4 +1,5 @@
-"""The NED -> z-up frame conversion, the one home of it (PX4 readers use it).
+"""The NED <-> z-up frame conversions, the one home of them (PX4 and ArduPilot readers, NED
+setpoint exports).
 
 Values in ilctool are SI in the z-up inertial frame of SPEC 2. PX4 logs positions, velocities
 and headings in NED (north, east, down; heading from north towards east). The map used is
@@ -11,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["NED_TO_ZUP", "ned_to_zup", "ned_yaw_to_zup"]
+__all__ = ["NED_TO_ZUP", "ned_to_zup", "ned_yaw_to_zup", "zup_to_ned"]
 
 #: Rotation taking NED coordinates to the z-up frame: ``p_zup = NED_TO_ZUP @ p_ned``, i.e.
 #: ``(x, y, z) = (y_ned, x_ned, -z_ned)`` (ENU). A proper rotation (determinant +1), so it also
@@ -35,6 +36,17 @@ def ned_to_zup(xyz_ned: ArrayLike) -> np.ndarray:
     """
     v = np.asarray(xyz_ned, dtype=np.float64)
     return v @ NED_TO_ZUP.T
+
+
+def zup_to_ned(xyz_zup: ArrayLike) -> np.ndarray:
+    """Convert ``(n, 3)`` z-up (ENU) vectors to NED, the inverse of :func:`ned_to_zup`.
+
+    ``(north, east, down) = (y, x, -z)``, i.e. ``xyz_zup @ NED_TO_ZUP`` (the rotation's inverse
+    is its transpose; this one is also its own inverse). For setpoints sent to a NED autopilot
+    (PX4 ``TrajectorySetpoint``, MAVLink ``SET_POSITION_TARGET_LOCAL_NED``).
+    """
+    v = np.asarray(xyz_zup, dtype=np.float64)
+    return v @ NED_TO_ZUP
 
 
 def ned_yaw_to_zup(yaw_ned_rad: ArrayLike) -> np.ndarray:

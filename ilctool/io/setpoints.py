@@ -11,6 +11,15 @@ last is row 0 again). Inertial frame, SI, z up; velocities and accelerations are
 derivatives of the path. The flight side loops it from row 0 (PX4 offboard
 ``trajectory_setpoint``, mavros, a Crazyflie full-state stream).
 
+With ``frame="ned"`` the same table is written in NED for autopilots that take local NED
+setpoints (PX4 offboard ``TrajectorySetpoint`` ``position``/``velocity``/``acceleration``,
+ArduPilot Guided ``SET_POSITION_TARGET_LOCAL_NED`` ``x y z vx vy vz afx afy afz`` in
+``MAV_FRAME_LOCAL_NED``): header :data:`NED_COLUMNS`, values converted with
+:func:`~ilctool.io.frames.zup_to_ned`, ``(north, east, down) = (y, x, -z)``. The origin is the
+one of ilctool's frame: the path's own coordinates (relative to the autopilot's local origin,
+EKF origin or home, only if the path was given so). :func:`parse_setpoints` reads both
+headers and returns z-up values.
+
 **Crazyflie trajectory** (:func:`crazyflie_pieces`, :func:`crazyflie_csv`): the piecewise
 polynomial CSV that the Crazyflie high-level commander uploads (``uploadTrajectory`` in
 crazyflie-lib-python, ``uav_trajectory.py`` of Crazyswarm): header
@@ -41,6 +50,8 @@ from ilctool.io.outputs import atomic_write_text
 
 __all__ = [
     "SETPOINT_COLUMNS",
+    "NED_COLUMNS",
+    "TABLE_FRAMES",
     "CRAZYFLIE_COLUMNS",
     "CRAZYFLIE_MAX_PIECES",
     "MAX_TABLE_ROWS",
@@ -59,6 +70,11 @@ __all__ = [
 
 #: Columns of a setpoint table.
 SETPOINT_COLUMNS: tuple[str, ...] = ("t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az")
+#: Columns of a setpoint table in NED (``frame="ned"``): m, m/s, m/s^2.
+NED_COLUMNS: tuple[str, ...] = ("t", "north", "east", "down", "v_north", "v_east", "v_down",
+                                "a_north", "a_east", "a_down")
+#: Frames a setpoint table is written in: ilctool's z-up ENU, or NED.
+TABLE_FRAMES: tuple[str, ...] = ("enu", "ned")
 #: Columns of a Crazyflie piecewise-polynomial trajectory.
 CRAZYFLIE_COLUMNS: tuple[str, ...] = ("Duration",) + tuple(
     f"{axis}^{j}" for axis in ("x", "y", "z", "yaw") for j in range(8))
@@ -147,10 +163,20 @@ def setpoint_table(path: NominalPath, rate_hz: float = 100.0) -> SetpointTable:
                          path.evaluate(theta, 2), dt)
 
 
-def setpoints_csv(path: NominalPath, rate_hz: float = 100.0) -> str:
-    """The setpoint table of ``path`` as CSV text (full float precision)."""
+def setpoints_csv(path: NominalPath, rate_hz: float = 100.0, frame: str = "enu") -> str:
+    """The setpoint table of ``path`` as CSV text (full float precision), in ``frame``
+    (``"enu"``: ilctool's z-up frame, header :data:`SETPOINT_COLUMNS`; ``"ned"``: header
+    :data:`NED_COLUMNS`, see the module docstring)."""
+    from ilctool.io.frames import zup_to_ned
+
+    if frame not in TABLE_FRAMES:
+        raise CorrectionsError(f"setpoint table frame must be one of {', '.join(TABLE_FRAMES)}, "
+                               f"got {frame!r}")
     table = setpoint_table(path, rate_hz).as_array()
-    lines = [",".join(SETPOINT_COLUMNS)]
+    if frame == "ned":
+        for j in (1, 4, 7):
+            table[:, j : j + 3] = zup_to_ned(table[:, j : j + 3])
+    lines = [",".join(SETPOINT_COLUMNS if frame == "enu" else NED_COLUMNS)]
     lines += [",".join(repr(float(v)) for v in row) for row in table]
     return "\n".join(lines) + "\n"
 
@@ -162,9 +188,9 @@ def parse_setpoints(text: str, source: str = "setpoints") -> SetpointTable:
     if not lines:
         raise FileFormatError(f"{source}: empty setpoint table")
     header = tuple(c.strip() for c in lines[0].split(","))
-    if header != SETPOINT_COLUMNS:
-        raise FileFormatError(f"{source}: header must be {','.join(SETPOINT_COLUMNS)}, got "
-                              f"{lines[0][:200]}")
+    if header not in (SETPOINT_COLUMNS, NED_COLUMNS):
+        raise FileFormatError(f"{source}: header must be {','.join(SETPOINT_COLUMNS)} (or, in "
+                              f"NED, {','.join(NED_COLUMNS)}), got {lines[0][:200]}")
     body = lines[1:]
     if len(body) < 3:
         raise FileFormatError(f"{source}: a setpoint table needs at least 3 rows, got "
@@ -192,6 +218,11 @@ def parse_setpoints(text: str, source: str = "setpoints") -> SetpointTable:
     if np.max(np.abs(np.diff(t) - dt)) > 1e-6 + 1e-4 * dt:
         raise FileFormatError(f"{source}: t is not uniform (row 0 = phase 0, one period, "
                               "uniform samples)")
+    if header == NED_COLUMNS:
+        from ilctool.io.frames import ned_to_zup
+
+        for j in (1, 4, 7):
+            data[:, j : j + 3] = ned_to_zup(data[:, j : j + 3])
     return SetpointTable(np.arange(len(t)) * dt, data[:, 1:4].copy(), data[:, 4:7].copy(),
                          data[:, 7:10].copy(), float(dt), source)
 
@@ -326,9 +357,9 @@ def crazyflie_csv(path: NominalPath, *, tol_m: float = 1e-4, pieces: int | None 
 
 
 def write_setpoints(target: str | os.PathLike[str], path: NominalPath, *,
-                    rate_hz: float = 100.0, force: bool = False) -> Path:
+                    rate_hz: float = 100.0, force: bool = False, frame: str = "enu") -> Path:
     """Write the setpoint table of ``path`` atomically (refusing to overwrite unless forced)."""
-    return atomic_write_text(target, setpoints_csv(path, rate_hz), force=force)
+    return atomic_write_text(target, setpoints_csv(path, rate_hz, frame), force=force)
 
 
 def write_crazyflie(target: str | os.PathLike[str], path: NominalPath, *,

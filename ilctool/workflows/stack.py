@@ -475,9 +475,10 @@ def update_setpoints(
 
 def export_corrections(corrections_path: str | os.PathLike[str], kind: str,
                        output: str | os.PathLike[str], *, nominal_only: bool = False,
-                       rate_hz: float = 100.0, force: bool = False) -> Path:
-    """``ilctool export``: a corrections file as a setpoint table, Crazyflie trajectory (the
-    shaped path) or ROS 2 parameters.
+                       rate_hz: float = 100.0, force: bool = False, frame: str = "enu") -> Path:
+    """``ilctool export``: a corrections file as a setpoint table (z-up ENU, or ``frame="ned"``
+    for PX4 / ArduPilot local NED setpoints), Crazyflie trajectory (the shaped path) or ROS 2
+    parameters.
 
     Raises
     ------
@@ -495,12 +496,14 @@ def export_corrections(corrections_path: str | os.PathLike[str], kind: str,
     if kind in PATH_EXPORTS:
         nominal = _nominal_from(corr, name)
         return write_path_export(output, kind, nominal, corr, nominal_only=nominal_only,
-                                 rate_hz=rate_hz, force=force)
+                                 rate_hz=rate_hz, force=force, frame=frame)
     if kind in EXPORTS:
-        if nominal_only:
-            from ilctool.errors import CorrectionsError
+        from ilctool.errors import CorrectionsError
 
+        if nominal_only:
             raise CorrectionsError(f"--nominal applies to {', '.join(PATH_EXPORTS)}, not {kind}")
+        if frame != "enu":
+            raise CorrectionsError(f"--frame {frame} applies to --format setpoints, not {kind}")
         return atomic_write_text(output, EXPORTS[kind][0](corr), force=force)
     from ilctool.errors import CorrectionsError
 
