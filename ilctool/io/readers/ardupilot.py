@@ -18,10 +18,10 @@ converted to the z-up frame with :func:`~ilctool.io.frames.ned_to_zup`, columns
 ================ ==================================== =============================================
 topic            made of (ArduPilot version)          columns used
 ================ ==================================== =============================================
-``PSC/target``   PSCN, PSCE, PSCD (Copter 4.1 and     ``TPN TPE TPD`` (target position relative to
-``PSC/position`` later, AC_AttitudeControl/           the EKF origin, m), ``TVN TVE TVD``;
-                 LogStructure.h)                      ``PN PE PD``, ``VN VE VD``
-``NTUN/target``  NTUN with CTUN (Copter 3.x to 4.0)   ``DPosX DPosY`` (north, east of home; cm
+``PSC/target``   PSCN, PSCE, PSCD (recent Copter,     ``TPN TPE TPD`` (target position relative to
+``PSC/position`` AC_AttitudeControl/LogStructure.h)   the EKF origin, m), ``TVN TVE TVD``;
+                                                      ``PN PE PD``, ``VN VE VD``
+``NTUN/target``  NTUN with CTUN (Copter 3.x)          ``DPosX DPosY`` (north, east of home; cm
 ``NTUN/position``                                     unless ``FMTU`` says m) with ``DAlt`` (m, up);
                                                       ``PosX PosY`` with ``Alt``; velocities NaN
 ================ ==================================== =============================================
