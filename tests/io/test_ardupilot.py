@@ -264,3 +264,33 @@ def test_real_copter_log_fit_refuses(capsys, tmp_path):
     assert not out.exists()
     with pytest.raises(SegmentationError, match="no circular reference"):
         fit_log(DATA / "log171.bin", topic_map=preset("ardupilot"))
+
+
+def test_quad_flight_as_dataflash_and_tlog_fits_as_its_mcap(tmp_path):
+    """The bundled quad's circle flight (crazyswarm2 MCAP, z-up) written again as an ArduPilot
+    DataFlash log and a tlog (NED, float32): the three fits agree to float32 precision."""
+    from ilctool.io.frames import zup_to_ned
+    from ilctool.workflows.quad import fly_quad, path_source, quad_config
+
+    mcap = tmp_path / "quad.mcap"
+    fly_quad(quad_config(path_source("circle"), laps=4, scenario="default"), mcap)
+    with open_log(mcap) as log:
+        pose, cmd = log.read("/cf1/pose"), log.read("/cf1/cmd_full_state")
+    np.testing.assert_array_equal(pose.t_ns, cmd.t_ns)
+    t = 1.0 + (pose.t_ns - pose.t_ns[0]) * 1e-9
+    target = zup_to_ned(cmd.values[:, :3])
+    actual = zup_to_ned(pose.values[:, :3])
+    target_vel = zup_to_ned(cmd.values[:, 7:10])
+    logs = {"ardupilot": write_psc_log(tmp_path / "quad.bin", t, target, actual,
+                                       target_vel_ned=target_vel),
+            "mavlink": write_tlog(tmp_path / "quad.tlog", t, target, actual,
+                                  target_vel_ned=target_vel)}
+    opts = {"circles": 3, "settle": 1, "order": 2}
+    ref = fit_log(mcap, topic_map=preset("crazyswarm2"), **opts)
+    assert np.max(np.abs(ref.a0)) > 1e-3  # the quad lags: a real error to compare
+    for name, path in logs.items():
+        fit = fit_log(path, topic_map=preset(name), **opts)
+        assert fit.circles == ref.circles and fit.omega == pytest.approx(ref.omega, rel=1e-6)
+        for key in ("a0", "a", "b"):
+            np.testing.assert_allclose(getattr(fit, key), getattr(ref, key), atol=2e-6,
+                                       err_msg=f"{name} {key}")
