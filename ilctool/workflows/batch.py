@@ -109,7 +109,7 @@ LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
 #: File stem of the summary tables.
 SUMMARY_NAME = "summary"
 #: Suffixes dropped from a log's file name to make its output name.
-_LOG_SUFFIXES = frozenset({".mcap", ".bag", ".ulg", ".csv", ".parquet", ".db3"})
+_LOG_SUFFIXES = frozenset({".mcap", ".bag", ".ulg", ".csv", ".parquet", ".db3", ".bin", ".tlog"})
 
 
 

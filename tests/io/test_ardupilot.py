@@ -294,3 +294,25 @@ def test_quad_flight_as_dataflash_and_tlog_fits_as_its_mcap(tmp_path):
         for key in ("a0", "a", "b"):
             np.testing.assert_allclose(getattr(fit, key), getattr(ref, key), atol=2e-6,
                                        err_msg=f"{name} {key}")
+
+
+def test_indexed_unpacking_equals_pymavlink_message_by_message():
+    """Every message type of the real log, unpacked at once from pymavlink's index, holds the
+    values pymavlink's ``DFMessage`` attributes give one message at a time."""
+    from pymavlink import DFReader
+
+    with open_log(DATA / "log171.bin") as log:
+        infos = [i for i in log.topics() if "/" not in i.topic]
+        got = {i.topic: log.read(i.topic) for i in infos}
+    df = DFReader.DFReader_binary(str(DATA / "log171.bin"), zero_time_base=True)
+    checked = 0
+    for name, sig in got.items():
+        df.rewind()
+        rows = []
+        while (m := df.recv_match(type=name, strict=True)) is not None:
+            rows.append([float(getattr(m, c)) for c in sig.fields])
+        expect = np.asarray(rows, dtype=np.float64).reshape(len(rows), len(sig.fields))
+        np.testing.assert_array_equal(sig.values, expect, err_msg=name)
+        checked += len(rows)
+    df.close()
+    assert checked > 90_000

@@ -99,6 +99,11 @@ CTUN_MAX_GAP_NS = 250_000_000
 POSITION_FIELDS = ("x", "y", "z", "vx", "vy", "vz")
 
 _STRING_FORMATS = frozenset("nNZa")
+#: DataFlash format character -> numpy type of the same bytes (pymavlink's FORMAT_TO_STRUCT).
+_NUMPY_CODES = {"a": "S64", "b": "<i1", "B": "<u1", "g": "<f2", "h": "<i2", "H": "<u2",
+                "i": "<i4", "I": "<u4", "f": "<f4", "n": "S4", "N": "S16", "Z": "S64",
+                "c": "<i2", "C": "<u2", "e": "<i4", "E": "<u4", "L": "<i4", "d": "<f8",
+                "M": "<i1", "q": "<i8", "Q": "<u8"}
 _PSC_TOPICS = {"PSC/target": ("TP", "TV"), "PSC/position": ("P", "V")}
 _NTUN_TOPICS = {"NTUN/target": ("DPosX", "DPosY", "DAlt"),
                 "NTUN/position": ("PosX", "PosY", "Alt")}
@@ -291,6 +296,10 @@ class DataFlashReader(LogReader):
         count = int(self._df.counts[mtype])
         limits.check(f"{self.path.name}: messages of {name}", count,
                      limits.current().index_entries, "index_entries", nbytes=False)
+        fast = self._unpack_indexed(name, cols)
+        if fast is not None:
+            self._cache[name] = fast
+            return fast
         rows: list[list[float]] = []
         stamps: list[float] = []
         df = self._df
@@ -312,6 +321,53 @@ class DataFlashReader(LogReader):
         out = (tuple(cols), values, t_ns)
         self._cache[name] = out
         return out
+
+    def _unpack_indexed(self, name: str, cols: Sequence[str],
+                        ) -> tuple[tuple[str, ...], np.ndarray, np.ndarray] | None:
+        """The messages of ``name`` unpacked at once from pymavlink's index (its offsets per
+        type) with the layout pymavlink derived from the FMT (``msg_struct``, the format's
+        scalings ``msg_mults``), as ``DFMessage`` attributes give them; ``None`` when the type
+        has no ``TimeUS``/``TimeMS`` first column (its stamps are pymavlink's running clock)
+        or a layout this does not map. One message at a time through pymavlink costs about
+        90 us; this, under 1 us."""
+        fmt = self._df.formats[self._types[name]]
+        if not cols or cols[0] not in ("TimeUS", "TimeMS") or len(fmt.columns) != len(fmt.format):
+            return None
+        fields: list[tuple[str, str]] = []
+        for col, char in zip(fmt.columns, fmt.format, strict=True):
+            code = _NUMPY_CODES.get(char)
+            if code is None:
+                return None
+            fields.append((col if char not in _STRING_FORMATS else f"_skip{len(fields)}", code))
+        try:
+            dtype = np.dtype(fields)
+        except (ValueError, TypeError):  # repeated or empty column names
+            return None
+        body = fmt.len - 3
+        if dtype.itemsize != body:
+            return None
+        offsets = np.asarray(self._df.offsets[self._types[name]], dtype=np.int64) + 3
+        data = np.frombuffer(self._df.data_map, dtype=np.uint8)
+        try:
+            offsets = offsets[offsets + body <= data.size]  # a message cut by the end of file
+            packed = np.empty((offsets.size, body), dtype=np.uint8)
+            step = max(1, (1 << 24) // max(body, 1))  # gather 16 MiB of index at a time
+            span = np.arange(body, dtype=np.int64)
+            for i in range(0, offsets.size, step):
+                packed[i : i + step] = data[offsets[i : i + step, None] + span]
+        finally:
+            del data  # no view of pymavlink's mmap may outlive this (close would fail)
+        records = packed.view(dtype).reshape(-1)
+        values = np.empty((records.size, len(cols)), dtype=np.float64)
+        for j, col in enumerate(cols):
+            i = fmt.colhash[col]
+            v = records[col].astype(np.float64)
+            mult = fmt.msg_mults[i]
+            if mult is not None:  # as DFMessage: divide by 1/mult for the decimal scalings
+                v = v / (1.0 / mult) if 0.0 < mult < 1.0 else v * mult
+            values[:, j] = v
+        unit = 1000 if cols[0] == "TimeUS" else 1_000_000
+        return tuple(cols), values, records[cols[0]].astype(np.int64) * unit
 
     def _column(self, name: str, column: str) -> np.ndarray:
         cols, values, _ = self._messages(name)
