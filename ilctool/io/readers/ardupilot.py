@@ -351,7 +351,7 @@ class DataFlashReader(LogReader):
         try:
             offsets = offsets[offsets + body <= data.size]  # a message cut by the end of file
             packed = np.empty((offsets.size, body), dtype=np.uint8)
-            step = max(1, (1 << 24) // max(body, 1))  # gather 16 MiB of index at a time
+            step = max(1, (1 << 21) // max(body, 1))  # 2 Mi byte indices (16 MiB) at a time
             span = np.arange(body, dtype=np.int64)
             for i in range(0, offsets.size, step):
                 packed[i : i + step] = data[offsets[i : i + step, None] + span]
