@@ -3,11 +3,17 @@ pymavlink.
 
 DataFlash (:class:`DataFlashReader`)
 ------------------------------------
-pymavlink's ``DFReader_binary`` indexes the file (its compiled ``dfindexer``) and parses each
-message with the ``FMT`` layouts the log declares. Every message type is a topic named as
-logged (``PSCN``, ``CTUN``, ``GPS``; instances of one type share it), message type
-``ardupilot/<NAME>``, its numeric columns as pymavlink returns them (the format's fixed
-scalings such as ``c`` = centi applied; the ``FMTU`` multipliers are not: units as logged).
+pymavlink's ``DFReader_binary`` indexes the file (its compiled ``dfindexer``: an offset per
+message) and reads the ``FMT`` layouts the log declares; ilctool unpacks the messages of a
+type at once from that index with pymavlink's layout (``msg_struct``, ``msg_mults``), equal to
+its ``DFMessage`` values (a type without a time column goes through pymavlink message by
+message). Its clock is chosen from the formats (``TimeUS`` or ``TimeMS``) instead of by its
+``init_clock``, which walks every message in Python looking for GPS time.
+
+Every message type is a topic named as logged (``PSCN``, ``CTUN``, ``GPS``; instances of one
+type share it), message type ``ardupilot/<NAME>``, its numeric columns as pymavlink returns
+them (the format's fixed scalings such as ``c`` = centi applied; the ``FMTU`` multipliers are
+not: units as logged).
 Stamps: ``TimeUS`` (or ``TimeMS``), the autopilot's boot clock, for both ``t_ns`` and
 ``log_time_ns``; a type without either takes the time of the message before it.
 
@@ -47,8 +53,11 @@ Other messages read as their scalar numeric fields.
 
 Bounds (:mod:`ilctool.io.limits`)
 ---------------------------------
-pymavlink holds an offset per message: a DataFlash file with more ``0xA3 0x95`` headers, or a
-tlog with more records, than ``index_entries`` is refused before it is indexed. A format whose
+pymavlink holds an offset per message: a DataFlash file with more ``0xA3 0x95`` headers than
+``index_entries`` is refused before it is indexed (counted at C speed), and so is a tlog with
+more records. A tlog is read whole (at most ``parsed_bytes``); more than ``loop_items``
+resynchronisations over damaged bytes end the walk with a
+:class:`~ilctool.errors.ResourceLimitError` (a file of garbage). A format whose
 declared length is not what its format string packs (pymavlink then recurses from message to
 message), or an unsupported format character, is a one-line :class:`LogFormatError`; so is
 anything else pymavlink raises on a damaged file (its exceptions range from ``struct.error``
