@@ -595,7 +595,7 @@ class TlogReader(LogReader):
             from pymavlink.dialects.v20 import ardupilotmega as dialect
         except ImportError as err:  # pragma: no cover - pymavlink is a dependency
             raise LogFormatError(f"{name}: reading tlogs needs pymavlink ({err})") from None
-        self._dialect = dialect
+        self._mav = dialect.MAVLink(None)  # decode() keeps no state between frames
         with self.path.open("rb") as fh:
             self._data = fh.read()
         self._index = self._walk(lim)
@@ -605,9 +605,8 @@ class TlogReader(LogReader):
 
     def _decode(self, pos: int, length: int) -> Any:
         """The pymavlink message of the frame at ``pos``, or ``None`` (bad CRC, unknown id)."""
-        mav = self._dialect.MAVLink(None)
         try:
-            return mav.decode(bytearray(self._data[pos : pos + length]))
+            return self._mav.decode(bytearray(self._data[pos : pos + length]))
         except Exception:  # pymavlink: MAVError, struct.error, ... on a damaged frame
             return None
 
