@@ -6,7 +6,8 @@
 
 Formats (see :mod:`ilctool.io.readers.registry`): ``mcap``, ``rosbag2`` (sqlite3 bag
 directory), ``rosbag2-mcap`` (mcap bag directory), ``rosbag1``, ``ulog``, ``csv``, ``parquet``,
-``dataflash`` and ``tlog`` (ArduPilot, :mod:`~ilctool.io.readers.ardupilot`).
+``dataflash`` (ArduPilot, :mod:`~ilctool.io.readers.ardupilot`) and ``tlog`` (MAVLink,
+:mod:`~ilctool.io.readers.mavlink_tlog`).
 Every other name is imported from its own module: the interface from
 :mod:`~ilctool.io.readers.base`, format detection and registration from
 :mod:`~ilctool.io.readers.registry`, the NED conversions from :mod:`ilctool.io.frames`.

@@ -39,7 +39,7 @@ READERS: dict[str, str] = {
     "csv": "ilctool.io.readers.tabular:CsvReader",
     "parquet": "ilctool.io.readers.tabular:ParquetReader",
     "dataflash": "ilctool.io.readers.ardupilot:DataFlashReader",
-    "tlog": "ilctool.io.readers.ardupilot:TlogReader",
+    "tlog": "ilctool.io.readers.mavlink_tlog:TlogReader",
 }
 
 #: leading bytes -> format name.
