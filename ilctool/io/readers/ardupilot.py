@@ -118,16 +118,19 @@ def _quiet() -> Iterator[None]:
         for stream in (sys.stdout, sys.stderr):
             with contextlib.suppress(Exception):
                 stream.flush()
-        saved: list[int] = []
+        saved: list[tuple[int, int]] = []
         null = os.open(os.devnull, os.O_WRONLY)
         try:
             for fd in (1, 2):
-                saved.append(os.dup(fd))
+                try:
+                    saved.append((fd, os.dup(fd)))
+                except OSError:  # no such descriptor (a daemon): nothing to silence
+                    continue
                 os.dup2(null, fd)
             with contextlib.redirect_stdout(_Discard()), contextlib.redirect_stderr(_Discard()):
                 yield
         finally:
-            for fd, old in zip((1, 2), saved, strict=False):
+            for fd, old in saved:
                 os.dup2(old, fd)
                 os.close(old)
             os.close(null)
