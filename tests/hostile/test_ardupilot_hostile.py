@@ -109,15 +109,16 @@ def test_damage_inside_a_log_is_skipped_quietly(good, tmp_path):
 
 
 def test_more_headers_than_the_index_may_hold(tmp_path):
-    """Every 0xA3 0x95 is a message pymavlink would hold an offset for: counted first."""
+    """Every 0xA3 0x95 is a message pymavlink would hold an offset (a Python int, 40 bytes)
+    for: counted first; 1.2 million are 46 MiB of index, over parsed_bytes = 16 MiB at 64M."""
     w = DataFlashWriter()
     w.fmt(0x10, "E", "", "")  # a 3-byte message: nothing but its header
     w.raw(b"\xa3\x95\x10" * 1_200_000)
     p = tmp_path / "headers.bin"
     p.write_bytes(w.data())
     proc = run_capped(["inspect", p], cwd=tmp_path, env={"ILCTOOL_MAX_MEMORY": "64M"})
-    assert_one_line_error(proc, "headers.bin: DataFlash message headers",
-                          "index_entries limit of 1,048,576")
+    assert_one_line_error(proc, "headers.bin: pymavlink's index of the DataFlash messages "
+                          "(1,200,002 headers, 40 bytes each)", "parsed_bytes limit of 16 MiB")
 
 
 def test_huge_tlog_of_garbage_is_refused_in_bounded_time(good, tmp_path):

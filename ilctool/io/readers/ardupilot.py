@@ -40,8 +40,10 @@ between CTUN samples at most :data:`CTUN_MAX_GAP_NS` apart.
 
 Bounds (:mod:`ilctool.io.limits`)
 ---------------------------------
-pymavlink holds an offset per message: a DataFlash file with more ``0xA3 0x95`` headers than
-``index_entries`` is refused before it is indexed (counted at C speed). A format whose
+pymavlink holds an offset per message, a Python int in a list
+(:data:`INDEX_BYTES_PER_MESSAGE`): a DataFlash file whose ``0xA3 0x95`` headers (counted at C
+speed before pymavlink runs) would make that index larger than ``parsed_bytes`` is refused
+(512 MiB at the default budget: about 13 million messages, a log of some 500 MB). A format whose
 declared length is not what its format string packs (pymavlink then recurses from message to
 message), or an unsupported format character, is a one-line :class:`LogFormatError`; so is
 anything else pymavlink raises on a damaged file (its exceptions range from ``struct.error``
@@ -80,10 +82,13 @@ from ilctool.io.readers.registry import read_head
 from ilctool.io.signals import Signal, TopicInfo
 
 __all__ = ["DataFlashReader", "DATAFLASH_MAGIC", "PAIR_TOLERANCE_NS", "POSITION_FIELDS",
-           "CTUN_MAX_GAP_NS"]
+           "CTUN_MAX_GAP_NS", "INDEX_BYTES_PER_MESSAGE"]
 
 #: The two bytes every DataFlash message starts with.
 DATAFLASH_MAGIC = b"\xa3\x95"
+#: Memory pymavlink's index takes per message, bytes: a Python int offset in a list (measured
+#: on pymavlink 2.4.50: 8-byte pointer plus a 32-byte int).
+INDEX_BYTES_PER_MESSAGE = 40
 #: Largest time between the messages combined into one derived sample, ns (5 ms).
 PAIR_TOLERANCE_NS = 5_000_000
 #: Largest gap between the CTUN samples an NTUN sample's altitude is interpolated from, ns.
@@ -219,9 +224,11 @@ class DataFlashReader(LogReader):
             raise LogFormatError(f"{name}: {what}")
         size = os.stat(self.path).st_size
         lim = limits.current()
-        headers = _count_headers(self.path, size, lim.index_entries)
-        limits.check(f"{name}: DataFlash message headers (pymavlink indexes each)", headers,
-                     lim.index_entries, "index_entries", nbytes=False)
+        budget = lim.parsed_bytes // INDEX_BYTES_PER_MESSAGE
+        headers = _count_headers(self.path, size, budget)
+        limits.check(f"{name}: pymavlink's index of the DataFlash messages ({headers:,} "
+                     f"headers, {INDEX_BYTES_PER_MESSAGE} bytes each)",
+                     headers * INDEX_BYTES_PER_MESSAGE, lim.parsed_bytes, "parsed_bytes")
         self._df = self._open_pymavlink()
         self._cache: dict[str, tuple[tuple[str, ...], np.ndarray, np.ndarray]] = {}
         self._types = {fmt.name: mtype for mtype, fmt in self._df.formats.items()
