@@ -297,8 +297,10 @@ class DataFlashReader(LogReader):
         cols = self._numeric_columns(name)
         mtype = self._types[name]
         count = int(self._df.counts[mtype])
-        limits.check(f"{self.path.name}: messages of {name}", count,
-                     limits.current().index_entries, "index_entries", nbytes=False)
+        body = int(self._df.formats[mtype].len)
+        limits.check(f"{self.path.name}: the {count:,} messages of {name} unpacked",
+                     count * (body + 8 * len(cols)), limits.current().parsed_bytes,
+                     "parsed_bytes")
         fast = self._unpack_indexed(name, cols)
         if fast is not None:
             self._cache[name] = fast
