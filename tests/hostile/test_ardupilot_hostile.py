@@ -153,3 +153,25 @@ def test_tlog_of_only_garbage(tmp_path):
     p.write_bytes(b"\x00" * 8 + b"\xfe" + np.random.default_rng(5).bytes(100_000))
     with pytest.raises((LogFormatError, ResourceLimitError), match="g.tlog: "):
         _read_all(p)
+
+
+def test_wide_messages_are_unpacked_within_the_budget(tmp_path, monkeypatch):
+    """90 000 messages of 16 columns (a FMT's most): 17.9 MB unpacked, over parsed_bytes =
+    16 MiB at 64M; read under the default budget."""
+    w = DataFlashWriter()
+    cols = ",".join(["TimeUS", *(f"V{i}" for i in range(15))])
+    w.fmt(0x20, "WIDE", "Q" + "f" * 15, cols)
+    row = struct.pack("<" + "f" * 15, *range(15))
+    w.raw(b"".join(b"\xa3\x95\x20" + struct.pack("<Q", 1000 * i) + row for i in range(90_000)))
+    p = w.write(tmp_path / "wide.bin")
+    monkeypatch.setenv("ILCTOOL_MAX_MEMORY", "64M")
+    with open_log(p) as log:
+        assert [i.count for i in log.topics()] == [90_000]
+        with pytest.raises(ResourceLimitError, match=r"wide.bin: the 90,000 messages of WIDE "
+                                                     r"unpacked: 17.08 MiB exceeds the "
+                                                     r"parsed_bytes limit of 16 MiB"):
+            log.read("WIDE")
+    monkeypatch.delenv("ILCTOOL_MAX_MEMORY")
+    with open_log(p) as log:
+        sig = log.read("WIDE")
+    assert sig.values.shape == (90_000, 16) and sig.column("V14")[-1] == 14.0
