@@ -35,6 +35,12 @@ preset          measured                           reference
                                                    interfaces/msg/FullState``)
 ``crazyflie``   ``stateEstimateZ``, else           ``ctrltargetZ``, else ``ctrltarget``
                 ``stateEstimate`` (uSD deck log)
+``ardupilot``   ``PSC/position``, else ``NTUN/     ``PSC/target``, else ``NTUN/target``
+                position`` (DataFlash; derived     (the position controller's target)
+                from PSCN/PSCE/PSCD or NTUN+CTUN,
+                NED converted by the reader)
+``mavlink``     ``LOCAL_POSITION_NED`` (tlog; NED  ``POSITION_TARGET_LOCAL_NED``
+                converted by the reader)
 ``generic``     ``measured``                       ``reference`` (+ ``pendulum``,
                                                    ``iteration``): tables with role-named topics
 =============== ================================== ============================================
@@ -306,6 +312,17 @@ def _crazyflie() -> TopicMap:
     return TopicMap(measured=RoleSpec(("stateEstimateZ", "stateEstimate")),
                     reference=RoleSpec(("ctrltargetZ", "ctrltarget")),
                     pendulum=None, iteration=None, name="crazyflie")
+def _ardupilot() -> TopicMap:
+    # DataFlash: the derived topics of the position controller (ilctool.io.readers.ardupilot)
+    return TopicMap(measured=RoleSpec(("PSC/position", "NTUN/position")),
+                    reference=RoleSpec(("PSC/target", "NTUN/target")),
+                    pendulum=None, iteration=None, name="ardupilot")
+
+
+def _mavlink() -> TopicMap:
+    return TopicMap(measured=RoleSpec(("LOCAL_POSITION_NED",)),
+                    reference=RoleSpec(("POSITION_TARGET_LOCAL_NED",)),
+                    pendulum=None, iteration=None, name="mavlink")
 
 
 def _generic() -> TopicMap:
@@ -329,6 +346,8 @@ PRESETS: Mapping[str, Any] = {
     "mavros": _mavros,
     "crazyswarm2": _crazyswarm2,
     "crazyflie": _crazyflie,
+    "ardupilot": _ardupilot,
+    "mavlink": _mavlink,
     "generic": _generic,
 }
 #: preset name -> factory of the shipped table maps (used only when named: they name columns).
