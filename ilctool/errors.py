@@ -27,6 +27,7 @@ __all__ = [
     "CrashError",
     "ScenarioError",
     "IdentificationError",
+    "TrajectoryError",
 ]
 
 
@@ -106,3 +107,7 @@ class ScenarioError(IlcError, ValueError):
 
 class IdentificationError(IlcError, ValueError):
     """Identification data is insufficient or degenerate (too few or collinear experiments)."""
+
+
+class TrajectoryError(IlcError, ValueError):
+    """A piecewise polynomial trajectory is malformed, or a flight does not fly it."""
