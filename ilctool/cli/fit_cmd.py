@@ -39,6 +39,11 @@ def se_note(fit: FourierFit) -> str:
         bw = f", bandwidth {lags} samples" if lags is not None else ""
         return (f"; one circle: Newey-West, autocorrelated residuals{bw}; "
                 "fit 2+ circles for a circle-to-circle spread")
+    if fit.se_method == "newey-west-prewhitened":
+        lags = fit.source.get("se_lags")
+        bw = f", bandwidth {lags} samples" if lags is not None else ""
+        return (f"; one pass: VAR(1)-prewhitened Newey-West, autocorrelated residuals{bw}; "
+                "fit 2+ passes for a pass-to-pass spread")
     if fit.se_method == "least-squares":
         return "; one circle: least squares, white residuals assumed (optimistic)"
     return ""

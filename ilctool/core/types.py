@@ -223,13 +223,16 @@ class FourierFit:
         Error frame: ``rotating`` (circle: u, v, w), ``inertial`` (x, y, z) or ``path``
         (along, cross, normal); ``None`` in files written before frames existed (rotating).
     phase : mapping or None
-        The phase definition: ``kind`` ``circle`` (angle about the centre) or ``periodic``
-        (``period_s``, ``t0_s``: theta = 2 pi (t - t0)/T, t in s since the log start).
+        The phase definition: ``kind`` ``circle`` (angle about the centre), ``periodic``
+        (``period_s``, ``t0_s``: theta = 2 pi (t - t0)/T, t in s since the log start) or
+        ``nominal`` (passes of an uploaded trajectory: theta = 2 pi (t - t_start)/(S T) per
+        pass; the trajectory's file and sha256, ``timescale`` S, ``passes``).
     order_choice : mapping or None
         With ``--order auto``: the order picked per output and why.
     se_method : str or None
         How the standard errors were computed (:data:`ilctool.core.fourier.SE_METHODS`:
-        ``"circle-spread"``, ``"newey-west"``, ``"least-squares"``); ``None``: not recorded.
+        ``"circle-spread"``, ``"newey-west"``, ``"newey-west-prewhitened"``,
+        ``"least-squares"``); ``None``: not recorded.
     """
 
     order: int

@@ -1,0 +1,355 @@
+r"""Fits of flights that fly an uploaded trajectory once: one pass, one iteration.
+
+A Crazyflie/Crazyswarm user uploads a piecewise polynomial trajectory
+(:mod:`ilctool.io.trajectory_csv`), starts it at a timescale ``S`` (often relative to where the
+vehicle is), flies it once and lands. Such a log does not repeat itself, so its period cannot
+be detected; it is the trajectory's ``S T``. Here the passes of the trajectory are found in the
+log's reference (:func:`~ilctool.core.passes.find_passes`), the phase is the trajectory's own
+time, :math:`\theta = 2\pi (t - t_s)/(S T)`, and the tracking error ``measured - reference``
+(inertial x, y, z, m) over the passes is fitted as the Fourier series every other fit uses
+(:func:`~ilctool.core.fourier.fit_series`): with one pass its standard errors come from the
+residuals, VAR(1)-prewhitened Newey-West (``se_method`` ``newey-west-prewhitened``: on one
+short record the plain Bartlett sum is optimistic), with several from the pass-to-pass spread
+(``circle-spread``, the passes counted as circles).
+
+The fit's ``phase`` record has ``kind`` ``nominal``: the trajectory file's name and sha256, its
+duration, the timescale, whether it was relative, the period ``S T`` and each pass (start,
+measured timescale and duration, offset, rms distance of the reference from the trajectory).
+
+>>> spec = load_trajectory("figure8.csv", timescale=2.0, relative=True)   # doctest: +SKIP
+>>> fit = fit_nominal_log("log182", spec, order=4, topic_map=preset("crazyflie"))  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ilctool.core.circles import Track, check_finite, check_gaps, check_stamps
+from ilctool.core.order import DEFAULT_CAP
+from ilctool.core.passes import PHASE_DEFINITION, PHASE_KIND, Pass, find_passes
+from ilctool.core.trajectory import PolynomialTrajectory
+from ilctool.core.types import FourierFit
+from ilctool.errors import (
+    FitError,
+    IlcError,
+    LogFormatError,
+    SegmentationError,
+    TrajectoryError,
+)
+from ilctool.io.topics import TopicMap
+
+__all__ = ["NominalTrajectory", "load_trajectory", "fit_nominal_tracks", "fit_nominal_log",
+           "fit_nominal_arrays", "nominal_passes", "OUTPUTS", "is_trajectory_file"]
+
+log = logging.getLogger(__name__)
+
+#: Outputs of a nominal fit (inertial error, m).
+OUTPUTS: tuple[str, str, str] = ("x", "y", "z")
+
+
+@dataclass(frozen=True, eq=False)
+class NominalTrajectory:
+    """The trajectory a flight flew and how it was started.
+
+    Attributes
+    ----------
+    trajectory : PolynomialTrajectory
+        With the timescale given (``S``).
+    relative : bool
+        Started relative to the vehicle's position (the offset is found per pass).
+    file : str
+        The trajectory file's name (messages, provenance).
+    sha256 : str
+        Its sha256 (hex), or ``""`` for a trajectory built in memory.
+    """
+
+    trajectory: PolynomialTrajectory
+    relative: bool = False
+    file: str = "trajectory"
+    sha256: str = ""
+
+    @property
+    def timescale(self) -> float:
+        return self.trajectory.timescale
+
+    @property
+    def period_s(self) -> float:
+        """``S T``: the time one pass takes, s."""
+        return self.trajectory.wall_duration
+
+    def record(self) -> dict[str, Any]:
+        """The trajectory part of a fit's phase record."""
+        return {"file": self.file, "sha256": self.sha256,
+                "duration_s": self.trajectory.duration, "pieces": self.trajectory.n_pieces}
+
+
+def is_trajectory_file(file: str | os.PathLike[str]) -> bool:
+    """Whether ``file`` looks like a piecewise polynomial trajectory CSV (its first line that is
+    not a comment has 33 cells and is not a setpoint-table header)."""
+    from ilctool.io.trajectory_csv import COLUMNS
+
+    try:
+        with open(file, encoding="utf-8", errors="replace") as fh:
+            for _ in range(100):
+                line = fh.readline(64 * 1024)
+                if not line:
+                    return False
+                line = line.strip()
+                if line and not line.startswith("#"):
+                    cells = [c for c in line.split(",")]
+                    if cells and cells[-1].strip() == "":
+                        cells.pop()
+                    return len(cells) == len(COLUMNS)
+    except OSError:
+        return False
+    return False
+
+
+def load_trajectory(file: str | os.PathLike[str], *, timescale: float = 1.0,
+                    relative: bool = False) -> NominalTrajectory:
+    """Read a trajectory CSV and the way it was flown.
+
+    Raises
+    ------
+    FileFormatError
+        An unreadable or malformed trajectory file (one line naming it).
+    TrajectoryError
+        A non-positive timescale.
+    """
+    from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv
+
+    p = Path(file)
+    traj = read_trajectory_csv(p)
+    try:
+        traj = traj.with_timescale(timescale)
+    except TrajectoryError as err:
+        raise TrajectoryError(f"--timescale: {err}".replace("trajectory: ", "")) from None
+    return NominalTrajectory(traj, bool(relative), p.name, file_sha256(p))
+
+
+def nominal_passes(reference: Track, spec: NominalTrajectory, *,
+                   window: tuple[float, float] | None = None) -> tuple[Pass, ...]:
+    """The passes of ``spec`` in ``reference`` (inside ``window``, s, when given).
+
+    Raises
+    ------
+    TrajectoryError, LogFormatError
+        No pass; bad stamps.
+    """
+    check_stamps(reference)
+    t, r = reference.t_s, reference.values[:, :3]
+    if window is not None:
+        inside = (t >= window[0]) & (t <= window[1])
+        t, r = t[inside], r[inside]
+    return find_passes(t, r, spec.trajectory, relative=spec.relative, name=reference.name)
+
+
+def phase_record(spec: NominalTrajectory, passes: tuple[Pass, ...]) -> dict[str, Any]:
+    """The fit's ``phase`` record (module docstring)."""
+    return {"kind": PHASE_KIND, "definition": PHASE_DEFINITION,
+            "trajectory": spec.record(), "timescale": spec.timescale,
+            "relative": spec.relative, "period_s": spec.period_s,
+            "t0_s": passes[0].t_start, "laps": len(passes),
+            "passes": [p.describe() for p in passes]}
+
+
+def fit_nominal_tracks(reference: Track, measured: Track, spec: NominalTrajectory, *,
+                       order: int | str = 1, window: tuple[float, float] | None = None,
+                       max_gap_s: float = 0.25, order_cap: int = DEFAULT_CAP,
+                       source: Mapping[str, Any] | None = None,
+                       frame: str | None = None) -> FourierFit:
+    """Find the passes and fit the error over them (module docstring).
+
+    Parameters
+    ----------
+    reference, measured : Track
+        The log's reference and measured positions (x, y, z, m), s on one clock.
+    spec : NominalTrajectory
+    order : int or "auto"
+        Harmonics of the pass's fundamental ``2 pi / (S T)``.
+    window : (float, float), optional
+        Look for passes inside ``(t0, t1)`` only, s.
+    max_gap_s : float
+        Longest gap between samples inside a pass, s.
+    order_cap : int
+        Highest order ``"auto"`` tests.
+    source : mapping, optional
+        Completed with the window, samples, passes.
+    frame : {"inertial"}, optional
+        The error frame; only ``inertial`` (x, y, z).
+
+    Raises
+    ------
+    TrajectoryError, LogFormatError, SegmentationError, FitError
+        One line (the caller prefixes the file name).
+    """
+    from ilctool.core.fourier import fit_series
+    from ilctool.core.frames import inertial_error
+    from ilctool.core.order import choose_order
+
+    if frame not in (None, "inertial"):
+        raise SegmentationError(f"a pass of a trajectory is fitted in the inertial frame (x, y, "
+                                f"z), not {frame!r}")
+    if order != "auto" and (isinstance(order, bool) or not isinstance(order, (int, np.integer))
+                            or order < 0):
+        raise FitError(f"order must be a non-negative integer or 'auto', got {order!r}")
+    passes = nominal_passes(reference, spec, window=window)
+    check_stamps(measured)
+    times, errors, groups = [], [], []
+    for k, ps in enumerate(passes):
+        t0, t1 = ps.t_start, ps.t_end
+        for tr in (reference, measured):
+            check_finite(tr, t0, t1, [0, 1, 2])
+            check_gaps(tr, t0, t1, max_gap_s)
+        t, e = inertial_error(measured, reference, t0, t1)
+        times.append(t)
+        errors.append(e)
+        groups.append(np.full(t.size, k, dtype=np.int64))
+    t = np.concatenate(times)
+    y = np.concatenate(errors)
+    lab = np.concatenate(groups)
+    theta = np.concatenate([ps.phase(tt) for ps, tt in zip(passes, times, strict=True)])
+    choice = None
+    if order == "auto":
+        choice = choose_order(theta, y, lab, OUTPUTS, cap=order_cap)
+        n = choice.order
+    else:
+        n = int(order)
+    # One pass: samples in time order, autocorrelated, a single short record -> prewhitened
+    # Newey-West (the plain Bartlett sum covers 87 % at 95 % on such records); several: spread.
+    coef = fit_series(theta, y, n, groups=lab, single_se="newey-west-prewhitened")
+    src: dict[str, Any] = {**(source or {}), "samples": int(t.size),
+                           "window_s": [passes[0].t_start, passes[-1].t_end],
+                           "path": {"period_s": spec.period_s, "t0_s": passes[0].t_start,
+                                    "laps": len(passes), "kind": PHASE_KIND}}
+    if coef.se_lags is not None:
+        src["se_lags"] = coef.se_lags
+    return FourierFit(order=n, omega=passes[0].omega, outputs=OUTPUTS, a0=coef.a0, a=coef.a,
+                      b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
+                      circles=tuple(range(len(passes))), rms=np.sqrt(np.mean(y**2, axis=0)),
+                      peak=np.max(np.abs(y), axis=0),
+                      peak_horizontal=float(np.max(np.hypot(y[:, 0], y[:, 1]))),
+                      source=src, se_method=coef.se_method, frame="inertial",
+                      phase=phase_record(spec, passes),
+                      order_choice=None if choice is None else choice.describe())
+
+
+def fit_nominal_log(path: str | os.PathLike[str], spec: NominalTrajectory, *,
+                    order: int | str = 1, window: tuple[float, float] | None = None,
+                    topic_map: TopicMap | None = None, stamp: str = "header",
+                    fmt: str | None = None, max_gap_s: float = 0.25,
+                    order_cap: int = DEFAULT_CAP, frame: str | None = None) -> FourierFit:
+    """Read a log's reference and measured positions and fit its passes of ``spec``.
+
+    Parameters as for :func:`fit_nominal_tracks`; ``topic_map``, ``stamp``, ``fmt`` as for
+    :func:`~ilctool.workflows.fit.fit_log`. ``source`` records the file, sha256, format,
+    preset, topics, stamp and the window (ns and s).
+
+    Raises
+    ------
+    LogFormatError, TopicError, TrajectoryError, SegmentationError, FitError
+        One line naming the file.
+    """
+    reference, measured, source, t0_ns = read_tracks(path, topic_map=topic_map, stamp=stamp,
+                                                     fmt=fmt)
+    name = Path(path).name
+    try:
+        fit = fit_nominal_tracks(reference, measured, spec, order=order, window=window,
+                                 max_gap_s=max_gap_s, order_cap=order_cap, source=source,
+                                 frame=frame)
+    except IlcError as err:
+        from ilctool.workflows.log_tracks import prefixed
+
+        raise prefixed(err, name) from None
+    w = fit.source["window_s"]
+    src = dict(fit.source)
+    src["window_ns"] = [int(t0_ns + round(w[0] * 1e9)), int(t0_ns + round(w[1] * 1e9))]
+    src["log_start_ns"] = t0_ns
+    from dataclasses import replace
+
+    return replace(fit, source=src)
+
+
+def read_tracks(path: str | os.PathLike[str], *, topic_map: TopicMap | None = None,
+                stamp: str = "header", fmt: str | None = None
+                ) -> tuple[Track, Track, dict[str, Any], int]:
+    """A log's reference and measured tracks (s since the log's start, one clock), its
+    ``source`` record and the log's start, ns.
+
+    Raises
+    ------
+    LogFormatError, TopicError
+        One line naming the file.
+    """
+    from ilctool.workflows.log_tracks import (
+        check_clock,
+        choose_topic_map,
+        first_record_ns,
+        log_sha256,
+        open_reader,
+        read_signal,
+        role_track,
+        stamp_clock_ns,
+    )
+
+    p = Path(path)
+    name = p.name
+    with open_reader(p, fmt, topic_map) as reader:
+        infos = reader.topics()
+        tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name)
+        t0_ns = first_record_ns(infos)
+        ref_sig = read_signal(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]
+                              stamp)
+        clock_ns = stamp_clock_ns(ref_sig, stamp)
+        reference = role_track(reader, tmap, ref_sig, "reference", t0_ns, clock_ns)
+        meas_sig = read_signal(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
+                               stamp)
+        check_clock(meas_sig, ref_sig, name, "measured")
+        measured = role_track(reader, tmap, meas_sig, "measured", t0_ns, clock_ns)
+        fmt_name = reader.format
+    source = {"file": name, "sha256": log_sha256(p), "format": fmt_name, "preset": tmap.name,
+              "topics": {k: v for k, v in topics.items() if v is not None and
+                         k in ("measured", "reference")},
+              "stamp": stamp, "iteration": None}
+    return reference, measured, source, t0_ns
+
+
+def fit_nominal_arrays(t_s: ArrayLike, measured_xyz: ArrayLike, reference_xyz: ArrayLike,
+                       spec: NominalTrajectory, *, reference_t_s: ArrayLike | None = None,
+                       order: int | str = 1, window: tuple[float, float] | None = None,
+                       max_gap_s: float = 0.25, order_cap: int = DEFAULT_CAP,
+                       name: str = "arrays") -> FourierFit:
+    """:func:`fit_nominal_tracks` of plain arrays (times in s, positions (n, 3) in m).
+
+    Raises
+    ------
+    LogFormatError, TrajectoryError, SegmentationError, FitError
+        One line starting with ``name``.
+    """
+    from ilctool.workflows.log_tracks import prefixed
+
+    try:
+        t = np.asarray(t_s, dtype=np.float64)
+        measured = Track(f"{name}: measured position", t,
+                         np.asarray(measured_xyz, dtype=np.float64))
+        reference = Track(f"{name}: reference position",
+                          t if reference_t_s is None else np.asarray(reference_t_s, np.float64),
+                          np.asarray(reference_xyz, dtype=np.float64))
+        for tr in (measured, reference):
+            if tr.values.ndim != 2 or tr.values.shape[1] != 3:
+                raise LogFormatError(f"{tr.name}: needs 3 columns (x, y, z)")
+        return fit_nominal_tracks(reference, measured, spec, order=order, window=window,
+                                  max_gap_s=max_gap_s, order_cap=order_cap,
+                                  source={"file": name})
+    except (LogFormatError, TrajectoryError, SegmentationError, FitError) as err:
+        if str(err).startswith(name):
+            raise
+        raise prefixed(err, name) from None
