@@ -18,7 +18,8 @@ trajectory ``p`` (no period detection):
    vehicle's start position minus the trajectory's start). Passes are the deepest minima below
    the tolerance, at least one pass apart.
 2. *Fine.* Around each minimum the start ``t_s`` and the timescale ``S'`` are refined by least
-   squares (Nelder-Mead) on the reference interpolated at ``t_s + S' tau``: the pass's
+   squares (Gauss-Newton) at the reference's own samples, ``r_i - p((t_i - t_s) / S') - o``
+   (a logging dropout is not bridged by interpolation): the pass's
    measured duration ``S' T`` checks the timescale given (a flight at another timescale is
    refused, not fitted).
 
@@ -134,30 +135,53 @@ def _coarse_cost(rg: np.ndarray, p: np.ndarray, offset: np.ndarray | None) -> np
     return np.maximum(np.asarray(cost) / m, 0.0)
 
 
-def _fine(t: np.ndarray, r: np.ndarray, traj: PolynomialTrajectory, tau: np.ndarray,
-          p: np.ndarray, t0: float, relative: bool) -> tuple[float, float, np.ndarray, float]:
-    """Refine start and timescale; returns ``(t_start, timescale, offset, rms)``."""
-    from scipy.optimize import minimize
+def _fine(t: np.ndarray, r: np.ndarray, traj: PolynomialTrajectory, t0: float,
+          relative: bool) -> tuple[float, float, np.ndarray, float]:
+    """Refine start and timescale; returns ``(t_start, timescale, offset, rms)``.
 
-    S = traj.timescale
+    Gauss-Newton on ``e_i = r_i - p((t_i - t_s) / S') - o`` at the reference's own samples
+    inside the coarse pass (no interpolation across a dropout), ``o`` fitted with ``relative``;
+    the trajectory holds its ends (derivative 0 there), so the cost is smooth in ``t_s``.
+    """
+    S, T = traj.timescale, traj.duration
+    inside = (t >= t0) & (t <= t0 + S * T)
+    ts_, rs = t[inside], r[inside]
+    shape = traj.with_offset(np.zeros(3)).with_timescale(1.0)
+    n = ts_.size
     fixed = None if relative else np.asarray(traj.offset)
 
-    def residual(x: np.ndarray) -> tuple[float, np.ndarray]:
-        ts = t0 + x[0] * 1e-2
-        scale = S * (1.0 + x[1] * 1e-3)
-        tt = ts + scale * tau
-        ri = np.column_stack([np.interp(tt, t, r[:, c]) for c in range(3)])
-        d = ri - p
+    def residual(start: float, scale: float) -> tuple[np.ndarray, np.ndarray]:
+        tau = (ts_ - start) / scale
+        d = rs - shape.position(tau)
         o = d.mean(axis=0) if fixed is None else fixed
-        return float(np.mean(np.sum((d - o) ** 2, axis=1))), o
+        return d - o, tau
 
-    # parameters in units of 10 ms and 0.1 % of the timescale: both of order one near the optimum
-    res = minimize(lambda x: residual(x)[0], np.zeros(2), method="Nelder-Mead",
-                   options={"xatol": 1e-4, "fatol": 1e-12, "maxiter": 2000,
-                            "initial_simplex": [[0.0, 0.0], [0.5, 0.0], [0.0, 0.5]]})
-    cost, offset = residual(res.x)
-    return t0 + float(res.x[0]) * 1e-2, S * (1.0 + float(res.x[1]) * 1e-3), offset, \
-        math.sqrt(max(cost, 0.0))
+    start, scale = t0, S
+    e, tau = residual(start, scale)
+    cost = float(np.mean(np.sum(e**2, axis=1)))
+    for _ in range(50):
+        v = shape.velocity(tau)  # dp/dtau (0 where the trajectory holds its ends)
+        J = np.empty((n, 3, 2 + (3 if fixed is None else 0)))
+        J[:, :, 0] = v / scale  # de/dt_s
+        J[:, :, 1] = v * (tau / scale)[:, None]  # de/dS'
+        if fixed is None:
+            J[:, :, 2:] = -np.eye(3)
+        step, *_ = np.linalg.lstsq(J.reshape(3 * n, -1), -e.reshape(-1), rcond=None)
+        for _ in range(30):  # halve a step that does not lower the cost
+            cand_start, cand_scale = start + float(step[0]), scale + float(step[1])
+            if cand_scale > 0.0:
+                e_new, tau_new = residual(cand_start, cand_scale)
+                new = float(np.mean(np.sum(e_new**2, axis=1)))
+                if new <= cost:
+                    break
+            step = step / 2.0
+        else:
+            break
+        start, scale, e, tau, cost = cand_start, cand_scale, e_new, tau_new, new
+        if abs(step[0]) < 1e-7 and abs(step[1]) < 1e-9 * S:
+            break
+    offset = (rs - shape.position(tau)).mean(axis=0) if fixed is None else fixed
+    return start, scale, offset, math.sqrt(max(cost, 0.0))
 
 
 def find_passes(
@@ -252,8 +276,7 @@ def find_passes(
             f"and the trajectory file)")
     passes = []
     for lag in sorted(starts):
-        t_start, scale, offset, fine_rms = _fine(t, r, trajectory, tau, p, float(tg[lag]),
-                                                 relative)
+        t_start, scale, offset, fine_rms = _fine(t, r, trajectory, float(tg[lag]), relative)
         if abs(scale / S - 1.0) > timescale_rtol:
             raise TrajectoryError(
                 f"{name}: the pass at {t_start:.2f} s is flown at timescale {scale:.4g}, not "
