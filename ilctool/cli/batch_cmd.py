@@ -11,12 +11,15 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from ilctool.cli.options import (
+    InputPath,
     fit_log_options,
     fit_options,
     log_source_options,
+    nominal_trajectory,
     parse_outputs,
     progress_enabled,
     topic_map_from_options,
+    trajectory_options,
 )
 
 if TYPE_CHECKING:
@@ -140,11 +143,20 @@ Examples:
 @fit_options
 @click.option("--outputs", default="u,v,w", show_default=True,
               help="Errors to fit, from u,v,w,p,q.")
+@click.option("--nominal", "nominal_file", type=InputPath("file", dir_okay=False), default=None,
+              help="Every log flew this trajectory CSV (Duration,x^0..x^7,...) once: fit its "
+                   "passes (with --timescale, --relative), as ilctool fit --nominal.")
+@trajectory_options
 def fit_command(patterns: tuple[str, ...], out_dir: str, vehicles: str, workers: int | None,
-                scheduler: str | None, force: bool, outputs: str, **fit_opts: Any) -> None:
+                scheduler: str | None, force: bool, outputs: str, nominal_file: str | None,
+                timescale: float, relative: bool, **fit_opts: Any) -> None:
     """Fit every log matched by GLOB... as ``ilctool fit`` does: NAME.fit.json each."""
+    trajectory = nominal_trajectory(nominal_file, timescale, relative)
+    if nominal_file is not None and trajectory is None:
+        raise click.UsageError("--nominal of batch fit is a trajectory CSV "
+                               "(Duration,x^0..x^7,y^0..,z^0..,yaw^0..)")
     _run("fit", patterns, out_dir, workers, scheduler, vehicles, outputs=parse_outputs(outputs),
-         force=force, **fit_log_options(**fit_opts))
+         force=force, nominal=trajectory, **fit_log_options(**fit_opts))
 
 
 @command.command("update", epilog="""\b

@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import time
 from pathlib import Path
+from typing import Any
 
 import click
 import numpy as np
@@ -14,9 +15,11 @@ from ilctool.cli.options import (
     fit_log_options,
     fit_options,
     force_option,
+    nominal_trajectory,
     output_option,
     parse_outputs,
     settle_time_option,
+    trajectory_options,
 )
 from ilctool.core.types import FourierFit
 
@@ -115,17 +118,20 @@ Examples:
               show_default=True, help="Highest order --order auto tests.")
 @click.option("--nominal", "nominal_file", type=click.Path(exists=True, dir_okay=False),
               default=None,
-              help="--path periodic: phase aligned to the path this corrections file (its "
-                   "nominal path shaped by its offsets) or setpoint table (.csv) describes; "
-                   "default: the phase starts at the first complete lap.")
+              help="A trajectory CSV (Duration,x^0..x^7,..., Crazyswarm's figure8.csv): "
+                   "fit its passes, flown once each (with --timescale, --relative); or, with "
+                   "--path periodic, align the phase to the path this corrections file (its "
+                   "nominal path shaped by its offsets) or setpoint table (.csv) describes "
+                   "(default: the phase starts at the first complete lap).")
+@trajectory_options
 @settle_time_option
 @force_option
 def command(log_path: str, output: str, order: int | str, circles: int | str, settle: int,
             window: str | None, iteration: int | None, preset_name: str | None,
             topics_file: str | None, outputs: str, path_kind: str, frame: str | None,
             order_cap: int, max_gap: float, stamp: str, fmt: str | None,
-            pendulum_length: float | None, nominal_file: str | None,
-            settle_time: float | None, force: bool) -> None:
+            pendulum_length: float | None, nominal_file: str | None, timescale: float,
+            relative: bool, settle_time: float | None, force: bool) -> None:
     """Fit the repeated tracking error of LOG as a Fourier series in the path's phase.
 
     Finds the circle of the reference (or, with --path periodic, any closed periodic path:
@@ -134,8 +140,11 @@ def command(log_path: str, output: str, order: int | str, circles: int | str, se
     and averages the fit over the last --circles complete laps of the iteration. Writes the
     fit file (with the frame, the phase definition and, for --order auto, the order chosen
     and why) and prints the harmonic norms (paper Fig. 4) and the peak error.
+
+    With --nominal TRAJ.csv (an uploaded trajectory flown once per flight) the passes of the
+    trajectory at --timescale are found in the reference, the phase is the trajectory's own
+    time and every pass found (inside --window) is fitted, inertial x, y, z.
     """
-    from ilctool.io.files import write_fit
     from ilctool.io.outputs import check_outputs
     from ilctool.workflows.fit import fit_log
     from ilctool.workflows.fit_periodic import load_nominal
@@ -143,6 +152,13 @@ def command(log_path: str, output: str, order: int | str, circles: int | str, se
     out = Path(output)
     check_outputs([out], inputs=[log_path, topics_file, nominal_file], force=force)
     t_start = time.perf_counter()
+    trajectory = nominal_trajectory(nominal_file, timescale, relative)
+    if trajectory is not None:
+        fit = _fit_passes(log_path, trajectory, order=order, window=window,
+                          preset_name=preset_name, topics_file=topics_file, max_gap=max_gap,
+                          stamp=stamp, fmt=fmt, frame=frame, order_cap=order_cap)
+        _report(out, fit, time.perf_counter() - t_start, force)
+        return
     nominal = None if nominal_file is None else load_nominal(nominal_file)
     fit = fit_log(log_path, outputs=parse_outputs(outputs), path_kind=path_kind, frame=frame,
                   order_cap=order_cap, nominal=nominal,
@@ -151,7 +167,26 @@ def command(log_path: str, output: str, order: int | str, circles: int | str, se
                                     iteration=iteration, preset_name=preset_name,
                                     topics_file=topics_file, max_gap=max_gap, stamp=stamp,
                                     fmt=fmt, pendulum_length=pendulum_length))
-    elapsed = time.perf_counter() - t_start
+    _report(out, fit, time.perf_counter() - t_start, force)
+
+
+def _fit_passes(log_path: str, trajectory: Any, *, order: int | str, window: str | None,
+                preset_name: str | None, topics_file: str | None, max_gap: float, stamp: str,
+                fmt: str | None, frame: str | None, order_cap: int) -> FourierFit:
+    """The fit of the passes of an uploaded trajectory (``--nominal TRAJ.csv``)."""
+    from ilctool.workflows.fit_nominal import fit_nominal_log
+
+    opts = fit_log_options(order=order, circles=None, settle=None, window=window,
+                           iteration=None, preset_name=preset_name, topics_file=topics_file,
+                           max_gap=max_gap, stamp=stamp, fmt=fmt, pendulum_length=None)
+    return fit_nominal_log(log_path, trajectory, order=order, window=opts["window"],
+                           topic_map=opts["topic_map"], stamp=stamp, fmt=fmt,
+                           max_gap_s=max_gap, order_cap=order_cap, frame=frame)
+
+
+def _report(out: Path, fit: FourierFit, elapsed: float, force: bool) -> None:
+    from ilctool.io.files import write_fit
+
     write_fit(out, fit, force=force)
     click.echo(fit_header(fit))
     if fit.order_choice is not None:
@@ -165,6 +200,19 @@ def fit_header(fit: FourierFit) -> str:
     src = fit.source
     nan = float("nan")
     window = src.get("window_s", [0, 0])
+    phase = fit.phase or {}
+    if phase.get("kind") == "nominal":
+        traj = phase.get("trajectory", {})
+        passes = phase.get("passes", [])
+        found = "; ".join(f"{p['t_start_s']:.3f}..{p['t_end_s']:.3f} s (measured "
+                          f"{p['measured_duration_s']:.4f} s, {p['rms_m'] * 1e3:.1f} mm rms)"
+                          for p in passes)
+        return (f"{src.get('file')}: {len(passes)} pass(es) of {traj.get('file')} "
+                f"({traj.get('duration_s', nan):.4f} s x timescale {phase.get('timescale')} = "
+                f"{phase.get('period_s', nan):.4f} s"
+                + (", relative" if phase.get("relative") else "")
+                + f", omega {fit.omega:+.4f} rad/s): {found}; frame {fit.frame}, "
+                f"{src.get('samples')} samples")
     tail = (f"iteration {src.get('iteration')}, circles {list(fit.circles)} "
             f"({window[0]:.2f}..{window[1]:.2f} s, {src.get('samples')} samples)")
     if "path" in src:

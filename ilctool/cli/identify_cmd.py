@@ -19,9 +19,11 @@ from ilctool.cli.options import (
     lap_default_text,
     output_option,
     parse_outputs,
+    parse_timescales,
     progress_enabled,
     settle_time_option,
     topic_map_from_options,
+    trajectory_options,
 )
 from ilctool.core.convergence import iterations_to_reduce
 from ilctool.core.estimation import JacobianEstimate
@@ -192,6 +194,10 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
 @click.option("--pool", type=click.Choice(["horizontal", "each"]), default="horizontal",
               show_default=True,
               help="reference: one parametric fit for x and y together, or one per axis.")
+@click.option("--nominal", "nominal_file", type=InputPath("file", dir_okay=False), default=None,
+              help="reference: every LOG flew this trajectory CSV (Duration,x^0..x^7,...) "
+                   "once; its pass is the lap (with --timescale, --relative).")
+@trajectory_options(per_log=True)
 @force_option
 @click.pass_context
 def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str, order: int,
@@ -203,7 +209,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
             preset_name: str | None, topics_file: str | None, fly_dir: str | None,
             about_path: str | None, scenario: str, design: str, amplitudes: tuple[str, ...],
             seed: int, fmt: str, frame: str, window: str | None, settle_time: float | None,
-            harmonics: int, pool: str, force: bool) -> None:
+            harmonics: int, pool: str, nominal_file: str | None, timescale: str,
+            relative: bool, force: bool) -> None:
     """Identify the closed loop's harmonic response J_k from flight logs and write a model
     file that ilctool update uses.
 
@@ -238,7 +245,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     check_gamma(gamma)
     check_outputs([output], force=force, inputs=[
         *(part for item in logs for part in item.split("=")), *corrections_paths, prior_path,
-        reference_path, topics_file, fly_dir, about_path])
+        reference_path, topics_file, fly_dir, about_path, nominal_file])
     if circles == "all" and method != "reference":
         raise click.BadParameter("'all' is for --method reference; give a number of circles",
                                  param_hint="--circles")
@@ -247,8 +254,11 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
                             settle_time=settle_time, preset_name=preset_name,
                             topics_file=topics_file, frame=frame,
                             harmonics=harmonics, pool=pool, reference_path=reference_path,
-                            force=force)
+                            force=force, nominal_file=nominal_file, timescale=timescale,
+                            relative=relative)
         return
+    if nominal_file is not None:
+        raise click.UsageError("--nominal is for --method reference")
     show = progress_enabled(ctx)
 
     def say(text: str) -> None:
@@ -370,7 +380,8 @@ def _identify_reference(logs: Sequence[str], output: str, *, circles: int | str 
                         preset_name: str | None,
                         topics_file: str | None,
                         frame: str, harmonics: int, pool: str, reference_path: str | None,
-                        force: bool) -> None:
+                        force: bool, nominal_file: str | None = None, timescale: str = "1",
+                        relative: bool = False) -> None:
     """``identify --method reference``: a setpoint-offset model from ordinary flights."""
     from ilctool.cli.options import stack_read_options
     from ilctool.core.nominal import AXES
@@ -383,7 +394,12 @@ def _identify_reference(logs: Sequence[str], output: str, *, circles: int | str 
     read = stack_read_options(circles=circles, settle=settle, window=window,
                               preset_name=preset_name, topics_file=topics_file,
                               settle_time=settle_time)
-    flights = [read_flight(log, **read) for log in logs]
+    if nominal_file is not None:
+        flights = _pass_flights(logs, nominal_file, timescale, relative, read)
+    else:
+        if parse_timescales(timescale, 1) != [1.0] or relative:
+            raise click.UsageError("--timescale and --relative need --nominal TRAJ.csv")
+        flights = [read_flight(log, **read) for log in logs]
     model, points, fits = identify_reference(flights, harmonics=harmonics, frame=frame,
                                              pool=pool)
     click.echo(f"{'axis':>4}  {'k':>2}  {'omega':>7}  {'|G|':>7}  {'phase':>8}  {'SE':>7}  "
@@ -417,3 +433,21 @@ def _identify_reference(logs: Sequence[str], output: str, *, circles: int | str 
     write_model(output, model, force=force)
     click.echo(f"wrote {output} (setpoint offsets x, y, z, {frame} frame, method reference, "
                f"{harmonics} harmonics at omega {model.omega:.4f} rad/s, {len(flights)} logs)")
+
+
+def _pass_flights(logs: Sequence[str], nominal_file: str, timescale: str, relative: bool,
+                  read: dict[str, Any]) -> list[Any]:
+    """Each log's pass of the trajectory ``nominal_file`` as a one-lap flight."""
+    from ilctool.workflows.fit_nominal import is_trajectory_file, load_trajectory
+    from ilctool.workflows.nominal_flight import read_pass_flight
+
+    if not is_trajectory_file(nominal_file):
+        raise click.UsageError("--nominal of identify is a trajectory CSV "
+                               "(Duration,x^0..x^7,y^0..,z^0..,yaw^0..)")
+    flights = []
+    for log, scale in zip(logs, parse_timescales(timescale, len(logs)), strict=True):
+        spec = load_trajectory(nominal_file, timescale=scale, relative=relative)
+        flights.append(read_pass_flight(log, spec, topic_map=read["topic_map"],
+                                        stamp=read["stamp"], fmt=read["fmt"],
+                                        window=read["window"]))
+    return flights

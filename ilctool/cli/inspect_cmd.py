@@ -8,7 +8,13 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ilctool.cli.options import InputPath, log_source_options, topic_map_from_options
+from ilctool.cli.options import (
+    InputPath,
+    log_source_options,
+    nominal_trajectory,
+    topic_map_from_options,
+    trajectory_options,
+)
 
 __all__ = ["command", "format_description"]
 
@@ -166,8 +172,13 @@ Examples:
               help="Also describe the periodic path (period, on-path interval, laps, what "
                    "was excluded, or why it is not periodic): periodic, or auto when the "
                    "reference is not a circle.")
+@click.option("--nominal", "nominal_file", type=InputPath("file", dir_okay=False), default=None,
+              help="A trajectory CSV (Duration,x^0..x^7,...) flown once per flight: also show "
+                   "its passes in the reference (start, measured duration, offset).")
+@trajectory_options
 def command(log_path: str, preset_name: str | None, topics_file: str | None, stamp: str,
-            fmt: str | None, as_json: bool, path_kind: str) -> None:
+            fmt: str | None, as_json: bool, path_kind: str, nominal_file: str | None,
+            timescale: float, relative: bool) -> None:
     """Describe LOG: format, duration, topics (types, counts, rates), the detected circle
     (centre, radius, Omega, complete circles) and the learning iterations it holds.
 
@@ -182,8 +193,22 @@ def command(log_path: str, preset_name: str | None, topics_file: str | None, sta
         raise SegmentationError(f"{Path(log_path).name}: path must be one of "
                                 f"{', '.join(PATHS)}, got {path_kind!r}")
     tmap = topic_map_from_options(preset_name, topics_file)
+    trajectory = nominal_trajectory(nominal_file, timescale, relative)
+    if nominal_file is not None and trajectory is None:
+        raise SegmentationError(f"{Path(nominal_file).name}: --nominal of inspect is a "
+                                "trajectory CSV (Duration,x^0..x^7,y^0..,z^0..,yaw^0..)")
     desc = describe_log(log_path, tmap, fmt=fmt, stamp=stamp, path_kind=path_kind)
+    passes = None
+    if trajectory is not None:
+        from ilctool.workflows.fit_nominal import describe_passes, passes_text
+
+        passes = describe_passes(log_path, trajectory, topic_map=tmap, stamp=stamp, fmt=fmt)
     if as_json:
-        click.echo(json.dumps(desc.to_dict(), indent=2, sort_keys=True))
+        doc = desc.to_dict()
+        if passes is not None:
+            doc["nominal"] = passes
+        click.echo(json.dumps(doc, indent=2, sort_keys=True))
     else:
         click.echo(format_description(desc))
+        if passes is not None:
+            click.echo("\n".join(passes_text(passes)))

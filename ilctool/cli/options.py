@@ -392,3 +392,68 @@ def resolve_law(gamma: float | str, law: str | None) -> tuple[str, float]:
                                    "--law fixed")
         return "kalman", 1.0
     return law or "fixed", float(gamma)
+
+
+# -------------------------------------------------- flights of an uploaded trajectory (once)
+def trajectory_options(func=None, *, per_log: bool = False):  # noqa: ANN001, ANN201
+    """``--timescale`` and ``--relative``: how the trajectory of ``--nominal TRAJ.csv`` (a
+    piecewise polynomial CSV, Crazyswarm's ``figure8.csv`` layout) was flown. ``per_log``:
+    ``--timescale`` may list one value per LOG (``2,2,1``; commands that read several logs)."""
+    if func is None:
+        return lambda f: trajectory_options(f, per_log=per_log)
+    decorators = [
+        click.option("--timescale", type=str if per_log else float,
+                     default="1" if per_log else 1.0, show_default=True,
+                     help="With --nominal TRAJ.csv: the trajectory was started at this "
+                          "timescale (Crazyswarm's startTrajectory(timescale=S): its time t is "
+                          "flown at wall time S*t)"
+                          + ("; one for every LOG or a comma-separated list, one per LOG."
+                             if per_log else ".")),
+        click.option("--relative", is_flag=True,
+                     help="With --nominal TRAJ.csv: the trajectory was started relative to the "
+                          "vehicle's position (the offset is found in each pass)."),
+    ]
+    for decorator in reversed(decorators):
+        func = decorator(func)
+    return func
+
+
+def nominal_trajectory(nominal_file: str | None, timescale: float, relative: bool) -> Any:
+    """The :class:`~ilctool.workflows.fit_nominal.NominalTrajectory` of ``--nominal`` when it
+    is a trajectory CSV, else ``None`` (a corrections file or a setpoint table: the periodic
+    path's nominal).
+
+    Raises
+    ------
+    SegmentationError
+        ``--timescale`` or ``--relative`` without a trajectory file.
+    """
+    from ilctool.workflows.fit_nominal import is_trajectory_file, load_trajectory
+
+    if nominal_file is not None and is_trajectory_file(nominal_file):
+        return load_trajectory(nominal_file, timescale=timescale, relative=relative)
+    if timescale != 1.0 or relative:
+        raise SegmentationError("--timescale and --relative say how a trajectory was flown: "
+                                "give it with --nominal TRAJ.csv (Duration,x^0..x^7,...)")
+    return None
+
+
+def parse_timescales(text: str, count: int) -> list[float]:
+    """``--timescale`` of a command that reads ``count`` logs: one value for all, or one per
+    log (``"2,2,1"``).
+
+    Raises
+    ------
+    SegmentationError
+        Not numbers, or a list of another length.
+    """
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise SegmentationError(f"--timescale must be a number or a comma-separated list of "
+                                f"numbers, got {text!r}") from None
+    if len(values) == 1:
+        return values * count
+    if len(values) != count:
+        raise SegmentationError(f"--timescale lists {len(values)} values for {count} logs")
+    return values

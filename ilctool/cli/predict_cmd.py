@@ -12,8 +12,10 @@ from ilctool.cli.options import (
     CircleCount,
     frame_option,
     lap_default_text,
+    nominal_trajectory,
     settle_time_option,
     stack_read_options,
+    trajectory_options,
 )
 
 __all__ = ["command"]
@@ -39,8 +41,14 @@ __all__ = ["command"]
               show_default=True, help="LOG: sample time.")
 @settle_time_option
 @frame_option
+@click.option("--nominal", "nominal_file", type=click.Path(exists=True, dir_okay=False),
+              default=None,
+              help="LOG flew this trajectory CSV (Duration,x^0..x^7,...) once: its pass is the "
+                   "lap (with --timescale, --relative). A trajectory CSV as LOG_OR_PATH is the "
+                   "path itself, at --timescale.")
+@trajectory_options
 def command(target: str, model_path: str, speed: float | None, frame: str,
-            **read: Any) -> None:
+            nominal_file: str | None, timescale: float, relative: bool, **read: Any) -> None:
     """Predict position minus setpoint, (G(j k w) - 1) R_k per harmonic, for a path: a log
     of it (its reference; the measured error is printed beside), a setpoint table (.csv) or
     a named path. RMS per axis, inertial (x, y, z) and path frame (along-track, cross-track
@@ -52,6 +60,9 @@ def command(target: str, model_path: str, speed: float | None, frame: str,
       ilctool predict --model model.json flight_slow.csv --preset nanobench
       ilctool predict --model model.json figure8 --speed 1.5
       ilctool predict --model model.json path1.csv
+      ilctool predict --model model.json figure8.csv --timescale 2
+      ilctool predict --model model.json log201 --preset crazyflie --nominal figure8.csv \\
+          --timescale 2 --relative
     """
     import numpy as np
 
@@ -65,8 +76,30 @@ def command(target: str, model_path: str, speed: float | None, frame: str,
 
         raise MismatchError(f"{Path(model_path).name}: not a setpoint-offset model (inputs "
                             f"{', '.join(model.inputs)})")
-    path, flight = load_path(target, speed_m_s=speed, read_options=stack_read_options(
-        **read, builtin=PREDICT_LAPS))
+    from ilctool.workflows.fit_nominal import is_trajectory_file
+
+    options = stack_read_options(**read, builtin=PREDICT_LAPS)
+    if nominal_file is None and is_trajectory_file(target):
+        from ilctool.core.nominal import NominalPath
+        from ilctool.workflows.update_nominal import nominal_record
+
+        spec = nominal_trajectory(target, timescale, relative)
+        path, flight = NominalPath.from_dict(nominal_record(spec)), None
+    elif nominal_file is not None:
+        from ilctool.workflows.nominal_flight import read_pass_flight
+        from ilctool.workflows.stack import nominal_of
+
+        spec = nominal_trajectory(nominal_file, timescale, relative)
+        if spec is None:
+            raise click.UsageError("--nominal of predict is a trajectory CSV "
+                                   "(Duration,x^0..x^7,y^0..,z^0..,yaw^0..)")
+        flight = read_pass_flight(target, spec, topic_map=options["topic_map"],
+                                  stamp=options["stamp"], fmt=options["fmt"],
+                                  window=options["window"])
+        path = nominal_of(flight)
+    else:
+        nominal_trajectory(None, timescale, relative)  # refuses --timescale without a file
+        path, flight = load_path(target, speed_m_s=speed, read_options=options)
     pred = predict(model, path, flight)  # type: ignore[arg-type]
     rms = lambda x: np.sqrt(np.mean(np.asarray(x) ** 2, axis=0))  # noqa: E731
     click.echo(f"path: period {path.period_s:.4g} s, {path.order} harmonics; frame {frame}")

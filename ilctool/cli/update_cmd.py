@@ -15,9 +15,11 @@ from ilctool.cli.options import (
     frame_option,
     law_options,
     name_values,
+    nominal_trajectory,
     output_option,
     resolve_law,
     settle_time_option,
+    trajectory_options,
 )
 from ilctool.core.learning import DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
 from ilctool.core.regularized import DEFAULT_LAMBDA
@@ -87,6 +89,11 @@ def format_update_table(result: UpdateResult) -> str:
 @fit_options
 @frame_option
 @settle_time_option
+@click.option("--nominal", "nominal_file", type=InputPath("file", dir_okay=False), default=None,
+              help="Setpoint-offset model: LOG flew this trajectory CSV (Duration,x^0..x^7,...) "
+                   "once, or the shaped one --previous exported; the error is measured "
+                   "against it over its pass (with --timescale, --relative).")
+@trajectory_options
 @output_option("Corrections file to write.")
 @force_option
 def command(log_path: str | None, fit_path: str | None, model_path: str,
@@ -97,7 +104,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
             trust_region: float | None, weights: tuple[str, ...], limits: tuple[str, ...],
             exports: tuple[str, ...], reference_path: str | None, save_fit: str | None,
             output: str, force: bool, force_iteration: bool, frame: str,
-            settle_time: float, **fit_opts: Any) -> None:
+            settle_time: float, nominal_file: str | None, timescale: float, relative: bool,
+            **fit_opts: Any) -> None:
     """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
     the regularised, constrained cvxpy law; with --gamma auto, on the Kalman estimate of the
     repeatable error instead of the measured e_k (the filter state travels in the corrections
@@ -116,6 +124,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
           --method cvxpy --bound a=2 --bound mu_dot=0.5 --export ros2-params -o corr2.json
       ilctool update --fit fit3.json --model model.json --previous corr3.json \\
           --gamma auto --on-divergence rollback -o corr4.json
+      ilctool update log201 --preset crazyflie --nominal figure8.csv --timescale 2 \\
+          --relative --model model.json --previous corr1.json -o corr2.json
     """
     if (log_path is None) == (fit_path is None):
         raise click.UsageError("give either LOG or --fit FIT")
@@ -126,11 +136,16 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     law, gamma = resolve_law(gamma, law)
     check_outputs([output, save_fit, *(export_path(kind, output) for kind in exports)],
                   force=force, inputs=[log_path, fit_path, model_path, previous_path,
-                                       reference_path, fit_opts.get("topics_file")])
+                                       reference_path, fit_opts.get("topics_file"),
+                                       nominal_file])
     model = read_model(model_path)
     from ilctool.workflows.stack_model import is_setpoint_model
 
     setpoints = is_setpoint_model(model)
+    trajectory = nominal_trajectory(nominal_file, timescale, relative)
+    if nominal_file is not None and (trajectory is None or not setpoints):
+        raise click.UsageError("--nominal is a trajectory CSV flown once, learned with a "
+                               "setpoint-offset model (identify --method reference)")
     if settle_time and not setpoints:
         raise click.UsageError("--settle-time is for setpoint-offset models (identify --method "
                                "reference); the rig's fit skips --settle circles")
@@ -166,7 +181,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         _update_setpoints(log_path, model_path, model, previous_path, gamma, method, options,
                           name_values(limits, "--limit", model.inputs), save_fit, frame,
                           exports, output, force,
-                          {**fit_opts, "settle_time": settle_time}, monitored)
+                          {**fit_opts, "settle_time": settle_time}, monitored, trajectory)
         return
     done = update_files(output, model_path=model_path, model=model, fit_path=fit_path,
                         log_path=log_path, fit_options=fit_kwargs, previous_path=previous_path,
@@ -210,7 +225,8 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
                       previous_path: str | None, gamma: float, method: str,
                       options: dict[str, Any], limits: dict[str, float], save_fit: str | None,
                       frame: str, exports: tuple[str, ...], output: str, force: bool,
-                      fit_opts: dict[str, Any], monitored: dict[str, Any]) -> None:
+                      fit_opts: dict[str, Any], monitored: dict[str, Any],
+                      trajectory: Any = None) -> None:
     """``ilctool update LOG`` with a setpoint-offset model (:mod:`ilctool.workflows.stack`)."""
     from ilctool.cli.options import stack_read_options
     from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M, update_setpoints
@@ -230,11 +246,16 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
         order=auto_order(model) if fit_opts["order"] == "auto" else int(fit_opts["order"]),
         frame=frame, read_options=read,
         gamma=gamma, method=method, options=options, limits=limits, save_fit=save_fit,
-        force=force, **monitored)
+        force=force, trajectory=trajectory, max_gap_s=fit_opts["max_gap"], **monitored)
     per_axis = np.asarray(fit.rms)
     rms = float(np.sqrt(np.sum(per_axis ** 2)))
+    over = f"laps {list(fit.circles)}"
+    if (fit.phase or {}).get("kind") == "nominal":
+        p = fit.phase["passes"][0]  # type: ignore[index]
+        over = (f"the pass {p['t_start_s']:.3f}..{p['t_end_s']:.3f} s (measured "
+                f"{p['measured_duration_s']:.4f} s)")
     click.echo(f"error against the nominal path: rms {rms:.4g} m (x {per_axis[0]:.3g}, "
-               f"y {per_axis[1]:.3g}, z {per_axis[2]:.3g}) over laps {list(fit.circles)}")
+               f"y {per_axis[1]:.3g}, z {per_axis[2]:.3g}) over {over}")
     if outcome.result is not None:
         click.echo(format_update_table(outcome.result))
     _echo_monitor(outcome)

@@ -60,6 +60,9 @@ class BatchSettings:
     check_iteration : bool
         ``update``: refuse a log whose iteration is not the one its previous corrections were
         flown in (as ``ilctool update``; False: ``--force-iteration``).
+    nominal : NominalTrajectory, optional
+        ``fit``: every log flew this uploaded trajectory once; fit its passes
+        (:func:`ilctool.workflows.fit_nominal.fit_nominal_log`) instead of circles or laps.
     """
 
     kind: str = "fit"
@@ -84,6 +87,7 @@ class BatchSettings:
     method: str = "pinv"
     force: bool = False
     check_iteration: bool = True
+    nominal: Any = None
 
     def __post_init__(self) -> None:
         if self.kind not in BATCH_KINDS:
@@ -91,6 +95,8 @@ class BatchSettings:
                              f"got {self.kind!r}")
         if self.kind == "update" and self.model is None:
             raise ValueError("a batch update needs a model")
+        if self.nominal is not None and self.kind != "fit":
+            raise ValueError("a trajectory flown once (--nominal) is for batch fit")
         if isinstance(self.vehicles, str) and self.vehicles != "auto":
             raise ValueError(f"vehicles must be 'auto', a tuple of names or None, "
                              f"got {self.vehicles!r}")
@@ -206,6 +212,15 @@ def _fit_current(doc: Mapping[str, Any] | None, sha: str, s: BatchSettings,
     if doc is None or doc.get("format") != "ilctool.fit/1":
         return False
     src = doc.get("source") or {}
+    if s.nominal is not None:
+        phase = doc.get("phase") or {}
+        traj = phase.get("trajectory") or {}
+        return bool(src.get("sha256") == sha and doc.get("order") == s.order
+                    and src.get("stamp") == s.stamp and phase.get("kind") == "nominal"
+                    and traj.get("sha256") == s.nominal.sha256
+                    and phase.get("timescale") == s.nominal.timescale
+                    and phase.get("relative") == s.nominal.relative
+                    and (tmap is None or src.get("preset") == tmap.name))
     try:
         return bool(
             src.get("sha256") == sha and doc.get("order") == s.order
@@ -296,7 +311,14 @@ def _do_fit(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
             raise _stale(target)
         assert doc is not None
         return {**row, **_norms(doc), "status": "skipped", "topic": _topic_label(job.tmap, doc)}
-    fit = fit_log(job.log, outputs=s.outputs, **_fit_kwargs(s, job.tmap))
+    if s.nominal is not None:
+        from ilctool.workflows.fit_nominal import fit_nominal_log
+
+        fit = fit_nominal_log(job.log, s.nominal, order=s.order, window=s.window,
+                              topic_map=job.tmap, stamp=s.stamp, fmt=s.fmt,
+                              max_gap_s=s.max_gap_s)
+    else:
+        fit = fit_log(job.log, outputs=s.outputs, **_fit_kwargs(s, job.tmap))
     job.hash.known(fit.source.get("sha256"))
     write_fit(target, fit, force=True)
     doc = fit_to_dict(fit)

@@ -353,3 +353,45 @@ def fit_nominal_arrays(t_s: ArrayLike, measured_xyz: ArrayLike, reference_xyz: A
         if str(err).startswith(name):
             raise
         raise prefixed(err, name) from None
+
+
+def describe_passes(path: str | os.PathLike[str], spec: NominalTrajectory, *,
+                    topic_map: TopicMap | None = None, stamp: str = "header",
+                    fmt: str | None = None) -> dict[str, Any]:
+    """What ``ilctool inspect --nominal TRAJ.csv`` shows: the passes of ``spec`` found in the
+    log's reference, or why there is none (``problem``), with the trajectory and timescale.
+
+    Raises
+    ------
+    LogFormatError, TopicError
+        An unreadable log or one without the reference's topic (a log without a pass is
+        described, not refused).
+    """
+    reference, _, _, _ = read_tracks(path, topic_map=topic_map, stamp=stamp, fmt=fmt)
+    out: dict[str, Any] = {"trajectory": spec.record(), "timescale": spec.timescale,
+                           "relative": spec.relative, "period_s": spec.period_s}
+    try:
+        out["passes"] = [p.describe() for p in nominal_passes(reference, spec)]
+    except (TrajectoryError, LogFormatError) as err:
+        out["passes"] = []
+        out["problem"] = str(err)
+    return out
+
+
+def passes_text(described: Mapping[str, Any]) -> list[str]:
+    """Lines of :func:`describe_passes` for ``inspect``'s printout."""
+    traj = described["trajectory"]
+    head = (f"nominal:   {traj['file']} ({traj['pieces']} pieces, {traj['duration_s']:.4f} s) "
+            f"x timescale {described['timescale']:g} = {described['period_s']:.4f} s a pass"
+            + (", relative" if described["relative"] else ""))
+    lines = [head]
+    if described.get("problem"):
+        lines.append(f"passes:    none: {described['problem']}")
+        return lines
+    for k, p in enumerate(described["passes"]):
+        offset = ", ".join(f"{v:+.3f}" for v in p["offset_m"])
+        lines.append(f"pass {k}:    {p['t_start_s']:.3f}..{p['t_end_s']:.3f} s, measured "
+                     f"{p['measured_duration_s']:.4f} s (timescale {p['measured_timescale']:.5f}),"
+                     f" offset ({offset}) m, reference {p['rms_m'] * 1e3:.2f} mm rms from the "
+                     f"trajectory, {p['samples']} samples")
+    return lines

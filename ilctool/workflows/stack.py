@@ -354,6 +354,8 @@ def update_setpoints(
     alpha: float | None = None,
     on_divergence: str = "warn",
     history_dir: str | os.PathLike[str] | None = None,
+    trajectory: Any = None,
+    max_gap_s: float = 0.25,
 ) -> tuple[UpdateOutcome, FourierFit, Path]:
     """One learning step of setpoint offsets over files (``ilctool update`` with such a model).
 
@@ -393,6 +395,14 @@ def update_setpoints(
     history_dir : path, optional
         Earlier corrections files to roll back into (default: the chain of ``previous_path``
         files, :func:`ilctool.workflows.monitored.history_for`).
+    trajectory : NominalTrajectory, optional
+        The flight flew this uploaded trajectory once (``--nominal TRAJ.csv``): the error is
+        measured against it over its pass
+        (:func:`ilctool.workflows.update_nominal.pass_error_fit`; ``read_options`` give the
+        topic map, stamp, format and window), and the corrections' nominal path carries its
+        record.
+    max_gap_s : float
+        With ``trajectory``: longest gap between measured samples inside the pass, s.
 
     Raises
     ------
@@ -432,36 +442,39 @@ def update_setpoints(
         if (previous.frame or "inertial") != frame:
             raise MismatchError(f"{prev_name}: corrections are in the {previous.frame} frame, "
                                 f"the update in the {frame} frame")
-        nominal = _nominal_from(previous, prev_name)
+        _nominal_from(previous, prev_name)  # refused early: corrections of another kind
         if previous.order != order:
             raise MismatchError(f"{prev_name}: corrections have order {previous.order}, the "
                                 f"update fits order {order}")
-    flight = read_flight(log_path, **dict(read_options or {}))
-    if previous is None:
-        nominal = nominal_of(flight)
-        fit = error_fit(flight, nominal, order)
+    if trajectory is not None:
+        from ilctool.workflows.update_nominal import pass_error_fit
+
+        opts = dict(read_options or {})
+        fit, nominal_doc, flight_name, flight_sha = pass_error_fit(
+            log_path, trajectory, previous=previous,
+            previous_name=Path(previous_path or "").name, order=order,
+            topic_map=opts.get("topic_map"), stamp=opts.get("stamp", "header"),
+            fmt=opts.get("fmt"), window=opts.get("window"), max_gap_s=max_gap_s)
+        nominal = NominalPath.from_dict(nominal_doc)
     else:
-        if abs(flight.period_s - nominal.period_s) > OMEGA_RTOL * nominal.period_s:
-            raise MismatchError(f"{flight.name}: period {flight.period_s:.4f} s differs from "
-                                f"the {nominal.period_s:.4f} s of {Path(previous_path or '').name}")
-        flown = nominal.shaped(previous.r0, previous.r, previous.s)
-        fit = error_fit(flight, nominal, order, flown=flown)
+        fit, nominal, flight_name, flight_sha = _flight_fit(log_path, read_options, previous,
+                                                            previous_path, order)
+        nominal_doc = nominal.as_dict()
     harmonic = model_at(model, nominal.omega, order)
     hard = {a: DEFAULT_OFFSET_LIMIT_M for a in OFFSET_INPUTS}
     hard.update({k: float(v) for k, v in (limits or {}).items()})
-    provenance = {"tool": "ilctool update", "fit": {"file": flight.name,
-                                                   "sha256": flight.sha256, "kind": "log"},
+    provenance = {"tool": "ilctool update", "fit": {"file": flight_name,
+                                                   "sha256": flight_sha, "kind": "log"},
                   "model": file_ref(model_path),
                   "previous": None if previous_path is None else file_ref(previous_path)}
     # only corrections of this nominal path (a --history directory may hold other paths')
-    wanted = nominal.as_dict()
     history = [c for c in history_for(previous_path, history_dir, on_divergence)
-               if c.corrections.nominal == wanted]
+               if c.corrections.nominal == nominal_doc]
     outcome = update(fit, harmonic, previous, gamma=gamma, method=method, options=options,
                      limits=hard, provenance=provenance, law=law, process_noise=process_noise,
                      alpha=DEFAULT_ALPHA if alpha is None else alpha,
                      on_divergence=on_divergence, history=history)
-    corr = replace(outcome.corrections, nominal=nominal.as_dict(), frame=frame)
+    corr = replace(outcome.corrections, nominal=nominal_doc, frame=frame)
     outcome = replace(
         outcome,
         result=None if outcome.result is None else replace(outcome.result, corrections=corr),
@@ -471,6 +484,25 @@ def update_setpoints(
         write_fit(save_fit, fit, force=force)
     written = write_corrections(output, corr, force=force)
     return outcome, fit, written
+
+
+def _flight_fit(log_path: str | os.PathLike[str], read_options: Mapping[str, Any] | None,
+                previous: Corrections | None, previous_path: str | os.PathLike[str] | None,
+                order: int) -> tuple[FourierFit, NominalPath, str, str]:
+    """A periodic log's error fit against the nominal path (the previous corrections' one,
+    else the reference it flew), the nominal path, the log's name and sha256."""
+    flight = read_flight(log_path, **dict(read_options or {}))
+    if previous is None:
+        nominal = nominal_of(flight)
+        fit = error_fit(flight, nominal, order)
+    else:
+        nominal = _nominal_from(previous, Path(previous_path or "").name)
+        if abs(flight.period_s - nominal.period_s) > OMEGA_RTOL * nominal.period_s:
+            raise MismatchError(f"{flight.name}: period {flight.period_s:.4f} s differs from "
+                                f"the {nominal.period_s:.4f} s of {Path(previous_path or '').name}")
+        flown = nominal.shaped(previous.r0, previous.r, previous.s)
+        fit = error_fit(flight, nominal, order, flown=flown)
+    return fit, nominal, flight.name, flight.sha256
 
 
 def export_corrections(corrections_path: str | os.PathLike[str], kind: str,
