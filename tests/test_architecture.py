@@ -123,7 +123,7 @@ def find_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 def test_graph_sees_function_level_imports():
     graph = import_graph()
     # ilctool.cli.fit_cmd imports the fit workflow inside its command function only
-    assert "ilctool.workflows.fit" in graph["ilctool.cli.options"]
+    assert "ilctool.workflows.fit" in graph["ilctool.cli.fit_cmd"]
     assert "ilctool.core.regularized" in graph["ilctool.core.learning"]
 
 

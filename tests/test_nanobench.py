@@ -123,8 +123,11 @@ def test_default_settle_and_circles_say_what_the_flight_has(data, flight):
 
 @pytest.mark.parametrize("flight", OTHER)
 def test_figure_eight_and_lissajous_are_refused_in_one_line(data, flight, tmp_path, capsys):
+    """--path circle insists on the paper's circle (the default, auto, fits them as periodic
+    paths)."""
     out = tmp_path / "fit.json"
-    code, _, err = run(["fit", data / f"{flight}.csv", "--preset", "nanobench", "-o", out], capsys)
+    code, _, err = run(["fit", data / f"{flight}.csv", "--preset", "nanobench", "--path", "circle",
+                        "-o", out], capsys)
     assert code == 1 and not out.exists()
     lines = err.strip().splitlines()
     assert len(lines) == 1

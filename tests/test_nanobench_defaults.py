@@ -206,7 +206,7 @@ def test_short_log_without_a_preset_names_its_laps_and_working_flags(tmp_path, c
     ("fit", "--settle-time", "0, or 2 with --preset nanobench"),
     ("fit", "--circles", "3, or all with --preset nanobench"),
     ("identify", "--settle-time", "0, or 2 with --preset nanobench"),
-    ("predict", "--settle", "1, or 0 with --preset nanobench"),
+    ("predict", "--settle", "2, or 0 with --preset nanobench"),
     ("update", "--settle-time", "0, or 2 with --preset nanobench"),
 ])
 def test_help_says_the_default_and_where_it_comes_from(capsys, command, option, shown):

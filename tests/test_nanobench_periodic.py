@@ -204,9 +204,9 @@ def test_cli_fits_the_figure_eight(tmp_path: Path, capsys: pytest.CaptureFixture
     assert doc["phase"]["kind"] == "periodic" and doc["phase"]["laps"] == 4
     assert doc["circles"]["indices"] == [1, 2, 3]
     assert doc["order_choice"]["order"] == doc["order"]
-    # The paper's circle path refuses it, in one line, without writing a file.
+    # The paper's circle path (--path circle) refuses it, in one line, without writing a file.
     out2 = tmp_path / "fit2.json"
-    code, text, err = run(["fit", str(log), "-o", str(out2)], capsys)
+    code, text, err = run(["fit", str(log), "--path", "circle", "-o", str(out2)], capsys)
     assert code == 1
     assert err.startswith("error: figure8.csv: no circular reference")
     assert len(err.strip().splitlines()) == 1

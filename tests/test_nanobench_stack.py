@@ -212,10 +212,11 @@ def test_the_user_loop_on_real_flights_with_a_settle_time(tmp_path: Path, capsys
     lead = np.angle(np.exp(1j * (np.arctan2(shaped["y"], shaped["x"])
                                  - np.arctan2(nominal["y"], nominal["x"]))), deg=True)
     assert 20.0 < float(np.median(lead)) < 45.0
-    # --settle-time is for setpoint-offset models only: the rig's model refuses it in one line
+    # the rig's model takes the same lap options (--settle-time too) and refuses a flight at
+    # another rate than its own in one line
     rig = tmp_path / "rig.json"
     assert cli("model", "-o", str(rig))[0] == 0
     code, out = cli("update", str(DATA / _name("fast", 3)), "--model", str(rig), "--preset",
                     "nanobench", "--settle-time", "2", "-o", str(tmp_path / "c.json"))
-    assert code == 2 and "--settle-time is for setpoint-offset models" in out
+    assert code == 1 and "differs from model omega" in out
     assert not (tmp_path / "c.json").exists()

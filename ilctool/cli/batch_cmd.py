@@ -11,12 +11,14 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from ilctool.cli.options import (
-    fit_log_options,
+    LogOptions,
     fit_options,
-    log_source_options,
+    law_options,
+    log_options,
+    output_option,
     parse_outputs,
     progress_enabled,
-    topic_map_from_options,
+    resolve_law,
 )
 
 if TYPE_CHECKING:
@@ -43,9 +45,8 @@ def _vehicles(text: str) -> str | tuple[str, ...] | None:
 def _batch_options(func: Callable[..., Any]) -> Callable[..., Any]:
     decorators = [
         click.argument("patterns", metavar="GLOB...", nargs=-1, required=True),
-        click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True,
-                     help="Output directory: one output per log, summary.parquet and "
-                          "summary.csv."),
+        output_option("Output directory: one output per log, summary.parquet and "
+                      "summary.csv.", aliases=("--out",), dest="out_dir", directory=True),
         click.option("--vehicles", default="auto", show_default=True,
                      help="auto (one output per vehicle when a log holds several), none, or "
                           "names cf1,cf2 (per vehicle in every log)."),
@@ -64,7 +65,7 @@ def _batch_options(func: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None,
-         scheduler: str | None, vehicles: str, topic_map: TopicMap | None,
+         scheduler: str | None, vehicles: str, topic_map: TopicMap | None = None,
          **settings: Any) -> None:
     from ilctool.workflows.batch import expand_logs, run_batch
     from ilctool.workflows.batch_task import BatchSettings
@@ -109,6 +110,9 @@ def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None
     click.echo(f"{len(logs)} logs, {len(result.rows)} rows: {c['ok']} done, {c['skipped']} "
                f"up to date, {c['error']} errors in {result.seconds:.1f} s; wrote "
                f"{result.summary_parquet} and {result.summary_csv}")
+    if errors:
+        # the summary is written; the exit code says not every log was done
+        raise SystemExit(1)
 
 
 
@@ -141,10 +145,20 @@ Examples:
 @click.option("--outputs", default="u,v,w", show_default=True,
               help="Errors to fit, from u,v,w,p,q.")
 def fit_command(patterns: tuple[str, ...], out_dir: str, vehicles: str, workers: int | None,
-                scheduler: str | None, force: bool, outputs: str, **fit_opts: Any) -> None:
+                scheduler: str | None, force: bool, outputs: str, log: LogOptions,
+                iteration: int | None, max_gap: float, pendulum_length: float | None) -> None:
     """Fit every log matched by GLOB... as ``ilctool fit`` does: NAME.fit.json each."""
+    log.refuse("batch fit", ["nominal_path", "timescale", "relative"])
     _run("fit", patterns, out_dir, workers, scheduler, vehicles, outputs=parse_outputs(outputs),
-         force=force, **fit_log_options(**fit_opts))
+         force=force, **_settings(log, iteration, max_gap, pendulum_length))
+
+
+def _settings(log: LogOptions, iteration: int | None, max_gap: float,
+              pendulum_length: float | None) -> dict[str, Any]:
+    """:class:`~ilctool.workflows.batch_task.BatchSettings` fields of the shared options
+    (``topic_map`` among them)."""
+    return log.fit_kwargs(iteration=iteration, max_gap=max_gap,
+                          pendulum_length=pendulum_length)
 
 
 @command.command("update", epilog="""\b
@@ -159,8 +173,7 @@ Examples:
               default=None,
               help="Directory of the corrections each log flew: NAME.corrections.json per log "
                    "(the --out of the previous batch update). Omit to start from zero.")
-@click.option("--gamma", type=float, default=0.3, show_default=True,
-              help="Learning rate, 0 < gamma <= 1.")
+@law_options
 @click.option("--rcond", type=float, default=1e-6, show_default=True,
               help="Pseudo-inverse cut-off, relative to the largest singular value of J_k.")
 @click.option("--force-iteration", is_flag=True,
@@ -169,8 +182,11 @@ Examples:
 @fit_options
 def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
                    workers: int | None, scheduler: str | None, force: bool, model_path: str,
-                   previous_dir: str | None, gamma: float, rcond: float,
-                   force_iteration: bool, **fit_opts: Any) -> None:
+                   previous_dir: str | None, gamma: float | str, law: str | None,
+                   process_noise: float | None, on_divergence: str, alpha: float,
+                   rcond: float, force_iteration: bool, log: LogOptions,
+                   iteration: int | None, max_gap: float, pendulum_length: float | None
+                   ) -> None:
     """Fit every log and compute its next corrections (pinv law, ``ilctool update LOG``):
     NAME.fit.json and NAME.corrections.json each.
 
@@ -178,11 +194,16 @@ def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
     flew DIR/NAME.corrections.json, so the --out of one batch update is the --previous of the
     next when the logs keep their names (iter1/cf07.mcap, iter2/cf07.mcap).
     """
+    log.refuse("batch update", ["nominal_path", "timescale", "relative"])
+    law_name, step = resolve_law(gamma, law)
+    if on_divergence == "rollback":
+        raise click.UsageError("--on-divergence rollback needs the history of one chain of "
+                               "corrections: use ilctool update per log")
     _run("update", patterns, out_dir, workers, scheduler, vehicles, model=model_path,
-         previous=previous_dir, gamma=gamma, rcond=rcond, force=force,
+         previous=previous_dir, gamma=step, law=law_name, process_noise=process_noise,
+         alpha=alpha, on_divergence=on_divergence, rcond=rcond, force=force,
          check_iteration=not force_iteration,
-         # the rig's fit skips --settle circles, as ilctool update's (settle_time 0)
-         **fit_log_options(**fit_opts, settle_time=0.0))
+         **_settings(log, iteration, max_gap, pendulum_length))
 
 
 @command.command("inspect", epilog="""\b
@@ -190,11 +211,12 @@ Examples:
   ilctool batch inspect 'archive/**/*' --out info/
 """)
 @_batch_options
-@log_source_options
+@log_options
 def inspect_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
                     workers: int | None, scheduler: str | None, force: bool,
-                    preset_name: str | None, topics_file: str | None, stamp: str,
-                    fmt: str | None) -> None:
+                    log: LogOptions) -> None:
     """Describe every log as ``ilctool inspect --json`` does: NAME.inspect.json each."""
-    _run("inspect", patterns, out_dir, workers, scheduler, vehicles,
-         topic_map_from_options(preset_name, topics_file), stamp=stamp, fmt=fmt, force=force)
+    log.refuse("batch inspect", ["settle", "circles", "settle_time", "window", "frame",
+                                 "order", "nominal_path", "timescale", "relative"])
+    _run("inspect", patterns, out_dir, workers, scheduler, vehicles, log.topic_map(),
+         stamp=log.stamp, fmt=log.fmt, path_kind=log.path_kind, force=force)

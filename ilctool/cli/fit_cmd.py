@@ -11,18 +11,17 @@ import numpy as np
 
 from ilctool.cli.options import (
     InputPath,
-    fit_log_options,
+    LogOptions,
     fit_options,
     force_option,
     output_option,
     parse_outputs,
-    settle_time_option,
 )
 from ilctool.core.types import FourierFit
 
 __all__ = ["command", "fit_header", "fit_table", "se_note"]
 
-log = logging.getLogger(__name__)
+_log = logging.getLogger(__name__)
 
 #: The outputs that are positions (m): the Fig. 4 norms are taken over these (the error of
 #: one frame: rotating u, v, w; inertial x, y, z; path along, cross, normal).
@@ -88,8 +87,8 @@ Examples:
   ilctool fit log.csv --topics my_topics.toml --iteration 2 -o fit.json
   ilctool fit B2_circle_fast_rep3.csv --preset nanobench -o fit.json
   ilctool fit B2_circle_fast_rep3.csv --preset nanobench --settle-time 0 -o fit.json
-  ilctool fit B3_figure8_fast_rep2.csv --preset nanobench --path periodic --frame inertial \\
-      --order auto -o fit.json
+  ilctool fit B3_figure8_fast_rep2.csv --preset nanobench --order auto -o fit.json
+  ilctool fit B2_circle_fast_rep3.csv --preset nanobench --path periodic -o fit.json
 """,
 )
 @click.argument("log_path", metavar="LOG", type=InputPath("log"))
@@ -97,55 +96,40 @@ Examples:
 @fit_options
 @click.option("--outputs", default="u,v,w", show_default=True,
               help="Errors to fit, from u,v,w,p,q (rotating frame).")
-# --path and --frame are checked by the fit (check_path_options): a bad value is one line.
-@click.option("--path", "path_kind", metavar="circle|periodic|auto",
-              default="circle", show_default=True,
-              help="Reference path: the paper's circle (angle phase), any periodic path "
-                   "(phase 2 pi (t - t0)/T, laps counted like circles), or auto (a circle "
-                   "if it is one, else periodic).")
-@click.option("--frame", metavar="rotating|inertial|path", default=None,
-              help="Error frame: rotating (circle: u, v, w), inertial (x, y, z), path "
-                   "(along, cross, normal). Default: rotating for a circle, inertial else.")
 @click.option("--order-cap", "order_cap", type=click.IntRange(min=1), default=10,
               show_default=True, help="Highest order --order auto tests.")
-@click.option("--nominal", "nominal_file", type=click.Path(exists=True, dir_okay=False),
-              default=None,
-              help="--path periodic: phase aligned to the path this corrections file (its "
-                   "nominal path shaped by its offsets) or setpoint table (.csv) describes; "
-                   "default: the phase starts at the first complete lap.")
-@settle_time_option
 @force_option
-def command(log_path: str, output: str, order: int | str, circles: int | str, settle: int,
-            window: str | None, iteration: int | None, preset_name: str | None,
-            topics_file: str | None, outputs: str, path_kind: str, frame: str | None,
-            order_cap: int, max_gap: float, stamp: str, fmt: str | None,
-            pendulum_length: float | None, nominal_file: str | None,
-            settle_time: float | None, force: bool) -> None:
+def command(log_path: str, output: str, log: LogOptions, iteration: int | None,
+            max_gap: float, pendulum_length: float | None, outputs: str, order_cap: int,
+            force: bool) -> None:
     """Fit the repeated tracking error of LOG as a Fourier series in the path's phase.
 
-    Finds the circle of the reference (or, with --path periodic, any closed periodic path:
-    figure-eight, Lissajous, vertical loop), the complete circles (laps) and the iterations,
-    expresses the error in the chosen frame (rotating: u radial, v tangential, w vertical)
-    and averages the fit over the last --circles complete laps of the iteration. Writes the
-    fit file (with the frame, the phase definition and, for --order auto, the order chosen
-    and why) and prints the harmonic norms (paper Fig. 4) and the peak error.
+    Finds the path of the reference (a circle, or any closed periodic path: figure-eight,
+    Lissajous, vertical loop; --path), the complete laps and the iterations, expresses the
+    error in the chosen frame (rotating: u radial, v tangential, w vertical) and averages the
+    fit over the last --circles complete laps of the iteration. Writes the fit file (with the
+    frame, the phase definition and, for --order auto, the order chosen and why) and prints
+    the harmonic norms (paper Fig. 4) and the peak error. --nominal aligns the phase of a
+    periodic path to the path the file describes.
     """
     from ilctool.io.files import write_fit
     from ilctool.io.outputs import check_outputs
     from ilctool.workflows.fit import fit_log
     from ilctool.workflows.fit_periodic import load_nominal
 
+    log.refuse("fit", ["timescale", "relative"])
     out = Path(output)
-    check_outputs([out], inputs=[log_path, topics_file, nominal_file], force=force)
+    check_outputs([out], inputs=[log_path, log.topics_file, log.nominal_path], force=force)
     t_start = time.perf_counter()
-    nominal = None if nominal_file is None else load_nominal(nominal_file)
-    fit = fit_log(log_path, outputs=parse_outputs(outputs), path_kind=path_kind, frame=frame,
-                  order_cap=order_cap, nominal=nominal,
-                  **fit_log_options(order=order, circles=circles, settle=settle, window=window,
-                                    settle_time=settle_time,
-                                    iteration=iteration, preset_name=preset_name,
-                                    topics_file=topics_file, max_gap=max_gap, stamp=stamp,
-                                    fmt=fmt, pendulum_length=pendulum_length))
+    kwargs = log.fit_kwargs(iteration=iteration, max_gap=max_gap,
+                            pendulum_length=pendulum_length)
+    nominal = None
+    if log.nominal_path is not None:
+        nominal = load_nominal(log.nominal_path)
+        if kwargs["path_kind"] == "auto":  # the phase of a nominal path is a periodic one
+            kwargs["path_kind"] = "periodic"
+    fit = fit_log(log_path, outputs=parse_outputs(outputs), order_cap=order_cap,
+                  nominal=nominal, **kwargs)
     elapsed = time.perf_counter() - t_start
     write_fit(out, fit, force=force)
     click.echo(fit_header(fit))

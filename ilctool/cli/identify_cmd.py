@@ -11,23 +11,20 @@ import click
 import numpy as np
 
 from ilctool.cli.options import (
-    FIT_LAPS,
-    CircleCount,
+    GAMMA,
+    LAPS,
     InputPath,
+    LogOptions,
     force_option,
-    frame_option,
-    lap_default_text,
+    log_options,
     output_option,
     parse_outputs,
     progress_enabled,
-    settle_time_option,
-    topic_map_from_options,
 )
 from ilctool.core.convergence import iterations_to_reduce
 from ilctool.core.estimation import JacobianEstimate
 from ilctool.core.excitation import DESIGNS
 from ilctool.core.learning import DEFAULT_GAMMA, check_gamma
-from ilctool.io.topics import PRESET_NAMES
 from ilctool.workflows.identify_files import METHODS
 
 __all__ = ["command", "parse_log_args", "format_table"]
@@ -113,17 +110,7 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
               help="experiments: least squares on flights with different, known corrections; "
                    "state-space: least squares on the logged state and inputs; rls/broyden: "
                    "refine --prior from consecutive iterations of a learning history.")
-@click.option("--order", type=click.IntRange(min=0), default=1, show_default=True,
-              help="Harmonics N to identify.")
-@click.option("--circles", type=CircleCount(), default=None,
-              show_default=lap_default_text("circles", FIT_LAPS.circles,
-                                            preset_applies="--method reference"),
-              help="Circles averaged per fit (per log or iteration); with --method reference "
-                   "also 'all': every complete lap after settling.")
-@click.option("--settle", type=click.IntRange(min=0), default=None,
-              show_default=lap_default_text("settle", FIT_LAPS.settle,
-                                            preset_applies="--method reference"),
-              help="Circles skipped after the start and after each iteration change.")
+@log_options
 @click.option("--corrections", "corrections_paths", multiple=True,
               type=InputPath("file", dir_okay=False),
               help="Corrections files the logs may have flown (matched by the sha256 in the "
@@ -154,15 +141,12 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
               type=InputPath("file", dir_okay=False), default=None,
               help="Compare with this model (e.g. ilctool model): relative difference and the "
                    "spectral radii of I - gamma J_ref pinv(J_id) and vice versa.")
-@click.option("--gamma", type=float, default=DEFAULT_GAMMA, show_default=True,
-              help="Learning rate for the convergence radii.")
+@click.option("--gamma", type=GAMMA, default=DEFAULT_GAMMA, show_default=True,
+              help="Learning rate for the convergence radii (a number: auto is a law of "
+                   "update and learn).")
 @click.option("--hold-phase", type=click.Choice(["middle", "start"]), default="middle",
               show_default=True,
               help="Where in each hold interval the flight system evaluates the correction.")
-@click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
-              help="Topic map preset (default: detected).")
-@click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
-              help="Topic map TOML file.")
 @click.option("--fly-excitation", "fly_dir", type=click.Path(file_okay=False), default=None,
               help="First fly the excitation set with the simulator into this directory "
                    "(corrections files and logs), then identify from those logs.")
@@ -180,13 +164,6 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
                    "m/s^2, rates 0.45 rad/s). Repeatable.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="--fly-excitation: seed of the first flight.")
-@click.option("--format", "fmt", type=click.Choice(["mcap", "rosbag2", "rosbag2-mcap",
-                                                      "rosbag1"]),
-              default="mcap", show_default=True, help="--fly-excitation: log format.")
-@frame_option
-@click.option("--window", metavar="T0:T1", default=None,
-              help="reference: use the complete laps inside T0..T1 s.")
-@settle_time_option
 @click.option("--harmonics", type=click.IntRange(min=1, max=1000), default=12,
               show_default=True, help="reference: harmonics J_k the model file carries.")
 @click.option("--pool", type=click.Choice(["horizontal", "each"]), default="horizontal",
@@ -194,16 +171,14 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
               help="reference: one parametric fit for x and y together, or one per axis.")
 @force_option
 @click.pass_context
-def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str, order: int,
-            circles: int | str | None, settle: int | None,
-            corrections_paths: tuple[str, ...], structured: bool,
+def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
+            log: LogOptions, corrections_paths: tuple[str, ...], structured: bool,
             cross_harmonics: bool, no_effect_text: str | None, outputs_text: str,
             input_kind: str, disturbance_order: int, prior_path: str | None,
-            forgetting: float, reference_path: str | None, gamma: float, hold_phase: str,
-            preset_name: str | None, topics_file: str | None, fly_dir: str | None,
+            forgetting: float, reference_path: str | None, gamma: float | str,
+            hold_phase: str, fly_dir: str | None,
             about_path: str | None, scenario: str, design: str, amplitudes: tuple[str, ...],
-            seed: int, fmt: str, frame: str, window: str | None, settle_time: float | None,
-            harmonics: int, pool: str, force: bool) -> None:
+            seed: int, harmonics: int, pool: str, force: bool) -> None:
     """Identify the closed loop's harmonic response J_k from flight logs and write a model
     file that ilctool update uses.
 
@@ -232,23 +207,45 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     standard errors from the spread between laps), fitted by a second-order loop with delay so
     that every harmonic has a value: a setpoint-offset model (inputs x, y, z) for ilctool
     update and ilctool export. --settle and --circles count laps of the periodic path.
+
+    \b
+    --format: the format of the logs read, or with --fly-excitation the format of the logs
+    flown (mcap, rosbag2, rosbag2-mcap, rosbag1; default mcap).
     """
     from ilctool.io.outputs import check_outputs
 
+    if gamma == "auto":
+        raise click.BadParameter("the convergence radii need a number: auto is the Kalman law "
+                                 "of update and learn", param_hint="--gamma")
+    gamma = float(gamma)
     check_gamma(gamma)
+    log.refuse("identify", ["nominal_path", "timescale", "relative"])
     check_outputs([output], force=force, inputs=[
         *(part for item in logs for part in item.split("=")), *corrections_paths, prior_path,
-        reference_path, topics_file, fly_dir, about_path])
-    if circles == "all" and method != "reference":
+        reference_path, log.topics_file, fly_dir, about_path])
+    if method == "reference":
+        log.refuse("identify --method reference", ["order"])
+        _identify_reference(logs, output, log=log, harmonics=harmonics, pool=pool,
+                            reference_path=reference_path, force=force)
+        return
+    # the experiment methods fit circles of the rig in its rotating frame
+    log.refuse(f"identify --method {method}", ["path_kind", "frame", "window", "settle_time",
+                                               "stamp"])
+    if log.circles == "all":
         raise click.BadParameter("'all' is for --method reference; give a number of circles",
                                  param_hint="--circles")
-    if method == "reference":
-        _identify_reference(logs, output, circles=circles, settle=settle, window=window,
-                            settle_time=settle_time, preset_name=preset_name,
-                            topics_file=topics_file, frame=frame,
-                            harmonics=harmonics, pool=pool, reference_path=reference_path,
-                            force=force)
-        return
+    if log.order == "auto":
+        raise click.BadParameter("identify needs the number of harmonics to excite and "
+                                 "identify ('auto' chooses the order of a fit)",
+                                 param_hint="--order")
+    order = int(log.order)
+    if fly_dir is None:
+        log.refuse(f"identify --method {method} (it reads each log's own format)", ["fmt"])
+    fly_formats = ("mcap", "rosbag2", "rosbag2-mcap", "rosbag1")
+    fmt = log.fmt or "mcap"
+    if fly_dir is not None and fmt not in fly_formats:
+        raise click.BadParameter(f"--fly-excitation writes {', '.join(fly_formats)}, not "
+                                 f"{fmt!r}", param_hint="--format")
     show = progress_enabled(ctx)
 
     def say(text: str) -> None:
@@ -257,8 +254,9 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
 
     # The experiment methods count circles of the simulator's flights: a topic map's lap
     # defaults (real flights) are for --method reference.
-    n_settle = int(FIT_LAPS.settle if settle is None else settle)  # type: ignore[arg-type]
-    n_circles = int(circles if circles is not None else FIT_LAPS.circles)  # type: ignore[arg-type]
+    n_settle = int(LAPS.settle if log.settle is None else log.settle)  # type: ignore[arg-type]
+    n_circles = int(log.circles if log.circles is not None  # type: ignore[arg-type]
+                    else LAPS.circles)
     log_args, flown, json_args = parse_log_args(logs)
     no_effect = tuple(s.strip() for s in (no_effect_text or "").split(",")
                       if s.strip() and s.strip().lower() != "none")
@@ -305,7 +303,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     done = identify_files(
         output, log_args, method=method, corrections=corr_paths, flown=flown, order=order,
         circles=n_circles, settle=n_settle, outputs=parse_outputs(outputs_text),
-        topic_map=topic_map_from_options(preset_name, topics_file), hold_phase=hold_phase,
+        topic_map=log.topic_map(), hold_phase=hold_phase,
         no_effect=no_effect, structured=structured, cross_harmonics=cross_harmonics,
         input_kind=input_kind, disturbance_order=disturbance_order, prior_path=prior_path,
         forgetting=forgetting, reference_path=reference_path, gamma=gamma, force=force,
@@ -365,14 +363,10 @@ def _echo_state_space(fit: Any) -> None:
                   if fit.continuous_problem else ""))
 
 
-def _identify_reference(logs: Sequence[str], output: str, *, circles: int | str | None,
-                        settle: int | None, window: str | None, settle_time: float | None,
-                        preset_name: str | None,
-                        topics_file: str | None,
-                        frame: str, harmonics: int, pool: str, reference_path: str | None,
+def _identify_reference(logs: Sequence[str], output: str, *, log: LogOptions,
+                        harmonics: int, pool: str, reference_path: str | None,
                         force: bool) -> None:
     """``identify --method reference``: a setpoint-offset model from ordinary flights."""
-    from ilctool.cli.options import stack_read_options
     from ilctool.core.nominal import AXES
     from ilctool.io.files import read_model, write_model
     from ilctool.workflows.stack import read_flight
@@ -380,10 +374,9 @@ def _identify_reference(logs: Sequence[str], output: str, *, circles: int | str 
 
     if not logs:
         raise click.UsageError("give the LOG files of ordinary flights")
-    read = stack_read_options(circles=circles, settle=settle, window=window,
-                              preset_name=preset_name, topics_file=topics_file,
-                              settle_time=settle_time)
-    flights = [read_flight(log, **read) for log in logs]
+    read = log.read_kwargs()
+    frame = log.setpoint_frame()
+    flights = [read_flight(path, **read) for path in logs]
     model, points, fits = identify_reference(flights, harmonics=harmonics, frame=frame,
                                              pool=pool)
     click.echo(f"{'axis':>4}  {'k':>2}  {'omega':>7}  {'|G|':>7}  {'phase':>8}  {'SE':>7}  "

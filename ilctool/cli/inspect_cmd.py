@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import click
 import numpy as np
 
-from ilctool.cli.options import InputPath, log_source_options, topic_map_from_options
+from ilctool.cli.options import InputPath, LogOptions, force_option, log_options, output_option
 
 __all__ = ["command", "format_description"]
 
@@ -108,7 +107,7 @@ def format_description(desc) -> str:  # noqa: ANN001 - ilctool.workflows.fit.Log
     if c is None:
         lines.append(desc.circle_problem or "no circular reference detected")
         if desc.periodic is not None and desc.periodic.path is not None:
-            lines.append("           (periodic: ilctool fit --path periodic fits this log)")
+            lines.append("           (a periodic path: ilctool fit fits it)")
         elif desc.preset is not None:
             lines.append("           (ilctool fit refuses this log: it needs a reference on a "
                          "horizontal circle for at least one complete round)")
@@ -136,7 +135,7 @@ def _iteration_lines(desc) -> list[str]:  # noqa: ANN001 - ilctool.workflows.fit
     else:
         segs, unit, none = desc.iterations, "circles", "no complete circle"
         if desc.complete_circles == 0 and per is None:
-            none += " (another periodic path? --path auto describes it)"
+            none += " (another periodic path? --path periodic describes it)"
     if not segs:
         return []
     lines = ["iterations:"]
@@ -159,30 +158,35 @@ Examples:
 """,
 )
 @click.argument("log_path", metavar="LOG", type=InputPath("log"))
-@log_source_options
+@log_options
 @click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
-@click.option("--path", "path_kind", metavar="circle|periodic|auto", default="circle",
-              show_default=True,
-              help="Also describe the periodic path (period, on-path interval, laps, what "
-                   "was excluded, or why it is not periodic): periodic, or auto when the "
-                   "reference is not a circle.")
-def command(log_path: str, preset_name: str | None, topics_file: str | None, stamp: str,
-            fmt: str | None, as_json: bool, path_kind: str) -> None:
+@output_option("Also write the description as JSON to this file.", required=False)
+@force_option
+def command(log_path: str, log: LogOptions, as_json: bool, output: str | None,
+            force: bool) -> None:
     """Describe LOG: format, duration, topics (types, counts, rates), the detected circle
-    (centre, radius, Omega, complete circles) and the learning iterations it holds.
+    (centre, radius, Omega, complete circles) and the learning iterations it holds; with
+    --path periodic (or auto, when the reference is not a circle) the periodic path too
+    (period, on-path interval, laps, what was excluded, or why it is not periodic).
 
     A log without a circle (a hover) is described all the same, with "no circular reference
     detected" in place of the circle.
     """
-    from ilctool.errors import SegmentationError
     from ilctool.workflows.fit import describe_log
-    from ilctool.workflows.fit_periodic import PATHS
 
-    if path_kind not in PATHS:
-        raise SegmentationError(f"{Path(log_path).name}: path must be one of "
-                                f"{', '.join(PATHS)}, got {path_kind!r}")
-    tmap = topic_map_from_options(preset_name, topics_file)
-    desc = describe_log(log_path, tmap, fmt=fmt, stamp=stamp, path_kind=path_kind)
+    log.refuse("inspect", ["settle", "circles", "settle_time", "window", "frame", "order",
+                           "nominal_path", "timescale", "relative"])
+    if output is not None:
+        from ilctool.io.outputs import check_outputs
+
+        check_outputs([output], inputs=[log_path, log.topics_file], force=force)
+    desc = describe_log(log_path, log.topic_map(), fmt=log.fmt, stamp=log.stamp,
+                        path_kind=log.path_kind)
+    if output is not None:
+        from ilctool.io.outputs import atomic_write_text
+
+        atomic_write_text(output, json.dumps(desc.to_dict(), indent=2, sort_keys=True) + "\n",
+                          force=force)
     if as_json:
         click.echo(json.dumps(desc.to_dict(), indent=2, sort_keys=True))
     else:

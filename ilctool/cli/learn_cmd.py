@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from ilctool.cli.options import law_options, name_values, resolve_law
+from ilctool.cli.options import law_options, name_values, output_option, resolve_law
 from ilctool.core.learning import DEFAULT_HARD_LIMITS
 from ilctool.io.outputs import prepare_output_dir
 from ilctool.model.rig import INPUT_NAMES
@@ -46,8 +46,8 @@ def _mark(rec: IterationRecord | QuadIteration) -> str:
 
 
 @click.command("learn", context_settings={"help_option_names": ["-h", "--help"]})
-@click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True,
-              help="Directory for every log, fit and corrections file, and history.json.")
+@output_option("Directory for every log, fit and corrections file, and history.json.",
+               aliases=("--out",), dest="out_dir", directory=True)
 @click.option("--iterations", type=click.IntRange(0, 200), default=10, show_default=True,
               help="Updates to make (the first flight, iteration 0, has no correction).")
 @law_options

@@ -8,10 +8,8 @@ the traceback.
 
 from __future__ import annotations
 
-import contextlib
 import importlib
 import importlib.util
-import logging
 import os
 import re
 import signal
@@ -27,9 +25,6 @@ from ilctool.threads import limit_blas_threads
 limit_blas_threads(os.environ)
 
 __all__ = ["cli", "main", "COMMANDS", "examples_last"]
-
-#: Commands whose standard output is the result asked for (not a summary): -q keeps it.
-QUIET_KEEPS_OUTPUT = frozenset({"inspect"})
 
 #: command name -> (module, one-line help). Help text lives here so listing needs no import.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -60,7 +55,9 @@ class LazyGroup(click.Group):
         if ctx.resilient_parsing or _listing(ctx):
             # Listing commands (``ilctool --help``): a light placeholder with the short help.
             return click.Command(cmd_name, short_help=entry[1], help=entry[1])
-        return examples_last(importlib.import_module(entry[0]).command)
+        from ilctool.cli.options import add_global_options
+
+        return add_global_options(examples_last(importlib.import_module(entry[0]).command))
 
 
 _EXAMPLES = re.compile(r"\n[ \t]*\x08?[ \t]*\n?[ \t]*Examples:[ \t]*\n")
@@ -129,14 +126,10 @@ def cli(ctx: click.Context, verbose: int, quiet: bool) -> None:
       ilctool fit flight.mcap -o fit.json   # Fourier fit of a real log's error
       ilctool update --fit fit.json --model model.json -o corr1.json
     """
-    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO)
-    logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr, force=True)
-    ctx.ensure_object(dict)
-    ctx.obj["verbose"] = verbose
-    ctx.obj["quiet"] = quiet
-    if quiet and ctx.invoked_subcommand not in QUIET_KEEPS_OUTPUT:
-        # -q: no summaries on stdout (warnings and errors go to stderr and stay)
-        ctx.with_resource(contextlib.redirect_stdout(open(os.devnull, "w")))  # noqa: SIM115
+    from ilctool.cli.options import apply_verbosity
+
+    # -v/-q after the command's name add to these (ilctool.cli.options.add_global_options)
+    apply_verbosity(ctx, verbose=verbose, quiet=quiet)
 
 
 examples_last(cli)

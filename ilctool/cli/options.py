@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import click
@@ -11,15 +15,14 @@ import click
 from ilctool.errors import FileFormatError, LogFormatError, SegmentationError
 
 if TYPE_CHECKING:
-    from ilctool.core.types import FourierFit
     from ilctool.io.topics import LapDefaults, TopicMap
 
-__all__ = ["ORDER", "CircleCount", "InputPath", "OrderType", "fit_from_options",
-           "FIT_LAPS", "PREDICT_LAPS", "lap_default_text", "resolve_laps",
-           "fit_log_options", "fit_options", "force_option", "frame_option", "law_options",
-           "log_source_options",
+__all__ = ["ORDER", "GAMMA", "CircleCount", "InputPath", "OrderType", "GammaType",
+           "LAPS", "FIT_LAPS", "PREDICT_LAPS", "lap_default_text", "resolve_laps",
+           "LogOptions", "LOG_OPTION_NAMES", "PATH_CHOICES", "FRAME_CHOICES", "DEFAULT_ORDER",
+           "log_options", "fit_extra_options", "fit_options", "force_option", "law_options",
            "name_values", "output_option", "parse_outputs", "parse_window", "progress_enabled",
-           "resolve_law", "stack_read_options", "topic_map_from_options"]
+           "resolve_law", "topic_map_from_options", "add_global_options", "apply_verbosity"]
 
 
 class InputPath(click.Path):
@@ -49,12 +52,13 @@ force_option = click.option(
 )
 
 
-def output_option(help_text: str = "Output file.", required: bool = True):
-    """``-o/--output PATH``."""
-    return click.option(
-        "-o", "--output", "output", type=click.Path(dir_okay=False), required=required,
-        help=help_text,
-    )
+def output_option(help_text: str = "Output file.", required: bool = True, *,
+                  aliases: Sequence[str] = (), dest: str = "output", directory: bool = False):
+    """``-o/--output PATH`` (every command that writes a file or a directory); ``aliases``:
+    older spellings kept (``--out``)."""
+    kind = click.Path(file_okay=False) if directory else click.Path(dir_okay=False)
+    return click.option("-o", "--output", *aliases, dest, type=kind, required=required,
+                        help=help_text)
 
 
 def progress_enabled(ctx: click.Context) -> bool:
@@ -127,45 +131,19 @@ class CircleCount(click.ParamType):
         return count
 
 
-def _topic_options() -> list[Any]:
-    """``--preset`` and ``--topics``: which topics of a log hold which role."""
-    from ilctool.io.topics import PRESET_NAMES
-
-    return [
-        click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)), default=None,
-                     help="Topic preset (default: the first preset whose topics the log has)."),
-        click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
-                     help="TOML topic map: role -> topic, fields, child_frame."),
-    ]
-
-
-def _reading_options() -> list[Any]:
-    """``--stamp`` and ``--format``: how a log's samples are read."""
-    return [
-        click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
-                     show_default=True, help="Sample time: header stamp or record (log) time."),
-        click.option("--format", "fmt", default=None, help="Log format (default: detected)."),
-    ]
-
-
-def log_source_options(func):
-    """``--preset``, ``--topics``, ``--stamp``, ``--format`` (``inspect``, ``batch inspect``)."""
-    for decorator in reversed([*_topic_options(), *_reading_options()]):
-        func = decorator(func)
-    return func
-
-
 def _builtin_laps(settle: int, circles: int | str | None, settle_time_s: float) -> LapDefaults:
     from ilctool.io.topics import LapDefaults
 
     return LapDefaults(settle, circles, settle_time_s)
 
 
-#: Built-in lap choice of ``fit``, ``update``, ``batch`` and ``identify`` (the simulator's
-#: flights: 2 settling circles, the last 3 measured; laps start where the path does).
-FIT_LAPS = _builtin_laps(2, 3, 0.0)
-#: Built-in lap choice of ``predict LOG``: every complete lap after the first.
-PREDICT_LAPS = _builtin_laps(1, "all", 0.0)
+#: Built-in lap choice of every command that reads a log (the simulator's flights: 2 settling
+#: circles, the last 3 measured; laps start where the path does). A preset's or a topic
+#: map's ``[defaults]`` replace it (:func:`resolve_laps`).
+LAPS = _builtin_laps(2, 3, 0.0)
+#: The same lap choice under its older names (``fit`` and ``predict`` share :data:`LAPS`).
+FIT_LAPS = LAPS
+PREDICT_LAPS = LAPS
 
 
 def lap_default_text(key: str, builtin: object, *, preset_applies: str = "") -> str:
@@ -204,36 +182,250 @@ def resolve_laps(tmap: TopicMap | None, builtin: LapDefaults, *, settle: int | N
             float(pick(settle_time, "settle_time_s")))
 
 
-def fit_options(func):
-    """The options of fitting a log (``ilctool fit``, ``ilctool update LOG``)."""
-    decorators = [
-        click.option("--order", type=ORDER, default="1", show_default=True,
+# ---------------------------------------------------------------------------------------
+# The options of every command that reads a log, declared once
+# ---------------------------------------------------------------------------------------
+#: ``--path`` choices: ``auto`` (a circle when the reference is one, else periodic).
+PATH_CHOICES: tuple[str, ...] = ("auto", "circle", "periodic")
+#: ``--frame`` choices (``auto``: rotating on a circle with the rig's model, else inertial).
+FRAME_CHOICES: tuple[str, ...] = ("auto", "rotating", "inertial", "path")
+#: The order every command fits unless told (the paper's N = 1).
+DEFAULT_ORDER = 1
+#: The shared options' parameter names, in the order ``--help`` lists them.
+LOG_OPTION_NAMES: tuple[str, ...] = (
+    "path_kind", "settle", "circles", "settle_time", "window", "frame", "order", "preset_name",
+    "topics_file", "stamp", "fmt", "nominal_file", "timescale", "relative")
+
+
+@dataclass(frozen=True)
+class LogOptions:
+    """The shared options of a command that reads a log, parsed and checked once.
+
+    Attributes
+    ----------
+    path_kind : {"auto", "circle", "periodic"}
+        How the reference's phase is found (``auto``: a circle when the reference is one,
+        else any periodic path; one detection,
+        :func:`ilctool.workflows.fit_periodic.detect_path`).
+    settle, circles, settle_time : optional
+        The lap choice given on the command line (``None``: the topic map's
+        ``[defaults]``, else :data:`LAPS`; :meth:`laps`).
+    window : (float, float), optional
+        ``--window T0:T1``, s since the log's start.
+    frame : str, optional
+        Error frame (``None``: auto, the path's natural frame).
+    order : int or "auto"
+    preset_name, topics_file : str, optional
+        The topic map (:meth:`topic_map`).
+    stamp, fmt : str
+        How samples are read.
+    nominal_path : Path, optional
+        ``--nominal FILE``: the trajectory given by file.
+    timescale : float
+        ``--timescale S``: that trajectory's time scale (1: as given).
+    relative : bool
+        ``--relative``: that trajectory relative to where the flight starts.
+    """
+
+    path_kind: str = "auto"
+    settle: int | None = None
+    circles: int | str | None = None
+    settle_time: float | None = None
+    window: tuple[float, float] | None = None
+    frame: str | None = None
+    order: int | str = DEFAULT_ORDER
+    preset_name: str | None = None
+    topics_file: str | None = None
+    stamp: str = "header"
+    fmt: str | None = None
+    nominal_path: Path | None = None
+    timescale: float = 1.0
+    relative: bool = False
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> LogOptions:
+        """From the values click parsed (:data:`LOG_OPTION_NAMES`)."""
+        frame = params.get("frame")
+        nominal = params.get("nominal_file")
+        timescale = float(params.get("timescale", 1.0))
+        if not (math.isfinite(timescale) and timescale > 0):
+            raise click.BadParameter(f"must be a positive number, got {timescale:g}",
+                                     param_hint="--timescale")
+        return cls(path_kind=params.get("path_kind") or "auto", settle=params.get("settle"),
+                   circles=params.get("circles"), settle_time=params.get("settle_time"),
+                   window=parse_window(params.get("window")),
+                   frame=None if frame in (None, "auto") else str(frame),
+                   order=params.get("order", DEFAULT_ORDER),
+                   preset_name=params.get("preset_name"), topics_file=params.get("topics_file"),
+                   stamp=params.get("stamp") or "header", fmt=params.get("fmt"),
+                   nominal_path=None if nominal is None else Path(nominal),
+                   timescale=timescale, relative=bool(params.get("relative", False)))
+
+    def given(self) -> dict[str, str]:
+        """The options that differ from their defaults: field name -> option as typed."""
+        default = LogOptions()
+        return {f.name: _FLAGS[f.name] for f in fields(self)
+                if getattr(self, f.name) != getattr(default, f.name)}
+
+    def refuse(self, command: str, unsupported: Sequence[str]) -> None:
+        """One line for the first option of ``unsupported`` (field names) that was given
+        (no option is silently ignored): ``--nominal (the trajectory given by file) is not
+        supported by ilctool COMMAND yet``, ``--order is not used by ilctool COMMAND``."""
+        given = self.given()
+        for name in unsupported:
+            if name not in given:
+                continue
+            if name in ("nominal_path", "timescale", "relative"):
+                raise click.UsageError(f"{given[name]} (the trajectory given by file) is not "
+                                       f"supported by ilctool {command} yet")
+            raise click.UsageError(f"{given[name]} is not used by ilctool {command}")
+
+    def topic_map(self) -> TopicMap | None:
+        """The topic map of ``--preset`` and ``--topics`` (``None``: auto-detect)."""
+        return topic_map_from_options(self.preset_name, self.topics_file)
+
+    def laps(self, tmap: TopicMap | None = None) -> tuple[int, int | str | None, float]:
+        """``(settle, circles, settle_time)``: the command line, else ``tmap``'s
+        ``[defaults]``, else :data:`LAPS`."""
+        return resolve_laps(tmap, LAPS, settle=self.settle, circles=self.circles,
+                            settle_time=self.settle_time)
+
+    def fit_kwargs(self, *, iteration: int | None = None, max_gap: float = 0.25,
+                   pendulum_length: float | None = None) -> dict[str, Any]:
+        """Keyword arguments of :func:`~ilctool.workflows.fit.fit_log` (all but
+        ``outputs`` and ``nominal``)."""
+        if not (math.isfinite(max_gap) and max_gap > 0):
+            raise SegmentationError(f"--max-gap must be a positive number of seconds, got "
+                                    f"{max_gap}")
+        tmap = self.topic_map()
+        settle, circles, settle_s = self.laps(tmap)
+        return {"order": self.order, "circles": circles, "settle": settle,
+                "window": self.window, "topic_map": tmap, "settle_time": settle_s,
+                "iteration": iteration, "max_gap_s": max_gap, "stamp": self.stamp,
+                "fmt": self.fmt, "pendulum_length_m": pendulum_length,
+                "path_kind": self.path_kind, "frame": self.frame}
+
+    def read_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of :func:`ilctool.workflows.stack.read_flight` (setpoint-offset
+        commands: ``update`` with such a model, ``identify --method reference``,
+        ``predict``)."""
+        tmap = self.topic_map()
+        settle, circles, settle_s = self.laps(tmap)
+        return {"topic_map": tmap, "stamp": self.stamp, "fmt": self.fmt, "settle": settle,
+                "circles": None if circles in (None, "all") else int(circles),
+                "window": self.window, "settle_s": settle_s, "path_kind": self.path_kind}
+
+    def setpoint_frame(self) -> str:
+        """The frame of setpoint offsets: ``inertial`` unless ``--frame`` says otherwise
+        (the workflow refuses a frame it does not learn in)."""
+        return self.frame or "inertial"
+
+
+_FLAGS: dict[str, str] = {
+    "path_kind": "--path", "settle": "--settle", "circles": "--circles",
+    "settle_time": "--settle-time", "window": "--window", "frame": "--frame",
+    "order": "--order", "preset_name": "--preset", "topics_file": "--topics",
+    "stamp": "--stamp", "fmt": "--format", "nominal_path": "--nominal",
+    "timescale": "--timescale", "relative": "--relative"}
+
+
+def _log_option_decorators() -> list[Any]:
+    """The click options of :class:`LogOptions`, each with its default and where it comes
+    from."""
+    from ilctool.io.topics import PRESET_NAMES
+
+    return [
+        click.option("--path", "path_kind", type=click.Choice(PATH_CHOICES), default="auto",
+                     show_default="auto: circle when the reference is a circle, else periodic",
+                     help="Reference path: the paper's circle (angle phase), any periodic path "
+                          "(phase 2 pi (t - t0)/T, laps counted like circles), or auto."),
+        click.option("--settle", type=click.IntRange(min=0), default=None,
+                     show_default=lap_default_text("settle", LAPS.settle),
+                     help="Complete laps (circles) skipped after the start and after each "
+                          "iteration change."),
+        click.option("--circles", type=CircleCount(), default=None,
+                     show_default=lap_default_text("circles", LAPS.circles),
+                     help="Average the last M complete laps (circles) of the iteration; "
+                          "'all': every complete lap after --settle (short real flights)."),
+        click.option("--settle-time", "settle_time", type=click.FloatRange(min=0.0),
+                     default=None,
+                     show_default=lap_default_text("settle_time_s", LAPS.settle_time_s),
+                     help="Seconds after the path begins before the first lap (the entry "
+                          "transient of a vehicle stepping onto its path from a hover)."),
+        click.option("--window", metavar="T0:T1", default=None,
+                     show_default="none: the laps --settle and --circles choose",
+                     help="Use every complete lap inside T0..T1 s (since the log start) "
+                          "instead."),
+        click.option("--frame", type=click.Choice(FRAME_CHOICES), default="auto",
+                     show_default="auto: rotating on a circle with the rig's model, inertial "
+                                  "on other paths and for setpoint offsets",
+                     help="Error frame: rotating (circle: u radial, v tangential, w "
+                          "vertical), inertial (x, y, z), path (along, cross, normal)."),
+        click.option("--order", type=ORDER, default=str(DEFAULT_ORDER),
+                     show_default=f"{DEFAULT_ORDER}, the paper's N",
                      help="Harmonics N of the Fourier series, or 'auto': the highest harmonic "
                           "significant against its standard error (recorded with the reason)."),
-        click.option("--circles", type=CircleCount(), default=None,
-                     show_default=lap_default_text("circles", FIT_LAPS.circles),
-                     help="Average the last M complete circles of the iteration; 'all': "
-                          "every complete circle after --settle (short real flights)."),
-        click.option("--settle", type=click.IntRange(min=0), default=None,
-                     show_default=lap_default_text("settle", FIT_LAPS.settle),
-                     help="Complete circles skipped after the start and after each iteration "
-                          "change."),
-        click.option("--window", metavar="T0:T1", default=None,
-                     help="Use every complete circle inside T0..T1 s (since the log start) "
-                          "instead."),
+        click.option("--preset", "preset_name", type=click.Choice(list(PRESET_NAMES)),
+                     default=None, show_default="the first preset whose topics the log has",
+                     help="Topic preset: which topics hold which role."),
+        click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
+                     show_default="none: the preset's topics",
+                     help="TOML topic map: role -> topic, fields, child_frame, [defaults]."),
+        click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
+                     show_default="header, the time of validity",
+                     help="Sample time: header stamp or record (log) time."),
+        click.option("--format", "fmt", default=None,
+                     show_default="detected from the suffix and the magic bytes",
+                     help="Log format."),
+        click.option("--nominal", "nominal_file", type=click.Path(dir_okay=False),
+                     default=None, show_default="none: the reference the log recorded",
+                     help="Trajectory given by file: a corrections file (its nominal path "
+                          "shaped by its offsets) or a setpoint table (.csv)."),
+        click.option("--timescale", type=float, default=1.0,
+                     show_default="1.0, as the file gives it",
+                     help="Trajectory given by file: its time scale, S > 0."),
+        click.option("--relative", is_flag=True, default=False,
+                     show_default="off: absolute positions",
+                     help="Trajectory given by file: relative to where the flight starts."),
+    ]
+
+
+def log_options(func: Callable[..., Any]) -> Callable[..., Any]:
+    """The shared options of a command that reads a log (:data:`LOG_OPTION_NAMES`), passed
+    to the command as one keyword argument ``log`` (:class:`LogOptions`)."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        params = {name: kwargs.pop(name) for name in LOG_OPTION_NAMES if name in kwargs}
+        return func(*args, log=LogOptions.from_params(params), **kwargs)
+
+    out: Callable[..., Any] = wrapper
+    for decorator in reversed(_log_option_decorators()):
+        out = decorator(out)
+    return out
+
+
+def fit_extra_options(func: Callable[..., Any]) -> Callable[..., Any]:
+    """The options of fitting a log beyond :func:`log_options` (``fit``, ``update LOG``,
+    ``batch fit|update``): ``--iteration``, ``--max-gap``, ``--pendulum-length``."""
+    decorators = [
         click.option("--iteration", type=int, default=None,
-                     help="Learning iteration to fit (default: the last in the log)."),
-        *_topic_options(),
+                     show_default="the last in the log",
+                     help="Learning iteration to fit."),
         click.option("--max-gap", "max_gap", type=float, default=0.25, show_default=True,
                      help="Longest gap between samples inside the window, s."),
-        *_reading_options(),
         click.option("--pendulum-length", "pendulum_length", type=float, default=None,
-                     help="Pendulum length L, m, for the nominal p_bar (default: log "
-                          "metadata, else the mean of p)."),
+                     show_default="log metadata, else the mean of p",
+                     help="Pendulum length L, m, for the nominal p_bar."),
     ]
     for decorator in reversed(decorators):
         func = decorator(func)
     return func
+
+
+def fit_options(func: Callable[..., Any]) -> Callable[..., Any]:
+    """:func:`log_options` and :func:`fit_extra_options`."""
+    return log_options(fit_extra_options(func))
 
 
 def parse_window(text: str | None) -> tuple[float, float] | None:
@@ -277,64 +469,7 @@ def topic_map_from_options(preset_name: str | None, topics_file: str | None) -> 
     return base
 
 
-def fit_log_options(*, order: int | str, circles: int | str | None, settle: int | None,
-                    window: str | None, iteration: int | None, preset_name: str | None,
-                    topics_file: str | None, max_gap: float, stamp: str, fmt: str | None,
-                    pendulum_length: float | None,
-                    settle_time: float | None = None) -> dict[str, Any]:
-    """The values of :func:`fit_options` as keyword arguments of
-    :func:`~ilctool.workflows.fit.fit_log` (all but ``outputs``); ``--settle``, ``--circles``
-    and ``--settle-time`` not given (``None``) are the topic map's defaults, else
-    :data:`FIT_LAPS`."""
-    if not (math.isfinite(max_gap) and max_gap > 0):
-        raise SegmentationError(f"--max-gap must be a positive number of seconds, got {max_gap}")
-    tmap = topic_map_from_options(preset_name, topics_file)
-    settle, circles, settle_s = resolve_laps(tmap, FIT_LAPS, settle=settle, circles=circles,
-                                             settle_time=settle_time)
-    return {"order": order, "circles": circles, "settle": settle, "window": parse_window(window),
-            "topic_map": tmap, "settle_time": settle_s,
-            "iteration": iteration, "max_gap_s": max_gap, "stamp": stamp, "fmt": fmt,
-            "pendulum_length_m": pendulum_length}
-
-
-def fit_from_options(log_path: str, outputs: tuple[str, ...], **fit_opts: Any) -> FourierFit:
-    """Run :func:`~ilctool.workflows.fit.fit_log` with the values of :func:`fit_options`."""
-    from ilctool.workflows.fit import fit_log
-
-    return fit_log(log_path, outputs=outputs, **fit_log_options(**fit_opts))
-
-
-def stack_read_options(*, circles: int | str | None, settle: int | None, window: str | None,
-                       preset_name: str | None, topics_file: str | None, stamp: str = "header",
-                       fmt: str | None = None, settle_time: float | None = None,
-                       builtin: LapDefaults = FIT_LAPS) -> dict[str, Any]:
-    """Keyword arguments of :func:`ilctool.workflows.stack.read_flight` from the fit options
-    (setpoint-offset commands: ``update`` with such a model, ``identify --method reference``,
-    ``predict``); options not given (``None``) are the topic map's defaults, else
-    ``builtin``'s (:func:`resolve_laps`)."""
-    tmap = topic_map_from_options(preset_name, topics_file)
-    settle, circles, settle_s = resolve_laps(tmap, builtin, settle=settle, circles=circles,
-                                             settle_time=settle_time)
-    return {"topic_map": tmap, "stamp": stamp, "fmt": fmt, "settle": settle,
-            "circles": None if circles in (None, "all") else int(circles),
-            "window": parse_window(window), "settle_s": settle_s}
-
-
-#: ``--settle-time`` of ``fit`` and the setpoint-offset commands (``identify --method
-#: reference``, ``predict``, ``update`` with a setpoint-offset model).
-settle_time_option = click.option(
-    "--settle-time", type=click.FloatRange(min=0.0), default=None,
-    show_default=lap_default_text("settle_time_s", FIT_LAPS.settle_time_s),
-    help="Seconds after the path begins before the first lap (the entry transient of a "
-         "vehicle stepping onto its path from a hover).")
-
-
-frame_option = click.option(
-    "--frame", type=click.Choice(["inertial"]), default="inertial", show_default=True,
-    help="Frame of setpoint offsets and their error (x, y, z; m).")
-
-
-class _Gamma(click.ParamType):
+class GammaType(click.ParamType):
     """A learning rate ``0 < gamma <= 1`` or ``auto``."""
 
     name = "GAMMA|auto"
@@ -351,6 +486,9 @@ class _Gamma(click.ParamType):
         return g
 
 
+GAMMA = GammaType()
+
+
 def law_options(func):
     """The learning law and the convergence monitor (``update`` and ``learn``)."""
     from ilctool.core.kalman import DEFAULT_PROCESS_NOISE
@@ -359,7 +497,7 @@ def law_options(func):
     from ilctool.core.supervised import LAWS
 
     options = [
-        click.option("--gamma", type=_Gamma(), default=DEFAULT_GAMMA, show_default=True,
+        click.option("--gamma", type=GAMMA, default=DEFAULT_GAMMA, show_default=True,
                      help="Learning rate 0 < gamma <= 1, or auto: the Kalman law (full step "
                           "on the Kalman estimate of the repeatable error, large while it is "
                           "uncertain, shrinking as it settles)."),
@@ -392,3 +530,67 @@ def resolve_law(gamma: float | str, law: str | None) -> tuple[str, float]:
                                    "--law fixed")
         return "kalman", 1.0
     return law or "fixed", float(gamma)
+
+
+# ---------------------------------------------------------------------------------------
+# -v and -q: before or after the command's name
+# ---------------------------------------------------------------------------------------
+#: Commands whose standard output is the result asked for (not a summary): -q keeps it.
+QUIET_KEEPS_OUTPUT = frozenset({"inspect"})
+
+
+def apply_verbosity(ctx: click.Context, *, verbose: int = 0, quiet: bool = False) -> None:
+    """Record ``-v`` (counted) and ``-q`` on the root context and set logging and standard
+    output accordingly (``-q``: no summaries on stdout, warnings and errors stay on stderr);
+    called by the group for options before the command's name and by every command for
+    those after it, so both add up."""
+    import contextlib
+    import logging
+    import sys
+
+    root = ctx.find_root()
+    root.ensure_object(dict)
+    obj = root.obj
+    obj["verbose"] = int(obj.get("verbose", 0)) + int(verbose)
+    was_quiet = bool(obj.get("quiet", False))
+    obj["quiet"] = was_quiet or quiet
+    level = (logging.WARNING if obj["quiet"] else
+             (logging.DEBUG if obj["verbose"] > 1 else logging.INFO))
+    logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr, force=True)
+    if obj["quiet"] and not was_quiet and not obj.get("stdout_silenced"):
+        name = root.invoked_subcommand if ctx is root else ctx.command_path.split()[1:2]
+        command = name if isinstance(name, str) else (name[0] if name else None)
+        if command not in QUIET_KEEPS_OUTPUT:
+            obj["stdout_silenced"] = True
+            root.with_resource(contextlib.redirect_stdout(open(os.devnull, "w")))  # noqa: SIM115
+
+
+def _verbosity_callback(kind: str) -> Callable[[click.Context, click.Parameter, Any], None]:
+    def callback(ctx: click.Context, _param: click.Parameter, value: Any) -> None:
+        if ctx.resilient_parsing or not value:
+            return
+        if kind == "verbose":
+            apply_verbosity(ctx, verbose=int(value))
+        else:
+            apply_verbosity(ctx, quiet=True)
+    return callback
+
+
+def add_global_options(command: click.Command) -> click.Command:
+    """Give ``command`` (and, for a group, each of its commands) ``-v/--verbose`` and
+    ``-q/--quiet`` after its name, as the ``ilctool`` group has them before it."""
+    names = {opt for p in command.params for opt in getattr(p, "opts", [])}
+    if "-v" not in names:
+        command.params.append(click.Option(
+            ["-v", "--verbose"], count=True, expose_value=False,
+            callback=_verbosity_callback("verbose"),
+            help="More output; tracebacks on errors (also before the command's name)."))
+    if "-q" not in names:
+        command.params.append(click.Option(
+            ["-q", "--quiet"], is_flag=True, expose_value=False,
+            callback=_verbosity_callback("quiet"),
+            help="Only warnings and errors (also before the command's name)."))
+    if isinstance(command, click.Group):
+        for sub in command.commands.values():
+            add_global_options(sub)
+    return command

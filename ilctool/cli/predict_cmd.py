@@ -7,14 +7,7 @@ from typing import Any
 
 import click
 
-from ilctool.cli.options import (
-    PREDICT_LAPS,
-    CircleCount,
-    frame_option,
-    lap_default_text,
-    settle_time_option,
-    stack_read_options,
-)
+from ilctool.cli.options import LogOptions, force_option, log_options, output_option
 
 __all__ = ["command"]
 
@@ -25,22 +18,12 @@ __all__ = ["command"]
               required=True, help="Setpoint-offset model (identify --method reference).")
 @click.option("--speed", type=float, default=None,
               help="Named path (circle, figure8, lissajous): mean speed, m/s (default 1).")
-@click.option("--circles", type=CircleCount(), default=None,
-              show_default=lap_default_text("circles", PREDICT_LAPS.circles),
-              help="LOG: use the last M complete laps; 'all': every one after --settle.")
-@click.option("--settle", type=click.IntRange(min=0), default=None,
-              show_default=lap_default_text("settle", PREDICT_LAPS.settle),
-              help="LOG: complete laps skipped at the start.")
-@click.option("--window", metavar="T0:T1", default=None, help="LOG: laps inside T0..T1 s.")
-@click.option("--preset", "preset_name", default=None, help="LOG: topic preset.")
-@click.option("--topics", "topics_file", type=click.Path(dir_okay=False), default=None,
-              help="LOG: TOML topic map.")
-@click.option("--stamp", type=click.Choice(["header", "log"]), default="header",
-              show_default=True, help="LOG: sample time.")
-@settle_time_option
-@frame_option
-def command(target: str, model_path: str, speed: float | None, frame: str,
-            **read: Any) -> None:
+@log_options
+@output_option("Also write the prediction as JSON (ilctool.prediction/1): RMS and mean per "
+               "axis, predicted and measured, and the warnings.", required=False)
+@force_option
+def command(target: str, model_path: str, speed: float | None, log: LogOptions,
+            output: str | None, force: bool) -> None:
     """Predict position minus setpoint, (G(j k w) - 1) R_k per harmonic, for a path: a log
     of it (its reference; the measured error is printed beside), a setpoint table (.csv) or
     a named path. RMS per axis, inertial (x, y, z) and path frame (along-track, cross-track
@@ -59,14 +42,22 @@ def command(target: str, model_path: str, speed: float | None, frame: str,
     from ilctool.workflows.predict import load_path, predict
     from ilctool.workflows.stack_model import is_setpoint_model
 
+    log.refuse("predict", ["order", "nominal_path", "timescale", "relative"])
+    frame = log.setpoint_frame()
+    if frame != "inertial":
+        raise click.UsageError(f"--frame {frame}: predict prints the inertial (x, y, z) and "
+                               "the path frame (along, cross, normal) side by side")
+    if output is not None:
+        from ilctool.io.outputs import check_outputs
+
+        check_outputs([output], inputs=[target, model_path, log.topics_file], force=force)
     model = read_model(model_path)
     if not is_setpoint_model(model):
         from ilctool.errors import MismatchError
 
         raise MismatchError(f"{Path(model_path).name}: not a setpoint-offset model (inputs "
                             f"{', '.join(model.inputs)})")
-    path, flight = load_path(target, speed_m_s=speed, read_options=stack_read_options(
-        **read, builtin=PREDICT_LAPS))
+    path, flight = load_path(target, speed_m_s=speed, read_options=log.read_kwargs())
     pred = predict(model, path, flight)  # type: ignore[arg-type]
     rms = lambda x: np.sqrt(np.mean(np.asarray(x) ** 2, axis=0))  # noqa: E731
     click.echo(f"path: period {path.period_s:.4g} s, {path.order} harmonics; frame {frame}")
@@ -86,3 +77,35 @@ def command(target: str, model_path: str, speed: float | None, frame: str,
     for label, pf in means:
         click.echo(f"{label:>12}  {'':>8}  {'':>8}  {'':>8}  "
                    + "  ".join(f"{v:8.4f}" for v in np.mean(pf, axis=0)) + "   [mean, m]")
+    warnings: list[str] = []
+    for text in warnings:
+        click.echo(f"warning: {text}", err=True)
+    if output is not None:
+        _write(output, force, model_path=model_path, target=target, path=path, pred=pred,
+               rows=rows, means=means, warnings=warnings)
+        click.echo(f"wrote {output}")
+
+
+def _write(output: str, force: bool, *, model_path: str, target: str, path: Any, pred: Any,
+           rows: list[Any], means: list[Any], warnings: list[str]) -> None:
+    """The prediction as a JSON document (``-o``)."""
+    import json
+
+    import numpy as np
+
+    from ilctool.io.outputs import atomic_write_text
+
+    axes = ("x", "y", "z", "along", "cross", "normal")
+    doc: dict[str, Any] = {
+        "format": "ilctool.prediction/1", "model": Path(model_path).name,
+        "path": {"target": Path(target).name, "period_s": float(path.period_s),
+                 "harmonics": int(path.order)},
+        "rms_m": {label: dict(zip(axes, [float(v) for v in (*a, *b)], strict=True))
+                  for label, a, b in rows},
+        "mean_m": {label: dict(zip(axes[3:], [float(v) for v in np.mean(pf, axis=0)],
+                                   strict=True)) for label, pf in means},
+        "warnings": list(warnings)}
+    if pred.measured_spread is not None:
+        doc["lap_spread_m"] = dict(zip(axes[3:], [float(v) for v in pred.measured_spread],
+                                       strict=True))
+    atomic_write_text(output, json.dumps(doc, indent=2, sort_keys=True) + "\n", force=force)

@@ -9,15 +9,13 @@ import numpy as np
 
 from ilctool.cli.options import (
     InputPath,
-    fit_log_options,
+    LogOptions,
     fit_options,
     force_option,
-    frame_option,
     law_options,
     name_values,
     output_option,
     resolve_law,
-    settle_time_option,
 )
 from ilctool.core.learning import DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
 from ilctool.core.regularized import DEFAULT_LAMBDA
@@ -85,8 +83,6 @@ def format_update_table(result: UpdateResult) -> str:
 @click.option("--force-iteration", is_flag=True,
               help="Update even if the fit's iteration is not the one --previous was flown in.")
 @fit_options
-@frame_option
-@settle_time_option
 @output_option("Corrections file to write.")
 @force_option
 def command(log_path: str | None, fit_path: str | None, model_path: str,
@@ -96,8 +92,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
             lam: float | None, smoothness: float, bounds: tuple[str, ...],
             trust_region: float | None, weights: tuple[str, ...], limits: tuple[str, ...],
             exports: tuple[str, ...], reference_path: str | None, save_fit: str | None,
-            output: str, force: bool, force_iteration: bool, frame: str,
-            settle_time: float, **fit_opts: Any) -> None:
+            output: str, force: bool, force_iteration: bool, log: LogOptions,
+            iteration: int | None, max_gap: float, pendulum_length: float | None) -> None:
     """Compute the next corrections: delta = -gamma pinv(J_k) e_k per harmonic (Eq. 25), or
     the regularised, constrained cvxpy law; with --gamma auto, on the Kalman estimate of the
     repeatable error instead of the measured e_k (the filter state travels in the corrections
@@ -124,16 +120,16 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     from ilctool.workflows.update import update_files
 
     law, gamma = resolve_law(gamma, law)
+    log.refuse("update", ["nominal_path", "timescale", "relative"])
+    if fit_path is not None:  # the fit file already chose its laps, path and frame
+        log.refuse("update --fit", list(log.given()))
     check_outputs([output, save_fit, *(export_path(kind, output) for kind in exports)],
                   force=force, inputs=[log_path, fit_path, model_path, previous_path,
-                                       reference_path, fit_opts.get("topics_file")])
+                                       reference_path, log.topics_file])
     model = read_model(model_path)
     from ilctool.workflows.stack_model import is_setpoint_model
 
     setpoints = is_setpoint_model(model)
-    if settle_time and not setpoints:
-        raise click.UsageError("--settle-time is for setpoint-offset models (identify --method "
-                               "reference); the rig's fit skips --settle circles")
     if not setpoints and previous_path is not None:
         from ilctool.errors import MismatchError
         from ilctool.io.files import read_corrections
@@ -143,8 +139,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
             raise MismatchError(f"{model_path}: model inputs ({', '.join(model.inputs)}) differ "
                                 f"from the setpoint offsets ({', '.join(prev.inputs)}) of "
                                 f"{previous_path}")
-    # the rig's fit skips --settle circles (settle_time 0, whatever a topic map says)
-    fit_kwargs = (fit_log_options(**fit_opts, settle_time=0.0)
+    fit_kwargs = (log.fit_kwargs(iteration=iteration, max_gap=max_gap,
+                                 pendulum_length=pendulum_length)
                   if log_path is not None and not setpoints else None)
     options: dict[str, Any] = {"rcond": rcond}
     if method == "cvxpy":
@@ -164,9 +160,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
                  "on_divergence": on_divergence, "history_dir": history_dir}
     if setpoints:
         _update_setpoints(log_path, model_path, model, previous_path, gamma, method, options,
-                          name_values(limits, "--limit", model.inputs), save_fit, frame,
-                          exports, output, force,
-                          {**fit_opts, "settle_time": settle_time}, monitored)
+                          name_values(limits, "--limit", model.inputs), save_fit,
+                          exports, output, force, log, monitored)
         return
     done = update_files(output, model_path=model_path, model=model, fit_path=fit_path,
                         log_path=log_path, fit_options=fit_kwargs, previous_path=previous_path,
@@ -209,10 +204,9 @@ def _step_text(outcome: UpdateOutcome, law: str) -> str:
 def _update_setpoints(log_path: str | None, model_path: str, model: Any,
                       previous_path: str | None, gamma: float, method: str,
                       options: dict[str, Any], limits: dict[str, float], save_fit: str | None,
-                      frame: str, exports: tuple[str, ...], output: str, force: bool,
-                      fit_opts: dict[str, Any], monitored: dict[str, Any]) -> None:
+                      exports: tuple[str, ...], output: str, force: bool,
+                      log: LogOptions, monitored: dict[str, Any]) -> None:
     """``ilctool update LOG`` with a setpoint-offset model (:mod:`ilctool.workflows.stack`)."""
-    from ilctool.cli.options import stack_read_options
     from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M, update_setpoints
     from ilctool.workflows.stack_model import auto_order
 
@@ -220,15 +214,12 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
         raise click.UsageError("a setpoint-offset model learns from LOG, not --fit")
     if exports:
         raise click.UsageError("setpoint offsets: use ilctool export CORR --format setpoints")
-    read = stack_read_options(circles=fit_opts["circles"], settle=fit_opts["settle"],
-                              window=fit_opts["window"], preset_name=fit_opts["preset_name"],
-                              topics_file=fit_opts["topics_file"], stamp=fit_opts["stamp"],
-                              fmt=fit_opts["fmt"], settle_time=fit_opts["settle_time"])
+    frame = log.setpoint_frame()
     outcome, fit, _ = update_setpoints(
         output, log_path=log_path, model_path=model_path, model=model,
         previous_path=previous_path,
-        order=auto_order(model) if fit_opts["order"] == "auto" else int(fit_opts["order"]),
-        frame=frame, read_options=read,
+        order=auto_order(model) if log.order == "auto" else int(log.order),
+        frame=frame, read_options=log.read_kwargs(),
         gamma=gamma, method=method, options=options, limits=limits, save_fit=save_fit,
         force=force, **monitored)
     per_axis = np.asarray(fit.rms)

@@ -30,7 +30,7 @@ kind         files in the output directory
              ``ilctool update L --model M [--previous P]`` writes, ``P`` being
              ``PREVIOUS/NAME.corrections.json`` (the per-log ``--previous`` convention: the
              output directory of the batch that computed the corrections the logs flew)
-``inspect``  ``NAME.inspect.json``: ``{"sha256", "vehicle", "stamp", "description"}`` with
+``inspect``  ``NAME.inspect.json``: ``{"sha256", "vehicle", "stamp", "path", "description"}`` with
              the description of ``ilctool inspect --json``
 ============ ===================================================================================
 

@@ -29,8 +29,11 @@ log = logging.getLogger(__name__)
 BATCH_KINDS = ("fit", "update", "inspect")
 #: File stem of the summary tables.
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.+-]")
-#: Positions among the outputs: the error norms of the summary are taken over these.
-_POSITIONS = ("u", "v", "w")
+#: Positions among the outputs (of any frame: rotating, inertial, path): the error norms of
+#: the summary are taken over these.
+_POSITIONS = ("u", "v", "w", "x", "y", "z", "along", "cross", "normal")
+#: The vertical error of each frame (the summary's ``peak_w``).
+_VERTICAL = ("w", "z", "normal")
 _MAX_MESSAGE = 400
 
 
@@ -53,8 +56,11 @@ class BatchSettings:
         ``update``: the model file.
     previous : str, optional
         ``update``: directory of the previous corrections, ``NAME.corrections.json`` per log.
-    gamma, rcond, method
-        ``update``: the learning law (``ilctool update``).
+    path_kind, frame
+        The path (``auto``: a circle when the reference is one, else periodic) and the error
+        frame (``None``: the path's own), as ``ilctool fit --path --frame``.
+    gamma, rcond, method, law, process_noise, alpha, on_divergence
+        ``update``: the learning law and its monitor (``ilctool update``).
     force : bool
         Redo and overwrite outputs even when up to date.
     check_iteration : bool
@@ -63,7 +69,7 @@ class BatchSettings:
     """
 
     kind: str = "fit"
-    order: int = 1
+    order: int | str = 1
     circles: int | str = 3
     settle: int = 2
     settle_time: float = 0.0
@@ -75,6 +81,8 @@ class BatchSettings:
     min_radius_m: float = 0.05
     pendulum_length_m: float | None = None
     outputs: tuple[str, ...] = ("u", "v", "w")
+    path_kind: str = "auto"
+    frame: str | None = None
     topic_map: TopicMap | None = None
     vehicles: str | tuple[str, ...] | None = "auto"
     model: str | None = None
@@ -82,6 +90,10 @@ class BatchSettings:
     gamma: float = 0.3
     rcond: float = 1e-6
     method: str = "pinv"
+    law: str = "fixed"
+    process_noise: float | None = None
+    alpha: float | None = None
+    on_divergence: str = "warn"
     force: bool = False
     check_iteration: bool = True
 
@@ -120,11 +132,11 @@ class BatchRow:
         Circle rate, rad/s (NaN if unknown).
     a0_norm, a1_norm, b1_norm : float
         :math:`\\|a_0\\|`, :math:`\\|a_1\\|`, :math:`\\|b_1\\|` over the position outputs
-        u, v, w, m.
+        of the fit's frame (u, v, w; x, y, z; along, cross, normal), m.
     e_norm : float
         Norm of all fitted coefficients, m.
     peak_horizontal, peak_w : float
-        Peak horizontal and height error over the fitted circles, m.
+        Peak horizontal and vertical (w, z or normal) error over the fitted laps, m.
     sha256 : str
         The log's sha256.
     seconds : float
@@ -186,8 +198,9 @@ def _norms(doc: Mapping[str, Any]) -> dict[str, float]:
         else float(doc["peak_horizontal"]),
         "peak_w": nan,
     }
-    if "w" in outputs and doc.get("peak") is not None:
-        out["peak_w"] = float(doc["peak"][outputs.index("w")])
+    vertical = next((o for o in _VERTICAL if o in outputs), None)
+    if vertical is not None and doc.get("peak") is not None:
+        out["peak_w"] = float(doc["peak"][outputs.index(vertical)])
     return out
 
 
@@ -208,13 +221,18 @@ def _fit_current(doc: Mapping[str, Any] | None, sha: str, s: BatchSettings,
     src = doc.get("source") or {}
     try:
         return bool(
-            src.get("sha256") == sha and doc.get("order") == s.order
+            src.get("sha256") == sha
+            and (doc.get("order") == s.order if s.order != "auto"
+                 else doc.get("order_choice") is not None)
             and list(doc.get("outputs", [])) == list(outputs) and src.get("stamp") == s.stamp
             and src.get("settle") == (s.settle if s.window is None else None)
             and (s.window is not None or not isinstance(s.circles, int)
                  or doc["circles"]["count"] == s.circles)
             and (s.iteration is None or src.get("iteration") == s.iteration)
-            and (tmap is None or src.get("preset") == tmap.name))
+            and (tmap is None or src.get("preset") == tmap.name)
+            and (s.frame is None or doc.get("frame") == s.frame)
+            and (s.path_kind == "auto"
+                 or ((doc.get("phase") or {}).get("kind") or "circle") == s.path_kind))
     except (KeyError, TypeError):
         return False
 
@@ -224,7 +242,23 @@ def _fit_kwargs(s: BatchSettings, tmap: TopicMap | None) -> dict[str, Any]:
             "settle_time": s.settle_time, "window": s.window,
             "topic_map": tmap, "iteration": s.iteration, "max_gap_s": s.max_gap_s,
             "stamp": s.stamp, "fmt": s.fmt, "min_radius_m": s.min_radius_m,
-            "pendulum_length_m": s.pendulum_length_m}
+            "pendulum_length_m": s.pendulum_length_m, "path_kind": s.path_kind,
+            "frame": s.frame}
+
+
+def _read_kwargs(s: BatchSettings, tmap: TopicMap | None) -> dict[str, Any]:
+    """Keyword arguments of :func:`ilctool.workflows.stack.read_flight` (an update with a
+    setpoint-offset model), as ``ilctool update LOG`` passes them."""
+    return {"topic_map": tmap, "stamp": s.stamp, "fmt": s.fmt, "settle": s.settle,
+            "circles": None if s.circles in (None, "all") else int(s.circles),
+            "window": s.window, "settle_s": s.settle_time, "path_kind": s.path_kind}
+
+
+def _setpoint_fit_current(doc: Mapping[str, Any] | None, sha: str) -> bool:
+    """Whether the error fit of a setpoint-offset update came from the log of hash ``sha``
+    (the rest of its settings are in the corrections' provenance and nominal path)."""
+    return (doc is not None and doc.get("format") == "ilctool.fit/1"
+            and (doc.get("source") or {}).get("sha256") == sha)
 
 
 def _topic_label(tmap: TopicMap | None, doc: Mapping[str, Any] | None) -> str:
@@ -329,29 +363,49 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
     prev = None if prev_path is None else (prev_path.name, sha256_file(prev_path))
     provenance = _update_provenance(job.log.name, job.hash.value, (Path(s.model).name,
                                                                     model_sha), prev)
+    from ilctool.workflows.stack_model import auto_order, is_setpoint_model
+
     outputs = tuple(model.outputs)
     row: dict[str, Any] = {"output": corr_path.name}
     if corr_path.exists() and not s.force:
         doc = _read_json(corr_path)
         fit_doc = _read_json(fit_path)
+        fit_ok = (_setpoint_fit_current(fit_doc, job.hash.value) if is_setpoint_model(model)
+                  else _fit_current(fit_doc, job.hash.value, s, outputs, job.tmap))
         if (doc is None or doc.get("format") != "ilctool.corrections/1"
                 or doc.get("provenance") != provenance or doc.get("gamma") != s.gamma
-                or doc.get("method") != s.method
-                or not _fit_current(fit_doc, job.hash.value, s, outputs, job.tmap)):
+                or doc.get("method") != s.method or not fit_ok):
             raise _stale(corr_path)
         assert fit_doc is not None
         return {**row, **_norms(fit_doc), "status": "skipped",
                 "message": f"iteration {doc.get('iteration')}",
                 "topic": _topic_label(job.tmap, fit_doc)}
-    # The very step of ``ilctool update LOG --save-fit``: one home for the update, its
-    # monitor and its provenance (the resume check above compares against the same record).
-    files = update_files(corr_path, model_path=s.model, log_path=job.log,
-                         fit_options=_fit_kwargs(s, job.tmap), previous_path=prev_path,
-                         model=model, gamma=s.gamma, method=s.method,
-                         options={"rcond": s.rcond}, save_fit=fit_path, force=True,
-                         check_iteration=s.check_iteration)
-    fit, warning = files.fit, files.outcome.warning
-    result = files.outcome
+    monitored: dict[str, Any] = {"law": s.law, "process_noise": s.process_noise,
+                 "on_divergence": s.on_divergence,
+                 **({} if s.alpha is None else {"alpha": s.alpha})}
+    if is_setpoint_model(model):
+        # ``ilctool update LOG --save-fit`` with a setpoint-offset model: the same workflow
+        from ilctool.workflows.stack import update_setpoints
+
+        result, fit, _ = update_setpoints(
+            corr_path, log_path=job.log, model_path=s.model, model=model,
+            previous_path=prev_path,
+            order=auto_order(model) if s.order == "auto" else int(s.order),
+            frame=s.frame or "inertial", read_options=_read_kwargs(s, job.tmap),
+            gamma=s.gamma, method=s.method, options={"rcond": s.rcond}, save_fit=fit_path,
+            force=True, **monitored)
+        warning = result.warning
+    else:
+        # The very step of ``ilctool update LOG --save-fit``: one home for the update, its
+        # monitor and its provenance (the resume check above compares against the same
+        # record).
+        files = update_files(corr_path, model_path=s.model, log_path=job.log,
+                             fit_options=_fit_kwargs(s, job.tmap), previous_path=prev_path,
+                             model=model, gamma=s.gamma, method=s.method,
+                             options={"rcond": s.rcond}, save_fit=fit_path, force=True,
+                             check_iteration=s.check_iteration, **monitored)
+        fit, warning = files.fit, files.outcome.warning
+        result = files.outcome
     doc = fit_to_dict(fit)
     message = f"iteration {result.corrections.iteration}" + (f"; warning: {warning}"
                                                               if warning else "")
@@ -370,16 +424,16 @@ def _do_inspect(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
     if target.exists() and not s.force:
         doc = _read_json(target)
         if doc is None or doc.get("sha256") != job.hash.value or doc.get("stamp") != s.stamp \
-                or doc.get("topic_map") != preset:
+                or doc.get("topic_map") != preset or doc.get("path", "auto") != s.path_kind:
             raise _stale(target)
         desc = doc.get("description") or {}
         status = "skipped"
     else:
         d = describe_log(job.log, job.tmap, fmt=s.fmt, stamp=s.stamp,
-                         min_radius_m=s.min_radius_m)
+                         min_radius_m=s.min_radius_m, path_kind=s.path_kind)
         desc = d.to_dict()
         doc = {"sha256": job.hash.value, "vehicle": job.vehicle, "stamp": s.stamp,
-               "topic_map": preset, "description": desc}
+               "topic_map": preset, "path": s.path_kind, "description": desc}
         atomic_write_text(target, dumps(doc), force=True)
         status = "ok"
     circle = desc.get("circle") or {}

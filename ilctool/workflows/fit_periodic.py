@@ -26,7 +26,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ilctool.core.circles import Circle, Track, check_finite, check_gaps, check_stamps
+from ilctool.core.circles import (
+    Circle,
+    Track,
+    check_finite,
+    check_gaps,
+    check_stamps,
+    drop_duplicate_samples,
+    estimate_circle,
+)
 from ilctool.core.frames import (
     FRAME_OUTPUTS,
     FRAMES,
@@ -45,8 +53,8 @@ from ilctool.core.segmentation import (
     Plan,
     SegmentOptions,
     Selection,
+    circle_table,
     iteration_segments,
-    plan_circles,
     segment,
     select_circles,
 )
@@ -56,7 +64,8 @@ from ilctool.errors import CorrectionsError, FitError, IlcError, SegmentationErr
 if TYPE_CHECKING:
     from ilctool.core.nominal import NominalPath
 
-__all__ = ["PATHS", "PeriodicPlan", "check_path_options", "plan_path", "fit_plan", "fit_in_frame",
+__all__ = ["PATHS", "PATH_REASONS", "PathDetection", "detect_path", "PeriodicPlan",
+           "check_path_options", "plan_path", "fit_plan", "fit_in_frame",
            "circle_phase_record", "is_paper_case", "load_nominal", "NOMINAL_PERIOD_RTOL",
            "PeriodicDescription", "describe_periodic"]
 
@@ -115,6 +124,72 @@ def _laps_message(err: SegmentationError) -> SegmentationError:
     return SegmentationError(str(err).replace("circle", "lap").replace("--laps", "--circles"))
 
 
+#: Why :func:`detect_path` chose the path it did.
+PATH_REASONS: tuple[str, ...] = ("circle", "asked-periodic", "not-a-circle", "no-complete-round")
+
+
+@dataclass(frozen=True, eq=False)
+class PathDetection:
+    """Which path a reference is taken as, and why (:func:`detect_path`).
+
+    Attributes
+    ----------
+    kind : {"circle", "periodic"}
+    reason : str
+        One of :data:`PATH_REASONS`: ``circle`` (a circle with a complete round),
+        ``asked-periodic`` (``path="periodic"``), ``not-a-circle`` (the circle fit refused
+        the reference), ``no-complete-round`` (a circle that never completes a round, such
+        as a figure-eight seen from its centre).
+    detail : str
+        The one-line refusal of the circle (``""`` for a circle or when not asked).
+    circle : Circle, optional
+        The circle (``kind == "circle"``).
+    table : CircleTable, optional
+        Its complete circles.
+    """
+
+    kind: str
+    reason: str
+    detail: str = ""
+    circle: Circle | None = None
+    table: CircleTable | None = None
+
+
+def detect_path(reference: Track, path: str = "auto", *,
+                min_radius_m: float = 0.05) -> PathDetection:
+    """The one detection of a reference's path: a circle, or a periodic path, with the
+    reason (``path``: ``"circle"`` insists on a circle, ``"periodic"`` takes any periodic
+    path, ``"auto"`` a circle when the reference is one with a complete round, else
+    periodic).
+
+    Raises
+    ------
+    LogFormatError
+        Bad stamps.
+    SegmentationError
+        ``path="circle"`` and the reference is not a circle (the circle fit's reason).
+    """
+    if path not in PATHS:
+        raise SegmentationError(f"path must be one of {', '.join(PATHS)}, got {path!r}")
+    if path == "periodic":
+        check_stamps(reference)
+        return PathDetection("periodic", "asked-periodic")
+    reference = drop_duplicate_samples(reference)
+    check_stamps(reference)
+    try:
+        circle = estimate_circle(reference, min_radius_m=min_radius_m)
+    except SegmentationError as err:
+        if path == "circle":
+            raise
+        return PathDetection("periodic", "not-a-circle", str(err))
+    table = circle_table(reference, circle)
+    if table.count == 0 and path == "auto":
+        return PathDetection("periodic", "no-complete-round",
+                             "no complete circle: the reference never completes a round of "
+                             f"its {circle.radius:.3g} m circle")
+    return PathDetection("circle", "circle", "", circle, table)
+
+
 def plan_path(reference: Track, *, iteration: Track | None, options: SegmentOptions,
               default_iteration: int | None, path: str,
               nominal: NominalPath | None = None) -> Plan | PeriodicPlan:
@@ -133,19 +208,17 @@ def plan_path(reference: Track, *, iteration: Track | None, options: SegmentOpti
         Bad stamps; no circle / no periodic path (for ``"auto"``: both reasons); too few
         complete laps; bad window or iteration; a nominal path of another period or shape.
     """
-    if path in ("circle", "auto"):
-        try:
-            return plan_circles(reference, iteration=iteration, options=options,
-                                default_iteration=default_iteration)
-        except SegmentationError as err:
-            # auto: not a circle, or a "circle" without one complete round (a figure-eight
-            # seen from its centre) -> periodic
-            if path == "circle" or not (str(err).startswith("no circular reference")
-                                        or "no complete circle" in str(err)):
-                raise
-            circle_reason = str(err)
-    else:
-        circle_reason = ""
+    detection = detect_path(reference, path, min_radius_m=options.min_radius_m)
+    if detection.kind == "circle":
+        assert detection.circle is not None and detection.table is not None
+        for tr in [iteration] if iteration is not None and len(iteration) else []:
+            check_stamps(tr)
+        segs = iteration_segments(detection.table, iteration, default_iteration)
+        selection = select_circles(detection.table, segs, circles=options.circles,
+                                   settle=options.settle, iteration=options.iteration,
+                                   window=options.window, settle_time_s=options.settle_time_s)
+        return Plan(detection.circle, detection.table, segs, selection)
+    circle_reason = detection.detail
     for tr in [reference] + ([iteration] if iteration is not None and len(iteration) else []):
         check_stamps(tr)
     try:

@@ -132,7 +132,7 @@ def _choose_laps(path: PeriodicPath, settle: int, circles: int | None,
 def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = None,
                 stamp: str = "header", fmt: str | None = None, settle: int = 1,
                 circles: int | None = None, window: tuple[float, float] | None = None,
-                settle_s: float = 0.0) -> Flight:
+                settle_s: float = 0.0, path_kind: str = "auto") -> Flight:
     """Read a log's measured and reference positions and find its periodic path.
 
     Parameters
@@ -153,6 +153,10 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
     settle_s : float
         Seconds after the path begins before the first lap starts (the entry transient of a
         vehicle that steps onto its path from a hover; 0: laps start where the path does).
+    path_kind : {"auto", "circle", "periodic"}
+        ``circle``: refuse a reference that is not a circle
+        (:func:`~ilctool.workflows.fit_periodic.detect_path`); any path's phase is
+        ``2 pi (t - t0)/T`` here.
 
     Raises
     ------
@@ -195,6 +199,13 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
         # does not hide the laps inside
         inside = (ref.t_s >= window[0]) & (ref.t_s <= window[1])
         track = replace(track, t_s=ref.t_s[inside], values=ref.values[inside])
+    if path_kind != "auto":
+        from ilctool.workflows.fit_periodic import detect_path
+
+        try:
+            detect_path(track, path_kind)
+        except IlcError as err:
+            raise prefixed(err, name) from None
     try:
         try:
             periodic = detect_periodic(track)

@@ -40,7 +40,8 @@ def test_fit_on_scheduler(archive, scheduler, tmp_path):
     out = tmp_path / "out"
     res = CliRunner().invoke(cli, ["batch", "fit", str(root / "logs" / "*"), "--out", str(out),
                                    "--scheduler", scheduler])
-    assert res.exit_code == 0, res.output
+    # two bad logs: exit 1, the summary written all the same
+    assert res.exit_code == 1, res.output
     assert "5 logs, 5 rows: 3 done, 0 up to date, 2 errors" in res.stdout
     assert "error: bad_garbage.bag: not a ROS 1 bag" in res.stderr
     assert "batch fit" in res.stderr  # the progress bar

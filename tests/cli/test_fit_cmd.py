@@ -170,8 +170,11 @@ def test_px4_hover_refused(tmp_path, capsys):
     code, _, err = run(["fit", str(PX4_SAMPLE), "-o", str(out_path)], capsys)
     assert code == 1 and not out_path.exists()
     errors = [ln for ln in err.splitlines() if ln.startswith("error:")]
-    assert errors == ["error: sample_px4_events.ulg: no circular reference: reference topic "
-                      "trajectory_setpoint: circle radius 0.02 m is below 0.05 m (hover?)"]
+    # --path auto (the default): neither a circle nor a periodic path, both reasons given
+    assert len(errors) == 1
+    assert errors[0].startswith("error: sample_px4_events.ulg: no circular reference: reference "
+                                "topic trajectory_setpoint: circle radius 0.02 m is below 0.05 m "
+                                "(hover?); no periodic reference: ")
     assert "Traceback" not in err
 
 

@@ -35,15 +35,17 @@ def test_the_nanobench_figure_eight(capsys: pytest.CaptureFixture[str]) -> None:
     assert "laps:      4 complete (0: 5.43..12.81" in out
     assert "excluded:  0.000..5.430 s before the path (take-off, approach)" in out
     assert "of an incomplete last lap" in out and "after it (exit, landing)" in out
-    assert "ilctool fit --path periodic fits this log" in out
+    assert "(a periodic path: ilctool fit fits it)" in out
     code, out, _ = run(["inspect", log, "--preset", "nanobench", "--path", "auto", "--json"],
                        capsys)
     doc = json.loads(out)
     per = doc["periodic"]
     assert per["laps"] == 4 and per["period_s"] == pytest.approx(7.3814, rel=2e-3)
     assert len(per["laps_s"]) == 4 and per["excluded_s"][0][0] == 0.0
-    # the default (circle) does not look for it
+    # the default (auto) describes it too; --path circle does not look for it
     code, out, _ = run(["inspect", log, "--preset", "nanobench"], capsys)
+    assert code == 0 and "periodic:  T 7.38" in out
+    code, out, _ = run(["inspect", log, "--preset", "nanobench", "--path", "circle"], capsys)
     assert code == 0 and "periodic:" not in out
 
 
@@ -62,8 +64,8 @@ def test_a_climbing_helix_says_why(tmp_path: Path, capsys: pytest.CaptureFixture
     line = next(x for x in out.splitlines() if x.startswith("periodic:"))
     assert "no periodic reference:" in line and "drifts 0.3" in line and "per lap in z" in line
     code, _, err = run(["inspect", str(log), "--path", "spiral"], capsys)
-    assert code == 1 and err.strip() == ("error: helix.csv: path must be one of auto, circle, "
-                                         "periodic, got 'spiral'")
+    assert code == 2 and "Invalid value for '--path': 'spiral' is not one of 'auto', 'circle', " \
+                         "'periodic'" in err
 
 
 def test_iterations_count_laps_of_the_periodic_path(capsys: pytest.CaptureFixture[str]) -> None:
@@ -102,9 +104,9 @@ def test_a_simulated_periodic_flight_lists_laps_not_circles(
     doc = json.loads(out)["periodic"]
     assert [it["laps"] for it in doc["iterations"]] == [list(range(n))]
     assert doc["iterations"][0]["iteration"] == 2
-    # the default (circle) does not take the periodic path for a circle (a figure-eight's lobe
+    # --path circle does not take the periodic path for a circle (a figure-eight's lobe
     # is near one for half a round): no iterations of circles, a refusal that names the path
-    code, out, _ = run(["inspect", str(log)], capsys)
+    code, out, _ = run(["inspect", str(log), "--path", "circle"], capsys)
     lines = out.splitlines()
     assert "iterations:" not in lines
     assert "no circular reference" in out

@@ -43,7 +43,7 @@ def test_user_loop_and_errors(tmp_path: Path) -> None:
     r = run("update", "f1.mcap", "--model", "model.json", "--previous", "corr1.json",
             "--settle", "1", "-o", "corr2.json", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    r = run("predict", "--model", "model.json", "f0.mcap", cwd=tmp_path)
+    r = run("predict", "--model", "model.json", "f0.mcap", "--settle", "1", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     pred = [float(v) for v in r.stdout.splitlines()[2].split()[1:]]
     meas = [float(v) for v in r.stdout.splitlines()[3].split()[1:]]
