@@ -32,6 +32,8 @@ def se_note(fit: FourierFit) -> str:
     """How the standard errors of ``fit`` were computed, for the printout (``""``: unknown)."""
     n = len(fit.circles)
     if fit.se_method == "circle-spread":
+        if (fit.phase or {}).get("kind", "circle") != "circle":
+            return f"; lap-to-lap spread over {n} laps"
         return f"; circle-to-circle spread over {n} circles"
     if fit.se_method == "newey-west":
         lags = fit.source.get("se_lags")
@@ -144,7 +146,9 @@ def fit_header(fit: FourierFit) -> str:
     src = fit.source
     nan = float("nan")
     window = src.get("window_s", [0, 0])
-    tail = (f"iteration {src.get('iteration')}, circles {list(fit.circles)} "
+    it = src.get("iteration")
+    which = f"iteration {it}" if it is not None else "the log records no iteration"
+    tail = (f"{which}, circles {list(fit.circles)} "
             f"({window[0]:.2f}..{window[1]:.2f} s, {src.get('samples')} samples)")
     if "path" in src:
         path = src["path"]

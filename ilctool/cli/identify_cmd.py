@@ -26,6 +26,7 @@ from ilctool.core.estimation import JacobianEstimate
 from ilctool.core.excitation import DESIGNS
 from ilctool.core.learning import DEFAULT_GAMMA, check_gamma
 from ilctool.workflows.identify_files import METHODS
+from ilctool.workflows.stack_model import DEFAULT_HARMONICS
 
 __all__ = ["command", "parse_log_args", "format_table"]
 
@@ -164,8 +165,10 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
                    "m/s^2, rates 0.45 rad/s). Repeatable.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
               help="--fly-excitation: seed of the first flight.")
-@click.option("--harmonics", type=click.IntRange(min=1, max=1000), default=12,
-              show_default=True, help="reference: harmonics J_k the model file carries.")
+@click.option("--harmonics", type=click.IntRange(min=1, max=1000),
+              default=DEFAULT_HARMONICS, show_default=True,
+              help="reference: harmonics J_k the model file carries (as many as predict and "
+                   "update take of a path's setpoints).")
 @click.option("--pool", type=click.Choice(["horizontal", "each"]), default="horizontal",
               show_default=True,
               help="reference: one parametric fit for x and y together, or one per axis.")
@@ -393,7 +396,8 @@ def _identify_reference(logs: Sequence[str], output: str, *, log: LogOptions,
                    + (", priors decide what one frequency leaves open"
                       if "prior" in f.fixed else "")
                    + (", b held at 0 (fewer than 3 frequencies)" if "lead" in f.fixed else "")
-                   + (", borrowed" if model.parameters["reference_fit"][axis]["borrowed"]
+                   + (", borrowed: no reference moved this axis, it takes the fit of all "
+                      "the points" if model.parameters["reference_fit"][axis]["borrowed"]
                       else "") + ")")
     if reference_path is not None:
         ref = read_model(reference_path)

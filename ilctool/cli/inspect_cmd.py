@@ -12,8 +12,12 @@ from ilctool.cli.options import InputPath, LogOptions, force_option, log_options
 __all__ = ["command", "format_description"]
 
 
-def _fmt_s(value: float) -> str:
-    return f"{value:.3f}" if np.isfinite(value) else ("start" if value < 0 else "end")
+def _fmt_s(value: float, duration_s: float) -> str:
+    """A time of an iteration segment, s since the log's start (a segment open at the log's
+    start or end reaches that end: 0 or the log's duration)."""
+    if not np.isfinite(value):
+        value = 0.0 if value < 0 else duration_s
+    return f"{value:.3f}"
 
 
 def _path_lines(desc) -> list[str]:  # noqa: ANN001 - ilctool.workflows.fit.LogDescription
@@ -140,10 +144,13 @@ def _iteration_lines(desc) -> list[str]:  # noqa: ANN001 - ilctool.workflows.fit
         return []
     lines = ["iterations:"]
     for seg in segs:
-        label = "(unknown)" if seg.iteration is None else str(seg.iteration)
+        label = "none" if seg.iteration is None else str(seg.iteration)
         laps = (f"{unit} {seg.circles[0]}..{seg.circles[-1]} ({len(seg.circles)})"
                 if seg.circles else none)
-        lines.append(f"  {label:>9}: {_fmt_s(seg.start)}..{_fmt_s(seg.end)} s, {laps}")
+        lines.append(f"  {label:>9}: {_fmt_s(seg.start, desc.duration_s)}.."
+                     f"{_fmt_s(seg.end, desc.duration_s)} s, {laps}")
+    if any(seg.iteration is None for seg in segs):
+        lines.append("           (none: the log records no iteration number)")
     return lines
 
 

@@ -44,6 +44,7 @@ from ilctool.core.nominal import NominalPath
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError, OutputExistsError
 from ilctool.workflows.stack_model import (
+    DEFAULT_HARMONICS,
     FRAMES,
     OFFSET_INPUTS,
     is_setpoint_model,
@@ -243,8 +244,9 @@ def _circle_path(track: Any, refused: Exception) -> PeriodicPath:
         raise refused from None
 
 
-#: Harmonics of the nominal path taken from a flight's reference (at most).
-NOMINAL_ORDER = 24
+#: Harmonics of the nominal path taken from a flight's reference (at most): as many as a
+#: setpoint-offset model carries, so identify, update and predict count the same.
+NOMINAL_ORDER = DEFAULT_HARMONICS
 
 
 def nominal_of(flight: Flight, order: int = NOMINAL_ORDER) -> NominalPath:

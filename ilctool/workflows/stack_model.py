@@ -32,7 +32,7 @@ __all__ = ["FRAMES", "OFFSET_INPUTS", "DEFAULT_HARMONICS", "POOLS", "METHOD",
 #: offset there is not a fixed linear map of the inertial response: not supported).
 FRAMES: tuple[str, ...] = ("inertial",)
 #: Harmonics a reference-identified model file carries.
-DEFAULT_HARMONICS = 12
+DEFAULT_HARMONICS = 24
 #: How the axes share a parametric fit (:func:`identify_reference`).
 POOLS: tuple[str, ...] = ("horizontal", "each")
 #: ``HarmonicModel.method`` of a model identified from the reference.

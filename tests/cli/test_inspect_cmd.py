@@ -48,8 +48,9 @@ def test_inspect_circle_and_iterations(two_iterations, capsys):
     assert ("circle:    centre (1.0000, 2.0000) m, z0 1.2000 m, R 0.5000 m, Omega -3.0000 "
             "rad/s (clockwise, 2.094 s a round)") in out
     assert "9 complete circles" in out
-    assert re.search(r"\s+0: start\.\.8\.\d+ s, circles 0\.\.3 \(4\)", out)
-    assert re.search(r"\s+1: 8\.\d+\.\.end s, circles 5\.\.8 \(4\)", out)
+    # the first iteration from the log's start, the last to its end (19.895 s)
+    assert re.search(r"\s+0: 0\.000\.\.8\.\d+ s, circles 0\.\.3 \(4\)", out)
+    assert re.search(r"\s+1: 8\.\d+\.\.19\.895 s, circles 5\.\.8 \(4\)", out)
 
 
 def test_inspect_json(two_iterations, capsys):

@@ -75,7 +75,9 @@ def test_iterations_count_laps_of_the_periodic_path(capsys: pytest.CaptureFixtur
     assert code == 0, err
     lines = out.splitlines()
     tail = lines[lines.index("iterations:"):]
-    assert tail == ["iterations:", "  (unknown): start..end s, laps 0..3 (4)"]
+    assert tail == ["iterations:", "       none: 0.000..42.259 s, laps 0..3 (4)",
+                    "           (none: the log records no iteration number)"]
+    assert "None" not in out and "unknown" not in out
     code, out, _ = run(["inspect", log, "--preset", "nanobench", "--path", "periodic", "--json"],
                        capsys)
     its = json.loads(out)["periodic"]["iterations"]
@@ -94,7 +96,7 @@ def test_a_simulated_periodic_flight_lists_laps_not_circles(
     assert code == 0, err
     lines = out.splitlines()
     tail = lines[lines.index("iterations:"):]
-    assert len(tail) == 2 and tail[1].startswith("          2: start..end s, laps 0..")
+    assert len(tail) == 2 and tail[1].startswith("          2: 0.000..")
     assert "circle" not in tail[1]
     # laps the periodic path counts: those of its "laps:" line
     laps_line = next(x for x in lines if x.startswith("laps:") and "complete (" in x)
