@@ -5,27 +5,23 @@ from __future__ import annotations
 import logging
 import time
 from pathlib import Path
-from typing import Any
 
 import click
 import numpy as np
 
 from ilctool.cli.options import (
     InputPath,
-    fit_log_options,
+    LogOptions,
     fit_options,
     force_option,
-    nominal_trajectory,
     output_option,
     parse_outputs,
-    settle_time_option,
-    trajectory_options,
 )
 from ilctool.core.types import FourierFit
 
 __all__ = ["command", "fit_header", "fit_table", "se_note"]
 
-log = logging.getLogger(__name__)
+_log = logging.getLogger(__name__)
 
 #: The outputs that are positions (m): the Fig. 4 norms are taken over these (the error of
 #: one frame: rotating u, v, w; inertial x, y, z; path along, cross, normal).
@@ -36,6 +32,10 @@ def se_note(fit: FourierFit) -> str:
     """How the standard errors of ``fit`` were computed, for the printout (``""``: unknown)."""
     n = len(fit.circles)
     if fit.se_method == "circle-spread":
+        if (fit.phase or {}).get("kind") == "nominal":
+            return f"; pass-to-pass spread over {n} passes"
+        if (fit.phase or {}).get("kind", "circle") != "circle":
+            return f"; lap-to-lap spread over {n} laps"
         return f"; circle-to-circle spread over {n} circles"
     if fit.se_method == "newey-west":
         lags = fit.source.get("se_lags")
@@ -96,8 +96,8 @@ Examples:
   ilctool fit log.csv --topics my_topics.toml --iteration 2 -o fit.json
   ilctool fit B2_circle_fast_rep3.csv --preset nanobench -o fit.json
   ilctool fit B2_circle_fast_rep3.csv --preset nanobench --settle-time 0 -o fit.json
-  ilctool fit B3_figure8_fast_rep2.csv --preset nanobench --path periodic --frame inertial \\
-      --order auto -o fit.json
+  ilctool fit B3_figure8_fast_rep2.csv --preset nanobench --order auto -o fit.json
+  ilctool fit B2_circle_fast_rep3.csv --preset nanobench --path periodic -o fit.json
 """,
 )
 @click.argument("log_path", metavar="LOG", type=InputPath("log"))
@@ -105,94 +105,72 @@ Examples:
 @fit_options
 @click.option("--outputs", default="u,v,w", show_default=True,
               help="Errors to fit, from u,v,w,p,q (rotating frame).")
-# --path and --frame are checked by the fit (check_path_options): a bad value is one line.
-@click.option("--path", "path_kind", metavar="circle|periodic|auto",
-              default="circle", show_default=True,
-              help="Reference path: the paper's circle (angle phase), any periodic path "
-                   "(phase 2 pi (t - t0)/T, laps counted like circles), or auto (a circle "
-                   "if it is one, else periodic).")
-@click.option("--frame", metavar="rotating|inertial|path", default=None,
-              help="Error frame: rotating (circle: u, v, w), inertial (x, y, z), path "
-                   "(along, cross, normal). Default: rotating for a circle, inertial else.")
 @click.option("--order-cap", "order_cap", type=click.IntRange(min=1), default=10,
               show_default=True, help="Highest order --order auto tests.")
-@click.option("--nominal", "nominal_file", type=click.Path(exists=True, dir_okay=False),
-              default=None,
-              help="A trajectory CSV (Duration,x^0..x^7,..., Crazyswarm's figure8.csv): "
-                   "fit its passes, flown once each (with --timescale, --relative); or, with "
-                   "--path periodic, align the phase to the path this corrections file (its "
-                   "nominal path shaped by its offsets) or setpoint table (.csv) describes "
-                   "(default: the phase starts at the first complete lap).")
-@trajectory_options
-@settle_time_option
 @force_option
-def command(log_path: str, output: str, order: int | str, circles: int | str, settle: int,
-            window: str | None, iteration: int | None, preset_name: str | None,
-            topics_file: str | None, outputs: str, path_kind: str, frame: str | None,
-            order_cap: int, max_gap: float, stamp: str, fmt: str | None,
-            pendulum_length: float | None, nominal_file: str | None, timescale: float,
-            relative: bool, settle_time: float | None, force: bool) -> None:
+def command(log_path: str, output: str, log: LogOptions, iteration: int | None,
+            max_gap: float, pendulum_length: float | None, outputs: str, order_cap: int,
+            force: bool) -> None:
     """Fit the repeated tracking error of LOG as a Fourier series in the path's phase.
 
-    Finds the circle of the reference (or, with --path periodic, any closed periodic path:
-    figure-eight, Lissajous, vertical loop), the complete circles (laps) and the iterations,
-    expresses the error in the chosen frame (rotating: u radial, v tangential, w vertical)
-    and averages the fit over the last --circles complete laps of the iteration. Writes the
-    fit file (with the frame, the phase definition and, for --order auto, the order chosen
-    and why) and prints the harmonic norms (paper Fig. 4) and the peak error.
+    Finds the path of the reference (a circle, or any closed periodic path: figure-eight,
+    Lissajous, vertical loop; --path), the complete laps and the iterations, expresses the
+    error in the chosen frame (rotating: u radial, v tangential, w vertical) and averages the
+    fit over the last --circles complete laps of the iteration. Writes the fit file (with the
+    frame, the phase definition and, for --order auto, the order chosen and why) and prints
+    the harmonic norms (paper Fig. 4) and the peak error. --nominal aligns the phase of a
+    periodic path to the path the file describes.
 
-    With --nominal TRAJ.csv (an uploaded trajectory flown once per flight) the passes of the
-    trajectory at --timescale are found in the reference, the phase is the trajectory's own
-    time and every pass found (inside --window) is fitted, inertial x, y, z.
+    With --nominal TRAJ.csv (a piecewise polynomial trajectory uploaded and flown once per
+    flight, at --timescale, maybe --relative) the passes of the trajectory are found in the
+    reference, the phase is the trajectory's own time and every pass found (inside --window)
+    is fitted, inertial x, y, z.
     """
+    from ilctool.io.files import write_fit
     from ilctool.io.outputs import check_outputs
-    from ilctool.workflows.fit import fit_log
-    from ilctool.workflows.fit_periodic import load_nominal
 
     out = Path(output)
-    check_outputs([out], inputs=[log_path, topics_file, nominal_file], force=force)
+    check_outputs([out], inputs=[log_path, log.topics_file, log.nominal_path], force=force)
     t_start = time.perf_counter()
-    trajectory = nominal_trajectory(nominal_file, timescale, relative)
+    trajectory = log.trajectory()
     if trajectory is not None:
-        fit = _fit_passes(log_path, trajectory, order=order, window=window,
-                          preset_name=preset_name, topics_file=topics_file, max_gap=max_gap,
-                          stamp=stamp, fmt=fmt, frame=frame, order_cap=order_cap)
-        _report(out, fit, time.perf_counter() - t_start, force)
-        return
-    nominal = None if nominal_file is None else load_nominal(nominal_file)
-    fit = fit_log(log_path, outputs=parse_outputs(outputs), path_kind=path_kind, frame=frame,
-                  order_cap=order_cap, nominal=nominal,
-                  **fit_log_options(order=order, circles=circles, settle=settle, window=window,
-                                    settle_time=settle_time,
-                                    iteration=iteration, preset_name=preset_name,
-                                    topics_file=topics_file, max_gap=max_gap, stamp=stamp,
-                                    fmt=fmt, pendulum_length=pendulum_length))
-    _report(out, fit, time.perf_counter() - t_start, force)
+        from ilctool.workflows.fit_nominal import fit_nominal_log
 
-
-def _fit_passes(log_path: str, trajectory: Any, *, order: int | str, window: str | None,
-                preset_name: str | None, topics_file: str | None, max_gap: float, stamp: str,
-                fmt: str | None, frame: str | None, order_cap: int) -> FourierFit:
-    """The fit of the passes of an uploaded trajectory (``--nominal TRAJ.csv``)."""
-    from ilctool.workflows.fit_nominal import fit_nominal_log
-
-    opts = fit_log_options(order=order, circles=None, settle=None, window=window,
-                           iteration=None, preset_name=preset_name, topics_file=topics_file,
-                           max_gap=max_gap, stamp=stamp, fmt=fmt, pendulum_length=None)
-    return fit_nominal_log(log_path, trajectory, order=order, window=opts["window"],
-                           topic_map=opts["topic_map"], stamp=stamp, fmt=fmt,
-                           max_gap_s=max_gap, order_cap=order_cap, frame=frame)
-
-
-def _report(out: Path, fit: FourierFit, elapsed: float, force: bool) -> None:
-    from ilctool.io.files import write_fit
-
+        # every pass found (inside --window) is fitted; laps, path and iteration do not apply
+        log.refuse("fit --nominal TRAJ.csv", ["path_kind", "settle", "circles", "settle_time"])
+        if iteration is not None or pendulum_length is not None or outputs != "u,v,w":
+            raise click.UsageError("--iteration, --pendulum-length and --outputs are not used "
+                                   "by ilctool fit --nominal TRAJ.csv (inertial x, y, z over "
+                                   "its passes)")
+        fit = fit_nominal_log(log_path, trajectory, order=log.order, window=log.window,
+                              topic_map=log.topic_map(), stamp=log.stamp, fmt=log.fmt,
+                              max_gap_s=max_gap, order_cap=order_cap, frame=log.frame)
+    else:
+        fit = _fit_laps(log_path, log, iteration, max_gap, pendulum_length, outputs, order_cap)
+    elapsed = time.perf_counter() - t_start
     write_fit(out, fit, force=force)
     click.echo(fit_header(fit))
     if fit.order_choice is not None:
         click.echo(f"order: {fit.order_choice.get('reason')}")
     click.echo(fit_table(fit))
     click.echo(f"wrote {out} in {elapsed:.2f} s")
+
+
+def _fit_laps(log_path: str, log: LogOptions, iteration: int | None, max_gap: float,
+              pendulum_length: float | None, outputs: str, order_cap: int) -> FourierFit:
+    """The fit of a periodic log's laps (circles, or any periodic path)."""
+    from ilctool.workflows.fit import fit_log
+    from ilctool.workflows.fit_periodic import load_nominal
+
+    kwargs = log.fit_kwargs(iteration=iteration, max_gap=max_gap,
+                            pendulum_length=pendulum_length)
+    nominal = None
+    if log.nominal_path is not None:
+        nominal = load_nominal(log.nominal_path)
+        if kwargs["path_kind"] == "auto":  # the phase of a nominal path is a periodic one
+            kwargs["path_kind"] = "periodic"
+    return fit_log(log_path, outputs=parse_outputs(outputs), order_cap=order_cap,
+                   nominal=nominal, **kwargs)
 
 
 def fit_header(fit: FourierFit) -> str:
@@ -213,7 +191,9 @@ def fit_header(fit: FourierFit) -> str:
                 + (", relative" if phase.get("relative") else "")
                 + f", omega {fit.omega:+.4f} rad/s): {found}; frame {fit.frame}, "
                 f"{src.get('samples')} samples")
-    tail = (f"iteration {src.get('iteration')}, circles {list(fit.circles)} "
+    it = src.get("iteration")
+    which = f"iteration {it}" if it is not None else "the log records no iteration"
+    tail = (f"{which}, circles {list(fit.circles)} "
             f"({window[0]:.2f}..{window[1]:.2f} s, {src.get('samples')} samples)")
     if "path" in src:
         path = src["path"]

@@ -48,7 +48,6 @@ def test_fit_and_inspect_a_pass(run, tmp_path: Path) -> None:  # noqa: ANN001
 @pytest.mark.parametrize("log, timescale, message", [
     ("log202", "2", "shorter than one pass"),  # a 9.2 s log cannot hold 14.6 s
     ("log201", "1", "no pass of the trajectory"),  # flown at 2: no match at 1
-    ("log201", "0", "timescale"),
 ])
 def test_fit_refusals_are_one_line(run, tmp_path: Path,  # noqa: ANN001
                                    log: str, timescale: str,
@@ -60,10 +59,17 @@ def test_fit_refusals_are_one_line(run, tmp_path: Path,  # noqa: ANN001
     assert not out.exists()
 
 
-def test_timescale_without_a_trajectory_is_refused(run, tmp_path: Path) -> None:  # noqa: ANN001
+def test_timescale_without_a_trajectory_or_not_positive_is_refused(  # noqa: ANN201
+        run, tmp_path: Path):  # noqa: ANN001
     code, text = run(["fit", str(DATA / "log201"), "--preset", "crazyflie", "--timescale",
-                       "2", "-o", str(tmp_path / "f.json")])
-    assert code == 1 and "--nominal TRAJ.csv" in text
+                      "2", "-o", str(tmp_path / "f.json")])
+    assert code == 2 and "--nominal TRAJ.csv" in text
+    code, text = run(["fit", str(DATA / "log201"), *ONE_PASS, "--timescale", "0", "-o",
+                      str(tmp_path / "f.json")])
+    assert code == 2 and "--timescale" in text and not (tmp_path / "f.json").exists()
+    code, text = run(["fit", str(DATA / "log201"), *ONE_PASS, "--timescale", "2",
+                      "--circles", "2", "-o", str(tmp_path / "f.json")])
+    assert code == 2 and "--circles is not used by ilctool fit --nominal" in text
 
 
 def test_identify_then_update_twice(run, tmp_path: Path) -> None:  # noqa: ANN001
@@ -71,9 +77,9 @@ def test_identify_then_update_twice(run, tmp_path: Path) -> None:  # noqa: ANN00
     from ilctool.workflows.stack_model import model_at
 
     model = tmp_path / "model.json"
-    code, text = run(["identify", "--method", "reference", str(DATA / "log182"),
-                       str(DATA / "log201"), str(DATA / "log202"), *ONE_PASS,
-                       "--timescale", "2,2,1", "--harmonics", "6", "-o", str(model)])
+    code, text = run(["identify", "--method", "reference", f"{DATA / 'log182'}=2",
+                      f"{DATA / 'log201'}=2", f"{DATA / 'log202'}=1", *ONE_PASS,
+                      "--harmonics", "6", "-o", str(model)])
     assert code == 0, text
     corr1 = tmp_path / "corr1.json"
     code, text = run(["update", str(DATA / "log201"), *ONE_PASS, "--timescale", "2",
