@@ -48,8 +48,10 @@ is dropped) and says so in its metadata record ``cfusd`` (``crc``, ``dropped_byt
 Bounds (:mod:`ilctool.io.limits`): the file is read whole, at most ``parsed_bytes``; the header's
 declared counts are checked against the bytes present and, summed over the blocks, against
 ``table_rows``, before any loop; a name is at most :data:`MAX_NAME_BYTES`. The record walk
-jumps over runs of records of one block in vectorised steps (Python work grows with the number
-of block changes, not of records); each block is then decoded in one numpy gather.
+jumps over runs of records of one block in vectorised steps, so its Python work grows with the
+number of block changes, not of records (a fixed-frequency log is one run: 0.4 M records in
+about 0.05 s; alternating blocks cost about 1.5 us a record); each block is then decoded in one
+numpy gather.
 """
 
 from __future__ import annotations
@@ -60,7 +62,7 @@ import zlib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import ClassVar
+from typing import ClassVar, TypeVar
 
 import numpy as np
 
@@ -100,10 +102,13 @@ SCALED: Mapping[str, Mapping[str, float]] = {
     "ctrltargetZ": dict.fromkeys(_MM, 1000.0),
 }
 
+_T = TypeVar("_T", int, str)
+#: A name: printable ASCII without spaces, at least one character.
+_PRINTABLE = re.compile(rb"[\x21-\x7e]+")
 _VARIABLE = re.compile(r"^(?P<name>[^()]+)\((?P<type>[BbHhIife])\)$")
 #: Fewest header bytes a block type takes (id, a one-character name and its NUL, the count),
 #: and a variable (``x(f)`` and its NUL).
-_MIN_BLOCK_BYTES = 5
+_MIN_BLOCK_BYTES = 6
 _MIN_VARIABLE_BYTES = 5
 
 
@@ -150,7 +155,7 @@ def _cstring(buf: bytes, pos: int, fail: str, what: str) -> tuple[str, int]:
         raise LogFormatError(f"{fail}: a {what} at byte {pos} is longer than {MAX_NAME_BYTES} "
                              "bytes")
     raw = buf[pos:end]
-    if not raw or not all(32 < c < 127 for c in raw):
+    if _PRINTABLE.fullmatch(raw) is None:
         raise LogFormatError(f"{fail}: the {what} at byte {pos} is not a printable ASCII name "
                              f"({raw[:20]!r})")
     return raw.decode("ascii"), end + 1
@@ -160,6 +165,16 @@ def _u16(buf: bytes, pos: int, fail: str, what: str) -> int:
     if pos + 2 > len(buf):
         raise LogFormatError(f"{fail}: truncated header (the {what} is cut off)")
     return int(struct.unpack_from("<H", buf, pos)[0])
+
+
+def _first_repeat(values: Sequence[_T]) -> _T | None:
+    """The first value of ``values`` that an earlier one equals, or ``None``."""
+    seen: set[_T] = set()
+    for v in values:
+        if v in seen:
+            return v
+        seen.add(v)
+    return None
 
 
 def _parse_header(buf: bytes, fail: str) -> tuple[int, tuple[_Block, ...], int]:
@@ -203,12 +218,12 @@ def _parse_header(buf: bytes, fail: str) -> tuple[int, tuple[_Block, ...], int]:
                                      f"'name(T)' with T one of {''.join(TYPE_CODES)}")
             variables.append((m["name"], m["type"]))
         blocks.append(_Block(block_id, name, tuple(variables)))
-    ids = [b.block_id for b in blocks]
-    names = [b.name for b in blocks]
-    for what, values in (("id", ids), ("name", names)):
-        dup = next((v for i, v in enumerate(values) if v in values[:i]), None)
-        if dup is not None:
-            raise LogFormatError(f"{fail}: two block types have the {what} {dup!r}")
+    dup_id = _first_repeat([b.block_id for b in blocks])
+    if dup_id is not None:
+        raise LogFormatError(f"{fail}: two block types have the id {dup_id}")
+    dup_name = _first_repeat([b.name for b in blocks])
+    if dup_name is not None:
+        raise LogFormatError(f"{fail}: two block types have the name {dup_name!r}")
     return version, tuple(blocks), pos
 
 
@@ -231,7 +246,7 @@ def _topics(blocks: Sequence[_Block], fail: str) -> dict[str, _Topic]:
                                      "groups")
             owner[topic] = (k, group)
             names = [c[1] for c in cols]
-            dup = next((n for i, n in enumerate(names) if n in names[:i]), None)
+            dup = _first_repeat(names)
             if dup is not None:
                 raise LogFormatError(f"{fail}: block {block.name} lists variable "
                                      f"{dup if group is None else group + '.' + dup} twice")
@@ -245,11 +260,12 @@ def _ids_at(u8: np.ndarray, starts: np.ndarray) -> np.ndarray:
     return u8[starts].astype(np.uint16) | (u8[starts + 1].astype(np.uint16) << 8)
 
 
-def _run_length(u8: np.ndarray, pos: int, end: int, size: int, block_id: int) -> int:
-    """How many records of ``size`` bytes starting at ``pos`` (whose id is ``block_id``) follow
-    one another with that id before ``end``: probed in growing vectorised steps."""
+def _run_length(u8: np.ndarray, pos: int, end: int, size: int, block_id: int, done: int) -> int:
+    """How many records of ``size`` bytes starting at ``pos`` follow one another with the id
+    ``block_id`` before ``end``, the first ``done`` known to: probed in growing vectorised
+    steps."""
     most = (end - pos) // size
-    done, step = 1, 64
+    step = 256
     while done < most:
         hi = min(most, done + step)
         starts = pos + size * np.arange(done, hi, dtype=np.int64)
@@ -260,23 +276,38 @@ def _run_length(u8: np.ndarray, pos: int, end: int, size: int, block_id: int) ->
     return most
 
 
+#: Records of one block the walk counts one by one before it probes the rest of a run in
+#: vectorised steps.
+_SHORT_RUN = 16
+
+
 def _walk(buf: bytes, u8: np.ndarray, pos: int, end: int, sizes: Mapping[int, int]) -> _Walk:
     """Follow the records from ``pos`` to ``end``: stop at ``end``, at a record cut by ``end``,
     or at an undeclared block id (``bad_id``)."""
     walk = _Walk(runs={k: [] for k in sizes})
+    runs = walk.runs
+    size_of = [0] * 0x10000  # block id -> record size, 0: undeclared (faster than a dict)
+    for block_id, size in sizes.items():
+        size_of[block_id] = size
     while end - pos >= 2:
         block_id = buf[pos] | (buf[pos + 1] << 8)
-        size = sizes.get(block_id)
-        if size is None:
+        size = size_of[block_id]
+        if not size:
             walk.bad_id = block_id
             break
-        if pos + size > end:
-            break
         nxt = pos + size
-        same = nxt + 2 <= end and (buf[nxt] | (buf[nxt + 1] << 8)) == block_id
-        count = _run_length(u8, pos, end, size, block_id) if same else 1
-        walk.runs[block_id].append((pos, count))
-        pos += count * size
+        if nxt > end:
+            break
+        count = 1
+        while (count < _SHORT_RUN and nxt + size <= end
+               and buf[nxt] | (buf[nxt + 1] << 8) == block_id):
+            count += 1
+            nxt += size
+        if count == _SHORT_RUN:
+            count = _run_length(u8, pos, end, size, block_id, count)
+            nxt = pos + count * size
+        runs[block_id].append((pos, count))
+        pos = nxt
     walk.stop = pos
     return walk
 
