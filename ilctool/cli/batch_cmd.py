@@ -149,7 +149,7 @@ def fit_command(patterns: tuple[str, ...], out_dir: str, vehicles: str, workers:
                 iteration: int | None, max_gap: float, pendulum_length: float | None) -> None:
     """Fit every log matched by GLOB... as ``ilctool fit`` does: NAME.fit.json each (with
     --nominal TRAJ.csv, the passes of that trajectory, as ``ilctool fit --nominal``)."""
-    trajectory = log.trajectory()
+    trajectory = log.trajectory(shaped=True)
     if trajectory is None:
         log.refuse("batch fit", ["nominal_path"])
     else:

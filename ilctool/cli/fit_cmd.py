@@ -132,7 +132,7 @@ def command(log_path: str, output: str, log: LogOptions, iteration: int | None,
     out = Path(output)
     check_outputs([out], inputs=[log_path, log.topics_file, log.nominal_path], force=force)
     t_start = time.perf_counter()
-    trajectory = log.trajectory()
+    trajectory = log.trajectory(shaped=True)
     if trajectory is not None:
         from ilctool.workflows.fit_nominal import fit_nominal_log
 

@@ -224,7 +224,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
                                  "of update and learn", param_hint="--gamma")
     gamma = float(gamma)
     check_gamma(gamma)
-    trajectory = log.trajectory() if method == "reference" else None
+    trajectory = log.trajectory(shaped=True) if method == "reference" else None
     if trajectory is None:
         log.refuse("identify", ["nominal_path", "timescale", "relative"])
     check_outputs([output], force=force, inputs=[

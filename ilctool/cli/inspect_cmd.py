@@ -184,7 +184,7 @@ def command(log_path: str, log: LogOptions, as_json: bool, output: str | None,
     """
     from ilctool.workflows.fit import describe_log
 
-    trajectory = log.trajectory()
+    trajectory = log.trajectory(shaped=True)
     log.refuse("inspect", ["settle", "circles", "settle_time", "window", "frame", "order"]
                + ([] if trajectory is not None else ["nominal_path"]))
     if output is not None:

@@ -315,11 +315,13 @@ class LogOptions:
                 "circles": None if circles in (None, "all") else int(circles),
                 "window": self.window, "settle_s": settle_s, "path_kind": self.path_kind}
 
-    def trajectory(self) -> Any:
+    def trajectory(self, *, shaped: bool = False) -> Any:
         """The :class:`~ilctool.workflows.fit_nominal.NominalTrajectory` of ``--nominal`` when
         it is a piecewise polynomial trajectory CSV (``Duration,x^0..x^7,...``, flown once per
-        flight), at ``--timescale``, ``--relative``; ``None`` otherwise (no ``--nominal``, or a
-        corrections file or setpoint table: a periodic path's nominal).
+        flight), at ``--timescale``, ``--relative``; with ``shaped``, also when it is the
+        corrections file of such a trajectory (the trajectory its offsets shape, what a flight
+        of its export flies: ``fit``, ``inspect``, ``batch fit``); ``None`` otherwise (no
+        ``--nominal``, or a corrections file or setpoint table of a periodic path).
 
         Raises
         ------
@@ -331,6 +333,12 @@ class LogOptions:
         if self.nominal_path is not None and is_trajectory_file(self.nominal_path):
             return load_trajectory(self.nominal_path, timescale=self.timescale,
                                    relative=self.relative)
+        if shaped and self.nominal_path is not None and _shapes_a_trajectory(self.nominal_path):
+            from ilctool.workflows.update_nominal import corrections_trajectory
+
+            return corrections_trajectory(
+                self.nominal_path, relative=self.relative,
+                timescale=self.timescale if "timescale" in self.given() else None)
         given = self.given()
         for name in ("timescale", "relative"):
             if name in given:
@@ -350,6 +358,19 @@ _FLAGS: dict[str, str] = {
     "order": "--order", "preset_name": "--preset", "topics_file": "--topics",
     "stamp": "--stamp", "fmt": "--format", "nominal_path": "--nominal",
     "timescale": "--timescale", "relative": "--relative"}
+
+
+def _shapes_a_trajectory(path: Path) -> bool:
+    """Whether ``path`` is a corrections file whose nominal path is a trajectory flown once
+    (a JSON document with ``nominal.trajectory``; cheap: only the text is searched)."""
+    if path.suffix.lower() != ".json":
+        return False
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            text = fh.read(1 << 24)
+    except OSError:
+        return False
+    return '"ilctool.corrections/1"' in text and '"trajectory"' in text
 
 
 def _log_option_decorators() -> list[Any]:

@@ -48,7 +48,7 @@ def command(target: str, model_path: str, speed: float | None, log: LogOptions,
     from ilctool.workflows.stack_model import is_setpoint_model
 
     target_is_trajectory = log.nominal_path is None and is_trajectory_file(target)
-    trajectory = None if target_is_trajectory else log.trajectory()
+    trajectory = None if target_is_trajectory else log.trajectory(shaped=True)
     log.refuse("predict", ["order"] + ([] if trajectory is not None else ["nominal_path"])
                + ([] if trajectory is not None or target_is_trajectory
                   else ["timescale", "relative"]))

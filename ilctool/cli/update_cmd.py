@@ -123,6 +123,10 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
 
     law, gamma = resolve_law(gamma, law)
     trajectory = log.trajectory()
+    if trajectory is None and log.nominal_path is not None and log.nominal_path.suffix == ".json":
+        raise click.UsageError("update measures the error against the nominal: give the "
+                               "trajectory CSV as --nominal and the corrections flown as "
+                               "--previous")
     if trajectory is None:
         log.refuse("update", ["nominal_path"])
     if fit_path is not None:  # the fit file already chose its laps, path and frame

@@ -39,7 +39,7 @@ from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit
 from ilctool.errors import IlcError, MismatchError, TrajectoryError
 from ilctool.workflows.fit_nominal import NominalTrajectory, phase_record, read_tracks
 
-__all__ = ["pass_error_fit", "pass_error_tracks", "nominal_record",
+__all__ = ["pass_error_fit", "pass_error_tracks", "nominal_record", "corrections_trajectory",
            "shaped_trajectory", "one_pass", "NOMINAL_SAMPLES", "NOMINAL_ORDER"]
 
 #: Samples of one pass the corrections' nominal path is interpolated from.
@@ -57,9 +57,59 @@ def nominal_record(spec: NominalTrajectory) -> dict[str, Any]:
     n = NOMINAL_SAMPLES
     t = spec.period_s * np.arange(n) / n
     path = NominalPath.from_samples(traj.position(t), spec.period_s, order=NOMINAL_ORDER)
+    coef = np.asarray(spec.trajectory.coefficients)
     return {**path.as_dict(), "trajectory": {
         **spec.record(), "timescale": spec.timescale, "relative": spec.relative,
-        "durations_s": [float(d) for d in spec.trajectory.durations]}}
+        "durations_s": [float(d) for d in spec.trajectory.durations],
+        "coefficients": coef.reshape(coef.shape[0], -1).tolist()}}
+
+
+def corrections_trajectory(file: str | os.PathLike[str], *, timescale: float | None = None,
+                           relative: bool = False) -> NominalTrajectory:
+    """The trajectory a corrections file of a trajectory flown once shapes, shaped by its
+    offsets: what a flight of its export flies (``--nominal CORR.json`` of ``fit``,
+    ``inspect``). Its name and sha256 are the corrections file's.
+
+    Parameters
+    ----------
+    timescale : float, optional
+        Must be the record's when given (``None``: the record's).
+    relative : bool
+        Also relative when the record is not.
+
+    Raises
+    ------
+    FileFormatError, CorrectionsError, MismatchError
+        Not a corrections file of a trajectory flown once (no ``nominal.trajectory`` with
+        its coefficients), or another timescale.
+    """
+    from ilctool.errors import CorrectionsError
+    from ilctool.io.files import read_corrections
+    from ilctool.io.trajectory_csv import file_sha256
+
+    p = Path(file)
+    corr = read_corrections(p)
+    record = dict(corr.nominal or {}).get("trajectory")
+    if not isinstance(record, Mapping) or "coefficients" not in record:
+        raise CorrectionsError(f"{p.name}: not the corrections of a trajectory flown once (no "
+                               "nominal trajectory with its coefficients): give the trajectory "
+                               "CSV")
+    try:
+        durations = np.asarray(record["durations_s"], dtype=np.float64)
+        coef = np.asarray(record["coefficients"], dtype=np.float64)
+        order = coef.shape[1] // 4 - 1 if coef.ndim == 2 else -1
+        nominal = PolynomialTrajectory(durations, coef.reshape(coef.shape[0], 4, order + 1),
+                                       float(record["timescale"]))
+    except (KeyError, TypeError, ValueError, IndexError, IlcError) as exc:
+        raise CorrectionsError(f"{p.name}: malformed nominal trajectory ({exc})") from None
+    if timescale is not None and abs(timescale - nominal.timescale) > 1e-9 * timescale:
+        raise MismatchError(f"{p.name}: shapes {record.get('file')} at timescale "
+                            f"{nominal.timescale:g}, not {timescale:g}")
+    spec = NominalTrajectory(nominal, bool(record.get("relative")) or relative,
+                             str(record.get("file", p.name)), str(record.get("sha256", "")))
+    _check_previous(corr, spec, p.name)
+    return NominalTrajectory(shaped_trajectory(spec, corr), spec.relative, p.name,
+                             file_sha256(p))
 
 
 def _check_previous(previous: Corrections, spec: NominalTrajectory, name: str) -> None:

@@ -89,6 +89,13 @@ def test_identify_then_update_twice(run, tmp_path: Path) -> None:  # noqa: ANN00
     assert "error against the nominal path" in text and "over the pass" in text
     c1 = read_corrections(corr1)
     assert c1.iteration == 1 and c1.nominal["trajectory"]["timescale"] == 2.0
+    # the corrections file as --nominal of fit: the passes of the trajectory it shapes
+    code, text = run(["fit", str(DATA / "log201"), "--preset", "crazyflie", "--nominal",
+                      str(corr1), "--order", "2", "-o", str(tmp_path / "fit_c1.json")])
+    assert code == 0 and "1 pass(es) of corr1.json" in text, text
+    code, text = run(["update", str(DATA / "log201"), "--preset", "crazyflie", "--nominal",
+                      str(corr1), "--model", str(model), "-o", str(tmp_path / "no.json")])
+    assert code == 2 and "--previous" in text
     # the next flight at the same timescale (log182 flew the nominal, not corr1: the update
     # runs all the same, and the monitor says the error did not shrink as predicted)
     corr2, fit2 = tmp_path / "corr2.json", tmp_path / "fit2.json"

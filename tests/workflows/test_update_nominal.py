@@ -76,3 +76,27 @@ def test_nominal_record_is_the_trajectory_in_the_pass_phase() -> None:
     err = np.max(np.abs(path.evaluate(path.phase_at(t)) - spec.trajectory.position(t)))
     assert err < 1e-5  # the closed figure-eight starts and ends at rest: 1 um at order 64
     assert doc["trajectory"]["sha256"] == "c" * 64 and doc["trajectory"]["timescale"] == 2.0
+
+
+def test_corrections_file_gives_the_shaped_trajectory(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from ilctool.errors import CorrectionsError, MismatchError
+    from ilctool.io.files import write_corrections
+    from ilctool.workflows.update_nominal import corrections_trajectory
+
+    spec = NominalTrajectory(read_trajectory_csv(FIGURE8).with_timescale(2.0), relative=True,
+                             file="figure8.csv", sha256="d" * 64)
+    corr = replace(_corrections(2 * np.pi / spec.period_s), nominal=nominal_record(spec),
+                   frame="inertial")
+    path = write_corrections(tmp_path / "corr.json", corr)
+    shaped = corrections_trajectory(path)
+    assert shaped.relative and shaped.file == "corr.json"
+    t = np.linspace(0.0, spec.period_s, 400)
+    np.testing.assert_allclose(shaped.trajectory.position(t),
+                               shaped_trajectory(spec, corr).position(t), atol=1e-12)
+    with pytest.raises(MismatchError, match="timescale"):
+        corrections_trajectory(path, timescale=1.0)
+    bare = write_corrections(tmp_path / "bare.json", replace(corr, nominal={}))
+    with pytest.raises(CorrectionsError, match="give the trajectory CSV"):
+        corrections_trajectory(bare)
