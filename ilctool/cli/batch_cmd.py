@@ -201,7 +201,12 @@ def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
     flew DIR/NAME.corrections.json, so the --out of one batch update is the --previous of the
     next when the logs keep their names (iter1/cf07.mcap, iter2/cf07.mcap).
     """
-    log.refuse("batch update", ["nominal_path", "timescale", "relative"])
+    trajectory = log.trajectory()
+    if trajectory is None:
+        log.refuse("batch update", ["nominal_path"])
+    else:
+        log.refuse("batch update --nominal TRAJ.csv", ["path_kind", "settle", "circles",
+                                                       "settle_time"])
     law_name, step = resolve_law(gamma, law)
     if on_divergence == "rollback":
         raise click.UsageError("--on-divergence rollback needs the history of one chain of "
@@ -209,7 +214,7 @@ def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
     _run("update", patterns, out_dir, workers, scheduler, vehicles, model=model_path,
          previous=previous_dir, gamma=step, law=law_name, process_noise=process_noise,
          alpha=alpha, on_divergence=on_divergence, rcond=rcond, force=force,
-         check_iteration=not force_iteration,
+         check_iteration=not force_iteration, nominal=trajectory,
          **_settings(log, iteration, max_gap, pendulum_length))
 
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.errors import IlcError, OutputError, TopicError
+from ilctool.errors import IlcError, MismatchError, OutputError, TopicError
 from ilctool.io.topics import TopicMap
 
 __all__ = ["BATCH_KINDS", "SUMMARY_COLUMNS", "BatchRow", "BatchSettings", "error_message",
@@ -67,8 +67,10 @@ class BatchSettings:
         ``update``: refuse a log whose iteration is not the one its previous corrections were
         flown in (as ``ilctool update``; False: ``--force-iteration``).
     nominal : NominalTrajectory, optional
-        ``fit``: every log flew this uploaded trajectory once; fit its passes
-        (:func:`ilctool.workflows.fit_nominal.fit_nominal_log`) instead of circles or laps.
+        ``fit``, ``update``: every log flew this uploaded trajectory once; fit its passes
+        (:func:`ilctool.workflows.fit_nominal.fit_nominal_log`) instead of circles or laps, or
+        learn from them (``update`` with a setpoint-offset model, as ``ilctool update LOG
+        --nominal``).
     """
 
     kind: str = "fit"
@@ -107,8 +109,8 @@ class BatchSettings:
                              f"got {self.kind!r}")
         if self.kind == "update" and self.model is None:
             raise ValueError("a batch update needs a model")
-        if self.nominal is not None and self.kind != "fit":
-            raise ValueError("a trajectory flown once (--nominal) is for batch fit")
+        if self.nominal is not None and self.kind not in ("fit", "update"):
+            raise ValueError("a trajectory flown once (--nominal) is for batch fit and update")
         if isinstance(self.vehicles, str) and self.vehicles != "auto":
             raise ValueError(f"vehicles must be 'auto', a tuple of names or None, "
                              f"got {self.vehicles!r}")
@@ -415,9 +417,13 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
             order=auto_order(model) if s.order == "auto" else int(s.order),
             frame=s.frame or "inertial", read_options=_read_kwargs(s, job.tmap),
             gamma=s.gamma, method=s.method, options={"rcond": s.rcond}, save_fit=fit_path,
-            force=True, **monitored)
+            force=True, trajectory=s.nominal, max_gap_s=s.max_gap_s, **monitored)
         warning = result.warning
     else:
+        if s.nominal is not None:
+            raise MismatchError(f"{Path(s.model).name}: a trajectory flown once (--nominal) is "
+                                "learned with a setpoint-offset model (identify --method "
+                                "reference)")
         # The very step of ``ilctool update LOG --save-fit``: one home for the update, its
         # monitor and its provenance (the resume check above compares against the same
         # record).

@@ -138,3 +138,14 @@ def test_batch_fit_of_passes_and_predict(run, tmp_path: Path) -> None:  # noqa: 
                 "--timescale", "2", "--harmonics", "4", "-o", str(model)])[0] == 0
     code, text = run(["predict", "--model", str(model), FIGURE8, "--timescale", "2"])
     assert code == 0 and "period 14.57 s" in text, text
+    # batch update learns from each log's pass as ilctool update LOG --nominal does
+    code, text = run(["-q", "batch", "update", str(DATA / "log201"), *ONE_PASS, "--timescale",
+                      "2", "--model", str(model), "--order", "2", "--workers", "0", "--out",
+                      str(tmp_path / "iter1")])
+    assert code == 0, text
+    single = tmp_path / "single.json"
+    assert run(["update", str(DATA / "log201"), *ONE_PASS, "--timescale", "2", "--model",
+                str(model), "--order", "2", "-o", str(single)])[0] == 0
+    batch = json.loads((tmp_path / "iter1" / "log201.corrections.json").read_text())
+    assert batch["nominal"] == json.loads(single.read_text())["nominal"]
+    assert batch["r"] == json.loads(single.read_text())["r"]
