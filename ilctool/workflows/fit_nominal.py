@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -104,7 +104,7 @@ def is_trajectory_file(file: str | os.PathLike[str]) -> bool:
                     return False
                 line = line.strip()
                 if line and not line.startswith("#"):
-                    cells = [c for c in line.split(",")]
+                    cells = line.split(",")
                     if cells and cells[-1].strip() == "":
                         cells.pop()
                     return len(cells) == len(COLUMNS)
@@ -273,8 +273,6 @@ def fit_nominal_log(path: str | os.PathLike[str], spec: NominalTrajectory, *,
     src = dict(fit.source)
     src["window_ns"] = [int(t0_ns + round(w[0] * 1e9)), int(t0_ns + round(w[1] * 1e9))]
     src["log_start_ns"] = t0_ns
-    from dataclasses import replace
-
     return replace(fit, source=src)
 
 
@@ -394,4 +392,6 @@ def passes_text(described: Mapping[str, Any]) -> list[str]:
                      f"{p['measured_duration_s']:.4f} s (timescale {p['measured_timescale']:.5f}),"
                      f" offset ({offset}) m, reference {p['rms_m'] * 1e3:.2f} mm rms from the "
                      f"trajectory, {p['samples']} samples")
+    lines.append(f"           (ilctool fit --nominal {traj['file']} fits the error over the "
+                 "pass(es))")
     return lines
