@@ -138,6 +138,8 @@ def command(log_path: str, output: str, log: LogOptions, iteration: int | None,
     if fit.order_choice is not None:
         click.echo(f"order: {fit.order_choice.get('reason')}")
     click.echo(fit_table(fit))
+    for text in fit.warnings:
+        click.echo(f"warning: {text}", err=True)
     click.echo(f"wrote {out} in {elapsed:.2f} s")
 
 

@@ -411,6 +411,21 @@ def _identify_reference(logs: Sequence[str], output: str, *, log: LogOptions,
             d = float(np.linalg.norm(model.J[k - 1] - ref_h.J[k - 1])
                       / max(float(np.linalg.norm(ref_h.J[k - 1])), 1e-300))
             click.echo(f"k={k}: |J - J_ref| / |J_ref| = {d:.3f}")
+    from dataclasses import replace
+
+    from ilctool.workflows.verdicts import model_verdict
+
+    verdict, reasons = model_verdict(model.parameters)
+    click.echo(f"verdict: {verdict}" + (f" ({'; '.join(reasons)})" if reasons else
+                                        " (every fit explains its points)"))
+    warnings = tuple(f"verdict: poor: {r}; the model does not explain its own data, so update "
+                     "and predict with it are unreliable (more laps, more speeds, or --pool "
+                     "each)" for r in reasons)
+    for text in warnings:
+        click.echo(f"warning: {text}", err=True)
+    model = replace(model, parameters={**model.parameters,
+                                       "verdict": {"verdict": verdict, "reasons": reasons}},
+                    warnings=warnings)
     write_model(output, model, force=force)
     click.echo(f"wrote {output} (setpoint offsets x, y, z, {frame} frame, method reference, "
                f"{harmonics} harmonics at omega {model.omega:.4f} rad/s, {len(flights)} logs)")

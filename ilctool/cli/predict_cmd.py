@@ -77,7 +77,12 @@ def command(target: str, model_path: str, speed: float | None, log: LogOptions,
     for label, pf in means:
         click.echo(f"{label:>12}  {'':>8}  {'':>8}  {'':>8}  "
                    + "  ".join(f"{v:8.4f}" for v in np.mean(pf, axis=0)) + "   [mean, m]")
-    warnings: list[str] = []
+    from ilctool.workflows.verdicts import MIN_AMPLITUDE_M, model_warnings
+
+    # the harmonics the path holds (the rest predict nothing whatever the model says there)
+    amplitude = np.hypot(np.asarray(path.a), np.asarray(path.b)).max(axis=1)
+    held = [k for k in range(1, path.order + 1) if amplitude[k - 1] >= MIN_AMPLITUDE_M]
+    warnings = model_warnings(model, Path(model_path).name, path.omega, path.order, held)
     for text in warnings:
         click.echo(f"warning: {text}", err=True)
     if output is not None:

@@ -180,8 +180,15 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
                + (f"; active constraints: {', '.join(active)}" if active else ""))
     if outcome.convergence is not None:
         click.echo(outcome.convergence.text())
+    _echo_warnings(outcome)
     click.echo(f"wrote {output} (iteration {outcome.corrections.iteration}, method {method}, "
                f"{_step_text(outcome, law)})")
+
+
+def _echo_warnings(outcome: UpdateOutcome) -> None:
+    """The update's warnings (also in the corrections file's ``warnings``), on stderr."""
+    for text in outcome.corrections.warnings:
+        click.echo(f"warning: {text}", err=True)
 
 
 def _echo_monitor(outcome: UpdateOutcome) -> None:
@@ -232,5 +239,6 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
     click.echo("peak setpoint offset [m]: " + ", ".join(f"{k} {v:.3g}"
                                                        for k, v in outcome.peaks.items())
                + f" (limit {DEFAULT_OFFSET_LIMIT_M:g} m unless --limit)")
+    _echo_warnings(outcome)
     click.echo(f"wrote {output} (iteration {outcome.corrections.iteration}, setpoint offsets "
                f"in the {frame} frame, method {method}, {_step_text(outcome, monitored['law'])})")

@@ -230,6 +230,9 @@ class FourierFit:
     se_method : str or None
         How the standard errors were computed (:data:`ilctool.core.fourier.SE_METHODS`:
         ``"circle-spread"``, ``"newey-west"``, ``"least-squares"``); ``None``: not recorded.
+    warnings : tuple of str
+        What the fit found questionable (error drifting lap to lap, a reference that does not
+        close), one line each; empty when nothing is.
     """
 
     order: int
@@ -250,6 +253,7 @@ class FourierFit:
     phase: Mapping[str, Any] | None = None
     order_choice: Mapping[str, Any] | None = None
     se_method: str | None = None
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         o = "fit"
@@ -344,6 +348,8 @@ class Corrections:
         empty otherwise.
     frame : str or None
         Setpoint offsets only: the frame of the inputs (``inertial``).
+    warnings : tuple of str
+        What the update found questionable (its model, its order, the flight), one line each.
     """
 
     iteration: int
@@ -362,6 +368,7 @@ class Corrections:
     monitor: Mapping[str, Any] = field(default_factory=dict)
     nominal: Mapping[str, Any] = field(default_factory=dict)
     frame: str | None = None
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         o = "corrections"
@@ -459,6 +466,9 @@ class HarmonicModel:
         Standard errors of the entries.
     method : str
         How it was obtained (``correction-experiments``, ``state-space-id``, ``broyden`` ...).
+    warnings : tuple of str
+        What the identification found questionable (a fit that does not explain its data),
+        one line each.
     """
 
     omega: float
@@ -471,6 +481,7 @@ class HarmonicModel:
     method: str = ""
     parameters: Mapping[str, Any] = field(default_factory=dict)
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         o = "model"

@@ -233,6 +233,7 @@ def model_to_dict(model: ClosedLoopModel | HarmonicModel,
             "outputs": list(model.outputs), "omega": model.omega,
             "harmonic": _harmonic_dict(model), "parameters": _jsonable(model.parameters),
             "provenance": _jsonable(model.provenance),
+            **({"warnings": list(model.warnings)} if model.warnings else {}),
         }
     doc: dict[str, Any] = {
         "format": "ilctool.model/1",
@@ -291,6 +292,7 @@ def read_model(path: str | os.PathLike[str], form: str = "auto"
             omega=doc["omega"], inputs=doc["inputs"], outputs=doc["outputs"], J0=h["J0"],
             J=h["J"], J0_se=h.get("J0_se"), J_se=h.get("J_se"), method=h.get("method", ""),
             parameters=doc.get("parameters", {}), provenance=doc.get("provenance", {}),
+            warnings=tuple(doc.get("warnings", ())),
         ))
     if "A_cl" not in doc:
         raise FileFormatError(f"{p}: model has no state-space form (A_cl, B, C)")
@@ -331,6 +333,8 @@ def fit_to_dict(fit: FourierFit) -> dict[str, Any]:
         doc["phase"] = _jsonable(fit.phase)
     if fit.order_choice is not None:
         doc["order_choice"] = _jsonable(fit.order_choice)
+    if fit.warnings:
+        doc["warnings"] = list(fit.warnings)
     return doc
 
 
@@ -353,7 +357,7 @@ def read_fit(path: str | os.PathLike[str]) -> FourierFit:
         circles=circles["indices"], rms=doc.get("rms"), peak=doc.get("peak"),
         peak_horizontal=doc.get("peak_horizontal"), source=doc.get("source", {}),
         frame=doc.get("frame"), phase=doc.get("phase"), order_choice=doc.get("order_choice"),
-        se_method=doc.get("se_method"),
+        se_method=doc.get("se_method"), warnings=tuple(doc.get("warnings", ())),
     ))
 
 
@@ -384,6 +388,7 @@ def corrections_to_dict(corr: Corrections) -> dict[str, Any]:
         **({"monitor": _jsonable(corr.monitor)} if corr.monitor else {}),
         **({"nominal": _jsonable(corr.nominal)} if corr.nominal else {}),
         **({"frame": corr.frame} if corr.frame is not None else {}),
+        **({"warnings": list(corr.warnings)} if corr.warnings else {}),
     }
 
 
@@ -417,4 +422,5 @@ def read_corrections(path: str | os.PathLike[str]) -> Corrections:
                               else tuple(doc["filter"]["joint_covariance"]))),
         monitor=doc.get("monitor", {}),
         nominal=doc.get("nominal", {}), frame=doc.get("frame"),
+        warnings=tuple(doc.get("warnings", ())),
     ))

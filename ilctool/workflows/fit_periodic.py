@@ -65,6 +65,7 @@ if TYPE_CHECKING:
     from ilctool.core.nominal import NominalPath
 
 __all__ = ["PATHS", "PATH_REASONS", "PathDetection", "detect_path", "PeriodicPlan",
+           "fit_warnings",
            "check_path_options", "plan_path", "fit_plan", "fit_in_frame",
            "circle_phase_record", "is_paper_case", "load_nominal", "NOMINAL_PERIOD_RTOL",
            "PeriodicDescription", "describe_periodic"]
@@ -433,12 +434,33 @@ def fit_in_frame(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
         src["se_lags"] = coef.se_lags
     peak_h = (float(np.max(np.hypot(xyz[:, 0], xyz[:, 1]))) if np.all(np.isfinite(xyz))
               else None)
+    notes = fit_warnings(plan, reference, err.values, err.groups, err.outputs, coef)
     return FourierFit(order=n, omega=omega, outputs=err.outputs, a0=coef.a0, a=coef.a,
                       b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=plan.selection.circles, rms=np.sqrt(np.mean(y**2, axis=0)),
                       peak=np.max(np.abs(y), axis=0), peak_horizontal=peak_h, source=src,
                       se_method=coef.se_method, frame=frame, phase=phase,
-                      order_choice=None if choice is None else choice.describe())
+                      order_choice=None if choice is None else choice.describe(),
+                      warnings=tuple(notes))
+
+
+def fit_warnings(plan: Plan | PeriodicPlan, reference: Track, values: np.ndarray,
+                 groups: np.ndarray, outputs: tuple[str, ...], coef: Any) -> list[str]:
+    """What a fit found questionable (:mod:`ilctool.workflows.verdicts`): the error's mean
+    drifting over the laps averaged beyond its standard error, a reference that does not
+    close at the lap period."""
+    from ilctool.workflows.verdicts import closure_warnings, drift_from_samples
+
+    unit = "circle" if isinstance(plan, Plan) else "lap"
+    notes = (drift_from_samples(values, groups, outputs, coef.a0_se, unit)
+             if coef.se_method == "circle-spread" else [])
+    if isinstance(plan, PeriodicPlan):
+        return notes + closure_warnings(plan.path.drift_m, plan.path.period_s)
+    # a circle's reference must come back to its height after each round (not a helix)
+    bounds = plan.table.bounds[[*plan.selection.circles, plan.selection.circles[-1] + 1]]
+    z = np.interp(bounds, reference.t_s, reference.values[:, 2])
+    per_lap = float(np.mean(np.diff(z))) if z.size > 1 else 0.0
+    return notes + closure_warnings([0.0, 0.0, per_lap], plan.circle.period_s, unit)
 
 
 def fit_plan(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
@@ -488,8 +510,9 @@ def _paper_fit(plan: Plan, reference: Track, measured: Track, pendulum: Track | 
         src["p_bar"] = err.p_bar
     if coef.se_lags is not None:
         src["se_lags"] = coef.se_lags
+    notes = fit_warnings(plan, reference, y, err.groups, outputs, coef)
     return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
                       b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=seg.selection.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
                       source=src, se_method=coef.se_method, frame="rotating",
-                      phase=circle_phase_record(circle))
+                      phase=circle_phase_record(circle), warnings=tuple(notes))

@@ -51,6 +51,7 @@ from ilctool.workflows.stack_model import (
     model_at,
     model_frame,
 )
+from ilctool.workflows.verdicts import model_warnings, with_warnings
 
 if TYPE_CHECKING:
     from ilctool.core.periodic import PeriodicPath
@@ -326,11 +327,16 @@ def error_fit(flight: Flight, nominal: NominalPath, order: int,
     source = {**flight.source, "samples": int(t.shape[0]), "frame": "inertial",
               "phase": {**path.describe(), "definition": "2 pi (t - t0) / period_s"},
               "window_s": [float(t[0]), float(t[-1])]}
+    from ilctool.workflows.verdicts import closure_warnings, drift_from_samples
+
+    notes = (drift_from_samples(err, lab[sel], OFFSET_INPUTS, coef.a0_se)
+             if coef.se_method == "circle-spread" else [])
+    notes += closure_warnings(path.drift_m, path.period_s)
     return FourierFit(order=order, omega=nominal.omega, outputs=OFFSET_INPUTS, a0=coef.a0,
                       a=coef.a, b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=circles, rms=rms, peak=peak,
                       peak_horizontal=float(np.max(np.hypot(err[:, 0], err[:, 1]))),
-                      source=source)
+                      source=source, se_method=coef.se_method, warnings=tuple(notes))
 
 
 # ------------------------------------------------------------------------------------- update
@@ -480,10 +486,28 @@ def update_setpoints(
         result=None if outcome.result is None else replace(outcome.result, corrections=corr),
         supervised=(None if outcome.supervised is None
                     else replace(outcome.supervised, corrections=corr)))
+    outcome = with_warnings(outcome, _update_warnings(flight, nominal, fit, model, model_name,
+                                                      order, previous, outcome))
     if save_fit:
         write_fit(save_fit, fit, force=force)
-    written = write_corrections(output, corr, force=force)
+    written = write_corrections(output, outcome.corrections, force=force)
     return outcome, fit, written
+
+
+def _update_warnings(flight: Flight, nominal: NominalPath, fit: FourierFit,
+                     model: HarmonicModel, model_name: str, order: int,
+                     previous: Corrections | None, outcome: UpdateOutcome) -> list[str]:
+    """What a setpoint-offset update found questionable (:mod:`ilctool.workflows.verdicts`):
+    its model, error left above its order, the error drifting over the laps, the monitor."""
+    from ilctool.workflows.verdicts import order_warnings, outcome_warnings
+
+    notes = model_warnings(model, model_name, nominal.omega, order)
+    flown = None if previous is None else nominal.shaped(previous.r0, previous.r, previous.s)
+    higher = min(order + 3, NOMINAL_ORDER)
+    if higher > order:
+        notes += order_warnings(error_fit(flight, nominal, higher, flown=flown), order)
+    notes += list(fit.warnings)
+    return notes + outcome_warnings(outcome)
 
 
 def export_corrections(corrections_path: str | os.PathLike[str], kind: str,

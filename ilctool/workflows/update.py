@@ -39,6 +39,7 @@ from ilctool.core.monitor import DEFAULT_ALPHA, Candidate
 from ilctool.core.supervised import DEFAULT_MODEL_UNCERTAINTY, SupervisedResult
 from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError
+from ilctool.workflows.verdicts import with_warnings
 
 __all__ = ["Convergence", "UpdateOutcome", "UpdateFiles", "check_flown", "convergence",
            "file_ref", "hard_limits", "update", "update_files"]
@@ -375,6 +376,8 @@ def update_files(
         rcond = float((options or {}).get("rcond", DEFAULT_RCOND))
         outcome = replace(outcome, convergence=convergence(model, reference, fit.order, gamma,
                                                            rcond, label))
+    outcome = with_warnings(outcome, _file_warnings(
+        fit, model, Path(model_path).name, previous_path, log_path, fit_options, outcome))
     rendered = {path: EXPORTS[kind][0](outcome.corrections)
                 for kind, path in export_paths.items()}
     fit_written = write_fit(save_fit, fit, force=force) if save_fit else None
@@ -382,6 +385,40 @@ def update_files(
     exported = tuple(atomic_write_text(path, text, force=force) for path, text in rendered.items())
     return UpdateFiles(outcome=outcome, fit=fit, corrections_path=written, fit_path=fit_written,
                        exports=exported)
+
+
+def _file_warnings(fit: FourierFit, model: Model, model_name: str,
+                   previous_path: str | os.PathLike[str] | None,
+                   log_path: str | os.PathLike[str] | None,
+                   fit_options: Mapping[str, Any] | None, outcome: UpdateOutcome) -> list[str]:
+    """What :func:`update_files` found questionable (:mod:`ilctool.workflows.verdicts`): the
+    model, error left above the order (a log refitted at a higher order), the fit's own
+    warnings, ``--previous`` for a log without an iteration, the monitor's advice."""
+    from ilctool.workflows.verdicts import (
+        model_warnings,
+        order_warnings,
+        outcome_warnings,
+        previous_warning,
+    )
+
+    notes = model_warnings(model, model_name, fit.omega, fit.order)
+    if log_path is not None and (fit_options or {}).get("order", fit.order) != "auto":
+        from ilctool.workflows.fit import fit_log
+
+        try:
+            higher = fit_log(Path(log_path), **{**dict(fit_options or {}),
+                                                "outputs": tuple(model.outputs),
+                                                "order": fit.order + 3})
+        except IlcError:  # too few samples for the higher order: nothing to say
+            higher = None
+        if higher is not None:
+            notes += order_warnings(higher, fit.order)
+    notes += list(fit.warnings)
+    if previous_path is not None:
+        note = previous_warning(fit.source, Path(previous_path).name)
+        if note is not None:
+            notes.append(note)
+    return notes + outcome_warnings(outcome)
 
 
 def check_flown(fit: FourierFit, previous: Corrections | None, *, fit_name: str = "fit",
