@@ -185,11 +185,9 @@ def test_cli_nominal_aligns_the_phase(logs: dict, tmp_path: Path,
 @pytest.mark.parametrize("args, message", [
     (["--path", "periodic", "--circles", "40"], "only 5 complete lap(s) of iteration 0 "
                                                 "after skipping 1 settling lap(s)"),
-    (["--path", "periodic", "--frame", "body"], "frame must be one of rotating, inertial, path"),
-    (["--path", "spiral"], "path must be one of auto, circle, periodic"),
     (["--path", "periodic", "--frame", "rotating"], "rotating frame is the circle's"),
     (["--path", "auto", "--frame", "rotating"], "the reference is not a circle"),
-    (["--nominal", "NOMINAL"], "use it with --path periodic"),
+    (["--path", "circle", "--nominal", "NOMINAL"], "use it with --path periodic"),
     (["--path", "periodic", "--nominal", "OTHER"], "is not the nominal path's"),
 ])
 def test_cli_bad_periodic_options_are_one_line(logs: dict, tmp_path: Path,
@@ -210,6 +208,19 @@ def test_cli_bad_periodic_options_are_one_line(logs: dict, tmp_path: Path,
     assert err.startswith("error: flight.mcap: ") and message in err
     assert len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--path", "periodic", "--frame", "body"], "--frame"),
+    (["--path", "spiral"], "--path"),
+])
+def test_cli_unknown_path_or_frame_is_a_usage_error(logs: dict, tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str],
+                                                    args: list[str], option: str) -> None:
+    out = tmp_path / "fit.json"
+    code, _, err = run(["fit", str(logs["figure8", "none"] / "flight.mcap"), *args,
+                        "-o", str(out)], capsys)
+    assert code == 2 and f"Invalid value for '{option}'" in err and not out.exists()
 
 
 def test_cli_refuses_a_climbing_helix(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
