@@ -233,6 +233,9 @@ class FourierFit:
         How the standard errors were computed (:data:`ilctool.core.fourier.SE_METHODS`:
         ``"circle-spread"``, ``"newey-west"``, ``"newey-west-prewhitened"``,
         ``"least-squares"``); ``None``: not recorded.
+    warnings : tuple of str
+        What the fit found questionable (error drifting lap to lap, a reference that does not
+        close), one line each; empty when nothing is.
     """
 
     order: int
@@ -253,6 +256,7 @@ class FourierFit:
     phase: Mapping[str, Any] | None = None
     order_choice: Mapping[str, Any] | None = None
     se_method: str | None = None
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         o = "fit"
@@ -347,6 +351,8 @@ class Corrections:
         empty otherwise.
     frame : str or None
         Setpoint offsets only: the frame of the inputs (``inertial``).
+    warnings : tuple of str
+        What the update found questionable (its model, its order, the flight), one line each.
     """
 
     iteration: int
@@ -365,6 +371,7 @@ class Corrections:
     monitor: Mapping[str, Any] = field(default_factory=dict)
     nominal: Mapping[str, Any] = field(default_factory=dict)
     frame: str | None = None
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         o = "corrections"
@@ -462,6 +469,9 @@ class HarmonicModel:
         Standard errors of the entries.
     method : str
         How it was obtained (``correction-experiments``, ``state-space-id``, ``broyden`` ...).
+    warnings : tuple of str
+        What the identification found questionable (a fit that does not explain its data),
+        one line each.
     """
 
     omega: float
@@ -474,6 +484,7 @@ class HarmonicModel:
     method: str = ""
     parameters: Mapping[str, Any] = field(default_factory=dict)
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         o = "model"
