@@ -360,13 +360,19 @@ class FourierFit:
         Error frame: ``rotating`` (circle: u, v, w), ``inertial`` (x, y, z) or ``path``
         (along, cross, normal); ``None`` in files written before frames existed (rotating).
     phase : mapping or None
-        The phase definition: ``kind`` ``circle`` (angle about the centre) or ``periodic``
-        (``period_s``, ``t0_s``: theta = 2 pi (t - t0)/T, t in s since the log start).
+        The phase definition: ``kind`` ``circle`` (angle about the centre), ``periodic``
+        (``period_s``, ``t0_s``: theta = 2 pi (t - t0)/T, t in s since the log start) or
+        ``nominal`` (passes of an uploaded trajectory: theta = 2 pi (t - t_start)/(S T) per
+        pass; the trajectory's file and sha256, ``timescale`` S, ``passes``).
     order_choice : mapping or None
         With ``--order auto``: the order picked per output and why.
     se_method : str or None
         How the standard errors were computed (:data:`ilctool.core.fourier.SE_METHODS`:
-        ``"circle-spread"``, ``"newey-west"``, ``"least-squares"``); ``None``: not recorded.
+        ``"circle-spread"``, ``"newey-west"``, ``"newey-west-prewhitened"``,
+        ``"least-squares"``); ``None``: not recorded.
+    warnings : tuple of str
+        What the fit found questionable (error drifting lap to lap, a reference that does not
+        close), one line each; empty when nothing is.
     """
 
     order: int
@@ -387,6 +393,7 @@ class FourierFit:
     phase: Mapping[str, Any] | None = None
     order_choice: Mapping[str, Any] | None = None
     se_method: str | None = None
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         o = "fit"
@@ -525,6 +532,8 @@ class Corrections:
         empty otherwise.
     frame : str or None
         Setpoint offsets only: the frame of the inputs (``inertial``).
+    warnings : tuple of str
+        What the update found questionable (its model, its order, the flight), one line each.
     """
 
     iteration: int
@@ -543,6 +552,7 @@ class Corrections:
     monitor: Mapping[str, Any] = field(default_factory=dict)
     nominal: Mapping[str, Any] = field(default_factory=dict)
     frame: str | None = None
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         o = "corrections"
@@ -640,6 +650,9 @@ class HarmonicModel:
         Standard errors of the entries.
     method : str
         How it was obtained (``correction-experiments``, ``state-space-id``, ``broyden`` ...).
+    warnings : tuple of str
+        What the identification found questionable (a fit that does not explain its data),
+        one line each.
     """
 
     omega: float
@@ -652,6 +665,7 @@ class HarmonicModel:
     method: str = ""
     parameters: Mapping[str, Any] = field(default_factory=dict)
     provenance: Mapping[str, Any] = field(default_factory=dict)
+    warnings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         o = "model"

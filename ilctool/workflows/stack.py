@@ -44,12 +44,14 @@ from ilctool.core.nominal import NominalPath
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError, OutputExistsError
 from ilctool.workflows.stack_model import (
+    DEFAULT_HARMONICS,
     FRAMES,
     OFFSET_INPUTS,
     is_setpoint_model,
     model_at,
     model_frame,
 )
+from ilctool.workflows.verdicts import model_warnings, with_warnings
 
 if TYPE_CHECKING:
     from ilctool.core.periodic import PeriodicPath
@@ -132,7 +134,7 @@ def _choose_laps(path: PeriodicPath, settle: int, circles: int | None,
 def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = None,
                 stamp: str = "header", fmt: str | None = None, settle: int = 1,
                 circles: int | None = None, window: tuple[float, float] | None = None,
-                settle_s: float = 0.0) -> Flight:
+                settle_s: float = 0.0, path_kind: str = "auto") -> Flight:
     """Read a log's measured and reference positions and find its periodic path.
 
     Parameters
@@ -153,6 +155,10 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
     settle_s : float
         Seconds after the path begins before the first lap starts (the entry transient of a
         vehicle that steps onto its path from a hover; 0: laps start where the path does).
+    path_kind : {"auto", "circle", "periodic"}
+        ``circle``: refuse a reference that is not a circle
+        (:func:`~ilctool.workflows.fit_periodic.detect_path`); any path's phase is
+        ``2 pi (t - t0)/T`` here.
 
     Raises
     ------
@@ -195,6 +201,13 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
         # does not hide the laps inside
         inside = (ref.t_s >= window[0]) & (ref.t_s <= window[1])
         track = replace(track, t_s=ref.t_s[inside], values=ref.values[inside])
+    if path_kind != "auto":
+        from ilctool.workflows.fit_periodic import detect_path
+
+        try:
+            detect_path(track, path_kind)
+        except IlcError as err:
+            raise prefixed(err, name) from None
     try:
         try:
             periodic = detect_periodic(track)
@@ -232,8 +245,9 @@ def _circle_path(track: Any, refused: Exception) -> PeriodicPath:
         raise refused from None
 
 
-#: Harmonics of the nominal path taken from a flight's reference (at most).
-NOMINAL_ORDER = 24
+#: Harmonics of the nominal path taken from a flight's reference (at most): as many as a
+#: setpoint-offset model carries, so identify, update and predict count the same.
+NOMINAL_ORDER = DEFAULT_HARMONICS
 
 
 def nominal_of(flight: Flight, order: int = NOMINAL_ORDER) -> NominalPath:
@@ -313,11 +327,16 @@ def error_fit(flight: Flight, nominal: NominalPath, order: int,
     source = {**flight.source, "samples": int(t.shape[0]), "frame": "inertial",
               "phase": {**path.describe(), "definition": "2 pi (t - t0) / period_s"},
               "window_s": [float(t[0]), float(t[-1])]}
+    from ilctool.workflows.verdicts import closure_warnings, drift_from_samples
+
+    notes = (drift_from_samples(err, lab[sel], OFFSET_INPUTS, coef.a0_se)
+             if coef.se_method == "circle-spread" else [])
+    notes += closure_warnings(path.drift_m, path.period_s)
     return FourierFit(order=order, omega=nominal.omega, outputs=OFFSET_INPUTS, a0=coef.a0,
                       a=coef.a, b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=circles, rms=rms, peak=peak,
                       peak_horizontal=float(np.max(np.hypot(err[:, 0], err[:, 1]))),
-                      source=source)
+                      source=source, se_method=coef.se_method, warnings=tuple(notes))
 
 
 # ------------------------------------------------------------------------------------- update
@@ -354,6 +373,8 @@ def update_setpoints(
     alpha: float | None = None,
     on_divergence: str = "warn",
     history_dir: str | os.PathLike[str] | None = None,
+    trajectory: Any = None,
+    max_gap_s: float = 0.25,
 ) -> tuple[UpdateOutcome, FourierFit, Path]:
     """One learning step of setpoint offsets over files (``ilctool update`` with such a model).
 
@@ -393,6 +414,14 @@ def update_setpoints(
     history_dir : path, optional
         Earlier corrections files to roll back into (default: the chain of ``previous_path``
         files, :func:`ilctool.workflows.monitored.history_for`).
+    trajectory : NominalTrajectory, optional
+        The flight flew this uploaded trajectory once (``--nominal TRAJ.csv``): the error is
+        measured against it over its pass
+        (:func:`ilctool.workflows.update_nominal.pass_error_fit`; ``read_options`` give the
+        topic map, stamp, format and window), and the corrections' nominal path carries its
+        record.
+    max_gap_s : float
+        With ``trajectory``: longest gap between measured samples inside the pass, s.
 
     Raises
     ------
@@ -432,45 +461,87 @@ def update_setpoints(
         if (previous.frame or "inertial") != frame:
             raise MismatchError(f"{prev_name}: corrections are in the {previous.frame} frame, "
                                 f"the update in the {frame} frame")
-        nominal = _nominal_from(previous, prev_name)
+        _nominal_from(previous, prev_name)  # refused early: corrections of another kind
         if previous.order != order:
             raise MismatchError(f"{prev_name}: corrections have order {previous.order}, the "
                                 f"update fits order {order}")
-    flight = read_flight(log_path, **dict(read_options or {}))
-    if previous is None:
-        nominal = nominal_of(flight)
-        fit = error_fit(flight, nominal, order)
+    if trajectory is not None:
+        from ilctool.workflows.update_nominal import pass_error_fit
+
+        opts = dict(read_options or {})
+        fit, nominal_doc, flight_name, flight_sha = pass_error_fit(
+            log_path, trajectory, previous=previous,
+            previous_name=Path(previous_path or "").name, order=order,
+            topic_map=opts.get("topic_map"), stamp=opts.get("stamp", "header"),
+            fmt=opts.get("fmt"), window=opts.get("window"), max_gap_s=max_gap_s)
+        nominal = NominalPath.from_dict(nominal_doc)
+        flight: Flight | None = None
     else:
-        if abs(flight.period_s - nominal.period_s) > OMEGA_RTOL * nominal.period_s:
-            raise MismatchError(f"{flight.name}: period {flight.period_s:.4f} s differs from "
-                                f"the {nominal.period_s:.4f} s of {Path(previous_path or '').name}")
-        flown = nominal.shaped(previous.r0, previous.r, previous.s)
-        fit = error_fit(flight, nominal, order, flown=flown)
+        fit, nominal, flight_name, flight_sha, flight = _flight_fit(
+            log_path, read_options, previous, previous_path, order)
+        nominal_doc = nominal.as_dict()
     harmonic = model_at(model, nominal.omega, order)
     hard = {a: DEFAULT_OFFSET_LIMIT_M for a in OFFSET_INPUTS}
     hard.update({k: float(v) for k, v in (limits or {}).items()})
-    provenance = {"tool": "ilctool update", "fit": {"file": flight.name,
-                                                   "sha256": flight.sha256, "kind": "log"},
+    provenance = {"tool": "ilctool update", "fit": {"file": flight_name,
+                                                   "sha256": flight_sha, "kind": "log"},
                   "model": file_ref(model_path),
                   "previous": None if previous_path is None else file_ref(previous_path)}
     # only corrections of this nominal path (a --history directory may hold other paths')
-    wanted = nominal.as_dict()
     history = [c for c in history_for(previous_path, history_dir, on_divergence)
-               if c.corrections.nominal == wanted]
+               if c.corrections.nominal == nominal_doc]
     outcome = update(fit, harmonic, previous, gamma=gamma, method=method, options=options,
                      limits=hard, provenance=provenance, law=law, process_noise=process_noise,
                      alpha=DEFAULT_ALPHA if alpha is None else alpha,
                      on_divergence=on_divergence, history=history)
-    corr = replace(outcome.corrections, nominal=nominal.as_dict(), frame=frame)
+    corr = replace(outcome.corrections, nominal=nominal_doc, frame=frame)
     outcome = replace(
         outcome,
         result=None if outcome.result is None else replace(outcome.result, corrections=corr),
         supervised=(None if outcome.supervised is None
                     else replace(outcome.supervised, corrections=corr)))
+    outcome = with_warnings(outcome, _update_warnings(flight, nominal, fit, model, model_name,
+                                                      order, previous, outcome))
     if save_fit:
         write_fit(save_fit, fit, force=force)
-    written = write_corrections(output, corr, force=force)
+    written = write_corrections(output, outcome.corrections, force=force)
     return outcome, fit, written
+
+
+def _flight_fit(log_path: str | os.PathLike[str], read_options: Mapping[str, Any] | None,
+                previous: Corrections | None, previous_path: str | os.PathLike[str] | None,
+                order: int) -> tuple[FourierFit, NominalPath, str, str, Flight]:
+    """A periodic log's error fit against the nominal path (the previous corrections' one,
+    else the reference it flew), the nominal path, the log's name and sha256, the flight."""
+    flight = read_flight(log_path, **dict(read_options or {}))
+    if previous is None:
+        nominal = nominal_of(flight)
+        fit = error_fit(flight, nominal, order)
+    else:
+        nominal = _nominal_from(previous, Path(previous_path or "").name)
+        if abs(flight.period_s - nominal.period_s) > OMEGA_RTOL * nominal.period_s:
+            raise MismatchError(f"{flight.name}: period {flight.period_s:.4f} s differs from "
+                                f"the {nominal.period_s:.4f} s of {Path(previous_path or '').name}")
+        flown = nominal.shaped(previous.r0, previous.r, previous.s)
+        fit = error_fit(flight, nominal, order, flown=flown)
+    return fit, nominal, flight.name, flight.sha256, flight
+
+
+def _update_warnings(flight: Flight | None, nominal: NominalPath, fit: FourierFit,
+                     model: HarmonicModel, model_name: str, order: int,
+                     previous: Corrections | None, outcome: UpdateOutcome) -> list[str]:
+    """What a setpoint-offset update found questionable (:mod:`ilctool.workflows.verdicts`):
+    its model, error left above its order (a periodic ``flight``; not for a pass of a
+    trajectory), the error drifting over the laps, the monitor."""
+    from ilctool.workflows.verdicts import order_warnings, outcome_warnings
+
+    notes = model_warnings(model, model_name, nominal.omega, order)
+    flown = None if previous is None else nominal.shaped(previous.r0, previous.r, previous.s)
+    higher = min(order + 3, NOMINAL_ORDER)
+    if flight is not None and higher > order:
+        notes += order_warnings(error_fit(flight, nominal, higher, flown=flown), order)
+    notes += list(fit.warnings)
+    return notes + outcome_warnings(outcome)
 
 
 def export_corrections(corrections_path: str | os.PathLike[str], kind: str,
