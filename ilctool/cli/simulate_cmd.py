@@ -58,6 +58,21 @@ def summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (SimResult, la
 @click.option("--path", "path_name", default=None, metavar="circle|figure8|lissajous|FILE.csv",
               help="Quad: a nominal path to fly instead of --setpoints (ilctool.sim.paths "
                    "defaults, at 1 m/s mean speed; a t,x,y,z CSV at its own period).")
+@click.option("--trajectory", "trajectory_path", type=click.Path(dir_okay=False), default=None,
+              metavar="FILE.csv",
+              help="Quad: fly one pass of this piecewise-polynomial trajectory (Crazyswarm CSV "
+                   "Duration,x^0..yaw^7, e.g. figure8.csv or ilctool export --format "
+                   "crazyflie) between two hovers, instead of looping --setpoints or --path.")
+@click.option("--timescale", type=click.FloatRange(min=0.0, min_open=True), default=1.0,
+              show_default=True,
+              help="--trajectory: trajectory time t is flown at wall time S*t (S > 1 slower).")
+@click.option("--relative", is_flag=True,
+              help="--trajectory: start it relative (shifted to begin at --start, where the "
+                   "quad hovers), as Crazyswarm's startTrajectory(relative=True); default: "
+                   "flown where it is written.")
+@click.option("--start", "start_text", default=None, metavar="X,Y,Z",
+              help="--trajectory --relative: the hover position the pass starts from, m "
+                   "[default: 0,0,1].")
 @click.option("--radius", type=click.FloatRange(min=0.0, min_open=True), default=None,
               help="Circle radius, m [default: 0.3].")
 @click.option("--rate", type=float, default=None,
@@ -73,8 +88,9 @@ def summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (SimResult, la
 @click.pass_context
 def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
             circles: float | None, setpoints_path: str | None, path_name: str | None,
-            radius: float | None, rate: float | None, corrections_path: str | None, seed: int,
-            fmt: str | None, force: bool) -> None:
+            trajectory_path: str | None, timescale: float, relative: bool,
+            start_text: str | None, radius: float | None, rate: float | None,
+            corrections_path: str | None, seed: int, fmt: str | None, force: bool) -> None:
     """Fly the simulated quadrocopter with its pendulum around the circle and write a log.
 
     The log holds the motion capture (200 Hz), the reference, the controller's estimated state,
@@ -88,13 +104,24 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
       ilctool simulate -o it1.mcap --corrections corr01.json --seed 1
       ilctool simulate -o bag_dir --format rosbag2 --radius 0.4 --rate 3.5
       ilctool simulate -o quad.mcap --vehicle quad --setpoints path1.csv --circles 5
+      ilctool simulate -o pass.mcap --vehicle quad --trajectory figure8.csv --timescale 2 \
+          --relative
     """
     from ilctool.io.outputs import check_outputs
     from ilctool.workflows.simulate import source_files
 
     # before the progress bar (the workflows check again with what they read)
     check_outputs([output], inputs=source_files(corrections_path, scenario, setpoints_path,
-                                                path_name), force=force)
+                                                path_name, trajectory_path), force=force)
+    if trajectory_path is not None:
+        if vehicle != "quad" or setpoints_path is not None or path_name is not None:
+            raise click.UsageError("--trajectory applies to --vehicle quad, instead of "
+                                   "--setpoints and --path")
+        _quad_pass(ctx, output, scenario or "default", trajectory_path, timescale, relative,
+                   start_text, seed, fmt, force)
+        return
+    if relative or start_text is not None or timescale != 1.0:
+        raise click.UsageError("--timescale, --relative and --start apply to --trajectory")
     if vehicle == "quad":
         if radius is not None or rate is not None or corrections_path is not None:
             raise click.UsageError("--radius, --rate and --corrections apply to the rig; the "
@@ -178,3 +205,61 @@ def _quad(ctx: click.Context, output: str, scenario: str, laps: float,
                             lambda **kw: fly_quad(config, target, fmt=fmt, force=force, **kw))
     assert flight.log is not None
     click.echo(quad_summary(flight.result, flight.log, fmt))
+
+
+def parse_start(text: str | None) -> tuple[float, float, float]:
+    """``--start X,Y,Z`` (m); ``None``: :data:`~ilctool.workflows.quad.DEFAULT_START_M`."""
+    import math
+
+    from ilctool.workflows.quad import DEFAULT_START_M
+
+    if text is None:
+        return DEFAULT_START_M
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise click.BadParameter(f"expected three numbers X,Y,Z (m), got {text!r}",
+                                 param_hint="--start")
+    return values[0], values[1], values[2]
+
+
+def pass_summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (QuadResult, lazy)
+    """One paragraph describing a finished flight of one pass of a trajectory."""
+    src = result.config.source
+    traj = src.trajectory
+    s = result.schedule
+    inside = (s.tau_s >= 0.0) & (s.tau_s <= s.period_s)
+    err = result.error()[inside]
+    import numpy as np
+
+    rms = float(np.sqrt(np.mean(np.sum(err * err, axis=1))))
+    how = "relative, from " + ",".join(f"{v:g}" for v in s.position[0]) if src.relative else (
+        "as written")
+    return (f"Flew one pass of {src.name} ({traj.n_pieces} pieces, {traj.duration:.3f} s at "
+            f"timescale {traj.timescale:g}: {traj.wall_duration:.2f} s, {how}) between "
+            f"{s.approach_s:.1f} s hovers on the quad, scenario '{result.scenario.name}' "
+            f"(seed {result.config.seed}): tracking error over the pass RMS {rms:.3f} m, peak "
+            f"{float(np.max(np.linalg.norm(err, axis=1))):.3f} m. Wrote the {fmt} log {path}.")
+
+
+def _quad_pass(ctx: click.Context, output: str, scenario: str, trajectory_path: str,
+               timescale: float, relative: bool, start_text: str | None, seed: int,
+               fmt: str | None, force: bool) -> None:
+    from ilctool.workflows.quad import fly_quad, quad_config, quad_ticks, trajectory_source
+
+    if start_text is not None and not relative:
+        raise click.UsageError("--start applies to --relative (an absolute trajectory starts "
+                               "where it is written)")
+    source = trajectory_source(trajectory_path, timescale=timescale, relative=relative,
+                               start_m=parse_start(start_text))
+    config = quad_config(source, scenario=scenario, seed=seed, setpoints_sha256=source.sha256)
+    target = Path(output)
+    fmt = fmt or infer_format(output)
+    label = f"flying the quad: one pass of {source.name} (seed {seed}) into {target}"
+    flight = _with_progress(ctx, label, lambda: quad_ticks(config),
+                            lambda **kw: fly_quad(config, target, fmt=fmt, force=force,
+                                                  inputs=[trajectory_path], **kw))
+    assert flight.log is not None
+    click.echo(pass_summary(flight.result, flight.log, fmt))

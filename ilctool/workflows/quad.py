@@ -4,6 +4,8 @@
 >>> flight = fly_quad(quad_config(table, laps=5, setpoints_sha256=sha),
 ...                   "flight1.mcap")                                        # doctest: +SKIP
 >>> flight.result.rms_error_m()                                              # doctest: +SKIP
+>>> once = trajectory_source("figure8.csv", timescale=2.0)                  # doctest: +SKIP
+>>> fly_quad(quad_config(once), "pass.mcap")                                # doctest: +SKIP
 
 The log holds the motion-capture pose and the setpoint flown (the reference role) in the topics
 of :mod:`ilctool.sim.quad.recording`, in any format of :mod:`ilctool.io.writers`.
@@ -22,13 +24,15 @@ if TYPE_CHECKING:
     from ilctool.sim.quad.params import QuadParameters
     from ilctool.sim.quad.run import QuadConfig, QuadResult
     from ilctool.sim.quad.scenarios import QuadScenario
-    from ilctool.sim.quad.schedule import PathSource, Source
+    from ilctool.sim.quad.schedule import PassSource, PathSource, Source
 
-__all__ = ["QuadFlight", "load_setpoints", "path_source", "quad_config", "fly_quad",
-           "quad_ticks", "DEFAULT_SPEED_M_S"]
+__all__ = ["QuadFlight", "load_setpoints", "path_source", "trajectory_source", "quad_config",
+           "fly_quad", "quad_ticks", "DEFAULT_SPEED_M_S", "DEFAULT_START_M"]
 
 #: Mean speed a named path is flown at unless told otherwise (the NanoBench flights' 1 m/s).
 DEFAULT_SPEED_M_S = 1.0
+#: Where the quad hovers before a relative trajectory (Crazyswarm's examples take off to 1 m).
+DEFAULT_START_M: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +74,52 @@ def path_source(name: str, *, speed_m_s: float | None = None,
         else:
             period_s = path.period_for_speed(speed_m_s or DEFAULT_SPEED_M_S)
     return PathSource(path, float(period_s))
+
+
+def trajectory_source(file: str | os.PathLike[str], *, timescale: float = 1.0,
+                      relative: bool = True,
+                      start_m: tuple[float, float, float] = DEFAULT_START_M,
+                      hover_before_s: float | None = None,
+                      hover_after_s: float | None = None) -> PassSource:
+    """One pass of the piecewise-polynomial trajectory in ``file`` (Crazyswarm CSV), started as
+    the Crazyflie high-level commander starts it.
+
+    Parameters
+    ----------
+    file : path
+        ``Duration,x^0..x^7,y^0..y^7,z^0..z^7,yaw^0..yaw^7`` (:mod:`ilctool.io.trajectory_csv`).
+    timescale : float
+        ``S``: trajectory time ``tau`` is flown at wall time ``S tau``.
+    relative : bool
+        Started relative (Crazyswarm's default): the trajectory is shifted so that it starts
+        at ``start_m``, where the vehicle hovers; else flown where it is written (the vehicle
+        hovers at its first point).
+    start_m : (x, y, z)
+        The hover position of a relative start, m.
+    hover_before_s, hover_after_s : float, optional
+        Hover before and after the pass (default
+        :data:`~ilctool.sim.quad.schedule.DEFAULT_HOVER_S` each).
+
+    Raises
+    ------
+    FileFormatError
+        An unreadable or malformed trajectory file.
+    TrajectoryError
+        A bad timescale or start.
+    """
+    import numpy as np
+
+    from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv
+    from ilctool.sim.quad.schedule import DEFAULT_HOVER_S, PassSource
+
+    traj = read_trajectory_csv(file).with_timescale(timescale)
+    offset = np.zeros(3)
+    if relative:
+        offset = np.asarray(start_m, dtype=np.float64) - traj.start_position()
+    return PassSource(traj.with_offset(offset),
+                      DEFAULT_HOVER_S if hover_before_s is None else hover_before_s,
+                      DEFAULT_HOVER_S if hover_after_s is None else hover_after_s,
+                      name=Path(file).name, sha256=file_sha256(file), relative=relative)
 
 
 def quad_config(source: Source, *, laps: float = 5.0,

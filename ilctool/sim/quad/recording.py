@@ -24,9 +24,18 @@ Metadata records (decimal strings):
 * ``ilctool.path``: ``period_s`` (T), ``phase0_s`` (time of phase 0 of the first lap, s after
   the log's first stamp; lap ``i`` starts at ``phase0_s + i T``), ``laps``, ``phase``
   (``time``: ``theta = 2 pi (t - t0) / T``), ``frame`` (``inertial``), ``rate_hz``;
-* ``ilctool.run``: ``vehicle`` (``quad``), ``source`` (``SetpointTable``, ``NominalPath`` or
-  ``path:<class>`` of :mod:`ilctool.sim.paths`), ``scenario``, ``scenario_source``, ``seed``,
-  ``iteration``, ``setpoints_sha256``, ``version``.
+* ``ilctool.run``: ``vehicle`` (``quad``), ``source`` (``SetpointTable``, ``NominalPath``,
+  ``path:<class>`` of :mod:`ilctool.sim.paths` or ``trajectory``), ``scenario``,
+  ``scenario_source``, ``seed``, ``iteration``, ``setpoints_sha256``, ``version``.
+
+A flight of one pass of a trajectory (:class:`~ilctool.sim.quad.schedule.PassSource`) has the
+record ``ilctool.trajectory`` instead of ``ilctool.path``: ``file`` and ``sha256`` (the
+trajectory CSV flown), ``pieces``, ``duration_s`` (``T``, trajectory time), ``timescale``
+(``S``), ``pass_s`` (``S T``), ``start_s`` (wall time the pass began, s after the log's first
+stamp: phase 0), ``relative`` (``true``/``false``), ``offset_x``, ``offset_y``, ``offset_z``
+(m, the shift added to the trajectory), ``hover_before_s``, ``hover_after_s``, ``frame``
+(``inertial``), ``rate_hz``. The reference topic holds what was sent (the trajectory flown,
+with any correction it carries), the pose topic what motion capture measured.
 """
 
 from __future__ import annotations
@@ -37,7 +46,7 @@ import numpy as np
 
 from ilctool.io.signals import METADATA_TOPIC, Recording, TopicData, as_metadata
 from ilctool.sim.quad.run import QuadResult
-from ilctool.sim.quad.schedule import PathSource
+from ilctool.sim.quad.schedule import PassSource, PathSource
 from ilctool.sim.recording import euler_to_quaternion
 
 __all__ = ["quad_recording", "quad_metadata", "QUAD_TOPICS", "TOPIC_SETS"]
@@ -59,22 +68,36 @@ QUAD_TOPICS: dict[str, str] = {
 
 
 def quad_metadata(result: QuadResult) -> dict[str, dict[str, str]]:
-    """The ``ilctool.path`` and ``ilctool.run`` metadata records of a flight."""
+    """The ``ilctool.path`` (``ilctool.trajectory`` for a pass) and ``ilctool.run`` metadata
+    records of a flight."""
     from ilctool import __version__
 
     cfg = result.config
     s = result.schedule
-    path = as_metadata({"period_s": float(s.period_s), "phase0_s": float(s.approach_s),
-                        "laps": float(cfg.laps), "phase": "time", "frame": "inertial",
-                        "rate_hz": float(cfg.params.control_hz)})
     src = cfg.source
+    if isinstance(src, PassSource):
+        traj = src.trajectory
+        first: tuple[str, dict[str, str]] = ("ilctool.trajectory", as_metadata({
+            "file": src.name, "sha256": src.sha256, "pieces": int(traj.n_pieces),
+            "duration_s": float(traj.duration), "timescale": float(traj.timescale),
+            "pass_s": float(traj.wall_duration), "start_s": float(s.approach_s),
+            "relative": "true" if src.relative else "false",
+            "offset_x": float(traj.offset[0]), "offset_y": float(traj.offset[1]),
+            "offset_z": float(traj.offset[2]), "hover_before_s": float(s.approach_s),
+            "hover_after_s": float(src.hover_after_s), "frame": "inertial",
+            "rate_hz": float(cfg.params.control_hz)}))
+    else:
+        first = ("ilctool.path", as_metadata({
+            "period_s": float(s.period_s), "phase0_s": float(s.approach_s),
+            "laps": float(cfg.laps), "phase": "time", "frame": "inertial",
+            "rate_hz": float(cfg.params.control_hz)}))
     kind = ("path:" + type(src.path).__name__ if isinstance(src, PathSource)
-            else type(src).__name__)
+            else "trajectory" if isinstance(src, PassSource) else type(src).__name__)
     run = as_metadata({"vehicle": "quad", "source": kind, "scenario": result.scenario.name,
                        "scenario_source": result.scenario.source, "seed": int(cfg.seed),
                        "iteration": int(cfg.iteration),
                        "setpoints_sha256": cfg.setpoints_sha256, "version": __version__})
-    return {"ilctool.path": path, "ilctool.run": run}
+    return {first[0]: first[1], "ilctool.run": run}
 
 
 def quad_recording(result: QuadResult, topics: str = "crazyswarm2") -> Recording:

@@ -30,7 +30,7 @@ from ilctool.errors import CrashError, SimulationError
 from ilctool.sim.disturbances import draw_noise
 from ilctool.sim.quad.params import QuadParameters
 from ilctool.sim.quad.scenarios import QuadScenario, load_quad_scenario
-from ilctool.sim.quad.schedule import PathSource, Schedule, Source, schedule
+from ilctool.sim.quad.schedule import PassSource, PathSource, Schedule, Source, schedule
 
 __all__ = ["QuadConfig", "QuadResult", "simulate_quad", "effective_lags", "CRASH_DISTANCE_M"]
 
@@ -44,8 +44,9 @@ class QuadConfig:
 
     Attributes
     ----------
-    source : SetpointTable, NominalPath or PathSource
-        One period of the path, row 0 = phase 0, looped after the approach.
+    source : SetpointTable, NominalPath, PathSource or PassSource
+        One period of the path, row 0 = phase 0, looped after the approach; or one pass of a
+        trajectory between two hovers (``laps`` then does not apply).
     laps : float
         Periods flown after the approach.
     scenario : QuadScenario or str
@@ -170,9 +171,9 @@ def simulate_quad(config: QuadConfig,
     from ilctool.core.nominal import NominalPath
     from ilctool.io.setpoints import SetpointTable
 
-    if not isinstance(config.source, SetpointTable | NominalPath | PathSource):
-        raise SimulationError("quad: source must be a SetpointTable, a NominalPath or a "
-                              "PathSource")
+    if not isinstance(config.source, SetpointTable | NominalPath | PathSource | PassSource):
+        raise SimulationError("quad: source must be a SetpointTable, a NominalPath, a "
+                              "PathSource or a PassSource")
     dt = p.dt_s
     sched = schedule(config.source, config.laps, dt_s=dt, approach_s=config.approach_s)
     n = sched.t_s.shape[0]

@@ -15,12 +15,22 @@ The flight starts hovering at rest on the path and speeds up along it: over the 
 ``t = T_a``; from then on ``tau = t - T_a`` and the source is looped from row 0. The setpoint sent
 is ``r = P(tau)``, ``dot r = P'(tau) dtau/dt``,
 ``ddot r = P''(tau) (dtau/dt)^2 + P'(tau) d^2tau/dt^2``, continuous in all three.
+
+A :class:`PassSource` is flown once instead (a Crazyflie high-level commander trajectory,
+:class:`~ilctool.core.trajectory.PolynomialTrajectory`, started with its timescale ``S`` and
+offset): the vehicle hovers at the trajectory's start for ``hover_before_s``, flies one pass
+(``S T`` seconds of wall time, ``T`` the trajectory's duration) and hovers at its end for
+``hover_after_s``: ``r(t) = p(t - t_start)`` with ``t_start = hover_before_s``, the start and end
+held outside the pass with zero derivatives, as the firmware's planner does. There
+``tau = t - t_start`` (wall time since the pass began), the schedule's "period" is the pass
+(``S T``) and its "approach" the hover before it.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,7 +39,14 @@ from ilctool.errors import SimulationError
 from ilctool.io.setpoints import SetpointTable
 from ilctool.sim.paths import Path
 
-__all__ = ["Schedule", "PathSource", "Source", "schedule", "periodic_state"]
+if TYPE_CHECKING:
+    from ilctool.core.trajectory import PolynomialTrajectory
+
+__all__ = ["Schedule", "PathSource", "PassSource", "Source", "schedule", "periodic_state",
+           "pass_schedule", "DEFAULT_HOVER_S"]
+
+#: Hover before and after a pass of a trajectory unless told otherwise, s.
+DEFAULT_HOVER_S = 2.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,8 +62,45 @@ class PathSource:
             raise SimulationError(f"quad: path period must be positive, got {self.period_s!r}")
 
 
-#: What a flight of the quad can loop.
-Source = SetpointTable | NominalPath | PathSource
+@dataclass(frozen=True, eq=False)
+class PassSource:
+    """One pass of a piecewise-polynomial trajectory, hovering before and after (module
+    docstring).
+
+    Attributes
+    ----------
+    trajectory : PolynomialTrajectory
+        What is flown, with its timescale and offset (a relative start's shift).
+    hover_before_s, hover_after_s : float
+        Hover at the start before the pass and at the end after it, s (>= 0).
+    name, sha256 : str
+        The trajectory file flown and its hash (recorded in the log's metadata).
+    relative : bool
+        Whether the trajectory was started relative to the vehicle's position (its offset is
+        that shift); recorded in the metadata.
+    """
+
+    trajectory: PolynomialTrajectory
+    hover_before_s: float = DEFAULT_HOVER_S
+    hover_after_s: float = DEFAULT_HOVER_S
+    name: str = ""
+    sha256: str = ""
+    relative: bool = False
+
+    def __post_init__(self) -> None:
+        for what in ("hover_before_s", "hover_after_s"):
+            value = getattr(self, what)
+            if not (math.isfinite(value) and 0.0 <= value <= 3600.0):
+                raise SimulationError(f"quad: {what} must lie in [0, 3600] s, got {value!r}")
+
+    @property
+    def period_s(self) -> float:
+        """The pass: ``S T``, s."""
+        return float(self.trajectory.wall_duration)
+
+
+#: What a flight of the quad can fly: a periodic source looped, or a pass.
+Source = SetpointTable | NominalPath | PathSource | PassSource
 
 # Quintic Hermite on s in [0, 1]: P(s) = sum_j s^j (M @ [p0, h v0, h^2 a0, p1, h v1, h^2 a1])_j
 _HERMITE5 = np.array([
@@ -120,6 +174,8 @@ def periodic_state(source: Source,
                    tau_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``P, P', P''`` of a periodic source at table times ``tau_s`` (each (n, 3))."""
     tau = np.asarray(tau_s, dtype=np.float64)
+    if isinstance(source, PassSource):
+        raise SimulationError("quad: a pass of a trajectory is not periodic")
     if isinstance(source, NominalPath):
         return source.state(tau)
     if isinstance(source, PathSource):
@@ -142,6 +198,8 @@ def schedule(source: Source, laps: float, *, dt_s: float,
     approach_s : float, optional
         ``T_a``, rounded to a whole number of control periods; default ``max(2 s, T / 2)``.
     """
+    if isinstance(source, PassSource):
+        return pass_schedule(source, dt_s=dt_s)
     period = source.period_s
     if not (math.isfinite(laps) and laps > 0):
         raise SimulationError(f"quad: laps must be positive, got {laps!r}")
@@ -167,3 +225,22 @@ def schedule(source: Source, laps: float, *, dt_s: float,
     vel = v * rate[:, None]
     acc = a * (rate**2)[:, None] + v * drate[:, None]
     return Schedule(t, p, vel, acc, tau, t_a, period)
+
+
+def pass_schedule(source: PassSource, *, dt_s: float) -> Schedule:
+    """The setpoints of one pass of a trajectory: hover, the pass, hover (module docstring).
+
+    The pass starts at the tick nearest ``hover_before_s``; the flight ends at the first tick
+    at or after ``hover_before_s + S T + hover_after_s``.
+    """
+    k_a = int(round(source.hover_before_s / dt_s))
+    t_a = k_a * dt_s
+    total = t_a + source.period_s + source.hover_after_s
+    n = int(math.ceil(total / dt_s - 1e-9)) + 1
+    if n > 50_000_000:
+        raise SimulationError(f"quad: {n} control periods is too long a flight")
+    t = np.arange(n) * dt_s
+    tau = t - t_a
+    traj = source.trajectory
+    p, v, a = traj.position(tau), traj.velocity(tau), traj.acceleration(tau)
+    return Schedule(t, p, v, a, tau, t_a, source.period_s)
