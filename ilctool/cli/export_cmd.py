@@ -17,8 +17,11 @@ FORMATS = ("setpoints", "crazyflie", "ros2-params")
                                                                           dir_okay=False))
 @click.option("--format", "kind", type=click.Choice(FORMATS), required=True,
               help="setpoints: CSV t,x,y,z,vx,vy,vz,ax,ay,az of one period of the shaped path "
-                   "(row 0 = phase 0); crazyflie: the high-level commander's polynomial CSV; "
-                   "ros2-params: the coefficients as ROS 2 parameters.")
+                   "(row 0 = phase 0; one-pass corrections: the pass, 0 to S*T inclusive); "
+                   "crazyflie: the high-level commander's polynomial CSV (one-pass "
+                   "corrections: the shaped trajectory at the nominal's durations, started "
+                   "with the same timescale); ros2-params: the coefficients as ROS 2 "
+                   "parameters.")
 @click.option("--rate", "rate_hz", type=float, default=100.0, show_default=True,
               help="setpoints: table rate, Hz.")
 @click.option("--nominal", "nominal_only", is_flag=True,
@@ -35,9 +38,21 @@ def command(corrections_path: str, kind: str, rate_hz: float, nominal_only: bool
       ilctool export corr1.json --format setpoints -o path1.csv
       ilctool export corr1.json --format crazyflie -o traj1.csv
       ilctool export corr1.json --format setpoints --nominal -o nominal.csv
+      ilctool export corr1.json --format crazyflie -o shaped.csv   # one-pass corrections
     """
-    from ilctool.workflows.stack import export_corrections
+    from ilctool.workflows.one_pass import export_shaped
 
-    written = export_corrections(corrections_path, kind, output, nominal_only=nominal_only,
-                                 rate_hz=rate_hz, force=force)
-    click.echo(f"wrote {written} ({kind}{', nominal path' if nominal_only else ''})")
+    written, shaped = export_shaped(corrections_path, kind, output, nominal_only=nominal_only,
+                                    rate_hz=rate_hz, force=force)
+    if shaped is None:
+        click.echo(f"wrote {written} ({kind}{', nominal path' if nominal_only else ''})")
+        return
+    for text in shaped.warnings:
+        click.echo(f"warning: {text}", err=True)
+    what = "nominal trajectory" if nominal_only else "shaped trajectory"
+    how = (f"{shaped.pieces} pieces at the nominal's durations, max deviation "
+           f"{shaped.deviation_m * 1e3:.3g} mm" if kind == "crazyflie"
+           else f"{shaped.timescale * shaped.duration_s:.3f} s of wall time")
+    click.echo(f"wrote {written} ({kind}, {what}: {how}); phase 0 = the trajectory's start, "
+               f"{shaped.duration_s:.4g} s of trajectory time: start it with timescale "
+               f"{shaped.timescale:g}, as the nominal one")
