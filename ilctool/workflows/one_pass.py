@@ -12,18 +12,46 @@ once, land. Each flight is one learning iteration:
    trajectory ``nominal + offsets`` at the nominal's durations
    (:mod:`ilctool.io.trajectory_export`);
 4. the next flight uploads that file and starts it with the same timescale.
+
+:func:`learn_one_pass` runs that loop on the bundled quad (``ilctool learn --vehicle quad
+--nominal FILE --passes 1``): flight 0 flies the nominal trajectory and
+:func:`identify_pass` makes the setpoint-offset model from it (the closed loop's response at the
+harmonics its reference contains, over the pass and the hover after it, with the parametric fit
+of :mod:`ilctool.core.reference_id`); each flight's error against the nominal trajectory is
+fitted by :func:`pass_error_fit` (the passes found and fitted by
+:mod:`ilctool.workflows.fit_nominal`, the reference replaced by the nominal trajectory where the
+flight flew the shaped one); the monitored update law of :func:`ilctool.workflows.update.update`
+gives the next offsets.
 """
 
 from __future__ import annotations
 
+import math
 import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 if TYPE_CHECKING:
+    from ilctool.core.reference_id import ResponsePoint
+    from ilctool.core.types import Corrections, FourierFit, HarmonicModel
+    from ilctool.io.topics import TopicMap
     from ilctool.io.trajectory_export import TrajectoryExport
+    from ilctool.sim.quad.scenarios import QuadScenario
+    from ilctool.workflows.fit_nominal import NominalTrajectory
 
-__all__ = ["export_shaped"]
+__all__ = ["export_shaped", "PassFlight", "PassLearning", "pass_error_fit", "identify_pass",
+           "update_pass", "learn_one_pass", "DEFAULT_PASS_ORDER", "IDENTIFY_TAIL_S"]
+
+#: Harmonics of ``2 pi / (S T)`` learned unless told otherwise (a figure-eight's reference has
+#: content up to about the 8th).
+DEFAULT_PASS_ORDER = 10
+#: Hover after the pass that :func:`identify_pass` includes in its window, s (the vehicle
+#: settles onto the end point there: the window starts and ends at rest).
+IDENTIFY_TAIL_S = 1.0
 
 
 def export_shaped(corrections_path: str | os.PathLike[str], kind: str,
@@ -62,3 +90,343 @@ def export_shaped(corrections_path: str | os.PathLike[str], kind: str,
     nominal = nominal_trajectory(corr, Path(corrections_path).name)
     return write_trajectory_export(output, kind, nominal, corr, nominal_only=nominal_only,
                                    rate_hz=rate_hz, force=force)
+
+
+# ------------------------------------------------------------------------------ error of a pass
+def _nominal_reference(reference: Any, nominal: NominalTrajectory,
+                       flown: NominalTrajectory) -> Any:
+    """The reference track the flight would have logged had it flown the nominal trajectory:
+    the pass of ``flown`` found in ``reference``, the nominal started at its start (relative:
+    from the same hover position) in its place."""
+    from ilctool.core.circles import Track
+    from ilctool.workflows.fit_nominal import nominal_passes
+
+    passes = nominal_passes(reference, flown)
+    if len(passes) != 1:
+        from ilctool.errors import TrajectoryError
+
+        raise TrajectoryError(f"{reference.name}: {len(passes)} passes of {flown.file}; one "
+                              "pass per flight is learned")
+    ps = passes[0]
+    # relative: the hover position is the flown trajectory's start plus its offset, and the
+    # nominal is shifted to start there too; absolute: both as written
+    start = flown.trajectory.with_offset(np.asarray(ps.offset_m)).start_position()
+    nom = nominal.trajectory
+    offset = start - nom.with_offset(np.zeros(3)).start_position() if nominal.relative else (
+        np.zeros(3))
+    wanted = nom.with_offset(offset).position(reference.t_s - ps.t_start)
+    return Track(f"{reference.name} (nominal {nominal.file})", reference.t_s, wanted)
+
+
+def pass_error_fit(log_path: str | os.PathLike[str], nominal: NominalTrajectory, order: int, *,
+                   flown: NominalTrajectory | None = None,
+                   topic_map: TopicMap | None = None) -> FourierFit:
+    """Fourier fit (outputs ``x, y, z``, m) of a one-pass flight's error against the nominal
+    trajectory, in the pass's phase ``2 pi (t - t_start) / (S T)``.
+
+    Parameters
+    ----------
+    log_path : path
+    nominal : NominalTrajectory
+        The trajectory wanted, at the timescale flown.
+    order : int
+    flown : NominalTrajectory, optional
+        The shaped trajectory the log flew (its pass is found in the reference); ``None``: the
+        nominal itself.
+    topic_map : TopicMap, optional
+
+    Raises
+    ------
+    IlcError
+        One line naming the log (no pass, several passes, too few samples).
+    """
+    from ilctool.errors import IlcError
+    from ilctool.workflows.fit_nominal import fit_nominal_tracks, read_tracks
+    from ilctool.workflows.log_tracks import prefixed
+
+    reference, measured, source, _ = read_tracks(log_path, topic_map=topic_map)
+    try:
+        if flown is not None:
+            reference = _nominal_reference(reference, nominal, flown)
+        fit = fit_nominal_tracks(reference, measured, nominal, order=order, source=source)
+    except IlcError as err:
+        raise prefixed(err, Path(log_path).name) from None
+    return fit
+
+
+def rms_3d(fit: FourierFit) -> float:
+    """The RMS 3-D error over the samples fitted, m."""
+    return float(np.sqrt(np.sum(np.asarray(fit.rms) ** 2)))
+
+
+# ------------------------------------------------------------------------------- the model
+def identify_pass(log_path: str | os.PathLike[str], nominal: NominalTrajectory, *,
+                  tail_s: float = IDENTIFY_TAIL_S, order: int = 12,
+                  harmonics: int = 12, topic_map: TopicMap | None = None
+                  ) -> tuple[HarmonicModel, list[ResponsePoint]]:
+    """A setpoint-offset model from one pass of the nominal trajectory.
+
+    Over the window from the pass's start to ``tail_s`` after its end (the vehicle at rest at
+    both ends, so the window's harmonics are those of a flight that repeats it) the reference
+    and the measured position are expanded in harmonics of ``2 pi / (S T + tail_s)``; where the
+    reference has content, ``G = P_k / R_k`` per axis
+    (:func:`~ilctool.core.reference_id.response_points`), and a second-order-with-delay
+    response is fitted to them (x and y pooled; z borrows all points when the path is flat),
+    as ``identify --method reference`` does for periodic flights.
+
+    Returns
+    -------
+    model : HarmonicModel
+        Inputs and outputs ``x, y, z``; parameters ``reference_fit`` per axis (so it is
+        evaluated at any fundamental: :func:`~ilctool.workflows.stack_model.model_at`).
+    points : list of ResponsePoint
+
+    Raises
+    ------
+    IlcError
+        No pass, no harmonic above the amplitude threshold.
+    """
+    from ilctool.core.reference_id import (
+        fit_response,
+        lap_harmonics,
+        offset_jacobians,
+        pool_points,
+        response_points,
+    )
+    from ilctool.core.types import HarmonicModel
+    from ilctool.errors import IlcError, ModelError
+    from ilctool.workflows.fit_nominal import nominal_passes, read_tracks
+    from ilctool.workflows.log_tracks import prefixed
+    from ilctool.workflows.stack_model import METHOD, OFFSET_INPUTS
+
+    name = Path(log_path).name
+    reference, measured, source, _ = read_tracks(log_path, topic_map=topic_map)
+    try:
+        ps = nominal_passes(reference, nominal)[0]
+    except IlcError as err:
+        raise prefixed(err, name) from None
+    window = nominal.period_s + max(float(tail_s), 0.0)
+    omega = 2.0 * math.pi / window
+
+    def harmonics_of(track: Any) -> np.ndarray:
+        sel = (track.t_s >= ps.t_start) & (track.t_s < ps.t_start + window)
+        theta = omega * (track.t_s[sel] - ps.t_start)
+        return lap_harmonics(theta, track.values[sel, :3], np.zeros(int(sel.sum()), np.int64),
+                             order)
+
+    points = pool_points(response_points(harmonics_of(reference), harmonics_of(measured), omega,
+                                         source=name))
+    if not points:
+        raise ModelError(f"{name}: the reference of the pass has no harmonic above the "
+                         "amplitude threshold")
+    everything = fit_response(points)
+    fits, docs = [], {}
+    for group in ((0, 1), (2,)):
+        mine = [p for p in points if p.axis in group]
+        fit = fit_response(mine) if mine else everything
+        for axis in group:
+            fits.append(fit)
+            docs[OFFSET_INPUTS[axis]] = {**fit.as_dict(), "borrowed": not mine,
+                                         "pool": "horizontal"}
+    w_pass = 2.0 * math.pi / nominal.period_s
+    k = np.arange(harmonics + 1)
+    G = np.column_stack([f.response(k * w_pass) for f in fits])
+    G[0] = 1.0
+    J0, J = offset_jacobians(G)
+    model = HarmonicModel(
+        omega=w_pass, inputs=OFFSET_INPUTS, outputs=OFFSET_INPUTS, J0=J0, J=J, method=METHOD,
+        parameters={"kind": "setpoint-offsets", "frame": "inertial", "reference_fit": docs,
+                    "points": [p.as_dict() for p in points],
+                    "window": {"pass_start_s": ps.t_start, "duration_s": window,
+                               "tail_s": float(tail_s)}},
+        provenance={"tool": "ilctool learn --vehicle quad --nominal (one pass)",
+                    "logs": [{"file": name, "sha256": source["sha256"],
+                              "period_s": nominal.period_s, "trajectory": nominal.file}]})
+    return model, points
+
+
+# ------------------------------------------------------------------------------- the update
+def update_pass(fit: FourierFit, model: HarmonicModel, nominal: NominalTrajectory,
+                previous: Corrections | None, *, gamma: float = 1.0, law: str = "fixed",
+                process_noise: float | None = None, alpha: float | None = None,
+                on_divergence: str = "warn", limit_m: float | None = None,
+                provenance: Mapping[str, Any] | None = None) -> Any:
+    """One learning step of setpoint offsets over a pass, in memory: the monitored law of
+    :func:`ilctool.workflows.update.update` with the model at the pass's fundamental; the
+    corrections carry the nominal trajectory (``nominal`` of kind ``trajectory``).
+
+    Returns
+    -------
+    UpdateOutcome
+        ``corrections`` with ``nominal`` and ``frame`` set.
+    """
+    from ilctool.core.monitor import DEFAULT_ALPHA
+    from ilctool.core.shaped_trajectory import trajectory_as_dict
+    from ilctool.io.trajectory_export import TRAJECTORY_KIND
+    from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M
+    from ilctool.workflows.stack_model import OFFSET_INPUTS, model_at
+    from ilctool.workflows.update import update
+
+    harmonic = model_at(model, fit.omega, fit.order)
+    limit = DEFAULT_OFFSET_LIMIT_M if limit_m is None else float(limit_m)
+    outcome = update(fit, harmonic, previous, gamma=gamma, law=law, process_noise=process_noise,
+                     alpha=DEFAULT_ALPHA if alpha is None else alpha,
+                     on_divergence=on_divergence, limits={a: limit for a in OFFSET_INPUTS},
+                     provenance=provenance)
+    doc = trajectory_as_dict(nominal.trajectory.with_offset(np.zeros(3)), kind=TRAJECTORY_KIND,
+                             relative=nominal.relative, file=nominal.file,
+                             sha256=nominal.sha256, frame="inertial")
+    corr = replace(outcome.corrections, nominal=doc, frame="inertial")
+    return replace(
+        outcome,
+        result=None if outcome.result is None else replace(outcome.result, corrections=corr),
+        supervised=(None if outcome.supervised is None
+                    else replace(outcome.supervised, corrections=corr)))
+
+
+# --------------------------------------------------------------------------------- the loop
+@dataclass(frozen=True)
+class PassFlight:
+    """One flight of :func:`learn_one_pass`: its RMS 3-D and peak horizontal error against the
+    nominal trajectory over the pass (m), its log, the trajectory file flown and the corrections it
+    came from (``None`` for flight 0), the fit, and the monitor's verdict on the update learned
+    from it (``None`` for the last flight)."""
+
+    iteration: int
+    rms_m: float
+    peak_horizontal_m: float
+    log: Path
+    trajectory: Path
+    corrections: Path | None
+    fit: Path
+    verdict: str | None = None
+    action: str | None = None
+
+
+@dataclass(frozen=True)
+class PassLearning:
+    """The loop: the flights, the model file, the order learned, the timescale flown."""
+
+    flights: tuple[PassFlight, ...]
+    model: Path
+    order: int
+    timescale: float
+
+    @property
+    def rms(self) -> list[float]:
+        return [f.rms_m for f in self.flights]
+
+
+def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.PathLike[str], *,
+                   iterations: int = 5, timescale: float = 1.0, relative: bool = True,
+                   start_m: tuple[float, float, float] | None = None,
+                   order: int | None = None, gamma: float = 1.0,
+                   scenario: str | QuadScenario = "default", seed: int = 0,
+                   control_hz: int | None = None,
+                   model_path: str | os.PathLike[str] | None = None, force: bool = False,
+                   law: str = "fixed", process_noise: float | None = None,
+                   alpha: float | None = None, on_divergence: str = "warn",
+                   on_flight: Callable[[PassFlight], None] | None = None) -> PassLearning:
+    """Learn setpoint offsets of one pass of a polynomial trajectory on the bundled quad,
+    through the user's files (module docstring).
+
+    Parameters
+    ----------
+    trajectory_path : path
+        The nominal trajectory (Crazyswarm CSV, e.g. ``figure8.csv``).
+    out_dir : path
+        Directory of every log, fit, model, corrections and trajectory file:
+        ``flight<i>.mcap``, ``fit<i>.json``, ``corr<i>.json`` (learned from flight ``i - 1``),
+        ``shaped<i>.csv`` (its export, flown in flight ``i``), ``model.json``.
+    iterations : int
+        Updates made (flights ``iterations + 1``).
+    timescale : float
+        ``S`` every flight starts the trajectory with.
+    relative : bool
+        Started relative to the hover position ``start_m`` (default
+        :data:`~ilctool.workflows.quad.DEFAULT_START_M`), as Crazyswarm does.
+    order : int, optional
+        Harmonics of ``2 pi / (S T)`` learned (default :data:`DEFAULT_PASS_ORDER`).
+    gamma, law, process_noise, alpha, on_divergence
+        The learning law and the monitor, as ``ilctool update`` takes them.
+    scenario : str or QuadScenario
+        Quad scenario; flight ``i`` uses seed ``seed + i``.
+    control_hz : int, optional
+        Control rate of the simulated quad (default its 100 Hz; a coarser one must keep the
+        command delay a whole number of periods, e.g. 50).
+    model_path : path, optional
+        A setpoint-offset model with a parametric fit instead of identifying one from flight 0.
+    on_flight : callable, optional
+        Called with each flight's record once the update learned from it is written.
+
+    Raises
+    ------
+    OutputExistsError
+        ``out_dir`` holds files and not ``force``.
+    IlcError
+        A flight, fit, update or export failed (one line).
+    """
+    from ilctool.core.types import HarmonicModel
+    from ilctool.errors import MismatchError, OutputExistsError
+    from ilctool.io.files import read_model, write_corrections, write_fit, write_model
+    from ilctool.sim.quad.params import QuadParameters
+    from ilctool.workflows.fit_nominal import load_trajectory
+    from ilctool.workflows.quad import DEFAULT_START_M, fly_quad, quad_config, trajectory_source
+    from ilctool.workflows.update import file_ref
+
+    out = Path(out_dir)
+    if out.exists() and any(out.iterdir()) and not force:
+        raise OutputExistsError(f"{out}: not empty (use --force to reuse it)")
+    out.mkdir(parents=True, exist_ok=True)
+    start = DEFAULT_START_M if start_m is None else start_m
+    order = DEFAULT_PASS_ORDER if order is None else int(order)
+    params = QuadParameters() if control_hz is None else QuadParameters(control_hz=control_hz)
+    nominal = load_trajectory(trajectory_path, timescale=timescale, relative=relative)
+
+    def fly(file: Path, i: int) -> Path:
+        log = out / f"flight{i}.mcap"
+        src = trajectory_source(file, timescale=timescale, relative=relative, start_m=start)
+        fly_quad(quad_config(src, scenario=scenario, seed=seed + i, iteration=i, params=params,
+                             setpoints_sha256=src.sha256), log, force=True)
+        return log
+
+    log = fly(Path(trajectory_path), 0)
+    if model_path is None:
+        model, _ = identify_pass(log, nominal)
+        model_file = write_model(out / "model.json", model, force=True)
+    else:
+        model_file = Path(model_path)
+        read = read_model(model_file)
+        if not isinstance(read, HarmonicModel):
+            raise MismatchError(f"{model_file.name}: not a setpoint-offset model")
+        model = read
+    flights: list[PassFlight] = []
+    flown_file, previous, previous_path = Path(trajectory_path), None, None
+    flown_spec: NominalTrajectory | None = None
+    for i in range(iterations + 1):
+        fit = pass_error_fit(log, nominal, order, flown=flown_spec)
+        fit_file = write_fit(out / f"fit{i}.json", fit, force=True)
+        verdict = action = None
+        if i < iterations:
+            prov = {"tool": "ilctool learn --vehicle quad --nominal (one pass)",
+                    "fit": file_ref(fit_file), "model": file_ref(model_file),
+                    "previous": None if previous_path is None else file_ref(previous_path)}
+            outcome = update_pass(fit, model, nominal, previous, gamma=gamma, law=law,
+                                  process_noise=process_noise, alpha=alpha,
+                                  on_divergence=on_divergence, provenance=prov)
+            if outcome.supervised is not None:
+                verdict = outcome.supervised.assessment.verdict
+                action = outcome.supervised.action
+        flights.append(PassFlight(i, rms_3d(fit), float(fit.peak_horizontal or 0.0), log,
+                                  flown_file, previous_path, fit_file, verdict, action))
+        if on_flight is not None:
+            on_flight(flights[-1])
+        if i == iterations:
+            break
+        previous = replace(outcome.corrections, iteration=i + 1)
+        previous_path = write_corrections(out / f"corr{i + 1}.json", previous, force=True)
+        flown_file, _ = export_shaped(previous_path, "crazyflie", out / f"shaped{i + 1}.csv",
+                                      force=True)
+        flown_spec = load_trajectory(flown_file, timescale=timescale, relative=relative)
+        log = fly(flown_file, i + 1)
+    return PassLearning(tuple(flights), model_file, order, float(timescale))
