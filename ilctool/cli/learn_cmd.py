@@ -17,6 +17,7 @@ from ilctool.workflows.learn import (
 )
 
 if TYPE_CHECKING:
+    from ilctool.workflows.one_pass import PassFlight
     from ilctool.workflows.stack_learn import QuadIteration
 
 __all__ = ["command"]
@@ -38,7 +39,7 @@ def _row(rec: IterationRecord, order: int, label: str | None = None) -> str:
             f"{rec.measured_norm:>7.4f}  {pred}  {rec.wall_time_s:>5.1f}{_mark(rec)}")
 
 
-def _mark(rec: IterationRecord | QuadIteration) -> str:
+def _mark(rec: IterationRecord | QuadIteration | PassFlight) -> str:
     """The monitor's mark of an iteration: nothing when it went as predicted."""
     if rec.verdict != "diverged" and rec.action in (None, "step"):
         return ""
@@ -53,7 +54,7 @@ def _mark(rec: IterationRecord | QuadIteration) -> str:
 @law_options
 @click.option("--order", type=click.IntRange(0, 10), default=None,
               help="Fourier order N of fit and correction (rig: default 1; quad: default the "
-                   "highest harmonic the nominal path contains).")
+                   "highest harmonic the nominal path contains; --nominal: 10).")
 @click.option("--scenario", default="paper", show_default=True,
               help="Simulator scenario: paper, noise-only, none, or a TOML file.")
 @click.option("--method", type=click.Choice(["pinv", "cvxpy"]), default="pinv",
@@ -80,12 +81,27 @@ def _mark(rec: IterationRecord | QuadIteration) -> str:
                    "-> update -> export -> fly the table).")
 @click.option("--path", "path_name", default="circle", show_default=True,
               metavar="circle|figure8|lissajous|FILE.csv", help="quad: the nominal path.")
+@click.option("--nominal", "nominal_path", type=click.Path(exists=True, dir_okay=False),
+              default=None, metavar="FILE.csv",
+              help="quad: learn one pass per flight of this piecewise-polynomial trajectory "
+                   "(Crazyswarm CSV, e.g. figure8.csv) instead of looping --path: fly it, "
+                   "update, export --format crazyflie, fly the shaped trajectory.")
+@click.option("--passes", type=click.IntRange(1, 1), default=1, show_default=True,
+              help="--nominal: passes of the trajectory per flight (one, as labs fly them).")
+@click.option("--timescale", type=click.FloatRange(min=0.0, min_open=True), default=1.0,
+              show_default=True,
+              help="--nominal: every flight starts the trajectory with this timescale S "
+                   "(trajectory time t flown at wall time S*t).")
+@click.option("--relative", is_flag=True,
+              help="--nominal: start it relative to the hover position 0,0,1 (Crazyswarm's "
+                   "relative=True); default: where it is written.")
 @click.option("--force", is_flag=True, help="Reuse a non-empty output directory.")
 def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
             process_noise: float | None, on_divergence: str, alpha: float, order: int | None,
             scenario: str, method: str, seed: int, log_format: str, bounds: tuple[str, ...],
             limits: tuple[str, ...], change_at: int | None, change_scenario: str | None,
-            no_noise_floor: bool, vehicle: str, path_name: str, force: bool) -> None:
+            no_noise_floor: bool, vehicle: str, path_name: str, nominal_path: str | None,
+            passes: int, timescale: float, relative: bool, force: bool) -> None:
     """Fly the simulator, fit the error, update the corrections; repeat.
 
     Each iteration flies 2 settling + 3 measured circles (as the paper), fits the measured
@@ -102,8 +118,18 @@ def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
       ilctool learn --out run3 --gamma auto --on-divergence rollback
       ilctool report run1
       ilctool learn --vehicle quad --path figure8 --out fig8 --iterations 5 --gamma 1
+      ilctool learn --vehicle quad --nominal figure8.csv --passes 1 --timescale 1 --out once
     """
     law, gamma = resolve_law(gamma, law)
+    if nominal_path is not None:
+        if vehicle != "quad":
+            raise click.UsageError("--nominal applies to --vehicle quad")
+        _learn_pass(out_dir, nominal_path, iterations, gamma, scenario, seed, order, timescale,
+                    relative, force, {"law": law, "process_noise": process_noise,
+                                      "alpha": alpha, "on_divergence": on_divergence})
+        return
+    if relative or timescale != 1.0:
+        raise click.UsageError("--timescale and --relative apply to --nominal")
     if vehicle == "quad":
         _learn_quad(out_dir, path_name, iterations, gamma, scenario, seed, no_noise_floor,
                     order, force, {"law": law, "process_noise": process_noise, "alpha": alpha,
@@ -191,3 +217,41 @@ def _learn_quad(out_dir: str, path_name: str, iterations: int, gamma: float, sce
                                order=run.order, scenario=scen, force=True)
         click.echo(f"noise floor (learned without noise and turbulence, gamma 1, flown with "
                    f"them): {floor:.4f} m; final iteration {rms[-1] / floor:.2f}x the floor")
+
+
+def _learn_pass(out_dir: str, nominal_path: str, iterations: int, gamma: float, scenario: str,
+                seed: int, order: int | None, timescale: float, relative: bool, force: bool,
+                monitored: dict[str, Any]) -> None:
+    """``learn --vehicle quad --nominal``: :func:`ilctool.workflows.one_pass.learn_one_pass`."""
+    from pathlib import Path
+
+    from ilctool.workflows.one_pass import learn_one_pass
+
+    scen = "default" if scenario == "paper" else scenario
+    prepare_output_dir(out_dir, force=force)
+    click.echo(f"learning setpoint offsets of one pass per flight on the quad: "
+               f"{Path(nominal_path).name} at timescale {timescale:g}"
+               f"{' (relative)' if relative else ''}, scenario {scen!r}, {iterations} "
+               f"iterations, gamma {_rate(monitored['law'], gamma)}; files in {out_dir}/")
+    click.echo(f"{'flight':>6}  {'rms [m]':>9}  {'x flight 0':>10}  {'trajectory flown':<18}  "
+               "monitor")
+    first: list[float] = []
+
+    def show(rec: PassFlight) -> None:
+        first.append(rec.rms_m)
+        click.echo(f"{rec.iteration:>6}  {rec.rms_m:9.4f}  {rec.rms_m / first[0]:10.3f}  "
+                   f"{rec.trajectory.name:<18}{_mark(rec)}".rstrip())
+
+    run = learn_one_pass(nominal_path, out_dir, iterations=iterations, timescale=timescale,
+                         relative=relative, order=order, gamma=gamma, scenario=scen, seed=seed,
+                         force=True, on_flight=show, **monitored)
+    rms = run.rms
+    best = min(range(1, len(rms)), key=lambda i: rms[i]) if len(rms) > 1 else 0
+    click.echo(f"order {run.order} (harmonics of 2 pi / (S T)); rms error against the nominal "
+               f"trajectory over the pass {rms[0]:.4f} m -> {rms[-1]:.4f} m "
+               f"({rms[0] / max(rms[-1], 1e-12):.1f}x; best flight {best}: "
+               f"{rms[0] / max(rms[best], 1e-12):.1f}x); model {run.model.name}")
+    if iterations:
+        click.echo(f"the last shaped trajectory is {Path(out_dir) / f'shaped{iterations}.csv'}: "
+                   f"upload it in place of {Path(nominal_path).name}, start it with timescale "
+                   f"{timescale:g}")
