@@ -44,7 +44,7 @@ if TYPE_CHECKING:
     from ilctool.workflows.fit_nominal import NominalTrajectory
 
 __all__ = ["export_shaped", "PassFlight", "PassLearning", "pass_error_fit", "identify_pass",
-           "update_pass", "learn_one_pass", "DEFAULT_PASS_ORDER", "IDENTIFY_TAIL_S"]
+           "update_pass", "learn_one_pass", "rms_3d", "DEFAULT_PASS_ORDER", "IDENTIFY_TAIL_S"]
 
 #: Harmonics of ``2 pi / (S T)`` learned unless told otherwise (a figure-eight's reference has
 #: content up to about the 8th).
