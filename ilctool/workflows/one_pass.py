@@ -318,7 +318,7 @@ class PassLearning:
 
 
 def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.PathLike[str], *,
-                   iterations: int = 5, timescale: float = 1.0, relative: bool = True,
+                   iterations: int = 5, timescale: float = 1.0, relative: bool = False,
                    start_m: tuple[float, float, float] | None = None,
                    order: int | None = None, gamma: float = 1.0,
                    scenario: str | QuadScenario = "default", seed: int = 0,
@@ -344,7 +344,9 @@ def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.Pa
         ``S`` every flight starts the trajectory with.
     relative : bool
         Started relative to the hover position ``start_m`` (default
-        :data:`~ilctool.workflows.quad.DEFAULT_START_M`), as Crazyswarm does.
+        :data:`~ilctool.workflows.quad.DEFAULT_START_M`), as Crazyswarm's
+        ``startTrajectory(relative=True)``; else (default) flown where it is written, the quad
+        hovering at its start. Relative, the firmware's shift cancels the offset at phase 0.
     order : int, optional
         Harmonics of ``2 pi / (S T)`` learned (default :data:`DEFAULT_PASS_ORDER`).
     gamma, law, process_noise, alpha, on_divergence

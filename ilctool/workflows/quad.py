@@ -77,7 +77,7 @@ def path_source(name: str, *, speed_m_s: float | None = None,
 
 
 def trajectory_source(file: str | os.PathLike[str], *, timescale: float = 1.0,
-                      relative: bool = True,
+                      relative: bool = False,
                       start_m: tuple[float, float, float] = DEFAULT_START_M,
                       hover_before_s: float | None = None,
                       hover_after_s: float | None = None) -> PassSource:
@@ -91,9 +91,10 @@ def trajectory_source(file: str | os.PathLike[str], *, timescale: float = 1.0,
     timescale : float
         ``S``: trajectory time ``tau`` is flown at wall time ``S tau``.
     relative : bool
-        Started relative (Crazyswarm's default): the trajectory is shifted so that it starts
-        at ``start_m``, where the vehicle hovers; else flown where it is written (the vehicle
-        hovers at its first point).
+        Started relative (Crazyswarm's ``startTrajectory(relative=True)``): the trajectory is
+        shifted so that it starts at ``start_m``, where the vehicle hovers; else (default, as
+        ``ilctool fit --nominal`` without ``--relative``) flown where it is written, the
+        vehicle hovering at its first point.
     start_m : (x, y, z)
         The hover position of a relative start, m.
     hover_before_s, hover_after_s : float, optional

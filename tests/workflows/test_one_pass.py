@@ -1,0 +1,116 @@
+"""Learning across one-pass flights of a polynomial trajectory on the bundled quad."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ilctool.cli.main import main
+from ilctool.io.files import read_corrections, read_fit, read_model
+from ilctool.io.readers import open_log
+from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv
+from ilctool.sim.quad.linear import frequency_response
+from ilctool.workflows.fit_nominal import load_trajectory
+from ilctool.workflows.one_pass import identify_pass, learn_one_pass, pass_error_fit
+from ilctool.workflows.quad import fly_quad, quad_config, trajectory_source
+from ilctool.workflows.stack_model import model_response
+
+FIGURE8 = Path(__file__).resolve().parents[1] / "data" / "crazyswarm2" / "figure8.csv"
+
+
+def run(capsys, *args: str) -> tuple[int, str, str]:  # noqa: ANN001
+    with pytest.raises(SystemExit) as exc:
+        main(list(args))
+    out = capsys.readouterr()
+    return int(exc.value.code or 0), out.out, out.err
+
+
+def test_loop_reduces_the_error_through_the_files(tmp_path: Path) -> None:
+    """3 flights at 50 Hz with motion-capture noise: each flies the previous export."""
+    learned = learn_one_pass(FIGURE8, tmp_path, iterations=2, timescale=1.0,
+                             scenario="noise-only", control_hz=50, seed=4)
+    rms = learned.rms
+    assert rms[0] > 0.15  # the written speed (1.2 m/s) lags by decimetres
+    assert rms[2] < rms[0] / 8 and rms[1] < rms[0] / 2
+    flights = learned.flights
+    assert [f.trajectory.name for f in flights] == ["figure8.csv", "shaped1.csv",
+                                                    "shaped2.csv"]
+    # every shaped trajectory loads as Crazyswarm loads it, at the nominal's durations
+    nominal = read_trajectory_csv(FIGURE8)
+    for f in flights[1:]:
+        data = np.loadtxt(f.trajectory, delimiter=",", skiprows=1, usecols=range(33), ndmin=2)
+        np.testing.assert_array_equal(data[:, 0], nominal.durations)
+    # flight i's log names the trajectory it flew; corr<i> carries the nominal trajectory
+    with open_log(flights[2].log) as log:
+        rec = log.metadata()["ilctool.trajectory"]
+    assert rec["file"] == "shaped2.csv" and rec["sha256"] == file_sha256(flights[2].trajectory)
+    corr = read_corrections(tmp_path / "corr2.json")
+    assert corr.nominal["kind"] == "trajectory" and corr.nominal["file"] == "figure8.csv"
+    assert corr.omega == pytest.approx(2 * math.pi / nominal.duration)
+    assert corr.iteration == 2 and corr.order == 10
+    fit = read_fit(flights[1].fit)
+    assert fit.phase is not None and fit.phase["kind"] == "nominal"
+    assert read_model(learned.model).inputs == ("x", "y", "z")
+
+
+def test_error_is_measured_against_the_nominal_not_the_shaped_reference(tmp_path: Path) -> None:
+    """Flying the nominal trajectory shifted by 5 cm (a "shaped" one of constant offset) with
+    no disturbances: the error against the nominal is the shift plus the tracking error."""
+    from ilctool.core.shaped_trajectory import shaped_trajectory
+    from ilctool.io.trajectory_csv import write_trajectory_csv
+
+    nominal = load_trajectory(FIGURE8, timescale=4.0)
+    w = 2 * math.pi / nominal.period_s
+    z = np.zeros((1, 3))
+    shifted = write_trajectory_csv(tmp_path / "shifted.csv",
+                                   shaped_trajectory(nominal.trajectory, w, [0.05, 0, 0], z, z))
+    src = trajectory_source(shifted, timescale=4.0)
+    fly_quad(quad_config(src, scenario="none"), tmp_path / "f.mcap")
+    flown = load_trajectory(shifted, timescale=4.0)
+    against_nominal = pass_error_fit(tmp_path / "f.mcap", nominal, 2, flown=flown)
+    tracking = pass_error_fit(tmp_path / "f.mcap", flown, 2)
+    assert against_nominal.a0[0] - tracking.a0[0] == pytest.approx(0.05, abs=1e-4)
+    np.testing.assert_allclose(against_nominal.a, tracking.a, atol=1e-4)
+
+
+def test_model_from_one_pass_matches_the_quads_response(tmp_path: Path) -> None:
+    """The pass's harmonics give G within 15 % of the linear closed loop where the trajectory
+    has content (harmonics 1-4 of 2 pi / (S T))."""
+    nominal = load_trajectory(FIGURE8, timescale=1.0)
+    src = trajectory_source(FIGURE8, timescale=1.0, hover_after_s=2.0)
+    fly_quad(quad_config(src, scenario="none"), tmp_path / "f.mcap")
+    model, points = identify_pass(tmp_path / "f.mcap", nominal)
+    assert points and model.omega == pytest.approx(2 * math.pi / nominal.period_s)
+    k = np.arange(1, 5)
+    truth = frequency_response(k * model.omega, scenario="none")[:, 0]
+    fit = model_response(model)
+    assert fit is not None
+    rel = np.abs(fit[0].response(k * model.omega) - truth) / np.abs(truth)
+    assert float(np.max(rel)) < 0.15, rel
+
+
+def test_cli_learns_one_pass(tmp_path: Path, capsys) -> None:  # noqa: ANN001
+    code, text, err = run(capsys, "learn", "--vehicle", "quad", "--nominal", str(FIGURE8),
+                          "--passes", "1", "--timescale", "1", "--iterations", "1",
+                          "--scenario", "none", "--out", str(tmp_path / "run"))
+    assert code == 0, err
+    assert "one pass per flight" in text and "shaped1.csv" in text and "x flight 0" in text
+    assert (tmp_path / "run" / "shaped1.csv").exists()
+    code, _, err = run(capsys, "learn", "--vehicle", "quad", "--nominal", str(FIGURE8),
+                       "--out", str(tmp_path / "run"))
+    assert code == 1 and "not empty" in err
+
+
+@pytest.mark.parametrize(("args", "match"), [
+    (["--nominal", str(FIGURE8)], "--nominal applies to --vehicle quad"),
+    (["--vehicle", "quad", "--timescale", "2"], "apply to --nominal"),
+    (["--vehicle", "quad", "--nominal", str(FIGURE8), "--passes", "2"], "--passes"),
+])
+def test_cli_usage_errors(tmp_path: Path, capsys, args: list[str],  # noqa: ANN001
+                          match: str) -> None:
+    code, _, err = run(capsys, "learn", "--out", str(tmp_path / "o"), *args)
+    assert code == 2 and match in err
+    assert not (tmp_path / "o").exists()
