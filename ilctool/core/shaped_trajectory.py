@@ -18,8 +18,8 @@ compensate is not). Yaw is the nominal trajectory's. Started relative, the firmw
 trajectory to begin where the vehicle is, so the offset at phase 0, ``v_hat(0)``, cancels.
 
 :func:`shaped_path_error` is the largest distance between the fitted pieces and the exact shaped
-path on a fine grid; :func:`trajectory_as_dict` / :func:`trajectory_from_dict` are the JSON form
-a corrections file can carry.
+path on a fine grid; :func:`trajectory_from_series` rebuilds the nominal trajectory's pieces
+from the Fourier series of its pass that a corrections file carries.
 
 Pure numerics, no I/O.
 """
@@ -27,18 +27,24 @@ Pure numerics, no I/O.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
 from ilctool.core.fourier import evaluate_series
-from ilctool.core.trajectory import MAX_PIECES, PolynomialTrajectory, fit_trajectory
+from ilctool.core.nominal import NominalPath
+from ilctool.core.trajectory import (
+    MAX_FIT_PIECES,
+    MAX_PIECES,
+    ORDER,
+    PolynomialTrajectory,
+    fit_trajectory,
+)
 from ilctool.errors import CorrectionsError, MismatchError, TrajectoryError
 
 __all__ = ["offsets", "shaped_positions", "shaped_trajectory", "shaped_path_error",
-           "check_offsets", "trajectory_as_dict", "trajectory_from_dict", "SAMPLES_PER_PIECE",
-           "CHECK_PER_PIECE", "OMEGA_RTOL"]
+           "check_offsets", "trajectory_from_series", "SAMPLES_PER_PIECE", "CHECK_PER_PIECE",
+           "OMEGA_RTOL"]
 
 #: Samples of the shaped path per piece fitted (8 coefficients per axis and piece).
 SAMPLES_PER_PIECE = 96
@@ -151,39 +157,36 @@ def shaped_path_error(shaped: PolynomialTrajectory, nominal: PolynomialTrajector
     return float(np.max(np.linalg.norm(got - want, axis=1)))
 
 
-def trajectory_as_dict(trajectory: PolynomialTrajectory, **extra: Any) -> dict[str, Any]:
-    """JSON-ready form: ``durations`` (s, trajectory time), ``coefficients`` (pieces x 4 axes x
-    order + 1, ascending powers), ``timescale``, ``offset`` (m), plus ``extra`` entries."""
-    return {"durations": trajectory.durations.tolist(),
-            "coefficients": trajectory.coefficients.tolist(),
-            "timescale": float(trajectory.timescale), "offset": trajectory.offset.tolist(),
-            **extra}
-
-
-def trajectory_from_dict(data: Mapping[str, Any]) -> PolynomialTrajectory:
-    """Inverse of :func:`trajectory_as_dict`.
+def trajectory_from_series(path: NominalPath, durations: Any, timescale: float, *,
+                           order: int = ORDER, continuity: int = 3) -> PolynomialTrajectory:
+    """Pieces at ``durations`` (s, trajectory time) fitted to a pass held as a Fourier series in
+    its phase (``path``, period ``S T``; a corrections file's nominal path): the nominal
+    trajectory back from what the file stores (yaw 0; figure8.csv comes back to 1e-6 m from its
+    64-harmonic series).
 
     Raises
     ------
     CorrectionsError
-        Missing or malformed entries (one line).
+        ``path.period_s`` is not ``timescale * sum(durations)``, or bad durations.
     """
-    if not isinstance(data, Mapping):
-        raise CorrectionsError("nominal trajectory: expected a mapping")
-    for key in ("durations", "coefficients"):
-        if key not in data:
-            raise CorrectionsError(f"nominal trajectory: missing {key!r}")
-    durations, coefficients = data["durations"], data["coefficients"]
-    # bounded before numpy allocates: a list of pieces, each a list of 4 axes
-    if (not isinstance(durations, list) or not isinstance(coefficients, list)
-            or not 1 <= len(durations) <= MAX_PIECES or len(coefficients) != len(durations)):
-        raise CorrectionsError(f"nominal trajectory: durations and coefficients must be lists "
-                               f"of the same 1 to {MAX_PIECES} pieces")
     try:
-        return PolynomialTrajectory(np.array(durations, dtype=np.float64),
-                                    np.array(coefficients, dtype=np.float64),
-                                    float(data.get("timescale", 1.0)),
-                                    np.array(data.get("offset", [0.0, 0.0, 0.0]),
-                                             dtype=np.float64))
-    except (TypeError, ValueError) as exc:  # TrajectoryError among them
-        raise CorrectionsError(f"nominal trajectory: {exc}") from None
+        d = np.asarray(durations, dtype=np.float64)
+        S = float(timescale)
+    except (TypeError, ValueError):
+        raise CorrectionsError("nominal trajectory: durations and timescale must be "
+                               "numbers") from None
+    if d.ndim != 1 or not 1 <= d.size <= MAX_FIT_PIECES or not math.isfinite(S) or S <= 0:
+        raise CorrectionsError(f"nominal trajectory: need 1 to {MAX_FIT_PIECES} durations and a "
+                               f"positive timescale, got {d.shape} and {timescale!r}")
+    wall = S * float(np.sum(d))
+    if not math.isclose(wall, path.period_s, rel_tol=1e-9):
+        raise CorrectionsError(f"nominal trajectory: timescale {S:g} x {float(np.sum(d)):g} s "
+                               f"of pieces is not the path's period {path.period_s:g} s")
+    try:
+        knots = np.concatenate([[0.0], np.cumsum(d)]) * S
+        u = np.linspace(0.0, 1.0, SAMPLES_PER_PIECE)
+        t = np.unique((knots[:-1, None] + np.diff(knots)[:, None] * u[None, :]).reshape(-1))
+        return fit_trajectory(t, path.evaluate(2.0 * math.pi * t / wall), d, order=order,
+                              continuity=continuity, timescale=S)
+    except TrajectoryError as err:
+        raise CorrectionsError(f"nominal trajectory: {err}") from None

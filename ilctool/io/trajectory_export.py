@@ -1,9 +1,13 @@
 r"""Export setpoint offsets of one pass of a polynomial trajectory: the shaped trajectory.
 
-A corrections file of one-pass learning carries the nominal trajectory (``nominal`` of kind
-``trajectory``: durations, coefficients, timescale ``S``; :func:`nominal_trajectory`) and the
-setpoint offsets ``v_hat`` in the pass's phase ``theta = 2 pi t / (S T)``
-(:mod:`ilctool.core.shaped_trajectory`). What the flight side needs:
+A corrections file of one-pass learning (``ilctool update --nominal TRAJ.csv``) carries the
+setpoint offsets ``v_hat`` in the pass's phase ``theta = 2 pi t / (S T)`` and, as its
+``nominal``, the pass of the nominal trajectory as a Fourier series in that phase with a
+``trajectory`` record (file, sha256, timescale ``S``, relative, the pieces' ``durations_s``, and
+optionally their ``coefficients``). :func:`nominal_trajectory` rebuilds the nominal trajectory's
+pieces from it (the coefficients when present, else the series fitted at the durations:
+:func:`~ilctool.core.shaped_trajectory.trajectory_from_series`, yaw 0). What the flight side
+needs (:mod:`ilctool.core.shaped_trajectory`):
 
 * ``crazyflie``: the shaped trajectory ``nominal + v_hat`` as the same CSV the nominal one came
   in (``Duration,x^0..x^7,y^0..y^7,z^0..z^7,yaw^0..yaw^7``, :mod:`ilctool.io.trajectory_csv`):
@@ -25,6 +29,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -38,11 +43,8 @@ from ilctool.io.outputs import atomic_write_text
 if TYPE_CHECKING:
     from ilctool.core.trajectory import PolynomialTrajectory
 
-__all__ = ["TRAJECTORY_KIND", "TrajectoryExport", "is_trajectory_nominal", "nominal_trajectory",
+__all__ = ["TrajectoryExport", "is_trajectory_nominal", "nominal_trajectory",
            "render_trajectory_export", "write_trajectory_export", "DEFAULT_TOL_M"]
-
-#: ``nominal.kind`` of a corrections file for one pass of a polynomial trajectory.
-TRAJECTORY_KIND = "trajectory"
 #: Largest distance between the exported pieces and the shaped path before a warning, m.
 DEFAULT_TOL_M = 1e-3
 #: Most rows of a ``setpoints`` export.
@@ -82,12 +84,14 @@ class TrajectoryExport:
 
 
 def is_trajectory_nominal(corr: Corrections) -> bool:
-    """Whether ``corr`` carries a nominal polynomial trajectory (one-pass learning)."""
-    return bool(corr.nominal) and corr.nominal.get("kind") == TRAJECTORY_KIND
+    """Whether ``corr`` shapes one pass of a polynomial trajectory (its nominal path has a
+    ``trajectory`` record)."""
+    return isinstance((corr.nominal or {}).get("trajectory"), Mapping)
 
 
 def nominal_trajectory(corr: Corrections, name: str) -> PolynomialTrajectory:
-    """The nominal trajectory of a corrections file, at its timescale, offset 0.
+    """The nominal trajectory of a corrections file, at its timescale, offset 0 (module
+    docstring).
 
     Raises
     ------
@@ -96,20 +100,35 @@ def nominal_trajectory(corr: Corrections, name: str) -> PolynomialTrajectory:
     MismatchError
         Corrections that are not setpoint offsets ``x, y, z``.
     """
-    from ilctool.core.nominal import AXES
-    from ilctool.core.shaped_trajectory import trajectory_from_dict
+    from ilctool.core.nominal import AXES, NominalPath
+    from ilctool.core.shaped_trajectory import trajectory_from_series
+    from ilctool.core.trajectory import MAX_FIT_PIECES, PolynomialTrajectory
 
     if not is_trajectory_nominal(corr):
         raise CorrectionsError(f"{name}: corrections hold no nominal trajectory (not setpoint "
-                               "offsets of one pass of a polynomial trajectory)")
+                               "offsets of one pass of a polynomial trajectory: update with "
+                               "--nominal TRAJ.csv)")
     if tuple(corr.inputs) != AXES:
         raise MismatchError(f"{name}: corrections have inputs {', '.join(corr.inputs)}; a "
                             f"trajectory export needs setpoint offsets {', '.join(AXES)}")
+    record = corr.nominal["trajectory"]
+    durations = record.get("durations_s")
+    coefficients = record.get("coefficients")
+    # bounded before numpy allocates
+    if (not isinstance(durations, list | tuple) or not 1 <= len(durations) <= MAX_FIT_PIECES
+            or (coefficients is not None and (not isinstance(coefficients, list | tuple)
+                                              or len(coefficients) != len(durations)))):
+        raise CorrectionsError(f"{name}: nominal trajectory: durations_s must list 1 to "
+                               f"{MAX_FIT_PIECES} pieces (and coefficients, if given, one entry "
+                               "a piece)")
     try:
-        traj = trajectory_from_dict(corr.nominal)
-    except CorrectionsError as err:
+        timescale = float(record.get("timescale", 1.0))
+        if coefficients is not None:
+            return PolynomialTrajectory(np.array(durations, dtype=np.float64),
+                                        np.array(coefficients, dtype=np.float64), timescale)
+        return trajectory_from_series(NominalPath.from_dict(corr.nominal), durations, timescale)
+    except (TypeError, ValueError) as err:  # CorrectionsError, TrajectoryError among them
         raise CorrectionsError(f"{name}: {err}") from None
-    return traj.with_offset(np.zeros(3))
 
 
 def _setpoints_text(nominal: PolynomialTrajectory, corr: Corrections | None,

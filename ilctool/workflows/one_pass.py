@@ -44,7 +44,8 @@ if TYPE_CHECKING:
     from ilctool.workflows.fit_nominal import NominalTrajectory
 
 __all__ = ["export_shaped", "PassFlight", "PassLearning", "pass_error_fit", "identify_pass",
-           "update_pass", "learn_one_pass", "rms_3d", "DEFAULT_PASS_ORDER", "IDENTIFY_TAIL_S"]
+           "update_pass", "learn_one_pass", "rms_3d", "nominal_record", "DEFAULT_PASS_ORDER",
+           "IDENTIFY_TAIL_S"]
 
 #: Harmonics of ``2 pi / (S T)`` learned unless told otherwise (a figure-eight's reference has
 #: content up to about the 8th).
@@ -246,6 +247,26 @@ def identify_pass(log_path: str | os.PathLike[str], nominal: NominalTrajectory, 
 
 
 # ------------------------------------------------------------------------------- the update
+#: Samples of one pass the corrections' nominal path is interpolated from, and its harmonics.
+NOMINAL_SAMPLES, NOMINAL_ORDER = 2048, 64
+
+
+def nominal_record(nominal: NominalTrajectory) -> dict[str, Any]:
+    """The corrections file's ``nominal``: the pass of the nominal trajectory as a Fourier
+    series in its phase (what ``export --format setpoints`` of a periodic path shapes) and a
+    ``trajectory`` record (file, sha256, duration, pieces, timescale, relative,
+    ``durations_s``) from which :func:`~ilctool.io.trajectory_export.nominal_trajectory`
+    rebuilds the pieces."""
+    from ilctool.core.nominal import NominalPath
+
+    traj = nominal.trajectory.with_offset(np.zeros(3))
+    t = nominal.period_s * np.arange(NOMINAL_SAMPLES) / NOMINAL_SAMPLES
+    path = NominalPath.from_samples(traj.position(t), nominal.period_s, order=NOMINAL_ORDER)
+    return {**path.as_dict(), "trajectory": {
+        **nominal.record(), "timescale": nominal.timescale, "relative": nominal.relative,
+        "durations_s": [float(d) for d in traj.durations]}}
+
+
 def update_pass(fit: FourierFit, model: HarmonicModel, nominal: NominalTrajectory,
                 previous: Corrections | None, *, gamma: float = 1.0, law: str = "fixed",
                 process_noise: float | None = None, alpha: float | None = None,
@@ -253,7 +274,7 @@ def update_pass(fit: FourierFit, model: HarmonicModel, nominal: NominalTrajector
                 provenance: Mapping[str, Any] | None = None) -> Any:
     """One learning step of setpoint offsets over a pass, in memory: the monitored law of
     :func:`ilctool.workflows.update.update` with the model at the pass's fundamental; the
-    corrections carry the nominal trajectory (``nominal`` of kind ``trajectory``).
+    corrections carry the nominal trajectory (:func:`nominal_record`).
 
     Returns
     -------
@@ -261,8 +282,6 @@ def update_pass(fit: FourierFit, model: HarmonicModel, nominal: NominalTrajector
         ``corrections`` with ``nominal`` and ``frame`` set.
     """
     from ilctool.core.monitor import DEFAULT_ALPHA
-    from ilctool.core.shaped_trajectory import trajectory_as_dict
-    from ilctool.io.trajectory_export import TRAJECTORY_KIND
     from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M
     from ilctool.workflows.stack_model import OFFSET_INPUTS, model_at
     from ilctool.workflows.update import update
@@ -273,9 +292,7 @@ def update_pass(fit: FourierFit, model: HarmonicModel, nominal: NominalTrajector
                      alpha=DEFAULT_ALPHA if alpha is None else alpha,
                      on_divergence=on_divergence, limits={a: limit for a in OFFSET_INPUTS},
                      provenance=provenance)
-    doc = trajectory_as_dict(nominal.trajectory.with_offset(np.zeros(3)), kind=TRAJECTORY_KIND,
-                             relative=nominal.relative, file=nominal.file,
-                             sha256=nominal.sha256, frame="inertial")
+    doc = nominal_record(nominal)
     corr = replace(outcome.corrections, nominal=doc, frame="inertial")
     return replace(
         outcome,

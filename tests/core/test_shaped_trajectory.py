@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from ilctool.core.nominal import NominalPath
 from ilctool.core.shaped_trajectory import (
     shaped_path_error,
     shaped_positions,
     shaped_trajectory,
-    trajectory_as_dict,
-    trajectory_from_dict,
+    trajectory_from_series,
 )
 from ilctool.core.trajectory import PolynomialTrajectory
 from ilctool.errors import CorrectionsError, MismatchError
@@ -81,17 +81,28 @@ def test_offsets_of_another_pass_or_malformed_are_refused() -> None:
         shaped_trajectory(nom, w, [0.0, math.nan, 0.0], z, z)
 
 
-def test_dict_round_trip_and_bad_dicts() -> None:
-    nom = smooth_nominal().with_offset([0.0, 1.0, 0.0])
-    back = trajectory_from_dict(trajectory_as_dict(nom, kind="trajectory"))
-    np.testing.assert_array_equal(back.coefficients, nom.coefficients)
-    np.testing.assert_array_equal(back.offset, nom.offset)
-    assert back.timescale == nom.timescale
-    good = trajectory_as_dict(nom)
-    for bad, match in ((["not a mapping"], "mapping"),
-                       ({k: v for k, v in good.items() if k != "durations"}, "durations"),
-                       ({**good, "durations": good["durations"][:2]}, "same 1 to"),
-                       ({**good, "timescale": -1.0}, "timescale"),
-                       ({**good, "coefficients": [[[1.0]] * 3] * 5}, "coefficients")):
-        with pytest.raises(CorrectionsError, match=match):
-            trajectory_from_dict(bad)  # type: ignore[arg-type]
+def test_pieces_come_back_from_the_series_of_their_pass() -> None:
+    """A trajectory closed in position, velocity and acceleration (a periodic series) is
+    represented by its trigonometric interpolant to rounding, and the pieces fitted to that at
+    the same durations are the pieces."""
+    d = np.array([0.9, 1.4, 1.2, 1.0])
+    S = 1.5
+    period = S * d.sum()
+    truth = NominalPath(period, [0.0, 0.0, 1.0], [[0.3, 0.0, 0.02]], [[0.0, 0.2, 0.0]])
+    knots = np.concatenate([[0.0], np.cumsum(d)]) * S
+    from ilctool.core.trajectory import fit_trajectory
+
+    t = np.linspace(0, period, 4001)
+    pieces = fit_trajectory(t, truth.evaluate(2 * math.pi * t / period), d, timescale=S)
+    n = 2048
+    ts = period * np.arange(n) / n
+    series = NominalPath.from_samples(pieces.position(ts), period, order=64)
+    back = trajectory_from_series(series, d, S)
+    check = np.linspace(0, period, 997)
+    np.testing.assert_allclose(back.position(check), pieces.position(check), atol=2e-5)
+    np.testing.assert_array_equal(back.durations, d)
+    assert back.timescale == S and knots[-1] == pytest.approx(period)
+    with pytest.raises(CorrectionsError, match="not the path's period"):
+        trajectory_from_series(series, d, 1.0)
+    with pytest.raises(CorrectionsError, match="durations"):
+        trajectory_from_series(series, [], S)

@@ -10,14 +10,16 @@ import numpy as np
 import pytest
 
 from ilctool.cli.main import main
-from ilctool.core.shaped_trajectory import shaped_trajectory, trajectory_as_dict
+from ilctool.core.shaped_trajectory import shaped_trajectory
 from ilctool.core.trajectory import PolynomialTrajectory
 from ilctool.core.types import Corrections
 from ilctool.errors import MismatchError
 from ilctool.io.files import read_corrections, write_corrections
 from ilctool.io.setpoints import read_setpoints
-from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv
+from ilctool.io.trajectory_csv import read_trajectory_csv
 from ilctool.io.trajectory_export import nominal_trajectory, render_trajectory_export
+from ilctool.workflows.fit_nominal import load_trajectory
+from ilctool.workflows.one_pass import nominal_record
 
 FIGURE8 = Path(__file__).resolve().parents[1] / "data" / "crazyswarm2" / "figure8.csv"
 TIMESCALE = 2.0
@@ -43,8 +45,7 @@ def one_pass_corrections(order: int = 4, scale: float = 0.02, seed: int = 5) -> 
         iteration=1, order=order, omega=2 * math.pi / nom.wall_duration, inputs=("x", "y", "z"),
         r0=rng.normal(0, scale, 3), r=rng.normal(0, scale, (order, 3)) / k,
         s=rng.normal(0, scale, (order, 3)) / k, gamma=0.5, method="pinv",
-        nominal=trajectory_as_dict(nom, kind="trajectory", relative=True, file=FIGURE8.name,
-                                   sha256=file_sha256(FIGURE8)))
+        nominal=nominal_record(load_trajectory(FIGURE8, timescale=TIMESCALE, relative=True)))
 
 
 def v_hat(corr: Corrections, t: np.ndarray, period: float) -> np.ndarray:
@@ -139,20 +140,21 @@ def test_setpoints_table_is_the_pass(tmp_path: Path, corr_file: Path,
     n = round(nom.wall_duration * 50)
     assert len(table) == n + 1 and table.t[-1] == pytest.approx(nom.wall_duration)
     corr = read_corrections(corr_file)
+    # the nominal comes back from the 64-harmonic series of its pass the file holds: 1 um
     np.testing.assert_allclose(table.position,
                                nom.position(table.t) + v_hat(corr, table.t, nom.wall_duration),
-                               atol=1e-12)
+                               atol=1e-5)
     # velocity: the nominal's plus the offsets' exact derivative, written out
     w = 2 * math.pi / nom.wall_duration
     k = np.arange(1, corr.order + 1)
     th = w * table.t
     dv = (-np.sin(np.outer(th, k)) * k * w) @ corr.r + (np.cos(np.outer(th, k)) * k * w) @ corr.s
-    np.testing.assert_allclose(table.velocity, nom.velocity(table.t) + dv, atol=1e-12)
+    np.testing.assert_allclose(table.velocity, nom.velocity(table.t) + dv, atol=1e-4)
     code, _, err = run(capsys, "export", str(corr_file), "--format", "setpoints", "--nominal",
                        "--rate", "50", "-o", str(tmp_path / "nominal.csv"))
     assert code == 0, err
     np.testing.assert_allclose(read_setpoints(tmp_path / "nominal.csv").position,
-                               nom.position(table.t), atol=1e-12)
+                               nom.position(table.t), atol=1e-5)
 
 
 def test_fast_offsets_warn(tmp_path: Path, capsys) -> None:  # noqa: ANN001
@@ -188,9 +190,13 @@ def _broken(tmp_path: Path, change: dict[str, object]) -> Path:
 
 @pytest.mark.parametrize(("make", "match"), [
     (_rig_corrections, "no nominal path"),
-    (lambda d: _broken(d, {"coefficients": [[[0.0]] * 4]}), "same 1 to"),
-    (lambda d: _broken(d, {"durations": [-1.0] * 10}), "bad.json"),
-    (lambda d: _broken(d, {"timescale": 1.0}), "is not the pass's"),
+    (lambda d: _broken(d, {"trajectory": {"durations_s": []}}), "durations_s must list"),
+    (lambda d: _broken(d, {"trajectory": {"durations_s": [-1.0] * 10, "timescale": 2.0}}),
+     "bad.json"),
+    (lambda d: _broken(d, {"trajectory": {"durations_s": [1.0] * 10, "timescale": 2.0}}),
+     "is not the path's period"),
+    (lambda d: _broken(d, {"trajectory": {"durations_s": [0.7283185] * 10, "timescale": 1.0}}),
+     "is not the path's period"),
 ])
 def test_bad_corrections_are_one_line_errors(tmp_path: Path, capsys, make,  # noqa: ANN001
                                              match: str) -> None:
@@ -209,4 +215,4 @@ def test_existing_output_and_output_as_input(tmp_path: Path, corr_file: Path,
     assert code == 1 and "exists" in err and out.read_text() == "keep"
     code, _, err = run(capsys, "export", str(corr_file), "--format", "crazyflie",
                        "-o", str(corr_file), "--force")
-    assert code == 1 and json.loads(corr_file.read_text())["nominal"]["kind"] == "trajectory"
+    assert code == 1 and "trajectory" in json.loads(corr_file.read_text())["nominal"]

@@ -48,7 +48,9 @@ def test_loop_reduces_the_error_through_the_files(tmp_path: Path) -> None:
         rec = log.metadata()["ilctool.trajectory"]
     assert rec["file"] == "shaped2.csv" and rec["sha256"] == file_sha256(flights[2].trajectory)
     corr = read_corrections(tmp_path / "corr2.json")
-    assert corr.nominal["kind"] == "trajectory" and corr.nominal["file"] == "figure8.csv"
+    record = corr.nominal["trajectory"]
+    assert record["file"] == "figure8.csv" and record["sha256"] == file_sha256(FIGURE8)
+    np.testing.assert_array_equal(record["durations_s"], nominal.durations)
     assert corr.omega == pytest.approx(2 * math.pi / nominal.duration)
     assert corr.iteration == 2 and corr.order == 10
     fit = read_fit(flights[1].fit)
