@@ -66,21 +66,24 @@ def run(work: Path, timescale: float, iterations: int, gamma: str, order: int,
 
 def noise_floor(work: Path, timescale: float, order: int, relative: bool, seed: int) -> float:
     """RMS (m) of a flight in ``default`` of the shaped trajectory learned without noise."""
+    from ilctool.io.files import read_corrections
     from ilctool.workflows.fit_nominal import load_trajectory
-    from ilctool.workflows.one_pass import learn_one_pass, pass_error_fit, rms_3d
+    from ilctool.workflows.one_pass import learn_one_pass, rms_3d
     from ilctool.workflows.quad import fly_quad, quad_config, trajectory_source
     from ilctool.workflows.stack_learn import noise_free
+    from ilctool.workflows.update_nominal import pass_error_fit
 
     clean = learn_one_pass(FIGURE8, work, iterations=8, timescale=timescale, relative=relative,
                            order=order, gamma=1.0, scenario=noise_free("default"),
                            seed=seed + 1000)
-    last = clean.flights[-1].trajectory
+    last, corr = clean.flights[-1].trajectory, clean.flights[-1].corrections
+    assert corr is not None
     src = trajectory_source(last, timescale=timescale, relative=relative)
     log = work / "floor.mcap"
     fly_quad(quad_config(src, scenario="default", seed=seed + 1500), log, force=True)
     nominal = load_trajectory(FIGURE8, timescale=timescale, relative=relative)
-    flown = load_trajectory(last, timescale=timescale, relative=relative)
-    return rms_3d(pass_error_fit(log, nominal, order, flown=flown))
+    fit, _, _, _ = pass_error_fit(log, nominal, previous=read_corrections(corr), order=order)
+    return rms_3d(fit)
 
 
 def main() -> None:

@@ -17,19 +17,18 @@ once, land. Each flight is one learning iteration:
 --nominal FILE --passes 1``): flight 0 flies the nominal trajectory and
 :func:`identify_pass` makes the setpoint-offset model from it (the closed loop's response at the
 harmonics its reference contains, over the pass and the hover after it, with the parametric fit
-of :mod:`ilctool.core.reference_id`); each flight's error against the nominal trajectory is
-fitted by :func:`pass_error_fit` (the passes found and fitted by
-:mod:`ilctool.workflows.fit_nominal`, the reference replaced by the nominal trajectory where the
-flight flew the shaped one); the monitored update law of :func:`ilctool.workflows.update.update`
-gives the next offsets.
+of :mod:`ilctool.core.reference_id`); each update is ``ilctool update --nominal``'s
+(:func:`ilctool.workflows.stack.update_setpoints` with the trajectory: the error against the
+nominal trajectory over the pass, :mod:`ilctool.workflows.update_nominal`), with the fit saved
+beside it.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -37,15 +36,14 @@ import numpy as np
 
 if TYPE_CHECKING:
     from ilctool.core.reference_id import ResponsePoint
-    from ilctool.core.types import Corrections, FourierFit, HarmonicModel
+    from ilctool.core.types import FourierFit, HarmonicModel
     from ilctool.io.topics import TopicMap
     from ilctool.io.trajectory_export import TrajectoryExport
     from ilctool.sim.quad.scenarios import QuadScenario
     from ilctool.workflows.fit_nominal import NominalTrajectory
 
-__all__ = ["export_shaped", "PassFlight", "PassLearning", "pass_error_fit", "identify_pass",
-           "update_pass", "learn_one_pass", "rms_3d", "nominal_record", "DEFAULT_PASS_ORDER",
-           "IDENTIFY_TAIL_S"]
+__all__ = ["export_shaped", "PassFlight", "PassLearning", "identify_pass", "learn_one_pass",
+           "rms_3d", "DEFAULT_PASS_ORDER", "IDENTIFY_TAIL_S"]
 
 #: Harmonics of ``2 pi / (S T)`` learned unless told otherwise (a figure-eight's reference has
 #: content up to about the 8th).
@@ -94,67 +92,6 @@ def export_shaped(corrections_path: str | os.PathLike[str], kind: str,
 
 
 # ------------------------------------------------------------------------------ error of a pass
-def _nominal_reference(reference: Any, nominal: NominalTrajectory,
-                       flown: NominalTrajectory) -> Any:
-    """The reference track the flight would have logged had it flown the nominal trajectory:
-    the pass of ``flown`` found in ``reference``, the nominal started at its start (relative:
-    from the same hover position) in its place."""
-    from ilctool.core.circles import Track
-    from ilctool.workflows.fit_nominal import nominal_passes
-
-    passes = nominal_passes(reference, flown)
-    if len(passes) != 1:
-        from ilctool.errors import TrajectoryError
-
-        raise TrajectoryError(f"{reference.name}: {len(passes)} passes of {flown.file}; one "
-                              "pass per flight is learned")
-    ps = passes[0]
-    # relative: the hover position is the flown trajectory's start plus its offset, and the
-    # nominal is shifted to start there too; absolute: both as written
-    start = flown.trajectory.with_offset(np.asarray(ps.offset_m)).start_position()
-    nom = nominal.trajectory
-    offset = start - nom.with_offset(np.zeros(3)).start_position() if nominal.relative else (
-        np.zeros(3))
-    wanted = nom.with_offset(offset).position(reference.t_s - ps.t_start)
-    return Track(f"{reference.name} (nominal {nominal.file})", reference.t_s, wanted)
-
-
-def pass_error_fit(log_path: str | os.PathLike[str], nominal: NominalTrajectory, order: int, *,
-                   flown: NominalTrajectory | None = None,
-                   topic_map: TopicMap | None = None) -> FourierFit:
-    """Fourier fit (outputs ``x, y, z``, m) of a one-pass flight's error against the nominal
-    trajectory, in the pass's phase ``2 pi (t - t_start) / (S T)``.
-
-    Parameters
-    ----------
-    log_path : path
-    nominal : NominalTrajectory
-        The trajectory wanted, at the timescale flown.
-    order : int
-    flown : NominalTrajectory, optional
-        The shaped trajectory the log flew (its pass is found in the reference); ``None``: the
-        nominal itself.
-    topic_map : TopicMap, optional
-
-    Raises
-    ------
-    IlcError
-        One line naming the log (no pass, several passes, too few samples).
-    """
-    from ilctool.errors import IlcError
-    from ilctool.workflows.fit_nominal import fit_nominal_tracks, read_tracks
-    from ilctool.workflows.log_tracks import prefixed
-
-    reference, measured, source, _ = read_tracks(log_path, topic_map=topic_map)
-    try:
-        if flown is not None:
-            reference = _nominal_reference(reference, nominal, flown)
-        fit = fit_nominal_tracks(reference, measured, nominal, order=order, source=source)
-    except IlcError as err:
-        raise prefixed(err, Path(log_path).name) from None
-    return fit
-
-
 def rms_3d(fit: FourierFit) -> float:
     """The RMS 3-D error over the samples fitted, m."""
     return float(np.sqrt(np.sum(np.asarray(fit.rms) ** 2)))
@@ -246,61 +183,6 @@ def identify_pass(log_path: str | os.PathLike[str], nominal: NominalTrajectory, 
     return model, points
 
 
-# ------------------------------------------------------------------------------- the update
-#: Samples of one pass the corrections' nominal path is interpolated from, and its harmonics.
-NOMINAL_SAMPLES, NOMINAL_ORDER = 2048, 64
-
-
-def nominal_record(nominal: NominalTrajectory) -> dict[str, Any]:
-    """The corrections file's ``nominal``: the pass of the nominal trajectory as a Fourier
-    series in its phase (what ``export --format setpoints`` of a periodic path shapes) and a
-    ``trajectory`` record (file, sha256, duration, pieces, timescale, relative,
-    ``durations_s``) from which :func:`~ilctool.io.trajectory_export.nominal_trajectory`
-    rebuilds the pieces."""
-    from ilctool.core.nominal import NominalPath
-
-    traj = nominal.trajectory.with_offset(np.zeros(3))
-    t = nominal.period_s * np.arange(NOMINAL_SAMPLES) / NOMINAL_SAMPLES
-    path = NominalPath.from_samples(traj.position(t), nominal.period_s, order=NOMINAL_ORDER)
-    return {**path.as_dict(), "trajectory": {
-        **nominal.record(), "timescale": nominal.timescale, "relative": nominal.relative,
-        "durations_s": [float(d) for d in traj.durations]}}
-
-
-def update_pass(fit: FourierFit, model: HarmonicModel, nominal: NominalTrajectory,
-                previous: Corrections | None, *, gamma: float = 1.0, law: str = "fixed",
-                process_noise: float | None = None, alpha: float | None = None,
-                on_divergence: str = "warn", limit_m: float | None = None,
-                provenance: Mapping[str, Any] | None = None) -> Any:
-    """One learning step of setpoint offsets over a pass, in memory: the monitored law of
-    :func:`ilctool.workflows.update.update` with the model at the pass's fundamental; the
-    corrections carry the nominal trajectory (:func:`nominal_record`).
-
-    Returns
-    -------
-    UpdateOutcome
-        ``corrections`` with ``nominal`` and ``frame`` set.
-    """
-    from ilctool.core.monitor import DEFAULT_ALPHA
-    from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M
-    from ilctool.workflows.stack_model import OFFSET_INPUTS, model_at
-    from ilctool.workflows.update import update
-
-    harmonic = model_at(model, fit.omega, fit.order)
-    limit = DEFAULT_OFFSET_LIMIT_M if limit_m is None else float(limit_m)
-    outcome = update(fit, harmonic, previous, gamma=gamma, law=law, process_noise=process_noise,
-                     alpha=DEFAULT_ALPHA if alpha is None else alpha,
-                     on_divergence=on_divergence, limits={a: limit for a in OFFSET_INPUTS},
-                     provenance=provenance)
-    doc = nominal_record(nominal)
-    corr = replace(outcome.corrections, nominal=doc, frame="inertial")
-    return replace(
-        outcome,
-        result=None if outcome.result is None else replace(outcome.result, corrections=corr),
-        supervised=(None if outcome.supervised is None
-                    else replace(outcome.supervised, corrections=corr)))
-
-
 # --------------------------------------------------------------------------------- the loop
 @dataclass(frozen=True)
 class PassFlight:
@@ -387,11 +269,12 @@ def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.Pa
     """
     from ilctool.core.types import HarmonicModel
     from ilctool.errors import MismatchError, OutputExistsError
-    from ilctool.io.files import read_model, write_corrections, write_fit, write_model
+    from ilctool.io.files import read_corrections, read_model, write_fit, write_model
     from ilctool.sim.quad.params import QuadParameters
     from ilctool.workflows.fit_nominal import load_trajectory
     from ilctool.workflows.quad import DEFAULT_START_M, fly_quad, quad_config, trajectory_source
-    from ilctool.workflows.update import file_ref
+    from ilctool.workflows.stack import update_setpoints
+    from ilctool.workflows.update_nominal import pass_error_fit
 
     out = Path(out_dir)
     if out.exists() and any(out.iterdir()) and not force:
@@ -420,32 +303,33 @@ def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.Pa
             raise MismatchError(f"{model_file.name}: not a setpoint-offset model")
         model = read
     flights: list[PassFlight] = []
-    flown_file, previous, previous_path = Path(trajectory_path), None, None
-    flown_spec: NominalTrajectory | None = None
+    flown_file, previous_path = Path(trajectory_path), None
     for i in range(iterations + 1):
-        fit = pass_error_fit(log, nominal, order, flown=flown_spec)
-        fit_file = write_fit(out / f"fit{i}.json", fit, force=True)
+        fit_file = out / f"fit{i}.json"
+        corr_file = out / f"corr{i + 1}.json"
         verdict = action = None
-        if i < iterations:
-            prov = {"tool": "ilctool learn --vehicle quad --nominal (one pass)",
-                    "fit": file_ref(fit_file), "model": file_ref(model_file),
-                    "previous": None if previous_path is None else file_ref(previous_path)}
-            outcome = update_pass(fit, model, nominal, previous, gamma=gamma, law=law,
-                                  process_noise=process_noise, alpha=alpha,
-                                  on_divergence=on_divergence, provenance=prov)
+        if i < iterations:  # the update learned from flight i; its fit is flight i's error
+            outcome, fit, _ = update_setpoints(
+                corr_file, log_path=log, model_path=model_file, model=model,
+                previous_path=previous_path, order=order, gamma=gamma, law=law,
+                process_noise=process_noise, alpha=alpha, on_divergence=on_divergence,
+                save_fit=fit_file, force=True, trajectory=nominal)
             if outcome.supervised is not None:
                 verdict = outcome.supervised.assessment.verdict
                 action = outcome.supervised.action
+        else:  # the last flight: its error only
+            fit, _, _, _ = pass_error_fit(
+                log, nominal, previous=None if previous_path is None
+                else read_corrections(previous_path), order=order)
+            write_fit(fit_file, fit, force=True)
         flights.append(PassFlight(i, rms_3d(fit), float(fit.peak_horizontal or 0.0), log,
                                   flown_file, previous_path, fit_file, verdict, action))
         if on_flight is not None:
             on_flight(flights[-1])
         if i == iterations:
             break
-        previous = replace(outcome.corrections, iteration=i + 1)
-        previous_path = write_corrections(out / f"corr{i + 1}.json", previous, force=True)
-        flown_file, _ = export_shaped(previous_path, "crazyflie", out / f"shaped{i + 1}.csv",
+        previous_path = corr_file
+        flown_file, _ = export_shaped(corr_file, "crazyflie", out / f"shaped{i + 1}.csv",
                                       force=True)
-        flown_spec = load_trajectory(flown_file, timescale=timescale, relative=relative)
         log = fly(flown_file, i + 1)
     return PassLearning(tuple(flights), model_file, order, float(timescale))

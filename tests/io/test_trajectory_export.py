@@ -19,7 +19,7 @@ from ilctool.io.setpoints import read_setpoints
 from ilctool.io.trajectory_csv import read_trajectory_csv
 from ilctool.io.trajectory_export import nominal_trajectory, render_trajectory_export
 from ilctool.workflows.fit_nominal import load_trajectory
-from ilctool.workflows.one_pass import nominal_record
+from ilctool.workflows.update_nominal import nominal_record
 
 FIGURE8 = Path(__file__).resolve().parents[1] / "data" / "crazyswarm2" / "figure8.csv"
 TIMESCALE = 2.0

@@ -14,7 +14,7 @@ from ilctool.io.readers import open_log
 from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv
 from ilctool.sim.quad.linear import frequency_response
 from ilctool.workflows.fit_nominal import load_trajectory
-from ilctool.workflows.one_pass import identify_pass, learn_one_pass, pass_error_fit
+from ilctool.workflows.one_pass import identify_pass, learn_one_pass
 from ilctool.workflows.quad import fly_quad, quad_config, trajectory_source
 from ilctool.workflows.stack_model import model_response
 
@@ -59,21 +59,26 @@ def test_loop_reduces_the_error_through_the_files(tmp_path: Path) -> None:
 
 
 def test_error_is_measured_against_the_nominal_not_the_shaped_reference(tmp_path: Path) -> None:
-    """Flying the nominal trajectory shifted by 5 cm (a "shaped" one of constant offset) with
-    no disturbances: the error against the nominal is the shift plus the tracking error."""
-    from ilctool.core.shaped_trajectory import shaped_trajectory
-    from ilctool.io.trajectory_csv import write_trajectory_csv
+    """Flying the export of a constant 5 cm offset with no disturbances: the error the next
+    update sees is the offset plus the tracking error of the shaped trajectory."""
+    from ilctool.core.types import Corrections
+    from ilctool.io.files import write_corrections
+    from ilctool.workflows.fit_nominal import fit_nominal_log
+    from ilctool.workflows.one_pass import export_shaped
+    from ilctool.workflows.update_nominal import nominal_record, pass_error_fit
 
     nominal = load_trajectory(FIGURE8, timescale=4.0)
-    w = 2 * math.pi / nominal.period_s
-    z = np.zeros((1, 3))
-    shifted = write_trajectory_csv(tmp_path / "shifted.csv",
-                                   shaped_trajectory(nominal.trajectory, w, [0.05, 0, 0], z, z))
-    src = trajectory_source(shifted, timescale=4.0)
-    fly_quad(quad_config(src, scenario="none"), tmp_path / "f.mcap")
-    flown = load_trajectory(shifted, timescale=4.0)
-    against_nominal = pass_error_fit(tmp_path / "f.mcap", nominal, 2, flown=flown)
-    tracking = pass_error_fit(tmp_path / "f.mcap", flown, 2)
+    corr = Corrections(iteration=1, order=2, omega=2 * math.pi / nominal.period_s,
+                       inputs=("x", "y", "z"), r0=[0.05, 0.0, 0.0], r=np.zeros((2, 3)),
+                       s=np.zeros((2, 3)), nominal=nominal_record(nominal), frame="inertial")
+    path = write_corrections(tmp_path / "corr1.json", corr)
+    shifted, _ = export_shaped(path, "crazyflie", tmp_path / "shaped1.csv")
+    fly_quad(quad_config(trajectory_source(shifted, timescale=4.0), scenario="none"),
+             tmp_path / "f.mcap")
+    against_nominal, _, _, _ = pass_error_fit(tmp_path / "f.mcap", nominal, previous=corr,
+                                              order=2)
+    tracking = fit_nominal_log(tmp_path / "f.mcap", load_trajectory(shifted, timescale=4.0),
+                               order=2)
     assert against_nominal.a0[0] - tracking.a0[0] == pytest.approx(0.05, abs=1e-4)
     np.testing.assert_allclose(against_nominal.a, tracking.a, atol=1e-4)
 
