@@ -15,9 +15,10 @@ once, land. Each flight is one learning iteration:
 
 :func:`learn_one_pass` runs that loop on the bundled quad (``ilctool learn --vehicle quad
 --nominal FILE --passes 1``): flight 0 flies the nominal trajectory and
-:func:`identify_pass` makes the setpoint-offset model from it (the closed loop's response at the
-harmonics its reference contains, over the pass and the hover after it, with the parametric fit
-of :mod:`ilctool.core.reference_id`); each update is ``ilctool update --nominal``'s
+the setpoint-offset model is identified from it as ``identify --method reference --nominal``
+does (its pass read as a one-lap flight, :func:`~ilctool.workflows.nominal_flight.read_pass_flight`,
+the closed loop's response at the harmonics the trajectory contains and its parametric fit);
+each update is ``ilctool update --nominal``'s
 (:func:`ilctool.workflows.stack.update_setpoints` with the trajectory: the error against the
 nominal trajectory over the pass, :mod:`ilctool.workflows.update_nominal`), with the fit saved
 beside it.
@@ -25,32 +26,25 @@ beside it.
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 if TYPE_CHECKING:
-    from ilctool.core.reference_id import ResponsePoint
-    from ilctool.core.types import FourierFit, HarmonicModel
-    from ilctool.io.topics import TopicMap
+    from ilctool.core.types import FourierFit
     from ilctool.io.trajectory_export import TrajectoryExport
     from ilctool.sim.quad.scenarios import QuadScenario
-    from ilctool.workflows.fit_nominal import NominalTrajectory
 
-__all__ = ["export_shaped", "PassFlight", "PassLearning", "identify_pass", "learn_one_pass",
-           "rms_3d", "DEFAULT_PASS_ORDER", "IDENTIFY_TAIL_S"]
+__all__ = ["export_shaped", "PassFlight", "PassLearning", "learn_one_pass", "rms_3d",
+           "DEFAULT_PASS_ORDER"]
 
 #: Harmonics of ``2 pi / (S T)`` learned unless told otherwise (a figure-eight's reference has
 #: content up to about the 8th).
 DEFAULT_PASS_ORDER = 10
-#: Hover after the pass that :func:`identify_pass` includes in its window, s (the vehicle
-#: settles onto the end point there: the window starts and ends at rest).
-IDENTIFY_TAIL_S = 1.0
 
 
 def export_shaped(corrections_path: str | os.PathLike[str], kind: str,
@@ -95,92 +89,6 @@ def export_shaped(corrections_path: str | os.PathLike[str], kind: str,
 def rms_3d(fit: FourierFit) -> float:
     """The RMS 3-D error over the samples fitted, m."""
     return float(np.sqrt(np.sum(np.asarray(fit.rms) ** 2)))
-
-
-# ------------------------------------------------------------------------------- the model
-def identify_pass(log_path: str | os.PathLike[str], nominal: NominalTrajectory, *,
-                  tail_s: float = IDENTIFY_TAIL_S, order: int = 12,
-                  harmonics: int = 12, topic_map: TopicMap | None = None
-                  ) -> tuple[HarmonicModel, list[ResponsePoint]]:
-    """A setpoint-offset model from one pass of the nominal trajectory.
-
-    Over the window from the pass's start to ``tail_s`` after its end (the vehicle at rest at
-    both ends, so the window's harmonics are those of a flight that repeats it) the reference
-    and the measured position are expanded in harmonics of ``2 pi / (S T + tail_s)``; where the
-    reference has content, ``G = P_k / R_k`` per axis
-    (:func:`~ilctool.core.reference_id.response_points`), and a second-order-with-delay
-    response is fitted to them (x and y pooled; z borrows all points when the path is flat),
-    as ``identify --method reference`` does for periodic flights.
-
-    Returns
-    -------
-    model : HarmonicModel
-        Inputs and outputs ``x, y, z``; parameters ``reference_fit`` per axis (so it is
-        evaluated at any fundamental: :func:`~ilctool.workflows.stack_model.model_at`).
-    points : list of ResponsePoint
-
-    Raises
-    ------
-    IlcError
-        No pass, no harmonic above the amplitude threshold.
-    """
-    from ilctool.core.reference_id import (
-        fit_response,
-        lap_harmonics,
-        offset_jacobians,
-        pool_points,
-        response_points,
-    )
-    from ilctool.core.types import HarmonicModel
-    from ilctool.errors import IlcError, ModelError
-    from ilctool.workflows.fit_nominal import nominal_passes, read_tracks
-    from ilctool.workflows.log_tracks import prefixed
-    from ilctool.workflows.stack_model import METHOD, OFFSET_INPUTS
-
-    name = Path(log_path).name
-    reference, measured, source, _ = read_tracks(log_path, topic_map=topic_map)
-    try:
-        ps = nominal_passes(reference, nominal)[0]
-    except IlcError as err:
-        raise prefixed(err, name) from None
-    window = nominal.period_s + max(float(tail_s), 0.0)
-    omega = 2.0 * math.pi / window
-
-    def harmonics_of(track: Any) -> np.ndarray:
-        sel = (track.t_s >= ps.t_start) & (track.t_s < ps.t_start + window)
-        theta = omega * (track.t_s[sel] - ps.t_start)
-        return lap_harmonics(theta, track.values[sel, :3], np.zeros(int(sel.sum()), np.int64),
-                             order)
-
-    points = pool_points(response_points(harmonics_of(reference), harmonics_of(measured), omega,
-                                         source=name))
-    if not points:
-        raise ModelError(f"{name}: the reference of the pass has no harmonic above the "
-                         "amplitude threshold")
-    everything = fit_response(points)
-    fits, docs = [], {}
-    for group in ((0, 1), (2,)):
-        mine = [p for p in points if p.axis in group]
-        fit = fit_response(mine) if mine else everything
-        for axis in group:
-            fits.append(fit)
-            docs[OFFSET_INPUTS[axis]] = {**fit.as_dict(), "borrowed": not mine,
-                                         "pool": "horizontal"}
-    w_pass = 2.0 * math.pi / nominal.period_s
-    k = np.arange(harmonics + 1)
-    G = np.column_stack([f.response(k * w_pass) for f in fits])
-    G[0] = 1.0
-    J0, J = offset_jacobians(G)
-    model = HarmonicModel(
-        omega=w_pass, inputs=OFFSET_INPUTS, outputs=OFFSET_INPUTS, J0=J0, J=J, method=METHOD,
-        parameters={"kind": "setpoint-offsets", "frame": "inertial", "reference_fit": docs,
-                    "points": [p.as_dict() for p in points],
-                    "window": {"pass_start_s": ps.t_start, "duration_s": window,
-                               "tail_s": float(tail_s)}},
-        provenance={"tool": "ilctool learn --vehicle quad --nominal (one pass)",
-                    "logs": [{"file": name, "sha256": source["sha256"],
-                              "period_s": nominal.period_s, "trajectory": nominal.file}]})
-    return model, points
 
 
 # --------------------------------------------------------------------------------- the loop
@@ -272,8 +180,10 @@ def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.Pa
     from ilctool.io.files import read_corrections, read_model, write_fit, write_model
     from ilctool.sim.quad.params import QuadParameters
     from ilctool.workflows.fit_nominal import load_trajectory
+    from ilctool.workflows.nominal_flight import read_pass_flight
     from ilctool.workflows.quad import DEFAULT_START_M, fly_quad, quad_config, trajectory_source
     from ilctool.workflows.stack import update_setpoints
+    from ilctool.workflows.stack_model import identify_reference
     from ilctool.workflows.update_nominal import pass_error_fit
 
     out = Path(out_dir)
@@ -294,7 +204,7 @@ def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.Pa
 
     log = fly(Path(trajectory_path), 0)
     if model_path is None:
-        model, _ = identify_pass(log, nominal)
+        model, _, _ = identify_reference([read_pass_flight(log, nominal)])
         model_file = write_model(out / "model.json", model, force=True)
     else:
         model_file = Path(model_path)

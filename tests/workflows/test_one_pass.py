@@ -14,7 +14,7 @@ from ilctool.io.readers import open_log
 from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv
 from ilctool.sim.quad.linear import frequency_response
 from ilctool.workflows.fit_nominal import load_trajectory
-from ilctool.workflows.one_pass import identify_pass, learn_one_pass
+from ilctool.workflows.one_pass import learn_one_pass
 from ilctool.workflows.quad import fly_quad, quad_config, trajectory_source
 from ilctool.workflows.stack_model import model_response
 
@@ -83,20 +83,20 @@ def test_error_is_measured_against_the_nominal_not_the_shaped_reference(tmp_path
     np.testing.assert_allclose(against_nominal.a, tracking.a, atol=1e-4)
 
 
-def test_model_from_one_pass_matches_the_quads_response(tmp_path: Path) -> None:
-    """The pass's harmonics give G within 15 % of the linear closed loop where the trajectory
-    has content (harmonics 1-4 of 2 pi / (S T))."""
-    nominal = load_trajectory(FIGURE8, timescale=1.0)
-    src = trajectory_source(FIGURE8, timescale=1.0, hover_after_s=2.0)
-    fly_quad(quad_config(src, scenario="none"), tmp_path / "f.mcap")
-    model, points = identify_pass(tmp_path / "f.mcap", nominal)
-    assert points and model.omega == pytest.approx(2 * math.pi / nominal.period_s)
-    k = np.arange(1, 5)
-    truth = frequency_response(k * model.omega, scenario="none")[:, 0]
+def test_model_the_loop_identifies_matches_the_quads_response(tmp_path: Path) -> None:
+    """The model of flight 0 (its pass as a one-lap flight, identify --method reference) is
+    within 10 % of the linear closed loop at harmonics 1-3 of 2 pi / (S T), where figure8.csv
+    has most of its content."""
+    learned = learn_one_pass(FIGURE8, tmp_path, iterations=0, timescale=1.0, scenario="none")
+    model = read_model(learned.model)
     fit = model_response(model)
     assert fit is not None
-    rel = np.abs(fit[0].response(k * model.omega) - truth) / np.abs(truth)
-    assert float(np.max(rel)) < 0.15, rel
+    w = 2 * math.pi / load_trajectory(FIGURE8, timescale=1.0).period_s
+    k = np.arange(1, 4)
+    truth = frequency_response(k * w, scenario="none")[:, 0]
+    rel = np.abs(fit[0].response(k * w) - truth) / np.abs(truth)
+    assert float(np.max(rel)) < 0.10, rel
+    assert learned.rms[0] > 0.15 and len(learned.flights) == 1
 
 
 def test_cli_learns_one_pass(tmp_path: Path, capsys) -> None:  # noqa: ANN001
