@@ -4,7 +4,7 @@ The bundled quad flies Crazyswarm's ``figure8.csv`` once per flight (hover at it
 pass at timescale ``S``, hover), and the loop a lab runs goes through the files
 (:func:`ilctool.workflows.one_pass.learn_one_pass`, what ``ilctool learn --vehicle quad
 --nominal figure8.csv --passes 1`` runs): flight 0 flies the nominal trajectory and the
-setpoint-offset model is identified from it; then each flight's error against the nominal
+setpoint-offset model is identified from it (``identify --method reference --nominal``); then each flight's error against the nominal
 trajectory over the pass is fitted (phase ``2 pi (t - t_start) / (S T)``), the update writes the
 offsets, ``export --format crazyflie`` writes the shaped trajectory at the nominal's durations,
 and the next flight flies that file at the same timescale. Scenario ``default`` (tilt lag,
