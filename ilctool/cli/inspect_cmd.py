@@ -3,24 +3,21 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import click
 import numpy as np
 
-from ilctool.cli.options import (
-    InputPath,
-    log_source_options,
-    nominal_trajectory,
-    topic_map_from_options,
-    trajectory_options,
-)
+from ilctool.cli.options import InputPath, LogOptions, force_option, log_options, output_option
 
 __all__ = ["command", "format_description"]
 
 
-def _fmt_s(value: float) -> str:
-    return f"{value:.3f}" if np.isfinite(value) else ("start" if value < 0 else "end")
+def _fmt_s(value: float, duration_s: float) -> str:
+    """A time of an iteration segment, s since the log's start (a segment open at the log's
+    start or end reaches that end: 0 or the log's duration)."""
+    if not np.isfinite(value):
+        value = 0.0 if value < 0 else duration_s
+    return f"{value:.3f}"
 
 
 def _path_lines(desc) -> list[str]:  # noqa: ANN001 - ilctool.workflows.fit.LogDescription
@@ -114,7 +111,7 @@ def format_description(desc) -> str:  # noqa: ANN001 - ilctool.workflows.fit.Log
     if c is None:
         lines.append(desc.circle_problem or "no circular reference detected")
         if desc.periodic is not None and desc.periodic.path is not None:
-            lines.append("           (periodic: ilctool fit --path periodic fits this log)")
+            lines.append("           (a periodic path: ilctool fit fits it)")
         elif desc.preset is not None:
             lines.append("           (ilctool fit refuses this log: it needs a reference on a "
                          "horizontal circle for at least one complete round)")
@@ -142,15 +139,18 @@ def _iteration_lines(desc) -> list[str]:  # noqa: ANN001 - ilctool.workflows.fit
     else:
         segs, unit, none = desc.iterations, "circles", "no complete circle"
         if desc.complete_circles == 0 and per is None:
-            none += " (another periodic path? --path auto describes it)"
+            none += " (another periodic path? --path periodic describes it)"
     if not segs:
         return []
     lines = ["iterations:"]
     for seg in segs:
-        label = "(unknown)" if seg.iteration is None else str(seg.iteration)
+        label = "none" if seg.iteration is None else str(seg.iteration)
         laps = (f"{unit} {seg.circles[0]}..{seg.circles[-1]} ({len(seg.circles)})"
                 if seg.circles else none)
-        lines.append(f"  {label:>9}: {_fmt_s(seg.start)}..{_fmt_s(seg.end)} s, {laps}")
+        lines.append(f"  {label:>9}: {_fmt_s(seg.start, desc.duration_s)}.."
+                     f"{_fmt_s(seg.end, desc.duration_s)} s, {laps}")
+    if any(seg.iteration is None for seg in segs):
+        lines.append("           (none: the log records no iteration number)")
     return lines
 
 
@@ -162,51 +162,51 @@ Examples:
   ilctool inspect flight.ulg --preset px4
   ilctool inspect bag_dir/ --json > info.json
   ilctool inspect B3_figure8_fast_rep2.csv --preset nanobench --path periodic
+  ilctool inspect log201 --preset crazyflie --nominal figure8.csv --timescale 2 --relative
 """,
 )
 @click.argument("log_path", metavar="LOG", type=InputPath("log"))
-@log_source_options
+@log_options
 @click.option("--json", "as_json", is_flag=True, help="Print the description as JSON.")
-@click.option("--path", "path_kind", metavar="circle|periodic|auto", default="circle",
-              show_default=True,
-              help="Also describe the periodic path (period, on-path interval, laps, what "
-                   "was excluded, or why it is not periodic): periodic, or auto when the "
-                   "reference is not a circle.")
-@click.option("--nominal", "nominal_file", type=InputPath("file", dir_okay=False), default=None,
-              help="A trajectory CSV (Duration,x^0..x^7,...) flown once per flight: also show "
-                   "its passes in the reference (start, measured duration, offset).")
-@trajectory_options
-def command(log_path: str, preset_name: str | None, topics_file: str | None, stamp: str,
-            fmt: str | None, as_json: bool, path_kind: str, nominal_file: str | None,
-            timescale: float, relative: bool) -> None:
+@output_option("Also write the description as JSON to this file.", required=False)
+@force_option
+def command(log_path: str, log: LogOptions, as_json: bool, output: str | None,
+            force: bool) -> None:
     """Describe LOG: format, duration, topics (types, counts, rates), the detected circle
-    (centre, radius, Omega, complete circles) and the learning iterations it holds.
+    (centre, radius, Omega, complete circles) and the learning iterations it holds; with
+    --path periodic (or auto, when the reference is not a circle) the periodic path too
+    (period, on-path interval, laps, what was excluded, or why it is not periodic).
 
     A log without a circle (a hover) is described all the same, with "no circular reference
-    detected" in place of the circle.
+    detected" in place of the circle. With --nominal TRAJ.csv (a trajectory flown once per
+    flight, at --timescale, maybe --relative) also its passes in the reference: start,
+    measured duration, offset, distance from the trajectory (or why there is none).
     """
-    from ilctool.errors import SegmentationError
     from ilctool.workflows.fit import describe_log
-    from ilctool.workflows.fit_periodic import PATHS
 
-    if path_kind not in PATHS:
-        raise SegmentationError(f"{Path(log_path).name}: path must be one of "
-                                f"{', '.join(PATHS)}, got {path_kind!r}")
-    tmap = topic_map_from_options(preset_name, topics_file)
-    trajectory = nominal_trajectory(nominal_file, timescale, relative)
-    if nominal_file is not None and trajectory is None:
-        raise SegmentationError(f"{Path(nominal_file).name}: --nominal of inspect is a "
-                                "trajectory CSV (Duration,x^0..x^7,y^0..,z^0..,yaw^0..)")
-    desc = describe_log(log_path, tmap, fmt=fmt, stamp=stamp, path_kind=path_kind)
+    trajectory = log.trajectory(shaped=True)
+    log.refuse("inspect", ["settle", "circles", "settle_time", "window", "frame", "order"]
+               + ([] if trajectory is not None else ["nominal_path"]))
+    if output is not None:
+        from ilctool.io.outputs import check_outputs
+
+        check_outputs([output], inputs=[log_path, log.topics_file, log.nominal_path],
+                      force=force)
+    desc = describe_log(log_path, log.topic_map(), fmt=log.fmt, stamp=log.stamp,
+                        path_kind=log.path_kind)
+    doc = desc.to_dict()
     passes = None
     if trajectory is not None:
         from ilctool.workflows.fit_nominal import describe_passes, passes_text
 
-        passes = describe_passes(log_path, trajectory, topic_map=tmap, stamp=stamp, fmt=fmt)
+        passes = describe_passes(log_path, trajectory, topic_map=log.topic_map(),
+                                 stamp=log.stamp, fmt=log.fmt)
+        doc["nominal"] = passes
+    if output is not None:
+        from ilctool.io.outputs import atomic_write_text
+
+        atomic_write_text(output, json.dumps(doc, indent=2, sort_keys=True) + "\n", force=force)
     if as_json:
-        doc = desc.to_dict()
-        if passes is not None:
-            doc["nominal"] = passes
         click.echo(json.dumps(doc, indent=2, sort_keys=True))
     else:
         click.echo(format_description(desc))

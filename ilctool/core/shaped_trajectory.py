@@ -18,8 +18,7 @@ compensate is not). Yaw is the nominal trajectory's. Started relative, the firmw
 trajectory to begin where the vehicle is, so the offset at phase 0, ``v_hat(0)``, cancels.
 
 :func:`shaped_path_error` is the largest distance between the fitted pieces and the exact shaped
-path on a fine grid; :func:`trajectory_from_series` rebuilds the nominal trajectory's pieces
-from the Fourier series of its pass that a corrections file carries.
+path on a fine grid.
 
 Pure numerics, no I/O.
 """
@@ -32,19 +31,15 @@ from typing import Any
 import numpy as np
 
 from ilctool.core.fourier import evaluate_series
-from ilctool.core.nominal import NominalPath
 from ilctool.core.trajectory import (
-    MAX_FIT_PIECES,
     MAX_PIECES,
-    ORDER,
     PolynomialTrajectory,
     fit_trajectory,
 )
 from ilctool.errors import CorrectionsError, MismatchError, TrajectoryError
 
 __all__ = ["offsets", "shaped_positions", "shaped_trajectory", "shaped_path_error",
-           "check_offsets", "trajectory_from_series", "SAMPLES_PER_PIECE", "CHECK_PER_PIECE",
-           "OMEGA_RTOL"]
+           "check_offsets", "SAMPLES_PER_PIECE", "CHECK_PER_PIECE", "OMEGA_RTOL"]
 
 #: Samples of the shaped path per piece fitted (8 coefficients per axis and piece).
 SAMPLES_PER_PIECE = 96
@@ -155,38 +150,3 @@ def shaped_path_error(shaped: PolynomialTrajectory, nominal: PolynomialTrajector
     want = shaped_positions(base, r0_a, r_a, s_a, t)
     got = shaped.with_offset(np.zeros(3)).position(t)
     return float(np.max(np.linalg.norm(got - want, axis=1)))
-
-
-def trajectory_from_series(path: NominalPath, durations: Any, timescale: float, *,
-                           order: int = ORDER, continuity: int = 3) -> PolynomialTrajectory:
-    """Pieces at ``durations`` (s, trajectory time) fitted to a pass held as a Fourier series in
-    its phase (``path``, period ``S T``; a corrections file's nominal path): the nominal
-    trajectory back from what the file stores (yaw 0; figure8.csv comes back to 1e-6 m from its
-    64-harmonic series).
-
-    Raises
-    ------
-    CorrectionsError
-        ``path.period_s`` is not ``timescale * sum(durations)``, or bad durations.
-    """
-    try:
-        d = np.asarray(durations, dtype=np.float64)
-        S = float(timescale)
-    except (TypeError, ValueError):
-        raise CorrectionsError("nominal trajectory: durations and timescale must be "
-                               "numbers") from None
-    if d.ndim != 1 or not 1 <= d.size <= MAX_FIT_PIECES or not math.isfinite(S) or S <= 0:
-        raise CorrectionsError(f"nominal trajectory: need 1 to {MAX_FIT_PIECES} durations and a "
-                               f"positive timescale, got {d.shape} and {timescale!r}")
-    wall = S * float(np.sum(d))
-    if not math.isclose(wall, path.period_s, rel_tol=1e-9):
-        raise CorrectionsError(f"nominal trajectory: timescale {S:g} x {float(np.sum(d)):g} s "
-                               f"of pieces is not the path's period {path.period_s:g} s")
-    try:
-        knots = np.concatenate([[0.0], np.cumsum(d)]) * S
-        u = np.linspace(0.0, 1.0, SAMPLES_PER_PIECE)
-        t = np.unique((knots[:-1, None] + np.diff(knots)[:, None] * u[None, :]).reshape(-1))
-        return fit_trajectory(t, path.evaluate(2.0 * math.pi * t / wall), d, order=order,
-                              continuity=continuity, timescale=S)
-    except TrajectoryError as err:
-        raise CorrectionsError(f"nominal trajectory: {err}") from None

@@ -3,11 +3,10 @@ r"""Export setpoint offsets of one pass of a polynomial trajectory: the shaped t
 A corrections file of one-pass learning (``ilctool update --nominal TRAJ.csv``) carries the
 setpoint offsets ``v_hat`` in the pass's phase ``theta = 2 pi t / (S T)`` and, as its
 ``nominal``, the pass of the nominal trajectory as a Fourier series in that phase with a
-``trajectory`` record (file, sha256, timescale ``S``, relative, the pieces' ``durations_s``, and
-optionally their ``coefficients``). :func:`nominal_trajectory` rebuilds the nominal trajectory's
-pieces from it (the coefficients when present, else the series fitted at the durations:
-:func:`~ilctool.core.shaped_trajectory.trajectory_from_series`, yaw 0). What the flight side
-needs (:mod:`ilctool.core.shaped_trajectory`):
+``trajectory`` record (file, sha256, timescale ``S``, relative, the pieces' ``durations_s`` and
+``coefficients``, one CSV row of x, y, z, yaw coefficients a piece), from which
+:func:`nominal_trajectory` takes the nominal trajectory. What the flight side needs
+(:mod:`ilctool.core.shaped_trajectory`):
 
 * ``crazyflie``: the shaped trajectory ``nominal + v_hat`` as the same CSV the nominal one came
   in (``Duration,x^0..x^7,y^0..y^7,z^0..z^7,yaw^0..yaw^7``, :mod:`ilctool.io.trajectory_csv`):
@@ -100,35 +99,37 @@ def nominal_trajectory(corr: Corrections, name: str) -> PolynomialTrajectory:
     MismatchError
         Corrections that are not setpoint offsets ``x, y, z``.
     """
-    from ilctool.core.nominal import AXES, NominalPath
-    from ilctool.core.shaped_trajectory import trajectory_from_series
-    from ilctool.core.trajectory import MAX_FIT_PIECES, PolynomialTrajectory
+    from ilctool.core.nominal import AXES
+    from ilctool.core.trajectory import AXES as TRAJECTORY_AXES
+    from ilctool.core.trajectory import MAX_ORDER, MAX_PIECES, PolynomialTrajectory
 
-    if not is_trajectory_nominal(corr):
-        raise CorrectionsError(f"{name}: corrections hold no nominal trajectory (not setpoint "
-                               "offsets of one pass of a polynomial trajectory: update with "
-                               "--nominal TRAJ.csv)")
+    record = (corr.nominal or {}).get("trajectory")
+    if not isinstance(record, Mapping) or "coefficients" not in record:
+        raise CorrectionsError(f"{name}: corrections hold no nominal trajectory with its "
+                               "coefficients (not setpoint offsets of one pass of a polynomial "
+                               "trajectory: update with --nominal TRAJ.csv)")
     if tuple(corr.inputs) != AXES:
         raise MismatchError(f"{name}: corrections have inputs {', '.join(corr.inputs)}; a "
                             f"trajectory export needs setpoint offsets {', '.join(AXES)}")
-    record = corr.nominal["trajectory"]
-    durations = record.get("durations_s")
-    coefficients = record.get("coefficients")
-    # bounded before numpy allocates
-    if (not isinstance(durations, list | tuple) or not 1 <= len(durations) <= MAX_FIT_PIECES
-            or (coefficients is not None and (not isinstance(coefficients, list | tuple)
-                                              or len(coefficients) != len(durations)))):
-        raise CorrectionsError(f"{name}: nominal trajectory: durations_s must list 1 to "
-                               f"{MAX_FIT_PIECES} pieces (and coefficients, if given, one entry "
-                               "a piece)")
+    durations, coefficients = record.get("durations_s"), record["coefficients"]
+    width = len(TRAJECTORY_AXES) * (MAX_ORDER + 1)
+    # bounded before numpy allocates: one row of at most 4 x 16 numbers a piece (CSV layout)
+    if (not isinstance(durations, list | tuple) or not 1 <= len(durations) <= MAX_PIECES
+            or not isinstance(coefficients, list | tuple)
+            or len(coefficients) != len(durations)
+            or not all(isinstance(row, list | tuple) and 0 < len(row) <= width
+                       and len(row) % len(TRAJECTORY_AXES) == 0 for row in coefficients)):
+        raise CorrectionsError(f"{name}: nominal trajectory: durations_s and coefficients must "
+                               f"list the same 1 to {MAX_PIECES} pieces, a row of x, y, z, yaw "
+                               "coefficients each")
     try:
-        timescale = float(record.get("timescale", 1.0))
-        if coefficients is not None:
-            return PolynomialTrajectory(np.array(durations, dtype=np.float64),
-                                        np.array(coefficients, dtype=np.float64), timescale)
-        return trajectory_from_series(NominalPath.from_dict(corr.nominal), durations, timescale)
-    except (TypeError, ValueError) as err:  # CorrectionsError, TrajectoryError among them
-        raise CorrectionsError(f"{name}: {err}") from None
+        coef = np.array(coefficients, dtype=np.float64)
+        return PolynomialTrajectory(
+            np.array(durations, dtype=np.float64),
+            coef.reshape(coef.shape[0], len(TRAJECTORY_AXES), -1),
+            float(record.get("timescale", 1.0)))
+    except (TypeError, ValueError) as err:  # TrajectoryError among them
+        raise CorrectionsError(f"{name}: nominal trajectory: {err}") from None
 
 
 def _setpoints_text(nominal: PolynomialTrajectory, corr: Corrections | None,

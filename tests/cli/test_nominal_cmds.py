@@ -48,7 +48,6 @@ def test_fit_and_inspect_a_pass(run, tmp_path: Path) -> None:  # noqa: ANN001
 @pytest.mark.parametrize("log, timescale, message", [
     ("log202", "2", "shorter than one pass"),  # a 9.2 s log cannot hold 14.6 s
     ("log201", "1", "no pass of the trajectory"),  # flown at 2: no match at 1
-    ("log201", "0", "timescale"),
 ])
 def test_fit_refusals_are_one_line(run, tmp_path: Path,  # noqa: ANN001
                                    log: str, timescale: str,
@@ -60,10 +59,17 @@ def test_fit_refusals_are_one_line(run, tmp_path: Path,  # noqa: ANN001
     assert not out.exists()
 
 
-def test_timescale_without_a_trajectory_is_refused(run, tmp_path: Path) -> None:  # noqa: ANN001
+def test_timescale_without_a_trajectory_or_not_positive_is_refused(  # noqa: ANN201
+        run, tmp_path: Path):  # noqa: ANN001
     code, text = run(["fit", str(DATA / "log201"), "--preset", "crazyflie", "--timescale",
-                       "2", "-o", str(tmp_path / "f.json")])
-    assert code == 1 and "--nominal TRAJ.csv" in text
+                      "2", "-o", str(tmp_path / "f.json")])
+    assert code == 2 and "--nominal TRAJ.csv" in text
+    code, text = run(["fit", str(DATA / "log201"), *ONE_PASS, "--timescale", "0", "-o",
+                      str(tmp_path / "f.json")])
+    assert code == 2 and "--timescale" in text and not (tmp_path / "f.json").exists()
+    code, text = run(["fit", str(DATA / "log201"), *ONE_PASS, "--timescale", "2",
+                      "--circles", "2", "-o", str(tmp_path / "f.json")])
+    assert code == 2 and "--circles is not used by ilctool fit --nominal" in text
 
 
 def test_identify_then_update_twice(run, tmp_path: Path) -> None:  # noqa: ANN001
@@ -71,9 +77,9 @@ def test_identify_then_update_twice(run, tmp_path: Path) -> None:  # noqa: ANN00
     from ilctool.workflows.stack_model import model_at
 
     model = tmp_path / "model.json"
-    code, text = run(["identify", "--method", "reference", str(DATA / "log182"),
-                       str(DATA / "log201"), str(DATA / "log202"), *ONE_PASS,
-                       "--timescale", "2,2,1", "--harmonics", "6", "-o", str(model)])
+    code, text = run(["identify", "--method", "reference", f"{DATA / 'log182'}=2",
+                      f"{DATA / 'log201'}=2", f"{DATA / 'log202'}=1", *ONE_PASS,
+                      "--harmonics", "6", "-o", str(model)])
     assert code == 0, text
     corr1 = tmp_path / "corr1.json"
     code, text = run(["update", str(DATA / "log201"), *ONE_PASS, "--timescale", "2",
@@ -83,6 +89,13 @@ def test_identify_then_update_twice(run, tmp_path: Path) -> None:  # noqa: ANN00
     assert "error against the nominal path" in text and "over the pass" in text
     c1 = read_corrections(corr1)
     assert c1.iteration == 1 and c1.nominal["trajectory"]["timescale"] == 2.0
+    # the corrections file as --nominal of fit: the passes of the trajectory it shapes
+    code, text = run(["fit", str(DATA / "log201"), "--preset", "crazyflie", "--nominal",
+                      str(corr1), "--order", "2", "-o", str(tmp_path / "fit_c1.json")])
+    assert code == 0 and "1 pass(es) of corr1.json" in text, text
+    code, text = run(["update", str(DATA / "log201"), "--preset", "crazyflie", "--nominal",
+                      str(corr1), "--model", str(model), "-o", str(tmp_path / "no.json")])
+    assert code == 2 and "--previous" in text
     # the next flight at the same timescale (log182 flew the nominal, not corr1: the update
     # runs all the same, and the monitor says the error did not shrink as predicted)
     corr2, fit2 = tmp_path / "corr2.json", tmp_path / "fit2.json"
@@ -125,3 +138,14 @@ def test_batch_fit_of_passes_and_predict(run, tmp_path: Path) -> None:  # noqa: 
                 "--timescale", "2", "--harmonics", "4", "-o", str(model)])[0] == 0
     code, text = run(["predict", "--model", str(model), FIGURE8, "--timescale", "2"])
     assert code == 0 and "period 14.57 s" in text, text
+    # batch update learns from each log's pass as ilctool update LOG --nominal does
+    code, text = run(["-q", "batch", "update", str(DATA / "log201"), *ONE_PASS, "--timescale",
+                      "2", "--model", str(model), "--order", "2", "--workers", "0", "--out",
+                      str(tmp_path / "iter1")])
+    assert code == 0, text
+    single = tmp_path / "single.json"
+    assert run(["update", str(DATA / "log201"), *ONE_PASS, "--timescale", "2", "--model",
+                str(model), "--order", "2", "-o", str(single)])[0] == 0
+    batch = json.loads((tmp_path / "iter1" / "log201.corrections.json").read_text())
+    assert batch["nominal"] == json.loads(single.read_text())["nominal"]
+    assert batch["r"] == json.loads(single.read_text())["r"]

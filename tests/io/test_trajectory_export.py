@@ -182,7 +182,10 @@ def _rig_corrections(tmp_path: Path) -> Path:
 def _broken(tmp_path: Path, change: dict[str, object]) -> Path:
     path = write_corrections(tmp_path / "ok.json", one_pass_corrections())
     doc = json.loads(path.read_text())
-    doc["nominal"].update(change)
+    record = doc["nominal"]["trajectory"]
+    record.update(change)
+    for key in [k for k, v in change.items() if v is None]:
+        del record[key]
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(doc))
     return bad
@@ -190,13 +193,11 @@ def _broken(tmp_path: Path, change: dict[str, object]) -> Path:
 
 @pytest.mark.parametrize(("make", "match"), [
     (_rig_corrections, "no nominal path"),
-    (lambda d: _broken(d, {"trajectory": {"durations_s": []}}), "durations_s must list"),
-    (lambda d: _broken(d, {"trajectory": {"durations_s": [-1.0] * 10, "timescale": 2.0}}),
-     "bad.json"),
-    (lambda d: _broken(d, {"trajectory": {"durations_s": [1.0] * 10, "timescale": 2.0}}),
-     "is not the path's period"),
-    (lambda d: _broken(d, {"trajectory": {"durations_s": [0.7283185] * 10, "timescale": 1.0}}),
-     "is not the path's period"),
+    (lambda d: _broken(d, {"coefficients": None}), "no nominal trajectory with its coefficients"),
+    (lambda d: _broken(d, {"durations_s": [0.7] * 9}), "the same 1 to"),
+    (lambda d: _broken(d, {"coefficients": [[0.0] * 31] * 10}), "a row of x, y, z, yaw"),
+    (lambda d: _broken(d, {"coefficients": [[math.nan] * 32] * 10}), "bad.json"),
+    (lambda d: _broken(d, {"timescale": 1.0}), "is not the pass's"),
 ])
 def test_bad_corrections_are_one_line_errors(tmp_path: Path, capsys, make,  # noqa: ANN001
                                              match: str) -> None:
