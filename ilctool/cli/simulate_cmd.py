@@ -117,6 +117,10 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
         if vehicle != "quad" or setpoints_path is not None or path_name is not None:
             raise click.UsageError("--trajectory applies to --vehicle quad, instead of "
                                    "--setpoints and --path")
+        if circles is not None or corrections_path is not None:
+            raise click.UsageError("--trajectory flies one pass of the file (fly the export of "
+                                   "corrections, ilctool export --format crazyflie); --circles "
+                                   "and --corrections do not apply")
         _quad_pass(ctx, output, scenario or "default", trajectory_path, timescale, relative,
                    start_text, seed, fmt, force)
         return

@@ -123,6 +123,7 @@ def test_cli_flies_one_pass(tmp_path: Path, capsys) -> None:  # noqa: ANN001
      "--trajectory applies to --vehicle quad", 2),
     (["--trajectory", str(FIGURE8)], "--trajectory applies to --vehicle quad", 2),
     (["--vehicle", "quad", "--path", "circle", "--timescale", "2"], "apply to --trajectory", 2),
+    (["--vehicle", "quad", "--trajectory", str(FIGURE8), "--circles", "2"], "do not apply", 2),
     (["--vehicle", "quad", "--trajectory", str(FIGURE8), "--start", "0,0,1"],
      "--start applies to --relative", 2),
     (["--vehicle", "quad", "--trajectory", str(FIGURE8), "--relative", "--start", "0,1"],
