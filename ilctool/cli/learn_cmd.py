@@ -236,11 +236,16 @@ def _learn_pass(out_dir: str, nominal_path: str, iterations: int, gamma: float, 
     click.echo(f"{'flight':>6}  {'rms [m]':>9}  {'x flight 0':>10}  {'trajectory flown':<18}  "
                "monitor")
     first: list[float] = []
+    said: set[str] = set()
 
     def show(rec: PassFlight) -> None:
         first.append(rec.rms_m)
         click.echo(f"{rec.iteration:>6}  {rec.rms_m:9.4f}  {rec.rms_m / first[0]:10.3f}  "
                    f"{rec.trajectory.name:<18}{_mark(rec)}".rstrip())
+        for text in rec.warnings:  # each once, with the first update it came with
+            if text not in said:
+                said.add(text)
+                click.echo(f"warning: update of flight {rec.iteration}: {text}", err=True)
 
     run = learn_one_pass(nominal_path, out_dir, iterations=iterations, timescale=timescale,
                          relative=relative, order=order, gamma=gamma, scenario=scen, seed=seed,

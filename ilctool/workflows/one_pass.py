@@ -96,8 +96,9 @@ def rms_3d(fit: FourierFit) -> float:
 class PassFlight:
     """One flight of :func:`learn_one_pass`: its RMS 3-D and peak horizontal error against the
     nominal trajectory over the pass (m), its log, the trajectory file flown and the corrections it
-    came from (``None`` for flight 0), the fit, and the monitor's verdict on the update learned
-    from it (``None`` for the last flight)."""
+    came from (``None`` for flight 0), the fit, the monitor's verdict on the update learned
+    from it (``None`` for the last flight), and the warnings of that update and of the export
+    of its shaped trajectory."""
 
     iteration: int
     rms_m: float
@@ -108,6 +109,7 @@ class PassFlight:
     fit: Path
     verdict: str | None = None
     action: str | None = None
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -218,6 +220,7 @@ def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.Pa
         fit_file = out / f"fit{i}.json"
         corr_file = out / f"corr{i + 1}.json"
         verdict = action = None
+        notes: tuple[str, ...] = ()
         if i < iterations:  # the update learned from flight i; its fit is flight i's error
             outcome, fit, _ = update_setpoints(
                 corr_file, log_path=log, model_path=model_file, model=model,
@@ -227,19 +230,22 @@ def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.Pa
             if outcome.supervised is not None:
                 verdict = outcome.supervised.assessment.verdict
                 action = outcome.supervised.action
+            notes = tuple(outcome.corrections.warnings)
         else:  # the last flight: its error only
             fit, _, _, _ = pass_error_fit(
                 log, nominal, previous=None if previous_path is None
                 else read_corrections(previous_path), order=order)
             write_fit(fit_file, fit, force=True)
+        if i < iterations:
+            shaped_file, export = export_shaped(corr_file, "crazyflie",
+                                                out / f"shaped{i + 1}.csv", force=True)
+            notes += () if export is None else export.warnings
         flights.append(PassFlight(i, rms_3d(fit), float(fit.peak_horizontal or 0.0), log,
-                                  flown_file, previous_path, fit_file, verdict, action))
+                                  flown_file, previous_path, fit_file, verdict, action, notes))
         if on_flight is not None:
             on_flight(flights[-1])
         if i == iterations:
             break
-        previous_path = corr_file
-        flown_file, _ = export_shaped(corr_file, "crazyflie", out / f"shaped{i + 1}.csv",
-                                      force=True)
+        previous_path, flown_file = corr_file, shaped_file
         log = fly(flown_file, i + 1)
     return PassLearning(tuple(flights), model_file, order, float(timescale))
