@@ -95,8 +95,8 @@ def rms_3d(fit: FourierFit) -> float:
 @dataclass(frozen=True)
 class PassFlight:
     """One flight of :func:`learn_one_pass`: its RMS 3-D and peak horizontal error against the
-    nominal trajectory over the pass (m), its log, the trajectory file flown and the corrections it
-    came from (``None`` for flight 0), the fit, the monitor's verdict on the update learned
+    nominal trajectory over the pass (m), its log, the trajectory file flown and the corrections
+    it came from (``None`` for flight 0), the fit, the monitor's verdict on the update learned
     from it (``None`` for the last flight), and the warnings of that update and of the export
     of its shaped trajectory."""
 
@@ -230,16 +230,15 @@ def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.Pa
             if outcome.supervised is not None:
                 verdict = outcome.supervised.assessment.verdict
                 action = outcome.supervised.action
-            notes = tuple(outcome.corrections.warnings)
+            shaped_file, export = export_shaped(corr_file, "crazyflie",
+                                                out / f"shaped{i + 1}.csv", force=True)
+            notes = tuple(outcome.corrections.warnings) + (
+                () if export is None else export.warnings)
         else:  # the last flight: its error only
             fit, _, _, _ = pass_error_fit(
                 log, nominal, previous=None if previous_path is None
                 else read_corrections(previous_path), order=order)
             write_fit(fit_file, fit, force=True)
-        if i < iterations:
-            shaped_file, export = export_shaped(corr_file, "crazyflie",
-                                                out / f"shaped{i + 1}.csv", force=True)
-            notes += () if export is None else export.warnings
         flights.append(PassFlight(i, rms_3d(fit), float(fit.peak_horizontal or 0.0), log,
                                   flown_file, previous_path, fit_file, verdict, action, notes))
         if on_flight is not None:
