@@ -58,6 +58,21 @@ def test_loop_reduces_the_error_through_the_files(tmp_path: Path) -> None:
     assert read_model(learned.model).inputs == ("x", "y", "z")
 
 
+def test_relative_starts_learn_where_the_quad_hovers(tmp_path: Path) -> None:
+    """Started relative from 0,0,1 (figure8.csv starts at 0,0,0): the shaped trajectory is
+    shifted there by the flight as by the firmware, and the error still falls."""
+    learned = learn_one_pass(FIGURE8, tmp_path, iterations=1, timescale=1.0, relative=True,
+                             scenario="none", control_hz=50)
+    assert learned.rms[1] < learned.rms[0] / 4
+    with open_log(learned.flights[1].log) as log:
+        rec = log.metadata()["ilctool.trajectory"]
+    assert rec["relative"] == "true" and rec["file"] == "shaped1.csv"
+    start = np.array([float(rec[f"offset_{a}"]) for a in "xyz"])
+    shaped = read_trajectory_csv(learned.flights[1].trajectory)
+    np.testing.assert_allclose(start + shaped.start_position(), [0.0, 0.0, 1.0], atol=1e-12)
+    assert read_corrections(tmp_path / "corr1.json").nominal["trajectory"]["relative"] is True
+
+
 def test_error_is_measured_against_the_nominal_not_the_shaped_reference(tmp_path: Path) -> None:
     """Flying the export of a constant 5 cm offset with no disturbances: the error the next
     update sees is the offset plus the tracking error of the shaped trajectory."""
