@@ -90,7 +90,7 @@ def shaped_positions(nominal: PolynomialTrajectory, r0: np.ndarray, r: np.ndarra
                      s: np.ndarray, t_s: np.ndarray) -> np.ndarray:
     """The exact shaped path ``p(t) + v_hat`` (x, y, z; m; the nominal's offset included) at
     wall times ``t_s`` in ``[0, S T]``, (n, 3)."""
-    return nominal.position(t_s) + offsets(nominal, r0, r, s, t_s)
+    return np.asarray(nominal.position(t_s) + offsets(nominal, r0, r, s, t_s))
 
 
 def _grid(nominal: PolynomialTrajectory, per_piece: int) -> np.ndarray:
