@@ -34,7 +34,7 @@ import numpy as np
 from ilctool.core.circles import Track
 from ilctool.core.nominal import NominalPath
 from ilctool.core.passes import Pass, find_passes
-from ilctool.core.trajectory import PolynomialTrajectory, fit_trajectory
+from ilctool.core.trajectory import PolynomialTrajectory
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit
 from ilctool.errors import IlcError, MismatchError, TrajectoryError
 from ilctool.workflows.fit_nominal import NominalTrajectory, phase_record, read_tracks
@@ -46,8 +46,6 @@ __all__ = ["pass_error_fit", "pass_error_tracks", "nominal_record", "corrections
 NOMINAL_SAMPLES = 2048
 #: Harmonics of the corrections' nominal path.
 NOMINAL_ORDER = 64
-#: Samples per second of wall time the shaped trajectory is refitted from.
-SHAPED_RATE_HZ = 200.0
 
 
 def nominal_record(spec: NominalTrajectory) -> dict[str, Any]:
@@ -130,22 +128,15 @@ def _check_previous(previous: Corrections, spec: NominalTrajectory, name: str) -
                             f"{omega:.5f} rad/s")
 
 
-def _offsets(corr: Corrections, theta: np.ndarray) -> np.ndarray:
-    """``v_hat(theta)`` (n, 3), m."""
-    from ilctool.core.fourier import evaluate_series
-
-    return evaluate_series(theta, np.asarray(corr.r0), np.asarray(corr.r), np.asarray(corr.s))
-
-
 def shaped_trajectory(spec: NominalTrajectory, corrections: Corrections) -> PolynomialTrajectory:
     """The nominal trajectory plus the offsets ``v_hat(theta)``, refitted at the nominal's piece
-    durations (continuous position, velocity, acceleration): what the flight flew."""
+    durations (:func:`ilctool.core.shaped_trajectory.shaped_trajectory`, what ``export
+    --format crazyflie`` writes): what a flight of the corrections flew."""
+    from ilctool.core.shaped_trajectory import shaped_trajectory as shape
+
     traj = spec.trajectory
-    n = max(int(round(spec.period_s * SHAPED_RATE_HZ)), 64 * traj.n_pieces)
-    t = spec.period_s * np.arange(n + 1) / n
-    shaped = traj.position(t) + _offsets(corrections, 2 * np.pi * t / spec.period_s)
-    return fit_trajectory(t, shaped, traj.durations, order=max(traj.order, 7),
-                          timescale=traj.timescale).with_offset(np.asarray(traj.offset))
+    shaped = shape(traj, corrections.omega, corrections.r0, corrections.r, corrections.s)
+    return shaped.with_offset(np.asarray(traj.offset))
 
 
 def one_pass(passes: tuple[Pass, ...], name: str) -> Pass:
