@@ -2,7 +2,7 @@
 
 The archive (``--logs`` simulator flights of ``--circles`` circles of the ``paper`` scenario,
 formats MCAP, ROS 1 bag, ROS 2 bag (sqlite3), CSV and Parquet in turn, plus the 5 corrupt kinds
-of ``tests/batch_helpers.py``: truncated, garbage, no reference topic, empty, too short) is
+of ``ilctool/sim/archive.py``: truncated, garbage, no reference topic, empty, too short) is
 generated once into ``--cache`` and reused. For each worker count a
 :class:`distributed.LocalCluster` of processes (one thread each, as ``run_batch(workers=N)``
 starts it) is started and warmed up (a
@@ -36,14 +36,11 @@ import logging
 import os
 import platform
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests.batch_helpers
-
-from tests.batch_helpers import CORRUPT_KINDS, write_archive  # noqa: E402
+from ilctool.sim.archive import CORRUPT_KINDS, write_archive
 
 
 def archive(cache: Path, n: int, circles: float) -> list[Path]:

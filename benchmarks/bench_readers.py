@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ilctool.io.readers import open_log
+from ilctool.io.ros.px4_releases import RELEASES
 from ilctool.io.signals import Recording, TopicData
 from ilctool.io.writers import write_log
 
@@ -117,10 +118,6 @@ def peak_memory(path: Path) -> tuple[float, float]:
 
 #: ``px4_msgs/msg/VehicleLocalPosition`` as PX4 main (``MESSAGE_VERSION = 2``) declares it.
 PX4_VLP = "px4_msgs/msg/VehicleLocalPosition"
-# The definition of current PX4 main, shared with the tests (the repository root on sys.path).
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from tests.px4_definitions import RELEASES  # noqa: E402
-
 PX4_VLP_DEF = RELEASES["main"][0]
 
 

@@ -15,7 +15,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from benchmarks.bench_learning_laws import (
+from ilctool.core.supervised import LawSettings
+from ilctool.core.types import FourierFit
+from ilctool.io import files
+from ilctool.model.rig import RigParameters
+from ilctool.sim.disturbances import ThrustGain
+from ilctool.sim.run import controller_model
+from ilctool.sim.scenarios import load_scenario
+from ilctool.workflows.law_study import (
     fly,
     fly_quad_once,
     identified_model,
@@ -25,13 +32,6 @@ from benchmarks.bench_learning_laws import (
     phase_error,
     quad_model,
 )
-from ilctool.core.supervised import LawSettings
-from ilctool.core.types import FourierFit
-from ilctool.io import files
-from ilctool.model.rig import RigParameters
-from ilctool.sim.disturbances import ThrustGain
-from ilctool.sim.run import controller_model
-from ilctool.sim.scenarios import load_scenario
 from ilctool.workflows.monitored import monitored_update
 from tests.core.conftest import random_model
 

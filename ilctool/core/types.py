@@ -1,8 +1,14 @@
 """Frozen value types that flow through the numerical core.
 
-The three types mirror the three file kinds of SPEC section 4: a closed-loop model, the Fourier fit
-of one iteration's error, and the corrections the flight system loads. Arrays are converted to
-read-only float64 arrays on construction and every shape is checked, naming the culprit.
+The types mirror the file kinds ilctool writes: a closed-loop model (``ClosedLoopModel``, or
+``HarmonicModel`` when only its harmonic response is known), the Fourier fit of one iteration's
+error (``FourierFit``), the corrections the flight system loads (``Corrections``) and the state
+of the noise-aware law they carry (``FilterState``). Arrays are converted to read-only float64
+arrays on construction and every shape is checked, naming the culprit.
+
+long module: one type per mathematical object of the method, each with its checks and its
+conversions (state space, frequency response, the real harmonic layout of ``J_k``); split, the
+checks shared by all five would be a module of their own that every type imports.
 """
 
 from __future__ import annotations

@@ -13,7 +13,8 @@ import pytest
 from click.testing import CliRunner
 
 from ilctool.cli.main import cli
-from tests.batch_helpers import env_without_threads, write_archive
+from ilctool.sim.archive import write_archive
+from tests.subprocess_env import env_without_threads
 
 pytestmark = pytest.mark.timeout(600)
 

@@ -263,11 +263,11 @@ def test_fly_excitation_about_the_operating_point(capsys, tmp_path):
     import re
     from importlib import resources
 
-    from benchmarks.bench_learning_laws import matched_model
     from ilctool.core.types import Corrections
     from ilctool.model.rig import INPUT_NAMES, RigParameters
     from ilctool.sim.run import controller_model
     from ilctool.sim.scenarios import load_scenario
+    from ilctool.workflows.law_study import matched_model
 
     paper = resources.files("ilctool.sim").joinpath("scenarios", "paper.toml").read_text()
     clean = tmp_path / "clean.toml"

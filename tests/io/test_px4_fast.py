@@ -19,7 +19,7 @@ from ilctool.io.ros.dispatch import decode_batch
 from ilctool.io.ros.fallback import decode_objects, deserializer
 from ilctool.io.ros.layouts import decode_px4, fixed_layout
 from ilctool.io.ros.payloads import CdrError, Payloads
-from tests.px4_definitions import RELEASES, TSP, VLP
+from ilctool.io.ros.px4_releases import RELEASES, TSP, VLP
 from tests.workflows.test_fit_px4_ros2 import (
     Flight,
     _message,

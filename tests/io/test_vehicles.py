@@ -5,7 +5,7 @@ from __future__ import annotations
 from ilctool.io.readers import open_log
 from ilctool.io.topics import resolve_topic_map
 from ilctool.io.vehicles import discover_vehicles, tf_child_frames, vehicle_maps
-from tests.batch_helpers import write_fleet_log
+from ilctool.sim.archive import write_fleet_log
 
 
 def _resolved(maps, present):

@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from ilctool.io.files import dumps, fit_to_dict, read_corrections, sha256_file
+from ilctool.sim.archive import write_archive, write_fleet_log
 from ilctool.workflows.batch import (
     LOCAL_CLUSTER_CONFIG,
     MAX_CHUNK,
@@ -27,7 +28,6 @@ from ilctool.workflows.batch_task import (
     process_logs,
 )
 from ilctool.workflows.fit import fit_log
-from tests.batch_helpers import write_archive, write_fleet_log
 
 pytestmark = pytest.mark.timeout(600)
 
@@ -121,7 +121,7 @@ def test_resume_skips_finished_logs(archive, client, tmp_path):
 
 def test_changed_log_is_not_up_to_date(archive, tmp_path):
     root, good, _ = archive
-    from tests.batch_helpers import flight, write_log_any
+    from ilctool.sim.archive import flight, write_log_any
 
     a = tmp_path / "logs" / "a.mcap"
     a.parent.mkdir()
@@ -187,7 +187,7 @@ def test_fleet_log_per_vehicle(client, tmp_path):
     swarm, recs = write_fleet_log(logs / "swarm", [11, 12], "mcap")
     tree, _ = write_fleet_log(logs / "swarm_tf", [11, 12], "rosbag2", tf=True)
     singles = []
-    from tests.batch_helpers import write_log_any
+    from ilctool.sim.archive import write_log_any
 
     for k, rec in enumerate(recs, start=1):
         singles.append(fit_log(write_log_any(tmp_path / f"single{k}", rec, "mcap")))

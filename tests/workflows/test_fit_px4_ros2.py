@@ -49,8 +49,8 @@ import pytest
 
 from ilctool.errors import LogFormatError
 from ilctool.io.readers import open_log
+from ilctool.io.ros.px4_releases import RELEASES, TSP, VLP
 from ilctool.workflows.fit import describe_log, fit_log
-from tests.px4_definitions import RELEASES, TSP, VLP
 
 #: PX4's /fmu/out QoS as rosbag2 records it: best effort, transient local.
 _QOS_BEST_EFFORT = (

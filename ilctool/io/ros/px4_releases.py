@@ -1,6 +1,7 @@
 """px4_msgs definitions as the px4_ros_com bridge records them (v1.15 and current main).
 
-Shared by the PX4-over-ROS 2 tests and ``benchmarks/bench_readers.py --px4``. Declarations
+What a bag of a PX4 release declares, for writing such bags (the PX4-over-ROS 2 tests,
+``benchmarks/bench_readers.py --px4``). Declarations
 (types, names, order, constants) follow the upstream messages; comments are short ones of ours.
 """
 

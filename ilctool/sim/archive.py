@@ -1,14 +1,15 @@
-"""Archives of simulator logs for the batch tests and ``benchmarks/bench_batch.py``.
+"""Archives of simulated flight logs: every format, and the corrupt files real archives hold.
 
-:func:`write_archive` flies short simulator flights (``ilctool.sim``, scenario ``paper``, one
-seed per log) and writes them in several formats, plus corrupt logs of the kinds an archive
-holds: a truncated file, garbage bytes, a log without its reference topic, an empty file and a
-flight too short to fit. :func:`write_fleet_log` writes one log holding two vehicles.
+For trying ``ilctool batch`` (and measuring it: ``benchmarks/bench_batch.py``) on an archive
+like a lab's. :func:`write_archive` flies short simulator flights (``ilctool.sim``, scenario
+``paper``, one seed per log) and writes them in several formats, plus corrupt logs of the
+kinds an archive holds: a truncated file, garbage bytes, a log without its reference topic, an
+empty file and a flight too short to fit. :func:`write_fleet_log` writes one log holding two
+vehicles.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -16,7 +17,6 @@ from pathlib import Path
 import numpy as np
 
 from ilctool.io.signals import Recording, TopicData
-from ilctool.threads import limit_blas_threads
 
 __all__ = ["ARCHIVE_FORMATS", "CORRUPT_KINDS", "flight", "write_archive", "write_fleet_log",
            "write_log_any"]
@@ -109,23 +109,16 @@ def write_fleet_log(stem: Path, seeds: Sequence[int], fmt: str = "mcap", *,
     topics: list[TopicData] = []
     for k, rec in enumerate(recs, start=1):
         ref = rec.topic("/vehicle/reference")
-        full = np.column_stack([ref.values, np.zeros((len(ref), 9))])
+        full = np.column_stack([np.asarray(ref.values), np.zeros((len(ref), 9))])
         topics.append(_renamed(ref, f"/cf{k}/cmd_full_state",
                                "crazyflie_interfaces/msg/FullState", full))
         if not tf:
             topics.append(_renamed(rec.topic("/vehicle/pose"), f"/cf{k}/pose"))
     if tf:
         poses = [rec.topic("/vehicle/pose") for rec in recs]
-        values = np.column_stack([p.values for p in poses])
+        values = np.column_stack([np.asarray(p.values) for p in poses])
         topics.append(TopicData("/tf", "tf2_msgs/msg/TFMessage", poses[0].log_time_ns, values,
                                 header_stamp_ns=poses[0].header_stamp_ns,
                                 labels=tuple(f"cf{k}" for k in range(1, len(recs) + 1))))
     rec = Recording(topics=topics, metadata={})
     return write_log_any(stem, rec, fmt), recs
-
-
-def env_without_threads() -> dict[str, str]:
-    """The environment for a subprocess, with numerical libraries on one thread."""
-    env = dict(os.environ)
-    limit_blas_threads(env, override=True)
-    return env
