@@ -26,8 +26,8 @@ napoleon_numpy_docstring = True
 napoleon_use_rtype = False
 napoleon_use_ivar = True
 autodoc_member_order = "bysource"
-autodoc_typehints = "description"
-autodoc_default_options = {"members": True, "undoc-members": False}
+autodoc_typehints = "none"
+autodoc_default_options: dict[str, bool] = {}
 # Cross-references from docstrings to names the reference does not list stay plain text.
 nitpicky = False
 html_theme = "alabaster"
