@@ -159,6 +159,9 @@ Examples:
               default=None,
               help="Directory of the corrections each log flew: NAME.corrections.json per log "
                    "(the --out of the previous batch update). Omit to start from zero.")
+@click.option("--prior", "prior_path", type=click.Path(dir_okay=False, exists=True),
+              default=None, help="Corrections flown by a log with none in --previous (the "
+                                 "fleet prior of ilctool transfer --fleet).")
 @click.option("--gamma", type=float, default=0.3, show_default=True,
               help="Learning rate, 0 < gamma <= 1.")
 @click.option("--rcond", type=float, default=1e-6, show_default=True,
@@ -169,8 +172,8 @@ Examples:
 @fit_options
 def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
                    workers: int | None, scheduler: str | None, force: bool, model_path: str,
-                   previous_dir: str | None, gamma: float, rcond: float,
-                   force_iteration: bool, **fit_opts: Any) -> None:
+                   previous_dir: str | None, prior_path: str | None, gamma: float,
+                   rcond: float, force_iteration: bool, **fit_opts: Any) -> None:
     """Fit every log and compute its next corrections (pinv law, ``ilctool update LOG``):
     NAME.fit.json and NAME.corrections.json each.
 
@@ -179,7 +182,7 @@ def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
     next when the logs keep their names (iter1/cf07.mcap, iter2/cf07.mcap).
     """
     _run("update", patterns, out_dir, workers, scheduler, vehicles, model=model_path,
-         previous=previous_dir, gamma=gamma, rcond=rcond, force=force,
+         previous=previous_dir, prior=prior_path, gamma=gamma, rcond=rcond, force=force,
          check_iteration=not force_iteration,
          # the rig's fit skips --settle circles, as ilctool update's (settle_time 0)
          **fit_log_options(**fit_opts, settle_time=0.0))

@@ -44,6 +44,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "export": ("ilctool.cli.export_cmd", "Write a corrections file for the flight side."),
     "predict": ("ilctool.cli.predict_cmd", "Predict a path's error from a model, before flying."),
     "batch": ("ilctool.cli.batch_cmd", "Fit, update or inspect many logs at once, on Dask."),
+    "transfer": ("ilctool.cli.transfer_cmd", "Carry corrections to a new speed or vehicle."),
 }
 
 

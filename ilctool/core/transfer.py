@@ -297,13 +297,12 @@ def fit_disturbance(learned: Sequence[Learned], response: Response, omega: float
             continue
         phi = np.vander(x, degree + 1, increasing=True)  # (S, q + 1)
         X = np.kron(phi, np.eye(n_k))  # (S n_k, (q + 1) n_k)
-        W_blocks = [np.linalg.inv(P) for P in Ps]
-        W = _block_diag(W_blocks)
+        W_all = _block_diag([np.linalg.inv(P) for P in Ps])
         Y = np.concatenate(ys)
-        cov_beta = np.linalg.inv(X.T @ W @ X)
-        beta = cov_beta @ X.T @ W @ Y
-        resid = Y - X @ beta
-        chi2_total += float(resid @ W @ resid)
+        cov_beta = np.linalg.inv(X.T @ W_all @ X)
+        beta = cov_beta @ X.T @ W_all @ Y
+        r_all = Y - X @ beta
+        chi2_total += float(r_all @ W_all @ r_all)
         dof_total += n_k * (len(items) - degree - 1)
         phi_new = np.kron(np.vander([x_new], degree + 1, increasing=True), np.eye(n_k))
         fits.append((phi_new @ beta, phi_new @ cov_beta @ phi_new.T, cov_beta))

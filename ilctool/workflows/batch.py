@@ -249,6 +249,8 @@ def _check(settings: BatchSettings) -> None:
         if settings.previous is not None and not Path(settings.previous).is_dir():
             raise FileFormatError(f"{settings.previous}: no such directory of previous "
                                   "corrections")
+        if settings.prior is not None and not Path(settings.prior).is_file():
+            raise FileFormatError(f"{settings.prior}: no such prior corrections file")
 
 
 def default_workers() -> int:
@@ -263,7 +265,7 @@ def _absolute(settings: BatchSettings) -> BatchSettings:
     from dataclasses import replace
 
     changes: dict[str, Any] = {}
-    for key in ("model", "previous"):
+    for key in ("model", "previous", "prior"):
         value = getattr(settings, key)
         if value is not None:
             changes[key] = str(_abs(value))

@@ -53,6 +53,9 @@ class BatchSettings:
         ``update``: the model file.
     previous : str, optional
         ``update``: directory of the previous corrections, ``NAME.corrections.json`` per log.
+    prior : str, optional
+        ``update``: corrections a log flew when it has none of its own in ``previous`` (a
+        new vehicle of a fleet flying the fleet prior, ``ilctool transfer --fleet``).
     gamma, rcond, method
         ``update``: the learning law (``ilctool update``).
     force : bool
@@ -79,6 +82,7 @@ class BatchSettings:
     vehicles: str | tuple[str, ...] | None = "auto"
     model: str | None = None
     previous: str | None = None
+    prior: str | None = None
     gamma: float = 0.3
     rcond: float = 1e-6
     method: str = "pinv"
@@ -323,6 +327,8 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
     fit_path = out / f"{job.name}.fit.json"
     corr_path = out / f"{job.name}.corrections.json"
     prev_path = None if s.previous is None else Path(s.previous) / f"{job.name}.corrections.json"
+    if s.prior is not None and (prev_path is None or not prev_path.is_file()):
+        prev_path = Path(s.prior)  # no corrections of its own: it flew the fleet prior
     if prev_path is not None and not prev_path.is_file():
         raise TopicError(f"{job.log.name}: no previous corrections {prev_path} (batch update "
                          "--previous DIR reads DIR/<output name>.corrections.json)")

@@ -79,7 +79,8 @@ def learn_quad(path: str, out_dir: str | os.PathLike[str], *, iterations: int = 
                model_path: str | os.PathLike[str] | None = None, force: bool = False,
                on_iteration: Callable[[QuadIteration], None] | None = None,
                law: str = "fixed", process_noise: float | None = None,
-               alpha: float | None = None, on_divergence: str = "warn") -> QuadLearning:
+               alpha: float | None = None, on_divergence: str = "warn",
+               speed_m_s: float | None = None) -> QuadLearning:
     """Learn setpoint offsets for ``path`` on the bundled quad through the user's files.
 
     Parameters
@@ -108,6 +109,9 @@ def learn_quad(path: str, out_dir: str | os.PathLike[str], *, iterations: int = 
         The learning law and the monitor, as ``ilctool update`` takes them
         (:func:`~ilctool.workflows.stack.update_setpoints`; ``law="kalman"``, ``gamma=1``:
         ``--gamma auto``). A rollback rolls back along the chain of corrections files.
+    speed_m_s : float, optional
+        Mean speed a named path is flown at (default
+        :data:`~ilctool.workflows.quad.DEFAULT_SPEED_M_S`).
 
     Raises
     ------
@@ -133,7 +137,8 @@ def learn_quad(path: str, out_dir: str | os.PathLike[str], *, iterations: int = 
     out.mkdir(parents=True, exist_ok=True)
     read: dict[str, Any] = {"settle": settle}
     log0 = out / "flight0.mcap"
-    fly_quad(quad_config(path_source(path), laps=laps, scenario=scenario, seed=seed), log0,
+    fly_quad(quad_config(path_source(path, speed_m_s=speed_m_s), laps=laps, scenario=scenario,
+                         seed=seed), log0,
              force=True)
     flight0 = read_flight(log0, **read)
     model = out / "model.json" if model_path is None else Path(model_path)
