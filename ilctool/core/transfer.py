@@ -51,7 +51,7 @@ vehicle not among the ``n``) plus the mean of their own covariances.
 Covariances are per harmonic in the layout of the learning law, ``[a_k; b_k]`` (cosine first,
 6 x 6; ``k = 0``: ``a_0``, 3 x 3), m^2. Phases of learned corrections whose nominal paths start
 at other points of the path are aligned first (:func:`phase_shift`, :func:`rotate`). Pure
-numerics (numpy; scipy's chi-square quantile).
+numerics (numpy; scipy.special for the chi-square test).
 """
 
 from __future__ import annotations
@@ -260,8 +260,6 @@ def fit_disturbance(learned: Sequence[Learned], response: Response, omega: float
     MismatchError
         No corrections, or corrections of different orders.
     """
-    from scipy.stats import chi2 as chi2_dist
-
     items = list(learned)
     if not items:
         raise MismatchError("transfer: no learned corrections")
@@ -307,7 +305,7 @@ def fit_disturbance(learned: Sequence[Learned], response: Response, omega: float
         phi_new = np.kron(np.vander([x_new], degree + 1, increasing=True), np.eye(n_k))
         fits.append((phi_new @ beta, phi_new @ cov_beta @ phi_new.T, cov_beta))
     chi2_red = chi2_total / dof_total if dof_total > 0 else None
-    p_value = (float(chi2_dist.sf(chi2_total, dof_total)) if dof_total > 0 else None)
+    p_value = _chi2_sf(chi2_total, dof_total) if dof_total > 0 else None
     scale = max(chi2_red, 1.0) if chi2_red is not None else 1.0
     for k, (mean, cov, _) in enumerate(fits):
         estimate[k] = mean if k == 0 else from_real(mean)
@@ -315,6 +313,14 @@ def fit_disturbance(learned: Sequence[Learned], response: Response, omega: float
     estimate[0] = estimate[0].real
     return DisturbanceFit(estimate=estimate, covariance=covs, degree=degree, speeds=len(speeds),
                           chi2_reduced=chi2_red, p_value=p_value, per_speed=per)
+
+
+def _chi2_sf(x: float, dof: int) -> float:
+    """``P(chi^2_dof >= x)``: the regularised upper incomplete gamma function (scipy.special;
+    scipy.stats takes seconds to import)."""
+    from scipy.special import gammaincc
+
+    return float(gammaincc(0.5 * dof, 0.5 * max(x, 0.0)))
 
 
 def _floored(P: np.ndarray, n: int) -> np.ndarray:
