@@ -173,13 +173,16 @@ def speed_part(paths: list[str], gammas: list[str], iterations: int, work: Path,
                               model=m_two, order=order, iterations=iterations, gamma=g, law=law,
                               seed=seed + 50)
             z, w = reached(zero, 1.5 * floor), reached(warm, 1.5 * floor)
-            sooner = None if z is None or w is None else z - w
+            # not reached from zero within the run: at least one flight after its last
+            sooner = None if w is None else (iterations + 1 if z is None else z) - w
             curves[gamma] = {"from_zero_m": zero, "from_transfer_m": warm, "reached_zero": z,
-                             "reached_transfer": w, "sooner": sooner}
+                             "reached_transfer": w, "sooner": sooner,
+                             "sooner_is_lower_bound": z is None}
             print(f"{path:>8} gamma {gamma:>4} at 1.0 m/s, floor {floor * 100:.2f} cm: from zero "
-                  f"[cm] {rms_curve(zero, 2)} (1.5x floor at flight {z}); from the transfer "
-                  f"{rms_curve(warm, 2)} (at flight {w}): {sooner} sooner (target >= 2)",
-                  flush=True)
+                  f"[cm] {rms_curve(zero, 2)} (1.5x floor at flight "
+                  f"{'> ' + str(iterations) if z is None else z}); from the transfer "
+                  f"{rms_curve(warm, 2)} (at flight {w}): {'>= ' if z is None else ''}{sooner} "
+                  "sooner (target >= 2)", flush=True)
         results.append({"path": path, "order": order, "uncorrected_m": base, "floor_m": floor,
                         "transfer": firsts, "learning": curves,
                         "ok": bool(firsts["one"]["ratio"] <= 0.25
