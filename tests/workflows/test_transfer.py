@@ -168,3 +168,38 @@ def test_fleet_prior_pools_the_vehicles_and_carries_their_spread(tmp_path):
     with pytest.raises(MismatchError, match="different periods"):
         fleet_prior([paths[0], learned_corrections(tmp_path / "fast.json", figure8(6.0), D0)],
                     tmp_path / "p2.json")
+
+
+def test_the_next_kalman_update_weighs_the_flight_against_the_transfer(learned):
+    """The filter's prior is the transfer's covariance P: the estimate of the first flight's
+    error is the Kalman one, ``K e`` with ``K = P (P + R)^-1`` (the prediction being zero)."""
+    from ilctool.core.types import FourierFit
+    from ilctool.workflows.stack_model import model_at
+    from ilctool.workflows.update import update
+
+    d, a, b = learned
+    out = transfer([a, b], d / "fast.json", model_path=d / "model.json", timescale=0.5)
+    corr = out.corrections
+    assert corr.filter is not None
+    rng_ = np.random.default_rng(4)
+    se = np.full((ORDER + 1, 3), 0.002)
+    # a flight as the transfer expects it: error ~ N(0, P + R) per harmonic
+    draws = [rng_.multivariate_normal(np.zeros(len(P)), P + np.diag(
+        np.r_[se[k], se[k]][:len(P)] ** 2)) for k, P in enumerate(corr.filter.covariance)]
+    a_ = np.array([v[:3] for v in draws[1:]])
+    b_ = np.array([v[3:] for v in draws[1:]])
+    fit = FourierFit(order=ORDER, omega=corr.omega, outputs=("x", "y", "z"), a0=draws[0],
+                     a=a_, b=b_, a0_se=se[0], a_se=se[1:], b_se=se[1:],
+                     circles=(1, 2, 3), rms=np.zeros(3), peak=np.zeros(3),
+                     peak_horizontal=0.0, source={"file": "synthetic"})
+    model = model_at(files.read_model(d / "model.json"), corr.omega, ORDER)
+    step = update(fit, model, corr, gamma=1.0, law="kalman")
+    assert step.corrections.monitor["verdict"] == "ok"
+    estimate = step.corrections.monitor["estimate"]
+    for k in range(1, ORDER + 1):
+        P = corr.filter.covariance[k]
+        R = np.diag(np.r_[se[k], se[k]] ** 2)
+        y = np.r_[fit.a[k - 1], fit.b[k - 1]]
+        expected = P @ np.linalg.solve(P + R, y)
+        got = np.r_[estimate["a"][k - 1], estimate["b"][k - 1]]
+        np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-9)
