@@ -337,6 +337,10 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
                                                                     model_sha), prev)
     outputs = tuple(model.outputs)
     row: dict[str, Any] = {"output": corr_path.name}
+    from ilctool.workflows.stack_model import is_setpoint_model
+
+    if is_setpoint_model(model):
+        return _update_setpoints(job, s, model, corr_path, fit_path, prev_path, provenance, row)
     if corr_path.exists() and not s.force:
         doc = _read_json(corr_path)
         fit_doc = _read_json(fit_path)
@@ -361,6 +365,40 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
     doc = fit_to_dict(fit)
     message = f"iteration {result.corrections.iteration}" + (f"; warning: {warning}"
                                                               if warning else "")
+    return {**row, **_norms(doc), "status": "ok", "message": message,
+            "topic": _topic_label(job.tmap, doc)}
+
+
+def _update_setpoints(job: _Job, s: BatchSettings, model: Any, corr_path: Path, fit_path: Path,
+                      prev_path: Path | None, provenance: Mapping[str, Any],
+                      row: dict[str, Any]) -> dict[str, Any]:
+    """``ilctool update LOG`` with a setpoint-offset model (the error against the nominal path
+    of :mod:`ilctool.workflows.stack`); up to date when its provenance and law are."""
+    from ilctool.io.files import fit_to_dict
+    from ilctool.workflows.stack import update_setpoints
+
+    assert s.model is not None
+    if corr_path.exists() and not s.force:
+        doc = _read_json(corr_path)
+        fit_doc = _read_json(fit_path)
+        if (doc is None or fit_doc is None or doc.get("provenance") != provenance
+                or doc.get("gamma") != s.gamma or doc.get("method") != s.method):
+            raise _stale(corr_path)
+        return {**row, **_norms(fit_doc), "status": "skipped",
+                "message": f"iteration {doc.get('iteration')}",
+                "topic": _topic_label(job.tmap, fit_doc)}
+    read = {"topic_map": job.tmap, "stamp": s.stamp, "fmt": s.fmt, "settle": s.settle,
+            "circles": s.circles if isinstance(s.circles, int) else None,
+            "window": s.window, "settle_s": s.settle_time}
+    outcome, fit, _ = update_setpoints(corr_path, log_path=job.log, model_path=s.model,
+                                       model=model, previous_path=prev_path, order=s.order,
+                                       read_options=read, gamma=s.gamma, method=s.method,
+                                       options={"rcond": s.rcond}, save_fit=fit_path,
+                                       force=True)
+    doc = fit_to_dict(fit)
+    warning = outcome.warning
+    message = f"iteration {outcome.corrections.iteration}" + (f"; warning: {warning}"
+                                                               if warning else "")
     return {**row, **_norms(doc), "status": "ok", "message": message,
             "topic": _topic_label(job.tmap, doc)}
 

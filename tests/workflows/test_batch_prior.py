@@ -1,49 +1,61 @@
 """``batch update --prior``: a log with no corrections of its own in ``--previous`` flew the
-prior (a new vehicle of a fleet flying ``ilctool transfer --fleet``'s pooled corrections)."""
+prior (a new vehicle of a fleet flying ``ilctool transfer --fleet``'s pooled corrections); with a
+setpoint-offset model the update is ``ilctool update LOG``'s of the stack (error against the
+nominal path)."""
 
 from __future__ import annotations
 
+import shutil
+
+import numpy as np
 import pytest
 
 from ilctool.errors import FileFormatError
 from ilctool.io.files import read_corrections, sha256_file, write_model
-from ilctool.model.lqr import rig_model
 from ilctool.workflows.batch import run_batch
 from ilctool.workflows.batch_task import BatchSettings
-from ilctool.workflows.update import update_files
-from tests.batch_helpers import write_archive
+from ilctool.workflows.quad import fly_quad, load_setpoints, quad_config
+from ilctool.workflows.stack import export_corrections
+from ilctool.workflows.transfer import fleet_prior
+from tests.transfer_helpers import figure8, learned_corrections, model_with
 
 
-def test_prior_for_logs_without_previous_corrections(tmp_path):
-    import shutil
-
-    # one flight, two vehicles' names (the rig's simulator is the slow part)
-    good, _ = write_archive(tmp_path / "logs", 1, formats=("mcap",), corrupt=(), circles=3.6)
-    good.append(shutil.copy(good[0], tmp_path / "logs" / "flight001.mcap"))
+def test_new_vehicles_fly_the_fleet_prior(tmp_path):
     model = tmp_path / "model.json"
-    write_model(model, rig_model())
+    write_model(model, model_with([0.4, 2.0]))
+    D = np.zeros((3, 3), dtype=complex)
+    vehicles = [learned_corrections(tmp_path / f"cf{i}.json", figure8(7.0), D + 0.01 * i)
+                for i in range(2)]
+    prior = tmp_path / "prior.json"
+    fleet_prior(vehicles, prior, model_path=model)
+    table, sha = load_setpoints(export_corrections(prior, "setpoints", tmp_path / "prior.csv"))
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    fly_quad(quad_config(table, laps=3, scenario="none", setpoints_sha256=sha), logs / "cf1.mcap")
+    shutil.copy(logs / "cf1.mcap", logs / "cf9.mcap")  # the same flight, another vehicle's name
+    # cf1 has corrections of its own; cf9, a new vehicle, has none
     prev = tmp_path / "prev"
     prev.mkdir()
-    # flight000 has corrections of its own; flight001 (a new vehicle) has none
-    short = {"settle": 1, "circles": 2}
-    update_files(prev / "flight000.corrections.json", model_path=model, log_path=good[0],
-                 fit_options=short)
-    prior = tmp_path / "prior.json"
-    update_files(prior, model_path=model, log_path=good[1], gamma=0.1, fit_options=short)
-    settings = BatchSettings("update", model=str(model), previous=str(prev), prior=str(prior),
-                             check_iteration=False, settle=1, circles=2)
-    result = run_batch(good, tmp_path / "out", settings, workers=0)
+    shutil.copy(vehicles[1], prev / "cf1.corrections.json")
+    common = {"model": str(model), "previous": str(prev), "order": 2, "settle": 1, "circles": 2,
+              "gamma": 1.0}
+    settings = BatchSettings("update", prior=str(prior), **common)  # type: ignore[arg-type]
+    result = run_batch([logs / "cf1.mcap", logs / "cf9.mcap"], tmp_path / "out", settings,
+                       workers=0)
     assert [r.status for r in result.rows] == ["ok", "ok"], [r.message for r in result.rows]
-    own = read_corrections(tmp_path / "out" / "flight000.corrections.json")
-    new = read_corrections(tmp_path / "out" / "flight001.corrections.json")
-    assert own.provenance["previous"]["sha256"] == sha256_file(prev / "flight000.corrections.json")
+    own = read_corrections(tmp_path / "out" / "cf1.corrections.json")
+    new = read_corrections(tmp_path / "out" / "cf9.corrections.json")
+    assert own.provenance["previous"]["sha256"] == sha256_file(prev / "cf1.corrections.json")
     assert new.provenance["previous"]["sha256"] == sha256_file(prior)
-    # without --prior the new vehicle is an error row, as before
-    plain = run_batch(good, tmp_path / "plain", BatchSettings(
-        "update", model=str(model), previous=str(prev), check_iteration=False, settle=1,
-        circles=2), workers=0)
-    assert [r.status for r in plain.rows] == ["ok", "error"]
+    assert new.iteration == 1 and new.nominal == read_corrections(prior).nominal
+    again = run_batch([logs / "cf9.mcap"], tmp_path / "out", settings, workers=0)
+    assert [r.status for r in again.rows] == ["skipped"]
+    # without --prior the new vehicle is an error row
+    plain = run_batch([logs / "cf9.mcap"], tmp_path / "plain",
+                      BatchSettings("update", **common), workers=0)  # type: ignore[arg-type]
+    assert [r.status for r in plain.rows] == ["error"]
+    assert "no previous corrections" in plain.rows[0].message
     with pytest.raises(FileFormatError, match="no such prior"):
-        run_batch(good, tmp_path / "x", BatchSettings("update", model=str(model),
-                                                      prior=str(tmp_path / "none.json")),
+        run_batch([logs / "cf9.mcap"], tmp_path / "x",
+                  BatchSettings("update", model=str(model), prior=str(tmp_path / "none.json")),
                   workers=0)
