@@ -276,7 +276,7 @@ def fit_disturbance(learned: Sequence[Learned], response: Response, omega: float
     estimate = np.zeros((order + 1, 3), dtype=complex)
     covs: list[np.ndarray] = []
     chi2_total, dof_total = 0.0, 0
-    fits: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    fits: list[tuple[np.ndarray, np.ndarray]] = []
     for k in range(order + 1):
         n_k = 3 if k == 0 else 6
         ys = [_harmonic_vector(per[i], k) for i in range(len(items))]
@@ -291,7 +291,7 @@ def fit_disturbance(learned: Sequence[Learned], response: Response, omega: float
             resid = [y - mean for y in ys]
             chi2_total += float(sum(r @ w @ r for r, w in zip(resid, W, strict=True)))
             dof_total += n_k * (len(items) - 1)
-            fits.append((mean, cov, cov_mean))
+            fits.append((mean, cov))
             continue
         phi = np.vander(x, degree + 1, increasing=True)  # (S, q + 1)
         X = np.kron(phi, np.eye(n_k))  # (S n_k, (q + 1) n_k)
@@ -303,11 +303,11 @@ def fit_disturbance(learned: Sequence[Learned], response: Response, omega: float
         chi2_total += float(r_all @ W_all @ r_all)
         dof_total += n_k * (len(items) - degree - 1)
         phi_new = np.kron(np.vander([x_new], degree + 1, increasing=True), np.eye(n_k))
-        fits.append((phi_new @ beta, phi_new @ cov_beta @ phi_new.T, cov_beta))
+        fits.append((phi_new @ beta, phi_new @ cov_beta @ phi_new.T))
     chi2_red = chi2_total / dof_total if dof_total > 0 else None
     p_value = _chi2_sf(chi2_total, dof_total) if dof_total > 0 else None
     scale = max(chi2_red, 1.0) if chi2_red is not None else 1.0
-    for k, (mean, cov, _) in enumerate(fits):
+    for k, (mean, cov) in enumerate(fits):
         estimate[k] = mean if k == 0 else from_real(mean)
         covs.append(cov * scale)
     estimate[0] = estimate[0].real

@@ -294,7 +294,7 @@ def _range_warnings(omega: float, speed: float, learned: Sequence[Learned],
                        else f"{min(speeds):.3g}..{max(speeds):.3g} m/s")
         out.append(f"the new speed {speed:.3g} m/s (period {2 * math.pi / omega:.4g} s) lies "
                    f"{where} the learned speeds ({learned_txt}): the disturbance is "
-                   + ("held fixed" if len(distinct(speeds)) == 1 else "extrapolated"))
+                   + ("held fixed" if len(_distinct(speeds)) == 1 else "extrapolated"))
     if identified is None:
         out.append("the model records no identified frequencies: the range it holds for is "
                    "unknown")
@@ -317,7 +317,7 @@ def _range_warnings(omega: float, speed: float, learned: Sequence[Learned],
     return out
 
 
-def distinct(values: Sequence[float]) -> list[float]:
+def _distinct(values: Sequence[float]) -> list[float]:
     from ilctool.core.transfer import distinct_speeds
 
     return distinct_speeds(values)
