@@ -436,11 +436,16 @@ def phase_shift(reference: np.ndarray, other: np.ndarray, grid: int = 7200
     k = np.arange(1, K, dtype=np.float64)
 
     def misfit(phi: np.ndarray) -> np.ndarray:
-        rot = np.exp(1j * np.outer(phi, k))  # (n, K - 1)
-        diff = B[None, 1:, :] - A[None, 1:, :] * rot[:, :, None]
-        # mean square over a lap: |a0 diff|^2 + sum_k |Y_k|^2 / 2
-        return np.sqrt(np.sum(np.abs(B[0] - A[0]) ** 2)
-                       + 0.5 * np.sum(np.abs(diff) ** 2, axis=(1, 2)))
+        # mean square over a lap: |a0 diff|^2 + sum_k |Y_k|^2 / 2, in blocks of phases so
+        # memory stays bounded for high orders
+        out = np.empty(phi.shape[0])
+        block = max(1, 2_000_000 // (3 * max(K - 1, 1)))
+        for i in range(0, phi.shape[0], block):
+            rot = np.exp(1j * np.outer(phi[i:i + block], k))  # (n, K - 1)
+            diff = B[None, 1:, :] - A[None, 1:, :] * rot[:, :, None]
+            out[i:i + block] = np.sqrt(np.sum(np.abs(B[0] - A[0]) ** 2)
+                                       + 0.5 * np.sum(np.abs(diff) ** 2, axis=(1, 2)))
+        return out
 
     if K <= 1:
         return 0.0, float(misfit(np.zeros(1))[0])
