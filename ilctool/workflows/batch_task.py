@@ -30,7 +30,7 @@ BATCH_KINDS = ("fit", "update", "inspect")
 #: File stem of the summary tables.
 _UNSAFE = re.compile(r"[^A-Za-z0-9_.+-]")
 #: Positions among the outputs: the error norms of the summary are taken over these.
-_POSITIONS = ("u", "v", "w")
+_POSITIONS = ("u", "v", "w", "x", "y", "z")  # rig (rotating frame), stack (inertial)
 _MAX_MESSAGE = 400
 
 
