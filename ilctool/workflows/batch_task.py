@@ -59,6 +59,9 @@ class BatchSettings:
     path_kind, frame
         The path (``auto``: a circle when the reference is one, else periodic) and the error
         frame (``None``: the path's own), as ``ilctool fit --path --frame``.
+    prior : str, optional
+        ``update``: corrections a log flew when it has none of its own in ``previous`` (a
+        new vehicle of a fleet flying the fleet prior, ``ilctool transfer --fleet``).
     gamma, rcond, method, law, process_noise, alpha, on_divergence
         ``update``: the learning law and its monitor (``ilctool update``).
     force : bool
@@ -92,6 +95,7 @@ class BatchSettings:
     vehicles: str | tuple[str, ...] | None = "auto"
     model: str | None = None
     previous: str | None = None
+    prior: str | None = None
     gamma: float = 0.3
     rcond: float = 1e-6
     method: str = "pinv"
@@ -381,6 +385,8 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
     fit_path = out / f"{job.name}.fit.json"
     corr_path = out / f"{job.name}.corrections.json"
     prev_path = None if s.previous is None else Path(s.previous) / f"{job.name}.corrections.json"
+    if s.prior is not None and (prev_path is None or not prev_path.is_file()):
+        prev_path = Path(s.prior)  # no corrections of its own: it flew the fleet prior
     if prev_path is not None and not prev_path.is_file():
         raise TopicError(f"{job.log.name}: no previous corrections {prev_path} (batch update "
                          "--previous DIR reads DIR/<output name>.corrections.json)")
