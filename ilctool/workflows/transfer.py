@@ -29,7 +29,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -256,9 +256,26 @@ def _process_noise(corrs: Sequence[Corrections]) -> float:
     return float(max(qs)) if qs else DEFAULT_PROCESS_NOISE
 
 
+def _trajectory_at(corrs: Sequence[Corrections], period_s: float) -> dict[str, Any] | None:
+    """The polynomial trajectory the first learned corrections shape (one pass a flight), at
+    the timescale that flies it in ``period_s``: the pieces are the same, started with the new
+    timescale (None for a periodic path)."""
+    record = (corrs[0].nominal or {}).get("trajectory")
+    old = (corrs[0].nominal or {}).get("period_s")
+    if not isinstance(record, Mapping) or not isinstance(old, int | float) or old <= 0:
+        return None
+    out = dict(record)
+    out["timescale"] = float(record.get("timescale", 1.0)) * period_s / float(old)
+    return out
+
+
 def _build(result: TransferResult, nominal: NominalPath, corrs: Sequence[Corrections],
            provenance: dict[str, Any]) -> Corrections:
     r0, r, s = result.rs()
+    nominal_record = nominal.as_dict()
+    trajectory = _trajectory_at(corrs, nominal.period_s)
+    if trajectory is not None:
+        nominal_record["trajectory"] = trajectory
     law = _law_of(corrs)
     filt = (FilterState(covariance=tuple(result.covariance), process_noise=_process_noise(corrs),
                         step_scale=1.0) if law == "kalman" else None)
@@ -266,7 +283,7 @@ def _build(result: TransferResult, nominal: NominalPath, corrs: Sequence[Correct
                        r0=r0, r=r, s=s, gamma=1.0, method="transfer",
                        predicted=_predicted_record(result),
                        constraints={"law": law, "method": "transfer"}, provenance=provenance,
-                       filter=filt, nominal=nominal.as_dict(), frame="inertial")
+                       filter=filt, nominal=nominal_record, frame="inertial")
 
 
 def _sd_mm(covs: Sequence[np.ndarray]) -> float:

@@ -203,3 +203,25 @@ def test_the_next_kalman_update_weighs_the_flight_against_the_transfer(learned):
         expected = P @ np.linalg.solve(P + R, y)
         got = np.r_[estimate["a"][k - 1], estimate["b"][k - 1]]
         np.testing.assert_allclose(got, expected, rtol=1e-6, atol=1e-9)
+
+
+def test_a_trajectory_flown_once_keeps_its_pieces_at_the_new_timescale():
+    """Offsets of one pass of a polynomial trajectory, learned at timescale 2, sent to a pass
+    twice as fast: the same pieces, started with timescale 1 (what export --format crazyflie
+    writes)."""
+    from ilctool.core.types import Corrections
+    from ilctool.workflows.transfer import _trajectory_at
+
+    record = {"file": "figure8.csv", "sha256": "0" * 64, "timescale": 2.0, "relative": True,
+              "durations_s": [1.0, 2.0], "coefficients": [[0.0] * 32, [0.0] * 32],
+              "pieces": 2, "duration_s": 3.0}
+    corr = Corrections(iteration=1, order=1, omega=2 * np.pi / 6.0, inputs=("x", "y", "z"),
+                       r0=np.zeros(3), r=np.zeros((1, 3)), s=np.zeros((1, 3)),
+                       nominal={"period_s": 6.0, "trajectory": record})
+    out = _trajectory_at([corr], 3.0)
+    assert out is not None and out["timescale"] == pytest.approx(1.0)
+    assert out["durations_s"] == record["durations_s"] and out["sha256"] == record["sha256"]
+    periodic = Corrections(iteration=1, order=1, omega=1.0, inputs=("x", "y", "z"),
+                           r0=np.zeros(3), r=np.zeros((1, 3)), s=np.zeros((1, 3)),
+                           nominal={"period_s": 6.0})
+    assert _trajectory_at([periodic], 3.0) is None
