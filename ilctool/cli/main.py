@@ -159,8 +159,11 @@ def main(argv: list[str] | None = None) -> None:
             signal.signal(sig, _terminate)
         except (ValueError, OSError):  # not the main thread
             pass
+    from ilctool.io.outputs import transaction
+
     try:
-        cli.main(args=argv, prog_name="ilctool", standalone_mode=False)
+        with transaction():  # a command that fails leaves no output of its own behind
+            cli.main(args=argv, prog_name="ilctool", standalone_mode=False)
     except click.exceptions.Abort:
         click.echo("Aborted.", err=True)
         sys.exit(130)

@@ -12,8 +12,16 @@ pid, then published in one step (:func:`publish`):
 - with ``force`` a file or symlink is replaced atomically (``os.replace``); a directory is
   replaced only when it is a rosbag2 bag (:func:`is_log_directory`), never a directory tree.
 
-:func:`check_outputs` refuses, before any work, an output that equals an input (resolved path
-or inode) or holds one, whatever ``force`` says. Scratch paths are removed when the write ends,
+:func:`check_outputs` refuses, before any work, and :func:`publish` again at the final step, an
+output that is an input (resolved path or inode: symlinks followed), holds one, or lies inside a
+log directory read as input (a rosbag2 bag is one input as a whole), whatever ``force`` says;
+the inputs are those named and those the running command read
+(:func:`ilctool.io.inputs.check_input`). Neither replaces anything but a regular file (or a bag
+directory): a FIFO, socket or device at the target is refused, ``force`` or not.
+
+The command line runs each command inside a :func:`transaction`: what it published is removed
+(and what ``force`` replaced is restored) when the command fails. :func:`locked_directory`
+keeps a second batch out of an output directory in use. Scratch paths are removed when the write ends,
 at interpreter exit, and, if a killed process left one behind, by the next write into the same
 directory once its pid no longer runs and it is older than :data:`STALE_SCRATCH_S`.
 """
@@ -25,6 +33,7 @@ import errno
 import os
 import secrets
 import shutil
+import stat
 import sys
 import time
 from collections.abc import Iterable, Iterator
@@ -32,6 +41,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from ilctool.errors import IlcError, OutputError, OutputExistsError
+from ilctool.io.inputs import input_scope, kind_of, registered_inputs
 
 __all__ = [
     "SCRATCH_PREFIX",
@@ -41,12 +51,15 @@ __all__ = [
     "check_outputs",
     "clean_stale_scratch",
     "is_log_directory",
+    "locked_directory",
     "output_exists",
     "prepare_output_dir",
     "publish",
     "remove_scratch",
+    "resumable",
     "scratch_path",
     "staged_output",
+    "transaction",
 ]
 
 #: Name prefix of every scratch file or directory ilctool creates beside an output.
@@ -157,15 +170,44 @@ def output_exists(path: str | os.PathLike[str]) -> bool:
     return os.path.lexists(path)
 
 
-def _same_or_inside(output: Path, source: Path) -> bool:
-    """Whether writing ``output`` would replace ``source`` or a directory holding it."""
+def _relation(output: Path, source: Path) -> str | None:
+    """How writing ``output`` would touch ``source``: ``"is"`` (the same file, by resolved
+    path or inode), ``"holds"`` (a directory holding it), ``"lies inside"`` (a path inside a
+    log directory ``source``: a rosbag2 bag is one input as a whole), or ``None``."""
     ro, ri = os.path.realpath(output), os.path.realpath(source)
-    if ro == ri or ri.startswith(ro.rstrip(os.sep) + os.sep):
-        return True
+    if ro == ri:
+        return "is"
+    if ri.startswith(ro.rstrip(os.sep) + os.sep):
+        return "holds"
+    if ro.startswith(ri.rstrip(os.sep) + os.sep) and os.path.isfile(
+            os.path.join(ri, "metadata.yaml")):
+        return "lies inside"
     try:
-        return output.exists() and source.exists() and os.path.samefile(output, source)
+        if output.exists() and source.exists() and os.path.samefile(output, source):
+            return "is"
     except OSError:
-        return False
+        pass
+    return None
+
+
+def _refuse_inputs(out: Path, sources: Iterable[Path]) -> None:
+    for src in sources:
+        how = _relation(out, src)
+        if how is not None:
+            raise OutputError(f"{out}: {how} the input {src}; refusing to write over an "
+                              "input (even with --force)")
+
+
+def _refuse_special(out: Path) -> None:
+    """Refuse a target that is neither a regular file nor a directory (symlinks followed):
+    ``--force`` never turns a FIFO, socket or device into a regular file."""
+    try:
+        mode = os.stat(out).st_mode
+    except (OSError, ValueError):
+        return
+    if not (stat.S_ISREG(mode) or stat.S_ISDIR(mode)):
+        raise OutputExistsError(f"{out}: is {kind_of(mode)}; ilctool replaces regular files "
+                                "only (even with --force)")
 
 
 def check_outputs(outputs: Iterable[str | os.PathLike[str] | None], *,
@@ -193,7 +235,7 @@ def check_outputs(outputs: Iterable[str | os.PathLike[str] | None], *,
         An output exists (also a dangling symlink) and ``force`` is false, or is a directory
         that is not a rosbag2 bag.
     """
-    sources = [Path(i) for i in inputs if i is not None]
+    sources = [Path(i) for i in inputs if i is not None] + registered_inputs()
     seen: dict[str, Path] = {}
     result: list[Path] = []
     for item in outputs:
@@ -204,11 +246,8 @@ def check_outputs(outputs: Iterable[str | os.PathLike[str] | None], *,
         if real in seen:
             raise OutputError(f"{out}: given as two outputs (also as {seen[real]})")
         seen[real] = out
-        for src in sources:
-            if _same_or_inside(out, src):
-                what = "is" if os.path.realpath(src) == real or not out.is_dir() else "holds"
-                raise OutputError(f"{out}: {what} the input {src}; refusing to write over an "
-                                  "input (even with --force)")
+        _refuse_inputs(out, sources)
+        _refuse_special(out)
         if output_exists(out):
             if out.is_dir() and not out.is_symlink() and not is_log_directory(out):
                 raise OutputExistsError(f"{out}: is a directory; --force replaces files and "
@@ -245,7 +284,7 @@ def prepare_output_dir(path: str | os.PathLike[str], *, force: bool = False) -> 
             raise OutputError(f"{out}: directory is not writable")
         return out
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        _mkdirs(out)
     except OSError as exc:
         raise OutputError(f"{out}: cannot create the directory ({exc.strerror or exc})") \
             from None
@@ -267,7 +306,7 @@ def scratch_path(target: str | os.PathLike[str], *, directory: bool = False) -> 
     t = Path(target)
     parent = t.parent
     try:
-        parent.mkdir(parents=True, exist_ok=True)
+        _mkdirs(parent)
     except OSError as exc:
         raise OutputError(f"{t}: cannot create the directory {parent} "
                           f"({exc.strerror or exc})") from None
@@ -340,11 +379,22 @@ def _publish_exclusive(tmp: Path, target: Path) -> None:
     os.replace(src, dst)
 
 
-def _publish_force(tmp: Path, target: Path) -> None:
+def _publish_force(tmp: Path, target: Path) -> Path | None:
+    """Replace ``target`` by ``tmp``; inside a :func:`transaction` return the path the old
+    target was kept at (restored if the command fails), else ``None``."""
+    keep = _TXN is not None and not _RESUMABLE
     if not output_exists(target) or not (tmp.is_dir() or (target.is_dir()
                                                             and not target.is_symlink())):
+        aside = None
+        if keep and output_exists(target) and not target.is_dir():
+            aside = target.parent / f"{SCRATCH_PREFIX}{os.getpid()}-{secrets.token_hex(4)}-old"
+            try:
+                os.link(target, aside, follow_symlinks=False)
+                _LIVE.add(os.fspath(aside))
+            except OSError:
+                aside = None  # no hard links here: the old file cannot be restored
         os.replace(tmp, target)
-        return
+        return aside
     if target.is_dir() and not target.is_symlink() and not is_log_directory(target):
         raise OutputExistsError(f"{target}: is a directory; --force replaces files and "
                                 "rosbag2 bags, never a directory tree")
@@ -357,7 +407,10 @@ def _publish_force(tmp: Path, target: Path) -> None:
         os.rename(aside, target)
         _LIVE.discard(os.fspath(aside))
         raise
+    if keep:
+        return aside
     _remove_path(aside)
+    return None
 
 
 def publish(tmp: str | os.PathLike[str], target: str | os.PathLike[str], *,
@@ -377,9 +430,12 @@ def publish(tmp: str | os.PathLike[str], target: str | os.PathLike[str], *,
         The rename failed for another reason (permissions, read-only file system, ...).
     """
     t, src = Path(target), Path(tmp)
+    _refuse_inputs(t, registered_inputs())
+    _refuse_special(t)
+    aside = None
     try:
         if force:
-            _publish_force(src, t)
+            aside = _publish_force(src, t)
         else:
             _publish_exclusive(src, t)
     except IlcError:
@@ -394,8 +450,154 @@ def publish(tmp: str | os.PathLike[str], target: str | os.PathLike[str], *,
         raise OutputError(f"{t}: cannot move the written output into place "
                           f"({exc.strerror or exc})") from None
     _LIVE.discard(os.fspath(src))
+    _record(t, aside)
     _fsync_dir(t.parent)
     return t
+
+
+# ------------------------------------------------------------------------------------------
+# a command's outputs as one transaction
+# ------------------------------------------------------------------------------------------
+#: What the running command published: (target, (st_dev, st_ino) written, old target kept).
+_TXN: list[tuple[Path, tuple[int, int], Path | None]] | None = None
+_CREATED_DIRS: list[Path] = []
+_RESUMABLE = False
+
+
+def _record(target: Path, aside: Path | None) -> None:
+    if _TXN is None or _RESUMABLE:
+        if aside is not None:
+            _remove_path(aside)
+        return
+    try:
+        st = os.lstat(target)
+    except OSError:
+        return
+    _TXN.append((target, (st.st_dev, st.st_ino), aside))
+
+
+def _mkdirs(directory: Path) -> None:
+    """``mkdir -p``, remembering (inside a :func:`transaction`) the directories it made."""
+    missing: list[Path] = []
+    d = directory
+    while not os.path.lexists(d) and d != d.parent and len(missing) < 64:
+        missing.append(d)
+        d = d.parent
+    directory.mkdir(parents=True, exist_ok=True)
+    if _TXN is not None and not _RESUMABLE:
+        _CREATED_DIRS.extend(reversed(missing))
+
+
+def _undo(records: list[tuple[Path, tuple[int, int], Path | None]]) -> None:
+    for target, ident, aside in reversed(records):
+        try:
+            st = os.lstat(target)
+            ours = (st.st_dev, st.st_ino) == ident
+        except OSError:
+            ours = False
+        if not ours:  # replaced by someone else since: theirs now, leave it
+            if aside is not None:
+                _remove_path(aside)
+            continue
+        if aside is None:
+            _remove_path(target)
+            continue
+        try:
+            if os.path.isdir(aside) and not os.path.islink(aside):
+                gone = target.parent / f"{SCRATCH_PREFIX}{os.getpid()}-{secrets.token_hex(4)}-new"
+                os.rename(target, gone)
+                os.rename(aside, target)
+                _remove_path(gone)
+            else:
+                os.replace(aside, target)
+            _LIVE.discard(os.fspath(aside))
+        except OSError:
+            _remove_path(aside)
+    for d in reversed(_CREATED_DIRS):
+        try:
+            os.rmdir(d)  # only if empty: never a tree someone else filled meanwhile
+        except OSError:
+            pass
+
+
+@contextmanager
+def transaction() -> Iterator[None]:
+    """Make the outputs published inside one unit: kept if the block ends normally, removed
+    (files replaced with ``force`` restored, directories made removed if empty) if it raises
+    anything, a ``KeyboardInterrupt`` or a ``SystemExit`` with a non-zero code included.
+
+    The command line runs every command inside one, so a command that fails half-way (a
+    report whose second figure fails, an update whose export cannot be written) leaves what
+    was there before it ran. Writes inside :func:`resumable` are kept regardless.
+    """
+    global _TXN
+    outer = _TXN
+    _TXN = []
+    records = _TXN
+    try:
+        with input_scope():
+            yield
+    except SystemExit as exc:
+        if exc.code not in (None, 0):
+            _undo(records)
+        else:
+            _commit(records)
+        raise
+    except BaseException:
+        _undo(records)
+        raise
+    else:
+        _commit(records)
+    finally:
+        _TXN = outer
+        _CREATED_DIRS.clear()
+
+
+def _commit(records: list[tuple[Path, tuple[int, int], Path | None]]) -> None:
+    for _target, _ident, aside in records:
+        if aside is not None:
+            _remove_path(aside)
+
+
+@contextmanager
+def resumable() -> Iterator[None]:
+    """Outputs published inside are kept when the command fails later (a batch's per-log
+    outputs: a re-run resumes from them)."""
+    global _RESUMABLE
+    before = _RESUMABLE
+    _RESUMABLE = True
+    try:
+        yield
+    finally:
+        _RESUMABLE = before
+
+
+@contextmanager
+def locked_directory(directory: str | os.PathLike[str]) -> Iterator[None]:
+    """Hold an exclusive lock (``flock(2)`` on the directory itself) for the block.
+
+    Raises
+    ------
+    OutputError
+        Another process holds it (another batch writing into the same directory).
+    """
+    import fcntl
+
+    d = Path(directory)
+    try:
+        fd = os.open(d, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError as exc:
+        raise OutputError(f"{d}: cannot open the output directory ({exc.strerror or exc})") \
+            from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise OutputError(f"{d}: another ilctool process is writing into this directory; "
+                              "wait for it or choose another one") from None
+        yield
+    finally:
+        os.close(fd)  # releases the lock
 
 
 def _fsync_dir(directory: Path) -> None:

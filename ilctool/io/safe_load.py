@@ -26,7 +26,6 @@ import json
 import os
 import re
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any, NoReturn
 
 from ilctool.errors import FileFormatError, IlcError
@@ -97,7 +96,9 @@ def read_bounded(path: str | os.PathLike[str], what: str, max_bytes: int,
     IlcError
         Missing, a directory, unreadable, or too large: ``<path>: <problem>``.
     """
-    p = Path(path)
+    from ilctool.io.inputs import check_input
+
+    p = check_input(path, what=what, error=error, directory_ok=False)
     try:
         with open(p, "rb") as fh:
             size = os.fstat(fh.fileno()).st_size

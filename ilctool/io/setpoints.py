@@ -205,7 +205,9 @@ def read_setpoints(file: str | os.PathLike[str]) -> SetpointTable:
         Unreadable file, wrong header, non-numeric or non-finite cells, fewer than 3 rows,
         times that do not start at 0 or are not uniform.
     """
-    p = Path(file)
+    from ilctool.io.inputs import check_input
+
+    p = check_input(file, what="setpoint table", directory_ok=False)
     try:
         size = p.stat().st_size
         if size > MAX_TABLE_ROWS * 400:

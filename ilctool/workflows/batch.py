@@ -312,16 +312,48 @@ def run_batch(
         unwritable output directory. Bad logs are rows, never exceptions.
     """
     t0 = time.perf_counter()
+    from ilctool.errors import LogFormatError
+    from ilctool.io.inputs import check_input
+    from ilctool.io.outputs import check_outputs, locked_directory, remove_scratch, scratch_path
+
     paths = [_abs(p) for p in logs]
+    for p in paths:
+        check_input(p, what="log", error=LogFormatError)
     names = output_names(paths)
     out = _abs(out_dir)
     settings = _absolute(settings)
+    sources = [str(p) for p in paths] + [v for v in (settings.model, settings.previous)
+                                         if v is not None]
+    for src in sources[len(paths):]:
+        check_input(src, what="batch input")
+    check_outputs([out / f"{SUMMARY_NAME}.csv", out / f"{SUMMARY_NAME}.parquet"],
+                  inputs=sources, force=True)
     _check(settings)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise OutputError(f"{out}: cannot create the output directory "
                           f"({err.strerror or err})") from None
+    with locked_directory(out):
+        _check_summary(out, settings.force)
+        claims = scratch_path(out / "claims", directory=True)
+        try:
+            from dataclasses import replace
+
+            settings = replace(settings, inputs=_near(sources, out), claims=str(claims))
+            rows = _run(paths, names, out, settings, progress, workers=workers,
+                        scheduler=scheduler, client=client)
+        finally:
+            remove_scratch(claims)
+        parquet, csv = write_summary(rows, out)
+    counts = {k: sum(r.status == k for r in rows) for k in ("ok", "skipped", "error")}
+    return BatchResult(rows=rows, summary_parquet=parquet, summary_csv=csv,
+                       seconds=time.perf_counter() - t0, counts=counts)
+
+
+def _run(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
+         progress: Callable[[int, int, list[BatchRow]], None] | None, *, workers: int | None,
+         scheduler: str | None, client: Any) -> tuple[BatchRow, ...]:
     results: list[list[BatchRow] | None] = [None] * len(paths)
 
     def done(i: int, rows: list[BatchRow]) -> None:
@@ -335,11 +367,53 @@ def run_batch(
     else:
         _on_dask(paths, names, out, settings, done, workers=workers, scheduler=scheduler,
                  client=client)
-    rows = tuple(r for group in results for r in (group or ()))
-    parquet, csv = write_summary(rows, out)
-    counts = {k: sum(r.status == k for r in rows) for k in ("ok", "skipped", "error")}
-    return BatchResult(rows=rows, summary_parquet=parquet, summary_csv=csv,
-                       seconds=time.perf_counter() - t0, counts=counts)
+    return tuple(r for group in results for r in (group or ()))
+
+
+def _near(sources: Sequence[str], out: Path) -> tuple[str, ...]:
+    """The inputs a task could write over: inside ``out``, or holding it."""
+    ro = os.path.realpath(out).rstrip(os.sep) + os.sep
+    near = []
+    for src in sources:
+        rs = os.path.realpath(src).rstrip(os.sep) + os.sep
+        if rs.startswith(ro) or ro.startswith(rs):
+            near.append(src)
+    return tuple(near)
+
+
+def _check_summary(out: Path, force: bool) -> None:
+    """Refuse (unless ``force``) a ``summary.csv``/``summary.parquet`` in ``out`` that a batch
+    did not write: a symlink, or a table without the batch's columns (the user's own)."""
+    if force:
+        return
+    from ilctool.errors import OutputExistsError
+
+    for suffix in (".csv", ".parquet"):
+        target = out / f"{SUMMARY_NAME}{suffix}"
+        if not os.path.lexists(target):
+            continue
+        if not _our_summary(target):
+            raise OutputExistsError(f"{target}: exists and is not a summary a batch wrote "
+                                    "(use --force to overwrite)")
+
+
+def _our_summary(path: Path) -> bool:
+    """Whether ``path`` is a regular file holding a batch summary (by its columns)."""
+    if path.is_symlink() or not path.is_file():
+        return False
+    header = ",".join(SUMMARY_COLUMNS)
+    try:
+        with open(path, "rb") as fh:
+            if path.suffix == ".csv":
+                return fh.readline(len(header) + 2).rstrip(b"\r\n") == header.encode()
+            fh.seek(0, os.SEEK_END)
+            size = fh.tell()
+            fh.seek(max(0, size - (1 << 20)))
+            tail = fh.read()
+    except OSError:
+        return False
+    # a parquet footer names its columns in its schema
+    return tail.endswith(b"PAR1") and all(c.encode() in tail for c in SUMMARY_COLUMNS)
 
 
 def chunk_sizes(n_logs: int, n_workers: int) -> list[int]:

@@ -7,8 +7,10 @@ returns :class:`BatchRow` values, all small and picklable.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
+import os
 import re
 import time
 from collections.abc import Mapping, Sequence
@@ -60,6 +62,13 @@ class BatchSettings:
     check_iteration : bool
         ``update``: refuse a log whose iteration is not the one its previous corrections were
         flown in (as ``ilctool update``; False: ``--force-iteration``).
+    inputs : tuple of str
+        Every input of the batch (logs, model, previous corrections); no task writes over one
+        or inside one (set by :func:`~ilctool.workflows.batch.run_batch`).
+    claims : str, optional
+        Directory where each task claims its output names for this run (exclusive create): a
+        name claimed by another log or vehicle of the same batch is an error row, never an
+        overwrite (set by :func:`~ilctool.workflows.batch.run_batch`).
     """
 
     kind: str = "fit"
@@ -84,6 +93,8 @@ class BatchSettings:
     method: str = "pinv"
     force: bool = False
     check_iteration: bool = True
+    inputs: tuple[str, ...] = ()
+    claims: str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in BATCH_KINDS:
@@ -404,12 +415,41 @@ def _jobs(path: Path, sha: _Hash, name: str, s: BatchSettings) -> list[_Job]:
     if s.vehicles == "auto":
         if len(found) < 2:
             return [_Job(path, sha, next(iter(found), ""), None, name)]
-        return [_Job(path, sha, v, m, f"{name}.{safe_name(v)}") for v, m in found.items()]
+        names = vehicle_names(name, list(found))
+        return [_Job(path, sha, v, m, names[v]) for v, m in found.items()]
     listing = ", ".join(found) or "none"
-    return [_Job(path, sha, v, found.get(v), f"{name}.{safe_name(v)}",
+    names = vehicle_names(name, list(s.vehicles))
+    return [_Job(path, sha, v, found.get(v), names[v],
                  None if v in found else f"{path.name}: no vehicle {v!r} (vehicles found: "
                                          f"{listing}; {len(present)} topics)")
             for v in s.vehicles]
+
+
+def vehicle_names(name: str, vehicles: Sequence[str]) -> dict[str, str]:
+    """Output names ``NAME.V`` of a log's vehicles, distinct: vehicles whose names become the
+    same once sanitised (tf frames ``a/b`` and ``a_b``) get a hash of the vehicle's name
+    appended (``NAME.a_b-1a2b3c4d``)."""
+    plain = {v: f"{name}.{safe_name(v)}" for v in vehicles}
+    count: dict[str, int] = {}
+    for n in plain.values():
+        count[n] = count.get(n, 0) + 1
+    return {v: n if count[n] == 1 else f"{n}-{hashlib.sha256(v.encode()).hexdigest()[:8]}"
+            for v, n in plain.items()}
+
+
+def _claim(out_name: str, s: BatchSettings) -> None:
+    """Claim ``out_name`` for this run of the batch (see ``BatchSettings.claims``)."""
+    if s.claims is None:
+        return
+    try:
+        os.close(os.open(os.path.join(s.claims, out_name), os.O_WRONLY | os.O_CREAT
+                         | os.O_EXCL, 0o644))
+    except FileExistsError:
+        raise OutputError(f"{out_name}: another log or vehicle of this batch has the same "
+                          "output name; rename one of the logs (or give the vehicles "
+                          "apart with --vehicles)") from None
+    except OSError:
+        pass  # the claims directory is gone (the batch ended): nothing to race with
 
 
 def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
@@ -419,6 +459,15 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
     Never raises for a bad log: every :class:`~ilctool.errors.IlcError` (and any other
     exception, reported as ``unexpected ...``) becomes a row with status ``error``.
     """
+    from ilctool.io.inputs import input_scope
+    from ilctool.io.outputs import resumable
+
+    with input_scope(settings.inputs), resumable():
+        return _process_log(log_path, name, out_dir, settings)
+
+
+def _process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
+                 ) -> list[BatchRow]:
     t0 = time.perf_counter()
     path = Path(log_path)
     out = Path(out_dir)
@@ -440,6 +489,7 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
         try:
             if job.problem is not None:
                 raise TopicError(job.problem)
+            _claim(job.name, settings)
             if settings.kind == "fit":
                 values = _do_fit(job, out, settings)
             elif settings.kind == "update":

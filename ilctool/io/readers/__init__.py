@@ -32,11 +32,12 @@ def open_log(path: Path | str, fmt: str | None = None) -> LogReader:
     LogFormatError
         Unknown, empty, truncated or corrupt log (the message names the file and the problem).
     """
-    p = Path(path)
+    from ilctool.errors import LogFormatError
+    from ilctool.io.inputs import check_input
+
+    p = check_input(path, what="log", error=LogFormatError)
     name = detect_format(p) if fmt is None else fmt
     cls = reader_class(name)
     if fmt is not None and not p.exists():
-        from ilctool.errors import LogFormatError
-
         raise LogFormatError(f"{p.name}: no such file or directory")
     return cls(p)
