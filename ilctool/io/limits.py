@@ -17,6 +17,17 @@ K, M, G, T, optionally followed by ``B`` or ``iB``) at every check, default 2 Gi
 - ``text_bytes`` (M / 128, 16 MiB): metadata.yaml, the ULog definitions section;
 - ``parsed_bytes`` (M / 4, 512 MiB): the part of a log a reader must parse whole in memory
   (the ULog data section pyulog loads: it holds about 1.75 x the bytes it loads);
+- ``table_text_bytes`` (M / 8, 256 MiB): the decompressed text of a CSV table, counted while
+  it streams;
+- ``line_bytes`` (M / 2048, 1 MiB): one line of a CSV table (its header included);
+- ``table_columns`` (M / 256 KiB, 8192): columns of a table;
+- ``table_cells`` (M / 64, 32 Mi): rows x columns of a table read whole (CSV, Parquet: the
+  row counts its footer declares, before any page is read);
+- ``file_count`` (M / 1 MiB, 2048): storage files a rosbag2 ``metadata.yaml`` may list;
+- ``series_order`` (M / 2 MiB, 1024): harmonics of a fit or corrections file read or
+  written (orders of a nominal path included);
+- ``export_rows`` (M / 512, 4 Mi): rows a setpoint export may hold (period x rate), checked
+  before the table is allocated;
 - ``expansion_bytes`` (4 M, 8 GiB): a ``compression_mode: file`` storage file once expanded
   (also at most :data:`EXPANSION_RATIO` x its compressed size, and at least ``unit_bytes``);
 - readers also bound an MCAP summary section by M / 8 (a summary-less MCAP is scanned record
@@ -115,6 +126,41 @@ class Limits:
         """Largest log data a reader parses whole in memory (the ULog data section), bytes
         (M / 4)."""
         return self.max_memory // 4
+
+    @property
+    def table_text_bytes(self) -> int:
+        """Largest decompressed CSV text, bytes (M / 8)."""
+        return self.max_memory // 8
+
+    @property
+    def line_bytes(self) -> int:
+        """Longest line of a CSV table, bytes (M / 2048)."""
+        return self.max_memory // 2048
+
+    @property
+    def table_columns(self) -> int:
+        """Most columns of a table (M / 256 KiB)."""
+        return self.max_memory // (256 << 10)
+
+    @property
+    def table_cells(self) -> int:
+        """Most rows x columns of a table read whole (M / 64)."""
+        return self.max_memory // 64
+
+    @property
+    def file_count(self) -> int:
+        """Most storage files of one rosbag2 bag (M / 1 MiB)."""
+        return self.max_memory // (1 << 20)
+
+    @property
+    def series_order(self) -> int:
+        """Highest harmonic order of a Fourier series read or written (M / 2 MiB)."""
+        return self.max_memory // (2 << 20)
+
+    @property
+    def export_rows(self) -> int:
+        """Most rows of a setpoint export (M / 512)."""
+        return self.max_memory // 512
 
     @property
     def expansion_bytes(self) -> int:

@@ -21,9 +21,9 @@ directory): a FIFO, socket or device at the target is refused, ``force`` or not.
 
 The command line runs each command inside a :func:`transaction`: what it published is removed
 (and what ``force`` replaced is restored) when the command fails. :func:`locked_directory`
-keeps a second batch out of an output directory in use. Scratch paths are removed when the write ends,
-at interpreter exit, and, if a killed process left one behind, by the next write into the same
-directory once its pid no longer runs and it is older than :data:`STALE_SCRATCH_S`.
+keeps a second batch out of an output directory in use. Scratch paths are removed when the
+write ends, at interpreter exit, and, if a killed process left one behind, by the next write into
+the same directory once its pid no longer runs and it is older than :data:`STALE_SCRATCH_S`.
 """
 
 from __future__ import annotations

@@ -39,8 +39,11 @@ each role becomes a topic named after the role holding its columns, over the row
 them is filled.
 
 Times outside the int64 range of nanoseconds (``|t| >= 2**63`` ns) are errors, never wrapped.
-CSV files may be compressed (``.csv.gz``, ``.csv.zst``: recognised by their magic bytes),
-decompressed as a stream of at most :data:`MAX_DECOMPRESSED_BYTES`.
+CSV files may be compressed (``.csv.gz``, ``.csv.zst``, ``.csv.bz2``, ``.csv.lz4``: recognised
+by their magic bytes), decompressed as a stream of at most ``table_text_bytes``
+(:mod:`ilctool.io.limits`); a cut (truncated) member or frame is an error. The text is streamed
+once, bounded (line length, columns, rows x columns), before it is parsed; a header of any
+length and a UTF-8 byte-order mark are read, duplicate column names refused.
 
 Both readers load the table once when opened (pandas, pyarrow; imported lazily). Anything that
 fails to parse is a :class:`~ilctool.errors.LogFormatError` naming the file.
@@ -51,6 +54,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import os
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -60,6 +64,7 @@ from typing import Any
 import numpy as np
 
 from ilctool.errors import IlcError, LogFormatError
+from ilctool.io import limits
 from ilctool.io.readers.base import (
     LogReader,
     Stamp,
@@ -71,7 +76,7 @@ from ilctool.io.signals import FIELDS, Recording, Signal, TopicInfo
 from ilctool.io.topics import TableSpec
 
 __all__ = ["CsvReader", "ParquetReader", "TabularReader", "write_table", "open_table",
-           "column_listing", "METADATA_KEY", "MAX_DECOMPRESSED_BYTES"]
+           "column_listing", "METADATA_KEY"]
 
 #: Parquet schema-metadata key holding the log's metadata records (JSON object of objects).
 METADATA_KEY = b"ilctool.metadata"
@@ -389,40 +394,121 @@ class CsvReader(TabularReader):
     def _load(self) -> Any:
         import pandas as pd
 
-        with _open_text(self.path) as fh:
-            head = fh.read(4096)
-        if b"\x00" in head:
-            raise self._fail("not a CSV file (binary content)")
-        first = head.decode("utf-8", errors="replace").lstrip("\r\n").splitlines()
-        usecols = None
-        if first:
-            names = [c.strip() for c in next(csv.reader([first[0]]), [])]
-            dups = sorted({c for c in names if names.count(c) > 1})
-            if dups:  # pandas would silently rename them x.1, x.2
-                raise self._fail(f"duplicate column names {', '.join(dups)}")
-            usecols = self._wanted(names)
+        names = self._scan()
+        dups = sorted({c for c in names if names.count(c) > 1})
+        if dups:  # pandas would silently rename them x.1, x.2
+            raise self._fail(f"duplicate column names {', '.join(dups[:10])}")
+        usecols = self._wanted(names) if names else None
         try:
             with warnings.catch_warnings(), _open_text(self.path) as fh:
                 # a row with more cells than the header: pandas only warns and drops data
                 warnings.simplefilter("error", pd.errors.ParserWarning)
                 return pd.read_csv(
                     fh, dtype={"topic": str, "msgtype": str, "text": str}, usecols=usecols,
-                    encoding="utf-8", low_memory=False, skipinitialspace=True, index_col=False,
+                    encoding="utf-8-sig", low_memory=False, skipinitialspace=True,
+                    index_col=False,
                 )
         except pd.errors.EmptyDataError:
             raise self._fail("empty file (no header row)") from None
 
+    def _scan(self) -> list[str]:
+        """Stream the whole (decompressed) text once, bounded, before pandas sees it: its
+        size (``table_text_bytes``), each line's length (``line_bytes``), the columns of the
+        header (``table_columns``) and rows x columns (``table_cells``). Returns the header's
+        column names (a UTF-8 byte-order mark dropped; ``[]`` for an empty file)."""
+        lim = limits.current()
+        step = max(1, min(1 << 20, lim.line_bytes))
+        name = self.path.name
+        header = b""
+        n_cols = rows = line = 0
+        with _open_text(self.path) as fh:
+            while True:
+                piece = fh.read(step)
+                if not piece:
+                    break
+                if not n_cols:  # still in the header (blank lines before it skipped)
+                    if b"\x00" in piece:
+                        raise self._fail("not a CSV file (binary content)")
+                    header = (header + piece).lstrip(b"\r\n")
+                    if header.startswith(b"\xef\xbb\xbf") and len(header) > 3:
+                        header = header[3:].lstrip(b"\r\n")
+                    cut = header.find(b"\n")
+                    if cut < 0:
+                        limits.check(f"{name}: the header line", len(header), lim.line_bytes,
+                                     "line_bytes")
+                        continue
+                    piece, header = header[cut + 1:], header[:cut]
+                    limits.check(f"{name}: the header line", len(header), lim.line_bytes,
+                                 "line_bytes")
+                    n_cols = header.count(b",") + 1
+                    limits.check(f"{name}: columns", n_cols, lim.table_columns,
+                                 "table_columns", nbytes=False)
+                breaks = piece.count(b"\n")
+                if breaks:  # the lines inside a piece are shorter than a step
+                    limits.check(f"{name}: a line", line + piece.find(b"\n"), lim.line_bytes,
+                                 "line_bytes")
+                    line = len(piece) - piece.rfind(b"\n") - 1
+                else:
+                    line += len(piece)
+                    limits.check(f"{name}: a line", line, lim.line_bytes, "line_bytes")
+                rows += breaks
+                limits.check(f"{name}: rows x columns", (rows + 1) * n_cols,
+                             lim.table_cells, "table_cells", nbytes=False)
+        if not n_cols and header.strip():
+            n_cols = header.count(b",") + 1
+            limits.check(f"{name}: columns", n_cols, lim.table_columns, "table_columns",
+                         nbytes=False)
+        if not header.strip():
+            return []
+        text = header.decode("utf-8", errors="replace").rstrip("\r")
+        return [c.strip() for c in next(csv.reader([text]), [])]
+
 
 class ParquetReader(TabularReader):
-    """A Parquet log (layouts in the module docstring)."""
+    """A Parquet log (layouts in the module docstring).
+
+    What the footer declares is checked before a page is read: its own size
+    (``text_bytes``), the columns (``table_columns``), duplicate names, rows x columns read
+    (``table_cells``) and the row groups' uncompressed bytes (``parsed_bytes``).
+    """
 
     format = "parquet"
     _what = "Parquet log"
 
+    def _footer(self) -> Any:
+        import pyarrow.parquet as pq
+
+        lim = limits.current()
+        with self.path.open("rb") as fh:
+            size = fh.seek(0, os.SEEK_END)
+            if size < 12:
+                raise self._fail("unreadable Parquet log (truncated: no footer)")
+            fh.seek(size - 8)
+            tail = fh.read(8)
+        if tail[4:] != b"PAR1":
+            raise self._fail("unreadable Parquet log (no PAR1 footer: truncated?)")
+        footer = int.from_bytes(tail[:4], "little")
+        limits.check(f"{self.path.name}: Parquet footer", footer, lim.text_bytes, "text_bytes")
+        meta = pq.read_metadata(self.path)
+        limits.check(f"{self.path.name}: columns", meta.num_columns, lim.table_columns,
+                     "table_columns", nbytes=False)
+        return meta
+
     def _load(self) -> Any:
         import pyarrow.parquet as pq
 
-        columns = self._wanted(pq.read_schema(self.path).names)
+        meta = self._footer()
+        names = list(meta.schema.names)
+        dups = sorted({c for c in names if names.count(c) > 1})
+        if dups:
+            raise self._fail(f"duplicate column names {', '.join(dups[:10])}")
+        columns = self._wanted(names)
+        lim = limits.current()
+        limits.check(f"{self.path.name}: rows x columns", meta.num_rows * len(columns or names),
+                     lim.table_cells, "table_cells", nbytes=False)
+        declared = sum(meta.row_group(i).total_byte_size for i in range(meta.num_row_groups))
+        limits.check(f"{self.path.name}: uncompressed row groups", declared,
+                     lim.parsed_bytes, "parsed_bytes")
         table = pq.read_table(self.path, columns=columns)
         raw = (table.schema.metadata or {}).get(METADATA_KEY)
         if raw is not None:
@@ -436,56 +522,27 @@ class ParquetReader(TabularReader):
         return table.to_pandas()
 
 
-#: Leading bytes of the compressed CSV files read (gzip, zstd) -> codec.
-_COMPRESSED: dict[bytes, str] = {b"\x1f\x8b": "gzip", b"\x28\xb5\x2f\xfd": "zstd"}
-#: Most bytes a compressed CSV may expand to (a guard against decompression bombs), bytes.
-MAX_DECOMPRESSED_BYTES = 8 * 2**30
-
-
-class _Capped(io.RawIOBase):
-    """A read-only stream over ``inner`` that fails once more than ``limit`` bytes were read."""
-
-    def __init__(self, inner: Any, limit: int, name: str) -> None:
-        self._inner, self._left, self._name = inner, limit, name
-
-    def readable(self) -> bool:
-        return True
-
-    def readinto(self, buf: Any) -> int:
-        data = self._inner.read(len(buf))
-        self._left -= len(data)
-        if self._left < 0:
-            raise LogFormatError(f"{self._name}: decompresses to more than "
-                                 f"{MAX_DECOMPRESSED_BYTES / 2**30:g} GiB")
-        buf[: len(data)] = data
-        return len(data)
-
-    def close(self) -> None:
-        self._inner.close()
-        super().close()
-
-
 @contextmanager
 def _open_text(path: Path) -> Iterator[Any]:
-    """A binary stream of a CSV file, decompressed (gzip, zstd: by magic bytes), bounded."""
+    """A binary stream of a CSV file, decompressed (gzip, zstd, bz2, lz4: by magic bytes),
+    at most ``table_text_bytes`` long (:class:`~ilctool.io.compression.DecompressedStream`)."""
+    from ilctool.io.compression import DecompressedStream, DecompressError, sniff_codec
+
+    cap = limits.current().table_text_bytes
     with path.open("rb") as raw:
-        magic = raw.read(4)
+        codec = sniff_codec(raw.read(4))
         raw.seek(0)
-        codec = next((c for m, c in _COMPRESSED.items() if magic.startswith(m)), None)
         if codec is None:
+            size = os.fstat(raw.fileno()).st_size
+            limits.check(f"{path.name}: CSV text", size, cap, "table_text_bytes")
             yield raw
             return
-        if codec == "gzip":
-            import gzip
-
-            inner: Any = gzip.GzipFile(fileobj=raw, mode="rb")
-        else:
-            import zstandard
-
-            inner = zstandard.ZstdDecompressor().stream_reader(raw)
-        with io.BufferedReader(_Capped(inner, MAX_DECOMPRESSED_BYTES, path.name),
-                               buffer_size=1 << 20) as fh:
-            yield fh
+        try:
+            with io.BufferedReader(DecompressedStream(raw, codec, f"{path.name}: CSV text", cap),
+                                   buffer_size=1 << 20) as fh:
+                yield fh
+        except DecompressError as err:
+            raise LogFormatError(f"{path.name}: {err}") from None
 
 
 def open_table(path: Path | str, table: TableSpec, fmt: str | None = None) -> TabularReader:
