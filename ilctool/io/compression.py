@@ -95,15 +95,18 @@ def zstd_bounded(data: bytes | memoryview, what: str) -> bytes:
     return out
 
 
-def zstd_to_file(src: IO[bytes], dst: IO[bytes], compressed: int, what: str) -> int:
+def zstd_to_file(src: IO[bytes], dst: IO[bytes], compressed: int, what: str,
+                 cap: int | None = None) -> int:
     """Stream-decompress zstd ``src`` into ``dst``; the output is bounded before it is written.
 
-    The bound is :meth:`~ilctool.io.limits.Limits.expansion_for` ``compressed`` bytes; the
-    first frame's declared size is checked before anything is written. Returns bytes written.
+    The bound is ``cap`` (default :meth:`~ilctool.io.limits.Limits.expansion_for`
+    ``compressed`` bytes); the first frame's declared size is checked before anything is
+    written. Returns bytes written.
     """
     import zstandard
 
-    cap = limits.current().expansion_for(compressed)
+    if cap is None:
+        cap = limits.current().expansion_for(compressed)
     head = src.read(18)
     declared = _zstd_frame_size(head) if len(head) >= 4 else -1
     if declared > cap:

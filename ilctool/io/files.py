@@ -140,6 +140,7 @@ def _check_size(doc: dict[str, Any], kind: str, where: Path) -> None:
             if isinstance(value, list) and len(value) > MAX_CHANNELS:
                 raise FileFormatError(f"{where}: {len(value)} {key}, more than the "
                                       f"{MAX_CHANNELS} ilctool accepts")
+        _check_order(doc, where)
         return
     sizes = {"inputs": MAX_CHANNELS, "outputs": MAX_CHANNELS, "states": MAX_MODEL_STATES,
              "A_cl": MAX_MODEL_STATES, "A": MAX_MODEL_STATES, "B": MAX_MODEL_STATES,
@@ -150,6 +151,22 @@ def _check_size(doc: dict[str, Any], kind: str, where: Path) -> None:
             what = "states" if key in ("states", "A_cl", "A", "B") else key
             raise FileFormatError(f"{where}: model has {len(value)} {what} ({key}), more than "
                                   f"the {cap} ilctool accepts")
+
+
+def _check_order(doc: dict[str, Any], where: Path) -> None:
+    """Refuse a harmonic order (declared or by the length of the coefficient lists) above
+    ``series_order`` of :mod:`ilctool.io.limits`, before anything is built from it."""
+    from ilctool.io import limits
+
+    cap = limits.current().series_order
+    order = doc.get("order")
+    if isinstance(order, int) and not isinstance(order, bool) and order > cap:
+        raise limits.exceeded(f"{where}: order", order, cap, "series_order", nbytes=False)
+    for key in ("a", "b", "a_se", "b_se", "r", "s"):
+        value = doc.get(key)
+        if isinstance(value, list) and len(value) > cap:
+            raise limits.exceeded(f"{where}: {key} (one row per harmonic)", len(value), cap,
+                                  "series_order", nbytes=False)
 
 
 def load_document(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:

@@ -17,6 +17,9 @@ K, M, G, T, optionally followed by ``B`` or ``iB``) at every check, default 2 Gi
 - ``text_bytes`` (M / 128, 16 MiB): metadata.yaml, the ULog definitions section;
 - ``parsed_bytes`` (M / 4, 512 MiB): the part of a log a reader must parse whole in memory
   (the ULog data section pyulog loads: it holds about 1.75 x the bytes it loads);
+- ``scan_records`` (M / 512, 4 Mi; at least 128 Ki): records of a summary-less MCAP walked
+  one by one (a Python loop; an indexed file's messages are read vectorised, under
+  ``index_entries``);
 - ``table_text_bytes`` (M / 8, 256 MiB): the decompressed text of a CSV table, counted while
   it streams;
 - ``line_bytes`` (M / 2048, 1 MiB): one line of a CSV table (its header included);
@@ -24,8 +27,7 @@ K, M, G, T, optionally followed by ``B`` or ``iB``) at every check, default 2 Gi
 - ``table_cells`` (M / 64, 32 Mi): rows x columns of a table read whole (CSV, Parquet: the
   row counts its footer declares, before any page is read);
 - ``file_count`` (M / 1 MiB, 2048): storage files a rosbag2 ``metadata.yaml`` may list;
-- ``series_order`` (M / 2 MiB, 1024): harmonics of a fit or corrections file read or
-  written (orders of a nominal path included);
+- ``series_order`` (M / 8 MiB, 256): harmonics of a fit or corrections file read;
 - ``export_rows`` (M / 512, 4 Mi): rows a setpoint export may hold (period x rate), checked
   before the table is allocated;
 - ``expansion_bytes`` (4 M, 8 GiB): a ``compression_mode: file`` storage file once expanded
@@ -62,7 +64,7 @@ ENV = "ILCTOOL_MAX_MEMORY"
 #: Default memory budget, bytes (2 GiB).
 DEFAULT_MAX_MEMORY = 2 << 30
 #: Largest accepted ratio of expanded to compressed size of a whole storage file.
-EXPANSION_RATIO = 1024
+EXPANSION_RATIO = 100
 
 _SUFFIX = {"": 1, "K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}
 _SIZE_RE = re.compile(r"^\s*([0-9]+(?:\.[0-9]+)?)\s*([KMGT]?)(?:I?B)?\s*$", re.IGNORECASE)
@@ -128,6 +130,12 @@ class Limits:
         return self.max_memory // 4
 
     @property
+    def scan_records(self) -> int:
+        """Records of a summary-less MCAP walked one at a time (M / 512, at least 128 Ki:
+        16 bytes of index each, about 1.5 us of Python each)."""
+        return max(self.max_memory // 512, 1 << 17)
+
+    @property
     def table_text_bytes(self) -> int:
         """Largest decompressed CSV text, bytes (M / 8)."""
         return self.max_memory // 8
@@ -154,8 +162,8 @@ class Limits:
 
     @property
     def series_order(self) -> int:
-        """Highest harmonic order of a Fourier series read or written (M / 2 MiB)."""
-        return self.max_memory // (2 << 20)
+        """Highest harmonic order of a fit or corrections file read (M / 8 MiB)."""
+        return self.max_memory // (8 << 20)
 
     @property
     def export_rows(self) -> int:

@@ -134,6 +134,10 @@ def _rows(period_s: float, rate_hz: float) -> int:
     if n > MAX_TABLE_ROWS:
         raise CorrectionsError(f"a period of {period_s:g} s at {rate_hz:g} Hz gives {n} rows, "
                                f"more than {MAX_TABLE_ROWS}")
+    from ilctool.io import limits
+
+    limits.check(f"a period of {period_s:g} s at {rate_hz:g} Hz: rows", n,
+                 limits.current().export_rows, "export_rows", nbytes=False)
     return n
 
 

@@ -17,9 +17,12 @@ do not decode) ends as a :class:`~ilctool.errors.LogFormatError` naming the file
 
 from __future__ import annotations
 
+import array
 import os
+import struct
 from collections.abc import Generator, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -59,6 +62,8 @@ __all__ = ["McapReader", "MAGIC"]
 
 MAGIC = b"\x89MCAP0\r\n"
 _FOOTER_BYTES = 1 + 8 + 20
+#: Channel id and log time at the start of a message record's body (sequence skipped).
+_CID_TIME = struct.Struct("<H4xQ")
 _MSG_HEAD = 31  # opcode, length, channel id, sequence, log time, publish time
 
 class McapReader(BatchedReader):
@@ -243,6 +248,9 @@ class McapReader(BatchedReader):
         def visit(data: bytes, base: int, start: int, stop: int, in_chunk: Chunk | None) -> None:
             nonlocal loose_start, loose_end
             p = start
+            index: dict[int, Any] = {}
+            if in_chunk is not None and in_chunk.memory_index is not None:
+                index = in_chunk.memory_index
             while p < stop:
                 if p + 9 > stop:
                     raise Bad("record truncated")
@@ -254,8 +262,19 @@ class McapReader(BatchedReader):
                     raise Bad(f"invalid record opcode 0x00 at byte {base + p}")
                 budget[0] -= 1
                 if budget[0] < 0:
-                    raise limits.exceeded("records of a summary-less MCAP", lim.index_entries + 1,
-                                          lim.index_entries, "index_entries", nbytes=False)
+                    raise limits.exceeded("records of a summary-less MCAP", lim.scan_records + 1,
+                                          lim.scan_records, "scan_records", nbytes=False)
+                if op == MESSAGE and in_chunk is not None and length >= 22:
+                    # the hot path of a dense chunk: channel and log time, nothing built
+                    cid, t = msg_head(data, p + 9)
+                    entry: Any = index.get(cid)
+                    if entry is None:
+                        # 8 bytes per entry (a list of ints holds ~70): made numpy after the chunk
+                        entry = index[cid] = (array.array("q"), array.array("q"))
+                    entry[0].append(t)
+                    entry[1].append(p)
+                    p += 9 + length
+                    continue
                 rec = Buf(data, p + 9, p + 9 + length)
                 if op == SCHEMA:
                     sid, schema = read_schema(rec)
@@ -297,8 +316,10 @@ class McapReader(BatchedReader):
                     return
                 p += 9 + length
 
+        msg_head = _CID_TIME.unpack_from
         lim = limits.current()
-        budget = [lim.index_entries]
+        # every record of a summary-less file is walked by this Python loop: scan_records
+        budget = [lim.scan_records]
         window, window_at = b"", pos
 
         def view(at: int, n: int) -> bytes:
@@ -331,8 +352,8 @@ class McapReader(BatchedReader):
                     raise Bad("record truncated")
                 budget[0] -= 1
                 if budget[0] < 0:
-                    raise limits.exceeded("records of a summary-less MCAP", lim.index_entries + 1,
-                                          lim.index_entries, "index_entries", nbytes=False)
+                    raise limits.exceeded("records of a summary-less MCAP", lim.scan_records + 1,
+                                          lim.scan_records, "scan_records", nbytes=False)
                 if loose_start is None:
                     loose_start = pos
                 loose.setdefault(int.from_bytes(head[9:11], "little"), []).append(
@@ -350,8 +371,8 @@ class McapReader(BatchedReader):
                     budget[0] -= 1
                     if budget[0] < 0:
                         raise limits.exceeded("records of a summary-less MCAP",
-                                              lim.index_entries + 1, lim.index_entries,
-                                              "index_entries", nbytes=False)
+                                              lim.scan_records + 1, lim.scan_records,
+                                              "scan_records", nbytes=False)
             pos += 9 + length
         flush_loose()
         for cid, (sid, topic, enc) in chans.items():

@@ -8,8 +8,12 @@ compression and ``custom_data``. Reading a topic:
   the vectorised CDR decoder of :mod:`ilctool.io.ros` on each batch;
 - mcap storage: :class:`~ilctool.io.readers.mcap_reader.McapReader` on each file.
 
-``compression_mode: message`` (each blob zstd-compressed) is decompressed per message;
-``compression_mode: file`` storage files are decompressed into a temporary directory on open.
+``compression_mode: message`` (each blob zstd-compressed) is decompressed per message, a topic
+to at most ``inflight_bytes`` in all; ``compression_mode: file`` storage files are decompressed
+into a temporary directory on open, all of a bag's files together within ``expansion_bytes``
+and the free disk; the directory is removed on close (also when opening fails), and one left
+by a killed process is removed by the next expansion. ``metadata.yaml`` may list at most
+``file_count`` storage files, each once (:mod:`ilctool.io.limits`).
 ``custom_data`` values that are JSON objects (as :mod:`ilctool.io.writers` stores the metadata
 records) become metadata records; other keys are gathered under ``"rosbag2.custom_data"``.
 """
@@ -18,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import json
+import os
 import sqlite3
 import tempfile
 from collections.abc import Generator
@@ -28,6 +33,7 @@ import numpy as np
 
 from ilctool.errors import LogFormatError
 from ilctool.io import compression, limits
+from ilctool.io.inputs import check_input
 from ilctool.io.readers.base import (
     Batch,
     BatchedReader,
@@ -44,6 +50,34 @@ from ilctool.io.ros.payloads import Payloads
 from ilctool.io.signals import FIELDS, Signal, TopicInfo
 
 __all__ = ["Rosbag2Reader", "custom_data_records"]
+
+#: Name prefix of the temporary directories ``compression_mode: file`` bags expand into
+#: (followed by the pid of the reading process).
+_TMP_PREFIX = "ilctool-rosbag2-"
+
+
+def _remove_stale_expansions() -> None:
+    """Remove expansion directories of processes that no longer run (a killed reader)."""
+    import shutil
+
+    base = tempfile.gettempdir()
+    try:
+        entries = [e for e in os.scandir(base) if e.name.startswith(_TMP_PREFIX)]
+    except OSError:
+        return
+    for entry in entries[:1000]:
+        pid = entry.name[len(_TMP_PREFIX):].partition("-")[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue  # still running
+        except ProcessLookupError:
+            pass
+        except (PermissionError, OverflowError, ValueError):
+            continue
+        if entry.is_dir(follow_symlinks=False):
+            shutil.rmtree(entry.path, ignore_errors=True)
 
 
 class _NotTable(ValueError):
@@ -258,7 +292,17 @@ class Rosbag2Reader(BatchedReader):
         files = info.get("relative_file_paths") or []
         if not isinstance(files, list) or not files:
             raise LogFormatError(f"{self.path.name}: metadata.yaml lists no storage files")
+        limits.check(f"{self.path.name}: storage files listed", len(files),
+                     limits.current().file_count, "file_count", nbytes=False)
         paths = [self.path / PurePath(str(x)).name for x in files]
+        names = [p.name for p in paths]
+        dups = sorted({n for n in names if names.count(n) > 1})
+        if dups:
+            raise LogFormatError(f"{self.path.name}: metadata.yaml lists a storage file more "
+                                 f"than once: {', '.join(dups[:5])}")
+        for p in paths:
+            check_input(p, what="rosbag2 storage file", error=LogFormatError,
+                        directory_ok=False)
         missing = [p.name for p in paths if not p.is_file()]
         if missing:
             raise LogFormatError(f"{self.path.name}: storage files missing: {', '.join(missing)}")
@@ -287,13 +331,20 @@ class Rosbag2Reader(BatchedReader):
     def _decompress_files(self, paths: list[Path]) -> list[Path]:
         """Expand ``compression_mode: file`` storage files into a temporary directory, each
         bounded (:meth:`~ilctool.io.limits.Limits.expansion_for` its size) before writing."""
-        self._tmp = tempfile.TemporaryDirectory(prefix="ilctool-rosbag2-")
+        _remove_stale_expansions()
+        self._tmp = tempfile.TemporaryDirectory(prefix=f"{_TMP_PREFIX}{os.getpid()}-")
+        lim = limits.current()
         out = []
+        left = lim.expansion_bytes  # for all the files of the bag together
         for p in paths:
             dst = Path(self._tmp.name) / (p.stem if p.suffix == ".zstd" else p.name)
             with p.open("rb") as src, dst.open("wb") as fh:
-                compression.zstd_to_file(src, fh, p.stat().st_size,
-                                         f"{p.name} once decompressed")
+                cap = min(left, lim.expansion_for(p.stat().st_size))
+                st = os.statvfs(self._tmp.name)
+                if st.f_bavail * st.f_frsize < cap:  # the disk fills before the budget
+                    cap = max(0, st.f_bavail * st.f_frsize - (64 << 20))
+                left -= compression.zstd_to_file(src, fh, p.stat().st_size,
+                                                 f"{p.name} once decompressed", cap=cap)
             out.append(dst)
         return out
 
@@ -374,7 +425,7 @@ class Rosbag2Reader(BatchedReader):
         self, topic: str, msgtype: str, start_ns: int | None, end_ns: int | None,
     ) -> Generator[Batch, None, None]:
         lim = limits.current()
-        total = 0
+        total = expanded = 0
         for store in self._stores:
             entry = store.topics.get(topic)
             if entry is None:
@@ -389,8 +440,23 @@ class Rosbag2Reader(BatchedReader):
                 times = np.array(stamps, dtype=np.int64)
                 blobs: list[bytes] = list(raw)
                 if self.compression_mode == "message":
-                    blobs = [compression.zstd_bounded(b, f"topic {topic}: a compressed message")
-                             for b in blobs]
+                    # expanded a message at a time: a batch is handed on every unit_bytes / 2
+                    # of output, and a topic expands to at most inflight_bytes in all
+                    start, pending, out = 0, 0, []
+                    for i, blob in enumerate(blobs):
+                        piece = compression.zstd_bounded(blob, f"topic {topic}: a compressed "
+                                                               "message")
+                        expanded += len(piece)
+                        limits.check(f"topic {topic}: decompressed messages", expanded,
+                                     lim.inflight_bytes, "inflight_bytes")
+                        out.append(piece)
+                        pending += len(piece)
+                        if pending >= lim.unit_bytes // 2:
+                            for a, b in _spans(out, lim.unit_bytes // 2):
+                                yield (times[start + a:start + b], Payloads.from_bytes(out[a:b]),
+                                       deserialize)
+                            start, pending, out = i + 1, 0, []
+                    blobs, times = out, times[start:]
                 for a, b in _spans(blobs, lim.unit_bytes // 2):
                     yield (times[a:b], Payloads.from_bytes(blobs[a:b]), deserialize)
 

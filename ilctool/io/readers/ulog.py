@@ -31,9 +31,11 @@ Before pyulog runs, the definitions section is walked here (:func:`check_definit
 pyulog 1.3.0 walks it: a message whose resynchronisation would move pyulog backwards (it then
 loops for ever), too many resynchronisation steps, a section larger than ``text_bytes``, or
 message formats that flatten to more than ``table_rows`` fields (nested arrays, recursive
-formats) are refused first (:mod:`ilctool.io.limits`). pyulog parses what it loads whole into
-memory (about 1.75 x the bytes): a data section over ``parsed_bytes`` is indexed instead and
-each topic loaded alone when read (:class:`UlogReader`).
+formats) are refused first (:mod:`ilctool.io.limits`), and so is a data section holding more
+than ``loop_items`` of the messages pyulog keeps one Python object of each (logging, tagged
+logging, info, parameters, dropouts: a log flooded with logging messages). pyulog parses what
+it loads whole into memory (about 1.75 x the bytes): a data section over ``parsed_bytes`` is
+indexed instead and each topic loaded alone when read (:class:`UlogReader`).
 """
 
 from __future__ import annotations
@@ -61,7 +63,7 @@ from ilctool.io.readers.base import (
     missing_topic,
 )
 from ilctool.io.readers.registry import read_head
-from ilctool.io.readers.ulog_index import DataIndex, index_data
+from ilctool.io.readers.ulog_index import DataIndex, count_object_messages, index_data
 from ilctool.io.signals import FIELDS, Signal, TopicInfo
 
 __all__ = ["UlogReader", "CONVERTED", "Definitions", "check_definitions", "ulog_msgtype"]
@@ -283,6 +285,7 @@ class UlogReader(LogReader):
         defs = check_definitions(self.path, size)
         self._index: DataIndex | None = None
         if size - defs.data_start <= limits.current().parsed_bytes:
+            count_object_messages(self.path, defs.data_start, size)
             self._ulog = _pyulog(self.path)
             self.corrupt = bool(getattr(self._ulog, "file_corruption", False))
             self._data: dict[str, Any] = _topic_data(self._ulog)

@@ -26,7 +26,8 @@ from pathlib import Path
 from ilctool.errors import LogFormatError
 from ilctool.io import limits
 
-__all__ = ["CHUNK_BYTES", "DataIndex", "TopicIndex", "index_data", "struct_size"]
+__all__ = ["CHUNK_BYTES", "DataIndex", "TopicIndex", "count_object_messages", "index_data",
+           "struct_size"]
 
 #: Bytes read from the file at a time.
 CHUNK_BYTES = 1 << 20
@@ -38,6 +39,10 @@ BASE_SIZES: Mapping[str, int] = {
 #: Message types of the data section pyulog reads (any other is damage).
 _DATA_TYPES = frozenset(b"ADRILMCPQSO")
 _MAX_MESSAGE = 10000  # pyulog treats a larger message as damage
+
+#: Message types pyulog keeps one Python object of each (logging, tagged logging, info,
+#: parameters, dropouts): a flood of them costs hundreds of bytes each.
+_OBJECT_TYPES = frozenset(b"LCIMPQO")
 
 #: A format: its fields as ``(type, array size or 0, field name)``.
 Format = Sequence[tuple[str, int, str]]
@@ -115,7 +120,7 @@ def index_data(path: Path, start: int, size: int, formats: Mapping[str, Format])
     unpack_id = struct.Struct("<H").unpack_from
     unpack_ts = struct.Struct("<Q").unpack_from
     D, A, R = ord("D"), ord("A"), ord("R")
-    messages, corrupt = 0, False
+    messages, objects, corrupt = 0, 0, False
     with path.open("rb") as fh:
         fh.seek(start)
         buf, pos, left = b"", 0, max(size - start, 0)
@@ -160,5 +165,45 @@ def index_data(path: Path, start: int, size: int, formats: Mapping[str, Format])
                 subs[msg_id] = (t, _timestamp_offset(formats, name))
             elif kind == R and msg_size >= 2:
                 subs.pop(unpack_id(buf, pos + 3)[0], None)
+            elif kind in _OBJECT_TYPES:
+                objects += 1
+                if objects > lim.loop_items:
+                    raise limits.exceeded(f"{path.name}: logging and info messages of the "
+                                          "ULog", None, lim.loop_items, "loop_items",
+                                          nbytes=False)
             pos = end
     return DataIndex({k: v for k, v in topics.items() if v.nbytes}, corrupt)
+
+
+def count_object_messages(path: Path, start: int, size: int) -> int:
+    """Walk the data section of ``path`` (bytes ``start..size``) counting the messages pyulog
+    makes one object of each (logging, tagged logging, info, parameters, dropouts).
+
+    Raises
+    ------
+    ResourceLimitError
+        More than ``loop_items`` of them (a log flooded with logging messages: pyulog would
+        hold hundreds of bytes per message).
+    """
+    cap = limits.current().loop_items
+    unpack_hdr = struct.Struct("<HB").unpack_from
+    count = 0
+    with path.open("rb") as fh:
+        fh.seek(start)
+        buf, pos, left = b"", 0, max(size - start, 0)
+        while True:
+            if len(buf) - pos < 3 + 0xFFFF and left:
+                more = fh.read(min(CHUNK_BYTES, left))
+                left = len(more) and left - len(more)
+                buf, pos = buf[pos:] + more, 0
+            if len(buf) - pos < 3:
+                return count
+            msg_size, kind = unpack_hdr(buf, pos)
+            if kind not in _DATA_TYPES or msg_size == 0 or msg_size > _MAX_MESSAGE:
+                return count  # damage: pyulog stops (or resynchronises) here as well
+            if kind in _OBJECT_TYPES:
+                count += 1
+                if count > cap:
+                    raise limits.exceeded(f"{path.name}: logging and info messages of the "
+                                          "ULog", None, cap, "loop_items", nbytes=False)
+            pos += 3 + msg_size
