@@ -16,7 +16,9 @@ fit, corrections, topic map, scenario, nominal path or report directory) goes th
 
 from __future__ import annotations
 
+import glob
 import os
+import re
 import stat
 from collections.abc import Callable, Iterable, Iterator
 from contextlib import contextmanager
@@ -24,7 +26,11 @@ from pathlib import Path
 
 from ilctool.errors import FileFormatError, IlcError
 
-__all__ = ["check_input", "input_scope", "kind_of", "registered_inputs", "remember"]
+__all__ = ["MAX_GLOB_ENTRIES", "check_input", "glob_paths", "input_scope", "kind_of",
+           "registered_inputs", "remember"]
+
+#: Most directory entries a recursive pattern (``**``) may walk.
+MAX_GLOB_ENTRIES = 1_000_000
 
 _INPUTS: dict[str, Path] | None = None  # resolved path -> as given, of the running command
 #: Most inputs remembered (a batch of a few thousand logs, each with its storage files).
@@ -112,3 +118,71 @@ def input_scope(paths: Iterable[str | os.PathLike[str]] = ()) -> Iterator[None]:
         yield
     finally:
         _INPUTS = outer
+
+
+def _component(text: str) -> str:
+    """The regex of one path component of a shell pattern (``*``, ``?``, ``[...]``)."""
+    out, i = [], 0
+    while i < len(text):
+        c = text[i]
+        if c == "*":
+            out.append("[^/]*")
+        elif c == "?":
+            out.append("[^/]")
+        elif c == "[":
+            j = text.find("]", i + 2 if text[i + 1:i + 2] in ("!", "]") else i + 1)
+            if j < 0:
+                out.append(re.escape(c))
+            else:
+                body = text[i + 1:j].replace("\\", "\\\\")
+                out.append("[" + ("^" + body[1:] if body.startswith("!") else body) + "]")
+                i = j
+        else:
+            out.append(re.escape(c))
+        i += 1
+    return "".join(out)
+
+
+def glob_paths(pattern: str, limit: int = MAX_GLOB_ENTRIES) -> list[str]:
+    """The paths matching the shell pattern ``pattern`` (``**``: any depth), sorted.
+
+    A recursive pattern walks the tree without following symlinked directories (a symlink
+    to a directory is matched, never entered: a loop of links is never walked), skipping
+    hidden names, over at most ``limit`` entries.
+
+    Raises
+    ------
+    FileFormatError
+        The walk would visit more than ``limit`` entries.
+    """
+    parts = pattern.split("/")
+    if "**" not in parts:
+        return sorted(glob.glob(pattern))  # component by component: no walk, no loop
+    first = next(i for i, p in enumerate(parts) if glob.has_magic(p) or p == "**")
+    base = "/".join(parts[:first]) or ("/" if pattern.startswith("/") else ".")
+    rest = parts[first:]
+    regex = ""
+    for k, comp in enumerate(rest):
+        last = k == len(rest) - 1
+        if comp == "**":
+            regex += ".*" if last else "(?:[^/]+/)*"
+        else:
+            regex += _component(comp) + ("" if last else "/")
+    matcher = re.compile(regex + r"\Z", re.DOTALL)
+    found: list[str] = []
+    seen = 0
+    for root, dirs, files in os.walk(base, followlinks=False):
+        dirs[:] = sorted(d for d in dirs if not d.startswith("."))
+        rel_root = os.path.relpath(root, base)
+        for name in [*dirs, *files]:
+            seen += 1
+            if seen > limit:
+                raise FileFormatError(f"{pattern}: matches more than {limit:,} entries to "
+                                      "walk; give a narrower pattern")
+            if name.startswith("."):
+                continue
+            rel = name if rel_root == "." else f"{rel_root}/{name}"
+            if matcher.match(rel):
+                found.append(rel if base == "." and not pattern.startswith("./")
+                             else os.path.join(base, rel))
+    return sorted(found)

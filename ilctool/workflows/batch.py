@@ -55,7 +55,6 @@ more give one output per vehicle; otherwise the log is done as a single-vehicle 
 auto-detected as ``ilctool fit`` does). A tuple of names asks for those vehicles in every log
 (each a row, an error where the log lacks it); ``None`` never splits a log.
 """
-import glob
 import hashlib
 import io
 import logging
@@ -141,6 +140,8 @@ def expand_logs(patterns: Iterable[str], exclude: Path | str | None = None
     not logs of their own. Hidden names and paths inside ``exclude`` (the output directory)
     are left out; duplicates are kept once, in the order first matched.
     """
+    from ilctool.io.inputs import glob_paths
+
     ex = _abs(exclude) if exclude is not None else None
     found: dict[Path, None] = {}
     empty: list[str] = []
@@ -149,7 +150,7 @@ def expand_logs(patterns: Iterable[str], exclude: Path | str | None = None
         if p.exists():
             hits = [p]
         else:
-            hits = [h for h in map(Path, sorted(glob.glob(pattern, recursive=True)))
+            hits = [h for h in map(Path, glob_paths(pattern))
                     if not h.name.startswith(".") and (h.is_file() or _is_bag(h))]
         if not hits:
             empty.append(pattern)

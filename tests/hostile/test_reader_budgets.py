@@ -188,3 +188,22 @@ def test_export_rows_are_bounded_before_the_table_is_allocated(tmp_path):
     assert_one_line_error(proc, "rows", "export_rows")
     assert not (tmp_path / "sp.csv").exists()
     assert os.listdir(tmp_path) == ["long.json"]
+
+
+# ------------------------------------------------------------------------------------------
+# batch patterns
+# ------------------------------------------------------------------------------------------
+def test_a_batch_pattern_never_walks_a_symlink_loop(tmp_path, sim_log):
+    deep = tmp_path / "logs" / "day1"
+    deep.mkdir(parents=True)
+    os.symlink(sim_log, deep / "a.mcap")
+    for k in range(3):  # three links back up: 3^depth paths if links were followed
+        os.symlink("..", deep / f"loop{k}")
+    proc = run_capped(["batch", "inspect", "logs/**/*.mcap", "--out", "out", "--workers", "0"],
+                      tmp_path, timeout_s=60)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    import csv
+
+    with open(tmp_path / "out" / "summary.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [Path(r["log"]).name for r in rows] == ["a.mcap"]
