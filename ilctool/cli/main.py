@@ -17,6 +17,7 @@ import re
 import signal
 import sys
 import textwrap
+import warnings
 
 import click
 
@@ -162,7 +163,10 @@ def main(argv: list[str] | None = None) -> None:
     from ilctool.io.outputs import transaction
 
     try:
-        with transaction():  # a command that fails leaves no output of its own behind
+        # a command that fails leaves no output of its own behind; numpy's floating-point
+        # warnings are errors here, so none reaches the terminal (translated below)
+        with transaction(), warnings.catch_warnings():
+            warnings.filterwarnings("error", message=_FP_WARNINGS, category=RuntimeWarning)
             cli.main(args=argv, prog_name="ilctool", standalone_mode=False)
     except click.exceptions.Abort:
         click.echo("Aborted.", err=True)
@@ -192,7 +196,25 @@ def main(argv: list[str] | None = None) -> None:
     except KeyboardInterrupt:
         click.echo("Interrupted.", err=True)
         sys.exit(130)
+    except (ArithmeticError, RuntimeWarning, ValueError) as exc:
+        message = _numeric_failure(exc)
+        if message is None or _verbose_requested(argv):
+            raise
+        click.echo(f"error: {message}", err=True)
+        sys.exit(1)
     sys.exit(0)
+
+
+#: numpy's floating-point warnings (made errors inside a command).
+_FP_WARNINGS = r"(overflow|invalid value|divide by zero|underflow) encountered"
+
+
+def _numeric_failure(exc: BaseException) -> str | None:
+    if "numpy" not in sys.modules:
+        return None
+    from ilctool.io.numbers import numeric_failure
+
+    return numeric_failure(exc)
 
 
 def _verbose_requested(argv: list[str] | None) -> bool:

@@ -107,6 +107,7 @@ def zstd_to_file(src: IO[bytes], dst: IO[bytes], compressed: int, what: str,
 
     if cap is None:
         cap = limits.current().expansion_for(compressed)
+    zstd_check_frames(src, what, cap, "expansion_bytes")  # a cut file, declared sizes
     head = src.read(18)
     declared = _zstd_frame_size(head) if len(head) >= 4 else -1
     if declared > cap:
@@ -180,7 +181,8 @@ def sniff_codec(head: bytes) -> str | None:
     return next((c for m, c in CODEC_MAGIC.items() if head.startswith(m)), None)
 
 
-def zstd_check_frames(fh: IO[bytes], what: str, cap: int) -> int:
+def zstd_check_frames(fh: IO[bytes], what: str, cap: int,
+                      limit_name: str = "table_text_bytes") -> int:
     """Walk the zstd frames of ``fh`` (from its start) by their headers, without decompressing.
 
     Refuses a truncated frame (a stream ending inside a frame header, block or checksum: what
@@ -226,7 +228,7 @@ def zstd_check_frames(fh: IO[bytes], what: str, cap: int) -> int:
             value = int.from_bytes(head[len(head) - fcs_len:], "little")
             declared += value + (256 if fcs_len == 2 else 0)
             if declared > cap:
-                raise limits.exceeded(what, declared, cap, "table_text_bytes")
+                raise limits.exceeded(what, declared, cap, limit_name)
         while True:
             bh = fh.read(3)
             if len(bh) < 3:
@@ -313,7 +315,7 @@ class DecompressedStream(io.RawIOBase):
         if codec == "zstd":
             import zstandard
 
-            zstd_check_frames(raw, what, cap)
+            zstd_check_frames(raw, what, cap, limit_name)
             self._zstd: Any = zstandard.ZstdDecompressor().stream_reader(
                 raw, read_across_frames=True)
             self._inc: _Incremental | None = None

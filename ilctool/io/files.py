@@ -29,6 +29,7 @@ from ilctool.core.types import (
     HarmonicModel,
 )
 from ilctool.errors import FileFormatError, IlcError
+from ilctool.io.numbers import check_document
 from ilctool.io.outputs import atomic_write_text
 from ilctool.io.safe_load import load_json
 from ilctool.io.schema_subset import SubsetValidator, compile_subset
@@ -193,6 +194,7 @@ def load_document(path: str | os.PathLike[str], kind: str) -> dict[str, Any]:
             what = f"a format tag of type {type(tag).__name__}"
         raise FileFormatError(f"{p}: {what}, expected {expected!r}")
     _check_size(doc, kind, p)
+    check_document(doc, kind, str(p))
     validate_document(doc, kind, str(p))
     return doc
 
@@ -206,6 +208,7 @@ def _build(path: Path, factory: Callable[[], Any]) -> Any:
 
 
 def _write(path: str | os.PathLike[str], document: dict[str, Any], kind: str, force: bool) -> Path:
+    check_document(document, kind, f"{path} (refusing to write)")
     validate_document(document, kind, f"{path} (refusing to write)")
     return atomic_write_text(path, dumps(document), force=force)
 

@@ -216,9 +216,19 @@ def role_track(reader: LogReader, tmap: TopicMap, sig: Signal, role: str, t0_ns:
     spec = tmap.roles()[role]
     n = {"iteration": 1, "pendulum": 2}.get(role, 3)
     try:
-        return signal_track(sig, spec.fields[:n], t0_ns, role, clock_ns)
+        track = signal_track(sig, spec.fields[:n], t0_ns, role, clock_ns)
     except (TopicError, LogFormatError) as err:
         raise prefixed(err, reader.path.name) from None
+    if role == "iteration" and track.values.size:
+        from ilctool.io.numbers import MAX_ITERATION
+
+        v = track.values[:, 0]
+        bad = ~(np.isfinite(v) & (np.abs(v) <= MAX_ITERATION))
+        if bad.any():
+            raise LogFormatError(f"{reader.path.name}: {track.name}: iteration "
+                                 f"{float(v[bad][0]):.6g} is not an iteration number "
+                                 f"(0..{MAX_ITERATION:,})")
+    return track
 
 
 

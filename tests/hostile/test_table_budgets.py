@@ -151,3 +151,15 @@ def test_duplicate_columns_are_refused_wherever_they_stand(tmp_path, table_text)
                                   pa.array([1.0, 2.0])], names=["t_s", "x", "x"])
     pq.write_table(table, tmp_path / "dup.parquet")
     assert_one_line_error(run_inspect(tmp_path / "dup.parquet"), r"duplicate column names x")
+
+
+def test_a_cut_file_mode_bag_is_an_error_not_a_shorter_bag(tmp_path):
+    import zstandard
+
+    from tests.hostile.test_readers_hostile import pose_table, rosbag2_dir, sqlite_bag
+
+    sqlite_bag(tmp_path / "b_0.db3", pose_table(300))
+    data = zstandard.ZstdCompressor().compress((tmp_path / "b_0.db3").read_bytes())
+    bag = rosbag2_dir(tmp_path / "cut", files=["b_0.db3.zstd"], compression_mode="file")
+    (bag / "b_0.db3.zstd").write_bytes(data[: len(data) * 2 // 3])
+    assert_one_line_error(run_inspect(bag), r"truncated zstd frame")
