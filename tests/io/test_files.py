@@ -51,9 +51,10 @@ def test_model_round_trip_is_exact(tmp_path, model):
 
 
 @settings(max_examples=30, deadline=None)
-@given(values=st.lists(st.floats(allow_nan=False, allow_infinity=False, width=64), min_size=3,
+@given(values=st.lists(st.floats(min_value=-1e6, max_value=1e6, width=64), min_size=3,
                        max_size=3))
 def test_floats_survive_exactly(tmp_path_factory, values):
+    # any float64 an offset may hold (beyond +-1e6 is refused: io.numbers.MAX_VALUE)
     d = tmp_path_factory.mktemp("f")
     c = Corrections(iteration=1, order=0, omega=2.0, inputs=("a", "b", "c"), r0=values,
                     r=np.zeros((0, 3)), s=np.zeros((0, 3)), gamma=0.3, method="pinv")
