@@ -48,6 +48,24 @@ def csv_gz_endless_line(path: Path) -> Path:
     return path
 
 
+def csv_bz2_rows(path: Path) -> Path:
+    """A header, then 1 GiB of rows in 1024 bz2 streams."""
+    import bz2
+
+    stream = bz2.compress(_rows(MiB), 9)
+    path.write_bytes(bz2.compress(HEADER) + stream * 1024)
+    return path
+
+
+def csv_lz4_rows(path: Path) -> Path:
+    """A header, then 1 GiB of rows in 1024 lz4 frames (no declared sizes)."""
+    import lz4.frame
+
+    frame = lz4.frame.compress(_rows(MiB), compression_level=9)
+    path.write_bytes(lz4.frame.compress(HEADER) + frame * 1024)
+    return path
+
+
 def csv_many_columns(path: Path, n: int = 10**6) -> Path:
     header = ",".join(["t_s", *(f"c{i}" for i in range(n))]).encode()
     path.write_bytes(header + b"\n" + b"0" + b",1" * n + b"\n")
@@ -83,6 +101,8 @@ CASES = {
     "csv_zst_rows_undeclared": (lambda d: csv_zst_rows(d / "a.csv.zst", declare=False),
                                 r"table_text_bytes|table_cells"),
     "csv_gz_rows": (lambda d: csv_gz_rows(d / "a.csv.gz"), r"table_text_bytes|table_cells"),
+    "csv_bz2_rows": (lambda d: csv_bz2_rows(d / "a.csv.bz2"), r"table_text_bytes|table_cells"),
+    "csv_lz4_rows": (lambda d: csv_lz4_rows(d / "a.csv.lz4"), r"table_text_bytes|table_cells"),
     "csv_gz_endless_line": (lambda d: csv_gz_endless_line(d / "a.csv.gz"), r"line_bytes"),
     "csv_million_columns": (lambda d: csv_many_columns(d / "a.csv"), r"line_bytes"),
     "csv_20000_columns": (lambda d: csv_many_columns(d / "a.csv", 20000), r"table_columns"),
@@ -163,3 +183,24 @@ def test_a_cut_file_mode_bag_is_an_error_not_a_shorter_bag(tmp_path):
     bag = rosbag2_dir(tmp_path / "cut", files=["b_0.db3.zstd"], compression_mode="file")
     (bag / "b_0.db3.zstd").write_bytes(data[: len(data) * 2 // 3])
     assert_one_line_error(run_inspect(bag), r"truncated zstd frame")
+
+
+def test_compressed_logs_read_as_the_plain_one(tmp_path, table_text):
+    import bz2
+
+    import lz4.frame
+    import zstandard
+
+    plain = tmp_path / "plain.csv"
+    plain.write_bytes(table_text)
+    half = len(table_text) // 2  # two members / frames / streams in a row
+    codecs = {".csv.gz": gzip.compress, ".csv.bz2": bz2.compress,
+              ".csv.lz4": lz4.frame.compress,
+              ".csv.zst": zstandard.ZstdCompressor(write_content_size=False).compress}
+    expected = _described(plain)
+    for suffix, compress in codecs.items():
+        path = tmp_path / f"log{suffix}"
+        path.write_bytes(compress(table_text[:half]) + compress(table_text[half:]))
+        got = _described(path)
+        assert got["circle"] == expected["circle"], suffix
+        assert got["topics"] == expected["topics"], suffix

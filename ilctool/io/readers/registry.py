@@ -57,6 +57,8 @@ SUFFIXES: dict[str, str] = {
     ".csv.gz": "csv",
     ".csv.zst": "csv",
     ".csv.zstd": "csv",
+    ".csv.bz2": "csv",
+    ".csv.lz4": "csv",
     ".parquet": "parquet",
     ".pq": "parquet",
 }

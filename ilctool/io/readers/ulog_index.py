@@ -169,7 +169,7 @@ def index_data(path: Path, start: int, size: int, formats: Mapping[str, Format])
                 objects += 1
                 if objects > lim.loop_items:
                     raise limits.exceeded(f"{path.name}: logging and info messages of the "
-                                          "ULog", None, lim.loop_items, "loop_items",
+                                          "ULog", objects, lim.loop_items, "loop_items",
                                           nbytes=False)
             pos = end
     return DataIndex({k: v for k, v in topics.items() if v.nbytes}, corrupt)
@@ -205,5 +205,5 @@ def count_object_messages(path: Path, start: int, size: int) -> int:
                 count += 1
                 if count > cap:
                     raise limits.exceeded(f"{path.name}: logging and info messages of the "
-                                          "ULog", None, cap, "loop_items", nbytes=False)
+                                          "ULog", count, cap, "loop_items", nbytes=False)
             pos += 3 + msg_size
