@@ -26,9 +26,12 @@ import numpy as np
 
 from ilctool.errors import FileFormatError
 
-__all__ = ["MAX_COVARIANCE", "MAX_ITERATION", "MAX_OMEGA", "MAX_PERIOD_S", "MAX_VALUE",
-           "check_document", "check_iteration", "numeric_failure"]
+__all__ = ["FP_WARNINGS", "MAX_COVARIANCE", "MAX_ITERATION", "MAX_OMEGA", "MAX_PERIOD_S",
+           "MAX_VALUE", "check_document", "check_iteration", "numeric_failure"]
 
+#: numpy's floating-point warnings, made errors inside a command and a batch task (the command
+#: line keeps its own copy, :data:`ilctool.cli.main._FP_WARNINGS`, to stay numpy-free).
+FP_WARNINGS = r"(overflow|invalid value|divide by zero|underflow) encountered"
 #: Largest magnitude of a coefficient, offset or standard error (m, rad, m/s): 1000 km.
 MAX_VALUE = 1e6
 #: Largest covariance entry (m^2).

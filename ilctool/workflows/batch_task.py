@@ -459,10 +459,16 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
     Never raises for a bad log: every :class:`~ilctool.errors.IlcError` (and any other
     exception, reported as ``unexpected ...``) becomes a row with status ``error``.
     """
+    import warnings
+
     from ilctool.io.inputs import input_scope
+    from ilctool.io.numbers import FP_WARNINGS
     from ilctool.io.outputs import resumable
 
-    with input_scope(settings.inputs), resumable():
+    # as on the command line: numpy's floating-point warnings are errors (a row, not a
+    # warning printed by a worker process)
+    with input_scope(settings.inputs), resumable(), warnings.catch_warnings():
+        warnings.filterwarnings("error", message=FP_WARNINGS, category=RuntimeWarning)
         return _process_log(log_path, name, out_dir, settings)
 
 
@@ -538,5 +544,10 @@ def error_message(err: BaseException) -> str:
     """The one-line message of a row: an IlcError's text, else ``unexpected <Type>: ...``."""
     if isinstance(err, IlcError):
         return _one_line(err)
+    from ilctool.io.numbers import numeric_failure
+
+    numeric = numeric_failure(err)
+    if numeric is not None:
+        return _one_line(RuntimeError(numeric.replace(" (run with -v for the traceback)", "")))
     log.debug("unexpected error", exc_info=err)
     return f"unexpected {type(err).__name__}: {_one_line(err)}"

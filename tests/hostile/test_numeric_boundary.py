@@ -143,7 +143,13 @@ def test_fit_refuses_an_iteration_topic_out_of_range(tmp_path):
 
 
 def test_numerical_failures_are_worded_in_one_line():
-    from ilctool.io.numbers import numeric_failure
+    from ilctool.cli.main import _FP_WARNINGS
+    from ilctool.io.numbers import FP_WARNINGS, numeric_failure
+    from ilctool.workflows.batch_task import error_message
+
+    assert _FP_WARNINGS == FP_WARNINGS
+    assert error_message(np.linalg.LinAlgError("Singular matrix")).startswith(
+        "numerical failure: a linear system could not be solved")
 
     assert numeric_failure(RuntimeWarning("overflow encountered in multiply")).startswith(
         "numerical failure: a computation left the range of floating point")
@@ -241,3 +247,37 @@ def test_random_valid_files_read_back_as_written(docs) -> None:  # noqa: ANN001
         expected = setpoint_table(nominal, 50.0)
         np.testing.assert_allclose(table.position, expected.position, rtol=0, atol=1e-12)
         assert np.all(np.isfinite(table.as_array()))
+
+
+_LOG_FORMATS = ("mcap", "rosbag2", "rosbag1", "csv", "parquet")
+
+
+@settings(max_examples=10, derandomize=True, deadline=None)
+@given(n=st.integers(1, 40), seed=st.integers(0, 2**32 - 1),
+       scale=st.sampled_from([1e-6, 1.0, 1e3]))
+def test_random_valid_logs_read_back_in_every_format(n, seed, scale) -> None:  # noqa: ANN001
+    from ilctool.io.readers import open_log
+    from ilctool.io.readers.tabular import write_table
+    from ilctool.io.signals import Recording, TopicData
+    from ilctool.io.writers import write_log
+
+    rng = np.random.default_rng(seed)
+    t_ns = np.sort(rng.choice(10**12, size=n, replace=False)).astype(np.int64) + 10**9
+    pose = rng.normal(scale=scale, size=(n, 7))
+    point = rng.normal(scale=scale, size=(n, 3))
+    rec = Recording([TopicData("/p", "geometry_msgs/msg/PoseStamped", t_ns, pose),
+                     TopicData("/q", "geometry_msgs/msg/PointStamped", t_ns, point)])
+    with tempfile.TemporaryDirectory() as d:
+        for fmt in _LOG_FORMATS:
+            path = Path(d) / f"log_{fmt}"
+            if fmt in ("csv", "parquet"):
+                write_table(path.with_suffix(f".{fmt}"), rec, fmt)
+                path = path.with_suffix(f".{fmt}")
+            else:
+                path = write_log(path.with_suffix(".mcap" if fmt == "mcap" else ".bag")
+                                 if fmt != "rosbag2" else path, rec, fmt)
+            with open_log(path) as log:
+                got_p, got_q = log.read("/p"), log.read("/q")
+            np.testing.assert_array_equal(got_p.values, pose, err_msg=fmt)
+            np.testing.assert_array_equal(got_q.values, point, err_msg=fmt)
+            np.testing.assert_array_equal(got_p.t_ns, t_ns, err_msg=fmt)
