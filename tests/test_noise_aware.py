@@ -281,8 +281,8 @@ def test_cli_a_filter_state_too_large_to_compute_with_is_one_line(chain, run_cli
                   str(d / "huge.json"), "-o", str(d / "out.json"))
     assert res.returncode == 1
     assert res.stderr.strip().splitlines() == [
-        "error: the update is not finite: the fit or the previous corrections' filter state "
-        "hold values too large to compute with"]
+        f"error: {d / 'huge.json'}: filter.parameters[1] holds 1e+308, beyond the +-1e+06 "
+        "ilctool accepts"]  # refused where it is read (io.numbers), naming the field
     assert not (d / "out.json").exists()
 
 
