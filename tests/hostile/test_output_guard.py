@@ -74,11 +74,14 @@ def test_a_device_is_refused_before_any_write():
             check_outputs(["/dev/null"], force=force)
 
 
-@pytest.mark.parametrize("role", ["log", "model", "topics", "report"])
+@pytest.mark.parametrize("role", ["log", "table", "model", "topics", "report"])
 def test_a_fifo_as_input_is_refused_at_once(tmp_path, valid_dir, sim_log, role):
     shutil.copy(valid_dir / "model.json", tmp_path / "model.json")
     os.mkfifo(tmp_path / "pipe")
+    (tmp_path / "table.toml").write_text('[table]\ntime = "t"\n[measured]\nfields = ["a", "b", '
+                                         '"c"]\n[reference]\nfields = ["d", "e", "f"]\n')
     argv = {"log": ["fit", "pipe", "-o", "f.json"],
+            "table": ["fit", "pipe", "--topics", "table.toml", "-o", "f.json"],
             "model": ["update", str(sim_log), "--model", "pipe", "-o", "c.json"],
             "topics": ["fit", str(sim_log), "--topics", "pipe", "-o", "f.json"],
             "report": ["report", str(tmp_path), "-o", "r.png"]}[role]

@@ -553,9 +553,10 @@ def open_table(path: Path | str, table: TableSpec, fmt: str | None = None) -> Ta
     LogFormatError
         The log is not a table, or is unreadable (see :class:`TabularReader`).
     """
+    from ilctool.io.inputs import check_input
     from ilctool.io.readers.registry import detect_format
 
-    p = Path(path)
+    p = check_input(path, what="log", error=LogFormatError)
     name = fmt or detect_format(p)
     readers: dict[str, type[TabularReader]] = {"csv": CsvReader, "parquet": ParquetReader}
     if name not in readers:
