@@ -188,7 +188,16 @@ def parse_setpoints(text: str, source: str = "setpoints") -> SetpointTable:
                                   "number") from None
     if not np.all(np.isfinite(data)):
         raise FileFormatError(f"{source}: non-finite value in the setpoint table")
+    from ilctool.io.numbers import MAX_PERIOD_S, MAX_VALUE
+
+    peak = float(np.max(np.abs(data[:, 1:])))
+    if peak > MAX_VALUE:
+        raise FileFormatError(f"{source}: a position, velocity or acceleration of {peak:.4g}, "
+                              f"beyond the +-{MAX_VALUE:.0e} ilctool accepts")
     t = data[:, 0]
+    if float(t[-1]) > MAX_PERIOD_S:
+        raise FileFormatError(f"{source}: t reaches {float(t[-1]):.6g} s; a period is at most "
+                              f"{MAX_PERIOD_S:.0e} s")
     dt = (t[-1] - t[0]) / (len(t) - 1)
     if abs(t[0]) > 1e-9 or not dt > 0.0:
         raise FileFormatError(f"{source}: t must start at 0 and increase")
@@ -214,6 +223,10 @@ def read_setpoints(file: str | os.PathLike[str]) -> SetpointTable:
     p = check_input(file, what="setpoint table", directory_ok=False)
     try:
         size = p.stat().st_size
+        from ilctool.io import limits
+
+        limits.check(f"{p}: setpoint table", size, limits.current().table_text_bytes,
+                     "table_text_bytes")
         if size > MAX_TABLE_ROWS * 400:
             raise FileFormatError(f"{p}: too large for a setpoint table ({size} bytes)")
         text = p.read_text(encoding="utf-8")

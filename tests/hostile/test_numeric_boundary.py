@@ -281,3 +281,21 @@ def test_random_valid_logs_read_back_in_every_format(n, seed, scale) -> None:  #
             np.testing.assert_array_equal(got_p.values, pose, err_msg=fmt)
             np.testing.assert_array_equal(got_q.values, point, err_msg=fmt)
             np.testing.assert_array_equal(got_p.t_ns, t_ns, err_msg=fmt)
+
+
+@pytest.mark.parametrize(("column", "value", "needle"), [
+    (1, 1e300, "a position, velocity or acceleration of 1e+300"),
+    (0, 1e300, "t reaches 1e+300 s"),
+])
+def test_a_setpoint_table_of_absurd_values_is_refused(tmp_path, sim_log, column, value,
+                                                      needle):
+    rows = np.zeros((4, 10))
+    rows[:, 0] = np.arange(4) * (value / 3 if column == 0 else 0.1)
+    if column:
+        rows[:, column] = value
+    text = "t,x,y,z,vx,vy,vz,ax,ay,az\n" + "".join(
+        ",".join(repr(float(v)) for v in row) + "\n" for row in rows)
+    (tmp_path / "sp.csv").write_text(text)
+    proc = run_capped(["fit", str(sim_log), "--path", "periodic", "--nominal", "sp.csv",
+                       "-o", "f.json"], tmp_path)
+    assert_one_line_error(proc, "sp.csv: ", needle)
