@@ -3,15 +3,17 @@
 JSON already refuses NaN and infinity (:mod:`ilctool.io.safe_load`), but ``1e300`` is a finite
 number that overflows the first product it enters: offsets of ``1e300`` m, an iteration of
 ``1e300``, a covariance of ``-1`` or ``1e300`` reach numpy as warnings, ``inf`` rows in an export
-or a ``LinAlgError`` traceback. :func:`check_document` walks the fields of a fit or corrections
-document (on read and before a write) and refuses, in one line naming the file and the field:
+or a ``LinAlgError`` traceback. :func:`check_document` walks the fields of a fit, corrections or
+model document (on read and before a write) and refuses, in one line naming the file and the field:
 
 - coefficients and offsets (``a0``, ``a``, ``b``, ``r0``, ``r``, ``s``, ``predicted``, the
   nominal path) beyond :data:`MAX_VALUE` in magnitude, standard errors that are negative;
 - an ``iteration`` that is not an integer in ``0..MAX_ITERATION``; ``omega`` of magnitude above
   :data:`MAX_OMEGA` rad/s; a nominal period that is not in ``(0, MAX_PERIOD_S]``;
 - filter covariances that are not symmetric, have a negative diagonal or eigenvalue, or entries
-  beyond :data:`MAX_COVARIANCE`; a negative process noise or step scale.
+  beyond :data:`MAX_COVARIANCE`; a negative process noise or step scale;
+- in a model, any number (matrix entry, harmonic response, parameter) beyond
+  :data:`MAX_COVARIANCE`, and ``omega`` as above.
 
 The command line turns the numerical failures that remain (a ``LinAlgError``, an overflow
 warning made an error, ``FloatingPointError``) into one line too (:func:`numeric_failure`).
@@ -34,7 +36,7 @@ __all__ = ["FP_WARNINGS", "MAX_COVARIANCE", "MAX_ITERATION", "MAX_OMEGA", "MAX_P
 FP_WARNINGS = r"(overflow|invalid value|divide by zero|underflow) encountered"
 #: Largest magnitude of a coefficient, offset or standard error (m, rad, m/s): 1000 km.
 MAX_VALUE = 1e6
-#: Largest covariance entry (m^2).
+#: Largest covariance entry (m^2), and largest number in a model.
 MAX_COVARIANCE = 1e12
 #: Largest iteration number.
 MAX_ITERATION = 10**9
@@ -127,13 +129,16 @@ def check_document(doc: Any, kind: str, where: str) -> None:
     FileFormatError
         ``<where>: <field> ...`` (one line).
     """
-    if not isinstance(doc, Mapping) or kind not in ("fit", "corrections"):
+    if not isinstance(doc, Mapping) or kind not in ("fit", "corrections", "model"):
         return
     omega = doc.get("omega")
     if isinstance(omega, (int, float)) and not isinstance(omega, bool) \
             and abs(omega) > MAX_OMEGA:
         raise _fail(where, "omega", f"is {omega:.4g} rad/s, beyond the {MAX_OMEGA:.0e} "
                                     "ilctool accepts")
+    if kind == "model":
+        _model_numbers(doc, where)
+        return
     if kind == "fit":
         _series(doc, where, ("a0", "a", "b", "a0_se", "a_se", "b_se"))
         for key in ("rms", "peak"):
@@ -167,6 +172,26 @@ def check_document(doc: Any, kind: str, where: str) -> None:
         if isinstance(params, list):
             for k, theta in enumerate(params):
                 _bounded(theta, where, f"filter.parameters[{k}]")
+
+
+def _model_numbers(doc: Mapping[str, Any], where: str) -> None:
+    """Every number of a model (matrices, harmonic responses, parameters) within
+    :data:`MAX_COVARIANCE` in magnitude: a walk over the parsed document (its nesting is
+    bounded by :mod:`ilctool.io.safe_load`)."""
+    stack: list[tuple[str, Any]] = [(k, v) for k, v in doc.items()]
+    while stack:
+        field, value = stack.pop()
+        if isinstance(value, Mapping):
+            stack.extend((f"{field}.{k}", v) for k, v in value.items())
+        elif isinstance(value, list):
+            numbers = [x for x in value if isinstance(x, (int, float))
+                       and not isinstance(x, bool)]
+            if numbers:
+                peak = max(abs(float(x)) for x in numbers)
+                if peak > MAX_COVARIANCE:
+                    raise _fail(where, field, f"holds {peak:.4g}, beyond the "
+                                              f"{MAX_COVARIANCE:.0e} ilctool accepts")
+            stack.extend((field, x) for x in value if isinstance(x, (list, Mapping)))
 
 
 def numeric_failure(exc: BaseException) -> str | None:

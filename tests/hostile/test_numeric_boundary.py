@@ -299,3 +299,13 @@ def test_a_setpoint_table_of_absurd_values_is_refused(tmp_path, sim_log, column,
     proc = run_capped(["fit", str(sim_log), "--path", "periodic", "--nominal", "sp.csv",
                        "-o", "f.json"], tmp_path)
     assert_one_line_error(proc, "sp.csv: ", needle)
+
+
+def test_a_model_entry_of_1e300_is_refused_naming_the_matrix(tmp_path, valid_dir):
+    def change(doc: dict) -> None:
+        doc["A_cl"][0][0] = 1e300
+
+    model = _edit(valid_dir / "model.json", tmp_path / "model.json", change)
+    proc = run_capped(["update", "--fit", str(valid_dir / "fit.json"), "--model", str(model),
+                       "-o", "c.json"], tmp_path)
+    assert_one_line_error(proc, "model.json: A_cl holds 1e+300")
