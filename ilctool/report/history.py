@@ -2,9 +2,10 @@
 
 A directory written by ``ilctool learn`` has ``history.json`` (schema ``history``) listing each
 iteration's log, fit and corrections. Any other directory of fit files works too: the fits are
-ordered by the iteration recorded in their source (or by file name; numbered in that order when
-the recorded iterations are not distinct), each with the log named in its ``source.file`` if it
-is found (beside the fits or relative to the working directory).
+ordered by the iteration recorded in their source, then by file name; each keeps the iteration it
+records (several fits of one iteration stay at that iteration; a fit that records none has
+``iteration`` None and comes last), each with the log named in its ``source.file`` if it is
+found (beside the fits or relative to the working directory).
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ def coefficient_norms(fit: FourierFit) -> dict[str, Any]:
 class IterationRow:
     """One iteration: its fit and the files around it."""
 
-    iteration: int
+    iteration: int | None
     fit_path: Path
     fit: FourierFit
     log_path: Path | None = None
@@ -96,7 +97,7 @@ def load_run(directory: str | os.PathLike[str]) -> RunHistory:
         rows = tuple(_row(d, e, i) for i, e in enumerate(doc["iterations"]))
         floor = _row(d, doc["noise_floor"], -1) if doc.get("noise_floor") else None
         return RunHistory(directory=d, rows=rows, noise_floor=floor, document=doc)
-    fits: list[tuple[int, Path, FourierFit]] = []
+    fits: list[tuple[int | None, Path, FourierFit]] = []
     for path in sorted(d.glob("*.json")):
         try:
             head = load_json(path)
@@ -105,12 +106,12 @@ def load_run(directory: str | os.PathLike[str]) -> RunHistory:
         if isinstance(head, dict) and head.get("format") == "ilctool.fit/1":
             fit = read_fit(path)
             it = fit.source.get("iteration")
-            fits.append((int(it) if isinstance(it, int) else len(fits), path, fit))
+            fits.append((it if isinstance(it, int) else None, path, fit))
     if not fits:
-        raise FileFormatError(f"{d}: no history.json and no fit files to report on")
-    fits.sort(key=lambda item: (item[0], item[1].name))
-    if len({i for i, _, _ in fits}) < len(fits):  # e.g. flights that all log iteration 0
-        fits = [(n, p, f) for n, (_, p, f) in enumerate(fits)]
+        raise FileFormatError(f"{d}: no history.json and no fit files to report on (a report "
+                              "takes a learn directory, a directory of fit files, one fit file "
+                              "or a batch output directory)")
+    fits.sort(key=lambda item: (item[0] is None, item[0] or 0, item[1].name))
     rows = tuple(IterationRow(iteration=i, fit_path=p, fit=f, log_path=fit_log_path(d, f))
                  for i, p, f in fits)
     return RunHistory(directory=d, rows=rows, noise_floor=None, document=None)
@@ -196,20 +197,21 @@ def format_table(run: RunHistory) -> str:
         n = row.norms
         text = f"{label:>5}  {n['a0']:>8.4f}"
         for k in range(N):
-            a = n["a"][k] if k < len(n["a"]) else float("nan")
-            b = n["b"][k] if k < len(n["b"]) else float("nan")
-            text += f"  {a:>8.4f}  {b:>8.4f}"
+            if k < len(n["a"]):
+                text += f"  {n['a'][k]:>8.4f}  {n['b'][k]:>8.4f}"
+            else:
+                text += f"  {'-':>8}  {'-':>8}"
         ph = row.fit.peak_horizontal
-        pz = row.peak_of("w")
-        text += f"  {ph if ph is not None else float('nan'):>8.4f}"
-        text += f"  {pz if pz is not None else float('nan'):>8.4f}"
+        pz = row.peak_of("w" if "w" in row.fit.outputs else "z")
+        text += f"  {ph:>8.4f}" if ph is not None else f"  {'-':>8}"
+        text += f"  {pz:>8.4f}" if pz is not None else f"  {'-':>8}"
         if row.verdict == "diverged" or row.action == "rollback":
             # the monitor: the error grew against the prediction (issue 15)
             text += f"  {(row.verdict or '').upper()} {row.action or ''}".rstrip()
         return text
 
     for row in run.rows:
-        lines.append(line(str(row.iteration), row))
+        lines.append(line(str(row.iteration) if row.iteration is not None else "-", row))
     if run.noise_floor is not None:
         lines.append(line("floor", run.noise_floor))
     return "\n".join(lines)
