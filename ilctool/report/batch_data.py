@@ -87,7 +87,8 @@ def read_batch(directory: Path) -> BatchTable:
     grid = np.linspace(0.0, 2 * np.pi, LOG_GRID_POINTS)
     table = BatchTable(columns, rows, grid_deg=np.degrees(grid))
     for row in rows:
-        curve, outs = None, ()
+        curve: np.ndarray | None = None
+        outs: tuple[str, ...] = ()
         fit_path = directory / str(row.get("output", ""))
         if row.get("status") == "ok" and fit_path.is_file() and fit_path.suffix == ".json":
             try:

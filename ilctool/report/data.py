@@ -1,7 +1,8 @@
 """What a report shows, gathered from any report target into plain objects (numbers, no plotting).
 
 Both outputs draw from :class:`ReportData`: the static figure (:mod:`ilctool.report.figures`)
-and the interactive page (:mod:`ilctool.report.html`). :func:`gather` accepts
+and the interactive page (:mod:`ilctool.report.html`).
+:func:`ilctool.report.gather_kinds.gather` makes one from
 
 - a directory written by ``ilctool learn`` (``history.json``; the rig),
 - a directory written by ``ilctool learn --vehicle quad`` (``flight<i>.mcap`` flown with
@@ -21,26 +22,24 @@ short function, split further only at the cost of passing the same few objects a
 from __future__ import annotations
 
 import hashlib
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ilctool.core.types import FourierFit
-from ilctool.errors import FileFormatError, IlcError
+from ilctool.errors import IlcError
 
 if TYPE_CHECKING:
     from ilctool.io.topics import TopicMap
     from ilctool.report.batch_data import BatchTable
-    from ilctool.report.history import RunHistory
 
 __all__ = ["CorrectionCurve", "FitEntry", "LapError", "MAX_POINTS_PER_TRACE", "ModelGain",
            "PathTrace", "ReportData", "Series", "convergence_series", "decimate", "fitted_series",
-           "from_run", "gather", "phase_grid",
-           "PHASE_GRID_POINTS"]
+           "log_warning", "model_gains", "phase_grid", "read_positions", "sha256_of", "traces_of",
+           "versions", "PHASE_GRID_POINTS"]
 
 #: Samples of one flight drawn at most (paths, measured errors over a lap).
 MAX_POINTS_PER_TRACE = 600
@@ -261,7 +260,7 @@ def rebuild_error(fit: FourierFit, t_s: np.ndarray, reference: np.ndarray,
 def read_positions(fit: FourierFit, log: Path, topic_map: TopicMap | None = None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Reference and measured positions of the fit's window of ``log``: ``(t_s, reference,
-    measured)``, the measured interpolated at the reference's stamps, m.
+    measured)`` at the measurement's stamps (the reference interpolated onto them), m.
 
     The topics and stamp are those the fit records; the topic map is ``topic_map``, else the
     preset the fit records (a CSV of a ``--preset nanobench`` fit reads through it).
@@ -279,7 +278,8 @@ def read_positions(fit: FourierFit, log: Path, topic_map: TopicMap | None = None
     tmap = topic_map
     if tmap is None:
         tmap = preset(name if isinstance(name, str) and name in PRESET_NAMES else "ilctool")
-    topics = src.get("topics") if isinstance(src.get("topics"), Mapping) else {}
+    found = src.get("topics")
+    topics: Mapping[str, Any] = found if isinstance(found, Mapping) else {}
     win = src.get("window_ns")
     lo = hi = None
     if isinstance(win, Sequence) and len(win) == 2:
@@ -295,13 +295,11 @@ def read_positions(fit: FourierFit, log: Path, topic_map: TopicMap | None = None
         meas = role_track(reader, tmap, read_signal(reader, tmap, meas_topic, "measured", stamp,
                                                     lo, hi), "measured", t0_ns)
     ws = src.get("window_s")
-    t = ref.t_s
+    t = meas.t_s
     if isinstance(ws, Sequence) and len(ws) == 2:
-        sel = (t >= float(ws[0])) & (t <= float(ws[1]))
-        t = t[sel]
-        r = ref.values[sel, :3]
-    else:
-        r = ref.values[:, :3]
+        t = t[(t >= float(ws[0])) & (t <= float(ws[1]))]
+    t = t[(t >= ref.t_s[0]) & (t <= ref.t_s[-1])] if ref.t_s.size else t[:0]
+    r = np.column_stack([np.interp(t, ref.t_s, ref.values[:, i]) for i in range(3)])
     m = np.column_stack([np.interp(t, meas.t_s, meas.values[:, i]) for i in range(3)])
     return t, r, m
 
@@ -401,8 +399,8 @@ def model_gains(model_path: Path, order: int) -> tuple[list[ModelGain], str]:
             g = complex(G[i, j])
             gain = abs(g)
             gse = pse = None
-            if se[k] is not None:
-                S = se[k]
+            S = se[k]
+            if S is not None:
                 if k == 0:
                     gse, pse = float(S[i, j]), None
                 else:  # harmonic_to_complex's halves of two entries each
@@ -443,53 +441,6 @@ def versions() -> dict[str, str]:
 
     out["python"] = platform.python_version()
     return out
-
-
-# ----------------------------------------------------------------------------------- gathering
-def gather(target: str | os.PathLike[str], *, topic_map: TopicMap | None = None) -> ReportData:
-    """Everything a report of ``target`` shows (module docstring lists the targets).
-
-    Raises
-    ------
-    FileFormatError
-        ``target`` is none of the kinds of report target (the message lists them).
-    """
-    from ilctool.report import gather_kinds
-
-    p = Path(target)
-    if not p.exists():
-        raise FileFormatError(f"{p}: no such file or directory")
-    if p.is_file():
-        if p.name in ("summary.csv", "summary.parquet"):
-            data = gather_kinds.gather_batch(p.parent)
-        else:
-            data = gather_kinds.gather_fit_file(p, topic_map)
-    elif (p / "history.json").exists():
-        data = gather_kinds.gather_learn(p, topic_map)
-    elif (p / "summary.csv").exists():
-        data = gather_kinds.gather_batch(p)
-    elif gather_kinds.is_quad_run(p):
-        data = gather_kinds.gather_quad(p)
-    else:
-        data = gather_kinds.gather_fits(p, topic_map)
-    data.versions = versions()
-    return data
-
-
-def from_run(run: RunHistory) -> ReportData:
-    """A report of a :class:`~ilctool.report.history.RunHistory` (rows already read): its
-    convergence and settings, without reading logs (the notebook's and tests' entry)."""
-    from ilctool.report.gather_kinds import entries_of_run, title_of
-
-    entries, floor = entries_of_run(run)
-    title, subtitle, settings = title_of(run)
-    data = ReportData(kind="learn" if run.document is not None else "fits",
-                      target=run.directory, title=title, subtitle=subtitle, entries=entries,
-                      floor=floor, settings=settings)
-    data.series = convergence_series(entries, floor)
-    if any(e.iteration is None for e in entries):
-        data.iteration_axis = "fit (file-name order; no iteration recorded)"
-    return data
 
 
 def log_warning(data: ReportData, file: Path | str, err: IlcError | str) -> None:

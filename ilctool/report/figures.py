@@ -1,10 +1,15 @@
-"""The report figures of a learning run (matplotlib, imported lazily, Agg backend).
+"""The static report figures (matplotlib, imported lazily, Agg backend), drawn from a
+:class:`~ilctool.report.data.ReportData` (or a RunHistory, converted):
 
 - Fig. 4 of the paper: norms of the error Fourier coefficients per iteration (``||a0||``,
-  ``||a_k||``, ``||b_k||``) plus the peak horizontal and height errors, with the noise floor,
-  on a logarithmic axis, the learning settings in the title.
-- Fig. 5 of the paper: the horizontal path before learning and after the last iteration, with the
-  nominal circle dotted. Paths come from the logs (measured pose over the fitted circles).
+  ``||a_k||``, ``||b_k||``) and the peak horizontal and height errors on log axes, each with its
+  noise floor, at the iterations the files record;
+- Fig. 5 of the paper: the horizontal path of every flight over the nominal;
+- the error over one lap (measured and fitted), the corrections flown with their limits and the
+  model's gain and phase per harmonic.
+
+:func:`report_figure` lays out the views that have something to show (no empty panel);
+the notebook calls the ``plot_*`` functions one by one.
 """
 
 from __future__ import annotations
@@ -15,119 +20,200 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.errors import FileFormatError, IlcError
-from ilctool.report.history import IterationRow, RunHistory
+from ilctool.errors import FileFormatError
+from ilctool.report.data import ReportData
+from ilctool.report.history import RunHistory
 
-__all__ = ["ZERO_RELATIVE", "check_report_output", "figure_format", "horizontal_path",
-           "plot_convergence", "plot_corrections", "plot_paths", "render_report", "run_inputs",
-           "write_figure"]
+__all__ = ["ZERO_RELATIVE", "as_data", "check_report_output", "figure_format",
+           "plot_convergence", "plot_corrections", "plot_lap_errors", "plot_model", "plot_paths",
+           "render_report", "report_figure", "run_inputs", "write_figure"]
 
 POSE_TOPIC = "/vehicle/pose"
 REFERENCE_TOPIC = "/vehicle/reference"
 
 
-def _window(row: IterationRow) -> tuple[int | None, int | None]:
-    win = row.fit.source.get("window_ns")
-    if isinstance(win, (list, tuple)) and len(win) == 2:
-        return int(win[0]), int(win[1])
-    return None, None
+def as_data(run: RunHistory | ReportData, *, views: bool = False) -> ReportData:
+    """A :class:`~ilctool.report.data.ReportData` of ``run`` (a RunHistory is converted; with
+    ``views`` its logs are read for the path and error views)."""
+    from ilctool.report.gather_kinds import from_run
+
+    if isinstance(run, ReportData):
+        return run
+    data = from_run(run)
+    if views:
+        from ilctool.report.gather_kinds import add_views
+
+        add_views(data, None)
+    return data
 
 
-def horizontal_path(row: IterationRow) -> dict[str, np.ndarray] | None:
-    """Measured and reference (x, y) of an iteration's fitted window, or None without a log."""
-    if row.log_path is None or not Path(row.log_path).exists():
-        return None
-    from ilctool.io.readers import open_log
-
-    start, end = _window(row)
-    topics = row.fit.source.get("topics") or {}
-    pose = topics.get("measured", POSE_TOPIC) if isinstance(topics, dict) else POSE_TOPIC
-    ref = topics.get("reference", REFERENCE_TOPIC) if isinstance(topics, dict) else REFERENCE_TOPIC
-    with open_log(row.log_path) as reader:
-        meas = reader.read(pose, start_ns=start, end_ns=end)
-        refs = reader.read(ref, start_ns=start, end_ns=end)
-    return {"x": meas.column("x"), "y": meas.column("y"),
-            "x_ref": refs.column("x"), "y_ref": refs.column("y")}
+#: Line styles of the noise floors, one per series (the series' colour, thin).
+FLOOR_DASHES = [(0, (5, 2)), (0, (1, 1.5)), (0, (5, 2, 1, 2)), (0, (8, 2, 1, 2, 1, 2)),
+                (0, (3, 3)), (0, (10, 3))]
+MARKERS = "os^Dvph*"
 
 
-def plot_convergence(ax: Any, run: RunHistory, *, title: str | None = None) -> None:
+def _math_label(key: str, label: str) -> str:
+    if key == "a0":
+        return r"$\|a_0\|$"
+    if key[0] in "ab" and key[1:].isdigit():
+        return rf"$\|{key[0]}_{{{key[1:]}}}\|$"
+    return label
+
+
+def _legend_outside(ax: Any, **kw: Any) -> None:
+    handles, _ = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, borderaxespad=0,
+                  **kw)
+
+
+def _iteration_colours(data: ReportData) -> dict[str, Any]:
+    import matplotlib
+
+    labels = list(dict.fromkeys(e.label for e in data.entries))
+    cmap = matplotlib.colormaps["viridis"]
+    if len(labels) <= 1:
+        return {lab: "C0" for lab in labels}
+    return {lab: cmap(0.85 * i / (len(labels) - 1)) for i, lab in enumerate(labels)}
+
+
+def _iteration_ticks(ax: Any, data: ReportData) -> None:
+    """Integer iteration ticks at the iterations drawn (file names when none are recorded)."""
+    xs = data.x_values
+    ticks = sorted(set(xs))
+    ax.set_xlim(min(xs) - 0.5, max(xs) + 0.5)
+    if len(ticks) > 12:
+        from matplotlib.ticker import MaxNLocator
+
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    else:
+        ax.set_xticks(ticks)
+    if data.iteration_axis != "iteration":
+        ax.set_xticks(xs, [e.label for e in data.entries], rotation=30, ha="right", fontsize=7)
+    ax.set_xlabel(data.iteration_axis)
+
+
+def plot_convergence(ax: Any, run: RunHistory | ReportData, *, title: str | None = None,
+                     group: str | None = None) -> None:
     """Fig. 4: coefficient norms and peak errors per iteration, on a log axis.
 
-    Draws ``||a0||``, ``||a_k||``, ``||b_k||`` (m) and the peak horizontal and peak height
-    errors (m) of each iteration, and, if the run measured one, the noise floor of ``||a0||``
-    and of the peak horizontal error as labelled horizontal lines. The y axis is logarithmic
-    (convergence is geometric: a straight line), the x ticks are the integer iterations, and the
-    title names the learning settings (:func:`~ilctool.report.history.settings_text`) unless
-    ``title`` is given.
+    Draws the series of :func:`~ilctool.report.data.convergence_series` (``||a0||``,
+    ``||a_k||``, ``||b_k||``, the peak horizontal and height errors, m; ``group`` "harmonic" or
+    "peak" draws only those), each with its noise floor when the run measured one (the series'
+    colour, a dash pattern of its own, labelled). The y axis is logarithmic (geometric
+    convergence is a straight line); the x ticks are the iterations the files record (a single
+    iteration: one tick, its point marked); the legend sits outside the data; the title says what
+    was learned and the settings unless ``title`` is given.
     """
-    from matplotlib.ticker import MaxNLocator
-
-    from ilctool.report.history import settings_text
-
-    its = [r.iteration for r in run.rows]
-    norms = [r.norms for r in run.rows]
-    N = max(r.fit.order for r in run.rows)
-    ax.plot(its, _positive([n["a0"] for n in norms]), "o-", color="C0", label=r"$\|a_0\|$")
-    for k in range(N):
-        ax.plot(its, _positive([n["a"][k] if k < len(n["a"]) else np.nan for n in norms]),
-                "s-", color=f"C{(2 * k + 1) % 10}", label=rf"$\|a_{k + 1}\|$")
-        ax.plot(its, _positive([n["b"][k] if k < len(n["b"]) else np.nan for n in norms]),
-                "^-", color=f"C{(2 * k + 2) % 10}", label=rf"$\|b_{k + 1}\|$")
-    peaks = [r.fit.peak_horizontal for r in run.rows]
-    if any(p is not None for p in peaks):
-        ax.plot(its, _positive([np.nan if p is None else p for p in peaks]), "k--", lw=1,
-                label="peak horizontal error")
-    heights = [r.peak_of("w") for r in run.rows]
-    if any(h is not None for h in heights):
-        ax.plot(its, _positive([np.nan if h is None else h for h in heights]), "--",
-                color="C7", lw=1, label="peak height error")
-    if run.noise_floor is not None:
-        fl = run.noise_floor
-        if fl.norms["a0"] > 0:
-            ax.axhline(fl.norms["a0"], color="C0", ls=":", lw=1,
-                       label=r"noise floor $\|a_0\|$")
-        if fl.fit.peak_horizontal is not None and fl.fit.peak_horizontal > 0:
-            ax.axhline(fl.fit.peak_horizontal, color="k", ls=":", lw=1,
-                       label="noise floor (peak horizontal)")
+    data = as_data(run)
+    xs = np.asarray(data.x_values, dtype=float)
+    series = [s for s in data.series if group is None or s.group == group]
+    for n, s in enumerate(series):
+        colour = f"C{n % 10}"
+        y = np.array([np.nan if v is None else v for v in s.values], dtype=float)
+        ax.plot(xs, y, marker=MARKERS[n % len(MARKERS)], ms=7, lw=1.5, color=colour,
+                label=_math_label(s.key, s.label))
+    for n, s in enumerate(series):
+        if s.floor is not None:
+            ax.axhline(s.floor, color=f"C{n % 10}", lw=1.2, alpha=0.9,
+                       ls=FLOOR_DASHES[n % len(FLOOR_DASHES)],
+                       label=f"noise floor of {_math_label(s.key, s.label)}")
     ax.set_yscale("log")
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_xlabel("iteration")
-    ax.set_ylabel("error coefficient norm, peak error [m]")
-    ax.set_title(title if title is not None else
-                 "Convergence of the error Fourier coefficients\n" + settings_text(run),
-                 fontsize=10)
+    if len(xs):
+        _iteration_ticks(ax, data)
+    ax.set_ylabel({"peak": "peak error [m]"}.get(group or "",
+                  "error coefficient norm, peak error [m]"))
+    ax.set_title(title if title is not None else f"{data.title}\n{data.subtitle}", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
+    _legend_outside(ax)
 
 
-def _positive(values: list[float]) -> np.ndarray:
-    """Values for a log axis: zeros and negatives (nothing to draw) become NaN."""
-    arr = np.asarray(values, dtype=float)
-    return np.where(arr > 0, arr, np.nan)
-
-
-def plot_paths(ax: Any, run: RunHistory) -> bool:
-    """Fig. 5: horizontal path before learning and after the last iteration. False if no logs."""
-    first, last = run.rows[0], run.rows[-1]
-    try:
-        before = horizontal_path(first)
-        after = horizontal_path(last) if last is not first else None
-    except IlcError:
+def plot_paths(ax: Any, run: RunHistory | ReportData) -> bool:
+    """Fig. 5: the horizontal path of every flight (coloured by iteration) over the nominal
+    (dotted). False (nothing drawn) when no log was read."""
+    data = as_data(run, views=True)
+    if not data.paths:
         return False
-    if before is None:
-        return False
-    ax.plot(before["x_ref"], before["y_ref"], "k:", lw=1.5, label="nominal")
-    ax.plot(before["x"], before["y"], "C3-", lw=0.8, label=f"iteration {first.iteration}")
-    if after is not None:
-        ax.plot(after["x"], after["y"], "C2-", lw=0.8, label=f"iteration {last.iteration}")
+    colours = _iteration_colours(data)
+    ref = data.paths[0].reference
+    ax.plot(ref[:, 0], ref[:, 1], "k:", lw=1.5, label="nominal")
+    seen: set[str] = set()
+    for tr in data.paths:
+        ax.plot(tr.measured[:, 0], tr.measured[:, 1], "-", lw=0.8,
+                color=colours.get(tr.label, "C0"),
+                label=tr.label if tr.label not in seen else "_nolegend_")
+        seen.add(tr.label)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title("Horizontal path")
+    ax.set_title("Horizontal path flown per iteration", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
+    _legend_outside(ax)
     return True
 
+
+def plot_lap_errors(axes: Any, data: ReportData, output: int | None = None) -> int:
+    """The error over one lap in the fit's frame, measured (points) and fitted (lines), one
+    axis per output (``output``: that one only). Returns the number of axes drawn."""
+    if not data.lap_errors:
+        return 0
+    colours = _iteration_colours(data)
+    outputs = data.lap_errors[0].outputs
+    frame = data.lap_errors[0].frame
+    chosen = range(len(outputs)) if output is None else [output]
+    axes = list(np.ravel(axes))
+    for ax, o in zip(axes, chosen, strict=False):
+        seen: set[str] = set()
+        for le in data.lap_errors:
+            c = colours.get(le.label, "C0")
+            if le.measured.size:
+                ax.plot(le.theta_deg, le.measured[:, o], ".", ms=1.5, color=c, alpha=0.35)
+            ax.plot(le.grid_deg, le.fitted[:, o], "-", lw=1.5, color=c,
+                    label=le.label if le.label not in seen else "_nolegend_")
+            seen.add(le.label)
+        ax.set_xlim(0, 360)
+        ax.xaxis.set_major_locator(_degree_ticks())
+        ax.set_xlabel("phase within the lap [deg]")
+        ax.set_ylabel(f"{outputs[o]} error [m]")
+        ax.set_title(f"Error {outputs[o]} over one lap ({frame} frame): points measured, "
+                     "lines fitted", fontsize=9)
+        ax.grid(True, alpha=0.3)
+        _legend_outside(ax)
+    return min(len(axes), len(chosen))
+
+
+def plot_model(ax_gain: Any, ax_phase: Any, data: ReportData) -> bool:
+    """The model's gain (log axis) and phase per harmonic for each output/input pair, with
+    standard-error bars where the model has them. False when there is no model."""
+    if not data.model_gains:
+        return False
+    pairs = list(dict.fromkeys((g.output, g.input) for g in data.model_gains))
+    width = 0.6 / max(len(pairs), 1)
+    for n, pair in enumerate(pairs):
+        rows = [g for g in data.model_gains if (g.output, g.input) == pair and g.gain > 0]
+        if not rows:
+            continue
+        x = np.array([g.k for g in rows]) + (n - (len(pairs) - 1) / 2) * width
+        kw = {"fmt": MARKERS[n % len(MARKERS)], "color": f"C{n % 10}", "ms": 5, "capsize": 2,
+              "label": f"{pair[0]} <- {pair[1]}"}
+        gse = [g.gain_se or 0.0 for g in rows]
+        ax_gain.errorbar(x, [g.gain for g in rows], yerr=gse if any(gse) else None, **kw)
+        pse = [g.phase_se_deg or 0.0 for g in rows]
+        ax_phase.errorbar(x, [g.phase_deg for g in rows], yerr=pse if any(pse) else None, **kw)
+    kmax = max(g.k for g in data.model_gains)
+    for ax in (ax_gain, ax_phase):
+        ax.set_xticks(range(kmax + 1))
+        ax.set_xlim(-0.5, kmax + 0.5)
+        ax.set_xlabel("harmonic k")
+        ax.grid(True, alpha=0.3)
+    ax_gain.set_yscale("log")
+    ax_gain.set_ylabel("gain |G(jkω)| [m per unit input]")
+    ax_gain.set_title(f"Model gain per harmonic\n{data.model_note}", fontsize=9)
+    ax_phase.set_ylabel("phase [deg]")
+    ax_phase.set_title("Model phase per harmonic", fontsize=9)
+    _legend_outside(ax_phase, ncol=1)
+    return True
 
 def figure_format(output: str | os.PathLike[str]) -> str:
     """The format of a figure file from its suffix: ``png``, ``pdf`` or ``svg``.
@@ -143,16 +229,20 @@ def figure_format(output: str | os.PathLike[str]) -> str:
     return fmt
 
 
-def run_inputs(run: RunHistory) -> list[Path]:
+def run_inputs(run: RunHistory | ReportData) -> list[Path]:
     """The files a report of ``run`` reads: its directory, ``history.json`` and every
     iteration's fit, log and corrections file (an output must not replace one)."""
+    from ilctool.report.data import ReportData
+
+    if isinstance(run, ReportData):
+        return [run.target, *(Path(p) for _, p, _ in run.provenance)]
     rows = (*run.rows, *((run.noise_floor,) if run.noise_floor is not None else ()))
     return [run.directory, run.directory / "history.json",
             *(p for r in rows for p in (r.fit_path, r.log_path, r.corrections_path)
               if p is not None)]
 
-
-def check_report_output(output: str | os.PathLike[str], *, run: RunHistory | None = None,
+def check_report_output(output: str | os.PathLike[str], *,
+                        run: RunHistory | ReportData | None = None,
                         force: bool = False) -> Path:
     """The figure path, refused before any work: a suffix other than .png/.pdf/.svg, one of the
     files of ``run`` (:func:`run_inputs`, whatever ``force`` says), or an existing file without
@@ -196,41 +286,53 @@ def write_figure(fig: Any, output: str | os.PathLike[str], *, force: bool = Fals
 ZERO_RELATIVE = 1e-9
 
 
-def plot_corrections(axes: Any, run: RunHistory, *, points: int = 361) -> list[str]:
-    """The correction inputs ``v_hat(theta)`` flown in each iteration over one period, one axis
-    per input channel, with the channel's unit on the y axis.
+def plot_corrections(axes: Any, run: RunHistory | ReportData, *, points: int = 361) -> list[str]:
+    """The correction inputs ``v_hat(theta)`` flown in each iteration over one lap, one axis
+    per input channel, with the channel's unit on the y axis and its limit (if the run has one
+    within reach of the corrections) dashed red.
 
     A channel that is numerically zero in every iteration (peak below :data:`ZERO_RELATIVE`
     times the largest peak, e.g. the rig's heading rate ``alpha_dot``, whose 1e-15 values are
     round-off) is drawn as an exact zero and titled "no correction". Returns those channels.
     ``axes`` holds one matplotlib axis per input; iterations without corrections are skipped.
     """
-    from ilctool.io.files import read_corrections
-    from ilctool.model.rig import INPUT_UNITS
+    from ilctool.report.data import ReportData, corrections_curve
 
-    theta = np.linspace(0.0, 2.0 * np.pi, points)
-    flown = [(row.iteration, read_corrections(row.corrections_path))
-             for row in run.rows if row.corrections_path is not None]
+    if isinstance(run, ReportData):
+        data = run
+        curves = data.corrections
+    else:
+        data = as_data(run)
+        curves = [corrections_curve(r.corrections_path, f"iteration {r.iteration}")
+                  for r in run.rows if r.corrections_path is not None]
     axes = list(np.ravel(axes))
-    if not flown:
+    if not curves:
         return []
-    inputs = flown[0][1].inputs
-    values = [corr.evaluate(theta) for _, corr in flown]
-    peaks = np.max(np.abs(np.stack(values)), axis=(0, 1))
+    inputs, units = curves[0].inputs, curves[0].units
+    peaks = np.max(np.abs(np.stack([c.values for c in curves])), axis=(0, 1))
     zero = [name for j, name in enumerate(inputs)
             if peaks[j] <= ZERO_RELATIVE * max(float(peaks.max()), 1e-300)]
+    colours = _iteration_colours(data) if data.entries else {}
     for j, name in enumerate(inputs[:len(axes)]):
         ax = axes[j]
-        for (it, _), v in zip(flown, values, strict=True):
-            ax.plot(np.degrees(theta), np.zeros_like(theta) if name in zero else v[:, j],
-                    label=f"iteration {it}")
-        ax.set_title(f"{name}: no correction (numerically zero)" if name in zero else name,
-                     fontsize=10)
-        ax.set_xlabel("phase theta [deg]")
-        ax.set_ylabel(f"{name} [{INPUT_UNITS.get(name, '?')}]")
+        for c in curves:
+            ax.plot(c.grid_deg, np.zeros_like(c.grid_deg) if name in zero else c.values[:, j],
+                    color=colours.get(c.label), label=c.label)
+        lim = data.limits.get(name)
+        if lim is not None and name not in zero and peaks[j] >= 0.2 * lim:
+            for sign in (1, -1):
+                ax.axhline(sign * lim, color="red", ls="--", lw=1,
+                           label=f"limit ±{lim:g} {units[j]}" if sign > 0 else "_nolegend_")
+        note = (": no correction (numerically zero)" if name in zero else
+                f" (limit ±{lim:g} {units[j]}, off the axis)"
+                if lim is not None and peaks[j] < 0.2 * lim else "")
+        ax.set_title(f"Correction {name} flown over one lap{note}", fontsize=9)
+        ax.set_xlabel("phase within the lap [deg]")
+        ax.set_ylabel(f"{name} [{units[j]}]")
+        ax.set_xlim(0, 360)
         ax.xaxis.set_major_locator(_degree_ticks())
         ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=7)
+    _legend_outside(axes[0])
     return zero
 
 
@@ -240,31 +342,88 @@ def _degree_ticks() -> Any:
     return MultipleLocator(90)
 
 
-def render_report(run: RunHistory, output: str | os.PathLike[str], table: str, *,
-                  force: bool = False) -> Path:
-    """Write the figure (PNG, PDF or SVG by suffix) with both plots and the numbers as a table.
+def report_figure(data: ReportData) -> Any:
+    """The static report: every view that has something to show, two per row, no empty
+    panel; the title says what was learned and how."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels: list[tuple[str, Any]] = []
+    if data.series:
+        panels.append(("harmonic", None))
+        if any(s.group == "peak" for s in data.series):
+            panels.append(("peak", None))
+    if data.paths:
+        panels.append(("path", None))
+    if data.lap_errors:
+        panels += [("lap", o) for o in range(len(data.lap_errors[0].outputs))]
+    if data.corrections:
+        panels += [("corr", j) for j in range(len(data.corrections[0].inputs))]
+    if data.model_gains:
+        panels += [("gain", None), ("phase", None)]
+    if data.batch is not None:
+        panels.append(("batch", None))
+    rows = max(1, (len(panels) + 1) // 2)
+    fig = plt.figure(figsize=(14, 3.6 * rows + 0.8), layout="constrained")
+    axes = [fig.add_subplot(rows, 2, i + 1) for i in range(len(panels))]
+    by = dict(zip([(k, v) for k, v in panels], axes, strict=True))
+    for (kind, arg), ax in by.items():
+        if kind in ("harmonic", "peak"):
+            plot_convergence(ax, data, group=kind,
+                             title="Error coefficient norms per harmonic" if kind == "harmonic"
+                             else "Peak errors")
+            if kind == "harmonic":
+                ax.set_ylabel("‖a_k‖, ‖b_k‖ over all outputs [m]")
+        elif kind == "path":
+            plot_paths(ax, data)
+        elif kind == "lap":
+            plot_lap_errors([ax], data, output=arg)
+        elif kind == "corr":
+            if arg == 0:
+                plot_corrections([by[("corr", j)] for j in
+                                  range(len(data.corrections[0].inputs))], data)
+        elif kind == "gain":
+            plot_model(ax, by[("phase", None)], data)
+        elif kind == "batch":
+            _plot_batch(ax, data)
+    if not panels:
+        ax = fig.add_subplot(1, 1, 1)
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, "nothing to draw", ha="center")
+    fig.suptitle(f"{data.title}\n{data.subtitle}", fontsize=11)
+    return fig
+
+
+def _plot_batch(ax: Any, data: ReportData) -> None:
+    table = data.batch
+    assert table is not None
+    e = np.array([r.get("e_norm", np.nan) for r in table.rows], dtype=float)
+    ok = np.isfinite(e) & (e > 0)
+    ax.plot(np.flatnonzero(ok), e[ok], "o", ms=4, label="fitted")
+    bad = [i for i, r in enumerate(table.rows) if r.get("status") != "ok"]
+    if bad:
+        ax.plot(bad, np.full(len(bad), np.nanmin(e[ok]) if ok.any() else 1.0), "rx",
+                label=f"{len(bad)} log(s) with errors")
+    ax.set_yscale("log")
+    ax.set_xlabel("log (row of summary.csv)")
+    ax.set_ylabel("‖e‖ [m]")
+    ax.set_title("Error norm per log", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    _legend_outside(ax)
+
+
+def render_report(run: RunHistory | ReportData, output: str | os.PathLike[str],
+                  table: str | None = None, *, force: bool = False) -> Path:
+    """Write the static report (PNG, PDF or SVG by suffix): :func:`report_figure`. ``table``
+    (the numbers) is printed by the command, not drawn.
 
     Raises
     ------
     FileFormatError, OutputError, OutputExistsError
         As for :func:`check_report_output` (checked before the rendering).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     out = check_report_output(output, run=run, force=force)  # before the slow rendering
-    fig = plt.figure(figsize=(12, 7.5))
-    grid = fig.add_gridspec(2, 2, height_ratios=[3, 1.3])
-    plot_convergence(fig.add_subplot(grid[0, 0]), run)
-    ax_path = fig.add_subplot(grid[0, 1])
-    if not plot_paths(ax_path, run):
-        ax_path.text(0.5, 0.5, "no logs found for the path plot", ha="center", va="center")
-        ax_path.set_axis_off()
-    ax_tab = fig.add_subplot(grid[1, :])
-    ax_tab.set_axis_off()
-    ax_tab.text(0.0, 1.0, table, family="monospace", fontsize=8, va="top", ha="left")
-    fig.suptitle(f"ilctool report: {run.directory.name}")
-    fig.tight_layout()
-    return write_figure(fig, out, force=force)
+    data = as_data(run, views=True)
+    return write_figure(report_figure(data), out, force=force)

@@ -1,4 +1,5 @@
-"""One gatherer per kind of report target (:func:`ilctool.report.data.gather` picks one).
+"""One gatherer per kind of report target; :func:`gather` picks one (the targets are listed in
+:mod:`ilctool.report.data`).
 
 Each returns a :class:`~ilctool.report.data.ReportData` with its entries (fits, as recorded),
 the noise floor if the target has one, the per-view arrays, the settings, the warnings of every
@@ -7,6 +8,7 @@ file and the provenance (every file read, with its sha256).
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,14 +27,62 @@ from ilctool.report.data import (
     read_positions,
     sha256_of,
     traces_of,
+    versions,
 )
 
 if TYPE_CHECKING:
     from ilctool.io.topics import TopicMap
     from ilctool.report.history import RunHistory
 
-__all__ = ["entries_of_run", "gather_batch", "gather_fit_file", "gather_fits", "gather_learn",
-           "gather_quad", "is_quad_run", "title_of"]
+__all__ = ["add_views", "entries_of_run", "from_run", "gather", "gather_batch", "gather_fit_file",
+           "gather_fits", "gather_learn", "gather_quad", "is_quad_run", "title_of"]
+
+
+def gather(target: str | os.PathLike[str], *, topic_map: TopicMap | None = None) -> ReportData:
+    """Everything a report of ``target`` shows (module docstring lists the targets).
+
+    Raises
+    ------
+    FileFormatError
+        ``target`` is none of the kinds of report target (the message lists them).
+    """
+    p = Path(target)
+    if not p.exists():
+        raise FileFormatError(f"{p}: no such file or directory")
+    if p.is_file():
+        if p.name in ("summary.csv", "summary.parquet"):
+            data = gather_batch(p.parent)
+        else:
+            data = gather_fit_file(p, topic_map)
+    elif (p / "history.json").exists():
+        data = gather_learn(p, topic_map)
+    elif (p / "summary.csv").exists():
+        data = gather_batch(p)
+    elif is_quad_run(p):
+        data = gather_quad(p)
+    else:
+        data = gather_fits(p, topic_map)
+    data.versions = versions()
+    return data
+
+
+def from_run(run: RunHistory) -> ReportData:
+    """A report of a :class:`~ilctool.report.history.RunHistory` (rows already read): its
+    convergence and settings, without reading logs (the notebook's and tests' entry)."""
+    entries, floor = entries_of_run(run)
+    title, subtitle, settings = title_of(run)
+    data = ReportData(kind="learn" if run.document is not None else "fits",
+                      target=run.directory, title=title, subtitle=subtitle, entries=entries,
+                      floor=floor, settings=settings)
+    data.series = convergence_series(entries, floor)
+    if any(e.iteration is None for e in entries):
+        data.iteration_axis = "fit (file-name order; no iteration recorded)"
+    return data
+
+
+def _dict(value: Any) -> dict[str, Any]:
+    """``value`` if it is a mapping read from a file, else an empty one."""
+    return value if isinstance(value, dict) else {}
 
 
 def _fmt(value: Any) -> str:
@@ -66,8 +116,8 @@ def _corrections_settings(paths: list[Path]) -> list[dict[str, str]]:
             continue
         if not isinstance(doc, dict):
             continue
-        cons = doc.get("constraints") if isinstance(doc.get("constraints"), dict) else {}
-        bounds = cons.get("bounds") if isinstance(cons.get("bounds"), dict) else {}
+        cons = _dict(doc.get("constraints"))
+        bounds = _dict(cons.get("bounds"))
         out.append({"file": path.name, "method": _fmt(doc.get("method", "?")),
                     "gamma": _fmt(doc.get("gamma", "?")), "law": _fmt(cons.get("law", "fixed")),
                     "bounds": ", ".join(f"{k}={_fmt(v)}" for k, v in sorted(bounds.items()))
@@ -140,9 +190,8 @@ def _related_corrections(run: RunHistory) -> list[Path]:
             continue
         if not (isinstance(doc, dict) and doc.get("format") == "ilctool.corrections/1"):
             continue
-        prov = doc.get("provenance") if isinstance(doc.get("provenance"), dict) else {}
-        fit = prov.get("fit") if isinstance(prov.get("fit"), dict) else {}
-        if fit.get("file") in names or fit.get("sha256") in shas:
+        fit = _dict(_dict(doc.get("provenance")).get("fit"))
+        if str(fit.get("file")) in names or str(fit.get("sha256")) in shas:
             found.add(path)
     return sorted(found)
 
@@ -162,7 +211,7 @@ def _flown_corrections(run: RunHistory) -> dict[int, Path]:
     return out
 
 
-def _add_views(data: ReportData, topic_map: TopicMap | None) -> None:
+def add_views(data: ReportData, topic_map: TopicMap | None) -> None:
     """Paths and errors over a lap of every entry whose log can be read; a warning for each
     that cannot (named), the fitted error alone then."""
     for entry in data.entries:
@@ -184,16 +233,6 @@ def _add_views(data: ReportData, topic_map: TopicMap | None) -> None:
         path, lap = traces_of(entry, t, ref, meas)
         data.paths.append(path)
         data.lap_errors.append(lap)
-
-
-def _fit_warnings(data: ReportData) -> None:
-    for e in [*data.entries, *([data.floor] if data.floor else [])]:
-        for w in getattr(e.fit, "warnings", ()) or ():
-            log_warning(data, e.fit_path or e.label, str(w))
-        doc_w = e.fit.source.get("warnings")
-        if isinstance(doc_w, list):
-            for w in doc_w:
-                log_warning(data, e.fit_path or e.label, str(w))
 
 
 def _file_warnings(data: ReportData, paths: list[Path]) -> None:
@@ -225,7 +264,7 @@ def _finish(data: ReportData, run: RunHistory | None, model: Path | None,
     if any(e.iteration is None for e in data.entries):
         data.iteration_axis = "fit (file-name order; no iteration recorded)"
     if read_logs:
-        _add_views(data, topic_map)
+        add_views(data, topic_map)
     for e in data.entries:
         if e.corrections_path is not None and e.iteration is not None:
             try:
@@ -429,7 +468,7 @@ def gather_quad(directory: Path) -> ReportData:
     limits = first.constraints.get("limits") if isinstance(first.constraints, dict) else None
     data.limits = ({str(k): float(v) for k, v in limits.items()} if isinstance(limits, dict)
                    else {n: QUAD_OFFSET_LIMIT_M for n in first.inputs})
-    its = [e.iteration for e in entries]
+    its = [e.iteration for e in entries if e.iteration is not None]
     data.title = (f"Learned setpoint offsets on the quad: error (x, y, z, inertial frame) "
                   f"against the nominal path over iterations {min(its)}-{max(its)}"
                   if its else "Learned setpoint offsets on the quad: no flight fitted")

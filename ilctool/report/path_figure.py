@@ -19,23 +19,24 @@ the figure of a run's last iteration.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ilctool.core.types import FourierFit
 from ilctool.errors import IlcError
 from ilctool.report.figures import (
-    POSE_TOPIC,
-    REFERENCE_TOPIC,
     check_report_output,
     figure_format,
     write_figure,
 )
 from ilctool.report.history import IterationRow, RunHistory
+
+if TYPE_CHECKING:
+    from ilctool.io.topics import TopicMap
 
 __all__ = ["PathData", "is_periodic_fit", "read_path_data", "path_figure", "render_path_report",
            "PANEL_TITLES"]
@@ -70,31 +71,20 @@ def is_periodic_fit(fit: FourierFit) -> bool:
     return isinstance(fit.phase, Mapping) and fit.phase.get("kind") == "periodic"
 
 
-def read_path_data(fit: FourierFit, log: str | os.PathLike[str]) -> PathData:
-    """The reference and measured positions of ``log`` over the fit's window.
+def read_path_data(fit: FourierFit, log: str | os.PathLike[str],
+                   topic_map: TopicMap | None = None) -> PathData:
+    """The reference and measured positions of ``log`` over the fit's window, read through
+    ``topic_map`` or the preset the fit records (:func:`ilctool.report.data.read_positions`).
 
     Raises
     ------
     IlcError
         Unreadable log, missing topics.
     """
-    from ilctool.io.readers import open_log
+    from ilctool.report.data import read_positions
 
-    src = fit.source
-    found = src.get("topics")
-    topics: Mapping[str, str] = found if isinstance(found, Mapping) else {}
-    win = src.get("window_ns")
-    start, end = (int(win[0]), int(win[1])) if isinstance(win, Sequence) and len(win) == 2 else (
-        None, None)
-    t0_ns = int(src.get("log_start_ns", 0))
-    with open_log(Path(log)) as reader:
-        ref = reader.read(topics.get("reference", REFERENCE_TOPIC), start_ns=start, end_ns=end)
-        meas = reader.read(topics.get("measured", POSE_TOPIC), start_ns=start, end_ns=end)
-    t_r = (ref.t_ns - t0_ns) * 1e-9
-    t_m = (meas.t_ns - t0_ns) * 1e-9
-    r = np.column_stack([ref.column(a) for a in "xyz"])
-    m = np.column_stack([np.interp(t_r, t_m, meas.column(a)) for a in "xyz"])
-    return PathData(t_r, r, m)
+    t, r, m = read_positions(fit, Path(log), topic_map)
+    return PathData(t, r, m)
 
 
 def _series(fit: FourierFit, theta: np.ndarray) -> np.ndarray:
@@ -182,14 +172,14 @@ def _log_of(row: IterationRow, directory: Path) -> Path | None:
 
 
 def render_path_report(run: RunHistory, output: str | os.PathLike[str], *,
-                       force: bool = False) -> Path | None:
+                       force: bool = False, topic_map: TopicMap | None = None) -> Path | None:
     """Write the path figure of the run's last iteration (PNG, PDF or SVG by suffix).
 
     Returns
     -------
     Path or None
         The file written; ``None`` when the last fit is not of a periodic path or its log is
-        not found or not readable (nothing written).
+        not found or not readable (nothing written; the report's warnings say why).
 
     Raises
     ------
@@ -205,7 +195,7 @@ def render_path_report(run: RunHistory, output: str | os.PathLike[str], *,
         return None
     out = check_report_output(output, run=run, force=force)
     try:
-        data = read_path_data(row.fit, log)
+        data = read_path_data(row.fit, log, topic_map)
     except IlcError:
         return None
     return write_figure(path_figure(row.fit, data), out, force=force)

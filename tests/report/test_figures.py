@@ -61,15 +61,25 @@ def test_convergence_axes(tmp_path):
         fig.canvas.draw()
         assert ax.get_yscale() == "log"
         labels = [t.get_text() for t in ax.get_legend().get_texts()]
-        assert labels == [r"$\|a_0\|$", r"$\|a_1\|$", r"$\|b_1\|$", "peak horizontal error",
-                          "peak height error", r"noise floor $\|a_0\|$",
-                          "noise floor (peak horizontal)"]
+        series = [r"$\|a_0\|$", r"$\|a_{1}\|$", r"$\|b_{1}\|$", "peak horizontal error",
+                  "peak height error"]
+        # every series has its noise floor, each in its series' colour with a dash of its own
+        assert labels == series + [f"noise floor of {s}" for s in series]
         # every drawn line is in the legend
         assert len(ax.get_lines()) == len(labels)
+        lines = {li.get_label(): li for li in ax.get_lines()}
+        for s in series:
+            assert lines[f"noise floor of {s}"].get_color() == lines[s].get_color()
+        dashes = [lines[f"noise floor of {s}"].get_linestyle() for s in series]
+        assert len({str(lines[f"noise floor of {s}"]._dash_pattern) for s in series}) == 5, dashes
+        # the legend is outside the data
+        fig.canvas.draw()
+        box = ax.get_legend().get_window_extent()
+        assert box.x0 >= ax.get_window_extent().x1
         # the height error is drawn: its line holds the fits' peak w
         height = next(li for li in ax.get_lines() if li.get_label() == "peak height error")
         np.testing.assert_allclose(height.get_ydata(), [0.42 * 0.5**i for i in range(4)])
-        floor = next(li for li in ax.get_lines() if li.get_label() == r"noise floor $\|a_0\|$")
+        floor = lines[r"noise floor of $\|a_0\|$"]
         np.testing.assert_allclose(floor.get_ydata(), 0.5 * 0.5**6)
         lo, hi = ax.get_xlim()
         ticks = [t for t in ax.get_xticks() if lo <= t <= hi]
@@ -92,7 +102,7 @@ def test_convergence_zero_channel_not_drawn_at_zero(tmp_path):
     fig, ax = plt.subplots()
     try:
         plot_convergence(ax, run)
-        b1 = next(li for li in ax.get_lines() if li.get_label() == r"$\|b_1\|$")
+        b1 = next(li for li in ax.get_lines() if li.get_label() == r"$\|b_{1}\|$")
         assert np.isnan(b1.get_ydata()[0]) and b1.get_ydata()[1] > 0
         assert "settings not recorded" in ax.get_title()
     finally:
@@ -157,9 +167,13 @@ def test_report_on_folder_of_fits_draws_paths(rig_dir, tmp_path):
     fig, ax = plt.subplots()
     try:
         assert plot_paths(ax, run)
+        # both sample logs record iteration 0: two flights of iteration 0, one colour, one entry
+        assert [r.iteration for r in run.rows] == [0, 0]
         labels = [t.get_text() for t in ax.get_legend().get_texts()]
-        assert labels == ["nominal", "iteration 0", "iteration 1"]
-        x = ax.get_lines()[1].get_xdata()
+        assert labels == ["nominal", "iteration 0"]
+        lines = ax.get_lines()
+        assert len(lines) == 3 and lines[1].get_color() == lines[2].get_color()
+        x = lines[1].get_xdata()
         assert len(x) > 500 and np.ptp(x) > 0.4  # a circle of R = 0.3 m, flown off centre
     finally:
         plt.close(fig)
@@ -200,7 +214,8 @@ def test_correction_panels_units_and_numerically_zero_channel(tmp_path):
         assert plot_corrections(axes, run) == ["alpha_dot"]
         assert [ax.get_ylabel() for ax in axes] == ["a [m/s^2]", "mu_dot [rad/s]",
                                                     "nu_dot [rad/s]", "alpha_dot [rad/s]"]
-        assert "no correction" in axes[3].get_title() and axes[0].get_title() == "a"
+        assert "no correction" in axes[3].get_title()
+        assert axes[0].get_title() == "Correction a flown over one lap"
         assert all(np.all(li.get_ydata() == 0) for li in axes[3].get_lines())
         # a's panel: r0 + r1 cos(theta) of iteration 2 at theta = 0
         a2 = axes[0].get_lines()[1]
