@@ -42,6 +42,8 @@ class BatchTable:
     curves: list[np.ndarray | None] = field(default_factory=list)
     outputs: list[tuple[str, ...]] = field(default_factory=list)
     grid_deg: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    frame: str = "rotating"
+    fit_files: list[Path] = field(default_factory=list)
 
     @property
     def n_ok(self) -> int:
@@ -96,6 +98,8 @@ def read_batch(directory: Path) -> BatchTable:
                 curve = fitted_series(fit, grid if float(fit.omega) >= 0 else -grid)
                 outs = tuple(fit.outputs)
                 row["fit_file"] = fit_path.name
+                table.frame = fit.frame or "rotating"
+                table.fit_files.append(fit_path)
             except IlcError as err:
                 row["message"] = f"{row.get('message') or ''} fit not read: {err}".strip()
         table.curves.append(curve)

@@ -323,10 +323,10 @@ def plot_corrections(axes: Any, run: RunHistory | ReportData, *, points: int = 3
             for sign in (1, -1):
                 ax.axhline(sign * lim, color="red", ls="--", lw=1,
                            label=f"limit ±{lim:g} {units[j]}" if sign > 0 else "_nolegend_")
-        note = (": no correction (numerically zero)" if name in zero else
-                f" (limit ±{lim:g} {units[j]}, off the axis)"
+        note = (f" (limit ±{lim:g} {units[j]}, off the axis)"
                 if lim is not None and peaks[j] < 0.2 * lim else "")
-        ax.set_title(f"Correction {name} flown over one lap{note}", fontsize=9)
+        ax.set_title(f"Correction {name}: no correction (numerically zero)" if name in zero
+                     else f"Correction {name} flown over one lap{note}", fontsize=9)
         ax.set_xlabel("phase within the lap [deg]")
         ax.set_ylabel(f"{name} [{units[j]}]")
         ax.set_xlim(0, 360)

@@ -491,12 +491,14 @@ def gather_batch(directory: Path) -> ReportData:
     table = read_batch(directory)
     data = ReportData("batch", directory,
                       f"Batch of {len(table.rows)} logs: {table.n_ok} fitted, "
-                      f"{len(table.rows) - table.n_ok} with errors", f"{directory}")
+                      f"{len(table.rows) - table.n_ok} with errors",
+                      "the summary's rows; select a row or a point for that log's fitted error")
     data.batch = table
     for row in table.rows:
         if row["status"] != "ok" and row.get("message"):
             log_warning(data, row["log"], str(row["message"]))
     summary = directory / "summary.csv"
     data.provenance.append(("summary", str(summary), sha256_of(summary)))
+    data.provenance += [("fit", str(p), sha256_of(p)) for p in table.fit_files]
     data.settings = [("logs", str(len(table.rows))), ("fitted", str(table.n_ok))]
     return data

@@ -74,6 +74,16 @@ def _figure(title: str, x_label: str, y_label: str, **kw: Any) -> Any:
     return fig
 
 
+def log_ticks(values: list[float]) -> list[float]:
+    """Ticks 1, 2, 5 per decade spanning ``values`` (positive), for a log axis that labels
+    every decade it shows, also when the data span less than one."""
+    pos = [v for v in values if v is not None and np.isfinite(v) and v > 0]
+    if not pos:
+        return [1.0]
+    lo, hi = int(np.floor(np.log10(min(pos)))), int(np.ceil(np.log10(max(pos))))
+    return [float(f"{m}e{d}") for d in range(lo, hi + 1) for m in (1, 2, 5)]
+
+
 def _convergence(data: ReportData) -> list[Any]:
     from bokeh.models import ColumnDataSource, FixedTicker, HoverTool, Range1d
 
@@ -108,6 +118,8 @@ def _convergence(data: ReportData) -> list[Any]:
                          line_dash=DASHES[n % len(DASHES)], alpha=0.8,
                          legend_label=f"noise floor of {s.label}")
         fig.xaxis.ticker = FixedTicker(ticks=ticks)
+        shown = [v for _, s in series for v in (*s.values, s.floor) if v is not None]
+        fig.yaxis.ticker = FixedTicker(ticks=log_ticks(shown))
         if data.iteration_axis != "iteration":
             fig.xaxis.major_label_overrides = {float(x): lab for x, lab in
                                                zip(xs, labels, strict=True)}
@@ -147,7 +159,7 @@ def _paths(data: ReportData) -> list[Any]:
 
 
 def _lap_views(data: ReportData) -> list[Any]:
-    from bokeh.models import ColumnDataSource, Range1d, Span
+    from bokeh.models import ColumnDataSource, Range1d
 
     figs: list[Any] = []
     x_range = Range1d(0, 360)
@@ -176,8 +188,8 @@ def _lap_views(data: ReportData) -> list[Any]:
         peaks = np.max(np.abs(np.stack([cc.values for cc in data.corrections])), axis=(0, 1))
         for j, name in enumerate(first.inputs):
             zero = peaks[j] <= ZERO_RELATIVE * max(float(peaks.max()), 1e-300)
-            fig = _figure(f"Correction {name} flown over one lap"
-                          + (": no correction (numerically zero)" if zero else ""),
+            fig = _figure(f"Correction {name}: none (numerically zero)" if zero
+                          else f"Correction {name} flown over one lap",
                           "phase within the lap [deg]", f"{name} [{first.units[j]}]",
                           x_range=x_range)
             for cc in data.corrections:
@@ -187,14 +199,14 @@ def _lap_views(data: ReportData) -> list[Any]:
                 fig.line("x", "y", source=src, color=colours.get(cc.label, "#1f77b4"),
                          line_width=2, legend_label=cc.label)
             lim = data.limits.get(name)
-            if lim is not None:
-                for sign in (1, -1):
-                    fig.add_layout(Span(location=sign * lim, dimension="width",
-                                        line_color="red", line_dash="dashed", line_width=1.5))
-                fig.line([], [], color="red", line_dash="dashed",
-                         legend_label=f"limit ±{lim:g} {first.units[j]}")
-                if peaks[j] < 0.2 * lim and not zero:  # far outside: say where it is
-                    fig.title.text += f" (limit ±{lim:g}, off the axis)"
+            if lim is not None and not zero:
+                if peaks[j] >= 0.2 * lim:  # within reach: drawn (and on the axis)
+                    for sign in (1, -1):
+                        fig.line([0, 360], [sign * lim, sign * lim], color="red",
+                                 line_dash="dashed", line_width=1.5,
+                                 legend_label=f"limit ±{lim:g} {first.units[j]}")
+                else:  # far outside: the corrections fill the axis, the title says where
+                    fig.title.text += f" (limit ±{lim:g} {first.units[j]}, off the axis)"
             _legend_outside(fig)
             figs.append(fig)
     return figs
@@ -293,6 +305,7 @@ def _batch(data: ReportData) -> list[Any]:
         ColumnDataSource,
         CustomJS,
         DataTable,
+        FixedTicker,
         HoverTool,
         HTMLTemplateFormatter,
         NumberFormatter,
@@ -333,7 +346,7 @@ def _batch(data: ReportData) -> list[Any]:
                TableColumn(field="fit", title="fit file", formatter=link, width=150),
                TableColumn(field="message", title="message", width=300)]
     dt = DataTable(source=src, columns=columns, sortable=True, selectable=True, width=1100,
-                   height=min(600, 30 + 26 * n), index_position=None)
+                   height=min(600, 30 + 26 * n), index_position=None, reorderable=False)
     fleet = _figure("Error norm per log (select a point or a row)", "log (row of the summary)",
                     "‖e‖ [m]", y_axis_type="log", tools="tap,pan,wheel_zoom,box_zoom,reset")
     r = fleet.scatter("index", "e_plot", source=src, size=7, color="#1f77b4",
@@ -341,12 +354,21 @@ def _batch(data: ReportData) -> list[Any]:
     fleet.add_tools(HoverTool(renderers=[r], tooltips=[("log", "@log"), ("‖e‖", "@e_norm m"),
                                                        ("status", "@status")]))
     fleet.select(TapTool)
+    if n <= 25:
+        fleet.xaxis.ticker = FixedTicker(ticks=list(range(n)))
     outs = next((o for o in table.outputs if o), ("u", "v", "w"))
     curves: list[Any] = [c.tolist() if c is not None else [] for c in table.curves]
+    # the first fitted log is selected when the page opens (its curve drawn)
+    first = next((i for i, c in enumerate(table.curves) if c is not None), None)
+    found = table.curves[first] if first is not None else None
+    start = found if found is not None else np.zeros((len(table.grid_deg), len(outs)))
     view_src = ColumnDataSource({"x": table.grid_deg.tolist(),
-                                 **{o: [float("nan")] * len(table.grid_deg) for o in outs}})
-    per_log = _figure("Fitted error over one lap of the selected log", "phase within the lap "
-                      "[deg]", "error [m]")
+                                 **{o: start[:, j].tolist() for j, o in enumerate(outs)}})
+    if first is not None:
+        src.selected.indices = [first]
+    per_log = _figure("Fitted error over one lap of "
+                      + (cols["log"][first] if first is not None else "(no log fitted)"),
+                      "phase within the lap [deg]", f"error ({table.frame} frame) [m]")
     for o, c in zip(outs, _palette(len(outs)), strict=False):
         per_log.line("x", o, source=view_src, color=c, line_width=2, legend_label=o)
     _legend_outside(per_log)
