@@ -19,7 +19,9 @@ def make_targets(root: Path) -> dict[str, Path]:
     from ilctool.workflows.stack_learn import learn_quad
 
     run1 = root / "run1"
-    run_learning(LearnConfig(iterations=2, seed=0), run1)
+    run_learning(LearnConfig(iterations=2, seed=0, hard_limits={"a": 6.0, "mu_dot": 6.0,
+                                                            "nu_dot": 6.0, "alpha_dot": 6.0}),
+                 run1)
     runq = root / "runq"
     learn_quad("circle", runq, iterations=1, gamma=0.3, laps=4.0)
     fits = root / "fits"
@@ -40,11 +42,10 @@ def make_targets(root: Path) -> dict[str, Path]:
             "batch": root / "batch"}
 
 
-def make_pages(root: Path) -> dict[str, Path]:
+def make_pages(root: Path, targets: dict[str, Path]) -> dict[str, Path]:
     """The HTML page of each target of :func:`make_targets`."""
     from ilctool.report.gather_kinds import gather
     from ilctool.report.html import write_page
 
-    targets = make_targets(root)
     return {kind: write_page(gather(target), root / f"{kind}.html")
             for kind, target in targets.items()}

@@ -19,8 +19,6 @@ from typing import Any
 
 import pytest
 
-from tests.report.html_pages import make_pages
-
 CHROMIUM = next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome"))
                  if p), None)
 DRIVER = shutil.which("chromedriver")
@@ -85,11 +83,6 @@ def _driver(proxy_dead: bool = False) -> Any:
 
 
 @pytest.fixture(scope="module")
-def pages(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    return make_pages(tmp_path_factory.mktemp("pages"))
-
-
-@pytest.fixture(scope="module")
 def browser() -> Iterator[Any]:
     d = _driver()
     try:
@@ -138,6 +131,22 @@ def test_page_renders_every_view_without_errors(kind: str, pages: dict[str, Path
         assert v["ink"] > 0.01, f"{page.name}: blank plot {v['title']!r}"
     if kind == "batch":
         assert state["table_rows"] >= 3  # the fleet's table shows its logs
+        # selecting a log (a row or a point: one selection) shows its fitted error
+        browser.execute_script("""
+            const models = [...Bokeh.documents[0].all_models];
+            const src = models.find(m => m.constructor.__name__ == 'ColumnDataSource'
+                                         && 'message' in m.data);
+            src.selected.indices = [src.data['log'].indexOf('flight1.mcap')];""")
+        title = ""
+        for _ in range(100):  # the callback runs asynchronously
+            title = browser.execute_script("""
+                return [...Bokeh.documents[0].all_models].find(
+                    m => m.constructor.__name__ == 'Figure'
+                         && m.title.text.startsWith('Fitted error')).title.text;""")
+            if title.endswith("flight1.mcap"):
+                break
+            time.sleep(0.05)
+        assert title == "Fitted error over one lap of flight1.mcap"
     screenshot(browser, tmp_path / f"{kind}.png")
     assert (tmp_path / f"{kind}.png").stat().st_size > 20_000
 
