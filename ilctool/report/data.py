@@ -38,11 +38,23 @@ if TYPE_CHECKING:
 
 __all__ = ["CorrectionCurve", "FitEntry", "LapError", "MAX_POINTS_PER_TRACE", "ModelGain",
            "PathTrace", "ReportData", "Series", "convergence_series", "decimate", "fitted_series",
-           "log_warning", "model_gains", "phase_grid", "read_positions", "sha256_of", "traces_of",
-           "versions", "PHASE_GRID_POINTS"]
+           "log_warning", "model_gains", "phase_grid", "points_per_flight", "read_positions",
+           "sha256_of", "traces_of", "versions", "PHASE_GRID_POINTS"]
 
 #: Samples of one flight drawn at most (paths, measured errors over a lap).
 MAX_POINTS_PER_TRACE = 600
+#: Samples of all flights of a view drawn at most: many flights share it (at least
+#: :data:`MIN_POINTS_PER_TRACE` each): the paths (lines), and the measured errors over a lap
+#: (markers, slower to draw: fewer).
+MAX_POINTS_PER_VIEW = 20_000
+MAX_ERROR_POINTS_PER_VIEW = 6_000
+MIN_POINTS_PER_TRACE = 60
+
+
+def points_per_flight(flights: int, budget: int = MAX_POINTS_PER_VIEW) -> int:
+    """Samples kept of each of ``flights`` flights in one view of ``budget`` samples."""
+    return max(MIN_POINTS_PER_TRACE,
+               min(MAX_POINTS_PER_TRACE, budget // max(flights, 1)))
 #: Points of a fitted series or a correction over one lap.
 PHASE_GRID_POINTS = 181
 #: Quad setpoint offsets are limited to this unless the corrections record a limit, m
@@ -304,9 +316,10 @@ def read_positions(fit: FourierFit, log: Path, topic_map: TopicMap | None = None
     return t, r, m
 
 
-def traces_of(entry: FitEntry, t_s: np.ndarray, reference: np.ndarray, measured: np.ndarray
-              ) -> tuple[PathTrace, LapError]:
-    """The path and error-over-a-lap views of one flight from its positions."""
+def traces_of(entry: FitEntry, t_s: np.ndarray, reference: np.ndarray, measured: np.ndarray,
+              flights: int = 1) -> tuple[PathTrace, LapError]:
+    """The path and error-over-a-lap views of one flight from its positions, decimated for a
+    view of ``flights`` flights (:func:`points_per_flight`)."""
     fit = entry.fit
     rebuilt = rebuild_error(fit, t_s, reference, measured)
     grid = phase_grid()
@@ -321,11 +334,11 @@ def traces_of(entry: FitEntry, t_s: np.ndarray, reference: np.ndarray, measured:
         theta, vals, lap = rebuilt
         phase_deg = np.degrees(np.mod(theta * np.sign(float(fit.omega) or 1.0), 2 * np.pi))
         laps_all = lap
-    idx = decimate(t_s.size)
+    idx = decimate(t_s.size, points_per_flight(flights))
     path = PathTrace(entry.label, entry.iteration, measured[idx], reference[idx],
                      phase_deg[idx] if phase_deg.size else phase_deg, laps_all[idx],
                      np.linalg.norm(measured[idx] - reference[idx], axis=1))
-    idx_e = decimate(theta.size)
+    idx_e = decimate(theta.size, points_per_flight(flights, MAX_ERROR_POINTS_PER_VIEW))
     lap_err = LapError(entry.label, entry.iteration, fit.frame or "rotating", tuple(fit.outputs),
                        np.degrees(np.mod(theta[idx_e] * np.sign(float(fit.omega) or 1.0),
                                          2 * np.pi)) if theta.size else theta,

@@ -24,6 +24,7 @@ from ilctool.report.data import (
     lap_error_fitted_only,
     log_warning,
     model_gains,
+    points_per_flight,
     read_positions,
     sha256_of,
     traces_of,
@@ -230,7 +231,7 @@ def add_views(data: ReportData, topic_map: TopicMap | None) -> None:
             log_warning(data, entry.log_path, f"not read for the path views: {err}{hint}")
             data.lap_errors.append(lap_error_fitted_only(entry))
             continue
-        path, lap = traces_of(entry, t, ref, meas)
+        path, lap = traces_of(entry, t, ref, meas, len(data.entries))
         data.paths.append(path)
         data.lap_errors.append(lap)
 
@@ -381,14 +382,14 @@ def _quad_fit(log: Path, corr: Path | None, nominal: Any, order: int) -> Any:
 
 
 def _quad_views(data: ReportData, entry: FitEntry, flight: Any, nominal: Any,
-                flown_nominal: Any) -> None:
+                flown_nominal: Any, flights: int) -> None:
     """Path and error views of a quad flight: the error against the nominal path at the phase
     the fit used (the flight's phase aligned to the path it flew)."""
     import numpy as np
 
     from ilctool.core.periodic import align_phase
     from ilctool.report.data import (
-        MAX_POINTS_PER_TRACE,
+        MAX_ERROR_POINTS_PER_VIEW,
         LapError,
         PathTrace,
         decimate,
@@ -405,13 +406,14 @@ def _quad_views(data: ReportData, entry: FitEntry, flight: Any, nominal: Any,
     ref = nominal.evaluate(theta)
     meas = flight.measured[sel]
     err = meas - ref
-    idx = decimate(t.size, MAX_POINTS_PER_TRACE)
+    idx = decimate(t.size, points_per_flight(flights))
     deg = np.degrees(np.mod(theta, 2 * np.pi))
     data.paths.append(PathTrace(entry.label, entry.iteration, meas[idx], ref[idx], deg[idx],
                                 lap[sel][idx], np.linalg.norm(err[idx], axis=1)))
     grid = phase_grid()
+    ie = decimate(t.size, points_per_flight(flights, MAX_ERROR_POINTS_PER_VIEW))
     data.lap_errors.append(LapError(entry.label, entry.iteration, "inertial",
-                                    tuple(entry.fit.outputs), deg[idx], err[idx], lap[sel][idx],
+                                    tuple(entry.fit.outputs), deg[ie], err[ie], lap[sel][ie],
                                     np.degrees(grid), fitted_series(entry.fit, grid)))
 
 
@@ -453,7 +455,7 @@ def gather_quad(directory: Path) -> ReportData:
         if corr is not None:
             c = read_corrections(corr)
             flown = nominal.shaped(c.r0, c.r, c.s)
-        _quad_views(data, entry, flight, nominal, flown)
+        _quad_views(data, entry, flight, nominal, flown, len(flights))
     data.entries = entries
     floor_dir = directory / "noise_floor"
     clean = sorted(floor_dir.glob("clean/corr*.json"),

@@ -33,6 +33,8 @@ __all__ = ["build_page", "page_html", "write_page"]
 DASHES = ["dashed", "dotted", "dotdash", "dashdot", [6, 3, 2, 3], [2, 2], [10, 4]]
 MARKERS = ["circle", "square", "triangle", "diamond", "inverted_triangle", "hex", "star"]
 WIDTH = 560
+#: Marker of the measured errors over a lap (squares draw quicker than circles).
+ERROR_MARKER = "square"
 HEIGHT = 340
 
 
@@ -128,6 +130,23 @@ def _convergence(data: ReportData) -> list[Any]:
     return figs
 
 
+def _by_label(items: list[Any]) -> dict[str, list[Any]]:
+    """Items grouped by their ``label`` (an iteration), in order: one renderer per group keeps
+    a page of many flights quick to draw."""
+    out: dict[str, list[Any]] = {}
+    for item in items:
+        out.setdefault(item.label, []).append(item)
+    return out
+
+
+def _joined(arrays: list[np.ndarray]) -> np.ndarray:
+    """1-D arrays end to end with a NaN between them (a line breaks there), float32."""
+    parts: list[np.ndarray] = []
+    for arr in arrays:
+        parts += [np.asarray(arr, dtype=np.float32), np.full(1, np.nan, dtype=np.float32)]
+    return np.concatenate(parts[:-1]) if parts else np.zeros(0, dtype=np.float32)
+
+
 def _paths(data: ReportData) -> list[Any]:
     from bokeh.models import ColumnDataSource, HoverTool
 
@@ -140,19 +159,21 @@ def _paths(data: ReportData) -> list[Any]:
     fig.line(ref[:, 0], ref[:, 1], color="black", line_dash="dotted", line_width=2,
              legend_label="nominal")
     hovered = []
-    for tr in data.paths:
-        c = colours.get(tr.label, "#1f77b4")
-        src = ColumnDataSource({"x": tr.measured[:, 0].astype(np.float32),
-                                "y": tr.measured[:, 1].astype(np.float32),
-                                "phase": tr.phase_deg.astype(np.float32),
-                                "lap": tr.lap.astype(np.int32),
-                                "err": tr.error_m.astype(np.float32),
-                                "it": [tr.label] * len(tr.lap)})
-        fig.line("x", "y", source=src, color=c, line_width=1, alpha=0.8, legend_label=tr.label)
+    for label, traces in _by_label(data.paths).items():
+        c = colours.get(label, "#1f77b4")
+        flight = [np.full(len(tr.lap), n, dtype=np.int32) for n, tr in enumerate(traces)]
+        src = ColumnDataSource({
+            "x": _joined([tr.measured[:, 0] for tr in traces]),
+            "y": _joined([tr.measured[:, 1] for tr in traces]),
+            "phase": _joined([tr.phase_deg for tr in traces]),
+            "lap": _joined([tr.lap for tr in traces]),
+            "err": _joined([tr.error_m for tr in traces]),
+            "flight": _joined(flight)})
+        fig.line("x", "y", source=src, color=c, line_width=1, alpha=0.8, legend_label=label)
         hovered.append(fig.scatter("x", "y", source=src, color=c, size=3, alpha=0.6,
-                                   legend_label=tr.label))
+                                   legend_label=label, name=label))
     fig.add_tools(HoverTool(renderers=hovered, tooltips=[
-        ("flight", "@it"), ("lap", "@lap"), ("phase", "@phase{0.0} deg"),
+        ("", "$name, flight @flight{0}"), ("lap", "@lap{0}"), ("phase", "@phase{0.0} deg"),
         ("error", "@err{0.0000} m")]))
     _legend_outside(fig)
     return [fig]
@@ -171,14 +192,16 @@ def _lap_views(data: ReportData) -> list[Any]:
             fig = _figure(f"Error {name} over one lap ({frame} frame): points measured, "
                           "lines fitted", "phase within the lap [deg]", f"{name} error [m]",
                           x_range=x_range)
-            for le in data.lap_errors:
-                c = colours.get(le.label, "#1f77b4")
-                if le.measured.size:
-                    fig.scatter(le.theta_deg.astype(np.float32),
-                                le.measured[:, o].astype(np.float32), size=2, color=c,
-                                alpha=0.35, legend_label=le.label)
-                fig.line(le.grid_deg, le.fitted[:, o], color=c, line_width=2,
-                         legend_label=le.label)
+            for label, group in _by_label(data.lap_errors).items():
+                c = colours.get(label, "#1f77b4")
+                measured = [le for le in group if le.measured.size]
+                if measured:
+                    fig.scatter(_joined([le.theta_deg for le in measured]),
+                                _joined([le.measured[:, o] for le in measured]), size=2,
+                                color=c, alpha=0.35, legend_label=label, marker=ERROR_MARKER)
+                fig.line(_joined([le.grid_deg for le in group]),
+                         _joined([le.fitted[:, o] for le in group]), color=c, line_width=2,
+                         legend_label=label)
             _legend_outside(fig)
             figs.append(fig)
     if data.corrections:
@@ -192,12 +215,13 @@ def _lap_views(data: ReportData) -> list[Any]:
                           else f"Correction {name} flown over one lap",
                           "phase within the lap [deg]", f"{name} [{first.units[j]}]",
                           x_range=x_range)
-            for cc in data.corrections:
-                src = ColumnDataSource({"x": cc.grid_deg,
-                                        "y": np.zeros(cc.grid_deg.size) if zero
-                                        else cc.values[:, j]})
-                fig.line("x", "y", source=src, color=colours.get(cc.label, "#1f77b4"),
-                         line_width=2, legend_label=cc.label)
+            for label, group in _by_label(data.corrections).items():
+                src = ColumnDataSource({
+                    "x": _joined([cc.grid_deg for cc in group]),
+                    "y": _joined([np.zeros(cc.grid_deg.size) if zero else cc.values[:, j]
+                                  for cc in group])})
+                fig.line("x", "y", source=src, color=colours.get(label, "#1f77b4"),
+                         line_width=2, legend_label=label)
             lim = data.limits.get(name)
             if lim is not None and not zero:
                 if peaks[j] >= 0.2 * lim:  # within reach: drawn (and on the axis)
