@@ -38,6 +38,7 @@ if TYPE_CHECKING:
 
 __all__ = ["CorrectionCurve", "FitEntry", "LapError", "MAX_POINTS_PER_TRACE", "ModelGain",
            "PathTrace", "ReportData", "Series", "convergence_series", "decimate", "fitted_series",
+           "iteration_means",
            "log_warning", "model_gains", "phase_grid", "points_per_flight", "read_positions",
            "sha256_of", "traces_of", "versions", "PHASE_GRID_POINTS"]
 
@@ -215,6 +216,19 @@ def convergence_series(entries: Sequence[FitEntry], floor: FitEntry | None) -> l
         out.append(Series(key, label, group, values,
                           norm_of(floor.fit, key) if floor is not None else None))
     return out
+
+
+def iteration_means(xs: Sequence[float], values: Sequence[float | None]
+                    ) -> tuple[list[float], list[float]]:
+    """Per distinct ``xs`` (in increasing order) the geometric mean of its positive values:
+    the line of a convergence series with several flights per iteration (the points are the
+    flights)."""
+    groups: dict[float, list[float]] = {}
+    for x, v in zip(xs, values, strict=True):
+        if v is not None and v > 0:
+            groups.setdefault(float(x), []).append(float(v))
+    xs_out = sorted(groups)
+    return xs_out, [float(np.exp(np.mean(np.log(groups[x])))) for x in xs_out]
 
 
 def decimate(n: int, limit: int = MAX_POINTS_PER_TRACE) -> np.ndarray:

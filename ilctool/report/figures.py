@@ -109,11 +109,19 @@ def plot_convergence(ax: Any, run: RunHistory | ReportData, *, title: str | None
     data = as_data(run)
     xs = np.asarray(data.x_values, dtype=float)
     series = [s for s in data.series if group is None or s.group == group]
+    repeated = len(set(xs.tolist())) < len(xs)  # several flights per iteration
     for n, s in enumerate(series):
         colour = f"C{n % 10}"
         y = np.array([np.nan if v is None else v for v in s.values], dtype=float)
-        ax.plot(xs, y, marker=MARKERS[n % len(MARKERS)], ms=7, lw=1.5, color=colour,
-                label=_math_label(s.key, s.label))
+        if repeated:  # a point per flight, the line through each iteration's geometric mean
+            from ilctool.report.data import iteration_means
+
+            ax.plot(xs, y, MARKERS[n % len(MARKERS)], ms=4, alpha=0.5, color=colour)
+            ax.plot(*iteration_means(xs.tolist(), s.values), "-", lw=1.5, color=colour,
+                    label=_math_label(s.key, s.label) + " (geometric mean)")
+        else:
+            ax.plot(xs, y, marker=MARKERS[n % len(MARKERS)], ms=7, lw=1.5, color=colour,
+                    label=_math_label(s.key, s.label))
     for n, s in enumerate(series):
         if s.floor is not None:
             ax.axhline(s.floor, color=f"C{n % 10}", lw=1.2, alpha=0.9,

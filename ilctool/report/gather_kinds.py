@@ -135,6 +135,10 @@ def title_of(run: RunHistory) -> tuple[str, str, list[tuple[str, str]]]:
     its = [r.iteration for r in run.rows if r.iteration is not None]
     span = (f"iterations {min(its)}-{max(its)}" if len(set(its)) > 1
             else f"iteration {its[0]}" if its else f"{len(fits)} fit(s), iterations not recorded")
+    counts = {its.count(i) for i in set(its)}
+    if its and counts != {1}:
+        span += (f", {counts.pop()} flights each" if len(counts) == 1
+                 else f", {min(counts)}-{max(counts)} flights each")
     if run.document is not None:
         st = run.document.get("settings", {})
         law = st.get("law", "fixed")

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.report.data import ReportData
+from ilctool.report.data import ReportData, iteration_means
 
 __all__ = ["build_page", "page_html", "write_page"]
 
@@ -106,13 +106,20 @@ def _convergence(data: ReportData) -> list[Any]:
         if not series:
             continue
         fig = _figure(title, data.iteration_axis, ylab, y_axis_type="log", x_range=x_range)
+        repeated = len(set(xs)) < len(xs)  # several flights per iteration
         for n, (i, s) in enumerate(series):
             ok = [j for j, v in enumerate(s.values) if v is not None]
             src = ColumnDataSource({"x": [xs[j] for j in ok], "y": [s.values[j] for j in ok],
                                     "fit": [labels[j] for j in ok]})
-            fig.line("x", "y", source=src, color=colours[i], line_width=2, legend_label=s.label)
-            r = fig.scatter("x", "y", source=src, color=colours[i], size=9,
-                            marker=MARKERS[n % len(MARKERS)], legend_label=s.label)
+            if repeated:  # the line through each iteration's geometric mean, a point a flight
+                mx, my = iteration_means(xs, s.values)
+                fig.line(mx, my, color=colours[i], line_width=2, legend_label=s.label)
+            else:
+                fig.line("x", "y", source=src, color=colours[i], line_width=2,
+                         legend_label=s.label)
+            r = fig.scatter("x", "y", source=src, color=colours[i], size=9 if not repeated else 6,
+                            marker=MARKERS[n % len(MARKERS)], legend_label=s.label,
+                            alpha=1.0 if not repeated else 0.6)
             fig.add_tools(HoverTool(renderers=[r], tooltips=[(s.label, "@y{0.0000} m"),
                                                             ("fit", "@fit")]))
             if s.floor is not None:
