@@ -375,7 +375,10 @@ def report_figure(data: ReportData) -> Any:
         panels.append(("batch", None))
     rows = max(1, (len(panels) + 1) // 2)
     fig = plt.figure(figsize=(14, 3.6 * rows + 0.8), layout="constrained")
-    axes = [fig.add_subplot(rows, 2, i + 1) for i in range(len(panels))]
+    grid = fig.add_gridspec(rows, 2)
+    # two panels a row; an odd last panel takes the whole row (no empty quarter)
+    axes = [fig.add_subplot(grid[i // 2, :] if i == len(panels) - 1 and i % 2 == 0
+                            else grid[i // 2, i % 2]) for i in range(len(panels))]
     by = dict(zip([(k, v) for k, v in panels], axes, strict=True))
     for (kind, arg), ax in by.items():
         if kind in ("harmonic", "peak"):
@@ -413,7 +416,7 @@ def _plot_batch(ax: Any, data: ReportData) -> None:
     bad = [i for i, r in enumerate(table.rows) if r.get("status") != "ok"]
     if bad:
         ax.plot(bad, np.full(len(bad), np.nanmin(e[ok]) if ok.any() else 1.0), "rx",
-                label=f"{len(bad)} log(s) with errors")
+                label=f"{len(bad)} log(s) with errors (no fit), drawn at the lowest")
     ax.set_yscale("log")
     ax.set_xlabel("log (row of summary.csv)")
     ax.set_ylabel("‖e‖ [m]")

@@ -498,7 +498,7 @@ def gather_batch(directory: Path) -> ReportData:
     data = ReportData("batch", directory,
                       f"Batch of {len(table.rows)} logs: {table.n_ok} fitted, "
                       f"{len(table.rows) - table.n_ok} with errors",
-                      "the summary's rows; select a row or a point for that log's fitted error")
+                      f"one row per log of {directory / 'summary.csv'}")
     data.batch = table
     for row in table.rows:
         if row["status"] != "ok" and row.get("message"):
