@@ -187,7 +187,7 @@ def _paths(data: ReportData) -> list[Any]:
 
 
 def _lap_views(data: ReportData) -> list[Any]:
-    from bokeh.models import ColumnDataSource, Range1d
+    from bokeh.models import ColumnDataSource, FixedTicker, Range1d
 
     figs: list[Any] = []
     x_range = Range1d(0, 360)
@@ -240,6 +240,8 @@ def _lap_views(data: ReportData) -> list[Any]:
                     fig.title.text += f" (limit ±{lim:g} {first.units[j]}, off the axis)"
             _legend_outside(fig)
             figs.append(fig)
+    for fig in figs:
+        fig.xaxis.ticker = FixedTicker(ticks=[0, 90, 180, 270, 360])
     return figs
 
 
