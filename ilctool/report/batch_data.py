@@ -95,7 +95,8 @@ def read_batch(directory: Path) -> BatchTable:
         if row.get("status") == "ok" and fit_path.is_file() and fit_path.suffix == ".json":
             try:
                 fit = read_fit(fit_path)
-                curve = evaluate_series(grid if float(fit.omega) >= 0 else -grid, fit.a0, fit.a, fit.b)
+                phase = grid if float(fit.omega) >= 0 else -grid
+                curve = evaluate_series(phase, fit.a0, fit.a, fit.b)
                 outs = tuple(fit.outputs)
                 row["fit_file"] = fit_path.name
                 table.frame = fit.frame or "rotating"

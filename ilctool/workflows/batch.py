@@ -317,7 +317,13 @@ def run_batch(
     t0 = time.perf_counter()
     from ilctool.errors import LogFormatError
     from ilctool.io.inputs import check_input
-    from ilctool.io.outputs import check_outputs, locked_directory, remove_scratch, scratch_path
+    from ilctool.io.outputs import (
+        check_outputs,
+        locked_directory,
+        remove_scratch,
+        resumable,
+        scratch_path,
+    )
 
     paths = [_abs(p) for p in logs]
     for p in paths:
@@ -348,7 +354,10 @@ def run_batch(
                         scheduler=scheduler, client=client)
         finally:
             remove_scratch(claims)
-        parquet, csv = write_summary(rows, out)
+        # the batch ran to its end: its summary stays even when a row is an error (the
+        # command then exits 1) and says which
+        with resumable():
+            parquet, csv = write_summary(rows, out)
     counts = {k: sum(r.status == k for r in rows) for k in ("ok", "skipped", "error")}
     return BatchResult(rows=rows, summary_parquet=parquet, summary_csv=csv,
                        seconds=time.perf_counter() - t0, counts=counts)
