@@ -55,6 +55,7 @@ if TYPE_CHECKING:
     from ilctool.workflows.learn import LearnConfig, LearnResult, run_learning
     from ilctool.workflows.learner import Learner, LearnerStep
     from ilctool.workflows.simulate import Flight, fit_flight, fly_excitation, simulate
+    from ilctool.workflows.transfer import TransferOutcome, pool_corrections, transfer_corrections
     from ilctool.workflows.update import Convergence, UpdateOutcome, update
 
 #: Public name -> module that defines it (imported on first access).
@@ -74,6 +75,9 @@ _LAZY: dict[str, str] = {
     "LearnerStep": "ilctool.workflows.learner",
     "fit_flight": "ilctool.workflows.simulate",
     "excitation_set": "ilctool.sim.excitation",
+    "transfer_corrections": "ilctool.workflows.transfer",
+    "pool_corrections": "ilctool.workflows.transfer",
+    "TransferOutcome": "ilctool.workflows.transfer",
     "Identified": "ilctool.workflows.identify",
     "simulate": "ilctool.workflows.simulate",
     "fly_excitation": "ilctool.workflows.simulate",
@@ -110,6 +114,9 @@ __all__ = [
     "LearnerStep",
     "fit_flight",
     "excitation_set",
+    "transfer_corrections",
+    "pool_corrections",
+    "TransferOutcome",
     "simulate",
     "fly_excitation",
     "Flight",

@@ -225,3 +225,17 @@ def test_a_trajectory_flown_once_keeps_its_pieces_at_the_new_timescale():
                            r0=np.zeros(3), r=np.zeros((1, 3)), s=np.zeros((1, 3)),
                            nominal={"period_s": 6.0})
     assert _trajectory_at([periodic], 3.0) is None
+
+
+def test_the_library_transfers_objects_in_memory(learned):
+    """``ilctool.transfer_corrections``: the same transfer from Corrections in memory."""
+    import ilctool
+
+    d, a, b = learned
+    target = figure8(6.0)
+    pairs = [(files.read_corrections(p), p.name) for p in (a, b)]
+    out = ilctool.transfer_corrections(pairs, files.read_model(d / "model.json"), period_s=6.0)
+    C = exact(target, D0 + D1 * target.omega)
+    got = np.vstack([out.corrections.r0, out.corrections.r - 1j * out.corrections.s])
+    np.testing.assert_allclose(got, C[: got.shape[0]], atol=1e-9)
+    assert isinstance(out, ilctool.TransferOutcome)
