@@ -260,7 +260,9 @@ def test_real_copter_log_fit_refuses(capsys, tmp_path):
     assert lines == ["error: log171.bin: no circular reference: reference topic NTUN/target is "
                      "near a circle (R 36.2 m) for only 0.08 round(s) (126.763..130.392 s) and "
                      "travels 327 m off it: a figure-eight, Lissajous or other path is not a "
-                     "circle"]
+                     "circle; no periodic reference: reference topic NTUN/target does not "
+                     "repeat itself within 9.41 m for more than 1.41 s (period 8.787 s; "
+                     "typical return error 8.99 m)"]
     assert not out.exists()
     with pytest.raises(SegmentationError, match="no circular reference"):
         fit_log(DATA / "log171.bin", topic_map=preset("ardupilot"))
