@@ -15,7 +15,10 @@ task, atomically (:mod:`ilctool.io.files`), so a killed batch leaves whole files
 nothing large travels through the scheduler. The same task runs on a
 :class:`distributed.LocalCluster` of processes (``workers=N``, one thread each), on an existing
 cluster (``scheduler="tcp://host:8786"``; the workers must see the logs and the output
-directory under the same paths), or in this process (``workers=0``, for debugging).
+directory under the same paths), or in this process (``workers=0``, for debugging; and any
+local batch of fewer than :data:`IN_PROCESS_BELOW` logs, where worker processes cost more than
+they save). A larger local batch fits logs in this process while its cluster starts and hands
+the rest to the cluster once it is up.
 
 Outputs
 -------
@@ -77,7 +80,8 @@ from ilctool.workflows.batch_task import (
     safe_name,
 )
 
-__all__ = ["LOCAL_CLUSTER_CONFIG", "MAX_CHUNK", "SCHEDULER_TIMEOUT_S", "SUMMARY_NAME",
+__all__ = ["IN_PROCESS_BELOW", "LOCAL_CLUSTER_CONFIG", "MAX_CHUNK", "SCHEDULER_TIMEOUT_S",
+           "SUMMARY_NAME",
            "TASKS_PER_WORKER", "BatchResult", "SchedulerError", "chunk_sizes", "default_workers",
            "expand_logs", "output_names", "run_batch", "write_summary"]
 
@@ -85,6 +89,9 @@ log = logging.getLogger(__name__)
 
 #: Seconds to wait for an existing scheduler (``--scheduler``) to answer.
 SCHEDULER_TIMEOUT_S = 10
+#: A local batch of fewer logs runs in this process whatever ``workers`` says: below, starting
+#: worker processes costs more than they save (benchmarks/bench_batch_process.py).
+IN_PROCESS_BELOW = 60
 
 
 class SchedulerError(IlcError, ConnectionError):
@@ -279,6 +286,7 @@ def run_batch(
     scheduler: str | None = None,
     client: Any = None,
     progress: Callable[[int, int, list[BatchRow]], None] | None = None,
+    in_process_below: int | None = None,
 ) -> BatchResult:
     """Do ``settings.kind`` to every log, in tasks of a few logs each, and write the summary.
 
@@ -291,12 +299,16 @@ def run_batch(
     settings : BatchSettings
     workers : int, optional
         Worker processes of a local Dask cluster (one thread each); default the cores
-        available; ``0`` runs the tasks in this process, one after the other.
+        available; ``0`` runs the tasks in this process, one after the other. A local batch
+        of fewer than ``in_process_below`` logs runs in this process too, and a larger one
+        fits logs here while its cluster starts (:func:`_on_local`).
     scheduler : str, optional
         Address of an existing Dask scheduler (``tcp://host:8786``) instead of a local
         cluster. The workers must see the logs and ``out_dir`` under the same paths.
     client : distributed.Client, optional
         An existing client to submit to (neither created nor closed here).
+    in_process_below : int, optional
+        Default :data:`IN_PROCESS_BELOW`.
     progress : callable, optional
         ``progress(done, total, rows)`` after each log.
 
@@ -329,9 +341,15 @@ def run_batch(
         if progress is not None:
             progress(sum(r is not None for r in results), len(paths), rows)
 
-    if client is None and scheduler is None and workers == 0:
+    local = client is None and scheduler is None
+    below = IN_PROCESS_BELOW if in_process_below is None else in_process_below
+    if local and (workers == 0 or len(paths) < below):
+        # a local cluster (processes, their imports) costs more than it saves on few logs
         for i, (p, n) in enumerate(zip(paths, names, strict=True)):
             done(i, process_log(str(p), n, str(out), settings))
+    elif local:
+        _on_local(paths, names, out, settings, done,
+                  default_workers() if workers is None else max(1, workers))
     else:
         _on_dask(paths, names, out, settings, done, workers=workers, scheduler=scheduler,
                  client=client)
@@ -369,6 +387,42 @@ def _local_cluster(n: int) -> Any:
     with dask.config.set(LOCAL_CLUSTER_CONFIG):
         return LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                             dashboard_address=":0", silence_logs=logging.ERROR)
+
+
+def _on_local(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
+              done: Callable[[int, list[BatchRow]], None], n_workers: int) -> None:
+    """A local cluster of ``n_workers`` processes, started in a thread while this process
+    fits the logs from the end of the queue; the logs left when it is up go to it
+    (:func:`_on_dask`). The seconds a cluster takes to start are spent fitting, and a queue
+    that runs out first never waits for it."""
+    import threading
+
+    started: dict[str, Any] = {}
+
+    def start() -> None:
+        try:
+            started["cluster"] = _local_cluster(n_workers)
+        except BaseException as err:  # noqa: BLE001 - re-raised in the caller's thread
+            started["error"] = err
+
+    thread = threading.Thread(target=start, name="ilctool-local-cluster", daemon=True)
+    thread.start()
+    todo = list(range(len(paths)))
+    while todo and thread.is_alive():
+        i = todo.pop()
+        done(i, process_log(str(paths[i]), names[i], str(out), settings))
+    thread.join()
+    cluster = started.get("cluster")
+    if cluster is None:
+        raise started.get("error") or SchedulerError("the local cluster did not start")
+    from distributed import Client
+
+    with cluster, Client(cluster) as client:
+        if todo:
+            todo.sort()
+            _on_dask([paths[i] for i in todo], [names[i] for i in todo], out, settings,
+                     lambda j, rows: done(todo[j], rows), workers=n_workers, scheduler=None,
+                     client=client)
 
 
 def _on_dask(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,

@@ -1,0 +1,114 @@
+"""Whole-process batch speed: wall time of ``ilctool batch fit`` as a user runs it (a fresh
+process: imports, cluster start, fits, summary), 1 against 2 workers, on archives of several
+sizes.
+
+The archive holds ``--distinct`` simulator flights (``paper`` scenario, ``--circles`` circles,
+formats MCAP, ROS 1 bag, ROS 2 bag, CSV and Parquet in turn, :mod:`tests.batch_helpers`),
+generated once into ``--cache``; an archive of N logs is N symbolic links to them under
+distinct names (every link is fitted: the batch does not know they are the same). For each
+size and worker count, ``python -m ilctool -q batch fit 'DIR/*' -o OUT --workers W`` runs
+``--repeat`` times into fresh directories, interleaved; the best wall time is kept. With
+``--baseline REPO`` the same runs use that checkout's code too (``PYTHONPATH=REPO``), so a
+change is compared with the code before it on the same machine in the same run.
+
+Usage::
+
+    /work/venv/bin/python benchmarks/bench_batch_process.py [--sizes 40,300] [--workers 1,2]
+        [--repeat 2] [--baseline /work/main]
+
+Prints one line per run and a final JSON line (seconds per size, worker count and code;
+``speedup``: 1-worker time over 2-worker time).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))  # tests.batch_helpers
+
+from tests.batch_helpers import write_archive  # noqa: E402
+
+
+def distinct_logs(cache: Path, n: int, circles: float) -> list[Path]:
+    """The cached distinct flights (generated on first use, no corrupt logs)."""
+    root = cache / f"distinct{n}_c{circles:g}"
+    if not (root / "complete.json").exists():
+        tmp = Path(tempfile.mkdtemp(prefix=".gen.", dir=cache))
+        write_archive(tmp, n, circles=circles, corrupt=())
+        (tmp / "complete.json").write_text(json.dumps({"logs": n, "circles": circles}))
+        shutil.rmtree(root, ignore_errors=True)
+        tmp.rename(root)
+    return sorted(p for p in root.iterdir() if p.name != "complete.json")
+
+
+def linked_archive(directory: Path, sources: list[Path], n: int) -> Path:
+    """``n`` links to ``sources`` in turn, named apart."""
+    directory.mkdir(parents=True, exist_ok=True)
+    for i in range(n):
+        src = sources[i % len(sources)]
+        (directory / f"log{i:04d}{''.join(src.suffixes)}").symlink_to(src)
+    return directory
+
+
+def run_once(code: Path, logs: Path, out: Path, workers: int) -> float:
+    env = {**os.environ, "PYTHONPATH": str(code), "OMP_NUM_THREADS": "1",
+           "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, "-m", "ilctool", "-q", "batch", "fit",
+                          str(logs / "*"), "--out", str(out), "--workers", str(workers)],
+                         env=env, capture_output=True, text=True, cwd=str(code))
+    seconds = time.perf_counter() - t0
+    if res.returncode != 0:
+        raise SystemExit(f"batch failed ({res.returncode}): {res.stderr[-2000:]}")
+    return seconds
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="40,300")
+    ap.add_argument("--workers", default="1,2")
+    ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--distinct", type=int, default=20)
+    ap.add_argument("--circles", type=float, default=8.0)
+    ap.add_argument("--baseline", type=Path, default=None)
+    ap.add_argument("--this", type=Path, default=ROOT,
+                    help="the code measured (default: this checkout)")
+    ap.add_argument("--cache", type=Path,
+                    default=Path.home() / ".cache" / "ilctool" / "bench_batch_process")
+    args = ap.parse_args()
+    args.cache.mkdir(parents=True, exist_ok=True)
+    sources = distinct_logs(args.cache, args.distinct, args.circles)
+    sizes = [int(s) for s in args.sizes.split(",")]
+    counts = [int(w) for w in args.workers.split(",")]
+    codes = {"this": args.this} | ({"baseline": args.baseline} if args.baseline else {})
+    best: dict[str, dict[str, dict[str, float]]] = {}
+    with tempfile.TemporaryDirectory(prefix="bench_batch_process.") as tmp:
+        base = Path(tmp)
+        archives = {n: linked_archive(base / f"logs{n}", sources, n) for n in sizes}
+        for rep in range(args.repeat):
+            for n in sizes:
+                for label, code in codes.items():
+                    for w in counts:
+                        out = base / f"out_{label}_{n}_{w}_{rep}"
+                        s = run_once(code, archives[n], out, w)
+                        shutil.rmtree(out, ignore_errors=True)
+                        cell = best.setdefault(label, {}).setdefault(str(n), {})
+                        cell[str(w)] = min(cell.get(str(w), float("inf")), s)
+                        print(f"{label:>8}  {n:4d} logs  workers {w}  {s:7.2f} s  "
+                              f"({n / s:6.1f} logs/s)", flush=True)
+    speedup = {label: {n: (cells["1"] / cells["2"] if "1" in cells and "2" in cells else None)
+                       for n, cells in by_n.items()} for label, by_n in best.items()}
+    print(json.dumps({"seconds": best, "speedup": speedup, "cpus": os.cpu_count()}))
+
+
+if __name__ == "__main__":
+    main()
