@@ -293,11 +293,16 @@ def test_cli_divergence_warns_and_rolls_back_to_the_best(chain, where, run_cli):
     res = run_cli(*base, "-o", str(d / "warn.json"))
     assert res.returncode == 0, res.stderr
     assert "error grew" in res.stderr and "monitor: diverged" in res.stdout
+    # the verdict says what to do next, on stderr and in the file
+    advice = "monitor: diverged (the error grew against the prediction); next: fly the previous"
+    assert f"warning: {advice}" in res.stderr
+    assert any(w.startswith(advice) for w in files.read_corrections(d / "warn.json").warnings)
     assert files.read_corrections(d / "warn.json").method == "pinv"
     extra = ("--history", str(d)) if where == "history" else ()
     res = run_cli(*base, "--on-divergence", "rollback", *extra, "-o", str(d / "rb.json"))
     assert res.returncode == 0, res.stderr
     assert "rolled back to corr1.json" in res.stderr
+    assert "fly those next" in res.stderr
     rb, best = files.read_corrections(d / "rb.json"), files.read_corrections(d / "corr1.json")
     np.testing.assert_array_equal(rb.r0, best.r0)
     np.testing.assert_array_equal(rb.r, best.r)

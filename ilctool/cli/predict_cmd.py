@@ -57,6 +57,13 @@ def command(target: str, model_path: str, speed: float | None, log: LogOptions,
 
         raise MismatchError(f"{Path(model_path).name}: not a setpoint-offset model (inputs "
                             f"{', '.join(model.inputs)})")
+    from ilctool.sim.paths import PATH_KINDS
+
+    if target in PATH_KINDS:
+        # a named path has no laps, topics or clock to choose
+        log.refuse(f"predict {target} (a named path)", [
+            "path_kind", "settle", "circles", "settle_time", "window", "preset_name",
+            "topics_file", "stamp", "fmt"])
     path, flight = load_path(target, speed_m_s=speed, read_options=log.read_kwargs())
     pred = predict(model, path, flight)  # type: ignore[arg-type]
     rms = lambda x: np.sqrt(np.mean(np.asarray(x) ** 2, axis=0))  # noqa: E731

@@ -174,3 +174,29 @@ def test_previous_for_a_log_without_an_iteration_and_the_monitor_s_advice():
     assert "next: a smaller --gamma" in monitor_advice("inconsistent", "step")
     assert "fly the previous corrections again" in monitor_advice("diverged", "step")
     assert "fly those next" in monitor_advice("diverged", "rollback")
+
+
+def test_previous_for_a_simulated_flight_without_an_iteration(tmp_path, capsys):
+    """The rig's flight, fitted, as a log without an iteration topic would be: --previous is
+    taken on trust, with a warning."""
+    log, rig = tmp_path / "f0.mcap", tmp_path / "rig.json"
+    assert run(["simulate", "-o", log, "--circles", "6", "--scenario", "noise-only"],
+               capsys)[0] == 0
+    assert run(["model", "-o", rig], capsys)[0] == 0
+    fit = tmp_path / "fit.json"
+    code, _, err = run(["fit", log, "-o", fit], capsys)
+    assert code == 0, err
+    code, _, err = run(["update", "--fit", fit, "--model", rig, "-o", tmp_path / "c1.json"],
+                       capsys)
+    assert code == 0 and not any("--previous" in w for w in _warnings(err)), err
+    doc = json.loads(fit.read_text())
+    doc["source"]["iteration"] = None  # what a log without an iteration topic records
+    bare = tmp_path / "bare.json"
+    bare.write_text(json.dumps(doc))
+    code, _, err = run(["update", "--fit", bare, "--model", rig, "--previous",
+                        tmp_path / "c1.json", "-o", tmp_path / "c2.json"], capsys)
+    assert code == 0, err
+    assert "warning: --previous c1.json: f0.mcap records no iteration, so nothing shows it " \
+           "flew those corrections" in err
+    assert any(w.startswith("--previous c1.json") for w in
+               json.loads((tmp_path / "c2.json").read_text())["warnings"])
