@@ -558,8 +558,10 @@ def apply_verbosity(ctx: click.Context, *, verbose: int = 0, quiet: bool = False
              (logging.DEBUG if obj["verbose"] > 1 else logging.INFO))
     logging.basicConfig(level=level, format="%(message)s", stream=sys.stderr, force=True)
     if obj["quiet"] and not was_quiet and not obj.get("stdout_silenced"):
-        name = root.invoked_subcommand if ctx is root else ctx.command_path.split()[1:2]
-        command = name if isinstance(name, str) else (name[0] if name else None)
+        # the command's name: the group's invoked subcommand, or a command's own path
+        words = ctx.command_path.split()
+        command = (root.invoked_subcommand if ctx is root
+                   else (words[1] if len(words) > 1 else None))
         if command not in QUIET_KEEPS_OUTPUT:
             obj["stdout_silenced"] = True
             root.with_resource(contextlib.redirect_stdout(open(os.devnull, "w")))  # noqa: SIM115

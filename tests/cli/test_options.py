@@ -158,6 +158,9 @@ def test_verbose_and_quiet_before_or_after_the_command(tmp_path, capsys):
     with pytest.raises(SegmentationError):
         main(["fit", str(FIGURE8), "--preset", "nanobench", "--path", "circle",
               "-o", str(tmp_path / "d.json"), "-v"])
+    # -q keeps what inspect was asked for, after its name as before it
+    code, out, err = run(["inspect", CIRCLE, "--preset", "nanobench", "-q"], capsys)
+    assert code == 0 and out.startswith("file:      B2_circle_fast_rep3.csv.gz"), err
     # batch subcommands too
     code, out, err = run(["batch", "inspect", CIRCLE, "--preset", "nanobench", "--workers", "0",
                           "-o", tmp_path / "info", "-q"], capsys)
