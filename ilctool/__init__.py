@@ -41,26 +41,20 @@ from ilctool.errors import (
     TopicError,
 )
 
-
-def _version() -> str:
-    # importlib.metadata costs ~40 ms at import: read only when __version__ is first asked for.
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("ilctool")
-    except PackageNotFoundError:  # running from a source tree that was never installed
-        return "0.0.0+unknown"
-
 if TYPE_CHECKING:
     from ilctool.core.learning import UpdateResult
+    from ilctool.core.supervised import LawSettings
     from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
     from ilctool.io.topics import TopicMap
+    from ilctool.model.lqr import rig_model
     from ilctool.model.rig import RigParameters
+    from ilctool.sim.excitation import excitation_set
     from ilctool.workflows.documents import load, save
     from ilctool.workflows.fit import LogDescription, describe_log, fit_arrays, fit_log
-    from ilctool.workflows.identify import Identified, identify
+    from ilctool.workflows.identify import Identified, identify, identify_experiments
     from ilctool.workflows.learn import LearnConfig, LearnResult, run_learning
-    from ilctool.workflows.simulate import Flight, fly_excitation, simulate
+    from ilctool.workflows.learner import Learner, LearnerStep
+    from ilctool.workflows.simulate import Flight, fit_flight, fly_excitation, simulate
     from ilctool.workflows.update import Convergence, UpdateOutcome, update
 
 #: Public name -> module that defines it (imported on first access).
@@ -73,6 +67,13 @@ _LAZY: dict[str, str] = {
     "UpdateOutcome": "ilctool.workflows.update",
     "Convergence": "ilctool.workflows.update",
     "identify": "ilctool.workflows.identify",
+    "identify_experiments": "ilctool.workflows.identify",
+    "rig_model": "ilctool.model.lqr",
+    "Learner": "ilctool.workflows.learner",
+    "LawSettings": "ilctool.core.supervised",
+    "LearnerStep": "ilctool.workflows.learner",
+    "fit_flight": "ilctool.workflows.simulate",
+    "excitation_set": "ilctool.sim.excitation",
     "Identified": "ilctool.workflows.identify",
     "simulate": "ilctool.workflows.simulate",
     "fly_excitation": "ilctool.workflows.simulate",
@@ -101,7 +102,14 @@ __all__ = [
     "UpdateOutcome",
     "Convergence",
     "identify",
+    "identify_experiments",
     "Identified",
+    "rig_model",
+    "Learner",
+    "LawSettings",
+    "LearnerStep",
+    "fit_flight",
+    "excitation_set",
     "simulate",
     "fly_excitation",
     "Flight",
@@ -139,7 +147,9 @@ __all__ = [
 
 def __getattr__(name: str) -> Any:
     if name == "__version__":
-        globals()[name] = value = _version()
+        from ilctool._version import package_version
+
+        globals()[name] = value = package_version()
         return value
     module = _LAZY.get(name)
     if module is None:

@@ -32,8 +32,6 @@ __all__ = [
     "dc_matrix",
     "harmonic_matrix",
     "harmonic_matrices",
-    "complex_to_harmonic",
-    "harmonic_to_complex",
 ]
 
 #: Block matrices whose reciprocal condition number falls below this are treated as singular.
@@ -69,7 +67,7 @@ def dc_matrix(model: ClosedLoopModel, *, check: bool = True) -> np.ndarray:
     """``J_0 = -C A_cl^{-1} B`` (p x m): steady error per unit constant correction ``r0``."""
     if check:
         check_stable(model)
-    return -model.C @ _solve(model.A_cl, model.B, "A_cl (harmonic 0)")
+    return np.asarray(-model.C @ _solve(model.A_cl, model.B, "A_cl (harmonic 0)"))
 
 
 def harmonic_matrix(model: ClosedLoopModel, k: int, *, check: bool = True) -> np.ndarray:
@@ -105,7 +103,7 @@ def harmonic_matrix(model: ClosedLoopModel, k: int, *, check: bool = True) -> np
     CC = np.zeros((2 * p, 2 * n))
     CC[:p, :n] = model.C
     CC[p:, n:] = model.C
-    return CC @ X
+    return np.asarray(CC @ X)
 
 
 def harmonic_matrices(model: ClosedLoopModel, order: int) -> list[np.ndarray]:
@@ -114,24 +112,17 @@ def harmonic_matrices(model: ClosedLoopModel, order: int) -> list[np.ndarray]:
     return [harmonic_matrix(model, k, check=False) for k in range(order + 1)]
 
 
-def complex_to_harmonic(G: np.ndarray) -> np.ndarray:
-    """Real (2p x 2m) ``J_k`` equivalent to a complex response ``G(jkw)`` (p x m).
-
-    From ``a - j b = G (r - j s)`` with ``G = Gr + j Gi``: ``a = Gr r + Gi s`` and
-    ``b = Gr s - Gi r``, i.e. ``[a; b] = [[Gi, Gr], [Gr, -Gi]] [s; r]``.
-    """
-    G = np.asarray(G, dtype=np.complex128)
-    Gr, Gi = G.real, G.imag
-    return np.block([[Gi, Gr], [Gr, -Gi]])
+#: Names that moved (old import path of a notebook -> their home), kept for one release.
+_MOVED = {"complex_to_harmonic": "ilctool.core.types", "harmonic_to_complex": "ilctool.core.types"}
 
 
-def harmonic_to_complex(J: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`complex_to_harmonic`: complex ``G`` (p x m) from ``J_k`` (2p x 2m).
+def __getattr__(name: str) -> object:
+    home = _MOVED.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+    import warnings
 
-    Only exact for ``J`` of the structured form; a general real J keeps its structured part.
-    """
-    J = np.asarray(J, dtype=np.float64)
-    p, m = J.shape[0] // 2, J.shape[1] // 2
-    Gi = 0.5 * (J[:p, :m] - J[p:, m:])
-    Gr = 0.5 * (J[:p, m:] + J[p:, :m])
-    return Gr + 1j * Gi
+    warnings.warn(f"{__name__}.{name} moved to {home}.{name}; the old path goes in the next "
+                  "release", DeprecationWarning, stacklevel=2)
+    return getattr(importlib.import_module(home), name)

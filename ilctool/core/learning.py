@@ -48,7 +48,6 @@ __all__ = [
     "DEFAULT_HARD_LIMITS",
     "prediction_warning",
     "pinv_step",
-    "register_method",
     "update",
     "update_from_jacobians",
 ]
@@ -118,7 +117,8 @@ def check_gamma(gamma: float) -> float:
 def pinv_step(J: np.ndarray, e: np.ndarray, gamma: float, rcond: float = DEFAULT_RCOND
               ) -> np.ndarray:
     """``delta = -gamma * pinv(J, rcond) @ e`` (paper Eq. 25)."""
-    return -check_gamma(gamma) * (np.linalg.pinv(J, rcond=rcond) @ np.asarray(e, dtype=float))
+    step: np.ndarray = np.linalg.pinv(J, rcond=rcond) @ np.asarray(e, dtype=float)
+    return np.asarray(-check_gamma(gamma) * step)
 
 
 def _rank_condition(J: np.ndarray, rcond: float) -> tuple[int, float]:
@@ -154,11 +154,6 @@ def _cvxpy_method(Js: Sequence[np.ndarray], errors: Sequence[np.ndarray], gamma:
 #: Update laws by name. Each returns the per-harmonic changes and a JSON-able info mapping that
 #: is written into the corrections file as ``constraints``.
 METHODS: dict[str, UpdateMethod] = {"pinv": _pinv_method, "cvxpy": _cvxpy_method}
-
-
-def register_method(name: str, method: UpdateMethod) -> None:
-    """Add an update law to :data:`METHODS`."""
-    METHODS[name] = method
 
 
 def _get_method(name: str) -> UpdateMethod:

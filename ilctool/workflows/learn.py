@@ -36,15 +36,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ilctool.core.learning import DEFAULT_GAMMA, check_limits
-from ilctool.core.monitor import DEFAULT_ALPHA, Candidate
+from ilctool.core.monitor import DEFAULT_ALPHA
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
 from ilctool.errors import OutputExistsError
 from ilctool.io.files import dumps, sha256_file, write_corrections, write_fit, write_model
 from ilctool.io.outputs import atomic_write_text
-from ilctool.report.history import coefficient_norms
 
 if TYPE_CHECKING:
-    from ilctool.sim.run import SimResult
+    pass
 
 __all__ = ["LearnConfig", "IterationRecord", "LearnResult", "run_learning", "FLOOR_ITERATIONS"]
 
@@ -121,10 +120,6 @@ class LearnResult:
     corrections: tuple[Corrections, ...] = ()
 
 
-def _fit_norm(fit: FourierFit) -> float:
-    return float(np.linalg.norm(np.concatenate([fit.a0, np.ravel(fit.a), np.ravel(fit.b)])))
-
-
 def _predicted_norm(corr: Corrections | None) -> float | None:
     if corr is None or not corr.predicted:
         return None
@@ -146,32 +141,17 @@ def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
     ``log_path=None``, from the simulator's arrays as the log would hold them."""
     from ilctool.sim.run import SimConfig
     from ilctool.workflows.fit import fit_log
-    from ilctool.workflows.simulate import fly
+    from ilctool.workflows.simulate import fit_flight, fly
 
     config = SimConfig(scenario=scenario if scenario is not None else cfg.scenario,
                        circles=cfg.settle + cfg.measure, corrections=corrections, seed=seed)
     flight = fly(config, log_path, fmt=cfg.log_format, force=force)
     if log_path is None:
-        return _fit_flight(cfg, flight.result)
+        return fit_flight(flight, order=cfg.order, circles=cfg.measure, settle=cfg.settle)
     fit = fit_log(log_path, order=cfg.order, circles=cfg.measure, settle=cfg.settle)
     if fit_path is not None:
         write_fit(fit_path, fit, force=force)
     return fit
-
-
-def _fit_flight(cfg: LearnConfig, result: SimResult) -> FourierFit:
-    """The fit :func:`~ilctool.workflows.fit.fit_log` makes of the flight's log, from arrays:
-    the motion capture on its stamps (times of validity), the reference at the control rate,
-    the pendulum length of the rig (as in the log's metadata)."""
-    from ilctool.sim.run import CONTROL_HZ, SAMPLE_HZ
-    from ilctool.workflows.fit import fit_arrays
-
-    every = SAMPLE_HZ // CONTROL_HZ
-    t = np.rint(result.t_s * 1e9) * 1e-9   # the log's stamps are whole nanoseconds
-    return fit_arrays(t, result.pose_measured[:, :3], result.reference[::every],
-                      reference_t_s=t[::every], order=cfg.order, circles=cfg.measure,
-                      settle=cfg.settle, pendulum_length_m=result.params.pendulum_length_m,
-                      name=f"flight (scenario {result.scenario.name}, seed {result.config.seed})")
 
 
 def _rig_model() -> ClosedLoopModel:
@@ -226,7 +206,8 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
            ) -> tuple[list[IterationRecord], list[FourierFit], list[Corrections], str | None]:
     """Fly, fit and update ``cfg.iterations`` times (in ``out``, or in memory): the records,
     the fits, the corrections computed and the file name of the last one."""
-    from ilctool.workflows.monitored import monitored_update
+    from ilctool.core.supervised import LawSettings
+    from ilctool.workflows.learner import Learner
 
     model = _rig_model()
     model_sha = None
@@ -234,11 +215,13 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
         write_model(out / "model.json", model, force=True)
         model_sha = sha256_file(out / "model.json")
     hard = {k: v for k, v in cfg.hard_limits.items() if k in model.inputs}
+    learner = Learner(model, settings=LawSettings(
+        gamma=cfg.gamma, law=cfg.law, method=cfg.method, method_options=cfg.method_options,
+        process_noise=cfg.process_noise, alpha=cfg.alpha, on_divergence=cfg.on_divergence))
 
     records: list[IterationRecord] = []
     fits: list[FourierFit] = []
     computed: list[Corrections] = []
-    flown_history: list[Candidate] = []
     corrections: Corrections | None = None
     corr_name: str | None = None
     for i in range(cfg.iterations + 1):
@@ -265,25 +248,13 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
                     "model": {"file": "model.json", "sha256": model_sha},
                     "previous": corr_ref,
                 })
-            sup = monitored_update(fit, model, corrections, history=flown_history, law=cfg.law,
-                                   gamma=cfg.gamma, method=cfg.method,
-                                   options=cfg.method_options, provenance=provenance,
-                                   process_noise=cfg.process_noise, alpha=cfg.alpha,
-                                   on_divergence=cfg.on_divergence)
-            message = sup.message()
-            if message:
-                log.log(report, "warning: %s", message)
-            if sup.note():
-                log.log(report, "note: %s", sup.note())
-            verdict, action = sup.assessment.verdict, sup.action
-            flown_history.append(Candidate(
-                corrections=(corrections if corrections is not None else
-                             Corrections.zero(fit.order, model.omega, model.inputs)),
-                measured_norm=sup.assessment.measured_norm,
-                estimate=[e.estimate for e in sup.estimates],
-                covariance=[e.covariance for e in sup.estimates],
-                reference=dict(corr_ref or {})))
-            new = sup.corrections
+            new = learner.step(fit, provenance=provenance, reference=corr_ref)
+            step = learner.history[-1]
+            if step.message:
+                log.log(report, "warning: %s", step.message)
+            if step.note:
+                log.log(report, "note: %s", step.note)
+            verdict, action = step.verdict, step.action
             if hard:
                 check_limits(new, hard)
             computed.append(new)
@@ -293,9 +264,9 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
                 write_corrections(out / next_name, new, force=force)
         record = IterationRecord(
             iteration=i, log=log_name, fit=fit_name, corrections_flown=corr_name,
-            corrections_next=next_name, norms=coefficient_norms(fit),
+            corrections_next=next_name, norms=fit.coefficient_norms(),
             peak_horizontal=fit.peak_horizontal, peak_height=_peak_height(fit),
-            measured_norm=_fit_norm(fit), predicted_norm=_predicted_norm(corrections),
+            measured_norm=fit.norm(), predicted_norm=_predicted_norm(corrections),
             wall_time_s=time.perf_counter() - t0, verdict=verdict, action=action,
         )
         records.append(record)
@@ -337,14 +308,14 @@ def _noise_floor(cfg: LearnConfig, out: Path | None, *, force: bool) -> Iteratio
     return IterationRecord(
         iteration=cfg.iterations, log=where(log_name), fit=where(fit_name),
         corrections_flown=where(corr_name), corrections_next=None,
-        norms=coefficient_norms(fit), peak_horizontal=fit.peak_horizontal,
-        peak_height=_peak_height(fit), measured_norm=_fit_norm(fit), predicted_norm=None,
+        norms=fit.coefficient_norms(), peak_horizontal=fit.peak_horizontal,
+        peak_height=_peak_height(fit), measured_norm=fit.norm(), predicted_norm=None,
         wall_time_s=time.perf_counter() - t0)
 
 
 def _write_history(out: Path, cfg: LearnConfig, records: list[IterationRecord],
                    floor: IterationRecord | None) -> None:
-    from ilctool import __version__
+    from ilctool._version import package_version
     from ilctool.io.files import validate_document
 
     doc = {
@@ -353,7 +324,7 @@ def _write_history(out: Path, cfg: LearnConfig, records: list[IterationRecord],
         "model": "model.json",
         "iterations": [asdict(r) for r in records],
         "noise_floor": asdict(floor) if floor is not None else None,
-        "provenance": {"tool": "ilctool learn", "version": __version__},
+        "provenance": {"tool": "ilctool learn", "version": package_version()},
     }
     validate_document(doc, "history", str(out / "history.json"))
     atomic_write_text(out / "history.json", dumps(doc), force=True)
