@@ -257,10 +257,13 @@ def test_real_copter_log_fit_refuses(capsys, tmp_path):
         main(["fit", str(DATA / "log171.bin"), "-o", str(out)])
     assert info.value.code == 1
     lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
-    assert lines == ["error: log171.bin: no circular reference: reference topic NTUN/target is "
-                     "near a circle (R 36.2 m) for only 0.08 round(s) (126.763..130.392 s) and "
-                     "travels 327 m off it: a figure-eight, Lissajous or other path is not a "
-                     "circle"]
+    # --path auto (the default): neither a circle nor a periodic path, both reasons given
+    assert len(lines) == 1
+    assert lines[0].startswith(
+        "error: log171.bin: no circular reference: reference topic NTUN/target is "
+        "near a circle (R 36.2 m) for only 0.08 round(s) (126.763..130.392 s) and "
+        "travels 327 m off it: a figure-eight, Lissajous or other path is not a "
+        "circle; no periodic reference: ")
     assert not out.exists()
     with pytest.raises(SegmentationError, match="no circular reference"):
         fit_log(DATA / "log171.bin", topic_map=preset("ardupilot"))
