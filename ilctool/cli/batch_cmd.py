@@ -147,10 +147,17 @@ Examples:
 def fit_command(patterns: tuple[str, ...], out_dir: str, vehicles: str, workers: int | None,
                 scheduler: str | None, force: bool, outputs: str, log: LogOptions,
                 iteration: int | None, max_gap: float, pendulum_length: float | None) -> None:
-    """Fit every log matched by GLOB... as ``ilctool fit`` does: NAME.fit.json each."""
-    log.refuse("batch fit", ["nominal_path", "timescale", "relative"])
+    """Fit every log matched by GLOB... as ``ilctool fit`` does: NAME.fit.json each (with
+    --nominal TRAJ.csv, the passes of that trajectory, as ``ilctool fit --nominal``)."""
+    trajectory = log.trajectory(shaped=True)
+    if trajectory is None:
+        log.refuse("batch fit", ["nominal_path"])
+    else:
+        log.refuse("batch fit --nominal TRAJ.csv", ["path_kind", "settle", "circles",
+                                                    "settle_time"])
     _run("fit", patterns, out_dir, workers, scheduler, vehicles, outputs=parse_outputs(outputs),
-         force=force, **_settings(log, iteration, max_gap, pendulum_length))
+         force=force, nominal=trajectory,
+         **_settings(log, iteration, max_gap, pendulum_length))
 
 
 def _settings(log: LogOptions, iteration: int | None, max_gap: float,
@@ -194,7 +201,12 @@ def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
     flew DIR/NAME.corrections.json, so the --out of one batch update is the --previous of the
     next when the logs keep their names (iter1/cf07.mcap, iter2/cf07.mcap).
     """
-    log.refuse("batch update", ["nominal_path", "timescale", "relative"])
+    trajectory = log.trajectory()
+    if trajectory is None:
+        log.refuse("batch update", ["nominal_path"])
+    else:
+        log.refuse("batch update --nominal TRAJ.csv", ["path_kind", "settle", "circles",
+                                                       "settle_time"])
     law_name, step = resolve_law(gamma, law)
     if on_divergence == "rollback":
         raise click.UsageError("--on-divergence rollback needs the history of one chain of "
@@ -202,7 +214,7 @@ def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
     _run("update", patterns, out_dir, workers, scheduler, vehicles, model=model_path,
          previous=previous_dir, gamma=step, law=law_name, process_noise=process_noise,
          alpha=alpha, on_divergence=on_divergence, rcond=rcond, force=force,
-         check_iteration=not force_iteration,
+         check_iteration=not force_iteration, nominal=trajectory,
          **_settings(log, iteration, max_gap, pendulum_length))
 
 

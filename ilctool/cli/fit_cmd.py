@@ -32,6 +32,8 @@ def se_note(fit: FourierFit) -> str:
     """How the standard errors of ``fit`` were computed, for the printout (``""``: unknown)."""
     n = len(fit.circles)
     if fit.se_method == "circle-spread":
+        if (fit.phase or {}).get("kind") == "nominal":
+            return f"; pass-to-pass spread over {n} passes"
         if (fit.phase or {}).get("kind", "circle") != "circle":
             return f"; lap-to-lap spread over {n} laps"
         return f"; circle-to-circle spread over {n} circles"
@@ -40,6 +42,11 @@ def se_note(fit: FourierFit) -> str:
         bw = f", bandwidth {lags} samples" if lags is not None else ""
         return (f"; one circle: Newey-West, autocorrelated residuals{bw}; "
                 "fit 2+ circles for a circle-to-circle spread")
+    if fit.se_method == "newey-west-prewhitened":
+        lags = fit.source.get("se_lags")
+        bw = f", bandwidth {lags} samples" if lags is not None else ""
+        return (f"; one pass: VAR(1)-prewhitened Newey-West, autocorrelated residuals{bw}; "
+                "fit 2+ passes for a pass-to-pass spread")
     if fit.se_method == "least-squares":
         return "; one circle: least squares, white residuals assumed (optimistic)"
     return ""
@@ -113,25 +120,33 @@ def command(log_path: str, output: str, log: LogOptions, iteration: int | None,
     frame, the phase definition and, for --order auto, the order chosen and why) and prints
     the harmonic norms (paper Fig. 4) and the peak error. --nominal aligns the phase of a
     periodic path to the path the file describes.
+
+    With --nominal TRAJ.csv (a piecewise polynomial trajectory uploaded and flown once per
+    flight, at --timescale, maybe --relative) the passes of the trajectory are found in the
+    reference, the phase is the trajectory's own time and every pass found (inside --window)
+    is fitted, inertial x, y, z.
     """
     from ilctool.io.files import write_fit
     from ilctool.io.outputs import check_outputs
-    from ilctool.workflows.fit import fit_log
-    from ilctool.workflows.fit_periodic import load_nominal
 
-    log.refuse("fit", ["timescale", "relative"])
     out = Path(output)
     check_outputs([out], inputs=[log_path, log.topics_file, log.nominal_path], force=force)
     t_start = time.perf_counter()
-    kwargs = log.fit_kwargs(iteration=iteration, max_gap=max_gap,
-                            pendulum_length=pendulum_length)
-    nominal = None
-    if log.nominal_path is not None:
-        nominal = load_nominal(log.nominal_path)
-        if kwargs["path_kind"] == "auto":  # the phase of a nominal path is a periodic one
-            kwargs["path_kind"] = "periodic"
-    fit = fit_log(log_path, outputs=parse_outputs(outputs), order_cap=order_cap,
-                  nominal=nominal, **kwargs)
+    trajectory = log.trajectory(shaped=True)
+    if trajectory is not None:
+        from ilctool.workflows.fit_nominal import fit_nominal_log
+
+        # every pass found (inside --window) is fitted; laps, path and iteration do not apply
+        log.refuse("fit --nominal TRAJ.csv", ["path_kind", "settle", "circles", "settle_time"])
+        if iteration is not None or pendulum_length is not None or outputs != "u,v,w":
+            raise click.UsageError("--iteration, --pendulum-length and --outputs are not used "
+                                   "by ilctool fit --nominal TRAJ.csv (inertial x, y, z over "
+                                   "its passes)")
+        fit = fit_nominal_log(log_path, trajectory, order=log.order, window=log.window,
+                              topic_map=log.topic_map(), stamp=log.stamp, fmt=log.fmt,
+                              max_gap_s=max_gap, order_cap=order_cap, frame=log.frame)
+    else:
+        fit = _fit_laps(log_path, log, iteration, max_gap, pendulum_length, outputs, order_cap)
     elapsed = time.perf_counter() - t_start
     write_fit(out, fit, force=force)
     click.echo(fit_header(fit))
@@ -143,11 +158,41 @@ def command(log_path: str, output: str, log: LogOptions, iteration: int | None,
     click.echo(f"wrote {out} in {elapsed:.2f} s")
 
 
+def _fit_laps(log_path: str, log: LogOptions, iteration: int | None, max_gap: float,
+              pendulum_length: float | None, outputs: str, order_cap: int) -> FourierFit:
+    """The fit of a periodic log's laps (circles, or any periodic path)."""
+    from ilctool.workflows.fit import fit_log
+    from ilctool.workflows.fit_periodic import load_nominal
+
+    kwargs = log.fit_kwargs(iteration=iteration, max_gap=max_gap,
+                            pendulum_length=pendulum_length)
+    nominal = None
+    if log.nominal_path is not None:
+        nominal = load_nominal(log.nominal_path)
+        if kwargs["path_kind"] == "auto":  # the phase of a nominal path is a periodic one
+            kwargs["path_kind"] = "periodic"
+    return fit_log(log_path, outputs=parse_outputs(outputs), order_cap=order_cap,
+                   nominal=nominal, **kwargs)
+
+
 def fit_header(fit: FourierFit) -> str:
     """The first line of the printout: what path, phase, frame, laps and window were fitted."""
     src = fit.source
     nan = float("nan")
     window = src.get("window_s", [0, 0])
+    phase = fit.phase or {}
+    if phase.get("kind") == "nominal":
+        traj = phase.get("trajectory", {})
+        passes = phase.get("passes", [])
+        found = "; ".join(f"{p['t_start_s']:.3f}..{p['t_end_s']:.3f} s (measured "
+                          f"{p['measured_duration_s']:.4f} s, {p['rms_m'] * 1e3:.1f} mm rms)"
+                          for p in passes)
+        return (f"{src.get('file')}: {len(passes)} pass(es) of {traj.get('file')} "
+                f"({traj.get('duration_s', nan):.4f} s x timescale {phase.get('timescale')} = "
+                f"{phase.get('period_s', nan):.4f} s"
+                + (", relative" if phase.get("relative") else "")
+                + f", omega {fit.omega:+.4f} rad/s): {found}; frame {fit.frame}, "
+                f"{src.get('samples')} samples")
     it = src.get("iteration")
     which = f"iteration {it}" if it is not None else "the log records no iteration"
     tail = (f"{which}, circles {list(fit.circles)} "

@@ -203,6 +203,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
       ilctool identify exc/*.mcap --method state-space -o ss.json
       ilctool identify learn/iter*.mcap --method rls --prior model.json -o refined.json
       ilctool identify --method reference flight0.csv --preset nanobench -o model.json
+      ilctool identify --method reference log182=2 log201=2 log202=1 --preset crazyflie \\
+          --nominal figure8.csv --relative -o model.json
 
     \b
     reference: the closed loop's setpoint -> position response G(j k w) per axis at the
@@ -222,14 +224,17 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
                                  "of update and learn", param_hint="--gamma")
     gamma = float(gamma)
     check_gamma(gamma)
-    log.refuse("identify", ["nominal_path", "timescale", "relative"])
+    trajectory = log.trajectory(shaped=True) if method == "reference" else None
+    if trajectory is None:
+        log.refuse("identify", ["nominal_path", "timescale", "relative"])
     check_outputs([output], force=force, inputs=[
         *(part for item in logs for part in item.split("=")), *corrections_paths, prior_path,
         reference_path, log.topics_file, fly_dir, about_path])
     if method == "reference":
         log.refuse("identify --method reference", ["order"])
         _identify_reference(logs, output, log=log, harmonics=harmonics, pool=pool,
-                            reference_path=reference_path, force=force)
+                            reference_path=reference_path, force=force,
+                            trajectory=trajectory)
         return
     # the experiment methods fit circles of the rig in its rotating frame
     log.refuse(f"identify --method {method}", ["path_kind", "frame", "window", "settle_time",
@@ -368,7 +373,7 @@ def _echo_state_space(fit: Any) -> None:
 
 def _identify_reference(logs: Sequence[str], output: str, *, log: LogOptions,
                         harmonics: int, pool: str, reference_path: str | None,
-                        force: bool) -> None:
+                        force: bool, trajectory: Any = None) -> None:
     """``identify --method reference``: a setpoint-offset model from ordinary flights."""
     from ilctool.core.nominal import AXES
     from ilctool.io.files import read_model, write_model
@@ -379,7 +384,10 @@ def _identify_reference(logs: Sequence[str], output: str, *, log: LogOptions,
         raise click.UsageError("give the LOG files of ordinary flights")
     read = log.read_kwargs()
     frame = log.setpoint_frame()
-    flights = [read_flight(path, **read) for path in logs]
+    if trajectory is not None:
+        flights = _pass_flights(logs, trajectory, log, read)
+    else:
+        flights = [read_flight(path, **read) for path in logs]
     model, points, fits = identify_reference(flights, harmonics=harmonics, frame=frame,
                                              pool=pool)
     click.echo(f"{'axis':>4}  {'k':>2}  {'omega':>7}  {'|G|':>7}  {'phase':>8}  {'SE':>7}  "
@@ -429,3 +437,34 @@ def _identify_reference(logs: Sequence[str], output: str, *, log: LogOptions,
     write_model(output, model, force=force)
     click.echo(f"wrote {output} (setpoint offsets x, y, z, {frame} frame, method reference, "
                f"{harmonics} harmonics at omega {model.omega:.4f} rad/s, {len(flights)} logs)")
+
+
+def _pass_flights(logs: Sequence[str], trajectory: Any, log: LogOptions,
+                  read: dict[str, Any]) -> list[Any]:
+    """Each log's pass of the trajectory of ``--nominal TRAJ.csv`` as a one-lap flight; a log
+    given as ``LOG=S`` was flown at timescale S (else ``--timescale``)."""
+    from dataclasses import replace
+
+    from ilctool.errors import IlcError, SegmentationError
+    from ilctool.workflows.nominal_flight import read_pass_flight
+
+    # the pass is the lap: laps and the path detection do not apply
+    log.refuse("identify --method reference --nominal TRAJ.csv",
+               ["path_kind", "settle", "circles", "settle_time"])
+    flights = []
+    for item in logs:
+        path, sep, scale = item.rpartition("=")
+        spec = trajectory
+        if sep:
+            try:
+                spec = replace(trajectory, trajectory=trajectory.trajectory.with_timescale(
+                    float(scale)))
+            except (ValueError, IlcError):
+                raise SegmentationError(f"{item}: LOG=S gives the timescale S > 0 the log "
+                                        f"flew the trajectory at, got {scale!r}") from None
+        else:
+            path = item
+        flights.append(read_pass_flight(path, spec, topic_map=read["topic_map"],
+                                        stamp=read["stamp"], fmt=read["fmt"],
+                                        window=read["window"]))
+    return flights

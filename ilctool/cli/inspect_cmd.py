@@ -162,6 +162,7 @@ Examples:
   ilctool inspect flight.ulg --preset px4
   ilctool inspect bag_dir/ --json > info.json
   ilctool inspect B3_figure8_fast_rep2.csv --preset nanobench --path periodic
+  ilctool inspect log201 --preset crazyflie --nominal figure8.csv --timescale 2 --relative
 """,
 )
 @click.argument("log_path", metavar="LOG", type=InputPath("log"))
@@ -177,24 +178,37 @@ def command(log_path: str, log: LogOptions, as_json: bool, output: str | None,
     (period, on-path interval, laps, what was excluded, or why it is not periodic).
 
     A log without a circle (a hover) is described all the same, with "no circular reference
-    detected" in place of the circle.
+    detected" in place of the circle. With --nominal TRAJ.csv (a trajectory flown once per
+    flight, at --timescale, maybe --relative) also its passes in the reference: start,
+    measured duration, offset, distance from the trajectory (or why there is none).
     """
     from ilctool.workflows.fit import describe_log
 
-    log.refuse("inspect", ["settle", "circles", "settle_time", "window", "frame", "order",
-                           "nominal_path", "timescale", "relative"])
+    trajectory = log.trajectory(shaped=True)
+    log.refuse("inspect", ["settle", "circles", "settle_time", "window", "frame", "order"]
+               + ([] if trajectory is not None else ["nominal_path"]))
     if output is not None:
         from ilctool.io.outputs import check_outputs
 
-        check_outputs([output], inputs=[log_path, log.topics_file], force=force)
+        check_outputs([output], inputs=[log_path, log.topics_file, log.nominal_path],
+                      force=force)
     desc = describe_log(log_path, log.topic_map(), fmt=log.fmt, stamp=log.stamp,
                         path_kind=log.path_kind)
+    doc = desc.to_dict()
+    passes = None
+    if trajectory is not None:
+        from ilctool.workflows.fit_nominal import describe_passes, passes_text
+
+        passes = describe_passes(log_path, trajectory, topic_map=log.topic_map(),
+                                 stamp=log.stamp, fmt=log.fmt)
+        doc["nominal"] = passes
     if output is not None:
         from ilctool.io.outputs import atomic_write_text
 
-        atomic_write_text(output, json.dumps(desc.to_dict(), indent=2, sort_keys=True) + "\n",
-                          force=force)
+        atomic_write_text(output, json.dumps(doc, indent=2, sort_keys=True) + "\n", force=force)
     if as_json:
-        click.echo(json.dumps(desc.to_dict(), indent=2, sort_keys=True))
+        click.echo(json.dumps(doc, indent=2, sort_keys=True))
     else:
         click.echo(format_description(desc))
+        if passes is not None:
+            click.echo("\n".join(passes_text(passes)))

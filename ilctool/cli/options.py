@@ -315,6 +315,37 @@ class LogOptions:
                 "circles": None if circles in (None, "all") else int(circles),
                 "window": self.window, "settle_s": settle_s, "path_kind": self.path_kind}
 
+    def trajectory(self, *, shaped: bool = False) -> Any:
+        """The :class:`~ilctool.workflows.fit_nominal.NominalTrajectory` of ``--nominal`` when
+        it is a piecewise polynomial trajectory CSV (``Duration,x^0..x^7,...``, flown once per
+        flight), at ``--timescale``, ``--relative``; with ``shaped``, also when it is the
+        corrections file of such a trajectory (the trajectory its offsets shape, what a flight
+        of its export flies: ``fit``, ``inspect``, ``batch fit``); ``None`` otherwise (no
+        ``--nominal``, or a corrections file or setpoint table of a periodic path).
+
+        Raises
+        ------
+        click.UsageError
+            ``--timescale`` or ``--relative`` without a trajectory CSV.
+        """
+        from ilctool.workflows.fit_nominal import is_trajectory_file, load_trajectory
+
+        if self.nominal_path is not None and is_trajectory_file(self.nominal_path):
+            return load_trajectory(self.nominal_path, timescale=self.timescale,
+                                   relative=self.relative)
+        if shaped and self.nominal_path is not None and _shapes_a_trajectory(self.nominal_path):
+            from ilctool.workflows.update_nominal import corrections_trajectory
+
+            return corrections_trajectory(
+                self.nominal_path, relative=self.relative,
+                timescale=self.timescale if "timescale" in self.given() else None)
+        given = self.given()
+        for name in ("timescale", "relative"):
+            if name in given:
+                raise click.UsageError(f"{given[name]} says how a trajectory was flown: give "
+                                       "it with --nominal TRAJ.csv (Duration,x^0..x^7,...)")
+        return None
+
     def setpoint_frame(self) -> str:
         """The frame of setpoint offsets: ``inertial`` unless ``--frame`` says otherwise
         (the workflow refuses a frame it does not learn in)."""
@@ -327,6 +358,19 @@ _FLAGS: dict[str, str] = {
     "order": "--order", "preset_name": "--preset", "topics_file": "--topics",
     "stamp": "--stamp", "fmt": "--format", "nominal_path": "--nominal",
     "timescale": "--timescale", "relative": "--relative"}
+
+
+def _shapes_a_trajectory(path: Path) -> bool:
+    """Whether ``path`` is a corrections file whose nominal path is a trajectory flown once
+    (a JSON document with ``nominal.trajectory``; cheap: only the text is searched)."""
+    if path.suffix.lower() != ".json":
+        return False
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            text = fh.read(1 << 24)
+    except OSError:
+        return False
+    return '"ilctool.corrections/1"' in text and '"trajectory"' in text
 
 
 def _log_option_decorators() -> list[Any]:
@@ -379,14 +423,20 @@ def _log_option_decorators() -> list[Any]:
                      help="Log format."),
         click.option("--nominal", "nominal_file", type=click.Path(dir_okay=False),
                      default=None, show_default="none: the reference the log recorded",
-                     help="Trajectory given by file: a corrections file (its nominal path "
-                          "shaped by its offsets) or a setpoint table (.csv)."),
+                     help="Trajectory given by file: a piecewise polynomial trajectory CSV "
+                          "(Duration,x^0..x^7,..., Crazyswarm's figure8.csv) flown once per "
+                          "flight, whose passes are found in the log; or a corrections file "
+                          "(its nominal path shaped by its offsets) or a setpoint table (.csv): "
+                          "the phase of a periodic path."),
         click.option("--timescale", type=float, default=1.0,
                      show_default="1.0, as the file gives it",
-                     help="Trajectory given by file: its time scale, S > 0."),
+                     help="Trajectory given by file: its time scale, S > 0 (Crazyswarm's "
+                          "startTrajectory(timescale=S): its time t is flown at wall time "
+                          "S*t)."),
         click.option("--relative", is_flag=True, default=False,
                      show_default="off: absolute positions",
-                     help="Trajectory given by file: relative to where the flight starts."),
+                     help="Trajectory given by file: relative to where the flight starts "
+                          "(the offset is found in each pass)."),
     ]
 
 

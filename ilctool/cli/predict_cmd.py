@@ -25,24 +25,33 @@ __all__ = ["command"]
 def command(target: str, model_path: str, speed: float | None, log: LogOptions,
             output: str | None, force: bool) -> None:
     """Predict position minus setpoint, (G(j k w) - 1) R_k per harmonic, for a path: a log
-    of it (its reference; the measured error is printed beside), a setpoint table (.csv) or
-    a named path. RMS per axis, inertial (x, y, z) and path frame (along-track, cross-track
-    (radial on a circle, positive inwards), normal); then the mean over a lap in the path
-    frame (a circle's steady along-track and radial error).
+    of it (its reference; the measured error is printed beside), a setpoint table (.csv), a
+    trajectory CSV (Duration,x^0..x^7,..., at --timescale; or --nominal TRAJ.csv with a
+    one-pass LOG of it) or a named path. RMS per axis, inertial (x, y, z) and path frame
+    (along-track, cross-track (radial on a circle, positive inwards), normal); then the mean
+    over a lap in the path frame (a circle's steady along-track and radial error).
 
     \b
     Examples:
       ilctool predict --model model.json flight_slow.csv --preset nanobench
       ilctool predict --model model.json figure8 --speed 1.5
       ilctool predict --model model.json path1.csv
+      ilctool predict --model model.json figure8.csv --timescale 2
+      ilctool predict --model model.json log201 --preset crazyflie --nominal figure8.csv \\
+          --timescale 2 --relative
     """
     import numpy as np
 
     from ilctool.io.files import read_model
+    from ilctool.workflows.fit_nominal import is_trajectory_file
     from ilctool.workflows.predict import load_path, predict
     from ilctool.workflows.stack_model import is_setpoint_model
 
-    log.refuse("predict", ["order", "nominal_path", "timescale", "relative"])
+    target_is_trajectory = log.nominal_path is None and is_trajectory_file(target)
+    trajectory = None if target_is_trajectory else log.trajectory(shaped=True)
+    log.refuse("predict", ["order"] + ([] if trajectory is not None else ["nominal_path"])
+               + ([] if trajectory is not None or target_is_trajectory
+                  else ["timescale", "relative"]))
     frame = log.setpoint_frame()
     if frame != "inertial":
         raise click.UsageError(f"--frame {frame}: predict prints the inertial (x, y, z) and "
@@ -57,14 +66,32 @@ def command(target: str, model_path: str, speed: float | None, log: LogOptions,
 
         raise MismatchError(f"{Path(model_path).name}: not a setpoint-offset model (inputs "
                             f"{', '.join(model.inputs)})")
-    from ilctool.sim.paths import PATH_KINDS
+    if target_is_trajectory:  # the trajectory itself, at --timescale
+        from ilctool.core.nominal import NominalPath
+        from ilctool.workflows.fit_nominal import load_trajectory
+        from ilctool.workflows.update_nominal import nominal_record
 
-    if target in PATH_KINDS:
-        # a named path has no laps, topics or clock to choose
-        log.refuse(f"predict {target} (a named path)", [
-            "path_kind", "settle", "circles", "settle_time", "window", "preset_name",
-            "topics_file", "stamp", "fmt"])
-    path, flight = load_path(target, speed_m_s=speed, read_options=log.read_kwargs())
+        spec = load_trajectory(target, timescale=log.timescale, relative=log.relative)
+        path, flight = NominalPath.from_dict(nominal_record(spec)), None
+    elif trajectory is not None:  # a one-pass log of it: its pass is the lap
+        from ilctool.workflows.nominal_flight import read_pass_flight
+        from ilctool.workflows.stack import nominal_of
+
+        log.refuse("predict --nominal TRAJ.csv", ["path_kind", "settle", "circles",
+                                                  "settle_time"])
+        read = log.read_kwargs()
+        flight = read_pass_flight(target, trajectory, topic_map=read["topic_map"],
+                                  stamp=read["stamp"], fmt=read["fmt"], window=read["window"])
+        path = nominal_of(flight)
+    else:
+        from ilctool.sim.paths import PATH_KINDS
+
+        if target in PATH_KINDS:
+            # a named path has no laps, topics or clock to choose
+            log.refuse(f"predict {target} (a named path)", [
+                "path_kind", "settle", "circles", "settle_time", "window", "preset_name",
+                "topics_file", "stamp", "fmt"])
+        path, flight = load_path(target, speed_m_s=speed, read_options=log.read_kwargs())
     pred = predict(model, path, flight)  # type: ignore[arg-type]
     rms = lambda x: np.sqrt(np.mean(np.asarray(x) ** 2, axis=0))  # noqa: E731
     click.echo(f"path: period {path.period_s:.4g} s, {path.order} harmonics; frame {frame}")

@@ -112,6 +112,8 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
           --method cvxpy --bound a=2 --bound mu_dot=0.5 --export ros2-params -o corr2.json
       ilctool update --fit fit3.json --model model.json --previous corr3.json \\
           --gamma auto --on-divergence rollback -o corr4.json
+      ilctool update log201 --preset crazyflie --nominal figure8.csv --timescale 2 \\
+          --relative --model model.json --previous corr1.json -o corr2.json
     """
     if (log_path is None) == (fit_path is None):
         raise click.UsageError("give either LOG or --fit FIT")
@@ -120,16 +122,25 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     from ilctool.workflows.update import update_files
 
     law, gamma = resolve_law(gamma, law)
-    log.refuse("update", ["nominal_path", "timescale", "relative"])
+    trajectory = log.trajectory()
+    if trajectory is None and log.nominal_path is not None and log.nominal_path.suffix == ".json":
+        raise click.UsageError("update measures the error against the nominal: give the "
+                               "trajectory CSV as --nominal and the corrections flown as "
+                               "--previous")
+    if trajectory is None:
+        log.refuse("update", ["nominal_path"])
     if fit_path is not None:  # the fit file already chose its laps, path and frame
         log.refuse("update --fit", list(log.given()))
     check_outputs([output, save_fit, *(export_path(kind, output) for kind in exports)],
                   force=force, inputs=[log_path, fit_path, model_path, previous_path,
-                                       reference_path, log.topics_file])
+                                       reference_path, log.topics_file, log.nominal_path])
     model = read_model(model_path)
     from ilctool.workflows.stack_model import is_setpoint_model
 
     setpoints = is_setpoint_model(model)
+    if trajectory is not None and not setpoints:
+        raise click.UsageError("--nominal TRAJ.csv (a trajectory flown once) is learned with a "
+                               "setpoint-offset model (identify --method reference)")
     if not setpoints and previous_path is not None:
         from ilctool.errors import MismatchError
         from ilctool.io.files import read_corrections
@@ -161,7 +172,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
     if setpoints:
         _update_setpoints(log_path, model_path, model, previous_path, gamma, method, options,
                           name_values(limits, "--limit", model.inputs), save_fit,
-                          exports, output, force, log, monitored)
+                          exports, output, force, log, monitored, trajectory, max_gap)
         return
     done = update_files(output, model_path=model_path, model=model, fit_path=fit_path,
                         log_path=log_path, fit_options=fit_kwargs, previous_path=previous_path,
@@ -212,7 +223,8 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
                       previous_path: str | None, gamma: float, method: str,
                       options: dict[str, Any], limits: dict[str, float], save_fit: str | None,
                       exports: tuple[str, ...], output: str, force: bool,
-                      log: LogOptions, monitored: dict[str, Any]) -> None:
+                      log: LogOptions, monitored: dict[str, Any], trajectory: Any = None,
+                      max_gap: float = 0.25) -> None:
     """``ilctool update LOG`` with a setpoint-offset model (:mod:`ilctool.workflows.stack`)."""
     from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M, update_setpoints
     from ilctool.workflows.stack_model import auto_order
@@ -228,11 +240,16 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
         order=auto_order(model) if log.order == "auto" else int(log.order),
         frame=frame, read_options=log.read_kwargs(),
         gamma=gamma, method=method, options=options, limits=limits, save_fit=save_fit,
-        force=force, **monitored)
+        force=force, trajectory=trajectory, max_gap_s=max_gap, **monitored)
     per_axis = np.asarray(fit.rms)
     rms = float(np.sqrt(np.sum(per_axis ** 2)))
+    over = f"laps {list(fit.circles)}"
+    if (fit.phase or {}).get("kind") == "nominal":
+        p = fit.phase["passes"][0]  # type: ignore[index]
+        over = (f"the pass {p['t_start_s']:.3f}..{p['t_end_s']:.3f} s (measured "
+                f"{p['measured_duration_s']:.4f} s)")
     click.echo(f"error against the nominal path: rms {rms:.4g} m (x {per_axis[0]:.3g}, "
-               f"y {per_axis[1]:.3g}, z {per_axis[2]:.3g}) over laps {list(fit.circles)}")
+               f"y {per_axis[1]:.3g}, z {per_axis[2]:.3g}) over {over}")
     if outcome.result is not None:
         click.echo(format_update_table(outcome.result))
     _echo_monitor(outcome)

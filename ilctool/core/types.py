@@ -1,8 +1,14 @@
 """Frozen value types that flow through the numerical core.
 
-The three types mirror the three file kinds of SPEC section 4: a closed-loop model, the Fourier fit
-of one iteration's error, and the corrections the flight system loads. Arrays are converted to
-read-only float64 arrays on construction and every shape is checked, naming the culprit.
+The types mirror the file kinds ilctool writes: a closed-loop model (``ClosedLoopModel``, or
+``HarmonicModel`` when only its harmonic response is known), the Fourier fit of one iteration's
+error (``FourierFit``), the corrections the flight system loads (``Corrections``) and the state
+of the noise-aware law they carry (``FilterState``). Arrays are converted to read-only float64
+arrays on construction and every shape is checked, naming the culprit.
+
+long module: one type per mathematical object of the method, each with its checks and its
+conversions (state space, frequency response, the real harmonic layout of ``J_k``); split, the
+checks shared by all five would be a module of their own that every type imports.
 """
 
 from __future__ import annotations
@@ -360,13 +366,16 @@ class FourierFit:
         Error frame: ``rotating`` (circle: u, v, w), ``inertial`` (x, y, z) or ``path``
         (along, cross, normal); ``None`` in files written before frames existed (rotating).
     phase : mapping or None
-        The phase definition: ``kind`` ``circle`` (angle about the centre) or ``periodic``
-        (``period_s``, ``t0_s``: theta = 2 pi (t - t0)/T, t in s since the log start).
+        The phase definition: ``kind`` ``circle`` (angle about the centre), ``periodic``
+        (``period_s``, ``t0_s``: theta = 2 pi (t - t0)/T, t in s since the log start) or
+        ``nominal`` (passes of an uploaded trajectory: theta = 2 pi (t - t_start)/(S T) per
+        pass; the trajectory's file and sha256, ``timescale`` S, ``passes``).
     order_choice : mapping or None
         With ``--order auto``: the order picked per output and why.
     se_method : str or None
         How the standard errors were computed (:data:`ilctool.core.fourier.SE_METHODS`:
-        ``"circle-spread"``, ``"newey-west"``, ``"least-squares"``); ``None``: not recorded.
+        ``"circle-spread"``, ``"newey-west"``, ``"newey-west-prewhitened"``,
+        ``"least-squares"``); ``None``: not recorded.
     warnings : tuple of str
         What the fit found questionable (error drifting lap to lap, a reference that does not
         close), one line each; empty when nothing is.

@@ -125,19 +125,25 @@ def test_log_options_carry_the_reserved_trajectory_fields():
     assert set(opts.given()) == {"nominal_path", "timescale", "relative", "window"}
 
 
-@pytest.mark.parametrize("argv", [
-    ["update", str(CIRCLE), "--model", "m.json", "--nominal", str(CIRCLE), "-o", "c.json"],
-    ["predict", "--model", "m.json", str(CIRCLE), "--relative"],
-    ["batch", "fit", str(CIRCLE), "--timescale", "2", "-o", "out"],
-    ["inspect", str(CIRCLE), "--nominal", str(CIRCLE)],
+@pytest.mark.parametrize("argv, message", [
+    # --nominal that is not a trajectory CSV: the commands that read it as one refuse it
+    (["update", str(CIRCLE), "--model", "m.json", "--nominal", str(CIRCLE), "-o", "c.json"],
+     "(the trajectory given by file) is not supported by ilctool"),
+    (["inspect", str(CIRCLE), "--nominal", str(CIRCLE)],
+     "(the trajectory given by file) is not supported by ilctool"),
+    # --timescale and --relative say how a trajectory CSV was flown: not without one
+    (["predict", "--model", "m.json", str(CIRCLE), "--relative"],
+     "--relative says how a trajectory was flown"),
+    (["batch", "fit", str(CIRCLE), "--timescale", "2", "-o", "out"],
+     "--timescale says how a trajectory was flown"),
 ])
-def test_the_reserved_options_say_they_are_not_supported_yet(argv, tmp_path, capsys,
-                                                               monkeypatch):
+def test_the_trajectory_options_without_a_trajectory_are_refused(argv, message, tmp_path,
+                                                                 capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "m.json").write_text("{}")
     code, out, err = run(argv, capsys)
     assert code == 2
-    assert "(the trajectory given by file) is not supported by ilctool" in err
+    assert message in err
     assert not (tmp_path / "c.json").exists() and not (tmp_path / "out").exists()
 
 
