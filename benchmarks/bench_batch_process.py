@@ -3,7 +3,7 @@ process: imports, cluster start, fits, summary), 1 against 2 workers, on archive
 sizes.
 
 The archive holds ``--distinct`` simulator flights (``paper`` scenario, ``--circles`` circles,
-formats MCAP, ROS 1 bag, ROS 2 bag, CSV and Parquet in turn, :mod:`tests.batch_helpers`),
+formats MCAP, ROS 1 bag, ROS 2 bag, CSV and Parquet in turn, :mod:`ilctool.sim.archive`),
 generated once into ``--cache``; an archive of N logs is N symbolic links to them under
 distinct names (every link is fitted: the batch does not know they are the same). For each
 size and worker count, ``python -m ilctool -q batch fit 'DIR/*' -o OUT --workers W`` runs
@@ -33,9 +33,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))  # tests.batch_helpers
+sys.path.insert(0, str(ROOT))  # this checkout's ilctool
 
-from tests.batch_helpers import write_archive  # noqa: E402
+from ilctool.sim.archive import write_archive  # noqa: E402
 
 
 def distinct_logs(cache: Path, n: int, circles: float) -> list[Path]:

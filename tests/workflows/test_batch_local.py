@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
+from ilctool.sim.archive import write_archive
 from ilctool.workflows import batch
 from ilctool.workflows.batch import run_batch
 from ilctool.workflows.batch_task import BatchSettings
-from tests.batch_helpers import write_archive
 
 
 @pytest.fixture(scope="module")
