@@ -614,7 +614,8 @@ def apply_verbosity(ctx: click.Context, *, verbose: int = 0, quiet: bool = False
                    else (words[1] if len(words) > 1 else None))
         if command not in QUIET_KEEPS_OUTPUT:
             obj["stdout_silenced"] = True
-            root.with_resource(contextlib.redirect_stdout(open(os.devnull, "w")))  # noqa: SIM115
+            devnull = root.with_resource(open(os.devnull, "w"))  # closed after the command
+            root.with_resource(contextlib.redirect_stdout(devnull))
 
 
 def _verbosity_callback(kind: str) -> Callable[[click.Context, click.Parameter, Any], None]:
