@@ -180,6 +180,9 @@ Examples:
               default=None,
               help="Directory of the corrections each log flew: NAME.corrections.json per log "
                    "(the --out of the previous batch update). Omit to start from zero.")
+@click.option("--prior", "prior_path", type=click.Path(dir_okay=False, exists=True),
+              default=None, help="Corrections flown by a log with none in --previous (the "
+                                 "fleet prior of ilctool transfer --fleet).")
 @law_options
 @click.option("--rcond", type=float, default=1e-6, show_default=True,
               help="Pseudo-inverse cut-off, relative to the largest singular value of J_k.")
@@ -189,9 +192,9 @@ Examples:
 @fit_options
 def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
                    workers: int | None, scheduler: str | None, force: bool, model_path: str,
-                   previous_dir: str | None, gamma: float | str, law: str | None,
-                   process_noise: float | None, on_divergence: str, alpha: float,
-                   rcond: float, force_iteration: bool, log: LogOptions,
+                   previous_dir: str | None, prior_path: str | None, gamma: float | str,
+                   law: str | None, process_noise: float | None, on_divergence: str,
+                   alpha: float, rcond: float, force_iteration: bool, log: LogOptions,
                    iteration: int | None, max_gap: float, pendulum_length: float | None
                    ) -> None:
     """Fit every log and compute its next corrections (pinv law, ``ilctool update LOG``):
@@ -212,9 +215,9 @@ def update_command(patterns: tuple[str, ...], out_dir: str, vehicles: str,
         raise click.UsageError("--on-divergence rollback needs the history of one chain of "
                                "corrections: use ilctool update per log")
     _run("update", patterns, out_dir, workers, scheduler, vehicles, model=model_path,
-         previous=previous_dir, gamma=step, law=law_name, process_noise=process_noise,
-         alpha=alpha, on_divergence=on_divergence, rcond=rcond, force=force,
-         check_iteration=not force_iteration, nominal=trajectory,
+         previous=previous_dir, prior=prior_path, gamma=step, law=law_name,
+         process_noise=process_noise, alpha=alpha, on_divergence=on_divergence, rcond=rcond,
+         force=force, check_iteration=not force_iteration, nominal=trajectory,
          **_settings(log, iteration, max_gap, pendulum_length))
 
 

@@ -7,8 +7,10 @@ returns :class:`BatchRow` values, all small and picklable.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
+import os
 import re
 import time
 from collections.abc import Mapping, Sequence
@@ -59,6 +61,9 @@ class BatchSettings:
     path_kind, frame
         The path (``auto``: a circle when the reference is one, else periodic) and the error
         frame (``None``: the path's own), as ``ilctool fit --path --frame``.
+    prior : str, optional
+        ``update``: corrections a log flew when it has none of its own in ``previous`` (a
+        new vehicle of a fleet flying the fleet prior, ``ilctool transfer --fleet``).
     gamma, rcond, method, law, process_noise, alpha, on_divergence
         ``update``: the learning law and its monitor (``ilctool update``).
     force : bool
@@ -71,6 +76,13 @@ class BatchSettings:
         (:func:`ilctool.workflows.fit_nominal.fit_nominal_log`) instead of circles or laps, or
         learn from them (``update`` with a setpoint-offset model, as ``ilctool update LOG
         --nominal``).
+    inputs : tuple of str
+        Every input of the batch (logs, model, previous corrections); no task writes over one
+        or inside one (set by :func:`~ilctool.workflows.batch.run_batch`).
+    claims : str, optional
+        Directory where each task claims its output names for this run (exclusive create): a
+        name claimed by another log or vehicle of the same batch is an error row, never an
+        overwrite (set by :func:`~ilctool.workflows.batch.run_batch`).
     """
 
     kind: str = "fit"
@@ -92,6 +104,7 @@ class BatchSettings:
     vehicles: str | tuple[str, ...] | None = "auto"
     model: str | None = None
     previous: str | None = None
+    prior: str | None = None
     gamma: float = 0.3
     rcond: float = 1e-6
     method: str = "pinv"
@@ -102,6 +115,8 @@ class BatchSettings:
     force: bool = False
     check_iteration: bool = True
     nominal: Any = None
+    inputs: tuple[str, ...] = ()
+    claims: str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in BATCH_KINDS:
@@ -381,6 +396,8 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
     fit_path = out / f"{job.name}.fit.json"
     corr_path = out / f"{job.name}.corrections.json"
     prev_path = None if s.previous is None else Path(s.previous) / f"{job.name}.corrections.json"
+    if s.prior is not None and (prev_path is None or not prev_path.is_file()):
+        prev_path = Path(s.prior)  # no corrections of its own: it flew the fleet prior
     if prev_path is not None and not prev_path.is_file():
         raise TopicError(f"{job.log.name}: no previous corrections {prev_path} (batch update "
                          "--previous DIR reads DIR/<output name>.corrections.json)")
@@ -486,12 +503,41 @@ def _jobs(path: Path, sha: _Hash, name: str, s: BatchSettings) -> list[_Job]:
     if s.vehicles == "auto":
         if len(found) < 2:
             return [_Job(path, sha, next(iter(found), ""), None, name)]
-        return [_Job(path, sha, v, m, f"{name}.{safe_name(v)}") for v, m in found.items()]
+        names = vehicle_names(name, list(found))
+        return [_Job(path, sha, v, m, names[v]) for v, m in found.items()]
     listing = ", ".join(found) or "none"
-    return [_Job(path, sha, v, found.get(v), f"{name}.{safe_name(v)}",
+    names = vehicle_names(name, list(s.vehicles))
+    return [_Job(path, sha, v, found.get(v), names[v],
                  None if v in found else f"{path.name}: no vehicle {v!r} (vehicles found: "
                                          f"{listing}; {len(present)} topics)")
             for v in s.vehicles]
+
+
+def vehicle_names(name: str, vehicles: Sequence[str]) -> dict[str, str]:
+    """Output names ``NAME.V`` of a log's vehicles, distinct: vehicles whose names become the
+    same once sanitised (tf frames ``a/b`` and ``a_b``) get a hash of the vehicle's name
+    appended (``NAME.a_b-1a2b3c4d``)."""
+    plain = {v: f"{name}.{safe_name(v)}" for v in vehicles}
+    count: dict[str, int] = {}
+    for n in plain.values():
+        count[n] = count.get(n, 0) + 1
+    return {v: n if count[n] == 1 else f"{n}-{hashlib.sha256(v.encode()).hexdigest()[:8]}"
+            for v, n in plain.items()}
+
+
+def _claim(out_name: str, s: BatchSettings) -> None:
+    """Claim ``out_name`` for this run of the batch (see ``BatchSettings.claims``)."""
+    if s.claims is None:
+        return
+    try:
+        os.close(os.open(os.path.join(s.claims, out_name), os.O_WRONLY | os.O_CREAT
+                         | os.O_EXCL, 0o644))
+    except FileExistsError:
+        raise OutputError(f"{out_name}: another log or vehicle of this batch has the same "
+                          "output name; rename one of the logs (or give the vehicles "
+                          "apart with --vehicles)") from None
+    except OSError:
+        pass  # the claims directory is gone (the batch ended): nothing to race with
 
 
 def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
@@ -501,6 +547,21 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
     Never raises for a bad log: every :class:`~ilctool.errors.IlcError` (and any other
     exception, reported as ``unexpected ...``) becomes a row with status ``error``.
     """
+    import warnings
+
+    from ilctool.io.inputs import input_scope
+    from ilctool.io.numbers import FP_WARNINGS
+    from ilctool.io.outputs import resumable
+
+    # as on the command line: numpy's floating-point warnings are errors (a row, not a
+    # warning printed by a worker process)
+    with input_scope(settings.inputs), resumable(), warnings.catch_warnings():
+        warnings.filterwarnings("error", message=FP_WARNINGS, category=RuntimeWarning)
+        return _process_log(log_path, name, out_dir, settings)
+
+
+def _process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
+                 ) -> list[BatchRow]:
     t0 = time.perf_counter()
     path = Path(log_path)
     out = Path(out_dir)
@@ -522,6 +583,7 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
         try:
             if job.problem is not None:
                 raise TopicError(job.problem)
+            _claim(job.name, settings)
             if settings.kind == "fit":
                 values = _do_fit(job, out, settings)
             elif settings.kind == "update":
@@ -570,5 +632,10 @@ def error_message(err: BaseException) -> str:
     """The one-line message of a row: an IlcError's text, else ``unexpected <Type>: ...``."""
     if isinstance(err, IlcError):
         return _one_line(err)
+    from ilctool.io.numbers import numeric_failure
+
+    numeric = numeric_failure(err)
+    if numeric is not None:
+        return _one_line(RuntimeError(numeric.replace(" (run with -v for the traceback)", "")))
     log.debug("unexpected error", exc_info=err)
     return f"unexpected {type(err).__name__}: {_one_line(err)}"
