@@ -177,9 +177,9 @@ def test_vehicles_that_sanitise_alike_get_distinct_names():
 
 
 def test_a_log_and_a_vehicle_with_one_output_name_are_not_both_written(tmp_path):
+    from ilctool.sim.archive import flight, write_fleet_log, write_log_any
     from ilctool.workflows.batch import run_batch
     from ilctool.workflows.batch_task import BatchSettings
-    from ilctool.sim.archive import flight, write_fleet_log, write_log_any
 
     fleet, _ = write_fleet_log(tmp_path / "a", [1, 2], circles=2.5)
     single = write_log_any(tmp_path / "a.cf1", flight(3, 2.5), "mcap")
