@@ -363,7 +363,7 @@ def run_batch(
 
             settings = replace(settings, inputs=_near(sources, out), claims=str(claims))
             rows = _run(paths, names, out, settings, progress, workers=workers,
-                        scheduler=scheduler, client=client)
+                        scheduler=scheduler, client=client, in_process_below=in_process_below)
         finally:
             remove_scratch(claims)
         # the batch ran to its end: its summary stays even when a row is an error (the
@@ -377,7 +377,8 @@ def run_batch(
 
 def _run(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
          progress: Callable[[int, int, list[BatchRow]], None] | None, *, workers: int | None,
-         scheduler: str | None, client: Any) -> tuple[BatchRow, ...]:
+         scheduler: str | None, client: Any,
+         in_process_below: int | None = None) -> tuple[BatchRow, ...]:
     results: list[list[BatchRow] | None] = [None] * len(paths)
 
     def done(i: int, rows: list[BatchRow]) -> None:
