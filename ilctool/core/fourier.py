@@ -44,7 +44,7 @@ import numpy as np
 from ilctool.errors import FitError
 
 __all__ = ["SeriesCoefficients", "SE_METHODS", "design_matrix", "evaluate_series", "fit_series",
-           "hac_lags", "pack", "unpack"]
+           "hac_lags", "mean_standard_error", "pack", "unpack"]
 
 #: How standard errors can be computed (see the module docstring).
 SE_METHODS: tuple[str, ...] = ("circle-spread", "newey-west", "newey-west-prewhitened",
@@ -196,6 +196,24 @@ def hac_lags(residuals: np.ndarray) -> int:
         below = np.flatnonzero(acov[:, j] / acov[0, j] < np.exp(-1.0))
         longest = max(longest, int(below[0]) if below.size else cap)
     return int(min(cap, max(rule, 3 * longest, 1)))
+
+
+def mean_standard_error(residuals: np.ndarray) -> np.ndarray:
+    """Newey-West standard error of the mean of each column of time-ordered residuals (n, p),
+    m: the noise of a lap's mean error, independent of how the means of other laps differ.
+
+    The bandwidth is :func:`hac_lags` of the (demeaned) residuals.
+    """
+    E = np.asarray(residuals, dtype=np.float64)
+    if E.ndim == 1:
+        E = E[:, None]
+    n = E.shape[0]
+    if n < 2:
+        return np.full(E.shape[1], np.inf)
+    E = E - E.mean(axis=0)
+    lags = hac_lags(E)
+    meat = np.array([_bartlett_meat(E[:, j:j + 1], lags)[0, 0] for j in range(E.shape[1])])
+    return np.asarray(np.sqrt(np.maximum(meat, 0.0)) / n)
 
 
 def _newey_west(X: np.ndarray, E: np.ndarray, lags: int) -> np.ndarray:

@@ -434,7 +434,7 @@ def fit_in_frame(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
         src["se_lags"] = coef.se_lags
     peak_h = (float(np.max(np.hypot(xyz[:, 0], xyz[:, 1]))) if np.all(np.isfinite(xyz))
               else None)
-    notes = fit_warnings(plan, reference, err.values, err.groups, err.outputs, coef)
+    notes = fit_warnings(plan, reference, err.values, err.theta, err.groups, err.outputs, coef)
     return FourierFit(order=n, omega=omega, outputs=err.outputs, a0=coef.a0, a=coef.a,
                       b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=plan.selection.circles, rms=np.sqrt(np.mean(y**2, axis=0)),
@@ -445,14 +445,17 @@ def fit_in_frame(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
 
 
 def fit_warnings(plan: Plan | PeriodicPlan, reference: Track, values: np.ndarray,
-                 groups: np.ndarray, outputs: tuple[str, ...], coef: Any) -> list[str]:
+                 theta: np.ndarray, groups: np.ndarray, outputs: tuple[str, ...],
+                 coef: Any) -> list[str]:
     """What a fit found questionable (:mod:`ilctool.workflows.verdicts`): the error's mean
     drifting over the laps averaged beyond its standard error, a reference that does not
     close at the lap period."""
+    from ilctool.core.fourier import evaluate_series
     from ilctool.workflows.verdicts import closure_warnings, drift_from_samples
 
     unit = "circle" if isinstance(plan, Plan) else "lap"
-    notes = (drift_from_samples(values, groups, outputs, coef.a0_se, unit)
+    residuals = values - evaluate_series(theta, coef.a0, coef.a, coef.b)
+    notes = (drift_from_samples(values, residuals, groups, outputs, unit)
              if coef.se_method == "circle-spread" else [])
     if isinstance(plan, PeriodicPlan):
         return notes + closure_warnings(plan.path.drift_m, plan.path.period_s)
@@ -510,7 +513,7 @@ def _paper_fit(plan: Plan, reference: Track, measured: Track, pendulum: Track | 
         src["p_bar"] = err.p_bar
     if coef.se_lags is not None:
         src["se_lags"] = coef.se_lags
-    notes = fit_warnings(plan, reference, y, err.groups, outputs, coef)
+    notes = fit_warnings(plan, reference, y, err.theta, err.groups, outputs, coef)
     return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
                       b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
                       circles=seg.selection.circles, rms=rms, peak=peak, peak_horizontal=peak_h,

@@ -327,9 +327,11 @@ def error_fit(flight: Flight, nominal: NominalPath, order: int,
     source = {**flight.source, "samples": int(t.shape[0]), "frame": "inertial",
               "phase": {**path.describe(), "definition": "2 pi (t - t0) / period_s"},
               "window_s": [float(t[0]), float(t[-1])]}
+    from ilctool.core.fourier import evaluate_series
     from ilctool.workflows.verdicts import closure_warnings, drift_from_samples
 
-    notes = (drift_from_samples(err, lab[sel], OFFSET_INPUTS, coef.a0_se)
+    residuals = err - evaluate_series(theta, coef.a0, coef.a, coef.b)
+    notes = (drift_from_samples(err, residuals, lab[sel], OFFSET_INPUTS)
              if coef.se_method == "circle-spread" else [])
     notes += closure_warnings(path.drift_m, path.period_s)
     return FourierFit(order=order, omega=nominal.omega, outputs=OFFSET_INPUTS, a0=coef.a0,

@@ -160,15 +160,19 @@ def order_warnings(fit: Any, order: int) -> list[str]:
 
 
 def drift_warnings(lap_means: np.ndarray, laps: Sequence[int], outputs: Sequence[str],
-                   a0_se: np.ndarray, unit: str = "lap") -> list[str]:
+                   lap_se: np.ndarray, unit: str = "lap") -> list[str]:
     """The outputs whose mean error drifts monotonically over the averaged laps by more than
-    :data:`DRIFT_SE` standard errors of the mean (and :data:`MIN_DRIFT_M`): a flight still
+    :data:`DRIFT_SE` standard errors of that drift (and :data:`MIN_DRIFT_M`): a flight still
     settling (an integrator winding up) averaged as if it repeated; with the laps that look
-    steady (the longest tail whose steps are within one lap-to-lap standard deviation).
+    steady (the longest tail whose steps are within the noise of a step).
 
-    ``lap_means``: (n_laps, n_outputs), m, in the order of ``laps``.
+    ``lap_means``: (n_laps, n_outputs), m, in the order of ``laps``; ``lap_se``: the same
+    shape, the noise of each lap's mean from the samples inside that lap
+    (:func:`~ilctool.core.fourier.mean_standard_error`), so the test does not judge the drift
+    by the spread of the very means that drift.
     """
     m = np.asarray(lap_means, dtype=float)
+    se_lap = np.asarray(lap_se, dtype=float)
     n = m.shape[0]
     if n < 3:
         return []
@@ -176,37 +180,42 @@ def drift_warnings(lap_means: np.ndarray, laps: Sequence[int], outputs: Sequence
     for j, o in enumerate(outputs):
         col = m[:, j]
         steps = np.diff(col)
-        se = float(a0_se[j])
+        se = float(math.hypot(se_lap[0, j], se_lap[-1, j]))
         total = float(col[-1] - col[0])
         if not (np.all(steps > 0) or np.all(steps < 0)):
             continue
-        if se <= 0 or abs(total) <= DRIFT_SE * se or abs(total) < MIN_DRIFT_M:
+        if not se > 0 or abs(total) <= DRIFT_SE * se or abs(total) < MIN_DRIFT_M:
             continue
-        sd = se * math.sqrt(n)
+        step_noise = np.hypot(se_lap[1:, j], se_lap[:-1, j])
         start = n - 1
-        while start > 0 and abs(steps[start - 1]) <= sd:
+        while start > 0 and abs(steps[start - 1]) <= DRIFT_SE * step_noise[start - 1]:
             start -= 1
         values = ", ".join(f"{1e3 * v:+.1f}" for v in col)
         steady = (f"{unit}s {laps[start]}..{laps[-1]} look steady"
                   if n - start >= 2 else f"no {unit}s look steady yet: fly longer")
         out.append(f"mean {o} error drifts {unit} to {unit}: {values} mm over {unit}s "
-                   f"{laps[0]}..{laps[-1]} ({abs(total) / se:.1f}x its standard error "
-                   f"{1e3 * se:.1f} mm): the flight is still settling, not periodic; "
-                   f"{steady} (--settle or --window)")
+                   f"{laps[0]}..{laps[-1]} ({abs(total) / se:.1f}x the standard error "
+                   f"{1e3 * se:.1f} mm of that change): the flight is still settling, not "
+                   f"periodic; {steady} (--settle or --window)")
     return out
 
 
-def drift_from_samples(values: np.ndarray, groups: np.ndarray, outputs: Sequence[str],
-                       a0_se: np.ndarray, unit: str = "lap") -> list[str]:
+def drift_from_samples(values: np.ndarray, residuals: np.ndarray, groups: np.ndarray,
+                       outputs: Sequence[str], unit: str = "lap") -> list[str]:
     """:func:`drift_warnings` of the error samples ``values`` (n, p) labelled by lap
-    ``groups`` (n,)."""
+    ``groups`` (n,), the noise of each lap's mean from ``residuals`` (the samples less the
+    fitted series, time-ordered)."""
+    from ilctool.core.fourier import mean_standard_error
+
     g = np.asarray(groups)
     laps = [int(c) for c in np.unique(g) if c >= 0]
     if len(laps) < 3:
         return []
     v = np.asarray(values, dtype=float)
+    r = np.asarray(residuals, dtype=float)
     means = np.array([np.mean(v[g == c], axis=0) for c in laps])
-    return drift_warnings(means, laps, outputs, np.asarray(a0_se, dtype=float), unit)
+    se = np.array([mean_standard_error(r[g == c]) for c in laps])
+    return drift_warnings(means, laps, outputs, se, unit)
 
 
 def closure_warnings(per_lap_m: Sequence[float] | np.ndarray, period_s: float,

@@ -200,3 +200,34 @@ def test_previous_for_a_simulated_flight_without_an_iteration(tmp_path, capsys):
            "flew those corrections" in err
     assert any(w.startswith("--previous c1.json") for w in
                json.loads((tmp_path / "c2.json").read_text())["warnings"])
+
+
+def test_drift_test_judges_laps_by_the_noise_inside_them_not_by_their_own_spread():
+    """Noise alone (AR(1), three laps of a periodic error): a monotone order of three lap
+    means happens a third of the time, and judged by their own spread (whose standard error
+    any monotone three always exceed 3x) every one of those would warn. Judged by the noise
+    inside each lap, few do; a real settling drift of 5 standard errors is found."""
+    from ilctool.workflows.verdicts import drift_from_samples
+
+    rng = np.random.default_rng(7)
+    n_lap, laps = 400, 3
+    theta = np.tile(np.linspace(0, 2 * np.pi, n_lap, endpoint=False), laps)
+    groups = np.repeat(np.arange(laps), n_lap)
+    periodic = 0.05 * np.cos(theta)
+    warned = 0
+    trials = 300
+    for _ in range(trials):
+        e = np.empty(theta.size)
+        e[0] = rng.normal()
+        for i in range(1, e.size):  # correlation time 10 samples
+            e[i] = 0.9 * e[i - 1] + rng.normal() * np.sqrt(1 - 0.81)
+        values = (periodic + 0.004 * e)[:, None]
+        residuals = values - periodic[:, None]
+        warned += bool(drift_from_samples(values, residuals, groups, ("w",), "circle"))
+    assert warned / trials < 0.05
+    # a settling error: +6 mm, +1 mm, 0 mm over the laps (noise of a lap mean ~0.9 mm)
+    step = np.array([0.006, 0.001, 0.0])[groups]
+    values = (periodic + step + 0.004 * e)[:, None]
+    found = drift_from_samples(values, values - (periodic + 0.001)[:, None], groups, ("w",),
+                               "circle")
+    assert found and found[0].startswith("mean w error drifts circle to circle")
