@@ -28,6 +28,7 @@ from ilctool.errors import CorrectionsError
 
 __all__ = ["LearnerStep", "Learner"]
 
+
 @dataclass(frozen=True, eq=False)
 class LearnerStep:
     """One :meth:`Learner.step`: the fit it learned from and what came of it.
@@ -41,7 +42,8 @@ class LearnerStep:
     corrections : Corrections
         The next corrections (a rollback's are earlier ones).
     verdict : str
-        The monitor's verdict on the flight (``as-predicted``, ``first``, ``diverged``, ...).
+        The monitor's verdict on the flight: ``unchecked`` (nothing was predicted for it),
+        ``ok``, ``inconsistent`` or ``diverged`` (:class:`ilctool.core.monitor.Assessment`).
     action : str
         ``step``, ``adapt`` or ``rollback``.
     message, note : str or None
@@ -69,9 +71,9 @@ class Learner:
         Learning rate in (0, 1], or ``"auto"`` for the Kalman law.
     method : {"pinv", "cvxpy"}
     settings : LawSettings, optional
-        Every other setting of the law and the monitor; ``gamma``/``method`` given here
-        override its fields. Keyword arguments (``process_noise=...``, ``on_divergence=...``)
-        are fields of :class:`LawSettings` too.
+        Every setting of the law and the monitor at once; when given, ``gamma`` and
+        ``method`` are its own. Without it, keyword arguments (``process_noise=...``,
+        ``on_divergence=...``) are fields of :class:`LawSettings`.
     previous : Corrections, optional
         Corrections already flown before the first fit given to :meth:`step`.
 
