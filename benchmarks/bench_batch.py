@@ -22,7 +22,7 @@ overhead per log. Distributed's INFO lines are silenced (warnings and errors onl
 
 Usage::
 
-    /work/venv/bin/python benchmarks/bench_batch.py [--logs 200] [--circles 20] [--repeat 2]
+    python benchmarks/bench_batch.py [--logs 200] [--circles 20] [--repeat 2]
         [--workers 1,2] [--cache ~/.cache/ilctool/bench_batch]
 
 Prints one line per run and a final JSON line.

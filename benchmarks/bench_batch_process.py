@@ -13,8 +13,8 @@ change is compared with the code before it on the same machine in the same run.
 
 Usage::
 
-    /work/venv/bin/python benchmarks/bench_batch_process.py [--sizes 40,300] [--workers 1,2]
-        [--repeat 2] [--baseline /work/main]
+    python benchmarks/bench_batch_process.py [--sizes 40,300] [--workers 1,2]
+        [--repeat 2] [--baseline OTHER_CHECKOUT]
 
 Prints one line per run and a final JSON line (seconds per size, worker count and code;
 ``speedup``: 1-worker time over 2-worker time).

@@ -15,7 +15,7 @@ poses, a time-window read, and the peak memory of a full read (tracemalloc, sepa
 
 Prints human-readable lines and, last, one JSON line with all figures.
 
-Run: ``/work/venv/bin/python benchmarks/bench_readers.py [--messages 1000000]``
+Run: ``python benchmarks/bench_readers.py [--messages 1000000]``
 """
 
 from __future__ import annotations

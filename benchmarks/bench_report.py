@@ -16,7 +16,7 @@ absolute). Without a browser only the sizes are measured.
 
 Usage::
 
-    /work/venv/bin/python benchmarks/bench_report.py [--iterations 10] [--flights 5]
+    python benchmarks/bench_report.py [--iterations 10] [--flights 5]
         [--logs 200] [--repeat 3] [--keep DIR]
 
 Prints one line per measurement and a final JSON line.

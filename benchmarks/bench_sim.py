@@ -9,7 +9,7 @@ are reported. Imports are not timed.
 
 Usage::
 
-    /work/venv/bin/python benchmarks/bench_sim.py [--repeat 7] [--circles 8] [--integration-hz HZ]
+    python benchmarks/bench_sim.py [--repeat 7] [--circles 8] [--integration-hz HZ]
 
 Prints one line per repetition and a final JSON line.
 """

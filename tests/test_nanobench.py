@@ -22,7 +22,7 @@ from ilctool.io.topics import preset
 from ilctool.workflows.fit import describe_log, fit_log
 
 ROOT = Path(__file__).resolve().parents[1]
-# The shared directory is a sibling of the checkout (CI, /work/main); a worktree sits one deeper.
+# The shared directory is a sibling of the checkout (as in CI); a worktree sits one deeper.
 _CANDIDATES = [ROOT / ".." / "shared" / "data" / "nanobench",
                ROOT / ".." / ".." / "shared" / "data" / "nanobench"]
 DATA = next((p for p in _CANDIDATES if p.is_dir()), _CANDIDATES[0])

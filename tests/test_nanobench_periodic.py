@@ -21,8 +21,8 @@ from ilctool.core.periodic import detect_periodic
 from ilctool.errors import SegmentationError
 from ilctool.workflows.fit import fit_arrays
 
-#: ``shared`` is a sibling of the repository checkout (CI, /work/main); a git worktree one
-#: level deeper (/work/wt/<name>) finds it one level up.
+#: ``shared`` is a sibling of the repository checkout (as in CI); a git worktree one
+#: level deeper finds it one level up.
 _REPO = Path(__file__).resolve().parents[1]
 DATA = next((d for d in (_REPO / ".." / "shared" / "data" / "nanobench",
                          _REPO / ".." / ".." / "shared" / "data" / "nanobench") if d.is_dir()),
