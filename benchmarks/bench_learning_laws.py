@@ -1,4 +1,4 @@
-"""Learning laws on the bundled rig: every fixed gamma beside ``--gamma auto`` (issue 15).
+"""Learning laws on the bundled rig: every fixed gamma beside ``--gamma auto``.
 
 Each run flies the paper's protocol in memory (``paper`` scenario, 2 settling + 3 measured
 circles, order 1, iteration i flown with seed ``seed + i``), fits the measured error exactly as

@@ -1,4 +1,4 @@
-"""Noise-aware learning (issue 15) end to end: ``--gamma auto``, the monitor, rollback, the floor.
+"""Noise-aware learning end to end: ``--gamma auto``, the monitor, rollback, the floor.
 
 The simulated part is a short version of ``benchmarks/bench_learning_laws.py`` (two seeds):
 on the bundled rig with the model identified at its operating point, ``--gamma auto`` against

@@ -199,7 +199,7 @@ def format_table(run: RunHistory) -> str:
         text += f"  {ph:>8.4f}" if ph is not None else f"  {'-':>8}"
         text += f"  {pz:>8.4f}" if pz is not None else f"  {'-':>8}"
         if row.verdict == "diverged" or row.action == "rollback":
-            # the monitor: the error grew against the prediction (issue 15)
+            # the monitor: the error grew against the prediction
             text += f"  {(row.verdict or '').upper()} {row.action or ''}".rstrip()
         return text
 

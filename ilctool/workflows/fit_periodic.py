@@ -264,7 +264,7 @@ def load_nominal(file: str | os.PathLike[str]) -> NominalPath:
         from ilctool.io.setpoints import shaped_path
 
         corr = read_corrections(p)
-        # Corrections.nominal: setpoint offsets of a path (issue 16, the stack branch)
+        # Corrections.nominal: setpoint offsets of a path
         nominal: Mapping[str, Any] | None = getattr(corr, "nominal", None)
         if not nominal:
             raise CorrectionsError(f"{p.name}: corrections hold no nominal path (setpoint "

@@ -8,7 +8,7 @@ directory with an index, ``history.json``. Every update is monitored
 the history (``verdict``, ``action``), and ``on_divergence="rollback"`` goes back to the best
 corrections so far.
 
-The noise floor, the error that learning cannot remove, is measured as issue 15 defines it:
+The noise floor, the error that learning cannot remove, is measured as
 corrections learned *without* noise (the scenario with its repeatable disturbances but no noise
 or turbulence, :data:`FLOOR_ITERATIONS` iterations at gamma = 1, in ``noise_floor/``), flown
 *with* the noise, with the seed of the last iteration. "x times the floor" then compares the

@@ -1,4 +1,4 @@
-"""What a newcomer meets first (issue 12): one convention for a missing input, refusals before
+"""What a newcomer meets first: one convention for a missing input, refusals before
 any output, help with the examples last, quiet runs, wording, and updates that refuse a fit of
 another iteration than the corrections it names."""
 

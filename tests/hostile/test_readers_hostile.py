@@ -4,7 +4,7 @@ Each case builds a small crafted file with a generator below (nothing is taken f
 reviewer's files), then runs ``python -m ilctool inspect FILE`` in a subprocess under
 ``RLIMIT_AS = 1 GiB`` with a 30 s timeout. The expected outcome is exit 1 with exactly one line
 on stderr (matching a pattern), or, where the file is valid but crafted to be slow, exit 0 with
-the right result. The classes are those of issue 11: zstd / lz4 / bz2 frames that declare more
+the right result. The classes: zstd / lz4 / bz2 frames that declare more
 than their record, repeated chunk / message indexes, summary-less zero chunks, huge valid
 chunks (read-ahead), topics() over many channels x chunks, TFMessages with a huge transform
 count, ULog nested formats and truncated definitions, rosbag2 views / row counts / FILE and

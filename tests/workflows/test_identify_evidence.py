@@ -1,4 +1,4 @@
-"""Evidence for identification (issue 6) on the simulator, through real logs.
+"""Evidence for identification on the simulator, through real logs.
 
 1. Where the physics model is right (``noise-only``: the plant is the controller's model apart
    from the 20 ms rate lag, the command hold and the compensated latency), the J_k identified
