@@ -33,6 +33,7 @@ from __future__ import annotations
 import logging
 import threading
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -45,10 +46,10 @@ from ilctool.io.safe_load import loads_json
 from ilctool.io.signals import METADATA_TOPIC, Signal, TopicInfo
 from ilctool.io.topics import PRESETS, TopicMap, preset, resolve_topic_map
 
-__all__ = ["READ_MARGIN_S", "check_clock", "choose_topic_map", "clock_offset_ns",
+__all__ = ["READ_MARGIN_S", "RoleTracks", "check_clock", "choose_topic_map", "clock_offset_ns",
            "first_record_ns", "is_stamped", "last_record_ns", "log_metadata", "log_sha256",
            "meta_int", "meta_length", "open_reader", "prefixed", "read_signal", "role_track",
-           "sha256_in_background", "signal_track", "stamp_clock_ns"]
+           "read_role_tracks", "sha256_in_background", "signal_track", "stamp_clock_ns"]
 
 log = logging.getLogger(__name__)
 
@@ -231,6 +232,40 @@ def role_track(reader: LogReader, tmap: TopicMap, sig: Signal, role: str, t0_ns:
     return track
 
 
+
+
+@dataclass(frozen=True)
+class RoleTracks:
+    """A log's reference and measured tracks on one clock (s since its first record)."""
+
+    name: str
+    reference: Track
+    measured: Track
+    topic_map: TopicMap
+    topics: dict[str, str | None]
+    format: str
+    t0_ns: int
+
+
+def read_role_tracks(path: Path, fmt: str | None, topic_map: TopicMap | None,
+                     stamp: str) -> RoleTracks:
+    """The reference and the measured pose of a log, whole, on the reference's clock (its
+    ``stamp``: header or log times), errors naming the log."""
+    name = path.name
+    with open_reader(path, fmt, topic_map) as reader:
+        infos = reader.topics()
+        tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name)
+        t0_ns = first_record_ns(infos)
+        ref_topic, meas_topic = topics["reference"], topics["measured"]
+        assert ref_topic is not None and meas_topic is not None  # required roles
+        ref_sig = read_signal(reader, tmap, ref_topic, "reference", stamp)
+        clock_ns = stamp_clock_ns(ref_sig, stamp)
+        reference = role_track(reader, tmap, ref_sig, "reference", t0_ns, clock_ns)
+        meas_sig = read_signal(reader, tmap, meas_topic, "measured", stamp)
+        check_clock(meas_sig, ref_sig, name, "measured")
+        measured = role_track(reader, tmap, meas_sig, "measured", t0_ns, clock_ns)
+        return RoleTracks(name=name, reference=reference, measured=measured, topic_map=tmap,
+                          topics=dict(topics), format=reader.format, t0_ns=t0_ns)
 
 
 def sha256_in_background(path: Path) -> Callable[[], str]:

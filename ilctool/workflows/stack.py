@@ -167,33 +167,12 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
     """
     from ilctool.core.periodic import detect_periodic
     from ilctool.errors import SegmentationError
-    from ilctool.workflows.log_tracks import (
-        check_clock,
-        choose_topic_map,
-        first_record_ns,
-        log_sha256,
-        open_reader,
-        prefixed,
-        read_signal,
-        role_track,
-        stamp_clock_ns,
-    )
+    from ilctool.workflows.log_tracks import log_sha256, prefixed, read_role_tracks
 
     p = Path(path)
-    name = p.name
-    with open_reader(p, fmt, topic_map) as reader:
-        infos = reader.topics()
-        tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name)
-        t0_ns = first_record_ns(infos)
-        ref_sig = read_signal(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]
-                               stamp)
-        clock_ns = stamp_clock_ns(ref_sig, stamp)
-        ref = role_track(reader, tmap, ref_sig, "reference", t0_ns, clock_ns)
-        meas_sig = read_signal(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
-                                stamp)
-        check_clock(meas_sig, ref_sig, name, "measured")
-        meas = role_track(reader, tmap, meas_sig, "measured", t0_ns, clock_ns)
-        fmt_name = reader.format
+    tracks = read_role_tracks(p, fmt, topic_map, stamp)
+    name, ref, meas = tracks.name, tracks.reference, tracks.measured
+    tmap, topics, fmt_name = tracks.topic_map, tracks.topics, tracks.format
     track = replace(ref, name=f"{name}: reference")
     if window is not None:
         # the path is looked for inside the window only: a setpoint that is garbage outside
