@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.test_readme import SKIP_MARK
+from tests.test_readme import SKIP_MARK, join_continuations
 
 REPO = Path(__file__).resolve().parent.parent
 DOCS = REPO / "docs"
@@ -39,20 +39,6 @@ class Block:
     expected: list[str] = field(default_factory=list)
 
 
-def _join_continuations(body: str) -> list[str]:
-    lines, pending = [], ""
-    for raw in body.splitlines():
-        line = raw.rstrip()
-        if line.endswith("\\"):
-            pending += line[:-1].rstrip() + " "
-            continue
-        line = (pending + line.strip()).strip()
-        pending = ""
-        if line and not line.startswith("#"):
-            lines.append(line)
-    return lines
-
-
 def _skipped(line: str) -> bool:
     _, hash_, comment = line.partition(" #")
     return line.startswith(NOT_RUN) or (bool(hash_) and
@@ -67,7 +53,7 @@ def guide_blocks(text: str) -> list[Block]:
     for m in FENCE.finditer(text):
         kind, body = m.group(1), m.group(2)
         if kind == "bash":
-            last = Block([ln for ln in _join_continuations(body) if not _skipped(ln)])
+            last = Block([ln for ln in join_continuations(body) if not _skipped(ln)])
             blocks.append(last)
         elif kind == "text" and last is not None and not text[last_end:m.start()].strip():
             last.expected.extend(ln.strip() for ln in body.splitlines() if ln.strip())

@@ -26,21 +26,25 @@ SKIP_MARK = "# not run in tests"
 BLOCK = re.compile(r"^```bash[ \t]*\n(.*?)^```", re.MULTILINE | re.DOTALL)
 
 
+def join_continuations(block: str) -> list[str]:
+    """The command lines of one ```bash block, continuation lines joined, comments dropped."""
+    lines: list[str] = []
+    pending = ""
+    for raw in block.splitlines():
+        line = raw.rstrip()
+        if line.endswith("\\"):
+            pending += line[:-1].rstrip() + " "
+            continue
+        line = (pending + line.strip()).strip()
+        pending = ""
+        if line and not line.startswith("#"):
+            lines.append(line)
+    return lines
+
+
 def bash_lines(text: str) -> list[str]:
     """The command lines of the ```bash blocks of ``text``, continuation lines joined."""
-    lines: list[str] = []
-    for block in BLOCK.findall(text):
-        pending = ""
-        for raw in block.splitlines():
-            line = raw.rstrip()
-            if line.endswith("\\"):
-                pending += line[:-1].rstrip() + " "
-                continue
-            line = (pending + line.strip()).strip()
-            pending = ""
-            if line and not line.startswith("#"):
-                lines.append(line)
-    return lines
+    return [line for block in BLOCK.findall(text) for line in join_continuations(block)]
 
 
 def readme_commands(text: str) -> list[str]:

@@ -19,6 +19,7 @@ from ilctool.cli.options import LOG_OPTION_NAMES, LogOptions
 from ilctool.core.circles import Track
 from ilctool.errors import SegmentationError
 from ilctool.workflows.fit_periodic import detect_path
+from tests.in_process import run
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "nanobench"
 CIRCLE = DATA / "B2_circle_fast_rep3.csv.gz"
@@ -30,16 +31,6 @@ LOG_COMMANDS: tuple[tuple[str, ...], ...] = (
     ("batch", "fit"), ("batch", "update"), ("batch", "inspect"))
 
 
-def run(argv: list[object], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    """``ilctool ARGV`` in process: (exit code, stdout, stderr)."""
-    try:
-        main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    else:
-        code = 0
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _command(path: tuple[str, ...]) -> click.Command:

@@ -17,6 +17,7 @@ from ilctool.workflows.verdicts import (
     previous_warning,
     reference_fit_reasons,
 )
+from tests.in_process import run
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "nanobench"
 #: A clean circle: steady laps, closed reference, one speed (1 rad/s... 0.75 m/s here).
@@ -25,15 +26,6 @@ FAST = DATA / "B2_circle_fast_rep3.csv.gz"
 FIGURE8 = DATA / "B3_figure8_fast_rep2.csv.gz"
 
 
-def run(argv: list[object], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
-    try:
-        main([str(a) for a in argv])
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    else:
-        code = 0
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def _warnings(err: str) -> list[str]:
