@@ -338,11 +338,10 @@ def prediction_warning(fit: FourierFit, previous: Corrections | None) -> str | N
     pred = previous.predicted
     if tuple(pred.get("outputs", ())) != tuple(fit.outputs) or len(pred["a"]) != fit.order:
         return None
-    measured = np.concatenate([fit.a0, np.ravel(fit.a), np.ravel(fit.b)])
     predicted = np.concatenate([np.asarray(pred["a0"], float), np.ravel(pred["a"]),
                                 np.ravel(pred["b"])])
     se = np.linalg.norm(np.concatenate([fit.a0_se, np.ravel(fit.a_se), np.ravel(fit.b_se)]))
-    now, then = float(np.linalg.norm(measured)), float(np.linalg.norm(predicted))
+    now, then = fit.norm(), float(np.linalg.norm(predicted))
     if now > GROWTH_FACTOR * then and now - then > 3 * se:
         return (f"measured error {now:.4g} is {now / max(then, 1e-300):.1f}x the {then:.4g} "
                 f"predicted by iteration {previous.iteration}: divergence or model mismatch; "

@@ -20,13 +20,8 @@ from ilctool.errors import FileFormatError
 from ilctool.io.files import load_document, read_fit
 from ilctool.io.safe_load import load_json
 
-__all__ = ["IterationRow", "RunHistory", "coefficient_norms", "fit_log_path", "format_table",
+__all__ = ["IterationRow", "RunHistory", "fit_log_path", "format_table",
            "load_run", "settings_text"]
-
-
-def coefficient_norms(fit: FourierFit) -> dict[str, Any]:
-    """Fig. 4 quantities of a fit (:meth:`FourierFit.coefficient_norms`), m."""
-    return fit.coefficient_norms()
 
 
 @dataclass(frozen=True)
@@ -43,7 +38,7 @@ class IterationRow:
 
     @property
     def norms(self) -> dict[str, Any]:
-        return coefficient_norms(self.fit)
+        return self.fit.coefficient_norms()
 
     def peak_of(self, output: str) -> float | None:
         if self.fit.peak is None or output not in self.fit.outputs:

@@ -11,7 +11,7 @@ import pytest
 from ilctool.core.types import FourierFit
 from ilctool.errors import FileFormatError
 from ilctool.io.files import write_fit
-from ilctool.report.history import coefficient_norms, format_table, load_run
+from ilctool.report.history import format_table, load_run
 
 
 def _fit(i: int) -> FourierFit:
@@ -34,7 +34,7 @@ def fit_dir(tmp_path):
 
 
 def test_norms_closed_form():
-    n = coefficient_norms(_fit(0))
+    n = _fit(0).coefficient_norms()
     assert n["a0"] == pytest.approx(0.5) and n["a"] == [pytest.approx(np.sqrt(0.05))]
 
 
