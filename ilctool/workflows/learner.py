@@ -24,7 +24,6 @@ from typing import Any
 from ilctool.core.monitor import Candidate
 from ilctool.core.supervised import LawSettings
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
-from ilctool.errors import CorrectionsError
 
 __all__ = ["LearnerStep", "Learner"]
 
@@ -161,8 +160,6 @@ class Learner:
             estimate=[e.estimate for e in sup.estimates],
             covariance=[e.covariance for e in sup.estimates],
             reference=dict(reference or {})))
-        if not isinstance(sup.corrections, Corrections):  # the law's contract
-            raise CorrectionsError("the update returned no corrections")
         self._steps.append(LearnerStep(
             fit=fit, flown=flown, corrections=sup.corrections,
             verdict=str(sup.assessment.verdict), action=str(sup.action),
