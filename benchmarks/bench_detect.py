@@ -1,14 +1,14 @@
 """Periodic-path detection on long logs: time against log length, and against one fit.
 
 A user who flies a periodic path for ten minutes brings a long reference; detecting its period,
-laps and shape (:func:`ilctool.core.periodic.detect_periodic`, what ``ilctool fit --path auto``
-and ``inspect`` run) must stay a few seconds. The reference: the simulator's figure-eight
+laps and shape (:func:`ilctool.core.paths.periodic.detect_periodic`, what ``ilctool fit --path
+auto`` and ``inspect`` run) must stay a few seconds. The reference: the simulator's figure-eight
 (:class:`ilctool.sim.paths.Figure8Path`, 7.38 s period) sampled at 200 Hz with 0.3 mm of
 seeded noise, at ``--durations`` seconds. Measured in the same run:
 
 - the detection's wall time per duration (best of ``--repeat``), and the ratio of the longest
   to the shortest against the ratio of their lengths (the period search runs on at most
-  :data:`~ilctool.core.period.MAX_SEARCH_SAMPLES` samples, so the detection grows more slowly
+  :data:`~ilctool.core.paths.period.MAX_SEARCH_SAMPLES` samples, so the detection grows more slowly
   than the log);
 - the baseline: one least-squares Fourier fit of the detection's order (24) to every sample of
   the longest log (``numpy.linalg.lstsq`` on cos/sin columns), the least any detection of the
@@ -31,8 +31,8 @@ import time
 
 import numpy as np
 
-from ilctool.core.circles import Track
-from ilctool.core.periodic import detect_periodic
+from ilctool.core.paths.circles import Track
+from ilctool.core.paths.periodic import detect_periodic
 from ilctool.sim.paths import Figure8Path
 
 RATE_HZ = 200.0

@@ -111,8 +111,8 @@ def whole_process(path: Path, out: Path, repeats: int) -> tuple[float, float, st
 
 def parts(path: Path) -> dict[str, float]:
     """In-process times of reading the reference, planning the circles, reading the window."""
-    from ilctool.core.circles import Track
-    from ilctool.core.segmentation import SegmentOptions, plan_circles
+    from ilctool.core.paths.circles import Track
+    from ilctool.core.paths.segmentation import SegmentOptions, plan_circles
     from ilctool.io.readers import open_log
 
     out: dict[str, float] = {}

@@ -61,11 +61,11 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.supervised import LawSettings
+from ilctool.core.learning.supervised import LawSettings
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
-from ilctool.model.rig import RigParameters
+from ilctool.rig.parameters import RigParameters
 from ilctool.sim.disturbances import ThrustGain
-from ilctool.sim.run import controller_model
+from ilctool.sim.rig.run import controller_model
 from ilctool.sim.scenarios import Scenario, load_scenario
 from ilctool.workflows.law_study import (
     ORACLE_ITERATIONS,
@@ -232,7 +232,7 @@ def noise_free_learners(model: ClosedLoopModel, scenario: Scenario, iterations: 
     """
     from scipy.linalg import block_diag
 
-    from ilctool.core.learning import model_jacobians
+    from ilctool.core.learning.pinv import model_jacobians
 
     clean = scenario.without_noise()
     zero = Corrections.zero(ORDER, model.omega, model.inputs)

@@ -17,7 +17,7 @@ Done when: the RMS falls >= 10x within 5 flights (the best of flights 1-4 agains
 The floor is the error learning cannot remove: the same loop learned on noise-free flights
 (scenario ``default`` without motion-capture noise and turbulence: same plant, wind, lags;
 8 updates), its last shaped trajectory flown in ``default`` itself
-(:func:`ilctool.workflows.stack_learn.noise_free`).
+(:func:`ilctool.workflows.learn_quad.noise_free`).
 
 Usage::
 
@@ -69,9 +69,9 @@ def noise_floor(work: Path, timescale: float, order: int, relative: bool, seed: 
     """RMS (m) of a flight in ``default`` of the shaped trajectory learned without noise."""
     from ilctool.io.files import read_corrections
     from ilctool.workflows.fit_nominal import load_trajectory
+    from ilctool.workflows.learn_quad import noise_free
     from ilctool.workflows.one_pass import learn_one_pass, rms_3d
     from ilctool.workflows.quad import fly_quad, quad_config, trajectory_source
-    from ilctool.workflows.stack_learn import noise_free
     from ilctool.workflows.update_nominal import pass_error_fit
 
     clean = learn_one_pass(FIGURE8, work, iterations=8, timescale=timescale, relative=relative,

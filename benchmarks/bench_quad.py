@@ -34,13 +34,13 @@ def main() -> None:
 
     import numpy as np
 
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
     from ilctool.io.setpoints import setpoint_table
     from ilctool.io.writers import write_log
     from ilctool.sim.quad.recording import quad_recording
     from ilctool.sim.quad.run import QuadConfig, simulate_quad
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
 
     a = np.zeros((2, 3))
     b = np.zeros((2, 3))

@@ -5,7 +5,7 @@ Per path (``circle``, ``figure8``, ``lissajous`` at 1 m/s): flight 0 flies the n
 controller with feed-forward, rotor dynamics, drag, constant 1.17 m/s wind), then
 ``identify --method reference`` from that flight, and ``--iterations`` times ``update`` ->
 ``export --format setpoints`` -> rotorpy flies the table; every log goes back through
-:mod:`ilctool.workflows.stack` (a CSV log read with a ``[table]`` topic map).
+:mod:`ilctool.workflows.setpoint_learning` (a CSV log read with a ``[table]`` topic map).
 
 Done when: RMS error against the nominal path falls >= 10x in 3 iterations. Needs the optional
 extra: ``pip install 'ilctool[rotorpy]'`` (it runs at about 2x real time here).
@@ -29,14 +29,15 @@ from benchmarks.path_runs import main_over_paths, rms_curve  # noqa: E402
 def run(path: str, work: Path, iterations: int, gamma: float, laps: float) -> dict[str, object]:
     import numpy as np
 
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
     from ilctool.io.files import read_corrections, write_model
     from ilctool.io.setpoints import read_setpoints, setpoint_table
     from ilctool.io.topics import load_topic_map
     from ilctool.sim.rotorpy_bridge import fly_rotorpy, write_topic_map
-    from ilctool.workflows import stack, stack_model
+    from ilctool.workflows import setpoint_learning as stack
+    from ilctool.workflows import setpoint_model as stack_model
+    from ilctool.workflows.learn_quad import path_order
     from ilctool.workflows.quad import path_source
-    from ilctool.workflows.stack_learn import path_order
 
     t0 = time.perf_counter()
     d = work / path

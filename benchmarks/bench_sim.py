@@ -39,8 +39,8 @@ def main() -> None:
     import scipy.signal  # noqa: F401
 
     from ilctool.io.writers import write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
 
     cfg = SimConfig(scenario=args.scenario, circles=args.circles,
                     integration_hz=args.integration_hz)

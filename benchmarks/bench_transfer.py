@@ -20,7 +20,7 @@ turbulence, motion-capture noise), through the user's files (``identify --method
   flies the prior: target <= 0.3x the RMS of its uncorrected flight, and ``--gamma auto`` from
   the prior reaches 1.5x its floor in <= 2 updates.
 
-The floor of a vehicle at a speed is :func:`~ilctool.workflows.stack_learn.noise_floor`:
+The floor of a vehicle at a speed is :func:`~ilctool.workflows.learn_quad.noise_floor`:
 corrections learned on noise-free flights of that vehicle, flown with the noise.
 
 Usage::
@@ -59,8 +59,8 @@ def fly_nominal(path: str, speed: float, log: Path, seed: int, scenario: Any = "
 
 
 def uncorrected_rms(log: Path, order: int) -> float:
-    from ilctool.workflows.stack import error_fit, nominal_of, read_flight
-    from ilctool.workflows.stack_learn import _rms
+    from ilctool.workflows.learn_quad import _rms
+    from ilctool.workflows.setpoint_learning import error_fit, nominal_of, read_flight
 
     flight = read_flight(log, **READ)
     return _rms(error_fit(flight, nominal_of(flight), order))
@@ -69,9 +69,9 @@ def uncorrected_rms(log: Path, order: int) -> float:
 def fly_corrections(corr: Path, log: Path, seed: int, order: int,
                     scenario: Any = "default") -> float:
     """Fly a corrections file's shaped path; its RMS against the nominal path, m."""
+    from ilctool.workflows.learn_quad import _flight_rms
     from ilctool.workflows.quad import fly_quad, load_setpoints, quad_config
-    from ilctool.workflows.stack import export_corrections
-    from ilctool.workflows.stack_learn import _flight_rms
+    from ilctool.workflows.setpoint_learning import export_corrections
 
     table_path = export_corrections(corr, "setpoints", log.with_suffix(".csv"), force=True)
     table, sha = load_setpoints(table_path)
@@ -82,8 +82,8 @@ def fly_corrections(corr: Path, log: Path, seed: int, order: int,
 
 def model_from(logs: list[Path], out: Path) -> Path:
     from ilctool.io.files import write_model
-    from ilctool.workflows.stack import read_flight
-    from ilctool.workflows.stack_model import identify_reference
+    from ilctool.workflows.setpoint_learning import read_flight
+    from ilctool.workflows.setpoint_model import identify_reference
 
     model, _, _ = identify_reference([read_flight(log, **READ) for log in logs])
     write_model(out, model, force=True)
@@ -92,10 +92,10 @@ def model_from(logs: list[Path], out: Path) -> Path:
 
 def learn_from(start: Path, out: Path, *, model: Path, order: int, iterations: int,
                gamma: float, law: str, seed: int, scenario: Any = "default") -> list[float]:
-    """The loop of :func:`~ilctool.workflows.stack_learn.learn_quad` started from the
+    """The loop of :func:`~ilctool.workflows.learn_quad.learn_quad` started from the
     corrections ``start`` (flight 0 flies them; flight i seed ``seed + i``); RMS per flight."""
-    from ilctool.workflows.stack import update_setpoints
-    from ilctool.workflows.stack_learn import _flight_rms, _rms
+    from ilctool.workflows.learn_quad import _flight_rms, _rms
+    from ilctool.workflows.setpoint_learning import update_setpoints
 
     out.mkdir(parents=True, exist_ok=True)
     log = out / "flight0.mcap"
@@ -127,7 +127,7 @@ def law_of(gamma: str) -> tuple[str, float]:
 
 def speed_part(paths: list[str], gammas: list[str], iterations: int, work: Path, seed: int
                ) -> list[dict[str, Any]]:
-    from ilctool.workflows.stack_learn import learn_quad, noise_floor
+    from ilctool.workflows.learn_quad import learn_quad, noise_floor
     from ilctool.workflows.transfer import transfer
 
     logs = {v: [fly_nominal(p, v, work / f"id_{p}_{v}.mcap", seed) for p in ("circle", "figure8")]
@@ -195,7 +195,7 @@ def speed_part(paths: list[str], gammas: list[str], iterations: int, work: Path,
 def fleet_part(paths: list[str], size: int, spread: float, iterations: int, work: Path,
                seed: int) -> list[dict[str, Any]]:
     from ilctool.sim.quad.fleet import fleet_member
-    from ilctool.workflows.stack_learn import learn_quad, noise_floor
+    from ilctool.workflows.learn_quad import learn_quad, noise_floor
     from ilctool.workflows.transfer import fleet_prior
 
     logs = [fly_nominal(p, 1.0, work / f"fleet_id_{p}.mcap", seed) for p in ("circle", "figure8")]

@@ -1,4 +1,4 @@
-"""The command line shared by the per-path learning benchmarks (``bench_stack.py``,
+"""The command line shared by the per-path learning benchmarks (``bench_setpoint_learning.py``,
 ``bench_rotorpy.py``): for each path of ``--paths`` one learning run in a temporary directory,
 one line per path (its RMS curve, the benchmark's own figures, the verdict) and a final JSON line
 of every result.

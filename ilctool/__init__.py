@@ -21,6 +21,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from ilctool._moved import install as _install_moved_modules
 from ilctool.errors import (
     CorrectionsError,
     CrashError,
@@ -41,14 +42,16 @@ from ilctool.errors import (
     TopicError,
 )
 
+_install_moved_modules()
+
 if TYPE_CHECKING:
-    from ilctool.core.learning import UpdateResult
-    from ilctool.core.supervised import LawSettings
+    from ilctool.core.learning.pinv import UpdateResult
+    from ilctool.core.learning.supervised import LawSettings
     from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
     from ilctool.io.topics import TopicMap
-    from ilctool.model.lqr import rig_model
-    from ilctool.model.rig import RigParameters
-    from ilctool.sim.excitation import excitation_set
+    from ilctool.rig.lqr import rig_model
+    from ilctool.rig.parameters import RigParameters
+    from ilctool.sim.rig.excitation import excitation_set
     from ilctool.workflows.documents import load, save
     from ilctool.workflows.fit import LogDescription, describe_log, fit_arrays, fit_log
     from ilctool.workflows.identify import Identified, identify, identify_experiments
@@ -69,12 +72,12 @@ _LAZY: dict[str, str] = {
     "Convergence": "ilctool.workflows.update",
     "identify": "ilctool.workflows.identify",
     "identify_experiments": "ilctool.workflows.identify",
-    "rig_model": "ilctool.model.lqr",
+    "rig_model": "ilctool.rig.lqr",
     "Learner": "ilctool.workflows.learner",
-    "LawSettings": "ilctool.core.supervised",
+    "LawSettings": "ilctool.core.learning.supervised",
     "LearnerStep": "ilctool.workflows.learner",
     "fit_flight": "ilctool.workflows.simulate",
-    "excitation_set": "ilctool.sim.excitation",
+    "excitation_set": "ilctool.sim.rig.excitation",
     "transfer_corrections": "ilctool.workflows.transfer",
     "pool_corrections": "ilctool.workflows.transfer",
     "TransferOutcome": "ilctool.workflows.transfer",
@@ -91,9 +94,9 @@ _LAZY: dict[str, str] = {
     "Corrections": "ilctool.core.types",
     "ClosedLoopModel": "ilctool.core.types",
     "HarmonicModel": "ilctool.core.types",
-    "UpdateResult": "ilctool.core.learning",
+    "UpdateResult": "ilctool.core.learning.pinv",
     "TopicMap": "ilctool.io.topics",
-    "RigParameters": "ilctool.model.rig",
+    "RigParameters": "ilctool.rig.parameters",
 }
 
 __all__ = [

@@ -19,7 +19,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "ilctool"
 #: Longest module (lines) without a ``long module:`` line in its docstring saying why.
 MAX_LINES = 700
 #: Layers the numerical core must not import.
-NOT_FROM_CORE = ("ilctool.io", "ilctool.cli", "ilctool.workflows", "ilctool.sim")
+NOT_FROM_CORE = ("ilctool.io", "ilctool.cli", "ilctool.workflows", "ilctool.sim", "ilctool.rig")
 #: Edges of a cycle being removed on another branch (importer, imported); none left.
 KNOWN_CYCLE_EDGES: frozenset[tuple[str, str]] = frozenset()
 #: Long modules of other branches' files, to be split there (or to say why, "long module:").
@@ -124,7 +124,7 @@ def test_graph_sees_function_level_imports():
     graph = import_graph()
     # ilctool.cli.fit_cmd imports the fit workflow inside its command function only
     assert "ilctool.workflows.fit" in graph["ilctool.cli.fit_cmd"]
-    assert "ilctool.core.regularized" in graph["ilctool.core.learning"]
+    assert "ilctool.core.learning.regularized" in graph["ilctool.core.learning.pinv"]
 
 
 def test_cycle_finder_finds_a_planted_cycle():

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ilctool.core.circles import Track
-from ilctool.core.periodic import align_phase, detect_periodic
+from ilctool.core.paths.circles import Track
+from ilctool.core.paths.periodic import align_phase, detect_periodic
 from tests.test_nanobench_periodic import (
     FIGURE8,
     LAPS,

@@ -16,8 +16,8 @@ import pandas as pd
 import pytest
 
 from ilctool.cli.main import main
-from ilctool.core.circles import Track
-from ilctool.core.periodic import detect_periodic
+from ilctool.core.paths.circles import Track
+from ilctool.core.paths.periodic import detect_periodic
 from ilctool.errors import SegmentationError
 from ilctool.workflows.fit import fit_arrays
 

@@ -15,12 +15,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from ilctool.core.supervised import LawSettings
+from ilctool.core.learning.supervised import LawSettings
 from ilctool.core.types import FourierFit
 from ilctool.io import files
-from ilctool.model.rig import RigParameters
+from ilctool.rig.parameters import RigParameters
 from ilctool.sim.disturbances import ThrustGain
-from ilctool.sim.run import controller_model
+from ilctool.sim.rig.run import controller_model
 from ilctool.sim.scenarios import load_scenario
 from ilctool.workflows.law_study import (
     fly,
@@ -49,8 +49,8 @@ def rig():
 def test_in_memory_fit_is_the_fit_of_the_log(tmp_path):
     """The benchmark's fit equals ``ilctool fit`` of the same flight written as a log."""
     from ilctool.io.writers import write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
     from ilctool.workflows.fit import fit_log
 
     res = simulate(SimConfig(scenario="paper", circles=5, seed=7))

@@ -124,7 +124,7 @@ def test_update_names_a_wrong_argument():
 def test_identify_experiments_from_objects_in_memory():
     """The excitation set flown without noise: J_1 identified from fits in memory is the
     rig model's within what the nonlinear rig's flights allow."""
-    from ilctool.sim.excitation import excitation_set
+    from ilctool.sim.rig.excitation import excitation_set
 
     model = ilctool.rig_model()
     corrections = excitation_set(order=1)
@@ -144,7 +144,7 @@ def test_identify_experiments_from_objects_in_memory():
         ilctool.identify_experiments(corrections[:1], ["fit.json"])
 
 
-@pytest.mark.parametrize("module", ["ilctool.core.types", "ilctool.model.lqr",
+@pytest.mark.parametrize("module", ["ilctool.core.types", "ilctool.rig.lqr",
                                     "ilctool.workflows.learner", "ilctool.workflows.simulate"])
 def test_docstring_examples_run(module):
     result = doctest.testmod(importlib.import_module(module), optionflags=doctest.ELLIPSIS)

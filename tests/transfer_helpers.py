@@ -1,6 +1,7 @@
 """Setpoint-offset models and learned corrections files with known answers, for the transfer
-tests: a model whose ``G`` is a given :class:`~ilctool.core.reference_id.SecondOrderDelay` per
-axis, and corrections that cancel a known disturbance exactly at their speed."""
+tests: a model whose ``G`` is a given
+:class:`~ilctool.core.identification.reference_id.SecondOrderDelay` per axis, and corrections that
+cancel a known disturbance exactly at their speed."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ilctool.core.nominal import NominalPath
-from ilctool.core.reference_id import SecondOrderDelay, offset_jacobians
+from ilctool.core.identification.reference_id import SecondOrderDelay, offset_jacobians
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import Corrections, FilterState, HarmonicModel
 from ilctool.io import files
 

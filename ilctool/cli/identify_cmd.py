@@ -21,12 +21,12 @@ from ilctool.cli.options import (
     parse_outputs,
     progress_enabled,
 )
-from ilctool.core.convergence import iterations_to_reduce
-from ilctool.core.estimation import JacobianEstimate
-from ilctool.core.excitation import DESIGNS
-from ilctool.core.learning import DEFAULT_GAMMA, check_gamma
+from ilctool.core.identification.estimation import JacobianEstimate
+from ilctool.core.identification.excitation import DESIGNS
+from ilctool.core.learning.convergence import iterations_to_reduce
+from ilctool.core.learning.pinv import DEFAULT_GAMMA, check_gamma
 from ilctool.workflows.identify_files import METHODS
-from ilctool.workflows.stack_model import DEFAULT_HARMONICS
+from ilctool.workflows.setpoint_model import DEFAULT_HARMONICS
 
 __all__ = ["command", "parse_log_args", "format_table"]
 
@@ -85,7 +85,7 @@ def format_table(jacobians: Sequence[np.ndarray], se: Sequence[np.ndarray | None
 
 
 def _amplitudes(items: Sequence[str]) -> dict[str, float]:
-    from ilctool.model.rig import INPUT_NAMES
+    from ilctool.rig.parameters import INPUT_NAMES
 
     out: dict[str, float] = {}
     for item in items:
@@ -270,8 +270,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
                       if s.strip() and s.strip().lower() != "none")
     corr_paths = list(corrections_paths) + json_args
     if fly_dir is not None:
-        from ilctool.model.rig import INPUT_NAMES
-        from ilctool.sim.excitation import NO_EFFECT
+        from ilctool.rig.parameters import INPUT_NAMES
+        from ilctool.sim.rig.excitation import NO_EFFECT
         from ilctool.workflows.simulate import fly_excitation
 
         if no_effect_text is None:  # the rig's channels that move nothing, unless excited
@@ -375,10 +375,10 @@ def _identify_reference(logs: Sequence[str], output: str, *, log: LogOptions,
                         harmonics: int, pool: str, reference_path: str | None,
                         force: bool, trajectory: Any = None) -> None:
     """``identify --method reference``: a setpoint-offset model from ordinary flights."""
-    from ilctool.core.nominal import AXES
+    from ilctool.core.paths.nominal import AXES
     from ilctool.io.files import read_model, write_model
-    from ilctool.workflows.stack import read_flight
-    from ilctool.workflows.stack_model import identify_reference, model_at
+    from ilctool.workflows.setpoint_learning import read_flight
+    from ilctool.workflows.setpoint_model import identify_reference, model_at
 
     if not logs:
         raise click.UsageError("give the LOG files of ordinary flights")

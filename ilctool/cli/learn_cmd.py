@@ -7,9 +7,9 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from ilctool.cli.options import law_options, name_values, output_option, resolve_law
-from ilctool.core.learning import DEFAULT_HARD_LIMITS
+from ilctool.core.learning.pinv import DEFAULT_HARD_LIMITS
 from ilctool.io.outputs import prepare_output_dir
-from ilctool.model.rig import INPUT_NAMES
+from ilctool.rig.parameters import INPUT_NAMES
 from ilctool.workflows.learn import (
     IterationRecord,
     LearnConfig,
@@ -17,8 +17,8 @@ from ilctool.workflows.learn import (
 )
 
 if TYPE_CHECKING:
+    from ilctool.workflows.learn_quad import QuadIteration
     from ilctool.workflows.one_pass import PassFlight
-    from ilctool.workflows.stack_learn import QuadIteration
 
 __all__ = ["command"]
 
@@ -188,10 +188,10 @@ def _rate(law: str, gamma: float) -> str:
 def _learn_quad(out_dir: str, path_name: str, iterations: int, gamma: float, scenario: str,
                 seed: int, no_noise_floor: bool, order: int | None, force: bool,
                 monitored: dict[str, Any]) -> None:
-    """``learn --vehicle quad``: :func:`ilctool.workflows.stack_learn.learn_quad`."""
+    """``learn --vehicle quad``: :func:`ilctool.workflows.learn_quad.learn_quad`."""
     from pathlib import Path
 
-    from ilctool.workflows.stack_learn import learn_quad, noise_floor
+    from ilctool.workflows.learn_quad import learn_quad, noise_floor
 
     scen = "default" if scenario == "paper" else scenario
     click.echo(f"learning setpoint offsets on the quad: path {path_name}, scenario {scen!r}, "

@@ -11,8 +11,8 @@ import numpy as np
 
 from ilctool.cli.options import force_option, output_option
 from ilctool.errors import ModelError
-from ilctool.model.lqr import LqrWeights, rig_model
-from ilctool.model.rig import INPUT_NAMES, STATE_NAMES, RigParameters, nominal
+from ilctool.rig.lqr import LqrWeights, rig_model
+from ilctool.rig.parameters import INPUT_NAMES, STATE_NAMES, RigParameters, nominal
 
 __all__ = ["command", "parse_weights", "parse_output_names", "model_summary"]
 

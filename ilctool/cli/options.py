@@ -306,8 +306,8 @@ class LogOptions:
                 "path_kind": self.path_kind, "frame": self.frame}
 
     def read_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments of :func:`ilctool.workflows.stack.read_flight` (setpoint-offset
-        commands: ``update`` with such a model, ``identify --method reference``,
+        """Keyword arguments of :func:`ilctool.workflows.setpoint_learning.read_flight`
+        (setpoint-offset commands: ``update`` with such a model, ``identify --method reference``,
         ``predict``)."""
         tmap = self.topic_map()
         settle, circles, settle_s = self.laps(tmap)
@@ -496,7 +496,7 @@ def parse_window(text: str | None) -> tuple[float, float] | None:
 
 def parse_outputs(text: str) -> tuple[str, ...]:
     """``"u,v,w"`` -> ``("u", "v", "w")`` (names from u, v, w, p, q)."""
-    from ilctool.core.segmentation import OUTPUTS
+    from ilctool.core.paths.segmentation import OUTPUTS
 
     names = tuple(s.strip() for s in text.split(",") if s.strip())
     bad = [n for n in names if n not in OUTPUTS]
@@ -541,10 +541,10 @@ GAMMA = GammaType()
 
 def law_options(func):
     """The learning law and the convergence monitor (``update`` and ``learn``)."""
-    from ilctool.core.kalman import DEFAULT_PROCESS_NOISE
-    from ilctool.core.learning import DEFAULT_GAMMA
-    from ilctool.core.monitor import DEFAULT_ALPHA, ON_DIVERGENCE
-    from ilctool.core.supervised import LAWS
+    from ilctool.core.learning.kalman import DEFAULT_PROCESS_NOISE
+    from ilctool.core.learning.monitor import DEFAULT_ALPHA, ON_DIVERGENCE
+    from ilctool.core.learning.pinv import DEFAULT_GAMMA
+    from ilctool.core.learning.supervised import LAWS
 
     options = [
         click.option("--gamma", type=GAMMA, default=DEFAULT_GAMMA, show_default=True,

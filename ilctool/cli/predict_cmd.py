@@ -45,7 +45,7 @@ def command(target: str, model_path: str, speed: float | None, log: LogOptions,
     from ilctool.io.files import read_model
     from ilctool.workflows.fit_nominal import is_trajectory_file
     from ilctool.workflows.predict import load_path, predict
-    from ilctool.workflows.stack_model import is_setpoint_model
+    from ilctool.workflows.setpoint_model import is_setpoint_model
 
     target_is_trajectory = log.nominal_path is None and is_trajectory_file(target)
     trajectory = None if target_is_trajectory else log.trajectory(shaped=True)
@@ -67,7 +67,7 @@ def command(target: str, model_path: str, speed: float | None, log: LogOptions,
         raise MismatchError(f"{Path(model_path).name}: not a setpoint-offset model (inputs "
                             f"{', '.join(model.inputs)})")
     if target_is_trajectory:  # the trajectory itself, at --timescale
-        from ilctool.core.nominal import NominalPath
+        from ilctool.core.paths.nominal import NominalPath
         from ilctool.workflows.fit_nominal import load_trajectory
         from ilctool.workflows.update_nominal import nominal_record
 
@@ -75,7 +75,7 @@ def command(target: str, model_path: str, speed: float | None, log: LogOptions,
         path, flight = NominalPath.from_dict(nominal_record(spec)), None
     elif trajectory is not None:  # a one-pass log of it: its pass is the lap
         from ilctool.workflows.nominal_flight import read_pass_flight
-        from ilctool.workflows.stack import nominal_of
+        from ilctool.workflows.setpoint_learning import nominal_of
 
         log.refuse("predict --nominal TRAJ.csv", ["path_kind", "settle", "circles",
                                                   "settle_time"])

@@ -137,8 +137,8 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
         raise click.UsageError("--setpoints and --path apply to --vehicle quad")
     scenario = scenario or "paper"
     circles = 8.0 if circles is None else circles
-    from ilctool.model.rig import RigParameters
-    from ilctool.sim.run import control_periods
+    from ilctool.rig.parameters import RigParameters
+    from ilctool.sim.rig.run import control_periods
     from ilctool.workflows.simulate import flight_config, fly
 
     target = Path(output)

@@ -17,8 +17,8 @@ from ilctool.cli.options import (
     output_option,
     resolve_law,
 )
-from ilctool.core.learning import DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
-from ilctool.core.regularized import DEFAULT_LAMBDA
+from ilctool.core.learning.pinv import DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
+from ilctool.core.learning.regularized import DEFAULT_LAMBDA
 from ilctool.io.export import EXPORTS, export_path
 from ilctool.io.files import read_model
 from ilctool.io.outputs import check_outputs
@@ -135,7 +135,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
                   force=force, inputs=[log_path, fit_path, model_path, previous_path,
                                        reference_path, log.topics_file, log.nominal_path])
     model = read_model(model_path)
-    from ilctool.workflows.stack_model import is_setpoint_model
+    from ilctool.workflows.setpoint_model import is_setpoint_model
 
     setpoints = is_setpoint_model(model)
     if trajectory is not None and not setpoints:
@@ -225,9 +225,10 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
                       exports: tuple[str, ...], output: str, force: bool,
                       log: LogOptions, monitored: dict[str, Any], trajectory: Any = None,
                       max_gap: float = 0.25) -> None:
-    """``ilctool update LOG`` with a setpoint-offset model (:mod:`ilctool.workflows.stack`)."""
-    from ilctool.workflows.stack import DEFAULT_OFFSET_LIMIT_M, update_setpoints
-    from ilctool.workflows.stack_model import auto_order
+    """``ilctool update LOG`` with a setpoint-offset model
+    (:mod:`ilctool.workflows.setpoint_learning`)."""
+    from ilctool.workflows.setpoint_learning import DEFAULT_OFFSET_LIMIT_M, update_setpoints
+    from ilctool.workflows.setpoint_model import auto_order
 
     if log_path is None:
         raise click.UsageError("a setpoint-offset model learns from LOG, not --fit")

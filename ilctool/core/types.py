@@ -528,13 +528,14 @@ class Corrections:
     provenance : mapping
         sha256 of the fit, model and previous corrections used.
     filter : FilterState or None
-        Covariance of ``predicted`` per harmonic and the step scale (:mod:`ilctool.core.kalman`);
-        None in files written before the noise-aware laws.
+        Covariance of ``predicted`` per harmonic and the step scale
+        (:mod:`ilctool.core.learning.kalman`); None in files written before the noise-aware laws.
     monitor : mapping
-        What :mod:`ilctool.core.monitor` concluded about the flight this update learned from.
+        What :mod:`ilctool.core.learning.monitor` concluded about the flight this update learned
+        from.
     nominal : mapping
         Setpoint offsets (inputs ``x, y, z``, m) only: the nominal path they shape, as
-        :meth:`ilctool.core.nominal.NominalPath.as_dict` (period, phase definition, series);
+        :meth:`ilctool.core.paths.nominal.NominalPath.as_dict` (period, phase definition, series);
         empty otherwise.
     frame : str or None
         Setpoint offsets only: the frame of the inputs (``inertial``).
@@ -793,7 +794,8 @@ class HarmonicModel:
 
 @dataclass(frozen=True, eq=False)
 class FilterState:
-    """State of the noise-aware law carried by a corrections file (:mod:`ilctool.core.kalman`).
+    """State of the noise-aware law carried by a corrections file
+    (:mod:`ilctool.core.learning.kalman`).
 
     Attributes
     ----------
@@ -806,7 +808,7 @@ class FilterState:
         Factor on the step of the next update, in (0, 1]; a rollback halves it.
     parameters : tuple of arrays or None
         Per harmonic, the estimated correction :math:`\\theta_k` of the model's ``J_k``
-        (coefficients of :func:`ilctool.core.kalman.jacobian_basis`); None: not learned.
+        (coefficients of :func:`ilctool.core.learning.kalman.jacobian_basis`); None: not learned.
     joint_covariance : tuple of arrays or None
         Per harmonic, the covariance of the predicted error and :math:`\\theta_k` together
         ((n + n_theta) square; its leading n x n block is ``covariance``); with ``parameters``.

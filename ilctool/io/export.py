@@ -30,7 +30,7 @@ from ilctool.errors import CorrectionsError
 from ilctool.io.outputs import atomic_write_text
 
 if TYPE_CHECKING:
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
 
 __all__ = ["EXPORTS", "PATH_EXPORTS", "channel_coefficients", "export_path", "render_path_export",
            "ros2_params_yaml", "write_export", "write_path_export"]

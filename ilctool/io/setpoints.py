@@ -1,6 +1,6 @@
 r"""What the flight side flies: setpoint tables and Crazyflie trajectories of a periodic path.
 
-Two artefacts of a :class:`~ilctool.core.nominal.NominalPath` (usually the shaped path: the
+Two artefacts of a :class:`~ilctool.core.paths.nominal.NominalPath` (usually the shaped path: the
 nominal path plus learned setpoint offsets, :func:`shaped_path`):
 
 **Setpoint table** (:func:`setpoint_table`, :func:`setpoints_csv`, :func:`read_setpoints`): CSV
@@ -42,8 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ilctool.core.nominal import AXES as OFFSET_INPUTS  # setpoint offsets, m
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import AXES as OFFSET_INPUTS  # setpoint offsets, m
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError, FileFormatError, MismatchError
 from ilctool.io.outputs import atomic_write_text

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ilctool.core.trajectory import AXES, ORDER, PolynomialTrajectory
+from ilctool.core.paths.trajectory import AXES, ORDER, PolynomialTrajectory
 from ilctool.errors import FileFormatError, TrajectoryError
 from ilctool.io.outputs import atomic_write_text
 

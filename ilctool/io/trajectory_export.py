@@ -6,7 +6,7 @@ setpoint offsets ``v_hat`` in the pass's phase ``theta = 2 pi t / (S T)`` and, a
 ``trajectory`` record (file, sha256, timescale ``S``, relative, the pieces' ``durations_s`` and
 ``coefficients``, one CSV row of x, y, z, yaw coefficients a piece), from which
 :func:`nominal_trajectory` takes the nominal trajectory. What the flight side needs
-(:mod:`ilctool.core.shaped_trajectory`):
+(:mod:`ilctool.core.paths.shaped_trajectory`):
 
 * ``crazyflie``: the shaped trajectory ``nominal + v_hat`` as the same CSV the nominal one came
   in (``Duration,x^0..x^7,y^0..y^7,z^0..z^7,yaw^0..yaw^7``, :mod:`ilctool.io.trajectory_csv`):
@@ -40,7 +40,7 @@ from ilctool.errors import CorrectionsError, MismatchError
 from ilctool.io.outputs import atomic_write_text
 
 if TYPE_CHECKING:
-    from ilctool.core.trajectory import PolynomialTrajectory
+    from ilctool.core.paths.trajectory import PolynomialTrajectory
 
 __all__ = ["TrajectoryExport", "is_trajectory_nominal", "nominal_trajectory",
            "render_trajectory_export", "write_trajectory_export", "DEFAULT_TOL_M"]
@@ -99,9 +99,9 @@ def nominal_trajectory(corr: Corrections, name: str) -> PolynomialTrajectory:
     MismatchError
         Corrections that are not setpoint offsets ``x, y, z``.
     """
-    from ilctool.core.nominal import AXES
-    from ilctool.core.trajectory import AXES as TRAJECTORY_AXES
-    from ilctool.core.trajectory import MAX_ORDER, MAX_PIECES, PolynomialTrajectory
+    from ilctool.core.paths.nominal import AXES
+    from ilctool.core.paths.trajectory import AXES as TRAJECTORY_AXES
+    from ilctool.core.paths.trajectory import MAX_ORDER, MAX_PIECES, PolynomialTrajectory
 
     record = (corr.nominal or {}).get("trajectory")
     if not isinstance(record, Mapping) or "coefficients" not in record:
@@ -134,7 +134,7 @@ def nominal_trajectory(corr: Corrections, name: str) -> PolynomialTrajectory:
 
 def _setpoints_text(nominal: PolynomialTrajectory, corr: Corrections | None,
                     rate_hz: float) -> str:
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
     from ilctool.io.setpoints import SETPOINT_COLUMNS
 
     if isinstance(rate_hz, bool) or not (math.isfinite(rate_hz) and rate_hz > 0.0):
@@ -174,7 +174,7 @@ def render_trajectory_export(kind: str, nominal: PolynomialTrajectory,
     MismatchError
         Offsets learned for another pass (``omega`` not ``2 pi / (S T)``).
     """
-    from ilctool.core.shaped_trajectory import (
+    from ilctool.core.paths.shaped_trajectory import (
         check_offsets,
         shaped_path_error,
         shaped_trajectory,

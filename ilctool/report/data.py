@@ -7,7 +7,7 @@ and the interactive page (:mod:`ilctool.report.html`).
 - a directory written by ``ilctool learn`` (``history.json``; the rig),
 - a directory written by ``ilctool learn --vehicle quad`` (``flight<i>.mcap`` flown with
   ``corr<i>.json``, ``model.json``; its fits are made here from the flights, as the loop made
-  them, :func:`ilctool.workflows.stack.error_fit`),
+  them, :func:`ilctool.workflows.setpoint_learning.error_fit`),
 - a directory of fit (and corrections) files, or one fit file,
 - a ``batch`` output directory (``summary.csv``; :mod:`ilctool.report.batch_data`).
 
@@ -59,7 +59,7 @@ def points_per_flight(flights: int, budget: int = MAX_POINTS_PER_VIEW) -> int:
 #: Points of a fitted series or a correction over one lap.
 PHASE_GRID_POINTS = 181
 #: Quad setpoint offsets are limited to this unless the corrections record a limit, m
-#: (:data:`ilctool.workflows.stack.DEFAULT_OFFSET_LIMIT_M`).
+#: (:data:`ilctool.workflows.setpoint_learning.DEFAULT_OFFSET_LIMIT_M`).
 QUAD_OFFSET_LIMIT_M = 1.0
 
 
@@ -381,7 +381,7 @@ def lap_error_fitted_only(entry: FitEntry) -> LapError:
 def corrections_curve(path: Path, label: str) -> CorrectionCurve:
     """The corrections of ``path`` over one lap, per input, with their units."""
     from ilctool.io.files import read_corrections
-    from ilctool.model.rig import INPUT_UNITS
+    from ilctool.rig.parameters import INPUT_UNITS
 
     corr = read_corrections(path)
     grid = phase_grid()
@@ -396,10 +396,10 @@ def model_gains(model_path: Path, order: int) -> tuple[list[ModelGain], str]:
     pairs whose gain is below 1e-6 of the largest at every harmonic are left out.
 
     Returns the gains and a note saying what the model is."""
-    from ilctool.core.learning import model_jacobians
+    from ilctool.core.learning.pinv import model_jacobians
     from ilctool.core.types import HarmonicModel, harmonic_to_complex
     from ilctool.io.files import read_model
-    from ilctool.model.rig import INPUT_UNITS
+    from ilctool.rig.parameters import INPUT_UNITS
 
     model = read_model(model_path)
     order = max(order, 1)

@@ -369,13 +369,13 @@ _FLIGHT = re.compile(r"^flight(\d+)\.mcap$")
 
 def is_quad_run(directory: Path) -> bool:
     """Whether ``directory`` is an ``ilctool learn --vehicle quad`` run (``flight0.mcap``,
-    ``corr1.json``, ``model.json``; :mod:`ilctool.workflows.stack_learn`)."""
+    ``corr1.json``, ``model.json``; :mod:`ilctool.workflows.learn_quad`)."""
     return all((directory / n).exists() for n in ("flight0.mcap", "model.json", "corr1.json"))
 
 
 def _quad_fit(log: Path, corr: Path | None, nominal: Any, order: int) -> Any:
     from ilctool.io.files import read_corrections
-    from ilctool.workflows.stack import error_fit, read_flight
+    from ilctool.workflows.setpoint_learning import error_fit, read_flight
 
     flight = read_flight(log, settle=1)
     flown = None
@@ -391,7 +391,7 @@ def _quad_views(data: ReportData, entry: FitEntry, flight: Any, nominal: Any,
     the fit used (the flight's phase aligned to the path it flew)."""
     import numpy as np
 
-    from ilctool.core.periodic import align_phase
+    from ilctool.core.paths.periodic import align_phase
     from ilctool.report.data import (
         MAX_ERROR_POINTS_PER_VIEW,
         LapError,
@@ -424,7 +424,7 @@ def _quad_views(data: ReportData, entry: FitEntry, flight: Any, nominal: Any,
 def gather_quad(directory: Path) -> ReportData:
     """A directory of ``ilctool learn --vehicle quad``: each flight's error against the nominal
     path fitted as the loop fitted it, the corrections flown, the model, the noise floor."""
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
     from ilctool.io.files import read_corrections
 
     flights = sorted((int(m.group(1)), directory / m.group(0))

@@ -29,8 +29,8 @@ _SUFFIX = {"mcap": ".mcap", "rosbag1": ".bag", "rosbag2": "", "rosbag2-mcap": ""
 
 def flight(seed: int, circles: float = 6.0) -> Recording:
     """The recording of one simulated flight of the ``paper`` scenario."""
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
 
     return to_recording(simulate(SimConfig(scenario="paper", circles=circles, seed=seed)))
 

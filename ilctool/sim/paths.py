@@ -55,7 +55,7 @@ class Path:
 
     def __call__(self, theta: np.ndarray) -> np.ndarray:
         """Same as :meth:`position` (so a path is the ``nominal`` of
-        :func:`~ilctool.core.periodic.align_phase`)."""
+        :func:`~ilctool.core.paths.periodic.align_phase`)."""
         return self.position(theta)
 
     def state(self, theta: np.ndarray, period_s: float) -> tuple[np.ndarray, np.ndarray,

@@ -6,7 +6,7 @@ uses the trajectory's velocity and acceleration as feed-forward. :class:`TableTr
 its trajectory interface (``update(t)`` -> flat outputs ``x, x_dot, x_ddot, x_dddot, x_ddddot,
 yaw, yaw_dot, yaw_ddot``) over one period of a ``setpoints`` table, looped from row 0 (phase 0):
 the table's positions as their trigonometric interpolant
-(:meth:`~ilctool.core.nominal.NominalPath.from_samples`), so every derivative is exact.
+(:meth:`~ilctool.core.paths.nominal.NominalPath.from_samples`), so every derivative is exact.
 :func:`fly_rotorpy` flies it (the vehicle starts on row 0 with its velocity, so the laps after
 the first are settled) and writes a CSV log ``t,px,py,pz,rx,ry,rz`` (measured position and
 the setpoint flown) with :data:`TOPIC_MAP_TOML`, the ``[table]`` topic map that reads it.
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 
 __all__ = ["TableTrajectory", "fly_rotorpy", "TOPIC_MAP_TOML", "write_topic_map"]
 

@@ -243,7 +243,7 @@ def write_summary(rows: Sequence[BatchRow], out_dir: Path | str) -> tuple[Path, 
 
 def _check(settings: BatchSettings) -> None:
     """Refuse, before any task runs, what would fail every log (model, previous directory)."""
-    from ilctool.core.segmentation import SegmentOptions
+    from ilctool.core.paths.segmentation import SegmentOptions
     from ilctool.errors import FileFormatError
     from ilctool.io.files import read_model
 

@@ -279,8 +279,8 @@ def _fit_kwargs(s: BatchSettings, tmap: TopicMap | None) -> dict[str, Any]:
 
 
 def _read_kwargs(s: BatchSettings, tmap: TopicMap | None) -> dict[str, Any]:
-    """Keyword arguments of :func:`ilctool.workflows.stack.read_flight` (an update with a
-    setpoint-offset model), as ``ilctool update LOG`` passes them."""
+    """Keyword arguments of :func:`ilctool.workflows.setpoint_learning.read_flight` (an update with
+    a setpoint-offset model), as ``ilctool update LOG`` passes them."""
     return {"topic_map": tmap, "stamp": s.stamp, "fmt": s.fmt, "settle": s.settle,
             "circles": None if s.circles in (None, "all") else int(s.circles),
             "window": s.window, "settle_s": s.settle_time, "path_kind": s.path_kind}
@@ -404,7 +404,7 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
     prev = None if prev_path is None else (prev_path.name, sha256_file(prev_path))
     provenance = _update_provenance(job.log.name, job.hash.value, (Path(s.model).name,
                                                                     model_sha), prev)
-    from ilctool.workflows.stack_model import auto_order, is_setpoint_model
+    from ilctool.workflows.setpoint_model import auto_order, is_setpoint_model
 
     outputs = tuple(model.outputs)
     row: dict[str, Any] = {"output": corr_path.name}
@@ -426,7 +426,7 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
                  **({} if s.alpha is None else {"alpha": s.alpha})}
     if is_setpoint_model(model):
         # ``ilctool update LOG --save-fit`` with a setpoint-offset model: the same workflow
-        from ilctool.workflows.stack import update_setpoints
+        from ilctool.workflows.setpoint_learning import update_setpoints
 
         result, fit, _ = update_setpoints(
             corr_path, log_path=job.log, model_path=s.model, model=model,

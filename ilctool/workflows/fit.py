@@ -1,7 +1,7 @@
 """From a flight log to a Fourier fit: reader -> signals -> circles -> rotating-frame error -> fit.
 
 The glue between :mod:`ilctool.io.readers` and the numerical core
-(:mod:`ilctool.core.segmentation`, :mod:`ilctool.core.fourier`); no command-line code.
+(:mod:`ilctool.core.paths.segmentation`, :mod:`ilctool.core.fourier`); no command-line code.
 
 >>> fit = fit_log("flight.mcap", order=1, circles=3, settle=2)    # doctest: +SKIP
 >>> info = describe_log("flight.mcap")                            # doctest: +SKIP
@@ -29,16 +29,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ilctool.core.circles import (
+from ilctool.core.order import DEFAULT_CAP as DEFAULT_ORDER_CAP
+from ilctool.core.paths.circles import (
     Circle,
     Track,
     check_stamps,
     drop_duplicate_samples,
     estimate_circle,
 )
-from ilctool.core.nominal import NominalPath
-from ilctool.core.order import DEFAULT_CAP as DEFAULT_ORDER_CAP
-from ilctool.core.segmentation import (
+from ilctool.core.paths.nominal import NominalPath
+from ilctool.core.paths.segmentation import (
     IterationSegment,
     Plan,
     SegmentOptions,

@@ -4,7 +4,7 @@ A Crazyflie/Crazyswarm user uploads a piecewise polynomial trajectory
 (:mod:`ilctool.io.trajectory_csv`), starts it at a timescale ``S`` (often relative to where the
 vehicle is), flies it once and lands. Such a log does not repeat itself, so its period cannot
 be detected; it is the trajectory's ``S T``. Here the passes of the trajectory are found in the
-log's reference (:func:`~ilctool.core.passes.find_passes`), the phase is the trajectory's own
+log's reference (:func:`~ilctool.core.paths.passes.find_passes`), the phase is the trajectory's own
 time, :math:`\theta = 2\pi (t - t_s)/(S T)`, and the tracking error ``measured - reference``
 (inertial x, y, z, m) over the passes is fitted as the Fourier series every other fit uses
 (:func:`~ilctool.core.fourier.fit_series`): with one pass its standard errors come from the
@@ -32,10 +32,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ilctool.core.circles import Track, check_finite, check_gaps, check_stamps
 from ilctool.core.order import DEFAULT_CAP
-from ilctool.core.passes import PHASE_DEFINITION, PHASE_KIND, Pass, find_passes
-from ilctool.core.trajectory import PolynomialTrajectory
+from ilctool.core.paths.circles import Track, check_finite, check_gaps, check_stamps
+from ilctool.core.paths.passes import PHASE_DEFINITION, PHASE_KIND, Pass, find_passes
+from ilctool.core.paths.trajectory import PolynomialTrajectory
 from ilctool.core.types import FourierFit
 from ilctool.errors import (
     FitError,
@@ -192,8 +192,8 @@ def fit_nominal_tracks(reference: Track, measured: Track, spec: NominalTrajector
         One line (the caller prefixes the file name).
     """
     from ilctool.core.fourier import fit_series
-    from ilctool.core.frames import inertial_error
     from ilctool.core.order import choose_order
+    from ilctool.core.paths.frames import inertial_error
 
     if frame not in (None, "inertial"):
         raise SegmentationError(f"a pass of a trajectory is fitted in the inertial frame (x, y, "

@@ -6,11 +6,11 @@ these when asked for ``path="periodic"`` (or ``"auto"`` on a reference that is n
 a frame other than the circle's rotating one, or ``order="auto"``; a circle in its rotating
 frame at a given order takes the paper's way, unchanged.
 
-- Path and phase: a circle keeps the angle phase of :mod:`ilctool.core.segmentation`; any
-  other closed path gets :func:`ilctool.core.periodic.detect_periodic`'s
+- Path and phase: a circle keeps the angle phase of :mod:`ilctool.core.paths.segmentation`; any
+  other closed path gets :func:`ilctool.core.paths.periodic.detect_periodic`'s
   :math:`\theta = 2\pi (t - t_0)/T` (optionally aligned to a nominal path), its complete laps
   chosen by the same ``circles`` / ``settle`` / ``window`` / ``iteration`` rules as circles.
-- Frames (:mod:`ilctool.core.frames`): ``rotating`` (circles only), ``inertial``, ``path``.
+- Frames (:mod:`ilctool.core.paths.frames`): ``rotating`` (circles only), ``inertial``, ``path``.
 - Order: an integer, or ``"auto"`` (:func:`ilctool.core.order.choose_order`).
 
 The fit records ``frame``, ``phase`` (kind, period, t0, laps) and, for ``--order auto``,
@@ -26,7 +26,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ilctool.core.circles import (
+from ilctool.core.order import DEFAULT_CAP, OrderChoice, choose_order
+from ilctool.core.paths.circles import (
     Circle,
     Track,
     check_finite,
@@ -35,7 +36,7 @@ from ilctool.core.circles import (
     drop_duplicate_samples,
     estimate_circle,
 )
-from ilctool.core.frames import (
+from ilctool.core.paths.frames import (
     FRAME_OUTPUTS,
     FRAMES,
     FrameError,
@@ -45,9 +46,8 @@ from ilctool.core.frames import (
     rotating_to_inertial,
     to_path_frame,
 )
-from ilctool.core.order import DEFAULT_CAP, OrderChoice, choose_order
-from ilctool.core.periodic import PeriodicPath, align_phase, detect_periodic, lap_table
-from ilctool.core.segmentation import (
+from ilctool.core.paths.periodic import PeriodicPath, align_phase, detect_periodic, lap_table
+from ilctool.core.paths.segmentation import (
     CircleTable,
     IterationSegment,
     Plan,
@@ -62,7 +62,7 @@ from ilctool.core.types import FourierFit
 from ilctool.errors import CorrectionsError, FitError, IlcError, SegmentationError
 
 if TYPE_CHECKING:
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
 
 __all__ = ["PATHS", "PATH_REASONS", "PathDetection", "detect_path", "PeriodicPlan",
            "fit_warnings",
@@ -80,7 +80,7 @@ PATHS: tuple[str, ...] = ("auto", "circle", "periodic")
 @dataclass(frozen=True, eq=False)
 class PeriodicPlan:
     """The reference's part of a periodic segmentation: path, laps, iterations, selection
-    (the periodic counterpart of :class:`~ilctool.core.segmentation.Plan`)."""
+    (the periodic counterpart of :class:`~ilctool.core.paths.segmentation.Plan`)."""
 
     path: PeriodicPath
     table: CircleTable
@@ -200,7 +200,7 @@ def plan_path(reference: Track, *, iteration: Track | None, options: SegmentOpti
 
     The periodic phase starts at the first complete lap; given ``nominal`` (the path a
     corrections file or setpoint table describes, :func:`load_nominal`) it is the nominal
-    path's own phase instead (:func:`~ilctool.core.periodic.align_phase`), so coefficients
+    path's own phase instead (:func:`~ilctool.core.paths.periodic.align_phase`), so coefficients
     of logs of the same path compare harmonic by harmonic.
 
     Raises
@@ -256,7 +256,7 @@ def load_nominal(file: str | os.PathLike[str]) -> NominalPath:
     """
     from pathlib import Path
 
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
 
     p = Path(file)
     if p.suffix.lower() == ".json":
@@ -288,7 +288,7 @@ class PeriodicDescription:
     """What ``ilctool inspect --path periodic|auto`` shows of a reference: the periodic path
     (or why there is none), the span of the reference, s since the log's start, and the
     learning iterations with the complete laps of the path inside each
-    (:func:`~ilctool.core.segmentation.iteration_segments` over the laps, what
+    (:func:`~ilctool.core.paths.segmentation.iteration_segments` over the laps, what
     ``fit --path periodic`` selects from; their ``circles`` are lap indices)."""
 
     path: PeriodicPath | None
@@ -314,10 +314,10 @@ class PeriodicDescription:
 
 def describe_periodic(reference: Track, iteration: Track | None = None,
                       default_iteration: int | None = None) -> PeriodicDescription:
-    """:func:`~ilctool.core.periodic.detect_periodic` of ``reference``, a refusal kept as
+    """:func:`~ilctool.core.paths.periodic.detect_periodic` of ``reference``, a refusal kept as
     its one-line reason instead of raised; with the iteration segments of its laps
     (``iteration``: the iteration topic's track, ``default_iteration``: the number of a log
-    without one, as for :func:`~ilctool.core.segmentation.iteration_segments`)."""
+    without one, as for :func:`~ilctool.core.paths.segmentation.iteration_segments`)."""
     t = reference.t_s
     first, last = (float(t[0]), float(t[-1])) if t.size else (float("nan"), float("nan"))
     try:
@@ -385,7 +385,7 @@ def fit_in_frame(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
     plan : Plan or PeriodicPlan
         From :func:`plan_path`.
     reference, measured, pendulum, iteration : Track
-        As for :func:`~ilctool.core.segmentation.segment`.
+        As for :func:`~ilctool.core.paths.segmentation.segment`.
     options : SegmentOptions
     frame : str or None
         ``None``: ``rotating`` for a circle, ``inertial`` for a periodic path.

@@ -1,7 +1,7 @@
 """From flight logs to identification data: experiments (fit + correction flown) and state data.
 
 The glue between the log readers, :mod:`ilctool.workflows.fit` and the pure identification code
-(:mod:`ilctool.core.estimation`, :mod:`ilctool.model.identify`); no command-line code.
+(:mod:`ilctool.core.identification.estimation`, :mod:`ilctool.rig.identify`); no command-line code.
 
 Which correction did a log fly?
 -------------------------------
@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.estimation import Experiment, JacobianEstimate
+from ilctool.core.identification.estimation import Experiment, JacobianEstimate
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IdentificationError, SegmentationError, TopicError
 from ilctool.io.topics import TopicMap
@@ -91,7 +91,7 @@ def _reference_phase(reader: Any, tmap: TopicMap, topics: Mapping[str, str | Non
                      t0_ns: int, cx: float, cy: float, stamp: str
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Reference stamps (s since the log start) and their unwrapped circle phase."""
-    from ilctool.core.circles import circle_phase
+    from ilctool.core.paths.circles import circle_phase
 
     spec = tmap.reference
     sig = reader.read(topics["reference"], stamp=stamp, child_frame=spec.child_frame)
@@ -300,8 +300,8 @@ def experiments_from_logs(
 def _refuse_setpoint_offsets(corr: Corrections, name: str) -> None:
     """Correction experiments are fits of the rig's error against the log's own reference;
     setpoint offsets change that reference (the error is measured against the nominal path,
-    :mod:`ilctool.workflows.stack`), and a few update iterations do not excite ``G`` on each
-    axis apart. Refused in one line, pointing at the method that works."""
+    :mod:`ilctool.workflows.setpoint_learning`), and a few update iterations do not excite ``G`` on
+    each axis apart. Refused in one line, pointing at the method that works."""
     if corr.nominal:
         raise IdentificationError(
             f"{name}: setpoint-offset corrections (inputs {', '.join(corr.inputs)} of a nominal "
@@ -339,8 +339,8 @@ def identify(
     r"""The closed loop's harmonic response :math:`J_k` from correction experiments.
 
     Each log (each iteration segment of a log) is fitted and paired with the correction it
-    flew (module docstring); :func:`~ilctool.core.estimation.estimate_jacobians` solves the
-    least-squares problem for ``J_0 .. J_N`` with standard errors.
+    flew (module docstring); :func:`~ilctool.core.identification.estimation.estimate_jacobians`
+    solves the least-squares problem for ``J_0 .. J_N`` with standard errors.
 
     Parameters
     ----------
@@ -351,7 +351,7 @@ def identify(
     order, circles, settle, flown, topic_map, outputs, hold_phase
         As for :func:`experiments_from_logs`.
     no_effect, structured, cross_harmonics
-        As for :func:`~ilctool.core.estimation.estimate_jacobians`.
+        As for :func:`~ilctool.core.identification.estimation.estimate_jacobians`.
     provenance : mapping, optional
         Recorded in the model.
 
@@ -366,7 +366,7 @@ def identify(
     IdentificationError
         Too few or too similar experiments, a correction that cannot be determined.
     """
-    from ilctool.core.estimation import estimate_jacobians
+    from ilctool.core.identification.estimation import estimate_jacobians
 
     experiments, how = experiments_from_logs(
         logs, order=order, circles=circles, settle=settle,
@@ -384,7 +384,7 @@ def identify(
 def _inputs_guess(experiments: Sequence[Experiment]) -> tuple[str, ...]:
     if experiments:
         return tuple(experiments[0].corrections.inputs)
-    from ilctool.model.rig import INPUT_NAMES
+    from ilctool.rig.parameters import INPUT_NAMES
 
     return INPUT_NAMES
 
@@ -406,7 +406,7 @@ def _pad(corr: Corrections, order: int) -> Corrections:
 @dataclass(frozen=True, eq=False)
 class StateData:
     """Uniformly sampled state and input segments of several logs, ready for
-    :func:`ilctool.model.identify.identify_state_space`."""
+    :func:`ilctool.rig.identify.identify_state_space`."""
 
     segments: tuple[Any, ...]
     sample_s: float
@@ -456,7 +456,7 @@ def state_segments_from_logs(
         2 %), misaligned stamps, too little data.
     """
     from ilctool.io.readers import open_log
-    from ilctool.model.identify import StateSegment
+    from ilctool.rig.identify import StateSegment
     from ilctool.workflows.fit import describe_log
     from ilctool.workflows.log_tracks import choose_topic_map
 
@@ -548,20 +548,20 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
     r"""The closed loop's harmonic response :math:`J_k` from experiments held in memory.
 
     Experiment ``i`` flew ``corrections[i]`` and measured ``fits[i]``;
-    :func:`~ilctool.core.estimation.estimate_jacobians` solves the least-squares problem for
-    ``J_0 .. J_N`` with standard errors, as :func:`identify` does for logs.
+    :func:`~ilctool.core.identification.estimation.estimate_jacobians` solves the least-squares
+    problem for ``J_0 .. J_N`` with standard errors, as :func:`identify` does for logs.
 
     Parameters
     ----------
     corrections : sequence of Corrections
         What each flight flew (known exactly; e.g.
-        :func:`ilctool.sim.excitation.excitation_set`).
+        :func:`ilctool.sim.rig.excitation.excitation_set`).
     fits : sequence of FourierFit
         The error each flight left, in the same order.
     order : int, optional
         N; default the lowest order of the fits.
     no_effect, structured, cross_harmonics
-        As for :func:`~ilctool.core.estimation.estimate_jacobians`.
+        As for :func:`~ilctool.core.identification.estimation.estimate_jacobians`.
     provenance : mapping, optional
         Recorded in the model.
 
@@ -581,7 +581,7 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
     IdentificationError
         Too few or too similar experiments.
     """
-    from ilctool.core.estimation import estimate_jacobians
+    from ilctool.core.identification.estimation import estimate_jacobians
 
     corrections, fits = list(corrections), list(fits)
     if len(corrections) != len(fits):

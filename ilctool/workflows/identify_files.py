@@ -7,10 +7,10 @@ reference model when one is given (:func:`comparison`) and writes the model file
 - ``experiments``: least squares on flights with different, known corrections
   (:func:`ilctool.workflows.identify.identify`);
 - ``state-space``: least squares on the logged state and inputs
-  (:func:`ilctool.model.identify.identify_state_space`), cross-checked against the logs read
+  (:func:`ilctool.rig.identify.identify_state_space`), cross-checked against the logs read
   as correction experiments (prediction NRMSE of the error changes);
 - ``rls`` / ``broyden``: refinement of a prior model from consecutive iterations of a learning
-  history (:func:`ilctool.core.refinement.refine_jacobians`).
+  history (:func:`ilctool.core.identification.refinement.refine_jacobians`).
 """
 
 from __future__ import annotations
@@ -24,12 +24,12 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.convergence import (
+from ilctool.core.identification.estimation import JacobianEstimate
+from ilctool.core.learning.convergence import (
     convergence_radii,
     full_convergence_radius,
     relative_difference,
 )
-from ilctool.core.estimation import JacobianEstimate
 from ilctool.core.types import ClosedLoopModel, Corrections, HarmonicModel
 from ilctool.errors import IdentificationError, IlcError
 from ilctool.io.topics import TopicMap
@@ -77,7 +77,7 @@ class IdentifyOutcome:
     state_model : ClosedLoopModel or None
         The state-space form (``state-space`` method).
     state_fit : object or None
-        The :class:`~ilctool.model.identify.StateSpaceFit` (``state-space`` method).
+        The :class:`~ilctool.rig.identify.StateSpaceFit` (``state-space`` method).
     estimate : JacobianEstimate or None
         The least-squares estimate (``experiments`` method).
     comparison : dict or None
@@ -104,7 +104,7 @@ def _cross_check(harmonic: HarmonicModel, logs: Sequence[str | os.PathLike[str]]
                  corr_paths: Sequence[str | os.PathLike[str]]) -> list[float | None] | None:
     """Prediction NRMSE of the state-space J_k on the logs read as correction experiments
     (None when the logs cannot be read as such or do not vary)."""
-    from ilctool.core.estimation import prediction_nrmse
+    from ilctool.core.identification.estimation import prediction_nrmse
     from ilctool.workflows.identify import experiments_from_logs, load_corrections_files
 
     try:
@@ -185,7 +185,7 @@ def identify_files(
     check: list[float | None] | None = None
     parameters: dict[str, Any] = {}
     if method == "state-space":
-        from ilctool.model.identify import identify_state_space
+        from ilctool.rig.identify import identify_state_space
         from ilctool.workflows.identify import state_segments_from_logs
 
         data = state_segments_from_logs(logs, input_kind=input_kind, topic_map=topic_map,
@@ -214,8 +214,8 @@ def identify_files(
         estimate, harmonic = ident.estimate, ident.model
         parameters["identification"] = dict(harmonic.parameters["identification"])
     else:
-        from ilctool.core.learning import model_jacobians
-        from ilctool.core.refinement import refine_jacobians
+        from ilctool.core.identification.refinement import refine_jacobians
+        from ilctool.core.learning.pinv import model_jacobians
         from ilctool.workflows.identify import experiments_from_logs, load_corrections_files
 
         assert prior_path is not None
@@ -249,7 +249,7 @@ def identify_files(
         se_id = [np.array(harmonic.J0_se), *(np.array(s) for s in harmonic.J_se)]
     cmp = None
     if reference_path is not None:
-        from ilctool.core.learning import model_jacobians
+        from ilctool.core.learning.pinv import model_jacobians
 
         reference = read_model(reference_path)
         if tuple(reference.inputs) != tuple(harmonic.inputs) or \

@@ -30,10 +30,10 @@ from typing import Any
 import numpy as np
 
 from ilctool.core.fourier import fit_series
-from ilctool.core.supervised import LawSettings
+from ilctool.core.learning.supervised import LawSettings
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import CrashError
-from ilctool.sim.run import SimConfig, SimResult, simulate
+from ilctool.sim.rig.run import SimConfig, SimResult, simulate
 from ilctool.sim.scenarios import Scenario
 from ilctool.workflows.monitored import monitored_update
 
@@ -198,8 +198,8 @@ def identified_model(rig: ClosedLoopModel, scenario: Scenario, seed: int = IDENT
     the perturbation flights of ``ilctool identify --fly-excitation`` (the ``separate``
     design at its default amplitudes, ``alpha_dot`` declared without effect), every flight
     with noise and turbulence; the model carries the standard errors of its entries."""
-    from ilctool.core.estimation import Experiment, estimate_jacobians
-    from ilctool.sim.excitation import excitation_set
+    from ilctool.core.identification.estimation import Experiment, estimate_jacobians
+    from ilctool.sim.rig.excitation import excitation_set
 
     prev: Corrections | None = None
     for i in range(after):
@@ -219,7 +219,7 @@ QUAD_AXES = ("x", "y", "z")
 
 def quad_nominal() -> Any:
     """A circle of 1 m at 1 m height, one lap per 2 pi s (omega = 1 rad/s)."""
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
 
     a, b = np.zeros((1, 3)), np.zeros((1, 3))
     a[0, 0] = b[0, 1] = QUAD_RADIUS_M

@@ -4,9 +4,9 @@ Each iteration flies the simulator with the current corrections for ``settle + m
 (paper: wait 2 circles, average 3), writes the log, fits the error of the last ``measure`` circles
 and computes the next corrections. Every log, fit and corrections file is kept in the output
 directory with an index, ``history.json``. Every update is monitored
-(:mod:`ilctool.core.monitor`); an iteration whose error grew against the prediction is marked in
-the history (``verdict``, ``action``), and ``on_divergence="rollback"`` goes back to the best
-corrections so far.
+(:mod:`ilctool.core.learning.monitor`); an iteration whose error grew against the prediction is
+marked in the history (``verdict``, ``action``), and ``on_divergence="rollback"`` goes back to the
+best corrections so far.
 
 The noise floor, the error that learning cannot remove, is measured as
 corrections learned *without* noise (the scenario with its repeatable disturbances but no noise
@@ -35,8 +35,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ilctool.core.learning import DEFAULT_GAMMA, check_limits
-from ilctool.core.monitor import DEFAULT_ALPHA
+from ilctool.core.learning.monitor import DEFAULT_ALPHA
+from ilctool.core.learning.pinv import DEFAULT_GAMMA, check_limits
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
 from ilctool.errors import OutputExistsError
 from ilctool.io.files import dumps, sha256_file, write_corrections, write_fit, write_model
@@ -139,7 +139,7 @@ def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
                  force: bool = False, scenario: Any = None) -> FourierFit:
     """Fly one iteration and fit it: from the log written to ``log_path``, or, with
     ``log_path=None``, from the simulator's arrays as the log would hold them."""
-    from ilctool.sim.run import SimConfig
+    from ilctool.sim.rig.run import SimConfig
     from ilctool.workflows.fit import fit_log
     from ilctool.workflows.simulate import fit_flight, fly
 
@@ -156,8 +156,8 @@ def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
 
 def _rig_model() -> ClosedLoopModel:
     """The closed-loop model of exactly the controller the simulator flies."""
-    from ilctool.model.rig import RigParameters
-    from ilctool.sim.run import controller_model
+    from ilctool.rig.parameters import RigParameters
+    from ilctool.sim.rig.run import controller_model
 
     return controller_model(RigParameters())
 
@@ -206,7 +206,7 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
            ) -> tuple[list[IterationRecord], list[FourierFit], list[Corrections], str | None]:
     """Fly, fit and update ``cfg.iterations`` times (in ``out``, or in memory): the records,
     the fits, the corrections computed and the file name of the last one."""
-    from ilctool.core.supervised import LawSettings
+    from ilctool.core.learning.supervised import LawSettings
     from ilctool.workflows.learner import Learner
 
     model = _rig_model()

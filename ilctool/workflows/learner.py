@@ -21,8 +21,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from ilctool.core.monitor import Candidate
-from ilctool.core.supervised import LawSettings
+from ilctool.core.learning.monitor import Candidate
+from ilctool.core.learning.supervised import LawSettings
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 
 __all__ = ["LearnerStep", "Learner"]
@@ -42,7 +42,8 @@ class LearnerStep:
         The next corrections (a rollback's are earlier ones).
     verdict : str
         The monitor's verdict on the flight: ``unchecked`` (nothing was predicted for it),
-        ``ok``, ``inconsistent`` or ``diverged`` (:class:`ilctool.core.monitor.Assessment`).
+        ``ok``, ``inconsistent`` or ``diverged``
+        (:class:`ilctool.core.learning.monitor.Assessment`).
     action : str
         ``step``, ``adapt`` or ``rollback``.
     message, note : str or None

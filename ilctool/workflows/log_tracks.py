@@ -1,8 +1,8 @@
 """A log's roles as tracks on one clock: what fitting, inspecting and the stack read.
 
 Opening a log (a table map's tabular reader, else by format), choosing its topic map, reading
-a role's signal and turning it into a :class:`~ilctool.core.circles.Track`, its metadata, and
-hashing it; used by :mod:`ilctool.workflows.fit` and :mod:`ilctool.workflows.stack`.
+a role's signal and turning it into a :class:`~ilctool.core.paths.circles.Track`, its metadata, and
+hashing it; used by :mod:`ilctool.workflows.fit` and :mod:`ilctool.workflows.setpoint_learning`.
 
 Times
 -----
@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.circles import Track
+from ilctool.core.paths.circles import Track
 from ilctool.errors import IlcError, LogFormatError, TopicError
 from ilctool.io.readers.base import LogReader
 from ilctool.io.safe_load import loads_json

@@ -1,7 +1,7 @@
 """Monitored update: the noise-aware laws and the convergence monitor over corrections files.
 
-:func:`ilctool.core.supervised.supervised_update` decides on plain values; this module finds the
-history it needs for a rollback in files:
+:func:`ilctool.core.learning.supervised.supervised_update` decides on plain values; this module
+finds the history it needs for a rollback in files:
 
 - ``--history DIR``: every corrections file in DIR (``*.json`` with the corrections format tag;
   a learn directory's ``corrN.json``); each file's ``monitor`` record describes the corrections it
@@ -18,9 +18,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from ilctool.core.learning import model_jacobians
-from ilctool.core.monitor import Candidate, candidate_from_record
-from ilctool.core.supervised import LawSettings, SupervisedResult, supervised_update
+from ilctool.core.learning.monitor import Candidate, candidate_from_record
+from ilctool.core.learning.pinv import model_jacobians
+from ilctool.core.learning.supervised import LawSettings, SupervisedResult, supervised_update
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import FileFormatError, IlcError, MismatchError
 from ilctool.io.files import read_corrections, sha256_file
@@ -152,8 +152,8 @@ def monitored_update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
                      previous: Corrections | None = None, *,
                      history: Sequence[Candidate] = (), settings: LawSettings | None = None,
                      provenance: Mapping[str, Any] | None = None) -> SupervisedResult:
-    """:func:`~ilctool.core.supervised.supervised_update` with the model's ``J_k`` (and their
-    standard errors, for an identified model); checks the fit's outputs against the model's.
+    """:func:`~ilctool.core.learning.supervised.supervised_update` with the model's ``J_k`` (and
+    their standard errors, for an identified model); checks the fit's outputs against the model's.
 
     ``settings`` default: ``LawSettings(gamma=0.3)``, the paper's fixed law."""
     if tuple(fit.outputs) != tuple(model.outputs):

@@ -1,4 +1,5 @@
-"""A one-pass log of an uploaded trajectory as a :class:`~ilctool.workflows.stack.Flight`.
+"""A one-pass log of an uploaded trajectory as a
+:class:`~ilctool.workflows.setpoint_learning.Flight`.
 
 What reads flights (``identify --method reference``, ``predict``) reads a flight of a
 trajectory flown once unchanged: its pass is its one lap, its phase the trajectory's own time
@@ -13,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.nominal import NominalPath
-from ilctool.core.passes import find_passes
+from ilctool.core.paths.nominal import NominalPath
+from ilctool.core.paths.passes import find_passes
 from ilctool.errors import IlcError
 from ilctool.workflows.fit_nominal import NominalTrajectory, read_tracks
-from ilctool.workflows.stack import Flight
+from ilctool.workflows.setpoint_learning import Flight
 from ilctool.workflows.update_nominal import nominal_record, one_pass
 
 __all__ = ["read_pass_flight"]
@@ -26,18 +27,18 @@ __all__ = ["read_pass_flight"]
 def read_pass_flight(log_path: str | os.PathLike[str], spec: NominalTrajectory, *,
                      topic_map: Any = None, stamp: str = "header", fmt: str | None = None,
                      window: tuple[float, float] | None = None) -> Flight:
-    """A one-pass log as a :class:`~ilctool.workflows.stack.Flight` of one lap: the pass of
-    ``spec`` found in the reference is the lap (its phase the trajectory's own time), so what
-    reads flights (``identify --method reference``, ``predict``) reads it unchanged.
+    """A one-pass log as a :class:`~ilctool.workflows.setpoint_learning.Flight` of one lap: the
+    pass of ``spec`` found in the reference is the lap (its phase the trajectory's own time), so
+    what reads flights (``identify --method reference``, ``predict``) reads it unchanged.
 
     Raises
     ------
     LogFormatError, TopicError, TrajectoryError
         One line naming the file.
     """
-    from ilctool.core.circles import check_stamps
-    from ilctool.core.period import PathModel
-    from ilctool.core.periodic import PeriodicPath
+    from ilctool.core.paths.circles import check_stamps
+    from ilctool.core.paths.period import PathModel
+    from ilctool.core.paths.periodic import PeriodicPath
     from ilctool.workflows.log_tracks import prefixed
 
     reference, measured, source, _ = read_tracks(log_path, topic_map=topic_map, stamp=stamp,

@@ -19,9 +19,9 @@ the setpoint-offset model is identified from it as ``identify --method reference
 does (its pass read as a one-lap flight, :func:`~ilctool.workflows.nominal_flight.read_pass_flight`,
 the closed loop's response at the harmonics the trajectory contains and its parametric fit);
 each update is ``ilctool update --nominal``'s
-(:func:`ilctool.workflows.stack.update_setpoints` with the trajectory: the error against the
-nominal trajectory over the pass, :mod:`ilctool.workflows.update_nominal`), with the fit saved
-beside it.
+(:func:`ilctool.workflows.setpoint_learning.update_setpoints` with the trajectory: the error
+against the nominal trajectory over the pass, :mod:`ilctool.workflows.update_nominal`), with the
+fit saved beside it.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def export_shaped(corrections_path: str | os.PathLike[str], kind: str,
                   rate_hz: float = 100.0, force: bool = False, frame: str = "enu"
                   ) -> tuple[Path, TrajectoryExport | None]:
     """``ilctool export``: the shaped trajectory of one-pass corrections, or (other
-    corrections) what :func:`ilctool.workflows.stack.export_corrections` writes
+    corrections) what :func:`ilctool.workflows.setpoint_learning.export_corrections` writes
     (``frame``: ``enu`` or ``ned`` setpoint tables).
 
     Returns
@@ -75,7 +75,7 @@ def export_shaped(corrections_path: str | os.PathLike[str], kind: str,
         nominal_trajectory,
         write_trajectory_export,
     )
-    from ilctool.workflows.stack import export_corrections
+    from ilctool.workflows.setpoint_learning import export_corrections
 
     check_outputs([output], inputs=[corrections_path], force=force)
     corr = read_corrections(corrections_path)
@@ -190,8 +190,8 @@ def learn_one_pass(trajectory_path: str | os.PathLike[str], out_dir: str | os.Pa
     from ilctool.workflows.fit_nominal import load_trajectory
     from ilctool.workflows.nominal_flight import read_pass_flight
     from ilctool.workflows.quad import DEFAULT_START_M, fly_quad, quad_config, trajectory_source
-    from ilctool.workflows.stack import update_setpoints
-    from ilctool.workflows.stack_model import identify_reference
+    from ilctool.workflows.setpoint_learning import update_setpoints
+    from ilctool.workflows.setpoint_model import identify_reference
     from ilctool.workflows.update_nominal import pass_error_fit
 
     out = Path(out_dir)

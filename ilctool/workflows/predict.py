@@ -1,8 +1,8 @@
 r"""``ilctool predict``: the error a path will have before it is flown, from a setpoint model.
 
 :func:`predict` applies ``G(j k w) - 1`` of a setpoint-offset model
-(:func:`ilctool.workflows.stack_model.model_at`) to the harmonics of a path; :func:`load_path` reads
-the path from a named path, a setpoint table or a log (whose measured error is then returned
+(:func:`ilctool.workflows.setpoint_model.model_at`) to the harmonics of a path; :func:`load_path`
+reads the path from a named path, a setpoint table or a log (whose measured error is then returned
 beside the prediction, lap by lap).
 """
 
@@ -15,11 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import HarmonicModel
 from ilctool.errors import IlcError
-from ilctool.workflows.stack import Flight, nominal_of, read_flight
-from ilctool.workflows.stack_model import model_at
+from ilctool.workflows.setpoint_learning import Flight, nominal_of, read_flight
+from ilctool.workflows.setpoint_model import model_at
 
 __all__ = ["Prediction", "predict", "load_path", "model_offset"]
 
@@ -92,8 +92,8 @@ def _rms(x: np.ndarray) -> np.ndarray:
 
 
 def _to_path_frame(err: np.ndarray, theta: np.ndarray, path: NominalPath) -> np.ndarray:
-    from ilctool.core.frames import path_axes, plane_normal
-    from ilctool.core.period import PathModel
+    from ilctool.core.paths.frames import path_axes, plane_normal
+    from ilctool.core.paths.period import PathModel
 
     model = PathModel(np.array(path.a0), np.array(path.a), np.array(path.b))
     axes = path_axes(path.evaluate(theta, 1), plane_normal(model))
@@ -121,7 +121,7 @@ def predict(model: HarmonicModel, path: NominalPath, flight: Flight | None = Non
     """
     n = path.order
     harmonic = model_at(model, path.omega, n)
-    from ilctool.core.reference_id import predicted_error
+    from ilctool.core.identification.reference_id import predicted_error
     from ilctool.core.types import harmonic_to_complex
 
     G = np.array([np.diag(harmonic_to_complex(harmonic.J[k])) for k in range(n)]).reshape(n, 3)

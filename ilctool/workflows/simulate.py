@@ -1,15 +1,15 @@
 """Fly the simulated rig and write what it flew: one flight, or the identification experiments.
 
-:func:`simulate` flies one flight (:func:`ilctool.sim.run.simulate`) and, given an output
+:func:`simulate` flies one flight (:func:`ilctool.sim.rig.run.simulate`) and, given an output
 path, writes its log (:func:`ilctool.io.writers.write_log`, the topics of
-:mod:`ilctool.sim.recording`); :func:`flight_config` and :func:`fly` are its two halves, for a
+:mod:`ilctool.sim.rig.recording`); :func:`flight_config` and :func:`fly` are its two halves, for a
 caller that wants the configuration first (a progress bar needs the number of control periods).
 
 >>> flight = simulate("flight.mcap", scenario="paper", circles=5, seed=1)   # doctest: +SKIP
 >>> flight.result.peak_horizontal_m()                                      # doctest: +SKIP
 
 :func:`fly_excitation` writes, for each perturbation ``i`` of
-:func:`~ilctool.sim.excitation.excitation_set`, the corrections file ``excite_XX.json`` and the
+:func:`~ilctool.sim.rig.excitation.excitation_set`, the corrections file ``excite_XX.json`` and the
 log ``excite_XX.mcap`` flown with it (its ``ilctool.run`` metadata carries the sha256 of the
 corrections file, so ``ilctool identify`` can tell which correction each log flew). The same
 files are what a user plans and flies on a real rig.
@@ -26,11 +26,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ilctool.core.types import Corrections, FourierFit
-from ilctool.model.rig import RigParameters
-from ilctool.sim.excitation import excitation_set
+from ilctool.rig.parameters import RigParameters
+from ilctool.sim.rig.excitation import excitation_set
 
 if TYPE_CHECKING:
-    from ilctool.sim.run import SimConfig, SimResult
+    from ilctool.sim.rig.run import SimConfig, SimResult
     from ilctool.sim.scenarios import Scenario
 
 __all__ = ["ExcitationFlight", "Flight", "fit_flight", "flight_config", "fly", "fly_excitation",
@@ -55,9 +55,9 @@ def flight_config(*, scenario: str | Scenario = "paper", circles: float = 8.0,
                   params: RigParameters | None = None,
                   corrections: Corrections | str | os.PathLike[str] | None = None,
                   seed: int = 0, corrections_sha256: str = "") -> SimConfig:
-    """The :class:`~ilctool.sim.run.SimConfig` of a flight; a corrections *file* is read and
+    """The :class:`~ilctool.sim.rig.run.SimConfig` of a flight; a corrections *file* is read and
     its sha256 recorded (the log's ``ilctool.run`` metadata names it)."""
-    from ilctool.sim.run import SimConfig
+    from ilctool.sim.rig.run import SimConfig
     from ilctool.sim.scenarios import load_scenario
 
     scen = load_scenario(scenario) if isinstance(scenario, str) else scenario
@@ -91,7 +91,7 @@ def fly(config: SimConfig, output: str | os.PathLike[str] | None = None, *,
         progress: Callable[[int], None] | None = None,
         inputs: Iterable[str | os.PathLike[str] | None] = ()) -> Flight:
     """Fly ``config`` and, given ``output``, write its log in ``fmt`` (default
-    :func:`infer_format`); ``progress`` as for :func:`ilctool.sim.run.simulate`.
+    :func:`infer_format`); ``progress`` as for :func:`ilctool.sim.rig.run.simulate`.
 
     ``inputs`` are the files ``config`` was read from: ``output`` is refused
     (:func:`ilctool.io.outputs.check_outputs`) before flying if it is one of them, or exists
@@ -99,8 +99,8 @@ def fly(config: SimConfig, output: str | os.PathLike[str] | None = None, *,
     """
     from ilctool.io.outputs import check_outputs
     from ilctool.io.writers import write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import simulate as run_simulation
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import simulate as run_simulation
 
     if output is not None:
         check_outputs([output], inputs=inputs, force=force)
@@ -129,7 +129,7 @@ def simulate(output: str | os.PathLike[str] | None = None, *, scenario: str | Sc
     circles : float
         Rounds of the circle logged.
     params : RigParameters, optional
-        The rig and its circle (default :class:`~ilctool.model.rig.RigParameters`).
+        The rig and its circle (default :class:`~ilctool.rig.parameters.RigParameters`).
     corrections : Corrections or path, optional
         The feed-forward flown (a file is read and its sha256 logged).
     seed : int
@@ -219,8 +219,8 @@ def fly_excitation(
     from ilctool.io.files import sha256_file, write_corrections
     from ilctool.io.outputs import check_outputs
     from ilctool.io.writers import FORMATS, write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
     from ilctool.sim.scenarios import load_scenario
 
     out = Path(out_dir)
@@ -294,7 +294,7 @@ def fit_flight(flight: Flight, *, order: int | str = 1, circles: int = 3, settle
     >>> fit.outputs, fit.order
     (('u', 'v', 'w'), 1)
     """
-    from ilctool.sim.run import CONTROL_HZ, SAMPLE_HZ
+    from ilctool.sim.rig.run import CONTROL_HZ, SAMPLE_HZ
     from ilctool.workflows.fit import fit_arrays
 
     if not isinstance(flight, Flight):

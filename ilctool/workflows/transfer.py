@@ -1,6 +1,6 @@
 r"""``ilctool transfer``: learned setpoint offsets carried to a new speed, or pooled over a fleet.
 
-Over files (:mod:`ilctool.core.transfer` holds the mathematics):
+Over files (:mod:`ilctool.core.learning.transfer` holds the mathematics):
 
 * :func:`transfer`: corrections learned at one or more speeds of one path (``ilctool update``
   files with a nominal path) and a model with a frequency response (``identify --method
@@ -36,8 +36,8 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.nominal import NominalPath
-from ilctool.core.transfer import Learned, Response, TransferResult
+from ilctool.core.learning.transfer import Learned, Response, TransferResult
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import Corrections, FilterState, HarmonicModel
 from ilctool.errors import CorrectionsError, MismatchError, ModelError
 
@@ -57,7 +57,8 @@ NOMINAL_TOL_REL = 0.01
 #: A learned or identified range is left when the new frequency lies this far outside it.
 RANGE_RTOL = 0.02
 #: Harmonics of the nominal below this fraction of its largest count as absent (no warning
-#: about their frequency): :data:`ilctool.core.reference_id.DEFAULT_MIN_AMPLITUDE_REL`.
+#: about their frequency):
+#: :data:`ilctool.core.identification.reference_id.DEFAULT_MIN_AMPLITUDE_REL`.
 CONTENT_REL = 0.05
 
 
@@ -70,7 +71,7 @@ class TransferOutcome:
     corrections : Corrections
         The new corrections (``provenance['transfer']``, ``provenance['warnings']``).
     result : TransferResult
-        The per-harmonic numbers (:mod:`ilctool.core.transfer`).
+        The per-harmonic numbers (:mod:`ilctool.core.learning.transfer`).
     warnings : tuple of str
         Each also logged as ``warning: ...``.
     speed_m_s, period_s : float
@@ -109,7 +110,7 @@ def response_of(model: HarmonicModel, name: str = "model") -> Response:
         The model is not of setpoint offsets or has no frequency response (a harmonic form
         at one fundamental only).
     """
-    from ilctool.workflows.stack_model import is_setpoint_model, model_response
+    from ilctool.workflows.setpoint_model import is_setpoint_model, model_response
 
     if not is_setpoint_model(model):
         raise ModelError(f"{name}: model inputs ({', '.join(model.inputs)}) are not setpoint "
@@ -162,16 +163,16 @@ def _covariances(corr: Corrections, name: str, notes: list[str]) -> list[np.ndar
 
 def learned_of(corr: Corrections, name: str, notes: list[str] | None = None
                ) -> tuple[Learned, NominalPath]:
-    """A corrections file's content as :class:`~ilctool.core.transfer.Learned`, and its nominal
-    path.
+    """A corrections file's content as :class:`~ilctool.core.learning.transfer.Learned`, and its
+    nominal path.
 
     Raises
     ------
     CorrectionsError
         Not setpoint offsets of a nominal path; a predicted error of other outputs or order.
     """
-    from ilctool.core.monitor import record_harmonics
-    from ilctool.workflows.stack_model import OFFSET_INPUTS
+    from ilctool.core.learning.monitor import record_harmonics
+    from ilctool.workflows.setpoint_model import OFFSET_INPUTS
 
     if tuple(corr.inputs) != OFFSET_INPUTS:
         raise CorrectionsError(f"{name}: corrections inputs ({', '.join(corr.inputs)}) are not "
@@ -216,7 +217,7 @@ def _aligned(items: Sequence[tuple[Learned, NominalPath]]) -> tuple[list[Learned
     MismatchError
         A nominal path that is not the first one's (after the best phase shift).
     """
-    from ilctool.core.transfer import phase_shift, rotate, rotate_covariance
+    from ilctool.core.learning.transfer import phase_shift, rotate, rotate_covariance
 
     first, first_nom = items[0]
     ref = first.nominal
@@ -250,7 +251,7 @@ def _law_of(corrs: Sequence[Corrections]) -> str:
 
 
 def _process_noise(corrs: Sequence[Corrections]) -> float:
-    from ilctool.core.kalman import DEFAULT_PROCESS_NOISE
+    from ilctool.core.learning.kalman import DEFAULT_PROCESS_NOISE
 
     qs = [c.filter.process_noise for c in corrs if c.filter is not None]
     return float(max(qs)) if qs else DEFAULT_PROCESS_NOISE
@@ -335,7 +336,7 @@ def _range_warnings(omega: float, speed: float, learned: Sequence[Learned],
 
 
 def _distinct(values: Sequence[float]) -> list[float]:
-    from ilctool.core.transfer import distinct_speeds
+    from ilctool.core.learning.transfer import distinct_speeds
 
     return distinct_speeds(values)
 
@@ -371,7 +372,7 @@ def transfer_corrections(corrections: Sequence[tuple[Corrections, str]], model: 
     MismatchError, CorrectionsError, ModelError
         Other paths or orders, not setpoint offsets, a model without a frequency response.
     """
-    from ilctool.core.transfer import transfer_harmonics
+    from ilctool.core.learning.transfer import transfer_harmonics
 
     if not (math.isfinite(period_s) and period_s > 0):
         raise MismatchError(f"transfer: the new period must be positive, got {period_s!r}")
@@ -427,7 +428,7 @@ def pool_corrections(corrections: Sequence[tuple[Corrections, str]],
     MismatchError, CorrectionsError, ModelError
         Fewer than two vehicles, other paths, speeds or orders.
     """
-    from ilctool.core.transfer import pool_fleet
+    from ilctool.core.learning.transfer import pool_fleet
 
     if model is not None:
         response = response_of(model, model_name)

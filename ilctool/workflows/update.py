@@ -1,15 +1,15 @@
 r"""From a fit (or a log) and a model to the next corrections: one learning step.
 
-:func:`update` is the step in memory: the learning law of :func:`ilctool.core.learning.update`
+:func:`update` is the step in memory: the learning law of :func:`ilctool.core.learning.pinv.update`
 (:math:`\delta_k = -\gamma J_k^{+} e_k`, Eq. 25, or the regularised cvxpy law; with
-``law="kalman"`` on the Kalman estimate of the repeatable error, :mod:`ilctool.core.kalman`),
-the convergence monitor (measured error against what the previous update predicted, in units of
-the standard errors, :mod:`ilctool.core.monitor`; optionally a rollback to the best corrections
-so far, found by :mod:`ilctool.workflows.monitored`), the hard amplitude limits
-and, given a second model taken as the truth, the robust convergence report
-(:func:`~ilctool.core.convergence.convergence_radii`). :func:`update_files` is the same step
-over files, as ``ilctool update`` runs it: fit the log (or read the fit), read the model and
-the previous corrections, record their sha256 in the provenance, then write the corrections
+``law="kalman"`` on the Kalman estimate of the repeatable error,
+:mod:`ilctool.core.learning.kalman`), the convergence monitor (measured error against what the
+previous update predicted, in units of the standard errors, :mod:`ilctool.core.learning.monitor`;
+optionally a rollback to the best corrections so far, found by :mod:`ilctool.workflows.monitored`),
+the hard amplitude limits and, given a second model taken as the truth, the robust convergence
+report (:func:`~ilctool.core.learning.convergence.convergence_radii`). :func:`update_files` is the
+same step over files, as ``ilctool update`` runs it: fit the log (or read the fit), read the model
+and the previous corrections, record their sha256 in the provenance, then write the corrections
 file, its exports and, optionally, the fit. Everything that can fail on bad input runs before
 the first file is written.
 
@@ -26,7 +26,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from ilctool.core.learning import (
+from ilctool.core.learning.monitor import DEFAULT_ALPHA, Candidate
+from ilctool.core.learning.pinv import (
     DEFAULT_GAMMA,
     DEFAULT_HARD_LIMITS,
     DEFAULT_RCOND,
@@ -35,8 +36,11 @@ from ilctool.core.learning import (
     check_limits,
     model_jacobians,
 )
-from ilctool.core.monitor import DEFAULT_ALPHA, Candidate
-from ilctool.core.supervised import DEFAULT_MODEL_UNCERTAINTY, LawSettings, SupervisedResult
+from ilctool.core.learning.supervised import (
+    DEFAULT_MODEL_UNCERTAINTY,
+    LawSettings,
+    SupervisedResult,
+)
 from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError
 from ilctool.workflows.verdicts import with_warnings
@@ -97,7 +101,8 @@ class UpdateOutcome:
     convergence : Convergence or None
         The robust convergence report, when a reference model was given.
     supervised : SupervisedResult or None
-        The monitor's verdict and action (:func:`ilctool.core.supervised.supervised_update`).
+        The monitor's verdict and action
+        (:func:`ilctool.core.learning.supervised.supervised_update`).
     """
 
     result: UpdateResult | None
@@ -135,7 +140,7 @@ def convergence(model: Model, reference: Model, order: int, gamma: float,
     MismatchError
         The two models have other inputs, outputs or circle rates.
     """
-    from ilctool.core.convergence import convergence_radii
+    from ilctool.core.learning.convergence import convergence_radii
 
     if tuple(reference.inputs) != tuple(model.inputs) or (
             tuple(reference.outputs) != tuple(model.outputs)):
@@ -170,7 +175,7 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
         Learning rate, 0 < gamma <= 1.
     method : str
         ``pinv`` (Eq. 25) or ``cvxpy`` (regularised, constrained); see
-        :func:`ilctool.core.learning.update`.
+        :func:`ilctool.core.learning.pinv.update`.
     options : mapping, optional
         Options of the method (``rcond``; ``lambda``, ``smoothness``, ``bounds``,
         ``trust_region``, ``output_weights`` for cvxpy).
@@ -185,7 +190,7 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
         Kalman estimate of the repeatable error; its state travels in the corrections).
     process_noise, model_uncertainty, alpha, on_divergence
         Of the Kalman law and the monitor: see
-        :func:`ilctool.core.supervised.supervised_update`.
+        :func:`ilctool.core.learning.supervised.supervised_update`.
     history : sequence of Candidate
         Corrections flown before, with their measurements (for ``on_divergence="rollback"``;
         :func:`ilctool.workflows.monitored.history_from_chain`).

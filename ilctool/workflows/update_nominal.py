@@ -3,11 +3,12 @@ r"""Setpoint-offset learning from flights that fly an uploaded trajectory once.
 The flight side uploads the nominal trajectory (iteration 0) or the shaped one (nominal plus the
 learned offsets ``v_hat(theta)``, ``ilctool export``), starts it at the timescale ``S`` and flies
 it once. :func:`pass_error_fit` turns such a log into what
-:func:`ilctool.workflows.stack.update_setpoints` learns from:
+:func:`ilctool.workflows.setpoint_learning.update_setpoints` learns from:
 
 - the pass: the log's reference aligned to the trajectory the flight flew (the shaped one when
   previous corrections are given, rebuilt at the nominal's piece durations by
-  :func:`~ilctool.core.trajectory.fit_trajectory`; :func:`~ilctool.core.passes.find_passes`);
+  :func:`~ilctool.core.paths.trajectory.fit_trajectory`;
+  :func:`~ilctool.core.paths.passes.find_passes`);
 - the error against the **nominal** trajectory, evaluated exactly at the pass's phase
   :math:`\theta = 2\pi (t - t_s)/(S T)`: ``measured(t) - p((t - t_s)/S) - o``. Without
   ``relative``, ``o`` is the trajectory's own offset. A relative flight places the path where
@@ -16,8 +17,8 @@ it once. :func:`pass_error_fit` turns such a log into what
   (the constant harmonic of the error is zero by construction, and so stays its correction);
 - the fit (outputs ``x, y, z``, inertial, phase record ``nominal``) and the nominal path the
   corrections file carries: the trajectory as a Fourier series in that phase
-  (:class:`~ilctool.core.nominal.NominalPath`, what ``export --format setpoints`` shapes) with a
-  ``trajectory`` record (file, sha256, timescale, relative, durations) that says which
+  (:class:`~ilctool.core.paths.nominal.NominalPath`, what ``export --format setpoints`` shapes)
+  with a ``trajectory`` record (file, sha256, timescale, relative, durations) that says which
   trajectory the offsets shape, checked by the next update.
 """
 
@@ -31,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.circles import Track
-from ilctool.core.nominal import NominalPath
-from ilctool.core.passes import Pass, find_passes
-from ilctool.core.trajectory import PolynomialTrajectory
+from ilctool.core.paths.circles import Track
+from ilctool.core.paths.nominal import NominalPath
+from ilctool.core.paths.passes import Pass, find_passes
+from ilctool.core.paths.trajectory import PolynomialTrajectory
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit
 from ilctool.errors import IlcError, MismatchError, TrajectoryError
 from ilctool.workflows.fit_nominal import NominalTrajectory, phase_record, read_tracks
@@ -130,9 +131,9 @@ def _check_previous(previous: Corrections, spec: NominalTrajectory, name: str) -
 
 def shaped_trajectory(spec: NominalTrajectory, corrections: Corrections) -> PolynomialTrajectory:
     """The nominal trajectory plus the offsets ``v_hat(theta)``, refitted at the nominal's piece
-    durations (:func:`ilctool.core.shaped_trajectory.shaped_trajectory`, what ``export
+    durations (:func:`ilctool.core.paths.shaped_trajectory.shaped_trajectory`, what ``export
     --format crazyflie`` writes): what a flight of the corrections flew."""
-    from ilctool.core.shaped_trajectory import shaped_trajectory as shape
+    from ilctool.core.paths.shaped_trajectory import shaped_trajectory as shape
 
     traj = spec.trajectory
     shaped = shape(traj, corrections.omega, corrections.r0, corrections.r, corrections.s)
@@ -161,8 +162,8 @@ def pass_error_tracks(reference: Track, measured: Track, spec: NominalTrajectory
     LogFormatError, TrajectoryError, FitError
         One line (the caller prefixes the file name).
     """
-    from ilctool.core.circles import check_finite, check_gaps, check_stamps
     from ilctool.core.fourier import fit_series
+    from ilctool.core.paths.circles import check_finite, check_gaps, check_stamps
     from ilctool.workflows.fit_nominal import OUTPUTS
 
     flown = spec.trajectory if previous is None else shaped_trajectory(spec, previous)

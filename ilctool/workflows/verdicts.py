@@ -46,8 +46,8 @@ CLOSURE_M = 0.01
 #: Frequencies within this factor of the measured ones count as identified.
 FREQUENCY_MARGIN = 1.25
 
-#: Bounds of :func:`ilctool.core.reference_id.fit_response` (wn, zeta, delay), to tell a
-#: parameter the optimiser pushed to a bound.
+#: Bounds of :func:`ilctool.core.identification.reference_id.fit_response` (wn, zeta, delay), to
+#: tell a parameter the optimiser pushed to a bound.
 _BOUNDS = {"wn": (1e-3, 1e4), "zeta": (0.02, 20.0), "delay_s": (0.0, 30.0)}
 
 

@@ -93,7 +93,7 @@ def test_simulate_says_what_it_flies_and_counts_right(capfd, tmp_path, monkeypat
 
 
 def test_lambda_shows_its_default(capfd):
-    from ilctool.core.regularized import DEFAULT_LAMBDA
+    from ilctool.core.learning.regularized import DEFAULT_LAMBDA
 
     _, out, _ = run(capfd, "update", "--help")
     text = " ".join(out.split())

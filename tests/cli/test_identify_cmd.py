@@ -12,10 +12,10 @@ import pytest
 
 from ilctool.cli.identify_cmd import parse_log_args
 from ilctool.cli.main import main
-from ilctool.core.estimation import estimate_jacobians
+from ilctool.core.identification.estimation import estimate_jacobians
 from ilctool.errors import IdentificationError
 from ilctool.io import files
-from ilctool.model.lqr import rig_model
+from ilctool.rig.lqr import rig_model
 from ilctool.workflows.identify import (
     experiments_from_logs,
     load_corrections_files,
@@ -238,9 +238,9 @@ def test_help_has_examples():
 
 def test_one_log_with_several_iterations_gives_one_experiment_each(tmp_path):
     from ilctool.io.writers import write_log
-    from ilctool.sim.excitation import excitation_set
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.excitation import excitation_set
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
 
     cs = excitation_set(1)
     schedule = [(0, cs[0]), (5, cs[1]), (10, cs[5])]
@@ -264,8 +264,8 @@ def test_fly_excitation_about_the_operating_point(capsys, tmp_path):
     from importlib import resources
 
     from ilctool.core.types import Corrections
-    from ilctool.model.rig import INPUT_NAMES, RigParameters
-    from ilctool.sim.run import controller_model
+    from ilctool.rig.parameters import INPUT_NAMES, RigParameters
+    from ilctool.sim.rig.run import controller_model
     from ilctool.sim.scenarios import load_scenario
     from ilctool.workflows.law_study import matched_model
 

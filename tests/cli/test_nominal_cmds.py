@@ -74,7 +74,7 @@ def test_timescale_without_a_trajectory_or_not_positive_is_refused(  # noqa: ANN
 
 def test_identify_then_update_twice(run, tmp_path: Path) -> None:  # noqa: ANN001
     from ilctool.io.files import read_corrections, read_fit, read_model
-    from ilctool.workflows.stack_model import model_at
+    from ilctool.workflows.setpoint_model import model_at
 
     model = tmp_path / "model.json"
     code, text = run(["identify", "--method", "reference", f"{DATA / 'log182'}=2",

@@ -16,7 +16,7 @@ from click.testing import CliRunner
 
 from ilctool.cli.main import cli, main
 from ilctool.cli.options import LOG_OPTION_NAMES, LogOptions
-from ilctool.core.circles import Track
+from ilctool.core.paths.circles import Track
 from ilctool.errors import SegmentationError
 from ilctool.workflows.fit_periodic import detect_path
 from tests.in_process import run

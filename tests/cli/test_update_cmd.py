@@ -156,12 +156,12 @@ def test_bad_name_value_option(setup):
 def test_update_directly_from_a_log(tmp_path):
     """fit + update in one step on a simulator log equals fit, then update."""
     from ilctool.io.writers import write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, controller_model, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, controller_model, simulate
 
     log = tmp_path / "f.mcap"
     write_log(log, to_recording(simulate(SimConfig(circles=5))))
-    from ilctool.model.rig import RigParameters
+    from ilctool.rig.parameters import RigParameters
 
     files.write_model(tmp_path / "m.json", controller_model(RigParameters()))
     one = run("update", str(log), "--model", str(tmp_path / "m.json"), "--save-fit",

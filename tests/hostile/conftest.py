@@ -14,8 +14,8 @@ from ilctool.io import files
 @pytest.fixture(scope="session")
 def valid_dir(tmp_path_factory) -> Path:
     """A directory with a model (13 states), a matching fit and zero corrections."""
-    from ilctool.model.rig import RigParameters
-    from ilctool.sim.run import controller_model
+    from ilctool.rig.parameters import RigParameters
+    from ilctool.sim.rig.run import controller_model
 
     d = tmp_path_factory.mktemp("valid")
     model = controller_model(RigParameters())
@@ -39,8 +39,8 @@ def valid_dir(tmp_path_factory) -> Path:
 def sim_log(tmp_path_factory) -> Path:
     """A short simulated flight (2.5 circles, scenario none) as MCAP."""
     from ilctool.io.writers import write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
 
     path = tmp_path_factory.mktemp("log") / "log.mcap"
     write_log(path, to_recording(simulate(SimConfig(scenario="none", circles=2.5))), "mcap")

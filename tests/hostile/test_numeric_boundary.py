@@ -102,7 +102,7 @@ def test_an_absurd_filter_state_is_one_line_not_a_traceback(tmp_path, valid_dir,
 
 
 def _offsets_corrections(path: Path, offset: float, period: float = 10.0) -> Path:
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
     from ilctool.core.types import Corrections
     from ilctool.io.files import corrections_to_dict, dumps
 
@@ -129,8 +129,8 @@ def test_fit_refuses_an_iteration_topic_out_of_range(tmp_path):
     from dataclasses import replace
 
     from ilctool.io.writers import write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
 
     rec = to_recording(simulate(SimConfig(scenario="none", circles=2.5)))
     topics = [replace(t, values=np.full_like(t.values, 2_000_000_000))
@@ -221,7 +221,7 @@ def _documents(draw):  # noqa: ANN202 - hypothesis strategy
 @settings(max_examples=25, derandomize=True, deadline=None)
 @given(_documents())
 def test_random_valid_files_read_back_as_written(docs) -> None:  # noqa: ANN001
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
     from ilctool.io.files import read_corrections, read_fit, write_corrections, write_fit
     from ilctool.io.setpoints import read_setpoints, setpoint_table, write_setpoints
 

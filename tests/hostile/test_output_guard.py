@@ -24,8 +24,8 @@ from tests.hostile.test_files_hostile import snapshot
 def bag(tmp_path_factory) -> Path:
     """A rosbag2 (sqlite3) of a short simulated flight."""
     from ilctool.io.writers import write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
 
     path = tmp_path_factory.mktemp("bag") / "inbag"
     write_log(path, to_recording(simulate(SimConfig(scenario="none", circles=2.5))), "rosbag2")

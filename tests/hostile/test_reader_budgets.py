@@ -172,7 +172,7 @@ def test_report_on_an_order_1000_fit_is_refused(tmp_path, valid_dir):
 
 
 def test_export_rows_are_bounded_before_the_table_is_allocated(tmp_path):
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
     from ilctool.core.types import Corrections
     from ilctool.io.files import write_corrections
 

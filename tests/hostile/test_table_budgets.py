@@ -125,8 +125,8 @@ def test_hostile_table(name: str, tmp_path: Path) -> None:
 @pytest.fixture(scope="module")
 def table_text(tmp_path_factory) -> bytes:
     from ilctool.io.readers.tabular import write_table
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
 
     path = tmp_path_factory.mktemp("t") / "log.csv"
     write_table(path, to_recording(simulate(SimConfig(scenario="none", circles=2.5))))

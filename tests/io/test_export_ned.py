@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from ilctool.cli.main import main
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError
 from ilctool.io import files

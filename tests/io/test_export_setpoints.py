@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError, FileFormatError, MismatchError, OutputExistsError
 from ilctool.io.export import PATH_EXPORTS, render_path_export, write_path_export

@@ -187,7 +187,7 @@ def test_harmonic_model_round_trip_and_forms(tmp_path, model):
     with pytest.raises(FileFormatError, match="ragged.json: model: J is not a numeric array"):
         files.read_model(tmp_path / "ragged.json")
     # the update law gives the same corrections from either form
-    from ilctool.core.learning import update
+    from ilctool.core.learning.pinv import update
 
     fit = make_fit(model, order=2)
     a = update(fit, model).corrections

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ilctool.core.trajectory import PolynomialTrajectory
+from ilctool.core.paths.trajectory import PolynomialTrajectory
 from ilctool.errors import FileFormatError, OutputExistsError
 from ilctool.io.trajectory_csv import (
     COLUMNS,

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from ilctool.cli.main import main
-from ilctool.core.shaped_trajectory import shaped_trajectory
-from ilctool.core.trajectory import PolynomialTrajectory
+from ilctool.core.paths.shaped_trajectory import shaped_trajectory
+from ilctool.core.paths.trajectory import PolynomialTrajectory
 from ilctool.core.types import Corrections
 from ilctool.errors import MismatchError
 from ilctool.io.files import read_corrections, write_corrections

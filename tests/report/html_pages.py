@@ -16,7 +16,7 @@ def make_targets(root: Path) -> dict[str, Path]:
     """One target of each kind under ``root`` (seeded simulator flights)."""
     from ilctool.cli.main import main
     from ilctool.workflows.learn import LearnConfig, run_learning
-    from ilctool.workflows.stack_learn import learn_quad
+    from ilctool.workflows.learn_quad import learn_quad
 
     run1 = root / "run1"
     run_learning(LearnConfig(iterations=2, seed=0, hard_limits={"a": 6.0, "mu_dot": 6.0,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.errors import CrashError, ScenarioError, SimulationError
 from ilctool.io.readers import open_log
 from ilctool.io.setpoints import read_setpoints, setpoint_table, write_setpoints

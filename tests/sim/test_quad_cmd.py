@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ilctool.cli.main import main
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.io.readers import open_log
 from ilctool.io.setpoints import read_setpoints, write_setpoints
 

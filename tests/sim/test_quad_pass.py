@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from ilctool.cli.main import main
-from ilctool.core.trajectory import PolynomialTrajectory
+from ilctool.core.paths.trajectory import PolynomialTrajectory
 from ilctool.errors import FileFormatError, SimulationError
 from ilctool.io.readers import open_log
 from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv

@@ -8,12 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.io.files import read_corrections, write_model
 from ilctool.io.setpoints import read_setpoints, setpoint_table
 from ilctool.io.topics import load_topic_map
 from ilctool.sim.rotorpy_bridge import TableTrajectory, fly_rotorpy, write_topic_map
-from ilctool.workflows import stack, stack_model
+from ilctool.workflows import setpoint_learning as stack
+from ilctool.workflows import setpoint_model as stack_model
 from ilctool.workflows.quad import path_source
 
 

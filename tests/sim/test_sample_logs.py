@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from ilctool.io.readers import open_log
-from ilctool.sim.recording import STATE_LABELS, TOPICS
+from ilctool.sim.rig.recording import STATE_LABELS, TOPICS
 
 SAMPLES = Path(__file__).resolve().parents[2] / "sample_logs"
 LOGS = {

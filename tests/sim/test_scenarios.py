@@ -10,8 +10,8 @@ import pytest
 from ilctool.core.harmonic import dc_matrix, harmonic_matrix
 from ilctool.core.types import Corrections
 from ilctool.errors import ScenarioError
-from ilctool.model.rig import INPUT_NAMES
-from ilctool.sim.run import SimConfig, simulate
+from ilctool.rig.parameters import INPUT_NAMES
+from ilctool.sim.rig.run import SimConfig, simulate
 from ilctool.sim.scenarios import (
     BUILTIN_SCENARIOS,
     Scenario,

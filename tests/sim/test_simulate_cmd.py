@@ -13,7 +13,7 @@ from ilctool.cli.main import main
 from ilctool.core.types import Corrections
 from ilctool.io import files
 from ilctool.io.readers import open_log
-from ilctool.model.rig import INPUT_NAMES, RigParameters
+from ilctool.rig.parameters import INPUT_NAMES, RigParameters
 from ilctool.workflows.simulate import infer_format
 
 

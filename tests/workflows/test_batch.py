@@ -224,7 +224,7 @@ def test_update_chain(archive, client, tmp_path):
 
     from ilctool.cli.main import cli
     from ilctool.io.files import write_model
-    from ilctool.model.lqr import rig_model
+    from ilctool.rig.lqr import rig_model
 
     root, good, bad = archive
     model = tmp_path / "model.json"

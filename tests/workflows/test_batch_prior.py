@@ -15,7 +15,7 @@ from ilctool.io.files import read_corrections, sha256_file, write_model
 from ilctool.workflows.batch import run_batch
 from ilctool.workflows.batch_task import BatchSettings
 from ilctool.workflows.quad import fly_quad, load_setpoints, quad_config
-from ilctool.workflows.stack import export_corrections
+from ilctool.workflows.setpoint_learning import export_corrections
 from ilctool.workflows.transfer import fleet_prior
 from tests.transfer_helpers import figure8, learned_corrections, model_with
 

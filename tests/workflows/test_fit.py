@@ -223,7 +223,7 @@ def test_pendulum_length_from_metadata(tmp_path):
     fit = fit_log(p, outputs=("p", "q"))
     L, R = 0.59, 0.3
     omega = 4.146
-    from ilctool.core.segmentation import nominal_p_bar
+    from ilctool.core.paths.segmentation import nominal_p_bar
 
     assert fit.source["p_bar"] == pytest.approx(nominal_p_bar(omega, R, L), abs=1e-9)
     assert fit.a0[0] == pytest.approx(log.truths[0].a0[3] + (-0.15 - fit.source["p_bar"]),
@@ -421,8 +421,8 @@ def test_bad_data_messages(tmp_path, synth):
 # --- the simulator ------------------------------------------------------------------------
 @pytest.mark.parametrize("scenario", ["none", "noise-only"])
 def test_simulator_logs_match_ground_truth(tmp_path, scenario):
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
 
     result = simulate(SimConfig(scenario=scenario, circles=8.0, seed=1))
     rec = to_recording(result)
@@ -460,9 +460,9 @@ def test_simulator_log_with_two_iterations(tmp_path):
     """A correction switched on at circle 5 splits the log; each iteration's fit matches the
     simulator's ground truth over the circles chosen (settle 2, last 3)."""
     from ilctool.core.types import Corrections
-    from ilctool.model.rig import INPUT_NAMES, RigParameters
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.rig.parameters import INPUT_NAMES, RigParameters
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
 
     params = RigParameters()
     corr = Corrections(iteration=1, order=1, omega=params.omega, inputs=INPUT_NAMES,

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from ilctool.core.circles import Track
-from ilctool.core.passes import find_passes
-from ilctool.core.trajectory import PolynomialTrajectory
+from ilctool.core.paths.circles import Track
+from ilctool.core.paths.passes import find_passes
+from ilctool.core.paths.trajectory import PolynomialTrajectory
 from ilctool.errors import SegmentationError, TrajectoryError
 from ilctool.io.trajectory_csv import read_trajectory_csv
 from ilctool.workflows.fit_nominal import (
@@ -27,7 +27,7 @@ def _figure8(timescale: float) -> PolynomialTrajectory:
     if FIGURE8.exists():
         return read_trajectory_csv(FIGURE8).with_timescale(timescale)
     # a closed C2 figure-eight of 10 pieces (the vendored one's shape), should the file be gone
-    from ilctool.core.trajectory import fit_trajectory
+    from ilctool.core.paths.trajectory import fit_trajectory
 
     tau = np.linspace(0.0, 7.283185, 2000)
     w = 2 * np.pi / tau[-1]

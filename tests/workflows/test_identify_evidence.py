@@ -10,7 +10,7 @@
    physics model refined from its own learning history by recursive least squares) reaches a
    lower error than learning with the physics model; the robust convergence radii say why.
 
-``run_evidence`` returns every number; ``python -m tests.test_identification_evidence`` prints
+``run_evidence`` returns every number; ``python -m tests.workflows.test_identify_evidence`` prints
 them (used for the notes).
 """
 
@@ -24,13 +24,17 @@ from typing import Any
 import numpy as np
 import pytest
 
-from ilctool.core.convergence import convergence_radii, full_convergence_radius, relative_difference
-from ilctool.core.estimation import Experiment, estimate_jacobians
 from ilctool.core.harmonic import harmonic_matrices
-from ilctool.core.learning import update_from_jacobians
-from ilctool.core.refinement import refine_jacobians
+from ilctool.core.identification.estimation import Experiment, estimate_jacobians
+from ilctool.core.identification.refinement import refine_jacobians
+from ilctool.core.learning.convergence import (
+    convergence_radii,
+    full_convergence_radius,
+    relative_difference,
+)
+from ilctool.core.learning.pinv import update_from_jacobians
 from ilctool.core.types import Corrections, FourierFit
-from ilctool.model.lqr import rig_model
+from ilctool.rig.lqr import rig_model
 from ilctool.workflows.identify import experiments_from_logs, load_corrections_files
 
 MISCALIBRATED = """\
@@ -92,8 +96,8 @@ def learn(directory: Path, scenario: str, jacobians: list[np.ndarray] | None, ga
     """
     from ilctool.errors import CrashError
     from ilctool.io.writers import write_log
-    from ilctool.sim.recording import to_recording
-    from ilctool.sim.run import SimConfig, simulate
+    from ilctool.sim.rig.recording import to_recording
+    from ilctool.sim.rig.run import SimConfig, simulate
     from ilctool.workflows.fit import fit_log
 
     model = rig_model()

@@ -16,7 +16,7 @@ from ilctool.sim.quad.linear import frequency_response
 from ilctool.workflows.fit_nominal import load_trajectory
 from ilctool.workflows.one_pass import learn_one_pass
 from ilctool.workflows.quad import fly_quad, quad_config, trajectory_source
-from ilctool.workflows.stack_model import model_response
+from ilctool.workflows.setpoint_model import model_response
 
 FIGURE8 = Path(__file__).resolve().parents[1] / "data" / "crazyswarm2" / "figure8.csv"
 

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from ilctool.cli.main import main
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.io.writers import write_log
 from ilctool.sim.paths import CirclePath, Figure8Path, LissajousPath
 from ilctool.sim.paths import Path as SimPath

@@ -13,8 +13,8 @@ import pandas as pd
 import pytest
 
 from ilctool.io.topics import load_topic_map
-from ilctool.sim.recording import to_recording
-from ilctool.sim.run import SimConfig, simulate
+from ilctool.sim.rig.recording import to_recording
+from ilctool.sim.rig.run import SimConfig, simulate
 from ilctool.workflows.fit import describe_log, fit_log
 
 MAP = """

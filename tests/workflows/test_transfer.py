@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.errors import MismatchError, ModelError, OutputExistsError
 from ilctool.io import files
 from ilctool.workflows.transfer import fleet_prior, path_speed, transfer
@@ -174,7 +174,7 @@ def test_the_next_kalman_update_weighs_the_flight_against_the_transfer(learned):
     """The filter's prior is the transfer's covariance P: the estimate of the first flight's
     error is the Kalman one, ``K e`` with ``K = P (P + R)^-1`` (the prediction being zero)."""
     from ilctool.core.types import FourierFit
-    from ilctool.workflows.stack_model import model_at
+    from ilctool.workflows.setpoint_model import model_at
     from ilctool.workflows.update import update
 
     d, a, b = learned

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ilctool.core.circles import Track
 from ilctool.core.fourier import evaluate_series
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.circles import Track
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import Corrections
 from ilctool.io.trajectory_csv import read_trajectory_csv
 from ilctool.workflows.fit_nominal import NominalTrajectory

@@ -9,7 +9,7 @@ model is the closed loop's response from setpoint to position. Modules (data flo
 - :mod:`~ilctool.sim.quad.params`: the vehicle and its PID position -> velocity -> attitude
   cascade with velocity and acceleration feed-forward;
 - :mod:`~ilctool.sim.quad.schedule`: the setpoints of a flight: an approach along the path from
-  hover, then one period (a setpoint table or a :class:`~ilctool.core.nominal.NominalPath`)
+  hover, then one period (a setpoint table or a :class:`~ilctool.core.paths.nominal.NominalPath`)
   looped from row 0;
 - :mod:`~ilctool.sim.quad.run`: :func:`simulate_quad` flies it, :class:`QuadResult`;
 - :mod:`~ilctool.sim.quad.linear`: the truth for tests: ``G(j w)`` per axis, the steady error;

@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.sim.quad.params import QuadParameters
 from ilctool.sim.quad.run import effective_lags
 from ilctool.sim.quad.scenarios import QuadScenario, load_quad_scenario

@@ -47,7 +47,7 @@ import numpy as np
 from ilctool.io.signals import METADATA_TOPIC, Recording, TopicData, as_metadata
 from ilctool.sim.quad.run import QuadResult
 from ilctool.sim.quad.schedule import PassSource, PathSource
-from ilctool.sim.recording import euler_to_quaternion
+from ilctool.sim.rig.recording import euler_to_quaternion
 
 __all__ = ["quad_recording", "quad_metadata", "QUAD_TOPICS", "TOPIC_SETS"]
 

@@ -168,7 +168,7 @@ def simulate_quad(config: QuadConfig,
     """
     p = config.params
     scen = load_quad_scenario(config.scenario)
-    from ilctool.core.nominal import NominalPath
+    from ilctool.core.paths.nominal import NominalPath
     from ilctool.io.setpoints import SetpointTable
 
     if not isinstance(config.source, SetpointTable | NominalPath | PathSource | PassSource):

@@ -1,7 +1,7 @@
 r"""The setpoint a flight of the quad follows: an approach, then one period looped.
 
 A periodic source (a :class:`~ilctool.io.setpoints.SetpointTable`, a
-:class:`~ilctool.core.nominal.NominalPath`, or a :class:`PathSource`: a path of
+:class:`~ilctool.core.paths.nominal.NominalPath`, or a :class:`PathSource`: a path of
 :mod:`ilctool.sim.paths` flown with a period) gives position ``P(tau)``, velocity ``P'(tau)`` and
 acceleration ``P''(tau)`` at table time ``tau`` (s from phase 0, periodic with ``T``). A table is
 interpolated between its rows by the quintic Hermite polynomial of the rows' position, velocity
@@ -17,7 +17,7 @@ is ``r = P(tau)``, ``dot r = P'(tau) dtau/dt``,
 ``ddot r = P''(tau) (dtau/dt)^2 + P'(tau) d^2tau/dt^2``, continuous in all three.
 
 A :class:`PassSource` is flown once instead (a Crazyflie high-level commander trajectory,
-:class:`~ilctool.core.trajectory.PolynomialTrajectory`, started with its timescale ``S`` and
+:class:`~ilctool.core.paths.trajectory.PolynomialTrajectory`, started with its timescale ``S`` and
 offset): the vehicle hovers at the trajectory's start for ``hover_before_s``, flies one pass
 (``S T`` seconds of wall time, ``T`` the trajectory's duration) and hovers at its end for
 ``hover_after_s``: ``r(t) = p(t - t_start)`` with ``t_start = hover_before_s``, the start and end
@@ -34,13 +34,13 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ilctool.core.nominal import NominalPath
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.errors import SimulationError
 from ilctool.io.setpoints import SetpointTable
 from ilctool.sim.paths import Path
 
 if TYPE_CHECKING:
-    from ilctool.core.trajectory import PolynomialTrajectory
+    from ilctool.core.paths.trajectory import PolynomialTrajectory
 
 __all__ = ["Schedule", "PathSource", "PassSource", "Source", "schedule", "periodic_state",
            "pass_schedule", "DEFAULT_HOVER_S"]
