@@ -39,7 +39,6 @@ __all__ = [
     "loads_json",
     "load_json",
     "loads_toml",
-    "load_toml",
     "check_depth",
 ]
 
@@ -308,10 +307,3 @@ def loads_toml(text: str | bytes, where: str, what: str = "TOML file",
         _fail(error, f"{where}: an integer literal is out of the 64-bit range")
     check_depth(value, where, error=error, int64=True)
     return value
-
-
-def load_toml(path: str | os.PathLike[str], what: str = "TOML file",
-              error: ErrorClass = FileFormatError,
-              max_bytes: int = MAX_TOML_BYTES) -> dict[str, Any]:
-    """Read and parse a TOML file: :func:`read_bounded` then :func:`loads_toml`."""
-    return loads_toml(read_bounded(path, what, max_bytes, error), str(path), what, error)

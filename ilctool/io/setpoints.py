@@ -65,7 +65,6 @@ __all__ = [
     "crazyflie_csv",
     "evaluate_crazyflie",
     "write_setpoints",
-    "write_crazyflie",
 ]
 
 #: Columns of a setpoint table.
@@ -379,12 +378,3 @@ def write_setpoints(target: str | os.PathLike[str], path: NominalPath, *,
                     rate_hz: float = 100.0, force: bool = False, frame: str = "enu") -> Path:
     """Write the setpoint table of ``path`` atomically (refusing to overwrite unless forced)."""
     return atomic_write_text(target, setpoints_csv(path, rate_hz, frame), force=force)
-
-
-def write_crazyflie(target: str | os.PathLike[str], path: NominalPath, *,
-                    tol_m: float = 1e-4, pieces: int | None = None,
-                    force: bool = False) -> Path:
-    """Write the Crazyflie trajectory CSV of ``path`` atomically."""
-    return atomic_write_text(target, crazyflie_csv(path, tol_m=tol_m, pieces=pieces),
-                             force=force)
-
