@@ -47,13 +47,13 @@ def run(work: Path, timescale: float, iterations: int, gamma: str, order: int,
         relative: bool, seed: int) -> dict[str, object]:
     """One learning run at ``timescale`` (``gamma`` a number: the fixed law; ``auto``: the
     Kalman law, ``--gamma auto``)."""
-    from ilctool.workflows.one_pass import learn_one_pass
+    from ilctool.workflows.one_pass import OnePassOptions, learn_one_pass
 
     law, g = ("kalman", 1.0) if gamma == "auto" else ("fixed", float(gamma))
     t0 = time.perf_counter()
-    learned = learn_one_pass(FIGURE8, work / f"s{timescale:g}_{gamma}", iterations=iterations,
-                             timescale=timescale, relative=relative, order=order, gamma=g,
-                             law=law, seed=seed)
+    learned = learn_one_pass(OnePassOptions(
+        FIGURE8, work / f"s{timescale:g}_{gamma}", iterations=iterations, timescale=timescale,
+        relative=relative, order=order, gamma=g, law=law, seed=seed))
     rms = learned.rms
     ratios = [r / rms[0] for r in rms]
     best = min(rms[1:5]) if len(rms) > 1 else float("nan")
@@ -70,13 +70,13 @@ def noise_floor(work: Path, timescale: float, order: int, relative: bool, seed: 
     from ilctool.io.files import read_corrections
     from ilctool.workflows.fit_nominal import load_trajectory
     from ilctool.workflows.learn_quad import noise_free
-    from ilctool.workflows.one_pass import learn_one_pass, rms_3d
+    from ilctool.workflows.one_pass import OnePassOptions, learn_one_pass, rms_3d
     from ilctool.workflows.quad import fly_quad, quad_config, trajectory_source
     from ilctool.workflows.update_nominal import pass_error_fit
 
-    clean = learn_one_pass(FIGURE8, work, iterations=8, timescale=timescale, relative=relative,
-                           order=order, gamma=1.0, scenario=noise_free("default"),
-                           seed=seed + 1000)
+    clean = learn_one_pass(OnePassOptions(
+        FIGURE8, work, iterations=8, timescale=timescale, relative=relative, order=order,
+        gamma=1.0, scenario=noise_free("default"), seed=seed + 1000))
     last, corr = clean.flights[-1].trajectory, clean.flights[-1].corrections
     assert corr is not None
     src = trajectory_source(last, timescale=timescale, relative=relative)

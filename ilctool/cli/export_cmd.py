@@ -5,11 +5,13 @@ from __future__ import annotations
 import click
 
 from ilctool.cli.options import force_option, output_option
+from ilctool.workflows.export import FORMATS as EXPORT_FORMATS
+from ilctool.workflows.export import FRAMES
 
 __all__ = ["command", "FORMATS"]
 
-#: Export formats (io.export.PATH_EXPORTS and EXPORTS), listed without importing numpy.
-FORMATS = ("setpoints", "crazyflie", "ros2-params")
+#: Export formats (:data:`ilctool.workflows.export.FORMATS`, a light module).
+FORMATS = EXPORT_FORMATS
 
 
 @click.command("export", context_settings={"help_option_names": ["-h", "--help"]})
@@ -24,7 +26,7 @@ FORMATS = ("setpoints", "crazyflie", "ros2-params")
                    "parameters.")
 @click.option("--rate", "rate_hz", type=float, default=100.0, show_default=True,
               help="setpoints: table rate, Hz.")
-@click.option("--frame", type=click.Choice(("enu", "ned")), default="enu", show_default=True,
+@click.option("--frame", type=click.Choice(FRAMES), default="enu", show_default=True,
               help="setpoints: enu (ilctool's z-up frame, t,x,y,z,...) or ned for a NED "
                    "autopilot (t,north,east,down,v_north,...,a_down: PX4 offboard "
                    "TrajectorySetpoint, ArduPilot Guided SET_POSITION_TARGET_LOCAL_NED).")
@@ -45,13 +47,15 @@ def command(corrections_path: str, kind: str, rate_hz: float, frame: str, nomina
       ilctool export corr1.json --format setpoints --nominal -o nominal.csv
       ilctool export corr1.json --format crazyflie -o shaped.csv   # one-pass corrections
     """
-    from ilctool.workflows.one_pass import export_shaped
+    from ilctool.workflows.export import ExportOptions, run_export
 
-    written, shaped = export_shaped(corrections_path, kind, output, nominal_only=nominal_only,
-                                    rate_hz=rate_hz, force=force, frame=frame)
+    outcome = run_export(ExportOptions(corrections_path, kind, output, nominal_only=nominal_only,
+                                       rate_hz=rate_hz, frame=frame, force=force))
+    shaped = outcome.trajectory
     if shaped is None:
         ned = ", NED" if frame == "ned" else ""
-        click.echo(f"wrote {written} ({kind}{ned}{', nominal path' if nominal_only else ''})")
+        click.echo(f"wrote {outcome.written} ({kind}{ned}"
+                   f"{', nominal path' if nominal_only else ''})")
         return
     for text in shaped.warnings:
         click.echo(f"warning: {text}", err=True)
@@ -59,6 +63,6 @@ def command(corrections_path: str, kind: str, rate_hz: float, frame: str, nomina
     how = (f"{shaped.pieces} pieces at the nominal's durations, max deviation "
            f"{shaped.deviation_m * 1e3:.3g} mm" if kind == "crazyflie"
            else f"{shaped.timescale * shaped.duration_s:.3f} s of wall time")
-    click.echo(f"wrote {written} ({kind}, {what}: {how}); phase 0 = the trajectory's start, "
-               f"{shaped.duration_s:.4g} s of trajectory time: start it with timescale "
+    click.echo(f"wrote {outcome.written} ({kind}, {what}: {how}); phase 0 = the trajectory's "
+               f"start, {shaped.duration_s:.4g} s of trajectory time: start it with timescale "
                f"{shaped.timescale:g}, as the nominal one")

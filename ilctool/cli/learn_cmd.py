@@ -225,7 +225,7 @@ def _learn_pass(out_dir: str, nominal_path: str, iterations: int, gamma: float, 
     """``learn --vehicle quad --nominal``: :func:`ilctool.workflows.one_pass.learn_one_pass`."""
     from pathlib import Path
 
-    from ilctool.workflows.one_pass import learn_one_pass
+    from ilctool.workflows.one_pass import OnePassOptions, learn_one_pass
 
     scen = "default" if scenario == "paper" else scenario
     prepare_output_dir(out_dir, force=force)
@@ -247,9 +247,10 @@ def _learn_pass(out_dir: str, nominal_path: str, iterations: int, gamma: float, 
                 said.add(text)
                 click.echo(f"warning: update of flight {rec.iteration}: {text}", err=True)
 
-    run = learn_one_pass(nominal_path, out_dir, iterations=iterations, timescale=timescale,
-                         relative=relative, order=order, gamma=gamma, scenario=scen, seed=seed,
-                         force=True, on_flight=show, **monitored)
+    run = learn_one_pass(OnePassOptions(nominal_path, out_dir, iterations=iterations,
+                                        timescale=timescale, relative=relative, order=order,
+                                        gamma=gamma, scenario=scen, seed=seed, force=True,
+                                        **monitored), on_flight=show)
     rms = run.rms
     best = min(range(1, len(rms)), key=lambda i: rms[i]) if len(rms) > 1 else 0
     click.echo(f"order {run.order} (harmonics of 2 pi / (S T)); rms error against the nominal "

@@ -43,29 +43,16 @@ def command(corrections: tuple[str, ...], model_path: str | None, speed_m_s: flo
       ilctool transfer corr5.json --model model.json --timescale 0.5 -o twice_as_fast.json
       ilctool transfer cf1.json cf2.json cf3.json --fleet --model model.json -o prior.json
     """
-    from ilctool.errors import MismatchError
+    from ilctool.workflows.transfer import TransferOptions, run_transfer
 
+    options = TransferOptions(corrections, output, model_path=model_path, speed_m_s=speed_m_s,
+                              timescale=timescale, fleet=fleet, force=force)
+    outcome = run_transfer(options)
+    block = outcome.corrections.provenance["transfer"]
     if fleet:
-        if speed_m_s is not None or timescale is not None:
-            raise MismatchError("--fleet pools vehicles at their own speed: no --speed or "
-                                "--timescale (transfer the prior afterwards)")
-        from ilctool.workflows.transfer import fleet_prior
-
-        outcome = fleet_prior(list(corrections), output, model_path=model_path, force=force)
-        block = outcome.corrections.provenance["transfer"]
         click.echo(f"wrote {outcome.written} (fleet prior of {len(corrections)} vehicles, "
                    f"period {outcome.period_s:.4g} s, spread {block['spread_sd_mm']:.2f} mm)")
         return
-    if model_path is None:
-        raise MismatchError("transfer: --model is required (a setpoint-offset model with a "
-                            "frequency response: identify --method reference)")
-    if (speed_m_s is None) == (timescale is None):
-        raise MismatchError("transfer: give one of --speed and --timescale")
-    from ilctool.workflows.transfer import transfer
-
-    outcome = transfer(list(corrections), output, model_path=model_path, speed_m_s=speed_m_s,
-                       timescale=timescale, force=force)
-    block = outcome.corrections.provenance["transfer"]
     dist = block["disturbance"]
     learned = ", ".join(f"{d['speed_m_s']:.3g}" for d in block["learned"])
     click.echo(f"learned at {learned} m/s -> {outcome.speed_m_s:.3g} m/s (period "

@@ -11,13 +11,14 @@ Over files (:mod:`ilctool.core.learning.transfer` holds the mathematics):
   the pooled correction a new vehicle starts from, with the vehicle-to-vehicle spread as the
   prior covariance of its error.
 
-Both write an ordinary corrections file (``export``, ``update --previous``, the monitor and
-``batch update --prior`` read it): iteration 0, method ``transfer``, the nominal path at the
-new period, ``predicted`` the error expected (zero) and, when the learned corrections carry a
-Kalman filter state (``--gamma auto``), a filter state whose covariance is the transfer's
-uncertainty, so the next noise-aware update weighs the new flight against it. The
-``provenance`` holds the ``transfer`` block (learned files and speeds, model, the disturbance
-fit) and ``warnings``.
+:func:`run_transfer` is either, its options one :class:`TransferOptions` (what ``ilctool
+transfer`` calls). Both write an ordinary corrections file (``export``, ``update --previous``,
+the monitor and ``batch update --prior`` read it): iteration 0, method ``transfer``, the
+nominal path at the new period, ``predicted`` the error expected (zero) and, when the learned
+corrections carry a Kalman filter state (``--gamma auto``), a filter state whose covariance is
+the transfer's uncertainty, so the next noise-aware update weighs the new flight against it.
+The ``provenance`` holds the ``transfer`` block (learned files and speeds, model, the
+disturbance fit) and ``warnings``.
 
 >>> outcome = transfer(["corr_slow.json"], "corr_fast.json", model_path="model.json",
 ...                    speed_m_s=1.0)                                   # doctest: +SKIP
@@ -41,9 +42,10 @@ from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import Corrections, FilterState, HarmonicModel
 from ilctool.errors import CorrectionsError, MismatchError, ModelError
 
-__all__ = ["TransferOutcome", "MAX_CORRECTIONS", "NOMINAL_TOL_M", "NOMINAL_TOL_REL",
-           "transfer", "fleet_prior", "transfer_corrections", "pool_corrections",
-           "path_speed", "learned_of", "response_of"]
+__all__ = ["TransferOptions", "TransferOutcome", "run_transfer", "MAX_CORRECTIONS",
+           "NOMINAL_TOL_M", "NOMINAL_TOL_REL", "transfer", "fleet_prior",
+           "transfer_corrections", "pool_corrections", "path_speed", "learned_of",
+           "response_of"]
 
 log = logging.getLogger(__name__)
 
@@ -85,6 +87,60 @@ class TransferOutcome:
     speed_m_s: float
     period_s: float
     written: Path | None = None
+
+
+@dataclass(frozen=True)
+class TransferOptions:
+    """What :func:`run_transfer` reads and writes, checked when made (the combinations
+    ``ilctool transfer`` accepts; its messages name the command's options).
+
+    Attributes
+    ----------
+    corrections : sequence of path
+        Corrections files: learned on one path at one or more speeds, or (``fleet``) one per
+        vehicle on one path and speed. Held as a tuple.
+    output : path
+        Corrections file to write.
+    model_path : path, optional
+        Setpoint-offset model with a frequency response (``identify --method reference``);
+        required but with ``fleet`` (there: ``G = 1`` without it).
+    speed_m_s : float, optional
+        New mean speed along the path, m/s (not with ``fleet``; checked positive on use).
+    timescale : float, optional
+        Or: the new period is the first file's period times this (> 1: slower).
+    fleet : bool
+        Pool the vehicles' corrections into a fleet prior (:func:`fleet_prior`) instead of
+        carrying them to a new speed (:func:`transfer`).
+    force : bool
+        Overwrite ``output`` (never an input).
+
+    Raises
+    ------
+    MismatchError
+        ``fleet`` with a speed or timescale; without ``fleet``, no model, or not exactly one
+        of ``speed_m_s`` and ``timescale``.
+    """
+
+    corrections: Sequence[str | os.PathLike[str]]
+    output: str | os.PathLike[str]
+    model_path: str | os.PathLike[str] | None = None
+    speed_m_s: float | None = None
+    timescale: float | None = None
+    fleet: bool = False
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "corrections", tuple(self.corrections))
+        if self.fleet:
+            if self.speed_m_s is not None or self.timescale is not None:
+                raise MismatchError("--fleet pools vehicles at their own speed: no --speed or "
+                                    "--timescale (transfer the prior afterwards)")
+            return
+        if self.model_path is None:
+            raise MismatchError("transfer: --model is required (a setpoint-offset model with "
+                                "a frequency response: identify --method reference)")
+        if (self.speed_m_s is None) == (self.timescale is None):
+            raise MismatchError("transfer: give one of --speed and --timescale")
 
 
 # ------------------------------------------------------------------------------------ helpers
@@ -591,3 +647,20 @@ def fleet_prior(corrections: Sequence[str | os.PathLike[str]], output: str | os.
     written = write_corrections(output, outcome.corrections, force=force)
     return TransferOutcome(outcome.corrections, outcome.result, outcome.warnings,
                            outcome.speed_m_s, outcome.period_s, written)
+
+
+def run_transfer(options: TransferOptions) -> TransferOutcome:
+    """``ilctool transfer``: :func:`fleet_prior` with ``options.fleet``, else :func:`transfer`.
+
+    Raises
+    ------
+    OutputExistsError, OutputError, MismatchError, CorrectionsError, ModelError
+        As those; one line, nothing written.
+    """
+    if options.fleet:
+        return fleet_prior(options.corrections, options.output, model_path=options.model_path,
+                           force=options.force)
+    assert options.model_path is not None  # TransferOptions requires it without fleet
+    return transfer(options.corrections, options.output, model_path=options.model_path,
+                    speed_m_s=options.speed_m_s, timescale=options.timescale,
+                    force=options.force)

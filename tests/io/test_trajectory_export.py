@@ -96,12 +96,13 @@ def test_exported_trajectory_is_the_shaped_path(tmp_path: Path, corr_file: Path,
 
 
 def test_csv_round_trip_is_exact(corr_file: Path, tmp_path: Path) -> None:
-    from ilctool.workflows.one_pass import export_shaped
+    from ilctool.workflows.export import ExportOptions, run_export
 
     corr = read_corrections(corr_file)
     nom = nominal_trajectory(corr, corr_file.name)
     shaped = shaped_trajectory(nom, corr.omega, corr.r0, corr.r, corr.s)
-    path, export = export_shaped(corr_file, "crazyflie", tmp_path / "s.csv")
+    outcome = run_export(ExportOptions(corr_file, "crazyflie", tmp_path / "s.csv"))
+    path, export = outcome.written, outcome.trajectory
     back = read_trajectory_csv(path)
     np.testing.assert_array_equal(back.durations, shaped.durations)
     np.testing.assert_array_equal(back.coefficients, shaped.coefficients)

@@ -14,7 +14,7 @@ from ilctool.io.readers import open_log
 from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv
 from ilctool.sim.quad.linear import frequency_response
 from ilctool.workflows.fit_nominal import load_trajectory
-from ilctool.workflows.one_pass import learn_one_pass
+from ilctool.workflows.one_pass import OnePassOptions, learn_one_pass
 from ilctool.workflows.quad import fly_quad, quad_config, trajectory_source
 from ilctool.workflows.setpoint_model import model_response
 
@@ -30,8 +30,8 @@ def run(capsys, *args: str) -> tuple[int, str, str]:  # noqa: ANN001
 
 def test_loop_reduces_the_error_through_the_files(tmp_path: Path) -> None:
     """3 flights at 50 Hz with motion-capture noise: each flies the previous export."""
-    learned = learn_one_pass(FIGURE8, tmp_path, iterations=2, timescale=1.0,
-                             scenario="noise-only", control_hz=50, seed=4)
+    learned = learn_one_pass(OnePassOptions(FIGURE8, tmp_path, iterations=2, timescale=1.0,
+                                            scenario="noise-only", control_hz=50, seed=4))
     rms = learned.rms
     assert rms[0] > 0.15  # the written speed (1.2 m/s) lags by decimetres
     assert rms[2] < rms[0] / 8 and rms[1] < rms[0] / 2
@@ -61,8 +61,8 @@ def test_loop_reduces_the_error_through_the_files(tmp_path: Path) -> None:
 def test_relative_starts_learn_where_the_quad_hovers(tmp_path: Path) -> None:
     """Started relative from 0,0,1 (figure8.csv starts at 0,0,0): the shaped trajectory is
     shifted there by the flight as by the firmware, and the error still falls."""
-    learned = learn_one_pass(FIGURE8, tmp_path, iterations=1, timescale=1.0, relative=True,
-                             scenario="none", control_hz=50)
+    learned = learn_one_pass(OnePassOptions(FIGURE8, tmp_path, iterations=1, timescale=1.0,
+                                            relative=True, scenario="none", control_hz=50))
     assert learned.rms[1] < learned.rms[0] / 4
     with open_log(learned.flights[1].log) as log:
         rec = log.metadata()["ilctool.trajectory"]
@@ -78,8 +78,8 @@ def test_error_is_measured_against_the_nominal_not_the_shaped_reference(tmp_path
     update sees is the offset plus the tracking error of the shaped trajectory."""
     from ilctool.core.types import Corrections
     from ilctool.io.files import write_corrections
+    from ilctool.workflows.export import ExportOptions, run_export
     from ilctool.workflows.fit_nominal import fit_nominal_log
-    from ilctool.workflows.one_pass import export_shaped
     from ilctool.workflows.update_nominal import nominal_record, pass_error_fit
 
     nominal = load_trajectory(FIGURE8, timescale=4.0)
@@ -87,7 +87,7 @@ def test_error_is_measured_against_the_nominal_not_the_shaped_reference(tmp_path
                        inputs=("x", "y", "z"), r0=[0.05, 0.0, 0.0], r=np.zeros((2, 3)),
                        s=np.zeros((2, 3)), nominal=nominal_record(nominal), frame="inertial")
     path = write_corrections(tmp_path / "corr1.json", corr)
-    shifted, _ = export_shaped(path, "crazyflie", tmp_path / "shaped1.csv")
+    shifted = run_export(ExportOptions(path, "crazyflie", tmp_path / "shaped1.csv")).written
     fly_quad(quad_config(trajectory_source(shifted, timescale=4.0), scenario="none"),
              tmp_path / "f.mcap")
     against_nominal, _, _, _ = pass_error_fit(tmp_path / "f.mcap", nominal, previous=corr,
@@ -102,7 +102,8 @@ def test_model_the_loop_identifies_matches_the_quads_response(tmp_path: Path) ->
     """The model of flight 0 (its pass as a one-lap flight, identify --method reference) is
     within 10 % of the linear closed loop at harmonics 1-3 of 2 pi / (S T), where figure8.csv
     has most of its content."""
-    learned = learn_one_pass(FIGURE8, tmp_path, iterations=0, timescale=1.0, scenario="none")
+    learned = learn_one_pass(OnePassOptions(FIGURE8, tmp_path, iterations=0, timescale=1.0,
+                                            scenario="none"))
     model = read_model(learned.model)
     fit = model_response(model)
     assert fit is not None
@@ -136,3 +137,41 @@ def test_cli_usage_errors(tmp_path: Path, capsys, args: list[str],  # noqa: ANN0
     code, _, err = run(capsys, "learn", "--out", str(tmp_path / "o"), *args)
     assert code == 2 and match in err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(("changes", "error", "match"), [
+    ({"iterations": -1}, "CorrectionsError", "iterations must be"),
+    ({"iterations": 1.5}, "CorrectionsError", "iterations must be"),
+    ({"order": -2}, "CorrectionsError", "order must be"),
+    ({"timescale": 0.0}, "TrajectoryError", "timescale must be a positive number"),
+    ({"timescale": math.inf}, "TrajectoryError", "timescale must be a positive number"),
+    ({"start_m": (0.0, 1.0)}, "TrajectoryError", "start_m must be three"),
+    ({"seed": 1.0}, "TypeError", "seed must be an integer"),
+    ({"control_hz": 50.5}, "TypeError", "control_hz must be an integer"),
+    ({"gamma": 1.5}, "CorrectionsError", "gamma"),
+    ({"law": "newton"}, "CorrectionsError", "law must be one of"),
+    ({"on_divergence": "stop"}, "CorrectionsError", "on_divergence must be one of"),
+])
+def test_options_are_checked_when_made(tmp_path: Path, changes: dict[str, object], error: str,
+                                       match: str) -> None:
+    import ilctool.errors
+
+    kind = getattr(ilctool.errors, error, None) or TypeError
+    with pytest.raises(kind, match=match):
+        OnePassOptions(FIGURE8, tmp_path, **changes)  # type: ignore[arg-type]
+
+
+def test_the_older_call_warns_and_takes_the_same_settings(tmp_path: Path) -> None:
+    from ilctool.errors import OutputExistsError
+
+    (tmp_path / "kept.txt").write_text("x", encoding="utf-8")
+    with pytest.warns(DeprecationWarning, match="OnePassOptions"), \
+            pytest.raises(OutputExistsError, match="not empty"):
+        learn_one_pass(FIGURE8, tmp_path, iterations=0)  # type: ignore[call-arg]
+    with pytest.raises(OutputExistsError, match="not empty"):
+        learn_one_pass(OnePassOptions(FIGURE8, tmp_path, iterations=0))
+    with pytest.raises(TypeError, match="hold the output directory"):
+        learn_one_pass(OnePassOptions(FIGURE8, tmp_path), tmp_path)
+    with pytest.raises(TypeError, match="takes a OnePassOptions"):
+        learn_one_pass(FIGURE8)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["kept.txt"]

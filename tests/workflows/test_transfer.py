@@ -239,3 +239,37 @@ def test_the_library_transfers_objects_in_memory(learned):
     got = np.vstack([out.corrections.r0, out.corrections.r - 1j * out.corrections.s])
     np.testing.assert_allclose(got, C[: got.shape[0]], atol=1e-9)
     assert isinstance(out, ilctool.TransferOutcome)
+
+
+@pytest.mark.parametrize(("given", "match"), [
+    ({"fleet": True, "speed_m_s": 1.0}, "--fleet pools vehicles at their own speed"),
+    ({"fleet": True, "timescale": 0.5}, "--fleet pools vehicles at their own speed"),
+    ({"speed_m_s": 1.0}, "--model is required"),
+    ({"model_path": "m.json"}, "give one of --speed and --timescale"),
+    ({"model_path": "m.json", "speed_m_s": 1.0, "timescale": 0.5},
+     "give one of --speed and --timescale"),
+])
+def test_transfer_options_are_checked_when_made(given, match):
+    from ilctool.workflows.transfer import TransferOptions
+
+    with pytest.raises(MismatchError, match=match):
+        TransferOptions(["a.json"], "out.json", **given)
+
+
+def test_run_transfer_is_transfer_or_fleet_prior(learned):
+    from ilctool.workflows.transfer import TransferOptions, run_transfer
+
+    d, a, b = learned
+    options = TransferOptions([a, b], d / "fast.json", model_path=d / "model.json",
+                              timescale=0.5)
+    assert options.corrections == (a, b)
+    outcome = run_transfer(options)
+    direct = transfer([a, b], d / "direct.json", model_path=d / "model.json", timescale=0.5)
+    assert outcome.written == d / "fast.json" and outcome.period_s == direct.period_s
+    np.testing.assert_array_equal(files.read_corrections(outcome.written).r,
+                                  files.read_corrections(direct.written).r)
+    pooled = run_transfer(TransferOptions([a, a], d / "prior.json", fleet=True))
+    direct = fleet_prior([a, a], d / "prior2.json")
+    assert pooled.written == d / "prior.json"
+    np.testing.assert_array_equal(files.read_corrections(pooled.written).r,
+                                  files.read_corrections(direct.written).r)
