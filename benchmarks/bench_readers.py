@@ -193,7 +193,7 @@ def main_px4(n: int, naive: int) -> int:
         n_o, t_o = ours(path, "/fmu/out/vehicle_local_position_v2")
         assert n_o == n
         r_s, r_o = rate(n_s, t_s), rate(n_o, t_o)
-        print(f"per-message rosbags path (before) : {r_s:12,.0f} msg/s  ({n_s} messages)")
+        print(f"per-message rosbags path (baseline): {r_s:12,.0f} msg/s  ({n_s} messages)")
         print(f"ilctool open_log().read (layout)  : {r_o:12,.0f} msg/s  ({n_o} messages, "
               f"{t_o:.3f} s); ratio {r_o / r_s:.0f} x")
         results.update(px4_mcap_mb=size_mb, px4_slow_msg_s=r_s, px4_ours_msg_s=r_o,
