@@ -38,7 +38,9 @@ State :data:`~ilctool.rig.parameters.STATE_NAMES` (absolute values), input
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -59,7 +61,7 @@ __all__ = [
     "reference_position",
     "euler_zyx_matrix",
     "thrust_direction",
-    "thrust_axis_and_rates",
+    "thrust_axis_and_body_rates",
     "pendulum_zeta",
     "pendulum_tilt_deg",
     "pendulum_fallen",
@@ -185,8 +187,9 @@ def plant_derivative(
     sbcg = sb * cg
     nx, ny, nz = ca * sbcg + sa * sg, sa * sbcg - ca * sg, cb * cg     # thrust_direction
     a = _thrust(thrust_cmd_m_s2, params, thrust_gain)
-    return np.array(_derivative(X, cb, sb, cg, sg, nx, ny, nz, cwx, cwy, cwz, a,
-                                *_constants(params, accel_disturbance_m_s2, pendulum_length_m)))
+    return np.array(_derivative(X, (cb, sb, cg, sg), (nx, ny, nz, cwx, cwy, cwz), a,
+                                _constants(params, pendulum_length_m),
+                                _floats(accel_disturbance_m_s2)))
 
 
 def body_rates_from_rotating(
@@ -228,14 +231,16 @@ def body_rates_from_rotating(
     X = _floats(X16)
     a, mud, nud, ald = _floats(v4)
     ca, sa, cb, sb, cg, sg = _cos(X[6]), _sin(X[6]), _cos(X[7]), _sin(X[7]), _cos(X[8]), _sin(X[8])
-    _, _, _, wx, wy, wz = thrust_axis_and_rates(ca, sa, cb, sb, cg, sg, _cos(theta), _sin(theta),
-                                                omega, mud, nud, ald)
+    _, _, _, wx, wy, wz = thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg,
+                                                     (_cos(theta), _sin(theta), omega),
+                                                     (mud, nud, ald))
     return (a, wx, wy, wz)
 
 
-def thrust_axis_and_rates(
+def thrust_axis_and_body_rates(
     ca: float, sa: float, cb: float, sb: float, cg: float, sg: float,
-    ct: float, st: float, omega: float, mu_dot: float, nu_dot: float, alpha_dot: float,
+    frame: Sequence[float],
+    angular_input: Sequence[float],
 ) -> tuple[float, float, float, float, float, float]:
     r"""Thrust direction and commanded body rates: the plain-float kernel of
     :func:`body_rates_from_rotating`.
@@ -244,24 +249,28 @@ def thrust_axis_and_rates(
     :func:`body_rates_from_rotating` for the maths). It takes the cosines and sines its callers
     already have, so that :func:`plant_derivative_v`, :func:`plant_step_v` and the simulator's
     RK4 step (:func:`ilctool.sim.rig.plant.make_stepper`) share it without repeating any
-    trigonometry. Python floats in and out (numpy scalars make it several times slower).
+    trigonometry. Python floats in and out (numpy scalars make it several times slower). The
+    attitude comes as six floats, not a tuple, because its callers use them too: packing them
+    would cost the simulator's step several per cent.
 
     Parameters
     ----------
     ca, sa, cb, sb, cg, sg : float
         Cosine and sine of the Euler angles ``alpha, beta, gamma`` of the vehicle.
-    ct, st : float
-        Cosine and sine of the phase ``theta`` of the rotating frame.
-    omega : float
-        Rate of the rotating frame, rad/s (signed).
-    mu_dot, nu_dot, alpha_dot : float
-        The angular part of the rotating-frame input ``v``, rad/s.
+    frame : (3,) sequence of float
+        The rotating frame: ``(cos theta, sin theta, omega)``, its phase's cosine and sine and
+        its rate, rad/s (signed).
+    angular_input : (3,) sequence of float
+        ``(mu_dot, nu_dot, alpha_dot)``, the angular part of the rotating-frame input ``v``,
+        rad/s.
 
     Returns
     -------
     (nx, ny, nz, wx, wy, wz) : tuple of float
         Inertial thrust direction ``n = R_OV e_z`` (unit vector) and commanded body rates, rad/s.
     """
+    ct, st, omega = frame
+    mu_dot, nu_dot, alpha_dot = angular_input
     # n = R_OV e_z; (lx, ly, nz) = n in rotating coordinates = (smu cnu, -snu, cmu cnu)
     sbcg = sb * cg
     nx = ca * sbcg + sa * sg
@@ -285,12 +294,51 @@ def thrust_axis_and_rates(
     return (nx, ny, nz, -by, bx, (cb * alpha_dot - sg * bx) / cg)
 
 
-def _derivative(X: Sequence[float], cb: float, sb: float, cg: float, sg: float, nx: float,
-                ny: float, nz: float, cwx: float, cwy: float, cwz: float, a: float, g: float,
-                L: float, itau: float, dx: float, dy: float, dz: float) -> tuple[float, ...]:
-    """The 16 derivatives of the module docstring, given the trigonometry of the Euler angles, the
-    thrust direction ``n``, the commanded rates and ``a`` (already clipped and scaled)."""
+def _thrust_axis_and_rates(*args: float) -> tuple[float, float, float, float, float, float]:
+    """The deprecated 12-float form ``(ca, sa, cb, sb, cg, sg, ct, st, omega, mu_dot, nu_dot,
+    alpha_dot)`` of :func:`thrust_axis_and_body_rates` (returned by the module's
+    ``__getattr__`` for the old name ``thrust_axis_and_rates``)."""
+    if len(args) != 12:
+        raise TypeError(f"thrust_axis_and_rates takes 12 floats, got {len(args)}")
+    ca, sa, cb, sb, cg, sg = args[0:6]
+    return thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, args[6:9], args[9:12])
+
+
+def __getattr__(name: str) -> Callable[..., tuple[float, ...]]:
+    if name == "thrust_axis_and_rates":
+        warnings.warn("ilctool.rig.physics.thrust_axis_and_rates(ca, sa, cb, sb, cg, sg, ct, st, "
+                      "omega, mu_dot, nu_dot, alpha_dot) is deprecated: use "
+                      "thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, (ct, st, omega), "
+                      "(mu_dot, nu_dot, alpha_dot))", DeprecationWarning, stacklevel=2)
+        return _thrust_axis_and_rates
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+class _PlantConstants(NamedTuple):
+    """The constants of the fused plant derivative (:func:`_fused`, :func:`_derivative`)."""
+
+    #: Rate of the rotating frame used by the on-board body-rate conversion, rad/s (signed).
+    omega_rad_s: float
+    #: Gravity, m/s^2.
+    g_m_s2: float
+    #: Pendulum length, m.
+    pendulum_length_m: float
+    #: ``1 / tau`` of the rate loop's first-order lag, 1/s.
+    inv_rate_time_constant_1_s: float
+
+
+def _derivative(X: Sequence[float], euler_trig: Sequence[float],
+                axis_and_rates: Sequence[float], a: float, k: _PlantConstants,
+                d: Sequence[float]) -> tuple[float, ...]:
+    """The 16 derivatives of the module docstring, given ``euler_trig = (cos beta, sin beta,
+    cos gamma, sin gamma)``, the thrust direction ``n`` and the commanded rates ``(nx, ny, nz,
+    wx, wy, wz)`` (as :func:`thrust_axis_and_body_rates` returns them), ``a`` (already clipped
+    and scaled, m/s^2), the constants and the inertial acceleration disturbance ``d``, m/s^2."""
     (_, _, _, xd, yd, zd, _, _, _, wx, wy, wz, r, s, rd, sd) = X
+    cb, sb, cg, sg = euler_trig
+    nx, ny, nz, cwx, cwy, cwz = axis_and_rates
+    _, g, L, itau = k
+    dx, dy, dz = d
     xdd = a * nx + dx
     ydd = a * ny + dy
     zddg = a * nz + dz          # z'' + g
@@ -309,32 +357,31 @@ def _derivative(X: Sequence[float], cb: float, sb: float, cg: float, sg: float, 
     )
 
 
-def _fused(X: Sequence[float], theta: float, a: float, mud: float, nud: float, ald: float,
-           W: float, g: float, L: float, itau: float, dx: float, dy: float,
-           dz: float) -> tuple[float, ...]:
-    """Plant derivative with continuous body-rate conversion; ``a`` already clipped and scaled."""
+def _fused(X: Sequence[float], theta: float, v: Sequence[float], k: _PlantConstants,
+           d: Sequence[float]) -> tuple[float, ...]:
+    """Plant derivative with continuous body-rate conversion at phase ``theta`` (rad), under the
+    input ``v = (a, mu_dot, nu_dot, alpha_dot)`` with ``a`` already clipped and scaled."""
     al, be, ga = X[6], X[7], X[8]
     ca, sa, cb, sb, cg, sg = _cos(al), _sin(al), _cos(be), _sin(be), _cos(ga), _sin(ga)
-    nx, ny, nz, cwx, cwy, cwz = thrust_axis_and_rates(ca, sa, cb, sb, cg, sg, _cos(theta),
-                                                      _sin(theta), W, mud, nud, ald)
-    return _derivative(X, cb, sb, cg, sg, nx, ny, nz, cwx, cwy, cwz, a, g, L, itau, dx, dy, dz)
+    n_w = thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, (_cos(theta), _sin(theta), k[0]),
+                                     v[1:])
+    return _derivative(X, (cb, sb, cg, sg), n_w, v[0], k, d)
 
 
-def _constants(params: RigParameters, accel_disturbance_m_s2: Sequence[float] | np.ndarray,
-               pendulum_length_m: float | None) -> tuple[float, float, float, float, float, float]:
-    """The trailing arguments of :func:`_derivative`: ``(g, L, 1/tau, dx, dy, dz)``, with
-    ``pendulum_length_m`` (m) overriding the rig's ``L`` and ``tau`` the rate loop's time
-    constant, s."""
-    dx, dy, dz = _floats(accel_disturbance_m_s2)
+def _constants(params: RigParameters, pendulum_length_m: float | None,
+               omega: float | None = None) -> _PlantConstants:
+    """The :class:`_PlantConstants` of ``params``, with ``pendulum_length_m`` (m) overriding the
+    rig's ``L`` and ``omega`` (rad/s) its rate."""
     L = params.pendulum_length_m if pendulum_length_m is None else pendulum_length_m
-    return (params.g_m_s2, L, 1.0 / params.rate_time_constant_s, dx, dy, dz)
+    W = params.omega if omega is None else omega
+    return _PlantConstants(W, params.g_m_s2, L, 1.0 / params.rate_time_constant_s)
 
 
 def _fused_args(v4, params, accel_disturbance_m_s2, thrust_gain, pendulum_length_m, omega):
+    """``(v, constants, d)`` of :func:`_fused`: the input with its thrust clipped and scaled."""
     a, mud, nud, ald = _floats(v4)
-    W = params.omega if omega is None else omega
-    return (_thrust(a, params, thrust_gain), mud, nud, ald, W,
-            *_constants(params, accel_disturbance_m_s2, pendulum_length_m))
+    return ((_thrust(a, params, thrust_gain), mud, nud, ald),
+            _constants(params, pendulum_length_m, omega), tuple(_floats(accel_disturbance_m_s2)))
 
 
 def plant_derivative_v(
@@ -353,8 +400,9 @@ def plant_derivative_v(
     ``(a, wx, wy, wz) = body_rates_from_rotating(X, theta, omega, v4)``, in one faster call.
     ``omega`` (the rate used by the on-board conversion) defaults to ``params.omega``.
     """
-    args = _fused_args(v4, params, accel_disturbance_m_s2, thrust_gain, pendulum_length_m, omega)
-    return np.array(_fused(_floats(X), theta, *args))
+    v, k, d = _fused_args(v4, params, accel_disturbance_m_s2, thrust_gain, pendulum_length_m,
+                          omega)
+    return np.array(_fused(_floats(X), theta, v, k, d))
 
 
 def plant_step_v(
@@ -391,14 +439,15 @@ def plant_step_v(
     list of 16 float
         Plant state at the end of the step.
     """
-    args = _fused_args(v4, params, accel_disturbance_m_s2, thrust_gain, pendulum_length_m, omega)
+    v, c, d = _fused_args(v4, params, accel_disturbance_m_s2, thrust_gain, pendulum_length_m,
+                          omega)
     X = _floats(X)
-    W = args[4]
+    W = c.omega_rad_s
     h = 0.5 * dt
-    k1 = _fused(X, theta, *args)
-    k2 = _fused([x + h * k for x, k in zip(X, k1, strict=True)], theta + W * h, *args)
-    k3 = _fused([x + h * k for x, k in zip(X, k2, strict=True)], theta + W * h, *args)
-    k4 = _fused([x + dt * k for x, k in zip(X, k3, strict=True)], theta + W * dt, *args)
+    k1 = _fused(X, theta, v, c, d)
+    k2 = _fused([x + h * k for x, k in zip(X, k1, strict=True)], theta + W * h, v, c, d)
+    k3 = _fused([x + h * k for x, k in zip(X, k2, strict=True)], theta + W * h, v, c, d)
+    k4 = _fused([x + dt * k for x, k in zip(X, k3, strict=True)], theta + W * dt, v, c, d)
     c = dt / 6.0
     return [x + c * (p + 2.0 * (q + r) + s)
             for x, p, q, r, s in zip(X, k1, k2, k3, k4, strict=True)]

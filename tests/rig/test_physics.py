@@ -336,3 +336,35 @@ def test_held_nominal_input_drifts_only_through_the_rate_lag():
         devs.append(np.abs(inertial_to_rotating(X, P.omega * 50e-4, params) - nom.x_bar).max())
     assert 8.0 < devs[0] / devs[1] < 12.0
     assert devs[1] < 1e-5
+
+
+def test_thrust_axis_and_body_rates_gives_the_thrust_direction_and_the_rates():
+    # n against R_OV e_z; the rates against body_rates_from_rotating, which reaches the kernel
+    # from the angles
+    from ilctool.rig.physics import thrust_axis_and_body_rates
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        al, be, ga = rng.uniform(-0.6, 0.6, 3)
+        th, W = rng.uniform(-7, 7), rng.uniform(-5, 5)
+        v4 = (11.0, *rng.normal(size=3))
+        out = thrust_axis_and_body_rates(math.cos(al), math.sin(al), math.cos(be), math.sin(be),
+                                         math.cos(ga), math.sin(ga),
+                                         (math.cos(th), math.sin(th), W), v4[1:])
+        np.testing.assert_allclose(out[:3], euler_zyx_matrix(al, be, ga)[:, 2], atol=1e-15)
+        X = np.zeros(16)
+        X[6:9] = al, be, ga
+        assert out[3:] == body_rates_from_rotating(X, th, W, v4)[1:]
+
+
+def test_old_twelve_float_thrust_axis_and_rates_warns_and_gives_the_same():
+    from ilctool.rig import physics
+
+    args = (0.9, 0.1, 0.95, -0.2, 0.97, 0.05, 0.6, 0.8, 4.1, 0.3, -0.2, 0.1)
+    with pytest.warns(DeprecationWarning, match="thrust_axis_and_body_rates"):
+        old = physics.thrust_axis_and_rates
+    assert old(*args) == physics.thrust_axis_and_body_rates(*args[:6], args[6:9], args[9:])
+    with pytest.raises(TypeError, match="12 floats"):
+        old(*args[:11])
+    with pytest.raises(AttributeError):
+        physics.no_such_name  # noqa: B018

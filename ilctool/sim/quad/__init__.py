@@ -1,6 +1,6 @@
 """The bundled quad: a quadrotor under a cascaded position controller, flying a setpoint table.
 
-A second vehicle beside the pendulum rig (:mod:`ilctool.sim`), for learning on position-
+A second vehicle beside the pendulum rig (:mod:`ilctool.sim.rig`), for learning on position-
 controlled flight stacks (Crazyflie, PX4, ArduPilot): corrections are setpoint offsets and the
 model is the closed loop's response from setpoint to position. Modules (data flows top down):
 

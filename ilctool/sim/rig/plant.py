@@ -9,12 +9,18 @@ per-call overhead would dominate. ``tests/sim/rig/test_plant.py`` checks it agai
 implementation in :mod:`ilctool.rig.physics`.
 
 What is shared and what is not: the body-rate conversion (the intricate part) is
-:func:`ilctool.rig.physics.thrust_axis_and_rates`, called at every stage. The remaining ten lines
-of each stage (point-mass and pendulum accelerations, Euler kinematics, rate lag; the module
+:func:`ilctool.rig.physics.thrust_axis_and_body_rates`, called at every stage. The remaining ten
+lines of each stage (point-mass and pendulum accelerations, Euler kinematics, rate lag; the module
 docstring of :mod:`ilctool.rig.physics`) are written out here again on purpose, with the drag
-folded in and ``1/L^2`` precomputed: as a call they would cost another 20-argument call per stage,
-and the four stages of the step are unrolled because the same step as a loop over lists
+folded in and ``1/L^2`` precomputed: as a call they would cost another call per stage, and the
+four stages of the step are unrolled because the same step as a loop over lists
 (:func:`ilctool.rig.physics.plant_step_v`) takes about 1.6x as long.
+
+The values a stage needs travel as a few tuples built once per step or stage: the stage state
+without the positions (``PLANT_STATE[3:]``), the rotating frame ``(cos theta, sin theta,
+Omega)`` at the stage's time and the held input ``(thrust, (mu_dot, nu_dot, alpha_dot),
+gust)``. Packing them costs the step about 5 % against passing every float as its own argument,
+under 1 % of a flight (``benchmarks/bench_sim.py``).
 
 .. math::
 
@@ -31,7 +37,7 @@ from dataclasses import dataclass
 
 from ilctool.errors import CrashError
 from ilctool.rig.parameters import RigParameters
-from ilctool.rig.physics import thrust_axis_and_rates
+from ilctool.rig.physics import thrust_axis_and_body_rates
 
 __all__ = ["PlantConfig", "make_stepper", "plant_config"]
 
@@ -113,7 +119,7 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
     kx, ky, kz = cfg.drag_1_s
     wvx, wvy, wvz = cfg.wind_m_s
     cos, sin, sqrt = math.cos, math.sin, math.sqrt
-    rates = thrust_axis_and_rates
+    rates = thrust_axis_and_body_rates
 
     def thrust(a: float) -> float:
         # the actual mass-normalized thrust of a command: clipped to the limits, then scaled
@@ -123,15 +129,17 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
             return amax * gain
         return a * gain
 
-    def rhs(xd: float, yd: float, zd: float, al: float, be: float, ga: float, wx: float,
-            wy: float, wz: float, r: float, s: float, rd: float, sd: float, ct: float,
-            st: float, a: float, mud: float, nud: float, ald: float, gx: float, gy: float,
-            gz: float) -> tuple[float, ...]:
-        # Accelerations of the 11 non-trivial states at one stage; (ct, st) = cos, sin theta and
-        # ``a`` is the actual thrust (see ``thrust``). Below the rate conversion: the equations of
-        # ilctool.rig.physics._derivative, inlined (see the module docstring).
-        ca, sa, cb, sb, cg, sg = cos(al), sin(al), cos(be), sin(be), cos(ga), sin(ga)
-        nx, ny, nz, cwx, cwy, cwz = rates(ca, sa, cb, sb, cg, sg, ct, st, W, mud, nud, ald)
+    def rhs(S: Sequence[float], frame: tuple[float, float, float],
+            u: tuple[float, tuple[float, float, float], Sequence[float]]) -> tuple[float, ...]:
+        # Accelerations of the 11 non-trivial states at one stage. S is the stage state without
+        # the positions (PLANT_STATE[3:]), frame = (cos theta, sin theta, Omega) and u = (actual
+        # thrust, see ``thrust``; (mu_dot, nu_dot, alpha_dot); gust), held over the step. Below
+        # the rate conversion: the equations of ilctool.rig.physics._derivative, inlined (see the
+        # module docstring).
+        (xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = S
+        a, angular, (gx, gy, gz) = u
+        cb, sb, cg, sg = cos(be), sin(be), cos(ga), sin(ga)
+        nx, ny, nz, cwx, cwy, cwz = rates(cos(al), sin(al), cb, sb, cg, sg, frame, angular)
         xdd = a * nx + kx * (wvx - xd) + gx
         ydd = a * ny + ky * (wvy - yd) + gy
         zddg = a * nz + kz * (wvz - zd) + gz
@@ -153,35 +161,31 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
         # index); the position derivatives of a stage are that stage's velocities.
         (x, y, z, xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = X
         a, mud, nud, ald = v
-        a = thrust(a)
-        gx, gy, gz = gust
+        # u of rhs, held over the step (the thrust clipped and scaled: ``thrust``, inlined)
+        u = ((amin if a < amin else amax if a > amax else a) * gain, (mud, nud, ald), gust)
         hh = 0.5 * h
         th = W * (t - t0_s)
-        c0, s0 = cos(th), sin(th)
+        f0 = (cos(th), sin(th), W)
         th += W * hh
-        cm, sm = cos(th), sin(th)
+        fm = (cos(th), sin(th), W)
         th += W * hh
-        c1, s1 = cos(th), sin(th)
-        (A3, A4, A5, A6, A7, A8, A9, A10, A11, A14, A15) = rhs(
-            xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd, c0, s0, a, mud, nud, ald, gx, gy, gz)
+        f1 = (cos(th), sin(th), W)
+        (A3, A4, A5, A6, A7, A8, A9, A10, A11, A14, A15) = rhs(X[3:], f0, u)
         B0, B1, B2 = xd + hh * A3, yd + hh * A4, zd + hh * A5
         B12, B13 = rd + hh * A14, sd + hh * A15
         (B3, B4, B5, B6, B7, B8, B9, B10, B11, B14, B15) = rhs(
-            B0, B1, B2, al + hh * A6, be + hh * A7, ga + hh * A8, wx + hh * A9, wy + hh * A10,
-            wz + hh * A11, r + hh * rd, s + hh * sd, B12, B13,
-            cm, sm, a, mud, nud, ald, gx, gy, gz)
+            (B0, B1, B2, al + hh * A6, be + hh * A7, ga + hh * A8, wx + hh * A9, wy + hh * A10,
+             wz + hh * A11, r + hh * rd, s + hh * sd, B12, B13), fm, u)
         C0, C1, C2 = xd + hh * B3, yd + hh * B4, zd + hh * B5
         C12, C13 = rd + hh * B14, sd + hh * B15
         (C3, C4, C5, C6, C7, C8, C9, C10, C11, C14, C15) = rhs(
-            C0, C1, C2, al + hh * B6, be + hh * B7, ga + hh * B8, wx + hh * B9, wy + hh * B10,
-            wz + hh * B11, r + hh * B12, s + hh * B13, C12, C13,
-            cm, sm, a, mud, nud, ald, gx, gy, gz)
+            (C0, C1, C2, al + hh * B6, be + hh * B7, ga + hh * B8, wx + hh * B9, wy + hh * B10,
+             wz + hh * B11, r + hh * B12, s + hh * B13, C12, C13), fm, u)
         D0, D1, D2 = xd + h * C3, yd + h * C4, zd + h * C5
         D12, D13 = rd + h * C14, sd + h * C15
         (D3, D4, D5, D6, D7, D8, D9, D10, D11, D14, D15) = rhs(
-            D0, D1, D2, al + h * C6, be + h * C7, ga + h * C8, wx + h * C9, wy + h * C10,
-            wz + h * C11, r + h * C12, s + h * C13, D12, D13,
-            c1, s1, a, mud, nud, ald, gx, gy, gz)
+            (D0, D1, D2, al + h * C6, be + h * C7, ga + h * C8, wx + h * C9, wy + h * C10,
+             wz + h * C11, r + h * C12, s + h * C13, D12, D13), f1, u)
         h6 = h / 6.0
         X1 = [x + h6 * (xd + 2.0 * (B0 + C0) + D0),
               y + h6 * (yd + 2.0 * (B1 + C1) + D1),
@@ -231,10 +235,9 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
     def deriv(X: Sequence[float], th: float, v: Sequence[float],
               gust: Sequence[float]) -> tuple[float, ...]:
         (_, _, _, xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = X
-        a_cmd, mud, nud, ald_cmd = v
+        a, mud, nud, ald_cmd = v
         (xdd, ydd, zdd, ald, bed, gad, wxd, wyd, wzd, rdd, sdd) = rhs(
-            xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd, math.cos(th), math.sin(th),
-            thrust(a_cmd), mud, nud, ald_cmd, *gust)
+            X[3:], (math.cos(th), math.sin(th), W), (thrust(a), (mud, nud, ald_cmd), gust))
         return (xd, yd, zd, xdd, ydd, zdd, ald, bed, gad, wxd, wyd, wzd, rd, sd, rdd, sdd)
 
     return step, deriv

@@ -18,6 +18,17 @@ Timing (all on one grid of motion-capture samples, ``T = 5 ms``):
 :func:`simulate` returns a :class:`SimResult` with the ground truth (true inertial state,
 rotating-frame error, reference) on the sample grid, the measured signals, and what the controller
 did on the control grid. :mod:`ilctool.sim.rig.recording` turns it into a log.
+
+Where the pieces live: the rig itself, beside this package, is :mod:`ilctool.rig` (its
+:mod:`~ilctool.rig.parameters` and nominal circle, the nonlinear :mod:`~ilctool.rig.physics`,
+the :mod:`~ilctool.rig.lqr` design the controller flies); the rig's simulator is this package,
+:mod:`ilctool.sim.rig`: :mod:`~ilctool.sim.rig.plant` (that physics with the scenario's
+disturbances, one RK4 step), :mod:`~ilctool.sim.rig.estimator` and
+:mod:`~ilctool.sim.rig.controller` (the flight computer), and this module, which flies them
+together; the disturbances come from :mod:`ilctool.sim.scenarios` and
+:mod:`ilctool.sim.disturbances`. The quadrocopter's simulator is :mod:`ilctool.sim.quad`.
+Inside, :func:`_flight_grid` turns the configuration's timing into a :class:`_Grid` and
+:func:`_fly` is the time loop over it.
 """
 
 from __future__ import annotations
@@ -327,6 +338,78 @@ def _resolve_model(cfg: SimConfig, params: RigParameters) -> ClosedLoopModel:
     return model
 
 
+@dataclass(frozen=True)
+class _Grid:
+    """When things happen in a flight, on the grid of motion-capture samples (module docstring).
+
+    Sample ``i`` is valid at ``t_i = i * sample_s``; control period ``k`` is computed at
+    ``t = k * per_control * sample_s``; negative indices are the unlogged run-in.
+    """
+
+    #: Motion-capture sample period ``T``, s.
+    sample_s: float
+    #: Control period ``per_control * T``, s.
+    control_s: float
+    #: Samples per control period.
+    per_control: int
+    #: RK4 step, s.
+    step_s: float
+    #: RK4 steps per sample; 0: one step per several samples, the others from dense output.
+    substeps: int
+    #: Motion-capture latency, samples.
+    latency_measurement: int
+    #: Time from computing a command to its taking effect, samples.
+    latency_command: int
+    #: The control periods flown: ``k_start <= k < k_end`` (run-in below 0).
+    k_start: int
+    k_end: int
+    #: Index of the first simulated sample (``per_control * k_start``).
+    first_sample: int
+    #: Number of simulated samples (run-in included).
+    n_samples: int
+
+
+@dataclass(frozen=True, eq=False)
+class _Flight:
+    """What flies: the resolved scenario, the rig, its nominal circle and the plant's config."""
+
+    scenario: Scenario
+    params: RigParameters
+    nom: Nominal
+    plant: PlantConfig
+
+
+def _flight_grid(cfg: SimConfig, plant: PlantConfig) -> _Grid:
+    """The :class:`_Grid` of a configuration (its timing settings checked) on ``plant``."""
+    k_start, k_end = _control_range(cfg)  # control periods: run-in < 0 <= logged
+    hz = cfg.integration_hz
+    if hz is None:
+        hz = next((f for f in _AUTO_HZ if 1.0 / f <= 0.5 * plant.rate_time_constant_s),
+                  _AUTO_HZ[-1])
+    if (isinstance(hz, bool) or not isinstance(hz, numbers.Integral)
+            or (hz not in (CONTROL_HZ, SAMPLE_HZ // 2) and (hz <= 0 or hz % SAMPLE_HZ))):
+        raise SimulationError(f"integration_hz must be {CONTROL_HZ}, {SAMPLE_HZ // 2} or a "
+                              f"multiple of {SAMPLE_HZ}, got {hz!r}")
+    hz = int(hz)
+    tau = plant.rate_time_constant_s
+    if 1.0 / hz > 2.0 * tau:
+        raise SimulationError(
+            f"integration_hz {hz} is too low for the {tau * 1e3:g} ms rate lag (RK4 would go "
+            f"unstable); use at least {math.ceil(0.5 / tau)} Hz")
+
+    T = 1.0 / SAMPLE_HZ
+    Tc = 1.0 / CONTROL_HZ
+    m = _PER_CONTROL
+    d_meas = _multiple(cfg.latency_measurement_s, T, "latency_measurement_s")
+    d_cmd = m * _multiple(cfg.latency_command_s, Tc, "latency_command_s")
+    if d_cmd == 0:
+        raise SimulationError("latency_command_s must be at least one control period (20 ms)")
+    return _Grid(sample_s=T, control_s=Tc, per_control=m, step_s=1.0 / hz,
+                 substeps=hz // SAMPLE_HZ, latency_measurement=d_meas, latency_command=d_cmd,
+                 k_start=k_start, k_end=k_end, first_sample=m * k_start,
+                 n_samples=m * (k_end - k_start) + 1)
+
+
 def simulate(config: SimConfig | None = None, *,
              progress: Callable[[int], None] | None = None) -> SimResult:
     """Fly the configured flight.
@@ -358,49 +441,22 @@ def simulate(config: SimConfig | None = None, *,
     model = _resolve_model(cfg, params)
     schedule = CorrectionSchedule.of(cfg.corrections)
     schedule.check(params.omega)
-    k_start, k_end = _control_range(cfg)  # control periods: run-in < 0 <= logged
     plant = plant_config(params, scenario)
-    hz = cfg.integration_hz
-    if hz is None:
-        hz = next((f for f in _AUTO_HZ if 1.0 / f <= 0.5 * plant.rate_time_constant_s),
-                  _AUTO_HZ[-1])
-    if (isinstance(hz, bool) or not isinstance(hz, numbers.Integral)
-            or (hz not in (CONTROL_HZ, SAMPLE_HZ // 2) and (hz <= 0 or hz % SAMPLE_HZ))):
-        raise SimulationError(f"integration_hz must be {CONTROL_HZ}, {SAMPLE_HZ // 2} or a "
-                              f"multiple of {SAMPLE_HZ}, got {hz!r}")
-    hz = int(hz)
-    tau = plant.rate_time_constant_s
-    if 1.0 / hz > 2.0 * tau:
-        raise SimulationError(
-            f"integration_hz {hz} is too low for the {tau * 1e3:g} ms rate lag (RK4 would go "
-            f"unstable); use at least {math.ceil(0.5 / tau)} Hz")
-
-    T = 1.0 / SAMPLE_HZ
-    Tc = 1.0 / CONTROL_HZ
-    m = _PER_CONTROL
-    d_meas = _multiple(cfg.latency_measurement_s, T, "latency_measurement_s")
-    d_cmd = m * _multiple(cfg.latency_command_s, Tc, "latency_command_s")
-    if d_cmd == 0:
-        raise SimulationError("latency_command_s must be at least one control period (20 ms)")
-    d_total = d_meas + d_cmd
-    n_sub = hz // SAMPLE_HZ  # RK4 steps per sample; 0: one step per several samples
-    h = 1.0 / hz
-
+    grid = _flight_grid(cfg, plant)
+    T, m = grid.sample_s, grid.per_control
+    k_start, k_end, i0 = grid.k_start, grid.k_end, grid.first_sample
     n_log = m * k_end + 1                                              # logged samples
-    i0 = m * k_start                                                   # first simulated sample
-    n_sim = m * (k_end - k_start) + 1
 
     step, _ = make_stepper(plant)
     design = _predictor_design(np.asarray(model.A), np.asarray(model.B), sample_s=T,
-                               samples_per_update=m, latency_samples=d_total)
+                               samples_per_update=m,
+                               latency_samples=grid.latency_measurement + grid.latency_command)
     ctrl = Controller(np.asarray(model.K), nom.x_bar, nom.v_bar, design, schedule, params.omega,
-                      Tc)
-    draws = draw_noise(cfg.seed, n_sim, n_sim // 2 + 1, 2 * T, scenario.noise,
+                      grid.control_s)
+    draws = draw_noise(cfg.seed, grid.n_samples, grid.n_samples // 2 + 1, 2 * T, scenario.noise,
                        scenario.turbulence)
 
-    trace = _fly(scenario, params, nom, plant, step, ctrl, draws, h=h, n_sub=n_sub, T=T, m=m,
-                 d_meas=d_meas, d_cmd=d_cmd, k_start=k_start, k_end=k_end, i0=i0, n_sim=n_sim,
-                 progress=progress)
+    trace = _fly(_Flight(scenario, params, nom, plant), step, ctrl, draws, grid, progress)
 
     # ---- assemble the result (logged part only: t >= 0) ----
     lo = -i0
@@ -409,8 +465,8 @@ def simulate(config: SimConfig | None = None, *,
     state = np.array(trace["state"][lo:lo + n_log])
     kc = k_end  # control steps with t_k in [0, t_end)
     kl = -k_start
-    t_pub = np.arange(kc) * Tc
-    t_ctl = t_pub + d_cmd * T
+    t_pub = np.arange(kc) * grid.control_s
+    t_ctl = t_pub + grid.latency_command * T
     est = np.array(trace["estimate"][kl:kl + kc]) + np.asarray(nom.x_bar)[None, :]
     arrays: dict[str, np.ndarray] = {
         "t_s": t_s,
@@ -434,11 +490,14 @@ def simulate(config: SimConfig | None = None, *,
                      plant=plant, **arrays)
 
 
-def _fly(scenario: Scenario, params: RigParameters, nom: Nominal, plant: PlantConfig,
-         step: Callable[..., Any], ctrl: Controller, draws: NoiseDraws, *, h: float,
-         n_sub: int, T: float, m: int, d_meas: int, d_cmd: int, k_start: int, k_end: int,
-         i0: int, n_sim: int, progress: Callable[[int], None] | None) -> dict[str, list]:
+def _fly(flight: _Flight, step: Callable[..., Any], ctrl: Controller, draws: NoiseDraws,
+         grid: _Grid, progress: Callable[[int], None] | None) -> dict[str, list]:
     """The time loop. Returns per-sample and per-control-step lists (run-in included)."""
+    scenario, params, nom, plant = flight.scenario, flight.params, flight.nom, flight.plant
+    h, n_sub, T, m = grid.step_s, grid.substeps, grid.sample_s, grid.per_control
+    d_meas, d_cmd = grid.latency_measurement, grid.latency_command
+    k_start, k_end = grid.k_start, grid.k_end
+    i0, n_sim = grid.first_sample, grid.n_samples
     W = params.omega
     per_step = max(1, round(h / T))  # samples per RK4 step (1, 2 or 4)
     fractions = tuple(j / per_step for j in range(1, per_step))
