@@ -13,16 +13,18 @@ Two ratios, each against a baseline measured in the same run:
   (:func:`ilctool.sim.rig.plant.make_stepper`) against the reference step on lists,
   :func:`ilctool.rig.physics.plant_step_v`, on the same states and inputs (best of 5 rounds);
 * with ``--baseline DIR`` (a directory holding another version of the ``ilctool`` package, e.g.
-  ``git archive main ilctool | tar -x -C DIR``), the whole flight of this checkout against that
-  version: each of ``--rounds`` rounds flies ``--repeat`` flights in a fresh process of each
-  version, in alternating order, and the ratio is the baseline's best wall time over this
-  checkout's (above 1: this checkout is faster); the same for the RK4 step alone (the kernel
-  benchmark above, run in each of those processes), the steadier figure on a loaded machine.
+  ``git archive main ilctool | tar -x -C DIR``), this checkout (the ``ilctool`` beside
+  ``benchmarks/``) against that version, both loaded in this process (each keeps its own
+  modules, swapped into ``sys.modules`` around each call): ``--rounds`` flights of each, in
+  alternating order, and the RK4 step of each on the ``paper`` plant (2000 states, dense output
+  as the default flight uses it). Timed in CPU time of the process, which other jobs on a
+  shared machine disturb much less than wall time; the ratio is the baseline's time over this
+  checkout's (above 1: this checkout is faster), for the best and the median.
 
 Usage::
 
     python benchmarks/bench_sim.py [--repeat 7] [--circles 8] [--integration-hz HZ]
-                                   [--baseline DIR] [--rounds 3]
+                                   [--baseline DIR] [--rounds 15]
 
 Prints human-readable lines and a final JSON line.
 """
@@ -30,14 +32,16 @@ Prints human-readable lines and a final JSON line.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import platform
-import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
@@ -124,41 +128,116 @@ def kernel_ratio(steps: int = 2000, rounds: int = 5) -> dict[str, float]:
             "ratio": min(loop) / min(fast)}
 
 
-def _worker_run(path: Path, args: argparse.Namespace) -> dict[str, Any]:
-    cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--repeat",
-           str(args.repeat), "--circles", str(args.circles), "--scenario", args.scenario]
-    if args.integration_hz is not None:
-        cmd += ["--integration-hz", str(args.integration_hz)]
-    env = dict(os.environ, PYTHONPATH=str(path))
-    res = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
-    out: dict[str, Any] = json.loads(res.stdout.splitlines()[-1])
-    return out
+def _own_modules() -> dict[str, ModuleType]:
+    return {k: m for k, m in sys.modules.items() if k == "ilctool" or k.startswith("ilctool.")}
+
+
+class Version:
+    """One version of the ``ilctool`` package loaded in this process beside others.
+
+    Each version keeps its own module objects; :meth:`active` puts them into ``sys.modules``
+    (the lazy imports inside functions then find the same version) and takes them out again.
+    """
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        for name in _own_modules():
+            del sys.modules[name]
+        sys.path.insert(0, str(root))
+        try:
+            import ilctool.io.writers
+            import ilctool.rig.physics
+            import ilctool.sim.rig.plant
+            import ilctool.sim.rig.recording
+            import ilctool.sim.rig.run  # noqa: F401
+        finally:
+            sys.path.remove(str(root))
+        self.modules = _own_modules()
+        loaded = Path(self.modules["ilctool"].__file__ or "").resolve().parents[1]
+        if loaded != root.resolve():
+            raise SystemExit(f"{root}: imported ilctool from {loaded}")
+        for name in self.modules:
+            del sys.modules[name]
+
+    @contextlib.contextmanager
+    def active(self) -> Iterator[dict[str, ModuleType]]:
+        for name in _own_modules():
+            del sys.modules[name]
+        sys.modules.update(self.modules)
+        try:
+            yield self.modules
+        finally:
+            self.modules.update(_own_modules())  # what its lazy imports loaded
+            for name in _own_modules():
+                del sys.modules[name]
+
+
+def _one_flight(mods: dict[str, ModuleType], cfg_kw: dict[str, Any], out: Path) -> float:
+    run, rec, writers = (mods["ilctool.sim.rig.run"], mods["ilctool.sim.rig.recording"],
+                         mods["ilctool.io.writers"])
+    t0 = time.process_time()
+    result = run.simulate(run.SimConfig(**cfg_kw))
+    writers.write_log(out, rec.to_recording(result), "mcap", force=True)
+    return time.process_time() - t0
+
+
+def _kernel_step(mods: dict[str, ModuleType], states: list[list[float]]) -> float:
+    params = mods["ilctool.rig.parameters"].RigParameters()
+    plant = mods["ilctool.sim.rig.plant"]
+    step, _ = plant.make_stepper(plant.plant_config(params, mods["ilctool.sim.scenarios"]
+                                                    .load_scenario("paper")))
+    v, gust, h, dense = (10.5, 0.2, -0.1, 0.05), (0.01, 0.0, -0.02), 0.01, (0.5,)
+    t0 = time.process_time()
+    for i, X in enumerate(states):
+        step(X, i * h, h, v, gust, dense)
+    return (time.process_time() - t0) / len(states)
 
 
 def compare(args: argparse.Namespace) -> dict[str, Any]:
-    """This checkout against ``--baseline`` in fresh processes, interleaved; best of all."""
+    """This checkout against ``--baseline`` in this process, interleaved: CPU time per flight
+    (``simulate`` + ``to_recording`` + ``write_log``) and per RK4 step, best and median."""
+    import numpy as np
+
     base = Path(args.baseline).resolve()
     if not (base / "ilctool" / "__init__.py").is_file():
         raise SystemExit(f"--baseline {base}: no ilctool package in it")
-    runs: dict[str, list[dict[str, Any]]] = {"this": [], "baseline": []}
-    for k in range(args.rounds):
-        order = [("this", REPO), ("baseline", base)]
-        for name, path in order if k % 2 == 0 else order[::-1]:
-            r = _worker_run(path, args)
-            runs[name].append(r)
-            print(f"round {k} {name:8s} ({r['ilctool']}): best {r['best_total_s'] * 1e3:6.1f} ms"
-                  f" = {r['best_realtime_x']:5.1f}x, median {r['median_total_s'] * 1e3:6.1f} ms,"
-                  f" RK4 step {r['kernel']['step_us']:.2f} us")
-    best = {n: min(r["best_total_s"] for r in rs) for n, rs in runs.items()}
-    median = {n: sorted(r["median_total_s"] for r in rs)[len(rs) // 2] for n, rs in runs.items()}
-    step = {n: min(r["kernel"]["step_us"] for r in rs) for n, rs in runs.items()}
-    return {"baseline": str(base), "rounds": args.rounds,
-            "this_best_total_s": best["this"], "baseline_best_total_s": best["baseline"],
-            "ratio_best": best["baseline"] / best["this"],
-            "this_median_total_s": median["this"], "baseline_median_total_s": median["baseline"],
-            "ratio_median": median["baseline"] / median["this"],
-            "this_step_us": step["this"], "baseline_step_us": step["baseline"],
-            "ratio_step": step["baseline"] / step["this"]}
+    mine = _own_modules()
+    versions = {"this": Version(REPO), "baseline": Version(base)}
+    sys.modules.update(mine)
+    cfg_kw = {"scenario": args.scenario, "circles": args.circles,
+              "integration_hz": args.integration_hz}
+    rng = np.random.default_rng(0)
+    with versions["this"].active() as mods:
+        ph, params = mods["ilctool.rig.physics"], mods["ilctool.rig.parameters"].RigParameters()
+        states = [(ph.nominal_plant_state(params, th) + rng.normal(0.0, 0.02, 16)).tolist()
+                  for th in rng.uniform(0.0, 6.28, 2000)]
+    flights: dict[str, list[float]] = {n: [] for n in versions}
+    steps: dict[str, list[float]] = {n: [] for n in versions}
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "bench.mcap"
+        for ver in versions.values():  # warm-up: the controller design, lazy imports
+            with ver.active() as mods:
+                _one_flight(mods, cfg_kw, out)
+        for k in range(args.rounds):
+            order = list(versions) if k % 2 == 0 else list(versions)[::-1]
+            for n in order:
+                with versions[n].active() as mods:
+                    flights[n].append(_one_flight(mods, cfg_kw, out))
+                    steps[n].append(_kernel_step(mods, states))
+    sys.modules.update(mine)
+
+    def best(x: list[float]) -> float:
+        return min(x)
+
+    def median(x: list[float]) -> float:
+        return sorted(x)[len(x) // 2]
+
+    res: dict[str, Any] = {"baseline": str(base), "rounds": args.rounds}
+    for what, data, unit in (("flight_cpu", flights, 1.0), ("step_cpu", steps, 1e6)):
+        for stat, fn in (("best", best), ("median", median)):
+            t, b = fn(data["this"]) * unit, fn(data["baseline"]) * unit
+            res[f"{what}_{stat}"] = {"this": t, "baseline": b, "ratio": b / t}
+    return res
 
 
 def main() -> None:
@@ -169,18 +248,9 @@ def main() -> None:
     ap.add_argument("--integration-hz", type=int, default=None)
     ap.add_argument("--baseline", default=None,
                     help="directory holding another ilctool package to compare against")
-    ap.add_argument("--rounds", type=int, default=3, help="--baseline: processes per version")
-    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--rounds", type=int, default=15,
+                    help="--baseline: flights (and kernel runs) per version")
     args = ap.parse_args()
-
-    if args.worker:
-        import ilctool
-
-        summary = fly(args.repeat, args.circles, args.scenario, args.integration_hz, False)
-        summary["ilctool"] = str(Path(ilctool.__file__).resolve().parents[1])
-        summary["kernel"] = kernel_ratio()
-        print(json.dumps(summary, sort_keys=True))
-        return
 
     flights = fly(args.repeat, args.circles, args.scenario, args.integration_hz, True)
     kernel = kernel_ratio()
@@ -201,11 +271,14 @@ def main() -> None:
           f"{kernel['reference_step_us']:.1f} us: {kernel['ratio']:.2f}x")
     if args.baseline:
         summary["versus_baseline"] = vs = compare(args)
-        print(f"against {vs['baseline']}: best {vs['this_best_total_s'] * 1e3:.1f} ms vs "
-              f"{vs['baseline_best_total_s'] * 1e3:.1f} ms = {vs['ratio_best']:.3f}x, median "
-              f"{vs['ratio_median']:.3f}x; RK4 step {vs['this_step_us']:.2f} us vs "
-              f"{vs['baseline_step_us']:.2f} us = {vs['ratio_step']:.3f}x (above 1: this checkout "
-              "is faster)")
+        print(f"against {vs['baseline']}, CPU time, this / baseline (ratio above 1: this checkout "
+              "is faster):")
+        for key, label, unit in (("flight_cpu", "flight", "ms"), ("step_cpu", "RK4 step", "us")):
+            scale = 1e3 if unit == "ms" else 1.0
+            b, m = vs[f"{key}_best"], vs[f"{key}_median"]
+            print(f"  {label:8s} best {b['this'] * scale:7.2f} / {b['baseline'] * scale:7.2f} "
+                  f"{unit} = {b['ratio']:.3f}x; median {m['this'] * scale:7.2f} / "
+                  f"{m['baseline'] * scale:7.2f} {unit} = {m['ratio']:.3f}x")
     summary["load_average"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     print(json.dumps(summary, sort_keys=True))
 

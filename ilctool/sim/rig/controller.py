@@ -182,7 +182,8 @@ class Controller:
         vh = ev(self.omega * (t_apply_s + 0.5 * self.period_s))
         return tuple(a + b for a, b in zip(self.v_bar, vh, strict=True)), vh, ev.iteration
 
-    def command(self, t_apply_s: float, past_inputs: np.ndarray, measurements: np.ndarray,
+    def command(self, t_apply_s: float, past_inputs: np.ndarray,
+                measurements: np.ndarray | Sequence[Sequence[float]],
                 future_inputs: np.ndarray
                 ) -> tuple[tuple[float, ...], np.ndarray, tuple[float, ...], int]:
         """One control period.
@@ -193,7 +194,7 @@ class Controller:
             Time from which the new command is held, s.
         past_inputs : (m, 4) array
             Input deviations ``v - v_bar`` over the sample intervals the new measurements close.
-        measurements : (m, 8) array
+        measurements : (m, 8) array or sequence of m sequences of 8 floats
             New rotating-frame measurement deviations ``y~`` (oldest first).
         future_inputs : (d, 4) array
             Input deviations over the latency window, from the newest sample to ``t_apply_s``.
@@ -210,8 +211,11 @@ class Controller:
             The learning iteration of the active correction.
         """
         pred = self.predictor
-        z = np.concatenate((pred.x, np.ravel(past_inputs), np.ravel(measurements),
-                            np.ravel(future_inputs)))
+        # array methods, not np.ravel: this runs every control period and np.ravel's dispatch
+        # cost about as much as the product below
+        z = np.concatenate((pred.x, np.asarray(past_inputs, dtype=float).ravel(),
+                            np.asarray(measurements, dtype=float).ravel(),
+                            np.asarray(future_inputs, dtype=float).ravel()))
         out = self._advance @ z  # [x_new; x_pred; K x_pred]
         n = self._n
         pred.x = out[:n]

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from ilctool.errors import CrashError
 from ilctool.rig.parameters import RigParameters
@@ -138,7 +139,10 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
         # module docstring).
         (xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = S
         a, angular, (gx, gy, gz) = u
-        cb, sb, cg, sg = cos(be), sin(be), cos(ga), sin(ga)
+        cb = cos(be)
+        sb = sin(be)
+        cg = cos(ga)
+        sg = sin(ga)
         nx, ny, nz, cwx, cwy, cwz = rates(cos(al), sin(al), cb, sb, cg, sg, frame, angular)
         xdd = a * nx + kx * (wvx - xd) + gx
         ydd = a * ny + ky * (wvy - yd) + gy
@@ -154,6 +158,8 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
                 t_ / cb, cg * wy - sg * wz, wx + sb / cb * t_,
                 (cwx - wx) * inv_tau, (cwy - wy) * inv_tau, (cwz - wz) * inv_tau,
                 lam * r - xdd, lam * s - ydd)
+
+    dense_memo: list[tuple[Any, float, list[tuple[float, float, float]]]] = [((), 0.0, [])]
 
     def step(X, t, h, v, gust, dense=()):
         # Classical RK4, unrolled on plain floats (a loop over the stages is ~1.6x slower, see the
@@ -208,12 +214,16 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
         # continuous extension of RK4 (third order) at fractions f of the step:
         # X(t + f h) = X + h (b1 k1 + b2 (k2 + k3) + b4 k4),
         # b1 = f - 3 f^2 / 2 + 2 f^3 / 3, b2 = f^2 - 2 f^3 / 3, b4 = 2 f^3 / 3 - f^2 / 2
+        memo = dense_memo[0]  # (fractions, h, their weights (p, q, o)) of the last call
+        if memo[1] != h or memo[0] != dense:  # (a list never equals the tuple kept)
+            weights = []
+            for f in dense:
+                f2, f3 = f * f, f * f * f
+                weights.append((h * (f - 1.5 * f2 + f3 / 1.5), h * (f2 - f3 / 1.5),
+                                h * (f3 / 1.5 - 0.5 * f2)))
+            memo = dense_memo[0] = (tuple(dense), h, weights)
         out = []
-        for f in dense:
-            f2, f3 = f * f, f * f * f
-            p = h * (f - 1.5 * f2 + f3 / 1.5)
-            q = h * (f2 - f3 / 1.5)
-            o = h * (f3 / 1.5 - 0.5 * f2)
+        for p, q, o in memo[2]:
             out.append([x + p * xd + q * (B0 + C0) + o * D0,
                         y + p * yd + q * (B1 + C1) + o * D1,
                         z + p * zd + q * (B2 + C2) + o * D2,

@@ -616,7 +616,7 @@ def _fly(flight: _Flight, step: Callable[..., Any], ctrl: Controller, draws: Noi
         newest = m * k - d_meas - base
         v, x_est, vh, it = ctrl.command(
             (m * k + d_cmd) * T,
-            U[newest - m:newest], np.array(Y[newest - m + 1:newest + 1]),
+            U[newest - m:newest], Y[newest - m + 1:newest + 1],
             U[newest:newest + d_meas + d_cmd])
         hold(k, v)
         commands.append(v)
