@@ -251,7 +251,7 @@ def thrust_axis_and_body_rates(
     RK4 step (:func:`ilctool.sim.rig.plant.make_stepper`) share it without repeating any
     trigonometry. Python floats in and out (numpy scalars make it several times slower). The
     attitude comes as six floats, not a tuple, because its callers use them too: packing them
-    would cost the simulator's step several per cent.
+    as well costs the simulator's step about 2 % more.
 
     Parameters
     ----------
