@@ -231,16 +231,14 @@ def body_rates_from_rotating(
     X = _floats(X16)
     a, mud, nud, ald = _floats(v4)
     ca, sa, cb, sb, cg, sg = _cos(X[6]), _sin(X[6]), _cos(X[7]), _sin(X[7]), _cos(X[8]), _sin(X[8])
-    _, _, _, wx, wy, wz = thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg,
-                                                     (_cos(theta), _sin(theta), omega),
-                                                     (mud, nud, ald))
+    _, _, _, wx, wy, wz = thrust_axis_and_body_rates(
+        ca, sa, cb, sb, cg, sg, (_cos(theta), _sin(theta), omega, mud, nud, ald))
     return (a, wx, wy, wz)
 
 
 def thrust_axis_and_body_rates(
     ca: float, sa: float, cb: float, sb: float, cg: float, sg: float,
-    frame: Sequence[float],
-    angular_input: Sequence[float],
+    frame_input: Sequence[float],
 ) -> tuple[float, float, float, float, float, float]:
     r"""Thrust direction and commanded body rates: the plain-float kernel of
     :func:`body_rates_from_rotating`.
@@ -257,20 +255,17 @@ def thrust_axis_and_body_rates(
     ----------
     ca, sa, cb, sb, cg, sg : float
         Cosine and sine of the Euler angles ``alpha, beta, gamma`` of the vehicle.
-    frame : (3,) sequence of float
-        The rotating frame: ``(cos theta, sin theta, omega)``, its phase's cosine and sine and
-        its rate, rad/s (signed).
-    angular_input : (3,) sequence of float
-        ``(mu_dot, nu_dot, alpha_dot)``, the angular part of the rotating-frame input ``v``,
-        rad/s.
+    frame_input : (6,) sequence of float
+        ``(cos theta, sin theta, omega, mu_dot, nu_dot, alpha_dot)``: the rotating frame (its
+        phase's cosine and sine, its signed rate in rad/s) and the angular part of the
+        rotating-frame input ``v`` in it, rad/s.
 
     Returns
     -------
     (nx, ny, nz, wx, wy, wz) : tuple of float
         Inertial thrust direction ``n = R_OV e_z`` (unit vector) and commanded body rates, rad/s.
     """
-    ct, st, omega = frame
-    mu_dot, nu_dot, alpha_dot = angular_input
+    ct, st, omega, mu_dot, nu_dot, alpha_dot = frame_input
     # n = R_OV e_z; (lx, ly, nz) = n in rotating coordinates = (smu cnu, -snu, cmu cnu)
     sbcg = sb * cg
     nx = ca * sbcg + sa * sg
@@ -301,15 +296,15 @@ def _thrust_axis_and_rates(*args: float) -> tuple[float, float, float, float, fl
     if len(args) != 12:
         raise TypeError(f"thrust_axis_and_rates takes 12 floats, got {len(args)}")
     ca, sa, cb, sb, cg, sg = args[0:6]
-    return thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, args[6:9], args[9:12])
+    return thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, args[6:12])
 
 
 def __getattr__(name: str) -> Callable[..., tuple[float, ...]]:
     if name == "thrust_axis_and_rates":
         warnings.warn("ilctool.rig.physics.thrust_axis_and_rates(ca, sa, cb, sb, cg, sg, ct, st, "
                       "omega, mu_dot, nu_dot, alpha_dot) is deprecated: use "
-                      "thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, (ct, st, omega), "
-                      "(mu_dot, nu_dot, alpha_dot))", DeprecationWarning, stacklevel=2)
+                      "thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, (ct, st, omega, "
+                      "mu_dot, nu_dot, alpha_dot))", DeprecationWarning, stacklevel=2)
         return _thrust_axis_and_rates
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
@@ -363,8 +358,9 @@ def _fused(X: Sequence[float], theta: float, v: Sequence[float], k: _PlantConsta
     input ``v = (a, mu_dot, nu_dot, alpha_dot)`` with ``a`` already clipped and scaled."""
     al, be, ga = X[6], X[7], X[8]
     ca, sa, cb, sb, cg, sg = _cos(al), _sin(al), _cos(be), _sin(be), _cos(ga), _sin(ga)
-    n_w = thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, (_cos(theta), _sin(theta), k[0]),
-                                     v[1:])
+    _, mud, nud, ald = v
+    n_w = thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg,
+                                     (_cos(theta), _sin(theta), k[0], mud, nud, ald))
     return _derivative(X, (cb, sb, cg, sg), n_w, v[0], k, d)
 
 

@@ -350,7 +350,7 @@ def test_thrust_axis_and_body_rates_gives_the_thrust_direction_and_the_rates():
         v4 = (11.0, *rng.normal(size=3))
         out = thrust_axis_and_body_rates(math.cos(al), math.sin(al), math.cos(be), math.sin(be),
                                          math.cos(ga), math.sin(ga),
-                                         (math.cos(th), math.sin(th), W), v4[1:])
+                                         (math.cos(th), math.sin(th), W, *v4[1:]))
         np.testing.assert_allclose(out[:3], euler_zyx_matrix(al, be, ga)[:, 2], atol=1e-15)
         X = np.zeros(16)
         X[6:9] = al, be, ga
@@ -363,7 +363,7 @@ def test_old_twelve_float_thrust_axis_and_rates_warns_and_gives_the_same():
     args = (0.9, 0.1, 0.95, -0.2, 0.97, 0.05, 0.6, 0.8, 4.1, 0.3, -0.2, 0.1)
     with pytest.warns(DeprecationWarning, match="thrust_axis_and_body_rates"):
         old = physics.thrust_axis_and_rates
-    assert old(*args) == physics.thrust_axis_and_body_rates(*args[:6], args[6:9], args[9:])
+    assert old(*args) == physics.thrust_axis_and_body_rates(*args[:6], args[6:])
     with pytest.raises(TypeError, match="12 floats"):
         old(*args[:11])
     with pytest.raises(AttributeError):

@@ -17,10 +17,10 @@ four stages of the step are unrolled because the same step as a loop over lists
 (:func:`ilctool.rig.physics.plant_step_v`) takes about 1.6x as long.
 
 The values a stage needs travel as a few tuples built once per step or stage: the stage state
-without the positions (``PLANT_STATE[3:]``), the rotating frame ``(cos theta, sin theta,
-Omega)`` at the stage's time and the held input ``(thrust, (mu_dot, nu_dot, alpha_dot),
-gust)``. Packing them costs the step about 5 % against passing every float as its own argument,
-under 1 % of a flight (``benchmarks/bench_sim.py``).
+without the positions (``PLANT_STATE[3:]``), the rotating frame and the angular input in it
+``(cos theta, sin theta, Omega, mu_dot, nu_dot, alpha_dot)`` at the stage's time, and the held
+``(thrust, gust)``. Packing them costs the step about 3 % against passing every float as its
+own argument, under 1 % of a flight (``benchmarks/bench_sim.py --baseline``).
 
 .. math::
 
@@ -130,20 +130,21 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
             return amax * gain
         return a * gain
 
-    def rhs(S: Sequence[float], frame: tuple[float, float, float],
-            u: tuple[float, tuple[float, float, float], Sequence[float]]) -> tuple[float, ...]:
+    def rhs(S: Sequence[float], frame_input: tuple[float, ...],
+            u: tuple[float, Sequence[float]]) -> tuple[float, ...]:
         # Accelerations of the 11 non-trivial states at one stage. S is the stage state without
-        # the positions (PLANT_STATE[3:]), frame = (cos theta, sin theta, Omega) and u = (actual
-        # thrust, see ``thrust``; (mu_dot, nu_dot, alpha_dot); gust), held over the step. Below
-        # the rate conversion: the equations of ilctool.rig.physics._derivative, inlined (see the
-        # module docstring).
+        # the positions (PLANT_STATE[3:]), frame_input = (cos theta, sin theta, Omega, mu_dot,
+        # nu_dot, alpha_dot) at the stage's time (as thrust_axis_and_body_rates takes it) and
+        # u = (actual thrust, see ``thrust``; gust), held over the step. Below the rate
+        # conversion: the equations of ilctool.rig.physics._derivative, inlined (see the module
+        # docstring).
         (xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = S
-        a, angular, (gx, gy, gz) = u
+        a, (gx, gy, gz) = u
         cb = cos(be)
         sb = sin(be)
         cg = cos(ga)
         sg = sin(ga)
-        nx, ny, nz, cwx, cwy, cwz = rates(cos(al), sin(al), cb, sb, cg, sg, frame, angular)
+        nx, ny, nz, cwx, cwy, cwz = rates(cos(al), sin(al), cb, sb, cg, sg, frame_input)
         xdd = a * nx + kx * (wvx - xd) + gx
         ydd = a * ny + ky * (wvy - yd) + gy
         zddg = a * nz + kz * (wvz - zd) + gz
@@ -168,14 +169,14 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
         (x, y, z, xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = X
         a, mud, nud, ald = v
         # u of rhs, held over the step (the thrust clipped and scaled: ``thrust``, inlined)
-        u = ((amin if a < amin else amax if a > amax else a) * gain, (mud, nud, ald), gust)
+        u = ((amin if a < amin else amax if a > amax else a) * gain, gust)
         hh = 0.5 * h
         th = W * (t - t0_s)
-        f0 = (cos(th), sin(th), W)
+        f0 = (cos(th), sin(th), W, mud, nud, ald)  # frame_input of rhs at t, t + h/2, t + h
         th += W * hh
-        fm = (cos(th), sin(th), W)
+        fm = (cos(th), sin(th), W, mud, nud, ald)
         th += W * hh
-        f1 = (cos(th), sin(th), W)
+        f1 = (cos(th), sin(th), W, mud, nud, ald)
         (A3, A4, A5, A6, A7, A8, A9, A10, A11, A14, A15) = rhs(X[3:], f0, u)
         B0, B1, B2 = xd + hh * A3, yd + hh * A4, zd + hh * A5
         B12, B13 = rd + hh * A14, sd + hh * A15
@@ -247,7 +248,7 @@ def make_stepper(cfg: PlantConfig, *, t0_s: float = 0.0
         (_, _, _, xd, yd, zd, al, be, ga, wx, wy, wz, r, s, rd, sd) = X
         a, mud, nud, ald_cmd = v
         (xdd, ydd, zdd, ald, bed, gad, wxd, wyd, wzd, rdd, sdd) = rhs(
-            X[3:], (math.cos(th), math.sin(th), W), (thrust(a), (mud, nud, ald_cmd), gust))
+            X[3:], (math.cos(th), math.sin(th), W, mud, nud, ald_cmd), (thrust(a), gust))
         return (xd, yd, zd, xdd, ydd, zdd, ald, bed, gad, wxd, wyd, wzd, rd, sd, rdd, sdd)
 
     return step, deriv
