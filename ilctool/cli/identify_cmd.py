@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any
 
 import click
-import numpy as np
 
 from ilctool.cli.options import (
     GAMMA,
@@ -21,12 +20,9 @@ from ilctool.cli.options import (
     parse_outputs,
     progress_enabled,
 )
-from ilctool.core.identification.estimation import JacobianEstimate
-from ilctool.core.identification.excitation import DESIGNS
-from ilctool.core.learning.convergence import iterations_to_reduce
-from ilctool.core.learning.pinv import DEFAULT_GAMMA, check_gamma
-from ilctool.workflows.identify_files import METHODS
+from ilctool.workflows.identify_files import DEFAULT_GAMMA, METHODS, POOLS
 from ilctool.workflows.setpoint_model import DEFAULT_HARMONICS
+from ilctool.workflows.simulate import DESIGNS, FORMATS, RIG_INPUTS
 
 __all__ = ["command", "parse_log_args", "format_table"]
 
@@ -55,9 +51,13 @@ def parse_log_args(items: Sequence[str]) -> tuple[list[str], dict[str, str], lis
     return logs, flown, corrections
 
 
-def format_table(jacobians: Sequence[np.ndarray], se: Sequence[np.ndarray | None],
-                 estimate: JacobianEstimate | None, cmp: dict[str, Any] | None) -> str:
-    """Per harmonic: |J_k|, relative SE, fit statistics and the comparison with a reference."""
+def format_table(jacobians: Sequence[Any], se: Sequence[Any | None],
+                 estimate: Any | None, cmp: dict[str, Any] | None) -> str:
+    """Per harmonic: |J_k|, relative SE, fit statistics (of a
+    :class:`~ilctool.core.identification.estimation.JacobianEstimate`) and the comparison with
+    a reference."""
+    import numpy as np
+
     head = f"{'k':>2}  {'|J_k|_F':>9}  {'rel. SE':>8}"
     if estimate is not None:
         head += f"  {'chi2/dof':>8}  {'cond':>7}  {'cross':>6}"
@@ -85,14 +85,12 @@ def format_table(jacobians: Sequence[np.ndarray], se: Sequence[np.ndarray | None
 
 
 def _amplitudes(items: Sequence[str]) -> dict[str, float]:
-    from ilctool.rig.parameters import INPUT_NAMES
-
     out: dict[str, float] = {}
     for item in items:
         name, sep, value = item.partition("=")
-        if not sep or name not in INPUT_NAMES:
+        if not sep or name not in RIG_INPUTS:
             raise click.BadParameter(f"expected INPUT=AMPLITUDE with INPUT one of "
-                                     f"{', '.join(INPUT_NAMES)}, got {item!r}",
+                                     f"{', '.join(RIG_INPUTS)}, got {item!r}",
                                      param_hint="--amplitude")
         try:
             out[name] = float(value)
@@ -169,7 +167,7 @@ def _amplitudes(items: Sequence[str]) -> dict[str, float]:
               default=DEFAULT_HARMONICS, show_default=True,
               help="reference: harmonics J_k the model file carries (as many as predict and "
                    "update take of a path's setpoints).")
-@click.option("--pool", type=click.Choice(["horizontal", "each"]), default="horizontal",
+@click.option("--pool", type=click.Choice(POOLS), default="horizontal",
               show_default=True,
               help="reference: one parametric fit for x and y together, or one per axis.")
 @force_option
@@ -217,24 +215,47 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     --format: the format of the logs read, or with --fly-excitation the format of the logs
     flown (mcap, rosbag2, rosbag2-mcap, rosbag1; default mcap).
     """
-    from ilctool.io.outputs import check_outputs
+    from ilctool.workflows.identify_files import (
+        ExcitationPlan,
+        FileIdentifyOptions,
+        IdentifyOutcome,
+        IdentifyRequest,
+        ReferenceOptions,
+        ReferenceOutcome,
+        identify_to_file,
+    )
+    from ilctool.workflows.simulate import ExcitationOptions
 
     if gamma == "auto":
         raise click.BadParameter("the convergence radii need a number: auto is the Kalman law "
                                  "of update and learn", param_hint="--gamma")
     gamma = float(gamma)
-    check_gamma(gamma)
     trajectory = log.trajectory(shaped=True) if method == "reference" else None
     if trajectory is None:
         log.refuse("identify", ["nominal_path", "timescale", "relative"])
-    check_outputs([output], force=force, inputs=[
-        *(part for item in logs for part in item.split("=")), *corrections_paths, prior_path,
-        reference_path, log.topics_file, fly_dir, about_path])
+    show = progress_enabled(ctx)
+
+    def say(text: str) -> None:
+        if show:
+            click.echo(text, err=True)
+
     if method == "reference":
         log.refuse("identify --method reference", ["order"])
-        _identify_reference(logs, output, log=log, harmonics=harmonics, pool=pool,
-                            reference_path=reference_path, force=force,
-                            trajectory=trajectory)
+        if not logs:
+            raise click.UsageError("give the LOG files of ordinary flights")
+        read = log.read_kwargs()
+        reference = ReferenceOptions(harmonics=harmonics, pool=pool,
+                                     frame=log.setpoint_frame(), read=read,
+                                     trajectory=trajectory, reference_path=reference_path)
+        if trajectory is not None:  # the pass is the lap: laps and path detection do not apply
+            log.refuse("identify --method reference --nominal TRAJ.csv",
+                       ["path_kind", "settle", "circles", "settle_time"])
+        done_ref = identify_to_file(IdentifyRequest(
+            output=output, logs=logs, corrections=corrections_paths,
+            options=FileIdentifyOptions(gamma=gamma), reference=reference,
+            guard=(log.topics_file,), force=force))
+        assert isinstance(done_ref, ReferenceOutcome)
+        _echo_reference(done_ref, output, reference.frame, harmonics)
         return
     # the experiment methods fit circles of the rig in its rotating frame
     log.refuse(f"identify --method {method}", ["path_kind", "frame", "window", "settle_time",
@@ -249,17 +270,10 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     order = int(log.order)
     if fly_dir is None:
         log.refuse(f"identify --method {method} (it reads each log's own format)", ["fmt"])
-    fly_formats = ("mcap", "rosbag2", "rosbag2-mcap", "rosbag1")
     fmt = log.fmt or "mcap"
-    if fly_dir is not None and fmt not in fly_formats:
-        raise click.BadParameter(f"--fly-excitation writes {', '.join(fly_formats)}, not "
+    if fly_dir is not None and fmt not in FORMATS:
+        raise click.BadParameter(f"--fly-excitation writes {', '.join(FORMATS)}, not "
                                  f"{fmt!r}", param_hint="--format")
-    show = progress_enabled(ctx)
-
-    def say(text: str) -> None:
-        if show:
-            click.echo(text, err=True)
-
     # The experiment methods count circles of the simulator's flights: a topic map's lap
     # defaults (real flights) are for --method reference.
     n_settle = int(LAPS.settle if log.settle is None else log.settle)  # type: ignore[arg-type]
@@ -268,54 +282,43 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     log_args, flown, json_args = parse_log_args(logs)
     no_effect = tuple(s.strip() for s in (no_effect_text or "").split(",")
                       if s.strip() and s.strip().lower() != "none")
-    corr_paths = list(corrections_paths) + json_args
+    plan = None
     if fly_dir is not None:
-        from ilctool.rig.parameters import INPUT_NAMES
-        from ilctool.sim.rig.excitation import NO_EFFECT
-        from ilctool.workflows.simulate import fly_excitation
-
-        if no_effect_text is None:  # the rig's channels that move nothing, unless excited
-            no_effect = tuple(n for n in NO_EFFECT if n not in _amplitudes(amplitudes))
-            if no_effect:
-                say(f"not exciting {', '.join(no_effect)}: no effect on the rig's errors "
-                    "(--no-effect none excites every channel)")
-
-        unknown = [n for n in no_effect if n not in INPUT_NAMES]
+        unknown = [n for n in no_effect if n not in RIG_INPUTS]
         if unknown:  # refused now rather than after flying the whole set
             raise click.BadParameter(f"unknown input(s) {', '.join(unknown)}; the rig's inputs "
-                                     f"are {', '.join(INPUT_NAMES)}", param_hint="--no-effect")
-        base = None
-        if about_path is not None:
-            from ilctool.io.files import read_corrections
-
-            base = read_corrections(about_path)
-        say(f"flying the excitation set ({design}, order {order}"
-            f"{'' if base is None else f', about {about_path}'}) in {fly_dir} ...")
-        flights = fly_excitation(
-            fly_dir, order=order, base=base,
-            amplitudes={**_amplitudes(amplitudes), **{n: 0.0 for n in no_effect}}, design=design,
-            scenario=scenario, circles=float(n_settle + n_circles), seed=seed, fmt=fmt,
-            force=force, progress=lambda f: say(f"  flew {f.log.name}: "
-                                                f"{', '.join(f.perturbed) or 'baseline'}"))
-        log_args += [str(f.log) for f in flights]
-        corr_paths += [str(f.corrections) for f in flights]
+                                     f"are {', '.join(RIG_INPUTS)}", param_hint="--no-effect")
+        plan = ExcitationPlan(
+            directory=fly_dir, about=about_path, inert_default=no_effect_text is None,
+            flight=ExcitationOptions(order=order, amplitudes=_amplitudes(amplitudes),
+                                     design=design, scenario=scenario,
+                                     circles=float(n_settle + n_circles), seed=seed, fmt=fmt))
     elif amplitudes or about_path is not None:
         raise click.UsageError(f"{'--amplitude' if amplitudes else '--about'} needs "
                                "--fly-excitation")
-    if not log_args:
+    elif not log_args:
         raise click.UsageError("give LOG files or --fly-excitation DIR")
     if method in ("rls", "broyden") and prior_path is None:
         raise click.UsageError(f"--method {method} needs --prior MODEL")
-    from ilctool.workflows.identify_files import identify_files
-
-    done = identify_files(
-        output, log_args, method=method, corrections=corr_paths, flown=flown, order=order,
-        circles=n_circles, settle=n_settle, outputs=parse_outputs(outputs_text),
-        topic_map=log.topic_map(), hold_phase=hold_phase,
+    options = FileIdentifyOptions(
+        method=method, order=order, circles=n_circles, settle=n_settle,
+        outputs=parse_outputs(outputs_text), topic_map=log.topic_map(), hold_phase=hold_phase,
         no_effect=no_effect, structured=structured, cross_harmonics=cross_harmonics,
         input_kind=input_kind, disturbance_order=disturbance_order, prior_path=prior_path,
-        forgetting=forgetting, reference_path=reference_path, gamma=gamma, force=force,
+        forgetting=forgetting, reference_path=reference_path, gamma=gamma)
+    done = identify_to_file(IdentifyRequest(
+        output=output, logs=tuple(log_args), corrections=(*corrections_paths, *json_args),
+        flown=flown, options=options, excitation=plan, guard=(log.topics_file,), force=force),
         progress=say)
+    assert isinstance(done, IdentifyOutcome)
+    _echo_experiments(done, output, method, gamma)
+
+
+def _echo_experiments(done: Any, output: str, method: str, gamma: float) -> None:
+    """What an experiment method identified (an
+    :class:`~ilctool.workflows.identify_files.IdentifyOutcome`)."""
+    from ilctool.workflows.identify_files import convergence_verdict
+
     if done.state_fit is not None:
         _echo_state_space(done.state_fit)
     check = done.cross_check
@@ -336,8 +339,8 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         click.echo(
             f"robust convergence at gamma {gamma:g}: learning with the identified model on a "
             f"loop like the reference: max rho {worst_id:.3f} "
-            f"({_verdict(worst_id)}); with the reference model on a loop like the identified "
-            f"one: max rho {worst_ref:.3f} ({_verdict(worst_ref)})")
+            f"({convergence_verdict(worst_id)}); with the reference model on a loop like the "
+            f"identified one: max rho {worst_ref:.3f} ({convergence_verdict(worst_ref)})")
         if "rho_full_with_identified" in cmp:
             click.echo(
                 "with the measured coupling between harmonics: rho "
@@ -345,13 +348,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
                 f"{cmp['rho_full_with_reference']:.3f} (reference model)")
     forms = "state-space + harmonic" if done.state_model is not None else "harmonic"
     click.echo(f"wrote {output} ({forms} form, method {method}, order {harmonic.order}, "
-               f"{len(log_args)} log(s))")
-
-
-def _verdict(rho: float) -> str:
-    if rho >= 1.0:
-        return "does not converge"
-    return f"error /10 in {iterations_to_reduce(rho):.1f} iterations"
+               f"{len(done.logs)} log(s))")
 
 
 def _echo_state_space(fit: Any) -> None:
@@ -364,6 +361,8 @@ def _echo_state_space(fit: Any) -> None:
     click.echo(f"  {'state':<{width}}  {'one-step NRMSE':>14}  {'free-run NRMSE':>14}")
     for i, s in enumerate(states):
         click.echo(f"  {s:<{width}}  {one[i]:14.4f}  {free[i]:14.4f}")
+    import numpy as np
+
     eig = fit.eigenvalues
     slow = eig[np.argmax(eig.real)]
     click.echo(f"  slowest pole {slow.real:.3g}{slow.imag:+.3g}j 1/s"
@@ -371,32 +370,19 @@ def _echo_state_space(fit: Any) -> None:
                   if fit.continuous_problem else ""))
 
 
-def _identify_reference(logs: Sequence[str], output: str, *, log: LogOptions,
-                        harmonics: int, pool: str, reference_path: str | None,
-                        force: bool, trajectory: Any = None) -> None:
-    """``identify --method reference``: a setpoint-offset model from ordinary flights."""
-    from ilctool.core.paths.nominal import AXES
-    from ilctool.io.files import read_model, write_model
-    from ilctool.workflows.setpoint_learning import read_flight
-    from ilctool.workflows.setpoint_model import identify_reference, model_at
+def _echo_reference(done: Any, output: str, frame: str, harmonics: int) -> None:
+    """What ``--method reference`` identified (a
+    :class:`~ilctool.workflows.identify_files.ReferenceOutcome`)."""
+    import numpy as np
 
-    if not logs:
-        raise click.UsageError("give the LOG files of ordinary flights")
-    read = log.read_kwargs()
-    frame = log.setpoint_frame()
-    if trajectory is not None:
-        flights = _pass_flights(logs, trajectory, log, read)
-    else:
-        flights = [read_flight(path, **read) for path in logs]
-    model, points, fits = identify_reference(flights, harmonics=harmonics, frame=frame,
-                                             pool=pool)
+    model = done.model
     click.echo(f"{'axis':>4}  {'k':>2}  {'omega':>7}  {'|G|':>7}  {'phase':>8}  {'SE':>7}  "
                f"{'|R_k| m':>7}  {'laps':>4}  log")
-    for p in points:
-        click.echo(f"{AXES[p.axis]:>4}  {p.k:>2}  {p.omega:7.3f}  {abs(p.value):7.4f}  "
+    for p in done.points:
+        click.echo(f"{done.axes[p.axis]:>4}  {p.k:>2}  {p.omega:7.3f}  {abs(p.value):7.4f}  "
                    f"{np.degrees(np.angle(p.value)):7.2f}d  {p.se:7.4f}  {p.amplitude_m:7.3f}  "
                    f"{p.laps:>4}  {p.source}")
-    for axis, f in zip(AXES, fits, strict=True):
+    for axis, f in zip(done.axes, done.fits, strict=True):
         click.echo(f"fit {axis}: G(s) = (1 + b s) wn^2/(s^2 + 2 zeta wn s + wn^2) exp(-s tau): "
                    f"wn {f.wn:.3f} rad/s, zeta {f.zeta:.3f}, tau {f.delay_s * 1e3:.1f} ms, "
                    f"b {f.lead_s * 1e3:.0f} ms "
@@ -407,64 +393,12 @@ def _identify_reference(logs: Sequence[str], output: str, *, log: LogOptions,
                    + (", borrowed: no reference moved this axis, it takes the fit of all "
                       "the points" if model.parameters["reference_fit"][axis]["borrowed"]
                       else "") + ")")
-    if reference_path is not None:
-        ref = read_model(reference_path)
-        from ilctool.core.types import HarmonicModel
-
-        ref_h = (model_at(ref, model.omega, harmonics) if isinstance(ref, HarmonicModel)
-                 else None)
-        if ref_h is None:
-            raise click.UsageError("--reference-model: needs a harmonic-form setpoint model")
-        for k in range(1, harmonics + 1):
-            d = float(np.linalg.norm(model.J[k - 1] - ref_h.J[k - 1])
-                      / max(float(np.linalg.norm(ref_h.J[k - 1])), 1e-300))
-            click.echo(f"k={k}: |J - J_ref| / |J_ref| = {d:.3f}")
-    from dataclasses import replace
-
-    from ilctool.workflows.verdicts import model_verdict
-
-    verdict, reasons = model_verdict(model.parameters)
-    click.echo(f"verdict: {verdict}" + (f" ({'; '.join(reasons)})" if reasons else
-                                        " (every fit explains its points)"))
-    warnings = tuple(f"verdict: poor: {r}; the model does not explain its own data, so update "
-                     "and predict with it are unreliable (more laps, more speeds, or --pool "
-                     "each)" for r in reasons)
-    for text in warnings:
+    for k, d in enumerate(done.reference_difference or (), start=1):
+        click.echo(f"k={k}: |J - J_ref| / |J_ref| = {d:.3f}")
+    reasons = done.reasons
+    click.echo(f"verdict: {done.verdict}" + (f" ({'; '.join(reasons)})" if reasons else
+                                             " (every fit explains its points)"))
+    for text in done.warnings:
         click.echo(f"warning: {text}", err=True)
-    model = replace(model, parameters={**model.parameters,
-                                       "verdict": {"verdict": verdict, "reasons": reasons}},
-                    warnings=warnings)
-    write_model(output, model, force=force)
     click.echo(f"wrote {output} (setpoint offsets x, y, z, {frame} frame, method reference, "
-               f"{harmonics} harmonics at omega {model.omega:.4f} rad/s, {len(flights)} logs)")
-
-
-def _pass_flights(logs: Sequence[str], trajectory: Any, log: LogOptions,
-                  read: dict[str, Any]) -> list[Any]:
-    """Each log's pass of the trajectory of ``--nominal TRAJ.csv`` as a one-lap flight; a log
-    given as ``LOG=S`` was flown at timescale S (else ``--timescale``)."""
-    from dataclasses import replace
-
-    from ilctool.errors import IlcError, SegmentationError
-    from ilctool.workflows.nominal_flight import read_pass_flight
-
-    # the pass is the lap: laps and the path detection do not apply
-    log.refuse("identify --method reference --nominal TRAJ.csv",
-               ["path_kind", "settle", "circles", "settle_time"])
-    flights = []
-    for item in logs:
-        path, sep, scale = item.rpartition("=")
-        spec = trajectory
-        if sep:
-            try:
-                spec = replace(trajectory, trajectory=trajectory.trajectory.with_timescale(
-                    float(scale)))
-            except (ValueError, IlcError):
-                raise SegmentationError(f"{item}: LOG=S gives the timescale S > 0 the log "
-                                        f"flew the trajectory at, got {scale!r}") from None
-        else:
-            path = item
-        flights.append(read_pass_flight(path, spec, topic_map=read["topic_map"],
-                                        stamp=read["stamp"], fmt=read["fmt"],
-                                        window=read["window"]))
-    return flights
+               f"{harmonics} harmonics at omega {model.omega:.4f} rad/s, {done.flights} logs)")

@@ -2,17 +2,14 @@
 
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
 import click
-import numpy as np
 
 from ilctool.cli.options import force_option, output_option
 from ilctool.errors import ModelError
-from ilctool.rig.lqr import LqrWeights, rig_model
-from ilctool.rig.parameters import INPUT_NAMES, STATE_NAMES, RigParameters, nominal
+from ilctool.workflows.rig_model import INPUT_NAMES, STATE_NAMES, RigModelOutcome
 
 __all__ = ["command", "parse_weights", "parse_output_names", "model_summary"]
 
@@ -46,9 +43,13 @@ def parse_output_names(text: str) -> tuple[str, ...]:
     return tuple(s.strip() for s in text.split(",") if s.strip())
 
 
-def model_summary(model, params: RigParameters) -> str:
+def model_summary(done: RigModelOutcome) -> str:
     """A few lines: circle, nominal, slowest closed-loop pole."""
-    nom = nominal(params, check_limits=False)
+    import math
+
+    import numpy as np
+
+    model, params, nom = done.model, done.params, done.nominal
     poles = np.linalg.eigvals(model.A_cl)
     slow = poles[np.argmax(poles.real)]
     return "\n".join([
@@ -95,19 +96,14 @@ def command(output: str, radius: float, rate: float | None, pendulum_length: flo
       ilctool model -o fast.json --radius 0.4 --rate 4.5 --q p=800 --r a=0.5
       ilctool model -o pend.json --outputs u,v,w,p,q --force
     """
-    from ilctool.io.files import write_model
-    from ilctool.io.outputs import check_outputs
+    from ilctool.workflows.rig_model import RigModelRequest, write_rig_model
 
-    out = Path(output)
-    check_outputs([out], force=force)
-    params = RigParameters(radius_m=radius, omega_rad_s=rate, pendulum_length_m=pendulum_length,
-                           height_m=height)
-    weights = LqrWeights().with_overrides(
-        q=parse_weights(q_items, "--q", STATE_NAMES),
-        r=parse_weights(r_items, "--r", INPUT_NAMES))
-    model = rig_model(params, weights, parse_output_names(outputs), linearization=linearization,
-                      provenance={"command": " ".join(["ilctool", *sys.argv[1:]])
-                                  if Path(sys.argv[0]).name == "ilctool" else "ilctool model"})
-    write_model(out, model, force=force)
-    click.echo(model_summary(model, params))
-    click.echo(f"wrote {out}")
+    done = write_rig_model(RigModelRequest(
+        output=output, radius_m=radius, rate_rad_s=rate, pendulum_length_m=pendulum_length,
+        height_m=height, q=parse_weights(q_items, "--q", STATE_NAMES),
+        r=parse_weights(r_items, "--r", INPUT_NAMES), outputs=parse_output_names(outputs),
+        linearization=linearization,
+        command=" ".join(["ilctool", *sys.argv[1:]]) if Path(sys.argv[0]).name == "ilctool"
+        else "ilctool model", force=force))
+    click.echo(model_summary(done))
+    click.echo(f"wrote {Path(output)}")

@@ -3,24 +3,19 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
 
 import click
 
 from ilctool.cli.options import force_option, progress_enabled
-from ilctool.workflows.simulate import infer_format
+from ilctool.workflows.simulate import FORMATS, plural
 
 __all__ = ["command", "FORMAT_CHOICES", "plural", "summary"]
 
 #: Log formats ``--format`` accepts.
-FORMAT_CHOICES = ("mcap", "rosbag2", "rosbag2-mcap", "rosbag1")
-
-
-def plural(count: float, noun: str) -> str:
-    """``1 circle``, ``2.5 circles``."""
-    return f"{count:g} {noun}" + ("" if count == 1 else "s")
+FORMAT_CHOICES = FORMATS
 
 
 def summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (SimResult, lazily imported)
@@ -107,12 +102,8 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
       ilctool simulate -o pass.mcap --vehicle quad --trajectory figure8.csv --timescale 2 \
           --relative
     """
-    from ilctool.io.outputs import check_outputs
-    from ilctool.workflows.simulate import source_files
+    from ilctool.workflows.simulate_files import SimulateRequest, simulate_to_file
 
-    # before the progress bar (the workflows check again with what they read)
-    check_outputs([output], inputs=source_files(corrections_path, scenario, setpoints_path,
-                                                path_name, trajectory_path), force=force)
     if trajectory_path is not None:
         if vehicle != "quad" or setpoints_path is not None or path_name is not None:
             raise click.UsageError("--trajectory applies to --vehicle quad, instead of "
@@ -121,51 +112,38 @@ def command(ctx: click.Context, output: str, vehicle: str, scenario: str | None,
             raise click.UsageError("--trajectory flies one pass of the file (fly the export of "
                                    "corrections, ilctool export --format crazyflie); --circles "
                                    "and --corrections do not apply")
-        _quad_pass(ctx, output, scenario or "default", trajectory_path, timescale, relative,
-                   start_text, seed, fmt, force)
-        return
-    if relative or start_text is not None or timescale != 1.0:
+        if start_text is not None and not relative:
+            raise click.UsageError("--start applies to --relative (an absolute trajectory "
+                                   "starts where it is written)")
+    elif relative or start_text is not None or timescale != 1.0:
         raise click.UsageError("--timescale, --relative and --start apply to --trajectory")
-    if vehicle == "quad":
+    elif vehicle == "quad":
         if radius is not None or rate is not None or corrections_path is not None:
             raise click.UsageError("--radius, --rate and --corrections apply to the rig; the "
                                    "quad flies --setpoints (a shaped table) or --path")
-        _quad(ctx, output, scenario or "default", 5.0 if circles is None else circles,
-              setpoints_path, path_name, seed, fmt, force)
-        return
-    if setpoints_path is not None or path_name is not None:
+        if (setpoints_path is None) == (path_name is None):
+            raise click.UsageError("--vehicle quad needs exactly one of --setpoints and --path")
+    elif setpoints_path is not None or path_name is not None:
         raise click.UsageError("--setpoints and --path apply to --vehicle quad")
-    scenario = scenario or "paper"
-    circles = 8.0 if circles is None else circles
-    from ilctool.rig.parameters import RigParameters
-    from ilctool.sim.rig.run import control_periods
-    from ilctool.workflows.simulate import flight_config, fly
-
-    target = Path(output)
-    overrides: dict[str, Any] = {}
-    if radius is not None:
-        overrides["radius_m"] = radius
-    if rate is not None:
-        overrides["omega_rad_s"] = rate
-    config = flight_config(scenario=scenario, circles=circles, params=RigParameters(**overrides),
-                           corrections=corrections_path, seed=seed)
-    fmt = fmt or infer_format(output)
-    label = (f"flying {plural(circles, 'circle')} of scenario '{scenario}' "
-             f"(seed {seed}) into {target}")
-    flight = _with_progress(ctx, label, lambda: control_periods(config),
-                            lambda **kw: fly(config, target, fmt=fmt, force=force, **kw))
-    assert flight.log is not None
-    click.echo(summary(flight.result, flight.log, fmt))
+    request = SimulateRequest(
+        output=output, vehicle=vehicle, scenario=scenario, circles=circles,
+        setpoints_path=setpoints_path, path_name=path_name, trajectory_path=trajectory_path,
+        timescale=timescale, relative=relative,
+        start_m=parse_start(start_text) if trajectory_path is not None else None,
+        radius_m=radius, rate_rad_s=rate, corrections_path=corrections_path, seed=seed,
+        fmt=fmt, force=force)
+    done = simulate_to_file(request, progress_bar=_progress_bar if progress_enabled(ctx)
+                            else None)
+    text = {"rig": summary, "quad": quad_summary, "pass": pass_summary}[done.kind]
+    click.echo(text(done.result, done.log, done.fmt))
 
 
-def _with_progress(ctx: click.Context, label: str, length: Callable[[], int],
-                   run: Callable[..., Any]) -> Any:
-    """``run()``, with a progress bar of ``length()`` steps on stderr unless quiet."""
-    if not progress_enabled(ctx):
-        return run()
-    with click.progressbar(length=length(), label=label, file=sys.stderr,
+@contextmanager
+def _progress_bar(label: str, length: int) -> Iterator[Callable[[int], None]]:
+    """A progress bar of ``length`` steps on stderr."""
+    with click.progressbar(length=length, label=label, file=sys.stderr,
                            show_eta=False) as bar:
-        return run(progress=bar.update)
+        yield bar.update
 
 
 def quad_summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (QuadResult, lazy)
@@ -179,36 +157,6 @@ def quad_summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (QuadResu
         f"{result.rms_error_m():.3f} m, peak {result.peak_error_m():.3f} m. "
         f"Wrote the {fmt} log {path}."
     )
-
-
-def _quad(ctx: click.Context, output: str, scenario: str, laps: float,
-          setpoints_path: str | None, path_name: str | None, seed: int, fmt: str | None,
-          force: bool) -> None:
-    from ilctool.workflows.quad import (
-        fly_quad,
-        load_setpoints,
-        path_source,
-        quad_config,
-        quad_ticks,
-    )
-
-    if (setpoints_path is None) == (path_name is None):
-        raise click.UsageError("--vehicle quad needs exactly one of --setpoints and --path")
-    target = Path(output)  # checked by command (outputs.check_outputs)
-    if path_name is not None:
-        source: Any = path_source(path_name)
-        sha = ""
-    else:
-        assert setpoints_path is not None
-        source, sha = load_setpoints(setpoints_path)
-    config = quad_config(source, laps=laps, scenario=scenario, seed=seed, setpoints_sha256=sha)
-    fmt = fmt or infer_format(output)
-    label = (f"flying the quad: {plural(laps, 'lap')} of scenario '{scenario}' "
-             f"(seed {seed}) into {target}")
-    flight = _with_progress(ctx, label, lambda: quad_ticks(config),
-                            lambda **kw: fly_quad(config, target, fmt=fmt, force=force, **kw))
-    assert flight.log is not None
-    click.echo(quad_summary(flight.result, flight.log, fmt))
 
 
 def parse_start(text: str | None) -> tuple[float, float, float]:
@@ -246,24 +194,3 @@ def pass_summary(result, path: Path, fmt: str) -> str:  # noqa: ANN001 (QuadResu
             f"{s.approach_s:.1f} s hovers on the quad, scenario '{result.scenario.name}' "
             f"(seed {result.config.seed}): tracking error over the pass RMS {rms:.3f} m, peak "
             f"{float(np.max(np.linalg.norm(err, axis=1))):.3f} m. Wrote the {fmt} log {path}.")
-
-
-def _quad_pass(ctx: click.Context, output: str, scenario: str, trajectory_path: str,
-               timescale: float, relative: bool, start_text: str | None, seed: int,
-               fmt: str | None, force: bool) -> None:
-    from ilctool.workflows.quad import fly_quad, quad_config, quad_ticks, trajectory_source
-
-    if start_text is not None and not relative:
-        raise click.UsageError("--start applies to --relative (an absolute trajectory starts "
-                               "where it is written)")
-    source = trajectory_source(trajectory_path, timescale=timescale, relative=relative,
-                               start_m=parse_start(start_text))
-    config = quad_config(source, scenario=scenario, seed=seed, setpoints_sha256=source.sha256)
-    target = Path(output)
-    fmt = fmt or infer_format(output)
-    label = f"flying the quad: one pass of {source.name} (seed {seed}) into {target}"
-    flight = _with_progress(ctx, label, lambda: quad_ticks(config),
-                            lambda **kw: fly_quad(config, target, fmt=fmt, force=force,
-                                                  inputs=[trajectory_path], **kw))
-    assert flight.log is not None
-    click.echo(pass_summary(flight.result, flight.log, fmt))

@@ -44,6 +44,8 @@ periodic terms, or a logarithm that does not exist raise
 
 from __future__ import annotations
 
+import dataclasses
+import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -58,6 +60,7 @@ __all__ = [
     "MIN_SAMPLES_PER_UNKNOWN",
     "StateSegment",
     "StateSpaceFit",
+    "StateSpaceOptions",
     "discrete_to_continuous",
     "continuous_to_discrete",
     "discrete_harmonic_matrix",
@@ -349,6 +352,83 @@ def _lstsq(Z: np.ndarray, Y: np.ndarray, ridge: float) -> np.ndarray:
     return coef
 
 
+@dataclass(frozen=True)
+class StateSpaceOptions:
+    """How :func:`identify_state_space` fits the model, checked when made.
+
+    Parameters
+    ----------
+    input_kind : {"closed-loop", "open-loop"}
+        What the input of the identified model is (module docstring).
+    disturbance_order : int
+        Harmonics of the periodic disturbance terms (0: affine term only).
+    harmonic_order : int
+        N of the harmonic form computed from the discrete model.
+    hold_phase : {"middle", "start"}
+        Where in each hold interval the flight system evaluates ``v_hat`` (see
+        :func:`discrete_harmonic_matrix`).
+    no_effect : sequence of str
+        Inputs left out of the regression (their columns of ``B`` are zero), e.g. a channel
+        that was never excited (an excited input that drives any state must stay in).
+    ridge : float
+        Optional Tikhonov weight on the column-scaled coefficients (0: plain least squares).
+
+    Raises
+    ------
+    TypeError
+        A value of the wrong type (the message names the field).
+    IdentificationError
+        A value outside its choices or range (a ``ValueError``).
+    """
+
+    input_kind: str = "closed-loop"
+    disturbance_order: int = 1
+    harmonic_order: int = 1
+    hold_phase: str = "middle"
+    no_effect: tuple[str, ...] = ()
+    ridge: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.input_kind not in INPUT_KINDS:
+            raise IdentificationError(f"unknown input kind {self.input_kind!r}; choose one of "
+                                      f"{', '.join(INPUT_KINDS)}")
+        if self.hold_phase not in HOLD_PHASES:
+            raise IdentificationError(f"unknown hold phase {self.hold_phase!r}; choose one of "
+                                      f"{', '.join(HOLD_PHASES)}")
+        for name in ("harmonic_order", "disturbance_order"):
+            value: Any = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or \
+                    float(value) != int(float(value)):
+                raise TypeError(f"{name} must be an integer, got {value!r}")
+            if value < 0:
+                what = name.replace("_", " ")
+                raise IdentificationError(f"{what} must be >= 0, got {value}")
+            object.__setattr__(self, name, int(float(value)))
+        if isinstance(self.no_effect, str) or not all(isinstance(n, str)
+                                                      for n in self.no_effect):
+            raise TypeError(f"no_effect must be a sequence of input names, got "
+                            f"{self.no_effect!r}")
+        object.__setattr__(self, "no_effect", tuple(self.no_effect))
+        if isinstance(self.ridge, bool) or not isinstance(self.ridge, numbers.Real):
+            raise TypeError(f"ridge must be a number, got {self.ridge!r}")
+        if not self.ridge >= 0:
+            raise IdentificationError(f"ridge must be >= 0, got {self.ridge}")
+
+    @classmethod
+    def merged(cls, options: StateSpaceOptions | None, changes: Mapping[str, Any],
+               caller: str) -> StateSpaceOptions:
+        """``options`` (default all defaults) with the keyword arguments ``changes`` of
+        ``caller`` applied and checked; an unknown name is a ``TypeError`` naming it."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        for name in changes:
+            if name not in names:
+                raise TypeError(f"{caller}() got an unexpected keyword argument {name!r}")
+        base = cls() if options is None else options
+        if not isinstance(base, cls):
+            raise TypeError(f"options must be {cls.__name__}, got {type(base).__name__}")
+        return dataclasses.replace(base, **changes) if changes else base
+
+
 def identify_state_space(
     segments: Sequence[StateSegment],
     sample_s: float,
@@ -357,14 +437,10 @@ def identify_state_space(
     inputs: Sequence[str],
     outputs: Sequence[str],
     omega: float,
-    input_kind: str = "closed-loop",
-    disturbance_order: int = 1,
-    harmonic_order: int = 1,
-    hold_phase: str = "middle",
-    no_effect: Sequence[str] = (),
-    ridge: float = 0.0,
+    options: StateSpaceOptions | None = None,
     parameters: Mapping[str, Any] | None = None,
     provenance: Mapping[str, Any] | None = None,
+    **changes: Any,
 ) -> StateSpaceFit:
     r"""Fit the discrete-time model of the module docstring and convert it to ``(A_cl, B)``.
 
@@ -378,21 +454,14 @@ def identify_state_space(
         State and input names (columns of ``x`` and ``u``); outputs are states (C selects them).
     omega : float
         Circle rate of the model, rad/s.
-    input_kind : {"closed-loop", "open-loop"}
-    disturbance_order : int
-        Harmonics of the periodic disturbance terms (0: affine term only).
-    harmonic_order : int
-        N of the harmonic form computed from the discrete model.
-    hold_phase : {"middle", "start"}
-        Where in each hold interval the flight system evaluates ``v_hat`` (see
-        :func:`discrete_harmonic_matrix`).
-    no_effect : sequence of str
-        Inputs left out of the regression (their columns of ``B`` are zero), e.g. a channel
-        that was never excited (an excited input that drives any state must stay in).
-    ridge : float
-        Optional Tikhonov weight on the column-scaled coefficients (0: plain least squares).
+    options : StateSpaceOptions, optional
+        How the model is fitted (input kind, disturbance and harmonic orders, hold phase,
+        no-effect inputs, ridge); default :class:`StateSpaceOptions`.
     parameters, provenance : mapping, optional
         Copied into the ``parameters`` and ``provenance`` of the returned models.
+    **changes
+        Fields of :class:`StateSpaceOptions` overriding those of ``options``
+        (``input_kind="open-loop"``, ``harmonic_order=2``, ...).
 
     Returns
     -------
@@ -400,19 +469,16 @@ def identify_state_space(
 
     Raises
     ------
+    TypeError
+        An unknown keyword argument or an option of the wrong type.
     IdentificationError
         Too few samples, collinear regressors (message says whether the inputs or the states
-        lack excitation), no real matrix logarithm, an unstable identified loop, unknown names.
+        lack excitation), no real matrix logarithm, an unstable identified loop, unknown names,
+        an option outside its choices.
     """
-    if input_kind not in INPUT_KINDS:
-        raise IdentificationError(f"unknown input kind {input_kind!r}; choose one of "
-                                  f"{', '.join(INPUT_KINDS)}")
-    if hold_phase not in HOLD_PHASES:
-        raise IdentificationError(f"unknown hold phase {hold_phase!r}; choose one of "
-                                  f"{', '.join(HOLD_PHASES)}")
-    if int(harmonic_order) != harmonic_order or harmonic_order < 0:
-        raise IdentificationError(f"harmonic order must be >= 0, got {harmonic_order}")
-    harmonic_order = int(harmonic_order)
+    opts = StateSpaceOptions.merged(options, changes, "identify_state_space")
+    input_kind, hold_phase = opts.input_kind, opts.hold_phase
+    harmonic_order, no_effect, ridge = opts.harmonic_order, opts.no_effect, opts.ridge
     if not segments:
         raise IdentificationError("no data segments given")
     states, inputs, outputs = tuple(states), tuple(inputs), tuple(outputs)
@@ -429,9 +495,7 @@ def identify_state_space(
     if missing or not outputs:
         raise IdentificationError(f"outputs {missing or list(outputs)} are not states "
                                   f"({', '.join(states)})")
-    nd = int(disturbance_order)
-    if nd < 0:
-        raise IdentificationError(f"disturbance order must be >= 0, got {disturbance_order}")
+    nd = opts.disturbance_order
     unknown_inputs = [i for i in no_effect if i not in inputs]
     if unknown_inputs or len(set(no_effect)) == m:
         raise IdentificationError(f"no-effect inputs {list(no_effect)} must be some (not all) "

@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -35,8 +35,13 @@ from ilctool.core.identification.estimation import Experiment, JacobianEstimate
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IdentificationError, SegmentationError, TopicError
 from ilctool.io.topics import TopicMap
+from ilctool.workflows._options import check_int, check_names, merged
 
 __all__ = [
+    "EstimationOptions",
+    "ExperimentOptions",
+    "HOLD_PHASES",
+    "IdentifyOptions",
     "Identified",
     "identify",
     "identify_experiments",
@@ -59,6 +64,129 @@ STATE_TOPIC = "/vehicle/state"
 COMMAND_TOPIC = "/vehicle/command"
 #: Value of ``flown`` meaning "this log flew no correction".
 ZERO = "zero"
+#: Where in its hold interval the flight system evaluates the correction.
+HOLD_PHASES = ("middle", "start")
+
+
+def _check_choice(owner: object, name: str, choices: Sequence[str]) -> None:
+    value = getattr(owner, name)
+    if not isinstance(value, str):
+        raise TypeError(f"{name} must be a string, got {value!r}")
+    if value not in choices:
+        raise IdentificationError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
+
+
+def _check_flags(owner: object, *names: str) -> None:
+    for name in names:
+        if not isinstance(getattr(owner, name), bool):
+            raise TypeError(f"{name} must be True or False, got {getattr(owner, name)!r}")
+
+
+@dataclass(frozen=True)
+class ExperimentOptions:
+    """How logs are read as correction experiments (:func:`experiments_from_logs`), checked
+    when made.
+
+    Parameters
+    ----------
+    order : int
+        Harmonics fitted, N.
+    circles : int
+        The last complete circles averaged per iteration segment.
+    settle : int
+        Complete circles skipped after its start.
+    outputs : sequence of str
+        Error signals, from ``u, v, w, p, q``.
+    topic_map : TopicMap, optional
+        How the logs name their topics (``None``: detected).
+    hold_phase : {"middle", "start"}
+        Where in its hold interval the flight system evaluated the correction.
+    stamp : str
+        Which stamp orders the samples (as for :func:`ilctool.workflows.fit.fit_log`).
+    correction_topic : str
+        Topic of the applied correction (module docstring, rule 3).
+
+    Raises
+    ------
+    TypeError
+        A value of the wrong type (the message names the field).
+    ValueError
+        A value out of range; :class:`~ilctool.errors.IdentificationError` for a choice.
+    """
+
+    order: int = 1
+    circles: int = 3
+    settle: int = 2
+    outputs: tuple[str, ...] = ("u", "v", "w")
+    topic_map: TopicMap | None = None
+    hold_phase: str = "middle"
+    stamp: str = "header"
+    correction_topic: str = CORRECTION_TOPIC
+
+    def __post_init__(self) -> None:
+        check_int(self, "order", 0)
+        check_int(self, "circles", 1)
+        check_int(self, "settle", 0)
+        check_names(self, "outputs")
+        if self.topic_map is not None and not isinstance(self.topic_map, TopicMap):
+            raise TypeError(f"topic_map must be a TopicMap, got {type(self.topic_map).__name__}")
+        _check_choice(self, "hold_phase", HOLD_PHASES)
+        for name in ("stamp", "correction_topic"):
+            if not isinstance(getattr(self, name), str):
+                raise TypeError(f"{name} must be a string, got {getattr(self, name)!r}")
+
+    def reading(self) -> ExperimentOptions:
+        """Only these fields (of an options object that adds more)."""
+        return ExperimentOptions(**{f.name: getattr(self, f.name)
+                                    for f in fields(ExperimentOptions)})
+
+
+@dataclass(frozen=True)
+class EstimationOptions:
+    """How :func:`~ilctool.core.identification.estimation.estimate_jacobians` solves for the
+    ``J_k``, checked when made.
+
+    Parameters
+    ----------
+    no_effect : sequence of str
+        Input channels assumed not to affect the outputs (zero columns of ``J_k``).
+    structured : bool
+        Impose the LTI structure of ``J_k`` (half the unknowns).
+    cross_harmonics : bool
+        Regress each harmonic on all harmonics' corrections (the full maneuver Jacobian).
+
+    Raises
+    ------
+    TypeError
+        A value of the wrong type (the message names the field).
+    """
+
+    no_effect: tuple[str, ...] = ()
+    structured: bool = False
+    cross_harmonics: bool = False
+
+    def __post_init__(self) -> None:
+        check_names(self, "no_effect")
+        _check_flags(self, "structured", "cross_harmonics")
+
+
+@dataclass(frozen=True)
+class IdentifyOptions(ExperimentOptions):
+    """The options of :func:`identify`: those of :class:`ExperimentOptions` (reading the logs)
+    and of :class:`EstimationOptions` (``no_effect``, ``structured``, ``cross_harmonics``)."""
+
+    no_effect: tuple[str, ...] = ()
+    structured: bool = False
+    cross_harmonics: bool = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        EstimationOptions.__post_init__(self)  # type: ignore[arg-type]
+
+    def estimation(self) -> EstimationOptions:
+        """The estimation fields."""
+        return EstimationOptions(no_effect=self.no_effect, structured=self.structured,
+                                 cross_harmonics=self.cross_harmonics)
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,35 +301,29 @@ def _describe(path: Path, topic_map: TopicMap | None, stamp: str) -> _LogInfo:
 def experiments_from_logs(
     logs: Sequence[str | os.PathLike[str]],
     *,
-    order: int = 1,
-    circles: int = 3,
-    settle: int = 2,
     corrections: Mapping[str, LoadedCorrections] | None = None,
     flown: Mapping[str, str | Corrections] | None = None,
-    topic_map: TopicMap | None = None,
-    outputs: Sequence[str] = ("u", "v", "w"),
-    correction_topic: str = CORRECTION_TOPIC,
-    hold_phase: str = "middle",
-    stamp: str = "header",
+    options: ExperimentOptions | None = None,
     progress: Callable[[str], None] | None = None,
+    **changes: Any,
 ) -> tuple[list[Experiment], list[str]]:
     """Experiments (fit + the correction it flew) from every iteration segment of the logs.
 
     Parameters
     ----------
     logs : sequence of paths
-    order, circles, settle, topic_map, outputs, stamp
-        As for :func:`ilctool.workflows.fit.fit_log` (per iteration segment).
     corrections : mapping sha256 -> LoadedCorrections
         Candidate corrections files (module docstring, rule 2).
     flown : mapping log path (as given) -> corrections file path, Corrections or ``"zero"``
         Explicit assignments (rule 1).
-    correction_topic : str
-        Topic of the applied correction (rule 3).
-    hold_phase : {"middle", "start"}
-        Where in its hold interval the flight system evaluated the correction.
+    options : ExperimentOptions, optional
+        How each iteration segment is fitted (as by :func:`ilctool.workflows.fit.fit_log`)
+        and its correction read; default :class:`ExperimentOptions`.
     progress : callable, optional
         Called with a one-line description of each experiment read.
+    **changes
+        Fields of :class:`ExperimentOptions` overriding those of ``options`` (``order=2``,
+        ``circles=3``, ``settle=1``, ...).
 
     Returns
     -------
@@ -211,6 +333,8 @@ def experiments_from_logs(
 
     Raises
     ------
+    TypeError
+        An unknown keyword argument or an option of the wrong type.
     IdentificationError
         A log whose correction cannot be determined, or no usable segment at all.
     LogFormatError, TopicError, SegmentationError, FitError
@@ -221,6 +345,9 @@ def experiments_from_logs(
     from ilctool.workflows.fit import fit_log
     from ilctool.workflows.log_tracks import choose_topic_map
 
+    opts = merged(ExperimentOptions, options, changes, "experiments_from_logs")
+    topic_map, stamp, correction_topic = opts.topic_map, opts.stamp, opts.correction_topic
+    hold_phase = opts.hold_phase
     corrections = dict(corrections or {})
     flown = dict(flown or {})
     for loaded in corrections.values():
@@ -244,9 +371,9 @@ def experiments_from_logs(
         for seg in segs:
             label = path.name if not multi else f"{path.name}[iteration {seg.iteration}]"
             try:
-                fit = fit_log(path, order=order, circles=circles, settle=settle,
-                              topic_map=topic_map, outputs=outputs, iteration=seg.iteration,
-                              stamp=stamp)
+                fit = fit_log(path, order=opts.order, circles=opts.circles,
+                              settle=opts.settle, topic_map=topic_map, outputs=opts.outputs,
+                              iteration=seg.iteration, stamp=stamp)
             except SegmentationError as err:
                 if multi:
                     log.warning("warning: %s: skipped (%s)", label, err)
@@ -323,18 +450,11 @@ def identify(
     logs: Sequence[str | os.PathLike[str]],
     corrections: Sequence[str | os.PathLike[str]] = (),
     *,
-    order: int = 1,
-    circles: int = 3,
-    settle: int = 2,
     flown: Mapping[str, str | Corrections] | None = None,
-    topic_map: TopicMap | None = None,
-    outputs: Sequence[str] = ("u", "v", "w"),
-    hold_phase: str = "middle",
-    no_effect: Sequence[str] = (),
-    structured: bool = False,
-    cross_harmonics: bool = False,
+    options: IdentifyOptions | None = None,
     provenance: Mapping[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
+    **changes: Any,
 ) -> Identified:
     r"""The closed loop's harmonic response :math:`J_k` from correction experiments.
 
@@ -348,12 +468,18 @@ def identify(
         The flights (e.g. :func:`ilctool.workflows.simulate.fly_excitation`'s logs).
     corrections : sequence of paths
         The corrections files the logs may have flown (matched by sha256).
-    order, circles, settle, flown, topic_map, outputs, hold_phase
+    flown : mapping, optional
         As for :func:`experiments_from_logs`.
-    no_effect, structured, cross_harmonics
-        As for :func:`~ilctool.core.identification.estimation.estimate_jacobians`.
+    options : IdentifyOptions, optional
+        How the logs are read (:class:`ExperimentOptions`) and the estimate solved
+        (:class:`EstimationOptions`); default :class:`IdentifyOptions`.
     provenance : mapping, optional
         Recorded in the model.
+    progress : callable, optional
+        Called with a one-line description of each experiment read.
+    **changes
+        Fields of :class:`IdentifyOptions` overriding those of ``options`` (``order=2``,
+        ``no_effect=["alpha_dot"]``, ...).
 
     Returns
     -------
@@ -363,17 +489,21 @@ def identify(
 
     Raises
     ------
+    TypeError
+        An unknown keyword argument or an option of the wrong type.
     IdentificationError
         Too few or too similar experiments, a correction that cannot be determined.
     """
     from ilctool.core.identification.estimation import estimate_jacobians
 
+    opts = merged(IdentifyOptions, options, changes, "identify")
     experiments, how = experiments_from_logs(
-        logs, order=order, circles=circles, settle=settle,
-        corrections=load_corrections_files(corrections), flown=flown, topic_map=topic_map,
-        outputs=outputs, hold_phase=hold_phase, progress=progress)
-    estimate = estimate_jacobians(experiments, order, no_effect=no_effect, structured=structured,
-                                  cross_harmonics=cross_harmonics)
+        logs, corrections=load_corrections_files(corrections), flown=flown,
+        options=opts.reading(), progress=progress)
+    est = opts.estimation()
+    estimate = estimate_jacobians(experiments, opts.order, no_effect=est.no_effect,
+                                  structured=est.structured,
+                                  cross_harmonics=est.cross_harmonics)
     info: dict[str, Any] = {**estimate.summary(), "how": how}
     if estimate.full is not None:
         info["full"] = estimate.full.tolist()
@@ -542,9 +672,9 @@ def state_segments_from_logs(
 
 
 def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[FourierFit], *,
-                         order: int | None = None, no_effect: Sequence[str] = (),
-                         structured: bool = False, cross_harmonics: bool = False,
-                         provenance: Mapping[str, Any] | None = None) -> Identified:
+                         order: int | None = None, options: EstimationOptions | None = None,
+                         provenance: Mapping[str, Any] | None = None,
+                         **changes: Any) -> Identified:
     r"""The closed loop's harmonic response :math:`J_k` from experiments held in memory.
 
     Experiment ``i`` flew ``corrections[i]`` and measured ``fits[i]``;
@@ -560,10 +690,13 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
         The error each flight left, in the same order.
     order : int, optional
         N; default the lowest order of the fits.
-    no_effect, structured, cross_harmonics
-        As for :func:`~ilctool.core.identification.estimation.estimate_jacobians`.
+    options : EstimationOptions, optional
+        How the estimate is solved; default :class:`EstimationOptions`.
     provenance : mapping, optional
         Recorded in the model.
+    **changes
+        Fields of :class:`EstimationOptions` overriding those of ``options``
+        (``no_effect=["alpha_dot"]``, ``structured=True``, ``cross_harmonics=True``).
 
     Returns
     -------
@@ -575,7 +708,8 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
     Raises
     ------
     TypeError
-        An element is not Corrections / FourierFit.
+        An element is not Corrections / FourierFit, an unknown keyword argument or an option
+        of the wrong type.
     ValueError
         ``corrections`` and ``fits`` differ in length.
     IdentificationError
@@ -583,6 +717,7 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
     """
     from ilctool.core.identification.estimation import estimate_jacobians
 
+    est = merged(EstimationOptions, options, changes, "identify_experiments")
     corrections, fits = list(corrections), list(fits)
     if len(corrections) != len(fits):
         raise ValueError(f"corrections and fits must pair up: {len(corrections)} corrections, "
@@ -594,8 +729,9 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
             raise TypeError(f"fits[{i}] must be a FourierFit, got {type(f).__name__}")
     experiments = [Experiment(corrections=c, fit=f, label=f"experiment {i}")
                    for i, (c, f) in enumerate(zip(corrections, fits, strict=True))]
-    estimate = estimate_jacobians(experiments, order, no_effect=no_effect, structured=structured,
-                                  cross_harmonics=cross_harmonics)
+    estimate = estimate_jacobians(experiments, order, no_effect=est.no_effect,
+                                  structured=est.structured,
+                                  cross_harmonics=est.cross_harmonics)
     how = tuple("given" for _ in experiments)
     model = estimate.to_model(parameters={"identification": {**estimate.summary(),
                                                              "how": list(how)}},

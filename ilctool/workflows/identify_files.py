@@ -1,5 +1,10 @@
 r"""From flight logs to a model file, by any identification method (``ilctool identify``).
 
+:func:`identify_to_file` is the whole command: it guards the output, flies the excitation set
+first when asked (:func:`ilctool.workflows.simulate.fly_excitation`), and identifies by an
+experiment method (:func:`identify_files`) or the setpoint reference
+(:func:`identify_reference_file`).
+
 :func:`identify_files` reads the logs (:mod:`ilctool.workflows.identify`), identifies the
 closed loop's harmonic response :math:`J_k` by one of :data:`METHODS`, compares it with a
 reference model when one is given (:func:`comparison`) and writes the model file:
@@ -16,9 +21,10 @@ reference model when one is given (:func:`comparison`) and writes the model file
 from __future__ import annotations
 
 import logging
+import numbers
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -30,16 +36,91 @@ from ilctool.core.learning.convergence import (
     full_convergence_radius,
     relative_difference,
 )
+from ilctool.core.learning.pinv import DEFAULT_GAMMA, check_gamma
 from ilctool.core.types import ClosedLoopModel, Corrections, HarmonicModel
-from ilctool.errors import IdentificationError, IlcError
-from ilctool.io.topics import TopicMap
+from ilctool.errors import IdentificationError, IlcError, ModelError
+from ilctool.rig.identify import INPUT_KINDS, StateSpaceOptions
+from ilctool.workflows._options import check_int, merged
+from ilctool.workflows.identify import IdentifyOptions
+from ilctool.workflows.setpoint_model import DEFAULT_HARMONICS
+from ilctool.workflows.simulate import ExcitationOptions
 
-__all__ = ["METHODS", "IdentifyOutcome", "comparison", "identify_files"]
+__all__ = ["METHODS", "POOLS", "DEFAULT_GAMMA", "ExcitationPlan", "FileIdentifyOptions",
+           "IdentifyOutcome", "IdentifyRequest", "ReferenceOptions", "ReferenceOutcome",
+           "comparison", "convergence_verdict", "identify_files", "identify_reference_file",
+           "identify_to_file"]
 
 log = logging.getLogger(__name__)
 
 #: Identification methods of :func:`identify_files`.
 METHODS = ("experiments", "state-space", "rls", "broyden")
+#: How :func:`identify_reference_file` pools the axes: one fit for x and y, or one per axis.
+POOLS = ("horizontal", "each")
+
+
+def _check_path(owner: object, name: str) -> None:
+    value = getattr(owner, name)
+    if value is not None and not isinstance(value, str | os.PathLike):
+        raise TypeError(f"{name} must be a path, got {type(value).__name__}")
+
+
+@dataclass(frozen=True)
+class FileIdentifyOptions(IdentifyOptions):
+    """The options of :func:`identify_files`: those of
+    :class:`~ilctool.workflows.identify.IdentifyOptions` and the method's own.
+
+    Parameters
+    ----------
+    method : {"experiments", "state-space", "rls", "broyden"}
+        :data:`METHODS` (module docstring).
+    input_kind : {"closed-loop", "open-loop"}
+        ``state-space``: regress on the correction or on the total command.
+    disturbance_order : int
+        ``state-space``: harmonics of the periodic disturbance regressors.
+    prior_path : path, optional
+        ``rls``, ``broyden``: the model to refine (needed by them).
+    forgetting : float
+        ``rls``: forgetting factor, in (0, 1].
+    reference_path : path, optional
+        A model to compare the identified one with (:func:`comparison`).
+    gamma : float
+        Learning rate of the comparison's convergence radii, in (0, 1].
+
+    Raises
+    ------
+    TypeError
+        A value of the wrong type (the message names the field).
+    IdentificationError, CorrectionsError
+        A method or input kind not among the choices, a value out of range (``ValueError``).
+    """
+
+    method: str = "experiments"
+    input_kind: str = "closed-loop"
+    disturbance_order: int = 1
+    prior_path: str | os.PathLike[str] | None = None
+    forgetting: float = 1.0
+    reference_path: str | os.PathLike[str] | None = None
+    gamma: float = DEFAULT_GAMMA
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.method not in METHODS:
+            raise IdentificationError(f"unknown identification method {self.method!r}; choose "
+                                      f"one of: {', '.join(METHODS)}")
+        if self.input_kind not in INPUT_KINDS:
+            raise IdentificationError(f"unknown input kind {self.input_kind!r}; choose one of "
+                                      f"{', '.join(INPUT_KINDS)}")
+        check_int(self, "disturbance_order", 0)
+        _check_path(self, "prior_path")
+        _check_path(self, "reference_path")
+        for name in ("forgetting", "gamma"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise TypeError(f"{name} must be a number, got {value!r}")
+        if not 0.0 < self.forgetting <= 1.0:
+            raise IdentificationError(f"forgetting must satisfy 0 < forgetting <= 1, got "
+                                      f"{self.forgetting}")
+        check_gamma(self.gamma)
 
 
 def comparison(identified: Sequence[np.ndarray], reference: Sequence[np.ndarray], gamma: float,
@@ -86,6 +167,12 @@ class IdentifyOutcome:
         ``state-space``: prediction NRMSE per harmonic on the logs as correction experiments.
     path : Path
         The model file written.
+    jacobians_se : list
+        Standard errors of each ``J_k`` (``None`` where unknown).
+    logs : tuple of str
+        The logs read (with the excitation set's, when it was flown first).
+    flights : tuple of ExcitationFlight
+        The excitation set flown first (:func:`identify_to_file`).
     """
 
     harmonic: HarmonicModel
@@ -96,11 +183,15 @@ class IdentifyOutcome:
     cross_check: list[float | None] | None
     path: Path
     jacobians_se: list[np.ndarray | None] = field(default_factory=list)
+    logs: tuple[str, ...] = ()
+    flights: tuple[Any, ...] = ()
 
 
-def _cross_check(harmonic: HarmonicModel, logs: Sequence[str | os.PathLike[str]], order: int,
-                 circles: int, settle: int, tmap: TopicMap | None, outputs: Sequence[str],
-                 hold_phase: str, flown: Mapping[str, str | Corrections],
+_IDENTIFY_FIELDS = tuple(f.name for f in fields(IdentifyOptions))
+
+
+def _cross_check(harmonic: HarmonicModel, logs: Sequence[str | os.PathLike[str]],
+                 options: FileIdentifyOptions, flown: Mapping[str, str | Corrections],
                  corr_paths: Sequence[str | os.PathLike[str]]) -> list[float | None] | None:
     """Prediction NRMSE of the state-space J_k on the logs read as correction experiments
     (None when the logs cannot be read as such or do not vary)."""
@@ -109,49 +200,54 @@ def _cross_check(harmonic: HarmonicModel, logs: Sequence[str | os.PathLike[str]]
 
     try:
         experiments, _ = experiments_from_logs(
-            logs, order=order, circles=circles, settle=settle,
-            corrections=load_corrections_files(corr_paths), flown=flown, topic_map=tmap,
-            outputs=outputs, hold_phase=hold_phase)
+            logs, corrections=load_corrections_files(corr_paths), flown=flown,
+            options=options.reading())
     except IlcError as err:
         log.info("no harmonic cross-check: %s", err)
         return None
     if len(experiments) < 2 or tuple(experiments[0].fit.outputs) != tuple(harmonic.outputs):
         return None
-    return prediction_nrmse(harmonic.jacobians(order), experiments)
+    return prediction_nrmse(harmonic.jacobians(options.order), experiments)
 
 
 def identify_files(
     output: str | os.PathLike[str],
     logs: Sequence[str | os.PathLike[str]],
     *,
-    method: str = "experiments",
     corrections: Sequence[str | os.PathLike[str]] = (),
     flown: Mapping[str, str | Corrections] | None = None,
-    order: int = 1,
-    circles: int = 3,
-    settle: int = 2,
-    outputs: Sequence[str] = ("u", "v", "w"),
-    topic_map: TopicMap | None = None,
-    hold_phase: str = "middle",
-    no_effect: Sequence[str] = (),
-    structured: bool = False,
-    cross_harmonics: bool = False,
-    input_kind: str = "closed-loop",
-    disturbance_order: int = 1,
-    prior_path: str | os.PathLike[str] | None = None,
-    forgetting: float = 1.0,
-    reference_path: str | os.PathLike[str] | None = None,
-    gamma: float = 0.3,
+    options: FileIdentifyOptions | None = None,
     force: bool = False,
     progress: Callable[[str], None] | None = None,
+    **changes: Any,
 ) -> IdentifyOutcome:
-    """Identify the closed loop from the logs by ``method`` and write the model file.
+    """Identify the closed loop from the logs by ``options.method`` and write the model file.
 
-    The options are those of ``ilctool identify`` (see :data:`METHODS` and the module
-    docstring); ``prior_path`` is needed by ``rls`` and ``broyden``.
+    Parameters
+    ----------
+    output : path
+        The model file to write.
+    logs : sequence of paths
+        The flights.
+    corrections : sequence of paths
+        Corrections files the logs may have flown (matched by sha256).
+    flown : mapping, optional
+        Explicit assignments, as for
+        :func:`~ilctool.workflows.identify.experiments_from_logs`.
+    options : FileIdentifyOptions, optional
+        The options of ``ilctool identify`` (see :data:`METHODS` and the module docstring);
+        ``prior_path`` is needed by ``rls`` and ``broyden``.
+    force : bool
+        Replace an existing ``output``.
+    progress : callable, optional
+        Called with a one-line description of each log read.
+    **changes
+        Fields of :class:`FileIdentifyOptions` overriding those of ``options``.
 
     Raises
     ------
+    TypeError
+        An unknown keyword argument or an option of the wrong type.
     OutputExistsError
         ``output`` exists and not ``force`` (checked first).
     OutputError
@@ -164,12 +260,12 @@ def identify_files(
     from ilctool.io.outputs import check_outputs
     from ilctool.workflows.identify import ZERO
 
+    opts = merged(FileIdentifyOptions, options, changes, "identify_files")
+    method, order, prior_path = opts.method, opts.order, opts.prior_path
+    reference_path = opts.reference_path
     check_outputs([output], force=force, inputs=[
         *logs, *corrections, prior_path, reference_path,
         *(v for v in (flown or {}).values() if isinstance(v, (str, os.PathLike)) and v != ZERO)])
-    if method not in METHODS:
-        raise IdentificationError(f"unknown identification method {method!r}; choose one of: "
-                                  f"{', '.join(METHODS)}")
     if method in ("rls", "broyden") and prior_path is None:
         raise IdentificationError(f"method {method} needs a prior model")
     flown = dict(flown or {})
@@ -188,29 +284,29 @@ def identify_files(
         from ilctool.rig.identify import identify_state_space
         from ilctool.workflows.identify import state_segments_from_logs
 
-        data = state_segments_from_logs(logs, input_kind=input_kind, topic_map=topic_map,
-                                        progress=progress)
+        data = state_segments_from_logs(logs, input_kind=opts.input_kind,
+                                        topic_map=opts.topic_map, progress=progress)
         state_fit = identify_state_space(
             data.segments, data.sample_s, states=data.states, inputs=data.inputs,
-            outputs=outputs, omega=data.omega, input_kind=input_kind,
-            disturbance_order=disturbance_order, harmonic_order=order, hold_phase=hold_phase,
-            no_effect=no_effect, provenance=provenance)
+            outputs=opts.outputs, omega=data.omega, provenance=provenance,
+            options=StateSpaceOptions(input_kind=opts.input_kind,
+                                      disturbance_order=opts.disturbance_order,
+                                      harmonic_order=order, hold_phase=opts.hold_phase,
+                                      no_effect=opts.no_effect))
         report = state_fit.report()
         parameters["identification"] = report
         harmonic = state_fit.harmonic
         state_model = state_fit.model
-        check = _cross_check(harmonic, logs, order, circles, settle, topic_map, outputs,
-                             hold_phase, flown, corrections)
+        check = _cross_check(harmonic, logs, opts, flown, corrections)
         if check is not None:
             report["harmonic_prediction_nrmse"] = check
     elif method == "experiments":
         from ilctool.workflows.identify import identify
 
-        ident = identify(logs, corrections, order=order, circles=circles, settle=settle,
-                         flown=flown, topic_map=topic_map, outputs=outputs,
-                         hold_phase=hold_phase, no_effect=no_effect, structured=structured,
-                         cross_harmonics=cross_harmonics, provenance=provenance,
-                         progress=progress)
+        ident = identify(logs, corrections, flown=flown,
+                         options=IdentifyOptions(**{name: getattr(opts, name)
+                                                    for name in _IDENTIFY_FIELDS}),
+                         provenance=provenance, progress=progress)
         estimate, harmonic = ident.estimate, ident.model
         parameters["identification"] = dict(harmonic.parameters["identification"])
     else:
@@ -220,9 +316,8 @@ def identify_files(
 
         assert prior_path is not None
         experiments, how = experiments_from_logs(
-            logs, order=order, circles=circles, settle=settle,
-            corrections=load_corrections_files(corrections), flown=flown,
-            topic_map=topic_map, outputs=outputs, hold_phase=hold_phase, progress=progress)
+            logs, corrections=load_corrections_files(corrections), flown=flown,
+            options=opts.reading(), progress=progress)
         prior = read_model(prior_path)
         Js = model_jacobians(prior, order)
         se = None
@@ -230,7 +325,7 @@ def identify_files(
                 prior.J0_se is not None:
             se = [np.array(prior.J0_se)] + [np.array(prior.J_se[k]) for k in range(order)]
         ref = refine_jacobians(Js, experiments, method=method, jacobians_se=se,
-                               forgetting=forgetting)
+                               forgetting=opts.forgetting)
         m, p = len(prior.inputs), len(prior.outputs)
         J_se = None if ref.jacobians_se is None else np.array(ref.jacobians_se[1:]).reshape(
             order, 2 * p, 2 * m)
@@ -260,7 +355,7 @@ def identify_files(
                 f"identified {list(harmonic.inputs)} and {list(harmonic.outputs)}")
         Js_ref = model_jacobians(reference, harmonic.order)
         full = estimate.full if estimate is not None else None
-        cmp = comparison(Js_id, Js_ref, gamma, full)
+        cmp = comparison(Js_id, Js_ref, opts.gamma, full)
         cmp["reference"] = {"file": Path(reference_path).name,
                             "sha256": sha256_file(reference_path)}
         parameters["comparison"] = cmp
@@ -280,4 +375,353 @@ def identify_files(
         path = write_model(output, harmonic, force=force)
     return IdentifyOutcome(harmonic=harmonic, state_model=state_model, state_fit=state_fit,
                            estimate=estimate, comparison=cmp, cross_check=check, path=path,
-                           jacobians_se=se_id)
+                           jacobians_se=se_id, logs=tuple(str(p) for p in logs))
+
+
+def convergence_verdict(rho: float) -> str:
+    """What a convergence radius means for learning: ``does not converge`` or how many
+    iterations divide the error by ten."""
+    from ilctool.core.learning.convergence import iterations_to_reduce
+
+    if rho >= 1.0:
+        return "does not converge"
+    return f"error /10 in {iterations_to_reduce(rho):.1f} iterations"
+
+
+# ------------------------------------------------------------------------------------------
+# --method reference: a setpoint-offset model from ordinary flights
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ReferenceOptions:
+    """How :func:`identify_reference_file` reads the flights and fits the model.
+
+    Parameters
+    ----------
+    harmonics : int
+        Harmonics ``J_k`` the model file carries.
+    pool : {"horizontal", "each"}
+        One parametric fit for x and y together, or one per axis (:data:`POOLS`).
+    frame : str
+        The frame of the setpoint offsets (``inertial``).
+    read : mapping
+        Keyword arguments of :func:`ilctool.workflows.setpoint_learning.read_flight` (topic
+        map, stamp, format, laps, window, path kind).
+    trajectory : NominalTrajectory, optional
+        The trajectory each log flew once (``--nominal TRAJ.csv``): each log's pass is its one
+        lap, and a log given as ``LOG=S`` flew it at timescale ``S``.
+    reference_path : path, optional
+        A harmonic-form setpoint model to compare with.
+
+    Raises
+    ------
+    TypeError
+        A value of the wrong type.
+    IdentificationError
+        ``harmonics`` below 1 or ``pool`` not a choice (a ``ValueError``).
+    """
+
+    harmonics: int = DEFAULT_HARMONICS
+    pool: str = "horizontal"
+    frame: str = "inertial"
+    read: Mapping[str, Any] = field(default_factory=dict)
+    trajectory: Any = None
+    reference_path: str | os.PathLike[str] | None = None
+
+    def __post_init__(self) -> None:
+        check_int(self, "harmonics", 1)
+        if self.pool not in POOLS:
+            raise IdentificationError(f"pool must be one of {', '.join(POOLS)}, got "
+                                      f"{self.pool!r}")
+        if not isinstance(self.read, Mapping):
+            raise TypeError("read must be a mapping of read_flight's keyword arguments")
+        _check_path(self, "reference_path")
+
+
+@dataclass(frozen=True, eq=False)
+class ReferenceOutcome:
+    """What :func:`identify_reference_file` identified and wrote.
+
+    Attributes
+    ----------
+    model : HarmonicModel
+        The setpoint-offset model as written (its verdict in ``parameters``).
+    points : list of ResponsePoint
+        The measured responses ``G(j k w)`` per axis.
+    fits : list of SecondOrderDelay
+        The parametric fit of each axis of :attr:`axes`.
+    axes : tuple of str
+        The axes, in the order of :attr:`fits`.
+    reference_difference : list of float or None
+        Per harmonic ``k = 1..``, ``|J_k - J_ref| / |J_ref|`` with the reference model.
+    verdict : str
+        ``ok`` or ``poor`` (:func:`ilctool.workflows.verdicts.model_verdict`).
+    reasons : tuple of str
+        Why poor.
+    warnings : tuple of str
+        The model's warnings (also in the file).
+    flights : int
+        The flights read.
+    path : Path
+        The model file written.
+    """
+
+    model: HarmonicModel
+    points: list[Any]
+    fits: list[Any]
+    axes: tuple[str, ...]
+    reference_difference: list[float] | None
+    verdict: str
+    reasons: tuple[str, ...]
+    warnings: tuple[str, ...]
+    flights: int
+    path: Path
+
+
+def _pass_flights(logs: Sequence[str], trajectory: Any, read: Mapping[str, Any]) -> list[Any]:
+    """Each log's pass of the trajectory as a one-lap flight; a log given as ``LOG=S`` was
+    flown at timescale S (else the trajectory's own)."""
+    from ilctool.errors import SegmentationError
+    from ilctool.workflows.nominal_flight import read_pass_flight
+
+    flights = []
+    for item in logs:
+        path, sep, scale = item.rpartition("=")
+        spec = trajectory
+        if sep:
+            try:
+                spec = replace(trajectory, trajectory=trajectory.trajectory.with_timescale(
+                    float(scale)))
+            except (ValueError, IlcError):
+                raise SegmentationError(f"{item}: LOG=S gives the timescale S > 0 the log "
+                                        f"flew the trajectory at, got {scale!r}") from None
+        else:
+            path = item
+        flights.append(read_pass_flight(path, spec, topic_map=read["topic_map"],
+                                        stamp=read["stamp"], fmt=read["fmt"],
+                                        window=read["window"]))
+    return flights
+
+
+def identify_reference_file(output: str | os.PathLike[str], logs: Sequence[str], *,
+                            options: ReferenceOptions | None = None, force: bool = False,
+                            **changes: Any) -> ReferenceOutcome:
+    """A setpoint-offset model from ordinary flights (``ilctool identify --method
+    reference``), with its verdict, written to ``output``.
+
+    Parameters
+    ----------
+    output : path
+        The model file to write (the caller guards it first; the write checks again).
+    logs : sequence of str
+        The flights' logs (``LOG=S`` with a trajectory: flown at timescale S).
+    options : ReferenceOptions, optional
+        Default :class:`ReferenceOptions`.
+    force : bool
+        Replace an existing ``output``.
+    **changes
+        Fields of :class:`ReferenceOptions` overriding those of ``options``.
+
+    Raises
+    ------
+    ModelError
+        The reference model is not a harmonic-form setpoint model.
+    IlcError
+        From reading the flights and fitting the model.
+    """
+    from ilctool.core.paths.nominal import AXES
+    from ilctool.io.files import read_model, write_model
+    from ilctool.workflows.setpoint_learning import read_flight
+    from ilctool.workflows.setpoint_model import identify_reference, model_at
+    from ilctool.workflows.verdicts import model_verdict
+
+    opts = merged(ReferenceOptions, options, changes, "identify_reference_file")
+    harmonics = opts.harmonics
+    if opts.trajectory is not None:
+        flights = _pass_flights(logs, opts.trajectory, opts.read)
+    else:
+        flights = [read_flight(path, **opts.read) for path in logs]
+    model, points, fits = identify_reference(flights, harmonics=harmonics, frame=opts.frame,
+                                             pool=opts.pool)
+    difference = None
+    if opts.reference_path is not None:
+        ref = read_model(opts.reference_path)
+        ref_h = (model_at(ref, model.omega, harmonics) if isinstance(ref, HarmonicModel)
+                 else None)
+        if ref_h is None:
+            raise ModelError(f"{Path(opts.reference_path).name}: --reference-model needs a "
+                             "harmonic-form setpoint model")
+        difference = [float(np.linalg.norm(model.J[k - 1] - ref_h.J[k - 1])
+                            / max(float(np.linalg.norm(ref_h.J[k - 1])), 1e-300))
+                      for k in range(1, harmonics + 1)]
+    verdict, reasons = model_verdict(model.parameters)
+    warnings = tuple(f"verdict: poor: {r}; the model does not explain its own data, so update "
+                     "and predict with it are unreliable (more laps, more speeds, or --pool "
+                     "each)" for r in reasons)
+    model = replace(model, parameters={**model.parameters,
+                                       "verdict": {"verdict": verdict, "reasons": reasons}},
+                    warnings=warnings)
+    path = write_model(output, model, force=force)
+    return ReferenceOutcome(model=model, points=list(points), fits=list(fits),
+                            axes=tuple(AXES), reference_difference=difference,
+                            verdict=verdict, reasons=tuple(reasons), warnings=warnings,
+                            flights=len(flights), path=path)
+
+
+# ------------------------------------------------------------------------------------------
+# the whole command
+# ------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ExcitationPlan:
+    """The excitation set to fly before identifying (``--fly-excitation``).
+
+    Parameters
+    ----------
+    directory : path
+        Where the corrections files and logs go (as given: it is named in the progress).
+    flight : ExcitationOptions
+        The perturbation set and the flights (its ``base`` is read from ``about``; the inputs
+        the identification assumes without effect are flown with amplitude 0).
+    about : path, optional
+        Corrections to perturb about (the operating point; default zero corrections).
+    inert_default : bool
+        No ``no_effect`` was given: the rig's channels that move no error
+        (:data:`~ilctool.workflows.simulate.NO_EFFECT`) are neither excited nor identified,
+        unless ``flight.amplitudes`` names them.
+    """
+
+    directory: str | os.PathLike[str]
+    flight: ExcitationOptions = field(default_factory=ExcitationOptions)
+    about: str | os.PathLike[str] | None = None
+    inert_default: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.flight, ExcitationOptions):
+            raise TypeError(f"flight must be ExcitationOptions, got "
+                            f"{type(self.flight).__name__}")
+        _check_path(self, "directory")
+        _check_path(self, "about")
+
+
+@dataclass(frozen=True)
+class IdentifyRequest:
+    """Everything ``ilctool identify`` does, as one checked value.
+
+    Parameters
+    ----------
+    output : path
+        The model file to write.
+    logs : tuple of str
+        The logs (``--method reference`` with a trajectory: ``LOG=S`` items as given).
+    corrections : tuple of str
+        Corrections files the logs may have flown.
+    flown : mapping log -> corrections file or ``"zero"``
+        Explicit assignments.
+    options : FileIdentifyOptions
+        The experiment method and its options (unused by ``--method reference``).
+    reference : ReferenceOptions, optional
+        Given: identify by ``--method reference`` instead.
+    excitation : ExcitationPlan, optional
+        Fly the excitation set first and identify from its logs too.
+    guard : tuple of str
+        Further files read (a topic map file): ``output`` must not be one of them.
+    force : bool
+        Replace existing files.
+    """
+
+    output: str | os.PathLike[str]
+    logs: tuple[str, ...] = ()
+    corrections: tuple[str, ...] = ()
+    flown: Mapping[str, str] = field(default_factory=dict)
+    options: FileIdentifyOptions = field(default_factory=FileIdentifyOptions)
+    reference: ReferenceOptions | None = None
+    excitation: ExcitationPlan | None = None
+    guard: tuple[str | os.PathLike[str] | None, ...] = ()
+    force: bool = False
+
+    def __post_init__(self) -> None:
+        for name, kind in (("options", FileIdentifyOptions), ("reference", ReferenceOptions),
+                           ("excitation", ExcitationPlan)):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, kind):
+                raise TypeError(f"{name} must be {kind.__name__}, got {type(value).__name__}")
+        object.__setattr__(self, "logs", tuple(str(p) for p in self.logs))
+        object.__setattr__(self, "corrections", tuple(str(p) for p in self.corrections))
+
+    def inputs(self) -> list[str | os.PathLike[str] | None]:
+        """Every file the command reads (what ``output`` must not replace)."""
+        opts, plan = self.options, self.excitation
+        ref = self.reference.reference_path if self.reference is not None else None
+        return [*self.logs, *(part for item in self.logs for part in item.split("=")),
+                *self.flown.values(), *self.corrections, opts.prior_path, opts.reference_path,
+                ref, *self.guard, *((plan.directory, plan.about) if plan is not None else ())]
+
+
+def _fly(plan: ExcitationPlan, options: FileIdentifyOptions, force: bool,
+         say: Callable[[str], None]) -> tuple[list[Any], FileIdentifyOptions]:
+    """Fly the excitation set of ``plan``; the options with the no-effect inputs it chose."""
+    from ilctool.io.files import read_corrections
+    from ilctool.workflows.simulate import NO_EFFECT, fly_excitation
+
+    amplitudes = dict(plan.flight.amplitudes or {})
+    if plan.inert_default:  # the rig's channels that move nothing, unless excited
+        options = replace(options, no_effect=tuple(n for n in NO_EFFECT if n not in amplitudes))
+        if options.no_effect:
+            say(f"not exciting {', '.join(options.no_effect)}: no effect on the rig's errors "
+                "(--no-effect none excites every channel)")
+    base = None if plan.about is None else read_corrections(plan.about)
+    flight = plan.flight
+    say(f"flying the excitation set ({flight.design}, order {flight.order}"
+        f"{'' if base is None else f', about {plan.about}'}) in {plan.directory} ...")
+    flights = fly_excitation(
+        plan.directory, force=force,
+        options=replace(flight, base=base, amplitudes={
+            **amplitudes, **{n: 0.0 for n in options.no_effect}}),
+        progress=lambda f: say(f"  flew {f.log.name}: {', '.join(f.perturbed) or 'baseline'}"))
+    return flights, options
+
+
+def identify_to_file(request: IdentifyRequest, *,
+                     progress: Callable[[str], None] | None = None
+                     ) -> IdentifyOutcome | ReferenceOutcome:
+    """``ilctool identify``: guard the output, fly the excitation set if asked, identify by
+    the request's method and write the model file.
+
+    Parameters
+    ----------
+    request : IdentifyRequest
+    progress : callable, optional
+        Called with one line per step (the flights flown, each log read).
+
+    Returns
+    -------
+    IdentifyOutcome or ReferenceOutcome
+        The latter for ``--method reference`` (``request.reference``).
+
+    Raises
+    ------
+    OutputExistsError, OutputError
+        The output exists (without ``force``) or is an input (before any work).
+    IlcError
+        From flying, reading and identifying.
+    """
+    from ilctool.io.outputs import check_outputs
+
+    def say(text: str) -> None:
+        if progress is not None:
+            progress(text)
+
+    check_outputs([request.output], force=request.force, inputs=request.inputs())
+    if request.reference is not None:
+        return identify_reference_file(request.output, request.logs, options=request.reference,
+                                       force=request.force)
+    logs, corrections = list(request.logs), list(request.corrections)
+    options = request.options
+    flights: list[Any] = []
+    if request.excitation is not None:
+        flights, options = _fly(request.excitation, options, request.force, say)
+        logs += [str(f.log) for f in flights]
+        corrections += [str(f.corrections) for f in flights]
+    done = identify_files(request.output, logs, corrections=corrections,
+                          flown=dict(request.flown), options=options, force=request.force,
+                          progress=say)
+    return replace(done, flights=tuple(flights))

@@ -17,24 +17,38 @@ files are what a user plans and flies on a real rig.
 
 from __future__ import annotations
 
+import numbers
 import os
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ilctool.core.identification.excitation import DESIGNS
 from ilctool.core.types import Corrections, FourierFit
-from ilctool.rig.parameters import RigParameters
-from ilctool.sim.rig.excitation import excitation_set
+from ilctool.rig.parameters import INPUT_NAMES, RigParameters
+from ilctool.sim.rig.excitation import NO_EFFECT, excitation_set
+from ilctool.workflows._options import check_int, merged
 
 if TYPE_CHECKING:
     from ilctool.sim.rig.run import SimConfig, SimResult
     from ilctool.sim.scenarios import Scenario
 
-__all__ = ["ExcitationFlight", "Flight", "fit_flight", "flight_config", "fly", "fly_excitation",
-           "infer_format", "log_name", "simulate", "source_files"]
+__all__ = ["DESIGNS", "FORMATS", "NO_EFFECT", "RIG_INPUTS", "ExcitationFlight",
+           "ExcitationOptions", "Flight", "fit_flight", "flight_config", "fly", "fly_excitation",
+           "infer_format", "log_name", "plural", "simulate", "source_files"]
+
+#: The rig's input channels (the corrections' inputs), in order.
+RIG_INPUTS: tuple[str, ...] = tuple(INPUT_NAMES)
+#: Log formats a flight is written in.
+FORMATS = ("mcap", "rosbag2", "rosbag2-mcap", "rosbag1")
+
+
+def plural(count: float, noun: str) -> str:
+    """``1 circle``, ``2.5 circles``."""
+    return f"{count:g} {noun}" + ("" if count == 1 else "s")
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,20 +186,76 @@ def log_name(index: int, fmt: str) -> str:
     return {"mcap": f"{stem}.mcap", "rosbag1": f"{stem}.bag"}.get(fmt, stem)
 
 
+@dataclass(frozen=True)
+class ExcitationOptions:
+    """The perturbation set :func:`fly_excitation` flies, and how, checked when made.
+
+    Parameters
+    ----------
+    order : int
+        Harmonics perturbed, N.
+    amplitudes : mapping input -> float, optional
+        Perturbation amplitude per input (default that of :func:`excitation_set`).
+    design : {"separate", "combined"}
+        One coefficient per flight, or all harmonics at once.
+    scenario : str or path
+        The simulator scenario (a name or a TOML file).
+    params : RigParameters, optional
+        The rig and its circle (default :class:`~ilctool.rig.parameters.RigParameters`).
+    circles : float
+        Rounds of the circle flown and logged per flight.
+    seed : int
+        Seed of the first flight; flight ``i`` uses ``seed + i`` (independent noise).
+    fmt : str
+        Log format (``mcap``, ``rosbag2``, ``rosbag2-mcap``, ``rosbag1``).
+    base : Corrections, optional
+        Perturb about these corrections (the operating point; default zero corrections).
+
+    Raises
+    ------
+    TypeError
+        A value of the wrong type (the message names the field).
+    ValueError
+        A value out of range.
+    """
+
+    order: int = 1
+    amplitudes: Mapping[str, float] | None = None
+    design: str = "separate"
+    scenario: str | os.PathLike[str] = "paper"
+    params: RigParameters | None = None
+    circles: float = 5.0
+    seed: int = 0
+    fmt: str = "mcap"
+    base: Corrections | None = None
+
+    def __post_init__(self) -> None:
+        check_int(self, "order", 0)
+        check_int(self, "seed", 0)
+        if self.amplitudes is not None and not isinstance(self.amplitudes, Mapping):
+            raise TypeError(f"amplitudes must be a mapping input -> amplitude, got "
+                            f"{type(self.amplitudes).__name__}")
+        for name, kind, what in (("design", str, "string"), ("fmt", str, "string"),
+                                 ("scenario", str | os.PathLike, "name or path")):
+            if not isinstance(getattr(self, name), kind):
+                raise TypeError(f"{name} must be a {what}, got {getattr(self, name)!r}")
+        if self.params is not None and not isinstance(self.params, RigParameters):
+            raise TypeError(f"params must be RigParameters, got {type(self.params).__name__}")
+        if self.base is not None and not isinstance(self.base, Corrections):
+            raise TypeError(f"base must be Corrections, got {type(self.base).__name__}")
+        if isinstance(self.circles, bool) or not isinstance(self.circles, numbers.Real):
+            raise TypeError(f"circles must be a number, got {self.circles!r}")
+        if not self.circles > 0:
+            raise ValueError(f"circles must be > 0, got {self.circles}")
+
+
 def fly_excitation(
     out_dir: str | os.PathLike[str],
     *,
-    order: int = 1,
-    amplitudes: Mapping[str, float] | None = None,
-    design: str = "separate",
-    scenario: str = "paper",
-    params: RigParameters | None = None,
-    circles: float = 5.0,
-    seed: int = 0,
-    fmt: str = "mcap",
-    base: Corrections | None = None,
+    options: ExcitationOptions | None = None,
     force: bool = False,
     progress: Callable[[ExcitationFlight], None] | None = None,
+    **changes: Any,
 ) -> list[ExcitationFlight]:
     """Fly every perturbation of :func:`excitation_set` and write its corrections and log.
 
@@ -194,14 +264,15 @@ def fly_excitation(
     out_dir : path
         Directory for ``excite_XX.json`` and the logs (created; must not hold them already
         unless ``force``).
-    order, amplitudes, design, base
-        The perturbation set.
-    scenario, params, circles, seed
-        What to fly: flight ``i`` uses seed ``seed + i`` (independent noise).
-    fmt : str
-        Log format (``mcap``, ``rosbag2``, ``rosbag2-mcap``, ``rosbag1``).
+    options : ExcitationOptions, optional
+        The perturbation set and what to fly (default :class:`ExcitationOptions`).
+    force : bool
+        Replace existing files.
     progress : callable, optional
         Called with each :class:`ExcitationFlight` when written.
+    **changes
+        Fields of :class:`ExcitationOptions` overriding those of ``options`` (``order=2``,
+        ``scenario="none"``, ``circles=4.0``, ...).
 
     Returns
     -------
@@ -209,6 +280,8 @@ def fly_excitation(
 
     Raises
     ------
+    TypeError
+        An unknown keyword argument or an option of the wrong type.
     IlcError
         A bad scenario, format or perturbation set (before anything is written), an existing
         output without ``force``, or a flight that crashed. The flights written before a crash
@@ -218,17 +291,21 @@ def fly_excitation(
     from ilctool.errors import LogFormatError
     from ilctool.io.files import sha256_file, write_corrections
     from ilctool.io.outputs import check_outputs
-    from ilctool.io.writers import FORMATS, write_log
+    from ilctool.io.writers import FORMATS as WRITTEN
+    from ilctool.io.writers import write_log
     from ilctool.sim.rig.recording import to_recording
     from ilctool.sim.rig.run import SimConfig, simulate
     from ilctool.sim.scenarios import load_scenario
 
+    opts = merged(ExcitationOptions, options, changes, "fly_excitation")
+    scenario, circles, seed, fmt = opts.scenario, opts.circles, opts.seed, opts.fmt
     out = Path(out_dir)
-    params = params or RigParameters()
-    corrs = excitation_set(order, amplitudes, params=params, design=design, base=base)
-    scen = load_scenario(scenario)
-    if fmt not in FORMATS:
-        raise LogFormatError(f"unknown log format {fmt!r}; choose one of: {', '.join(FORMATS)}")
+    params = opts.params or RigParameters()
+    corrs = excitation_set(opts.order, opts.amplitudes, params=params, design=opts.design,
+                           base=opts.base)
+    scen = load_scenario(scenario if isinstance(scenario, str) else Path(scenario))
+    if fmt not in WRITTEN:
+        raise LogFormatError(f"unknown log format {fmt!r}; choose one of: {', '.join(WRITTEN)}")
     out.mkdir(parents=True, exist_ok=True)
     check_outputs([p for i in range(len(corrs))
                    for p in (out / f"excite_{i:02d}.json", out / log_name(i, fmt))],
@@ -307,3 +384,4 @@ def fit_flight(flight: Flight, *, order: int | str = 1, circles: int = 3, settle
                       reference_t_s=t[::every], order=order, circles=circles, settle=settle,
                       outputs=outputs, pendulum_length_m=result.params.pendulum_length_m,
                       name=f"flight (scenario {result.scenario.name}, seed {result.config.seed})")
+
