@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import dataclasses
 import numbers
+import os
 from collections.abc import Iterable, Mapping
 from typing import Any, TypeVar
 
-__all__ = ["merged", "check_int", "check_names"]
+__all__ = ["merged", "check_int", "check_names", "check_path"]
 
 T = TypeVar("T")
 
@@ -74,3 +75,16 @@ def check_names(owner: object, name: str) -> None:
     if not all(isinstance(v, str) for v in names):
         raise TypeError(f"{name} must be a sequence of names, got {value!r}")
     object.__setattr__(owner, name, names)
+
+
+def check_path(owner: object, name: str) -> None:
+    """Field ``name`` of ``owner`` must be ``None`` or a path (``str`` or ``os.PathLike``).
+
+    Raises
+    ------
+    TypeError
+        Anything else.
+    """
+    value = getattr(owner, name)
+    if value is not None and not isinstance(value, str | os.PathLike):
+        raise TypeError(f"{name} must be a path, got {type(value).__name__}")

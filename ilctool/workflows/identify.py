@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +35,14 @@ from ilctool.core.identification.estimation import Experiment, JacobianEstimate
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IdentificationError, SegmentationError, TopicError
 from ilctool.io.topics import TopicMap
-from ilctool.workflows._options import check_int, check_names, merged
+from ilctool.workflows._options import merged
+from ilctool.workflows.identify_options import (
+    CORRECTION_TOPIC,
+    HOLD_PHASES,
+    EstimationOptions,
+    ExperimentOptions,
+    IdentifyOptions,
+)
 
 __all__ = [
     "EstimationOptions",
@@ -58,137 +65,11 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: Topics of the simulator's log contract used here.
-CORRECTION_TOPIC = "/ilc/correction"
+#: Topics of the simulator's log contract used here (and CORRECTION_TOPIC).
 STATE_TOPIC = "/vehicle/state"
 COMMAND_TOPIC = "/vehicle/command"
 #: Value of ``flown`` meaning "this log flew no correction".
 ZERO = "zero"
-#: Where in its hold interval the flight system evaluates the correction.
-HOLD_PHASES = ("middle", "start")
-
-
-def _check_choice(owner: object, name: str, choices: Sequence[str]) -> None:
-    value = getattr(owner, name)
-    if not isinstance(value, str):
-        raise TypeError(f"{name} must be a string, got {value!r}")
-    if value not in choices:
-        raise IdentificationError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
-
-
-def _check_flags(owner: object, *names: str) -> None:
-    for name in names:
-        if not isinstance(getattr(owner, name), bool):
-            raise TypeError(f"{name} must be True or False, got {getattr(owner, name)!r}")
-
-
-@dataclass(frozen=True)
-class ExperimentOptions:
-    """How logs are read as correction experiments (:func:`experiments_from_logs`), checked
-    when made.
-
-    Parameters
-    ----------
-    order : int
-        Harmonics fitted, N.
-    circles : int
-        The last complete circles averaged per iteration segment.
-    settle : int
-        Complete circles skipped after its start.
-    outputs : sequence of str
-        Error signals, from ``u, v, w, p, q``.
-    topic_map : TopicMap, optional
-        How the logs name their topics (``None``: detected).
-    hold_phase : {"middle", "start"}
-        Where in its hold interval the flight system evaluated the correction.
-    stamp : str
-        Which stamp orders the samples (as for :func:`ilctool.workflows.fit.fit_log`).
-    correction_topic : str
-        Topic of the applied correction (module docstring, rule 3).
-
-    Raises
-    ------
-    TypeError
-        A value of the wrong type (the message names the field).
-    ValueError
-        A value out of range; :class:`~ilctool.errors.IdentificationError` for a choice.
-    """
-
-    order: int = 1
-    circles: int = 3
-    settle: int = 2
-    outputs: tuple[str, ...] = ("u", "v", "w")
-    topic_map: TopicMap | None = None
-    hold_phase: str = "middle"
-    stamp: str = "header"
-    correction_topic: str = CORRECTION_TOPIC
-
-    def __post_init__(self) -> None:
-        check_int(self, "order", 0)
-        check_int(self, "circles", 1)
-        check_int(self, "settle", 0)
-        check_names(self, "outputs")
-        if self.topic_map is not None and not isinstance(self.topic_map, TopicMap):
-            raise TypeError(f"topic_map must be a TopicMap, got {type(self.topic_map).__name__}")
-        _check_choice(self, "hold_phase", HOLD_PHASES)
-        for name in ("stamp", "correction_topic"):
-            if not isinstance(getattr(self, name), str):
-                raise TypeError(f"{name} must be a string, got {getattr(self, name)!r}")
-
-    def reading(self) -> ExperimentOptions:
-        """Only these fields (of an options object that adds more)."""
-        return ExperimentOptions(**{f.name: getattr(self, f.name)
-                                    for f in fields(ExperimentOptions)})
-
-
-@dataclass(frozen=True)
-class EstimationOptions:
-    """How :func:`~ilctool.core.identification.estimation.estimate_jacobians` solves for the
-    ``J_k``, checked when made.
-
-    Parameters
-    ----------
-    no_effect : sequence of str
-        Input channels assumed not to affect the outputs (zero columns of ``J_k``).
-    structured : bool
-        Impose the LTI structure of ``J_k`` (half the unknowns).
-    cross_harmonics : bool
-        Regress each harmonic on all harmonics' corrections (the full maneuver Jacobian).
-
-    Raises
-    ------
-    TypeError
-        A value of the wrong type (the message names the field).
-    """
-
-    no_effect: tuple[str, ...] = ()
-    structured: bool = False
-    cross_harmonics: bool = False
-
-    def __post_init__(self) -> None:
-        check_names(self, "no_effect")
-        _check_flags(self, "structured", "cross_harmonics")
-
-
-@dataclass(frozen=True)
-class IdentifyOptions(ExperimentOptions):
-    """The options of :func:`identify`: those of :class:`ExperimentOptions` (reading the logs)
-    and of :class:`EstimationOptions` (``no_effect``, ``structured``, ``cross_harmonics``)."""
-
-    no_effect: tuple[str, ...] = ()
-    structured: bool = False
-    cross_harmonics: bool = False
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        EstimationOptions.__post_init__(self)  # type: ignore[arg-type]
-
-    def estimation(self) -> EstimationOptions:
-        """The estimation fields."""
-        return EstimationOptions(no_effect=self.no_effect, structured=self.structured,
-                                 cross_harmonics=self.cross_harmonics)
-
-
 @dataclass(frozen=True, eq=False)
 class LoadedCorrections:
     """A corrections file and its hash."""

@@ -21,7 +21,6 @@ reference model when one is given (:func:`comparison`) and writes the model file
 from __future__ import annotations
 
 import logging
-import numbers
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -36,13 +35,22 @@ from ilctool.core.learning.convergence import (
     full_convergence_radius,
     relative_difference,
 )
-from ilctool.core.learning.pinv import DEFAULT_GAMMA, check_gamma
 from ilctool.core.types import ClosedLoopModel, Corrections, HarmonicModel
-from ilctool.errors import IdentificationError, IlcError, ModelError
-from ilctool.rig.identify import INPUT_KINDS, StateSpaceOptions
-from ilctool.workflows._options import check_int, merged
-from ilctool.workflows.identify import IdentifyOptions
-from ilctool.workflows.setpoint_model import DEFAULT_HARMONICS
+from ilctool.errors import IdentificationError, IlcError
+from ilctool.rig.identify import StateSpaceOptions
+from ilctool.workflows._options import check_path, merged
+from ilctool.workflows.identify_options import (
+    DEFAULT_GAMMA,
+    METHODS,
+    FileIdentifyOptions,
+    IdentifyOptions,
+)
+from ilctool.workflows.identify_reference import (
+    POOLS,
+    ReferenceOptions,
+    ReferenceOutcome,
+    identify_reference_file,
+)
 from ilctool.workflows.simulate import ExcitationOptions
 
 __all__ = ["METHODS", "POOLS", "DEFAULT_GAMMA", "ExcitationPlan", "FileIdentifyOptions",
@@ -52,75 +60,6 @@ __all__ = ["METHODS", "POOLS", "DEFAULT_GAMMA", "ExcitationPlan", "FileIdentifyO
 
 log = logging.getLogger(__name__)
 
-#: Identification methods of :func:`identify_files`.
-METHODS = ("experiments", "state-space", "rls", "broyden")
-#: How :func:`identify_reference_file` pools the axes: one fit for x and y, or one per axis.
-POOLS = ("horizontal", "each")
-
-
-def _check_path(owner: object, name: str) -> None:
-    value = getattr(owner, name)
-    if value is not None and not isinstance(value, str | os.PathLike):
-        raise TypeError(f"{name} must be a path, got {type(value).__name__}")
-
-
-@dataclass(frozen=True)
-class FileIdentifyOptions(IdentifyOptions):
-    """The options of :func:`identify_files`: those of
-    :class:`~ilctool.workflows.identify.IdentifyOptions` and the method's own.
-
-    Parameters
-    ----------
-    method : {"experiments", "state-space", "rls", "broyden"}
-        :data:`METHODS` (module docstring).
-    input_kind : {"closed-loop", "open-loop"}
-        ``state-space``: regress on the correction or on the total command.
-    disturbance_order : int
-        ``state-space``: harmonics of the periodic disturbance regressors.
-    prior_path : path, optional
-        ``rls``, ``broyden``: the model to refine (needed by them).
-    forgetting : float
-        ``rls``: forgetting factor, in (0, 1].
-    reference_path : path, optional
-        A model to compare the identified one with (:func:`comparison`).
-    gamma : float
-        Learning rate of the comparison's convergence radii, in (0, 1].
-
-    Raises
-    ------
-    TypeError
-        A value of the wrong type (the message names the field).
-    IdentificationError, CorrectionsError
-        A method or input kind not among the choices, a value out of range (``ValueError``).
-    """
-
-    method: str = "experiments"
-    input_kind: str = "closed-loop"
-    disturbance_order: int = 1
-    prior_path: str | os.PathLike[str] | None = None
-    forgetting: float = 1.0
-    reference_path: str | os.PathLike[str] | None = None
-    gamma: float = DEFAULT_GAMMA
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.method not in METHODS:
-            raise IdentificationError(f"unknown identification method {self.method!r}; choose "
-                                      f"one of: {', '.join(METHODS)}")
-        if self.input_kind not in INPUT_KINDS:
-            raise IdentificationError(f"unknown input kind {self.input_kind!r}; choose one of "
-                                      f"{', '.join(INPUT_KINDS)}")
-        check_int(self, "disturbance_order", 0)
-        _check_path(self, "prior_path")
-        _check_path(self, "reference_path")
-        for name in ("forgetting", "gamma"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, numbers.Real):
-                raise TypeError(f"{name} must be a number, got {value!r}")
-        if not 0.0 < self.forgetting <= 1.0:
-            raise IdentificationError(f"forgetting must satisfy 0 < forgetting <= 1, got "
-                                      f"{self.forgetting}")
-        check_gamma(self.gamma)
 
 
 def comparison(identified: Sequence[np.ndarray], reference: Sequence[np.ndarray], gamma: float,
@@ -389,185 +328,6 @@ def convergence_verdict(rho: float) -> str:
 
 
 # ------------------------------------------------------------------------------------------
-# --method reference: a setpoint-offset model from ordinary flights
-# ------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ReferenceOptions:
-    """How :func:`identify_reference_file` reads the flights and fits the model.
-
-    Parameters
-    ----------
-    harmonics : int
-        Harmonics ``J_k`` the model file carries.
-    pool : {"horizontal", "each"}
-        One parametric fit for x and y together, or one per axis (:data:`POOLS`).
-    frame : str
-        The frame of the setpoint offsets (``inertial``).
-    read : mapping
-        Keyword arguments of :func:`ilctool.workflows.setpoint_learning.read_flight` (topic
-        map, stamp, format, laps, window, path kind).
-    trajectory : NominalTrajectory, optional
-        The trajectory each log flew once (``--nominal TRAJ.csv``): each log's pass is its one
-        lap, and a log given as ``LOG=S`` flew it at timescale ``S``.
-    reference_path : path, optional
-        A harmonic-form setpoint model to compare with.
-
-    Raises
-    ------
-    TypeError
-        A value of the wrong type.
-    IdentificationError
-        ``harmonics`` below 1 or ``pool`` not a choice (a ``ValueError``).
-    """
-
-    harmonics: int = DEFAULT_HARMONICS
-    pool: str = "horizontal"
-    frame: str = "inertial"
-    read: Mapping[str, Any] = field(default_factory=dict)
-    trajectory: Any = None
-    reference_path: str | os.PathLike[str] | None = None
-
-    def __post_init__(self) -> None:
-        check_int(self, "harmonics", 1)
-        if self.pool not in POOLS:
-            raise IdentificationError(f"pool must be one of {', '.join(POOLS)}, got "
-                                      f"{self.pool!r}")
-        if not isinstance(self.read, Mapping):
-            raise TypeError("read must be a mapping of read_flight's keyword arguments")
-        _check_path(self, "reference_path")
-
-
-@dataclass(frozen=True, eq=False)
-class ReferenceOutcome:
-    """What :func:`identify_reference_file` identified and wrote.
-
-    Attributes
-    ----------
-    model : HarmonicModel
-        The setpoint-offset model as written (its verdict in ``parameters``).
-    points : list of ResponsePoint
-        The measured responses ``G(j k w)`` per axis.
-    fits : list of SecondOrderDelay
-        The parametric fit of each axis of :attr:`axes`.
-    axes : tuple of str
-        The axes, in the order of :attr:`fits`.
-    reference_difference : list of float or None
-        Per harmonic ``k = 1..``, ``|J_k - J_ref| / |J_ref|`` with the reference model.
-    verdict : str
-        ``ok`` or ``poor`` (:func:`ilctool.workflows.verdicts.model_verdict`).
-    reasons : tuple of str
-        Why poor.
-    warnings : tuple of str
-        The model's warnings (also in the file).
-    flights : int
-        The flights read.
-    path : Path
-        The model file written.
-    """
-
-    model: HarmonicModel
-    points: list[Any]
-    fits: list[Any]
-    axes: tuple[str, ...]
-    reference_difference: list[float] | None
-    verdict: str
-    reasons: tuple[str, ...]
-    warnings: tuple[str, ...]
-    flights: int
-    path: Path
-
-
-def _pass_flights(logs: Sequence[str], trajectory: Any, read: Mapping[str, Any]) -> list[Any]:
-    """Each log's pass of the trajectory as a one-lap flight; a log given as ``LOG=S`` was
-    flown at timescale S (else the trajectory's own)."""
-    from ilctool.errors import SegmentationError
-    from ilctool.workflows.nominal_flight import read_pass_flight
-
-    flights = []
-    for item in logs:
-        path, sep, scale = item.rpartition("=")
-        spec = trajectory
-        if sep:
-            try:
-                spec = replace(trajectory, trajectory=trajectory.trajectory.with_timescale(
-                    float(scale)))
-            except (ValueError, IlcError):
-                raise SegmentationError(f"{item}: LOG=S gives the timescale S > 0 the log "
-                                        f"flew the trajectory at, got {scale!r}") from None
-        else:
-            path = item
-        flights.append(read_pass_flight(path, spec, topic_map=read["topic_map"],
-                                        stamp=read["stamp"], fmt=read["fmt"],
-                                        window=read["window"]))
-    return flights
-
-
-def identify_reference_file(output: str | os.PathLike[str], logs: Sequence[str], *,
-                            options: ReferenceOptions | None = None, force: bool = False,
-                            **changes: Any) -> ReferenceOutcome:
-    """A setpoint-offset model from ordinary flights (``ilctool identify --method
-    reference``), with its verdict, written to ``output``.
-
-    Parameters
-    ----------
-    output : path
-        The model file to write (the caller guards it first; the write checks again).
-    logs : sequence of str
-        The flights' logs (``LOG=S`` with a trajectory: flown at timescale S).
-    options : ReferenceOptions, optional
-        Default :class:`ReferenceOptions`.
-    force : bool
-        Replace an existing ``output``.
-    **changes
-        Fields of :class:`ReferenceOptions` overriding those of ``options``.
-
-    Raises
-    ------
-    ModelError
-        The reference model is not a harmonic-form setpoint model.
-    IlcError
-        From reading the flights and fitting the model.
-    """
-    from ilctool.core.paths.nominal import AXES
-    from ilctool.io.files import read_model, write_model
-    from ilctool.workflows.setpoint_learning import read_flight
-    from ilctool.workflows.setpoint_model import identify_reference, model_at
-    from ilctool.workflows.verdicts import model_verdict
-
-    opts = merged(ReferenceOptions, options, changes, "identify_reference_file")
-    harmonics = opts.harmonics
-    if opts.trajectory is not None:
-        flights = _pass_flights(logs, opts.trajectory, opts.read)
-    else:
-        flights = [read_flight(path, **opts.read) for path in logs]
-    model, points, fits = identify_reference(flights, harmonics=harmonics, frame=opts.frame,
-                                             pool=opts.pool)
-    difference = None
-    if opts.reference_path is not None:
-        ref = read_model(opts.reference_path)
-        ref_h = (model_at(ref, model.omega, harmonics) if isinstance(ref, HarmonicModel)
-                 else None)
-        if ref_h is None:
-            raise ModelError(f"{Path(opts.reference_path).name}: --reference-model needs a "
-                             "harmonic-form setpoint model")
-        difference = [float(np.linalg.norm(model.J[k - 1] - ref_h.J[k - 1])
-                            / max(float(np.linalg.norm(ref_h.J[k - 1])), 1e-300))
-                      for k in range(1, harmonics + 1)]
-    verdict, reasons = model_verdict(model.parameters)
-    warnings = tuple(f"verdict: poor: {r}; the model does not explain its own data, so update "
-                     "and predict with it are unreliable (more laps, more speeds, or --pool "
-                     "each)" for r in reasons)
-    model = replace(model, parameters={**model.parameters,
-                                       "verdict": {"verdict": verdict, "reasons": reasons}},
-                    warnings=warnings)
-    path = write_model(output, model, force=force)
-    return ReferenceOutcome(model=model, points=list(points), fits=list(fits),
-                            axes=tuple(AXES), reference_difference=difference,
-                            verdict=verdict, reasons=tuple(reasons), warnings=warnings,
-                            flights=len(flights), path=path)
-
-
-# ------------------------------------------------------------------------------------------
 # the whole command
 # ------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -598,8 +358,8 @@ class ExcitationPlan:
         if not isinstance(self.flight, ExcitationOptions):
             raise TypeError(f"flight must be ExcitationOptions, got "
                             f"{type(self.flight).__name__}")
-        _check_path(self, "directory")
-        _check_path(self, "about")
+        check_path(self, "directory")
+        check_path(self, "about")
 
 
 @dataclass(frozen=True)
