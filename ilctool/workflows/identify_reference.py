@@ -170,6 +170,13 @@ def identify_reference_file(output: str | os.PathLike[str], logs: Sequence[str],
 
     opts = merged(ReferenceOptions, options, changes, "identify_reference_file")
     harmonics = opts.harmonics
+    ref: HarmonicModel | None = None
+    if opts.reference_path is not None:  # before the work: a wrong kind of model is refused
+        read = read_model(opts.reference_path)
+        if not isinstance(read, HarmonicModel):
+            raise ModelError(f"{Path(opts.reference_path).name}: --reference-model needs a "
+                             "harmonic-form setpoint model")
+        ref = read
     if opts.trajectory is not None:
         flights = _pass_flights(logs, opts.trajectory, opts.read)
     else:
@@ -177,13 +184,8 @@ def identify_reference_file(output: str | os.PathLike[str], logs: Sequence[str],
     model, points, fits = identify_reference(flights, harmonics=harmonics, frame=opts.frame,
                                              pool=opts.pool)
     difference = None
-    if opts.reference_path is not None:
-        ref = read_model(opts.reference_path)
-        ref_h = (model_at(ref, model.omega, harmonics) if isinstance(ref, HarmonicModel)
-                 else None)
-        if ref_h is None:
-            raise ModelError(f"{Path(opts.reference_path).name}: --reference-model needs a "
-                             "harmonic-form setpoint model")
+    if ref is not None:
+        ref_h = model_at(ref, model.omega, harmonics)
         difference = [float(np.linalg.norm(model.J[k - 1] - ref_h.J[k - 1])
                             / max(float(np.linalg.norm(ref_h.J[k - 1])), 1e-300))
                       for k in range(1, harmonics + 1)]

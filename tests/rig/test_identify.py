@@ -11,6 +11,7 @@ from ilctool.core.types import ClosedLoopModel, Corrections
 from ilctool.errors import IdentificationError
 from ilctool.rig.identify import (
     StateSegment,
+    StateSpaceOptions,
     continuous_to_discrete,
     discrete_harmonic_matrix,
     discrete_to_continuous,
@@ -247,3 +248,26 @@ def test_nrmse():
     out = nrmse(a, a + 0.1)
     assert out[0] == pytest.approx(0.1 / np.std(np.arange(10.0)))
     assert np.isnan(out[1])
+
+
+def test_options_object_or_keywords_and_their_checks(model):
+    segs = _segments(model, np.random.default_rng(8), n_flights=2)
+    opts = StateSpaceOptions(harmonic_order=2, disturbance_order=0)
+    by_object = identify_state_space(segs, T, **_names(model), options=opts)
+    by_keywords = identify_state_space(segs, T, **_names(model), harmonic_order=2,
+                                       disturbance_order=0)
+    np.testing.assert_array_equal(by_object.Ad, by_keywords.Ad)
+    np.testing.assert_array_equal(by_object.harmonic.J, by_keywords.harmonic.J)
+    assert by_object.harmonic.order == 2 and by_object.disturbance_order == 0
+    with pytest.raises(TypeError, match="unexpected keyword argument 'harmonics'"):
+        identify_state_space(segs, T, **_names(model), harmonics=2)
+    with pytest.raises(TypeError, match="harmonic_order must be an integer"):
+        StateSpaceOptions(harmonic_order=1.5)
+    with pytest.raises(IdentificationError, match="disturbance order must be >= 0"):
+        identify_state_space(segs, T, **_names(model), disturbance_order=-1)
+    with pytest.raises(IdentificationError, match="ridge must be >= 0"):
+        StateSpaceOptions(ridge=-1.0)
+    with pytest.raises(TypeError, match="no_effect must be a sequence"):
+        StateSpaceOptions(no_effect="v1")
+    with pytest.raises(TypeError, match="options must be StateSpaceOptions"):
+        identify_state_space(segs, T, **_names(model), options={"harmonic_order": 2})

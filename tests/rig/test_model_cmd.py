@@ -92,3 +92,25 @@ def test_console_entry_point(tmp_path):
     res = subprocess.run([sys.executable, "-m", "ilctool", "model", "-h"], capture_output=True,
                          text=True, timeout=60)
     assert res.returncode == 0 and "Examples:" in res.stdout and "--pendulum-length" in res.stdout
+
+
+def test_the_workflow_writes_what_rig_model_builds(tmp_path):
+    """write_rig_model (what the command calls): the model file holds rig_model's model for the
+    same rig and weights; the outcome carries what the summary prints."""
+    from ilctool.workflows.rig_model import RigModelRequest, write_rig_model
+
+    done = write_rig_model(RigModelRequest(output=tmp_path / "m.json", radius_m=0.4,
+                                           rate_rad_s=4.5, q={"p": 800.0}, r={"a": 0.5},
+                                           outputs=["u", "v", "w", "p"]))
+    params = RigParameters(radius_m=0.4, omega_rad_s=4.5)
+    ref = rig_model(params, LqrWeights().with_overrides(q={"p": 800.0}, r={"a": 0.5}),
+                    ("u", "v", "w", "p"))
+    model = read_model(done.path)
+    np.testing.assert_allclose(model.A_cl, ref.A_cl, rtol=1e-12, atol=1e-12)
+    assert model.outputs == ("u", "v", "w", "p") and done.params == params
+    assert model.provenance["command"] == "ilctool model"
+    assert done.nominal.a_bar == pytest.approx(np.hypot(params.g_m_s2, 4.5**2 * 0.4), rel=1e-12)
+    with pytest.raises(ValueError, match="linearization must be one of analytic, numeric"):
+        RigModelRequest(output=tmp_path / "x.json", linearization="exact")
+    with pytest.raises(TypeError, match="q must be a mapping"):
+        RigModelRequest(output=tmp_path / "x.json", q=[("p", 1.0)])

@@ -142,3 +142,34 @@ def test_console_script_runs():
     res = subprocess.run([sys.executable, "-m", "ilctool", "simulate", "--help"],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 0 and "Fly the simulated quadrocopter" in res.stdout
+
+
+def test_the_workflow_reports_progress_and_checks_its_request(tmp_path):
+    """simulate_to_file (what the command calls): the progress bar gets the flight's control
+    periods and every step; a bad request is refused before anything is written."""
+    from contextlib import contextmanager
+
+    from ilctool.sim.rig.run import control_periods
+    from ilctool.workflows.simulate import flight_config
+    from ilctool.workflows.simulate_files import SimulateRequest, simulate_to_file
+
+    seen: list[tuple[str, int]] = []
+    steps: list[int] = []
+
+    @contextmanager
+    def bar(label, length):
+        seen.append((label, length))
+        yield steps.append
+
+    done = simulate_to_file(SimulateRequest(output=tmp_path / "f.mcap", scenario="none",
+                                            circles=1.0, seed=2), progress_bar=bar)
+    total = control_periods(flight_config(scenario="none", circles=1.0))
+    assert seen == [(f"flying 1 circle of scenario 'none' (seed 2) into {tmp_path / 'f.mcap'}",
+                     total)]
+    assert sum(steps) == total
+    assert done.kind == "rig" and done.fmt == "mcap" and done.log == tmp_path / "f.mcap"
+    with pytest.raises(ValueError, match="vehicle must be one of rig, quad"):
+        SimulateRequest(output=tmp_path / "g.mcap", vehicle="boat")
+    with pytest.raises(ValueError, match="fmt must be one of"):
+        SimulateRequest(output=tmp_path / "g.mcap", fmt="csv")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.mcap"]
