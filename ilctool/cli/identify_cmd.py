@@ -20,9 +20,15 @@ from ilctool.cli.options import (
     parse_outputs,
     progress_enabled,
 )
-from ilctool.workflows.identify_files import DEFAULT_GAMMA, METHODS, POOLS
-from ilctool.workflows.setpoint_model import DEFAULT_HARMONICS
-from ilctool.workflows.simulate import DESIGNS, FORMATS, RIG_INPUTS
+from ilctool.workflows.identify_files import (
+    DEFAULT_GAMMA,
+    DEFAULT_HARMONICS,
+    DESIGNS,
+    FORMATS,
+    METHODS,
+    POOLS,
+    RIG_INPUTS,
+)
 
 __all__ = ["command", "parse_log_args", "format_table"]
 
@@ -216,6 +222,7 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
     flown (mcap, rosbag2, rosbag2-mcap, rosbag1; default mcap).
     """
     from ilctool.workflows.identify_files import (
+        ExcitationOptions,
         ExcitationPlan,
         FileIdentifyOptions,
         IdentifyOutcome,
@@ -224,7 +231,6 @@ def command(ctx: click.Context, logs: tuple[str, ...], output: str, method: str,
         ReferenceOutcome,
         identify_to_file,
     )
-    from ilctool.workflows.simulate import ExcitationOptions
 
     if gamma == "auto":
         raise click.BadParameter("the convergence radii need a number: auto is the Kalman law "

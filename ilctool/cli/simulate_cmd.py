@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from ilctool.cli.options import force_option, progress_enabled
-from ilctool.workflows.simulate import FORMATS, plural
+from ilctool.workflows.simulate_files import FORMATS, plural
 
 __all__ = ["command", "FORMAT_CHOICES", "plural", "summary"]
 
@@ -163,7 +163,7 @@ def parse_start(text: str | None) -> tuple[float, float, float]:
     """``--start X,Y,Z`` (m); ``None``: :data:`~ilctool.workflows.quad.DEFAULT_START_M`."""
     import math
 
-    from ilctool.workflows.quad import DEFAULT_START_M
+    from ilctool.workflows.simulate_files import DEFAULT_START_M
 
     if text is None:
         return DEFAULT_START_M

@@ -51,9 +51,11 @@ from ilctool.workflows.identify_reference import (
     ReferenceOutcome,
     identify_reference_file,
 )
-from ilctool.workflows.simulate import ExcitationOptions
+from ilctool.workflows.setpoint_model import DEFAULT_HARMONICS
+from ilctool.workflows.simulate import DESIGNS, FORMATS, RIG_INPUTS, ExcitationOptions
 
-__all__ = ["METHODS", "POOLS", "DEFAULT_GAMMA", "ExcitationPlan", "FileIdentifyOptions",
+__all__ = ["METHODS", "POOLS", "DEFAULT_GAMMA", "DEFAULT_HARMONICS", "DESIGNS", "FORMATS",
+           "RIG_INPUTS", "ExcitationOptions", "ExcitationPlan", "FileIdentifyOptions",
            "IdentifyOutcome", "IdentifyRequest", "ReferenceOptions", "ReferenceOutcome",
            "comparison", "convergence_verdict", "identify_files", "identify_reference_file",
            "identify_to_file"]

@@ -14,6 +14,7 @@ from typing import Any
 
 from ilctool.rig.parameters import RigParameters
 from ilctool.workflows._options import check_int
+from ilctool.workflows.quad import DEFAULT_START_M
 from ilctool.workflows.simulate import (
     FORMATS,
     flight_config,
@@ -23,7 +24,8 @@ from ilctool.workflows.simulate import (
     source_files,
 )
 
-__all__ = ["VEHICLES", "ProgressBar", "SimulateOutcome", "SimulateRequest", "simulate_to_file"]
+__all__ = ["DEFAULT_START_M", "FORMATS", "VEHICLES", "ProgressBar", "SimulateOutcome",
+           "SimulateRequest", "plural", "simulate_to_file"]
 
 #: What :func:`simulate_to_file` flies.
 VEHICLES = ("rig", "quad")
@@ -169,7 +171,6 @@ def simulate_to_file(request: SimulateRequest, *,
     fmt = r.fmt or infer_format(r.output)
     if r.trajectory_path is not None or r.vehicle == "quad":
         from ilctool.workflows.quad import (
-            DEFAULT_START_M,
             fly_quad,
             load_setpoints,
             path_source,

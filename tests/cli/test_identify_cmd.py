@@ -318,6 +318,8 @@ def test_the_command_imports_only_what_a_command_may(module):
     imported = {t for t in import_graph()[module] if t.startswith("ilctool")}
     assert imported and not sorted(t for t in imported
                                    if not t.startswith(allowed) and t != "ilctool")
+    workflows = {t for t in imported if t.startswith("ilctool.workflows.")}
+    assert len(workflows) == 1, workflows          # one workflow module per command
 
 
 def test_reference_method_refuses_a_reference_model_of_another_kind(capsys, flights, tmp_path):
