@@ -35,8 +35,20 @@ from ilctool.core.identification.estimation import Experiment, JacobianEstimate
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IdentificationError, SegmentationError, TopicError
 from ilctool.io.topics import TopicMap
+from ilctool.workflows._options import merged
+from ilctool.workflows.identify_options import (
+    CORRECTION_TOPIC,
+    HOLD_PHASES,
+    EstimationOptions,
+    ExperimentOptions,
+    IdentifyOptions,
+)
 
 __all__ = [
+    "EstimationOptions",
+    "ExperimentOptions",
+    "HOLD_PHASES",
+    "IdentifyOptions",
     "Identified",
     "identify",
     "identify_experiments",
@@ -53,14 +65,11 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-#: Topics of the simulator's log contract used here.
-CORRECTION_TOPIC = "/ilc/correction"
+#: Topics of the simulator's log contract used here (and CORRECTION_TOPIC).
 STATE_TOPIC = "/vehicle/state"
 COMMAND_TOPIC = "/vehicle/command"
 #: Value of ``flown`` meaning "this log flew no correction".
 ZERO = "zero"
-
-
 @dataclass(frozen=True, eq=False)
 class LoadedCorrections:
     """A corrections file and its hash."""
@@ -173,35 +182,29 @@ def _describe(path: Path, topic_map: TopicMap | None, stamp: str) -> _LogInfo:
 def experiments_from_logs(
     logs: Sequence[str | os.PathLike[str]],
     *,
-    order: int = 1,
-    circles: int = 3,
-    settle: int = 2,
     corrections: Mapping[str, LoadedCorrections] | None = None,
     flown: Mapping[str, str | Corrections] | None = None,
-    topic_map: TopicMap | None = None,
-    outputs: Sequence[str] = ("u", "v", "w"),
-    correction_topic: str = CORRECTION_TOPIC,
-    hold_phase: str = "middle",
-    stamp: str = "header",
+    options: ExperimentOptions | None = None,
     progress: Callable[[str], None] | None = None,
+    **changes: Any,
 ) -> tuple[list[Experiment], list[str]]:
     """Experiments (fit + the correction it flew) from every iteration segment of the logs.
 
     Parameters
     ----------
     logs : sequence of paths
-    order, circles, settle, topic_map, outputs, stamp
-        As for :func:`ilctool.workflows.fit.fit_log` (per iteration segment).
     corrections : mapping sha256 -> LoadedCorrections
         Candidate corrections files (module docstring, rule 2).
     flown : mapping log path (as given) -> corrections file path, Corrections or ``"zero"``
         Explicit assignments (rule 1).
-    correction_topic : str
-        Topic of the applied correction (rule 3).
-    hold_phase : {"middle", "start"}
-        Where in its hold interval the flight system evaluated the correction.
+    options : ExperimentOptions, optional
+        How each iteration segment is fitted (as by :func:`ilctool.workflows.fit.fit_log`)
+        and its correction read; default :class:`ExperimentOptions`.
     progress : callable, optional
         Called with a one-line description of each experiment read.
+    **changes
+        Fields of :class:`ExperimentOptions` overriding those of ``options`` (``order=2``,
+        ``circles=3``, ``settle=1``, ...).
 
     Returns
     -------
@@ -211,6 +214,8 @@ def experiments_from_logs(
 
     Raises
     ------
+    TypeError
+        An unknown keyword argument or an option of the wrong type.
     IdentificationError
         A log whose correction cannot be determined, or no usable segment at all.
     LogFormatError, TopicError, SegmentationError, FitError
@@ -221,6 +226,9 @@ def experiments_from_logs(
     from ilctool.workflows.fit import fit_log
     from ilctool.workflows.log_tracks import choose_topic_map
 
+    opts = merged(ExperimentOptions, options, changes, "experiments_from_logs")
+    topic_map, stamp, correction_topic = opts.topic_map, opts.stamp, opts.correction_topic
+    hold_phase = opts.hold_phase
     corrections = dict(corrections or {})
     flown = dict(flown or {})
     for loaded in corrections.values():
@@ -244,9 +252,9 @@ def experiments_from_logs(
         for seg in segs:
             label = path.name if not multi else f"{path.name}[iteration {seg.iteration}]"
             try:
-                fit = fit_log(path, order=order, circles=circles, settle=settle,
-                              topic_map=topic_map, outputs=outputs, iteration=seg.iteration,
-                              stamp=stamp)
+                fit = fit_log(path, order=opts.order, circles=opts.circles,
+                              settle=opts.settle, topic_map=topic_map, outputs=opts.outputs,
+                              iteration=seg.iteration, stamp=stamp)
             except SegmentationError as err:
                 if multi:
                     log.warning("warning: %s: skipped (%s)", label, err)
@@ -323,18 +331,11 @@ def identify(
     logs: Sequence[str | os.PathLike[str]],
     corrections: Sequence[str | os.PathLike[str]] = (),
     *,
-    order: int = 1,
-    circles: int = 3,
-    settle: int = 2,
     flown: Mapping[str, str | Corrections] | None = None,
-    topic_map: TopicMap | None = None,
-    outputs: Sequence[str] = ("u", "v", "w"),
-    hold_phase: str = "middle",
-    no_effect: Sequence[str] = (),
-    structured: bool = False,
-    cross_harmonics: bool = False,
+    options: IdentifyOptions | None = None,
     provenance: Mapping[str, Any] | None = None,
     progress: Callable[[str], None] | None = None,
+    **changes: Any,
 ) -> Identified:
     r"""The closed loop's harmonic response :math:`J_k` from correction experiments.
 
@@ -348,12 +349,18 @@ def identify(
         The flights (e.g. :func:`ilctool.workflows.simulate.fly_excitation`'s logs).
     corrections : sequence of paths
         The corrections files the logs may have flown (matched by sha256).
-    order, circles, settle, flown, topic_map, outputs, hold_phase
+    flown : mapping, optional
         As for :func:`experiments_from_logs`.
-    no_effect, structured, cross_harmonics
-        As for :func:`~ilctool.core.identification.estimation.estimate_jacobians`.
+    options : IdentifyOptions, optional
+        How the logs are read (:class:`ExperimentOptions`) and the estimate solved
+        (:class:`EstimationOptions`); default :class:`IdentifyOptions`.
     provenance : mapping, optional
         Recorded in the model.
+    progress : callable, optional
+        Called with a one-line description of each experiment read.
+    **changes
+        Fields of :class:`IdentifyOptions` overriding those of ``options`` (``order=2``,
+        ``no_effect=["alpha_dot"]``, ...).
 
     Returns
     -------
@@ -363,17 +370,21 @@ def identify(
 
     Raises
     ------
+    TypeError
+        An unknown keyword argument or an option of the wrong type.
     IdentificationError
         Too few or too similar experiments, a correction that cannot be determined.
     """
     from ilctool.core.identification.estimation import estimate_jacobians
 
+    opts = merged(IdentifyOptions, options, changes, "identify")
     experiments, how = experiments_from_logs(
-        logs, order=order, circles=circles, settle=settle,
-        corrections=load_corrections_files(corrections), flown=flown, topic_map=topic_map,
-        outputs=outputs, hold_phase=hold_phase, progress=progress)
-    estimate = estimate_jacobians(experiments, order, no_effect=no_effect, structured=structured,
-                                  cross_harmonics=cross_harmonics)
+        logs, corrections=load_corrections_files(corrections), flown=flown,
+        options=opts.reading(), progress=progress)
+    est = opts.estimation()
+    estimate = estimate_jacobians(experiments, opts.order, no_effect=est.no_effect,
+                                  structured=est.structured,
+                                  cross_harmonics=est.cross_harmonics)
     info: dict[str, Any] = {**estimate.summary(), "how": how}
     if estimate.full is not None:
         info["full"] = estimate.full.tolist()
@@ -542,9 +553,9 @@ def state_segments_from_logs(
 
 
 def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[FourierFit], *,
-                         order: int | None = None, no_effect: Sequence[str] = (),
-                         structured: bool = False, cross_harmonics: bool = False,
-                         provenance: Mapping[str, Any] | None = None) -> Identified:
+                         order: int | None = None, options: EstimationOptions | None = None,
+                         provenance: Mapping[str, Any] | None = None,
+                         **changes: Any) -> Identified:
     r"""The closed loop's harmonic response :math:`J_k` from experiments held in memory.
 
     Experiment ``i`` flew ``corrections[i]`` and measured ``fits[i]``;
@@ -560,10 +571,13 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
         The error each flight left, in the same order.
     order : int, optional
         N; default the lowest order of the fits.
-    no_effect, structured, cross_harmonics
-        As for :func:`~ilctool.core.identification.estimation.estimate_jacobians`.
+    options : EstimationOptions, optional
+        How the estimate is solved; default :class:`EstimationOptions`.
     provenance : mapping, optional
         Recorded in the model.
+    **changes
+        Fields of :class:`EstimationOptions` overriding those of ``options``
+        (``no_effect=["alpha_dot"]``, ``structured=True``, ``cross_harmonics=True``).
 
     Returns
     -------
@@ -575,7 +589,8 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
     Raises
     ------
     TypeError
-        An element is not Corrections / FourierFit.
+        An element is not Corrections / FourierFit, an unknown keyword argument or an option
+        of the wrong type.
     ValueError
         ``corrections`` and ``fits`` differ in length.
     IdentificationError
@@ -583,6 +598,7 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
     """
     from ilctool.core.identification.estimation import estimate_jacobians
 
+    est = merged(EstimationOptions, options, changes, "identify_experiments")
     corrections, fits = list(corrections), list(fits)
     if len(corrections) != len(fits):
         raise ValueError(f"corrections and fits must pair up: {len(corrections)} corrections, "
@@ -594,8 +610,9 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
             raise TypeError(f"fits[{i}] must be a FourierFit, got {type(f).__name__}")
     experiments = [Experiment(corrections=c, fit=f, label=f"experiment {i}")
                    for i, (c, f) in enumerate(zip(corrections, fits, strict=True))]
-    estimate = estimate_jacobians(experiments, order, no_effect=no_effect, structured=structured,
-                                  cross_harmonics=cross_harmonics)
+    estimate = estimate_jacobians(experiments, order, no_effect=est.no_effect,
+                                  structured=est.structured,
+                                  cross_harmonics=est.cross_harmonics)
     how = tuple("given" for _ in experiments)
     model = estimate.to_model(parameters={"identification": {**estimate.summary(),
                                                              "how": list(how)}},
