@@ -7,8 +7,6 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[2] / "ilctool"
 MAX_PARAMETERS = 10
-#: (module path, function) of other branches' files, to be regrouped there.
-KNOWN: frozenset[tuple[str, str]] = frozenset({("rig/identify.py", "identify_state_space")})
 
 
 def _parameters(node: ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda) -> list[str]:
@@ -33,8 +31,7 @@ def long_signatures(root: Path, base: Path = PACKAGE) -> list[tuple[str, str, in
 
 
 def test_no_simulator_or_rig_function_over_ten_parameters():
-    found = [f for sub in ("sim", "rig") for f in long_signatures(PACKAGE / sub)
-             if f[:2] not in KNOWN]
+    found = [f for sub in ("sim", "rig") for f in long_signatures(PACKAGE / sub)]
     assert not found, f"functions over {MAX_PARAMETERS} parameters: {found}"
 
 
