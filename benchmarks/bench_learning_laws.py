@@ -71,7 +71,7 @@ from ilctool.workflows.law_study import (
     ORACLE_ITERATIONS,
     ORDER,
     SETTLE,
-    Flight,
+    StudyFlight,
     Run,
     fly,
     fly_quad_once,
@@ -330,14 +330,14 @@ def quad_laws(seeds: Sequence[int], iterations: int) -> dict[str, Any]:
                                     settings=LawSettings(gamma=1.0,
                                                          on_divergence="rollback")).corrections
         oracle = prev
-        runs: dict[str, list[list[Flight]]] = {}
+        runs: dict[str, list[list[StudyFlight]]] = {}
         for seed in seeds:
             runs.setdefault("oracle", []).append(
                 [fly_quad_once(scen, oracle, seed + i) for i in range(iterations + 1)])
             for name, law, g, learn_j in [
                     *((f"gamma {g:g}", "fixed", g, False) for g in FIXED_GAMMAS),
                     ("auto", "kalman", 1.0, True), ("auto, J as given", "kalman", 1.0, False)]:
-                flights: list[Flight] = []
+                flights: list[StudyFlight] = []
                 p: Corrections | None = None
                 for i in range(iterations + 1):
                     f = fly_quad_once(scen, p, seed + i)

@@ -77,7 +77,7 @@ def _independent_laps(speed: str, rep: int) -> list[tuple[float, float, float]]:
 
 
 @pytest.fixture(scope="module")
-def flights() -> dict[tuple[str, int], stack.Flight]:
+def flights() -> dict[tuple[str, int], stack.PeriodicFlight]:
     read = {"topic_map": preset("nanobench"), "settle": 0, "settle_s": SETTLE_S}
     return {(s, r): stack.read_flight(DATA / _name(s, r), **read) for s in SPEEDS for r in REPS}
 
@@ -113,7 +113,7 @@ def test_G_per_axis_with_standard_errors_at_three_speeds(flights) -> None:
         assert abs(fits[p.axis].response(p.omega) - p.value) < 3 * p.se
 
 
-def _lap_mean_G(f: stack.Flight, axis: int) -> complex:
+def _lap_mean_G(f: stack.PeriodicFlight, axis: int) -> complex:
     """Independent: per lap, sum p e^{-j theta} / sum r e^{-j theta}, mean over laps."""
     vals = []
     for lap in f.laps:

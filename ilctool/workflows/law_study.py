@@ -38,7 +38,7 @@ from ilctool.sim.scenarios import Scenario
 from ilctool.workflows.monitored import monitored_update
 
 __all__ = ["SETTLE", "MEASURE", "ORDER", "ORACLE_ITERATIONS", "IDENTIFY_AFTER", "IDENTIFY_SEED",
-           "QUAD_RADIUS_M", "QUAD_PERIOD_S", "QUAD_AXES", "Flight", "Run", "fly", "learn",
+           "QUAD_RADIUS_M", "QUAD_PERIOD_S", "QUAD_AXES", "StudyFlight", "Run", "fly", "learn",
            "oracle_corrections", "matched_model", "phase_error", "identified_model",
            "truth_in_mocap_frame", "quad_nominal", "quad_model", "fly_quad_once"]
 
@@ -75,24 +75,24 @@ def truth_in_mocap_frame(res: SimResult) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Flight:
+class StudyFlight:
     fit: FourierFit          # as measured
     repeatable: float        # |true fitted coefficients| (see the module docstring), m
     peak: float              # measured peak horizontal error, m
 
 
 def fly(scenario: Scenario, corrections: Corrections | None, seed: int,
-        settle: int = SETTLE) -> Flight:
+        settle: int = SETTLE) -> StudyFlight:
     res = simulate(SimConfig(scenario=scenario, circles=settle + MEASURE,
                              corrections=corrections, seed=seed))
     fit = _fit_error(res, res.measured_error(), ("u", "v", "w"), settle)
     truth = _fit_error(res, truth_in_mocap_frame(res), ("u", "v", "w"), settle)
-    return Flight(fit=fit, repeatable=truth.norm(), peak=float(fit.peak_horizontal or 0.0))
+    return StudyFlight(fit=fit, repeatable=truth.norm(), peak=float(fit.peak_horizontal or 0.0))
 
 
 @dataclass
 class Run:
-    flights: list[Flight]
+    flights: list[StudyFlight]
     verdicts: list[str]
     actions: list[str]
     crashed_at: int | None = None
@@ -238,7 +238,7 @@ def quad_model(scenario: Any) -> HarmonicModel:
                          J=complex_to_harmonic(np.diag(g1))[None], method="linear")
 
 
-def fly_quad_once(scenario: Any, corrections: Corrections | None, seed: int) -> Flight:
+def fly_quad_once(scenario: Any, corrections: Corrections | None, seed: int) -> StudyFlight:
     """One quad flight: the setpoints are the nominal circle shaped by the corrections; the
     error is measured against the nominal path, in its phase (inertial frame)."""
     from ilctool.sim.quad.run import QuadConfig, simulate_quad
@@ -261,5 +261,21 @@ def fly_quad_once(scenario: Any, corrections: Corrections | None, seed: int) -> 
                           peak_horizontal=float(np.max(np.hypot(err[:, 0], err[:, 1]))))
 
     fit = fit_of(res.position_measured)
-    return Flight(fit=fit, repeatable=fit_of(res.position).norm(),
+    return StudyFlight(fit=fit, repeatable=fit_of(res.position).norm(),
                   peak=float(fit.peak_horizontal or 0.0))
+
+
+#: Names renamed (old name -> new name, the same object), kept for one release
+#: (ilctool.Flight is the simulator's flight).
+_RENAMED = {"Flight": "StudyFlight"}
+
+
+def __getattr__(name: str) -> object:
+    new = _RENAMED.get(name)
+    if new is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import warnings
+
+    warnings.warn(f"{__name__}.{name} is renamed {new}; the old name goes in "
+                  "the next release", DeprecationWarning, stacklevel=2)
+    return globals()[new]

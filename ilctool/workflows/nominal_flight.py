@@ -1,5 +1,5 @@
 """A one-pass log of an uploaded trajectory as a
-:class:`~ilctool.workflows.setpoint_learning.Flight`.
+:class:`~ilctool.workflows.setpoint_learning.PeriodicFlight`.
 
 What reads flights (``identify --method reference``, ``predict``) reads a flight of a
 trajectory flown once unchanged: its pass is its one lap, its phase the trajectory's own time
@@ -18,7 +18,7 @@ from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.paths.passes import find_passes
 from ilctool.errors import IlcError
 from ilctool.workflows.fit_nominal import NominalTrajectory, read_tracks
-from ilctool.workflows.setpoint_learning import Flight
+from ilctool.workflows.setpoint_learning import PeriodicFlight
 from ilctool.workflows.update_nominal import nominal_record, one_pass
 
 __all__ = ["read_pass_flight"]
@@ -26,8 +26,8 @@ __all__ = ["read_pass_flight"]
 
 def read_pass_flight(log_path: str | os.PathLike[str], spec: NominalTrajectory, *,
                      topic_map: Any = None, stamp: str = "header", fmt: str | None = None,
-                     window: tuple[float, float] | None = None) -> Flight:
-    """A one-pass log as a :class:`~ilctool.workflows.setpoint_learning.Flight` of one lap: the
+                     window: tuple[float, float] | None = None) -> PeriodicFlight:
+    """A one-pass log as a :class:`~ilctool.workflows.setpoint_learning.PeriodicFlight` of one lap: the
     pass of ``spec`` found in the reference is the lap (its phase the trajectory's own time), so
     what reads flights (``identify --method reference``, ``predict``) reads it unchanged.
 
@@ -68,7 +68,7 @@ def read_pass_flight(log_path: str | os.PathLike[str], spec: NominalTrajectory, 
         sample_interval_s=float(np.median(np.diff(t_r))))
     ok_r = np.all(np.isfinite(reference.values[:, :3]), axis=1)
     ok_m = np.all(np.isfinite(measured.values[:, :3]), axis=1)
-    return Flight(name=name, sha256=str(source["sha256"]), t_ref=reference.t_s[ok_r],
+    return PeriodicFlight(name=name, sha256=str(source["sha256"]), t_ref=reference.t_s[ok_r],
                   reference=reference.values[ok_r][:, :3], t_meas=measured.t_s[ok_m],
                   measured=measured.values[ok_m][:, :3], path=path, laps=(0,),
                   source={k: v for k, v in source.items() if k != "iteration"})

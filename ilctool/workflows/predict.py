@@ -18,7 +18,7 @@ import numpy as np
 from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import HarmonicModel
 from ilctool.errors import IlcError
-from ilctool.workflows.setpoint_learning import Flight, nominal_of, read_flight
+from ilctool.workflows.setpoint_learning import PeriodicFlight, nominal_of, read_flight
 from ilctool.workflows.setpoint_model import model_at
 
 __all__ = ["Prediction", "predict", "load_path", "model_offset"]
@@ -100,7 +100,7 @@ def _to_path_frame(err: np.ndarray, theta: np.ndarray, path: NominalPath) -> np.
     return np.einsum("nij,nj->ni", axes, err)
 
 
-def predict(model: HarmonicModel, path: NominalPath, flight: Flight | None = None, *,
+def predict(model: HarmonicModel, path: NominalPath, flight: PeriodicFlight | None = None, *,
             samples: int = 720, order: int = 8) -> Prediction:
     r"""The error ``(G(j k w) - 1) R_k + d`` of setpoint path ``path`` before it is flown
     (``d`` the model's constant error, :func:`model_offset`).
@@ -111,7 +111,7 @@ def predict(model: HarmonicModel, path: NominalPath, flight: Flight | None = Non
         A setpoint-offset model (:func:`model_at` evaluates it at the path's harmonics).
     path : NominalPath
         The setpoints sent, one period.
-    flight : Flight, optional
+    flight : PeriodicFlight, optional
         A flight of that path: its measured error (position minus setpoint, lap by lap) is
         returned beside the prediction.
     samples : int
@@ -155,7 +155,7 @@ def predict(model: HarmonicModel, path: NominalPath, flight: Flight | None = Non
 
 def load_path(target: str, *, speed_m_s: float | None = None,
               read_options: Mapping[str, Any] | None = None
-              ) -> tuple[NominalPath, Flight | None]:
+              ) -> tuple[NominalPath, PeriodicFlight | None]:
     """The setpoint path named by ``target``: a named path of :mod:`ilctool.sim.paths`
     (period at ``speed_m_s``), a setpoint table CSV (``t,x,y,...``), or a log (its reference
     as flown, and the flight).

@@ -58,7 +58,7 @@ if TYPE_CHECKING:
     from ilctool.io.topics import TopicMap
     from ilctool.workflows.update import UpdateOutcome
 
-__all__ = ["Flight", "DEFAULT_OFFSET_LIMIT_M", "read_flight", "error_fit", "update_setpoints",
+__all__ = ["PeriodicFlight", "DEFAULT_OFFSET_LIMIT_M", "read_flight", "error_fit", "update_setpoints",
            "nominal_of", "export_corrections", "NOMINAL_ORDER"]
 
 log = logging.getLogger(__name__)
@@ -69,7 +69,7 @@ DEFAULT_OFFSET_LIMIT_M = 1.0
 
 # ------------------------------------------------------------------------------------ flights
 @dataclass(frozen=True, eq=False)
-class Flight:
+class PeriodicFlight:
     """What :func:`read_flight` read.
 
     Attributes
@@ -134,7 +134,7 @@ def _choose_laps(path: PeriodicPath, settle: int, circles: int | None,
 def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = None,
                 stamp: str = "header", fmt: str | None = None, settle: int = 1,
                 circles: int | None = None, window: tuple[float, float] | None = None,
-                settle_s: float = 0.0, path_kind: str = "auto") -> Flight:
+                settle_s: float = 0.0, path_kind: str = "auto") -> PeriodicFlight:
     """Read a log's measured and reference positions and find its periodic path.
 
     Parameters
@@ -206,7 +206,7 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
     ok_m = np.all(np.isfinite(meas.values), axis=1)
     source = {"file": name, "sha256": log_sha256(p), "format": fmt_name, "preset": tmap.name,
               "topics": {k: v for k, v in topics.items() if v is not None}, "stamp": stamp}
-    return Flight(name=name, sha256=str(source["sha256"]), t_ref=ref.t_s[ok_r],
+    return PeriodicFlight(name=name, sha256=str(source["sha256"]), t_ref=ref.t_s[ok_r],
                   reference=ref.values[ok_r], t_meas=meas.t_s[ok_m], measured=meas.values[ok_m],
                   path=periodic, laps=laps, source=source)
 
@@ -229,7 +229,7 @@ def _circle_path(track: Any, refused: Exception) -> PeriodicPath:
 NOMINAL_ORDER = DEFAULT_HARMONICS
 
 
-def nominal_of(flight: Flight, order: int = NOMINAL_ORDER) -> NominalPath:
+def nominal_of(flight: PeriodicFlight, order: int = NOMINAL_ORDER) -> NominalPath:
     """The reference a flight flew over its laps used, as a nominal path in their phase
     (least-squares series of order ``order``, capped at a quarter of the samples of a lap)."""
     from ilctool.core.fourier import fit_series
@@ -242,7 +242,7 @@ def nominal_of(flight: Flight, order: int = NOMINAL_ORDER) -> NominalPath:
     return NominalPath(flight.period_s, coef.a0, coef.a, coef.b)
 
 
-def _aligned(flight: Flight, flown: NominalPath) -> PeriodicPath:
+def _aligned(flight: PeriodicFlight, flown: NominalPath) -> PeriodicPath:
     """The flight's phase moved onto the phase of the path it flew (``flown``): the
     detection's path model (the reference over the complete laps,
     :func:`~ilctool.core.paths.periodic.detect_periodic`) aligned to it."""
@@ -252,13 +252,13 @@ def _aligned(flight: Flight, flown: NominalPath) -> PeriodicPath:
 
 
 # --------------------------------------------------------------------------------------- fits
-def error_fit(flight: Flight, nominal: NominalPath, order: int,
+def error_fit(flight: PeriodicFlight, nominal: NominalPath, order: int,
               flown: NominalPath | None = None) -> FourierFit:
     r"""Fourier fit of measured position minus the nominal path at the flight's phase.
 
     Parameters
     ----------
-    flight : Flight
+    flight : PeriodicFlight
     nominal : NominalPath
         The path wanted; the error is ``p(t) - nominal(theta(t))``, outputs ``x, y, z``, m.
     order : int
@@ -456,7 +456,7 @@ def update_setpoints(
             topic_map=opts.get("topic_map"), stamp=opts.get("stamp", "header"),
             fmt=opts.get("fmt"), window=opts.get("window"), max_gap_s=max_gap_s)
         nominal = NominalPath.from_dict(nominal_doc)
-        flight: Flight | None = None
+        flight: PeriodicFlight | None = None
     else:
         fit, nominal, flight_name, flight_sha, flight = _flight_fit(
             log_path, read_options, previous, previous_path, order)
@@ -491,7 +491,7 @@ def update_setpoints(
 
 def _flight_fit(log_path: str | os.PathLike[str], read_options: Mapping[str, Any] | None,
                 previous: Corrections | None, previous_path: str | os.PathLike[str] | None,
-                order: int) -> tuple[FourierFit, NominalPath, str, str, Flight]:
+                order: int) -> tuple[FourierFit, NominalPath, str, str, PeriodicFlight]:
     """A periodic log's error fit against the nominal path (the previous corrections' one,
     else the reference it flew), the nominal path, the log's name and sha256, the flight."""
     flight = read_flight(log_path, **dict(read_options or {}))
@@ -508,7 +508,7 @@ def _flight_fit(log_path: str | os.PathLike[str], read_options: Mapping[str, Any
     return fit, nominal, flight.name, flight.sha256, flight
 
 
-def _update_warnings(flight: Flight | None, nominal: NominalPath, fit: FourierFit,
+def _update_warnings(flight: PeriodicFlight | None, nominal: NominalPath, fit: FourierFit,
                      model: HarmonicModel, model_name: str, order: int,
                      previous: Corrections | None, outcome: UpdateOutcome) -> list[str]:
     """What a setpoint-offset update found questionable (:mod:`ilctool.workflows.verdicts`):
@@ -561,3 +561,19 @@ def export_corrections(corrections_path: str | os.PathLike[str], kind: str,
 
     raise CorrectionsError(f"unknown export {kind!r}; choose one of "
                            f"{', '.join([*PATH_EXPORTS, *EXPORTS])}")
+
+
+#: Names renamed (old name -> new name, the same object), kept for one release
+#: (ilctool.Flight is the simulator's flight).
+_RENAMED = {"Flight": "PeriodicFlight"}
+
+
+def __getattr__(name: str) -> object:
+    new = _RENAMED.get(name)
+    if new is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import warnings
+
+    warnings.warn(f"{__name__}.{name} is renamed {new}; the old name goes in "
+                  "the next release", DeprecationWarning, stacklevel=2)
+    return globals()[new]

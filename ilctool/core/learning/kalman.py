@@ -79,7 +79,7 @@ from ilctool.core.types import FourierFit
 __all__ = [
     "DEFAULT_PROCESS_NOISE",
     "MIN_SE",
-    "HarmonicEstimate",
+    "HarmonicPosterior",
     "corrected_jacobian",
     "correct",
     "correct_joint",
@@ -108,7 +108,7 @@ MIN_SE = 1e-5
 
 
 @dataclass(frozen=True, eq=False)
-class HarmonicEstimate:
+class HarmonicPosterior:
     """Result of the measurement update of one harmonic.
 
     Attributes
@@ -234,7 +234,7 @@ def model_digest(jacobians: Sequence[np.ndarray], digits: int = 6) -> str:
 
 
 def correct(prior: tuple[np.ndarray, np.ndarray] | None, y: np.ndarray, R: np.ndarray,
-            k: int = 0) -> HarmonicEstimate:
+            k: int = 0) -> HarmonicPosterior:
     r"""Measurement update of one harmonic (see the module docstring).
 
     Parameters
@@ -253,7 +253,7 @@ def correct(prior: tuple[np.ndarray, np.ndarray] | None, y: np.ndarray, R: np.nd
     R = np.asarray(R, dtype=float)
     n = y.size
     if prior is None:
-        return HarmonicEstimate(k=k, estimate=y.copy(), covariance=R.copy(), innovation=None,
+        return HarmonicPosterior(k=k, estimate=y.copy(), covariance=R.copy(), innovation=None,
                                 innovation_cov=None, gain=np.eye(n))
     x_minus = np.asarray(prior[0], dtype=float)
     P_minus = np.asarray(prior[1], dtype=float)
@@ -264,7 +264,7 @@ def correct(prior: tuple[np.ndarray, np.ndarray] | None, y: np.ndarray, R: np.nd
     x_plus = x_minus + K @ nu
     IK = np.eye(n) - K
     P_plus = IK @ P_minus @ IK.T + K @ R @ K.T
-    return HarmonicEstimate(k=k, estimate=x_plus, covariance=0.5 * (P_plus + P_plus.T),
+    return HarmonicPosterior(k=k, estimate=x_plus, covariance=0.5 * (P_plus + P_plus.T),
                             innovation=nu, innovation_cov=S, gain=K)
 
 
@@ -351,7 +351,7 @@ def corrected_jacobian(J: np.ndarray, basis: np.ndarray, theta: np.ndarray) -> n
 
 
 def correct_joint(prior: tuple[np.ndarray, np.ndarray], y: np.ndarray, R: np.ndarray,
-                  k: int = 0) -> HarmonicEstimate:
+                  k: int = 0) -> HarmonicPosterior:
     r"""Measurement update of the joint state :math:`z = (x, \theta)` of one harmonic.
 
     ``prior`` is :math:`(\hat z^-, P_z^-)` (n + n_theta); the fit measures
@@ -373,7 +373,7 @@ def correct_joint(prior: tuple[np.ndarray, np.ndarray], y: np.ndarray, R: np.nda
     IKH[:, :n] -= K
     P_plus = IKH @ P @ IKH.T + K @ R @ K.T
     P_plus = 0.5 * (P_plus + P_plus.T)
-    return HarmonicEstimate(k=k, estimate=z_plus[:n], covariance=P_plus[:n, :n].copy(),
+    return HarmonicPosterior(k=k, estimate=z_plus[:n], covariance=P_plus[:n, :n].copy(),
                             innovation=nu, innovation_cov=S, gain=K[:n], parameters=z_plus[n:],
                             joint_covariance=P_plus)
 
@@ -399,3 +399,19 @@ def predict_joint(estimate: np.ndarray, theta: np.ndarray, joint_covariance: np.
         P[n:, n:] += np.asarray(parameter_noise, dtype=float)
     x_minus = x + corrected_jacobian(J, B, theta) @ d
     return x_minus, 0.5 * (P + P.T)
+
+
+#: Names renamed (old name -> new name, the same object), kept for one release
+#: (ilctool.core.identification.estimation.HarmonicEstimate is another thing).
+_RENAMED = {"HarmonicEstimate": "HarmonicPosterior"}
+
+
+def __getattr__(name: str) -> object:
+    new = _RENAMED.get(name)
+    if new is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import warnings
+
+    warnings.warn(f"{__name__}.{name} is renamed {new}; the old name goes in "
+                  "the next release", DeprecationWarning, stacklevel=2)
+    return globals()[new]

@@ -155,7 +155,7 @@ class SupervisedResult:
     update : UpdateResult or None
         The update law's record (None on a rollback).
     rollback_to : Candidate or None
-    estimates : list of HarmonicEstimate
+    estimates : list of HarmonicPosterior
         The filter's posterior per harmonic for the flown corrections.
     """
 
