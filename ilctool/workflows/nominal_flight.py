@@ -27,9 +27,9 @@ __all__ = ["read_pass_flight"]
 def read_pass_flight(log_path: str | os.PathLike[str], spec: NominalTrajectory, *,
                      topic_map: Any = None, stamp: str = "header", fmt: str | None = None,
                      window: tuple[float, float] | None = None) -> PeriodicFlight:
-    """A one-pass log as a :class:`~ilctool.workflows.setpoint_learning.PeriodicFlight` of one lap: the
-    pass of ``spec`` found in the reference is the lap (its phase the trajectory's own time), so
-    what reads flights (``identify --method reference``, ``predict``) reads it unchanged.
+    """A one-pass log as a :class:`~ilctool.workflows.setpoint_learning.PeriodicFlight` of one
+    lap: the pass of ``spec`` found in the reference is the lap (its phase the trajectory's own
+    time), so what reads flights (``identify --method reference``, ``predict``) reads it unchanged.
 
     Raises
     ------

@@ -58,8 +58,8 @@ if TYPE_CHECKING:
     from ilctool.io.topics import TopicMap
     from ilctool.workflows.update import UpdateOutcome
 
-__all__ = ["PeriodicFlight", "DEFAULT_OFFSET_LIMIT_M", "read_flight", "error_fit", "update_setpoints",
-           "nominal_of", "export_corrections", "NOMINAL_ORDER"]
+__all__ = ["PeriodicFlight", "DEFAULT_OFFSET_LIMIT_M", "read_flight", "error_fit",
+           "update_setpoints", "nominal_of", "export_corrections", "NOMINAL_ORDER"]
 
 log = logging.getLogger(__name__)
 
