@@ -2,22 +2,22 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import click
 
 from ilctool.cli.options import law_options, name_values, output_option, resolve_law
-from ilctool.core.learning.pinv import DEFAULT_HARD_LIMITS
-from ilctool.io.outputs import prepare_output_dir
-from ilctool.rig.parameters import INPUT_NAMES
 from ilctool.workflows.learn import (
+    DEFAULT_HARD_LIMITS,
+    INPUT_NAMES,
     IterationRecord,
     LearnConfig,
-    run_learning,
+    learn_into,
 )
 
 if TYPE_CHECKING:
-    from ilctool.workflows.learn_quad import QuadIteration
+    from ilctool.workflows.learn_quad import QuadIteration, QuadLearning
     from ilctool.workflows.one_pass import PassFlight
 
 __all__ = ["command"]
@@ -121,19 +121,19 @@ def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
       ilctool learn --vehicle quad --nominal figure8.csv --passes 1 --timescale 1 --out once
     """
     law, gamma = resolve_law(gamma, law)
+    quad = _QuadRun(out_dir=out_dir, iterations=iterations, gamma=gamma, order=order,
+                    scenario="default" if scenario == "paper" else scenario, seed=seed,
+                    force=force, law=law, process_noise=process_noise, alpha=alpha,
+                    on_divergence=on_divergence)
     if nominal_path is not None:
         if vehicle != "quad":
             raise click.UsageError("--nominal applies to --vehicle quad")
-        _learn_pass(out_dir, nominal_path, iterations, gamma, scenario, seed, order, timescale,
-                    relative, force, {"law": law, "process_noise": process_noise,
-                                      "alpha": alpha, "on_divergence": on_divergence})
+        _learn_pass(quad, nominal_path, timescale, relative)
         return
     if relative or timescale != 1.0:
         raise click.UsageError("--timescale and --relative apply to --nominal")
     if vehicle == "quad":
-        _learn_quad(out_dir, path_name, iterations, gamma, scenario, seed, no_noise_floor,
-                    order, force, {"law": law, "process_noise": process_noise, "alpha": alpha,
-                                   "on_divergence": on_divergence})
+        _learn_quad(quad, path_name, no_noise_floor)
         return
     if order is None:
         order = 1
@@ -149,13 +149,15 @@ def command(out_dir: str, iterations: int, gamma: float | str, law: str | None,
                       hard_limits=hard, law=law, process_noise=process_noise,
                       on_divergence=on_divergence, alpha=alpha, change_at=change_at,
                       change_scenario=change_scenario)
-    prepare_output_dir(out_dir, force=force)  # refused before the header is printed
-    click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma "
-               f"{_rate(law, gamma)}, "
-               f"order {order}, method {method}, logs in {out_dir}/")
-    click.echo(_header(order))
-    result = run_learning(cfg, out_dir, force=force,
-                          on_iteration=lambda rec: click.echo(_row(rec, order)))
+
+    def start() -> None:  # once the directory is made (a non-empty one refused before)
+        click.echo(f"learning on scenario {scenario!r}: {iterations} iterations, gamma "
+                   f"{_rate(law, gamma)}, "
+                   f"order {order}, method {method}, logs in {out_dir}/")
+        click.echo(_header(order))
+
+    result = learn_into(cfg, out_dir, force=force, on_start=start,
+                        on_iteration=lambda rec: click.echo(_row(rec, order)))
     first, last = result.records[0], result.records[-1]
     if result.noise_floor is not None:
         click.echo(_row(result.noise_floor, order, label="floor"))
@@ -185,56 +187,79 @@ def _rate(law: str, gamma: float) -> str:
     return "auto (kalman)" if law == "kalman" and gamma == 1.0 else f"{gamma:g} ({law})"
 
 
-def _learn_quad(out_dir: str, path_name: str, iterations: int, gamma: float, scenario: str,
-                seed: int, no_noise_floor: bool, order: int | None, force: bool,
-                monitored: dict[str, Any]) -> None:
-    """``learn --vehicle quad``: :func:`ilctool.workflows.learn_quad.learn_quad`."""
-    from pathlib import Path
+@dataclass(frozen=True)
+class _QuadRun:
+    """The options of ``learn --vehicle quad`` (and ``--nominal``) beside the path."""
 
-    from ilctool.workflows.learn_quad import learn_quad, noise_floor
+    out_dir: str
+    iterations: int
+    gamma: float
+    order: int | None
+    scenario: str
+    seed: int
+    force: bool
+    law: str
+    process_noise: float | None
+    alpha: float
+    on_divergence: str
 
-    scen = "default" if scenario == "paper" else scenario
-    click.echo(f"learning setpoint offsets on the quad: path {path_name}, scenario {scen!r}, "
-               f"{iterations} iterations, gamma {_rate(monitored['law'], gamma)}; files in "
-               f"{out_dir}/")
+    def law_options(self) -> dict[str, Any]:
+        return {"law": self.law, "process_noise": self.process_noise, "alpha": self.alpha,
+                "on_divergence": self.on_divergence}
+
+
+def _learn_quad(q: _QuadRun, path_name: str, no_noise_floor: bool) -> None:
+    """``learn --vehicle quad``: :func:`ilctool.workflows.learn_quad.learn_quad_with_floor`."""
+    from ilctool.workflows.learn_quad import QuadLearnOptions, learn_quad_with_floor
+    from ilctool.workflows.learner import LawSettings
+
+    click.echo(f"learning setpoint offsets on the quad: path {path_name}, scenario "
+               f"{q.scenario!r}, {q.iterations} iterations, gamma {_rate(q.law, q.gamma)}; "
+               f"files in {q.out_dir}/")
     click.echo(f"{'iter':>5}  {'rms [m]':>9}  {'setpoints flown':<16}  monitor")
 
     def show(rec: QuadIteration) -> None:
         flown = rec.setpoints.name if rec.setpoints else "nominal path"
         click.echo(f"{rec.iteration:>5}  {rec.rms_m:9.4f}  {flown:<16}{_mark(rec)}".rstrip())
 
-    run = learn_quad(path_name, out_dir, iterations=iterations, gamma=gamma, order=order,
-                     scenario=scen, seed=seed, force=force, on_iteration=show, **monitored)
-    rms = run.rms
-    click.echo(f"order {run.order}; rms error against the nominal path {rms[0]:.4f} m -> "
-               f"{rms[-1]:.4f} m ({rms[0] / max(rms[-1], 1e-12):.1f}x); model {run.model.name}")
-    marked = [r.iteration for r in run.iterations if r.verdict == "diverged"]
-    if marked:
-        click.echo("the monitor flagged iteration(s) " + ", ".join(map(str, marked))
-                   + " (error grew against the prediction)")
-    if not no_noise_floor:
-        floor, _ = noise_floor(path_name, Path(out_dir) / "noise_floor", model_path=run.model,
-                               order=run.order, scenario=scen, force=True)
+    def learned(run: QuadLearning) -> None:
+        rms = run.rms
+        click.echo(f"order {run.order}; rms error against the nominal path {rms[0]:.4f} m -> "
+                   f"{rms[-1]:.4f} m ({rms[0] / max(rms[-1], 1e-12):.1f}x); model "
+                   f"{run.model.name}")
+        marked = [r.iteration for r in run.iterations if r.verdict == "diverged"]
+        if marked:
+            click.echo("the monitor flagged iteration(s) " + ", ".join(map(str, marked))
+                       + " (error grew against the prediction)")
+
+    run, floor = learn_quad_with_floor(
+        path_name, q.out_dir, QuadLearnOptions(iterations=q.iterations, order=q.order,
+                                               scenario=q.scenario, seed=q.seed, force=q.force),
+        settings=LawSettings(gamma=q.gamma, law=q.law, process_noise=q.process_noise,
+                             alpha=q.alpha, on_divergence=q.on_divergence),
+        on_iteration=show, on_learned=learned, floor=not no_noise_floor)
+    if floor is not None:
         click.echo(f"noise floor (learned without noise and turbulence, gamma 1, flown with "
-                   f"them): {floor:.4f} m; final iteration {rms[-1] / floor:.2f}x the floor")
+                   f"them): {floor:.4f} m; final iteration {run.rms[-1] / floor:.2f}x the floor")
 
 
-def _learn_pass(out_dir: str, nominal_path: str, iterations: int, gamma: float, scenario: str,
-                seed: int, order: int | None, timescale: float, relative: bool, force: bool,
-                monitored: dict[str, Any]) -> None:
-    """``learn --vehicle quad --nominal``: :func:`ilctool.workflows.one_pass.learn_one_pass`."""
+def _learn_pass(q: _QuadRun, nominal_path: str, timescale: float, relative: bool) -> None:
+    """``learn --vehicle quad --nominal``: :func:`ilctool.workflows.one_pass.learn_one_pass`
+    (:func:`ilctool.workflows.learn_quad.learn_pass_into`)."""
     from pathlib import Path
 
-    from ilctool.workflows.one_pass import OnePassOptions, learn_one_pass
+    from ilctool.workflows.learn_quad import learn_pass_into
+    from ilctool.workflows.one_pass import OnePassOptions
 
-    scen = "default" if scenario == "paper" else scenario
-    prepare_output_dir(out_dir, force=force)
-    click.echo(f"learning setpoint offsets of one pass per flight on the quad: "
-               f"{Path(nominal_path).name} at timescale {timescale:g}"
-               f"{' (relative)' if relative else ''}, scenario {scen!r}, {iterations} "
-               f"iterations, gamma {_rate(monitored['law'], gamma)}; files in {out_dir}/")
-    click.echo(f"{'flight':>6}  {'rms [m]':>9}  {'x flight 0':>10}  {'trajectory flown':<18}  "
-               "monitor")
+    def start() -> None:
+        click.echo(f"learning setpoint offsets of one pass per flight on the quad: "
+                   f"{Path(nominal_path).name} at timescale {timescale:g}"
+                   f"{' (relative)' if relative else ''}, scenario {q.scenario!r}, "
+                   f"{q.iterations} iterations, gamma {_rate(q.law, q.gamma)}; files in "
+                   f"{q.out_dir}/")
+        click.echo(f"{'flight':>6}  {'rms [m]':>9}  {'x flight 0':>10}  "
+                   f"{'trajectory flown':<18}  monitor")
+
     first: list[float] = []
     said: set[str] = set()
 
@@ -247,17 +272,18 @@ def _learn_pass(out_dir: str, nominal_path: str, iterations: int, gamma: float, 
                 said.add(text)
                 click.echo(f"warning: update of flight {rec.iteration}: {text}", err=True)
 
-    run = learn_one_pass(OnePassOptions(nominal_path, out_dir, iterations=iterations,
-                                        timescale=timescale, relative=relative, order=order,
-                                        gamma=gamma, scenario=scen, seed=seed, force=True,
-                                        **monitored), on_flight=show)
+    run = learn_pass_into(OnePassOptions(nominal_path, q.out_dir, iterations=q.iterations,
+                                         timescale=timescale, relative=relative,
+                                         order=q.order, gamma=q.gamma, scenario=q.scenario,
+                                         seed=q.seed, force=True, **q.law_options()),
+                          force=q.force, on_start=start, on_flight=show)
     rms = run.rms
     best = min(range(1, len(rms)), key=lambda i: rms[i]) if len(rms) > 1 else 0
     click.echo(f"order {run.order} (harmonics of 2 pi / (S T)); rms error against the nominal "
                f"trajectory over the pass {rms[0]:.4f} m -> {rms[-1]:.4f} m "
                f"({rms[0] / max(rms[-1], 1e-12):.1f}x; best flight {best}: "
                f"{rms[0] / max(rms[best], 1e-12):.1f}x); model {run.model.name}")
-    if iterations:
-        click.echo(f"the last shaped trajectory is {Path(out_dir) / f'shaped{iterations}.csv'}: "
-                   f"upload it in place of {Path(nominal_path).name}, start it with timescale "
-                   f"{timescale:g}")
+    if q.iterations:
+        click.echo(f"the last shaped trajectory is "
+                   f"{Path(q.out_dir) / f'shaped{q.iterations}.csv'}: upload it in place of "
+                   f"{Path(nominal_path).name}, start it with timescale {timescale:g}")

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import click
-import numpy as np
 
 from ilctool.cli.options import (
     InputPath,
@@ -17,20 +16,24 @@ from ilctool.cli.options import (
     output_option,
     resolve_law,
 )
-from ilctool.core.learning.pinv import DEFAULT_HARD_LIMITS, DEFAULT_RCOND, UpdateResult
-from ilctool.core.learning.regularized import DEFAULT_LAMBDA
-from ilctool.io.export import EXPORTS, export_path
-from ilctool.io.files import read_model
-from ilctool.io.outputs import check_outputs
+from ilctool.workflows.update import (
+    DEFAULT_HARD_LIMITS,
+    DEFAULT_LAMBDA,
+    DEFAULT_RCOND,
+    EXPORT_KINDS,
+)
 
 if TYPE_CHECKING:
-    from ilctool.workflows.update import UpdateOutcome
+    from ilctool.workflows.update import UpdateOutcome, UpdateResult
+    from ilctool.workflows.update_command import UpdateRun
 
 __all__ = ["command", "format_update_table"]
 
 
 def format_update_table(result: UpdateResult) -> str:
     """Per harmonic: norm of the measured error coefficients and of the predicted next ones."""
+    import numpy as np
+
     lines = [f"{'harmonic':>8}  {'|e| now [m]':>12}  {'|e| predicted [m]':>17}  {'rank':>4}  "
              f"{'|delta|':>10}"]
     for st in result.steps:
@@ -72,7 +75,7 @@ def format_update_table(result: UpdateResult) -> str:
 @click.option("--limit", "limits", multiple=True, metavar="INPUT=MAX",
               help="Hard limit: refuse an update whose correction exceeds it. Defaults: "
                    + ", ".join(f"{k}={v:g}" for k, v in DEFAULT_HARD_LIMITS.items()) + ".")
-@click.option("--export", "exports", multiple=True, type=click.Choice(sorted(EXPORTS)),
+@click.option("--export", "exports", multiple=True, type=click.Choice(EXPORT_KINDS),
               help="Also write the corrections in this format beside the output.")
 @click.option("--reference-model", "reference_path", type=click.Path(dir_okay=False),
               default=None,
@@ -119,7 +122,7 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         raise click.UsageError("give either LOG or --fit FIT")
     if save_fit and log_path is None:
         raise click.UsageError("--save-fit needs LOG")
-    from ilctool.workflows.update import update_files
+    from ilctool.workflows.update_command import UpdateCommand, UsageProblem, run_update
 
     law, gamma = resolve_law(gamma, law)
     trajectory = log.trajectory()
@@ -131,57 +134,27 @@ def command(log_path: str | None, fit_path: str | None, model_path: str,
         log.refuse("update", ["nominal_path"])
     if fit_path is not None:  # the fit file already chose its laps, path and frame
         log.refuse("update --fit", list(log.given()))
-    check_outputs([output, save_fit, *(export_path(kind, output) for kind in exports)],
-                  force=force, inputs=[log_path, fit_path, model_path, previous_path,
-                                       reference_path, log.topics_file, log.nominal_path])
-    model = read_model(model_path)
-    from ilctool.workflows.setpoint_model import is_setpoint_model
-
-    setpoints = is_setpoint_model(model)
-    if trajectory is not None and not setpoints:
-        raise click.UsageError("--nominal TRAJ.csv (a trajectory flown once) is learned with a "
-                               "setpoint-offset model (identify --method reference)")
-    if not setpoints and previous_path is not None:
-        from ilctool.errors import MismatchError
-        from ilctool.io.files import read_corrections
-
-        prev = read_corrections(previous_path)
-        if prev.nominal:
-            raise MismatchError(f"{model_path}: model inputs ({', '.join(model.inputs)}) differ "
-                                f"from the setpoint offsets ({', '.join(prev.inputs)}) of "
-                                f"{previous_path}")
-    fit_kwargs = (log.fit_kwargs(iteration=iteration, max_gap=max_gap,
-                                 pendulum_length=pendulum_length)
-                  if log_path is not None and not setpoints else None)
-    options: dict[str, Any] = {"rcond": rcond}
-    if method == "cvxpy":
-        weight_map = name_values(weights, "--weight", model.outputs)
-        options.update({
-            "smoothness": smoothness,
-            "bounds": name_values(bounds, "--bound", model.inputs),
-            "trust_region": trust_region,
-            "output_weights": [weight_map.get(n, 1.0) for n in model.outputs],
-        })
-        if lam is not None:
-            options["lambda"] = lam
-    elif bounds or trust_region is not None or weights or lam is not None:
-        raise click.UsageError("--bound, --trust-region, --weight and --lambda need "
-                               "--method cvxpy")
-    monitored: dict[str, Any] = {"law": law, "process_noise": process_noise, "alpha": alpha,
-                 "on_divergence": on_divergence, "history_dir": history_dir}
-    if setpoints:
-        _update_setpoints(log_path, model_path, model, previous_path, gamma, method, options,
-                          name_values(limits, "--limit", model.inputs), save_fit,
-                          exports, output, force, log, monitored, trajectory, max_gap)
+    cmd = UpdateCommand(
+        output=output, model_path=model_path, names=name_values, log_path=log_path,
+        fit_path=fit_path, previous_path=previous_path, history_dir=history_dir,
+        reference_path=reference_path, save_fit=save_fit, exports=exports, force=force,
+        check_iteration=not force_iteration, guarded=(log.topics_file, log.nominal_path),
+        fit_options=lambda: log.fit_kwargs(iteration=iteration, max_gap=max_gap,
+                                           pendulum_length=pendulum_length),
+        read_options=log.read_kwargs, trajectory=trajectory, frame=log.setpoint_frame(),
+        order=log.order, max_gap_s=max_gap, gamma=gamma, law=law,
+        process_noise=process_noise, alpha=alpha, on_divergence=on_divergence, method=method,
+        rcond=rcond, lam=lam, smoothness=smoothness, bounds=bounds, trust_region=trust_region,
+        weights=weights, limits=limits)
+    try:
+        run = run_update(cmd)
+    except UsageProblem as err:
+        raise click.UsageError(str(err)) from None
+    if run.setpoints:
+        _echo_setpoints(run, output, method, law, log.setpoint_frame())
         return
-    done = update_files(output, model_path=model_path, model=model, fit_path=fit_path,
-                        log_path=log_path, fit_options=fit_kwargs, previous_path=previous_path,
-                        gamma=gamma, method=method, options=options,
-                        limits=name_values(limits, "--limit", model.inputs),
-                        reference_path=reference_path, save_fit=save_fit, exports=exports,
-                        force=force, check_iteration=not force_iteration, **monitored)
-    outcome = done.outcome
-    for path in done.exports:
+    outcome = run.outcome
+    for path in run.exports:
         click.echo(f"wrote {path}")
     if outcome.result is not None:
         click.echo(format_update_table(outcome.result))
@@ -219,29 +192,14 @@ def _step_text(outcome: UpdateOutcome, law: str) -> str:
     return f"law {law}, gamma {outcome.corrections.gamma:g}"
 
 
-def _update_setpoints(log_path: str | None, model_path: str, model: Any,
-                      previous_path: str | None, gamma: float, method: str,
-                      options: dict[str, Any], limits: dict[str, float], save_fit: str | None,
-                      exports: tuple[str, ...], output: str, force: bool,
-                      log: LogOptions, monitored: dict[str, Any], trajectory: Any = None,
-                      max_gap: float = 0.25) -> None:
-    """``ilctool update LOG`` with a setpoint-offset model
-    (:mod:`ilctool.workflows.setpoint_learning`)."""
-    from ilctool.workflows.setpoint_learning import DEFAULT_OFFSET_LIMIT_M, update_setpoints
-    from ilctool.workflows.setpoint_model import auto_order
+def _echo_setpoints(run: UpdateRun, output: str, method: str, law: str, frame: str) -> None:
+    """What ``ilctool update`` with a setpoint-offset model says
+    (:func:`ilctool.workflows.setpoint_learning.update_setpoints`)."""
+    import numpy as np
 
-    if log_path is None:
-        raise click.UsageError("a setpoint-offset model learns from LOG, not --fit")
-    if exports:
-        raise click.UsageError("setpoint offsets: use ilctool export CORR --format setpoints")
-    frame = log.setpoint_frame()
-    outcome, fit, _ = update_setpoints(
-        output, log_path=log_path, model_path=model_path, model=model,
-        previous_path=previous_path,
-        order=auto_order(model) if log.order == "auto" else int(log.order),
-        frame=frame, read_options=log.read_kwargs(),
-        gamma=gamma, method=method, options=options, limits=limits, save_fit=save_fit,
-        force=force, trajectory=trajectory, max_gap_s=max_gap, **monitored)
+    from ilctool.workflows.setpoint_model import DEFAULT_OFFSET_LIMIT_M
+
+    outcome, fit = run.outcome, run.fit
     per_axis = np.asarray(fit.rms)
     rms = float(np.sqrt(np.sum(per_axis ** 2)))
     over = f"laps {list(fit.circles)}"
@@ -259,4 +217,4 @@ def _update_setpoints(log_path: str | None, model_path: str, model: Any,
                + f" (limit {DEFAULT_OFFSET_LIMIT_M:g} m unless --limit)")
     _echo_warnings(outcome)
     click.echo(f"wrote {output} (iteration {outcome.corrections.iteration}, setpoint offsets "
-               f"in the {frame} frame, method {method}, {_step_text(outcome, monitored['law'])})")
+               f"in the {frame} frame, method {method}, {_step_text(outcome, law)})")

@@ -390,7 +390,7 @@ def _update_provenance(log_name: str, fit_sha: str, model: tuple[str, str],
 def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: str
                ) -> dict[str, Any]:
     from ilctool.io.files import fit_to_dict, sha256_file
-    from ilctool.workflows.update import update_files
+    from ilctool.workflows.update import UpdateRequest, update_files
 
     assert s.model is not None
     fit_path = out / f"{job.name}.fit.json"
@@ -404,7 +404,7 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
     prev = None if prev_path is None else (prev_path.name, sha256_file(prev_path))
     provenance = _update_provenance(job.log.name, job.hash.value, (Path(s.model).name,
                                                                     model_sha), prev)
-    from ilctool.workflows.setpoint_model import auto_order, is_setpoint_model
+    from ilctool.workflows.setpoint_model import is_setpoint_model
 
     outputs = tuple(model.outputs)
     row: dict[str, Any] = {"output": corr_path.name}
@@ -421,20 +421,16 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
         return {**row, **_norms(fit_doc), "status": "skipped",
                 "message": f"iteration {doc.get('iteration')}",
                 "topic": _topic_label(job.tmap, fit_doc)}
-    monitored: dict[str, Any] = {"law": s.law, "process_noise": s.process_noise,
-                 "on_divergence": s.on_divergence,
-                 **({} if s.alpha is None else {"alpha": s.alpha})}
+    law = _law_settings(s)
     if is_setpoint_model(model):
         # ``ilctool update LOG --save-fit`` with a setpoint-offset model: the same workflow
-        from ilctool.workflows.setpoint_learning import update_setpoints
+        from ilctool.workflows.setpoint_learning import SetpointUpdate, update_setpoints
 
-        result, fit, _ = update_setpoints(
-            corr_path, log_path=job.log, model_path=s.model, model=model,
-            previous_path=prev_path,
-            order=auto_order(model) if s.order == "auto" else int(s.order),
-            frame=s.frame or "inertial", read_options=_read_kwargs(s, job.tmap),
-            gamma=s.gamma, method=s.method, options={"rcond": s.rcond}, save_fit=fit_path,
-            force=True, trajectory=s.nominal, max_gap_s=s.max_gap_s, **monitored)
+        result, fit, _ = update_setpoints(corr_path, SetpointUpdate(
+            log_path=job.log, model_path=s.model, model=model, previous_path=prev_path,
+            order=s.order, frame=s.frame or "inertial", read_options=_read_kwargs(s, job.tmap),
+            save_fit=fit_path, force=True, trajectory=s.nominal, max_gap_s=s.max_gap_s),
+            settings=law)
         warning = result.warning
     else:
         if s.nominal is not None:
@@ -444,11 +440,10 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
         # The very step of ``ilctool update LOG --save-fit``: one home for the update, its
         # monitor and its provenance (the resume check above compares against the same
         # record).
-        files = update_files(corr_path, model_path=s.model, log_path=job.log,
-                             fit_options=_fit_kwargs(s, job.tmap), previous_path=prev_path,
-                             model=model, gamma=s.gamma, method=s.method,
-                             options={"rcond": s.rcond}, save_fit=fit_path, force=True,
-                             check_iteration=s.check_iteration, **monitored)
+        files = update_files(corr_path, UpdateRequest(
+            model_path=s.model, log_path=job.log, fit_options=_fit_kwargs(s, job.tmap),
+            previous_path=prev_path, model=model, save_fit=fit_path, force=True,
+            check_iteration=s.check_iteration), settings=law)
         fit, warning = files.fit, files.outcome.warning
         result = files.outcome
     doc = fit_to_dict(fit)
@@ -456,6 +451,17 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
                                                               if warning else "")
     return {**row, **_norms(doc), "status": "ok", "message": message,
             "topic": _topic_label(job.tmap, doc)}
+
+
+def _law_settings(s: BatchSettings) -> Any:
+    """The law of a batch update: ``ilctool update``'s options of the batch."""
+    from ilctool.core.learning.monitor import DEFAULT_ALPHA
+    from ilctool.core.learning.supervised import LawSettings
+
+    return LawSettings(gamma=s.gamma, law=s.law, method=s.method,
+                       method_options={"rcond": s.rcond}, process_noise=s.process_noise,
+                       on_divergence=s.on_divergence,
+                       alpha=DEFAULT_ALPHA if s.alpha is None else s.alpha)
 
 
 def _do_inspect(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:

@@ -36,16 +36,18 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ilctool.core.learning.monitor import DEFAULT_ALPHA
-from ilctool.core.learning.pinv import DEFAULT_GAMMA, check_limits
+from ilctool.core.learning.pinv import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
 from ilctool.errors import OutputExistsError
 from ilctool.io.files import dumps, sha256_file, write_corrections, write_fit, write_model
-from ilctool.io.outputs import atomic_write_text
+from ilctool.io.outputs import atomic_write_text, prepare_output_dir
+from ilctool.rig.parameters import INPUT_NAMES
 
 if TYPE_CHECKING:
     pass
 
-__all__ = ["LearnConfig", "IterationRecord", "LearnResult", "run_learning", "FLOOR_ITERATIONS"]
+__all__ = ["DEFAULT_HARD_LIMITS", "INPUT_NAMES", "LearnConfig", "IterationRecord", "LearnResult",
+           "learn_into", "run_learning", "FLOOR_ITERATIONS"]
 
 log = logging.getLogger(__name__)
 
@@ -199,6 +201,18 @@ def run_learning(cfg: LearnConfig, directory: str | os.PathLike[str] | None = No
                        fits=tuple(fits), corrections=tuple(computed))
 
 
+def learn_into(cfg: LearnConfig, directory: str | os.PathLike[str], *, force: bool = False,
+               on_start: Callable[[], None] | None = None,
+               on_iteration: Callable[[IterationRecord], None] | None = None) -> LearnResult:
+    """``ilctool learn``: create the output directory (a non-empty one refused unless
+    ``force``, before anything else, :func:`~ilctool.io.outputs.prepare_output_dir`), call
+    ``on_start``, then :func:`run_learning` into it."""
+    prepare_output_dir(directory, force=force)
+    if on_start is not None:
+        on_start()
+    return run_learning(cfg, directory, force=force, on_iteration=on_iteration)
+
+
 def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any], *,
            force: bool, on_iteration: Callable[[IterationRecord], None] | None = None,
            history: Callable[[list[IterationRecord]], None] | None = None,
@@ -217,7 +231,8 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
     hard = {k: v for k, v in cfg.hard_limits.items() if k in model.inputs}
     learner = Learner(model, settings=LawSettings(
         gamma=cfg.gamma, law=cfg.law, method=cfg.method, method_options=cfg.method_options,
-        process_noise=cfg.process_noise, alpha=cfg.alpha, on_divergence=cfg.on_divergence))
+        process_noise=cfg.process_noise, alpha=cfg.alpha, on_divergence=cfg.on_divergence),
+        limits=hard, report=lambda kind, text: log.log(report, "%s: %s", kind, text))
 
     records: list[IterationRecord] = []
     fits: list[FourierFit] = []
@@ -248,15 +263,8 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
                     "model": {"file": "model.json", "sha256": model_sha},
                     "previous": corr_ref,
                 })
-            new = learner.step(fit, provenance=provenance, reference=corr_ref)
-            step = learner.history[-1]
-            if step.message:
-                log.log(report, "warning: %s", step.message)
-            if step.note:
-                log.log(report, "note: %s", step.note)
-            verdict, action = step.verdict, step.action
-            if hard:
-                check_limits(new, hard)
+            step = learner.advance(fit, provenance=provenance, reference=corr_ref)
+            new, verdict, action = step.corrections, step.verdict, step.action
             computed.append(new)
             if out is None:
                 next_name = None

@@ -45,26 +45,28 @@ from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicMode
 from ilctool.errors import IlcError, MismatchError, OutputExistsError
 from ilctool.workflows.setpoint_model import (
     DEFAULT_HARMONICS,
+    DEFAULT_OFFSET_LIMIT_M,
     FRAMES,
     OFFSET_INPUTS,
     is_setpoint_model,
     model_at,
     model_frame,
+    offset_limits,
 )
 from ilctool.workflows.verdicts import model_warnings, with_warnings
 
 if TYPE_CHECKING:
+    from ilctool.core.learning.supervised import LawSettings
     from ilctool.core.paths.periodic import PeriodicPath
     from ilctool.io.topics import TopicMap
     from ilctool.workflows.update import UpdateOutcome
 
-__all__ = ["PeriodicFlight", "DEFAULT_OFFSET_LIMIT_M", "read_flight", "error_fit",
-           "update_setpoints", "nominal_of", "export_corrections", "NOMINAL_ORDER"]
+__all__ = ["PeriodicFlight", "DEFAULT_OFFSET_LIMIT_M", "SetpointUpdate", "read_flight",
+           "error_fit", "offset_limits", "update_setpoints", "nominal_of", "export_corrections",
+           "NOMINAL_ORDER"]
 
 log = logging.getLogger(__name__)
 
-#: Hard limit on each setpoint offset unless ``--limit`` says otherwise, m.
-DEFAULT_OFFSET_LIMIT_M = 1.0
 
 
 # ------------------------------------------------------------------------------------ flights
@@ -333,68 +335,36 @@ def _nominal_from(corr: Corrections, name: str) -> NominalPath:
         raise CorrectionsError(f"{name}: {err}") from None
 
 
-def update_setpoints(
-    output: str | os.PathLike[str],
-    *,
-    log_path: str | os.PathLike[str],
-    model_path: str | os.PathLike[str],
-    model: HarmonicModel | None = None,
-    previous_path: str | os.PathLike[str] | None = None,
-    order: int = 1,
-    frame: str = "inertial",
-    read_options: Mapping[str, Any] | None = None,
-    gamma: float = 0.3,
-    method: str = "pinv",
-    options: Mapping[str, Any] | None = None,
-    limits: Mapping[str, float] | None = None,
-    save_fit: str | os.PathLike[str] | None = None,
-    force: bool = False,
-    law: str = "fixed",
-    process_noise: float | None = None,
-    alpha: float | None = None,
-    on_divergence: str = "warn",
-    history_dir: str | os.PathLike[str] | None = None,
-    trajectory: Any = None,
-    max_gap_s: float = 0.25,
-) -> tuple[UpdateOutcome, FourierFit, Path]:
-    """One learning step of setpoint offsets over files (``ilctool update`` with such a model).
+@dataclass(frozen=True)
+class SetpointUpdate:
+    """The files and options of one setpoint-offset update (:func:`update_setpoints`).
 
-    The log's error is measured against the nominal path (the previous corrections' one, else
-    the reference the log flew), the monitored law of :func:`ilctool.workflows.update.update`
-    (fixed gamma or Kalman, the convergence monitor, a rollback) gives the next offsets, and the
-    corrections file carries the nominal path and the frame beside the filter state and the
-    monitor's record, so each call is stateless: everything the next one needs is in the
-    files. Every check runs before a file is written.
-
-    Parameters
+    Attributes
     ----------
-    output : path
-        Corrections file to write.
     log_path : path
         The flight of the last iteration.
     model_path, model
         The setpoint-offset model file (and its content when already read).
     previous_path : path, optional
         The corrections flown in that flight (its shaped path); none for the first flight.
-    order : int
-        Harmonics of the error fitted and corrected.
+    order : int or "auto"
+        Harmonics of the error fitted and corrected (``auto``: those of the model,
+        :func:`~ilctool.workflows.setpoint_model.auto_order`).
     frame : str
         Frame of the offsets: must be the model's and the previous corrections'.
     read_options : mapping, optional
         Keyword arguments of :func:`read_flight` (topic_map, stamp, fmt, settle, circles,
         window).
-    gamma, method, options
-        As for :func:`ilctool.workflows.update.update`.
     limits : mapping, optional
         Largest offset per axis, m (default :data:`DEFAULT_OFFSET_LIMIT_M` each); an update
         whose shaped path would exceed one is refused (nothing is written).
     save_fit : path, optional
         Also write the error fit.
-    law, process_noise, alpha, on_divergence
-        As for :func:`ilctool.workflows.update.update` (``alpha`` None: its default).
+    force : bool
+        Overwrite existing outputs.
     history_dir : path, optional
         Earlier corrections files to roll back into (default: the chain of ``previous_path``
-        files, :func:`ilctool.workflows.monitored.history_for`).
+        files, :func:`ilctool.io.corrections_history.history_for`).
     trajectory : NominalTrajectory, optional
         The flight flew this uploaded trajectory once (``--nominal TRAJ.csv``): the error is
         measured against it over its pass
@@ -403,39 +373,89 @@ def update_setpoints(
         record.
     max_gap_s : float
         With ``trajectory``: longest gap between measured samples inside the pass, s.
+    """
+
+    log_path: str | os.PathLike[str]
+    model_path: str | os.PathLike[str]
+    model: HarmonicModel | None = None
+    previous_path: str | os.PathLike[str] | None = None
+    order: int | str = 1
+    frame: str = "inertial"
+    read_options: Mapping[str, Any] | None = None
+    limits: Mapping[str, float] | None = None
+    save_fit: str | os.PathLike[str] | None = None
+    force: bool = False
+    history_dir: str | os.PathLike[str] | None = None
+    trajectory: Any = None
+    max_gap_s: float = 0.25
+
+
+def update_setpoints(output: str | os.PathLike[str], request: SetpointUpdate | None = None, *,
+                     settings: LawSettings | None = None, **fields: Any
+                     ) -> tuple[UpdateOutcome, FourierFit, Path]:
+    """One learning step of setpoint offsets over files (``ilctool update`` with such a model).
+
+    The log's error is measured against the nominal path (the previous corrections' one, else
+    the reference the log flew), a :class:`~ilctool.workflows.learner.Learner` of offsets of
+    that path (:meth:`~ilctool.workflows.learner.Learner.for_setpoints`: fixed gamma or
+    Kalman, the convergence monitor, a rollback, the limits) gives the next offsets, and the
+    corrections file carries the nominal path and the frame beside the filter state and the
+    monitor's record, so each call is stateless: everything the next one needs is in the
+    files. Every check runs before a file is written.
+
+    Parameters
+    ----------
+    output : path
+        Corrections file to write.
+    request : SetpointUpdate, optional
+        The files and options; without it, keyword arguments are its fields.
+    settings : LawSettings, optional
+        The law and the monitor; without it, law keywords (``gamma``, default 0.3,
+        ``method``, ``options``, ``law``, ``process_noise``, ``alpha``, ``on_divergence``)
+        are its fields (:func:`~ilctool.workflows.learner.law_settings`).
+
+    Returns
+    -------
+    (UpdateOutcome, FourierFit, Path)
+        The step, the error fit it learned from, the corrections file written.
 
     Raises
     ------
     OutputExistsError, MismatchError, LimitError, IlcError
         One line; nothing is written.
     """
-    from ilctool.core.learning.monitor import DEFAULT_ALPHA
+    from ilctool.io.corrections_history import history_for
     from ilctool.io.files import read_corrections, read_model, write_corrections, write_fit
-    from ilctool.workflows.monitored import history_for
-    from ilctool.workflows.update import file_ref, update
+    from ilctool.workflows.learner import Learner, SetpointTarget, request_and_settings
+    from ilctool.workflows.setpoint_model import auto_order
+    from ilctool.workflows.update import file_ref, outcome_of, report_to_log
 
-    for target in (output, save_fit):
-        if target and Path(target).exists() and not force:
+    r, s = request_and_settings(SetpointUpdate, request, settings, fields, gamma=0.3)
+    for target in (output, r.save_fit):
+        if target and Path(target).exists() and not r.force:
             raise OutputExistsError(f"{target}: already exists (use --force to overwrite)")
-    model_name = Path(model_path).name
+    model_name = Path(r.model_path).name
+    model = r.model
     if model is None:
-        read = read_model(model_path)
+        read = read_model(r.model_path)
         if not isinstance(read, HarmonicModel):
             raise MismatchError(f"{model_name}: not a setpoint-offset model")
         model = read
     if not is_setpoint_model(model):
         raise MismatchError(f"{model_name}: model inputs ({', '.join(model.inputs)}) are not "
                             f"setpoint offsets ({', '.join(OFFSET_INPUTS)})")
+    frame = r.frame
     if frame not in FRAMES:
         raise MismatchError(f"setpoint offsets are learned in the {' or '.join(FRAMES)} frame, "
                             f"not {frame!r}")
     if model_frame(model) != frame:
         raise MismatchError(f"{model_name}: model is in the {model_frame(model)} frame, the "
                             f"update in the {frame} frame")
+    order = auto_order(model) if r.order == "auto" else int(r.order)
     previous = None
-    if previous_path is not None:
-        prev_name = Path(previous_path).name
-        previous = read_corrections(previous_path)
+    if r.previous_path is not None:
+        prev_name = Path(r.previous_path).name
+        previous = read_corrections(r.previous_path)
         if tuple(previous.inputs) != OFFSET_INPUTS:
             raise MismatchError(f"{prev_name}: corrections inputs ({', '.join(previous.inputs)})"
                                 f" differ from the model inputs ({', '.join(model.inputs)})")
@@ -446,46 +466,38 @@ def update_setpoints(
         if previous.order != order:
             raise MismatchError(f"{prev_name}: corrections have order {previous.order}, the "
                                 f"update fits order {order}")
-    if trajectory is not None:
+    if r.trajectory is not None:
         from ilctool.workflows.update_nominal import pass_error_fit
 
-        opts = dict(read_options or {})
+        opts = dict(r.read_options or {})
         fit, nominal_doc, flight_name, flight_sha = pass_error_fit(
-            log_path, trajectory, previous=previous,
-            previous_name=Path(previous_path or "").name, order=order,
+            r.log_path, r.trajectory, previous=previous,
+            previous_name=Path(r.previous_path or "").name, order=order,
             topic_map=opts.get("topic_map"), stamp=opts.get("stamp", "header"),
-            fmt=opts.get("fmt"), window=opts.get("window"), max_gap_s=max_gap_s)
+            fmt=opts.get("fmt"), window=opts.get("window"), max_gap_s=r.max_gap_s)
         nominal = NominalPath.from_dict(nominal_doc)
         flight: PeriodicFlight | None = None
     else:
         fit, nominal, flight_name, flight_sha, flight = _flight_fit(
-            log_path, read_options, previous, previous_path, order)
+            r.log_path, r.read_options, previous, r.previous_path, order)
         nominal_doc = nominal.as_dict()
     harmonic = model_at(model, nominal.omega, order)
-    hard = {a: DEFAULT_OFFSET_LIMIT_M for a in OFFSET_INPUTS}
-    hard.update({k: float(v) for k, v in (limits or {}).items()})
     provenance = {"tool": "ilctool update", "fit": {"file": flight_name,
                                                    "sha256": flight_sha, "kind": "log"},
-                  "model": file_ref(model_path),
-                  "previous": None if previous_path is None else file_ref(previous_path)}
+                  "model": file_ref(r.model_path),
+                  "previous": None if r.previous_path is None else file_ref(r.previous_path)}
     # only corrections of this nominal path (a --history directory may hold other paths')
-    history = [c for c in history_for(previous_path, history_dir, on_divergence)
+    history = [c for c in history_for(r.previous_path, r.history_dir, s.on_divergence)
                if c.corrections.nominal == nominal_doc]
-    outcome = update(fit, harmonic, previous, gamma=gamma, method=method, options=options,
-                     limits=hard, provenance=provenance, law=law, process_noise=process_noise,
-                     alpha=DEFAULT_ALPHA if alpha is None else alpha,
-                     on_divergence=on_divergence, history=history)
-    corr = replace(outcome.corrections, nominal=nominal_doc, frame=frame)
-    outcome = replace(
-        outcome,
-        result=None if outcome.result is None else replace(outcome.result, corrections=corr),
-        supervised=(None if outcome.supervised is None
-                    else replace(outcome.supervised, corrections=corr)))
+    learner = Learner(harmonic, settings=s, previous=previous, history=history,
+                      limits=offset_limits(r.limits), target=SetpointTarget(nominal_doc, frame),
+                      report=report_to_log)
+    outcome = outcome_of(learner.advance(fit, provenance=provenance))
     outcome = with_warnings(outcome, _update_warnings(flight, nominal, fit, model, model_name,
                                                       order, previous, outcome))
-    if save_fit:
-        write_fit(save_fit, fit, force=force)
-    written = write_corrections(output, outcome.corrections, force=force)
+    if r.save_fit:
+        write_fit(r.save_fit, fit, force=r.force)
+    written = write_corrections(output, outcome.corrections, force=r.force)
     return outcome, fit, written
 
 

@@ -11,7 +11,7 @@ what a model file says. The flights come from
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -25,15 +25,17 @@ if TYPE_CHECKING:
     from ilctool.core.identification.reference_id import ResponsePoint, SecondOrderDelay
     from ilctool.core.paths.periodic import PeriodicPath
 
-__all__ = ["FRAMES", "OFFSET_INPUTS", "DEFAULT_HARMONICS", "POOLS", "METHOD",
-           "identify_reference", "is_setpoint_model", "auto_order", "model_at",
-           "model_response", "model_frame"]
+__all__ = ["FRAMES", "OFFSET_INPUTS", "DEFAULT_HARMONICS", "DEFAULT_OFFSET_LIMIT_M", "POOLS",
+           "METHOD", "identify_reference", "is_setpoint_model", "auto_order", "model_at",
+           "model_response", "model_frame", "offset_limits"]
 
 #: Frames setpoint offsets may be learned in (the path frame rotates with the phase, so an
 #: offset there is not a fixed linear map of the inertial response: not supported).
 FRAMES: tuple[str, ...] = ("inertial",)
 #: Harmonics a reference-identified model file carries.
 DEFAULT_HARMONICS = 24
+#: Hard limit on each setpoint offset unless ``--limit`` says otherwise, m.
+DEFAULT_OFFSET_LIMIT_M = 1.0
 #: How the axes share a parametric fit (:func:`identify_reference`).
 POOLS: tuple[str, ...] = ("horizontal", "each")
 #: ``HarmonicModel.method`` of a model identified from the reference.
@@ -255,3 +257,11 @@ def identify_reference(flights: Sequence[LappedFlight], *, harmonics: int = DEFA
                     "logs": [{"file": f.name, "sha256": f.sha256, "period_s": f.period_s,
                               "laps": list(f.laps)} for f in flights]})
     return model, pooled, fits
+
+
+def offset_limits(limits: Mapping[str, float] | None = None) -> dict[str, float]:
+    """Hard limits of setpoint offsets per axis, m: :data:`DEFAULT_OFFSET_LIMIT_M` each unless
+    ``limits`` says otherwise."""
+    hard = {a: DEFAULT_OFFSET_LIMIT_M for a in OFFSET_INPUTS}
+    hard.update({k: float(v) for k, v in (limits or {}).items()})
+    return hard

@@ -26,31 +26,33 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from ilctool.core.learning.monitor import DEFAULT_ALPHA, Candidate
+from ilctool.core.learning.monitor import Candidate
 from ilctool.core.learning.pinv import (
     DEFAULT_GAMMA,
     DEFAULT_HARD_LIMITS,
     DEFAULT_RCOND,
     HarmonicStep,
     UpdateResult,
-    check_limits,
     model_jacobians,
 )
-from ilctool.core.learning.supervised import (
-    DEFAULT_MODEL_UNCERTAINTY,
-    LawSettings,
-    SupervisedResult,
-)
+from ilctool.core.learning.regularized import DEFAULT_LAMBDA
+from ilctool.core.learning.supervised import LawSettings, SupervisedResult
 from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError
+from ilctool.io.export import EXPORTS
+from ilctool.workflows.learner import Learner, LearnerStep, law_settings, request_and_settings
 from ilctool.workflows.verdicts import with_warnings
 
-__all__ = ["Convergence", "UpdateOutcome", "UpdateFiles", "check_flown", "convergence",
-           "file_ref", "hard_limits", "update", "update_files"]
+__all__ = ["DEFAULT_GAMMA", "DEFAULT_HARD_LIMITS", "DEFAULT_LAMBDA", "DEFAULT_RCOND",
+           "EXPORT_KINDS", "Convergence", "UpdateOutcome",
+           "UpdateFiles", "UpdateRequest", "check_flown", "convergence", "file_ref",
+           "hard_limits", "outcome_of", "report_to_log", "update", "update_files"]
 
 log = logging.getLogger(__name__)
 
 Model = ClosedLoopModel | HarmonicModel
+#: Formats :func:`update_files` exports corrections in (:data:`ilctool.io.export.EXPORTS`).
+EXPORT_KINDS: tuple[str, ...] = tuple(sorted(EXPORTS))
 
 
 @dataclass(frozen=True)
@@ -154,15 +156,14 @@ def convergence(model: Model, reference: Model, order: int, gamma: float,
 
 
 def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *,
-           gamma: float = DEFAULT_GAMMA, method: str = "pinv",
-           options: Mapping[str, Any] | None = None,
-           limits: Mapping[str, float] | None = None,
+           settings: LawSettings | None = None, limits: Mapping[str, float] | None = None,
            reference: Model | None = None, reference_label: str = "the reference model",
-           provenance: Mapping[str, Any] | None = None, law: str = "fixed",
-           process_noise: float | None = None,
-           model_uncertainty: float = DEFAULT_MODEL_UNCERTAINTY, alpha: float = DEFAULT_ALPHA,
-           on_divergence: str = "warn", history: Sequence[Candidate] = ()) -> UpdateOutcome:
+           provenance: Mapping[str, Any] | None = None, history: Sequence[Candidate] = (),
+           **law: Any) -> UpdateOutcome:
     r"""One learning step in memory: the next corrections from a fit and a model.
+
+    The step of a :class:`~ilctool.workflows.learner.Learner` that flew ``previous``
+    (:meth:`~ilctool.workflows.learner.Learner.advance`), its warnings logged.
 
     Parameters
     ----------
@@ -171,29 +172,22 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
     model : ClosedLoopModel or HarmonicModel
     previous : Corrections, optional
         The corrections flown in the last iteration; zero if omitted.
-    gamma : float
-        Learning rate, 0 < gamma <= 1.
-    method : str
-        ``pinv`` (Eq. 25) or ``cvxpy`` (regularised, constrained); see
-        :func:`ilctool.core.learning.pinv.update`.
-    options : mapping, optional
-        Options of the method (``rcond``; ``lambda``, ``smoothness``, ``bounds``,
-        ``trust_region``, ``output_weights`` for cvxpy).
+    settings : LawSettings, optional
+        The law (``fixed`` gamma on the measured error or ``kalman`` on the Kalman estimate of
+        the repeatable error, its state travelling in the corrections), its method (``pinv``,
+        Eq. 25, or the regularised ``cvxpy``) and the monitor. Without it, keyword arguments
+        ``gamma`` (default :data:`DEFAULT_GAMMA`), ``method``, ``options`` (the method's),
+        ``law``, ``process_noise``, ``model_uncertainty``, ``alpha``, ``on_divergence`` are
+        its fields (:func:`~ilctool.workflows.learner.law_settings`).
     limits : mapping, optional
         Hard amplitude limits per input channel, over :data:`DEFAULT_HARD_LIMITS`.
     reference : model, optional
         A second model taken as the truth: report the robust convergence condition.
     provenance : mapping, optional
         Recorded in the corrections.
-    law : str
-        ``fixed`` (gamma on the measured error) or ``kalman`` (``--gamma auto``: gamma on the
-        Kalman estimate of the repeatable error; its state travels in the corrections).
-    process_noise, model_uncertainty, alpha, on_divergence
-        Of the Kalman law and the monitor: see
-        :func:`ilctool.core.learning.supervised.supervised_update`.
     history : sequence of Candidate
         Corrections flown before, with their measurements (for ``on_divergence="rollback"``;
-        :func:`ilctool.workflows.monitored.history_from_chain`).
+        :func:`ilctool.io.corrections_history.history_from_chain`).
 
     Returns
     -------
@@ -206,8 +200,6 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
     LimitError
         The new correction exceeds a hard limit (nothing to write).
     """
-    from ilctool.workflows.monitored import monitored_update
-
     if not isinstance(fit, FourierFit):
         raise TypeError(f"fit must be a FourierFit, got {type(fit).__name__}")
     if not isinstance(model, ClosedLoopModel | HarmonicModel):
@@ -215,24 +207,30 @@ def update(fit: FourierFit, model: Model, previous: Corrections | None = None, *
                         f"a model file), got {type(model).__name__}")
     if previous is not None and not isinstance(previous, Corrections):
         raise TypeError(f"previous must be Corrections or None, got {type(previous).__name__}")
-    settings = LawSettings(gamma=gamma, law=law, method=method,
-                           method_options=dict(options or {}), process_noise=process_noise,
-                           model_uncertainty=model_uncertainty, alpha=alpha,
-                           on_divergence=on_divergence)
-    sup = monitored_update(fit, model, previous, history=history, settings=settings,
-                           provenance=provenance)
-    warning = sup.message()
-    if warning:
-        log.warning("warning: %s", warning)
-    if sup.note():
-        log.warning("note: %s", sup.note())
-    peaks = check_limits(sup.corrections, hard_limits(model, limits))
+    s = law_settings(settings, law, gamma=DEFAULT_GAMMA)
+    learner = Learner(model, settings=s, previous=previous, history=history,
+                      limits=hard_limits(model, limits), report=report_to_log)
     conv = None
+    step = learner.advance(fit, provenance=provenance)
     if reference is not None:
-        rcond = float((options or {}).get("rcond", DEFAULT_RCOND))
-        conv = convergence(model, reference, fit.order, gamma, rcond, reference_label)
-    return UpdateOutcome(result=sup.update, peaks=peaks, warning=warning, convergence=conv,
-                         supervised=sup)
+        conv = convergence(model, reference, fit.order, s.gamma, _rcond(s), reference_label)
+    return outcome_of(step, conv)
+
+
+def report_to_log(kind: str, text: str) -> None:
+    """A learner's warning or note, logged as ``ilctool update`` shows them (stderr)."""
+    log.warning("%s: %s", kind, text)
+
+
+def outcome_of(step: LearnerStep, conv: Convergence | None = None) -> UpdateOutcome:
+    """The :class:`UpdateOutcome` of a learner's step."""
+    sup = step.supervised
+    return UpdateOutcome(result=None if sup is None else sup.update, peaks=step.peaks,
+                         warning=step.message, convergence=conv, supervised=sup)
+
+
+def _rcond(settings: LawSettings) -> float:
+    return float(settings.method_options.get("rcond", DEFAULT_RCOND))
 
 
 @dataclass(frozen=True, eq=False)
@@ -270,36 +268,12 @@ def _reference_model(model: Model, model_path: str | os.PathLike[str],
     return None, ""
 
 
-def update_files(
-    output: str | os.PathLike[str],
-    *,
-    model_path: str | os.PathLike[str],
-    fit_path: str | os.PathLike[str] | None = None,
-    log_path: str | os.PathLike[str] | None = None,
-    fit_options: Mapping[str, Any] | None = None,
-    previous_path: str | os.PathLike[str] | None = None,
-    model: Model | None = None,
-    gamma: float = DEFAULT_GAMMA,
-    method: str = "pinv",
-    options: Mapping[str, Any] | None = None,
-    limits: Mapping[str, float] | None = None,
-    reference_path: str | os.PathLike[str] | None = None,
-    save_fit: str | os.PathLike[str] | None = None,
-    exports: Sequence[str] = (),
-    force: bool = False,
-    law: str = "fixed",
-    process_noise: float | None = None,
-    alpha: float = DEFAULT_ALPHA,
-    on_divergence: str = "warn",
-    history_dir: str | os.PathLike[str] | None = None,
-    check_iteration: bool = True,
-) -> UpdateFiles:
-    """One learning step over files (``ilctool update``).
+@dataclass(frozen=True)
+class UpdateRequest:
+    """The files of one update over files (:func:`update_files`, ``ilctool update``).
 
-    Parameters
+    Attributes
     ----------
-    output : path
-        Corrections file to write.
     model_path : path
         Closed-loop model file; ``model`` is its content when already read.
     fit_path, log_path : path
@@ -307,24 +281,68 @@ def update_files(
         arguments of :func:`ilctool.workflows.fit.fit_log`; the outputs are the model's).
     previous_path : path, optional
         The corrections flown in the last iteration.
-    gamma, method, options, limits
-        As for :func:`update`.
+    limits : mapping, optional
+        Hard amplitude limits per input channel, as for :func:`update`.
     reference_path : path, optional
         A model taken as the truth for the convergence report (default: the state-space form
         beside a harmonic model in ``model_path``, if there is one).
     save_fit : path, optional
         With ``log_path``: also write the fit file.
     exports : sequence of str
-        Export formats (:data:`ilctool.io.export.EXPORTS`) written beside ``output``.
+        Export formats (:data:`ilctool.io.export.EXPORTS`) written beside the output.
     force : bool
         Overwrite existing outputs.
-    law, process_noise, alpha, on_divergence
-        As for :func:`update`.
     history_dir : path, optional
         Directory of earlier corrections files to roll back to (default: the chain of
         ``previous_path`` files, read only for ``on_divergence="rollback"``).
     check_iteration : bool
         Refuse a fit whose flight did not fly ``previous_path`` (:func:`check_flown`).
+
+    Raises
+    ------
+    ValueError
+        Not exactly one of ``fit_path`` and ``log_path``; ``save_fit`` without ``log_path``.
+    """
+
+    model_path: str | os.PathLike[str]
+    fit_path: str | os.PathLike[str] | None = None
+    log_path: str | os.PathLike[str] | None = None
+    fit_options: Mapping[str, Any] | None = None
+    previous_path: str | os.PathLike[str] | None = None
+    model: Model | None = None
+    limits: Mapping[str, float] | None = None
+    reference_path: str | os.PathLike[str] | None = None
+    save_fit: str | os.PathLike[str] | None = None
+    exports: Sequence[str] = ()
+    force: bool = False
+    history_dir: str | os.PathLike[str] | None = None
+    check_iteration: bool = True
+
+    def __post_init__(self) -> None:
+        if (self.log_path is None) == (self.fit_path is None):
+            raise ValueError("give exactly one of fit_path and log_path")
+        if self.save_fit is not None and self.log_path is None:
+            raise ValueError("save_fit needs log_path")
+
+
+def update_files(output: str | os.PathLike[str], request: UpdateRequest | None = None, *,
+                 settings: LawSettings | None = None, **fields: Any) -> UpdateFiles:
+    """One learning step over files (``ilctool update``).
+
+    Fit the log (or read the fit), read the model and the previous corrections, record their
+    sha256 in the provenance, take the step of :func:`update`, then write the corrections
+    file, its exports and, optionally, the fit. Everything that can fail on bad input runs
+    before the first file is written.
+
+    Parameters
+    ----------
+    output : path
+        Corrections file to write.
+    request : UpdateRequest, optional
+        The files; without it, keyword arguments are its fields.
+    settings : LawSettings, optional
+        The law and the monitor; without it, law keywords (``gamma``, ``method``,
+        ``options``, ``law``, ``process_noise``, ``alpha``, ``on_divergence``) are its fields.
 
     Raises
     ------
@@ -337,7 +355,8 @@ def update_files(
     IlcError
         As for :func:`update` and the readers; nothing is written then.
     """
-    from ilctool.io.export import EXPORTS, export_path
+    from ilctool.io.corrections_history import history_for
+    from ilctool.io.export import export_path
     from ilctool.io.files import (
         read_corrections,
         read_fit,
@@ -347,56 +366,50 @@ def update_files(
     )
     from ilctool.io.outputs import atomic_write_text, check_outputs
 
-    if (log_path is None) == (fit_path is None):
-        raise ValueError("give exactly one of fit_path and log_path")
-    if save_fit is not None and log_path is None:
-        raise ValueError("save_fit needs log_path")
-    export_paths = {kind: export_path(kind, output) for kind in exports}
-    check_outputs([p for p in (output, save_fit, *export_paths.values()) if p], force=force,
-                  inputs=[log_path, fit_path, model_path, previous_path, reference_path,
-                          history_dir])
-    if model is None:
-        model = read_model(model_path)
-    if log_path is not None:
+    r, s = request_and_settings(UpdateRequest, request, settings, fields, gamma=DEFAULT_GAMMA)
+    export_paths = {kind: export_path(kind, output) for kind in r.exports}
+    check_outputs([p for p in (output, r.save_fit, *export_paths.values()) if p],
+                  force=r.force, inputs=[r.log_path, r.fit_path, r.model_path,
+                                         r.previous_path, r.reference_path, r.history_dir])
+    model = read_model(r.model_path) if r.model is None else r.model
+    if r.log_path is not None:
         from ilctool.workflows.fit import fit_log
 
-        fit = fit_log(Path(log_path),
-                      **{**dict(fit_options or {}), "outputs": tuple(model.outputs)})
-        fit_ref: dict[str, Any] = {"file": Path(log_path).name,
+        fit = fit_log(Path(r.log_path),
+                      **{**dict(r.fit_options or {}), "outputs": tuple(model.outputs)})
+        fit_ref: dict[str, Any] = {"file": Path(r.log_path).name,
                                    "sha256": fit.source.get("sha256"), "kind": "log"}
     else:
-        assert fit_path is not None
-        fit = read_fit(fit_path)
-        fit_ref = file_ref(fit_path)
-    previous = read_corrections(previous_path) if previous_path else None
-    if check_iteration:
-        check_flown(fit, previous, fit_name=str(fit_path if fit_path is not None else log_path),
-                    previous_name=None if previous_path is None else str(previous_path))
+        assert r.fit_path is not None
+        fit = read_fit(r.fit_path)
+        fit_ref = file_ref(r.fit_path)
+    previous = read_corrections(r.previous_path) if r.previous_path else None
+    if r.check_iteration:
+        check_flown(fit, previous,
+                    fit_name=str(r.fit_path if r.fit_path is not None else r.log_path),
+                    previous_name=None if r.previous_path is None else str(r.previous_path))
     provenance = {
         "tool": "ilctool update",
         "fit": fit_ref,
-        "model": file_ref(model_path),
-        "previous": None if previous_path is None else file_ref(previous_path),
+        "model": file_ref(r.model_path),
+        "previous": None if r.previous_path is None else file_ref(r.previous_path),
     }
-    from ilctool.workflows.monitored import history_for
-
-    history = history_for(previous_path, history_dir, on_divergence)
-    outcome = update(fit, model, previous, gamma=gamma, method=method, options=options,
-                     limits=limits, provenance=provenance, law=law,
-                     process_noise=process_noise, alpha=alpha, on_divergence=on_divergence,
+    history = history_for(r.previous_path, r.history_dir, s.on_divergence)
+    outcome = update(fit, model, previous, settings=s, limits=r.limits, provenance=provenance,
                      history=history)
-    reference, label = _reference_model(model, model_path, reference_path)
+    reference, label = _reference_model(model, r.model_path, r.reference_path)
     if reference is not None:
-        rcond = float((options or {}).get("rcond", DEFAULT_RCOND))
-        outcome = replace(outcome, convergence=convergence(model, reference, fit.order, gamma,
-                                                           rcond, label))
+        outcome = replace(outcome, convergence=convergence(model, reference, fit.order, s.gamma,
+                                                           _rcond(s), label))
     outcome = with_warnings(outcome, _file_warnings(
-        fit, model, Path(model_path).name, previous_path, log_path, fit_options, outcome))
+        fit, model, Path(r.model_path).name, r.previous_path, r.log_path, r.fit_options,
+        outcome))
     rendered = {path: EXPORTS[kind][0](outcome.corrections)
                 for kind, path in export_paths.items()}
-    fit_written = write_fit(save_fit, fit, force=force) if save_fit else None
-    written = write_corrections(output, outcome.corrections, force=force)
-    exported = tuple(atomic_write_text(path, text, force=force) for path, text in rendered.items())
+    fit_written = write_fit(r.save_fit, fit, force=r.force) if r.save_fit else None
+    written = write_corrections(output, outcome.corrections, force=r.force)
+    exported = tuple(atomic_write_text(path, text, force=r.force)
+                     for path, text in rendered.items())
     return UpdateFiles(outcome=outcome, fit=fit, corrections_path=written, fit_path=fit_written,
                        exports=exported)
 
