@@ -15,7 +15,7 @@ Pure numerics: no files; the history of flown corrections is passed in as
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -327,6 +327,285 @@ def _finite(corr: Corrections) -> None:
                           "filter state hold values too large to compute with")
 
 
+@dataclass(frozen=True, eq=False)
+class FlightState:
+    """The explicit filter state a step starts from: the flown corrections, what the flight
+    measured and the prior the flown corrections carry, re-expressed for this flight.
+
+    Attributes
+    ----------
+    flown : Corrections
+        The corrections the flight flew (zero for the first).
+    process_noise, step_scale : float
+        q of the Kalman law, m per iteration; the step scale (halved by rollbacks).
+    measured : list of arrays
+        The measured error coefficients ``y_k`` per harmonic, m.
+    noise : list of arrays
+        This flight's measurement covariance ``R_k`` (its own standard errors), m^2.
+    pooled : list of arrays
+        The measurement covariance pooled over the flights so far (what the filter weighs
+        the flight by); ``pooled_flights`` of them, ``pooled_before`` the pool of the flights
+        before (None: none).
+    prior : (list, list) or None
+        Predicted error ``x^-_k`` and its covariance ``P^-_k`` (None: no prediction).
+    estimated_before : float or None
+        Norm of the error estimated for the flight before, m.
+    """
+
+    flown: Corrections
+    process_noise: float
+    step_scale: float
+    measured: list[np.ndarray]
+    noise: list[np.ndarray]
+    pooled: list[np.ndarray]
+    pooled_before: list[np.ndarray] | None
+    pooled_flights: int
+    prior: tuple[list[np.ndarray], list[np.ndarray]] | None
+    estimated_before: float | None
+
+    @classmethod
+    def of(cls, fit: Any, previous: Corrections | None, settings: LawSettings,
+           inputs: Sequence[str], omega: float) -> FlightState:
+        """The state of a flight of ``fit`` that flew ``previous``."""
+        from ilctool.core.learning.kalman import (
+            DEFAULT_PROCESS_NOISE,
+            measurement_covariance,
+            pooled_covariance,
+            rescaled_covariance,
+        )
+
+        N = fit.order
+        filt = previous.filter if previous is not None else None
+        q = (settings.process_noise if settings.process_noise is not None else
+             filt.process_noise if filt is not None else DEFAULT_PROCESS_NOISE)
+        scale = filt.step_scale if previous is not None and filt else 1.0
+        flown = previous if previous is not None else Corrections.zero(N, omega, inputs)
+        measured = [fit.harmonic_error(k) for k in range(N + 1)]
+        R_fit = [measurement_covariance(fit, k) for k in range(N + 1)]
+        pool_prev, pooled_flights = _noise_pool(previous)
+        if pool_prev is None or [c.shape for c in pool_prev] != [r.shape for r in R_fit]:
+            pool_prev, pooled_flights = None, 0
+        R = pooled_covariance(R_fit, pool_prev, pooled_flights)
+        prior = prior_of(previous, fit, q)
+        if prior is not None and pool_prev is not None:
+            prior = (prior[0], [rescaled_covariance(P, old, new)
+                                for P, old, new in zip(prior[1], pool_prev, R, strict=True)])
+        before = None
+        if previous is not None and "estimate" in previous.monitor:
+            est = previous.monitor["estimate"]
+            before = float(np.linalg.norm(np.concatenate(
+                [np.ravel(est["a0"]), np.ravel(est["a"]), np.ravel(est["b"])])))
+        return cls(flown=flown, process_noise=q, step_scale=scale, measured=measured,
+                   noise=R_fit, pooled=R, pooled_before=pool_prev,
+                   pooled_flights=pooled_flights + 1, prior=prior, estimated_before=before)
+
+    def assess(self, alpha: float) -> Assessment:
+        """The monitor's verdict on the flight: judged by its own standard errors (a test
+        against this flight's spread, as the verdicts were calibrated), while the filter
+        weighs it by the pooled noise."""
+        prior = self.prior
+        S = None if prior is None else [P + Rk for P, Rk in zip(prior[1], self.noise,
+                                                                 strict=True)]
+        noise = float(np.sqrt(sum(np.trace(Rk) for Rk in self.noise)))
+        return assess(self.measured, None if prior is None else prior[0], S, alpha,
+                      self.estimated_before, noise)
+
+
+class _Law:
+    """A learning law over a :class:`FlightState`: the filter's estimates of the repeatable
+    error, the ``J_k`` a step takes, and the filter state the corrections carry on. The
+    ``fixed`` law acts on the measurement (its estimates are the measurement, ``K = I``); the
+    ``kalman`` law (:class:`_KalmanLaw`) on the Kalman estimate."""
+
+    def __init__(self, jacobians: Sequence[np.ndarray], se: list[np.ndarray | None],
+                 settings: LawSettings, order: int) -> None:
+        self.jacobians = jacobians
+        self.used = [np.asarray(J, dtype=float) for J in jacobians[: order + 1]]
+        self.se = se
+        self.settings = settings
+
+    def record(self, previous: Corrections | None) -> dict[str, Any]:
+        """What the monitor's record says of the model (its digest)."""
+        from ilctool.core.learning.kalman import model_digest
+
+        return {"model_digest": model_digest(self.used)}
+
+    def estimates(self, state: FlightState, assessment: Assessment,
+                  previous: Corrections | None) -> list[Any]:
+        from ilctool.core.learning.kalman import correct
+
+        return [correct(None, y, R, k)
+                for k, (y, R) in enumerate(zip(state.measured, state.pooled, strict=True))]
+
+    def step_jacobians(self, estimates: list[Any]) -> Sequence[np.ndarray]:
+        return self.jacobians
+
+    def rollback_filter(self, state: FlightState, target: Candidate,
+                        estimates: list[Any]) -> Any:
+        """The filter state of a rollback to ``target``: its own, with a halved step."""
+        from ilctool.core.learning.kalman import predicted_covariance
+        from ilctool.core.types import FilterState
+
+        back = tuple(predicted_covariance(c, state.process_noise) for c in target.covariance)
+        return FilterState(covariance=back, process_noise=state.process_noise,
+                           step_scale=state.step_scale * ROLLBACK_STEP_FACTOR)
+
+    def next_filter(self, state: FlightState, estimates: list[Any], result: Any) -> Any:
+        """The filter state after a step: the prior of the next flight."""
+        from ilctool.core.learning.kalman import predicted_covariance
+        from ilctool.core.types import FilterState
+
+        rho = self.settings.model_uncertainty
+        return FilterState(covariance=tuple(
+            predicted_covariance(e.covariance, state.process_noise,
+                                 _entry_se(result.steps[k].J, self.se[k], rho),
+                                 result.steps[k].delta)
+            for k, e in enumerate(estimates)), process_noise=state.process_noise,
+            step_scale=state.step_scale)
+
+
+class _KalmanLaw(_Law):
+    """The Kalman law on the model's ``J_k`` as they are (``learn_model=False``)."""
+
+    def estimates(self, state: FlightState, assessment: Assessment,
+                  previous: Corrections | None) -> list[Any]:
+        from ilctool.core.learning.kalman import correct
+
+        if state.prior is None:
+            return super().estimates(state, assessment, previous)
+        x, P = state.prior
+        P_minus = self._widened(state, assessment)
+        return [correct((x[k], P_minus[k]), state.measured[k], state.pooled[k], k)
+                for k in range(len(x))]
+
+    @staticmethod
+    def _widened(state: FlightState, assessment: Assessment) -> list[np.ndarray]:
+        """The prior covariance, widened where an inconsistent flight moved."""
+        from ilctool.core.learning.kalman import inflate
+
+        assert state.prior is not None
+        x, P = state.prior
+        return [inflate(Pk, state.measured[k] - x[k], state.pooled[k])
+                if assessment.inconsistent else Pk for k, Pk in enumerate(P)]
+
+
+class _JointKalmanLaw(_KalmanLaw):
+    """The Kalman law that also learns the error of the model's ``J_k`` from the flights
+    (:func:`~ilctool.core.learning.kalman.correct_joint`)."""
+
+    def __init__(self, jacobians: Sequence[np.ndarray], se: list[np.ndarray | None],
+                 settings: LawSettings, order: int) -> None:
+        from ilctool.core.learning.kalman import jacobian_basis, parameter_covariance
+
+        super().__init__(jacobians, se, settings, order)
+        Js = self.used
+        self.bases = [jacobian_basis(J, k) for k, J in enumerate(Js)]
+        self.theta0 = [parameter_covariance(B, _entry_se(J, se[k], settings.model_uncertainty))
+                       for k, (B, J) in enumerate(zip(self.bases, Js, strict=True))]
+        drift = (DEFAULT_MODEL_DRIFT if settings.model_drift is None
+                 else float(settings.model_drift))
+        self.theta_q = [drift**2 * T for T in self.theta0]
+        self.model_changed = False
+        self._corrected: list[np.ndarray] = []
+
+    def record(self, previous: Corrections | None) -> dict[str, Any]:
+        rec = super().record(previous)
+        # a correction learned for another model (say, before a new identification) does
+        # not apply to this one: it starts again from zero (files without a digest are
+        # trusted)
+        self.model_changed = previous is not None and previous.monitor.get(
+            "model_digest", rec["model_digest"]) != rec["model_digest"]
+        return rec
+
+    def estimates(self, state: FlightState, assessment: Assessment,
+                  previous: Corrections | None) -> list[Any]:
+        from ilctool.core.learning.kalman import correct_joint
+
+        if state.prior is None:  # the measurement as it is, the model as the prior says
+            return [replace(e, parameters=np.zeros(len(self.bases[k])),
+                            joint_covariance=_block_diag(e.covariance, self.theta0[k]))
+                    for k, e in enumerate(_Law.estimates(self, state, assessment, previous))]
+        zP = _joint_prior(None if self.model_changed else previous, state.prior[0],
+                          self._widened(state, assessment), self.bases, self.theta0,
+                          state.pooled_before, state.pooled)
+        return [correct_joint(zP[k], state.measured[k], state.pooled[k], k)
+                for k in range(len(zP))]
+
+    def model_record(self, estimates: list[Any]) -> dict[str, Any]:
+        """The learned correction of each J_k, relative to J_k (the monitor's record)."""
+        from ilctool.core.learning.kalman import corrected_jacobian
+
+        self._corrected = [corrected_jacobian(J, self.bases[k], _theta(estimates[k]))
+                           for k, J in enumerate(self.used)]
+        rec: dict[str, Any] = {"model_correction": [
+            float(np.linalg.norm(Jh - J0)) / max(float(np.linalg.norm(J0)), 1e-300)
+            for Jh, J0 in zip(self._corrected, self.jacobians, strict=False)]}
+        if self.model_changed:
+            rec["model_changed"] = True
+        return rec
+
+    def step_jacobians(self, estimates: list[Any]) -> Sequence[np.ndarray]:
+        return self._corrected
+
+    def rollback_filter(self, state: FlightState, target: Candidate,
+                        estimates: list[Any]) -> Any:
+        # what the flights taught about the model stays (the step that diverged is the most
+        # informative about it)
+        filt = super().rollback_filter(state, target, estimates)
+        return replace(filt, parameters=tuple(_theta(e) for e in estimates),
+                       joint_covariance=tuple(
+                           _block_diag(c, _joint(e)[len(c):, len(c):])
+                           for c, e in zip(filt.covariance, estimates, strict=True)))
+
+    def next_filter(self, state: FlightState, estimates: list[Any], result: Any) -> Any:
+        from ilctool.core.learning.kalman import model_covariance, predict_joint
+        from ilctool.core.types import FilterState
+
+        q, rho = state.process_noise, self.settings.model_uncertainty
+        nxt = [predict_joint(e.estimate, _theta(e), _joint(e), self.jacobians[k], self.bases[k],
+                             result.steps[k].delta, q, self.theta_q[k])
+               for k, e in enumerate(estimates)]
+        # the step's effect is also uncertain afresh each time (the rig is nonlinear: no one
+        # J explains a large step), so a large step teaches the persistent part less
+        for k, (_, P) in enumerate(nxt):
+            n = len(estimates[k].estimate)
+            P[:n, :n] += model_covariance(_entry_se(self.jacobians[k], self.se[k], rho),
+                                          result.steps[k].delta)
+        return FilterState(covariance=tuple(P[:len(e.estimate), :len(e.estimate)]
+                                            for (_, P), e in zip(nxt, estimates, strict=True)),
+                           process_noise=q, step_scale=state.step_scale,
+                           parameters=tuple(_theta(e) for e in estimates),
+                           joint_covariance=tuple(P for _, P in nxt))
+
+
+def law_for(settings: LawSettings, jacobians: Sequence[np.ndarray], order: int,
+            jacobian_se: Sequence[np.ndarray | None] | None = None) -> _Law:
+    """The law strategy of ``settings`` over the model's ``[J_0, ..., J_N]`` (and their
+    standard errors): ``fixed``, ``kalman`` with the model's ``J_k`` as given, or ``kalman``
+    learning their error (``learn_model``)."""
+    se: list[np.ndarray | None] = (list(jacobian_se) if jacobian_se is not None
+                                   else [None] * (order + 1))
+    if settings.law != "kalman":
+        return _Law(jacobians, se, settings, order)
+    if settings.learn_model and len(jacobians[: order + 1]) == order + 1:
+        return _JointKalmanLaw(jacobians, se, settings, order)
+    return _KalmanLaw(jacobians, se, settings, order)
+
+
+def _monitor_record(assessment: Assessment, state: FlightState, current: Candidate,
+                    settings: LawSettings, outputs: Sequence[str]) -> dict[str, Any]:
+    """The monitor's record written into the corrections: the verdict, the law, the estimate
+    of the flown corrections' error and the pooled noise (what the next update reads)."""
+    return {
+        **assessment.as_dict(), "law": settings.law, "alpha": settings.alpha,
+        "flown_iteration": state.flown.iteration,
+        "estimate": _coefficients(current.estimate, outputs),
+        "estimate_covariance": [np.asarray(c).tolist() for c in current.covariance],
+        "noise": {"covariance": [np.asarray(r).tolist() for r in state.pooled],
+                  "flights": state.pooled_flights},
+    }
+
+
 @np.errstate(over="ignore", invalid="ignore")   # an overflow is refused by _finite, in one line
 def supervised_update(
     fit: Any,
@@ -341,6 +620,12 @@ def supervised_update(
     jacobian_se: Sequence[np.ndarray | None] | None = None,
 ) -> SupervisedResult:
     r"""Monitor the last flight, then update: fixed-gamma or Kalman law, or roll back.
+
+    Three parts: the explicit filter state the flown corrections carry, re-expressed for the
+    flight (:class:`FlightState`); the monitor's decision on it (its verdict; a rollback to the
+    best corrections so far, :func:`~ilctool.core.learning.monitor.choose_rollback`); the law
+    (:func:`law_for`): its estimates, its step (:func:`~ilctool.core.learning.pinv.
+    update_from_jacobians` on them) and the filter state it carries on.
 
     Parameters
     ----------
@@ -368,174 +653,53 @@ def supervised_update(
     jacobian_se : sequence of arrays or None
         Standard errors of the entries of each ``J_k`` (identified models), or None.
     """
-    from dataclasses import replace
-
-    from ilctool.core.learning.kalman import (
-        DEFAULT_PROCESS_NOISE,
-        correct,
-        correct_joint,
-        corrected_jacobian,
-        inflate,
-        jacobian_basis,
-        measurement_covariance,
-        model_covariance,
-        model_digest,
-        parameter_covariance,
-        pooled_covariance,
-        predict_joint,
-        predicted_covariance,
-        rescaled_covariance,
-    )
     from ilctool.core.learning.pinv import update_from_jacobians
-    from ilctool.core.types import FilterState
 
     s = LawSettings() if settings is None else settings
     if not isinstance(s, LawSettings):
         raise TypeError(f"settings must be LawSettings, got {type(s).__name__}")
-    law, gamma, method, alpha, on_divergence = s.law, s.gamma, s.method, s.alpha, s.on_divergence
-    options = dict(s.method_options)
-    process_noise, model_uncertainty = s.process_noise, s.model_uncertainty
-    learn_model, model_drift = s.learn_model, s.model_drift
     N = fit.order
-    q = (process_noise if process_noise is not None else
-         previous.filter.process_noise if previous is not None and previous.filter is not None
-         else DEFAULT_PROCESS_NOISE)
-    scale = previous.filter.step_scale if previous is not None and previous.filter else 1.0
-    flown = previous if previous is not None else Corrections.zero(N, omega, inputs)
-
-    measured = [fit.harmonic_error(k) for k in range(N + 1)]
-    R_fit = [measurement_covariance(fit, k) for k in range(N + 1)]
-    pool_prev, pooled_flights = _noise_pool(previous)
-    if pool_prev is None or [c.shape for c in pool_prev] != [r.shape for r in R_fit]:
-        pool_prev, pooled_flights = None, 0
-    R = pooled_covariance(R_fit, pool_prev, pooled_flights)
-    pooled_flights += 1
-    prior = prior_of(previous, fit, q)
-    if prior is not None and pool_prev is not None:
-        prior = (prior[0], [rescaled_covariance(P, old, new)
-                            for P, old, new in zip(prior[1], pool_prev, R, strict=True)])
-    # The monitor judges the flight by its own standard errors (a test against this flight's
-    # spread, as the verdicts were calibrated); the filter weighs it by the pooled noise.
-    S = None if prior is None else [P + Rk for P, Rk in zip(prior[1], R_fit, strict=True)]
-    before = None
-    if previous is not None and "estimate" in previous.monitor:
-        est = previous.monitor["estimate"]
-        before = float(np.linalg.norm(np.concatenate(
-            [np.ravel(est["a0"]), np.ravel(est["a"]), np.ravel(est["b"])])))
-    noise = float(np.sqrt(sum(np.trace(Rk) for Rk in R_fit)))
-    assessment = assess(measured, None if prior is None else prior[0], S, alpha, before, noise)
-
-    Js = [np.asarray(J, dtype=float) for J in jacobians[: N + 1]]
-    se_list = list(jacobian_se) if jacobian_se is not None else [None] * (N + 1)
-    joint = law == "kalman" and learn_model and len(Js) == N + 1
-    bases: list[np.ndarray] = []
-    if joint:
-        bases = [jacobian_basis(J, k) for k, J in enumerate(Js)]
-        theta0 = [parameter_covariance(B, _entry_se(J, se_list[k], model_uncertainty))
-                  for k, (B, J) in enumerate(zip(bases, Js, strict=True))]
-        drift = DEFAULT_MODEL_DRIFT if model_drift is None else float(model_drift)
-        theta_q = [drift**2 * T for T in theta0]
-    digest = model_digest(Js)
-    # a correction learned for another model (say, before a new identification) does not
-    # apply to this one: it starts again from zero (files without a digest are trusted)
-    model_changed = joint and previous is not None and previous.monitor.get(
-        "model_digest", digest) != digest
-    if law == "kalman" and prior is not None:
-        P_minus = [inflate(P, measured[k] - prior[0][k], R[k]) if assessment.inconsistent
-                   else P for k, P in enumerate(prior[1])]
-        if joint:
-            zP = _joint_prior(None if model_changed else previous, prior[0], P_minus, bases,
-                              theta0, pool_prev, R)
-            estimates = [correct_joint(zP[k], measured[k], R[k], k) for k in range(N + 1)]
-        else:
-            estimates = [correct((prior[0][k], P_minus[k]), measured[k], R[k], k)
-                         for k in range(N + 1)]
-    else:
-        estimates = [correct(None, measured[k], R[k], k) for k in range(N + 1)]
-        if joint:
-            estimates = [replace(e, parameters=np.zeros(len(bases[k])),
-                                 joint_covariance=_block_diag(e.covariance, theta0[k]))
-                         for k, e in enumerate(estimates)]
-    if joint:
-        Js = [corrected_jacobian(J, bases[k], _theta(estimates[k]))
-              for k, J in enumerate(Js)]
-        record_model = [float(np.linalg.norm(Jh - J0)) / max(float(np.linalg.norm(J0)), 1e-300)
-                        for Jh, J0 in zip(Js, jacobians, strict=False)]
-    current = Candidate(corrections=flown, measured_norm=assessment.measured_norm,
+    state = FlightState.of(fit, previous, s, inputs, omega)
+    assessment = state.assess(s.alpha)
+    law = law_for(s, jacobians, N, jacobian_se)
+    model_rec = law.record(previous)
+    estimates = law.estimates(state, assessment, previous)
+    current = Candidate(corrections=state.flown, measured_norm=assessment.measured_norm,
                         estimate=[e.estimate for e in estimates],
                         covariance=[e.covariance for e in estimates],
                         reference=dict((provenance or {}).get("previous") or {}))
-    record: dict[str, Any] = {
-        **assessment.as_dict(), "law": law, "alpha": alpha, "flown_iteration": flown.iteration,
-        "estimate": _coefficients(current.estimate, fit.outputs),
-        "estimate_covariance": [np.asarray(c).tolist() for c in current.covariance],
-        "noise": {"covariance": [np.asarray(r).tolist() for r in R],
-                  "flights": pooled_flights},
-    }
-    record["model_digest"] = digest
-    if joint:
-        record["model_correction"] = record_model
-        if model_changed:
-            record["model_changed"] = True
+    record = _monitor_record(assessment, state, current, s, fit.outputs)
+    record.update(model_rec)
+    if isinstance(law, _JointKalmanLaw):
+        record.update(law.model_record(estimates))
     # only history that fits this update (a --history directory may hold other runs' files)
     history = [c for c in history
                if c.corrections.inputs == tuple(inputs) and c.corrections.order == N
-               and [np.shape(e) for e in c.estimate] == [m.shape for m in measured]]
+               and [np.shape(e) for e in c.estimate] == [m.shape for m in state.measured]]
     target = choose_rollback(assessment, current, history,
-                             flown_was_rollback=flown.monitor.get("action") == "rollback",
-                             on_divergence=on_divergence)
+                             flown_was_rollback=state.flown.monitor.get("action") == "rollback",
+                             on_divergence=s.on_divergence)
     if target is not None:
         t = target.corrections
-        back = tuple(predicted_covariance(c, q) for c in target.covariance)
-        filt = FilterState(covariance=back, process_noise=q,
-                           step_scale=scale * ROLLBACK_STEP_FACTOR,
-                           # what the flights taught about the model stays (the step that
-                           # diverged is the most informative about it)
-                           **({} if not joint else {
-                               "parameters": tuple(_theta(e) for e in estimates),
-                               "joint_covariance": tuple(
-                                   _block_diag(c, _joint(e)[len(c):, len(c):])
-                                   for c, e in zip(back, estimates, strict=True))}))
         record.update(action="rollback", rollback_to={**target.reference,
                                                       "iteration": t.iteration})
         corr = Corrections(
-            iteration=flown.iteration + 1, order=t.order, omega=t.omega, inputs=t.inputs,
+            iteration=state.flown.iteration + 1, order=t.order, omega=t.omega, inputs=t.inputs,
             r0=t.r0, r=t.r, s=t.s, gamma=0.0, method="rollback",
             predicted=_coefficients(target.estimate, fit.outputs),
-            constraints={"method": "rollback", "law": law}, provenance=dict(provenance or {}),
-            filter=filt, monitor=record)
+            constraints={"method": "rollback", "law": s.law}, provenance=dict(provenance or {}),
+            filter=law.rollback_filter(state, target, estimates), monitor=record)
         return SupervisedResult(corr, assessment, "rollback", None, target, estimates)
 
-    action = "adapt" if law == "kalman" and prior is not None and assessment.inconsistent \
-        else "step"
+    action = ("adapt" if s.law == "kalman" and state.prior is not None
+              and assessment.inconsistent else "step")
     record["action"] = action
     result = update_from_jacobians(
-        fit, Js if joint else jacobians, inputs=inputs, omega=omega, previous=previous,
-        gamma=gamma * scale, method=method, options=options, provenance=provenance,
-        errors=[e.estimate for e in estimates])
-    if joint:
-        nxt = [predict_joint(e.estimate, _theta(e), _joint(e), jacobians[k], bases[k],
-                             result.steps[k].delta, q, theta_q[k])
-               for k, e in enumerate(estimates)]
-        # the step's effect is also uncertain afresh each time (the rig is nonlinear: no one
-        # J explains a large step), so a large step teaches the persistent part less
-        for k, (_, P) in enumerate(nxt):
-            n = len(estimates[k].estimate)
-            P[:n, :n] += model_covariance(
-                _entry_se(jacobians[k], se_list[k], model_uncertainty), result.steps[k].delta)
-        filt = FilterState(covariance=tuple(P[:len(e.estimate), :len(e.estimate)]
-                                            for (_, P), e in zip(nxt, estimates, strict=True)),
-                           process_noise=q, step_scale=scale,
-                           parameters=tuple(_theta(e) for e in estimates),
-                           joint_covariance=tuple(P for _, P in nxt))
-    else:
-        filt = FilterState(covariance=tuple(
-            predicted_covariance(e.covariance, q,
-                                 _entry_se(result.steps[k].J, se_list[k], model_uncertainty),
-                                 result.steps[k].delta)
-            for k, e in enumerate(estimates)), process_noise=q, step_scale=scale)
+        fit, law.step_jacobians(estimates), inputs=inputs, omega=omega, previous=previous,
+        gamma=s.gamma * state.step_scale, method=s.method, options=dict(s.method_options),
+        provenance=provenance, errors=[e.estimate for e in estimates])
     corr = replace(result.corrections,
-                   constraints={**result.corrections.constraints, "law": law},
-                   filter=filt, monitor=record)
+                   constraints={**result.corrections.constraints, "law": s.law},
+                   filter=law.next_filter(state, estimates, result), monitor=record)
     _finite(corr)
     return SupervisedResult(corr, assessment, action, result, None, estimates)
