@@ -37,7 +37,7 @@ Pure decision logic: no files; the history of flown corrections is passed in as
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,6 +54,8 @@ __all__ = [
     "Candidate",
     "assess",
     "candidate_from_record",
+    "harmonics_record",
+    "noise_pool",
     "chi2_threshold",
     "choose_rollback",
     "record_harmonics",
@@ -257,3 +259,32 @@ def candidate_from_record(flown: Corrections, record: Any,
         return None
     return Candidate(corrections=flown, measured_norm=norm, estimate=estimate, covariance=cov,
                      reference=dict(reference))
+
+
+def harmonics_record(vectors: Sequence[np.ndarray], outputs: Sequence[str]) -> dict[str, Any]:
+    """A ``predicted`` or ``estimate`` record of per-harmonic vectors (the inverse of
+    :func:`record_harmonics`)."""
+    p = len(outputs)
+    return {"outputs": list(outputs), "a0": np.asarray(vectors[0]).tolist(),
+            "a": [np.asarray(v)[:p].tolist() for v in vectors[1:]],
+            "b": [np.asarray(v)[p:].tolist() for v in vectors[1:]]}
+
+
+def noise_pool(previous: Corrections | None) -> tuple[list[np.ndarray] | None, int]:
+    """The measurement covariance pooled over earlier flights (:func:`~ilctool.core.learning.kalman.
+    pooled_covariance`), recorded by the update that wrote ``previous``, and how many flights
+    it holds; (None, 0) when there is none (first update, older files)."""
+    if previous is None:
+        return None, 0
+    noise = previous.monitor.get("noise")
+    if not isinstance(noise, Mapping):
+        return None, 0
+    try:
+        cov = [np.asarray(c, dtype=float) for c in noise["covariance"]]
+        flights = int(noise["flights"])
+    except (KeyError, TypeError, ValueError):
+        return None, 0
+    if flights < 1 or any(c.ndim != 2 or c.shape[0] != c.shape[1] or not np.all(np.isfinite(c))
+                          for c in cov):
+        return None, 0
+    return cov, flights

@@ -1,14 +1,20 @@
 r"""The supervised update: a learning law under the convergence monitor.
 
-One call per iteration (:func:`supervised_update`), on plain values: the monitor
-(:mod:`ilctool.core.learning.monitor`) judges the flight just measured against what the previous
-update predicted; then the update is either a step of the chosen law, ``fixed`` (``-gamma J^+ y``
-on the measurement) or ``kalman`` (``--gamma auto``: ``-gamma J^+ x^+`` on the filtered estimate of
-:mod:`ilctool.core.learning.kalman`, which also learns the error of the model's ``J_k``), or, after
-a divergence with ``on_divergence="rollback"``, the best corrections flown so far. What the next
-update needs (prediction, filter state, the monitor's record) goes into the corrections.
+One call per iteration (:func:`supervised_update`), on plain values, in three parts:
 
-Pure numerics: no files; the history of flown corrections is passed in as
+- the explicit filter state of the flight (:class:`FlightState`): what it measured, the noise
+  pooled over the flights so far and the prior (prediction, covariance, step scale) the flown
+  corrections carry;
+- the monitor's decision (:mod:`ilctool.core.learning.monitor`): its verdict on the flight
+  against what the previous update predicted and, after a divergence with
+  ``on_divergence="rollback"``, the best corrections flown so far;
+- the law (:func:`law_for`): ``fixed`` (``-gamma J^+ y`` on the measurement) or ``kalman``
+  (``--gamma auto``: ``-gamma J^+ x^+`` on the filtered estimate of
+  :mod:`ilctool.core.learning.kalman`, which also learns the error of the model's ``J_k``), and
+  the filter state it carries on.
+
+What the next update needs (prediction, filter state, the monitor's record) goes into the
+corrections. Pure numerics: no files; the history of flown corrections is passed in as
 :class:`~ilctool.core.learning.monitor.Candidate` values.
 """
 
@@ -27,6 +33,8 @@ from ilctool.core.learning.monitor import (
     Candidate,
     assess,
     choose_rollback,
+    harmonics_record,
+    noise_pool,
     record_harmonics,
 )
 from ilctool.core.learning.pinv import METHODS, check_gamma
@@ -38,8 +46,10 @@ __all__ = [
     "DEFAULT_MODEL_UNCERTAINTY",
     "LAWS",
     "ON_DIVERGENCE",
+    "FlightState",
     "LawSettings",
     "SupervisedResult",
+    "law_for",
     "prior_of",
     "supervised_update",
 ]
@@ -192,13 +202,6 @@ class SupervisedResult:
         return text
 
 
-def _coefficients(vectors: Sequence[np.ndarray], outputs: Sequence[str]) -> dict[str, Any]:
-    p = len(outputs)
-    return {"outputs": list(outputs), "a0": np.asarray(vectors[0]).tolist(),
-            "a": [np.asarray(v)[:p].tolist() for v in vectors[1:]],
-            "b": [np.asarray(v)[p:].tolist() for v in vectors[1:]]}
-
-
 def prior_of(previous: Corrections | None, fit: Any,
              process_noise: float) -> tuple[list[np.ndarray], list[np.ndarray]] | None:
     """Predicted error per harmonic and its covariance from the flown corrections.
@@ -222,26 +225,6 @@ def prior_of(previous: Corrections | None, fit: Any,
     P = [measurement_covariance(fit, k) + process_noise**2 * np.eye(v.size)
          for k, v in enumerate(x)]
     return x, P
-
-
-def _noise_pool(previous: Corrections | None) -> tuple[list[np.ndarray] | None, int]:
-    """The measurement covariance pooled over earlier flights (:func:`~ilctool.core.learning.kalman.
-    pooled_covariance`), recorded by the update that wrote ``previous``, and how many flights
-    it holds; (None, 0) when there is none (first update, older files)."""
-    if previous is None:
-        return None, 0
-    noise = previous.monitor.get("noise")
-    if not isinstance(noise, Mapping):
-        return None, 0
-    try:
-        cov = [np.asarray(c, dtype=float) for c in noise["covariance"]]
-        flights = int(noise["flights"])
-    except (KeyError, TypeError, ValueError):
-        return None, 0
-    if flights < 1 or any(c.ndim != 2 or c.shape[0] != c.shape[1] or not np.all(np.isfinite(c))
-                          for c in cov):
-        return None, 0
-    return cov, flights
 
 
 def _entry_se(J: np.ndarray, J_se: np.ndarray | None, rho: float) -> np.ndarray:
@@ -382,7 +365,7 @@ class FlightState:
         flown = previous if previous is not None else Corrections.zero(N, omega, inputs)
         measured = [fit.harmonic_error(k) for k in range(N + 1)]
         R_fit = [measurement_covariance(fit, k) for k in range(N + 1)]
-        pool_prev, pooled_flights = _noise_pool(previous)
+        pool_prev, pooled_flights = noise_pool(previous)
         if pool_prev is None or [c.shape for c in pool_prev] != [r.shape for r in R_fit]:
             pool_prev, pooled_flights = None, 0
         R = pooled_covariance(R_fit, pool_prev, pooled_flights)
@@ -599,7 +582,7 @@ def _monitor_record(assessment: Assessment, state: FlightState, current: Candida
     return {
         **assessment.as_dict(), "law": settings.law, "alpha": settings.alpha,
         "flown_iteration": state.flown.iteration,
-        "estimate": _coefficients(current.estimate, outputs),
+        "estimate": harmonics_record(current.estimate, outputs),
         "estimate_covariance": [np.asarray(c).tolist() for c in current.covariance],
         "noise": {"covariance": [np.asarray(r).tolist() for r in state.pooled],
                   "flights": state.pooled_flights},
@@ -686,7 +669,7 @@ def supervised_update(
         corr = Corrections(
             iteration=state.flown.iteration + 1, order=t.order, omega=t.omega, inputs=t.inputs,
             r0=t.r0, r=t.r, s=t.s, gamma=0.0, method="rollback",
-            predicted=_coefficients(target.estimate, fit.outputs),
+            predicted=harmonics_record(target.estimate, fit.outputs),
             constraints={"method": "rollback", "law": s.law}, provenance=dict(provenance or {}),
             filter=law.rollback_filter(state, target, estimates), monitor=record)
         return SupervisedResult(corr, assessment, "rollback", None, target, estimates)
