@@ -24,8 +24,9 @@ Pieces:
 * :mod:`ilctool.workflows.setpoint_model`: the closed loop's ``G(j k w)`` per axis from
   ordinary flights (``identify_reference``) and that model's harmonic form at another
   fundamental and order (``model_at``).
-* :func:`update_setpoints`: one learning step over files (the law of
-  :func:`ilctool.workflows.update.update`), the corrections file carrying the nominal path.
+* :func:`update_setpoints`: one learning step over files (:class:`SetpointUpdate`; the step of
+  a :class:`~ilctool.workflows.learner.Learner` of offsets of the nominal path), the
+  corrections file carrying the nominal path.
 * :mod:`ilctool.workflows.predict`: the error a path will have before it is flown.
 """
 

@@ -1,20 +1,22 @@
 r"""From a fit (or a log) and a model to the next corrections: one learning step.
 
-:func:`update` is the step in memory: the learning law of :func:`ilctool.core.learning.pinv.update`
+:func:`update` is the step in memory: one :meth:`~ilctool.workflows.learner.Learner.advance`
+of a learner that flew the previous corrections, that is the learning law
 (:math:`\delta_k = -\gamma J_k^{+} e_k`, Eq. 25, or the regularised cvxpy law; with
 ``law="kalman"`` on the Kalman estimate of the repeatable error,
 :mod:`ilctool.core.learning.kalman`), the convergence monitor (measured error against what the
 previous update predicted, in units of the standard errors, :mod:`ilctool.core.learning.monitor`;
-optionally a rollback to the best corrections so far, found by :mod:`ilctool.workflows.monitored`),
-the hard amplitude limits and, given a second model taken as the truth, the robust convergence
-report (:func:`~ilctool.core.learning.convergence.convergence_radii`). :func:`update_files` is the
-same step over files, as ``ilctool update`` runs it: fit the log (or read the fit), read the model
-and the previous corrections, record their sha256 in the provenance, then write the corrections
-file, its exports and, optionally, the fit. Everything that can fail on bad input runs before
-the first file is written.
+optionally a rollback to the best corrections so far, found in files by
+:mod:`ilctool.io.corrections_history`) and the hard amplitude limits; given a second model taken
+as the truth, the robust convergence report
+(:func:`~ilctool.core.learning.convergence.convergence_radii`). :func:`update_files` is the same
+step over files (:class:`UpdateRequest`): fit the log (or read the fit), read the model and the
+previous corrections, record their sha256 in the provenance, then write the corrections file,
+its exports and, optionally, the fit. Everything that can fail on bad input runs before the
+first file is written.
 
->>> step = update(fit, model, previous, gamma=0.3)            # doctest: +SKIP
->>> step.corrections.r0, step.peaks                           # doctest: +SKIP
+>>> step = update(fit, model, previous, settings=LawSettings(gamma=0.3))  # doctest: +SKIP
+>>> step.corrections.r0, step.peaks                                       # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -45,7 +47,7 @@ from ilctool.workflows.verdicts import with_warnings
 
 __all__ = ["DEFAULT_GAMMA", "DEFAULT_HARD_LIMITS", "DEFAULT_LAMBDA", "DEFAULT_RCOND",
            "EXPORT_KINDS", "Convergence", "UpdateOutcome",
-           "UpdateFiles", "UpdateRequest", "check_flown", "convergence", "file_ref",
+           "UpdateFiles", "UpdateRequest", "UpdateResult", "check_flown", "convergence", "file_ref",
            "hard_limits", "outcome_of", "report_to_log", "update", "update_files"]
 
 log = logging.getLogger(__name__)
