@@ -145,8 +145,12 @@ def law_table(model: Model, paper: Scenario, oracle: Corrections, seeds: Sequenc
     return out
 
 
+#: Iteration from which the rig-change experiment flies the weaker thrust.
+RIG_CHANGE_AT = 5
+
+
 def rig_change(model: Model, paper: Scenario, seeds: Sequence[int], iterations: int,
-               at: int = 5, gain: float = 0.9) -> dict[str, Any]:
+               at: int = RIG_CHANGE_AT, gain: float = 0.9) -> dict[str, Any]:
     """Thrust gain x ``gain`` from iteration ``at``: caught, and iterations to re-converge
     (repeatable error within 1.5x the changed rig's oracle)."""
     changed = replace(paper, thrust=ThrustGain(gain=paper.thrust.gain * gain),
@@ -360,8 +364,13 @@ def quad_laws(seeds: Sequence[int], iterations: int) -> dict[str, Any]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 100, 200, 300, 400, 500])
-    ap.add_argument("--iterations", type=int, default=10)
+    ap.add_argument("--iterations", type=int, default=10,
+                    help=f"flights per run, at least {RIG_CHANGE_AT + 1} (the rig changes at "
+                         f"iteration {RIG_CHANGE_AT})")
     args = ap.parse_args()
+    if args.iterations <= RIG_CHANGE_AT:
+        ap.error(f"--iterations must be at least {RIG_CHANGE_AT + 1}: the rig-change experiment "
+                 f"changes the rig at iteration {RIG_CHANGE_AT}")
     t0 = time.perf_counter()
     paper = load_scenario("paper")
     rig = controller_model(RigParameters())
