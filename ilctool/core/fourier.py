@@ -1,4 +1,4 @@
-r"""Truncated Fourier series in the circle's phase: design matrix, evaluation, least-squares fit.
+r"""Least-squares fit of a truncated Fourier series in the circle's phase: design matrix, fit.
 
 A periodic signal of phase :math:`\theta` (rad) is approximated by the series of order N
 
@@ -6,7 +6,8 @@ A periodic signal of phase :math:`\theta` (rad) is approximated by the series of
 
 with ``a0`` of shape (p,) and ``a``, ``b`` of shape (N, p) (row k-1 is harmonic k). Samples need
 not be uniformly spaced nor cover whole periods evenly: the coefficients are a least-squares fit,
-not an FFT.
+not an FFT. The result is a :class:`~ilctool.core.series.FourierSeries` (:class:`SeriesFit`,
+with its standard errors and how they were computed), which evaluates itself.
 
 When the samples are labelled by circle (``groups``), each circle is fitted on its own and the
 result is the mean over circles; the standard errors are the circle-to-circle spread,
@@ -41,9 +42,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilctool.core.series import FourierSeries
 from ilctool.errors import FitError
 
-__all__ = ["SeriesCoefficients", "SE_METHODS", "design_matrix", "evaluate_series", "fit_series",
+__all__ = ["SeriesFit", "SE_METHODS", "design_matrix", "evaluate_series", "fit_series",
            "hac_lags", "mean_standard_error", "pack", "unpack"]
 
 #: How standard errors can be computed (see the module docstring).
@@ -58,32 +60,30 @@ PREWHITEN_CAP = 0.97
 MAX_CONDITION = 1e3
 
 
-@dataclass(frozen=True, eq=False)
-class SeriesCoefficients:
-    """Result of :func:`fit_series`.
+@dataclass(frozen=True, eq=False, kw_only=True)
+class SeriesFit(FourierSeries):
+    """Result of :func:`fit_series`: the fitted series with its standard errors, and how it
+    was fitted.
+
+    A :class:`~ilctool.core.series.FourierSeries` (``a0`` (p,), ``a``, ``b`` (N, p) in the
+    units of ``y``; the standard errors ``a0_se``, ``a_se``, ``b_se`` required, keywords like
+    the diagnostics).
 
     Attributes
     ----------
-    a0 : (p,) array
-    a, b : (N, p) arrays
-        Coefficients (units of ``y``).
-    a0_se, a_se, b_se : arrays of the same shapes
-        Standard errors.
     n_samples : int
         Samples used.
     n_groups : int
         Circles the coefficients were averaged over (1 if no groups were given).
     residual_rms : (p,) array
-        RMS of ``y`` minus the fitted series, per column.
+        RMS of ``y`` minus the fitted series, per column, units of ``y``.
     se_method : str
         How the standard errors were computed, one of :data:`SE_METHODS`.
     se_lags : int or None
-        Newey-West bandwidth L in samples (``se_method == "newey-west"``).
+        Newey-West bandwidth L in samples (``se_method`` ``"newey-west"`` or
+        ``"newey-west-prewhitened"``).
     """
 
-    a0: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
     a0_se: np.ndarray
     a_se: np.ndarray
     b_se: np.ndarray
@@ -93,9 +93,16 @@ class SeriesCoefficients:
     se_method: str = "least-squares"
     se_lags: int | None = None
 
-    @property
-    def order(self) -> int:
-        return int(self.a.shape[0])
+    def __post_init__(self) -> None:
+        if self.a0_se is None or self.a_se is None or self.b_se is None:
+            raise FitError("series: a fit holds the standard errors of a0, a and b")
+        super().__post_init__()
+        rms = np.array(self.residual_rms, dtype=np.float64)
+        if rms.shape != (self.n_outputs,):
+            raise FitError(f"series: residual_rms has shape {rms.shape}, expected "
+                           f"({self.n_outputs},)")
+        rms.setflags(write=False)
+        object.__setattr__(self, "residual_rms", rms)
 
 
 #: Harmonics computed by the angle-addition recurrence between two exact evaluations of
@@ -150,9 +157,10 @@ def unpack(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def evaluate_series(theta: np.ndarray, a0: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Evaluate the series at phases ``theta`` (rad); returns shape (n, p)."""
-    coef = pack(a0, a, b)
-    return np.asarray(design_matrix(theta, coef.shape[0] // 2) @ coef)
+    """The series ``(a0, a, b)`` at phases ``theta`` (rad), shape (n, p):
+    :meth:`FourierSeries.evaluate <ilctool.core.series.FourierSeries.evaluate>`."""
+    th = np.asarray(theta, dtype=np.float64).reshape(-1)
+    return FourierSeries(np.atleast_1d(np.asarray(a0, dtype=np.float64)), a, b).evaluate(th)
 
 
 def _lstsq(X: np.ndarray, Y: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
@@ -265,7 +273,7 @@ def fit_series(
     groups: np.ndarray | None = None,
     *,
     single_se: str = "least-squares",
-) -> SeriesCoefficients:
+) -> SeriesFit:
     r"""Least-squares fit of a Fourier series of order ``order`` to samples ``(theta_i, y_i)``.
 
     Parameters
@@ -287,7 +295,9 @@ def fit_series(
 
     Returns
     -------
-    SeriesCoefficients
+    SeriesFit
+        The fitted :class:`~ilctool.core.series.FourierSeries` with its standard errors and
+        diagnostics.
 
     Raises
     ------
@@ -349,6 +359,16 @@ def fit_series(
     residual_rms = np.sqrt(np.mean((Y - fitted) ** 2, axis=0))
     a0, a, b = unpack(coef)
     a0_se, a_se, b_se = unpack(se)
-    return SeriesCoefficients(a0=a0, a=a, b=b, a0_se=a0_se, a_se=a_se, b_se=b_se,
-                              n_samples=int(n), n_groups=n_groups, residual_rms=residual_rms,
-                              se_method=method, se_lags=lags)
+    return SeriesFit(a0=a0, a=a, b=b, a0_se=a0_se, a_se=a_se, b_se=b_se,
+                     n_samples=int(n), n_groups=n_groups, residual_rms=residual_rms,
+                     se_method=method, se_lags=lags)
+
+
+def __getattr__(name: str) -> object:
+    if name == "SeriesCoefficients":
+        import warnings
+
+        warnings.warn(f"{__name__}.SeriesCoefficients is {__name__}.SeriesFit (a FourierSeries); "
+                      "the old name goes in the next release", DeprecationWarning, stacklevel=2)
+        return SeriesFit
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

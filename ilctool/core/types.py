@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.core.series import FourierSeries
 from ilctool.errors import CorrectionsError, FitError, ModelError
 
 __all__ = ["ClosedLoopModel", "HarmonicModel", "FourierFit", "Corrections", "FilterState",
@@ -379,6 +380,10 @@ class FourierFit:
     warnings : tuple of str
         What the fit found questionable (error drifting lap to lap, a reference that does not
         close), one line each; empty when nothing is.
+    series : FourierSeries
+        The error as a :class:`~ilctool.core.series.FourierSeries` in the phase (the same
+        coefficients and standard errors): what evaluates it, and the home of
+        :meth:`vector`, :meth:`norm` and :meth:`coefficient_norms`.
     """
 
     order: int
@@ -400,6 +405,7 @@ class FourierFit:
     order_choice: Mapping[str, Any] | None = None
     se_method: str | None = None
     warnings: tuple[str, ...] = ()
+    series: FourierSeries = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         o = "fit"
@@ -421,6 +427,10 @@ class FourierFit:
             arr = frozen_array(value, name, ndim=ndim, owner=o)
             _expect_shape(arr, shape, name, o, FitError)
             set_(self, name, arr)
+        series = FourierSeries(self.a0, self.a, self.b, self.a0_se, self.a_se, self.b_se)
+        set_(self, "series", series)
+        for name in ("a0", "a", "b", "a0_se", "a_se", "b_se"):
+            set_(self, name, getattr(series, name))
         for name in ("rms", "peak"):
             value = getattr(self, name)
             if value is not None:
@@ -446,12 +456,17 @@ class FourierFit:
         return len(self.outputs)
 
     def harmonic_error(self, k: int) -> np.ndarray:
-        """Error vector of harmonic ``k``: ``a0`` for k = 0, else ``[a_k; b_k]`` (2p,)."""
-        if k == 0:
-            return np.array(self.a0)
-        if not 1 <= k <= self.order:
+        """Error vector of harmonic ``k``: ``a0`` for k = 0, else ``[a_k; b_k]`` (2p,), m
+        (:meth:`FourierSeries.harmonic <ilctool.core.series.FourierSeries.harmonic>`)."""
+        if not 0 <= k <= self.order:
             raise FitError(f"fit: harmonic {k} outside 0..{self.order}")
-        return np.concatenate([self.a[k - 1], self.b[k - 1]])
+        return self.series.harmonic(k)
+
+    def evaluate(self, theta: Any, derivative: int = 0, *, phase_rate: float = 1.0
+                 ) -> np.ndarray:
+        """The error series at phases ``theta`` (rad), ``np.shape(theta) + (p,)``, m
+        (:meth:`FourierSeries.evaluate <ilctool.core.series.FourierSeries.evaluate>`)."""
+        return self.series.evaluate(theta, derivative, phase_rate=phase_rate)
 
     def vector(self) -> np.ndarray:
         """All coefficients stacked harmonic by harmonic: ``[a_0; a_1; b_1; ...; a_N; b_N]``.
@@ -459,7 +474,8 @@ class FourierFit:
         Returns
         -------
         (p (2N + 1),) array
-            Metres; harmonic ``k``'s block is :meth:`harmonic_error` ``(k)``.
+            Metres; harmonic ``k``'s block is :meth:`harmonic_error` ``(k)``
+            (:meth:`FourierSeries.vector <ilctool.core.series.FourierSeries.vector>`).
 
         Examples
         --------
@@ -469,7 +485,7 @@ class FourierFit:
         >>> fit.vector().tolist()
         [0.1, 0.3, 0.4]
         """
-        return np.concatenate([self.harmonic_error(k) for k in range(self.order + 1)])
+        return self.series.vector()
 
     def norm(self) -> float:
         """Euclidean norm of every coefficient (:meth:`vector`), m: the ``|e|`` of a learning run.
@@ -481,21 +497,19 @@ class FourierFit:
         ...            a0_se=[0.0], a_se=[[0.0]], b_se=[[0.0]]).norm()
         0.5
         """
-        return float(np.linalg.norm(self.vector()))
+        return self.series.norm()
 
     def coefficient_norms(self) -> dict[str, Any]:
-        """The paper's Fig. 4 quantities over all outputs, m.
+        """The paper's Fig. 4 quantities over all outputs, m
+        (:meth:`FourierSeries.coefficient_norms
+        <ilctool.core.series.FourierSeries.coefficient_norms>`).
 
         Returns
         -------
         dict
             ``a0``: ``||a_0||``; ``a``, ``b``: lists of ``||a_k||`` and ``||b_k||``, k = 1..N.
         """
-        return {
-            "a0": float(np.linalg.norm(self.a0)),
-            "a": [float(np.linalg.norm(row)) for row in self.a],
-            "b": [float(np.linalg.norm(row)) for row in self.b],
-        }
+        return self.series.coefficient_norms()
 
 
 @dataclass(frozen=True, eq=False)
@@ -630,13 +644,10 @@ class Corrections:
         return np.concatenate([self.s[k - 1], self.r[k - 1]])
 
     def evaluate(self, theta: np.ndarray | float) -> np.ndarray:
-        """``v_hat(theta)`` for phases ``theta`` (rad): shape ``theta.shape + (m,)``."""
-        th = np.asarray(theta, dtype=np.float64)
-        out = np.broadcast_to(self.r0, th.shape + (self.n_inputs,)).copy()
-        for k in range(1, self.order + 1):
-            out += np.cos(k * th)[..., None] * self.r[k - 1]
-            out += np.sin(k * th)[..., None] * self.s[k - 1]
-        return out
+        """``v_hat(theta)`` for phases ``theta`` (rad): shape ``theta.shape + (m,)``
+        (:meth:`FourierSeries.evaluate <ilctool.core.series.FourierSeries.evaluate>` of
+        ``r0``, ``r``, ``s``)."""
+        return FourierSeries(self.r0, self.r, self.s).evaluate(theta)
 
 
 @dataclass(frozen=True, eq=False)

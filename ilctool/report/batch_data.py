@@ -65,7 +65,6 @@ def read_batch(directory: Path) -> BatchTable:
     FileFormatError
         No summary.csv, too large, too many rows, or not the batch's columns.
     """
-    from ilctool.core.fourier import evaluate_series
     from ilctool.io.files import read_fit
 
     path = directory / "summary.csv"
@@ -96,7 +95,7 @@ def read_batch(directory: Path) -> BatchTable:
             try:
                 fit = read_fit(fit_path)
                 phase = grid if float(fit.omega) >= 0 else -grid
-                curve = evaluate_series(phase, fit.a0, fit.a, fit.b)
+                curve = fit.evaluate(phase)
                 outs = tuple(fit.outputs)
                 row["fit_file"] = fit_path.name
                 table.frame = fit.frame or "rotating"

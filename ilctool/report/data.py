@@ -237,9 +237,7 @@ def decimate(n: int, limit: int = MAX_POINTS_PER_TRACE) -> np.ndarray:
 
 def fitted_series(fit: FourierFit, grid_rad: np.ndarray) -> np.ndarray:
     """The fit's series ``a0 + sum a_k cos k theta + b_k sin k theta`` at ``grid_rad``, m."""
-    from ilctool.core.fourier import evaluate_series
-
-    return evaluate_series(grid_rad, fit.a0, fit.a, fit.b)
+    return fit.evaluate(grid_rad)
 
 
 def phase_grid() -> np.ndarray:

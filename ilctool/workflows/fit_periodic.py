@@ -450,11 +450,10 @@ def fit_warnings(plan: Plan | PeriodicPlan, reference: Track, values: np.ndarray
     """What a fit found questionable (:mod:`ilctool.workflows.verdicts`): the error's mean
     drifting over the laps averaged beyond its standard error, a reference that does not
     close at the lap period."""
-    from ilctool.core.fourier import evaluate_series
     from ilctool.workflows.verdicts import closure_warnings, drift_from_samples
 
     unit = "circle" if isinstance(plan, Plan) else "lap"
-    residuals = values - evaluate_series(theta, coef.a0, coef.a, coef.b)
+    residuals = values - coef.evaluate(theta)
     notes = (drift_from_samples(values, residuals, groups, outputs, unit)
              if coef.se_method == "circle-spread" else [])
     if isinstance(plan, PeriodicPlan):

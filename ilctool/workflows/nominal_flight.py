@@ -37,8 +37,8 @@ def read_pass_flight(log_path: str | os.PathLike[str], spec: NominalTrajectory, 
         One line naming the file.
     """
     from ilctool.core.paths.circles import check_stamps
-    from ilctool.core.paths.period import PathModel
     from ilctool.core.paths.periodic import PeriodicPath
+    from ilctool.core.series import FourierSeries
     from ilctool.workflows.log_tracks import prefixed
 
     reference, measured, source, _ = read_tracks(log_path, topic_map=topic_map, stamp=stamp,
@@ -62,7 +62,7 @@ def read_pass_flight(log_path: str | os.PathLike[str], spec: NominalTrajectory, 
         name=f"{name}: reference", period_s=spec.period_s, t0_s=found.t_start,
         t_start=found.t_start, t_end=found.t_end,
         bounds=np.array([found.t_start, found.t_end]),
-        model=PathModel(nominal.a0 + offset, np.array(nominal.a), np.array(nominal.b)),
+        model=FourierSeries(nominal.a0 + offset, np.array(nominal.a), np.array(nominal.b)),
         residual_rms=found.rms_m, drift_m=np.zeros(3), extent_m=extent,
         tolerance_m=max(0.1 * extent, 0.02), coarse_period_s=spec.period_s,
         sample_interval_s=float(np.median(np.diff(t_r))))

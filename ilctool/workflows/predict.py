@@ -93,9 +93,9 @@ def _rms(x: np.ndarray) -> np.ndarray:
 
 def _to_path_frame(err: np.ndarray, theta: np.ndarray, path: NominalPath) -> np.ndarray:
     from ilctool.core.paths.frames import path_axes, plane_normal
-    from ilctool.core.paths.period import PathModel
+    from ilctool.core.series import FourierSeries
 
-    model = PathModel(np.array(path.a0), np.array(path.a), np.array(path.b))
+    model = FourierSeries(np.array(path.a0), np.array(path.a), np.array(path.b))
     axes = path_axes(path.evaluate(theta, 1), plane_normal(model))
     return np.einsum("nij,nj->ni", axes, err)
 
@@ -133,7 +133,7 @@ def predict(model: HarmonicModel, path: NominalPath, flight: PeriodicFlight | No
     out = Prediction(path, a, b, theta, pred, _to_path_frame(pred, theta, path), offset=d)
     if flight is None:
         return out
-    from ilctool.core.fourier import evaluate_series, fit_series
+    from ilctool.core.fourier import fit_series
 
     lab = flight.lap_labels(flight.t_meas)
     lab_r = flight.lap_labels(flight.t_ref)
@@ -142,7 +142,7 @@ def predict(model: HarmonicModel, path: NominalPath, flight: PeriodicFlight | No
     ref_at = nominal_of(flight).evaluate(th)
     e = flight.measured[sel] - ref_at
     coef = fit_series(th, e, order, groups=lab[sel])
-    mean = evaluate_series(theta, coef.a0, coef.a, coef.b)
+    mean = coef.evaluate(theta)
     per_lap = []
     for lap in np.unique(lab[sel]):
         s = lab[sel] == lap

@@ -309,10 +309,9 @@ def error_fit(flight: PeriodicFlight, nominal: NominalPath, order: int,
     source = {**flight.source, "samples": int(t.shape[0]), "frame": "inertial",
               "phase": {**path.describe(), "definition": "2 pi (t - t0) / period_s"},
               "window_s": [float(t[0]), float(t[-1])]}
-    from ilctool.core.fourier import evaluate_series
     from ilctool.workflows.verdicts import closure_warnings, drift_from_samples
 
-    residuals = err - evaluate_series(theta, coef.a0, coef.a, coef.b)
+    residuals = err - coef.evaluate(theta)
     notes = (drift_from_samples(err, residuals, lab[sel], OFFSET_INPUTS)
              if coef.se_method == "circle-spread" else [])
     notes += closure_warnings(path.drift_m, path.period_s)

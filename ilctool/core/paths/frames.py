@@ -30,8 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ilctool.core.paths.circles import Track
-from ilctool.core.paths.period import PathModel
 from ilctool.core.paths.segmentation import RotatingError
+from ilctool.core.series import FourierSeries
 from ilctool.errors import SegmentationError
 
 __all__ = [
@@ -109,10 +109,10 @@ def inertial_error(measured: Track, reference: Track, t0: float, t1: float
     return t, measured.values[sel][:, :3] - ref
 
 
-def plane_normal(model: PathModel, samples: int = 720) -> np.ndarray | None:
+def plane_normal(model: FourierSeries, samples: int = 720) -> np.ndarray | None:
     """Unit normal of the plane the path lies in (``n_z >= 0``), or ``None`` if not planar."""
     th = 2 * np.pi * np.arange(samples) / samples
-    r = model.position(th)
+    r = model.evaluate(th)
     r = r - r.mean(axis=0)
     _, sv, vt = np.linalg.svd(r, full_matrices=False)
     if not sv[0] > 0 or sv[-1] > PLANAR_RATIO * sv[0]:
@@ -161,9 +161,9 @@ def path_axes(tangent: np.ndarray, normal: np.ndarray | None) -> np.ndarray:
     return np.stack([t_hat, c_hat, n_hat], axis=1)
 
 
-def to_path_frame(error_xyz: np.ndarray, theta: np.ndarray, model: PathModel) -> np.ndarray:
+def to_path_frame(error_xyz: np.ndarray, theta: np.ndarray, model: FourierSeries) -> np.ndarray:
     """The inertial error ``(n, 3)`` at phases ``theta`` in the path frame of ``model``, m."""
-    axes = path_axes(model.derivative(theta, 1), plane_normal(model))
+    axes = path_axes(model.evaluate(theta, 1), plane_normal(model))
     return np.asarray(np.einsum("nij,nj->ni", axes, np.asarray(error_xyz, dtype=np.float64)))
 
 

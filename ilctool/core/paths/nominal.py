@@ -38,11 +38,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from ilctool.core.series import FourierSeries
 from ilctool.errors import CorrectionsError
 
 __all__ = ["NominalPath", "PHASE_DEFINITION", "AXES", "MAX_ORDER"]
@@ -85,6 +86,9 @@ class NominalPath:
         Frame of the coordinates; ``"inertial"`` (x, y horizontal, z up, SI).
     phase : str
         Phase definition, :data:`PHASE_DEFINITION` (``theta = 2 pi (t - t0) / T``).
+    series : FourierSeries
+        The path as a :class:`~ilctool.core.series.FourierSeries` in its phase (the same
+        ``a0``, ``a``, ``b``): what evaluates it.
 
     Raises
     ------
@@ -99,6 +103,7 @@ class NominalPath:
     b: np.ndarray
     frame: str = "inertial"
     phase: str = PHASE_DEFINITION
+    series: FourierSeries = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -115,9 +120,13 @@ class NominalPath:
         if order < 0 or order > MAX_ORDER:
             raise CorrectionsError(f"nominal path: a must be an (N, 3) array with N <= "
                                    f"{MAX_ORDER}, got shape {a_shape}")
-        set_(self, "a0", _coefficients(self.a0, (3,), "a0"))
-        set_(self, "a", _coefficients(self.a, (order, 3), "a"))
-        set_(self, "b", _coefficients(self.b, (order, 3), "b"))
+        series = FourierSeries(_coefficients(self.a0, (3,), "a0"),
+                               _coefficients(self.a, (order, 3), "a"),
+                               _coefficients(self.b, (order, 3), "b"))
+        set_(self, "series", series)
+        set_(self, "a0", series.a0)
+        set_(self, "a", series.a)
+        set_(self, "b", series.b)
         if self.frame != "inertial":
             raise CorrectionsError(f"nominal path: frame must be 'inertial', got {self.frame!r}")
         if self.phase != PHASE_DEFINITION:
@@ -157,18 +166,8 @@ class NominalPath:
         if isinstance(derivative, bool) or int(derivative) != derivative or derivative < 0:
             raise CorrectionsError(f"nominal path: derivative must be a non-negative integer, "
                                    f"got {derivative!r}")
-        th = np.atleast_1d(np.asarray(theta, dtype=np.float64))
-        out = np.zeros((th.shape[0], 3)) + (self.a0 if derivative == 0 else 0.0)
-        if self.order == 0:
-            return out
-        k = np.arange(1, self.order + 1, dtype=np.float64)
-        c = (self.a - 1j * self.b) * ((1j * k * self.omega) ** int(derivative))[:, None]
-        # block over samples so memory stays bounded for long tables and high orders
-        block = max(1, 2_000_000 // self.order)
-        for i in range(0, th.shape[0], block):
-            e = np.exp(1j * np.outer(th[i:i + block], k))
-            out[i:i + block] += (e @ c).real
-        return out
+        return self.series.evaluate(np.atleast_1d(np.asarray(theta, dtype=np.float64)),
+                                    int(derivative), phase_rate=self.omega)
 
     def state(self, t_s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Position, velocity and acceleration at times ``t_s`` from phase 0, each (n, 3)."""
@@ -197,17 +196,11 @@ class NominalPath:
         if m < 0:
             raise CorrectionsError(f"setpoint offsets: r must be an (M, 3) array, got shape "
                                    f"{r_arr.shape}")
-        r0_a = _coefficients(r0, (3,), "offset r0")
-        r_a = _coefficients(r_arr, (m, 3), "offset r")
-        s_a = _coefficients(s, (m, 3), "offset s")
-        n = max(self.order, m)
-        a = np.zeros((n, 3))
-        b = np.zeros((n, 3))
-        a[:self.order] += self.a
-        b[:self.order] += self.b
-        a[:m] += r_a
-        b[:m] += s_a
-        return NominalPath(self.period_s, self.a0 + r0_a, a, b, self.frame, self.phase)
+        offsets = FourierSeries(_coefficients(r0, (3,), "offset r0"),
+                                _coefficients(r_arr, (m, 3), "offset r"),
+                                _coefficients(s, (m, 3), "offset s"))
+        shaped = self.series + offsets
+        return NominalPath(self.period_s, shaped.a0, shaped.a, shaped.b, self.frame, self.phase)
 
     # -----------------------------------------------------------------------------------------
     @classmethod

@@ -7,87 +7,24 @@ Pure numpy/scipy, no I/O; the numerical steps 2 and 4 of :mod:`ilctool.core.path
   by FFT), to a fraction of a grid step;
 - :func:`refine_period`: the period minimising the residual of a least-squares Fourier fit of
   the on-path reference (grid, then Brent's method);
-- :class:`PathModel` / :func:`fit_path_model`: the reference as a Fourier series in its phase,
-  with exact derivatives (the tangent of the path frame); :func:`fit_lap_model`: that series
-  over the complete laps (:func:`lap_bounds`) alone;
+- :func:`fit_path_model`: the reference as a Fourier series in its phase
+  (:class:`~ilctool.core.series.FourierSeries`: mean position ``a0`` (3,), coefficients
+  ``a``, ``b`` (K, 3), m), with exact derivatives (the tangent of the path frame);
+  :func:`fit_lap_model`: that series over the complete laps (:func:`lap_bounds`) alone;
 - :func:`steady_interval`: the on-path interval without the ends flown along the path but not
   at its speed (an approach that speeds up along it).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ilctool.core.fourier import design_matrix
+from ilctool.core.series import FourierSeries
 from ilctool.errors import SegmentationError
 
-__all__ = ["MAX_SEARCH_SAMPLES", "PathModel", "coarse_period", "refine_period", "fit_path_model",
+__all__ = ["MAX_SEARCH_SAMPLES", "coarse_period", "refine_period", "fit_path_model",
            "lap_bounds", "fit_lap_model", "steady_interval"]
-
-
-@dataclass(frozen=True, eq=False)
-class PathModel:
-    r"""A closed path as a Fourier series in its phase: the reference's own shape.
-
-    .. math::  r(\theta) = a_0 + \sum_{k=1}^{K} a_k \cos k\theta + b_k \sin k\theta
-
-    Attributes
-    ----------
-    a0 : (3,) array
-        Mean position, m.
-    a, b : (K, 3) arrays
-        Cosine and sine coefficients, m (row k-1 is harmonic k).
-    """
-
-    a0: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-
-    @property
-    def order(self) -> int:
-        """K, the number of harmonics."""
-        return int(self.a.shape[0])
-
-    def derivative(self, theta: np.ndarray, n: int = 0) -> np.ndarray:
-        r"""The ``n``-th derivative :math:`d^n r / d\theta^n` at phases ``theta``.
-
-        Returns an (m, 3) array in m/rad^n.
-        """
-        th = np.asarray(theta, dtype=np.float64).reshape(-1)
-        k = np.arange(1, self.order + 1, dtype=np.float64)
-        X = design_matrix(th, self.order)
-        c, s = X[:, 1::2], X[:, 2::2]
-        # d^n/dtheta^n of cos(k th) = k^n cos(k th + n pi/2); of sin = k^n sin(k th + n pi/2).
-        if n % 4 == 0:
-            dc, ds = c, s
-        elif n % 4 == 1:
-            dc, ds = -s, c
-        elif n % 4 == 2:
-            dc, ds = -c, -s
-        else:
-            dc, ds = s, -c
-        kn = k**n
-        out = (dc * kn) @ self.a + (ds * kn) @ self.b
-        if n == 0:
-            out = out + self.a0
-        return np.asarray(out)
-
-    def position(self, theta: np.ndarray) -> np.ndarray:
-        """Positions at phases ``theta`` (rad), (m, 3) in m."""
-        return self.derivative(theta, 0)
-
-    def shifted(self, phi: float) -> PathModel:
-        r"""The same path in the phase :math:`\theta' = \theta + \varphi`.
-
-        That is :math:`r'(\theta') = r(\theta' - \varphi)`.
-        """
-        k = np.arange(1, self.order + 1, dtype=np.float64)[:, None]
-        c, s = np.cos(k * phi), np.sin(k * phi)
-        # cos k(t - phi) = cos kt cos kphi + sin kt sin kphi,
-        # sin k(t - phi) = sin kt cos kphi - cos kt sin kphi.
-        return PathModel(self.a0.copy(), self.a * c - self.b * s, self.a * s + self.b * c)
 
 
 def _xcorr(a: np.ndarray, b: np.ndarray, nfft: int, nlag: int) -> np.ndarray:
@@ -179,7 +116,7 @@ def coarse_period(grid_t: np.ndarray, r: np.ndarray, w: np.ndarray, *,
 
 
 def fit_path_model(t: np.ndarray, xyz: np.ndarray, t0: float, period: float,
-                   order: int) -> tuple[PathModel, float]:
+                   order: int) -> tuple[FourierSeries, float]:
     """Least-squares path model of order ``order`` in the phase ``2 pi (t - t0)/T`` (t in s,
     xyz (n, 3) in m) and its residual sum of squares, m^2."""
     X = design_matrix(2 * np.pi * (t - t0) / period, order)
@@ -188,7 +125,7 @@ def fit_path_model(t: np.ndarray, xyz: np.ndarray, t0: float, period: float,
     except np.linalg.LinAlgError:
         coef, *_ = np.linalg.lstsq(X, xyz, rcond=None)
     rss = float(np.sum((xyz - X @ coef) ** 2))
-    return PathModel(coef[0].copy(), coef[1::2].copy(), coef[2::2].copy()), rss
+    return FourierSeries(coef[0], coef[1::2], coef[2::2]), rss
 
 
 #: Most samples :func:`refine_period` searches on (longer logs are searched on every k-th).
@@ -254,7 +191,7 @@ def lap_bounds(t_start: float, t_end: float, period: float, t0: float) -> np.nda
 
 
 def fit_lap_model(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: float, period: float,
-                  order: int, dt: float) -> tuple[PathModel, float, np.ndarray]:
+                  order: int, dt: float) -> tuple[FourierSeries, float, np.ndarray]:
     """The path model fitted to the reference over the complete laps of ``[t_start, t_end]``
     (phase ``2 pi (t - t_start)/T``), its residual sum of squares (m^2) and the samples used
     (bool mask); every sample of the interval when it holds no complete lap."""
@@ -313,7 +250,7 @@ def steady_interval(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: float
     width = max(int(round(min(0.5, period / 8) / max(dt, 1e-12))), 1) | 1
     for _ in range(3):
         model, _, lap = fit_lap_model(t, xyz, t_start, t_end, period, order, dt)
-        res = np.linalg.norm(xyz[inside] - model.position(2 * np.pi * (t[inside] - t_start)
+        res = np.linalg.norm(xyz[inside] - model.evaluate(2 * np.pi * (t[inside] - t_start)
                                                           / period), axis=1)
         thr = max(5.0 * float(np.median(res[lap[inside]])), tol_abs)
         off = median_filter(res, size=width, mode="nearest") > thr
@@ -333,3 +270,14 @@ def steady_interval(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: float
         steady = (t >= t_start - 1e-9) & (t <= t_end + 1e-9)
         period = refine_period(t[steady], xyz[steady], period, order, 0.002, 5)
     return t_start, t_end, period
+
+
+def __getattr__(name: str) -> object:
+    if name == "PathModel":
+        import warnings
+
+        warnings.warn(f"{__name__}.PathModel is ilctool.core.series.FourierSeries (evaluate "
+                      "replaces derivative and position); the old name goes in the next "
+                      "release", DeprecationWarning, stacklevel=2)
+        return FourierSeries
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

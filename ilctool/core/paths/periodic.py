@@ -70,7 +70,6 @@ import numpy as np
 from ilctool.core.paths.circles import Circle, Track
 from ilctool.core.paths.nominal import AXES
 from ilctool.core.paths.period import (
-    PathModel,
     coarse_period,
     fit_lap_model,
     fit_path_model,
@@ -79,6 +78,7 @@ from ilctool.core.paths.period import (
     steady_interval,
 )
 from ilctool.core.paths.segmentation import CircleTable
+from ilctool.core.series import FourierSeries
 from ilctool.errors import LogFormatError, SegmentationError
 
 __all__ = [
@@ -165,7 +165,7 @@ class PeriodicPath:
         On-path interval, s.
     bounds : (M + 1,) array
         Start times of the complete laps and the end of the last, s.
-    model : PathModel
+    model : FourierSeries
         The reference as a Fourier series in the phase.
     residual_rms : float
         RMS distance of the on-path reference from ``model``, m.
@@ -190,7 +190,7 @@ class PeriodicPath:
     t_start: float
     t_end: float
     bounds: np.ndarray
-    model: PathModel
+    model: FourierSeries
     residual_rms: float
     drift_m: np.ndarray
     extent_m: float
@@ -353,7 +353,7 @@ def _on_path(g: _Grid, period: float, tol: float, hole_s: float) -> tuple[float,
     return float(g.t[i0]), float(g.t[i1 - 1])
 
 
-def _on_curve(g: _Grid, model: PathModel, t0: float, period: float, tol: float,
+def _on_curve(g: _Grid, model: FourierSeries, t0: float, period: float, tol: float,
               tol_phase: float, hole_s: float) -> tuple[float, float]:
     """The longest run of moving samples within ``tol`` of the closed curve ``model`` (m) and
     within ``tol_phase`` of its point at their own phase ``2 pi (t - t0)/T``.
@@ -365,9 +365,9 @@ def _on_curve(g: _Grid, model: PathModel, t0: float, period: float, tol: float,
     from scipy.spatial import cKDTree
 
     m = max(4000, 64 * model.order)
-    curve = model.position(2 * np.pi * np.arange(m) / m)
+    curve = model.evaluate(2 * np.pi * np.arange(m) / m)
     dist, _ = cKDTree(curve).query(g.r)
-    at_phase = np.linalg.norm(g.r - model.position(2 * np.pi * (g.t - t0) / period), axis=1)
+    at_phase = np.linalg.norm(g.r - model.evaluate(2 * np.pi * (g.t - t0) / period), axis=1)
     near = (dist <= tol) & (at_phase <= tol_phase) & g.moving
     near = _close_holes(near, int(round(hole_s / g.dt)))
     i0, i1 = _longest(near)
@@ -442,7 +442,7 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
             f"for more than {max(t_end - t_start, 0):.3g} s (period {period0:.4g} s; "
             f"typical return error {typical:.3g} m)")
     period = period0
-    model: PathModel | None = None
+    model: FourierSeries | None = None
     for _ in range(3):
         on = (t_raw >= t_start) & (t_raw <= t_end)
         order = _model_order(int(np.count_nonzero(on)), period, t_end - t_start, opts.model_order)
@@ -451,7 +451,7 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
         model, _ = fit_path_model(t_raw[on], xyz_raw[on], t_start, period, order)
         # Leave out what is far from the path model at its phase (the first samples of an
         # exit), relative to the typical residual, and fit again.
-        res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
+        res = np.linalg.norm(xyz_raw - model.evaluate(2 * np.pi * (t_raw - t_start) / period),
                              axis=1)
         keep = on & (res <= max(5.0 * float(np.median(res[on])), opts.tol_abs_m))
         period = refine_period(t_raw[keep], xyz_raw[keep], period, order, 0.002, 5)
@@ -475,7 +475,7 @@ def detect_periodic(reference: Track, options: PeriodicOptions | None = None) ->
     # Extend the interval outwards over samples that lie on the model at their own phase:
     # the still test keeps ~tol/speed out at either end, but a hover on the path's first
     # point is not on the path a moment earlier (nor the exit a moment after its end).
-    res = np.linalg.norm(xyz_raw - model.position(2 * np.pi * (t_raw - t_start) / period),
+    res = np.linalg.norm(xyz_raw - model.evaluate(2 * np.pi * (t_raw - t_start) / period),
                          axis=1)
     thr = min(max(5.0 * float(np.median(res[lap])), opts.tol_abs_m), tol)
     idx = np.flatnonzero((t_raw >= t_start - 1e-9) & (t_raw <= t_end + 1e-9))
@@ -604,7 +604,7 @@ def align_phase(path: PeriodicPath, nominal: Callable[[np.ndarray], np.ndarray],
     from scipy.optimize import minimize_scalar
 
     th = 2 * np.pi * np.arange(samples) / samples
-    ref = path.model.position(th)
+    ref = path.model.evaluate(th)
     nom = np.asarray(nominal(th), dtype=np.float64)
     if nom.shape != (samples, 3) or not np.all(np.isfinite(nom)):
         raise SegmentationError("nominal path: positions must be finite (m, 3)")

@@ -30,12 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.fourier import evaluate_series
 from ilctool.core.paths.trajectory import (
     MAX_PIECES,
     PolynomialTrajectory,
     fit_trajectory,
 )
+from ilctool.core.series import FourierSeries
 from ilctool.errors import CorrectionsError, MismatchError, TrajectoryError
 
 __all__ = ["offsets", "shaped_positions", "shaped_trajectory", "shaped_path_error",
@@ -83,7 +83,7 @@ def offsets(nominal: PolynomialTrajectory, r0: np.ndarray, r: np.ndarray, s: np.
     """``v_hat`` at wall times ``t_s`` since the pass began (phase ``2 pi t / (S T)``), (n, 3),
     m."""
     theta = 2.0 * math.pi * np.asarray(t_s, dtype=np.float64) / nominal.wall_duration
-    return np.asarray(evaluate_series(theta, r0, r, s))
+    return FourierSeries(r0, r, s).evaluate(theta)
 
 
 def shaped_positions(nominal: PolynomialTrajectory, r0: np.ndarray, r: np.ndarray,

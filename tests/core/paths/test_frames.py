@@ -16,17 +16,17 @@ from ilctool.core.paths.frames import (
     rotating_to_inertial,
     to_path_frame,
 )
-from ilctool.core.paths.period import PathModel
 from ilctool.core.paths.segmentation import SegmentOptions, segment
+from ilctool.core.series import FourierSeries
 from ilctool.errors import SegmentationError
 from ilctool.sim.paths import CirclePath, Figure8Path, LissajousPath, Path
 
 
-def model_of(path: Path, order: int = 6) -> PathModel:
+def model_of(path: Path, order: int = 6) -> FourierSeries:
     """Exact Fourier coefficients of a path by FFT of 64 samples (its harmonics are <= 3)."""
     th = 2 * np.pi * np.arange(64) / 64
     F = np.fft.rfft(path.position(th), axis=0) / 64
-    return PathModel(F[0].real, 2 * F[1:order + 1].real, -2 * F[1:order + 1].imag)
+    return FourierSeries(F[0].real, 2 * F[1:order + 1].real, -2 * F[1:order + 1].imag)
 
 
 def test_inertial_error_interpolates_the_reference() -> None:
@@ -59,7 +59,7 @@ def test_path_frame_of_a_vertical_figure_eight() -> None:
     n = plane_normal(m)
     np.testing.assert_allclose(n, [0, 1, 0], atol=1e-12)
     th = np.linspace(0, 2 * np.pi, 73)
-    axes = path_axes(m.derivative(th, 1), n)
+    axes = path_axes(m.evaluate(th, 1), n)
     tan = path.derivative(th, 1)
     tan /= np.linalg.norm(tan, axis=1)[:, None]
     np.testing.assert_allclose(axes[:, 0], tan, atol=1e-12)
@@ -83,7 +83,7 @@ def test_non_planar_path_uses_the_vertical() -> None:
     m = model_of(Tilted())
     assert plane_normal(m) is None
     th = np.linspace(0, 2 * np.pi, 40)
-    axes = path_axes(m.derivative(th, 1), None)
+    axes = path_axes(m.evaluate(th, 1), None)
     assert np.all(axes[:, 1, 2] == pytest.approx(0.0, abs=1e-12))  # cross is horizontal
     assert np.all(axes[:, 2, 2] > 0)
     with pytest.raises(SegmentationError, match="moves vertically"):

@@ -69,7 +69,7 @@ def test_period_interval_laps_phase(path: Path, period: float) -> None:
     # The phase is 2 pi (t - t0)/T, so the model at the phase is the path at its own phase.
     t = np.linspace(p.t_start, p.t_end, 500)
     th_true = 2 * np.pi * (t - t_on) / period
-    np.testing.assert_allclose(p.model.position(p.phase(t)), path.position(th_true),
+    np.testing.assert_allclose(p.model.evaluate(p.phase(t)), path.position(th_true),
                                atol=2e-3)
     assert p.residual_rms < 1e-3
     np.testing.assert_allclose(p.drift_m, 0.0, atol=1e-3)
@@ -166,7 +166,7 @@ def test_align_phase_to_the_nominal_path() -> None:
     assert a.t0_s == pytest.approx(t_on + 0.75 * period, abs=1e-3)
     assert a.alignment_rms is not None and a.alignment_rms < 1e-3
     t = np.linspace(a.t_start, a.t_end, 300)
-    np.testing.assert_allclose(a.model.position(a.phase(t)), nominal.position(a.phase(t)),
+    np.testing.assert_allclose(a.model.evaluate(a.phase(t)), nominal.position(a.phase(t)),
                                atol=2e-3)
     assert a.laps == int((35.7 - a.t0_s) // period)
     assert a.describe()["aligned"] is True
@@ -209,13 +209,13 @@ def test_a_circle_of_fewer_than_1_5_rounds_and_a_later_start() -> None:
     assert p.t0_s == pytest.approx(5.0, abs=0.02)
     # the phase is the circle's: the model at the phase reproduces the reference
     on = (ref.t_s >= p.t_start) & (ref.t_s <= p.t_end)
-    err = ref.values[on] - p.model.position(p.phase(ref.t_s[on]))
+    err = ref.values[on] - p.model.evaluate(p.phase(ref.t_s[on]))
     assert np.max(np.abs(err)) < 1e-3
     # laps starting 2 s later: one lap still fits in 1.19 rounds, same phase at the same time
     q = start_later(p, 2.0)
     assert q.laps == 1 and q.bounds[0] == pytest.approx(p.t0_s + 2.0)
     t = ref.t_s[on]
-    np.testing.assert_allclose(q.model.position(q.phase(t)), p.model.position(p.phase(t)),
+    np.testing.assert_allclose(q.model.evaluate(q.phase(t)), p.model.evaluate(p.phase(t)),
                                atol=1e-9)
     assert start_later(p, 3.0).laps == 0
     with pytest.raises(SegmentationError, match="settle time"):

@@ -55,7 +55,7 @@ def test_an_approach_along_the_path_is_not_a_lap(name: str) -> None:
     # 0.09 mm (1.1 m / 0.53 m / 0.09 m before)
     th = 2 * np.pi * np.arange(720) / 720
     truth = path.position(th + 2 * np.pi * (p.t0_s - t_a) / period)
-    assert np.max(np.linalg.norm(p.model.position(th) - truth, axis=1)) < 5e-4
+    assert np.max(np.linalg.norm(p.model.evaluate(th) - truth, axis=1)) < 5e-4
     # aligned to the nominal path (the path itself), phase 0 is the simulator's: measured
     # 0.03 / 0.02 / 0.01 ms (30 ms / 8 ms / 0.8 ms before)
     aligned = align_phase(p, path.position)
