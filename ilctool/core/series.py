@@ -40,10 +40,14 @@ def _coefficients(value: Any, name: str, shape: tuple[int, ...] | None, *,
                   allow_inf: bool = False) -> np.ndarray:
     """``value`` as a read-only float64 array of ``shape`` (None: any 1-D shape), finite, or
     +inf where allowed."""
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise FitError(f"series: {name} is not a numeric array ({exc})") from None
+    if (isinstance(value, np.ndarray) and value.dtype == np.float64 and value.flags.owndata
+            and not value.flags.writeable):
+        arr = value  # frozen already (a fit's, a path's own arrays): shared, not copied
+    else:
+        try:
+            arr = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise FitError(f"series: {name} is not a numeric array ({exc})") from None
     if shape is None:
         if arr.ndim != 1:
             raise FitError(f"series: {name} must be a (p,) array, got shape {arr.shape}")

@@ -380,10 +380,6 @@ class FourierFit:
     warnings : tuple of str
         What the fit found questionable (error drifting lap to lap, a reference that does not
         close), one line each; empty when nothing is.
-    series : FourierSeries
-        The error as a :class:`~ilctool.core.series.FourierSeries` in the phase (the same
-        coefficients and standard errors): what evaluates it, and the home of
-        :meth:`vector`, :meth:`norm` and :meth:`coefficient_norms`.
     """
 
     order: int
@@ -405,7 +401,6 @@ class FourierFit:
     order_choice: Mapping[str, Any] | None = None
     se_method: str | None = None
     warnings: tuple[str, ...] = ()
-    series: FourierSeries = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         o = "fit"
@@ -427,10 +422,6 @@ class FourierFit:
             arr = frozen_array(value, name, ndim=ndim, owner=o)
             _expect_shape(arr, shape, name, o, FitError)
             set_(self, name, arr)
-        series = FourierSeries(self.a0, self.a, self.b, self.a0_se, self.a_se, self.b_se)
-        set_(self, "series", series)
-        for name in ("a0", "a", "b", "a0_se", "a_se", "b_se"):
-            set_(self, name, getattr(series, name))
         for name in ("rms", "peak"):
             value = getattr(self, name)
             if value is not None:
@@ -454,6 +445,13 @@ class FourierFit:
     @property
     def n_outputs(self) -> int:
         return len(self.outputs)
+
+    @property
+    def series(self) -> FourierSeries:
+        """The error as a :class:`~ilctool.core.series.FourierSeries` in the phase, sharing
+        the coefficients and standard errors: what evaluates it, and the home of
+        :meth:`vector`, :meth:`norm` and :meth:`coefficient_norms`."""
+        return FourierSeries(self.a0, self.a, self.b, self.a0_se, self.a_se, self.b_se)
 
     def harmonic_error(self, k: int) -> np.ndarray:
         """Error vector of harmonic ``k``: ``a0`` for k = 0, else ``[a_k; b_k]`` (2p,), m

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -86,9 +86,6 @@ class NominalPath:
         Frame of the coordinates; ``"inertial"`` (x, y horizontal, z up, SI).
     phase : str
         Phase definition, :data:`PHASE_DEFINITION` (``theta = 2 pi (t - t0) / T``).
-    series : FourierSeries
-        The path as a :class:`~ilctool.core.series.FourierSeries` in its phase (the same
-        ``a0``, ``a``, ``b``): what evaluates it.
 
     Raises
     ------
@@ -103,7 +100,6 @@ class NominalPath:
     b: np.ndarray
     frame: str = "inertial"
     phase: str = PHASE_DEFINITION
-    series: FourierSeries = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -120,13 +116,9 @@ class NominalPath:
         if order < 0 or order > MAX_ORDER:
             raise CorrectionsError(f"nominal path: a must be an (N, 3) array with N <= "
                                    f"{MAX_ORDER}, got shape {a_shape}")
-        series = FourierSeries(_coefficients(self.a0, (3,), "a0"),
-                               _coefficients(self.a, (order, 3), "a"),
-                               _coefficients(self.b, (order, 3), "b"))
-        set_(self, "series", series)
-        set_(self, "a0", series.a0)
-        set_(self, "a", series.a)
-        set_(self, "b", series.b)
+        set_(self, "a0", _coefficients(self.a0, (3,), "a0"))
+        set_(self, "a", _coefficients(self.a, (order, 3), "a"))
+        set_(self, "b", _coefficients(self.b, (order, 3), "b"))
         if self.frame != "inertial":
             raise CorrectionsError(f"nominal path: frame must be 'inertial', got {self.frame!r}")
         if self.phase != PHASE_DEFINITION:
@@ -138,6 +130,12 @@ class NominalPath:
     def order(self) -> int:
         """N, the highest harmonic."""
         return int(self.a.shape[0])
+
+    @property
+    def series(self) -> FourierSeries:
+        """The path as a :class:`~ilctool.core.series.FourierSeries` in its phase, sharing
+        ``a0``, ``a``, ``b`` (m): what evaluates it."""
+        return FourierSeries(self.a0, self.a, self.b)
 
     @property
     def omega(self) -> float:
