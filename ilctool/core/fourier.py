@@ -159,8 +159,10 @@ def unpack(coef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def evaluate_series(theta: np.ndarray, a0: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The series ``(a0, a, b)`` at phases ``theta`` (rad), shape (n, p):
     :meth:`FourierSeries.evaluate <ilctool.core.series.FourierSeries.evaluate>`."""
-    th = np.asarray(theta, dtype=np.float64).reshape(-1)
-    return FourierSeries(np.atleast_1d(np.asarray(a0, dtype=np.float64)), a, b).evaluate(th)
+    a0 = np.atleast_1d(np.asarray(a0, dtype=np.float64))
+    a = np.asarray(a, dtype=np.float64).reshape(-1, a0.size)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, a0.size)
+    return FourierSeries(a0, a, b).evaluate(np.asarray(theta, dtype=np.float64).reshape(-1))
 
 
 def _lstsq(X: np.ndarray, Y: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
