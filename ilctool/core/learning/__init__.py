@@ -20,28 +20,11 @@ from typing import Any
 
 __all__: list[str] = []
 
-_PINV_NAMES = frozenset({
-    "DEFAULT_RCOND",
-    "DEFAULT_GAMMA",
-    "OMEGA_RTOL",
-    "METHODS",
-    "HarmonicStep",
-    "UpdateResult",
-    "check_gamma",
-    "check_compatible",
-    "check_limits",
-    "model_jacobians",
-    "DEFAULT_HARD_LIMITS",
-    "prediction_warning",
-    "pinv_step",
-    "update",
-    "update_from_jacobians",
-})
-
 
 def __getattr__(name: str) -> Any:
-    if name in _PINV_NAMES:
+    pinv = importlib.import_module("ilctool.core.learning.pinv")
+    if name in pinv.__all__:
         warnings.warn(f"ilctool.core.learning.{name} moved to ilctool.core.learning.pinv; the "
                       f"old path goes in the next release", DeprecationWarning, stacklevel=2)
-        return getattr(importlib.import_module("ilctool.core.learning.pinv"), name)
+        return getattr(pinv, name)
     raise AttributeError(f"module 'ilctool.core.learning' has no attribute {name!r}")
