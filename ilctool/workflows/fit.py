@@ -21,7 +21,6 @@ spoil a log. Times, clocks and the choice of topic map are :mod:`ilctool.workflo
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -29,7 +28,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ilctool.core.order import DEFAULT_CAP as DEFAULT_ORDER_CAP
 from ilctool.core.paths.circles import (
     Circle,
     Track,
@@ -37,7 +35,6 @@ from ilctool.core.paths.circles import (
     drop_duplicate_samples,
     estimate_circle,
 )
-from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.paths.segmentation import (
     IterationSegment,
     Plan,
@@ -49,10 +46,11 @@ from ilctool.core.types import FourierFit
 from ilctool.errors import FitError, LogFormatError, SegmentationError, TopicError
 from ilctool.io.signals import TopicInfo
 from ilctool.io.topics import TopicMap
+from ilctool.workflows.fit_options import DEFAULT_MAX_GAP_S, LOG_FIELDS, FitOptions
 from ilctool.workflows.fit_periodic import (
+    LapTracks,
     PeriodicDescription,
     PeriodicPlan,
-    check_path_options,
     describe_periodic,
     fit_plan,
     plan_path,
@@ -75,84 +73,29 @@ from ilctool.workflows.log_tracks import (
     stamp_clock_ns,
 )
 
-__all__ = ["fit_log", "fit_arrays", "describe_log", "LogDescription", "DEFAULT_MAX_GAP_S"]
+__all__ = ["fit_log", "fit_arrays", "describe_log", "LogDescription", "DEFAULT_MAX_GAP_S",
+           "FitOptions", "FourierFit"]
 
 log = logging.getLogger(__name__)
 
-#: Default longest gap between samples inside the fitted window, s.
-DEFAULT_MAX_GAP_S = 0.25
-
 
 # ---------- fit ------------------------------------------------------------------------
-def fit_log(
-    path: Path | str,
-    *,
-    order: int | str = 1,
-    circles: int | str = 3,
-    settle: int = 2,
-    settle_time: float = 0.0,
-    window: tuple[float, float] | None = None,
-    topic_map: TopicMap | None = None,
-    outputs: Sequence[str] = ("u", "v", "w"),
-    iteration: int | None = None,
-    max_gap_s: float = DEFAULT_MAX_GAP_S,
-    stamp: str = "header",
-    fmt: str | None = None,
-    min_radius_m: float = 0.05,
-    pendulum_length_m: float | None = None,
-    path_kind: str = "circle",
-    frame: str | None = None,
-    order_cap: int = DEFAULT_ORDER_CAP,
-    nominal: NominalPath | None = None,
-) -> FourierFit:
+def fit_log(path: Path | str, options: FitOptions | None = None, **kwargs: Any) -> FourierFit:
     r"""Fit the repeated rotating-frame error of one iteration of a log as a Fourier series.
 
     Parameters
     ----------
     path : path
         The log (any format :func:`~ilctool.io.readers.open_log` reads).
-    order : int or "auto"
-        N, harmonics fitted; ``"auto"``: chosen from the data
-        (:func:`~ilctool.core.order.choose_order`, up to ``order_cap``).
-    circles : int or "all"
-        Average the last ``circles`` complete circles (laps) of the iteration (``"all"``:
-        every complete circle after settling).
-    settle : int
-        Complete circles (laps) skipped after the start and after each iteration change.
-    settle_time : float
-        Also skip the circles that start less than this many seconds after the iteration's
-        first complete circle (an entry transient), s.
-    window : (float, float), optional
-        ``(t0, t1)`` in s since the log's start: use every complete circle inside instead.
-    topic_map : TopicMap, optional
-        Roles -> topics; ``None`` auto-detects a preset (module docstring).
-    outputs : sequence of str
-        Error signals to fit, from ``u, v, w, p, q`` (m).
-    iteration : int, optional
-        The learning iteration to fit; default the last one in the log.
-    max_gap_s : float
-        Longest gap between samples inside the window, s.
-    stamp : {"header", "log"}
-        Time of a sample: its header stamp (time of validity) or its record time.
-    fmt : str, optional
-        Log format; detected from suffix and magic bytes when ``None``.
-    min_radius_m : float
-        Smallest radius accepted as a circle, m.
-    pendulum_length_m : float, optional
-        L for the nominal ``p_bar``; default from the log's metadata, else ``p_bar`` is the
-        mean of ``p`` over the window.
-    path_kind : {"circle", "periodic", "auto"}
-        The paper's circle, any periodic path (phase ``2 pi (t - t0)/T``), or a circle if it
-        is one, else periodic (:mod:`ilctool.workflows.fit_periodic`).
-    frame : {"rotating", "inertial", "path"}, optional
-        Error frame (default: ``rotating`` for a circle, else ``inertial``: x, y, z; ``path``:
-        along, cross, normal; ``outputs`` then ignored, p and q refused).
-    order_cap : int
-        Highest order ``order="auto"`` tests.
-    nominal : NominalPath, optional
-        ``path_kind="periodic"``: the phase is this path's own phase (t0 aligned to it)
-        instead of starting at the first complete lap
-        (:func:`~ilctool.workflows.fit_periodic.load_nominal` reads one from a file).
+    options : FitOptions, optional
+        How the log is read and fitted (default :class:`FitOptions`: the paper's N = 1 over
+        the last 3 of the complete circles after 2, rotating frame u, v, w).
+    **kwargs
+        Fields of :class:`~ilctool.workflows.fit_options.FitOptions` replacing those of
+        ``options``: ``order``, ``circles``, ``settle``, ``settle_time``, ``window``,
+        ``outputs``, ``max_gap_s``, ``min_radius_m``, ``pendulum_length_m``, ``path_kind``,
+        ``frame``, ``order_cap``, ``nominal``, ``topic_map``, ``stamp``, ``fmt``,
+        ``iteration``.
 
     Returns
     -------
@@ -166,26 +109,27 @@ def fit_log(
 
     Raises
     ------
+    TypeError, ValueError
+        A keyword that is no option, or an option of the wrong type (naming it).
     LogFormatError, TopicError, SegmentationError, FitError
         One-line messages naming the file.
     """
     p = Path(path)
     name = p.name
-    outputs = tuple(outputs)
+    opts = FitOptions.merged("fit_log", options, kwargs).with_laps()
+    outputs = opts.outputs
     try:
-        check_path_options(path_kind, frame, order, outputs, nominal)
-        options = SegmentOptions(circles=circles, settle=settle, window=window,
-                                 iteration=iteration, outputs=outputs, max_gap_s=max_gap_s,
-                                 min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m,
-                                 settle_time_s=settle_time)
+        seg_options = opts.segment_options()
     except (SegmentationError, FitError) as err:
         raise prefixed(err, name) from None
+    stamp = opts.stamp
     need_pendulum = "p" in outputs or "q" in outputs
     sha256 = sha256_in_background(p)  # overlaps the reading (hashing releases the GIL)
-    with open_reader(p, fmt, topic_map) as reader:
+    with open_reader(p, opts.fmt, opts.topic_map) as reader:
         infos = reader.topics()
         required = ("measured", "reference") + (("pendulum",) if need_pendulum else ())
-        tmap, topics = choose_topic_map(topic_map, [i.topic for i in infos], name, required)
+        tmap, topics = choose_topic_map(opts.topic_map, [i.topic for i in infos], name,
+                                        required)
         if not need_pendulum:
             topics["pendulum"] = None
         t0_ns = first_record_ns(infos)
@@ -199,23 +143,23 @@ def fit_log(
             it_sig = read_signal(reader, tmap, topics["iteration"], "iteration", stamp)
             check_clock(it_sig, ref_sig, name, "iteration")
             it_track = role_track(reader, tmap, it_sig, "iteration", t0_ns, clock_ns)
-        if need_pendulum and options.pendulum_length_m is None:
+        if need_pendulum and seg_options.pendulum_length_m is None:
             length = meta_length(meta)
             if length is not None:
-                options = replace(options, pendulum_length_m=length)
+                seg_options = replace(seg_options, pendulum_length_m=length)
         default_iteration = meta_int(meta, "ilctool.run", "iteration")
         try:
             log.debug("finding the circles of %s", name)
-            plan = plan_path(reference, iteration=it_track, options=options,
-                             default_iteration=default_iteration, path=path_kind,
-                             nominal=nominal)
+            plan = plan_path(reference, iteration=it_track, options=seg_options,
+                             default_iteration=default_iteration, path=opts.path_kind,
+                             nominal=opts.nominal)
         except (LogFormatError, SegmentationError) as exc:
             raise prefixed(exc, name) from None
         # The measurement (the bulk of a log) is read for the selected circles only; the margin
         # covers the delivery latency between header stamps and record times.
         # (Times are in the reference's clock, counted from the log's start: the record-time
         # window is the same span.)
-        margin_s = READ_MARGIN_S + options.max_gap_s
+        margin_s = READ_MARGIN_S + seg_options.max_gap_s
         lo_ns = t0_ns + int(np.floor((plan.selection.t_start - margin_s) * 1e9))
         hi_ns = t0_ns + int(np.ceil((plan.selection.t_end + margin_s) * 1e9))
         meas_sig = read_signal(reader, tmap, topics["measured"], "measured",  # type: ignore[arg-type]
@@ -232,6 +176,7 @@ def fit_log(
     log.debug("fitting %s", name)
     sel = plan.selection
     to_ns = lambda t: int(t0_ns + round(t * 1e9))  # noqa: E731
+    window = opts.window
     source: dict[str, Any] = {
         "file": name,
         "sha256": sha256(),
@@ -243,46 +188,28 @@ def fit_log(
         "window_s": [sel.t_start, sel.t_end],
         "log_start_ns": t0_ns,
         "iteration": sel.iteration,
-        "settle": settle if window is None else None,
-        **({"settle_time_s": settle_time} if settle_time and window is None else {}),
+        "settle": opts.settle if window is None else None,
+        **({"settle_time_s": opts.settle_time} if opts.settle_time and window is None
+           else {}),
     }
-    return _fit(name, plan, reference, measured, pendulum, it_track, options, source,
-                outputs=outputs, frame=frame, order=order, order_cap=order_cap)
+    return _fit(name, plan, LapTracks(reference, measured, pendulum, it_track), seg_options,
+                source, opts)
 
 
-def _fit(name: str, plan: Plan | PeriodicPlan, reference: Track, measured: Track,
-         pendulum: Track | None, iteration: Track | None, options: SegmentOptions,
-         source: dict[str, Any], **how: Any) -> FourierFit:
+def _fit(name: str, plan: Plan | PeriodicPlan, tracks: LapTracks, segment_options: SegmentOptions,
+         source: dict[str, Any], options: FitOptions) -> FourierFit:
     """Steps 4-5 (:func:`~ilctool.workflows.fit_periodic.fit_plan`), errors prefixed."""
     try:
-        return fit_plan(plan, reference, measured, pendulum, iteration, options, source=source,
-                        **how)
+        return fit_plan(plan, tracks, segment_options, source=source, frame=options.frame,
+                        order=options.order, order_cap=options.order_cap)
     except (LogFormatError, SegmentationError, FitError) as exc:
         raise prefixed(exc, name) from None
 
 
-def fit_arrays(
-    t_s: ArrayLike,
-    measured_xyz: ArrayLike,
-    reference_xyz: ArrayLike,
-    *,
-    order: int | str = 1,
-    circles: int = 3,
-    settle: int = 2,
-    settle_time: float = 0.0,
-    window: tuple[float, float] | None = None,
-    reference_t_s: ArrayLike | None = None,
-    pendulum_pq: ArrayLike | None = None,
-    outputs: Sequence[str] = ("u", "v", "w"),
-    max_gap_s: float = DEFAULT_MAX_GAP_S,
-    min_radius_m: float = 0.05,
-    pendulum_length_m: float | None = None,
-    name: str = "arrays",
-    path_kind: str = "circle",
-    frame: str | None = None,
-    order_cap: int = DEFAULT_ORDER_CAP,
-    nominal: NominalPath | None = None,
-) -> FourierFit:
+def fit_arrays(t_s: ArrayLike, measured_xyz: ArrayLike, reference_xyz: ArrayLike,
+               options: FitOptions | None = None, *, reference_t_s: ArrayLike | None = None,
+               pendulum_pq: ArrayLike | None = None, name: str = "arrays",
+               **kwargs: Any) -> FourierFit:
     r"""Fit the repeated rotating-frame error of plain arrays, as :func:`fit_log` fits a log.
 
     The same segmentation (circle of the reference, complete circles, ``settle`` skipped, the
@@ -297,11 +224,10 @@ def fit_arrays(
         Measured position, m, z up.
     reference_xyz : (n, 3) or (n_r, 3) array
         Reference position on the circle, m; on ``t_s``, or on ``reference_t_s``.
-    order, circles, settle, settle_time, window, outputs, max_gap_s, min_radius_m, pendulum_length_m
-        As for :func:`fit_log`.
-    path_kind, frame, order_cap, nominal
-        As for :func:`fit_log` (any periodic path, error frame, ``order="auto"``, phase of a
-        nominal path).
+    options : FitOptions, optional
+        As for :func:`fit_log`, but for the fields that read a log
+        (:data:`~ilctool.workflows.fit_options.LOG_FIELDS`: ``topic_map``, ``stamp``,
+        ``fmt``, ``iteration``), which must keep their defaults.
     reference_t_s : (n_r,) array, optional
         Times of the reference samples, s (default ``t_s``).
     pendulum_pq : (n, 2) array, optional
@@ -309,6 +235,9 @@ def fit_arrays(
         ``p`` and ``q``.
     name : str
         What to call the data in messages and in ``source["file"]``.
+    **kwargs
+        Fields of :class:`~ilctool.workflows.fit_options.FitOptions` (but
+        :data:`~ilctool.workflows.fit_options.LOG_FIELDS`) replacing those of ``options``.
 
     Returns
     -------
@@ -317,15 +246,20 @@ def fit_arrays(
 
     Raises
     ------
+    TypeError, ValueError
+        A keyword that is no option of arrays, an option of the wrong type, or ``options``
+        that say how to read a log (naming them).
     LogFormatError, SegmentationError, FitError
         One-line messages starting with ``name``.
     """
-    outputs = tuple(outputs)
+    opts = FitOptions.merged("fit_arrays", options, kwargs, exclude=LOG_FIELDS).with_laps()
+    default = FitOptions()
+    log_only = [f for f in LOG_FIELDS if getattr(opts, f) != getattr(default, f)]
+    if log_only:
+        raise ValueError(f"fit_arrays() options {', '.join(log_only)} say how to read a log; "
+                         "arrays have none (fit_log reads logs)")
     try:
-        check_path_options(path_kind, frame, order, outputs, nominal)
-        options = SegmentOptions(circles=circles, settle=settle, window=window,
-                                 outputs=outputs, max_gap_s=max_gap_s, settle_time_s=settle_time,
-                                 min_radius_m=min_radius_m, pendulum_length_m=pendulum_length_m)
+        seg_options = opts.segment_options()
         t = np.asarray(t_s, dtype=np.float64)
         measured = Track("measured position", t, np.asarray(measured_xyz, dtype=np.float64))
         reference = Track("reference position", t if reference_t_s is None else
@@ -338,16 +272,16 @@ def fit_arrays(
             if tr.values.shape[1] != 3:
                 raise LogFormatError(f"{tr.name}: needs 3 columns (x, y, z), got "
                                      f"{tr.values.shape[1]}")
-        plan = plan_path(reference, iteration=None, options=options, default_iteration=None,
-                         path=path_kind, nominal=nominal)
+        plan = plan_path(reference, iteration=None, options=seg_options, default_iteration=None,
+                         path=opts.path_kind, nominal=opts.nominal)
     except (LogFormatError, SegmentationError, FitError) as exc:
         raise prefixed(exc, name) from None
     sel = plan.selection
     source: dict[str, Any] = {"file": name, "window_s": [sel.t_start, sel.t_end],
                               "iteration": sel.iteration,
-                              "settle": settle if window is None else None}
-    return _fit(name, plan, reference, measured, pendulum, None, options, source,
-                outputs=outputs, frame=frame, order=order, order_cap=order_cap)
+                              "settle": opts.settle if opts.window is None else None}
+    return _fit(name, plan, LapTracks(reference, measured, pendulum), seg_options, source,
+                opts)
 
 
 # ---------- describe (inspect) ---------------------------------------------------------

@@ -45,6 +45,7 @@ from ilctool.errors import (
     TrajectoryError,
 )
 from ilctool.io.topics import TopicMap
+from ilctool.workflows.fit_build import build_fit
 
 __all__ = ["NominalTrajectory", "load_trajectory", "fit_nominal_tracks", "fit_nominal_log",
            "fit_nominal_arrays", "nominal_passes", "OUTPUTS", "is_trajectory_file"]
@@ -230,16 +231,10 @@ def fit_nominal_tracks(reference: Track, measured: Track, spec: NominalTrajector
                            "window_s": [passes[0].t_start, passes[-1].t_end],
                            "path": {"period_s": spec.period_s, "t0_s": passes[0].t_start,
                                     "laps": len(passes), "kind": PHASE_KIND}}
-    if coef.se_lags is not None:
-        src["se_lags"] = coef.se_lags
-    return FourierFit(order=n, omega=passes[0].omega, outputs=OUTPUTS, a0=coef.a0, a=coef.a,
-                      b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
-                      circles=tuple(range(len(passes))), rms=np.sqrt(np.mean(y**2, axis=0)),
-                      peak=np.max(np.abs(y), axis=0),
-                      peak_horizontal=float(np.max(np.hypot(y[:, 0], y[:, 1]))),
-                      source=src, se_method=coef.se_method, frame="inertial",
-                      phase=phase_record(spec, passes),
-                      order_choice=None if choice is None else choice.describe())
+    return build_fit(coef, y, outputs=OUTPUTS, omega=passes[0].omega,
+                     circles=range(len(passes)), frame="inertial",
+                     phase=phase_record(spec, passes), source=src,
+                     order_choice=None if choice is None else choice.describe())
 
 
 def fit_nominal_log(path: str | os.PathLike[str], spec: NominalTrajectory, *,

@@ -60,13 +60,14 @@ from ilctool.core.paths.segmentation import (
 )
 from ilctool.core.types import FourierFit
 from ilctool.errors import CorrectionsError, FitError, IlcError, SegmentationError
+from ilctool.workflows.fit_build import build_fit
 
 if TYPE_CHECKING:
     from ilctool.core.paths.nominal import NominalPath
 
 __all__ = ["PATHS", "PATH_REASONS", "PathDetection", "detect_path", "PeriodicPlan",
            "fit_warnings",
-           "check_path_options", "plan_path", "fit_plan", "fit_in_frame",
+           "check_path_options", "plan_path", "LapTracks", "fit_plan", "fit_in_frame",
            "circle_phase_record", "is_paper_case", "load_nominal", "NOMINAL_PERIOD_RTOL",
            "PeriodicDescription", "describe_periodic"]
 
@@ -430,18 +431,14 @@ def fit_in_frame(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
         omega, phase = pp.omega, pp.describe()
     if p_bar is not None:
         src["p_bar"] = p_bar
-    if coef.se_lags is not None:
-        src["se_lags"] = coef.se_lags
+    # the horizontal error is the inertial one's, whatever the frame fitted
     peak_h = (float(np.max(np.hypot(xyz[:, 0], xyz[:, 1]))) if np.all(np.isfinite(xyz))
               else None)
     notes = fit_warnings(plan, reference, err.values, err.theta, err.groups, err.outputs, coef)
-    return FourierFit(order=n, omega=omega, outputs=err.outputs, a0=coef.a0, a=coef.a,
-                      b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
-                      circles=plan.selection.circles, rms=np.sqrt(np.mean(y**2, axis=0)),
-                      peak=np.max(np.abs(y), axis=0), peak_horizontal=peak_h, source=src,
-                      se_method=coef.se_method, frame=frame, phase=phase,
-                      order_choice=None if choice is None else choice.describe(),
-                      warnings=tuple(notes))
+    return build_fit(coef, y, outputs=err.outputs, omega=omega, circles=plan.selection.circles,
+                     frame=frame, phase=phase, source=src, peak_horizontal=peak_h,
+                     order_choice=None if choice is None else choice.describe(),
+                     warnings=notes)
 
 
 def fit_warnings(plan: Plan | PeriodicPlan, reference: Track, values: np.ndarray,
@@ -465,56 +462,68 @@ def fit_warnings(plan: Plan | PeriodicPlan, reference: Track, values: np.ndarray
     return notes + closure_warnings([0.0, 0.0, per_lap], plan.circle.period_s, unit)
 
 
-def fit_plan(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
-             pendulum: Track | None, iteration: Track | None, options: SegmentOptions, *,
-             outputs: tuple[str, ...], frame: str | None, order: int | str,
-             order_cap: int = DEFAULT_CAP, source: Mapping[str, Any]) -> FourierFit:
+@dataclass(frozen=True, eq=False)
+class LapTracks:
+    """The tracks a fit over laps reads, s on the reference's clock (as for
+    :func:`~ilctool.core.paths.segmentation.segment`).
+
+    Attributes
+    ----------
+    reference, measured : Track
+        Positions (x, y, z), m.
+    pendulum : Track, optional
+        Pendulum ``p, q`` relative to its base, m (outputs ``p``, ``q``).
+    iteration : Track, optional
+        The iteration number signal.
+    """
+
+    reference: Track
+    measured: Track
+    pendulum: Track | None = None
+    iteration: Track | None = None
+
+
+def fit_plan(plan: Plan | PeriodicPlan, tracks: LapTracks, options: SegmentOptions, *,
+             frame: str | None, order: int | str, order_cap: int = DEFAULT_CAP,
+             source: Mapping[str, Any]) -> FourierFit:
     """Steps 4-5 of a fit: the paper's case (a circle, rotating frame, given order) as the
-    paper does it, anything else by :func:`fit_in_frame`.
+    paper does it, anything else by :func:`fit_in_frame` (``options.outputs``: the outputs
+    of the paper's case).
 
     Raises
     ------
     LogFormatError, SegmentationError, FitError
         One line (the caller prefixes the file name).
     """
+    ref, meas, pend, it = tracks.reference, tracks.measured, tracks.pendulum, tracks.iteration
     if not is_paper_case(plan, frame, order):
-        return fit_in_frame(plan, reference, measured, pendulum, iteration, options,
-                            frame=frame, order=order, order_cap=order_cap, source=source)
+        return fit_in_frame(plan, ref, meas, pend, it, options, frame=frame, order=order,
+                            order_cap=order_cap, source=source)
     assert isinstance(plan, Plan) and not isinstance(order, str)
-    return _paper_fit(plan, reference, measured, pendulum, iteration, options, order, outputs,
-                      source)
+    return _paper_fit(plan, tracks, options, order, source)
 
 
-def _paper_fit(plan: Plan, reference: Track, measured: Track, pendulum: Track | None,
-               iteration: Track | None, options: SegmentOptions, order: int,
-               outputs: tuple[str, ...], source: Mapping[str, Any]) -> FourierFit:
+def _paper_fit(plan: Plan, tracks: LapTracks, options: SegmentOptions, order: int,
+               source: Mapping[str, Any]) -> FourierFit:
     """The rotating-frame error over the selected circles, its Fourier fit, and the
     :class:`FourierFit`: coefficients, error statistics over the circles averaged, and
     ``source`` completed with the samples, the circle and ``p_bar``."""
     from ilctool.core.fourier import fit_series
 
-    seg = segment(reference, measured, pendulum=pendulum, iteration=iteration, options=options,
-                  plan=plan)
+    seg = segment(tracks.reference, tracks.measured, pendulum=tracks.pendulum,
+                  iteration=tracks.iteration, options=options, plan=plan)
     err = seg.error
     # One circle: its samples are in time order, autocorrelated -> Newey-West errors.
     coef = fit_series(err.theta, err.values, order, groups=err.groups, single_se="newey-west")
     y = err.values
-    rms = np.sqrt(np.mean(y**2, axis=0))
-    peak = np.max(np.abs(y), axis=0)
-    peak_h = None
-    if "u" in outputs and "v" in outputs:
-        peak_h = float(np.max(np.hypot(y[:, outputs.index("u")], y[:, outputs.index("v")])))
+    outputs = options.outputs
     circle = seg.circle
     src = {**source, "samples": int(y.shape[0]),
            "circle": {"cx": circle.cx, "cy": circle.cy, "z0": circle.z0,
                       "radius": circle.radius, "omega": circle.omega}}
     if err.p_bar is not None:
         src["p_bar"] = err.p_bar
-    if coef.se_lags is not None:
-        src["se_lags"] = coef.se_lags
-    notes = fit_warnings(plan, reference, y, err.theta, err.groups, outputs, coef)
-    return FourierFit(order=order, omega=circle.omega, outputs=outputs, a0=coef.a0, a=coef.a,
-                      b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
-                      circles=seg.selection.circles, rms=rms, peak=peak, peak_horizontal=peak_h,
-                      source=src, se_method=coef.se_method, frame="rotating",
-                      phase=circle_phase_record(circle), warnings=tuple(notes))
+    notes = fit_warnings(plan, tracks.reference, y, err.theta, err.groups, outputs, coef)
+    return build_fit(coef, y, outputs=outputs, omega=circle.omega,
+                     circles=seg.selection.circles, frame="rotating",
+                     phase=circle_phase_record(circle), source=src, warnings=notes)
