@@ -122,8 +122,8 @@ def find_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def test_graph_sees_function_level_imports():
     graph = import_graph()
-    # ilctool.cli.fit_cmd imports the fit workflow inside its command function only
-    assert "ilctool.workflows.fit" in graph["ilctool.cli.fit_cmd"]
+    # ilctool.cli.fit_cmd imports its workflow inside its command function only
+    assert "ilctool.workflows.log_commands" in graph["ilctool.cli.fit_cmd"]
     assert "ilctool.core.learning.regularized" in graph["ilctool.core.learning.pinv"]
 
 

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import logging
-import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
-import numpy as np
 
 from ilctool.cli.options import (
     InputPath,
@@ -17,7 +16,9 @@ from ilctool.cli.options import (
     output_option,
     parse_outputs,
 )
-from ilctool.core.types import FourierFit
+
+if TYPE_CHECKING:
+    from ilctool.workflows.fit import FourierFit
 
 __all__ = ["command", "fit_header", "fit_table", "se_note"]
 
@@ -59,6 +60,8 @@ def fit_table(fit: FourierFit) -> str:
     the position errors of the fit's frame (u, v, w or x, y, z or along, cross, normal; m);
     other outputs (p, q) are listed by themselves.
     """
+    import numpy as np
+
     pos = [i for i, o in enumerate(fit.outputs) if o in POSITION_OUTPUTS]
     names = ",".join(fit.outputs[i] for i in pos)
     lines = []
@@ -126,53 +129,28 @@ def command(log_path: str, output: str, log: LogOptions, iteration: int | None,
     reference, the phase is the trajectory's own time and every pass found (inside --window)
     is fitted, inertial x, y, z.
     """
-    from ilctool.io.files import write_fit
-    from ilctool.io.outputs import check_outputs
+    from ilctool.workflows.log_commands import FitRequest, fit_to_file
 
-    out = Path(output)
-    check_outputs([out], inputs=[log_path, log.topics_file, log.nominal_path], force=force)
-    t_start = time.perf_counter()
-    trajectory = log.trajectory(shaped=True)
-    if trajectory is not None:
-        from ilctool.workflows.fit_nominal import fit_nominal_log
-
+    if log.trajectory_kind(shaped=True) is not None:
         # every pass found (inside --window) is fitted; laps, path and iteration do not apply
         log.refuse("fit --nominal TRAJ.csv", ["path_kind", "settle", "circles", "settle_time"])
         if iteration is not None or pendulum_length is not None or outputs != "u,v,w":
             raise click.UsageError("--iteration, --pendulum-length and --outputs are not used "
                                    "by ilctool fit --nominal TRAJ.csv (inertial x, y, z over "
                                    "its passes)")
-        fit = fit_nominal_log(log_path, trajectory, order=log.order, window=log.window,
-                              topic_map=log.topic_map(), stamp=log.stamp, fmt=log.fmt,
-                              max_gap_s=max_gap, order_cap=order_cap, frame=log.frame)
-    else:
-        fit = _fit_laps(log_path, log, iteration, max_gap, pendulum_length, outputs, order_cap)
-    elapsed = time.perf_counter() - t_start
-    write_fit(out, fit, force=force)
+    options = log.fit_options(iteration=iteration, max_gap=max_gap,
+                              pendulum_length=pendulum_length, outputs=parse_outputs(outputs),
+                              order_cap=order_cap)
+    result = fit_to_file(FitRequest(Path(log_path), Path(output), options, log.files(),
+                                    force=force))
+    fit = result.fit
     click.echo(fit_header(fit))
     if fit.order_choice is not None:
         click.echo(f"order: {fit.order_choice.get('reason')}")
     click.echo(fit_table(fit))
     for text in fit.warnings:
         click.echo(f"warning: {text}", err=True)
-    click.echo(f"wrote {out} in {elapsed:.2f} s")
-
-
-def _fit_laps(log_path: str, log: LogOptions, iteration: int | None, max_gap: float,
-              pendulum_length: float | None, outputs: str, order_cap: int) -> FourierFit:
-    """The fit of a periodic log's laps (circles, or any periodic path)."""
-    from ilctool.workflows.fit import fit_log
-    from ilctool.workflows.fit_periodic import load_nominal
-
-    kwargs = log.fit_kwargs(iteration=iteration, max_gap=max_gap,
-                            pendulum_length=pendulum_length)
-    nominal = None
-    if log.nominal_path is not None:
-        nominal = load_nominal(log.nominal_path)
-        if kwargs["path_kind"] == "auto":  # the phase of a nominal path is a periodic one
-            kwargs["path_kind"] = "periodic"
-    return fit_log(log_path, outputs=parse_outputs(outputs), order_cap=order_cap,
-                   nominal=nominal, **kwargs)
+    click.echo(f"wrote {result.path} in {result.elapsed_s:.2f} s")
 
 
 def fit_header(fit: FourierFit) -> str:

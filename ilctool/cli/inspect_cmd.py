@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import json
+import math
+from pathlib import Path
 
 import click
-import numpy as np
 
 from ilctool.cli.options import InputPath, LogOptions, force_option, log_options, output_option
 
@@ -15,7 +16,7 @@ __all__ = ["command", "format_description"]
 def _fmt_s(value: float, duration_s: float) -> str:
     """A time of an iteration segment, s since the log's start (a segment open at the log's
     start or end reaches that end: 0 or the log's duration)."""
-    if not np.isfinite(value):
+    if not math.isfinite(value):
         value = 0.0 if value < 0 else duration_s
     return f"{value:.3f}"
 
@@ -35,10 +36,10 @@ def _path_lines(desc) -> list[str]:  # noqa: ANN001 - ilctool.workflows.fit.LogD
         lines.append(f"laps:      none complete: on the circle {span:.2f} s, a round takes "
                      f"{c.period_s:.2f} s")
     excluded = []
-    if np.isfinite(c.t_first) and c.t_start - c.t_first > 0:
+    if math.isfinite(c.t_first) and c.t_start - c.t_first > 0:
         excluded.append(f"{c.t_first:.3f}..{c.t_start:.3f} s before the path "
                         "(take-off, approach)")
-    if np.isfinite(c.t_last) and c.t_last - c.t_end > 0:
+    if math.isfinite(c.t_last) and c.t_last - c.t_end > 0:
         excluded.append(f"{c.t_end:.3f}..{c.t_last:.3f} s after it (landing, run-off)")
     lines.append("excluded:  " + ("; ".join(excluded) if excluded else "nothing"))
     lines.append(f"tolerated: radial tolerance {c.tolerance_m * 1e3:.2f} mm (radial rms "
@@ -182,33 +183,19 @@ def command(log_path: str, log: LogOptions, as_json: bool, output: str | None,
     flight, at --timescale, maybe --relative) also its passes in the reference: start,
     measured duration, offset, distance from the trajectory (or why there is none).
     """
-    from ilctool.workflows.fit import describe_log
+    from ilctool.workflows.fit_nominal import passes_text
+    from ilctool.workflows.log_commands import InspectRequest, inspect_log
 
-    trajectory = log.trajectory(shaped=True)
+    trajectory = log.trajectory_kind(shaped=True)
     log.refuse("inspect", ["settle", "circles", "settle_time", "window", "frame", "order"]
                + ([] if trajectory is not None else ["nominal_path"]))
-    if output is not None:
-        from ilctool.io.outputs import check_outputs
-
-        check_outputs([output], inputs=[log_path, log.topics_file, log.nominal_path],
-                      force=force)
-    desc = describe_log(log_path, log.topic_map(), fmt=log.fmt, stamp=log.stamp,
-                        path_kind=log.path_kind)
-    doc = desc.to_dict()
-    passes = None
-    if trajectory is not None:
-        from ilctool.workflows.fit_nominal import describe_passes, passes_text
-
-        passes = describe_passes(log_path, trajectory, topic_map=log.topic_map(),
-                                 stamp=log.stamp, fmt=log.fmt)
-        doc["nominal"] = passes
-    if output is not None:
-        from ilctool.io.outputs import atomic_write_text
-
-        atomic_write_text(output, json.dumps(doc, indent=2, sort_keys=True) + "\n", force=force)
+    found = inspect_log(InspectRequest(Path(log_path), log.files(), path_kind=log.path_kind,
+                                       stamp=log.stamp, fmt=log.fmt,
+                                       output=None if output is None else Path(output),
+                                       force=force))
     if as_json:
-        click.echo(json.dumps(doc, indent=2, sort_keys=True))
+        click.echo(json.dumps(found.document, indent=2, sort_keys=True))
     else:
-        click.echo(format_description(desc))
-        if passes is not None:
-            click.echo("\n".join(passes_text(passes)))
+        click.echo(format_description(found.description))
+        if found.passes is not None:
+            click.echo("\n".join(passes_text(found.passes)))

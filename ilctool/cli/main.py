@@ -104,9 +104,9 @@ class _Group(LazyGroup):
 def _print_version(ctx: click.Context, value: bool) -> None:
     if not value or ctx.resilient_parsing:
         return
-    import ilctool
+    from ilctool._version import package_version
 
-    click.echo(f"ilctool, version {ilctool.__version__}")
+    click.echo(f"ilctool, version {package_version()}")
     ctx.exit()
 
 
@@ -154,7 +154,7 @@ def main(argv: list[str] | None = None) -> None:
             signal.signal(sig, _terminate)
         except (ValueError, OSError):  # not the main thread
             pass
-    from ilctool.io.outputs import transaction
+    from ilctool.workflows.command_io import transaction
 
     try:
         # a command that fails leaves no output of its own behind; numpy's floating-point
@@ -206,7 +206,7 @@ _FP_WARNINGS = r"(overflow|invalid value|divide by zero|underflow) encountered"
 def _numeric_failure(exc: BaseException) -> str | None:
     if "numpy" not in sys.modules:
         return None
-    from ilctool.io.numbers import numeric_failure
+    from ilctool.workflows.command_io import numeric_failure
 
     return numeric_failure(exc)
 

@@ -13,9 +13,11 @@ from typing import TYPE_CHECKING, Any
 import click
 
 from ilctool.errors import FileFormatError, LogFormatError, SegmentationError
+from ilctool.workflows.fit_options import LAPS, LogFiles, resolve_laps
 
 if TYPE_CHECKING:
-    from ilctool.io.topics import LapDefaults, TopicMap
+    from ilctool.workflows.command_io import TopicMap
+    from ilctool.workflows.fit_options import FitOptions
 
 __all__ = ["ORDER", "GAMMA", "CircleCount", "InputPath", "OrderType", "GammaType",
            "LAPS", "FIT_LAPS", "PREDICT_LAPS", "lap_default_text", "resolve_laps",
@@ -131,16 +133,6 @@ class CircleCount(click.ParamType):
         return count
 
 
-def _builtin_laps(settle: int, circles: int | str | None, settle_time_s: float) -> LapDefaults:
-    from ilctool.io.topics import LapDefaults
-
-    return LapDefaults(settle, circles, settle_time_s)
-
-
-#: Built-in lap choice of every command that reads a log (the simulator's flights: 2 settling
-#: circles, the last 3 measured; laps start where the path does). A preset's or a topic
-#: map's ``[defaults]`` replace it (:func:`resolve_laps`).
-LAPS = _builtin_laps(2, 3, 0.0)
 #: The same lap choice under its older names (``fit`` and ``predict`` share :data:`LAPS`).
 FIT_LAPS = LAPS
 PREDICT_LAPS = LAPS
@@ -151,7 +143,7 @@ def lap_default_text(key: str, builtin: object, *, preset_applies: str = "") -> 
     (``key``: a :class:`~ilctool.io.topics.LapDefaults` field): the built-in value and where
     a preset's or a topic map's ``[defaults]`` replace it (``preset_applies``: when, if not
     always)."""
-    from ilctool.io.topics import TABLE_PRESETS
+    from ilctool.workflows.command_io import TABLE_PRESETS
 
     def text(value: object) -> str:
         return f"{value:g}" if isinstance(value, float) else str(value)
@@ -163,23 +155,6 @@ def lap_default_text(key: str, builtin: object, *, preset_applies: str = "") -> 
             parts.append(f"{text(value)} with --preset {name}")
     parts.append("a --topics map's [defaults]")
     return ", or ".join(parts) + (f" ({preset_applies})" if preset_applies else "")
-
-
-def resolve_laps(tmap: TopicMap | None, builtin: LapDefaults, *, settle: int | None,
-                 circles: int | str | None, settle_time: float | None = None
-                 ) -> tuple[int, int | str | None, float]:
-    """``(settle, circles, settle_time)``: an option given on the command line (not ``None``)
-    wins, then the topic map's :class:`~ilctool.io.topics.LapDefaults` (``--preset
-    nanobench``, a ``--topics`` map's ``[defaults]``), then the command's ``builtin``."""
-
-    def pick(given: Any, key: str) -> Any:
-        if given is not None:
-            return given
-        mapped = getattr(tmap.defaults, key) if tmap is not None else None
-        return mapped if mapped is not None else getattr(builtin, key)
-
-    return (int(pick(settle, "settle")), pick(circles, "circles"),
-            float(pick(settle_time, "settle_time_s")))
 
 
 # ---------------------------------------------------------------------------------------
@@ -282,7 +257,30 @@ class LogOptions:
 
     def topic_map(self) -> TopicMap | None:
         """The topic map of ``--preset`` and ``--topics`` (``None``: auto-detect)."""
-        return topic_map_from_options(self.preset_name, self.topics_file)
+        return self.files().topic_map()
+
+    def files(self) -> LogFiles:
+        """The files named beside the log (topic map, ``--nominal``), for the workflow to
+        read; ``timescale`` ``None`` unless ``--timescale`` was given."""
+        return LogFiles(self.preset_name, self.topics_file, self.nominal_path,
+                        self.timescale if "timescale" in self.given() else None,
+                        self.relative)
+
+    def fit_options(self, *, iteration: int | None = None, max_gap: float = 0.25,
+                    pendulum_length: float | None = None,
+                    outputs: tuple[str, ...] = ("u", "v", "w"),
+                    order_cap: int = 10) -> FitOptions:
+        """The :class:`~ilctool.workflows.fit_options.FitOptions` of these options (laps not
+        given: ``None``, the topic map's ``[defaults]`` once the workflow has read it; the
+        topic map and the nominal path by file: :meth:`files`)."""
+        from ilctool.workflows.fit_options import FitOptions
+
+        return FitOptions(order=self.order, circles=self.circles, settle=self.settle,
+                          settle_time=self.settle_time, window=self.window, outputs=outputs,
+                          iteration=iteration, max_gap_s=max_gap,
+                          pendulum_length_m=pendulum_length, path_kind=self.path_kind,
+                          frame=self.frame, order_cap=order_cap, stamp=self.stamp,
+                          fmt=self.fmt)
 
     def laps(self, tmap: TopicMap | None = None) -> tuple[int, int | str | None, float]:
         """``(settle, circles, settle_time)``: the command line, else ``tmap``'s
@@ -328,23 +326,29 @@ class LogOptions:
         click.UsageError
             ``--timescale`` or ``--relative`` without a trajectory CSV.
         """
-        from ilctool.workflows.fit_nominal import is_trajectory_file, load_trajectory
+        if self.trajectory_kind(shaped=shaped) is None:
+            return None
+        return self.files().trajectory(shaped=shaped)
 
-        if self.nominal_path is not None and is_trajectory_file(self.nominal_path):
-            return load_trajectory(self.nominal_path, timescale=self.timescale,
-                                   relative=self.relative)
-        if shaped and self.nominal_path is not None and _shapes_a_trajectory(self.nominal_path):
-            from ilctool.workflows.update_nominal import corrections_trajectory
+    def trajectory_kind(self, *, shaped: bool = False) -> str | None:
+        """Whether ``--nominal`` is a trajectory (``"csv"``; ``"corrections"``: with
+        ``shaped``, the corrections file of one) or not (``None``), read from the file's
+        first lines only (:meth:`~ilctool.workflows.fit_options.LogFiles.trajectory_kind`).
 
-            return corrections_trajectory(
-                self.nominal_path, relative=self.relative,
-                timescale=self.timescale if "timescale" in self.given() else None)
-        given = self.given()
-        for name in ("timescale", "relative"):
-            if name in given:
-                raise click.UsageError(f"{given[name]} says how a trajectory was flown: give "
-                                       "it with --nominal TRAJ.csv (Duration,x^0..x^7,...)")
-        return None
+        Raises
+        ------
+        click.UsageError
+            ``--timescale`` or ``--relative`` without a trajectory.
+        """
+        kind = self.files().trajectory_kind(shaped=shaped)
+        if kind is None:
+            given = self.given()
+            for name in ("timescale", "relative"):
+                if name in given:
+                    raise click.UsageError(f"{given[name]} says how a trajectory was flown: "
+                                           "give it with --nominal TRAJ.csv "
+                                           "(Duration,x^0..x^7,...)")
+        return kind
 
     def setpoint_frame(self) -> str:
         """The frame of setpoint offsets: ``inertial`` unless ``--frame`` says otherwise
@@ -360,23 +364,10 @@ _FLAGS: dict[str, str] = {
     "timescale": "--timescale", "relative": "--relative"}
 
 
-def _shapes_a_trajectory(path: Path) -> bool:
-    """Whether ``path`` is a corrections file whose nominal path is a trajectory flown once
-    (a JSON document with ``nominal.trajectory``; cheap: only the text is searched)."""
-    if path.suffix.lower() != ".json":
-        return False
-    try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            text = fh.read(1 << 24)
-    except OSError:
-        return False
-    return '"ilctool.corrections/1"' in text and '"trajectory"' in text
-
-
 def _log_option_decorators() -> list[Any]:
     """The click options of :class:`LogOptions`, each with its default and where it comes
     from."""
-    from ilctool.io.topics import PRESET_NAMES
+    from ilctool.workflows.command_io import PRESET_NAMES
 
     return [
         click.option("--path", "path_kind", type=click.Choice(PATH_CHOICES), default="auto",
@@ -496,8 +487,9 @@ def parse_window(text: str | None) -> tuple[float, float] | None:
 
 def parse_outputs(text: str) -> tuple[str, ...]:
     """``"u,v,w"`` -> ``("u", "v", "w")`` (names from u, v, w, p, q)."""
-    from ilctool.core.paths.segmentation import OUTPUTS
+    from ilctool.workflows.command_io import output_names
 
+    OUTPUTS = output_names()
     names = tuple(s.strip() for s in text.split(",") if s.strip())
     bad = [n for n in names if n not in OUTPUTS]
     if not names or bad or len(set(names)) != len(names):
@@ -509,14 +501,7 @@ def parse_outputs(text: str) -> tuple[str, ...]:
 
 def topic_map_from_options(preset_name: str | None, topics_file: str | None) -> TopicMap | None:
     """The topic map of ``--preset`` and ``--topics`` (``None``: auto-detect)."""
-    from ilctool.io.topics import load_topic_map, preset
-
-    if preset_name is None and topics_file is None:
-        return None
-    base = preset(preset_name) if preset_name is not None else None
-    if topics_file is not None:
-        return load_topic_map(topics_file, base)
-    return base
+    return LogFiles(preset_name, topics_file).topic_map()
 
 
 class GammaType(click.ParamType):
@@ -541,10 +526,11 @@ GAMMA = GammaType()
 
 def law_options(func):
     """The learning law and the convergence monitor (``update`` and ``learn``)."""
-    from ilctool.core.learning.kalman import DEFAULT_PROCESS_NOISE
-    from ilctool.core.learning.monitor import DEFAULT_ALPHA, ON_DIVERGENCE
-    from ilctool.core.learning.pinv import DEFAULT_GAMMA
-    from ilctool.core.learning.supervised import LAWS
+    from ilctool.workflows.command_io import law_defaults
+
+    law = law_defaults()
+    DEFAULT_PROCESS_NOISE, DEFAULT_ALPHA = law["process_noise"], law["alpha"]
+    ON_DIVERGENCE, DEFAULT_GAMMA, LAWS = law["on_divergence"], law["gamma"], law["laws"]
 
     options = [
         click.option("--gamma", type=GAMMA, default=DEFAULT_GAMMA, show_default=True,

@@ -62,12 +62,10 @@ def command(target: str, output: str | None, fmt: str | None, topics_file: str |
         raise FileFormatError(f"{output}: report format must be .html, .png, .pdf or .svg")
     if kind != "html" and Path(output).suffix.lower().lstrip(".") != kind:
         raise FileFormatError(f"{output}: --format {kind} needs a .{kind} file name")
-    topic_map = None
-    if topics_file is not None:
-        from ilctool.io.topics import load_topic_map
+    from ilctool.workflows.command_io import check_outputs
+    from ilctool.workflows.fit_options import LogFiles
 
-        topic_map = load_topic_map(topics_file)
-    from ilctool.io.outputs import check_outputs
+    topic_map = LogFiles(topics_file=topics_file).topic_map()
 
     check_outputs([output], inputs=[t], force=force)  # refused before the slow reading
     data = gather(t, topic_map=topic_map)
@@ -80,11 +78,10 @@ def command(target: str, output: str | None, fmt: str | None, topics_file: str |
         floor = (IterationRow(None, t, data.floor.fit) if data.floor is not None else None)
         table = format_table(RunHistory(t, rows, floor, None))
     if kind == "html":
-        from ilctool.io.outputs import check_outputs as check
         from ilctool.report.figures import run_inputs
         from ilctool.report.html import write_page
 
-        out = check([output], inputs=run_inputs(data), force=force)[0]
+        out = check_outputs([output], inputs=run_inputs(data), force=force)[0]
         path = write_page(data, out, force=force)
     else:
         from ilctool.report.figures import render_report

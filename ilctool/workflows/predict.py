@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -21,7 +22,11 @@ from ilctool.errors import IlcError
 from ilctool.workflows.setpoint_learning import PeriodicFlight, nominal_of, read_flight
 from ilctool.workflows.setpoint_model import model_at
 
-__all__ = ["Prediction", "predict", "load_path", "model_offset"]
+if TYPE_CHECKING:
+    from ilctool.workflows.fit_options import FitOptions, LogFiles
+
+__all__ = ["Prediction", "predict", "load_path", "model_offset", "is_named_path", "AXES",
+           "PredictRequest", "PredictReport", "predict_file"]
 
 #: Largest constant error a model file may declare, m (bounds untrusted input).
 MAX_OFFSET_M = 100.0
@@ -183,3 +188,173 @@ def load_path(target: str, *, speed_m_s: float | None = None,
             return NominalPath.from_samples(table.position, table.period_s), None
     flight = read_flight(target, **dict(read_options or {}))
     return nominal_of(flight), flight
+
+
+def is_named_path(target: str) -> bool:
+    """Whether ``target`` names a path of :mod:`ilctool.sim.paths` (``circle``, ``figure8``,
+    ...) rather than a file."""
+    from ilctool.sim.paths import PATH_KINDS
+
+    return target in PATH_KINDS
+
+
+#: The axes of a prediction's rows: inertial, then the path frame.
+AXES: tuple[str, ...] = ("x", "y", "z", "along", "cross", "normal")
+
+
+@dataclass(frozen=True)
+class PredictRequest:
+    """What ``ilctool predict`` was asked.
+
+    Attributes
+    ----------
+    target : str
+        A log, a setpoint table (.csv), a trajectory CSV (at ``files.timescale``) or a named
+        path.
+    model_path : Path
+        The setpoint-offset model.
+    files : LogFiles
+        The topic map; ``nominal_file``: a trajectory whose one pass ``target`` (a log) flew.
+    laps : FitOptions
+        A log's laps (``settle``, ``circles``, ``settle_time``; ``None``: the topic map's
+        ``[defaults]``), ``window``, ``stamp``, ``fmt``, ``path_kind``.
+    speed_m_s : float, optional
+        A named path's mean speed, m/s.
+    output : Path, optional
+        Also write the prediction as JSON (``ilctool.prediction/1``).
+    force : bool
+    """
+
+    target: str
+    model_path: Path
+    files: LogFiles
+    laps: FitOptions
+    speed_m_s: float | None = None
+    output: Path | None = None
+    force: bool = False
+
+
+@dataclass(frozen=True)
+class PredictReport:
+    """A prediction and what ``predict`` prints of it.
+
+    Attributes
+    ----------
+    path : NominalPath
+        The path predicted on.
+    prediction : Prediction
+    rms_rows : tuple of (str, array, array)
+        ``(label, inertial rms (3,), path-frame rms (3,))``, m: ``predicted``, and
+        ``measured`` for a log.
+    mean_rows : tuple of (str, array)
+        ``(label, mean over the lap in the path frame (3,))``, m.
+    warnings : tuple of str
+        The model's warnings for this path (harmonics outside what was identified, ...).
+    output : Path, optional
+        The JSON document written.
+    """
+
+    path: NominalPath
+    prediction: Prediction
+    rms_rows: tuple[tuple[str, np.ndarray, np.ndarray], ...]
+    mean_rows: tuple[tuple[str, np.ndarray], ...]
+    warnings: tuple[str, ...]
+    output: Path | None = None
+
+
+def predict_file(request: PredictRequest) -> PredictReport:
+    """Read the model and the path of ``request.target`` and predict its error (the output
+    checked first; a trajectory target, a one-pass log of ``files.nominal_file``, a named
+    path, a setpoint table or a log), with the model's warnings; write the JSON document when
+    asked.
+
+    Raises
+    ------
+    OutputExistsError, OutputError, MismatchError, IlcError
+        One line naming the file (``MismatchError``: not a setpoint-offset model).
+    """
+    from ilctool.io.files import read_model
+    from ilctool.io.outputs import check_outputs
+    from ilctool.workflows.fit_nominal import is_trajectory_file
+    from ilctool.workflows.fit_options import LAPS, resolve_laps
+    from ilctool.workflows.setpoint_model import is_setpoint_model
+    from ilctool.workflows.verdicts import MIN_AMPLITUDE_M, model_warnings
+
+    files, target = request.files, request.target
+    if request.output is not None:
+        check_outputs([request.output], inputs=[target, request.model_path, files.topics_file],
+                      force=request.force)
+    model = read_model(request.model_path)
+    name = Path(request.model_path).name
+    if not is_setpoint_model(model):
+        from ilctool.errors import MismatchError
+
+        raise MismatchError(f"{name}: not a setpoint-offset model (inputs "
+                            f"{', '.join(model.inputs)})")
+    flight: Flight | None
+    trajectory = (None if files.nominal_file is None and is_trajectory_file(target)
+                  else files.trajectory(shaped=True))
+    if files.nominal_file is None and is_trajectory_file(target):  # the trajectory itself
+        from ilctool.workflows.fit_nominal import load_trajectory
+        from ilctool.workflows.update_nominal import nominal_record
+
+        spec = load_trajectory(target, timescale=files.timescale or 1.0,
+                               relative=files.relative)
+        path, flight = NominalPath.from_dict(nominal_record(spec)), None
+    elif trajectory is not None:  # a one-pass log of it: its pass is the lap
+        from ilctool.workflows.nominal_flight import read_pass_flight
+
+        flight = read_pass_flight(target, trajectory, topic_map=files.topic_map(),
+                                  stamp=request.laps.stamp, fmt=request.laps.fmt,
+                                  window=request.laps.window)
+        path = nominal_of(flight)
+    else:
+        tmap = files.topic_map()
+        lap = request.laps
+        settle, circles, settle_s = resolve_laps(tmap, LAPS, settle=lap.settle,
+                                                 circles=lap.circles,
+                                                 settle_time=lap.settle_time)
+        read = {"topic_map": tmap, "stamp": lap.stamp, "fmt": lap.fmt, "settle": settle,
+                "circles": None if circles in (None, "all") else int(circles),
+                "window": lap.window, "settle_s": settle_s, "path_kind": lap.path_kind}
+        path, flight = load_path(target, speed_m_s=request.speed_m_s, read_options=read)
+    pred = predict(model, path, flight)  # type: ignore[arg-type]
+    rows = [("predicted", _rms(pred.inertial), _rms(pred.path_frame))]
+    if pred.measured_inertial is not None and pred.measured_path is not None:
+        rows.append(("measured", _rms(pred.measured_inertial), _rms(pred.measured_path)))
+    means = [("predicted", np.mean(pred.path_frame, axis=0))]
+    if pred.measured_path is not None:
+        means.append(("measured", np.mean(pred.measured_path, axis=0)))
+    # the harmonics the path holds (the rest predict nothing whatever the model says there)
+    amplitude = np.hypot(np.asarray(path.a), np.asarray(path.b)).max(axis=1)
+    held = [k for k in range(1, path.order + 1) if amplitude[k - 1] >= MIN_AMPLITUDE_M]
+    warnings = tuple(model_warnings(model, name, path.omega, path.order, held))
+    report = PredictReport(path, pred, tuple(rows), tuple(means), warnings)
+    if request.output is None:
+        return report
+    _write(request, report)
+    return replace(report, output=request.output)
+
+
+def _write(request: PredictRequest, report: PredictReport) -> None:
+    """The prediction as a JSON document (``-o``)."""
+    import json
+
+    from ilctool.io.outputs import atomic_write_text
+
+    assert request.output is not None
+    path, pred = report.path, report.prediction
+    doc: dict[str, Any] = {
+        "format": "ilctool.prediction/1", "model": Path(request.model_path).name,
+        "path": {"target": Path(request.target).name, "period_s": float(path.period_s),
+                 "harmonics": int(path.order)},
+        "rms_m": {label: dict(zip(AXES, [float(v) for v in (*a, *b)], strict=True))
+                  for label, a, b in report.rms_rows},
+        "mean_m": {label: dict(zip(AXES[3:], [float(v) for v in mean], strict=True))
+                   for label, mean in report.mean_rows},
+        "warnings": list(report.warnings)}
+    if pred.measured_spread is not None:
+        doc["lap_spread_m"] = dict(zip(AXES[3:], [float(v) for v in pred.measured_spread],
+                                       strict=True))
+    atomic_write_text(request.output, json.dumps(doc, indent=2, sort_keys=True) + "\n",
+                      force=request.force)
