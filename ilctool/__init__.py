@@ -54,6 +54,7 @@ if TYPE_CHECKING:
     from ilctool.sim.rig.excitation import excitation_set
     from ilctool.workflows.documents import load, save
     from ilctool.workflows.fit import LogDescription, describe_log, fit_arrays, fit_log
+    from ilctool.workflows.fit_options import FitOptions
     from ilctool.workflows.identify import Identified, identify, identify_experiments
     from ilctool.workflows.learn import LearnConfig, LearnResult, run_learning
     from ilctool.workflows.learner import Learner, LearnerStep
@@ -65,6 +66,7 @@ if TYPE_CHECKING:
 _LAZY: dict[str, str] = {
     "fit_log": "ilctool.workflows.fit",
     "fit_arrays": "ilctool.workflows.fit",
+    "FitOptions": "ilctool.workflows.fit_options",
     "describe_log": "ilctool.workflows.fit",
     "LogDescription": "ilctool.workflows.fit",
     "update": "ilctool.workflows.update",
@@ -103,6 +105,7 @@ __all__ = [
     "__version__",
     "fit_log",
     "fit_arrays",
+    "FitOptions",
     "describe_log",
     "LogDescription",
     "update",

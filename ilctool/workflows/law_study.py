@@ -55,11 +55,13 @@ def _fit_error(res: SimResult, err: np.ndarray, outputs: Sequence[str],
     circle = np.floor(res.t_s / per + 1e-9).astype(int)
     sel = (circle >= settle) & (circle < settle + MEASURE)
     c = fit_series(res.theta[sel], err[sel], ORDER, groups=circle[sel])
-    e = err[sel]
-    return FourierFit(order=ORDER, omega=res.params.omega, outputs=tuple(outputs), a0=c.a0,
-                      a=c.a, b=c.b, a0_se=c.a0_se, a_se=c.a_se, b_se=c.b_se,
-                      peak=np.max(np.abs(e), axis=0),
-                      peak_horizontal=float(np.max(np.hypot(e[:, 0], e[:, 1]))))
+    from ilctool.workflows.fit_build import build_fit
+
+    phase = {"kind": "circle", "definition": "theta = omega t (the simulated circle)",
+             "omega": res.params.omega, "period_s": per}
+    return build_fit(c, err[sel], outputs=outputs, omega=res.params.omega,
+                     circles=range(settle, settle + MEASURE), frame="rotating", phase=phase,
+                     source={})
 
 
 def truth_in_mocap_frame(res: SimResult) -> np.ndarray:
@@ -242,6 +244,7 @@ def fly_quad_once(scenario: Any, corrections: Corrections | None, seed: int) -> 
     """One quad flight: the setpoints are the nominal circle shaped by the corrections; the
     error is measured against the nominal path, in its phase (inertial frame)."""
     from ilctool.sim.quad.run import QuadConfig, simulate_quad
+    from ilctool.workflows.fit_build import build_fit
 
     nominal = quad_nominal()
     source = (nominal if corrections is None else
@@ -256,9 +259,12 @@ def fly_quad_once(scenario: Any, corrections: Corrections | None, seed: int) -> 
     def fit_of(pos: np.ndarray) -> FourierFit:
         err = pos[sel] - target
         c = fit_series(theta, err, ORDER, groups=lap[sel])
-        return FourierFit(order=ORDER, omega=nominal.omega, outputs=QUAD_AXES, a0=c.a0, a=c.a,
-                          b=c.b, a0_se=c.a0_se, a_se=c.a_se, b_se=c.b_se,
-                          peak_horizontal=float(np.max(np.hypot(err[:, 0], err[:, 1]))))
+        return build_fit(c, err, outputs=QUAD_AXES, omega=nominal.omega,
+                         circles=range(SETTLE, SETTLE + MEASURE), frame="inertial",
+                         phase={"kind": "periodic", "period_s": nominal.period_s,
+                                "definition": "the nominal path's phase at the "
+                                              "schedule's time"},
+                         source={})
 
     fit = fit_of(res.position_measured)
     return StudyFlight(fit=fit, repeatable=fit_of(res.position).norm(),

@@ -303,8 +303,6 @@ def error_fit(flight: PeriodicFlight, nominal: NominalPath, order: int,
     theta = path.phase(t)
     err = flight.measured[sel] - nominal.evaluate(theta)
     coef = fit_series(theta, err, order, groups=lab[sel])
-    rms = np.sqrt(np.mean(err**2, axis=0))
-    peak = np.max(np.abs(err), axis=0)
     circles = tuple(int(c) for c in np.unique(lab[sel]))
     source = {**flight.source, "samples": int(t.shape[0]), "frame": "inertial",
               "phase": {**path.describe(), "definition": "2 pi (t - t0) / period_s"},
@@ -315,11 +313,10 @@ def error_fit(flight: PeriodicFlight, nominal: NominalPath, order: int,
     notes = (drift_from_samples(err, residuals, lab[sel], OFFSET_INPUTS)
              if coef.se_method == "circle-spread" else [])
     notes += closure_warnings(path.drift_m, path.period_s)
-    return FourierFit(order=order, omega=nominal.omega, outputs=OFFSET_INPUTS, a0=coef.a0,
-                      a=coef.a, b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se,
-                      circles=circles, rms=rms, peak=peak,
-                      peak_horizontal=float(np.max(np.hypot(err[:, 0], err[:, 1]))),
-                      source=source, se_method=coef.se_method, warnings=tuple(notes))
+    from ilctool.workflows.fit_build import build_fit
+
+    return build_fit(coef, err, outputs=OFFSET_INPUTS, omega=nominal.omega, circles=circles,
+                     frame="inertial", phase=source["phase"], source=source, warnings=notes)
 
 
 # ------------------------------------------------------------------------------------- update

@@ -196,13 +196,10 @@ def pass_error_tracks(reference: Track, measured: Track, spec: NominalTrajectory
     phase["error_offset_m"] = [float(v) for v in offset]
     src = {**(source or {}), "samples": int(t.size), "window_s": [t0, t1], "frame": "inertial",
            "path": {"period_s": spec.period_s, "t0_s": t0, "laps": 1, "kind": "nominal"}}
-    if coef.se_lags is not None:
-        src["se_lags"] = coef.se_lags
-    return FourierFit(order=order, omega=found.omega, outputs=OUTPUTS, a0=coef.a0, a=coef.a,
-                      b=coef.b, a0_se=coef.a0_se, a_se=coef.a_se, b_se=coef.b_se, circles=(0,),
-                      rms=np.sqrt(np.mean(err**2, axis=0)), peak=np.max(np.abs(err), axis=0),
-                      peak_horizontal=float(np.max(np.hypot(err[:, 0], err[:, 1]))),
-                      source=src, se_method=coef.se_method, frame="inertial", phase=phase)
+    from ilctool.workflows.fit_build import build_fit
+
+    return build_fit(coef, err, outputs=OUTPUTS, omega=found.omega, circles=(0,),
+                     frame="inertial", phase=phase, source=src)
 
 
 def pass_error_fit(log_path: str | os.PathLike[str], spec: NominalTrajectory, *,
