@@ -132,6 +132,9 @@ def fit_log(path: Path | str, options: FitOptions | None = None, **kwargs: Any) 
                                         required)
         if not need_pendulum:
             topics["pendulum"] = None
+        elif topics["pendulum"] is None:  # a map without the role: required, yet not found
+            raise TopicError(f"{name}: outputs p and q need the pendulum's topic; topic map "
+                             f"{tmap.name} has no pendulum role")
         t0_ns = first_record_ns(infos)
         meta = log_metadata(reader)
         ref_sig = read_signal(reader, tmap, topics["reference"], "reference",  # type: ignore[arg-type]

@@ -261,6 +261,10 @@ def test_preset_mavros(tmp_path):
                                          "/mavros/local_position/pose, "
                                          "/mavros/setpoint_position/local"):
         fit_log(p, topic_map=TopicMap())
+    # a map without a pendulum role cannot give p and q: one line, not a KeyError
+    with pytest.raises(TopicError, match="mavros.mcap: outputs p and q need the pendulum's "
+                                         "topic; topic map mavros has no pendulum role"):
+        fit_log(p, topic_map=preset("mavros"), outputs=OUT5)
 
 
 @pytest.mark.parametrize("fmt", [f for f in ("mcap", "rosbag2") if f in FORMATS])
