@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Mapping
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -205,15 +205,12 @@ class FitOptions:
             ``options`` not a :class:`FitOptions`; a name that is no field (or one of
             ``exclude``); a field of the wrong type.
         """
-        if options is not None and not isinstance(options, FitOptions):
-            raise TypeError(f"{caller}() options must be FitOptions, got "
-                            f"{type(options).__name__}")
-        names = {f.name for f in fields(cls)} - set(exclude)
+        from ilctool.workflows._options import merged
+
         for name in kwargs:
-            if name not in names:
+            if name in exclude:
                 raise TypeError(f"{caller}() got an unexpected keyword argument {name!r}")
-        base = options if options is not None else cls()
-        return replace(base, **kwargs) if kwargs else base
+        return merged(cls, options, kwargs, caller)
 
     def with_laps(self) -> FitOptions:
         """The lap choice resolved: a ``None`` of ``settle``, ``circles`` or ``settle_time``

@@ -291,7 +291,7 @@ def predict_file(request: PredictRequest) -> PredictReport:
 
         raise MismatchError(f"{name}: not a setpoint-offset model (inputs "
                             f"{', '.join(model.inputs)})")
-    flight: Flight | None
+    flight: PeriodicFlight | None
     trajectory = (None if files.nominal_file is None and is_trajectory_file(target)
                   else files.trajectory(shaped=True))
     if files.nominal_file is None and is_trajectory_file(target):  # the trajectory itself
