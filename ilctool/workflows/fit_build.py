@@ -19,7 +19,7 @@ import numpy as np
 from ilctool.core.types import FourierFit
 
 if TYPE_CHECKING:
-    from ilctool.core.fourier import SeriesCoefficients
+    from ilctool.core.fourier import SeriesFit
 
 __all__ = ["FitExtras", "build_fit", "horizontal_peak"]
 
@@ -52,14 +52,14 @@ def horizontal_peak(values: np.ndarray, outputs: Sequence[str]) -> float | None:
     return None
 
 
-def build_fit(coef: SeriesCoefficients, values: np.ndarray, *, outputs: Sequence[str],
+def build_fit(coef: SeriesFit, values: np.ndarray, *, outputs: Sequence[str],
               omega: float, circles: Sequence[int], frame: str, phase: Mapping[str, Any],
               source: Mapping[str, Any], **extras: Unpack[FitExtras]) -> FourierFit:
     """The :class:`FourierFit` of ``coef``, the series fitted to ``values``.
 
     Parameters
     ----------
-    coef : SeriesCoefficients
+    coef : SeriesFit
         From :func:`~ilctool.core.fourier.fit_series`; its order, standard errors and their
         method (``se_method``; the Newey-West bandwidth goes to ``source["se_lags"]``).
     values : (n, p) array
