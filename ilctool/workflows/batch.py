@@ -1,4 +1,4 @@
-"""Many logs at once: fit, update or inspect an archive or a fleet, on Dask.
+"""Many logs at once: fit, update or inspect an archive or a fleet, on local processes or Dask.
 
 >>> result = run_batch(["archive/a.mcap", "archive/b.bag"], "out", BatchSettings("fit"),
 ...                    workers=2)                                     # doctest: +SKIP
@@ -12,13 +12,14 @@ one log each), :func:`process_logs`: it receives the logs' paths and output name
 directory and the :class:`BatchSettings` (all small), runs :func:`process_log` on each log and
 returns each log's :class:`BatchRow` rows (one per vehicle). Every output is written by the
 task, atomically (:mod:`ilctool.io.files`), so a killed batch leaves whole files or none;
-nothing large travels through the scheduler. The same task runs on a
-:class:`distributed.LocalCluster` of processes (``workers=N``, one thread each), on an existing
-cluster (``scheduler="tcp://host:8786"``; the workers must see the logs and the output
+nothing large travels back. The same task runs on local worker processes (``workers=N``,
+:class:`~ilctool.workflows.batch_pool.LocalPool`: forked from this process once the task's
+modules are imported, so a worker starts in milliseconds), on an existing Dask cluster
+(``scheduler="tcp://host:8786"`` or ``client=``; the workers must see the logs and the output
 directory under the same paths), or in this process (``workers=0``, for debugging; and any
 local batch of fewer than :data:`IN_PROCESS_BELOW` logs, where worker processes cost more than
-they save). A larger local batch fits logs in this process while its cluster starts and hands
-the rest to the cluster once it is up.
+they save). A chunk whose worker died is done again one log per task: only a log that kills
+its worker is an error row (``task failed: ...``).
 
 Outputs
 -------
@@ -101,10 +102,12 @@ class SchedulerError(IlcError, ConnectionError):
 TASKS_PER_WORKER = 4
 #: Most logs in one task.
 MAX_CHUNK = 16
-#: Dask settings of the local cluster ``run_batch`` starts (an existing cluster keeps its
-#: own): no statistical profiler sampling every worker's stack every 10 ms, and the
-#: event-loop watchdog, system monitor and memory monitor ticking less often (their CPU in
-#: every process, ~3 % each idle, competes with the fits on a small machine).
+#: Dask settings of a local Dask cluster (:func:`_local_cluster`: what ``_on_dask`` starts when
+#: given neither a scheduler nor a client, and what benchmarks/bench_batch.py compares the
+#: local pool with; an existing cluster keeps its own): no statistical profiler sampling every
+#: worker's stack every 10 ms, and the event-loop watchdog, system monitor and memory monitor
+#: ticking less often (their CPU in every process, ~3 % each idle, competes with the fits on a
+#: small machine).
 LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "500ms",
@@ -168,7 +171,7 @@ def expand_logs(patterns: Iterable[str], exclude: Path | str | None = None
             found.setdefault(r, None)
     paths = list(found)
     bags = {p for p in paths if p.is_dir()}
-    return [p for p in paths if not any(d in p.parents for d in bags)], empty
+    return [p for p in paths if not any(d in bags for d in p.parents)], empty
 
 
 def _abs(path: Path | str) -> Path:
@@ -301,10 +304,9 @@ def run_batch(
         Output directory (created).
     settings : BatchSettings
     workers : int, optional
-        Worker processes of a local Dask cluster (one thread each); default the cores
-        available; ``0`` runs the tasks in this process, one after the other. A local batch
-        of fewer than ``in_process_below`` logs runs in this process too, and a larger one
-        fits logs here while its cluster starts (:func:`_on_local`).
+        Local worker processes (:func:`_on_pool`); default the cores available; ``0`` runs
+        the tasks in this process, one after the other, as does a local batch of fewer than
+        ``in_process_below`` logs.
     scheduler : str, optional
         Address of an existing Dask scheduler (``tcp://host:8786``) instead of a local
         cluster. The workers must see the logs and ``out_dir`` under the same paths.
@@ -389,12 +391,13 @@ def _run(paths: Sequence[Path], names: Sequence[str], out: Path, settings: Batch
     local = client is None and scheduler is None
     below = IN_PROCESS_BELOW if in_process_below is None else in_process_below
     if local and (workers == 0 or len(paths) < below):
-        # a local cluster (processes, their imports) costs more than it saves on few logs
+        # worker processes (their start, pandas imported in each) cost more than they
+        # save on few logs
         for i, (p, n) in enumerate(zip(paths, names, strict=True)):
             done(i, process_log(str(p), n, str(out), settings))
     elif local:
-        _on_local(paths, names, out, settings, done,
-                  default_workers() if workers is None else max(1, workers))
+        _on_pool(paths, names, out, settings, done,
+                 default_workers() if workers is None else max(1, workers))
     else:
         _on_dask(paths, names, out, settings, done, workers=workers, scheduler=scheduler,
                  client=client)
@@ -476,40 +479,58 @@ def _local_cluster(n: int) -> Any:
                             dashboard_address=":0", silence_logs=logging.ERROR)
 
 
-def _on_local(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
-              done: Callable[[int, list[BatchRow]], None], n_workers: int) -> None:
-    """A local cluster of ``n_workers`` processes, started in a thread while this process
-    fits the logs from the end of the queue; the logs left when it is up go to it
-    (:func:`_on_dask`). The seconds a cluster takes to start are spent fitting, and a queue
-    that runs out first never waits for it."""
-    import threading
+def _chunks(n_logs: int, n_workers: int) -> list[list[int]]:
+    """The logs' indices in tasks (:func:`chunk_sizes`)."""
+    chunks: list[list[int]] = []
+    start = 0
+    for k in chunk_sizes(n_logs, n_workers):
+        chunks.append(list(range(start, start + k)))
+        start += k
+    return chunks
 
-    started: dict[str, Any] = {}
 
-    def start() -> None:
-        try:
-            started["cluster"] = _local_cluster(n_workers)
-        except BaseException as err:  # noqa: BLE001 - re-raised in the caller's thread
-            started["error"] = err
+def _failed_row(path: Path, name: str, err: BaseException) -> list[BatchRow]:
+    """The row of a log whose task failed on its own (its worker died on it)."""
+    return [BatchRow(log=str(path), output=name, message=f"task failed: {error_message(err)}")]
 
-    thread = threading.Thread(target=start, name="ilctool-local-cluster", daemon=True)
-    thread.start()
-    todo = list(range(len(paths)))
-    while todo and thread.is_alive():
-        i = todo.pop()
-        done(i, process_log(str(paths[i]), names[i], str(out), settings))
-    thread.join()
-    cluster = started.get("cluster")
-    if cluster is None:
-        raise started.get("error") or SchedulerError("the local cluster did not start")
-    from distributed import Client
 
-    with cluster, Client(cluster) as client:
-        if todo:
-            todo.sort()
-            _on_dask([paths[i] for i in todo], [names[i] for i in todo], out, settings,
-                     lambda j, rows: done(todo[j], rows), workers=n_workers, scheduler=None,
-                     client=client)
+def _on_pool(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
+             done: Callable[[int, list[BatchRow]], None], n_workers: int) -> None:
+    """:func:`process_logs` over chunks of the logs on ``n_workers`` local processes
+    (:class:`~ilctool.workflows.batch_pool.LocalPool`, forked once the task's modules are
+    imported here). A chunk whose worker died is done again one log per task, so only the
+    log that kills a worker is an error row."""
+    from ilctool.workflows.batch_pool import LocalPool, PoolTask
+    from ilctool.workflows.batch_task import import_task_modules
+
+    import_task_modules(settings)
+    items = [(str(p), name) for p, name in zip(paths, names, strict=True)]
+    tasks = [PoolTask(group, ([items[i] for i in group],))
+             for group in _chunks(len(items), n_workers)]
+    summary_ready = False
+    with LocalPool(n_workers, process_logs, (str(out), settings)) as pool:
+        outcomes = pool.run(tasks)
+        for task, result in outcomes:
+            group: list[int] = task.key
+            if isinstance(result, BaseException):
+                if len(group) > 1:
+                    for i in group:
+                        pool.add(PoolTask([i], ([items[i]],)))
+                    continue
+                result = [_failed_row(paths[group[0]], names[group[0]], result)]
+            for i, rows in zip(group, result, strict=True):
+                done(i, rows)
+            if not summary_ready:
+                # what the summary needs, imported while the workers fit (never before the
+                # fork: pyarrow starts a thread)
+                import_summary_modules()
+                summary_ready = True
+
+
+def import_summary_modules() -> None:
+    """Import what :func:`write_summary` needs (pandas, pyarrow's parquet writer)."""
+    import pandas  # noqa: F401
+    import pyarrow.parquet  # noqa: F401
 
 
 def _on_dask(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
@@ -537,11 +558,7 @@ def _on_dask(paths: Sequence[Path], names: Sequence[str], out: Path, settings: B
                 client = stack.enter_context(Client(cluster))
         n_workers = len(client.scheduler_info().get("workers", {}))
         items = [(str(p), name) for p, name in zip(paths, names, strict=True)]
-        chunks: list[list[int]] = []
-        start = 0
-        for k in chunk_sizes(len(items), n_workers):
-            chunks.append(list(range(start, start + k)))
-            start += k
+        chunks = _chunks(len(items), n_workers)
 
         def submit(group: list[int]) -> Any:
             return client.submit(process_logs, [items[i] for i in group], str(out), settings,
@@ -562,8 +579,7 @@ def _on_dask(paths: Sequence[Path], names: Sequence[str], out: Path, settings: B
                         futures[retry] = [i]
                         pending.add(retry)
                     continue
-                results = [[BatchRow(log=str(paths[group[0]]), output=names[group[0]],
-                                     message=f"task failed: {error_message(err)}")]]
+                results = [_failed_row(paths[group[0]], names[group[0]], err)]
             for i, rows in zip(group, results, strict=True):
                 done(i, rows)
             fut.release()

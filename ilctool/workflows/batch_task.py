@@ -23,8 +23,8 @@ import numpy as np
 from ilctool.errors import IlcError, MismatchError, OutputError, TopicError
 from ilctool.io.topics import TopicMap
 
-__all__ = ["BATCH_KINDS", "SUMMARY_COLUMNS", "BatchRow", "BatchSettings", "error_message",
-           "process_log", "process_logs", "safe_name"]
+__all__ = ["BATCH_KINDS", "SUMMARY_COLUMNS", "TASK_MODULES", "BatchRow", "BatchSettings",
+           "error_message", "import_task_modules", "process_log", "process_logs", "safe_name"]
 
 log = logging.getLogger(__name__)
 
@@ -614,6 +614,30 @@ def process_logs(items: Sequence[tuple[str, str]], out_dir: str, settings: Batch
     task between client, scheduler and worker); a bad log is still only its own error rows.
     """
     return [process_log(log_path, name, out_dir, settings) for log_path, name in items]
+
+
+#: Modules a task imports on its first log (of each kind and format), none of them starting a
+#: thread: :func:`import_task_modules` imports them before worker processes are forked, so no
+#: worker imports them again. pandas and pyarrow are left out: importing pyarrow starts an
+#: allocator thread, which a fork must not copy (:mod:`ilctool.workflows.batch_pool`).
+TASK_MODULES: dict[str, tuple[str, ...]] = {
+    "all": ("ilctool.io.files", "ilctool.io.vehicles", "ilctool.io.readers.registry",
+            "ilctool.io.readers.mcap_reader", "ilctool.io.readers.rosbag1",
+            "ilctool.io.readers.rosbag2", "ilctool.io.readers.tabular",
+            "ilctool.workflows.log_tracks", "ilctool.io.numbers"),
+    "fit": ("ilctool.workflows.fit",),
+    "update": ("ilctool.workflows.fit", "ilctool.workflows.update",
+               "ilctool.workflows.setpoint_model"),
+    "inspect": ("ilctool.workflows.fit",),
+}
+
+
+def import_task_modules(settings: BatchSettings) -> None:
+    """Import the modules a task of ``settings.kind`` needs (:data:`TASK_MODULES`)."""
+    import importlib
+
+    for name in TASK_MODULES["all"] + TASK_MODULES[settings.kind]:
+        importlib.import_module(name)
 
 
 def _model(path: str) -> tuple[Any, str]:
