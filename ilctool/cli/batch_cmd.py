@@ -1,4 +1,4 @@
-"""``ilctool batch fit|update|inspect``: many logs at once, on Dask."""
+"""``ilctool batch fit|update|inspect``: many logs at once, on local processes or Dask."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import logging
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import click
 
@@ -20,9 +20,6 @@ from ilctool.cli.options import (
     progress_enabled,
     resolve_law,
 )
-
-if TYPE_CHECKING:
-    from ilctool.io.topics import TopicMap
 
 __all__ = ["command"]
 
@@ -51,8 +48,8 @@ def _batch_options(func: Callable[..., Any]) -> Callable[..., Any]:
                      help="auto (one output per vehicle when a log holds several), none, or "
                           "names cf1,cf2 (per vehicle in every log)."),
         click.option("--workers", type=click.IntRange(min=0), default=None,
-                     help="Worker processes of a local Dask cluster (default: the cores); "
-                          "0 runs in this process."),
+                     help="Local worker processes (default: the cores); 0 runs in this "
+                          "process."),
         click.option("--scheduler", default=None, metavar="ADDRESS",
                      help="Existing Dask scheduler, e.g. tcp://host:8786 (workers must see "
                           "the logs and --out under the same paths)."),
@@ -65,9 +62,9 @@ def _batch_options(func: Callable[..., Any]) -> Callable[..., Any]:
 
 
 def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None,
-         scheduler: str | None, vehicles: str, topic_map: TopicMap | None = None,
+         scheduler: str | None, vehicles: str, topic_map: Any = None,
          **settings: Any) -> None:
-    from ilctool.workflows.batch import expand_logs, run_batch
+    from ilctool.workflows.batch import NoLogMatchedError, run_batch_patterns
     from ilctool.workflows.batch_task import BatchSettings
 
     if scheduler is not None and workers is not None:
@@ -76,29 +73,40 @@ def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None
     wanted = _vehicles(vehicles)
     if tmap is not None and isinstance(wanted, tuple):
         raise click.UsageError("--vehicles NAMES cannot be combined with --preset/--topics")
-    logs, empty = expand_logs(patterns, exclude=out_dir)
-    for pattern in empty:
-        click.echo(f"warning: {pattern}: matches no log", err=True)
-    if not logs:
-        raise click.UsageError("no log matched " + " ".join(patterns))
     cfg = BatchSettings(kind=kind, topic_map=tmap, vehicles=None if tmap else wanted,
                         **settings)
     ctx = click.get_current_context()
     show = progress_enabled(ctx)
-    if (ctx.find_root().obj or {}).get("verbose", 0) < 2:
-        # Dask's own INFO lines (scheduler, nannies, workers) only with -vv; importing
-        # distributed sets its loggers' levels, so import it first
-        if workers != 0 or scheduler is not None:
-            import distributed  # noqa: F401
+    if scheduler is not None and (ctx.find_root().obj or {}).get("verbose", 0) < 2:
+        # Dask's own INFO lines (scheduler, workers) only with -vv; importing distributed
+        # sets its loggers' levels, so import it first (local workers are not Dask's)
+        import distributed  # noqa: F401
 
         logging.getLogger("distributed").setLevel(logging.WARNING)
-    if show:
-        with click.progressbar(length=len(logs), label=f"batch {kind}", file=sys.stderr,
-                               show_pos=True) as bar:
-            result = run_batch(logs, out_dir, cfg, workers=workers, scheduler=scheduler,
-                               progress=lambda done, total, rows: bar.update(1))
-    else:
-        result = run_batch(logs, out_dir, cfg, workers=workers, scheduler=scheduler)
+    bar: Any = None
+
+    def progress(done: int, total: int, rows: list[Any]) -> None:
+        nonlocal bar
+        if bar is None:  # the logs are known: before the first one is done
+            bar = click.progressbar(length=total, label=f"batch {kind}", file=sys.stderr,
+                                    show_pos=True)
+            bar.__enter__()
+        if done:
+            bar.update(1)
+
+    def unmatched(pattern: str) -> None:
+        click.echo(f"warning: {pattern}: matches no log", err=True)
+
+    try:
+        result = run_batch_patterns(patterns, out_dir, cfg, workers=workers,
+                                    scheduler=scheduler, progress=progress if show else None,
+                                    unmatched=unmatched)
+    except NoLogMatchedError as err:
+        raise click.UsageError(str(err)) from None
+    finally:
+        if bar is not None:
+            bar.__exit__(None, None, None)
+    logs = result.logs
     errors = [r for r in result.rows if r.status == "error"]
     for r in errors[:SHOWN_ERRORS]:
         named = r.message.startswith(Path(r.log).name)
@@ -107,7 +115,7 @@ def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None
         click.echo(f"... and {len(errors) - SHOWN_ERRORS} more errors (see the summary)",
                    err=True)
     c = result.counts
-    click.echo(f"{len(logs)} logs, {len(result.rows)} rows: {c['ok']} done, {c['skipped']} "
+    click.echo(f"{logs} logs, {len(result.rows)} rows: {c['ok']} done, {c['skipped']} "
                f"up to date, {c['error']} errors in {result.seconds:.1f} s; wrote "
                f"{result.summary_parquet} and {result.summary_csv}")
     if errors:
@@ -124,7 +132,7 @@ Examples:
   ilctool batch update 'iter1/*.mcap' --model model.json --previous iter1/ --out iter2/
 """)
 def command() -> None:
-    """Fit, update or inspect many logs at once, on a local or an existing Dask cluster.
+    """Fit, update or inspect many logs at once, on local processes or an existing Dask cluster.
 
     One output per log (and per vehicle of a multi-vehicle log) in --out, named after the log
     (flight03.mcap -> flight03.fit.json); summary.parquet and summary.csv with one row per log:

@@ -81,9 +81,9 @@ from ilctool.workflows.batch_task import (
 )
 
 __all__ = ["IN_PROCESS_BELOW", "LOCAL_CLUSTER_CONFIG", "MAX_CHUNK", "SCHEDULER_TIMEOUT_S",
-           "SUMMARY_NAME",
-           "TASKS_PER_WORKER", "BatchResult", "SchedulerError", "chunk_sizes", "default_workers",
-           "expand_logs", "output_names", "run_batch", "write_summary"]
+           "SUMMARY_NAME", "TASKS_PER_WORKER", "BatchResult", "NoLogMatchedError",
+           "SchedulerError", "chunk_sizes", "default_workers", "expand_logs", "output_names",
+           "run_batch", "run_batch_patterns", "write_summary"]
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +96,10 @@ IN_PROCESS_BELOW = 60
 
 class SchedulerError(IlcError, ConnectionError):
     """The Dask scheduler given cannot be reached."""
+
+
+class NoLogMatchedError(IlcError, FileNotFoundError):
+    """No log matched the patterns of a batch (:func:`run_batch_patterns`)."""
 
 
 #: Tasks per worker that :func:`chunk_sizes` aims at while logs remain (balance).
@@ -131,6 +135,8 @@ class BatchResult:
     summary_csv: Path
     seconds: float = 0.0
     counts: dict[str, int] = field(default_factory=dict)
+    #: Logs of the batch (a log with several vehicles has several rows).
+    logs: int = 0
 
     def frame(self) -> Any:
         """The summary as a :class:`pandas.DataFrame`."""
@@ -374,7 +380,48 @@ def run_batch(
             parquet, csv = write_summary(rows, out)
     counts = {k: sum(r.status == k for r in rows) for k in ("ok", "skipped", "error")}
     return BatchResult(rows=rows, summary_parquet=parquet, summary_csv=csv,
-                       seconds=time.perf_counter() - t0, counts=counts)
+                       seconds=time.perf_counter() - t0, counts=counts, logs=len(paths))
+
+
+def run_batch_patterns(
+    patterns: Sequence[str],
+    out_dir: Path | str,
+    settings: BatchSettings,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[int, int, list[BatchRow]], None] | None = None,
+    unmatched: Callable[[str], None] | None = None,
+) -> BatchResult:
+    """:func:`run_batch` on the logs matched by shell-style patterns (:func:`expand_logs`,
+    the output directory left out): ``ilctool batch``.
+
+    Parameters
+    ----------
+    patterns : sequence of str
+    out_dir, settings, workers, scheduler
+        As :func:`run_batch`.
+    progress : callable, optional
+        ``progress(done, total, rows)``: once with ``done == 0`` when the logs are known, then
+        after each log.
+    unmatched : callable, optional
+        ``unmatched(pattern)`` for each pattern that matched nothing.
+
+    Raises
+    ------
+    NoLogMatchedError
+        No pattern matched a log.
+    """
+    logs, empty = expand_logs(patterns, exclude=out_dir)
+    for pattern in empty:
+        if unmatched is not None:
+            unmatched(pattern)
+    if not logs:
+        raise NoLogMatchedError("no log matched " + " ".join(patterns))
+    if progress is not None:
+        progress(0, len(logs), [])
+    return run_batch(logs, out_dir, settings, workers=workers, scheduler=scheduler,
+                     progress=progress)
 
 
 def _run(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
@@ -494,30 +541,44 @@ def _failed_row(path: Path, name: str, err: BaseException) -> list[BatchRow]:
     return [BatchRow(log=str(path), output=name, message=f"task failed: {error_message(err)}")]
 
 
+#: Worker deaths a log may cause (alone in its task) before it is an error row: a worker can
+#: also die of something else (the machine out of memory, a signal), as on Dask (its
+#: ``distributed.scheduler.allowed-failures``).
+DEATHS_PER_LOG = 3
+
+
 def _on_pool(paths: Sequence[Path], names: Sequence[str], out: Path, settings: BatchSettings,
              done: Callable[[int, list[BatchRow]], None], n_workers: int) -> None:
     """:func:`process_logs` over chunks of the logs on ``n_workers`` local processes
     (:class:`~ilctool.workflows.batch_pool.LocalPool`, forked once the task's modules are
-    imported here). A chunk whose worker died is done again one log per task, so only the
-    log that kills a worker is an error row."""
-    from ilctool.workflows.batch_pool import LocalPool, PoolTask
+    imported here). A chunk whose worker died is done again one log per task, and a log alone
+    in its task is tried up to :data:`DEATHS_PER_LOG` times: only a log that kills its worker
+    every time is an error row."""
+    from ilctool.workflows.batch_pool import LocalPool, PoolTask, WorkerDied
     from ilctool.workflows.batch_task import import_task_modules
 
     import_task_modules(settings)
     items = [(str(p), name) for p, name in zip(paths, names, strict=True)]
-    tasks = [PoolTask(group, ([items[i] for i in group],))
+    # a task's key: its logs' indices and the worker deaths it caused so far
+    tasks = [PoolTask((group, 0), ([items[i] for i in group],))
              for group in _chunks(len(items), n_workers)]
     summary_ready = False
     with LocalPool(n_workers, process_logs, (str(out), settings)) as pool:
-        outcomes = pool.run(tasks)
-        for task, result in outcomes:
-            group: list[int] = task.key
+        for task, result in pool.run(tasks):
+            group, deaths = task.key
             if isinstance(result, BaseException):
                 if len(group) > 1:
                     for i in group:
-                        pool.add(PoolTask([i], ([items[i]],)))
+                        pool.add(PoolTask(([i], 0), ([items[i]],)))
                     continue
-                result = [_failed_row(paths[group[0]], names[group[0]], result)]
+                if isinstance(result, WorkerDied) and deaths + 1 < DEATHS_PER_LOG:
+                    pool.add(PoolTask((group, deaths + 1), task.args))
+                    continue
+                i = group[0]
+                message = (f"task failed: {result} {deaths + 1} times on this log"
+                           if isinstance(result, WorkerDied) else None)
+                result = [[BatchRow(log=str(paths[i]), output=names[i], message=message)]
+                          if message else _failed_row(paths[i], names[i], result)]
             for i, rows in zip(group, result, strict=True):
                 done(i, rows)
             if not summary_ready:

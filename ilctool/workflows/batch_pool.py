@@ -18,7 +18,8 @@ pandas does too) are imported by each worker after the fork, never before.
 
 Failures
 --------
-A worker that dies (killed, out of memory, a crash in a native library) is replaced; its task
+A worker that dies (killed, out of memory, a crash in a native library) is replaced (forked
+too while this process is still single-threaded, else spawned); its task
 comes back to the caller as failed (:class:`WorkerDied`) and the caller decides (the batch
 does each log of a failed chunk again on its own, see :mod:`ilctool.workflows.batch`). When
 this process ends, the workers see their pipe close and exit after their current task.
@@ -35,7 +36,7 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-__all__ = ["LocalPool", "PoolTask", "WorkerDied", "single_threaded"]
+__all__ = ["LocalPool", "PoolTask", "WorkerDied", "WorkerStartError", "single_threaded"]
 
 #: Seconds a worker gets to exit once told to (its pipe closed), then it is terminated.
 SHUTDOWN_TIMEOUT_S = 5.0
@@ -46,6 +47,11 @@ PREFETCH = 2
 
 class WorkerDied(RuntimeError):
     """The worker process running a task ended before it sent the task's result."""
+
+
+class WorkerStartError(RuntimeError):
+    """A worker process ended before it was ready for its first task (it cannot start: a
+    ``spawn`` worker that cannot import the program's main module, ...)."""
 
 
 def single_threaded() -> bool:
@@ -75,10 +81,11 @@ def _serve(conn: Connection, inherited: Sequence[Connection], function: Callable
     # Ctrl-C reaches the whole process group: the parent ends the workers, a worker does not
     # print its own traceback
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for other in inherited:  # the other workers' pipe ends, copied by the fork
+    for other in inherited:  # the parent's pipe ends, copied by the fork
         other.close()
     if preload is not None:
         preload()
+    conn.send((0, True, None))  # started: a death from now on is a task's
     while True:
         try:
             message = conn.recv()
@@ -102,6 +109,7 @@ class _Worker:
     process: Any
     conn: Connection
     tasks: deque[tuple[int, PoolTask]] = field(default_factory=deque)
+    started: bool = False
 
 
 class LocalPool:
@@ -147,7 +155,10 @@ class LocalPool:
             self.method = "spawn"
             self._context = multiprocessing.get_context("spawn")
         mine, theirs = self._context.Pipe(duplex=True)
-        inherited = [w.conn for w in self._workers] if self.method == "fork" else []
+        # a forked worker closes its copies of this process's pipe ends (its own and the
+        # other workers'): else a worker would never see its pipe close when this process
+        # dies
+        inherited = [w.conn for w in self._workers] + [mine] if self.method == "fork" else []
         process = self._context.Process(
             target=_serve, args=(theirs, inherited, self.function, self.fixed, self.preload),
             name="ilctool-batch-worker", daemon=True)
@@ -179,13 +190,19 @@ class LocalPool:
         """Run ``tasks`` (in their order as workers free up) and yield ``(task, result)`` as
         each completes; ``result`` is the function's return value, or a :class:`WorkerDied`
         or :class:`RuntimeError` (the task raised) instance. Tasks given to :meth:`add` while
-        iterating run too."""
+        iterating run too.
+
+        Raises
+        ------
+        WorkerStartError
+            A worker died before it was ready for a task.
+        """
         self._queue: deque[PoolTask] = deque(tasks)
         while self._queue or any(w.tasks for w in self._workers):
             self._hand_out()
-            busy = [w for w in self._workers if w.tasks]
-            ready = wait([w.conn for w in busy] + [w.process.sentinel for w in busy])
-            for w in busy:
+            watched = [w.conn for w in self._workers if w.tasks or not w.started]
+            ready = wait(watched + [w.process.sentinel for w in self._workers])
+            for w in list(self._workers):
                 if w.conn in ready or w.process.sentinel in ready:
                     yield from self._collect(w)
 
@@ -206,7 +223,7 @@ class LocalPool:
                     break  # it died: its sentinel says so on the next wait
 
     def _collect(self, w: _Worker) -> Iterator[tuple[PoolTask, Any]]:
-        while w.tasks:
+        while True:
             try:
                 if not w.conn.poll():
                     if w.process.is_alive():
@@ -216,14 +233,17 @@ class LocalPool:
             except (EOFError, OSError):
                 yield from self._died(w)
                 return
+            if number == 0:
+                w.started = True
+                continue
             expected, task = w.tasks.popleft()
             if number != expected:  # pragma: no cover - a worker answers in order
                 raise RuntimeError(f"worker answered task {number}, expected {expected}")
             yield task, (value if ok else RuntimeError(value))
 
     def _died(self, w: _Worker) -> Iterator[tuple[PoolTask, Any]]:
-        """The worker ended: its current task failed, the tasks queued behind it go back to
-        the queue, and a new worker takes its place."""
+        """The worker ended: its current task (if any) failed, the tasks queued behind it go
+        back to the queue, and a new worker takes its place."""
         w.process.join()
         code = w.process.exitcode
         how = f"exit code {code}"
@@ -234,9 +254,12 @@ class LocalPool:
                 how = f"killed by signal {-code}"
         w.conn.close()
         self._workers.remove(w)
-        current = w.tasks.popleft()[1]
-        for _, task in reversed(w.tasks):
-            self._queue.appendleft(task)
+        if not w.started:
+            raise WorkerStartError(f"a worker process ended before its first task ({how}; "
+                                   f"started by {self.method})")
+        tasks = [task for _, task in w.tasks]
         w.tasks.clear()
+        self._queue.extendleft(reversed(tasks[1:]))
         self._start()
-        yield current, WorkerDied(f"the worker process died ({how})")
+        if tasks:
+            yield tasks[0], WorkerDied(f"the worker process died ({how})")

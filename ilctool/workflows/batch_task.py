@@ -531,14 +531,29 @@ def vehicle_names(name: str, vehicles: Sequence[str]) -> dict[str, str]:
             for v, n in plain.items()}
 
 
-def _claim(out_name: str, s: BatchSettings) -> None:
-    """Claim ``out_name`` for this run of the batch (see ``BatchSettings.claims``)."""
+def _claim(out_name: str, owner: str, s: BatchSettings) -> None:
+    """Claim ``out_name`` for ``owner`` (a log and vehicle) in this run of the batch (see
+    ``BatchSettings.claims``). A claim is a file holding its owner, linked into place (an
+    exclusive, atomic create): the same owner claiming again (its task done again after its
+    worker died) keeps it."""
     if s.claims is None:
         return
+    target = os.path.join(s.claims, out_name)
+    scratch = os.path.join(s.claims, f".{out_name}.{os.getpid()}")
     try:
-        os.close(os.open(os.path.join(s.claims, out_name), os.O_WRONLY | os.O_CREAT
-                         | os.O_EXCL, 0o644))
+        with open(scratch, "w", encoding="utf-8") as fh:
+            fh.write(owner)
+        try:
+            os.link(scratch, target)
+        finally:
+            os.unlink(scratch)
     except FileExistsError:
+        try:
+            with open(target, encoding="utf-8") as fh:
+                if fh.read() == owner:
+                    return
+        except OSError:
+            pass
         raise OutputError(f"{out_name}: another log or vehicle of this batch has the same "
                           "output name; rename one of the logs (or give the vehicles "
                           "apart with --vehicles)") from None
@@ -589,7 +604,7 @@ def _process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
         try:
             if job.problem is not None:
                 raise TopicError(job.problem)
-            _claim(job.name, settings)
+            _claim(job.name, f"{log_path}\0{job.vehicle}", settings)
             if settings.kind == "fit":
                 values = _do_fit(job, out, settings)
             elif settings.kind == "update":
