@@ -1,11 +1,13 @@
-"""Batch fitting throughput: logs/s of ``run_batch`` with 1 and 2 Dask workers, same run.
+"""Batch fitting throughput on Dask: logs/s of ``run_batch(client=...)`` with 1 and 2 Dask
+workers, same run (``ilctool batch --scheduler``; local batches run on forked processes and are
+measured whole by ``bench_batch_process.py``).
 
 The archive (``--logs`` simulator flights of ``--circles`` circles of the ``paper`` scenario,
 formats MCAP, ROS 1 bag, ROS 2 bag (sqlite3), CSV and Parquet in turn, plus the 5 corrupt kinds
 of ``ilctool/sim/archive.py``: truncated, garbage, no reference topic, empty, too short) is
 generated once into ``--cache`` and reused. For each worker count a
-:class:`distributed.LocalCluster` of processes (one thread each, as ``run_batch(workers=N)``
-starts it) is started and warmed up (a
+:class:`distributed.LocalCluster` of processes (one thread each, quietened as
+``ilctool.workflows.batch.LOCAL_CLUSTER_CONFIG`` says) is started and warmed up (a
 batch of 2 logs, so imports are not timed); then ``run_batch`` fits the whole archive into a
 fresh directory, ``--repeat`` times, worker counts interleaved; the best time per count is
 reported. The outputs of every run are checked byte for byte against the first run's, and the
@@ -102,7 +104,7 @@ def main() -> None:
     scratch = Path(tempfile.mkdtemp(prefix="bench_batch."))
     try:
         for n in counts:
-            clusters[n] = _local_cluster(n)  # what run_batch(workers=n) starts
+            clusters[n] = _local_cluster(n)  # a local Dask cluster, one thread a worker
             clients[n] = Client(clusters[n])
             run_batch(logs[:2], scratch / f"warm{n}", settings, client=clients[n])
             pools[n] = ProcessPoolExecutor(max_workers=n)

@@ -16,8 +16,10 @@ Usage::
     python benchmarks/bench_batch_process.py [--sizes 40,300] [--workers 1,2]
         [--repeat 2] [--baseline OTHER_CHECKOUT]
 
-Prints one line per run and a final JSON line (seconds per size, worker count and code;
-``speedup``: 1-worker time over 2-worker time).
+Prints one line per run (wall time, CPU time of the batch and its workers, the 1-minute load
+average before and after: the machine may be shared) and a final JSON line (best seconds and
+CPU seconds per size, worker count and code; ``speedup``: best 1-worker time over best
+2-worker time; the range of the load averages seen).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -59,17 +62,22 @@ def linked_archive(directory: Path, sources: list[Path], n: int) -> Path:
     return directory
 
 
-def run_once(code: Path, logs: Path, out: Path, workers: int) -> float:
+def run_once(code: Path, logs: Path, out: Path, workers: int) -> tuple[float, float]:
+    """Wall and CPU seconds (user + system of the batch and its worker processes) of one
+    ``ilctool batch fit``."""
     env = {**os.environ, "PYTHONPATH": str(code), "OMP_NUM_THREADS": "1",
            "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     res = subprocess.run([sys.executable, "-m", "ilctool", "-q", "batch", "fit",
                           str(logs / "*"), "--out", str(out), "--workers", str(workers)],
                          env=env, capture_output=True, text=True, cwd=str(code))
     seconds = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if res.returncode != 0:
         raise SystemExit(f"batch failed ({res.returncode}): {res.stderr[-2000:]}")
-    return seconds
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return seconds, cpu
 
 
 def main() -> None:
@@ -91,6 +99,8 @@ def main() -> None:
     counts = [int(w) for w in args.workers.split(",")]
     codes = {"this": args.this} | ({"baseline": args.baseline} if args.baseline else {})
     best: dict[str, dict[str, dict[str, float]]] = {}
+    cpu: dict[str, dict[str, dict[str, float]]] = {}
+    loads: list[float] = []
     with tempfile.TemporaryDirectory(prefix="bench_batch_process.") as tmp:
         base = Path(tmp)
         archives = {n: linked_archive(base / f"logs{n}", sources, n) for n in sizes}
@@ -99,15 +109,21 @@ def main() -> None:
                 for label, code in codes.items():
                     for w in counts:
                         out = base / f"out_{label}_{n}_{w}_{rep}"
-                        s = run_once(code, archives[n], out, w)
+                        load = os.getloadavg()[0]
+                        s, c = run_once(code, archives[n], out, w)
+                        loads += [load, os.getloadavg()[0]]
                         shutil.rmtree(out, ignore_errors=True)
                         cell = best.setdefault(label, {}).setdefault(str(n), {})
                         cell[str(w)] = min(cell.get(str(w), float("inf")), s)
+                        cpus = cpu.setdefault(label, {}).setdefault(str(n), {})
+                        cpus[str(w)] = min(cpus.get(str(w), float("inf")), c)
                         print(f"{label:>8}  {n:4d} logs  workers {w}  {s:7.2f} s  "
-                              f"({n / s:6.1f} logs/s)", flush=True)
+                              f"({n / s:6.1f} logs/s)  cpu {c:6.2f} s  "
+                              f"load {load:5.2f} -> {os.getloadavg()[0]:5.2f}", flush=True)
     speedup = {label: {n: (cells["1"] / cells["2"] if "1" in cells and "2" in cells else None)
                        for n, cells in by_n.items()} for label, by_n in best.items()}
-    print(json.dumps({"seconds": best, "speedup": speedup, "cpus": os.cpu_count()}))
+    print(json.dumps({"seconds": best, "cpu_seconds": cpu, "speedup": speedup,
+                      "load_1min": [min(loads), max(loads)], "cpus": os.cpu_count()}))
 
 
 if __name__ == "__main__":

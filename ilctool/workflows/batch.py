@@ -89,9 +89,10 @@ log = logging.getLogger(__name__)
 
 #: Seconds to wait for an existing scheduler (``--scheduler``) to answer.
 SCHEDULER_TIMEOUT_S = 10
-#: A local batch of fewer logs runs in this process whatever ``workers`` says: below, starting
-#: worker processes costs more than they save (benchmarks/bench_batch_process.py).
-IN_PROCESS_BELOW = 60
+#: A local batch of fewer logs runs in this process whatever ``workers`` says: a worker's own
+#: start (pandas imported in each, the first calls of the readers: ~0.4 s of CPU) costs about
+#: what it saves on a few logs of ~40 ms each (benchmarks/README.md, whole-process batch).
+IN_PROCESS_BELOW = 20
 
 
 class SchedulerError(IlcError, ConnectionError):
