@@ -64,8 +64,7 @@ def _batch_options(func: Callable[..., Any]) -> Callable[..., Any]:
 def _run(kind: str, patterns: tuple[str, ...], out_dir: str, workers: int | None,
          scheduler: str | None, vehicles: str, topic_map: Any = None,
          **settings: Any) -> None:
-    from ilctool.workflows.batch import NoLogMatchedError, run_batch_patterns
-    from ilctool.workflows.batch_task import BatchSettings
+    from ilctool.workflows.batch import BatchSettings, NoLogMatchedError, run_batch_patterns
 
     if scheduler is not None and workers is not None:
         raise click.UsageError("give --workers or --scheduler, not both")

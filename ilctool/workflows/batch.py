@@ -81,7 +81,8 @@ from ilctool.workflows.batch_task import (
 )
 
 __all__ = ["IN_PROCESS_BELOW", "LOCAL_CLUSTER_CONFIG", "MAX_CHUNK", "SCHEDULER_TIMEOUT_S",
-           "SUMMARY_NAME", "TASKS_PER_WORKER", "BatchResult", "NoLogMatchedError",
+           "SUMMARY_NAME", "TASKS_PER_WORKER", "BatchResult", "BatchRow", "BatchSettings",
+           "NoLogMatchedError",
            "SchedulerError", "chunk_sizes", "default_workers", "expand_logs", "output_names",
            "run_batch", "run_batch_patterns", "write_summary"]
 
