@@ -1,5 +1,5 @@
 """Whole-process batch speed: wall time of ``ilctool batch fit`` as a user runs it (a fresh
-process: imports, cluster start, fits, summary), 1 against 2 workers, on archives of several
+process: imports, workers' start, fits, summary), 1 against 2 workers, on archives of several
 sizes.
 
 The archive holds ``--distinct`` simulator flights (``paper`` scenario, ``--circles`` circles,
@@ -7,7 +7,8 @@ formats MCAP, ROS 1 bag, ROS 2 bag, CSV and Parquet in turn, :mod:`ilctool.sim.a
 generated once into ``--cache``; an archive of N logs is N symbolic links to them under
 distinct names (every link is fitted: the batch does not know they are the same). For each
 size and worker count, ``python -m ilctool -q batch fit 'DIR/*' -o OUT --workers W`` runs
-``--repeat`` times into fresh directories, interleaved; the best wall time is kept. With
+``--repeat`` times into fresh directories, interleaved; the best wall time is kept (the code's
+bytecode compiled first, as an installed package has it). With
 ``--baseline REPO`` the same runs use that checkout's code too (``PYTHONPATH=REPO``), so a
 change is compared with the code before it on the same machine in the same run.
 
@@ -25,6 +26,7 @@ CPU seconds per size, worker count and code; ``speedup``: best 1-worker time ove
 from __future__ import annotations
 
 import argparse
+import compileall
 import json
 import os
 import resource
@@ -98,6 +100,10 @@ def main() -> None:
     sizes = [int(s) for s in args.sizes.split(",")]
     counts = [int(w) for w in args.workers.split(",")]
     codes = {"this": args.this} | ({"baseline": args.baseline} if args.baseline else {})
+    for code in codes.values():
+        # as an installed package runs (pip writes the bytecode at install), whatever
+        # PYTHONDONTWRITEBYTECODE says: else every run compiles ilctool again (~0.1 s)
+        compileall.compile_dir(str(code / "ilctool"), quiet=1)
     best: dict[str, dict[str, dict[str, float]]] = {}
     cpu: dict[str, dict[str, dict[str, float]]] = {}
     loads: list[float] = []
