@@ -20,7 +20,8 @@ Usage::
 Prints one line per run (wall time, CPU time of the batch and its workers, the 1-minute load
 average before and after: the machine may be shared) and a final JSON line (best seconds and
 CPU seconds per size, worker count and code; ``speedup``: best 1-worker time over best
-2-worker time; the range of the load averages seen).
+2-worker time; ``speedup_paired_median``: the median over repetitions of the 1-worker time over
+the 2-worker time run right after it; the range of the load averages seen).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ import json
 import os
 import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -106,6 +108,9 @@ def main() -> None:
         compileall.compile_dir(str(code / "ilctool"), quiet=1)
     best: dict[str, dict[str, dict[str, float]]] = {}
     cpu: dict[str, dict[str, dict[str, float]]] = {}
+    # 1-worker over 2-worker time of each repetition (the two runs back to back: the load
+    # changes less between them than over the whole benchmark)
+    pairs: dict[str, dict[str, list[float]]] = {}
     loads: list[float] = []
     with tempfile.TemporaryDirectory(prefix="bench_batch_process.") as tmp:
         base = Path(tmp)
@@ -113,10 +118,12 @@ def main() -> None:
         for rep in range(args.repeat):
             for n in sizes:
                 for label, code in codes.items():
+                    this_rep: dict[int, float] = {}
                     for w in counts:
                         out = base / f"out_{label}_{n}_{w}_{rep}"
                         load = os.getloadavg()[0]
                         s, c = run_once(code, archives[n], out, w)
+                        this_rep[w] = s
                         loads += [load, os.getloadavg()[0]]
                         shutil.rmtree(out, ignore_errors=True)
                         cell = best.setdefault(label, {}).setdefault(str(n), {})
@@ -126,9 +133,15 @@ def main() -> None:
                         print(f"{label:>8}  {n:4d} logs  workers {w}  {s:7.2f} s  "
                               f"({n / s:6.1f} logs/s)  cpu {c:6.2f} s  "
                               f"load {load:5.2f} -> {os.getloadavg()[0]:5.2f}", flush=True)
+                    if 1 in this_rep and 2 in this_rep:
+                        pairs.setdefault(label, {}).setdefault(str(n), []).append(
+                            this_rep[1] / this_rep[2])
     speedup = {label: {n: (cells["1"] / cells["2"] if "1" in cells and "2" in cells else None)
                        for n, cells in by_n.items()} for label, by_n in best.items()}
+    paired = {label: {n: statistics.median(r) for n, r in by_n.items()}
+              for label, by_n in pairs.items()}
     print(json.dumps({"seconds": best, "cpu_seconds": cpu, "speedup": speedup,
+                      "speedup_paired_median": paired,
                       "load_1min": [min(loads), max(loads)], "cpus": os.cpu_count()}))
 
 

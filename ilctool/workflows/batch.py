@@ -584,8 +584,8 @@ def _on_pool(paths: Sequence[Path], names: Sequence[str], out: Path, settings: B
             for i, rows in zip(group, result, strict=True):
                 done(i, rows)
             if not summary_ready:
-                # what the summary needs, imported while the workers fit (never before the
-                # fork: pyarrow starts a thread)
+                # what the summary needs, imported while the workers fit if not before the
+                # fork (import_task_modules)
                 import_summary_modules()
                 summary_ready = True
 

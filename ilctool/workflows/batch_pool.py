@@ -13,8 +13,9 @@ an allocator's) inherits the lock held and may deadlock in the child. The pool f
 while this process runs one thread (:func:`single_threaded`, which counts the threads of the
 operating system, not only Python's); otherwise (a program with threads, e.g. a Dask client
 in the same process) its workers are fresh interpreters (``spawn``), slower to start but safe.
-The task's thread-starting modules (pyarrow starts an allocator thread when imported, so
-pandas does too) are imported by each worker after the fork, never before.
+pyarrow (pandas imports it) starts its allocator's background thread when imported unless told
+not to (:mod:`ilctool.threads`, as the command line does): otherwise the batch leaves pandas to
+each worker, after the fork (:func:`~ilctool.workflows.batch_task.import_task_modules`).
 
 Failures
 --------

@@ -23,7 +23,8 @@ import numpy as np
 from ilctool.errors import IlcError, MismatchError, OutputError, TopicError
 from ilctool.io.topics import TopicMap
 
-__all__ = ["BATCH_KINDS", "SUMMARY_COLUMNS", "TASK_MODULES", "BatchRow", "BatchSettings",
+__all__ = ["ARROW_MODULES", "BATCH_KINDS", "SUMMARY_COLUMNS", "TASK_MODULES", "BatchRow",
+           "BatchSettings",
            "error_message", "import_task_modules", "process_log", "process_logs", "safe_name"]
 
 log = logging.getLogger(__name__)
@@ -633,8 +634,7 @@ def process_logs(items: Sequence[tuple[str, str]], out_dir: str, settings: Batch
 
 #: Modules a task imports on its first log (of each kind and format), none of them starting a
 #: thread: :func:`import_task_modules` imports them before worker processes are forked, so no
-#: worker imports them again. pandas and pyarrow are left out: importing pyarrow starts an
-#: allocator thread, which a fork must not copy (:mod:`ilctool.workflows.batch_pool`).
+#: worker imports them again.
 TASK_MODULES: dict[str, tuple[str, ...]] = {
     "all": ("ilctool.io.files", "ilctool.io.vehicles", "ilctool.io.readers.registry",
             "ilctool.io.readers.mcap_reader", "ilctool.io.readers.rosbag1",
@@ -645,13 +645,25 @@ TASK_MODULES: dict[str, tuple[str, ...]] = {
                "ilctool.workflows.setpoint_model"),
     "inspect": ("ilctool.workflows.fit",),
 }
+#: The CSV and Parquet readers' modules (and the summary's): importing pyarrow starts its
+#: allocator's background thread, which a fork must not copy, unless the allocator is told not
+#: to (:data:`ilctool.threads.ALLOCATOR_VARIABLES`, as the command line does).
+ARROW_MODULES = ("pandas", "pyarrow.parquet")
 
 
 def import_task_modules(settings: BatchSettings) -> None:
-    """Import the modules a task of ``settings.kind`` needs (:data:`TASK_MODULES`)."""
+    """Import the modules a task of ``settings.kind`` needs (:data:`TASK_MODULES`), and
+    :data:`ARROW_MODULES` when they start no thread (or are imported already)."""
     import importlib
+    import sys
 
-    for name in TASK_MODULES["all"] + TASK_MODULES[settings.kind]:
+    from ilctool.threads import ALLOCATOR_VARIABLES
+
+    names = TASK_MODULES["all"] + TASK_MODULES[settings.kind]
+    quiet = all(value in os.environ.get(name, "") for name, value in ALLOCATOR_VARIABLES.items())
+    if quiet or "pyarrow" in sys.modules:
+        names += ARROW_MODULES
+    for name in names:
         importlib.import_module(name)
 
 

@@ -92,7 +92,8 @@ def test_a_worker_killed_mid_batch_loses_no_log(logs, tmp_path):
 def test_a_log_that_kills_its_worker_is_one_error_row(logs, tmp_path):
     """A log whose task kills its worker every time (here: a fit replaced, before the fork, by
     one that kills its process on one log) is an error row after 3 tries; the others are
-    done."""
+    done. The new workers are forked too (they kill themselves on it: pandas imported, this
+    process stays single-threaded)."""
     victim = logs[2]
     res = _script("""
         import json, os, signal, sys
@@ -103,9 +104,6 @@ def test_a_log_that_kills_its_worker_is_one_error_row(logs, tmp_path):
                 os.kill(os.getpid(), signal.SIGKILL)
             return real(job, out, s)
         batch_task._do_fit = fit_or_die
-        # the summary's modules (pyarrow: a thread) imported at the end, not while the
-        # workers fit: every new worker is forked (with the replaced fit), none spawned
-        batch.import_summary_modules = lambda: None
         logs = sys.argv[3:]
         result = batch.run_batch(logs, sys.argv[2], batch_task.BatchSettings("fit"),
                                  workers=2, in_process_below=0)
@@ -147,17 +145,19 @@ def test_workers_exit_when_the_batch_process_dies(logs, tmp_path):
 
 
 def test_task_modules_start_no_thread():
-    """What is imported before the fork starts no thread (else the pool would not fork)."""
+    """What is imported before the fork starts no thread (else the pool would not fork),
+    pandas and pyarrow among them with the command's environment."""
     res = _script("""
         from ilctool.workflows.batch_pool import single_threaded
         from ilctool.workflows.batch_task import BatchSettings, import_task_modules
         import ilctool.cli.main, ilctool.workflows.batch
         for kind in ("fit", "update", "inspect"):
             import_task_modules(BatchSettings(kind, model="m.json" if kind == "update" else None))
-        print(single_threaded())
+        import sys
+        print(single_threaded(), "pandas" in sys.modules)
     """)
     assert res.returncode == 0, res.stderr
-    assert res.stdout.split() == ["True"]
+    assert res.stdout.split() == ["True", "True"]
 
 
 def test_with_a_thread_running_the_workers_are_fresh_interpreters():
