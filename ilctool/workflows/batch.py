@@ -90,10 +90,11 @@ log = logging.getLogger(__name__)
 
 #: Seconds to wait for an existing scheduler (``--scheduler``) to answer.
 SCHEDULER_TIMEOUT_S = 10
-#: A local batch of fewer logs runs in this process whatever ``workers`` says: a worker's own
-#: start (pandas imported in each, the first calls of the readers: ~0.4 s of CPU) costs about
-#: what it saves on a few logs of ~40 ms each (benchmarks/README.md, whole-process batch).
-IN_PROCESS_BELOW = 20
+#: A local batch of fewer logs runs in this process whatever ``workers`` says: a forked
+#: worker's start (its first calls of the readers, ~50 ms of CPU) costs about what it saves on
+#: a few logs of ~30 ms each (8 logs: 0.79-0.93 s in this process, 0.71-0.84 s on 2 workers;
+#: benchmarks/README.md, whole-process batch).
+IN_PROCESS_BELOW = 8
 
 
 class SchedulerError(IlcError, ConnectionError):
