@@ -147,8 +147,9 @@ class LocalPool:
             self._start()
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, kind: object, *exc: object) -> None:
+        # an error or Ctrl-C here: the workers' tasks are not waited for
+        self.close(wait=kind is None)
 
     def _start(self) -> _Worker:
         if self.method == "fork" and not single_threaded():
@@ -169,8 +170,9 @@ class LocalPool:
         self._workers.append(worker)
         return worker
 
-    def close(self) -> None:
-        """Tell every worker to exit, wait a little, terminate those still running."""
+    def close(self, wait: bool = True) -> None:
+        """Tell every worker to exit, wait a little (``wait``; else not at all), terminate
+        those still running."""
         workers, self._workers = self._workers, []
         for w in workers:
             try:
@@ -179,7 +181,7 @@ class LocalPool:
                 pass
             w.conn.close()
         for w in workers:
-            w.process.join(SHUTDOWN_TIMEOUT_S)
+            w.process.join(SHUTDOWN_TIMEOUT_S if wait else 0)
             if w.process.is_alive():
                 w.process.terminate()
                 w.process.join(SHUTDOWN_TIMEOUT_S)

@@ -180,3 +180,24 @@ def test_with_a_thread_running_the_workers_are_fresh_interpreters():
         thread.join()
     assert got == {i: divmod(100 + i, 7) for i in range(5)}
     assert not isinstance(got[0], WorkerDied)
+
+
+def test_an_error_in_the_batch_process_ends_its_workers_at_once(logs, tmp_path):
+    """An exception in the batch's own process (here its progress callback; Ctrl-C alike):
+    the workers are ended without waiting for their tasks, no summary is written."""
+    import multiprocessing
+
+    class Stop(Exception):
+        pass
+
+    def stop(done: int, total: int, rows: list) -> None:
+        raise Stop
+
+    t0 = time.monotonic()
+    with pytest.raises(Stop):
+        run_batch(logs, tmp_path / "out", BatchSettings("fit"), workers=2, in_process_below=0,
+                  progress=stop)
+    assert time.monotonic() - t0 < 60
+    assert not [p for p in multiprocessing.active_children()
+                if p.name == "ilctool-batch-worker"]
+    assert not (tmp_path / "out" / "summary.csv").exists()
