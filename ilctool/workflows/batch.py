@@ -82,9 +82,8 @@ from ilctool.workflows.batch_task import (
 
 __all__ = ["IN_PROCESS_BELOW", "LOCAL_CLUSTER_CONFIG", "MAX_CHUNK", "SCHEDULER_TIMEOUT_S",
            "SUMMARY_NAME", "TASKS_PER_WORKER", "BatchResult", "BatchRow", "BatchSettings",
-           "NoLogMatchedError",
-           "SchedulerError", "chunk_sizes", "default_workers", "expand_logs", "output_names",
-           "run_batch", "run_batch_patterns", "write_summary"]
+           "NoLogMatchedError", "SchedulerError", "chunk_sizes", "default_workers",
+           "expand_logs", "output_names", "run_batch", "run_batch_patterns", "write_summary"]
 
 log = logging.getLogger(__name__)
 
@@ -110,8 +109,8 @@ TASKS_PER_WORKER = 4
 #: Most logs in one task.
 MAX_CHUNK = 16
 #: Dask settings of a local Dask cluster (:func:`_local_cluster`: what ``_on_dask`` starts when
-#: given neither a scheduler nor a client, and what benchmarks/bench_batch.py compares the
-#: local pool with; an existing cluster keeps its own): no statistical profiler sampling every
+#: given neither a scheduler nor a client, and what benchmarks/bench_batch.py measures; an
+#: existing cluster keeps its own): no statistical profiler sampling every
 #: worker's stack every 10 ms, and the event-loop watchdog, system monitor and memory monitor
 #: ticking less often (their CPU in every process, ~3 % each idle, competes with the fits on a
 #: small machine).
@@ -441,8 +440,8 @@ def _run(paths: Sequence[Path], names: Sequence[str], out: Path, settings: Batch
     local = client is None and scheduler is None
     below = IN_PROCESS_BELOW if in_process_below is None else in_process_below
     if local and (workers == 0 or len(paths) < below):
-        # worker processes (their start, pandas imported in each) cost more than they
-        # save on few logs
+        # worker processes (their start, their first calls of the readers) cost more than
+        # they save on few logs
         for i, (p, n) in enumerate(zip(paths, names, strict=True)):
             done(i, process_log(str(p), n, str(out), settings))
     elif local:
@@ -540,7 +539,7 @@ def _chunks(n_logs: int, n_workers: int) -> list[list[int]]:
 
 
 def _failed_row(path: Path, name: str, err: BaseException) -> list[BatchRow]:
-    """The row of a log whose task failed on its own (its worker died on it)."""
+    """The row of a log whose task failed on its own (its worker died, or the task raised)."""
     return [BatchRow(log=str(path), output=name, message=f"task failed: {error_message(err)}")]
 
 
@@ -578,10 +577,12 @@ def _on_pool(paths: Sequence[Path], names: Sequence[str], out: Path, settings: B
                     pool.add(PoolTask((group, deaths + 1), task.args))
                     continue
                 i = group[0]
-                message = (f"task failed: {result} {deaths + 1} times on this log"
-                           if isinstance(result, WorkerDied) else None)
-                result = [[BatchRow(log=str(paths[i]), output=names[i], message=message)]
-                          if message else _failed_row(paths[i], names[i], result)]
+                if isinstance(result, WorkerDied):
+                    result = [[BatchRow(log=str(paths[i]), output=names[i],
+                                        message=f"task failed: {result} {deaths + 1} times "
+                                                "on this log")]]
+                else:
+                    result = [_failed_row(paths[i], names[i], result)]
             for i, rows in zip(group, result, strict=True):
                 done(i, rows)
             if not summary_ready:

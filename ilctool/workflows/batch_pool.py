@@ -140,6 +140,7 @@ class LocalPool:
         self.method = "fork" if single_threaded() else "spawn"
         self._context: Any = multiprocessing.get_context(self.method)
         self._workers: list[_Worker] = []
+        self._queue: deque[PoolTask] = deque()
         self._number = 0
 
     def __enter__(self) -> LocalPool:
@@ -200,7 +201,7 @@ class LocalPool:
         WorkerStartError
             A worker died before it was ready for a task.
         """
-        self._queue: deque[PoolTask] = deque(tasks)
+        self._queue.extend(tasks)
         while self._queue or any(w.tasks for w in self._workers):
             self._hand_out()
             watched = [w.conn for w in self._workers if w.tasks or not w.started]
