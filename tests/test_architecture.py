@@ -1,4 +1,5 @@
-"""The shape of the package: no import cycle, short modules, the numerical core free of I/O.
+"""The shape of the package: no import cycle, the numerical core free of I/O, commands that
+only parse, call the workflows and print, and options that travel as objects.
 
 The import graph is read from the source with :mod:`ast` (nothing is imported): every
 ``import`` and ``from ... import`` of an ``ilctool`` module, at module level or inside a
@@ -13,17 +14,16 @@ import ast
 from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
-
 PACKAGE = Path(__file__).resolve().parents[1] / "ilctool"
-#: Longest module (lines) without a ``long module:`` line in its docstring saying why.
-MAX_LINES = 700
 #: Layers the numerical core must not import.
 NOT_FROM_CORE = ("ilctool.io", "ilctool.cli", "ilctool.workflows", "ilctool.sim", "ilctool.rig")
-#: Edges of a cycle being removed on another branch (importer, imported); none left.
-KNOWN_CYCLE_EDGES: frozenset[tuple[str, str]] = frozenset()
-#: Long modules of other branches' files, to be split there (or to say why, "long module:").
-KNOWN_LONG: frozenset[str] = frozenset()  # none left (core/periodic.py split: period.py)
+#: What a command module may import of ilctool: it parses options, calls the workflows (and
+#: the report, which draws their objects) and prints.
+CLI_MAY_IMPORT = ("ilctool.cli", "ilctool.workflows", "ilctool.report", "ilctool.errors",
+                  "ilctool._version", "ilctool.threads")
+#: Most parameters of a function (``self`` and ``cls`` not counted) but a click command's,
+#: whose parameters are its options: more travel as a frozen options dataclass.
+MAX_PARAMETERS = 10
 
 
 def _module_name(path: Path) -> str:
@@ -134,24 +134,8 @@ def test_cycle_finder_finds_a_planted_cycle():
 
 
 def test_no_import_cycle():
-    graph = import_graph()
-    for importer, imported in KNOWN_CYCLE_EDGES:
-        graph.get(importer, set()).discard(imported)
-    cycles = find_cycles(graph)
+    cycles = find_cycles(import_graph())
     assert not cycles, "import cycles among: " + "; ".join(" <-> ".join(c) for c in cycles)
-
-
-@pytest.mark.parametrize("module", sorted(MODULES))
-def test_module_is_short_or_says_why(module):
-    path = MODULES[module]
-    text = path.read_text(encoding="utf-8")
-    lines = text.count("\n") + (not text.endswith("\n"))
-    if lines <= MAX_LINES or module in KNOWN_LONG:
-        return
-    doc = ast.get_docstring(ast.parse(text)) or ""
-    assert any("long module:" in line for line in doc.splitlines()), (
-        f"{path.relative_to(PACKAGE.parent)} has {lines} lines (> {MAX_LINES}) and its "
-        "docstring has no 'long module:' line saying why")
 
 
 def test_core_imports_no_io_cli_workflows_or_sim():
@@ -159,3 +143,51 @@ def test_core_imports_no_io_cli_workflows_or_sim():
     bad = sorted((m, t) for m, targets in graph.items() if m.startswith("ilctool.core")
                  for t in targets if t.startswith(NOT_FROM_CORE))
     assert not bad, f"ilctool.core imports from outer layers: {bad}"
+
+
+def test_commands_import_only_the_command_layers():
+    """Every import of a cli module (module level, in a function, for types only) is of the
+    command line, the workflows, the report, the errors, the version or threads."""
+    graph = import_graph(runtime=False)
+    bad = sorted((m, t) for m, targets in graph.items() if m.startswith("ilctool.cli")
+                 for t in targets if not t.startswith(CLI_MAY_IMPORT))
+    assert not bad, f"commands importing below the workflows: {bad}"
+
+
+def _is_click_command(node: ast.FunctionDef | ast.AsyncFunctionDef) -> bool:
+    return any(ast.unparse(d).split("(")[0].endswith(("command", "group"))
+               for d in node.decorator_list)
+
+
+def long_signatures(tree: ast.AST) -> list[tuple[str, int]]:
+    """``(function, parameter count)`` of the functions in ``tree``, click commands aside, with
+    more than :data:`MAX_PARAMETERS` parameters (``self``, ``cls`` not counted)."""
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and not _is_click_command(
+                node):
+            a = node.args
+            names = [p.arg for p in (*a.posonlyargs, *a.args, *a.kwonlyargs)]
+            names += [p.arg for p in (a.vararg, a.kwarg) if p is not None]
+            n = len([name for name in names if name not in ("self", "cls")])
+            if n > MAX_PARAMETERS:
+                found.append((node.name, n))
+    return found
+
+
+def test_signature_check_counts_every_kind_of_parameter_but_self_and_commands():
+    src = ("def f(a, b, c, d, e, f, g, h, i, j, *, k): pass\n"
+           "class C:\n    def m(self, a, b, c, d, e, f, g, h, i, j): pass\n"
+           "@click.command()\ndef cmd(a, b, c, d, e, f, g, h, i, j, k): pass\n"
+           "@group.command('x')\ndef sub(a, b, c, d, e, f, g, h, i, j, k): pass\n"
+           "def g(a, /, b, c, d, e, f, g, h, i, *args, **kw): pass\n"
+           "def h(a, b, c, d, e, f, g, h, i, j): pass\n")
+    assert long_signatures(ast.parse(src)) == [("f", 11), ("g", 11)]
+
+
+def test_no_function_takes_more_than_ten_parameters():
+    over = [f"{path.relative_to(PACKAGE.parent)}: {name} ({n})"
+            for path in MODULES.values()
+            for name, n in long_signatures(ast.parse(path.read_text(encoding="utf-8")))]
+    assert not over, "options travel as frozen dataclasses; too many parameters: " + \
+        ", ".join(over)

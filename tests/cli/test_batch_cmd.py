@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import ast
 import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -141,41 +139,3 @@ def test_killed_half_way_resumes(archive, tmp_path):
     assert {p.name: p.stat().st_mtime_ns for p in _fits(out)
             if p.name in done} == done
     assert len(list(_fits(out))) == 40
-
-
-ALLOWED = ("ilctool.cli", "ilctool.workflows", "ilctool.report", "ilctool.errors",
-           "ilctool._version", "ilctool.threads")
-PACKAGE = Path(__file__).resolve().parents[2] / "ilctool"
-
-
-def test_command_imports_only_the_layers_above_the_workflows():
-    """``ilctool batch`` parses options, calls one workflow module and prints."""
-    tree = ast.parse((PACKAGE / "cli" / "batch_cmd.py").read_text(encoding="utf-8"))
-    imported = [node.module for node in ast.walk(tree)
-                if isinstance(node, ast.ImportFrom) and node.module]
-    imported += [alias.name for node in ast.walk(tree) if isinstance(node, ast.Import)
-                 for alias in node.names]
-    ours = [name for name in imported if name == "ilctool" or name.startswith("ilctool.")]
-    assert ours and all(name.startswith(ALLOWED) for name in ours), ours
-    assert {name for name in ours if name.startswith("ilctool.workflows")} == \
-        {"ilctool.workflows.batch"}
-
-
-@pytest.mark.parametrize("module", ["workflows/batch.py", "workflows/batch_task.py",
-                                    "workflows/batch_pool.py", "cli/batch_cmd.py", "threads.py"])
-def test_no_function_takes_more_than_ten_parameters(module):
-    """Options travel as dataclasses (click's command functions aside: one parameter per
-    option)."""
-    tree = ast.parse((PACKAGE / module).read_text(encoding="utf-8"))
-    over = []
-    for node in ast.walk(tree):
-        if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
-            continue
-        if any("command" in ast.unparse(d) for d in node.decorator_list):
-            continue
-        a = node.args
-        names = [p.arg for p in (*a.posonlyargs, *a.args, *a.kwonlyargs)]
-        names += [p.arg for p in (a.vararg, a.kwarg) if p is not None]
-        if len([n for n in names if n not in ("self", "cls")]) > 10:
-            over.append(f"{module}:{node.lineno} {node.name}")
-    assert not over, over

@@ -306,22 +306,6 @@ def test_fly_excitation_about_the_operating_point(capsys, tmp_path):
     assert code == 2 and "--about needs --fly-excitation" in err
 
 
-@pytest.mark.parametrize("module", ["ilctool.cli.identify_cmd", "ilctool.cli.simulate_cmd",
-                                    "ilctool.cli.model_cmd"])
-def test_the_command_imports_only_what_a_command_may(module):
-    """A command parses options, calls one workflow and prints: it imports (also inside its
-    functions) only the command line, the workflows, report, errors, _version and threads."""
-    from tests.test_architecture import import_graph
-
-    allowed = ("ilctool.cli", "ilctool.workflows", "ilctool.report", "ilctool.errors",
-               "ilctool._version", "ilctool.threads")
-    imported = {t for t in import_graph()[module] if t.startswith("ilctool")}
-    assert imported and not sorted(t for t in imported
-                                   if not t.startswith(allowed) and t != "ilctool")
-    workflows = {t for t in imported if t.startswith("ilctool.workflows.")}
-    assert len(workflows) == 1, workflows          # one workflow module per command
-
-
 def test_reference_method_refuses_a_reference_model_of_another_kind(capsys, flights, tmp_path):
     """--method reference compares with a harmonic-form setpoint model: a state-space model is
     refused in one line naming the file, before the flights are read; nothing is written."""

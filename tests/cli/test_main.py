@@ -43,23 +43,3 @@ def test_every_listed_command_has_help_with_example():
         assert res.exit_code == 0, (name, res.output)
         assert "Example" in res.output, name
     assert set(cli.list_commands(None)) <= set(COMMANDS)  # type: ignore[arg-type]
-
-
-#: What a command may import: it parses options, calls a workflow, prints.
-CLI_MAY_IMPORT = ("ilctool.cli", "ilctool.workflows", "ilctool.report", "ilctool.errors",
-                  "ilctool._version", "ilctool.threads")
-#: The commands that keep to it (the fit side of the pipeline).
-FIT_SIDE_COMMANDS = ("ilctool.cli.fit_cmd", "ilctool.cli.inspect_cmd", "ilctool.cli.predict_cmd",
-                     "ilctool.cli.report_cmd", "ilctool.cli.main", "ilctool.cli.options")
-
-
-def test_fit_side_commands_reach_files_only_through_workflows():
-    """Every import (at module level, in a function, or for types only) of these commands is
-    of the command line, the workflows, the report, the errors, the version or threads."""
-    from tests.test_architecture import import_graph
-
-    graph = import_graph(runtime=False)
-    for module in FIT_SIDE_COMMANDS:
-        bad = sorted(m for m in graph[module]
-                     if not any(m == ok or m.startswith(ok + ".") for ok in CLI_MAY_IMPORT))
-        assert bad == [], f"{module} imports {bad}"

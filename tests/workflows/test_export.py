@@ -118,29 +118,3 @@ def test_the_old_name_warns_and_writes_the_same(one_pass: Path, tmp_path: Path) 
     assert path.read_bytes() == new.written.read_bytes() and trajectory == new.trajectory
     with pytest.raises(AttributeError):
         module.no_such_name  # noqa: B018
-
-
-OPTION_MODULES = ("workflows/export.py", "workflows/one_pass.py", "workflows/transfer.py",
-                  "workflows/update_nominal.py", "workflows/quad.py",
-                  "workflows/nominal_flight.py", "io/export.py", "io/trajectory_export.py",
-                  "io/setpoints.py", "cli/export_cmd.py", "cli/transfer_cmd.py")
-
-
-def test_no_function_takes_more_than_ten_parameters() -> None:
-    """Options travel as checked dataclasses: no function of these modules takes more than
-    ten parameters (self and cls not counted)."""
-    import ast
-
-    root = Path(__file__).resolve().parents[2] / "ilctool"
-    over = []
-    for module in OPTION_MODULES:
-        tree = ast.parse((root / module).read_text(encoding="utf-8"))
-        for node in ast.walk(tree):
-            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
-                a = node.args
-                names = [p.arg for p in (*a.posonlyargs, *a.args, *a.kwonlyargs)]
-                names += [p.arg for p in (a.vararg, a.kwarg) if p is not None]
-                count = len([n for n in names if n not in ("self", "cls")])
-                if count > 10:
-                    over.append(f"{module}:{node.lineno} {node.name} ({count})")
-    assert not over, over

@@ -110,31 +110,3 @@ def test_an_options_object_and_keywords_are_the_same_identification(excitation):
     np.testing.assert_array_equal(structured.model.J, again.model.J)
     assert not np.array_equal(structured.model.J, by_object.model.J)
     np.testing.assert_array_equal(structured.model.J0[:, 3], 0.0)     # alpha_dot: no effect
-
-
-OPTION_MODULES = ("workflows/identify.py", "workflows/identify_options.py",
-                  "workflows/identify_files.py", "workflows/identify_reference.py",
-                  "workflows/simulate.py", "workflows/simulate_files.py",
-                  "workflows/rig_model.py", "rig/identify.py", "cli/identify_cmd.py",
-                  "cli/simulate_cmd.py", "cli/model_cmd.py")
-
-
-def test_no_function_takes_more_than_ten_parameters():
-    """Options travel as checked dataclasses: no function of these modules but a click
-    command takes more than ten parameters (self and cls not counted, ``**changes`` one)."""
-    import ast
-    from pathlib import Path
-
-    root = Path(__file__).resolve().parents[2] / "ilctool"
-    over = []
-    for module in OPTION_MODULES:
-        for node in ast.walk(ast.parse((root / module).read_text(encoding="utf-8"))):
-            if not isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) or any(
-                    "command" in ast.unparse(d) for d in node.decorator_list):
-                continue
-            a = node.args
-            names = [p.arg for p in (*a.posonlyargs, *a.args, *a.kwonlyargs)]
-            names += [p.arg for p in (a.vararg, a.kwarg) if p is not None]
-            if len([n for n in names if n not in ("self", "cls")]) > 10:
-                over.append(f"{module}:{node.lineno} {node.name}")
-    assert not over, over
