@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError
 from ilctool.io.outputs import atomic_write_text
+from ilctool.io.setpoints import crazyflie_csv, setpoints_csv, shaped_path
 
 if TYPE_CHECKING:
     from ilctool.core.paths.nominal import NominalPath
@@ -141,8 +142,6 @@ def render_path_export(kind: str, nominal: NominalPath, corrections: Corrections
     MismatchError
         Corrections that are not setpoint offsets of this path.
     """
-    from ilctool.io.setpoints import crazyflie_csv, setpoints_csv, shaped_path
-
     if kind not in PATH_EXPORTS:
         raise CorrectionsError(f"unknown path export {kind!r}; choose one of: "
                                f"{', '.join(PATH_EXPORTS)}")

@@ -29,6 +29,7 @@ from ilctool.core.types import (
     HarmonicModel,
 )
 from ilctool.errors import FileFormatError, IlcError
+from ilctool.io import limits
 from ilctool.io.numbers import check_document
 from ilctool.io.outputs import atomic_write_text
 from ilctool.io.safe_load import load_json
@@ -157,8 +158,6 @@ def _check_size(doc: dict[str, Any], kind: str, where: Path) -> None:
 def _check_order(doc: dict[str, Any], where: Path) -> None:
     """Refuse a harmonic order (declared or by the length of the coefficient lists) above
     ``series_order`` of :mod:`ilctool.io.limits`, before anything is built from it."""
-    from ilctool.io import limits
-
     cap = limits.current().series_order
     order = doc.get("order")
     if isinstance(order, int) and not isinstance(order, bool) and order > cap:

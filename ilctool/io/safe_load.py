@@ -29,6 +29,7 @@ from collections.abc import Callable
 from typing import Any, NoReturn
 
 from ilctool.errors import FileFormatError, IlcError
+from ilctool.io.inputs import check_input
 
 __all__ = [
     "MAX_JSON_BYTES",
@@ -95,8 +96,6 @@ def read_bounded(path: str | os.PathLike[str], what: str, max_bytes: int,
     IlcError
         Missing, a directory, unreadable, or too large: ``<path>: <problem>``.
     """
-    from ilctool.io.inputs import check_input
-
     p = check_input(path, what=what, error=error, directory_ok=False)
     try:
         with open(p, "rb") as fh:

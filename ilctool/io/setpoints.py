@@ -46,6 +46,10 @@ from ilctool.core.paths.nominal import AXES as OFFSET_INPUTS  # setpoint offsets
 from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError, FileFormatError, MismatchError
+from ilctool.io import limits
+from ilctool.io.frames import zup_to_ned
+from ilctool.io.inputs import check_input
+from ilctool.io.numbers import MAX_PERIOD_S, MAX_VALUE
 from ilctool.io.outputs import atomic_write_text
 
 __all__ = [
@@ -149,8 +153,6 @@ def _rows(period_s: float, rate_hz: float) -> int:
     if n > MAX_TABLE_ROWS:
         raise CorrectionsError(f"a period of {period_s:g} s at {rate_hz:g} Hz gives {n} rows, "
                                f"more than {MAX_TABLE_ROWS}")
-    from ilctool.io import limits
-
     limits.check(f"a period of {period_s:g} s at {rate_hz:g} Hz: rows", n,
                  limits.current().export_rows, "export_rows", nbytes=False)
     return n
@@ -170,8 +172,6 @@ def setpoints_csv(path: NominalPath, rate_hz: float = 100.0, frame: str = "enu")
     """The setpoint table of ``path`` as CSV text (full float precision), in ``frame``
     (``"enu"``: ilctool's z-up frame, header :data:`SETPOINT_COLUMNS`; ``"ned"``: header
     :data:`NED_COLUMNS`, see the module docstring)."""
-    from ilctool.io.frames import zup_to_ned
-
     if frame not in TABLE_FRAMES:
         raise CorrectionsError(f"setpoint table frame must be one of {', '.join(TABLE_FRAMES)}, "
                                f"got {frame!r}")
@@ -213,8 +213,6 @@ def parse_setpoints(text: str, source: str = "setpoints") -> SetpointTable:
                                   "number") from None
     if not np.all(np.isfinite(data)):
         raise FileFormatError(f"{source}: non-finite value in the setpoint table")
-    from ilctool.io.numbers import MAX_PERIOD_S, MAX_VALUE
-
     peak = float(np.max(np.abs(data[:, 1:])))
     if peak > MAX_VALUE:
         raise FileFormatError(f"{source}: a position, velocity or acceleration of {peak:.4g}, "
@@ -248,8 +246,6 @@ def read_setpoints(file: str | os.PathLike[str]) -> SetpointTable:
         Unreadable file, wrong header, non-numeric or non-finite cells, fewer than 3 rows,
         times that do not start at 0 or are not uniform.
     """
-    from ilctool.io.inputs import check_input
-
     p = check_input(file, what="setpoint table", directory_ok=False)
     try:
         size = p.stat().st_size

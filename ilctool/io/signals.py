@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.errors import TopicError
+
 __all__ = ["FIELDS", "METADATA_TOPIC", "Signal", "TopicInfo", "TopicData", "Recording",
            "as_metadata"]
 
@@ -79,8 +81,6 @@ class Signal:
 
     def column(self, name: str) -> np.ndarray:
         """The column called ``name`` (KeyError-style :class:`TopicError` lists the fields)."""
-        from ilctool.errors import TopicError
-
         try:
             return self.values[:, self.fields.index(name)]
         except ValueError:

@@ -101,6 +101,7 @@ from pathlib import Path
 from typing import Any
 
 from ilctool.errors import TopicError
+from ilctool.io.safe_load import MAX_TOML_BYTES, loads_toml, read_bounded
 
 __all__ = ["RoleSpec", "TableSpec", "TopicMap", "LapDefaults", "PRESETS", "ROLES", "TIME_UNITS",
            "MAP_FILES", "TABLE_PRESETS", "PRESET_NAMES",
@@ -386,8 +387,6 @@ def load_topic_map(path: Path | str, base: TopicMap | None = None) -> TopicMap:
     TopicError
         Unreadable TOML, unknown roles or keys, wrong value types (one line naming the file).
     """
-    from ilctool.io.safe_load import MAX_TOML_BYTES, loads_toml, read_bounded
-
     p = Path(path)
     if not p.exists():
         raise TopicError(f"{p.name}: topic map file not found")

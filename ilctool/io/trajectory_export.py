@@ -35,9 +35,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ilctool.core.paths.nominal import AXES, NominalPath
+from ilctool.core.paths.shaped_trajectory import check_offsets, shaped_path_error, shaped_trajectory
+from ilctool.core.paths.trajectory import AXES as TRAJECTORY_AXES
+from ilctool.core.paths.trajectory import MAX_ORDER, MAX_PIECES, PolynomialTrajectory
 from ilctool.core.types import Corrections
 from ilctool.errors import CorrectionsError, MismatchError
 from ilctool.io.outputs import atomic_write_text
+from ilctool.io.setpoints import SETPOINT_COLUMNS
+from ilctool.io.trajectory_csv import trajectory_csv
 
 if TYPE_CHECKING:
     from ilctool.core.paths.trajectory import PolynomialTrajectory
@@ -99,10 +105,6 @@ def nominal_trajectory(corr: Corrections, name: str) -> PolynomialTrajectory:
     MismatchError
         Corrections that are not setpoint offsets ``x, y, z``.
     """
-    from ilctool.core.paths.nominal import AXES
-    from ilctool.core.paths.trajectory import AXES as TRAJECTORY_AXES
-    from ilctool.core.paths.trajectory import MAX_ORDER, MAX_PIECES, PolynomialTrajectory
-
     record = (corr.nominal or {}).get("trajectory")
     if not isinstance(record, Mapping) or "coefficients" not in record:
         raise CorrectionsError(f"{name}: corrections hold no nominal trajectory with its "
@@ -134,9 +136,6 @@ def nominal_trajectory(corr: Corrections, name: str) -> PolynomialTrajectory:
 
 def _setpoints_text(nominal: PolynomialTrajectory, corr: Corrections | None,
                     rate_hz: float) -> str:
-    from ilctool.core.paths.nominal import NominalPath
-    from ilctool.io.setpoints import SETPOINT_COLUMNS
-
     if isinstance(rate_hz, bool) or not (math.isfinite(rate_hz) and rate_hz > 0.0):
         raise CorrectionsError(f"setpoint rate must be a positive number of Hz, got {rate_hz!r}")
     period = nominal.wall_duration
@@ -174,13 +173,6 @@ def render_trajectory_export(kind: str, nominal: PolynomialTrajectory,
     MismatchError
         Offsets learned for another pass (``omega`` not ``2 pi / (S T)``).
     """
-    from ilctool.core.paths.shaped_trajectory import (
-        check_offsets,
-        shaped_path_error,
-        shaped_trajectory,
-    )
-    from ilctool.io.trajectory_csv import trajectory_csv
-
     if kind not in ("crazyflie", "setpoints"):
         raise CorrectionsError(f"unknown trajectory export {kind!r}; choose crazyflie or "
                                "setpoints")

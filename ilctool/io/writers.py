@@ -36,7 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ilctool._version import package_version
 from ilctool.errors import IlcError, LogFormatError, OutputExistsError
+from ilctool.io.outputs import staged_output
 from ilctool.io.ros.definitions import MD5, RIHS01, msgdef
 from ilctool.io.ros.encode import ENCODABLE, encode
 from ilctool.io.ros.payloads import Payloads
@@ -191,8 +193,6 @@ def _write_mcap(
     compression: str = "zstd",
     zstd_level: int = 3,
 ) -> None:
-    from ilctool._version import package_version
-
     if compression == "zstd":
         import zstandard
 
@@ -450,8 +450,6 @@ def _atomic(target: Path, force: bool, label: str, write: Callable[[Path], None]
     (a concurrent writer loses instead of replacing the winner's log), never replacing a
     directory tree, and the scratch directory removed on any exit.
     """
-    from ilctool.io.outputs import staged_output
-
     with staged_output(target, force=force) as tmp:
         try:
             write(tmp)

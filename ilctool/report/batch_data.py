@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ilctool.errors import FileFormatError, IlcError
+from ilctool.io.files import read_fit
 
 __all__ = ["BatchTable", "LOG_GRID_POINTS", "MAX_ROWS", "MAX_SUMMARY_BYTES", "read_batch"]
 
@@ -65,8 +66,6 @@ def read_batch(directory: Path) -> BatchTable:
     FileFormatError
         No summary.csv, too large, too many rows, or not the batch's columns.
     """
-    from ilctool.io.files import read_fit
-
     path = directory / "summary.csv"
     if not path.is_file():
         raise FileFormatError(f"{directory}: no summary.csv (not a batch output directory)")

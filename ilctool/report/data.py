@@ -29,8 +29,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ilctool.core.types import FourierFit
+from ilctool.core.learning.pinv import model_jacobians
+from ilctool.core.types import FourierFit, HarmonicModel, harmonic_to_complex
 from ilctool.errors import IlcError
+from ilctool.io.files import read_corrections, read_model
+from ilctool.io.topics import PRESET_NAMES, preset
+from ilctool.rig.parameters import INPUT_UNITS
+from ilctool.workflows.log_tracks import open_reader, read_signal, role_track
 
 if TYPE_CHECKING:
     from ilctool.io.topics import TopicMap
@@ -294,9 +299,6 @@ def read_positions(fit: FourierFit, log: Path, topic_map: TopicMap | None = None
     IlcError
         Unreadable log, missing topics, a table log without its map.
     """
-    from ilctool.io.topics import PRESET_NAMES, preset
-    from ilctool.workflows.log_tracks import open_reader, read_signal, role_track
-
     src = fit.source
     name = src.get("preset")
     tmap = topic_map
@@ -378,9 +380,6 @@ def lap_error_fitted_only(entry: FitEntry) -> LapError:
 
 def corrections_curve(path: Path, label: str) -> CorrectionCurve:
     """The corrections of ``path`` over one lap, per input, with their units."""
-    from ilctool.io.files import read_corrections
-    from ilctool.rig.parameters import INPUT_UNITS
-
     corr = read_corrections(path)
     grid = phase_grid()
     units = tuple(INPUT_UNITS.get(n, "m" if n in ("x", "y", "z") else "?") for n in corr.inputs)
@@ -394,11 +393,6 @@ def model_gains(model_path: Path, order: int) -> tuple[list[ModelGain], str]:
     pairs whose gain is below 1e-6 of the largest at every harmonic are left out.
 
     Returns the gains and a note saying what the model is."""
-    from ilctool.core.learning.pinv import model_jacobians
-    from ilctool.core.types import HarmonicModel, harmonic_to_complex
-    from ilctool.io.files import read_model
-    from ilctool.rig.parameters import INPUT_UNITS
-
     model = read_model(model_path)
     order = max(order, 1)
     Js = model_jacobians(model, order)

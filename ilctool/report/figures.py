@@ -21,7 +21,9 @@ from typing import Any
 import numpy as np
 
 from ilctool.errors import FileFormatError
-from ilctool.report.data import ReportData
+from ilctool.io.outputs import atomic_write_bytes, check_outputs
+from ilctool.report.data import ReportData, corrections_curve
+from ilctool.report.gather_kinds import from_run
 from ilctool.report.history import RunHistory
 
 __all__ = ["ZERO_RELATIVE", "as_data", "check_report_output", "figure_format",
@@ -35,8 +37,6 @@ REFERENCE_TOPIC = "/vehicle/reference"
 def as_data(run: RunHistory | ReportData, *, views: bool = False) -> ReportData:
     """A :class:`~ilctool.report.data.ReportData` of ``run`` (a RunHistory is converted; with
     ``views`` its logs are read for the path and error views)."""
-    from ilctool.report.gather_kinds import from_run
-
     if isinstance(run, ReportData):
         return run
     data = from_run(run)
@@ -240,8 +240,6 @@ def figure_format(output: str | os.PathLike[str]) -> str:
 def run_inputs(run: RunHistory | ReportData) -> list[Path]:
     """The files a report of ``run`` reads: its directory, ``history.json`` and every
     iteration's fit, log and corrections file (an output must not replace one)."""
-    from ilctool.report.data import ReportData
-
     if isinstance(run, ReportData):
         return [run.target, *(Path(p) for _, p, _ in run.provenance)]
     rows = (*run.rows, *((run.noise_floor,) if run.noise_floor is not None else ()))
@@ -265,8 +263,6 @@ def check_report_output(output: str | os.PathLike[str], *,
     OutputExistsError
         ``output`` exists and ``force`` is false.
     """
-    from ilctool.io.outputs import check_outputs
-
     figure_format(output)
     return check_outputs([output], inputs=run_inputs(run) if run is not None else (),
                          force=force)[0]
@@ -278,8 +274,6 @@ def write_figure(fig: Any, output: str | os.PathLike[str], *, force: bool = Fals
     import io
 
     import matplotlib.pyplot as plt
-
-    from ilctool.io.outputs import atomic_write_bytes
 
     buf = io.BytesIO()
     try:
@@ -304,8 +298,6 @@ def plot_corrections(axes: Any, run: RunHistory | ReportData, *, points: int = 3
     round-off) is drawn as an exact zero and titled "no correction". Returns those channels.
     ``axes`` holds one matplotlib axis per input; iterations without corrections are skipped.
     """
-    from ilctool.report.data import ReportData, corrections_curve
-
     if isinstance(run, ReportData):
         data = run
         curves = data.corrections

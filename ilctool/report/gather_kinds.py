@@ -13,23 +13,35 @@ import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ilctool.core.paths.nominal import NominalPath
+from ilctool.core.paths.periodic import align_phase
 from ilctool.errors import FileFormatError, IlcError
+from ilctool.io.files import read_corrections, read_fit
 from ilctool.io.safe_load import load_json
+from ilctool.report.batch_data import read_batch
 from ilctool.report.data import (
+    MAX_ERROR_POINTS_PER_VIEW,
     QUAD_OFFSET_LIMIT_M,
     FitEntry,
+    LapError,
+    PathTrace,
     ReportData,
     convergence_series,
     corrections_curve,
+    decimate,
+    fitted_series,
     lap_error_fitted_only,
     log_warning,
     model_gains,
+    phase_grid,
     points_per_flight,
     read_positions,
     sha256_of,
     traces_of,
     versions,
 )
+from ilctool.report.history import IterationRow, RunHistory, fit_log_path, load_run
+from ilctool.workflows.setpoint_learning import error_fit, read_flight
 
 if TYPE_CHECKING:
     from ilctool.io.topics import TopicMap
@@ -303,8 +315,6 @@ def _finish(data: ReportData, run: RunHistory | None, model: Path | None,
 
 def gather_learn(directory: Path, topic_map: TopicMap | None) -> ReportData:
     """A directory of ``ilctool learn`` (rig): ``history.json`` and its files."""
-    from ilctool.report.history import load_run
-
     run = load_run(directory)
     entries, floor = entries_of_run(run)
     doc = run.document or {}
@@ -324,8 +334,6 @@ def gather_learn(directory: Path, topic_map: TopicMap | None) -> ReportData:
 
 def gather_fits(directory: Path, topic_map: TopicMap | None) -> ReportData:
     """A directory of fit files (and the corrections that belong to them)."""
-    from ilctool.report.history import RunHistory, load_run
-
     run = load_run(directory)
     flown = _flown_corrections(run)
     rows = tuple(r if r.iteration is None or r.iteration not in flown
@@ -342,9 +350,6 @@ def gather_fits(directory: Path, topic_map: TopicMap | None) -> ReportData:
 
 def gather_fit_file(path: Path, topic_map: TopicMap | None) -> ReportData:
     """One fit file (its log beside it or where it names it)."""
-    from ilctool.io.files import read_fit
-    from ilctool.report.history import IterationRow, RunHistory, fit_log_path
-
     head = load_json(path)
     if not (isinstance(head, dict) and head.get("format") == "ilctool.fit/1"):
         raise FileFormatError(f"{path}: not a fit file (ilctool.fit/1), a summary.csv, or a "
@@ -374,9 +379,6 @@ def is_quad_run(directory: Path) -> bool:
 
 
 def _quad_fit(log: Path, corr: Path | None, nominal: Any, order: int) -> Any:
-    from ilctool.io.files import read_corrections
-    from ilctool.workflows.setpoint_learning import error_fit, read_flight
-
     flight = read_flight(log, settle=1)
     flown = None
     if corr is not None:
@@ -390,16 +392,6 @@ def _quad_views(data: ReportData, entry: FitEntry, flight: Any, nominal: Any,
     """Path and error views of a quad flight: the error against the nominal path at the phase
     the fit used (the flight's phase aligned to the path it flew)."""
     import numpy as np
-
-    from ilctool.core.paths.periodic import align_phase
-    from ilctool.report.data import (
-        MAX_ERROR_POINTS_PER_VIEW,
-        LapError,
-        PathTrace,
-        decimate,
-        fitted_series,
-        phase_grid,
-    )
 
     path = align_phase(flight.path, flown_nominal.evaluate) if flown_nominal is not None \
         else flight.path
@@ -424,9 +416,6 @@ def _quad_views(data: ReportData, entry: FitEntry, flight: Any, nominal: Any,
 def gather_quad(directory: Path) -> ReportData:
     """A directory of ``ilctool learn --vehicle quad``: each flight's error against the nominal
     path fitted as the loop fitted it, the corrections flown, the model, the noise floor."""
-    from ilctool.core.paths.nominal import NominalPath
-    from ilctool.io.files import read_corrections
-
     flights = sorted((int(m.group(1)), directory / m.group(0))
                      for m in (_FLIGHT.match(p.name) for p in directory.iterdir()) if m)
     corr_of = {i: directory / f"corr{i}.json" for i, _ in flights
@@ -492,8 +481,6 @@ def gather_quad(directory: Path) -> ReportData:
 
 def gather_batch(directory: Path) -> ReportData:
     """A ``batch`` output directory: the fleet table (:mod:`ilctool.report.batch_data`)."""
-    from ilctool.report.batch_data import read_batch
-
     table = read_batch(directory)
     data = ReportData("batch", directory,
                       f"Batch of {len(table.rows)} logs: {table.n_ok} fitted, "

@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.io.outputs import atomic_write_bytes
 from ilctool.report.data import ReportData, iteration_means
 
 __all__ = ["build_page", "page_html", "write_page"]
@@ -457,6 +458,4 @@ def page_html(data: ReportData) -> str:
 
 def write_page(data: ReportData, output: str | os.PathLike[str], *, force: bool = False) -> Path:
     """Write the page atomically (no-clobber unless ``force``)."""
-    from ilctool.io.outputs import atomic_write_bytes
-
     return atomic_write_bytes(output, page_html(data).encode("utf-8"), force=force)

@@ -28,6 +28,7 @@ import numpy as np
 
 from ilctool.core.types import FourierFit
 from ilctool.errors import IlcError
+from ilctool.report.data import read_positions
 from ilctool.report.figures import (
     check_report_output,
     figure_format,
@@ -81,8 +82,6 @@ def read_path_data(fit: FourierFit, log: str | os.PathLike[str],
     IlcError
         Unreadable log, missing topics.
     """
-    from ilctool.report.data import read_positions
-
     t, r, m = read_positions(fit, Path(log), topic_map)
     return PathData(t, r, m)
 

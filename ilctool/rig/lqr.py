@@ -28,8 +28,10 @@ from typing import Any
 
 import numpy as np
 
+from ilctool._version import package_version
 from ilctool.core.types import ClosedLoopModel
 from ilctool.errors import ModelError
+from ilctool.rig.linearize import linearize_analytic, linearize_numeric
 from ilctool.rig.parameters import (
     INPUT_NAMES,
     N_INPUTS,
@@ -191,8 +193,6 @@ def output_matrix(outputs: Sequence[str]) -> np.ndarray:
 
 
 def _linearize(params: RigParameters, linearization: str) -> tuple[np.ndarray, np.ndarray]:
-    from ilctool.rig.linearize import linearize_analytic, linearize_numeric
-
     if linearization == "analytic":
         return linearize_analytic(params)
     if linearization == "numeric":
@@ -249,8 +249,6 @@ def rig_model(params: RigParameters | None = None, weights: LqrWeights | None = 
     >>> model.inputs, model.outputs, round(model.omega, 4)
     (('a', 'mu_dot', 'nu_dot', 'alpha_dot'), ('u', 'v', 'w'), 4.1463)
     """
-    from ilctool._version import package_version
-
     params = _DEFAULT_RIG if params is None else params
     weights = _DEFAULT_WEIGHTS if weights is None else weights
     if not isinstance(params, RigParameters):

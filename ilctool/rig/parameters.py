@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.core.paths.segmentation import nominal_p_bar
 from ilctool.errors import ModelError
 
 __all__ = [
@@ -239,8 +240,6 @@ def nominal_pendulum_offset(omega: float, radius_m: float, pendulum_length_m: fl
     (paper Eq. 12), m; computed by :func:`ilctool.core.paths.segmentation.nominal_p_bar`, the one
     home of it (``f`` is strictly increasing with ``f(-R) < 0 < f(0)``: a unique root).
     """
-    from ilctool.core.paths.segmentation import nominal_p_bar
-
     return nominal_p_bar(omega, radius_m, pendulum_length_m, g_m_s2)
 
 

@@ -17,6 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from ilctool.io.signals import Recording, TopicData
+from ilctool.io.writers import write_log
+from ilctool.sim.rig.recording import to_recording
+from ilctool.sim.rig.run import SimConfig, simulate
 
 __all__ = ["ARCHIVE_FORMATS", "CORRUPT_KINDS", "flight", "write_archive", "write_fleet_log",
            "write_log_any"]
@@ -29,9 +32,6 @@ _SUFFIX = {"mcap": ".mcap", "rosbag1": ".bag", "rosbag2": "", "rosbag2-mcap": ""
 
 def flight(seed: int, circles: float = 6.0) -> Recording:
     """The recording of one simulated flight of the ``paper`` scenario."""
-    from ilctool.sim.rig.recording import to_recording
-    from ilctool.sim.rig.run import SimConfig, simulate
-
     return to_recording(simulate(SimConfig(scenario="paper", circles=circles, seed=seed)))
 
 
@@ -42,8 +42,6 @@ def write_log_any(stem: Path, recording: Recording, fmt: str) -> Path:
         from ilctool.io.readers.tabular import write_table
 
         return write_table(path, recording, fmt)
-    from ilctool.io.writers import write_log
-
     return write_log(path, recording, fmt)
 
 

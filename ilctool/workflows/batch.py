@@ -69,12 +69,26 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ilctool.errors import IlcError, OutputError
+from ilctool.core.paths.segmentation import SegmentOptions
+from ilctool.errors import FileFormatError, IlcError, LogFormatError, OutputError, OutputExistsError
+from ilctool.io.files import read_model
+from ilctool.io.inputs import check_input, glob_paths
+from ilctool.io.outputs import (
+    atomic_write_bytes,
+    atomic_write_text,
+    check_outputs,
+    locked_directory,
+    remove_scratch,
+    resumable,
+    scratch_path,
+)
+from ilctool.workflows.batch_pool import LocalPool, PoolTask, WorkerDied
 from ilctool.workflows.batch_task import (
     SUMMARY_COLUMNS,
     BatchRow,
     BatchSettings,
     error_message,
+    import_task_modules,
     process_log,
     process_logs,
     safe_name,
@@ -158,8 +172,6 @@ def expand_logs(patterns: Iterable[str], exclude: Path | str | None = None
     not logs of their own. Hidden names and paths inside ``exclude`` (the output directory)
     are left out; duplicates are kept once, in the order first matched.
     """
-    from ilctool.io.inputs import glob_paths
-
     ex = _abs(exclude) if exclude is not None else None
     found: dict[Path, None] = {}
     empty: list[str] = []
@@ -241,8 +253,6 @@ def _frame(rows: Sequence[BatchRow]) -> Any:
 
 def write_summary(rows: Sequence[BatchRow], out_dir: Path | str) -> tuple[Path, Path]:
     """Write ``summary.parquet`` and ``summary.csv`` (atomically, replacing older ones)."""
-    from ilctool.io.outputs import atomic_write_bytes, atomic_write_text
-
     frame = _frame(rows)
     out = Path(out_dir)
     buf = io.BytesIO()
@@ -254,10 +264,6 @@ def write_summary(rows: Sequence[BatchRow], out_dir: Path | str) -> tuple[Path, 
 
 def _check(settings: BatchSettings) -> None:
     """Refuse, before any task runs, what would fail every log (model, previous directory)."""
-    from ilctool.core.paths.segmentation import SegmentOptions
-    from ilctool.errors import FileFormatError
-    from ilctool.io.files import read_model
-
     SegmentOptions(circles=settings.circles, settle=settings.settle, window=settings.window,
                    iteration=settings.iteration, outputs=settings.outputs,
                    max_gap_s=settings.max_gap_s, min_radius_m=settings.min_radius_m,
@@ -337,16 +343,6 @@ def run_batch(
         unwritable output directory. Bad logs are rows, never exceptions.
     """
     t0 = time.perf_counter()
-    from ilctool.errors import LogFormatError
-    from ilctool.io.inputs import check_input
-    from ilctool.io.outputs import (
-        check_outputs,
-        locked_directory,
-        remove_scratch,
-        resumable,
-        scratch_path,
-    )
-
     paths = [_abs(p) for p in logs]
     for p in paths:
         check_input(p, what="log", error=LogFormatError)
@@ -469,8 +465,6 @@ def _check_summary(out: Path, force: bool) -> None:
     did not write: a symlink, or a table without the batch's columns (the user's own)."""
     if force:
         return
-    from ilctool.errors import OutputExistsError
-
     for suffix in (".csv", ".parquet"):
         target = out / f"{SUMMARY_NAME}{suffix}"
         if not os.path.lexists(target):
@@ -556,9 +550,6 @@ def _on_pool(paths: Sequence[Path], names: Sequence[str], out: Path, settings: B
     imported here). A chunk whose worker died is done again one log per task, and a log alone
     in its task is tried up to :data:`DEATHS_PER_LOG` times: only a log that kills its worker
     every time is an error row."""
-    from ilctool.workflows.batch_pool import LocalPool, PoolTask, WorkerDied
-    from ilctool.workflows.batch_task import import_task_modules
-
     import_task_modules(settings)
     items = [(str(p), name) for p, name in zip(paths, names, strict=True)]
     # a task's key: its logs' indices and the worker deaths it caused so far

@@ -20,8 +20,20 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.core.learning.monitor import DEFAULT_ALPHA
+from ilctool.core.learning.supervised import LawSettings
 from ilctool.errors import IlcError, MismatchError, OutputError, TopicError
+from ilctool.io.files import dumps, fit_to_dict, read_model, sha256_file, write_fit
+from ilctool.io.inputs import input_scope
+from ilctool.io.numbers import FP_WARNINGS, numeric_failure
+from ilctool.io.outputs import atomic_write_text, resumable
+from ilctool.io.readers import open_log
 from ilctool.io.topics import TopicMap
+from ilctool.io.vehicles import discover_vehicles
+from ilctool.threads import ALLOCATOR_VARIABLES
+from ilctool.workflows.fit import describe_log, fit_log
+from ilctool.workflows.setpoint_model import is_setpoint_model
+from ilctool.workflows.update import UpdateRequest, update_files
 
 __all__ = ["ARROW_MODULES", "BATCH_KINDS", "SUMMARY_COLUMNS", "TASK_MODULES", "BatchRow",
            "BatchSettings",
@@ -352,9 +364,6 @@ def _stale(path: Path) -> IlcError:
 
 
 def _do_fit(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
-    from ilctool.io.files import fit_to_dict, write_fit
-    from ilctool.workflows.fit import fit_log
-
     target = out / f"{job.name}.fit.json"
     row: dict[str, Any] = {"output": target.name}
     if target.exists() and not s.force:
@@ -390,9 +399,6 @@ def _update_provenance(log_name: str, fit_sha: str, model: tuple[str, str],
 
 def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: str
                ) -> dict[str, Any]:
-    from ilctool.io.files import fit_to_dict, sha256_file
-    from ilctool.workflows.update import UpdateRequest, update_files
-
     assert s.model is not None
     fit_path = out / f"{job.name}.fit.json"
     corr_path = out / f"{job.name}.corrections.json"
@@ -405,8 +411,6 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
     prev = None if prev_path is None else (prev_path.name, sha256_file(prev_path))
     provenance = _update_provenance(job.log.name, job.hash.value, (Path(s.model).name,
                                                                     model_sha), prev)
-    from ilctool.workflows.setpoint_model import is_setpoint_model
-
     outputs = tuple(model.outputs)
     row: dict[str, Any] = {"output": corr_path.name}
     if corr_path.exists() and not s.force:
@@ -456,9 +460,6 @@ def _do_update(job: _Job, out: Path, s: BatchSettings, model: Any, model_sha: st
 
 def _law_settings(s: BatchSettings) -> Any:
     """The law of a batch update: ``ilctool update``'s options of the batch."""
-    from ilctool.core.learning.monitor import DEFAULT_ALPHA
-    from ilctool.core.learning.supervised import LawSettings
-
     return LawSettings(gamma=s.gamma, law=s.law, method=s.method,
                        method_options={"rcond": s.rcond}, process_noise=s.process_noise,
                        on_divergence=s.on_divergence,
@@ -466,10 +467,6 @@ def _law_settings(s: BatchSettings) -> Any:
 
 
 def _do_inspect(job: _Job, out: Path, s: BatchSettings) -> dict[str, Any]:
-    from ilctool.io.files import dumps
-    from ilctool.io.outputs import atomic_write_text
-    from ilctool.workflows.fit import describe_log
-
     target = out / f"{job.name}.inspect.json"
     row: dict[str, Any] = {"output": target.name}
     preset = None if job.tmap is None else job.tmap.name
@@ -501,9 +498,6 @@ def _jobs(path: Path, sha: _Hash, name: str, s: BatchSettings) -> list[_Job]:
     """The jobs of one log: one, or one per vehicle."""
     if s.topic_map is not None or s.vehicles is None:
         return [_Job(path, sha, "", s.topic_map, name)]
-    from ilctool.io.readers import open_log
-    from ilctool.io.vehicles import discover_vehicles
-
     with open_log(path, s.fmt) as reader:
         found = discover_vehicles(reader)
         present = [i.topic for i in reader.topics()]
@@ -570,10 +564,6 @@ def process_log(log_path: str, name: str, out_dir: str, settings: BatchSettings
     exception, reported as ``unexpected ...``) becomes a row with status ``error``.
     """
     import warnings
-
-    from ilctool.io.inputs import input_scope
-    from ilctool.io.numbers import FP_WARNINGS
-    from ilctool.io.outputs import resumable
 
     # as on the command line: numpy's floating-point warnings are errors (a row, not a
     # warning printed by a worker process)
@@ -657,8 +647,6 @@ def import_task_modules(settings: BatchSettings) -> None:
     import importlib
     import sys
 
-    from ilctool.threads import ALLOCATOR_VARIABLES
-
     names = TASK_MODULES["all"] + TASK_MODULES[settings.kind]
     quiet = all(value in os.environ.get(name, "") for name, value in ALLOCATOR_VARIABLES.items())
     if quiet or "pyarrow" in sys.modules:
@@ -670,8 +658,6 @@ def import_task_modules(settings: BatchSettings) -> None:
 def _model(path: str) -> tuple[Any, str]:
     """The model of a batch update and its sha256, read once per worker process while the
     file is unchanged (same size and modification time), not once per log."""
-    from ilctool.io.files import read_model, sha256_file
-
     st = Path(path).stat()
     key = (path, st.st_size, st.st_mtime_ns)
     if key not in _MODELS:
@@ -689,8 +675,6 @@ def error_message(err: BaseException) -> str:
     """The one-line message of a row: an IlcError's text, else ``unexpected <Type>: ...``."""
     if isinstance(err, IlcError):
         return _one_line(err)
-    from ilctool.io.numbers import numeric_failure
-
     numeric = numeric_failure(err)
     if numeric is not None:
         return _one_line(RuntimeError(numeric.replace(" (run with -v for the traceback)", "")))

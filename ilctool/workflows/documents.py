@@ -16,6 +16,7 @@ from typing import Any
 
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import FileFormatError
+from ilctool.io import files
 from ilctool.io.safe_load import load_json
 
 __all__ = ["FORMATS", "load", "save"]
@@ -44,8 +45,6 @@ def load(path: str | os.PathLike[str]) -> Any:
     FileFormatError
         Unreadable, not JSON, or a tag that is none of :data:`FORMATS` (the message lists them).
     """
-    from ilctool.io import files
-
     p = Path(path)
     tag = _tag(p)
     kind = FORMATS.get(tag) if isinstance(tag, str) else None
@@ -72,8 +71,6 @@ def save(path: str | os.PathLike[str], obj: ClosedLoopModel | HarmonicModel | Fo
     OutputExistsError
         ``path`` exists and not ``force``.
     """
-    from ilctool.io import files
-
     if isinstance(obj, ClosedLoopModel | HarmonicModel):
         return files.write_model(path, obj, force=force)
     if isinstance(obj, FourierFit):

@@ -22,7 +22,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ilctool.errors import CorrectionsError
+from ilctool.errors import CorrectionsError, MismatchError
+from ilctool.io.files import read_corrections
+from ilctool.io.outputs import check_outputs
+from ilctool.io.trajectory_export import (
+    is_trajectory_nominal,
+    nominal_trajectory,
+    write_trajectory_export,
+)
+from ilctool.workflows.setpoint_learning import export_corrections
 
 if TYPE_CHECKING:
     from ilctool.io.trajectory_export import TrajectoryExport
@@ -116,16 +124,6 @@ def run_export(options: ExportOptions) -> ExportOutcome:
         with a format they do not apply to, a trajectory asked for in NED); one line naming
         the file.
     """
-    from ilctool.errors import MismatchError
-    from ilctool.io.files import read_corrections
-    from ilctool.io.outputs import check_outputs
-    from ilctool.io.trajectory_export import (
-        is_trajectory_nominal,
-        nominal_trajectory,
-        write_trajectory_export,
-    )
-    from ilctool.workflows.setpoint_learning import export_corrections
-
     source, kind = options.corrections_path, options.kind
     check_outputs([options.output], inputs=[source], force=options.force)
     corr = read_corrections(source)

@@ -32,8 +32,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ilctool.core.order import DEFAULT_CAP
+from ilctool.core.fourier import fit_series
+from ilctool.core.order import DEFAULT_CAP, choose_order
 from ilctool.core.paths.circles import Track, check_finite, check_gaps, check_stamps
+from ilctool.core.paths.frames import inertial_error
 from ilctool.core.paths.passes import PHASE_DEFINITION, PHASE_KIND, Pass, find_passes
 from ilctool.core.paths.trajectory import PolynomialTrajectory
 from ilctool.core.types import FourierFit
@@ -45,7 +47,9 @@ from ilctool.errors import (
     TrajectoryError,
 )
 from ilctool.io.topics import TopicMap
+from ilctool.io.trajectory_csv import COLUMNS, file_sha256, read_trajectory_csv
 from ilctool.workflows.fit_build import build_fit
+from ilctool.workflows.log_tracks import log_sha256, prefixed, read_role_tracks
 
 __all__ = ["NominalTrajectory", "load_trajectory", "fit_nominal_tracks", "fit_nominal_log",
            "fit_nominal_arrays", "nominal_passes", "OUTPUTS", "is_trajectory_file"]
@@ -95,8 +99,6 @@ class NominalTrajectory:
 def is_trajectory_file(file: str | os.PathLike[str]) -> bool:
     """Whether ``file`` looks like a piecewise polynomial trajectory CSV (its first line that is
     not a comment has 33 cells and is not a setpoint-table header)."""
-    from ilctool.io.trajectory_csv import COLUMNS
-
     try:
         with open(file, encoding="utf-8", errors="replace") as fh:
             for _ in range(100):
@@ -125,8 +127,6 @@ def load_trajectory(file: str | os.PathLike[str], *, timescale: float = 1.0,
     TrajectoryError
         A non-positive timescale.
     """
-    from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv
-
     p = Path(file)
     traj = read_trajectory_csv(p)
     try:
@@ -192,10 +192,6 @@ def fit_nominal_tracks(reference: Track, measured: Track, spec: NominalTrajector
     TrajectoryError, LogFormatError, SegmentationError, FitError
         One line (the caller prefixes the file name).
     """
-    from ilctool.core.fourier import fit_series
-    from ilctool.core.order import choose_order
-    from ilctool.core.paths.frames import inertial_error
-
     if frame not in (None, "inertial"):
         raise SegmentationError(f"a pass of a trajectory is fitted in the inertial frame (x, y, "
                                 f"z), not {frame!r}")
@@ -282,8 +278,6 @@ def read_tracks(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
     LogFormatError, TopicError
         One line naming the file.
     """
-    from ilctool.workflows.log_tracks import log_sha256, read_role_tracks
-
     p = Path(path)
     tracks = read_role_tracks(p, fmt, topic_map, stamp)
     name, reference, measured = tracks.name, tracks.reference, tracks.measured
@@ -307,8 +301,6 @@ def fit_nominal_arrays(t_s: ArrayLike, measured_xyz: ArrayLike, reference_xyz: A
     LogFormatError, TrajectoryError, SegmentationError, FitError
         One line starting with ``name``.
     """
-    from ilctool.workflows.log_tracks import prefixed
-
     try:
         t = np.asarray(t_s, dtype=np.float64)
         measured = Track(f"{name}: measured position", t,

@@ -25,7 +25,12 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from ilctool.io.topics import LapDefaults
+from ilctool.core.paths.segmentation import SegmentOptions
+from ilctool.io.topics import LapDefaults, load_topic_map, preset
+from ilctool.workflows._options import merged
+from ilctool.workflows.fit_nominal import is_trajectory_file
+from ilctool.workflows.fit_periodic import check_path_options, load_nominal
+from ilctool.workflows.update_nominal import corrections_trajectory
 
 if TYPE_CHECKING:
     from ilctool.core.paths.nominal import NominalPath
@@ -205,8 +210,6 @@ class FitOptions:
             ``options`` not a :class:`FitOptions`; a name that is no field (or one of
             ``exclude``); a field of the wrong type.
         """
-        from ilctool.workflows._options import merged
-
         for name in kwargs:
             if name in exclude:
                 raise TypeError(f"{caller}() got an unexpected keyword argument {name!r}")
@@ -231,9 +234,6 @@ class FitOptions:
         SegmentationError, FitError
             One line saying what is allowed (the caller prefixes the file name).
         """
-        from ilctool.core.paths.segmentation import SegmentOptions
-        from ilctool.workflows.fit_periodic import check_path_options
-
         opts = self.with_laps()
         check_path_options(opts.path_kind, opts.frame, opts.order, opts.outputs, opts.nominal)
         assert opts.circles is not None and opts.settle is not None
@@ -282,8 +282,6 @@ class LogFiles:
         TopicError, FileFormatError
             An unreadable map (one line naming it).
         """
-        from ilctool.io.topics import load_topic_map, preset
-
         if self.preset_name is None and self.topics_file is None:
             return None
         base = preset(self.preset_name) if self.preset_name is not None else None
@@ -296,8 +294,6 @@ class LogFiles:
         ``"corrections"`` (with ``shaped``): the corrections file of such a trajectory;
         ``None``: no trajectory (no file, or one of a periodic path). Reads only the file's
         first lines."""
-        from ilctool.workflows.fit_nominal import is_trajectory_file
-
         if self.nominal_file is None:
             return None
         if is_trajectory_file(self.nominal_file):
@@ -324,8 +320,6 @@ class LogFiles:
 
             return load_trajectory(self.nominal_file, timescale=self.timescale or 1.0,
                                    relative=self.relative)
-        from ilctool.workflows.update_nominal import corrections_trajectory
-
         return corrections_trajectory(self.nominal_file, relative=self.relative,
                                       timescale=self.timescale)
 
@@ -334,8 +328,6 @@ class LogFiles:
         :func:`~ilctool.workflows.fit_periodic.load_nominal`); ``None`` without one."""
         if self.nominal_file is None:
             return None
-        from ilctool.workflows.fit_periodic import load_nominal
-
         return load_nominal(self.nominal_file)
 
 

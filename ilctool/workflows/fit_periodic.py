@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ilctool.core.fourier import fit_series
 from ilctool.core.order import DEFAULT_CAP, OrderChoice, choose_order
 from ilctool.core.paths.circles import (
     Circle,
@@ -46,6 +47,7 @@ from ilctool.core.paths.frames import (
     rotating_to_inertial,
     to_path_frame,
 )
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.paths.periodic import PeriodicPath, align_phase, detect_periodic, lap_table
 from ilctool.core.paths.segmentation import (
     CircleTable,
@@ -60,7 +62,9 @@ from ilctool.core.paths.segmentation import (
 )
 from ilctool.core.types import FourierFit
 from ilctool.errors import CorrectionsError, FitError, IlcError, SegmentationError
+from ilctool.io.setpoints import read_setpoints
 from ilctool.workflows.fit_build import build_fit
+from ilctool.workflows.verdicts import closure_warnings, drift_from_samples
 
 if TYPE_CHECKING:
     from ilctool.core.paths.nominal import NominalPath
@@ -257,8 +261,6 @@ def load_nominal(file: str | os.PathLike[str]) -> NominalPath:
     """
     from pathlib import Path
 
-    from ilctool.core.paths.nominal import NominalPath
-
     p = Path(file)
     if p.suffix.lower() == ".json":
         from ilctool.io.files import read_corrections
@@ -274,8 +276,6 @@ def load_nominal(file: str | os.PathLike[str]) -> NominalPath:
             return shaped_path(NominalPath.from_dict(nominal), corr)
         except IlcError as err:  # CorrectionsError, MismatchError
             raise type(err)(f"{p.name}: {err}") from None
-    from ilctool.io.setpoints import read_setpoints
-
     table = read_setpoints(p)
     try:
         return NominalPath.from_samples(table.position, table.period_s,
@@ -401,8 +401,6 @@ def fit_in_frame(plan: Plan | PeriodicPlan, reference: Track, measured: Track,
     LogFormatError, SegmentationError, FitError
         One line (the caller prefixes the file name).
     """
-    from ilctool.core.fourier import fit_series
-
     if frame is None:
         frame = "rotating" if isinstance(plan, Plan) else "inertial"
     if frame == "rotating" and not isinstance(plan, Plan):
@@ -447,8 +445,6 @@ def fit_warnings(plan: Plan | PeriodicPlan, reference: Track, values: np.ndarray
     """What a fit found questionable (:mod:`ilctool.workflows.verdicts`): the error's mean
     drifting over the laps averaged beyond its standard error, a reference that does not
     close at the lap period."""
-    from ilctool.workflows.verdicts import closure_warnings, drift_from_samples
-
     unit = "circle" if isinstance(plan, Plan) else "lap"
     residuals = values - coef.evaluate(theta)
     notes = (drift_from_samples(values, residuals, groups, outputs, unit)
@@ -508,8 +504,6 @@ def _paper_fit(plan: Plan, tracks: LapTracks, options: SegmentOptions, order: in
     """The rotating-frame error over the selected circles, its Fourier fit, and the
     :class:`FourierFit`: coefficients, error statistics over the circles averaged, and
     ``source`` completed with the samples, the circle and ``p_bar``."""
-    from ilctool.core.fourier import fit_series
-
     seg = segment(tracks.reference, tracks.measured, pendulum=tracks.pendulum,
                   iteration=tracks.iteration, options=options, plan=plan)
     err = seg.error

@@ -31,11 +31,18 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.identification.estimation import Experiment, JacobianEstimate
+from ilctool.core.fourier import fit_series
+from ilctool.core.identification.estimation import Experiment, JacobianEstimate, estimate_jacobians
+from ilctool.core.paths.circles import circle_phase
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IdentificationError, SegmentationError, TopicError
+from ilctool.io.files import read_corrections, sha256_file
+from ilctool.io.readers import open_log
 from ilctool.io.topics import TopicMap
+from ilctool.rig.identify import StateSegment
+from ilctool.rig.parameters import INPUT_NAMES
 from ilctool.workflows._options import merged
+from ilctool.workflows.fit import describe_log, fit_log
 from ilctool.workflows.identify_options import (
     CORRECTION_TOPIC,
     HOLD_PHASES,
@@ -43,6 +50,7 @@ from ilctool.workflows.identify_options import (
     ExperimentOptions,
     IdentifyOptions,
 )
+from ilctool.workflows.log_tracks import choose_topic_map
 
 __all__ = [
     "EstimationOptions",
@@ -82,8 +90,6 @@ class LoadedCorrections:
 def load_corrections_files(paths: Sequence[str | os.PathLike[str]]
                            ) -> dict[str, LoadedCorrections]:
     """Read corrections files, keyed by their sha256."""
-    from ilctool.io.files import read_corrections, sha256_file
-
     out: dict[str, LoadedCorrections] = {}
     for p in paths:
         path = Path(p)
@@ -100,8 +106,6 @@ def _reference_phase(reader: Any, tmap: TopicMap, topics: Mapping[str, str | Non
                      t0_ns: int, cx: float, cy: float, stamp: str
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Reference stamps (s since the log start) and their unwrapped circle phase."""
-    from ilctool.core.paths.circles import circle_phase
-
     spec = tmap.reference
     sig = reader.read(topics["reference"], stamp=stamp, child_frame=spec.child_frame)
     xyz = np.column_stack([sig.column(f) for f in spec.fields[:3]])
@@ -121,8 +125,6 @@ def _corrections_from_topic(reader: Any, name: str, fit: FourierFit, inputs: Seq
                             tmap: TopicMap, topics: Mapping[str, str | None], stamp: str,
                             hold_phase: str, topic: str) -> Corrections:
     """Fit the logged applied correction over the fit's window."""
-    from ilctool.core.fourier import fit_series
-
     src = fit.source
     t0_ns = int(src["log_start_ns"])
     w0, w1 = (int(v) for v in src["window_ns"])
@@ -167,8 +169,6 @@ class _LogInfo:
 
 
 def _describe(path: Path, topic_map: TopicMap | None, stamp: str) -> _LogInfo:
-    from ilctool.workflows.fit import describe_log
-
     desc = describe_log(path, topic_map, stamp=stamp)
     if desc.circle is None:
         raise IdentificationError(f"{path.name}: {desc.circle_problem or 'no circle found'}")
@@ -221,11 +221,6 @@ def experiments_from_logs(
     LogFormatError, TopicError, SegmentationError, FitError
         From reading and fitting the logs.
     """
-    from ilctool.io.files import read_corrections
-    from ilctool.io.readers import open_log
-    from ilctool.workflows.fit import fit_log
-    from ilctool.workflows.log_tracks import choose_topic_map
-
     opts = merged(ExperimentOptions, options, changes, "experiments_from_logs")
     topic_map, stamp, correction_topic = opts.topic_map, opts.stamp, opts.correction_topic
     hold_phase = opts.hold_phase
@@ -375,8 +370,6 @@ def identify(
     IdentificationError
         Too few or too similar experiments, a correction that cannot be determined.
     """
-    from ilctool.core.identification.estimation import estimate_jacobians
-
     opts = merged(IdentifyOptions, options, changes, "identify")
     experiments, how = experiments_from_logs(
         logs, corrections=load_corrections_files(corrections), flown=flown,
@@ -395,8 +388,6 @@ def identify(
 def _inputs_guess(experiments: Sequence[Experiment]) -> tuple[str, ...]:
     if experiments:
         return tuple(experiments[0].corrections.inputs)
-    from ilctool.rig.parameters import INPUT_NAMES
-
     return INPUT_NAMES
 
 
@@ -466,11 +457,6 @@ def state_segments_from_logs(
         Logs that disagree on states, inputs, sample period or circle rate (by more than
         2 %), misaligned stamps, too little data.
     """
-    from ilctool.io.readers import open_log
-    from ilctool.rig.identify import StateSegment
-    from ilctool.workflows.fit import describe_log
-    from ilctool.workflows.log_tracks import choose_topic_map
-
     segments = []
     states: tuple[str, ...] | None = None
     inputs: tuple[str, ...] | None = None
@@ -596,8 +582,6 @@ def identify_experiments(corrections: Sequence[Corrections], fits: Sequence[Four
     IdentificationError
         Too few or too similar experiments.
     """
-    from ilctool.core.identification.estimation import estimate_jacobians
-
     est = merged(EstimationOptions, options, changes, "identify_experiments")
     corrections, fits = list(corrections), list(fits)
     if len(corrections) != len(fits):

@@ -29,16 +29,20 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.identification.estimation import JacobianEstimate
+from ilctool.core.identification.estimation import JacobianEstimate, prediction_nrmse
 from ilctool.core.learning.convergence import (
     convergence_radii,
     full_convergence_radius,
+    iterations_to_reduce,
     relative_difference,
 )
 from ilctool.core.types import ClosedLoopModel, Corrections, HarmonicModel
 from ilctool.errors import IdentificationError, IlcError
+from ilctool.io.files import read_corrections, read_model, sha256_file, write_model
+from ilctool.io.outputs import check_outputs
 from ilctool.rig.identify import StateSpaceOptions
 from ilctool.workflows._options import check_path, merged
+from ilctool.workflows.identify import ZERO, experiments_from_logs, load_corrections_files
 from ilctool.workflows.identify_options import (
     DEFAULT_GAMMA,
     METHODS,
@@ -52,7 +56,14 @@ from ilctool.workflows.identify_reference import (
     identify_reference_file,
 )
 from ilctool.workflows.setpoint_model import DEFAULT_HARMONICS
-from ilctool.workflows.simulate import DESIGNS, FORMATS, RIG_INPUTS, ExcitationOptions
+from ilctool.workflows.simulate import (
+    DESIGNS,
+    FORMATS,
+    NO_EFFECT,
+    RIG_INPUTS,
+    ExcitationOptions,
+    fly_excitation,
+)
 
 __all__ = ["METHODS", "POOLS", "DEFAULT_GAMMA", "DEFAULT_HARMONICS", "DESIGNS", "FORMATS",
            "RIG_INPUTS", "ExcitationOptions", "ExcitationPlan", "FileIdentifyOptions",
@@ -136,9 +147,6 @@ def _cross_check(harmonic: HarmonicModel, logs: Sequence[str | os.PathLike[str]]
                  corr_paths: Sequence[str | os.PathLike[str]]) -> list[float | None] | None:
     """Prediction NRMSE of the state-space J_k on the logs read as correction experiments
     (None when the logs cannot be read as such or do not vary)."""
-    from ilctool.core.identification.estimation import prediction_nrmse
-    from ilctool.workflows.identify import experiments_from_logs, load_corrections_files
-
     try:
         experiments, _ = experiments_from_logs(
             logs, corrections=load_corrections_files(corr_paths), flown=flown,
@@ -197,10 +205,6 @@ def identify_files(
         Unknown method, no prior for a refinement, a reference model with other inputs or
         outputs, and the failures of the identification itself.
     """
-    from ilctool.io.files import read_model, sha256_file, write_model
-    from ilctool.io.outputs import check_outputs
-    from ilctool.workflows.identify import ZERO
-
     opts = merged(FileIdentifyOptions, options, changes, "identify_files")
     method, order, prior_path = opts.method, opts.order, opts.prior_path
     reference_path = opts.reference_path
@@ -322,8 +326,6 @@ def identify_files(
 def convergence_verdict(rho: float) -> str:
     """What a convergence radius means for learning: ``does not converge`` or how many
     iterations divide the error by ten."""
-    from ilctool.core.learning.convergence import iterations_to_reduce
-
     if rho >= 1.0:
         return "does not converge"
     return f"error /10 in {iterations_to_reduce(rho):.1f} iterations"
@@ -421,9 +423,6 @@ class IdentifyRequest:
 def _fly(plan: ExcitationPlan, options: FileIdentifyOptions, force: bool,
          say: Callable[[str], None]) -> tuple[list[Any], FileIdentifyOptions]:
     """Fly the excitation set of ``plan``; the options with the no-effect inputs it chose."""
-    from ilctool.io.files import read_corrections
-    from ilctool.workflows.simulate import NO_EFFECT, fly_excitation
-
     amplitudes = dict(plan.flight.amplitudes or {})
     if plan.inert_default:  # the rig's channels that move nothing, unless excited
         options = replace(options, no_effect=tuple(n for n in NO_EFFECT if n not in amplitudes))
@@ -466,8 +465,6 @@ def identify_to_file(request: IdentifyRequest, *,
     IlcError
         From flying, reading and identifying.
     """
-    from ilctool.io.outputs import check_outputs
-
     def say(text: str) -> None:
         if progress is not None:
             progress(text)

@@ -14,10 +14,15 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.core.paths.nominal import AXES
 from ilctool.core.types import HarmonicModel
-from ilctool.errors import IdentificationError, IlcError, ModelError
+from ilctool.errors import IdentificationError, IlcError, ModelError, SegmentationError
+from ilctool.io.files import read_model, write_model
 from ilctool.workflows._options import check_int, check_path, merged
-from ilctool.workflows.setpoint_model import DEFAULT_HARMONICS
+from ilctool.workflows.nominal_flight import read_pass_flight
+from ilctool.workflows.setpoint_learning import read_flight
+from ilctool.workflows.setpoint_model import DEFAULT_HARMONICS, identify_reference, model_at
+from ilctool.workflows.verdicts import model_verdict
 
 __all__ = ["POOLS", "ReferenceOptions", "ReferenceOutcome", "identify_reference_file"]
 
@@ -114,9 +119,6 @@ class ReferenceOutcome:
 def _pass_flights(logs: Sequence[str], trajectory: Any, read: Mapping[str, Any]) -> list[Any]:
     """Each log's pass of the trajectory as a one-lap flight; a log given as ``LOG=S`` was
     flown at timescale S (else the trajectory's own)."""
-    from ilctool.errors import SegmentationError
-    from ilctool.workflows.nominal_flight import read_pass_flight
-
     flights = []
     for item in logs:
         path, sep, scale = item.rpartition("=")
@@ -162,12 +164,6 @@ def identify_reference_file(output: str | os.PathLike[str], logs: Sequence[str],
     IlcError
         From reading the flights and fitting the model.
     """
-    from ilctool.core.paths.nominal import AXES
-    from ilctool.io.files import read_model, write_model
-    from ilctool.workflows.setpoint_learning import read_flight
-    from ilctool.workflows.setpoint_model import identify_reference, model_at
-    from ilctool.workflows.verdicts import model_verdict
-
     opts = merged(ReferenceOptions, options, changes, "identify_reference_file")
     harmonics = opts.harmonics
     ref: HarmonicModel | None = None

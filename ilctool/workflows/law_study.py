@@ -30,11 +30,25 @@ from typing import Any
 import numpy as np
 
 from ilctool.core.fourier import fit_series
+from ilctool.core.identification.estimation import Experiment, estimate_jacobians
 from ilctool.core.learning.supervised import LawSettings
-from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
+from ilctool.core.paths.nominal import NominalPath
+from ilctool.core.types import (
+    ClosedLoopModel,
+    Corrections,
+    FourierFit,
+    HarmonicModel,
+    complex_to_harmonic,
+    harmonic_to_complex,
+)
 from ilctool.errors import CrashError
+from ilctool.sim.quad.linear import frequency_response
+from ilctool.sim.quad.run import QuadConfig, simulate_quad
+from ilctool.sim.rig.excitation import excitation_set
 from ilctool.sim.rig.run import SimConfig, SimResult, simulate
 from ilctool.sim.scenarios import Scenario
+from ilctool.workflows.fit_build import build_fit
+from ilctool.workflows.learner import Learner
 from ilctool.workflows.monitored import monitored_update
 
 __all__ = ["SETTLE", "MEASURE", "ORDER", "ORACLE_ITERATIONS", "IDENTIFY_AFTER", "IDENTIFY_SEED",
@@ -55,8 +69,6 @@ def _fit_error(res: SimResult, err: np.ndarray, outputs: Sequence[str],
     circle = np.floor(res.t_s / per + 1e-9).astype(int)
     sel = (circle >= settle) & (circle < settle + MEASURE)
     c = fit_series(res.theta[sel], err[sel], ORDER, groups=circle[sel])
-    from ilctool.workflows.fit_build import build_fit
-
     phase = {"kind": "circle", "definition": "theta = omega t (the simulated circle)",
              "omega": res.params.omega, "period_s": per}
     return build_fit(c, err[sel], outputs=outputs, omega=res.params.omega,
@@ -111,8 +123,6 @@ def learn(model: Model, scenario_at: Callable[[int], Scenario], seed: int, itera
           learn_model: bool = True) -> Run:
     """The learning loop of ``ilctool learn`` (a :class:`~ilctool.workflows.learner.Learner`),
     in memory, flight ``i`` flown with seed ``seed + i``; a crash ends it."""
-    from ilctool.workflows.learner import Learner
-
     learner = Learner(model, settings=LawSettings(law=law, gamma=gamma,
                                                   on_divergence=on_divergence,
                                                   learn_model=learn_model))
@@ -182,8 +192,6 @@ def phase_error(model: HarmonicModel, degrees: float) -> HarmonicModel:
     """The model with every harmonic response ``G(jkw)`` turned by ``degrees`` (a wrong
     latency, say): ``I - J pinv(J_wrong)`` has eigenvalues ``1 - exp(-j phi)``, of modulus
     ``2 sin(phi / 2)``, > 1 beyond 60 degrees."""
-    from ilctool.core.types import complex_to_harmonic, harmonic_to_complex
-
     turn = np.exp(1j * np.radians(degrees))
     J = np.array([complex_to_harmonic(harmonic_to_complex(Jk) * turn) for Jk in model.J])
     return replace(model, J=J, method="wrong-phase")
@@ -200,9 +208,6 @@ def identified_model(rig: ClosedLoopModel, scenario: Scenario, seed: int = IDENT
     the perturbation flights of ``ilctool identify --fly-excitation`` (the ``separate``
     design at its default amplitudes, ``alpha_dot`` declared without effect), every flight
     with noise and turbulence; the model carries the standard errors of its entries."""
-    from ilctool.core.identification.estimation import Experiment, estimate_jacobians
-    from ilctool.sim.rig.excitation import excitation_set
-
     prev: Corrections | None = None
     for i in range(after):
         fit = fly(scenario, prev, seed + 100 + i).fit
@@ -221,8 +226,6 @@ QUAD_AXES = ("x", "y", "z")
 
 def quad_nominal() -> Any:
     """A circle of 1 m at 1 m height, one lap per 2 pi s (omega = 1 rad/s)."""
-    from ilctool.core.paths.nominal import NominalPath
-
     a, b = np.zeros((1, 3)), np.zeros((1, 3))
     a[0, 0] = b[0, 1] = QUAD_RADIUS_M
     return NominalPath(QUAD_PERIOD_S, np.array([0.0, 0.0, 1.0]), a, b)
@@ -231,9 +234,6 @@ def quad_nominal() -> Any:
 def quad_model(scenario: Any) -> HarmonicModel:
     """J_0, J_1 from setpoint offset to position of the quad's linear closed loop
     (:func:`ilctool.sim.quad.linear.frequency_response`) on ``scenario``'s plant."""
-    from ilctool.core.types import complex_to_harmonic
-    from ilctool.sim.quad.linear import frequency_response
-
     w = 2 * np.pi / QUAD_PERIOD_S
     g0, g1 = frequency_response(np.array([0.0, w]), scenario=scenario)
     return HarmonicModel(omega=w, inputs=QUAD_AXES, outputs=QUAD_AXES, J0=np.diag(g0.real),
@@ -243,9 +243,6 @@ def quad_model(scenario: Any) -> HarmonicModel:
 def fly_quad_once(scenario: Any, corrections: Corrections | None, seed: int) -> StudyFlight:
     """One quad flight: the setpoints are the nominal circle shaped by the corrections; the
     error is measured against the nominal path, in its phase (inertial frame)."""
-    from ilctool.sim.quad.run import QuadConfig, simulate_quad
-    from ilctool.workflows.fit_build import build_fit
-
     nominal = quad_nominal()
     source = (nominal if corrections is None else
               nominal.shaped(corrections.r0, corrections.r, corrections.s))

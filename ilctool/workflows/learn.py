@@ -35,13 +35,27 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ilctool._version import package_version
 from ilctool.core.learning.monitor import DEFAULT_ALPHA
 from ilctool.core.learning.pinv import DEFAULT_GAMMA, DEFAULT_HARD_LIMITS
+from ilctool.core.learning.supervised import LawSettings
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit
 from ilctool.errors import OutputExistsError
-from ilctool.io.files import dumps, sha256_file, write_corrections, write_fit, write_model
+from ilctool.io.files import (
+    dumps,
+    sha256_file,
+    validate_document,
+    write_corrections,
+    write_fit,
+    write_model,
+)
 from ilctool.io.outputs import atomic_write_text, prepare_output_dir
-from ilctool.rig.parameters import INPUT_NAMES
+from ilctool.rig.parameters import INPUT_NAMES, RigParameters
+from ilctool.sim.rig.run import SimConfig, controller_model
+from ilctool.sim.scenarios import load_scenario
+from ilctool.workflows.fit import fit_log
+from ilctool.workflows.learner import Learner
+from ilctool.workflows.simulate import fit_flight, fly
 
 if TYPE_CHECKING:
     pass
@@ -141,10 +155,6 @@ def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
                  force: bool = False, scenario: Any = None) -> FourierFit:
     """Fly one iteration and fit it: from the log written to ``log_path``, or, with
     ``log_path=None``, from the simulator's arrays as the log would hold them."""
-    from ilctool.sim.rig.run import SimConfig
-    from ilctool.workflows.fit import fit_log
-    from ilctool.workflows.simulate import fit_flight, fly
-
     config = SimConfig(scenario=scenario if scenario is not None else cfg.scenario,
                        circles=cfg.settle + cfg.measure, corrections=corrections, seed=seed)
     flight = fly(config, log_path, fmt=cfg.log_format, force=force)
@@ -158,9 +168,6 @@ def _fly_and_fit(cfg: LearnConfig, corrections: Corrections | None, seed: int,
 
 def _rig_model() -> ClosedLoopModel:
     """The closed-loop model of exactly the controller the simulator flies."""
-    from ilctool.rig.parameters import RigParameters
-    from ilctool.sim.rig.run import controller_model
-
     return controller_model(RigParameters())
 
 
@@ -220,9 +227,6 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
            ) -> tuple[list[IterationRecord], list[FourierFit], list[Corrections], str | None]:
     """Fly, fit and update ``cfg.iterations`` times (in ``out``, or in memory): the records,
     the fits, the corrections computed and the file name of the last one."""
-    from ilctool.core.learning.supervised import LawSettings
-    from ilctool.workflows.learner import Learner
-
     model = _rig_model()
     model_sha = None
     if out is not None:
@@ -289,8 +293,6 @@ def _learn(cfg: LearnConfig, out: Path | None, scenario_at: Callable[[int], Any]
 
 def _noise_floor(cfg: LearnConfig, out: Path | None, *, force: bool) -> IterationRecord:
     """Corrections learned without noise, flown with it (see the module docstring)."""
-    from ilctool.sim.scenarios import load_scenario
-
     sub_dir = None if out is None else out / NOISE_FLOOR_DIR
     if sub_dir is not None:
         sub_dir.mkdir(parents=True, exist_ok=True)
@@ -323,9 +325,6 @@ def _noise_floor(cfg: LearnConfig, out: Path | None, *, force: bool) -> Iteratio
 
 def _write_history(out: Path, cfg: LearnConfig, records: list[IterationRecord],
                    floor: IterationRecord | None) -> None:
-    from ilctool._version import package_version
-    from ilctool.io.files import validate_document
-
     doc = {
         "format": "ilctool.history/1",
         "settings": asdict(cfg),

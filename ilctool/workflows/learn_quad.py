@@ -25,8 +25,25 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ilctool.core.learning.supervised import LawSettings
 from ilctool.core.types import FourierFit
 from ilctool.errors import OutputExistsError
+from ilctool.io.files import read_corrections, write_model
+from ilctool.io.outputs import prepare_output_dir
+from ilctool.sim.quad.scenarios import load_quad_scenario
+from ilctool.workflows.learner import request_and_settings
+from ilctool.workflows.one_pass import learn_one_pass
+from ilctool.workflows.quad import fly_quad, load_setpoints, path_source, quad_config
+from ilctool.workflows.setpoint_learning import (
+    SetpointUpdate,
+    _nominal_from,
+    error_fit,
+    export_corrections,
+    nominal_of,
+    read_flight,
+    update_setpoints,
+)
+from ilctool.workflows.setpoint_model import identify_reference
 
 if TYPE_CHECKING:
     from ilctool.core.learning.supervised import LawSettings
@@ -144,19 +161,6 @@ def learn_quad(path: str, out_dir: str | os.PathLike[str], options: QuadLearnOpt
     IlcError
         A flight, fit or update failed (one line).
     """
-    from ilctool.io.files import write_model
-    from ilctool.workflows.learner import request_and_settings
-    from ilctool.workflows.quad import fly_quad, load_setpoints, path_source, quad_config
-    from ilctool.workflows.setpoint_learning import (
-        SetpointUpdate,
-        error_fit,
-        export_corrections,
-        nominal_of,
-        read_flight,
-        update_setpoints,
-    )
-    from ilctool.workflows.setpoint_model import identify_reference
-
     o, law = request_and_settings(QuadLearnOptions, options, settings, fields, gamma=1.0)
     out = Path(out_dir)
     if out.exists() and any(out.iterdir()) and not o.force:
@@ -210,9 +214,6 @@ def learn_quad(path: str, out_dir: str | os.PathLike[str], options: QuadLearnOpt
 
 def _flight_rms(log: Path, corr: Path, order: int, read: dict[str, Any]) -> float:
     """RMS error against the nominal path of a flight of the shaped path of ``corr``."""
-    from ilctool.io.files import read_corrections
-    from ilctool.workflows.setpoint_learning import _nominal_from, error_fit, read_flight
-
     c = read_corrections(corr)
     nominal = _nominal_from(c, corr.name)
     return _rms(error_fit(read_flight(log, **read), nominal, order,
@@ -222,8 +223,6 @@ def _flight_rms(log: Path, corr: Path, order: int, read: dict[str, Any]) -> floa
 def noise_free(scenario: str | QuadScenario) -> QuadScenario:
     """``scenario`` without its random part (motion-capture noise, turbulence): the same
     plant, wind and lags."""
-    from ilctool.sim.quad.scenarios import load_quad_scenario
-
     scen = load_quad_scenario(scenario)
     return replace(scen, name=f"{scen.name}-noise-free", noise=type(scen.noise)(),
                    turbulence=type(scen.turbulence)())
@@ -240,11 +239,6 @@ def noise_floor(path: str, out_dir: str | os.PathLike[str], *, model_path: str |
     without noise and turbulence, :func:`noise_free`; default options :data:`FLOOR_OPTIONS`,
     or keyword arguments naming their fields) at ``gamma``, then fly the last corrections in
     the scenario itself; returns that flight's RMS (m) and the noise-free run."""
-    from ilctool.core.learning.supervised import LawSettings
-    from ilctool.io.files import read_corrections
-    from ilctool.workflows.quad import fly_quad, load_setpoints, quad_config
-    from ilctool.workflows.setpoint_learning import export_corrections
-
     if options is None:
         options = replace(FLOOR_OPTIONS, **fields)
     elif fields:
@@ -293,9 +287,6 @@ def learn_pass_into(options: OnePassOptions, *, force: bool = False,
     """``ilctool learn --vehicle quad --nominal``: create ``options.out_dir`` (refused when not
     empty unless ``force``, before anything else), call ``on_start``, then
     :func:`ilctool.workflows.one_pass.learn_one_pass` into it."""
-    from ilctool.io.outputs import prepare_output_dir
-    from ilctool.workflows.one_pass import learn_one_pass
-
     prepare_output_dir(options.out_dir, force=force)
     if on_start is not None:
         on_start()

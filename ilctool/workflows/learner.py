@@ -30,9 +30,16 @@ from dataclasses import fields as dataclass_fields
 from typing import TYPE_CHECKING, Any, TypeVar
 
 from ilctool.core.learning.monitor import Candidate
-from ilctool.core.learning.supervised import LawSettings, SupervisedResult
+from ilctool.core.learning.pinv import check_limits, model_jacobians
+from ilctool.core.learning.supervised import LawSettings, SupervisedResult, supervised_update
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import MismatchError
+from ilctool.workflows.setpoint_model import (
+    OFFSET_INPUTS,
+    is_setpoint_model,
+    model_at,
+    offset_limits,
+)
 
 if TYPE_CHECKING:
     from ilctool.core.paths.nominal import NominalPath
@@ -252,13 +259,6 @@ class Learner:
         ``nominal.as_dict()``); ``options`` are those of the constructor; hard limits default
         to :data:`~ilctool.workflows.setpoint_model.DEFAULT_OFFSET_LIMIT_M` per axis.
         """
-        from ilctool.workflows.setpoint_model import (
-            OFFSET_INPUTS,
-            is_setpoint_model,
-            model_at,
-            offset_limits,
-        )
-
         if not is_setpoint_model(model):
             raise MismatchError(f"model inputs ({', '.join(model.inputs)}) are not setpoint "
                                 f"offsets ({', '.join(OFFSET_INPUTS)})")
@@ -316,9 +316,6 @@ class Learner:
         LimitError
             The corrections exceed a hard limit (nothing changes).
         """
-        from ilctool.core.learning.pinv import check_limits, model_jacobians
-        from ilctool.core.learning.supervised import supervised_update
-
         if not isinstance(fit, FourierFit):
             raise TypeError(f"fit must be a FourierFit, got {type(fit).__name__}")
         model, flown = self.model, self._corrections

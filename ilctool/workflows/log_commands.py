@@ -17,7 +17,9 @@ from typing import Any
 
 from ilctool.core.types import FourierFit
 from ilctool.errors import SegmentationError
-from ilctool.workflows.fit import LogDescription
+from ilctool.io.files import write_fit
+from ilctool.io.outputs import atomic_write_text, check_outputs
+from ilctool.workflows.fit import LogDescription, describe_log
 from ilctool.workflows.fit_options import FitOptions, LogFiles
 
 __all__ = ["FitRequest", "FitResult", "fit_to_file", "InspectRequest", "Inspection",
@@ -74,9 +76,6 @@ def fit_to_file(request: FitRequest) -> FitResult:
     IlcError
         The log, the topic map or the nominal file refused (one line naming the file).
     """
-    from ilctool.io.files import write_fit
-    from ilctool.io.outputs import check_outputs
-
     files, opts = request.files, request.options
     check_outputs([request.output], inputs=[request.log, files.topics_file, files.nominal_file],
                   force=request.force)
@@ -166,9 +165,6 @@ def inspect_log(request: InspectRequest) -> Inspection:
     OutputExistsError, OutputError, LogFormatError, TopicError, FileFormatError
         One line naming the file.
     """
-    from ilctool.io.outputs import atomic_write_text, check_outputs
-    from ilctool.workflows.fit import describe_log
-
     files = request.files
     if request.output is not None:
         check_outputs([request.output], inputs=[request.log, files.topics_file,

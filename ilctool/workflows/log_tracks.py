@@ -41,6 +41,8 @@ import numpy as np
 
 from ilctool.core.paths.circles import Track
 from ilctool.errors import IlcError, LogFormatError, TopicError
+from ilctool.io.files import sha256_file
+from ilctool.io.readers import open_log
 from ilctool.io.readers.base import LogReader
 from ilctool.io.safe_load import loads_json
 from ilctool.io.signals import METADATA_TOPIC, Signal, TopicInfo
@@ -62,8 +64,6 @@ _LENGTH_KEYS = ("pendulum_length_m", "pendulum_length", "L")
 
 def open_reader(path: Path, fmt: str | None, topic_map: TopicMap | None = None) -> LogReader:
     """The log's reader: a table map's tabular reader (CSV and the like), else by format."""
-    from ilctool.io.readers import open_log
-
     if topic_map is not None and topic_map.table is not None:
         from ilctool.io.readers.tabular import open_table
 
@@ -293,8 +293,6 @@ def sha256_in_background(path: Path) -> Callable[[], str]:
 
 def log_sha256(path: Path) -> str:
     """sha256 of a log file (a one-line LogFormatError if it cannot be read)."""
-    from ilctool.io.files import sha256_file
-
     try:
         return sha256_file(path)
     except OSError as err:

@@ -14,10 +14,14 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.core.paths.circles import check_stamps
 from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.paths.passes import find_passes
+from ilctool.core.paths.periodic import PeriodicPath
+from ilctool.core.series import FourierSeries
 from ilctool.errors import IlcError
 from ilctool.workflows.fit_nominal import NominalTrajectory, read_tracks
+from ilctool.workflows.log_tracks import prefixed
 from ilctool.workflows.setpoint_learning import PeriodicFlight
 from ilctool.workflows.update_nominal import nominal_record, one_pass
 
@@ -36,11 +40,6 @@ def read_pass_flight(log_path: str | os.PathLike[str], spec: NominalTrajectory, 
     LogFormatError, TopicError, TrajectoryError
         One line naming the file.
     """
-    from ilctool.core.paths.circles import check_stamps
-    from ilctool.core.paths.periodic import PeriodicPath
-    from ilctool.core.series import FourierSeries
-    from ilctool.workflows.log_tracks import prefixed
-
     reference, measured, source, _ = read_tracks(log_path, topic_map=topic_map, stamp=stamp,
                                                  fmt=fmt)
     name = Path(log_path).name

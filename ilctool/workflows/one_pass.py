@@ -36,7 +36,20 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ilctool.errors import CorrectionsError, TrajectoryError
+from ilctool.core.learning.monitor import DEFAULT_ALPHA
+from ilctool.core.learning.supervised import LawSettings
+from ilctool.core.types import HarmonicModel
+from ilctool.errors import CorrectionsError, MismatchError, OutputExistsError, TrajectoryError
+from ilctool.io.files import read_corrections, read_model, write_fit, write_model
+from ilctool.sim.quad.params import QuadParameters
+from ilctool.workflows import export
+from ilctool.workflows.export import ExportOptions, run_export
+from ilctool.workflows.fit_nominal import load_trajectory
+from ilctool.workflows.nominal_flight import read_pass_flight
+from ilctool.workflows.quad import DEFAULT_START_M, fly_quad, quad_config, trajectory_source
+from ilctool.workflows.setpoint_learning import update_setpoints
+from ilctool.workflows.setpoint_model import identify_reference
+from ilctool.workflows.update_nominal import pass_error_fit
 
 if TYPE_CHECKING:
     from ilctool.core.types import FourierFit
@@ -160,9 +173,6 @@ class OnePassOptions:
     force: bool = False
 
     def __post_init__(self) -> None:
-        from ilctool.core.learning.monitor import DEFAULT_ALPHA
-        from ilctool.core.learning.supervised import LawSettings
-
         def integer(value: object) -> bool:
             return isinstance(value, int | np.integer) and not isinstance(value, bool)
 
@@ -233,18 +243,6 @@ def learn_one_pass(options: OnePassOptions | str | os.PathLike[str],
 def _learn(options: OnePassOptions,
            on_flight: Callable[[PassFlight], None] | None) -> PassLearning:
     """The loop of :func:`learn_one_pass`."""
-    from ilctool.core.types import HarmonicModel
-    from ilctool.errors import MismatchError, OutputExistsError
-    from ilctool.io.files import read_corrections, read_model, write_fit, write_model
-    from ilctool.sim.quad.params import QuadParameters
-    from ilctool.workflows.export import ExportOptions, run_export
-    from ilctool.workflows.fit_nominal import load_trajectory
-    from ilctool.workflows.nominal_flight import read_pass_flight
-    from ilctool.workflows.quad import DEFAULT_START_M, fly_quad, quad_config, trajectory_source
-    from ilctool.workflows.setpoint_learning import update_setpoints
-    from ilctool.workflows.setpoint_model import identify_reference
-    from ilctool.workflows.update_nominal import pass_error_fit
-
     trajectory_path, timescale, relative = (options.trajectory_path, options.timescale,
                                             options.relative)
     out = Path(options.out_dir)
@@ -318,8 +316,6 @@ def __getattr__(name: str) -> object:
     # export_shaped moved to ilctool.workflows.export (run_export); kept for one release
     if name != "export_shaped":
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    from ilctool.workflows import export
-
     warnings.warn(f"{__name__}.export_shaped moved: use ilctool.workflows.export.run_export("
                   "ExportOptions(...)); the old name goes in the next release",
                   DeprecationWarning, stacklevel=2)

@@ -16,11 +16,21 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ilctool.core.fourier import fit_series
+from ilctool.core.identification.reference_id import predicted_error
+from ilctool.core.paths.frames import path_axes, plane_normal
 from ilctool.core.paths.nominal import NominalPath
-from ilctool.core.types import HarmonicModel
-from ilctool.errors import IlcError
+from ilctool.core.series import FourierSeries
+from ilctool.core.types import HarmonicModel, harmonic_to_complex
+from ilctool.errors import IlcError, ModelError
+from ilctool.io.files import read_model
+from ilctool.io.outputs import atomic_write_text, check_outputs
+from ilctool.sim.paths import PATH_KINDS
+from ilctool.workflows.fit_nominal import is_trajectory_file
+from ilctool.workflows.fit_options import LAPS, resolve_laps
 from ilctool.workflows.setpoint_learning import PeriodicFlight, nominal_of, read_flight
-from ilctool.workflows.setpoint_model import model_at
+from ilctool.workflows.setpoint_model import is_setpoint_model, model_at
+from ilctool.workflows.verdicts import MIN_AMPLITUDE_M, model_warnings
 
 if TYPE_CHECKING:
     from ilctool.workflows.fit_options import FitOptions, LogFiles
@@ -78,8 +88,6 @@ def model_offset(model: HarmonicModel) -> np.ndarray:
     ModelError
         Not three finite numbers within :data:`MAX_OFFSET_M`.
     """
-    from ilctool.errors import ModelError
-
     doc = model.parameters.get("offset_m")
     if doc is None:
         return np.zeros(3)
@@ -97,9 +105,6 @@ def _rms(x: np.ndarray) -> np.ndarray:
 
 
 def _to_path_frame(err: np.ndarray, theta: np.ndarray, path: NominalPath) -> np.ndarray:
-    from ilctool.core.paths.frames import path_axes, plane_normal
-    from ilctool.core.series import FourierSeries
-
     model = FourierSeries(np.array(path.a0), np.array(path.a), np.array(path.b))
     axes = path_axes(path.evaluate(theta, 1), plane_normal(model))
     return np.einsum("nij,nj->ni", axes, err)
@@ -126,9 +131,6 @@ def predict(model: HarmonicModel, path: NominalPath, flight: PeriodicFlight | No
     """
     n = path.order
     harmonic = model_at(model, path.omega, n)
-    from ilctool.core.identification.reference_id import predicted_error
-    from ilctool.core.types import harmonic_to_complex
-
     G = np.array([np.diag(harmonic_to_complex(harmonic.J[k])) for k in range(n)]).reshape(n, 3)
     a, b = predicted_error(path.a, path.b, G)
     theta = 2 * math.pi * np.arange(samples) / samples
@@ -138,8 +140,6 @@ def predict(model: HarmonicModel, path: NominalPath, flight: PeriodicFlight | No
     out = Prediction(path, a, b, theta, pred, _to_path_frame(pred, theta, path), offset=d)
     if flight is None:
         return out
-    from ilctool.core.fourier import fit_series
-
     lab = flight.lap_labels(flight.t_meas)
     lab_r = flight.lap_labels(flight.t_ref)
     sel = lab >= 0
@@ -170,8 +170,6 @@ def load_path(target: str, *, speed_m_s: float | None = None,
     IlcError
         Unreadable file or log; one line.
     """
-    from ilctool.sim.paths import PATH_KINDS
-
     if target in PATH_KINDS:
         from ilctool.workflows.quad import path_source
 
@@ -193,8 +191,6 @@ def load_path(target: str, *, speed_m_s: float | None = None,
 def is_named_path(target: str) -> bool:
     """Whether ``target`` names a path of :mod:`ilctool.sim.paths` (``circle``, ``figure8``,
     ...) rather than a file."""
-    from ilctool.sim.paths import PATH_KINDS
-
     return target in PATH_KINDS
 
 
@@ -273,13 +269,6 @@ def predict_file(request: PredictRequest) -> PredictReport:
     OutputExistsError, OutputError, MismatchError, IlcError
         One line naming the file (``MismatchError``: not a setpoint-offset model).
     """
-    from ilctool.io.files import read_model
-    from ilctool.io.outputs import check_outputs
-    from ilctool.workflows.fit_nominal import is_trajectory_file
-    from ilctool.workflows.fit_options import LAPS, resolve_laps
-    from ilctool.workflows.setpoint_model import is_setpoint_model
-    from ilctool.workflows.verdicts import MIN_AMPLITUDE_M, model_warnings
-
     files, target = request.files, request.target
     if request.output is not None:
         check_outputs([request.output], inputs=[target, request.model_path, files.topics_file],
@@ -339,8 +328,6 @@ def predict_file(request: PredictRequest) -> PredictReport:
 def _write(request: PredictRequest, report: PredictReport) -> None:
     """The prediction as a JSON document (``-o``)."""
     import json
-
-    from ilctool.io.outputs import atomic_write_text
 
     assert request.output is not None
     path, pred = report.path, report.prediction

@@ -19,6 +19,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ilctool.io.files import sha256_file
+from ilctool.io.outputs import check_outputs
+from ilctool.io.setpoints import read_setpoints
+from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv
+from ilctool.io.writers import write_log
+from ilctool.sim.paths import TablePath, make_path
+from ilctool.sim.quad.params import QuadParameters
+from ilctool.sim.quad.recording import TOPIC_SETS, quad_recording
+from ilctool.sim.quad.run import QuadConfig, simulate_quad
+from ilctool.sim.quad.scenarios import load_quad_scenario
+from ilctool.sim.quad.schedule import DEFAULT_HOVER_S, PassSource, PathSource, schedule
+from ilctool.workflows.simulate import infer_format
+
 if TYPE_CHECKING:
     from ilctool.io.setpoints import SetpointTable
     from ilctool.sim.quad.params import QuadParameters
@@ -46,9 +59,6 @@ class QuadFlight:
 
 def load_setpoints(file: str | os.PathLike[str]) -> tuple[SetpointTable, str]:
     """Read a setpoint table file and its sha256 (recorded in the log's metadata)."""
-    from ilctool.io.files import sha256_file
-    from ilctool.io.setpoints import read_setpoints
-
     return read_setpoints(file), sha256_file(file)
 
 
@@ -64,9 +74,6 @@ def path_source(name: str, *, speed_m_s: float | None = None,
     SimulationError
         Unknown path, unreadable CSV, bad speed or period.
     """
-    from ilctool.sim.paths import TablePath, make_path
-    from ilctool.sim.quad.schedule import PathSource
-
     path = make_path(name)
     if period_s is None:
         if isinstance(path, TablePath) and speed_m_s is None:
@@ -110,9 +117,6 @@ def trajectory_source(file: str | os.PathLike[str], *, timescale: float = 1.0,
     """
     import numpy as np
 
-    from ilctool.io.trajectory_csv import file_sha256, read_trajectory_csv
-    from ilctool.sim.quad.schedule import DEFAULT_HOVER_S, PassSource
-
     traj = read_trajectory_csv(file).with_timescale(timescale)
     offset = np.zeros(3)
     if relative:
@@ -129,10 +133,6 @@ def quad_config(source: Source, *, laps: float = 5.0,
                 setpoints_sha256: str = "") -> QuadConfig:
     """The :class:`~ilctool.sim.quad.run.QuadConfig` of a flight (scenario loaded first, so a
     bad one fails before anything is flown)."""
-    from ilctool.sim.quad.params import QuadParameters
-    from ilctool.sim.quad.run import QuadConfig
-    from ilctool.sim.quad.scenarios import load_quad_scenario
-
     return QuadConfig(source=source, laps=laps, scenario=load_quad_scenario(scenario),
                       params=params or QuadParameters(), seed=seed, approach_s=approach_s,
                       iteration=iteration, setpoints_sha256=setpoints_sha256)
@@ -140,8 +140,6 @@ def quad_config(source: Source, *, laps: float = 5.0,
 
 def quad_ticks(config: QuadConfig) -> int:
     """Control periods the flight of ``config`` takes (the length of a progress bar)."""
-    from ilctool.sim.quad.schedule import schedule
-
     return int(schedule(config.source, config.laps, dt_s=config.params.dt_s,
                         approach_s=config.approach_s).t_s.shape[0])
 
@@ -176,12 +174,6 @@ def fly_quad(config: QuadConfig, output: str | os.PathLike[str] | None = None, *
     IlcError
         A crashed flight, a bad configuration, an unwritable log.
     """
-    from ilctool.io.outputs import check_outputs
-    from ilctool.io.writers import write_log
-    from ilctool.sim.quad.recording import TOPIC_SETS, quad_recording
-    from ilctool.sim.quad.run import simulate_quad
-    from ilctool.workflows.simulate import infer_format
-
     if topics not in TOPIC_SETS:
         from ilctool.errors import SimulationError
 

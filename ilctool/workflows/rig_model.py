@@ -9,6 +9,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ilctool.io.files import write_model
+from ilctool.io.outputs import check_outputs
+from ilctool.rig.lqr import LqrWeights, rig_model
 from ilctool.rig.parameters import INPUT_NAMES, STATE_NAMES
 
 __all__ = ["INPUT_NAMES", "STATE_NAMES", "LINEARIZATIONS", "RigModelOutcome",
@@ -106,9 +109,6 @@ def write_rig_model(request: RigModelRequest) -> RigModelOutcome:
     ModelError
         An unknown weight or output name, a circle the rig cannot fly, no stabilizing LQR.
     """
-    from ilctool.io.files import write_model
-    from ilctool.io.outputs import check_outputs
-    from ilctool.rig.lqr import LqrWeights, rig_model
     from ilctool.rig.parameters import RigParameters, nominal
 
     out = Path(request.output)

@@ -41,20 +41,46 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ilctool.core.fourier import fit_series
+from ilctool.core.paths.circles import estimate_circle
 from ilctool.core.paths.nominal import NominalPath
+from ilctool.core.paths.periodic import align_phase, detect_periodic, periodic_from_circle
+from ilctool.core.paths.segmentation import short_flight_hint
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit, HarmonicModel
-from ilctool.errors import IlcError, MismatchError, OutputExistsError
+from ilctool.errors import (
+    CorrectionsError,
+    IlcError,
+    MismatchError,
+    OutputExistsError,
+    SegmentationError,
+)
+from ilctool.io.corrections_history import history_for
+from ilctool.io.export import EXPORTS, PATH_EXPORTS, write_path_export
+from ilctool.io.files import read_corrections, read_model, write_corrections, write_fit
+from ilctool.io.outputs import atomic_write_text
+from ilctool.workflows.fit_build import build_fit
+from ilctool.workflows.learner import Learner, SetpointTarget, request_and_settings
+from ilctool.workflows.log_tracks import log_sha256, prefixed, read_role_tracks
 from ilctool.workflows.setpoint_model import (
     DEFAULT_HARMONICS,
     DEFAULT_OFFSET_LIMIT_M,
     FRAMES,
     OFFSET_INPUTS,
+    auto_order,
     is_setpoint_model,
     model_at,
     model_frame,
     offset_limits,
 )
-from ilctool.workflows.verdicts import model_warnings, with_warnings
+from ilctool.workflows.update import file_ref, outcome_of, report_to_log
+from ilctool.workflows.verdicts import (
+    closure_warnings,
+    drift_from_samples,
+    model_warnings,
+    order_warnings,
+    outcome_warnings,
+    with_warnings,
+)
 
 if TYPE_CHECKING:
     from ilctool.core.learning.supervised import LawSettings
@@ -113,9 +139,6 @@ class PeriodicFlight:
 
 def _choose_laps(path: PeriodicPath, settle: int, circles: int | None,
                  window: tuple[float, float] | None, name: str) -> tuple[int, ...]:
-    from ilctool.core.paths.segmentation import short_flight_hint
-    from ilctool.errors import SegmentationError
-
     if window is not None:
         laps = tuple(k for k in range(path.laps)
                      if path.span(k)[0] >= window[0] and path.span(k)[1] <= window[1])
@@ -168,10 +191,6 @@ def read_flight(path: str | os.PathLike[str], *, topic_map: TopicMap | None = No
     LogFormatError, TopicError, SegmentationError
         One line naming the file.
     """
-    from ilctool.core.paths.periodic import detect_periodic
-    from ilctool.errors import SegmentationError
-    from ilctool.workflows.log_tracks import log_sha256, prefixed, read_role_tracks
-
     p = Path(path)
     tracks = read_role_tracks(p, fmt, topic_map, stamp)
     name, ref, meas = tracks.name, tracks.reference, tracks.measured
@@ -218,9 +237,6 @@ def _circle_path(track: Any, refused: Exception) -> PeriodicPath:
     """A reference :func:`~ilctool.core.paths.periodic.detect_periodic` refused, as a circle if it
     is one with a complete round (fewer than 1.5 rounds do not repeat themselves; a circle's
     geometry is enough); else the refusal."""
-    from ilctool.core.paths.circles import estimate_circle
-    from ilctool.core.paths.periodic import periodic_from_circle
-
     try:
         return periodic_from_circle(track, estimate_circle(track))
     except IlcError:
@@ -235,8 +251,6 @@ NOMINAL_ORDER = DEFAULT_HARMONICS
 def nominal_of(flight: PeriodicFlight, order: int = NOMINAL_ORDER) -> NominalPath:
     """The reference a flight flew over its laps used, as a nominal path in their phase
     (least-squares series of order ``order``, capped at a quarter of the samples of a lap)."""
-    from ilctool.core.fourier import fit_series
-
     lab = flight.lap_labels(flight.t_ref)
     sel = lab >= 0
     per_lap = int(np.sum(sel)) // max(len(flight.laps), 1)
@@ -249,8 +263,6 @@ def _aligned(flight: PeriodicFlight, flown: NominalPath) -> PeriodicPath:
     """The flight's phase moved onto the phase of the path it flew (``flown``): the
     detection's path model (the reference over the complete laps,
     :func:`~ilctool.core.paths.periodic.detect_periodic`) aligned to it."""
-    from ilctool.core.paths.periodic import align_phase
-
     return align_phase(flight.path, flown.evaluate)
 
 
@@ -278,8 +290,6 @@ def error_fit(flight: PeriodicFlight, nominal: NominalPath, order: int,
     FitError
         Too few samples for the order.
     """
-    from ilctool.core.fourier import fit_series
-
     if abs(flight.period_s - nominal.period_s) > OMEGA_RTOL * nominal.period_s:
         raise MismatchError(f"{flight.name}: period {flight.period_s:.4f} s differs from the "
                             f"nominal path's {nominal.period_s:.4f} s")
@@ -307,22 +317,16 @@ def error_fit(flight: PeriodicFlight, nominal: NominalPath, order: int,
     source = {**flight.source, "samples": int(t.shape[0]), "frame": "inertial",
               "phase": {**path.describe(), "definition": "2 pi (t - t0) / period_s"},
               "window_s": [float(t[0]), float(t[-1])]}
-    from ilctool.workflows.verdicts import closure_warnings, drift_from_samples
-
     residuals = err - coef.evaluate(theta)
     notes = (drift_from_samples(err, residuals, lab[sel], OFFSET_INPUTS)
              if coef.se_method == "circle-spread" else [])
     notes += closure_warnings(path.drift_m, path.period_s)
-    from ilctool.workflows.fit_build import build_fit
-
     return build_fit(coef, err, outputs=OFFSET_INPUTS, omega=nominal.omega, circles=circles,
                      frame="inertial", phase=source["phase"], source=source, warnings=notes)
 
 
 # ------------------------------------------------------------------------------------- update
 def _nominal_from(corr: Corrections, name: str) -> NominalPath:
-    from ilctool.errors import CorrectionsError
-
     if not corr.nominal:
         raise CorrectionsError(f"{name}: corrections hold no nominal path (not setpoint "
                                "offsets of a path; written by an update of another model?)")
@@ -421,12 +425,6 @@ def update_setpoints(output: str | os.PathLike[str], request: SetpointUpdate | N
     OutputExistsError, MismatchError, LimitError, IlcError
         One line; nothing is written.
     """
-    from ilctool.io.corrections_history import history_for
-    from ilctool.io.files import read_corrections, read_model, write_corrections, write_fit
-    from ilctool.workflows.learner import Learner, SetpointTarget, request_and_settings
-    from ilctool.workflows.setpoint_model import auto_order
-    from ilctool.workflows.update import file_ref, outcome_of, report_to_log
-
     r, s = request_and_settings(SetpointUpdate, request, settings, fields, gamma=0.3)
     for target in (output, r.save_fit):
         if target and Path(target).exists() and not r.force:
@@ -523,8 +521,6 @@ def _update_warnings(flight: PeriodicFlight | None, nominal: NominalPath, fit: F
     """What a setpoint-offset update found questionable (:mod:`ilctool.workflows.verdicts`):
     its model, error left above its order (a periodic ``flight``; not for a pass of a
     trajectory), the error drifting over the laps, the monitor."""
-    from ilctool.workflows.verdicts import order_warnings, outcome_warnings
-
     notes = model_warnings(model, model_name, nominal.omega, order)
     flown = None if previous is None else nominal.shaped(previous.r0, previous.r, previous.s)
     higher = min(order + 3, NOMINAL_ORDER)
@@ -546,10 +542,6 @@ def export_corrections(corrections_path: str | os.PathLike[str], kind: str,
     OutputExistsError, CorrectionsError
         One line; nothing is written.
     """
-    from ilctool.io.export import EXPORTS, PATH_EXPORTS, write_path_export
-    from ilctool.io.files import read_corrections
-    from ilctool.io.outputs import atomic_write_text
-
     if Path(output).exists() and not force:
         raise OutputExistsError(f"{output}: already exists (use --force to overwrite)")
     corr = read_corrections(corrections_path)
@@ -566,8 +558,6 @@ def export_corrections(corrections_path: str | os.PathLike[str], kind: str,
         if frame != "enu":
             raise CorrectionsError(f"--frame {frame} applies to --format setpoints, not {kind}")
         return atomic_write_text(output, EXPORTS[kind][0](corr), force=force)
-    from ilctool.errors import CorrectionsError
-
     raise CorrectionsError(f"unknown export {kind!r}; choose one of "
                            f"{', '.join([*PATH_EXPORTS, *EXPORTS])}")
 

@@ -17,6 +17,19 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from ilctool.core.identification.reference_id import (
+    DEFAULT_MIN_AMPLITUDE_M,
+    DEFAULT_MIN_AMPLITUDE_REL,
+    MAX_HARMONICS,
+    SecondOrderDelay,
+    fit_response,
+    lap_harmonics,
+    lap_means,
+    offset_jacobians,
+    pool_points,
+    response_points,
+    static_offset,
+)
 from ilctool.core.paths.nominal import AXES as OFFSET_INPUTS  # a setpoint-offset model's, m
 from ilctool.core.types import OMEGA_RTOL, HarmonicModel
 from ilctool.errors import MismatchError, ModelError
@@ -54,8 +67,6 @@ def model_frame(model: HarmonicModel) -> str:
 
 def model_response(model: HarmonicModel) -> list[SecondOrderDelay] | None:
     """The parametric fit per axis of a reference-identified model (``None`` if it has none)."""
-    from ilctool.core.identification.reference_id import SecondOrderDelay
-
     fits = model.parameters.get("reference_fit")
     if fits is None:
         return None
@@ -88,8 +99,6 @@ def model_at(model: HarmonicModel, omega: float, order: int) -> HarmonicModel:
     ModelError
         Too few harmonics.
     """
-    from ilctool.core.identification.reference_id import MAX_HARMONICS, offset_jacobians
-
     fits = model_response(model)
     if fits is None:
         if abs(abs(model.omega) - abs(omega)) > OMEGA_RTOL * abs(omega):
@@ -182,17 +191,6 @@ def identify_reference(flights: Sequence[LappedFlight], *, harmonics: int = DEFA
     ModelError
         No flight, no harmonic to fit, an unknown frame.
     """
-    from ilctool.core.identification.reference_id import (
-        DEFAULT_MIN_AMPLITUDE_M,
-        DEFAULT_MIN_AMPLITUDE_REL,
-        fit_response,
-        lap_harmonics,
-        lap_means,
-        pool_points,
-        response_points,
-        static_offset,
-    )
-
     if frame not in FRAMES:
         raise ModelError(f"setpoint offsets are learned in the {' or '.join(FRAMES)} frame, "
                          f"not {frame!r}")
@@ -246,8 +244,6 @@ def identify_reference(flights: Sequence[LappedFlight], *, harmonics: int = DEFA
     k = np.arange(harmonics + 1)
     G = np.column_stack([f.response(k * omega) for f in fits])
     G[0] = 1.0
-    from ilctool.core.identification.reference_id import offset_jacobians
-
     J0, J = offset_jacobians(G)
     model = HarmonicModel(
         omega=omega, inputs=OFFSET_INPUTS, outputs=OFFSET_INPUTS, J0=J0, J=J, method=METHOD,

@@ -28,9 +28,20 @@ import numpy as np
 
 from ilctool.core.identification.excitation import DESIGNS
 from ilctool.core.types import Corrections, FourierFit
+from ilctool.errors import LogFormatError
+from ilctool.io.files import sha256_file, write_corrections
+from ilctool.io.outputs import check_outputs
+from ilctool.io.writers import FORMATS as WRITTEN
+from ilctool.io.writers import write_log
 from ilctool.rig.parameters import INPUT_NAMES, RigParameters
+from ilctool.sim.quad.scenarios import QUAD_SCENARIOS
 from ilctool.sim.rig.excitation import NO_EFFECT, excitation_set
+from ilctool.sim.rig.recording import to_recording
+from ilctool.sim.rig.run import CONTROL_HZ, SAMPLE_HZ, SimConfig
+from ilctool.sim.rig.run import simulate as run_simulation
+from ilctool.sim.scenarios import BUILTIN_SCENARIOS, load_scenario
 from ilctool.workflows._options import check_int, merged
+from ilctool.workflows.fit import fit_arrays
 
 if TYPE_CHECKING:
     from ilctool.sim.rig.run import SimConfig, SimResult
@@ -71,9 +82,6 @@ def flight_config(*, scenario: str | Scenario = "paper", circles: float = 8.0,
                   seed: int = 0, corrections_sha256: str = "") -> SimConfig:
     """The :class:`~ilctool.sim.rig.run.SimConfig` of a flight; a corrections *file* is read and
     its sha256 recorded (the log's ``ilctool.run`` metadata names it)."""
-    from ilctool.sim.rig.run import SimConfig
-    from ilctool.sim.scenarios import load_scenario
-
     scen = load_scenario(scenario) if isinstance(scenario, str) else scenario
     corr: Corrections | None
     if corrections is None or isinstance(corrections, Corrections):
@@ -91,9 +99,6 @@ def source_files(*sources: object) -> list[str | os.PathLike[str]]:
     """The files among what a flight's configuration is read from: the inputs an output must
     not replace. A bundled scenario's name (``paper``, ``default``, ...), a
     :class:`~ilctool.core.types.Corrections`, ``None`` or a path where nothing is are not."""
-    from ilctool.sim.quad.scenarios import QUAD_SCENARIOS
-    from ilctool.sim.scenarios import BUILTIN_SCENARIOS
-
     names = (*BUILTIN_SCENARIOS, *QUAD_SCENARIOS)
     return [s for s in sources
             if (isinstance(s, os.PathLike) or (isinstance(s, str) and s not in names))
@@ -111,11 +116,6 @@ def fly(config: SimConfig, output: str | os.PathLike[str] | None = None, *,
     (:func:`ilctool.io.outputs.check_outputs`) before flying if it is one of them, or exists
     and not ``force``.
     """
-    from ilctool.io.outputs import check_outputs
-    from ilctool.io.writers import write_log
-    from ilctool.sim.rig.recording import to_recording
-    from ilctool.sim.rig.run import simulate as run_simulation
-
     if output is not None:
         check_outputs([output], inputs=inputs, force=force)
     result = run_simulation(config, progress=progress)
@@ -160,8 +160,6 @@ def simulate(output: str | os.PathLike[str] | None = None, *, scenario: str | Sc
     IlcError
         A bad scenario or corrections file, a crashed flight, an unwritable log.
     """
-    from ilctool.io.outputs import check_outputs
-
     inputs = source_files(scenario, corrections)
     if output is not None:
         check_outputs([output], inputs=inputs, force=force)
@@ -288,15 +286,7 @@ def fly_excitation(
         stay (each a complete corrections file and log); the crashed flight's corrections file
         is removed.
     """
-    from ilctool.errors import LogFormatError
-    from ilctool.io.files import sha256_file, write_corrections
-    from ilctool.io.outputs import check_outputs
-    from ilctool.io.writers import FORMATS as WRITTEN
-    from ilctool.io.writers import write_log
-    from ilctool.sim.rig.recording import to_recording
     from ilctool.sim.rig.run import SimConfig, simulate
-    from ilctool.sim.scenarios import load_scenario
-
     opts = merged(ExcitationOptions, options, changes, "fly_excitation")
     scenario, circles, seed, fmt = opts.scenario, opts.circles, opts.seed, opts.fmt
     out = Path(out_dir)
@@ -371,9 +361,6 @@ def fit_flight(flight: Flight, *, order: int | str = 1, circles: int = 3, settle
     >>> fit.outputs, fit.order
     (('u', 'v', 'w'), 1)
     """
-    from ilctool.sim.rig.run import CONTROL_HZ, SAMPLE_HZ
-    from ilctool.workflows.fit import fit_arrays
-
     if not isinstance(flight, Flight):
         raise TypeError(f"flight must be what ilctool.simulate returns, got "
                         f"{type(flight).__name__}")

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from ilctool.io.outputs import check_outputs
 from ilctool.rig.parameters import RigParameters
 from ilctool.workflows._options import check_int
 from ilctool.workflows.quad import DEFAULT_START_M
@@ -161,8 +162,6 @@ def simulate_to_file(request: SimulateRequest, *,
         A bad scenario, corrections, setpoint or trajectory file, a crashed flight, an
         unwritable log.
     """
-    from ilctool.io.outputs import check_outputs
-
     r = request
     check_outputs([r.output], inputs=source_files(r.corrections_path, r.scenario,
                                                   r.setpoints_path, r.path_name,

@@ -37,10 +37,26 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.learning.transfer import Learned, Response, TransferResult
+from ilctool.core.learning.kalman import DEFAULT_PROCESS_NOISE
+from ilctool.core.learning.monitor import record_harmonics
+from ilctool.core.learning.transfer import (
+    Learned,
+    Response,
+    TransferResult,
+    distinct_speeds,
+    phase_shift,
+    pool_fleet,
+    rotate,
+    rotate_covariance,
+    transfer_harmonics,
+)
 from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.types import Corrections, FilterState, HarmonicModel
 from ilctool.errors import CorrectionsError, MismatchError, ModelError
+from ilctool.io.files import read_corrections, read_model, write_corrections
+from ilctool.io.outputs import check_outputs
+from ilctool.workflows.setpoint_model import OFFSET_INPUTS, is_setpoint_model, model_response
+from ilctool.workflows.update import file_ref
 
 __all__ = ["TransferOptions", "TransferOutcome", "run_transfer", "MAX_CORRECTIONS",
            "NOMINAL_TOL_M", "NOMINAL_TOL_REL", "transfer", "fleet_prior",
@@ -166,8 +182,6 @@ def response_of(model: HarmonicModel, name: str = "model") -> Response:
         The model is not of setpoint offsets or has no frequency response (a harmonic form
         at one fundamental only).
     """
-    from ilctool.workflows.setpoint_model import is_setpoint_model, model_response
-
     if not is_setpoint_model(model):
         raise ModelError(f"{name}: model inputs ({', '.join(model.inputs)}) are not setpoint "
                          "offsets x, y, z")
@@ -227,9 +241,6 @@ def learned_of(corr: Corrections, name: str, notes: list[str] | None = None
     CorrectionsError
         Not setpoint offsets of a nominal path; a predicted error of other outputs or order.
     """
-    from ilctool.core.learning.monitor import record_harmonics
-    from ilctool.workflows.setpoint_model import OFFSET_INPUTS
-
     if tuple(corr.inputs) != OFFSET_INPUTS:
         raise CorrectionsError(f"{name}: corrections inputs ({', '.join(corr.inputs)}) are not "
                                "setpoint offsets x, y, z")
@@ -273,8 +284,6 @@ def _aligned(items: Sequence[tuple[Learned, NominalPath]]) -> tuple[list[Learned
     MismatchError
         A nominal path that is not the first one's (after the best phase shift).
     """
-    from ilctool.core.learning.transfer import phase_shift, rotate, rotate_covariance
-
     first, first_nom = items[0]
     ref = first.nominal
     size = math.sqrt(float(np.sum(np.abs(ref[1:]) ** 2)) / 2.0)
@@ -307,8 +316,6 @@ def _law_of(corrs: Sequence[Corrections]) -> str:
 
 
 def _process_noise(corrs: Sequence[Corrections]) -> float:
-    from ilctool.core.learning.kalman import DEFAULT_PROCESS_NOISE
-
     qs = [c.filter.process_noise for c in corrs if c.filter is not None]
     return float(max(qs)) if qs else DEFAULT_PROCESS_NOISE
 
@@ -392,14 +399,10 @@ def _range_warnings(omega: float, speed: float, learned: Sequence[Learned],
 
 
 def _distinct(values: Sequence[float]) -> list[float]:
-    from ilctool.core.learning.transfer import distinct_speeds
-
     return distinct_speeds(values)
 
 
 def _read_all(paths: Sequence[str | os.PathLike[str]]) -> list[tuple[Corrections, str]]:
-    from ilctool.io.files import read_corrections
-
     if not paths:
         raise MismatchError("transfer: no corrections files given")
     if len(paths) > MAX_CORRECTIONS:
@@ -428,8 +431,6 @@ def transfer_corrections(corrections: Sequence[tuple[Corrections, str]], model: 
     MismatchError, CorrectionsError, ModelError
         Other paths or orders, not setpoint offsets, a model without a frequency response.
     """
-    from ilctool.core.learning.transfer import transfer_harmonics
-
     if not (math.isfinite(period_s) and period_s > 0):
         raise MismatchError(f"transfer: the new period must be positive, got {period_s!r}")
     response = response_of(model, model_name)
@@ -484,8 +485,6 @@ def pool_corrections(corrections: Sequence[tuple[Corrections, str]],
     MismatchError, CorrectionsError, ModelError
         Fewer than two vehicles, other paths, speeds or orders.
     """
-    from ilctool.core.learning.transfer import pool_fleet
-
     if model is not None:
         response = response_of(model, model_name)
     else:
@@ -552,8 +551,6 @@ def _target_period(first: Corrections, name: str, speed_m_s: float | None,
 
 
 def _read_model(model_path: str | os.PathLike[str]) -> HarmonicModel:
-    from ilctool.io.files import read_model
-
     model = read_model(model_path)
     name = Path(model_path).name
     if not isinstance(model, HarmonicModel):
@@ -595,10 +592,6 @@ def transfer(corrections: Sequence[str | os.PathLike[str]], output: str | os.Pat
         Other paths or orders, not setpoint offsets, a model without a frequency response;
         one line naming the file, nothing written.
     """
-    from ilctool.io.files import write_corrections
-    from ilctool.io.outputs import check_outputs
-    from ilctool.workflows.update import file_ref
-
     check_outputs([output], force=force, inputs=[*corrections, model_path])
     model = _read_model(model_path)
     items = _read_all(corrections)
@@ -632,10 +625,6 @@ def fleet_prior(corrections: Sequence[str | os.PathLike[str]], output: str | os.
     OutputExistsError, MismatchError, CorrectionsError, ModelError
         One line; nothing written.
     """
-    from ilctool.io.files import write_corrections
-    from ilctool.io.outputs import check_outputs
-    from ilctool.workflows.update import file_ref
-
     check_outputs([output], force=force,
                   inputs=[*corrections, *([] if model_path is None else [model_path])])
     model = None if model_path is None else _read_model(model_path)

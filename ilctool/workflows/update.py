@@ -28,6 +28,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from ilctool.core.learning.convergence import convergence_radii
 from ilctool.core.learning.monitor import Candidate
 from ilctool.core.learning.pinv import (
     DEFAULT_GAMMA,
@@ -41,9 +42,25 @@ from ilctool.core.learning.regularized import DEFAULT_LAMBDA
 from ilctool.core.learning.supervised import LawSettings, SupervisedResult
 from ilctool.core.types import OMEGA_RTOL, ClosedLoopModel, Corrections, FourierFit, HarmonicModel
 from ilctool.errors import IlcError, MismatchError
-from ilctool.io.export import EXPORTS
+from ilctool.io.corrections_history import history_for
+from ilctool.io.export import EXPORTS, export_path
+from ilctool.io.files import (
+    read_corrections,
+    read_fit,
+    read_model,
+    sha256_file,
+    write_corrections,
+    write_fit,
+)
+from ilctool.io.outputs import atomic_write_text, check_outputs
 from ilctool.workflows.learner import Learner, LearnerStep, law_settings, request_and_settings
-from ilctool.workflows.verdicts import with_warnings
+from ilctool.workflows.verdicts import (
+    model_warnings,
+    order_warnings,
+    outcome_warnings,
+    previous_warning,
+    with_warnings,
+)
 
 __all__ = ["DEFAULT_GAMMA", "DEFAULT_HARD_LIMITS", "DEFAULT_LAMBDA", "DEFAULT_RCOND",
            "EXPORT_KINDS", "Convergence", "UpdateOutcome",
@@ -144,8 +161,6 @@ def convergence(model: Model, reference: Model, order: int, gamma: float,
     MismatchError
         The two models have other inputs, outputs or circle rates.
     """
-    from ilctool.core.learning.convergence import convergence_radii
-
     if tuple(reference.inputs) != tuple(model.inputs) or (
             tuple(reference.outputs) != tuple(model.outputs)):
         raise MismatchError(f"reference model {label} has other inputs/outputs than the model")
@@ -248,8 +263,6 @@ class UpdateFiles:
 
 def file_ref(path: str | os.PathLike[str]) -> dict[str, str]:
     """A file as provenance names it: its name and sha256."""
-    from ilctool.io.files import sha256_file
-
     return {"file": Path(path).name, "sha256": sha256_file(path)}
 
 
@@ -258,8 +271,6 @@ def _reference_model(model: Model, model_path: str | os.PathLike[str],
                      ) -> tuple[Model | None, str]:
     """The model to check robust convergence against: the ``reference_path`` one, or the
     state-space form beside a harmonic form in the model's own file."""
-    from ilctool.io.files import read_model
-
     if reference_path is not None:
         return read_model(reference_path), Path(reference_path).name
     if isinstance(model, HarmonicModel):
@@ -357,17 +368,6 @@ def update_files(output: str | os.PathLike[str], request: UpdateRequest | None =
     IlcError
         As for :func:`update` and the readers; nothing is written then.
     """
-    from ilctool.io.corrections_history import history_for
-    from ilctool.io.export import export_path
-    from ilctool.io.files import (
-        read_corrections,
-        read_fit,
-        read_model,
-        write_corrections,
-        write_fit,
-    )
-    from ilctool.io.outputs import atomic_write_text, check_outputs
-
     r, s = request_and_settings(UpdateRequest, request, settings, fields, gamma=DEFAULT_GAMMA)
     export_paths = {kind: export_path(kind, output) for kind in r.exports}
     check_outputs([p for p in (output, r.save_fit, *export_paths.values()) if p],
@@ -423,13 +423,6 @@ def _file_warnings(fit: FourierFit, model: Model, model_name: str,
     """What :func:`update_files` found questionable (:mod:`ilctool.workflows.verdicts`): the
     model, error left above the order (a log refitted at a higher order), the fit's own
     warnings, ``--previous`` for a log without an iteration, the monitor's advice."""
-    from ilctool.workflows.verdicts import (
-        model_warnings,
-        order_warnings,
-        outcome_warnings,
-        previous_warning,
-    )
-
     notes = model_warnings(model, model_name, fit.omega, fit.order)
     if log_path is not None and (fit_options or {}).get("order", fit.order) != "auto":
         from ilctool.workflows.fit import fit_log

@@ -19,6 +19,10 @@ from ilctool.core.learning.monitor import DEFAULT_ALPHA
 from ilctool.core.learning.supervised import LawSettings
 from ilctool.core.types import FourierFit, HarmonicModel
 from ilctool.errors import MismatchError
+from ilctool.io.export import export_path
+from ilctool.io.files import read_corrections, read_model
+from ilctool.io.outputs import check_outputs
+from ilctool.workflows.setpoint_model import is_setpoint_model
 from ilctool.workflows.update import (
     DEFAULT_GAMMA,
     DEFAULT_RCOND,
@@ -128,11 +132,6 @@ def run_update(cmd: UpdateCommand) -> UpdateRun:
     IlcError
         As the update; nothing is written then.
     """
-    from ilctool.io.export import export_path
-    from ilctool.io.files import read_corrections, read_model
-    from ilctool.io.outputs import check_outputs
-    from ilctool.workflows.setpoint_model import is_setpoint_model
-
     check_outputs([cmd.output, cmd.save_fit,
                    *(export_path(kind, cmd.output) for kind in cmd.exports)],
                   force=cmd.force, inputs=[cmd.log_path, cmd.fit_path, cmd.model_path,

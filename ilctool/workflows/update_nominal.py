@@ -32,13 +32,19 @@ from typing import Any
 
 import numpy as np
 
-from ilctool.core.paths.circles import Track
+from ilctool.core.fourier import fit_series
+from ilctool.core.paths.circles import Track, check_finite, check_gaps, check_stamps
 from ilctool.core.paths.nominal import NominalPath
 from ilctool.core.paths.passes import Pass, find_passes
+from ilctool.core.paths.shaped_trajectory import shaped_trajectory as shape
 from ilctool.core.paths.trajectory import PolynomialTrajectory
 from ilctool.core.types import OMEGA_RTOL, Corrections, FourierFit
-from ilctool.errors import IlcError, MismatchError, TrajectoryError
-from ilctool.workflows.fit_nominal import NominalTrajectory, phase_record, read_tracks
+from ilctool.errors import CorrectionsError, IlcError, MismatchError, TrajectoryError
+from ilctool.io.files import read_corrections
+from ilctool.io.trajectory_csv import file_sha256
+from ilctool.workflows.fit_build import build_fit
+from ilctool.workflows.fit_nominal import OUTPUTS, NominalTrajectory, phase_record, read_tracks
+from ilctool.workflows.log_tracks import prefixed
 
 __all__ = ["pass_error_fit", "pass_error_tracks", "nominal_record", "corrections_trajectory",
            "shaped_trajectory", "one_pass", "NOMINAL_SAMPLES", "NOMINAL_ORDER"]
@@ -82,10 +88,6 @@ def corrections_trajectory(file: str | os.PathLike[str], *, timescale: float | N
         Not a corrections file of a trajectory flown once (no ``nominal.trajectory`` with
         its coefficients), or another timescale.
     """
-    from ilctool.errors import CorrectionsError
-    from ilctool.io.files import read_corrections
-    from ilctool.io.trajectory_csv import file_sha256
-
     p = Path(file)
     corr = read_corrections(p)
     record = dict(corr.nominal or {}).get("trajectory")
@@ -133,8 +135,6 @@ def shaped_trajectory(spec: NominalTrajectory, corrections: Corrections) -> Poly
     """The nominal trajectory plus the offsets ``v_hat(theta)``, refitted at the nominal's piece
     durations (:func:`ilctool.core.paths.shaped_trajectory.shaped_trajectory`, what ``export
     --format crazyflie`` writes): what a flight of the corrections flew."""
-    from ilctool.core.paths.shaped_trajectory import shaped_trajectory as shape
-
     traj = spec.trajectory
     shaped = shape(traj, corrections.omega, corrections.r0, corrections.r, corrections.s)
     return shaped.with_offset(np.asarray(traj.offset))
@@ -162,10 +162,6 @@ def pass_error_tracks(reference: Track, measured: Track, spec: NominalTrajectory
     LogFormatError, TrajectoryError, FitError
         One line (the caller prefixes the file name).
     """
-    from ilctool.core.fourier import fit_series
-    from ilctool.core.paths.circles import check_finite, check_gaps, check_stamps
-    from ilctool.workflows.fit_nominal import OUTPUTS
-
     flown = spec.trajectory if previous is None else shaped_trajectory(spec, previous)
     check_stamps(reference)
     check_stamps(measured)
@@ -196,8 +192,6 @@ def pass_error_tracks(reference: Track, measured: Track, spec: NominalTrajectory
     phase["error_offset_m"] = [float(v) for v in offset]
     src = {**(source or {}), "samples": int(t.size), "window_s": [t0, t1], "frame": "inertial",
            "path": {"period_s": spec.period_s, "t0_s": t0, "laps": 1, "kind": "nominal"}}
-    from ilctool.workflows.fit_build import build_fit
-
     return build_fit(coef, err, outputs=OUTPUTS, omega=found.omega, circles=(0,),
                      frame="inertial", phase=phase, source=src)
 
@@ -223,8 +217,6 @@ def pass_error_fit(log_path: str | os.PathLike[str], spec: NominalTrajectory, *,
     LogFormatError, TopicError, TrajectoryError, MismatchError, FitError
         One line naming the file.
     """
-    from ilctool.workflows.log_tracks import prefixed
-
     if previous is not None:
         _check_previous(previous, spec, previous_name)
     reference, measured, source, _ = read_tracks(log_path, topic_map=topic_map, stamp=stamp,

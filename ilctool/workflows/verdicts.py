@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.core.fourier import mean_standard_error
+
 __all__ = ["POOR_RMS", "SIGNIFICANT_Z", "DRIFT_SE", "CLOSURE_M", "FREQUENCY_MARGIN",
            "reference_fit_reasons", "model_verdict", "model_warnings", "order_warnings",
            "drift_warnings", "drift_from_samples", "closure_warnings", "previous_warning",
@@ -205,8 +207,6 @@ def drift_from_samples(values: np.ndarray, residuals: np.ndarray, groups: np.nda
     """:func:`drift_warnings` of the error samples ``values`` (n, p) labelled by lap
     ``groups`` (n,), the noise of each lap's mean from ``residuals`` (the samples less the
     fitted series, time-ordered)."""
-    from ilctool.core.fourier import mean_standard_error
-
     g = np.asarray(groups)
     laps = [int(c) for c in np.unique(g) if c >= 0]
     if len(laps) < 3:

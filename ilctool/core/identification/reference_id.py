@@ -44,7 +44,9 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.core.fourier import design_matrix
 from ilctool.core.paths.nominal import AXES  # a setpoint-offset model's axes: the nominal path's
+from ilctool.core.types import complex_to_harmonic
 from ilctool.errors import ModelError
 
 __all__ = ["ResponsePoint", "SecondOrderDelay", "DEFAULT_MIN_AMPLITUDE_REL",
@@ -131,8 +133,6 @@ def _lap_coefficients(theta: np.ndarray, values: np.ndarray, laps: np.ndarray, o
                       ) -> np.ndarray:
     """Least-squares series coefficients of each lap with at least ``2 order + 2`` samples,
     (L, 2 order + 1, 3), in :func:`ilctool.core.fourier.design_matrix`'s column order."""
-    from ilctool.core.fourier import design_matrix
-
     th = np.asarray(theta, dtype=np.float64)
     y = np.asarray(values, dtype=np.float64)
     lab = np.asarray(laps)
@@ -423,8 +423,6 @@ def offset_jacobians(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     J : (N, 6, 6) array
         ``[s_k; r_k] -> [a_k; b_k]`` (:class:`~ilctool.core.types.HarmonicModel` layout).
     """
-    from ilctool.core.types import complex_to_harmonic
-
     g = np.asarray(G, dtype=complex)
     J0 = np.diag(g[0].real)
     J = np.array([complex_to_harmonic(np.diag(g[k])) for k in range(1, g.shape[0])]

@@ -74,7 +74,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ilctool.core.types import FourierFit
+from ilctool.core.types import FourierFit, complex_to_harmonic, harmonic_to_complex
 
 __all__ = [
     "DEFAULT_PROCESS_NOISE",
@@ -308,8 +308,6 @@ def jacobian_basis(J: np.ndarray, k: int, structured: bool | None = None) -> np.
     basis matrix for the real and one for the imaginary part of every entry of :math:`G`
     (2 p m parameters: a step then informs the whole response it excites); otherwise (k = 0,
     or a general identified ``J_k``) every entry (rows x cols parameters)."""
-    from ilctool.core.types import complex_to_harmonic, harmonic_to_complex
-
     J = np.asarray(J, dtype=float)
     rows, cols = J.shape
     if structured is None:

@@ -26,6 +26,23 @@ from typing import Any
 
 import numpy as np
 
+from ilctool.core.learning.kalman import (
+    DEFAULT_PROCESS_NOISE,
+    MIN_SE,
+    correct,
+    correct_joint,
+    corrected_jacobian,
+    inflate,
+    jacobian_basis,
+    measurement_covariance,
+    model_covariance,
+    model_digest,
+    parameter_covariance,
+    pooled_covariance,
+    predict_joint,
+    predicted_covariance,
+    rescaled_covariance,
+)
 from ilctool.core.learning.monitor import (
     DEFAULT_ALPHA,
     ROLLBACK_STEP_FACTOR,
@@ -37,9 +54,9 @@ from ilctool.core.learning.monitor import (
     noise_pool,
     record_harmonics,
 )
-from ilctool.core.learning.pinv import METHODS, check_gamma
-from ilctool.core.types import Corrections
-from ilctool.errors import CorrectionsError
+from ilctool.core.learning.pinv import METHODS, check_gamma, update_from_jacobians
+from ilctool.core.types import Corrections, FilterState
+from ilctool.errors import CorrectionsError, SolverError
 
 __all__ = [
     "DEFAULT_MODEL_DRIFT",
@@ -210,8 +227,6 @@ def prior_of(previous: Corrections | None, fit: Any,
     module) still carry ``predicted``; their covariance is taken as that of the new fit plus
     the process noise (the prediction came from a measurement of the same rig).
     """
-    from ilctool.core.learning.kalman import measurement_covariance
-
     if previous is None or not previous.predicted:
         return None
     pred = previous.predicted
@@ -263,8 +278,6 @@ def _joint_prior(previous: Corrections | None, x_minus: Sequence[np.ndarray],
     covariance from ``previous``'s filter when it carries them for this model's basis (the
     error block replaced by ``P_minus``, already re-expressed for the pooled noise and
     widened; the cross-covariance re-expressed alike), else zero with ``theta_cov``."""
-    from ilctool.core.learning.kalman import MIN_SE
-
     filt = previous.filter if previous is not None else None
     out = []
     for k, (x, P, B, T) in enumerate(zip(x_minus, P_minus, bases, theta_cov, strict=True)):
@@ -290,8 +303,6 @@ def _joint_prior(previous: Corrections | None, x_minus: Sequence[np.ndarray],
 def _finite(corr: Corrections) -> None:
     """Refuse a result that is not finite (one line): inputs that hold values too large to
     compute with (a fit, or a filter state carried by the previous corrections) overflow."""
-    from ilctool.errors import SolverError
-
     def numbers(value: Any) -> list[float]:
         if isinstance(value, Mapping):
             return [x for v in value.values() for x in numbers(v)]
@@ -350,13 +361,6 @@ class FlightState:
     def of(cls, fit: Any, previous: Corrections | None, settings: LawSettings,
            inputs: Sequence[str], omega: float) -> FlightState:
         """The state of a flight of ``fit`` that flew ``previous``."""
-        from ilctool.core.learning.kalman import (
-            DEFAULT_PROCESS_NOISE,
-            measurement_covariance,
-            pooled_covariance,
-            rescaled_covariance,
-        )
-
         N = fit.order
         filt = previous.filter if previous is not None else None
         q = (settings.process_noise if settings.process_noise is not None else
@@ -409,14 +413,10 @@ class _Law:
 
     def record(self, previous: Corrections | None) -> dict[str, Any]:
         """What the monitor's record says of the model (its digest)."""
-        from ilctool.core.learning.kalman import model_digest
-
         return {"model_digest": model_digest(self.used)}
 
     def estimates(self, state: FlightState, assessment: Assessment,
                   previous: Corrections | None) -> list[Any]:
-        from ilctool.core.learning.kalman import correct
-
         return [correct(None, y, R, k)
                 for k, (y, R) in enumerate(zip(state.measured, state.pooled, strict=True))]
 
@@ -426,18 +426,12 @@ class _Law:
     def rollback_filter(self, state: FlightState, target: Candidate,
                         estimates: list[Any]) -> Any:
         """The filter state of a rollback to ``target``: its own, with a halved step."""
-        from ilctool.core.learning.kalman import predicted_covariance
-        from ilctool.core.types import FilterState
-
         back = tuple(predicted_covariance(c, state.process_noise) for c in target.covariance)
         return FilterState(covariance=back, process_noise=state.process_noise,
                            step_scale=state.step_scale * ROLLBACK_STEP_FACTOR)
 
     def next_filter(self, state: FlightState, estimates: list[Any], result: Any) -> Any:
         """The filter state after a step: the prior of the next flight."""
-        from ilctool.core.learning.kalman import predicted_covariance
-        from ilctool.core.types import FilterState
-
         rho = self.settings.model_uncertainty
         return FilterState(covariance=tuple(
             predicted_covariance(e.covariance, state.process_noise,
@@ -452,8 +446,6 @@ class _KalmanLaw(_Law):
 
     def estimates(self, state: FlightState, assessment: Assessment,
                   previous: Corrections | None) -> list[Any]:
-        from ilctool.core.learning.kalman import correct
-
         if state.prior is None:
             return super().estimates(state, assessment, previous)
         x, P = state.prior
@@ -464,8 +456,6 @@ class _KalmanLaw(_Law):
     @staticmethod
     def _widened(state: FlightState, assessment: Assessment) -> list[np.ndarray]:
         """The prior covariance, widened where an inconsistent flight moved."""
-        from ilctool.core.learning.kalman import inflate
-
         assert state.prior is not None
         x, P = state.prior
         return [inflate(Pk, state.measured[k] - x[k], state.pooled[k])
@@ -478,8 +468,6 @@ class _JointKalmanLaw(_KalmanLaw):
 
     def __init__(self, jacobians: Sequence[np.ndarray], se: list[np.ndarray | None],
                  settings: LawSettings, order: int) -> None:
-        from ilctool.core.learning.kalman import jacobian_basis, parameter_covariance
-
         super().__init__(jacobians, se, settings, order)
         Js = self.used
         self.bases = [jacobian_basis(J, k) for k, J in enumerate(Js)]
@@ -502,8 +490,6 @@ class _JointKalmanLaw(_KalmanLaw):
 
     def estimates(self, state: FlightState, assessment: Assessment,
                   previous: Corrections | None) -> list[Any]:
-        from ilctool.core.learning.kalman import correct_joint
-
         if state.prior is None:  # the measurement as it is, the model as the prior says
             return [replace(e, parameters=np.zeros(len(self.bases[k])),
                             joint_covariance=_block_diag(e.covariance, self.theta0[k]))
@@ -516,8 +502,6 @@ class _JointKalmanLaw(_KalmanLaw):
 
     def model_record(self, estimates: list[Any]) -> dict[str, Any]:
         """The learned correction of each J_k, relative to J_k (the monitor's record)."""
-        from ilctool.core.learning.kalman import corrected_jacobian
-
         self._corrected = [corrected_jacobian(J, self.bases[k], _theta(estimates[k]))
                            for k, J in enumerate(self.used)]
         rec: dict[str, Any] = {"model_correction": [
@@ -541,9 +525,6 @@ class _JointKalmanLaw(_KalmanLaw):
                            for c, e in zip(filt.covariance, estimates, strict=True)))
 
     def next_filter(self, state: FlightState, estimates: list[Any], result: Any) -> Any:
-        from ilctool.core.learning.kalman import model_covariance, predict_joint
-        from ilctool.core.types import FilterState
-
         q, rho = state.process_noise, self.settings.model_uncertainty
         nxt = [predict_joint(e.estimate, _theta(e), _joint(e), self.jacobians[k], self.bases[k],
                              result.steps[k].delta, q, self.theta_q[k])
@@ -636,8 +617,6 @@ def supervised_update(
     jacobian_se : sequence of arrays or None
         Standard errors of the entries of each ``J_k`` (identified models), or None.
     """
-    from ilctool.core.learning.pinv import update_from_jacobians
-
     s = LawSettings() if settings is None else settings
     if not isinstance(s, LawSettings):
         raise TypeError(f"settings must be LawSettings, got {type(s).__name__}")

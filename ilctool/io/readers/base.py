@@ -43,7 +43,7 @@ from ilctool.io.compression import DecompressError
 from ilctool.io.ros.dispatch import decode_batch, decode_strings
 from ilctool.io.ros.fallback import OBJECT_DECODABLE
 from ilctool.io.ros.payloads import CdrError, FrameError, Payloads
-from ilctool.io.signals import Signal, TopicInfo
+from ilctool.io.signals import FIELDS, Signal, TopicInfo
 
 __all__ = [
     "PARSER_ERRORS",
@@ -346,8 +346,6 @@ class SignalBuffer:
     def build(self, *, stamp: Stamp, start_ns: int | None = None,
               end_ns: int | None = None) -> Signal:
         """The :class:`Signal` (window applied, sorted by log time, stamp chosen)."""
-        from ilctool.io.signals import FIELDS
-
         fields = self.fields if self.fields is not None else FIELDS.get(self.msgtype, ())
         if self._val is not None:
             log_t, vals = self._log[: self.n], self._val[: self.n]  # type: ignore[index]

@@ -65,6 +65,8 @@ import numpy as np
 
 from ilctool.errors import IlcError, LogFormatError
 from ilctool.io import limits
+from ilctool.io.compression import DecompressedStream, DecompressError, sniff_codec
+from ilctool.io.inputs import check_input
 from ilctool.io.readers.base import (
     LogReader,
     Stamp,
@@ -72,6 +74,7 @@ from ilctool.io.readers.base import (
     finish_signal,
     missing_topic,
 )
+from ilctool.io.readers.registry import detect_format
 from ilctool.io.signals import FIELDS, Recording, Signal, TopicInfo
 from ilctool.io.topics import TableSpec
 
@@ -526,8 +529,6 @@ class ParquetReader(TabularReader):
 def _open_text(path: Path) -> Iterator[Any]:
     """A binary stream of a CSV file, decompressed (gzip, zstd, bz2, lz4: by magic bytes),
     at most ``table_text_bytes`` long (:class:`~ilctool.io.compression.DecompressedStream`)."""
-    from ilctool.io.compression import DecompressedStream, DecompressError, sniff_codec
-
     cap = limits.current().table_text_bytes
     with path.open("rb") as raw:
         codec = sniff_codec(raw.read(4))
@@ -553,9 +554,6 @@ def open_table(path: Path | str, table: TableSpec, fmt: str | None = None) -> Ta
     LogFormatError
         The log is not a table, or is unreadable (see :class:`TabularReader`).
     """
-    from ilctool.io.inputs import check_input
-    from ilctool.io.readers.registry import detect_format
-
     p = check_input(path, what="log", error=LogFormatError)
     name = fmt or detect_format(p)
     readers: dict[str, type[TabularReader]] = {"csv": CsvReader, "parquet": ParquetReader}

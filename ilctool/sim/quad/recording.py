@@ -44,6 +44,7 @@ import json
 
 import numpy as np
 
+from ilctool._version import package_version
 from ilctool.io.signals import METADATA_TOPIC, Recording, TopicData, as_metadata
 from ilctool.sim.quad.run import QuadResult
 from ilctool.sim.quad.schedule import PassSource, PathSource
@@ -70,8 +71,6 @@ QUAD_TOPICS: dict[str, str] = {
 def quad_metadata(result: QuadResult) -> dict[str, dict[str, str]]:
     """The ``ilctool.path`` (``ilctool.trajectory`` for a pass) and ``ilctool.run`` metadata
     records of a flight."""
-    from ilctool._version import package_version
-
     cfg = result.config
     s = result.schedule
     src = cfg.source

@@ -26,7 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ilctool.core.paths.nominal import NominalPath
 from ilctool.errors import CrashError, SimulationError
+from ilctool.io.setpoints import SetpointTable
 from ilctool.sim.disturbances import draw_noise
 from ilctool.sim.quad.params import QuadParameters
 from ilctool.sim.quad.scenarios import QuadScenario, load_quad_scenario
@@ -168,9 +170,6 @@ def simulate_quad(config: QuadConfig,
     """
     p = config.params
     scen = load_quad_scenario(config.scenario)
-    from ilctool.core.paths.nominal import NominalPath
-    from ilctool.io.setpoints import SetpointTable
-
     if not isinstance(config.source, SetpointTable | NominalPath | PathSource | PassSource):
         raise SimulationError("quad: source must be a SetpointTable, a NominalPath, a "
                               "PathSource or a PassSource")

@@ -32,6 +32,7 @@ import json
 
 import numpy as np
 
+from ilctool._version import package_version
 from ilctool.io.signals import METADATA_TOPIC, Recording, TopicData, as_metadata
 from ilctool.rig.parameters import INPUT_NAMES, STATE_NAMES
 from ilctool.sim.rig.run import CONTROL_HZ, SAMPLE_HZ, SimResult
@@ -71,8 +72,6 @@ def euler_to_quaternion(alpha: np.ndarray, beta: np.ndarray, gamma: np.ndarray) 
 
 def run_metadata(result: SimResult) -> dict[str, dict[str, str]]:
     """The ``ilctool.circle`` and ``ilctool.run`` metadata records of a flight."""
-    from ilctool._version import package_version
-
     p = result.params
     cfg = result.config
     circle = as_metadata({"cx": float(p.center_xy_m[0]), "cy": float(p.center_xy_m[1]),

@@ -44,6 +44,7 @@ import numpy as np
 
 from ilctool.core.types import ClosedLoopModel, Corrections
 from ilctool.errors import CrashError, MismatchError, ModelError, SimulationError
+from ilctool.rig.lqr import rig_model
 from ilctool.rig.parameters import (
     INPUT_NAMES,
     PENDULUM_LIMIT_DEG,
@@ -245,8 +246,6 @@ def controller_model(params: RigParameters, weights: Any = None) -> ClosedLoopMo
 @functools.lru_cache(maxsize=16)
 def _controller_model(params: RigParameters, weights: Any) -> ClosedLoopModel:
     # cached: the learning loop flies the same controller again and again (both keys are frozen)
-    from ilctool.rig.lqr import rig_model
-
     if weights is None:
         return rig_model(params)
     return rig_model(params, weights)
