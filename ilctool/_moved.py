@@ -1,8 +1,10 @@
-"""Old import paths of modules that moved, kept for one release with a ``DeprecationWarning``.
+"""Old import paths and names, kept for one release with a ``DeprecationWarning``.
 
 ``import ilctool`` installs :class:`MovedModuleFinder`, so a notebook's
 ``from ilctool.core.circles import fit_circle`` still imports the module from its new home
 (``ilctool.core.paths.circles``), the same module object, and warns once where it was imported.
+A module whose names were renamed or moved gets its ``__getattr__`` from
+:func:`deprecated_names`.
 """
 
 from __future__ import annotations
@@ -12,10 +14,10 @@ import importlib.abc
 import importlib.machinery
 import sys
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from types import ModuleType
 
-__all__ = ["MOVED", "MovedModuleFinder", "install"]
+__all__ = ["MOVED", "MovedModuleFinder", "install", "deprecated_names"]
 
 #: Old module path -> the module's home since ilctool 0.9; the old paths go in the next release.
 MOVED: dict[str, str] = {
@@ -89,3 +91,42 @@ def install() -> None:
     """
     if not any(isinstance(f, MovedModuleFinder) for f in sys.meta_path):
         sys.meta_path.insert(0, MovedModuleFinder())
+
+
+def deprecated_names(module: str, namespace: Mapping[str, object],
+                     names: Mapping[str, str | tuple[str, str]]) -> Callable[[str], object]:
+    """A module ``__getattr__`` handing out old names, each with a ``DeprecationWarning``.
+
+    Parameters
+    ----------
+    module : str
+        The module's ``__name__``.
+    namespace : mapping
+        The module's ``globals()`` (where a renamed name is found).
+    names : mapping
+        Old name -> its new home: a name of the same module (``"PeriodicFlight"``: "is
+        renamed"), ``"package.module:name"`` (another module: "moved to"), or a pair of one of
+        these and what to say instead (a changed signature: how to call the new one).
+
+    Examples
+    --------
+    >>> __getattr__ = deprecated_names(__name__, globals(), {"Flight": "PeriodicFlight"})
+    """
+
+    def __getattr__(name: str) -> object:
+        entry = names.get(name)
+        if entry is None:
+            raise AttributeError(f"module {module!r} has no attribute {name!r}")
+        new, what = entry if isinstance(entry, tuple) else (entry, "")
+        if ":" in new:
+            home, _, attr = new.partition(":")
+            value = getattr(importlib.import_module(home), attr)
+            what = what or f"moved to {home}.{attr}"
+        else:
+            value = namespace[new]
+            what = what or f"is renamed {new}"
+        warnings.warn(f"{module}.{name} {what}; the old name goes in the next release",
+                      DeprecationWarning, stacklevel=2)
+        return value
+
+    return __getattr__

@@ -54,3 +54,24 @@ def test_every_new_home_exists_and_no_old_module_is_left_behind():
         importlib.import_module(new)
         stem = root.joinpath(*old.split("."))
         assert not stem.with_suffix(".py").exists() and not (stem / "__init__.py").exists(), old
+
+
+def test_deprecated_names_renamed_moved_and_explained():
+    from ilctool._moved import deprecated_names
+
+    namespace = {"New": object()}
+    getattr_ = deprecated_names("pkg.mod", namespace, {
+        "Old": "New", "Far": "ilctool.core.types:FourierFit",
+        "Said": ("New", "is deprecated: call New(x) instead")})
+    with pytest.warns(DeprecationWarning, match=r"^pkg\.mod\.Old is renamed New; the old name "
+                                                r"goes in the next release$"):
+        assert getattr_("Old") is namespace["New"]
+    from ilctool.core.types import FourierFit
+
+    with pytest.warns(DeprecationWarning, match=r"pkg\.mod\.Far moved to "
+                                                r"ilctool\.core\.types\.FourierFit;"):
+        assert getattr_("Far") is FourierFit
+    with pytest.warns(DeprecationWarning, match=r"Said is deprecated: call New\(x\) instead;"):
+        assert getattr_("Said") is namespace["New"]
+    with pytest.raises(AttributeError, match="module 'pkg.mod' has no attribute 'Nothing'"):
+        getattr_("Nothing")

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilctool._moved import deprecated_names
 from ilctool.core.series import FourierSeries
 from ilctool.errors import FitError
 
@@ -366,11 +367,4 @@ def fit_series(
                      se_method=method, se_lags=lags)
 
 
-def __getattr__(name: str) -> object:
-    if name == "SeriesCoefficients":
-        import warnings
-
-        warnings.warn(f"{__name__}.SeriesCoefficients is {__name__}.SeriesFit (a FourierSeries); "
-                      "the old name goes in the next release", DeprecationWarning, stacklevel=2)
-        return SeriesFit
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = deprecated_names(__name__, globals(), {"SeriesCoefficients": "SeriesFit"})

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ilctool._moved import deprecated_names
 from ilctool.core.types import ClosedLoopModel
 from ilctool.errors import ModelError
 
@@ -113,16 +114,6 @@ def harmonic_matrices(model: ClosedLoopModel, order: int) -> list[np.ndarray]:
 
 
 #: Names that moved (old import path of a notebook -> their home), kept for one release.
-_MOVED = {"complex_to_harmonic": "ilctool.core.types", "harmonic_to_complex": "ilctool.core.types"}
-
-
-def __getattr__(name: str) -> object:
-    home = _MOVED.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import importlib
-    import warnings
-
-    warnings.warn(f"{__name__}.{name} moved to {home}.{name}; the old path goes in the next "
-                  "release", DeprecationWarning, stacklevel=2)
-    return getattr(importlib.import_module(home), name)
+__getattr__ = deprecated_names(__name__, globals(), {
+    "complex_to_harmonic": "ilctool.core.types:complex_to_harmonic",
+    "harmonic_to_complex": "ilctool.core.types:harmonic_to_complex"})

@@ -38,12 +38,12 @@ State :data:`~ilctool.rig.parameters.STATE_NAMES` (absolute values), input
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
 
+from ilctool._moved import deprecated_names
 from ilctool.errors import CrashError
 from ilctool.rig.parameters import PENDULUM_LIMIT_DEG, RigParameters, nominal
 
@@ -299,14 +299,10 @@ def _thrust_axis_and_rates(*args: float) -> tuple[float, float, float, float, fl
     return thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, args[6:12])
 
 
-def __getattr__(name: str) -> Callable[..., tuple[float, ...]]:
-    if name == "thrust_axis_and_rates":
-        warnings.warn("ilctool.rig.physics.thrust_axis_and_rates(ca, sa, cb, sb, cg, sg, ct, st, "
-                      "omega, mu_dot, nu_dot, alpha_dot) is deprecated: use "
-                      "thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, (ct, st, omega, "
-                      "mu_dot, nu_dot, alpha_dot))", DeprecationWarning, stacklevel=2)
-        return _thrust_axis_and_rates
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = deprecated_names(__name__, globals(), {"thrust_axis_and_rates": (
+    "_thrust_axis_and_rates",
+    "is deprecated: use thrust_axis_and_body_rates(ca, sa, cb, sb, cg, sg, (ct, st, omega, "
+    "mu_dot, nu_dot, alpha_dot))")})
 
 
 class _PlantConstants(NamedTuple):

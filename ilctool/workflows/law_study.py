@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ilctool._moved import deprecated_names
 from ilctool.core.fourier import fit_series
 from ilctool.core.identification.estimation import Experiment, estimate_jacobians
 from ilctool.core.learning.supervised import LawSettings
@@ -268,17 +269,4 @@ def fly_quad_once(scenario: Any, corrections: Corrections | None, seed: int) -> 
                   peak=float(fit.peak_horizontal or 0.0))
 
 
-#: Names renamed (old name -> new name, the same object), kept for one release
-#: (ilctool.Flight is the simulator's flight).
-_RENAMED = {"Flight": "StudyFlight"}
-
-
-def __getattr__(name: str) -> object:
-    new = _RENAMED.get(name)
-    if new is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import warnings
-
-    warnings.warn(f"{__name__}.{name} is renamed {new}; the old name goes in "
-                  "the next release", DeprecationWarning, stacklevel=2)
-    return globals()[new]
+__getattr__ = deprecated_names(__name__, globals(), {"Flight": "StudyFlight"})

@@ -36,13 +36,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ilctool._moved import deprecated_names
 from ilctool.core.learning.monitor import DEFAULT_ALPHA
 from ilctool.core.learning.supervised import LawSettings
 from ilctool.core.types import HarmonicModel
 from ilctool.errors import CorrectionsError, MismatchError, OutputExistsError, TrajectoryError
 from ilctool.io.files import read_corrections, read_model, write_fit, write_model
 from ilctool.sim.quad.params import QuadParameters
-from ilctool.workflows import export
 from ilctool.workflows.export import ExportOptions, run_export
 from ilctool.workflows.fit_nominal import load_trajectory
 from ilctool.workflows.nominal_flight import read_pass_flight
@@ -312,11 +312,6 @@ def _learn(options: OnePassOptions,
     return PassLearning(tuple(flights), model_file, order, float(timescale))
 
 
-def __getattr__(name: str) -> object:
-    # export_shaped moved to ilctool.workflows.export (run_export); kept for one release
-    if name != "export_shaped":
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    warnings.warn(f"{__name__}.export_shaped moved: use ilctool.workflows.export.run_export("
-                  "ExportOptions(...)); the old name goes in the next release",
-                  DeprecationWarning, stacklevel=2)
-    return export._export_shaped
+__getattr__ = deprecated_names(__name__, globals(), {"export_shaped": (
+    "ilctool.workflows.export:_export_shaped",
+    "moved: use ilctool.workflows.export.run_export(ExportOptions(...))")})

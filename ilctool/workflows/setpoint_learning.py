@@ -41,6 +41,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ilctool._moved import deprecated_names
 from ilctool.core.fourier import fit_series
 from ilctool.core.paths.circles import estimate_circle
 from ilctool.core.paths.nominal import NominalPath
@@ -562,17 +563,4 @@ def export_corrections(corrections_path: str | os.PathLike[str], kind: str,
                            f"{', '.join([*PATH_EXPORTS, *EXPORTS])}")
 
 
-#: Names renamed (old name -> new name, the same object), kept for one release
-#: (ilctool.Flight is the simulator's flight).
-_RENAMED = {"Flight": "PeriodicFlight"}
-
-
-def __getattr__(name: str) -> object:
-    new = _RENAMED.get(name)
-    if new is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import warnings
-
-    warnings.warn(f"{__name__}.{name} is renamed {new}; the old name goes in "
-                  "the next release", DeprecationWarning, stacklevel=2)
-    return globals()[new]
+__getattr__ = deprecated_names(__name__, globals(), {"Flight": "PeriodicFlight"})

@@ -74,6 +74,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ilctool._moved import deprecated_names
 from ilctool.core.types import FourierFit, complex_to_harmonic, harmonic_to_complex
 
 __all__ = [
@@ -399,17 +400,4 @@ def predict_joint(estimate: np.ndarray, theta: np.ndarray, joint_covariance: np.
     return x_minus, 0.5 * (P + P.T)
 
 
-#: Names renamed (old name -> new name, the same object), kept for one release
-#: (ilctool.core.identification.estimation.HarmonicEstimate is another thing).
-_RENAMED = {"HarmonicEstimate": "HarmonicPosterior"}
-
-
-def __getattr__(name: str) -> object:
-    new = _RENAMED.get(name)
-    if new is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    import warnings
-
-    warnings.warn(f"{__name__}.{name} is renamed {new}; the old name goes in "
-                  "the next release", DeprecationWarning, stacklevel=2)
-    return globals()[new]
+__getattr__ = deprecated_names(__name__, globals(), {"HarmonicEstimate": "HarmonicPosterior"})

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ilctool._moved import deprecated_names
 from ilctool.core.fourier import design_matrix
 from ilctool.core.series import FourierSeries
 from ilctool.errors import SegmentationError
@@ -272,12 +273,7 @@ def steady_interval(t: np.ndarray, xyz: np.ndarray, t_start: float, t_end: float
     return t_start, t_end, period
 
 
-def __getattr__(name: str) -> object:
-    if name == "PathModel":
-        import warnings
-
-        warnings.warn(f"{__name__}.PathModel is ilctool.core.series.FourierSeries (evaluate "
-                      "replaces derivative and position); the old name goes in the next "
-                      "release", DeprecationWarning, stacklevel=2)
-        return FourierSeries
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = deprecated_names(__name__, globals(), {
+    "PathModel": ("ilctool.core.series:FourierSeries",
+                  "is ilctool.core.series.FourierSeries (evaluate replaces derivative and "
+                  "position)")})
