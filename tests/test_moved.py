@@ -41,7 +41,9 @@ def test_names_of_the_old_learning_module_are_found_on_its_package():
     from ilctool.core.learning import pinv
 
     with pytest.warns(DeprecationWarning, match="moved to ilctool.core.learning.pinv"):
-        assert package.update is pinv.update
+        assert package.law_update is pinv.law_update
+    with pytest.warns(DeprecationWarning, match="pinv.update is renamed law_update"):
+        assert package.update is pinv.law_update
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         package.nothing  # noqa: B018
 

@@ -187,11 +187,11 @@ def test_harmonic_model_round_trip_and_forms(tmp_path, model):
     with pytest.raises(FileFormatError, match="ragged.json: model: J is not a numeric array"):
         files.read_model(tmp_path / "ragged.json")
     # the update law gives the same corrections from either form
-    from ilctool.core.learning.pinv import update
+    from ilctool.core.learning.pinv import law_update
 
     fit = make_fit(model, order=2)
-    a = update(fit, model).corrections
-    b = update(fit, back).corrections
+    a = law_update(fit, model).corrections
+    b = law_update(fit, back).corrections
     np.testing.assert_allclose(a.r, b.r)
     np.testing.assert_allclose(a.s, b.s)
     np.testing.assert_allclose(a.r0, b.r0)

@@ -23,6 +23,8 @@ __all__: list[str] = []
 
 def __getattr__(name: str) -> Any:
     pinv = importlib.import_module("ilctool.core.learning.pinv")
+    if name in pinv._DEPRECATED:
+        return getattr(pinv, name)  # renamed there too: its warning names the new name
     if name in pinv.__all__:
         warnings.warn(f"ilctool.core.learning.{name} moved to ilctool.core.learning.pinv; the "
                       f"old path goes in the next release", DeprecationWarning, stacklevel=2)

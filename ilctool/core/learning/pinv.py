@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from ilctool._moved import deprecated_names
 from ilctool.core.harmonic import harmonic_matrices
 from ilctool.core.types import (
     OMEGA_RTOL,
@@ -48,7 +49,7 @@ __all__ = [
     "DEFAULT_HARD_LIMITS",
     "prediction_warning",
     "pinv_step",
-    "update",
+    "law_update",
     "update_from_jacobians",
 ]
 
@@ -250,7 +251,7 @@ def update_from_jacobians(
                                 f"outputs and {m} inputs")
     if previous is None:
         previous = Corrections.zero(N, omega, inputs)
-    # Output names are the model's business (update() checks them); J only fixes their count.
+    # Output names are the model's business (law_update() checks them); J only fixes their count.
     check_compatible(fit, outputs=None, inputs=inputs, omega=omega, previous=previous)
 
     if errors is None:
@@ -294,12 +295,16 @@ def model_jacobians(model: ClosedLoopModel | HarmonicModel, order: int) -> list[
     return harmonic_matrices(model, order)
 
 
-def update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
-           previous: Corrections | None = None, *, gamma: float = DEFAULT_GAMMA,
-           method: str = "pinv", options: Mapping[str, Any] | None = None,
-           provenance: Mapping[str, Any] | None = None) -> UpdateResult:
-    """Next corrections from a fit and a closed-loop model, state-space or harmonic form (see
-    :func:`update_from_jacobians`)."""
+def law_update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
+               previous: Corrections | None = None, *, gamma: float = DEFAULT_GAMMA,
+               method: str = "pinv", options: Mapping[str, Any] | None = None,
+               provenance: Mapping[str, Any] | None = None) -> UpdateResult:
+    """The law alone (no monitor, no limits): next corrections from a fit and a closed-loop
+    model, state-space or harmonic form (see :func:`update_from_jacobians`).
+
+    One learning step as the commands take it, under the monitor, is
+    :func:`ilctool.workflows.update.update` (or :meth:`ilctool.Learner.step`).
+    """
     if tuple(fit.outputs) != tuple(model.outputs):
         raise MismatchError(f"fit outputs ({', '.join(fit.outputs)}) differ from model outputs "
                             f"({', '.join(model.outputs)})")
@@ -348,3 +353,8 @@ def prediction_warning(fit: FourierFit, previous: Corrections | None) -> str | N
                 f"predicted by iteration {previous.iteration}: divergence or model mismatch; "
                 "consider a smaller --gamma")
     return None
+
+
+#: Old names, kept for one release.
+_DEPRECATED: dict[str, str | tuple[str, str]] = {"update": "law_update"}
+__getattr__ = deprecated_names(__name__, globals(), _DEPRECATED)

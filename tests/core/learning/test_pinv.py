@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ilctool.core.harmonic import harmonic_matrices
-from ilctool.core.learning.pinv import pinv_step, update, update_from_jacobians
+from ilctool.core.learning.pinv import law_update, pinv_step, update_from_jacobians
 from ilctool.core.types import Corrections, FourierFit, HarmonicModel
 from ilctool.errors import CorrectionsError, MismatchError
 from tests.core.conftest import random_model
@@ -105,7 +105,7 @@ def test_update_equals_minus_gamma_pinv_j_e_per_harmonic():
     fit = _fit_for(model, 2, rng)
     prev = Corrections(iteration=3, order=2, omega=model.omega, inputs=model.inputs,
                        r0=rng.normal(size=2), r=rng.normal(size=(2, 2)), s=rng.normal(size=(2, 2)))
-    res = update(fit, model, prev, gamma=0.3)
+    res = law_update(fit, model, prev, gamma=0.3)
     c = res.corrections
     Js = harmonic_matrices(model, 2)
     np.testing.assert_allclose(c.r0 - prev.r0, -0.3 * np.linalg.pinv(Js[0], rcond=1e-6) @ fit.a0)
@@ -134,7 +134,7 @@ def test_learning_loop_on_the_true_linear_system_converges():
                          b_se=np.zeros((1, 3)))
         np.testing.assert_allclose(np.linalg.norm(np.r_[e0, e1]),
                                    0.7**i * np.linalg.norm(np.r_[d0, d1]), rtol=1e-8)
-        corr = update(fit, model, corr, gamma=0.3).corrections
+        corr = law_update(fit, model, corr, gamma=0.3).corrections
 
 
 def test_mismatches_are_named():
@@ -144,22 +144,22 @@ def test_mismatches_are_named():
     bad_outputs = FourierFit(order=1, omega=3.0, outputs=("u", "v"), a0=fit.a0, a=fit.a, b=fit.b,
                              a0_se=fit.a0_se, a_se=fit.a_se, b_se=fit.b_se)
     with pytest.raises(MismatchError, match="fit outputs"):
-        update(bad_outputs, model)
+        law_update(bad_outputs, model)
     bad_omega = FourierFit(order=1, omega=-3.0, outputs=model.outputs, a0=fit.a0, a=fit.a,
                            b=fit.b, a0_se=fit.a0_se, a_se=fit.a_se, b_se=fit.b_se)
     with pytest.raises(MismatchError, match="omega"):
-        update(bad_omega, model)
+        law_update(bad_omega, model)
     prev = Corrections.zero(2, 3.0, model.inputs)
     with pytest.raises(MismatchError, match="order"):
-        update(fit, model, prev)
+        law_update(fit, model, prev)
     prev = Corrections.zero(1, 3.0, ("a", "b"))
     with pytest.raises(MismatchError, match="inputs"):
-        update(fit, model, prev)
+        law_update(fit, model, prev)
     with pytest.raises(MismatchError, match="J_1 has shape"):
         update_from_jacobians(fit, [np.zeros((2, 2)), np.zeros((3, 4))], inputs=model.inputs,
                               omega=3.0)
     with pytest.raises(CorrectionsError, match="unknown update method"):
-        update(fit, model, method="magic")
+        law_update(fit, model, method="magic")
 
 
 def test_unknown_method_lists_every_method_and_cvxpy_is_registered_without_import():
@@ -180,4 +180,4 @@ def test_unknown_method_lists_every_method_and_cvxpy_is_registered_without_impor
                           J=np.zeros((0, 2, 2)))
     with pytest.raises(CorrectionsError, match=r"unknown update method 'magic'; choose one "
                                                r"of: cvxpy, pinv$"):
-        update(fit, model, method="magic")
+        law_update(fit, model, method="magic")
