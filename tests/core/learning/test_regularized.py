@@ -8,8 +8,8 @@ import pytest
 from ilctool.core.harmonic import harmonic_matrices
 from ilctool.core.learning.pinv import (
     check_limits,
+    law_update,
     prediction_warning,
-    update,
     update_from_jacobians,
 )
 from ilctool.core.types import Corrections, FourierFit
@@ -31,8 +31,8 @@ def test_unconstrained_small_lambda_equals_pinv(shape):
     n, m, p = shape
     model = random_model(np.random.default_rng(sum(shape)), n, m, p, omega=3.0)
     fit = _fit(model, 2, 1)
-    a = update(fit, model, gamma=0.3).corrections
-    b = update(fit, model, gamma=0.3, method="cvxpy").corrections  # default lambda 1e-6
+    a = law_update(fit, model, gamma=0.3).corrections
+    b = law_update(fit, model, gamma=0.3, method="cvxpy").corrections  # default lambda 1e-6
     for name in ("r0", "r", "s"):
         np.testing.assert_allclose(getattr(b, name), getattr(a, name), atol=1e-4)
     assert b.constraints["active"] == [] and b.constraints["solver"] == "CLARABEL"
@@ -53,19 +53,19 @@ def test_rank_deficient_j_gives_min_norm_like_pinv():
 def test_amplitude_bounds_hold_on_the_phase_grid_and_are_reported():
     model = random_model(np.random.default_rng(3), 6, 2, 3, omega=-4.0)
     fit = _fit(model, 1, 2, scale=5.0)
-    res = update(fit, model, gamma=1.0, method="cvxpy", options={"bounds": {"v0": 0.2}})
+    res = law_update(fit, model, gamma=1.0, method="cvxpy", options={"bounds": {"v0": 0.2}})
     c = res.corrections
     theta = 2 * np.pi * np.arange(72) / 72
     assert np.max(np.abs(c.evaluate(theta)[:, 0])) <= 0.2 + 1e-6
     assert "bound:v0" in c.constraints["active"]
-    unconstrained = update(fit, model, gamma=1.0).corrections
+    unconstrained = law_update(fit, model, gamma=1.0).corrections
     assert np.max(np.abs(unconstrained.evaluate(theta)[:, 0])) > 0.2
 
 
 def test_trust_region():
     model = random_model(np.random.default_rng(4), 5, 2, 2, omega=2.0)
     fit = _fit(model, 1, 3, scale=3.0)
-    res = update(fit, model, gamma=1.0, method="cvxpy", options={"trust_region": 0.1})
+    res = law_update(fit, model, gamma=1.0, method="cvxpy", options={"trust_region": 0.1})
     d = np.concatenate([s.delta for s in res.steps])
     assert np.linalg.norm(d) <= 0.1 + 1e-6
     assert res.corrections.constraints["active"] == ["trust_region"]
@@ -77,7 +77,7 @@ def test_infeasible_is_a_clear_error():
     prev = Corrections(iteration=1, order=1, omega=2.0, inputs=model.inputs, r0=[1.0, 0.0],
                        r=[[0.0, 0.0]], s=[[0.0, 0.0]])
     with pytest.raises(SolverError, match="infeasible"):
-        update(fit, model, prev, method="cvxpy",
+        law_update(fit, model, prev, method="cvxpy",
                options={"bounds": {"v0": 0.5}, "trust_region": 0.01})
 
 
@@ -85,9 +85,9 @@ def test_bad_options():
     model = random_model(np.random.default_rng(6), 4, 2, 2, omega=2.0)
     fit = _fit(model, 1, 5)
     with pytest.raises(CorrectionsError, match="unknown input"):
-        update(fit, model, method="cvxpy", options={"bounds": {"thrust": 1.0}})
+        law_update(fit, model, method="cvxpy", options={"bounds": {"thrust": 1.0}})
     with pytest.raises(CorrectionsError, match="positive"):
-        update(fit, model, method="cvxpy", options={"bounds": {"v0": -1.0}})
+        law_update(fit, model, method="cvxpy", options={"bounds": {"v0": -1.0}})
 
 
 def test_hard_limits_refuse():
@@ -102,7 +102,7 @@ def test_hard_limits_refuse():
 def test_prediction_warning_on_growth():
     model = random_model(np.random.default_rng(7), 4, 2, 2, omega=2.0)
     fit = _fit(model, 1, 6)
-    corr = update(fit, model, gamma=0.5).corrections
+    corr = law_update(fit, model, gamma=0.5).corrections
     # the same error measured again: twice the predicted norm (gamma 0.5, right-invertible J)
     msg = prediction_warning(fit, corr)
     assert msg is not None and "smaller --gamma" in msg
