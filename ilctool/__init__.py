@@ -35,11 +35,14 @@ from ilctool.errors import (
     ModelError,
     OutputError,
     OutputExistsError,
+    ResourceLimitError,
     ScenarioError,
     SegmentationError,
     SimulationError,
     SolverError,
     TopicError,
+    TrajectoryError,
+    WorkerError,
 )
 
 _install_moved_modules()
@@ -155,6 +158,9 @@ __all__ = [
     "SimulationError",
     "SolverError",
     "TopicError",
+    "TrajectoryError",
+    "WorkerError",
+    "ResourceLimitError",
 ]
 
 

@@ -28,6 +28,7 @@ __all__ = [
     "ScenarioError",
     "IdentificationError",
     "TrajectoryError",
+    "WorkerError",
 ]
 
 
@@ -111,3 +112,7 @@ class IdentificationError(IlcError, ValueError):
 
 class TrajectoryError(IlcError, ValueError):
     """A piecewise polynomial trajectory is malformed, or a flight does not fly it."""
+
+
+class WorkerError(IlcError, RuntimeError):
+    """A worker process of a batch could not start, or died while it ran a task."""

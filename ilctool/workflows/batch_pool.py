@@ -37,6 +37,8 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
+from ilctool.errors import WorkerError
+
 __all__ = ["LocalPool", "PoolTask", "WorkerDied", "WorkerStartError", "single_threaded"]
 
 #: Seconds a worker gets to exit once told to (its pipe closed), then it is terminated.
@@ -46,11 +48,11 @@ SHUTDOWN_TIMEOUT_S = 5.0
 PREFETCH = 2
 
 
-class WorkerDied(RuntimeError):
+class WorkerDied(WorkerError):
     """The worker process running a task ended before it sent the task's result."""
 
 
-class WorkerStartError(RuntimeError):
+class WorkerStartError(WorkerError):
     """A worker process ended before it was ready for its first task (it cannot start: a
     ``spawn`` worker that cannot import the program's main module, ...)."""
 
