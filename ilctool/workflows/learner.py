@@ -202,7 +202,7 @@ class Learner:
         Corrections already flown before the first fit given to :meth:`step`.
     history : sequence of Candidate
         Corrections flown before ``previous``, with what they measured, oldest first (a
-        rollback's choice; read from files by :mod:`ilctool.workflows.monitored`).
+        rollback's choice; read from files by :mod:`ilctool.io.corrections_history`).
     limits : mapping, optional
         Hard amplitude limits per input channel: a step whose corrections exceed one is
         refused (:class:`~ilctool.errors.LimitError`; the learner stays where it was).

@@ -3,8 +3,8 @@
 :class:`~ilctool.workflows.learner.Learner` is the step (the law over the filter state the
 flown corrections carry, the monitor's decision); :mod:`ilctool.io.corrections_history` finds
 the history a rollback chooses from in files (``--history DIR``, or the chain of
-``--previous`` files). This module keeps both under the names update code has used:
-:func:`monitored_update` (one learner step on values), :func:`history_for` and its readers.
+``--previous`` files). :func:`monitored_update` is one learner step on values; the history's
+readers, once here, are found at their old names for one release.
 """
 
 from __future__ import annotations
@@ -12,20 +12,13 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from ilctool._moved import deprecated_names
 from ilctool.core.learning.monitor import Candidate
 from ilctool.core.learning.supervised import LawSettings, SupervisedResult
 from ilctool.core.types import ClosedLoopModel, Corrections, FourierFit, HarmonicModel
-from ilctool.io.corrections_history import (
-    MAX_CHAIN,
-    MAX_HISTORY_FILES,
-    history_for,
-    history_from_chain,
-    history_from_dir,
-)
-from ilctool.workflows.learner import Learner, jacobian_standard_errors
+from ilctool.workflows.learner import Learner
 
-__all__ = ["MAX_CHAIN", "MAX_HISTORY_FILES", "history_for", "history_from_chain",
-           "history_from_dir", "jacobian_standard_errors", "monitored_update"]
+__all__ = ["monitored_update"]
 
 
 def monitored_update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
@@ -44,3 +37,10 @@ def monitored_update(fit: FourierFit, model: ClosedLoopModel | HarmonicModel,
     step = learner.advance(fit, provenance=provenance)
     assert step.supervised is not None
     return step.supervised
+
+
+__getattr__ = deprecated_names(__name__, globals(), {
+    **{name: f"ilctool.io.corrections_history:{name}" for name in (
+        "MAX_CHAIN", "MAX_HISTORY_FILES", "history_for", "history_from_chain",
+        "history_from_dir")},
+    "jacobian_standard_errors": "ilctool.workflows.learner:jacobian_standard_errors"})

@@ -33,3 +33,17 @@ def test_the_other_classes_keep_their_names() -> None:
 
     assert ilctool.Flight is Flight
     assert HarmonicEstimate.__module__ == "ilctool.core.identification.estimation"
+
+
+@pytest.mark.parametrize(("old", "home"), [
+    ("history_for", "ilctool.io.corrections_history"),
+    ("history_from_chain", "ilctool.io.corrections_history"),
+    ("MAX_HISTORY_FILES", "ilctool.io.corrections_history"),
+    ("jacobian_standard_errors", "ilctool.workflows.learner"),
+])
+def test_the_monitored_module_hands_out_what_moved_from_it(old: str, home: str) -> None:
+    mod = importlib.import_module("ilctool.workflows.monitored")
+    with pytest.warns(DeprecationWarning, match=f"monitored.{old} moved to {home}.{old}"):
+        value = getattr(mod, old)
+    assert value is getattr(importlib.import_module(home), old)
+    assert mod.__all__ == ["monitored_update"]
